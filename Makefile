@@ -1,0 +1,40 @@
+# madview: two commands on a fresh machine — `make demo` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.madview-installed
+DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb
+
+.PHONY: setup system-packages demo test bench lint assets clean baselines
+
+setup: system-packages $(STAMP)
+
+system-packages:
+	@bash scripts/system-packages.sh $(DEB_PKGS)
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+demo: setup
+	$(PY) -m madview.demo_run
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+lint: setup
+	$(VENV)/bin/ruff check .
+
+assets: setup
+	$(PY) -m madview.demo --out assets/ships
+
+baselines: setup
+	MADVIEW_UPDATE_BASELINES=1 $(PY) -m pytest -q tests/render
+
+clean:
+	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache

@@ -1,0 +1,3 @@
+from madview.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""Command line: ``madview [SHIP] [--anim NAME]`` opens the viewer; subcommands do the rest.
+
+Each subcommand lives in ``madview/commands/<name>.py`` and provides
+``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``.
+The CLI only parses, calls the library and prints. Errors the user can cause
+are :class:`madview.errors.MadviewError`: printed on one line, exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+from madview import __version__
+from madview.errors import MadviewError
+
+DEFAULT_COMMAND = "view"
+
+
+def _command_modules():
+    import madview.commands as pkg
+
+    mods = []
+    for info in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda i: i.name):
+        if info.name.startswith("_"):
+            continue
+        mods.append(importlib.import_module(f"madview.commands.{info.name}"))
+    return mods
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict]:
+    parser = argparse.ArgumentParser(
+        prog="madview",
+        description="Preview Homeworld .MAD mesh animations exactly as the game plays them.",
+        epilog="With no subcommand, 'madview SHIP [--anim NAME]' opens the viewer (same as 'madview view').",
+    )
+    parser.add_argument("--version", action="version", version=f"madview {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show a traceback on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    commands = {}
+    for mod in _command_modules():
+        p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP))
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+        mod.add_arguments(p)
+        commands[mod.NAME] = mod
+    return parser, commands
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser, commands = build_parser()
+    # 'madview ship.shp --anim X' and bare 'madview' mean 'madview view ...'
+    first = next((a for a in argv if a != "--debug"), None)
+    if first is None or (first not in commands and not first.startswith("-")) or first == "--anim":
+        if DEFAULT_COMMAND in commands:
+            idx = argv.index(first) if first is not None else len(argv)
+            argv.insert(idx, DEFAULT_COMMAND)
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    debug = getattr(args, "debug", False)
+    try:
+        return int(commands[args.command].run(args) or 0)
+    except MadviewError as e:
+        if debug:
+            raise
+        print(f"madview: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("madview: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as e:  # a bug in madview, not the user's fault: still one line
+        if debug:
+            raise
+        print(
+            f"madview: internal error: {type(e).__name__}: {e} (run with --debug for a traceback)",
+            file=sys.stderr,
+        )
+        return 3
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Subcommands: one module each, discovered automatically by madview.cli."""

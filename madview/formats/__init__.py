@@ -1,0 +1,1 @@
+"""Pure readers and writers, one module per format. No GL here."""

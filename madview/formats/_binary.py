@@ -1,0 +1,111 @@
+"""Bounds-checked little-endian reading shared by the binary format readers.
+
+Every read checks the offset and size against the data length *before* it
+reads or allocates, and raises :class:`madview.errors.FormatError` naming the
+file, the offset, the field and what was expected.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from madview.errors import FormatError
+
+
+def load_bytes(source, kind: str) -> tuple[bytes, str | None]:
+    """``source`` is a path, bytes-like, or an object with ``read_bytes()`` and ``display``.
+
+    Returns (data, display_path).
+    """
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return bytes(source), None
+    if hasattr(source, "read_bytes") and hasattr(source, "display"):
+        return source.read_bytes(), source.display
+    p = Path(os.fspath(source))
+    try:
+        return p.read_bytes(), str(p)
+    except FileNotFoundError:
+        raise FormatError(str(p), None, "", f"no such {kind} file") from None
+    except IsADirectoryError:
+        raise FormatError(str(p), None, "", f"is a directory, expected a {kind} file") from None
+    except OSError as e:
+        raise FormatError(str(p), None, "", f"cannot be read: {e.strerror}") from None
+
+
+class BinReader:
+    def __init__(self, data: bytes, path: str | None):
+        self.data = data
+        self.size = len(data)
+        self.path = path
+
+    def error(self, offset: int | None, field: str, message: str) -> FormatError:
+        return FormatError(self.path, offset, field, message)
+
+    def require(self, offset: int, size: int, field: str) -> None:
+        if offset < 0 or size < 0 or offset + size > self.size:
+            if offset >= self.size or offset < 0:
+                raise self.error(offset, field, f"is past the end of the file ({self.size} bytes)")
+            raise self.error(
+                offset, field, f"needs {size} bytes but the file ends after {self.size - offset} ({self.size} bytes)"
+            )
+
+    def _unpack(self, fmt: str, offset: int, field: str):
+        n = struct.calcsize(fmt)
+        self.require(offset, n, field)
+        return struct.unpack_from(fmt, self.data, offset)[0]
+
+    def u8(self, offset: int, field: str) -> int:
+        return self._unpack("<B", offset, field)
+
+    def u16(self, offset: int, field: str) -> int:
+        return self._unpack("<H", offset, field)
+
+    def u32(self, offset: int, field: str) -> int:
+        return self._unpack("<I", offset, field)
+
+    def s32(self, offset: int, field: str) -> int:
+        return self._unpack("<i", offset, field)
+
+    def f32(self, offset: int, field: str, finite: bool = True) -> float:
+        v = self._unpack("<f", offset, field)
+        if finite and not np.isfinite(v):
+            raise self.error(offset, field, f"is {v}, expected a finite number")
+        return v
+
+    def count(self, offset: int, field: str, item_size: int, limit: int | None = None) -> int:
+        """A signed 32-bit count that must be >= 0, <= limit, and fit in the file at item_size each."""
+        n = self.s32(offset, field)
+        if n < 0:
+            raise self.error(offset, field, f"is {n}, expected a count >= 0")
+        if limit is not None and n > limit:
+            raise self.error(offset, field, f"is {n}, expected at most {limit}")
+        if item_size and n * item_size > self.size:
+            raise self.error(offset, field, f"is {n}: {n} x {item_size} bytes cannot fit in the file ({self.size} bytes)")
+        return n
+
+    def array(self, offset: int, dtype, count: int, field: str) -> np.ndarray:
+        dt = np.dtype(dtype)
+        if count < 0:
+            raise self.error(offset, field, f"count {count} is negative")
+        nbytes = dt.itemsize * count
+        if offset < 0 or offset + nbytes > self.size:
+            raise self.error(
+                offset,
+                field,
+                f"offset {offset:#x} + {count} x {dt.itemsize} bytes is past the end of the file ({self.size} bytes)",
+            )
+        return np.frombuffer(self.data, dtype=dt, count=count, offset=offset)
+
+    def cstring(self, offset: int, field: str, start: int = 0, end: int | None = None) -> str:
+        """A NUL-terminated string at ``offset`` that must lie within [start, end)."""
+        end = self.size if end is None else end
+        if offset < start or offset >= end:
+            raise self.error(offset, field, f"string offset {offset:#x} is outside [{start:#x}, {end:#x})")
+        nul = self.data.find(b"\0", offset, end)
+        if nul < 0:
+            raise self.error(offset, field, f"string at {offset:#x} has no NUL terminator before {end:#x}")
+        return self.data[offset:nul].decode("latin-1")

@@ -1,0 +1,1 @@
+"""pytest plugin registered by the madview package (screenshot regression fixtures)."""
