@@ -1,0 +1,221 @@
+"""Readable and JSON summaries of any of the five file kinds (``madview info``)."""
+
+from __future__ import annotations
+
+from pathlib import PurePosixPath
+
+import numpy as np
+
+from madview import datasource
+from madview.errors import MadviewError
+from madview.formats import geo as geo_fmt
+from madview.formats import lif as lif_fmt
+from madview.formats import lod as lod_fmt
+from madview.formats import mad as mad_fmt
+from madview.formats import shp as shp_fmt
+
+
+def _f(x: float) -> float:
+    return float(np.float32(x))
+
+
+def _findings(fs) -> list[dict]:
+    return [f.to_dict() for f in fs]
+
+
+def mad_info(mad: mad_fmt.MadFile) -> dict:
+    anims = []
+    for i, a in enumerate(mad.animations):
+        anims.append(
+            {
+                "index": i,
+                "name": a.name,
+                "start": _f(a.start),
+                "end": _f(a.end),
+                "duration": _f(a.end - a.start),
+                "loop": a.loop,
+                "tracks": [t.name for t in mad.tracks if t.animation_bits >> i & 1],
+            }
+        )
+    tracks = []
+    for i, t in enumerate(mad.tracks):
+        tracks.append(
+            {
+                "index": i,
+                "name": t.name,
+                "keys": int(len(t.times)),
+                "real_keys": max(int(len(t.times)) - 2, 0),
+                "animations": [a.name for j, a in enumerate(mad.animations) if t.animation_bits >> j & 1],
+            }
+        )
+    return {
+        "kind": "mad",
+        "file": mad.path,
+        "fps": _f(mad.fps),
+        "length": _f(mad.length),
+        "animations": anims,
+        "tracks": tracks,
+        "findings": _findings(getattr(mad, "findings", [])),
+    }
+
+
+def geo_info(geo: geo_fmt.GeoFile) -> dict:
+    order = geo.preorder()
+    depth = {}
+    objs = []
+    for gi in order:
+        o = geo.objects[gi]
+        depth[gi] = depth.get(o.parent, -1) + 1 if o.parent >= 0 else 0
+        objs.append(
+            {
+                "index": gi,
+                "name": o.name,
+                "parent": geo.objects[o.parent].name if o.parent >= 0 else None,
+                "depth": depth[gi],
+                "vertices": int(len(o.vertices)),
+                "triangles": int(len(o.polygons)),
+                "translation": [_f(v) for v in np.asarray(o.local_matrix)[:3, 3]],
+            }
+        )
+    mats = [
+        {
+            "index": i,
+            "name": m.name,
+            "texture": m.texture,
+            "diffuse": list(m.diffuse),
+            "flags": m.flags,
+        }
+        for i, m in enumerate(geo.materials)
+    ]
+    return {
+        "kind": "geo",
+        "file": geo.path,
+        "identifier": geo.identifier,
+        "name": geo.name,
+        "objects": objs,
+        "materials": mats,
+        "textures": sorted({m.texture for m in geo.materials if m.texture}),
+        "triangles": int(sum(len(o.polygons) for o in geo.objects)),
+        "findings": _findings(getattr(geo, "findings", [])),
+    }
+
+
+def lif_info(lif: lif_fmt.LifFile) -> dict:
+    return {
+        "kind": "lif",
+        "file": lif.path,
+        "width": lif.width,
+        "height": lif.height,
+        "flags": lif.flags,
+        "format": "rgba" if lif.flags & 0x08 else "paletted",
+        "team_base": bool(lif.flags & 0x10),
+        "team_stripe": bool(lif.flags & 0x20),
+        "findings": _findings(getattr(lif, "findings", [])),
+    }
+
+
+def lod_info(lod: lod_fmt.LodFile) -> dict:
+    return {
+        "kind": "lod",
+        "file": lod.path,
+        "levels": [{"index": lv.index, "type": lv.type, "mesh": lv.mesh_file} for lv in lod.levels],
+        "base_scalar": lod.base_scalar,
+        "stripe_scalar": lod.stripe_scalar,
+        "findings": _findings(lod.findings),
+    }
+
+
+def shp_info(shp: shp_fmt.ShpFile) -> dict:
+    si = shp.start_info
+    return {
+        "kind": "shp",
+        "file": shp.path,
+        "lod_file": shp.lod_file,
+        "bind_animations": shp.bind_animations,
+        "start_info": None
+        if si is None
+        else {"placed": si.placed, "placed_name": si.placed_name, "built": si.built, "built_name": si.built_name},
+        "animations": {
+            kind: {
+                "key": g.key,
+                "line": g.line,
+                "groups": g.groups,
+                "effective": g.effective,
+            }
+            for kind, g in shp.anims.items()
+        },
+        "gun_threshold": shp.gun_threshold,
+        "wing_threshold": shp.wing_threshold,
+        "findings": _findings(shp.findings),
+    }
+
+
+READERS = {
+    ".mad": (mad_fmt.read, mad_info),
+    ".geo": (geo_fmt.read, geo_info),
+    ".peo": (geo_fmt.read, geo_info),
+    ".lif": (lif_fmt.read, lif_info),
+    ".lod": (lod_fmt.read, lod_info),
+    ".shp": (shp_fmt.read, shp_info),
+}
+
+
+def info(arg: str, data=None) -> dict:
+    search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
+    ext = PurePosixPath(rel.replace("\\", "/")).suffix.lower()
+    if ext not in READERS:
+        raise MadviewError(f"{arg}: madview info reads .shp .lod .mad .geo .peo .lif (got {ext or 'no extension'!r})")
+    res = search.require(rel, "file")
+    reader, summarise = READERS[ext]
+    d = summarise(reader(res))
+    d["file"] = res.display
+    return d
+
+
+def format_text(d: dict) -> str:
+    out = [f"{d['file']}  ({d['kind']})"]
+    k = d["kind"]
+    if k == "mad":
+        out.append(f"  {len(d['animations'])} animations, {len(d['tracks'])} tracks, {d['fps']:g} fps")
+        out.append("  animations:")
+        for a in d["animations"]:
+            out.append(
+                f"    [{a['index']}] {a['name']:<24} {a['start']:8.4f} .. {a['end']:8.4f}  "
+                f"({a['duration']:.4f} s){'  loop' if a['loop'] else ''}  tracks: {', '.join(a['tracks']) or '-'}"
+            )
+        out.append("  tracks:")
+        for t in d["tracks"]:
+            out.append(f"    [{t['index']}] {t['name']:<24} {t['keys']:5d} keys  in: {', '.join(t['animations']) or '-'}")
+    elif k == "geo":
+        out.append(f"  {d['identifier']}  {len(d['objects'])} objects, {d['triangles']} triangles")
+        for o in d["objects"]:
+            out.append(f"    {'  ' * o['depth']}{o['name']}  ({o['vertices']} verts, {o['triangles']} tris)")
+        out.append(f"  {len(d['materials'])} materials:")
+        for m in d["materials"]:
+            out.append(f"    [{m['index']}] {m['name'] or '-'}  texture {m['texture'] or '-'}  flags {m['flags']:#x}")
+    elif k == "lif":
+        out.append(
+            f"  {d['width']}x{d['height']} {d['format']}  team base {'yes' if d['team_base'] else 'no'}, "
+            f"stripe {'yes' if d['team_stripe'] else 'no'}"
+        )
+    elif k == "lod":
+        for lv in d["levels"]:
+            out.append(f"  level {lv['index']}: {lv['type']}  {lv['mesh'] or ''}")
+        out.append(f"  baseScalar {d['base_scalar']:g}  stripeScalar {d['stripe_scalar']:g}")
+    elif k == "shp":
+        out.append(f"  LODFile {d['lod_file']}  BindAnimations {'yes' if d['bind_animations'] else 'no'}")
+        si = d["start_info"]
+        if si:
+            out.append(
+                f"  MadStartInfo placed={int(si['placed'])} {si['placed_name']}  built={int(si['built'])} {si['built_name']}"
+            )
+        for kind, g in d["animations"].items():
+            out.append(f"  {g['key']} (line {g['line']}): {g['effective']}")
+        out.append(f"  gun threshold {d['gun_threshold']:g}  wing threshold {d['wing_threshold']:g}")
+    fs = d.get("findings") or []
+    if fs:
+        out.append(f"  findings ({len(fs)}):")
+        for f in fs:
+            loc = f" line {f['line']}" if f.get("line") else ""
+            out.append(f"    {f['severity']} {f['code']}{loc}: {f['message']}")
+    return "\n".join(out)

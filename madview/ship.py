@@ -1,0 +1,288 @@
+"""A ship as madview shows it: mesh hierarchy, textures, animations bound to objects.
+
+``load_ship(arg)`` takes a ``.shp`` (the normal case), a bare ``.geo``/``.peo``
+(no animation) or a bare ``.mad`` (no mesh: each track becomes a marker
+object). ``arg`` may also be ``ARCHIVE.big:PATH``; ``data`` adds sources to
+search (folders or archives, first wins). Every file is found through one
+:class:`madview.datasource.SearchPath`, case-insensitively, with either slash.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import PurePosixPath
+
+import numpy as np
+
+from madview import datasource
+from madview.errors import MadviewError, MissingFileError
+from madview.findings import ERROR, INFO, WARNING, Finding
+from madview.formats import geo as geo_fmt
+from madview.formats import lif as lif_fmt
+from madview.formats import lod as lod_fmt
+from madview.formats import mad as mad_fmt
+from madview.formats import shp as shp_fmt
+
+MESH_EXTS = (".geo", ".peo")
+
+
+@dataclass
+class Ship:
+    name: str
+    shp: shp_fmt.ShpFile | None = None
+    lod: lod_fmt.LodFile | None = None
+    geo: geo_fmt.GeoFile | None = None  # the level of detail shown
+    lods: list[geo_fmt.GeoFile] = field(default_factory=list)
+    lod_index: int = 0
+    mad: mad_fmt.MadFile | None = None
+    textures: dict[str, lif_fmt.LifFile | None] = field(default_factory=dict)
+    texture_files: dict[str, str] = field(default_factory=dict)  # texture name -> display path / looked-for
+    files: dict[str, str] = field(default_factory=dict)  # role -> display path
+    watch: list = field(default_factory=list)  # loose Paths to watch for hot reload
+    objects: list[str] = field(default_factory=list)  # preorder
+    parents: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    rest: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4), np.float32))
+    geo_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # preorder -> geo object index
+    track_object: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    markers_only: bool = False  # a bare .mad: objects are track markers
+    findings: list[Finding] = field(default_factory=list)
+    source: str = ""  # what the user asked for
+
+    @property
+    def base_scalar(self) -> float:
+        return self.lod.base_scalar if self.lod else 1.0
+
+    @property
+    def stripe_scalar(self) -> float:
+        return self.lod.stripe_scalar if self.lod else 1.0
+
+    def object_index(self, name: str) -> int:
+        try:
+            return self.objects.index(name)
+        except ValueError:
+            raise MadviewError(f"{self.name}: no object named {name!r}") from None
+
+
+def _join(base: str, rel: str) -> str:
+    """Join a Windows-style relative path onto a data-relative folder (both slashes accepted)."""
+    rel = rel.replace("/", "\\").strip("\\")
+    base = base.replace("/", "\\").strip("\\")
+    return f"{base}\\{rel}" if base else rel
+
+
+def _dirname(rel: str) -> str:
+    rel = rel.replace("/", "\\")
+    return rel.rsplit("\\", 1)[0] if "\\" in rel else ""
+
+
+def _describe(search) -> str:
+    d = getattr(search, "describe", None)
+    return d() if callable(d) else str(search)
+
+
+def _hierarchy(geo: geo_fmt.GeoFile) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    order = geo.preorder()
+    pos = {g: i for i, g in enumerate(order)}
+    names = [geo.objects[g].name for g in order]
+    parents = np.array([pos.get(geo.objects[g].parent, -1) if geo.objects[g].parent >= 0 else -1 for g in order], np.int64)
+    rest = (
+        np.stack([np.asarray(geo.objects[g].local_matrix, np.float32) for g in order])
+        if order
+        else np.zeros((0, 4, 4), np.float32)
+    )
+    return names, parents, rest, np.array(order, np.int64)
+
+
+def _bind(ship: Ship) -> None:
+    """Bind tracks to objects by exact, case-sensitive name; report both ways."""
+    mad = ship.mad
+    if mad is None:
+        ship.track_object = np.zeros(0, np.int64)
+        return
+    index = {}
+    for i, n in enumerate(ship.objects):
+        index.setdefault(n, i)
+    binding = np.array([index.get(t.name, -1) for t in mad.tracks], np.int64)
+    ship.track_object = binding
+    if ship.markers_only:
+        return
+    lower = {n.lower(): n for n in ship.objects}
+    for ti, t in enumerate(mad.tracks):
+        if binding[ti] >= 0:
+            continue
+        hint = ""
+        if t.name.lower() in lower:
+            hint = f" (the mesh has {lower[t.name.lower()]!r}: names are case-sensitive)"
+        used = [a.name for i, a in enumerate(mad.animations) if t.animation_bits >> i & 1]
+        ship.findings.append(
+            Finding(
+                "TRACK_UNBOUND",
+                WARNING if used else INFO,
+                f"track {ti} {t.name!r} binds to no mesh object{hint}; it moves nothing in "
+                f"{', '.join(used) or 'any animation'}",
+                file=ship.files.get("mad"),
+                objects=[t.name],
+            )
+        )
+    bound = set(binding[binding >= 0].tolist())
+    never = [n for i, n in enumerate(ship.objects) if i not in bound]
+    if never and mad.tracks:
+        ship.findings.append(
+            Finding(
+                "OBJECT_NOT_ANIMATED",
+                INFO,
+                f"{len(never)} mesh object(s) no animation moves: {', '.join(never[:12])}"
+                + (" ..." if len(never) > 12 else ""),
+                file=ship.files.get("geo"),
+                objects=never,
+            )
+        )
+
+
+def _load_textures(ship: Ship, search: datasource.SearchPath, mesh_rel: str, geo: geo_fmt.GeoFile) -> None:
+    mesh_dir = _dirname(mesh_rel)
+    for m in geo.materials:
+        if not m.texture or m.texture in ship.textures:
+            continue
+        rel = _join(mesh_dir, m.texture.upper() + ".lif")
+        res = search.find(rel)
+        if res is None:
+            ship.textures[m.texture] = None
+            ship.texture_files[m.texture] = rel
+            ship.findings.append(
+                Finding(
+                    "TEXTURE_MISSING",
+                    WARNING,
+                    f"texture {m.texture!r} not found: looked for {rel} in {_describe(search)}; "
+                    "drawn with the material colour",
+                    file=ship.files.get("geo"),
+                )
+            )
+            continue
+        ship.textures[m.texture] = lif_fmt.read(res)
+        ship.texture_files[m.texture] = res.display
+        if res.loose_path is not None:
+            ship.watch.append(res.loose_path)
+
+
+def _use_geo(ship: Ship, geo: geo_fmt.GeoFile) -> None:
+    ship.geo = geo
+    ship.objects, ship.parents, ship.rest, ship.geo_index = _hierarchy(geo)
+
+
+def _markers_from_mad(ship: Ship) -> None:
+    names = [t.name for t in ship.mad.tracks] if ship.mad else []
+    ship.objects = names
+    ship.parents = np.full(len(names), -1, np.int64)
+    ship.rest = np.tile(np.eye(4, dtype=np.float32), (len(names), 1, 1))
+    ship.geo_index = np.full(len(names), -1, np.int64)
+    ship.markers_only = True
+
+
+def _note(ship: Ship, role: str, res) -> None:
+    ship.files[role] = res.display
+    if res.loose_path is not None:
+        ship.watch.append(res.loose_path)
+
+
+def load_ship(arg, data=None, lod: int = 0) -> Ship:
+    """Load a ship from a ``.shp``, ``.geo``/``.peo`` or ``.mad`` (path or ``ARCHIVE.big:PATH``)."""
+    search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
+    ext = PurePosixPath(rel.replace("\\", "/")).suffix.lower()
+    stem = PurePosixPath(rel.replace("\\", "/")).stem
+    ship = Ship(name=stem, source=str(arg))
+    if ext == ".shp":
+        _load_from_shp(ship, search, rel, lod)
+    elif ext in MESH_EXTS:
+        res = search.require(rel, "mesh")
+        _note(ship, "geo", res)
+        geo = geo_fmt.read(res)
+        ship.lods = [geo]
+        _use_geo(ship, geo)
+        ship.findings.extend(getattr(geo, "findings", []))
+        _load_textures(ship, search, rel, geo)
+    elif ext == ".mad":
+        res = search.require(rel, "animation")
+        _note(ship, "mad", res)
+        ship.mad = mad_fmt.read(res)
+        ship.findings.extend(getattr(ship.mad, "findings", []))
+        _markers_from_mad(ship)
+    else:
+        raise MadviewError(f"{arg}: expected a .shp, .geo, .peo or .mad file (got {ext or 'no extension'!r})")
+    _bind(ship)
+    return ship
+
+
+def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
+    race = _dirname(rel)
+    res = search.require(rel, "ship script")
+    _note(ship, "shp", res)
+    shp = shp_fmt.read(res)
+    ship.shp = shp
+    ship.findings.extend(shp.findings)
+    if shp.lod_file:
+        lod_rel = _join(race, shp.lod_file)
+        lres = search.require(lod_rel, f"LOD file named by LODFile (line {shp.script.get('LODFile').line})")
+        _note(ship, "lod", lres)
+        ship.lod = lod_fmt.read(lres)
+        ship.findings.extend(ship.lod.findings)
+        for level in ship.lod.levels:
+            if not level.mesh_file:
+                continue
+            mesh_rel = _join(race, level.mesh_file)
+            mres = search.find(mesh_rel)
+            if mres is None:
+                if level.index == lod or not ship.lods:
+                    raise MissingFileError(
+                        f"{ship.files['lod']}: pMeshFile{level.index} {level.mesh_file!r}: "
+                        f"mesh not found (looked for {mesh_rel} in {_describe(search)})"
+                    )
+                ship.findings.append(
+                    Finding(
+                        "MESH_MISSING",
+                        ERROR,
+                        f"pMeshFile{level.index} {level.mesh_file!r} not found (looked for {mesh_rel})",
+                        file=ship.files["lod"],
+                    )
+                )
+                continue
+            role = "geo" if not ship.lods else f"geo{level.index}"
+            _note(ship, role, mres)
+            g = geo_fmt.read(mres)
+            ship.lods.append(g)
+            ship.findings.extend(getattr(g, "findings", []))
+            _load_textures(ship, search, mesh_rel, g)
+    if ship.lods:
+        ship.lod_index = min(max(lod, 0), len(ship.lods) - 1)
+        _use_geo(ship, ship.lods[ship.lod_index])
+    mad_rel = _join(race, ship.name + ".mad")
+    mres = search.find(mad_rel)
+    if mres is not None:
+        _note(ship, "mad", mres)
+        ship.mad = mad_fmt.read(mres)
+        ship.findings.extend(getattr(ship.mad, "findings", []))
+        if not shp.bind_animations:
+            ship.findings.append(
+                Finding(
+                    "MAD_NOT_BOUND",
+                    WARNING,
+                    f"{mres.display} exists but {ship.files['shp']} has no BindAnimations line: "
+                    "the game will not load it (add 'BindAnimations TRUE')",
+                    file=ship.files["shp"],
+                )
+            )
+    elif shp.bind_animations:
+        ship.findings.append(
+            Finding(
+                "MAD_MISSING",
+                ERROR,
+                f"BindAnimations is set but {mad_rel} was not found in {_describe(search)}",
+                file=ship.files["shp"],
+                line=shp.script.get("BindAnimations").line,
+            )
+        )
+    if ship.geo is None:
+        if ship.mad is not None:
+            _markers_from_mad(ship)
+        else:
+            raise MissingFileError(f"{ship.files['shp']}: no mesh to show (no LODFile with a Mesh level)")
