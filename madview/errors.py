@@ -31,9 +31,13 @@ class FormatError(MadviewError):
     ``field``  the field being read, e.g. ``"track 3 'LWing' times offset"``
     ``message`` what was wrong / expected
     ``line``   1-based line number (text files), or None
+    ``code``   optional stable finding code (``madview check`` reports it), e.g. ``MAD_KEY_ORDER``
     """
 
-    def __init__(self, path, offset: int | None, field: str, message: str, line: int | None = None):
+    def __init__(
+        self, path, offset: int | None, field: str, message: str, line: int | None = None, code: str | None = None
+    ):
+        self.code = code
         self.path = path
         self.offset = offset
         self.field = field
@@ -54,7 +58,7 @@ class FormatError(MadviewError):
 
     def with_path(self, path) -> FormatError:
         """The same error naming another path (a reader given bytes, re-raised by a loader)."""
-        return FormatError(path, self.offset, self.field, self.message, self.line)
+        return FormatError(path, self.offset, self.field, self.message, self.line, self.code)
 
 
 class MissingFileError(MadviewError):
