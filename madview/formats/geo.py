@@ -1,0 +1,819 @@
+"""Homeworld .GEO / .PEO meshes ("RMF97ba" / "RMF99ba", version 0x402): reader and writer.
+
+Facts from ``shared/spec/FORMATS.md`` (.GEO section); the contract is ``docs/INTERFACES.md``.
+
+Reading
+-------
+:func:`read` validates everything it follows and raises :class:`~madview.errors.FormatError`
+(file, offset, field, what was expected) for a file it cannot trust: short file, wrong
+identifier or version, negative counts or counts too big for the file (checked before any
+allocation), lists past the end of the file or overlapping the header, object names missing
+(``pName`` 0) or without a NUL, hierarchy links that are not the offset of an object record
+(``68 + 112*i``), a hierarchy in which an object is reached twice or that forms a cycle (through
+daughter/sister links or through mother links), and a non-finite ``localMatrix``.
+
+Damage the game's renderer survives (it skips degenerate data) becomes a
+:class:`~madview.findings.Finding` on :attr:`GeoFile.findings` instead: polygon vertex indices
+``>= nVertices``, normal indices out of range, material indices ``>= len(materials)``, non-finite
+vertex positions, objects the pre-order walk never reaches, ``pMother`` links that disagree with
+the daughter/sister tree.
+
+The vertex, normal and polygon arrays are ``np.frombuffer`` views of the file's bytes: no copy,
+and **read-only** (``arr.flags.writeable`` is False). Call ``.copy()`` before modifying one.
+Objects whose lists were shared in the file (instanced duplicates) get views of the same bytes.
+
+Writing: the canonical layout
+-----------------------------
+:func:`write` produces the exporter's order::
+
+    header (68) | objects (112 each) | materials (32 each) | all polygon lists | all vertex lists
+    | all normal lists | mesh name | object names | per material: name, then texture name
+
+* Lists are written object by object inside each section. An empty list is written with
+  offset 0. An object with ``shares = j`` (``j`` < its index, ``objects[j].shares == -1``, identical
+  arrays and ``n_face_normals``) writes no lists of its own and points at object ``j``'s.
+  :func:`read` sets ``shares`` to the first earlier object with the same three list offsets and
+  the same counts (only when at least one list is non-empty), so sharing survives a round trip.
+* Strings are NUL-terminated latin-1. Every object name and every material name is written
+  once per object/material (no de-duplication); a **texture name** is written only the first
+  time it occurs and later materials point at that first copy. The mesh name (header ``pName``;
+  ``None`` writes 0) comes first in the string area.
+* ``nameCRC`` of every object is recomputed (``zlib.crc32(name) & 0xFFFF``); :func:`read` keeps
+  the stored value in :attr:`GeoObject.name_crc`.
+* Header counts/sizes: ``n_local_materials`` / ``n_public_materials`` ``None`` write 0 and
+  ``len(materials)`` (the exporter's choice); ``oPublicMaterial == oLocalMaterial`` = the material
+  table. ``obsolete_size`` / ``local_size`` ``None`` write the file's total size. Values read from a
+  file are kept and written back as they were.
+
+Because :func:`read` records everything the writer encodes, ``write(read(b)) == b`` for every
+``b`` that :func:`write` made.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from madview.errors import FormatError
+from madview.findings import ERROR, WARNING, Finding
+from madview.formats._binary import BinReader, load_bytes
+
+__all__ = [
+    "GEO_IDENT",
+    "PEO_IDENT",
+    "GEO_VERSION",
+    "HEADER_SIZE",
+    "OBJECT_SIZE",
+    "MATERIAL_SIZE",
+    "VERTEX_DTYPE",
+    "NORMAL_DTYPE",
+    "POLYGON_DTYPE",
+    "GeoMaterial",
+    "GeoObject",
+    "GeoFile",
+    "read",
+    "write",
+    "name_crc",
+]
+
+GEO_IDENT = b"RMF97ba\0"
+PEO_IDENT = b"RMF99ba\0"
+IDENTIFIERS = ("RMF97ba", "RMF99ba")
+GEO_VERSION = 0x402
+HEADER_SIZE = 68
+OBJECT_SIZE = 112
+MATERIAL_SIZE = 32
+
+VERTEX_DTYPE = np.dtype([("pos", "<f4", (3,)), ("normal", "<i4")])  # 16 B
+NORMAL_DTYPE = np.dtype([("n", "<f4", (3,)), ("pad", "u1", (4,))])  # 16 B
+POLYGON_DTYPE = np.dtype(
+    [
+        ("face_normal", "<i4"),
+        ("v", "<u2", (3,)),
+        ("material", "<u2"),
+        ("uv", "<f4", (3, 2)),
+        ("flags", "<u2"),
+        ("reserved", "u1", (2,)),
+    ]
+)  # 40 B
+assert VERTEX_DTYPE.itemsize == 16 and NORMAL_DTYPE.itemsize == 16 and POLYGON_DTYPE.itemsize == 40
+
+# header: ident, version, pName, obsolete size, localSize, nPublic, nLocal, oPublic, oLocal, nObjects, reserved
+_HEADER = struct.Struct("<8sIIIIIIIII24s")
+# object record up to the matrix: pName, flags, iObject, nameCRC, nV, nFN, nVN, nP, pV, pN, pP, mother, daughter, sister
+_OBJECT = struct.Struct("<IBBHiiiiIIIIII")
+_MATRIX = struct.Struct("<16f")
+# material: pName, ambient, diffuse, specular, kAlpha, texture, flags, nFullAmbient, bTexturesRegistered, textureNameSave
+_MATERIAL = struct.Struct("<I4s4s4sfIHBBI")
+assert (
+    _HEADER.size == HEADER_SIZE
+    and _OBJECT.size + _MATRIX.size == OBJECT_SIZE
+    and _MATERIAL.size == MATERIAL_SIZE
+)
+
+_MATRICES_DTYPE = np.dtype(
+    {"names": ["m"], "formats": [("<f4", (16,))], "offsets": [48], "itemsize": OBJECT_SIZE}
+)
+
+
+def name_crc(name: str) -> int:
+    """The object name CRC: low 16 bits of zlib's CRC-32 over the latin-1 bytes, no NUL."""
+    return zlib.crc32(name.encode("latin-1")) & 0xFFFF
+
+
+def _arrays_equal(a, b) -> bool:
+    a = np.asarray(a)
+    b = np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@dataclass
+class GeoMaterial:
+    name: str | None
+    ambient: tuple[int, int, int, int]
+    diffuse: tuple[int, int, int, int]
+    specular: tuple[int, int, int, int]
+    k_alpha: float
+    texture: str | None
+    flags: int
+    n_full_ambient: int = 0
+    textures_registered: int = 0
+    texture_name_save: int = 0
+
+    @property
+    def smooth(self) -> bool:
+        return bool(self.flags & 2)
+
+    @property
+    def allow_flat(self) -> bool:
+        return bool(self.flags & 4)
+
+    @property
+    def two_sided(self) -> bool:
+        return bool(self.flags & 8)
+
+    @property
+    def base_team(self) -> bool:
+        return bool(self.flags & 16)
+
+    @property
+    def stripe_team(self) -> bool:
+        return bool(self.flags & 32)
+
+    @property
+    def self_illum(self) -> bool:
+        return bool(self.flags & 64)
+
+
+@dataclass(eq=False)
+class GeoObject:
+    """One polygon object.
+
+    ``normals`` holds the ``n_face_normals`` face normals, then the vertex normals.
+    ``local_matrix`` is float32 (4, 4), math convention (``M[:3, 3]`` = translation); the file
+    stores it column-major, ``M = f32[16].reshape(4, 4).T``.
+    ``parent`` / ``child`` / ``sibling`` are object indices (-1 = none) from pMother / pDaughter /
+    pSister. ``shares`` = index of an earlier object whose lists this one reuses (-1 = own lists).
+
+    Equality compares the content (name, arrays byte for byte, matrix, links, flags, i_object),
+    not ``name_crc`` (recomputed by the writer) nor ``shares`` (a layout choice).
+    """
+
+    name: str
+    vertices: np.ndarray
+    normals: np.ndarray
+    n_face_normals: int
+    polygons: np.ndarray
+    local_matrix: np.ndarray
+    parent: int = -1
+    child: int = -1
+    sibling: int = -1
+    flags: int = 0
+    i_object: int = 0
+    name_crc: int = 0
+    shares: int = -1
+
+    def __post_init__(self):
+        # no copies for arrays already of the right dtype (views of a file stay views)
+        self.vertices = np.asarray(self.vertices, VERTEX_DTYPE)
+        self.normals = np.asarray(self.normals, NORMAL_DTYPE)
+        self.polygons = np.asarray(self.polygons, POLYGON_DTYPE)
+        self.local_matrix = np.asarray(self.local_matrix, np.float32).reshape(4, 4)
+
+    @property
+    def n_vertex_normals(self) -> int:
+        return len(self.normals) - self.n_face_normals
+
+    @property
+    def face_normals(self) -> np.ndarray:
+        return self.normals[: self.n_face_normals]
+
+    @property
+    def vertex_normals(self) -> np.ndarray:
+        return self.normals[self.n_face_normals :]
+
+    def __eq__(self, other):
+        if not isinstance(other, GeoObject):
+            return NotImplemented
+        return (
+            self.name == other.name
+            and self.n_face_normals == other.n_face_normals
+            and (self.parent, self.child, self.sibling) == (other.parent, other.child, other.sibling)
+            and (self.flags, self.i_object) == (other.flags, other.i_object)
+            and _arrays_equal(self.local_matrix, other.local_matrix)
+            and _arrays_equal(self.vertices, other.vertices)
+            and _arrays_equal(self.normals, other.normals)
+            and _arrays_equal(self.polygons, other.polygons)
+        )
+
+    __hash__ = None
+
+
+@dataclass
+class GeoFile:
+    """A mesh. ``None`` for the material counts / sizes means "computed by :func:`write`";
+    :func:`read` fills in what the file holds. ``path`` and ``findings`` are not compared."""
+
+    objects: list[GeoObject]
+    materials: list[GeoMaterial]
+    identifier: str = "RMF97ba"
+    version: int = GEO_VERSION
+    name: str | None = None
+    n_public_materials: int | None = None
+    n_local_materials: int | None = None
+    obsolete_size: int | None = None
+    local_size: int | None = None
+    reserved: bytes = b"\0" * 24
+    path: str | None = field(default=None, compare=False)
+    findings: list[Finding] = field(default_factory=list, compare=False)
+
+    def preorder(self) -> list[int]:
+        """Draw order: object 0, its daughters (recursively), then its sisters; roots are object 0
+        and its sister chain. Raises ValueError for a hand-built hierarchy that loops or links out
+        of range (:func:`read` never returns one)."""
+        n = len(self.objects)
+        out: list[int] = []
+        if n == 0:
+            return out
+        seen = bytearray(n)
+        stack = [0]
+        while stack:
+            i = stack.pop()
+            if not 0 <= i < n:
+                raise ValueError(f"object link {i} is out of range 0..{n - 1}")
+            if seen[i]:
+                raise ValueError(f"object {i} is reached twice: the hierarchy loops")
+            seen[i] = 1
+            out.append(i)
+            o = self.objects[i]
+            if o.sibling >= 0:
+                stack.append(o.sibling)
+            if o.child >= 0:
+                stack.append(o.child)
+        return out
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+def _string(r: BinReader, offset: int, field_name: str) -> str:
+    return r.cstring(offset, field_name, start=HEADER_SIZE)
+
+
+def _list(r: BinReader, offset: int, count: int, dtype: np.dtype, field_name: str) -> np.ndarray:
+    if count == 0:
+        return np.frombuffer(b"", dtype=dtype)
+    if offset < HEADER_SIZE:
+        raise r.error(offset, field_name, f"offset {offset:#x} overlaps the {HEADER_SIZE}-byte header")
+    return r.array(offset, dtype, count, field_name)
+
+
+def _link(r: BinReader, value: int, n_objects: int, at: int, field_name: str) -> int:
+    if value == 0:
+        return -1
+    i, rem = divmod(value - HEADER_SIZE, OBJECT_SIZE)
+    if value < HEADER_SIZE or rem or i >= n_objects:
+        raise FormatError(
+            r.path,
+            at,
+            field_name,
+            f"is {value:#x}, expected 0 or the offset of an object record "
+            f"({HEADER_SIZE} + {OBJECT_SIZE}*i, i < {n_objects})",
+            code="GEO_BAD_LINK",
+        )
+    return i
+
+
+def read(source) -> GeoFile:
+    """Read a .geo / .peo from a path, bytes, or a resource with ``read_bytes()`` / ``display``."""
+    data, path = load_bytes(source, "GEO")
+    if not isinstance(data, bytes):
+        data = bytes(data)
+    try:
+        return _read(data, path)
+    except FormatError:
+        raise
+    except (
+        Exception
+    ) as e:  # a bug; still, a reader lets only FormatError escape (the fuzz tests look for this code)
+        raise FormatError(
+            path, None, "", f"cannot be read as a GEO mesh ({type(e).__name__}: {e})", code="GEO_INTERNAL"
+        ) from e
+
+
+def _read(data: bytes, path: str | None) -> GeoFile:
+    r = BinReader(data, path)
+    size = len(data)
+    if size < HEADER_SIZE:
+        raise r.error(0, "header", f"needs {HEADER_SIZE} bytes, the file has {size}")
+    (
+        ident,
+        version,
+        p_name,
+        obsolete,
+        local_size,
+        n_public,
+        n_local,
+        o_public,
+        o_local,
+        n_objects,
+        reserved,
+    ) = _HEADER.unpack_from(data, 0)
+    if ident not in (GEO_IDENT, PEO_IDENT):
+        raise r.error(0, "identifier", f"is {ident!r}, expected {GEO_IDENT!r} (.geo) or {PEO_IDENT!r} (.peo)")
+    if version != GEO_VERSION:
+        raise r.error(8, "version", f"is {version:#x}, expected {GEO_VERSION:#x}")
+    if HEADER_SIZE + OBJECT_SIZE * n_objects > size:
+        raise r.error(
+            40,
+            "nPolygonObjects",
+            f"is {n_objects}: {n_objects} x {OBJECT_SIZE}-byte records after the header cannot fit "
+            f"in the file ({size} bytes)",
+        )
+    mesh_name = None if p_name == 0 else _string(r, p_name, "mesh name (header pName)")
+
+    # ---- materials
+    n_mat = n_public + n_local
+    if n_mat * MATERIAL_SIZE > size:
+        raise r.error(
+            24,
+            "nPublicMaterials + nLocalMaterials",
+            f"is {n_mat}: that many {MATERIAL_SIZE}-byte materials cannot fit in the file ({size} bytes)",
+        )
+    materials: list[GeoMaterial] = []
+    if n_mat:
+        if o_local < HEADER_SIZE:
+            raise r.error(36, "oLocalMaterial", f"is {o_local:#x}: it overlaps the {HEADER_SIZE}-byte header")
+        r.require(
+            o_local,
+            n_mat * MATERIAL_SIZE,
+            f"material list ({n_mat} x {MATERIAL_SIZE} bytes at oLocalMaterial)",
+        )
+        for k, rec in enumerate(_MATERIAL.iter_unpack(data[o_local : o_local + n_mat * MATERIAL_SIZE])):
+            mp_name, amb, dif, spe, k_alpha, tex, mflags, n_full, registered, save = rec
+            at = o_local + k * MATERIAL_SIZE
+            materials.append(
+                GeoMaterial(
+                    name=None if mp_name == 0 else _string(r, mp_name, f"material {k} name"),
+                    ambient=tuple(amb),
+                    diffuse=tuple(dif),
+                    specular=tuple(spe),
+                    k_alpha=k_alpha,
+                    texture=None
+                    if tex == 0
+                    else _string(r, tex, f"material {k} texture name (at {at + 20:#x})"),
+                    flags=mflags,
+                    n_full_ambient=n_full,
+                    textures_registered=registered,
+                    texture_name_save=save,
+                )
+            )
+
+    # ---- object records
+    findings: list[Finding] = []
+    matrices = np.frombuffer(data, _MATRICES_DTYPE, count=n_objects, offset=HEADER_SIZE)["m"]
+    if n_objects and not np.isfinite(matrices).all():
+        bad = int(np.flatnonzero(~np.isfinite(matrices).all(axis=1))[0])
+        raise FormatError(
+            path,
+            HEADER_SIZE + OBJECT_SIZE * bad + 48,
+            f"object {bad} localMatrix",
+            "holds a non-finite number, expected 16 finite floats",
+            code="GEO_BAD_MATRIX",
+        )
+    objects: list[GeoObject] = []
+    recs = [_OBJECT.unpack_from(data, HEADER_SIZE + OBJECT_SIZE * i) for i in range(n_objects)]
+    first_with: dict[tuple, int] = {}
+    for i, rec in enumerate(recs):
+        (op_name, oflags, i_object, crc, nv, nfn, nvn, npoly, pv, pn, pp, mother, daughter, sister) = rec
+        at = HEADER_SIZE + OBJECT_SIZE * i
+        if op_name == 0:
+            raise r.error(at, f"object {i} pName", "is 0, expected the offset of the object's name")
+        name = _string(r, op_name, f"object {i} name")
+        label = f"object {i} {name!r}"
+        for value, off, what, item in (
+            (nv, 8, "nVertices", 16),
+            (nfn, 12, "nFaceNormals", 16),
+            (nvn, 16, "nVertexNormals", 16),
+            (npoly, 20, "nPolygons", 40),
+        ):
+            if value < 0:
+                raise r.error(at + off, f"{label} {what}", f"is {value}, expected a count >= 0")
+            if value * item > size:
+                raise r.error(
+                    at + off,
+                    f"{label} {what}",
+                    f"is {value}: {value} x {item} bytes cannot fit in the file ({size} bytes)",
+                )
+        parent = _link(r, mother, n_objects, at + 36, f"{label} pMother")
+        child = _link(r, daughter, n_objects, at + 40, f"{label} pDaughter")
+        sibling = _link(r, sister, n_objects, at + 44, f"{label} pSister")
+
+        key = (nv, nfn, nvn, npoly, pv if nv else 0, pn if nfn + nvn else 0, pp if npoly else 0)
+        shares = -1
+        if nv or nfn or nvn or npoly:
+            shares = first_with.setdefault(key, i)
+            if shares == i:
+                shares = -1
+        if shares >= 0:
+            src = objects[shares]
+            verts, norms, polys = src.vertices, src.normals, src.polygons
+        else:
+            verts = _list(r, pv, nv, VERTEX_DTYPE, f"{label} vertex list (pVertexList, {nv} x 16 bytes)")
+            norms = _list(
+                r, pn, nfn + nvn, NORMAL_DTYPE, f"{label} normal list (pNormalList, {nfn}+{nvn} x 16 bytes)"
+            )
+            polys = _list(
+                r, pp, npoly, POLYGON_DTYPE, f"{label} polygon list (pPolygonList, {npoly} x 40 bytes)"
+            )
+            _check_lists(findings, path, name, i, verts, norms, polys, len(materials), pv, pp)
+        objects.append(
+            GeoObject(
+                name=name,
+                vertices=verts,
+                normals=norms,
+                n_face_normals=nfn,
+                polygons=polys,
+                local_matrix=np.ascontiguousarray(matrices[i].reshape(4, 4).T),
+                parent=parent,
+                child=child,
+                sibling=sibling,
+                flags=oflags,
+                i_object=i_object,
+                name_crc=crc,
+                shares=shares,
+            )
+        )
+
+    _check_hierarchy(objects, path, findings)
+    return GeoFile(
+        objects=objects,
+        materials=materials,
+        identifier=ident[:7].decode("latin-1"),
+        version=version,
+        name=mesh_name,
+        n_public_materials=n_public,
+        n_local_materials=n_local,
+        obsolete_size=obsolete,
+        local_size=local_size,
+        reserved=reserved,
+        path=path,
+        findings=findings,
+    )
+
+
+def _check_lists(findings, path, name, i, verts, norms, polys, n_materials, pv, pp) -> None:
+    """Vectorised range checks; each problem becomes one Finding (no errors: the game skips them)."""
+    nv, nn = len(verts), len(norms)
+    label = f"object {i} {name!r}"
+    if len(polys):
+        v = polys["v"]
+        if int(v.max()) >= nv:
+            bad = np.flatnonzero((v >= nv).any(axis=1))
+            findings.append(
+                Finding(
+                    "GEO_VERTEX_INDEX",
+                    ERROR,
+                    f"{label}: {len(bad)} polygon(s) use vertex indices >= nVertices ({nv}), "
+                    f"first polygon {int(bad[0])}; the renderer skips them",
+                    file=path,
+                    offset=pp + 40 * int(bad[0]),
+                    objects=[name],
+                )
+            )
+        m = polys["material"]
+        if int(m.max()) >= n_materials:
+            bad = np.flatnonzero(m >= n_materials)
+            findings.append(
+                Finding(
+                    "GEO_MATERIAL_INDEX",
+                    ERROR,
+                    f"{label}: {len(bad)} polygon(s) use material indices >= the {n_materials} material(s), "
+                    f"first polygon {int(bad[0])}",
+                    file=path,
+                    offset=pp + 40 * int(bad[0]),
+                    objects=[name],
+                )
+            )
+        fn = polys["face_normal"]
+        if int(fn.min()) < -1 or int(fn.max()) >= nn:
+            bad = np.flatnonzero((fn < -1) | (fn >= nn))
+            findings.append(
+                Finding(
+                    "GEO_NORMAL_INDEX",
+                    WARNING,
+                    f"{label}: {len(bad)} polygon(s) have a face normal index outside -1..{nn - 1}, "
+                    f"first polygon {int(bad[0])}",
+                    file=path,
+                    offset=pp + 40 * int(bad[0]),
+                    objects=[name],
+                )
+            )
+    if nv:
+        vn = verts["normal"]
+        if int(vn.min()) < -1 or int(vn.max()) >= nn:
+            bad = np.flatnonzero((vn < -1) | (vn >= nn))
+            findings.append(
+                Finding(
+                    "GEO_NORMAL_INDEX",
+                    WARNING,
+                    f"{label}: {len(bad)} vertex(es) have a vertex normal index outside -1..{nn - 1}, "
+                    f"first vertex {int(bad[0])}",
+                    file=path,
+                    offset=pv + 16 * int(bad[0]) + 12,
+                    objects=[name],
+                )
+            )
+        pos = verts["pos"]
+        lo, hi = pos.min(), pos.max()
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            bad = np.flatnonzero(~np.isfinite(pos).all(axis=1))
+            findings.append(
+                Finding(
+                    "GEO_NONFINITE_VERTEX",
+                    WARNING,
+                    f"{label}: {len(bad)} vertex(es) have a NaN or infinite position, first vertex {int(bad[0])}",
+                    file=path,
+                    offset=pv + 16 * int(bad[0]),
+                    objects=[name],
+                )
+            )
+
+
+def _check_hierarchy(objects: list[GeoObject], path, findings: list[Finding]) -> None:
+    n = len(objects)
+    if n == 0:
+        return
+
+    def err(i: int, field_name: str, msg: str) -> FormatError:
+        return FormatError(
+            path,
+            HEADER_SIZE + OBJECT_SIZE * i + {"pMother": 36, "pDaughter": 40, "pSister": 44}[field_name],
+            f"object {i} {objects[i].name!r} {field_name}",
+            msg,
+            code="GEO_HIERARCHY",
+        )
+
+    # every object is the daughter or sister of at most one object
+    reached_from = [-1] * n
+    tree_parent = [-1] * n
+    for i, o in enumerate(objects):
+        for j, fname in ((o.child, "pDaughter"), (o.sibling, "pSister")):
+            if j < 0:
+                continue
+            if j == i:
+                raise err(i, fname, "points at the object itself: the hierarchy forms a cycle")
+            if reached_from[j] >= 0:
+                raise err(
+                    i,
+                    fname,
+                    f"points at object {j}, already linked from object {reached_from[j]}: "
+                    "the hierarchy would visit it twice",
+                )
+            reached_from[j] = i
+    # objects no link points at start chains; whatever they cannot reach lies on a cycle
+    seen = bytearray(n)
+    for root in range(n):
+        if reached_from[root] >= 0:
+            continue
+        stack = [(root, -1)]
+        while stack:
+            i, par = stack.pop()
+            seen[i] = 1
+            tree_parent[i] = par
+            o = objects[i]
+            if o.sibling >= 0:
+                stack.append((o.sibling, par))
+            if o.child >= 0:
+                stack.append((o.child, i))
+    if not all(seen):
+        i = seen.index(0)
+        fname = "pDaughter" if objects[reached_from[i]].child == i else "pSister"
+        raise err(reached_from[i], fname, f"leads back to object {i}: the hierarchy forms a cycle")
+    # mother links must not loop either (world matrices follow them)
+    state = bytearray(n)  # 0 new, 1 on the current chain, 2 done
+    for start in range(n):
+        chain = []
+        i = start
+        while i >= 0 and state[i] == 0:
+            state[i] = 1
+            chain.append(i)
+            i = objects[i].parent
+        if i >= 0 and state[i] == 1:
+            raise err(i, "pMother", "leads back to the object: the mother links form a cycle")
+        for k in chain:
+            state[k] = 2
+    bad = [i for i in range(n) if objects[i].parent != tree_parent[i]]
+    if bad:
+        i = bad[0]
+        findings.append(
+            Finding(
+                "GEO_MOTHER_MISMATCH",
+                WARNING,
+                f"{len(bad)} object(s) have a pMother that disagrees with the daughter/sister links, first "
+                f"object {i} {objects[i].name!r} (pMother -> {objects[i].parent}, linked under {tree_parent[i]})",
+                file=path,
+                offset=HEADER_SIZE + OBJECT_SIZE * i + 36,
+                objects=[objects[k].name for k in bad],
+            )
+        )
+    drawn = bytearray(n)
+    for i in GeoFile(objects, []).preorder():
+        drawn[i] = 1
+    lost = [i for i in range(n) if not drawn[i]]
+    if lost:
+        findings.append(
+            Finding(
+                "GEO_UNREACHABLE_OBJECT",
+                WARNING,
+                f"{len(lost)} object(s) are not reached from object 0 and its sisters, so the game never "
+                f"draws them: {', '.join(repr(objects[i].name) for i in lost[:8])}"
+                + (" ..." if len(lost) > 8 else ""),
+                file=path,
+                offset=HEADER_SIZE + OBJECT_SIZE * lost[0],
+                objects=[objects[i].name for i in lost],
+            )
+        )
+
+
+# ----------------------------------------------------------------------------- writing
+
+
+def _cstr(s: str, what: str) -> bytes:
+    try:
+        b = s.encode("latin-1")
+    except UnicodeEncodeError:
+        raise ValueError(f"{what} {s!r} cannot be written: not latin-1") from None
+    if b"\0" in b:
+        raise ValueError(f"{what} {s!r} cannot be written: contains NUL")
+    return b + b"\0"
+
+
+def _link_offset(j: int, n: int, what: str) -> int:
+    if j < 0:
+        return 0
+    if j >= n:
+        raise ValueError(f"{what} {j} is out of range (there are {n} objects)")
+    return HEADER_SIZE + OBJECT_SIZE * j
+
+
+def write(geo: GeoFile) -> bytes:
+    """Serialise ``geo`` in the canonical layout (see the module docstring). Raises ValueError
+    for data no valid file can hold."""
+    if geo.identifier not in IDENTIFIERS:
+        raise ValueError(f"identifier {geo.identifier!r} is not one of {IDENTIFIERS}")
+    if len(geo.reserved) != 24:
+        raise ValueError("reserved must be 24 bytes")
+    objs = geo.objects
+    mats = geo.materials
+    n_obj, n_mat = len(objs), len(mats)
+    n_local = 0 if geo.n_local_materials is None else geo.n_local_materials
+    n_public = n_mat - n_local if geo.n_public_materials is None else geo.n_public_materials
+    if n_local + n_public != n_mat or n_local < 0 or n_public < 0:
+        raise ValueError(
+            f"n_local_materials + n_public_materials = {n_local} + {n_public}, "
+            f"but there are {n_mat} materials"
+        )
+
+    o_mat = HEADER_SIZE + OBJECT_SIZE * n_obj
+    cursor = o_mat + MATERIAL_SIZE * n_mat
+    arrays: list[tuple[np.ndarray, np.dtype]] = []
+    for i, o in enumerate(objs):
+        if o.shares >= 0:
+            j = o.shares
+            if not (j < i and objs[j].shares < 0):
+                raise ValueError(f"object {i} shares {j}: it must name an earlier object with its own lists")
+            s = objs[j]
+            if not (
+                o.n_face_normals == s.n_face_normals
+                and _arrays_equal(o.vertices, s.vertices)
+                and _arrays_equal(o.normals, s.normals)
+                and _arrays_equal(o.polygons, s.polygons)
+            ):
+                raise ValueError(f"object {i} shares the lists of object {j} but its arrays differ")
+        if not 0 <= o.n_face_normals <= len(o.normals):
+            raise ValueError(f"object {i}: n_face_normals {o.n_face_normals} not in 0..{len(o.normals)}")
+        if len(o.vertices) > 0x7FFFFFFF or len(o.polygons) > 0x7FFFFFFF:
+            raise ValueError(f"object {i}: too many vertices/polygons")
+
+    offsets = [[0, 0, 0] for _ in objs]  # vertex, normal, polygon
+    for slot, attr, dt in (
+        (2, "polygons", POLYGON_DTYPE),
+        (0, "vertices", VERTEX_DTYPE),
+        (1, "normals", NORMAL_DTYPE),
+    ):
+        for i, o in enumerate(objs):
+            if o.shares >= 0:
+                offsets[i][slot] = offsets[o.shares][slot]
+                continue
+            a = np.ascontiguousarray(getattr(o, attr), dt)
+            if len(a):
+                offsets[i][slot] = cursor
+                cursor += a.nbytes
+                arrays.append(a)
+
+    strings: list[bytes] = []
+
+    def put(b: bytes) -> int:
+        nonlocal cursor
+        at = cursor
+        strings.append(b)
+        cursor += len(b)
+        return at
+
+    p_mesh = 0 if geo.name is None else put(_cstr(geo.name, "mesh name"))
+    p_obj = [put(_cstr(o.name, f"object {i} name")) for i, o in enumerate(objs)]
+    textures: dict[str, int] = {}
+    p_mat: list[tuple[int, int]] = []
+    for k, m in enumerate(mats):
+        pn = 0 if m.name is None else put(_cstr(m.name, f"material {k} name"))
+        if m.texture is None:
+            pt = 0
+        elif m.texture in textures:
+            pt = textures[m.texture]
+        else:
+            pt = textures[m.texture] = put(_cstr(m.texture, f"material {k} texture"))
+        p_mat.append((pn, pt))
+    total = cursor
+
+    out = bytearray(o_mat + MATERIAL_SIZE * n_mat)
+    _HEADER.pack_into(
+        out,
+        0,
+        GEO_IDENT if geo.identifier == "RMF97ba" else PEO_IDENT,
+        geo.version,
+        p_mesh,
+        total if geo.obsolete_size is None else geo.obsolete_size,
+        total if geo.local_size is None else geo.local_size,
+        n_public,
+        n_local,
+        o_mat,
+        o_mat,
+        n_obj,
+        bytes(geo.reserved),
+    )
+    for i, o in enumerate(objs):
+        at = HEADER_SIZE + OBJECT_SIZE * i
+        pv, pn, pp = offsets[i]
+        _OBJECT.pack_into(
+            out,
+            at,
+            p_obj[i],
+            o.flags,
+            o.i_object,
+            name_crc(o.name),
+            len(o.vertices),
+            o.n_face_normals,
+            len(o.normals) - o.n_face_normals,
+            len(o.polygons),
+            pv,
+            pn,
+            pp,
+            _link_offset(o.parent, n_obj, f"object {i} parent"),
+            _link_offset(o.child, n_obj, f"object {i} child"),
+            _link_offset(o.sibling, n_obj, f"object {i} sibling"),
+        )
+        out[at + 48 : at + OBJECT_SIZE] = np.ascontiguousarray(
+            np.asarray(o.local_matrix, np.float32).T
+        ).tobytes()
+    for k, m in enumerate(mats):
+        if not (len(m.ambient) == len(m.diffuse) == len(m.specular) == 4):
+            raise ValueError(f"material {k}: ambient, diffuse and specular must be 4 bytes (R, G, B, A)")
+        _MATERIAL.pack_into(
+            out,
+            o_mat + MATERIAL_SIZE * k,
+            p_mat[k][0],
+            bytes(m.ambient),
+            bytes(m.diffuse),
+            bytes(m.specular),
+            m.k_alpha,
+            p_mat[k][1],
+            m.flags,
+            m.n_full_ambient,
+            m.textures_registered,
+            m.texture_name_save,
+        )
+    return b"".join([bytes(out), *(a.tobytes() for a in arrays), *strings])
