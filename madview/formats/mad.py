@@ -1,0 +1,734 @@
+"""Homeworld .MAD mesh animations ("Mellonn", version 0.91): read, write, build.
+
+Layout (FORMATS.md): a 40-byte header, ``nAnimations`` x 16-byte animation
+records at offset 40, ``nObjects`` x 48-byte track records at ``objPath``, per
+track ``times[n]``, ``tcb[n][3]``, ``x[n] y[n] z[n] h[n] p[n] b[n]``, and the
+string block as the last ``stringBlockLength`` bytes of the file.
+
+The reader checks every count, offset and value before it touches the data,
+and raises :class:`madview.errors.FormatError` naming the file, the offset of
+the offending field, the field and what was expected.  Problems the game
+tolerates (a header ``stringBlock`` offset that disagrees with where the game
+really finds the strings, a stale nameCRC, a strange fps) are reported as
+:class:`madview.findings.Finding` in ``MadFile.findings`` instead.
+
+Arrays returned by :func:`read` are **read-only views** into the file's bytes
+(no copy is made; ``values`` is a transposed view when the six channels lie
+one after another, as every writer lays them out).  Copy them
+(``np.array(track.values)``) before changing them in place.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from madview.errors import AnimationNotFound, FormatError, _display_name
+from madview.findings import INFO, WARNING, Finding
+from madview.formats._binary import load_bytes
+
+__all__ = [
+    "MAD_IDENT",
+    "MAD_VERSION",
+    "MAX_ANIMATIONS",
+    "HEADER_DTYPE",
+    "ANIMATION_DTYPE",
+    "TRACK_DTYPE",
+    "CHANNELS",
+    "MadAnimation",
+    "MadTrack",
+    "MadFile",
+    "read",
+    "write",
+    "build",
+    "frame_time",
+    "name_crc",
+]
+
+MAD_IDENT = b"Mellonn\0"
+MAD_VERSION = np.float32(0.91)
+MAD_VERSION_BYTES = b"\xc3\xf5\x68\x3f"
+MAX_ANIMATIONS = 32
+HEADER_SIZE = 40
+CHANNELS = ("x", "y", "z", "h", "p", "b")
+
+HEADER_DTYPE = np.dtype(
+    [
+        ("identifier", "V8"),
+        ("version", "<f4"),
+        ("string_block_length", "<i4"),
+        ("string_block", "<u4"),
+        ("length", "<f4"),
+        ("fps", "<f4"),
+        ("n_objects", "<i4"),
+        ("obj_path", "<u4"),
+        ("n_animations", "<i4"),
+    ]
+)
+ANIMATION_DTYPE = np.dtype([("name", "<u4"), ("start", "<f4"), ("end", "<f4"), ("flags", "<u4")])
+TRACK_DTYPE = np.dtype(
+    [
+        ("name", "<u4"),
+        ("name_crc", "<u2"),
+        ("pad", "V2"),
+        ("animation_bits", "<u4"),
+        ("n_keyframes", "<i4"),
+        ("times", "<u4"),
+        ("parameters", "<u4"),
+        ("path", "<u4", (6,)),
+    ]
+)
+assert HEADER_DTYPE.itemsize == HEADER_SIZE
+assert ANIMATION_DTYPE.itemsize == 16
+assert TRACK_DTYPE.itemsize == 48
+
+_F4 = np.dtype("<f4")
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def name_crc(name: str) -> int:
+    """The low 16 bits of zlib's CRC-32 of the name's latin-1 bytes (no NUL, no case change)."""
+    return zlib.crc32(name.encode("latin-1")) & 0xFFFF
+
+
+def frame_time(frame, fps) -> np.float32:
+    """``float32(frame) / float32(fps)``, bit-exact (works element-wise on arrays too)."""
+    f = np.asarray(frame).astype(np.float32) / np.float32(fps)
+    return f if f.ndim else np.float32(f)
+
+
+def _f32(x) -> float:
+    """A value rounded to float32, held as a Python float."""
+    return float(np.float32(x))
+
+
+# --------------------------------------------------------------------------- data classes
+
+
+@dataclass
+class MadAnimation:
+    """One ``[start, end]`` window of the file's timeline (seconds, exact float32 values)."""
+
+    name: str
+    start: float
+    end: float
+    flags: int = 0
+
+    @property
+    def loop(self) -> bool:
+        return bool(self.flags & 1)
+
+
+@dataclass(eq=False)
+class MadTrack:
+    """One object's keys, the two padding keys included."""
+
+    name: str
+    animation_bits: int
+    times: np.ndarray  # float32 (n,)
+    tcb: np.ndarray  # float32 (n, 3): tension, continuity, bias
+    values: np.ndarray  # float32 (n, 6): x, y, z, h, p, b
+    name_crc: int = 0
+    pad: bytes = b"\0\0"
+
+    def takes_part(self, anim_index: int) -> bool:
+        return bool((self.animation_bits >> int(anim_index)) & 1) if 0 <= anim_index < 32 else False
+
+    @property
+    def n_keys(self) -> int:
+        return int(len(self.times))
+
+    @property
+    def real_times(self) -> np.ndarray:
+        return self.times[1:-1]
+
+    @property
+    def real_values(self) -> np.ndarray:
+        return self.values[1:-1]
+
+    @property
+    def real_tcb(self) -> np.ndarray:
+        return self.tcb[1:-1]
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, MadTrack):
+            return NotImplemented
+        return (
+            self.name == other.name
+            and self.animation_bits == other.animation_bits
+            and self.name_crc == other.name_crc
+            and bytes(self.pad) == bytes(other.pad)
+            and np.array_equal(self.times, other.times)
+            and np.array_equal(self.tcb, other.tcb)
+            and np.array_equal(self.values, other.values)
+        )
+
+    __hash__ = None  # mutable, compared by value
+
+
+@dataclass
+class MadFile:
+    """A whole .MAD file.
+
+    ``length`` is the header's informational total time; ``None`` (only in
+    objects built in code) makes :func:`write` store ``sum(end - start)`` as
+    float32.  ``path`` and ``findings`` are not compared by ``==``.
+    """
+
+    animations: list[MadAnimation]
+    tracks: list[MadTrack]
+    fps: float = 30.0
+    length: float | None = 0.0
+    version: float = float(MAD_VERSION)
+    path: str | None = field(default=None, compare=False)
+    findings: list[Finding] = field(default_factory=list, compare=False, repr=False)
+
+    def animation_names(self) -> list[str]:
+        return [a.name for a in self.animations]
+
+    def find_animation(self, name: str) -> int:
+        """Index of the animation called ``name``, compared case-insensitively (as the game does)."""
+        want = name.casefold()
+        for i, a in enumerate(self.animations):
+            if a.name.casefold() == want:
+                return i
+        where = _display_name(self.path)
+        if self.animations:
+            have = ", ".join(repr(a.name) for a in self.animations)
+            raise AnimationNotFound(f"{where}: no animation {name!r}; the file has {have}")
+        raise AnimationNotFound(f"{where}: no animation {name!r}; the file has no animations")
+
+    def track(self, name: str) -> MadTrack | None:
+        """The first track called ``name`` (exact, case-sensitive, as the game binds them)."""
+        for t in self.tracks:
+            if t.name == name:
+                return t
+        return None
+
+    def total_length(self) -> float:
+        """``sum(end - start)`` over the animations, in float32 as the writer computes it."""
+        total = np.float32(0.0)
+        for a in self.animations:
+            total = np.float32(total + (np.float32(a.end) - np.float32(a.start)))
+        return float(total)
+
+
+# --------------------------------------------------------------------------- reader
+
+
+class _Reader:
+    def __init__(self, data: bytes, path: str | None):
+        self.data = data
+        self.size = len(data)
+        self.path = path
+        self.findings: list[Finding] = []
+
+    def err(self, offset: int | None, fld: str, message: str) -> FormatError:
+        return FormatError(self.path, offset, fld, message)
+
+    def finding(self, code: str, severity: str, message: str, offset: int | None = None, objects=()) -> None:
+        self.findings.append(
+            Finding(code, severity, message, file=self.path, offset=offset, objects=list(objects))
+        )
+
+    def past_end(self, offset: int, nbytes: int, what: str) -> str:
+        if offset >= self.size:
+            return f"{offset:#x} is past the end of the file ({self.size} bytes)"
+        return f"{offset:#x} + {nbytes} bytes for {what} runs past the end of the file ({self.size} bytes)"
+
+
+def read(source) -> MadFile:
+    """Read a .MAD from a path, bytes, or a resource with ``read_bytes()`` and ``display``."""
+    data, path = load_bytes(source, "MAD")
+    try:
+        with np.errstate(all="ignore"):
+            return _read(data, path)
+    except FormatError:
+        raise
+    except Exception as e:  # a reader never lets anything else escape
+        raise FormatError(path, None, "", f"cannot be read as a MAD file ({type(e).__name__}: {e})") from e
+
+
+def _read(data: bytes, path: str | None) -> MadFile:
+    r = _Reader(data, path)
+    size = r.size
+
+    # ---- header
+    if size < HEADER_SIZE:
+        raise r.err(0, "header", f"needs {HEADER_SIZE} bytes but the file has only {size}")
+    ident = data[0:8]
+    if ident != MAD_IDENT:
+        raise r.err(0, "identifier", f"is {ident!r}, expected {MAD_IDENT!r} (not a MAD file)")
+    vbytes = data[8:12]
+    if vbytes != MAD_VERSION_BYTES:
+        v = float(np.frombuffer(vbytes, _F4)[0])
+        raise r.err(
+            8,
+            "version",
+            f"is {v!r} (bytes {vbytes.hex(' ')}), expected 0.91 (bytes {MAD_VERSION_BYTES.hex(' ')})",
+        )
+    h = np.frombuffer(data, HEADER_DTYPE, 1, 0)[0]
+    sb_len = int(h["string_block_length"])
+    sb_off = int(h["string_block"])
+    length = float(h["length"])
+    fps = float(h["fps"])
+    n_obj = int(h["n_objects"])
+    obj_path = int(h["obj_path"])
+    n_anim = int(h["n_animations"])
+
+    if not 0 <= n_anim <= MAX_ANIMATIONS:
+        raise r.err(36, "nAnimations", f"is {n_anim}, expected 0..{MAX_ANIMATIONS}")
+    table_end = HEADER_SIZE + 16 * n_anim
+    if table_end > size:
+        raise r.err(
+            36,
+            "nAnimations",
+            f"is {n_anim}: the animation table (40 + {n_anim} x 16 = {table_end} bytes) "
+            f"runs past the end of the file ({size} bytes)",
+        )
+    if n_obj < 0:
+        raise r.err(28, "nObjects", f"is {n_obj}, expected a count >= 0")
+    if n_obj * TRACK_DTYPE.itemsize > size:
+        raise r.err(28, "nObjects", f"is {n_obj}: {n_obj} x 48 bytes cannot fit in the file ({size} bytes)")
+    if n_obj:
+        if obj_path < table_end:
+            raise r.err(
+                32,
+                "objPath",
+                f"is {obj_path:#x}, inside the header and animation table (0..{table_end:#x}); "
+                f"expected >= {table_end:#x}",
+            )
+        if obj_path + 48 * n_obj > size:
+            raise r.err(32, "objPath", r.past_end(obj_path, 48 * n_obj, f"{n_obj} track records"))
+    if sb_len < 0:
+        raise r.err(12, "stringBlockLength", f"is {sb_len}, expected a length >= 0")
+    if sb_len > size:
+        raise r.err(12, "stringBlockLength", f"is {sb_len}, more than the whole file ({size} bytes)")
+    sb_start = size - sb_len  # the game takes the LAST sb_len bytes
+    if sb_off != sb_start:
+        r.finding(
+            "mad-string-block-offset",
+            WARNING,
+            f"header stringBlock offset is {sb_off:#x} but the game reads the string block from the "
+            f"last {sb_len} bytes, at {sb_start:#x}; using {sb_start:#x}",
+            offset=16,
+        )
+    if not np.isfinite(fps) or fps <= 0:
+        r.finding("mad-fps", WARNING, f"framesPerSecond is {fps!r}, expected a positive rate", offset=24)
+
+    def string(rel: int, field_offset: int, fld: str) -> str:
+        if rel >= sb_len:
+            raise r.err(
+                field_offset,
+                fld,
+                f"is {rel:#x}, past the end of the string block ({sb_len} bytes at {sb_start:#x})",
+            )
+        nul = data.find(b"\0", sb_start + rel, size)
+        if nul < 0:
+            raise r.err(
+                field_offset,
+                fld,
+                f"{rel:#x} (file offset {sb_start + rel:#x}): the string has no NUL before the end of the file",
+            )
+        return data[sb_start + rel : nul].decode("latin-1")
+
+    # ---- animation table
+    table = np.frombuffer(data, ANIMATION_DTYPE, n_anim, HEADER_SIZE)
+    animations: list[MadAnimation] = []
+    for i, (name_off, start, end, flags) in enumerate(table.tolist()):
+        rec = HEADER_SIZE + 16 * i
+        name = string(name_off, rec, f"animation {i} name offset")
+        label = f"animation {i} {name!r}"
+        if not np.isfinite(start):
+            raise r.err(rec + 4, f"{label} startTime", f"is {start!r}, expected a finite number")
+        if not np.isfinite(end):
+            raise r.err(rec + 8, f"{label} endTime", f"is {end!r}, expected a finite number")
+        if start > end:
+            raise r.err(rec + 4, f"{label} startTime", f"{start!r} is after its endTime {end!r}")
+        animations.append(MadAnimation(name, start, end, flags))
+
+    # ---- track records: every count and offset checked at once, before any key data is read
+    recs = np.frombuffer(data, TRACK_DTYPE, n_obj, obj_path if n_obj else 0)
+    tracks: list[MadTrack] = []
+    if n_obj:
+        n = recs["n_keyframes"].astype(np.int64)
+        bad = np.flatnonzero(n < 2)
+        if bad.size:
+            i = int(bad[0])
+            label = _track_label(string, recs, i, obj_path)
+            raise r.err(
+                obj_path + 48 * i + 12,
+                f"{label} nKeyframes",
+                f"is {int(n[i])}, expected >= 2 (the two padding keys are included)",
+            )
+        # an upper bound first, so that the products below cannot be absurd
+        bad = np.flatnonzero(n * 4 > size)
+        if bad.size:
+            i = int(bad[0])
+            label = _track_label(string, recs, i, obj_path)
+            raise r.err(
+                obj_path + 48 * i + 12,
+                f"{label} nKeyframes",
+                f"is {int(n[i])}: {int(n[i])} keys cannot fit in the file ({size} bytes)",
+            )
+        checks = [("times", recs["times"].astype(np.int64), 4, "times")]
+        checks.append(("parameters", recs["parameters"].astype(np.int64), 12, "tension/continuity/bias"))
+        paths = recs["path"].astype(np.int64)
+        for k, ch in enumerate(CHANNELS):
+            checks.append((f"path {ch}", paths[:, k], 4, f"{ch} values"))
+        first_bad = None
+        for j, (fname, offs, per_key, what) in enumerate(checks):
+            over = offs + n * per_key > size
+            if over.any():
+                i = int(np.flatnonzero(over)[0])
+                if first_bad is None or (i, j) < first_bad[:2]:
+                    first_bad = (i, j, fname, int(offs[i]), per_key, what)
+        if first_bad is not None:
+            i, j, fname, off, per_key, what = first_bad
+            label = _track_label(string, recs, i, obj_path)
+            fofs = obj_path + 48 * i + (16 if j == 0 else 20 if j == 1 else 24 + 4 * (j - 2))
+            raise r.err(
+                fofs,
+                f"{label} {fname} offset",
+                r.past_end(off, int(n[i]) * per_key, f"{int(n[i])} keys' {what}"),
+            )
+
+        # the canonical layout (times, tcb, x..b back to back) lets one view serve a whole track;
+        # when the tracks also tile one region, a single finiteness pass covers every key
+        t_offs = checks[0][1]
+        p_offs = checks[1][1]
+        canon = (p_offs == t_offs + 4 * n) & np.all(
+            paths == (t_offs + 16 * n)[:, None] + (4 * n)[:, None] * np.arange(6), axis=1
+        )
+        finite_known = False
+        if canon.all():
+            order = np.argsort(t_offs, kind="stable")
+            starts = t_offs[order]
+            ends = starts + 40 * n[order]
+            if np.all(starts[1:] == ends[:-1]):
+                span = np.frombuffer(data, _F4, int(ends[-1] - starts[0]) // 4, int(starts[0]))
+                finite_known = bool(np.isfinite(span).all())
+        canon_list = canon.tolist()
+
+        rows = recs[["name", "name_crc", "animation_bits", "n_keyframes", "times", "parameters"]].tolist()
+        path_rows = recs["path"].tolist()
+        pads = recs["pad"].tolist()
+        all_times = []
+        for i, ((name_off, crc, bits, nk, t_off, p_off), po) in enumerate(zip(rows, path_rows)):
+            rec = obj_path + 48 * i
+            name = string(name_off, rec, f"track {i} name offset")
+            if canon_list[i]:
+                block = np.frombuffer(data, _F4, 10 * nk, t_off)
+                times = block[:nk]
+                tcb = block[nk : 4 * nk].reshape(nk, 3)
+                values = block[4 * nk :].reshape(6, nk).T
+                if not finite_known and not np.isfinite(block).all():
+                    _raise_nonfinite(r, f"track {i} {name!r}", times, tcb, values, t_off, p_off, po)
+            else:
+                times = np.frombuffer(data, _F4, nk, t_off)
+                tcb = np.frombuffer(data, _F4, 3 * nk, p_off).reshape(nk, 3)
+                values = np.stack([np.frombuffer(data, _F4, nk, o) for o in po], axis=1)
+                values.flags.writeable = False
+                if not (np.isfinite(times).all() and np.isfinite(tcb).all() and np.isfinite(values).all()):
+                    _raise_nonfinite(r, f"track {i} {name!r}", times, tcb, values, t_off, p_off, po)
+            all_times.append(times)
+            if crc and crc != name_crc(name):
+                r.finding(
+                    "mad-name-crc",
+                    INFO,
+                    f"track {i} {name!r} stores nameCRC {crc:#06x}, the name's CRC is {name_crc(name):#06x} "
+                    "(ignored on load, recomputed on write)",
+                    offset=rec + 4,
+                    objects=[name],
+                )
+            tracks.append(MadTrack(name, bits, times, tcb, values, crc, pads[i]))
+
+        # strictly increasing key times, every track in one comparison (boundaries masked)
+        flat = np.concatenate(all_times)
+        dec = flat[1:] <= flat[:-1]
+        dec[np.cumsum(n)[:-1] - 1] = False
+        if dec.any():
+            j = int(np.flatnonzero(dec)[0]) + 1
+            i = int(np.searchsorted(np.cumsum(n), j, side="right"))
+            k = j - int(np.cumsum(n)[i - 1] if i else 0)
+            times = tracks[i].times
+            raise r.err(
+                rows[i][4] + 4 * k,
+                f"track {i} {tracks[i].name!r} time of key {k}",
+                f"is {float(times[k])!r}, not after key {k - 1}'s {float(times[k - 1])!r}: "
+                "key times must be strictly increasing",
+            )
+
+    return MadFile(
+        animations, tracks, fps=fps, length=length, version=float(MAD_VERSION), path=path, findings=r.findings
+    )
+
+
+def _track_label(string, recs, i: int, obj_path: int) -> str:
+    """``track 3 'LWing'`` (the name read only when its offset is sound)."""
+    try:
+        return f"track {i} {string(int(recs['name'][i]), obj_path + 48 * i, f'track {i} name offset')!r}"
+    except FormatError:
+        return f"track {i}"
+
+
+def _raise_nonfinite(r: _Reader, label, times, tcb, values, t_off, p_off, po):
+    bad = ~np.isfinite(times)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise r.err(
+            t_off + 4 * k, f"{label} time of key {k}", f"is {float(times[k])!r}, expected a finite number"
+        )
+    bad = ~np.isfinite(tcb)
+    if bad.any():
+        k, c = (int(x) for x in np.argwhere(bad)[0])
+        what = ("tension", "continuity", "bias")[c]
+        raise r.err(
+            p_off + 12 * k + 4 * c,
+            f"{label} {what} of key {k}",
+            f"is {float(tcb[k, c])!r}, expected a finite number",
+        )
+    bad = ~np.isfinite(values)
+    k, c = (int(x) for x in np.argwhere(bad)[0])
+    raise r.err(
+        po[c] + 4 * k,
+        f"{label} {CHANNELS[c]} value of key {k}",
+        f"is {float(values[k, c])!r}, expected a finite number",
+    )
+
+
+# --------------------------------------------------------------------------- writer
+
+
+def _encode_name(name: str, what: str) -> bytes:
+    try:
+        b = name.encode("latin-1")
+    except UnicodeEncodeError:
+        raise ValueError(
+            f"{what} {name!r} cannot be written: only latin-1 characters fit a MAD string"
+        ) from None
+    if b"\0" in b:
+        raise ValueError(f"{what} {name!r} contains a NUL character")
+    return b
+
+
+def write(mad: MadFile) -> bytes:
+    """The file's bytes in the canonical layout (FORMATS.md); nameCRC recomputed."""
+    n_anim = len(mad.animations)
+    if n_anim > MAX_ANIMATIONS:
+        raise ValueError(f"a MAD file holds at most {MAX_ANIMATIONS} animations, this one has {n_anim}")
+    n_obj = len(mad.tracks)
+
+    # strings: animation names first, then object names
+    names = [_encode_name(a.name, "animation name") for a in mad.animations]
+    names += [_encode_name(t.name, "track name") for t in mad.tracks]
+    name_offsets = []
+    pos = 0
+    for b in names:
+        name_offsets.append(pos)
+        pos += len(b) + 1
+    string_block = b"".join(b + b"\0" for b in names)
+
+    # key data
+    arrays = []
+    for i, t in enumerate(mad.tracks):
+        times = np.asarray(t.times, dtype=_F4)
+        nk = times.shape[0] if times.ndim == 1 else -1
+        tcb = np.asarray(t.tcb, dtype=_F4)
+        values = np.asarray(t.values, dtype=_F4)
+        if nk < 2 or tcb.shape != (nk, 3) or values.shape != (nk, 6):
+            raise ValueError(
+                f"track {i} {t.name!r}: expected times (n,), tcb (n, 3), values (n, 6) with n >= 2, got "
+                f"{times.shape}, {tcb.shape}, {values.shape}"
+            )
+        arrays.append((nk, times, tcb, values))
+    counts = np.array([a[0] for a in arrays], dtype=np.int64)
+    obj_path = HEADER_SIZE + 16 * n_anim
+    data_start = obj_path + 48 * n_obj
+    starts = data_start + 40 * np.concatenate([[0], np.cumsum(counts)[:-1]]) if n_obj else counts
+    total_floats = int(counts.sum()) * 10
+    sb_offset = data_start + 4 * total_floats
+    out = bytearray(sb_offset + len(string_block))
+    floats = np.frombuffer(out, _F4, total_floats, data_start)
+    pos = 0
+    for nk, times, tcb, values in arrays:
+        floats[pos : pos + nk] = times
+        floats[pos + nk : pos + 4 * nk] = tcb.reshape(-1)
+        floats[pos + 4 * nk : pos + 10 * nk].reshape(6, nk)[...] = values.T
+        pos += 10 * nk
+
+    # records
+    table = np.zeros(n_anim, dtype=ANIMATION_DTYPE)
+    if n_anim:
+        table["name"] = name_offsets[:n_anim]
+        table["start"] = [a.start for a in mad.animations]
+        table["end"] = [a.end for a in mad.animations]
+        table["flags"] = [int(a.flags) & 0xFFFFFFFF for a in mad.animations]
+    recs = np.zeros(n_obj, dtype=TRACK_DTYPE)
+    if n_obj:
+        recs["name"] = name_offsets[n_anim:]
+        recs["name_crc"] = [name_crc(t.name) for t in mad.tracks]
+        for i, t in enumerate(mad.tracks):
+            pad = bytes(t.pad)
+            if len(pad) != 2:
+                raise ValueError(f"track {i} {t.name!r}: pad must be 2 bytes, got {len(pad)}")
+        recs["pad"] = [np.void(bytes(t.pad)) for t in mad.tracks]
+        recs["animation_bits"] = [int(t.animation_bits) & 0xFFFFFFFF for t in mad.tracks]
+        recs["n_keyframes"] = counts
+        recs["times"] = starts
+        recs["parameters"] = starts + 4 * counts
+        recs["path"] = starts[:, None] + 16 * counts[:, None] + 4 * counts[:, None] * np.arange(6)
+
+    header = np.zeros(1, dtype=HEADER_DTYPE)
+    header["identifier"] = np.void(MAD_IDENT)
+    header["version"] = mad.version
+    header["string_block_length"] = len(string_block)
+    header["string_block"] = sb_offset
+    header["length"] = mad.total_length() if mad.length is None else mad.length
+    header["fps"] = mad.fps
+    header["n_objects"] = n_obj
+    header["obj_path"] = obj_path
+    header["n_animations"] = n_anim
+    out[0:HEADER_SIZE] = header.tobytes()
+    out[HEADER_SIZE:obj_path] = table.tobytes()
+    out[obj_path:data_start] = recs.tobytes()
+    out[sb_offset:] = string_block
+    return bytes(out)
+
+
+# --------------------------------------------------------------------------- build
+
+
+def _is_integer(x) -> bool:
+    if isinstance(x, (bool, np.bool_)):
+        return False
+    if isinstance(x, (int, np.integer)):
+        return True
+    a = np.asarray(x)
+    return a.dtype.kind in "iu"
+
+
+def _to_time(x, fps) -> np.float32:
+    """Integers are frames (converted with :func:`frame_time`); anything else is seconds."""
+    if _is_integer(x):
+        return frame_time(x, fps)
+    return np.float32(x)
+
+
+def build(
+    animations: Iterable,
+    tracks: Iterable,
+    fps: float = 30.0,
+    *,
+    length: float | None = None,
+) -> MadFile:
+    """A :class:`MadFile` from real keys only; the two padding keys are added here.
+
+    ``animations``: each a :class:`MadAnimation`, a tuple ``(name, start, end[, flags])`` or a
+    dict with ``name``, ``start``, ``end`` and optional ``flags`` / ``loop``.  Integer
+    ``start``/``end`` are **frames** (converted with ``frame_time(frame, fps)``); floats are
+    seconds (rounded to float32).
+
+    ``tracks``: each a dict with ``name``, ``values`` (n, 6) and either ``frames`` (integers)
+    or ``times`` (seconds); optional ``tcb`` (n, 3, default zeros), ``animation_bits`` (int) or
+    ``animations`` (names or indices of the animations it takes part in), ``pad``.  A tuple
+    ``(name, times_or_frames, values[, tcb[, animation_bits]])`` also works (an integer array
+    is frames).  Without bits, a track takes part in every animation whose start and end
+    times are both among its key times (bit-exact).
+
+    Padding: key 0 copies the first real key at time -1.0; key n-1 copies the last real key
+    at time = the table's last animation's endTime + 1.0 (float32; without animations, the
+    last real key's time + 1.0).  ``length`` defaults to sum(end - start) in float32.
+    """
+    anims = [_build_animation(a, fps, i) for i, a in enumerate(animations)]
+    if len(anims) > MAX_ANIMATIONS:
+        raise ValueError(f"a MAD file holds at most {MAX_ANIMATIONS} animations, got {len(anims)}")
+    out_tracks = [_build_track(t, anims, fps, i) for i, t in enumerate(tracks)]
+    mad = MadFile(anims, out_tracks, fps=_f32(fps), length=None)
+    mad.length = mad.total_length() if length is None else _f32(length)
+    return mad
+
+
+def _build_animation(a, fps, i) -> MadAnimation:
+    if isinstance(a, MadAnimation):
+        name, start, end, flags = a.name, a.start, a.end, a.flags
+    elif isinstance(a, dict):
+        name, start, end = a["name"], a["start"], a["end"]
+        flags = int(a.get("flags", 0)) | (1 if a.get("loop") else 0)
+    else:
+        a = tuple(a)
+        if len(a) not in (3, 4):
+            raise ValueError(f"animation {i}: expected (name, start, end[, flags]), got {a!r}")
+        name, start, end = a[:3]
+        flags = a[3] if len(a) == 4 else 0
+    s, e = _to_time(start, fps), _to_time(end, fps)
+    if not (np.isfinite(s) and np.isfinite(e)) or s > e:
+        raise ValueError(
+            f"animation {i} {name!r}: start {float(s)!r} and end {float(e)!r} must be finite, start <= end"
+        )
+    return MadAnimation(str(name), float(s), float(e), int(flags))
+
+
+def _build_track(t, anims: Sequence[MadAnimation], fps, i) -> MadTrack:
+    bits = None
+    pad = b"\0\0"
+    member = None
+    if isinstance(t, dict):
+        name = t["name"]
+        if "frames" in t:
+            times = frame_time(np.asarray(t["frames"]), fps)
+        else:
+            tt = np.asarray(t["times"])
+            times = frame_time(tt, fps) if tt.dtype.kind in "iu" else tt.astype(_F4)
+        values = t["values"]
+        tcb = t.get("tcb")
+        bits = t.get("animation_bits")
+        member = t.get("animations")
+        pad = t.get("pad", pad)
+    else:
+        t = tuple(t)
+        if len(t) < 3:
+            raise ValueError(f"track {i}: expected (name, times, values[, tcb[, bits]])")
+        name, tt, values = t[:3]
+        tt = np.asarray(tt)
+        times = frame_time(tt, fps) if tt.dtype.kind in "iu" else tt.astype(_F4)
+        tcb = t[3] if len(t) > 3 else None
+        bits = t[4] if len(t) > 4 else None
+    times = np.atleast_1d(np.asarray(times, dtype=_F4))
+    n = times.shape[0]
+    values = np.asarray(values, dtype=_F4).reshape(n, 6) if n else np.zeros((0, 6), _F4)
+    tcb = np.zeros((n, 3), _F4) if tcb is None else np.asarray(tcb, dtype=_F4).reshape(n, 3)
+    if n < 1:
+        raise ValueError(f"track {i} {name!r}: needs at least one real key")
+    if member is not None:
+        bits = 0
+        for m in member:
+            idx = (
+                m
+                if isinstance(m, (int, np.integer))
+                else next((j for j, a in enumerate(anims) if a.name.casefold() == str(m).casefold()), None)
+            )
+            if idx is None or not 0 <= idx < len(anims):
+                raise ValueError(f"track {i} {name!r}: no animation {m!r}")
+            bits |= 1 << int(idx)
+    if bits is None:
+        bits = 0
+        for j, a in enumerate(anims):
+            if np.any(times == np.float32(a.start)) and np.any(times == np.float32(a.end)):
+                bits |= 1 << j
+    last = np.float32(anims[-1].end) if anims else times[-1]
+    t_end = np.float32(last + np.float32(1.0))
+    full_times = np.concatenate([np.array([-1.0], _F4), times, np.array([t_end], _F4)])
+    if not np.isfinite(full_times).all() or np.any(full_times[1:] <= full_times[:-1]):
+        raise ValueError(
+            f"track {i} {name!r}: key times (with padding keys -1 and {float(t_end)!r}) must be finite and "
+            f"strictly increasing: {full_times.tolist()}"
+        )
+    full_values = np.concatenate([values[:1], values, values[-1:]])
+    full_tcb = np.concatenate([tcb[:1], tcb, tcb[-1:]])
+    return MadTrack(str(name), int(bits), full_times, full_tcb, full_values, name_crc(str(name)), bytes(pad))
