@@ -1,0 +1,233 @@
+"""From six spline channels to local and world matrices, and a rig that binds tracks to objects.
+
+PLAYBACK.md §2-3: translation ``(y, z, -x)``, rotation ``Rx(-h) @ Rz(p) @ Ry(-b)``
+(column vectors, right-handed, radians), the animated matrix **replaces** the
+object's rest (GEO) local matrix, ``world = parent world @ local``. Tracks bind
+to objects by exact, case-sensitive name; an object whose track lacks the
+animation's bit (or that has no track) keeps its rest matrix.
+
+Matrices are math convention: ``M @ column_vector``, ``M[:3, 3]`` = translation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from madview.anim.tcb import TrackSet, evaluate
+from madview.findings import INFO, WARNING, Finding
+
+F32 = np.float32
+
+
+def local_matrices(ch) -> np.ndarray:
+    """Channels (..., 6) = (x, y, z, h, p, b) -> float32 (..., 4, 4) local matrices.
+
+    ``M = [Rx(-h) Rz(p) Ry(-b) | (y, z, -x)]`` with the bottom row (0, 0, 0, 1).
+    """
+    ch = np.asarray(ch, F32)
+    ang = ch[..., 3:6]
+    c = np.cos(ang)
+    s = np.sin(ang)
+    ch_, cp, cb = c[..., 0], c[..., 1], c[..., 2]
+    sh, sp, sb = s[..., 0], s[..., 1], s[..., 2]
+    out = np.zeros(ch.shape[:-1] + (4, 4), F32)
+    # Rx(-h) Rz(p) Ry(-b), expanded
+    out[..., 0, 0] = cp * cb
+    out[..., 0, 1] = -sp
+    out[..., 0, 2] = -(cp * sb)
+    spcb = sp * cb
+    spsb = sp * sb
+    out[..., 1, 0] = ch_ * spcb + sh * sb
+    out[..., 1, 1] = ch_ * cp
+    out[..., 1, 2] = sh * cb - ch_ * spsb
+    out[..., 2, 0] = ch_ * sb - sh * spcb
+    out[..., 2, 1] = -(sh * cp)
+    out[..., 2, 2] = sh * spsb + ch_ * cb
+    out[..., 0, 3] = ch[..., 1]
+    out[..., 1, 3] = ch[..., 2]
+    out[..., 2, 3] = -ch[..., 0]
+    out[..., 3, 3] = 1
+    return out
+
+
+def depth_levels(parents) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Objects grouped by depth below a root: ``[(children, their parents), ...]`` for depth 1, 2, ...
+
+    Works for any order of ``parents`` (preorder not required); raises
+    ``ValueError`` on a cycle or a parent index out of range.
+    """
+    parents = np.asarray(parents, np.int64).reshape(-1)
+    n_obj = parents.shape[0]
+    if n_obj and (parents.max(initial=-1) >= n_obj or parents.min(initial=-1) < -1):
+        raise ValueError("parent index out of range")
+    depth = np.zeros(n_obj, np.int64)
+    anc = parents.copy()
+    steps = 0
+    while (anc >= 0).any():
+        steps += 1
+        if steps > n_obj:
+            raise ValueError("the parent links form a cycle")
+        has = anc >= 0
+        depth += has
+        anc = np.where(has, parents[np.maximum(anc, 0)], -1)
+    levels = []
+    for d in range(1, int(depth.max(initial=0)) + 1):
+        c = np.flatnonzero(depth == d)
+        levels.append((c, parents[c]))
+    return levels
+
+
+def _world(levels, local: np.ndarray) -> np.ndarray:
+    world = local.copy()
+    for c, p in levels:
+        world[..., c, :, :] = world[..., p, :, :] @ local[..., c, :, :]
+    return world
+
+
+def world_matrices(parents, local) -> np.ndarray:
+    """``world[i] = world[parents[i]] @ local[i]`` (roots: parent -1), for local (..., O, 4, 4).
+
+    Vectorised per depth level (one batched matmul per level).
+    """
+    local = np.asarray(local, F32)
+    return _world(depth_levels(parents), local)
+
+
+@dataclass
+class Pose:
+    """What the objects look like at one moment.
+
+    ``local``/``world`` float32 (O, 4, 4); ``animated`` bool (O,): the object's
+    matrix comes from a track of this animation (else it is its rest matrix);
+    ``valid`` bool (O,): for animated objects, the game's spline produced the value
+    (False = a viewer fallback, see tcb.py); ``findings``: problems met evaluating.
+    ``anim_index`` None and ``tau`` None for the rest pose.
+    """
+
+    local: np.ndarray
+    world: np.ndarray
+    animated: np.ndarray
+    findings: list[Finding] = field(default_factory=list)
+    anim_index: int | None = None
+    tau: float | None = None
+    valid: np.ndarray | None = None
+
+
+class Rig:
+    """Tracks of a .mad bound to a mesh hierarchy.
+
+    ``mad``: a MadFile; ``object_names``: list[str] (O,); ``parents``: int (O,),
+    -1 = root (preorder expected, any order accepted); ``rest``: float32 (O, 4, 4)
+    rest local matrices. Binding is by exact, case-sensitive name: the first object
+    with the track's name; when several tracks name one object the first wins.
+    ``findings`` lists tracks that bind to nothing, duplicates, and the like.
+    """
+
+    def __init__(self, mad, object_names, parents, rest, file: str | None = None):
+        self.mad = mad
+        self.tracks = TrackSet.from_mad(mad)
+        self.object_names = list(object_names)
+        n_obj = len(self.object_names)
+        self.parents = np.asarray(parents, np.int64).reshape(n_obj)
+        self.rest = np.ascontiguousarray(np.asarray(rest, F32).reshape(n_obj, 4, 4))
+        self.file = file if file is not None else getattr(mad, "path", None)
+        self.levels = depth_levels(self.parents)
+        self.findings: list[Finding] = []
+        index: dict[str, int] = {}
+        for i, name in enumerate(self.object_names):
+            if name in index:
+                self.findings.append(Finding(
+                    "anim.duplicate-object-name", INFO,
+                    f"object name {name!r} is used by objects {index[name]} and {i}; tracks bind to the first",
+                    file=self.file, objects=[name]))
+            else:
+                index.setdefault(name, i)
+        T = self.tracks.n_tracks
+        self.track_object = np.full(T, -1, np.int64)
+        self.object_track = np.full(n_obj, -1, np.int64)
+        lower = {n.lower(): n for n in self.object_names}
+        for t, name in enumerate(self.tracks.names):
+            o = index.get(name)
+            if o is None:
+                near = lower.get(name.lower())
+                hint = f" (an object {near!r} differs only in case; names are case-sensitive)" if near else ""
+                self.findings.append(Finding(
+                    "anim.track-unbound", WARNING,
+                    f"track {name!r} binds to no object of the mesh{hint}; it moves nothing",
+                    file=self.file, objects=[name]))
+                continue
+            if self.object_track[o] >= 0:
+                self.findings.append(Finding(
+                    "anim.duplicate-track", WARNING,
+                    f"tracks {int(self.object_track[o])} and {t} both name object {name!r}; the first is used",
+                    file=self.file, objects=[name]))
+                continue
+            self.track_object[t] = o
+            self.object_track[o] = t
+        self._anim_cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    @classmethod
+    def from_ship(cls, ship) -> Rig:
+        """A rig for a loaded :class:`madview.ship.Ship` (needs ``ship.mad``)."""
+        return cls(ship.mad, ship.objects, ship.parents, ship.rest)
+
+    @property
+    def n_objects(self) -> int:
+        return len(self.object_names)
+
+    def animation_names(self) -> list[str]:
+        return list(self.tracks.anim_names)
+
+    def binding(self, anim_index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(tracks, objects, animated mask (O,)) of the objects that animation ``anim_index`` moves."""
+        b = self._anim_cache.get(anim_index)
+        if b is None:
+            if not 0 <= anim_index < len(self.tracks.anim_names):
+                raise IndexError(f"animation index {anim_index} out of range "
+                                 f"(0..{len(self.tracks.anim_names) - 1})")
+            part = self.tracks.participating(anim_index) & (self.track_object >= 0)
+            tr = np.flatnonzero(part)
+            ob = self.track_object[tr]
+            mask = np.zeros(self.n_objects, bool)
+            mask[ob] = True
+            b = (tr, ob, mask)
+            self._anim_cache[anim_index] = b
+        return b
+
+    def rest_pose(self) -> Pose:
+        local = self.rest.copy()
+        return Pose(local, _world(self.levels, local), np.zeros(self.n_objects, bool),
+                    valid=np.ones(self.n_objects, bool))
+
+    def pose(self, anim_index: int | None, tau) -> Pose:
+        """The pose at absolute .mad time ``tau`` (seconds on the file's timeline) of an animation.
+
+        ``anim_index`` None gives the rest pose.
+        """
+        if anim_index is None:
+            return self.rest_pose()
+        anim_index = int(anim_index)
+        tr, ob, mask = self.binding(anim_index)
+        ts = self.tracks
+        res = evaluate(ts, ts.anim_start[anim_index], tau, anim_index)
+        values, valid = res
+        local = self.rest.copy()
+        local[ob] = local_matrices(values[tr])
+        ovalid = np.ones(self.n_objects, bool)
+        ovalid[ob] = valid[tr]
+        return Pose(local, _world(self.levels, local), mask.copy(), res.findings, anim_index, float(tau), ovalid)
+
+    def pose_batch(self, anim_index: int | None, taus) -> np.ndarray:
+        """World matrices float32 (N, O, 4, 4) at the absolute times ``taus`` (N,)."""
+        taus = np.asarray(taus, np.float64).reshape(-1)
+        N = taus.shape[0]
+        local = np.broadcast_to(self.rest, (N,) + self.rest.shape).copy()
+        if anim_index is not None:
+            anim_index = int(anim_index)
+            tr, ob, _ = self.binding(anim_index)
+            ts = self.tracks
+            values, _valid = evaluate(ts, ts.anim_start[anim_index], taus, anim_index)
+            local[:, ob] = local_matrices(values[:, tr])
+        return _world(self.levels, local)
