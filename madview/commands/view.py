@@ -1,0 +1,118 @@
+"""madview view SHIP [--anim NAME] [--exit-after S] [--screenshot PATH] [--size WxH] ...
+
+``madview SHIP`` (no subcommand) means the same.
+"""
+
+from __future__ import annotations
+
+import re
+
+from madview.errors import UsageError
+
+NAME = "view"
+HELP = "open the interactive viewer (the default: 'madview SHIP')"
+DESCRIPTION = (
+    "Open a ship in a window: orbit (left drag), pan (right/middle drag), zoom (wheel), "
+    "F frame all, R reset, 1-7 preset views, Space play/pause, Left/Right step, L loop, "
+    "W wireframe, G grid, H hide panel, Tab next animation, F12 screenshot. "
+    "The ship's files are watched and reloaded when they change."
+)
+
+START_MODES = ("rest", "placed", "built")
+WINDOW_BACKENDS = ("auto", "x11", "wayland")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d+)\s*[xX*,]\s*(\d+)\s*", text or "")
+    if not m:
+        raise UsageError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1280x720")
+    w, h = int(m.group(1)), int(m.group(2))
+    if not (16 <= w <= 16384 and 16 <= h <= 16384):
+        raise UsageError(f"--size {text!r}: each side must be 16..16384 pixels")
+    return w, h
+
+
+def add_arguments(p) -> None:
+    p.add_argument(
+        "ship",
+        nargs="?",
+        metavar="SHIP",
+        help="a .shp (or .geo/.peo/.mad), or ARCHIVE.big:PATH; none opens an empty window",
+    )
+    p.add_argument("--anim", metavar="NAME", help="start playing this animation")
+    p.add_argument(
+        "--health",
+        type=float,
+        default=1.0,
+        metavar="H",
+        help="ship health 0..1 (below a threshold the damaged variants play; default 1)",
+    )
+    p.add_argument(
+        "--start",
+        choices=START_MODES,
+        default=None,
+        help="start pose per MadStartInfo: placed (flag 1) or built (flag 2); default rest",
+    )
+    p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
+    p.add_argument(
+        "--exit-after", type=float, default=None, metavar="S", help="close after S seconds (for scripted QA)"
+    )
+    p.add_argument(
+        "--screenshot", metavar="PATH", help="at exit, save the whole window (panel included) as PNG"
+    )
+    p.add_argument(
+        "--script",
+        metavar="FILE",
+        help="feed scripted input: one event a line ('slider health 0.3', 'button open:dock', "
+        "'key SPACE', 'wait 0.5', 'quit') or a JSON list",
+    )
+    p.add_argument(
+        "--backend", choices=WINDOW_BACKENDS, default="auto", help="window system glfw uses (default: auto)"
+    )
+    p.add_argument(
+        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
+    )
+    p.add_argument("--no-panel", action="store_true", help="start with the panel hidden (H shows it)")
+    p.add_argument("--no-watch", action="store_true", help="do not reload when the files change")
+    p.add_argument("--no-vsync", action="store_true", help="draw as fast as possible")
+    p.add_argument("--seed", type=int, default=0, help="seed for the state machine's variant choice")
+
+
+def run(args) -> int:
+    size = parse_size(args.size)
+    if args.exit_after is not None and args.exit_after < 0:
+        raise UsageError("--exit-after must be >= 0")
+    if not 0.0 <= args.health <= 1.0:
+        raise UsageError(f"--health {args.health:g}: expected a fraction 0..1")
+    events = None
+    if args.script:
+        from madview.ui.input import load_script
+
+        events = load_script(args.script)  # before the window: a bad script fails fast
+    # the display check comes before the ship is loaded: no window, no point
+    from madview.ui.window import NoDisplayError, display_problem
+
+    reason = display_problem()
+    if reason:
+        raise NoDisplayError(reason)
+    from madview.ui.app import App
+
+    app = App(
+        args.ship,
+        size=size,
+        anim=args.anim,
+        health=args.health,
+        start=args.start,
+        data=args.data,
+        backend=args.backend,
+        vsync=not args.no_vsync,
+        watch=not args.no_watch,
+        panel=not args.no_panel,
+        seed=args.seed,
+    )
+    try:
+        if events:
+            app.feed(events)
+        return app.run(exit_after=args.exit_after, screenshot=args.screenshot)
+    finally:
+        app.close()

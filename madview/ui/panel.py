@@ -1,0 +1,517 @@
+"""The Dear ImGui panel: what the viewer shows about the ship and the controls that drive it.
+
+The panel reads the app's state and calls the app's methods; it never touches a file
+format, a spline or GL itself. Every interactive widget has a stable id, which is what a
+scripted event names (``("slider", "health", 0.3)``, ``("button", "open:dock")``):
+
+=================  ==========  ===============================================
+id                 kind        what
+=================  ==========  ===============================================
+``anim``           select      animation name (or ``""`` for none / rest pose)
+``play``           button      play / pause
+``step:-1``        button      one frame back (``step:+1`` forward)
+``time``           slider      scrub: time in seconds on the file's timeline
+``speed``          slider      playback speed factor
+``loop``           select      loop override: ``file``, ``loop``, ``once``
+``health``         slider      ship health 0..1
+``open:KIND``      button      open Gun/Dock/Special/Door (``close:KIND``)
+``start``          select      start pose: ``rest``, ``placed``, ``built``
+``team:base``      color       team base colour (``team:stripe``)
+``wireframe``      checkbox    display toggles: also ``normals``, ``grid``,
+                               ``axes``, ``pivots``
+``object``         select      the object whose matrices/keys are shown
+``frame_all``      button      camera: frame everything (``reset_view``)
+``reload``         button      reload the ship now
+``screenshot``     button      F12's screenshot
+=================  ==========  ===============================================
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from madview.ui.input import ScriptError
+
+PANEL_WIDTH = 390
+#: frames a scripted widget event may wait for its widget to be drawn
+INJECT_PATIENCE = 4
+
+ERROR_RGBA = (1.0, 0.35, 0.3, 1.0)
+WARN_RGBA = (1.0, 0.8, 0.3, 1.0)
+DIM_RGBA = (0.6, 0.6, 0.6, 1.0)
+OK_RGBA = (0.45, 0.9, 0.5, 1.0)
+
+
+def _imgui():
+    from imgui_bundle import imgui
+
+    return imgui
+
+
+class Panel:
+    """Draws the panel and overlays each frame (between ``new_ui_frame`` and ``present``)."""
+
+    def __init__(self, app):
+        self.app = app
+        self.visible = True
+        self.pending: dict[str, tuple[str, object, int]] = {}  # id -> (kind, value, frames waited)
+        self.seen: set[str] = set()
+        self.consumed: list[tuple[str, str, object]] = []
+        self.rect = (0.0, 0.0, 0.0, 0.0)  # x, y, w, h of the panel last frame (screen coords)
+        self._open_sections: set[str] = set()
+
+    # -- scripted widget events -------------------------------------------------------------
+    def inject(self, kind: str, wid: str, value=None) -> None:
+        """Queue a widget event; it applies when the widget is next drawn."""
+        self.pending[wid] = (kind, value, 0)
+
+    def _take(self, wid: str, kind: str):
+        """(True, value) when a scripted event for this widget is waiting."""
+        self.seen.add(wid)
+        ev = self.pending.get(wid)
+        if ev is None:
+            return False, None
+        if ev[0] != kind:
+            del self.pending[wid]
+            raise ScriptError(f"scripted {ev[0]} event for {wid!r}, but {wid!r} is a {kind}")
+        del self.pending[wid]
+        self.consumed.append((kind, wid, ev[1]))
+        return True, ev[1]
+
+    def end_frame(self) -> None:
+        """Age the scripted events not consumed this frame; fail the ones nothing drew."""
+        for wid, (kind, value, age) in list(self.pending.items()):
+            if age + 1 >= INJECT_PATIENCE:
+                del self.pending[wid]
+                known = ", ".join(sorted(self.seen)) or "none"
+                raise ScriptError(
+                    f"scripted {kind} event: the panel has no widget {wid!r} now (it has: {known})"
+                )
+            self.pending[wid] = (kind, value, age + 1)
+        self._last_seen = self.seen
+        self.seen = set()
+
+    # -- widget helpers ---------------------------------------------------------------------
+    def button(self, label: str, wid: str, enabled: bool = True) -> bool:
+        imgui = _imgui()
+        if not enabled:
+            imgui.begin_disabled()
+        clicked = imgui.button(f"{label}##{wid}")
+        if not enabled:
+            imgui.end_disabled()
+        got, _ = self._take(wid, "button")
+        return bool(clicked or got)
+
+    def slider(self, label: str, wid: str, value: float, lo: float, hi: float, fmt: str = "%.3f"):
+        imgui = _imgui()
+        changed, v = imgui.slider_float(f"{label}##{wid}", float(value), float(lo), float(hi), fmt)
+        got, inj = self._take(wid, "slider")
+        if got:
+            return True, float(inj)
+        return bool(changed), float(v)
+
+    def checkbox(self, label: str, wid: str, value: bool):
+        imgui = _imgui()
+        changed, v = imgui.checkbox(f"{label}##{wid}", bool(value))
+        got, inj = self._take(wid, "checkbox")
+        if got:
+            return True, bool(inj)
+        return bool(changed), bool(v)
+
+    def select(self, label: str, wid: str, current: str, options: list[str], labels: list[str] | None = None):
+        imgui = _imgui()
+        labels = labels or options
+        idx = options.index(current) if current in options else -1
+        preview = labels[idx] if idx >= 0 else "-"
+        changed, value = False, current
+        if imgui.begin_combo(f"{label}##{wid}", preview):
+            for i, (opt, lab) in enumerate(zip(options, labels)):
+                sel, _ = imgui.selectable(f"{lab}##{wid}{i}", i == idx)
+                if sel and opt != current:
+                    changed, value = True, opt
+            imgui.end_combo()
+        got, inj = self._take(wid, "select")
+        if got:
+            if str(inj) not in options:
+                raise ScriptError(
+                    f"scripted select for {wid!r}: {inj!r} is not one of {', '.join(map(repr, options))}"
+                )
+            return True, str(inj)
+        return changed, value
+
+    def color(self, label: str, wid: str, rgb):
+        imgui = _imgui()
+        changed, v = imgui.color_edit3(f"{label}##{wid}", [float(c) for c in rgb])
+        got, inj = self._take(wid, "color")
+        if got:
+            return True, tuple(float(c) for c in inj)
+        return bool(changed), tuple(float(c) for c in v)
+
+    def section(self, title: str, default_open: bool = True) -> bool:
+        imgui = _imgui()
+        if self.pending:  # a scripted event may target a widget inside: show every section
+            imgui.set_next_item_open(True)
+        flags = imgui.TreeNodeFlags_.default_open.value if default_open else 0
+        return bool(imgui.collapsing_header(title, flags))
+
+    # -- drawing ----------------------------------------------------------------------------
+    def draw(self) -> None:
+        imgui = _imgui()
+        app = self.app
+        self._overlay_frame_time()
+        if app.error:
+            self._error_banner(app.error)
+        if not self.visible:
+            self.rect = (0.0, 0.0, 0.0, 0.0)
+            return
+        io = imgui.get_io()
+        w, h = io.display_size.x, io.display_size.y
+        pw = min(PANEL_WIDTH, max(200.0, w * 0.45))
+        imgui.set_next_window_pos(imgui.ImVec2(w - pw, 0), imgui.Cond_.always.value)
+        imgui.set_next_window_size(imgui.ImVec2(pw, h), imgui.Cond_.always.value)
+        flags = (
+            imgui.WindowFlags_.no_move.value
+            | imgui.WindowFlags_.no_resize.value
+            | imgui.WindowFlags_.no_collapse.value
+            | imgui.WindowFlags_.no_saved_settings.value
+        )
+        imgui.begin("madview##panel", None, flags)
+        self.rect = (w - pw, 0.0, pw, h)
+        try:
+            self._body()
+        finally:
+            imgui.end()
+
+    def _body(self) -> None:
+        imgui = _imgui()
+        app = self.app
+        if app.error:
+            imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*ERROR_RGBA))
+            imgui.text_wrapped(f"Reload failed (showing the last good ship): {app.error}")
+            imgui.pop_style_color()
+            imgui.separator()
+        self._file_summary()
+        self._animations()
+        self._timeline()
+        self._states()
+        self._display()
+        self._object()
+        self._findings()
+
+    # -- sections ---------------------------------------------------------------------------
+    def _file_summary(self) -> None:
+        imgui = _imgui()
+        app = self.app
+        if not self.section("File"):
+            return
+        s = app.summary()
+        imgui.text(s.get("title", "(no ship)"))
+        for role, path in s.get("files", []):
+            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), f"{role:>5}")
+            imgui.same_line()
+            imgui.text(path)
+        for line in s.get("lines", []):
+            imgui.bullet_text(line)
+        status = app.reload_status()
+        if status:
+            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), status)
+        if self.button("Reload", "reload"):
+            app.reload_now()
+        imgui.same_line()
+        if self.button("Screenshot (F12)", "screenshot"):
+            app.screenshot()
+        if app.last_screenshot:
+            imgui.same_line()
+            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), app.last_screenshot.name)
+
+    def _animations(self) -> None:
+        imgui = _imgui()
+        app = self.app
+        if not self.section("Animations"):
+            return
+        rows = app.animation_rows()
+        if not rows:
+            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "no animations")
+            return
+        names = [r["name"] for r in rows]
+        changed, value = self.select(
+            "animation", "anim", app.current_animation or "", ["", *names], ["(rest pose)", *names]
+        )
+        if changed:
+            app.select_animation(value or None)
+        tflags = (
+            imgui.TableFlags_.borders_inner_h.value
+            | imgui.TableFlags_.row_bg.value
+            | imgui.TableFlags_.sizing_fixed_fit.value
+        )
+        if imgui.begin_table("anims", 5, tflags):
+            for head in ("name", "start", "end", "dur", "loop"):
+                imgui.table_setup_column(head)
+            imgui.table_headers_row()
+            for r in rows:
+                imgui.table_next_row()
+                imgui.table_next_column()
+                sel, _ = imgui.selectable(
+                    f"{r['name']}##row",
+                    r["name"] == app.current_animation,
+                    imgui.SelectableFlags_.span_all_columns.value,
+                )
+                if sel:
+                    app.select_animation(r["name"])
+                if imgui.is_item_hovered() and r.get("objects"):
+                    imgui.set_tooltip("objects: " + ", ".join(r["objects"]))
+                for v in (
+                    f"{r['start']:.4f}",
+                    f"{r['end']:.4f}",
+                    f"{r['end'] - r['start']:.4f}",
+                    "yes" if r["loop"] else "no",
+                ):
+                    imgui.table_next_column()
+                    imgui.text(v)
+            imgui.end_table()
+        cur = next((r for r in rows if r["name"] == app.current_animation), None)
+        if cur is not None:
+            imgui.text_wrapped("objects: " + (", ".join(cur.get("objects", [])) or "none"))
+
+    def _timeline(self) -> None:
+        imgui = _imgui()
+        app = self.app
+        if not self.section("Timeline"):
+            return
+        t = app.timeline()
+        playing = t.get("playing", False)
+        if self.button("Pause" if playing else "Play", "play"):
+            app.play_pause()
+        imgui.same_line()
+        if self.button("<", "step:-1"):
+            app.step(-1)
+        imgui.same_line()
+        if self.button(">", "step:+1"):
+            app.step(+1)
+        imgui.same_line()
+        imgui.text(t.get("status", ""))
+        lo, hi = t.get("range", (0.0, 1.0))
+        if hi <= lo:
+            hi = lo + 1e-3
+        changed, v = self.slider("time", "time", t.get("time", lo), lo, hi, "%.4f s")
+        if changed:
+            app.seek(v)
+        self._key_markers(t.get("keys", []), lo, hi, t.get("time", lo))
+        fps = t.get("fps") or 30.0
+        imgui.text(f"frame {t.get('time', 0.0) * fps:8.2f} at {fps:g} fps")
+        changed, v = self.slider("speed", "speed", t.get("speed", 1.0), 0.0, 4.0, "%.2fx")
+        if changed:
+            app.set_speed(v)
+        changed, v = self.select(
+            "loop",
+            "loop",
+            t.get("loop_mode", "file"),
+            ["file", "loop", "once"],
+            ["as the file says", "always loop", "play once"],
+        )
+        if changed:
+            app.set_loop_mode(v)
+
+    def _key_markers(self, keys, lo: float, hi: float, now: float) -> None:
+        """A strip under the time slider: a tick per key of the selected object, a line for now."""
+        imgui = _imgui()
+        dl = imgui.get_window_draw_list()
+        p = imgui.get_cursor_screen_pos()
+        width = imgui.calc_item_width()
+        height = 12.0
+        imgui.dummy(imgui.ImVec2(width, height))
+        col_bg = imgui.get_color_u32(imgui.ImVec4(0.2, 0.2, 0.25, 1.0))
+        col_key = imgui.get_color_u32(imgui.ImVec4(1.0, 0.85, 0.3, 1.0))
+        col_now = imgui.get_color_u32(imgui.ImVec4(0.4, 0.8, 1.0, 1.0))
+        dl.add_rect_filled(p, imgui.ImVec2(p.x + width, p.y + height), col_bg)
+        span = hi - lo
+        for k in keys:
+            if lo - 1e-6 <= k <= hi + 1e-6:
+                x = p.x + (k - lo) / span * width
+                dl.add_line(imgui.ImVec2(x, p.y + 1), imgui.ImVec2(x, p.y + height - 1), col_key, 2.0)
+        x = p.x + (min(max(now, lo), hi) - lo) / span * width
+        dl.add_line(imgui.ImVec2(x, p.y), imgui.ImVec2(x, p.y + height), col_now, 1.5)
+        if imgui.is_item_hovered() and keys:
+            imgui.set_tooltip(f"{len(keys)} key(s) of {self.app.selected_object or 'the selected object'}")
+
+    def _states(self) -> None:
+        imgui = _imgui()
+        app = self.app
+        if not self.section("State machine"):
+            return
+        thresholds = app.thresholds()
+        changed, v = self.slider("health", "health", app.health, 0.0, 1.0, "%.2f")
+        if changed:
+            app.set_health(v)
+        self._threshold_marks(thresholds)
+        for name, value in thresholds.items():
+            below = app.health < value
+            imgui.text_colored(
+                imgui.ImVec4(*(WARN_RGBA if below else DIM_RGBA)),
+                f"{name} threshold {value:.2f}" + ("  (damaged)" if below else ""),
+            )
+        modes = app.start_modes()
+        if modes:
+            changed, v = self.select("start", "start", app.start_mode, modes)
+            if changed:
+                app.set_start_mode(v)
+        kinds = app.state_rows()
+        if not kinds:
+            imgui.text_colored(
+                imgui.ImVec4(*DIM_RGBA), "the ship declares no Gun/Dock/Special/Door animations"
+            )
+            return
+        for row in kinds:
+            kind = row["kind"]
+            imgui.push_id(kind)
+            imgui.text(f"{row.get('label', kind):<8}")
+            imgui.same_line()
+            if self.button("Open", f"open:{kind}", row.get("can_open", True)):
+                app.open_kind(kind)
+            imgui.same_line()
+            if self.button("Close", f"close:{kind}", row.get("can_close", True)):
+                app.close_kind(kind)
+            imgui.same_line()
+            imgui.text_colored(
+                imgui.ImVec4(*(WARN_RGBA if row.get("damaged") else OK_RGBA)), row.get("status", "?")
+            )
+            if row.get("picked"):
+                imgui.text_colored(
+                    imgui.ImVec4(*DIM_RGBA),
+                    f"   picked {row['picked']}" + ("  (damaged variant)" if row.get("damaged") else ""),
+                )
+            imgui.pop_id()
+
+    def _threshold_marks(self, thresholds: dict) -> None:
+        if not thresholds:
+            return
+        imgui = _imgui()
+        dl = imgui.get_window_draw_list()
+        p = imgui.get_cursor_screen_pos()
+        width = imgui.calc_item_width()
+        imgui.dummy(imgui.ImVec2(width, 8.0))
+        col = imgui.get_color_u32(imgui.ImVec4(*WARN_RGBA))
+        for value in thresholds.values():
+            x = p.x + min(max(value, 0.0), 1.0) * width
+            dl.add_triangle_filled(
+                imgui.ImVec2(x, p.y), imgui.ImVec2(x - 4, p.y + 8), imgui.ImVec2(x + 4, p.y + 8), col
+            )
+
+    def _display(self) -> None:
+        imgui = _imgui()
+        app = self.app
+        if not self.section("Display"):
+            return
+        d = app.display
+        for i, (wid, label) in enumerate(
+            (
+                ("wireframe", "wireframe (W)"),
+                ("normals", "normals (N)"),
+                ("grid", "grid (G)"),
+                ("axes", "axes"),
+                ("pivots", "pivots"),
+            )
+        ):
+            if i % 2:
+                imgui.same_line(imgui.get_content_region_avail().x * 0.5 + imgui.get_cursor_pos_x() * 0)
+            changed, v = self.checkbox(label, wid, getattr(d, wid))
+            if changed:
+                app.set_display(wid, v)
+        changed, v = self.color("team base", "team:base", d.team_base)
+        if changed:
+            app.set_display("team_base", v)
+        changed, v = self.color("team stripe", "team:stripe", d.team_stripe)
+        if changed:
+            app.set_display("team_stripe", v)
+        if self.button("Frame all (F)", "frame_all"):
+            app.do("frame_all")
+        imgui.same_line()
+        if self.button("Reset view (R)", "reset_view"):
+            app.do("reset_view")
+
+    def _object(self) -> None:
+        imgui = _imgui()
+        app = self.app
+        if not self.section("Object", default_open=False):
+            return
+        names = app.object_names()
+        if not names:
+            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "no objects")
+            return
+        changed, v = self.select("object", "object", app.selected_object or "", names)
+        if changed:
+            app.select_object(v)
+        mats = app.object_matrices()
+        if mats is None:
+            return
+        local, world, animated = mats
+        imgui.text_colored(
+            imgui.ImVec4(*(OK_RGBA if animated else DIM_RGBA)),
+            "animated by the current animation" if animated else "rest matrix (not animated now)",
+        )
+        for title, m in (("local", local), ("world", world)):
+            imgui.text(title)
+            for row in np.asarray(m, np.float64):
+                imgui.text("  " + " ".join(f"{x:9.4f}" for x in row))
+
+    def _findings(self) -> None:
+        imgui = _imgui()
+        findings = self.app.findings()
+        title = f"Check ({len(findings)})###check"
+        if not self.section(title, default_open=bool(findings)):
+            return
+        if not findings:
+            imgui.text_colored(imgui.ImVec4(*OK_RGBA), "no findings")
+            return
+        colours = {"error": ERROR_RGBA, "warning": WARN_RGBA}
+        for f in findings[:200]:
+            sev = getattr(f, "severity", "info")
+            imgui.text_colored(imgui.ImVec4(*colours.get(sev, DIM_RGBA)), f"{sev[:4]:<4}")
+            imgui.same_line()
+            imgui.text_wrapped(f"{getattr(f, 'code', '')}: {getattr(f, 'message', f)}")
+
+    # -- overlays ---------------------------------------------------------------------------
+    def _overlay_frame_time(self) -> None:
+        imgui = _imgui()
+        ms = self.app.frame_ms
+        flags = (
+            imgui.WindowFlags_.no_decoration.value
+            | imgui.WindowFlags_.no_inputs.value
+            | imgui.WindowFlags_.always_auto_resize.value
+            | imgui.WindowFlags_.no_saved_settings.value
+            | imgui.WindowFlags_.no_focus_on_appearing.value
+            | imgui.WindowFlags_.no_nav.value
+        )
+        imgui.set_next_window_pos(imgui.ImVec2(8, 8), imgui.Cond_.always.value)
+        imgui.set_next_window_bg_alpha(0.45)
+        imgui.begin("##frametime", None, flags)
+        fps = 1000.0 / ms if ms > 0 and math.isfinite(ms) else 0.0
+        imgui.text(f"{ms:6.2f} ms  {fps:6.1f} fps")
+        extra = self.app.overlay_text()
+        if extra:
+            imgui.text(extra)
+        imgui.end()
+
+    def _error_banner(self, message: str) -> None:
+        imgui = _imgui()
+        io = imgui.get_io()
+        flags = (
+            imgui.WindowFlags_.no_decoration.value
+            | imgui.WindowFlags_.no_inputs.value
+            | imgui.WindowFlags_.always_auto_resize.value
+            | imgui.WindowFlags_.no_saved_settings.value
+            | imgui.WindowFlags_.no_nav.value
+        )
+        right = io.display_size.x - (PANEL_WIDTH if self.visible else 0)
+        imgui.set_next_window_pos(
+            imgui.ImVec2(8, io.display_size.y - 8), imgui.Cond_.always.value, imgui.ImVec2(0.0, 1.0)
+        )
+        imgui.set_next_window_size_constraints(imgui.ImVec2(0, 0), imgui.ImVec2(max(200.0, right - 16), 400))
+        imgui.set_next_window_bg_alpha(0.85)
+        imgui.begin("##reloaderror", None, flags)
+        imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*ERROR_RGBA))
+        imgui.text_wrapped(f"reload failed: {message}")
+        imgui.pop_style_color()
+        imgui.end()
