@@ -228,8 +228,8 @@ class _Reader:
         self.path = path
         self.findings: list[Finding] = []
 
-    def err(self, offset: int | None, fld: str, message: str) -> FormatError:
-        return FormatError(self.path, offset, fld, message)
+    def err(self, offset: int | None, fld: str, message: str, code: str) -> FormatError:
+        return FormatError(self.path, offset, fld, message, code=code)
 
     def finding(self, code: str, severity: str, message: str, offset: int | None = None, objects=()) -> None:
         self.findings.append(
@@ -251,7 +251,9 @@ def read(source) -> MadFile:
     except FormatError:
         raise
     except Exception as e:  # a reader never lets anything else escape
-        raise FormatError(path, None, "", f"cannot be read as a MAD file ({type(e).__name__}: {e})") from e
+        raise FormatError(
+            path, None, "", f"cannot be read as a MAD file ({type(e).__name__}: {e})", code="MAD_INTERNAL"
+        ) from e
 
 
 def _read(data: bytes, path: str | None) -> MadFile:
@@ -260,10 +262,14 @@ def _read(data: bytes, path: str | None) -> MadFile:
 
     # ---- header
     if size < HEADER_SIZE:
-        raise r.err(0, "header", f"needs {HEADER_SIZE} bytes but the file has only {size}")
+        raise r.err(
+            0, "header", f"needs {HEADER_SIZE} bytes but the file has only {size}", code="MAD_TRUNCATED"
+        )
     ident = data[0:8]
     if ident != MAD_IDENT:
-        raise r.err(0, "identifier", f"is {ident!r}, expected {MAD_IDENT!r} (not a MAD file)")
+        raise r.err(
+            0, "identifier", f"is {ident!r}, expected {MAD_IDENT!r} (not a MAD file)", code="MAD_IDENT"
+        )
     vbytes = data[8:12]
     if vbytes != MAD_VERSION_BYTES:
         v = float(np.frombuffer(vbytes, _F4)[0])
@@ -271,6 +277,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
             8,
             "version",
             f"is {v!r} (bytes {vbytes.hex(' ')}), expected 0.91 (bytes {MAD_VERSION_BYTES.hex(' ')})",
+            code="MAD_VERSION",
         )
     h = np.frombuffer(data, HEADER_DTYPE, 1, 0)[0]
     sb_len = int(h["string_block_length"])
@@ -282,7 +289,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
     n_anim = int(h["n_animations"])
 
     if not 0 <= n_anim <= MAX_ANIMATIONS:
-        raise r.err(36, "nAnimations", f"is {n_anim}, expected 0..{MAX_ANIMATIONS}")
+        raise r.err(36, "nAnimations", f"is {n_anim}, expected 0..{MAX_ANIMATIONS}", code="MAD_ANIM_COUNT")
     table_end = HEADER_SIZE + 16 * n_anim
     if table_end > size:
         raise r.err(
@@ -290,11 +297,17 @@ def _read(data: bytes, path: str | None) -> MadFile:
             "nAnimations",
             f"is {n_anim}: the animation table (40 + {n_anim} x 16 = {table_end} bytes) "
             f"runs past the end of the file ({size} bytes)",
+            code="MAD_ANIM_COUNT",
         )
     if n_obj < 0:
-        raise r.err(28, "nObjects", f"is {n_obj}, expected a count >= 0")
+        raise r.err(28, "nObjects", f"is {n_obj}, expected a count >= 0", code="MAD_OBJ_COUNT")
     if n_obj * TRACK_DTYPE.itemsize > size:
-        raise r.err(28, "nObjects", f"is {n_obj}: {n_obj} x 48 bytes cannot fit in the file ({size} bytes)")
+        raise r.err(
+            28,
+            "nObjects",
+            f"is {n_obj}: {n_obj} x 48 bytes cannot fit in the file ({size} bytes)",
+            code="MAD_OBJ_COUNT",
+        )
     if n_obj:
         if obj_path < table_end:
             raise r.err(
@@ -302,24 +315,32 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 "objPath",
                 f"is {obj_path:#x}, inside the header and animation table (0..{table_end:#x}); "
                 f"expected >= {table_end:#x}",
+                code="MAD_OBJ_PATH",
             )
         if obj_path + 48 * n_obj > size:
-            raise r.err(32, "objPath", r.past_end(obj_path, 48 * n_obj, f"{n_obj} track records"))
+            raise r.err(
+                32, "objPath", r.past_end(obj_path, 48 * n_obj, f"{n_obj} track records"), code="MAD_OBJ_PATH"
+            )
     if sb_len < 0:
-        raise r.err(12, "stringBlockLength", f"is {sb_len}, expected a length >= 0")
+        raise r.err(12, "stringBlockLength", f"is {sb_len}, expected a length >= 0", code="MAD_STRING_BLOCK")
     if sb_len > size:
-        raise r.err(12, "stringBlockLength", f"is {sb_len}, more than the whole file ({size} bytes)")
+        raise r.err(
+            12,
+            "stringBlockLength",
+            f"is {sb_len}, more than the whole file ({size} bytes)",
+            code="MAD_STRING_BLOCK",
+        )
     sb_start = size - sb_len  # the game takes the LAST sb_len bytes
     if sb_off != sb_start:
         r.finding(
-            "mad-string-block-offset",
+            "MAD_STRING_BLOCK_OFFSET",
             WARNING,
             f"header stringBlock offset is {sb_off:#x} but the game reads the string block from the "
             f"last {sb_len} bytes, at {sb_start:#x}; using {sb_start:#x}",
             offset=16,
         )
     if not np.isfinite(fps) or fps <= 0:
-        r.finding("mad-fps", WARNING, f"framesPerSecond is {fps!r}, expected a positive rate", offset=24)
+        r.finding("MAD_FPS", WARNING, f"framesPerSecond is {fps!r}, expected a positive rate", offset=24)
 
     def string(rel: int, field_offset: int, fld: str) -> str:
         if rel >= sb_len:
@@ -327,6 +348,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 field_offset,
                 fld,
                 f"is {rel:#x}, past the end of the string block ({sb_len} bytes at {sb_start:#x})",
+                code="MAD_STRING",
             )
         nul = data.find(b"\0", sb_start + rel, size)
         if nul < 0:
@@ -334,6 +356,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 field_offset,
                 fld,
                 f"{rel:#x} (file offset {sb_start + rel:#x}): the string has no NUL before the end of the file",
+                code="MAD_STRING",
             )
         return data[sb_start + rel : nul].decode("latin-1")
 
@@ -345,11 +368,23 @@ def _read(data: bytes, path: str | None) -> MadFile:
         name = string(name_off, rec, f"animation {i} name offset")
         label = f"animation {i} {name!r}"
         if not np.isfinite(start):
-            raise r.err(rec + 4, f"{label} startTime", f"is {start!r}, expected a finite number")
+            raise r.err(
+                rec + 4,
+                f"{label} startTime",
+                f"is {start!r}, expected a finite number",
+                code="MAD_ANIM_TIMES",
+            )
         if not np.isfinite(end):
-            raise r.err(rec + 8, f"{label} endTime", f"is {end!r}, expected a finite number")
+            raise r.err(
+                rec + 8, f"{label} endTime", f"is {end!r}, expected a finite number", code="MAD_ANIM_TIMES"
+            )
         if start > end:
-            raise r.err(rec + 4, f"{label} startTime", f"{start!r} is after its endTime {end!r}")
+            raise r.err(
+                rec + 4,
+                f"{label} startTime",
+                f"{start!r} is after its endTime {end!r}",
+                code="MAD_ANIM_TIMES",
+            )
         animations.append(MadAnimation(name, start, end, flags))
 
     # ---- track records: every count and offset checked at once, before any key data is read
@@ -365,6 +400,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 obj_path + 48 * i + 12,
                 f"{label} nKeyframes",
                 f"is {int(n[i])}, expected >= 2 (the two padding keys are included)",
+                code="MAD_KEY_COUNT",
             )
         # an upper bound first, so that the products below cannot be absurd
         bad = np.flatnonzero(n * 4 > size)
@@ -375,6 +411,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 obj_path + 48 * i + 12,
                 f"{label} nKeyframes",
                 f"is {int(n[i])}: {int(n[i])} keys cannot fit in the file ({size} bytes)",
+                code="MAD_KEY_COUNT",
             )
         checks = [("times", recs["times"].astype(np.int64), 4, "times")]
         checks.append(("parameters", recs["parameters"].astype(np.int64), 12, "tension/continuity/bias"))
@@ -396,6 +433,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 fofs,
                 f"{label} {fname} offset",
                 r.past_end(off, int(n[i]) * per_key, f"{int(n[i])} keys' {what}"),
+                code="MAD_KEY_OFFSET",
             )
 
         # the canonical layout (times, tcb, x..b back to back) lets one view serve a whole track;
@@ -439,7 +477,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
             all_times.append(times)
             if crc and crc != name_crc(name):
                 r.finding(
-                    "mad-name-crc",
+                    "MAD_NAME_CRC",
                     INFO,
                     f"track {i} {name!r} stores nameCRC {crc:#06x}, the name's CRC is {name_crc(name):#06x} "
                     "(ignored on load, recomputed on write)",
@@ -462,6 +500,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 f"track {i} {tracks[i].name!r} time of key {k}",
                 f"is {float(times[k])!r}, not after key {k - 1}'s {float(times[k - 1])!r}: "
                 "key times must be strictly increasing",
+                code="MAD_KEY_ORDER",
             )
 
     return MadFile(
@@ -482,7 +521,10 @@ def _raise_nonfinite(r: _Reader, label, times, tcb, values, t_off, p_off, po):
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
         raise r.err(
-            t_off + 4 * k, f"{label} time of key {k}", f"is {float(times[k])!r}, expected a finite number"
+            t_off + 4 * k,
+            f"{label} time of key {k}",
+            f"is {float(times[k])!r}, expected a finite number",
+            code="MAD_NOT_FINITE",
         )
     bad = ~np.isfinite(tcb)
     if bad.any():
@@ -492,6 +534,7 @@ def _raise_nonfinite(r: _Reader, label, times, tcb, values, t_off, p_off, po):
             p_off + 12 * k + 4 * c,
             f"{label} {what} of key {k}",
             f"is {float(tcb[k, c])!r}, expected a finite number",
+            code="MAD_NOT_FINITE",
         )
     bad = ~np.isfinite(values)
     k, c = (int(x) for x in np.argwhere(bad)[0])
@@ -499,6 +542,7 @@ def _raise_nonfinite(r: _Reader, label, times, tcb, values, t_off, p_off, po):
         po[c] + 4 * k,
         f"{label} {CHANNELS[c]} value of key {k}",
         f"is {float(values[k, c])!r}, expected a finite number",
+        code="MAD_NOT_FINITE",
     )
 
 

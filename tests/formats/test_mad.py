@@ -383,7 +383,7 @@ def test_round_trip_hypothesis(m):
     back = mad.read(data)
     assert back == m
     assert mad.write(back) == data
-    assert [f.code for f in back.findings] in ([], ["mad-fps"])
+    assert [f.code for f in back.findings] in ([], ["MAD_FPS"])
 
 
 @settings(max_examples=60, deadline=1000)
@@ -434,13 +434,16 @@ def patched(fmt: str, offset: int, *values, data: bytes | None = None) -> bytes:
     return bytes(b)
 
 
-def rejects(data: bytes, *needles: str) -> FormatError:
+def rejects(data: bytes, *needles: str, code: str | None = None) -> FormatError:
     with pytest.raises(FormatError) as ei:
         mad.read(data)
     msg = str(ei.value)
     for n in needles:
         assert n in msg, f"{n!r} not in {msg!r}"
     assert ei.value.__cause__ is None, f"internal error wrapped: {msg}"
+    assert ei.value.code.startswith("MAD_") and ei.value.code != "MAD_INTERNAL"
+    if code is not None:
+        assert ei.value.code == code
     return ei.value
 
 
@@ -466,7 +469,7 @@ def test_error_message_style(tmp_path):
 
 @pytest.mark.parametrize("n", [0, 1, 20, 39])
 def test_rejects_short_file(n):
-    e = rejects(base_file()[:n], "header", "40 bytes")
+    e = rejects(base_file()[:n], "header", "40 bytes", code="MAD_TRUNCATED")
     assert e.offset == 0
 
 
@@ -477,19 +480,19 @@ def test_rejects_truncated_body():
 
 
 def test_rejects_identifier():
-    rejects(patched("8s", 0, b"Mellonm\0"), "identifier", "Mellonn")
+    rejects(patched("8s", 0, b"Mellonm\0"), "identifier", "Mellonn", code="MAD_IDENT")
     rejects(b"RMF97ba\0" + base_file()[8:], "identifier")
 
 
 def test_rejects_version():
-    e = rejects(patched("<f", 8, 0.9), "version", "0.91", "c3 f5 68 3f")
+    e = rejects(patched("<f", 8, 0.9), "version", "0.91", "c3 f5 68 3f", code="MAD_VERSION")
     assert e.offset == 8
     rejects(patched("4s", 8, bytes.fromhex("c4f5683f")), "version", "c4 f5 68 3f")  # the next float up
 
 
 @pytest.mark.parametrize("n", [-1, 33, 2**31 - 1, -(2**31)])
 def test_rejects_animation_count(n):
-    rejects(patched("<i", 36, n), "nAnimations", str(n))
+    rejects(patched("<i", 36, n), "nAnimations", str(n), code="MAD_ANIM_COUNT")
 
 
 def test_rejects_animation_table_past_end():
@@ -500,11 +503,11 @@ def test_rejects_animation_table_past_end():
 
 @pytest.mark.parametrize("n", [-1, 2**31 - 1, 10_000])
 def test_rejects_object_count(n):
-    rejects(patched("<i", 28, n), "nObjects", str(n))
+    rejects(patched("<i", 28, n), "nObjects", str(n), code="MAD_OBJ_COUNT")
 
 
 def test_rejects_obj_path():
-    rejects(patched("<I", 32, 0xFFFFFFF0), "objPath", "past the end")
+    rejects(patched("<I", 32, 0xFFFFFFF0), "objPath", "past the end", code="MAD_OBJ_PATH")
     rejects(patched("<I", 32, len(base_file()) - 60), "objPath", "past the end")
     rejects(patched("<I", 32, 0), "objPath", "header and animation table")
     rejects(patched("<I", 32, 40), "objPath", "header and animation table")
@@ -512,7 +515,7 @@ def test_rejects_obj_path():
 
 
 def test_rejects_string_block_length():
-    rejects(patched("<i", 12, -1), "stringBlockLength", "-1")
+    rejects(patched("<i", 12, -1), "stringBlockLength", "-1", code="MAD_STRING_BLOCK")
     rejects(patched("<i", 12, len(base_file()) + 1), "stringBlockLength")
     rejects(patched("<i", 12, 0), "name offset", "past the end of the string block")
 
@@ -520,7 +523,7 @@ def test_rejects_string_block_length():
 def test_string_block_offset_disagreement_is_a_finding():
     data = patched("<I", 16, 1234)
     m = mad.read(data)
-    assert [f.code for f in m.findings] == ["mad-string-block-offset"]
+    assert [f.code for f in m.findings] == ["MAD_STRING_BLOCK_OFFSET"]
     assert "0x4d2" in m.findings[0].message
     assert m == mad.read(base_file())
     # the game takes the LAST stringBlockLength bytes: extra bytes before it are just skipped
@@ -529,12 +532,17 @@ def test_string_block_offset_disagreement_is_a_finding():
     sb = len(data) - sb_len
     longer = data[:sb] + b"\xaa\xbb\xcc" + data[sb:]
     m = mad.read(longer)
-    assert [f.code for f in m.findings] == ["mad-string-block-offset"]
+    assert [f.code for f in m.findings] == ["MAD_STRING_BLOCK_OFFSET"]
     assert [t.name for t in m.tracks] == ["Arm", "Gun"]
 
 
 def test_rejects_string_offsets():
-    rejects(patched("<I", 40, 1000), "animation 0 name offset", "past the end of the string block")
+    rejects(
+        patched("<I", 40, 1000),
+        "animation 0 name offset",
+        "past the end of the string block",
+        code="MAD_STRING",
+    )
     rejects(patched("<I", 40 + 16, 0xFFFFFFFF), "animation 1 name offset")
     rejects(patched("<I", OBJ + 48, 23), "track 1 name offset", "string block")
     data = bytearray(base_file())
@@ -544,12 +552,17 @@ def test_rejects_string_offsets():
 
 @pytest.mark.parametrize("n", [1, 0, -5, 2**31 - 1])
 def test_rejects_keyframe_count(n):
-    rejects(patched("<i", OBJ + 12, n), "track 0 'Arm' nKeyframes", str(n))
+    rejects(patched("<i", OBJ + 12, n), "track 0 'Arm' nKeyframes", str(n), code="MAD_KEY_COUNT")
 
 
 def test_rejects_key_data_offsets():
     size = len(base_file())
-    rejects(patched("<I", OBJ + 16, size), "track 0 'Arm' times offset", "past the end of the file")
+    rejects(
+        patched("<I", OBJ + 16, size),
+        "track 0 'Arm' times offset",
+        "past the end of the file",
+        code="MAD_KEY_OFFSET",
+    )
     rejects(patched("<I", OBJ + 48 + 20, size - 20), "track 1 'Gun' parameters offset", "runs past the end")
     rejects(patched("<I", OBJ + 48 + 24 + 8, 0xFFFFFFFF), "track 1 'Gun' path z offset")
     rejects(patched("<I", OBJ + 24 + 20, size - 8), "track 0 'Arm' path b offset")
@@ -559,7 +572,7 @@ def test_rejects_key_data_offsets():
 
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), float("-inf")])
 def test_rejects_non_finite_key_data(bad):
-    e = rejects(patched("<f", GUN_T + 8, bad), "track 1 'Gun' time of key 2", "finite")
+    e = rejects(patched("<f", GUN_T + 8, bad), "track 1 'Gun' time of key 2", "finite", code="MAD_NOT_FINITE")
     assert e.offset == GUN_T + 8
     # tcb of Gun: after its 5 times; key 3's continuity
     e = rejects(patched("<f", GUN_T + 20 + 12 * 3 + 4, bad), "track 1 'Gun' continuity of key 3", "finite")
@@ -579,25 +592,30 @@ def test_rejects_non_finite_in_non_canonical_layout():
 
 
 def test_rejects_times_not_increasing():
-    e = rejects(patched("<f", GUN_T + 12, 0.0), "track 1 'Gun' time of key 3", "strictly increasing")
+    e = rejects(
+        patched("<f", GUN_T + 12, 0.0),
+        "track 1 'Gun' time of key 3",
+        "strictly increasing",
+        code="MAD_KEY_ORDER",
+    )
     assert e.offset == GUN_T + 12
     rejects(patched("<f", ARM_T + 4, -1.0), "track 0 'Arm' time of key 1", "strictly increasing")
     rejects(patched("<f", ARM_T + 4 * 5, 0.5), "track 0 'Arm' time of key 5")
 
 
 def test_rejects_animation_times():
-    rejects(patched("<f", 44, float("nan")), "animation 0 'Open' startTime", "finite")
+    rejects(patched("<f", 44, float("nan")), "animation 0 'Open' startTime", "finite", code="MAD_ANIM_TIMES")
     rejects(patched("<f", 40 + 16 + 8, float("inf")), "animation 1 'Close' endTime", "finite")
     rejects(patched("<f", 44, 5.0), "animation 0 'Open' startTime", "after its endTime")
 
 
 def test_findings_for_tolerated_problems():
     m = mad.read(patched("<H", OBJ + 4, 0x1234))
-    assert [f.code for f in m.findings] == ["mad-name-crc"]
+    assert [f.code for f in m.findings] == ["MAD_NAME_CRC"]
     assert m.findings[0].objects == ["Arm"]
     assert mad.read(patched("<H", OBJ + 4, 0)).findings == []
     m = mad.read(patched("<f", 24, 0.0))
-    assert [f.code for f in m.findings] == ["mad-fps"]
+    assert [f.code for f in m.findings] == ["MAD_FPS"]
 
 
 def test_zero_tracks_and_animations():
