@@ -1,0 +1,171 @@
+"""Orbit camera in the ship's frame: +x up, +z forward (the nose), +y the ship's right (starboard).
+
+Angles in degrees:
+
+- ``azimuth`` turns about the up axis (+x): 0 looks at the nose from straight ahead
+  (camera on +z), +90 from the ship's right (+y, starboard), -90 from its left (port),
+  180 from behind.
+- ``elevation``: 0 is level with the target, +90 straight above (+x), clamped to ±89.
+
+The default is a three-quarter front view: in front of the nose, to the ship's left,
+above it (azimuth -35, elevation 25). Matrices are math convention (column vectors),
+float32, for OpenGL clip space (right-handed view, -z into the screen).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from madview.errors import UsageError
+
+__all__ = [
+    "DEFAULT_AZIMUTH",
+    "DEFAULT_ELEVATION",
+    "OrbitCamera",
+    "look_at",
+    "parse_camera",
+    "perspective",
+]
+
+DEFAULT_AZIMUTH = -35.0
+DEFAULT_ELEVATION = 25.0
+UP = np.array([1.0, 0.0, 0.0])
+FORWARD = np.array([0.0, 0.0, 1.0])
+RIGHT = np.array([0.0, 1.0, 0.0])
+
+
+def look_at(eye, target, up=UP) -> np.ndarray:
+    """View matrix (4, 4) float32 looking from ``eye`` at ``target``."""
+    eye = np.asarray(eye, np.float64)
+    target = np.asarray(target, np.float64)
+    f = target - eye
+    fl = np.linalg.norm(f)
+    f = f / fl if fl > 0 else -FORWARD
+    up = np.asarray(up, np.float64)
+    s = np.cross(f, up)
+    if np.linalg.norm(s) < 1e-9:  # looking along the up axis
+        s = np.cross(f, FORWARD if abs(f @ FORWARD) < 0.9 else RIGHT)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m.astype(np.float32)
+
+
+def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL perspective projection (4, 4) float32."""
+    f = 1.0 / math.tan(math.radians(fov_y_deg) / 2.0)
+    m = np.zeros((4, 4))
+    m[0, 0] = f / aspect
+    m[1, 1] = f
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2.0 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m.astype(np.float32)
+
+
+@dataclass
+class OrbitCamera:
+    """Azimuth/elevation/distance around a target point, up = +x (ship frame)."""
+
+    azimuth: float = DEFAULT_AZIMUTH
+    elevation: float = DEFAULT_ELEVATION
+    distance: float = 100.0
+    target: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float64))
+    fov_y: float = 35.0
+    #: radius of what is being looked at (sets the clip planes); frame_bounds sets it
+    radius: float = 50.0
+
+    def __post_init__(self):
+        self.target = np.asarray(self.target, np.float64).reshape(3)
+        self.elevation = float(min(89.0, max(-89.0, self.elevation)))
+        self.distance = float(self.distance)
+
+    # ------------------------------------------------------------------ geometry
+    def direction(self) -> np.ndarray:
+        """Unit vector from the target towards the eye."""
+        az, el = math.radians(self.azimuth), math.radians(self.elevation)
+        horiz = math.cos(az) * FORWARD + math.sin(az) * RIGHT
+        return math.cos(el) * horiz + math.sin(el) * UP
+
+    def eye(self) -> np.ndarray:
+        return self.target + self.direction() * self.distance
+
+    def view_matrix(self) -> np.ndarray:
+        return look_at(self.eye(), self.target, UP)
+
+    def clip_planes(self) -> tuple[float, float]:
+        r = max(self.radius, 1e-6)
+        far = self.distance + 4.0 * r  # the ground grid reaches past the ship
+        near = max(self.distance - 4.0 * r, far * 1e-4, 1e-4)
+        return near, far
+
+    def projection_matrix(self, aspect: float) -> np.ndarray:
+        near, far = self.clip_planes()
+        return perspective(self.fov_y, aspect, near, far)
+
+    def view_projection(self, aspect: float) -> np.ndarray:
+        return self.projection_matrix(aspect) @ self.view_matrix()
+
+    # ------------------------------------------------------------------ framing and control
+    def frame_bounds(self, bounds_min, bounds_max, aspect: float = 16 / 9, margin: float = 1.1) -> OrbitCamera:
+        """A copy aimed at the centre of a box, just far enough that all 8 corners are in view.
+
+        The fit is for this camera's angles (a box seen end-on sits closer than one seen
+        diagonally); ``margin`` widens the view by that factor. Pass the bounds of every
+        pose of a clip to keep one camera for the whole clip.
+        """
+        lo = np.asarray(bounds_min, np.float64).reshape(3)
+        hi = np.asarray(bounds_max, np.float64).reshape(3)
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            lo, hi = -np.ones(3), np.ones(3)
+        lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+        centre = (lo + hi) / 2.0
+        r = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
+        tan_v = math.tan(math.radians(self.fov_y) / 2.0) / margin
+        tan_h = tan_v * max(aspect, 1e-3)
+        view = look_at(self.direction(), np.zeros(3), UP).astype(np.float64)
+        right, up, back = view[0, :3], view[1, :3], view[2, :3]
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        c = corners - centre
+        # a corner at (a, b) across the view and z towards the eye needs distance >= z + |a| / tan
+        need = c @ back + np.maximum(np.abs(c @ right) / tan_h, np.abs(c @ up) / tan_v)
+        dist = max(float(need.max()), r * 0.5, 1e-3)
+        return replace(self, target=centre, distance=dist, radius=r)
+
+    def orbit(self, d_azimuth: float, d_elevation: float) -> OrbitCamera:
+        return replace(self, azimuth=(self.azimuth + d_azimuth + 180.0) % 360.0 - 180.0,
+                       elevation=self.elevation + d_elevation)
+
+    def zoom(self, factor: float) -> OrbitCamera:
+        return replace(self, distance=max(1e-4, self.distance * factor))
+
+    def with_angles(self, azimuth: float, elevation: float, distance: float | None = None) -> OrbitCamera:
+        return replace(self, azimuth=azimuth, elevation=elevation,
+                       distance=self.distance if distance is None else distance)
+
+    def pixel_size(self, height_px: int) -> float:
+        """World units per pixel at the target's distance."""
+        return 2.0 * self.distance * math.tan(math.radians(self.fov_y) / 2.0) / max(1, height_px)
+
+
+def parse_camera(text: str) -> tuple[float, float, float | None]:
+    """``--camera AZIMUTH,ELEVATION[,DISTANCE]`` (degrees, degrees, ship units) -> (az, el, dist or None)."""
+    parts = [p.strip() for p in str(text).split(",")]
+    if len(parts) not in (2, 3) or any(not p for p in parts):
+        raise UsageError(f"--camera wants AZIMUTH,ELEVATION[,DISTANCE] (like -35,25 or 0,10,400), not {text!r}")
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise UsageError(f"--camera: {text!r} has a value that is not a number") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise UsageError(f"--camera: {text!r} has a value that is not finite")
+    if not -90.0 <= vals[1] <= 90.0:
+        raise UsageError(f"--camera: elevation {vals[1]:g} is outside -90..90 degrees")
+    if len(vals) == 3 and vals[2] <= 0:
+        raise UsageError(f"--camera: distance {vals[2]:g} must be positive")
+    return vals[0], vals[1], (vals[2] if len(vals) == 3 else None)

@@ -1,0 +1,428 @@
+"""Write rendered frames: one PNG, a numbered PNG sequence, a GIF or an MP4; and render a clip to one.
+
+Outputs by the name given:
+
+- ``shot.png``                 one image
+- ``frame_{:04d}.png``         a sequence (``str.format`` with the frame number from 0;
+  ``frame_%04d.png`` works too)
+- ``clip.gif``                 an animated GIF (Pillow; one 255-colour palette, median cut
+  of the first frame, no dithering: deterministic and flicker-free)
+- ``clip.mp4``                 H.264 (imageio-ffmpeg, yuv420p, bit-exact flags)
+
+Existing outputs are never overwritten unless ``force=True``
+(:class:`OutputExistsError` otherwise, raised before anything is rendered). Files are
+written to a temporary name beside the target and renamed into place, so a failed
+render leaves no half-written file. PNGs carry no timestamp or other metadata: the same
+pixels give the same bytes. A progress bar (tqdm) appears only when stderr is a terminal.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from madview.errors import MadviewError, RenderError, UsageError
+
+__all__ = [
+    "FrameWriter",
+    "OutputExistsError",
+    "RenderResult",
+    "check_outputs",
+    "frame_paths",
+    "open_writer",
+    "output_kind",
+    "progress_bar",
+    "render_frames",
+    "write_png",
+]
+
+
+class OutputExistsError(MadviewError):
+    """An output file exists and ``force`` was not given."""
+
+
+_PRINTF = re.compile(r"%(0?\d*)d")
+
+
+def _pattern(path: str) -> str | None:
+    """A ``str.format`` pattern for a sequence name, or None for a plain file name."""
+    s = str(path)
+    if _PRINTF.search(s):
+        s = _PRINTF.sub(lambda m: "{:" + (m.group(1) or "") + "d}", s, count=1)
+    if "{" in s and "}" in s:
+        try:
+            a, b = s.format(0), s.format(1)
+        except (IndexError, KeyError, ValueError):
+            raise UsageError(f"output pattern {path!r} is not a valid frame pattern like frame_{{:04d}}.png") from None
+        if a == b:
+            raise UsageError(f"output pattern {path!r} does not depend on the frame number")
+        return s
+    return None
+
+
+def output_kind(path: str | os.PathLike) -> str:
+    """``"png"``, ``"sequence"``, ``"gif"`` or ``"mp4"`` from an output name; UsageError otherwise."""
+    s = str(path)
+    ext = os.path.splitext(s)[1].lower()
+    if ext == ".png":
+        return "sequence" if _pattern(s) is not None else "png"
+    if _pattern(s) is not None:
+        raise UsageError(f"output {s!r}: frame patterns are for .png sequences only")
+    if ext == ".gif":
+        return "gif"
+    if ext == ".mp4":
+        return "mp4"
+    raise UsageError(f"output {s!r}: the name must end in .png, .gif or .mp4 (or be a pattern like frame_{{:04d}}.png)")
+
+
+def frame_paths(pattern: str | os.PathLike, n: int) -> list[Path]:
+    """The files a sequence pattern names for frames 0..n-1."""
+    pat = _pattern(str(pattern))
+    if pat is None:
+        raise UsageError(f"output {str(pattern)!r} is not a frame pattern like frame_{{:04d}}.png")
+    return [Path(pat.format(i)) for i in range(n)]
+
+
+def check_outputs(path: str | os.PathLike, n_frames: int = 1, force: bool = False) -> list[Path]:
+    """The files an output will write; OutputExistsError if one exists and not ``force``, UsageError if bad."""
+    kind = output_kind(path)
+    paths = frame_paths(path, n_frames) if kind == "sequence" else [Path(path)]
+    for p in paths:
+        if p.is_dir():
+            raise UsageError(f"output {str(p)!r} is a directory")
+        parent = p.parent if str(p.parent) else Path(".")
+        if not parent.is_dir():
+            raise UsageError(f"output {str(p)!r}: the folder {str(parent)!r} does not exist")
+    if not force:
+        existing = [p for p in paths if p.exists()]
+        if existing:
+            more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
+            raise OutputExistsError(f"{existing[0]} already exists{more}; use --force to overwrite")
+    return paths
+
+
+def _rgb(frame: np.ndarray) -> np.ndarray:
+    a = np.asarray(frame)
+    if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] not in (3, 4):
+        raise RenderError(f"capture: frames must be uint8 (h, w, 3|4), got {a.dtype} {a.shape}")
+    return np.ascontiguousarray(a[..., :3])
+
+
+def _tmp_beside(path: Path, suffix: str) -> Path:
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=str(path.parent or Path(".")))
+    os.close(fd)
+    return Path(name)
+
+
+def _save_png(path: Path, frame: np.ndarray) -> None:
+    from PIL import Image
+
+    a = np.asarray(frame)
+    if a.dtype != np.uint8 or a.ndim not in (2, 3):
+        raise RenderError(f"capture: a PNG wants uint8 pixels (h, w[, 3|4]), got {a.dtype} {a.shape}")
+    if a.ndim == 3 and a.shape[2] == 4 and (a[..., 3] == 255).all():
+        a = a[..., :3]  # opaque: store RGB (smaller, same pixels)
+    img = Image.fromarray(np.ascontiguousarray(a))
+    tmp = _tmp_beside(path, ".png")
+    try:
+        # no pnginfo, no timestamp: identical pixels give identical bytes
+        img.save(tmp, format="PNG", compress_level=6)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_png(path: str | os.PathLike, rgba: np.ndarray, force: bool = False) -> Path:
+    """One image to ``path`` (refuses to overwrite unless ``force``). Returns the path."""
+    p = Path(path)
+    if output_kind(p) != "png":
+        raise UsageError(f"write_png: {str(p)!r} is not a plain .png name")
+    check_outputs(p, 1, force)
+    _save_png(p, rgba)
+    return p
+
+
+class FrameWriter:
+    """Takes frames one by one (``append``), writes on ``close`` (or as it goes). A context manager."""
+
+    kind = "?"
+
+    def __init__(self, path: Path, fps: float):
+        self.path = path
+        self.fps = float(fps)
+        self.frames = 0
+        self.written: list[Path] = []
+
+    def append(self, frame: np.ndarray) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def close(self) -> list[Path]:
+        return self.written
+
+    def abort(self) -> None:
+        """Drop what is not yet written (an error mid-render)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class _PngWriter(FrameWriter):
+    kind = "png"
+
+    def append(self, frame):
+        if self.frames:
+            raise UsageError(f"output {str(self.path)!r} holds one image; use a pattern like frame_{{:04d}}.png "
+                             "for several frames")
+        _save_png(self.path, frame)
+        self.frames += 1
+        self.written.append(self.path)
+
+
+class _SequenceWriter(FrameWriter):
+    kind = "sequence"
+
+    def __init__(self, path, fps, force):
+        super().__init__(path, fps)
+        self.pattern = _pattern(str(path))
+        self.force = force
+
+    def append(self, frame):
+        p = Path(self.pattern.format(self.frames))
+        if not self.force and p.exists():
+            raise OutputExistsError(f"{p} already exists; use --force to overwrite")
+        _save_png(p, frame)
+        self.frames += 1
+        self.written.append(p)
+
+
+class _GifWriter(FrameWriter):
+    kind = "gif"
+
+    def __init__(self, path, fps):
+        super().__init__(path, fps)
+        self._images = []
+        self._palette = None
+
+    def append(self, frame):
+        from PIL import Image
+
+        img = Image.fromarray(_rgb(frame))
+        if self._palette is None:
+            self._palette = img.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            q = self._palette
+        else:
+            q = img.quantize(palette=self._palette, dither=Image.Dither.NONE)
+        self._images.append(q)
+        self.frames += 1
+
+    def close(self):
+        if self._images and not self.written:
+            duration = max(10, int(round(1000.0 / max(self.fps, 1e-3) / 10.0)) * 10)  # GIF counts centiseconds
+            tmp = _tmp_beside(self.path, ".gif")
+            try:
+                self._images[0].save(tmp, format="GIF", save_all=True, append_images=self._images[1:],
+                                     duration=duration, loop=0, optimize=False)
+                os.replace(tmp, self.path)
+            except BaseException:
+                tmp.unlink(missing_ok=True)
+                raise
+            self.written.append(self.path)
+            self._images = []
+        return self.written
+
+    def abort(self):
+        self._images = []
+
+
+class _Mp4Writer(FrameWriter):
+    kind = "mp4"
+
+    def __init__(self, path, fps):
+        super().__init__(path, fps)
+        self._gen = None
+        self._tmp: Path | None = None
+        self._size = None
+
+    def append(self, frame):
+        rgb = _rgb(frame)
+        h, w = rgb.shape[:2]
+        # yuv420p needs even sizes: pad by repeating the last row/column (no rescaling)
+        if (h % 2) or (w % 2):
+            rgb = np.pad(rgb, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
+        if self._gen is None:
+            import imageio_ffmpeg
+
+            self._size = rgb.shape[1], rgb.shape[0]
+            self._tmp = _tmp_beside(self.path, ".mp4")
+            self._gen = imageio_ffmpeg.write_frames(
+                str(self._tmp), self._size, fps=self.fps, codec="libx264", pix_fmt_in="rgb24",
+                pix_fmt_out="yuv420p", quality=None, macro_block_size=2, ffmpeg_log_level="error",
+                output_params=["-crf", "18", "-preset", "veryfast", "-map_metadata", "-1",
+                               "-fflags", "+bitexact", "-flags:v", "+bitexact", "-movflags", "+faststart"],
+            )
+            self._gen.send(None)
+        elif (rgb.shape[1], rgb.shape[0]) != self._size:
+            raise RenderError("capture: all MP4 frames must have one size")
+        self._gen.send(np.ascontiguousarray(rgb))
+        self.frames += 1
+
+    def close(self):
+        if self._gen is not None:
+            gen, self._gen = self._gen, None
+            try:
+                gen.close()
+            except Exception as exc:
+                self._tmp.unlink(missing_ok=True)
+                raise RenderError(f"capture: ffmpeg failed writing {self.path} ({exc})") from None
+            os.replace(self._tmp, self.path)
+            self.written.append(self.path)
+        return self.written
+
+    def abort(self):
+        if self._gen is not None:
+            try:
+                self._gen.close()
+            except Exception:
+                pass
+            self._gen = None
+        if self._tmp is not None:
+            self._tmp.unlink(missing_ok=True)
+
+
+def open_writer(path: str | os.PathLike, fps: float = 30.0, force: bool = False, n_frames: int | None = None) -> FrameWriter:
+    """A writer for ``path`` (kind from its name). Checks for existing outputs first (``n_frames`` for sequences)."""
+    p = Path(path)
+    kind = output_kind(p)
+    check_outputs(p, n_frames or 1, force)
+    if not (fps > 0 and np.isfinite(fps)):
+        raise UsageError(f"frames per second must be positive, not {fps}")
+    if kind == "png":
+        return _PngWriter(p, fps)
+    if kind == "sequence":
+        return _SequenceWriter(p, fps, force)
+    if kind == "gif":
+        return _GifWriter(p, fps)
+    return _Mp4Writer(p, fps)
+
+
+def progress_bar(total: int | None, desc: str = "render", enabled: bool | None = None):
+    """A tqdm bar on stderr when it is a terminal (or ``enabled``); otherwise a silent stand-in."""
+    if enabled is None:
+        try:
+            enabled = sys.stderr.isatty()
+        except (AttributeError, ValueError):
+            enabled = False
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, disable=not enabled, leave=False)
+
+
+@dataclass
+class RenderResult:
+    paths: list[Path]
+    frames: int
+    seconds: float  # wall time of context + upload + all frames + writing
+    frame_ms: list[float] = field(default_factory=list)  # per frame: matrices + draw + read-back
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else float("inf")
+
+
+def render_frames(
+    scene,
+    poses: Iterable[np.ndarray] | np.ndarray | None,
+    out: str | os.PathLike,
+    *,
+    size: tuple[int, int] = (1280, 720),
+    fps: float = 30.0,
+    camera=None,
+    camera_angles: tuple[float, float, float | None] | None = None,
+    options=None,
+    backend="auto",
+    samples: int = 4,
+    force: bool = False,
+    progress: bool | None = None,
+    warn: Callable[[str], None] | None = None,
+) -> RenderResult:
+    """Render ``scene`` (a :class:`SceneData`) at each pose and write ``out``.
+
+    ``poses``: world matrices per frame, (N, O, 4, 4) or an iterable of (O, 4, 4); None:
+    the rest pose, one frame. ``camera``: an :class:`OrbitCamera` used as given; else the
+    default three-quarter view (or ``camera_angles`` = (azimuth, elevation, distance|None),
+    from :func:`~madview.render.camera.parse_camera`) framed on the bounds of ALL poses, so
+    the camera and ground grid hold still over the clip. ``backend``: a name for
+    :func:`create_context` or a moderngl context. Existing outputs are refused before any
+    rendering unless ``force``.
+    """
+    from madview.render.camera import OrbitCamera
+    from madview.render.context import create_context
+    from madview.render.renderer import Renderer, RenderOptions
+    from madview.render.scene import GpuScene
+
+    t0 = time.perf_counter()
+    if poses is None:
+        frames = scene.rest_world()[None]
+    elif isinstance(poses, np.ndarray):
+        frames = poses.reshape((-1,) + poses.shape[-3:]) if poses.ndim >= 3 else poses
+    else:
+        frames = np.asarray([np.asarray(p, np.float32) for p in poses], np.float32)
+    frames = np.asarray(frames, np.float32)
+    if frames.ndim != 4 or frames.shape[1:] != (scene.n_objects, 4, 4):
+        raise RenderError(f"render: poses have shape {tuple(frames.shape)}, want (N, {scene.n_objects}, 4, 4)")
+    n = int(frames.shape[0])
+    if n == 0:
+        raise UsageError("render: no frames to render")
+    kind = output_kind(out)
+    if kind == "png" and n > 1:
+        raise UsageError(f"output {str(out)!r} holds one image but {n} frames were asked for; "
+                         "use a pattern like frame_{:04d}.png, a .gif or a .mp4")
+    writer = open_writer(out, fps=fps, force=force, n_frames=n)
+    own_ctx = not hasattr(backend, "mglo")
+    ctx = create_context(backend)
+    w, h = int(size[0]), int(size[1])
+    gpu = None
+    renderer = None
+    timings: list[float] = []
+    try:
+        renderer = Renderer(ctx, (w, h), samples=samples)
+        gpu = GpuScene(ctx, scene)
+        bounds = scene.bounds(frames)
+        if camera is None:
+            camera = OrbitCamera()
+            if camera_angles is not None:
+                camera = camera.with_angles(camera_angles[0], camera_angles[1])
+            camera = camera.frame_bounds(*bounds, aspect=w / h)
+            if camera_angles is not None and camera_angles[2] is not None:
+                camera = camera.with_angles(camera.azimuth, camera.elevation, camera_angles[2])
+        opts = options or RenderOptions()
+        with writer, progress_bar(n, desc=Path(out).name, enabled=progress) as bar:
+            for i in range(n):
+                t = time.perf_counter()
+                img = renderer.render(gpu, frames[i], camera, opts, bounds=bounds)
+                timings.append((time.perf_counter() - t) * 1000.0)
+                writer.append(img)
+                bar.update(1)
+    finally:
+        if gpu is not None:
+            gpu.release()
+        if renderer is not None:
+            renderer.release()
+        if own_ctx:
+            ctx.release()
+    return RenderResult(paths=list(writer.written), frames=n, seconds=time.perf_counter() - t0, frame_ms=timings)

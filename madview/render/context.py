@@ -1,0 +1,278 @@
+"""OpenGL contexts for madview: headless EGL, headless OSMesa, or a window's own.
+
+One strategy class per backend (in the manner of pyrender's ``platforms/``)::
+
+    ctx = create_context("auto")        # EGL, else OSMesa
+    ctx = create_context("egl")         # surfaceless EGL (Mesa llvmpipe on a GPU-less box)
+    ctx = create_context("osmesa")      # libOSMesa core 3.3+ context via moderngl.init_context(loader=...)
+    ctx = create_context("window")      # the GL context current on this thread (a glfw window)
+    ctx = create_context(existing_ctx)  # a moderngl.Context is returned unchanged
+
+Every backend gives a ``moderngl.Context`` of at least OpenGL 3.3 core. A missing
+system library is reported as one :class:`~madview.errors.RenderError` line naming
+the Debian package that provides it.
+
+Note: EGL and OSMesa contexts both dispatch GL calls through Mesa's shared ``libglapi``
+and do not switch between each other reliably inside one process. Use one headless
+backend per process (the test suite runs its OSMesa checks in a subprocess).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+
+import moderngl
+
+from madview.errors import RenderError
+
+BACKENDS = ("auto", "egl", "osmesa", "window")
+GL_REQUIRE = 330
+
+__all__ = [
+    "BACKENDS",
+    "ContextStrategy",
+    "EGLStrategy",
+    "OSMesaStrategy",
+    "WindowStrategy",
+    "backend_name",
+    "create_context",
+    "strategy_for",
+]
+
+
+def _find_lib(names: tuple[str, ...], short: str) -> str | None:
+    """First of ``names`` that dlopen accepts, else what ``find_library(short)`` finds."""
+    for name in names:
+        try:
+            ctypes.CDLL(name)
+            return name
+        except OSError:
+            continue
+    found = ctypes.util.find_library(short)
+    if found:
+        try:
+            ctypes.CDLL(found)
+            return found
+        except OSError:
+            return None
+    return None
+
+
+def _tag(ctx: moderngl.Context, backend: str) -> moderngl.Context:
+    # moderngl.Context has an ``extra`` slot meant for user data
+    extra = ctx.extra if isinstance(ctx.extra, dict) else {}
+    extra["madview_backend"] = backend
+    ctx.extra = extra
+    return ctx
+
+
+def backend_name(ctx: moderngl.Context) -> str:
+    """The backend a context came from ('egl', 'osmesa', 'window', or 'external')."""
+    extra = getattr(ctx, "extra", None)
+    if isinstance(extra, dict):
+        return str(extra.get("madview_backend", "external"))
+    return "external"
+
+
+class ContextStrategy:
+    """One way of getting a moderngl context."""
+
+    name = "?"
+    #: Debian packages that provide the libraries this backend needs
+    packages: tuple[str, ...] = ()
+
+    def create(self, size: tuple[int, int] = (16, 16)) -> moderngl.Context:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class EGLStrategy(ContextStrategy):
+    """Surfaceless EGL through moderngl/glcontext (``libEGL.so.1`` + ``libGL.so.1``)."""
+
+    name = "egl"
+    packages = ("libegl1", "libgl1")
+
+    def create(self, size: tuple[int, int] = (16, 16)) -> moderngl.Context:
+        libegl = _find_lib(("libEGL.so.1", "libEGL.so"), "EGL")
+        if libegl is None:
+            raise RenderError("EGL backend: libEGL.so.1 not found; install the Debian package libegl1")
+        libgl = _find_lib(("libGL.so.1", "libGL.so"), "GL")
+        if libgl is None:
+            raise RenderError("EGL backend: libGL.so.1 not found; install the Debian package libgl1")
+        try:
+            ctx = moderngl.create_standalone_context(
+                require=GL_REQUIRE, backend="egl", libegl=libegl, libgl=libgl
+            )
+        except Exception as exc:  # glcontext raises bare Exceptions with C messages
+            msg = " ".join(str(exc).split()) or type(exc).__name__
+            raise RenderError(
+                f"EGL backend: cannot create an OpenGL {GL_REQUIRE // 100}.{GL_REQUIRE // 10 % 10} "
+                f"context ({msg}); install the Debian packages libegl1 and libegl-mesa0 "
+                "(or use --backend osmesa)"
+            ) from None
+        return _tag(ctx, self.name)
+
+
+# OSMesa constants (GL/osmesa.h)
+_OSMESA_FORMAT = 0x22
+_OSMESA_RGBA = 0x1908
+_OSMESA_DEPTH_BITS = 0x30
+_OSMESA_STENCIL_BITS = 0x31
+_OSMESA_ACCUM_BITS = 0x32
+_OSMESA_PROFILE = 0x33
+_OSMESA_CORE_PROFILE = 0x34
+_OSMESA_CONTEXT_MAJOR_VERSION = 0x36
+_OSMESA_CONTEXT_MINOR_VERSION = 0x37
+_GL_UNSIGNED_BYTE = 0x1401
+
+
+class _OSMesaLoader:
+    """The object ``moderngl.init_context(loader=...)`` drives: function lookup, make-current, release."""
+
+    def __init__(self, lib, handle: int, size: tuple[int, int]):
+        self._lib = lib
+        self._handle = handle
+        self._size = (max(1, int(size[0])), max(1, int(size[1])))
+        # the context's default framebuffer; madview draws into its own FBOs
+        self._buffer = (ctypes.c_ubyte * (4 * self._size[0] * self._size[1]))()
+
+    def make_current(self) -> None:
+        if not self._handle:
+            raise RenderError("OSMesa backend: the context was released")
+        ok = self._lib.OSMesaMakeCurrent(
+            self._handle, self._buffer, _GL_UNSIGNED_BYTE, self._size[0], self._size[1]
+        )
+        if not ok:
+            raise RenderError("OSMesa backend: OSMesaMakeCurrent failed")
+
+    def load_opengl_function(self, name: str) -> int:
+        return self._lib.OSMesaGetProcAddress(name.encode("ascii")) or 0
+
+    def __enter__(self):
+        self.make_current()
+
+    def __exit__(self, *args):
+        pass
+
+    def release(self) -> None:
+        if self._handle:
+            self._lib.OSMesaDestroyContext(self._handle)
+            self._handle = 0
+
+
+class OSMesaStrategy(ContextStrategy):
+    """A core-profile 3.3+ context from libOSMesa (``OSMesaCreateContextAttribs``), handed to moderngl."""
+
+    name = "osmesa"
+    packages = ("libosmesa6",)
+
+    def _load(self):
+        path = _find_lib(("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"), "OSMesa")
+        if path is None:
+            raise RenderError("OSMesa backend: libOSMesa.so.8 not found; install the Debian package libosmesa6")
+        lib = ctypes.CDLL(path)
+        if not hasattr(lib, "OSMesaCreateContextAttribs"):
+            raise RenderError(
+                f"OSMesa backend: {path} lacks OSMesaCreateContextAttribs (needs Mesa >= 10.6); "
+                "install a newer libosmesa6"
+            )
+        lib.OSMesaCreateContextAttribs.restype = ctypes.c_void_p
+        lib.OSMesaCreateContextAttribs.argtypes = [ctypes.POINTER(ctypes.c_int), ctypes.c_void_p]
+        lib.OSMesaMakeCurrent.restype = ctypes.c_ubyte
+        lib.OSMesaMakeCurrent.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint, ctypes.c_int, ctypes.c_int]
+        lib.OSMesaGetProcAddress.restype = ctypes.c_void_p
+        lib.OSMesaGetProcAddress.argtypes = [ctypes.c_char_p]
+        lib.OSMesaDestroyContext.restype = None
+        lib.OSMesaDestroyContext.argtypes = [ctypes.c_void_p]
+        return lib
+
+    def create(self, size: tuple[int, int] = (16, 16)) -> moderngl.Context:
+        lib = self._load()
+        attrs = [
+            _OSMESA_FORMAT, _OSMESA_RGBA,
+            _OSMESA_DEPTH_BITS, 24,
+            _OSMESA_STENCIL_BITS, 8,
+            _OSMESA_ACCUM_BITS, 0,
+            _OSMESA_PROFILE, _OSMESA_CORE_PROFILE,
+            _OSMESA_CONTEXT_MAJOR_VERSION, 3,
+            _OSMESA_CONTEXT_MINOR_VERSION, 3,
+            0,
+        ]  # fmt: skip
+        handle = lib.OSMesaCreateContextAttribs((ctypes.c_int * len(attrs))(*attrs), None)
+        if not handle:
+            raise RenderError("OSMesa backend: OSMesaCreateContextAttribs could not make a core 3.3 context")
+        loader = _OSMesaLoader(lib, handle, size)
+        try:
+            loader.make_current()
+            moderngl.init_context(loader=loader)
+            ctx = moderngl.get_context()
+        except RenderError:
+            loader.release()
+            raise
+        except Exception as exc:
+            loader.release()
+            raise RenderError(f"OSMesa backend: moderngl could not use the context ({exc})") from None
+        if ctx.version_code < GL_REQUIRE:
+            version = ctx.version_code
+            ctx.release()
+            raise RenderError(f"OSMesa backend: got OpenGL {version // 100}.{version // 10 % 10}, need 3.3 core")
+        return _tag(ctx, self.name)
+
+
+class WindowStrategy(ContextStrategy):
+    """The GL context already current on this thread (e.g. a glfw window madview opened)."""
+
+    name = "window"
+    packages = ("libgl1",)
+
+    def create(self, size: tuple[int, int] = (16, 16)) -> moderngl.Context:
+        try:
+            ctx = moderngl.create_context(require=GL_REQUIRE)
+        except Exception as exc:
+            raise RenderError(
+                f"window backend: no current OpenGL {GL_REQUIRE // 100}.3 context on this thread ({exc})"
+            ) from None
+        return _tag(ctx, self.name)
+
+
+_STRATEGIES: dict[str, type[ContextStrategy]] = {
+    "egl": EGLStrategy,
+    "osmesa": OSMesaStrategy,
+    "window": WindowStrategy,
+}
+
+
+def strategy_for(backend: str) -> ContextStrategy:
+    """The strategy object for a backend name ('egl', 'osmesa', 'window')."""
+    try:
+        return _STRATEGIES[backend.lower()]()
+    except KeyError:
+        raise RenderError(f"unknown render backend {backend!r}; choose one of {', '.join(BACKENDS)}") from None
+
+
+def create_context(backend: str | moderngl.Context = "auto", size: tuple[int, int] = (16, 16)) -> moderngl.Context:
+    """A moderngl context (OpenGL >= 3.3 core) from ``backend``.
+
+    ``backend``: ``"auto"`` (EGL, then OSMesa; the environment variable ``MADVIEW_BACKEND``
+    overrides the choice), ``"egl"``, ``"osmesa"``, ``"window"``, or an existing
+    ``moderngl.Context`` (returned unchanged). ``size`` is the size of the context's own
+    default framebuffer where a backend has one (OSMesa); madview renders into its own
+    framebuffers, so it rarely matters. Raises :class:`RenderError` with a one-line message.
+    """
+    if isinstance(backend, moderngl.Context):
+        return backend
+    if not isinstance(backend, str):
+        raise RenderError(f"render backend must be a name or a moderngl.Context, not {type(backend).__name__}")
+    name = backend.lower()
+    if name == "auto":
+        name = os.environ.get("MADVIEW_BACKEND", "auto").lower() or "auto"
+    if name != "auto":
+        return strategy_for(name).create(size)
+    errors = []
+    for candidate in ("egl", "osmesa"):
+        try:
+            return strategy_for(candidate).create(size)
+        except RenderError as exc:
+            errors.append(str(exc))
+    raise RenderError("no headless OpenGL: " + "; ".join(errors))

@@ -1,0 +1,426 @@
+"""Draw a :class:`~madview.render.scene.GpuScene` at a pose into an offscreen (MSAA) framebuffer.
+
+::
+
+    ctx = create_context("auto")
+    gpu = GpuScene(ctx, SceneData.from_geo(geo, textures))
+    r = Renderer(ctx, (1280, 720), samples=4)
+    cam = OrbitCamera().frame_bounds(*gpu.scene.bounds(world), aspect=r.aspect)
+    rgba = r.render(gpu, world, cam, RenderOptions(wireframe=True))   # (720, 1280, 4) uint8, top row first
+
+Passes, in order: ground grid (the ship's y-z plane, below it: +x is up), shaded
+triangles (opaque, then translucent), wireframe overlay, vertex normals, object pivots,
+markers for objects without triangles (bare .mad tracks), and a world-axes gizmo in the
+bottom-left corner (x red = up, y green = right, z blue = forward). Output is
+deterministic: the same inputs give the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from madview.errors import RenderError
+from madview.render.camera import OrbitCamera
+from madview.render.scene import GpuScene
+from madview.resources import shader_source
+
+__all__ = ["Lighting", "RenderOptions", "Renderer", "grid_lines"]
+
+
+def _unit(v) -> tuple[float, float, float]:
+    a = np.asarray(v, np.float64)
+    return tuple((a / np.linalg.norm(a)).tolist())  # type: ignore[return-value]
+
+
+@dataclass
+class Lighting:
+    """A camera-relative light kit: a warm key light above-left, a cool dim fill from the right, ambient.
+
+    Directions are in view space (x right, y up, z towards the viewer), pointing towards the light.
+    """
+
+    key_dir: tuple[float, float, float] = _unit((-0.5, 0.6, 0.62))
+    key_color: tuple[float, float, float] = (1.0, 0.96, 0.9)
+    fill_dir: tuple[float, float, float] = _unit((0.7, -0.25, 0.45))
+    fill_color: tuple[float, float, float] = (0.30, 0.34, 0.42)
+    ambient: tuple[float, float, float] = (0.30, 0.30, 0.33)
+    shininess: float = 24.0
+
+
+@dataclass
+class RenderOptions:
+    """What a frame shows (the View/State split: this is State)."""
+
+    shaded: bool = True
+    wireframe: bool = False
+    normals: bool = False
+    grid: bool = True
+    axes: bool = True
+    pivots: bool = False
+    markers: bool = True  # objects without triangles (bare .mad tracks) as octahedra at their pivots
+    draw_mode: str = "material"  # "material": one draw call per material; "object": per (object, material)
+    background: tuple[float, float, float, float] = (0.06, 0.065, 0.08, 1.0)
+    wire_color: tuple[float, float, float, float] = (0.95, 0.78, 0.35, 1.0)
+    normal_color: tuple[float, float, float, float] = (0.35, 0.95, 0.95, 1.0)
+    marker_color: tuple[float, float, float, float] = (1.0, 0.55, 0.15, 1.0)
+    normal_length: float = 0.03  # of the scene's bounding radius
+    pivot_size: float = 0.035  # of the view height at the target
+    lighting: Lighting = field(default_factory=Lighting)
+
+
+def _nice_step(x: float) -> float:
+    """1, 2 or 5 times a power of ten, >= x."""
+    if not (x > 0 and math.isfinite(x)):
+        return 1.0
+    e = math.floor(math.log10(x))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * 10.0**e >= x * (1 - 1e-9):
+            return m * 10.0**e
+    return 10.0 ** (e + 1)
+
+
+def grid_lines(bounds_min, bounds_max) -> tuple[np.ndarray, np.ndarray]:
+    """Ground grid in the ship's y-z plane, just below the ship (x = bounds_min.x).
+
+    Returns (positions (n, 3), colours (n, 4)) float32 line vertex pairs. Lines lie on
+    multiples of a 1-2-5 step, every fifth brighter; the line along the forward axis (y = 0)
+    is tinted blue, the one across the wings (z = 0) green.
+    """
+    lo = np.asarray(bounds_min, np.float64)
+    hi = np.asarray(bounds_max, np.float64)
+    size = max(float(hi[1] - lo[1]), float(hi[2] - lo[2]), 1e-3)
+    step = _nice_step(size / 8.0)
+    pad = 0.35 * size
+    y0, y1 = math.floor((lo[1] - pad) / step), math.ceil((hi[1] + pad) / step)
+    z0, z1 = math.floor((lo[2] - pad) / step), math.ceil((hi[2] + pad) / step)
+    x = float(lo[0]) - 0.01 * size
+    minor, major = (0.20, 0.22, 0.26, 1.0), (0.33, 0.35, 0.40, 1.0)
+    pos, col = [], []
+    for k in range(y0, y1 + 1):  # lines running along z (forward)
+        y = k * step
+        pos += [(x, y, z0 * step), (x, y, z1 * step)]
+        c = (0.25, 0.45, 0.85, 1.0) if k == 0 else (major if k % 5 == 0 else minor)
+        col += [c, c]
+    for k in range(z0, z1 + 1):  # lines running along y (across the wings)
+        z = k * step
+        pos += [(x, y0 * step, z), (x, y1 * step, z)]
+        c = (0.30, 0.70, 0.35, 1.0) if k == 0 else (major if k % 5 == 0 else minor)
+        col += [c, c]
+    return np.asarray(pos, np.float32), np.asarray(col, np.float32)
+
+
+def _gl(m: np.ndarray) -> bytes:
+    """A math-convention matrix as OpenGL's column-major bytes."""
+    return np.ascontiguousarray(np.asarray(m, np.float32).T).tobytes()
+
+
+def _set(prog, name, value) -> None:
+    if name in prog:
+        prog[name].value = value
+
+
+class Renderer:
+    """Offscreen renderer: an MSAA colour + depth framebuffer, a resolve target and the draw passes."""
+
+    def __init__(self, ctx, size: tuple[int, int] = (1280, 720), samples: int = 4):
+        import moderngl
+
+        self._mgl = moderngl
+        self.ctx = ctx
+        self.size = (0, 0)
+        self.samples = 0
+        self._fbos: list = []
+        self.last_draw_calls = 0
+        self._progs = {
+            "mesh": self._program("mesh.vert", "mesh.frag"),
+            "wire": self._program("mesh.vert", "flat.frag"),
+            "lines": self._program("lines.vert", "color.frag"),
+            "normals": self._program("normals.vert", "color.frag"),
+            "pivots": self._program("pivots.vert", "color.frag"),
+            "markers": self._program("markers.vert", "flat.frag"),
+        }
+        for p in self._progs.values():
+            _set(p, "u_matrices", 0)
+            _set(p, "u_texture", 1)
+        self._line_vbo = None
+        self._line_vao = None
+        self._line_cap = 0
+        self.resize(size, samples)
+
+    # ------------------------------------------------------------------ setup
+    def _program(self, vs: str, fs: str):
+        try:
+            return self.ctx.program(vertex_shader=shader_source(vs), fragment_shader=shader_source(fs))
+        except FileNotFoundError as exc:
+            raise RenderError(f"render: shader file missing ({exc})") from None
+        except Exception as exc:
+            first = " ".join(str(exc).split())[:300]
+            raise RenderError(f"render: shaders {vs}+{fs} do not compile: {first}") from None
+
+    def resize(self, size: tuple[int, int], samples: int | None = None) -> None:
+        w, h = int(size[0]), int(size[1])
+        if w < 1 or h < 1 or w > 16384 or h > 16384:
+            raise RenderError(f"render: image size {w}x{h} is outside 1..16384")
+        samples = self.samples if samples is None else int(samples)
+        if samples < 0:
+            raise RenderError(f"render: samples must be >= 0, not {samples}")
+        max_samples = int(getattr(self.ctx, "max_samples", 4) or 0)
+        if samples > 1:
+            samples = min(samples, max_samples) if max_samples > 1 else 0
+        else:
+            samples = 0
+        if (w, h) == self.size and samples == self.samples and self._fbos:
+            return
+        for obj in self._fbos:
+            obj.release()
+        ctx = self.ctx
+        self.size, self.samples = (w, h), samples
+        self._resolve_color = ctx.renderbuffer((w, h), 4)
+        if samples:
+            self._msaa_color = ctx.renderbuffer((w, h), 4, samples=samples)
+            self._msaa_depth = ctx.depth_renderbuffer((w, h), samples=samples)
+            self._draw_fbo = ctx.framebuffer([self._msaa_color], self._msaa_depth)
+            self._read_fbo = ctx.framebuffer([self._resolve_color])
+            self._fbos = [self._draw_fbo, self._read_fbo, self._msaa_color, self._msaa_depth, self._resolve_color]
+        else:
+            self._depth = ctx.depth_renderbuffer((w, h))
+            self._draw_fbo = ctx.framebuffer([self._resolve_color], self._depth)
+            self._read_fbo = self._draw_fbo
+            self._fbos = [self._draw_fbo, self._depth, self._resolve_color]
+
+    @property
+    def aspect(self) -> float:
+        return self.size[0] / self.size[1]
+
+    # ------------------------------------------------------------------ drawing
+    def render(
+        self,
+        gpu_scene: GpuScene,
+        world: np.ndarray | None,
+        camera: OrbitCamera,
+        options: RenderOptions | None = None,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> np.ndarray:
+        """One frame: RGBA uint8 (h, w, 4), top row first.
+
+        ``world``: (O, 4, 4) world matrices in the scene's object order (None: rest pose).
+        ``bounds``: (min, max) the ground grid is laid out for (default: the ship at this
+        pose); pass the bounds of a whole clip so the grid holds still while it plays.
+        """
+        self.draw(gpu_scene, world, camera, options, bounds)
+        return self.read()
+
+    def read(self) -> np.ndarray:
+        """Resolve the last frame and read it back: RGBA uint8 (h, w, 4), top row first."""
+        w, h = self.size
+        if self.samples:
+            self.ctx.copy_framebuffer(self._read_fbo, self._draw_fbo)
+        raw = self._read_fbo.read(components=4, alignment=1)
+        return np.frombuffer(raw, np.uint8).reshape(h, w, 4)[::-1].copy()
+
+    def draw(
+        self,
+        gpu_scene: GpuScene,
+        world: np.ndarray | None,
+        camera: OrbitCamera,
+        options: RenderOptions | None = None,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+        framebuffer=None,
+    ) -> None:
+        """Draw a frame into ``framebuffer`` (default: the offscreen MSAA one; a window passes its own)."""
+        mgl = self._mgl
+        ctx = self.ctx
+        opt = options or RenderOptions()
+        scene = gpu_scene.scene
+        if world is None:
+            world = scene.rest_world()
+        gpu_scene.set_matrices(world)
+        world = gpu_scene.world
+        fbo = framebuffer if framebuffer is not None else self._draw_fbo
+        w, h = fbo.size if framebuffer is not None else self.size
+        aspect = w / h
+        view = camera.view_matrix()
+        proj = camera.projection_matrix(aspect)
+        view_proj = proj @ view
+        if bounds is None:
+            bounds = scene.bounds(world)
+        lo, hi = (np.asarray(b, np.float64) for b in bounds)
+        radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
+
+        fbo.use()
+        ctx.viewport = (0, 0, w, h)
+        fbo.depth_mask = True
+        fbo.clear(*opt.background, depth=1.0)
+        ctx.wireframe = False
+        ctx.depth_func = "<"
+        ctx.front_face = "ccw"
+        ctx.cull_face = "back"
+        gpu_scene.matrix_texture.use(0)
+        calls = 0
+
+        # ---- ground grid
+        if opt.grid:
+            ctx.enable_only(mgl.DEPTH_TEST)
+            pos, col = grid_lines(lo, hi)
+            calls += self._draw_lines(pos, col, view_proj)
+
+        # ---- shaded
+        mesh_vao = gpu_scene.vao(self._progs["mesh"], "mesh") if opt.shaded else None
+        if mesh_vao is not None:
+            prog = self._progs["mesh"]
+            prog["u_view"].write(_gl(view))
+            prog["u_proj"].write(_gl(proj))
+            _set(prog, "u_depth_bias", 0.0)
+            lt = opt.lighting
+            _set(prog, "u_key_dir", tuple(lt.key_dir))
+            _set(prog, "u_key_color", tuple(lt.key_color))
+            _set(prog, "u_fill_dir", tuple(lt.fill_dir))
+            _set(prog, "u_fill_color", tuple(lt.fill_color))
+            _set(prog, "u_light_ambient", tuple(lt.ambient))
+            _set(prog, "u_shininess", float(lt.shininess))
+            ranges = (gpu_scene.material_ranges if opt.draw_mode != "object"
+                      else [(m, f, c) for _, m, f, c in gpu_scene.batch_ranges])
+            current = None
+            for mat_index, first, count in ranges:
+                mat = scene.materials[mat_index]
+                if mat_index != current:
+                    current = mat_index
+                    flags = mgl.DEPTH_TEST | (0 if mat.two_sided else mgl.CULL_FACE)
+                    if mat.translucent:
+                        ctx.enable_only(flags | mgl.BLEND)
+                        ctx.blend_func = (mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA, mgl.ONE, mgl.ONE_MINUS_SRC_ALPHA)
+                        fbo.depth_mask = False
+                    else:
+                        ctx.enable_only(flags)
+                        fbo.depth_mask = True
+                    _set(prog, "u_ambient", tuple(mat.ambient))
+                    _set(prog, "u_diffuse", tuple(mat.diffuse))
+                    _set(prog, "u_specular", tuple(mat.specular))
+                    _set(prog, "u_self_illum", bool(mat.self_illum))
+                    _set(prog, "u_two_sided", bool(mat.two_sided))
+                    _set(prog, "u_translucent", bool(mat.translucent))
+                    tex = gpu_scene.textures.get(mat.texture) if mat.texture else None
+                    _set(prog, "u_textured", tex is not None)
+                    if tex is not None:
+                        tex.use(1)
+                mesh_vao.render(mgl.TRIANGLES, vertices=count, first=first)
+                calls += 1
+            fbo.depth_mask = True
+
+        # ---- wireframe overlay (x-ray when not shaded)
+        wire_vao = gpu_scene.vao(self._progs["wire"], "mesh") if opt.wireframe else None
+        if wire_vao is not None:
+            prog = self._progs["wire"]
+            prog["u_view"].write(_gl(view))
+            prog["u_proj"].write(_gl(proj))
+            _set(prog, "u_depth_bias", 2e-4 if opt.shaded else 0.0)
+            prog["u_color"].value = tuple(opt.wire_color)
+            ctx.enable_only(mgl.DEPTH_TEST if opt.shaded else mgl.NOTHING)
+            ctx.depth_func = "<="
+            ctx.wireframe = True
+            wire_vao.render(mgl.TRIANGLES, vertices=gpu_scene.vertex_count)
+            ctx.wireframe = False
+            ctx.depth_func = "<"
+            calls += 1
+
+        # ---- vertex normals
+        if opt.normals:
+            prog = self._progs["normals"]
+            vao = gpu_scene.vao(prog, "normals")
+            if vao is not None:
+                prog["u_view_proj"].write(_gl(view_proj))
+                prog["u_length"].value = float(opt.normal_length * radius)
+                prog["u_color"].value = tuple(opt.normal_color)
+                ctx.enable_only(mgl.DEPTH_TEST)
+                vao.render(mgl.LINES)
+                calls += 1
+
+        marker_size = opt.pivot_size * camera.pixel_size(h) * h / 2.0
+        # ---- object pivots (on top of everything)
+        if opt.pivots:
+            prog = self._progs["pivots"]
+            vao = gpu_scene.vao(prog, "pivots")
+            if vao is not None:
+                prog["u_view_proj"].write(_gl(view_proj))
+                prog["u_size"].value = float(marker_size)
+                ctx.enable_only(mgl.NOTHING)
+                vao.render(mgl.LINES)
+                calls += 1
+
+        # ---- markers for objects without triangles
+        if opt.markers:
+            prog = self._progs["markers"]
+            vao = gpu_scene.vao(prog, "markers")
+            if vao is not None:
+                prog["u_view_proj"].write(_gl(view_proj))
+                prog["u_size"].value = float(marker_size * 0.6)
+                prog["u_color"].value = tuple(opt.marker_color)
+                ctx.enable_only(mgl.DEPTH_TEST)
+                vao.render(mgl.LINES)
+                calls += 1
+
+        # ---- world axes gizmo, bottom-left corner
+        if opt.axes:
+            s = max(24, int(round(0.13 * min(w, h))))
+            m = max(2, s // 8)
+            ctx.viewport = (m, m, s, s)
+            rot = np.eye(4, dtype=np.float32)
+            rot[:3, :3] = view[:3, :3]
+            ortho = np.diag([1 / 1.15, 1 / 1.15, -1 / 1.15, 1.0]).astype(np.float32)
+            pos = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0], [0, 0, 1]], np.float32)
+            col = np.array([[1, .25, .2, 1]] * 2 + [[.3, .95, .3, 1]] * 2 + [[.3, .55, 1, 1]] * 2, np.float32)
+            ctx.enable_only(mgl.NOTHING)
+            calls += self._draw_lines(pos, col, ortho @ rot)
+            ctx.viewport = (0, 0, w, h)
+
+        ctx.enable_only(mgl.NOTHING)
+        ctx.wireframe = False
+        self.last_draw_calls = calls
+
+    def _draw_lines(self, pos: np.ndarray, col: np.ndarray, mvp: np.ndarray) -> int:
+        n = int(pos.shape[0])
+        if n == 0:
+            return 0
+        data = np.concatenate([pos.astype(np.float32), col.astype(np.float32)], axis=1)
+        if self._line_vbo is None or n > self._line_cap:
+            if self._line_vao is not None:
+                self._line_vao.release()
+                self._line_vbo.release()
+            self._line_cap = max(n, 1024)
+            self._line_vbo = self.ctx.buffer(reserve=self._line_cap * 28)
+            self._line_vao = self.ctx.vertex_array(
+                self._progs["lines"], [(self._line_vbo, "3f 4f", "in_position", "in_color")]
+            )
+        self._line_vbo.write(data.tobytes())
+        self._progs["lines"]["u_mvp"].write(_gl(mvp))
+        self._line_vao.render(self._mgl.LINES, vertices=n)
+        return 1
+
+    # ------------------------------------------------------------------ helpers
+    def project(self, points: np.ndarray, camera: OrbitCamera) -> tuple[np.ndarray, np.ndarray]:
+        """World points (n, 3) -> pixel coordinates (n, 2) (x right, y down, top-left origin) and a visible mask.
+
+        For the UI's object-name labels at their anchor points (``world[:, :3, 3]``).
+        """
+        w, h = self.size
+        p = np.asarray(points, np.float64).reshape(-1, 3)
+        clip = (camera.view_projection(self.aspect).astype(np.float64) @ np.c_[p, np.ones(len(p))].T).T
+        wv = clip[:, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ndc = clip[:, :3] / wv[:, None]
+        px = np.c_[(ndc[:, 0] + 1) * 0.5 * w, (1 - ndc[:, 1]) * 0.5 * h]
+        visible = (wv > 0) & (np.abs(ndc) <= 1).all(1)
+        return px.astype(np.float32), visible
+
+    def release(self) -> None:
+        for obj in self._fbos:
+            obj.release()
+        self._fbos = []
+        if self._line_vao is not None:
+            self._line_vao.release()
+            self._line_vbo.release()
+        for p in self._progs.values():
+            p.release()

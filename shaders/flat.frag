@@ -1,0 +1,7 @@
+#version 330 core
+// One colour (wireframe overlay, markers).
+uniform vec4 u_color;
+out vec4 f_color;
+void main() {
+    f_color = u_color;
+}
