@@ -79,11 +79,20 @@ def depth_levels(parents) -> list[tuple[np.ndarray, np.ndarray]]:
     return levels
 
 
-def _world(levels, local: np.ndarray) -> np.ndarray:
+def _world_major(levels, local: np.ndarray) -> np.ndarray:
+    """World matrices for local (O, ..., 4, 4), objects on the FIRST axis (fast gathers)."""
     world = local.copy()
     for c, p in levels:
-        world[..., c, :, :] = world[..., p, :, :] @ local[..., c, :, :]
+        world[c] = world[p] @ local[c]
     return world
+
+
+def _world(levels, local: np.ndarray) -> np.ndarray:
+    """World matrices for local (..., O, 4, 4)."""
+    if local.ndim <= 3 or not levels:
+        return _world_major(levels, local)
+    major = np.ascontiguousarray(np.moveaxis(local, -3, 0))
+    return np.ascontiguousarray(np.moveaxis(_world_major(levels, major), 0, -3))
 
 
 def world_matrices(parents, local) -> np.ndarray:
@@ -219,15 +228,26 @@ class Rig:
         ovalid[ob] = valid[tr]
         return Pose(local, _world(self.levels, local), mask.copy(), res.findings, anim_index, float(tau), ovalid)
 
-    def pose_batch(self, anim_index: int | None, taus) -> np.ndarray:
-        """World matrices float32 (N, O, 4, 4) at the absolute times ``taus`` (N,)."""
+    def pose_batch(self, anim_index: int | None, taus, chunk: int = 64) -> np.ndarray:
+        """World matrices float32 (N, O, 4, 4) at the absolute times ``taus`` (N,).
+
+        Evaluated ``chunk`` times at a time (keeps the temporaries in cache).
+        """
         taus = np.asarray(taus, np.float64).reshape(-1)
         N = taus.shape[0]
-        local = np.broadcast_to(self.rest, (N,) + self.rest.shape).copy()
+        out = np.empty((N, self.n_objects, 4, 4), F32)
         if anim_index is not None:
             anim_index = int(anim_index)
             tr, ob, _ = self.binding(anim_index)
-            ts = self.tracks
-            values, _valid = evaluate(ts, ts.anim_start[anim_index], taus, anim_index)
-            local[:, ob] = local_matrices(values[:, tr])
-        return _world(self.levels, local)
+            start = self.tracks.anim_start[anim_index]
+        chunk = max(1, int(chunk))
+        for n0 in range(0, N, chunk):
+            part = taus[n0:n0 + chunk]
+            # object-major (O, C, 4, 4) inside: gathers and scatters over whole blocks
+            local = np.empty((self.n_objects, part.shape[0], 4, 4), F32)
+            local[:] = self.rest[:, None]
+            if anim_index is not None:
+                values, _valid = evaluate(self.tracks, start, part, anim_index)
+                local[ob] = local_matrices(np.swapaxes(values, 0, 1)[tr])
+            out[n0:n0 + chunk] = np.swapaxes(_world_major(self.levels, local), 0, 1)
+        return out

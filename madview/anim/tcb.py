@@ -18,7 +18,7 @@ Where the game has no answer, the viewer's choices (documented, and reported
 as :class:`~madview.findings.Finding`):
 
 * **spline ended** (tau past a track's last real key): the value of the last
-  real key ``P[n-2]`` is held; ``valid`` is False. (The player clamps time to
+  real key ``P[n-2]`` is held (``P[n-1]`` for a track of under 4 keys); ``valid`` is False. (The player clamps time to
   the animation's end, which is a key of every well-formed track, so this is
   only seen for broken tracks.) Severity info.
 * **no key at the start time** (the game reads past its arrays): the curve is
@@ -207,14 +207,17 @@ class TrackSet:
             M1 = a1[..., None] * (A1[..., None] * D + B1[..., None] * (p2 - p1))
 
         code = np.zeros((T, K), np.int8)
-        ended = k >= n - 2
-        padding = ((k < 1) | (k + 2 > n - 1)) & ~ended
+        # a well-padded track (n >= 4) has ended once k reaches n-2; a shorter one
+        # (padding keys missing) only past its last key, and that is a padding problem
+        short = n < 4
+        ended = (k >= n - 1) | ((k == n - 2) & ~short)
+        padding = ((k < 1) | (k + 2 > n - 1) | short) & ~(ended & ~short)
         zero_len = (L == 0) & ~ended
         zero_span = ((d0 == 0) | (d1 == 0)) & ~ended & ~zero_len
         code[np.broadcast_to(zero_span, (T, K))] = ZERO_SPAN
         code[np.broadcast_to(zero_len, (T, K))] = ZERO_LENGTH
         code[np.broadcast_to(padding, (T, K))] = PADDING
-        code[np.broadcast_to(ended, (T, K))] = ENDED
+        code[np.broadcast_to(ended & ~short, (T, K))] = ENDED
         self.seg_code = code
         self.seg_valid = (code == OK).reshape(-1)
 
@@ -227,7 +230,8 @@ class TrackSet:
         rows[..., _M1] = M1
         # Rows that must give a constant: t0 = 0, L = inf makes s = +-0 exactly, so
         # h1 = 1, h2 = h3 = h4 = 0 and the value is P0 exactly.
-        last_real = self.values[np.arange(T), np.clip(self.nkeys - 2, 0, K - 1)]  # (T,6)
+        hold = np.where(self.nkeys >= 4, self.nkeys - 2, self.nkeys - 1)
+        last_real = self.values[np.arange(T), np.clip(hold, 0, K - 1)]  # (T,6)
         const = ended | zero_len | ~np.isfinite(L)
         cval = np.where(ended[..., None], last_real[:, None, :], p1)  # zero-length: key k+1
         rows[..., _T0] = np.where(const, F32(0), rows[..., _T0])
@@ -328,7 +332,7 @@ def evaluate(ts: TrackSet, start, tau, anim_index: int | None = None) -> EvalRes
     tau2 = tau32.reshape(-1)
     k = ts._segments(tab, tau2)  # (N, T)
     idx = k + ts._base  # (N, T)
-    g = ts.rows[idx]  # (N, T, 26)
+    g = np.take(ts.rows, idx, axis=0)  # (N, T, 26)
     tt = tau2[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
         s = (tt - g[..., _T0]) / g[..., _L]
@@ -338,8 +342,14 @@ def evaluate(ts: TrackSet, start, tau, anim_index: int | None = None) -> EvalRes
     h1 = F32(1) - h2
     h3 = s3 - F32(2) * s2 + s
     h4 = s3 - s2
-    v = (h1[..., None] * g[..., _P0] + h2[..., None] * g[..., _P1]
-         + h3[..., None] * g[..., _M0] + h4[..., None] * g[..., _M1])
+    # v = h1*P[k] + h2*P[k+1] + h3*M0 + h4*M1, summed left to right, one scratch buffer
+    v = np.multiply(h1[..., None], g[..., _P0])
+    tmp = np.multiply(h2[..., None], g[..., _P1])
+    v += tmp
+    np.multiply(h3[..., None], g[..., _M0], out=tmp)
+    v += tmp
+    np.multiply(h4[..., None], g[..., _M1], out=tmp)
+    v += tmp
     valid = ts.seg_valid[idx] & tab.found
     part = None
     if anim_index is not None:
