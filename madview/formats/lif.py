@@ -227,7 +227,7 @@ def _read(data: bytes, path: str | None) -> LifFile:
     field_name = {"data": "data offset", "palette": "palette offset", "team0": "teamEffect0 offset",
                   "team1": "teamEffect1 offset"}  # fmt: skip
 
-    def fits(key: int | str, nbytes: int) -> bool:
+    def fits(key: str, nbytes: int) -> bool:
         return offs[key] + nbytes <= size
 
     def past_end(key, nbytes, what):
