@@ -30,12 +30,11 @@ Three small pieces, none of which draws anything or knows about ships:
 from __future__ import annotations
 
 import json
-import math
 import shlex
 import time
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from madview.errors import UsageError
@@ -75,8 +74,9 @@ KEYMAP: dict[str, str] = {
     "KP_7": "view:three_quarter",
 }
 
-#: what each preset looks from: (yaw, pitch) in degrees, yaw about the ship's up axis,
-#: 0 = looking at the nose, pitch positive = from above
+#: what each preset looks from: (azimuth, elevation) in degrees as
+#: :class:`madview.render.camera.OrbitCamera` means them (azimuth 0 = in front of the nose,
+#: +90 = from the ship's right, elevation + = from above)
 VIEW_PRESETS: dict[str, tuple[float, float]] = {
     "front": (0.0, 0.0),
     "back": (180.0, 0.0),
@@ -84,7 +84,7 @@ VIEW_PRESETS: dict[str, tuple[float, float]] = {
     "right": (90.0, 0.0),
     "top": (0.0, 89.0),
     "bottom": (0.0, -89.0),
-    "three_quarter": (35.0, 25.0),
+    "three_quarter": (-35.0, 25.0),
 }
 
 #: keys the step actions repeat on while held
@@ -150,7 +150,7 @@ def mods_from_bits(bits: int) -> set[str]:
 # ---------------------------------------------------------------------------------------
 # mouse -> camera
 
-ORBIT_RAD_PER_PX = math.radians(0.4)
+ORBIT_DEG_PER_PX = 0.4
 ZOOM_PER_NOTCH = 0.88
 
 
@@ -161,21 +161,35 @@ class DragState:
     y: float = 0.0
 
 
+def pan_camera(camera, dx_px: float, dy_px: float, height_px: float):
+    """The camera moved so the scene follows a drag of (dx, dy) pixels (screen y down)."""
+    import numpy as np
+
+    view = np.asarray(camera.view_matrix(), np.float64)
+    right, up = view[0, :3], view[1, :3]
+    k = camera.pixel_size(max(1, int(round(height_px))))
+    target = np.asarray(camera.target, np.float64) - right * dx_px * k + up * dy_px * k
+    return replace(camera, target=target)
+
+
 class MouseCamera:
     """Drags and wheel notches to camera moves.
 
-    ``camera`` needs ``orbit(d_yaw, d_pitch)`` (radians), ``pan(dx, dy)`` (fractions of
-    the viewport height, right/up positive) and ``zoom(factor)`` (< 1 moves closer).
-    ``viewport_height`` is a callable giving the window height in screen coordinates.
+    The camera is an :class:`madview.render.camera.OrbitCamera` (immutable style: its
+    ``orbit``/``zoom`` return a new camera); ``get_camera()`` / ``set_camera(cam)`` reach
+    the app's. Left drag orbits (the ship turns with the mouse), right or middle drag pans
+    (the ship follows the mouse), the wheel zooms (up = closer).
+    ``viewport_height()`` is the window height in screen coordinates (mouse units).
     """
 
     BUTTONS = {0: "left", 1: "right", 2: "middle"}
 
-    def __init__(self, camera, viewport_height=lambda: 720):
-        self.camera = camera
+    def __init__(self, get_camera, set_camera, viewport_height=lambda: 720):
+        self.get_camera = get_camera
+        self.set_camera = set_camera
         self.viewport_height = viewport_height
         self.drag = DragState()
-        self.moved = False
+        self.moves = 0
 
     def press(self, button: str, x: float, y: float) -> None:
         self.drag = DragState(button, x, y)
@@ -193,22 +207,24 @@ class MouseCamera:
 
     def apply_drag(self, button: str, dx: float, dy: float) -> None:
         """A drag of (dx, dy) pixels with ``button`` (screen y grows downwards)."""
-        if self.camera is None or (dx == 0 and dy == 0):
+        if button not in ("left", "right", "middle"):
+            raise UsageError(f"unknown mouse button {button!r} (left, right or middle)")
+        cam = self.get_camera()
+        if cam is None or (dx == 0 and dy == 0):
             return
         if button == "left":
-            self.camera.orbit(-dx * ORBIT_RAD_PER_PX, dy * ORBIT_RAD_PER_PX)
-        elif button in ("right", "middle"):
-            h = max(1.0, float(self.viewport_height()))
-            self.camera.pan(-dx / h, dy / h)
+            cam = cam.orbit(dx * ORBIT_DEG_PER_PX, dy * ORBIT_DEG_PER_PX)
         else:
-            raise UsageError(f"unknown mouse button {button!r} (left, right or middle)")
-        self.moved = True
+            cam = pan_camera(cam, dx, dy, self.viewport_height())
+        self.set_camera(cam)
+        self.moves += 1
 
     def scroll(self, notches: float) -> None:
-        if self.camera is None or notches == 0:
+        cam = self.get_camera()
+        if cam is None or notches == 0:
             return
-        self.camera.zoom(ZOOM_PER_NOTCH**notches)
-        self.moved = True
+        self.set_camera(cam.zoom(ZOOM_PER_NOTCH**notches))
+        self.moves += 1
 
 
 # ---------------------------------------------------------------------------------------

@@ -50,6 +50,11 @@ def _imgui():
     return imgui
 
 
+def panel_width(display_width: float) -> float:
+    """The panel's width (screen coordinates) in a window this wide."""
+    return float(min(PANEL_WIDTH, max(200.0, display_width * 0.45)))
+
+
 class Panel:
     """Draws the panel and overlays each frame (between ``new_ui_frame`` and ``present``)."""
 
@@ -168,7 +173,7 @@ class Panel:
             return
         io = imgui.get_io()
         w, h = io.display_size.x, io.display_size.y
-        pw = min(PANEL_WIDTH, max(200.0, w * 0.45))
+        pw = panel_width(w)
         imgui.set_next_window_pos(imgui.ImVec2(w - pw, 0), imgui.Cond_.always.value)
         imgui.set_next_window_size(imgui.ImVec2(pw, h), imgui.Cond_.always.value)
         flags = (
@@ -192,6 +197,20 @@ class Panel:
             imgui.text_wrapped(f"Reload failed (showing the last good ship): {app.error}")
             imgui.pop_style_color()
             imgui.separator()
+        if app.notice:
+            imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*WARN_RGBA))
+            imgui.text_wrapped(app.notice)
+            imgui.pop_style_color()
+            if self.button("OK", "notice:ok"):
+                app.notice = None
+            imgui.separator()
+        imgui.push_item_width(-110)
+        try:
+            self._sections()
+        finally:
+            imgui.pop_item_width()
+
+    def _sections(self) -> None:
         self._file_summary()
         self._animations()
         self._timeline()
@@ -504,7 +523,7 @@ class Panel:
             | imgui.WindowFlags_.no_saved_settings.value
             | imgui.WindowFlags_.no_nav.value
         )
-        right = io.display_size.x - (PANEL_WIDTH if self.visible else 0)
+        right = io.display_size.x - (panel_width(io.display_size.x) if self.visible else 0)
         imgui.set_next_window_pos(
             imgui.ImVec2(8, io.display_size.y - 8), imgui.Cond_.always.value, imgui.ImVec2(0.0, 1.0)
         )

@@ -82,23 +82,6 @@ def _last_glfw_error(default: str) -> str:
     return _glfw_errors[-1] if _glfw_errors else default
 
 
-_BLIT_VS = """
-#version 330
-out vec2 uv;
-void main() {
-    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
-    uv = p;
-    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
-}
-"""
-_BLIT_FS = """
-#version 330
-uniform sampler2D image;
-in vec2 uv;
-out vec4 color;
-void main() { color = vec4(texture(image, uv).rgb, 1.0); }
-"""
-
 PLATFORMS = ("auto", "x11", "wayland", "null")
 
 
@@ -168,7 +151,10 @@ class Window:
             glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
             glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
             glfw.window_hint(glfw.VISIBLE, bool(visible))
-            glfw.window_hint(glfw.SAMPLES, 0)  # the default framebuffer is only a blit target
+            # the default framebuffer is only a blit target: no samples, depth or stencil
+            glfw.window_hint(glfw.SAMPLES, 0)
+            glfw.window_hint(glfw.DEPTH_BITS, 0)
+            glfw.window_hint(glfw.STENCIL_BITS, 0)
             w, h = int(size[0]), int(size[1])
             self.handle = glfw.create_window(w, h, title, None, None)
             if not self.handle:
@@ -192,7 +178,6 @@ class Window:
         self._target_size = (0, 0)
         self._ensure_target()
         self._ui_frame_open = False
-        self._blit = None
         self.frame_index = 0
 
     # -- setup -----------------------------------------------------------------------------
@@ -281,13 +266,12 @@ class Window:
         if self.target is not None and size == self._target_size:
             return
         if self.target is not None:
-            for att in (*self.target.color_attachments, self.target.depth_attachment):
-                if att is not None:
-                    att.release()
+            for att in self.target.color_attachments:
+                att.release()
             self.target.release()
-        color = self.ctx.texture(size, 4)
-        depth = self.ctx.depth_renderbuffer(size)
-        self.target = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+        # colour only: the scene is drawn elsewhere (the renderer's own framebuffer) and
+        # copied in; a depth attachment here would make every blit to the window copy depth too
+        self.target = self.ctx.framebuffer(color_attachments=[self.ctx.texture(size, 4)])
         self._target_size = size
 
     # -- properties --------------------------------------------------------------------------
@@ -354,20 +338,9 @@ class Window:
         self.frame_index += 1
 
     def _blit_to_screen(self) -> None:
-        # a textured triangle rather than glBlitFramebuffer: works whatever the default
-        # framebuffer's size is this frame (it can lag a resize) and needs no size tracking
-        ctx = self.ctx
-        if self._blit is None:
-            prog = ctx.program(vertex_shader=_BLIT_VS, fragment_shader=_BLIT_FS)
-            self._blit = (prog, ctx.vertex_array(prog, []))
-        prog, vao = self._blit
-        w, h = self.framebuffer_size
-        ctx.screen.use()
-        ctx.viewport = (0, 0, max(1, w), max(1, h))
-        ctx.disable(ctx.DEPTH_TEST | ctx.BLEND | ctx.CULL_FACE)
-        ctx.scissor = None
-        self.target.color_attachments[0].use(0)
-        vao.render(mode=ctx.TRIANGLES, vertices=3)
+        # glBlitFramebuffer of a colour-only framebuffer: the cheapest path on Mesa
+        # (a textured quad costs several times more on llvmpipe)
+        self.ctx.copy_framebuffer(self.ctx.screen, self.target)
 
     # -- capture ---------------------------------------------------------------------------
     def read_image(self, alpha: bool = False) -> np.ndarray:
