@@ -106,6 +106,7 @@ _HEADER = struct.Struct("<8sIIIIIIIII24s")
 # object record up to the matrix: pName, flags, iObject, nameCRC, nV, nFN, nVN, nP, pV, pN, pP, mother, daughter, sister
 _OBJECT = struct.Struct("<IBBHiiiiIIIIII")
 _MATRIX = struct.Struct("<16f")
+_OBJECT_REC = struct.Struct("<IBBHiiiiIIIIII64x")  # a whole record, the matrix skipped
 # material: pName, ambient, diffuse, specular, kAlpha, texture, flags, nFullAmbient, bTexturesRegistered, textureNameSave
 _MATERIAL = struct.Struct("<I4s4s4sfIHBBI")
 assert (
@@ -114,6 +115,10 @@ assert (
     and _MATERIAL.size == MATERIAL_SIZE
 )
 
+# the polygon fields the reader checks, as two plain integers: face normal, and v0..v2 + material
+_POLY_SCAN_DTYPE = np.dtype(
+    {"names": ["fn", "vm"], "formats": ["<i4", "<u8"], "offsets": [0, 4], "itemsize": 40}
+)
 _MATRICES_DTYPE = np.dtype(
     {"names": ["m"], "formats": [("<f4", (16,))], "offsets": [48], "itemsize": OBJECT_SIZE}
 )
@@ -283,28 +288,64 @@ def _string(r: BinReader, offset: int, field_name: str) -> str:
     return r.cstring(offset, field_name, start=HEADER_SIZE)
 
 
-def _list(r: BinReader, offset: int, count: int, dtype: np.dtype, field_name: str) -> np.ndarray:
-    if count == 0:
-        return np.frombuffer(b"", dtype=dtype)
+_EMPTY_V = np.frombuffer(b"", VERTEX_DTYPE)
+_EMPTY_N = np.frombuffer(b"", NORMAL_DTYPE)
+_EMPTY_P = np.frombuffer(b"", POLYGON_DTYPE)
+_LINKS = (("pMother", 36), ("pDaughter", 40), ("pSister", 44))
+_LISTS = (
+    ("vertex list (pVertexList)", 24, 16),
+    ("normal list (pNormalList)", 28, 16),
+    ("polygon list (pPolygonList)", 32, 40),
+)
+_COUNTS = (("nVertices", 8, 16), ("nFaceNormals", 12, 16), ("nVertexNormals", 16, 16), ("nPolygons", 20, 40))
+
+
+def _bad_count(r: BinReader, at: int, i: int, name: str, size: int, values) -> None:
+    """Raise for the first count of object record ``at`` that is negative or cannot fit."""
+    nv, nfn, nvn, npoly = values
+    for value, (what, off, item) in zip(values, _COUNTS):
+        if value < 0:
+            raise r.error(at + off, f"object {i} {name!r} {what}", f"is {value}, expected a count >= 0")
+        if value * item > size:
+            raise r.error(
+                at + off,
+                f"object {i} {name!r} {what}",
+                f"is {value}: {value} x {item} bytes cannot fit in the file ({size} bytes)",
+            )
+    raise r.error(
+        at + 12,
+        f"object {i} {name!r} nFaceNormals + nVertexNormals",
+        f"is {nfn + nvn}: {nfn + nvn} x 16 bytes cannot fit in the file ({size} bytes)",
+    )
+
+
+def _bad_list(r: BinReader, at: int, i: int, name: str, k: int, offset: int, count: int) -> None:
+    what, off, item = _LISTS[k]
+    fld = f"object {i} {name!r} {what}"
     if offset < HEADER_SIZE:
-        raise r.error(offset, field_name, f"offset {offset:#x} overlaps the {HEADER_SIZE}-byte header")
-    return r.array(offset, dtype, count, field_name)
+        raise r.error(at + off, fld, f"offset {offset:#x} overlaps the {HEADER_SIZE}-byte header")
+    raise r.error(
+        at + off,
+        fld,
+        f"offset {offset:#x} + {count} x {item} bytes is past the end of the file ({r.size} bytes)",
+    )
 
 
-def _link(r: BinReader, value: int, n_objects: int, at: int, field_name: str) -> int:
+def _link(r: BinReader, value: int, n_objects: int, at: int, i: int, name: str, k: int) -> int:
     if value == 0:
         return -1
-    i, rem = divmod(value - HEADER_SIZE, OBJECT_SIZE)
-    if value < HEADER_SIZE or rem or i >= n_objects:
+    j, rem = divmod(value - HEADER_SIZE, OBJECT_SIZE)
+    if value < HEADER_SIZE or rem or j >= n_objects:
+        what, off = _LINKS[k]
         raise FormatError(
             r.path,
-            at,
-            field_name,
+            at + off,
+            f"object {i} {name!r} {what}",
             f"is {value:#x}, expected 0 or the offset of an object record "
             f"({HEADER_SIZE} + {OBJECT_SIZE}*i, i < {n_objects})",
             code="GEO_BAD_LINK",
         )
-    return i
+    return j
 
 
 def read(source) -> GeoFile:
@@ -316,9 +357,8 @@ def read(source) -> GeoFile:
         return _read(data, path)
     except FormatError:
         raise
-    except (
-        Exception
-    ) as e:  # a bug; still, a reader lets only FormatError escape (the fuzz tests look for this code)
+    except Exception as e:
+        # a bug; still, a reader lets only FormatError escape (the fuzz tests look for this code)
         raise FormatError(
             path, None, "", f"cannot be read as a GEO mesh ({type(e).__name__}: {e})", code="GEO_INTERNAL"
         ) from e
@@ -404,37 +444,31 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             "holds a non-finite number, expected 16 finite floats",
             code="GEO_BAD_MATRIX",
         )
+    # math convention, one contiguous (4, 4) per object
+    local = np.ascontiguousarray(matrices.reshape(-1, 4, 4).transpose(0, 2, 1))
     objects: list[GeoObject] = []
-    recs = [_OBJECT.unpack_from(data, HEADER_SIZE + OBJECT_SIZE * i) for i in range(n_objects)]
     first_with: dict[tuple, int] = {}
-    for i, rec in enumerate(recs):
+    own: list[tuple] = []  # objects with their own lists: (index, vertices, normals, polygons, pv, pp)
+    empty = (_EMPTY_V, _EMPTY_N, _EMPTY_P)
+    for i, rec in enumerate(
+        _OBJECT_REC.iter_unpack(data[HEADER_SIZE : HEADER_SIZE + OBJECT_SIZE * n_objects])
+    ):
         (op_name, oflags, i_object, crc, nv, nfn, nvn, npoly, pv, pn, pp, mother, daughter, sister) = rec
         at = HEADER_SIZE + OBJECT_SIZE * i
         if op_name == 0:
             raise r.error(at, f"object {i} pName", "is 0, expected the offset of the object's name")
         name = _string(r, op_name, f"object {i} name")
-        label = f"object {i} {name!r}"
-        for value, off, what, item in (
-            (nv, 8, "nVertices", 16),
-            (nfn, 12, "nFaceNormals", 16),
-            (nvn, 16, "nVertexNormals", 16),
-            (npoly, 20, "nPolygons", 40),
-        ):
-            if value < 0:
-                raise r.error(at + off, f"{label} {what}", f"is {value}, expected a count >= 0")
-            if value * item > size:
-                raise r.error(
-                    at + off,
-                    f"{label} {what}",
-                    f"is {value}: {value} x {item} bytes cannot fit in the file ({size} bytes)",
-                )
-        parent = _link(r, mother, n_objects, at + 36, f"{label} pMother")
-        child = _link(r, daughter, n_objects, at + 40, f"{label} pDaughter")
-        sibling = _link(r, sister, n_objects, at + 44, f"{label} pSister")
-
-        key = (nv, nfn, nvn, npoly, pv if nv else 0, pn if nfn + nvn else 0, pp if npoly else 0)
+        nn = nfn + nvn
+        if min(nv, nfn, nvn, npoly) < 0 or 16 * max(nv, nn) > size or 40 * npoly > size:
+            _bad_count(r, at, i, name, size, (nv, nfn, nvn, npoly))
+        links = (mother, daughter, sister)
+        if any(links):
+            parent, child, sibling = (_link(r, v, n_objects, at, i, name, k) for k, v in enumerate(links))
+        else:
+            parent = child = sibling = -1
         shares = -1
-        if nv or nfn or nvn or npoly:
+        if nv or nn or npoly:
+            key = (nv, nfn, nvn, npoly, pv if nv else 0, pn if nn else 0, pp if npoly else 0)
             shares = first_with.setdefault(key, i)
             if shares == i:
                 shares = -1
@@ -442,32 +476,40 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             src = objects[shares]
             verts, norms, polys = src.vertices, src.normals, src.polygons
         else:
-            verts = _list(r, pv, nv, VERTEX_DTYPE, f"{label} vertex list (pVertexList, {nv} x 16 bytes)")
-            norms = _list(
-                r, pn, nfn + nvn, NORMAL_DTYPE, f"{label} normal list (pNormalList, {nfn}+{nvn} x 16 bytes)"
-            )
-            polys = _list(
-                r, pp, npoly, POLYGON_DTYPE, f"{label} polygon list (pPolygonList, {npoly} x 40 bytes)"
-            )
-            _check_lists(findings, path, name, i, verts, norms, polys, len(materials), pv, pp)
-        objects.append(
-            GeoObject(
-                name=name,
-                vertices=verts,
-                normals=norms,
-                n_face_normals=nfn,
-                polygons=polys,
-                local_matrix=np.ascontiguousarray(matrices[i].reshape(4, 4).T),
-                parent=parent,
-                child=child,
-                sibling=sibling,
-                flags=oflags,
-                i_object=i_object,
-                name_crc=crc,
-                shares=shares,
-            )
+            verts, norms, polys = empty
+            for k, (off, count, item) in enumerate(((pv, nv, 16), (pn, nn, 16), (pp, npoly, 40))):
+                if count and (off < HEADER_SIZE or off + count * item > size):
+                    _bad_list(r, at, i, name, k, off, count)
+            if nv:
+                verts = np.frombuffer(data, VERTEX_DTYPE, nv, pv)
+            if nn:
+                norms = np.frombuffer(data, NORMAL_DTYPE, nn, pn)
+            if npoly:
+                polys = np.frombuffer(data, POLYGON_DTYPE, npoly, pp)
+            own.append((i, verts, norms, polys, pv, pp))
+        o = GeoObject.__new__(GeoObject)  # the arrays already have the right dtypes: skip the coercion
+        o.__dict__.update(
+            name=name,
+            vertices=verts,
+            normals=norms,
+            n_face_normals=nfn,
+            polygons=polys,
+            local_matrix=local[i],
+            parent=parent,
+            child=child,
+            sibling=sibling,
+            flags=oflags,
+            i_object=i_object,
+            name_crc=crc,
+            shares=shares,
         )
+        objects.append(o)
 
+    for i in _suspects(data, own, len(materials)):
+        _, verts, norms, polys, pv, pp = own[i]
+        _check_lists(
+            findings, path, objects[own[i][0]].name, own[i][0], verts, norms, polys, len(materials), pv, pp
+        )
     _check_hierarchy(objects, path, findings)
     return GeoFile(
         objects=objects,
@@ -483,6 +525,64 @@ def _read(data: bytes, path: str | None) -> GeoFile:
         path=path,
         findings=findings,
     )
+
+
+def _section(items: list[tuple[int, np.ndarray]]):
+    """The non-empty lists ``(file offset, view)`` when they lie back to back in the file (the
+    exporter's layout): ``(offset of the first, total count, start of each in the run, its
+    position in items)``; None when they do not (then each list is checked on its own)."""
+    nz = sorted((off, k, len(a), a.dtype.itemsize) for k, (off, a) in enumerate(items) if len(a))
+    if not nz:
+        return None
+    first = nz[0][0]
+    starts = np.empty(len(nz), np.intp)
+    n = 0
+    for j, (off, _, count, itemsize) in enumerate(nz):
+        if off != first + itemsize * n:
+            return None
+        starts[j] = n
+        n += count
+    return first, n, starts, np.array([t[1] for t in nz], np.intp)
+
+
+def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
+    """Positions in ``own`` of the objects that :func:`_check_lists` must look at, from a few
+    whole-section passes instead of several small reductions per object. Never misses a bad
+    object; may name a good one (then the closer look finds nothing)."""
+    n = len(own)
+    if n == 0:
+        return []
+    nv = np.array([len(t[1]) for t in own], np.int64)
+    nn = np.array([len(t[2]) for t in own], np.int64)
+    bad = np.zeros(n, bool)
+    polys = _section([(t[5], t[3]) for t in own])
+    if polys is None:
+        bad[[k for k, t in enumerate(own) if len(t[3])]] = True
+    else:
+        first, count, starts, k = polys
+        # two strided copies read the polygon memory; everything else runs on contiguous data
+        scan = np.frombuffer(data, _POLY_SCAN_DTYPE, count=count, offset=first)
+        fn = scan["fn"].copy()
+        bad[k] |= (np.minimum.reduceat(fn, starts) < -1) | (np.maximum.reduceat(fn, starts) >= nn[k])
+        vm = scan["vm"].copy()  # v0 | v1 << 16 | v2 << 32 | material << 48
+        lanes = vm.view(np.uint16)
+        if int(vm.max()) >= n_materials << 48:
+            bad[k] = True
+        vm &= np.uint64(0x0000_FFFF_FFFF_FFFF)  # drop the material: the lanes left are v0, v1, v2, 0
+        bad[k] |= np.maximum.reduceat(lanes, starts * 4) >= nv[k]
+    verts = _section([(t[4], t[1]) for t in own])
+    if verts is None:
+        bad[[k for k, t in enumerate(own) if len(t[1])]] = True
+    else:
+        first, count, starts, k = verts
+        big = np.frombuffer(data, VERTEX_DTYPE, count=count, offset=first)
+        vn = big["normal"].copy()
+        bad[k] |= (np.minimum.reduceat(vn, starts) < -1) | (np.maximum.reduceat(vn, starts) >= nn[k])
+        # a NaN or inf anywhere makes the sum non-finite (an overflow only costs a closer look)
+        with np.errstate(all="ignore"):
+            if not np.isfinite((big["pos"] @ np.ones(3, np.float32)).sum()):
+                bad[k] = True
+    return np.flatnonzero(bad).tolist()
 
 
 def _check_lists(findings, path, name, i, verts, norms, polys, n_materials, pv, pp) -> None:
@@ -682,7 +782,14 @@ def _link_offset(j: int, n: int, what: str) -> int:
 
 def write(geo: GeoFile) -> bytes:
     """Serialise ``geo`` in the canonical layout (see the module docstring). Raises ValueError
-    for data no valid file can hold."""
+    for data no valid file can hold (bad links or sharing, a field out of its integer range, ...)."""
+    try:
+        return _write(geo)
+    except struct.error as e:
+        raise ValueError(f"GEO field out of range: {e}") from None
+
+
+def _write(geo: GeoFile) -> bytes:
     if geo.identifier not in IDENTIFIERS:
         raise ValueError(f"identifier {geo.identifier!r} is not one of {IDENTIFIERS}")
     if len(geo.reserved) != 24:
@@ -700,7 +807,7 @@ def write(geo: GeoFile) -> bytes:
 
     o_mat = HEADER_SIZE + OBJECT_SIZE * n_obj
     cursor = o_mat + MATERIAL_SIZE * n_mat
-    arrays: list[tuple[np.ndarray, np.dtype]] = []
+    arrays: list[np.ndarray] = []
     for i, o in enumerate(objs):
         if o.shares >= 0:
             j = o.shares

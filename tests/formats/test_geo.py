@@ -673,3 +673,44 @@ def test_round_trip(g):
     # strings: one copy per distinct texture name
     for t in {m.texture for m in g.materials if m.texture}:
         assert b.count(t.encode("latin-1") + b"\0") >= 1
+
+
+@settings(max_examples=100, deadline=1000, suppress_health_check=[HealthCheck.too_slow])
+@given(geo_files())
+def test_fast_scan_finds_what_the_per_object_checks_find(g):
+    """The reader's whole-section scan only picks objects for the detailed checks: checking every
+    object gives the same findings (random arrays are full of bad indices and NaNs)."""
+    b = geo.write(g)
+    fast = geo.read(b).findings
+    orig = geo._suspects
+    try:
+        geo._suspects = lambda data, own, n_materials: list(range(len(own)))
+        slow = geo.read(b).findings
+    finally:
+        geo._suspects = orig
+    assert fast == slow
+
+
+def test_findings_when_lists_are_not_back_to_back():
+    # object 1 reuses object 0's polygon list but has its own (smaller) vertex list: the polygon
+    # lists overlap, so the reader checks each object on its own
+    objs = [obj(b"A", TRI, TRI_N, 1, TRI_P, sister=1), obj(b"B", TRI[:2], TRI_N, 1, TRI_P)]
+    data, info = build(objs, [mat()])
+    data = patch(data, rec(1) + 32, "<I", info["offs"][0]["polys"])
+    g = geo.read(data)
+    assert g.objects[1].shares == -1
+    assert [(f.code, f.objects) for f in g.findings] == [("GEO_VERTEX_INDEX", ["B"])]
+
+
+def test_writer_rejects_out_of_range_fields():
+    o = geo.GeoObject(
+        "A",
+        np.zeros(0, geo.VERTEX_DTYPE),
+        np.zeros(0, geo.NORMAL_DTYPE),
+        0,
+        np.zeros(0, geo.POLYGON_DTYPE),
+        np.eye(4),
+        flags=256,
+    )
+    with pytest.raises(ValueError, match="out of range"):
+        geo.write(geo.GeoFile([o], []))

@@ -1,0 +1,141 @@
+"""Reader speed against a plain read: ``Path.read_bytes()`` + ``np.frombuffer`` of the same file.
+
+Builds, with the project's own writers, into a temporary folder:
+
+* a large MAD: 200 tracks x 2,000 real keys (mad.build / mad.write),
+* a large GEO: 100 objects, 200,000 triangles in all (geo.write),
+
+then times ``mad.read`` and ``geo.read`` (median of several runs, file in the page cache) and the
+plain read of the same file in the same run, and prints ms and the ratio reader / plain.
+Target: every reader within 3x of the plain read. Figures only; nothing here asserts on time.
+
+Run: ``.venv/bin/python benchmarks/bench_formats.py [--runs N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from madview.formats import geo, mad  # noqa: E402
+
+N_TRACKS, N_KEYS = 200, 2_000
+N_OBJECTS, N_TRIANGLES = 100, 200_000
+
+
+def make_mad() -> bytes:
+    rng = np.random.default_rng(0)
+    frames = np.arange(N_KEYS) * 3  # frames 0, 3, 6, ...
+    a, b, last = int(frames[N_KEYS // 3]), int(frames[2 * (N_KEYS // 3)]), int(frames[-1])
+    animations = [("Open", 0, a), ("Close", a, b), ("Idle", b, last, 1)]
+    tracks = [
+        {
+            "name": f"Part{i}({i % 4})",
+            "frames": frames,
+            "values": rng.normal(size=(N_KEYS, 6)).astype(np.float32),
+            "tcb": rng.uniform(-1, 1, size=(N_KEYS, 3)).astype(np.float32),
+        }
+        for i in range(N_TRACKS)
+    ]
+    return mad.write(mad.build(animations, tracks, fps=30.0))
+
+
+def make_geo() -> bytes:
+    rng = np.random.default_rng(1)
+    per = N_TRIANGLES // N_OBJECTS
+    nv = per // 2 + 2  # a closed-ish mesh: about half as many vertices as triangles
+    nfn, nvn = per, nv
+    objects = []
+    for i in range(N_OBJECTS):
+        v = np.zeros(nv, geo.VERTEX_DTYPE)
+        v["pos"] = rng.normal(scale=50, size=(nv, 3))
+        v["normal"] = nfn + np.arange(nv)
+        n = np.zeros(nfn + nvn, geo.NORMAL_DTYPE)
+        n["n"] = rng.normal(size=(nfn + nvn, 3))
+        p = np.zeros(per, geo.POLYGON_DTYPE)
+        p["v"] = rng.integers(0, nv, (per, 3))
+        p["face_normal"] = np.arange(per)
+        p["material"] = rng.integers(0, 4, per)
+        p["uv"] = rng.random((per, 3, 2))
+        m = np.eye(4, dtype=np.float32)
+        m[:3, 3] = rng.normal(size=3)
+        parent = -1 if i == 0 else (i - 1) // 4
+        objects.append(geo.GeoObject(f"Obj{i}", v, n, nfn, p, m, parent=parent))
+    kids: dict[int, list[int]] = {}
+    for i, o in enumerate(objects):
+        kids.setdefault(o.parent, []).append(i)
+    for par, ks in kids.items():
+        if par >= 0:
+            objects[par].child = ks[0]
+        for a, b in zip(ks, ks[1:]):
+            objects[a].sibling = b
+    materials = [
+        geo.GeoMaterial(
+            f"m{k}", (10, 10, 10, 255), (200, 200, 200, 255), (255, 255, 255, 255), 1.0, f"TEX{k % 2}", 2
+        )
+        for k in range(4)
+    ]
+    return geo.write(geo.GeoFile(objects, materials, name="Bench"))
+
+
+def plain(path: Path):
+    data = path.read_bytes()
+    return np.frombuffer(data, np.uint8)
+
+
+def median_ms(fn, arg, runs: int) -> float:
+    fn(arg)  # warm: page cache, imports
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn(arg)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) * 1000.0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=15)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        files = [
+            ("mad.read", mad.read, Path(tmp) / "bench.mad", make_mad, f"{N_TRACKS} tracks x {N_KEYS} keys"),
+            (
+                "geo.read",
+                geo.read,
+                Path(tmp) / "bench.geo",
+                make_geo,
+                f"{N_OBJECTS} objects, {N_TRIANGLES} tris",
+            ),
+        ]
+        rows = []
+        for label, reader, path, make, what in files:
+            path.write_bytes(make())
+            check = reader(path)  # sanity: it reads back
+            if label == "geo.read":
+                assert sum(len(o.polygons) for o in check.objects) == N_TRIANGLES and not check.findings
+            else:
+                assert len(check.tracks) == N_TRACKS
+            t_plain = median_ms(plain, path, args.runs)
+            t_read = median_ms(reader, path, args.runs)
+            rows.append((label, what, path.stat().st_size / 1e6, t_read, t_plain, t_read / t_plain))
+    print(f"median of {args.runs} runs, file in the page cache")
+    print(f"{'reader':<10} {'file':<28} {'MB':>7} {'reader ms':>10} {'plain ms':>9} {'ratio':>6}")
+    for label, what, mb, t_read, t_plain, ratio in rows:
+        print(f"{label:<10} {what:<28} {mb:7.2f} {t_read:10.2f} {t_plain:9.2f} {ratio:6.2f}")
+    print(
+        "target: ratio <= 3.0 (" + ", ".join(f"{r[0]} {'ok' if r[5] <= 3.0 else 'SLOW'}" for r in rows) + ")"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
