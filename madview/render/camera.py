@@ -131,11 +131,23 @@ class OrbitCamera:
         view = look_at(self.direction(), np.zeros(3), UP).astype(np.float64)
         right, up, back = view[0, :3], view[1, :3], view[2, :3]
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        c = corners - centre
-        # a corner at (a, b) across the view and z towards the eye needs distance >= z + |a| / tan
-        need = c @ back + np.maximum(np.abs(c @ right) / tan_h, np.abs(c @ up) / tan_v)
-        dist = max(float(need.max()), r * 0.5, 1e-3)
-        return replace(self, target=centre, distance=dist, radius=r)
+        target = centre.copy()
+        dist = r
+        for _ in range(4):
+            c = corners - target
+            # a corner at (a, b) across the view and z towards the eye needs distance >= z + |a| / tan
+            need = c @ back + np.maximum(np.abs(c @ right) / tan_h, np.abs(c @ up) / tan_v)
+            dist = max(float(need.max()), r * 0.5, 1e-3)
+            # perspective makes the near corners look bigger: re-centre the projected box, refit
+            depth = dist - c @ back
+            if (depth <= 0).any():
+                break
+            sx, sy = (c @ right) / depth / tan_h, (c @ up) / depth / tan_v
+            ox, oy = (sx.max() + sx.min()) / 2.0, (sy.max() + sy.min()) / 2.0
+            if abs(ox) < 1e-3 and abs(oy) < 1e-3:
+                break
+            target = target + right * (ox * dist * tan_h) + up * (oy * dist * tan_v)
+        return replace(self, target=target, distance=dist, radius=r)
 
     def orbit(self, d_azimuth: float, d_elevation: float) -> OrbitCamera:
         return replace(self, azimuth=(self.azimuth + d_azimuth + 180.0) % 360.0 - 180.0,

@@ -227,12 +227,21 @@ class WindowStrategy(ContextStrategy):
     packages = ("libgl1",)
 
     def create(self, size: tuple[int, int] = (16, 16)) -> moderngl.Context:
-        try:
-            ctx = moderngl.create_context(require=GL_REQUIRE)
+        errors = []
+        try:  # GLX detection (a glfw window on X11)
+            return _tag(moderngl.create_context(require=GL_REQUIRE), self.name)
         except Exception as exc:
-            raise RenderError(
-                f"window backend: no current OpenGL {GL_REQUIRE // 100}.3 context on this thread ({exc})"
-            ) from None
+            errors.append(" ".join(str(exc).split()))
+        try:  # moderngl's own loader: the current EGL context, else GLX
+            from _moderngl import DefaultLoader
+
+            moderngl.init_context(loader=DefaultLoader())
+            ctx = moderngl.get_context()
+        except Exception as exc:
+            errors.append(" ".join(str(exc).split()))
+            raise RenderError(f"window backend: no current OpenGL context on this thread ({'; '.join(errors)})") from None
+        if ctx.version_code < GL_REQUIRE:
+            raise RenderError(f"window backend: the current context is OpenGL {ctx.version_code}, need 330")
         return _tag(ctx, self.name)
 
 

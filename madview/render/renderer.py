@@ -174,9 +174,8 @@ class Renderer:
             samples = 0
         if (w, h) == self.size and samples == self.samples and self._fbos:
             return
-        for obj in self._fbos:
-            obj.release()
         ctx = self.ctx
+        old = self._fbos
         self.size, self.samples = (w, h), samples
         self._resolve_color = ctx.renderbuffer((w, h), 4)
         if samples:
@@ -190,6 +189,11 @@ class Renderer:
             self._draw_fbo = ctx.framebuffer([self._resolve_color], self._depth)
             self._read_fbo = self._draw_fbo
             self._fbos = [self._draw_fbo, self._depth, self._resolve_color]
+        # never leave a released framebuffer bound: moderngl re-binds "the current one" after
+        # creating the next, which is a GL error if it is gone
+        self._draw_fbo.use()
+        for obj in old:
+            obj.release()
 
     @property
     def aspect(self) -> float:
@@ -416,6 +420,10 @@ class Renderer:
         return px.astype(np.float32), visible
 
     def release(self) -> None:
+        try:
+            self.ctx.detect_framebuffer(0).use()  # unbind ours before deleting them (see resize)
+        except Exception:
+            pass
         for obj in self._fbos:
             obj.release()
         self._fbos = []

@@ -272,6 +272,27 @@ class SceneData:
         return cls(object_names=names, parents=parents, rest=rest)
 
     @classmethod
+    def from_ship(
+        cls,
+        ship,
+        base=DEFAULT_BASE_COLOR,
+        stripe=DEFAULT_STRIPE_COLOR,
+        warn: Warn | None = None,
+    ) -> SceneData:
+        """Draw data for a loaded ``Ship`` (``madview.ship``): its current LOD's mesh, team-coloured
+        textures (the .lod's scalars), objects in ``ship.objects`` order. A bare .mad (no mesh)
+        gives markers at the tracks' pivots. Missing textures are not warned again: the loader
+        reports them (TEXTURE_MISSING).
+        """
+        geo = getattr(ship, "geo", None)
+        if geo is None or getattr(ship, "markers_only", False):
+            return cls.from_objects(ship.objects, ship.parents, ship.rest)
+        textures = team_textures(ship.textures, base, stripe, ship.base_scalar, ship.stripe_scalar)
+        order = [int(i) for i in getattr(ship, "geo_index", [])] or None
+        return cls.from_geo(geo, textures, warn, order=order, looked_for=getattr(ship, "texture_files", None),
+                            warn_missing_textures=False)
+
+    @classmethod
     def from_geo(
         cls,
         geo,
@@ -280,6 +301,7 @@ class SceneData:
         *,
         order: list[int] | None = None,
         looked_for: Mapping[str, str] | None = None,
+        warn_missing_textures: bool = True,
     ) -> SceneData:
         """Build draw data from a ``GeoFile`` (the ``docs/INTERFACES.md`` contract).
 
@@ -289,6 +311,7 @@ class SceneData:
         looked for (``looked_for[name]`` if given, else ``NAME.lif``).
         ``warn``: called with one line per problem (also kept in ``.warnings``).
         ``order``: GeoFile object indices in draw order (default ``geo.preorder()``).
+        ``warn_missing_textures=False`` when the loader has already reported them.
 
         Degenerate data is skipped with a warning, never raised: objects without
         triangles, triangles with out-of-range vertex indices or NaN/infinite vertices,
@@ -352,7 +375,7 @@ class SceneData:
                 arr = _as_rgba(arr)
                 if arr is None:
                     fold = str(tname).casefold()
-                    if fold not in missing_warned:
+                    if warn_missing_textures and fold not in missing_warned:
                         missing_warned.add(fold)
                         where = (looked_for or {}).get(tname) or (looked_for or {}).get(key or "") or f"{tname}.lif"
                         say(f"texture {tname!r} not found (looked for {where}): drawing its material colour")
@@ -582,7 +605,7 @@ class GpuScene:
             tex.repeat_x = True
             tex.repeat_y = True
             self.textures[key] = tex
-        self._vaos: dict[tuple[int, str], object] = {}
+        self._vaos: dict[tuple[int, str], tuple[object, object]] = {}
         self._world: np.ndarray | None = None
 
     @property
@@ -625,9 +648,9 @@ class GpuScene:
     def vao(self, program, kind: str = "mesh"):
         """A vertex array binding one of this scene's buffers to ``program`` (cached)."""
         key = (id(program), kind)
-        v = self._vaos.get(key)
-        if v is not None:
-            return v
+        hit = self._vaos.get(key)
+        if hit is not None and hit[0] is program:  # the entry holds the program, so its id is not reused
+            return hit[1]
         if kind == "mesh":
             if self.vbo is None:
                 return None
@@ -649,7 +672,9 @@ class GpuScene:
             v = self._make_vao(program, self.marker_vbo, [("in_object", "1i"), ("in_offset", "3f")])
         else:
             raise ValueError(kind)
-        self._vaos[key] = v
+        if hit is not None:
+            hit[1].release()
+        self._vaos[key] = (program, v)
         return v
 
     def _make_vao(self, program, buffer, wanted):
@@ -664,7 +689,7 @@ class GpuScene:
         return self.ctx.vertex_array(program, [(buffer, " ".join(fmt), *names)])
 
     def release(self) -> None:
-        for v in self._vaos.values():
+        for _, v in self._vaos.values():
             v.release()
         self._vaos.clear()
         for b in (self.vbo, self.pivot_vbo, self.marker_vbo, self._normals_vbo, self.matrix_texture):
