@@ -211,9 +211,9 @@ class Rig:
                     valid=np.ones(self.n_objects, bool))
 
     def pose(self, anim_index: int | None, tau) -> Pose:
-        """The pose at absolute .mad time ``tau`` (seconds on the file's timeline) of an animation.
-
-        ``anim_index`` None gives the rest pose.
+        """The pose at ``tau``, the ABSOLUTE .mad time (seconds on the file's timeline, starting at
+        the animation's startTime, as the game's tau) — not seconds since the start: see
+        :meth:`pose_at`. No wrap or clamp here. ``anim_index`` None gives the rest pose.
         """
         if anim_index is None:
             return self.rest_pose()
@@ -227,6 +227,18 @@ class Rig:
         ovalid = np.ones(self.n_objects, bool)
         ovalid[ob] = valid[tr]
         return Pose(local, _world(self.levels, local), mask.copy(), res.findings, anim_index, float(tau), ovalid)
+
+    def tau_at(self, anim_index: int, t: float) -> float:
+        """Absolute time of ``t`` seconds since animation ``anim_index`` started (float32 addition,
+        no wrap or clamp; :class:`~madview.anim.player.Player` does those)."""
+        start = self.tracks.anim_start[int(anim_index)]
+        return float(F32(start + F32(t)))
+
+    def pose_at(self, anim_index: int | None, t: float) -> Pose:
+        """:meth:`pose` at ``t`` seconds since the animation's start (not the absolute tau)."""
+        if anim_index is None:
+            return self.rest_pose()
+        return self.pose(anim_index, self.tau_at(anim_index, t))
 
     def pose_batch(self, anim_index: int | None, taus, chunk: int = 64) -> np.ndarray:
         """World matrices float32 (N, O, 4, 4) at the absolute times ``taus`` (N,).

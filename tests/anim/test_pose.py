@@ -245,3 +245,12 @@ def test_rig_pose_findings_for_broken_track():
     pose = rig.pose(0, 0.75)
     assert [f.code for f in pose.findings] == ["anim.no-start-key"]
     assert pose.findings[0].animation == "Go" and not pose.valid[0]
+
+
+def test_pose_at_is_relative_to_the_start():
+    rig = Rig(make_mad(), ["Arm", "Dish", "Hull"], [-1, 0, -1], REST)
+    start = float(mad_fmt.frame_time(12, 30))
+    assert rig.tau_at(1, 0.0) == start
+    assert rig.tau_at(1, 0.1) == float(F32(F32(start) + F32(0.1)))
+    assert np.array_equal(rig.pose_at(1, 0.1).world, rig.pose(1, rig.tau_at(1, 0.1)).world)
+    assert not rig.pose_at(None, 0.3).animated.any()
