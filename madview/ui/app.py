@@ -96,15 +96,11 @@ def _rgb255(c) -> tuple[int, int, int]:
     return tuple(int(round(min(max(float(v), 0.0), 1.0) * 255)) for v in c)
 
 
-def scene_data(ship, base=(190, 190, 196), stripe=(40, 72, 160)):
-    """A ship's draw data (:class:`madview.render.scene.SceneData`), team-coloured."""
-    from madview.render.scene import SceneData, team_textures
+def scene_data(ship, base=None, stripe=None):
+    """A ship's draw data (:class:`madview.render.scene.SceneData`), team-coloured (0..255 RGB)."""
+    from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 
-    if ship.geo is None or getattr(ship, "markers_only", False):
-        return SceneData.from_objects(ship.objects, ship.parents, ship.rest)
-    tex = team_textures(ship.textures, base, stripe, ship.base_scalar, ship.stripe_scalar)
-    order = [int(i) for i in ship.geo_index] if len(ship.geo_index) else None
-    return SceneData.from_geo(ship.geo, tex, order=order, looked_for=getattr(ship, "texture_files", None))
+    return SceneData.from_ship(ship, base or DEFAULT_BASE_COLOR, stripe or DEFAULT_STRIPE_COLOR)
 
 
 def default_samples(ctx) -> int:

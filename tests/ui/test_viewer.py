@@ -183,9 +183,197 @@ def test_scripted_widget_that_does_not_exist_fails(make_app):
         app.run(until_idle=True, timeout=10)
 
 
-def test_cli_exit_after_and_screenshot(xdisplay, tmp_path):
+def _run_until(app, pred, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        app.frame()
+        if pred():
+            return
+    raise AssertionError("condition not reached while the viewer ran")
+
+
+def _same_camera(a, b) -> bool:
+    return (a.azimuth, a.elevation, a.distance, a.fov_y) == (b.azimuth, b.elevation, b.distance, b.fov_y) and (
+        np.allclose(a.target, b.target)
+    )
+
+
+# -- with a ship ------------------------------------------------------------------------------------
+def test_plays_and_screenshot_shows_ship_and_panel(make_app, tiny_ship, tmp_path):
+    app = make_app(tiny_ship, size=(900, 540), anim="Wings_Open")
+    assert app.current_animation == "Wings_Open" and app.player.playing
+    app.run(max_frames=3)
+    t0 = app.player.tau
+    _run_until(app, lambda: app.player.tau > t0 + 0.05 or app.player.finished)
+    shot = tmp_path / "ship.png"
+    app.player.seek(0.1)  # a pose mid-clip, held
+    app.player.pause()
+    app.run(max_frames=2, screenshot=shot)
+    img = np.asarray(Image.open(shot).convert("RGB"))
+    assert img.shape == (540, 900, 3)
+    _panel_differs(img, app.panel.rect)
+    scene = img[:, : int(app.panel.rect[0])]
+    bg = np.array([15, 17, 20])  # the renderer's background, about
+    drawn = (np.abs(scene.astype(int) - bg).sum(axis=2) > 40).mean()
+    assert drawn > 0.02, "the ship is not in the picture"
+    assert app.stats.launch_to_first_frame is not None
+
+
+def test_health_below_threshold_then_open_picks_the_damaged_variant(make_app, tiny_ship):
+    app = make_app(tiny_ship, start="built")  # MadStartInfo built: wings folded (dock closed)
+    rows = {r["kind"]: r for r in app.state_rows()}
+    assert rows["dock"]["status"] == "closed"
+    assert app.thresholds() == {"dock": 0.5}
+    app.feed([("slider", "health", 0.3), ("button", "open:dock"), ("frames", 2)])
+    app.run(until_idle=True, timeout=10)
+    assert app.health == pytest.approx(0.3) and app.states.health == pytest.approx(0.3)
+    choice = app.states.last_choice
+    assert choice.kind == "dock" and choice.action == "open"
+    assert choice.damaged and choice.name == "Wings_Open_Damaged"
+    row = {r["kind"]: r for r in app.state_rows()}["dock"]
+    assert row["damaged"] and row["picked_name"] == "Wings_Open_Damaged"
+    assert app.current_animation == "Wings_Open_Damaged"
+    _run_until(app, lambda: app.states.status["dock"] == "open")
+    # healthy again: the close is the normal one
+    app.feed([("slider", "health", 0.9), ("button", "close:dock"), ("frames", 1)])
+    app.run(until_idle=True, timeout=10)
+    assert app.states.last_choice.name == "Wings_Close" and not app.states.last_choice.damaged
+
+
+def test_corrupt_file_keeps_the_last_good_ship_then_a_fix_reloads(make_app, tiny_ship):
+    app = make_app(tiny_ship, anim="Wings_Close", reload_interval=0.03)
+    app.feed([("drag", "left", 60, 15), ("scroll", 1)])
+    app.run(until_idle=True, timeout=10)
+    app.seek(0.1)  # scrubbing pauses
+    camera, ship = app.camera, app.ship
+    mad_path = tiny_ship.with_suffix(".mad")
+    good = mad_path.read_bytes()
+    mad_path.write_bytes(b"Mellonn\0" + b"\xff" * 40)  # a header that promises what is not there
+    _run_until(app, lambda: app.error is not None)
+    assert "Moth.mad" in app.error
+    assert app.ship is ship and app.gpu is not None  # the last good ship stays on screen
+    app.run(max_frames=3)  # ...and the viewer keeps drawing, error shown
+    img = app.window.read_image()
+    assert img.std() > 3.0
+    assert app.panel.visible
+    # the fix: the same file with one animation renamed
+    from madview.formats import mad
+
+    m = mad.read(good)
+    m.animations[3].name = "Wings_Open_Hurt"
+    text = tiny_ship.read_text().replace("Wings_Open_Damaged", "Wings_Open_Hurt")
+    mad_path.write_bytes(mad.write(m))
+    tiny_ship.write_text(text)
+    _run_until(app, lambda: app.error is None and app.ship is not ship)
+    assert [r["name"] for r in app.animation_rows()][3] == "Wings_Open_Hurt"
+    assert _same_camera(app.camera, camera)  # camera, animation and time kept
+    assert app.current_animation == "Wings_Close"
+    assert app.player.time == pytest.approx(0.1, abs=1e-6)
+
+
+def test_keys_drive_playback_display_and_camera(make_app, tiny_ship):
+    app = make_app(tiny_ship)
+    app.run(max_frames=2)
+    cam0 = app.camera
+    app.feed([("key", "TAB"), ("frames", 1)])
+    app.run(until_idle=True, timeout=5)
+    assert app.current_animation == "Wings_Close" and app.player.playing
+    app.feed([("key", "TAB"), ("key", "shift+TAB"), ("key", "SPACE"), ("key", "RIGHT"), ("key", "RIGHT"),
+              ("key", "W"), ("key", "G"), ("key", "L"), ("frames", 1)])
+    app.run(until_idle=True, timeout=5)
+    assert app.player.paused
+    assert app.player.time == pytest.approx(2 / 30, abs=1e-6)
+    assert app.display.wireframe and not app.display.grid
+    assert app.loop_mode == "loop"
+    assert app.current_animation == "Wings_Close"
+    app.feed([("drag", "left", 100, 0), ("drag", "right", 20, 20), ("scroll", 2), ("frames", 1)])
+    app.run(until_idle=True, timeout=5)
+    assert app.camera.azimuth != cam0.azimuth and app.camera.distance < cam0.distance
+    assert not np.allclose(app.camera.target, cam0.target)
+    app.feed([("key", "1"), ("frames", 1)])
+    app.run(until_idle=True, timeout=5)
+    assert (app.camera.azimuth, app.camera.elevation) == (0.0, 0.0)
+    app.feed([("key", "R"), ("frames", 1)])
+    app.run(until_idle=True, timeout=5)
+    assert _same_camera(app.camera, cam0)
+    app.feed([("key", "H"), ("frames", 1)])
+    app.run(until_idle=True, timeout=5)
+    assert not app.panel.visible
+
+
+def test_f12_screenshots_go_beside_the_ship_and_never_overwrite(make_app, tiny_ship):
+    folder = tiny_ship.parent
+    (folder / "Moth_001.png").write_bytes(b"taken")
+    app = make_app(tiny_ship)
+    app.feed([("key", "F12"), ("frames", 1), ("key", "F12"), ("frames", 1)])
+    app.run(until_idle=True, timeout=5)
+    assert (folder / "Moth_001.png").read_bytes() == b"taken"
+    for n in (2, 3):
+        img = Image.open(folder / f"Moth_{n:03d}.png")
+        assert img.size == (800, 500)
+    assert app.last_screenshot == folder / "Moth_003.png"
+
+
+def test_real_x_input_reaches_the_viewer(make_app, tiny_ship, xdisplay):
+    """xdotool through the X server: glfw callbacks -> imgui -> the app (not the script feed)."""
+    import shutil
+
+    if shutil.which("xdotool") is None:
+        pytest.skip("xdotool is not installed")
+    app = make_app(tiny_ship, size=(800, 500), title="madview-xinput")
+    app.run(max_frames=3)
+    env = dict(os.environ, DISPLAY=xdisplay)
+    wid = subprocess.run(["xdotool", "search", "--name", "madview-xinput"], capture_output=True, text=True,
+                         env=env, timeout=10).stdout.split()
+    assert wid, "the window is not on the X server"
+
+    def x(*args):
+        subprocess.run(["xdotool", *args], env=env, timeout=10, check=True)
+        app.run(max_frames=3)
+
+    x("windowfocus", "--sync", wid[0])
+    az = app.camera.azimuth
+    x("mousemove", "--window", wid[0], "150", "250")
+    x("mousedown", "1")
+    x("mousemove", "--window", wid[0], "250", "260")
+    x("mouseup", "1")
+    assert app.camera.azimuth != az
+    x("key", "--window", wid[0], "w")
+    assert app.display.wireframe
+
+
+# -- command line -----------------------------------------------------------------------------------
+def test_cli_view_exit_after_and_screenshot(xdisplay, tiny_ship, tmp_path):
     shot = tmp_path / "cli.png"
-    r = _madview("view", "--exit-after", "0.3", "--screenshot", str(shot), "--size", "640x360", "--no-vsync")
+    r = _madview(str(tiny_ship), "--anim", "wings_open", "--exit-after", "0.3", "--screenshot", str(shot),
+                 "--size", "640x360", "--no-vsync")
     assert r.returncode == 0, r.stderr
     img = np.asarray(Image.open(shot).convert("RGB"))
     assert img.shape == (360, 640, 3) and img.std() > 3.0
+
+
+def test_cli_unknown_animation_is_one_line(xdisplay, tiny_ship, tmp_path):
+    script = tmp_path / "s.txt"
+    script.write_text("wait 0.1\nquit\n")
+    r = _madview(str(tiny_ship), "--anim", "Nope", "--script", str(script))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Nope" in lines[0] and "Wings_Open" in lines[0]
+
+
+def _demo_ships():
+    root = REPO / "assets" / "ships"
+    return sorted(root.glob("*/*.shp")) if root.is_dir() else []
+
+
+@pytest.mark.skipif(not _demo_ships(), reason="the demo fleet (assets/ships) is not generated")
+def test_demo_fleet_opens_and_draws(make_app, tmp_path):
+    for shp in _demo_ships():
+        app = make_app(shp, size=(640, 400), watch=False)
+        rows = app.animation_rows()
+        if rows:
+            app.select_animation(rows[0]["name"])
+        app.run(max_frames=3, screenshot=tmp_path / f"{shp.stem}.png")
+        img = np.asarray(Image.open(tmp_path / f"{shp.stem}.png").convert("RGB"))
+        assert img.std() > 3.0, shp
+        app.close()

@@ -1,0 +1,152 @@
+"""Viewer benchmark: frames per second of the window (1280x720, panel shown) per demo ship,
+and the time from launch to the first frame. Prints figures; asserts nothing about time.
+
+    python benchmarks/bench_viewer.py [--seconds 3] [--size 1280x720] [--samples N] [SHIP ...]
+
+Runs under the DISPLAY it is given, or starts a private Xvfb. Ships: those named, else the
+demo fleet in assets/ships, else a fleet generated into a temporary folder
+(``python -m madview.demo``), else the tests' tiny ship.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+
+def start_xvfb():
+    exe = shutil.which("Xvfb")
+    if exe is None:
+        raise SystemExit("bench_viewer: no DISPLAY and Xvfb is not installed")
+    r, w = os.pipe()
+    proc = subprocess.Popen([exe, "-displayfd", str(w), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
+                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(w)
+    with os.fdopen(r, "rb") as fh:
+        number = fh.readline().decode().strip()
+    if not number:
+        proc.kill()
+        raise SystemExit("bench_viewer: Xvfb did not start")
+    return proc, f":{number}"
+
+
+def find_ships(args_ships, tmp: Path) -> list[Path]:
+    if args_ships:
+        return [Path(s) for s in args_ships]
+    fleet = sorted((REPO / "assets" / "ships").glob("*/*.shp"))
+    if fleet:
+        return fleet
+    out = tmp / "fleet"
+    r = subprocess.run([sys.executable, "-m", "madview.demo", "--out", str(out)], cwd=REPO,
+                       capture_output=True, text=True)
+    fleet = sorted(out.glob("*/*.shp")) if r.returncode == 0 else []
+    if fleet:
+        return fleet
+    sys.path.insert(0, str(REPO / "tests" / "ui"))
+    from conftest import write_tiny_ship  # noqa: E402
+
+    return [write_tiny_ship(tmp / "tiny")]
+
+
+FIRST_FRAME_CHILD = r"""
+import sys, time
+from madview.ui.app import App
+app = App(sys.argv[1], size=(int(sys.argv[2]), int(sys.argv[3])), vsync=False, watch=False)
+app.frame()
+print("FIRST_FRAME", time.time(), app.stats.launch_to_first_frame, flush=True)
+app.close()
+"""
+
+
+def launch_to_first_frame(ship: Path, size) -> tuple[float, float]:
+    """(seconds from spawning the process to its first frame, of which after App() began)."""
+    t0 = time.time()
+    r = subprocess.run([sys.executable, "-c", FIRST_FRAME_CHILD, str(ship), str(size[0]), str(size[1])],
+                       cwd=REPO, capture_output=True, text=True, timeout=120)
+    for line in r.stdout.splitlines():
+        if line.startswith("FIRST_FRAME"):
+            _, t, inner = line.split()
+            return float(t) - t0, float(inner)
+    raise RuntimeError(f"first-frame child failed: {r.stderr.strip()[-500:]}")
+
+
+def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
+    from madview.ui.app import App
+
+    app = App(ship, size=size, vsync=False, watch=False, samples=samples)
+    try:
+        rows = app.animation_rows()
+        if rows:  # the longest clip, looping: the pose changes every frame
+            longest = max(rows, key=lambda r: r["end"] - r["start"])
+            app.select_animation(longest["name"])
+            app.set_loop_mode("loop")
+        app.run(max_frames=10)  # warm up (shaders, textures, first check)
+        n0 = len(app.stats.intervals)
+        t0 = time.perf_counter()
+        frames = 0
+        while time.perf_counter() - t0 < seconds:
+            app.frame()
+            frames += 1
+        dt = time.perf_counter() - t0
+        iv = sorted(app.stats.intervals[n0 + 1:])
+        return {
+            "fps": frames / dt,
+            "mean_ms": statistics.fmean(iv) * 1000 if iv else float("nan"),
+            "p95_ms": iv[int(0.95 * (len(iv) - 1))] * 1000 if iv else float("nan"),
+            "triangles": app.gpu.scene.triangle_count if app.gpu else 0,
+            "samples": app.samples,
+            "renderer": app.ctx.info.get("GL_RENDERER", "?"),
+        }
+    finally:
+        app.close()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("ships", nargs="*")
+    ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--size", default="1280x720")
+    ap.add_argument("--samples", type=int, default=None, help="MSAA samples (default: the viewer's choice)")
+    args = ap.parse_args(argv)
+    size = tuple(int(v) for v in args.size.lower().split("x"))
+    xvfb = None
+    if not os.environ.get("DISPLAY"):
+        xvfb, display = start_xvfb()
+        os.environ["DISPLAY"] = display
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            ships = find_ships(args.ships, Path(tmp))
+            print(f"viewer benchmark: {size[0]}x{size[1]}, panel shown, vsync off, DISPLAY={os.environ['DISPLAY']}"
+                  f"{' (private Xvfb)' if xvfb else ''}, {os.cpu_count()} CPU(s)")
+            header = f"{'ship':<12} {'tris':>7} {'msaa':>4} {'fps':>7} {'mean ms':>8} {'p95 ms':>7} " \
+                     f"{'launch->1st frame':>18} {'(App->1st)':>10}"
+            print(header)
+            print("-" * len(header))
+            renderer = None
+            for ship in ships:
+                r = fps(ship, size, args.seconds, args.samples)
+                renderer = r["renderer"]
+                first, inner = launch_to_first_frame(ship, size)
+                print(f"{ship.stem:<12} {r['triangles']:>7} {r['samples']:>4} {r['fps']:>7.1f} {r['mean_ms']:>8.2f} "
+                      f"{r['p95_ms']:>7.2f} {first:>16.2f} s {inner:>8.2f} s")
+            print(f"GL renderer: {renderer}")
+    finally:
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait(5)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
