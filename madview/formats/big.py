@@ -1,0 +1,660 @@
+"""Homeworld ``.big`` archives ("RBF1.23", BIG.md): a read-only reader and a small writer.
+
+Opening an archive reads the 15-byte header, the TOC (one read, parsed with a structured
+dtype) and the encrypted names (one small read each); nothing else. An entry's data is read,
+and expanded when it is LZSS, only when asked for.
+
+Lookups accept any case and either slash: the name is normalised to the game's lookup key
+(:func:`lookup_key`) and found in a dict of the normalised decrypted names, which works
+whichever CRC variant wrote the archive. :meth:`BigArchive.find_crc` reproduces the game's
+own search on (CRC1, CRC2) for callers that need to know what the game would find.
+
+Stored names with ``..`` components, absolute or drive paths, ``:`` or control characters are
+reported as findings (``BIG_UNSAFE_NAME``); :mod:`madview.datasource` never serves them and
+``madview extract`` never writes them.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import os
+import struct
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from madview.errors import FormatError
+from madview.findings import INFO, WARNING, Finding
+from madview.formats import lzss
+
+MAGIC = b"RBF1.23"
+HEADER_SIZE = 15
+CLASSIC_ENTRY_SIZE = 32
+REMASTERED_ENTRY_SIZE = 36
+REMASTERED_COUNT = 13887  # the Remastered Collection's classic Homeworld.big (HomeworldSDL's test)
+MAX_NAME_LENGTH = 255
+NAME_KEY = 0xD5
+FLAG_SORTED = 1
+STORE_RATIO = 0.95  # biggie's fast create keeps an entry stored when compressed/real > 0.95
+
+CLASSIC_DTYPE = np.dtype(
+    [
+        ("crc1", "<u4"),
+        ("crc2", "<u4"),
+        ("name_length", "<u2"),
+        ("pad0", "V2"),
+        ("stored", "<u4"),
+        ("real", "<u4"),
+        ("offset", "<u4"),
+        ("timestamp", "<u4"),
+        ("compression", "u1"),
+        ("pad1", "V3"),
+    ]
+)
+REMASTERED_DTYPE = np.dtype(
+    [
+        ("crc1", "<u4"),
+        ("crc2", "<u4"),
+        ("name_length", "<u2"),
+        ("pad0", "V2"),
+        ("stored", "<u4"),
+        ("real", "<u4"),
+        ("offset", "<u4"),
+        ("timestamp", "<u4"),
+        ("unknown", "<u4"),
+        ("compression", "u1"),
+        ("pad1", "V3"),
+    ]
+)
+assert CLASSIC_DTYPE.itemsize == CLASSIC_ENTRY_SIZE and REMASTERED_DTYPE.itemsize == REMASTERED_ENTRY_SIZE
+
+CRC_SHIPPED = "shipped"  # Relic's game and biggie: CRC2 over key[h:2h] (odd length: last byte uncovered)
+CRC_SDL = "sdl"  # HomeworldSDL's biggie: CRC2 over key[h:n]
+CRC_VARIANTS = (CRC_SHIPPED, CRC_SDL)
+
+
+# --------------------------------------------------------------------------- names and keys
+
+
+def lookup_key(name: str | bytes) -> bytes:
+    """The game's lookup key (BIG.md §4): ASCII lower case, ``/`` -> ``\\``, one squeeze pass.
+
+    The squeeze deletes ``key[i]`` when ``key[i]`` and ``key[i + 1]`` are both ``\\`` and
+    advances either way, so runs of 2 become 1, runs of 3 or 4 become 2.
+    A ``str`` is encoded as latin-1 (the names' own encoding); other characters raise
+    ``UnicodeEncodeError`` (no stored name can contain them).
+    """
+    b = name.encode("latin-1") if isinstance(name, str) else bytes(name)
+    b = b.lower().replace(b"/", b"\\")
+    if b"\\\\" not in b:
+        return b
+    k = bytearray(b)
+    i = 0
+    while i < len(k) - 1:
+        if k[i] == 0x5C and k[i + 1] == 0x5C:
+            del k[i]
+        i += 1
+    return bytes(k)
+
+
+def name_crcs(key: bytes, variant: str = CRC_SHIPPED) -> tuple[int, int]:
+    """(nameCRC1, nameCRC2) of a lookup key: zlib CRC-32 of its halves (see :data:`CRC_VARIANTS`)."""
+    n = len(key)
+    h = n // 2
+    if variant == CRC_SHIPPED:
+        second = key[h : 2 * h]
+    elif variant == CRC_SDL:
+        second = key[h:]
+    else:
+        raise ValueError(f"unknown CRC variant {variant!r}: expected one of {CRC_VARIANTS}")
+    return zlib.crc32(key[:h]), zlib.crc32(second)
+
+
+def encrypt_name(plain: bytes) -> bytes:
+    """Chained XOR: each cipher byte is the plain byte XOR the previous plain byte (0xD5 first)."""
+    p = np.frombuffer(plain, np.uint8)
+    prev = np.concatenate([np.array([NAME_KEY], np.uint8), p[:-1]])
+    return (p ^ prev).tobytes()
+
+
+def decrypt_name(cipher: bytes) -> bytes:
+    """Inverse of :func:`encrypt_name`: p[i] = c[i] ^ p[i-1] = 0xD5 ^ c[0] ^ ... ^ c[i]."""
+    c = np.frombuffer(cipher, np.uint8)
+    return (np.bitwise_xor.accumulate(c) ^ np.uint8(NAME_KEY)).tobytes() if len(c) else b""
+
+
+def unsafe_reason(name: str) -> str | None:
+    """Why a stored name must not become a path (None when it is a plain relative path)."""
+    if not name:
+        return "is empty"
+    if any(ord(ch) < 32 or ord(ch) == 127 for ch in name):
+        return "contains control characters"
+    s = name.replace("/", "\\")
+    if s.startswith("\\"):
+        return "is an absolute path"
+    if ":" in s:
+        return "names a drive or stream (contains ':')"
+    if ".." in s.split("\\"):
+        return "climbs out with '..'"
+    return None
+
+
+def key_text(key: bytes) -> str:
+    return key.decode("latin-1")
+
+
+# --------------------------------------------------------------------------- entries
+
+
+@dataclass(slots=True, eq=False)
+class BigEntry:
+    """One TOC entry. ``name`` is the decrypted stored name (latin-1), ``key`` its lookup key."""
+
+    index: int  # position in the TOC
+    name: str
+    key: bytes
+    crc1: int
+    crc2: int
+    name_length: int
+    stored_size: int
+    real_size: int
+    compression: int  # 0 = stored; anything else is LZSS (the game tests non-zero)
+    timestamp: int  # Unix seconds: the source file's mtime
+    name_offset: int
+
+    @property
+    def compressed(self) -> bool:
+        return self.compression != 0
+
+    @property
+    def data_offset(self) -> int:
+        return self.name_offset + self.name_length + 1
+
+    @property
+    def unsafe(self) -> str | None:
+        return unsafe_reason(self.name)
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "stored_size": self.stored_size,
+            "real_size": self.real_size,
+            "compressed": self.compressed,
+            "timestamp": self.timestamp,
+        }
+
+    def __repr__(self) -> str:
+        kind = "lzss" if self.compressed else "stored"
+        return f"BigEntry({self.name!r}, {kind}, {self.stored_size} -> {self.real_size})"
+
+
+class _FileSource:
+    def __init__(self, path: Path):
+        self.path = path
+        try:
+            st = os.stat(path)
+        except FileNotFoundError:
+            raise FormatError(str(path), None, "", "no such archive") from None
+        except OSError as e:
+            raise FormatError(str(path), None, "", f"cannot be read: {e.strerror}") from None
+        if not os.path.isfile(path):
+            raise FormatError(str(path), None, "", "is not a file, expected a .big archive")
+        self.size = st.st_size
+        self.stamp = (st.st_size, st.st_mtime_ns)
+
+    def check_unchanged(self) -> None:
+        try:
+            st = os.stat(self.path)
+        except OSError as e:
+            raise FormatError(str(self.path), None, "", f"cannot be read: {e.strerror}") from None
+        if (st.st_size, st.st_mtime_ns) != self.stamp:
+            raise FormatError(str(self.path), None, "", "changed on disk since it was opened; open it again")
+
+    def open(self):
+        try:
+            return open(self.path, "rb", buffering=0)
+        except OSError as e:
+            raise FormatError(str(self.path), None, "", f"cannot be read: {e.strerror}") from None
+
+    def read_many(self, spans) -> list[bytes]:
+        with self.open() as f:
+            fd = f.fileno()
+            if hasattr(os, "pread"):
+                return [os.pread(fd, n, off) for off, n in spans]
+            out = []
+            for off, n in spans:
+                f.seek(off)
+                out.append(f.read(n))
+            return out
+
+    def read_at(self, offset: int, n: int) -> bytes:
+        self.check_unchanged()
+        return self.read_many([(offset, n)])[0]
+
+
+class _BytesSource:
+    def __init__(self, data: bytes):
+        self.data = bytes(data)
+        self.size = len(self.data)
+
+    def read_many(self, spans) -> list[bytes]:
+        d = self.data
+        return [d[off : off + n] for off, n in spans]
+
+    def read_at(self, offset: int, n: int) -> bytes:
+        return self.data[offset : offset + n]
+
+
+class BigArchive:
+    """A ``.big`` archive opened for reading (the TOC and names only; data on demand).
+
+    ``BigArchive(path)`` or ``BigArchive.from_bytes(data, name)``. Raises :class:`FormatError`
+    (naming the archive, the TOC entry and what was expected) for everything BIG.md §8 refuses.
+    """
+
+    def __init__(self, path, *, _data: bytes | None = None, _name: str | None = None):
+        if _data is not None:
+            self.path = Path(_name or "<bytes>.big")
+            self._src = _BytesSource(_data)
+        else:
+            self.path = Path(os.fspath(path))
+            self._src = _FileSource(self.path)
+        self.display = self.path.name or str(self.path)
+        self.findings: list[Finding] = []
+        self._parse()
+
+    @classmethod
+    def from_bytes(cls, data: bytes, name: str = "<bytes>.big") -> BigArchive:
+        return cls(None, _data=data, _name=name)
+
+    # ------------------------------------------------------------------ parsing
+
+    def _error(self, offset, field, message, entry: BigEntry | None = None) -> FormatError:
+        where = self.member_display(entry) if entry is not None else str(self.path)
+        return FormatError(where, offset, field, message)
+
+    def _parse(self) -> None:
+        size = self._src.size
+        head = self._src.read_many([(0, HEADER_SIZE)])[0]
+        if len(head) < HEADER_SIZE:
+            raise self._error(0, "header", f"is {len(head)} bytes, expected {HEADER_SIZE} (a short header)")
+        if head[:7] != MAGIC:
+            raise self._error(0, "magic", f"is {head[:7]!r}, expected {MAGIC!r} (not a Homeworld .big archive)")
+        count, flags = struct.unpack_from("<ii", head, 7)
+        if count < 0:
+            raise self._error(7, "numFiles", f"is {count}, expected a count >= 0")
+        if HEADER_SIZE + count * CLASSIC_ENTRY_SIZE > size:
+            raise self._error(
+                HEADER_SIZE,
+                "TOC",
+                f"of {count} entries needs {count * CLASSIC_ENTRY_SIZE} bytes but the archive ends after "
+                f"{size - HEADER_SIZE} (a short TOC)",
+            )
+        self.count = count
+        self.flags = flags
+        self.sorted = bool(flags & FLAG_SORTED)
+        want = count * REMASTERED_ENTRY_SIZE
+        raw = self._src.read_many([(HEADER_SIZE, min(want, size - HEADER_SIZE))])[0]
+        self.layout, dtype = self._detect_layout(raw, count)
+        self.entry_size = dtype.itemsize
+        if len(raw) < count * dtype.itemsize:  # count == 13887 fallback on a too-short file
+            raise self._error(
+                HEADER_SIZE,
+                "TOC",
+                f"of {count} {self.layout} entries needs {count * dtype.itemsize} bytes but the archive ends after "
+                f"{size - HEADER_SIZE} (a short TOC)",
+            )
+        toc = np.frombuffer(raw, dtype=dtype, count=count)
+        self._toc = toc
+        nl = toc["name_length"].astype(np.int64)
+        off = toc["offset"].astype(np.int64)
+        stored = toc["stored"].astype(np.int64)
+        bad = np.flatnonzero((nl == 0) | (nl > MAX_NAME_LENGTH))
+        if len(bad):
+            i = int(bad[0])
+            raise self._error(
+                self._toc_offset(i, 8),
+                f"TOC entry {i} nameLength",
+                f"is {int(nl[i])}, expected 1..{MAX_NAME_LENGTH}",
+            )
+        name_end = off + nl + 1
+        bad = np.flatnonzero(name_end > size)
+        if len(bad):
+            i = int(bad[0])
+            raise self._error(
+                self._toc_offset(i, 20),
+                f"TOC entry {i} name",
+                f"at offset {int(off[i]):#x} + {int(nl[i])} + 1 runs past the end of the archive ({size} bytes)",
+            )
+        blobs = self._src.read_many(zip(off.tolist(), (nl + 1).tolist()))
+        cipher = b"".join(b[:-1] for b in blobs)
+        plain = self._decrypt_all(cipher, nl)
+        terminators = bytes(b[-1] for b in blobs)
+        starts = np.concatenate([[0], np.cumsum(nl)]).tolist()
+        crc1 = toc["crc1"].tolist()
+        crc2 = toc["crc2"].tolist()
+        real = toc["real"].tolist()
+        comp = toc["compression"].tolist()
+        ts = toc["timestamp"].tolist()
+        nll = nl.tolist()
+        offl = off.tolist()
+        storedl = stored.tolist()
+        entries = []
+        by_key: dict[bytes, BigEntry] = {}
+        for i in range(count):
+            nb = plain[starts[i] : starts[i + 1]]
+            e = BigEntry(
+                i, nb.decode("latin-1"), lookup_key(nb), crc1[i], crc2[i], nll[i], storedl[i], real[i], comp[i],
+                ts[i], offl[i],
+            )  # fmt: skip
+            other = by_key.get(e.key)
+            if other is not None:
+                raise self._error(
+                    self._toc_offset(i, 0),
+                    f"TOC entry {i} name {e.name!r}",
+                    f"duplicates entry {other.index} {other.name!r} (names are case-insensitive)",
+                )
+            by_key[e.key] = e
+            entries.append(e)
+        self.entries: list[BigEntry] = entries
+        self._by_key = by_key
+        data_end = name_end + stored
+        bad = np.flatnonzero(data_end > size)
+        if len(bad):
+            e = entries[int(bad[0])]
+            raise self._error(
+                e.data_offset,
+                f"TOC entry {e.index} data",
+                f"of {e.stored_size} bytes at {e.data_offset:#x} runs past the end of the archive ({size} bytes)",
+                entry=e,
+            )
+        self._crc_index: dict | None = None
+        self._check(terminators)
+
+    def _toc_offset(self, i: int, field_offset: int) -> int:
+        return HEADER_SIZE + i * getattr(self, "entry_size", CLASSIC_ENTRY_SIZE) + field_offset
+
+    @staticmethod
+    def _detect_layout(raw: bytes, count: int) -> tuple[str, np.dtype]:
+        """BIG.md §2: biggie puts the first blob right after the TOC; else the 13887 rule."""
+        if count == 0:
+            return "classic", CLASSIC_DTYPE
+        for name, dt in (("classic", CLASSIC_DTYPE), ("remastered", REMASTERED_DTYPE)):
+            if len(raw) >= count * dt.itemsize:
+                offsets = np.frombuffer(raw, dtype=dt, count=count)["offset"]
+                if int(offsets.min()) == HEADER_SIZE + count * dt.itemsize:
+                    return name, dt
+        if count == REMASTERED_COUNT:
+            return "remastered", REMASTERED_DTYPE
+        return "classic", CLASSIC_DTYPE
+
+    @staticmethod
+    def _decrypt_all(cipher: bytes, nl: np.ndarray) -> bytes:
+        """Every name at once: a prefix XOR over the concatenation, restarted at each name."""
+        if not cipher:
+            return b""
+        c = np.frombuffer(cipher, np.uint8)
+        acc = np.bitwise_xor.accumulate(c)
+        starts = np.concatenate([[0], np.cumsum(nl)[:-1]])
+        before = np.zeros(len(nl), np.uint8)
+        before[1:] = acc[starts[1:] - 1]
+        reset = np.repeat(before ^ np.uint8(NAME_KEY), nl)
+        return (acc ^ reset).tobytes()
+
+    def _check(self, terminators: bytes) -> None:
+        f = self.findings
+        for e in self.entries:
+            why = unsafe_reason(e.name)
+            if why:
+                f.append(
+                    Finding(
+                        "BIG_UNSAFE_NAME",
+                        WARNING,
+                        f"entry {e.index} {e.name!r} {why}: madview never extracts it or serves it as a file",
+                        file=self.display,
+                        offset=e.name_offset,
+                    )
+                )
+        if any(terminators):
+            n = sum(1 for t in terminators if t)
+            first = next(i for i, t in enumerate(terminators) if t)
+            f.append(
+                Finding(
+                    "BIG_NAME_TERMINATOR",
+                    INFO,
+                    f"{n} name(s) not followed by a 0 byte (first: entry {first} {self.entries[first].name!r})",
+                    file=self.display,
+                )
+            )
+        odd = [e for e in self.entries if e.compression not in (0, 1)]
+        if odd:
+            f.append(
+                Finding(
+                    "BIG_COMPRESSION_TYPE",
+                    INFO,
+                    f"{len(odd)} entr(ies) with compressionType other than 0/1, read as LZSS like the game "
+                    f"(first: {odd[0].name!r} type {odd[0].compression})",
+                    file=self.display,
+                )
+            )
+        if self.sorted and self.count > 1:
+            pair = (self._toc["crc1"].astype(np.uint64) << np.uint64(32)) | self._toc["crc2"].astype(np.uint64)
+            if np.any(pair[1:] < pair[:-1]):
+                f.append(
+                    Finding(
+                        "BIG_NOT_SORTED",
+                        WARNING,
+                        "flags say the TOC is sorted but it is not in (CRC1, CRC2) order: "
+                        "the game's binary search can miss entries",
+                        file=self.display,
+                    )
+                )
+        variant = self.crc_variant
+        if variant in ("mixed", "mismatch"):
+            bad = [e for e in self.entries if not self._crc_ok(e)]
+            if bad:
+                f.append(
+                    Finding(
+                        "BIG_CRC_MISMATCH",
+                        WARNING,
+                        f"{len(bad)} entr(ies) whose name CRCs match neither variant: the game cannot find them "
+                        f"(first: {bad[0].name!r})",
+                        file=self.display,
+                    )
+                )
+
+    # ------------------------------------------------------------------ CRCs
+
+    @staticmethod
+    def _crc_ok(e: BigEntry) -> bool:
+        return any((e.crc1, e.crc2) == name_crcs(e.key, v) for v in CRC_VARIANTS)
+
+    @property
+    def crc_variant(self) -> str:
+        """Which name-CRC variant wrote the archive.
+
+        ``"shipped"`` or ``"sdl"`` when every entry matches exactly that one; ``"both"`` when
+        every entry matches both (all keys of even length, or no entries); ``"mixed"`` when each
+        entry matches one of them; ``"mismatch"`` when some entry matches neither.
+        """
+        v = getattr(self, "_variant", None)
+        if v is None:
+            shipped = sdl = True
+            ok = True
+            for e in self.entries:
+                pair = (e.crc1, e.crc2)
+                a = pair == name_crcs(e.key, CRC_SHIPPED)
+                b = pair == name_crcs(e.key, CRC_SDL)
+                shipped &= a
+                sdl &= b
+                ok &= a or b
+            if shipped and sdl:
+                v = "both"
+            elif shipped:
+                v = CRC_SHIPPED
+            elif sdl:
+                v = CRC_SDL
+            else:
+                v = "mixed" if ok else "mismatch"
+            self._variant = v
+        return v
+
+    def find_crc(self, name: str | bytes, variants=(CRC_SHIPPED, CRC_SDL)) -> BigEntry | None:
+        """What the game finds: by (CRC1, CRC2) when the TOC is sorted (its binary search), else the
+        first entry matching nameLength, CRC1 and CRC2; each variant in turn (Relic's game knows only
+        ``"shipped"``; HomeworldSDL tries shipped, then its own)."""
+        if self._crc_index is None:
+            idx: dict = {}
+            for e in self.entries:
+                k = (e.crc1, e.crc2) if self.sorted else (e.name_length, e.crc1, e.crc2)
+                idx.setdefault(k, e)
+            self._crc_index = idx
+        try:
+            key = lookup_key(name)
+        except UnicodeEncodeError:
+            return None
+        for v in variants:
+            c1, c2 = name_crcs(key, v)
+            e = self._crc_index.get((c1, c2) if self.sorted else (len(key), c1, c2))
+            if e is not None:
+                return e
+        return None
+
+    # ------------------------------------------------------------------ lookups and data
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def __iter__(self):
+        return iter(self.entries)
+
+    def __contains__(self, name) -> bool:
+        return self.find(name) is not None
+
+    def __repr__(self) -> str:
+        return f"BigArchive({str(self.path)!r}, {len(self.entries)} entries, {self.layout})"
+
+    def find(self, name: str | bytes) -> BigEntry | None:
+        """The entry whose name matches ``name`` in any case, with ``/`` or ``\\``."""
+        try:
+            return self._by_key.get(lookup_key(name))
+        except UnicodeEncodeError:
+            return None
+
+    def member_display(self, entry: BigEntry | str) -> str:
+        name = entry.name if isinstance(entry, BigEntry) else entry
+        return f"{self.display}:{name}"
+
+    def glob(self, pattern: str | None = None) -> list[BigEntry]:
+        """Entries whose names match a shell pattern (any case, either slash), sorted by name."""
+        entries = sorted(self.entries, key=lambda e: e.key)
+        if not pattern:
+            return entries
+        try:
+            pat = key_text(lookup_key(pattern))
+        except UnicodeEncodeError:
+            return []
+        return [e for e in entries if fnmatch.fnmatchcase(key_text(e.key), pat)]
+
+    def _entry(self, entry: BigEntry | str | bytes) -> BigEntry:
+        if isinstance(entry, BigEntry):
+            return entry
+        e = self.find(entry)
+        if e is None:
+            raise FormatError(self.member_display(str(entry)), None, "", "is not in the archive")
+        return e
+
+    def read(self, entry: BigEntry | str | bytes) -> bytes:
+        """The entry's bytes, expanded when it is LZSS; exactly ``real_size`` of them."""
+        e = self._entry(entry)
+        where = self.member_display(e)
+        raw = self._src.read_at(e.data_offset, e.stored_size)
+        if len(raw) != e.stored_size:
+            raise FormatError(where, e.data_offset, "data", f"is {len(raw)} bytes, expected {e.stored_size}")
+        if e.compressed:
+            return lzss.decode(raw, e.real_size, path=where)
+        if e.stored_size != e.real_size:
+            raise FormatError(
+                where,
+                e.data_offset,
+                "realLength",
+                f"is {e.real_size} but the stored (uncompressed) entry holds {e.stored_size} bytes",
+            )
+        return raw
+
+
+def open_archive(path) -> BigArchive:
+    return BigArchive(path)
+
+
+# --------------------------------------------------------------------------- writer
+
+
+@dataclass
+class BigFile:
+    """One file for :func:`write_archive`. ``compress``: True, False, or None = biggie's rule
+    (LZSS unless compressed/real > 0.95, so empty and incompressible files are stored)."""
+
+    name: str
+    data: bytes
+    compress: bool | None = None
+    timestamp: int = 0
+
+
+def write_archive(
+    files,
+    *,
+    sort: bool = True,
+    crc_variant: str = CRC_SHIPPED,
+    layout: str = "classic",
+    compress: bool | None = None,
+    timestamp: int = 0,
+    junk_padding: bool = True,
+) -> bytes:
+    """An archive as biggie lays it out: header, TOC (sorted by (CRC1, CRC2) when ``sort``),
+    then each file's encrypted name, a 0 byte and its data, in the order given.
+
+    ``files``: :class:`BigFile` objects or ``(name, data)`` pairs (those take ``compress`` and
+    ``timestamp`` from the keywords). Names are stored as given (latin-1). ``junk_padding`` fills
+    the struct padding with bytes real archives show, which a reader must ignore.
+    """
+    items = [f if isinstance(f, BigFile) else BigFile(f[0], bytes(f[1]), compress, timestamp) for f in files]
+    if layout == "classic":
+        dtype = CLASSIC_DTYPE
+    elif layout == "remastered":
+        dtype = REMASTERED_DTYPE
+    else:
+        raise ValueError(f"unknown layout {layout!r}: expected 'classic' or 'remastered'")
+    n = len(items)
+    cols = {k: [] for k in ("crc1", "crc2", "name_length", "stored", "real", "offset", "timestamp", "compression")}
+    blob_parts = []
+    pos = HEADER_SIZE + n * dtype.itemsize
+    for f in items:
+        nb = f.name.encode("latin-1")
+        if not 0 < len(nb) <= MAX_NAME_LENGTH:
+            raise ValueError(f"name {f.name!r}: length {len(nb)}, expected 1..{MAX_NAME_LENGTH}")
+        c1, c2 = name_crcs(lookup_key(nb), crc_variant)
+        data = bytes(f.data)
+        comp, stored = 0, data
+        if f.compress or f.compress is None:
+            enc = lzss.encode(data)
+            if f.compress or (len(data) and len(enc) <= STORE_RATIO * len(data)):
+                comp, stored = 1, enc
+        for k, v in zip(cols, (c1, c2, len(nb), len(stored), len(data), pos, f.timestamp, comp)):
+            cols[k].append(v)
+        blob_parts += [encrypt_name(nb), b"\0", stored]
+        pos += len(nb) + 1 + len(stored)
+    toc = np.zeros(n, dtype)
+    for k, v in cols.items():
+        toc[k] = v
+    if junk_padding:
+        toc["pad0"] = np.void(b"\x56\x51")
+        toc["pad1"] = np.void(b"\xc9\xca\xcb")
+        if layout == "remastered":
+            toc["unknown"] = 0x0BADF00D
+    if sort:
+        toc = toc[np.lexsort((toc["crc2"], toc["crc1"]))]
+    header = MAGIC + struct.pack("<ii", n, FLAG_SORTED if sort else 0)
+    return header + toc.tobytes() + b"".join(blob_parts)
