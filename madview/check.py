@@ -1,0 +1,446 @@
+"""``madview check``: what the game will do wrong with a ship, before you start the game.
+
+The rules are PLAYBACK.md §6 and the facts of FORMATS.md. Each finding has a
+stable code (listed in :data:`CODES` and the README), a severity — *error*:
+the game crashes, aborts or reads garbage; *warning*: it plays wrongly;
+*info* — the file and line or byte offset, and a message saying what to change.
+
+The parsers contribute their own codes (``SHP_*``, ``LOD_*``, ``SCRIPT_*``,
+``MAD_*`` read errors); this module adds the cross-file rules.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from madview.errors import FormatError, MadviewError
+from madview.findings import ERROR, INFO, WARNING, Finding
+
+# code -> (severity, what it means)
+CODES: dict[str, tuple[str, str]] = {
+    "FILE_UNREADABLE": (ERROR, "a file cannot be read as its format (the message says where and why)"),
+    "FILE_MISSING": (ERROR, "a file the ship needs is not found"),
+    "MAD_NO_START_KEY": (
+        ERROR,
+        "a participating track has no key exactly (float-equal) at the animation's start: the game reads past its arrays",
+    ),
+    "MAD_NO_END_KEY": (WARNING, "a participating track has no key exactly at the animation's end"),
+    "MAD_WINDOW_OVERLAP": (WARNING, "two animation windows overlap on the timeline: no stationary frame between them"),
+    "MAD_WINDOW_GAP": (INFO, "two animation windows are closer than one frame (no stationary frame between them)"),
+    "MAD_PADDING_MISSING": (
+        ERROR,
+        "a track lacks its leading padding key (time -1): the first segment reads a key before the array",
+    ),
+    "MAD_PADDING": (WARNING, "a padding key has the wrong time or does not repeat its neighbouring real key"),
+    "MAD_TCB_RANGE": (WARNING, "a key's tension, continuity or bias is outside -1..+1"),
+    "MAD_ANIM_NAME_EMPTY": (WARNING, "an animation has an empty name"),
+    "MAD_ANIM_NAME_DUP": (WARNING, "two animations have the same name (case-insensitive): the game finds the first"),
+    "MAD_TRACK_NAME_DUP": (WARNING, "two tracks have the same name: only the first binds"),
+    "MAD_BITS_RANGE": (INFO, "a track's animationBits name animations the file does not have"),
+    "MAD_TRACK_UNUSED": (INFO, "a track takes part in no animation"),
+    "MAD_EMPTY_WINDOW": (WARNING, "an animation's start and end times are equal"),
+    "TRACK_UNBOUND": (INFO, "a track binds to no mesh object (names are case-sensitive)"),
+    "OBJECT_NOT_ANIMATED": (INFO, "mesh objects that no animation moves"),
+    "SHP_ANIM_MISSING": (ERROR, "a .shp directive names an animation the .mad lacks: the game aborts"),
+    "SHP_STARTINFO_ANIM_MISSING": (ERROR, "MadStartInfo names an animation the .mad lacks: the game aborts"),
+    "SHP_ANIMS_WITHOUT_MAD": (ERROR, "the .shp lists Mad* animations but no .mad is loaded"),
+    "REST_POSE_JUMP": (
+        WARNING,
+        "an open clip does not end (or a close clip does not start) on the rest pose: visible jump in the game",
+    ),
+    "MAD_NOT_BOUND": (WARNING, "a .mad exists beside the .shp but BindAnimations is missing: the game ignores it"),
+    "MAD_MISSING": (ERROR, "BindAnimations is set but the .mad is not found"),
+    "MESH_MISSING": (ERROR, "a level of detail names a mesh file that is not found"),
+    "TEXTURE_MISSING": (WARNING, "a material names a texture whose .lif is not found"),
+}
+
+REST_TOLERANCE = 1e-3  # translation units / radians-ish: beyond it, a jump is visible
+
+
+def _merge_parser_codes() -> None:
+    from madview.formats import lod, script, shp
+
+    for mod in (script, shp, lod):
+        for code, val in getattr(mod, "CODES", {}).items():
+            if isinstance(val, tuple):
+                CODES.setdefault(code, (val[0], val[1] if len(val) > 1 else ""))
+            else:
+                CODES.setdefault(code, (str(val), ""))
+
+
+def all_codes() -> dict[str, tuple[str, str]]:
+    _merge_parser_codes()
+    return dict(sorted(CODES.items()))
+
+
+def _f(code: str, message: str, **kw) -> Finding:
+    return Finding(code, CODES[code][0], message, **kw)
+
+
+# --------------------------------------------------------------------------- MAD rules
+
+
+def check_mad(mad, file: str | None) -> list[Finding]:
+    out: list[Finding] = []
+    anims = mad.animations
+    fps = float(mad.fps) if mad.fps and np.isfinite(mad.fps) and mad.fps > 0 else 30.0
+    frame = 1.0 / fps
+
+    seen: dict[str, str] = {}
+    for i, a in enumerate(anims):
+        if not a.name.strip():
+            out.append(_f("MAD_ANIM_NAME_EMPTY", f"animation {i} has an empty name; give it one", file=file))
+        key = a.name.casefold()
+        if key in seen and a.name.strip():
+            out.append(
+                _f(
+                    "MAD_ANIM_NAME_DUP",
+                    f"animation {i} {a.name!r} has the same name as {seen[key]!r}: the game always finds the first; rename one",
+                    file=file,
+                    animation=a.name,
+                )
+            )
+        seen.setdefault(key, a.name)
+        if a.end == a.start:
+            out.append(
+                _f("MAD_EMPTY_WINDOW", f"animation {a.name!r} starts and ends at {a.start:g} s", file=file, animation=a.name)
+            )
+
+    # windows on the one timeline, sorted by start time (the table is not in time order)
+    order = sorted(range(len(anims)), key=lambda i: (anims[i].start, anims[i].end))
+    for x, y in zip(order, order[1:]):
+        a, b = anims[x], anims[y]
+        gap = float(np.float32(b.start) - np.float32(a.end))
+        if gap < 0:
+            out.append(
+                _f(
+                    "MAD_WINDOW_OVERLAP",
+                    f"animations {a.name!r} ({a.start:g}..{a.end:g} s) and {b.name!r} ({b.start:g}..{b.end:g} s) "
+                    "overlap; move one so a stationary frame separates them",
+                    file=file,
+                    animation=b.name,
+                )
+            )
+        elif gap < frame * (1 - 1e-4):
+            out.append(
+                _f(
+                    "MAD_WINDOW_GAP",
+                    f"animations {a.name!r} and {b.name!r} are {gap * fps:.2f} frames apart "
+                    "(Relic's files leave one stationary frame)",
+                    file=file,
+                    animation=b.name,
+                )
+            )
+
+    names_seen: set[str] = set()
+    last_end = float(np.float32(anims[-1].end) + np.float32(1.0)) if anims else None
+    n_anims = len(anims)
+    for ti, t in enumerate(mad.tracks):
+        times = np.asarray(t.times, np.float32)
+        label = f"track {ti} {t.name!r}"
+        if t.name in names_seen:
+            out.append(
+                _f("MAD_TRACK_NAME_DUP", f"{label}: another track has this name; only the first binds", file=file, objects=[t.name])
+            )
+        names_seen.add(t.name)
+        bits = int(t.animation_bits)
+        if bits >> n_anims:
+            extra = [i for i in range(n_anims, 32) if bits >> i & 1]
+            out.append(
+                _f(
+                    "MAD_BITS_RANGE",
+                    f"{label}: animationBits has bits {extra} but the file has {n_anims} animations",
+                    file=file,
+                    objects=[t.name],
+                )
+            )
+        if not bits & ((1 << n_anims) - 1) and n_anims:
+            out.append(_f("MAD_TRACK_UNUSED", f"{label} takes part in no animation", file=file, objects=[t.name]))
+        # TCB range
+        bad = np.argwhere(np.abs(np.asarray(t.tcb, np.float32)) > 1.0)
+        if len(bad):
+            k, c = (int(v) for v in bad[0])
+            what = ("tension", "continuity", "bias")[c]
+            out.append(
+                _f(
+                    "MAD_TCB_RANGE",
+                    f"{label} key {k}: {what} {float(t.tcb[k, c]):g} is outside -1..+1"
+                    + (f" ({len(bad)} values in all)" if len(bad) > 1 else ""),
+                    file=file,
+                    objects=[t.name],
+                )
+            )
+        # padding keys
+        n = len(times)
+        starts = {np.float32(a.start) for i, a in enumerate(anims) if bits >> i & 1}
+        if n and (times[0] != np.float32(-1.0)):
+            if times[0] in starts or n < 3:
+                out.append(
+                    _f(
+                        "MAD_PADDING_MISSING",
+                        f"{label}: key 0 is at {float(times[0]):g} s, an animation's start; add a padding key at -1 s "
+                        "that repeats the first real key",
+                        file=file,
+                        objects=[t.name],
+                    )
+                )
+            else:
+                out.append(
+                    _f(
+                        "MAD_PADDING",
+                        f"{label}: the leading padding key is at {float(times[0]):g} s, expected -1",
+                        file=file,
+                        objects=[t.name],
+                    )
+                )
+        elif n >= 3 and not np.array_equal(t.values[0], t.values[1]):
+            out.append(
+                _f("MAD_PADDING", f"{label}: padding key 0 does not repeat key 1's values", file=file, objects=[t.name])
+            )
+        if n >= 3 and last_end is not None:
+            if times[-1] != np.float32(last_end):
+                out.append(
+                    _f(
+                        "MAD_PADDING",
+                        f"{label}: the trailing padding key is at {float(times[-1]):g} s, expected {last_end:g} "
+                        f"(the table's last animation {anims[-1].name!r} ends at {anims[-1].end:g} s, + 1)",
+                        file=file,
+                        objects=[t.name],
+                    )
+                )
+            elif not np.array_equal(t.values[-1], t.values[-2]):
+                out.append(
+                    _f(
+                        "MAD_PADDING",
+                        f"{label}: the trailing padding key does not repeat key {n - 2}'s values",
+                        file=file,
+                        objects=[t.name],
+                    )
+                )
+        # start / end keys (float-equal), per participating animation
+        for i, a in enumerate(anims):
+            if not bits >> i & 1:
+                continue
+            if not np.any(times == np.float32(a.start)):
+                out.append(
+                    _f(
+                        "MAD_NO_START_KEY",
+                        f"{label} takes part in {a.name!r} but has no key at its start {a.start:.6g} s "
+                        f"(frame {a.start * fps:.3f}); add a key at exactly that frame",
+                        file=file,
+                        objects=[t.name],
+                        animation=a.name,
+                    )
+                )
+            if not np.any(times == np.float32(a.end)):
+                out.append(
+                    _f(
+                        "MAD_NO_END_KEY",
+                        f"{label} takes part in {a.name!r} but has no key at its end {a.end:.6g} s "
+                        f"(frame {a.end * fps:.3f}); add a key at exactly that frame",
+                        file=file,
+                        objects=[t.name],
+                        animation=a.name,
+                    )
+                )
+    return out
+
+
+# --------------------------------------------------------------------------- cross-file rules
+
+
+def _rest_jump(ship, anim_index: int, at_start: bool) -> list[tuple[str, float, float]]:
+    """Objects whose local matrix at the clip's start/end differs from the rest pose: (name, dpos, dangle)."""
+    from madview.anim.pose import Rig
+
+    mad = ship.mad
+    a = mad.animations[anim_index]
+    rig = Rig.from_ship(ship)
+    pose = rig.pose(anim_index, float(a.start if at_start else a.end))  # absolute timeline time
+    jumps = []
+    for oi in np.flatnonzero(pose.animated):
+        m = pose.local[oi].astype(np.float64)
+        r = ship.rest[oi].astype(np.float64)
+        dpos = float(np.linalg.norm(m[:3, 3] - r[:3, 3]))
+        rel = m[:3, :3].T @ r[:3, :3]
+        dang = float(np.degrees(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1, 1))))
+        scale = max(1.0, float(np.linalg.norm(r[:3, 3])))
+        if dpos > REST_TOLERANCE * scale or dang > 0.1:
+            jumps.append((ship.objects[oi], dpos, dang))
+    return jumps
+
+
+def _check_rest_pose(ship) -> list[Finding]:
+    out = []
+    shp, mad = ship.shp, ship.mad
+    if shp is None or mad is None or ship.markers_only or not shp.bind_animations:
+        return out
+    names = {a.name.casefold(): i for i, a in reversed(list(enumerate(mad.animations)))}
+    for kind, groups in shp.anims.items():
+        door = kind == "door"
+        # (list of names, at_start, description)
+        rules = [(groups.open, door, "open"), (groups.close, not door, "close")]
+        if not door:
+            rules += [(groups.damaged_open, False, "damaged open"), (groups.damaged_close, True, "damaged close")]
+        for clip_names, at_start, what in rules:
+            for nm in clip_names:
+                i = names.get(nm.casefold())
+                if i is None:
+                    continue
+                try:
+                    jumps = _rest_jump(ship, i, at_start)
+                except MadviewError:
+                    continue
+                if jumps:
+                    worst = max(jumps, key=lambda j: (j[1], j[2]))
+                    edge = "starts" if at_start else "ends"
+                    out.append(
+                        _f(
+                            "REST_POSE_JUMP",
+                            f"{kind} {what} clip {mad.animations[i].name!r} {edge} away from the rest pose on "
+                            f"{len(jumps)} object(s), worst {worst[0]!r} by {worst[1]:.4g} units / {worst[2]:.3g} deg; "
+                            f"make its {'first' if at_start else 'last'} key match the mesh's rest matrix",
+                            file=ship.files.get("mad"),
+                            objects=[j[0] for j in jumps],
+                            animation=mad.animations[i].name,
+                        )
+                    )
+    return out
+
+
+def _check_shp_names(ship) -> list[Finding]:
+    out = []
+    shp, mad = ship.shp, ship.mad
+    if shp is None or not shp.bind_animations:
+        return out
+    listed = any(any(g) for grp in shp.anims.values() for g in grp.effective)
+    if mad is None:
+        if listed:
+            out.append(
+                _f(
+                    "SHP_ANIMS_WITHOUT_MAD",
+                    f"{shp.path} lists Mad* animations but no {ship.name}.mad was loaded",
+                    file=shp.path,
+                )
+            )
+        return out
+    have = {a.name.casefold() for a in mad.animations}
+    names = ", ".join(a.name for a in mad.animations) or "none"
+    for kind, grp in shp.anims.items():
+        for gi, g in enumerate(grp.effective):
+            for nm in g:
+                if nm.casefold() not in have:
+                    out.append(
+                        _f(
+                            "SHP_ANIM_MISSING",
+                            f"{grp.key} group {gi + 1} names {nm!r}, which {ship.files.get('mad')} lacks "
+                            f"(it has {names}); the game aborts",
+                            file=shp.path,
+                            line=grp.line,
+                            animation=nm,
+                        )
+                    )
+    si = shp.start_info
+    if si is not None:
+        for flag, nm, what in ((si.placed, si.placed_name, "placed"), (si.built, si.built_name, "built")):
+            if flag and nm and nm.casefold() not in have:
+                out.append(
+                    _f(
+                        "SHP_STARTINFO_ANIM_MISSING",
+                        f"MadStartInfo ({what}) names {nm!r}, which the .mad lacks (it has {names})",
+                        file=shp.path,
+                        line=si.line,
+                        animation=nm,
+                    )
+                )
+    return out
+
+
+def check_ship(arg, data=None) -> list[Finding]:
+    """All findings for one ship (a .shp, .mad or .geo path, or ARCHIVE.big:PATH)."""
+    from madview.ship import load_ship
+
+    shown = str(arg)
+    try:
+        ship = load_ship(arg, data=data)
+    except FormatError as e:
+        return [Finding(e.code or "FILE_UNREADABLE", ERROR, str(e), file=str(e.path or shown), line=e.line, offset=e.offset)]
+    except MadviewError as e:
+        return [Finding("FILE_MISSING", ERROR, str(e), file=shown)]
+    out = list(ship.findings)
+    if ship.mad is not None:
+        out += check_mad(ship.mad, ship.files.get("mad"))
+    out += _check_shp_names(ship)
+    out += _check_rest_pose(ship)
+    return out
+
+
+def find_ships(paths: Iterable[str]) -> list[str]:
+    """Expand folders to every .shp below them (sorted); keep files and archive members as given."""
+    out = []
+    for p in paths:
+        s = str(p)
+        if ".big:" in s.lower():
+            out.append(s)
+            continue
+        pp = Path(s)
+        if pp.is_dir():
+            found = sorted(str(f) for f in pp.rglob("*") if f.suffix.lower() == ".shp" and f.is_file())
+            if not found:
+                raise MadviewError(f"{s}: no .shp files in this folder")
+            out += found
+        elif pp.suffix.lower() == ".big" and pp.is_file():
+            out += _ships_in_archive(pp)
+        else:
+            out.append(s)
+    return out
+
+
+def _ships_in_archive(path: Path) -> list[str]:
+    from madview.formats import big
+
+    arc = big.open_archive(path) if hasattr(big, "open_archive") else big.BigArchive(path)
+    return [f"{path}:{e.name}" for e in arc.entries if e.name.lower().endswith(".shp")]
+
+
+def _check_one(args):
+    arg, data = args
+    return check_ship(arg, data)
+
+
+def check_paths(paths, data=None, jobs: int | None = None, progress: bool | None = None) -> list[Finding]:
+    ships = find_ships(paths)
+    if progress is None:
+        progress = sys.stderr.isatty()
+    jobs = jobs or min(len(ships), os.cpu_count() or 1)
+    results: list[list[Finding]] = []
+    work = [(s, data) for s in ships]
+    bar = None
+    if progress and len(ships) > 1:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(ships), unit="ship", file=sys.stderr, leave=False)
+    if jobs > 1 and len(ships) > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as ex:
+            for r in ex.map(_check_one, work):
+                results.append(r)
+                if bar:
+                    bar.update()
+    else:
+        for w in work:
+            results.append(_check_one(w))
+            if bar:
+                bar.update()
+    if bar:
+        bar.close()
+    return [f for r in results for f in r]
+
+
+def exit_code(findings: list[Finding]) -> int:
+    return 1 if any(f.severity == ERROR for f in findings) else 0
