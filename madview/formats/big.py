@@ -281,7 +281,9 @@ class BigArchive:
         if len(head) < HEADER_SIZE:
             raise self._error(0, "header", f"is {len(head)} bytes, expected {HEADER_SIZE} (a short header)")
         if head[:7] != MAGIC:
-            raise self._error(0, "magic", f"is {head[:7]!r}, expected {MAGIC!r} (not a Homeworld .big archive)")
+            raise self._error(
+                0, "magic", f"is {head[:7]!r}, expected {MAGIC!r} (not a Homeworld .big archive)"
+            )
         count, flags = struct.unpack_from("<ii", head, 7)
         if count < 0:
             raise self._error(7, "numFiles", f"is {count}, expected a count >= 0")
@@ -440,7 +442,9 @@ class BigArchive:
                 )
             )
         if self.sorted and self.count > 1:
-            pair = (self._toc["crc1"].astype(np.uint64) << np.uint64(32)) | self._toc["crc2"].astype(np.uint64)
+            pair = (self._toc["crc1"].astype(np.uint64) << np.uint64(32)) | self._toc["crc2"].astype(
+                np.uint64
+            )
             if np.any(pair[1:] < pair[:-1]):
                 f.append(
                     Finding(
@@ -628,7 +632,9 @@ def write_archive(
     else:
         raise ValueError(f"unknown layout {layout!r}: expected 'classic' or 'remastered'")
     n = len(items)
-    cols = {k: [] for k in ("crc1", "crc2", "name_length", "stored", "real", "offset", "timestamp", "compression")}
+    cols = {
+        k: [] for k in ("crc1", "crc2", "name_length", "stored", "real", "offset", "timestamp", "compression")
+    }
     blob_parts = []
     pos = HEADER_SIZE + n * dtype.itemsize
     for f in items:

@@ -147,7 +147,11 @@ def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
     total = int(ends[-1]) if len(ends) else 0
     if expected_length is not None and total > expected_length:
         k = int(np.searchsorted(ends, expected_length, side="right"))
-        raise _err(path, None, f"expands past realLength {expected_length} (token {k} would end at byte {int(ends[k])})")
+        raise _err(
+            path,
+            None,
+            f"expands past realLength {expected_length} (token {k} would end at byte {int(ends[k])})",
+        )
     if expected_length is not None and total != expected_length:
         raise _err(path, None, f"ends after {total} bytes, realLength is {expected_length}")
     if total == 0:
