@@ -673,6 +673,700 @@ def build_kestrel() -> ShipModel:
     )
 
 
+# =========================================================================== 2. Halberd, frigate
+
+
+def _hull_ring(z, bot, top, w, wt, wb, ls, us):
+    """An eight-sided hull section (keel, lower and upper shoulders, deck), counter-clockwise from +z."""
+    pts = [(bot, -wb), (ls, -w), (us, -w), (top, -wt), (top, wt), (us, w), (ls, w), (bot, wb)]
+    return np.array([(x, y, z) for x, y in pts], np.float64)
+
+
+def _side_decal(y: float, x0: float, x1: float, z0: float, z1: float, facing: int) -> Mesh:
+    """An emblem quad on a vertical hull side at ``y``, facing +y (1) or -y (-1)."""
+    q = mg.quad([(x0, y, z0), (x0, y, z1), (x1, y, z1), (x1, y, z0)], M_DECAL)
+    if q.face_normals()[0, 1] * facing < 0:
+        q = q.flipped()
+    return q
+
+
+def _halberd_hull(detail: int) -> Mesh:
+    st = [
+        (-80.0, -8.0, 9.0, 13.0, 7.0, 6.0, -3.0, 4.0),
+        (-74.0, -10.0, 11.0, 15.0, 8.0, 7.0, -4.0, 5.0),
+        (20.0, -10.0, 11.0, 15.0, 8.0, 7.0, -4.0, 5.0),
+        (50.0, -8.0, 9.0, 11.0, 6.0, 5.0, -3.0, 4.0),
+        (72.0, -4.5, 5.5, 5.0, 2.5, 2.0, -1.5, 2.5),
+        (80.0, -2.0, 3.0, 2.0, 1.0, 0.8, -0.5, 1.2),
+    ]
+    hull = _outward(mg.loft([_hull_ring(*r) for r in st], M_PLATE))
+    hull = mg.box_uv(hull)
+    parts = [hull.shade(20.0)]
+    plates = [
+        mg.box(2.8, 18.0, 20.0, (12.4, 0.0, -18.0), M_PLATE, bevel=1.5),  # barbette of the rear turret
+        mg.box(4.5, 16.0, 30.0, (13.25, 0.0, -51.0), M_PLATE, bevel=1.2),  # deckhouse
+        mg.box(4.0, 11.0, 16.0, (17.5, 0.0, -52.0), M_PLATE, bevel=1.0),  # bridge
+    ]
+    parts += [mg.box_uv(b).shade(25.0) for b in plates]
+    trim = [
+        mg.box(6.0, 3.5, 45.0, (0.0, 16.2, -27.5), M_TRIM, bevel=1.0),  # sponsons
+        mg.box(6.0, 3.5, 45.0, (0.0, -16.2, -27.5), M_TRIM, bevel=1.0),
+        mg.box(2.5, 5.0, 40.0, (-11.0, 0.0, -50.0), M_TRIM, bevel=0.8),  # keel
+        mg.box(1.2, 9.0, 1.2, (28.0, 0.0, -54.0), M_TRIM),  # mast yard
+        mg.box(1.6, 3.0, 5.0, (13.8, 0.0, -62.0), M_TRIM, bevel=0.4),  # sensor house
+    ]
+    parts += [t.shade(30.0) for t in trim]
+    seg = 10 if detail == 0 else 6
+    mast = mg.cylinder(0.45, 19.5, 31.0, seg, M_TRIM).transform(mg.translate(0.0, 0.0, -54.0) @ ALONG_X)
+    dome = _ellipsoid(1.4, 1.4, 1.4, (31.6, 0.0, -54.0), n_seg=seg + 2, n_ring=6, mat=M_TRIM)
+    parts += [mast.shade(45.0), dome.shade(60.0)]
+    # the halberd's blade: a ram spike at the prow
+    outline = np.array(
+        [(-4.0, 74.0), (-6.5, 84.0), (-1.2, 92.0), (0.0, 101.0), (1.2, 92.0), (6.5, 84.0), (4.0, 74.0)]
+    )
+    blade = _outward(mg.prism(outline[::-1], -0.8, 0.8, M_TRIM))  # outline in (y, z), thickness along x
+    blade = blade.transform(mg.translate(-1.0, 0.0, 0.0) @ _axes("yzx"))
+    parts.append(mg.box_uv(blade).shade(20.0))
+    # engines: three bells with glowing cores
+    seg = 16 if detail == 0 else 8
+    for (x, y), r in (((1.5, 0.0), 3.8), ((-2.5, 8.2), 3.0), ((-2.5, -8.2), 3.0)):
+        bell = mg.lathe(
+            [(-79.0, r), (-83.0, r * 1.02), (-86.5, r * 1.22)], seg, M_TRIM, cap_start=False, cap_end=False
+        )
+        inner = mg.lathe(
+            [(-79.0, r * 0.9), (-86.3, r * 1.12)], seg, M_TRIM, cap_start=False, cap_end=False
+        ).flipped()
+        lip = mg.lathe([(-86.5, r * 1.22), (-86.5, r * 1.12)], seg, M_TRIM, cap_start=False, cap_end=False)
+        core = mg.cylinder(r * 0.92, -84.0, -79.5, seg, M_GLOW, cap_end=False)
+        tr = mg.translate(x, y, 0.0)
+        parts += [Mesh.concat([bell, inner, lip]).transform(tr).shade(40.0), core.transform(tr).shade(80.0)]
+    # lit windows: bridge front, sponson portholes
+    lights = [
+        mg.quad(
+            [(16.6, -4.5, -43.95), (16.6, 4.5, -43.95), (18.7, 4.5, -43.95), (18.7, -4.5, -43.95)], M_LIGHTS
+        ),
+        mg.quad([(0.8, 17.96, -48.0), (0.8, 17.96, -8.0), (2.2, 17.96, -8.0), (2.2, 17.96, -48.0)], M_LIGHTS),
+        mg.quad(
+            [(0.8, -17.96, -48.0), (2.2, -17.96, -48.0), (2.2, -17.96, -8.0), (0.8, -17.96, -8.0)], M_LIGHTS
+        ),
+    ]
+    want = [(0, 0, 1), (0, 1, 0), (0, -1, 0)]
+    for q, w in zip(lights, want):
+        q = q if np.dot(q.face_normals()[0], w) > 0 else q.flipped()
+        parts.append(q.shade(0.0))
+    # emblems on both flanks, forward of the sponsons
+    parts.append(_side_decal(15.05, -3.0, 4.0, 2.0, 9.0, 1).shade(0.0))
+    parts.append(_side_decal(-15.05, -3.0, 4.0, 2.0, 9.0, -1).shade(0.0))
+    return Mesh.concat(parts)
+
+
+def _turret_ring(detail: int) -> Mesh:
+    seg = 24 if detail == 0 else 12
+    ring = mg.lathe([(-3.5, 5.0), (0.3, 5.0), (0.8, 4.6)], seg, M_TRIM, cap_start=True, cap_end=True)
+    return ring.transform(ALONG_X).shade(40.0)
+
+
+def _turret_body(detail: int) -> Mesh:
+    outline = [
+        (4.2, -2.2),
+        (4.2, 2.2),
+        (2.0, 3.4),
+        (-3.2, 3.4),
+        (-4.0, 2.6),
+        (-4.0, -2.6),
+        (-3.2, -3.4),
+        (2.0, -3.4),
+    ]
+    bottom = np.array([(0.0, y, z) for z, y in outline])
+    top = np.array([(2.8, y * 0.82, z * 0.88 - 0.3) for z, y in outline])
+    body = mg.box_uv(_outward(mg.loft([bottom, top], M_PLATE)))
+    parts = [body.shade(25.0)]
+    parts.append(mg.box(1.9, 4.4, 1.2, (1.35, 0.0, 4.0), M_TRIM, bevel=0.3).shade(30.0))  # mantlet
+    if detail == 0:
+        parts.append(mg.box(0.7, 1.4, 1.8, (3.1, 1.3, -2.0), M_TRIM, bevel=0.2).shade(30.0))  # sight
+        parts.append(mg.box(0.3, 3.0, 0.6, (2.9, 0.0, -3.1), M_TRIM).shade(30.0))  # vent
+    return Mesh.concat(parts)
+
+
+def _barrel(detail: int) -> Mesh:
+    seg = 10 if detail == 0 else 6
+    tube = mg.cylinder(0.42, -2.0, 8.6, seg, M_TRIM)
+    sleeve = mg.cylinder(0.62, -0.6, 1.6, seg, M_TRIM)
+    brake = mg.lathe(
+        [(8.2, 0.0), (8.2, 0.64), (9.5, 0.64), (9.5, 0.0)], seg, M_TRIM, cap_start=False, cap_end=False
+    )
+    return _shade([tube, sleeve, brake], 40.0)
+
+
+H_SCALE = 1.5  # turret assemblies are modelled at unit scale and sized here
+H_DROP = 3.0 * H_SCALE  # how far the turret rings sink into the hull when closed
+H_RETRACT = 5.5 * H_SCALE  # how far the barrels slide back
+
+
+def build_halberd() -> ShipModel:
+    rings = [
+        ("TurretRing(1)", Pose((11.0, 0.0, 12.0)), -H_DROP),
+        ("TurretRing(2)", Pose((13.8, 0.0, -18.0)), -H_DROP),
+        ("TurretRing(3)", Pose((-10.0, 0.0, -5.0), (0.0, PI, 0.0)), +H_DROP),  # ventral, upside down
+    ]
+    lods = []
+    for detail in (0, 1):
+        parts = [Part("Halberd", _halberd_hull(detail))]
+        sc = mg.scale(H_SCALE)
+        ring_mesh, body_mesh, barrel_mesh = (
+            f(detail).transform(sc) for f in (_turret_ring, _turret_body, _barrel)
+        )
+        for k, (rname, rpose, _drop) in enumerate(rings):
+            n = k + 1
+            inst = k > 0
+            parts.append(Part(rname, ring_mesh, rpose, "Halberd", "TurretRing(1)" if inst else None))
+            parts.append(
+                Part(
+                    f"Turret({n})",
+                    body_mesh,
+                    Pose((0.8 * H_SCALE, 0.0, 0.0)),
+                    rname,
+                    "Turret(1)" if inst else None,
+                )
+            )
+            for j, y in enumerate((1.2 * H_SCALE, -1.2 * H_SCALE)):
+                b = 2 * k + j + 1
+                parts.append(
+                    Part(
+                        f"Barrel({b})",
+                        barrel_mesh,
+                        Pose((1.35 * H_SCALE, y, 3.6 * H_SCALE)),
+                        f"Turret({n})",
+                        None if b == 1 else "Barrel(1)",
+                    )
+                )
+        lods.append(parts)
+
+    def rest(name):
+        return next(p.rest for p in lods[0] if p.name == name)
+
+    closed = {}
+    for k, (rname, rpose, drop) in enumerate(rings):
+        n = k + 1
+        closed[rname] = rpose.moved(dx=drop)
+        closed[f"Turret({n})"] = rest(f"Turret({n})").moved(dh=PI)
+        for b in (2 * k + 1, 2 * k + 2):
+            closed[f"Barrel({b})"] = rest(f"Barrel({b})").moved(dz=-H_RETRACT)
+    opened = {n: rest(n) for n in closed}
+
+    def mix(name, s):
+        a, b = closed[name], opened[name]
+        return Pose(
+            tuple(x + (y - x) * s for x, y in zip(a.t, b.t)),
+            tuple(x + (y - x) * s for x, y in zip(a.hpb, b.hpb)),
+        )
+
+    def stage(name, length, moves, start_closed):
+        """Keys for one object: ``moves`` = [(frame, openness 0..1)], held at both ends."""
+        first = 0.0 if start_closed else 1.0
+        last = moves[-1][1] if moves else first
+        pts = [(0, first), *moves, (length, last)]
+        keys = []
+        for f, sv in pts:
+            if keys and keys[-1].frame == f:
+                continue
+            keys.append(Key(f, mix(name, sv)))
+        return keys
+
+    def gun_clip(name, length, plan, start_closed):
+        keys = {}
+        for k in range(3):
+            n = k + 1
+            ring_m, tur_m, bar_m = plan[k]
+            keys[f"TurretRing({n})"] = stage(f"TurretRing({n})", length, ring_m, start_closed)
+            keys[f"Turret({n})"] = stage(f"Turret({n})", length, tur_m, start_closed)
+            for j, b in enumerate((2 * k + 1, 2 * k + 2)):
+                keys[f"Barrel({b})"] = stage(
+                    f"Barrel({b})", length, bar_m[j] if isinstance(bar_m[0], list) else bar_m, start_closed
+                )
+        return Clip(name, length, keys)
+
+    # each entry: (ring moves, turret moves, barrel moves) with (frame, openness)
+    normal_open = [
+        ([(2, 0.0), (18, 1.0)], [(14, 0.0), (44, 1.0)], [(40, 0.0), (56, 1.0)]),
+        ([(6, 0.0), (22, 1.0)], [(18, 0.0), (48, 1.0)], [(44, 0.0), (58, 1.0)]),
+        ([(4, 0.0), (20, 1.0)], [(16, 0.0), (46, 1.0)], [(42, 0.0), (57, 1.0)]),
+    ]
+    normal_close = [
+        ([(42, 1.0), (58, 0.0)], [(12, 1.0), (42, 0.0)], [(2, 1.0), (16, 0.0)]),
+        ([(38, 1.0), (54, 0.0)], [(8, 1.0), (38, 0.0)], [(0, 1.0), (12, 0.0)]),
+        ([(40, 1.0), (56, 0.0)], [(10, 1.0), (40, 0.0)], [(1, 1.0), (14, 0.0)]),
+    ]
+    # damaged: turret 2's training gear slips and the left barrel of turret 2 sticks, then jerks out
+    damaged_open = [
+        ([(4, 0.0), (24, 1.0)], [(20, 0.0), (54, 1.0)], [(50, 0.0), (66, 1.0)]),
+        (
+            [(6, 0.0), (14, 0.55), (17, 0.45), (30, 1.0)],
+            [(26, 0.0), (40, 0.45), (44, 0.36), (52, 0.6), (55, 0.52), (70, 1.0)],
+            [[(62, 0.0), (72, 1.0)], [(62, 0.0), (66, 0.35), (68, 0.25), (73, 0.6), (74, 0.55), (76, 1.0)]],
+        ),
+        ([(8, 0.0), (28, 1.0)], [(24, 0.0), (58, 1.0)], [(54, 0.0), (70, 1.0)]),
+    ]
+    damaged_close = [
+        ([(42, 1.0), (58, 0.0)], [(12, 1.0), (42, 0.0)], [(2, 1.0), (16, 0.0)]),
+        (
+            [(46, 1.0), (50, 0.3), (52, 0.36), (58, 0.0)],
+            [(10, 1.0), (24, 0.6), (28, 0.66), (36, 0.2), (44, 0.0)],
+            [[(0, 1.0), (12, 0.0)], [(0, 1.0), (5, 0.55), (7, 0.62), (14, 0.0)]],
+        ),
+        ([(40, 1.0), (56, 0.0)], [(10, 1.0), (40, 0.0)], [(1, 1.0), (14, 0.0)]),
+    ]
+    clips = [
+        gun_clip("Gun_Open", 60, normal_open, True),
+        gun_clip("Gun_Close", 60, normal_close, False),
+        gun_clip("Gun_Open_Damaged", 80, damaged_open, True),
+        gun_clip("Gun_Close_Damaged", 60, damaged_close, False),
+    ]
+    shp = [
+        "; Halberd.shp - madview demo fleet (original content, not Homeworld data)",
+        "; Escort frigate: three twin turrets that rise out of the hull to fire.",
+        "[Halberd]",
+        "; ---- stats ----",
+        "maxhealth 9000",
+        "maxvelocity 420",
+        "thrusterMaxVelocity 300",
+        "mass 1400",
+        "buildCost 600",
+        "buildTime 45",
+        "; how far it sees",
+        "sightRange 5500",
+        "",
+        "; ---- geometry ----",
+        "LODFile Halberd.lod",
+        "",
+        "; ---- mesh animations ----",
+        "BindAnimations TRUE",
+        "MadGunAnims 1, Gun_Open, 1, Gun_Close, 1, Gun_Open_Damaged, 1, Gun_Close_Damaged",
+        "madGunOpenDamagedHealthThreshold 0.4",
+        "; guns stowed until the frigate goes to battle stations",
+        "MadStartInfo 1 , Gun_Open , 1 , Gun_Open",
+    ]
+    textures = [
+        hull_texture("Hull", 256, (200, 196, 186), seed=21, cell=32),
+        trim_texture("Trim", 128, seed=22),
+        glow_texture("Glow", 64),
+        lights_texture("Lights", 64, seed=23),
+        emblem_texture("Emblem", 64),
+    ]
+    return ShipModel(
+        "Halberd",
+        lods,
+        _materials("Halberd", False, True, True),
+        textures,
+        clips,
+        shp,
+        lod_ranges=[(0.0, 3000.0), (3000.0, 9000.0)],
+    )
+
+
+# =========================================================================== 3. Bastion, carrier
+
+
+def _rr_ring(z, h, w, xc, r, n_corner=1, yc=0.0):
+    """A chamfered-rectangle hull section (h tall along x, w wide along y) at ``z``."""
+    o = mg.rounded_rect(h, w, r, n_corner)
+    return np.column_stack([o[:, 0] + xc, o[:, 1] + yc, np.full(len(o), z)])
+
+
+def _facing(m: Mesh, direction) -> Mesh:
+    """Flip an open surface so that its faces point (on average) along ``direction``."""
+    d = np.asarray(direction, float)
+    return m if float(np.sum(m.face_normals() @ d * m.face_areas())) >= 0 else m.flipped()
+
+
+B_BOW = 180.0
+B_BAY = (26.0, 46.0, -7.0, 3.0)  # bay opening: height, width, centre x, corner chamfer
+B_BAY_DEPTH = 75.0
+
+
+def _bastion_hull(detail: int) -> Mesh:
+    st = [
+        (-200.0, 40.0, 70.0, 2.0, 8.0),
+        (-190.0, 54.0, 86.0, 0.0, 10.0),
+        (110.0, 54.0, 86.0, 0.0, 10.0),
+        (160.0, 48.0, 78.0, -2.0, 9.0),
+        (B_BOW, 42.0, 68.0, -4.0, 8.0),
+    ]
+    rings = [_rr_ring(*r) for r in st]
+    hull = mg.box_uv(mg.loft(rings, M_PLATE, cap_start=True, cap_end=False))
+    if float(np.sum(hull.face_normals()[:, 0] * hull.face_areas() * (hull.tri_centres()[:, 0] > 0))) < 0:
+        hull = hull.flipped()
+    parts = [hull.shade(20.0)]
+    bh, bw, bx, br = B_BAY
+    inner = _rr_ring(B_BOW, bh, bw, bx, br)
+    frame = mg.box_uv(
+        _facing(mg.loft([rings[-1], inner], M_PLATE, cap_start=False, cap_end=False), (0, 0, 1))
+    )
+    parts.append(frame.shade(20.0))
+    back = inner.copy()
+    back[:, 2] = B_BOW - B_BAY_DEPTH
+    bay = mg.loft([inner, back], M_TRIM, cap_start=False, cap_end=True)
+    # the bay is seen from inside: walls face the bay's axis, the back wall faces the opening
+    centre = np.array([bx, 0.0, 0.0])
+    rel = bay.tri_centres() - centre
+    rel[:, 2] = 0.0
+    if float(np.sum(mg._dot(bay.face_normals(), rel))) > 0:
+        bay = bay.flipped()
+    parts.append(mg.box_uv(bay).shade(30.0))
+    # ceiling light strips and a glowing guide line on the floor
+    top, bottom = bx + bh / 2 - 0.15, bx - bh / 2 + 0.15
+    for y in (-12.0, 0.0, 12.0):
+        q = mg.quad(
+            [
+                (top, y - 1.2, B_BOW - 70.0),
+                (top, y + 1.2, B_BOW - 70.0),
+                (top, y + 1.2, B_BOW - 4.0),
+                (top, y - 1.2, B_BOW - 4.0),
+            ],
+            M_LIGHTS,
+        )
+        parts.append(_facing(q, (-1, 0, 0)).shade(0.0))
+    q = mg.quad(
+        [
+            (bottom, -0.8, B_BOW - 72.0),
+            (bottom, 0.8, B_BOW - 72.0),
+            (bottom, 0.8, B_BOW - 1.0),
+            (bottom, -0.8, B_BOW - 1.0),
+        ],
+        M_GLOW,
+    )
+    parts.append(_facing(q, (1, 0, 0)).shade(0.0))
+    # dorsal spine and the command tower
+    parts.append(mg.box(4.0, 16.0, 220.0, (28.5, 0.0, 20.0), M_PLATE, bevel=1.5).shade(25.0))
+    tower_rings = [
+        _tower_ring(27.0, 34.0, 52.0, -128.0),
+        _tower_ring(40.0, 26.0, 40.0, -126.0),
+        _tower_ring(46.0, 22.0, 30.0, -124.0),
+        _tower_ring(52.0, 16.0, 22.0, -124.0),
+    ]
+    tower = mg.box_uv(_outward(mg.loft(tower_rings, M_PLATE)))
+    parts.append(tower.shade(20.0))
+    for x0, x1, w, z in ((41.0, 44.5, 12.0, -126.0 + 20.0), (47.0, 50.0, 9.0, -124.0 + 15.0)):
+        q = mg.quad([(x0, -w, z + 0.05), (x0, w, z + 0.05), (x1, w, z + 0.05), (x1, -w, z + 0.05)], M_LIGHTS)
+        parts.append(_facing(q, (0, 0, 1)).shade(0.0))
+    seg = 8 if detail == 0 else 5
+    for y, hgt in ((-5.0, 18.0), (4.0, 12.0)):
+        ant = mg.cylinder(0.6, 52.0, 52.0 + hgt, seg, M_TRIM).transform(
+            mg.translate(0.0, y, -126.0) @ ALONG_X
+        )
+        parts.append(ant.shade(45.0))
+    # engine pods on pylons
+    seg = 24 if detail == 0 else 12
+    for side in (1, -1):
+        y = 60.0 * side
+        pod = mg.lathe(
+            [(-204.0, 9.0), (-198.0, 13.0), (-100.0, 13.0), (-80.0, 10.0), (-66.0, 4.0), (-63.0, 0.0)],
+            seg,
+            M_HULL,
+        )
+        pod = mg.box_uv(pod.transform(mg.translate(-6.0, y, 0.0)))
+        parts.append(pod.shade(35.0))
+        pylon = mg.box(8.0, 12.0, 60.0, (-6.0, 46.0 * side, -140.0), M_PLATE, bevel=1.0)
+        parts.append(pylon.shade(25.0))
+        parts += _engine(-6.0, y, -204.0, 8.5, seg)
+    # main engines in the stern
+    for (x, y), r in (((10.0, 16.0), 8.0), ((10.0, -16.0), 8.0), ((-8.0, 16.0), 6.5), ((-8.0, -16.0), 6.5)):
+        parts += _engine(x, y, -200.0, r, seg)
+    # portholes along both flanks, emblems forward
+    for side in (1, -1):
+        yw = 43.05 * side
+        for k in range(8 if detail == 0 else 4):
+            span = 250.0 / (8 if detail == 0 else 4)
+            z0 = -160.0 + k * span
+            q = mg.quad(
+                [
+                    (9.0, yw, z0 + 1.0),
+                    (9.0, yw, z0 + span - 1.0),
+                    (12.0, yw, z0 + span - 1.0),
+                    (12.0, yw, z0 + 1.0),
+                ],
+                M_LIGHTS,
+            )
+            parts.append(_facing(q, (0, side, 0)).shade(0.0))
+        parts.append(_side_decal(yw, -12.0, 6.0, 118.0, 136.0, side).shade(0.0))
+    return Mesh.concat(parts)
+
+
+def _tower_ring(x, w, length, zc):
+    """A chamfered (w wide, ``length`` long) rectangle in the horizontal plane at height ``x``."""
+    o = mg.rounded_rect(length, w, min(w, length) * 0.18, 1)  # (z, y) counter-clockwise
+    return np.column_stack([np.full(len(o), x), o[:, 1], o[:, 0] + zc])
+
+
+def _engine(x, y, z, r, seg) -> list[Mesh]:
+    """A nozzle bell opening towards -z at ``z`` with a glowing core."""
+    bell = mg.lathe(
+        [(z + 2.0, r), (z - 3.0, r * 1.05), (z - 8.0, r * 1.25)], seg, M_TRIM, cap_start=False, cap_end=False
+    )
+    inner = mg.lathe(
+        [(z + 2.0, r * 0.9), (z - 7.8, r * 1.15)], seg, M_TRIM, cap_start=False, cap_end=False
+    ).flipped()
+    lip = mg.lathe([(z - 8.0, r * 1.25), (z - 8.0, r * 1.15)], seg, M_TRIM, cap_start=False, cap_end=False)
+    core = mg.cylinder(r * 0.92, z - 4.0, z + 1.0, seg, M_GLOW, cap_end=False)
+    tr = mg.translate(x, y, 0.0)
+    return [Mesh.concat([bell, inner, lip]).transform(tr).shade(40.0), core.transform(tr).shade(80.0)]
+
+
+def _door(height: float, width: float, below: bool, detail: int) -> Mesh:
+    """One half of the clamshell: hinge along y at the origin; hangs below (upper door) or stands above it."""
+    sgn = -1.0 if below else 1.0
+    x0, x1 = (sgn * height, 0.0) if below else (0.0, height)
+    xc = 0.5 * (x0 + x1)
+    slab = mg.box(height, width, 1.6, (xc, 0.0, 0.8), M_PLATE, bevel=0.5)
+    parts = [slab.shade(25.0)]
+    ribs = 5 if detail == 0 else 3
+    for k in range(ribs):
+        y = -width / 2 + width * (k + 0.5) / ribs
+        parts.append(mg.box(height - 1.5, 1.2, 0.8, (xc, y, 1.9), M_TRIM, bevel=0.2).shade(30.0))
+    # landing lights on the inner face (point the way in once the ramp is down)
+    for y in (-width * 0.3, width * 0.3):
+        q = mg.quad(
+            [
+                (x0 + 1.0, y - 0.6, -0.03),
+                (x1 - 1.0, y - 0.6, -0.03),
+                (x1 - 1.0, y + 0.6, -0.03),
+                (x0 + 1.0, y + 0.6, -0.03),
+            ],
+            M_GLOW,
+        )
+        parts.append(_facing(q, (0, 0, -1)).shade(0.0))
+    return Mesh.concat(parts)
+
+
+def build_bastion() -> ShipModel:
+    bh, bw, bx, _ = B_BAY
+    top, bottom = bx + bh / 2, bx - bh / 2
+    meet = bx + 0.1  # the halves meet just above the bay's centre line
+    up_rest = Pose((top + 0.3, 0.0, B_BOW))
+    lo_rest = Pose((bottom - 0.3, 0.0, B_BOW))
+    lods = []
+    for detail in (0, 1):
+        lods.append(
+            [
+                Part("Bastion", _bastion_hull(detail)),
+                Part("HangarDoor(1)", _door(top + 0.3 - meet, bw + 2.0, True, detail), up_rest, "Bastion"),
+                Part(
+                    "HangarDoor(2)", _door(meet - (bottom - 0.3), bw + 2.0, False, detail), lo_rest, "Bastion"
+                ),
+            ]
+        )
+    up_open = up_rest.moved(db=-1.75)  # swings forward and up like an awning
+    lo_open = lo_rest.moved(db=+1.62)  # folds down into a ramp, a little below level
+    up_crack = up_rest.moved(db=-0.04)
+    lo_crack = lo_rest.moved(db=+0.03)
+    clips = [
+        Clip(
+            "Door_Open",
+            75,
+            {
+                "HangarDoor(1)": [Key(0, up_rest), Key(10, up_crack), Key(75, up_open)],
+                "HangarDoor(2)": [Key(0, lo_rest), Key(14, lo_crack), Key(75, lo_open)],
+            },
+        ),
+        Clip(
+            "Door_Close",
+            75,
+            {
+                "HangarDoor(1)": [Key(0, up_open), Key(64, up_crack), Key(75, up_rest)],
+                "HangarDoor(2)": [Key(0, lo_open), Key(60, lo_crack), Key(75, lo_rest)],
+            },
+        ),
+    ]
+    shp = [
+        "; Bastion.shp - madview demo fleet (original content, not Homeworld data)",
+        "; Fleet carrier. Fighters dock through the clamshell door in its bow.",
+        "[Bastion]",
+        "; ---- stats ----",
+        "maxhealth 60000",
+        "maxvelocity 180",
+        "thrusterMaxVelocity 120",
+        "mass 20000",
+        "buildCost 2400",
+        "buildTime 120",
+        "canDock TRUE",
+        "",
+        "; ---- geometry ----",
+        "LODFile Bastion.lod",
+        "",
+        "; ---- mesh animations ----",
+        "BindAnimations TRUE",
+        "MadMothershipDockingAnims 1, Door_Open, 1, Door_Close",
+    ]
+    textures = [
+        hull_texture("Hull", 256, (190, 192, 200), seed=31, cell=32),
+        trim_texture("Trim", 128, seed=32),
+        glow_texture("Glow", 64, mid=(120, 255, 170), cold=(10, 60, 40)),
+        lights_texture("Lights", 64, seed=33),
+        emblem_texture("Emblem", 64),
+    ]
+    return ShipModel(
+        "Bastion",
+        lods,
+        _materials("Bastion", False, True, True),
+        textures,
+        clips,
+        shp,
+        lod_ranges=[(0.0, 6000.0), (6000.0, 16000.0)],
+    )
+
+
+# =========================================================================== 4. Lantern, probe
+
+L_SPIN_FRAMES = 120  # one full turn of the dish per loop
+L_SPIN_STEP = 15  # a key every half second keeps the turn at constant speed
+L_DISH_TILT = 0.5  # radians the dish looks up from the horizon
+
+
+def _lantern_body(detail: int) -> Mesh:
+    seg = 16 if detail == 0 else 10
+    prof = [(-3.0, 0.0), (-3.0, 0.75), (-2.6, 1.15), (1.4, 1.15), (2.4, 0.85), (3.0, 0.45), (3.25, 0.0)]
+    body = mg.box_uv(mg.lathe(prof, seg, M_HULL, phase=PI / seg))
+    parts = [body.shade(35.0)]
+    band = mg.lathe([(-0.6, 1.2), (0.2, 1.2)], seg, M_TRIM, phase=PI / seg, cap_start=False, cap_end=False)
+    parts.append(band.shade(40.0))
+    eye = _ellipsoid(0.42, 0.42, 0.3, (0.0, 0.0, 3.05), n_seg=seg, n_ring=6, mat=M_GLASS)
+    parts.append(eye.shade(70.0))
+    parts += _engine_small(-3.0, seg)
+    # solar wings on struts
+    for side in (1, -1):
+        strut = mg.cylinder(0.09, 1.0, 2.2, 6, M_TRIM).transform(ALONG_Y if side > 0 else ALONG_MY)
+        parts.append(strut.shade(45.0))
+        panel = mg.box(0.07, 3.6, 2.2, (0.0, side * 4.0, 0.0), M_PANEL)
+        parts.append(panel.shade(20.0))
+        frame = mg.box(0.12, 3.8, 0.12, (0.0, side * 4.0, 1.16), M_TRIM)
+        parts.append(frame.shade(20.0))
+        frame = mg.box(0.12, 3.8, 0.12, (0.0, side * 4.0, -1.16), M_TRIM)
+        parts.append(frame.shade(20.0))
+    # antenna whisker at the tail
+    whisk = mg.cylinder(0.03, 0.0, 2.4, 5, M_TRIM).transform(
+        mg.translate(-0.6, 0.0, -3.0) @ mg.rot_x(PI - 0.5)
+    )
+    parts.append(whisk.shade(45.0))
+    return Mesh.concat(parts)
+
+
+def _engine_small(z: float, seg: int) -> list[Mesh]:
+    bell = mg.lathe([(z, 0.5), (z - 0.5, 0.55), (z - 0.9, 0.7)], seg, M_TRIM, cap_start=False, cap_end=False)
+    inner = mg.lathe([(z, 0.45), (z - 0.88, 0.64)], seg, M_TRIM, cap_start=False, cap_end=False).flipped()
+    lip = mg.lathe([(z - 0.9, 0.7), (z - 0.9, 0.64)], seg, M_TRIM, cap_start=False, cap_end=False)
+    core = mg.cylinder(0.47, z - 0.45, z + 0.05, seg, M_GLOW, cap_end=False)
+    return [Mesh.concat([bell, inner, lip]).shade(40.0), core.shade(80.0)]
+
+
+def _lantern_mast(detail: int) -> Mesh:
+    seg = 10 if detail == 0 else 6
+    collar = mg.cylinder(0.36, 0.0, 0.3, seg, M_TRIM).transform(ALONG_X)
+    pole = mg.cylinder(0.14, 0.2, 2.0, seg, M_TRIM).transform(ALONG_X)
+    return _shade([collar, pole], 45.0)
+
+
+def _lantern_dish(detail: int) -> Mesh:
+    """Hub on the mast axis (spins about x), an arm, and a parabolic dish looking forward and up."""
+    seg = 24 if detail == 0 else 12
+    R, depth, thick = 1.6, 0.42, 0.06
+    n = 6 if detail == 0 else 4
+    outer = [(depth * (i / n) ** 2 - thick, R * i / n) for i in range(n + 1)]
+    inner = [(depth * (i / n) ** 2, R * i / n) for i in range(n, -1, -1)]
+    prof = [(outer[0][0], 0.0), *outer[1:], *inner[:-1], (0.0, 0.0)]
+    dish = mg.lathe(prof, seg, M_HULL, cap_start=False, cap_end=False)
+    dish = _outward(dish)
+    focus = R * R / (4 * depth)
+    feed = [
+        mg.cylinder(0.05, 0.0, focus - 0.15, 6, M_TRIM),
+        mg.cone(0.14, focus - 0.25, focus + 0.05, 8, M_TRIM),
+    ]
+    tip = _ellipsoid(0.09, 0.09, 0.09, (0.0, 0.0, focus), n_seg=8, n_ring=4, mat=M_GLOW)
+    place = mg.translate(0.55, 0.0, 0.25) @ mg.rot_y(L_DISH_TILT) @ mg.translate(0.0, 0.0, 0.35)
+    parts = [
+        dish.transform(place).shade(50.0),
+        _shade(feed, 45.0).transform(place),
+        tip.transform(place).shade(80.0),
+    ]
+    hub = mg.cylinder(0.25, -0.1, 0.5, 10, M_TRIM).transform(ALONG_X)
+    arm = mg.box(0.16, 0.16, 0.9, (0.45, 0.0, 0.15), M_TRIM)
+    parts += [hub.shade(45.0), arm.shade(30.0)]
+    return Mesh.concat(parts)
+
+
+def build_lantern() -> ShipModel:
+    mast_rest = Pose((1.08, 0.0, -0.4))
+    dish_rest = Pose((2.0, 0.0, 0.0))
+    lods = [
+        [
+            Part("Lantern", _lantern_body(0)),
+            Part("Mast", _lantern_mast(0), mast_rest, "Lantern"),
+            Part("Dish", _lantern_dish(0), dish_rest, "Mast"),
+        ]
+    ]
+    # one full turn about the mast: h from 0 to 2 pi in equal steps, straight through the
+    # window boundaries (see _linear_tcb), so the loop never slows down at its seam
+    steps = L_SPIN_FRAMES // L_SPIN_STEP
+    spin = []
+    for k in range(steps + 1):
+        tcb = "lin_start" if k == 0 else "lin_end" if k == steps else (0.0, 0.0, 0.0)
+        spin.append(Key(k * L_SPIN_STEP, dish_rest.moved(dh=2.0 * PI * k / steps), tcb))
+    # damaged: the bearing catches twice a turn and the dish wobbles on it; still one turn per loop
+    wob = [
+        (0, 0.0, 0.0),
+        (30, 0.30, 0.06),
+        (45, 0.33, -0.08),
+        (80, 0.55, 0.05),
+        (110, 0.80, -0.07),
+        (125, 0.83, 0.08),
+        (150, 0.95, -0.03),
+        (180, 1.0, 0.0),
+    ]
+    damaged = [Key(f, dish_rest.moved(dh=2.0 * PI * turn, db=tilt), (0.3, 0.0, 0.0)) for f, turn, tilt in wob]
+    damaged[0] = Key(0, dish_rest, (1.0, 0.0, 0.0))
+    damaged[-1] = Key(180, dish_rest.moved(dh=2.0 * PI), (1.0, 0.0, 0.0))
+    clips = [
+        Clip("Dish_Spin", L_SPIN_FRAMES, {"Dish": spin}, loop=True),
+        Clip("Dish_Spin_Damaged", 180, {"Dish": damaged}, loop=True),
+    ]
+    shp = [
+        "; Lantern.shp - madview demo fleet (original content, not Homeworld data)",
+        "; Sensor probe. Its dish sweeps the sky while the probe is deployed.",
+        "[Lantern]",
+        "; ---- stats ----",
+        "maxhealth 80",
+        "maxvelocity 2000",
+        "thrusterMaxVelocity 1500",
+        "mass 10",
+        "buildCost 25",
+        "buildTime 5",
+        "sightRange 9000",
+        "",
+        "; ---- geometry ----",
+        "LODFile Lantern.lod",
+        "",
+        "; ---- mesh animations ----",
+        "BindAnimations TRUE",
+        "MadSpecialCaseAnims 1, Dish_Spin, 0, 1, Dish_Spin_Damaged, 0",
+        "madGunOpenDamagedHealthThreshold 0.3",
+    ]
+    textures = [
+        hull_texture("Hull", 128, (215, 210, 196), seed=41, cell=16),
+        trim_texture("Trim", 64, seed=42),
+        glow_texture("Glow", 64, mid=(255, 110, 200), cold=(70, 10, 60)),
+        glass_texture("Glass", 64),
+        panel_texture("Panel", 64),
+    ]
+    return ShipModel(
+        "Lantern",
+        lods,
+        _materials("Lantern", True, False, False, True),
+        textures,
+        clips,
+        shp,
+        lod_ranges=[(0.0, 1500.0)],
+    )
+
+
 # =========================================================================== writing
 
 
@@ -970,6 +1664,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 BUILDERS["Kestrel"] = build_kestrel
+BUILDERS["Halberd"] = build_halberd
+BUILDERS["Bastion"] = build_bastion
+BUILDERS["Lantern"] = build_lantern
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -201,6 +201,9 @@ class Mesh:
         p = self.pos[self.tri]
         return _normalize(_cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
 
+    def tri_centres(self) -> np.ndarray:
+        return self.pos[self.tri].mean(axis=1)
+
     def face_areas(self) -> np.ndarray:
         p = self.pos[self.tri]
         c = _cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
