@@ -6,8 +6,8 @@ A pixel *differs* when the largest absolute difference over its channels (R, G, 
 0..255) exceeds ``threshold``. Two images *match* when they have the same size and the
 share of differing pixels is at most ``max_fraction``.
 
-Defaults: ``threshold = 16`` (6 % of full scale), ``max_fraction = 0.001`` (0.1 % of the
-pixels; 921 of 1280x720, 230 of 640x360).
+Defaults: ``threshold = 16`` (6 % of full scale), ``max_fraction = 0.0005`` (0.05 % of
+the pixels: 115 of 640x360, 460 of 1280x720).
 
 Why this and not SSIM: madview's renders are flat-shaded, hard-edged CAD-like images
 on a dark background, deterministic on one driver. What legitimately varies between
@@ -19,9 +19,13 @@ numbers mean something to a person reading the failure ("1,204 pixels (0.13 %) d
 by more than 16, worst 201"). SSIM averages over windows, so it is blind to a small part
 moved by a few pixels and needs a number no one can read.
 
-Measured on the synthetic test scene (640x360, 4x MSAA, Mesa 22.3.6 llvmpipe): EGL vs
-OSMesa differ in 0 pixels (max difference 0); a 1 degree turn of one small part (the
-turret) changes about 0.3 % of the pixels by more than 16, so the default catches it.
+Measured on the synthetic test ship (4x MSAA, Mesa 22.3.6 llvmpipe, default camera):
+EGL vs OSMesa: 0 pixels differ at all (max difference 0). Turning the turret (about 1 %
+of the frame) about its up axis changes, at threshold 16: 0.25 deg 0.02 %, 0.5 deg 0.04 %,
+1 deg 0.07-0.08 %, 2 deg 0.13-0.15 % of the pixels (640x360 and 1280x720 alike); turning
+the camera by 0.2 deg changes 2.3 %. So the default fails a 1 degree turn of a small
+part (a one-pixel move of its edges) and anything larger, and leaves room for a few
+hundred stray edge pixels from another rasteriser version.
 
 Baselines are (re)written only on purpose: with ``MADVIEW_UPDATE_BASELINES=1`` in the
 environment, :func:`check_baseline` writes the render as the new baseline and passes.
@@ -58,7 +62,7 @@ __all__ = [
 @dataclass(frozen=True)
 class Tolerance:
     threshold: int = 16  # a pixel differs when max |channel difference| > threshold (0..255)
-    max_fraction: float = 0.001  # images match when at most this share of pixels differ
+    max_fraction: float = 0.0005  # images match when at most this share of pixels differ
 
     def __str__(self) -> str:
         return f"threshold {self.threshold}, at most {self.max_fraction:.3%} of pixels"

@@ -214,16 +214,27 @@ class Renderer:
         ``bounds``: (min, max) the ground grid is laid out for (default: the ship at this
         pose); pass the bounds of a whole clip so the grid holds still while it plays.
         """
-        self.draw(gpu_scene, world, camera, options, bounds)
-        return self.read()
+        self.draw(gpu_scene, world, camera, options, bounds, flip_y=True)
+        return self.read(flipped=True)
 
-    def read(self) -> np.ndarray:
-        """Resolve the last frame and read it back: RGBA uint8 (h, w, 4), top row first."""
+    @property
+    def framebuffer(self):
+        """The framebuffer :meth:`draw` draws into by default (multisampled when ``samples``);
+        a window blits it (``ctx.copy_framebuffer(window_fbo, renderer.framebuffer)`` resolves MSAA)."""
+        return self._draw_fbo
+
+    def read(self, flipped: bool = False) -> np.ndarray:
+        """Resolve the last frame and read it back: RGBA uint8 (h, w, 4), top row first.
+
+        ``flipped``: the frame was drawn with ``flip_y=True`` (GL's bottom row holds the image's
+        top row), so no flip is needed after reading.
+        """
         w, h = self.size
         if self.samples:
             self.ctx.copy_framebuffer(self._read_fbo, self._draw_fbo)
-        raw = self._read_fbo.read(components=4, alignment=1)
-        return np.frombuffer(raw, np.uint8).reshape(h, w, 4)[::-1].copy()
+        out = np.empty((h, w, 4), np.uint8)
+        self._read_fbo.read_into(out, components=4, alignment=1)
+        return out if flipped else np.ascontiguousarray(out[::-1])
 
     def draw(
         self,
@@ -233,8 +244,13 @@ class Renderer:
         options: RenderOptions | None = None,
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
         framebuffer=None,
+        flip_y: bool = False,
     ) -> None:
-        """Draw a frame into ``framebuffer`` (default: the offscreen MSAA one; a window passes its own)."""
+        """Draw a frame into ``framebuffer`` (default: the offscreen MSAA one; a window passes its own).
+
+        ``flip_y`` draws upside down (GL row 0 = the image's top row), so a read-back needs no
+        flip; the picture is the same, faces keep their sidedness.
+        """
         mgl = self._mgl
         ctx = self.ctx
         opt = options or RenderOptions()
@@ -248,6 +264,9 @@ class Renderer:
         aspect = w / h
         view = camera.view_matrix()
         proj = camera.projection_matrix(aspect)
+        flip = np.diag([1.0, -1.0, 1.0, 1.0]).astype(np.float32)
+        if flip_y:
+            proj = flip @ proj
         view_proj = proj @ view
         if bounds is None:
             bounds = scene.bounds(world)
@@ -260,7 +279,7 @@ class Renderer:
         fbo.clear(*opt.background, depth=1.0)
         ctx.wireframe = False
         ctx.depth_func = "<"
-        ctx.front_face = "ccw"
+        ctx.front_face = "cw" if flip_y else "ccw"  # a y flip mirrors the winding
         ctx.cull_face = "back"
         gpu_scene.matrix_texture.use(0)
         calls = 0
@@ -370,14 +389,14 @@ class Renderer:
         if opt.axes:
             s = max(24, int(round(0.13 * min(w, h))))
             m = max(2, s // 8)
-            ctx.viewport = (m, m, s, s)
+            ctx.viewport = (m, h - m - s if flip_y else m, s, s)
             rot = np.eye(4, dtype=np.float32)
             rot[:3, :3] = view[:3, :3]
             ortho = np.diag([1 / 1.15, 1 / 1.15, -1 / 1.15, 1.0]).astype(np.float32)
             pos = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0], [0, 0, 1]], np.float32)
             col = np.array([[1, .25, .2, 1]] * 2 + [[.3, .95, .3, 1]] * 2 + [[.3, .55, 1, 1]] * 2, np.float32)
             ctx.enable_only(mgl.NOTHING)
-            calls += self._draw_lines(pos, col, ortho @ rot)
+            calls += self._draw_lines(pos, col, (flip @ ortho @ rot) if flip_y else (ortho @ rot))
             ctx.viewport = (0, 0, w, h)
 
         ctx.enable_only(mgl.NOTHING)

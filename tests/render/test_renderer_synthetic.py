@@ -279,9 +279,10 @@ def test_different_matrices_give_different_images(gpu, renderer, camera, scene):
     a = renderer.render(gpu, scene.rest_world(), camera)
     b = renderer.render(gpu, turret_turned(scene, 20), camera)
     assert not compare_images(a, b).ok
-    # the default tolerance catches a 2 degree turn of the (small) turret
-    c = renderer.render(gpu, turret_turned(scene, 2), camera)
+    # the default tolerance catches a 1 degree turn of the (small) turret, not a re-render
+    c = renderer.render(gpu, turret_turned(scene, 1), camera)
     assert not compare_images(a, c).ok
+    assert compare_images(a, renderer.render(gpu, turret_turned(scene, 0), camera)).ok
 
 
 def test_orientation_nose_forward_up_is_x(gpu, renderer, scene):
