@@ -1,0 +1,127 @@
+"""madview extract ARCHIVE [GLOB] -o DIR [--force]: copy entries of a .big archive to a folder."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from madview.errors import MadviewError, UsageError
+
+NAME = "extract"
+HELP = "extract entries of a .big archive into a folder"
+DESCRIPTION = (
+    "Write the entries of a Homeworld .big archive (all, or those matching GLOB in any case with "
+    "either slash) under DIR, byte for byte, each with its archive time stamp as mtime. Existing "
+    "files are kept unless --force. Nothing is ever written outside DIR: entries whose stored names "
+    "climb out ('..'), are absolute or name a drive are skipped and reported, and symbolic links "
+    "are never written through."
+)
+
+
+def add_arguments(p) -> None:
+    p.add_argument("archive", metavar="ARCHIVE", help="a .big file")
+    p.add_argument("glob", nargs="?", metavar="GLOB", help="only entries matching this pattern")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to extract into (created)")
+    p.add_argument("--force", action="store_true", help="overwrite existing files")
+    p.add_argument("-v", "--verbose", action="store_true", help="print each file written")
+
+
+class _Dirs:
+    """Directory components matched case-insensitively to what already exists (or was made)."""
+
+    def __init__(self, root: Path):
+        self.root = root
+        self.known: dict[tuple, str] = {}
+
+    def spell(self, parts: list[str]) -> list[str]:
+        out: list[str] = []
+        for i, part in enumerate(parts):
+            key = tuple(p.lower() for p in parts[: i + 1])
+            name = self.known.get(key)
+            if name is None:
+                name = part
+                here = self.root.joinpath(*out)
+                try:
+                    for existing in sorted(os.listdir(here)):
+                        if existing.lower() == part.lower() and (here / existing).is_dir():
+                            name = existing
+                            break
+                except OSError:
+                    pass
+                self.known[key] = name
+            out.append(name)
+        return out
+
+
+def _inside(path: str, root: str) -> bool:
+    return os.path.commonpath([path, root]) == root
+
+
+def run(args) -> int:
+    from madview.formats.big import BigArchive, unsafe_reason
+
+    arc = BigArchive(args.archive)
+    entries = arc.glob(args.glob)
+    if not entries:
+        if args.glob:
+            raise UsageError(f"{arc.display}: no entry matches {args.glob!r}")
+        print(f"madview: {arc.display} is empty: nothing to extract", file=sys.stderr)
+        return 0
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"-o {out}: exists and is not a folder")
+    dirs = _Dirs(out)
+    plan = []
+    problems = []
+    for e in entries:
+        why = unsafe_reason(e.name)
+        parts = [p for p in e.name.replace("/", "\\").split("\\") if p not in ("", ".")]
+        if why is None and not parts:
+            why = "has no file name"
+        if why:
+            problems.append(f"skipped {arc.member_display(e)!r}: the stored name {why}")
+            continue
+        parts = dirs.spell(parts[:-1]) + [parts[-1]]
+        plan.append((e, out.joinpath(*parts)))
+    if not args.force:
+        clash = [str(t) for _, t in plan if os.path.lexists(t)]
+        if clash:
+            more = f" and {len(clash) - 3} more" if len(clash) > 3 else ""
+            raise MadviewError(f"extract: would overwrite {', '.join(clash[:3])}{more} (use --force)")
+    out.mkdir(parents=True, exist_ok=True)
+    root = os.path.realpath(out)
+    nofollow = getattr(os, "O_NOFOLLOW", 0)
+    written = 0
+    total = 0
+    for e, target in plan:
+        try:
+            data = arc.read(e)
+        except MadviewError as err:
+            problems.append(str(err))
+            continue
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if not _inside(os.path.realpath(target.parent), root):
+                problems.append(f"skipped {arc.member_display(e)!r}: {target.parent} leads outside {out}")
+                continue
+            if os.path.islink(target):
+                os.unlink(target)  # only reached with --force: replace the link, never follow it
+            fd = os.open(
+                target, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | nofollow | getattr(os, "O_BINARY", 0), 0o666
+            )
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            if e.timestamp:
+                os.utime(target, (e.timestamp, e.timestamp))
+        except OSError as err:
+            problems.append(f"{arc.member_display(e)}: cannot write {target}: {err.strerror or err}")
+            continue
+        written += 1
+        total += len(data)
+        if args.verbose:
+            print(target)
+    print(f"extracted {written} file(s), {total} bytes, to {out}")
+    for p in problems:
+        print(f"madview: {p}", file=sys.stderr)
+    return 1 if problems else 0
