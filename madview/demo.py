@@ -576,7 +576,7 @@ def _kestrel_body(detail: int) -> Mesh:
 
 def build_kestrel() -> ShipModel:
     lods = []
-    for detail in (0,):
+    for detail in (0, 1):
         wing_r = _kestrel_wing(detail)
         wing_l = wing_r.mirrored(1)
         lods.append(
@@ -669,7 +669,7 @@ def build_kestrel() -> ShipModel:
         textures,
         clips,
         shp,
-        lod_ranges=[(0.0, 2500.0)],
+        lod_ranges=[(0.0, 1200.0), (1200.0, 3500.0)],
     )
 
 
@@ -1037,7 +1037,15 @@ def _bastion_hull(detail: int) -> Mesh:
     )
     parts.append(_facing(q, (1, 0, 0)).shade(0.0))
     # dorsal spine and the command tower
-    parts.append(mg.box(4.0, 16.0, 220.0, (28.5, 0.0, 20.0), M_PLATE, bevel=1.5).shade(25.0))
+    parts.append(mg.box(4.0, 16.0, 130.0, (28.5, 0.0, -40.0), M_PLATE, bevel=1.5).shade(25.0))
+    deck = mg.box(6.0, 28.0, 100.0, (30.0, 0.0, 65.0), M_PLATE, bevel=2.5)
+    ramp = _outward(mg.prism(np.array([(115.0, 27.0), (138.0, 27.0), (115.0, 33.0)]), -14.0, 14.0, M_PLATE))
+    parts += [deck.shade(25.0), mg.box_uv(ramp.transform(_axes("zxy"))).shade(25.0)]
+    # hangar blisters along the lower flanks and a keel
+    for side in (1, -1):
+        blister = mg.box(14.0, 9.0, 240.0, (-18.0, 47.0 * side, -30.0), M_PLATE, bevel=3.0)
+        parts.append(blister.shade(25.0))
+    parts.append(mg.box(4.0, 20.0, 300.0, (-28.5, 0.0, -20.0), M_TRIM, bevel=1.5).shade(25.0))
     tower_rings = [
         _tower_ring(27.0, 34.0, 52.0, -128.0),
         _tower_ring(40.0, 26.0, 40.0, -126.0),
@@ -1058,17 +1066,21 @@ def _bastion_hull(detail: int) -> Mesh:
     # engine pods on pylons
     seg = 24 if detail == 0 else 12
     for side in (1, -1):
-        y = 60.0 * side
+        y = 70.0 * side
         pod = mg.lathe(
-            [(-204.0, 9.0), (-198.0, 13.0), (-100.0, 13.0), (-80.0, 10.0), (-66.0, 4.0), (-63.0, 0.0)],
+            [(-204.0, 9.0), (-198.0, 14.0), (-40.0, 14.0), (-15.0, 10.0), (0.0, 4.0), (4.0, 0.0)],
             seg,
             M_HULL,
         )
-        pod = mg.box_uv(pod.transform(mg.translate(-6.0, y, 0.0)))
+        pod = mg.box_uv(pod.transform(mg.translate(-2.0, y, 0.0)))
         parts.append(pod.shade(35.0))
-        pylon = mg.box(8.0, 12.0, 60.0, (-6.0, 46.0 * side, -140.0), M_PLATE, bevel=1.0)
-        parts.append(pylon.shade(25.0))
-        parts += _engine(-6.0, y, -204.0, 8.5, seg)
+        for zp in (-150.0, -70.0):
+            pylon = mg.box(8.0, 16.0, 24.0, (-2.0, 50.5 * side, zp), M_PLATE, bevel=1.0)
+            parts.append(pylon.shade(25.0))
+        parts.append(
+            mg.cylinder(14.6, -120.0, -112.0, seg, M_TRIM).transform(mg.translate(-2.0, y, 0.0)).shade(40.0)
+        )
+        parts += _engine(-2.0, y, -204.0, 8.5, seg)
     # main engines in the stern
     for (x, y), r in (((10.0, 16.0), 8.0), ((10.0, -16.0), 8.0), ((-8.0, 16.0), 6.5), ((-8.0, -16.0), 6.5)):
         parts += _engine(x, y, -200.0, r, seg)
