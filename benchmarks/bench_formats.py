@@ -91,19 +91,26 @@ def plain(path: Path):
     return np.frombuffer(data, np.uint8)
 
 
-def median_ms(fn, arg, runs: int) -> float:
-    fn(arg)  # warm: page cache, imports
-    times = []
+def paired_ms(reader, path: Path, runs: int) -> tuple[float, float]:
+    """Median ms of ``reader(path)`` and of the plain read, alternating the two so that machine
+    noise (other processes) lands on both alike."""
+    reader(path)  # warm: page cache, imports
+    plain(path)
+    t_read, t_plain = [], []
     for _ in range(runs):
         t0 = time.perf_counter()
-        fn(arg)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1000.0
+        reader(path)
+        t1 = time.perf_counter()
+        plain(path)
+        t2 = time.perf_counter()
+        t_read.append(t1 - t0)
+        t_plain.append(t2 - t1)
+    return statistics.median(t_read) * 1000.0, statistics.median(t_plain) * 1000.0
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=15)
+    ap.add_argument("--runs", type=int, default=31)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         files = [
@@ -124,8 +131,7 @@ def main(argv=None) -> int:
                 assert sum(len(o.polygons) for o in check.objects) == N_TRIANGLES and not check.findings
             else:
                 assert len(check.tracks) == N_TRACKS
-            t_plain = median_ms(plain, path, args.runs)
-            t_read = median_ms(reader, path, args.runs)
+            t_read, t_plain = paired_ms(reader, path, args.runs)
             rows.append((label, what, path.stat().st_size / 1e6, t_read, t_plain, t_read / t_plain))
     print(f"median of {args.runs} runs, file in the page cache")
     print(f"{'reader':<10} {'file':<28} {'MB':>7} {'reader ms':>10} {'plain ms':>9} {'ratio':>6}")

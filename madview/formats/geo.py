@@ -21,6 +21,10 @@ the daughter/sister tree.
 The vertex, normal and polygon arrays are ``np.frombuffer`` views of the file's bytes: no copy,
 and **read-only** (``arr.flags.writeable`` is False). Call ``.copy()`` before modifying one.
 Objects whose lists were shared in the file (instanced duplicates) get views of the same bytes.
+The range/NaN checks run as a few passes over each whole section when the lists lie back to back
+(the exporter's layout), and only the objects those passes flag get the detailed per-object look:
+``benchmarks/bench_formats.py`` keeps :func:`read` within 3x of a bare ``read_bytes`` +
+``np.frombuffer`` on a 200,000-triangle mesh.
 
 Writing: the canonical layout
 -----------------------------
@@ -450,6 +454,7 @@ def _read(data: bytes, path: str | None) -> GeoFile:
     first_with: dict[tuple, int] = {}
     own: list[tuple] = []  # objects with their own lists: (index, vertices, normals, polygons, pv, pp)
     empty = (_EMPTY_V, _EMPTY_N, _EMPTY_P)
+    frombuffer = np.frombuffer
     for i, rec in enumerate(
         _OBJECT_REC.iter_unpack(data[HEADER_SIZE : HEADER_SIZE + OBJECT_SIZE * n_objects])
     ):
@@ -457,13 +462,24 @@ def _read(data: bytes, path: str | None) -> GeoFile:
         at = HEADER_SIZE + OBJECT_SIZE * i
         if op_name == 0:
             raise r.error(at, f"object {i} pName", "is 0, expected the offset of the object's name")
-        name = _string(r, op_name, f"object {i} name")
+        nul = data.find(b"\0", op_name) if HEADER_SIZE <= op_name < size else -1
+        if nul < 0:
+            _string(r, op_name, f"object {i} name")  # raises, saying why
+        name = data[op_name:nul].decode("latin-1")
         nn = nfn + nvn
-        if min(nv, nfn, nvn, npoly) < 0 or 16 * max(nv, nn) > size or 40 * npoly > size:
+        if (
+            nv < 0
+            or nfn < 0
+            or nvn < 0
+            or npoly < 0
+            or (nv if nv > nn else nn) * 16 > size
+            or npoly * 40 > size
+        ):
             _bad_count(r, at, i, name, size, (nv, nfn, nvn, npoly))
-        links = (mother, daughter, sister)
-        if any(links):
-            parent, child, sibling = (_link(r, v, n_objects, at, i, name, k) for k, v in enumerate(links))
+        if mother or daughter or sister:
+            parent, child, sibling = (
+                _link(r, v, n_objects, at, i, name, k) for k, v in enumerate((mother, daughter, sister))
+            )
         else:
             parent = child = sibling = -1
         shares = -1
@@ -477,15 +493,18 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             verts, norms, polys = src.vertices, src.normals, src.polygons
         else:
             verts, norms, polys = empty
-            for k, (off, count, item) in enumerate(((pv, nv, 16), (pn, nn, 16), (pp, npoly, 40))):
-                if count and (off < HEADER_SIZE or off + count * item > size):
-                    _bad_list(r, at, i, name, k, off, count)
             if nv:
-                verts = np.frombuffer(data, VERTEX_DTYPE, nv, pv)
+                if pv < HEADER_SIZE or pv + nv * 16 > size:
+                    _bad_list(r, at, i, name, 0, pv, nv)
+                verts = frombuffer(data, VERTEX_DTYPE, nv, pv)
             if nn:
-                norms = np.frombuffer(data, NORMAL_DTYPE, nn, pn)
+                if pn < HEADER_SIZE or pn + nn * 16 > size:
+                    _bad_list(r, at, i, name, 1, pn, nn)
+                norms = frombuffer(data, NORMAL_DTYPE, nn, pn)
             if npoly:
-                polys = np.frombuffer(data, POLYGON_DTYPE, npoly, pp)
+                if pp < HEADER_SIZE or pp + npoly * 40 > size:
+                    _bad_list(r, at, i, name, 2, pp, npoly)
+                polys = frombuffer(data, POLYGON_DTYPE, npoly, pp)
             own.append((i, verts, norms, polys, pv, pp))
         o = GeoObject.__new__(GeoObject)  # the arrays already have the right dtypes: skip the coercion
         o.__dict__.update(
@@ -545,10 +564,17 @@ def _section(items: list[tuple[int, np.ndarray]]):
     return first, n, starts, np.array([t[1] for t in nz], np.intp)
 
 
+_LANES_V = np.uint64(0x0000_FFFF_FFFF_FFFF)  # v0, v1, v2 of a polygon's vm word; the material dropped
+_ONES3 = np.ones(3, np.float32)
+
+
 def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
     """Positions in ``own`` of the objects that :func:`_check_lists` must look at, from a few
     whole-section passes instead of several small reductions per object. Never misses a bad
-    object; may name a good one (then the closer look finds nothing)."""
+    object; may name a good one (then the closer look finds nothing).
+
+    All temporaries live in one scratch buffer: separate large temporaries cost more in page
+    faults than the passes themselves."""
     n = len(own)
     if n == 0:
         return []
@@ -556,31 +582,36 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
     nn = np.array([len(t[2]) for t in own], np.int64)
     bad = np.zeros(n, bool)
     polys = _section([(t[5], t[3]) for t in own])
+    verts = _section([(t[4], t[1]) for t in own])
+    scratch = np.empty(max(polys[1] if polys else 0, verts[1] if verts else 0), np.uint64)
     if polys is None:
         bad[[k for k, t in enumerate(own) if len(t[3])]] = True
     else:
         first, count, starts, k = polys
         # two strided copies read the polygon memory; everything else runs on contiguous data
         scan = np.frombuffer(data, _POLY_SCAN_DTYPE, count=count, offset=first)
-        fn = scan["fn"].copy()
+        fn = scratch.view(np.int32)[:count]
+        np.copyto(fn, scan["fn"])
         bad[k] |= (np.minimum.reduceat(fn, starts) < -1) | (np.maximum.reduceat(fn, starts) >= nn[k])
-        vm = scan["vm"].copy()  # v0 | v1 << 16 | v2 << 32 | material << 48
-        lanes = vm.view(np.uint16)
+        vm = scratch[:count]
+        np.copyto(vm, scan["vm"])  # v0 | v1 << 16 | v2 << 32 | material << 48
         if int(vm.max()) >= n_materials << 48:
             bad[k] = True
-        vm &= np.uint64(0x0000_FFFF_FFFF_FFFF)  # drop the material: the lanes left are v0, v1, v2, 0
-        bad[k] |= np.maximum.reduceat(lanes, starts * 4) >= nv[k]
-    verts = _section([(t[4], t[1]) for t in own])
+        vm &= _LANES_V
+        bad[k] |= np.maximum.reduceat(vm.view(np.uint16), starts * 4) >= nv[k]
     if verts is None:
         bad[[k for k, t in enumerate(own) if len(t[1])]] = True
     else:
         first, count, starts, k = verts
         big = np.frombuffer(data, VERTEX_DTYPE, count=count, offset=first)
-        vn = big["normal"].copy()
+        vn = scratch.view(np.int32)[:count]
+        np.copyto(vn, big["normal"])
         bad[k] |= (np.minimum.reduceat(vn, starts) < -1) | (np.maximum.reduceat(vn, starts) >= nn[k])
         # a NaN or inf anywhere makes the sum non-finite (an overflow only costs a closer look)
+        rows = scratch.view(np.float32)[:count]
         with np.errstate(all="ignore"):
-            if not np.isfinite((big["pos"] @ np.ones(3, np.float32)).sum()):
+            np.matmul(big["pos"], _ONES3, out=rows)
+            if not np.isfinite(rows.sum()):
                 bad[k] = True
     return np.flatnonzero(bad).tolist()
 
