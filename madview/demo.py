@@ -445,11 +445,11 @@ def emblem_texture(name: str, size: int = 64) -> Texture:
 
 # =========================================================================== materials
 
-M_HULL, M_PLATE, M_TRIM, M_GLOW, M_GLASS, M_DECAL, M_LIGHTS, M_PANEL = range(8)
+M_HULL, M_PLATE, M_TRIM, M_GLOW, M_GLASS, M_DECAL, M_LIGHTS, M_PANEL, M_METAL = range(9)
 
 
 def _materials(prefix: str, with_glass: bool, with_decal: bool, with_lights: bool, with_panel: bool = False):
-    """The material table, slot order M_HULL..M_PANEL (unused slots still get an entry)."""
+    """The material table in slot order M_HULL..M_METAL; a mesh writes only the slots it uses."""
     team = BASE_TEAM | STRIPE_TEAM
     mats = [
         Material(f"{prefix}Hull", SMOOTH | team, "Hull"),
@@ -464,6 +464,7 @@ def _materials(prefix: str, with_glass: bool, with_decal: bool, with_lights: boo
             f"{prefix}Lights", FLAT | SELF_ILLUM, "Lights" if with_lights else None, ambient=(255, 255, 255)
         ),
         Material(f"{prefix}Panel", FLAT, "Panel" if with_panel else None, specular=(200, 200, 230)),
+        Material(f"{prefix}Metal", SMOOTH, "Trim", diffuse=(200, 200, 205), specular=(170, 170, 180)),
     ]
     return mats
 
@@ -481,8 +482,8 @@ def _kestrel_wing(detail: int) -> Mesh:
     wing = _outward(mg.loft(rings, M_PLATE))
     wing = mg.box_uv(wing)
     seg = 12 if detail == 0 else 7
-    pod = mg.lathe([(-4.4, 0.0), (-4.2, 0.22), (0.8, 0.3), (1.9, 0.2), (2.3, 0.0)], seg, M_TRIM)
-    barrel = mg.cylinder(0.085, 1.8, 4.6, 6, M_TRIM)
+    pod = mg.lathe([(-4.4, 0.0), (-4.2, 0.22), (0.8, 0.3), (1.9, 0.2), (2.3, 0.0)], seg, M_METAL)
+    barrel = mg.cylinder(0.085, 1.8, 4.6, 6, M_METAL)
     pod = pod.transform(mg.translate(0.0, 7.75, 0.0))
     barrel = barrel.transform(mg.translate(0.0, 7.75, 0.0))
     # decal on the upper surface: top x of the wing is linear in span between stations 1 and 2
@@ -530,18 +531,18 @@ def _kestrel_body(detail: int) -> Mesh:
         0.78, 0.78, 3.1, (1.05, 0.0, 4.0), n_seg=n, n_ring=10 if detail == 0 else 6, mat=M_GLASS
     )
     parts.append(canopy.shade(60.0))
-    sill = _ellipsoid(0.5, 0.92, 3.5, (0.95, 0.0, 3.85), n_seg=n, n_ring=8 if detail == 0 else 5, mat=M_TRIM)
+    sill = _ellipsoid(0.5, 0.92, 3.5, (0.95, 0.0, 3.85), n_seg=n, n_ring=8 if detail == 0 else 5, mat=M_METAL)
     parts.append(sill.shade(50.0))
     # twin engines: nozzle bells, glowing cores
     seg = 14 if detail == 0 else 8
     for y in (0.78, -0.78):
         bell = mg.lathe(
-            [(-9.6, 0.58), (-10.6, 0.60), (-11.5, 0.72)], seg, M_TRIM, cap_start=False, cap_end=False
+            [(-9.6, 0.58), (-10.6, 0.60), (-11.5, 0.72)], seg, M_METAL, cap_start=False, cap_end=False
         )
         inner = mg.lathe(
-            [(-9.6, 0.52), (-11.45, 0.66)], seg, M_TRIM, cap_start=False, cap_end=False
+            [(-9.6, 0.52), (-11.45, 0.66)], seg, M_METAL, cap_start=False, cap_end=False
         ).flipped()
-        lip = mg.lathe([(-11.5, 0.72), (-11.5, 0.66)], seg, M_TRIM, cap_start=False, cap_end=False)
+        lip = mg.lathe([(-11.5, 0.72), (-11.5, 0.66)], seg, M_METAL, cap_start=False, cap_end=False)
         core = mg.cylinder(0.56, -10.9, -9.7, seg, M_GLOW, cap_end=False)
         engine = Mesh.concat([bell, inner, lip]).transform(mg.translate(0.2, y, 0.0))
         parts.append(engine.shade(40.0))
@@ -569,7 +570,7 @@ def _kestrel_body(detail: int) -> Mesh:
         fin = fin.transform(mg.translate(1.05, 0.55 * side, 0.0) @ mg.rot_z(0.25 * side))
         parts.append(fin.shade(20.0))
     # nose probe
-    probe = mg.cylinder(0.05, 12.6, 14.2, 6, M_TRIM).transform(mg.translate(-0.2, 0.0, 0.0))
+    probe = mg.cylinder(0.05, 12.6, 14.2, 6, M_METAL).transform(mg.translate(-0.2, 0.0, 0.0))
     parts.append(probe.shade(45.0))
     return Mesh.concat(parts)
 
@@ -717,8 +718,8 @@ def _halberd_hull(detail: int) -> Mesh:
     ]
     parts += [t.shade(30.0) for t in trim]
     seg = 10 if detail == 0 else 6
-    mast = mg.cylinder(0.45, 19.5, 31.0, seg, M_TRIM).transform(mg.translate(0.0, 0.0, -54.0) @ ALONG_X)
-    dome = _ellipsoid(1.4, 1.4, 1.4, (31.6, 0.0, -54.0), n_seg=seg + 2, n_ring=6, mat=M_TRIM)
+    mast = mg.cylinder(0.45, 19.5, 31.0, seg, M_METAL).transform(mg.translate(0.0, 0.0, -54.0) @ ALONG_X)
+    dome = _ellipsoid(1.4, 1.4, 1.4, (31.6, 0.0, -54.0), n_seg=seg + 2, n_ring=6, mat=M_METAL)
     parts += [mast.shade(45.0), dome.shade(60.0)]
     # the halberd's blade: a ram spike at the prow
     outline = np.array(
@@ -731,12 +732,12 @@ def _halberd_hull(detail: int) -> Mesh:
     seg = 16 if detail == 0 else 8
     for (x, y), r in (((1.5, 0.0), 3.8), ((-2.5, 8.2), 3.0), ((-2.5, -8.2), 3.0)):
         bell = mg.lathe(
-            [(-79.0, r), (-83.0, r * 1.02), (-86.5, r * 1.22)], seg, M_TRIM, cap_start=False, cap_end=False
+            [(-79.0, r), (-83.0, r * 1.02), (-86.5, r * 1.22)], seg, M_METAL, cap_start=False, cap_end=False
         )
         inner = mg.lathe(
-            [(-79.0, r * 0.9), (-86.3, r * 1.12)], seg, M_TRIM, cap_start=False, cap_end=False
+            [(-79.0, r * 0.9), (-86.3, r * 1.12)], seg, M_METAL, cap_start=False, cap_end=False
         ).flipped()
-        lip = mg.lathe([(-86.5, r * 1.22), (-86.5, r * 1.12)], seg, M_TRIM, cap_start=False, cap_end=False)
+        lip = mg.lathe([(-86.5, r * 1.22), (-86.5, r * 1.12)], seg, M_METAL, cap_start=False, cap_end=False)
         core = mg.cylinder(r * 0.92, -84.0, -79.5, seg, M_GLOW, cap_end=False)
         tr = mg.translate(x, y, 0.0)
         parts += [Mesh.concat([bell, inner, lip]).transform(tr).shade(40.0), core.transform(tr).shade(80.0)]
@@ -762,7 +763,7 @@ def _halberd_hull(detail: int) -> Mesh:
 
 def _turret_ring(detail: int) -> Mesh:
     seg = 24 if detail == 0 else 12
-    ring = mg.lathe([(-3.5, 5.0), (0.3, 5.0), (0.8, 4.6)], seg, M_TRIM, cap_start=True, cap_end=True)
+    ring = mg.lathe([(-3.5, 5.0), (0.3, 5.0), (0.8, 4.6)], seg, M_METAL, cap_start=True, cap_end=True)
     return ring.transform(ALONG_X).shade(40.0)
 
 
@@ -790,10 +791,10 @@ def _turret_body(detail: int) -> Mesh:
 
 def _barrel(detail: int) -> Mesh:
     seg = 10 if detail == 0 else 6
-    tube = mg.cylinder(0.42, -2.0, 8.6, seg, M_TRIM)
-    sleeve = mg.cylinder(0.62, -0.6, 1.6, seg, M_TRIM)
+    tube = mg.cylinder(0.42, -2.0, 8.6, seg, M_METAL)
+    sleeve = mg.cylinder(0.62, -0.6, 1.6, seg, M_METAL)
     brake = mg.lathe(
-        [(8.2, 0.0), (8.2, 0.64), (9.5, 0.64), (9.5, 0.0)], seg, M_TRIM, cap_start=False, cap_end=False
+        [(8.2, 0.0), (8.2, 0.64), (9.5, 0.64), (9.5, 0.0)], seg, M_METAL, cap_start=False, cap_end=False
     )
     return _shade([tube, sleeve, brake], 40.0)
 
@@ -1059,7 +1060,7 @@ def _bastion_hull(detail: int) -> Mesh:
         parts.append(_facing(q, (0, 0, 1)).shade(0.0))
     seg = 8 if detail == 0 else 5
     for y, hgt in ((-5.0, 18.0), (4.0, 12.0)):
-        ant = mg.cylinder(0.6, 52.0, 52.0 + hgt, seg, M_TRIM).transform(
+        ant = mg.cylinder(0.6, 52.0, 52.0 + hgt, seg, M_METAL).transform(
             mg.translate(0.0, y, -126.0) @ ALONG_X
         )
         parts.append(ant.shade(45.0))
@@ -1078,7 +1079,7 @@ def _bastion_hull(detail: int) -> Mesh:
             pylon = mg.box(8.0, 16.0, 24.0, (-2.0, 50.5 * side, zp), M_PLATE, bevel=1.0)
             parts.append(pylon.shade(25.0))
         parts.append(
-            mg.cylinder(14.6, -120.0, -112.0, seg, M_TRIM).transform(mg.translate(-2.0, y, 0.0)).shade(40.0)
+            mg.cylinder(14.6, -120.0, -112.0, seg, M_METAL).transform(mg.translate(-2.0, y, 0.0)).shade(40.0)
         )
         parts += _engine(-2.0, y, -204.0, 8.5, seg)
     # main engines in the stern
@@ -1113,12 +1114,12 @@ def _tower_ring(x, w, length, zc):
 def _engine(x, y, z, r, seg) -> list[Mesh]:
     """A nozzle bell opening towards -z at ``z`` with a glowing core."""
     bell = mg.lathe(
-        [(z + 2.0, r), (z - 3.0, r * 1.05), (z - 8.0, r * 1.25)], seg, M_TRIM, cap_start=False, cap_end=False
+        [(z + 2.0, r), (z - 3.0, r * 1.05), (z - 8.0, r * 1.25)], seg, M_METAL, cap_start=False, cap_end=False
     )
     inner = mg.lathe(
-        [(z + 2.0, r * 0.9), (z - 7.8, r * 1.15)], seg, M_TRIM, cap_start=False, cap_end=False
+        [(z + 2.0, r * 0.9), (z - 7.8, r * 1.15)], seg, M_METAL, cap_start=False, cap_end=False
     ).flipped()
-    lip = mg.lathe([(z - 8.0, r * 1.25), (z - 8.0, r * 1.15)], seg, M_TRIM, cap_start=False, cap_end=False)
+    lip = mg.lathe([(z - 8.0, r * 1.25), (z - 8.0, r * 1.15)], seg, M_METAL, cap_start=False, cap_end=False)
     core = mg.cylinder(r * 0.92, z - 4.0, z + 1.0, seg, M_GLOW, cap_end=False)
     tr = mg.translate(x, y, 0.0)
     return [Mesh.concat([bell, inner, lip]).transform(tr).shade(40.0), core.transform(tr).shade(80.0)]
@@ -1239,14 +1240,14 @@ def _lantern_body(detail: int) -> Mesh:
     prof = [(-3.0, 0.0), (-3.0, 0.75), (-2.6, 1.15), (1.4, 1.15), (2.4, 0.85), (3.0, 0.45), (3.25, 0.0)]
     body = mg.box_uv(mg.lathe(prof, seg, M_HULL, phase=PI / seg))
     parts = [body.shade(35.0)]
-    band = mg.lathe([(-0.6, 1.2), (0.2, 1.2)], seg, M_TRIM, phase=PI / seg, cap_start=False, cap_end=False)
+    band = mg.lathe([(-0.6, 1.2), (0.2, 1.2)], seg, M_METAL, phase=PI / seg, cap_start=False, cap_end=False)
     parts.append(band.shade(40.0))
     eye = _ellipsoid(0.42, 0.42, 0.3, (0.0, 0.0, 3.05), n_seg=seg, n_ring=6, mat=M_GLASS)
     parts.append(eye.shade(70.0))
     parts += _engine_small(-3.0, seg)
     # solar wings on struts
     for side in (1, -1):
-        strut = mg.cylinder(0.09, 1.0, 2.2, 6, M_TRIM).transform(ALONG_Y if side > 0 else ALONG_MY)
+        strut = mg.cylinder(0.09, 1.0, 2.2, 6, M_METAL).transform(ALONG_Y if side > 0 else ALONG_MY)
         parts.append(strut.shade(45.0))
         panel = mg.box(0.07, 3.6, 2.2, (0.0, side * 4.0, 0.0), M_PANEL)
         parts.append(panel.shade(20.0))
@@ -1255,7 +1256,7 @@ def _lantern_body(detail: int) -> Mesh:
         frame = mg.box(0.12, 3.8, 0.12, (0.0, side * 4.0, -1.16), M_TRIM)
         parts.append(frame.shade(20.0))
     # antenna whisker at the tail
-    whisk = mg.cylinder(0.03, 0.0, 2.4, 5, M_TRIM).transform(
+    whisk = mg.cylinder(0.03, 0.0, 2.4, 5, M_METAL).transform(
         mg.translate(-0.6, 0.0, -3.0) @ mg.rot_x(PI - 0.5)
     )
     parts.append(whisk.shade(45.0))
@@ -1263,17 +1264,17 @@ def _lantern_body(detail: int) -> Mesh:
 
 
 def _engine_small(z: float, seg: int) -> list[Mesh]:
-    bell = mg.lathe([(z, 0.5), (z - 0.5, 0.55), (z - 0.9, 0.7)], seg, M_TRIM, cap_start=False, cap_end=False)
-    inner = mg.lathe([(z, 0.45), (z - 0.88, 0.64)], seg, M_TRIM, cap_start=False, cap_end=False).flipped()
-    lip = mg.lathe([(z - 0.9, 0.7), (z - 0.9, 0.64)], seg, M_TRIM, cap_start=False, cap_end=False)
+    bell = mg.lathe([(z, 0.5), (z - 0.5, 0.55), (z - 0.9, 0.7)], seg, M_METAL, cap_start=False, cap_end=False)
+    inner = mg.lathe([(z, 0.45), (z - 0.88, 0.64)], seg, M_METAL, cap_start=False, cap_end=False).flipped()
+    lip = mg.lathe([(z - 0.9, 0.7), (z - 0.9, 0.64)], seg, M_METAL, cap_start=False, cap_end=False)
     core = mg.cylinder(0.47, z - 0.45, z + 0.05, seg, M_GLOW, cap_end=False)
     return [Mesh.concat([bell, inner, lip]).shade(40.0), core.shade(80.0)]
 
 
 def _lantern_mast(detail: int) -> Mesh:
     seg = 10 if detail == 0 else 6
-    collar = mg.cylinder(0.36, 0.0, 0.3, seg, M_TRIM).transform(ALONG_X)
-    pole = mg.cylinder(0.14, 0.2, 2.0, seg, M_TRIM).transform(ALONG_X)
+    collar = mg.cylinder(0.36, 0.0, 0.3, seg, M_METAL).transform(ALONG_X)
+    pole = mg.cylinder(0.14, 0.2, 2.0, seg, M_METAL).transform(ALONG_X)
     return _shade([collar, pole], 45.0)
 
 
@@ -1289,8 +1290,8 @@ def _lantern_dish(detail: int) -> Mesh:
     dish = _outward(dish)
     focus = R * R / (4 * depth)
     feed = [
-        mg.cylinder(0.05, 0.0, focus - 0.15, 6, M_TRIM),
-        mg.cone(0.14, focus - 0.25, focus + 0.05, 8, M_TRIM),
+        mg.cylinder(0.05, 0.0, focus - 0.15, 6, M_METAL),
+        mg.cone(0.14, focus - 0.25, focus + 0.05, 8, M_METAL),
     ]
     tip = _ellipsoid(0.09, 0.09, 0.09, (0.0, 0.0, focus), n_seg=8, n_ring=4, mat=M_GLOW)
     place = mg.translate(0.55, 0.0, 0.25) @ mg.rot_y(L_DISH_TILT) @ mg.translate(0.0, 0.0, 0.35)
@@ -1299,7 +1300,7 @@ def _lantern_dish(detail: int) -> Mesh:
         _shade(feed, 45.0).transform(place),
         tip.transform(place).shade(80.0),
     ]
-    hub = mg.cylinder(0.25, -0.1, 0.5, 10, M_TRIM).transform(ALONG_X)
+    hub = mg.cylinder(0.25, -0.1, 0.5, 10, M_METAL).transform(ALONG_X)
     arm = mg.box(0.16, 0.16, 0.9, (0.45, 0.0, 0.15), M_TRIM)
     parts += [hub.shade(45.0), arm.shade(30.0)]
     return Mesh.concat(parts)

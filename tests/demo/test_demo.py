@@ -195,9 +195,13 @@ def test_meshes_are_good_to_look_at(ships, name):
         n = o.normals
         assert (v["normal"] >= o.n_face_normals).all() and (v["normal"] < len(n)).all()
         assert np.allclose(np.linalg.norm(n["n"], axis=1), 1.0, atol=1e-4)
+        # vertex normals agree with their faces (no flipped or inside-out parts)
+        fn = n["n"][o.polygons["face_normal"]]
+        vn = n["n"][v["normal"][o.polygons["v"]]]
+        assert np.einsum("pk,pjk->pj", fn, vn).min() > 0.2, o.name
         uv = o.polygons["uv"]
         assert uv.min() >= 0.0 and uv.max() <= 1.0
-        # names: instanced parts carry (n)
+    # instanced parts carry (n), as in shipped data
     assert any("(" in nm for nm in s.names) or name == "Lantern"
     # rest matrices are pure rotation + translation
     for m in s.rest:
