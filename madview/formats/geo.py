@@ -288,8 +288,16 @@ class GeoFile:
 # ----------------------------------------------------------------------------- reading
 
 
+def _fail(r: BinReader, offset: int | None, field_name: str, message: str, code: str) -> FormatError:
+    return FormatError(r.path, offset, field_name, message, code=code)
+
+
 def _string(r: BinReader, offset: int, field_name: str) -> str:
-    return r.cstring(offset, field_name, start=HEADER_SIZE)
+    try:
+        return r.cstring(offset, field_name, start=HEADER_SIZE)
+    except FormatError as e:
+        e.code = "GEO_STRING"
+        raise
 
 
 _EMPTY_V = np.frombuffer(b"", VERTEX_DTYPE)
@@ -309,17 +317,23 @@ def _bad_count(r: BinReader, at: int, i: int, name: str, size: int, values) -> N
     nv, nfn, nvn, npoly = values
     for value, (what, off, item) in zip(values, _COUNTS):
         if value < 0:
-            raise r.error(at + off, f"object {i} {name!r} {what}", f"is {value}, expected a count >= 0")
+            raise _fail(
+                r, at + off, f"object {i} {name!r} {what}", f"is {value}, expected a count >= 0", "GEO_COUNT"
+            )
         if value * item > size:
-            raise r.error(
+            raise _fail(
+                r,
                 at + off,
                 f"object {i} {name!r} {what}",
                 f"is {value}: {value} x {item} bytes cannot fit in the file ({size} bytes)",
+                "GEO_COUNT",
             )
-    raise r.error(
+    raise _fail(
+        r,
         at + 12,
         f"object {i} {name!r} nFaceNormals + nVertexNormals",
         f"is {nfn + nvn}: {nfn + nvn} x 16 bytes cannot fit in the file ({size} bytes)",
+        "GEO_COUNT",
     )
 
 
@@ -327,11 +341,15 @@ def _bad_list(r: BinReader, at: int, i: int, name: str, k: int, offset: int, cou
     what, off, item = _LISTS[k]
     fld = f"object {i} {name!r} {what}"
     if offset < HEADER_SIZE:
-        raise r.error(at + off, fld, f"offset {offset:#x} overlaps the {HEADER_SIZE}-byte header")
-    raise r.error(
+        raise _fail(
+            r, at + off, fld, f"offset {offset:#x} overlaps the {HEADER_SIZE}-byte header", "GEO_LIST_OFFSET"
+        )
+    raise _fail(
+        r,
         at + off,
         fld,
         f"offset {offset:#x} + {count} x {item} bytes is past the end of the file ({r.size} bytes)",
+        "GEO_LIST_OFFSET",
     )
 
 
@@ -372,7 +390,7 @@ def _read(data: bytes, path: str | None) -> GeoFile:
     r = BinReader(data, path)
     size = len(data)
     if size < HEADER_SIZE:
-        raise r.error(0, "header", f"needs {HEADER_SIZE} bytes, the file has {size}")
+        raise _fail(r, 0, "header", f"needs {HEADER_SIZE} bytes, the file has {size}", "GEO_TRUNCATED")
     (
         ident,
         version,
@@ -387,35 +405,55 @@ def _read(data: bytes, path: str | None) -> GeoFile:
         reserved,
     ) = _HEADER.unpack_from(data, 0)
     if ident not in (GEO_IDENT, PEO_IDENT):
-        raise r.error(0, "identifier", f"is {ident!r}, expected {GEO_IDENT!r} (.geo) or {PEO_IDENT!r} (.peo)")
+        raise _fail(
+            r,
+            0,
+            "identifier",
+            f"is {ident!r}, expected {GEO_IDENT!r} (.geo) or {PEO_IDENT!r} (.peo)",
+            "GEO_IDENT",
+        )
     if version != GEO_VERSION:
-        raise r.error(8, "version", f"is {version:#x}, expected {GEO_VERSION:#x}")
+        raise _fail(r, 8, "version", f"is {version:#x}, expected {GEO_VERSION:#x}", "GEO_VERSION")
     if HEADER_SIZE + OBJECT_SIZE * n_objects > size:
-        raise r.error(
+        raise _fail(
+            r,
             40,
             "nPolygonObjects",
             f"is {n_objects}: {n_objects} x {OBJECT_SIZE}-byte records after the header cannot fit "
             f"in the file ({size} bytes)",
+            "GEO_OBJ_COUNT",
         )
     mesh_name = None if p_name == 0 else _string(r, p_name, "mesh name (header pName)")
 
     # ---- materials
     n_mat = n_public + n_local
     if n_mat * MATERIAL_SIZE > size:
-        raise r.error(
+        raise _fail(
+            r,
             24,
             "nPublicMaterials + nLocalMaterials",
             f"is {n_mat}: that many {MATERIAL_SIZE}-byte materials cannot fit in the file ({size} bytes)",
+            "GEO_MAT_COUNT",
         )
     materials: list[GeoMaterial] = []
     if n_mat:
         if o_local < HEADER_SIZE:
-            raise r.error(36, "oLocalMaterial", f"is {o_local:#x}: it overlaps the {HEADER_SIZE}-byte header")
-        r.require(
-            o_local,
-            n_mat * MATERIAL_SIZE,
-            f"material list ({n_mat} x {MATERIAL_SIZE} bytes at oLocalMaterial)",
-        )
+            raise _fail(
+                r,
+                36,
+                "oLocalMaterial",
+                f"is {o_local:#x}: it overlaps the {HEADER_SIZE}-byte header",
+                "GEO_MAT_OFFSET",
+            )
+        if o_local + n_mat * MATERIAL_SIZE > size:
+            raise _fail(
+                r,
+                36,
+                f"material list ({n_mat} x {MATERIAL_SIZE} bytes at oLocalMaterial {o_local:#x})",
+                f"needs {n_mat * MATERIAL_SIZE} bytes but the file ends after {max(size - o_local, 0)} "
+                f"({size} bytes)",
+                "GEO_MAT_OFFSET",
+            )
         for k, rec in enumerate(_MATERIAL.iter_unpack(data[o_local : o_local + n_mat * MATERIAL_SIZE])):
             mp_name, amb, dif, spe, k_alpha, tex, mflags, n_full, registered, save = rec
             at = o_local + k * MATERIAL_SIZE
@@ -461,7 +499,9 @@ def _read(data: bytes, path: str | None) -> GeoFile:
         (op_name, oflags, i_object, crc, nv, nfn, nvn, npoly, pv, pn, pp, mother, daughter, sister) = rec
         at = HEADER_SIZE + OBJECT_SIZE * i
         if op_name == 0:
-            raise r.error(at, f"object {i} pName", "is 0, expected the offset of the object's name")
+            raise _fail(
+                r, at, f"object {i} pName", "is 0, expected the offset of the object's name", "GEO_NO_NAME"
+            )
         nul = data.find(b"\0", op_name) if HEADER_SIZE <= op_name < size else -1
         if nul < 0:
             _string(r, op_name, f"object {i} name")  # raises, saying why

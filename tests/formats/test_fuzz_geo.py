@@ -58,6 +58,7 @@ def _check(data: bytes) -> None:
         g = geo.read(data)
     except FormatError as e:
         assert e.code != "GEO_INTERNAL", str(e)  # the reader's safety net caught a bug
+        assert e.code and e.code.startswith("GEO_"), str(e)
         assert "\n" not in str(e)
         return
     # whatever the reader accepts, the rest of the API handles
@@ -82,8 +83,9 @@ def test_seeds_are_valid():
 def test_every_truncation(seed):
     data = SEEDS[seed]
     for n in range(len(data)):
-        with pytest.raises(FormatError):
+        with pytest.raises(FormatError) as e:
             geo.read(data[:n])
+        assert e.value.code.startswith("GEO_") and e.value.code != "GEO_INTERNAL"
 
 
 @FUZZ

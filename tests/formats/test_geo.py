@@ -374,7 +374,7 @@ def rejects(data: bytes, *words: str) -> FormatError:
     msg = str(e.value)
     for w in words:
         assert w in msg, msg
-    assert e.value.code != "GEO_INTERNAL", msg
+    assert e.value.code and e.value.code.startswith("GEO_") and e.value.code != "GEO_INTERNAL", msg
     assert "\n" not in msg
     return e.value
 
@@ -427,7 +427,7 @@ def test_reject_material_count_too_big():
 def test_reject_material_offset_in_header_or_past_end():
     data, _ = base()
     rejects(patch(data, 36, "<I", 8), "oLocalMaterial", "overlaps")
-    rejects(patch(data, 36, "<I", len(data) - 10), "material list")
+    rejects(patch(data, 36, "<I", len(data) - 10), "material list", "the file ends")
 
 
 @pytest.mark.parametrize("field_off,name", [(24, "vertex list"), (28, "normal list"), (32, "polygon list")])
