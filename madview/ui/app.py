@@ -170,6 +170,8 @@ class App:
         self._bounds_cache: dict = {}
         self._check: list | None = None
         self.generation = 0  # ship swaps so far
+        self._scene_key = None
+        self.scene_draws = 0  # frames whose scene was drawn (not reused)
 
         probe_display(backend)  # no display: say so before spending time on the ship
         self.ship_source = None
@@ -257,6 +259,7 @@ class App:
 
         old_gpu = self.gpu
         self.gpu = GpuScene(self.ctx, self._scene_data(ship)) if ship is not None else None
+        self._scene_key = None
         if old_gpu is not None:
             old_gpu.release()
         self.ship = ship
@@ -738,6 +741,7 @@ class App:
                 "queued": q,
                 "picked": f"{last.name} ({last.action})" if last else None,
                 "picked_name": last.name if last else None,
+                "action": last.action if last else None,
                 "damaged": bool(last.damaged) if last else False,
                 "reason": last.reason if last else None,
                 "can_open": st in (CLOSED, CLOSING),
@@ -893,6 +897,7 @@ class App:
 
         old = self.gpu
         self.gpu = GpuScene(self.ctx, self._scene_data(self.ship))
+        self._scene_key = None
         if old is not None:
             old.release()
         self._team_dirty_at = None
@@ -939,9 +944,19 @@ class App:
         d = self.display
         opts = RenderOptions(wireframe=d.wireframe, normals=d.normals, grid=d.grid, axes=d.axes, pivots=d.pivots)
         # the scene fills the window left of the panel: framing and the view centre match what is seen
-        self.renderer.resize(self.scene_size())
-        self.renderer.draw(self.gpu, self.world_matrices(), self.camera, opts, self._bounds())
-        ctx.copy_framebuffer(target, self.renderer._draw_fbo)  # at the origin; resolves MSAA
+        size = self.scene_size()
+        world = self.world_matrices()
+        bounds = self._bounds()
+        cam = self.camera
+        key = (id(self.gpu), size, np.asarray(world).tobytes(), np.asarray(bounds).tobytes(),
+               (cam.azimuth, cam.elevation, cam.distance, cam.fov_y, cam.radius), np.asarray(cam.target).tobytes(),
+               (d.wireframe, d.normals, d.grid, d.axes, d.pivots))
+        if key != self._scene_key:  # a still picture is drawn once, then only copied
+            self.renderer.resize(size)
+            self.renderer.draw(self.gpu, world, cam, opts, bounds)
+            self._scene_key = key
+            self.scene_draws += 1
+        ctx.copy_framebuffer(target, self.renderer.framebuffer)  # at the origin; resolves MSAA
 
     # -- real input -----------------------------------------------------------------------------
     def _on_key(self, key: int, scancode: int, action: int, mods: int) -> None:

@@ -107,6 +107,9 @@ class Panel:
         if not enabled:
             imgui.end_disabled()
         got, _ = self._take(wid, "button")
+        if got and not enabled:
+            self.app.notice = f"scripted click on {wid!r}: the button is disabled now (nothing done)"
+            got = False
         return bool(clicked or got)
 
     def slider(self, label: str, wid: str, value: float, lo: float, hi: float, fmt: str = "%.3f"):
@@ -227,12 +230,15 @@ class Panel:
             return
         s = app.summary()
         imgui.text(s.get("title", "(no ship)"))
-        for role, path in s.get("files", []):
-            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), f"{role:>5}")
-            imgui.same_line()
-            imgui.text(path)
         for line in s.get("lines", []):
             imgui.bullet_text(line)
+        files = s.get("files", [])
+        if files and imgui.tree_node(f"files ({len(files)})###files"):
+            for role, path in files:
+                imgui.text_colored(imgui.ImVec4(*DIM_RGBA), f"{role:>5}")
+                imgui.same_line()
+                imgui.text(path)
+            imgui.tree_pop()
         status = app.reload_status()
         if status:
             imgui.text_colored(imgui.ImVec4(*DIM_RGBA), status)
@@ -397,10 +403,12 @@ class Panel:
                 imgui.ImVec4(*(WARN_RGBA if row.get("damaged") else OK_RGBA)), row.get("status", "?")
             )
             if row.get("picked"):
-                imgui.text_colored(
-                    imgui.ImVec4(*DIM_RGBA),
-                    f"   picked {row['picked']}" + ("  (damaged variant)" if row.get("damaged") else ""),
-                )
+                what = "damaged variant" if row.get("damaged") else "normal"
+                imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*DIM_RGBA))
+                imgui.text_wrapped(f"picked {row.get('picked_name')} ({row.get('action')}, {what})")
+                imgui.pop_style_color()
+                if row.get("reason") and imgui.is_item_hovered():
+                    imgui.set_tooltip(row["reason"])
             imgui.pop_id()
 
     def _threshold_marks(self, thresholds: dict) -> None:
@@ -524,13 +532,14 @@ class Panel:
             | imgui.WindowFlags_.no_nav.value
         )
         right = io.display_size.x - (panel_width(io.display_size.x) if self.visible else 0)
-        imgui.set_next_window_pos(
-            imgui.ImVec2(8, io.display_size.y - 8), imgui.Cond_.always.value, imgui.ImVec2(0.0, 1.0)
-        )
-        imgui.set_next_window_size_constraints(imgui.ImVec2(0, 0), imgui.ImVec2(max(200.0, right - 16), 400))
+        wrap = max(160.0, min(720.0, right - 40.0))
+        imgui.set_next_window_pos(imgui.ImVec2(8, io.display_size.y - 8), imgui.Cond_.always.value,
+                                  imgui.ImVec2(0.0, 1.0))
         imgui.set_next_window_bg_alpha(0.85)
         imgui.begin("##reloaderror", None, flags)
         imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*ERROR_RGBA))
-        imgui.text_wrapped(f"reload failed: {message}")
+        imgui.push_text_wrap_pos(wrap)
+        imgui.text(f"reload failed (the last good ship is shown): {message}")
+        imgui.pop_text_wrap_pos()
         imgui.pop_style_color()
         imgui.end()

@@ -83,6 +83,55 @@ def _last_glfw_error(default: str) -> str:
 
 
 PLATFORMS = ("auto", "x11", "wayland", "null")
+GL_APIS = ("auto", "native", "egl")
+
+
+def _egl_in_use() -> bool:
+    """Whether this process has already loaded libEGL (a headless EGL context, e.g.)."""
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
+            return "libEGL" in fh.read()
+    except OSError:
+        return False
+
+
+def choose_gl_api(gl_api: str = "auto") -> str:
+    """``native`` (GLX on X11) or ``egl`` for the window's context.
+
+    ``auto``: ``$MADVIEW_GL_API`` if set, else EGL when the process already uses EGL (with
+    Mesa, a GLX context after a surfaceless EGL one fails with an X error that ends the
+    process), else native.
+    """
+    api = (gl_api or "auto").lower()
+    if api == "glx":
+        api = "native"
+    if api == "auto":
+        env = os.environ.get("MADVIEW_GL_API", "").lower()
+        api = {"glx": "native"}.get(env, env) if env in ("glx", "native", "egl") else ""
+        if not api:
+            api = "egl" if _egl_in_use() else "native"
+    if api not in GL_APIS:
+        raise RenderError(f"unknown GL context API {gl_api!r}; expected one of auto, glx, egl")
+    return api
+
+
+class _GlfwLoader:
+    """What ``moderngl.init_context(loader=...)`` needs: GL entry points of the current context."""
+
+    def __init__(self, glfw):
+        self.glfw = glfw
+
+    def load_opengl_function(self, name: str) -> int:
+        return int(self.glfw.get_proc_address(name) or 0)
+
+    def release(self) -> None:
+        pass
+
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc) -> None:
+        pass
 
 
 def _platform_hint(glfw, platform: str) -> None:
@@ -132,6 +181,7 @@ class Window:
         visible: bool = True,
         vsync: bool = True,
         platform: str = "auto",
+        gl_api: str = "auto",
         imgui_ini: str | None = None,
     ):
         reason = display_problem() if platform != "null" else None
@@ -151,6 +201,11 @@ class Window:
             glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
             glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
             glfw.window_hint(glfw.VISIBLE, bool(visible))
+            self.gl_api = choose_gl_api(gl_api)
+            glfw.window_hint(
+                glfw.CONTEXT_CREATION_API,
+                glfw.EGL_CONTEXT_API if self.gl_api == "egl" else glfw.NATIVE_CONTEXT_API,
+            )
             # the default framebuffer is only a blit target: no samples, depth or stencil
             glfw.window_hint(glfw.SAMPLES, 0)
             glfw.window_hint(glfw.DEPTH_BITS, 0)
@@ -164,9 +219,16 @@ class Window:
             import moderngl
 
             try:
-                self.ctx = moderngl.create_context(require=330)
+                # entry points through glfw: works for GLX and EGL contexts alike
+                moderngl.init_context(loader=_GlfwLoader(glfw))
+                self.ctx = moderngl.get_context()
             except Exception as e:
                 raise NoDisplayError(f"no OpenGL 3.3 context: {e}") from None
+            if self.ctx.version_code < 330:
+                raise NoDisplayError(f"got OpenGL {self.ctx.version_code / 100:.1f}, need 3.3 core")
+            extra = self.ctx.extra if isinstance(self.ctx.extra, dict) else {}
+            extra["madview_backend"] = "window"
+            self.ctx.extra = extra
             self._address = ctypes.cast(self.handle, ctypes.c_void_p).value
             self._init_imgui(imgui_ini)
         except BaseException:
