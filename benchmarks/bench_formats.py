@@ -91,9 +91,9 @@ def plain(path: Path):
     return np.frombuffer(data, np.uint8)
 
 
-def paired_ms(reader, path: Path, runs: int) -> tuple[float, float]:
-    """Median ms of ``reader(path)`` and of the plain read, alternating the two so that machine
-    noise (other processes) lands on both alike."""
+def paired_ms(reader, path: Path, runs: int) -> tuple[float, float, float, float]:
+    """ms of ``reader(path)`` and of the plain read: (median reader, median plain, best reader,
+    best plain), alternating the two so that machine noise (other processes) lands on both alike."""
     reader(path)  # warm: page cache, imports
     plain(path)
     t_read, t_plain = [], []
@@ -103,9 +103,9 @@ def paired_ms(reader, path: Path, runs: int) -> tuple[float, float]:
         t1 = time.perf_counter()
         plain(path)
         t2 = time.perf_counter()
-        t_read.append(t1 - t0)
-        t_plain.append(t2 - t1)
-    return statistics.median(t_read) * 1000.0, statistics.median(t_plain) * 1000.0
+        t_read.append((t1 - t0) * 1000.0)
+        t_plain.append((t2 - t1) * 1000.0)
+    return statistics.median(t_read), statistics.median(t_plain), min(t_read), min(t_plain)
 
 
 def main(argv=None) -> int:
@@ -131,15 +131,18 @@ def main(argv=None) -> int:
                 assert sum(len(o.polygons) for o in check.objects) == N_TRIANGLES and not check.findings
             else:
                 assert len(check.tracks) == N_TRACKS
-            t_read, t_plain = paired_ms(reader, path, args.runs)
-            rows.append((label, what, path.stat().st_size / 1e6, t_read, t_plain, t_read / t_plain))
-    print(f"median of {args.runs} runs, file in the page cache")
-    print(f"{'reader':<10} {'file':<28} {'MB':>7} {'reader ms':>10} {'plain ms':>9} {'ratio':>6}")
-    for label, what, mb, t_read, t_plain, ratio in rows:
-        print(f"{label:<10} {what:<28} {mb:7.2f} {t_read:10.2f} {t_plain:9.2f} {ratio:6.2f}")
+            t_read, t_plain, b_read, b_plain = paired_ms(reader, path, args.runs)
+            rows.append((label, what, path.stat().st_size / 1e6, t_read, t_plain, b_read / b_plain))
+    print(f"median of {args.runs} runs (reader and plain read alternating), file in the page cache")
     print(
-        "target: ratio <= 3.0 (" + ", ".join(f"{r[0]} {'ok' if r[5] <= 3.0 else 'SLOW'}" for r in rows) + ")"
+        f"{'reader':<10} {'file':<28} {'MB':>6} {'reader ms':>10} {'plain ms':>9} {'ratio':>6} {'best ratio':>10}"
     )
+    for label, what, mb, t_read, t_plain, best in rows:
+        print(
+            f"{label:<10} {what:<28} {mb:6.2f} {t_read:10.2f} {t_plain:9.2f} {t_read / t_plain:6.2f} {best:10.2f}"
+        )
+    verdict = ", ".join(f"{r[0]} {'ok' if r[3] / r[4] <= 3.0 else 'SLOW'}" for r in rows)
+    print(f"target: median ratio reader / plain <= 3.0 ({verdict})")
     return 0
 
 
