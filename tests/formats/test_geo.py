@@ -497,13 +497,14 @@ def test_reject_non_finite_matrix(bad):
 
 
 def test_writer_layout_and_texture_dedup():
-    g = geo.read(base()[0])
+    src = base()[0]
+    g = geo.read(src)
     out = geo.write(g)
     h = HDR.unpack_from(out, 0)
     n_obj = 5
     o_mat = 68 + 112 * n_obj
     assert h[0] == b"RMF97ba\0" and h[7] == h[8] == o_mat and (h[5], h[6]) == (2, 0)
-    assert h[3] == len(data_of(base())) and h[4] == len(data_of(base())) + 1  # read values kept
+    assert (h[3], h[4]) == (len(src), len(src) + 1)  # the values read are written back
     recs = [OBJ.unpack_from(out, rec(i)) for i in range(n_obj)]
     mats_end = o_mat + 2 * 32
     first_poly = min(r[10] for r in recs if r[7])
@@ -520,10 +521,6 @@ def test_writer_layout_and_texture_dedup():
     g.obsolete_size = g.local_size = None
     out2 = geo.write(g)
     assert HDR.unpack_from(out2, 0)[3:5] == (len(out2), len(out2))
-
-
-def data_of(built):
-    return built[0]
 
 
 def test_writer_recomputes_crc_and_rejects_bad_data():
