@@ -12,9 +12,11 @@ Every backend gives a ``moderngl.Context`` of at least OpenGL 3.3 core. A missin
 system library is reported as one :class:`~madview.errors.RenderError` line naming
 the Debian package that provides it.
 
-Note: EGL and OSMesa contexts both dispatch GL calls through Mesa's shared ``libglapi``
-and do not switch between each other reliably inside one process. Use one headless
-backend per process (the test suite runs its OSMesa checks in a subprocess).
+Note: OSMesa drives Mesa's GL dispatch directly (not through libglvnd), so GL calls do not
+switch reliably between a live OSMesa context and a live EGL (or window) context in one
+process: :func:`create_context` refuses to make one while the other kind is alive
+(:class:`RenderError`); release the first, or use another process (the test suite runs its
+OSMesa checks in a subprocess).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
+import weakref
 
 import moderngl
 
@@ -60,12 +63,43 @@ def _find_lib(names: tuple[str, ...], short: str) -> str | None:
     return None
 
 
+_LIVE: list[tuple[str, weakref.ref]] = []  # contexts this process made: (backend, ref)
+
+
 def _tag(ctx: moderngl.Context, backend: str) -> moderngl.Context:
     # moderngl.Context has an ``extra`` slot meant for user data
     extra = ctx.extra if isinstance(ctx.extra, dict) else {}
     extra["madview_backend"] = backend
     ctx.extra = extra
+    try:
+        _LIVE.append((backend, weakref.ref(ctx)))
+    except TypeError:
+        pass
     return ctx
+
+
+def _live_backends() -> set[str]:
+    """Backends of contexts made here that are neither released nor garbage."""
+    alive = []
+    for name, ref in _LIVE:
+        c = ref()
+        if c is not None and type(getattr(c, "mglo", None)).__name__ != "InvalidObject":
+            alive.append((name, ref))
+    _LIVE[:] = alive
+    return {name for name, _ in alive}
+
+
+def _check_mix(backend: str) -> None:
+    """OSMesa drives Mesa's GL dispatch directly, bypassing libglvnd: beside a live EGL or window
+    context in the same process, GL calls silently reach the wrong context. Refuse instead."""
+    live = _live_backends()
+    clash = {"egl", "window"} & live if backend == "osmesa" else ({"osmesa"} & live if backend in ("egl", "window") else set())
+    if clash:
+        other = sorted(clash)[0]
+        raise RenderError(
+            f"{backend} backend: cannot run beside a live {other} context in one process "
+            f"(Mesa shares one GL dispatch); release it first or render in another process"
+        )
 
 
 def backend_name(ctx: moderngl.Context) -> str:
@@ -277,10 +311,13 @@ def create_context(backend: str | moderngl.Context = "auto", size: tuple[int, in
     if name == "auto":
         name = os.environ.get("MADVIEW_BACKEND", "auto").lower() or "auto"
     if name != "auto":
-        return strategy_for(name).create(size)
+        strategy = strategy_for(name)
+        _check_mix(strategy.name)
+        return strategy.create(size)
     errors = []
     for candidate in ("egl", "osmesa"):
         try:
+            _check_mix(candidate)
             return strategy_for(candidate).create(size)
         except RenderError as exc:
             errors.append(str(exc))

@@ -137,7 +137,36 @@ def test_missing_libgl_for_egl(monkeypatch):
 
 def test_auto_without_any_library_lists_both(monkeypatch):
     monkeypatch.setattr(context_mod, "_find_lib", lambda names, short: None)
+    monkeypatch.setattr(context_mod, "_live_backends", set)  # this process holds a live EGL context
     monkeypatch.delenv("MADVIEW_BACKEND", raising=False)
     with pytest.raises(RenderError) as err:
         create_context("auto")
     assert "libegl1" in str(err.value) and "libosmesa6" in str(err.value)
+
+
+_MIX = r"""
+import sys
+from madview.errors import RenderError
+from madview.render.context import create_context
+a = create_context("egl")
+try:
+    create_context("osmesa")
+except RenderError as exc:
+    print("refused:", exc)
+else:
+    print("accepted")
+a.release()
+b = create_context("osmesa")  # fine once the EGL context is gone
+fbo = b.simple_framebuffer((2, 2)); fbo.use(); fbo.clear(0, 1, 0, 1)
+print("after release:", list(fbo.read()[:3]))
+"""
+
+
+def test_egl_and_osmesa_do_not_mix_while_both_live():
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-c", _MIX], capture_output=True, text=True, env=env, timeout=120)
+    if r.returncode != 0:
+        _no_gl(f"mix probe failed: {r.stderr.strip().splitlines()[-1:] or r.returncode}")
+    out = r.stdout
+    assert "refused: osmesa backend: cannot run beside a live egl context" in out
+    assert "after release: [0, 255, 0]" in out
