@@ -80,7 +80,7 @@ def run(args) -> int:
         if why is None and not parts:
             why = "has no file name"
         if why:
-            problems.append(f"skipped {arc.member_display(e)!r}: the stored name {why}")
+            problems.append(f"skipped {arc.member_display(e)}: the stored name {why}")
             continue
         parts = dirs.spell(parts[:-1]) + [parts[-1]]
         plan.append((e, out.joinpath(*parts)))
@@ -103,7 +103,7 @@ def run(args) -> int:
         try:
             target.parent.mkdir(parents=True, exist_ok=True)
             if not _inside(os.path.realpath(target.parent), root):
-                problems.append(f"skipped {arc.member_display(e)!r}: {target.parent} leads outside {out}")
+                problems.append(f"skipped {arc.member_display(e)}: {target.parent} leads outside {out}")
                 continue
             if os.path.islink(target):
                 os.unlink(target)  # only reached with --force: replace the link, never follow it

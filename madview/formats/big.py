@@ -141,6 +141,13 @@ def unsafe_reason(name: str) -> str | None:
     return None
 
 
+def _q(name: str) -> str:
+    """A name quoted for a one-line message: backslashes as they are, control characters escaped."""
+    if any(ord(ch) < 32 or ord(ch) == 127 for ch in name):
+        return repr(name)
+    return f"'{name}'"
+
+
 def key_text(key: bytes) -> str:
     return key.decode("latin-1")
 
@@ -355,8 +362,8 @@ class BigArchive:
             if other is not None:
                 raise self._error(
                     self._toc_offset(i, 0),
-                    f"TOC entry {i} name {e.name!r}",
-                    f"duplicates entry {other.index} {other.name!r} (names are case-insensitive)",
+                    f"TOC entry {i} name {_q(e.name)}",
+                    f"duplicates entry {other.index} {_q(other.name)} (names are case-insensitive)",
                 )
             by_key[e.key] = e
             entries.append(e)
@@ -414,7 +421,7 @@ class BigArchive:
                     Finding(
                         "BIG_UNSAFE_NAME",
                         WARNING,
-                        f"entry {e.index} {e.name!r} {why}: madview never extracts it or serves it as a file",
+                        f"entry {e.index} {_q(e.name)} {why}: madview never extracts it or serves it as a file",
                         file=self.display,
                         offset=e.name_offset,
                     )
@@ -426,7 +433,7 @@ class BigArchive:
                 Finding(
                     "BIG_NAME_TERMINATOR",
                     INFO,
-                    f"{n} name(s) not followed by a 0 byte (first: entry {first} {self.entries[first].name!r})",
+                    f"{n} name(s) not followed by a 0 byte (first: entry {first} {_q(self.entries[first].name)})",
                     file=self.display,
                 )
             )
@@ -437,7 +444,7 @@ class BigArchive:
                     "BIG_COMPRESSION_TYPE",
                     INFO,
                     f"{len(odd)} entr(ies) with compressionType other than 0/1, read as LZSS like the game "
-                    f"(first: {odd[0].name!r} type {odd[0].compression})",
+                    f"(first: {_q(odd[0].name)} type {odd[0].compression})",
                     file=self.display,
                 )
             )
@@ -464,7 +471,7 @@ class BigArchive:
                         "BIG_CRC_MISMATCH",
                         WARNING,
                         f"{len(bad)} entr(ies) whose name CRCs match neither variant: the game cannot find them "
-                        f"(first: {bad[0].name!r})",
+                        f"(first: {_q(bad[0].name)})",
                         file=self.display,
                     )
                 )

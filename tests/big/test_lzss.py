@@ -1,0 +1,194 @@
+"""LZSS (BIG.md §6): the vectorised decoder against a bit-by-bit reference, the encoder, hostile streams."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+import tracemalloc
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+if importlib.util.find_spec("madview") is None:  # a venv without 'pip install -e .'
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import bigwriter  # noqa: E402
+
+from madview.errors import FormatError  # noqa: E402
+from madview.formats import lzss  # noqa: E402
+
+
+def tokens_strategy():
+    literal = st.integers(0, 255)
+    match = st.tuples(st.integers(1, 4095), st.integers(2, 17))
+    return st.lists(st.one_of(literal, literal, match), max_size=400)
+
+
+# ----------------------------------------------------------------------------- spec details
+
+
+def test_empty_stream_is_just_the_marker():
+    stream = lzss.pack_tokens([])
+    assert stream == b"\0\0"  # 13 zero bits + 3 bits of padding
+    assert lzss.decode(stream, 0) == b""
+    assert bigwriter.ref_decode(stream) == (b"", 2)
+
+
+def test_first_write_position_is_1():
+    # output byte 0 sits in ring slot 1: P=1 copies it, byte by byte (an overlapping run)
+    stream = lzss.pack_tokens([ord("a"), (1, 17)])
+    assert lzss.decode(stream, 18) == b"a" * 18
+
+
+def test_overlapping_copy_repeats_fresh_bytes():
+    stream = lzss.pack_tokens([ord("a"), ord("b"), ord("c"), (1, 10)])
+    assert lzss.decode(stream, 13) == b"abcabcabcabca"
+
+
+def test_unwritten_window_reads_zero():
+    # slot 100 is never written before the copy: the initial fill (zeros) comes out
+    stream = lzss.pack_tokens([ord("x"), (100, 5), ord("y")])
+    assert lzss.decode(stream, 7) == b"x\0\0\0\0\0y"
+
+
+def test_copy_reading_its_own_slot_first():
+    # P == cur: the slot is read before it is written (distance 4096 from a byte never written)
+    stream = lzss.pack_tokens([ord("q"), ord("r"), (3, 4)])
+    assert lzss.decode(stream, 6) == bigwriter.ref_decode(stream)[0] == b"qr\0\0\0\0"
+
+
+def test_ring_wraps():
+    data = bytes((i * 7 + i // 300) & 0xFF for i in range(20000)) + b"tail" * 2000
+    stream = lzss.encode(data)
+    assert lzss.decode(stream, len(data)) == data
+    assert bigwriter.ref_decode(stream) == (data, len(stream))
+
+
+def test_msb_first_bit_order():
+    # flag 1 then 'A' (0x41) MSB first: 1 0100 0001, then 13 zero bits
+    assert lzss.pack_tokens([0x41]) == bytes([0b10100000, 0b10000000, 0b00000000])
+    assert lzss.decode(bytes([0b10100000, 0b10000000, 0]), 1) == b"A"
+
+
+def test_trailing_bytes_after_marker_are_ignored():
+    stream = lzss.pack_tokens([1, 2, 3]) + b"\xff\xff"
+    assert lzss.decode(stream, 3) == b"\1\2\3"
+
+
+# ----------------------------------------------------------------------------- refusals
+
+
+def test_refuses_stream_without_end_marker():
+    full = lzss.pack_tokens(list(b"hello world"))
+    for cut in range(1, len(full) - 1):
+        with pytest.raises(FormatError, match="ends before its end marker"):
+            lzss.decode(full[:cut], 11, path="a.big:x")
+
+
+def test_refuses_empty_stream():
+    with pytest.raises(FormatError, match="no end marker"):
+        lzss.decode(b"", 0)
+
+
+def test_refuses_expanding_past_real_length():
+    stream = lzss.pack_tokens([ord("a"), (1, 17), (1, 17)])
+    with pytest.raises(FormatError, match="expands past realLength 20") as ei:
+        lzss.decode(stream, 20, path="Homeworld.big:R1\\Foo.geo")
+    assert "Homeworld.big:R1\\Foo.geo" in str(ei.value)
+
+
+def test_refuses_short_output():
+    stream = lzss.pack_tokens(list(b"abc"))
+    with pytest.raises(FormatError, match="ends after 3 bytes, realLength is 4"):
+        lzss.decode(stream, 4)
+
+
+def test_hostile_real_length_is_not_allocated():
+    # a claimed realLength of 4 GiB with a tiny stream: refused, and memory stays tiny
+    stream = lzss.pack_tokens([ord("a"), (1, 17)] * 50)
+    tracemalloc.start()
+    try:
+        with pytest.raises(FormatError):
+            lzss.decode(stream, 0xFFFFFFFF)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 2_000_000
+
+
+def test_expansion_refused_before_the_output_exists():
+    # 64 KiB of maximal matches would expand to ~520 KiB: refused without building it
+    stream = lzss.pack_tokens([ord("a")] + [(1, 17)] * 30000)
+    tracemalloc.start()
+    try:
+        with pytest.raises(FormatError, match="expands past"):
+            lzss.decode(stream, 1000)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 64 * len(stream) + 1_000_000
+
+
+# ----------------------------------------------------------------------------- encoder
+
+
+def test_encoder_never_codes_position_zero():
+    data = bytes(4094) + b"\x01\x02\x03" + bytes(4100) + b"\x01\x02\x03" * 10
+    stream = lzss.encode(data)
+    assert lzss.decode(stream, len(data)) == data
+    assert bigwriter.ref_decode(stream)[0] == data
+
+
+def test_naive_compressor_of_the_tests_decodes():
+    data = b"R1\\Defender\\Rl0\\LOD0\\Defender.geo " * 20 + bytes(range(200))
+    stream = bigwriter.naive_compress(data)
+    assert lzss.decode(stream, len(data)) == data
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.one_of(
+        st.binary(max_size=3000),
+        st.lists(st.sampled_from([b"ab", b"abc", b"\0", b"Shell", b"xyz1"])).map(b"".join),
+    )
+)
+def test_roundtrip_random_data(data):
+    stream = lzss.encode(data)
+    assert lzss.decode(stream, len(data)) == data
+    out, used = bigwriter.ref_decode(stream)
+    assert out == data and used == len(stream)
+
+
+@settings(max_examples=200, deadline=None)
+@given(tokens_strategy())
+def test_random_token_streams_match_the_reference(tokens):
+    stream = lzss.pack_tokens(tokens)
+    ref, used = bigwriter.ref_decode(stream)
+    assert used == len(stream)
+    assert lzss.decode(stream, len(ref)) == ref
+
+
+@settings(max_examples=300, deadline=1000)
+@given(st.binary(max_size=600), st.integers(0, 5000))
+def test_random_bytes_decode_or_raise_format_error(stream, expected):
+    try:
+        ref, _ = bigwriter.ref_decode(stream, limit=10 * len(stream) + 100)
+    except ValueError:
+        ref = None
+    try:
+        out = lzss.decode(stream, expected)
+    except FormatError:
+        assert ref is None or len(ref) != expected
+    else:
+        assert out == ref and len(out) == expected
+
+
+def test_large_entry_roundtrip():
+    rng = __import__("numpy").random.default_rng(5)
+    data = (bytes(rng.integers(0, 40, 300_000, dtype="u1")) + bytes(100_000) + os.urandom(50_000)) * 2
+    stream = lzss.encode(data)
+    assert lzss.decode(stream, len(data)) == data
