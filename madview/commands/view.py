@@ -19,7 +19,7 @@ DESCRIPTION = (
 )
 
 START_MODES = ("rest", "placed", "built")
-WINDOW_BACKENDS = ("auto", "x11", "wayland")
+WINDOW_BACKENDS = ("auto", "glx", "egl", "x11", "wayland")
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -67,7 +67,18 @@ def add_arguments(p) -> None:
         "'key SPACE', 'wait 0.5', 'quit') or a JSON list",
     )
     p.add_argument(
-        "--backend", choices=WINDOW_BACKENDS, default="auto", help="window system glfw uses (default: auto)"
+        "--backend",
+        choices=WINDOW_BACKENDS,
+        default="auto",
+        help="window system and GL context: glx (X11 + GLX), egl (EGL on X11 or Wayland), x11, wayland; "
+        "default auto (MADVIEW_GL_API=glx|egl overrides the context API)",
+    )
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="MSAA samples (default: 4 on a GPU, 0 on a software rasteriser)",
     )
     p.add_argument(
         "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
@@ -75,7 +86,12 @@ def add_arguments(p) -> None:
     p.add_argument("--no-panel", action="store_true", help="start with the panel hidden (H shows it)")
     p.add_argument("--no-watch", action="store_true", help="do not reload when the files change")
     p.add_argument("--no-vsync", action="store_true", help="draw as fast as possible")
-    p.add_argument("--seed", type=int, default=0, help="seed for the state machine's variant choice")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="pick among several listed variants with random.Random(SEED) (default: the first listed)",
+    )
 
 
 def run(args) -> int:
@@ -109,6 +125,7 @@ def run(args) -> int:
         watch=not args.no_watch,
         panel=not args.no_panel,
         seed=args.seed,
+        samples=args.samples,
     )
     try:
         if events:

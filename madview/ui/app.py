@@ -40,6 +40,14 @@ TEAM_REBUILD_INTERVAL = 0.12
 BOUNDS_SAMPLES = 24
 START_MODES = ("rest", "placed", "built")
 LOOP_MODES = ("file", "loop", "once")
+#: --backend -> (glfw platform, GL context API)
+WINDOW_BACKENDS = {
+    "auto": ("auto", "auto"),
+    "glx": ("x11", "native"),
+    "egl": ("auto", "egl"),
+    "x11": ("x11", "auto"),
+    "wayland": ("wayland", "egl"),
+}
 
 
 def _default_team(which: int) -> tuple[float, float, float]:
@@ -173,7 +181,10 @@ class App:
         self._scene_key = None
         self.scene_draws = 0  # frames whose scene was drawn (not reused)
 
-        probe_display(backend)  # no display: say so before spending time on the ship
+        if backend not in WINDOW_BACKENDS:
+            raise UsageError(f"window backend {backend!r}: expected one of {', '.join(WINDOW_BACKENDS)}")
+        platform, gl_api = WINDOW_BACKENDS[backend]
+        probe_display(platform)  # no display: say so before spending time on the ship
         self.ship_source = None
         self.ship = None
         try:
@@ -197,7 +208,7 @@ class App:
 
         name = getattr(ship, "name", None)
         self.window = Window(size, title or (f"madview - {name}" if name else "madview"),
-                             visible=visible, vsync=vsync, platform=backend)
+                             visible=visible, vsync=vsync, platform=platform, gl_api=gl_api)
         try:
             self.ctx = self.window.ctx
             self.panel = Panel(self)

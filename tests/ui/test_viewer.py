@@ -301,6 +301,40 @@ def test_keys_drive_playback_display_and_camera(make_app, tiny_ship):
     assert not app.panel.visible
 
 
+def test_panel_widgets_drive_the_app(make_app, tiny_ship):
+    app = make_app(tiny_ship, size=(900, 900))
+    gpu0 = app.gpu
+    app.feed([
+        ("select", "start", "built"),
+        ("select", "anim", "Wings_Open"),
+        ("button", "play"),                  # pause
+        ("slider", "time", 0.1),
+        ("slider", "speed", 0.5),
+        ("select", "loop", "once"),
+        ("checkbox", "normals", True),
+        ("checkbox", "pivots", True),
+        ("color", "team:base", (1.0, 0.0, 0.0)),
+        ("select", "object", "Wing_R"),
+        ("button", "close:dock"),            # disabled while closed: a notice, nothing done
+        ("frames", 2),
+    ])
+    app.run(until_idle=True, timeout=10)
+    assert app.start_mode == "built"
+    assert app.current_animation == "Wings_Open" and app.player.paused
+    assert app.player.time == pytest.approx(0.1, abs=1e-6)
+    assert app.player.speed == 0.5 and app.loop_mode == "once"
+    assert app.display.normals and app.display.pivots and app.display.team_base == (1.0, 0.0, 0.0)
+    assert app.gpu is not gpu0  # team colours rebuilt the GPU scene
+    assert app.selected_object == "Wing_R"
+    local, world, animated = app.object_matrices()
+    assert animated and local.shape == (4, 4) and np.allclose(world, local)  # a child of the (rest) body
+    assert app.key_times() == pytest.approx([0.0, 0.1, 0.2], abs=1e-6)
+    assert "disabled" in (app.notice or "")
+    with pytest.raises(uinput.ScriptError, match="not one of"):
+        app.feed([("select", "anim", "Nope")])
+        app.run(until_idle=True, timeout=10)
+
+
 def test_f12_screenshots_go_beside_the_ship_and_never_overwrite(make_app, tiny_ship):
     folder = tiny_ship.parent
     (folder / "Moth_001.png").write_bytes(b"taken")
