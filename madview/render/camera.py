@@ -99,9 +99,11 @@ class OrbitCamera:
         return look_at(self.eye(), self.target, UP)
 
     def clip_planes(self) -> tuple[float, float]:
+        # tight planes keep the depth buffer precise (decals, the wireframe overlay); the
+        # ground grid reaches past the ship, so the far plane sits well behind it
         r = max(self.radius, 1e-6)
-        far = self.distance + 4.0 * r  # the ground grid reaches past the ship
-        near = max(self.distance - 4.0 * r, far * 1e-4, 1e-4)
+        far = self.distance + 4.0 * r
+        near = max(self.distance - 2.0 * r, self.distance * 0.02, far * 1e-5)
         return near, far
 
     def projection_matrix(self, aspect: float) -> np.ndarray:

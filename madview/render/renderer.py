@@ -401,6 +401,8 @@ class Renderer:
 
         ctx.enable_only(mgl.NOTHING)
         ctx.wireframe = False
+        ctx.front_face = "ccw"
+        ctx.depth_func = "<"
         self.last_draw_calls = calls
 
     def _draw_lines(self, pos: np.ndarray, col: np.ndarray, mvp: np.ndarray) -> int:
