@@ -332,7 +332,7 @@ def _check_shp_names(ship) -> list[Finding]:
         return out
     have = {a.name.casefold() for a in mad.animations}
     names = ", ".join(a.name for a in mad.animations) or "none"
-    for kind, grp in shp.anims.items():
+    for grp in shp.anims.values():
         for gi, g in enumerate(grp.effective):
             for nm in g:
                 if nm.casefold() not in have:

@@ -209,7 +209,7 @@ def format_text(d: dict) -> str:
             out.append(
                 f"  MadStartInfo placed={int(si['placed'])} {si['placed_name']}  built={int(si['built'])} {si['built_name']}"
             )
-        for kind, g in d["animations"].items():
+        for g in d["animations"].values():
             out.append(f"  {g['key']} (line {g['line']}): {g['effective']}")
         out.append(f"  gun threshold {d['gun_threshold']:g}  wing threshold {d['wing_threshold']:g}")
     fs = d.get("findings") or []

@@ -1,0 +1,104 @@
+"""``make demo``: play the demo fighter's Wings_Open in the window; headless, write a GIF and a contact sheet.
+
+With a display (``DISPLAY`` or ``WAYLAND_DISPLAY`` set and a window that opens),
+this is ``madview Kestrel.shp --anim Wings_Open``. Without one — a fresh server,
+CI — it renders that animation to ``demo.gif`` and the fleet to
+``demo_fleet.png`` in the current folder (never overwriting: it numbers new
+files instead) and prints where it wrote them.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+FLEET = [
+    ("Kestrel", "Wings_Open"),
+    ("Halberd", "Gun_Open"),
+    ("Bastion", "Door_Open"),
+    ("Lantern", "Dish_Spin"),
+]
+
+
+def _fresh(path: Path) -> Path:
+    """``path`` if it does not exist, else ``stem_2.ext``, ``stem_3.ext``, ..."""
+    if not path.exists():
+        return path
+    i = 2
+    while True:
+        cand = path.with_name(f"{path.stem}_{i}{path.suffix}")
+        if not cand.exists():
+            return cand
+        i += 1
+
+
+def ship_path(name: str) -> Path:
+    from madview.resources import assets_dir
+
+    return assets_dir() / "ships" / "R1" / f"{name}.shp"
+
+
+def headless(out_dir: Path = Path(".")) -> tuple[Path, Path]:
+    from PIL import Image
+
+    from madview.headless import Headless, contact_sheet
+    from madview.render.capture import open_writer
+    from madview.render.renderer import RenderOptions
+    from madview.scenario import Scenario, clip_duration
+    from madview.ship import load_ship
+
+    gif = _fresh(out_dir / "demo.gif")
+    sheet_path = _fresh(out_dir / "demo_fleet.png")
+    tiles = []
+    with Headless() as hl:
+        kestrel = load_ship(ship_path("Kestrel"))
+        sc = Scenario(anim="Wings_Open")
+        fps = float(kestrel.mad.fps)
+        n = int(round(clip_duration(kestrel, sc) * fps)) + 1
+        times = [i / fps for i in range(n)] + [n / fps] * int(fps // 2)  # hold the end half a second
+        imgs = hl.images(kestrel, sc, times, size=(640, 360))
+        with open_writer(gif, fps=fps, n_frames=len(imgs)) as w:
+            for im in imgs:
+                w.append(im)
+        opts = RenderOptions(axes=False)
+        for name, anim in FLEET:
+            ship = load_ship(ship_path(name))
+            sc = Scenario(anim=anim)
+            dur = clip_duration(ship, sc)
+            ts = [0.0, dur / 2, dur]
+            for t, img in zip(ts, hl.images(ship, sc, ts, size=(400, 225), options=opts)):
+                tiles.append((f"{name}  {anim}  t={t:.2f}s", img))
+    Image.fromarray(contact_sheet(tiles, columns=3)).save(sheet_path, optimize=False)
+    return gif, sheet_path
+
+
+def has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def main(argv: list[str] | None = None) -> int:
+    if has_display() and "--headless" not in (argv or sys.argv[1:]):
+        from madview.cli import main as cli_main
+
+        rc = cli_main([str(ship_path("Kestrel")), "--anim", "Wings_Open"])
+        if rc != 2:  # 2: the window could not open — fall back to headless
+            return rc
+        print("madview: no usable display; rendering the demo headless instead", file=sys.stderr)
+    print("madview demo: no display, rendering headless (EGL/OSMesa) ...")
+    try:
+        gif, sheet = headless()
+    except Exception as e:  # one line, never a traceback
+        from madview.errors import MadviewError
+
+        if isinstance(e, MadviewError):
+            print(f"madview: {e}", file=sys.stderr)
+            return 2
+        raise
+    print(f"wrote {gif.resolve()}  (the fighter's Wings_Open)")
+    print(f"wrote {sheet.resolve()}  (the fleet: start, middle, end of each ship's animation)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
