@@ -346,7 +346,10 @@ class Panel:
         p = imgui.get_cursor_screen_pos()
         width = imgui.calc_item_width()
         height = 12.0
-        imgui.dummy(imgui.ImVec2(width, height))
+        imgui.invisible_button("##keystrip", imgui.ImVec2(max(width, 1.0), height))
+        if imgui.is_item_active() and hi > lo:  # click or drag on the strip: scrub there
+            mx = imgui.get_io().mouse_pos.x
+            self.app.seek(lo + min(max((mx - p.x) / max(width, 1.0), 0.0), 1.0) * (hi - lo))
         col_bg = imgui.get_color_u32(imgui.ImVec4(0.2, 0.2, 0.25, 1.0))
         col_key = imgui.get_color_u32(imgui.ImVec4(1.0, 0.85, 0.3, 1.0))
         col_now = imgui.get_color_u32(imgui.ImVec4(0.4, 0.8, 1.0, 1.0))

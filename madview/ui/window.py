@@ -212,6 +212,14 @@ class Window:
             glfw.window_hint(glfw.STENCIL_BITS, 0)
             w, h = int(size[0]), int(size[1])
             self.handle = glfw.create_window(w, h, title, None, None)
+            if not self.handle and self.gl_api == "native" and (gl_api or "auto") == "auto":
+                first = _last_glfw_error("cannot create a GL 3.3 core window")
+                glfw.window_hint(glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API)  # e.g. an X server without GLX
+                self.handle = glfw.create_window(w, h, title, None, None)
+                if self.handle:
+                    self.gl_api = "egl"
+                else:
+                    _glfw_errors.append(first)
             if not self.handle:
                 raise NoDisplayError(_last_glfw_error("cannot create a GL 3.3 core window"))
             glfw.make_context_current(self.handle)
@@ -250,7 +258,8 @@ class Window:
         self.imgui_context = imgui.create_context()
         io = imgui.get_io()
         io.set_ini_filename(ini or "")  # no imgui.ini litter beside the user's ship
-        io.config_flags |= imgui.ConfigFlags_.nav_enable_keyboard.value
+        # no keyboard navigation: with it, a click on the panel would make ImGui take Space and the
+        # arrows (want_capture_keyboard) and the viewer's keys would stop working until the next click
         imgui.style_colors_dark()
         if not imgui.backends.glfw_init_for_opengl(self._address, False):
             raise NoDisplayError("imgui glfw backend failed to initialise")

@@ -23,6 +23,17 @@ if importlib.util.find_spec("madview") is None:
 ALLOW_NO_GL = os.environ.get("MADVIEW_ALLOW_NO_GL") == "1"
 
 
+def _die_with_parent() -> None:
+    """In the child: SIGTERM when the test process dies, however it dies (Linux prctl)."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except Exception:
+        pass
+
+
 def _start_xvfb():
     exe = shutil.which("Xvfb")
     if exe is None:
@@ -34,6 +45,7 @@ def _start_xvfb():
             pass_fds=(w,),
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
+            preexec_fn=_die_with_parent,
         )
     finally:
         os.close(w)
