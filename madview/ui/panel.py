@@ -65,7 +65,7 @@ class Panel:
         self.seen: set[str] = set()
         self.consumed: list[tuple[str, str, object]] = []
         self.rect = (0.0, 0.0, 0.0, 0.0)  # x, y, w, h of the panel last frame (screen coords)
-        self._open_sections: set[str] = set()
+        self._error: str | None = None
 
     # -- scripted widget events -------------------------------------------------------------
     def inject(self, kind: str, wid: str, value=None) -> None:
@@ -80,13 +80,23 @@ class Panel:
             return False, None
         if ev[0] != kind:
             del self.pending[wid]
-            raise ScriptError(f"scripted {ev[0]} event for {wid!r}, but {wid!r} is a {kind}")
+            self._fail(f"scripted {ev[0]} event for {wid!r}, but {wid!r} is a {kind}")
+            return False, None
         del self.pending[wid]
         self.consumed.append((kind, wid, ev[1]))
         return True, ev[1]
 
+    def _fail(self, message: str) -> None:
+        # raised after the frame (end_frame), never in the middle of ImGui calls
+        if self._error is None:
+            self._error = message
+
     def end_frame(self) -> None:
         """Age the scripted events not consumed this frame; fail the ones nothing drew."""
+        err, self._error = self._error, None
+        if err is not None:
+            self.pending.clear()
+            raise ScriptError(err)
         for wid, (kind, value, age) in list(self.pending.items()):
             if age + 1 >= INJECT_PATIENCE:
                 del self.pending[wid]
@@ -143,9 +153,8 @@ class Panel:
         got, inj = self._take(wid, "select")
         if got:
             if str(inj) not in options:
-                raise ScriptError(
-                    f"scripted select for {wid!r}: {inj!r} is not one of {', '.join(map(repr, options))}"
-                )
+                self._fail(f"scripted select for {wid!r}: {inj!r} is not one of {', '.join(map(repr, options))}")
+                return changed, value
             return True, str(inj)
         return changed, value
 
