@@ -429,7 +429,7 @@ def parse_ship_arg(arg: str, data_args=()) -> tuple[SearchPath, str]:
     user named is the exception: it is always read from where it was named.
     """
     data = [open_source(d) for d in (data_args or ())]
-    split = split_archive_arg(arg)
+    split = None if os.path.isfile(arg) else split_archive_arg(arg)
     if split is not None:
         archive, inner = split
         if not os.path.isfile(archive):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import fnmatch
 import os
+import re
 import struct
 import zlib
 from dataclasses import dataclass
@@ -125,11 +126,14 @@ def decrypt_name(cipher: bytes) -> bytes:
     return (np.bitwise_xor.accumulate(c) ^ np.uint8(NAME_KEY)).tobytes() if len(c) else b""
 
 
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
 def unsafe_reason(name: str) -> str | None:
     """Why a stored name must not become a path (None when it is a plain relative path)."""
     if not name:
         return "is empty"
-    if any(ord(ch) < 32 or ord(ch) == 127 for ch in name):
+    if _CONTROL.search(name):
         return "contains control characters"
     s = name.replace("/", "\\")
     if s.startswith("\\"):
@@ -143,7 +147,7 @@ def unsafe_reason(name: str) -> str | None:
 
 def _q(name: str) -> str:
     """A name quoted for a one-line message: backslashes as they are, control characters escaped."""
-    if any(ord(ch) < 32 or ord(ch) == 127 for ch in name):
+    if _CONTROL.search(name):
         return repr(name)
     return f"'{name}'"
 
@@ -269,7 +273,7 @@ class BigArchive:
             self.path = Path(os.fspath(path))
             self._src = _FileSource(self.path)
         self.display = self.path.name or str(self.path)
-        self.findings: list[Finding] = []
+        self._findings: list[Finding] | None = None
         self._parse()
 
     @classmethod
@@ -340,6 +344,7 @@ class BigArchive:
         blobs = self._src.read_many(zip(off.tolist(), (nl + 1).tolist()))
         cipher = b"".join(b[:-1] for b in blobs)
         plain = self._decrypt_all(cipher, nl)
+        lowered = plain.lower().replace(b"/", b"\\")  # steps 1-2 of the key for every name at once
         terminators = bytes(b[-1] for b in blobs)
         starts = np.concatenate([[0], np.cumsum(nl)]).tolist()
         crc1 = toc["crc1"].tolist()
@@ -353,9 +358,12 @@ class BigArchive:
         entries = []
         by_key: dict[bytes, BigEntry] = {}
         for i in range(count):
-            nb = plain[starts[i] : starts[i + 1]]
+            a, b = starts[i], starts[i + 1]
+            key = lowered[a:b]
+            if b"\\\\" in key:
+                key = lookup_key(key)
             e = BigEntry(
-                i, nb.decode("latin-1"), lookup_key(nb), crc1[i], crc2[i], nll[i], storedl[i], real[i], comp[i],
+                i, plain[a:b].decode("latin-1"), key, crc1[i], crc2[i], nll[i], storedl[i], real[i], comp[i],
                 ts[i], offl[i],
             )  # fmt: skip
             other = by_key.get(e.key)
@@ -380,7 +388,15 @@ class BigArchive:
                 entry=e,
             )
         self._crc_index: dict | None = None
-        self._check(terminators)
+        self._terminators = terminators
+
+    @property
+    def findings(self) -> list[Finding]:
+        """Problems the game may trip on that do not stop reading (computed on first use)."""
+        if self._findings is None:
+            self._findings = []
+            self._check(self._terminators)
+        return self._findings
 
     def _toc_offset(self, i: int, field_offset: int) -> int:
         return HEADER_SIZE + i * getattr(self, "entry_size", CLASSIC_ENTRY_SIZE) + field_offset
@@ -413,7 +429,7 @@ class BigArchive:
         return (acc ^ reset).tobytes()
 
     def _check(self, terminators: bytes) -> None:
-        f = self.findings
+        f = self._findings
         for e in self.entries:
             why = unsafe_reason(e.name)
             if why:

@@ -36,9 +36,10 @@ MAX_MATCH = 17  # 15 + MIN_MATCH
 MAX_DISTANCE = WINDOW - MAX_MATCH - 1  # how far back the encoder reaches (4078)
 
 _PAD = 64  # zero bytes after the stream: vectorised reads past the end see zeros, never out of bounds
-_LEVELS = 3  # jump-table squarings: the Python walk advances 2**_LEVELS cycles (x 8 tokens) per step
-_PRE = WINDOW  # output index offset: indices below it are ring slots never written (they read 0)
+_LEVELS = 2  # jump-table squarings: the Python walk advances 2**_LEVELS cycles (x 8 tokens) per step
+_PRE = WINDOW  # output array offset: the slots before the first byte (never written, read as 0)
 _BLOCK = 16384  # output block resolved at a time (pointer chasing stays in cache)
+_UNCHECKED = 3  # doublings before the first convergence test (real data needs at least ~6)
 
 
 def _err(path, offset, message) -> FormatError:
@@ -88,12 +89,12 @@ def _cycle_starts(buf: np.ndarray, n: int) -> np.ndarray:
     for _ in range(_LEVELS):
         g = levels[-1]
         levels.append(g[g])
-    top = levels[-1]
+    top = memoryview(levels[-1])  # indexing a memoryview yields Python ints, fast
     starts = []
     b = 0
     while b < n:
         starts.append(b)
-        b = int(top[b])
+        b = top[b]
     s = np.array(starts, dtype=np.int64)
     for g in reversed(levels[:-1]):
         s = np.stack([s, g[s]], axis=1).ravel()
@@ -161,28 +162,33 @@ def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
 
 def _expand(tok, is_lit, lengths, ends, total) -> bytes:
     starts = ends - lengths
-    # distance back from each match byte to the byte it copies: output j sits at ring slot
-    # (j + 1) % 4096 and a match at output o (cur = o + 1) reads slot P first
+    out = np.zeros(_PRE + total, np.uint8)  # below _PRE: ring slots never written (they read 0)
+    out[_PRE + starts[is_lit]] = (tok[is_lit] >> 8).astype(np.uint8)
+    if is_lit.all():
+        return out[_PRE:].tobytes()
+    # distance back from each match byte to the byte it copies (1..4096): output j sits at ring
+    # slot (j + 1) % 4096 and a match at output o (cur = o + 1) reads slot P first
     d = ((starts - (tok >> 4)) & 0xFFF) + 1
     d[is_lit] = 0
-    size = _PRE + total
-    src = np.arange(size, dtype=np.int64)
-    src[_PRE:] -= np.repeat(d, lengths)  # >= 0: below _PRE lie the never-written zero slots
-    out = np.zeros(size, np.uint8)
-    out[_PRE + starts[is_lit]] = (tok[is_lit] >> 8).astype(np.uint8)
+    dist = np.repeat(d, lengths)
     ar = np.arange(_BLOCK, dtype=np.int64)
-    for lo in range(_PRE, size, _BLOCK):
-        hi = min(lo + _BLOCK, size)
-        s = src[lo:hi]
-        inside = s >= lo  # literals (self) and copies from this block; the rest are resolved
-        q = np.where(inside, s - lo, ar[: hi - lo])
-        v = np.where(inside, out[lo:hi], out[s])
-        while True:  # pointer doubling inside the block
+    for lo in range(0, total, _BLOCK):
+        hi = min(lo + _BLOCK, total)
+        db = dist[lo:hi]
+        if not db.any():
+            continue  # literals only
+        a = ar[: hi - lo]
+        q = a - db  # block-local index of the byte copied; < 0: an earlier block, already resolved
+        v = out[q + (_PRE + lo)]  # resolved values (and the literals themselves)
+        q = np.where(q >= 0, q, a)  # finished elements point at themselves
+        for _ in range(_UNCHECKED):  # pointer doubling inside the block (it stays in cache)
+            q = q[q]
+        while True:
             q2 = q[q]
             if np.array_equal(q2, q):
                 break
             q = q2
-        out[lo:hi] = v[q]
+        out[_PRE + lo : _PRE + hi] = v[q]
     return out[_PRE:].tobytes()
 
 
