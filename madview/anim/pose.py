@@ -135,6 +135,10 @@ class Rig:
     """
 
     def __init__(self, mad, object_names, parents, rest, file: str | None = None):
+        if mad is None:  # a bare mesh: no tracks, only the rest pose
+            from madview.formats.mad import MadFile
+
+            mad = MadFile([], [])
         self.mad = mad
         self.tracks = TrackSet.from_mad(mad)
         self.object_names = list(object_names)
