@@ -11,15 +11,18 @@ The decoder never loops per bit or per byte in Python:
 1. Every token is 9 or 17 bits, both ``1 (mod 8)``, so token ``k`` starts at bit
    ``k % 8`` of some byte. A *cycle* of 8 tokens starting at byte ``b`` (bit 0)
    ends at byte ``b + 9 + (number of matches)``: that jump is computed for every
-   byte at once; repeated squaring of the jump table lets a short Python walk find
-   every 64th cycle, the rest are filled in vectorised.
+   byte at once with byte-parallel bit arithmetic; squaring the jump table twice
+   lets a short Python walk find every 4th cycle, the rest are filled in vectorised.
 2. The fields of all tokens are then read at once from 24-bit windows.
-3. Output bytes are resolved with pointer doubling: a literal is itself, a match
-   byte points at the earlier byte it copies (an overlapping copy points into the
-   period before the match), and a slot never written reads as 0.
+3. Every match byte copies the byte ``d`` (1..4096) before it, byte by byte, so an
+   overlapping copy repeats fresh bytes; a byte before the start of the output is a
+   ring slot never written and reads as 0. The output is resolved in 16 KiB blocks,
+   in order: pointers into earlier blocks are final, pointers inside the block are
+   followed by pointer doubling (``q = q[q]``) until nothing moves.
 
 Nothing is allocated from ``realLength``: the output is sized from the tokens and
-refused before it is built when it would exceed the expected length.
+refused before it is built when it would exceed the expected length; the working
+arrays are proportional to the stream and the (checked) output.
 """
 
 from __future__ import annotations
