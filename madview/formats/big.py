@@ -478,6 +478,19 @@ class BigArchive:
                         file=self.display,
                     )
                 )
+        seen: dict[tuple[int, int], BigEntry] = {}
+        for e in self.entries:
+            other = seen.setdefault((e.crc1, e.crc2), e)
+            if other is not e:
+                f.append(
+                    Finding(
+                        "BIG_CRC_COLLISION",
+                        WARNING,
+                        f"entries {other.index} {_q(other.name)} and {e.index} {_q(e.name)} share name CRCs "
+                        f"({e.crc1:#010x}, {e.crc2:#010x}): the game finds only one of them",
+                        file=self.display,
+                    )
+                )
         variant = self.crc_variant
         if variant in ("mixed", "mismatch"):
             bad = [e for e in self.entries if not self._crc_ok(e)]

@@ -252,6 +252,13 @@ def test_crc_mismatch_is_reported():
     assert arc.find("R1\\Foo.lod") is not None and arc.find_crc("R1\\Foo.lod") is None
 
 
+def test_crc_collision_is_reported():
+    files = [dict(SHIP_FILES[0], crcs=(7, 8)), dict(SHIP_FILES[1], crcs=(7, 8))]
+    arc = arc_of(bigwriter.build(files))
+    assert "BIG_CRC_COLLISION" in [f.code for f in arc.findings]
+    assert {e.name for e in arc} == {"R1\\Foo.shp", "R1\\Foo.lod"}  # both still readable by name
+
+
 # ----------------------------------------------------------------------------- BIG.md §8 refusals
 
 
