@@ -53,10 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     parser, commands = build_parser()
     # 'madview ship.shp --anim X' and bare 'madview' mean 'madview view ...'
     first = next((a for a in argv if a != "--debug"), None)
-    if first is None or (first not in commands and not first.startswith("-")) or first == "--anim":
-        if DEFAULT_COMMAND in commands:
-            idx = argv.index(first) if first is not None else len(argv)
-            argv.insert(idx, DEFAULT_COMMAND)
+    if first not in commands and first not in ("-h", "--help", "--version") and DEFAULT_COMMAND in commands:
+        idx = argv.index(first) if first is not None else len(argv)
+        argv.insert(idx, DEFAULT_COMMAND)
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()

@@ -37,8 +37,9 @@ def add_arguments(p) -> None:
         "ship",
         nargs="?",
         metavar="SHIP",
-        help="a .shp (or .geo/.peo/.mad), or ARCHIVE.big:PATH; none opens an empty window",
+        help="a .shp (or .geo/.peo/.mad), or ARCHIVE.big:PATH; none opens the demo fighter",
     )
+    p.add_argument("--empty", action="store_true", help="open an empty window (drop a file on it)")
     p.add_argument("--anim", metavar="NAME", help="start playing this animation")
     p.add_argument(
         "--health",
@@ -51,7 +52,7 @@ def add_arguments(p) -> None:
         "--start",
         choices=START_MODES,
         default=None,
-        help="start pose per MadStartInfo: placed (flag 1) or built (flag 2); default rest",
+        help="start pose per MadStartInfo: rest, placed (flag 1) or built (flag 2); default: built when the .shp sets it, else rest",
     )
     p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
     p.add_argument(
@@ -113,8 +114,13 @@ def run(args) -> int:
         raise NoDisplayError(reason)
     from madview.ui.app import App
 
+    ship = args.ship
+    if ship is None and not args.empty:
+        from madview.demo import default_ship_path
+
+        ship = str(default_ship_path())
     app = App(
-        args.ship,
+        ship,
         size=size,
         anim=args.anim,
         health=args.health,

@@ -166,6 +166,9 @@ class App:
         if start is not None and start not in START_MODES:
             raise UsageError(f"start mode {start!r}: expected one of {', '.join(START_MODES)}")
         self.start_mode = start or "rest"
+        # no --start and no --anim: a ship the .shp says is built with an animation paused at
+        # its start (MadStartInfo flag 2) opens in that pose, as a factory-built ship would
+        self._auto_start = start is None and anim is None
         self.error: str | None = None  # the last failed reload, shown until a reload works
         self.notice: str | None = None  # the last action that could not be done
         self.last_screenshot: Path | None = None
@@ -281,6 +284,11 @@ class App:
             self.rig = Rig.from_ship(ship)
             self.player = Player(self.rig)
             shp = getattr(ship, "shp", None)
+            if self._auto_start:
+                si = getattr(shp, "start_info", None)
+                if si is not None and getattr(si, "built", False) and si.built_name:
+                    self.start_mode = "built"
+                self._auto_start = False
             if shp is not None and getattr(shp, "anims", None):
                 self.states = StateMachine.from_shp(
                     shp, mad, health=self.health, seed=self.seed, player=self.player,

@@ -272,7 +272,7 @@ def test_corrupt_file_keeps_the_last_good_ship_then_a_fix_reloads(make_app, tiny
 
 
 def test_keys_drive_playback_display_and_camera(make_app, tiny_ship):
-    app = make_app(tiny_ship)
+    app = make_app(tiny_ship, start="rest")
     app.run(max_frames=2)
     cam0 = app.camera
     app.feed([("key", "TAB"), ("frames", 1)])
@@ -411,3 +411,19 @@ def test_demo_fleet_opens_and_draws(make_app, tmp_path):
         img = np.asarray(Image.open(tmp_path / f"{shp.stem}.png").convert("RGB"))
         assert img.std() > 3.0, shp
         app.close()
+
+
+def test_built_ship_opens_in_its_madstartinfo_pose(make_app):
+    """No --anim, no --start: the demo fighter (MadStartInfo built flag 1) opens paused at the
+    start of Wings_Open (wings folded), as a factory-built ship does."""
+    from madview.demo import default_ship_path
+
+    app = make_app(str(default_ship_path()))
+    app.run(max_frames=2)
+    assert app.start_mode == "built"
+    assert app.current_animation == "Wings_Open" and app.player.paused
+    assert app.player.time == 0.0
+    app.close()  # one imgui platform backend at a time
+    rest = make_app(str(default_ship_path()), start="rest")
+    rest.run(max_frames=2)
+    assert rest.current_animation is None
