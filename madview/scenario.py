@@ -8,6 +8,7 @@ MadStartInfo) or the rest pose.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,13 +17,14 @@ from madview.anim.player import Player
 from madview.anim.pose import Pose, Rig
 from madview.anim.states import KINDS, StateMachine
 from madview.errors import UsageError
+from madview.formats import mad as mad_fmt
 
 
 @dataclass
 class Frame:
     time: float  # seconds since the animation (or the request) started
     animation: str | None  # what is shown (None: rest pose)
-    status: str  # "playing", "paused", "rest", or the kind's state-machine status
+    status: str  # "playing", "ended" (--anim past a non-looping end), "paused", "rest", or the kind's status
     pose: Pose
     choice: str | None = None  # the state machine's pick, as text
 
@@ -45,7 +47,15 @@ class Scenario:
 
 
 def rig_for(ship) -> Rig:
+    if ship.mad is None:  # a bare .geo/.peo, or a .shp without its .mad: only the rest pose
+        return Rig(mad_fmt.MadFile([], []), ship.objects, ship.parents, ship.rest)
     return Rig.from_ship(ship)
+
+
+def _health32(sc: Scenario) -> float:
+    """The health fraction as the game holds it (float32), so it compares with the float32 thresholds
+    exactly: 0.4 against madGunOpenDamagedHealthThreshold 0.4 is not below it."""
+    return float(np.float32(sc.health))
 
 
 def _check_kind(kind: str) -> str:
@@ -65,7 +75,7 @@ def clip_duration(ship, sc: Scenario) -> float:
         return float(np.float32(a.end) - np.float32(a.start))
     if sc.action:
         m = _machine(ship, sc, rig_for(ship))
-        frames = m.simulate(_check_kind(sc.kind), sc.action, sc.health, [0.0], with_pose=False)
+        frames = m.simulate(_check_kind(sc.kind), sc.action, _health32(sc), [0.0], with_pose=False)
         s = frames[0].shown
         if s.anim_index is None:
             return 0.0
@@ -78,12 +88,15 @@ def _machine(ship, sc: Scenario, rig: Rig) -> StateMachine:
     if ship.shp is None:
         raise UsageError(f"{ship.name}: --open/--close need a .shp (this is a bare {next(iter(ship.files), 'file')})")
     player = Player(rig, hold_end=False)
-    return StateMachine.from_shp(ship.shp, ship.mad, health=sc.health, seed=sc.seed, player=player, rig=rig)
+    return StateMachine.from_shp(ship.shp, ship.mad, health=_health32(sc), seed=sc.seed, player=player, rig=rig)
 
 
 def frames(ship, sc: Scenario, times, rig: Rig | None = None) -> list[Frame]:
     """The pose the game shows at each time of ``times`` (seconds)."""
     times = [float(t) for t in times]
+    bad = [t for t in times if not math.isfinite(t)]
+    if bad:
+        raise UsageError(f"time {bad[0]}: expected a finite number of seconds")
     rig = rig or rig_for(ship)
     out: list[Frame] = []
     if sc.anim and sc.action:
@@ -96,7 +109,9 @@ def frames(ship, sc: Scenario, times, rig: Rig | None = None) -> list[Frame]:
         name = ship.mad.animations[idx].name
         for t in times:
             p.seek(t)
-            out.append(Frame(t, name, "playing" if t < p.duration or p.effective_loop else "ended", p.pose()))
+            # the game stops a non-looping clip on the tick whose float32 tau passes endTime
+            ended = not p.effective_loop and np.float32(np.float32(p.start) + np.float32(t)) > np.float32(p.end)
+            out.append(Frame(t, name, "ended" if ended else "playing", p.pose()))
         return out
     if sc.action:
         if ship.mad is None:
@@ -105,7 +120,7 @@ def frames(ship, sc: Scenario, times, rig: Rig | None = None) -> list[Frame]:
         m = _machine(ship, sc, rig)
         if any(t < 0 for t in times):
             raise UsageError("times must be >= 0 (seconds after the request)")
-        for f in m.simulate(kind, sc.action, sc.health, times):
+        for f in m.simulate(kind, sc.action, _health32(sc), times):
             s = f.shown
             choice = str(s.last_choice) if s.last_choice else None
             out.append(Frame(f.t, s.anim_name, f.status, f.pose, choice))

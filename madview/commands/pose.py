@@ -56,13 +56,27 @@ def _fmt_row(r) -> str:
     return " ".join(f"{v:10.5f}" for v in r)
 
 
+def _warn(found) -> None:
+    """Problems met evaluating the poses (no start key, missing padding keys ...), once each, on stderr."""
+    import sys
+
+    seen = set()
+    for f in found:
+        if f.severity == "info" or (f.code, f.message) in seen:
+            continue
+        seen.add((f.code, f.message))
+        print(f"madview: {f.severity}: {f.code}: {f.message}", file=sys.stderr)
+
+
 def run(args) -> int:
     from madview.scenario import frame_json, frames
     from madview.ship import load_ship
 
     ship = load_ship(args.ship, data=args.data, lod=args.lod)
     sc = scenario_from_args(args)
-    for f in frames(ship, sc, args.time):
+    shown = frames(ship, sc, args.time)
+    _warn(x for f in shown for x in f.pose.findings)
+    for f in shown:
         if args.json:
             print(json.dumps(frame_json(ship, f)))
             continue
