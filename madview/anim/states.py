@@ -61,6 +61,8 @@ import random
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from madview.anim.player import Player, resolve_animation
 from madview.errors import AnimationNotFound, MadviewError
 from madview.findings import ERROR, INFO, Finding
@@ -223,7 +225,9 @@ class StateMachine:
         normal = self._group(g, action)
         damaged_group = self._group(g, "damaged_" + action)
         thr = self.threshold(kind)
-        h = self.health
+        # the game holds health fraction and thresholds as float32: compare them so
+        h = float(np.float32(self.health))
+        thr = None if thr is None else float(np.float32(thr))
         if thr is None:
             damaged, reason = False, "the door has no damaged variants"
         elif h < thr and damaged_group:
