@@ -35,8 +35,9 @@ class Ship:
     lods: list[geo_fmt.GeoFile] = field(default_factory=list)
     lod_index: int = 0
     mad: mad_fmt.MadFile | None = None
-    textures: dict[str, lif_fmt.LifFile | None] = field(default_factory=dict)
+    textures: dict[str, lif_fmt.LifFile | None] = field(default_factory=dict)  # of the LOD shown
     texture_files: dict[str, str] = field(default_factory=dict)  # texture name -> display path / looked-for
+    lod_textures: list[tuple[dict, dict]] = field(default_factory=list)  # per LOD: (textures, texture_files)
     files: dict[str, str] = field(default_factory=dict)  # role -> display path
     watch: list = field(default_factory=list)  # loose Paths to watch for hot reload
     objects: list[str] = field(default_factory=list)  # preorder
@@ -140,34 +141,41 @@ def _bind(ship: Ship) -> None:
 
 
 def _load_textures(ship: Ship, search: datasource.SearchPath, mesh_rel: str, geo: geo_fmt.GeoFile) -> None:
+    """Textures of one mesh, found beside it (each LOD has its own folder, so its own textures)."""
     mesh_dir = _dirname(mesh_rel)
+    textures: dict[str, lif_fmt.LifFile | None] = {}
+    files: dict[str, str] = {}
     for m in geo.materials:
-        if not m.texture or m.texture in ship.textures:
+        if not m.texture or m.texture in textures:
             continue
         rel = _join(mesh_dir, m.texture.upper() + ".lif")
         res = search.find(rel)
         if res is None:
-            ship.textures[m.texture] = None
-            ship.texture_files[m.texture] = rel
+            textures[m.texture] = None
+            files[m.texture] = rel
             ship.findings.append(
                 Finding(
                     "TEXTURE_MISSING",
                     WARNING,
                     f"texture {m.texture!r} not found: looked for {rel} in {_describe(search)}; "
                     "drawn with the material colour",
-                    file=ship.files.get("geo"),
+                    file=geo.path,
                 )
             )
             continue
-        ship.textures[m.texture] = lif_fmt.read(res)
-        ship.texture_files[m.texture] = res.display
+        textures[m.texture] = lif_fmt.read(res)
+        files[m.texture] = res.display
         if res.loose_path is not None:
             ship.watch.append(res.loose_path)
+    ship.lod_textures.append((textures, files))
 
 
 def _use_geo(ship: Ship, geo: geo_fmt.GeoFile) -> None:
     ship.geo = geo
     ship.objects, ship.parents, ship.rest, ship.geo_index = _hierarchy(geo)
+    i = next((k for k, g in enumerate(ship.lods) if g is geo), None)
+    if i is not None and i < len(ship.lod_textures):
+        ship.textures, ship.texture_files = ship.lod_textures[i]
 
 
 def _markers_from_mad(ship: Ship) -> None:
@@ -198,9 +206,9 @@ def load_ship(arg, data=None, lod: int = 0) -> Ship:
         _note(ship, "geo", res)
         geo = geo_fmt.read(res)
         ship.lods = [geo]
-        _use_geo(ship, geo)
         ship.findings.extend(getattr(geo, "findings", []))
         _load_textures(ship, search, rel, geo)
+        _use_geo(ship, geo)
     elif ext == ".mad":
         res = search.require(rel, "animation")
         _note(ship, "mad", res)
