@@ -1,1 +1,236 @@
-"""pytest plugin registered by the madview package (screenshot regression fixtures)."""
+"""pytest plugin registered by the madview package: the ``madview_snapshot`` fixture.
+
+A mod team's test renders a ship headless and compares it with a baseline PNG::
+
+    def test_kestrel_wings(madview_snapshot):
+        madview_snapshot("../ships/R1/Kestrel.shp", anim="Wings_Open", times=[0, "end"], name="kestrel-wings")
+
+    def test_halberd_damaged(madview_snapshot):
+        madview_snapshot("ships/R1/Halberd.shp", open="gun", health=0.3, time="end")   # name: the test's
+
+The arguments are a SPEC view's fields (:mod:`madview.snapshot`): ``ship`` (relative to the
+test file's folder, absolute, or ``ARCHIVE.big:PATH``), ``anim`` / ``open`` / ``close`` /
+``start``, ``time`` or ``times``, ``size``, ``camera``, ``health``, ``team_colors``,
+``seed``, ``lod``, ``data``, ``grid``, ``axes``, ``wireframe``, ``frame``, and ``name``
+(default: the test's name). Baselines are ``NAME.png`` (``NAME-TIME.png`` for several
+times) in the folder ``madview_baselines`` (ini option, default ``baselines``, relative
+to the test file's folder). Images are compared with madview's one metric
+(:mod:`madview.render.imagecompare`).
+
+- A missing baseline fails, saying how to create it; nothing is written silently.
+- ``pytest --madview-update-baselines`` (or ``MADVIEW_UPDATE_BASELINES=1``) writes the
+  baselines that are missing or no longer match, and keeps the ones that still match.
+- A mismatch writes ``NAME.actual.png``, ``NAME.expected.png`` and ``NAME.diff.png`` into
+  the failure folder (``MADVIEW_FAILURE_DIR``, else ini ``madview_failures`` relative to the
+  rootdir, else ``_failures`` beside the baselines folder) and fails with the summary.
+
+One headless GL context serves the whole session; it is made by the first test that renders.
+Importing this module loads no GL (pytest loads it in every run of a project with madview).
+Ini options: ``madview_baselines``, ``madview_failures``, ``madview_backend`` (auto|egl|osmesa),
+``madview_size`` (default ``320x180``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+UPDATE_FLAG = "--madview-update-baselines"
+_written_key = pytest.StashKey[list]()
+
+
+def pytest_addoption(parser) -> None:
+    group = parser.getgroup("madview", "madview screenshot regression (madview_snapshot fixture)")
+    group.addoption(UPDATE_FLAG, action="store_true", default=False,
+                    help="write madview_snapshot baselines that are missing or no longer match "
+                         "(same as MADVIEW_UPDATE_BASELINES=1)")
+    parser.addini("madview_baselines", "folder of madview_snapshot baselines, relative to each test file's folder "
+                                       "(default: baselines)", default="baselines")
+    parser.addini("madview_failures", "folder for failing renders and diffs, relative to the rootdir (default: "
+                                      "_failures beside the baselines folder)", default="")
+    parser.addini("madview_backend", "headless GL backend for madview_snapshot: auto, egl or osmesa", default="auto")
+    parser.addini("madview_size", "default image size for madview_snapshot (WIDTHxHEIGHT)", default="320x180")
+
+
+def _updating(config) -> bool:
+    if config.getoption(UPDATE_FLAG, default=False):
+        return True
+    return os.environ.get("MADVIEW_UPDATE_BASELINES", "").strip().lower() in ("1", "true", "yes")
+
+
+def pytest_configure(config) -> None:
+    config.stash[_written_key] = []
+
+
+def pytest_report_header(config):
+    if _updating(config):
+        return "madview: updating snapshot baselines (missing or changed ones are written)"
+    return None
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    written = config.stash.get(_written_key, [])
+    if written:
+        terminalreporter.section("madview baselines written")
+        for p in written:
+            terminalreporter.write_line(str(p))
+
+
+class _Session:
+    """One snapshot renderer (and so one GL context) for the session, made on first use."""
+
+    def __init__(self, config):
+        self.config = config
+        self._renderer = None
+
+    @property
+    def renderer(self):
+        if self._renderer is None:
+            from madview.snapshot import Renderer
+
+            backend = (self.config.getini("madview_backend") or "auto").strip().lower()
+            self._renderer = Renderer(backend=backend)
+        return self._renderer
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+@pytest.fixture(scope="session")
+def madview_session(pytestconfig):
+    """The session's madview snapshot renderer holder (the GL context is made lazily)."""
+    s = _Session(pytestconfig)
+    yield s
+    s.close()
+
+
+def _default_name(node_name: str) -> str:
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", node_name).strip("_.-") or "snapshot"
+    if not name[0].isalnum():
+        name = "s" + name
+    return name[:100]
+
+
+class SnapshotFixture:
+    """``madview_snapshot(ship, anim=..., time=..., name=...)``: render and compare with the baselines.
+
+    Returns the per-time rows (:class:`madview.snapshot.Row`); fails the test on a mismatch
+    or a missing baseline.
+    """
+
+    def __init__(self, request, session: _Session):
+        self._request = request
+        self._session = session
+        self._used: set[str] = set()
+        self.test_dir = Path(str(request.node.path)).parent
+        cfg = request.config
+        b = Path(os.path.expanduser(cfg.getini("madview_baselines") or "baselines"))
+        self.baseline_dir = b if b.is_absolute() else self.test_dir / b
+        env = os.environ.get("MADVIEW_FAILURE_DIR")
+        ini = cfg.getini("madview_failures")
+        if env:
+            self.failure_dir = Path(env)
+        elif ini:
+            f = Path(os.path.expanduser(ini))
+            self.failure_dir = f if f.is_absolute() else Path(str(cfg.rootpath)) / f
+        else:
+            self.failure_dir = self.baseline_dir.parent / "_failures"
+        self.update = _updating(cfg)
+
+    def __call__(self, ship, *, name: str | None = None, **fields):
+        from madview.errors import MadviewError
+        from madview.snapshot import (
+            FAIL,
+            MISSING,
+            PASS,
+            VIEW_KEYS,
+            Row,
+            SpecError,
+            Where,
+            compare_image,
+            make_view,
+        )
+
+        where = Where(self._request.node.nodeid, "madview_snapshot" + (f"({name!r})" if name else "()"))
+        unknown = sorted(set(fields) - (VIEW_KEYS - {"ship", "name"}))
+        if unknown:
+            pytest.fail(f"{where.spec_name}: madview_snapshot: unknown argument {unknown[0]!r} (expected ship, "
+                        f"name and {', '.join(sorted(VIEW_KEYS - {'ship', 'name'}))})", pytrace=False)
+        d = {k: v for k, v in fields.items() if v is not None}
+        for k, v in list(d.items()):
+            if isinstance(v, tuple):
+                d[k] = list(v)
+            elif isinstance(v, os.PathLike):
+                d[k] = os.fspath(v)
+        if "data" in d and isinstance(d["data"], list):
+            d["data"] = [os.fspath(x) for x in d["data"]]
+        d["ship"] = os.fspath(ship)
+        if name is None:
+            name = _default_name(self._request.node.name)
+            if name.lower() in self._used:
+                pytest.fail(f"{where.spec_name}: madview_snapshot is called more than once in this test: "
+                            "give each call its own name=", pytrace=False)
+        d["name"] = name
+        defaults = {}
+        try:
+            from madview.snapshot import parse_size
+
+            defaults["size"] = parse_size(self._request.config.getini("madview_size") or "320x180",
+                                     Where("ini", "madview_size"))
+            view = make_view(d, self.test_dir, where, defaults)
+        except SpecError as e:
+            pytest.fail(str(e), pytrace=False)
+        if view.name.lower() in self._used:
+            pytest.fail(f"{where.spec_name}: madview_snapshot name {view.name!r} is used twice in this test",
+                        pytrace=False)
+        self._used.add(view.name.lower())
+        try:
+            shots = self._session.renderer.render(view)
+        except MadviewError as e:
+            pytest.fail(f"{where.spec_name}: madview_snapshot({view.name!r}): {e}", pytrace=False)
+        rows: list[Row] = []
+        problems: list[str] = []
+        how = f"pytest {UPDATE_FLAG} (or MADVIEW_UPDATE_BASELINES=1)"
+        for shot, _secs, img in shots:
+            base = self.baseline_dir / f"{shot.stem}.png"
+            if self.update:
+                row = self._update(base, img, view.name, shot.label)
+                rows.append(row)
+                continue
+            row, _ = compare_image(img, base, self.failure_dir, view=view.name, time=shot.label)
+            rows.append(row)
+            if row.status == MISSING:
+                problems.append(f"madview_snapshot {view.name!r} t={shot.label}: no baseline {base}; create it on "
+                                f"purpose with {how} (the render is saved as {row.actual})")
+            elif row.status == FAIL:
+                problems.append(f"madview_snapshot {view.name!r} t={shot.label}: {row.message}\n"
+                                f"  baseline {base}\n  render   {row.actual}\n  diff     {row.diff}\n"
+                                f"  to accept the new render: {how}")
+        if problems:
+            pytest.fail("\n".join(problems), pytrace=False)
+        assert all(r.status == PASS for r in rows)
+        return rows
+
+    def _update(self, base: Path, img, view: str, label: str):
+        from madview.render.imagecompare import DEFAULT_TOLERANCE, compare_images, load_image, save_image
+        from madview.snapshot import PASS, Row
+
+        if base.is_file():
+            c = compare_images(img, load_image(base), DEFAULT_TOLERANCE)
+            if c.ok:
+                return Row(view, label, base.name, PASS, c.fraction, c.max_diff, c.differing, c.total,
+                           "baseline still matches: kept", baseline=base)
+        save_image(base, img)
+        self._request.config.stash[_written_key].append(base)
+        return Row(view, label, base.name, PASS, message="baseline written", baseline=base)
+
+
+@pytest.fixture
+def madview_snapshot(request, madview_session):
+    """Render a ship headless and compare it with a baseline: ``madview_snapshot(ship, anim=..., time=...)``."""
+    return SnapshotFixture(request, madview_session)
