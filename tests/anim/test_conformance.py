@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parents[2]
 VECTORS = [ROOT.parent / "shared" / "vectors", ROOT / "shared" / "vectors"]
 VDIR = next((p for p in VECTORS if (p / "conformance.mad.json").exists()), None)
 
-pytestmark = pytest.mark.skipif(VDIR is None, reason="shared/vectors not available")
+# the vectors are required (CI has shared/ beside the clone): missing is a failure, not a skip
+assert VDIR is not None, f"shared/vectors/conformance.mad.json not found in {[str(p) for p in VECTORS]}"
 
 
 @pytest.fixture(scope="module")

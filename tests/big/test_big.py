@@ -46,8 +46,8 @@ def read_all(arc: big.BigArchive) -> dict[str, bytes]:
 # ----------------------------------------------------------------------------- ground truth
 
 
-@pytest.mark.skipif(not CONFORMANCE.exists(), reason="shared conformance vectors not present")
 def test_conformance_vectors():
+    assert CONFORMANCE.exists(), f"{CONFORMANCE} missing: shared/ must sit beside the clone"
     doc = json.loads((VECTORS / "conformance.big.json").read_text())
     arc = big.BigArchive(CONFORMANCE)
     assert arc.layout == "classic" and arc.sorted and len(arc) == len(doc["entries"])

@@ -331,8 +331,8 @@ def test_loose_ship_in_an_install_folder_falls_back_to_its_archives(install):
 
 
 def test_load_ship_from_archive_and_loose(tmp_path):
-    ship = pytest.importorskip("madview.ship")
-    demo = pytest.importorskip("madview.demo")
+    import madview.demo as demo
+    import madview.ship as ship
     files = demo.ship_files(demo.build_kestrel())
     rels = {k.replace("/", "\\"): v for k, v in files.items()}
     shp = next(k for k in rels if k.lower().endswith(".shp"))

@@ -168,10 +168,8 @@ def test_every_file_reads_cleanly(ships, generated, name):
 
 @pytest.mark.parametrize("name", SHIPS)
 def test_ship_loader_opens_it(generated, name):
-    try:
-        from madview.ship import load_ship
-    except ImportError as e:  # a module the loader needs has not landed yet
-        pytest.skip(f"madview.ship not importable yet: {e}")
+    from madview.ship import load_ship
+
     ship = load_ship(generated / "R1" / f"{name}.shp")
     serious = [str(f) for f in ship.findings if f.severity in ("error", "warning")]
     assert not serious
@@ -348,7 +346,8 @@ def test_wings_move_in_wings_open(ships):
 
 
 def test_wings_open_with_the_animation_code(ships):
-    pose_mod = pytest.importorskip("madview.anim.pose")
+    import madview.anim.pose as pose_mod
+
     s = ships["Kestrel"]
     rig = pose_mod.Rig(s.mad, s.names, s.parents, s.rest.astype(np.float32))
     i = s.mad.find_animation("Wings_Open")
@@ -392,7 +391,8 @@ def test_dish_turns_a_full_circle_per_loop(ships):
 
 
 def test_dish_spins_at_constant_speed(ships):
-    tcb = pytest.importorskip("madview.anim.tcb")
+    import madview.anim.tcb as tcb
+
     s = ships["Lantern"]
     i = s.mad.find_animation("Dish_Spin")
     a = s.mad.animations[i]

@@ -33,8 +33,7 @@ def f32bits(x) -> int:
 
 @pytest.fixture(scope="module")
 def conf_bytes() -> bytes:
-    if not CONFORMANCE.exists():
-        pytest.skip("conformance.mad not available")
+    assert CONFORMANCE.exists(), f"{CONFORMANCE} missing: shared/ must sit beside the clone"
     return CONFORMANCE.read_bytes()
 
 

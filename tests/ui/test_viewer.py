@@ -352,8 +352,7 @@ def test_real_x_input_reaches_the_viewer(make_app, tiny_ship, xdisplay):
     """xdotool through the X server: glfw callbacks -> imgui -> the app (not the script feed)."""
     import shutil
 
-    if shutil.which("xdotool") is None:
-        pytest.skip("xdotool is not installed")
+    assert shutil.which("xdotool"), "xdotool is missing: make setup installs it (apt-get install xdotool)"
     app = make_app(tiny_ship, size=(800, 500), title="madview-xinput")
     app.run(max_frames=3)
     env = dict(os.environ, DISPLAY=xdisplay)
@@ -400,8 +399,8 @@ def _demo_ships():
     return sorted(root.glob("*/*.shp")) if root.is_dir() else []
 
 
-@pytest.mark.skipif(not _demo_ships(), reason="the demo fleet (assets/ships) is not generated")
 def test_demo_fleet_opens_and_draws(make_app, tmp_path):
+    assert _demo_ships(), "the demo fleet (assets/ships) is missing"
     for shp in _demo_ships():
         app = make_app(shp, size=(640, 400), watch=False)
         rows = app.animation_rows()
