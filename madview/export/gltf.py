@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from madview.errors import MadviewError, UsageError
-from madview.render.capture import OutputExistsError  # the class madview render raises: one "use --force" error
+from madview.render.capture import OutputExistsError  # as madview render raises: one "use --force" error
 
 __all__ = [
     "GAME_TO_GLTF",
@@ -555,8 +555,11 @@ def build_gltf(
     prim_of = {m.name: m.primitives[0] for m in g.meshes}
     mat_index: dict[int, int] = {}
     materials = []
+    first_prim = {}
     for _o, m, key in keys:
-        prim = prim_of[key]
+        first_prim.setdefault(m, prim_of[key])
+    for m in sorted(first_prim):  # in the GEO's order
+        prim = first_prim[m]
         if m not in mat_index:
             src = g.materials[prim.material] if prim.material is not None else gl.Material()
             nm = copy.deepcopy(src)
@@ -569,7 +572,8 @@ def build_gltf(
             }}
             mat_index[m] = len(materials)
             materials.append(nm)
-        prim.material = mat_index[m]
+    for _o, m, key in keys:
+        prim_of[key].material = mat_index[m]
 
     # ---- images/textures: one image per distinct PNG, named after the .lif; one texture each
     img_new: dict[int, int] = {}  # old image index -> new
