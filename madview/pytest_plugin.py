@@ -116,6 +116,15 @@ def _default_name(node_name: str) -> str:
     return name[:100]
 
 
+def _plain(v):
+    """Fixture arguments as the SPEC's TOML values: tuples as lists, paths as strings."""
+    if isinstance(v, os.PathLike):
+        return os.fspath(v)
+    if isinstance(v, tuple | list):
+        return [_plain(x) for x in v]
+    return v
+
+
 class SnapshotFixture:
     """``madview_snapshot(ship, anim=..., time=..., name=...)``: render and compare with the baselines.
 
@@ -147,60 +156,53 @@ class SnapshotFixture:
         from madview.snapshot import (
             FAIL,
             MISSING,
-            PASS,
             VIEW_KEYS,
             Row,
             SpecError,
             Where,
             compare_image,
             make_view,
+            parse_size,
         )
 
-        where = Where(self._request.node.nodeid, "madview_snapshot" + (f"({name!r})" if name else "()"))
-        unknown = sorted(set(fields) - (VIEW_KEYS - {"ship", "name"}))
+        node = self._request.node.nodeid
+        allowed = VIEW_KEYS - {"ship", "name"}
+        unknown = sorted(set(fields) - allowed)
         if unknown:
-            pytest.fail(f"{where.spec_name}: madview_snapshot: unknown argument {unknown[0]!r} (expected ship, "
-                        f"name and {', '.join(sorted(VIEW_KEYS - {'ship', 'name'}))})", pytrace=False)
-        d = {k: v for k, v in fields.items() if v is not None}
-        for k, v in list(d.items()):
-            if isinstance(v, tuple):
-                d[k] = list(v)
-            elif isinstance(v, os.PathLike):
-                d[k] = os.fspath(v)
-        if "data" in d and isinstance(d["data"], list):
-            d["data"] = [os.fspath(x) for x in d["data"]]
-        d["ship"] = os.fspath(ship)
+            pytest.fail(f"{node}: madview_snapshot: unknown argument {unknown[0]!r} (expected ship, name and "
+                        f"{', '.join(sorted(allowed))})", pytrace=False)
         if name is None:
             name = _default_name(self._request.node.name)
             if name.lower() in self._used:
-                pytest.fail(f"{where.spec_name}: madview_snapshot is called more than once in this test: "
-                            "give each call its own name=", pytrace=False)
-        d["name"] = name
-        defaults = {}
+                pytest.fail(f"{node}: madview_snapshot is called more than once in this test: give each call "
+                            "its own name=", pytrace=False)
+        d = {k: _plain(v) for k, v in fields.items() if v is not None}
+        d["ship"], d["name"] = os.fspath(ship), name
+        where = Where(node, f"madview_snapshot({name!r})", relative_to="the test file's folder")
+        problem = view = None
         try:
-            from madview.snapshot import parse_size
-
-            defaults["size"] = parse_size(self._request.config.getini("madview_size") or "320x180",
-                                     Where("ini", "madview_size"))
-            view = make_view(d, self.test_dir, where, defaults)
+            size = parse_size(self._request.config.getini("madview_size") or "320x180", Where("ini", "madview_size"))
+            view = make_view(d, self.test_dir, where, {"size": size})
         except SpecError as e:
-            pytest.fail(str(e), pytrace=False)
-        if view.name.lower() in self._used:
-            pytest.fail(f"{where.spec_name}: madview_snapshot name {view.name!r} is used twice in this test",
-                        pytrace=False)
+            problem = str(e)
+        if problem is None and view.name.lower() in self._used:
+            problem = f"{node}: madview_snapshot name {view.name!r} is used twice in this test"
+        if problem is not None:
+            pytest.fail(problem, pytrace=False)
         self._used.add(view.name.lower())
         try:
             shots = self._session.renderer.render(view)
         except MadviewError as e:
-            pytest.fail(f"{where.spec_name}: madview_snapshot({view.name!r}): {e}", pytrace=False)
+            problem = f"{node}: madview_snapshot({view.name!r}): {e}"
+        if problem is not None:
+            pytest.fail(problem, pytrace=False)
         rows: list[Row] = []
         problems: list[str] = []
         how = f"pytest {UPDATE_FLAG} (or MADVIEW_UPDATE_BASELINES=1)"
         for shot, _secs, img in shots:
             base = self.baseline_dir / f"{shot.stem}.png"
             if self.update:
-                row = self._update(base, img, view.name, shot.label)
-                rows.append(row)
+                rows.append(self._update(base, img, view.name, shot.label))
                 continue
             row, _ = compare_image(img, base, self.failure_dir, view=view.name, time=shot.label)
             rows.append(row)
@@ -213,7 +215,6 @@ class SnapshotFixture:
                                 f"  to accept the new render: {how}")
         if problems:
             pytest.fail("\n".join(problems), pytrace=False)
-        assert all(r.status == PASS for r in rows)
         return rows
 
     def _update(self, base: Path, img, view: str, label: str):

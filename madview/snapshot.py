@@ -165,9 +165,10 @@ class Spec:
 class Where:
     """Says where a value came from, for one-line errors."""
 
-    def __init__(self, spec_name: str, view: str | None):
+    def __init__(self, spec_name: str, view: str | None, relative_to: str = "the SPEC file"):
         self.spec_name = spec_name
         self.view = view
+        self.relative_to = relative_to  # what relative paths are relative to, for messages
 
     def err(self, fieldname: str | None, message: str) -> SpecError:
         parts = [self.spec_name]
@@ -331,7 +332,7 @@ def _check_ship(resolved: str, text: str, w: Where) -> None:
         return
     p = Path(resolved)
     if not p.is_file():
-        raise w.err("ship", f"no such file {p} (from {text!r}; paths are relative to the SPEC file)")
+        raise w.err("ship", f"no such file {p} (from {text!r}; paths are relative to {w.relative_to})")
 
 
 def check_name(name, w: Where, what: str = "name") -> str:
@@ -357,7 +358,8 @@ def make_view(d: dict, base: Path, where: Where, defaults: dict | None = None, *
     if name is None:
         raise where.err("name", "missing (every view needs a unique name: its image file's name)")
     if "ship" not in d:
-        raise where.err("ship", "missing (a .shp/.geo/.peo/.mad path relative to the SPEC file, or ARCHIVE.big:PATH)")
+        raise where.err("ship", f"missing (a .shp/.geo/.peo/.mad path relative to {where.relative_to}, "
+                                "or ARCHIVE.big:PATH)")
     ship_text = _text(d["ship"], where, "ship")
     ship = resolve_ship(ship_text, base)
     _check_ship(ship, ship_text, where)
@@ -419,7 +421,7 @@ def _data(v, base: Path, w: Where) -> list[str]:
     for x in items:
         p = _resolve_path(x.strip(), base)
         if not os.path.exists(p):
-            raise w.err("data", f"no such folder or archive {p} (from {x!r}; relative to the SPEC file)")
+            raise w.err("data", f"no such folder or archive {p} (from {x!r}; relative to {w.relative_to})")
         out.append(p)
     return out
 
@@ -856,6 +858,14 @@ class Row:
         return d
 
 
+def _failure_folder(path: Path) -> Path:
+    """Make the failure folder; a new one gets a ``.gitignore`` so its files are never committed by accident."""
+    if not path.is_dir():
+        path.mkdir(parents=True, exist_ok=True)
+        (path / ".gitignore").write_text("# written by madview snapshot: renders and diffs of failures\n*\n")
+    return path
+
+
 def compare_image(actual: np.ndarray, baseline: Path, failure_dir: Path, *, view: str = "", time: str = "",
                   stem: str | None = None) -> tuple[Row, np.ndarray | None]:
     """Compare one render with its stored PNG (the project's metric). On a failure write
@@ -873,6 +883,7 @@ def compare_image(actual: np.ndarray, baseline: Path, failure_dir: Path, *, view
     row = Row(view=view, time=time, file=baseline.name, status=PASS, baseline=baseline)
     if not baseline.is_file():
         row.status = MISSING
+        _failure_folder(failure_dir)
         row.actual = save_image(failure_dir / f"{stem}.actual.png", actual)
         row.message = f"no baseline {baseline}"
         return row, None
@@ -890,6 +901,7 @@ def compare_image(actual: np.ndarray, baseline: Path, failure_dir: Path, *, view
         row.fraction = 1.0
     else:
         row.message = c.summary()
+    _failure_folder(failure_dir)
     row.actual = save_image(failure_dir / f"{stem}.actual.png", actual)
     row.expected = save_image(failure_dir / f"{stem}.expected.png", expected)
     row.diff = save_image(failure_dir / f"{stem}.diff.png", diff_image(actual, expected, DEFAULT_TOLERANCE.threshold))
@@ -982,7 +994,6 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
                     if base.is_file() and hashes.get(base.name) and _sha256(base) != hashes[base.name]:
                         notes.append(f"{base.name} changed since it was recorded (its sha256 differs from "
                                      "the manifest's)")
-                    fail_dir.mkdir(parents=True, exist_ok=True)
                     row, expected = compare_image(img, base, fail_dir, view=view.name, time=shot.label)
                     rows.append(row)
                     if not row.ok:

@@ -130,7 +130,7 @@ def test_compare_after_record_passes(fleet, recorded, renderer, tmp_path):
     assert res.ok, snapshot.format_table(res)
     assert [r.status for r in res.rows] == ["PASS"] * 3
     assert all(r.max_diff == 0 for r in res.rows)  # same driver, same pixels
-    assert res.contact is None and not (tmp_path / "fail" / "contact.png").exists()
+    assert res.contact is None and not (tmp_path / "fail").exists()  # nothing written when all pass
     table = snapshot.format_table(res)
     assert "all 3 image(s) match" in table and "FAIL" not in table
 
@@ -219,6 +219,8 @@ def test_missing_baseline_is_a_failure(fleet, recorded, renderer, tmp_path):
     row = next(r for r in res.rows if r.file == "kestrel-end.png")
     assert row.status == "MISSING" and row.fraction is None
     assert row.actual == partial / "_failures" / "kestrel-end.actual.png" and row.actual.is_file()
+    # a failure folder madview makes keeps itself out of version control
+    assert (partial / "_failures" / ".gitignore").read_text().splitlines()[-1] == "*"
     table = snapshot.format_table(res)
     assert "MISSING" in table and "1 have no baseline" in table and "PASS" in table
 
