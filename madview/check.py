@@ -24,7 +24,10 @@ from madview.findings import ERROR, INFO, WARNING, Finding
 
 # code -> (severity, what it means)
 CODES: dict[str, tuple[str, str]] = {
-    "FILE_UNREADABLE": (ERROR, "a file cannot be read as its format (the message says where and why)"),
+    "FILE_UNREADABLE": (
+        ERROR,
+        "a file is there but cannot be read (an I/O or permission error, or a read error without a code of its own)",
+    ),
     "FILE_MISSING": (ERROR, "a file the ship needs is not found"),
     "MAD_NO_START_KEY": (
         ERROR,
@@ -35,7 +38,8 @@ CODES: dict[str, tuple[str, str]] = {
     "MAD_WINDOW_GAP": (INFO, "two animation windows are closer than one frame (no stationary frame between them)"),
     "MAD_PADDING_MISSING": (
         ERROR,
-        "a track lacks its leading padding key (time -1): the first segment reads a key before the array",
+        "a track lacks a padding key (the leading one at -1 s, or the trailing one at the table's last end + 1 s): "
+        "its first or last segment reads a key outside the array",
     ),
     "MAD_PADDING": (WARNING, "a padding key has the wrong time or does not repeat its neighbouring real key"),
     "MAD_TCB_RANGE": (WARNING, "a key's tension, continuity or bias is outside -1..+1"),
@@ -45,7 +49,10 @@ CODES: dict[str, tuple[str, str]] = {
     "MAD_BITS_RANGE": (INFO, "a track's animationBits name animations the file does not have"),
     "MAD_TRACK_UNUSED": (INFO, "a track takes part in no animation"),
     "MAD_EMPTY_WINDOW": (WARNING, "an animation's start and end times are equal"),
-    "TRACK_UNBOUND": (INFO, "a track binds to no mesh object (names are case-sensitive)"),
+    "TRACK_UNBOUND": (
+        WARNING,
+        "a track binds to no mesh object (names are case-sensitive); info when it takes part in no animation",
+    ),
     "OBJECT_NOT_ANIMATED": (INFO, "mesh objects that no animation moves"),
     "SHP_ANIM_MISSING": (ERROR, "a .shp directive names an animation the .mad lacks: the game aborts"),
     "SHP_STARTINFO_ANIM_MISSING": (ERROR, "MadStartInfo names an animation the .mad lacks: the game aborts"),
@@ -58,7 +65,71 @@ CODES: dict[str, tuple[str, str]] = {
     "MAD_MISSING": (ERROR, "BindAnimations is set but the .mad is not found"),
     "MESH_MISSING": (ERROR, "a level of detail names a mesh file that is not found"),
     "TEXTURE_MISSING": (WARNING, "a material names a texture whose .lif is not found"),
+    "CHECK_INTERNAL": (ERROR, "madview failed while checking this ship (a bug in madview: please report it)"),
 }
+
+# The binary readers (madview/formats/mad.py, geo.py, lif.py) raise FormatError with these codes
+# (always an error: the game aborts or reads garbage) or add findings with them.
+_UNREADABLE = "the game aborts or reads garbage"
+READER_CODES: dict[str, tuple[str, str]] = {
+    "MAD_TRUNCATED": (ERROR, f"the .mad is shorter than its 40-byte header: {_UNREADABLE}"),
+    "MAD_IDENT": (ERROR, "the .mad does not start with 'Mellonn': not a MAD file"),
+    "MAD_VERSION": (ERROR, "the .mad version is not 0.91"),
+    "MAD_ANIM_COUNT": (ERROR, "nAnimations is outside 0..32 (more than 32 animations) or the table runs past the file"),
+    "MAD_OBJ_COUNT": (ERROR, "nObjects is negative or the track records cannot fit in the file"),
+    "MAD_OBJ_PATH": (ERROR, "objPath points into the header/animation table or past the end of the file"),
+    "MAD_STRING_BLOCK": (ERROR, "stringBlockLength is negative or larger than the file"),
+    "MAD_STRING_BLOCK_OFFSET": (
+        WARNING,
+        "the header's stringBlock offset differs from where the game reads the strings (the last bytes)",
+    ),
+    "MAD_FPS": (WARNING, "framesPerSecond is not a positive number"),
+    "MAD_STRING": (ERROR, "a name offset is past the string block, or a name has no NUL"),
+    "MAD_ANIM_TIMES": (ERROR, "an animation's start or end time is not finite, or it starts after it ends"),
+    "MAD_KEY_COUNT": (ERROR, "a track has fewer than 2 keys, or more than the file can hold"),
+    "MAD_KEY_OFFSET": (ERROR, "a track's times/parameters/channel offset runs past the end of the file"),
+    "MAD_KEY_ORDER": (ERROR, "a track's key times are not strictly increasing"),
+    "MAD_NOT_FINITE": (ERROR, "a key time, TCB value or channel value is NaN or infinite"),
+    "MAD_NAME_CRC": (INFO, "a track's stored nameCRC is not the CRC of its name (the game recomputes it)"),
+    "MAD_INTERNAL": (ERROR, "the .mad could not be read for a reason the reader did not foresee (a madview bug)"),
+    "GEO_TRUNCATED": (ERROR, f"the mesh is shorter than its 68-byte header: {_UNREADABLE}"),
+    "GEO_IDENT": (ERROR, "the mesh does not start with 'RMF97ba' (.geo) or 'RMF99ba' (.peo)"),
+    "GEO_VERSION": (ERROR, "the mesh version is not 0x402"),
+    "GEO_OBJ_COUNT": (ERROR, "nPolygonObjects records cannot fit in the file"),
+    "GEO_MAT_COUNT": (ERROR, "the material counts cannot fit in the file"),
+    "GEO_MAT_OFFSET": (ERROR, "the material list overlaps the header or runs past the end of the file"),
+    "GEO_STRING": (ERROR, "a name offset in the mesh is outside the file or its name has no NUL"),
+    "GEO_NO_NAME": (ERROR, "a mesh object has no name (pName 0): no track can bind to it"),
+    "GEO_COUNT": (ERROR, "an object's vertex/normal/polygon count is negative or cannot fit in the file"),
+    "GEO_LIST_OFFSET": (ERROR, "an object's vertex/normal/polygon list overlaps the header or runs past the file"),
+    "GEO_BAD_LINK": (ERROR, "a pMother/pDaughter/pSister link is not 0 or the offset of an object record"),
+    "GEO_BAD_MATRIX": (ERROR, "an object's localMatrix holds NaN or infinity"),
+    "GEO_HIERARCHY": (ERROR, "the object hierarchy visits an object twice or forms a cycle"),
+    "GEO_VERTEX_INDEX": (ERROR, "polygons use vertex indices >= nVertices (the renderer skips them)"),
+    "GEO_MATERIAL_INDEX": (ERROR, "polygons use a material index past the material list"),
+    "GEO_NORMAL_INDEX": (WARNING, "a face or vertex normal index is out of range (shading is wrong)"),
+    "GEO_NONFINITE_VERTEX": (WARNING, "vertices have a NaN or infinite position"),
+    "GEO_MOTHER_MISMATCH": (WARNING, "an object's pMother disagrees with the daughter/sister links"),
+    "GEO_UNREACHABLE_OBJECT": (WARNING, "objects not reached from object 0 and its sisters: never drawn"),
+    "GEO_INTERNAL": (ERROR, "the mesh could not be read for a reason the reader did not foresee (a madview bug)"),
+    "LIF_TRUNCATED": (ERROR, f"the texture is shorter than its 48-byte header: {_UNREADABLE}"),
+    "LIF_IDENT": (ERROR, "the texture does not start with 'Willy 7': not a LIF file"),
+    "LIF_VERSION": (ERROR, "the texture version is not 0x104"),
+    "LIF_SIZE": (ERROR, "the texture's width or height is outside 1..16384"),
+    "LIF_OFFSET": (ERROR, "the image, palette or a flagged team-effect table runs past the end of the file"),
+    "LIF_LAYOUT": (
+        INFO,
+        "the texture's tables are not in the canonical order, or bytes follow them (warning when tables overlap)",
+    ),
+    "LIF_TEAM_OFFSET": (
+        WARNING,
+        "a team-colour flag is set but its table offset is 0 (info: an unflagged table runs past the file)",
+    ),
+    "LIF_TEAM_UNUSED": (INFO, "a team-effect table is present but its flag is unset: the game ignores it"),
+    "LIF_INTERNAL": (ERROR, "the texture could not be read for a reason the reader did not foresee (a madview bug)"),
+}
+for _code, _val in READER_CODES.items():
+    CODES.setdefault(_code, _val)
 
 REST_TOLERANCE = 1e-3  # translation units / radians-ish: beyond it, a jump is visible
 
@@ -112,31 +183,40 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                 _f("MAD_EMPTY_WINDOW", f"animation {a.name!r} starts and ends at {a.start:g} s", file=file, animation=a.name)
             )
 
-    # windows on the one timeline, sorted by start time (the table is not in time order)
+    # windows on the one timeline, sorted by start time (the table is not in time order); each is
+    # compared with the window that ends last among those starting before it
     order = sorted(range(len(anims)), key=lambda i: (anims[i].start, anims[i].end))
-    for x, y in zip(order, order[1:]):
-        a, b = anims[x], anims[y]
-        gap = float(np.float32(b.start) - np.float32(a.end))
-        if gap < 0:
-            out.append(
-                _f(
-                    "MAD_WINDOW_OVERLAP",
-                    f"animations {a.name!r} ({a.start:g}..{a.end:g} s) and {b.name!r} ({b.start:g}..{b.end:g} s) "
-                    "overlap; move one so a stationary frame separates them",
-                    file=file,
-                    animation=b.name,
+    latest = None
+    for y in order:
+        b = anims[y]
+        if latest is not None:
+            a = anims[latest]
+            a_end, b_start = np.float32(a.end), np.float32(b.start)
+            gap = float(b_start - a_end)
+            # frame times are float32: late on a long timeline one frame measures up to an ulp short
+            slack = 2.0 * float(np.spacing(max(abs(a_end), abs(b_start))))
+            if gap < 0:
+                out.append(
+                    _f(
+                        "MAD_WINDOW_OVERLAP",
+                        f"animations {a.name!r} ({a.start:g}..{a.end:g} s) and {b.name!r} ({b.start:g}..{b.end:g} s) "
+                        "overlap; move one so a stationary frame separates them",
+                        file=file,
+                        animation=b.name,
+                    )
                 )
-            )
-        elif gap < frame * (1 - 1e-4):
-            out.append(
-                _f(
-                    "MAD_WINDOW_GAP",
-                    f"animations {a.name!r} and {b.name!r} are {gap * fps:.2f} frames apart "
-                    "(Relic's files leave one stationary frame)",
-                    file=file,
-                    animation=b.name,
+            elif gap < frame * (1 - 1e-4) - slack:
+                out.append(
+                    _f(
+                        "MAD_WINDOW_GAP",
+                        f"animations {a.name!r} and {b.name!r} are {gap * fps:.2f} frames apart "
+                        "(Relic's files leave one stationary frame)",
+                        file=file,
+                        animation=b.name,
+                    )
                 )
-            )
+        if latest is None or np.float32(b.end) >= np.float32(anims[latest].end):
+            latest = y
 
     names_seen: set[str] = set()
     last_end = float(np.float32(anims[-1].end) + np.float32(1.0)) if anims else None
@@ -203,8 +283,20 @@ def check_mad(mad, file: str | None) -> list[Finding]:
             out.append(
                 _f("MAD_PADDING", f"{label}: padding key 0 does not repeat key 1's values", file=file, objects=[t.name])
             )
+        ends = {np.float32(a.end) for i, a in enumerate(anims) if bits >> i & 1}
         if n >= 3 and last_end is not None:
-            if times[-1] != np.float32(last_end):
+            if times[-1] != np.float32(last_end) and times[-1] in ends:
+                out.append(
+                    _f(
+                        "MAD_PADDING_MISSING",
+                        f"{label}: key {n - 1} is at {float(times[-1]):g} s, an animation's end; add a trailing "
+                        f"padding key at {last_end:g} s (the table's last animation {anims[-1].name!r} ends at "
+                        f"{anims[-1].end:g} s, + 1) that repeats the last real key",
+                        file=file,
+                        objects=[t.name],
+                    )
+                )
+            elif times[-1] != np.float32(last_end):
                 out.append(
                     _f(
                         "MAD_PADDING",
@@ -322,11 +414,14 @@ def _check_shp_names(ship) -> list[Finding]:
     listed = any(any(g) for grp in shp.anims.values() for g in grp.effective)
     if mad is None:
         if listed:
+            first = min(shp.anims.values(), key=lambda g: g.line)
             out.append(
                 _f(
                     "SHP_ANIMS_WITHOUT_MAD",
-                    f"{shp.path} lists Mad* animations but no {ship.name}.mad was loaded",
+                    f"{', '.join(g.key for g in shp.anims.values())} list animations but no {ship.name}.mad "
+                    "was loaded; put it beside the .shp or remove the lists",
                     file=shp.path,
+                    line=first.line,
                 )
             )
         return out
@@ -362,23 +457,104 @@ def _check_shp_names(ship) -> list[Finding]:
     return out
 
 
+def _load_failure(e: MadviewError, shown: str) -> Finding:
+    if isinstance(e, FormatError):
+        return Finding(
+            e.code or "FILE_UNREADABLE", ERROR, str(e), file=str(e.path or shown), line=e.line, offset=e.offset
+        )
+    return Finding("FILE_MISSING", ERROR, str(e), file=shown)
+
+
+def _internal(e: Exception, shown: str, what: str) -> Finding:
+    return _f(
+        "CHECK_INTERNAL",
+        f"madview failed while {what} ({type(e).__name__}: {e}); the other checks of this ship still ran; "
+        "please report this with the file",
+        file=shown,
+    )
+
+
+def _run(out: list[Finding], shown: str, what: str, fn, *args) -> None:
+    """``out += fn(*args)``; a bug in one rule becomes a CHECK_INTERNAL finding, not a lost ship."""
+    try:
+        out += fn(*args)
+    except Exception as e:
+        out.append(_internal(e, shown, what))
+
+
 def check_ship(arg, data=None) -> list[Finding]:
-    """All findings for one ship (a .shp, .mad or .geo path, or ARCHIVE.big:PATH)."""
+    """All findings for one ship (a .shp, .mad or .geo path, or ARCHIVE.big:PATH). Never raises."""
     from madview.ship import load_ship
 
     shown = str(arg)
     try:
         ship = load_ship(arg, data=data)
-    except FormatError as e:
-        return [Finding(e.code or "FILE_UNREADABLE", ERROR, str(e), file=str(e.path or shown), line=e.line, offset=e.offset)]
     except MadviewError as e:
-        return [Finding("FILE_MISSING", ERROR, str(e), file=shown)]
+        first = _load_failure(e, shown)
+        out = [first]
+        _run(out, shown, "reading the files it could", _salvage, arg, data, first)
+        return out
+    except Exception as e:
+        return [_internal(e, shown, "loading the ship")]
     out = list(ship.findings)
+    for tex in ship.textures.values():
+        if tex is not None:
+            out += getattr(tex, "findings", [])
     if ship.mad is not None:
-        out += check_mad(ship.mad, ship.files.get("mad"))
-    out += _check_shp_names(ship)
-    out += _check_rest_pose(ship)
+        _run(out, shown, "checking the .mad", check_mad, ship.mad, ship.files.get("mad"))
+    _run(out, shown, "checking the .shp's animation names", _check_shp_names, ship)
+    _run(out, shown, "checking clips against the rest pose", _check_rest_pose, ship)
     return out
+
+
+def _salvage(arg, data, failed: Finding) -> list[Finding]:
+    """A ship that cannot be loaded whole (a missing or broken file): the findings of its .shp, its
+    .lod and its .mad that can still be read, so that one missing mesh does not hide them."""
+    from madview import datasource
+    from madview.formats import lod as lod_fmt
+    from madview.formats import mad as mad_fmt
+    from madview.formats import shp as shp_fmt
+    from madview.ship import Ship
+
+    try:
+        search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
+    except MadviewError:
+        return []
+    parts = rel.replace("/", "\\").rsplit("\\", 1)
+    race, base = (parts[0], parts[1]) if len(parts) == 2 else ("", parts[0])
+    if not base.lower().endswith(".shp"):
+        return []
+
+    def join(name: str) -> str:
+        name = name.replace("/", "\\").strip("\\")
+        return f"{race}\\{name}" if race else name
+
+    def read(path: str, reader):
+        res = search.find(path)
+        if res is None:
+            return None, None
+        try:
+            return reader(res), res
+        except MadviewError as e:
+            out.append(_load_failure(e, res.display))
+            return None, None
+
+    out: list[Finding] = []
+    shp, _ = read(rel, shp_fmt.read)
+    if shp is None:
+        return [f for f in out if f.message != failed.message]
+    out += shp.findings
+    if shp.lod_file:
+        lod, _ = read(join(shp.lod_file), lod_fmt.read)
+        if lod is not None:
+            out += lod.findings
+    if shp.bind_animations:
+        mad, mres = read(join(base[:-4] + ".mad"), mad_fmt.read)
+        if mad is not None:
+            out += mad.findings
+            out += check_mad(mad, mres.display)
+            out += _check_shp_names(Ship(name=base[:-4], shp=shp, mad=mad, files={"mad": mres.display}))
+    return [f for f in out if f.message != failed.message]
 
 
 def find_ships(paths: Iterable[str]) -> list[str]:
