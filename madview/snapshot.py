@@ -642,7 +642,7 @@ def _in_view(spec: Spec | None, view: ViewSpec, e: MadviewError) -> MadviewError
 
 
 def _fit(img: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
-    """An RGBA image scaled to fit ``cell`` (w, h), centred on the sheet's background."""
+    """An RGBA image scaled to fit ``cell`` (w, h), on the sheet's background."""
     from PIL import Image
 
     cw, ch = cell
@@ -652,7 +652,7 @@ def _fit(img: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
     im = Image.fromarray(np.ascontiguousarray(_rgba(img)), "RGBA")
     if s < 1.0:
         im = im.resize((max(1, round(w * s)), max(1, round(h * s))), Image.Resampling.LANCZOS)
-    out.paste(im, ((cw - im.width) // 2, (ch - im.height) // 2))
+    out.paste(im, ((cw - im.width) // 2, 0))  # top-aligned: right under its label
     return np.asarray(out)
 
 
