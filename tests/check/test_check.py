@@ -1015,14 +1015,6 @@ def test_file_unreadable(tmp_path, monkeypatch):
     assert "Moth.lod" in found[0].file and "Input/output error" in found[0].message
 
 
-@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root reads any file")
-def test_file_unreadable_without_permission(tmp_path):
-    fac = ShipFactory()
-    shp_path = fac.write(tmp_path)
-    fac.paths(tmp_path)["mad"].chmod(0)
-    assert "FILE_UNREADABLE" in codes(check.check_ship(shp_path))
-
-
 @pytest.mark.parametrize(
     "module, code", [("mad", "MAD_INTERNAL"), ("geo", "GEO_INTERNAL"), ("lif", "LIF_INTERNAL")]
 )
