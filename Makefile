@@ -5,12 +5,19 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.madview-installed
 DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb xdotool
 
-.PHONY: setup system-packages demo test bench lint assets clean baselines
+.PHONY: setup system-packages gltf-validator demo test bench lint assets clean baselines
 
-setup: system-packages $(STAMP)
+setup: system-packages $(STAMP) gltf-validator
 
 system-packages:
 	@bash scripts/system-packages.sh $(DEB_PKGS)
+
+# the Khronos glTF validator (npm) checks 'madview export' output in the tests
+gltf-validator:
+	@if command -v npm >/dev/null 2>&1; then \
+	  npm ls -g gltf-validator >/dev/null 2>&1 || { echo "madview: installing the Khronos glTF validator (npm)"; \
+	    npm install -g --silent gltf-validator >/dev/null 2>&1 || echo "madview: npm install -g gltf-validator failed" >&2; }; \
+	else echo "madview: node/npm not found: the glTF validator test needs 'npm install -g gltf-validator'" >&2; fi
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
