@@ -508,6 +508,8 @@ def build_gltf(
     old_blob = g.binary_blob() or b""
 
     # ---- animations to export, and which nodes they target
+    if fps is not None and not (math.isfinite(float(fps)) and 0 < float(fps) <= 1000):
+        raise UsageError(f"--fps {fps}: expected a rate above 0 and at most 1000 frames per second")
     mad = ship.mad
     fps_used = None
     wanted: list[int] = []
@@ -523,8 +525,6 @@ def build_gltf(
         fps_used = f
     elif anims:
         raise UsageError(f"{ship.name}: no .mad loaded, so no animation {anims[0]!r} to export")
-    if fps is not None and not (math.isfinite(float(fps)) and 0 < float(fps) <= 1000):
-        raise UsageError(f"--fps {fps}: expected a rate above 0 and at most 1000 frames per second")
 
     rig = None
     samples = []

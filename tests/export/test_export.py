@@ -452,6 +452,37 @@ def test_shear_is_reported_and_kept_where_possible(tmp_path):
     assert np.abs(got[still] - rest[still]).max() <= TRANS_TOL * _extent(rest)
 
 
+def test_rest_scale_is_dropped_while_animated(tmp_path):
+    """The animated matrix replaces the rest matrix, scale included (PLAYBACK.md §2): a scale channel."""
+    ship = load_ship(_ship_path("Halberd"))
+    f = frames(ship, Scenario(anim="Gun_Open"), [0.0])[0]
+    moving = int(np.flatnonzero(f.pose.animated)[0])
+    ship.rest = ship.rest.copy()
+    ship.rest[moving, :3, :3] *= 2.0
+    export_gltf(ship, tmp_path / "scaled.glb", anims=["Gun_Open"])
+    g = _load(tmp_path / "scaled.glb")
+    assert np.allclose(g.nodes[moving + 1].scale, [2, 2, 2])
+    assert (moving + 1, "scale") in {(c.target.node, c.target.path) for c in g.animations[0].channels}
+    ev = GltfEval(g)
+    rest = frames(ship, Scenario(), [0.0])[0].pose.world
+    assert np.abs(_game_worlds(ev, None, 0.0, len(ship.objects)) - rest).max() <= TRANS_TOL * _extent(rest)
+    for t in ev.key_times(0)[[0, 7, -1]]:
+        want = frames(ship, Scenario(anim="Gun_Open"), [float(t)])[0].pose.world
+        got = _game_worlds(ev, 0, float(t), len(ship.objects))
+        assert np.abs(got - want).max() <= TRANS_TOL * _extent(want)
+
+
+def test_lod_choice(tmp_path):
+    ship0 = load_ship(_ship_path("Kestrel"))
+    ship1 = load_ship(_ship_path("Kestrel"), lod=1)
+    if len(ship0.lods) < 2:
+        pytest.skip("the demo Kestrel has one level of detail")
+    r0 = export_gltf(ship0, tmp_path / "l0.glb")
+    r1 = export_gltf(ship1, tmp_path / "l1.glb")
+    assert r1.triangles < r0.triangles
+    assert _load(tmp_path / "l1.glb").extras["homeworld"]["lod"] == 1
+
+
 # ---------------------------------------------------------------------------- math
 
 
