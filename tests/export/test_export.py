@@ -27,10 +27,9 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pygltflib  # noqa: E402
 import pytest
-
-pygltflib = pytest.importorskip("pygltflib")
-trimesh = pytest.importorskip("trimesh")
+import trimesh  # noqa: E402
 
 from madview.cli import main  # noqa: E402
 from madview.export.gltf import (  # noqa: E402
@@ -59,8 +58,7 @@ BETWEEN_TOL = 2e-2
 
 def _ship_path(name: str) -> Path:
     p = SHIPS_DIR / f"{name}.shp"
-    if not p.exists():
-        pytest.skip(f"demo ship {p} not present")
+    assert p.exists(), f"demo ship {p} missing"
     return p
 
 
@@ -418,8 +416,7 @@ def test_static_pose(tmp_path):
 
 def test_bare_mad_exports_empties_with_animations(tmp_path):
     mad = SHIPS_DIR / "Kestrel.mad"
-    if not mad.exists():
-        pytest.skip("no demo .mad")
+    assert mad.exists(), f"demo {mad} missing"
     ship = load_ship(mad)
     res = export_gltf(ship, tmp_path / "markers.glb")
     g = _load(tmp_path / "markers.glb")
@@ -475,8 +472,7 @@ def test_rest_scale_is_dropped_while_animated(tmp_path):
 def test_lod_choice(tmp_path):
     ship0 = load_ship(_ship_path("Kestrel"))
     ship1 = load_ship(_ship_path("Kestrel"), lod=1)
-    if len(ship0.lods) < 2:
-        pytest.skip("the demo Kestrel has one level of detail")
+    assert len(ship0.lods) >= 2, "the demo Kestrel should have two levels of detail"
     r0 = export_gltf(ship0, tmp_path / "l0.glb")
     r1 = export_gltf(ship1, tmp_path / "l1.glb")
     assert r1.triangles < r0.triangles
@@ -586,10 +582,10 @@ def test_cli_pose_obj(tmp_path, capsys):
 # ---------------------------------------------------------------------------- Khronos validator
 
 
-@pytest.mark.skipif(not validator_available(), reason="Khronos glTF validator not installed "
-                    "(node + 'npm install -g gltf-validator')")
 @pytest.mark.parametrize("name", SHIPS)
 def test_khronos_validator_is_clean(exported, name, tmp_path):
+    # make setup installs it (npm install -g gltf-validator): missing is a failure, not a skip
+    assert validator_available(), "Khronos glTF validator not installed: run make setup (needs node/npm)"
     _ship, path, _res = exported[name]
     rep = validate_gltf(path)
     assert rep.errors == 0 and rep.warnings == 0, rep.summary()
@@ -634,13 +630,12 @@ def test_f3d_loads_the_export_and_plays_it(exported, tmp_path):
     Run in a child process: f3d's VTK makes its own EGL context, kept apart from any moderngl
     context of this test session.
     """
-    pytest.importorskip("f3d", reason="the f3d package is not installed (pip install f3d)")
+    import f3d  # noqa: F401  (a dev dependency: missing is a failure)
+
     ship, path, _res = exported["Kestrel"]
     p = subprocess.run([sys.executable, "-c", _F3D_SCRIPT, str(path), str(tmp_path / "frame")],
                        capture_output=True, text=True, timeout=300)
     line = next((ln for ln in p.stdout.splitlines() if ln.startswith("F3D_RESULT ")), None)
-    if p.returncode != 0 and line is None and "EGL" in p.stderr and "create" in p.stderr.lower():
-        pytest.skip(f"f3d could not make a headless EGL context here: {p.stderr.strip()[-300:]}")
     assert p.returncode == 0 and line, p.stderr[-2000:]
     out = json.loads(line[len("F3D_RESULT "):])
     errors = [m for m in out["messages"] if "ERROR" in m[0].upper()]
