@@ -722,17 +722,9 @@ def _side_name(stem: str, name: str | None, i: int, ext: str) -> str:
 
 
 def _check_targets(paths: list[Path], force: bool) -> None:
-    for p in paths:
-        if p.is_dir():
-            raise UsageError(f"output {str(p)!r} is a directory")
-        parent = p.parent if str(p.parent) else Path(".")
-        if not parent.is_dir():
-            raise UsageError(f"output {str(p)!r}: the folder {str(parent)!r} does not exist")
-    if not force:
-        existing = [p for p in paths if p.exists()]
-        if existing:
-            more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
-            raise OutputExistsError(f"{existing[0]} already exists{more}; use --force to overwrite")
+    from madview.render.capture import check_targets
+
+    check_targets(paths, force)
 
 
 def write_files(contents: dict[Path, bytes], force: bool) -> list[Path]:

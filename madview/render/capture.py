@@ -95,6 +95,12 @@ def check_outputs(path: str | os.PathLike, n_frames: int = 1, force: bool = Fals
     """The files an output will write; OutputExistsError if one exists and not ``force``, UsageError if bad."""
     kind = output_kind(path)
     paths = frame_paths(path, n_frames) if kind == "sequence" else [Path(path)]
+    check_targets(paths, force)
+    return paths
+
+
+def check_targets(paths: list[Path], force: bool = False) -> None:
+    """Refuse outputs that are folders or lie in missing folders; and existing ones unless ``force``."""
     for p in paths:
         if p.is_dir():
             raise UsageError(f"output {str(p)!r} is a directory")
@@ -106,7 +112,6 @@ def check_outputs(path: str | os.PathLike, n_frames: int = 1, force: bool = Fals
         if existing:
             more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
             raise OutputExistsError(f"{existing[0]} already exists{more}; use --force to overwrite")
-    return paths
 
 
 def _rgb(frame: np.ndarray) -> np.ndarray:
