@@ -347,13 +347,10 @@ def check_mad(mad, file: str | None) -> list[Finding]:
 # --------------------------------------------------------------------------- cross-file rules
 
 
-def _rest_jump(ship, anim_index: int, at_start: bool) -> list[tuple[str, float, float]]:
+def _rest_jump(ship, rig, anim_index: int, at_start: bool) -> list[tuple[str, float, float]]:
     """Objects whose local matrix at the clip's start/end differs from the rest pose: (name, dpos, dangle)."""
-    from madview.anim.pose import Rig
-
     mad = ship.mad
     a = mad.animations[anim_index]
-    rig = Rig.from_ship(ship)
     pose = rig.pose(anim_index, float(a.start if at_start else a.end))  # absolute timeline time
     jumps = []
     for oi in np.flatnonzero(pose.animated):
@@ -373,6 +370,9 @@ def _check_rest_pose(ship) -> list[Finding]:
     shp, mad = ship.shp, ship.mad
     if shp is None or mad is None or ship.markers_only or not shp.bind_animations:
         return out
+    from madview.anim.pose import Rig
+
+    rig = Rig.from_ship(ship)  # once per ship, shared by every clip checked
     names = {a.name.casefold(): i for i, a in reversed(list(enumerate(mad.animations)))}
     for kind, groups in shp.anims.items():
         door = kind == "door"
@@ -386,7 +386,7 @@ def _check_rest_pose(ship) -> list[Finding]:
                 if i is None:
                     continue
                 try:
-                    jumps = _rest_jump(ship, i, at_start)
+                    jumps = _rest_jump(ship, rig, i, at_start)
                 except MadviewError:
                     continue
                 if jumps:
