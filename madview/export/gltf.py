@@ -47,7 +47,10 @@ from pathlib import Path
 import numpy as np
 
 from madview.errors import MadviewError, UsageError
-from madview.render.capture import OutputExistsError  # as madview render raises: one "use --force" error
+from madview.render.capture import (  # as madview render raises: one "use --force" error
+    OutputExistsError,
+    default_file_mode,
+)
 
 __all__ = [
     "GAME_TO_GLTF",
@@ -735,6 +738,7 @@ def write_files(contents: dict[Path, bytes], force: bool) -> list[Path]:
     try:
         for p, data in contents.items():
             fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent or Path(".")))
+            os.fchmod(fd, default_file_mode())
             with os.fdopen(fd, "wb") as f:
                 f.write(data)
             tmps.append((Path(tmp), p))

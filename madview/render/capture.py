@@ -121,8 +121,16 @@ def _rgb(frame: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a[..., :3])
 
 
+def default_file_mode() -> int:
+    """The mode an ordinary new file gets (0o666 less the umask): mkstemp's 0o600 is for secrets."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _tmp_beside(path: Path, suffix: str) -> Path:
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=str(path.parent or Path(".")))
+    os.fchmod(fd, default_file_mode())
     os.close(fd)
     return Path(name)
 
