@@ -245,9 +245,13 @@ class Renderer:
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
         framebuffer=None,
         flip_y: bool = False,
+        size: tuple[int, int] | None = None,
     ) -> None:
         """Draw a frame into ``framebuffer`` (default: the offscreen MSAA one; a window passes its own).
 
+        ``size``: draw into the (w, h) pixels at the framebuffer's origin only (default: all
+        of it); the whole framebuffer is still cleared to the background. A window drawing
+        straight into its target (scene left of the panel) passes the scene's size.
         ``flip_y`` draws upside down (GL row 0 = the image's top row), so a read-back needs no
         flip; the picture is the same, faces keep their sidedness.
         """
@@ -260,7 +264,10 @@ class Renderer:
         gpu_scene.set_matrices(world)
         world = gpu_scene.world
         fbo = framebuffer if framebuffer is not None else self._draw_fbo
-        w, h = fbo.size if framebuffer is not None else self.size
+        if size is not None:
+            w, h = int(size[0]), int(size[1])
+        else:
+            w, h = fbo.size if framebuffer is not None else self.size
         aspect = w / h
         view = camera.view_matrix()
         proj = camera.projection_matrix(aspect)

@@ -181,7 +181,12 @@ class App:
         self._bounds_cache: dict = {}
         self._check: list | None = None
         self.generation = 0  # ship swaps so far
-        self._scene_key = None
+        self._scene_key = None  # what the renderer's offscreen framebuffer holds
+        self._last_scene_key = None  # what the last frame showed
+        self._direct = None  # (window target, framebuffer over it with depth, depth buffer)
+        #: draw a changing picture straight into the window's target (False: always offscreen,
+        #: then copied in, as before; kept for the viewer benchmark's comparison)
+        self.direct_scene = True
         self.scene_draws = 0  # frames whose scene was drawn (not reused)
 
         if backend not in WINDOW_BACKENDS:
@@ -426,6 +431,12 @@ class App:
                         obj.release()
                     except Exception:
                         pass
+            direct, self._direct = getattr(self, "_direct", None), None
+            for obj in direct[1:] if direct is not None else ():
+                try:
+                    obj.release()
+                except Exception:
+                    pass
             self.gpu = None
             win.close()
 
@@ -955,10 +966,8 @@ class App:
 
         target = self.window.target
         ctx = self.ctx
-        target.use()
-        ctx.viewport = (0, 0, *target.size)
-        ctx.clear(*RenderOptions().background)
         if self.gpu is None or self.camera is None:
+            self._clear_target(target)
             return
         d = self.display
         opts = RenderOptions(wireframe=d.wireframe, normals=d.normals, grid=d.grid, axes=d.axes, pivots=d.pivots)
@@ -970,12 +979,44 @@ class App:
         key = (id(self.gpu), size, np.asarray(world).tobytes(), np.asarray(bounds).tobytes(),
                (cam.azimuth, cam.elevation, cam.distance, cam.fov_y, cam.radius), np.asarray(cam.target).tobytes(),
                (d.wireframe, d.normals, d.grid, d.axes, d.pivots))
-        if key != self._scene_key:  # a still picture is drawn once, then only copied
-            self.renderer.resize(size)
-            self.renderer.draw(self.gpu, world, cam, opts, bounds)
-            self._scene_key = key
-            self.scene_draws += 1
+        last, self._last_scene_key = self._last_scene_key, key
+        if key == self._scene_key:  # a still picture is drawn once, then only copied
+            self._clear_target(target)
+            ctx.copy_framebuffer(target, self.renderer.framebuffer)  # at the origin; resolves MSAA
+            return
+        self.scene_draws += 1
+        if self.direct_scene and self.renderer.samples == 0 and key != last:
+            # the picture changes from frame to frame (playing, orbiting): draw it straight into
+            # the window's target (same pixels as drawing offscreen and copying them in, without
+            # the full-window clear and the copy); it is drawn offscreen once it holds still
+            self.renderer.draw(self.gpu, world, cam, opts, bounds, framebuffer=self._direct_target(target),
+                               size=size)
+            return
+        self.renderer.resize(size)
+        self.renderer.draw(self.gpu, world, cam, opts, bounds)
+        self._scene_key = key
+        self._clear_target(target)
         ctx.copy_framebuffer(target, self.renderer.framebuffer)  # at the origin; resolves MSAA
+
+    def _clear_target(self, target) -> None:
+        from madview.render.renderer import RenderOptions
+
+        target.use()
+        self.ctx.viewport = (0, 0, *target.size)
+        self.ctx.clear(*RenderOptions().background)
+
+    def _direct_target(self, target):
+        """A framebuffer over the window target's colour texture with a depth buffer of its own."""
+        d = self._direct
+        if d is not None and d[0] is target:
+            return d[1]
+        if d is not None:
+            d[1].release()
+            d[2].release()
+        depth = self.ctx.depth_renderbuffer(target.size)
+        fbo = self.ctx.framebuffer(target.color_attachments, depth)
+        self._direct = (target, fbo, depth)  # holds the target, so its id and texture stay ours
+        return fbo
 
     # -- real input -----------------------------------------------------------------------------
     def _on_key(self, key: int, scancode: int, action: int, mods: int) -> None:
