@@ -4,10 +4,16 @@ Used by ``make demo`` (GIF + contact sheet), ``madview snapshot`` and the
 pytest plugin. ``madview render`` writes files through
 :func:`madview.render.capture.render_frames`; both draw with the same
 :class:`~madview.render.renderer.Renderer`.
+
+:meth:`Headless.images` frames the ship itself (the default) or renders with a given camera:
+a :class:`Framing` (camera and ground-grid box, e.g. one :meth:`Headless.framing` made
+earlier and ``madview snapshot`` stored in its manifest) reproduces a picture exactly,
+whatever the ship reaches now.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +32,69 @@ class View:
     camera: tuple[float, float, float | None] | None = None  # azimuth, elevation, distance
     base: tuple[int, int, int] = DEFAULT_BASE_COLOR
     stripe: tuple[int, int, int] = DEFAULT_STRIPE_COLOR
+
+
+def _vec3(v, what: str) -> np.ndarray:
+    a = np.asarray(v, np.float64)
+    if a.shape != (3,) or not np.isfinite(a).all():
+        raise ValueError(f"{what}: expected 3 finite numbers, not {v!r}")
+    return a
+
+
+def _num(d: dict, key: str) -> float:
+    v = d.get(key)
+    if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(float(v)):
+        raise ValueError(f"{key}: expected a finite number, not {v!r}")
+    return float(v)
+
+
+@dataclass(frozen=True)
+class Framing:
+    """Everything about a picture that depends on what the ship reaches: the camera
+    (:class:`~madview.render.camera.OrbitCamera`: angles, distance, target, field of view,
+    clip radius) and the box the ground grid is laid out for.
+
+    :meth:`Headless.framing` fits one to a ship over some times; passing it back to
+    :meth:`Headless.images` renders exactly that view again, whatever the ship now reaches.
+    :meth:`json` / :meth:`from_json` round-trip it exactly (floats as JSON's shortest repr).
+    """
+
+    camera: object  # OrbitCamera (imported lazily: no GL, no renderer at import)
+    bounds: tuple[np.ndarray, np.ndarray]
+
+    def json(self) -> dict:
+        c = self.camera
+        return {
+            "azimuth": float(c.azimuth),
+            "elevation": float(c.elevation),
+            "distance": float(c.distance),
+            "target": [float(x) for x in np.asarray(c.target, np.float64)],
+            "fov_y": float(c.fov_y),
+            "radius": float(c.radius),
+            "bounds": [[float(x) for x in np.asarray(b, np.float64)] for b in self.bounds],
+        }
+
+    @classmethod
+    def from_json(cls, d) -> Framing:
+        """A framing from :meth:`json`'s dict; ValueError naming the bad field."""
+        from madview.render.camera import OrbitCamera
+
+        if not isinstance(d, dict):
+            raise ValueError(f"expected an object, not {d!r}")
+        b = d.get("bounds")
+        if not isinstance(b, list) or len(b) != 2:
+            raise ValueError(f"bounds: expected [[min x, y, z], [max x, y, z]], not {b!r}")
+        lo, hi = _vec3(b[0], "bounds"), _vec3(b[1], "bounds")
+        dist, fov, radius = _num(d, "distance"), _num(d, "fov_y"), _num(d, "radius")
+        if dist <= 0 or radius <= 0 or not 0 < fov < 180:
+            raise ValueError("distance and radius must be positive and fov_y within 0..180")
+        cam = OrbitCamera(azimuth=_num(d, "azimuth"), elevation=_num(d, "elevation"), distance=dist,
+                          target=_vec3(d.get("target"), "target"), fov_y=fov, radius=radius)
+        return cls(cam, (lo, hi))
+
+    def same_as(self, other: Framing | None) -> bool:
+        """Exactly the same camera and grid box (what renders the same pixels)."""
+        return other is not None and self.json() == other.json()
 
 
 class Headless:
@@ -48,6 +117,28 @@ class Headless:
             self._renderer.resize(size)
         return self._renderer
 
+    @staticmethod
+    def framing(ship, scenario: Scenario, times, size=(640, 360), camera=None, frame_over_times=None,
+                scene: SceneData | None = None) -> Framing:
+        """The camera :meth:`images` frames ``ship`` with over ``frame_over_times`` (default:
+        ``times``) at ``size``, and the grid box: the union of the ship's bounds over those
+        times. ``camera``: None or (azimuth, elevation[, distance]); a given distance replaces
+        the fitted one. Needs no GL context."""
+        from madview.render.camera import OrbitCamera
+
+        scene = scene or SceneData.from_ship(ship)
+        over = times if frame_over_times is None else frame_over_times
+        span = np.stack([f.pose.world for f in frames(ship, scenario, over)])
+        bounds = scene.bounds(span)
+        aspect = int(size[0]) / int(size[1])
+        cam = OrbitCamera()
+        if camera is not None:
+            cam = cam.with_angles(camera[0], camera[1])
+        cam = cam.frame_bounds(*bounds, aspect=aspect)
+        if camera is not None and len(camera) > 2 and camera[2] is not None:
+            cam = cam.with_angles(cam.azimuth, cam.elevation, camera[2])
+        return Framing(cam, bounds)
+
     def images(
         self,
         ship,
@@ -60,29 +151,35 @@ class Headless:
         stripe=DEFAULT_STRIPE_COLOR,
         frame_over_times=None,
     ) -> list[np.ndarray]:
-        """RGBA images of ``ship`` at each time. The camera frames the ship over
-        ``frame_over_times`` (default: the same times), so it holds still across them."""
+        """RGBA images of ``ship`` at each time.
+
+        ``camera``:
+
+        - None or (azimuth, elevation[, distance]): the camera frames the ship over
+          ``frame_over_times`` (default: the same times), so it holds still across them
+          (see :meth:`framing`);
+        - a :class:`Framing`: exactly that camera and grid box, whatever the ship reaches now
+          (``frame_over_times`` is ignored);
+        - an :class:`~madview.render.camera.OrbitCamera`: exactly that camera; the grid is
+          laid out for the ship's bounds over ``frame_over_times`` (default: ``times``).
+        """
         from madview.render.camera import OrbitCamera
         from madview.render.renderer import RenderOptions
         from madview.render.scene import GpuScene
 
         scene = SceneData.from_ship(ship, base=base, stripe=stripe)
         poses = np.stack([f.pose.world for f in frames(ship, scenario, times)])
-        span = poses
-        if frame_over_times is not None:
-            span = np.stack([f.pose.world for f in frames(ship, scenario, frame_over_times)])
-        bounds = scene.bounds(span)
+        if isinstance(camera, Framing):
+            fr = camera
+        elif isinstance(camera, OrbitCamera):
+            fr = Framing(camera, self.framing(ship, scenario, times, size, None, frame_over_times, scene).bounds)
+        else:
+            fr = self.framing(ship, scenario, times, size, camera, frame_over_times, scene)
         r = self._renderer_for(size)
-        cam = OrbitCamera()
-        if camera is not None:
-            cam = cam.with_angles(camera[0], camera[1])
-        cam = cam.frame_bounds(*bounds, aspect=r.aspect)
-        if camera is not None and len(camera) > 2 and camera[2] is not None:
-            cam = cam.with_angles(cam.azimuth, cam.elevation, camera[2])
         gpu = GpuScene(self.ctx, scene)
         try:
             opts = options or RenderOptions()
-            return [r.render(gpu, p, cam, opts, bounds=bounds) for p in poses]
+            return [r.render(gpu, p, fr.camera, opts, bounds=fr.bounds) for p in poses]
         finally:
             gpu.release()
 

@@ -23,6 +23,16 @@ to the test file's folder). Images are compared with madview's one metric
 - A mismatch writes ``NAME.actual.png``, ``NAME.expected.png`` and ``NAME.diff.png`` into
   the failure folder (``MADVIEW_FAILURE_DIR``, else ini ``madview_failures`` relative to the
   rootdir, else ``_failures`` beside the baselines folder) and fails with the summary.
+- The camera is stored beside the baselines as ``NAME.camera.json`` (the
+  :class:`madview.headless.Framing` the baselines were rendered with, and the call's ship,
+  scenario, size, camera, frame and lod) and the comparison renders with exactly that
+  camera, so an edit that makes a clip reach further (a wing that swings wider) fails only
+  where the ship changed, with a diff around the moved part. Commit it with the PNGs. Without
+  the file (baselines from an older madview), or once the call's ship, scenario, size,
+  camera, frame or lod changed, the view is framed anew as ``madview snapshot record`` does.
+  Updating keeps everything while the stored camera still reproduces every baseline of the
+  call; otherwise it frames anew, writes the baselines that no longer match and the new
+  camera file.
 
 One headless GL context serves the whole session; it is made by the first test that renders.
 Importing this module loads no GL (pytest loads it in every run of a project with madview).
@@ -39,6 +49,7 @@ from pathlib import Path
 import pytest
 
 UPDATE_FLAG = "--madview-update-baselines"
+CAMERA_SUFFIX = ".camera.json"
 _written_key = pytest.StashKey[list]()
 
 
@@ -125,6 +136,27 @@ def _plain(v):
     return v
 
 
+def _read_json(path: Path):
+    import json
+
+    try:
+        return json.loads(path.read_text("utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def _write_camera(path: Path, view, framing) -> None:
+    import json
+
+    from madview import __version__
+
+    doc = {"madview": __version__, "view": view.name, **view.framing_key(), "framing": framing.json()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n", "utf-8")
+    os.replace(tmp, path)
+
+
 class SnapshotFixture:
     """``madview_snapshot(ship, anim=..., time=..., name=...)``: render and compare with the baselines.
 
@@ -163,6 +195,7 @@ class SnapshotFixture:
             compare_image,
             make_view,
             parse_size,
+            stored_framing,
         )
 
         node = self._request.node.nodeid
@@ -190,20 +223,22 @@ class SnapshotFixture:
         if problem is not None:
             pytest.fail(problem, pytrace=False)
         self._used.add(view.name.lower())
+        camera_file = self.baseline_dir / f"{view.name}{CAMERA_SUFFIX}"
+        stored, _why = stored_framing(_read_json(camera_file), view)
+        how = f"pytest {UPDATE_FLAG} (or MADVIEW_UPDATE_BASELINES=1)"
         try:
-            shots = self._session.renderer.render(view)
+            renderer = self._session.renderer
+            if self.update:
+                return self._update_view(renderer, view, stored, camera_file)
+            shots = renderer.render(view, stored)  # None: framed anew
         except MadviewError as e:
             problem = f"{node}: madview_snapshot({view.name!r}): {e}"
         if problem is not None:
             pytest.fail(problem, pytrace=False)
         rows: list[Row] = []
         problems: list[str] = []
-        how = f"pytest {UPDATE_FLAG} (or MADVIEW_UPDATE_BASELINES=1)"
         for shot, _secs, img in shots:
             base = self.baseline_dir / f"{shot.stem}.png"
-            if self.update:
-                rows.append(self._update(base, img, view.name, shot.label))
-                continue
             row, _ = compare_image(img, base, self.failure_dir, view=view.name, time=shot.label)
             rows.append(row)
             if row.status == MISSING:
@@ -215,6 +250,34 @@ class SnapshotFixture:
                                 f"  to accept the new render: {how}")
         if problems:
             pytest.fail("\n".join(problems), pytrace=False)
+        return rows
+
+    def _update_view(self, renderer, view, stored, camera_file: Path):
+        """Update mode. Nothing is written while the recorded camera still reproduces every
+        baseline; otherwise the view is framed anew, the baselines that no longer match are
+        written and the camera file is (re)written."""
+        from madview.render.imagecompare import DEFAULT_TOLERANCE, compare_images, load_image
+        from madview.snapshot import PASS, Row
+
+        if stored is not None:
+            kept = []
+            for shot, _secs, img in renderer.render(view, stored):
+                base = self.baseline_dir / f"{shot.stem}.png"
+                if not base.is_file():
+                    break
+                c = compare_images(img, load_image(base), DEFAULT_TOLERANCE)
+                if not c.ok:
+                    break
+                kept.append(Row(view.name, shot.label, base.name, PASS, c.fraction, c.max_diff, c.differing,
+                                c.total, "baseline still matches: kept", baseline=base))
+            else:
+                return kept
+        framing = renderer.frame(view)
+        rows = [self._update(self.baseline_dir / f"{shot.stem}.png", img, view.name, shot.label)
+                for shot, _secs, img in renderer.render(view, framing)]
+        if not framing.same_as(stored):
+            _write_camera(camera_file, view, framing)
+            self._request.config.stash[_written_key].append(camera_file)
         return rows
 
     def _update(self, base: Path, img, view: str, label: str):

@@ -39,13 +39,37 @@ The SPEC (TOML)
     time = "end"
 
 A view with one time is stored as ``NAME.png``; with several, ``NAME-0.750s.png`` /
-``NAME-end.png`` per time. The camera of a view frames the whole clip (``frame = "clip"``,
-as ``madview render`` does for a GIF), so adding a time does not move it and a part that
-moves within the clip shows as a local change in the diff.
+``NAME-end.png`` per time.
+
+The camera
+----------
+``record`` frames each view on the whole clip (``frame = "clip"``, as ``madview render``
+does for a GIF; ``"times"``: on the times shown), so adding a time does not move it, and
+stores that framing in ``manifest.json`` under ``views.NAME.framing``: azimuth, elevation,
+distance, target, field of view, clip radius, and the box the ground grid is laid out for
+(:class:`madview.headless.Framing`). ``compare`` renders each view with exactly that
+framing, so an edit that changes how far a clip reaches (a wing that swings wider) does not
+re-frame the picture: only the moved part differs, and the diff points at it. A view is
+framed anew, with a note, when ``--reframe`` is given, when the manifest has no framing for
+it (an older record), or when what the camera depends on in the SPEC changed since the
+record (its ``ship``, scenario, ``size``, ``camera``, ``frame`` or ``lod``). Re-record on
+purpose to accept a new framing. The pytest fixture stores the same framing beside its
+baselines as ``NAME.camera.json`` (:mod:`madview.pytest_plugin`).
+
+Failures and filters
+--------------------
+``compare`` marks each image PASS, FAIL (over the threshold, or another size), MISSING (no
+baseline) or ERROR (the view's ship could not be loaded or rendered: the row carries the
+one-line error and the other views are still compared); any but PASS exits 1. ``--view
+NAME`` (repeatable; a glob such as ``'kestrel-*'``, any case) limits ``record`` or
+``compare`` to the matching views; a pattern that matches no view is an error (exit 2).
+``record --view`` leaves the other views' images and manifest entries alone and needs
+``--force`` only when the chosen views' own images exist.
 """
 
 from __future__ import annotations
 
+import fnmatch
 import hashlib
 import json
 import math
@@ -77,6 +101,7 @@ __all__ = [
     "make_view",
     "parse_spec",
     "record",
+    "stored_framing",
 ]
 
 MANIFEST = "manifest.json"
@@ -148,6 +173,18 @@ class ViewSpec:
             d["health"] = sc.health
         return d
 
+    def framing_key(self) -> dict:
+        """What the camera a view is framed with depends on in the SPEC (besides the ship's
+        animation): a recorded camera is reused only while these are unchanged. JSON-plain."""
+        return {
+            "ship": self.ship_text,
+            "scenario": self.scenario_json(),
+            "size": list(self.size),
+            "camera": list(self.camera) if self.camera is not None else None,
+            "frame": self.frame,
+            "lod": self.lod,
+        }
+
 
 @dataclass
 class Spec:
@@ -155,11 +192,30 @@ class Spec:
     views: list[ViewSpec]
     backend: str = "auto"
     samples: int = 4
+    selected: list[str] | None = None  # the --view patterns this Spec was cut down with
 
     def shots(self):
         for v in self.views:
             for s in v.shots:
                 yield v, s
+
+    def select(self, patterns) -> Spec:
+        """The views whose names match any of ``patterns`` (globs: ``*``, ``?``, ``[...]``;
+        case-insensitive, like the names' uniqueness), in the SPEC's order. None or empty: all.
+        A pattern that matches no view is a :class:`~madview.errors.UsageError` listing the views."""
+        if not patterns:
+            return self
+        pats = [str(p) for p in patterns]
+        keep = []
+        for p in pats:
+            if not any(fnmatch.fnmatchcase(v.name.lower(), p.lower()) for v in self.views):
+                names = ", ".join(v.name for v in self.views[:12]) + (" ..." if len(self.views) > 12 else "")
+                raise UsageError(f"--view {p!r} matches no view of {self.path} (its views: {names})")
+        for v in self.views:
+            if any(fnmatch.fnmatchcase(v.name.lower(), p.lower()) for p in pats):
+                keep.append(v)
+        return Spec(path=self.path, views=keep, backend=self.backend, samples=self.samples,
+                    selected=pats)
 
 
 class Where:
@@ -582,11 +638,8 @@ class Renderer:
         at = {"start": 0.0, "middle": dur / 2.0, "end": dur}
         return [at[s.time] if isinstance(s.time, str) else float(s.time) for s in view.shots]
 
-    def render(self, view: ViewSpec) -> list[tuple[Shot, float, np.ndarray]]:
-        """(shot, seconds, RGBA image) for each time of ``view``."""
-        from madview.render.renderer import RenderOptions
-        from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR
-
+    def _plan(self, view: ViewSpec):
+        """(ship, scenario shown, times shown, times framed over or None, the view's seconds)."""
         ship = self.ship(view)
         times = self.times(ship, view)
         sc, shown = view.scenario, times
@@ -594,10 +647,27 @@ class Renderer:
         if view.frame == "clip":
             sc, shown = self._as_clip(ship, sc, times)
             over = sorted(set(_clip_samples(ship, sc)) | set(shown))
+        return ship, sc, shown, over, times
+
+    def frame(self, view: ViewSpec):
+        """The :class:`~madview.headless.Framing` (camera and grid box) a fresh render of ``view``
+        uses: fitted to the whole clip (``frame = "clip"``) or to the times shown."""
+        from madview.headless import Headless
+
+        ship, sc, shown, over, _ = self._plan(view)
+        return Headless.framing(ship, sc, shown, size=view.size, camera=view.camera, frame_over_times=over)
+
+    def render(self, view: ViewSpec, framing=None) -> list[tuple[Shot, float, np.ndarray]]:
+        """(shot, seconds, RGBA image) for each time of ``view``; with ``framing`` (a
+        :class:`~madview.headless.Framing`, e.g. the one recorded) exactly that camera."""
+        from madview.render.renderer import RenderOptions
+        from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR
+
+        ship, sc, shown, over, times = self._plan(view)
         opts = RenderOptions(grid=view.grid, axes=view.axes, wireframe=view.wireframe)
         imgs = self.headless.images(
-            ship, sc, shown, size=view.size, camera=view.camera, options=opts,
-            base=view.base or DEFAULT_BASE_COLOR, stripe=view.stripe or DEFAULT_STRIPE_COLOR,
+            ship, sc, shown, size=view.size, camera=framing if framing is not None else view.camera,
+            options=opts, base=view.base or DEFAULT_BASE_COLOR, stripe=view.stripe or DEFAULT_STRIPE_COLOR,
             frame_over_times=over,
         )
         return list(zip(view.shots, times, imgs))
@@ -753,58 +823,129 @@ def _old_manifest(out_dir: Path) -> dict | None:
         return None
 
 
+def _view_record(view: ViewSpec, framing) -> dict:
+    return {**view.framing_key(), "framing": framing.json()}
+
+
+def _entry_tile(out: Path, e: dict):
+    """A contact-sheet tile for a manifest entry kept from an earlier record (``--view``)."""
+    from madview.render.imagecompare import load_image
+
+    name = e.get("file")
+    if not isinstance(name, str) or "/" in name or "\\" in name or not (out / name).is_file():
+        return None
+    try:
+        img = load_image(out / name)
+    except Exception:  # an unreadable PNG: leave it off the sheet, compare will say so
+        return None
+    sc = e.get("scenario") if isinstance(e.get("scenario"), dict) else {}
+    t, secs = e.get("time"), e.get("seconds")
+    label = t if isinstance(t, str) else time_label(t) if _is_number(t) else "?"
+    if isinstance(t, str) and _is_number(secs):
+        label += f" ({secs:.2f}s)"  # as _tile_label writes it
+    return f"{e.get('view', '?')}  {sc.get('label', '')}  {label}", img
+
+
 def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False, renderer: Renderer | None = None,
-           backend: str | None = None, progress: bool | None = None) -> RecordResult:
+           backend: str | None = None, progress: bool | None = None, views=None) -> RecordResult:
     """Render every view of ``spec`` into ``out_dir``: PNGs, ``manifest.json``, ``contact.png``.
+
+    The manifest keeps, for each view, the camera and grid box it was framed with
+    (``views.NAME.framing``), which :func:`compare` renders with again.
 
     Existing files are refused before anything is rendered unless ``force``; with ``force``,
     images the previous manifest listed that the SPEC no longer makes are removed.
+
+    ``views``: name patterns (see :meth:`Spec.select`): only those views are rendered; the
+    other views' images and manifest entries are kept, the manifest and contact sheet are
+    updated in place, and only the chosen views' images count as existing files.
     """
     from madview import __version__
     from madview.render.capture import OutputExistsError, progress_bar, write_png
     from madview.render.imagecompare import DEFAULT_TOLERANCE
 
+    full = spec
+    spec = spec.select(views)
+    partial = bool(spec.selected)
+    chosen = {v.name.lower() for v in spec.views}
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise UsageError(f"{out}: exists and is not a folder")
-    targets = [out / f"{s.stem}.png" for _, s in spec.shots()] + [out / MANIFEST, out / CONTACT]
+    targets = [out / f"{s.stem}.png" for _, s in spec.shots()]
+    if not partial:
+        targets += [out / MANIFEST, out / CONTACT]
     if not force:
         existing = [p for p in targets if p.exists()]
         if existing:
             more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
             raise OutputExistsError(f"{existing[0]} already exists{more}; use --force to overwrite")
-    old = _old_manifest(out) if force else None
+    old = _old_manifest(out) if (force or partial) else None
+    old_entries = [e for e in (old or {}).get("images", []) if isinstance(e, dict)] if old else []
+    old_views = (old or {}).get("views") if isinstance((old or {}).get("views"), dict) else {}
+
+    def is_chosen(e: dict) -> bool:
+        return not partial or str(e.get("view", "")).lower() in chosen
+
     out.mkdir(parents=True, exist_ok=True)
     own = renderer is None
     r = renderer or Renderer(backend or spec.backend, spec.samples)
-    entries, images, tiles = [], [], []
+    new_entries: dict[str, list[dict]] = {}
+    new_views: dict[str, dict] = {}
+    new_tiles: dict[str, list] = {}
+    images = []
     try:
         bname = r.backend_name()
         gl = r.gl_renderer()
         with progress_bar(sum(len(v.shots) for v in spec.views), desc="record", enabled=progress) as bar:
             for view in spec.views:
                 try:
-                    shots = r.render(view)
+                    framing = r.frame(view)
+                    shots = r.render(view, framing)
                 except MadviewError as e:
                     raise _in_view(spec, view, e) from None
+                new_views[view.name] = _view_record(view, framing)
                 for shot, seconds, img in shots:
                     p = write_png(out / f"{shot.stem}.png", img, force=force)
                     images.append(p)
-                    entries.append(_entry(spec, view, shot, seconds, p, bname))
-                    tiles.append((_tile_label(view, shot, seconds), img))
+                    new_entries.setdefault(view.name, []).append(_entry(spec, view, shot, seconds, p, bname))
+                    new_tiles.setdefault(view.name, []).append((_tile_label(view, shot, seconds), img))
                     bar.update(1)
     finally:
         if own:
             r.close()
     removed = []
-    if old is not None:
+    if old is not None and force:
         keep = {p.name for p in images}
-        for e in old.get("images", []):
-            name = e.get("file") if isinstance(e, dict) else None
-            if isinstance(name, str) and name not in keep and "/" not in name and "\\" not in name \
-                    and name.endswith(".png") and (out / name).is_file():
+        for e in old_entries:
+            name = e.get("file")
+            if is_chosen(e) and isinstance(name, str) and name not in keep and "/" not in name \
+                    and "\\" not in name and name.endswith(".png") and (out / name).is_file():
                 (out / name).unlink()
                 removed.append(out / name)
+    # the manifest: with --view, the other views' entries stay, in the SPEC's order where it has them
+    entries, tiles, views_out = [], [], {}
+    if partial:
+        order = [v.name for v in full.views]
+        kept: dict[str, list[dict]] = {}
+        for e in old_entries:
+            if not is_chosen(e):
+                kept.setdefault(str(e.get("view", "")), []).append(e)
+        names = order + [n for n in kept if n not in order]
+        for n in names:
+            if n in new_entries:
+                entries += new_entries[n]
+                tiles += new_tiles[n]
+                views_out[n] = new_views[n]
+            elif n in kept:
+                entries += kept[n]
+                tiles += [t for t in (_entry_tile(out, e) for e in kept[n]) if t is not None]
+                if isinstance(old_views.get(n), dict):
+                    views_out[n] = old_views[n]
+    else:
+        for v in spec.views:
+            entries += new_entries.get(v.name, [])
+            tiles += new_tiles.get(v.name, [])
+            views_out[v.name] = new_views[v.name]
     manifest = {
         "madview": __version__,
         "backend": bname,
@@ -813,6 +954,7 @@ def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False, rende
         "spec": spec.path.name,
         "tolerance": {"threshold": DEFAULT_TOLERANCE.threshold, "max_fraction": DEFAULT_TOLERANCE.max_fraction},
         "images": entries,
+        "views": views_out,
     }
     mpath = out / MANIFEST
     tmp = out / f".{MANIFEST}.tmp"
@@ -826,7 +968,7 @@ def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False, rende
 # ----------------------------------------------------------------------------- compare
 
 
-PASS, FAIL, MISSING = "PASS", "FAIL", "MISSING"
+PASS, FAIL, MISSING, ERROR = "PASS", "FAIL", "MISSING", "ERROR"
 
 
 @dataclass
@@ -834,7 +976,7 @@ class Row:
     view: str
     time: str  # label
     file: str
-    status: str  # PASS / FAIL / MISSING
+    status: str  # PASS / FAIL / MISSING / ERROR (the view could not be loaded or rendered)
     fraction: float | None = None  # share of pixels over the threshold
     max_diff: int | None = None
     differing: int | None = None
@@ -951,13 +1093,40 @@ def _clear_old_failures(fail_dir: Path) -> None:
     idx.unlink(missing_ok=True)
 
 
+def stored_framing(record: dict | None, view: ViewSpec):
+    """The recorded :class:`~madview.headless.Framing` of ``view`` (from the manifest's
+    ``views`` or a fixture's ``NAME.camera.json``), or (None, why not) when there is none
+    or the SPEC changed what the camera depends on since."""
+    from madview.headless import Framing
+
+    if not isinstance(record, dict) or "framing" not in record:
+        return None, "no camera was recorded for it"
+    key = view.framing_key()
+    changed = [k for k in key if record.get(k) != key[k]]
+    if changed:
+        return None, f"its {', '.join(changed)} changed since it was recorded"
+    try:
+        return Framing.from_json(record["framing"]), None
+    except ValueError as e:
+        return None, f"its recorded camera is unusable ({e})"
+
+
 def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.PathLike | None = None, *,
             renderer: Renderer | None = None, backend: str | None = None,
-            progress: bool | None = None) -> CompareResult:
+            progress: bool | None = None, views=None, reframe: bool = False) -> CompareResult:
     """Render ``spec`` again and compare each image with ``stored_dir``'s; failures (new image,
-    stored image, diff; a contact sheet) go to ``failure_dir`` (default ``stored_dir/_failures``)."""
-    from madview.render.capture import progress_bar
+    stored image, diff; a contact sheet) go to ``failure_dir`` (default ``stored_dir/_failures``).
 
+    Each view is rendered with the camera recorded in the manifest (so an edit that changes
+    how far a clip reaches shows only where the ship changed), unless ``reframe``, or the
+    view's ship, scenario, size, camera, frame or lod changed in the SPEC since, or the
+    manifest has none: then it is framed anew (and a note says so). A view whose ship cannot
+    be loaded or rendered gives ERROR rows (the one-line error) and the others are still
+    compared. ``views``: name patterns (see :meth:`Spec.select`)."""
+    from madview.render.capture import progress_bar
+    from madview.render.imagecompare import load_image
+
+    spec = spec.select(views)
     stored = Path(stored_dir)
     if not stored.is_dir():
         raise UsageError(f"{stored}: no such folder of recorded images "
@@ -971,24 +1140,45 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
     notes: list[str] = []
     man = _old_manifest(stored)
     hashes: dict[str, str] = {}
+    recorded_views: dict = {}
+    entry_view: dict[str, str] = {}
     if man is None:
         notes.append(f"{stored / MANIFEST} is missing or unreadable: comparing the PNGs alone")
     else:
-        hashes = {e["file"]: e.get("sha256") for e in man.get("images", []) if isinstance(e, dict) and "file" in e}
+        for e in man.get("images", []):
+            if isinstance(e, dict) and isinstance(e.get("file"), str):
+                hashes[e["file"]] = e.get("sha256")
+                entry_view[e["file"]] = str(e.get("view", ""))
+        if isinstance(man.get("views"), dict):
+            recorded_views = {str(k).lower(): v for k, v in man["views"].items()}
     own = renderer is None
     r = renderer or Renderer(backend or spec.backend, spec.samples)
     rows: list[Row] = []
     tiles: list[tuple[str, np.ndarray | None]] = []
+    reframed: list[str] = []
     try:
         bname = r.backend_name()
         if man is not None and man.get("backend") not in (None, bname):
             notes.append(f"recorded with the {man.get('backend')} backend, comparing on {bname}")
         with progress_bar(sum(len(v.shots) for v in spec.views), desc="compare", enabled=progress) as bar:
             for view in spec.views:
+                framing, why = (None, None) if reframe or man is None else \
+                    stored_framing(recorded_views.get(view.name.lower()), view)
+                if why:
+                    reframed.append(f"{view.name} ({why})")
                 try:
-                    shots = r.render(view)
-                except MadviewError as e:
-                    raise _in_view(spec, view, e) from None
+                    shots = r.render(view, framing)
+                except (MadviewError, OSError) as e:
+                    msg = " ".join(str(e).split()) or type(e).__name__
+                    for shot in view.shots:
+                        base = stored / f"{shot.stem}.png"
+                        rows.append(Row(view=view.name, time=shot.label, file=base.name, status=ERROR,
+                                        message=msg, baseline=base))
+                        expected = load_image(base) if base.is_file() else None
+                        tiles += [(f"{shot.stem}: stored", expected), (f"{shot.stem}: ERROR", None),
+                                  (msg[:60], None)]
+                        bar.update(1)
+                    continue
                 for shot, _secs, img in shots:
                     base = stored / f"{shot.stem}.png"
                     if base.is_file() and hashes.get(base.name) and _sha256(base) != hashes[base.name]:
@@ -1000,8 +1190,6 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
                         tiles.append((f"{shot.stem}: stored", expected))
                         tiles.append((f"{shot.stem}: new", img))
                         if row.diff is not None:
-                            from madview.render.imagecompare import load_image
-
                             tiles.append((f"diff: {row.fraction:.2%} over, worst {row.max_diff}",
                                           load_image(row.diff)))
                         else:
@@ -1010,14 +1198,20 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
     finally:
         if own:
             r.close()
+    if reframed:
+        notes.append(f"framed anew, not with the recorded camera: {'; '.join(reframed[:5])}"
+                     + (f" (and {len(reframed) - 5} more)" if len(reframed) > 5 else ""))
     if man is not None:
         made = {row.file for row in rows}
-        extra = sorted(f for f in hashes if f not in made)
+        chosen = {v.name.lower() for v in spec.views}
+        extra = sorted(f for f in hashes if f not in made
+                       and (not spec.selected or entry_view.get(f, "").lower() in chosen))
         if extra:
             notes.append(f"{len(extra)} recorded image(s) no view of the SPEC makes: {', '.join(extra[:5])}"
                          + (" ..." if len(extra) > 5 else ""))
     res = CompareResult(rows, fail_dir, notes=notes)
     if tiles:
+        _failure_folder(fail_dir)
         res.contact = fail_dir / CONTACT
         _write_sheet(res.contact, sheet(tiles, columns=3))
         written = [CONTACT] + [p.name for row in res.failed for p in (row.actual, row.expected, row.diff) if p]
@@ -1037,7 +1231,7 @@ def format_table(res: CompareResult) -> str:
         status = r.status
         if r.status == FAIL and r.diff is not None:
             status += f"  diff {r.diff}"
-        elif r.status == FAIL:
+        elif r.status in (FAIL, ERROR):
             status += f"  {r.message}"
         elif r.status == MISSING:
             status += f"  no baseline {r.file} (render saved as {r.actual})"
@@ -1049,6 +1243,7 @@ def format_table(res: CompareResult) -> str:
                                 row[3].rjust(widths[3]), row[4]]).rstrip())
     n_fail = sum(r.status == FAIL for r in res.rows)
     n_miss = sum(r.status == MISSING for r in res.rows)
+    n_err = sum(r.status == ERROR for r in res.rows)
     tol = DEFAULT_TOLERANCE
     crit = (f"a pixel differs when a channel moved by more than {tol.threshold}/255; "
             f"an image fails when more than {tol.max_fraction:.3%} of its pixels differ")
@@ -1060,6 +1255,8 @@ def format_table(res: CompareResult) -> str:
             what.append(f"{n_fail} differ")
         if n_miss:
             what.append(f"{n_miss} have no baseline")
+        if n_err:
+            what.append(f"{n_err} could not be rendered")
         lines.append(f"FAILED: {' and '.join(what)} of {len(res.rows)} image(s) ({crit})")
         if res.contact:
             lines.append(f"new images and diffs in {res.failure_dir}; side by side: {res.contact}")

@@ -166,3 +166,51 @@ def test_twice_unnamed(madview_snapshot):
     assert "called more than once in this test: give each call its own name=" in out
     assert "During handling" not in out and "Traceback" not in out
     r.assert_outcomes(failed=4)
+
+
+def test_camera_is_stored_beside_the_baselines(modproject):
+    import json
+
+    r = modproject.runpytest("--madview-update-baselines")
+    r.assert_outcomes(passed=2)
+    base = modproject.path / "baselines"
+    cams = sorted(p.name for p in base.glob("*.camera.json"))
+    assert cams == ["halberd-damaged.camera.json", "test_kestrel.camera.json"]
+    doc = json.loads((base / "test_kestrel.camera.json").read_text())
+    assert doc["view"] == "test_kestrel" and doc["size"] == [160, 90] and doc["frame"] == "clip"
+    assert set(doc["framing"]) >= {"azimuth", "elevation", "distance", "target", "bounds"}
+    assert "test_kestrel.camera.json" in r.stdout.str()
+    stamp = {p.name: p.stat().st_mtime_ns for p in base.iterdir()}
+    modproject.runpytest("--madview-update-baselines").assert_outcomes(passed=2)
+    assert {p.name: p.stat().st_mtime_ns for p in base.iterdir()} == stamp  # nothing rewritten
+
+
+def test_wider_swing_fails_only_around_the_wing(modproject):
+    """The edit makes Wings_Open reach wider: the stored camera keeps the frame, so t=0 still
+    matches and the end's diff covers only the wing."""
+    modproject.runpytest("--madview-update-baselines").assert_outcomes(passed=2)
+    mad_path = modproject.path / "ships" / "R1" / "Kestrel.mad"
+    mad = mad_fmt.read(mad_path.read_bytes())
+    t = next(t for t in mad.tracks if t.name == "Wing(1)")
+    v = np.array(t.values, np.float32)
+    v[2, 4] = 0.6  # the key at the end of Wings_Open: the wing opens further
+    t.values = v
+    mad_path.write_bytes(mad_fmt.write(mad))
+    r = modproject.runpytest()
+    r.assert_outcomes(passed=1, failed=1)
+    out = r.stdout.str()
+    assert "madview_snapshot 'test_kestrel' t=end:" in out and "t=0.000s" not in out
+    fail = modproject.path / "_failures"
+    assert not (fail / "test_kestrel-0.000s.diff.png").exists()
+    diff = load_image(fail / "test_kestrel-end.diff.png")
+    magenta = (diff[..., 0] == 255) & (diff[..., 1] == 0) & (diff[..., 2] == 255)
+    assert 0.0005 < magenta.mean() < 0.05
+    ys, xs = np.nonzero(magenta)
+    assert (xs.max() - xs.min()) * (ys.max() - ys.min()) < 0.25 * 160 * 90
+    # accepting the edit frames the clip anew (the camera file changes) and then passes
+    cam = modproject.path / "baselines" / "test_kestrel.camera.json"
+    before = cam.read_text()
+    r = modproject.runpytest("--madview-update-baselines")
+    r.assert_outcomes(passed=2)
+    assert cam.read_text() != before
+    modproject.runpytest().assert_outcomes(passed=2)

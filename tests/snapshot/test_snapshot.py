@@ -459,3 +459,267 @@ def test_time_words_follow_the_clip(fleet, renderer):
     # past the end a non-looping animation holds its last frame: same picture as "end"
     assert compare_images(imgs[2][2], imgs[3][2]).max_diff == 0
 
+
+
+# ----------------------------------------------------------------------------- the recorded camera
+
+
+def swing_wider(mad_path: Path, track: str = "Wing(1)", pitch: float = 0.6) -> None:
+    """Open one wing further at the end of Wings_Open (its key at 1.5 s): the clip reaches wider."""
+    mad = mad_fmt.read(mad_path.read_bytes())
+    t = next(t for t in mad.tracks if t.name == track)
+    values = np.array(t.values, np.float32)
+    assert list(t.times[:3]) == [-1.0, 0.0, 1.5] and values[2, 4] != np.float32(pitch)
+    values[2, 4] = pitch
+    t.values = values
+    mad_path.write_bytes(mad_fmt.write(mad))
+
+
+@pytest.fixture(scope="module")
+def wider(tmp_path_factory):
+    """A Kestrel whose Wing(1) swings wider than the original's, with the same SPEC."""
+    top = tmp_path_factory.mktemp("wider")
+    shp = copy_ship(top)
+    swing_wider(shp.with_suffix(".mad"))
+    (top / "spec.toml").write_text(SPEC)
+    return top
+
+
+def _box_of(ship_dirs, obj: str, time: float, cam, size=(160, 90)) -> tuple[int, int, int, int]:
+    """Pixel box (x0, y0, x1, y1) of one object of the Kestrel at ``time`` of Wings_Open in every
+    ship of ``ship_dirs``, projected with ``cam``."""
+    from madview.render.scene import SceneData
+    from madview.scenario import Scenario, frames
+    from madview.ship import load_ship
+
+    boxes = []
+    for d in ship_dirs:
+        ship = load_ship(d / "R1" / "Kestrel.shp")
+        scene = SceneData.from_ship(ship)
+        world = frames(ship, Scenario(anim="Wings_Open"), [time])[0].pose.world
+        i = ship.objects.index(obj)
+        lo, hi = scene.local_bounds[i]
+        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        clip = (cam.view_projection(size[0] / size[1]) @ (world[i].astype(np.float64) @ corners.T)).T
+        ndc = clip[:, :3] / clip[:, 3:4]
+        px = (ndc[:, 0] + 1) / 2 * size[0]
+        py = (1 - ndc[:, 1]) / 2 * size[1]
+        boxes.append((px.min(), py.min(), px.max(), py.max()))
+    b = np.array(boxes)
+    return (int(np.floor(b[:, 0].min())), int(np.floor(b[:, 1].min())),
+            int(np.ceil(b[:, 2].max())), int(np.ceil(b[:, 3].max())))
+
+
+def _magenta(path: Path):
+    diff = load_image(path)
+    ys, xs = np.nonzero((diff[..., 0] == 255) & (diff[..., 1] == 0) & (diff[..., 2] == 255))
+    return xs, ys
+
+
+def test_manifest_keeps_each_views_camera(recorded, renderer, fleet):
+    from madview.headless import Framing
+
+    out, _ = recorded
+    man = json.loads((out / "manifest.json").read_text())
+    assert set(man["views"]) == {"kestrel", "kestrel-built"}
+    rec = man["views"]["kestrel"]
+    assert rec["size"] == [160, 90] and rec["frame"] == "clip" and rec["camera"] is None and rec["lod"] == 0
+    assert rec["ship"] == "R1/Kestrel.shp" and rec["scenario"] == {"label": "Wings_Open", "anim": "Wings_Open"}
+    f = Framing.from_json(rec["framing"])
+    assert set(rec["framing"]) == {"azimuth", "elevation", "distance", "target", "fov_y", "radius", "bounds"}
+    view = snapshot.load_spec(fleet[0] / "spec.toml").views[0]
+    assert f.same_as(renderer.frame(view))  # exact round trip through JSON
+    # rendering with the recorded framing, with an OrbitCamera, or framed anew: the same pixels
+    framed = renderer.render(view)
+    again = renderer.render(view, f)
+    assert all(np.array_equal(a[2], b[2]) for a, b in zip(framed, again))
+    ship = renderer.ship(view)
+    from madview.scenario import Scenario
+
+    over = sorted(set(snapshot._clip_samples(ship, Scenario(anim="Wings_Open"))) | {0.0, 1.5})
+    img = renderer.headless.images(ship, Scenario(anim="Wings_Open"), [0.0], size=(160, 90), camera=f.camera,
+                                   frame_over_times=over)[0]
+    assert np.array_equal(img, framed[0][2])
+    with pytest.raises(ValueError, match="bounds"):
+        Framing.from_json({**rec["framing"], "bounds": [1, 2]})
+    with pytest.raises(ValueError, match="distance"):
+        Framing.from_json({**rec["framing"], "distance": "far"})
+
+
+def test_wider_swing_diff_stays_around_the_wing(fleet, recorded, wider, renderer, tmp_path):
+    """The edit makes the clip reach further, so a fresh framing would move the camera; compare
+    uses the recorded camera, and only the moved wing differs."""
+    from madview.headless import Framing
+
+    orig, _ = fleet
+    out, _ = recorded
+    spec = snapshot.load_spec(wider / "spec.toml")
+    recorded_framing = Framing.from_json(json.loads((out / "manifest.json").read_text())["views"]["kestrel"]["framing"])
+    assert not renderer.frame(spec.views[0]).same_as(recorded_framing), "the edit changes the fresh framing"
+
+    fail = tmp_path / "fail"
+    res = snapshot.compare(spec, out, fail, renderer=renderer)
+    status = {r.file: r.status for r in res.rows}
+    # t=0 (folded) and the built pose did not change, and with the recorded camera they still match exactly
+    assert status == {"kestrel-0.000s.png": "PASS", "kestrel-end.png": "FAIL", "kestrel-built.png": "PASS"}
+    assert all(r.max_diff == 0 for r in res.rows if r.ok)
+    assert not any("framed anew" in n for n in res.notes)
+    row = next(r for r in res.rows if r.file == "kestrel-end.png")
+    assert 0.0005 < row.fraction < 0.05, "a small share of the image changed"
+    xs, ys = _magenta(row.diff)
+    assert len(xs) > 10
+    assert len(xs) / (160 * 90) < 0.05
+    wx0, wy0, wx1, wy1 = _box_of((orig, wider), "Wing(1)", 1.5, recorded_framing.camera)
+    m = 3  # antialiased edges
+    inside = (xs >= wx0 - m) & (xs < wx1 + m) & (ys >= wy0 - m) & (ys < wy1 + m)
+    assert inside.mean() > 0.95, "the changed pixels lie where the wing is (before and after)"
+    assert (wx1 - wx0) * (wy1 - wy0) < 0.3 * 160 * 90
+
+    # framed anew (--reframe) the camera moves and every image differs nearly everywhere: what the
+    # recorded camera avoids
+    res = snapshot.compare(spec, out, tmp_path / "fail2", renderer=renderer, reframe=True)
+    assert [r.status for r in res.rows] == ["FAIL"] * 3
+    assert min(r.fraction for r in res.rows) > 0.1
+
+
+def test_spec_camera_change_frames_anew(fleet, recorded, renderer, tmp_path):
+    orig, _ = fleet
+    out, _ = recorded
+    spec = snapshot.parse_spec(SPEC.replace('size = "160x90"', 'size = "160x90"\ncamera = "-30,25"'),
+                               orig / "spec.toml")
+    res = snapshot.compare(spec, out, tmp_path / "f", renderer=renderer)
+    assert not res.ok
+    note = next(n for n in res.notes if "framed anew" in n)
+    assert "kestrel (its camera changed since it was recorded)" in note
+    assert "note: framed anew" in snapshot.format_table(res)
+
+
+# ----------------------------------------------------------------------------- an unloadable ship
+
+
+def _two_ships_spec(top: Path) -> Path:
+    copy_ship(top)
+    copy_ship(top, "Halberd")
+    (top / "spec.toml").write_text(SPEC + '\n[[view]]\nname = "halberd"\nship = "R1/Halberd.shp"\n')
+    return top / "spec.toml"
+
+
+def test_unloadable_ship_is_an_error_row_and_the_rest_are_compared(renderer, tmp_path):
+    spec_path = _two_ships_spec(tmp_path)
+    out = tmp_path / "rec"
+    snapshot.record(snapshot.load_spec(spec_path), out, renderer=renderer)
+    mad = tmp_path / "R1" / "Kestrel.mad"
+    mad.write_bytes(mad.read_bytes()[:200])  # truncated: the .mad cannot be read
+    with snapshot.Renderer("auto", 4, headless=renderer.headless) as fresh:  # no cached ships
+        res = snapshot.compare(snapshot.load_spec(spec_path), out, tmp_path / "f", renderer=fresh)
+    assert not res.ok
+    assert [(r.file, r.status) for r in res.rows] == [
+        ("kestrel-0.000s.png", "ERROR"), ("kestrel-end.png", "ERROR"), ("kestrel-built.png", "ERROR"),
+        ("halberd.png", "PASS")]
+    err = res.rows[0]
+    assert "Kestrel.mad" in err.message and "\n" not in err.message and err.fraction is None
+    table = snapshot.format_table(res)
+    line = next(ln for ln in table.splitlines() if ln.startswith("kestrel-built"))
+    assert "ERROR" in line and "Kestrel.mad" in line
+    assert "FAILED: 3 could not be rendered of 4 image(s)" in table
+    assert res.contact is not None and res.contact.is_file()
+    assert res.json()["images"][0]["status"] == "ERROR"
+
+
+def test_unloadable_ship_cli_exit_1(tmp_path):
+    spec_path = _two_ships_spec(tmp_path)
+    out = tmp_path / "rec"
+    assert run_cli("snapshot", "record", spec_path, "-o", out).returncode == 0
+    (tmp_path / "R1" / "Kestrel.mad").write_bytes(b"not a mad file")
+    r = run_cli("snapshot", "compare", spec_path, out)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr
+    lines = r.stdout.splitlines()
+    errs = [ln for ln in lines if ln.startswith("kestrel")]
+    assert len(errs) == 3 and all("ERROR" in ln and "Kestrel.mad" in ln for ln in errs)
+    assert any(ln.startswith("halberd") and "PASS" in ln for ln in lines)
+    doc = json.loads(run_cli("snapshot", "compare", spec_path, out, "--json").stdout)
+    assert [i["status"] for i in doc["images"]] == ["ERROR", "ERROR", "ERROR", "PASS"]
+
+
+# ----------------------------------------------------------------------------- --view
+
+
+def test_select_views_globs_and_errors(fleet):
+    spec = snapshot.load_spec(fleet[0] / "spec.toml")
+    assert [v.name for v in spec.select(None).views] == ["kestrel", "kestrel-built"]
+    assert [v.name for v in spec.select(["KESTREL"]).views] == ["kestrel"]
+    assert [v.name for v in spec.select(["*-built"]).views] == ["kestrel-built"]
+    assert [v.name for v in spec.select(["kestrel-built", "k*"]).views] == ["kestrel", "kestrel-built"]
+    with pytest.raises(MadviewError, match=r"--view 'halberd\*' matches no view of .*spec.toml "
+                                           r"\(its views: kestrel, kestrel-built\)"):
+        spec.select(["kestrel", "halberd*"])
+
+
+def test_record_one_view_keeps_the_others(fleet, wider, renderer, tmp_path):
+    orig, _ = fleet
+    out = tmp_path / "rec"
+    snapshot.record(snapshot.load_spec(orig / "spec.toml"), out, renderer=renderer)
+    before = {p.name: p.read_bytes() for p in out.glob("*.png")}
+    man0 = json.loads((out / "manifest.json").read_text())
+    # re-recording a view that has images needs --force, naming only that view's files
+    with pytest.raises(OutputExistsError, match="kestrel-0.000s.png already exists"):
+        snapshot.record(snapshot.load_spec(wider / "spec.toml"), out, renderer=renderer, views=["kestrel"])
+    res = snapshot.record(snapshot.load_spec(wider / "spec.toml"), out, renderer=renderer, views=["kestrel"],
+                          force=True)
+    assert sorted(p.name for p in res.images) == ["kestrel-0.000s.png", "kestrel-end.png"] and not res.removed
+    after = {p.name: p.read_bytes() for p in out.glob("*.png")}
+    assert after["kestrel-built.png"] == before["kestrel-built.png"]
+    assert after["kestrel-end.png"] != before["kestrel-end.png"]
+    man = json.loads((out / "manifest.json").read_text())
+    assert [e["file"] for e in man["images"]] == [e["file"] for e in man0["images"]]
+    assert man["images"][2] == man0["images"][2]  # kestrel-built's entry untouched
+    assert man["views"]["kestrel-built"] == man0["views"]["kestrel-built"]
+    assert man["views"]["kestrel"]["framing"] != man0["views"]["kestrel"]["framing"]
+    assert load_image(out / "contact.png").shape == load_image(res.contact).shape
+    # the re-recorded folder now matches the wider ship everywhere
+    res = snapshot.compare(snapshot.load_spec(wider / "spec.toml"), out, tmp_path / "f", renderer=renderer)
+    assert res.ok, snapshot.format_table(res)
+    # a view that is new to the folder needs no --force
+    spec = snapshot.parse_spec(SPEC + '\n[[view]]\nname = "extra"\nship = "R1/Kestrel.shp"\n', orig / "spec.toml")
+    res = snapshot.record(spec, out, renderer=renderer, views=["extra"])
+    man = json.loads((out / "manifest.json").read_text())
+    assert [e["file"] for e in man["images"]][-1] == "extra.png" and set(man["views"]) == {
+        "kestrel", "kestrel-built", "extra"}
+
+
+def test_compare_one_view(fleet, recorded, renderer, tmp_path):
+    orig, mod = fleet
+    out, _ = recorded
+    res = snapshot.compare(snapshot.load_spec(mod / "spec.toml"), out, tmp_path / "f", renderer=renderer,
+                           views=["kestrel-b*"])
+    assert [(r.file, r.status) for r in res.rows] == [("kestrel-built.png", "FAIL")]
+    assert not any("no view of the SPEC makes" in n for n in res.notes)
+    res = snapshot.compare(snapshot.load_spec(orig / "spec.toml"), out, tmp_path / "f", renderer=renderer,
+                           views=["kestrel"])
+    assert res.ok and [r.file for r in res.rows] == ["kestrel-0.000s.png", "kestrel-end.png"]
+
+
+def test_view_option_cli(fleet, tmp_path):
+    orig, mod = fleet
+    out = tmp_path / "cli"
+    r = run_cli("snapshot", "record", orig / "spec.toml", "-o", out, "--view", "kestrel-built")
+    assert r.returncode == 0, r.stderr
+    assert "wrote 1 image(s)" in r.stdout and sorted(p.name for p in out.glob("*.png")) == [
+        "contact.png", "kestrel-built.png"]
+    r = run_cli("snapshot", "record", orig / "spec.toml", "-o", out, "--view", "kestrel")
+    assert r.returncode == 0, r.stderr
+    assert "wrote 2 image(s)" in r.stdout
+    r = run_cli("snapshot", "compare", mod / "spec.toml", out, "--view", "kestrel", "--view", "nothing-*")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines() == [
+        f"madview: --view 'nothing-*' matches no view of {mod / 'spec.toml'} (its views: kestrel, kestrel-built)"]
+    r = run_cli("snapshot", "record", orig / "spec.toml", "-o", tmp_path / "x", "--view", "zzz")
+    assert r.returncode == 2 and "--view 'zzz' matches no view" in r.stderr and not (tmp_path / "x").exists()
+    r = run_cli("snapshot", "compare", mod / "spec.toml", out, "--view", "KESTREL")
+    assert r.returncode == 1, r.stdout + r.stderr  # the moved key is at t=0 of Wings_Open
+    rows = [ln.split()[:2] for ln in r.stdout.splitlines()[1:3]]
+    assert rows == [["kestrel", "0.000s"], ["kestrel", "end"]] and "kestrel-built" not in r.stdout
+    assert "of 2 image(s)" in r.stdout
+    r = run_cli("snapshot", "compare", mod / "spec.toml", out, "--view", "kestrel", "--view", "*-end")
+    assert r.returncode == 2 and "--view '*-end' matches no view" in r.stderr
