@@ -68,6 +68,48 @@ CODES: dict[str, tuple[str, str]] = {
     "CHECK_INTERNAL": (ERROR, "madview failed while checking this ship (a bug in madview: please report it)"),
 }
 
+# A .big named on the command line (ARCHIVE.big or ARCHIVE.big:PATH): reported once per archive.
+# BIG_NOT_SORTED / BIG_CRC_* come from a replay of the game's own lookup (BIG.md §4), the others
+# from madview.formats.big's findings, with the severities below.
+BIG_CODES: dict[str, tuple[str, str]] = {
+    "BIG_UNREADABLE": (
+        ERROR,
+        "the archive cannot be read (bad magic, a short header or TOC, an entry past the end of the file, "
+        "a bad name length, duplicate names): the game reads garbage or fails on it",
+    ),
+    "BIG_UNSAFE_NAME": (
+        WARNING,
+        "a stored name has '..', is absolute, names a drive or holds ':' or control characters: "
+        "madview never serves or extracts it, and an extractor may write it outside its folder",
+    ),
+    "BIG_NAME_TERMINATOR": (INFO, "a stored name is not followed by its 0 byte: the game skips that byte unread"),
+    "BIG_COMPRESSION_TYPE": (
+        INFO,
+        "an entry's compressionType is neither 0 nor 1: the game reads any non-zero type as LZSS "
+        "(so does madview); some extractors treat it as stored",
+    ),
+    "BIG_NOT_SORTED": (
+        ERROR,
+        "the TOC is flagged sorted but is not in (CRC1, CRC2) order, and the game's binary search misses "
+        "entries: it cannot find those files (warning when it still finds every entry whose CRCs are right)",
+    ),
+    "BIG_CRC_MISMATCH": (
+        ERROR,
+        "an entry's stored name CRCs are not those of its name (either variant): the game cannot find the file",
+    ),
+    "BIG_CRC_SDL_ONLY": (
+        WARNING,
+        "an entry's name CRCs are HomeworldSDL's variant (odd-length names): Relic's game cannot find the file, "
+        "HomeworldSDL can",
+    ),
+    "BIG_CRC_COLLISION": (
+        ERROR,
+        "the game's lookup (name CRCs only when sorted; length and CRCs when not) cannot tell two entries apart: "
+        "asked for one, it can read the other",
+    ),
+}
+CODES.update(BIG_CODES)
+
 # The binary readers (madview/formats/mad.py, geo.py, lif.py) raise FormatError with these codes
 # (always an error: the game aborts or reads garbage) or add findings with them.
 _UNREADABLE = "the game aborts or reads garbage"
@@ -458,6 +500,9 @@ def _check_shp_names(ship) -> list[Finding]:
 
 
 def _load_failure(e: MadviewError, shown: str) -> Finding:
+    given = getattr(e, "finding", None)  # the loader knows the code, file and line (MESH_MISSING ...)
+    if isinstance(given, Finding):
+        return given
     if isinstance(e, FormatError):
         return Finding(
             e.code or "FILE_UNREADABLE", ERROR, str(e), file=str(e.path or shown), line=e.line, offset=e.offset
@@ -497,9 +542,12 @@ def check_ship(arg, data=None) -> list[Finding]:
     except Exception as e:
         return [_internal(e, shown, "loading the ship")]
     out = list(ship.findings)
-    for tex in ship.textures.values():
-        if tex is not None:
-            out += getattr(tex, "findings", [])
+    seen_tex: set[int] = set()
+    for textures, _files in ship.lod_textures or [(ship.textures, ship.texture_files)]:
+        for tex in textures.values():
+            if tex is not None and id(tex) not in seen_tex:
+                seen_tex.add(id(tex))
+                out += getattr(tex, "findings", [])
     if ship.mad is not None:
         _run(out, shown, "checking the .mad", check_mad, ship.mad, ship.files.get("mad"))
     _run(out, shown, "checking the .shp's animation names", _check_shp_names, ship)
@@ -511,10 +559,11 @@ def _salvage(arg, data, failed: Finding) -> list[Finding]:
     """A ship that cannot be loaded whole (a missing or broken file): the findings of its .shp, its
     .lod and its .mad that can still be read, so that one missing mesh does not hide them."""
     from madview import datasource
+    from madview.formats import geo as geo_fmt
     from madview.formats import lod as lod_fmt
     from madview.formats import mad as mad_fmt
     from madview.formats import shp as shp_fmt
-    from madview.ship import Ship
+    from madview.ship import Ship, mesh_missing
 
     try:
         search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
@@ -545,9 +594,19 @@ def _salvage(arg, data, failed: Finding) -> list[Finding]:
         return [f for f in out if f.message != failed.message]
     out += shp.findings
     if shp.lod_file:
-        lod, _ = read(join(shp.lod_file), lod_fmt.read)
+        lod, lres = read(join(shp.lod_file), lod_fmt.read)
         if lod is not None:
             out += lod.findings
+            for level in lod.levels:
+                if not level.mesh_file:
+                    continue
+                mesh_rel = join(level.mesh_file)
+                if search.find(mesh_rel) is None:
+                    out.append(mesh_missing(lod, level, mesh_rel, search, lres.display))
+                    continue
+                geo, _ = read(mesh_rel, geo_fmt.read)
+                if geo is not None:
+                    out += getattr(geo, "findings", [])
     if shp.bind_animations:
         mad, mres = read(join(base[:-4] + ".mad"), mad_fmt.read)
         if mad is not None:
@@ -555,6 +614,175 @@ def _salvage(arg, data, failed: Finding) -> list[Finding]:
             out += check_mad(mad, mres.display)
             out += _check_shp_names(Ship(name=base[:-4], shp=shp, mad=mad, files={"mad": mres.display}))
     return [f for f in out if f.message != failed.message]
+
+
+# --------------------------------------------------------------------------- archives
+
+
+def _toc_at(arc, index: int) -> int:
+    from madview.formats import big
+
+    return big.HEADER_SIZE + index * int(getattr(arc, "entry_size", big.CLASSIC_ENTRY_SIZE))
+
+
+def _names(entries, n: int = 5) -> str:
+    shown = ", ".join(repr(e.name) for e in entries[:n])
+    return shown + (f" and {len(entries) - n} more" if len(entries) > n else "")
+
+
+def _binary_search(pairs: list[tuple[int, int]], target: tuple[int, int]) -> int | None:
+    """The game's search of a sorted TOC: low/high/(low+high)//2 on (CRC1, CRC2), unsigned."""
+    low, high = 0, len(pairs) - 1
+    while low <= high:
+        mid = (low + high) // 2
+        if pairs[mid] == target:
+            return mid
+        if target > pairs[mid]:
+            low = mid + 1
+        else:
+            high = mid - 1
+    return None
+
+
+def _lookup_findings(arc, shown: str) -> list[Finding]:
+    """Replay the game's lookup of every entry's own name (BIG.md §4): which it cannot find,
+    which only HomeworldSDL finds, which it confuses with another entry."""
+    from madview.formats import big
+
+    entries = list(arc.entries)
+    if not entries:
+        return []
+    pairs = [(e.crc1, e.crc2) for e in entries]
+    by_len_pair: dict[tuple[int, int, int], list[int]] = {}
+    for i, e in enumerate(entries):
+        by_len_pair.setdefault((len(e.key), e.crc1, e.crc2), []).append(i)
+
+    def lookup(key: bytes, variant: str) -> list[int]:
+        """Entries the game may return for ``key`` (sorted: the one its search lands on)."""
+        target = big.name_crcs(key, variant)
+        if arc.sorted:
+            j = _binary_search(pairs, target)
+            return [] if j is None else [j]
+        return by_len_pair.get((len(key), *target), [])
+
+    missed, mismatch, sdl_only, confused = [], [], [], []
+    for i, e in enumerate(entries):
+        hits = lookup(e.key, big.CRC_SHIPPED)
+        if hits:
+            others = [j for j in hits if j != i]
+            if others:
+                confused.append((e, entries[others[0]]))
+            continue
+        if i in lookup(e.key, big.CRC_SDL):
+            sdl_only.append(e)
+        elif pairs[i] in (big.name_crcs(e.key, v) for v in big.CRC_VARIANTS):
+            missed.append(e)  # right CRCs, but the binary search of a badly sorted TOC passes it by
+        else:
+            mismatch.append(e)
+
+    out: list[Finding] = []
+    if arc.sorted and any(pairs[k + 1] < pairs[k] for k in range(len(pairs) - 1)):
+        if missed:
+            out.append(
+                _f(
+                    "BIG_NOT_SORTED",
+                    f"flags say the TOC is sorted but it is not in (CRC1, CRC2) order: the game's binary search "
+                    f"misses {len(missed)} entr(ies), {_names(missed)}, and cannot find those files; "
+                    "sort the TOC (rebuild the archive with biggie) or clear flags bit 0",
+                    file=shown,
+                    offset=_toc_at(arc, missed[0].index),
+                )
+            )
+        else:
+            out.append(
+                Finding(
+                    "BIG_NOT_SORTED",
+                    WARNING,
+                    "flags say the TOC is sorted but it is not in (CRC1, CRC2) order; the game's binary search "
+                    "still finds every entry whose CRCs are right (only entries it could not find anyway are out "
+                    "of place): sort the TOC (rebuild with biggie) or clear flags bit 0",
+                    file=shown,
+                    offset=11,
+                )
+            )
+    if mismatch:
+        out.append(
+            _f(
+                "BIG_CRC_MISMATCH",
+                f"{len(mismatch)} entr(ies) whose name CRCs are not those of their names, {_names(mismatch)}: "
+                "the game cannot find them; rebuild the archive (biggie computes the CRCs)",
+                file=shown,
+                offset=_toc_at(arc, mismatch[0].index),
+            )
+        )
+    if sdl_only:
+        out.append(
+            _f(
+                "BIG_CRC_SDL_ONLY",
+                f"{len(sdl_only)} entr(ies) with HomeworldSDL's name CRCs, {_names(sdl_only)}: Relic's game "
+                "cannot find them (HomeworldSDL can); build with Relic's biggie for the original game",
+                file=shown,
+                offset=_toc_at(arc, sdl_only[0].index),
+            )
+        )
+    if confused:
+        e, other = confused[0]
+        more = f" ({len(confused)} entries in all)" if len(confused) > 1 else ""
+        out.append(
+            _f(
+                "BIG_CRC_COLLISION",
+                f"asked for {e.name!r} the game can read {other.name!r} instead: their name CRCs "
+                f"({e.crc1:#010x}, {e.crc2:#010x}) are the same{'' if arc.sorted else ' and so is their length'}"
+                f"{more}; rename one of them",
+                file=shown,
+                offset=_toc_at(arc, e.index),
+            )
+        )
+    return out
+
+
+_REPLAYED = {"BIG_NOT_SORTED", "BIG_CRC_MISMATCH", "BIG_CRC_COLLISION"}  # _lookup_findings has these
+
+
+def check_archive(path) -> list[Finding]:
+    """The findings of a ``.big`` itself (not of the ships in it). Never raises."""
+    from madview.formats import big
+
+    shown = str(path)
+    try:
+        arc = big.BigArchive(path)
+    except FormatError as e:
+        return [_f("BIG_UNREADABLE", str(e), file=shown, offset=e.offset)]
+    except MadviewError as e:
+        return [_f("BIG_UNREADABLE", str(e), file=shown)]
+    except Exception as e:
+        return [_internal(e, shown, "opening the archive")]
+    out: list[Finding] = []
+    try:
+        for f in arc.findings:
+            if f.code in _REPLAYED:
+                continue
+            sev = CODES[f.code][0] if f.code in CODES else f.severity
+            out.append(
+                Finding(f.code, sev, f.message, file=shown, line=f.line, offset=f.offset, objects=list(f.objects))
+            )
+    except Exception as e:
+        out.append(_internal(e, shown, "reading the archive's findings"))
+    _run(out, shown, "replaying the game's lookup of the archive's names", _lookup_findings, arc, shown)
+    return out
+
+
+def _archive_named(arg) -> str | None:
+    """The archive a command-line path names (``X.big`` or ``X.big:PATH``), as found on disk."""
+    from madview import datasource
+
+    s = str(arg)
+    if ".big:" in s.lower() and not os.path.isfile(s):
+        split = datasource.split_archive_arg(s)
+        return split[0] if split is not None and os.path.isfile(split[0]) else None
+    if s.lower().endswith(".big") and os.path.isfile(s):
+        return s
+    return None
 
 
 def find_ships(paths: Iterable[str]) -> list[str]:
@@ -581,8 +809,12 @@ def find_ships(paths: Iterable[str]) -> list[str]:
 def _ships_in_archive(path: Path) -> list[str]:
     from madview.formats import big
 
-    arc = big.open_archive(path) if hasattr(big, "open_archive") else big.BigArchive(path)
-    return [f"{path}:{e.name}" for e in arc.entries if e.name.lower().endswith(".shp")]
+    try:
+        arc = big.BigArchive(path)
+    except FormatError:
+        return []  # check_archive reports it (BIG_UNREADABLE)
+    # entries with unsafe names are never served (BIG_UNSAFE_NAME says so once)
+    return [f"{path}:{e.name}" for e in arc.entries if e.name.lower().endswith(".shp") and not e.unsafe]
 
 
 def _check_one(args):
@@ -591,10 +823,19 @@ def _check_one(args):
 
 
 def check_paths(paths, data=None, jobs: int | None = None, progress: bool | None = None) -> list[Finding]:
+    """Findings for every ship the paths name; each archive named (``X.big``, ``X.big:PATH``)
+    adds its own findings once, before those of its ships."""
+    archives: dict[str, str] = {}
+    for p in paths:
+        a = _archive_named(p)
+        if a is not None:
+            archives.setdefault(os.path.realpath(a), a)
+    arc_found = [f for a in archives.values() for f in check_archive(a)]
     ships = find_ships(paths)
+    unreadable = {f.message for f in arc_found if f.code == "BIG_UNREADABLE"}
     if progress is None:
         progress = sys.stderr.isatty()
-    jobs = jobs or min(len(ships), os.cpu_count() or 1)
+    jobs = jobs or max(1, min(len(ships), os.cpu_count() or 1))
     results: list[list[Finding]] = []
     work = [(s, data) for s in ships]
     bar = None
@@ -615,7 +856,7 @@ def check_paths(paths, data=None, jobs: int | None = None, progress: bool | None
                 bar.update()
     if bar:
         bar.close()
-    return [f for r in results for f in r]
+    return arc_found + [f for r in results for f in r if f.message not in unreadable]
 
 
 def exit_code(findings: list[Finding]) -> int:

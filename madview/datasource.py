@@ -399,17 +399,71 @@ class SearchPath:
 _BIG_COLON = re.compile(r"\.big:", re.IGNORECASE)
 
 
+def _same_name_files(folder: str, name: str) -> list[str]:
+    """Files in ``folder`` whose name equals ``name`` in any letter case: the exact spelling
+    first, then the others sorted (as :class:`FolderSource` orders them)."""
+    try:
+        with os.scandir(folder) as it:
+            found = sorted(de.name for de in it if _fold(de.name) == _fold(name) and _is_file(de))
+    except OSError:
+        return []
+    return sorted(found, key=lambda n: n != name)
+
+
+def _is_file(de) -> bool:
+    try:
+        return de.is_file()
+    except OSError:
+        return False
+
+
+def resolve_archive(path: str) -> str | None:
+    """``path`` when it is a file; else the file in its folder whose name matches in any letter
+    case (``homeworld.BIG`` finds ``Homeworld.big`` on a case-sensitive disk); else None.
+
+    Only the file name is matched that way: the folder must be spelt as it is on disk.
+    """
+    path = str(path)
+    if os.path.isfile(path):
+        return path
+    folder, name = os.path.split(path)
+    if not name:
+        return None
+    hits = _same_name_files(folder or ".", name)
+    return os.path.join(folder, hits[0]) if hits else None
+
+
+def _no_archive(archive: str) -> MissingFileError:
+    """The error for an ``ARCHIVE.big:PATH`` whose archive is not there, with what is there."""
+    folder, name = os.path.split(str(archive))
+    shown = folder or "."
+    if not os.path.isdir(shown):
+        return MissingFileError(f"{archive}: no such archive (no folder {shown})")
+    try:
+        with os.scandir(shown) as it:
+            bigs = sorted(de.name for de in it if de.name.lower().endswith(".big") and _is_file(de))
+    except OSError:
+        bigs = []
+    there = f"; .big files there: {', '.join(bigs[:8])}{' ...' if len(bigs) > 8 else ''}" if bigs else ""
+    return MissingFileError(f"{archive}: no such archive ({shown} has no file {name!r} in any letter case{there})")
+
+
 def split_archive_arg(arg: str) -> tuple[str, str] | None:
     """``"X/Homeworld.big:R1/Defender.shp"`` -> ``("X/Homeworld.big", "R1/Defender.shp")``, else None.
 
-    With several ``.big:`` in the string, the first whose left side is an existing file wins.
+    The archive's file name is matched case-insensitively in its folder (:func:`resolve_archive`),
+    and the archive part returned is the file as spelt on disk. With several ``.big:`` in the
+    string, the first whose left side names an existing file wins; when none does, the first
+    split is returned as written.
     """
-    hits = [m.end() for m in _BIG_COLON.finditer(str(arg))]
+    arg = str(arg)
+    hits = [m.end() for m in _BIG_COLON.finditer(arg)]
     if not hits:
         return None
     for end in hits:
-        if os.path.isfile(arg[: end - 1]):
-            return arg[: end - 1], arg[end:]
+        found = resolve_archive(arg[: end - 1])
+        if found is not None:
+            return found, arg[end:]
     return arg[: hits[0] - 1], arg[hits[0] :]
 
 
@@ -433,7 +487,7 @@ def parse_ship_arg(arg: str, data_args=()) -> tuple[SearchPath, str]:
     if split is not None:
         archive, inner = split
         if not os.path.isfile(archive):
-            raise MissingFileError(f"{archive}: no such archive")
+            raise _no_archive(archive)
         own = BigSource(archive)
         rel = norm_rel(inner)
         if rel is None:

@@ -125,7 +125,9 @@ def _bind(ship: Ship) -> None:
                 objects=[t.name],
             )
         )
-    bound = set(binding[binding >= 0].tolist())
+    # an object moves when a track bound to it takes part in some animation of the file
+    used_mask = (1 << len(mad.animations)) - 1
+    bound = {int(binding[ti]) for ti, t in enumerate(mad.tracks) if binding[ti] >= 0 and int(t.animation_bits) & used_mask}
     never = [n for i, n in enumerate(ship.objects) if i not in bound]
     if never and mad.tracks:
         ship.findings.append(
@@ -221,6 +223,35 @@ def load_ship(arg, data=None, lod: int = 0) -> Ship:
     return ship
 
 
+def mesh_missing(lod: lod_fmt.LodFile, level: lod_fmt.LodLevel, mesh_rel: str, search, lod_display: str) -> Finding:
+    """MESH_MISSING for a level whose mesh is not found, at the line of its ``pMeshFileN``."""
+    entry = lod.script.get(f"pMeshFile{level.index}") if lod.script is not None else None
+    return Finding(
+        "MESH_MISSING",
+        ERROR,
+        f"pMeshFile{level.index} {level.mesh_file!r}: mesh not found (looked for {mesh_rel} in "
+        f"{_describe(search)}); add the mesh or fix the path (relative to the race folder)",
+        file=lod_display,
+        line=entry.line if entry is not None else level.line,
+    )
+
+
+def _mad_not_bound(shp: shp_fmt.ShpFile, mad_display: str, shp_display: str) -> Finding:
+    """MAD_NOT_BOUND, at a mis-spelt BindAnimations line or the first Mad* key when there is one."""
+    entries = shp.script.entries
+    line = next((e.line for e in entries if e.key.lower() == shp_fmt.KEY_BIND.lower()), None)
+    if line is None:
+        line = next((e.line for e in entries if e.key in shp_fmt.MAD_KEYS), None)
+    return Finding(
+        "MAD_NOT_BOUND",
+        WARNING,
+        f"{mad_display} exists but {shp_display} has no BindAnimations line: "
+        "the game will not load it (add 'BindAnimations TRUE')",
+        file=shp_display,
+        line=line,
+    )
+
+
 def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
     race = _dirname(rel)
     res = search.require(rel, "ship script")
@@ -230,7 +261,12 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
     ship.findings.extend(shp.findings)
     if shp.lod_file:
         lod_rel = _join(race, shp.lod_file)
-        lres = search.require(lod_rel, f"LOD file named by LODFile (line {shp.script.get('LODFile').line})")
+        lod_line = shp.script.get(shp_fmt.KEY_LODFILE).line
+        try:
+            lres = search.require(lod_rel, f"LOD file named by LODFile (line {lod_line})")
+        except MissingFileError as e:
+            e.finding = Finding("FILE_MISSING", ERROR, str(e), file=ship.files["shp"], line=lod_line)
+            raise
         _note(ship, "lod", lres)
         ship.lod = lod_fmt.read(lres)
         ship.findings.extend(ship.lod.findings)
@@ -240,19 +276,13 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
             mesh_rel = _join(race, level.mesh_file)
             mres = search.find(mesh_rel)
             if mres is None:
+                missing = mesh_missing(ship.lod, level, mesh_rel, search, ship.files["lod"])
                 if level.index == lod or not ship.lods:
-                    raise MissingFileError(
-                        f"{ship.files['lod']}: pMeshFile{level.index} {level.mesh_file!r}: "
-                        f"mesh not found (looked for {mesh_rel} in {_describe(search)})"
-                    )
-                ship.findings.append(
-                    Finding(
-                        "MESH_MISSING",
-                        ERROR,
-                        f"pMeshFile{level.index} {level.mesh_file!r} not found (looked for {mesh_rel})",
-                        file=ship.files["lod"],
-                    )
-                )
+                    where = f"{missing.file}" + (f" line {missing.line}" if missing.line else "")
+                    err = MissingFileError(f"{where}: {missing.message}")
+                    err.finding = missing  # what madview check reports (code, file, line)
+                    raise err
+                ship.findings.append(missing)
                 continue
             role = "geo" if not ship.lods else f"geo{level.index}"
             _note(ship, role, mres)
@@ -270,15 +300,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
         ship.mad = mad_fmt.read(mres)
         ship.findings.extend(getattr(ship.mad, "findings", []))
         if not shp.bind_animations:
-            ship.findings.append(
-                Finding(
-                    "MAD_NOT_BOUND",
-                    WARNING,
-                    f"{mres.display} exists but {ship.files['shp']} has no BindAnimations line: "
-                    "the game will not load it (add 'BindAnimations TRUE')",
-                    file=ship.files["shp"],
-                )
-            )
+            ship.findings.append(_mad_not_bound(shp, mres.display, ship.files["shp"]))
     elif shp.bind_animations:
         ship.findings.append(
             Finding(

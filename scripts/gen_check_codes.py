@@ -39,6 +39,19 @@ FIX: dict[str, str] = {
     "OBJECT_NOT_ANIMATED": "Nothing, if those parts should never move; otherwise give them tracks.",
     "REST_POSE_JUMP": "Make the open clip's last key (the close clip's first; for the door, open's first and close's "
     "last) equal the object's rest matrix in the mesh, or change the mesh's rest pose to the open pose.",
+    # ---- the .big archive named on the command line
+    "BIG_UNREADABLE": "Rebuild the archive (biggie); the message names the entry and field that are wrong.",
+    "BIG_UNSAFE_NAME": "Store the file under a plain relative name (`R1\\Ship.shp`: no `..`, drive, `:` or "
+    "leading `\\`), or drop it from the archive.",
+    "BIG_NAME_TERMINATOR": "Nothing for the game; rebuild the archive with biggie to be safe with other tools.",
+    "BIG_COMPRESSION_TYPE": "Rebuild the archive so every entry is type 0 (stored) or 1 (LZSS).",
+    "BIG_NOT_SORTED": "Rebuild the archive with biggie (it sorts the TOC by CRC), or clear bit 0 of the flags "
+    "so the game searches the TOC linearly.",
+    "BIG_CRC_MISMATCH": "Rebuild the archive with biggie: it computes each name's CRCs.",
+    "BIG_CRC_SDL_ONLY": "For Relic's game, rebuild with Relic's biggie (its CRC leaves out an odd-length name's "
+    "last character); or rename those files to even-length names. Nothing if the mod is for HomeworldSDL only.",
+    "BIG_CRC_COLLISION": "Rename one of the two files (an odd-length name's last character is not in its CRC, so "
+    "`Note.txt` and `Note.txu` collide).",
     # ---- .mad rules
     "MAD_NO_START_KEY": "Key every object of the animation at exactly its first frame (keys at frame / fps).",
     "MAD_NO_END_KEY": "Key every object of the animation at exactly its last frame.",

@@ -347,3 +347,38 @@ def test_load_ship_from_archive_and_loose(tmp_path):
     assert all(v.startswith("Fleet.big:") for v in a.files.values())
     assert a.watch == [] and b.watch  # hot reload watches loose files only
     assert a.mad is not None and [t.name for t in a.mad.tracks] == [t.name for t in b.mad.tracks]
+
+
+# ----------------------------------------------------------------------------- the archive's own letter case
+
+
+def test_archive_part_is_matched_in_any_letter_case(tmp_path):
+    p = make_big(tmp_path / "Homeworld.big", SHIP)
+    assert ds.resolve_archive(str(tmp_path / "homeworld.BIG")) == str(p)
+    assert ds.resolve_archive(str(p)) == str(p)
+    assert ds.split_archive_arg(f"{tmp_path / 'HOMEWORLD.big'}:R1/Foo.shp") == (str(p), "R1/Foo.shp")
+    sp, rel = ds.parse_ship_arg(f"{tmp_path / 'homeworld.BIG'}:r1/foo.shp", [])
+    assert rel == "R1\\Foo.shp" and sp.require(rel).display == "Homeworld.big:R1\\Foo.shp"
+
+
+def test_archive_part_prefers_the_exact_spelling(tmp_path):
+    a = make_big(tmp_path / "Mod.big", {"R1\\A.shp": b"exact"})
+    make_big(tmp_path / "MOD.BIG", {"R1\\A.shp": b"other"})
+    if len(os.listdir(tmp_path)) < 2:
+        pytest.skip("a case-insensitive disk")
+    assert ds.resolve_archive(str(a)) == str(a)
+    assert ds.resolve_archive(str(tmp_path / "mod.big")) == str(tmp_path / "MOD.BIG")  # sorted: upper case first
+
+
+def test_archive_part_not_found_is_a_clear_error(tmp_path):
+    make_big(tmp_path / "Homeworld.big", SHIP)
+    make_big(tmp_path / "Update.big", SHIP)
+    with pytest.raises(MissingFileError) as e:
+        ds.parse_ship_arg(f"{tmp_path / 'Homewrld.big'}:R1/Foo.shp", [])
+    msg = str(e.value)
+    assert "no such archive" in msg and "'Homewrld.big' in any letter case" in msg
+    assert "Homeworld.big, Update.big" in msg
+    with pytest.raises(MissingFileError, match="no folder"):
+        ds.parse_ship_arg(f"{tmp_path / 'nowhere' / 'Homeworld.big'}:R1/Foo.shp", [])
+    assert ds.resolve_archive(str(tmp_path / "nowhere" / "x.big")) is None
+    assert ds.resolve_archive(str(tmp_path) + os.sep) is None

@@ -26,6 +26,12 @@ Knobs (change them before :meth:`ShipFactory.write`):
 - ``patches[role]``: functions of the file's ``bytearray`` applied in turn, after everything
   else (one may return new bytes instead of changing them in place, e.g. to truncate).
 - ``omit``: roles not written at all ("shp", "lod", "mad", "geo", "lif").
+- ``archive``: when set (a dict), :meth:`write` also packs the files into ``folder/Moth.big``
+  and returns ``"folder/Moth.big:R1\\Moth.shp"`` (a str). Its keys: ``extra`` (stored name ->
+  bytes, added after the ship's files), ``sort`` (default True), ``crc_variant`` (default
+  ``"shipped"``), ``compress`` (default True: every entry LZSS), and ``toc`` / ``raw``: functions
+  of the TOC (a numpy record array in the archive's dtype, changed in place) and of the
+  archive's ``bytearray``, applied in that order.
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from madview.formats import big as big_fmt
 from madview.formats import geo as geo_fmt
 from madview.formats import lif as lif_fmt
 from madview.formats import mad as mad_fmt
@@ -119,6 +126,7 @@ class ShipFactory:
         self.lif_bytes: bytes | None = None
         self.patches: dict[str, list[Callable]] = {r: [] for r in ROLES}
         self.omit: set[str] = set()
+        self.archive: dict | None = None
 
     # -- text knobs ------------------------------------------------------------------------
     def set_shp(self, key: str, value: str | None) -> ShipFactory:
@@ -225,7 +233,49 @@ class ShipFactory:
         for role, data in content.items():
             if role not in self.omit:
                 p[role].write_bytes(_patched(data(), self.patches[role]))
+        if self.archive is not None:
+            return self.write_archive(folder)
         return p["shp"]
+
+    def write_archive(self, folder) -> str:
+        """Pack the written files (and ``archive["extra"]``) into ``folder/<name>.big``."""
+        opts = self.archive or {}
+        root = Path(folder)
+        compress = opts.get("compress", True)
+        files = [
+            big_fmt.BigFile(str(f.relative_to(root)).replace("/", "\\"), f.read_bytes(), compress)
+            for f in sorted((root / "R1").rglob("*"))
+            if f.is_file()
+        ]
+        files += [big_fmt.BigFile(n, d, compress) for n, d in opts.get("extra", {}).items()]
+        data = big_fmt.write_archive(
+            files, sort=opts.get("sort", True), crc_variant=opts.get("crc_variant", big_fmt.CRC_SHIPPED)
+        )
+        n = struct_count(data)
+        toc = np.frombuffer(data, big_fmt.CLASSIC_DTYPE, n, big_fmt.HEADER_SIZE).copy()
+        if "toc" in opts:
+            opts["toc"](toc)
+        b = bytearray(data[: big_fmt.HEADER_SIZE] + toc.tobytes() + data[big_fmt.HEADER_SIZE + toc.nbytes :])
+        if "raw" in opts:
+            opts["raw"](b)
+        arc = root / f"{self.name}.big"
+        arc.write_bytes(bytes(b))
+        return f"{arc}:R1\\{self.name}.shp"
+
+
+def struct_count(archive: bytes) -> int:
+    """numFiles of an archive's header."""
+    import struct
+
+    return struct.unpack_from("<i", archive, 7)[0]
+
+
+def toc_index(toc, name: str, variant: str = big_fmt.CRC_SHIPPED) -> int:
+    """The TOC record of ``name`` (by its length and name CRCs, as the writer stored them)."""
+    key = big_fmt.lookup_key(name)
+    c1, c2 = big_fmt.name_crcs(key, variant)
+    hit = (toc["name_length"] == len(key)) & (toc["crc1"] == c1) & (toc["crc2"] == c2)
+    return int(np.flatnonzero(hit)[0])
 
 
 def _patched(data: bytes, patches: list[Callable]) -> bytes:

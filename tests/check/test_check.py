@@ -19,7 +19,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from shipfactory import FOLDED, REST, ShipFactory, default_keys, put  # noqa: E402
+from shipfactory import FOLDED, REST, ShipFactory, default_keys, put, toc_index  # noqa: E402
 
 from madview import check  # noqa: E402
 from madview.findings import ERROR, INFO, WARNING  # noqa: E402
@@ -34,6 +34,7 @@ VARIES = {
     "TRACK_UNBOUND": {WARNING, INFO},  # info when the track takes part in no animation
     "LIF_LAYOUT": {INFO, WARNING},  # warning when tables overlap
     "LIF_TEAM_OFFSET": {WARNING, INFO},  # info when the flag is unset
+    "BIG_NOT_SORTED": {ERROR, WARNING},  # warning when the search still finds every entry with right CRCs
 }
 
 #: codes no file can produce, and why (each still has a test that reaches its code path)
@@ -47,7 +48,8 @@ UNREACHABLE_BY_FILE = {
 
 
 def run_check(tmp_path, fac: ShipFactory, **kw):
-    return check.check_ship(fac.write(tmp_path), **kw)
+    """What ``madview check SHIP`` reports (for a ship in an archive: the archive's findings too)."""
+    return check.check_paths([str(fac.write(tmp_path))], jobs=1, progress=False, **kw)
 
 
 def codes(findings) -> set[str]:
@@ -158,6 +160,33 @@ def both(*ms):
 
 def nothing(f):
     pass
+
+
+def arc(**opts):
+    """Put the ship in ``Moth.big`` and check ``Moth.big:R1\\Moth.shp`` (see ShipFactory.archive)."""
+
+    def m(f):
+        f.archive = {**(f.archive or {}), **opts}
+
+    return m
+
+
+def toc_set(name, field, value):
+    def fn(toc):
+        toc[field][toc_index(toc, name)] = value
+
+    return fn
+
+
+def toc_reverse(toc):
+    toc[:] = toc[::-1].copy()
+
+
+def unterminate_first_name(b):
+    from madview.formats import big
+
+    e = big.BigArchive.from_bytes(bytes(b)).entries[0]
+    b[e.name_offset + e.name_length] = 0x41
 
 
 # ---- .mad edits on the MadFile
@@ -504,6 +533,9 @@ CASES = [
     case("TRACK_UNBOUND", mad_edit(rename_track("Wing_L", "Wing_L(1)")), id="instance-suffix"),
     case("TRACK_UNBOUND", nothing, False),
     case("OBJECT_NOT_ANIMATED", lambda f: f.keys.pop("Body")),
+    case("OBJECT_NOT_ANIMATED", lambda f: f.bits.update(Body=0), id="track-in-no-animation"),
+    case("OBJECT_NOT_ANIMATED", lambda f: f.bits.update(Body=1 << 5), id="bits-past-the-table"),
+    case("OBJECT_NOT_ANIMATED", lambda f: f.bits.update(Body=1), False, id="track-in-one-animation"),
     case("OBJECT_NOT_ANIMATED", nothing, False),
     # ---- .shp names against the .mad
     case("SHP_ANIM_MISSING", shp("MadDockAnims", "1, Wings_Opn, 1, Wings_Close, 0, 0")),
@@ -571,10 +603,47 @@ CASES = [
         id="case-insensitive",
     ),
     case(
-        "FILE_MISSING", lod_lines("type0 Mesh", "pMeshFile0 Moth\\Rl0\\LOD0\\Missing.geo"), id="mesh-level-0"
+        "MESH_MISSING", lod_lines("type0 Mesh", "pMeshFile0 Moth\\Rl0\\LOD0\\Missing.geo"), id="mesh-level-0"
     ),
     case("FILE_MISSING", shp("LODFile", "Missing.lod"), id="lod"),
     case("FILE_MISSING", nothing, False),
+    # ---- the archive the ship is in (reported once per archive)
+    case("BIG_UNREADABLE", arc(raw=lambda b: b.__setitem__(slice(0, 7), b"RBF1.22"))),
+    case("BIG_UNREADABLE", arc(), False),
+    case("BIG_UNSAFE_NAME", arc(extra={"..\\Evil.txt": b"x"})),
+    case("BIG_UNSAFE_NAME", arc(extra={"R1\\C:\\Evil.txt": b"x"}), id="drive"),
+    case("BIG_UNSAFE_NAME", arc(extra={"R1\\Notes..txt": b"x"}), False, id="dots-in-a-name"),
+    case("BIG_NAME_TERMINATOR", arc(raw=unterminate_first_name)),
+    case("BIG_NAME_TERMINATOR", arc(), False),
+    case("BIG_COMPRESSION_TYPE", arc(toc=toc_set("R1\\Moth.lod", "compression", 2))),
+    case("BIG_COMPRESSION_TYPE", arc(compress=False), False, id="stored"),
+    case("BIG_COMPRESSION_TYPE", arc(), False, id="lzss"),
+    case("BIG_NOT_SORTED", arc(toc=toc_reverse)),
+    case("BIG_NOT_SORTED", arc(sort=False, toc=toc_reverse), False, id="flagged-unsorted"),
+    case("BIG_NOT_SORTED", arc(), False, id="sorted"),
+    case("BIG_CRC_MISMATCH", arc(sort=False, toc=toc_set("R1\\Moth.lod", "crc1", 12345))),
+    case("BIG_CRC_MISMATCH", arc(crc_variant="sdl"), False, id="sdl-variant"),
+    case("BIG_CRC_MISMATCH", arc(), False),
+    case("BIG_CRC_SDL_ONLY", arc(crc_variant="sdl")),
+    case("BIG_CRC_SDL_ONLY", arc(), False, id="shipped-variant"),
+    case("BIG_CRC_COLLISION", arc(extra={"R1\\Note.txt": b"a", "R1\\Note.txu": b"b"}), id="odd-length"),
+    case(
+        "BIG_CRC_COLLISION",
+        arc(sort=False, extra={"R1\\Note.txt": b"a", "R1\\Note.txu": b"b"}),
+        id="odd-length-unsorted",
+    ),
+    case(
+        "BIG_CRC_COLLISION",
+        arc(extra={"R1\\Notes.txt": b"a", "R1\\Notes.txu": b"b"}),
+        False,
+        id="even-length",
+    ),
+    case(
+        "BIG_CRC_COLLISION",
+        arc(crc_variant="sdl", extra={"R1\\Note.txt": b"a", "R1\\Note.txu": b"b"}),
+        False,
+        id="sdl-covers-the-last-byte",
+    ),
     case("TEXTURE_MISSING", omit("lif")),
     case("TEXTURE_MISSING", lambda f: setattr(f, "material_texture", "Hull"), False, id="case-insensitive"),
     case("TEXTURE_MISSING", nothing, False),
@@ -978,9 +1047,11 @@ def test_a_missing_mesh_does_not_hide_the_other_files_findings(tmp_path):
     shp("MadDockAnims", "1, Wings_Open, 1, Wings_Close")(fac)
     mad_edit(anim(1, start=nextafter32(START_OPEN)))(fac)
     found = run_check(tmp_path, fac)
-    assert found[0].code == "FILE_MISSING" and "Missing.geo" in found[0].message
+    assert found[0].code == "MESH_MISSING" and "Missing.geo" in found[0].message
+    assert found[0].severity == ERROR and found[0].file.endswith("Moth.lod") and found[0].line == 2
     assert {"SHP_GROUP_MISSING", "LOD_SCALAR_RANGE", "MAD_NO_START_KEY"} <= codes(found)
-    assert len([f for f in found if f.code == "FILE_MISSING"]) == 1
+    assert len([f for f in found if f.code == "MESH_MISSING"]) == 1
+    assert "FILE_MISSING" not in codes(found)
 
 
 def test_a_broken_mad_is_reported_once(tmp_path):
@@ -988,7 +1059,7 @@ def test_a_broken_mad_is_reported_once(tmp_path):
     lod_lines("type0 Mesh", "pMeshFile0 Nowhere.geo")(fac)
     mad_patch(lambda b: b[:20])(fac)
     found = run_check(tmp_path, fac)
-    assert [f.code for f in found] == ["FILE_MISSING", "MAD_TRUNCATED"]
+    assert [f.code for f in found] == ["MESH_MISSING", "MAD_TRUNCATED"]
 
 
 def test_no_lodfile_reports_the_shp_finding(tmp_path):
@@ -1232,3 +1303,144 @@ def test_codes_doc_is_complete_and_up_to_date():
     assert (ROOT / "docs" / "check-codes.md").read_text(encoding="utf-8") == text, (
         "docs/check-codes.md is stale: run python scripts/gen_check_codes.py"
     )
+
+
+# --------------------------------------------------------------------------- archives
+
+
+def _big_codes(found) -> list[str]:
+    return sorted(f.code for f in found if f.code.startswith("BIG_"))
+
+
+def test_archive_findings_are_reported_once_per_archive(tmp_path):
+    wasp = ShipFactory("Wasp")
+    mad_edit(set_tcb("Body", 2, 0, 1.5))(wasp)
+    wasp.write(tmp_path)
+    fac = ShipFactory()
+    arc(extra={"..\\Evil.txt": b"x"}, crc_variant="sdl")(fac)
+    member = fac.write(tmp_path)
+    big_path = member.split(".big:")[0] + ".big"
+    expect = ["BIG_CRC_SDL_ONLY", "BIG_UNSAFE_NAME"]
+    whole = check.check_paths([big_path], jobs=1, progress=False)
+    assert sorted(check.find_ships([big_path])) == [f"{big_path}:R1\\Moth.shp", f"{big_path}:R1\\Wasp.shp"]
+    assert [(f.code, f.file) for f in whole if not f.code.startswith("BIG_")] == [
+        ("MAD_TCB_RANGE", "Moth.big:R1\\Wasp.mad")
+    ]  # both ships were checked ...
+    assert _big_codes(whole) == expect  # ... the archive once
+    assert all(f.file == big_path for f in whole if f.code.startswith("BIG_"))
+    again = check.check_paths(
+        [member, big_path.replace("Moth.big", "moth.BIG") + ":r1/wasp.shp", big_path], jobs=2, progress=False
+    )
+    assert _big_codes(again) == expect
+    # the archive's findings come first, then the ships'
+    assert [f.code.startswith("BIG_") for f in again][: len(expect)] == [True] * len(expect)
+
+
+def test_archive_findings_point_at_the_toc_entry(tmp_path):
+    from madview.formats import big
+
+    fac = ShipFactory()
+    arc(sort=False, toc=toc_set("R1\\Moth.lod", "crc1", 12345))(fac)
+    member = fac.write(tmp_path)
+    a = big.BigArchive(member.split(":R1")[0])
+    index = next(e.index for e in a.entries if e.name == "R1\\Moth.lod")
+    (f,) = [f for f in run_check(tmp_path, fac) if f.code == "BIG_CRC_MISMATCH"]
+    assert f.offset == big.HEADER_SIZE + 32 * index and "'R1\\\\Moth.lod'" in f.message
+
+
+def test_collision_names_both_entries(tmp_path):
+    fac = ShipFactory()
+    arc(extra={"R1\\Note.txt": b"a", "R1\\Note.txu": b"b"})(fac)
+    (f,) = [f for f in run_check(tmp_path, fac) if f.code == "BIG_CRC_COLLISION"]
+    assert "Note.txt" in f.message and "Note.txu" in f.message and f.severity == ERROR
+
+
+def test_not_sorted_is_a_warning_when_only_unfindable_entries_are_out_of_place(tmp_path):
+    def last_with_zero_crcs(toc):
+        toc["crc1"][-1] = toc["crc2"][-1] = 0  # below every other pair: out of order, and wrong anyway
+
+    fac = ShipFactory()
+    arc(toc=last_with_zero_crcs)(fac)
+    found = run_check(tmp_path, fac)
+    sev = {f.code: f.severity for f in found if f.code.startswith("BIG_")}
+    assert sev == {"BIG_NOT_SORTED": WARNING, "BIG_CRC_MISMATCH": ERROR}
+
+
+def test_not_sorted_names_the_entries_the_game_misses(tmp_path):
+    fac = ShipFactory()
+    arc(toc=toc_reverse)(fac)
+    (f,) = [f for f in run_check(tmp_path, fac) if f.code == "BIG_NOT_SORTED"]
+    assert f.severity == ERROR and "misses" in f.message and "R1\\\\" in f.message
+
+
+def test_an_unreadable_archive_is_one_finding(tmp_path):
+    fac = ShipFactory()
+    arc(raw=lambda b: b.__setitem__(slice(0, 7), b"RBF1.22"))(fac)
+    member = fac.write(tmp_path)
+    big_path = member.split(":R1")[0]
+    for args in ([big_path], [member], [member, big_path]):
+        found = check.check_paths(args, jobs=1, progress=False)
+        assert [f.code for f in found] == ["BIG_UNREADABLE"], found
+        assert "magic" in found[0].message and found[0].offset == 0
+    assert check.exit_code(found) == 1
+
+
+def test_archive_name_in_any_letter_case(tmp_path):
+    fac = ShipFactory()
+    arc()(fac)
+    member = fac.write(tmp_path)
+    wrong = member.replace("Moth.big", "MOTH.big")
+    assert check.check_paths([wrong], jobs=1, progress=False) == []
+    (f,) = check.check_paths([member.replace("Moth.big", "Moth2.big")], jobs=1, progress=False)
+    assert f.code == "FILE_MISSING" and "no such archive" in f.message and "Moth.big" in f.message
+
+
+# --------------------------------------------------------------------------- lines of cross-file findings
+
+
+def test_mesh_missing_gives_the_lod_line(tmp_path):
+    fac = ShipFactory()
+    lod_add("type1 Mesh", "pMeshFile1 Moth\\Rl0\\LOD1\\Moth.geo")(fac)
+    (f,) = [f for f in run_check(tmp_path, fac) if f.code == "MESH_MISSING"]
+    assert f.file.endswith("Moth.lod") and f.line == 4 and f.severity == ERROR
+
+
+def test_every_missing_level_is_reported_when_level_0_is_missing(tmp_path):
+    fac = ShipFactory()
+    lod_lines("type0 Mesh", "pMeshFile0 Moth\\Rl0\\LOD0\\Gone.geo", "type1 Mesh", "pMeshFile1 Moth\\Rl0\\LOD1\\Gone.geo")(
+        fac
+    )
+    found = [f for f in run_check(tmp_path, fac) if f.code == "MESH_MISSING"]
+    assert [f.line for f in found] == [2, 4]
+
+
+@pytest.mark.parametrize(
+    "lines, key",
+    [
+        (["MadDockAnims 1, Wings_Open, 1, Wings_Close, 0, 0"], "MadDockAnims"),
+        (["bindAnimations TRUE", "MadDockAnims 1, Wings_Open, 1, Wings_Close, 0, 0"], "bindAnimations"),
+        ([], None),
+    ],
+)
+def test_mad_not_bound_gives_the_shp_line(tmp_path, lines, key):
+    fac = ShipFactory()
+    fac.shp_lines = [x for x in fac.shp_lines if not x.startswith(("BindAnimations", "MadDockAnims"))] + lines
+    (f,) = [f for f in run_check(tmp_path, fac) if f.code == "MAD_NOT_BOUND"]
+    assert f.file.endswith("Moth.shp")
+    assert f.line == (shp_line_of(fac, key) if key else None)
+
+
+def test_textures_of_every_level_are_checked(tmp_path):
+    import shutil
+
+    fac = ShipFactory()
+    lod_add("type1 Mesh", "pMeshFile1 Moth\\Rl0\\LOD1\\Moth.geo")(fac)
+    shp_path = fac.write(tmp_path)
+    lod0 = fac.paths(tmp_path)["geo"].parent
+    lod1 = lod0.parent / "LOD1"
+    shutil.copytree(lod0, lod1)
+    b = bytearray((lod1 / "HULL.lif").read_bytes())
+    lif_team_unused(b)
+    (lod1 / "HULL.lif").write_bytes(bytes(b))
+    found = check.check_ship(shp_path)
+    assert [f.file for f in found if f.code == "LIF_TEAM_UNUSED"] == [str(lod1 / "HULL.lif")]

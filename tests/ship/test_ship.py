@@ -357,3 +357,67 @@ def test_track_with_no_object_at_all(tmp_path):
 def test_objects_without_tracks_are_reported(kestrel):
     (f,) = codes(kestrel, "OBJECT_NOT_ANIMATED")
     assert f.objects == ["Kestrel"]
+
+
+# --------------------------------------------------------------------------- findings of the loader, with lines
+
+
+def _set_bits(shp: Path, name: str, bits: int) -> None:
+    madp = shp.with_suffix(".mad")
+    mad = mad_fmt.read(madp)
+    for t in mad.tracks:
+        if t.name == name:
+            t.animation_bits = bits
+    madp.write_bytes(mad_fmt.write(mad))
+
+
+@pytest.mark.parametrize("bits", [0, 1 << 4, 1 << 31])
+def test_a_track_in_no_animation_does_not_move_its_object(tmp_path, bits):
+    shp = copy_ship("Kestrel", tmp_path)
+    _set_bits(shp, "Wing(2)", bits)  # bound, but in none of the 4 animations
+    s = load_ship(shp)
+    assert s.track_object.tolist() == [1, 2]
+    (f,) = codes(s, "OBJECT_NOT_ANIMATED")
+    assert f.objects == ["Kestrel", "Wing(2)"]
+
+
+def test_a_track_in_one_animation_moves_its_object(tmp_path):
+    shp = copy_ship("Kestrel", tmp_path)
+    _set_bits(shp, "Wing(2)", 1 << 3)
+    (f,) = codes(load_ship(shp), "OBJECT_NOT_ANIMATED")
+    assert f.objects == ["Kestrel"]
+
+
+def test_missing_lower_lod_gives_the_pmeshfile_line(tmp_path):
+    shp = copy_ship("Kestrel", tmp_path)
+    (tmp_path / "R1" / "Kestrel" / "Rl0" / "LOD1" / "Kestrel.geo").unlink()
+    (f,) = codes(load_ship(shp), "MESH_MISSING")
+    assert f.file.endswith("Kestrel.lod") and f.line == 11
+
+
+def test_missing_lod0_mesh_raises_with_a_mesh_missing_finding(tmp_path):
+    shp = copy_ship("Kestrel", tmp_path)
+    (tmp_path / "R1" / "Kestrel" / "Rl0" / "LOD0" / "Kestrel.geo").unlink()
+    with pytest.raises(MissingFileError, match=r"Kestrel.lod line 4: pMeshFile0") as e:
+        load_ship(shp)
+    f = e.value.finding
+    assert (f.code, f.severity, f.line) == ("MESH_MISSING", ERROR, 4) and f.file.endswith("Kestrel.lod")
+
+
+def test_missing_lod_file_carries_the_lodfile_line(tmp_path):
+    shp = copy_ship("Kestrel", tmp_path)
+    shp.with_suffix(".lod").unlink()
+    with pytest.raises(MissingFileError) as e:
+        load_ship(shp)
+    f = e.value.finding
+    assert (f.code, f.line) == ("FILE_MISSING", 15) and f.file.endswith("Kestrel.shp")
+
+
+def test_mad_not_bound_gives_the_line_of_the_mad_keys(tmp_path):
+    shp = copy_ship("Kestrel", tmp_path)
+    shp.write_text(shp.read_text().replace("BindAnimations TRUE", ""))
+    (f,) = codes(load_ship(shp), "MAD_NOT_BOUND")
+    assert f.line == 19  # MadDockAnims, which the game ignores without BindAnimations
+    shp.write_text(shp.read_text().replace("MadDockAnims", "; MadDockAnims").replace("MadStartInfo", "; M"))
+    (f,) = codes(load_ship(shp), "MAD_NOT_BOUND")
+    assert f.line is None  # nothing in the .shp to point at
