@@ -780,8 +780,8 @@ def _archive_named(arg) -> str | None:
     if ".big:" in s.lower() and not os.path.isfile(s):
         split = datasource.split_archive_arg(s)
         return split[0] if split is not None and os.path.isfile(split[0]) else None
-    if s.lower().endswith(".big") and os.path.isfile(s):
-        return s
+    if s.lower().endswith(".big") and not os.path.isdir(s):
+        return datasource.resolve_archive(s)  # any letter case, like ARCHIVE.big:PATH
     return None
 
 
@@ -794,13 +794,14 @@ def find_ships(paths: Iterable[str]) -> list[str]:
             out.append(s)
             continue
         pp = Path(s)
-        if pp.is_dir():
+        arc = _archive_named(s) if pp.suffix.lower() == ".big" else None
+        if arc is not None:
+            out += _ships_in_archive(Path(arc))
+        elif pp.is_dir():
             found = sorted(str(f) for f in pp.rglob("*") if f.suffix.lower() == ".shp" and f.is_file())
             if not found:
                 raise MadviewError(f"{s}: no .shp files in this folder")
             out += found
-        elif pp.suffix.lower() == ".big" and pp.is_file():
-            out += _ships_in_archive(pp)
         else:
             out.append(s)
     return out

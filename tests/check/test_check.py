@@ -1391,6 +1391,8 @@ def test_archive_name_in_any_letter_case(tmp_path):
     member = fac.write(tmp_path)
     wrong = member.replace("Moth.big", "MOTH.big")
     assert check.check_paths([wrong], jobs=1, progress=False) == []
+    whole = wrong.split(":R1")[0]
+    assert check.find_ships([whole]) == [member.split(":R1")[0] + ":R1\\Moth.shp"]
     (f,) = check.check_paths([member.replace("Moth.big", "Moth2.big")], jobs=1, progress=False)
     assert f.code == "FILE_MISSING" and "no such archive" in f.message and "Moth.big" in f.message
 
