@@ -122,6 +122,70 @@ def _set(prog, name, value) -> None:
         prog[name].value = value
 
 
+_AXES_POS = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0], [0, 0, 1]], np.float32)
+_AXES_COL = np.array([[1, .25, .2, 1]] * 2 + [[.3, .95, .3, 1]] * 2 + [[.3, .55, 1, 1]] * 2, np.float32)
+_FLIP = np.diag([1.0, -1.0, 1.0, 1.0]).astype(np.float32)
+_AXES_ORTHO = np.diag([1 / 1.15, 1 / 1.15, -1 / 1.15, 1.0]).astype(np.float32)
+
+
+class _Uniforms:
+    """A program's uniforms by name, written only when the value differs from the last one
+    written (uniform values live in the program between draws; only this renderer writes them)."""
+
+    def __init__(self, prog, mgl):
+        self._members = {name: prog[name] for name in prog if isinstance(prog[name], mgl.Uniform)}
+        self._last: dict = {}
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._members
+
+    def set(self, name: str, value) -> None:
+        u = self._members.get(name)
+        if u is not None and self._last.get(name) != value:
+            u.value = value
+            self._last[name] = value
+
+    def write(self, name: str, data: bytes) -> None:
+        u = self._members.get(name)
+        if u is not None and self._last.get(name) != data:
+            u.write(data)
+            self._last[name] = data
+
+
+class _Lines:
+    """A line-vertex buffer (position, colour) that is rewritten only when its key changes."""
+
+    def __init__(self):
+        self.key = None
+        self.vbo = None
+        self.vao = None
+        self.cap = 0
+        self.n = 0
+
+    def update(self, ctx, prog, key, build) -> None:
+        if key == self.key and self.vao is not None:
+            return
+        pos, col = build()
+        n = int(pos.shape[0])
+        data = np.concatenate([np.asarray(pos, np.float32).reshape(n, 3),
+                               np.asarray(col, np.float32).reshape(n, 4)], axis=1)
+        if self.vbo is None or n > self.cap:
+            self.release()
+            self.cap = max(n, 64)
+            self.vbo = ctx.buffer(reserve=self.cap * 28)
+            self.vao = ctx.vertex_array(prog, [(self.vbo, "3f 4f", "in_position", "in_color")])
+        if n:
+            self.vbo.write(data.tobytes())
+        self.n, self.key = n, key
+
+    def release(self) -> None:
+        if self.vao is not None:
+            self.vao.release()
+            self.vbo.release()
+        self.vao = self.vbo = None
+        self.key = None
+
+
 class Renderer:
     """Offscreen renderer: an MSAA colour + depth framebuffer, a resolve target and the draw passes."""
 
@@ -142,12 +206,14 @@ class Renderer:
             "pivots": self._program("pivots.vert", "color.frag"),
             "markers": self._program("markers.vert", "flat.frag"),
         }
-        for p in self._progs.values():
-            _set(p, "u_matrices", 0)
-            _set(p, "u_texture", 1)
-        self._line_vbo = None
-        self._line_vao = None
-        self._line_cap = 0
+        self._uni = {k: _Uniforms(p, moderngl) for k, p in self._progs.items()}
+        for u in self._uni.values():
+            u.set("u_matrices", 0)
+            u.set("u_texture", 1)
+        self._grid = _Lines()  # rebuilt only when the bounds it is laid out for change
+        self._axes = _Lines()  # built once
+        self._cam_key = None
+        self._cam_mats = None
         self.resize(size, samples)
 
     # ------------------------------------------------------------------ setup
@@ -269,16 +335,12 @@ class Renderer:
         else:
             w, h = fbo.size if framebuffer is not None else self.size
         aspect = w / h
-        view = camera.view_matrix()
-        proj = camera.projection_matrix(aspect)
-        flip = np.diag([1.0, -1.0, 1.0, 1.0]).astype(np.float32)
-        if flip_y:
-            proj = flip @ proj
-        view_proj = proj @ view
+        view, proj, view_proj, gl_view, gl_proj, gl_view_proj = self._camera_matrices(camera, aspect, flip_y)
         if bounds is None:
             bounds = scene.bounds(world)
         lo, hi = (np.asarray(b, np.float64) for b in bounds)
         radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
+        uni = self._uni
 
         fbo.use()
         ctx.viewport = (0, 0, w, h)
@@ -294,23 +356,23 @@ class Renderer:
         # ---- ground grid
         if opt.grid:
             ctx.enable_only(mgl.DEPTH_TEST)
-            pos, col = grid_lines(lo, hi)
-            calls += self._draw_lines(pos, col, view_proj)
+            self._grid.update(ctx, self._progs["lines"], (lo.tobytes(), hi.tobytes()), lambda: grid_lines(lo, hi))
+            calls += self._draw_lines(self._grid, gl_view_proj)
 
         # ---- shaded
         mesh_vao = gpu_scene.vao(self._progs["mesh"], "mesh") if opt.shaded else None
         if mesh_vao is not None:
-            prog = self._progs["mesh"]
-            prog["u_view"].write(_gl(view))
-            prog["u_proj"].write(_gl(proj))
-            _set(prog, "u_depth_bias", 0.0)
+            u = uni["mesh"]
+            u.write("u_view", gl_view)
+            u.write("u_proj", gl_proj)
+            u.set("u_depth_bias", 0.0)
             lt = opt.lighting
-            _set(prog, "u_key_dir", tuple(lt.key_dir))
-            _set(prog, "u_key_color", tuple(lt.key_color))
-            _set(prog, "u_fill_dir", tuple(lt.fill_dir))
-            _set(prog, "u_fill_color", tuple(lt.fill_color))
-            _set(prog, "u_light_ambient", tuple(lt.ambient))
-            _set(prog, "u_shininess", float(lt.shininess))
+            u.set("u_key_dir", tuple(lt.key_dir))
+            u.set("u_key_color", tuple(lt.key_color))
+            u.set("u_fill_dir", tuple(lt.fill_dir))
+            u.set("u_fill_color", tuple(lt.fill_color))
+            u.set("u_light_ambient", tuple(lt.ambient))
+            u.set("u_shininess", float(lt.shininess))
             ranges = (gpu_scene.material_ranges if opt.draw_mode != "object"
                       else [(m, f, c) for _, m, f, c in gpu_scene.batch_ranges])
             current = None
@@ -326,14 +388,14 @@ class Renderer:
                     else:
                         ctx.enable_only(flags)
                         fbo.depth_mask = True
-                    _set(prog, "u_ambient", tuple(mat.ambient))
-                    _set(prog, "u_diffuse", tuple(mat.diffuse))
-                    _set(prog, "u_specular", tuple(mat.specular))
-                    _set(prog, "u_self_illum", bool(mat.self_illum))
-                    _set(prog, "u_two_sided", bool(mat.two_sided))
-                    _set(prog, "u_translucent", bool(mat.translucent))
+                    u.set("u_ambient", tuple(mat.ambient))
+                    u.set("u_diffuse", tuple(mat.diffuse))
+                    u.set("u_specular", tuple(mat.specular))
+                    u.set("u_self_illum", bool(mat.self_illum))
+                    u.set("u_two_sided", bool(mat.two_sided))
+                    u.set("u_translucent", bool(mat.translucent))
                     tex = gpu_scene.textures.get(mat.texture) if mat.texture else None
-                    _set(prog, "u_textured", tex is not None)
+                    u.set("u_textured", tex is not None)
                     if tex is not None:
                         tex.use(1)
                 mesh_vao.render(mgl.TRIANGLES, vertices=count, first=first)
@@ -343,11 +405,11 @@ class Renderer:
         # ---- wireframe overlay (x-ray when not shaded)
         wire_vao = gpu_scene.vao(self._progs["wire"], "mesh") if opt.wireframe else None
         if wire_vao is not None:
-            prog = self._progs["wire"]
-            prog["u_view"].write(_gl(view))
-            prog["u_proj"].write(_gl(proj))
-            _set(prog, "u_depth_bias", 2e-4 if opt.shaded else 0.0)
-            prog["u_color"].value = tuple(opt.wire_color)
+            u = uni["wire"]
+            u.write("u_view", gl_view)
+            u.write("u_proj", gl_proj)
+            u.set("u_depth_bias", 2e-4 if opt.shaded else 0.0)
+            u.set("u_color", tuple(opt.wire_color))
             ctx.enable_only(mgl.DEPTH_TEST if opt.shaded else mgl.NOTHING)
             ctx.depth_func = "<="
             ctx.wireframe = True
@@ -361,9 +423,10 @@ class Renderer:
             prog = self._progs["normals"]
             vao = gpu_scene.vao(prog, "normals")
             if vao is not None:
-                prog["u_view_proj"].write(_gl(view_proj))
-                prog["u_length"].value = float(opt.normal_length * radius)
-                prog["u_color"].value = tuple(opt.normal_color)
+                u = uni["normals"]
+                u.write("u_view_proj", gl_view_proj)
+                u.set("u_length", float(opt.normal_length * radius))
+                u.set("u_color", tuple(opt.normal_color))
                 ctx.enable_only(mgl.DEPTH_TEST)
                 vao.render(mgl.LINES)
                 calls += 1
@@ -374,8 +437,9 @@ class Renderer:
             prog = self._progs["pivots"]
             vao = gpu_scene.vao(prog, "pivots")
             if vao is not None:
-                prog["u_view_proj"].write(_gl(view_proj))
-                prog["u_size"].value = float(marker_size)
+                u = uni["pivots"]
+                u.write("u_view_proj", gl_view_proj)
+                u.set("u_size", float(marker_size))
                 ctx.enable_only(mgl.NOTHING)
                 vao.render(mgl.LINES)
                 calls += 1
@@ -385,9 +449,10 @@ class Renderer:
             prog = self._progs["markers"]
             vao = gpu_scene.vao(prog, "markers")
             if vao is not None:
-                prog["u_view_proj"].write(_gl(view_proj))
-                prog["u_size"].value = float(marker_size * 0.6)
-                prog["u_color"].value = tuple(opt.marker_color)
+                u = uni["markers"]
+                u.write("u_view_proj", gl_view_proj)
+                u.set("u_size", float(marker_size * 0.6))
+                u.set("u_color", tuple(opt.marker_color))
                 ctx.enable_only(mgl.DEPTH_TEST)
                 vao.render(mgl.LINES)
                 calls += 1
@@ -399,11 +464,9 @@ class Renderer:
             ctx.viewport = (m, h - m - s if flip_y else m, s, s)
             rot = np.eye(4, dtype=np.float32)
             rot[:3, :3] = view[:3, :3]
-            ortho = np.diag([1 / 1.15, 1 / 1.15, -1 / 1.15, 1.0]).astype(np.float32)
-            pos = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0], [0, 0, 1]], np.float32)
-            col = np.array([[1, .25, .2, 1]] * 2 + [[.3, .95, .3, 1]] * 2 + [[.3, .55, 1, 1]] * 2, np.float32)
             ctx.enable_only(mgl.NOTHING)
-            calls += self._draw_lines(pos, col, (flip @ ortho @ rot) if flip_y else (ortho @ rot))
+            self._axes.update(ctx, self._progs["lines"], "axes", lambda: (_AXES_POS, _AXES_COL))
+            calls += self._draw_lines(self._axes, _gl((_FLIP @ _AXES_ORTHO @ rot) if flip_y else (_AXES_ORTHO @ rot)))
             ctx.viewport = (0, 0, w, h)
 
         ctx.enable_only(mgl.NOTHING)
@@ -412,24 +475,26 @@ class Renderer:
         ctx.depth_func = "<"
         self.last_draw_calls = calls
 
-    def _draw_lines(self, pos: np.ndarray, col: np.ndarray, mvp: np.ndarray) -> int:
-        n = int(pos.shape[0])
-        if n == 0:
+    def _draw_lines(self, lines: _Lines, gl_mvp: bytes) -> int:
+        if lines.n == 0:
             return 0
-        data = np.concatenate([pos.astype(np.float32), col.astype(np.float32)], axis=1)
-        if self._line_vbo is None or n > self._line_cap:
-            if self._line_vao is not None:
-                self._line_vao.release()
-                self._line_vbo.release()
-            self._line_cap = max(n, 1024)
-            self._line_vbo = self.ctx.buffer(reserve=self._line_cap * 28)
-            self._line_vao = self.ctx.vertex_array(
-                self._progs["lines"], [(self._line_vbo, "3f 4f", "in_position", "in_color")]
-            )
-        self._line_vbo.write(data.tobytes())
-        self._progs["lines"]["u_mvp"].write(_gl(mvp))
-        self._line_vao.render(self._mgl.LINES, vertices=n)
+        self._uni["lines"].write("u_mvp", gl_mvp)
+        lines.vao.render(self._mgl.LINES, vertices=lines.n)
         return 1
+
+    def _camera_matrices(self, camera: OrbitCamera, aspect: float, flip_y: bool):
+        """(view, proj, view_proj) and their GL bytes, recomputed only when the camera moves."""
+        key = (camera.azimuth, camera.elevation, camera.distance, camera.fov_y, camera.radius,
+               np.asarray(camera.target, np.float64).tobytes(), aspect, bool(flip_y))
+        if key != self._cam_key:
+            view = camera.view_matrix()
+            proj = camera.projection_matrix(aspect)
+            if flip_y:
+                proj = _FLIP @ proj
+            view_proj = proj @ view
+            self._cam_mats = (view, proj, view_proj, _gl(view), _gl(proj), _gl(view_proj))
+            self._cam_key = key
+        return self._cam_mats
 
     # ------------------------------------------------------------------ helpers
     def project(self, points: np.ndarray, camera: OrbitCamera) -> tuple[np.ndarray, np.ndarray]:
@@ -455,8 +520,7 @@ class Renderer:
         for obj in self._fbos:
             obj.release()
         self._fbos = []
-        if self._line_vao is not None:
-            self._line_vao.release()
-            self._line_vbo.release()
+        self._grid.release()
+        self._axes.release()
         for p in self._progs.values():
             p.release()

@@ -590,6 +590,7 @@ class GpuScene:
         self.marker_count = int(mk.shape[0])
         self._normals_vbo = None
 
+        self._world: np.ndarray | None = None
         self.matrix_texture = ctx.texture((MATRIX_TEXELS, max(1, n)), 4, dtype="f4")
         self.matrix_texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.matrix_texture.repeat_x = False
@@ -606,7 +607,6 @@ class GpuScene:
             tex.repeat_y = True
             self.textures[key] = tex
         self._vaos: dict[tuple[int, str], tuple[object, object]] = {}
-        self._world: np.ndarray | None = None
 
     @property
     def draw_calls_per_material(self) -> int:
@@ -625,7 +625,9 @@ class GpuScene:
             raise RenderError(
                 f"render: got world matrices of shape {tuple(w.shape)}, the scene has {self.n_objects} objects"
             )
-        self._world = w
+        if self._world is not None and np.array_equal(self._world, w):
+            return  # the same pose as the last upload (a still frame): nothing to send
+        self._world = w.copy()  # a copy: a caller may change its array in place for the next pose
         self.matrix_texture.write(pack_matrices(w).tobytes())
 
     @property
