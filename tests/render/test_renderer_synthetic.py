@@ -360,6 +360,81 @@ def test_no_msaa_and_resize(ctx, gpu, camera, scene):
     r.release()
 
 
+def _one_triangle_scene(flags: int, flipped: bool) -> SceneData:
+    from madview.render.scene import DrawMaterial, DrawMesh
+
+    tri = np.array([[-1, -1, 0], [-1, 1, 0], [1, 0, 0]], np.float32)  # facing +z (the nose), seen from in front
+    if flipped:
+        tri = tri[::-1].copy()
+    normal = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+    normal = np.tile(normal / np.linalg.norm(normal), (3, 1)).astype(np.float32)
+    mat = DrawMaterial(name="m", diffuse=(1.0, 1.0, 1.0, 1.0), ambient=(1.0, 1.0, 1.0, 1.0), flags=flags)
+    mesh = DrawMesh(object=0, material=0, positions=tri, normals=normal, uvs=np.zeros((3, 2), np.float32))
+    return SceneData(object_names=["Tri"], parents=[-1], rest=np.eye(4, dtype=np.float32)[None],
+                     meshes=[mesh], materials=[mat])
+
+
+def test_one_sided_faces_are_culled_two_sided_are_not(ctx):
+    """Back-face culling is on for one-sided materials, whichever way the frame is drawn
+    (``render`` draws upside down for the read-back, which mirrors the winding)."""
+    from madview.render.scene import FLAG_TWO_SIDED
+
+    r = Renderer(ctx, (96, 64), samples=0)
+    bg = np.array([int(round(c * 255)) for c in RenderOptions().background[:3]])
+    opts = RenderOptions(grid=False, axes=False, markers=False)
+    cam = OrbitCamera(azimuth=0.0, elevation=0.0)
+    seen = {}
+    for flags in (0, FLAG_TWO_SIDED):
+        for flipped in (False, True):
+            scene = _one_triangle_scene(flags, flipped)
+            gpu = GpuScene(ctx, scene)
+            c = cam.frame_bounds(*scene.bounds(scene.rest_world()), aspect=r.aspect)
+            up = r.render(gpu, None, c, opts)  # flip_y=True inside
+            r.draw(gpu, None, c, opts)  # flip_y=False
+            down = r.read()
+            drawn = [int((np.abs(img[..., :3].astype(int) - bg).max(-1) > 8).sum()) for img in (up, down)]
+            assert (drawn[0] > 0) == (drawn[1] > 0), (flags, flipped, drawn)
+            seen[flags, flipped] = drawn[0] > 0
+            gpu.release()
+    r.release()
+    assert seen[FLAG_TWO_SIDED, False] and seen[FLAG_TWO_SIDED, True]
+    assert seen[0, False] != seen[0, True]  # exactly one winding of a one-sided face faces the camera
+    assert ctx.error == "GL_NO_ERROR"
+
+
+def test_draw_into_part_of_a_larger_framebuffer(ctx, gpu, camera, scene):
+    """``draw(framebuffer=..., size=...)`` (the viewer's straight-to-window path) gives the same
+    pixels as the offscreen framebuffer, and background elsewhere."""
+    r = Renderer(ctx, (160, 90), samples=0)
+    world = turret_turned(scene, 20)
+    cam = OrbitCamera().frame_bounds(*scene.bounds(world), aspect=r.aspect)
+    r.draw(gpu, world, cam)
+    small = r.read()
+    big = ctx.framebuffer([ctx.renderbuffer((230, 90), 4)], ctx.depth_renderbuffer((230, 90)))
+    r.draw(gpu, world, cam, framebuffer=big, size=(160, 90))
+    img = np.frombuffer(big.read(components=4, alignment=1), np.uint8).reshape(90, 230, 4)[::-1]
+    assert img[:, :160].tobytes() == small.tobytes()
+    bg = np.array([int(round(c * 255)) for c in RenderOptions().background])
+    assert (img[:, 160:].astype(int) == bg).all()
+    for a in (*big.color_attachments, big.depth_attachment):
+        a.release()
+    big.release()
+    r.release()
+
+
+def test_cached_grid_and_camera_follow_changes(gpu, renderer, camera, scene):
+    """The grid buffer and the camera matrices are cached between frames; a change shows, and
+    going back gives the first image again."""
+    world = scene.rest_world()
+    lo, hi = scene.bounds(world)
+    a = renderer.render(gpu, world, camera, bounds=(lo, hi))
+    b = renderer.render(gpu, world, camera, bounds=(lo * 3, hi * 3))
+    c = renderer.render(gpu, world, camera.orbit(15, 0), bounds=(lo, hi))
+    d = renderer.render(gpu, world, camera, bounds=(lo, hi))
+    assert a.tobytes() != b.tobytes() and a.tobytes() != c.tobytes()
+    assert a.tobytes() == d.tobytes()
+
+
 def test_wrong_matrix_count_is_a_render_error(gpu, renderer, camera):
     with pytest.raises(RenderError, match="6 objects"):
         renderer.render(gpu, np.tile(np.eye(4, dtype=np.float32), (5, 1, 1)), camera)
