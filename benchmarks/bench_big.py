@@ -186,17 +186,25 @@ def bench_lzss() -> None:
         ("realistic mix (text, mesh records, image)", realistic_megabyte()),
         ("word text", text_megabyte()),
         ("zeros", bytes(1 << 20)),
-        ("random (all literals)", os.urandom(1 << 20)),
+        ("random (all literals)", np.random.default_rng(9).bytes(1 << 20)),
     ]
-    print("LZSS, 1 MiB entries (encoder: madview's greedy matcher, not timed):")
+    previous = getattr(lzss, "_decode_reference", None)
+    print("LZSS, 1 MiB entries (encoder: madview's greedy matcher, not timed; best of 9, runs interleaved):")
     for label, data in sets:
         stream = lzss.encode(data)
         assert lzss.decode(stream, len(data)) == data
-        t, _ = best(lambda s=stream, d=data: lzss.decode(s, len(d)), repeat=7)
-        print(
-            f"  {label:<44} stored {len(stream) / len(data) * 100:5.1f} %  expand {ms(t)}  "
-            f"{len(data) / t / 1e6:7.1f} MB/s"
+        t_new = t_old = float("inf")
+        for _ in range(9):  # interleaved so both see the same machine load
+            t_new = min(t_new, best(lambda s=stream, d=data: lzss.decode(s, len(d)), repeat=1)[0])
+            if previous is not None:
+                t_old = min(t_old, best(lambda s=stream, d=data: previous(s, len(d)), repeat=1)[0])
+        line = (
+            f"  {label:<44} stored {len(stream) / len(data) * 100:5.1f} %  expand {ms(t_new)}  "
+            f"{len(data) / t_new / 1e6:7.1f} MB/s"
         )
+        if previous is not None:
+            line += f"   (previous decoder {ms(t_old).strip()}, {len(data) / t_old / 1e6:.1f} MB/s)"
+        print(line)
 
 
 def bench_ship(tmp: Path) -> None:

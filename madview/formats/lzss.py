@@ -6,19 +6,27 @@ length ``L`` (copy ``L + 2`` bytes, byte by byte, from ``W[P], W[P+1], ...``);
 ``P == 0`` (13 zero bits) ends the stream. The 4096-byte ring starts at write
 position 1, so output byte ``j`` lives at ``W[(j + 1) % 4096]``.
 
-The decoder never loops per bit or per byte in Python:
+The decoder never loops per bit, per token or per byte in Python:
 
 1. Every token is 9 or 17 bits, both ``1 (mod 8)``, so token ``k`` starts at bit
-   ``k % 8`` of some byte. A *cycle* of 8 tokens starting at byte ``b`` (bit 0)
-   ends at byte ``b + 9 + (number of matches)``: that jump is computed for every
-   byte at once with byte-parallel bit arithmetic; squaring the jump table twice
-   lets a short Python walk find every 4th cycle, the rest are filled in vectorised.
-2. The fields of all tokens are then read at once from 24-bit windows.
+   ``k % 8`` of some byte. For every byte ``b`` the 8 flags of the *cycle* of 8 tokens
+   that would start at bit 0 of ``b`` are found at once with byte-parallel bit arithmetic
+   (pairs of tokens, then quads, then the cycle: one flag byte per ``b``); the cycle ends
+   at byte ``b + 17 - popcount(flags)``. The advances of 2, 4 and 8 cycles are composed
+   as uint8 offsets, chunk by chunk so the temporaries stay in cache; a short Python walk
+   takes 8 cycles (64 tokens) per step and the cycles between are filled in vectorised.
+2. A cycle's flag byte gives the byte of each of its tokens (``b + 2r - literals before``,
+   one table row per flag byte), so 4096 cycles at a time every token is read from a
+   24-bit window in one gather, across byte boundaries: literal runs come out as whole
+   columns of bytes, and only the match tokens are kept as 17-bit fields.
 3. Every match byte copies the byte ``d`` (1..4096) before it, byte by byte, so an
    overlapping copy repeats fresh bytes; a byte before the start of the output is a
-   ring slot never written and reads as 0. The output is resolved in 16 KiB blocks,
-   in order: pointers into earlier blocks are final, pointers inside the block are
-   followed by pointer doubling (``q = q[q]``) until nothing moves.
+   ring slot never written and reads as 0. Literals are placed in one masked store. The
+   match bytes are then resolved in blocks, in order: sources in earlier blocks are
+   final, sources inside the block are followed by pointer doubling (``q = q[q]``) until
+   nothing moves. When match bytes are a minority (nearly incompressible data) only the
+   match bytes take part (overlapping copies folded onto their period first); otherwise
+   the whole output is resolved densely in 16 KiB blocks.
 
 Nothing is allocated from ``realLength``: the output is sized from the tokens and
 refused before it is built when it would exceed the expected length; the working
@@ -38,18 +46,268 @@ MIN_MATCH = 2  # BREAK_EVEN + 1
 MAX_MATCH = 17  # 15 + MIN_MATCH
 MAX_DISTANCE = WINDOW - MAX_MATCH - 1  # how far back the encoder reaches (4078)
 
-_PAD = 64  # zero bytes after the stream: vectorised reads past the end see zeros, never out of bounds
-_LEVELS = 2  # jump-table squarings: the Python walk advances 2**_LEVELS cycles (x 8 tokens) per step
+_PAD = 512  # zero bytes after the stream: vectorised reads past the end see zeros, never out of bounds
 _PRE = WINDOW  # output array offset: the slots before the first byte (never written, read as 0)
-_BLOCK = 16384  # output block resolved at a time (pointer chasing stays in cache)
-_UNCHECKED = 3  # doublings before the first convergence test (real data needs at least ~6)
+_CHUNK = 1 << 15  # stream bytes whose cycle tables are built at a time
+_AHEAD = 128  # extra bytes per chunk: 8 cycles reach at most 8 x 17 = 136 bytes (less 8) ahead
+_REACH = 160  # cycle tables also cover this many bytes past the end (the walk's last jumps)
+_CYC = 4096  # cycles (x 8 tokens) whose fields are read at a time
+_BLOCK = 16384  # output bytes (or match bytes) resolved at a time (pointer chasing stays in cache)
+_UNCHECKED = 3  # dense doublings before the first convergence test
+_SPARSE = 3  # resolve only the match bytes when they are under 1/_SPARSE of the output
+
+_SH32 = np.arange(7, -1, -1, dtype=np.int32)  # token r of a cycle starts at bit r of its byte
+# for each cycle flag byte: where its tokens start, in bytes from the cycle (2r - literals before r)
+_OFFSETS = np.array(
+    [[2 * r - bin(f >> (8 - r)).count("1") for r in range(8)] for f in range(256)], dtype=np.int64
+)
 
 
 def _err(path, offset, message) -> FormatError:
     return FormatError(path, offset, "LZSS stream", message)
 
 
-def _select(s: np.ndarray, arrs: list[np.ndarray], lo: int) -> np.ndarray:
+def _cycle_flags(buf: np.ndarray, n: int) -> np.ndarray:
+    """For every byte b < n: the flags (MSB = first) of the 8 tokens starting at bit 0 of b.
+
+    Byte-parallel: ``g`` holds, for the phase pairs (0,1), (2,3), (4,5), (6,7), the flag at bit r
+    of byte b and the next one at bit r+1 of byte b+1 (after a literal) or b+2. A pair advances
+    2..4 bytes; the quads at phases 0 and 4 take their second pair from byte b+2..b+4 (``h``);
+    the cycle takes its second quad (phases 4-7) from byte b+4..b+8.
+    """
+    m = n + 24
+    x, y, z = buf[:m], buf[1 : m + 1], buf[2 : m + 2]
+    hi = x & 0xAA
+    sel = hi >> 1
+    g = hi | (((y & sel) | (z & ~sel)) & 0x55)
+    g1 = g << 1
+    both = g & g1 & 0x88  # pair at phase 0 / 4 is two literals: second pair 2 bytes on
+    mid = (g ^ g1) & 0x88  # one literal: 3 bytes on
+    none = 0x88 & ~(g | g1)  # two matches: 4 bytes on
+    k = m - 4
+    s = g[2 : 2 + k] & ((both >> 2) | (both >> 3))[:k]
+    s |= g[3 : 3 + k] & ((mid >> 2) | (mid >> 3))[:k]
+    s |= g[4 : 4 + k] & ((none >> 2) | (none >> 3))[:k]
+    h = (g[:k] & 0xCC) | (s & 0x33)  # high nibble: tokens 0-3 from phase 0; low: 4-7 from phase 4
+    lit4 = np.bitwise_count(h[:n] >> 4)  # literals among tokens 0-3: the quad advances 8 - lit4
+    lo = h[4 : 4 + n].copy()
+    for lit in (3, 2, 1, 0):
+        msk = np.negative((lit4 == lit).view(np.uint8))
+        lo ^= (h[8 - lit : 8 - lit + n] ^ lo) & msk
+    lo &= 0x0F
+    lo |= h[:n] & 0xF0
+    return lo
+
+
+def _cycle_tables(buf: np.ndarray, n: int):
+    """For every byte b < n + _REACH: the cycle's flag byte and the advances (uint8) of 2, 4, 8 cycles."""
+    m = n + _REACH
+    flags = np.empty(m, np.uint8)
+    adv2 = np.empty(m, np.uint8)
+    adv4 = np.empty(m, np.uint8)
+    adv8 = np.empty(m, np.uint8)
+    ar = np.arange(_CHUNK + _AHEAD, dtype=np.int64)
+    for lo in range(0, m, _CHUNK):
+        hi = min(lo + _CHUNK, m)
+        ln = hi - lo
+        ext = ln + _AHEAD
+        c = _cycle_flags(buf[lo : lo + ext + 32], ext)
+        flags[lo:hi] = c[:ln]
+        a1 = 17 - np.bitwise_count(c)  # 9..17
+        k = ext - 17
+        a2 = a1[:k] + a1[ar[:k] + a1[:k]]  # 18..34
+        k -= 34
+        a4 = a2[:k] + a2[ar[:k] + a2[:k]]  # 36..68
+        k -= 68
+        a8 = a4[:k] + a4[ar[:k] + a4[:k]]  # 72..136
+        adv2[lo:hi] = a2[:ln]
+        adv4[lo:hi] = a4[:ln]
+        adv8[lo:hi] = a8[:ln]
+    return flags, adv2, adv4, adv8
+
+
+def _cycles(buf: np.ndarray, n: int):
+    """Flag bytes per byte, and the byte offsets (bit 0) of every 8-token cycle from the start, in order."""
+    flags, adv2, adv4, adv8 = _cycle_tables(buf, n)
+    top = memoryview(adv8)  # indexing a memoryview yields Python ints, fast
+    starts = []
+    b = 0
+    while b < n:
+        starts.append(b)
+        b += top[b]
+    s = np.array(starts, dtype=np.int64)
+    for adv in (adv4, adv2):
+        s = np.stack([s, s + adv[s]], axis=1).ravel()
+    s = np.stack([s, s + (17 - np.bitwise_count(flags[s]))], axis=1).ravel()
+    return flags, s[s < n]
+
+
+def _parse(data: bytes, path):
+    """Read the tokens before the end marker.
+
+    Returns ``(lits, mt, w, ntok)``: the literal values in order (uint8), the token indices of
+    the matches and their 17-bit windows (int64; ``P = w >> 4``, ``L = w & 15``), and the number
+    of tokens before the marker.
+    """
+    n = len(data)
+    if n == 0:
+        raise _err(path, 0, "is empty: no end marker")
+    buf = np.zeros(n + _PAD, np.uint8)
+    buf[:n] = np.frombuffer(data, np.uint8)
+    flags, cyc = _cycles(buf, n)
+    fc = flags[cyc]
+    lits, mts, ws = [], [], []
+    for c0 in range(0, len(cyc), _CYC):
+        f = fc[c0 : c0 + _CYC]
+        cy = cyc[c0 : c0 + _CYC]
+        b = int(cy[0])
+        x = _OFFSETS[f]  # byte of token r: b + r + (matches before r)
+        x += (cy - b)[:, None]
+        seg = buf[b : int(cy[-1]) + 20].astype(np.int32)
+        w24 = seg[:-2] << 16
+        w24 |= seg[1:-1] << 8
+        w24 |= seg[2:]
+        tok = w24[x]
+        tok >>= _SH32
+        is_lit = np.unpackbits(f).view(bool)
+        lv = (tok >> 8).astype(np.uint8).ravel()  # every token read as a literal
+        ml = np.flatnonzero(~is_lit)
+        wm = tok.ravel()[ml].astype(np.int64)
+        wm &= 0x1FFFF
+        end = (wm >> 4) == 0
+        if end.any():
+            k = int(np.argmax(end))
+            tk = int(ml[k])
+            bit = (b + int(x.ravel()[tk])) * 8 + (tk & 7)
+            if bit + 13 > 8 * n:
+                raise _err(path, min(bit // 8, n), "ends before its end marker")
+            lits.append(lv[:tk][is_lit[:tk]])
+            mts.append(ml[:k] + 8 * c0)
+            ws.append(wm[:k])
+            return np.concatenate(lits), np.concatenate(mts), np.concatenate(ws), 8 * c0 + tk
+        lits.append(lv[is_lit])
+        mts.append(ml + 8 * c0)
+        ws.append(wm)
+    raise _err(path, n, "ends before its end marker")  # not reached: the padding reads as a marker
+
+
+def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
+    """Expand ``data`` (a whole stream, end marker included) to exactly ``expected_length`` bytes.
+
+    Raises :class:`FormatError` (field "LZSS stream", ``offset`` = byte offset in the stream)
+    when the stream ends before its end marker, would expand past ``expected_length``, or
+    stops short of it. ``expected_length=None`` accepts any length (at most 8 x the input).
+    Memory is bounded by the input and by the decoded length, never by ``expected_length``.
+    """
+    data = bytes(data)
+    lits, mt, w, ntok = _parse(data, path)
+    lm = (w & 0xF) + MIN_MATCH
+    mbytes = int(lm.sum())
+    total = len(lits) + mbytes
+    if expected_length is not None and total > expected_length:
+        lengths = np.ones(ntok, np.int64)
+        lengths[mt] = lm
+        ends = np.cumsum(lengths)
+        k = int(np.searchsorted(ends, expected_length, side="right"))
+        raise _err(
+            path,
+            None,
+            f"expands past realLength {expected_length} (token {k} would end at byte {int(ends[k])})",
+        )
+    if expected_length is not None and total != expected_length:
+        raise _err(path, None, f"ends after {total} bytes, realLength is {expected_length}")
+    if total == 0:
+        return b""
+    if len(mt) == 0:
+        return lits.tobytes()
+    if mbytes * _SPARSE < total:
+        return _expand_sparse(lits, mt, w, lm, total)
+    return _expand_dense(lits, mt, w, lm, total, ntok)
+
+
+def _distances(o, w):
+    """Copy distance (1..4096) of matches starting at output offsets ``o``."""
+    # output j sits at ring slot (j + 1) % 4096 and a match at output o (cur = o + 1) reads slot P first
+    return ((o - (w >> 4)) & 0xFFF) + 1
+
+
+def _expand_dense(lits, mt, w, lm, total, ntok) -> bytes:
+    """Resolve every output byte, 16 KiB at a time (most bytes are match bytes)."""
+    lengths = np.ones(ntok, np.int64)
+    lengths[mt] = lm
+    starts = np.cumsum(lengths)
+    starts -= lengths
+    is_lit = np.ones(ntok, bool)
+    is_lit[mt] = False
+    out = np.zeros(_PRE + total, np.uint8)  # below _PRE: ring slots never written (they read 0)
+    out[_PRE + starts[is_lit]] = lits
+    dall = np.zeros(ntok, np.uint16)  # 0 for literals; d <= 4096 fits 16 bits
+    dall[mt] = _distances(starts[mt], w)
+    dist = np.repeat(dall, lengths)
+    ar = np.arange(_BLOCK, dtype=np.int64)
+    for lo in range(0, total, _BLOCK):
+        hi = min(lo + _BLOCK, total)
+        a = ar[: hi - lo]
+        q = a - dist[lo:hi]  # block-local index of the byte copied; < 0: an earlier block, already resolved
+        v = out[q + (_PRE + lo)]  # resolved values (and the literals themselves)
+        q = np.where(q >= 0, q, a)  # finished elements point at themselves
+        q2 = np.empty_like(q)
+        for _ in range(_UNCHECKED):  # pointer doubling inside the block (it stays in cache)
+            np.take(q, q, out=q2, mode="wrap")  # indices are in range: "wrap" skips the checked copy
+            q, q2 = q2, q
+        while True:
+            np.take(q, q, out=q2, mode="wrap")
+            if np.array_equal(q2, q):
+                break
+            q, q2 = q2, q
+        out[_PRE + lo : _PRE + hi] = v[q]
+    return out[_PRE:].tobytes()
+
+
+def _expand_sparse(lits, mt, w, lm, total) -> bytes:
+    """Resolve only the match bytes (a minority: nearly incompressible data), in runs of _BLOCK."""
+    o = mt.copy()  # one byte for every token before, plus L - 1 more for every match before
+    o[1:] += np.cumsum(lm[:-1] - 1)
+    d = _distances(o, w)
+    mb = int(lm.sum())
+    ar = np.arange(mb, dtype=np.int64)
+    j = np.repeat(mt - np.arange(len(mt)), lm) + ar  # literals before the match + match bytes before
+    rd = np.repeat(d, lm)
+    src = j - rd
+    if (d < lm).any():  # overlapping copies: byte k of a match copies byte k mod d of its period
+        k = j - np.repeat(o, lm)
+        wh = np.flatnonzero(k >= rd)
+        rw = rd[wh]
+        src[wh] -= rw * (k[wh] // rw)
+    index = np.full(_PRE + total, -1, np.int64)  # output position -> match byte, -1 for literals
+    index[_PRE + j] = ar
+    out = np.zeros(_PRE + total, np.uint8)  # below _PRE: ring slots never written (they read 0)
+    out[_PRE:][index[_PRE:] < 0] = lits
+    srci = index[_PRE + src]  # the match byte copied, or < 0: a literal (or unwritten slot)
+    for a in range(0, mb, _BLOCK):
+        b = min(a + _BLOCK, mb)
+        v = out[_PRE + src[a:b]]  # final unless the source is a match byte of this run
+        loc = srci[a:b] - a
+        inside = loc >= 0
+        if inside.any():
+            q = np.where(inside, loc, ar[: b - a])
+            while True:
+                q2 = q[q]
+                if np.array_equal(q2, q):
+                    break
+                q = q2
+            v = v[q]
+        out[_PRE + j[a:b]] = v
+    return out[_PRE:].tobytes()
+
+
+# --------------------------------------------------------------------------- previous decoder
+
+_REF_LEVELS = 2
+_REF_UNCHECKED = 3
+
+
+def _ref_select(s: np.ndarray, arrs: list[np.ndarray], lo: int) -> np.ndarray:
     """``arrs[s - lo]`` element-wise for uint8 ``s`` in ``[lo, lo + len(arrs))``, branch-free."""
     out = arrs[-1]
     for k in range(len(arrs) - 2, -1, -1):
@@ -58,12 +316,12 @@ def _select(s: np.ndarray, arrs: list[np.ndarray], lo: int) -> np.ndarray:
     return out
 
 
-def _compose(a: np.ndarray, b: np.ndarray, lo: int, width: int, length: int) -> np.ndarray:
+def _ref_compose(a: np.ndarray, b: np.ndarray, lo: int, width: int, length: int) -> np.ndarray:
     """``a[x] + b[x + a[x]]`` for x < length, ``a`` in ``[lo, lo + width)``."""
-    return a[:length] + _select(a[:length], [b[lo + k : lo + k + length] for k in range(width)], lo)
+    return a[:length] + _ref_select(a[:length], [b[lo + k : lo + k + length] for k in range(width)], lo)
 
 
-def _cycle_jump(buf: np.ndarray, n: int) -> np.ndarray:
+def _ref_cycle_jump(buf: np.ndarray, n: int) -> np.ndarray:
     """Bytes spanned by the 8 tokens that start at bit 0 of byte b, for every b < n (8..16, uint8).
 
     All in byte-parallel bit arithmetic: for the phase pairs (0,1), (2,3), (4,5), (6,7) the first
@@ -78,18 +336,18 @@ def _cycle_jump(buf: np.ndarray, n: int) -> np.ndarray:
     for r in (0, 2, 4, 6):
         f = g >> (6 - r)
         adv.append(4 - ((f >> 1) & 1) - (f & 1))  # 2..4 bytes for two tokens
-    first = _compose(adv[0], adv[1], 2, 3, m - 6)  # tokens 0-3: 4..8
-    second = _compose(adv[2], adv[3], 2, 3, m - 6)  # tokens 4-7 from phase 4: 4..8
-    return _compose(first, second, 4, 5, m - 16)[:n]
+    first = _ref_compose(adv[0], adv[1], 2, 3, m - 6)  # tokens 0-3: 4..8
+    second = _ref_compose(adv[2], adv[3], 2, 3, m - 6)  # tokens 4-7 from phase 4: 4..8
+    return _ref_compose(first, second, 4, 5, m - 16)[:n]
 
 
-def _cycle_starts(buf: np.ndarray, n: int) -> np.ndarray:
+def _ref_cycle_starts(buf: np.ndarray, n: int) -> np.ndarray:
     """Byte offsets (bit 0) of every 8-token cycle from the start of the stream, in order."""
     jump = np.arange(1, n + 2, dtype=np.int64)  # index n is a sink: "at or past the end"
-    jump[:n] += _cycle_jump(buf, n)
+    jump[:n] += _ref_cycle_jump(buf, n)
     np.minimum(jump, n, out=jump)
     levels = [jump]
-    for _ in range(_LEVELS):
+    for _ in range(_REF_LEVELS):
         g = levels[-1]
         levels.append(g[g])
     top = memoryview(levels[-1])  # indexing a memoryview yields Python ints, fast
@@ -104,14 +362,14 @@ def _cycle_starts(buf: np.ndarray, n: int) -> np.ndarray:
     return s[s < n]
 
 
-def _tokens(data: bytes, path) -> np.ndarray:
+def _ref_tokens(data: bytes, path) -> np.ndarray:
     """The 17-bit windows of every token before the end marker (flag in bit 16), int64."""
     n = len(data)
     if n == 0:
         raise _err(path, 0, "is empty: no end marker")
     buf = np.zeros(n + _PAD, np.uint8)
     buf[:n] = np.frombuffer(data, np.uint8)
-    cycles = _cycle_starts(buf, n)
+    cycles = _ref_cycle_starts(buf, n)
     c = len(cycles)
     tb = np.empty((c, 8), np.int64)
     cur = cycles
@@ -134,16 +392,11 @@ def _tokens(data: bytes, path) -> np.ndarray:
     return tok[:k].astype(np.int64)
 
 
-def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
-    """Expand ``data`` (a whole stream, end marker included) to exactly ``expected_length`` bytes.
-
-    Raises :class:`FormatError` (field "LZSS stream", ``offset`` = byte offset in the stream)
-    when the stream ends before its end marker, would expand past ``expected_length``, or
-    stops short of it. ``expected_length=None`` accepts any length (at most 8 x the input).
-    Memory is bounded by the input and by the decoded length, never by ``expected_length``.
-    """
+def _decode_reference(data: bytes, expected_length: int | None, path=None) -> bytes:
+    """The previous decoder (8 sequential rounds per cycle, dense resolution of every byte):
+    same results and errors as :func:`decode`; kept as a cross-check and a benchmark baseline."""
     data = bytes(data)
-    tok = _tokens(data, path)
+    tok = _ref_tokens(data, path)
     is_lit = tok >= 0x10000
     lengths = (tok & 0xF) + MIN_MATCH
     lengths[is_lit] = 1
@@ -160,10 +413,10 @@ def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
         raise _err(path, None, f"ends after {total} bytes, realLength is {expected_length}")
     if total == 0:
         return b""
-    return _expand(tok, is_lit, lengths, ends, total)
+    return _ref_expand(tok, is_lit, lengths, ends, total)
 
 
-def _expand(tok, is_lit, lengths, ends, total) -> bytes:
+def _ref_expand(tok, is_lit, lengths, ends, total) -> bytes:
     starts = ends - lengths
     out = np.zeros(_PRE + total, np.uint8)  # below _PRE: ring slots never written (they read 0)
     out[_PRE + starts[is_lit]] = (tok[is_lit] >> 8).astype(np.uint8)
@@ -184,7 +437,7 @@ def _expand(tok, is_lit, lengths, ends, total) -> bytes:
         q = a - db  # block-local index of the byte copied; < 0: an earlier block, already resolved
         v = out[q + (_PRE + lo)]  # resolved values (and the literals themselves)
         q = np.where(q >= 0, q, a)  # finished elements point at themselves
-        for _ in range(_UNCHECKED):  # pointer doubling inside the block (it stays in cache)
+        for _ in range(_REF_UNCHECKED):  # pointer doubling inside the block (it stays in cache)
             q = q[q]
         while True:
             q2 = q[q]

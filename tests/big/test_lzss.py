@@ -8,6 +8,7 @@ import sys
 import tracemalloc
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -192,3 +193,102 @@ def test_large_entry_roundtrip():
     data = (bytes(rng.integers(0, 40, 300_000, dtype="u1")) + bytes(100_000) + os.urandom(50_000)) * 2
     stream = lzss.encode(data)
     assert lzss.decode(stream, len(data)) == data
+
+
+# ----------------------------------------------------------------------------- fast paths
+# The decoder reads 8-token cycles across byte boundaries, takes literal runs 8 columns at a
+# time, and resolves match bytes either sparsely (few matches) or densely; each is checked
+# against the bit-by-bit reference here.
+
+
+def both_expanders(stream: bytes) -> list[bytes]:
+    """The output of the sparse and of the dense resolver for the same parsed stream."""
+    lits, mt, w, ntok = lzss._parse(stream, None)
+    if len(mt) == 0:
+        return [lits.tobytes()]
+    lm = (w & 0xF) + lzss.MIN_MATCH
+    total = len(lits) + int(lm.sum())
+    return [lzss._expand_sparse(lits, mt, w, lm, total), lzss._expand_dense(lits, mt, w, lm, total, ntok)]
+
+
+@pytest.mark.parametrize("count", [0, 1, 7, 8, 9, 15, 16, 17, 63, 64, 65, 200])
+@pytest.mark.parametrize("lead", [0, 1, 3, 7])
+def test_literal_runs_across_byte_boundaries_and_into_the_marker(count, lead):
+    # `lead` matches first shift the run's bit phase; the run ends right at the end marker
+    rng = np.random.default_rng(count * 8 + lead)
+    tokens = [int(rng.integers(256))] + [(1, 2)] * lead + [int(b) for b in rng.integers(0, 256, count)]
+    stream = lzss.pack_tokens(tokens)
+    ref, used = bigwriter.ref_decode(stream)
+    assert used == len(stream)
+    assert lzss.decode(stream, len(ref)) == ref
+    assert all(out == ref for out in both_expanders(stream))
+    with pytest.raises(FormatError, match="ends before its end marker"):  # the marker's last bits cut
+        lzss.decode(stream[:-1], len(ref), path="a.big:x")
+
+
+def test_marker_at_every_bit_phase():
+    for k in range(24):
+        stream = lzss.pack_tokens(list(range(k)))
+        assert lzss.decode(stream, k) == bytes(range(k))
+        assert len(stream) == (9 * k + 13 + 7) // 8
+
+
+def test_long_literal_runs_cross_every_chunk():
+    # more tokens than one field chunk (_CYC cycles) and more bytes than one table chunk
+    rng = np.random.default_rng(11)
+    tokens = [int(b) for b in rng.integers(0, 256, 8 * lzss._CYC + 1000)]
+    for at in (100, 8 * lzss._CYC - 1, 8 * lzss._CYC, 8 * lzss._CYC + 500):
+        tokens[at] = (int(rng.integers(1, 4096)), 5)
+    stream = lzss.pack_tokens(tokens)
+    assert len(stream) > lzss._CHUNK
+    ref, used = bigwriter.ref_decode(stream)
+    assert used == len(stream)
+    assert lzss.decode(stream, len(ref)) == ref
+    assert all(out == ref for out in both_expanders(stream))
+
+
+def test_sparse_matches_reading_the_initial_window():
+    # mostly literals (the sparse resolver), with matches into slots not yet written (zeros),
+    # straddling the written/unwritten boundary, and overlapping their own output
+    lit = list(b"0123456789abcdef" * 40)  # 640 literals fill slots 1..640
+    tokens = lit + [(3000, 17), (630, 17), (641, 17), (5, 9)] + lit + [(1300, 2)] + lit
+    stream = lzss.pack_tokens(tokens)
+    ref, _ = bigwriter.ref_decode(stream)
+    assert ref[640:657] == bytes(17)  # slot 3000: never written
+    assert lzss.decode(stream, len(ref)) == ref
+    assert all(out == ref for out in both_expanders(stream))
+
+
+def test_overlapping_matches_in_both_resolvers():
+    rng = np.random.default_rng(4)
+    tokens = []
+    for _ in range(300):
+        tokens += [int(b) for b in rng.integers(0, 256, int(rng.integers(1, 40)))]
+        cur = (sum(1 if isinstance(t, int) else t[1] for t in tokens) + 1) % 4096
+        d = int(rng.integers(1, 9))  # copy d bytes back, longer than d: overlapping
+        tokens.append(((cur - d) % 4096 or 1, int(rng.integers(d + 1, 18))))
+    stream = lzss.pack_tokens(tokens)
+    ref, _ = bigwriter.ref_decode(stream)
+    outs = both_expanders(stream)
+    assert len(outs) == 2 and all(out == ref for out in outs)
+    assert lzss.decode(stream, len(ref)) == ref
+
+
+@settings(max_examples=200, deadline=None)
+@given(tokens_strategy(), st.integers(0, 7))
+def test_random_token_streams_in_both_resolvers(tokens, lits_per_token):
+    # thin the matches out with extra literals so both resolvers see realistic and sparse mixes
+    spread = []
+    for i, t in enumerate(tokens):
+        spread.append(t)
+        spread += [(i * 37 + k) & 0xFF for k in range(lits_per_token)]
+    stream = lzss.pack_tokens(spread)
+    ref, _ = bigwriter.ref_decode(stream)
+    assert all(out == ref for out in both_expanders(stream))
+
+
+def test_previous_decoder_agrees():
+    rng = np.random.default_rng(2)
+    data = bytes(rng.integers(0, 12, 60_000, dtype="u1")) + os.urandom(20_000) + bytes(30_000)
+    stream = lzss.encode(data)
+    assert lzss._decode_reference(stream, len(data)) == lzss.decode(stream, len(data)) == data
