@@ -1,7 +1,12 @@
 """Viewer benchmark: frames per second of the window (1280x720, panel shown) per demo ship,
 and the time from launch to the first frame. Prints figures; asserts nothing about time.
 
-    python benchmarks/bench_viewer.py [--seconds 3] [--size 1280x720] [--samples N] [SHIP ...]
+    python benchmarks/bench_viewer.py [--seconds 3] [--size 1280x720] [--samples N] [--compare] [SHIP ...]
+
+``--compare`` also measures, in the same window and interleaved in blocks of 10 frames, the
+old way of showing a changing scene (``App.direct_scene = False``: drawn offscreen, then the
+window target cleared and the scene copied in) against drawing it straight into the target,
+and prints the ratio.
 
 Runs under the DISPLAY it is given, or starts a private Xvfb. Ships: those named, else the
 demo fleet in assets/ships, else a fleet generated into a temporary folder
@@ -112,12 +117,44 @@ def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
         app.close()
 
 
+def compare_direct(ship: Path, size, seconds: float, samples: int | None) -> tuple[float, float]:
+    """(fps drawing offscreen then copying, fps drawing straight into the window target),
+    interleaved in blocks of 10 frames in one window so both see the same machine load."""
+    from madview.ui.app import App
+
+    app = App(ship, size=size, vsync=False, watch=False, samples=samples)
+    try:
+        rows = app.animation_rows()
+        if rows:
+            longest = max(rows, key=lambda r: r["end"] - r["start"])
+            app.select_animation(longest["name"])
+            app.set_loop_mode("loop")
+        app.run(max_frames=10)
+        spent = {False: 0.0, True: 0.0}
+        count = {False: 0, True: 0}
+        t_end = time.perf_counter() + 2 * seconds
+        while time.perf_counter() < t_end:
+            for mode in (False, True):
+                app.direct_scene = mode
+                app.frame()  # the switch frame is not counted
+                t0 = time.perf_counter()
+                for _ in range(10):
+                    app.frame()
+                spent[mode] += time.perf_counter() - t0
+                count[mode] += 10
+        return count[False] / spent[False], count[True] / spent[True]
+    finally:
+        app.close()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("ships", nargs="*")
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--size", default="1280x720")
     ap.add_argument("--samples", type=int, default=None, help="MSAA samples (default: the viewer's choice)")
+    ap.add_argument("--compare", action="store_true",
+                    help="also compare drawing offscreen + copy (old) with drawing straight into the window target")
     args = ap.parse_args(argv)
     size = tuple(int(v) for v in args.size.lower().split("x"))
     xvfb = None
@@ -141,6 +178,12 @@ def main(argv=None) -> int:
                 print(f"{ship.stem:<12} {r['triangles']:>7} {r['samples']:>4} {r['fps']:>7.1f} {r['mean_ms']:>8.2f} "
                       f"{r['p95_ms']:>7.2f} {first:>16.2f} s {inner:>8.2f} s")
             print(f"GL renderer: {renderer}")
+            if args.compare:
+                print("changing scene: offscreen + copy (old) vs straight into the window target (new), "
+                      "interleaved")
+                for ship in ships:
+                    old, new = compare_direct(ship, size, args.seconds, args.samples)
+                    print(f"{ship.stem:<12} old {old:7.1f} fps  new {new:7.1f} fps  {new / old:5.2f}x")
     finally:
         if xvfb is not None:
             xvfb.terminate()
