@@ -992,7 +992,7 @@ class App:
             self.renderer.draw(self.gpu, world, cam, opts, bounds, framebuffer=self._direct_target(target),
                                size=size)
             return
-        self.renderer.resize(size)
+        self.renderer.resize(size)  # only here: a resize loses the offscreen picture _scene_key names
         self.renderer.draw(self.gpu, world, cam, opts, bounds)
         self._scene_key = key
         self._clear_target(target)
