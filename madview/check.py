@@ -63,6 +63,11 @@ CODES: dict[str, tuple[str, str]] = {
     ),
     "MAD_NOT_BOUND": (WARNING, "a .mad exists beside the .shp but BindAnimations is missing: the game ignores it"),
     "MAD_MISSING": (ERROR, "BindAnimations is set but the .mad is not found"),
+    "PATH_NOT_RACE_RELATIVE": (
+        WARNING,
+        "a LODFile or pMeshFile path is found only from the data root, not relative to the race directory "
+        "where the game looks",
+    ),
     "MESH_MISSING": (ERROR, "a level of detail names a mesh file that is not found"),
     "TEXTURE_MISSING": (WARNING, "a material names a texture whose .lif is not found"),
     "CHECK_INTERNAL": (ERROR, "madview failed while checking this ship (a bug in madview: please report it)"),

@@ -71,6 +71,31 @@ def _join(base: str, rel: str) -> str:
     return f"{base}\\{rel}" if base else rel
 
 
+def _find_beside_race(ship: Ship, search, race: str, path: str, what: str, file: str | None, line: int | None):
+    """Find ``path`` (from a .shp or .lod) relative to the race directory, as the game does;
+    failing that, relative to the data root (some hand-made files repeat the race folder),
+    with a warning that the game will not find it there. Returns (rel, resource or None)."""
+    rel = _join(race, path)
+    res = search.find(rel)
+    if res is not None or not race:
+        return rel, res
+    alt = _join("", path)
+    res = search.find(alt)
+    if res is None:
+        return rel, None
+    ship.findings.append(
+        Finding(
+            "PATH_NOT_RACE_RELATIVE",
+            WARNING,
+            f"{what} {path!r} is found only as {alt} from the data root, but the game resolves it "
+            f"relative to the race directory {race!r} (as {rel}); write it relative to {race}",
+            file=file,
+            line=line,
+        )
+    )
+    return alt, res
+
+
 def _dirname(rel: str) -> str:
     rel = rel.replace("/", "\\")
     return rel.rsplit("\\", 1)[0] if "\\" in rel else ""
@@ -260,10 +285,11 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
     ship.shp = shp
     ship.findings.extend(shp.findings)
     if shp.lod_file:
-        lod_rel = _join(race, shp.lod_file)
         lod_line = shp.script.get(shp_fmt.KEY_LODFILE).line
+        lod_rel, lres = _find_beside_race(ship, search, race, shp.lod_file, "LODFile", ship.files["shp"], lod_line)
         try:
-            lres = search.require(lod_rel, f"LOD file named by LODFile (line {lod_line})")
+            if lres is None:
+                lres = search.require(lod_rel, f"LOD file named by LODFile (line {lod_line})")
         except MissingFileError as e:
             e.finding = Finding("FILE_MISSING", ERROR, str(e), file=ship.files["shp"], line=lod_line)
             raise
@@ -273,8 +299,10 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
         for level in ship.lod.levels:
             if not level.mesh_file:
                 continue
-            mesh_rel = _join(race, level.mesh_file)
-            mres = search.find(mesh_rel)
+            mesh_rel, mres = _find_beside_race(
+                ship, search, race, level.mesh_file, f"pMeshFile{level.index}", ship.files["lod"],
+                getattr(level, "line", None),
+            )
             if mres is None:
                 missing = mesh_missing(ship.lod, level, mesh_rel, search, ship.files["lod"])
                 if level.index == lod or not ship.lods:

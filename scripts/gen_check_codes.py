@@ -27,6 +27,7 @@ FIX: dict[str, str] = {
     "race folder, matched case-insensitively).",
     "FILE_UNREADABLE": "Check the file's permissions and the disk; copy the file again.",
     "MESH_MISSING": "Add the .geo the level names, or fix its `pMeshFileN` path in the .lod.",
+    "PATH_NOT_RACE_RELATIVE": "Write the path relative to the race folder (the folder holding the .shp), e.g. `Foo\\Rl0\\LOD0\\Foo.geo` rather than `R1\\Foo\\Rl0\\LOD0\\Foo.geo`.",
     "TEXTURE_MISSING": "Put `<TEXTURE>.lif` beside the mesh, or fix the material's texture name.",
     "MAD_MISSING": "Put `<ShipName>.mad` beside the .shp, or remove `BindAnimations`.",
     "MAD_NOT_BOUND": "Add a line `BindAnimations TRUE` to the .shp (any value), or delete the unused .mad.",

@@ -605,6 +605,13 @@ CASES = [
     case(
         "MESH_MISSING", lod_lines("type0 Mesh", "pMeshFile0 Moth\\Rl0\\LOD0\\Missing.geo"), id="mesh-level-0"
     ),
+    case(
+        "PATH_NOT_RACE_RELATIVE",
+        lod_lines("type0 Mesh", "pMeshFile0 R1\\Moth\\Rl0\\LOD0\\Moth.geo"),
+        id="mesh-from-data-root",
+    ),
+    case("PATH_NOT_RACE_RELATIVE", shp("LODFile", "R1\\Moth.lod"), id="lod-from-data-root"),
+    case("PATH_NOT_RACE_RELATIVE", nothing, False),
     case("FILE_MISSING", shp("LODFile", "Missing.lod"), id="lod"),
     case("FILE_MISSING", nothing, False),
     # ---- the archive the ship is in (reported once per archive)
