@@ -97,6 +97,19 @@ class Framing:
         return other is not None and self.json() == other.json()
 
 
+def _worlds(ship, scenario: Scenario, times) -> np.ndarray:
+    """World matrices (T, O, 4, 4) the game shows at each time."""
+    return np.stack([f.pose.world for f in frames(ship, scenario, times)])
+
+
+def _fit(scene: SceneData, span: np.ndarray, size, camera) -> Framing:
+    """The framing of :meth:`Headless.framing` for world matrices ``span`` already evaluated."""
+    from madview.render.camera import framed_camera
+
+    bounds = scene.bounds(span)
+    return Framing(framed_camera(*bounds, aspect=int(size[0]) / int(size[1]), angles=camera), bounds)
+
+
 class Headless:
     """A headless context and renderer, reused across ships and sizes."""
 
@@ -124,20 +137,9 @@ class Headless:
         ``times``) at ``size``, and the grid box: the union of the ship's bounds over those
         times. ``camera``: None or (azimuth, elevation[, distance]); a given distance replaces
         the fitted one. Needs no GL context."""
-        from madview.render.camera import OrbitCamera
-
         scene = scene or SceneData.from_ship(ship)
         over = times if frame_over_times is None else frame_over_times
-        span = np.stack([f.pose.world for f in frames(ship, scenario, over)])
-        bounds = scene.bounds(span)
-        aspect = int(size[0]) / int(size[1])
-        cam = OrbitCamera()
-        if camera is not None:
-            cam = cam.with_angles(camera[0], camera[1])
-        cam = cam.frame_bounds(*bounds, aspect=aspect)
-        if camera is not None and len(camera) > 2 and camera[2] is not None:
-            cam = cam.with_angles(cam.azimuth, cam.elevation, camera[2])
-        return Framing(cam, bounds)
+        return _fit(scene, _worlds(ship, scenario, over), size, camera)
 
     def images(
         self,
@@ -168,13 +170,15 @@ class Headless:
         from madview.render.scene import GpuScene
 
         scene = SceneData.from_ship(ship, base=base, stripe=stripe)
-        poses = np.stack([f.pose.world for f in frames(ship, scenario, times)])
+        poses = _worlds(ship, scenario, times)
         if isinstance(camera, Framing):
             fr = camera
-        elif isinstance(camera, OrbitCamera):
-            fr = Framing(camera, self.framing(ship, scenario, times, size, None, frame_over_times, scene).bounds)
         else:
-            fr = self.framing(ship, scenario, times, size, camera, frame_over_times, scene)
+            span = poses if frame_over_times is None else _worlds(ship, scenario, frame_over_times)
+            if isinstance(camera, OrbitCamera):
+                fr = Framing(camera, scene.bounds(span))
+            else:
+                fr = _fit(scene, span, size, camera)
         r = self._renderer_for(size)
         gpu = GpuScene(self.ctx, scene)
         try:

@@ -25,6 +25,7 @@ __all__ = [
     "DEFAULT_AZIMUTH",
     "DEFAULT_ELEVATION",
     "OrbitCamera",
+    "framed_camera",
     "look_at",
     "parse_camera",
     "perspective",
@@ -165,6 +166,21 @@ class OrbitCamera:
     def pixel_size(self, height_px: int) -> float:
         """World units per pixel at the target's distance."""
         return 2.0 * self.distance * math.tan(math.radians(self.fov_y) / 2.0) / max(1, height_px)
+
+
+def framed_camera(bounds_min, bounds_max, aspect: float, angles=None) -> OrbitCamera:
+    """The default camera, or one at ``angles`` = (azimuth, elevation[, distance or None]), framed on a box.
+
+    A given distance replaces the fitted one (the target stays the box's). What ``madview render``,
+    the headless renders and snapshot's recorded framings all start from.
+    """
+    cam = OrbitCamera()
+    if angles is not None:
+        cam = cam.with_angles(angles[0], angles[1])
+    cam = cam.frame_bounds(bounds_min, bounds_max, aspect=aspect)
+    if angles is not None and len(angles) > 2 and angles[2] is not None:
+        cam = cam.with_angles(cam.azimuth, cam.elevation, angles[2])
+    return cam
 
 
 def parse_camera(text: str) -> tuple[float, float, float | None]:

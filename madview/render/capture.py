@@ -383,7 +383,7 @@ def render_frames(
     :func:`create_context` or a moderngl context. Existing outputs are refused before any
     rendering unless ``force``.
     """
-    from madview.render.camera import OrbitCamera
+    from madview.render.camera import framed_camera
     from madview.render.context import create_context
     from madview.render.renderer import Renderer, RenderOptions
     from madview.render.scene import GpuScene
@@ -417,12 +417,7 @@ def render_frames(
         gpu = GpuScene(ctx, scene)
         bounds = scene.bounds(frames)
         if camera is None:
-            camera = OrbitCamera()
-            if camera_angles is not None:
-                camera = camera.with_angles(camera_angles[0], camera_angles[1])
-            camera = camera.frame_bounds(*bounds, aspect=w / h)
-            if camera_angles is not None and camera_angles[2] is not None:
-                camera = camera.with_angles(camera.azimuth, camera.elevation, camera_angles[2])
+            camera = framed_camera(*bounds, aspect=w / h, angles=camera_angles)
         opts = options or RenderOptions()
         with writer, progress_bar(n, desc=Path(out).name, enabled=progress) as bar:
             for i in range(n):
