@@ -861,7 +861,7 @@ def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False, rende
     updated in place, and only the chosen views' images count as existing files.
     """
     from madview import __version__
-    from madview.render.capture import OutputExistsError, progress_bar, write_png
+    from madview.render.capture import progress_bar, refuse_existing, write_files, write_png
     from madview.render.imagecompare import DEFAULT_TOLERANCE
 
     full = spec
@@ -875,10 +875,7 @@ def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False, rende
     if not partial:
         targets += [out / MANIFEST, out / CONTACT]
     if not force:
-        existing = [p for p in targets if p.exists()]
-        if existing:
-            more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
-            raise OutputExistsError(f"{existing[0]} already exists{more}; use --force to overwrite")
+        refuse_existing(targets)
     old = _old_manifest(out) if (force or partial) else None
     old_entries = [e for e in (old or {}).get("images", []) if isinstance(e, dict)] if old else []
     old_views = (old or {}).get("views") if isinstance((old or {}).get("views"), dict) else {}
@@ -957,9 +954,7 @@ def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False, rende
         "views": views_out,
     }
     mpath = out / MANIFEST
-    tmp = out / f".{MANIFEST}.tmp"
-    tmp.write_text(json.dumps(manifest, indent=2) + "\n", "utf-8")
-    os.replace(tmp, mpath)
+    write_files({mpath: (json.dumps(manifest, indent=2) + "\n").encode("utf-8")}, force=True)
     cpath = out / CONTACT
     _write_sheet(cpath, sheet(tiles))
     return RecordResult(out, images, mpath, cpath, removed)

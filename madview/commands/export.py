@@ -42,8 +42,10 @@ def _size(n: int) -> str:
 
 
 def run(args) -> int:
+    from pathlib import Path
+
     from madview.export import export_ship, output_format, parse_pose
-    from madview.export.gltf import _check_targets
+    from madview.render.capture import check_targets
     from madview.render.scene import parse_team_colors
     from madview.ship import load_ship
 
@@ -52,20 +54,11 @@ def run(args) -> int:
     base = stripe = None
     if args.team_colors:
         base, stripe = parse_team_colors(args.team_colors)
-    from pathlib import Path
-
-    _check_targets([Path(args.output)], args.force)  # before any loading: refuse at once
+    check_targets([Path(args.output)], args.force)  # before any loading: refuse at once
     ship = load_ship(args.ship, data=args.data, lod=args.lod)
-    kw = dict(pose=pose, base=base, stripe=stripe, force=args.force)
-    if fmt in ("glb", "gltf"):
-        kw.update(anims=args.anim, fps=args.fps, validate=args.validate)
-    else:
-        for flag, val in (("--anim", args.anim), ("--fps", args.fps), ("--validate", args.validate)):
-            if val:
-                from madview.errors import UsageError
-
-                raise UsageError(f"{flag} is for glTF output; .{fmt} holds one pose (use --pose ANIM@T)")
-    res = export_ship(ship, args.output, **kw)
+    # .obj/.stl: export_ship refuses --anim, --fps and --validate
+    res = export_ship(ship, args.output, pose=pose, base=base, stripe=stripe, force=args.force,
+                      anims=args.anim, fps=args.fps, validate=args.validate)
     for w in res.warnings:
         print(f"madview: warning: {w}", file=sys.stderr)
     extra = f" (+{len(res.files) - 1} side files)" if len(res.files) > 1 else ""

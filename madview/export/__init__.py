@@ -61,7 +61,7 @@ def export_ship(ship, path, **kwargs):
         return export_gltf(ship, path, **kwargs)
     from madview.export.mesh import export_pose_mesh
 
-    for k in ("anims", "fps", "validate"):
+    for k, flag in (("anims", "--anim"), ("fps", "--fps"), ("validate", "--validate")):
         if kwargs.pop(k, None):
-            raise UsageError(f"{fmt.upper()} holds one pose: use --pose ANIM@T (not --{k.rstrip('s')})")
+            raise UsageError(f"{flag} is for glTF output; .{fmt} holds one pose (use --pose ANIM@T)")
     return export_pose_mesh(ship, path, **kwargs)

@@ -40,7 +40,6 @@ import os
 import re
 import shutil
 import subprocess
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -49,7 +48,8 @@ import numpy as np
 from madview.errors import MadviewError, UsageError
 from madview.render.capture import (  # as madview render raises: one "use --force" error
     OutputExistsError,
-    default_file_mode,
+    check_targets,
+    write_files,
 )
 
 __all__ = [
@@ -724,34 +724,6 @@ def _side_name(stem: str, name: str | None, i: int, ext: str) -> str:
     return f"{stem}_{n}{ext}"
 
 
-def _check_targets(paths: list[Path], force: bool) -> None:
-    from madview.render.capture import check_targets
-
-    check_targets(paths, force)
-
-
-def write_files(contents: dict[Path, bytes], force: bool) -> list[Path]:
-    """Write every file through a temporary name beside it, then rename into place (all or nothing)."""
-    paths = list(contents)
-    _check_targets(paths, force)
-    tmps: list[tuple[Path, Path]] = []
-    try:
-        for p, data in contents.items():
-            fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent or Path(".")))
-            os.fchmod(fd, default_file_mode())
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-            tmps.append((Path(tmp), p))
-        for tmp, p in tmps:
-            os.replace(tmp, p)
-    except BaseException:
-        for tmp, _p in tmps:
-            if tmp.exists():
-                tmp.unlink()
-        raise
-    return paths
-
-
 def serialize(g, path: Path) -> dict[Path, bytes]:
     """The files a GLTF2 becomes at ``path``: one ``.glb``, or ``.gltf`` + ``.bin`` + one PNG per image."""
     import pygltflib as gl
@@ -811,7 +783,7 @@ def export_gltf(
     ext = path.suffix.lower()
     if ext not in (".glb", ".gltf"):
         raise UsageError(f"output {str(path)!r}: glTF export writes .glb or .gltf")
-    _check_targets([path], force)
+    check_targets([path], force)
     if validate and not validator_available():
         raise MadviewError("--validate needs the Khronos glTF validator: npm install -g gltf-validator "
                            "(and node), or set MADVIEW_GLTF_VALIDATOR to its folder")

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from madview.errors import MadviewError, UsageError
-from madview.export.gltf import GAME_TO_GLTF, ExportResult, trimesh_geometries, write_files
+from madview.export.gltf import GAME_TO_GLTF, ExportResult, trimesh_geometries
+from madview.render.capture import check_targets, write_files
 
 __all__ = ["export_pose_mesh", "pose_world"]
 
@@ -65,14 +66,13 @@ def export_pose_mesh(ship, path, *, pose=None, base=None, stripe=None, force: bo
     """
     import trimesh
 
-    from madview.export.gltf import _check_targets
     from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")
     if fmt not in ("obj", "stl"):
         raise UsageError(f"output {str(path)!r}: mesh export writes .obj or .stl")
-    _check_targets([path], force)
+    check_targets([path], force)
     warnings: list[str] = []
     sd = SceneData.from_ship(ship, base=tuple(base or DEFAULT_BASE_COLOR), stripe=tuple(stripe or DEFAULT_STRIPE_COLOR),
                              warn=warnings.append)

@@ -36,11 +36,14 @@ __all__ = [
     "OutputExistsError",
     "RenderResult",
     "check_outputs",
+    "check_targets",
     "frame_paths",
     "open_writer",
     "output_kind",
     "progress_bar",
+    "refuse_existing",
     "render_frames",
+    "write_files",
     "write_png",
 ]
 
@@ -108,10 +111,15 @@ def check_targets(paths: list[Path], force: bool = False) -> None:
         if not parent.is_dir():
             raise UsageError(f"output {str(p)!r}: the folder {str(parent)!r} does not exist")
     if not force:
-        existing = [p for p in paths if p.exists()]
-        if existing:
-            more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
-            raise OutputExistsError(f"{existing[0]} already exists{more}; use --force to overwrite")
+        refuse_existing(paths)
+
+
+def refuse_existing(paths) -> None:
+    """OutputExistsError naming the first of ``paths`` that exists (and how many more), if any."""
+    existing = [p for p in paths if p.exists()]
+    if existing:
+        more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
+        raise OutputExistsError(f"{existing[0]} already exists{more}; use --force to overwrite")
 
 
 def _rgb(frame: np.ndarray) -> np.ndarray:
@@ -133,6 +141,28 @@ def _tmp_beside(path: Path, suffix: str) -> Path:
     os.fchmod(fd, default_file_mode())
     os.close(fd)
     return Path(name)
+
+
+def write_files(contents: dict[Path, bytes], force: bool = False) -> list[Path]:
+    """Write every file through a temporary name beside it, then rename into place (all or nothing).
+
+    Refuses (:func:`check_targets`) before writing anything. Returns the paths.
+    """
+    paths = list(contents)
+    check_targets(paths, force)
+    tmps: list[tuple[Path, Path]] = []
+    try:
+        for p, data in contents.items():
+            tmp = _tmp_beside(p, ".tmp")
+            tmps.append((tmp, p))
+            tmp.write_bytes(data)
+        for tmp, p in tmps:
+            os.replace(tmp, p)
+    except BaseException:
+        for tmp, _p in tmps:
+            tmp.unlink(missing_ok=True)
+        raise
+    return paths
 
 
 def _save_png(path: Path, frame: np.ndarray) -> None:
@@ -216,8 +246,8 @@ class _SequenceWriter(FrameWriter):
 
     def append(self, frame):
         p = Path(self.pattern.format(self.frames))
-        if not self.force and p.exists():
-            raise OutputExistsError(f"{p} already exists; use --force to overwrite")
+        if not self.force:
+            refuse_existing([p])
         _save_png(p, frame)
         self.frames += 1
         self.written.append(p)
