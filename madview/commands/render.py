@@ -38,15 +38,18 @@ def add_arguments(p) -> None:
     add_render_arguments(p)
 
 
-def parse_size(text: str) -> tuple[int, int]:
+def parse_size(text: str, lo: int = 8, hi: int = 8192) -> tuple[int, int]:
+    """``--size WxH`` (also ``W*H``, ``W,H``) -> (w, h), each ``lo..hi``; UsageError otherwise."""
+    import re
+
     from madview.errors import UsageError
 
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise UsageError(f"--size {text!r}: expected WIDTHxHEIGHT like 1280x720") from None
-    if not (8 <= w <= 8192 and 8 <= h <= 8192):
-        raise UsageError(f"--size {text!r}: width and height must be 8..8192")
+    m = re.fullmatch(r"\s*(\d+)\s*[xX*,]\s*(\d+)\s*", text or "")
+    if not m:
+        raise UsageError(f"--size {text!r}: expected WIDTHxHEIGHT like 1280x720")
+    w, h = int(m.group(1)), int(m.group(2))
+    if not (lo <= w <= hi and lo <= h <= hi):
+        raise UsageError(f"--size {text!r}: width and height must be {lo}..{hi}")
     return w, h
 
 

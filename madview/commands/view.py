@@ -5,8 +5,7 @@
 
 from __future__ import annotations
 
-import re
-
+from madview.commands.render import parse_size
 from madview.errors import UsageError
 
 NAME = "view"
@@ -20,16 +19,6 @@ DESCRIPTION = (
 
 START_MODES = ("rest", "placed", "built")
 WINDOW_BACKENDS = ("auto", "glx", "egl", "x11", "wayland")
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"\s*(\d+)\s*[xX*,]\s*(\d+)\s*", text or "")
-    if not m:
-        raise UsageError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1280x720")
-    w, h = int(m.group(1)), int(m.group(2))
-    if not (16 <= w <= 16384 and 16 <= h <= 16384):
-        raise UsageError(f"--size {text!r}: each side must be 16..16384 pixels")
-    return w, h
 
 
 def add_arguments(p) -> None:
@@ -96,7 +85,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    size = parse_size(args.size)
+    size = parse_size(args.size, lo=16, hi=16384)  # a window: larger than render's images
     if args.exit_after is not None and args.exit_after < 0:
         raise UsageError("--exit-after must be >= 0")
     if not 0.0 <= args.health <= 1.0:
