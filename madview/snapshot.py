@@ -272,23 +272,21 @@ def _camera(v, w: Where) -> tuple[float, float, float | None]:
         raise w.err("camera", f"expected \"AZIMUTH,ELEVATION[,DISTANCE]\" or [az, el, dist], not {_show(v)}")
     if len(vals) not in (2, 3):
         raise w.err("camera", f"expected 2 or 3 numbers (azimuth, elevation[, distance]), not {_show(v)}")
-    if not all(math.isfinite(x) for x in vals):
-        raise w.err("camera", f"{_show(v)} has a value that is not finite")
-    if not -90.0 <= vals[1] <= 90.0:
-        raise w.err("camera", f"elevation {vals[1]:g} is outside -90..90 degrees")
-    if len(vals) == 3 and vals[2] <= 0:
-        raise w.err("camera", f"distance {vals[2]:g} must be positive")
+    from madview.render.camera import camera_problem
+
+    problem = camera_problem(vals, _show(v))
+    if problem:
+        raise w.err("camera", problem)
     return vals[0], vals[1], (vals[2] if len(vals) == 3 else None)
 
 
 def _hex(p, w: Where) -> tuple[int, int, int]:
-    h = p.strip()
-    h = h[1:] if h.startswith("#") else h
-    if len(h) == 3:
-        h = "".join(c * 2 for c in h)
-    if len(h) != 6 or any(c not in "0123456789abcdefABCDEF" for c in h):
+    from madview.render.scene import hex_color
+
+    rgb = hex_color(p)
+    if rgb is None:
         raise w.err("team_colors", f"{p!r} is not a hex colour like 2848a0")
-    return int(h[0:2], 16), int(h[2:4], 16), int(h[4:6], 16)
+    return rgb
 
 
 def _team_colors(v, w: Where):
@@ -715,6 +713,8 @@ def _fit(img: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
     """An RGBA image scaled to fit ``cell`` (w, h), on the sheet's background."""
     from PIL import Image
 
+    from madview.render.imagecompare import _rgba
+
     cw, ch = cell
     h, w = img.shape[:2]
     out = Image.new("RGBA", (cw, ch), (24, 24, 28, 255))
@@ -724,15 +724,6 @@ def _fit(img: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
         im = im.resize((max(1, round(w * s)), max(1, round(h * s))), Image.Resampling.LANCZOS)
     out.paste(im, ((cw - im.width) // 2, 0))  # top-aligned: right under its label
     return np.asarray(out)
-
-
-def _rgba(img) -> np.ndarray:
-    a = np.asarray(img, np.uint8)
-    if a.ndim == 2:
-        a = np.repeat(a[..., None], 3, axis=2)
-    if a.shape[2] == 3:
-        a = np.concatenate([a, np.full(a.shape[:2] + (1,), 255, np.uint8)], axis=2)
-    return a
 
 
 def _placeholder(cell: tuple[int, int], text: str) -> np.ndarray:
@@ -765,12 +756,6 @@ def sheet(tiles: list[tuple[str, np.ndarray | None]], columns: int = 3) -> np.nd
 def _tile_label(view: ViewSpec, shot: Shot, seconds: float) -> str:
     t = shot.label if not isinstance(shot.time, str) else f"{shot.label} ({seconds:.2f}s)"
     return f"{view.name}  {view.scenario.label()}  {t}"
-
-
-def _write_sheet(path: Path, img: np.ndarray) -> None:
-    from madview.render.imagecompare import save_image
-
-    save_image(path, img)
 
 
 # ----------------------------------------------------------------------------- record
@@ -862,7 +847,7 @@ def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False, rende
     """
     from madview import __version__
     from madview.render.capture import progress_bar, refuse_existing, write_files, write_png
-    from madview.render.imagecompare import DEFAULT_TOLERANCE
+    from madview.render.imagecompare import DEFAULT_TOLERANCE, save_image
 
     full = spec
     spec = spec.select(views)
@@ -955,8 +940,7 @@ def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False, rende
     }
     mpath = out / MANIFEST
     write_files({mpath: (json.dumps(manifest, indent=2) + "\n").encode("utf-8")}, force=True)
-    cpath = out / CONTACT
-    _write_sheet(cpath, sheet(tiles))
+    cpath = save_image(out / CONTACT, sheet(tiles))
     return RecordResult(out, images, mpath, cpath, removed)
 
 
@@ -1119,7 +1103,7 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
     be loaded or rendered gives ERROR rows (the one-line error) and the others are still
     compared. ``views``: name patterns (see :meth:`Spec.select`)."""
     from madview.render.capture import progress_bar
-    from madview.render.imagecompare import load_image
+    from madview.render.imagecompare import load_image, save_image
 
     spec = spec.select(views)
     stored = Path(stored_dir)
@@ -1207,8 +1191,7 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
     res = CompareResult(rows, fail_dir, notes=notes)
     if tiles:
         _failure_folder(fail_dir)
-        res.contact = fail_dir / CONTACT
-        _write_sheet(res.contact, sheet(tiles, columns=3))
+        res.contact = save_image(fail_dir / CONTACT, sheet(tiles, columns=3))
         written = [CONTACT] + [p.name for row in res.failed for p in (row.actual, row.expected, row.diff) if p]
         (fail_dir / FAILURE_INDEX).write_text(json.dumps({"files": written}, indent=2) + "\n", "utf-8")
     return res

@@ -192,10 +192,18 @@ def parse_camera(text: str) -> tuple[float, float, float | None]:
         vals = [float(p) for p in parts]
     except ValueError:
         raise UsageError(f"--camera: {text!r} has a value that is not a number") from None
-    if not all(math.isfinite(v) for v in vals):
-        raise UsageError(f"--camera: {text!r} has a value that is not finite")
-    if not -90.0 <= vals[1] <= 90.0:
-        raise UsageError(f"--camera: elevation {vals[1]:g} is outside -90..90 degrees")
-    if len(vals) == 3 and vals[2] <= 0:
-        raise UsageError(f"--camera: distance {vals[2]:g} must be positive")
+    problem = camera_problem(vals, repr(text))
+    if problem:
+        raise UsageError(f"--camera: {problem}")
     return vals[0], vals[1], (vals[2] if len(vals) == 3 else None)
+
+
+def camera_problem(vals: list[float], shown: str) -> str | None:
+    """What is wrong with camera numbers (azimuth, elevation[, distance]) as given (``shown``), or None."""
+    if not all(math.isfinite(v) for v in vals):
+        return f"{shown} has a value that is not finite"
+    if not -90.0 <= vals[1] <= 90.0:
+        return f"elevation {vals[1]:g} is outside -90..90 degrees"
+    if len(vals) == 3 and vals[2] <= 0:
+        return f"distance {vals[2]:g} must be positive"
+    return None

@@ -37,6 +37,7 @@ __all__ = [
     "DrawMesh",
     "GpuScene",
     "SceneData",
+    "hex_color",
     "parse_team_colors",
     "team_textures",
     "world_from_local",
@@ -69,13 +70,22 @@ def parse_team_colors(text: str) -> tuple[tuple[int, int, int], tuple[int, int, 
         raise UsageError(f"--team-colors wants BASE,STRIPE as hex colours (like c0c0c8,2848a0), not {text!r}")
     out = []
     for p in parts:
-        h = p[1:] if p.startswith("#") else p
-        if len(h) == 3:
-            h = "".join(c * 2 for c in h)
-        if len(h) != 6 or any(c not in "0123456789abcdefABCDEF" for c in h):
+        rgb = hex_color(p)
+        if rgb is None:
             raise UsageError(f"--team-colors: {p!r} is not a hex colour like 2848a0")
-        out.append((int(h[0:2], 16), int(h[2:4], 16), int(h[4:6], 16)))
+        out.append(rgb)
     return out[0], out[1]
+
+
+def hex_color(text: str) -> tuple[int, int, int] | None:
+    """``"2848a0"``, ``"#2848a0"`` or ``"28a"`` (surrounding spaces allowed) -> (r, g, b) 0..255; None if not hex."""
+    h = text.strip()
+    h = h[1:] if h.startswith("#") else h
+    if len(h) == 3:
+        h = "".join(c * 2 for c in h)
+    if len(h) != 6 or any(c not in "0123456789abcdefABCDEF" for c in h):
+        return None
+    return int(h[0:2], 16), int(h[2:4], 16), int(h[4:6], 16)
 
 
 def team_textures(
