@@ -490,6 +490,26 @@ def _read(data: bytes, path: str | None) -> MadFile:
         flat = np.concatenate(all_times)
         dec = flat[1:] <= flat[:-1]
         dec[np.cumsum(n)[:-1] - 1] = False
+        # FORMATS.md puts the trailing padding key at the TABLE's last animation's end + 1, and the
+        # table need not be in time order: a writer that follows the rule to the letter puts that
+        # key at or before a later window's keys. The game never checks; accept it, say so.
+        if animations and dec.any():
+            pad_time = np.float32(np.float32(animations[-1].end) + np.float32(1.0))
+            last = np.cumsum(n) - 2  # dec index of (key n-1 vs key n-2) per track
+            spec_pad = (n >= 3) & (np.array([t.times[-1] for t in tracks], _F4) == pad_time) & dec[last]
+            for i in np.flatnonzero(spec_pad).tolist():
+                t = tracks[i]
+                r.finding(
+                    "MAD_PADDING",
+                    WARNING,
+                    f"track {i} {t.name!r}: the trailing padding key is at {float(pad_time):g} s (the table's "
+                    f"last animation {animations[-1].name!r} ends at {animations[-1].end:g} s, + 1), not after "
+                    f"key {t.n_keys - 2} at {float(t.times[-2]):g} s: the last segment's outgoing tangent uses "
+                    "it (a padding key after the latest key time keeps the curve smooth)",
+                    offset=rows[i][4] + 4 * (t.n_keys - 1),
+                    objects=[t.name],
+                )
+            dec[last[spec_pad]] = False
         if dec.any():
             j = int(np.flatnonzero(dec)[0]) + 1
             i = int(np.searchsorted(np.cumsum(n), j, side="right"))
