@@ -67,8 +67,13 @@ def render_options(args):
 
 def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
     """Sample times for an animation output: the whole clip at fps, or ``frames`` frames."""
+    import math
+
+    from madview.errors import UsageError
     from madview.scenario import clip_duration
 
+    if fps is not None and not (math.isfinite(fps) and fps > 0):  # 0 was taken as "not given", nan crashed
+        raise UsageError(f"--fps {fps:g}: expected a rate above 0 frames per second")
     rate = float(fps or (ship.mad.fps if ship.mad is not None and ship.mad.fps > 0 else 30.0))
     if frames is not None:
         n = max(int(frames), 1)

@@ -370,9 +370,26 @@ def progress_bar(total: int | None, desc: str = "render", enabled: bool | None =
             enabled = sys.stderr.isatty()
         except (AttributeError, ValueError):
             enabled = False
+    if not enabled:
+        return _NoBar()  # tqdm costs ~20 ms to import: not on the way to a script's first PNG
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, disable=not enabled, leave=False)
+    return tqdm(total=total, desc=desc, unit="frame", file=sys.stderr, leave=False)
+
+
+class _NoBar:
+    """What a disabled tqdm bar does: nothing."""
+
+    disable = True
+
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
 
 
 @dataclass
