@@ -363,9 +363,12 @@ def write_big(
     flags: int | None = None,
     blob_order: list[int] | None = None,
     timestamp: int = 1_000_000_000,
+    compress: dict | None = None,
 ) -> bytes:
-    """A stored (uncompressed) RBF1.23 archive. ``blob_order``: the order of the blobs in the
-    file (indices into ``files``); the TOC is sorted by (CRC1, CRC2) when ``sort``."""
+    """An RBF1.23 archive. ``blob_order``: the order of the blobs in the file (indices into
+    ``files``); the TOC is sorted by (CRC1, CRC2) when ``sort``. ``compress``: index ->
+    (compressionType, stored bytes) for entries written compressed (default: all stored)."""
+    compress = compress or {}
     n = len(files)
     esize = 36 if remastered else 32
     toc_idx = list(range(n))
@@ -376,17 +379,71 @@ def write_big(
     for i in blob_order if blob_order is not None else range(n):
         name, data = files[i]
         nb = name.encode("latin-1")
-        name_at[i] = lay.put(encrypt(nb) + b"\0" + data)
+        stored = compress[i][1] if i in compress else data
+        name_at[i] = lay.put(encrypt(nb) + b"\0" + stored)
     out = lay.buf
     struct.pack_into("<7sii", out, 0, b"RBF1.23", n, (1 if sort else 0) if flags is None else flags)
     for slot, i in enumerate(toc_idx):
         name, data = files[i]
         c1, c2 = big_crcs(name)
         at = 15 + esize * slot
-        struct.pack_into("<IIH2sIIII", out, at, c1, c2, len(name), b"\x56\x51", len(data), len(data),
+        ctype, stored = compress.get(i, (0, data))
+        struct.pack_into("<IIH2sIIII", out, at, c1, c2, len(name), b"\x56\x51", len(stored), len(data),
                          name_at[i], timestamp)  # fmt: skip
         if remastered:
-            struct.pack_into("<IB3s", out, at + 28, 0xDEADBEEF, 0, b"\xc9\xca\xcb")
+            struct.pack_into("<IB3s", out, at + 28, 0xDEADBEEF, ctype, b"\xc9\xca\xcb")
         else:
-            struct.pack_into("<B3s", out, at + 28, 0, b"\xc9\xca\xcb")
+            struct.pack_into("<B3s", out, at + 28, ctype, b"\xc9\xca\xcb")
     return bytes(out)
+
+
+class _Bits:
+    def __init__(self):
+        self.out = bytearray()
+        self.acc = 0
+        self.n = 0
+
+    def put(self, value: int, nbits: int) -> None:
+        for k in range(nbits - 1, -1, -1):
+            self.acc = self.acc << 1 | (value >> k & 1)
+            self.n += 1
+            if self.n == 8:
+                self.out.append(self.acc)
+                self.acc = self.n = 0
+
+    def done(self) -> bytes:
+        if self.n:
+            self.out.append(self.acc << (8 - self.n))
+            self.acc = self.n = 0
+        return bytes(self.out)
+
+
+def lzss_encode(data: bytes, *, literals_only: bool = False, reach: int = 4000) -> bytes:
+    """BIG.md §6: 1 = literal (8 bits); 0 = match (12-bit ring index P = (s+1) mod 4096 of the source
+    position s, 4-bit length - 2); 13 zero bits end the stream. Greedy, longest match, overlapping
+    matches allowed (a run of one byte repeats from one byte back)."""
+    b = _Bits()
+    i = 0
+    n = len(data)
+    while i < n:
+        best_len, best_src = 0, 0
+        if not literals_only:
+            for s in range(max(0, i - reach), i):
+                if (s + 1) % 4096 == 0:
+                    continue
+                k = 0
+                while k < 17 and i + k < n and data[s + k] == data[i + k]:
+                    k += 1
+                if k > best_len:
+                    best_len, best_src = k, s
+        if best_len >= 2:
+            b.put(0, 1)
+            b.put((best_src + 1) % 4096, 12)
+            b.put(best_len - 2, 4)
+            i += best_len
+        else:
+            b.put(1, 1)
+            b.put(data[i], 8)
+            i += 1
+    b.put(0, 13)
+    return b.done()

@@ -693,25 +693,35 @@ def test_big_variants(capsys, tmp_path, remastered, sort):
     assert rc == 0, err
 
 
-def test_big_remastered_with_gap_before_first_blob():
-    """A 36-byte TOC whose first blob does not follow it at once (junk between): the count is not
-    13887 and min(offset) is neither 15+32n nor 15+36n."""
+@pytest.mark.parametrize("remastered", [False, True])
+def test_big_gap_before_first_blob(tmp_path, capsys, remastered):
+    """A TOC whose first blob does not follow it at once (a writer that aligns or leaves junk):
+    the count is not 13887 and min(offset) is neither 15+32n nor 15+36n: classic reads,
+    remastered is refused with a clear error."""
     files = _ship_files()
-    data = bytearray(fw.write_big(files, remastered=True))
+    esize = 36 if remastered else 32
+    data = bytearray(fw.write_big(files, remastered=remastered))
     n = len(files)
     gap = 64
-    toc_end = 15 + 36 * n
-    data[toc_end:toc_end] = b"\0" * gap
+    toc_end = 15 + esize * n
+    data[toc_end:toc_end] = b"\xee" * gap
     for i in range(n):
-        off = struct.unpack_from("<I", data, 15 + 36 * i + 20)[0]
-        struct.pack_into("<I", data, 15 + 36 * i + 20, off + gap)
-    try:
-        arc = big_fmt.BigArchive.from_bytes(bytes(data))
-    except FormatError as e:  # refusing is acceptable, misreading is not
-        assert "Traceback" not in str(e)
+        off = struct.unpack_from("<I", data, 15 + esize * i + 20)[0]
+        struct.pack_into("<I", data, 15 + esize * i + 20, off + gap)
+    if remastered:
+        # LEFT AS IS: BIG.md's detection (min(offset) == 15+36n, else the count 13887) reads this
+        # as classic and refuses it, and tests/big/test_big.py::test_remastered_fallback_for_13887_entries
+        # requires that refusal. A clear error, never a misread.
+        with pytest.raises(FormatError, match="nameLength"):
+            big_fmt.BigArchive.from_bytes(bytes(data))
         return
+    arc = big_fmt.BigArchive.from_bytes(bytes(data))
+    assert arc.layout == "classic"
     for name, blob in files:
         assert arc.read(name) == blob
+    path = tmp_path / "Gap.big"
+    path.write_bytes(bytes(data))
+    check_default_poses(capsys, f"{path}:R1\\Probe.shp")
 
 
 def test_mad_trailing_padding_at_table_last_end_plus_one(capsys, tmp_path):
@@ -732,3 +742,58 @@ def test_mad_trailing_padding_at_table_last_end_plus_one(capsys, tmp_path):
     tracks[2]["times"][-1] = fw.f32(pad + 0.5)
     with pytest.raises(FormatError, match="strictly increasing"):
         mad_fmt.read(fw.write_mad(ANIMS, tracks))
+
+
+@pytest.mark.parametrize("remastered", [False, True])
+def test_big_lzss_from_a_foreign_encoder(capsys, tmp_path, remastered):
+    """Entries compressed by an independent LZSS encoder (BIG.md §6): literals only, greedy
+    matches with overlaps, and compressionType 2 (the game tests non-zero)."""
+    files = _ship_files()
+    big_blob = (b"abcabcabcabc" * 50 + bytes(range(256)) * 20 + b"\0" * 5000)[:9000]
+    files.append(("R1\\Long.bin", big_blob))
+    compress = {
+        0: (1, fw.lzss_encode(files[0][1], literals_only=True)),
+        2: (1, fw.lzss_encode(files[2][1])),
+        3: (2, fw.lzss_encode(files[3][1])),
+        6: (1, fw.lzss_encode(big_blob)),
+        5: (1, fw.lzss_encode(b"")),  # an empty file, compressed: just the end marker
+    }
+    data = fw.write_big(files, remastered=remastered, compress=compress, blob_order=[6, 5, 4, 3, 2, 1, 0])
+    arc = big_fmt.BigArchive.from_bytes(data)
+    for name, blob in files:
+        assert arc.read(name) == blob, name
+    path = tmp_path / "Z.big"
+    path.write_bytes(data)
+    check_default_poses(capsys, f"{path}:r1/PROBE.SHP")
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_mad_random_piece_orders(seed):
+    """Any order of the track array and the key arrays reads the same tracks."""
+    rng = np.random.default_rng(seed)
+    tracks = default_tracks()
+    pieces = ["tracks", *_all_key_pieces(len(tracks))]
+    if seed % 3 == 0:  # canonical per track, tracks in a random order (the fast path's shape)
+        groups = [[("times", i), ("tcb", i)] + [("chan", i, c) for c in range(6)] for i in range(len(tracks))]
+        order = ["tracks"] + [p for g in rng.permutation(len(groups)) for p in groups[g]]
+    else:
+        order = [pieces[k] for k in rng.permutation(len(pieces))]
+    if seed % 2:
+        order.insert(int(rng.integers(len(order))), ("gap",))
+    data = fw.write_mad(ANIMS, tracks, order=order, gap=b"\x7f\xff\xff\xff" * 3)  # NaN-ish junk in a gap
+    want = mad_fmt.read(fw.write_mad(ANIMS, tracks))
+    got = mad_fmt.read(data)
+    assert got.tracks == want.tracks and got.animations == want.animations
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_geo_random_section_orders(seed):
+    rng = np.random.default_rng(seed)
+    secs = ("materials", "polygons", "vertices", "normals", "names")
+    groups = ("mesh", "objects", "materials")
+    order = tuple(secs[k] for k in rng.permutation(5))
+    sorder = tuple(groups[k] for k in rng.permutation(3))
+    g = geo_fmt.read(fw.write_geo(default_objects(), default_materials(), order=order, string_order=sorder))
+    want = geo_fmt.read(fw.write_geo(default_objects(), default_materials()))
+    _check_geo(g)
+    assert g.objects == want.objects and g.materials == want.materials
