@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from madview.commands.pose import add_ship_source_arguments
+
 NAME = "export"
 HELP = "write the ship as glTF 2.0 (.glb/.gltf) with its animations, or one pose as OBJ/STL"
 DESCRIPTION = (
@@ -18,11 +20,9 @@ DESCRIPTION = (
 
 
 def add_arguments(p) -> None:
-    p.add_argument("ship", metavar="SHIP", help=".shp, .geo/.peo, .mad, or ARCHIVE.big:PATH")
+    add_ship_source_arguments(p)
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="output file: .glb, .gltf (plus side files), .obj (plus .mtl and PNGs) or .stl")
-    p.add_argument("--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search")
-    p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
     p.add_argument("--anim", action="extend", nargs="+", metavar="NAME",
                    help="only these animations (case-insensitive; default every animation of the .mad)")
     p.add_argument("--fps", type=float, default=None,

@@ -14,10 +14,16 @@ DESCRIPTION = (
 )
 
 
-def add_ship_arguments(p) -> None:
-    """Arguments shared by every command that takes a ship and a scenario."""
+def add_ship_source_arguments(p) -> None:
+    """SHIP, --data and --lod: what every command that loads one ship takes."""
     p.add_argument("ship", metavar="SHIP", help=".shp, .geo/.peo, .mad, or ARCHIVE.big:PATH")
     p.add_argument("--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search")
+    p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
+
+
+def add_ship_arguments(p) -> None:
+    """Arguments shared by every command that takes a ship and a scenario."""
+    add_ship_source_arguments(p)
     g = p.add_mutually_exclusive_group()
     g.add_argument("--anim", metavar="NAME", help="animation to play (case-insensitive)")
     g.add_argument("--open", metavar="KIND", help="request open of KIND (gun, dock, special, door)")
@@ -25,7 +31,6 @@ def add_ship_arguments(p) -> None:
     p.add_argument("--health", type=float, default=1.0, help="health fraction 0..1 for damaged variants (default 1)")
     p.add_argument("--start", choices=["placed", "built"], help="start pose per MadStartInfo (no --anim)")
     p.add_argument("--seed", type=int, default=None, help="seed for the random pick among listed animations")
-    p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
 
 
 def scenario_from_args(args):
