@@ -340,10 +340,11 @@ def big_key(name: str) -> bytes:
     return bytes(k)
 
 
-def big_crcs(name: str) -> tuple[int, int]:
+def big_crcs(name: str, sdl: bool = False) -> tuple[int, int]:
+    """Shipped CRCs (the last byte of an odd-length key uncovered), or HomeworldSDL's (all of it)."""
     k = big_key(name)
     h = len(k) // 2
-    return zlib.crc32(k[:h]), zlib.crc32(k[h : 2 * h])
+    return zlib.crc32(k[:h]), zlib.crc32(k[h:] if sdl else k[h : 2 * h])
 
 
 def encrypt(plain: bytes) -> bytes:
@@ -364,6 +365,7 @@ def write_big(
     blob_order: list[int] | None = None,
     timestamp: int = 1_000_000_000,
     compress: dict | None = None,
+    sdl_crcs: bool = False,
 ) -> bytes:
     """An RBF1.23 archive. ``blob_order``: the order of the blobs in the file (indices into
     ``files``); the TOC is sorted by (CRC1, CRC2) when ``sort``. ``compress``: index ->
@@ -373,7 +375,7 @@ def write_big(
     esize = 36 if remastered else 32
     toc_idx = list(range(n))
     if sort:
-        toc_idx.sort(key=lambda i: big_crcs(files[i][0]))
+        toc_idx.sort(key=lambda i: big_crcs(files[i][0], sdl_crcs))
     lay = Layout(15 + esize * n)
     name_at = {}
     for i in blob_order if blob_order is not None else range(n):
@@ -385,7 +387,7 @@ def write_big(
     struct.pack_into("<7sii", out, 0, b"RBF1.23", n, (1 if sort else 0) if flags is None else flags)
     for slot, i in enumerate(toc_idx):
         name, data = files[i]
-        c1, c2 = big_crcs(name)
+        c1, c2 = big_crcs(name, sdl_crcs)
         at = 15 + esize * slot
         ctype, stored = compress.get(i, (0, data))
         struct.pack_into("<IIH2sIIII", out, at, c1, c2, len(name), b"\x56\x51", len(stored), len(data),

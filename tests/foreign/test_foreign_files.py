@@ -639,7 +639,7 @@ def test_lowercase_bindanimations_is_a_finding(capsys, tmp_path):
     p = make_ship(tmp_path, shp=shp)
     ship = load_ship(p)
     assert not ship.shp.bind_animations
-    assert "MAD_NOT_BOUND" in codes(ship.findings) or any("case" in f.message for f in ship.findings)
+    assert {"SHP_KEY_CASE", "SHP_NO_BIND", "MAD_NOT_BOUND"} <= codes(ship.findings)
     rc, _, err = run_cli(capsys, "check", p)
     assert "Traceback" not in err
     rc, _, err = run_cli(capsys, "pose", p, "--json")
@@ -797,3 +797,29 @@ def test_geo_random_section_orders(seed):
     want = geo_fmt.read(fw.write_geo(default_objects(), default_materials()))
     _check_geo(g)
     assert g.objects == want.objects and g.materials == want.materials
+
+
+@pytest.mark.parametrize("flags", [1, 3, 0xFF00])
+def test_big_sdl_crcs_and_odd_flags(capsys, tmp_path, flags):
+    """HomeworldSDL's biggie CRCs (odd-length names differ) and flag bits other than 'sorted'."""
+    files = _ship_files()
+    data = fw.write_big(files, sdl_crcs=True, flags=flags, sort=True)
+    arc = big_fmt.BigArchive.from_bytes(data)
+    assert arc.crc_variant in ("sdl", "both")
+    assert not [f for f in arc.findings if f.code in ("BIG_CRC_MISMATCH", "BIG_NOT_SORTED")]
+    path = tmp_path / "S.big"
+    path.write_bytes(data)
+    check_default_poses(capsys, f"{path}:R1\\Probe.shp")
+    rc, out, err = run_cli(capsys, "ls", path)
+    assert rc == 0, err
+    assert "Probe.geo" in out
+
+
+def test_mad_unaligned_pieces(capsys, tmp_path):
+    """A packing writer: an odd-sized gap puts the track array and key data at odd offsets."""
+    tracks = default_tracks()
+    order = [("gap",), *_all_key_pieces(len(tracks))[:5], ("gap",), "tracks"]
+    data = fw.write_mad(ANIMS, tracks, order=order, gap=b"\x01\x02\x03")
+    assert struct.unpack_from("<I", data, 32)[0] % 4 != 0
+    assert mad_fmt.read(data).tracks == mad_fmt.read(fw.write_mad(ANIMS, tracks)).tracks
+    check_ship(capsys, tmp_path, make_ship(tmp_path, mad=data))
