@@ -96,6 +96,15 @@ def _find_beside_race(ship: Ship, search, race: str, path: str, what: str, file:
     return alt, res
 
 
+def _check_lod(ship: Ship, lod: int) -> None:
+    n = len(ship.lods)
+    if not 0 <= lod < n:
+        from madview.errors import UsageError
+
+        have = "only LOD 0" if n == 1 else f"LODs 0..{n - 1}"
+        raise UsageError(f"--lod {lod}: {ship.name} has {have}")
+
+
 def _dirname(rel: str) -> str:
     rel = rel.replace("/", "\\")
     return rel.rsplit("\\", 1)[0] if "\\" in rel else ""
@@ -233,6 +242,7 @@ def load_ship(arg, data=None, lod: int = 0) -> Ship:
         _note(ship, "geo", res)
         geo = geo_fmt.read(res)
         ship.lods = [geo]
+        _check_lod(ship, lod)
         ship.findings.extend(getattr(geo, "findings", []))
         _load_textures(ship, search, rel, geo)
         _use_geo(ship, geo)
@@ -319,7 +329,8 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
             ship.findings.extend(getattr(g, "findings", []))
             _load_textures(ship, search, mesh_rel, g)
     if ship.lods:
-        ship.lod_index = min(max(lod, 0), len(ship.lods) - 1)
+        _check_lod(ship, lod)
+        ship.lod_index = lod
         _use_geo(ship, ship.lods[ship.lod_index])
     mad_rel = _join(race, ship.name + ".mad")
     mres = search.find(mad_rel)

@@ -76,7 +76,11 @@ def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) ->
         raise UsageError(f"--fps {fps:g}: expected a rate above 0 frames per second")
     rate = float(fps or (ship.mad.fps if ship.mad is not None and ship.mad.fps > 0 else 30.0))
     if frames is not None:
-        n = max(int(frames), 1)
+        if int(frames) < 1:
+            from madview.errors import UsageError
+
+            raise UsageError(f"--frames {frames}: expected at least 1 frame")
+        n = int(frames)
     else:
         dur = clip_duration(ship, sc)
         looping = False
