@@ -310,7 +310,7 @@ class BigArchive:
         self.sorted = bool(flags & FLAG_SORTED)
         want = count * REMASTERED_ENTRY_SIZE
         raw = self._src.read_many([(HEADER_SIZE, min(want, size - HEADER_SIZE))])[0]
-        self.layout, dtype = self._detect_layout(raw, count)
+        self.layout, dtype = self._detect_layout(raw, count, size)
         self.entry_size = dtype.itemsize
         if len(raw) < count * dtype.itemsize:  # count == 13887 fallback on a too-short file
             raise self._error(
@@ -402,15 +402,30 @@ class BigArchive:
         return HEADER_SIZE + i * getattr(self, "entry_size", CLASSIC_ENTRY_SIZE) + field_offset
 
     @staticmethod
-    def _detect_layout(raw: bytes, count: int) -> tuple[str, np.dtype]:
-        """BIG.md §2: biggie puts the first blob right after the TOC; else the 13887 rule."""
+    def _detect_layout(raw: bytes, count: int, size: int | None = None) -> tuple[str, np.dtype]:
+        """BIG.md §2: biggie puts the first blob right after the TOC. When neither layout
+        says so (a gap before the first blob), the layout whose every entry is sound (name
+        length 1..255, blob after the TOC and inside the file) wins; when both or neither
+        are, the 13887 rule decides."""
         if count == 0:
             return "classic", CLASSIC_DTYPE
-        for name, dt in (("classic", CLASSIC_DTYPE), ("remastered", REMASTERED_DTYPE)):
-            if len(raw) >= count * dt.itemsize:
-                offsets = np.frombuffer(raw, dtype=dt, count=count)["offset"]
-                if int(offsets.min()) == HEADER_SIZE + count * dt.itemsize:
-                    return name, dt
+        layouts = (("classic", CLASSIC_DTYPE), ("remastered", REMASTERED_DTYPE))
+        sound = []
+        for name, dt in layouts:
+            if len(raw) < count * dt.itemsize:
+                continue
+            toc = np.frombuffer(raw, dtype=dt, count=count)
+            offsets = toc["offset"].astype(np.int64)
+            toc_end = HEADER_SIZE + count * dt.itemsize
+            if int(offsets.min()) == toc_end:
+                return name, dt
+            if size is not None:
+                nl = toc["name_length"].astype(np.int64)
+                end = offsets + nl + 1 + toc["stored"].astype(np.int64)
+                if bool(np.all((nl >= 1) & (nl <= MAX_NAME_LENGTH) & (offsets >= toc_end) & (end <= size))):
+                    sound.append((name, dt))
+        if len(sound) == 1:
+            return sound[0]
         if count == REMASTERED_COUNT:
             return "remastered", REMASTERED_DTYPE
         return "classic", CLASSIC_DTYPE

@@ -185,8 +185,9 @@ def test_remastered_fallback_for_13887_entries():
     assert arc.read("f/00017") == b""
     small = bigwriter.build(files[:3], gap=8)
     assert arc_of(small).layout == "classic"  # other counts fall back to classic
-    with pytest.raises(FormatError):
-        arc_of(bigwriter.to_remastered(small))  # ... which this is not
+    # ... unless only the remastered reading is sound (every blob after the TOC, inside the file)
+    gapped = arc_of(bigwriter.to_remastered(small))
+    assert gapped.layout == "remastered" and gapped.read("f/00002") == b""
     assert arc_of(bigwriter.to_remastered(bigwriter.build(files[:3]))).layout == "remastered"
 
 

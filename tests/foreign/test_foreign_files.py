@@ -696,8 +696,8 @@ def test_big_variants(capsys, tmp_path, remastered, sort):
 @pytest.mark.parametrize("remastered", [False, True])
 def test_big_gap_before_first_blob(tmp_path, capsys, remastered):
     """A TOC whose first blob does not follow it at once (a writer that aligns or leaves junk):
-    the count is not 13887 and min(offset) is neither 15+32n nor 15+36n: classic reads,
-    remastered is refused with a clear error."""
+    the count is not 13887 and min(offset) is neither 15+32n nor 15+36n: the one layout whose
+    entries are all sound is read, classic or remastered."""
     files = _ship_files()
     esize = 36 if remastered else 32
     data = bytearray(fw.write_big(files, remastered=remastered))
@@ -708,15 +708,8 @@ def test_big_gap_before_first_blob(tmp_path, capsys, remastered):
     for i in range(n):
         off = struct.unpack_from("<I", data, 15 + esize * i + 20)[0]
         struct.pack_into("<I", data, 15 + esize * i + 20, off + gap)
-    if remastered:
-        # LEFT AS IS: BIG.md's detection (min(offset) == 15+36n, else the count 13887) reads this
-        # as classic and refuses it, and tests/big/test_big.py::test_remastered_fallback_for_13887_entries
-        # requires that refusal. A clear error, never a misread.
-        with pytest.raises(FormatError, match="nameLength"):
-            big_fmt.BigArchive.from_bytes(bytes(data))
-        return
     arc = big_fmt.BigArchive.from_bytes(bytes(data))
-    assert arc.layout == "classic"
+    assert arc.layout == ("remastered" if remastered else "classic")
     for name, blob in files:
         assert arc.read(name) == blob
     path = tmp_path / "Gap.big"
