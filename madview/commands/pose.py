@@ -54,7 +54,7 @@ def add_arguments(p) -> None:
     add_ship_arguments(p)
     p.add_argument("--time", type=float, nargs="+", default=[0.0], metavar="T", help="seconds (default 0)")
     p.add_argument("--json", action="store_true", help="JSON Lines: one object per time")
-    p.add_argument("--object", action="append", metavar="NAME", help="only these objects (table output)")
+    p.add_argument("--object", action="append", metavar="NAME", help="only this object (exact name; repeatable)")
 
 
 def _fmt_row(r) -> str:
@@ -74,16 +74,25 @@ def _warn(found) -> None:
 
 
 def run(args) -> int:
+    from madview.errors import UsageError
     from madview.scenario import frame_json, frames
     from madview.ship import load_ship
 
     ship = load_ship(args.ship, data=args.data, lod=args.lod)
     sc = scenario_from_args(args)
+    unknown = [n for n in args.object or [] if n not in ship.objects]
+    if unknown:  # an unknown name used to print no objects at all, with exit code 0
+        raise UsageError(
+            f"--object {unknown[0]!r}: {ship.name} has no such object (names are exact: {', '.join(ship.objects)})"
+        )
     shown = frames(ship, sc, args.time)
     _warn(x for f in shown for x in f.pose.findings)
     for f in shown:
         if args.json:
-            print(json.dumps(frame_json(ship, f)))
+            doc = frame_json(ship, f)
+            if args.object:  # --object used to be ignored with --json
+                doc["objects"] = [o for o in doc["objects"] if o["name"] in args.object]
+            print(json.dumps(doc))
             continue
         head = f"{ship.name}  t={f.time:g}s  animation={f.animation or '-'}  status={f.status}"
         print(head)
