@@ -809,6 +809,18 @@ def find_ships(paths: Iterable[str]) -> list[str]:
             out += found
         else:
             out.append(s)
+    return _unique(out)
+
+
+def _unique(ships: list[str]) -> list[str]:
+    """Each ship once, in first-seen order (``check R1 R1/Kestrel.shp`` names Kestrel twice)."""
+    seen: set[str] = set()
+    out = []
+    for s in ships:
+        key = s.lower().replace("/", "\\") if ".big:" in s.lower() else str(Path(s).resolve())
+        if key not in seen:
+            seen.add(key)
+            out.append(s)
     return out
 
 

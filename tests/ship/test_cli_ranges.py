@@ -1,4 +1,4 @@
-"""Out-of-range --lod and --frames are one-line errors (exit 2), not silently clamped."""
+"""Out-of-range --lod and --frames, and unknown --object names, are one-line errors (exit 2)."""
 
 from madview.cli import main
 from madview.resources import assets_dir
@@ -21,3 +21,17 @@ def test_frames_below_one(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["madview: --frames 0: expected at least 1 frame"]
     assert not out.exists()
+
+
+def test_pose_object_filter(capsys):
+    import json
+
+    from madview.cli import main
+
+    kestrel = KESTREL
+    assert main(["pose", kestrel, "--object", "Nope"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Nope" in err[0] and "Wing(1)" in err[0]
+    assert main(["pose", kestrel, "--json", "--object", "Wing(1)"]) == 0
+    line = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert [o["name"] for o in line["objects"]] == ["Wing(1)"]
