@@ -106,8 +106,19 @@ def export_pose_mesh(ship, path, *, pose=None, base=None, stripe=None, force: bo
         text, files = export_obj(scene, include_normals=True, include_texture=True, return_texture=True,
                                  mtl_name=mtl, header=f"madview export: {ship.name} {label}")
         contents[path] = text.encode("utf-8")
+        # textures take the output's name as a prefix (like .gltf side files), so two exports
+        # into one folder never share, or overwrite, each other's textures
+        renamed = {n: f"{path.stem}_{n}" for n in files if n != mtl}
         for name, data in files.items():
-            contents[path.with_name(name)] = data
+            if name == mtl:
+                lines = data.decode("utf-8").split("\n")
+                for i, ln in enumerate(lines):
+                    parts_ = ln.split(" ", 1)
+                    if parts_[0].startswith("map_") and len(parts_) == 2 and parts_[1].strip() in renamed:
+                        lines[i] = f"{parts_[0]} {renamed[parts_[1].strip()]}"
+                contents[path.with_name(mtl)] = "\n".join(lines).encode("utf-8")
+            else:
+                contents[path.with_name(renamed[name])] = data
     res = ExportResult(path=path, files=[], format=fmt, nodes=0, meshes=len(parts),
                        materials=len({m for _o, m, _t in parts}), textures=len(sd.textures),
                        triangles=sd.triangle_count, pose=label, warnings=warnings)

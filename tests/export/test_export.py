@@ -654,3 +654,18 @@ def test_no_stray_files(tmp_path):
     export_gltf(ship, tmp_path / "l.gltf")
     names = sorted(p.name for p in tmp_path.iterdir())
     assert all(n.startswith("l") for n in names), names  # no temporaries left, all named after the file
+
+
+def test_obj_textures_are_prefixed_with_the_output_name(tmp_path):
+    ship = str(_ship_path("Kestrel"))
+    assert main(["export", ship, "-o", str(tmp_path / "a.obj")]) == 0
+    assert main(["export", ship, "-o", str(tmp_path / "b.obj"), "--team-colors", "ff0000,00ff00"]) == 0
+    a_png = sorted(p.name for p in tmp_path.glob("a_*.png"))
+    b_png = sorted(p.name for p in tmp_path.glob("b_*.png"))
+    assert a_png and len(a_png) == len(b_png)
+    mtl = (tmp_path / "a.mtl").read_text()
+    assert all(f"map_Kd {n}" in mtl for n in a_png if f"map_Kd {n}" in mtl) and "map_Kd a_" in mtl
+    assert "map_Kd b_" not in mtl
+    loaded = trimesh.load(tmp_path / "a.obj")
+    assert any(getattr(g.visual, "material", None) is not None and g.visual.material.image is not None
+               for g in loaded.geometry.values())
