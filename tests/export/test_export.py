@@ -664,7 +664,8 @@ def test_obj_textures_are_prefixed_with_the_output_name(tmp_path):
     b_png = sorted(p.name for p in tmp_path.glob("b_*.png"))
     assert a_png and len(a_png) == len(b_png)
     mtl = (tmp_path / "a.mtl").read_text()
-    assert all(f"map_Kd {n}" in mtl for n in a_png if f"map_Kd {n}" in mtl) and "map_Kd a_" in mtl
+    referenced = {ln.split(" ", 1)[1].strip() for ln in mtl.splitlines() if ln.startswith("map_Kd ")}
+    assert referenced and referenced <= set(a_png)
     assert "map_Kd b_" not in mtl
     loaded = trimesh.load(tmp_path / "a.obj")
     assert any(getattr(g.visual, "material", None) is not None and g.visual.material.image is not None
