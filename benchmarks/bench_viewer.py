@@ -6,7 +6,9 @@ and the time from launch to the first frame. Prints figures; asserts nothing abo
 ``--compare`` also measures, in the same window and interleaved in blocks of 10 frames, the
 old way of showing a changing scene (``App.direct_scene = False``: drawn offscreen, then the
 window target cleared and the scene copied in) against drawing it straight into the target,
-and prints the ratio.
+and prints the ratio; then a plain RGBA8 window target (``Window.window_layout = False``: the
+blit to the window flips and swizzles) against one stored like the window's buffer (the blit
+is a copy), and the time of one blit each way.
 
 Runs under the DISPLAY it is given, or starts a private Xvfb. Ships: those named, else the
 demo fleet in assets/ships, else a fleet generated into a temporary folder
@@ -117,9 +119,9 @@ def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
         app.close()
 
 
-def compare_direct(ship: Path, size, seconds: float, samples: int | None) -> tuple[float, float]:
-    """(fps drawing offscreen then copying, fps drawing straight into the window target),
-    interleaved in blocks of 10 frames in one window so both see the same machine load."""
+def _interleaved(ship: Path, size, seconds: float, samples: int | None, set_mode) -> tuple[float, float]:
+    """(fps with set_mode(app, False), fps with set_mode(app, True)), interleaved in blocks of
+    10 frames in one window so both see the same machine load; the longest clip loops."""
     from madview.ui.app import App
 
     app = App(ship, size=size, vsync=False, watch=False, samples=samples)
@@ -135,7 +137,7 @@ def compare_direct(ship: Path, size, seconds: float, samples: int | None) -> tup
         t_end = time.perf_counter() + 2 * seconds
         while time.perf_counter() < t_end:
             for mode in (False, True):
-                app.direct_scene = mode
+                set_mode(app, mode)
                 app.frame()  # the switch frame is not counted
                 t0 = time.perf_counter()
                 for _ in range(10):
@@ -147,6 +149,64 @@ def compare_direct(ship: Path, size, seconds: float, samples: int | None) -> tup
         app.close()
 
 
+def compare_direct(ship: Path, size, seconds: float, samples: int | None) -> tuple[float, float]:
+    """(fps drawing offscreen then copying, fps drawing straight into the window target)."""
+    return _interleaved(ship, size, seconds, samples, lambda app, mode: setattr(app, "direct_scene", mode))
+
+
+def compare_present(ship: Path, size, seconds: float, samples: int | None) -> tuple[float, float] | None:
+    """(fps with a plain RGBA8 window target, fps with the target stored like the window's buffer,
+    so the blit to the window is a copy); None where the driver cannot store it so."""
+    def set_mode(app, mode):
+        app.window.window_layout = mode
+
+    from madview.ui.app import App
+
+    probe = App(ship, size=size, vsync=False, watch=False, samples=samples)
+    try:
+        if probe.window._layout is None:
+            return None
+    finally:
+        probe.close()
+    return _interleaved(ship, size, seconds, samples, set_mode)
+
+
+def time_blits(size, n: int = 200) -> dict:
+    """ms per blit of a size-sized target to the window (glFinish'd), each target layout, and
+    per copy between two plain targets; the window is not swapped in between."""
+    from madview.ui.window import Window
+
+    win = Window(size, visible=True, vsync=False)
+    try:
+        ctx, out = win.ctx, {}
+        for mode in (False, True):
+            if mode and win._layout is None:
+                continue
+            win.window_layout = mode
+            win._ensure_target()
+            win.target.use()
+            ctx.clear(0.2, 0.3, 0.4, 1.0)
+            win._blit_to_screen()
+            ctx.finish()
+            t0 = time.perf_counter()
+            for _ in range(n):
+                win._blit_to_screen()
+            ctx.finish()
+            out["window layout" if mode else "plain RGBA8"] = (time.perf_counter() - t0) / n * 1000
+        a = ctx.framebuffer([ctx.texture(win._target_size, 4)])
+        b = ctx.framebuffer([ctx.texture(win._target_size, 4)])
+        ctx.copy_framebuffer(b, a)
+        ctx.finish()
+        t0 = time.perf_counter()
+        for _ in range(n):
+            ctx.copy_framebuffer(b, a)
+        ctx.finish()
+        out["RGBA8 -> RGBA8 target"] = (time.perf_counter() - t0) / n * 1000
+        return out
+    finally:
+        win.close()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("ships", nargs="*")
@@ -154,7 +214,8 @@ def main(argv=None) -> int:
     ap.add_argument("--size", default="1280x720")
     ap.add_argument("--samples", type=int, default=None, help="MSAA samples (default: the viewer's choice)")
     ap.add_argument("--compare", action="store_true",
-                    help="also compare drawing offscreen + copy (old) with drawing straight into the window target")
+                    help="also compare drawing offscreen + copy (old) with drawing straight into the window target, "
+                         "and a plain window target with one stored like the window's buffer")
     args = ap.parse_args(argv)
     size = tuple(int(v) for v in args.size.lower().split("x"))
     xvfb = None
@@ -184,6 +245,17 @@ def main(argv=None) -> int:
                 for ship in ships:
                     old, new = compare_direct(ship, size, args.seconds, args.samples)
                     print(f"{ship.stem:<12} old {old:7.1f} fps  new {new:7.1f} fps  {new / old:5.2f}x")
+                print("present: plain RGBA8 target, blit converts (old) vs target stored like the window's "
+                      "buffer, blit copies (new), interleaved")
+                for ship in ships:
+                    r = compare_present(ship, size, args.seconds, args.samples)
+                    if r is None:
+                        print(f"{ship.stem:<12} (no GL_MESA_framebuffer_flip_y: one layout only)")
+                        break
+                    old, new = r
+                    print(f"{ship.stem:<12} old {old:7.1f} fps  new {new:7.1f} fps  {new / old:5.2f}x")
+                blits = time_blits(size)
+                print("blit to the window, ms each: " + ", ".join(f"{k} {v:.2f}" for k, v in blits.items()))
     finally:
         if xvfb is not None:
             xvfb.terminate()

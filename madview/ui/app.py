@@ -1014,7 +1014,7 @@ class App:
             d[1].release()
             d[2].release()
         depth = self.ctx.depth_renderbuffer(target.size)
-        fbo = self.ctx.framebuffer(target.color_attachments, depth)
+        fbo = self.window.target_framebuffer(depth)  # stored as the target is (rows, channel order)
         self._direct = (target, fbo, depth)  # holds the target, so its id and texture stay ours
         return fbo
 

@@ -5,6 +5,16 @@ then the ImGui draw data on top; the result is blitted to the window. Screenshot
 that framebuffer, so they are the whole window (panel included) and do not depend on the
 window system's default framebuffer.
 
+Where the driver lets it (Mesa's ``GL_MESA_framebuffer_flip_y``) and ``MADVIEW_WINDOW_LAYOUT=1``
+asks for it (:attr:`Window.window_layout`), the target is stored the way the window's own buffer is: BGRA texels, top row first. The blit to the window is then a
+plain copy (Mesa's ``resource_copy_region``, ~0.25 ms at 1280x720 on llvmpipe) instead of a
+textured-quad draw that flips the rows and swaps red and blue (~1.7 ms). GL sees the same
+picture either way: drawing, scissors, ``glReadPixels`` and blits are flipped by the driver,
+so screenshots keep their orientation and colours (but see :attr:`Window.window_layout` on
+rounding). Only sampling the target's texture would see it upside down;
+nothing does, and every framebuffer over that texture must come from
+:meth:`Window.target_framebuffer` so that it is stored the same way.
+
 Import order matters: imgui-bundle ships its own ``libglfw`` and its glfw backend must
 see the same library as the ``glfw`` Python package. Importing :mod:`imgui_bundle` first
 points ``glfw`` at it (``PYGLFW_LIBRARY``); :func:`_load_glfw` checks that it did.
@@ -134,6 +144,73 @@ class _GlfwLoader:
         pass
 
 
+_GL_TEXTURE_2D = 0x0DE1
+_GL_TEXTURE0 = 0x84C0
+_GL_ACTIVE_TEXTURE = 0x84E0
+_GL_TEXTURE_BINDING_2D = 0x8069
+_GL_RGBA = 0x1908
+_GL_BGRA = 0x80E1
+_GL_UNSIGNED_BYTE = 0x1401
+_GL_FRAMEBUFFER = 0x8D40
+_GL_READ_FRAMEBUFFER = 0x8CA8
+_GL_DRAW_FRAMEBUFFER = 0x8CA9
+_GL_READ_FRAMEBUFFER_BINDING = 0x8CAA
+_GL_DRAW_FRAMEBUFFER_BINDING = 0x8CA6
+_GL_FRAMEBUFFER_FLIP_Y_MESA = 0x8BBB
+
+
+class _WindowLayout:
+    """Stores a texture and its framebuffers the way Mesa stores a window's buffer (see the module doc).
+
+    Why: Mesa keeps a window's buffer top row first and in BGRA order, a texture bottom row
+    first and (for ``GL_RGBA8``) in RGBA order. ``glBlitFramebuffer`` between the two must flip
+    and swizzle, which Mesa does by drawing a textured quad (on llvmpipe ~1.7 ms at 1280x720);
+    with both alike it is ``resource_copy_region``, a memcpy (~0.25 ms). An unsized ``GL_RGBA``
+    image specified from ``GL_BGRA``/``GL_UNSIGNED_BYTE`` data gets Mesa's BGRA8 format (a sized
+    ``GL_RGBA8`` does not), and ``GL_FRAMEBUFFER_FLIP_Y_MESA`` makes a framebuffer top row first.
+    """
+
+    def __init__(self, glfw):
+        u, i = ctypes.c_uint, ctypes.c_int
+
+        def fn(name, *args):
+            addr = glfw.get_proc_address(name)
+            if not addr:
+                raise RenderError(f"no {name}")
+            return ctypes.CFUNCTYPE(None, *args)(addr)
+
+        self._active_texture = fn("glActiveTexture", u)
+        self._bind_texture = fn("glBindTexture", u, u)
+        self._tex_image_2d = fn("glTexImage2D", u, i, i, i, i, i, u, u, ctypes.c_void_p)
+        self._bind_framebuffer = fn("glBindFramebuffer", u, u)
+        self._framebuffer_parameteri = fn("glFramebufferParameteri", u, u, i)
+        self._get_integerv = fn("glGetIntegerv", u, ctypes.POINTER(i))
+
+    def _get(self, pname: int) -> int:
+        v = ctypes.c_int(0)
+        self._get_integerv(pname, ctypes.byref(v))
+        return v.value
+
+    def respecify_as_bgra(self, texture) -> None:
+        """Re-specify a moderngl RGBA8 texture's image as Mesa's BGRA8 (contents undefined)."""
+        unit = self._get(_GL_ACTIVE_TEXTURE)
+        self._active_texture(_GL_TEXTURE0)
+        bound = self._get(_GL_TEXTURE_BINDING_2D)
+        w, h = texture.size
+        self._bind_texture(_GL_TEXTURE_2D, texture.glo)
+        self._tex_image_2d(_GL_TEXTURE_2D, 0, _GL_RGBA, w, h, 0, _GL_BGRA, _GL_UNSIGNED_BYTE, None)
+        self._bind_texture(_GL_TEXTURE_2D, bound)
+        self._active_texture(unit)
+
+    def flip(self, framebuffer) -> None:
+        """Make a framebuffer store rows top first (GL coordinates are unchanged)."""
+        draw, read = self._get(_GL_DRAW_FRAMEBUFFER_BINDING), self._get(_GL_READ_FRAMEBUFFER_BINDING)
+        self._bind_framebuffer(_GL_FRAMEBUFFER, framebuffer.glo)
+        self._framebuffer_parameteri(_GL_FRAMEBUFFER, _GL_FRAMEBUFFER_FLIP_Y_MESA, 1)
+        self._bind_framebuffer(_GL_DRAW_FRAMEBUFFER, draw)
+        self._bind_framebuffer(_GL_READ_FRAMEBUFFER, read)
+
+
 def _platform_hint(glfw, platform: str) -> None:
     if platform == "auto" or not hasattr(glfw, "PLATFORM"):
         return
@@ -244,6 +321,20 @@ class Window:
             raise
         self.handlers: dict[str, Callable] = {}
         self._install_callbacks()
+        #: store the target like the window's buffer, so the blit is a copy (module doc). Off
+        #: unless ``MADVIEW_WINDOW_LAYOUT=1``: a scene drawn straight into a top-row-first target
+        #: is rasterised mirrored in memory, and llvmpipe then rounds a few hundred pixels of a
+        #: 1280x720 frame differently (mostly by 1/255) from the same scene drawn offscreen, so
+        #: the picture would change slightly when playback stops. The panel is identical.
+        self.window_layout = False
+        self._layout = None
+        if "GL_MESA_framebuffer_flip_y" in self.ctx.extensions:
+            try:
+                self._layout = _WindowLayout(glfw)
+            except RenderError:
+                self._layout = None
+            self.window_layout = self._layout is not None and os.environ.get("MADVIEW_WINDOW_LAYOUT") == "1"
+        self._target_layout = False
         self.target = None
         self._target_size = (0, 0)
         self._ensure_target()
@@ -334,7 +425,8 @@ class Window:
     def _ensure_target(self) -> None:
         size = self.framebuffer_size
         size = (max(1, size[0]), max(1, size[1]))
-        if self.target is not None and size == self._target_size:
+        layout = bool(self.window_layout and self._layout is not None)
+        if self.target is not None and size == self._target_size and layout == self._target_layout:
             return
         if self.target is not None:
             for att in self.target.color_attachments:
@@ -342,8 +434,22 @@ class Window:
             self.target.release()
         # colour only: the scene is drawn elsewhere (the renderer's own framebuffer) and
         # copied in; a depth attachment here would make every blit to the window copy depth too
-        self.target = self.ctx.framebuffer(color_attachments=[self.ctx.texture(size, 4)])
+        texture = self.ctx.texture(size, 4)
+        if layout:
+            self._layout.respecify_as_bgra(texture)
+        self.target = self.ctx.framebuffer(color_attachments=[texture])
+        if layout:
+            self._layout.flip(self.target)
         self._target_size = size
+        self._target_layout = layout
+
+    def target_framebuffer(self, depth_attachment=None):
+        """A new framebuffer over the target's colour texture (a depth buffer of the caller's,
+        say), stored the way the target is: draw into the target through no other."""
+        fbo = self.ctx.framebuffer(self.target.color_attachments, depth_attachment)
+        if self._target_layout:
+            self._layout.flip(fbo)
+        return fbo
 
     # -- properties --------------------------------------------------------------------------
     @property
@@ -409,8 +515,11 @@ class Window:
         self.frame_index += 1
 
     def _blit_to_screen(self) -> None:
-        # glBlitFramebuffer of a colour-only framebuffer: the cheapest path on Mesa
-        # (a textured quad costs several times more on llvmpipe)
+        # glBlitFramebuffer of a colour-only framebuffer, same size, GL_NEAREST. Mesa draws a
+        # textured quad for it (rows flipped: a texture is bottom row first, the window's buffer
+        # top row first; R and B swapped: RGBA8 vs the X visual's BGRA8; ~1.7 ms at 1280x720 on
+        # llvmpipe) unless the target is stored like the window's buffer (window_layout): then
+        # it is a memcpy (~0.25 ms)
         self.ctx.copy_framebuffer(self.ctx.screen, self.target)
 
     # -- capture ---------------------------------------------------------------------------
