@@ -5,8 +5,8 @@ then the ImGui draw data on top; the result is blitted to the window. Screenshot
 that framebuffer, so they are the whole window (panel included) and do not depend on the
 window system's default framebuffer.
 
-Where the driver lets it (Mesa's ``GL_MESA_framebuffer_flip_y``) and ``MADVIEW_WINDOW_LAYOUT=1``
-asks for it (:attr:`Window.window_layout`), the target is stored the way the window's own buffer is: BGRA texels, top row first. The blit to the window is then a
+Where the driver lets it (Mesa's ``GL_MESA_framebuffer_flip_y``; ``MADVIEW_WINDOW_LAYOUT=0``
+turns it off, see :attr:`Window.window_layout`), the target is stored the way the window's own buffer is: BGRA texels, top row first. The blit to the window is then a
 plain copy (Mesa's ``resource_copy_region``, ~0.25 ms at 1280x720 on llvmpipe) instead of a
 textured-quad draw that flips the rows and swaps red and blue (~1.7 ms). GL sees the same
 picture either way: drawing, scissors, ``glReadPixels`` and blits are flipped by the driver,
@@ -321,11 +321,11 @@ class Window:
             raise
         self.handlers: dict[str, Callable] = {}
         self._install_callbacks()
-        #: store the target like the window's buffer, so the blit is a copy (module doc). Off
-        #: unless ``MADVIEW_WINDOW_LAYOUT=1``: a scene drawn straight into a top-row-first target
-        #: is rasterised mirrored in memory, and llvmpipe then rounds a few hundred pixels of a
-        #: 1280x720 frame differently (mostly by 1/255) from the same scene drawn offscreen, so
-        #: the picture would change slightly when playback stops. The panel is identical.
+        #: store the target like the window's buffer, so the blit is a copy (module doc): 1.2x
+        #: the frame rate on llvmpipe. ``MADVIEW_WINDOW_LAYOUT=0`` turns it off. A scene drawn
+        #: straight into a top-row-first target is rasterised mirrored in memory, and llvmpipe
+        #: then rounds a few hundred of a 1280x720 frame's pixels differently (mostly by 1/255)
+        #: from the same scene drawn offscreen: invisible, and far inside the image tolerance.
         self.window_layout = False
         self._layout = None
         if "GL_MESA_framebuffer_flip_y" in self.ctx.extensions:
@@ -333,7 +333,7 @@ class Window:
                 self._layout = _WindowLayout(glfw)
             except RenderError:
                 self._layout = None
-            self.window_layout = self._layout is not None and os.environ.get("MADVIEW_WINDOW_LAYOUT") == "1"
+            self.window_layout = self._layout is not None and os.environ.get("MADVIEW_WINDOW_LAYOUT", "1") != "0"
         self._target_layout = False
         self.target = None
         self._target_size = (0, 0)
