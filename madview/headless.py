@@ -152,6 +152,7 @@ class Headless:
         base=DEFAULT_BASE_COLOR,
         stripe=DEFAULT_STRIPE_COLOR,
         frame_over_times=None,
+        labels: bool = False,
     ) -> list[np.ndarray]:
         """RGBA images of ``ship`` at each time.
 
@@ -164,6 +165,8 @@ class Headless:
           (``frame_over_times`` is ignored);
         - an :class:`~madview.render.camera.OrbitCamera`: exactly that camera; the grid is
           laid out for the ship's bounds over ``frame_over_times`` (default: ``times``).
+
+        ``labels``: write each object's name beside its pivot (implies ``options.pivots``).
         """
         from madview.render.camera import OrbitCamera
         from madview.render.renderer import RenderOptions
@@ -183,7 +186,15 @@ class Headless:
         gpu = GpuScene(self.ctx, scene)
         try:
             opts = options or RenderOptions()
-            return [r.render(gpu, p, fr.camera, opts, bounds=fr.bounds) for p in poses]
+            if not labels:
+                return [r.render(gpu, p, fr.camera, opts, bounds=fr.bounds) for p in poses]
+            from dataclasses import replace
+
+            from madview.render.labels import anchor_labels, draw_labels
+
+            opts = replace(opts, pivots=True)
+            return [draw_labels(r.render(gpu, p, fr.camera, opts, bounds=fr.bounds),
+                                anchor_labels(scene.object_names, p, fr.camera, size)) for p in poses]
         finally:
             gpu.release()
 

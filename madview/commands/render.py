@@ -23,6 +23,7 @@ def add_render_arguments(p) -> None:
     p.add_argument("--samples", type=int, default=4, choices=[0, 1, 2, 4, 8], help="MSAA samples (default 4)")
     for flag in ("wireframe", "normals", "pivots"):
         p.add_argument(f"--{flag}", action="store_true", help=f"draw {flag}")
+    p.add_argument("--labels", action="store_true", help="write object names at their pivots (implies --pivots)")
     p.add_argument("--no-grid", action="store_true", help="hide the ground grid")
     p.add_argument("--no-axes", action="store_true", help="hide the world axes")
 
@@ -59,7 +60,7 @@ def render_options(args):
     return RenderOptions(
         wireframe=args.wireframe,
         normals=args.normals,
-        pivots=args.pivots,
+        pivots=args.pivots or getattr(args, "labels", False),
         grid=not args.no_grid,
         axes=not args.no_axes,
     )
@@ -134,6 +135,7 @@ def run(args) -> int:
         backend=args.backend,
         samples=args.samples,
         force=args.force,
+        labels=args.labels,
     )
     for p in res.paths[:1]:
         more = f" (+{len(res.paths) - 1} more)" if len(res.paths) > 1 else ""

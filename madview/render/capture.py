@@ -18,6 +18,7 @@ pixels give the same bytes. A progress bar (tqdm) appears only when stderr is a 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import sys
@@ -419,6 +420,7 @@ def render_frames(
     force: bool = False,
     progress: bool | None = None,
     warn: Callable[[str], None] | None = None,
+    labels: bool = False,
 ) -> RenderResult:
     """Render ``scene`` (a :class:`SceneData`) at each pose and write ``out``.
 
@@ -428,10 +430,12 @@ def render_frames(
     from :func:`~madview.render.camera.parse_camera`) framed on the bounds of ALL poses, so
     the camera and ground grid hold still over the clip. ``backend``: a name for
     :func:`create_context` or a moderngl context. Existing outputs are refused before any
-    rendering unless ``force``.
+    rendering unless ``force``. ``labels``: write each object's name beside its pivot
+    (:mod:`madview.render.labels`; implies ``options.pivots``).
     """
     from madview.render.camera import framed_camera
     from madview.render.context import create_context
+    from madview.render.labels import anchor_labels, draw_labels
     from madview.render.renderer import Renderer, RenderOptions
     from madview.render.scene import GpuScene
 
@@ -466,10 +470,14 @@ def render_frames(
         if camera is None:
             camera = framed_camera(*bounds, aspect=w / h, angles=camera_angles)
         opts = options or RenderOptions()
+        if labels and not opts.pivots:
+            opts = dataclasses.replace(opts, pivots=True)
         with writer, progress_bar(n, desc=Path(out).name, enabled=progress) as bar:
             for i in range(n):
                 t = time.perf_counter()
                 img = renderer.render(gpu, frames[i], camera, opts, bounds=bounds)
+                if labels:
+                    img = draw_labels(img, anchor_labels(scene.object_names, frames[i], camera, (w, h)))
                 timings.append((time.perf_counter() - t) * 1000.0)
                 writer.append(img)
                 bar.update(1)

@@ -782,6 +782,18 @@ class App:
     def object_names(self) -> list[str]:
         return list(getattr(self.ship, "objects", []) or [])
 
+    def label_positions(self) -> list[tuple[str, float, float]]:
+        """``[(name, x, y)]``: each object's pivot in view, in scene framebuffer pixels (top-left
+        origin, x right, y down), where the viewer writes its name; empty when pivots are hidden."""
+        if not self.display.pivots or self.gpu is None or self.camera is None:
+            return []
+        world = self.world_matrices()
+        if world is None:
+            return []
+        from madview.render.labels import anchor_labels
+
+        return anchor_labels(self.gpu.scene.object_names, world, self.camera, self.scene_size())
+
     def pose(self):
         """The :class:`~madview.anim.pose.Pose` shown now (None: no rig; the rest pose)."""
         if self.player is None:

@@ -66,6 +66,7 @@ class Panel:
         self.consumed: list[tuple[str, str, object]] = []
         self.rect = (0.0, 0.0, 0.0, 0.0)  # x, y, w, h of the panel last frame (screen coords)
         self._error: str | None = None
+        self.labels_drawn: list[tuple[str, float, float]] = []  # (name, screen x, y) of last frame's labels
 
     # -- scripted widget events -------------------------------------------------------------
     def inject(self, kind: str, wid: str, value=None) -> None:
@@ -177,6 +178,7 @@ class Panel:
     def draw(self) -> None:
         imgui = _imgui()
         app = self.app
+        self._pivot_labels()
         self._overlay_frame_time()
         if app.error:
             self._error_banner(app.error)
@@ -532,6 +534,34 @@ class Panel:
         if extra:
             imgui.text(extra)
         imgui.end()
+
+    def _pivot_labels(self) -> None:
+        """Object names beside their pivots (when pivots are shown), behind every imgui window,
+        clipped to the scene left of the panel; the selected object's name in amber."""
+        app = self.app
+        labels = app.label_positions()
+        self.labels_drawn = []
+        if not labels:
+            return
+        imgui = _imgui()
+        fw, fh = app.scene_size()
+        fbw, fbh = app.window.framebuffer_size
+        ww, wh = app.window.size
+        sx, sy = ww / max(1, fbw), wh / max(1, fbh)  # framebuffer pixels -> screen coordinates
+        dl = imgui.get_background_draw_list()
+        dl.push_clip_rect(imgui.ImVec2(0, 0), imgui.ImVec2(fw * sx, fh * sy), True)
+        dark = imgui.get_color_u32(imgui.ImVec4(0.05, 0.05, 0.06, 1.0))
+        light = imgui.get_color_u32(imgui.ImVec4(0.92, 0.92, 0.94, 1.0))
+        amber = imgui.get_color_u32(imgui.ImVec4(*WARN_RGBA))
+        try:
+            for name, x, y in labels:
+                tx, ty = x * sx + 6.0, y * sy - 7.0
+                for ox, oy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                    dl.add_text(imgui.ImVec2(tx + ox, ty + oy), dark, name)
+                dl.add_text(imgui.ImVec2(tx, ty), amber if name == app.selected_object else light, name)
+                self.labels_drawn.append((name, tx, ty))
+        finally:
+            dl.pop_clip_rect()
 
     def _error_banner(self, message: str) -> None:
         imgui = _imgui()
