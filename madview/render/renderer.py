@@ -418,44 +418,16 @@ class Renderer:
             ctx.depth_func = "<"
             calls += 1
 
-        # ---- vertex normals
-        if opt.normals:
-            prog = self._progs["normals"]
-            vao = gpu_scene.vao(prog, "normals")
-            if vao is not None:
-                u = uni["normals"]
-                u.write("u_view_proj", gl_view_proj)
-                u.set("u_length", float(opt.normal_length * radius))
-                u.set("u_color", tuple(opt.normal_color))
-                ctx.enable_only(mgl.DEPTH_TEST)
-                vao.render(mgl.LINES)
-                calls += 1
-
+        # ---- vertex normals, object pivots (on top of everything), markers for objects without triangles
         marker_size = opt.pivot_size * camera.pixel_size(h) * h / 2.0
-        # ---- object pivots (on top of everything)
+        if opt.normals:
+            calls += self._line_overlay(gpu_scene, "normals", gl_view_proj, depth=True,
+                                        u_length=float(opt.normal_length * radius), u_color=tuple(opt.normal_color))
         if opt.pivots:
-            prog = self._progs["pivots"]
-            vao = gpu_scene.vao(prog, "pivots")
-            if vao is not None:
-                u = uni["pivots"]
-                u.write("u_view_proj", gl_view_proj)
-                u.set("u_size", float(marker_size))
-                ctx.enable_only(mgl.NOTHING)
-                vao.render(mgl.LINES)
-                calls += 1
-
-        # ---- markers for objects without triangles
+            calls += self._line_overlay(gpu_scene, "pivots", gl_view_proj, depth=False, u_size=float(marker_size))
         if opt.markers:
-            prog = self._progs["markers"]
-            vao = gpu_scene.vao(prog, "markers")
-            if vao is not None:
-                u = uni["markers"]
-                u.write("u_view_proj", gl_view_proj)
-                u.set("u_size", float(marker_size * 0.6))
-                u.set("u_color", tuple(opt.marker_color))
-                ctx.enable_only(mgl.DEPTH_TEST)
-                vao.render(mgl.LINES)
-                calls += 1
+            calls += self._line_overlay(gpu_scene, "markers", gl_view_proj, depth=True,
+                                        u_size=float(marker_size * 0.6), u_color=tuple(opt.marker_color))
 
         # ---- world axes gizmo, bottom-left corner
         if opt.axes:
@@ -497,6 +469,21 @@ class Renderer:
         return self._cam_mats
 
     # ------------------------------------------------------------------ helpers
+    def _line_overlay(self, gpu_scene, name: str, gl_view_proj: bytes, depth: bool, **values) -> int:
+        """One GL_LINES overlay pass (program and vertex array both called ``name``); returns draw calls."""
+        import moderngl as mgl
+
+        vao = gpu_scene.vao(self._progs[name], name)
+        if vao is None:
+            return 0
+        u = self._uni[name]
+        u.write("u_view_proj", gl_view_proj)
+        for k, v in values.items():
+            u.set(k, v)
+        self.ctx.enable_only(mgl.DEPTH_TEST if depth else mgl.NOTHING)
+        vao.render(mgl.LINES)
+        return 1
+
     def project(self, points: np.ndarray, camera: OrbitCamera) -> tuple[np.ndarray, np.ndarray]:
         """World points (n, 3) -> pixel coordinates (n, 2) (x right, y down, top-left origin) and a visible mask.
 
