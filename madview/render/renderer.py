@@ -471,7 +471,7 @@ class Renderer:
     # ------------------------------------------------------------------ helpers
     def _line_overlay(self, gpu_scene, name: str, gl_view_proj: bytes, depth: bool, **values) -> int:
         """One GL_LINES overlay pass (program and vertex array both called ``name``); returns draw calls."""
-        import moderngl as mgl
+        mgl = self._mgl
 
         vao = gpu_scene.vao(self._progs[name], name)
         if vao is None:
