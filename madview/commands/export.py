@@ -46,7 +46,7 @@ def run(args) -> int:
 
     from madview.export import export_ship, output_format, parse_pose
     from madview.render.capture import check_targets
-    from madview.render.scene import parse_team_colors
+    from madview.model import parse_team_colors
     from madview.ship import load_ship
 
     fmt = output_format(args.output)

@@ -2,7 +2,7 @@
 
 How the pieces are made
 -----------------------
-* **Mesh data** comes from :class:`madview.render.scene.SceneData` (the renderer's own triangles,
+* **Mesh data** comes from :class:`madview.model.SceneData` (the renderer's own triangles,
   smooth/flat normals and UVs); each (object, material) batch becomes a ``trimesh.Trimesh`` with a
   ``PBRMaterial``, and **trimesh's glTF exporter** writes the meshes, accessors, materials and
   embedded PNG textures.
@@ -496,7 +496,7 @@ def build_gltf(
     import pygltflib as gl
 
     from madview.anim.player import resolve_animation
-    from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
+    from madview.model import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 
     base = tuple(base) if base is not None else DEFAULT_BASE_COLOR
     stripe = tuple(stripe) if stripe is not None else DEFAULT_STRIPE_COLOR

@@ -66,7 +66,7 @@ def export_pose_mesh(ship, path, *, pose=None, base=None, stripe=None, force: bo
     """
     import trimesh
 
-    from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
+    from madview.model import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")

@@ -240,10 +240,12 @@ def test_parse_team_colors():
 
 def test_gpu_scene_one_buffer_one_draw_per_material(gpu, scene):
     assert gpu.vertex_count == scene.vertex_count
-    assert gpu.vbo.size == scene.vertex_count * 36  # one interleaved buffer for the whole ship
+    # indexed: one index buffer for the whole ship, one position per unique vertex
+    assert gpu.ibo.size == scene.vertex_count * 4
+    assert gpu.vbo.size == scene.unique_vertex_count * 12 and gpu.unique_vertex_count == scene.unique_vertex_count
     assert [m for m, _, _ in gpu.material_ranges] == [0, 1, 2]
     assert gpu.draw_calls_per_material == 3 and gpu.draw_calls_per_object == 6
-    # ranges tile the buffer
+    # ranges tile the index buffer
     first = 0
     for _, f, c in gpu.material_ranges:
         assert f == first
