@@ -5,22 +5,26 @@ Prints, per ship: triangles, animations and keys, the median milliseconds of ``e
 ``scenario.frames``, pygltflib assembly, writing) over ``--repeat`` runs, the ``.glb`` size and
 the ``.gltf`` + side files size, and the wall time of a whole ``madview export`` process.
 
-Then, in the same run, one frame of the exported demo fighter (Kestrel, ``Wings_Open`` at 0.75 s,
-``--size``, default 1280x720) both ways, each in a fresh process so their EGL contexts stay apart:
+Then, in the same run, one frame (``Wings_Open`` at 0.75 s, ``--size``, default 1280x720) of the
+demo fighter (Kestrel, 1.7k triangles) and of big ships made at benchmark time by
+``benchmarks/big_ship.py`` (50k, 200k, 1M triangles; ``--big``), each tool in a fresh process:
 
-* **f3d** (PyPI ``f3d``, headless EGL): the exported ``.glb`` loaded, the animation time set,
-  madview render's default camera (turned into glTF's frame), one frame rendered and saved as PNG;
-  the wall time from process start to the PNG, and inside it the import, the EGL engine, adding
-  the file, the first frame (f3d reads the file then), and the median of further frames (the
-  animation time set anew each frame);
-* **madview render**: ``madview render SHIP --anim Wings_Open --time 0.75`` start to PNG, and
-  in-process: first frame and the median per frame (``render_frames`` frame_ms: matrices + draw +
-  read-back) of the same pose.
+* **f3d** (PyPI ``f3d``, headless EGL) on the ``.glb`` that ``madview export`` writes for the
+  ship: the file added, the animation time set, madview render's default camera (turned into
+  glTF's frame), one frame rendered and saved as PNG, nothing more;
+* **madview render** ``SHIP --anim Wings_Open --time 0.75 -o PNG`` (its defaults: 4x MSAA).
+
+Both are timed the same way: from just before the process is started to the moment the PNG
+is written (a time stamp the process prints right after writing it), and also to its exit;
+peak memory is the process's maximum resident set (``wait4``). The two alternate round by
+round (who goes first alternates) after one untimed warm-up each (page cache, bytecode
+caches), and the medians are compared: the ratio is f3d's time over madview's.
 
 Both PNGs are kept in ``--out`` (default a temporary folder, printed) to look at side by side.
 Figures only; asserts nothing.
 
-    python benchmarks/bench_export.py [--repeat 5] [--size 1280x720] [--out DIR] [SHIP.shp ...]
+    python benchmarks/bench_export.py [--repeat 3] [--rounds 3] [--big 50000,200000,1000000] [--size 1280x720]
+                                      [--no-export] [--out DIR] [SHIP.shp ...]
 """
 
 from __future__ import annotations
@@ -38,6 +42,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _report  # noqa: E402
 
 FIGHTER = "Kestrel"
 POSE_ANIM, POSE_T = "Wings_Open", 0.75
@@ -94,81 +101,57 @@ def bench_exports(ships: list[Path], out: Path, repeat: int) -> Path | None:
 
 
 _F3D = r"""
-import json, statistics, sys, time
-t0 = time.perf_counter()
+import json, sys, time
 import f3d
-t_import = time.perf_counter() - t0
 glb, png, size, anim, t = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], float(sys.argv[5])
 cam = json.loads(sys.argv[6])
 w, h = (int(v) for v in size.split("x"))
 f3d.Log.set_verbose_level(f3d.Log.ERROR)
-t1 = time.perf_counter()
 eng = f3d.Engine.create_egl()
 eng.window.size = (w, h)
-t_engine = time.perf_counter() - t1
-t1 = time.perf_counter()
+eng.options["ui.loader_progress"] = False
 eng.scene.add(glb)
 an = eng.scene.animation
 names = list(an.get_names())
-eng.options["scene.animation.indices"] = [names.index(anim)]
-t_load = time.perf_counter() - t1
-t2 = time.perf_counter()
-an.load_time(t)
+if anim in names:
+    eng.options["scene.animation.indices"] = [names.index(anim)]
+    an.load_time(t)
 c = eng.window.camera  # madview render's camera, turned into glTF's frame
 c.position, c.focal_point, c.view_up, c.view_angle = cam["eye"], cam["target"], cam["up"], cam["fov"]
-img = eng.window.render_to_image()
-img.save(png)
-t_first = time.perf_counter() - t2
-steady = []
-for i in range(6):
-    t3 = time.perf_counter()
-    an.load_time(t - 0.05 * ((i + 1) % 2))
-    eng.window.render_to_image()
-    steady.append((time.perf_counter() - t3) * 1000)
-print("RESULT " + json.dumps({"import_s": t_import, "engine_s": t_engine, "load_s": t_load, "first_s": t_first,
-                              "steady_ms": statistics.median(steady[1:]), "version": f3d.__version__}))
+eng.window.render_to_image().save(png)
+print("PNG_AT", repr(time.time()), flush=True)
 """
 
+# madview's own command line, with the same stamp printed once main() has written the PNG
 _MADVIEW = r"""
-import json, statistics, sys, time
-t0 = time.perf_counter()
-import numpy as np
-from madview.ship import load_ship
-from madview.scenario import Scenario, frames
-from madview.render.scene import SceneData
-from madview.render.capture import render_frames
-ship_path, out_dir, size, anim, t = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], float(sys.argv[5])
-w, h = (int(v) for v in size.split("x"))
-ship = load_ship(ship_path)
-world = frames(ship, Scenario(anim=anim), [t])[0].pose.world
-scene = SceneData.from_ship(ship)
-t_load = time.perf_counter() - t0
-res = render_frames(scene, np.repeat(world[None], 7, axis=0), out_dir + "/mv_{:02d}.png", size=(w, h),
-                    backend="egl", force=True, progress=False)
-print("RESULT " + json.dumps({"load_s": t_load, "first_ms": res.frame_ms[0],
-                              "steady_ms": statistics.median(res.frame_ms[1:])}))
+import sys, time
+from madview.cli import main
+rc = main(sys.argv[1:])
+print("PNG_AT", repr(time.time()), flush=True)
+sys.exit(rc)
 """
 
 
-def _best_wall(cmd: list[str], out: Path, tries: int = 3) -> tuple[float, str]:
-    best, err = float("inf"), ""
-    for _ in range(tries):
-        out.unlink(missing_ok=True)
-        t0 = time.perf_counter()
-        r = subprocess.run(cmd, env=_env(), capture_output=True, text=True)
-        dt = time.perf_counter() - t0
-        if r.returncode != 0 or not out.exists():
-            return float("nan"), (r.stderr or r.stdout).strip()[-400:]
-        best = min(best, dt)
-    return best, err
+def _bench_env() -> dict:
+    env = _env()
+    env.pop("PYTHONDONTWRITEBYTECODE", None)  # a user's Python caches bytecode: so do both sides here
+    return env
 
 
-def _result(cmd: list[str]) -> dict:
-    r = subprocess.run(cmd, env=_env(), capture_output=True, text=True)
-    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")), None)
-    if line is None:
-        return {"error": (r.stderr or r.stdout).strip()[-400:]}
-    return json.loads(line[len("RESULT "):])
+def _run_stamped(cmd: list[str], png: Path) -> dict:
+    """One process: seconds from just before it starts to its PNG written (its own stamp), to its
+    exit, and its peak resident memory (MB)."""
+    png.unlink(missing_ok=True)
+    t0 = time.time()
+    p = subprocess.Popen(cmd, env=_bench_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = p.stdout.read(), p.stderr.read()
+    _, status, usage = os.wait4(p.pid, 0)
+    t_exit = time.time() - t0
+    p.returncode = os.waitstatus_to_exitcode(status)
+    stamp = next((ln.split()[1] for ln in out.splitlines() if ln.startswith("PNG_AT ")), None)
+    if p.returncode != 0 or stamp is None or not png.exists():
+        return {"error": (err or out).strip()[-400:] or f"rc={p.returncode}"}
+    return {"png_s": float(stamp) - t0, "exit_s": t_exit, "peak_mb": usage.ru_maxrss / 1024.0}
 
 
 def madview_camera(ship_path: Path, size: str) -> str:
@@ -176,8 +159,8 @@ def madview_camera(ship_path: Path, size: str) -> str:
     import numpy as np
 
     from madview.export.gltf import GAME_TO_GLTF
+    from madview.model import SceneData
     from madview.render.camera import OrbitCamera
-    from madview.render.scene import SceneData
     from madview.scenario import Scenario, frames
     from madview.ship import load_ship
 
@@ -190,50 +173,89 @@ def madview_camera(ship_path: Path, size: str) -> str:
                        "up": (c @ np.array([1.0, 0.0, 0.0])).tolist(), "fov": cam.fov_y})
 
 
-def bench_side_by_side(ship_path: Path, out: Path, size: str) -> None:
-    glb = out / f"{ship_path.stem}.glb"
-    cam = madview_camera(ship_path, size)
-    print(f"\none frame of {ship_path.stem} ({POSE_ANIM} at {POSE_T} s), {size}, headless EGL, each in a fresh process:")
-    try:
-        import f3d  # noqa: F401
+def _triangles(ship_path: Path) -> int:
+    from madview.model import SceneData
+    from madview.ship import load_ship
 
-        have_f3d = True
+    return SceneData.from_ship(load_ship(ship_path)).triangle_count
+
+
+def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
+    """f3d and madview render, each a fresh process, start -> PNG written, interleaved round by round."""
+    try:
+        import f3d
+
+        f3d_version = f3d.__version__
     except Exception as e:  # pragma: no cover - depends on the machine
-        have_f3d = False
-        print(f"  f3d: not available ({type(e).__name__}: {e}); pip install f3d")
-    if have_f3d:
-        png = out / "f3d.png"
-        wall, err = _best_wall([sys.executable, "-c", _F3D, str(glb), str(png), size, POSE_ANIM, str(POSE_T), cam], png)
-        if err:
-            print(f"  f3d FAILED: {err}")
-        else:
-            d = _result([sys.executable, "-c", _F3D, str(glb), str(png), size, POSE_ANIM, str(POSE_T), cam])
-            print(f"  f3d {d.get('version', '?')}:      start to PNG {wall:.2f} s  (import {d['import_s']:.2f} s, "
-                  f"EGL engine {d['engine_s']:.2f} s, add .glb {d['load_s'] * 1000:.0f} ms, "
-                  f"first frame {d['first_s'] * 1000:.0f} ms, "
-                  f"then {d['steady_ms']:.1f} ms/frame)")
-    png = out / "madview.png"
-    cmd = [sys.executable, "-m", "madview", "render", str(ship_path), "--anim", POSE_ANIM, "--time", str(POSE_T),
-           "-o", str(png), "--size", size, "--backend", "egl", "--force"]
-    wall, err = _best_wall(cmd, png)
-    if err:
-        print(f"  madview render FAILED: {err}")
+        print(f"\nf3d: not available ({type(e).__name__}: {e}); pip install f3d")
         return
-    d = _result([sys.executable, "-c", _MADVIEW, str(ship_path), str(out), size, POSE_ANIM, str(POSE_T)])
-    if "error" in d:
-        print(f"  madview render: start to PNG {wall:.2f} s (in-process timing FAILED: {d['error']})")
-    else:
-        print(f"  madview render: start to PNG {wall:.2f} s  (load ship + scene {d['load_s'] * 1000:.0f} ms, "
-              f"first frame {d['first_ms']:.0f} ms, then {d['steady_ms']:.1f} ms/frame)")
-    print(f"  images: {out / 'f3d.png'}  {out / 'madview.png'}")
+    print(f"\nprocess start -> PNG written, {size}, {POSE_ANIM} at {POSE_T} s, headless EGL; f3d {f3d_version} on "
+          f"the .glb madview exports of the ship, madview render on the ship itself; {rounds} rounds, the two "
+          "interleaved (who goes first alternates), after one untimed warm-up each; medians; "
+          "peak = the process's maximum resident set:")
+    print(f"  ({_report.load_line()} at the start)")
+    print(f"  {'ship':<10} {'tris':>8} | {'f3d PNG':>8} {'exit':>6} {'peak':>7} | {'madview PNG':>11} {'exit':>6} "
+          f"{'peak':>7} | ratio (f3d / madview)")
+    for sp in ships:
+        glb = out / f"{sp.stem}_f3d.glb"
+        r = subprocess.run([sys.executable, "-m", "madview", "export", str(sp), "-o", str(glb), "--force"],
+                           env=_bench_env(), capture_output=True, text=True)
+        if r.returncode != 0:
+            print(f"  {sp.stem}: export FAILED: {(r.stderr or r.stdout).strip()[-300:]}")
+            continue
+        cam = madview_camera(sp, size)
+        tris = _triangles(sp)
+        f_png, m_png = out / f"{sp.stem}_f3d.png", out / f"{sp.stem}_madview.png"
+        cmds = {
+            "f3d": ([sys.executable, "-c", _F3D, str(glb), str(f_png), size, POSE_ANIM, str(POSE_T), cam], f_png),
+            "madview": ([sys.executable, "-c", _MADVIEW, "render", str(sp), "--anim", POSE_ANIM, "--time",
+                         str(POSE_T), "-o", str(m_png), "--size", size, "--backend", "egl", "--force"], m_png),
+        }
+        res: dict[str, list[dict]] = {"f3d": [], "madview": []}
+        failed = None
+        for k in ("f3d", "madview"):  # warm-up: page cache, bytecode caches
+            d = _run_stamped(*cmds[k])
+            if "error" in d:
+                failed = f"{k}: {d['error']}"
+        for i in range(rounds):
+            for k in (("f3d", "madview") if i % 2 == 0 else ("madview", "f3d")):
+                if failed:
+                    break
+                d = _run_stamped(*cmds[k])
+                if "error" in d:
+                    failed = f"{k}: {d['error']}"
+                res[k].append(d)
+        if failed:
+            print(f"  {sp.stem}: FAILED {failed}")
+            continue
+        med = {k: {f: statistics.median(d[f] for d in v) for f in ("png_s", "exit_s", "peak_mb")}
+               for k, v in res.items()}
+        f, m = med["f3d"], med["madview"]
+        ratio = f["png_s"] / m["png_s"]
+        print(f"  {sp.stem:<10} {tris:>8} | {f['png_s']:>7.2f}s {f['exit_s']:>5.2f}s {f['peak_mb']:>5.0f}MB | "
+              f"{m['png_s']:>10.2f}s {m['exit_s']:>5.2f}s {m['peak_mb']:>5.0f}MB | to PNG {_report.times(ratio)}, "
+              f"to exit {_report.times(f['exit_s'] / m['exit_s'])}, peak memory {m['peak_mb'] / f['peak_mb']:.2f}x f3d's")
+        _report.bench(f"process start -> PNG, {sp.stem} ({tris:,} triangles), 1280x720", f"{m['png_s']:.2f} s",
+                      f"f3d {f3d_version} on the exported .glb: {f['png_s']:.2f} s", _report.times(ratio),
+                      ">= 3x faster than f3d", ratio >= 3.0, group="first image")
+        _report.bench(f"peak memory, {sp.stem}", f"{m['peak_mb']:.0f} MB", f"f3d: {f['peak_mb']:.0f} MB",
+                      f"{m['peak_mb'] / f['peak_mb']:.2f}x f3d's", "<= f3d's", m["peak_mb"] <= f["peak_mb"],
+                      group="first image")
+    print(f"  ({_report.load_line()} at the end)")
+    print("  f3d renders without anti-aliasing by default; madview render with 4x MSAA (its default).")
+    print(f"  images: {out}/*_f3d.png and *_madview.png")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("ships", nargs="*", type=Path)
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=3, help="export runs per ship (median)")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved f3d/madview rounds per ship")
     ap.add_argument("--size", default="1280x720")
-    ap.add_argument("--out", type=Path, default=None, help="folder for the exports and the two PNGs")
+    ap.add_argument("--big", default="50000,200000,1000000",
+                    help="triangle counts of the generated big ships (benchmarks/big_ship.py); '' for none")
+    ap.add_argument("--no-export", action="store_true", help="skip the export timings")
+    ap.add_argument("--out", type=Path, default=None, help="folder for the exports and the PNGs")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench_export_") as tmp:
         out = args.out or Path(tmp)
@@ -241,12 +263,19 @@ def main(argv=None) -> int:
         ships = args.ships or demo_ships(Path(tmp))
         import platform
 
-        print(f"python {platform.python_version()}, {os.cpu_count()} CPUs, {platform.machine()}")
-        fighter = bench_exports(ships, out, max(1, args.repeat))
+        print(f"python {platform.python_version()}, {os.cpu_count()} CPUs, {platform.machine()}; {_report.load_line()}")
+        fighter = bench_exports(ships, out, max(1, args.repeat)) if not args.no_export else None
         if fighter is None:
-            print(f"\n(no {FIGHTER}.shp among the ships: side-by-side skipped)")
-        else:
-            bench_side_by_side(fighter, out, args.size)
+            fighter = next((s for s in ships if s.stem == FIGHTER), None)
+        side = [fighter] if fighter is not None else []
+        if not args.ships:
+            from big_ship import make_big_ship
+
+            for n in [int(x) for x in args.big.split(",") if x.strip()]:
+                t0 = time.perf_counter()
+                side.append(make_big_ship(Path(tmp) / "big", n))
+                print(f"(made {side[-1].name} with the project's writers in {time.perf_counter() - t0:.1f} s)")
+        bench_to_png(side, out, args.size, max(1, args.rounds))
         if args.out is None:
             print("  (temporary folder, removed at exit: pass --out DIR to keep the images)")
     return 0
