@@ -75,6 +75,59 @@ def pack_matrices(world: np.ndarray) -> np.ndarray:
     return out
 
 
+def mip_chain(rgba: np.ndarray) -> list[np.ndarray]:
+    """Levels 1.. of a power-of-two RGBA8 texture, down to 1x1, as Mesa's llvmpipe builds them.
+
+    Each texel is the rounded mean of the two rounded horizontal means of its 2x2 block
+    (``((a+b+1)>>1 + (c+d+1)>>1 + 1) >> 1``); a side already 1 texel long is kept. On llvmpipe
+    this equals ``glGenerateMipmap`` bit for bit (tests/render/test_mipmaps.py).
+    """
+    out = []
+    a = np.asarray(rgba, np.uint8)
+    while a.shape[0] > 1 or a.shape[1] > 1:
+        b = a.astype(np.uint16)
+        if b.shape[1] > 1:
+            b = (b[:, 0::2] + b[:, 1::2] + 1) >> 1
+        if b.shape[0] > 1:
+            b = (b[0::2] + b[1::2] + 1) >> 1
+        a = np.ascontiguousarray(b, dtype=np.uint8)
+        out.append(a)
+    return out
+
+
+_GL_TEXTURE_2D, _GL_RGBA8, _GL_RGBA, _GL_UNSIGNED_BYTE = 0x0DE1, 0x8058, 0x1908, 0x1401
+
+
+def _upload_mip_chain(ctx, tex, rgba: np.ndarray) -> bool:
+    """Give ``tex`` its mip levels computed on the CPU (:func:`mip_chain`) instead of ``build_mipmaps``.
+
+    Mesa's first ``glGenerateMipmap`` in a process compiles a blit shader (130-280 ms on
+    llvmpipe, most of a small ship's first image); the CPU chain of a game texture takes
+    about a millisecond. Only for power-of-two sizes (a non-power-of-two chain is filtered
+    differently by GL) and only when the context hands out ``glTexImage2D`` (moderngl's
+    glcontext loader); returns False to fall back to ``build_mipmaps``.
+    """
+    h, w = rgba.shape[:2]
+    if w & (w - 1) or h & (h - 1) or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
+        return False
+    try:
+        import ctypes
+
+        addr = ctx.mglo._context.load("glTexImage2D")
+        if not addr:
+            return False
+        fn = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int,
+                              ctypes.c_int, ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p)(addr)
+        levels = mip_chain(rgba)
+        tex.use(0)  # binds it on unit 0: glTexImage2D writes the bound texture's levels
+        for i, lv in enumerate(levels, 1):
+            fn(_GL_TEXTURE_2D, i, _GL_RGBA8, lv.shape[1], lv.shape[0], 0, _GL_RGBA, _GL_UNSIGNED_BYTE,
+               lv.ctypes.data)
+        return ctx.error == "GL_NO_ERROR"
+    except Exception:  # any trouble: GL builds them
+        return False
+
+
 class GpuScene:
     """A :class:`SceneData` on the GPU: indexed vertex buffers, textures, and the per-frame matrix texture.
 
@@ -165,8 +218,10 @@ class GpuScene:
         self.textures: dict[str, object] = {}
         for key, arr in scene.textures.items():
             h, w = arr.shape[:2]
-            tex = ctx.texture((w, h), 4, np.ascontiguousarray(arr).tobytes(), alignment=1)
-            tex.build_mipmaps()
+            arr = np.ascontiguousarray(arr)
+            tex = ctx.texture((w, h), 4, arr, alignment=1)
+            if not _upload_mip_chain(ctx, tex, arr):
+                tex.build_mipmaps()
             tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
             tex.repeat_x = True
             tex.repeat_y = True
