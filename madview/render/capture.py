@@ -167,18 +167,17 @@ def write_files(contents: dict[Path, bytes], force: bool = False) -> list[Path]:
 
 
 def _save_png(path: Path, frame: np.ndarray) -> None:
-    from PIL import Image
+    from madview.render.png import write_png_file  # numpy + zlib: no Pillow import before the first PNG
 
     a = np.asarray(frame)
     if a.dtype != np.uint8 or a.ndim not in (2, 3):
         raise RenderError(f"capture: a PNG wants uint8 pixels (h, w[, 3|4]), got {a.dtype} {a.shape}")
     if a.ndim == 3 and a.shape[2] == 4 and (a[..., 3] == 255).all():
         a = a[..., :3]  # opaque: store RGB (smaller, same pixels)
-    img = Image.fromarray(np.ascontiguousarray(a))
     tmp = _tmp_beside(path, ".png")
     try:
-        # no pnginfo, no timestamp: identical pixels give identical bytes
-        img.save(tmp, format="PNG", compress_level=6)
+        # no ancillary chunks, no timestamp: identical pixels give identical bytes
+        write_png_file(tmp, a)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
