@@ -30,13 +30,22 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _report  # noqa: E402
+
 from madview.anim.pose import Rig  # noqa: E402
 from madview.anim.tcb import evaluate  # noqa: E402
 from madview.formats.mad import MadAnimation, MadFile, MadTrack  # noqa: E402
 
 
-def synthetic_mad(n_tracks: int = 200, n_real: int = 40, fps: float = 30.0, seed: int = 1) -> MadFile:
-    """Three animations of the same key layout; every track takes part in all of them."""
+def synthetic_mad(n_tracks: int = 200, n_real: int = 40, fps: float = 30.0, seed: int = 1,
+                  jitter: bool = False) -> MadFile:
+    """Three animations of the same key layout; every track takes part in all of them.
+
+    ``jitter``: each track's keys between the animations' first and last keys move by a
+    different fraction of a frame, so the tracks share no key times (the segment lookup table
+    then grows with the track count, as in a big real file)."""
     rng = np.random.default_rng(seed)
     f32 = np.float32
     per = n_real // 3
@@ -48,8 +57,13 @@ def synthetic_mad(n_tracks: int = 200, n_real: int = 40, fps: float = 30.0, seed
              for i, (a, b) in enumerate(bounds)]
     last_end = f32(anims[-1].end)
     tracks = []
+    bound_keys = np.zeros(n_real, bool)
+    bound_keys[[k for ab in bounds for k in ab]] = True
     for t in range(n_tracks):
-        full_t = np.concatenate([[f32(-1)], times, [f32(last_end + f32(1))]]).astype(f32)
+        tt = times
+        if jitter:
+            tt = np.where(bound_keys, times, times + f32(0.04 * ((t * 0.6180339887) % 1.0) / fps * 3)).astype(f32)
+        full_t = np.concatenate([[f32(-1)], tt, [f32(last_end + f32(1))]]).astype(f32)
         v = rng.uniform(-1, 1, (n_real, 6)).astype(f32)
         tcb = rng.uniform(-0.5, 0.5, (n_real, 3)).astype(f32)
         full_v = np.concatenate([v[:1], v, v[-1:]])
@@ -141,6 +155,7 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=1000)
     ap.add_argument("--loop-times", type=int, default=50, help="times the Python loop runs (scaled per pose)")
     ap.add_argument("--repeat", type=int, default=2000)
+    ap.add_argument("--sweep", default="100,1000,10000", help="track counts for the no-cliff sweep ('' for none)")
     a = ap.parse_args(argv)
 
     mad = synthetic_mad(a.tracks, a.keys)
@@ -184,6 +199,36 @@ def main(argv=None) -> int:
     print(f"  speed-up batch vs loop            : {t_loop_per / t_batch_per:8.1f}x   (target >= 50x)")
     print(f"  speed-up one pose vs loop         : {t_loop_per / t_pose:8.1f}x")
     print(f"  max |batch - loop| over {nloop} poses : {err:.2e}")
+    _report.bench(f"one full pose, {a.tracks} tracks + world matrices", f"{t_pose * 1e3:.3f} ms", "",
+                  "", "<= 0.2 ms", t_pose <= 0.2e-3, group="animation")
+    _report.bench(f"{a.batch} poses in one batch ({a.tracks} tracks)", f"{t_batch * 1e3:.1f} ms",
+                  f"per-track, per-channel Python loop: {t_loop_per * a.batch:.2f} s",
+                  f"{t_loop_per / t_batch_per:.0f}x faster", ">= 50x faster", t_loop_per / t_batch_per >= 50,
+                  group="animation")
+
+    # no cliff with the track count: tracks that share no key times (the lookup table grows as
+    # tracks x distinct times and is dropped past TABLE_LIMIT); per-track cost against 100 tracks
+    sweep = [int(x) for x in a.sweep.split(",") if x.strip()]
+    if sweep:
+        print("  pose time against the track count (tracks share no key times):")
+        per = {}
+        for n in sweep:
+            m = synthetic_mad(n, a.keys, jitter=True)
+            r = Rig(m, [t.name for t in m.tracks], hierarchy(n), np.tile(np.eye(4, dtype=np.float32), (n, 1, 1)))
+            an_ = m.animations[anim]
+            tau_ = float(np.float32((an_.start + an_.end) / 2))
+            r.pose(anim, tau_)
+            tp = median_time(lambda r=r, tau_=tau_: r.pose(anim, tau_), max(5, 20000 // n))
+            per[n] = tp / n
+            table = r.tracks.start_table(an_.start).table is not None
+            print(f"    {n:>6} tracks: {tp * 1e3:8.3f} ms  ({tp / n * 1e6:.2f} us per track, "
+                  f"{'lookup table' if table else 'no table: vectorised search'})")
+        lo, hi = sweep[0], sweep[-1]
+        ratio = per[hi] / per[lo]
+        print(f"  per-track cost at {hi} tracks / at {lo}: {ratio:.2f}")
+        _report.bench(f"pose cost per track, {hi:,} vs {lo} tracks (no shared key times)",
+                      f"{per[hi] * 1e6:.2f} us/track at {hi:,}", f"{per[lo] * 1e6:.2f} us/track at {lo}",
+                      f"{ratio:.2f}x", "no cliff (<= 2x)", ratio <= 2.0, group="animation")
     return 0
 
 

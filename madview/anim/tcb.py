@@ -299,11 +299,36 @@ class TrackSet:
         if tab.table is not None:
             i = np.searchsorted(tab.edges, tau, side="left")
             return tab.table[i]
+        # no table (too many distinct key times): a binary search on every track's row at once,
+        # log2(K) vectorised steps; the same answer as searchsorted(cum[t], tau, "left") - 1
         flat = tau.reshape(-1)
-        out = np.empty((flat.shape[0], self.n_tracks), np.int64)
-        for t in range(self.n_tracks):
-            out[:, t] = np.searchsorted(tab.cum[t], flat, side="left") - 1
-        return np.maximum(out, 0).reshape(tau.shape + (self.n_tracks,))
+        cum = tab.cum
+        T, K = cum.shape
+        out = np.empty((flat.shape[0], T), np.int64)
+        base = np.arange(T, dtype=np.int64) * K
+        cflat = cum.reshape(-1)
+        n_lead = np.count_nonzero(cum == -np.inf, axis=1)
+        n_finite = np.count_nonzero(cum < np.inf, axis=1)
+        for c0 in range(0, flat.shape[0], 256):  # bounded temporaries for long batches
+            ft = flat[c0:c0 + 256, None]
+            lo = np.zeros((ft.shape[0], T), np.int64)
+            hi = np.full((ft.shape[0], T), K, np.int64)
+            while True:
+                active = lo < hi
+                if not active.any():
+                    break
+                mid = (lo + hi) >> 1
+                go = active & (cflat[base + np.minimum(mid, K - 1)] < ft)
+                lo = np.where(go, mid + 1, lo)
+                hi = np.where(active & ~go, mid, hi)
+            # as the table counts: the keys up to the start always (tau = -inf too), and a NaN
+            # tau past every finite key
+            lo = np.maximum(lo, n_lead)
+            nan = np.isnan(ft[:, 0])
+            if nan.any():
+                lo[nan] = n_finite
+            out[c0:c0 + 256] = lo - 1
+        return np.maximum(out, 0).reshape(tau.shape + (T,))
 
     def participating(self, anim_index: int) -> np.ndarray:
         """bool (T,): tracks whose animation bits have bit ``anim_index``."""
