@@ -16,7 +16,7 @@ demo fighter (Kestrel, 1.7k triangles) and of big ships made at benchmark time b
 
 Both are timed the same way: from just before the process is started to the moment the PNG
 is written (a time stamp the process prints right after writing it), and also to its exit;
-peak memory is the process's maximum resident set (``wait4``). The two alternate round by
+peak memory is the process's own maximum resident set (VmHWM). The two alternate round by
 round (who goes first alternates) after one untimed warm-up each (page cache, bytecode
 caches), and the medians are compared: the ratio is f3d's time over madview's.
 
@@ -120,6 +120,7 @@ c = eng.window.camera  # madview render's camera, turned into glTF's frame
 c.position, c.focal_point, c.view_up, c.view_angle = cam["eye"], cam["target"], cam["up"], cam["fov"]
 eng.window.render_to_image().save(png)
 print("PNG_AT", repr(time.time()), flush=True)
+print("HWM_KB", next(ln.split()[1] for ln in open("/proc/self/status") if ln.startswith("VmHWM")), flush=True)
 """
 
 # madview's own command line, with the same stamp printed once main() has written the PNG
@@ -128,6 +129,7 @@ import sys, time
 from madview.cli import main
 rc = main(sys.argv[1:])
 print("PNG_AT", repr(time.time()), flush=True)
+print("HWM_KB", next(ln.split()[1] for ln in open("/proc/self/status") if ln.startswith("VmHWM")), flush=True)
 sys.exit(rc)
 """
 
@@ -140,18 +142,20 @@ def _bench_env() -> dict:
 
 def _run_stamped(cmd: list[str], png: Path) -> dict:
     """One process: seconds from just before it starts to its PNG written (its own stamp), to its
-    exit, and its peak resident memory (MB)."""
+    exit, and its peak resident memory (MB: VmHWM of its own address space, which it prints; the
+    rusage of a forked child would count the parent's pages from before the exec)."""
     png.unlink(missing_ok=True)
     t0 = time.time()
     p = subprocess.Popen(cmd, env=_bench_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out, err = p.stdout.read(), p.stderr.read()
-    _, status, usage = os.wait4(p.pid, 0)
+    _, status, _usage = os.wait4(p.pid, 0)
     t_exit = time.time() - t0
     p.returncode = os.waitstatus_to_exitcode(status)
     stamp = next((ln.split()[1] for ln in out.splitlines() if ln.startswith("PNG_AT ")), None)
-    if p.returncode != 0 or stamp is None or not png.exists():
+    hwm = next((ln.split()[1] for ln in out.splitlines() if ln.startswith("HWM_KB ")), None)
+    if p.returncode != 0 or stamp is None or hwm is None or not png.exists():
         return {"error": (err or out).strip()[-400:] or f"rc={p.returncode}"}
-    return {"png_s": float(stamp) - t0, "exit_s": t_exit, "peak_mb": usage.ru_maxrss / 1024.0}
+    return {"png_s": float(stamp) - t0, "exit_s": t_exit, "peak_mb": int(hwm) / 1024.0}
 
 
 def madview_camera(ship_path: Path, size: str) -> str:
@@ -192,7 +196,7 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
     print(f"\nprocess start -> PNG written, {size}, {POSE_ANIM} at {POSE_T} s, headless EGL; f3d {f3d_version} on "
           f"the .glb madview exports of the ship, madview render on the ship itself; {rounds} rounds, the two "
           "interleaved (who goes first alternates), after one untimed warm-up each; medians; "
-          "peak = the process's maximum resident set:")
+          "peak = the process's maximum resident set (VmHWM):")
     print(f"  ({_report.load_line()} at the start)")
     print(f"  {'ship':<10} {'tris':>8} | {'f3d PNG':>8} {'exit':>6} {'peak':>7} | {'madview PNG':>11} {'exit':>6} "
           f"{'peak':>7} | ratio (f3d / madview)")

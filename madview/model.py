@@ -310,7 +310,8 @@ class SceneData:
             lb = np.full((n, 2, 3), np.nan, dtype=np.float32)
             for m in self.meshes:
                 if m.count:
-                    lo, hi = m.vertices.min(0), m.vertices.max(0)
+                    cols = np.ascontiguousarray(m.vertices.T)  # (3, n): fast 1-D reductions
+                    lo, hi = cols.min(1), cols.max(1)
                     cur = lb[m.object]
                     lb[m.object, 0] = np.fmin(cur[0], lo)
                     lb[m.object, 1] = np.fmax(cur[1], hi)
@@ -534,7 +535,9 @@ class SceneData:
                 bad_index = (vidx < 0).any(1) | (vidx >= nv).any(1)
                 vc = np.clip(vidx, 0, max(nv - 1, 0))
             if nv:
-                vfinite = np.isfinite(pos).all(1)
+                fin = np.isfinite(pos32)
+                vfinite = fin[:, 0] & fin[:, 1] & fin[:, 2]
+                del fin
                 nonfinite = none if vfinite.all() else ~vfinite[vc].all(1) & ~bad_index
                 p0 = pos[vc[:, 0]]
                 e1, e2 = pos[vc[:, 1]] - p0, pos[vc[:, 2]] - p0
@@ -608,7 +611,10 @@ class SceneData:
                 ok = (ci >= 0) & (ci < nn)
                 ok &= nok[np.where(ok, ci, 0)] & smooth[:, None]
                 corner_id = np.where(ok, ci, corner_id)
-            uv = np.where(np.isfinite(uv), uv, np.float32(0.0))
+            fin = np.isfinite(uv)
+            if not fin.all():
+                uv = np.where(fin, uv, np.float32(0.0))
+            del fin
 
             # unique vertices per (material, position, normal, uv): a key sorted by material first,
             # so each material's vertices are one run of the object's vertex table
