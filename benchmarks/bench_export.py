@@ -12,7 +12,8 @@ demo fighter (Kestrel, 1.7k triangles) and of big ships made at benchmark time b
 * **f3d** (PyPI ``f3d``, headless EGL) on the ``.glb`` that ``madview export`` writes for the
   ship: the file added, the animation time set, madview render's default camera (turned into
   glTF's frame), one frame rendered and saved as PNG, nothing more;
-* **madview render** ``SHIP --anim Wings_Open --time 0.75 -o PNG`` (its defaults: 4x MSAA).
+* **madview render** ``SHIP --anim Wings_Open --time 0.75 -o PNG``, with its default 4x MSAA and
+  with ``--samples 0`` (no anti-aliasing, like f3d's default).
 
 Both are timed the same way: from just before the process is started to the moment the PNG
 is written (a time stamp the process prints right after writing it), and also to its exit;
@@ -198,8 +199,11 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
           "interleaved (who goes first alternates), after one untimed warm-up each; medians; "
           "peak = the process's maximum resident set (VmHWM):")
     print(f"  ({_report.load_line()} at the start)")
-    print(f"  {'ship':<10} {'tris':>8} | {'f3d PNG':>8} {'exit':>6} {'peak':>7} | {'madview PNG':>11} {'exit':>6} "
-          f"{'peak':>7} | ratio (f3d / madview)")
+    tools = ("f3d", "madview", "madview0")
+    print(f"  {'ship':<10} {'tris':>8} | {'f3d':>14} | {'madview (4x MSAA)':>17} | {'madview --samples 0':>19} |"
+          " to PNG, f3d's time / madview's")
+    print(f"  {'':<10} {'':>8} | {'PNG s':>6} {'peak MB':>7} | {'PNG s':>8} {'peak MB':>8} | {'PNG s':>9} "
+          f"{'peak MB':>9} |")
     for sp in ships:
         glb = out / f"{sp.stem}_f3d.glb"
         r = subprocess.run([sys.executable, "-m", "madview", "export", str(sp), "-o", str(glb), "--force"],
@@ -209,20 +213,23 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
             continue
         cam = madview_camera(sp, size)
         tris = _triangles(sp)
-        f_png, m_png = out / f"{sp.stem}_f3d.png", out / f"{sp.stem}_madview.png"
+        pngs = {k: out / f"{sp.stem}_{k}.png" for k in tools}
+        mv = [sys.executable, "-c", _MADVIEW, "render", str(sp), "--anim", POSE_ANIM, "--time", str(POSE_T),
+              "--size", size, "--backend", "egl", "--force", "-o"]
         cmds = {
-            "f3d": ([sys.executable, "-c", _F3D, str(glb), str(f_png), size, POSE_ANIM, str(POSE_T), cam], f_png),
-            "madview": ([sys.executable, "-c", _MADVIEW, "render", str(sp), "--anim", POSE_ANIM, "--time",
-                         str(POSE_T), "-o", str(m_png), "--size", size, "--backend", "egl", "--force"], m_png),
+            "f3d": ([sys.executable, "-c", _F3D, str(glb), str(pngs["f3d"]), size, POSE_ANIM, str(POSE_T), cam],
+                    pngs["f3d"]),
+            "madview": (mv + [str(pngs["madview"])], pngs["madview"]),
+            "madview0": (mv + [str(pngs["madview0"]), "--samples", "0"], pngs["madview0"]),
         }
-        res: dict[str, list[dict]] = {"f3d": [], "madview": []}
+        res: dict[str, list[dict]] = {k: [] for k in tools}
         failed = None
-        for k in ("f3d", "madview"):  # warm-up: page cache, bytecode caches
+        for k in tools:  # warm-up: page cache, bytecode caches
             d = _run_stamped(*cmds[k])
             if "error" in d:
                 failed = f"{k}: {d['error']}"
         for i in range(rounds):
-            for k in (("f3d", "madview") if i % 2 == 0 else ("madview", "f3d")):
+            for k in (tools[i % 3:] + tools[:i % 3]):  # who goes first rotates
                 if failed:
                     break
                 d = _run_stamped(*cmds[k])
@@ -234,20 +241,23 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
             continue
         med = {k: {f: statistics.median(d[f] for d in v) for f in ("png_s", "exit_s", "peak_mb")}
                for k, v in res.items()}
-        f, m = med["f3d"], med["madview"]
-        ratio = f["png_s"] / m["png_s"]
-        print(f"  {sp.stem:<10} {tris:>8} | {f['png_s']:>7.2f}s {f['exit_s']:>5.2f}s {f['peak_mb']:>5.0f}MB | "
-              f"{m['png_s']:>10.2f}s {m['exit_s']:>5.2f}s {m['peak_mb']:>5.0f}MB | to PNG {_report.times(ratio)}, "
-              f"to exit {_report.times(f['exit_s'] / m['exit_s'])}, peak memory {m['peak_mb'] / f['peak_mb']:.2f}x f3d's")
-        _report.bench(f"process start -> PNG, {sp.stem} ({tris:,} triangles), 1280x720", f"{m['png_s']:.2f} s",
-                      f"f3d {f3d_version} on the exported .glb: {f['png_s']:.2f} s", _report.times(ratio),
+        f, m, m0 = med["f3d"], med["madview"], med["madview0"]
+        ratio, ratio0 = f["png_s"] / m["png_s"], f["png_s"] / m0["png_s"]
+        print(f"  {sp.stem:<10} {tris:>8} | {f['png_s']:>6.2f} {f['peak_mb']:>7.0f} | {m['png_s']:>8.2f} "
+              f"{m['peak_mb']:>8.0f} | {m0['png_s']:>9.2f} {m0['peak_mb']:>9.0f} | {_report.times(ratio)} "
+              f"(MSAA), {_report.times(ratio0)} (no AA, as f3d)")
+        what = f"process start -> PNG, {sp.stem} ({tris:,} triangles), 1280x720"
+        anchor = f"f3d {f3d_version} on the exported .glb: {f['png_s']:.2f} s"
+        _report.bench(what + ", no AA (f3d's default)", f"{m0['png_s']:.2f} s", anchor, _report.times(ratio0),
+                      ">= 3x faster than f3d", ratio0 >= 3.0, group="first image")
+        _report.bench(what + ", 4x MSAA (madview's default)", f"{m['png_s']:.2f} s", anchor, _report.times(ratio),
                       ">= 3x faster than f3d", ratio >= 3.0, group="first image")
-        _report.bench(f"peak memory, {sp.stem}", f"{m['peak_mb']:.0f} MB", f"f3d: {f['peak_mb']:.0f} MB",
-                      f"{m['peak_mb'] / f['peak_mb']:.2f}x f3d's", "<= f3d's", m["peak_mb"] <= f["peak_mb"],
-                      group="first image")
+        peak = max(m["peak_mb"], m0["peak_mb"])
+        _report.bench(f"peak memory, {sp.stem}", f"{peak:.0f} MB", f"f3d: {f['peak_mb']:.0f} MB",
+                      f"{peak / f['peak_mb']:.2f}x f3d's", "<= f3d's", peak <= f["peak_mb"], group="first image")
     print(f"  ({_report.load_line()} at the end)")
-    print("  f3d renders without anti-aliasing by default; madview render with 4x MSAA (its default).")
-    print(f"  images: {out}/*_f3d.png and *_madview.png")
+    print("  f3d renders without anti-aliasing by default; madview render uses 4x MSAA unless --samples 0.")
+    print(f"  images: {out}/*_f3d.png, *_madview.png, *_madview0.png")
 
 
 def main(argv=None) -> int:
