@@ -31,8 +31,14 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q
 
+# every benchmark's output is kept in build/bench/; the README's benchmark table is then
+# regenerated from their BENCH lines (benchmarks/readme_table.py), never typed
 bench: setup
-	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+	@mkdir -p build/bench
+	@for b in benchmarks/bench_*.py; do n=$$(basename $$b .py); echo "== $$b"; \
+	  $(PY) $$b > build/bench/$$n.txt 2>&1; rc=$$?; grep -v '^BENCH ' build/bench/$$n.txt; \
+	  [ $$rc -eq 0 ] || { echo "$$b failed (rc=$$rc)"; exit 1; }; done
+	$(PY) benchmarks/readme_table.py build/bench/bench_*.txt
 
 lint: setup
 	$(VENV)/bin/ruff check .

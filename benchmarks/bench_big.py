@@ -24,6 +24,9 @@ import numpy as np
 if importlib.util.find_spec("madview") is None:  # a venv without 'pip install -e .'
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _report  # noqa: E402  (BENCH lines for benchmarks/readme_table.py)
+
 from madview import datasource as ds  # noqa: E402
 from madview.formats import big, lzss  # noqa: E402
 
@@ -159,6 +162,8 @@ def bench_open_and_lookup(tmp: Path) -> None:
     t_open, arc = best(lambda: big.BigArchive(path))
     print(f"  open (header + TOC + {ENTRIES} names), first: {ms(first)}")
     print(f"  open, best of 5:                      {ms(t_open)}   ({arc.layout}, crc {arc.crc_variant})")
+    _report.bench(f"open a {ENTRIES:,}-entry .big", ms(t_open).strip(), "", "", "well under a second", t_open < 0.5,
+                  group="archives")
     wanted = rng.sample(names, LOOKUPS)
     spelled = [
         n.upper() if i % 3 == 0 else n.lower().replace("\\", "/") if i % 3 == 1 else n
@@ -205,6 +210,9 @@ def bench_lzss() -> None:
         if previous is not None:
             line += f"   (previous decoder {ms(t_old).strip()}, {len(data) / t_old / 1e6:.1f} MB/s)"
         print(line)
+        _report.bench(f"LZSS expand 1 MiB, {label}", f"{ms(t_new).strip()} ({len(data) / t_new / 1e6:.0f} MB/s)",
+                      f"previous decoder: {ms(t_old).strip()}" if previous is not None else "",
+                      _report.times(t_old / t_new) if previous is not None else "", "", None, group="archives")
 
 
 def bench_ship(tmp: Path) -> None:
@@ -247,6 +255,8 @@ def bench_ship(tmp: Path) -> None:
         assert s1.objects == s2.objects
         print(f"  load_ship {shp} from the archive: {ms(t_sb)}")
         print(f"  load_ship {shp} from loose files: {ms(t_sl)}")
+        _report.bench("load_ship Kestrel from a .big", ms(t_sb).strip(), f"from loose files: {ms(t_sl).strip()}",
+                      f"{t_sb / t_sl:.1f}x the loose time", "", None, group="archives")
 
 
 def main(argv=None) -> int:

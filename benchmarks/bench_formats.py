@@ -24,6 +24,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _report  # noqa: E402
 
 from madview.formats import geo, mad  # noqa: E402
 
@@ -86,6 +89,40 @@ def make_geo() -> bytes:
     return geo.write(geo.GeoFile(objects, materials, name="Bench"))
 
 
+def small_files(tmp: Path) -> list[tuple[str, object, Path, str]]:
+    """Real-sized small files: the demo fleet's .mad files (1-10 KB, made by its generator) and a
+    one-object mesh of 60 triangles as .geo and as .peo (a few KB)."""
+    try:
+        from madview import demo
+    except ImportError:  # the fleet generator may live in tools/ (issue 12)
+        from tools import demo  # type: ignore[no-redef]
+    out = []
+    for model in (demo.build_kestrel(), demo.build_halberd()):
+        files = demo.ship_files(model)
+        rel = next(k for k in files if k.endswith(".mad"))
+        p = tmp / Path(rel).name
+        p.write_bytes(files[rel])
+        out.append(("mad.read", mad.read, p, f"{model.name}.mad ({len(model.clips)} clips)"))
+    rng = np.random.default_rng(3)
+    nv, nt = 32, 60
+    v = np.zeros(nv, geo.VERTEX_DTYPE)
+    v["pos"] = rng.normal(scale=5, size=(nv, 3))
+    v["normal"] = nt + np.arange(nv)
+    n = np.zeros(nt + nv, geo.NORMAL_DTYPE)
+    n["n"] = rng.normal(size=(nt + nv, 3))
+    pl = np.zeros(nt, geo.POLYGON_DTYPE)
+    pl["v"] = rng.integers(0, nv, (nt, 3))
+    pl["face_normal"] = np.arange(nt)
+    pl["uv"] = rng.random((nt, 3, 2))
+    obj = geo.GeoObject("Hull", v, n, nt, pl, np.eye(4, dtype=np.float32))
+    mats = [geo.GeoMaterial("m0", (10, 10, 10, 255), (200, 200, 200, 255), (255, 255, 255, 255), 1.0, "HULL", 2)]
+    for ident, ext in (("RMF97ba", ".geo"), ("RMF99ba", ".peo")):
+        p = tmp / f"small{ext}"
+        p.write_bytes(geo.write(geo.GeoFile([obj], mats, name="Small", identifier=ident)))
+        out.append(("geo.read", geo.read, p, f"1 object, {nt} tris ({ext})"))
+    return out
+
+
 def plain(path: Path):
     data = path.read_bytes()
     return np.frombuffer(data, np.uint8)
@@ -133,15 +170,24 @@ def main(argv=None) -> int:
                 assert len(check.tracks) == N_TRACKS
             t_read, t_plain, b_read, b_plain = paired_ms(reader, path, args.runs)
             rows.append((label, what, path.stat().st_size / 1e6, t_read, t_plain, b_read / b_plain))
-    print(f"median of {args.runs} runs (reader and plain read alternating), file in the page cache")
+        for label, reader, path, what in small_files(Path(tmp)):
+            reader(path)
+            t_read, t_plain, b_read, b_plain = paired_ms(reader, path, args.runs * 20)
+            rows.append((label, what, path.stat().st_size / 1e6, t_read, t_plain, b_read / b_plain))
+    print(f"median of {args.runs} runs ({args.runs * 20} for the small files; reader and plain read alternating), "
+          f"file in the page cache; {_report.load_line()}")
     print(
-        f"{'reader':<10} {'file':<28} {'MB':>6} {'reader ms':>10} {'plain ms':>9} {'ratio':>6} {'best ratio':>10}"
+        f"{'reader':<10} {'file':<28} {'KB':>8} {'reader ms':>10} {'plain ms':>9} {'ratio':>6} {'best ratio':>10}"
     )
     for label, what, mb, t_read, t_plain, best in rows:
         print(
-            f"{label:<10} {what:<28} {mb:6.2f} {t_read:10.2f} {t_plain:9.2f} {t_read / t_plain:6.2f} {best:10.2f}"
+            f"{label:<10} {what:<28} {mb * 1e3:8.1f} {t_read:10.3f} {t_plain:9.3f} {t_read / t_plain:6.2f} {best:10.2f}"
         )
-    verdict = ", ".join(f"{r[0]} {'ok' if r[3] / r[4] <= 3.0 else 'SLOW'}" for r in rows)
+        r = t_read / t_plain
+        _report.bench(f"`{label}`, {what}, {mb * 1e3:,.1f} KB", f"{t_read:.3f} ms",
+                      f"read_bytes + np.frombuffer: {t_plain:.3f} ms", f"{r:.2f}x the plain read", "<= 3x",
+                      r <= 3.0, group="readers")
+    verdict = ", ".join(f"{r[0]} {r[1]} {'ok' if r[3] / r[4] <= 3.0 else 'SLOW'}" for r in rows)
     print(f"target: median ratio reader / plain <= 3.0 ({verdict})")
     return 0
 

@@ -29,6 +29,9 @@ import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _report  # noqa: E402  (BENCH lines for benchmarks/readme_table.py)
+
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
@@ -169,6 +172,13 @@ def main(argv=None) -> int:
             print(f"{ship.name:9s} {scene.triangle_count:5d} {scene.n_objects:4d} {name[:18]:18s} {n:6d} | "
                   f"{msaa['material']:6.1f} {msaa['object']:5.1f} | {plain['material']:6.1f} {plain['object']:5.1f}"
                   f" | {calls['material']:3d} {calls['object']:4d}   | {gif_n / gif_s:5.1f} {mp4_n / mp4_s:6.1f}")
+            _report.bench(f"render {ship.name} {size[0]}x{size[1]}, pose+draw+read-back", f"{msaa['material']:.1f} ms "
+                          f"4x MSAA, {plain['material']:.1f} ms none", f"one draw call per object: {msaa['object']:.1f}"
+                          f" / {plain['object']:.1f} ms", f"{msaa['object'] / msaa['material']:.2f}x", "", None,
+                          group="render")
+            _report.bench(f"whole clip {ship.name} to GIF / MP4, {size[0]}x{size[1]}", f"{gif_n / gif_s:.0f} / "
+                          f"{mp4_n / mp4_s:.0f} frames/s", "", "", ">= 30 frames/s",
+                          min(gif_n / gif_s, mp4_n / mp4_s) >= 30, group="render")
         how, secs = time_to_png(ships[0], tmp / "first.png", size, args.backend)
         print(f"process start -> PNG written ({ships[0].stem}, {size[0]}x{size[1]}, 4x MSAA): {secs:.2f} s "
               f"best of 3, via {how}")

@@ -28,6 +28,9 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _report  # noqa: E402  (BENCH lines for benchmarks/readme_table.py)
+
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
@@ -238,6 +241,11 @@ def main(argv=None) -> int:
                 first, inner = launch_to_first_frame(ship, size)
                 print(f"{ship.stem:<12} {r['triangles']:>7} {r['samples']:>4} {r['fps']:>7.1f} {r['mean_ms']:>8.2f} "
                       f"{r['p95_ms']:>7.2f} {first:>16.2f} s {inner:>8.2f} s")
+                _report.bench(f"viewer under Xvfb, {size[0]}x{size[1]}, panel shown, {ship.stem}",
+                              f"{r['fps']:.0f} fps ({r['samples']}x MSAA)", _report.load_line(), "", ">= 60 fps",
+                              r["fps"] >= 60, group="viewer")
+                _report.bench(f"viewer launch -> first frame, {ship.stem}", f"{first:.2f} s", "", "", "", None,
+                              group="viewer")
             print(f"GL renderer: {renderer}")
             if args.compare:
                 print("changing scene: offscreen + copy (old) vs straight into the window target (new), "
