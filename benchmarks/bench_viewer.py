@@ -95,8 +95,8 @@ def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
     try:
         rows = app.animation_rows()
         if rows:  # the longest clip, looping: the pose changes every frame
-            longest = max(rows, key=lambda r: r["end"] - r["start"])
-            app.select_animation(longest["name"])
+            longest = max(rows, key=lambda r: r.end - r.start)
+            app.select_animation(longest.name)
             app.set_loop_mode("loop")
         app.run(max_frames=10)  # warm up (shaders, textures, first check)
         n0 = len(app.stats.intervals)
@@ -128,8 +128,8 @@ def _interleaved(ship: Path, size, seconds: float, samples: int | None, set_mode
     try:
         rows = app.animation_rows()
         if rows:
-            longest = max(rows, key=lambda r: r["end"] - r["start"])
-            app.select_animation(longest["name"])
+            longest = max(rows, key=lambda r: r.end - r.start)
+            app.select_animation(longest.name)
             app.set_loop_mode("loop")
         app.run(max_frames=10)
         spent = {False: 0.0, True: 0.0}

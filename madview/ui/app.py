@@ -5,17 +5,16 @@ Python API (what ``madview view`` calls, and what tests drive)::
     app = App("Ships/R1/Defender/Defender.shp", size=(1280, 720), anim="Wings_Open")
     app.feed([("slider", "health", 0.2), ("button", "open:dock"), ("frames", 2)])
     app.run(until_idle=True)            # or exit_after=seconds, screenshot=path
-    app.state_rows()                    # what the state machine is doing, per kind
-    app.states.last_choice              # the Choice it made (name, damaged, reason)
+    app.state.kind_rows()               # every kind's game status (typed rows)
     app.close()
 
 Each frame: poll input, take a finished background reload, carry out scripted events,
 advance the clock, build the panel, draw the scene into the window's offscreen target,
 draw the panel over it, blit, swap.
 
-The UI drives a :class:`~madview.anim.player.Player` (and, when the .shp declares
-Gun/Dock/Special/Door animations, a :class:`~madview.anim.states.StateMachine` that
-drives that player); it never evaluates a spline or reads a file itself.
+What the viewer knows and does (ship, game model, clock, selection, display options,
+panel rows) is :class:`madview.ui.state.ViewerState` (``app.state``), which needs no
+window; the App keeps the window, the renderer, the camera, the panel and the hot reload.
 """
 
 from __future__ import annotations
@@ -28,18 +27,17 @@ from pathlib import Path
 
 import numpy as np
 
-from madview.errors import AnimationNotFound, MadviewError, UsageError
+from madview.errors import MadviewError, UsageError
 from madview.ui import input as uinput
 from madview.ui.panel import Panel, panel_width
 from madview.ui.reload import Reloaded, Reloader, ReloadFailed, describe_error
+from madview.ui.state import START_MODES, ViewerState
 from madview.ui.window import Window, probe_display
 
 #: seconds between GPU scene rebuilds while a team colour picker is being dragged
 TEAM_REBUILD_INTERVAL = 0.12
 #: poses sampled per animation for its bounds (the ground grid holds still while it plays)
 BOUNDS_SAMPLES = 24
-START_MODES = ("rest", "placed", "built")
-LOOP_MODES = ("file", "loop", "once")
 #: --backend -> (glfw platform, GL context API)
 WINDOW_BACKENDS = {
     "auto": ("auto", "auto"),
@@ -48,24 +46,6 @@ WINDOW_BACKENDS = {
     "x11": ("x11", "auto"),
     "wayland": ("wayland", "egl"),
 }
-
-
-def _default_team(which: int) -> tuple[float, float, float]:
-    from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR
-
-    c = (DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR)[which]
-    return tuple(v / 255.0 for v in c)
-
-
-@dataclass
-class DisplayOptions:
-    wireframe: bool = False
-    normals: bool = False
-    grid: bool = True
-    axes: bool = True
-    pivots: bool = False
-    team_base: tuple[float, float, float] = field(default_factory=lambda: _default_team(0))
-    team_stripe: tuple[float, float, float] = field(default_factory=lambda: _default_team(1))
 
 
 @dataclass
@@ -161,18 +141,10 @@ class App:
         self.data = list(data or [])
         self.seed = seed
         self._samples_arg = samples
-        self.display = DisplayOptions()
-        self.health = float(min(max(health, 0.0), 1.0))
         if start is not None and start not in START_MODES:
             raise UsageError(f"start mode {start!r}: expected one of {', '.join(START_MODES)}")
-        self.start_mode = start or "rest"
-        # no --start and no --anim: a ship the .shp says is built with an animation paused at
-        # its start (MadStartInfo flag 2) opens in that pose, as a factory-built ship would
-        self._auto_start = start is None and anim is None
         self.error: str | None = None  # the last failed reload, shown until a reload works
-        self.notice: str | None = None  # the last action that could not be done
         self.last_screenshot: Path | None = None
-        self.selected_object: str | None = None
         self._pending_screenshots: list[Path | None] = []
         self._quit = False
         self._last_time: float | None = None
@@ -194,20 +166,14 @@ class App:
         platform, gl_api = WINDOW_BACKENDS[backend]
         probe_display(platform)  # no display: say so before spending time on the ship
         self.ship_source = None
-        self.ship = None
         try:
             if ship is not None and not _is_ship_object(ship):
                 self.ship_source = str(ship)
                 ship = self._load(self.ship_source)  # errors here are the user's: exit 2
             elif ship is not None:
                 self.ship_source = getattr(ship, "source", None) or None
-            if anim is not None:
-                mad = getattr(ship, "mad", None)
-                if mad is None:
-                    raise AnimationNotFound(f"--anim {anim}: {getattr(ship, 'name', 'the ship')} has no .mad")
-                from madview.anim.player import resolve_animation
-
-                resolve_animation(mad, anim)
+            #: what the viewer knows and does, without the window (madview.ui.state)
+            self.state = ViewerState(ship, health=health, start=start, seed=seed, anim=anim)
         except BaseException:
             from madview.ui.window import _load_glfw
 
@@ -237,13 +203,8 @@ class App:
             self.samples = self._samples_arg if self._samples_arg is not None else default_samples(self.ctx)
             self.renderer = Renderer(self.ctx, self.scene_size(), samples=self.samples)
             self.gpu = None
-            self.rig = None
-            self.player = None
-            self.states = None
-            self._setup_ship(ship)
+            self._setup_gpu(ship)
             self.reset_view()
-            if anim is not None:
-                self.select_animation(anim)
             self._start_check()
             self.reloader = None
             self._watch = watch
@@ -269,11 +230,8 @@ class App:
                     files.append(Path(v))
         return files
 
-    def _setup_ship(self, ship) -> None:
-        """GPU scene, rig, player and state machine for ``ship`` (None: an empty view)."""
-        from madview.anim.player import Player
-        from madview.anim.pose import Rig
-        from madview.anim.states import StateMachine
+    def _setup_gpu(self, ship) -> None:
+        """The GPU scene for ``ship`` (None: an empty view)."""
         from madview.render.scene import GpuScene
 
         old_gpu = self.gpu
@@ -281,29 +239,32 @@ class App:
         self._scene_key = None
         if old_gpu is not None:
             old_gpu.release()
-        self.ship = ship
         self._bounds_cache = {}
-        self.rig = self.player = self.states = None
-        mad = getattr(ship, "mad", None)
-        if ship is not None and mad is not None and len(ship.objects):
-            self.rig = Rig.from_ship(ship)
-            self.player = Player(self.rig)
-            shp = getattr(ship, "shp", None)
-            if self._auto_start:
-                si = getattr(shp, "start_info", None)
-                if si is not None and getattr(si, "built", False) and si.built_name:
-                    self.start_mode = "built"
-                self._auto_start = False
-            if shp is not None and getattr(shp, "anims", None):
-                self.states = StateMachine.from_shp(
-                    shp, mad, health=self.health, seed=self.seed, player=self.player,
-                    start_mode=None if self.start_mode == "rest" else self.start_mode,
-                )
-            elif self.start_mode != "rest":
-                self.notice = f"start {self.start_mode}: the ship has no .shp animation groups; rest pose"
-        names = self.object_names()
-        if self.selected_object not in names:
-            self.selected_object = names[0] if names else None
+
+    # the state the App shows (madview.ui.state.ViewerState); kept as attributes for scripts
+    ship = property(lambda self: self.state.ship)
+    player = property(lambda self: self.state.player)
+    rig = property(lambda self: self.state.rig)
+    states = property(lambda self: self.state.machine)
+    display = property(lambda self: self.state.display)
+    health = property(lambda self: self.state.health)
+    start_mode = property(lambda self: self.state.start_mode)
+
+    @property
+    def notice(self) -> str | None:
+        return self.state.notice
+
+    @notice.setter
+    def notice(self, text: str | None) -> None:
+        self.state.notice = text
+
+    @property
+    def selected_object(self) -> str | None:
+        return self.state.selected_object
+
+    @selected_object.setter
+    def selected_object(self, name: str | None) -> None:
+        self.state.selected_object = name
 
     def _start_reloader(self) -> None:
         self.reloader = Reloader(
@@ -456,6 +417,13 @@ class App:
             "play_pause": self.play_pause,
             "step_back": lambda: self.step(-1),
             "step_forward": lambda: self.step(+1),
+            "previous_key": lambda: self.state.next_key(-1),
+            "next_key": lambda: self.state.next_key(+1),
+            "previous_key_any": lambda: self.state.next_key(-1, all_objects=True),
+            "next_key_any": lambda: self.state.next_key(+1, all_objects=True),
+            "first_frame": self.state.first_frame,
+            "last_frame": self.state.last_frame,
+            "cycle_clock": self.state.cycle_clock,
             "toggle_loop": self.toggle_loop,
             "toggle_wireframe": lambda: self.set_display("wireframe", not self.display.wireframe),
             "toggle_grid": lambda: self.set_display("grid", not self.display.grid),
@@ -486,129 +454,51 @@ class App:
             if value != getattr(self.display, name):
                 self._team_dirty_at = self._team_dirty_at or time.perf_counter()
         setattr(self.display, name, value)
+        self.state.changed()
 
     def reload_now(self) -> None:
         if self.reloader is not None:
             self.reloader.trigger()
 
-    # playback
-    @property
-    def current_animation(self) -> str | None:
-        """The animation the player has (playing, paused or finished), or None."""
-        p = self.player
-        return None if p is None else p.name
+    # playback, state machine, keys: ViewerState's
+    current_animation = property(lambda self: self.state.current_animation)
+    loop_mode = property(lambda self: self.state.loop_mode)
 
     def play_pause(self) -> None:
-        p = self.player
-        if p is None:
-            return
-        if p.current is None:
-            rows = self.animation_rows()
-            if rows:
-                self.select_animation(rows[0]["name"])
-            return
-        p.toggle()
+        self.state.play_pause()
 
     def step(self, frames: int) -> None:
-        if self.player is not None:
-            self.player.step(frames)
+        self.state.step(frames)
 
     def seek(self, t: float) -> None:
-        """Place the clock ``t`` seconds after the current animation's start (pauses it)."""
-        p = self.player
-        if p is None or p.current is None:
-            return
-        p.seek(t)
-        p.pause()
+        self.state.seek(t)
 
     def set_speed(self, speed: float) -> None:
-        if self.player is not None:
-            self.player.speed = float(speed)
-
-    @property
-    def loop_mode(self) -> str:
-        p = self.player
-        if p is None or p.loop is None:
-            return "file"
-        return "loop" if p.loop else "once"
+        self.state.set_speed(speed)
 
     def set_loop_mode(self, mode: str) -> None:
-        if mode not in LOOP_MODES:
-            raise UsageError(f"loop mode {mode!r}: expected one of {', '.join(LOOP_MODES)}")
-        if self.player is not None:
-            self.player.loop = {"file": None, "loop": True, "once": False}[mode]
+        self.state.set_loop_mode(mode)
 
     def toggle_loop(self) -> None:
-        p = self.player
-        if p is not None:
-            p.loop = not p.effective_loop
+        self.state.toggle_loop()
 
     def select_animation(self, name: str | None) -> None:
-        """Play ``name`` from its start (None: stop, rest pose)."""
-        p = self.player
-        if p is None:
-            if name is not None:
-                self.notice = f"{name}: the ship has no animations"
-            return
-        if name is None:
-            p.stop()
-            if self.states is not None:
-                self.states.active = None
-            return
-        p.play(name)
-        if self.states is not None:
-            self.states.active = None  # a clip chosen by hand, not by the state machine
-        self._select_participant()
-
-    def _select_participant(self) -> None:
-        """Keep the selected object one the current animation moves, when it moves any."""
-        rows = {r["name"]: r for r in self.animation_rows()}
-        row = rows.get(self.current_animation)
-        if row and row["objects"] and self.selected_object not in row["objects"]:
-            bound = [o for o in row["objects"] if o in self.object_names()]
-            if bound:
-                self.selected_object = bound[0]
+        self.state.select_animation(name)
 
     def cycle_animation(self, direction: int) -> None:
-        names = [r["name"] for r in self.animation_rows()]
-        if not names:
-            return
-        i = names.index(self.current_animation) if self.current_animation in names else (-1 if direction > 0 else 0)
-        self.select_animation(names[(i + direction) % len(names)])
+        self.state.cycle_animation(direction)
 
-    # state machine
     def set_health(self, health: float) -> None:
-        self.health = float(min(max(health, 0.0), 1.0))
-        if self.states is not None:
-            self.states.health = self.health
-
-    def _request(self, kind: str, action: str) -> None:
-        if self.states is None:
-            self.notice = f"{action} {kind}: the ship declares no Mad*Anims"
-            return
-        try:
-            self.states.request(kind, action)
-            self.notice = None
-        except MadviewError as e:
-            self.notice = str(e)
-        self._select_participant()
+        self.state.set_health(health)
 
     def open_kind(self, kind: str) -> None:
-        self._request(kind, "open")
+        self.state.request(kind, "open")
 
     def close_kind(self, kind: str) -> None:
-        self._request(kind, "close")
+        self.state.request(kind, "close")
 
     def set_start_mode(self, mode: str) -> None:
-        if mode not in START_MODES:
-            raise UsageError(f"start mode {mode!r}: expected one of {', '.join(START_MODES)}")
-        self.start_mode = mode
-        if self.states is not None:
-            try:
-                self.states.start(None if mode == "rest" else mode)
-                self.notice = None
-            except MadviewError as e:
-                self.notice = str(e)
+        self.state.set_start_mode(mode)
 
     # camera
     def _set_camera(self, cam) -> None:
@@ -655,9 +545,7 @@ class App:
         self.camera = self.camera.with_angles(az, el)
 
     def select_object(self, name: str) -> None:
-        if name not in self.object_names():
-            raise UsageError(f"no object {name!r}")
-        self.selected_object = name
+        self.state.select_object(name)
 
     # -- what the panel reads -----------------------------------------------------------------
     @property
@@ -665,30 +553,11 @@ class App:
         return self.stats.ema_ms
 
     def overlay_text(self) -> str:
-        p = self.player
-        if p is None or p.current is None:
-            return "rest pose"
-        return f"{p.name}  {p.status}  t={p.time:.3f}s"
+        return self.state.overlay_text()
 
-    def summary(self) -> dict:
-        ship = self.ship
-        if ship is None:
-            return {"title": "(no ship loaded)"}
-        lines = [f"{len(ship.objects)} object(s)"]
-        mad = ship.mad
-        if mad is not None:
-            lines.append(f"{len(mad.animations)} animation(s), {len(mad.tracks)} track(s) at {mad.fps:g} fps")
-        if self.gpu is not None:
-            sc = self.gpu.scene
-            lines.append(f"{sc.triangle_count} triangles, {len(sc.materials)} material(s), "
-                         f"{len(self.gpu.textures)} texture(s)")
-        if len(ship.lods) > 1:
-            lines.append(f"LOD {ship.lod_index} of {len(ship.lods)}")
-        shp = ship.shp
-        if shp is not None:
-            kinds = ", ".join(sorted(shp.anims)) or "none"
-            lines.append(f"animation kinds: {kinds}; BindAnimations {'yes' if shp.bind_animations else 'NO'}")
-        return {"title": ship.name, "files": list(ship.files.items()), "lines": lines}
+    def summary(self):
+        n_tex = len(self.gpu.textures) if self.gpu is not None else 0
+        return self.state.summary(self.gpu.scene if self.gpu is not None else None, n_tex)
 
     def reload_status(self) -> str:
         r = self.reloader
@@ -698,89 +567,27 @@ class App:
             return "reloading..."
         return self._reload_note or f"watching {len(r.files)} file(s)"
 
-    def animation_rows(self) -> list[dict]:
-        mad = getattr(self.ship, "mad", None)
-        if mad is None:
-            return []
-        rows = []
-        for i, a in enumerate(mad.animations):
-            objs = [t.name for t in mad.tracks if t.animation_bits >> i & 1]
-            rows.append({"index": i, "name": a.name, "start": float(a.start), "end": float(a.end),
-                         "loop": bool(int(a.flags) & 1), "objects": objs})
-        return rows
+    def animation_rows(self):
+        return self.state.animation_rows()
 
-    def timeline(self) -> dict:
-        p = self.player
-        fps = float(getattr(getattr(self.ship, "mad", None), "fps", 30.0) or 30.0)
-        if p is None or p.current is None:
-            return {"playing": False, "time": 0.0, "range": (0.0, 1.0), "speed": getattr(p, "speed", 1.0),
-                    "loop_mode": self.loop_mode, "fps": fps, "keys": [],
-                    "status": "no animations" if p is None else "rest pose", "tau": None}
-        return {"playing": p.playing, "time": p.time, "range": (0.0, p.duration), "speed": p.speed,
-                "loop_mode": self.loop_mode, "fps": fps, "keys": self.key_times(),
-                "status": f"{p.status}, tau {p.tau:.4f}" + (" (loops)" if p.effective_loop else ""),
-                "tau": p.tau}
+    def timeline(self):
+        return self.state.timeline()
 
     def key_times(self) -> list[float]:
-        """Key times (seconds since the animation's start) of the selected object's track in
-        the current animation; [] when it has none."""
-        p, rig = self.player, self.rig
-        if p is None or rig is None or p.current is None or self.selected_object not in rig.object_names:
-            return []
-        t = int(rig.object_track[rig.object_names.index(self.selected_object)])
-        if t < 0:
-            return []
-        track = self.ship.mad.tracks[t]
-        if not track.animation_bits >> p.current & 1:
-            return []
-        times = np.asarray(track.times, np.float64)[1:-1] - p.start
-        return [float(x) for x in times if -1e-6 <= x <= p.duration + 1e-6]
+        return self.state.key_times(all_objects=False)
 
     def thresholds(self) -> dict:
-        shp = getattr(self.ship, "shp", None)
-        if shp is None:
-            return {}
-        out = {}
-        kinds = set(getattr(shp, "anims", {}) or {})
-        if kinds & {"gun", "special"} or shp.gun_threshold:
-            out["gun/special"] = float(shp.gun_threshold)
-        if "dock" in kinds or shp.wing_threshold:
-            out["dock"] = float(shp.wing_threshold)
-        return out
+        return self.state.thresholds()
 
     def start_modes(self) -> list[str]:
-        return list(START_MODES) if self.states is not None else []
+        return self.state.start_modes()
 
-    def state_rows(self) -> list[dict]:
-        """Per declared kind: status, queued request, the last pick and whether it was damaged."""
-        m = self.states
-        if m is None:
-            return []
-        from madview.anim.states import CLOSED, CLOSING, KIND_KEYS, OPEN, OPENING
-
-        rows = []
-        for kind in m.anims:
-            st = m.status[kind]
-            last = next((c for c in reversed(m.choices) if c.kind == kind), None)
-            q = m.queued.get(kind)
-            rows.append({
-                "kind": kind,
-                "label": kind.capitalize(),
-                "key": KIND_KEYS.get(kind, kind),
-                "status": st + (f", then {q}" if q else ""),
-                "queued": q,
-                "picked": f"{last.name} ({last.action})" if last else None,
-                "picked_name": last.name if last else None,
-                "action": last.action if last else None,
-                "damaged": bool(last.damaged) if last else False,
-                "reason": last.reason if last else None,
-                "can_open": st in (CLOSED, CLOSING),
-                "can_close": st in (OPEN, OPENING),
-            })
-        return rows
+    def state_rows(self):
+        """Every kind's game status (:class:`madview.ui.state.KindRow`)."""
+        return self.state.kind_rows()
 
     def object_names(self) -> list[str]:
-        return list(getattr(self.ship, "objects", []) or [])
+        return self.state.object_names()
 
     def label_positions(self) -> list[tuple[str, float, float]]:
         """``[(name, x, y)]``: each object's pivot in view, in scene framebuffer pixels (top-left
@@ -796,9 +603,7 @@ class App:
 
     def pose(self):
         """The :class:`~madview.anim.pose.Pose` shown now (None: no rig; the rest pose)."""
-        if self.player is None:
-            return None
-        return self.player.pose()
+        return self.state.pose()
 
     def world_matrices(self) -> np.ndarray | None:
         pose = self.pose()
@@ -807,25 +612,20 @@ class App:
         return self._rest_world()
 
     def object_matrices(self):
-        names = self.object_names()
-        if self.ship is None or self.selected_object not in names:
+        r = self.state.object_row()
+        if r is None:
             return None
-        i = names.index(self.selected_object)
-        pose = self.pose()
-        if pose is not None:
-            return pose.local[i], pose.world[i], bool(pose.animated[i])
-        rest = np.asarray(self.ship.rest, np.float32)
-        world = self._rest_world()
-        return rest[i], (world[i] if world is not None else rest[i]), False
+        if self.pose() is None:
+            world = self._rest_world()
+            i = self.object_names().index(r.name)
+            return r.local, (world[i] if world is not None else r.world), False
+        return r.local, r.world, r.animated
 
     def findings(self) -> list:
         """``madview check``'s findings (once it has run; the loader's until then), plus the
         rig's and the state machine's, without repeats."""
         out = list(self._check) if self._check is not None else list(getattr(self.ship, "findings", []) or [])
-        if self.rig is not None:
-            out += self.rig.findings
-        if self.states is not None:
-            out += self.states.findings
+        out += self.state.findings()
         seen, unique = set(), []
         for f in out:
             key = (getattr(f, "code", None), getattr(f, "message", str(f)))
@@ -858,45 +658,18 @@ class App:
 
     def _swap_ship(self, ship) -> None:
         """Swap in a reloaded ship, keeping camera, animation, time, speed and loop override."""
-        p = self.player
-        keep = None
-        if p is not None and p.current is not None:
-            keep = (p.name, p.time, p.status, p.speed, p.loop)
-        elif p is not None:
-            keep = (None, 0.0, p.status, p.speed, p.loop)
-        old_states = self.states
-        old_gpu, old_ship, old_rig, old_player = self.gpu, self.ship, self.rig, self.player
-        self.gpu = None  # _setup_ship must not release the old scene until the new one is up
+        old_gpu = self.gpu
+        self.gpu = None  # the old scene stays up until the new one is
         try:
-            self._setup_ship(ship)
+            self._setup_gpu(ship)
         except BaseException:
-            self.gpu, self.ship, self.rig, self.player, self.states = old_gpu, old_ship, old_rig, old_player, old_states
+            self.gpu = old_gpu
             raise
         if old_gpu is not None:
             old_gpu.release()
+        self.state.swap_ship(ship)
         self.generation += 1
         self._start_check()
-        if self.player is None or keep is None:
-            return
-        name, t, status, speed, loop = keep
-        self.player.speed, self.player.loop = speed, loop
-        if old_states is not None and self.states is not None:
-            for k, st in old_states.status.items():
-                if k in self.states.status:
-                    self.states.status[k] = st
-                    self.states.queued[k] = old_states.queued.get(k)
-            self.states.choices = list(old_states.choices)
-        if name is None:
-            self.player.stop()
-            return
-        try:
-            self.player.play(name, time=t, paused=status != "playing")
-        except AnimationNotFound:
-            self.player.stop()
-            self.notice = f"animation {name!r} is gone from the reloaded .mad: rest pose"
-            return
-        if self.states is not None and old_states is not None and old_states.active is not None:
-            self.states.active = old_states.active
 
     def _run_events(self) -> None:
         for ev in self.events.next_events():
@@ -922,11 +695,7 @@ class App:
                 self.quit()
 
     def _advance(self, dt: float) -> None:
-        dt = min(dt, 0.25)  # a stall (window drag, breakpoint) is not a quarter-minute jump
-        if self.states is not None:
-            self.states.update(dt)
-        elif self.player is not None:
-            self.player.update(dt)
+        self.state.advance(dt)
 
     def _rebuild_team_colours(self) -> None:
         t = self._team_dirty_at

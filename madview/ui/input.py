@@ -47,6 +47,13 @@ KEYMAP: dict[str, str] = {
     "SPACE": "play_pause",
     "LEFT": "step_back",
     "RIGHT": "step_forward",
+    "shift+LEFT": "previous_key",
+    "shift+RIGHT": "next_key",
+    "COMMA": "previous_key_any",
+    "PERIOD": "next_key_any",
+    "HOME": "first_frame",
+    "END": "last_frame",
+    "C": "cycle_clock",
     "L": "toggle_loop",
     "W": "toggle_wireframe",
     "G": "toggle_grid",
@@ -88,7 +95,7 @@ VIEW_PRESETS: dict[str, tuple[float, float]] = {
 }
 
 #: keys the step actions repeat on while held
-REPEATING = {"step_back", "step_forward"}
+REPEATING = {"step_back", "step_forward", "previous_key", "next_key", "previous_key_any", "next_key_any"}
 
 
 def _glfw():
@@ -375,6 +382,8 @@ class EventFeed:
                 self._frames_left = max(0, ev[1] - 1)
                 break
             out.append(ev)
-            if ev[0] in WIDGET_EVENTS:
+            # a widget event applies while the panel is drawn: one a frame; a screenshot is
+            # the frame as the events before it left it, so the events after it wait a frame
+            if ev[0] in WIDGET_EVENTS or ev[0] == "screenshot":
                 break
         return out

@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from madview.ui.input import ScriptError
+from madview.ui.state import CLOCK_LABELS, CLOCKS, PLAYBACK_LABELS, PLAYBACK_MODES
 
 PANEL_WIDTH = 390
 #: frames a scripted widget event may wait for its widget to be drawn
@@ -110,18 +111,29 @@ class Panel:
         self.seen = set()
 
     # -- widget helpers ---------------------------------------------------------------------
-    def button(self, label: str, wid: str, enabled: bool = True) -> bool:
+    def button(self, label: str, wid: str, enabled: bool = True, reason: str = "") -> bool:
+        """A button; a scripted press of a disabled one is an error naming ``reason``."""
         imgui = _imgui()
         if not enabled:
             imgui.begin_disabled()
         clicked = imgui.button(f"{label}##{wid}")
         if not enabled:
             imgui.end_disabled()
+            if reason and imgui.is_item_hovered(imgui.HoveredFlags_.allow_when_disabled.value):
+                imgui.set_tooltip(reason)
         got, _ = self._take(wid, "button")
         if got and not enabled:
-            self.app.notice = f"scripted click on {wid!r}: the button is disabled now (nothing done)"
+            self._fail(f"scripted button {wid!r} is disabled: {reason or 'not available now'}")
             got = False
         return bool(clicked or got)
+
+    def slider_int(self, label: str, wid: str, value: int, lo: int, hi: int):
+        imgui = _imgui()
+        changed, v = imgui.slider_int(f"{label}##{wid}", int(value), int(lo), int(hi))
+        got, inj = self._take(wid, "slider")
+        if got:
+            return True, int(round(float(inj)))
+        return bool(changed), int(v)
 
     def slider(self, label: str, wid: str, value: float, lo: float, hi: float, fmt: str = "%.3f"):
         imgui = _imgui()
@@ -240,10 +252,10 @@ class Panel:
         if not self.section("File"):
             return
         s = app.summary()
-        imgui.text(s.get("title", "(no ship)"))
-        for line in s.get("lines", []):
+        imgui.text(s.title)
+        for line in s.lines:
             imgui.bullet_text(line)
-        files = s.get("files", [])
+        files = s.files
         if files and imgui.tree_node(f"files ({len(files)})###files"):
             for role, path in files:
                 imgui.text_colored(imgui.ImVec4(*DIM_RGBA), f"{role:>5}")
@@ -271,7 +283,7 @@ class Panel:
         if not rows:
             imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "no animations")
             return
-        names = [r["name"] for r in rows]
+        names = [r.name for r in rows]
         changed, value = self.select(
             "animation", "anim", app.current_animation or "", ["", *names], ["(rest pose)", *names]
         )
@@ -290,65 +302,79 @@ class Panel:
                 imgui.table_next_row()
                 imgui.table_next_column()
                 sel, _ = imgui.selectable(
-                    f"{r['name']}##row",
-                    r["name"] == app.current_animation,
+                    f"{r.name}##row",
+                    r.name == app.current_animation,
                     imgui.SelectableFlags_.span_all_columns.value,
                 )
                 if sel:
-                    app.select_animation(r["name"])
-                if imgui.is_item_hovered() and r.get("objects"):
-                    imgui.set_tooltip("objects: " + ", ".join(r["objects"]))
+                    app.select_animation(r.name)
+                if imgui.is_item_hovered() and r.objects:
+                    imgui.set_tooltip("objects: " + ", ".join(r.objects))
                 for v in (
-                    f"{r['start']:.4f}",
-                    f"{r['end']:.4f}",
-                    f"{r['end'] - r['start']:.4f}",
-                    "yes" if r["loop"] else "no",
+                    f"{r.start:.4f}",
+                    f"{r.end:.4f}",
+                    f"{r.duration:.4f}",
+                    "yes" if r.loop else "no",
                 ):
                     imgui.table_next_column()
                     imgui.text(v)
             imgui.end_table()
-        cur = next((r for r in rows if r["name"] == app.current_animation), None)
+        cur = next((r for r in rows if r.name == app.current_animation), None)
         if cur is not None:
-            imgui.text_wrapped("objects: " + (", ".join(cur.get("objects", [])) or "none"))
+            imgui.text_wrapped("objects: " + (", ".join(cur.objects) or "none"))
 
     def _timeline(self) -> None:
         imgui = _imgui()
         app = self.app
+        st = app.state
         if not self.section("Timeline"):
             return
-        t = app.timeline()
-        playing = t.get("playing", False)
-        if self.button("Pause" if playing else "Play", "play"):
+        changed, v = self.select("clock", "clock", st.clock, list(CLOCKS), [CLOCK_LABELS[c] for c in CLOCKS])
+        if changed:
+            st.set_clock(v)
+        t = st.timeline()
+        has = t.tau is not None
+        for label, wid, fn in (("|<", "first", st.first_frame), ("<K", "key:-1", lambda: st.next_key(-1)),
+                               ("<", "step:-1", lambda: st.step(-1))):
+            if self.button(label, wid, has, "no clip is playing"):
+                fn()
+            imgui.same_line()
+        if self.button("Pause" if t.playing else "Play", "play"):
             app.play_pause()
-        imgui.same_line()
-        if self.button("<", "step:-1"):
-            app.step(-1)
-        imgui.same_line()
-        if self.button(">", "step:+1"):
-            app.step(+1)
-        imgui.same_line()
-        imgui.text(t.get("status", ""))
-        lo, hi = t.get("range", (0.0, 1.0))
+        for label, wid, fn in ((">", "step:+1", lambda: st.step(+1)), ("K>", "key:+1", lambda: st.next_key(+1)),
+                               (">|", "last", st.last_frame)):
+            imgui.same_line()
+            if self.button(label, wid, has, "no clip is playing"):
+                fn()
+        imgui.text(t.status)
+        lo, hi = t.range
         if hi <= lo:
             hi = lo + 1e-3
-        changed, v = self.slider("time", "time", t.get("time", lo), lo, hi, "%.4f s")
+        changed, v = self.slider("time", "time", t.time, lo, hi, "%.4f s")
         if changed:
             app.seek(v)
-        self._key_markers(t.get("keys", []), lo, hi, t.get("time", lo))
-        fps = t.get("fps") or 30.0
-        imgui.text(f"frame {t.get('time', 0.0) * fps:8.2f} at {fps:g} fps")
-        changed, v = self.slider("speed", "speed", t.get("speed", 1.0), 0.0, 4.0, "%.2fx")
+        self._key_markers(list(t.keys), lo, hi, t.time)
+        changed, v = self.checkbox("keys of all objects", "keys_all", app.display.keys_all)
+        if changed:
+            app.set_display("keys_all", v)
+        imgui.text(f"frame {t.time * t.fps:8.2f} at {t.fps:g} fps")
+        changed, v = self.slider("speed", "speed", t.speed, 0.0, 4.0, "%.2fx")
         if changed:
             app.set_speed(v)
-        changed, v = self.select(
-            "loop",
-            "loop",
-            t.get("loop_mode", "file"),
-            ["file", "loop", "once"],
-            ["as the file says", "always loop", "play once"],
-        )
+        if st.game_clock:
+            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "game clock: the clip's loop flag rules, as in the game")
+            return
+        changed, v = self.select("playback", "loop", t.mode, list(PLAYBACK_MODES),
+                                 [PLAYBACK_LABELS[m] for m in PLAYBACK_MODES])
         if changed:
-            app.set_loop_mode(v)
+            st.set_mode(v)
+        if t.mode == "repeat":
+            changed, v = self.slider_int("times", "repeat", t.repeat, 1, 10)
+            if changed:
+                st.set_repeat(max(1, v))
+        changed, v = self.checkbox("reverse", "reverse", t.reverse)
+        if changed:
+            st.set_reverse(v)
 
     def _key_markers(self, keys, lo: float, hi: float, now: float) -> None:
         """A strip under the time slider: a tick per key of the selected object, a line for now."""
@@ -396,33 +422,39 @@ class Panel:
             changed, v = self.select("start", "start", app.start_mode, modes)
             if changed:
                 app.set_start_mode(v)
-        kinds = app.state_rows()
+        m = app.state.machine_row()
+        dim = imgui.ImVec4(*DIM_RGBA)
+        imgui.text(f"current: {m.current or '(rest pose)'}" + ("  paused" if m.paused and m.current else ""))
+        imgui.text(f"cued:    {m.cued or '-'}")
+        imgui.text(f"follow-up: {m.follow_up or '(empty)'}")
+        if m.clock != "smooth":
+            imgui.text_colored(dim, f"game clock {m.clock} Hz, tick {m.tick}")
+        kinds = app.state.kind_rows()
         if not kinds:
-            imgui.text_colored(
-                imgui.ImVec4(*DIM_RGBA), "the ship declares no Gun/Dock/Special/Door animations"
-            )
+            imgui.text_colored(dim, "no ship")
             return
         for row in kinds:
-            kind = row["kind"]
+            kind = row.kind
             imgui.push_id(kind)
-            imgui.text(f"{row.get('label', kind):<8}")
+            imgui.separator()
+            imgui.text(f"{row.label:<8}")
             imgui.same_line()
-            if self.button("Open", f"open:{kind}", row.get("can_open", True)):
+            if self.button("Open", f"open:{kind}", row.can_open, row.open_reason):
                 app.open_kind(kind)
             imgui.same_line()
-            if self.button("Close", f"close:{kind}", row.get("can_close", True)):
+            if self.button("Close", f"close:{kind}", row.can_close, row.close_reason):
                 app.close_kind(kind)
             imgui.same_line()
-            imgui.text_colored(
-                imgui.ImVec4(*(WARN_RGBA if row.get("damaged") else OK_RGBA)), row.get("status", "?")
-            )
-            if row.get("picked"):
-                what = "damaged variant" if row.get("damaged") else "normal"
-                imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*DIM_RGBA))
-                imgui.text_wrapped(f"picked {row.get('picked_name')} ({row.get('action')}, {what})")
-                imgui.pop_style_color()
-                if row.get("reason") and imgui.is_item_hovered():
-                    imgui.set_tooltip(row["reason"])
+            colour = DIM_RGBA if not row.declared else (WARN_RGBA if row.damaged else OK_RGBA)
+            imgui.text_colored(imgui.ImVec4(*colour), row.status)
+            imgui.push_style_color(imgui.Col_.text.value, dim)
+            imgui.text_wrapped(f"{row.key}: {row.trigger}" if row.declared else f"{row.key}: not declared")
+            if row.picked_name:
+                what = "damaged variant" if row.damaged else "normal"
+                imgui.text_wrapped(f"picked {row.picked_name} ({row.action}, {what})")
+                if row.reason and imgui.is_item_hovered():
+                    imgui.set_tooltip(row.reason)
+            imgui.pop_style_color()
             imgui.pop_id()
 
     def _threshold_marks(self, thresholds: dict) -> None:

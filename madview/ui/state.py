@@ -1,0 +1,896 @@
+"""What the viewer shows, apart from the window: a GL-free ``ViewerState``.
+
+The window (:mod:`madview.ui.app`) keeps the GL context, the renderer, the panel and the hot
+reload; everything the viewer *knows* lives here and is tested without a display:
+
+* the ship and the one game model every front end uses (rig, player and state machine, made
+  by :class:`GameModel`, a thin adapter over :mod:`madview.anim` and :mod:`madview.scenario`);
+* the clock: ``smooth`` (wall time, any tau) or the game's fixed tick (16 or 64 Hz,
+  PLAYBACK.md §4), playback modes for a clip picked by hand (once / loop / ping-pong /
+  repeat N, reverse, speed; smooth clock only);
+* health, start mode (MadStartInfo), display options and the selected object;
+* keys (previous / next key of the selected object or of any object, first / last frame);
+* typed rows for the panel (:class:`AnimationRow`, :class:`KindRow`, :class:`MachineRow`,
+  :class:`TimelineRow`, :class:`ObjectRow`, :class:`CurveData`, :class:`Summary`).
+
+Importing this module loads no GL, glfw or imgui module (a test checks it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from madview.errors import AnimationNotFound, MadviewError, UsageError
+
+F32 = np.float32
+
+KINDS = ("gun", "dock", "special", "door")
+KIND_KEYS = {
+    "gun": "MadGunAnims",
+    "dock": "MadDockAnims",
+    "special": "MadSpecialCaseAnims",
+    "door": "MadMothershipDockingAnims",
+}
+#: what makes each kind open or close in the game (PLAYBACK.md §5, last paragraph)
+KIND_TRIGGERS = {
+    "gun": "opens when the ship starts firing (fighters on an attack run); closes when its attack "
+           "order ends or the ship is disabled",
+    "dock": "closes before the ship docks, opens after it launches; a disabled ship closes it",
+    "special": "ship-specific: Probe / Proximity Sensor deploying, Gravity Well switching its field, "
+               "Resource Controller / Adv. Support Frigate C.. dock point in use, P2 fuel pod docking, "
+               "salvage corvette grip; a disabled ship closes it",
+    "door": "opens and closes as ships dock with or launch from this mothership-like ship",
+}
+START_MODES = ("rest", "placed", "built")
+#: clock selector: the wall-time clock, or the game's tick at 16 / 64 Hz
+CLOCKS = ("smooth", "16", "64")
+CLOCK_LABELS = {"smooth": "smooth (wall time)", "16": "game 16 Hz", "64": "game 64 Hz"}
+#: playback of a clip picked by hand ("file": as its loop flag says)
+PLAYBACK_MODES = ("file", "once", "loop", "pingpong", "repeat")
+PLAYBACK_LABELS = {"file": "as the file says", "once": "play once", "loop": "always loop",
+                   "pingpong": "ping-pong", "repeat": "repeat N times"}
+LOOP_MODES = ("file", "loop", "once")  # the older name of the first three
+CHANNELS = ("x", "y", "z", "h", "p", "b")
+#: samples per curve over a clip in the curves panel
+CURVE_SAMPLES = 160
+#: largest wall-time step one frame advances (a stall is not a quarter-minute jump)
+MAX_FRAME_DT = 0.25
+
+
+def _default_team(which: int) -> tuple[float, float, float]:
+    from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR  # numpy only
+
+    c = (DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR)[which]
+    return tuple(v / 255.0 for v in c)
+
+
+@dataclass
+class DisplayOptions:
+    wireframe: bool = False
+    normals: bool = False
+    grid: bool = True
+    axes: bool = True
+    pivots: bool = False
+    keys_all: bool = False  # timeline marks: keys of every object (False: the selected one)
+    ghosts: int = 0  # onion skin: ghosts at +-N frames (0: off)
+    team_base: tuple[float, float, float] = field(default_factory=lambda: _default_team(0))
+    team_stripe: tuple[float, float, float] = field(default_factory=lambda: _default_team(1))
+
+
+# ------------------------------------------------------------------------------------ rows
+@dataclass(frozen=True)
+class AnimationRow:
+    index: int
+    name: str
+    start: float  # absolute .mad time
+    end: float
+    loop: bool
+    objects: tuple[str, ...]  # tracks taking part
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+
+@dataclass(frozen=True)
+class KindRow:
+    """One animation kind in the state panel (all four are shown, declared or not)."""
+
+    kind: str
+    label: str
+    key: str  # the .shp keyword
+    status: str  # none | closed | opening | open | closing
+    declared: bool  # the .shp has this kind
+    trigger: str  # what makes it move in the game
+    can_open: bool  # a request can do something (the kind has an open clip)
+    can_close: bool
+    open_reason: str  # why the Open button is disabled ("" when enabled)
+    close_reason: str
+    picked_name: str | None = None  # the last clip picked for this kind
+    action: str | None = None
+    damaged: bool = False
+    reason: str | None = None  # why that clip (health vs threshold)
+
+
+@dataclass(frozen=True)
+class MachineRow:
+    """The ship's one current animation, cued request and follow-up slot."""
+
+    current: str | None  # clip shown now (None: rest pose)
+    paused: bool
+    cued: str | None  # "open dock: Wings_Open" (the clip the last accepted request picked)
+    follow_up: str | None  # "close gun" or None
+    clock: str
+    tick: int  # game ticks run so far (game clock)
+
+
+@dataclass(frozen=True)
+class TimelineRow:
+    playing: bool
+    time: float  # seconds since the clip's start
+    range: tuple[float, float]
+    speed: float
+    mode: str  # PLAYBACK_MODES
+    repeat: int
+    reverse: bool
+    fps: float
+    keys: tuple[float, ...]  # key times shown on the strip (seconds since the start)
+    status: str
+    tau: float | None
+    clock: str
+
+
+@dataclass(frozen=True)
+class ObjectRow:
+    name: str
+    local: np.ndarray
+    world: np.ndarray
+    animated: bool
+
+
+@dataclass(frozen=True)
+class CurveData:
+    """The selected object's six channels over the current clip, in the file's terms and units
+    (x, y, z as stored; h, p, b in radians as stored)."""
+
+    object: str
+    animation: str
+    start: float  # absolute times of the clip window
+    end: float
+    now: float  # absolute time shown
+    sample_times: np.ndarray  # (N,) absolute
+    samples: np.ndarray  # (N, 6)
+    key_times: np.ndarray  # (K,) real keys inside the clip window
+    key_values: np.ndarray  # (K, 6)
+    key_tcb: np.ndarray  # (K, 3)
+    key_frames: np.ndarray  # (K,) frame numbers at the file's fps
+    padding_times: np.ndarray  # (2,) the track's two padding keys (time -1, last end + 1)
+    padding_values: np.ndarray  # (2, 6)
+
+
+@dataclass(frozen=True)
+class Summary:
+    title: str
+    files: tuple[tuple[str, str], ...] = ()
+    lines: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Pick:
+    """The last clip the state machine picked for a kind."""
+
+    kind: str
+    action: str
+    name: str
+    damaged: bool
+    reason: str
+
+
+# ------------------------------------------------------------------------------ game model
+class GameModel:
+    """The rig, player and state machine for one ship: the model ``pose``, ``render`` and the
+    viewer share (adapter over :mod:`madview.anim` / :mod:`madview.scenario`; the viewer talks
+    to the game only through this class)."""
+
+    def __init__(self, ship, *, health: float = 1.0, seed: int | None = None):
+        from madview.anim.player import Player
+        from madview.anim.states import StateMachine
+        from madview.scenario import rig_for
+
+        self.ship = ship
+        self.rig = rig_for(ship)
+        self.player = Player(self.rig)
+        self.machine = None
+        self.follow_up: str | None = None
+        shp = ship.shp
+        if shp is not None and ship.mad is not None and shp.anims:
+            self.machine = StateMachine.from_shp(shp, ship.mad, health=float(F32(health)), seed=seed,
+                                                 player=self.player, rig=self.rig)
+        self.health = health
+
+    # status -----------------------------------------------------------------------------
+    @property
+    def health(self) -> float:
+        return self._health
+
+    @health.setter
+    def health(self, h: float) -> None:
+        self._health = float(h)
+        if self.machine is not None:
+            self.machine.health = float(F32(h))
+
+    def declared(self, kind: str) -> bool:
+        return self.machine is not None and kind in self.machine.anims
+
+    def clips(self, kind: str, action: str) -> list[str]:
+        if not self.declared(kind):
+            return []
+        g = self.machine.anims[kind]
+        return list(getattr(g, action, None) or []) + list(getattr(g, "damaged_" + action, None) or [])
+
+    def status(self, kind: str) -> str:
+        if self.machine is not None and kind in self.machine.status:
+            return self.machine.status[kind]
+        return "closed" if kind == "door" else "none"
+
+    @property
+    def driving(self) -> bool:
+        """The state machine is running a request's clip now."""
+        return self.machine is not None and self.machine.active is not None
+
+    def last_pick(self, kind: str) -> Pick | None:
+        if self.machine is None:
+            return None
+        c = next((c for c in reversed(self.machine.choices) if c.kind == kind), None)
+        if c is None:
+            return None
+        return Pick(c.kind, c.action, c.name, bool(c.damaged), c.reason)
+
+    def cued(self) -> str | None:
+        m = self.machine
+        if m is None or not m.choices:
+            return None
+        c = m.choices[-1]
+        return f"{c.action} {c.kind}: {c.name}" if c.kind else f"{c.action}: {c.name}"
+
+    def follow_up_text(self) -> str | None:
+        m = self.machine
+        if m is None:
+            return None
+        q = [f"{a} {k}" for k, a in m.queued.items() if a]
+        return ", ".join(q) or None
+
+    # requests ---------------------------------------------------------------------------
+    def request(self, kind: str, action: str) -> str | None:
+        """Make a request as the game does; returns a note when the game ignores it."""
+        if self.machine is None or kind not in self.machine.anims:
+            return f"{action} {kind}: the ship declares no {KIND_KEYS[kind]}"
+        before = len(self.machine.notes)
+        self.machine.request(kind, action)
+        notes = self.machine.notes[before:]
+        return notes[-1] if notes and "ignored" in notes[-1] else None
+
+    def start(self, mode: str | None):
+        if self.machine is None:
+            self.player.stop()
+            return None
+        return self.machine.start(mode)
+
+    def hand_pick(self) -> None:
+        """A clip chosen by hand: the state machine does not drive it."""
+        if self.machine is not None:
+            self.machine.active = None
+
+    def update(self, dt: float) -> None:
+        if self.machine is not None:
+            self.machine.update(dt)
+        else:
+            self.player.update(dt)
+
+    def findings(self) -> list:
+        out = list(self.rig.findings)
+        if self.machine is not None:
+            out += self.machine.findings
+        return out
+
+    def keep_from(self, old: GameModel) -> None:
+        """Carry statuses, follow-ups and picks over from the model of the ship before a reload."""
+        if old.machine is None or self.machine is None:
+            return
+        for k, st in old.machine.status.items():
+            if k in self.machine.status:
+                self.machine.status[k] = st
+                self.machine.queued[k] = old.machine.queued.get(k)
+        self.machine.choices = list(old.machine.choices)
+
+
+# ----------------------------------------------------------------------------- the state
+class ViewerState:
+    """Everything the viewer knows and does, without a window. ``ship``: a loaded Ship or None."""
+
+    def __init__(self, ship=None, *, health: float = 1.0, start: str | None = None, seed: int | None = None,
+                 anim: str | None = None):
+        if start is not None and start not in START_MODES:
+            raise UsageError(f"start mode {start!r}: expected one of {', '.join(START_MODES)}")
+        self.display = DisplayOptions()
+        self.health = float(min(max(health, 0.0), 1.0))
+        self.seed = seed
+        self.start_mode = start or "rest"
+        # no --start and no --anim: a ship the .shp says is built with an animation paused at its
+        # start (MadStartInfo flag 2) opens in that pose, as a factory-built ship would
+        self._auto_start = start is None and anim is None
+        self.clock = "smooth"
+        self.speed = 1.0
+        self.mode = "file"
+        self.repeat = 2
+        self.reverse = False
+        self.notice: str | None = None
+        self.selected_object: str | None = None
+        self.ship = None
+        self.model: GameModel | None = None
+        self.ticks = 0
+        self._acc = 0.0  # wall time not yet spent on game ticks
+        self._dir = 1  # ping-pong direction
+        self._passes = 0  # repeat N: passes done
+        self.revision = 0  # bumped on every change the panel shows (the panel cache's key)
+        self.set_ship(ship)
+        if anim is not None:
+            self._check_anim(anim)
+            self.select_animation(anim)
+
+    # -- ship -----------------------------------------------------------------------------
+    def _check_anim(self, anim: str) -> None:
+        mad = getattr(self.ship, "mad", None)
+        if mad is None:
+            raise AnimationNotFound(f"--anim {anim}: {getattr(self.ship, 'name', 'the ship')} has no .mad")
+        from madview.anim.player import resolve_animation
+
+        resolve_animation(mad, anim)
+
+    def set_ship(self, ship) -> None:
+        """Show ``ship`` (None: an empty view): a new game model, start mode applied."""
+        self.ship = ship
+        self.model = None
+        if ship is not None and len(ship.objects):
+            self.model = GameModel(ship, health=self.health, seed=self.seed)
+            shp = ship.shp
+            if self._auto_start:
+                si = getattr(shp, "start_info", None)
+                if si is not None and si.built and si.built_name:
+                    self.start_mode = "built"
+                self._auto_start = False
+            if self.model.machine is not None:
+                self.model.start(None if self.start_mode == "rest" else self.start_mode)
+            elif self.start_mode != "rest":
+                self.notice = f"start {self.start_mode}: the ship has no .shp animation groups; rest pose"
+        names = self.object_names()
+        if self.selected_object not in names:
+            self.selected_object = names[0] if names else None
+        self.ticks, self._acc = 0, 0.0
+        self.changed()
+
+    def swap_ship(self, ship) -> None:
+        """A reloaded ship: keep animation, time, play state, statuses and playback settings."""
+        old = self.model
+        p = old.player if old is not None else None
+        keep = (p.name, p.time, p.status) if p is not None and p.current is not None else None
+        driving = old.machine.active if old is not None and old.machine is not None else None
+        self._auto_start = False  # a reload keeps the start mode
+        self.set_ship(ship)
+        if self.model is None or old is None:
+            return
+        self.model.keep_from(old)
+        self._apply_loop()
+        if keep is None:
+            self.model.player.stop()
+            return
+        name, t, status = keep
+        try:
+            self.model.player.play(name, time=t, paused=status != "playing")
+        except AnimationNotFound:
+            self.model.player.stop()
+            self.notice = f"animation {name!r} is gone from the reloaded .mad: rest pose"
+            return
+        if driving is not None and self.model.machine is not None:
+            self.model.machine.active = driving
+
+    def changed(self) -> None:
+        self.revision += 1
+
+    @property
+    def player(self):
+        return None if self.model is None else self.model.player
+
+    @property
+    def rig(self):
+        return None if self.model is None else self.model.rig
+
+    @property
+    def machine(self):
+        return None if self.model is None else self.model.machine
+
+    def object_names(self) -> list[str]:
+        return list(getattr(self.ship, "objects", []) or [])
+
+    # -- clock ----------------------------------------------------------------------------
+    @property
+    def game_clock(self) -> bool:
+        return self.clock != "smooth"
+
+    @property
+    def hz(self) -> int | None:
+        return None if self.clock == "smooth" else int(self.clock)
+
+    def set_clock(self, clock: str) -> None:
+        clock = str(clock).lower().removesuffix("hz").strip()
+        if clock not in CLOCKS:
+            raise UsageError(f"clock {clock!r}: expected one of smooth, 16, 64")
+        self.clock = clock
+        self._acc = 0.0
+        self._apply_loop()
+        self.changed()
+
+    def cycle_clock(self) -> None:
+        self.set_clock(CLOCKS[(CLOCKS.index(self.clock) + 1) % len(CLOCKS)])
+
+    def advance(self, dt: float) -> None:
+        """Let ``dt`` seconds of wall time pass (times the speed)."""
+        p = self.player
+        if p is None:
+            return
+        dt = min(max(float(dt), 0.0), MAX_FRAME_DT) * self.speed
+        if dt == 0:
+            return
+        if self.game_clock:
+            self._acc += dt
+            step = 1.0 / self.hz
+            n = int(self._acc / step + 1e-9)
+            self._acc -= n * step
+            for _ in range(min(n, 64)):
+                self.tick()
+            return
+        if self.model.driving:
+            p.speed = 1.0
+            self.model.update(dt)
+        elif p.playing:
+            self._advance_hand(dt)
+        else:
+            self.model.update(dt)  # nothing moves; the machine may still act
+
+    def tick(self) -> None:
+        """One game tick (PLAYBACK.md §4-§5) at the game clock's rate."""
+        if self.player is None:
+            return
+        self.player.speed = 1.0
+        self.model.update(1.0 / (self.hz or 16))
+        self.ticks += 1
+
+    def _advance_hand(self, dt: float) -> None:
+        """A clip picked by hand plays by the viewer's playback mode (smooth clock)."""
+        p = self.player
+        direction = (-1 if self.reverse else 1) * self._dir
+        if self.mode in ("file", "once", "loop"):
+            p.speed = float(direction)
+            self.model.update(dt)
+            return
+        dur = p.duration
+        if dur <= 0:
+            return
+        t = p.time + direction * dt
+        if self.mode == "pingpong":
+            while t > dur or t < 0:
+                if t > dur:
+                    t = 2 * dur - t
+                else:
+                    t = -t
+                self._dir = -self._dir
+        else:  # repeat N
+            while t > dur or t < 0:
+                self._passes += 1
+                if self._passes >= max(1, self.repeat):
+                    t = dur if t > dur else 0.0
+                    p.seek(t)
+                    p.pause()
+                    self._passes = 0
+                    self.changed()
+                    return
+                t = t - dur if t > dur else t + dur
+        p.seek(t)
+
+    # -- playback -------------------------------------------------------------------------
+    @property
+    def current_animation(self) -> str | None:
+        p = self.player
+        return None if p is None else p.name
+
+    def play_pause(self) -> None:
+        p = self.player
+        if p is None:
+            return
+        if p.current is None:
+            rows = self.animation_rows()
+            if rows:
+                self.select_animation(rows[0].name)
+            return
+        p.toggle()
+        self.changed()
+
+    def select_animation(self, name: str | None) -> None:
+        """Play ``name`` from its start (its end in reverse; None: stop, rest pose)."""
+        p = self.player
+        if p is None:
+            if name is not None:
+                self.notice = f"{name}: the ship has no animations"
+            return
+        self.model.hand_pick()
+        self._dir, self._passes = 1, 0
+        if name is None:
+            p.stop()
+        else:
+            p.speed = -1.0 if (self.reverse and not self.game_clock) else 1.0
+            p.play(name)
+            self._apply_loop()
+            self._select_participant()
+        self.changed()
+
+    def cycle_animation(self, direction: int) -> None:
+        names = [r.name for r in self.animation_rows()]
+        if not names:
+            return
+        cur = self.current_animation
+        i = names.index(cur) if cur in names else (-1 if direction > 0 else 0)
+        self.select_animation(names[(i + direction) % len(names)])
+
+    def step(self, n: int) -> None:
+        """Move ``n`` frames on the file's grid (game clock: ``n`` ticks); pauses."""
+        p = self.player
+        if p is None or p.current is None:
+            return
+        if self.game_clock:
+            p.pause()
+            tau = F32(p.tau)
+            dt = F32(1.0 / self.hz)
+            for _ in range(abs(int(n))):
+                tau = F32(tau + dt) if n > 0 else F32(tau - dt)
+            p.seek(float(tau) - p.start)
+        else:
+            p.step(n)
+        self.changed()
+
+    def seek(self, t: float) -> None:
+        """Place the clock ``t`` seconds after the current clip's start (pauses it)."""
+        p = self.player
+        if p is None or p.current is None:
+            return
+        p.seek(t)
+        p.pause()
+        self.changed()
+
+    def first_frame(self) -> None:
+        self.seek(0.0)
+
+    def last_frame(self) -> None:
+        p = self.player
+        if p is not None and p.current is not None:
+            self.seek(p.duration)
+
+    def set_speed(self, speed: float) -> None:
+        self.speed = max(0.0, float(speed))
+        self.changed()
+
+    def set_mode(self, mode: str, repeat: int | None = None) -> None:
+        if mode not in PLAYBACK_MODES:
+            raise UsageError(f"playback mode {mode!r}: expected one of {', '.join(PLAYBACK_MODES)}")
+        self.mode = mode
+        if repeat is not None:
+            self.set_repeat(repeat)
+        self._dir, self._passes = 1, 0
+        self._apply_loop()
+        self.changed()
+
+    def set_repeat(self, n: int) -> None:
+        if int(n) < 1:
+            raise UsageError(f"repeat {n}: expected 1 or more")
+        self.repeat = int(n)
+        self.changed()
+
+    def set_reverse(self, on: bool) -> None:
+        self.reverse = bool(on)
+        self.changed()
+
+    @property
+    def loop_mode(self) -> str:
+        """The older three-way loop override: file / loop / once."""
+        return self.mode if self.mode in LOOP_MODES else "loop"
+
+    def set_loop_mode(self, mode: str) -> None:
+        if mode not in LOOP_MODES:
+            raise UsageError(f"loop mode {mode!r}: expected one of {', '.join(LOOP_MODES)}")
+        self.set_mode(mode)
+
+    def toggle_loop(self) -> None:
+        p = self.player
+        if p is not None:
+            self.set_mode("once" if p.effective_loop else "loop")
+
+    def _apply_loop(self) -> None:
+        p = self.player
+        if p is None:
+            return
+        if self.game_clock or self.mode == "file":
+            p.loop = None  # the game's own rule: the clip's loop flag
+        elif self.mode == "loop":
+            p.loop = True
+        else:
+            p.loop = False  # once; ping-pong and repeat turn at the ends themselves
+
+    def _select_participant(self) -> None:
+        """Keep the selected object one the current clip moves, when it moves any."""
+        row = next((r for r in self.animation_rows() if r.name == self.current_animation), None)
+        if row and row.objects and self.selected_object not in row.objects:
+            bound = [o for o in row.objects if o in self.object_names()]
+            if bound:
+                self.selected_object = bound[0]
+
+    # -- state machine --------------------------------------------------------------------
+    def set_health(self, health: float) -> None:
+        self.health = float(min(max(health, 0.0), 1.0))
+        if self.model is not None:
+            self.model.health = self.health
+        self.changed()
+
+    def request(self, kind: str, action: str) -> None:
+        """Open or close a kind as the game would be asked to."""
+        if kind not in KINDS or action not in ("open", "close"):
+            raise UsageError(f"request {action}:{kind}: expected open|close of {', '.join(KINDS)}")
+        if self.model is None:
+            self.notice = f"{action} {kind}: no ship"
+            return
+        self._dir, self._passes = 1, 0
+        try:
+            note = self.model.request(kind, action)
+            self.notice = note
+        except MadviewError as e:
+            self.notice = str(e)
+        self._apply_loop()
+        self._select_participant()
+        self.changed()
+
+    def open_kind(self, kind: str) -> None:
+        self.request(kind, "open")
+
+    def close_kind(self, kind: str) -> None:
+        self.request(kind, "close")
+
+    def start_modes(self) -> list[str]:
+        return list(START_MODES) if self.machine is not None else []
+
+    def set_start_mode(self, mode: str) -> None:
+        if mode not in START_MODES:
+            raise UsageError(f"start mode {mode!r}: expected one of {', '.join(START_MODES)}")
+        self.start_mode = mode
+        if self.model is not None and self.model.machine is not None:
+            try:
+                self.model.start(None if mode == "rest" else mode)
+                self.notice = None
+            except MadviewError as e:
+                self.notice = str(e)
+        self.ticks, self._acc = 0, 0.0
+        self.changed()
+
+    def thresholds(self) -> dict[str, float]:
+        shp = getattr(self.ship, "shp", None)
+        if shp is None:
+            return {}
+        out = {}
+        kinds = set(shp.anims or {})
+        if kinds & {"gun", "special"} or shp.gun_threshold:
+            out["gun/special"] = float(shp.gun_threshold)
+        if "dock" in kinds or shp.wing_threshold:
+            out["dock"] = float(shp.wing_threshold)
+        return out
+
+    def kind_rows(self) -> list[KindRow]:
+        """All four kinds (declared or not) with their game status and what triggers them."""
+        if self.model is None:
+            return []
+        rows = []
+        for kind in KINDS:
+            m = self.model
+            declared = m.declared(kind)
+            pick = m.last_pick(kind)
+            reasons = {}
+            for action in ("open", "close"):
+                if not declared:
+                    reasons[action] = f"the ship declares no {KIND_KEYS[kind]}"
+                elif not m.clips(kind, action):
+                    reasons[action] = f"{KIND_KEYS[kind]} lists no {action} clip"
+                else:
+                    reasons[action] = ""
+            rows.append(KindRow(
+                kind=kind, label=kind.capitalize(), key=KIND_KEYS[kind], status=m.status(kind),
+                declared=declared, trigger=KIND_TRIGGERS[kind],
+                can_open=not reasons["open"], can_close=not reasons["close"],
+                open_reason=reasons["open"], close_reason=reasons["close"],
+                picked_name=pick.name if pick else None, action=pick.action if pick else None,
+                damaged=pick.damaged if pick else False, reason=pick.reason if pick else None))
+        return rows
+
+    def machine_row(self) -> MachineRow:
+        p = self.player
+        m = self.model
+        return MachineRow(
+            current=None if p is None or p.showing is None else p.name,
+            paused=bool(p is not None and p.paused),
+            cued=m.cued() if m is not None else None,
+            follow_up=m.follow_up_text() if m is not None else None,
+            clock=self.clock, tick=self.ticks)
+
+    # -- selection and keys ---------------------------------------------------------------
+    def select_object(self, name: str) -> None:
+        if name not in self.object_names():
+            raise UsageError(f"no object {name!r}")
+        self.selected_object = name
+        self.changed()
+
+    def _track_of(self, name: str | None) -> int:
+        rig = self.rig
+        if rig is None or name not in rig.object_names:
+            return -1
+        return int(rig.object_track[rig.object_names.index(name)])
+
+    def key_taus(self, all_objects: bool = False) -> np.ndarray:
+        """Absolute times of the real keys in the current clip's window, of the selected
+        object's track (``all_objects``: of every track taking part), sorted, unique."""
+        p = self.player
+        if p is None or p.current is None:
+            return np.zeros(0)
+        mad = self.ship.mad
+        if all_objects:
+            tracks = [t for t in mad.tracks if t.animation_bits >> p.current & 1]
+        else:
+            i = self._track_of(self.selected_object)
+            tracks = [mad.tracks[i]] if i >= 0 and mad.tracks[i].animation_bits >> p.current & 1 else []
+        if not tracks:
+            return np.zeros(0)
+        times = np.concatenate([np.asarray(t.times, np.float64)[1:-1] for t in tracks])
+        lo, hi = p.start, p.end
+        return np.unique(times[(times >= lo - 1e-6) & (times <= hi + 1e-6)])
+
+    def key_times(self, all_objects: bool | None = None) -> list[float]:
+        """Key times (seconds since the clip's start) shown on the timeline."""
+        if all_objects is None:
+            all_objects = self.display.keys_all
+        p = self.player
+        return [float(x) - p.start for x in self.key_taus(all_objects)] if p is not None else []
+
+    def next_key(self, direction: int = 1, all_objects: bool = False) -> bool:
+        """Go to the next (direction +1) or previous (-1) key; False when there is none."""
+        p = self.player
+        if p is None or p.current is None:
+            return False
+        keys = self.key_taus(all_objects)
+        now = p.tau
+        eps = 1e-5
+        cand = keys[keys > now + eps] if direction > 0 else keys[keys < now - eps]
+        if not len(cand):
+            return False
+        tau = float(cand[0] if direction > 0 else cand[-1])
+        self.seek(float(F32(tau)) - p.start)
+        return True
+
+    # -- what the panel reads -------------------------------------------------------------
+    def animation_rows(self) -> list[AnimationRow]:
+        mad = getattr(self.ship, "mad", None)
+        if mad is None:
+            return []
+        return [AnimationRow(i, a.name, float(a.start), float(a.end), bool(int(a.flags) & 1),
+                             tuple(t.name for t in mad.tracks if t.animation_bits >> i & 1))
+                for i, a in enumerate(mad.animations)]
+
+    def timeline(self) -> TimelineRow:
+        p = self.player
+        fps = float(getattr(getattr(self.ship, "mad", None), "fps", 30.0) or 30.0)
+        common = dict(speed=self.speed, mode=self.mode, repeat=self.repeat, reverse=self.reverse, fps=fps,
+                      clock=self.clock)
+        if p is None or p.current is None:
+            return TimelineRow(False, 0.0, (0.0, 1.0), keys=(), tau=None,
+                               status="no animations" if p is None else "rest pose", **common)
+        status = f"{p.status}, tau {p.tau:.4f}" + (" (loops)" if p.effective_loop else "")
+        if self.game_clock:
+            status += f", tick {self.ticks}"
+        return TimelineRow(p.playing, p.time, (0.0, p.duration), keys=tuple(self.key_times()), tau=p.tau,
+                           status=status, **common)
+
+    def pose(self):
+        """The pose shown now (None: no rig)."""
+        return None if self.player is None else self.player.pose()
+
+    def ghost_poses(self, n: int | None = None) -> list[tuple[int, np.ndarray]]:
+        """Onion skin: ``[(offset, world (O,4,4))]`` at -n..+n frames (0 left out) of the
+        current clip, clamped to its window (offsets that fall outside are left out)."""
+        n = self.display.ghosts if n is None else int(n)
+        p = self.player
+        if n <= 0 or p is None or p.current is None:
+            return []
+        fps = p.fps
+        out = []
+        for k in [*range(-n, 0), *range(1, n + 1)]:
+            tau = F32(F32(p.tau) + F32(k / fps))
+            if tau < F32(p.start) - 1e-6 or tau > F32(p.end) + 1e-6:
+                continue
+            out.append((k, self.rig.pose(p.current, tau).world))
+        return out
+
+    def object_row(self) -> ObjectRow | None:
+        names = self.object_names()
+        if self.ship is None or self.selected_object not in names:
+            return None
+        i = names.index(self.selected_object)
+        pose = self.pose()
+        if pose is not None:
+            return ObjectRow(self.selected_object, pose.local[i], pose.world[i], bool(pose.animated[i]))
+        rest = np.asarray(self.ship.rest, np.float32)
+        return ObjectRow(self.selected_object, rest[i], rest[i], False)
+
+    def curves(self, samples: int = CURVE_SAMPLES) -> CurveData | None:
+        """The selected object's channels over the current clip (None: no track, no clip)."""
+        p = self.player
+        i = self._track_of(self.selected_object)
+        if p is None or p.current is None or i < 0:
+            return None
+        mad = self.ship.mad
+        track = mad.tracks[i]
+        if not track.animation_bits >> p.current & 1:
+            return None
+        from madview.anim.tcb import evaluate
+
+        ts = self.rig.tracks
+        start, end = F32(p.start), F32(p.end)
+        taus = np.linspace(float(start), float(end), max(2, int(samples)))
+        values, _valid = evaluate(ts, start, taus.astype(np.float32), p.current)
+        times = np.asarray(track.times, np.float64)
+        vals = np.asarray(track.values, np.float64)
+        tcb = np.asarray(track.tcb, np.float64)
+        real = slice(1, len(times) - 1)
+        rt, rv, rtcb = times[real], vals[real], tcb[real]
+        inside = (rt >= float(start) - 1e-6) & (rt <= float(end) + 1e-6)
+        fps = p.fps
+        pad = [0, len(times) - 1] if len(times) >= 2 else []
+        return CurveData(
+            object=self.selected_object, animation=p.name, start=float(start), end=float(end), now=p.tau,
+            sample_times=taus, samples=np.asarray(values[:, i, :], np.float64),
+            key_times=rt[inside], key_values=rv[inside], key_tcb=rtcb[inside],
+            key_frames=np.round(rt[inside] * fps, 3),
+            padding_times=times[pad], padding_values=vals[pad])
+
+    def summary(self, gpu_scene=None, n_textures: int = 0) -> Summary:
+        ship = self.ship
+        if ship is None:
+            return Summary("(no ship loaded)")
+        lines = [f"{len(ship.objects)} object(s)"]
+        mad = ship.mad
+        if mad is not None:
+            lines.append(f"{len(mad.animations)} animation(s), {len(mad.tracks)} track(s) at {mad.fps:g} fps")
+        if gpu_scene is not None:
+            lines.append(f"{gpu_scene.triangle_count} triangles, {len(gpu_scene.materials)} material(s), "
+                         f"{n_textures} texture(s)")
+        if len(ship.lods) > 1:
+            lines.append(f"LOD {ship.lod_index} of {len(ship.lods)}")
+        shp = ship.shp
+        if shp is not None:
+            kinds = ", ".join(sorted(shp.anims)) or "none"
+            lines.append(f"animation kinds: {kinds}; BindAnimations {'yes' if shp.bind_animations else 'NO'}")
+        return Summary(ship.name, tuple(ship.files.items()), tuple(lines))
+
+    def overlay_text(self) -> str:
+        p = self.player
+        if p is None or p.current is None:
+            return "rest pose"
+        return f"{p.name}  {p.status}  t={p.time:.3f}s"
+
+    def findings(self) -> list:
+        return self.model.findings() if self.model is not None else []
+
