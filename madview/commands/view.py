@@ -7,13 +7,16 @@ from __future__ import annotations
 
 from madview.commands.render import parse_size
 from madview.errors import UsageError
+from madview.ui.input import EVENT_SYNTAX
 
 NAME = "view"
 HELP = "open the interactive viewer (the default: 'madview SHIP')"
 DESCRIPTION = (
     "Open a ship in a window: orbit (left drag), pan (right/middle drag), zoom (wheel), "
     "F frame all, R reset, 1-7 preset views, Space play/pause, Left/Right step, L loop, "
-    "W wireframe, G grid, H hide panel, Tab next animation, F12 screenshot. "
+    "W wireframe, G grid, H hide panel, Tab next animation, F12 screenshot, "
+    "Shift+Left/Right previous/next key of the selected object, comma/period of any object, "
+    "Home/End first/last frame, C clock (smooth, 16 Hz, 64 Hz), click on the model selects an object. "
     "The ship's files are watched and reloaded when they change."
 )
 
@@ -53,8 +56,8 @@ def add_arguments(p) -> None:
     p.add_argument(
         "--script",
         metavar="FILE",
-        help="feed scripted input: one event a line ('slider health 0.3', 'button open:dock', "
-        "'key SPACE', 'wait 0.5', 'quit') or a JSON list",
+        help="feed scripted input, one event a line or a JSON list of them; events: "
+        + "; ".join(EVENT_SYNTAX.values()),
     )
     p.add_argument(
         "--backend",

@@ -19,6 +19,7 @@ window; the App keeps the window, the renderer, the camera, the panel and the ho
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
@@ -424,6 +425,7 @@ class App:
             "first_frame": self.state.first_frame,
             "last_frame": self.state.last_frame,
             "cycle_clock": self.state.cycle_clock,
+            "toggle_curves": lambda: self.set_display("curves", not self.display.curves),
             "toggle_loop": self.toggle_loop,
             "toggle_wireframe": lambda: self.set_display("wireframe", not self.display.wireframe),
             "toggle_grid": lambda: self.set_display("grid", not self.display.grid),
@@ -546,6 +548,18 @@ class App:
 
     def select_object(self, name: str) -> None:
         self.state.select_object(name)
+
+    def click(self, x: float, y: float) -> str | None:
+        """A click at window point (x, y) (screen coordinates): select the object under it."""
+        if self.gpu is None or self.camera is None:
+            return None
+        fbw, fbh = self.window.framebuffer_size
+        ww, wh = self.window.size
+        px, py = x * fbw / max(1, ww), y * fbh / max(1, wh)
+        size = self.scene_size()
+        if not (0 <= px < size[0] and 0 <= py < size[1]):
+            return None
+        return self.state.pick(self.gpu.scene, self.camera, size, px, py)
 
     # -- what the panel reads -----------------------------------------------------------------
     @property
@@ -687,6 +701,8 @@ class App:
                 self.mouse.apply_drag(ev[1], ev[2], ev[3])
             elif kind == "scroll":
                 self.mouse.scroll(ev[1])
+            elif kind == "click":
+                self.click(ev[1], ev[2])
             elif kind == "screenshot":
                 self.screenshot(ev[1] if len(ev) > 1 else None)
             elif kind == "call":
@@ -822,8 +838,13 @@ class App:
         if action == glfw.PRESS:
             if not self.window.want_capture_mouse:
                 self.mouse.press(name, *self._cursor)
+                if name == "left":
+                    self._press_at = self._cursor
         else:
             self.mouse.release(name)
+            at, self._press_at = getattr(self, "_press_at", None), None
+            if name == "left" and at is not None and math.dist(at, self._cursor) < 4.0:
+                self.click(*self._cursor)  # a click, not a drag: select what is under it
 
     def _on_cursor(self, x: float, y: float) -> None:
         self._cursor = (x, y)

@@ -19,7 +19,9 @@ Three small pieces, none of which draws anything or knows about ships:
       ("scroll", 2)                    # wheel notches (positive: zoom in)
       ("wait", 0.5)                    # let 0.5 s of wall time pass, frames drawn meanwhile
       ("frames", 3)                    # let 3 frames be drawn
-      ("screenshot", "out.png")        # the whole window, panel included
+      ("screenshot", "out.png")        # the whole window, panel included, as the events
+                                       # before it left it (later ones wait a frame)
+      ("click", 320, 200)              # select the object under window pixel (320, 200)
       ("call", fn)                     # fn(app): Python API only
       ("quit",)
 
@@ -54,6 +56,7 @@ KEYMAP: dict[str, str] = {
     "HOME": "first_frame",
     "END": "last_frame",
     "C": "cycle_clock",
+    "V": "toggle_curves",
     "L": "toggle_loop",
     "W": "toggle_wireframe",
     "G": "toggle_grid",
@@ -251,7 +254,25 @@ EVENT_ARITY = {
     "frames": (1, 1),
     "screenshot": (0, 1),
     "call": (1, 1),
+    "click": (2, 2),
     "quit": (0, 0),
+}
+#: how each event is written in a script file (``view --help`` lists them all)
+EVENT_SYNTAX = {
+    "key": "key NAME (SPACE, shift+TAB, F12...)",
+    "slider": "slider ID VALUE",
+    "button": "button ID",
+    "checkbox": "checkbox ID on|off",
+    "select": "select ID OPTION",
+    "color": "color ID R G B",
+    "drag": "drag left|right|middle DX DY",
+    "scroll": "scroll NOTCHES",
+    "wait": "wait SECONDS",
+    "frames": "frames N",
+    "screenshot": "screenshot [PATH] (the frame as the events before it left it)",
+    "call": "call FN (Python API only)",
+    "click": "click X Y (select the object under window pixel X,Y)",
+    "quit": "quit",
 }
 
 
@@ -279,6 +300,8 @@ def check_event(ev) -> tuple:
             ev = (kind, float(ev[1]))
         elif kind == "drag":
             ev = (kind, str(ev[1]), float(ev[2]), float(ev[3]))
+        elif kind == "click":
+            ev = (kind, float(ev[1]), float(ev[2]))
         elif kind == "checkbox":
             v = ev[2]
             if isinstance(v, str):

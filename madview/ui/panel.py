@@ -68,6 +68,7 @@ class Panel:
         self.rect = (0.0, 0.0, 0.0, 0.0)  # x, y, w, h of the panel last frame (screen coords)
         self._error: str | None = None
         self.labels_drawn: list[tuple[str, float, float]] = []  # (name, screen x, y) of last frame's labels
+        self.curve_hover: str | None = None  # the curves window's key tooltip last frame
 
     # -- scripted widget events -------------------------------------------------------------
     def inject(self, kind: str, wid: str, value=None) -> None:
@@ -194,6 +195,8 @@ class Panel:
         self._overlay_frame_time()
         if app.error:
             self._error_banner(app.error)
+        if app.display.curves:
+            self._curves_window()
         if not self.visible:
             self.rect = (0.0, 0.0, 0.0, 0.0)
             return
@@ -485,6 +488,7 @@ class Panel:
                 ("grid", "grid (G)"),
                 ("axes", "axes"),
                 ("pivots", "pivots"),
+                ("curves", "curves (V)"),
             )
         ):
             if i % 2:
@@ -544,6 +548,88 @@ class Panel:
             imgui.text_colored(imgui.ImVec4(*colours.get(sev, DIM_RGBA)), f"{sev[:4]:<4}")
             imgui.same_line()
             imgui.text_wrapped(f"{getattr(f, 'code', '')}: {getattr(f, 'message', f)}")
+
+    # -- curves -----------------------------------------------------------------------------
+    def _curves_window(self) -> None:
+        """The selected object's six channels over the clip (ImPlot), over the bottom of the scene."""
+        imgui = _imgui()
+        from imgui_bundle import implot
+
+        app = self.app
+        io = imgui.get_io()
+        w, h = io.display_size.x, io.display_size.y
+        right = w - (panel_width(w) if self.visible else 0.0)
+        ch = min(300.0, h * 0.45)
+        imgui.set_next_window_pos(imgui.ImVec2(0, h - ch), imgui.Cond_.always.value)
+        imgui.set_next_window_size(imgui.ImVec2(right, ch), imgui.Cond_.always.value)
+        flags = (imgui.WindowFlags_.no_move.value | imgui.WindowFlags_.no_resize.value
+                 | imgui.WindowFlags_.no_collapse.value | imgui.WindowFlags_.no_saved_settings.value)
+        imgui.set_next_window_bg_alpha(0.88)
+        imgui.begin("Curves##curves", None, flags)
+        try:
+            c = app.state.curves()
+            self.seen.add("curves")
+            if c is None:
+                imgui.text_colored(imgui.ImVec4(*DIM_RGBA),
+                                   f"{app.selected_object or 'no object'}: no track in the current clip "
+                                   "(select a clip and an object it moves)")
+                return
+            pad = "   ".join(f"t={t:g}: " + " ".join(f"{v:.4g}" for v in vals)
+                           for t, vals in zip(c.padding_times, c.padding_values))
+            imgui.text(f"{c.object} in {c.animation}  ({len(c.key_times)} keys; file units, h p b in radians)")
+            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), f"padding keys  {pad}")
+            avail = imgui.get_content_region_avail()
+            half = imgui.ImVec2((avail.x - 8) / 2, avail.y)
+            self.curve_hover = None
+            for n, (title, chans) in enumerate((("position x y z##cpos", (0, 1, 2)),
+                                                ("rotation h p b (rad)##crot", (3, 4, 5)))):
+                if n:
+                    imgui.same_line()
+                self._curve_plot(implot, title, c, chans, half)
+        finally:
+            imgui.end()
+
+    def _curve_plot(self, implot, title, c, chans, size) -> None:
+        imgui = _imgui()
+        from madview.ui.state import CHANNELS
+
+        if not implot.begin_plot(title, size):
+            return
+        try:
+            implot.setup_axes("time (s)", "", 0, implot.AxisFlags_.auto_fit.value)
+            implot.setup_legend(implot.Location_.north_east.value,
+                                implot.LegendFlags_.horizontal.value | implot.LegendFlags_.outside.value)
+            span = max(c.end - c.start, 1e-6)
+            implot.setup_axis_limits(implot.ImAxis_.x1.value, c.start - 0.03 * span, c.end + 0.03 * span,
+                                     implot.Cond_.always.value)
+            xs = np.ascontiguousarray(c.sample_times, np.float64)
+            kx = np.ascontiguousarray(c.key_times, np.float64)
+            for ch in chans:
+                implot.plot_line(CHANNELS[ch], xs, np.ascontiguousarray(c.samples[:, ch], np.float64))
+                col = implot.get_last_item_color()
+                spec = implot.Spec(marker=implot.Marker_.circle.value, marker_size=4, marker_fill_color=col,
+                                   marker_line_color=col)
+                # the same label: the keys share the curve's legend entry and colour
+                implot.plot_scatter(CHANNELS[ch], kx, np.ascontiguousarray(c.key_values[:, ch], np.float64), spec)
+            implot.plot_inf_lines("##now", np.array([c.now], np.float64))
+            if implot.is_plot_hovered() and len(kx):
+                mouse = imgui.get_io().mouse_pos
+                best, best_d = None, 64.0  # within 8 px
+                for ch in chans:
+                    for k in range(len(kx)):
+                        p = implot.plot_to_pixels(float(kx[k]), float(c.key_values[k, ch]))
+                        d = (p.x - mouse.x) ** 2 + (p.y - mouse.y) ** 2
+                        if d < best_d:
+                            best, best_d = (k, ch), d
+                if best is not None:
+                    k, ch = best
+                    t, cc, b = c.key_tcb[k]
+                    text = (f"{CHANNELS[ch]} key at frame {c.key_frames[k]:g} (t {c.key_times[k]:.4f} s)\n"
+                            f"value {c.key_values[k, ch]:.6g}\ntension {t:.3f}  continuity {cc:.3f}  bias {b:.3f}")
+                    self.curve_hover = text
+                    imgui.set_tooltip(text)
+        finally:
+            implot.end_plot()
 
     # -- overlays ---------------------------------------------------------------------------
     def _overlay_frame_time(self) -> None:

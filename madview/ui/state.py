@@ -75,6 +75,7 @@ class DisplayOptions:
     pivots: bool = False
     keys_all: bool = False  # timeline marks: keys of every object (False: the selected one)
     ghosts: int = 0  # onion skin: ghosts at +-N frames (0: off)
+    curves: bool = False  # the curves window (the selected object's channels)
     team_base: tuple[float, float, float] = field(default_factory=lambda: _default_team(0))
     team_stripe: tuple[float, float, float] = field(default_factory=lambda: _default_team(1))
 
@@ -735,6 +736,15 @@ class ViewerState:
         self.selected_object = name
         self.changed()
 
+    def pick(self, scene, camera, size, x: float, y: float) -> str | None:
+        """Select the object under scene pixel (x, y) (see :func:`pick_object`); None: nothing there."""
+        pose = self.pose()
+        world = pose.world if pose is not None else scene.rest_world()
+        name = pick_object(scene, world, camera, size, x, y)
+        if name is not None:
+            self.select_object(name)
+        return name
+
     def _track_of(self, name: str | None) -> int:
         rig = self.rig
         if rig is None or name not in rig.object_names:
@@ -894,3 +904,45 @@ class ViewerState:
     def findings(self) -> list:
         return self.model.findings() if self.model is not None else []
 
+
+
+def pick_object(scene, world, camera, size, x: float, y: float) -> str | None:
+    """The object whose posed triangle is nearest the eye under pixel (x, y) of a scene drawn
+    ``size`` (w, h) pixels (top-left origin), or None: a CPU ray cast (Moller-Trumbore) against
+    every triangle of ``scene`` (a :class:`madview.render.scene.SceneData`) at ``world`` (O, 4, 4)."""
+    w, h = int(size[0]), int(size[1])
+    if w <= 0 or h <= 0 or world is None:
+        return None
+    proj = np.asarray(camera.projection_matrix(w / h), np.float64)
+    view = np.asarray(camera.view_matrix(), np.float64)
+    inv = np.linalg.inv(proj @ view)
+    nx, ny = 2.0 * (x + 0.5) / w - 1.0, 1.0 - 2.0 * (y + 0.5) / h
+    near = inv @ np.array([nx, ny, -1.0, 1.0])
+    far = inv @ np.array([nx, ny, 1.0, 1.0])
+    o = near[:3] / near[3]
+    d = far[:3] / far[3] - o
+    d /= np.linalg.norm(d)
+    world = np.asarray(world, np.float64)
+    best_t, best = np.inf, None
+    for m in scene.meshes:
+        if not m.count:
+            continue
+        M = world[m.object]
+        p = np.asarray(m.positions, np.float64) @ M[:3, :3].T + M[:3, 3]
+        tri = p[: (len(p) // 3) * 3].reshape(-1, 3, 3)
+        e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        pv = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, pv)
+        ok = np.abs(det) > 1e-12
+        inv_det = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        tv = o - tri[:, 0]
+        u = np.einsum("ij,ij->i", tv, pv) * inv_det
+        qv = np.cross(tv, e1)
+        v = (qv @ d) * inv_det
+        t = np.einsum("ij,ij->i", e2, qv) * inv_det
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        if hit.any():
+            tmin = t[hit].min()
+            if tmin < best_t:
+                best_t, best = tmin, scene.object_names[m.object]
+    return best

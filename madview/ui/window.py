@@ -347,6 +347,10 @@ class Window:
 
         self.imgui = imgui
         self.imgui_context = imgui.create_context()
+        from imgui_bundle import implot
+
+        self.implot = implot
+        self.implot_context = implot.create_context()  # the curves panel's plots
         io = imgui.get_io()
         io.set_ini_filename(ini or "")  # no imgui.ini litter beside the user's ship
         # no keyboard navigation: with it, a click on the panel would make ImGui take Space and the
@@ -559,6 +563,7 @@ class Window:
             try:
                 self.imgui.backends.opengl3_shutdown()
                 self.imgui.backends.glfw_shutdown()
+                self.implot.destroy_context(self.implot_context)
                 self.imgui.destroy_context(self.imgui_context)
             except Exception:
                 pass

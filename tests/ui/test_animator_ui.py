@@ -1,0 +1,135 @@
+"""Issue 13/15 viewer features under Xvfb: state panel, clock, keys, curves, click select, and the
+scripted-QA defects (screenshot at its point of the script, disabled buttons, view --help)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from madview.ui import input as uinput
+
+REPO = Path(__file__).resolve().parents[2]
+ALL_EVENTS = ("key", "slider", "button", "checkbox", "select", "color", "drag", "scroll", "wait", "frames",
+              "screenshot", "call", "quit", "click")
+
+
+def _madview(*args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "madview", *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=REPO)
+
+
+def _img(path) -> np.ndarray:
+    return np.asarray(Image.open(path).convert("RGB")).astype(int)
+
+
+def test_view_help_lists_every_script_event():
+    r = _madview("view", "--help")
+    assert r.returncode == 0
+    text = " ".join(r.stdout.split())
+    for ev in ALL_EVENTS:
+        assert f"; {ev} " in text or f"events: {ev} " in text or f"; {ev}\n" in text or text.endswith(f"; {ev}") \
+            or f"; {ev}" in text, ev
+    assert set(uinput.EVENT_ARITY) == set(ALL_EVENTS)
+
+
+def test_screenshot_is_the_frame_at_its_point_of_the_script(make_app, tiny_ship, tmp_path):
+    """Events after a screenshot, even with no wait between, must not show in it."""
+    app = make_app(tiny_ship, size=(800, 500), start="rest")
+    app.run(max_frames=2)
+    a, b, c = tmp_path / "a.png", tmp_path / "b.png", tmp_path / "c.png"
+    app.feed([("screenshot", str(a)), ("key", "H"), ("screenshot", str(b)), ("checkbox", "wireframe", True),
+              ("frames", 1), ("key", "H"), ("screenshot", str(c)), ("key", "W")])
+    app.run(until_idle=True, timeout=10)
+    ia, ib = _img(a), _img(b)
+    x0 = 560  # inside the panel of an 800 px window
+    assert ia[:, x0:].std() > ib[:, x0:].std() + 3, "the panel was hidden in the screenshot taken before H"
+    assert not app.display.wireframe  # W after the last screenshot toggled it back off
+    ic = _img(c)
+    assert ic[:, x0:].std() > ib[:, x0:].std() + 3  # panel back (H before c)
+    # c shows the wireframe the checkbox set; the W after c did not reach it
+    scene_c = ic[:, :x0 - 200]
+    app.feed([("screenshot", str(tmp_path / "d.png"))])
+    app.run(until_idle=True, timeout=10)
+    scene_d = _img(tmp_path / "d.png")[:, :x0 - 200]
+    assert np.abs(scene_c - scene_d).max() > 40, "the W after screenshot c showed in it"
+
+
+def test_scripted_press_of_a_disabled_button_is_an_error_naming_why(make_app, tiny_ship, tmp_path):
+    app = make_app(tiny_ship)
+    app.feed([("button", "open:gun")])
+    with pytest.raises(uinput.ScriptError, match="'open:gun' is disabled: the ship declares no MadGunAnims"):
+        app.run(until_idle=True, timeout=10)
+    script = tmp_path / "s.txt"
+    script.write_text("frames 2\nbutton close:special\nquit\n")
+    r = _madview(str(tiny_ship), "--script", str(script), "--size", "640x400", "--no-vsync", "--no-watch")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "disabled" in lines[0] and "MadSpecialCaseAnims" in lines[0], r.stderr
+
+
+def test_state_panel_shows_every_kind_and_the_clock(make_app, tiny_ship, tmp_path):
+    app = make_app(tiny_ship, size=(900, 1000), start="built")
+    app.feed([("select", "clock", "16"), ("slider", "health", 0.2), ("button", "open:dock"), ("frames", 2)])
+    app.run(until_idle=True, timeout=10)
+    seen = app.panel._last_seen
+    for kind in ("gun", "dock", "special", "door"):
+        assert f"open:{kind}" in seen and f"close:{kind}" in seen
+    assert "clock" in seen and app.state.clock == "16"
+    assert app.state.ticks >= 1
+    row = {r.kind: r for r in app.state_rows()}["dock"]
+    assert row.status in ("opening", "open") and row.damaged and row.picked_name == "Wings_Open_Damaged"
+    app.run(max_frames=2, screenshot=tmp_path / "panel.png")
+    assert _img(tmp_path / "panel.png").std() > 3
+
+
+def test_key_buttons_and_keys_step_between_keys(make_app, tiny_ship):
+    app = make_app(tiny_ship, start="rest", anim="Wings_Open")
+    app.feed([("select", "object", "Wing_R"), ("button", "first"), ("button", "key:+1"), ("frames", 1)])
+    app.run(until_idle=True, timeout=10)
+    assert app.player.paused and app.player.time == pytest.approx(0.1, abs=1e-6)
+    app.feed([("key", "shift+RIGHT"), ("frames", 1)])
+    app.run(until_idle=True, timeout=10)
+    assert app.player.time == pytest.approx(0.2, abs=1e-6)
+    app.feed([("key", "HOME"), ("key", "PERIOD"), ("frames", 1)])
+    app.run(until_idle=True, timeout=10)
+    assert app.player.time == pytest.approx(0.1, abs=1e-6)
+    app.feed([("key", "END"), ("frames", 1)])
+    app.run(until_idle=True, timeout=10)
+    assert app.player.time == pytest.approx(0.2, abs=1e-6)
+    app.feed([("select", "loop", "pingpong"), ("checkbox", "reverse", True), ("frames", 1)])
+    app.run(until_idle=True, timeout=10)
+    assert app.state.mode == "pingpong" and app.state.reverse
+
+
+def test_click_on_the_model_selects_the_object_under_the_cursor(make_app, tiny_ship):
+    app = make_app(tiny_ship, size=(800, 500), start="rest")
+    app.feed([("key", "5"), ("frames", 1)])  # from above: the body in the middle, a wing each side
+    app.run(until_idle=True, timeout=10)
+    w, h = app.scene_size()
+    assert app.click(w / 2, h / 2) == "Body" and app.selected_object == "Body"
+    from madview.render.labels import anchor_labels
+
+    pivots = {n: (x, y) for n, x, y in anchor_labels(app.gpu.scene.object_names, app.world_matrices(),
+                                                      app.camera, app.scene_size())}
+    x, y = pivots["Wing_R"]
+    app.feed([("click", x, y), ("frames", 1)])
+    app.run(until_idle=True, timeout=10)
+    assert app.selected_object == "Wing_R"
+    assert app.click(2, 2) is None and app.selected_object == "Wing_R"  # empty space: kept
+
+
+def test_curves_window_draws_the_selected_objects_channels(make_app, tiny_ship, tmp_path):
+    app = make_app(tiny_ship, size=(1000, 640), start="rest", anim="Wings_Open")
+    app.feed([("select", "object", "Wing_L"), ("slider", "time", 0.1), ("frames", 1),
+              ("screenshot", str(tmp_path / "off.png")), ("checkbox", "curves", True), ("frames", 2),
+              ("screenshot", str(tmp_path / "on.png"))])
+    app.run(until_idle=True, timeout=10)
+    assert "curves" in app.panel._last_seen
+    off, on = _img(tmp_path / "off.png"), _img(tmp_path / "on.png")
+    bottom = slice(int(640 * 0.6), 640)
+    assert np.abs(on[bottom, :500] - off[bottom, :500]).mean() > 10, "no curves window at the bottom"

@@ -1,0 +1,192 @@
+"""ViewerState without a window: no GL, no Xvfb, no imgui."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from madview.errors import UsageError
+from madview.ship import load_ship
+from madview.ui.state import KINDS, AnimationRow, CurveData, KindRow, ViewerState
+
+F32 = np.float32
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_state_formats_and_anim_import_no_gl_glfw_or_imgui(tiny_ship):
+    code = (
+        "import sys\n"
+        "import madview.formats, madview.anim, madview.ui.state\n"
+        "import madview.anim.states, madview.anim.player, madview.anim.pose, madview.anim.tcb\n"
+        "from madview.formats import mad, geo, lif, shp, lod, big, script\n"
+        "from madview.ship import load_ship\n"
+        "from madview.ui.state import ViewerState\n"
+        f"st = ViewerState(load_ship({str(tiny_ship)!r}), start='built')\n"
+        "st.select_animation('Wings_Open'); st.advance(0.05); st.curves(); st.kind_rows(); st.ghost_poses(2)\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('moderngl', 'glfw', 'imgui_bundle', 'OpenGL'))\n"
+        "print('LOADED', bad)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "LOADED []" in r.stdout, r.stdout
+
+
+def _state(tiny_ship, **kw) -> ViewerState:
+    return ViewerState(load_ship(str(tiny_ship)), **kw)
+
+
+def test_rows_are_typed_and_every_kind_is_shown(tiny_ship):
+    st = _state(tiny_ship, start="built")
+    rows = st.kind_rows()
+    assert [r.kind for r in rows] == list(KINDS) and all(isinstance(r, KindRow) for r in rows)
+    by = {r.kind: r for r in rows}
+    assert by["dock"].declared and by["dock"].status == "closed"  # MadStartInfo built: wings folded
+    assert by["dock"].can_open and by["dock"].can_close
+    assert "docks" in by["dock"].trigger and "launches" in by["dock"].trigger
+    for kind in ("gun", "special"):
+        assert not by[kind].declared and by[kind].status == "none"
+        assert not by[kind].can_open and "declares no" in by[kind].open_reason
+    assert by["door"].status == "closed" and not by["door"].can_close
+    anims = st.animation_rows()
+    assert all(isinstance(a, AnimationRow) for a in anims)
+    assert [a.name for a in anims] == ["Wings_Close", "Wings_Open", "Wings_Close_Damaged", "Wings_Open_Damaged"]
+    assert anims[1].duration == pytest.approx(0.2, abs=1e-6) and anims[1].objects == ("Wing_L", "Wing_R")
+    m = st.machine_row()
+    assert m.current == "Wings_Open" and m.paused and m.follow_up is None
+
+
+def test_request_from_the_start_pose_plays_and_ends_open(tiny_ship):
+    st = _state(tiny_ship, start="built")
+    st.set_health(0.3)  # below the dock threshold 0.5: the damaged variant
+    st.request("dock", "open")
+    by = {r.kind: r for r in st.kind_rows()}
+    assert by["dock"].status == "opening"
+    assert by["dock"].picked_name == "Wings_Open_Damaged" and by["dock"].damaged
+    assert "Wings_Open_Damaged" in st.machine_row().cued
+    for _ in range(30):
+        st.advance(0.02)
+    assert {r.kind: r for r in st.kind_rows()}["dock"].status == "open"
+    with pytest.raises(UsageError):
+        st.request("wings", "open")
+
+
+def test_key_stepping_first_last(tiny_ship):
+    st = _state(tiny_ship, start="rest")
+    st.select_animation("Wings_Open")
+    st.select_object("Wing_L")
+    st.seek(0.0)
+    assert st.key_times() == pytest.approx([0.0, 0.1, 0.2], abs=1e-6)
+    assert st.next_key(+1) and st.player.time == pytest.approx(0.1, abs=1e-6) and st.player.paused
+    assert st.next_key(+1) and st.player.time == pytest.approx(0.2, abs=1e-6)
+    assert not st.next_key(+1)  # no key after the last
+    assert st.next_key(-1) and st.player.time == pytest.approx(0.1, abs=1e-6)
+    st.first_frame()
+    assert st.player.time == 0.0
+    st.last_frame()
+    assert st.player.time == pytest.approx(0.2, abs=1e-6)
+    # keys of any object: the body has no track, so the same three here; step() is on the frame grid
+    assert st.key_times(all_objects=True) == pytest.approx([0.0, 0.1, 0.2], abs=1e-6)
+    st.first_frame()
+    st.step(+2)
+    assert st.player.time == pytest.approx(2 / 30, abs=1e-6)
+
+
+def _play(st, name, mode=None, **kw):
+    st.select_animation(name)
+    if mode:
+        st.set_mode(mode, **kw)
+    st.player.seek(0.0)
+
+
+def test_ping_pong_turns_at_both_ends(tiny_ship):
+    st = _state(tiny_ship, start="rest")
+    _play(st, "Wings_Open", "pingpong")  # 0.2 s long
+    st.advance(0.25)
+    assert st.player.time == pytest.approx(0.15, abs=1e-5) and st.player.playing
+    st.advance(0.1)
+    assert st.player.time == pytest.approx(0.05, abs=1e-5)
+    st.advance(0.1)  # turns at the start: forward again
+    assert st.player.time == pytest.approx(0.05, abs=1e-5)
+    st.advance(0.05)
+    assert st.player.time == pytest.approx(0.10, abs=1e-5)
+
+
+def test_repeat_n_then_holds_the_end_and_reverse_plays_backwards(tiny_ship):
+    st = _state(tiny_ship, start="rest")
+    _play(st, "Wings_Open", "repeat", repeat=2)
+    st.advance(0.25)
+    assert st.player.time == pytest.approx(0.05, abs=1e-5) and st.player.playing
+    st.advance(0.2)  # the second pass ends: held at the end, paused
+    assert st.player.paused and st.player.time == pytest.approx(0.2, abs=1e-6)
+    st.set_mode("once")
+    st.set_reverse(True)
+    st.select_animation("Wings_Open")
+    assert st.player.time == pytest.approx(0.2, abs=1e-6)  # reverse starts at the end
+    st.advance(0.05)
+    assert st.player.time == pytest.approx(0.15, abs=1e-5)
+
+
+def test_game_clock_runs_whole_float32_ticks(tiny_ship):
+    st = _state(tiny_ship, start="rest")
+    st.select_animation("Wings_Open")
+    st.set_clock("16")
+    st.advance(0.1)  # one tick (1/16 = 0.0625) and 0.0375 s carried over
+    assert st.ticks == 1
+    st.advance(0.1)  # 0.1375 s: two more ticks
+    assert st.ticks == 3
+    start = F32(st.player.start)
+    want = start
+    for _ in range(3):
+        want = F32(want + F32(1 / 16))
+    assert st.player.tau == float(want)
+    st.step(-1)  # on the game clock a step is one tick
+    assert st.player.tau == float(F32(want - F32(1 / 16))) and st.player.paused
+    st.step(+1)  # past the end (0.25 > 0.2): held at the end, as the clip's window ends there
+    st.step(+1)
+    assert st.player.time == pytest.approx(0.2, abs=1e-6)
+    st.set_clock("64")
+    assert st.hz == 64
+    with pytest.raises(UsageError, match="clock"):
+        st.set_clock("30")
+
+
+def test_curves_of_the_selected_object(tiny_ship):
+    st = _state(tiny_ship, start="rest")
+    st.select_animation("Wings_Open")
+    st.select_object("Wing_L")
+    c = st.curves()
+    assert isinstance(c, CurveData) and c.object == "Wing_L" and c.animation == "Wings_Open"
+    track = st.ship.mad.tracks[[t.name for t in st.ship.mad.tracks].index("Wing_L")]
+    real = np.asarray(track.times)[1:-1]
+    inside = (real >= c.start - 1e-6) & (real <= c.end + 1e-6)
+    assert np.array_equal(c.key_times, real[inside]) and len(c.key_times) == 3
+    assert np.allclose(c.key_values, np.asarray(track.values)[1:-1][inside])
+    assert c.key_tcb.shape == (3, 3) and list(c.key_frames) == [7, 10, 13]
+    # the sampled curve passes through the keys at the clip's ends; b folds from +1.2 to 0
+    assert c.samples.shape == (len(c.sample_times), 6)
+    assert np.allclose(c.samples[0], c.key_values[0], atol=1e-5)
+    assert np.allclose(c.samples[-1], c.key_values[-1], atol=1e-5)
+    assert c.samples[0, 5] == pytest.approx(1.2, abs=1e-5) and c.samples[-1, 5] == pytest.approx(0, abs=1e-5)
+    assert c.padding_times[0] == -1.0 and c.padding_times[1] == pytest.approx(real.max() + 1, abs=1e-5)
+    st.select_object("Body")  # no track: no curves
+    assert st.curves() is None
+
+
+def test_ghosts_and_reload_keep_time(tiny_ship):
+    st = _state(tiny_ship, start="rest")
+    st.select_animation("Wings_Open")
+    st.seek(0.1)  # frame 3 of 6
+    g = st.ghost_poses(2)
+    assert [k for k, _w in g] == [-2, -1, 1, 2]
+    assert not np.allclose(g[0][1], g[-1][1])
+    st.last_frame()
+    assert [k for k, _w in st.ghost_poses(2)] == [-2, -1]  # none past the clip's end
+    st.seek(0.1)
+    st.set_mode("loop")
+    st.swap_ship(load_ship(str(tiny_ship)))
+    assert st.current_animation == "Wings_Open" and st.player.time == pytest.approx(0.1, abs=1e-6)
+    assert st.player.paused and st.mode == "loop" and st.player.loop is True
