@@ -38,7 +38,7 @@ lint: setup
 	$(VENV)/bin/ruff check .
 
 assets: setup
-	$(PY) -m madview.demo --out assets/ships
+	$(PY) -m tools.demo_fleet --out assets/ships
 
 baselines: setup
 	MADVIEW_UPDATE_BASELINES=1 $(PY) -m pytest -q tests/render

@@ -209,7 +209,8 @@ def bench_lzss() -> None:
 
 def bench_ship(tmp: Path) -> None:
     try:
-        from madview import demo, ship
+        from madview import ship
+        from tools import demo_fleet as demo
     except Exception as e:  # the ship loader or the demo fleet missing: files only
         print(f"ship loading skipped ({type(e).__name__}: {e})")
         demo = ship = None

@@ -47,7 +47,7 @@ def demo_ships(tmp: Path) -> list[Path]:
     ships = sorted((REPO / "assets" / "ships" / "R1").glob("*.shp"))
     if ships:
         return ships
-    from madview import demo
+    from tools import demo_fleet as demo
 
     demo.generate(tmp / "fleet")
     return sorted((tmp / "fleet" / "R1").glob("*.shp"))

@@ -14,7 +14,7 @@ exists, else the same library calls in a fresh ``python -c``). Figures only; ass
     python benchmarks/bench_render.py [--size 1280x720] [--frames N] [--backend egl] [SHIP.shp ...]
 
 Ships: those named, else the demo fleet in assets/ships, else one generated into a temporary
-folder with ``python -m madview.demo``.
+folder with ``python -m tools.demo_fleet``.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def demo_ships(tmp: Path) -> list[Path]:
     ships = sorted((REPO / "assets" / "ships" / "R1").glob("*.shp"))
     if ships:
         return ships
-    from madview import demo
+    from tools import demo_fleet as demo
 
     demo.generate(tmp / "fleet")
     return sorted((tmp / "fleet" / "R1").glob("*.shp"))

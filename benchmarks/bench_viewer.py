@@ -12,7 +12,7 @@ is a copy), and the time of one blit each way.
 
 Runs under the DISPLAY it is given, or starts a private Xvfb. Ships: those named, else the
 demo fleet in assets/ships, else a fleet generated into a temporary folder
-(``python -m madview.demo``), else the tests' tiny ship.
+(``python -m tools.demo_fleet``), else the tests' tiny ship.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def find_ships(args_ships, tmp: Path) -> list[Path]:
     if fleet:
         return fleet
     out = tmp / "fleet"
-    r = subprocess.run([sys.executable, "-m", "madview.demo", "--out", str(out)], cwd=REPO,
+    r = subprocess.run([sys.executable, "-m", "tools.demo_fleet", "--out", str(out)], cwd=REPO,
                        capture_output=True, text=True)
     fleet = sorted(out.glob("*/*.shp")) if r.returncode == 0 else []
     if fleet:

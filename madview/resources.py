@@ -23,3 +23,16 @@ def assets_dir() -> Path:
 
 def shader_source(name: str) -> str:
     return (shaders_dir() / name).read_text()
+
+
+DEMO_RACE = "R1"
+
+
+def demo_ships() -> list[str]:
+    """The demo fleet's ship names, as shipped in ``assets/ships/R1`` (made by ``make assets``)."""
+    return sorted(p.stem for p in (assets_dir() / "ships" / DEMO_RACE).glob("*.shp"))
+
+
+def default_ship_path(name: str = "Kestrel") -> Path:
+    """A demo ship's .shp inside the installed assets (the fighter: what a bare ``madview`` opens)."""
+    return assets_dir() / "ships" / DEMO_RACE / f"{name}.shp"

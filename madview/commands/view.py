@@ -105,7 +105,7 @@ def run(args) -> int:
 
     ship = args.ship
     if ship is None and not args.empty:
-        from madview.demo import default_ship_path
+        from madview.resources import default_ship_path
 
         ship = str(default_ship_path())
     app = App(

@@ -331,7 +331,7 @@ def test_loose_ship_in_an_install_folder_falls_back_to_its_archives(install):
 
 
 def test_load_ship_from_archive_and_loose(tmp_path):
-    import madview.demo as demo
+    from tools import demo_fleet as demo
     import madview.ship as ship
     files = demo.ship_files(demo.build_kestrel())
     rels = {k.replace("/", "\\"): v for k, v in files.items()}

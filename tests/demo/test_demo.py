@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from madview import demo
+from tools import demo_fleet as demo
 from madview.formats import geo as geo_fmt
 from madview.formats import lif as lif_fmt
 from madview.formats import lod as lod_fmt
@@ -137,7 +137,9 @@ def test_layout_is_the_games(generated):
 
 
 def test_default_ship_path_is_the_fighter():
-    p = demo.default_ship_path()
+    from madview.resources import default_ship_path
+
+    p = default_ship_path()
     assert p.name == "Kestrel.shp" and p.parent.name == "R1"
     assert p.is_file()
 

@@ -415,7 +415,7 @@ def test_demo_fleet_opens_and_draws(make_app, tmp_path):
 def test_built_ship_opens_in_its_madstartinfo_pose(make_app):
     """No --anim, no --start: the demo fighter (MadStartInfo built flag 1) opens paused at the
     start of Wings_Open (wings folded), as a factory-built ship does."""
-    from madview.demo import default_ship_path
+    from madview.resources import default_ship_path
 
     app = make_app(str(default_ship_path()))
     app.run(max_frames=2)

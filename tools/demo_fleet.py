@@ -1,6 +1,6 @@
 """The demo fleet: four original ships that exercise every kind of mesh animation.
 
-``python -m madview.demo --out assets/ships`` (``make assets``) writes, in the game's layout::
+``python -m tools.demo_fleet --out assets/ships`` (``make assets``) writes, in the game's layout::
 
     R1/Kestrel.shp .lod .mad   R1/Kestrel/Rl0/LOD0/Kestrel.geo + textures   fighter, folding wings (Dock)
     R1/Halberd.*               R1/Halberd/Rl0/LOD0, LOD1                    frigate, three gun turrets (Gun)
@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from madview import meshgen as mg
-from madview.meshgen import Mesh
+from tools import meshgen as mg
+from tools.meshgen import Mesh
 
 FPS = 30
 RACE = "R1"
@@ -70,6 +70,15 @@ class Pose:
         tx, ty, tz = self.t
         h, p, b = self.hpb
         return Pose((tx + dx, ty + dy, tz + dz), (h + dh, p + dp, b + db))
+
+
+def _stable(normals: np.ndarray) -> np.ndarray:
+    """Unit normals as float32, rounded to 1e-6 with -0.0 made +0.0.
+
+    numpy's float64 math differs by an ulp between releases; rounding first keeps the
+    generated files byte-identical whichever numpy wrote them.
+    """
+    return (np.round(normals, 6) + 0.0).astype(np.float32)
 
 
 def local_matrix(channels) -> np.ndarray:
@@ -1422,14 +1431,14 @@ def _geo(model: ShipModel, parts: list[Part]):
         m = p.mesh
         if len(m.pos) > 65535:
             raise ValueError(f"{p.name}: too many vertices")
-        fn = m.face_normals().astype(np.float32)
+        fn = _stable(m.face_normals())
         nf = len(fn)
         verts = np.zeros(len(m.pos), geo_fmt.VERTEX_DTYPE)
         verts["pos"] = m.pos.astype(np.float32)
         verts["normal"] = nf + np.arange(len(m.pos))
         norms = np.zeros(nf + len(m.pos), geo_fmt.NORMAL_DTYPE)
         norms["n"][:nf] = fn
-        norms["n"][nf:] = m.nrm.astype(np.float32)
+        norms["n"][nf:] = _stable(m.nrm)
         polys = np.zeros(len(m.tri), geo_fmt.POLYGON_DTYPE)
         polys["face_normal"] = np.arange(nf)
         polys["v"] = m.tri
@@ -1652,15 +1661,8 @@ def generate(out_dir: str | os.PathLike) -> list[Path]:
     return written
 
 
-def default_ship_path() -> Path:
-    """The fighter's .shp inside the installed assets: what ``madview`` opens with no arguments."""
-    from madview.resources import assets_dir
-
-    return assets_dir() / "ships" / RACE / "Kestrel.shp"
-
-
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m madview.demo", description="Build the madview demo fleet.")
+    ap = argparse.ArgumentParser(prog="python -m tools.demo_fleet", description="Build the madview demo fleet.")
     ap.add_argument(
         "--out", default="assets/ships", help="folder to write R1/... into (default: assets/ships)"
     )

@@ -1,0 +1,1 @@
+"""Authoring tools that are not runtime code: the demo fleet generator (run by ``make assets``)."""
