@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,14 +12,11 @@ from madview.anim.player import Player
 from madview.anim.pose import Rig, local_matrices
 from madview.anim.tcb import TrackSet, evaluate
 from madview.formats import mad as mad_fmt
+from tests import support
 
 F32 = np.float32
-ROOT = Path(__file__).resolve().parents[2]
-VECTORS = [ROOT.parent / "shared" / "vectors", ROOT / "shared" / "vectors"]
-VDIR = next((p for p in VECTORS if (p / "conformance.mad.json").exists()), None)
-
 # the vectors are required (CI has shared/ beside the clone): missing is a failure, not a skip
-assert VDIR is not None, f"shared/vectors/conformance.mad.json not found in {[str(p) for p in VECTORS]}"
+VDIR = support.vector("conformance.mad.json").parent
 
 
 @pytest.fixture(scope="module")

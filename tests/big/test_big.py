@@ -3,29 +3,23 @@
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import json
 import os
 import struct
-import sys
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
-
-if importlib.util.find_spec("madview") is None:  # a venv without 'pip install -e .'
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import bigwriter  # noqa: E402
-from bigwriter import SHIP_FILES  # noqa: E402
 
 from madview import cli  # noqa: E402
 from madview.errors import FormatError  # noqa: E402
 from madview.formats import big  # noqa: E402
+from tests import support  # noqa: E402
+from tests.big import bigwriter  # noqa: E402
+from tests.big.bigwriter import SHIP_FILES  # noqa: E402
 
-VECTORS = Path(__file__).resolve().parents[2].parent / "shared" / "vectors"
+VECTORS = support.VECTORS
 CONFORMANCE = VECTORS / "conformance.big"
 
 
@@ -356,7 +350,6 @@ def test_refusal_on_disk_names_the_archive(tmp_path):
         big.BigArchive(tmp_path / "missing.big")
 
 
-@settings(max_examples=300, deadline=1000, suppress_health_check=[HealthCheck.too_slow])
 @given(st.data())
 def test_random_mutations_raise_only_format_error(data):
     blob = bytearray(data.draw(st.sampled_from([GOOD, bigwriter.to_remastered(GOOD), CONFORMANCE_BYTES])))

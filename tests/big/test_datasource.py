@@ -2,23 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
 import os
-import sys
 from pathlib import Path
 
 import pytest
-
-if importlib.util.find_spec("madview") is None:  # a venv without 'pip install -e .'
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from bigwriter import SHIP_FILES  # noqa: E402
 
 from madview import datasource as ds  # noqa: E402
 from madview.errors import FormatError, MissingFileError, UsageError  # noqa: E402
 from madview.formats import big  # noqa: E402
 from madview.formats._binary import load_bytes  # noqa: E402
+from tests.big.bigwriter import SHIP_FILES  # noqa: E402
 
 T_ARCHIVE = 1_000_000_000  # archive entries' timeStamp
 
@@ -331,8 +324,8 @@ def test_loose_ship_in_an_install_folder_falls_back_to_its_archives(install):
 
 
 def test_load_ship_from_archive_and_loose(tmp_path):
-    from tools import demo_fleet as demo
     import madview.ship as ship
+    from tools import demo_fleet as demo
     files = demo.ship_files(demo.build_kestrel())
     rels = {k.replace("/", "\\"): v for k, v in files.items()}
     shp = next(k for k in rels if k.lower().endswith(".shp"))

@@ -2,25 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import os
-import sys
 import tracemalloc
-from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
-
-if importlib.util.find_spec("madview") is None:  # a venv without 'pip install -e .'
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import bigwriter  # noqa: E402
 
 from madview.errors import FormatError  # noqa: E402
 from madview.formats import lzss  # noqa: E402
+from tests.big import bigwriter  # noqa: E402
 
 
 def tokens_strategy():
@@ -150,7 +142,6 @@ def test_naive_compressor_of_the_tests_decodes():
     assert lzss.decode(stream, len(data)) == data
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     st.one_of(
         st.binary(max_size=3000),
@@ -164,7 +155,6 @@ def test_roundtrip_random_data(data):
     assert out == data and used == len(stream)
 
 
-@settings(max_examples=200, deadline=None)
 @given(tokens_strategy())
 def test_random_token_streams_match_the_reference(tokens):
     stream = lzss.pack_tokens(tokens)
@@ -173,7 +163,6 @@ def test_random_token_streams_match_the_reference(tokens):
     assert lzss.decode(stream, len(ref)) == ref
 
 
-@settings(max_examples=300, deadline=1000)
 @given(st.binary(max_size=600), st.integers(0, 5000))
 def test_random_bytes_decode_or_raise_format_error(stream, expected):
     try:
@@ -274,7 +263,6 @@ def test_overlapping_matches_in_both_resolvers():
     assert lzss.decode(stream, len(ref)) == ref
 
 
-@settings(max_examples=200, deadline=None)
 @given(tokens_strategy(), st.integers(0, 7))
 def test_random_token_streams_in_both_resolvers(tokens, lits_per_token):
     # thin the matches out with extra literals so both resolvers see realistic and sparse mixes

@@ -10,20 +10,16 @@ from __future__ import annotations
 import json
 import os
 import struct
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from shipfactory import FOLDED, REST, ShipFactory, default_keys, put, toc_index  # noqa: E402
-
 from madview import check  # noqa: E402
 from madview.findings import ERROR, INFO, WARNING  # noqa: E402
 from madview.formats import mad as mad_fmt  # noqa: E402
+from tests import support
+from tests.check.shipfactory import FOLDED, REST, ShipFactory, default_keys, put, toc_index  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "assets" / "ships" / "R1"
@@ -1149,14 +1145,10 @@ def test_corrupt_files_never_break_the_checker(tmp_path, role):
 
 # --------------------------------------------------------------------------- the command line
 
-MADVIEW = [sys.executable, "-m", "madview"]
 
 
 def cli(*args, cwd=None):
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return subprocess.run(
-        [*MADVIEW, "check", *map(str, args)], capture_output=True, text=True, timeout=120, cwd=cwd, env=env
-    )
+    return support.run_madview("check", *args, cwd=cwd)
 
 
 def fleet(tmp_path) -> Path:

@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tools import demo_fleet as demo
 from madview.formats import geo as geo_fmt
 from madview.formats import lif as lif_fmt
 from madview.formats import lod as lod_fmt
 from madview.formats import mad as mad_fmt
 from madview.formats import shp as shp_fmt
+from tools import demo_fleet as demo
 
 REPO = Path(__file__).resolve().parents[2]
 ASSETS = REPO / "assets" / "ships"

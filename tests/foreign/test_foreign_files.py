@@ -12,16 +12,11 @@ from __future__ import annotations
 import json
 import math
 import struct
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-import foreignwriter as fw  # noqa: E402
-
-from madview import cli  # noqa: E402
 from madview.errors import FormatError  # noqa: E402
 from madview.formats import big as big_fmt  # noqa: E402
 from madview.formats import geo as geo_fmt  # noqa: E402
@@ -30,6 +25,8 @@ from madview.formats import lod as lod_fmt  # noqa: E402
 from madview.formats import mad as mad_fmt  # noqa: E402
 from madview.formats import shp as shp_fmt  # noqa: E402
 from madview.ship import load_ship  # noqa: E402
+from tests import support
+from tests.foreign import foreignwriter as fw  # noqa: E402
 
 # --------------------------------------------------------------------------- the test ship
 
@@ -178,10 +175,7 @@ def rest(colmajor) -> np.ndarray:
     return np.array(colmajor, np.float64).reshape(4, 4).T
 
 
-def run_cli(capsys, *argv):
-    rc = cli.main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
+run_cli = support.run_inprocess
 
 
 def pose(capsys, shp, anim, *times):

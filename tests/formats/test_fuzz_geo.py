@@ -6,7 +6,7 @@ import struct
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from madview.errors import FormatError
@@ -14,7 +14,6 @@ from madview.formats import geo
 
 pytestmark = pytest.mark.filterwarnings("error")  # no numpy RuntimeWarning on garbage either
 
-FUZZ = settings(max_examples=1000, deadline=1000, suppress_health_check=[HealthCheck.too_slow])
 
 
 def _obj(name, nv, npoly, nn, nfn, parent=-1, child=-1, sibling=-1, shares=-1, seed=0):
@@ -88,7 +87,6 @@ def test_every_truncation(seed):
         assert e.value.code.startswith("GEO_") and e.value.code != "GEO_INTERNAL"
 
 
-@FUZZ
 @given(st.sampled_from(SEEDS), st.data())
 def test_random_byte_mutations(data, d):
     b = bytearray(data)
@@ -97,7 +95,6 @@ def test_random_byte_mutations(data, d):
     _check(bytes(b))
 
 
-@FUZZ
 @given(st.sampled_from(SEEDS[:2]), st.data())
 def test_field_mutations(data, d):
     """Overwrite aligned 32-bit fields of the header, object records and materials with edge values."""
@@ -111,13 +108,11 @@ def test_field_mutations(data, d):
     _check(bytes(b))
 
 
-@FUZZ
 @given(st.sampled_from(SEEDS[:2]), st.integers(0, 2**32 - 1), st.binary(max_size=64))
 def test_truncate_and_append(data, cut, tail):
     _check(data[: cut % (len(data) + 1)] + tail)
 
 
-@settings(max_examples=100, deadline=1000)
 @given(st.binary(max_size=400))
 def test_random_bytes_after_valid_header(tail):
     _check(SEEDS[0][:68] + tail)

@@ -6,24 +6,17 @@ LIF_INTERNAL (so a user never sees a traceback); these tests treat that as a fai
 
 from __future__ import annotations
 
-import importlib.util
 import struct
-import sys
-from pathlib import Path
-
-if importlib.util.find_spec("madview") is None:  # the venv may not have madview installed (-e)
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import numpy as np  # noqa: E402
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import given  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from madview.errors import FormatError  # noqa: E402
 from madview.formats import lif, mad  # noqa: E402
+from tests import support  # noqa: E402
 
-CONFORMANCE = Path("/work/shared/vectors/conformance.mad")
-if not CONFORMANCE.exists():
-    CONFORMANCE = Path(__file__).resolve().parents[3] / "shared" / "vectors" / "conformance.mad"
+CONFORMANCE = support.vector("conformance.mad")
 
 
 def _mad_seeds() -> list[bytes]:
@@ -128,10 +121,8 @@ def _only_format_error(reader, data: bytes) -> None:
     return obj
 
 
-FUZZ = settings(max_examples=200, deadline=1000, suppress_health_check=[HealthCheck.too_slow])
 
 
-@FUZZ
 @given(mutated(MAD_SEEDS))
 def test_mad_reader_only_raises_format_error(data):
     m = _only_format_error(mad.read, data)
@@ -140,7 +131,6 @@ def test_mad_reader_only_raises_format_error(data):
         assert mad.write(mad.read(out)) == out
 
 
-@FUZZ
 @given(mutated(LIF_SEEDS))
 def test_lif_reader_only_raises_format_error(data):
     t = _only_format_error(lif.read, data)
@@ -150,13 +140,11 @@ def test_lif_reader_only_raises_format_error(data):
         t.to_rgba(base=(255, 0, 0), stripe=(0, 0, 255), base_scalar=2.0, stripe_scalar=0.5)
 
 
-@settings(max_examples=100, deadline=1000)
 @given(st.binary(max_size=200), st.sampled_from([b"Mellonn\0\xc3\xf5\x68\x3f", b""]))
 def test_mad_reader_random_bytes(tail, head):
     _only_format_error(mad.read, head + tail)
 
 
-@settings(max_examples=100, deadline=1000)
 @given(st.binary(max_size=200), st.sampled_from([b"Willy 7\0\x04\x01\0\0", b""]))
 def test_lif_reader_random_bytes(tail, head):
     _only_format_error(lif.read, head + tail)

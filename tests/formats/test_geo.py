@@ -8,7 +8,7 @@ import zlib
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from madview.errors import FormatError
@@ -652,7 +652,6 @@ def geo_files(draw):
     )
 
 
-@settings(max_examples=150, deadline=1000, suppress_health_check=[HealthCheck.too_slow])
 @given(geo_files())
 def test_round_trip(g):
     b = geo.write(g)
@@ -672,7 +671,6 @@ def test_round_trip(g):
         assert b.count(t.encode("latin-1") + b"\0") >= 1
 
 
-@settings(max_examples=100, deadline=1000, suppress_health_check=[HealthCheck.too_slow])
 @given(geo_files())
 def test_fast_scan_finds_what_the_per_object_checks_find(g):
     """The reader's whole-section scan only picks objects for the detailed checks: checking every

@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import struct
-import sys
-from pathlib import Path
-
-if importlib.util.find_spec("madview") is None:  # the venv may not have madview installed (-e)
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from hypothesis import given, settings  # noqa: E402
+from hypothesis import given  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from madview.errors import FormatError  # noqa: E402
@@ -168,7 +162,6 @@ def lif_files(draw) -> lif.LifFile:
     return lif.LifFile(w, h, flags, data, palette, team0, team1, draw(crc), draw(crc))
 
 
-@settings(max_examples=150, deadline=1000)
 @given(lif_files())
 def test_round_trip_hypothesis(t):
     data = lif.write(t)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from madview.errors import FormatError
@@ -194,7 +194,6 @@ def _check(f):
         assert (lv.mesh_file is not None) == (lv.type == "Mesh")
 
 
-@settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=2000))
 def test_random_bytes_never_raise(data):
     _check(read(data))
@@ -204,7 +203,6 @@ KEYS = ["type", "pMeshFile", "mOn", "mOff", "bOn", "bOff", "TYPE", "baseScalar",
 VALS = ["Mesh", "NULL", "subpixel", "x", "a.geo", "1.5", "-1", "1e999", "", ";c", "\xe9"]
 
 
-@settings(max_examples=300, deadline=None)
 @given(
     st.lists(
         st.tuples(

@@ -2,26 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import struct
-import sys
 import zlib
-from pathlib import Path
-
-if importlib.util.find_spec("madview") is None:  # the venv may not have madview installed (-e)
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import given  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from madview.errors import AnimationNotFound, FormatError  # noqa: E402
 from madview.formats import mad  # noqa: E402
+from tests import support  # noqa: E402
 
-CONFORMANCE = Path("/work/shared/vectors/conformance.mad")
-if not CONFORMANCE.exists():  # a checkout beside shared/
-    CONFORMANCE = Path(__file__).resolve().parents[3] / "shared" / "vectors" / "conformance.mad"
+CONFORMANCE = support.vector("conformance.mad")
 
 
 def f32bits(x) -> int:
@@ -375,7 +368,6 @@ def mad_files(draw) -> mad.MadFile:
     return mad.MadFile(anims, tracks, fps=draw(f32_finite), length=draw(f32_finite))
 
 
-@settings(max_examples=150, deadline=1000, suppress_health_check=[HealthCheck.too_slow])
 @given(mad_files())
 def test_round_trip_hypothesis(m):
     data = mad.write(m)
@@ -385,7 +377,6 @@ def test_round_trip_hypothesis(m):
     assert [f.code for f in back.findings] in ([], ["MAD_FPS"])
 
 
-@settings(max_examples=60, deadline=1000)
 @given(
     st.lists(st.tuples(st.integers(0, 40), st.integers(0, 40)), min_size=0, max_size=3),
     st.sampled_from([24, 25, 30, 60]),

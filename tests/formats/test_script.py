@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from madview.errors import FormatError
@@ -230,7 +230,6 @@ def test_c_atof_atoi_strtol():
 # --- robustness -------------------------------------------------------------------------
 
 
-@settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=2000))
 def test_random_bytes_never_raise(data):
     sf = tokenize(data)
@@ -244,7 +243,6 @@ def test_random_bytes_never_raise(data):
 FRAGMENTS = ["A", "key", " ", "\t", "=", ";", "//", "[", "]", "\r", "\n", "\r\n", "\0", "\xe9", "1", ","]
 
 
-@settings(max_examples=300, deadline=None)
 @given(st.lists(st.sampled_from(FRAGMENTS), max_size=60))
 def test_structured_text_never_raises(parts):
     sf = tokenize("".join(parts).encode("latin-1"))

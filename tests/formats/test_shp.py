@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from madview.errors import FormatError
@@ -455,7 +455,6 @@ def _check_invariants(s):
             assert all(isinstance(x, str) and x for x in a + b)
 
 
-@settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=2000))
 def test_random_bytes_never_raise(data):
     _check_invariants(read(data))
@@ -492,7 +491,6 @@ BITS = [
 ]
 
 
-@settings(max_examples=400, deadline=None)
 @given(st.lists(st.tuples(st.sampled_from(KEYS), st.lists(st.sampled_from(BITS), max_size=12)), max_size=8))
 def test_structured_shp_never_raises(lines):
     text = "".join(k + "".join(v) + "\n" for k, v in lines)

@@ -8,7 +8,6 @@ dispatch and do not switch reliably inside one process.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -19,8 +18,6 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-if importlib.util.find_spec("madview") is None:
-    sys.path.insert(0, str(ROOT))
 
 import moderngl  # noqa: E402
 

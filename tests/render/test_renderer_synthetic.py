@@ -8,7 +8,6 @@ These tests FAIL (not skip) when no EGL context can be made, unless ``MADVIEW_AL
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -19,8 +18,6 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-if importlib.util.find_spec("madview") is None:
-    sys.path.insert(0, str(ROOT))
 
 from madview.errors import MadviewError, RenderError, UsageError  # noqa: E402
 from madview.formats import geo as geo_fmt  # noqa: E402

@@ -9,10 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from madview import cli, resources
+from madview import resources
 from madview.formats import geo as geo_fmt
 from madview.formats import lif as lif_fmt
 from madview.formats import mad as mad_fmt
+from tests import support
 
 R1 = resources.assets_dir() / "ships" / "R1"
 KESTREL_GEO = R1 / "Kestrel" / "Rl0" / "LOD0" / "Kestrel.geo"
@@ -20,10 +21,7 @@ HALBERD_GEO = R1 / "Halberd" / "Rl0" / "LOD0" / "Halberd.geo"
 HULL_LIF = R1 / "Kestrel" / "Rl0" / "LOD0" / "HULL.lif"
 
 
-def run(capsys, *argv):
-    rc = cli.main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
+run = support.run_inprocess
 
 
 def info_json(capsys, *paths):

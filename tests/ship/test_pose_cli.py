@@ -17,6 +17,7 @@ import pytest
 from madview import cli, resources
 from madview.formats import geo as geo_fmt
 from madview.formats import mad as mad_fmt
+from tests import support
 
 R1 = resources.assets_dir() / "ships" / "R1"
 KESTREL = str(R1 / "Kestrel.shp")
@@ -31,10 +32,7 @@ OBJ_KEYS = {"name", "parent", "animated", "local", "world"}
 # --------------------------------------------------------------------------- helpers
 
 
-def run(capsys, *argv):
-    rc = cli.main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
+run = support.run_inprocess
 
 
 def pose_json(capsys, ship, *args) -> list[dict]:

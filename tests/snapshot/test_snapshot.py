@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +19,7 @@ from madview.formats import big as big_fmt
 from madview.formats import mad as mad_fmt
 from madview.render.capture import OutputExistsError
 from madview.render.imagecompare import compare_images, load_image
+from tests import support
 
 ROOT = Path(__file__).resolve().parents[2]
 FLEET = ROOT / "assets" / "ships" / "R1"
@@ -90,9 +89,7 @@ def recorded(fleet, renderer, tmp_path_factory):
     return out, res
 
 
-def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "madview", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=120)
+run_cli = support.run_madview
 
 
 # ----------------------------------------------------------------------------- record / compare

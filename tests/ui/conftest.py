@@ -6,19 +6,13 @@ extra); set ``MADVIEW_ALLOW_NO_GL=1`` to skip them instead.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import shutil
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
-
-# a checkout whose venv lacks 'pip install -e .' (plain `pytest`, not `python -m pytest`)
-if importlib.util.find_spec("madview") is None:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 ALLOW_NO_GL = os.environ.get("MADVIEW_ALLOW_NO_GL") == "1"
 
