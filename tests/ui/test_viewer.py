@@ -224,7 +224,8 @@ def test_health_below_threshold_then_open_picks_the_damaged_variant(make_app, ti
     rows = {r.kind: r for r in app.state_rows()}
     assert rows["dock"].status == "closed"
     assert app.thresholds() == {"dock": 0.5}
-    app.feed([("slider", "health", 0.3), ("button", "open:dock"), ("frames", 2)])
+    # speed 0 holds the clip at its start while the asserts look (a slow frame is up to 0.25 s)
+    app.feed([("slider", "speed", 0.0), ("slider", "health", 0.3), ("button", "open:dock"), ("frames", 2)])
     app.run(until_idle=True, timeout=10)
     assert app.health == pytest.approx(0.3) and app.states.health == pytest.approx(0.3)
     choice = app.states.last_choice
@@ -233,6 +234,7 @@ def test_health_below_threshold_then_open_picks_the_damaged_variant(make_app, ti
     row = {r.kind: r for r in app.state_rows()}["dock"]
     assert row.damaged and row.picked_name == "Wings_Open_Damaged"
     assert app.current_animation == "Wings_Open_Damaged"
+    app.set_speed(1.0)
     _run_until(app, lambda: app.states.status["dock"] == "open")
     # healthy again: the close is the normal one
     app.feed([("slider", "health", 0.9), ("button", "close:dock"), ("frames", 1)])
