@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import PurePosixPath
-
 import numpy as np
 
-from madview import datasource
+from madview import datasource, formats
 from madview.errors import MadviewError
 from madview.formats import geo as geo_fmt
 from madview.formats import lif as lif_fmt
@@ -150,24 +148,22 @@ def shp_info(shp: shp_fmt.ShpFile) -> dict:
     }
 
 
-READERS = {
-    ".mad": (mad_fmt.read, mad_info),
-    ".geo": (geo_fmt.read, geo_info),
-    ".peo": (geo_fmt.read, geo_info),
-    ".lif": (lif_fmt.read, lif_info),
-    ".lod": (lod_fmt.read, lod_info),
-    ".shp": (shp_fmt.read, shp_info),
-}
+#: info's summary of each file kind (a format module's own ``summary(obj)`` wins)
+SUMMARIES = {"mad": mad_info, "geo": geo_info, "lif": lif_info, "lod": lod_info, "shp": shp_info}
 
 
 def info(arg: str, data=None) -> dict:
     search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
-    ext = PurePosixPath(rel.replace("\\", "/")).suffix.lower()
-    if ext not in READERS:
-        raise MadviewError(f"{arg}: madview info reads .shp .lod .mad .geo .peo .lif (got {ext or 'no extension'!r})")
+    fmt = formats.format_of(rel)
+    summarise = None
+    if fmt is not None:
+        summarise = getattr(fmt.module(), "summary", None) or SUMMARIES.get(fmt.kind)
+    if summarise is None:
+        known = " ".join(e for e in formats.extensions() if formats.FORMATS[e].kind in SUMMARIES)
+        ext = formats.extension(rel)
+        raise MadviewError(f"{arg}: madview info reads {known} (got {ext or 'no extension'!r})")
     res = search.require(rel, "file")
-    reader, summarise = READERS[ext]
-    d = summarise(reader(res))
+    d = summarise(fmt.read(res))
     d["file"] = res.display
     return d
 

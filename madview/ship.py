@@ -14,7 +14,7 @@ from pathlib import PurePosixPath
 
 import numpy as np
 
-from madview import datasource
+from madview import datasource, formats
 from madview.errors import MadviewError, MissingFileError
 from madview.findings import ERROR, INFO, WARNING, Finding
 from madview.formats import geo as geo_fmt
@@ -23,7 +23,7 @@ from madview.formats import lod as lod_fmt
 from madview.formats import mad as mad_fmt
 from madview.formats import shp as shp_fmt
 
-MESH_EXTS = (".geo", ".peo")
+MESH_EXTS = formats.extensions(formats.MESH)
 
 
 @dataclass
@@ -232,28 +232,32 @@ def _note(ship: Ship, role: str, res) -> None:
 def load_ship(arg, data=None, lod: int = 0) -> Ship:
     """Load a ship from a ``.shp``, ``.geo``/``.peo`` or ``.mad`` (path or ``ARCHIVE.big:PATH``)."""
     search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
-    ext = PurePosixPath(rel.replace("\\", "/")).suffix.lower()
+    fmt = formats.format_of(rel)
     stem = PurePosixPath(rel.replace("\\", "/")).stem
     ship = Ship(name=stem, source=str(arg))
-    if ext == ".shp":
+    role = fmt.role if fmt is not None else None
+    if role == formats.SHIP:
         _load_from_shp(ship, search, rel, lod)
-    elif ext in MESH_EXTS:
+    elif role == formats.MESH:
         res = search.require(rel, "mesh")
         _note(ship, "geo", res)
-        geo = geo_fmt.read(res)
+        geo = fmt.read(res)
         ship.lods = [geo]
         _check_lod(ship, lod)
-        ship.findings.extend(getattr(geo, "findings", []))
+        ship.findings.extend(geo.findings)
         _load_textures(ship, search, rel, geo)
         _use_geo(ship, geo)
-    elif ext == ".mad":
+    elif role == formats.ANIMATION:
         res = search.require(rel, "animation")
         _note(ship, "mad", res)
-        ship.mad = mad_fmt.read(res)
-        ship.findings.extend(getattr(ship.mad, "findings", []))
+        ship.mad = fmt.read(res)
+        ship.findings.extend(ship.mad.findings)
         _markers_from_mad(ship)
     else:
-        raise MadviewError(f"{arg}: expected a .shp, .geo, .peo or .mad file (got {ext or 'no extension'!r})")
+        ext = formats.extension(rel)
+        exts = formats.extensions(formats.SHIP, formats.MESH, formats.ANIMATION)
+        loadable = ", ".join(exts[:-1]) + " or " + exts[-1]
+        raise MadviewError(f"{arg}: expected a {loadable} file (got {ext or 'no extension'!r})")
     _bind(ship)
     return ship
 

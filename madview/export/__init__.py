@@ -10,24 +10,59 @@ game-to-glTF conversion. Nothing heavy is imported here: the CLI imports this mo
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 from madview.errors import UsageError
 
-__all__ = ["GLTF_EXTS", "MESH_EXTS", "export_ship", "output_format", "parse_pose"]
+__all__ = ["EXPORTERS", "GLTF_EXTS", "MESH_EXTS", "Exporter", "export_ship", "output_format", "parse_pose", "register"]
 
-GLTF_EXTS = (".glb", ".gltf")
-MESH_EXTS = (".obj", ".stl")
+
+@dataclass(frozen=True)
+class Exporter:
+    """One output format: the function that writes it and whether it holds animations.
+
+    ``function`` is ``"module:name"``, imported on first use (the CLI imports this module to
+    parse arguments, so nothing heavy is imported here). A new format — Collada ``.dae``, say —
+    is one module with ``export_x(ship, path, **options)`` plus one :func:`register` line.
+    """
+
+    ext: str
+    function: str
+    animated: bool  #: True: takes ``anims``/``fps``/``validate``; False: one pose (``--pose``)
+
+    def load(self):
+        mod, _, name = self.function.partition(":")
+        return getattr(importlib.import_module(mod), name)
+
+
+EXPORTERS: dict[str, Exporter] = {}
+
+
+def register(exporter: Exporter) -> Exporter:
+    EXPORTERS[exporter.ext] = exporter
+    return exporter
+
+
+register(Exporter(".glb", "madview.export.gltf:export_gltf", animated=True))
+register(Exporter(".gltf", "madview.export.gltf:export_gltf", animated=True))
+register(Exporter(".obj", "madview.export.mesh:export_pose_mesh", animated=False))
+register(Exporter(".stl", "madview.export.mesh:export_pose_mesh", animated=False))
+
+GLTF_EXTS = tuple(e for e, x in EXPORTERS.items() if x.animated)
+MESH_EXTS = tuple(e for e, x in EXPORTERS.items() if not x.animated)
 
 
 def output_format(path: str | os.PathLike) -> str:
-    """``"glb"``, ``"gltf"``, ``"obj"`` or ``"stl"`` from an output name; UsageError otherwise."""
+    """The output's format name (``"glb"``, ``"gltf"``, ``"obj"``, ``"stl"``...) from its extension."""
     ext = Path(path).suffix.lower()
-    if ext in GLTF_EXTS + MESH_EXTS:
+    if ext in EXPORTERS:
         return ext[1:]
-    raise UsageError(f"output {str(path)!r}: the name must end in .glb, .gltf, .obj or .stl")
+    names = list(EXPORTERS)
+    raise UsageError(f"output {str(path)!r}: the name must end in {', '.join(names[:-1])} or {names[-1]}")
 
 
 def parse_pose(text: str) -> tuple[str | None, float]:
@@ -55,13 +90,9 @@ def export_ship(ship, path, **kwargs):
     (``pose``, ``base``, ``stripe``, ``force``).
     """
     fmt = output_format(path)
-    if fmt in ("glb", "gltf"):
-        from madview.export.gltf import export_gltf
-
-        return export_gltf(ship, path, **kwargs)
-    from madview.export.mesh import export_pose_mesh
-
-    for k, flag in (("anims", "--anim"), ("fps", "--fps"), ("validate", "--validate")):
-        if kwargs.pop(k, None):
-            raise UsageError(f"{flag} is for glTF output; .{fmt} holds one pose (use --pose ANIM@T)")
-    return export_pose_mesh(ship, path, **kwargs)
+    exporter = EXPORTERS["." + fmt]
+    if not exporter.animated:
+        for k, flag in (("anims", "--anim"), ("fps", "--fps"), ("validate", "--validate")):
+            if kwargs.pop(k, None):
+                raise UsageError(f"{flag} is for glTF output; .{fmt} holds one pose (use --pose ANIM@T)")
+    return exporter.load()(ship, path, **kwargs)
