@@ -275,6 +275,7 @@ def test_corrupt_file_keeps_the_last_good_ship_then_a_fix_reloads(make_app, tiny
 
 def test_keys_drive_playback_display_and_camera(make_app, tiny_ship):
     app = make_app(tiny_ship, start="rest")
+    app.set_speed(0.0)  # playing but held: a slow frame (up to 0.25 s) would end the 0.2 s clip
     app.run(max_frames=2)
     cam0 = app.camera
     app.feed([("key", "TAB"), ("frames", 1)])
