@@ -105,9 +105,9 @@ def lif_info(lif: lif_fmt.LifFile) -> dict:
         "width": lif.width,
         "height": lif.height,
         "flags": lif.flags,
-        "format": "rgba" if lif.flags & 0x08 else "paletted",
-        "team_base": bool(lif.flags & 0x10),
-        "team_stripe": bool(lif.flags & 0x20),
+        "format": "rgba" if lif.flags & lif_fmt.FLAG_ALPHA else "paletted",
+        "team_base": bool(lif.flags & lif_fmt.FLAG_TEAM0),
+        "team_stripe": bool(lif.flags & lif_fmt.FLAG_TEAM1),
         "findings": _findings(getattr(lif, "findings", [])),
     }
 

@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from madview.formats import geo as geo_fmt
+from madview.formats import lif as lif_fmt
 from tools import meshgen as mg
 from tools.meshgen import Mesh
 
@@ -43,9 +45,10 @@ SHIP_NAMES = ("Kestrel", "Halberd", "Bastion", "Lantern")
 PI = math.pi
 
 # material flags (FORMATS.md)
-SMOOTH, FLAT, TWO_SIDED, BASE_TEAM, STRIPE_TEAM, SELF_ILLUM = 2, 4, 8, 16, 32, 64
+SMOOTH, FLAT, TWO_SIDED = geo_fmt.MAT_SMOOTH, geo_fmt.MAT_ALLOW_FLAT, geo_fmt.MAT_TWO_SIDED
+BASE_TEAM, STRIPE_TEAM, SELF_ILLUM = geo_fmt.MAT_BASE_TEAM, geo_fmt.MAT_STRIPE_TEAM, geo_fmt.MAT_SELF_ILLUM
 # LIF flags
-LIF_ALPHA, LIF_TEAM0, LIF_TEAM1 = 0x08, 0x10, 0x20
+LIF_ALPHA, LIF_TEAM0, LIF_TEAM1 = lif_fmt.FLAG_ALPHA, lif_fmt.FLAG_TEAM0, lif_fmt.FLAG_TEAM1
 
 
 # =========================================================================== model
@@ -1394,7 +1397,6 @@ def build_lantern() -> ShipModel:
 
 def _geo(model: ShipModel, parts: list[Part]):
     """A GeoFile from parts (already in pre-order: every parent before its children)."""
-    from madview.formats import geo as geo_fmt
 
     names = [p.name for p in parts]
     if len(set(names)) != len(names):
@@ -1598,7 +1600,6 @@ def _lod_lines(model: ShipModel) -> list[str]:
 
 def ship_files(model: ShipModel) -> dict[str, bytes]:
     """Every file of one ship: relative path (forward slashes, race folder first) -> bytes."""
-    from madview.formats import geo as geo_fmt
     from madview.formats import lif as lif_fmt
     from madview.formats import mad as mad_fmt
 

@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from madview.errors import MadviewError, UsageError
+from madview.formats import geo as geo_fmt
 from madview.render.capture import (  # as madview render raises: one "use --force" error
     OutputExistsError,
     check_targets,
@@ -74,8 +75,7 @@ GAME_TO_GLTF = np.array([[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0,
 ROOT_ROTATION = (0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5))
 
 SHEAR_TOL = 1e-5  # |R^T R - I| above this after removing scale: the matrix has shear
-FLAG_NAMES = {2: "smoothing", 4: "allow flat shading", 8: "two-sided", 16: "base team colour",
-              32: "stripe team colour", 64: "self-illuminated"}
+FLAG_NAMES = geo_fmt.MAT_FLAG_NAMES
 
 _FLOAT = 5126
 _LINEAR = 9729

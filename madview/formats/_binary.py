@@ -7,8 +7,10 @@ file, the offset, the field and what was expected.
 
 from __future__ import annotations
 
+import functools
 import os
 import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +36,32 @@ def load_bytes(source, kind: str) -> tuple[bytes, str | None]:
         raise FormatError(str(p), None, "", f"is a directory, expected a {kind} file") from None
     except OSError as e:
         raise FormatError(str(p), None, "", f"cannot be read: {e.strerror}") from None
+
+
+def only_format_errors(kind: str, what: str):
+    """Decorate a reader's ``_read(data, path)`` so that only :class:`FormatError` escapes it.
+
+    Anything else (a madview bug, whatever the bytes) becomes a FormatError with the code
+    ``{kind}_INTERNAL`` naming ``what`` the file was read as; numpy's float warnings are off
+    while it runs (the readers check values themselves). The one copy of this rule.
+    """
+
+    def wrap(fn):
+        @functools.wraps(fn)
+        def guarded(data, path):
+            try:
+                with np.errstate(all="ignore"):
+                    return fn(data, path)
+            except FormatError:
+                raise
+            except Exception as e:
+                raise FormatError(
+                    path, None, "", f"cannot be read as {what} ({type(e).__name__}: {e})", code=f"{kind}_INTERNAL"
+                ) from e
+
+        return guarded
+
+    return wrap
 
 
 class BinReader:
@@ -109,3 +137,9 @@ class BinReader:
         if nul < 0:
             raise self.error(offset, field, f"string at {offset:#x} has no NUL terminator before {end:#x}")
         return self.data[offset:nul].decode("latin-1")
+
+
+def name_crc(name: str) -> int:
+    """A .mad track's or .geo object's name CRC: the low 16 bits of zlib's CRC-32 of the name's
+    latin-1 bytes (no NUL, no case change). FORMATS.md gives both formats this one rule."""
+    return zlib.crc32(name.encode("latin-1")) & 0xFFFF

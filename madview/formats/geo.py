@@ -56,14 +56,13 @@ Because :func:`read` records everything the writer encodes, ``write(read(b)) == 
 from __future__ import annotations
 
 import struct
-import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from madview.errors import FormatError
 from madview.findings import ERROR, WARNING, Finding
-from madview.formats._binary import BinReader, load_bytes
+from madview.formats._binary import BinReader, load_bytes, name_crc, only_format_errors
 
 __all__ = [
     "GEO_IDENT",
@@ -128,9 +127,22 @@ _MATRICES_DTYPE = np.dtype(
 )
 
 
-def name_crc(name: str) -> int:
-    """The object name CRC: low 16 bits of zlib's CRC-32 over the latin-1 bytes, no NUL."""
-    return zlib.crc32(name.encode("latin-1")) & 0xFFFF
+#: GEO material flags (FORMATS.md): the one definition; render/, export/ and tools/ import these
+MAT_SMOOTH = 2
+MAT_ALLOW_FLAT = 4
+MAT_TWO_SIDED = 8
+MAT_BASE_TEAM = 16
+MAT_STRIPE_TEAM = 32
+MAT_SELF_ILLUM = 64
+#: each flag's meaning in words (glTF extras, info)
+MAT_FLAG_NAMES = {
+    MAT_SMOOTH: "smoothing",
+    MAT_ALLOW_FLAT: "allow flat shading",
+    MAT_TWO_SIDED: "two-sided",
+    MAT_BASE_TEAM: "base team colour",
+    MAT_STRIPE_TEAM: "stripe team colour",
+    MAT_SELF_ILLUM: "self-illuminated",
+}
 
 
 def _arrays_equal(a, b) -> bool:
@@ -154,27 +166,27 @@ class GeoMaterial:
 
     @property
     def smooth(self) -> bool:
-        return bool(self.flags & 2)
+        return bool(self.flags & MAT_SMOOTH)
 
     @property
     def allow_flat(self) -> bool:
-        return bool(self.flags & 4)
+        return bool(self.flags & MAT_ALLOW_FLAT)
 
     @property
     def two_sided(self) -> bool:
-        return bool(self.flags & 8)
+        return bool(self.flags & MAT_TWO_SIDED)
 
     @property
     def base_team(self) -> bool:
-        return bool(self.flags & 16)
+        return bool(self.flags & MAT_BASE_TEAM)
 
     @property
     def stripe_team(self) -> bool:
-        return bool(self.flags & 32)
+        return bool(self.flags & MAT_STRIPE_TEAM)
 
     @property
     def self_illum(self) -> bool:
-        return bool(self.flags & 64)
+        return bool(self.flags & MAT_SELF_ILLUM)
 
 
 @dataclass(eq=False)
@@ -372,20 +384,10 @@ def _link(r: BinReader, value: int, n_objects: int, at: int, i: int, name: str, 
 
 def read(source) -> GeoFile:
     """Read a .geo / .peo from a path, bytes, or a resource with ``read_bytes()`` / ``display``."""
-    data, path = load_bytes(source, "GEO")
-    if not isinstance(data, bytes):
-        data = bytes(data)
-    try:
-        return _read(data, path)
-    except FormatError:
-        raise
-    except Exception as e:
-        # a bug; still, a reader lets only FormatError escape (the fuzz tests look for this code)
-        raise FormatError(
-            path, None, "", f"cannot be read as a GEO mesh ({type(e).__name__}: {e})", code="GEO_INTERNAL"
-        ) from e
+    return _read(*load_bytes(source, "GEO"))
 
 
+@only_format_errors("GEO", "a GEO mesh")
 def _read(data: bytes, path: str | None) -> GeoFile:
     r = BinReader(data, path)
     size = len(data)

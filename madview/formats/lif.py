@@ -26,7 +26,7 @@ import numpy as np
 
 from madview.errors import FormatError
 from madview.findings import INFO, WARNING, Finding
-from madview.formats._binary import load_bytes
+from madview.formats._binary import load_bytes, only_format_errors
 
 __all__ = [
     "LIF_IDENT",
@@ -182,17 +182,10 @@ class LifFile:
 
 def read(source) -> LifFile:
     """Read a .LIF from a path, bytes, or a resource with ``read_bytes()`` and ``display``."""
-    data, path = load_bytes(source, "LIF")
-    try:
-        return _read(data, path)
-    except FormatError:
-        raise
-    except Exception as e:  # a reader never lets anything else escape
-        raise FormatError(
-            path, None, "", f"cannot be read as a LIF texture ({type(e).__name__}: {e})", code="LIF_INTERNAL"
-        ) from e
+    return _read(*load_bytes(source, "LIF"))
 
 
+@only_format_errors("LIF", "a LIF texture")
 def _read(data: bytes, path: str | None) -> LifFile:
     size = len(data)
     findings: list[Finding] = []

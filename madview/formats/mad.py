@@ -20,7 +20,6 @@ one after another, as every writer lays them out).  Copy them
 
 from __future__ import annotations
 
-import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -28,7 +27,7 @@ import numpy as np
 
 from madview.errors import AnimationNotFound, FormatError, _display_name
 from madview.findings import INFO, WARNING, Finding
-from madview.formats._binary import load_bytes
+from madview.formats._binary import load_bytes, name_crc, only_format_errors
 
 __all__ = [
     "MAD_IDENT",
@@ -91,9 +90,6 @@ _F4 = np.dtype("<f4")
 # --------------------------------------------------------------------------- helpers
 
 
-def name_crc(name: str) -> int:
-    """The low 16 bits of zlib's CRC-32 of the name's latin-1 bytes (no NUL, no case change)."""
-    return zlib.crc32(name.encode("latin-1")) & 0xFFFF
 
 
 def frame_time(frame, fps) -> np.float32:
@@ -244,18 +240,10 @@ class _Reader:
 
 def read(source) -> MadFile:
     """Read a .MAD from a path, bytes, or a resource with ``read_bytes()`` and ``display``."""
-    data, path = load_bytes(source, "MAD")
-    try:
-        with np.errstate(all="ignore"):
-            return _read(data, path)
-    except FormatError:
-        raise
-    except Exception as e:  # a reader never lets anything else escape
-        raise FormatError(
-            path, None, "", f"cannot be read as a MAD file ({type(e).__name__}: {e})", code="MAD_INTERNAL"
-        ) from e
+    return _read(*load_bytes(source, "MAD"))
 
 
+@only_format_errors("MAD", "a MAD file")
 def _read(data: bytes, path: str | None) -> MadFile:
     r = _Reader(data, path)
     size = r.size

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from madview.errors import UsageError
+from madview.formats import geo as geo_fmt
 
 __all__ = [
     "DEFAULT_BASE_COLOR",
@@ -43,13 +44,13 @@ __all__ = [
     "world_from_local",
 ]
 
-# GEO material flags (FORMATS.md)
-FLAG_SMOOTH = 2
-FLAG_ALLOW_FLAT = 4
-FLAG_TWO_SIDED = 8
-FLAG_BASE_TEAM = 16
-FLAG_STRIPE_TEAM = 32
-FLAG_SELF_ILLUM = 64
+# GEO material flags: defined once, in madview.formats.geo
+FLAG_SMOOTH = geo_fmt.MAT_SMOOTH
+FLAG_ALLOW_FLAT = geo_fmt.MAT_ALLOW_FLAT
+FLAG_TWO_SIDED = geo_fmt.MAT_TWO_SIDED
+FLAG_BASE_TEAM = geo_fmt.MAT_BASE_TEAM
+FLAG_STRIPE_TEAM = geo_fmt.MAT_STRIPE_TEAM
+FLAG_SELF_ILLUM = geo_fmt.MAT_SELF_ILLUM
 
 #: default team colours (0..255): a pale grey hull with a deep blue stripe, close to the game's
 #: first player colour scheme
