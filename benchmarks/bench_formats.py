@@ -92,10 +92,7 @@ def make_geo() -> bytes:
 def small_files(tmp: Path) -> list[tuple[str, object, Path, str]]:
     """Real-sized small files: the demo fleet's .mad files (1-10 KB, made by its generator) and a
     one-object mesh of 60 triangles as .geo and as .peo (a few KB)."""
-    try:
-        from madview import demo
-    except ImportError:  # the fleet generator may live in tools/ (issue 12)
-        from tools import demo  # type: ignore[no-redef]
+    from tools import demo_fleet as demo
     out = []
     for model in (demo.build_kestrel(), demo.build_halberd()):
         files = demo.ship_files(model)

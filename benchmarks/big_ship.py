@@ -5,7 +5,7 @@ and clips), splits every triangle into four (shared edge midpoints, so a closed 
 about half a vertex per triangle) until the ship has at least ``triangles`` triangles, cuts
 objects that pass GEO's 65,535 vertices into chunks (child objects at identity under the part,
 so the clips still move them), and writes ``<out>/R1/Big<N>.shp`` with its .lod/.mad/.geo/.lif
-through ``madview.demo.ship_files`` (the fleet's writer). Nothing here is committed: the
+through ``tools.demo_fleet.ship_files`` (the fleet's writer). Nothing here is committed: the
 benchmarks call it into a temporary folder.
 
     python benchmarks/big_ship.py OUT_DIR [TRIANGLES ...]
@@ -27,17 +27,15 @@ MAX_VERTS = 65535
 
 
 def _demo():
-    try:
-        from madview import demo
-    except ImportError:  # the fleet generator may live in tools/ (issue 12)
-        from tools import demo  # type: ignore[no-redef]
-    return demo
+    from tools import demo_fleet
+
+    return demo_fleet
 
 
 def subdivide(mesh, count: int | None = None):
     """One 1-to-4 split of the first ``count`` triangles (default all): edge midpoints shared
     between neighbours; the other triangles are kept as they are (after the split ones)."""
-    from madview.meshgen import Mesh
+    from tools.meshgen import Mesh
 
     count = len(mesh.tri) if count is None else max(0, min(int(count), len(mesh.tri)))
     keep_tri, keep_uv, keep_mat = mesh.tri[count:], mesh.uv[count:], mesh.mat[count:]
@@ -68,7 +66,7 @@ def subdivide(mesh, count: int | None = None):
 
 def _chunks(mesh, limit: int = MAX_VERTS):
     """Split a mesh into pieces of at most ``limit`` vertices (triangles kept in order)."""
-    from madview.meshgen import Mesh
+    from tools.meshgen import Mesh
 
     if len(mesh.pos) <= limit:
         return [mesh]
