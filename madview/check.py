@@ -15,190 +15,38 @@ import os
 import sys
 from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from madview.errors import FormatError, MadviewError
-from madview.findings import ERROR, INFO, WARNING, Finding
+from madview.findings import (
+    ERROR,
+    REGISTRY,
+    VISIBLE_PX,
+    WARNING,
+    Finding,
+    codes_in,
+    group,
+    make,
+    px_severity,
+)
+from madview.findings import all_codes as _all_codes
 
-# code -> (severity, what it means)
-CODES: dict[str, tuple[str, str]] = {
-    "FILE_UNREADABLE": (
-        ERROR,
-        "a file is there but cannot be read (an I/O or permission error, or a read error without a code of its own)",
-    ),
-    "FILE_MISSING": (ERROR, "a file the ship needs is not found"),
-    "MAD_NO_START_KEY": (
-        ERROR,
-        "a participating track has no key exactly (float-equal) at the animation's start: the game reads past its arrays",
-    ),
-    "MAD_NO_END_KEY": (WARNING, "a participating track has no key exactly at the animation's end"),
-    "MAD_WINDOW_OVERLAP": (WARNING, "two animation windows overlap on the timeline: no stationary frame between them"),
-    "MAD_WINDOW_GAP": (INFO, "two animation windows are closer than one frame (no stationary frame between them)"),
-    "MAD_PADDING_MISSING": (
-        ERROR,
-        "a track lacks a padding key (the leading one at -1 s, or the trailing one at the table's last end + 1 s): "
-        "its first or last segment reads a key outside the array",
-    ),
-    "MAD_PADDING": (WARNING, "a padding key has the wrong time or does not repeat its neighbouring real key"),
-    "MAD_TCB_RANGE": (WARNING, "a key's tension, continuity or bias is outside -1..+1"),
-    "MAD_ANIM_NAME_EMPTY": (WARNING, "an animation has an empty name"),
-    "MAD_ANIM_NAME_DUP": (WARNING, "two animations have the same name (case-insensitive): the game finds the first"),
-    "MAD_TRACK_NAME_DUP": (WARNING, "two tracks have the same name: only the first binds"),
-    "MAD_BITS_RANGE": (INFO, "a track's animationBits name animations the file does not have"),
-    "MAD_TRACK_UNUSED": (INFO, "a track takes part in no animation"),
-    "MAD_EMPTY_WINDOW": (WARNING, "an animation's start and end times are equal"),
-    "TRACK_UNBOUND": (
-        WARNING,
-        "a track binds to no mesh object (names are case-sensitive); info when it takes part in no animation",
-    ),
-    "OBJECT_NOT_ANIMATED": (INFO, "mesh objects that no animation moves"),
-    "SHP_ANIM_MISSING": (ERROR, "a .shp directive names an animation the .mad lacks: the game aborts"),
-    "SHP_STARTINFO_ANIM_MISSING": (ERROR, "MadStartInfo names an animation the .mad lacks: the game aborts"),
-    "SHP_ANIMS_WITHOUT_MAD": (ERROR, "the .shp lists Mad* animations but no .mad is loaded"),
-    "REST_POSE_JUMP": (
-        WARNING,
-        "an open clip does not end (or a close clip does not start) on the rest pose: visible jump in the game",
-    ),
-    "MAD_NOT_BOUND": (WARNING, "a .mad exists beside the .shp but BindAnimations is missing: the game ignores it"),
-    "MAD_MISSING": (ERROR, "BindAnimations is set but the .mad is not found"),
-    "PATH_NOT_RACE_RELATIVE": (
-        WARNING,
-        "a LODFile or pMeshFile path is found only from the data root, not relative to the race directory "
-        "where the game looks",
-    ),
-    "MESH_MISSING": (ERROR, "a level of detail names a mesh file that is not found"),
-    "TEXTURE_MISSING": (WARNING, "a material names a texture whose .lif is not found"),
-    "CHECK_INTERNAL": (ERROR, "madview failed while checking this ship (a bug in madview: please report it)"),
-}
-
-# A .big named on the command line (ARCHIVE.big or ARCHIVE.big:PATH): reported once per archive.
-# BIG_NOT_SORTED / BIG_CRC_* come from a replay of the game's own lookup (BIG.md §4), the others
-# from madview.formats.big's findings, with the severities below.
-BIG_CODES: dict[str, tuple[str, str]] = {
-    "BIG_UNREADABLE": (
-        ERROR,
-        "the archive cannot be read (bad magic, a short header or TOC, an entry past the end of the file, "
-        "a bad name length, duplicate names): the game reads garbage or fails on it",
-    ),
-    "BIG_UNSAFE_NAME": (
-        WARNING,
-        "a stored name has '..', is absolute, names a drive or holds ':' or control characters: "
-        "madview never serves or extracts it, and an extractor may write it outside its folder",
-    ),
-    "BIG_NAME_TERMINATOR": (INFO, "a stored name is not followed by its 0 byte: the game skips that byte unread"),
-    "BIG_COMPRESSION_TYPE": (
-        INFO,
-        "an entry's compressionType is neither 0 nor 1: the game reads any non-zero type as LZSS "
-        "(so does madview); some extractors treat it as stored",
-    ),
-    "BIG_NOT_SORTED": (
-        ERROR,
-        "the TOC is flagged sorted but is not in (CRC1, CRC2) order, and the game's binary search misses "
-        "entries: it cannot find those files (warning when it still finds every entry whose CRCs are right)",
-    ),
-    "BIG_CRC_MISMATCH": (
-        ERROR,
-        "an entry's stored name CRCs are not those of its name (either variant): the game cannot find the file",
-    ),
-    "BIG_CRC_SDL_ONLY": (
-        WARNING,
-        "an entry's name CRCs are HomeworldSDL's variant (odd-length names): Relic's game cannot find the file, "
-        "HomeworldSDL can",
-    ),
-    "BIG_CRC_COLLISION": (
-        ERROR,
-        "the game's lookup (name CRCs only when sorted; length and CRCs when not) cannot tell two entries apart: "
-        "asked for one, it can read the other",
-    ),
-}
-CODES.update(BIG_CODES)
-
-# The binary readers (madview/formats/mad.py, geo.py, lif.py) raise FormatError with these codes
-# (always an error: the game aborts or reads garbage) or add findings with them.
-_UNREADABLE = "the game aborts or reads garbage"
-READER_CODES: dict[str, tuple[str, str]] = {
-    "MAD_TRUNCATED": (ERROR, f"the .mad is shorter than its 40-byte header: {_UNREADABLE}"),
-    "MAD_IDENT": (ERROR, "the .mad does not start with 'Mellonn': not a MAD file"),
-    "MAD_VERSION": (ERROR, "the .mad version is not 0.91"),
-    "MAD_ANIM_COUNT": (ERROR, "nAnimations is outside 0..32 (more than 32 animations) or the table runs past the file"),
-    "MAD_OBJ_COUNT": (ERROR, "nObjects is negative or the track records cannot fit in the file"),
-    "MAD_OBJ_PATH": (ERROR, "objPath points into the header/animation table or past the end of the file"),
-    "MAD_STRING_BLOCK": (ERROR, "stringBlockLength is negative or larger than the file"),
-    "MAD_STRING_BLOCK_OFFSET": (
-        WARNING,
-        "the header's stringBlock offset differs from where the game reads the strings (the last bytes)",
-    ),
-    "MAD_FPS": (WARNING, "framesPerSecond is not a positive number"),
-    "MAD_STRING": (ERROR, "a name offset is past the string block, or a name has no NUL"),
-    "MAD_ANIM_TIMES": (ERROR, "an animation's start or end time is not finite, or it starts after it ends"),
-    "MAD_KEY_COUNT": (ERROR, "a track has fewer than 2 keys, or more than the file can hold"),
-    "MAD_KEY_OFFSET": (ERROR, "a track's times/parameters/channel offset runs past the end of the file"),
-    "MAD_KEY_ORDER": (ERROR, "a track's key times are not strictly increasing"),
-    "MAD_NOT_FINITE": (ERROR, "a key time, TCB value or channel value is NaN or infinite"),
-    "MAD_NAME_CRC": (INFO, "a track's stored nameCRC is not the CRC of its name (the game recomputes it)"),
-    "MAD_INTERNAL": (ERROR, "the .mad could not be read for a reason the reader did not foresee (a madview bug)"),
-    "GEO_TRUNCATED": (ERROR, f"the mesh is shorter than its 68-byte header: {_UNREADABLE}"),
-    "GEO_IDENT": (ERROR, "the mesh does not start with 'RMF97ba' (.geo) or 'RMF99ba' (.peo)"),
-    "GEO_VERSION": (ERROR, "the mesh version is not 0x402"),
-    "GEO_OBJ_COUNT": (ERROR, "nPolygonObjects records cannot fit in the file"),
-    "GEO_MAT_COUNT": (ERROR, "the material counts cannot fit in the file"),
-    "GEO_MAT_OFFSET": (ERROR, "the material list overlaps the header or runs past the end of the file"),
-    "GEO_STRING": (ERROR, "a name offset in the mesh is outside the file or its name has no NUL"),
-    "GEO_NO_NAME": (ERROR, "a mesh object has no name (pName 0): no track can bind to it"),
-    "GEO_COUNT": (ERROR, "an object's vertex/normal/polygon count is negative or cannot fit in the file"),
-    "GEO_LIST_OFFSET": (ERROR, "an object's vertex/normal/polygon list overlaps the header or runs past the file"),
-    "GEO_BAD_LINK": (ERROR, "a pMother/pDaughter/pSister link is not 0 or the offset of an object record"),
-    "GEO_BAD_MATRIX": (ERROR, "an object's localMatrix holds NaN or infinity"),
-    "GEO_HIERARCHY": (ERROR, "the object hierarchy visits an object twice or forms a cycle"),
-    "GEO_VERTEX_INDEX": (ERROR, "polygons use vertex indices >= nVertices (the renderer skips them)"),
-    "GEO_MATERIAL_INDEX": (ERROR, "polygons use a material index past the material list"),
-    "GEO_NORMAL_INDEX": (WARNING, "a face or vertex normal index is out of range (shading is wrong)"),
-    "GEO_NONFINITE_VERTEX": (WARNING, "vertices have a NaN or infinite position"),
-    "GEO_MOTHER_MISMATCH": (WARNING, "an object's pMother disagrees with the daughter/sister links"),
-    "GEO_UNREACHABLE_OBJECT": (WARNING, "objects not reached from object 0 and its sisters: never drawn"),
-    "GEO_INTERNAL": (ERROR, "the mesh could not be read for a reason the reader did not foresee (a madview bug)"),
-    "LIF_TRUNCATED": (ERROR, f"the texture is shorter than its 48-byte header: {_UNREADABLE}"),
-    "LIF_IDENT": (ERROR, "the texture does not start with 'Willy 7': not a LIF file"),
-    "LIF_VERSION": (ERROR, "the texture version is not 0x104"),
-    "LIF_SIZE": (ERROR, "the texture's width or height is outside 1..16384"),
-    "LIF_OFFSET": (ERROR, "the image, palette or a flagged team-effect table runs past the end of the file"),
-    "LIF_LAYOUT": (
-        INFO,
-        "the texture's tables are not in the canonical order, or bytes follow them (warning when tables overlap)",
-    ),
-    "LIF_TEAM_OFFSET": (
-        WARNING,
-        "a team-colour flag is set but its table offset is 0 (info: an unflagged table runs past the file)",
-    ),
-    "LIF_TEAM_UNUSED": (INFO, "a team-effect table is present but its flag is unset: the game ignores it"),
-    "LIF_INTERNAL": (ERROR, "the texture could not be read for a reason the reader did not foresee (a madview bug)"),
-}
-for _code, _val in READER_CODES.items():
-    CODES.setdefault(_code, _val)
-
-REST_TOLERANCE = 1e-3  # translation units / radians-ish: beyond it, a jump is visible
+# Every code is defined once, in madview.findings.REGISTRY; these are views of it.
+CODES = REGISTRY
+BIG_CODES = codes_in("big")  # a .big named on the command line: reported once per archive
+READER_CODES = codes_in("mad", "geo", "lif")  # the binary readers: FormatError or findings, with offsets
 
 
-def _merge_parser_codes() -> None:
-    from madview.formats import lod, script, shp
-
-    for mod in (script, shp, lod):
-        for code, val in getattr(mod, "CODES", {}).items():
-            if isinstance(val, tuple):
-                CODES.setdefault(code, (val[0], val[1] if len(val) > 1 else ""))
-            else:
-                CODES.setdefault(code, (str(val), ""))
+def all_codes() -> dict:
+    """Every code any part of madview reports (the registry), sorted."""
+    return _all_codes()
 
 
-def all_codes() -> dict[str, tuple[str, str]]:
-    _merge_parser_codes()
-    return dict(sorted(CODES.items()))
-
-
-def _f(code: str, message: str, **kw) -> Finding:
-    return Finding(code, CODES[code][0], message, **kw)
+def _f(code: str, message: str, severity: str | None = None, **kw) -> Finding:
+    return make(code, message, severity, **kw)
 
 
 # --------------------------------------------------------------------------- MAD rules
@@ -394,62 +242,178 @@ def check_mad(mad, file: str | None) -> list[Finding]:
 # --------------------------------------------------------------------------- cross-file rules
 
 
-def _rest_jump(ship, rig, anim_index: int, at_start: bool) -> list[tuple[str, float, float]]:
-    """Objects whose local matrix at the clip's start/end differs from the rest pose: (name, dpos, dangle)."""
-    mad = ship.mad
-    a = mad.animations[anim_index]
-    pose = rig.pose(anim_index, float(a.start if at_start else a.end))  # absolute timeline time
-    jumps = []
-    for oi in np.flatnonzero(pose.animated):
-        m = pose.local[oi].astype(np.float64)
-        r = ship.rest[oi].astype(np.float64)
-        dpos = float(np.linalg.norm(m[:3, 3] - r[:3, 3]))
-        rel = m[:3, :3].T @ r[:3, :3]
-        dang = float(np.degrees(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1, 1))))
-        scale = max(1.0, float(np.linalg.norm(r[:3, 3])))
-        if dpos > REST_TOLERANCE * scale or dang > 0.1:
-            jumps.append((ship.objects[oi], dpos, dang))
-    return jumps
+#: below this many pixels (at the 1000-px framing) a difference of poses is not reported at all
+NOISE_PX = 0.05
+#: the ship types the game gives a status when MadStartInfo starts them (PLAYBACK.md §5):
+#: (race folder, ship name) -> {start mode: kind set to closed}
+START_STATUS_SHIPS = {
+    ("r1", "heavydefender"): {"placed": "gun", "built": "gun"},
+    ("r1", "probe"): {"built": "dock"},
+    ("r2", "heavycorvette"): {"built": "dock"},
+}
 
 
-def _check_rest_pose(ship) -> list[Finding]:
-    out = []
+def _motion(ship):
+    """A :class:`~madview.qa.motion.Motion` for a ship with a mesh and a bound .mad, else None."""
+    if ship.mad is None or ship.markers_only or ship.geo is None:
+        return None
+    cached = getattr(ship, "_qa_motion", None)
+    if cached is None:
+        from madview.anim.pose import Rig
+        from madview.qa.motion import Motion
+
+        cached = Motion(ship, Rig.from_ship(ship))  # once per ship, shared by every rule
+        ship._qa_motion = cached
+    return cached
+
+
+def _jump_fields(j) -> dict:
+    return {"jump_units": round(j.units, 6), "jump_deg": round(j.deg, 6), "jump_px": round(j.px, 4)}
+
+
+def _clips(ship):
+    """(kind, what, at_start, anim index) of every clip the .shp lists that the .mad has: at_start
+    says which end of the clip meets the rest pose (rest = open; the door's rest = closed)."""
     shp, mad = ship.shp, ship.mad
-    if shp is None or mad is None or ship.markers_only or not shp.bind_animations:
-        return out
-    from madview.anim.pose import Rig
-
-    rig = Rig.from_ship(ship)  # once per ship, shared by every clip checked
     names = {a.name.casefold(): i for i, a in reversed(list(enumerate(mad.animations)))}
     for kind, groups in shp.anims.items():
         door = kind == "door"
-        # (list of names, at_start, description)
         rules = [(groups.open, door, "open"), (groups.close, not door, "close")]
         if not door:
             rules += [(groups.damaged_open, False, "damaged open"), (groups.damaged_close, True, "damaged close")]
         for clip_names, at_start, what in rules:
             for nm in clip_names:
                 i = names.get(nm.casefold())
-                if i is None:
-                    continue
-                try:
-                    jumps = _rest_jump(ship, rig, i, at_start)
-                except MadviewError:
-                    continue
-                if jumps:
-                    worst = max(jumps, key=lambda j: (j[1], j[2]))
-                    edge = "starts" if at_start else "ends"
-                    out.append(
-                        _f(
-                            "REST_POSE_JUMP",
-                            f"{kind} {what} clip {mad.animations[i].name!r} {edge} away from the rest pose on "
-                            f"{len(jumps)} object(s), worst {worst[0]!r} by {worst[1]:.4g} units / {worst[2]:.3g} deg; "
-                            f"make its {'first' if at_start else 'last'} key match the mesh's rest matrix",
-                            file=ship.files.get("mad"),
-                            objects=[j[0] for j in jumps],
-                            animation=mad.animations[i].name,
-                        )
-                    )
+                if i is not None:
+                    yield kind, what, at_start, i
+
+
+def _check_rest_pose(ship) -> list[Finding]:
+    """REST_POSE_JUMP: an open clip that does not end (a close clip that does not start) on the
+    rest pose, sized by what the player sees."""
+    out = []
+    shp, mad = ship.shp, ship.mad
+    if shp is None or not shp.bind_animations:
+        return out
+    motion = _motion(ship)
+    if motion is None:
+        return out
+    rest = motion.pose(None)
+    for kind, what, at_start, i in _clips(ship):
+        a = mad.animations[i]
+        try:
+            j = motion.jump(rest, motion.pose(i, a.start if at_start else a.end), i)
+        except MadviewError:
+            continue
+        if not j.objects or j.px < NOISE_PX:
+            continue
+        edge = "starts" if at_start else "ends"
+        out.append(
+            _f(
+                "REST_POSE_JUMP",
+                f"{kind} {what} clip {a.name!r} {edge} away from the rest pose on {len(j.objects)} object(s) "
+                f"({', '.join(j.objects[:6])}{' ...' if len(j.objects) > 6 else ''}): a jump of "
+                f"{j.units:.4g} units / {j.deg:.3g} deg = {j.px:.3g} px at a 1000-px framing of the ship"
+                + ("" if j.px >= VISIBLE_PX else " (below 1 px: nobody sees it)")
+                + f"; make its {'first' if at_start else 'last'} key match the mesh's rest matrix",
+                severity=px_severity(j.px),
+                file=ship.files.get("mad"),
+                objects=j.objects,
+                animation=a.name,
+                **_jump_fields(j),
+            )
+        )
+    return out
+
+
+def _check_clock(ship) -> list[Finding]:
+    """CLIP_END_NOT_SHOWN: the game's 16 Hz clock stops a clip at its last tick before the end."""
+    from madview.qa.motion import GAME_HZ, last_shown_time
+
+    out = []
+    shp, mad = ship.shp, ship.mad
+    if shp is None or not shp.bind_animations:
+        return out
+    motion = _motion(ship)
+    if motion is None:
+        return out
+    done: set[int] = set()
+    for _kind, _what, _at_start, i in _clips(ship):
+        a = mad.animations[i]
+        if i in done or a.loop or a.end <= a.start:
+            continue
+        done.add(i)
+        last = last_shown_time(a.start, a.end, GAME_HZ)
+        if last == np.float32(a.end):
+            continue
+        try:
+            j = motion.jump(motion.pose(i, a.end), motion.pose(i, last), i)
+        except MadviewError:
+            continue
+        if j.px < VISIBLE_PX:
+            continue
+        dur = float(np.float32(a.end) - np.float32(a.start))
+        out.append(
+            _f(
+                "CLIP_END_NOT_SHOWN",
+                f"clip {a.name!r} lasts {dur:.6g} s, not a multiple of 1/{GAME_HZ} s: the game's {GAME_HZ} Hz "
+                f"clock shows it last at {float(last - np.float32(a.start)):.6g} s and never shows its end pose, "
+                f"{j.units:.4g} units / {j.deg:.3g} deg = {j.px:.3g} px away at a 1000-px framing "
+                f"({', '.join(j.objects[:6])})",
+                file=ship.files.get("mad"),
+                objects=j.objects,
+                animation=a.name,
+                **_jump_fields(j),
+            )
+        )
+    return out
+
+
+def _race_and_type(ship) -> tuple[str, str]:
+    shown = (ship.files.get("shp") or ship.source or "").replace("\\", "/")
+    parts = [p for p in shown.split(":")[-1].split("/") if p]
+    race = parts[-2] if len(parts) >= 2 else ""
+    return race.casefold(), ship.name.casefold()
+
+
+def _check_start_pose(ship) -> list[Finding]:
+    """START_POSE_AT_NONE: MadStartInfo shows a closed-looking pose while the status stays none."""
+    out = []
+    shp, mad = ship.shp, ship.mad
+    if shp is None or not shp.bind_animations or shp.start_info is None:
+        return out
+    motion = _motion(ship)
+    if motion is None:
+        return out
+    si = shp.start_info
+    special = START_STATUS_SHIPS.get(_race_and_type(ship), {})
+    index = {a.name.casefold(): i for i, a in reversed(list(enumerate(mad.animations)))}
+    rest = motion.pose(None)
+    for flag, nm, mode in ((si.placed, si.placed_name, "placed"), (si.built, si.built_name, "built")):
+        if not flag or not nm or nm.casefold() not in index or mode in special:
+            continue
+        i = index[nm.casefold()]
+        a = mad.animations[i]
+        try:
+            j = motion.jump(rest, motion.pose(i, a.start), i)
+        except MadviewError:
+            continue
+        if j.px < VISIBLE_PX:
+            continue
+        out.append(
+            _f(
+                "START_POSE_AT_NONE",
+                f"MadStartInfo starts the ship ({mode}) paused at the start of {a.name!r}, "
+                f"{j.units:.4g} units / {j.deg:.3g} deg = {j.px:.3g} px from the rest (open) pose, but the game "
+                f"keeps every kind's status at none for {ship.name}: a close request then plays its clip from "
+                "the rest pose (the ship jumps open first), and an open request plays too",
+                file=shp.path,
+                line=si.line,
+                objects=j.objects,
+                animation=a.name,
+                **_jump_fields(j),
+            )
+        )
     return out
 
 
@@ -504,6 +468,21 @@ def _check_shp_names(ship) -> list[Finding]:
     return out
 
 
+# --------------------------------------------------------------------------- the rules, per file kind
+#: file kind -> (rule, what it does); a "mad" rule takes (MadFile, shown path), a "ship" rule a
+#: loaded Ship, a "big" rule (BigArchive, shown path). A new rule is a function and a line here.
+RULES: dict[str, list[tuple]] = {
+    "mad": [(check_mad, "checking the .mad")],
+    "ship": [
+        (_check_shp_names, "checking the .shp's animation names"),
+        (_check_rest_pose, "checking clips against the rest pose"),
+        (_check_clock, "checking clips against the game's 16 Hz clock"),
+        (_check_start_pose, "checking the MadStartInfo start pose"),
+    ],
+    "big": [],  # filled below (_lookup_findings)
+}
+
+
 def _load_failure(e: MadviewError, shown: str) -> Finding:
     given = getattr(e, "finding", None)  # the loader knows the code, file and line (MESH_MISSING ...)
     if isinstance(given, Finding):
@@ -554,10 +533,11 @@ def check_ship(arg, data=None) -> list[Finding]:
                 seen_tex.add(id(tex))
                 out += getattr(tex, "findings", [])
     if ship.mad is not None:
-        _run(out, shown, "checking the .mad", check_mad, ship.mad, ship.files.get("mad"))
-    _run(out, shown, "checking the .shp's animation names", _check_shp_names, ship)
-    _run(out, shown, "checking clips against the rest pose", _check_rest_pose, ship)
-    return out
+        for fn, what in RULES["mad"]:
+            _run(out, shown, what, fn, ship.mad, ship.files.get("mad"))
+    for fn, what in RULES["ship"]:
+        _run(out, shown, what, fn, ship)
+    return group(out)
 
 
 def _salvage(arg, data, failed: Finding) -> list[Finding]:
@@ -747,6 +727,7 @@ def _lookup_findings(arc, shown: str) -> list[Finding]:
 
 
 _REPLAYED = {"BIG_NOT_SORTED", "BIG_CRC_MISMATCH", "BIG_CRC_COLLISION"}  # _lookup_findings has these
+RULES["big"].append((_lookup_findings, "replaying the game's lookup of the archive's names"))
 
 
 def check_archive(path) -> list[Finding]:
@@ -773,7 +754,8 @@ def check_archive(path) -> list[Finding]:
             )
     except Exception as e:
         out.append(_internal(e, shown, "reading the archive's findings"))
-    _run(out, shown, "replaying the game's lookup of the archive's names", _lookup_findings, arc, shown)
+    for fn, what in RULES["big"]:
+        _run(out, shown, what, fn, arc, shown)
     return out
 
 
@@ -807,6 +789,8 @@ def find_ships(paths: Iterable[str]) -> list[str]:
             if not found:
                 raise MadviewError(f"{s}: no .shp files in this folder")
             out += found
+        elif not pp.exists() and _archive_named(s) is None:
+            raise MadviewError(f"{s}: no such file or folder")
         else:
             out.append(s)
     return _unique(out)
@@ -817,11 +801,15 @@ def _unique(ships: list[str]) -> list[str]:
     seen: set[str] = set()
     out = []
     for s in ships:
-        key = s.lower().replace("/", "\\") if ".big:" in s.lower() else str(Path(s).resolve())
+        key = _ship_key(s)
         if key not in seen:
             seen.add(key)
             out.append(s)
     return out
+
+
+def _ship_key(s: str) -> str:
+    return s.lower().replace("/", "\\") if ".big:" in s.lower() else str(Path(s).resolve())
 
 
 def _ships_in_archive(path: Path) -> list[str]:
@@ -840,22 +828,42 @@ def _check_one(args):
     return check_ship(arg, data)
 
 
-def check_paths(paths, data=None, jobs: int | None = None, progress: bool | None = None) -> list[Finding]:
-    """Findings for every ship the paths name; each archive named (``X.big``, ``X.big:PATH``)
-    adds its own findings once, before those of its ships."""
-    archives: dict[str, str] = {}
+@dataclass
+class Checked:
+    """What ``madview check`` found for one ship (or one archive named on the command line)."""
+
+    pack: str  # the command-line PATH it was found under
+    name: str  # the ship as found (a path, or ARCHIVE.big:PATH), or the archive
+    kind: str  # "ship" or "archive"
+    findings: list[Finding]
+    min_severity: str = "info"  # what a report shows of it (the findings are all there)
+
+
+def check_report(paths, data=None, jobs: int | None = None, progress: bool | None = None, configs=None) -> list[Checked]:
+    """Findings per ship for every ship the paths name, grouped by the PATH (the pack) they were
+    found under; each archive named (``X.big``, ``X.big:PATH``) comes first with its own
+    findings, once. ``configs`` (a :class:`madview.qa.config.Configs`) applies each pack's
+    ``madview.toml``."""
+    paths = [str(p) for p in paths]
+    archives: dict[str, tuple[str, str]] = {}
     for p in paths:
         a = _archive_named(p)
         if a is not None:
-            archives.setdefault(os.path.realpath(a), a)
-    arc_found = [f for a in archives.values() for f in check_archive(a)]
-    ships = find_ships(paths)
-    unreadable = {f.message for f in arc_found if f.code == "BIG_UNREADABLE"}
+            archives.setdefault(os.path.realpath(a), (p, a))
+    out = [Checked(p, a, "archive", check_archive(a)) for p, a in archives.values()]
+    unreadable = {f.message for c in out for f in c.findings if f.code == "BIG_UNREADABLE"}
+    ships: list[tuple[str, str]] = []
+    seen: set[str] = set()
+    for p in paths:
+        for s in find_ships([p]):
+            if _ship_key(s) not in seen:
+                seen.add(_ship_key(s))
+                ships.append((p, s))
     if progress is None:
         progress = sys.stderr.isatty()
     jobs = jobs or max(1, min(len(ships), os.cpu_count() or 1))
     results: list[list[Finding]] = []
-    work = [(s, data) for s in ships]
+    work = [(s, data) for _, s in ships]
     bar = None
     if progress and len(ships) > 1:
         from tqdm import tqdm
@@ -874,7 +882,18 @@ def check_paths(paths, data=None, jobs: int | None = None, progress: bool | None
                 bar.update()
     if bar:
         bar.close()
-    return arc_found + [f for r in results for f in r if f.message not in unreadable]
+    for (p, s), r in zip(ships, results):
+        out.append(Checked(p, s, "ship", [f for f in r if f.message not in unreadable]))
+    if configs is not None:
+        for c in out:
+            c.findings = configs.for_ship(c.name).apply(c.findings)
+    return out
+
+
+def check_paths(paths, data=None, jobs: int | None = None, progress: bool | None = None) -> list[Finding]:
+    """Findings for every ship the paths name; each archive named (``X.big``, ``X.big:PATH``)
+    adds its own findings once, before those of its ships."""
+    return [f for c in check_report(paths, data, jobs, progress) for f in c.findings]
 
 
 def exit_code(findings: list[Finding]) -> int:

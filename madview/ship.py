@@ -159,21 +159,7 @@ def _bind(ship: Ship) -> None:
                 objects=[t.name],
             )
         )
-    # an object moves when a track bound to it takes part in some animation of the file
-    used_mask = (1 << len(mad.animations)) - 1
-    bound = {int(binding[ti]) for ti, t in enumerate(mad.tracks) if binding[ti] >= 0 and int(t.animation_bits) & used_mask}
-    never = [n for i, n in enumerate(ship.objects) if i not in bound]
-    if never and mad.tracks:
-        ship.findings.append(
-            Finding(
-                "OBJECT_NOT_ANIMATED",
-                INFO,
-                f"{len(never)} mesh object(s) no animation moves: {', '.join(never[:12])}"
-                + (" ..." if len(never) > 12 else ""),
-                file=ship.files.get("geo"),
-                objects=never,
-            )
-        )
+    # objects without a track (the hull, usually) are not news: the game keeps their rest matrix
 
 
 def _load_textures(ship: Ship, search: datasource.SearchPath, mesh_rel: str, geo: geo_fmt.GeoFile) -> None:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-from madview.findings import ERROR, INFO, WARNING, Finding
+from madview.findings import Finding, codes_in
 from madview.formats._binary import load_bytes
 from madview.formats.script import C_SPACE, ScriptEntry, ScriptFile, c_strtod, to_float32, tokenize_bytes
 
@@ -34,27 +34,7 @@ _LEVEL_KEYS = ("type", "pMeshFile", "mOn", "mOff", "bOn", "bOff")
 _LEVEL_KEY_RE = re.compile(r"(type|pMeshFile|mOn|mOff|bOn|bOff)([0-9]|[1-9][0-9]+)", re.ASCII)
 _GLOBAL_KEYS = ("pointColor", "baseScalar", "stripeScalar")
 
-CODES: dict[str, tuple[str, str]] = {
-    "LOD_NO_LEVELS": (
-        ERROR,
-        "no usable level 0 (type0, and pMeshFile0 for a Mesh): the ship has nothing to draw",
-    ),
-    "LOD_LEVEL_GAP": (WARNING, "a level without typeN while later levels are written: the list ends there"),
-    "LOD_TYPE_UNKNOWN": (
-        WARNING,
-        "a typeN naming none of Mesh/TinySprite/SubPixel/Function/NULL: the list ends",
-    ),
-    "LOD_NO_MESHFILE": (WARNING, "a Mesh level without pMeshFileN: the list ends there"),
-    "LOD_LEVEL0_NOT_MESH": (WARNING, "level 0 is not a Mesh: nothing is drawn up close"),
-    "LOD_EXTRA_LEVEL": (INFO, "keys for a level above 5: at most 6 levels are read"),
-    "LOD_NUMBER": (WARNING, "a number that is not a plain number: the game reads its leading number, or 0"),
-    "LOD_SCALAR_RANGE": (WARNING, "a negative baseScalar/stripeScalar: team colour would be subtracted"),
-    "LOD_KEY_CASE": (
-        WARNING,
-        "a .lod key spelt with other letter case: keys are case-sensitive, it is ignored",
-    ),
-    "LOD_DUPLICATE_KEY": (WARNING, "a .lod key written more than once: the last one wins"),
-}
+CODES = codes_in("lod")  # defined in madview.findings.REGISTRY, the one table of codes
 
 
 @dataclass

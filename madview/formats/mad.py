@@ -20,6 +20,7 @@ one after another, as every writer lays them out).  Copy them
 
 from __future__ import annotations
 
+import re
 import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -27,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from madview.errors import AnimationNotFound, FormatError, _display_name
-from madview.findings import INFO, WARNING, Finding
+from madview.findings import ERROR, INFO, WARNING, Finding
 from madview.formats._binary import load_bytes
 
 __all__ = [
@@ -227,6 +228,7 @@ class _Reader:
         self.size = len(data)
         self.path = path
         self.findings: list[Finding] = []
+        self.reported: set[int] = set()  # field offsets already reported (a name read twice)
 
     def err(self, offset: int | None, fld: str, message: str, code: str) -> FormatError:
         return FormatError(self.path, offset, fld, message, code=code)
@@ -332,11 +334,17 @@ def _read(data: bytes, path: str | None) -> MadFile:
         )
     sb_start = size - sb_len  # the game takes the LAST sb_len bytes
     if sb_off != sb_start:
+        cut = sb_off + sb_len > size
         r.finding(
             "MAD_STRING_BLOCK_OFFSET",
-            WARNING,
-            f"header stringBlock offset is {sb_off:#x} but the game reads the string block from the "
-            f"last {sb_len} bytes, at {sb_start:#x}; using {sb_start:#x}",
+            ERROR,
+            f"header stringBlock offset is {sb_off:#x} + stringBlockLength {sb_len} = {sb_off + sb_len:#x}, "
+            + (
+                f"past the end of the file ({size:#x} bytes): the file is cut short (a failed copy?)"
+                if cut
+                else f"not the end of the file ({size:#x}): {size - sb_off - sb_len} bytes follow the strings"
+            )
+            + f"; the game reads the last {sb_len} bytes, at {sb_start:#x}, as the strings and gets wrong names",
             offset=16,
         )
     if not np.isfinite(fps) or fps <= 0:
@@ -358,7 +366,17 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 f"{rel:#x} (file offset {sb_start + rel:#x}): the string has no NUL before the end of the file",
                 code="MAD_STRING",
             )
-        return data[sb_start + rel : nul].decode("latin-1")
+        text = data[sb_start + rel : nul].decode("latin-1")
+        if _UNPRINTABLE.search(text) and field_offset not in r.reported:
+            r.reported.add(field_offset)
+            r.finding(
+                "MAD_NAME_NOT_PRINTABLE",
+                ERROR,
+                f"{fld} {rel:#x} (file offset {sb_start + rel:#x}) gives {text[:40]!r}: control bytes in a "
+                "name; the string block is damaged or the offset points into other data",
+                offset=field_offset,
+            )
+        return text
 
     # ---- animation table
     table = np.frombuffer(data, ANIMATION_DTYPE, n_anim, HEADER_SIZE)
@@ -435,6 +453,9 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 r.past_end(off, int(n[i]) * per_key, f"{int(n[i])} keys' {what}"),
                 code="MAD_KEY_OFFSET",
             )
+
+        # key arrays must lie between the track records / animation table and the string block
+        _overlaps(r, checks, n, recs, obj_path, table_end, sb_start, string)
 
         # the canonical layout (times, tcb, x..b back to back) lets one view serve a whole track;
         # when the tracks also tile one region, a single finiteness pass covers every key
@@ -526,6 +547,48 @@ def _read(data: bytes, path: str | None) -> MadFile:
     return MadFile(
         animations, tracks, fps=fps, length=length, version=float(MAD_VERSION), path=path, findings=r.findings
     )
+
+
+_UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f]")
+
+
+def _overlaps(r: _Reader, checks, n, recs, obj_path: int, table_end: int, sb_start: int, string) -> None:
+    """MAD_DATA_OVERLAP (an error finding, the game reads on): a key array that overlaps the
+    header and animation table, the track records or the string block."""
+    n_obj = len(n)
+    regions = [(0, table_end, "the header and animation table"), (obj_path, obj_path + 48 * n_obj, "the track records")]
+    regions.append((sb_start, r.size, "the string block"))
+    seen = 0
+    tables_end = max(table_end, obj_path + 48 * n_obj)
+    if tables_end > sb_start:
+        r.finding(
+            "MAD_DATA_OVERLAP",
+            ERROR,
+            f"the animation table and track records end at {tables_end:#x}, inside the string block "
+            f"(the last {r.size - sb_start} bytes, from {sb_start:#x}): the file does not agree with its header",
+            offset=12,
+        )
+        seen += 1
+    for j, (fname, offs, per_key, _what) in enumerate(checks):
+        ends = offs + n * per_key
+        for lo, hi, what in regions:
+            if hi <= lo:
+                continue
+            bad = np.flatnonzero((offs < hi) & (ends > lo) & (n > 0))
+            if not bad.size or seen >= 3:
+                continue
+            seen += 1
+            i = int(bad[0])
+            fofs = obj_path + 48 * i + (16 if j == 0 else 20 if j == 1 else 24 + 4 * (j - 2))
+            r.finding(
+                "MAD_DATA_OVERLAP",
+                ERROR,
+                f"{_track_label(string, recs, i, obj_path)} {fname} offset: {int(offs[i]):#x}..{int(ends[i]):#x} "
+                f"overlaps {what} ({lo:#x}..{hi:#x})"
+                + (f" ({bad.size} tracks)" if bad.size > 1 else "")
+                + ": the file does not agree with its header (cut short, or a damaged offset)",
+                offset=fofs,
+            )
 
 
 def _track_label(string, recs, i: int, obj_path: int) -> str:

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from madview.findings import INFO, WARNING, Finding
+from madview.findings import Finding, codes_in
 from madview.formats._binary import load_bytes
 
 # C isspace() in the "C" locale. Never use str.split()/str.strip() without
@@ -50,26 +50,7 @@ KEY_END = " \t="
 SEP_CHARS = C_SPACE + "="
 LEAD_BLANKS = C_SPACE
 
-CODES: dict[str, tuple[str, str]] = {
-    "SCRIPT_NON_ASCII": (
-        INFO,
-        "non-ASCII bytes on a line (read as latin-1 bytes; in a key or value they must match exactly)",
-    ),
-    "SCRIPT_TRAILING_COMMENT": (INFO, "a ';' or '//' comment after a value: the value is cut there"),
-    "SCRIPT_NUL_BYTE": (
-        WARNING,
-        "a NUL byte on a line: the game's C string ends there, the rest of the line is lost",
-    ),
-    "SCRIPT_CR_LINE_ENDS": (
-        WARNING,
-        "bare CR line ends: the game only splits lines on LF, so those lines run together",
-    ),
-    "SCRIPT_BOM": (
-        WARNING,
-        "a UTF-8 byte-order mark at the start: the game reads it as part of the first key",
-    ),
-    "SCRIPT_NO_KEY": (INFO, "a line that starts with '=': it has no key and is ignored"),
-}
+CODES = codes_in("script")  # defined in madview.findings.REGISTRY, the one table of codes
 
 _NON_ASCII = re.compile("[\x80-\xff]")
 _MAX_REPEAT = 10  # per-line findings of one code before they are summarised

@@ -37,7 +37,7 @@ import difflib
 import re
 from dataclasses import dataclass, field
 
-from madview.findings import ERROR, INFO, WARNING, Finding
+from madview.findings import Finding, codes_in
 from madview.formats._binary import load_bytes
 from madview.formats.script import (
     C_SPACE,
@@ -77,57 +77,7 @@ KEY_WING_THRESHOLD = "madWingOpenDamagedHealthThreshold"
 MAD_KEYS = (KEY_START, *KEYS.values())
 KNOWN_KEYS = (KEY_LODFILE, KEY_BIND, *MAD_KEYS, KEY_GUN_THRESHOLD, KEY_WING_THRESHOLD)
 
-CODES: dict[str, tuple[str, str]] = {
-    "SHP_NO_LODFILE": (ERROR, "no LODFile key (or an empty one): the ship has no levels of detail"),
-    "SHP_GROUP_MISSING": (
-        ERROR,
-        "an animation list ends before all its groups (4, or 2 for the door): the game crashes",
-    ),
-    "SHP_GROUP_COUNT": (ERROR, "a token where a group count is expected is not a non-negative integer"),
-    "SHP_GROUP_SHORT": (
-        ERROR,
-        "a group's count is larger than the names that follow: the game reads past the list",
-    ),
-    "SHP_GROUP_EXTRA": (WARNING, "tokens after the last group: the game ignores them"),
-    "SHP_NAME_SPACE": (ERROR, "an animation name with a space: the game splits it into two tokens"),
-    "SHP_TAB_SEPARATOR": (
-        WARNING,
-        "a tab inside an animation list: tabs are not separators, the tab stays in a token",
-    ),
-    "SHP_DOCK_COUNT_SWAP": (
-        WARNING,
-        "MadDockAnims open and close groups have different counts: the game swaps them",
-    ),
-    "SHP_DOCK_SWAP_OVERRUN": (ERROR, "after the Dock count swap the game reads more names than a group has"),
-    "SHP_NO_BIND": (WARNING, "Mad* keys without BindAnimations: the game ignores them"),
-    "SHP_BIND_VALUE": (
-        INFO,
-        "BindAnimations with a value like 0/FALSE: the value is ignored, it still binds",
-    ),
-    "SHP_BIND_UNUSED": (INFO, "BindAnimations without any Mad* key: the .mad loads but nothing plays"),
-    "SHP_THRESHOLD_PARSE": (WARNING, "a damaged-health threshold that is not a plain number"),
-    "SHP_THRESHOLD_RANGE": (WARNING, "a damaged-health threshold outside 0..1"),
-    "SHP_DAMAGED_UNUSED": (INFO, "damaged groups listed but the threshold is 0: they are never chosen"),
-    "SHP_STARTINFO_SCANF": (
-        ERROR,
-        "MadStartInfo as scanf reads it gives a set flag a mangled or unread name",
-    ),
-    "SHP_STARTINFO_LOST": (WARNING, "MadStartInfo as scanf reads it loses a flag or name the author wrote"),
-    "SHP_STARTINFO_FORMAT": (
-        INFO,
-        "MadStartInfo is not in the form 'f1 , name1 , f2 , name2' but reads as meant",
-    ),
-    "SHP_STARTINFO_FLAG": (WARNING, "a MadStartInfo flag other than 0 or 1"),
-    "SHP_KEY_CASE": (
-        WARNING,
-        "a key madview uses, spelt with other letter case: keys are case-sensitive, it is ignored",
-    ),
-    "SHP_UNKNOWN_KEY": (
-        WARNING,
-        "an unknown Mad* key, or one close to a key madview uses: probably misspelt",
-    ),
-    "SHP_DUPLICATE_KEY": (WARNING, "a key madview uses appears more than once: the last one wins"),
-}
+CODES = codes_in("shp")  # defined in madview.findings.REGISTRY, the one table of codes
 
 
 @dataclass

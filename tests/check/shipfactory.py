@@ -4,7 +4,7 @@
 
     folder/R1/Moth.shp                        LODFile, BindAnimations, MadDockAnims (4 groups)
     folder/R1/Moth.lod                        type0 Mesh, pMeshFile0
-    folder/R1/Moth.mad                        Wings_Close (frames 0..6), Wings_Open (7..13)
+    folder/R1/Moth.mad                        Wings_Close (frames 0..15), Wings_Open (16..31)
     folder/R1/Moth/Rl0/LOD0/Moth.geo          Body > Wing_L, Wing_R (one triangle each)
     folder/R1/Moth/Rl0/LOD0/HULL.lif          a 2 x 2 paletted texture named by the material
 
@@ -49,7 +49,7 @@ from madview.formats import mad as mad_fmt
 NAME = "Moth"
 FPS = 30.0
 ROLES = ("shp", "lod", "mad", "geo", "lif")
-CLIPS = [("Wings_Close", 0, 6), ("Wings_Open", 7, 13)]
+CLIPS = [("Wings_Close", 0, 15), ("Wings_Open", 16, 31)]  # 0.5 s each: the 16 Hz clock shows both ends
 
 #: rest pose in channel space (x, y, z, h, p, b): translation is (y, z, -x)
 REST = {

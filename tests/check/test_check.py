@@ -19,7 +19,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from shipfactory import FOLDED, REST, ShipFactory, default_keys, put, toc_index  # noqa: E402
+from shipfactory import CLIPS, FOLDED, REST, ShipFactory, default_keys, put, toc_index  # noqa: E402
 
 from madview import check  # noqa: E402
 from madview.findings import ERROR, INFO, WARNING  # noqa: E402
@@ -36,6 +36,9 @@ VARIES = {
     "LIF_TEAM_OFFSET": {WARNING, INFO},  # info when the flag is unset
     "BIG_NOT_SORTED": {ERROR, WARNING},  # warning when the search still finds every entry with right CRCs
 }
+
+#: areas whose codes madview check does not report (tests/anim and tests/ui trigger them)
+NOT_CHECKS = {"anim", "viewer"}
 
 #: codes no file can produce, and why (each still has a test that reaches its code path)
 UNREACHABLE_BY_FILE = {
@@ -277,6 +280,12 @@ def clips(cl, fps=30.0, keys=None, mad=None):
     return m
 
 
+def hold_last_tick():
+    """Keys for clips 0..16 (held still from frame 15, its last 16 Hz tick) and 16..31 (0.5 s)."""
+    mid = {o: (REST[o] + FOLDED[o]) / 2 for o in REST}
+    return keys_at([(0, REST), (7, mid), (15, FOLDED), (16, FOLDED), (23, mid), (31, REST)])
+
+
 def keys_at(frames_values):
     """The same keys on every track: [(frame, {obj: values})...]"""
     return {obj: [(fr, vals[obj]) for fr, vals in frames_values] for obj in REST}
@@ -333,8 +342,8 @@ def lif_put(off, fmt, *v):
 
 
 NAN = float("nan")
-START_OPEN = float(mad_fmt.frame_time(7, 30.0))
-END_CLOSE = float(mad_fmt.frame_time(6, 30.0))
+START_OPEN = float(mad_fmt.frame_time(CLIPS[1][1], 30.0))
+END_CLOSE = float(mad_fmt.frame_time(CLIPS[0][2], 30.0))
 
 
 def many_anims(n):
@@ -369,14 +378,14 @@ def overlap_keys():
 
 def shared_key_clips():
     return clips(
-        [("Wings_Close", 0, 6), ("Wings_Open", 6, 13)],
+        [("Wings_Close", 0, 15), ("Wings_Open", 15, 30)],  # 0.5 s each: the 16 Hz clock shows both ends
         keys=keys_at(
             [
                 (0, REST),
-                (3, {o: (REST[o] + FOLDED[o]) / 2 for o in REST}),
-                (6, FOLDED),
-                (9, {o: (REST[o] + FOLDED[o]) / 2 for o in REST}),
-                (13, REST),
+                (7, {o: (REST[o] + FOLDED[o]) / 2 for o in REST}),
+                (15, FOLDED),
+                (22, {o: (REST[o] + FOLDED[o]) / 2 for o in REST}),
+                (30, REST),
             ]
         ),
     )
@@ -532,11 +541,8 @@ CASES = [
     case("TRACK_UNBOUND", mad_edit(rename_track("Wing_L", "wing_l")), id="case"),
     case("TRACK_UNBOUND", mad_edit(rename_track("Wing_L", "Wing_L(1)")), id="instance-suffix"),
     case("TRACK_UNBOUND", nothing, False),
-    case("OBJECT_NOT_ANIMATED", lambda f: f.keys.pop("Body")),
-    case("OBJECT_NOT_ANIMATED", lambda f: f.bits.update(Body=0), id="track-in-no-animation"),
-    case("OBJECT_NOT_ANIMATED", lambda f: f.bits.update(Body=1 << 5), id="bits-past-the-table"),
-    case("OBJECT_NOT_ANIMATED", lambda f: f.bits.update(Body=1), False, id="track-in-one-animation"),
-    case("OBJECT_NOT_ANIMATED", nothing, False),
+    case("MAD_TRACK_UNUSED", lambda f: f.bits.update(Body=1 << 5), id="bits-past-the-table"),
+    case("MAD_TRACK_UNUSED", lambda f: f.keys.pop("Body"), False, id="hull-without-a-track"),
     # ---- .shp names against the .mad
     case("SHP_ANIM_MISSING", shp("MadDockAnims", "1, Wings_Opn, 1, Wings_Close, 0, 0")),
     case(
@@ -811,6 +817,21 @@ CASES = [
     case("MAD_NAME_CRC", mad_track_put(4, "<H", 0x1234)),
     case("MAD_NAME_CRC", mad_track_put(4, "<H", 0), False, id="zero-is-fine"),
     case("MAD_NOT_FINITE", mad_first_value("<f", NAN, channel=3)),
+    # ---- a .mad that does not agree with its header (the game reads on; check says it is corrupt)
+    case("MAD_STRING_BLOCK_OFFSET", mad_patch(lambda b: b[:-3]), id="cut-short"),
+    case("MAD_STRING_BLOCK_OFFSET", nothing, False),
+    case("MAD_DATA_OVERLAP", mad_patch(lambda b: b[:-3]), id="cut-short"),
+    case("MAD_DATA_OVERLAP", nothing, False),
+    case("MAD_NAME_NOT_PRINTABLE", mad_patch(lambda b: b.__setitem__(len(b) - u32_at(b, 12), 1))),
+    case("MAD_NAME_NOT_PRINTABLE", mad_patch(lambda b: b.__setitem__(len(b) - u32_at(b, 12), 0xE9)), False,
+         id="latin-1-letter"),
+    # ---- what the game's clock and start statuses do (PLAYBACK.md §4-5)
+    case("CLIP_END_NOT_SHOWN", clips([("Wings_Close", 0, 6), ("Wings_Open", 7, 13)])),
+    case("CLIP_END_NOT_SHOWN", nothing, False, id="half-second-clips"),
+    case("CLIP_END_NOT_SHOWN", clips([("Wings_Close", 0, 16), ("Wings_Open", 16, 31)], keys=hold_last_tick()), False,
+         id="still-over-the-last-tick"),
+    case("START_POSE_AT_NONE", shp("MadStartInfo", "1 , Wings_Open , 1 , Wings_Open")),
+    case("START_POSE_AT_NONE", shp("MadStartInfo", "1 , Wings_Close , 1 , Wings_Close"), False, id="starts-at-rest"),
     # ---- the GEO reader
     case("GEO_TRUNCATED", geo_patch(lambda b: b[:30])),
     case("GEO_IDENT", geo_patch(lambda b: b.__setitem__(slice(0, 8), b"RMF98ba\0"))),
@@ -899,14 +920,14 @@ def test_code(tmp_path, code, mutate, present):
 
 def test_every_code_is_documented_and_known():
     table = check.all_codes()
-    for code, (sev, meaning) in table.items():
-        assert sev in (ERROR, WARNING, INFO), code
-        assert meaning.strip(), code
+    for code, v in table.items():
+        assert set(v.severities) <= {ERROR, WARNING, INFO}, code
+        assert v.text.strip() and v.fix.strip(), code
     assert set(UNREACHABLE_BY_FILE) <= set(table)
 
 
 def test_every_code_has_a_file_that_triggers_it_and_one_that_does_not():
-    table = set(check.all_codes())
+    table = {c for c, v in check.all_codes().items() if v.area not in NOT_CHECKS}
     yes = {p.values[0] for p in CASES if p.values[2]}
     no = {p.values[0] for p in CASES if not p.values[2]}
     missing = table - yes - set(UNREACHABLE_BY_FILE)
@@ -968,8 +989,7 @@ def test_unbound_track_hint_and_objects(tmp_path):
     unbound = [f for f in found if f.code == "TRACK_UNBOUND"]
     assert unbound[0].severity == WARNING and unbound[0].objects == ["wing_l"]
     assert "case-sensitive" in unbound[0].message
-    never = [f for f in found if f.code == "OBJECT_NOT_ANIMATED"]
-    assert never[0].severity == INFO and never[0].objects == ["Wing_L"]
+    assert "OBJECT_NOT_ANIMATED" not in codes(found)  # the object without a track is not news
 
 
 def test_lif_team_offset_past_the_file_with_its_flag_unset_is_info(tmp_path):
@@ -1114,7 +1134,7 @@ def test_checker_bugs_become_check_internal_and_the_rest_still_runs(tmp_path, mo
     def broken(ship):
         raise ZeroDivisionError("simulated rule bug")
 
-    monkeypatch.setattr(check, "_check_rest_pose", broken)
+    monkeypatch.setitem(check.RULES, "ship", [(broken, "a broken rule")] + check.RULES["ship"])
     fac = ShipFactory()
     shp("MadDockAnims", "1, Wings_Opn, 1, Wings_Close, 0, 0")(fac)
     found = run_check(tmp_path, fac)
@@ -1170,7 +1190,7 @@ def fleet(tmp_path) -> Path:
     mad_edit(set_tcb("Body", 2, 0, 1.5))(f)
     f.write(root / "b")
     f = ShipFactory("Gnat")
-    f.keys.pop("Body")
+    f.bits["Body"] = 0  # a track in no animation: info
     f.write(root / "b" / "deeper")
     f = ShipFactory("Midge")
     mad_put(0, "8s", b"garbage!")(f)
@@ -1215,13 +1235,15 @@ def test_cli_json_and_parallel_folder(tmp_path, capsys):
         assert f["code"] in table and f["severity"] in (ERROR, WARNING, INFO) and f["message"] and f["file"]
     by_code = {f["code"]: f for f in found}
     # every .shp below the folder
-    assert {"SHP_ANIM_MISSING", "MAD_TCB_RANGE", "OBJECT_NOT_ANIMATED", "MAD_IDENT"} <= set(by_code)
+    assert {"SHP_ANIM_MISSING", "MAD_TCB_RANGE", "MAD_TRACK_UNUSED", "MAD_IDENT"} <= set(by_code)
     assert by_code["SHP_ANIM_MISSING"]["line"] == 6 and by_code["SHP_ANIM_MISSING"]["file"].endswith(
         "Wasp.shp"
     )
     assert by_code["MAD_IDENT"]["offset"] == 0 and by_code["MAD_IDENT"]["file"].endswith("Midge.mad")
     assert by_code["MAD_TCB_RANGE"]["objects"] == ["Body"]
-    assert by_code["OBJECT_NOT_ANIMATED"]["file"].endswith("Gnat.geo")
+    assert by_code["MAD_TRACK_UNUSED"]["file"].endswith("Gnat.mad")
+    for key in ("count", "lines", "offsets", "jump_units", "jump_deg", "jump_px"):
+        assert key in found[0]
     assert check.find_ships([str(root)]) == sorted(str(p) for p in root.rglob("*.shp"))
     # the same as the library gives, in process or in a pool
     lib = [f.to_dict() for f in check.check_paths([str(root)], jobs=2, progress=False)]
@@ -1255,12 +1277,13 @@ def test_cli_no_traceback_on_bad_input(tmp_path, capsys):
         garbage / "Empty.shp",
         garbage / "Lone.mad",
         garbage / "Lone.geo",
-        tmp_path / "nowhere" / "Ghost.shp",
     ]
     r = cli(*bad)
     assert "Traceback" not in r.stderr and "Traceback" not in r.stdout, r.stderr
     assert r.returncode == 1, r.stderr
-    assert "MAD_KEY_ORDER" in r.stdout and "FILE_MISSING" in r.stdout
+    assert "MAD_KEY_ORDER" in r.stdout
+    r = cli(tmp_path / "nowhere" / "Ghost.shp")  # a PATH that is not there is bad input (issue 15)
+    assert r.returncode == 2 and "Ghost.shp: no such file or folder" in r.stderr and "Traceback" not in r.stderr
     rc, out, err = main(capsys, tmp_path / "1", "--json")  # the folder holding Corrupt
     assert rc == 1 and json.loads(out)[0]["code"].startswith("MAD_")
     empty = tmp_path / "empty"
@@ -1305,8 +1328,8 @@ def _gen_script():
 def test_codes_doc_is_complete_and_up_to_date():
     gen = _gen_script()
     text = gen.render()  # fails when a code has no advice
-    for code, (sev, _meaning) in check.all_codes().items():
-        assert f"| `{code}` | {sev} |" in text
+    for code, v in check.all_codes().items():
+        assert f"| `{code}` | {' / '.join(v.severities)} | {v.text.replace('|', chr(92) + '|')} |" in text
     assert (ROOT / "docs" / "check-codes.md").read_text(encoding="utf-8") == text, (
         "docs/check-codes.md is stale: run python scripts/gen_check_codes.py"
     )

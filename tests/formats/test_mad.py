@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 import struct
 import sys
 import zlib
@@ -382,7 +383,11 @@ def test_round_trip_hypothesis(m):
     back = mad.read(data)
     assert back == m
     assert mad.write(back) == data
-    assert [f.code for f in back.findings] in ([], ["MAD_FPS"])
+    control = re.compile("[\x00-\x1f\x7f-\x9f]")  # names with control bytes are reported as corrupt
+    bad_names = any(control.search(x.name) for x in [*m.animations, *m.tracks])
+    codes = [f.code for f in back.findings if f.code != "MAD_NAME_NOT_PRINTABLE"]
+    assert codes in ([], ["MAD_FPS"])
+    assert any(f.code == "MAD_NAME_NOT_PRINTABLE" for f in back.findings) == bad_names
 
 
 @settings(max_examples=60, deadline=1000)

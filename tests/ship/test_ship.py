@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from madview import resources
+from madview.anim.pose import Rig
 from madview.errors import MadviewError, MissingFileError
 from madview.findings import ERROR, WARNING
 from madview.formats import geo as geo_fmt
@@ -293,7 +294,7 @@ def test_bare_geo_has_no_animation():
     assert s.objects == ["Kestrel", "Wing(1)", "Wing(2)"]
     assert s.track_object.shape == (0,)
     assert all(v is not None for v in s.textures.values())  # textures beside the mesh
-    assert not codes(s, "OBJECT_NOT_ANIMATED")
+    assert s.findings == []  # objects without tracks are not news
 
 
 def test_bare_peo(tmp_path):
@@ -316,7 +317,7 @@ def test_bare_mad_is_markers():
     assert s.parents.tolist() == [-1] * len(mad.tracks)
     np.testing.assert_array_equal(s.rest, np.tile(np.eye(4, dtype=np.float32), (len(mad.tracks), 1, 1)))
     assert s.track_object.tolist() == list(range(len(mad.tracks)))
-    assert not codes(s, "TRACK_UNBOUND") and not codes(s, "OBJECT_NOT_ANIMATED")
+    assert not codes(s, "TRACK_UNBOUND")
 
 
 # --------------------------------------------------------------------------- binding
@@ -341,8 +342,6 @@ def test_track_differing_only_in_case_is_unbound_with_a_hint(tmp_path):
     assert f[0].severity == WARNING  # it takes part in animations
     assert f[0].objects == ["wing(1)"]
     assert "'Wing(1)'" in f[0].message and "case" in f[0].message
-    na = codes(s, "OBJECT_NOT_ANIMATED")
-    assert len(na) == 1 and set(na[0].objects) == {"Kestrel", "Wing(1)"}
 
 
 def test_track_with_no_object_at_all(tmp_path):
@@ -354,9 +353,9 @@ def test_track_with_no_object_at_all(tmp_path):
     assert "'Antenna'" in f.message and "case" not in f.message
 
 
-def test_objects_without_tracks_are_reported(kestrel):
-    (f,) = codes(kestrel, "OBJECT_NOT_ANIMATED")
-    assert f.objects == ["Kestrel"]
+def test_objects_without_tracks_are_not_news(kestrel):
+    assert kestrel.track_object.tolist() == [1, 2]  # the hull has no track: it keeps its rest matrix
+    assert kestrel.findings == []
 
 
 # --------------------------------------------------------------------------- findings of the loader, with lines
@@ -377,15 +376,17 @@ def test_a_track_in_no_animation_does_not_move_its_object(tmp_path, bits):
     _set_bits(shp, "Wing(2)", bits)  # bound, but in none of the 4 animations
     s = load_ship(shp)
     assert s.track_object.tolist() == [1, 2]
-    (f,) = codes(s, "OBJECT_NOT_ANIMATED")
-    assert f.objects == ["Kestrel", "Wing(2)"]
+    rig = Rig.from_ship(s)
+    assert not any(rig.binding(i)[2][2] for i in range(len(s.mad.animations)))
+    assert rig.binding(0)[2][1]
 
 
 def test_a_track_in_one_animation_moves_its_object(tmp_path):
     shp = copy_ship("Kestrel", tmp_path)
     _set_bits(shp, "Wing(2)", 1 << 3)
-    (f,) = codes(load_ship(shp), "OBJECT_NOT_ANIMATED")
-    assert f.objects == ["Kestrel"]
+    s = load_ship(shp)
+    rig = Rig.from_ship(s)
+    assert [bool(rig.binding(i)[2][2]) for i in range(4)] == [False, False, False, True]
 
 
 def test_missing_lower_lod_gives_the_pmeshfile_line(tmp_path):

@@ -1,0 +1,68 @@
+"""One vocabulary of codes: every code madview's source reports is registered once, in
+madview.findings.REGISTRY, with a severity it may take there."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+from madview import findings
+from madview.findings import ERROR, INFO, REGISTRY, WARNING, Finding
+
+SRC = Path(__file__).resolve().parents[2] / "madview"
+# Finding("CODE", SEVERITY ...), make("CODE" ...), _f("CODE" ...), r.finding("CODE", SEV ...), code="CODE"
+CALL = re.compile(r"""(?:Finding|make|_f|finding)\(\s*["']([A-Za-z][A-Za-z0-9_.-]+)["']\s*,\s*([A-Z]+\b)?""")
+KW = re.compile(r"""code=["']([A-Z][A-Z0-9_]+)["']""")
+ANIM = re.compile(r"""["'](anim\.[a-z-]+)["']""")
+
+
+def _source_codes():
+    used: dict[str, set] = {}
+    for py in SRC.rglob("*.py"):
+        if py.name == "findings.py":
+            continue
+        text = py.read_text(encoding="utf-8")
+        for m in CALL.finditer(text):
+            used.setdefault(m.group(1), set()).add((py.name, m.group(2) if m.group(2) in ("ERROR", "WARNING", "INFO") else None))
+        for rx in (KW, ANIM):
+            for m in rx.finditer(text):
+                used.setdefault(m.group(1), set()).add((py.name, None))
+    return used
+
+
+def test_every_code_in_the_source_is_registered_with_a_severity_it_may_take():
+    used = _source_codes()
+    assert len(used) > 60  # the scan finds the codes (a broken regex would pass vacuously)
+    missing = sorted(c for c in used if c not in REGISTRY)
+    assert not missing, f"codes used but not registered in madview/findings.py: {missing}"
+    sev = {"ERROR": ERROR, "WARNING": WARNING, "INFO": INFO}
+    wrong = [
+        (c, where, s)
+        for c, uses in used.items()
+        for where, s in uses
+        if s is not None and sev[s] not in REGISTRY[c].severities
+    ]
+    assert not wrong, wrong
+
+
+def test_a_code_is_registered_once_and_make_refuses_a_severity_it_cannot_take():
+    with pytest.raises(ValueError, match="twice"):
+        findings._c("MAD_IDENT", "mad", ERROR, "x", "y")
+    assert findings.make("REST_POSE_JUMP", "m", INFO).severity == INFO
+    with pytest.raises(ValueError, match="cannot be"):
+        findings.make("MAD_IDENT", "m", INFO)
+    with pytest.raises(KeyError):
+        findings.make("NO_SUCH_CODE", "m")
+
+
+def test_group_merges_one_code_in_one_file_with_count_and_lines():
+    fs = [Finding("SCRIPT_TRAILING_COMMENT", INFO, f"line {n}", file="a.shp", line=n) for n in (3, 5, 9)]
+    fs.append(Finding("SCRIPT_TRAILING_COMMENT", INFO, "other file", file="b.shp", line=1))
+    fs.append(Finding("SHP_NO_BIND", WARNING, "w", file="a.shp", line=2))
+    out = findings.group(fs)
+    assert [(f.code, f.file, f.count) for f in out] == [
+        ("SCRIPT_TRAILING_COMMENT", "a.shp", 3),
+        ("SCRIPT_TRAILING_COMMENT", "b.shp", 1),
+        ("SHP_NO_BIND", "a.shp", 1),
+    ]
+    assert out[0].lines == [3, 5, 9] and out[0].line == 3 and "3 times" in out[0].message
