@@ -433,12 +433,13 @@ _c('MAD_STRING', 'mad', ERROR,
 _c('MAD_STRING_BLOCK', 'mad', ERROR,
    'stringBlockLength is negative or larger than the file',
    'The string block length is damaged: export again.')
-_c('MAD_STRING_BLOCK_OFFSET', 'mad', ERROR,
-   "the header's stringBlock offset + stringBlockLength is not the end of the file (a file cut short by a "
-   "failed copy, or bytes after the strings): the game takes the last stringBlockLength bytes as the strings "
-   "and reads wrong names",
-   'The file is damaged or cut short: copy or export it again (a writer puts the string block last and makes '
-   'the header offset point at it).')
+_c('MAD_STRING_BLOCK_OFFSET', 'mad', WARNING,
+   "the header's stringBlock offset + stringBlockLength is not the end of the file; the game ignores the "
+   "field and takes the last stringBlockLength bytes as the strings. An error when the offset is plausible "
+   "and the block runs past the end: the file is cut short (a failed copy) and the names read are wrong",
+   'Cut short: copy or export the file again. Otherwise: write the string block last and make the header '
+   'offset point at it.',
+   also=(ERROR,))
 _c('MAD_TCB_RANGE', 'mad-rule', WARNING,
    "a key's tension, continuity or bias is outside -1..+1",
    'Keep tension, continuity and bias between -1 and +1.')

@@ -322,17 +322,20 @@ def _read(data: bytes, path: str | None) -> MadFile:
         )
     sb_start = size - sb_len  # the game takes the LAST sb_len bytes
     if sb_off != sb_start:
-        cut = sb_off + sb_len > size
+        # a plausible offset (past the tables, inside the file) whose block runs past the end:
+        # the file was cut short (a failed copy) and the last bytes are not the strings
+        cut = sb_off + sb_len > size and max(table_end, obj_path + 48 * n_obj) <= sb_off < size
         r.finding(
             "MAD_STRING_BLOCK_OFFSET",
-            ERROR,
+            ERROR if cut else WARNING,
             f"header stringBlock offset is {sb_off:#x} + stringBlockLength {sb_len} = {sb_off + sb_len:#x}, "
             + (
-                f"past the end of the file ({size:#x} bytes): the file is cut short (a failed copy?)"
+                f"past the end of the file ({size:#x} bytes): the file is cut short (a failed copy?) and the "
+                f"game reads the last {sb_len} bytes, at {sb_start:#x}, as the strings: wrong names"
                 if cut
-                else f"not the end of the file ({size:#x}): {size - sb_off - sb_len} bytes follow the strings"
-            )
-            + f"; the game reads the last {sb_len} bytes, at {sb_start:#x}, as the strings and gets wrong names",
+                else f"not the end of the file ({size:#x}); the game ignores the field and reads the last "
+                f"{sb_len} bytes, at {sb_start:#x}, as the strings (so does madview); a writer makes both agree"
+            ),
             offset=16,
         )
     if not np.isfinite(fps) or fps <= 0:

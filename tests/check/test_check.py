@@ -905,7 +905,7 @@ def test_code(tmp_path, code, mutate, present):
     assert hits, f"no {code} in:\n{shown}"
     table = check.all_codes()
     for f in hits:
-        assert f.severity in VARIES.get(code, {table[code][0]}), str(f)
+        assert f.severity in VARIES.get(code, set(table[code].severities)), str(f)
         assert f.file, str(f)
         assert f.message.strip()
         if code.startswith(BY_LINE) and code not in NO_LINE:
