@@ -37,6 +37,9 @@ from madview.ui.window import Window, probe_display
 
 #: seconds between GPU scene rebuilds while a team colour picker is being dragged
 TEAM_REBUILD_INTERVAL = 0.12
+#: while nothing but time and the frame-time readout changes, the panel is rasterised at most
+#: this often (s); input, an action, a scripted event or a screenshot rasterise it at once
+UI_REFRESH_INTERVAL = 0.1
 #: poses sampled per animation for its bounds (the ground grid holds still while it plays)
 BOUNDS_SAMPLES = 24
 #: --backend -> (glfw platform, GL context API)
@@ -161,6 +164,8 @@ class App:
         #: then copied in, as before; kept for the viewer benchmark's comparison)
         self.direct_scene = True
         self.scene_draws = 0  # frames whose scene was drawn (not reused)
+        self._ui_state = None  # what the panel last saw (input, state revision, messages)
+        self._ui_drawn_at = 0.0
 
         if backend not in WINDOW_BACKENDS:
             raise UsageError(f"window backend {backend!r}: expected one of {', '.join(WINDOW_BACKENDS)}")
@@ -336,13 +341,13 @@ class App:
         self._last_time = now
         self.window.poll()
         self._take_reload()
-        self._run_events()
+        ran = self._run_events()
         self._advance(dt)
         self.window.new_ui_frame()
         self.panel.draw()
         self._rebuild_team_colours()
         self._draw_scene()
-        self.window.present()
+        self.window.present(self._ui_refresh(now, ran))
         if dt > 0:
             self.stats.add(dt)
         if self.stats.first_frame is None:
@@ -351,6 +356,17 @@ class App:
             self._save_screenshot(p)
         self._pending_screenshots.clear()
         self.panel.end_frame()
+
+    def _ui_refresh(self, now: float, ran: bool) -> bool:
+        """Whether a changed panel is rasterised this frame (else the cached layer is shown)."""
+        win = self.window
+        key = (win.input_serial, self.state.revision, self.error, self.notice, self.panel.visible)
+        force = ran or bool(self._pending_screenshots) or bool(self.panel.pending) or key != self._ui_state
+        self._ui_state = key
+        if force or now - self._ui_drawn_at >= UI_REFRESH_INTERVAL:
+            self._ui_drawn_at = now
+            return True
+        return False
 
     def screenshot(self, path: str | os.PathLike | None = None) -> None:
         """Save this frame (after it is drawn): to ``path``, or ``Name_NNN.png`` beside the ship."""
@@ -685,8 +701,10 @@ class App:
         self.generation += 1
         self._start_check()
 
-    def _run_events(self) -> None:
-        for ev in self.events.next_events():
+    def _run_events(self) -> bool:
+        """Carry out this frame's scripted events; True when there were any."""
+        evs = self.events.next_events()
+        for ev in evs:
             kind = ev[0]
             if kind in uinput.WIDGET_EVENTS:
                 self.panel.inject(kind, ev[1], ev[2] if len(ev) > 2 else None)
@@ -709,6 +727,7 @@ class App:
                 ev[1](self)
             elif kind == "quit":
                 self.quit()
+        return bool(evs)
 
     def _advance(self, dt: float) -> None:
         self.state.advance(dt)

@@ -29,6 +29,7 @@ id                 kind        what
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from madview.ui.input import ScriptError
 from madview.ui.state import CLOCK_LABELS, CLOCKS, PLAYBACK_LABELS, PLAYBACK_MODES
 
 PANEL_WIDTH = 390
+#: seconds between updates of the frame-time readout (a number that changes every frame would
+#: make the UI layer be rasterised every frame)
+FRAME_TEXT_INTERVAL = 0.5
 #: frames a scripted widget event may wait for its widget to be drawn
 INJECT_PATIENCE = 4
 
@@ -68,7 +72,8 @@ class Panel:
         self.rect = (0.0, 0.0, 0.0, 0.0)  # x, y, w, h of the panel last frame (screen coords)
         self._error: str | None = None
         self.labels_drawn: list[tuple[str, float, float]] = []  # (name, screen x, y) of last frame's labels
-        self.curve_hover: str | None = None  # the curves window's key tooltip last frame
+        self.curve_hover: str | None = None
+        self._frame_text: tuple[float, str] | None = None  # the curves window's key tooltip last frame
 
     # -- scripted widget events -------------------------------------------------------------
     def inject(self, kind: str, wid: str, value=None) -> None:
@@ -646,8 +651,11 @@ class Panel:
         imgui.set_next_window_pos(imgui.ImVec2(8, 8), imgui.Cond_.always.value)
         imgui.set_next_window_bg_alpha(0.45)
         imgui.begin("##frametime", None, flags)
-        fps = 1000.0 / ms if ms > 0 and math.isfinite(ms) else 0.0
-        imgui.text(f"{ms:6.2f} ms  {fps:6.1f} fps")
+        now = time.perf_counter()
+        if self._frame_text is None or now - self._frame_text[0] >= FRAME_TEXT_INTERVAL:
+            fps = 1000.0 / ms if ms > 0 and math.isfinite(ms) else 0.0
+            self._frame_text = (now, f"{ms:6.2f} ms  {fps:6.1f} fps")
+        imgui.text(self._frame_text[1])
         extra = self.app.overlay_text()
         if extra:
             imgui.text(extra)

@@ -159,6 +159,49 @@ _GL_DRAW_FRAMEBUFFER_BINDING = 0x8CA6
 _GL_FRAMEBUFFER_FLIP_Y_MESA = 0x8BBB
 
 
+_UI_VS = """
+#version 330
+in vec2 in_pos;
+out vec2 uv;
+void main() { uv = in_pos * 0.5 + 0.5; gl_Position = vec4(in_pos, 0.0, 1.0); }
+"""
+_UI_FS = """
+#version 330
+uniform sampler2D ui;
+in vec2 uv;
+out vec4 color;
+void main() { color = texture(ui, uv); }
+"""
+_DRAW_VERT = np.dtype([("pos", "<f4", (2,)), ("uv", "<f4", (2,)), ("col", "<u4")])  # ImDrawVert, 20 B
+
+
+def _draw_data_signature(dd) -> tuple[int, list]:
+    """(a hash of the ImGui draw data's vertices and commands, the pixel rectangles they cover)."""
+    import zlib
+
+    crc = 0
+    rects = []
+    sx, sy = dd.framebuffer_scale.x, dd.framebuffer_scale.y
+    ox, oy = dd.display_pos.x, dd.display_pos.y
+    for dl in dd.cmd_lists:
+        vb = dl.vtx_buffer
+        n = vb.size()
+        if n == 0:
+            continue
+        raw = ctypes.string_at(vb.data_address(), n * _DRAW_VERT.itemsize)
+        crc = zlib.crc32(raw, crc)
+        cmds = []
+        for cmd in dl.cmd_buffer:
+            r = cmd.clip_rect
+            cmds.append((cmd.elem_count, cmd.idx_offset, cmd.vtx_offset, r.x, r.y, r.z, r.w))
+        crc = zlib.crc32(repr(cmds).encode(), crc)
+        pos = np.frombuffer(raw, _DRAW_VERT)["pos"]
+        lo, hi = pos.min(axis=0), pos.max(axis=0)
+        rects.append((float((lo[0] - ox) * sx) - 1, float((lo[1] - oy) * sy) - 1,
+                      float((hi[0] - ox) * sx) + 1, float((hi[1] - oy) * sy) + 1))
+    return crc, rects
+
+
 class _WindowLayout:
     """Stores a texture and its framebuffers the way Mesa stores a window's buffer (see the module doc).
 
@@ -320,6 +363,7 @@ class Window:
             self._terminate()
             raise
         self.handlers: dict[str, Callable] = {}
+        self.input_serial = 0  # bumped by every input event (the UI may look different after one)
         self._install_callbacks()
         #: store the target like the window's buffer, so the blit is a copy (module doc): 1.2x
         #: the frame rate on llvmpipe. ``MADVIEW_WINDOW_LAYOUT=0`` turns it off. A scene drawn
@@ -340,6 +384,13 @@ class Window:
         self._ensure_target()
         self._ui_frame_open = False
         self.frame_index = 0
+        #: rasterise the UI into a layer only when it changed, composite the layer each frame
+        self.ui_cache = os.environ.get("MADVIEW_UI_CACHE", "1") != "0"
+        self.ui_draws = 0  # frames whose UI was rasterised (not composited from the layer)
+        self._ui_layer = None
+        self._ui_key = None
+        self._ui_rects: list = []
+        self._ui_prog = self._ui_vbo = self._ui_vao = None
 
     # -- setup -----------------------------------------------------------------------------
     def _init_imgui(self, ini: str | None) -> None:
@@ -372,35 +423,43 @@ class Window:
                 fn(*args)
 
         def on_key(_w, key, scancode, action, mods):
+            self.input_serial += 1
             b.glfw_key_callback(addr, key, scancode, action, mods)
             call("on_key", key, scancode, action, mods)
 
         def on_char(_w, c):
+            self.input_serial += 1
             b.glfw_char_callback(addr, c)
             call("on_char", c)
 
         def on_button(_w, button, action, mods):
+            self.input_serial += 1
             b.glfw_mouse_button_callback(addr, button, action, mods)
             call("on_mouse_button", button, action, mods)
 
         def on_cursor(_w, x, y):
+            self.input_serial += 1
             b.glfw_cursor_pos_callback(addr, x, y)
             call("on_cursor", x, y)
 
         def on_scroll(_w, dx, dy):
+            self.input_serial += 1
             b.glfw_scroll_callback(addr, dx, dy)
             call("on_scroll", dx, dy)
 
         def on_enter(_w, entered):
+            self.input_serial += 1
             b.glfw_cursor_enter_callback(addr, entered)
 
         def on_focus(_w, focused):
+            self.input_serial += 1
             b.glfw_window_focus_callback(addr, focused)
 
         def on_drop(_w, paths):
             call("on_drop", list(paths))
 
         def on_fb(_w, w, h):
+            self.input_serial += 1
             call("on_resize", w, h)
 
         # keep references: pyglfw holds them too, but be explicit
@@ -502,18 +561,92 @@ class Window:
         self.imgui.new_frame()
         self._ui_frame_open = True
 
-    def render_ui(self) -> None:
-        """Draw the ImGui frame into the target (over whatever the scene drew)."""
+    def render_ui(self, refresh: bool = True) -> None:
+        """Draw the ImGui frame over whatever the scene drew in the target.
+
+        With :attr:`ui_cache` (the default; ``MADVIEW_UI_CACHE=0`` turns it off) the UI is
+        rasterised into a layer of its own only when its draw data differ from the layer's
+        (vertices, draw commands) and ``refresh`` allows it, and the layer is composited
+        (premultiplied "over", only the rectangles the UI covers) every frame: on a software
+        rasteriser the ImGui pass is the dearest part of a frame and most frames repeat it.
+        """
         if not self._ui_frame_open:
             return
-        self.imgui.render()
+        imgui = self.imgui
+        imgui.render()
         self._ui_frame_open = False
-        self.target.use()
-        self.imgui.backends.opengl3_render_draw_data(self.imgui.get_draw_data())
+        dd = imgui.get_draw_data()
+        if not self.ui_cache:
+            self.target.use()
+            imgui.backends.opengl3_render_draw_data(dd)
+            return
+        key, rects = _draw_data_signature(dd)
+        pending = any(t.status != imgui.ImTextureStatus.ok for t in dd.textures)
+        layer = self._ensure_ui_layer()
+        if key != self._ui_key and (refresh or self._ui_key is None) or pending:
+            layer.use()
+            self.ctx.viewport = (0, 0, *layer.size)
+            self.ctx.clear(0.0, 0.0, 0.0, 0.0)
+            imgui.backends.opengl3_render_draw_data(dd)
+            self._ui_key, self._ui_rects = key, rects
+            self.ui_draws += 1
+        self._composite_ui(self._ui_rects)
 
-    def present(self) -> None:
-        """Finish the frame: UI over the scene in the target, blit to the window, swap."""
-        self.render_ui()
+    def _ensure_ui_layer(self):
+        size = self._target_size
+        if self._ui_layer is not None and self._ui_layer.size == size:
+            return self._ui_layer
+        if self._ui_layer is not None:
+            for att in self._ui_layer.color_attachments:
+                att.release()
+            self._ui_layer.release()
+        self._ui_layer = self.ctx.framebuffer(color_attachments=[self.ctx.texture(size, 4)])
+        self._ui_key = None
+        if self._ui_prog is None:
+            self._ui_prog = self.ctx.program(vertex_shader=_UI_VS, fragment_shader=_UI_FS)
+        return self._ui_layer
+
+    def _composite_ui(self, rects) -> None:
+        """The UI layer over the target, premultiplied "over", within ``rects`` (pixels, y down)."""
+        if not rects:
+            return
+        w, h = self._target_size
+        quads = []
+        for x0, y0, x1, y1 in rects:
+            x0, x1 = max(0.0, x0), min(float(w), x1)
+            y0, y1 = max(0.0, y0), min(float(h), y1)
+            if x1 <= x0 or y1 <= y0:
+                continue
+            # pixel rect (y down) -> GL clip space (y up)
+            a, b = 2 * x0 / w - 1, 2 * x1 / w - 1
+            c, d = 1 - 2 * y1 / h, 1 - 2 * y0 / h
+            quads += [a, c, b, c, b, d, a, c, b, d, a, d]
+        if not quads:
+            return
+        ctx = self.ctx
+        data = np.asarray(quads, np.float32).tobytes()
+        if self._ui_vbo is None or self._ui_vbo.size < len(data):
+            if self._ui_vbo is not None:
+                self._ui_vao.release()
+                self._ui_vbo.release()
+            self._ui_vbo = ctx.buffer(reserve=max(len(data), 4096), dynamic=True)
+            self._ui_vao = ctx.vertex_array(self._ui_prog, [(self._ui_vbo, "2f", "in_pos")])
+        self._ui_vbo.write(data)
+        self.target.use()
+        ctx.viewport = (0, 0, w, h)
+        ctx.disable(ctx.DEPTH_TEST | ctx.CULL_FACE)
+        ctx.enable(ctx.BLEND)
+        ctx.blend_func = ctx.ONE, ctx.ONE_MINUS_SRC_ALPHA
+        self._ui_layer.color_attachments[0].use(0)
+        self._ui_prog["ui"].value = 0
+        self._ui_vao.render(vertices=len(quads) // 2)
+        ctx.disable(ctx.BLEND)
+        ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+
+    def present(self, refresh_ui: bool = True) -> None:
+        """Finish the frame: UI over the scene in the target, blit to the window, swap.
+        ``refresh_ui`` False: a changed UI may wait (the cached layer is shown; see render_ui)."""
+        self.render_ui(refresh_ui)
         self._blit_to_screen()
         self.glfw.swap_buffers(self.handle)
         self.frame_index += 1
@@ -553,6 +686,13 @@ class Window:
             except Exception:
                 pass
             self.target = None
+        for obj in (getattr(self, "_ui_vao", None), getattr(self, "_ui_vbo", None),
+                    getattr(self, "_ui_prog", None), getattr(self, "_ui_layer", None)):
+            if obj is not None:
+                try:
+                    obj.release()
+                except Exception:
+                    pass
         self._terminate()
 
     def _terminate(self) -> None:

@@ -133,3 +133,34 @@ def test_curves_window_draws_the_selected_objects_channels(make_app, tiny_ship, 
     off, on = _img(tmp_path / "off.png"), _img(tmp_path / "on.png")
     bottom = slice(int(640 * 0.6), 640)
     assert np.abs(on[bottom, :500] - off[bottom, :500]).mean() > 10, "no curves window at the bottom"
+
+
+def test_cached_ui_layer_looks_like_drawing_the_ui_directly(make_app, tiny_ship, tmp_path, monkeypatch):
+    """The panel rasterised into its own layer and composited ("over", premultiplied) gives the
+    same picture as ImGui drawing straight over the scene: within 8/255 a channel (8-bit rounding
+    of the premultiplied layer at antialiased edges), and under 0.5 % of the pixels differ at all."""
+    from madview.ui import panel as panel_mod
+
+    monkeypatch.setattr(panel_mod, "FRAME_TEXT_INTERVAL", 1e9)  # the frame-time readout holds still
+    app = make_app(tiny_ship, size=(900, 560), start="built")
+    app.set_display("curves", True)
+    app.select_object("Wing_L")
+    app.run(max_frames=3)
+    shots = {}
+    for cache in (False, True):
+        app.window.ui_cache = cache
+        path = tmp_path / str(cache) / "ui.png"  # the panel shows the last screenshot's name
+        app.run(max_frames=3, screenshot=path)
+        app.run(max_frames=2, screenshot=path)
+        shots[cache] = _img(path)
+    assert app.window.ui_draws > 0
+    diff = np.abs(shots[True] - shots[False])
+    Image.fromarray((np.minimum(diff * 40, 255)).astype(np.uint8)).save(tmp_path / "ui_diff.png")
+    assert diff.max() <= 8, f"max difference {diff.max()} (see {tmp_path / 'ui_diff.png'})"
+    assert (diff.max(axis=2) > 0).mean() < 0.005
+    # still frames reuse the layer: no rasterising while nothing changes
+    app.window.ui_cache = True
+    app.run(max_frames=3)
+    n = app.window.ui_draws
+    app.run(max_frames=8)
+    assert app.window.ui_draws - n <= 1
