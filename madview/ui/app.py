@@ -619,6 +619,10 @@ class App:
     def object_names(self) -> list[str]:
         return self.state.object_names()
 
+    def view_titles(self) -> list[tuple[float, float, str]]:
+        """``[(x, y, text)]`` in scene pixels written over the scene (a comparison names its halves)."""
+        return []
+
     def label_positions(self) -> list[tuple[str, float, float]]:
         """``[(name, x, y)]``: each object's pivot in view, in scene framebuffer pixels (top-left
         origin, x right, y down), where the viewer writes its name; empty when pivots are hidden."""

@@ -197,6 +197,7 @@ class Panel:
         imgui = _imgui()
         app = self.app
         self._pivot_labels()
+        self._view_titles()
         self._overlay_frame_time()
         if app.error:
             self._error_banner(app.error)
@@ -688,6 +689,19 @@ class Panel:
                 self.labels_drawn.append((name, tx, ty))
         finally:
             dl.pop_clip_rect()
+
+    def _view_titles(self) -> None:
+        titles = self.app.view_titles()
+        if not titles:
+            return
+        imgui = _imgui()
+        fbw, fbh = self.app.window.framebuffer_size
+        ww, wh = self.app.window.size
+        sx, sy = ww / max(1, fbw), wh / max(1, fbh)
+        dl = imgui.get_background_draw_list()
+        col = imgui.get_color_u32(imgui.ImVec4(0.92, 0.92, 0.94, 1.0))
+        for x, y, text in titles:
+            dl.add_text(imgui.ImVec2(x * sx, y * sy), col, text)
 
     def _error_banner(self, message: str) -> None:
         imgui = _imgui()

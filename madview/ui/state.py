@@ -273,6 +273,11 @@ class GameModel:
         notes = self.machine.notes[before:]
         return notes[-1] if notes and "ignored" in notes[-1] else None
 
+    def from_opposite(self, kind: str, action: str) -> None:
+        """Put ``kind`` at rest in the state opposite ``action`` (what ``pose --open`` starts from)."""
+        if self.declared(kind):
+            self.machine.set_state(kind, "closed" if action == "open" else "open")
+
     def start(self, mode: str | None):
         if self.machine is None:
             self.player.stop()
@@ -946,3 +951,121 @@ def pick_object(scene, world, camera, size, x: float, y: float) -> str | None:
             if tmin < best_t:
                 best_t, best = tmin, scene.object_names[m.object]
     return best
+
+
+# ---------------------------------------------------------------------------- compare (A/B)
+@dataclass(frozen=True)
+class Variant:
+    """One side of a comparison: ``open:gun@0.3``, ``close:dock``, ``anim:NAME`` (or a bare
+    animation name), ``start:built``, ``lod:1``, ``clock:16``; several joined with commas."""
+
+    text: str = ""
+    anim: str | None = None
+    action: str | None = None
+    kind: str | None = None
+    health: float | None = None
+    start: str | None = None
+    lod: int = 0
+    clock: str | None = None
+
+
+def parse_variant(text: str | None, what: str = "--a") -> Variant:
+    if not text:
+        return Variant()
+    fields: dict = {"text": text}
+    for part in (p.strip() for p in str(text).split(",")):
+        if not part:
+            continue
+        head, _, rest = part.partition(":")
+        head_l = head.lower()
+        if head_l in ("open", "close") and rest:
+            kind, _, health = rest.partition("@")
+            if kind.lower() not in KINDS:
+                raise UsageError(f"{what} {text!r}: kind {kind!r}; expected one of {', '.join(KINDS)}")
+            fields.update(action=head_l, kind=kind.lower())
+            if health:
+                try:
+                    h = float(health)
+                except ValueError:
+                    raise UsageError(f"{what} {text!r}: health {health!r} is not a number") from None
+                if not 0.0 <= h <= 1.0:
+                    raise UsageError(f"{what} {text!r}: health {h:g} is not a fraction 0..1")
+                fields["health"] = h
+        elif head_l == "anim" and rest:
+            fields["anim"] = rest
+        elif head_l == "start" and rest:
+            if rest not in START_MODES:
+                raise UsageError(f"{what} {text!r}: start {rest!r}; expected one of {', '.join(START_MODES)}")
+            fields["start"] = rest
+        elif head_l == "lod" and rest:
+            if not rest.isdigit():
+                raise UsageError(f"{what} {text!r}: lod {rest!r} is not a level number")
+            fields["lod"] = int(rest)
+        elif head_l == "clock" and rest:
+            c = rest.lower().removesuffix("hz")
+            if c not in CLOCKS:
+                raise UsageError(f"{what} {text!r}: clock {rest!r}; expected smooth, 16 or 64")
+            fields["clock"] = c
+        elif not rest:
+            fields["anim"] = part  # a bare animation name
+        else:
+            raise UsageError(f"{what} {text!r}: {part!r} is not open:KIND[@H], close:KIND[@H], anim:NAME, "
+                             "start:MODE, lod:N or clock:HZ")
+    return Variant(**fields)
+
+
+def apply_variant(state: ViewerState, v: Variant, anim: str | None = None) -> None:
+    """Set a state up as a variant says (``anim``: the command's ``--anim``, for both sides)."""
+    if v.clock:
+        state.set_clock(v.clock)
+    if v.start:
+        state.set_start_mode(v.start)
+    if v.health is not None:
+        state.set_health(v.health)
+    name = v.anim or anim
+    if name:
+        state._check_anim(name)
+        state.select_animation(name)
+    if v.action:
+        if state.model is not None:
+            state.model.from_opposite(v.kind, v.action)  # as render --open/--close: from the other end
+        state.request(v.kind, v.action)
+
+
+#: what a comparison does to both sides at once (one time for both); the rest goes to side A
+SYNCED = frozenset({
+    "advance", "tick", "play_pause", "step", "seek", "first_frame", "last_frame", "next_key", "set_speed",
+    "set_mode", "set_repeat", "set_reverse", "set_loop_mode", "toggle_loop", "select_animation",
+    "cycle_animation", "request", "open_kind", "close_kind", "changed",
+})
+
+
+class StatePair:
+    """Two ViewerStates shown side by side with one time: the methods in :data:`SYNCED` act on
+    both (side B follows A's clip by name where it has it), everything else reads or sets A's."""
+
+    def __init__(self, a: ViewerState, b: ViewerState):
+        self.a, self.b = a, b
+        b.display = a.display  # one set of display options
+
+    def __getattr__(self, name):
+        value = getattr(self.a, name)
+        if name not in SYNCED or not callable(value):
+            return value
+        b_fn = getattr(self.b, name)
+
+        def both(*args, **kw):
+            out = value(*args, **kw)
+            try:
+                b_fn(*args, **kw)
+            except (AnimationNotFound, UsageError) as e:
+                self.b.notice = f"B: {e}"
+            return out
+
+        return both
+
+    def __setattr__(self, name, value):
+        if name in ("a", "b"):
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self.a, name, value)
