@@ -1,32 +1,109 @@
-"""What the game shows for a ship at given times: one function for ``pose``, ``render``, ``snapshot``.
+"""What the game shows for a ship: one place for ``pose``, ``render``, ``snapshot``, ``export`` (and the viewer's model).
 
-A *scenario* is either a named animation (``anim``), a state-machine request
-(``action`` "open"/"close" of a ``kind``, from the opposite state, at time 0,
-with ``health``), or neither: the start pose (``start`` "placed"/"built" per
-MadStartInfo) or the rest pose.
+Everything goes through :class:`madview.anim.states.ShipState`, the game's per-ship state.
+
+A *scenario* is a named animation (``anim``), a state-machine request (``action``
+"open"/"close" of a ``kind``, with ``health``), or neither: the start pose (``start``
+"placed"/"built" per MadStartInfo) or the rest pose. It runs on one of two clocks:
+
+* **smooth** (``clock=None``, :func:`frames`): any time τ. ``anim``: seconds since the clip's
+  start (past a non-looping end its last frame, status "ended"). ``action``: from the opposite
+  state, the request at time 0, its clip starting at once (the flagged start takes no time).
+* **game** (``clock=HZ``, :func:`game_rows`): the game's own tick, dt = float32(1/HZ), row k
+  at k/HZ for k = 0..N. Row 0 is the ship as created (start mode applied), before any tick;
+  for k >= 1 the requests for tick k (``requests``, in the order given) are made, then tick k
+  runs. ``action`` is the request ``1:ACTION:KIND`` made before the scripted ones of tick 1;
+  ``anim`` is that clip current at tick 0, advancing each tick until its end stops it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from madview.anim.player import Player
 from madview.anim.pose import Pose, Rig
-from madview.anim.states import KINDS, StateMachine
-from madview.errors import UsageError
+from madview.anim.states import ACTIONS, KINDS, Request, ShipState
+from madview.errors import MadviewError, UsageError
 from madview.formats import mad as mad_fmt
+
+F32 = np.float32
+
+#: the most ticks one game-clock run may take (about 17 minutes at 16 Hz)
+MAX_TICKS = 16384
+
+
+@dataclass(frozen=True)
+class TickRequest:
+    """``--request TICK:ACTION:KIND``: make ``action`` of ``kind`` at game tick ``tick`` (>= 1)."""
+
+    tick: int
+    action: str
+    kind: str
+
+    def __str__(self) -> str:
+        return f"{self.tick}:{self.action}:{self.kind}"
+
+
+_REQ = re.compile(r"\s*(\d+)\s*:\s*([A-Za-z]+)\s*:\s*([A-Za-z]+)\s*")
+
+
+def parse_request(text: str) -> TickRequest:
+    """``"12:open:gun"`` -> TickRequest(12, "open", "gun"); UsageError naming what is wrong."""
+    m = _REQ.fullmatch(text or "")
+    if not m:
+        raise UsageError(f"--request {text!r}: expected TICK:ACTION:KIND like 1:open:gun "
+                         f"(TICK an integer >= 1, ACTION open or close, KIND {'/'.join(KINDS)})")
+    tick, action, kind = int(m.group(1)), m.group(2).lower(), m.group(3).lower()
+    if tick < 1:
+        raise UsageError(f"--request {text!r}: tick {tick}: requests are made at ticks 1, 2, ... "
+                         "(row 0 is the ship before any tick)")
+    if action not in ACTIONS:
+        raise UsageError(f"--request {text!r}: action {m.group(2)!r}: expected open or close")
+    if kind not in KINDS:
+        raise UsageError(f"--request {text!r}: kind {m.group(3)!r}: expected one of {', '.join(KINDS)}")
+    return TickRequest(tick, action, kind)
+
+
+def parse_clock(value) -> float:
+    """``--clock HZ``: a finite rate above 0 whose tick is a float32 above 0."""
+    try:
+        hz = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"--clock {value!r}: expected ticks per second, e.g. 16 (the game) or 64 (HomeworldSDL)") from None
+    if not (math.isfinite(hz) and hz > 0) or not (float(F32(1.0 / hz)) > 0):
+        raise UsageError(f"--clock {value}: expected a finite rate above 0 ticks per second, e.g. 16")
+    if hz > 100000:
+        raise UsageError(f"--clock {value}: at most 100000 ticks per second")
+    return hz
 
 
 @dataclass
 class Frame:
-    time: float  # seconds since the animation (or the request) started
+    time: float  # seconds since the animation (or the request) started; game clock: tick / HZ
     animation: str | None  # what is shown (None: rest pose)
     status: str  # "playing", "ended" (--anim past a non-looping end), "paused", "rest", or the kind's status
     pose: Pose
     choice: str | None = None  # the state machine's pick, as text
+
+
+@dataclass
+class TickRow:
+    """One game tick's row: what the game holds and shows after tick ``tick`` ran."""
+
+    tick: int
+    time: float  # tick / HZ
+    animation: str | None
+    anim_time: float | None  # the float32 clip time (absolute .mad time) as a float, or None
+    paused: bool
+    status: dict[str, str]  # all four kinds
+    cued: str | None
+    follow_up: str | None
+    start_pending: bool
+    pose: Pose | None
+    notes: list[str] = field(default_factory=list)  # what the model noted during this tick's requests/tick
 
 
 @dataclass
@@ -37,13 +114,24 @@ class Scenario:
     health: float = 1.0
     start: str | None = None  # "placed" | "built"
     seed: int | None = None
+    clock: float | None = None  # game clock ticks per second; None: smooth
+    requests: list[TickRequest] = field(default_factory=list)
 
     def label(self) -> str:
         if self.anim:
-            return self.anim
-        if self.action:
-            return f"{self.action}:{self.kind}@{self.health:g}"
-        return self.start or "rest"
+            base = self.anim
+        elif self.action:
+            base = f"{self.action}:{self.kind}@{self.health:g}"
+        else:
+            base = self.start or "rest"
+        if self.clock:
+            base += f" @{self.clock:g}Hz" + "".join(f" {r}" for r in self.requests)
+        return base
+
+    def all_requests(self) -> list[TickRequest]:
+        """The game clock's requests, ``action`` first as tick 1's (stable order within a tick)."""
+        out = [TickRequest(1, self.action, self.kind)] if (self.action and self.kind) else []
+        return out + list(self.requests)
 
 
 def rig_for(ship) -> Rig:
@@ -65,6 +153,40 @@ def _check_kind(kind: str) -> str:
     return k
 
 
+def ship_state(ship, sc: Scenario | None = None, rig: Rig | None = None, *, hz: float | None = None) -> ShipState:
+    """THE model of ``ship`` for a scenario's health, seed and start mode (what the viewer holds too)."""
+    sc = sc or Scenario()
+    rig = rig if rig is not None else rig_for(ship)
+    return ShipState.from_ship(ship, rig=rig, health=_health32(sc), seed=sc.seed, start_mode=sc.start, hz=hz)
+
+
+def _needs_shp(ship, what: str) -> None:
+    if ship.shp is None:
+        raise UsageError(f"{ship.name}: {what} need a .shp (this is a bare {next(iter(ship.files), 'file')})")
+
+
+def _kind_clip(m: ShipState, ship, kind: str, action: str) -> None:
+    if not m.reachable(action, kind):
+        from madview.anim.states import KIND_KEYS
+
+        have = ", ".join(KIND_KEYS[k] for k in m.anims) or "none"
+        raise MadviewError(f"{ship.name}: no {KIND_KEYS[kind]} {action} animation (animation kinds it has: {have})")
+
+
+def _smooth_request_model(ship, sc: Scenario, rig: Rig) -> tuple[ShipState, str]:
+    """A model with ``sc.kind`` in the state opposite to ``sc.action``, the request made and started."""
+    if ship.mad is None:
+        raise UsageError(f"{ship.name}: no .mad loaded, so nothing to {sc.action}")
+    _needs_shp(ship, "--open/--close")
+    kind = _check_kind(sc.kind)
+    m = ship_state(ship, Scenario(health=sc.health, seed=sc.seed), rig)
+    _kind_clip(m, ship, kind, sc.action)
+    m.set_status(kind, "closed" if sc.action == "open" else "open")
+    m.request(sc.action, kind)
+    m.advance(0.0)  # the flagged start: the clip at its startTime, no time moved
+    return m, kind
+
+
 def clip_duration(ship, sc: Scenario) -> float:
     """Seconds the scenario's clip lasts (0 for the rest/start pose)."""
     mad = ship.mad
@@ -74,36 +196,41 @@ def clip_duration(ship, sc: Scenario) -> float:
         a = mad.animations[mad.find_animation(sc.anim)]
         return float(np.float32(a.end) - np.float32(a.start))
     if sc.action:
-        m = _machine(ship, sc, rig_for(ship))
-        frames = m.simulate(_check_kind(sc.kind), sc.action, _health32(sc), [0.0], with_pose=False)
-        s = frames[0].shown
-        if s.anim_index is None:
+        m, _ = _smooth_request_model(ship, sc, rig_for(ship))
+        i = m.current
+        if i is None:
             return 0.0
-        a = mad.animations[s.anim_index]
+        a = mad.animations[i]
         return float(np.float32(a.end) - np.float32(a.start))
     return 0.0
 
 
-def _machine(ship, sc: Scenario, rig: Rig) -> StateMachine:
-    if ship.shp is None:
-        raise UsageError(f"{ship.name}: --open/--close need a .shp (this is a bare {next(iter(ship.files), 'file')})")
-    player = Player(rig, hold_end=False)
-    return StateMachine.from_shp(ship.shp, ship.mad, health=_health32(sc), seed=sc.seed, player=player, rig=rig)
-
-
 def frames(ship, sc: Scenario, times, rig: Rig | None = None) -> list[Frame]:
-    """The pose the game shows at each time of ``times`` (seconds)."""
+    """The pose the game shows at each time of ``times`` (seconds). With ``sc.clock`` the game
+    clock: each time shows the row of the last tick at or before it (times >= 0)."""
     times = [float(t) for t in times]
     bad = [t for t in times if not math.isfinite(t)]
     if bad:
         raise UsageError(f"time {bad[0]}: expected a finite number of seconds")
     rig = rig or rig_for(ship)
-    out: list[Frame] = []
     if sc.anim and sc.action:
         raise UsageError("give either an animation or --open/--close, not both")
+    if sc.clock:
+        if any(t < 0 for t in times):
+            raise UsageError("times must be >= 0 on the game clock (tick 0 is the ship as created)")
+        ticks = [int(math.floor(t * sc.clock + 1e-9)) for t in times]
+        rows = game_rows(ship, sc, max(ticks, default=0), rig=rig)
+        out = []
+        for t, k in zip(times, ticks):
+            r = rows[k]
+            out.append(Frame(t, r.animation, r.status.get(sc.kind) if sc.kind else ("paused" if r.paused else "playing" if r.animation else "rest"), r.pose))
+        return out
+    out: list[Frame] = []
     if sc.anim:
         if ship.mad is None:
             raise UsageError(f"{ship.name}: no .mad loaded, so no animation {sc.anim!r}")
+        from madview.anim.player import Player
+
         p = Player(rig, hold_end=True)
         idx = p.play(sc.anim, paused=True)
         name = ship.mad.animations[idx].name
@@ -114,42 +241,152 @@ def frames(ship, sc: Scenario, times, rig: Rig | None = None) -> list[Frame]:
             out.append(Frame(t, name, "ended" if ended else "playing", p.pose()))
         return out
     if sc.action:
-        if ship.mad is None:
-            raise UsageError(f"{ship.name}: no .mad loaded, so nothing to {sc.action}")
-        kind = _check_kind(sc.kind)
-        m = _machine(ship, sc, rig)
         if any(t < 0 for t in times):
             raise UsageError("times must be >= 0 (seconds after the request)")
-        for f in m.simulate(kind, sc.action, _health32(sc), times):
-            s = f.shown
-            choice = str(s.last_choice) if s.last_choice else None
-            out.append(Frame(f.t, s.anim_name, f.status, f.pose, choice))
-        return out
+        m, kind = _smooth_request_model(ship, sc, rig)
+        choice = str(m.last_choice) if m.last_choice else None
+        now = 0.0
+        got: dict[float, Frame] = {}
+        for t in sorted(set(times)):
+            if t > now:
+                m.advance(t - now)
+                now = t
+            got[t] = Frame(t, m.current_name, m.status[kind], m.pose(), choice)
+        return [got[t] for t in times]
     if sc.start and ship.shp is not None and ship.mad is not None:
-        m = _machine(ship, sc, rig)
-        ch = m.start(sc.start)
-        s = m.shown()
+        m = ship_state(ship, sc, rig)
+        ch = m.last_choice if m.current is not None else None
         pose = m.pose()
-        return [Frame(t, s.anim_name, "paused" if s.anim_index is not None else "rest", pose, str(ch) if ch else None)
+        name = m.current_name
+        return [Frame(t, name, "paused" if name is not None else "rest", pose, str(ch) if ch else None)
                 for t in times]
     pose = rig.rest_pose()
     return [Frame(t, None, "rest", pose) for t in times]
 
 
-def frame_json(ship, f: Frame) -> dict:
+# ------------------------------------------------------------------------------ game clock
+def _game_model(ship, sc: Scenario, rig: Rig) -> ShipState:
+    if sc.anim and sc.action:
+        raise UsageError("give either an animation or --open/--close, not both")
+    reqs = sc.all_requests()
+    if reqs:
+        if ship.mad is None:
+            raise UsageError(f"{ship.name}: no .mad loaded, so no requests can play")
+        _needs_shp(ship, "requests")
+    m = ship_state(ship, sc, rig, hz=sc.clock)
+    if sc.action:
+        _kind_clip(m, ship, _check_kind(sc.kind), sc.action)
+    if sc.anim:
+        if ship.mad is None:
+            raise UsageError(f"{ship.name}: no .mad loaded, so no animation {sc.anim!r}")
+        m.play_clip(sc.anim)
+    return m
+
+
+def _row(m: ShipState, k: int, hz: float, with_pose: bool, notes: list[str]) -> TickRow:
+    t = m.anim_time
+    return TickRow(
+        tick=k, time=k / hz, animation=m.current_name, anim_time=None if t is None else float(t),
+        paused=m.paused, status={kk: m.status[kk] for kk in KINDS},
+        cued=None if m.cued is None else str(m.cued),
+        follow_up=None if m.follow_up is None else str(m.follow_up),
+        start_pending=m.start_pending,
+        pose=m.pose() if with_pose and m.rig is not None else None,
+        notes=notes,
+    )
+
+
+def game_rows(ship, sc: Scenario, ticks: int | None = None, rig: Rig | None = None, *,
+              with_pose: bool = True) -> list[TickRow]:
+    """Rows for ticks 0..``ticks`` on the game clock ``sc.clock`` (None: until the game ends,
+    :func:`game_end_tick`)."""
+    if not sc.clock:
+        raise UsageError("the game clock needs a rate (--clock HZ)")
+    if ticks is None:
+        ticks = game_end_tick(ship, sc)
+    ticks = int(ticks)
+    if ticks < 0:
+        raise UsageError(f"--ticks {ticks}: expected 0 or more")
+    if ticks > MAX_TICKS:
+        raise UsageError(f"--ticks {ticks}: at most {MAX_TICKS} ticks in one run")
+    rig = rig or rig_for(ship)
+    m = _game_model(ship, sc, rig)
+    by_tick: dict[int, list[TickRequest]] = {}
+    for r in sc.all_requests():
+        by_tick.setdefault(r.tick, []).append(r)
+    rows = [_row(m, 0, sc.clock, with_pose, list(m.notes))]
+    for k in range(1, ticks + 1):
+        n0 = len(m.notes)
+        for r in by_tick.get(k, ()):
+            m.request(r.action, r.kind)
+        m.tick()
+        rows.append(_row(m, k, sc.clock, with_pose, m.notes[n0:]))
+    return rows
+
+
+def game_end_tick(ship, sc: Scenario) -> int:
+    """The tick where the game ends the scenario: the first tick at or after the last request
+    when nothing more will happen (no start flagged, nothing processed or playing, no
+    follow-up). A looping clip never ends: then one more pass through the longest clip (so a
+    recording shows a full loop), capped at :data:`MAX_TICKS`."""
+    if not sc.clock:
+        raise UsageError("the game clock needs a rate (--clock HZ)")
+    m = _game_model(ship, sc, rig_for(ship) if ship.mad is not None else rig_for(ship))
+    reqs = sc.all_requests()
+    last = max((r.tick for r in reqs), default=0)
+    longest = 0.0
+    for a in getattr(ship.mad, "animations", []) or []:
+        d = float(F32(a.end) - F32(a.start))
+        if math.isfinite(d):
+            longest = max(longest, d)
+    cap = min(MAX_TICKS, last + 2 * (int(math.ceil(longest * sc.clock)) + 2) + 2)
+    by_tick: dict[int, list[TickRequest]] = {}
+    for r in reqs:
+        by_tick.setdefault(r.tick, []).append(r)
+    if last == 0 and m.idle:
+        return 0
+    for k in range(1, cap + 1):
+        for r in by_tick.get(k, ()):
+            m.request(r.action, r.kind)
+        m.tick()
+        if k >= last and m.idle:
+            return k
+    return cap
+
+
+def row_json(ship, r: TickRow, objects: list[str] | None = None) -> dict:
+    """A ``pose --clock --json`` row: tick, time, animation, anim_time, paused, status, ship, objects."""
+    d = {"ship": ship.name, "tick": r.tick, "time": r.time, "animation": r.animation,
+         "anim_time": r.anim_time, "paused": r.paused, "status": dict(r.status)}
+    d["objects"] = _objects_json(ship, r.pose, objects) if r.pose is not None else []
+    return d
+
+
+def _objects_json(ship, pose: Pose, only: list[str] | None = None) -> list[dict]:
     objs = []
     for i, name in enumerate(ship.objects):
+        if only and name not in only:
+            continue
         par = int(ship.parents[i])
         objs.append(
             {
                 "name": name,
                 "parent": ship.objects[par] if par >= 0 else None,
-                "animated": bool(f.pose.animated[i]),
-                "local": f.pose.local[i].astype(float).tolist(),
-                "world": f.pose.world[i].astype(float).tolist(),
+                "animated": bool(pose.animated[i]),
+                "local": pose.local[i].astype(float).tolist(),
+                "world": pose.world[i].astype(float).tolist(),
             }
         )
-    d = {"ship": ship.name, "animation": f.animation, "status": f.status, "time": f.time, "objects": objs}
+    return objs
+
+
+def frame_json(ship, f: Frame) -> dict:
+    d = {"ship": ship.name, "animation": f.animation, "status": f.status, "time": f.time,
+         "objects": _objects_json(ship, f.pose)}
     if f.choice:
         d["choice"] = f.choice
     return d
+
+
+__all__ = ["Frame", "Request", "Scenario", "TickRequest", "TickRow", "clip_duration", "frame_json", "frames",
+           "game_end_tick", "game_rows", "parse_clock", "parse_request", "rig_for", "row_json", "ship_state"]

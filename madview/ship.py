@@ -48,6 +48,7 @@ class Ship:
     markers_only: bool = False  # a bare .mad: objects are track markers
     findings: list[Finding] = field(default_factory=list)
     source: str = ""  # what the user asked for
+    race: str = ""  # the folder the .shp is in ("R1"): with ``name``, the ship type the game knows
 
     @property
     def base_scalar(self) -> float:
@@ -289,6 +290,7 @@ def _mad_not_bound(shp: shp_fmt.ShpFile, mad_display: str, shp_display: str) -> 
 
 def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
     race = _dirname(rel)
+    ship.race = race.rsplit("\\", 1)[-1]
     res = search.require(rel, "ship script")
     _note(ship, "shp", res)
     shp = shp_fmt.read(res)

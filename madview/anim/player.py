@@ -26,6 +26,11 @@ Choices where the game has no counterpart (a viewer's extras):
   float32(fps)``, the way key times are made), then wraps or clamps like seek.
 * ``resume()`` after an animation finished plays it again from its start
   (its end when playing backwards).
+
+:meth:`Player.tick` is the game's own tick (§4 to the letter, no speed); :meth:`Player.update`
+the smooth clock above. Neither raises on degenerate numbers (fps 1e-45, a window at
+-3.4e38, inf, nan): a move that cannot be represented does not happen, a non-finite time
+draws at startTime.
 """
 
 from __future__ import annotations
@@ -66,18 +71,30 @@ def resolve_animation(mad, anim) -> int:
     raise AnimationNotFound(f"no animation {name!r}; the file has {names}")
 
 
+def _finite(*xs) -> bool:
+    return all(math.isfinite(float(x)) for x in xs)
+
+
 def wrap_forward(tau: float, start: float, end: float) -> np.float32:
-    """The game's loop wrap past endTime: ``start + fmod(tau - end, end - start)`` in double."""
+    """The game's loop wrap past endTime: ``start + fmod(tau - end, end - start)`` in double.
+
+    Never raises: a non-finite time or window, or an empty one, gives startTime (0 when that is
+    not finite either)."""
+    if not _finite(start):
+        return F32(0)
     span = float(end) - float(start)
-    if span <= 0:
+    if not _finite(tau, end, span) or span <= 0:
         return F32(start)
     return F32(float(start) + math.fmod(float(tau) - float(end), span))
 
 
 def wrap_backward(tau: float, start: float, end: float) -> np.float32:
-    """The mirror image for reverse play, below startTime: ``end - fmod(start - tau, end - start)``."""
+    """The mirror image for reverse play, below startTime: ``end - fmod(start - tau, end - start)``
+    (never raises, like :func:`wrap_forward`)."""
+    if not _finite(start):
+        return F32(0)
     span = float(end) - float(start)
-    if span <= 0:
+    if not _finite(tau, end, span) or span <= 0:
         return F32(start)
     return F32(float(end) - math.fmod(float(start) - float(tau), span))
 
@@ -194,10 +211,11 @@ class Player:
         """
         i = resolve_animation(self.mad, anim)
         self.current = i
-        if time is None:
+        if time is None or not math.isfinite(float(time)):
             self._tau = F32(self.end if self.speed < 0 else self.start)
         else:
-            self._tau = self._place(F32(F32(self.start) + F32(time)))
+            with np.errstate(over="ignore", invalid="ignore"):
+                self._tau = self._place(F32(F32(self.start) + F32(time)))
         self._status = PAUSED if paused else PLAYING
         return i
 
@@ -225,37 +243,93 @@ class Player:
 
     def seek(self, t: float) -> None:
         """Place tau at ``start + t`` (seconds since start), wrapped or clamped into the window."""
-        if self.current is None:
+        if self.current is None or not math.isfinite(float(t)):
             return
-        self._tau = self._place(F32(F32(self.start) + F32(t)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            self._tau = self._place(F32(F32(self.start) + F32(t)))
         if self._status == FINISHED:
             self._status = PAUSED
 
     def step(self, frames: int = 1) -> None:
-        """Pause and move ``frames`` frames (negative: back) on the file's frame grid."""
+        """Pause and move ``frames`` frames (negative: back) on the file's frame grid.
+
+        Never raises: where the grid is not representable (an fps so small or a time so large
+        that a frame number or time overflows float32) it stays put."""
         if self.current is None:
             return
-        fps = F32(self.fps)
-        frame = round(float(self._tau) * float(fps)) + int(frames)
-        self._tau = self._place(F32(F32(frame) / fps))
         self._status = PAUSED
+        fps = F32(self.fps)
+        here = float(self._tau) * float(fps)
+        if not (math.isfinite(here) and float(fps) > 0):
+            return
+        frame = round(here) + int(frames)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            tau = F32(F32(frame) / fps) if abs(frame) < 3.0e38 else F32("nan")
+        if not math.isfinite(float(tau)):
+            return
+        self._tau = self._place(tau)
 
     def _place(self, tau: np.float32) -> np.float32:
+        """``tau`` wrapped (looping) or clamped (not) into the window; never non-finite when the
+        window is finite (nan -> startTime)."""
         start, end = self.start, self.end
+        if math.isnan(float(tau)):
+            return F32(start) if math.isfinite(start) else F32(0)
         if tau > end:
             return wrap_forward(tau, start, end) if self.effective_loop else F32(end)
         if tau < start:
             return wrap_backward(tau, start, end) if self.effective_loop else F32(start)
         return F32(tau)
 
+    @property
+    def draw_tau(self) -> np.float32:
+        """The time the pose is evaluated at: the clip time, wrapped by the fmod rule when a game
+        tick left it past endTime (a tick longer than the loop); a non-finite time draws at startTime."""
+        tau = self._tau
+        if self.current is None:
+            return tau
+        end = self.end
+        if not math.isfinite(float(tau)):
+            return F32(self.start) if math.isfinite(self.start) else F32(0)
+        if tau > end and self.effective_loop:
+            return wrap_forward(tau, self.start, end)
+        return tau
+
+    def tick(self, dt) -> bool:
+        """One game tick of PLAYBACK.md §4 (no speed, no reverse): ``time + dt`` in float32; past
+        endTime a looping clip wraps by one float32 subtraction (``time + dt - end + start``), a
+        non-looping one **stops** (nothing current, the rest pose). Returns True when it stopped.
+        Paused, stopped, or a dt that is not a finite float32 >= 0: nothing moves."""
+        if self._status != PLAYING or self.current is None:
+            return False
+        d = F32(dt)
+        if not math.isfinite(float(d)) or d < 0:
+            return False
+        start, end = F32(self.start), F32(self.end)
+        with np.errstate(over="ignore", invalid="ignore"):
+            new = F32(self._tau + d)
+            if new > end:
+                if self.effective_loop:
+                    self._tau = F32(F32(new - end) + start)
+                    return False
+                self.stop()
+                return True
+        self._tau = new
+        return False
+
     def update(self, dt: float) -> None:
         """Advance the clock by ``dt`` seconds of wall time (times ``speed``), as a game tick."""
         if self._status != PLAYING or self.current is None:
             return
         d = float(dt) * float(self.speed)
-        if d == 0:
+        if d == 0 or not math.isfinite(d):  # a non-finite dt or speed moves nothing
             return
-        new = F32(self._tau + F32(d))
+        with np.errstate(over="ignore", invalid="ignore"):
+            new = F32(self._tau + F32(d))
+        if not math.isfinite(float(new)):  # past float32's range: the window's edge
+            new = F32(self.end if d > 0 else self.start)
+            if not math.isfinite(float(new)):
+                return
         start, end = self.start, self.end
         if d > 0 and new > end:
             if self.effective_loop:
@@ -286,7 +360,7 @@ class Player:
         key = (showing, float(self._tau) if showing is not None else None)
         if key != self._cache_key or self._cache_pose is None:
             self._cache_pose = (self.rig.rest_pose() if showing is None
-                                else self.rig.pose(showing, self._tau))
+                                else self.rig.pose(showing, self.draw_tau))
             self._cache_key = key
         return self._cache_pose
 
