@@ -352,6 +352,23 @@ def open_source(spec) -> DataSource:
 # --------------------------------------------------------------------------- search path
 
 
+def shown_path(rel: str) -> str:
+    """A game path (either slash) as messages print it: with ``/``, as on the user's disk."""
+    return str(rel).replace("\\", "/")
+
+
+def searched_place(source) -> str:
+    """Where a source looks, for messages: a folder's absolute path, an archive's path."""
+    inner = getattr(source, "source", None)
+    if isinstance(source, PinnedSource) and inner is not None:
+        return searched_place(inner)
+    if isinstance(source, FolderSource):
+        return str(source.root.absolute())
+    if isinstance(source, InstallSource):
+        return source.display.replace(str(source.folder), str(source.folder.absolute()), 1)
+    return source.display
+
+
 class SearchPath:
     """Sources in order; the first that has a file wins."""
 
@@ -370,7 +387,7 @@ class SearchPath:
         r = self.find(rel)
         if r is not None:
             return r
-        shown = rel.replace("/", "\\")
+        shown = shown_path(rel)
         if norm_rel(rel) is None:
             raise MissingFileError(
                 f"{what} {shown}: not looked up (it climbs above the data root or is absolute)"
@@ -378,10 +395,12 @@ class SearchPath:
         raise MissingFileError(f"{what} {shown} not found (looked in {self.describe()})")
 
     def describe(self) -> str:
+        """The places searched, in order, as real paths (folders absolute, never ``.``)."""
         seen = []
         for s in self.sources:
-            if s.display not in seen:
-                seen.append(s.display)
+            where = searched_place(s)
+            if where not in seen:
+                seen.append(where)
         return ", ".join(seen) if seen else "no sources"
 
     def __iter__(self):

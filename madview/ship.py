@@ -87,8 +87,8 @@ def _find_beside_race(ship: Ship, search, race: str, path: str, what: str, file:
         Finding(
             "PATH_NOT_RACE_RELATIVE",
             WARNING,
-            f"{what} {path!r} is found only as {alt} from the data root, but the game resolves it "
-            f"relative to the race directory {race!r} (as {rel}); write it relative to {race}",
+            f"{what} {_q(path)} is found only as {_shown(alt)} from the data root, but the game resolves it "
+            f"relative to the race directory {race!r} (as {_shown(rel)}); write it relative to {race}",
             file=file,
             line=line,
         )
@@ -111,8 +111,19 @@ def _dirname(rel: str) -> str:
 
 
 def _describe(search) -> str:
+    """The real folders and archives searched (absolute, never ``.``)."""
     d = getattr(search, "describe", None)
     return d() if callable(d) else str(search)
+
+
+def _shown(rel: str) -> str:
+    """A game path as messages print it: ``/`` between folders, as on the user's disk."""
+    return datasource.shown_path(rel)
+
+
+def _q(path: str) -> str:
+    """A path written in a ship file, quoted, with ``/`` (repr would double its backslashes)."""
+    return f'"{_shown(path)}"'
 
 
 def _hierarchy(geo: geo_fmt.GeoFile) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
@@ -193,7 +204,7 @@ def _load_textures(ship: Ship, search: datasource.SearchPath, mesh_rel: str, geo
                 Finding(
                     "TEXTURE_MISSING",
                     WARNING,
-                    f"texture {m.texture!r} not found: looked for {rel} in {_describe(search)}; "
+                    f"texture {m.texture!r} not found: looked for {_shown(rel)} in {_describe(search)}; "
                     "drawn with the material colour",
                     file=geo.path,
                 )
@@ -264,7 +275,7 @@ def mesh_missing(lod: lod_fmt.LodFile, level: lod_fmt.LodLevel, mesh_rel: str, s
     return Finding(
         "MESH_MISSING",
         ERROR,
-        f"pMeshFile{level.index} {level.mesh_file!r}: mesh not found (looked for {mesh_rel} in "
+        f"pMeshFile{level.index} {_q(level.mesh_file)}: mesh not found (looked for {_shown(mesh_rel)} in "
         f"{_describe(search)}); add the mesh or fix the path (relative to the race folder)",
         file=lod_display,
         line=entry.line if entry is not None else level.line,
@@ -345,7 +356,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
             Finding(
                 "MAD_MISSING",
                 ERROR,
-                f"BindAnimations is set but {mad_rel} was not found in {_describe(search)}",
+                f"BindAnimations is set but {_shown(mad_rel)} was not found in {_describe(search)}",
                 file=ship.files["shp"],
                 line=shp.script.get("BindAnimations").line,
             )

@@ -190,7 +190,7 @@ def test_search_path_require_names_what_and_where(tmp_path):
     with pytest.raises(MissingFileError) as ei:
         sp.require("R1/Foo/Rl0/LOD1/Foo.geo", "mesh named by pMeshFile1")
     msg = str(ei.value)
-    assert "mesh named by pMeshFile1" in msg and "R1\\Foo\\Rl0\\LOD1\\Foo.geo" in msg
+    assert "mesh named by pMeshFile1" in msg and "R1/Foo/Rl0/LOD1/Foo.geo" in msg and "\\" not in msg
     assert str(tmp_path) in msg and str(tmp_path / "Homeworld.big") in msg
     with pytest.raises(MissingFileError, match="climbs above"):
         sp.require("..\\x.geo", "mesh")

@@ -201,9 +201,28 @@ def test_missing_mesh_names_what_and_where(tmp_path):
         load_ship(shp)
     msg = str(ei.value)
     assert "\n" not in msg
-    assert "R1\\Kestrel\\Rl0\\LOD0\\Kestrel.geo" in msg  # what was looked for
+    assert "R1/Kestrel/Rl0/LOD0/Kestrel.geo" in msg  # what was looked for, with / as on disk
+    assert "\\" not in msg  # no game-style backslashes (the file's own value included)
     assert str(tmp_path) in msg  # where
     assert "pMeshFile0" in msg
+
+
+def test_missing_file_names_the_real_folder_searched(tmp_path, monkeypatch):
+    """A ship named relative to the current folder: the message says the folder, not '.'."""
+    copy_ship("Kestrel", tmp_path)
+    (tmp_path / "R1" / "Kestrel" / "Rl0" / "LOD0" / "Kestrel.geo").unlink()
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(MissingFileError) as ei:
+        load_ship("R1/Kestrel.shp")
+    msg = str(ei.value)
+    assert "(looked" in msg and " in .)" not in msg and "in .;" not in msg
+    assert f"in {tmp_path})" in msg or f"in {tmp_path.resolve()})" in msg
+    monkeypatch.chdir(tmp_path / "R1")
+    with pytest.raises(MissingFileError) as ei:
+        load_ship("Nope.shp", data=["."])
+    msg = str(ei.value)
+    assert "Nope.shp" in msg and "\\" not in msg and "(looked in .)" not in msg
+    assert str(tmp_path / "R1") in msg or str((tmp_path / "R1").resolve()) in msg
 
 
 def test_missing_mesh_on_the_command_line(tmp_path):
@@ -240,7 +259,7 @@ def test_missing_lod_file(tmp_path):
     shp.with_suffix(".lod").unlink()
     with pytest.raises(MissingFileError) as ei:
         load_ship(shp)
-    assert "R1\\Kestrel.lod" in str(ei.value) and "LODFile" in str(ei.value)
+    assert "R1/Kestrel.lod" in str(ei.value) and "LODFile" in str(ei.value)
 
 
 def test_missing_texture_is_a_warning(tmp_path):
