@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 
 from madview.commands.pose import add_ship_arguments, scenario_from_args
@@ -15,7 +16,21 @@ DESCRIPTION = (
 )
 
 
+#: a value that starts like a negative number: ``-25,20``, ``-35``, ``-.5,10,400`` (argparse alone
+#: takes only a bare number like ``-35`` for a value, so ``--camera -25,20`` was "expected one argument")
+NEGATIVE_VALUE = re.compile(r"^-\.?\d[\d.,eE+\-]*$")
+
+
+def accept_negative_values(p) -> None:
+    """Let options of ``p`` take values that start with ``-`` and a digit (``--camera -25,20``).
+
+    argparse decides whether ``-25,20`` is a value or an option with the parser's negative-number
+    pattern; widening it is safe while the parser has no option spelt like a number."""
+    p._negative_number_matcher = NEGATIVE_VALUE
+
+
 def add_render_arguments(p) -> None:
+    accept_negative_values(p)
     p.add_argument("--size", default="1280x720", metavar="WxH", help="image size (default 1280x720)")
     p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto", help="headless GL backend")
     p.add_argument("--camera", metavar="AZ,EL[,DIST]", help="camera azimuth, elevation (degrees) and distance")
@@ -26,6 +41,30 @@ def add_render_arguments(p) -> None:
     p.add_argument("--labels", action="store_true", help="write object names at their pivots (implies --pivots)")
     p.add_argument("--no-grid", action="store_true", help="hide the ground grid")
     p.add_argument("--no-axes", action="store_true", help="hide the world axes")
+    p.add_argument("--light", default="studio", metavar="RIG",
+                   help="lighting: studio (default: key, fill and rim light), headlight (follows the camera) "
+                        "or key (one light fixed on the ship)")
+    p.add_argument("--ambient", type=float, metavar="F",
+                   help="ambient term 0..1 on every surface's colour (default: the rig's; 0 = none)")
+    p.add_argument("--background", metavar="RGB[,RGB]",
+                   help="backdrop colour as hex (e.g. 202830), or top,bottom for a vertical gradient")
+    p.add_argument("--up", metavar="AXIS", help="ship axis shown as up: +x (default, the game's), -x, +y, -y, +z, -z")
+
+
+def add_look_arguments(p) -> None:
+    """Clip options: turntable, onion skin, focus, isolate, A/B compare."""
+    p.add_argument("--turntable", action="store_true",
+                   help="orbit the camera about the up axis over the clip (GIF, MP4, sequences): one turn, or --turns")
+    p.add_argument("--turns", type=float, metavar="N", help="turntable turns over the clip (implies --turntable)")
+    p.add_argument("--ghosts", metavar="N|keys",
+                   help="onion skin: translucent ghosts of the moving objects N frames before and after "
+                        "(earlier blue, later orange), or at every key of the animation")
+    p.add_argument("--focus", metavar="OBJECT", help="frame the camera on OBJECT and its children over the clip")
+    p.add_argument("--isolate", metavar="OBJECT", help="draw only OBJECT's triangles")
+    p.add_argument("--compare", metavar="B", help="render B (another ship, same scenario) beside SHIP, "
+                   "with one camera and one time; the image is twice as wide")
+    p.add_argument("--diff", action="store_true", help="with --compare: a third panel, A greyed with the "
+                   "pixels where A and B differ in magenta")
 
 
 def add_arguments(p) -> None:
@@ -37,6 +76,7 @@ def add_arguments(p) -> None:
     p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: the .mad's)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     add_render_arguments(p)
+    add_look_arguments(p)
 
 
 def parse_size(text: str, lo: int = 8, hi: int = 8192) -> tuple[int, int]:
@@ -54,16 +94,74 @@ def parse_size(text: str, lo: int = 8, hi: int = 8192) -> tuple[int, int]:
     return w, h
 
 
-def render_options(args):
-    from madview.render.renderer import RenderOptions
+def parse_background(text: str) -> tuple[tuple, tuple | None]:
+    """``--background RRGGBB[,RRGGBB]`` -> (top RGBA 0..1, bottom RGBA or None); UsageError otherwise."""
+    from madview.errors import UsageError
+    from madview.render.scene import hex_color
 
+    parts = [t.strip() for t in str(text).split(",")]
+    cols = [hex_color(t) for t in parts]
+    if not 1 <= len(parts) <= 2 or any(c is None for c in cols):
+        raise UsageError(f"--background {text!r}: expected a hex colour like 202830, or top,bottom like 303848,080810")
+    rgba = [tuple(v / 255.0 for v in c) + (1.0,) for c in cols]
+    return rgba[0], (rgba[1] if len(rgba) > 1 else None)
+
+
+def render_options(args):
+    from madview.render.renderer import RenderOptions, light_preset
+
+    extra = {}
+    if getattr(args, "background", None):
+        extra["background"], extra["background_bottom"] = parse_background(args.background)
     return RenderOptions(
         wireframe=args.wireframe,
         normals=args.normals,
         pivots=args.pivots or getattr(args, "labels", False),
         grid=not args.no_grid,
         axes=not args.no_axes,
+        lighting=light_preset(getattr(args, "light", None) or "studio", getattr(args, "ambient", None)),
+        **extra,
     )
+
+
+def parse_ghosts(text: str | None):
+    """``--ghosts N`` -> N (1..32), ``--ghosts keys`` -> "keys", None -> None."""
+    from madview.errors import UsageError
+
+    if text is None:
+        return None
+    t = str(text).strip().lower()
+    if t in ("keys", "key"):
+        return "keys"
+    try:
+        n = int(t)
+    except ValueError:
+        raise UsageError(f"--ghosts {text!r}: expected a number of frames (1..32) or 'keys'") from None
+    if not 1 <= n <= 32:
+        raise UsageError(f"--ghosts {n}: expected 1..32 frames either side")
+    return n
+
+
+def key_times(ship, sc) -> list[float]:
+    """Clip times (seconds from the animation's start) of every key of the tracks taking part in ``sc.anim``."""
+    import numpy as np
+
+    from madview.errors import UsageError
+
+    if not sc.anim or ship.mad is None:
+        raise UsageError("--ghosts keys: needs --anim NAME (the keys of that animation)")
+    mad = ship.mad
+    ai = mad.find_animation(sc.anim)
+    a = mad.animations[ai]
+    out: set[float] = set()
+    for t in mad.tracks:
+        if not t.takes_part(ai):
+            continue
+        for k in np.asarray(t.real_times, np.float64):
+            k = float(k)
+            if a.start - 1e-6 <= k <= a.end + 1e-6:
+                out.add(round(k - float(a.start), 6))
+    return sorted(out)
 
 
 def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
@@ -93,9 +191,12 @@ def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) ->
 
 
 def run(args) -> int:
+    import numpy as np
+
     from madview.errors import UsageError
     from madview.render.camera import parse_camera
     from madview.render.capture import output_kind, render_frames
+    from madview.render.offscreen import apply_up, frame_clip, object_mask, onion_ghosts, parse_up
     from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData, parse_team_colors
     from madview.scenario import frames
     from madview.ship import load_ship
@@ -104,6 +205,14 @@ def run(args) -> int:
     base, stripe = parse_team_colors(args.team_colors) if args.team_colors else (DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR)
     cam = parse_camera(args.camera) if args.camera else None
     kind = output_kind(args.output)
+    up = parse_up(args.up)
+    ghosts_arg = parse_ghosts(args.ghosts)
+    options = render_options(args)
+    turns = args.turns if args.turns is not None else (1.0 if args.turntable else 0.0)
+    if args.turns is not None and not (np.isfinite(args.turns) and args.turns != 0):
+        raise UsageError(f"--turns {args.turns:g}: expected a number of turns other than 0")
+    if args.diff and not args.compare:
+        raise UsageError("--diff: only with --compare B")
     ship = load_ship(args.ship, data=args.data, lod=args.lod)
     sc = scenario_from_args(args)
     if kind == "png":
@@ -123,21 +232,57 @@ def run(args) -> int:
         if f.code in ("TEXTURE_MISSING",):
             warn(f.message)
     scene = SceneData.from_ship(ship, base=base, stripe=stripe, warn=warn)
-    poses = [f.pose.world for f in frames(ship, sc, times)]
+
+    def poses_at(ship_, ts):
+        return apply_up(np.stack([f.pose.world for f in frames(ship_, sc, list(ts))]), up)
+
+    poses = poses_at(ship, times)
+    focus = object_mask(scene, args.focus, what="--focus") if args.focus else None
+    visible = object_mask(scene, args.isolate, children=False, what="--isolate") if args.isolate else None
+    compare = None
+    also = ()
+    if args.compare:
+        ship_b = load_ship(args.compare, data=args.data, lod=args.lod)
+        for f in ship_b.findings:
+            if f.code in ("TEXTURE_MISSING",):
+                warn(f.message)
+        if sc.anim and (ship_b.mad is None or sc.anim.lower() not in [n.lower() for n in ship_b.mad.animation_names()]):
+            raise UsageError(f"--compare {args.compare}: {ship_b.name} has no animation {sc.anim!r}")
+        scene_b = SceneData.from_ship(ship_b, base=base, stripe=stripe, warn=warn)
+        compare = (scene_b, poses_at(ship_b, times))
+        also = [compare]
+    shots = frame_clip(scene, poses, size, angles=cam, focus=focus, turns=turns, n_frames=len(times), also=also)
+    ghosts = None
+    if ghosts_arg is not None:
+        from madview.scenario import clip_duration
+
+        span = (0.0, max(clip_duration(ship, sc), max(times)))
+        if ghosts_arg == "keys":
+            ghosts = onion_ghosts(lambda ts: poses_at(ship, ts), times, key_times=key_times(ship, sc), span=span)
+        else:
+            step = 1.0 / (args.fps or (ship.mad.fps if ship.mad is not None and ship.mad.fps > 0 else 30.0))
+            offs = [k * step * s for k in range(1, ghosts_arg + 1) for s in (-1, 1)]
+            ghosts = onion_ghosts(lambda ts: poses_at(ship, ts), times, offsets=offs, span=span)
     res = render_frames(
         scene,
         poses,
         args.output,
         size=size,
         fps=rate,
-        camera_angles=cam,
-        options=render_options(args),
+        shots=shots,
+        options=options,
         backend=args.backend,
         samples=args.samples,
         force=args.force,
         labels=args.labels,
+        ghosts=ghosts,
+        visible=visible,
+        compare=compare,
+        diff=args.diff,
     )
+    width = size[0] * ((3 if args.diff else 2) if compare is not None else 1)
     for p in res.paths[:1]:
         more = f" (+{len(res.paths) - 1} more)" if len(res.paths) > 1 else ""
-        print(f"wrote {p}{more}: {res.frames} frame(s), {size[0]}x{size[1]}")
+        note = f"; {res.note}" if res.note else ""
+        print(f"wrote {p}{more}: {res.frames} frame(s), {width}x{size[1]}{note}")
     return 0
