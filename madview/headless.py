@@ -1,9 +1,9 @@
 """Headless images of ships in memory: one GL context for many ships and views.
 
 Used by ``make demo`` (GIF + contact sheet), ``madview snapshot`` and the
-pytest plugin. ``madview render`` writes files through
-:func:`madview.render.capture.render_frames`; both draw with the same
-:class:`~madview.render.renderer.Renderer`.
+pytest plugin. :class:`Headless` is the ship-level front of
+:class:`madview.render.offscreen.Offscreen`, the one offscreen pipeline that
+``madview render`` (:func:`madview.render.capture.render_frames`) draws through too.
 
 :meth:`Headless.images` frames the ship itself (the default) or renders with a given camera:
 a :class:`Framing` (camera and ground-grid box, e.g. one :meth:`Headless.framing` made
@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from madview.render.offscreen import Offscreen, Shots
 from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 from madview.scenario import Scenario, frames
 
@@ -104,31 +105,21 @@ def _worlds(ship, scenario: Scenario, times) -> np.ndarray:
 
 def _fit(scene: SceneData, span: np.ndarray, size, camera) -> Framing:
     """The framing of :meth:`Headless.framing` for world matrices ``span`` already evaluated."""
-    from madview.render.camera import framed_camera
+    from madview.render.offscreen import frame_clip
 
-    bounds = scene.bounds(span)
-    return Framing(framed_camera(*bounds, aspect=int(size[0]) / int(size[1]), angles=camera), bounds)
+    shots = frame_clip(scene, span, size, angles=camera)
+    return Framing(shots.cameras[0], shots.bounds)
 
 
-class Headless:
-    """A headless context and renderer, reused across ships and sizes."""
+class Headless(Offscreen):
+    """A headless context and renderer, reused across ships and sizes: the ship-level front of
+    :class:`~madview.render.offscreen.Offscreen`, the pipeline ``madview render`` draws through too."""
 
     def __init__(self, backend: str = "auto", samples: int = 4):
-        from madview.render.context import create_context
-
-        self.ctx = create_context(backend)
-        self.samples = samples
-        self._renderer = None
+        super().__init__(backend, samples)
 
     def _renderer_for(self, size):
-        from madview.render.renderer import Renderer
-
-        size = (int(size[0]), int(size[1]))
-        if self._renderer is None:
-            self._renderer = Renderer(self.ctx, size, samples=self.samples)
-        elif tuple(self._renderer.size) != size:
-            self._renderer.resize(size)
-        return self._renderer
+        return self.renderer_for(size)
 
     @staticmethod
     def framing(ship, scenario: Scenario, times, size=(640, 360), camera=None, frame_over_times=None,
@@ -153,6 +144,8 @@ class Headless:
         stripe=DEFAULT_STRIPE_COLOR,
         frame_over_times=None,
         labels: bool = False,
+        ghosts=None,
+        visible=None,
     ) -> list[np.ndarray]:
         """RGBA images of ``ship`` at each time.
 
@@ -167,10 +160,10 @@ class Headless:
           laid out for the ship's bounds over ``frame_over_times`` (default: ``times``).
 
         ``labels``: write each object's name beside its pivot (implies ``options.pivots``).
+        ``ghosts`` (per time, a list of :class:`~madview.render.renderer.Ghost`) and ``visible``
+        (bool per object) as :meth:`Offscreen.frames` takes them.
         """
         from madview.render.camera import OrbitCamera
-        from madview.render.renderer import RenderOptions
-        from madview.render.scene import GpuScene
 
         scene = SceneData.from_ship(ship, base=base, stripe=stripe)
         poses = _worlds(ship, scenario, times)
@@ -182,33 +175,9 @@ class Headless:
                 fr = Framing(camera, scene.bounds(span))
             else:
                 fr = _fit(scene, span, size, camera)
-        r = self._renderer_for(size)
-        gpu = GpuScene(self.ctx, scene)
-        try:
-            opts = options or RenderOptions()
-            if not labels:
-                return [r.render(gpu, p, fr.camera, opts, bounds=fr.bounds) for p in poses]
-            from dataclasses import replace
-
-            from madview.render.labels import anchor_labels, draw_labels
-
-            opts = replace(opts, pivots=True)
-            return [draw_labels(r.render(gpu, p, fr.camera, opts, bounds=fr.bounds),
-                                anchor_labels(scene.object_names, p, fr.camera, size)) for p in poses]
-        finally:
-            gpu.release()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.release()
-            self._renderer = None
-        self.ctx.release()
-
-    def __enter__(self) -> Headless:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        shots = Shots([fr.camera], fr.bounds)
+        return list(self.frames(scene, poses, size, shots, options, labels=labels, ghosts=ghosts,
+                                visible=visible))
 
 
 def contact_sheet(tiles: list[tuple[str, np.ndarray]], columns: int = 3, pad: int = 6) -> np.ndarray:

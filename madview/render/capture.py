@@ -18,7 +18,6 @@ pixels give the same bytes. A progress bar (tqdm) appears only when stderr is a 
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import re
 import sys
@@ -34,6 +33,8 @@ from madview.errors import MadviewError, RenderError, UsageError
 
 __all__ = [
     "FrameWriter",
+    "describe_gif_timing",
+    "gif_timing",
     "OutputExistsError",
     "RenderResult",
     "check_outputs",
@@ -127,7 +128,48 @@ def _rgb(frame: np.ndarray) -> np.ndarray:
     a = np.asarray(frame)
     if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] not in (3, 4):
         raise RenderError(f"capture: frames must be uint8 (h, w, 3|4), got {a.dtype} {a.shape}")
+    if a.shape[2] == 3 and a.flags.c_contiguous:
+        return a  # read as RGB by GL: nothing to copy
     return np.ascontiguousarray(a[..., :3])
+
+
+#: the shortest GIF frame delay players honour (browsers show 0 and 10 ms delays at 100 ms)
+GIF_MIN_DELAY_CS = 2
+
+
+def gif_timing(n: int, fps: float, min_cs: int = GIF_MIN_DELAY_CS) -> tuple[list[int], list[int]]:
+    """(frames kept, delay of each in ms) so a GIF of ``n`` frames at ``fps`` lasts ``n / fps``.
+
+    GIF delays count centiseconds, so 30 fps cannot be 33.3 ms a frame: each frame is shown
+    until the clip's own time rounds to its successor's start (30 fps: 30, 40, 30, 30, 40, ...
+    ms), and the whole GIF lasts ``n / fps`` to within 5 ms. Above 1000 / (10 * ``min_cs``) fps
+    (50) a frame would get less than ``min_cs`` centiseconds: those frames are dropped (the
+    kept ones stay on the clip's times), as players slow shorter delays down.
+    """
+    if n <= 0:
+        return [], []
+    starts = [int(round(100.0 * i / fps)) for i in range(n + 1)]  # centiseconds; starts[n]: the end
+    keep = [0]
+    for i in range(1, n):
+        if starts[i] - starts[keep[-1]] >= min_cs and starts[n] - starts[i] >= min(min_cs, starts[n] - starts[keep[-1]]):
+            keep.append(i)
+    ends = keep[1:] + [n]
+    delays = [(starts[b] - starts[a]) * 10 for a, b in zip(keep, ends)]
+    if delays and delays[-1] <= 0:  # a one-frame clip shorter than a centisecond
+        delays[-1] = 10
+    return keep, delays
+
+
+def describe_gif_timing(n: int, fps: float) -> str:
+    """What :func:`gif_timing` chose, in words: ``"30 fps (delays of 30 and 40 ms), 2.03 s"``."""
+    keep, delays = gif_timing(n, fps)
+    total = sum(delays) / 1000.0
+    used = len(keep) / total if total > 0 else fps
+    kinds = sorted(set(delays))
+    how = " and ".join(str(d) for d in kinds) if len(kinds) <= 3 else f"{kinds[0]}..{kinds[-1]}"
+    rate = f"{fps:g} fps" if len(keep) == n else f"{used:.3g} fps ({n - len(keep)} of {n} frames at {fps:g} fps " \
+        "dropped: GIF delays are 10 ms steps and players slow delays under 20 ms)"
+    return f"GIF at {rate}, delays of {how} ms, {total:.3f} s"
 
 
 def default_file_mode() -> int:
@@ -205,6 +247,8 @@ class FrameWriter:
         self.fps = float(fps)
         self.frames = 0
         self.written: list[Path] = []
+        self.removed: list[Path] = []  # files written, then removed because the render stopped
+        self.note = ""
 
     def append(self, frame: np.ndarray) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -253,6 +297,16 @@ class _SequenceWriter(FrameWriter):
         self.frames += 1
         self.written.append(p)
 
+    def abort(self):
+        """An interrupted sequence is no sequence: remove the frames this render wrote."""
+        for p in self.written:
+            try:
+                p.unlink()
+                self.removed.append(p)
+            except FileNotFoundError:
+                pass
+        self.written = []
+
 
 class _GifWriter(FrameWriter):
     kind = "gif"
@@ -276,11 +330,14 @@ class _GifWriter(FrameWriter):
 
     def close(self):
         if self._images and not self.written:
-            duration = max(10, int(round(1000.0 / max(self.fps, 1e-3) / 10.0)) * 10)  # GIF counts centiseconds
+            keep, delays = gif_timing(len(self._images), self.fps)
+            images = [self._images[i] for i in keep]
+            self.note = describe_gif_timing(len(self._images), self.fps)
             tmp = _tmp_beside(self.path, ".gif")
             try:
-                self._images[0].save(tmp, format="GIF", save_all=True, append_images=self._images[1:],
-                                     duration=duration, loop=0, optimize=False)
+                # a list of delays: Pillow merges identical neighbours and adds their delays up
+                images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                               duration=delays if len(delays) > 1 else delays[0], loop=0, optimize=False)
                 os.replace(tmp, self.path)
             except BaseException:
                 tmp.unlink(missing_ok=True)
@@ -399,6 +456,7 @@ class RenderResult:
     frames: int
     seconds: float  # wall time of context + upload + all frames + writing
     frame_ms: list[float] = field(default_factory=list)  # per frame: matrices + draw + read-back
+    note: str = ""  # what the writer chose, e.g. a GIF's frame delays ("30 fps: delays 30/40 ms")
 
     @property
     def fps(self) -> float:
@@ -421,6 +479,11 @@ def render_frames(
     progress: bool | None = None,
     warn: Callable[[str], None] | None = None,
     labels: bool = False,
+    shots=None,
+    ghosts=None,
+    visible=None,
+    compare=None,
+    diff: bool = False,
 ) -> RenderResult:
     """Render ``scene`` (a :class:`SceneData`) at each pose and write ``out``.
 
@@ -428,16 +491,19 @@ def render_frames(
     the rest pose, one frame. ``camera``: an :class:`OrbitCamera` used as given; else the
     default three-quarter view (or ``camera_angles`` = (azimuth, elevation, distance|None),
     from :func:`~madview.render.camera.parse_camera`) framed on the bounds of ALL poses, so
-    the camera and ground grid hold still over the clip. ``backend``: a name for
-    :func:`create_context` or a moderngl context. Existing outputs are refused before any
-    rendering unless ``force``. ``labels``: write each object's name beside its pivot
-    (:mod:`madview.render.labels`; implies ``options.pivots``).
+    the camera and ground grid hold still over the clip; ``shots``: a
+    :class:`~madview.render.offscreen.Shots` (a camera per frame: focus, turntable) instead.
+    ``backend``: a name for :func:`create_context` or a moderngl context. Existing outputs are
+    refused before any rendering unless ``force``. ``labels``: write each object's name beside
+    its pivot (:mod:`madview.render.labels`; implies ``options.pivots``). ``ghosts``,
+    ``visible``, ``compare`` and ``diff``: as :meth:`Offscreen.frames
+    <madview.render.offscreen.Offscreen.frames>` takes them. Draws through the one offscreen
+    pipeline, :class:`~madview.render.offscreen.Offscreen`.
+
+    An interrupted or failed render leaves no partial output: a PNG sequence's frames written so
+    far are removed (and ``warn`` says so), a GIF or MP4 is never renamed into place.
     """
-    from madview.render.camera import framed_camera
-    from madview.render.context import create_context
-    from madview.render.labels import anchor_labels, draw_labels
-    from madview.render.renderer import Renderer, RenderOptions
-    from madview.render.scene import GpuScene
+    from madview.render.offscreen import Offscreen, Shots, frame_clip
 
     t0 = time.perf_counter()
     if poses is None:
@@ -457,35 +523,31 @@ def render_frames(
         raise UsageError(f"output {str(out)!r} holds one image but {n} frames were asked for; "
                          "use a pattern like frame_{:04d}.png, a .gif or a .mp4")
     writer = open_writer(out, fps=fps, force=force, n_frames=n)
-    own_ctx = not hasattr(backend, "mglo")
-    ctx = create_context(backend)
     w, h = int(size[0]), int(size[1])
-    gpu = None
-    renderer = None
     timings: list[float] = []
+    # GIF and MP4 take RGB: GL reads 3 components straight into the array (no per-frame copy)
+    components = 3 if kind in ("gif", "mp4") else 4
+    say = warn or (lambda m: print(f"madview: {m}", file=sys.stderr))
     try:
-        renderer = Renderer(ctx, (w, h), samples=samples)
-        gpu = GpuScene(ctx, scene)
-        bounds = scene.bounds(frames)
-        if camera is None:
-            camera = framed_camera(*bounds, aspect=w / h, angles=camera_angles)
-        opts = options or RenderOptions()
-        if labels and not opts.pivots:
-            opts = dataclasses.replace(opts, pivots=True)
-        with writer, progress_bar(n, desc=Path(out).name, enabled=progress) as bar:
-            for i in range(n):
+        with Offscreen(backend, samples=samples) as off:
+            if shots is None:
+                if camera is not None:
+                    shots = Shots([camera], scene.bounds(frames))
+                else:
+                    shots = frame_clip(scene, frames, (w, h), angles=camera_angles)
+            images = off.frames(scene, frames, (w, h), shots, options, labels=labels, ghosts=ghosts,
+                                visible=visible, components=components, compare=compare, diff=diff)
+            with writer, progress_bar(n, desc=Path(out).name, enabled=progress) as bar:
                 t = time.perf_counter()
-                img = renderer.render(gpu, frames[i], camera, opts, bounds=bounds)
-                if labels:
-                    img = draw_labels(img, anchor_labels(scene.object_names, frames[i], camera, (w, h)))
-                timings.append((time.perf_counter() - t) * 1000.0)
-                writer.append(img)
-                bar.update(1)
-    finally:
-        if gpu is not None:
-            gpu.release()
-        if renderer is not None:
-            renderer.release()
-        if own_ctx:
-            ctx.release()
-    return RenderResult(paths=list(writer.written), frames=n, seconds=time.perf_counter() - t0, frame_ms=timings)
+                for img in images:
+                    timings.append((time.perf_counter() - t) * 1000.0)
+                    writer.append(img)
+                    bar.update(1)
+                    t = time.perf_counter()
+    except BaseException:
+        if writer.removed:
+            say(f"removed the {len(writer.removed)} frame(s) of {out} written before the render stopped "
+                "(no partial sequence is left)")
+        raise
+    return RenderResult(paths=list(writer.written), frames=n, seconds=time.perf_counter() - t0, frame_ms=timings,
+                        note=writer.note)

@@ -18,7 +18,7 @@ deterministic: the same inputs give the same bytes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -27,7 +27,17 @@ from madview.render.camera import OrbitCamera
 from madview.render.scene import GpuScene
 from madview.resources import shader_source
 
-__all__ = ["Lighting", "RenderOptions", "Renderer", "grid_lines"]
+__all__ = [
+    "DEFAULT_LIGHT",
+    "LIGHT_PRESETS",
+    "Ghost",
+    "Light",
+    "Lighting",
+    "RenderOptions",
+    "Renderer",
+    "grid_lines",
+    "light_preset",
+]
 
 
 def _unit(v) -> tuple[float, float, float]:
@@ -35,19 +45,106 @@ def _unit(v) -> tuple[float, float, float]:
     return tuple((a / np.linalg.norm(a)).tolist())  # type: ignore[return-value]
 
 
-@dataclass
-class Lighting:
-    """A camera-relative light kit: a warm key light above-left, a cool dim fill from the right, ambient.
+@dataclass(frozen=True)
+class Light:
+    """A directional light: ``direction`` points towards the light, in view space (x right, y up,
+    z towards the viewer: it turns with the camera) or, with ``world=True``, in the ship's frame
+    (+x up, +z the nose: it stays put while the camera orbits)."""
 
-    Directions are in view space (x right, y up, z towards the viewer), pointing towards the light.
+    direction: tuple[float, float, float]
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    specular: float = 1.0  # weight of its highlight
+    world: bool = False
+
+
+MAX_LIGHTS = 4  # shaders/mesh.frag
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """A light rig: up to :data:`MAX_LIGHTS` directional lights, the ambient light (times each
+    material's ambient colour, as the game's fixed-function lighting did) and an ambient term on
+    the diffuse colour, so a face no light reaches is dim, never black.
+
+    The presets (:data:`LIGHT_PRESETS`, :func:`light_preset`): ``studio`` (the default: a warm key
+    above-left, a cool fill from the right, a rim light from behind, all turning with the camera),
+    ``headlight`` (one light at the camera, what a viewer in the dark shows) and ``key`` (one
+    sun fixed on the ship, above its nose and left: a turntable shows its shading move).
     """
 
-    key_dir: tuple[float, float, float] = _unit((-0.5, 0.6, 0.62))
-    key_color: tuple[float, float, float] = (1.0, 0.96, 0.9)
-    fill_dir: tuple[float, float, float] = _unit((0.7, -0.25, 0.45))
-    fill_color: tuple[float, float, float] = (0.30, 0.34, 0.42)
+    lights: tuple[Light, ...] = ()
     ambient: tuple[float, float, float] = (0.30, 0.30, 0.33)
+    ambient_term: float = 0.16
     shininess: float = 24.0
+    name: str = "custom"
+
+    def __post_init__(self):
+        if len(self.lights) > MAX_LIGHTS:
+            raise RenderError(f"render: a light rig has at most {MAX_LIGHTS} lights, not {len(self.lights)}")
+
+    def view_lights(self, view: np.ndarray) -> list[Light]:
+        """The lights with every direction in view space (world ones turned by ``view``)."""
+        out = []
+        rot = np.asarray(view, np.float64)[:3, :3]
+        for lt in self.lights:
+            d = rot @ np.asarray(lt.direction, np.float64) if lt.world else np.asarray(lt.direction, np.float64)
+            out.append(Light(_unit(d), lt.color, lt.specular, False))
+        return out
+
+
+def _studio() -> Lighting:
+    return Lighting(
+        lights=(
+            Light(_unit((-0.5, 0.6, 0.62)), (0.95, 0.91, 0.85), 1.0),  # key: above left, warm
+            Light(_unit((0.75, -0.2, 0.5)), (0.40, 0.44, 0.52), 0.0),  # fill: right, low, cool
+            Light(_unit((0.25, 0.55, -0.8)), (0.45, 0.50, 0.60), 0.4),  # rim: behind, above
+        ),
+        ambient=(0.30, 0.30, 0.33),
+        ambient_term=0.16,
+        name="studio",
+    )
+
+
+def _headlight() -> Lighting:
+    return Lighting(lights=(Light((0.0, 0.0, 1.0), (0.92, 0.92, 0.92), 0.8),), ambient=(0.25, 0.25, 0.27),
+                    ambient_term=0.10, name="headlight")
+
+
+def _key() -> Lighting:
+    # above the ship (+x), in front of its nose (+z) and to its left (-y): ship space, so it stays
+    return Lighting(lights=(Light(_unit((0.75, -0.35, 0.55)), (1.0, 0.96, 0.9), 1.0, world=True),),
+                    ambient=(0.22, 0.22, 0.25), ambient_term=0.08, name="key")
+
+
+LIGHT_PRESETS = {"studio": _studio, "headlight": _headlight, "key": _key}
+DEFAULT_LIGHT = "studio"
+
+
+def light_preset(name: str = DEFAULT_LIGHT, ambient: float | None = None) -> Lighting:
+    """The named rig (``studio``, ``headlight``, ``key``); ``ambient`` replaces its ambient term
+    (0 = none: unlit faces show only the material's ambient colour)."""
+    from madview.errors import UsageError
+
+    make = LIGHT_PRESETS.get(str(name).lower())
+    if make is None:
+        raise UsageError(f"--light {name!r}: expected one of {', '.join(LIGHT_PRESETS)}")
+    rig = make()
+    if ambient is not None:
+        if not (math.isfinite(ambient) and 0.0 <= ambient <= 1.0):
+            raise UsageError(f"--ambient {ambient:g}: expected a number from 0 to 1")
+        rig = replace(rig, ambient_term=float(ambient))
+    return rig
+
+
+@dataclass(frozen=True)
+class Ghost:
+    """An onion-skin ghost: the scene at another pose (``world`` (O, 4, 4)), only the objects in
+    ``objects`` (bool (O,); the moving ones), drawn tinted with ``color`` (RGB 0..1) at ``alpha``."""
+
+    world: np.ndarray
+    objects: np.ndarray
+    color: tuple[float, float, float] = (0.35, 0.7, 1.0)
+    alpha: float = 0.3
 
 
 @dataclass
@@ -63,12 +160,14 @@ class RenderOptions:
     markers: bool = True  # objects without triangles (bare .mad tracks) as octahedra at their pivots
     draw_mode: str = "material"  # "material": one draw call per material; "object": per (object, material)
     background: tuple[float, float, float, float] = (0.06, 0.065, 0.08, 1.0)
+    #: the backdrop's colour at the image's bottom (a vertical gradient from ``background``); None: flat
+    background_bottom: tuple[float, float, float, float] | None = None
     wire_color: tuple[float, float, float, float] = (0.95, 0.78, 0.35, 1.0)
     normal_color: tuple[float, float, float, float] = (0.35, 0.95, 0.95, 1.0)
     marker_color: tuple[float, float, float, float] = (1.0, 0.55, 0.15, 1.0)
     normal_length: float = 0.03  # of the scene's bounding radius
     pivot_size: float = 0.035  # of the view height at the target
-    lighting: Lighting = field(default_factory=Lighting)
+    lighting: Lighting = field(default_factory=lambda: light_preset(DEFAULT_LIGHT))
 
 
 def _nice_step(x: float) -> float:
@@ -205,11 +304,13 @@ class Renderer:
             "normals": self._program("normals.vert", "color.frag"),
             "pivots": self._program("pivots.vert", "color.frag"),
             "markers": self._program("markers.vert", "flat.frag"),
+            "backdrop": self._program("backdrop.vert", "backdrop.frag"),
         }
         self._uni = {k: _Uniforms(p, moderngl) for k, p in self._progs.items()}
         for u in self._uni.values():
             u.set("u_matrices", 0)
             u.set("u_texture", 1)
+        self._backdrop_vao = self.ctx.vertex_array(self._progs["backdrop"], [])
         self._grid = _Lines()  # rebuilt only when the bounds it is laid out for change
         self._axes = _Lines()  # built once
         self._cam_key = None
@@ -273,15 +374,20 @@ class Renderer:
         camera: OrbitCamera,
         options: RenderOptions | None = None,
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
+        ghosts=(),
+        visible: np.ndarray | None = None,
+        components: int = 4,
     ) -> np.ndarray:
-        """One frame: RGBA uint8 (h, w, 4), top row first.
+        """One frame: RGBA uint8 (h, w, 4) (or RGB with ``components=3``), top row first.
 
         ``world``: (O, 4, 4) world matrices in the scene's object order (None: rest pose).
         ``bounds``: (min, max) the ground grid is laid out for (default: the ship at this
         pose); pass the bounds of a whole clip so the grid holds still while it plays.
+        ``ghosts``: :class:`Ghost` onion skins drawn over the frame; ``visible``: bool (O,),
+        draw only those objects' triangles (``--isolate``).
         """
-        self.draw(gpu_scene, world, camera, options, bounds, flip_y=True)
-        return self.read(flipped=True)
+        self.draw(gpu_scene, world, camera, options, bounds, flip_y=True, ghosts=ghosts, visible=visible)
+        return self.read(flipped=True, components=components)
 
     @property
     def framebuffer(self):
@@ -289,8 +395,9 @@ class Renderer:
         a window blits it (``ctx.copy_framebuffer(window_fbo, renderer.framebuffer)`` resolves MSAA)."""
         return self._draw_fbo
 
-    def read(self, flipped: bool = False) -> np.ndarray:
-        """Resolve the last frame and read it back: RGBA uint8 (h, w, 4), top row first.
+    def read(self, flipped: bool = False, components: int = 4) -> np.ndarray:
+        """Resolve the last frame and read it back: RGBA uint8 (h, w, 4), top row first
+        (``components=3``: RGB (h, w, 3), read so by GL: no copy to drop the alpha).
 
         ``flipped``: the frame was drawn with ``flip_y=True`` (GL's bottom row holds the image's
         top row), so no flip is needed after reading.
@@ -298,8 +405,8 @@ class Renderer:
         w, h = self.size
         if self.samples:
             self.ctx.copy_framebuffer(self._read_fbo, self._draw_fbo)
-        out = np.empty((h, w, 4), np.uint8)
-        self._read_fbo.read_into(out, components=4, alignment=1)
+        out = np.empty((h, w, components), np.uint8)
+        self._read_fbo.read_into(out, components=components, alignment=1)
         return out if flipped else np.ascontiguousarray(out[::-1])
 
     def draw(
@@ -312,6 +419,8 @@ class Renderer:
         framebuffer=None,
         flip_y: bool = False,
         size: tuple[int, int] | None = None,
+        ghosts=(),
+        visible: np.ndarray | None = None,
     ) -> None:
         """Draw a frame into ``framebuffer`` (default: the offscreen MSAA one; a window passes its own).
 
@@ -320,6 +429,8 @@ class Renderer:
         straight into its target (scene left of the panel) passes the scene's size.
         ``flip_y`` draws upside down (GL row 0 = the image's top row), so a read-back needs no
         flip; the picture is the same, faces keep their sidedness.
+        ``ghosts``: :class:`Ghost` onion skins (translucent, tinted, over the shaded ship);
+        ``visible``: bool (O,) objects whose triangles are drawn (None: all).
         """
         mgl = self._mgl
         ctx = self.ctx
@@ -341,6 +452,10 @@ class Renderer:
         lo, hi = (np.asarray(b, np.float64) for b in bounds)
         radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
         uni = self._uni
+        if visible is not None:
+            visible = np.asarray(visible, bool).reshape(-1)
+            if visible.shape != (scene.n_objects,):
+                raise RenderError(f"render: visible has {visible.shape[0]} flags, the scene has {scene.n_objects} objects")
 
         fbo.use()
         ctx.viewport = (0, 0, w, h)
@@ -350,8 +465,16 @@ class Renderer:
         ctx.depth_func = "<"
         ctx.front_face = "cw" if flip_y else "ccw"  # a y flip mirrors the winding
         ctx.cull_face = "back"
-        gpu_scene.matrix_texture.use(0)
         calls = 0
+        if opt.background_bottom is not None:
+            ctx.enable_only(mgl.NOTHING)
+            u = uni["backdrop"]
+            u.set("u_top", tuple(float(c) for c in opt.background))
+            u.set("u_bottom", tuple(float(c) for c in opt.background_bottom))
+            u.set("u_flip", bool(flip_y))
+            self._backdrop_vao.render(mgl.TRIANGLES, vertices=3)
+            calls += 1
+        gpu_scene.matrix_texture.use(0)
 
         # ---- ground grid
         if opt.grid:
@@ -366,41 +489,20 @@ class Renderer:
             u.write("u_view", gl_view)
             u.write("u_proj", gl_proj)
             u.set("u_depth_bias", 0.0)
-            lt = opt.lighting
-            u.set("u_key_dir", tuple(lt.key_dir))
-            u.set("u_key_color", tuple(lt.key_color))
-            u.set("u_fill_dir", tuple(lt.fill_dir))
-            u.set("u_fill_color", tuple(lt.fill_color))
-            u.set("u_light_ambient", tuple(lt.ambient))
-            u.set("u_shininess", float(lt.shininess))
-            ranges = (gpu_scene.material_ranges if opt.draw_mode != "object"
-                      else [(m, f, c) for _, m, f, c in gpu_scene.batch_ranges])
-            current = None
-            for mat_index, first, count in ranges:
-                mat = scene.materials[mat_index]
-                if mat_index != current:
-                    current = mat_index
-                    flags = mgl.DEPTH_TEST | (0 if mat.two_sided else mgl.CULL_FACE)
-                    if mat.translucent:
-                        ctx.enable_only(flags | mgl.BLEND)
-                        ctx.blend_func = (mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA, mgl.ONE, mgl.ONE_MINUS_SRC_ALPHA)
-                        fbo.depth_mask = False
-                    else:
-                        ctx.enable_only(flags)
-                        fbo.depth_mask = True
-                    u.set("u_ambient", tuple(mat.ambient))
-                    u.set("u_diffuse", tuple(mat.diffuse))
-                    u.set("u_specular", tuple(mat.specular))
-                    u.set("u_self_illum", bool(mat.self_illum))
-                    u.set("u_two_sided", bool(mat.two_sided))
-                    u.set("u_translucent", bool(mat.translucent))
-                    tex = gpu_scene.textures.get(mat.texture) if mat.texture else None
-                    u.set("u_textured", tex is not None)
-                    if tex is not None:
-                        tex.use(1)
-                mesh_vao.render(mgl.TRIANGLES, vertices=count, first=first)
-                calls += 1
+            self._set_lighting(u, opt.lighting, view)
+            u.set("u_ghost", (0.0, 0.0, 0.0, 0.0))
+            if visible is not None:
+                ranges = [(m, f, c) for o, m, f, c in gpu_scene.batch_ranges if visible[o]]
+            elif opt.draw_mode != "object":
+                ranges = gpu_scene.material_ranges
+            else:
+                ranges = [(m, f, c) for _, m, f, c in gpu_scene.batch_ranges]
+            calls += self._draw_ranges(gpu_scene, fbo, mesh_vao, ranges)
             fbo.depth_mask = True
+            ghosts = list(ghosts or ())
+            if ghosts:
+                calls += self._draw_ghosts(gpu_scene, fbo, mesh_vao, ghosts, visible)
+                gpu_scene.set_matrices(world)  # the overlays below draw at this frame's pose
 
         # ---- wireframe overlay (x-ray when not shaded)
         wire_vao = gpu_scene.vao(self._progs["wire"], "mesh") if opt.wireframe else None
@@ -446,6 +548,80 @@ class Renderer:
         ctx.front_face = "ccw"
         ctx.depth_func = "<"
         self.last_draw_calls = calls
+
+    def _set_lighting(self, u, lighting: Lighting, view: np.ndarray) -> None:
+        lights = lighting.view_lights(view)
+        n = len(lights)
+        pad = [Light((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0)] * (MAX_LIGHTS - n)
+        every = lights + pad
+        u.set("u_light_count", n)
+        u.set("u_light_dir", tuple(tuple(float(x) for x in lt.direction) for lt in every))
+        u.set("u_light_color", tuple(tuple(float(x) for x in lt.color) for lt in every))
+        u.set("u_light_specular", tuple(float(lt.specular) for lt in every))
+        u.set("u_light_ambient", tuple(float(x) for x in lighting.ambient))
+        u.set("u_ambient_term", float(lighting.ambient_term))
+        u.set("u_shininess", float(lighting.shininess))
+
+    def _use_material(self, gpu_scene, fbo, mat, ghost: bool = False) -> None:
+        mgl = self._mgl
+        ctx = self.ctx
+        u = self._uni["mesh"]
+        if ghost:  # ghosts: front faces only, blended over the frame, writing no depth
+            ctx.enable_only(mgl.DEPTH_TEST | mgl.CULL_FACE | mgl.BLEND)
+            ctx.blend_func = (mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA, mgl.ONE, mgl.ONE_MINUS_SRC_ALPHA)
+            fbo.depth_mask = False
+        else:
+            flags = mgl.DEPTH_TEST | (0 if mat.two_sided else mgl.CULL_FACE)
+            if mat.translucent:
+                ctx.enable_only(flags | mgl.BLEND)
+                ctx.blend_func = (mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA, mgl.ONE, mgl.ONE_MINUS_SRC_ALPHA)
+                fbo.depth_mask = False
+            else:
+                ctx.enable_only(flags)
+                fbo.depth_mask = True
+        u.set("u_ambient", tuple(mat.ambient))
+        u.set("u_diffuse", tuple(mat.diffuse))
+        u.set("u_specular", tuple(mat.specular))
+        u.set("u_self_illum", bool(mat.self_illum))
+        u.set("u_two_sided", bool(mat.two_sided))
+        u.set("u_translucent", bool(mat.translucent))
+        tex = gpu_scene.textures.get(mat.texture) if mat.texture else None
+        u.set("u_textured", tex is not None)
+        if tex is not None:
+            tex.use(1)
+
+    def _draw_ranges(self, gpu_scene, fbo, vao, ranges, ghost: bool = False) -> int:
+        """Draw (material, first, count) vertex ranges, switching material state only when it changes."""
+        calls = 0
+        current = None
+        for mat_index, first, count in ranges:
+            if mat_index != current:
+                current = mat_index
+                self._use_material(gpu_scene, fbo, gpu_scene.scene.materials[mat_index], ghost)
+            vao.render(self._mgl.TRIANGLES, vertices=count, first=first)
+            calls += 1
+        return calls
+
+    def _draw_ghosts(self, gpu_scene, fbo, vao, ghosts, visible) -> int:
+        """Onion skins: each ghost's objects at its pose, tinted and translucent, depth-tested
+        against the frame but writing no depth (a ghost behind the hull stays hidden)."""
+        u = self._uni["mesh"]
+        calls = 0
+        self.ctx.depth_func = "<="
+        for g in ghosts:
+            mask = np.asarray(g.objects, bool).reshape(-1)
+            if visible is not None:
+                mask = mask & visible
+            ranges = [(m, f, c) for o, m, f, c in gpu_scene.batch_ranges if mask[o]]
+            if not ranges:
+                continue
+            gpu_scene.set_matrices(g.world)
+            u.set("u_ghost", (*(float(c) for c in g.color[:3]), float(g.alpha)))
+            calls += self._draw_ranges(gpu_scene, fbo, vao, ranges, ghost=True)
+        u.set("u_ghost", (0.0, 0.0, 0.0, 0.0))
+        self.ctx.depth_func = "<"
+        fbo.depth_mask = True
+        return calls
 
     def _draw_lines(self, lines: _Lines, gl_mvp: bytes) -> int:
         if lines.n == 0:
@@ -509,5 +685,6 @@ class Renderer:
         self._fbos = []
         self._grid.release()
         self._axes.release()
+        self._backdrop_vao.release()
         for p in self._progs.values():
             p.release()
