@@ -12,7 +12,7 @@ is a copy), and the time of one blit each way.
 
 Runs under the DISPLAY it is given, or starts a private Xvfb. Ships: those named, else the
 demo fleet in assets/ships, else a fleet generated into a temporary folder
-(``python -m madview.demo``), else the tests' tiny ship.
+(``python -m tools.demo_fleet``), else the tests' tiny ship.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def find_ships(args_ships, tmp: Path) -> list[Path]:
     if fleet:
         return fleet
     out = tmp / "fleet"
-    r = subprocess.run([sys.executable, "-m", "madview.demo", "--out", str(out)], cwd=REPO,
+    r = subprocess.run([sys.executable, "-m", "tools.demo_fleet", "--out", str(out)], cwd=REPO,
                        capture_output=True, text=True)
     fleet = sorted(out.glob("*/*.shp")) if r.returncode == 0 else []
     if fleet:
@@ -95,8 +95,8 @@ def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
     try:
         rows = app.animation_rows()
         if rows:  # the longest clip, looping: the pose changes every frame
-            longest = max(rows, key=lambda r: r["end"] - r["start"])
-            app.select_animation(longest["name"])
+            longest = max(rows, key=lambda r: r.end - r.start)
+            app.select_animation(longest.name)
             app.set_loop_mode("loop")
         app.run(max_frames=10)  # warm up (shaders, textures, first check)
         n0 = len(app.stats.intervals)
@@ -128,8 +128,8 @@ def _interleaved(ship: Path, size, seconds: float, samples: int | None, set_mode
     try:
         rows = app.animation_rows()
         if rows:
-            longest = max(rows, key=lambda r: r["end"] - r["start"])
-            app.select_animation(longest["name"])
+            longest = max(rows, key=lambda r: r.end - r.start)
+            app.select_animation(longest.name)
             app.set_loop_mode("loop")
         app.run(max_frames=10)
         spent = {False: 0.0, True: 0.0}

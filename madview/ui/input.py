@@ -19,7 +19,9 @@ Three small pieces, none of which draws anything or knows about ships:
       ("scroll", 2)                    # wheel notches (positive: zoom in)
       ("wait", 0.5)                    # let 0.5 s of wall time pass, frames drawn meanwhile
       ("frames", 3)                    # let 3 frames be drawn
-      ("screenshot", "out.png")        # the whole window, panel included
+      ("screenshot", "out.png")        # the whole window, panel included, as the events
+                                       # before it left it (later ones wait a frame)
+      ("click", 320, 200)              # select the object under window pixel (320, 200)
       ("call", fn)                     # fn(app): Python API only
       ("quit",)
 
@@ -47,6 +49,14 @@ KEYMAP: dict[str, str] = {
     "SPACE": "play_pause",
     "LEFT": "step_back",
     "RIGHT": "step_forward",
+    "shift+LEFT": "previous_key",
+    "shift+RIGHT": "next_key",
+    "COMMA": "previous_key_any",
+    "PERIOD": "next_key_any",
+    "HOME": "first_frame",
+    "END": "last_frame",
+    "C": "cycle_clock",
+    "V": "toggle_curves",
     "L": "toggle_loop",
     "W": "toggle_wireframe",
     "G": "toggle_grid",
@@ -88,7 +98,7 @@ VIEW_PRESETS: dict[str, tuple[float, float]] = {
 }
 
 #: keys the step actions repeat on while held
-REPEATING = {"step_back", "step_forward"}
+REPEATING = {"step_back", "step_forward", "previous_key", "next_key", "previous_key_any", "next_key_any"}
 
 
 def _glfw():
@@ -244,7 +254,25 @@ EVENT_ARITY = {
     "frames": (1, 1),
     "screenshot": (0, 1),
     "call": (1, 1),
+    "click": (2, 2),
     "quit": (0, 0),
+}
+#: how each event is written in a script file (``view --help`` lists them all)
+EVENT_SYNTAX = {
+    "key": "key NAME (SPACE, shift+TAB, F12...)",
+    "slider": "slider ID VALUE",
+    "button": "button ID",
+    "checkbox": "checkbox ID on|off",
+    "select": "select ID OPTION",
+    "color": "color ID R G B",
+    "drag": "drag left|right|middle DX DY",
+    "scroll": "scroll NOTCHES",
+    "wait": "wait SECONDS",
+    "frames": "frames N",
+    "screenshot": "screenshot [PATH] (the frame as the events before it left it)",
+    "call": "call FN (Python API only)",
+    "click": "click X Y (select the object under window pixel X,Y)",
+    "quit": "quit",
 }
 
 
@@ -272,6 +300,8 @@ def check_event(ev) -> tuple:
             ev = (kind, float(ev[1]))
         elif kind == "drag":
             ev = (kind, str(ev[1]), float(ev[2]), float(ev[3]))
+        elif kind == "click":
+            ev = (kind, float(ev[1]), float(ev[2]))
         elif kind == "checkbox":
             v = ev[2]
             if isinstance(v, str):
@@ -375,6 +405,8 @@ class EventFeed:
                 self._frames_left = max(0, ev[1] - 1)
                 break
             out.append(ev)
-            if ev[0] in WIDGET_EVENTS:
+            # a widget event applies while the panel is drawn: one a frame; a screenshot is
+            # the frame as the events before it left it, so the events after it wait a frame
+            if ev[0] in WIDGET_EVENTS or ev[0] == "screenshot":
                 break
         return out
