@@ -25,19 +25,14 @@ def add_arguments(p) -> None:
     p.add_argument("--headless", action="store_true", help="never open a window (render files instead)")
 
 
-def fleet_dir():
-    from madview.resources import assets_dir
-
-    return assets_dir() / "ships" / "R1"
-
-
 def fleet() -> list[str]:
     """Names of the demo ships in the installed package, sorted."""
+    from madview.resources import demo_ships
+
     try:
-        d = fleet_dir()
+        return demo_ships()
     except FileNotFoundError:
         return []
-    return sorted(p.stem for p in d.glob("*.shp"))
 
 
 def ship_file(name: str):
@@ -50,7 +45,9 @@ def ship_file(name: str):
     hit = next((n for n in names if n.lower() == str(name).lower()), None)
     if hit is None:
         raise UsageError(f"demo {name!r}: no such demo ship (the fleet: {', '.join(names)})")
-    return fleet_dir() / f"{hit}.shp"
+    from madview.resources import default_ship_path
+
+    return default_ship_path(hit)
 
 
 def _first_anim(path) -> str | None:
