@@ -48,6 +48,7 @@ class Ship:
     markers_only: bool = False  # a bare .mad: objects are track markers
     findings: list[Finding] = field(default_factory=list)
     source: str = ""  # what the user asked for
+    race: str = ""  # the folder the .shp is in ("R1"): with ``name``, the ship type the game knows
 
     @property
     def base_scalar(self) -> float:
@@ -170,21 +171,7 @@ def _bind(ship: Ship) -> None:
                 objects=[t.name],
             )
         )
-    # an object moves when a track bound to it takes part in some animation of the file
-    used_mask = (1 << len(mad.animations)) - 1
-    bound = {int(binding[ti]) for ti, t in enumerate(mad.tracks) if binding[ti] >= 0 and int(t.animation_bits) & used_mask}
-    never = [n for i, n in enumerate(ship.objects) if i not in bound]
-    if never and mad.tracks:
-        ship.findings.append(
-            Finding(
-                "OBJECT_NOT_ANIMATED",
-                INFO,
-                f"{len(never)} mesh object(s) no animation moves: {', '.join(never[:12])}"
-                + (" ..." if len(never) > 12 else ""),
-                file=ship.files.get("geo"),
-                objects=never,
-            )
-        )
+    # objects without a track (the hull, usually) are not news: the game keeps their rest matrix
 
 
 def _load_textures(ship: Ship, search: datasource.SearchPath, mesh_rel: str, geo: geo_fmt.GeoFile) -> None:
@@ -304,6 +291,7 @@ def _mad_not_bound(shp: shp_fmt.ShpFile, mad_display: str, shp_display: str) -> 
 
 def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
     race = _dirname(rel)
+    ship.race = race.rsplit("\\", 1)[-1]
     res = search.require(rel, "ship script")
     _note(ship, "shp", res)
     shp = shp_fmt.read(res)
