@@ -20,7 +20,9 @@ one after another, as every writer lays them out).  Copy them
 
 from __future__ import annotations
 
+import math
 import re
+import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -86,6 +88,9 @@ assert ANIMATION_DTYPE.itemsize == 16
 assert TRACK_DTYPE.itemsize == 48
 
 _F4 = np.dtype("<f4")
+_HEADER_STRUCT = struct.Struct("<8sfiIffiIi")  # HEADER_DTYPE, for one unpack_from
+_ANIM_STRUCT = struct.Struct("<IffI")  # ANIMATION_DTYPE
+assert _HEADER_STRUCT.size == HEADER_SIZE and _ANIM_STRUCT.size == 16
 
 
 # --------------------------------------------------------------------------- helpers
@@ -269,14 +274,8 @@ def _read(data: bytes, path: str | None) -> MadFile:
             f"is {v!r} (bytes {vbytes.hex(' ')}), expected 0.91 (bytes {MAD_VERSION_BYTES.hex(' ')})",
             code="MAD_VERSION",
         )
-    h = np.frombuffer(data, HEADER_DTYPE, 1, 0)[0]
-    sb_len = int(h["string_block_length"])
-    sb_off = int(h["string_block"])
-    length = float(h["length"])
-    fps = float(h["fps"])
-    n_obj = int(h["n_objects"])
-    obj_path = int(h["obj_path"])
-    n_anim = int(h["n_animations"])
+    # one struct call: the header's fields as Python numbers (the float32s widened exactly)
+    _, _, sb_len, sb_off, length, fps, n_obj, obj_path, n_anim = _HEADER_STRUCT.unpack_from(data, 0)
 
     if not 0 <= n_anim <= MAX_ANIMATIONS:
         raise r.err(36, "nAnimations", f"is {n_anim}, expected 0..{MAX_ANIMATIONS}", code="MAD_ANIM_COUNT")
@@ -338,7 +337,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
             ),
             offset=16,
         )
-    if not np.isfinite(fps) or fps <= 0:
+    if not math.isfinite(fps) or fps <= 0:
         r.finding("MAD_FPS", WARNING, f"framesPerSecond is {fps!r}, expected a positive rate", offset=24)
 
     def string(rel: int, field_offset: int, fld: str) -> str:
@@ -370,20 +369,22 @@ def _read(data: bytes, path: str | None) -> MadFile:
         return text
 
     # ---- animation table
-    table = np.frombuffer(data, ANIMATION_DTYPE, n_anim, HEADER_SIZE)
     animations: list[MadAnimation] = []
-    for i, (name_off, start, end, flags) in enumerate(table.tolist()):
+    for i, (name_off, start, end, flags) in enumerate(_ANIM_STRUCT.iter_unpack(data[HEADER_SIZE:table_end])):
         rec = HEADER_SIZE + 16 * i
         name = string(name_off, rec, f"animation {i} name offset")
+        if math.isfinite(start) and math.isfinite(end) and start <= end:
+            animations.append(MadAnimation(name, start, end, flags))
+            continue
         label = f"animation {i} {name!r}"
-        if not np.isfinite(start):
+        if not math.isfinite(start):
             raise r.err(
                 rec + 4,
                 f"{label} startTime",
                 f"is {start!r}, expected a finite number",
                 code="MAD_ANIM_TIMES",
             )
-        if not np.isfinite(end):
+        if not math.isfinite(end):
             raise r.err(
                 rec + 8, f"{label} endTime", f"is {end!r}, expected a finite number", code="MAD_ANIM_TIMES"
             )
@@ -468,12 +469,13 @@ def _read(data: bytes, path: str | None) -> MadFile:
         rows = recs[["name", "name_crc", "animation_bits", "n_keyframes", "times", "parameters"]].tolist()
         path_rows = recs["path"].tolist()
         pads = recs["pad"].tolist()
+        allf = np.frombuffer(data, _F4, size // 4)  # one float32 view: a track's keys are slices of it
         all_times = []
         for i, ((name_off, crc, bits, nk, t_off, p_off), po) in enumerate(zip(rows, path_rows)):
             rec = obj_path + 48 * i
             name = string(name_off, rec, f"track {i} name offset")
             if canon_list[i]:
-                block = np.frombuffer(data, _F4, 10 * nk, t_off)
+                block = allf[t_off // 4 : t_off // 4 + 10 * nk] if t_off % 4 == 0 else np.frombuffer(data, _F4, 10 * nk, t_off)
                 times = block[:nk]
                 tcb = block[nk : 4 * nk].reshape(nk, 3)
                 values = block[4 * nk :].reshape(6, nk).T
@@ -560,6 +562,12 @@ def _overlaps(r: _Reader, checks, n, recs, obj_path: int, table_end: int, sb_sta
             offset=12,
         )
         seen += 1
+    # one pass over every key array first: the usual file has no overlap at all
+    offs_all = np.stack([c[1] for c in checks])
+    ends_all = offs_all + np.array([c[2] for c in checks], np.int64)[:, None] * n
+    live = n > 0
+    if not any(hi > lo and ((offs_all < hi) & (ends_all > lo) & live).any() for lo, hi, _ in regions):
+        return
     for j, (fname, offs, per_key, _what) in enumerate(checks):
         ends = offs + n * per_key
         for lo, hi, what in regions:
