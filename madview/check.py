@@ -870,8 +870,10 @@ def check_report(paths, data=None, jobs: int | None = None, progress: bool | Non
 
         bar = tqdm(total=len(ships), unit="ship", file=sys.stderr, leave=False)
     if jobs > 1 and len(ships) > 1:
+        # a few ships per task: one round trip per ship would cost as much as a small ship's check
+        chunk = max(1, min(16, len(work) // (jobs * 4)))
         with ProcessPoolExecutor(max_workers=jobs) as ex:
-            for r in ex.map(_check_one, work):
+            for r in ex.map(_check_one, work, chunksize=chunk):
                 results.append(r)
                 if bar:
                     bar.update()
