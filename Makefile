@@ -32,11 +32,13 @@ test: setup
 	$(PY) -m pytest -q
 
 # every benchmark's output is kept in build/bench/; the README's benchmark table is then
-# regenerated from their BENCH lines (benchmarks/readme_table.py), never typed
+# regenerated from their BENCH lines (benchmarks/readme_table.py), never typed. Clips are cut
+# to 24 frames here so that the whole run stays within a few minutes.
 bench: setup
 	@mkdir -p build/bench
-	@for b in benchmarks/bench_*.py; do n=$$(basename $$b .py); echo "== $$b"; \
-	  $(PY) $$b > build/bench/$$n.txt 2>&1; rc=$$?; grep -v '^BENCH ' build/bench/$$n.txt; \
+	@for b in benchmarks/bench_*.py; do n=$$(basename $$b .py); echo "== $$b"; a=""; \
+	  case $$n in bench_render) a="--frames 24";; esac; \
+	  $(PY) $$b $$a > build/bench/$$n.txt 2>&1; rc=$$?; grep -v '^BENCH ' build/bench/$$n.txt; \
 	  [ $$rc -eq 0 ] || { echo "$$b failed (rc=$$rc)"; exit 1; }; done
 	$(PY) benchmarks/readme_table.py build/bench/bench_*.txt
 

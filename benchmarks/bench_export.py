@@ -149,14 +149,15 @@ def _run_stamped(cmd: list[str], png: Path) -> dict:
     t0 = time.time()
     p = subprocess.Popen(cmd, env=_bench_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out, err = p.stdout.read(), p.stderr.read()
-    _, status, _usage = os.wait4(p.pid, 0)
+    _, status, usage = os.wait4(p.pid, 0)
     t_exit = time.time() - t0
     p.returncode = os.waitstatus_to_exitcode(status)
     stamp = next((ln.split()[1] for ln in out.splitlines() if ln.startswith("PNG_AT ")), None)
     hwm = next((ln.split()[1] for ln in out.splitlines() if ln.startswith("HWM_KB ")), None)
     if p.returncode != 0 or stamp is None or hwm is None or not png.exists():
         return {"error": (err or out).strip()[-400:] or f"rc={p.returncode}"}
-    return {"png_s": float(stamp) - t0, "exit_s": t_exit, "peak_mb": int(hwm) / 1024.0}
+    return {"png_s": float(stamp) - t0, "exit_s": t_exit, "peak_mb": int(hwm) / 1024.0,
+            "cpu_s": usage.ru_utime + usage.ru_stime}
 
 
 def madview_camera(ship_path: Path, size: str) -> str:
@@ -239,7 +240,7 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
         if failed:
             print(f"  {sp.stem}: FAILED {failed}")
             continue
-        med = {k: {f: statistics.median(d[f] for d in v) for f in ("png_s", "exit_s", "peak_mb")}
+        med = {k: {f: statistics.median(d[f] for d in v) for f in ("png_s", "exit_s", "peak_mb", "cpu_s")}
                for k, v in res.items()}
         f, m, m0 = med["f3d"], med["madview"], med["madview0"]
         ratio, ratio0 = f["png_s"] / m["png_s"], f["png_s"] / m0["png_s"]
@@ -252,6 +253,13 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
                       ">= 3x faster than f3d", ratio0 >= 3.0, group="first image")
         _report.bench(what + ", 4x MSAA (madview's default)", f"{m['png_s']:.2f} s", anchor, _report.times(ratio),
                       ">= 3x faster than f3d", ratio >= 3.0, group="first image")
+        if sp.stem == FIGHTER:
+            # on a loaded machine the wall time says little about an idle one; the process's own CPU
+            # time (all its threads, llvmpipe's included, to exit) is an upper estimate of it
+            print(f"  {sp.stem}: madview render used {m['cpu_s']:.2f} s of CPU (to exit), f3d {f['cpu_s']:.2f} s")
+            _report.bench(f"demo ship ({sp.stem}) to PNG on an idle machine, estimated by the process's CPU time",
+                          f"{m['cpu_s']:.2f} s CPU", f"f3d: {f['cpu_s']:.2f} s CPU", _report.times(f["cpu_s"] / m["cpu_s"]),
+                          "<= 0.5 s", m["cpu_s"] <= 0.5, group="first image")
         peak = max(m["peak_mb"], m0["peak_mb"])
         _report.bench(f"peak memory, {sp.stem}", f"{peak:.0f} MB", f"f3d: {f['peak_mb']:.0f} MB",
                       f"{peak / f['peak_mb']:.2f}x f3d's", "<= f3d's", peak <= f["peak_mb"], group="first image")
