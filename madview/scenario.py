@@ -73,7 +73,9 @@ def parse_clock(value) -> float:
         hz = float(value)
     except (TypeError, ValueError):
         raise UsageError(f"--clock {value!r}: expected ticks per second, e.g. 16 (the game) or 64 (HomeworldSDL)") from None
-    if not (math.isfinite(hz) and hz > 0) or not (float(F32(1.0 / hz)) > 0):
+    with np.errstate(over="ignore"):
+        dt = float(F32(1.0 / hz)) if math.isfinite(hz) and hz > 0 else float("nan")
+    if not (math.isfinite(dt) and dt > 0):
         raise UsageError(f"--clock {value}: expected a finite rate above 0 ticks per second, e.g. 16")
     if hz > 100000:
         raise UsageError(f"--clock {value}: at most 100000 ticks per second")

@@ -239,3 +239,96 @@ def test_clock_only_player():
     with pytest.raises(ValueError):
         p.pose()
     assert "Once" in repr(p)
+
+
+# ------------------------------------------------------------------ the game's tick (PLAYBACK.md §4)
+
+
+def test_game_tick_accumulates_in_float32_and_stops_past_the_end():
+    p = make_player()
+    p.play("Once")  # 4.0 .. 5.0, no loop
+    dt = F32(1 / 3)  # no tick lands on 5.0
+    t = F32(4.0)
+    while True:
+        n = F32(t + dt)
+        if n > F32(5.0):
+            break
+        assert p.tick(dt) is False
+        t = n
+        assert p.tau == float(t)
+    assert p.tau < 5.0  # the last time shown is before the end
+    assert p.tick(dt) is True and p.current is None and p.showing is None and p.status == "stopped"
+    assert p.tick(dt) is False  # nothing current: nothing moves
+
+
+def test_game_tick_loop_wrap_is_one_float32_subtraction():
+    p = make_player()
+    p.play("Walk")  # 1.0 .. 3.0, loop
+    p.seek(1.9)
+    dt = F32(0.15)
+    here = F32(p.tau)
+    p.tick(dt)
+    n = F32(here + dt)
+    want = F32(F32(n - F32(3.0)) + F32(1.0)) if n > 3.0 else n
+    assert p.tau == float(want)
+    # a tick longer than the loop: one subtraction leaves time past the end; drawing wraps by fmod
+    p.play("Walk")
+    p.tick(F32(5.0))
+    assert p.tau == float(F32(F32(F32(1.0 + 5.0) - 3.0) + 1.0)) == 4.0
+    assert 1.0 <= float(p.draw_tau) <= 3.0 and float(p.draw_tau) == 1.0 + math.fmod(4.0 - 3.0, 2.0)
+
+
+def test_game_tick_ignores_bad_dt_and_paused_clips():
+    p = make_player()
+    p.play("Walk")
+    for dt in (float("nan"), float("inf"), -1.0):
+        assert p.tick(dt) is False and p.tau == 1.0
+    p.pause()
+    assert p.tick(0.25) is False and p.tau == 1.0
+
+
+# ------------------------------------------------------------ degenerate numbers never raise (issue 19)
+
+
+def degenerate_mad(fps=4.0, start=1.0, end=3.0):
+    return mad_fmt.MadFile([mad_fmt.MadAnimation("A", start, end, 1), mad_fmt.MadAnimation("B", start, end, 0)],
+                           [], fps=fps)
+
+
+@pytest.mark.parametrize(
+    "fps,start,end",
+    [(1e-45, 1.0, 3.0), (4.0, -3.4e38, 3.0), (4.0, -3.4e38, 3.4e38), (float("inf"), 1.0, 3.0),
+     (float("nan"), 1.0, 3.0), (4.0, float("nan"), 3.0), (4.0, 1.0, float("inf")), (4.0, 2.0, 2.0),
+     (3.4e38, 0.0, 1.0), (4.0, float("-inf"), float("inf"))],
+)
+def test_player_never_raises_on_degenerate_clocks(fps, start, end):
+    calls = [("step", 1), ("step", -3), ("seek", 1e30), ("seek", float("nan")), ("seek", -1e38), ("update", 0.1),
+             ("update", float("inf")), ("update", 1e39), ("tick", 0.0625), ("tick", 3.0e38), ("resume",),
+             ("step", 10**6)]
+    for name in ("A", "B"):
+        p = Player(mad=degenerate_mad(fps, start, end))
+        p.play(name)
+        p.play(name, time=float("inf"))
+        for meth, *args in calls:
+            getattr(p, meth)(*args)
+            if p.current is not None:
+                t = p.draw_tau
+                assert isinstance(float(t), float)
+                if math.isfinite(start) and math.isfinite(end):
+                    assert math.isfinite(float(t)), (fps, start, end)
+        p.speed = float("nan")
+        p.resume()
+        p.update(0.1)
+
+
+def test_degenerate_clock_still_plays_in_a_ship_state():
+    from madview.anim.states import ShipState
+
+    mad = degenerate_mad(1e-45, -3.4e38, 3.4e38)
+    m = ShipState({}, mad, hz=16)
+    m.play_clip("B")
+    for _ in range(5):
+        m.tick()
+        m.update(0.1)
+        m.advance(float("nan"))
+    assert m.current_name == "B" and math.isfinite(float(m.anim_time))

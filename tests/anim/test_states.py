@@ -1,4 +1,9 @@
-"""The Gun/Dock/Special/Door state machine: every row of PLAYBACK.md §5, damaged variants, queues, start info."""
+"""ShipState, the ship's state of PLAYBACK.md §5, through its Python API (the tick-by-tick rows are
+in tests/ship/test_pose_clock.py and tests/anim/test_game_sim.py).
+
+Rewritten for issue 13: the first machine's tests encoded what the spec now contradicts (every
+kind starting at its rest status, per-kind queues, a replaced kind jumping to its end status,
+requests starting at once, a start animation setting its kind's status)."""
 
 from __future__ import annotations
 
@@ -8,7 +13,7 @@ import numpy as np
 import pytest
 
 from madview.anim.pose import Rig
-from madview.anim.states import StateMachine, simulate
+from madview.anim.states import KINDS, Request, ShipState
 from madview.errors import AnimationNotFound, MadviewError
 from madview.formats import mad as mad_fmt
 from madview.formats import shp as shp_fmt
@@ -52,204 +57,144 @@ FIRST_OPEN = {"gun": "Gun_Open", "dock": "Wings_Open", "special": "Spec_Open"}
 CLOSE = {"gun": "Gun_Close", "dock": "Wings_Close", "special": "Spec_Close"}
 
 
-def machine(**kw):
+def machine(hz=4, **kw):
+    """A ShipState on a 4 Hz game clock: every tick 0.25 s, so each 1 s clip is 4 ticks."""
     mad = make_mad()
     kw.setdefault("anims", ANIMS)
-    return StateMachine(kw.pop("anims"), mad, **kw)
+    return ShipState(kw.pop("anims"), mad, hz=hz, **kw)
 
 
-def test_initial_state_is_the_rest_pose():
+def ticks(m, n):
+    for _ in range(n):
+        m.tick()
+
+
+
+def test_a_new_ship_is_none_none_none_closed_and_shows_the_rest_pose():
     m = machine()
-    assert m.status == {"gun": "open", "dock": "open", "special": "open", "door": "closed"}
-    s = m.shown()
-    assert s.anim_index is None and s.tau is None and s.last_choice is None and m.findings == []
+    assert m.status == {"gun": "none", "dock": "none", "special": "none", "door": "closed"}
+    assert m.current is None and m.anim_time is None and not m.paused and m.cued is None
+    assert m.follow_up is None and not m.start_pending and m.idle and m.findings == []
+    # a ship with no groups at all still holds all four kinds
+    m = machine(anims={})
+    assert set(m.status) == set(KINDS) and m.request("open", "gun") == "no-clip"
 
 
 @pytest.mark.parametrize("kind", ["gun", "dock", "special"])
-def test_rows_gun_dock_special(kind):
+@pytest.mark.parametrize("action", ["open", "close"])
+def test_from_none_both_requests_play(kind, action):
     m = machine()
-    ch = m.close(kind)
-    assert ch.name == CLOSE[kind] and ch.index == IDX[CLOSE[kind]] and not ch.damaged
-    assert m.status[kind] == "closing"
-    s = m.shown()
-    assert s.anim_name == CLOSE[kind] and s.tau == start_of(CLOSE[kind]) and not s.paused
-    m.update(0.5)
-    assert m.status[kind] == "closing" and m.shown().time == 0.5
-    m.update(0.75)  # past the end (1 s): the close ends
-    s = m.shown()
-    assert m.status[kind] == "closed"
-    # after close: the first open animation, paused at its start (the closed pose)
-    assert s.anim_name == FIRST_OPEN[kind] and s.paused and s.tau == start_of(FIRST_OPEN[kind])
-    m.update(3)  # paused: nothing moves
-    assert m.shown().tau == start_of(FIRST_OPEN[kind])
-    ch = m.open(kind)
-    assert ch.name == FIRST_OPEN[kind] and m.status[kind] == "opening"
-    s = m.shown()
-    assert not s.paused and s.player_status == "playing"
-    m.update(1.5)
-    # after open: no animation, the rest pose (rest = open)
-    assert m.status[kind] == "open"
-    s = m.shown()
-    assert s.anim_index is None and s.player_status == "stopped"
+    assert m.request(action, kind) == "accepted"
+    want = {"open": FIRST_OPEN, "close": CLOSE}[action][kind]
+    assert m.status[kind] == ("opening" if action == "open" else "closing")
+    assert m.cued.name == want and m.start_pending and m.current is None  # starts at the next tick
+    m.tick()
+    assert m.current_name == want and m.anim_time == F32(start_of(want)) and not m.paused
+    ticks(m, 4)
+    assert m.anim_time == F32(start_of(want) + 1.0)  # a tick lands on the end: shown
+    m.tick()
+    if action == "open":
+        assert m.status[kind] == "open" and m.current is None  # rest = open
+    else:
+        assert m.status[kind] == "closed" and m.paused
+        assert m.current_name == FIRST_OPEN[kind] and m.anim_time == F32(start_of(FIRST_OPEN[kind]))
+    assert m.idle
 
 
-def test_row_door_is_the_other_way_round():
+def test_door_starts_closed_close_is_ignored_open_then_close():
     m = machine()
-    ch = m.open("door")
-    assert ch.name == "Door_Open" and m.status["door"] == "opening"
-    m.update(1.25)
-    s = m.shown()
-    # after open: the first door-close animation, paused at its start
-    assert m.status["door"] == "open"
-    assert s.anim_name == "Door_Close" and s.paused and s.tau == start_of("Door_Close")
-    ch = m.close("door")
-    assert ch.name == "Door_Close" and m.status["door"] == "closing"
-    m.update(1.25)
-    # after close: the rest pose (rest = closed)
-    assert m.status["door"] == "closed" and m.shown().anim_index is None
+    assert m.request("close", "door") == "ignored"
+    assert m.request("open", "door") == "accepted"
+    ticks(m, 6)
+    assert m.status["door"] == "open" and m.paused and m.current_name == "Door_Close"
+    assert m.request("close", "door") == "accepted"
+    ticks(m, 6)
+    assert m.status["door"] == "closed" and m.current is None
 
 
-def test_open_while_closing_is_queued_and_runs_when_the_close_ends():
+def test_request_outcomes_and_the_one_follow_up_slot():
     m = machine()
-    m.close("gun")
-    assert m.open("gun") is None
-    assert m.status["gun"] == "closing" and m.queued["gun"] == "open"
-    assert m.shown().anim_name == "Gun_Close"
-    m.update(1.25)
-    assert m.status["gun"] == "opening" and m.queued["gun"] is None
-    s = m.shown()
-    assert s.anim_name == "Gun_Open" and not s.paused and s.tau == start_of("Gun_Open")
-    m.update(1.25)
-    assert m.status["gun"] == "open" and m.shown().anim_index is None
+    assert m.open("gun") == "accepted"
+    assert m.open("gun") == "ignored"  # opening
+    assert m.close("gun") == "follow-up" and m.follow_up == Request("close", "gun")
+    assert m.close("dock") == "accepted"  # dock none: replaces the cue; gun stays opening
+    assert m.cued.kind == "dock" and m.status["gun"] == "opening"
+    assert m.open("dock") == "follow-up" and m.follow_up == Request("open", "dock")  # ONE slot: replaced
+    assert any("replacing close gun" in n for n in m.notes)
+    m.tick()
+    assert m.current_name == "Wings_Close"
+    ticks(m, 5)  # Wings_Close ends: dock closed, then the follow-up "open dock" is made
+    assert m.status["dock"] == "opening" and m.follow_up is None and m.start_pending
+    assert m.current_name == "Wings_Open" and m.paused  # the closed pose until the next tick
+    m.tick()
+    assert m.current_name == "Wings_Open" and not m.paused
+    assert m.status["gun"] == "opening"  # replaced, never finishes
 
 
-def test_close_while_opening_is_queued():
+def test_a_follow_up_that_finds_its_kind_in_motion_is_dropped():
     m = machine()
-    m.open("door")
-    assert m.close("door") is None and m.queued["door"] == "close"
-    m.update(2)
-    assert m.status["door"] == "closing" and m.shown().anim_name == "Door_Close"
-    m.update(2)
-    assert m.status["door"] == "closed"
-
-
-def test_repeated_requests_do_nothing():
-    m = machine()
-    assert m.open("gun") is None  # already open
-    assert m.shown().anim_index is None and m.choices == []
-    m.close("gun")
-    assert m.close("gun") is None  # already closing
-    m.update(0.5)
-    assert m.shown().time == 0.5  # the clip was not restarted
-    m.update(1)
-    assert m.close("gun") is None  # closed
     m.open("gun")
-    assert m.open("gun") is None  # opening
-    assert len(m.choices) == 2
+    m.tick()
+    m.open("dock")  # replaces gun's clip
+    m.close("gun")  # gun opening -> follow-up
+    ticks(m, 6)
+    assert m.status == {"gun": "opening", "dock": "open", "special": "none", "door": "closed"}
+    assert m.follow_up is None and m.idle
+    assert any("dropped" in n for n in m.notes)
 
 
-def test_damaged_gun_on_each_side_of_the_threshold():
-    m = machine(gun_threshold=0.5, health=0.49)
-    ch = m.close("gun")
-    assert ch.damaged and ch.name == "GC_D1" and "0.49 < threshold 0.5" in ch.reason
-    m = machine(gun_threshold=0.5, health=0.5)  # not below: normal
-    ch = m.close("gun")
-    assert not ch.damaged and ch.name == "Gun_Close" and ">= threshold" in ch.reason
-    # the wing threshold does not affect guns
-    m = machine(gun_threshold=0.0, wing_threshold=0.9, health=0.3)
-    assert not m.close("gun").damaged
-
-
-def test_damaged_special_uses_the_gun_threshold():
-    m = machine(gun_threshold=0.5, wing_threshold=0.1, health=0.4)
-    assert m.close("special").name == "SC_D"
-    m = machine(gun_threshold=0.3, wing_threshold=0.9, health=0.4)
-    assert m.close("special").name == "Spec_Close"
-
-
-def test_damaged_dock_uses_the_wing_threshold():
-    m = machine(gun_threshold=0.9, wing_threshold=0.25, health=0.2)
-    ch = m.close("dock")
-    assert ch.damaged and ch.name == "WC_D"
-    m = machine(gun_threshold=0.9, wing_threshold=0.25, health=0.25)
-    assert m.close("dock").name == "Wings_Close"
-    # damaged open after the damaged close ended
-    m = machine(wing_threshold=0.25, health=0.1)
-    m.close("dock")
-    m.update(2)
-    assert m.shown().anim_name == "Wings_Open"  # the paused closed pose is the first NORMAL open
-    assert m.open("dock").name == "WO_D"
-
-
-def test_thresholds_default_to_zero_never_damaged():
-    m = machine(health=0.0)
-    ch = m.close("gun")
-    assert not ch.damaged and "0 >= threshold 0" in ch.reason
-
-
-def test_empty_damaged_group_falls_back_to_normal():
+def test_damaged_pick_float32_threshold_and_groups():
+    m = machine(gun_threshold=0.4, health=0.4)
+    m.open("gun")
+    assert not m.cued.choice.damaged and m.cued.name == "Gun_Open"
+    m = machine(gun_threshold=0.4, health=float(np.nextafter(F32(0.4), F32(0))))
+    m.open("gun")
+    assert m.cued.choice.damaged and m.cued.name == "GO_D1" and "float32" in m.cued.choice.reason
+    m = machine(gun_threshold=0.5, wing_threshold=0.25, health=0.3)
+    m.open("special")
+    assert m.cued.name == "SO_D"  # special uses the gun threshold
+    m = machine(gun_threshold=0.5, wing_threshold=0.25, health=0.3)
+    m.open("dock")
+    assert m.cued.name == "Wings_Open"  # 0.3 >= the wing threshold
+    m = machine(gun_threshold=1.0, health=0.0)
+    m.open("door")
+    assert m.cued.name == "Door_Open" and "door" in m.cued.choice.reason
     anims = dict(ANIMS, gun=groups("gun", ["Gun_Open"], ["Gun_Close"], [], []))
-    m = machine(anims=anims, gun_threshold=0.5, health=0.1)
-    ch = m.close("gun")
-    assert not ch.damaged and ch.name == "Gun_Close" and "empty" in ch.reason
+    m = machine(anims=anims, gun_threshold=1.0, health=0.0)
+    m.open("gun")
+    assert m.cued.name == "Gun_Open" and "empty" in m.cued.choice.reason
 
 
-def test_door_has_no_damaged_variants():
-    m = machine(gun_threshold=1.0, wing_threshold=1.0, health=0.0)
-    ch = m.open("door")
-    assert not ch.damaged and "door" in ch.reason
-
-
-def test_choice_among_several_is_seeded_and_reported():
-    m = machine(seed=None)
-    m.close("gun")
-    m.update(2)
-    ch = m.open("gun")
-    assert ch.name == "Gun_Open" and ch.candidates == ["Gun_Open", "Gun_Open2"] and "first" in ch.pick
+def test_seeded_picks_and_first_listed():
+    m = machine()
+    m.open("gun")
+    assert m.cued.name == "Gun_Open" and "first of 2" in m.cued.choice.pick
     for seed in (1, 2, 3, 7, 42):
-        want = ["GO_D1", "GO_D2"][random.Random(seed).randrange(2)]
         m = machine(seed=seed, gun_threshold=0.5, health=0.2)
-        m.close("gun")
-        m.update(2)
-        ch = m.open("gun")
-        assert ch.damaged and ch.name == want and f"Random({seed})" in ch.pick
-        assert m.last_choice is ch and m.shown().last_choice is ch
-        assert m.shown().anim_name == want
-        assert want in str(ch) and "damaged" in str(ch)
+        m.open("gun")
+        want = ["GO_D1", "GO_D2"][random.Random(seed).randrange(2)]
+        assert m.cued.name == want and f"Random({seed})" in m.cued.choice.pick
+        assert m.last_choice is m.cued.choice and want in str(m.last_choice)
 
 
-def test_start_info_placed_vs_built():
-    si = MadStartInfo(placed=True, placed_name="gun_open", built=True, built_name="Gun_Close", line=3)
-    m = machine(start_info=si, start_mode="placed")
-    s = m.shown()
-    assert s.anim_name == "Gun_Open" and s.paused and s.tau == start_of("Gun_Open")
-    assert m.status["gun"] == "closed"  # paused at the start of an open clip: closed
+def test_start_pose_and_start_statuses():
+    si = MadStartInfo(placed=True, placed_name="gun_open", built=True, built_name="Wings_Open", line=3)
+    m = machine(start_info=si, start_mode="placed", race="R1", ship_name="Somebody")
+    assert m.current_name == "Gun_Open" and m.paused and m.anim_time == F32(start_of("Gun_Open"))
+    assert m.status["gun"] == "none"  # only three ship types get a status
     assert m.last_choice.action == "start" and "placed" in m.last_choice.reason
-    # from there, opening plays the open clip
-    assert m.open("gun").name == "Gun_Open"
-    m = machine(start_info=si, start_mode="built")
-    s = m.shown()
-    assert s.anim_name == "Gun_Close" and s.paused and s.tau == start_of("Gun_Close")
-    assert m.status["gun"] == "open" and "built" in m.last_choice.reason
-    # flag not set -> rest pose
+    m = machine(start_info=si, start_mode="placed", race="r1", ship_name="HEAVYDEFENDER")
+    assert m.status["gun"] == "closed"
+    m = machine(start_info=si, start_mode="built", race="R1", ship_name="Probe")
+    assert m.status["dock"] == "closed" and m.current_name == "Wings_Open"
+    m.start(None)  # made anew
+    assert m.current is None and m.status["dock"] == "none"
     si2 = MadStartInfo(placed=False, placed_name="Gun_Open", built=False, built_name="Gun_Close", line=3)
-    for mode in ("placed", "built"):
-        m = machine(start_info=si2, start_mode=mode)
-        assert m.shown().anim_index is None and m.status["gun"] == "open"
-    # no mode -> rest pose
-    m = machine(start_info=si)
-    assert m.shown().anim_index is None
-    # switch later
-    m.start("placed")
-    assert m.shown().anim_name == "Gun_Open"
-    m.start(None)
-    assert m.shown().anim_index is None
-
-
-def test_start_info_name_missing_aborts():
-    si = MadStartInfo(placed=True, placed_name="Nope", built=False, built_name=None, line=3)
+    m = machine(start_info=si2, start_mode="built", race="R1", ship_name="Probe")
+    assert m.current is None and m.status["dock"] == "none"
+    si3 = MadStartInfo(placed=True, placed_name="Nope", built=False, built_name=None, line=3)
     with pytest.raises(AnimationNotFound):
-        machine(start_info=si, start_mode="placed")
+        machine(start_info=si3, start_mode="placed")
 
 
 def test_names_missing_from_the_mad():
@@ -257,98 +202,119 @@ def test_names_missing_from_the_mad():
     m = machine(anims=anims)
     errs = [f for f in m.findings if f.code == "anim.name-not-in-mad"]
     assert len(errs) == 1 and errs[0].severity == "error" and errs[0].animation == "Gun_Opn"
-    ch = m.close("gun")  # case-insensitive match is fine
-    assert ch.index == IDX["Gun_Close"]
-    # the close ends -> the game would pause the first open, which does not exist: abort
-    with pytest.raises(AnimationNotFound) as e:
-        m.update(2)
+    m.close("gun")  # case-insensitive match is fine
+    assert m.cued.index == IDX["Gun_Close"]
+    m.tick()
+    with pytest.raises(AnimationNotFound) as e:  # the closed pose needs the missing first open
+        ticks(m, 5)
     assert "Gun_Opn" in str(e.value)
 
 
-def test_unknown_kind_and_action():
-    anims = {"gun": ANIMS["gun"]}
-    m = machine(anims=anims)
-    with pytest.raises(MadviewError) as e:
-        m.open("door")
-    assert "MadMothershipDockingAnims" in str(e.value)
-    with pytest.raises(ValueError):
-        m.request("gun", "wiggle")
-
-
-def test_empty_normal_group_is_an_error():
-    anims = dict(ANIMS, dock=groups("dock", [], [], [], []))
-    m = machine(anims=anims)
+def test_bad_kind_action_and_clock():
+    m = machine()
     with pytest.raises(MadviewError):
-        m.close("dock")
+        m.request("wiggle", "gun")
+    with pytest.raises(MadviewError):
+        m.request("open", "wings")
+    with pytest.raises(MadviewError):
+        m.set_clock(0)
+    with pytest.raises(MadviewError):
+        machine(hz=None).tick()
 
 
-def test_another_kind_interrupts_a_running_clip():
-    m = machine()
-    m.close("gun")
-    m.open("gun")  # queued
-    m.update(0.25)
-    ch = m.close("dock")
-    assert ch.name == "Wings_Close"
-    assert m.status["gun"] == "closed" and m.queued["gun"] is None
-    assert any("interrupted" in n for n in m.notes)
-    m.update(2)
-    assert m.status["dock"] == "closed" and m.shown().anim_name == "Wings_Open"
-
-
-def test_looping_clip_never_ends():
+def test_looping_clip_never_ends_and_wraps_by_one_subtraction():
     anims = dict(ANIMS, special=groups("special", ["Loop_Open"], ["Spec_Close"], [], []))
-    m = machine(anims=anims)
-    m.close("special")
-    m.update(2)
+    m = machine(anims=anims, hz=3)  # dt = float32(1/3): no tick lands on the end
     m.open("special")
-    m.update(10)
-    assert m.status["special"] == "opening" and m.shown().player_status == "playing"
+    m.tick()
+    a, b, dt = F32(start_of("Loop_Open")), F32(start_of("Loop_Open") + 1.0), F32(1 / 3)
+    t = a
+    for _ in range(20):
+        m.tick()
+        n = F32(t + dt)
+        t = F32(F32(n - b) + a) if n > b else n
+        assert m.anim_time == t and m.status["special"] == "opening"
+    assert not m.idle
 
 
-def test_simulate_gun_open():
+def test_smooth_clock_runs_the_same_rules_at_any_dt():
+    m = machine(hz=None)
+    m.open("gun")
+    m.advance(0.3)  # the flagged start takes the call: no time moves
+    assert m.current_name == "Gun_Open" and m.anim_time == F32(start_of("Gun_Open"))
+    m.advance(0.3)
+    assert m.anim_time == F32(F32(start_of("Gun_Open")) + F32(0.3))
+    m.close("gun")
+    assert m.follow_up == Request("close", "gun")
+    m.advance(0.8)  # past the end: open, rest pose, the follow-up made
+    assert m.status["gun"] == "closing" and m.start_pending
+    m.advance(0.01)
+    assert m.current_name == "Gun_Close" and m.anim_time == F32(start_of("Gun_Close"))
+    m.advance(float("nan"))  # ignored
+    m.advance(-1)
+    assert m.anim_time == F32(start_of("Gun_Close"))
+
+
+def test_update_runs_the_ticks_due_times_speed():
+    m = machine(hz=16)
+    m.open("gun")
+    assert m.update(1 / 32) == 0  # half a tick
+    assert m.update(1 / 32) == 1 and m.current_name == "Gun_Open"
+    assert m.update(0.25) == 4 and m.anim_time == F32(start_of("Gun_Open") + 0.25)
+    m.player.speed = 0.5
+    assert m.update(0.25) == 2
+    m.player.speed = 0
+    assert m.update(1.0) == 0
+    m.set_clock(None)
+    m.player.speed = 1
+    before = m.anim_time
+    assert m.update(0.125) == 0 and m.anim_time > before
+
+
+def test_play_clip_by_hand_just_plays_and_stops_at_its_end():
     m = machine()
-    frames = m.simulate("gun", "open", 1.0, [0.0, 0.5, 1.0, 1.5])
-    assert [f.status for f in frames] == ["opening", "opening", "opening", "open"]
-    assert [f.shown.anim_name for f in frames] == ["Gun_Open", "Gun_Open", "Gun_Open", None]
-    assert [f.shown.time for f in frames[:3]] == [0.0, 0.5, 1.0]
-    assert m.status["gun"] == "open" and m.choices == []  # the original machine is untouched
+    m.play_clip("Wings_Close")
+    assert m.current_name == "Wings_Close" and not m.processing
+    ticks(m, 5)
+    assert m.current is None and m.status["dock"] == "none"
 
 
-def test_simulate_gun_close_and_door_close_and_order():
+def test_set_status_shows_what_the_game_shows_there():
     m = machine()
-    frames = m.simulate("gun", "close", None, [2.0, 0.0, 0.25])
-    assert [f.t for f in frames] == [2.0, 0.0, 0.25]
-    assert frames[1].shown.anim_name == "Gun_Close" and frames[1].status == "closing"
-    assert frames[0].status == "closed"
-    assert frames[0].shown.anim_name == "Gun_Open" and frames[0].shown.paused
-    frames = m.simulate("door", "close", times=[0.0, 5.0])
-    assert frames[0].shown.anim_name == "Door_Close" and frames[0].status == "closing"
-    assert frames[1].status == "closed" and frames[1].shown.anim_index is None
-    frames = m.simulate("door", "open", times=[0.0])
-    assert frames[0].shown.anim_name == "Door_Open"
-    with pytest.raises(ValueError):
-        m.simulate("gun", "open", times=[-1])
+    m.set_status("gun", "closed")
+    assert m.status["gun"] == "closed" and m.current_name == "Gun_Open" and m.paused
+    m.set_status("door", "open")
+    assert m.current_name == "Door_Close" and m.paused
+    m.set_status("dock", "open")
+    assert m.current is None
 
 
-def test_simulate_damaged_and_with_poses():
+def test_poses_follow_the_clock():
     mad = make_mad()
     rig = Rig(mad, ["Gun"], [-1], np.eye(4, dtype=F32)[None])
-    frames = simulate(ANIMS, mad, "gun", "close", 0.1, [0.0, 0.5], rig=rig, gun_threshold=0.5)
-    assert frames[0].shown.last_choice.name == "GC_D1" and frames[0].shown.last_choice.damaged
-    pose = frames[1].pose
-    assert pose is not None and pose.animated[0]
-    assert np.allclose(pose.world, rig.pose(IDX["GC_D1"], start_of("GC_D1") + 0.5).world)
+    m = ShipState(ANIMS, mad, rig=rig, hz=4)
+    assert not m.pose().animated[0]
+    m.close("gun")
+    m.tick()
+    m.tick()
+    assert m.pose().animated[0]
+    assert np.array_equal(m.pose().world, rig.pose(IDX["Gun_Close"], F32(start_of("Gun_Close") + 0.25)).world)
 
 
-def test_from_shp():
+def test_from_shp_and_from_ship(tmp_path):
     text = (b"BindAnimations\r\n"
             b"MadGunAnims 1, gun_open, 1, Gun_Close, 2, GO_D1, GO_D2, 1, GC_D1\r\n"
             b"MadMothershipDockingAnims 1, Door_Open, 1, Door_Close\r\n"
             b"madGunOpenDamagedHealthThreshold 0.5\r\n"
             b"MadStartInfo 1 , Gun_Open , 1 , Gun_Close\r\n")
     shp = shp_fmt.read(text)
-    m = StateMachine.from_shp(shp, make_mad(), health=0.25, seed=3, start_mode="built")
+    m = ShipState.from_shp(shp, make_mad(), health=0.25, seed=3, start_mode="built", race="R1",
+                           ship_name="HeavyDefender")
     assert m.gun_threshold == 0.5
-    assert m.shown().anim_name == "Gun_Close" and m.status["gun"] == "open"
-    ch = m.close("gun")
-    assert ch.damaged and ch.name == "GC_D1"
+    assert m.current_name == "Gun_Close" and m.status["gun"] == "closed"
+    m.close("gun")
+    assert m.request("close", "gun") == "ignored"
+    m = ShipState.from_shp(shp, make_mad(), health=0.25, start_mode="built")
+    assert m.status["gun"] == "none"
+    m.close("gun")
+    assert m.cued.choice.damaged and m.cued.name == "GC_D1"
