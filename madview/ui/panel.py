@@ -29,6 +29,7 @@ id                 kind        what
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from madview.ui.input import ScriptError
 from madview.ui.state import CLOCK_LABELS, CLOCKS, PLAYBACK_LABELS, PLAYBACK_MODES
 
 PANEL_WIDTH = 390
+#: seconds between updates of the frame-time readout (a number that changes every frame would
+#: make the UI layer be rasterised every frame)
+FRAME_TEXT_INTERVAL = 0.5
 #: frames a scripted widget event may wait for its widget to be drawn
 INJECT_PATIENCE = 4
 
@@ -68,7 +72,8 @@ class Panel:
         self.rect = (0.0, 0.0, 0.0, 0.0)  # x, y, w, h of the panel last frame (screen coords)
         self._error: str | None = None
         self.labels_drawn: list[tuple[str, float, float]] = []  # (name, screen x, y) of last frame's labels
-        self.curve_hover: str | None = None  # the curves window's key tooltip last frame
+        self.curve_hover: str | None = None
+        self._frame_text: tuple[float, str] | None = None  # the curves window's key tooltip last frame
 
     # -- scripted widget events -------------------------------------------------------------
     def inject(self, kind: str, wid: str, value=None) -> None:
@@ -192,6 +197,7 @@ class Panel:
         imgui = _imgui()
         app = self.app
         self._pivot_labels()
+        self._view_titles()
         self._overlay_frame_time()
         if app.error:
             self._error_banner(app.error)
@@ -646,8 +652,11 @@ class Panel:
         imgui.set_next_window_pos(imgui.ImVec2(8, 8), imgui.Cond_.always.value)
         imgui.set_next_window_bg_alpha(0.45)
         imgui.begin("##frametime", None, flags)
-        fps = 1000.0 / ms if ms > 0 and math.isfinite(ms) else 0.0
-        imgui.text(f"{ms:6.2f} ms  {fps:6.1f} fps")
+        now = time.perf_counter()
+        if self._frame_text is None or now - self._frame_text[0] >= FRAME_TEXT_INTERVAL:
+            fps = 1000.0 / ms if ms > 0 and math.isfinite(ms) else 0.0
+            self._frame_text = (now, f"{ms:6.2f} ms  {fps:6.1f} fps")
+        imgui.text(self._frame_text[1])
         extra = self.app.overlay_text()
         if extra:
             imgui.text(extra)
@@ -680,6 +689,19 @@ class Panel:
                 self.labels_drawn.append((name, tx, ty))
         finally:
             dl.pop_clip_rect()
+
+    def _view_titles(self) -> None:
+        titles = self.app.view_titles()
+        if not titles:
+            return
+        imgui = _imgui()
+        fbw, fbh = self.app.window.framebuffer_size
+        ww, wh = self.app.window.size
+        sx, sy = ww / max(1, fbw), wh / max(1, fbh)
+        dl = imgui.get_background_draw_list()
+        col = imgui.get_color_u32(imgui.ImVec4(0.92, 0.92, 0.94, 1.0))
+        for x, y, text in titles:
+            dl.add_text(imgui.ImVec2(x * sx, y * sy), col, text)
 
     def _error_banner(self, message: str) -> None:
         imgui = _imgui()
