@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 import sys
 
-from madview.commands.pose import add_ship_arguments, scenario_from_args
+from madview.commands.pose import add_clock_arguments, add_ship_arguments, scenario_from_args
 
 NAME = "render"
 HELP = "render a ship headless to PNG, a PNG sequence, GIF or MP4"
@@ -75,6 +75,7 @@ def add_arguments(p) -> None:
     g.add_argument("--frames", type=int, metavar="N", help="number of frames (animations)")
     p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: the .mad's)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    add_clock_arguments(p)  # --clock HZ: frames at the game's tick times, ending where the game ends
     add_render_arguments(p)
     add_look_arguments(p)
 
@@ -190,6 +191,30 @@ def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) ->
     return [time0 + i / rate for i in range(n)], rate
 
 
+def clock_times(ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
+    """``--clock HZ``: one frame per game tick from ``time0`` (rounded down to a tick) to the tick
+    where the game ends (:func:`madview.scenario.game_end_tick`), or ``frames`` ticks; played
+    back at ``fps`` (default HZ, real time)."""
+    import math
+
+    from madview.errors import UsageError
+    from madview.scenario import game_end_tick
+
+    hz = float(sc.clock)
+    if fps is not None and not (math.isfinite(fps) and fps > 0):
+        raise UsageError(f"--fps {fps:g}: expected a rate above 0 frames per second")
+    if not (math.isfinite(time0) and time0 >= 0):
+        raise UsageError(f"--time {time0:g}: with --clock, seconds >= 0 (tick 0 is the ship as created)")
+    k0 = int(math.floor(time0 * hz + 1e-9))
+    if frames is not None:
+        if int(frames) < 1:
+            raise UsageError(f"--frames {frames}: expected at least 1 frame")
+        last = k0 + int(frames) - 1
+    else:
+        last = max(game_end_tick(ship, sc), k0)
+    return [k / hz for k in range(k0, last + 1)], float(fps or hz)
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -219,6 +244,8 @@ def run(args) -> int:
         if args.frames not in (None, 1):
             raise UsageError(f"{args.output}: one image; use a pattern like frame_{{:04d}}.png, .gif or .mp4 for --frames")
         times, rate = [args.time], 30.0
+    elif sc.clock:
+        times, rate = clock_times(ship, sc, args.time, args.frames, args.fps)
     else:
         times, rate = clip_times(ship, sc, args.time, args.frames, args.fps)
     warned: set[str] = set()
