@@ -23,6 +23,7 @@ import numpy as np
 from madview.errors import FormatError, MadviewError
 from madview.findings import (
     ERROR,
+    INFO,
     REGISTRY,
     VISIBLE_PX,
     WARNING,
@@ -369,6 +370,69 @@ def _check_clock(ship) -> list[Finding]:
     return out
 
 
+def _resize_padding(ship, found: list[Finding]) -> list[Finding]:
+    """The reader's MAD_PADDING for a trailing padding key that is not after the track's last
+    real key. FORMATS.md puts it at the *table's* last window's end + 1 and shipped tables are
+    not in time order, so shipped files have it; the game plays them smoothly (the curve is
+    continuous, only its ease into the last key differs). So it is info, with the numbers: the
+    last real segment evaluated with that key against with a key one second after the last real
+    key; nothing under the noise."""
+    mad, motion = ship.mad, _motion(ship)
+    file = ship.files.get("mad")
+    if mad is None or motion is None:
+        return found
+    late = {}
+    for ti, t in enumerate(mad.tracks):
+        times = np.asarray(t.times, np.float32)
+        if len(times) >= 4 and times[-1] <= times[-2]:
+            late[t.name] = ti
+    targets = [f for f in found if f.code == "MAD_PADDING" and f.file == file and f.objects and f.objects[0] in late]
+    if not targets:
+        return found
+    import dataclasses
+
+    from madview.anim.pose import Rig
+
+    tracks = list(mad.tracks)
+    for ti in late.values():
+        t = tracks[ti]
+        times = np.array(t.times, np.float32)
+        times[-1] = np.float32(times[-2] + np.float32(1.0))
+        tracks[ti] = dataclasses.replace(t, times=times)
+    fixed = Rig(dataclasses.replace(mad, tracks=tracks, findings=[]), ship.objects, ship.parents, ship.rest)
+    out = [f for f in found if f not in targets]
+    for f in targets:
+        t = mad.tracks[late[f.objects[0]]]
+        seg0, seg1 = float(t.times[-3]), float(t.times[-2])  # the last real segment
+        worst = None
+        for ai, a in enumerate(mad.animations):
+            if not t.takes_part(ai) or not (a.start <= seg0 and seg1 <= a.end):
+                continue
+            for tau in np.linspace(seg0, seg1, 17, dtype=np.float32):
+                try:
+                    j = motion.jump(fixed.pose(ai, float(tau)), motion.pose(ai, float(tau)), ai)
+                except MadviewError:
+                    continue
+                if worst is None or j.px > worst.px:
+                    worst = j
+        if worst is None:
+            out.append(f)
+            continue
+        if worst.px < NOISE_PX:
+            continue
+        out.append(
+            dataclasses.replace(
+                f,
+                severity=INFO,
+                message=f"{f.message}; as FORMATS.md places it (the table's last window's end + 1) the game "
+                f"plays it smoothly: over that segment the pose is {worst.units:.4g} units / {worst.deg:.3g} deg "
+                f"= {worst.px:.3g} px from what a padding key after the last real key gives",
+                **_jump_fields(worst),
+            )
+        )
+    return out
+
+
 def _race_and_type(ship) -> tuple[str, str]:
     shown = (ship.files.get("shp") or ship.source or "").replace("\\", "/")
     parts = [p for p in shown.split(":")[-1].split("/") if p]
@@ -537,6 +601,10 @@ def check_ship(arg, data=None) -> list[Finding]:
             _run(out, shown, what, fn, ship.mad, ship.files.get("mad"))
     for fn, what in RULES["ship"]:
         _run(out, shown, what, fn, ship)
+    try:
+        out = _resize_padding(ship, out)
+    except Exception as e:
+        out.append(_internal(e, shown, "sizing the padding keys' effect"))
     return group(out)
 
 

@@ -73,6 +73,10 @@ class Code(NamedTuple):
     area: str  # who reports it: a key of AREAS
     also: tuple[str, ...] = ()  # other severities it takes in some cases (the text says when)
     code: str = ""
+    #: how the pixel size of a motion finding decides it: "severity" (warning from VISIBLE_PX,
+    #: info below), "report" (reported only from VISIBLE_PX), "noise" (not reported under the
+    #: noise floor); "" for findings without pixel numbers
+    px: str = ""
 
     @property
     def severities(self) -> tuple[str, ...]:
@@ -97,12 +101,14 @@ AREAS = {
 }
 
 
-def _c(code: str, area: str, severity: str, text: str, fix: str, also: tuple[str, ...] = ()) -> None:
+def _c(code: str, area: str, severity: str, text: str, fix: str, also: tuple[str, ...] = (), px: str = "") -> None:
     if code in REGISTRY:
         raise ValueError(f"finding code {code} registered twice")
     if area not in AREAS:
         raise ValueError(f"finding code {code}: unknown area {area!r}")
-    REGISTRY[code] = Code(severity, text, fix, area, tuple(also), code)
+    if px not in ("", "severity", "report", "noise"):
+        raise ValueError(f"finding code {code}: px {px!r}")
+    REGISTRY[code] = Code(severity, text, fix, area, tuple(also), code, px)
 
 
 def code_info(code: str) -> Code:
@@ -221,7 +227,8 @@ _c('PATH_NOT_RACE_RELATIVE', 'ship', WARNING,
 _c('REST_POSE_JUMP', 'check', WARNING,
    'an open clip does not end (or a close clip does not start) on the rest pose: the ship jumps where the game meets the rest pose (warning from 1 px at a 1000-px framing of the ship; info below)',
    "Make the open clip's last key (the close clip's first; for the door, open's first and close's last) equal the object's rest matrix in the mesh, or change the mesh's rest pose to the open pose.",
-   also=(INFO,))
+   also=(INFO,),
+   px='severity')
 _c('SHP_ANIMS_WITHOUT_MAD', 'ship', ERROR,
    'the .shp lists Mad* animations but no .mad is loaded',
    "Add the ship's .mad beside the .shp, or remove the `Mad*` lines.")
@@ -423,7 +430,8 @@ _c('MAD_OBJ_PATH', 'mad', ERROR,
 _c('MAD_PADDING', 'mad-rule', WARNING,
    'a padding key has the wrong time or does not repeat its neighbouring real key',
    "Set key 0 to time -1 and the last key to the table's last animation's end + 1, each a copy of its neighbouring real key.",
-   also=(INFO,))
+   also=(INFO,),
+   px='noise')
 _c('MAD_PADDING_MISSING', 'mad-rule', ERROR,
    "a track lacks a padding key (the leading one at -1 s, or the trailing one at the table's last end + 1 s): its first or last segment reads a key outside the array",
    "Export again; a hand-made file needs key 0 at -1 s and a last key at the table's last animation's end + 1 s, each repeating its neighbouring real key.")
@@ -599,14 +607,16 @@ _c('CLIP_END_NOT_SHOWN', 'check', INFO,
    'clip stops at the last tick before its end, and the pose there differs visibly (1 px or more at a '
    '1000-px framing) from the end pose; the game then shows what follows the clip',
    'Make the clip a multiple of 1/16 s long (at 30 fps: 15, 30, 45 ... frames, e.g. 0.5 s), or let it come '
-   'to rest before its last tick.')
+   'to rest before its last tick.',
+   px='report')
 _c('START_POSE_AT_NONE', 'check', INFO,
    "MadStartInfo starts the ship paused at the start of a clip whose first pose looks closed (it differs "
    "visibly from the rest pose), but the game leaves the kind's status at none (only R1 HeavyDefender, R1 "
    'Probe and R2 HeavyCorvette get closed): from none a close request plays the close clip, which starts on '
    'the rest (open) pose, so the ship jumps open and then closes',
    'Nothing, if that is intended; else start the ship in its rest pose (set the MadStartInfo flags to 0), '
-   'or expect the first open request to be the one that plays.')
+   'or expect the first open request to be the one that plays.',
+   px='report')
 
 # ---- anim: the animation core, while a clip plays (madview pose/render/viewer; check reports the
 # file rules behind them as the MAD_*/SHP_* codes named in the text)

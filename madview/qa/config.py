@@ -47,10 +47,12 @@ class CheckConfig:
         for f in findings:
             if f.code in self.ignore:
                 continue
-            if f.jump_px is not None and f.code in REGISTRY and {WARNING, INFO} <= set(REGISTRY[f.code].severities):
-                if f.jump_px < self.noise_px:
+            px = REGISTRY[f.code].px if f.code in REGISTRY else ""
+            if f.jump_px is not None and px:
+                if f.jump_px < self.noise_px or (px == "report" and f.jump_px < self.visible_px):
                     continue
-                f = replace(f, severity=WARNING if f.jump_px >= self.visible_px else INFO)
+                if px == "severity":
+                    f = replace(f, severity=WARNING if f.jump_px >= self.visible_px else INFO)
             sev = self.severity.get(f.code)
             if sev is not None and sev != f.severity:
                 f = replace(f, severity=sev)

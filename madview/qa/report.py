@@ -103,10 +103,25 @@ def _uri(path: str) -> tuple[str, str | None, str | None]:
         return ap.as_uri(), None, member
 
 
-def _location(f: Finding) -> list[dict]:
+def _archive_of(name: str) -> str | None:
+    """The archive path of a ship named ``ARCHIVE.big:PATH`` (None for a loose ship)."""
+    low = name.lower()
+    if ".big:" in low and not os.path.exists(name):
+        return name[: low.index(".big:") + 4]
+    return None
+
+
+def _location(f: Finding, archive: str | None = None) -> list[dict]:
     if not f.file:
         return []
-    uri, base, member = _uri(f.file)
+    file = f.file
+    if archive is not None:  # members are shown as NAME.big:PATH; locate them at the archive itself
+        low, arc_name = file.lower(), Path(archive).name.lower()
+        if low.startswith(arc_name + ":"):
+            file = archive + file[len(arc_name) :]
+        elif low == arc_name:
+            file = archive
+    uri, base, member = _uri(file)
     art: dict = {"uri": uri}
     if base:
         art["uriBaseId"] = base
@@ -140,17 +155,17 @@ def _rule(code: str) -> dict:
 
 
 def sarif(results, min_severity: str | None = None) -> str:
-    found = [f for c in results for f in _vis(c, min_severity)]
-    codes = sorted({f.code for f in found})
+    found = [(f, _archive_of(c.name) or (c.name if c.kind == "archive" else None)) for c in results for f in _vis(c, min_severity)]
+    codes = sorted({f.code for f, _ in found})
     index = {c: i for i, c in enumerate(codes)}
     out_results = []
-    for f in found:
+    for f, archive in found:
         r: dict = {
             "ruleId": f.code,
             "ruleIndex": index[f.code],
             "level": _LEVEL[f.severity],
             "message": {"text": f.message},
-            "locations": _location(f),
+            "locations": _location(f, archive),
         }
         props = {
             k: getattr(f, k)
