@@ -22,30 +22,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from madview.anim.states import GAME_CLOCKS, KIND_KEYS, KINDS, TRIGGERS
 from madview.errors import AnimationNotFound, MadviewError, UsageError
 
 F32 = np.float32
 
-KINDS = ("gun", "dock", "special", "door")
-KIND_KEYS = {
-    "gun": "MadGunAnims",
-    "dock": "MadDockAnims",
-    "special": "MadSpecialCaseAnims",
-    "door": "MadMothershipDockingAnims",
-}
 #: what makes each kind open or close in the game (PLAYBACK.md §5, last paragraph)
-KIND_TRIGGERS = {
-    "gun": "opens when the ship starts firing (fighters on an attack run); closes when its attack "
-           "order ends or the ship is disabled",
-    "dock": "closes before the ship docks, opens after it launches; a disabled ship closes it",
-    "special": "ship-specific: Probe / Proximity Sensor deploying, Gravity Well switching its field, "
-               "Resource Controller / Adv. Support Frigate C.. dock point in use, P2 fuel pod docking, "
-               "salvage corvette grip; a disabled ship closes it",
-    "door": "opens and closes as ships dock with or launch from this mothership-like ship",
-}
+KIND_TRIGGERS = TRIGGERS
 START_MODES = ("rest", "placed", "built")
 #: clock selector: the wall-time clock, or the game's tick at 16 / 64 Hz
-CLOCKS = ("smooth", "16", "64")
+CLOCKS = ("smooth", *(str(hz) for hz in GAME_CLOCKS))
 CLOCK_LABELS = {"smooth": "smooth (wall time)", "16": "game 16 Hz", "64": "game 64 Hz"}
 #: playback of a clip picked by hand ("file": as its loop flag says)
 PLAYBACK_MODES = ("file", "once", "loop", "pingpong", "repeat")
@@ -191,124 +177,97 @@ class Pick:
 
 # ------------------------------------------------------------------------------ game model
 class GameModel:
-    """The rig, player and state machine for one ship: the model ``pose``, ``render`` and the
-    viewer share (adapter over :mod:`madview.anim` / :mod:`madview.scenario`; the viewer talks
-    to the game only through this class)."""
+    """The rig and the game's per-ship state (:class:`madview.anim.states.ShipState`, made by
+    :func:`madview.scenario.ship_state`): the one model ``pose``, ``render`` and the viewer share.
+    The viewer talks to the game only through this class."""
 
     def __init__(self, ship, *, health: float = 1.0, seed: int | None = None):
-        from madview.anim.player import Player
-        from madview.anim.states import StateMachine
-        from madview.scenario import rig_for
+        from madview.scenario import Scenario, rig_for, ship_state
 
         self.ship = ship
         self.rig = rig_for(ship)
-        self.player = Player(self.rig)
-        self.machine = None
-        self.follow_up: str | None = None
-        shp = ship.shp
-        if shp is not None and ship.mad is not None and shp.anims:
-            self.machine = StateMachine.from_shp(shp, ship.mad, health=float(F32(health)), seed=seed,
-                                                 player=self.player, rig=self.rig)
-        self.health = health
+        self.machine = ship_state(ship, Scenario(health=float(health), seed=seed), self.rig)
+        self.player = self.machine.player
 
     # status -----------------------------------------------------------------------------
     @property
     def health(self) -> float:
-        return self._health
+        return self.machine.health
 
     @health.setter
     def health(self, h: float) -> None:
-        self._health = float(h)
-        if self.machine is not None:
-            self.machine.health = float(F32(h))
+        self.machine.health = float(h)
 
     def declared(self, kind: str) -> bool:
-        return self.machine is not None and kind in self.machine.anims
+        return kind in self.machine.anims
 
     def clips(self, kind: str, action: str) -> list[str]:
-        if not self.declared(kind):
-            return []
-        g = self.machine.anims[kind]
-        return list(getattr(g, action, None) or []) + list(getattr(g, "damaged_" + action, None) or [])
+        """The kind's normal group for ``action`` (a request does nothing when it is empty)."""
+        return self.machine.group(kind, action)
 
     def status(self, kind: str) -> str:
-        if self.machine is not None and kind in self.machine.status:
-            return self.machine.status[kind]
-        return "closed" if kind == "door" else "none"
+        return self.machine.status[kind]
 
     @property
     def driving(self) -> bool:
-        """The state machine is running a request's clip now."""
-        return self.machine is not None and self.machine.active is not None
+        """A request's clip is flagged to start or running (the game's state drives the clock)."""
+        m = self.machine
+        return bool(m.start_pending or m.processing)
 
     def last_pick(self, kind: str) -> Pick | None:
-        if self.machine is None:
-            return None
         c = next((c for c in reversed(self.machine.choices) if c.kind == kind), None)
         if c is None:
             return None
         return Pick(c.kind, c.action, c.name, bool(c.damaged), c.reason)
 
     def cued(self) -> str | None:
-        m = self.machine
-        if m is None or not m.choices:
-            return None
-        c = m.choices[-1]
-        return f"{c.action} {c.kind}: {c.name}" if c.kind else f"{c.action}: {c.name}"
+        c = self.machine.cued
+        return None if c is None else str(c) + ("  (starts at the next tick)" if self.machine.start_pending else "")
 
     def follow_up_text(self) -> str | None:
-        m = self.machine
-        if m is None:
-            return None
-        q = [f"{a} {k}" for k, a in m.queued.items() if a]
-        return ", ".join(q) or None
+        f = self.machine.follow_up
+        return None if f is None else str(f)
 
     # requests ---------------------------------------------------------------------------
     def request(self, kind: str, action: str) -> str | None:
-        """Make a request as the game does; returns a note when the game ignores it."""
-        if self.machine is None or kind not in self.machine.anims:
-            return f"{action} {kind}: the ship declares no {KIND_KEYS[kind]}"
-        before = len(self.machine.notes)
-        self.machine.request(kind, action)
-        notes = self.machine.notes[before:]
-        return notes[-1] if notes and "ignored" in notes[-1] else None
+        """Make a request as the game does; returns the game's note unless it was accepted."""
+        outcome = self.machine.request(action, kind)
+        return None if outcome == "accepted" else (self.machine.notes[-1] if self.machine.notes else outcome)
 
     def from_opposite(self, kind: str, action: str) -> None:
-        """Put ``kind`` at rest in the state opposite ``action`` (what ``pose --open`` starts from)."""
-        if self.declared(kind):
-            self.machine.set_state(kind, "closed" if action == "open" else "open")
+        """Put ``kind`` at rest in the state opposite ``action`` (what ``render --open`` starts from)."""
+        if self.machine.reachable(action, kind):
+            self.machine.set_status(kind, "closed" if action == "open" else "open")
 
     def start(self, mode: str | None):
-        if self.machine is None:
-            self.player.stop()
-            return None
         return self.machine.start(mode)
 
-    def hand_pick(self) -> None:
-        """A clip chosen by hand: the state machine does not drive it."""
-        if self.machine is not None:
-            self.machine.active = None
+    def play_clip(self, name) -> None:
+        """A clip chosen by hand: current, statuses untouched, not a request."""
+        self.machine.play_clip(name)
+
+    def stop(self) -> None:
+        """Nothing current (the rest pose), no start flagged; statuses untouched."""
+        self.machine.start_pending = self.machine.processing = False
+        self.player.stop()
+
+    def set_clock(self, hz: int | None) -> None:
+        self.machine.set_clock(hz)
 
     def update(self, dt: float) -> None:
-        if self.machine is not None:
-            self.machine.update(dt)
-        else:
-            self.player.update(dt)
+        """The smooth clock (the player's speed and loop overrides apply)."""
+        self.machine.advance(dt)
+
+    def tick(self) -> None:
+        self.machine.tick()
 
     def findings(self) -> list:
-        out = list(self.rig.findings)
-        if self.machine is not None:
-            out += self.machine.findings
-        return out
+        return list(self.rig.findings) + list(self.machine.findings)
 
     def keep_from(self, old: GameModel) -> None:
-        """Carry statuses, follow-ups and picks over from the model of the ship before a reload."""
-        if old.machine is None or self.machine is None:
-            return
-        for k, st in old.machine.status.items():
-            if k in self.machine.status:
-                self.machine.status[k] = st
-                self.machine.queued[k] = old.machine.queued.get(k)
+        """Carry statuses, the follow-up slot and the picks over from the model before a reload."""
+        self.machine.status = dict(old.machine.status)
+        self.machine.follow_up = old.machine.follow_up
         self.machine.choices = list(old.machine.choices)
 
 
@@ -367,10 +326,11 @@ class ViewerState:
                 if si is not None and si.built and si.built_name:
                     self.start_mode = "built"
                 self._auto_start = False
-            if self.model.machine is not None:
+            if shp is None and self.start_mode != "rest":
+                self.notice = f"start {self.start_mode}: the ship has no .shp (no MadStartInfo); rest pose"
+            else:
                 self.model.start(None if self.start_mode == "rest" else self.start_mode)
-            elif self.start_mode != "rest":
-                self.notice = f"start {self.start_mode}: the ship has no .shp animation groups; rest pose"
+            self.model.set_clock(self.hz)
         names = self.object_names()
         if self.selected_object not in names:
             self.selected_object = names[0] if names else None
@@ -382,7 +342,6 @@ class ViewerState:
         old = self.model
         p = old.player if old is not None else None
         keep = (p.name, p.time, p.status) if p is not None and p.current is not None else None
-        driving = old.machine.active if old is not None and old.machine is not None else None
         self._auto_start = False  # a reload keeps the start mode
         self.set_ship(ship)
         if self.model is None or old is None:
@@ -394,13 +353,13 @@ class ViewerState:
             return
         name, t, status = keep
         try:
-            self.model.player.play(name, time=t, paused=status != "playing")
+            self.model.play_clip(name)  # the clip goes on as one picked by hand
+            self.model.player.seek(t)
+            if status != "playing":
+                self.model.player.pause()
         except AnimationNotFound:
             self.model.player.stop()
             self.notice = f"animation {name!r} is gone from the reloaded .mad: rest pose"
-            return
-        if driving is not None and self.model.machine is not None:
-            self.model.machine.active = driving
 
     def changed(self) -> None:
         self.revision += 1
@@ -435,6 +394,8 @@ class ViewerState:
             raise UsageError(f"clock {clock!r}: expected one of smooth, 16, 64")
         self.clock = clock
         self._acc = 0.0
+        if self.model is not None:
+            self.model.set_clock(self.hz)
         self._apply_loop()
         self.changed()
 
@@ -448,6 +409,8 @@ class ViewerState:
             return
         dt = min(max(float(dt), 0.0), MAX_FRAME_DT) * self.speed
         if dt == 0:
+            if not self.game_clock and self.model.driving:
+                self.model.update(0.0)  # a flagged start moves no time: it happens even at speed 0
             return
         if self.game_clock:
             self._acc += dt
@@ -462,15 +425,15 @@ class ViewerState:
             self.model.update(dt)
         elif p.playing:
             self._advance_hand(dt)
-        else:
-            self.model.update(dt)  # nothing moves; the machine may still act
 
     def tick(self) -> None:
         """One game tick (PLAYBACK.md §4-§5) at the game clock's rate."""
         if self.player is None:
             return
+        if not self.game_clock:
+            raise UsageError("a game tick needs the game clock (set_clock 16 or 64)")
         self.player.speed = 1.0
-        self.model.update(1.0 / (self.hz or 16))
+        self.model.tick()
         self.ticks += 1
 
     def _advance_hand(self, dt: float) -> None:
@@ -530,13 +493,12 @@ class ViewerState:
             if name is not None:
                 self.notice = f"{name}: the ship has no animations"
             return
-        self.model.hand_pick()
         self._dir, self._passes = 1, 0
         if name is None:
-            p.stop()
+            self.model.stop()
         else:
             p.speed = -1.0 if (self.reverse and not self.game_clock) else 1.0
-            p.play(name)
+            self.model.play_clip(name)
             self._apply_loop()
             self._select_participant()
         self.changed()
@@ -671,13 +633,13 @@ class ViewerState:
         self.request(kind, "close")
 
     def start_modes(self) -> list[str]:
-        return list(START_MODES) if self.machine is not None else []
+        return list(START_MODES) if getattr(self.ship, "shp", None) is not None else []
 
     def set_start_mode(self, mode: str) -> None:
         if mode not in START_MODES:
             raise UsageError(f"start mode {mode!r}: expected one of {', '.join(START_MODES)}")
         self.start_mode = mode
-        if self.model is not None and self.model.machine is not None:
+        if self.model is not None:
             try:
                 self.model.start(None if mode == "rest" else mode)
                 self.notice = None
@@ -712,7 +674,7 @@ class ViewerState:
                 if not declared:
                     reasons[action] = f"the ship declares no {KIND_KEYS[kind]}"
                 elif not m.clips(kind, action):
-                    reasons[action] = f"{KIND_KEYS[kind]} lists no {action} clip"
+                    reasons[action] = f"{KIND_KEYS[kind]} lists no normal {action} clip (the game does nothing)"
                 else:
                     reasons[action] = ""
             rows.append(KindRow(
@@ -1030,6 +992,8 @@ def apply_variant(state: ViewerState, v: Variant, anim: str | None = None) -> No
         if state.model is not None:
             state.model.from_opposite(v.kind, v.action)  # as render --open/--close: from the other end
         state.request(v.kind, v.action)
+        if state.model is not None:
+            state.model.update(0.0)  # the flagged start: the clip at its startTime, no time moved
 
 
 #: what a comparison does to both sides at once (one time for both); the rest goes to side A

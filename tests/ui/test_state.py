@@ -44,7 +44,9 @@ def test_rows_are_typed_and_every_kind_is_shown(tiny_ship):
     rows = st.kind_rows()
     assert [r.kind for r in rows] == list(KINDS) and all(isinstance(r, KindRow) for r in rows)
     by = {r.kind: r for r in rows}
-    assert by["dock"].declared and by["dock"].status == "closed"  # MadStartInfo built: wings folded
+    # MadStartInfo built: the wings folded (Wings_Open paused at its start), but an R1 "Moth" is
+    # none of the three types the game gives a start status: dock stays none (PLAYBACK.md §5)
+    assert by["dock"].declared and by["dock"].status == "none"
     assert by["dock"].can_open and by["dock"].can_close
     assert "docks" in by["dock"].trigger and "launches" in by["dock"].trigger
     for kind in ("gun", "special"):
@@ -59,17 +61,27 @@ def test_rows_are_typed_and_every_kind_is_shown(tiny_ship):
     assert m.current == "Wings_Open" and m.paused and m.follow_up is None
 
 
-def test_request_from_the_start_pose_plays_and_ends_open(tiny_ship):
+def test_requests_work_from_none_and_fill_the_follow_up_slot(tiny_ship):
     st = _state(tiny_ship, start="built")
     st.set_health(0.3)  # below the dock threshold 0.5: the damaged variant
-    st.request("dock", "open")
+    st.request("dock", "open")  # from none: plays
     by = {r.kind: r for r in st.kind_rows()}
     assert by["dock"].status == "opening"
     assert by["dock"].picked_name == "Wings_Open_Damaged" and by["dock"].damaged
-    assert "Wings_Open_Damaged" in st.machine_row().cued
-    for _ in range(30):
+    m = st.machine_row()
+    assert "Wings_Open_Damaged" in m.cued and m.current == "Wings_Open"  # starts at the next tick
+    st.advance(0.02)
+    assert st.machine_row().current == "Wings_Open_Damaged" and st.player.time == 0.0  # no time moved
+    st.request("dock", "close")  # while opening: the follow-up slot
+    assert st.machine_row().follow_up == "close dock"
+    for _ in range(15):
         st.advance(0.02)
-    assert {r.kind: r for r in st.kind_rows()}["dock"].status == "open"
+    assert st.machine_row().follow_up is None  # made when the open ended
+    assert {r.kind: r for r in st.kind_rows()}["dock"].status == "closing"
+    # close from none plays its clip too
+    st2 = _state(tiny_ship, start="rest")
+    st2.request("dock", "close")
+    assert {r.kind: r for r in st2.kind_rows()}["dock"].status == "closing"
     with pytest.raises(UsageError):
         st.request("wings", "open")
 

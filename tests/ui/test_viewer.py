@@ -204,10 +204,10 @@ def test_plays_and_screenshot_shows_ship_and_panel(make_app, tiny_ship, tmp_path
     assert app.current_animation == "Wings_Open" and app.player.playing
     app.run(max_frames=3)
     t0 = app.player.tau
-    _run_until(app, lambda: app.player.tau > t0 + 0.05 or app.player.finished)
+    _run_until(app, lambda: app.player.tau > t0 + 0.05 or app.player.current is None)  # moved, or ended
     shot = tmp_path / "ship.png"
-    app.player.seek(0.1)  # a pose mid-clip, held
-    app.player.pause()
+    app.select_animation("Wings_Open")  # it may have ended (the game stops a clip at its end)
+    app.seek(0.1)  # a pose mid-clip, held
     app.run(max_frames=2, screenshot=shot)
     img = np.asarray(Image.open(shot).convert("RGB"))
     assert img.shape == (540, 900, 3)
@@ -220,9 +220,9 @@ def test_plays_and_screenshot_shows_ship_and_panel(make_app, tiny_ship, tmp_path
 
 
 def test_health_below_threshold_then_open_picks_the_damaged_variant(make_app, tiny_ship):
-    app = make_app(tiny_ship, start="built")  # MadStartInfo built: wings folded (dock closed)
+    app = make_app(tiny_ship, start="built")  # MadStartInfo built: wings folded, dock none (§5)
     rows = {r.kind: r for r in app.state_rows()}
-    assert rows["dock"].status == "closed"
+    assert rows["dock"].status == "none"
     assert app.thresholds() == {"dock": 0.5}
     # speed 0 holds the clip at its start while the asserts look (a slow frame is up to 0.25 s)
     app.feed([("slider", "speed", 0.0), ("slider", "health", 0.3), ("button", "open:dock"), ("frames", 2)])
