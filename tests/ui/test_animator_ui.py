@@ -89,6 +89,7 @@ def test_state_panel_shows_every_kind_and_the_clock(make_app, tiny_ship, tmp_pat
 
 def test_key_buttons_and_keys_step_between_keys(make_app, tiny_ship):
     app = make_app(tiny_ship, start="rest", anim="Wings_Open")
+    app.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
     app.feed([("select", "object", "Wing_R"), ("button", "first"), ("button", "key:+1"), ("frames", 1)])
     app.run(until_idle=True, timeout=10)
     assert app.player.paused and app.player.time == pytest.approx(0.1, abs=1e-6)
@@ -125,6 +126,7 @@ def test_click_on_the_model_selects_the_object_under_the_cursor(make_app, tiny_s
 
 def test_curves_window_draws_the_selected_objects_channels(make_app, tiny_ship, tmp_path):
     app = make_app(tiny_ship, size=(1000, 640), start="rest", anim="Wings_Open")
+    app.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
     app.feed([("select", "object", "Wing_L"), ("slider", "time", 0.1), ("frames", 1),
               ("screenshot", str(tmp_path / "off.png")), ("checkbox", "curves", True), ("frames", 2),
               ("screenshot", str(tmp_path / "on.png"))])

@@ -244,6 +244,7 @@ def test_health_below_threshold_then_open_picks_the_damaged_variant(make_app, ti
 
 def test_corrupt_file_keeps_the_last_good_ship_then_a_fix_reloads(make_app, tiny_ship):
     app = make_app(tiny_ship, anim="Wings_Close", reload_interval=0.03)
+    app.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
     app.feed([("drag", "left", 60, 15), ("scroll", 1)])
     app.run(until_idle=True, timeout=10)
     app.seek(0.1)  # scrubbing pauses
@@ -308,6 +309,7 @@ def test_panel_widgets_drive_the_app(make_app, tiny_ship):
     app = make_app(tiny_ship, size=(900, 900))
     gpu0 = app.gpu
     app.feed([
+        ("slider", "speed", 0.0),            # time held: slow frames must not end the 0.2 s clip
         ("select", "start", "built"),
         ("select", "anim", "Wings_Open"),
         ("button", "play"),                  # pause
