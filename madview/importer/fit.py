@@ -1,0 +1,296 @@
+"""Sampled transforms -> the game's six channels -> the fewest TCB keys that play back right.
+
+Channels (PLAYBACK.md §2, inverted): the game builds ``t = (y, z, -x)`` and
+``R = Rx(-h) Rz(p) Ry(-b)``, so ``x = -t_z``, ``y = t_x``, ``z = t_y``, and
+
+* ``p = asin(-R[0,1])``, ``b = atan2(-R[0,2], R[0,0])``, ``h = atan2(-R[2,1], R[1,1])``, or the
+  other solution ``(h + pi, pi - p, b + pi)``; at gimbal lock (``cos p = 0``) only ``h - b`` (or
+  ``h + b``) is fixed and ``b`` keeps its previous value;
+* frame after frame the solution nearest the previous frame is kept, each angle moved by whole
+  turns to it (unwrapped), so no channel jumps by 2 pi and rotations through +-180 degrees stay
+  smooth.
+
+The fit never re-implements the spline: candidate keys are written into a
+:class:`madview.formats.mad.MadFile` by :func:`madview.formats.mad.build` (the padding keys
+included, exactly as the file will hold them) and evaluated by
+:func:`madview.anim.tcb.evaluate` and :func:`madview.anim.pose.local_matrices`, for every track
+at once. Keys sit on whole frames. Greedy: start with each clip's start and end keys, add a key
+at the worst frame of every track still out of tolerance, repeat; then try removing keys one
+at a time and keep each removal that stays within tolerance. Keys are Catmull-Rom
+(tension, continuity, bias = 0, 0, 0) except where a TCB value fits with fewer keys: a key
+that ends a clip may take tension 1 (the curve eases into it), which the removal pass tries.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from madview.anim.pose import local_matrices
+from madview.anim.tcb import TrackSet, evaluate
+from madview.formats import mad as mad_fmt
+
+TWO_PI = 2.0 * math.pi
+
+
+# ---------------------------------------------------------------------------- channels
+
+
+def _euler_candidates(r: np.ndarray, prev_b: np.ndarray):
+    """Both Euler solutions (T, 3) for rotation matrices r (T, 3, 3)."""
+    sp = np.clip(-r[:, 0, 1], -1.0, 1.0)
+    p = np.arcsin(sp)
+    cp = np.sqrt(np.maximum(0.0, r[:, 0, 0] ** 2 + r[:, 0, 2] ** 2))
+    b = np.arctan2(-r[:, 0, 2], r[:, 0, 0])
+    h = np.arctan2(-r[:, 2, 1], r[:, 1, 1])
+    lock = cp < 1e-7
+    if lock.any():
+        bl = prev_b[lock]
+        up = sp[lock] > 0
+        # sp = +1: h - b = atan2(R12, R10); sp = -1: h + b = atan2(R12, -R10)
+        d = np.where(up, np.arctan2(r[lock, 1, 2], r[lock, 1, 0]), np.arctan2(r[lock, 1, 2], -r[lock, 1, 0]))
+        h[lock] = np.where(up, d + bl, d - bl)
+        b[lock] = bl
+        p[lock] = np.where(up, math.pi / 2, -math.pi / 2)
+    c1 = np.stack([h, p, b], 1)
+    c2 = np.stack([h + math.pi, math.pi - p, b + math.pi], 1)
+    return c1, c2
+
+
+def _near(a: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    return a - TWO_PI * np.round((a - ref) / TWO_PI)
+
+
+def matrices_to_channels(local: np.ndarray) -> np.ndarray:
+    """Local matrices (N, T, 4, 4) in the game frame, time along axis 0 -> channels (N, T, 6) float64.
+
+    Angles continuous along axis 0 (nearest solution, unwrapped); rotation parts are
+    orthonormalised first (any scale is dropped: the game has none).
+    """
+    local = np.asarray(local, np.float64)
+    N, T = local.shape[:2]
+    out = np.zeros((N, T, 6))
+    t = local[..., :3, 3]
+    out[..., 0] = -t[..., 2]
+    out[..., 1] = t[..., 0]
+    out[..., 2] = t[..., 1]
+    rot = _orthonormal(local[..., :3, :3])
+    prev = np.zeros((T, 3))
+    for i in range(N):
+        c1, c2 = _euler_candidates(rot[i], prev[:, 2])
+        if i == 0:
+            c1 = _near(c1, 0.0)
+            c2 = _near(c2, 0.0)
+        else:
+            c1 = _near(c1, prev)
+            c2 = _near(c2, prev)
+        d1 = np.abs(c1 - prev).max(1)
+        d2 = np.abs(c2 - prev).max(1)
+        pick = np.where((d2 < d1 - 1e-12)[:, None], c2, c1)
+        out[i, :, 3:] = pick
+        prev = pick
+    return out
+
+
+def _orthonormal(a: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(a)
+    r = u @ vt
+    neg = np.linalg.det(r) < 0
+    if neg.any():
+        u = u.copy()
+        u[neg, :, -1] *= -1
+        r = u @ vt
+    return r
+
+
+def rotation_error_deg(ra: np.ndarray, rb: np.ndarray) -> np.ndarray:
+    """Angle in degrees of ``ra^T rb`` for rotation matrices (..., 3, 3).
+
+    From the Frobenius distance, ``|ra - rb| = 2 sqrt(2) sin(angle / 2)``, which stays accurate for
+    small angles (the trace formula loses half the digits there)."""
+    d = np.sqrt(np.sum((np.asarray(ra, np.float64) - np.asarray(rb, np.float64)) ** 2, axis=(-2, -1)))
+    return np.degrees(2.0 * np.arcsin(np.clip(d / (2.0 * math.sqrt(2.0)), 0.0, 1.0)))
+
+
+# ---------------------------------------------------------------------------- fitting
+
+
+@dataclass
+class ClipSpan:
+    """One animation window: frames ``start..end`` on the .mad timeline."""
+
+    name: str
+    start: int
+    end: int
+    flags: int = 0
+
+
+@dataclass
+class TrackTarget:
+    """What one object must do: per clip it takes part in, the sampled game-frame targets."""
+
+    name: str
+    clips: list[int]  # indices into the ClipSpan list, in timeline order
+    frames: list[np.ndarray]  # per clip: absolute frames (n_c,) start..end
+    channels: list[np.ndarray]  # per clip: (n_c, 6) float64 target channels (continuous angles)
+    rot: list[np.ndarray]  # per clip: (n_c, 3, 3) target rotations
+    trans: list[np.ndarray]  # per clip: (n_c, 3) target translations (game frame)
+    keys_in: int = 0  # source keys (glTF key times inside its clips, per channel, merged)
+
+
+@dataclass
+class TrackFit:
+    name: str
+    frames: np.ndarray  # int (k,) real keys
+    values: np.ndarray  # float32 (k, 6)
+    tcb: np.ndarray  # float32 (k, 3)
+    bits: int
+    keys_in: int
+    sampled: int
+    worst_units: float = 0.0
+    worst_degrees: float = 0.0
+    within: bool = True
+
+    def to_dict(self) -> dict:
+        return {"track": self.name, "keys_in": int(self.keys_in), "sampled": int(self.sampled),
+                "keys_out": int(len(self.frames)), "worst_units": float(self.worst_units),
+                "worst_degrees": float(self.worst_degrees), "within_tolerance": bool(self.within)}
+
+
+@dataclass
+class _State:
+    keys: list[np.ndarray]  # per track: sorted int frames
+    tcb: list[dict] = field(default_factory=list)  # per track: frame -> (t, c, b)
+
+
+class Fitter:
+    """Fits every track at once, evaluating with the package's own spline."""
+
+    def __init__(self, clips: list[ClipSpan], targets: list[TrackTarget], fps: float,
+                 tol_units: float, tol_degrees: float):
+        self.clips = clips
+        self.targets = targets
+        self.fps = float(fps)
+        self.tol_u = float(tol_units)
+        self.tol_d = float(tol_degrees)
+        self.anims = [mad_fmt.MadAnimation(c.name, float(mad_fmt.frame_time(c.start, fps)),
+                                           float(mad_fmt.frame_time(c.end, fps)), c.flags) for c in clips]
+        # per track: all sampled frames -> channel values (continuous), for key values
+        self.value_at: list[dict[int, np.ndarray]] = []
+        for tg in targets:
+            d = {}
+            for fr, ch in zip(tg.frames, tg.channels):
+                for f, v in zip(fr.tolist(), ch):
+                    d.setdefault(int(f), v)
+            self.value_at.append(d)
+        self.bits = [sum(1 << c for c in tg.clips) for tg in targets]
+        self.boundary = [set(int(f) for c in tg.clips for f in (clips[c].start, clips[c].end)) for tg in targets]
+        # per clip: the tracks taking part and where their samples sit
+        self.clip_tracks: list[list[tuple[int, int]]] = [[] for _ in clips]
+        for ti, tg in enumerate(targets):
+            for j, c in enumerate(tg.clips):
+                self.clip_tracks[c].append((ti, j))
+
+    # -- build and evaluate
+    def mad(self, keys: list[np.ndarray], tcbs: list[dict]) -> mad_fmt.MadFile:
+        tracks = []
+        for ti, tg in enumerate(self.targets):
+            fr = keys[ti]
+            vals = np.stack([self.value_at[ti][int(f)] for f in fr])
+            tcb = np.array([tcbs[ti].get(int(f), (0.0, 0.0, 0.0)) for f in fr], np.float64)
+            tracks.append({"name": tg.name, "frames": fr.astype(np.int64), "values": vals, "tcb": tcb,
+                           "animation_bits": self.bits[ti]})
+        return mad_fmt.build(self.anims, tracks, fps=self.fps)
+
+    def errors(self, keys, tcbs):
+        """Per track: (errors per clip as (units (n,), degrees (n,)) lists)."""
+        ts = TrackSet.from_mad(self.mad(keys, tcbs))
+        out: list[list] = [[None] * len(tg.clips) for tg in self.targets]
+        for ci, members in enumerate(self.clip_tracks):
+            if not members:
+                continue
+            c = self.clips[ci]
+            frames = np.arange(c.start, c.end + 1)
+            taus = mad_fmt.frame_time(frames, self.fps)
+            res = evaluate(ts, ts.anim_start[ci], taus, ci)
+            vals = res.values  # (N, T, 6)
+            idx = np.array([m[0] for m in members])
+            m = local_matrices(vals[:, idx]).astype(np.float64)  # (N, M, 4, 4)
+            for k, (ti, j) in enumerate(members):
+                tg = self.targets[ti]
+                eu = np.linalg.norm(m[:, k, :3, 3] - tg.trans[j], axis=1)
+                ed = rotation_error_deg(m[:, k, :3, :3], tg.rot[j])
+                out[ti][j] = (eu, ed)
+        return out
+
+    def _score(self, err) -> tuple[float, float, float]:
+        wu = max(float(e[0].max()) for e in err)
+        wd = max(float(e[1].max()) for e in err)
+        sc = max(wu / self.tol_u if self.tol_u > 0 else (math.inf if wu > 1e-6 else 0.0),
+                 wd / self.tol_d if self.tol_d > 0 else (math.inf if wd > 1e-4 else 0.0))
+        return wu, wd, sc
+
+    def fit(self, max_rounds: int = 100000) -> list[TrackFit]:
+        T = len(self.targets)
+        keys = [np.array(sorted(self.boundary[ti]), np.int64) for ti in range(T)]
+        tcbs: list[dict] = [{} for _ in range(T)]
+        err = self.errors(keys, tcbs)
+        # ---- grow: a key at each failing track's worst frame
+        for _ in range(max_rounds):
+            grew = False
+            for ti, tg in enumerate(self.targets):
+                _, _, sc = self._score(err[ti])
+                if sc <= 1.0:
+                    continue
+                best, best_f = -1.0, None
+                have = set(keys[ti].tolist())
+                for j, (eu, ed) in enumerate(err[ti]):
+                    s = np.maximum(eu / max(self.tol_u, 1e-12), ed / max(self.tol_d, 1e-12))
+                    fr = tg.frames[j]
+                    s = np.where(np.isin(fr, list(have)), -1.0, s)
+                    k = int(np.argmax(s))
+                    if s[k] > best:
+                        best, best_f = float(s[k]), int(fr[k])
+                if best_f is not None and best > 0:
+                    keys[ti] = np.array(sorted(have | {best_f}), np.int64)
+                    grew = True
+            if not grew:
+                break
+            err = self.errors(keys, tcbs)
+        # ---- shrink: drop keys (and try tension 1 at clip ends) while within tolerance
+        ok = [self._score(err[ti])[2] <= 1.0 for ti in range(T)]
+        pos = [0] * T
+        while True:
+            trial_keys = list(keys)
+            trial_tcbs = [dict(d) for d in tcbs]
+            tried = [False] * T
+            for ti in range(T):
+                if not ok[ti]:
+                    continue
+                inner = [int(f) for f in keys[ti] if int(f) not in self.boundary[ti]]
+                if pos[ti] < len(inner):
+                    f = inner[pos[ti]]
+                    trial_keys[ti] = keys[ti][keys[ti] != f]
+                    tried[ti] = True
+            if not any(tried):
+                break
+            terr = self.errors(trial_keys, trial_tcbs)
+            for ti in range(T):
+                if not tried[ti]:
+                    continue
+                if self._score(terr[ti])[2] <= 1.0:
+                    keys[ti] = trial_keys[ti]
+                    err[ti] = terr[ti]
+                else:
+                    pos[ti] += 1
+        fits = []
+        for ti, tg in enumerate(self.targets):
+            wu, wd, sc = self._score(err[ti])
+            fr = keys[ti]
+            vals = np.stack([self.value_at[ti][int(f)] for f in fr]).astype(np.float32)
+            tcb = np.array([tcbs[ti].get(int(f), (0.0, 0.0, 0.0)) for f in fr], np.float32).reshape(-1, 3)
+            sampled = sum(int(f.shape[0]) for f in tg.frames)
+            fits.append(TrackFit(tg.name, fr, vals, tcb, self.bits[ti], tg.keys_in, sampled, wu, wd, sc <= 1.0))
+        return fits

@@ -1,0 +1,505 @@
+"""Read a glTF 2.0 scene (.glb or .gltf with side files / data URIs) into numpy data.
+
+pygltflib parses the JSON; accessors, images and animations are decoded here. Animation
+channels are sampled with glTF's own rules (glTF 2.0 §3.11 "Interpolation"): STEP holds,
+LINEAR lerps translation/scale and slerps rotation, CUBICSPLINE is the Hermite spline with
+in/out tangents scaled by the key interval. Nothing here knows the game.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import unquote
+
+import numpy as np
+
+from madview.errors import FormatError, MadviewError
+
+_COMPONENT = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_NORM_DIV = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0, 5125: 4294967295.0}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+
+
+@dataclass
+class GNode:
+    index: int
+    name: str
+    parent: int  # glTF node index, -1 = a scene root
+    children: list[int]
+    translation: np.ndarray  # (3,) rest TRS (from the matrix when the node gives one)
+    rotation: np.ndarray  # (4,) x, y, z, w
+    scale: np.ndarray  # (3,)
+    matrix: np.ndarray  # (4, 4) float64 rest local matrix, math convention
+    mesh: int | None
+    extras: dict = field(default_factory=dict)
+    skinned: bool = False
+
+
+@dataclass
+class GPrimitive:
+    positions: np.ndarray  # float64 (n, 3)
+    normals: np.ndarray | None  # float64 (n, 3)
+    uv: np.ndarray | None  # float64 (n, 2) TEXCOORD_0, glTF convention (origin top-left)
+    triangles: np.ndarray  # int64 (m, 3)
+    material: int | None
+
+
+@dataclass
+class GMaterial:
+    name: str
+    base_color: tuple  # RGBA 0..1
+    image: int | None  # base colour texture's image
+    double_sided: bool
+    emissive: tuple  # RGB 0..1
+    emissive_image: int | None
+    alpha_mode: str
+    extras: dict = field(default_factory=dict)
+
+
+@dataclass
+class GImage:
+    name: str  # the image's name, else its uri's stem, else image<i>
+    rgba: np.ndarray | None  # uint8 (h, w, 4), None when it cannot be decoded (reported)
+
+
+@dataclass
+class GChannel:
+    node: int
+    path: str  # translation, rotation, scale (weights are skipped)
+    times: np.ndarray  # float64 (k,)
+    values: np.ndarray  # float64 (k, w) or (k, 3, w) for CUBICSPLINE (in-tangent, value, out-tangent)
+    interpolation: str
+
+
+@dataclass
+class GAnimation:
+    index: int
+    name: str
+    channels: list[GChannel]
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def t0(self) -> float:
+        return min((float(c.times[0]) for c in self.channels if len(c.times)), default=0.0)
+
+    @property
+    def t1(self) -> float:
+        return max((float(c.times[-1]) for c in self.channels if len(c.times)), default=0.0)
+
+
+@dataclass
+class GltfScene:
+    path: Path
+    nodes: list[GNode]
+    roots: list[int]
+    meshes: list[list[GPrimitive]]
+    mesh_names: list[str]
+    materials: list[GMaterial]
+    images: list[GImage]
+    animations: list[GAnimation]
+    extras: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    """(..., 4) unit quaternions (x, y, z, w) -> (..., 3, 3) rotation matrices."""
+    q = np.asarray(q, np.float64)
+    q = q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), 1e-300)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def trs_to_matrix(t, q, s) -> np.ndarray:
+    """(..., 4, 4) ``T @ R @ S`` from translation (..., 3), rotation (..., 4) and scale (..., 3)."""
+    t, q, s = (np.asarray(a, np.float64) for a in (t, q, s))
+    shape = np.broadcast_shapes(t.shape[:-1], q.shape[:-1], s.shape[:-1])
+    m = np.zeros(shape + (4, 4))
+    m[..., :3, :3] = quat_to_matrix(q) * s[..., None, :]
+    m[..., :3, 3] = t
+    m[..., 3, 3] = 1
+    return m
+
+
+def _matrix_to_trs(m: np.ndarray):
+    t = m[:3, 3].copy()
+    a = m[:3, :3]
+    s = np.linalg.norm(a, axis=0)
+    s = np.where(s > 1e-30, s, 1.0)
+    if np.linalg.det(a) < 0:
+        s[0] = -s[0]
+    r = a / s[None, :]
+    u, _, vt = np.linalg.svd(r)
+    r = u @ vt
+    return t, _quat_from_rot(r), s
+
+
+def _quat_from_rot(r: np.ndarray) -> np.ndarray:
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2
+        q = [0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s]
+    elif r[1, 1] > r[2, 2]:
+        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2
+        q = [(r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s]
+    else:
+        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2
+        q = [(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s]
+    q = np.asarray(q)
+    return q / np.linalg.norm(q)
+
+
+# ---------------------------------------------------------------------------- sampling
+
+
+def _slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
+    d = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(d < 0, -q1, q1)
+    d = np.abs(d)
+    u = u[..., None]
+    theta = np.arccos(np.clip(d, -1.0, 1.0))
+    sin = np.sin(theta)
+    small = sin < 1e-9
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.where(small, 1 - u, np.sin((1 - u) * theta) / np.where(small, 1, sin))
+        b = np.where(small, u, np.sin(u * theta) / np.where(small, 1, sin))
+    q = a * q0 + b * q1
+    return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), 1e-300)
+
+
+def sample_channel(ch: GChannel, t) -> np.ndarray:
+    """The channel's value at times ``t`` (N,) -> (N, w), by glTF's rules (held before/after the ends)."""
+    t = np.asarray(t, np.float64).reshape(-1)
+    times = ch.times
+    k = times.shape[0]
+    cubic = ch.interpolation == "CUBICSPLINE"
+    vals = ch.values[:, 1] if cubic else ch.values
+    if k == 1:
+        out = np.repeat(vals[:1], t.shape[0], axis=0)
+        return _norm_rot(ch, out)
+    i = np.clip(np.searchsorted(times, t, side="right") - 1, 0, k - 2)
+    t0, t1 = times[i], times[i + 1]
+    dt = t1 - t0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.clip(np.where(dt > 0, (t - t0) / np.where(dt > 0, dt, 1), 1.0), 0.0, 1.0)
+    u = np.where(t >= times[-1], 1.0, np.where(t <= times[0], 0.0, u))
+    if ch.interpolation == "STEP":
+        j = np.where(u >= 1.0, i + 1, i)
+        out = vals[j]
+    elif cubic:
+        p0, p1 = ch.values[i, 1], ch.values[i + 1, 1]
+        m0 = ch.values[i, 2] * dt[:, None]  # out-tangent of key i
+        m1 = ch.values[i + 1, 0] * dt[:, None]  # in-tangent of key i+1
+        u2 = u * u
+        u3 = u2 * u
+        out = ((2 * u3 - 3 * u2 + 1)[:, None] * p0 + (u3 - 2 * u2 + u)[:, None] * m0
+               + (-2 * u3 + 3 * u2)[:, None] * p1 + (u3 - u2)[:, None] * m1)
+    elif ch.path == "rotation":
+        out = _slerp(vals[i], vals[i + 1], u)
+    else:
+        out = vals[i] * (1 - u)[:, None] + vals[i + 1] * u[:, None]
+    return _norm_rot(ch, out)
+
+
+def _norm_rot(ch: GChannel, out: np.ndarray) -> np.ndarray:
+    if ch.path == "rotation":
+        out = out / np.maximum(np.linalg.norm(out, axis=-1, keepdims=True), 1e-300)
+    return out
+
+
+def sample_local(scene: GltfScene, anim: GAnimation, node: int, t) -> np.ndarray:
+    """(N, 4, 4) local matrices of ``node`` at times ``t`` in ``anim`` (unanimated paths: the rest TRS)."""
+    t = np.asarray(t, np.float64).reshape(-1)
+    nd = scene.nodes[node]
+    tr = np.broadcast_to(nd.translation, (t.shape[0], 3))
+    rot = np.broadcast_to(nd.rotation, (t.shape[0], 4))
+    sc = np.broadcast_to(nd.scale, (t.shape[0], 3))
+    for ch in anim.channels:
+        if ch.node != node:
+            continue
+        v = sample_channel(ch, t)
+        if ch.path == "translation":
+            tr = v
+        elif ch.path == "rotation":
+            rot = v
+        elif ch.path == "scale":
+            sc = v
+    return trs_to_matrix(tr, rot, sc)
+
+
+# ---------------------------------------------------------------------------- loading
+
+
+class _Loader:
+    def __init__(self, path: Path):
+        self.path = path
+        self.buffers: dict[int, bytes] = {}
+
+    def err(self, field_name: str, message: str) -> FormatError:
+        return FormatError(str(self.path), None, field_name, message)
+
+    def uri_bytes(self, uri: str, what: str) -> bytes:
+        if uri.startswith("data:"):
+            head, _, data = uri.partition(",")
+            try:
+                return base64.b64decode(data) if head.endswith(";base64") else unquote(data).encode("latin-1")
+            except (ValueError, UnicodeEncodeError) as e:
+                raise self.err(what, f"data URI cannot be decoded ({e})") from None
+        p = self.path.parent / unquote(uri)
+        try:
+            return p.read_bytes()
+        except OSError as e:
+            raise self.err(what, f"names {uri!r}, which cannot be read ({e.strerror or e})") from None
+
+    def buffer(self, g, i: int) -> bytes:
+        if i in self.buffers:
+            return self.buffers[i]
+        if not 0 <= i < len(g.buffers):
+            raise self.err(f"buffer {i}", f"does not exist (the file has {len(g.buffers)})")
+        b = g.buffers[i]
+        if b.uri is None:
+            data = g.binary_blob() or b""
+        else:
+            data = self.uri_bytes(b.uri, f"buffer {i}")
+        if len(data) < (b.byteLength or 0):
+            raise self.err(f"buffer {i}", f"holds {len(data)} bytes, expected byteLength {b.byteLength}")
+        self.buffers[i] = data
+        return data
+
+    def view_bytes(self, g, i: int) -> tuple[bytes, int, int | None]:
+        if i is None or not 0 <= i < len(g.bufferViews):
+            raise self.err(f"bufferView {i}", f"does not exist (the file has {len(g.bufferViews)})")
+        v = g.bufferViews[i]
+        data = self.buffer(g, v.buffer)
+        off = v.byteOffset or 0
+        if off + v.byteLength > len(data):
+            raise self.err(f"bufferView {i}", f"runs past the end of buffer {v.buffer} "
+                                              f"({off}+{v.byteLength} > {len(data)} bytes)")
+        return data, off, v.byteStride
+
+    def accessor(self, g, i: int) -> np.ndarray:
+        if i is None or not 0 <= i < len(g.accessors):
+            raise self.err(f"accessor {i}", f"does not exist (the file has {len(g.accessors)})")
+        a = g.accessors[i]
+        if a.componentType not in _COMPONENT or a.type not in _WIDTH:
+            raise self.err(f"accessor {i}", f"has componentType {a.componentType} / type {a.type!r}, "
+                                            "which glTF 2.0 does not define")
+        dt = np.dtype(_COMPONENT[a.componentType]).newbyteorder("<")
+        w = _WIDTH[a.type]
+        n = int(a.count)
+        if a.sparse is not None:
+            raise self.err(f"accessor {i}", "is sparse: not supported (apply the morph/sparse data first)")
+        if a.bufferView is None:
+            out = np.zeros((n, w), dt)
+        else:
+            data, off, stride = self.view_bytes(g, a.bufferView)
+            off += a.byteOffset or 0
+            elem = dt.itemsize * w
+            stride = stride or elem
+            need = off + (stride * (n - 1) + elem if n else 0)
+            if need > len(data):
+                raise self.err(f"accessor {i}", f"needs bytes up to {need}, but its buffer has {len(data)}")
+            if stride == elem:
+                out = np.frombuffer(data, dt, n * w, off).reshape(n, w)
+            else:
+                out = np.lib.stride_tricks.as_strided(
+                    np.frombuffer(data, np.uint8, need - off, off).view(np.uint8), (n, elem), (stride, 1))
+                out = np.ascontiguousarray(out).view(dt).reshape(n, w)
+        out = out.astype(np.float64) if a.componentType == 5126 else out
+        if a.normalized and a.componentType in _NORM_DIV:
+            out = np.maximum(out.astype(np.float64) / _NORM_DIV[a.componentType], -1.0)
+        return out
+
+    def image(self, g, i: int, warnings: list[str]) -> GImage:
+        im = g.images[i]
+        name = im.name or ""
+        if not name and im.uri and not im.uri.startswith("data:"):
+            name = Path(unquote(im.uri)).stem
+        name = name or f"image{i}"
+        try:
+            if im.bufferView is not None:
+                data, off, _ = self.view_bytes(g, im.bufferView)
+                v = g.bufferViews[im.bufferView]
+                raw = data[off:off + v.byteLength]
+            elif im.uri:
+                raw = self.uri_bytes(im.uri, f"image {i}")
+            else:
+                raise self.err(f"image {i}", "has neither a uri nor a bufferView")
+            from PIL import Image
+
+            with Image.open(io.BytesIO(raw)) as pim:
+                rgba = np.asarray(pim.convert("RGBA"), np.uint8).copy()
+        except FormatError as e:
+            warnings.append(f"{e} (the material is drawn in its colour)")
+            rgba = None
+        except Exception as e:  # PIL raises many kinds on a bad image
+            warnings.append(f"{self.path.name}: image {i} {name!r} cannot be decoded ({type(e).__name__}: {e}); "
+                            "the material is drawn in its colour")
+            rgba = None
+        return GImage(name, rgba)
+
+
+def load(path) -> GltfScene:
+    """Read ``path`` (.glb or .gltf). Errors are one-line :class:`FormatError`s naming the file."""
+    import pygltflib as gl
+
+    path = Path(path)
+    if path.suffix.lower() not in (".glb", ".gltf"):
+        raise MadviewError(f"{path}: expected a .glb or .gltf scene")
+    if not path.is_file():
+        raise MadviewError(f"{path}: no such file")
+    try:
+        g = gl.GLTF2().load(str(path))
+    except Exception as e:  # pygltflib raises anything on a broken file
+        raise FormatError(str(path), None, "", f"is not a readable glTF 2.0 file ({type(e).__name__}: {e})") from None
+    if g is None:
+        raise FormatError(str(path), None, "", "is not a readable glTF 2.0 file")
+    ld = _Loader(path)
+    warnings: list[str] = []
+
+    # ---- nodes and the scene's roots
+    n = len(g.nodes)
+    parent = [-1] * n
+    for i, nd in enumerate(g.nodes):
+        for c in nd.children or []:
+            if not 0 <= c < n or parent[c] != -1 or c == i:
+                raise ld.err(f"node {i} {nd.name!r}", f"lists child {c}, which is out of range or has two parents")
+            parent[c] = i
+    if g.scenes:
+        si = g.scene if g.scene is not None and 0 <= g.scene < len(g.scenes) else 0
+        roots = list(g.scenes[si].nodes or [])
+    else:
+        roots = [i for i in range(n) if parent[i] == -1]
+    nodes = []
+    for i, nd in enumerate(g.nodes):
+        if nd.matrix is not None and len(nd.matrix) == 16:
+            m = np.asarray(nd.matrix, np.float64).reshape(4, 4).T
+            t, q, s = _matrix_to_trs(m)
+        else:
+            t = np.asarray(nd.translation if nd.translation is not None else [0, 0, 0], np.float64)
+            q = np.asarray(nd.rotation if nd.rotation is not None else [0, 0, 0, 1], np.float64)
+            s = np.asarray(nd.scale if nd.scale is not None else [1, 1, 1], np.float64)
+            q = q / max(np.linalg.norm(q), 1e-300)
+            m = trs_to_matrix(t, q, s)
+        if not np.isfinite(m).all():
+            raise ld.err(f"node {i} {nd.name!r}", "has a non-finite transform")
+        extras = nd.extras if isinstance(nd.extras, dict) else {}
+        nodes.append(GNode(i, nd.name or f"node{i}", parent[i], list(nd.children or []), t, q, s, m, nd.mesh,
+                           extras, nd.skin is not None))
+        if nd.skin is not None:
+            warnings.append(f"node {nd.name!r}: skinning is not supported (Homeworld animates rigid parts); "
+                            "the mesh is taken at its bind pose")
+
+    # ---- meshes
+    meshes: list[list[GPrimitive]] = []
+    mesh_names = []
+    for mi, mesh in enumerate(g.meshes):
+        prims = []
+        for pi, pr in enumerate(mesh.primitives):
+            mode = 4 if pr.mode is None else pr.mode
+            attrs = pr.attributes
+            if attrs.POSITION is None:
+                continue
+            if mode not in (4, 5, 6):
+                warnings.append(f"mesh {mesh.name!r} primitive {pi}: mode {mode} is not triangles; skipped")
+                continue
+            pos = ld.accessor(g, attrs.POSITION)[:, :3].astype(np.float64)
+            nrm = ld.accessor(g, attrs.NORMAL)[:, :3].astype(np.float64) if attrs.NORMAL is not None else None
+            uv = ld.accessor(g, attrs.TEXCOORD_0)[:, :2].astype(np.float64) if attrs.TEXCOORD_0 is not None else None
+            idx = (ld.accessor(g, pr.indices).reshape(-1).astype(np.int64) if pr.indices is not None
+                   else np.arange(pos.shape[0], dtype=np.int64))
+            if idx.size and (idx.min() < 0 or idx.max() >= pos.shape[0]):
+                raise ld.err(f"mesh {mi} {mesh.name!r} primitive {pi}", f"indexes vertex {int(idx.max())}, "
+                                                                       f"but has {pos.shape[0]}")
+            if mode == 4:
+                tri = idx[: idx.size // 3 * 3].reshape(-1, 3)
+            elif mode == 5:  # strip
+                k = np.arange(max(0, idx.size - 2))
+                tri = np.stack([idx[k], idx[k + 1 + (k % 2)], idx[k + 2 - (k % 2)]], 1)
+            else:  # fan
+                k = np.arange(1, max(1, idx.size - 1))
+                tri = np.stack([np.full(k.size, idx[0]), idx[k], idx[k + 1]], 1) if idx.size >= 3 else \
+                    np.zeros((0, 3), np.int64)
+            prims.append(GPrimitive(pos, nrm, uv, tri, pr.material))
+        meshes.append(prims)
+        mesh_names.append(mesh.name or f"mesh{mi}")
+
+    # ---- materials and images
+    images = [ld.image(g, i, warnings) for i in range(len(g.images))]
+
+    def tex_image(info):
+        if info is None or not 0 <= info.index < len(g.textures):
+            return None
+        src = g.textures[info.index].source
+        return src if src is not None and 0 <= src < len(images) else None
+
+    materials = []
+    for i, m in enumerate(g.materials):
+        pbr = m.pbrMetallicRoughness
+        base = tuple(pbr.baseColorFactor) if pbr is not None and pbr.baseColorFactor else (1.0, 1.0, 1.0, 1.0)
+        img = tex_image(pbr.baseColorTexture) if pbr is not None else None
+        materials.append(GMaterial(
+            m.name or f"material{i}", tuple(float(c) for c in base), img, bool(m.doubleSided),
+            tuple(float(c) for c in (m.emissiveFactor or (0.0, 0.0, 0.0))), tex_image(m.emissiveTexture),
+            m.alphaMode or "OPAQUE", m.extras if isinstance(m.extras, dict) else {}))
+
+    # ---- animations
+    anims = []
+    for ai, a in enumerate(g.animations):
+        chans = []
+        for ci, c in enumerate(a.channels):
+            tgt = c.target
+            if tgt is None or tgt.node is None or tgt.path not in ("translation", "rotation", "scale"):
+                if tgt is not None and tgt.path == "weights":
+                    warnings.append(f"animation {a.name!r}: morph-target weights are not supported; skipped")
+                continue
+            if not 0 <= c.sampler < len(a.samplers):
+                raise ld.err(f"animation {ai} {a.name!r} channel {ci}", f"uses sampler {c.sampler}, which does not exist")
+            s = a.samplers[c.sampler]
+            times = ld.accessor(g, s.input).reshape(-1).astype(np.float64)
+            vals = ld.accessor(g, s.output).astype(np.float64)
+            interp = (s.interpolation or "LINEAR").upper()
+            w = 4 if tgt.path == "rotation" else 3
+            if interp == "CUBICSPLINE":
+                if vals.shape[0] != 3 * times.shape[0]:
+                    raise ld.err(f"animation {ai} {a.name!r} channel {ci}",
+                                 f"CUBICSPLINE needs 3 outputs per key, has {vals.shape[0]} for {times.shape[0]}")
+                vals = vals.reshape(times.shape[0], 3, -1)[..., :w]
+            else:
+                if vals.shape[0] != times.shape[0]:
+                    raise ld.err(f"animation {ai} {a.name!r} channel {ci}",
+                                 f"has {vals.shape[0]} outputs for {times.shape[0]} key times")
+                vals = vals[:, :w]
+                if interp not in ("LINEAR", "STEP"):
+                    raise ld.err(f"animation {ai} {a.name!r} sampler {c.sampler}",
+                                 f"interpolation {interp!r}: expected LINEAR, STEP or CUBICSPLINE")
+            if times.size == 0 or not np.isfinite(times).all() or np.any(np.diff(times) < 0):
+                raise ld.err(f"animation {ai} {a.name!r} channel {ci}", "key times must be finite and increasing")
+            if not np.isfinite(vals).all():
+                raise ld.err(f"animation {ai} {a.name!r} channel {ci}", "holds a NaN or infinite value")
+            if not 0 <= tgt.node < n:
+                raise ld.err(f"animation {ai} {a.name!r} channel {ci}", f"targets node {tgt.node}, which does not exist")
+            chans.append(GChannel(int(tgt.node), tgt.path, times, vals, interp))
+        anims.append(GAnimation(ai, a.name or f"Anim{ai}", chans, a.extras if isinstance(a.extras, dict) else {}))
+    extras = g.extras if isinstance(g.extras, dict) else {}
+    return GltfScene(path, nodes, roots, meshes, mesh_names, materials, images, anims, extras, warnings)
+
+
+_SAFE = re.compile(r"[^A-Za-z0-9_]+")
+
+
+def safe_name(name: str, fallback: str) -> str:
+    """A name the game's scripts and file names take: ASCII letters, digits and ``_`` only."""
+    s = _SAFE.sub("_", name or "").strip("_")
+    return s or fallback
