@@ -16,9 +16,9 @@ included, exactly as the file will hold them) and evaluated by
 :func:`madview.anim.tcb.evaluate` and :func:`madview.anim.pose.local_matrices`, for every track
 at once. Keys sit on whole frames. Greedy: start with each clip's start and end keys, add a key
 at the worst frame of every track still out of tolerance, repeat; then try removing keys one
-at a time and keep each removal that stays within tolerance. Keys are Catmull-Rom
-(tension, continuity, bias = 0, 0, 0) except where a TCB value fits with fewer keys: a key
-that ends a clip may take tension 1 (the curve eases into it), which the removal pass tries.
+at a time and keep each removal that stays within tolerance. This runs once per TCB preset
+(:data:`TCB_PRESETS`: Catmull-Rom 0,0,0, and tension 0.5 and 1, the ease Relic's tools wrote)
+and each track keeps the preset that needs the fewest keys.
 """
 
 from __future__ import annotations
@@ -33,6 +33,9 @@ from madview.anim.tcb import TrackSet, evaluate
 from madview.formats import mad as mad_fmt
 
 TWO_PI = 2.0 * math.pi
+#: (tension, continuity, bias) tried on all of a track's keys: Catmull-Rom, half and full ease
+#: and "turns": tension 1 on the clip ends and turning points, 0 on the keys added between them
+TCB_PRESETS = ((0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (1.0, 0.0, 0.0), "turns")
 
 
 # ---------------------------------------------------------------------------- channels
@@ -117,6 +120,19 @@ def rotation_error_deg(ra: np.ndarray, rb: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------- fitting
 
 
+def turning_points(ch: np.ndarray, eps: float = 1e-6) -> set[int]:
+    """Interior samples of ``ch`` (n, 6) where a channel turns (its step changes sign) or starts or
+    stops moving: where a curve with flat tangents (tension 1) needs its keys, and a good start
+    for any other."""
+    d = np.diff(np.asarray(ch, np.float64), axis=0)  # (n-1, 6)
+    if d.shape[0] < 2:
+        return set()
+    sgn = np.where(np.abs(d) <= eps * np.maximum(1.0, np.abs(ch[1:])), 0, np.sign(d))
+    a, b = sgn[:-1], sgn[1:]
+    turn = (a != b).any(axis=1)  # sign change, start or stop of a channel
+    return {int(i) + 1 for i in np.flatnonzero(turn)}
+
+
 @dataclass
 class ClipSpan:
     """One animation window: frames ``start..end`` on the .mad timeline."""
@@ -187,6 +203,8 @@ class Fitter:
             self.value_at.append(d)
         self.bits = [sum(1 << c for c in tg.clips) for tg in targets]
         self.boundary = [set(int(f) for c in tg.clips for f in (clips[c].start, clips[c].end)) for tg in targets]
+        self.turns = [set(int(fr[i]) for fr, ch in zip(tg.frames, tg.channels) for i in turning_points(ch))
+                      for tg in targets]
         # per clip: the tracks taking part and where their samples sit
         self.clip_tracks: list[list[tuple[int, int]]] = [[] for _ in clips]
         for ti, tg in enumerate(targets):
@@ -232,10 +250,38 @@ class Fitter:
                  wd / self.tol_d if self.tol_d > 0 else (math.inf if wd > 1e-4 else 0.0))
         return wu, wd, sc
 
-    def fit(self, max_rounds: int = 100000) -> list[TrackFit]:
+    def fit(self, presets=TCB_PRESETS) -> list[TrackFit]:
+        """Fit every track once per TCB preset (the same tension, continuity and bias on all of a
+        track's keys) and keep, per track, the preset that needs the fewest keys (then the smallest
+        error). Tracks are evaluated independently, so the choice is per track."""
+        best: list = [None] * len(self.targets)
+        for preset in presets:
+            keys, tcbs, err = self._fit_once(preset)
+            for ti in range(len(self.targets)):
+                sc = self._score(err[ti])
+                cand = (sc[2] > 1.0, len(keys[ti]), sc[2], keys[ti], tcbs[ti], sc)
+                if best[ti] is None or cand[:3] < best[ti][:3]:
+                    best[ti] = cand
+        fits = []
+        for ti, tg in enumerate(self.targets):
+            _, _, _, fr, tcb_d, (wu, wd, sc) = best[ti]
+            vals = np.stack([self.value_at[ti][int(f)] for f in fr]).astype(np.float32)
+            tcb = np.array([tcb_d.get(int(f), (0.0, 0.0, 0.0)) for f in fr], np.float32).reshape(-1, 3)
+            sampled = sum(int(f.shape[0]) for f in tg.frames)
+            fits.append(TrackFit(tg.name, fr, vals, tcb, self.bits[ti], tg.keys_in, sampled, wu, wd, sc <= 1.0))
+        return fits
+
+    def _fit_once(self, preset, max_rounds: int = 100000):
         T = len(self.targets)
-        keys = [np.array(sorted(self.boundary[ti]), np.int64) for ti in range(T)]
-        tcbs: list[dict] = [{} for _ in range(T)]
+        keys = [np.array(sorted(self.boundary[ti] | self.turns[ti]), np.int64) for ti in range(T)]
+        if preset == "turns":
+            tcbs: list[dict] = []
+            for ti in range(T):
+                d = _Preset((0.0, 0.0, 0.0))
+                d.update({f: (1.0, 0.0, 0.0) for f in self.boundary[ti] | self.turns[ti]})
+                tcbs.append(d)
+        else:
+            tcbs = [_Preset(tuple(float(v) for v in preset)) for _ in range(T)]
         err = self.errors(keys, tcbs)
         # ---- grow: a key at each failing track's worst frame
         for _ in range(max_rounds):
@@ -264,7 +310,7 @@ class Fitter:
         pos = [0] * T
         while True:
             trial_keys = list(keys)
-            trial_tcbs = [dict(d) for d in tcbs]
+            trial_tcbs = tcbs
             tried = [False] * T
             for ti in range(T):
                 if not ok[ti]:
@@ -285,12 +331,15 @@ class Fitter:
                     err[ti] = terr[ti]
                 else:
                     pos[ti] += 1
-        fits = []
-        for ti, tg in enumerate(self.targets):
-            wu, wd, sc = self._score(err[ti])
-            fr = keys[ti]
-            vals = np.stack([self.value_at[ti][int(f)] for f in fr]).astype(np.float32)
-            tcb = np.array([tcbs[ti].get(int(f), (0.0, 0.0, 0.0)) for f in fr], np.float32).reshape(-1, 3)
-            sampled = sum(int(f.shape[0]) for f in tg.frames)
-            fits.append(TrackFit(tg.name, fr, vals, tcb, self.bits[ti], tg.keys_in, sampled, wu, wd, sc <= 1.0))
-        return fits
+        return keys, tcbs, err
+
+
+class _Preset(dict):
+    """Per-key TCB values with a default for keys not listed."""
+
+    def __init__(self, default):
+        super().__init__()
+        self.default = tuple(default)
+
+    def get(self, key, default=None):
+        return super().get(key, self.default)

@@ -7,23 +7,20 @@ import math
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from gltfmaker import GLTF_TO_GAME, SceneMaker, quat  # noqa: E402
-
-from madview.anim.pose import Rig  # noqa: E402
-from madview.check import check_ship  # noqa: E402
-from madview.cli import main  # noqa: E402
-from madview.formats import mad as mad_fmt  # noqa: E402
-from madview.resources import assets_dir  # noqa: E402
-from madview.ship import load_ship  # noqa: E402
+from madview.anim.pose import Rig
+from madview.check import check_ship
+from madview.cli import main
+from madview.formats import mad as mad_fmt
+from madview.ship import load_ship
+from tests import support
+from tests.importer.gltfmaker import GLTF_TO_GAME, SceneMaker, quat
 
 TOL_U, TOL_D = 0.01, 0.1  # the default --tolerance
-SHIPS = assets_dir() / "ships" / "R1"
+SHIPS = support.DEMO_SHIPS
 
 
 def _rot_deg(a, b):
@@ -204,7 +201,7 @@ def test_tolerance_trades_keys(tmp_path, capsys):
 
 
 def test_cli_subprocess_one_line_error(tmp_path):
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    env = dict(os.environ, PYTHONPATH=str(support.ROOT))
     p = subprocess.run([sys.executable, "-m", "madview", "import", str(tmp_path / "missing.glb"), "-o",
                         str(tmp_path / "o")], capture_output=True, text=True, env=env)
     assert p.returncode == 2 and "missing.glb" in p.stderr and "Traceback" not in p.stderr

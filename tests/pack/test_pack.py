@@ -14,10 +14,9 @@ from madview.check import check_archive
 from madview.cli import main
 from madview.formats import big
 from madview.formats.bigpack import build, pack
+from tests import support
 
-VECTORS = Path(__file__).resolve().parents[2].parent / "shared" / "vectors"
-if not VECTORS.is_dir():
-    VECTORS = Path("/work/shared/vectors")
+VECTORS = support.VECTORS
 
 
 def _tree(root: Path) -> dict[str, bytes]:
