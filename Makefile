@@ -3,11 +3,16 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.madview-installed
+# Blender as a Python module, for the add-on's tests: its own venv, because bpy 5.0.1 pins
+# numpy < 2 (madview's venv has numpy 2); the tests run it in a subprocess (README "Blender")
+BPY_VENV  := .venv-blender
+BPY_SPEC  := bpy==5.0.1
+BPY_STAMP := $(BPY_VENV)/.bpy-installed
 DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb xdotool
 
-.PHONY: setup system-packages gltf-validator demo test bench lint assets clean baselines
+.PHONY: setup system-packages gltf-validator blender-env blender-addon demo test bench lint assets clean baselines
 
-setup: system-packages $(STAMP) gltf-validator
+setup: system-packages $(STAMP) gltf-validator blender-env
 
 system-packages:
 	@bash scripts/system-packages.sh $(DEB_PKGS)
@@ -24,6 +29,21 @@ $(STAMP): pyproject.toml
 	@$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
+
+blender-env: $(BPY_STAMP)
+
+$(BPY_STAMP): $(STAMP)
+	@test -x $(BPY_VENV)/bin/python || $(PY) -m venv $(BPY_VENV)
+	@echo "madview: installing Blender's Python module ($(BPY_SPEC), a 374 MB wheel) into $(BPY_VENV)"
+	$(BPY_VENV)/bin/python -m pip install --quiet '$(BPY_SPEC)'
+	@touch $(BPY_STAMP)
+
+# the add-on as a Blender extension zip (install it with Edit > Preferences > Get Extensions > Install from Disk)
+blender-addon:
+	@mkdir -p dist
+	rm -f dist/madview_homeworld.zip
+	$(PY) -m zipfile -c dist/madview_homeworld.zip blender/__init__.py blender/blender_manifest.toml
+	@echo "wrote dist/madview_homeworld.zip"
 
 demo: setup
 	$(PY) -m madview.demo_run
@@ -44,4 +64,4 @@ baselines: setup
 	MADVIEW_UPDATE_BASELINES=1 $(PY) -m pytest -q tests/render
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(BPY_VENV) build dist *.egg-info .pytest_cache .ruff_cache

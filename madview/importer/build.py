@@ -259,7 +259,16 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
         raise MadviewError(f"{src}: the scene has no nodes to import")
     if len(order) > 65535:
         raise MadviewError(f"{src}: {len(order)} nodes; a .geo holds far fewer objects")
-    names = _unique([_latin1(scene.nodes[n].name, f"Object{i}") for i, n in enumerate(order)], fold=str)
+    raw = [_latin1(scene.nodes[n].name, f"Object{i}") for i, n in enumerate(order)]
+    # Blender's duplicate suffix (a root empty and its mesh both named after the ship): 'Kestrel.001'
+    # becomes 'Kestrel' when no other object has that name
+    taken = set(raw)
+    for i, nm in enumerate(raw):
+        m = re.fullmatch(r"(.+)\.\d{3}", nm)
+        if m and m.group(1) not in taken:
+            taken.add(m.group(1))
+            raw[i] = m.group(1)
+    names = _unique(raw, fold=str)
     for i, n in enumerate(order):
         if names[i] != scene.nodes[n].name:
             say(f"node {scene.nodes[n].name!r} is named {names[i]!r} (names must be unique latin-1 text)")
