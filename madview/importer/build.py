@@ -383,6 +383,9 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
                     if ch.node == n:
                         kt |= set(np.round(ch.times, 6).tolist())
                 tg.keys_in += len(kt)
+                kf = np.clip(np.round((np.array(sorted(kt)) - a.t0) * fps).astype(np.int64), 0, cnt - 1)
+                if len(kf) * 3 <= cnt:  # sparse source keys (not a baked, every-frame export)
+                    tg.hints |= {int(frames[0] + f) for f in kf}
                 at0 += cnt
             if scale_bad > 1e-4:
                 say(f"object {names[o]!r}: scaled by up to {1 + scale_bad:g} while animated; the game's "

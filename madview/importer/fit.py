@@ -14,11 +14,13 @@ The fit never re-implements the spline: candidate keys are written into a
 :class:`madview.formats.mad.MadFile` by :func:`madview.formats.mad.build` (the padding keys
 included, exactly as the file will hold them) and evaluated by
 :func:`madview.anim.tcb.evaluate` and :func:`madview.anim.pose.local_matrices`, for every track
-at once. Keys sit on whole frames. Greedy: start with each clip's start and end keys, add a key
-at the worst frame of every track still out of tolerance, repeat; then try removing keys one
-at a time and keep each removal that stays within tolerance. This runs once per TCB preset
-(:data:`TCB_PRESETS`: Catmull-Rom 0,0,0, and tension 0.5 and 1, the ease Relic's tools wrote)
-and each track keeps the preset that needs the fewest keys.
+at once. Keys sit on whole frames. Greedy: start with each clip's start and end keys, the
+channels' turning points and the frames of the source's own keys; in every span between two
+keys that is out of tolerance add a key at its worst frame, repeat; then try removing keys (five
+apart at once: a removal changes the curve only from two keys before to two after it) and keep
+each removal whose span stays within tolerance, until none goes. This runs once per TCB preset
+(:data:`TCB_PRESETS`: Catmull-Rom 0,0,0, tension 1 (the ease Relic's tools wrote), and tension 1
+on turning points with 0 between) and each track keeps the preset that needs the fewest keys.
 """
 
 from __future__ import annotations
@@ -33,9 +35,9 @@ from madview.anim.tcb import TrackSet, evaluate
 from madview.formats import mad as mad_fmt
 
 TWO_PI = 2.0 * math.pi
-#: (tension, continuity, bias) tried on all of a track's keys: Catmull-Rom, half and full ease
+#: (tension, continuity, bias) tried on all of a track's keys: Catmull-Rom and full ease
 #: and "turns": tension 1 on the clip ends and turning points, 0 on the keys added between them
-TCB_PRESETS = ((0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (1.0, 0.0, 0.0), "turns")
+TCB_PRESETS = ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), "turns")
 
 
 # ---------------------------------------------------------------------------- channels
@@ -154,6 +156,7 @@ class TrackTarget:
     rot: list[np.ndarray]  # per clip: (n_c, 3, 3) target rotations
     trans: list[np.ndarray]  # per clip: (n_c, 3) target translations (game frame)
     keys_in: int = 0  # source keys (glTF key times inside its clips, per channel, merged)
+    hints: set = field(default_factory=set)  # absolute frames of the source's own keys
 
 
 @dataclass
@@ -243,6 +246,12 @@ class Fitter:
                 out[ti][j] = (eu, ed)
         return out
 
+    def _frame_score(self, eu: np.ndarray, ed: np.ndarray) -> np.ndarray:
+        """Per frame: the larger of translation error / tolerance and rotation error / tolerance."""
+        su = eu / self.tol_u if self.tol_u > 0 else np.where(eu > 1e-6, np.inf, 0.0)
+        sd = ed / self.tol_d if self.tol_d > 0 else np.where(ed > 1e-4, np.inf, 0.0)
+        return np.maximum(su, sd)
+
     def _score(self, err) -> tuple[float, float, float]:
         wu = max(float(e[0].max()) for e in err)
         wd = max(float(e[1].max()) for e in err)
@@ -273,7 +282,8 @@ class Fitter:
 
     def _fit_once(self, preset, max_rounds: int = 100000):
         T = len(self.targets)
-        keys = [np.array(sorted(self.boundary[ti] | self.turns[ti]), np.int64) for ti in range(T)]
+        keys = [np.array(sorted(self.boundary[ti] | self.turns[ti] | set(self.targets[ti].hints)), np.int64)
+                for ti in range(T)]
         if preset == "turns":
             tcbs: list[dict] = []
             for ti in range(T):
@@ -283,54 +293,67 @@ class Fitter:
         else:
             tcbs = [_Preset(tuple(float(v) for v in preset)) for _ in range(T)]
         err = self.errors(keys, tcbs)
-        # ---- grow: a key at each failing track's worst frame
+        # ---- grow: in every failing span between two keys, a key at its worst frame
         for _ in range(max_rounds):
             grew = False
             for ti, tg in enumerate(self.targets):
-                _, _, sc = self._score(err[ti])
-                if sc <= 1.0:
-                    continue
-                best, best_f = -1.0, None
-                have = set(keys[ti].tolist())
+                add = set()
                 for j, (eu, ed) in enumerate(err[ti]):
-                    s = np.maximum(eu / max(self.tol_u, 1e-12), ed / max(self.tol_d, 1e-12))
+                    s = self._frame_score(eu, ed)
+                    if s.max() <= 1.0:
+                        continue
                     fr = tg.frames[j]
-                    s = np.where(np.isin(fr, list(have)), -1.0, s)
-                    k = int(np.argmax(s))
-                    if s[k] > best:
-                        best, best_f = float(s[k]), int(fr[k])
-                if best_f is not None and best > 0:
-                    keys[ti] = np.array(sorted(have | {best_f}), np.int64)
+                    span = np.searchsorted(keys[ti], fr, side="left")  # frames in (K[i-1], K[i]] -> i
+                    s = np.where(np.isin(fr, keys[ti]), -1.0, s)
+                    for sp in np.unique(span[s > 1.0]):
+                        sel = np.flatnonzero(span == sp)
+                        add.add(int(fr[sel[int(np.argmax(s[sel]))]]))
+                if add:
+                    keys[ti] = np.array(sorted(set(keys[ti].tolist()) | add), np.int64)
                     grew = True
             if not grew:
                 break
             err = self.errors(keys, tcbs)
-        # ---- shrink: drop keys (and try tension 1 at clip ends) while within tolerance
+        # ---- shrink: try removing keys five apart at once (a removal changes the curve only from two
+        # keys before to two keys after it, so each is judged on its own span), until none goes
         ok = [self._score(err[ti])[2] <= 1.0 for ti in range(T)]
-        pos = [0] * T
-        while True:
-            trial_keys = list(keys)
-            trial_tcbs = tcbs
-            tried = [False] * T
-            for ti in range(T):
-                if not ok[ti]:
+        for _pass in range(max_rounds):
+            removed_any = False
+            for offset in range(5):
+                trial = list(keys)
+                cands: list[list[int]] = [[] for _ in range(T)]
+                for ti in range(T):
+                    if not ok[ti]:
+                        continue
+                    k = keys[ti]
+                    idx = [i for i in range(offset, len(k), 5) if int(k[i]) not in self.boundary[ti]]
+                    if idx:
+                        cands[ti] = idx
+                        trial[ti] = np.delete(k, idx)
+                if not any(cands):
                     continue
-                inner = [int(f) for f in keys[ti] if int(f) not in self.boundary[ti]]
-                if pos[ti] < len(inner):
-                    f = inner[pos[ti]]
-                    trial_keys[ti] = keys[ti][keys[ti] != f]
-                    tried[ti] = True
-            if not any(tried):
+                terr = self.errors(trial, tcbs)
+                for ti in range(T):
+                    if not cands[ti]:
+                        continue
+                    k = keys[ti]
+                    drop = []
+                    for i in cands[ti]:
+                        lo, hi = int(k[max(0, i - 2)]), int(k[min(len(k) - 1, i + 2)])
+                        worst = 0.0
+                        for j, (eu, ed) in enumerate(terr[ti]):
+                            fr = self.targets[ti].frames[j]
+                            sel = (fr >= lo) & (fr <= hi)
+                            if sel.any():
+                                worst = max(worst, float(self._frame_score(eu[sel], ed[sel]).max()))
+                        if worst <= 1.0:
+                            drop.append(i)
+                    if drop:
+                        keys[ti] = np.delete(k, drop)
+                        removed_any = True
+            if not removed_any:
                 break
-            terr = self.errors(trial_keys, trial_tcbs)
-            for ti in range(T):
-                if not tried[ti]:
-                    continue
-                if self._score(terr[ti])[2] <= 1.0:
-                    keys[ti] = trial_keys[ti]
-                    err[ti] = terr[ti]
-                else:
-                    pos[ti] += 1
+        err = self.errors(keys, tcbs)
         return keys, tcbs, err
 
 
