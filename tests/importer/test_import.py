@@ -205,3 +205,27 @@ def test_cli_subprocess_one_line_error(tmp_path):
     p = subprocess.run([sys.executable, "-m", "madview", "import", str(tmp_path / "missing.glb"), "-o",
                         str(tmp_path / "o")], capture_output=True, text=True, env=env)
     assert p.returncode == 2 and "missing.glb" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_imported_ship_renders_like_the_original(tmp_path):
+    """Meshes, normals, UVs, materials and textures survive export -> import: the two renders agree
+    within the image tolerance (a channel off by more than 16 on at most 0.05 % of the pixels)."""
+    from PIL import Image
+
+    src = SHIPS / "Halberd.shp"
+    assert main(["export", str(src), "-o", str(tmp_path / "h.gltf")]) == 0  # .gltf + .bin + PNG side files
+    assert main(["import", str(tmp_path / "h.gltf"), "-o", str(tmp_path / "out")]) == 0
+    imgs = []
+    for ship, name in ((src, "orig.png"), (tmp_path / "out" / "R1" / "Halberd.shp", "imported.png")):
+        assert main(["render", str(ship), "--anim", "Gun_Open", "--time", "1.0", "-o", str(tmp_path / name),
+                     "--size", "320x180", "--samples", "0"]) == 0
+        imgs.append(np.asarray(Image.open(tmp_path / name).convert("RGBA")).astype(int))
+    diff = np.abs(imgs[0] - imgs[1]).max(-1)
+    bad = float((diff > 16).mean())
+    if bad > 0.0005:
+        out = support.ROOT / "tests" / "_failures"
+        out.mkdir(parents=True, exist_ok=True)
+        Image.fromarray((np.minimum(diff * 8, 255)).astype(np.uint8)).save(out / "importer_halberd_diff.png")
+    print(f"imported vs original render: {bad:.4%} of pixels differ by more than 16, largest {diff.max()}")
+    assert bad <= 0.0005
+    assert (np.abs(imgs[0] - np.median(imgs[0], axis=(0, 1))).max(-1) > 40).mean() > 0.05  # the ship is in view
