@@ -608,11 +608,3 @@ class ShipState:
         return (f"ShipState({self.current_name!r} t={self.anim_time} paused={self.paused} {st} "
                 f"cued={self.cued} follow_up={self.follow_up} pending={self.start_pending})")
 
-
-def __getattr__(name: str):
-    """The deprecated first state machine, until the viewer uses ShipState."""
-    if name in ("StateMachine", "Shown", "SimFrame", "simulate", "rest_status"):
-        from madview.anim import legacy_states
-
-        return getattr(legacy_states, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

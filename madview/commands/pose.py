@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 NAME = "pose"
 HELP = "print the pose the game shows at given times (local and world matrices)"
 DESCRIPTION = (
@@ -34,8 +36,14 @@ def add_ship_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=None, help="seed for the random pick among listed animations")
 
 
+#: values argparse must not take for options: negative numbers and ``-1:open:gun`` (so a negative
+#: tick is our one-line error, not argparse's "expected one argument")
+NEGATIVE_VALUE = re.compile(r"^-(\.?\d[\d.,eE+\-]*|\d+\s*:.*)$")
+
+
 def add_clock_arguments(p) -> None:
     """--clock HZ and --request TICK:ACTION:KIND (pose and render)."""
+    p._negative_number_matcher = NEGATIVE_VALUE
     p.add_argument("--clock", metavar="HZ", help="the game clock: HZ ticks a second (16: the game, 64: HomeworldSDL)")
     p.add_argument("--request", action="append", default=[], metavar="TICK:ACTION:KIND",
                    help="with --clock: make ACTION (open/close) of KIND at game tick TICK >= 1 (repeatable, in order)")

@@ -75,9 +75,11 @@ def add_arguments(p) -> None:
     g.add_argument("--frames", type=int, metavar="N", help="number of frames (animations)")
     p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: the .mad's)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
-    add_clock_arguments(p)  # --clock HZ: frames at the game's tick times, ending where the game ends
     add_render_arguments(p)
     add_look_arguments(p)
+    # --clock HZ: frames at the game's tick times, ending where the game ends; last, so its value
+    # matcher (negative numbers and -1:open:gun) is the one argparse uses
+    add_clock_arguments(p)
 
 
 def parse_size(text: str, lo: int = 8, hi: int = 8192) -> tuple[int, int]:

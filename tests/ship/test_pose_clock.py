@@ -390,7 +390,7 @@ def test_object_filter(capsys, ship):
 # ----------------------------------------------------------------------------- bad input
 
 
-@pytest.mark.parametrize("req", ["1:open", "x:open:gun", "1:shut:gun", "1:open:wings", "0:open:gun", "1:open:gun:2x",
+@pytest.mark.parametrize("req", ["1:open", "x:open:gun", "1:shut:gun", "1:open:wings", "0:open:gun", "-1:open:gun", "1:open:gun:2x",
                                  "1:open:gun:2", ""])
 def test_bad_request_syntax(capsys, ship, req):
     line = fails(capsys, "pose", ship, "--clock", 16, "--ticks", 3, "--request", req)
