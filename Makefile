@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.madview-installed
-DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb xdotool
+DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb xdotool chromium
 
 .PHONY: setup system-packages gltf-validator demo test bench lint assets clean baselines
 

@@ -1,5 +1,6 @@
-"""madview snapshot record SPEC -o DIR [--force] [--view NAME]...  |
-madview snapshot compare SPEC DIR [--out FAILDIR] [--view NAME]... [--reframe] [--json]"""
+"""madview snapshot record SPEC -o DIR [--force] [--view NAME]... [--hashes-only] [--alternate] [--jobs N]  |
+madview snapshot compare SPEC DIR [--out FAILDIR] [--view NAME]... [--reframe] [--json] [--exact
+[--fallback-metric]] [--report REPORTDIR] [--jobs N] [--retries N]"""
 
 from __future__ import annotations
 
@@ -9,13 +10,36 @@ NAME = "snapshot"
 HELP = "screenshot regression tests: record baseline images from a SPEC, compare new renders with them"
 DESCRIPTION = (
     "SPEC is a TOML file of views (ship, animation or open/close request, times, size, camera, health, team "
-    "colours; see examples/snapshot.toml). 'record' renders each view headless into DIR with manifest.json and "
-    "contact.png; 'compare' renders again and compares with DIR's images (a pixel differs when a channel moved "
-    "by more than 16/255, an image fails when more than 0.05 % of its pixels differ, as in madview's own render "
-    "tests), writes the new image and a diff for each failure, prints a table and exits 1 on any failure, "
-    "missing baseline or view that cannot be rendered (an ERROR row). Compare renders each view with the camera "
-    "recorded in DIR's manifest, so a diff marks only what moved."
+    "colours; see examples/snapshot.toml). 'record' renders each view headless into DIR with manifest.json "
+    "(including each image's SHA-256 of pixels) and contact.png; 'compare' renders again and compares with DIR's "
+    "images (a pixel differs when a channel moved by more than 16/255, an image fails when more than 0.05 % of "
+    "its pixels differ, as in madview's own render tests; --exact: the pixels' SHA-256 must equal the recorded "
+    "one), writes the new image and a diff for each failure, prints a table and exits 1 on any failure, "
+    "missing baseline or view that cannot be rendered (an ERROR row); the SPEC's known_failures are reported "
+    "without failing. Compare renders each view with the camera recorded in DIR's manifest, so a diff marks only "
+    "what moved, and uses the alternate baselines recorded for the running renderer when DIR has them."
 )
+
+
+def _jobs(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes (0: one per CPU), "
+                                         f"not {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 (one per CPU) or more, not {n}")
+    return n
+
+
+def _retries(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 or more, not {n}")
+    return n
 
 
 def add_arguments(p) -> None:
@@ -27,16 +51,34 @@ def add_arguments(p) -> None:
     rec.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the images (made if missing)")
     rec.add_argument("--force", action="store_true", help="overwrite existing images (and drop ones the SPEC no "
                                                           "longer makes)")
+    rec.add_argument("--hashes-only", action="store_true",
+                     help="store only manifest.json with each image's SHA-256 of pixels (no PNGs, no contact "
+                          "sheet): compare then checks the hashes (exact mode)")
+    rec.add_argument("--alternate", action="store_true",
+                     help="add this renderer's images to DIR's record as an alternate keyed by its renderer "
+                          "string (GL_RENDERER, or $MADVIEW_RENDERER_STRING); compare on that renderer uses them")
     cmp = sub.add_parser("compare", help="render SPEC again and compare with DIR's images",
                          description="Render every view of SPEC again and compare with the images in DIR. For "
                                      "each failure the new image, the stored one and a diff (changed pixels in "
-                                     "magenta) go to FAILDIR with a contact sheet. Exit 1 on any failure.")
+                                     "magenta) go to FAILDIR with a contact sheet. Exit 1 on any failure that is "
+                                     "not in the SPEC's known_failures.")
     cmp.add_argument("spec", metavar="SPEC", help="the snapshot SPEC (.toml)")
     cmp.add_argument("dir", metavar="DIR", help="the folder 'record' wrote")
     cmp.add_argument("--out", metavar="FAILDIR", help="where failures go (default DIR/_failures)")
     cmp.add_argument("--json", action="store_true", help="print the result as JSON instead of a table")
     cmp.add_argument("--reframe", action="store_true",
                      help="frame every view anew instead of using the camera recorded in DIR's manifest")
+    cmp.add_argument("--exact", action="store_true",
+                     help="pass an image only when the SHA-256 of its pixels equals the one in DIR's manifest "
+                          "(madview's renders are identical run after run on one driver)")
+    cmp.add_argument("--fallback-metric", action="store_true",
+                     help="with --exact: judge an image whose hash differs by the image metric (where DIR holds "
+                          "its PNG) instead of failing it")
+    cmp.add_argument("--report", metavar="REPORTDIR",
+                     help="write a review page (REPORTDIR/index.html: expected, actual, diff, A/B slider, "
+                          "filters; opens from disk) and REPORTDIR/report.json")
+    cmp.add_argument("--retries", type=_retries, default=0, metavar="N",
+                     help="render a failing view again up to N times before it fails (a flaky driver)")
     for q in (rec, cmp):
         q.add_argument("--view", action="append", metavar="NAME", dest="views",
                        help="only the views whose name matches NAME (a glob such as 'kestrel-*', any case); "
@@ -44,21 +86,36 @@ def add_arguments(p) -> None:
                             "as they are")
         q.add_argument("--backend", choices=["auto", "egl", "osmesa"], help="headless GL backend (default: the "
                                                                             "SPEC's, else auto)")
+        q.add_argument("--jobs", "-j", type=_jobs, default=1, metavar="N",
+                       help="render in N processes on this machine (0: one per CPU; default 1)")
         q.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
 
 
 def run(args) -> int:
-    from madview import snapshot
+    from madview.errors import UsageError
+    from madview.qa import snapshot
+    from madview.qa.snapshot.parallel import default_jobs
 
     spec = snapshot.load_spec(args.spec)
+    jobs = args.jobs or default_jobs()
     if args.snapshot_action == "record":
-        res = snapshot.record(spec, args.output, force=args.force, backend=args.backend, views=args.views)
-        print(f"wrote {len(res.images)} image(s) to {res.out_dir}, {res.manifest.name}, {res.contact.name}")
+        res = snapshot.record(spec, args.output, force=args.force, backend=args.backend, views=args.views,
+                              hashes_only=args.hashes_only, alternate=args.alternate, jobs=jobs)
+        if res.alternate is not None:
+            print(f"recorded an alternate for {res.alternate!r}: {res.hashes} image(s) "
+                  f"({len(res.images)} PNG(s) that differ from the primary's) in {res.manifest}")
+        elif args.hashes_only:
+            print(f"wrote the pixel hashes of {res.hashes} image(s) to {res.manifest} (no PNGs)")
+        else:
+            print(f"wrote {len(res.images)} image(s) to {res.out_dir}, {res.manifest.name}, {res.contact.name}")
         for p in res.removed:
             print(f"removed {p} (no view of the SPEC makes it any more)")
         return 0
+    if args.fallback_metric and not args.exact:
+        raise UsageError("--fallback-metric goes with --exact (the metric is the default comparison)")
     res = snapshot.compare(spec, args.dir, args.out, backend=args.backend, views=args.views,
-                           reframe=args.reframe)
+                           reframe=args.reframe, exact=args.exact, fallback=args.fallback_metric,
+                           retries=args.retries, jobs=jobs, report=args.report)
     if args.json:
         import json
 

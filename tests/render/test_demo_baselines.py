@@ -1,6 +1,6 @@
 """Screenshot regression tests: every demo ship at the start, middle and end of each animation.
 
-Metric: madview.render.imagecompare (a pixel differs when its largest channel
+Metric: madview.qa.imagecompare (a pixel differs when its largest channel
 difference exceeds 16; an image passes when at most 0.05 % of its pixels
 differ). A failure writes NAME.actual.png, NAME.expected.png and NAME.diff.png
 to tests/_failures/. Regenerate deliberately: ``make baselines``
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from madview.headless import Headless
-from madview.render.imagecompare import check_baseline, compare_images
+from madview.qa.imagecompare import check_baseline, compare_images
 from madview.resources import assets_dir
 from madview.scenario import Scenario, clip_duration
 from madview.ship import load_ship

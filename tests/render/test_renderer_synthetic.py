@@ -24,6 +24,14 @@ if importlib.util.find_spec("madview") is None:
 
 from madview.errors import MadviewError, RenderError, UsageError  # noqa: E402
 from madview.formats import geo as geo_fmt  # noqa: E402
+from madview.qa.imagecompare import (  # noqa: E402
+    DEFAULT_TOLERANCE,
+    ImageMismatch,
+    Tolerance,
+    check_baseline,
+    compare_images,
+    load_image,
+)
 from madview.render.camera import OrbitCamera, parse_camera  # noqa: E402
 from madview.render.capture import (  # noqa: E402
     OutputExistsError,
@@ -35,14 +43,6 @@ from madview.render.capture import (  # noqa: E402
     write_png,
 )
 from madview.render.context import create_context  # noqa: E402
-from madview.render.imagecompare import (  # noqa: E402
-    DEFAULT_TOLERANCE,
-    ImageMismatch,
-    Tolerance,
-    check_baseline,
-    compare_images,
-    load_image,
-)
 from madview.render.renderer import Renderer, RenderOptions  # noqa: E402
 from madview.render.scene import GpuScene, SceneData, parse_team_colors, world_from_local  # noqa: E402
 

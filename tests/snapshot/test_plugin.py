@@ -15,9 +15,14 @@ import numpy as np
 import pytest
 
 import madview.headless  # noqa: F401  (keep GL modules loaded across pytester's in-process runs)
-import madview.snapshot  # noqa: F401
+import madview.qa.snapshot  # noqa: F401
+import madview.render.camera  # noqa: F401  (pytester drops modules an inner run imported: a GL module
+import madview.render.context  # noqa: F401  imported afresh in the next run renders wrong pictures)
+import madview.render.labels  # noqa: F401
+import madview.render.renderer  # noqa: F401
+import madview.ship  # noqa: F401
 from madview.formats import mad as mad_fmt
-from madview.render.imagecompare import load_image
+from madview.qa.imagecompare import load_image
 
 pytest_plugins = ["pytester"]
 
@@ -59,12 +64,12 @@ def modproject(pytester):
 
 def test_plugin_is_registered_and_light(pytester):
     # an entry-point plugin: loaded in every pytest run, so it must not pull in GL
-    assert "madview.pytest_plugin" in sys.modules
+    assert "madview.qa.pytest_plugin" in sys.modules
     r = pytester.runpytest_subprocess("--help")
     out = r.stdout.str()
     assert "--madview-update-baselines" in out and "madview_baselines" in out
-    code = ("import sys, madview.pytest_plugin; bad = [m for m in ('moderngl', 'numpy', 'madview.headless', "
-            "'madview.snapshot') if m in sys.modules]; print(bad); assert not bad")
+    code = ("import sys, madview.qa.pytest_plugin; bad = [m for m in ('moderngl', 'numpy', 'madview.headless', "
+            "'madview.qa.snapshot') if m in sys.modules]; print(bad); assert not bad")
     import subprocess
 
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

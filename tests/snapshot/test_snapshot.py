@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from madview import snapshot
 from madview.errors import MadviewError
 from madview.formats import big as big_fmt
 from madview.formats import mad as mad_fmt
+from madview.qa import snapshot
+from madview.qa.imagecompare import compare_images, load_image
 from madview.render.capture import OutputExistsError
-from madview.render.imagecompare import compare_images, load_image
 
 ROOT = Path(__file__).resolve().parents[2]
 FLEET = ROOT / "assets" / "ships" / "R1"
@@ -65,7 +65,7 @@ def move_wing(mad_path: Path, track: str = "Wing(1)", pitch: float = -1.0) -> No
 
 @pytest.fixture(scope="module")
 def renderer():
-    with snapshot.Renderer("auto", 4) as r:
+    with snapshot.SnapshotRenderer("auto", 4) as r:
         yield r
 
 
@@ -610,7 +610,7 @@ def test_unloadable_ship_is_an_error_row_and_the_rest_are_compared(renderer, tmp
     snapshot.record(snapshot.load_spec(spec_path), out, renderer=renderer)
     mad = tmp_path / "R1" / "Kestrel.mad"
     mad.write_bytes(mad.read_bytes()[:200])  # truncated: the .mad cannot be read
-    with snapshot.Renderer("auto", 4, headless=renderer.headless) as fresh:  # no cached ships
+    with snapshot.SnapshotRenderer("auto", 4, headless=renderer.headless) as fresh:  # no cached ships
         res = snapshot.compare(snapshot.load_spec(spec_path), out, tmp_path / "f", renderer=fresh)
     assert not res.ok
     assert [(r.file, r.status) for r in res.rows] == [

@@ -1,5 +1,7 @@
 """Image comparison for render tests and ``madview snapshot``: one metric, one diff image.
 
+(Moved here from ``madview.render.imagecompare``: it is QA code, not GPU code.)
+
 The metric
 ----------
 A pixel *differs* when the largest absolute difference over its channels (R, G, B, A;
@@ -151,7 +153,11 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
 
 
 def save_image(path: str | os.PathLike, img) -> Path:
-    """Write a PNG with no metadata (overwrites; for baselines and failure files)."""
+    """Write a PNG with no metadata (overwrites; for baselines and failure files). Atomic: the
+    PNG goes to a temporary file beside it first, then replaces ``path`` (a parallel reader
+    never sees half a file)."""
+    import tempfile
+
     from PIL import Image
 
     a = _rgba(img)
@@ -159,7 +165,15 @@ def save_image(path: str | os.PathLike, img) -> Path:
         a = a[..., :3]
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(np.ascontiguousarray(a)).save(p, format="PNG", compress_level=6)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            Image.fromarray(np.ascontiguousarray(a)).save(f, format="PNG", compress_level=6)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
     return p
 
 

@@ -1,0 +1,1 @@
+"""Quality assurance: checks, snapshots, image comparison and the pytest plugin."""

@@ -1,0 +1,154 @@
+"""Rendering snapshot views headless: every GL call of madview.qa.snapshot goes through here.
+
+:class:`SnapshotRenderer` keeps one headless context (made lazily) and the ships loaded in
+a run; record, compare, their worker processes and the pytest fixture all render with it.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from madview.errors import MadviewError
+from madview.qa.snapshot.spec import MAX_FRAME_SAMPLES, Shot, Spec, ViewSpec
+
+RENDERER_ENV = "MADVIEW_RENDERER_STRING"
+
+
+def _clip_samples(ship, sc) -> list[float]:
+    from madview.scenario import clip_duration
+
+    dur = clip_duration(ship, sc)
+    if not dur > 0:
+        return [0.0]
+    fps = float(ship.mad.fps) if ship.mad is not None and ship.mad.fps > 0 else 30.0
+    n = int(min(MAX_FRAME_SAMPLES, max(2, round(dur * fps) + 1)))
+    return [float(x) for x in np.linspace(0.0, dur, n)]
+
+
+class SnapshotRenderer:
+    """Renders views headless: one GL context (lazily made), ships loaded once per run."""
+
+    def __init__(self, backend: str = "auto", samples: int = 4, headless=None):
+        self.backend = backend
+        self.samples = samples
+        self._hl = headless
+        self._own = headless is None
+        self._ships: dict = {}
+
+    @property
+    def headless(self):
+        if self._hl is None:
+            from madview.headless import Headless
+
+            self._hl = Headless(self.backend, self.samples)
+        return self._hl
+
+    def backend_name(self) -> str:
+        from madview.render.context import backend_name
+
+        return backend_name(self.headless.ctx)
+
+    def gl_renderer(self) -> str:
+        try:
+            return str(self.headless.ctx.info.get("GL_RENDERER", ""))
+        except Exception:  # pragma: no cover - informational only
+            return ""
+
+    def renderer_string(self) -> str:
+        """The key per-backend alternates are stored and picked under: the driver's
+        ``GL_RENDERER`` (e.g. ``llvmpipe (LLVM 15.0.6, 256 bits)``), or ``MADVIEW_RENDERER_STRING``
+        when that is set (a CI that wants one name for several driver builds)."""
+        env = os.environ.get(RENDERER_ENV, "").strip()
+        return env or self.gl_renderer() or self.backend_name()
+
+    def ship(self, view: ViewSpec):
+        from madview.ship import load_ship
+
+        key = (view.ship, tuple(view.data), view.lod)
+        if key not in self._ships:
+            self._ships[key] = load_ship(view.ship, data=view.data, lod=view.lod)
+        return self._ships[key]
+
+    def times(self, ship, view: ViewSpec) -> list[float]:
+        from madview.scenario import clip_duration
+
+        words = [s.time for s in view.shots if isinstance(s.time, str)]
+        dur = clip_duration(ship, view.scenario) if words else 0.0
+        at = {"start": 0.0, "middle": dur / 2.0, "end": dur}
+        return [at[s.time] if isinstance(s.time, str) else float(s.time) for s in view.shots]
+
+    def _plan(self, view: ViewSpec):
+        """(ship, scenario shown, times shown, times framed over or None, the view's seconds)."""
+        ship = self.ship(view)
+        times = self.times(ship, view)
+        sc, shown = view.scenario, times
+        over = None
+        if view.frame == "clip":
+            sc, shown = self._as_clip(ship, sc, times)
+            over = sorted(set(_clip_samples(ship, sc)) | set(shown))
+        return ship, sc, shown, over, times
+
+    def frame(self, view: ViewSpec):
+        """The :class:`~madview.headless.Framing` (camera and grid box) a fresh render of ``view``
+        uses: fitted to the whole clip (``frame = "clip"``) or to the times shown."""
+        from madview.headless import Headless
+
+        ship, sc, shown, over, _ = self._plan(view)
+        return Headless.framing(ship, sc, shown, size=view.size, camera=view.camera, frame_over_times=over)
+
+    def render(self, view: ViewSpec, framing=None) -> list[tuple[Shot, float, np.ndarray]]:
+        """(shot, seconds, RGBA image) for each time of ``view``; with ``framing`` (a
+        :class:`~madview.headless.Framing`, e.g. the one recorded) exactly that camera."""
+        from madview.render.renderer import RenderOptions
+        from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR
+
+        ship, sc, shown, over, times = self._plan(view)
+        opts = RenderOptions(grid=view.grid, axes=view.axes, wireframe=view.wireframe)
+        imgs = self.headless.images(
+            ship, sc, shown, size=view.size, camera=framing if framing is not None else view.camera,
+            options=opts, base=view.base or DEFAULT_BASE_COLOR, stripe=view.stripe or DEFAULT_STRIPE_COLOR,
+            frame_over_times=over,
+        )
+        return list(zip(view.shots, times, imgs))
+
+    @staticmethod
+    def _as_clip(ship, sc, times):
+        """A start pose is an animation paused at its start or end (MadStartInfo): show it as that
+        animation at that time, bit-identical pose, so the camera frames that clip like an anim view
+        does. Anything else is returned as it is."""
+        from madview.scenario import Scenario, clip_duration, frames
+
+        if not sc.start or sc.anim or sc.action:
+            return sc, times
+        f = frames(ship, sc, [0.0])[0]
+        if not f.animation:
+            return sc, times
+        alt = Scenario(anim=f.animation)
+        for t0 in (0.0, clip_duration(ship, alt)):
+            if np.array_equal(frames(ship, alt, [t0])[0].pose.world, f.pose.world):
+                return alt, [t0] * len(times)
+        return sc, times
+
+    def forget_ships(self) -> None:
+        """Drop the ships loaded so far (a retry loads them again from disk)."""
+        self._ships.clear()
+
+    def close(self) -> None:
+        if self._own and self._hl is not None:
+            self._hl.close()
+        self._hl = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _in_view(spec: Spec | None, view: ViewSpec, e: MadviewError) -> MadviewError:
+    """Name the SPEC and the view in an error raised while loading or rendering it (one line still)."""
+    where = f"{spec.path}: " if spec is not None else ""
+    return MadviewError(f"{where}view {view.name!r}: {e}")
+
