@@ -21,27 +21,6 @@ DESCRIPTION = (
 )
 
 
-def _jobs(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of processes (0: one per CPU), "
-                                         f"not {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected 0 (one per CPU) or more, not {n}")
-    return n
-
-
-def _retries(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected 0 or more, not {n}")
-    return n
-
-
 def add_arguments(p) -> None:
     sub = p.add_subparsers(dest="snapshot_action", metavar="ACTION", required=True)
     rec = sub.add_parser("record", help="render every view of SPEC into DIR (baselines)",
@@ -77,7 +56,7 @@ def add_arguments(p) -> None:
     cmp.add_argument("--report", metavar="REPORTDIR",
                      help="write a review page (REPORTDIR/index.html: expected, actual, diff, A/B slider, "
                           "filters; opens from disk) and REPORTDIR/report.json")
-    cmp.add_argument("--retries", type=_retries, default=0, metavar="N",
+    cmp.add_argument("--retries", type=int, default=0, metavar="N",
                      help="render a failing view again up to N times before it fails (a flaky driver)")
     for q in (rec, cmp):
         q.add_argument("--view", action="append", metavar="NAME", dest="views",
@@ -86,7 +65,7 @@ def add_arguments(p) -> None:
                             "as they are")
         q.add_argument("--backend", choices=["auto", "egl", "osmesa"], help="headless GL backend (default: the "
                                                                             "SPEC's, else auto)")
-        q.add_argument("--jobs", "-j", type=_jobs, default=1, metavar="N",
+        q.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
                        help="render in N processes on this machine (0: one per CPU; default 1)")
         q.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
 
@@ -96,6 +75,10 @@ def run(args) -> int:
     from madview.qa import snapshot
     from madview.qa.snapshot.parallel import default_jobs
 
+    if args.jobs < 0:
+        raise UsageError(f"--jobs {args.jobs}: expected 0 (one per CPU) or more")
+    if getattr(args, "retries", 0) < 0:
+        raise UsageError(f"--retries {args.retries}: expected 0 or more")
     spec = snapshot.load_spec(args.spec)
     jobs = args.jobs or default_jobs()
     if args.snapshot_action == "record":

@@ -103,7 +103,6 @@ from madview.qa.snapshot.compare import (
 )
 from madview.qa.snapshot.record import CONTACT, RecordResult, record, view_record
 from madview.qa.snapshot.render import SnapshotRenderer, _clip_samples
-from madview.qa.snapshot.sheet import sheet
 from madview.qa.snapshot.spec import (
     VIEW_KEYS,
     KnownFailure,
@@ -123,6 +122,6 @@ __all__ = [
     "CONTACT", "ERROR", "FAIL", "FAILURE_DIR", "FAILURE_INDEX", "MANIFEST", "MISSING", "PASS", "PRIMARY",
     "CompareResult", "KnownFailure", "RecordResult", "Row", "Shot", "SnapshotRenderer", "Spec", "SpecError",
     "VIEW_KEYS", "ViewSpec", "Where", "_clip_samples", "compare", "compare_image", "format_table", "load_spec",
-    "make_view", "parse_size", "parse_spec", "pixels_sha256", "record", "render_command", "sheet",
+    "make_view", "parse_size", "parse_spec", "pixels_sha256", "record", "render_command",
     "stored_framing", "view_record",
 ]

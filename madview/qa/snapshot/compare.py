@@ -487,6 +487,9 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
         k_rows = [x for x in d["rows"] if x.known_failure]
         if k_rows and all(x.status == PASS for x in k_rows):
             notes.append(f"known failure {v.name} passes now: take it off the SPEC's known_failures")
+    by_hash = sum(r.mode == "exact" for r in rows) if not exact else 0
+    if by_hash:
+        notes.append(f"{by_hash} image(s) recorded with --hashes-only were compared by the SHA-256 of their pixels")
     if reframed:
         notes.append(f"framed anew, not with the recorded camera: {'; '.join(reframed[:5])}"
                      + (f" (and {len(reframed) - 5} more)" if len(reframed) > 5 else ""))
