@@ -106,14 +106,14 @@ class SnapshotRenderer:
 
         ship, sc, shown, over, times = self._plan(view)
         opts = RenderOptions(grid=view.grid, axes=view.axes, wireframe=view.wireframe)
-        # make this renderer's context current for the draw (and restore the previous one): with
-        # two headless contexts in a process, the one made last is current and would be drawn into
-        with self.headless.ctx:
-            imgs = self.headless.images(
-                ship, sc, shown, size=view.size, camera=framing if framing is not None else view.camera,
-                options=opts, base=view.base or DEFAULT_BASE_COLOR, stripe=view.stripe or DEFAULT_STRIPE_COLOR,
-                frame_over_times=over,
-            )
+        # make this renderer's context current (it stays so): with two headless contexts in a
+        # process, the one made last is current and would be drawn into
+        self.headless.ctx.__enter__()
+        imgs = self.headless.images(
+            ship, sc, shown, size=view.size, camera=framing if framing is not None else view.camera,
+            options=opts, base=view.base or DEFAULT_BASE_COLOR, stripe=view.stripe or DEFAULT_STRIPE_COLOR,
+            frame_over_times=over,
+        )
         return list(zip(view.shots, times, imgs))
 
     @staticmethod
