@@ -12,7 +12,7 @@ is a copy), and the time of one blit each way.
 
 Runs under the DISPLAY it is given, or starts a private Xvfb. Ships: those named, else the
 demo fleet in assets/ships, else a fleet generated into a temporary folder
-(``python -m madview.demo``), else the tests' tiny ship.
+(``python -m tools.demo_fleet``), else the tests' tiny ship.
 """
 
 from __future__ import annotations
@@ -28,6 +28,9 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _report  # noqa: E402  (BENCH lines for benchmarks/readme_table.py)
+
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
@@ -55,7 +58,7 @@ def find_ships(args_ships, tmp: Path) -> list[Path]:
     if fleet:
         return fleet
     out = tmp / "fleet"
-    r = subprocess.run([sys.executable, "-m", "madview.demo", "--out", str(out)], cwd=REPO,
+    r = subprocess.run([sys.executable, "-m", "tools.demo_fleet", "--out", str(out)], cwd=REPO,
                        capture_output=True, text=True)
     fleet = sorted(out.glob("*/*.shp")) if r.returncode == 0 else []
     if fleet:
@@ -95,8 +98,8 @@ def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
     try:
         rows = app.animation_rows()
         if rows:  # the longest clip, looping: the pose changes every frame
-            longest = max(rows, key=lambda r: r["end"] - r["start"])
-            app.select_animation(longest["name"])
+            longest = max(rows, key=lambda r: r.end - r.start)
+            app.select_animation(longest.name)
             app.set_loop_mode("loop")
         app.run(max_frames=10)  # warm up (shaders, textures, first check)
         n0 = len(app.stats.intervals)
@@ -128,8 +131,8 @@ def _interleaved(ship: Path, size, seconds: float, samples: int | None, set_mode
     try:
         rows = app.animation_rows()
         if rows:
-            longest = max(rows, key=lambda r: r["end"] - r["start"])
-            app.select_animation(longest["name"])
+            longest = max(rows, key=lambda r: r.end - r.start)
+            app.select_animation(longest.name)
             app.set_loop_mode("loop")
         app.run(max_frames=10)
         spent = {False: 0.0, True: 0.0}
@@ -238,6 +241,11 @@ def main(argv=None) -> int:
                 first, inner = launch_to_first_frame(ship, size)
                 print(f"{ship.stem:<12} {r['triangles']:>7} {r['samples']:>4} {r['fps']:>7.1f} {r['mean_ms']:>8.2f} "
                       f"{r['p95_ms']:>7.2f} {first:>16.2f} s {inner:>8.2f} s")
+                _report.bench(f"viewer under Xvfb, {size[0]}x{size[1]}, panel shown, {ship.stem}",
+                              f"{r['fps']:.0f} fps ({r['samples']}x MSAA)", _report.load_line(), "", ">= 60 fps",
+                              r["fps"] >= 60, group="viewer")
+                _report.bench(f"viewer launch -> first frame, {ship.stem}", f"{first:.2f} s", "", "", "", None,
+                              group="viewer")
             print(f"GL renderer: {renderer}")
             if args.compare:
                 print("changing scene: offscreen + copy (old) vs straight into the window target (new), "

@@ -106,9 +106,6 @@ class SnapshotRenderer:
 
         ship, sc, shown, over, times = self._plan(view)
         opts = RenderOptions(grid=view.grid, axes=view.axes, wireframe=view.wireframe)
-        # make this renderer's context current (it stays so): with two headless contexts in a
-        # process, the one made last is current and would be drawn into
-        self.headless.ctx.__enter__()
         imgs = self.headless.images(
             ship, sc, shown, size=view.size, camera=framing if framing is not None else view.camera,
             options=opts, base=view.base or DEFAULT_BASE_COLOR, stripe=view.stripe or DEFAULT_STRIPE_COLOR,
@@ -140,7 +137,6 @@ class SnapshotRenderer:
 
     def close(self) -> None:
         if self._own and self._hl is not None:
-            self._hl.ctx.__enter__()  # current while its objects are released (not another context's)
             self._hl.close()
         self._hl = None
 
