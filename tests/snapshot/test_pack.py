@@ -18,6 +18,8 @@ from madview.qa import snapshot
 from madview.qa.imagecompare import load_image
 from madview.qa.snapshot.store import pixels_sha256
 
+pytestmark = pytest.mark.gl  # renders (EGL or OSMesa)
+
 sheet_mod = importlib.import_module("madview.qa.snapshot.sheet")  # (the package exports record/compare functions)
 
 

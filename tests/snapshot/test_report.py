@@ -25,6 +25,8 @@ from madview.errors import MadviewError
 from madview.qa import snapshot
 from madview.qa.imagecompare import load_image
 
+pytestmark = pytest.mark.gl  # renders (EGL or OSMesa)
+
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 
 

@@ -18,6 +18,8 @@ import pytest
 
 from madview.qa.snapshot import load_spec
 
+pytestmark = pytest.mark.gl  # renders (EGL or OSMesa)
+
 SPEC = load_spec(Path(__file__).parent / "pack.toml")
 
 
