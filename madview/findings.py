@@ -169,6 +169,15 @@ def group(findings: list[Finding], keep: frozenset[str] = frozenset()) -> list[F
     return result
 
 
+def by_severity(findings) -> list[tuple[str, list]]:
+    """``[(severity, findings)]``, errors first, then warnings, then info (file order kept
+    within each); severities with no finding are left out. The viewer's Check panel uses it."""
+    groups: dict[str, list] = {s: [] for s in SEVERITIES}
+    for f in findings:
+        groups.setdefault(getattr(f, "severity", INFO), []).append(f)
+    return [(s, fs) for s, fs in groups.items() if fs]
+
+
 def _merge(fs: list[Finding]) -> Finding:
     first = fs[0]
     lines = sorted({n for f in fs for n in ([f.line] if f.line is not None else []) + f.lines})

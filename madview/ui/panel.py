@@ -548,12 +548,17 @@ class Panel:
         if not findings:
             imgui.text_colored(imgui.ImVec4(*OK_RGBA), "no findings")
             return
+        from madview.findings import by_severity
+
         colours = {"error": ERROR_RGBA, "warning": WARN_RGBA}
-        for f in findings[:200]:
-            sev = getattr(f, "severity", "info")
-            imgui.text_colored(imgui.ImVec4(*colours.get(sev, DIM_RGBA)), f"{sev[:4]:<4}")
-            imgui.same_line()
-            imgui.text_wrapped(f"{getattr(f, 'code', '')}: {getattr(f, 'message', f)}")
+        shown = 0
+        for sev, group in by_severity(findings):  # errors first, then warnings, then info
+            imgui.text_colored(imgui.ImVec4(*colours.get(sev, DIM_RGBA)), f"{sev} ({len(group)})")
+            for f in group[: max(0, 200 - shown)]:
+                imgui.text_colored(imgui.ImVec4(*colours.get(sev, DIM_RGBA)), f"  {sev[:4]:<4}")
+                imgui.same_line()
+                imgui.text_wrapped(f"{getattr(f, 'code', '')}: {getattr(f, 'message', f)}")
+            shown += len(group)
 
     # -- curves -----------------------------------------------------------------------------
     def _curves_window(self) -> None:

@@ -66,3 +66,16 @@ def test_group_merges_one_code_in_one_file_with_count_and_lines():
         ("SHP_NO_BIND", "a.shp", 1),
     ]
     assert out[0].lines == [3, 5, 9] and out[0].line == 3 and "3 times" in out[0].message
+
+
+def test_by_severity_puts_errors_first_and_keeps_file_order():
+    fs = [
+        Finding("A_INFO", INFO, "i1"),
+        Finding("B_WARN", WARNING, "w1"),
+        Finding("C_ERR", ERROR, "e1"),
+        Finding("D_INFO", INFO, "i2"),
+        Finding("E_ERR", ERROR, "e2"),
+    ]
+    got = [(s, [f.message for f in g]) for s, g in findings.by_severity(fs)]
+    assert got == [("error", ["e1", "e2"]), ("warning", ["w1"]), ("info", ["i1", "i2"])]
+    assert findings.by_severity([]) == []
