@@ -488,7 +488,7 @@ def _check_shp_names(ship) -> list[Finding]:
         return out
     listed = any(any(g) for grp in shp.anims.values() for g in grp.effective)
     if mad is None:
-        if listed:
+        if listed and not ship.files.get("mad"):  # (a .mad that is there but unreadable has its own finding)
             first = min(shp.anims.values(), key=lambda g: g.line)
             out.append(
                 _f(
@@ -547,17 +547,6 @@ RULES: dict[str, list[tuple]] = {
 }
 
 
-def _load_failure(e: MadviewError, shown: str) -> Finding:
-    given = getattr(e, "finding", None)  # the loader knows the code, file and line (MESH_MISSING ...)
-    if isinstance(given, Finding):
-        return given
-    if isinstance(e, FormatError):
-        return Finding(
-            e.code or "FILE_UNREADABLE", ERROR, str(e), file=str(e.path or shown), line=e.line, offset=e.offset
-        )
-    return Finding("FILE_MISSING", ERROR, str(e), file=shown)
-
-
 def _internal(e: Exception, shown: str, what: str) -> Finding:
     return _f(
         "CHECK_INTERNAL",
@@ -577,16 +566,15 @@ def _run(out: list[Finding], shown: str, what: str, fn, *args) -> None:
 
 def check_ship(arg, data=None) -> list[Finding]:
     """All findings for one ship (a .shp, .mad or .geo path, or ARCHIVE.big:PATH). Never raises."""
-    from madview.ship import load_ship
+    from madview.ship import finding_of, load_ship
 
     shown = str(arg)
     try:
-        ship = load_ship(arg, data=data)
+        # tolerant: a missing or broken LOD, mesh, texture or .mad is a finding, and the other
+        # files are still loaded and checked (ship.py owns finding files, here as everywhere)
+        ship = load_ship(arg, data=data, tolerant=True)
     except MadviewError as e:
-        first = _load_failure(e, shown)
-        out = [first]
-        _run(out, shown, "reading the files it could", _salvage, arg, data, first)
-        return out
+        return [finding_of(e, shown)]
     except Exception as e:
         return [_internal(e, shown, "loading the ship")]
     out = list(ship.findings)
@@ -606,67 +594,6 @@ def check_ship(arg, data=None) -> list[Finding]:
     except Exception as e:
         out.append(_internal(e, shown, "sizing the padding keys' effect"))
     return group(out)
-
-
-def _salvage(arg, data, failed: Finding) -> list[Finding]:
-    """A ship that cannot be loaded whole (a missing or broken file): the findings of its .shp, its
-    .lod and its .mad that can still be read, so that one missing mesh does not hide them."""
-    from madview import datasource
-    from madview.formats import geo as geo_fmt
-    from madview.formats import lod as lod_fmt
-    from madview.formats import mad as mad_fmt
-    from madview.formats import shp as shp_fmt
-    from madview.ship import Ship, mesh_missing
-
-    try:
-        search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
-    except MadviewError:
-        return []
-    parts = rel.replace("/", "\\").rsplit("\\", 1)
-    race, base = (parts[0], parts[1]) if len(parts) == 2 else ("", parts[0])
-    if not base.lower().endswith(".shp"):
-        return []
-
-    def join(name: str) -> str:
-        name = name.replace("/", "\\").strip("\\")
-        return f"{race}\\{name}" if race else name
-
-    def read(path: str, reader):
-        res = search.find(path)
-        if res is None:
-            return None, None
-        try:
-            return reader(res), res
-        except MadviewError as e:
-            out.append(_load_failure(e, res.display))
-            return None, None
-
-    out: list[Finding] = []
-    shp, _ = read(rel, shp_fmt.read)
-    if shp is None:
-        return [f for f in out if f.message != failed.message]
-    out += shp.findings
-    if shp.lod_file:
-        lod, lres = read(join(shp.lod_file), lod_fmt.read)
-        if lod is not None:
-            out += lod.findings
-            for level in lod.levels:
-                if not level.mesh_file:
-                    continue
-                mesh_rel = join(level.mesh_file)
-                if search.find(mesh_rel) is None:
-                    out.append(mesh_missing(lod, level, mesh_rel, search, lres.display))
-                    continue
-                geo, _ = read(mesh_rel, geo_fmt.read)
-                if geo is not None:
-                    out += getattr(geo, "findings", [])
-    if shp.bind_animations:
-        mad, mres = read(join(base[:-4] + ".mad"), mad_fmt.read)
-        if mad is not None:
-            out += mad.findings
-            out += check_mad(mad, mres.display)
-            out += _check_shp_names(Ship(name=base[:-4], shp=shp, mad=mad, files={"mad": mres.display}))
-    return [f for f in out if f.message != failed.message]
 
 
 # --------------------------------------------------------------------------- archives

@@ -227,15 +227,52 @@ def _note(ship: Ship, role: str, res) -> None:
         ship.watch.append(res.loose_path)
 
 
-def load_ship(arg, data=None, lod: int = 0) -> Ship:
-    """Load a ship from a ``.shp``, ``.geo``/``.peo`` or ``.mad`` (path or ``ARCHIVE.big:PATH``)."""
+def finding_of(e: MadviewError, shown: str | None = None) -> Finding:
+    """The finding a load error stands for: the one the loader attached (MESH_MISSING at the
+    .lod line ...), a reader's FormatError (its code, file and offset), else FILE_MISSING."""
+    from madview.errors import FormatError
+
+    given = getattr(e, "finding", None)
+    if isinstance(given, Finding):
+        return given
+    if isinstance(e, FormatError):
+        return Finding(
+            e.code or "FILE_UNREADABLE", ERROR, str(e), file=str(e.path or shown), line=e.line, offset=e.offset
+        )
+    return Finding("FILE_MISSING", ERROR, str(e), file=shown)
+
+
+class _Soft:
+    """``tolerant`` loading (madview check): a file that is missing or cannot be read becomes a
+    finding on the ship and loading goes on with the rest; otherwise the error is raised."""
+
+    def __init__(self, ship: Ship, tolerant: bool):
+        self.ship, self.tolerant = ship, tolerant
+
+    def __call__(self, fn, *args):
+        """``fn(*args)``, or None (and a finding) when it fails and loading is tolerant."""
+        try:
+            return fn(*args)
+        except MadviewError as e:
+            if not self.tolerant:
+                raise
+            self.ship.findings.append(finding_of(e, self.ship.source))
+            return None
+
+
+def load_ship(arg, data=None, lod: int = 0, tolerant: bool = False) -> Ship:
+    """Load a ship from a ``.shp``, ``.geo``/``.peo`` or ``.mad`` (path or ``ARCHIVE.big:PATH``).
+
+    ``tolerant`` (what ``madview check`` uses): a missing or unreadable LOD file, mesh, texture
+    or .mad named by a .shp is a finding on the ship, not an error, and the rest still loads (a
+    ship with no mesh left shows its tracks as markers, or nothing). The .shp itself must be there."""
     search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
     fmt = formats.format_of(rel)
     stem = PurePosixPath(rel.replace("\\", "/")).stem
     ship = Ship(name=stem, source=str(arg))
     role = fmt.role if fmt is not None else None
     if role == formats.SHIP:
-        _load_from_shp(ship, search, rel, lod)
+        _load_from_shp(ship, search, rel, lod, _Soft(ship, tolerant))
     elif role == formats.MESH:
         res = search.require(rel, "mesh")
         _note(ship, "geo", res)
@@ -289,7 +326,8 @@ def _mad_not_bound(shp: shp_fmt.ShpFile, mad_display: str, shp_display: str) -> 
     )
 
 
-def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
+def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = None) -> None:
+    soft = soft or _Soft(ship, False)
     race = _dirname(rel)
     ship.race = race.rsplit("\\", 1)[-1]
     res = search.require(rel, "ship script")
@@ -300,16 +338,23 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
     if shp.lod_file:
         lod_line = shp.script.get(shp_fmt.KEY_LODFILE).line
         lod_rel, lres = _find_beside_race(ship, search, race, shp.lod_file, "LODFile", ship.files["shp"], lod_line)
-        try:
-            if lres is None:
-                lres = search.require(lod_rel, f"LOD file named by LODFile (line {lod_line})")
-        except MissingFileError as e:
-            e.finding = Finding("FILE_MISSING", ERROR, str(e), file=ship.files["shp"], line=lod_line)
-            raise
-        _note(ship, "lod", lres)
-        ship.lod = lod_fmt.read(lres)
-        ship.findings.extend(ship.lod.findings)
-        for level in ship.lod.levels:
+
+        def require_lod(found=lres):
+            try:
+                return found if found is not None else search.require(
+                    lod_rel, f"LOD file named by LODFile (line {lod_line})"
+                )
+            except MissingFileError as e:
+                e.finding = Finding("FILE_MISSING", ERROR, str(e), file=ship.files["shp"], line=lod_line)
+                raise
+
+        lres = soft(require_lod)
+        if lres is not None:
+            _note(ship, "lod", lres)
+            ship.lod = soft(lod_fmt.read, lres)
+            if ship.lod is not None:
+                ship.findings.extend(ship.lod.findings)
+        for level in ship.lod.levels if ship.lod is not None else []:
             if not level.mesh_file:
                 continue
             mesh_rel, mres = _find_beside_race(
@@ -318,7 +363,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
             )
             if mres is None:
                 missing = mesh_missing(ship.lod, level, mesh_rel, search, ship.files["lod"])
-                if level.index == lod or not ship.lods:
+                if (level.index == lod or not ship.lods) and not soft.tolerant:
                     where = f"{missing.file}" + (f" line {missing.line}" if missing.line else "")
                     err = MissingFileError(f"{where}: {missing.message}")
                     err.finding = missing  # what madview check reports (code, file, line)
@@ -327,11 +372,15 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
                 continue
             role = "geo" if not ship.lods else f"geo{level.index}"
             _note(ship, role, mres)
-            g = geo_fmt.read(mres)
+            g = soft(geo_fmt.read, mres)
+            if g is None:
+                continue
             ship.lods.append(g)
             ship.findings.extend(getattr(g, "findings", []))
-            _load_textures(ship, search, mesh_rel, g)
+            soft(_load_textures, ship, search, mesh_rel, g)
     if ship.lods:
+        if soft.tolerant and not 0 <= lod < len(ship.lods):
+            lod = 0
         _check_lod(ship, lod)
         ship.lod_index = lod
         _use_geo(ship, ship.lods[ship.lod_index])
@@ -339,7 +388,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
     mres = search.find(mad_rel)
     if mres is not None:
         _note(ship, "mad", mres)
-        ship.mad = mad_fmt.read(mres)
+        ship.mad = soft(mad_fmt.read, mres)
         ship.findings.extend(getattr(ship.mad, "findings", []))
         if not shp.bind_animations:
             ship.findings.append(_mad_not_bound(shp, mres.display, ship.files["shp"]))
@@ -356,5 +405,5 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
     if ship.geo is None:
         if ship.mad is not None:
             _markers_from_mad(ship)
-        else:
+        elif not soft.tolerant:
             raise MissingFileError(f"{ship.files['shp']}: no mesh to show (no LODFile with a Mesh level)")

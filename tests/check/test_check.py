@@ -1070,8 +1070,9 @@ def test_a_missing_mesh_does_not_hide_the_other_files_findings(tmp_path):
     shp("MadDockAnims", "1, Wings_Open, 1, Wings_Close")(fac)
     mad_edit(anim(1, start=nextafter32(START_OPEN)))(fac)
     found = run_check(tmp_path, fac)
-    assert found[0].code == "MESH_MISSING" and "Missing.geo" in found[0].message
-    assert found[0].severity == ERROR and found[0].file.endswith("Moth.lod") and found[0].line == 2
+    (mesh,) = [f for f in found if f.code == "MESH_MISSING"]
+    assert "Missing.geo" in mesh.message
+    assert mesh.severity == ERROR and mesh.file.endswith("Moth.lod") and mesh.line == 2
     assert {"SHP_GROUP_MISSING", "LOD_SCALAR_RANGE", "MAD_NO_START_KEY"} <= codes(found)
     assert len([f for f in found if f.code == "MESH_MISSING"]) == 1
     assert "FILE_MISSING" not in codes(found)
@@ -1082,14 +1083,15 @@ def test_a_broken_mad_is_reported_once(tmp_path):
     lod_lines("type0 Mesh", "pMeshFile0 Nowhere.geo")(fac)
     mad_patch(lambda b: b[:20])(fac)
     found = run_check(tmp_path, fac)
-    assert [f.code for f in found] == ["MESH_MISSING", "MAD_TRUNCATED"]
+    assert sorted(f.code for f in found) == ["MAD_TRUNCATED", "MESH_MISSING"]
 
 
 def test_no_lodfile_reports_the_shp_finding(tmp_path):
     fac = ShipFactory()
     shp("LODFile", None)(fac)
     omit("mad")(fac)
-    assert {"FILE_MISSING", "SHP_NO_LODFILE"} <= codes(run_check(tmp_path, fac))
+    found = run_check(tmp_path, fac)
+    assert "SHP_NO_LODFILE" in codes(found) and check.exit_code(found) == 1
 
 
 def test_file_unreadable(tmp_path, monkeypatch):
@@ -1440,8 +1442,8 @@ def test_every_missing_level_is_reported_when_level_0_is_missing(tmp_path):
     lod_lines("type0 Mesh", "pMeshFile0 Moth\\Rl0\\LOD0\\Gone.geo", "type1 Mesh", "pMeshFile1 Moth\\Rl0\\LOD1\\Gone.geo")(
         fac
     )
-    found = [f for f in run_check(tmp_path, fac) if f.code == "MESH_MISSING"]
-    assert [f.line for f in found] == [2, 4]
+    (found,) = [f for f in run_check(tmp_path, fac) if f.code == "MESH_MISSING"]
+    assert found.lines == [2, 4] and found.count == 2  # one finding per code and file, with the lines
 
 
 @pytest.mark.parametrize(
