@@ -89,14 +89,33 @@ def bench_frames(ctx, gpu, rig, taus, world_rest, size, samples):
     return {m: statistics.median(v) for m, v in times.items()}, calls
 
 
-def bench_clip(scene, rig, taus, out: Path, size, fps, backend):
+#: anti-aliasing of a whole-clip render: (MSAA samples, FXAA). "msaa" is the anchor (what clips
+#: used before), "fxaa" what 'madview render' now uses for clips, "none" the floor.
+CLIP_AA = {"msaa": (4, False), "fxaa": (0, True), "none": (0, False)}
+
+
+def bench_clip(scene, rig, taus, out: Path, size, fps, backend, aa: str = "msaa"):
     from madview.render.capture import render_frames
 
+    samples, fxaa = CLIP_AA[aa]
     t0 = time.perf_counter()
     poses = rig.pose_batch(0, taus) if rig is not None else None
-    res = render_frames(scene, poses, out, size=size, fps=fps, backend=backend, force=True, progress=False)
+    res = render_frames(scene, poses, out, size=size, fps=fps, backend=backend, force=True, progress=False,
+                        samples=samples, fxaa=fxaa)
     dt = time.perf_counter() - t0
     return res.frames, dt
+
+
+def bench_clips(scene, rig, taus, tmp: Path, size, fps, backend, flip: bool) -> dict:
+    """frames/s of whole-clip GIF and MP4 renders per anti-aliasing, the modes interleaved (their
+    order reversed every other ship, so none always runs first on a cold cache)."""
+    out = {}
+    modes = list(CLIP_AA)[::-1] if flip else list(CLIP_AA)
+    for kind in ("gif", "mp4"):
+        for aa in modes:
+            n, dt = bench_clip(scene, rig, taus, tmp / f"clip.{kind}", size, fps, backend, aa)
+            out[(kind, aa)] = n / dt
+    return out
 
 
 _FIRST_PNG = r"""
@@ -153,10 +172,11 @@ def main(argv=None) -> int:
         tmp = Path(tmpd)
         ships = args.ships or demo_ships(tmp)
         print(f"{'ship':9s} {'tris':>5s} {'objs':>4s} {'clip':18s} {'frames':>6s} | ms/frame (pose+draw+read)      "
-              f"| draw calls | whole clip, fps")
+              f"| draw calls | whole clip, frames/s: GIF msaa fxaa none | MP4 msaa fxaa none")
         print(f"{'':9s} {'':>5s} {'':>4s} {'':18s} {'':>6s} | 4xMSAA mat  obj | noMSAA mat  obj "
-              f"| mat  obj   |   GIF    MP4")
-        for sp in ships:
+              f"| mat  obj   |")
+        clip_rows = []
+        for k, sp in enumerate(ships):
             ship = load_ship(sp)
             scene = SceneData.from_ship(ship)
             rig = Rig.from_ship(ship) if ship.mad is not None and len(ship.objects) else None
@@ -167,23 +187,35 @@ def main(argv=None) -> int:
             plain, _ = bench_frames(ctx, gpu, rig, taus if taus is not None else None, rest, size, 0)
             gpu.release()
             n = len(taus) if taus is not None else 1
-            gif_n, gif_s = bench_clip(scene, rig, taus, tmp / "clip.gif", size, fps, ctx)
-            mp4_n, mp4_s = bench_clip(scene, rig, taus, tmp / "clip.mp4", size, fps, ctx)
+            clip = bench_clips(scene, rig, taus, tmp, size, fps, ctx, flip=bool(k % 2))
+            clip_rows.append((ship.name, n, clip))
             print(f"{ship.name:9s} {scene.triangle_count:5d} {scene.n_objects:4d} {name[:18]:18s} {n:6d} | "
                   f"{msaa['material']:6.1f} {msaa['object']:5.1f} | {plain['material']:6.1f} {plain['object']:5.1f}"
-                  f" | {calls['material']:3d} {calls['object']:4d}   | {gif_n / gif_s:5.1f} {mp4_n / mp4_s:6.1f}")
+                  f" | {calls['material']:3d} {calls['object']:4d}   | "
+                  + " ".join(f"{clip[('gif', a)]:5.1f}" for a in CLIP_AA) + " | "
+                  + " ".join(f"{clip[('mp4', a)]:5.1f}" for a in CLIP_AA))
             _report.bench(f"render {ship.name} {size[0]}x{size[1]}, pose+draw+read-back", f"{msaa['material']:.1f} ms "
                           f"4x MSAA, {plain['material']:.1f} ms none", f"one draw call per object: {msaa['object']:.1f}"
                           f" / {plain['object']:.1f} ms", f"{msaa['object'] / msaa['material']:.2f}x", "", None,
                           group="render")
-            _report.bench(f"whole clip {ship.name} to GIF / MP4, {size[0]}x{size[1]}", f"{gif_n / gif_s:.0f} / "
-                          f"{mp4_n / mp4_s:.0f} frames/s", "", "", ">= 30 frames/s",
-                          min(gif_n / gif_s, mp4_n / mp4_s) >= 30, group="render")
+            gif, mp4 = clip[("gif", "fxaa")], clip[("mp4", "fxaa")]
+            _report.bench(f"whole clip {ship.name} to GIF / MP4, {size[0]}x{size[1]}, FXAA (the clip default)",
+                          f"{gif:.1f} / {mp4:.1f} frames/s",
+                          f"4x MSAA: {clip[('gif', 'msaa')]:.1f} / {clip[('mp4', 'msaa')]:.1f} frames/s",
+                          f"{gif / clip[('gif', 'msaa')]:.2f}x / {mp4 / clip[('mp4', 'msaa')]:.2f}x",
+                          ">= 30 frames/s", min(gif, mp4) >= 30, group="render")
         how, secs = time_to_png(ships[0], tmp / "first.png", size, args.backend)
         print(f"process start -> PNG written ({ships[0].stem}, {size[0]}x{size[1]}, 4x MSAA): {secs:.2f} s "
               f"best of 3, via {how}")
         print("ms/frame: median over the clip, twice through, both draw modes interleaved; "
               "draw calls include grid and axes passes")
+        print("whole clip: render_frames from poses to the file written (context, upload, draw, read-back, "
+              "encoding on a second thread); anti-aliasing interleaved per ship; anchor: 4x MSAA")
+        for aa in ("fxaa", "none"):
+            for kind in ("gif", "mp4"):
+                r = [c[(kind, aa)] / c[(kind, "msaa")] for _, _, c in clip_rows]
+                print(f"  {kind.upper()} {aa} vs 4x MSAA: {statistics.median(r):.2f}x the frames/s (median over "
+                      f"{len(r)} ships, {min(r):.2f}..{max(r):.2f})")
     return 0
 
 

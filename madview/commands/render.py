@@ -35,7 +35,11 @@ def add_render_arguments(p) -> None:
     p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto", help="headless GL backend")
     p.add_argument("--camera", metavar="AZ,EL[,DIST]", help="camera azimuth, elevation (degrees) and distance")
     p.add_argument("--team-colors", metavar="BASE,STRIPE", help="team colours as hex, e.g. c0c0c8,2848a0")
-    p.add_argument("--samples", type=int, default=4, choices=[0, 1, 2, 4, 8], help="MSAA samples (default 4)")
+    p.add_argument("--samples", type=int, default=None, choices=[0, 1, 2, 4, 8],
+                   help="MSAA samples (default 4; implies --aa msaa unless 0)")
+    p.add_argument("--aa", choices=["msaa", "fxaa", "none"], default=None,
+                   help="anti-aliasing: msaa (default for one image), fxaa (a post-process filter: the default "
+                        "for clips, several times cheaper on a software GL) or none")
     for flag in ("wireframe", "normals", "pivots"):
         p.add_argument(f"--{flag}", action="store_true", help=f"draw {flag}")
     p.add_argument("--labels", action="store_true", help="write object names at their pivots (implies --pivots)")
@@ -92,6 +96,23 @@ def parse_size(text: str, lo: int = 8, hi: int = 8192) -> tuple[int, int]:
     if not (lo <= w <= hi and lo <= h <= hi):
         raise UsageError(f"--size {text!r}: width and height must be {lo}..{hi}")
     return w, h
+
+
+def antialiasing(args, clip: bool) -> tuple[int, bool]:
+    """(MSAA samples, FXAA) from ``--aa`` / ``--samples``: one image gets 4x MSAA, a clip (GIF, MP4,
+    sequence) the FXAA filter, unless told otherwise."""
+    from madview.errors import UsageError
+
+    aa, samples = getattr(args, "aa", None), getattr(args, "samples", None)
+    if aa is None:
+        aa = ("msaa" if samples else "none") if samples is not None else ("fxaa" if clip else "msaa")
+    if aa == "msaa":
+        if samples == 0:
+            raise UsageError("--aa msaa with --samples 0: give --samples 2, 4 or 8 (or --aa fxaa/none)")
+        return (4 if samples is None else samples), False
+    if samples:
+        raise UsageError(f"--samples {samples} is MSAA: it does not go with --aa {aa}")
+    return 0, aa == "fxaa"
 
 
 def parse_background(text: str) -> tuple[tuple, tuple | None]:
@@ -252,6 +273,7 @@ def run(args) -> int:
         compare = (scene_b, poses_at(ship_b, times))
         also = [compare]
     shots = frame_clip(scene, poses, size, angles=cam, focus=focus, turns=turns, n_frames=len(times), also=also)
+    samples, fxaa = antialiasing(args, clip=kind != "png")
     ghosts = None
     if ghosts_arg is not None:
         from madview.scenario import clip_duration
@@ -272,7 +294,8 @@ def run(args) -> int:
         shots=shots,
         options=options,
         backend=args.backend,
-        samples=args.samples,
+        samples=samples,
+        fxaa=fxaa,
         force=args.force,
         labels=args.labels,
         ghosts=ghosts,

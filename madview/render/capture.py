@@ -449,6 +449,54 @@ class _NoBar:
         pass
 
 
+class _Encoder:
+    """Hands frames to a writer on a second thread, so encoding (PNG, GIF palette, the pipe to
+    ffmpeg) overlaps drawing the next frame; a writer error is raised in the drawing thread."""
+
+    def __init__(self, writer: FrameWriter, threaded: bool = True, depth: int = 3):
+        import queue
+        import threading
+
+        self.writer = writer
+        self.error: BaseException | None = None
+        self._q = queue.Queue(maxsize=depth) if threaded else None
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, name="madview-encode", daemon=True) if threaded else None
+        if self._thread is not None:
+            self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            img = self._q.get()
+            if img is None:
+                return
+            if self.error is not None or self._stop:
+                continue
+            try:
+                self.writer.append(img)
+            except BaseException as exc:  # handed to the drawing thread
+                self.error = exc
+
+    def put(self, img) -> None:
+        if self._q is None:
+            self.writer.append(img)
+            return
+        if self.error is not None:
+            raise self.error
+        self._q.put(img)
+
+    def finish(self, stop: bool = False) -> None:
+        """Wait for the frames handed over to be written; ``stop`` (an error or ^C while drawing):
+        drop those not yet written. Raises the writer's error, if any, unless stopping."""
+        if self._thread is None:
+            return
+        self._stop = self._stop or stop
+        self._q.put(None)
+        self._thread.join()
+        if self.error is not None and not stop:
+            raise self.error
+
+
 @dataclass
 class RenderResult:
     paths: list[Path]
@@ -483,6 +531,7 @@ def render_frames(
     visible=None,
     compare=None,
     diff: bool = False,
+    fxaa: bool = False,
 ) -> RenderResult:
     """Render ``scene`` (a :class:`SceneData`) at each pose and write ``out``.
 
@@ -497,7 +546,9 @@ def render_frames(
     its pivot (:mod:`madview.render.labels`; implies ``options.pivots``). ``ghosts``,
     ``visible``, ``compare`` and ``diff``: as :meth:`Offscreen.frames
     <madview.render.offscreen.Offscreen.frames>` takes them. Draws through the one offscreen
-    pipeline, :class:`~madview.render.offscreen.Offscreen`.
+    pipeline, :class:`~madview.render.offscreen.Offscreen`. ``fxaa``: with ``samples`` 0, smooth
+    edges with the post-process filter (what ``madview render`` uses for clips). Frames are
+    encoded on a second thread while the next one is drawn.
 
     An interrupted or failed render leaves no partial output: a PNG sequence's frames written so
     far are removed (and ``warn`` says so), a GIF or MP4 is never renamed into place.
@@ -528,7 +579,7 @@ def render_frames(
     components = 3 if kind in ("gif", "mp4") else 4
     say = warn or (lambda m: print(f"madview: {m}", file=sys.stderr))
     try:
-        with Offscreen(backend, samples=samples) as off:
+        with Offscreen(backend, samples=samples, fxaa=fxaa) as off:
             if shots is None:
                 if camera is not None:
                     shots = Shots([camera], scene.bounds(frames))
@@ -537,12 +588,18 @@ def render_frames(
             images = off.frames(scene, frames, (w, h), shots, options, labels=labels, ghosts=ghosts,
                                 visible=visible, components=components, compare=compare, diff=diff)
             with writer, progress_bar(n, desc=Path(out).name, enabled=progress) as bar:
-                t = time.perf_counter()
-                for img in images:
-                    timings.append((time.perf_counter() - t) * 1000.0)
-                    writer.append(img)
-                    bar.update(1)
+                feed = _Encoder(writer, threaded=n > 1)
+                try:
                     t = time.perf_counter()
+                    for img in images:
+                        timings.append((time.perf_counter() - t) * 1000.0)
+                        feed.put(img)
+                        bar.update(1)
+                        t = time.perf_counter()
+                except BaseException:
+                    feed.finish(stop=True)
+                    raise
+                feed.finish()
     except BaseException:
         if writer.removed:
             say(f"removed the {len(writer.removed)} frame(s) of {out} written before the render stopped "

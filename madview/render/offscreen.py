@@ -337,14 +337,16 @@ class Offscreen:
     """A headless GL context and one renderer (resized as needed), reused across scenes and sizes.
 
     ``backend``: ``"auto"``, ``"egl"``, ``"osmesa"`` or a moderngl context (then not released here).
+    ``samples``: MSAA samples; ``fxaa``: with no MSAA, the post-process edge filter instead.
     """
 
-    def __init__(self, backend="auto", samples: int = 4):
+    def __init__(self, backend="auto", samples: int = 4, fxaa: bool = False):
         from madview.render.context import create_context
 
         self._own_ctx = not hasattr(backend, "mglo")
         self.ctx = create_context(backend) if self._own_ctx else backend
         self.samples = samples
+        self.fxaa = fxaa
         self._renderer = None
 
     def make_current(self) -> None:
@@ -352,16 +354,19 @@ class Offscreen:
         (a second pipeline, a viewer's window) takes the thread's current context away from it."""
         self.ctx.__enter__()  # moderngl's make-current; the matching __exit__ would restore the other
 
-    def renderer_for(self, size, samples: int | None = None):
+    def renderer_for(self, size, samples: int | None = None, fxaa: bool | None = None):
+        """The renderer at ``size`` with ``samples`` (default: the pipeline's) and ``fxaa``
+        (default: the pipeline's; only without MSAA)."""
         from madview.render.renderer import Renderer
 
         self.make_current()
         size = (int(size[0]), int(size[1]))
         samples = self.samples if samples is None else samples
+        fxaa = self.fxaa if fxaa is None else fxaa
         if self._renderer is None:
-            self._renderer = Renderer(self.ctx, size, samples=samples)
+            self._renderer = Renderer(self.ctx, size, samples=samples, fxaa=fxaa)
         else:
-            self._renderer.resize(size, samples)  # nothing happens when both are as they are
+            self._renderer.resize(size, samples, fxaa)  # nothing happens when all are as they are
         return self._renderer
 
     def frames(

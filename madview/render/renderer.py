@@ -288,13 +288,16 @@ class _Lines:
 class Renderer:
     """Offscreen renderer: an MSAA colour + depth framebuffer, a resolve target and the draw passes."""
 
-    def __init__(self, ctx, size: tuple[int, int] = (1280, 720), samples: int = 4):
+    def __init__(self, ctx, size: tuple[int, int] = (1280, 720), samples: int = 4, fxaa: bool = False):
+        """``samples``: MSAA samples (0/1: none); ``fxaa``: without MSAA, smooth edges with a
+        post-process pass instead (what clips use: a fraction of MSAA's cost on a software GL)."""
         import moderngl
 
         self._mgl = moderngl
         self.ctx = ctx
         self.size = (0, 0)
         self.samples = 0
+        self.fxaa = bool(fxaa)
         self._fbos: list = []
         self.last_draw_calls = 0
         self._progs = {
@@ -305,17 +308,19 @@ class Renderer:
             "pivots": self._program("pivots.vert", "color.frag"),
             "markers": self._program("markers.vert", "flat.frag"),
             "backdrop": self._program("backdrop.vert", "backdrop.frag"),
+            "fxaa": self._program("backdrop.vert", "fxaa.frag"),
         }
         self._uni = {k: _Uniforms(p, moderngl) for k, p in self._progs.items()}
         for u in self._uni.values():
             u.set("u_matrices", 0)
             u.set("u_texture", 1)
         self._backdrop_vao = self.ctx.vertex_array(self._progs["backdrop"], [])
+        self._fxaa_vao = self.ctx.vertex_array(self._progs["fxaa"], [])
         self._grid = _Lines()  # rebuilt only when the bounds it is laid out for change
         self._axes = _Lines()  # built once
         self._cam_key = None
         self._cam_mats = None
-        self.resize(size, samples)
+        self.resize(size, samples, fxaa)
 
     # ------------------------------------------------------------------ setup
     def _program(self, vs: str, fs: str):
@@ -327,7 +332,8 @@ class Renderer:
             first = " ".join(str(exc).split())[:300]
             raise RenderError(f"render: shaders {vs}+{fs} do not compile: {first}") from None
 
-    def resize(self, size: tuple[int, int], samples: int | None = None) -> None:
+    def resize(self, size: tuple[int, int], samples: int | None = None, fxaa: bool | None = None) -> None:
+        """Set the image size, MSAA samples and the FXAA post-process (only without MSAA)."""
         w, h = int(size[0]), int(size[1])
         if w < 1 or h < 1 or w > 16384 or h > 16384:
             raise RenderError(f"render: image size {w}x{h} is outside 1..16384")
@@ -339,13 +345,23 @@ class Renderer:
             samples = min(samples, max_samples) if max_samples > 1 else 0
         else:
             samples = 0
-        if (w, h) == self.size and samples == self.samples and self._fbos:
+        fxaa = self.fxaa if fxaa is None else bool(fxaa)
+        fxaa = fxaa and not samples
+        if (w, h) == self.size and samples == self.samples and fxaa == self.fxaa and self._fbos:
             return
         ctx = self.ctx
         old = self._fbos
-        self.size, self.samples = (w, h), samples
+        self.size, self.samples, self.fxaa = (w, h), samples, fxaa
         self._resolve_color = ctx.renderbuffer((w, h), 4)
-        if samples:
+        if fxaa:  # draw into a texture, filter it into the renderbuffer that is read
+            self._scene_tex = ctx.texture((w, h), 4)
+            self._scene_tex.filter = (self._mgl.LINEAR, self._mgl.LINEAR)
+            self._scene_tex.repeat_x = self._scene_tex.repeat_y = False
+            self._depth = ctx.depth_renderbuffer((w, h))
+            self._draw_fbo = ctx.framebuffer([self._scene_tex], self._depth)
+            self._read_fbo = ctx.framebuffer([self._resolve_color])
+            self._fbos = [self._draw_fbo, self._read_fbo, self._scene_tex, self._depth, self._resolve_color]
+        elif samples:
             self._msaa_color = ctx.renderbuffer((w, h), 4, samples=samples)
             self._msaa_depth = ctx.depth_renderbuffer((w, h), samples=samples)
             self._draw_fbo = ctx.framebuffer([self._msaa_color], self._msaa_depth)
@@ -405,6 +421,8 @@ class Renderer:
         w, h = self.size
         if self.samples:
             self.ctx.copy_framebuffer(self._read_fbo, self._draw_fbo)
+        elif self.fxaa:
+            self._fxaa_pass()
         out = np.empty((h, w, components), np.uint8)
         self._read_fbo.read_into(out, components=components, alignment=1)
         return out if flipped else np.ascontiguousarray(out[::-1])
@@ -549,6 +567,18 @@ class Renderer:
         ctx.depth_func = "<"
         self.last_draw_calls = calls
 
+    def _fxaa_pass(self) -> None:
+        """Filter the drawn texture into the read-back renderbuffer (the FXAA post-process)."""
+        mgl = self._mgl
+        w, h = self.size
+        self._read_fbo.use()
+        self.ctx.viewport = (0, 0, w, h)
+        self.ctx.enable_only(mgl.NOTHING)
+        self._scene_tex.use(2)
+        u = self._uni["fxaa"]
+        u.set("u_image", 2)
+        self._fxaa_vao.render(mgl.TRIANGLES, vertices=3)
+
     def _set_lighting(self, u, lighting: Lighting, view: np.ndarray) -> None:
         lights = lighting.view_lights(view)
         n = len(lights)
@@ -686,5 +716,6 @@ class Renderer:
         self._grid.release()
         self._axes.release()
         self._backdrop_vao.release()
+        self._fxaa_vao.release()
         for p in self._progs.values():
             p.release()

@@ -148,6 +148,13 @@ def test_interrupted_sequence_leaves_no_partial_frames(tmp_path, monkeypatch):
     def stop_at_the_fourth(self, *a, **k):
         calls["n"] += 1
         if calls["n"] == 4:
+            import time
+
+            for _ in range(500):  # frames are written on a second thread: let the first 3 land
+                if len(list(tmp_path.glob("f_*.png"))) == 3:
+                    break
+                time.sleep(0.01)
+            assert len(list(tmp_path.glob("f_*.png"))) == 3
             raise KeyboardInterrupt
         return real(self, *a, **k)
 
@@ -417,3 +424,46 @@ def test_compare_needs_the_animation_in_b(tmp_path, capsys):
 def test_capture_has_no_per_frame_rgb_copy():
     rgb = np.zeros((4, 6, 3), np.uint8)
     assert capture._rgb(rgb) is rgb
+
+
+# ----------------------------------------------------------------------------- clip anti-aliasing (issue 18)
+
+
+def test_fxaa_smooths_edges_towards_msaa(off):
+    ship = _ship("Kestrel")
+    scene = SceneData.from_ship(ship)
+    poses = _poses(ship, "Wings_Open", [0.5])
+    size = (480, 270)
+    shots = frame_clip(scene, poses, size)
+    msaa = next(off.frames(scene, poses, size, shots, samples=4)).astype(int)
+    none = next(off.frames(scene, poses, size, shots, samples=0)).astype(int)
+    off.fxaa = True
+    try:
+        fxaa = next(off.frames(scene, poses, size, shots, samples=0)).astype(int)
+    finally:
+        off.fxaa = False
+    assert fxaa.shape == none.shape and (fxaa[..., 3] == 255).all()
+    changed = np.abs(fxaa - none).max(axis=2) > 0
+    assert 0.002 < changed.mean() < 0.2  # only pixels on edges move
+    # and the picture moves towards what MSAA shows (measured: 0.92 vs 1.03 mean error per channel)
+    rgb = slice(0, 3)
+    assert np.abs(fxaa - msaa)[..., rgb].mean() < 0.95 * np.abs(none - msaa)[..., rgb].mean()
+
+
+@pytest.mark.parametrize("argv,clip,want", [
+    ([], False, (4, False)), ([], True, (0, True)), (["--aa", "msaa"], True, (4, False)),
+    (["--samples", "8"], True, (8, False)), (["--samples", "0"], False, (0, False)),
+    (["--aa", "none"], True, (0, False)), (["--aa", "fxaa"], False, (0, True)),
+])
+def test_clips_default_to_fxaa_one_image_to_msaa(argv, clip, want):
+    from madview.commands.render import antialiasing
+
+    parser, _ = build_parser()
+    args = parser.parse_args(["render", "x.shp", "-o", "x.png", *argv])
+    assert antialiasing(args, clip) == want
+
+
+def test_msaa_with_fxaa_is_a_usage_error(tmp_path, capsys):
+    rc = cli_main(["render", str(FLEET / "Kestrel.shp"), "-o", str(tmp_path / "x.png"), "--aa", "fxaa",
+                   "--samples", "4"])
+    assert rc == 2 and "MSAA" in capsys.readouterr().err
