@@ -533,7 +533,12 @@ class Renderer:
             ctx.enable_only(mgl.DEPTH_TEST if opt.shaded else mgl.NOTHING)
             ctx.depth_func = "<="
             ctx.wireframe = True
-            wire_vao.render(mgl.TRIANGLES, vertices=gpu_scene.vertex_count)
+            if visible is None:
+                wire_vao.render(mgl.TRIANGLES, vertices=gpu_scene.vertex_count)
+            else:  # --isolate: only those objects' edges
+                for o, _m, first, count in gpu_scene.batch_ranges:
+                    if visible[o]:
+                        wire_vao.render(mgl.TRIANGLES, vertices=count, first=first)
             ctx.wireframe = False
             ctx.depth_func = "<"
             calls += 1

@@ -467,3 +467,19 @@ def test_msaa_with_fxaa_is_a_usage_error(tmp_path, capsys):
     rc = cli_main(["render", str(FLEET / "Kestrel.shp"), "-o", str(tmp_path / "x.png"), "--aa", "fxaa",
                    "--samples", "4"])
     assert rc == 2 and "MSAA" in capsys.readouterr().err
+
+
+def test_isolate_applies_to_the_wireframe_too(off):
+    ship = _ship("Halberd")
+    scene = SceneData.from_ship(ship)
+    poses = _poses(ship, "Gun_Open", [1.0])
+    mask = object_mask(scene, "Turret(1)", children=False)
+    shots = frame_clip(scene, poses, SIZE)
+    opts = RenderOptions(grid=False, axes=False, shaded=False, wireframe=True, markers=False)
+    img = next(off.frames(scene, poses, SIZE, shots, opts, visible=mask))
+    lo, hi = subset_bounds(scene, poses, mask)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    px, _ = project(corners, shots.cameras[0], SIZE)
+    ys, xs = np.nonzero(_covered(img))
+    assert len(xs) > 20
+    assert xs.min() >= px[:, 0].min() - 2 and xs.max() <= px[:, 0].max() + 2
