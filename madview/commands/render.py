@@ -39,7 +39,7 @@ def add_render_arguments(p) -> None:
                    help="MSAA samples (default 4; implies --aa msaa unless 0)")
     p.add_argument("--aa", choices=["msaa", "fxaa", "none"], default=None,
                    help="anti-aliasing: msaa (default for one image), fxaa (a post-process filter: the default "
-                        "for clips, several times cheaper on a software GL) or none")
+                        "for clips: about 1.4x the frames/s of MSAA on llvmpipe) or none")
     for flag in ("wireframe", "normals", "pivots"):
         p.add_argument(f"--{flag}", action="store_true", help=f"draw {flag}")
     p.add_argument("--labels", action="store_true", help="write object names at their pivots (implies --pivots)")
