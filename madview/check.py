@@ -23,6 +23,7 @@ import numpy as np
 from madview.errors import FormatError, MadviewError
 from madview.findings import (
     ERROR,
+    INFO,
     REGISTRY,
     VISIBLE_PX,
     WARNING,
@@ -369,6 +370,69 @@ def _check_clock(ship) -> list[Finding]:
     return out
 
 
+def _resize_padding(ship, found: list[Finding]) -> list[Finding]:
+    """The reader's MAD_PADDING for a trailing padding key that is not after the track's last
+    real key. FORMATS.md puts it at the *table's* last window's end + 1 and shipped tables are
+    not in time order, so shipped files have it; the game plays them smoothly (the curve is
+    continuous, only its ease into the last key differs). So it is info, with the numbers: the
+    last real segment evaluated with that key against with a key one second after the last real
+    key; nothing under the noise."""
+    mad, motion = ship.mad, _motion(ship)
+    file = ship.files.get("mad")
+    if mad is None or motion is None:
+        return found
+    late = {}
+    for ti, t in enumerate(mad.tracks):
+        times = np.asarray(t.times, np.float32)
+        if len(times) >= 4 and times[-1] <= times[-2]:
+            late[t.name] = ti
+    targets = [f for f in found if f.code == "MAD_PADDING" and f.file == file and f.objects and f.objects[0] in late]
+    if not targets:
+        return found
+    import dataclasses
+
+    from madview.anim.pose import Rig
+
+    tracks = list(mad.tracks)
+    for ti in late.values():
+        t = tracks[ti]
+        times = np.array(t.times, np.float32)
+        times[-1] = np.float32(times[-2] + np.float32(1.0))
+        tracks[ti] = dataclasses.replace(t, times=times)
+    fixed = Rig(dataclasses.replace(mad, tracks=tracks, findings=[]), ship.objects, ship.parents, ship.rest)
+    out = [f for f in found if f not in targets]
+    for f in targets:
+        t = mad.tracks[late[f.objects[0]]]
+        seg0, seg1 = float(t.times[-3]), float(t.times[-2])  # the last real segment
+        worst = None
+        for ai, a in enumerate(mad.animations):
+            if not t.takes_part(ai) or not (a.start <= seg0 and seg1 <= a.end):
+                continue
+            for tau in np.linspace(seg0, seg1, 17, dtype=np.float32):
+                try:
+                    j = motion.jump(fixed.pose(ai, float(tau)), motion.pose(ai, float(tau)), ai)
+                except MadviewError:
+                    continue
+                if worst is None or j.px > worst.px:
+                    worst = j
+        if worst is None:
+            out.append(f)
+            continue
+        if worst.px < NOISE_PX:
+            continue
+        out.append(
+            dataclasses.replace(
+                f,
+                severity=INFO,
+                message=f"{f.message}; as FORMATS.md places it (the table's last window's end + 1) the game "
+                f"plays it smoothly: over that segment the pose is {worst.units:.4g} units / {worst.deg:.3g} deg "
+                f"= {worst.px:.3g} px from what a padding key after the last real key gives",
+                **_jump_fields(worst),
+            )
+        )
+    return out
+
+
 def _race_and_type(ship) -> tuple[str, str]:
     shown = (ship.files.get("shp") or ship.source or "").replace("\\", "/")
     parts = [p for p in shown.split(":")[-1].split("/") if p]
@@ -424,7 +488,7 @@ def _check_shp_names(ship) -> list[Finding]:
         return out
     listed = any(any(g) for grp in shp.anims.values() for g in grp.effective)
     if mad is None:
-        if listed:
+        if listed and not ship.files.get("mad"):  # (a .mad that is there but unreadable has its own finding)
             first = min(shp.anims.values(), key=lambda g: g.line)
             out.append(
                 _f(
@@ -483,17 +547,6 @@ RULES: dict[str, list[tuple]] = {
 }
 
 
-def _load_failure(e: MadviewError, shown: str) -> Finding:
-    given = getattr(e, "finding", None)  # the loader knows the code, file and line (MESH_MISSING ...)
-    if isinstance(given, Finding):
-        return given
-    if isinstance(e, FormatError):
-        return Finding(
-            e.code or "FILE_UNREADABLE", ERROR, str(e), file=str(e.path or shown), line=e.line, offset=e.offset
-        )
-    return Finding("FILE_MISSING", ERROR, str(e), file=shown)
-
-
 def _internal(e: Exception, shown: str, what: str) -> Finding:
     return _f(
         "CHECK_INTERNAL",
@@ -513,16 +566,15 @@ def _run(out: list[Finding], shown: str, what: str, fn, *args) -> None:
 
 def check_ship(arg, data=None) -> list[Finding]:
     """All findings for one ship (a .shp, .mad or .geo path, or ARCHIVE.big:PATH). Never raises."""
-    from madview.ship import load_ship
+    from madview.ship import finding_of, load_ship
 
     shown = str(arg)
     try:
-        ship = load_ship(arg, data=data)
+        # tolerant: a missing or broken LOD, mesh, texture or .mad is a finding, and the other
+        # files are still loaded and checked (ship.py owns finding files, here as everywhere)
+        ship = load_ship(arg, data=data, tolerant=True)
     except MadviewError as e:
-        first = _load_failure(e, shown)
-        out = [first]
-        _run(out, shown, "reading the files it could", _salvage, arg, data, first)
-        return out
+        return [finding_of(e, shown)]
     except Exception as e:
         return [_internal(e, shown, "loading the ship")]
     out = list(ship.findings)
@@ -537,68 +589,11 @@ def check_ship(arg, data=None) -> list[Finding]:
             _run(out, shown, what, fn, ship.mad, ship.files.get("mad"))
     for fn, what in RULES["ship"]:
         _run(out, shown, what, fn, ship)
-    return group(out)
-
-
-def _salvage(arg, data, failed: Finding) -> list[Finding]:
-    """A ship that cannot be loaded whole (a missing or broken file): the findings of its .shp, its
-    .lod and its .mad that can still be read, so that one missing mesh does not hide them."""
-    from madview import datasource
-    from madview.formats import geo as geo_fmt
-    from madview.formats import lod as lod_fmt
-    from madview.formats import mad as mad_fmt
-    from madview.formats import shp as shp_fmt
-    from madview.ship import Ship, mesh_missing
-
     try:
-        search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
-    except MadviewError:
-        return []
-    parts = rel.replace("/", "\\").rsplit("\\", 1)
-    race, base = (parts[0], parts[1]) if len(parts) == 2 else ("", parts[0])
-    if not base.lower().endswith(".shp"):
-        return []
-
-    def join(name: str) -> str:
-        name = name.replace("/", "\\").strip("\\")
-        return f"{race}\\{name}" if race else name
-
-    def read(path: str, reader):
-        res = search.find(path)
-        if res is None:
-            return None, None
-        try:
-            return reader(res), res
-        except MadviewError as e:
-            out.append(_load_failure(e, res.display))
-            return None, None
-
-    out: list[Finding] = []
-    shp, _ = read(rel, shp_fmt.read)
-    if shp is None:
-        return [f for f in out if f.message != failed.message]
-    out += shp.findings
-    if shp.lod_file:
-        lod, lres = read(join(shp.lod_file), lod_fmt.read)
-        if lod is not None:
-            out += lod.findings
-            for level in lod.levels:
-                if not level.mesh_file:
-                    continue
-                mesh_rel = join(level.mesh_file)
-                if search.find(mesh_rel) is None:
-                    out.append(mesh_missing(lod, level, mesh_rel, search, lres.display))
-                    continue
-                geo, _ = read(mesh_rel, geo_fmt.read)
-                if geo is not None:
-                    out += getattr(geo, "findings", [])
-    if shp.bind_animations:
-        mad, mres = read(join(base[:-4] + ".mad"), mad_fmt.read)
-        if mad is not None:
-            out += mad.findings
-            out += check_mad(mad, mres.display)
-            out += _check_shp_names(Ship(name=base[:-4], shp=shp, mad=mad, files={"mad": mres.display}))
-    return [f for f in out if f.message != failed.message]
+        out = _resize_padding(ship, out)
+    except Exception as e:
+        out.append(_internal(e, shown, "sizing the padding keys' effect"))
+    return group(out)
 
 
 # --------------------------------------------------------------------------- archives

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 import sys
 
-from madview.commands.pose import add_ship_arguments, scenario_from_args
+from madview.commands.pose import add_clock_arguments, add_ship_arguments, scenario_from_args
 
 NAME = "render"
 HELP = "render a ship headless to PNG, a PNG sequence, GIF or MP4"
@@ -35,7 +35,11 @@ def add_render_arguments(p) -> None:
     p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto", help="headless GL backend")
     p.add_argument("--camera", metavar="AZ,EL[,DIST]", help="camera azimuth, elevation (degrees) and distance")
     p.add_argument("--team-colors", metavar="BASE,STRIPE", help="team colours as hex, e.g. c0c0c8,2848a0")
-    p.add_argument("--samples", type=int, default=4, choices=[0, 1, 2, 4, 8], help="MSAA samples (default 4)")
+    p.add_argument("--samples", type=int, default=None, choices=[0, 1, 2, 4, 8],
+                   help="MSAA samples (default 4; implies --aa msaa unless 0)")
+    p.add_argument("--aa", choices=["msaa", "fxaa", "none"], default=None,
+                   help="anti-aliasing: msaa (default for one image), fxaa (a post-process filter: the default "
+                        "for clips: about 1.4x the frames/s of MSAA on llvmpipe) or none")
     for flag in ("wireframe", "normals", "pivots"):
         p.add_argument(f"--{flag}", action="store_true", help=f"draw {flag}")
     p.add_argument("--labels", action="store_true", help="write object names at their pivots (implies --pivots)")
@@ -77,6 +81,9 @@ def add_arguments(p) -> None:
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     add_render_arguments(p)
     add_look_arguments(p)
+    # --clock HZ: frames at the game's tick times, ending where the game ends; last, so its value
+    # matcher (negative numbers and -1:open:gun) is the one argparse uses
+    add_clock_arguments(p)
 
 
 def parse_size(text: str, lo: int = 8, hi: int = 8192) -> tuple[int, int]:
@@ -92,6 +99,23 @@ def parse_size(text: str, lo: int = 8, hi: int = 8192) -> tuple[int, int]:
     if not (lo <= w <= hi and lo <= h <= hi):
         raise UsageError(f"--size {text!r}: width and height must be {lo}..{hi}")
     return w, h
+
+
+def antialiasing(args, clip: bool) -> tuple[int, bool]:
+    """(MSAA samples, FXAA) from ``--aa`` / ``--samples``: one image gets 4x MSAA, a clip (GIF, MP4,
+    sequence) the FXAA filter, unless told otherwise."""
+    from madview.errors import UsageError
+
+    aa, samples = getattr(args, "aa", None), getattr(args, "samples", None)
+    if aa is None:
+        aa = ("msaa" if samples else "none") if samples is not None else ("fxaa" if clip else "msaa")
+    if aa == "msaa":
+        if samples == 0:
+            raise UsageError("--aa msaa with --samples 0: give --samples 2, 4 or 8 (or --aa fxaa/none)")
+        return (4 if samples is None else samples), False
+    if samples:
+        raise UsageError(f"--samples {samples} is MSAA: it does not go with --aa {aa}")
+    return 0, aa == "fxaa"
 
 
 def parse_background(text: str) -> tuple[tuple, tuple | None]:
@@ -190,6 +214,30 @@ def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) ->
     return [time0 + i / rate for i in range(n)], rate
 
 
+def clock_times(ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
+    """``--clock HZ``: one frame per game tick from ``time0`` (rounded down to a tick) to the tick
+    where the game ends (:func:`madview.scenario.game_end_tick`), or ``frames`` ticks; played
+    back at ``fps`` (default HZ, real time)."""
+    import math
+
+    from madview.errors import UsageError
+    from madview.scenario import game_end_tick
+
+    hz = float(sc.clock)
+    if fps is not None and not (math.isfinite(fps) and fps > 0):
+        raise UsageError(f"--fps {fps:g}: expected a rate above 0 frames per second")
+    if not (math.isfinite(time0) and time0 >= 0):
+        raise UsageError(f"--time {time0:g}: with --clock, seconds >= 0 (tick 0 is the ship as created)")
+    k0 = int(math.floor(time0 * hz + 1e-9))
+    if frames is not None:
+        if int(frames) < 1:
+            raise UsageError(f"--frames {frames}: expected at least 1 frame")
+        last = k0 + int(frames) - 1
+    else:
+        last = max(game_end_tick(ship, sc), k0)
+    return [k / hz for k in range(k0, last + 1)], float(fps or hz)
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -219,6 +267,8 @@ def run(args) -> int:
         if args.frames not in (None, 1):
             raise UsageError(f"{args.output}: one image; use a pattern like frame_{{:04d}}.png, .gif or .mp4 for --frames")
         times, rate = [args.time], 30.0
+    elif sc.clock:
+        times, rate = clock_times(ship, sc, args.time, args.frames, args.fps)
     else:
         times, rate = clip_times(ship, sc, args.time, args.frames, args.fps)
     warned: set[str] = set()
@@ -252,6 +302,7 @@ def run(args) -> int:
         compare = (scene_b, poses_at(ship_b, times))
         also = [compare]
     shots = frame_clip(scene, poses, size, angles=cam, focus=focus, turns=turns, n_frames=len(times), also=also)
+    samples, fxaa = antialiasing(args, clip=kind != "png")
     ghosts = None
     if ghosts_arg is not None:
         from madview.scenario import clip_duration
@@ -272,7 +323,8 @@ def run(args) -> int:
         shots=shots,
         options=options,
         backend=args.backend,
-        samples=args.samples,
+        samples=samples,
+        fxaa=fxaa,
         force=args.force,
         labels=args.labels,
         ghosts=ghosts,
