@@ -245,15 +245,6 @@ def check_mad(mad, file: str | None) -> list[Finding]:
 
 #: below this many pixels (at the 1000-px framing) a difference of poses is not reported at all
 NOISE_PX = 0.05
-#: the ship types the game gives a status when MadStartInfo starts them (PLAYBACK.md §5):
-#: (race folder, ship name) -> {start mode: kind set to closed}
-START_STATUS_SHIPS = {
-    ("r1", "heavydefender"): {"placed": "gun", "built": "gun"},
-    ("r1", "probe"): {"built": "dock"},
-    ("r2", "heavycorvette"): {"built": "dock"},
-}
-
-
 def _motion(ship):
     """A :class:`~madview.qa.motion.Motion` for a ship with a mesh and a bound .mad, else None."""
     if ship.mad is None or ship.markers_only or ship.geo is None:
@@ -344,7 +335,7 @@ def _check_clock(ship) -> list[Finding]:
         if i in done or a.loop or a.end <= a.start:
             continue
         done.add(i)
-        last = last_shown_time(a.start, a.end, GAME_HZ)
+        last = last_shown_time(mad, i, GAME_HZ)
         if last == np.float32(a.end):
             continue
         try:
@@ -433,13 +424,6 @@ def _resize_padding(ship, found: list[Finding]) -> list[Finding]:
     return out
 
 
-def _race_and_type(ship) -> tuple[str, str]:
-    shown = (ship.files.get("shp") or ship.source or "").replace("\\", "/")
-    parts = [p for p in shown.split(":")[-1].split("/") if p]
-    race = parts[-2] if len(parts) >= 2 else ""
-    return race.casefold(), ship.name.casefold()
-
-
 def _check_start_pose(ship) -> list[Finding]:
     """START_POSE_AT_NONE: MadStartInfo shows a closed-looking pose while the status stays none."""
     out = []
@@ -450,7 +434,9 @@ def _check_start_pose(ship) -> list[Finding]:
     if motion is None:
         return out
     si = shp.start_info
-    special = START_STATUS_SHIPS.get(_race_and_type(ship), {})
+    from madview.anim.states import START_STATUS  # the three ship types that get a status
+
+    special = START_STATUS.get(((ship.race or "").casefold(), ship.name.casefold()), {})
     index = {a.name.casefold(): i for i, a in reversed(list(enumerate(mad.animations)))}
     rest = motion.pose(None)
     for flag, nm, mode in ((si.placed, si.placed_name, "placed"), (si.built, si.built_name, "built")):

@@ -108,15 +108,18 @@ class Motion:
 # ---------------------------------------------------------------------- the game's clock
 
 
-def last_shown_time(start: float, end: float, hz: int = GAME_HZ, max_ticks: int = 1_000_000) -> np.float32:
-    """The last clip time a non-looping clip shows under the game clock (PLAYBACK.md §4): time
-    starts at startTime and each tick ``time + dt`` (float32) is taken while it is not past
-    endTime; the tick that would pass it stops the clip."""
+def last_shown_time(mad, anim_index: int, hz: int = GAME_HZ, max_ticks: int = 1_000_000) -> np.float32:
+    """The last clip time a non-looping clip shows under the game clock (PLAYBACK.md §4), from
+    the animation core's own game tick (:meth:`madview.anim.player.Player.tick`): time starts at
+    startTime, each tick adds dt in float32, and the tick that would pass endTime stops it."""
+    from madview.anim.player import Player
+
+    p = Player(mad=mad)
+    p.play(int(anim_index))
     dt = F32(1.0) / F32(hz)
-    t, e = F32(start), F32(end)
+    last = F32(p.tau)
     for _ in range(max_ticks):
-        nxt = F32(t + dt)
-        if nxt > e:
-            return t
-        t = nxt
-    return t
+        last = F32(p.tau)
+        if p.tick(dt):
+            break
+    return last
