@@ -78,9 +78,12 @@ def load(path) -> CheckConfig:
         raise MadviewError(f"{p}: byte {e.start}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as e:
         raise MadviewError(f"{p}: not valid TOML ({e})") from None
-    sec = data.get("check", {})
+    # the settings live in [check]; a file without that table may give them at the top level.
+    # Keys take '-' or '_' (visible-px = visible_px).
+    sec = data.get("check", data if "check" not in data else {})
     if not isinstance(sec, dict):
         raise _fail(p, "", "a table", sec)
+    sec = {k.replace("_", "-") if k != "severity" else k: v for k, v in sec.items()}
     known = {"ignore", "min-severity", "visible-px", "noise-px", "severity"}
     unknown = sorted(set(sec) - known)
     if unknown:

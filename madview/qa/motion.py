@@ -49,12 +49,18 @@ class Motion:
             owner.append(np.full(len(v), oi))
         self.points = np.concatenate(pts) if pts else np.zeros((0, 3))
         self.owner = np.concatenate(owner) if owner else np.zeros(0, np.int64)
+        ends = np.cumsum([len(p) for p in pts]).tolist()
+        self._slices = [slice(a, b) for a, b in zip([0, *ends[:-1]], ends)]
         self._spheres: dict[int, float] = {}
 
     # ------------------------------------------------------------------ geometry
     def world_points(self, world: np.ndarray) -> np.ndarray:
-        w = np.asarray(world, np.float64)[self.owner]  # (V, 4, 4)
-        return np.einsum("vij,vj->vi", w[:, :3, :3], self.points) + w[:, :3, 3]
+        """Every vertex in world space (V, 3), float64."""
+        w = np.asarray(world, np.float64)
+        out = np.empty_like(self.points)
+        for o, sl in enumerate(self._slices):
+            out[sl] = self.points[sl] @ w[o, :3, :3].T + w[o, :3, 3]
+        return out
 
     def pose(self, anim_index: int | None, tau: float | None = None):
         """The rig's pose (the rest pose for ``anim_index`` None) at the absolute time ``tau``."""

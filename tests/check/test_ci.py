@@ -289,3 +289,15 @@ def test_text_has_a_summary_per_ship_and_per_pack(pack, capsys):
     assert any(line.startswith(f"pack {pack}: 3 ship(s), 3 without errors or warnings") for line in lines)
     assert lines[-1] == "0 error(s), 0 warning(s), " + lines[-1].split(", ")[-1]
     assert len(lines) < 25  # short on shipped-style data
+
+
+def test_config_at_the_top_level_with_underscores(tmp_path, capsys):
+    fac = ShipFactory()
+    _set_last_key("Wing_L", 2, 0.05)(fac)
+    shp = fac.write(tmp_path)
+    (tmp_path / "madview.toml").write_text('ignore = ["REST_POSE_JUMP"]\nvisible_px = 3\n', encoding="utf-8")
+    found = json.loads(run(shp, "--json", capsys=capsys)[1])
+    assert not any(f["code"] == "REST_POSE_JUMP" for f in found)
+    (tmp_path / "madview.toml").write_text("[check]\nvisible_px = -1\n", encoding="utf-8")
+    rc, _, err = run(shp, capsys=capsys)
+    assert rc == 2 and "visible-px" in err
