@@ -661,6 +661,11 @@ _c('anim.name-not-in-mad', 'anim', ERROR,
 _c('anim.empty-group', 'anim', ERROR,
    'after a clip ends the kind has no clip to pause at the start of (its open group, the door\'s close group)',
    'List at least one clip in that group.')
+_c('anim.degenerate-clock', 'anim', WARNING,
+   "the clock's numbers leave float32's working range: framesPerSecond so small or large that a frame "
+   "cannot be stepped, an animation window that is not finite, or times so large that float32 cannot add "
+   "the game's 1/16 s tick (the game's clip never advances there); madview's player keeps working and says so",
+   'Set framesPerSecond to the authoring rate (usually 30) and keep animation times within a few hours.')
 _c('anim.start-anim-unlisted', 'anim', INFO,
    "MadStartInfo names an animation no Mad*Anims group lists: the kinds' statuses stay as they are",
    'Nothing, if intended; else list the clip in the kind it belongs to.')

@@ -299,9 +299,9 @@ def _row(m: ShipState, k: int, hz: float, with_pose: bool, notes: list[str]) -> 
 
 
 def game_rows(ship, sc: Scenario, ticks: int | None = None, rig: Rig | None = None, *,
-              with_pose: bool = True) -> list[TickRow]:
+              with_pose: bool = True, findings: list | None = None) -> list[TickRow]:
     """Rows for ticks 0..``ticks`` on the game clock ``sc.clock`` (None: until the game ends,
-    :func:`game_end_tick`)."""
+    :func:`game_end_tick`). ``findings``: a list the model's findings are added to."""
     if not sc.clock:
         raise UsageError("the game clock needs a rate (--clock HZ)")
     if ticks is None:
@@ -313,6 +313,8 @@ def game_rows(ship, sc: Scenario, ticks: int | None = None, rig: Rig | None = No
         raise UsageError(f"--ticks {ticks}: at most {MAX_TICKS} ticks in one run")
     rig = rig or rig_for(ship)
     m = _game_model(ship, sc, rig)
+    if findings is not None:
+        findings.extend(m.findings)
     by_tick: dict[int, list[TickRequest]] = {}
     for r in sc.all_requests():
         by_tick.setdefault(r.tick, []).append(r)

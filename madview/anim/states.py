@@ -64,7 +64,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from madview.anim.player import Player, resolve_animation
+from madview.anim.player import Player, clock_findings, resolve_animation
 from madview.errors import AnimationNotFound, MadviewError
 from madview.findings import ERROR, Finding
 
@@ -217,6 +217,7 @@ class ShipState:
         self.findings: list[Finding] = []
         self.index: dict[str, int | None] = {}
         self._resolve_names()
+        self.findings.extend(clock_findings(self.mad, file=self.file))
         self.status: dict[str, str] = initial_status()
         self.cued: Cue | None = None
         self.follow_up: Request | None = None

@@ -158,7 +158,9 @@ def _run_clock(args, ship, sc, warn) -> int:
         raise UsageError(f"--request {late[0]}: tick {late[0].tick} is after the last row (--ticks {args.ticks})")
     from madview.scenario import game_rows
 
-    rows = game_rows(ship, sc, args.ticks, with_pose=bool(args.json))
+    found: list = []
+    rows = game_rows(ship, sc, args.ticks, with_pose=bool(args.json), findings=found)
+    _warn(found)
     if args.json:
         _warn(x for r in rows if r.pose is not None for x in r.pose.findings)
     for r in rows:

@@ -332,3 +332,31 @@ def test_degenerate_clock_still_plays_in_a_ship_state():
         m.update(0.1)
         m.advance(float("nan"))
     assert m.current_name == "B" and math.isfinite(float(m.anim_time))
+
+
+def test_degenerate_clocks_are_findings():
+    from madview.anim.player import clock_findings
+
+    assert clock_findings(make_mad()) == []
+    (f,) = clock_findings(degenerate_mad(1e-45, 1.0, 3.0))
+    assert f.code == "anim.degenerate-clock" and f.severity == "warning" and "framesPerSecond 1e-45" in f.message
+    found = clock_findings(degenerate_mad(4.0, -3.4e38, 3.0))
+    assert {f.animation for f in found} == {"A", "B"}
+    assert all("cannot add the game's 1/16 s tick" in f.message and "at its start" in f.message for f in found)
+    found = clock_findings(degenerate_mad(4.0, 0.0, 1e9))
+    assert found and "before its end" in found[0].message
+    found = clock_findings(degenerate_mad(4.0, float("nan"), 3.0))
+    assert found and "not finite" in found[0].message
+
+
+def test_pose_clock_warns_about_a_degenerate_fps(tmp_path, capsys):
+    from madview import cli
+    from tests.anim.gameships import write_ship
+
+    ship = write_ship(tmp_path, "Tester", [("O", 0.0, 0.25, False), ("C", 0.5, 0.75, False)],
+                      {"gun": [["O"], ["C"], [], []]}, fps=1e-45)
+    rc = cli.main(["pose", str(ship), "--clock", "16", "--ticks", "7", "--request", "1:open:gun", "--json"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    assert "anim.degenerate-clock" in err and "framesPerSecond 1.4013e-45" in err
+    assert len(out.splitlines()) == 8
