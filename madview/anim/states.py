@@ -113,13 +113,26 @@ def initial_status() -> dict[str, str]:
 
 
 def ship_type(ship) -> tuple[str, str]:
-    """(race, type) as the game knows a ship: the folder its .shp is in ("R1") and its name."""
+    """(race, type) as the game knows a ship: the race folder its .shp is in ("R1") and its name.
+
+    The race is the folder the .shp is in (``Ship.race``); when that is not a race folder (a ship
+    kept in a folder of its own, ``R1/Probe/Probe.shp``), the nearest enclosing folder named like
+    one (R1, R2, P1, P2, P3, ...) is taken."""
+    import re
+
     race = getattr(ship, "race", "") or ""
-    if not race:
-        disp = (getattr(ship, "files", {}) or {}).get("shp") or ""
-        disp = disp.replace("\\", "/").rsplit(":", 1)[-1] if ".big:" in disp.lower() else disp.replace("\\", "/")
-        parts = [p for p in disp.split("/") if p]
-        race = parts[-2] if len(parts) >= 2 else ""
+    disp = ((getattr(ship, "files", {}) or {}).get("shp") or "").replace("\\", "/")
+    if ".big:" in disp.lower():
+        disp = disp[disp.lower().rindex(".big:") + 5:]
+    parts = [p for p in disp.split("/") if p][:-1]
+    if not race and parts:
+        race = parts[-1]
+    looks = re.compile(r"^[A-Za-z]\d$")
+    if not looks.match(race):
+        for p in reversed(parts):
+            if looks.match(p):
+                race = p
+                break
     return race, getattr(ship, "name", "") or ""
 
 

@@ -447,3 +447,13 @@ def test_strict_json_helper_writes_null_and_warns():
     assert len(said) == 1 and "2 non-finite" in said[0] and "tick 3.a[1]" in said[0]
     said.clear()
     assert strict_json({"a": 1.0}, "x", said.append) == '{"a": 1.0}' and said == []
+
+
+def test_start_status_of_a_ship_kept_in_a_folder_of_its_own(capsys, tmp_path):
+    """R2/HeavyCorvette/HeavyCorvette.shp: the race is the enclosing R2, not the ship's folder."""
+    ship = full_ship(tmp_path, name="HeavyCorvette", race="R2/HeavyCorvette")
+    (r,) = rows(capsys, ship, "--ticks", 0, "--start", "built")
+    assert r["status"] == st(dock="closed")
+    ship = full_ship(tmp_path / "b", name="HeavyCorvette", race="R1/HeavyCorvette")
+    (r,) = rows(capsys, ship, "--ticks", 0, "--start", "built")
+    assert r["status"] == NEW
