@@ -307,15 +307,12 @@ class Renderer:
             "normals": self._program("normals.vert", "color.frag"),
             "pivots": self._program("pivots.vert", "color.frag"),
             "markers": self._program("markers.vert", "flat.frag"),
-            "backdrop": self._program("backdrop.vert", "backdrop.frag"),
-            "fxaa": self._program("backdrop.vert", "fxaa.frag"),
         }
         self._uni = {k: _Uniforms(p, moderngl) for k, p in self._progs.items()}
         for u in self._uni.values():
             u.set("u_matrices", 0)
             u.set("u_texture", 1)
-        self._backdrop_vao = self.ctx.vertex_array(self._progs["backdrop"], [])
-        self._fxaa_vao = self.ctx.vertex_array(self._progs["fxaa"], [])
+        self._fullscreen: dict[str, object] = {}  # "backdrop", "fxaa": compiled on first use
         self._grid = _Lines()  # rebuilt only when the bounds it is laid out for change
         self._axes = _Lines()  # built once
         self._cam_key = None
@@ -486,11 +483,11 @@ class Renderer:
         calls = 0
         if opt.background_bottom is not None:
             ctx.enable_only(mgl.NOTHING)
-            u = uni["backdrop"]
+            vao, u = self._fullscreen_pass("backdrop")
             u.set("u_top", tuple(float(c) for c in opt.background))
             u.set("u_bottom", tuple(float(c) for c in opt.background_bottom))
             u.set("u_flip", bool(flip_y))
-            self._backdrop_vao.render(mgl.TRIANGLES, vertices=3)
+            vao.render(mgl.TRIANGLES, vertices=3)
             calls += 1
         gpu_scene.matrix_texture.use(0)
 
@@ -572,6 +569,16 @@ class Renderer:
         ctx.depth_func = "<"
         self.last_draw_calls = calls
 
+    def _fullscreen_pass(self, name: str):
+        """(vertex array, uniforms) of a full-screen triangle program (``backdrop``, ``fxaa``),
+        compiled the first time it is drawn: a plain render never pays for them."""
+        if name not in self._fullscreen:
+            prog = self._program("backdrop.vert", f"{name}.frag")
+            self._progs[name] = prog
+            self._uni[name] = _Uniforms(prog, self._mgl)
+            self._fullscreen[name] = self.ctx.vertex_array(prog, [])
+        return self._fullscreen[name], self._uni[name]
+
     def _fxaa_pass(self) -> None:
         """Filter the drawn texture into the read-back renderbuffer (the FXAA post-process)."""
         mgl = self._mgl
@@ -580,9 +587,9 @@ class Renderer:
         self.ctx.viewport = (0, 0, w, h)
         self.ctx.enable_only(mgl.NOTHING)
         self._scene_tex.use(2)
-        u = self._uni["fxaa"]
+        vao, u = self._fullscreen_pass("fxaa")
         u.set("u_image", 2)
-        self._fxaa_vao.render(mgl.TRIANGLES, vertices=3)
+        vao.render(mgl.TRIANGLES, vertices=3)
 
     def _set_lighting(self, u, lighting: Lighting, view: np.ndarray) -> None:
         lights = lighting.view_lights(view)
@@ -720,7 +727,8 @@ class Renderer:
         self._fbos = []
         self._grid.release()
         self._axes.release()
-        self._backdrop_vao.release()
-        self._fxaa_vao.release()
+        for vao in self._fullscreen.values():
+            vao.release()
+        self._fullscreen.clear()
         for p in self._progs.values():
             p.release()
