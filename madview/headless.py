@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from madview.render.offscreen import Offscreen, Shots
+from madview.render.offscreen import Offscreen, Shots, frame_clip, object_mask
 from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 from madview.scenario import Scenario, frames
 
@@ -103,11 +103,10 @@ def _worlds(ship, scenario: Scenario, times) -> np.ndarray:
     return np.stack([f.pose.world for f in frames(ship, scenario, times)])
 
 
-def _fit(scene: SceneData, span: np.ndarray, size, camera) -> Framing:
+def _fit(scene: SceneData, span: np.ndarray, size, camera, focus: str | None = None) -> Framing:
     """The framing of :meth:`Headless.framing` for world matrices ``span`` already evaluated."""
-    from madview.render.offscreen import frame_clip
-
-    shots = frame_clip(scene, span, size, angles=camera)
+    mask = object_mask(scene, focus) if focus else None
+    shots = frame_clip(scene, span, size, angles=camera, focus=mask)
     return Framing(shots.cameras[0], shots.bounds)
 
 
@@ -123,14 +122,15 @@ class Headless(Offscreen):
 
     @staticmethod
     def framing(ship, scenario: Scenario, times, size=(640, 360), camera=None, frame_over_times=None,
-                scene: SceneData | None = None) -> Framing:
+                scene: SceneData | None = None, focus: str | None = None) -> Framing:
         """The camera :meth:`images` frames ``ship`` with over ``frame_over_times`` (default:
         ``times``) at ``size``, and the grid box: the union of the ship's bounds over those
         times. ``camera``: None or (azimuth, elevation[, distance]); a given distance replaces
-        the fitted one. Needs no GL context."""
+        the fitted one. ``focus``: an object's name: framed on it and its children instead
+        (``--focus``). Needs no GL context."""
         scene = scene or SceneData.from_ship(ship)
         over = times if frame_over_times is None else frame_over_times
-        return _fit(scene, _worlds(ship, scenario, over), size, camera)
+        return _fit(scene, _worlds(ship, scenario, over), size, camera, focus)
 
     def images(
         self,
@@ -146,6 +146,7 @@ class Headless(Offscreen):
         labels: bool = False,
         ghosts=None,
         visible=None,
+        focus: str | None = None,
     ) -> list[np.ndarray]:
         """RGBA images of ``ship`` at each time.
 
@@ -161,7 +162,8 @@ class Headless(Offscreen):
 
         ``labels``: write each object's name beside its pivot (implies ``options.pivots``).
         ``ghosts`` (per time, a list of :class:`~madview.render.renderer.Ghost`) and ``visible``
-        (bool per object) as :meth:`Offscreen.frames` takes them.
+        (bool per object) as :meth:`Offscreen.frames` takes them; ``focus``: an object's name, the
+        camera framed on it and its children (when it is not a :class:`Framing` or camera).
         """
         from madview.render.camera import OrbitCamera
 
@@ -174,7 +176,7 @@ class Headless(Offscreen):
             if isinstance(camera, OrbitCamera):
                 fr = Framing(camera, scene.bounds(span))
             else:
-                fr = _fit(scene, span, size, camera)
+                fr = _fit(scene, span, size, camera, focus)
         shots = Shots([fr.camera], fr.bounds)
         return list(self.frames(scene, poses, size, shots, options, labels=labels, ghosts=ghosts,
                                 visible=visible))

@@ -483,3 +483,16 @@ def test_isolate_applies_to_the_wireframe_too(off):
     ys, xs = np.nonzero(_covered(img))
     assert len(xs) > 20
     assert xs.min() >= px[:, 0].min() - 2 and xs.max() <= px[:, 0].max() + 2
+
+
+def test_headless_focus_for_snapshot_views():
+    ship = _ship("Halberd")
+    sc = Scenario(anim="Gun_Open")
+    whole = Headless.framing(ship, sc, [0.0, 1.0], size=SIZE)
+    turret = Headless.framing(ship, sc, [0.0, 1.0], size=SIZE, focus="Turret(1)")
+    assert turret.camera.distance < 0.5 * whole.camera.distance
+    assert np.array_equal(turret.bounds[0], whole.bounds[0])  # the grid stays the ship's
+    with Headless("egl") as hl:
+        a = hl.images(ship, sc, [1.0], size=SIZE, focus="Turret(1)", frame_over_times=[0.0, 1.0])[0]
+        b = hl.images(ship, sc, [1.0], size=SIZE, camera=turret)[0]
+    assert np.array_equal(a, b)
