@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from snapfleet import copy_ships
+
+pytestmark = pytest.mark.gl  # renders (EGL or OSMesa)
 
 pytest_plugins = ["pytester"]
 
@@ -17,8 +20,6 @@ from pathlib import Path
 import pytest
 
 from madview.qa.snapshot import load_spec
-
-pytestmark = pytest.mark.gl  # renders (EGL or OSMesa)
 
 SPEC = load_spec(Path(__file__).parent / "pack.toml")
 

@@ -281,7 +281,7 @@ def render_command(view: ViewSpec, seconds: float | None, framing, *, backend: s
     """A ``madview render`` command line that shows ``view`` at ``seconds`` from the same angles
     and distance (render fits the camera's target to the time it shows)."""
     sc = view.scenario
-    a = ["madview", "render", view.ship]
+    a = ["madview", "render", os.path.normpath(view.ship) if ":" not in view.ship[2:] else view.ship]
     for d in view.data:
         a += ["--data", d]
     if view.lod:

@@ -149,14 +149,14 @@ label{margin-right:12px}select,input{background:#2b2b33;color:#ddd;border:1px so
 table{border-collapse:collapse;width:100%}td{vertical-align:top;padding:8px;border-bottom:1px solid #2a2a30}
 .st{font-weight:bold;padding:1px 6px;border-radius:4px}.FAIL{background:#7a1f2b}.ERROR{background:#7a4a10}
 .MISSING{background:#5a2a7a}.PASS{background:#1f5a2b}.known{background:#555}
-.imgs{display:flex;flex-wrap:wrap;gap:8px;align-items:flex-start}
+.imgs{display:flex;gap:8px;align-items:flex-start}.thumbs{display:flex;flex-direction:column;gap:4px}
 figure{margin:0;text-align:center}figcaption{color:#999}
-img{max-width:240px;height:auto;background:#000;display:block}
+img{max-width:160px;height:auto;background:#000;display:block}figcaption{font-size:11px}
 .ab{position:relative;display:inline-block;vertical-align:top}.ab img{width:320px;max-width:none;height:auto}
 .ab img.b{position:absolute;left:0;top:0;clip-path:inset(0 0 0 50%)}
 .ab.showa img.b{visibility:hidden}.ab.showb img.b{clip-path:none}
 .imgs input{width:320px}code{display:block;white-space:pre-wrap;word-break:break-all;color:#9bd;user-select:all;
-max-width:420px}.msg{color:#bbb;max-width:420px}
+max-width:300px}.msg{color:#bbb;max-width:360px}
 """
 
 _JS = """
@@ -234,7 +234,8 @@ def _row(it: dict) -> str:
             f' data-known="{1 if it["known_failure"] else 0}" data-flaky="{1 if it["attempts"] > 1 else 0}"'
             f' data-text="{e(text)}"')
     return (f'<tr id="{e(it["file"])}"{data}><td>{badge}</td><td>{facts}</td><td>{metric}</td>'
-            f'<td><div class="imgs">{ab}{figs}</div></td><td><code>{e(it["command"])}</code></td></tr>')
+            f'<td><div class="imgs">{ab}<div class="thumbs">{figs}</div></div></td>'
+            f'<td><code>{e(it["command"])}</code></td></tr>')
 
 
 def _html(doc: dict) -> str:
