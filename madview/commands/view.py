@@ -76,6 +76,11 @@ def add_arguments(p) -> None:
     p.add_argument(
         "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
     )
+    p.add_argument("--light", choices=("studio", "headlight", "key"), default=None,
+                   help="light preset (default studio; the panel's Display section switches it)")
+    p.add_argument("--ghosts", type=int, default=0, metavar="N",
+                   help="onion skin: ghosts of the moving objects at -N..+N frames (default 0: off; O toggles)")
+    p.add_argument("--curves", action="store_true", help="open the curves window (V toggles it)")
     p.add_argument("--no-panel", action="store_true", help="start with the panel hidden (H shows it)")
     p.add_argument("--no-watch", action="store_true", help="do not reload when the files change")
     p.add_argument("--no-vsync", action="store_true", help="draw as fast as possible")
@@ -126,6 +131,12 @@ def run(args) -> int:
         samples=args.samples,
     )
     try:
+        if args.light:
+            app.set_display("light", args.light)
+        if args.ghosts < 0:
+            raise UsageError(f"--ghosts {args.ghosts}: expected 0 or more frames")
+        app.set_display("ghosts", args.ghosts)
+        app.set_display("curves", bool(args.curves))
         if events:
             app.feed(events)
         return app.run(exit_after=args.exit_after, screenshot=args.screenshot)

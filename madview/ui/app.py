@@ -442,6 +442,7 @@ class App:
             "last_frame": self.state.last_frame,
             "cycle_clock": self.state.cycle_clock,
             "toggle_curves": lambda: self.set_display("curves", not self.display.curves),
+            "toggle_ghosts": lambda: self.set_display("ghosts", 0 if self.display.ghosts else 2),
             "toggle_loop": self.toggle_loop,
             "toggle_wireframe": lambda: self.set_display("wireframe", not self.display.wireframe),
             "toggle_grid": lambda: self.set_display("grid", not self.display.grid),
@@ -782,7 +783,6 @@ class App:
         return b
 
     def _draw_scene(self) -> None:
-        from madview.render.renderer import RenderOptions
 
         target = self.window.target
         ctx = self.ctx
@@ -790,15 +790,17 @@ class App:
             self._clear_target(target)
             return
         d = self.display
-        opts = RenderOptions(wireframe=d.wireframe, normals=d.normals, grid=d.grid, axes=d.axes, pivots=d.pivots)
+        opts = self.render_options()
         # the scene fills the window left of the panel: framing and the view centre match what is seen
         size = self.scene_size()
         world = self.world_matrices()
         bounds = self._bounds()
         cam = self.camera
+        ghosts = self.ghosts()
         key = (id(self.gpu), size, np.asarray(world).tobytes(), np.asarray(bounds).tobytes(),
                (cam.azimuth, cam.elevation, cam.distance, cam.fov_y, cam.radius), np.asarray(cam.target).tobytes(),
-               (d.wireframe, d.normals, d.grid, d.axes, d.pivots))
+               (d.wireframe, d.normals, d.grid, d.axes, d.pivots, d.light, d.ghosts),
+               b"".join(np.asarray(g.world).tobytes() for g in ghosts))
         last, self._last_scene_key = self._last_scene_key, key
         if key == self._scene_key:  # a still picture is drawn once, then only copied
             self._clear_target(target)
@@ -810,13 +812,38 @@ class App:
             # the window's target (same pixels as drawing offscreen and copying them in, without
             # the full-window clear and the copy); it is drawn offscreen once it holds still
             self.renderer.draw(self.gpu, world, cam, opts, bounds, framebuffer=self._direct_target(target),
-                               size=size)
+                               size=size, ghosts=ghosts)
             return
         self.renderer.resize(size)  # only here: a resize loses the offscreen picture _scene_key names
-        self.renderer.draw(self.gpu, world, cam, opts, bounds)
+        self.renderer.draw(self.gpu, world, cam, opts, bounds, ghosts=ghosts)
         self._scene_key = key
         self._clear_target(target)
         ctx.copy_framebuffer(target, self.renderer.framebuffer)  # at the origin; resolves MSAA
+
+    def render_options(self):
+        """The renderer's options for what the display options ask (light preset included)."""
+        from madview.render.renderer import RenderOptions, light_preset
+
+        d = self.display
+        return RenderOptions(wireframe=d.wireframe, normals=d.normals, grid=d.grid, axes=d.axes, pivots=d.pivots,
+                             lighting=light_preset(d.light))
+
+    def ghosts(self) -> list:
+        """Onion skin: :class:`madview.render.renderer.Ghost` of the objects the clip moves, at
+        -N..+N frames (``display.ghosts``); earlier ones blue, later ones orange, fainter further off."""
+        n = self.display.ghosts
+        pose = self.pose()
+        if n <= 0 or pose is None or not np.any(pose.animated):
+            return []
+        from madview.render.renderer import Ghost
+
+        moving = np.asarray(pose.animated, bool)
+        out = []
+        for k, world in self.state.ghost_poses(n):
+            fade = 1.0 - 0.6 * (abs(k) - 1) / max(1, n)
+            colour = (0.35, 0.7, 1.0) if k < 0 else (1.0, 0.62, 0.25)
+            out.append(Ghost(world, moving, colour, 0.32 * fade))
+        return out
 
     def _clear_target(self, target) -> None:
         from madview.render.renderer import RenderOptions

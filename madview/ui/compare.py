@@ -64,14 +64,11 @@ class CompareApp(App):
         return out
 
     def _draw_scene(self) -> None:
-        from madview.render.renderer import RenderOptions
-
         target = self.window.target
         if self.gpu is None or self.camera is None:
             self._clear_target(target)
             return
-        d = self.display
-        opts = RenderOptions(wireframe=d.wireframe, normals=d.normals, grid=d.grid, axes=d.axes, pivots=d.pivots)
+        opts = self.render_options()
         half = self.half_size()
         bounds = self._bounds()
         cam = self.camera

@@ -57,6 +57,7 @@ KEYMAP: dict[str, str] = {
     "END": "last_frame",
     "C": "cycle_clock",
     "V": "toggle_curves",
+    "O": "toggle_ghosts",
     "L": "toggle_loop",
     "W": "toggle_wireframe",
     "G": "toggle_grid",

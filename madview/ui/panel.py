@@ -502,6 +502,15 @@ class Panel:
             changed, v = self.checkbox(label, wid, getattr(d, wid))
             if changed:
                 app.set_display(wid, v)
+        changed, v = self.slider_int("onion skin +-frames (O)", "ghosts", d.ghosts, 0, 8)
+        if changed:
+            app.set_display("ghosts", max(0, v))
+        from madview.render.renderer import LIGHT_PRESETS
+
+        presets = list(LIGHT_PRESETS)
+        changed, v = self.select("light", "light", d.light, presets)
+        if changed:
+            app.set_display("light", v)
         changed, v = self.color("team base", "team:base", d.team_base)
         if changed:
             app.set_display("team_base", v)

@@ -62,6 +62,7 @@ class DisplayOptions:
     keys_all: bool = False  # timeline marks: keys of every object (False: the selected one)
     ghosts: int = 0  # onion skin: ghosts at +-N frames (0: off)
     curves: bool = False  # the curves window (the selected object's channels)
+    light: str = "studio"  # the renderer's light preset (madview.render.renderer.LIGHT_PRESETS)
     team_base: tuple[float, float, float] = field(default_factory=lambda: _default_team(0))
     team_stripe: tuple[float, float, float] = field(default_factory=lambda: _default_team(1))
 

@@ -166,3 +166,24 @@ def test_cached_ui_layer_looks_like_drawing_the_ui_directly(make_app, tiny_ship,
     n = app.window.ui_draws
     app.run(max_frames=8)
     assert app.window.ui_draws - n <= 1
+
+
+def test_onion_skin_and_light_presets_in_the_window(make_app, tiny_ship, tmp_path):
+    app = make_app(tiny_ship, size=(800, 500), start="rest", anim="Wings_Open")
+    app.set_speed(0.0)
+    app.feed([("slider", "time", 0.1), ("key", "5"), ("frames", 2), ("screenshot", str(tmp_path / "plain.png")),
+              ("slider", "ghosts", 3), ("frames", 2), ("screenshot", str(tmp_path / "ghosts.png"))])
+    app.run(until_idle=True, timeout=10)
+    assert app.display.ghosts == 3
+    g = app.ghosts()
+    assert len(g) == 6 and all(gh.objects.tolist() == [False, True, True] for gh in g)  # the wings move
+    w = int(app.panel.rect[0])
+    plain, ghosts = _img(tmp_path / "plain.png")[:, :w], _img(tmp_path / "ghosts.png")[:, :w]
+    changed = (np.abs(plain - ghosts).max(axis=2) > 24).mean()
+    assert changed > 0.005, f"the ghosts changed {changed:.4%} of the scene"
+    app.feed([("key", "O"), ("select", "light", "headlight"), ("frames", 2),
+              ("screenshot", str(tmp_path / "head.png"))])
+    app.run(until_idle=True, timeout=10)
+    assert app.display.ghosts == 0 and app.display.light == "headlight"
+    head = _img(tmp_path / "head.png")[:, :w]
+    assert np.abs(head - plain).max() > 24, "the headlight looks like the studio light"
