@@ -40,6 +40,8 @@ TEAM_REBUILD_INTERVAL = 0.12
 #: while nothing but time and the frame-time readout changes, the panel is rasterised at most
 #: this often (s); input, an action, a scripted event or a screenshot rasterise it at once
 UI_REFRESH_INTERVAL = 0.1
+#: MSAA samples of a still picture on a software rasteriser (drawn once, then copied each frame)
+REFINE_SAMPLES = 4
 #: poses sampled per animation for its bounds (the ground grid holds still while it plays)
 BOUNDS_SAMPLES = 24
 #: --backend -> (glfw platform, GL context API)
@@ -95,8 +97,14 @@ def scene_data(ship, base=None, stripe=None):
     return SceneData.from_ship(ship, base or DEFAULT_BASE_COLOR, stripe or DEFAULT_STRIPE_COLOR)
 
 
+def software_rasteriser(ctx) -> bool:
+    renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
+    return any(s in renderer for s in ("llvmpipe", "softpipe", "swrast", "software"))
+
+
 def default_samples(ctx) -> int:
-    """MSAA samples: 4 on a GPU, none on a software rasteriser (llvmpipe pays dearly for them)."""
+    """MSAA samples of a changing picture: 4 on a GPU, none on a software rasteriser (llvmpipe
+    pays dearly for them; a still picture is refined with :data:`REFINE_SAMPLES` there)."""
     renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
     if any(s in renderer for s in ("llvmpipe", "softpipe", "swrast", "software")):
         return 0
@@ -164,6 +172,7 @@ class App:
         #: then copied in, as before; kept for the viewer benchmark's comparison)
         self.direct_scene = True
         self.scene_draws = 0  # frames whose scene was drawn (not reused)
+        self.refined_draws = 0  # still pictures drawn offscreen (with MSAA when refining)
         self._ui_state = None  # what the panel last saw (input, state revision, messages)
         self._ui_drawn_at = 0.0
 
@@ -207,7 +216,12 @@ class App:
             from madview.render.renderer import Renderer
 
             self.samples = self._samples_arg if self._samples_arg is not None else default_samples(self.ctx)
-            self.renderer = Renderer(self.ctx, self.scene_size(), samples=self.samples)
+            #: fast frames while the picture changes (no MSAA, straight into the window's target),
+            #: then one refined frame (MSAA) once it holds still: on a software rasteriser by default
+            self.refine = self._samples_arg is None and software_rasteriser(self.ctx)
+            still_samples = REFINE_SAMPLES if self.refine else self.samples
+            self.renderer = Renderer(self.ctx, self.scene_size(), samples=still_samples)
+            self._still = None  # (size, framebuffer, renderbuffer): the refined still picture, resolved
             self.gpu = None
             self._setup_gpu(ship)
             self.reset_view()
@@ -410,7 +424,8 @@ class App:
                     except Exception:
                         pass
             direct, self._direct = getattr(self, "_direct", None), None
-            for obj in direct[1:] if direct is not None else ():
+            still, self._still = getattr(self, "_still", None), None
+            for obj in [*(direct[1:] if direct is not None else ()), *(still[1:] if still is not None else ())]:
                 try:
                     obj.release()
                 except Exception:
@@ -804,10 +819,11 @@ class App:
         last, self._last_scene_key = self._last_scene_key, key
         if key == self._scene_key:  # a still picture is drawn once, then only copied
             self._clear_target(target)
-            ctx.copy_framebuffer(target, self.renderer.framebuffer)  # at the origin; resolves MSAA
+            ctx.copy_framebuffer(target, self._still_fbo(size))  # at the origin, resolved once
             return
         self.scene_draws += 1
-        if self.direct_scene and self.renderer.samples == 0 and key != last:
+        fast = self.renderer.samples == 0 or self.refine
+        if self.direct_scene and fast and key != last:
             # the picture changes from frame to frame (playing, orbiting): draw it straight into
             # the window's target (same pixels as drawing offscreen and copying them in, without
             # the full-window clear and the copy); it is drawn offscreen once it holds still
@@ -816,9 +832,25 @@ class App:
             return
         self.renderer.resize(size)  # only here: a resize loses the offscreen picture _scene_key names
         self.renderer.draw(self.gpu, world, cam, opts, bounds, ghosts=ghosts)
+        still = self._still_fbo(size)
         self._scene_key = key
+        ctx.copy_framebuffer(still, self.renderer.framebuffer)  # resolves MSAA, once
+        self.refined_draws += 1
         self._clear_target(target)
-        ctx.copy_framebuffer(target, self.renderer.framebuffer)  # at the origin; resolves MSAA
+        ctx.copy_framebuffer(target, still)
+
+    def _still_fbo(self, size):
+        s = self._still
+        if s is not None and s[0] == size:
+            return s[1]
+        if s is not None:
+            s[1].release()
+            s[2].release()
+        rb = self.ctx.renderbuffer(size, 4)
+        fbo = self.ctx.framebuffer([rb])
+        self._still = (size, fbo, rb)
+        self._scene_key = None
+        return fbo
 
     def render_options(self):
         """The renderer's options for what the display options ask (light preset included)."""

@@ -187,3 +187,17 @@ def test_onion_skin_and_light_presets_in_the_window(make_app, tiny_ship, tmp_pat
     assert app.display.ghosts == 0 and app.display.light == "headlight"
     head = _img(tmp_path / "head.png")[:, :w]
     assert np.abs(head - plain).max() > 24, "the headlight looks like the studio light"
+
+
+def test_fast_frames_while_moving_then_one_refined_still_frame(make_app, tiny_ship):
+    """On llvmpipe: a changing picture is drawn without MSAA straight into the window; once it
+    holds still it is drawn once with MSAA offscreen and then only copied."""
+    app = make_app(tiny_ship, start="rest")
+    assert app.refine and app.renderer.samples == 4 and app.samples == 0
+    for dx in (10, 10, 10):
+        app.feed([("drag", "left", dx, 0), ("frames", 1)])
+    app.run(until_idle=True, timeout=10)
+    refined, drawn = app.refined_draws, app.scene_draws
+    app.run(max_frames=6)
+    assert app.refined_draws == refined + 1  # the first still frame refines
+    assert app.scene_draws == drawn + 1  # ...and later ones only copy it
