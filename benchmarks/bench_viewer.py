@@ -122,7 +122,8 @@ def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
         app.close()
 
 
-def _interleaved(ship: Path, size, seconds: float, samples: int | None, set_mode) -> tuple[float, float]:
+def _interleaved(ship: Path, size, seconds: float, samples: int | None, set_mode,
+                 orbit: bool = False) -> tuple[float, float]:
     """(fps with set_mode(app, False), fps with set_mode(app, True)), interleaved in blocks of
     10 frames in one window so both see the same machine load; the longest clip loops."""
     from madview.ui.app import App
@@ -144,12 +145,26 @@ def _interleaved(ship: Path, size, seconds: float, samples: int | None, set_mode
                 app.frame()  # the switch frame is not counted
                 t0 = time.perf_counter()
                 for _ in range(10):
+                    if orbit:
+                        app.mouse.apply_drag("left", 3, 0)
                     app.frame()
                 spent[mode] += time.perf_counter() - t0
                 count[mode] += 10
         return count[False] / spent[False], count[True] / spent[True]
     finally:
         app.close()
+
+
+def compare_ui_cache(ship: Path, size, seconds: float, samples: int | None, orbit: bool = False):
+    """(fps drawing the UI every frame, fps with the cached UI layer), interleaved; the longest
+    clip loops (``orbit``: the camera turns a little every frame instead, the clip held)."""
+    def set_mode(app, mode):
+        app.window.ui_cache = mode
+        if orbit and app.camera is not None:
+            app.set_speed(0.0)
+            app.mouse.apply_drag("left", 3, 0)
+
+    return _interleaved(ship, size, seconds, samples, set_mode, orbit=orbit)
 
 
 def compare_direct(ship: Path, size, seconds: float, samples: int | None) -> tuple[float, float]:
@@ -216,6 +231,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--size", default="1280x720")
     ap.add_argument("--samples", type=int, default=None, help="MSAA samples (default: the viewer's choice)")
+    ap.add_argument("--ui", action="store_true",
+                    help="compare drawing the ImGui UI every frame with the cached UI layer (interleaved), "
+                         "with the clip playing and with the camera orbiting")
     ap.add_argument("--compare", action="store_true",
                     help="also compare drawing offscreen + copy (old) with drawing straight into the window target, "
                          "and a plain window target with one stored like the window's buffer")
@@ -247,6 +265,13 @@ def main(argv=None) -> int:
                 _report.bench(f"viewer launch -> first frame, {ship.stem}", f"{first:.2f} s", "", "", "", None,
                               group="viewer")
             print(f"GL renderer: {renderer}")
+            if args.ui:
+                print("panel: ImGui drawn every frame (old) vs a cached UI layer composited (new), interleaved")
+                for what, orbit in (("clip playing", False), ("camera orbiting", True)):
+                    for ship in ships:
+                        old, new = compare_ui_cache(ship, size, args.seconds, args.samples, orbit=orbit)
+                        print(f"{ship.stem:<12} {what:<16} old {old:7.1f} fps  new {new:7.1f} fps  "
+                              f"{new / old:5.2f}x")
             if args.compare:
                 print("changing scene: offscreen + copy (old) vs straight into the window target (new), "
                       "interleaved")

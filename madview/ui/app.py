@@ -361,6 +361,7 @@ class App:
         self.panel.draw()
         self._rebuild_team_colours()
         self._draw_scene()
+        self.window.ui_opaque = self._opaque_ui_rects()
         self.window.present(self._ui_refresh(now, ran))
         if dt > 0:
             self.stats.add(dt)
@@ -370,6 +371,16 @@ class App:
             self._save_screenshot(p)
         self._pending_screenshots.clear()
         self.panel.end_frame()
+
+    def _opaque_ui_rects(self) -> list[tuple[int, int, int, int]]:
+        """The panel's rectangle in framebuffer pixels (its window is opaque), when shown."""
+        x, y, w, h = self.panel.rect
+        if w <= 0 or h <= 0:
+            return []
+        fbw, fbh = self.window.framebuffer_size
+        ww, wh = self.window.size
+        sx, sy = fbw / max(1, ww), fbh / max(1, wh)
+        return [(int(x * sx), int(y * sy), min(fbw, int(round((x + w) * sx))), min(fbh, int(round((y + h) * sy))))]
 
     def _ui_refresh(self, now: float, ran: bool) -> bool:
         """Whether a changed panel is rasterised this frame (else the cached layer is shown)."""

@@ -211,6 +211,7 @@ class Panel:
         pw = panel_width(w)
         imgui.set_next_window_pos(imgui.ImVec2(w - pw, 0), imgui.Cond_.always.value)
         imgui.set_next_window_size(imgui.ImVec2(pw, h), imgui.Cond_.always.value)
+        imgui.set_next_window_bg_alpha(1.0)  # opaque: the cached UI layer is copied there, not blended
         flags = (
             imgui.WindowFlags_.no_move.value
             | imgui.WindowFlags_.no_resize.value

@@ -157,6 +157,8 @@ _GL_DRAW_FRAMEBUFFER = 0x8CA9
 _GL_READ_FRAMEBUFFER_BINDING = 0x8CAA
 _GL_DRAW_FRAMEBUFFER_BINDING = 0x8CA6
 _GL_FRAMEBUFFER_FLIP_Y_MESA = 0x8BBB
+_GL_COLOR_BUFFER_BIT = 0x4000
+_GL_NEAREST = 0x2600
 
 
 _UI_VS = """
@@ -168,9 +170,10 @@ void main() { uv = in_pos * 0.5 + 0.5; gl_Position = vec4(in_pos, 0.0, 1.0); }
 _UI_FS = """
 #version 330
 uniform sampler2D ui;
+uniform float flip;  // 1: the layer's texels are stored top row first
 in vec2 uv;
 out vec4 color;
-void main() { color = texture(ui, uv); }
+void main() { color = texture(ui, vec2(uv.x, mix(uv.y, 1.0 - uv.y, flip))); }
 """
 _DRAW_VERT = np.dtype([("pos", "<f4", (2,)), ("uv", "<f4", (2,)), ("col", "<u4")])  # ImDrawVert, 20 B
 
@@ -226,6 +229,7 @@ class _WindowLayout:
         self._bind_texture = fn("glBindTexture", u, u)
         self._tex_image_2d = fn("glTexImage2D", u, i, i, i, i, i, u, u, ctypes.c_void_p)
         self._bind_framebuffer = fn("glBindFramebuffer", u, u)
+        self._blit_framebuffer = fn("glBlitFramebuffer", i, i, i, i, i, i, i, i, u, u)
         self._framebuffer_parameteri = fn("glFramebufferParameteri", u, u, i)
         self._get_integerv = fn("glGetIntegerv", u, ctypes.POINTER(i))
 
@@ -244,6 +248,18 @@ class _WindowLayout:
         self._tex_image_2d(_GL_TEXTURE_2D, 0, _GL_RGBA, w, h, 0, _GL_BGRA, _GL_UNSIGNED_BYTE, None)
         self._bind_texture(_GL_TEXTURE_2D, bound)
         self._active_texture(unit)
+
+    def blit(self, src, dst, rects, height: int) -> None:
+        """Copy pixel rectangles (x0, y0, x1, y1; top-left origin) from framebuffer ``src`` to the
+        same place in ``dst`` (both ``height`` pixels tall; GL coordinates, the driver flips)."""
+        draw, read = self._get(_GL_DRAW_FRAMEBUFFER_BINDING), self._get(_GL_READ_FRAMEBUFFER_BINDING)
+        self._bind_framebuffer(_GL_READ_FRAMEBUFFER, src.glo)
+        self._bind_framebuffer(_GL_DRAW_FRAMEBUFFER, dst.glo)
+        for x0, y0, x1, y1 in rects:
+            gy0, gy1 = height - y1, height - y0
+            self._blit_framebuffer(x0, gy0, x1, gy1, x0, gy0, x1, gy1, _GL_COLOR_BUFFER_BIT, _GL_NEAREST)
+        self._bind_framebuffer(_GL_DRAW_FRAMEBUFFER, draw)
+        self._bind_framebuffer(_GL_READ_FRAMEBUFFER, read)
 
     def flip(self, framebuffer) -> None:
         """Make a framebuffer store rows top first (GL coordinates are unchanged)."""
@@ -388,9 +404,17 @@ class Window:
         self.ui_cache = os.environ.get("MADVIEW_UI_CACHE", "1") != "0"
         self.ui_draws = 0  # frames whose UI was rasterised (not composited from the layer)
         self._ui_layer = None
+        self._ui_layer_layout = False
         self._ui_key = None
         self._ui_rects: list = []
         self._ui_prog = self._ui_vbo = self._ui_vao = None
+        #: pixel rectangles (top-left origin) the UI covers with opaque pixels (the panel): the
+        #: cached layer is copied there (a blit) instead of blended
+        self.ui_opaque: list[tuple[int, int, int, int]] = []
+        try:
+            self._gl = self._layout or _WindowLayout(glfw)
+        except RenderError:
+            self._gl = None
 
     # -- setup -----------------------------------------------------------------------------
     def _init_imgui(self, ini: str | None) -> None:
@@ -594,23 +618,44 @@ class Window:
 
     def _ensure_ui_layer(self):
         size = self._target_size
-        if self._ui_layer is not None and self._ui_layer.size == size:
+        layout = self._target_layout
+        if self._ui_layer is not None and self._ui_layer.size == size and self._ui_layer_layout == layout:
             return self._ui_layer
         if self._ui_layer is not None:
             for att in self._ui_layer.color_attachments:
                 att.release()
             self._ui_layer.release()
-        self._ui_layer = self.ctx.framebuffer(color_attachments=[self.ctx.texture(size, 4)])
+        # stored as the target is (window layout: BGRA, top row first), so copying the panel's
+        # rectangle into the target is a plain copy; sampling it then reads rows flipped
+        tex = self.ctx.texture(size, 4)
+        if layout:
+            self._layout.respecify_as_bgra(tex)
+        self._ui_layer = self.ctx.framebuffer(color_attachments=[tex])
+        if layout:
+            self._layout.flip(self._ui_layer)
+        self._ui_layer_layout = layout
         self._ui_key = None
         if self._ui_prog is None:
             self._ui_prog = self.ctx.program(vertex_shader=_UI_VS, fragment_shader=_UI_FS)
         return self._ui_layer
 
     def _composite_ui(self, rects) -> None:
-        """The UI layer over the target, premultiplied "over", within ``rects`` (pixels, y down)."""
+        """The UI layer over the target, premultiplied "over", within ``rects`` (pixels, y down);
+        a rectangle inside one of :attr:`ui_opaque` (the panel) is copied, not blended."""
         if not rects:
             return
         w, h = self._target_size
+        opaque = [tuple(int(round(v)) for v in r) for r in self.ui_opaque] if self._gl is not None else []
+        if opaque:
+            def inside(r):
+                return any(r[0] >= o[0] - 2 and r[1] >= o[1] - 2 and r[2] <= o[2] + 2 and r[3] <= o[3] + 2
+                           for o in opaque)
+
+            rects = [(max(0.0, r[0]), max(0.0, r[1]), min(float(w), r[2]), min(float(h), r[3])) for r in rects]
+            rects = [r for r in rects if not inside(r)]
+            self._gl.blit(self._ui_layer, self.target, opaque, h)
+            if not rects:
+                return
         quads = []
         for x0, y0, x1, y1 in rects:
             x0, x1 = max(0.0, x0), min(float(w), x1)
@@ -639,6 +684,7 @@ class Window:
         ctx.blend_func = ctx.ONE, ctx.ONE_MINUS_SRC_ALPHA
         self._ui_layer.color_attachments[0].use(0)
         self._ui_prog["ui"].value = 0
+        self._ui_prog["flip"].value = 1.0 if self._ui_layer_layout else 0.0
         self._ui_vao.render(vertices=len(quads) // 2)
         ctx.disable(ctx.BLEND)
         ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
