@@ -49,12 +49,18 @@ class Motion:
             owner.append(np.full(len(v), oi))
         self.points = np.concatenate(pts) if pts else np.zeros((0, 3))
         self.owner = np.concatenate(owner) if owner else np.zeros(0, np.int64)
+        ends = np.cumsum([len(p) for p in pts]).tolist()
+        self._slices = [slice(a, b) for a, b in zip([0, *ends[:-1]], ends)]
         self._spheres: dict[int, float] = {}
 
     # ------------------------------------------------------------------ geometry
     def world_points(self, world: np.ndarray) -> np.ndarray:
-        w = np.asarray(world, np.float64)[self.owner]  # (V, 4, 4)
-        return np.einsum("vij,vj->vi", w[:, :3, :3], self.points) + w[:, :3, 3]
+        """Every vertex in world space (V, 3), float64."""
+        w = np.asarray(world, np.float64)
+        out = np.empty_like(self.points)
+        for o, sl in enumerate(self._slices):
+            out[sl] = self.points[sl] @ w[o, :3, :3].T + w[o, :3, 3]
+        return out
 
     def pose(self, anim_index: int | None, tau: float | None = None):
         """The rig's pose (the rest pose for ``anim_index`` None) at the absolute time ``tau``."""
@@ -108,15 +114,18 @@ class Motion:
 # ---------------------------------------------------------------------- the game's clock
 
 
-def last_shown_time(start: float, end: float, hz: int = GAME_HZ, max_ticks: int = 1_000_000) -> np.float32:
-    """The last clip time a non-looping clip shows under the game clock (PLAYBACK.md §4): time
-    starts at startTime and each tick ``time + dt`` (float32) is taken while it is not past
-    endTime; the tick that would pass it stops the clip."""
+def last_shown_time(mad, anim_index: int, hz: int = GAME_HZ, max_ticks: int = 1_000_000) -> np.float32:
+    """The last clip time a non-looping clip shows under the game clock (PLAYBACK.md §4), from
+    the animation core's own game tick (:meth:`madview.anim.player.Player.tick`): time starts at
+    startTime, each tick adds dt in float32, and the tick that would pass endTime stops it."""
+    from madview.anim.player import Player
+
+    p = Player(mad=mad)
+    p.play(int(anim_index))
     dt = F32(1.0) / F32(hz)
-    t, e = F32(start), F32(end)
+    last = F32(p.tau)
     for _ in range(max_ticks):
-        nxt = F32(t + dt)
-        if nxt > e:
-            return t
-        t = nxt
-    return t
+        last = F32(p.tau)
+        if p.tick(dt):
+            break
+    return last
