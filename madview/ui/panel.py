@@ -211,6 +211,7 @@ class Panel:
         pw = panel_width(w)
         imgui.set_next_window_pos(imgui.ImVec2(w - pw, 0), imgui.Cond_.always.value)
         imgui.set_next_window_size(imgui.ImVec2(pw, h), imgui.Cond_.always.value)
+        imgui.set_next_window_bg_alpha(1.0)  # opaque: the cached UI layer is copied there, not blended
         flags = (
             imgui.WindowFlags_.no_move.value
             | imgui.WindowFlags_.no_resize.value
@@ -502,6 +503,15 @@ class Panel:
             changed, v = self.checkbox(label, wid, getattr(d, wid))
             if changed:
                 app.set_display(wid, v)
+        changed, v = self.slider_int("onion skin +-frames (O)", "ghosts", d.ghosts, 0, 8)
+        if changed:
+            app.set_display("ghosts", max(0, v))
+        from madview.render.renderer import LIGHT_PRESETS
+
+        presets = list(LIGHT_PRESETS)
+        changed, v = self.select("light", "light", d.light, presets)
+        if changed:
+            app.set_display("light", v)
         changed, v = self.color("team base", "team:base", d.team_base)
         if changed:
             app.set_display("team_base", v)
