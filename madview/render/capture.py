@@ -575,8 +575,9 @@ def render_frames(
     writer = open_writer(out, fps=fps, force=force, n_frames=n)
     w, h = int(size[0]), int(size[1])
     timings: list[float] = []
-    # GIF and MP4 take RGB: GL reads 3 components straight into the array (no per-frame copy)
-    components = 3 if kind in ("gif", "mp4") else 4
+    # every output stores RGB (renders are opaque): GL reads 3 components straight into the
+    # array, so no writer copies a frame to drop its alpha
+    components = 3
     say = warn or (lambda m: print(f"madview: {m}", file=sys.stderr))
     try:
         with Offscreen(backend, samples=samples, fxaa=fxaa) as off:
