@@ -169,6 +169,9 @@ def save_image(path: str | os.PathLike, img) -> Path:
     try:
         with os.fdopen(fd, "wb") as f:
             Image.fromarray(np.ascontiguousarray(a)).save(f, format="PNG", compress_level=6)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # what a plain open() gives, not mkstemp's 0600
         os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):
