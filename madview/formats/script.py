@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from madview.findings import INFO, WARNING, Finding
+from madview.findings import ERROR, INFO, WARNING, Finding
 from madview.formats._binary import load_bytes
 
 # C isspace() in the "C" locale. Never use str.split()/str.strip() without
@@ -69,10 +69,23 @@ CODES: dict[str, tuple[str, str]] = {
         "a UTF-8 byte-order mark at the start: the game reads it as part of the first key",
     ),
     "SCRIPT_NO_KEY": (INFO, "a line that starts with '=': it has no key and is ignored"),
+    "SCRIPT_LONG_LINE": (
+        ERROR,
+        f"a line longer than {1 << 20:,} characters: madview reads only its start (no real script has one)",
+    ),
+    "SCRIPT_TOO_MANY_LINES": (
+        ERROR,
+        f"more than {100_000:,} lines: madview reads only the first ones (no real script has that many)",
+    ),
 }
 
 _NON_ASCII = re.compile("[\x80-\xff]")
+_KEY_END_RE = re.compile("[ \t=]")
 _MAX_REPEAT = 10  # per-line findings of one code before they are summarised
+#: hostile-input caps (no real .shp/.lod comes near them): a line is cut after MAX_LINE characters,
+#: and lines after the first MAX_LINES are not read; each gives one error finding
+MAX_LINE = 1 << 20
+MAX_LINES = 100_000
 
 
 @dataclass
@@ -119,6 +132,20 @@ def _find_comment(text: str) -> int:
     return min(a, b)
 
 
+def _lines(text: str):
+    """(1-based number, text) of each line split at LF, one at a time (no list of every line)."""
+    pos = 0
+    n = len(text)
+    lineno = 0
+    while pos < n:
+        lineno += 1
+        end = text.find("\n", pos)
+        if end < 0:
+            end = n
+        yield lineno, text[pos:end]
+        pos = end + 1
+
+
 def tokenize(source, kind: str = "script") -> ScriptFile:
     """Read a .shp/.lod-style script from a path, bytes, or a resource (``read_bytes()`` + ``display``).
 
@@ -138,7 +165,7 @@ def tokenize_bytes(data: bytes, path: str | None = None) -> ScriptFile:
     def report(code: str, message: str, line: int | None) -> None:
         n = counts.get(code, 0) + 1
         counts[code] = n
-        if code in ("SCRIPT_NON_ASCII", "SCRIPT_NUL_BYTE") and n > _MAX_REPEAT:
+        if n > _MAX_REPEAT:
             lines_over[code] = lines_over.get(code, 0) + 1
             return
         sf.findings.append(_finding(path, code, message, line))
@@ -151,11 +178,24 @@ def tokenize_bytes(data: bytes, path: str | None = None) -> ScriptFile:
             1,
         )
 
-    lines = text.split("\n")
-    if text.endswith("\n"):
-        lines.pop()
     bare_cr_lines: list[int] = []
-    for lineno, raw in enumerate(lines, start=1):
+    for lineno, raw in _lines(text):
+        if lineno > MAX_LINES:
+            report(
+                "SCRIPT_TOO_MANY_LINES",
+                f"the file has more than {MAX_LINES:,} lines: madview stops reading at line {MAX_LINES:,} "
+                "(a real .shp or .lod has a few hundred); is this really a script?",
+                lineno,
+            )
+            break
+        if len(raw) > MAX_LINE:
+            report(
+                "SCRIPT_LONG_LINE",
+                f"the line is {len(raw):,} characters long: madview reads only the first {MAX_LINE:,} "
+                "(a real script line is under a few hundred); is this really a script?",
+                lineno,
+            )
+            raw = raw[:MAX_LINE]
         line = raw.rstrip("\r")
         nul = line.find("\0")
         if nul >= 0:
@@ -194,11 +234,8 @@ def tokenize_bytes(data: bytes, path: str | None = None) -> ScriptFile:
         if stripped[0] in "[]":
             continue
         # key: up to the first space, tab or '='
-        end = len(stripped)
-        for i, c in enumerate(stripped):
-            if c in KEY_END:
-                end = i
-                break
+        m = _KEY_END_RE.search(stripped)
+        end = m.start() if m else len(stripped)
         key = stripped[:end]
         rest = stripped[end:].lstrip(SEP_CHARS)
         value = rest.rstrip(C_SPACE)

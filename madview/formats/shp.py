@@ -34,6 +34,7 @@ findings: report ``ShpFile.findings`` alone, not both lists.
 from __future__ import annotations
 
 import difflib
+import itertools
 import re
 from dataclasses import dataclass, field
 
@@ -127,7 +128,26 @@ CODES: dict[str, tuple[str, str]] = {
         "an unknown Mad* key, or one close to a key madview uses: probably misspelt",
     ),
     "SHP_DUPLICATE_KEY": (WARNING, "a key madview uses appears more than once: the last one wins"),
+    "SHP_TOO_MANY_TOKENS": (
+        ERROR,
+        "an animation list of more than 65,536 tokens: madview reads only the first ones (hostile or broken file)",
+    ),
 }
+
+#: hostile-input cap: tokens of one animation list that are read (a real list has a handful)
+MAX_TOKENS = 65_536
+#: findings of one code per file before the rest are summarised in one finding
+MAX_SAME_FINDINGS = 20
+
+
+def _q(x, limit: int = 120) -> str:
+    """``repr(x)``, cut to about ``limit`` characters (a hostile value can be a megabyte)."""
+    if isinstance(x, str) and len(x) > limit:
+        return repr(x[:limit]) + f"... ({len(x):,} characters)"
+    r = repr(x)
+    if len(r) > limit:
+        return r[:limit] + f"... ({len(r):,} characters)"
+    return r
 
 
 @dataclass
@@ -248,8 +268,12 @@ class _Reader:
         self.path = script.path
         self.findings: list[Finding] = list(script.findings)
         self.broken: set[str] = set()  # kinds whose list does not line up
+        self.counts: dict[str, int] = {}
 
     def add(self, code: str, message: str, line: int | None, animation: str | None = None) -> None:
+        n = self.counts[code] = self.counts.get(code, 0) + 1
+        if n > MAX_SAME_FINDINGS:
+            return
         self.findings.append(
             Finding(
                 code=code,
@@ -284,7 +308,7 @@ class _Reader:
         if bind_e is not None and bind_e.value.strip(C_SPACE).lower() in ("0", "false", "no", "off"):
             self.add(
                 "SHP_BIND_VALUE",
-                f"BindAnimations {bind_e.value!r} still binds: the game ignores the value; remove the line to "
+                f"BindAnimations {_q(bind_e.value)} still binds: the game ignores the value; remove the line to "
                 "turn animations off",
                 bind_e.line,
             )
@@ -338,6 +362,12 @@ class _Reader:
                     g.line,
                 )
 
+        for code, n in self.counts.items():
+            if n > MAX_SAME_FINDINGS:
+                self.findings.append(
+                    Finding(code=code, severity=CODES[code][0], file=self.path, line=None,
+                            message=f"... and {n - MAX_SAME_FINDINGS:,} more like this")
+                )
         return ShpFile(
             path=self.path,
             script=s,
@@ -362,23 +392,25 @@ class _Reader:
             if right is not None:
                 self.add(
                     "SHP_KEY_CASE",
-                    f"key {e.key!r} is not {right!r}: keys are case-sensitive and the game ignores this line; "
+                    f"key {_q(e.key)} is not {right!r}: keys are case-sensitive and the game ignores this line; "
                     f"write {right!r}",
                     e.line,
                 )
                 continue
-            close = difflib.get_close_matches(e.key.lower(), list(lower), n=1, cutoff=0.85)
+            close = (
+                difflib.get_close_matches(e.key.lower(), list(lower), n=1, cutoff=0.85) if len(e.key) <= 64 else []
+            )
             if e.key.lower().startswith("mad") or close:
                 hint = (
                     f"did you mean {lower[close[0]]!r}?"
                     if close
                     else f"known Mad* keys: {', '.join(MAD_KEYS)}"
                 )
-                self.add("SHP_UNKNOWN_KEY", f"unknown key {e.key!r}: the game ignores it; {hint}", e.line)
+                self.add("SHP_UNKNOWN_KEY", f"unknown key {_q(e.key)}: the game ignores it; {hint}", e.line)
         for k in KNOWN_KEYS:
             all_e = s.get_all(k)
             if len(all_e) > 1:
-                lines = ", ".join(str(e.line) for e in all_e)
+                lines = ", ".join(str(e.line) for e in all_e[:10]) + (", ..." if len(all_e) > 10 else "")
                 self.add(
                     "SHP_DUPLICATE_KEY",
                     f"{k} appears {len(all_e)} times (lines {lines}): the game uses the last one (line "
@@ -397,7 +429,7 @@ class _Reader:
         if v is None:
             self.add(
                 "SHP_THRESHOLD_PARSE",
-                f"{key} {e.value!r} is not a number: the game reads 0.0 (damaged variants never chosen); "
+                f"{key} {_q(e.value)} is not a number: the game reads 0.0 (damaged variants never chosen); "
                 "write a decimal number between 0 and 1, e.g. 0.5",
                 e.line,
             )
@@ -406,7 +438,7 @@ class _Reader:
         if rest:
             self.add(
                 "SHP_THRESHOLD_PARSE",
-                f"{key} {e.value!r}: the game reads the leading number {f:g} and ignores {rest!r}; "
+                f"{key} {_q(e.value)}: the game reads the leading number {f:g} and ignores {_q(rest)}; "
                 "write a plain decimal number between 0 and 1 (a '.' as decimal point)",
                 e.line,
             )
@@ -446,7 +478,7 @@ class _Reader:
         canon = f"'{intended[0]} , {intended[1]} , {intended[2]} , {intended[3]}'" if intended else None
         reads = (
             f'the game reads it like C scanf "%d , %s , %d , %s" ({len(got)} of 4 fields: '
-            f"flag1={f1}, name1={n1!r}, flag2={f2}, name2={n2!r})"
+            f"flag1={f1}, name1={_q(n1)}, flag2={f2}, name2={_q(n2)})"
         )
         fix = (
             f"write {canon} (spaces around the commas, names without spaces)"
@@ -462,7 +494,7 @@ class _Reader:
                 bad.append(f"the {what} flag is 1 but its name is not read (the game uses garbage)")
             elif "," in name or (intended is not None and name != intended[idx]):
                 bad.append(
-                    f"the {what} flag is 1 and its name is read as {name!r}, which no animation is called"
+                    f"the {what} flag is 1 and its name is read as {_q(name)}, which no animation is called"
                 )
         lost = []
         if intended is not None:
@@ -472,26 +504,26 @@ class _Reader:
                 lost.append("the built flag 1 is not read (built ships start in the rest pose)")
         elif len(toks) > len(got):
             lost.append(
-                f"it does not have the form 'flag1 , name1 , flag2 , name2': {' '.join(toks[len(got) :])!r} is not read"
+                f"it does not have the form 'flag1 , name1 , flag2 , name2': {_q(' '.join(toks[len(got) :]))} is not read"
             )
 
         v = e.value
         if bad:
             self.add(
-                "SHP_STARTINFO_SCANF", f"MadStartInfo {v!r}: {reads}: {'; '.join(bad + lost)}; {fix}", e.line
+                "SHP_STARTINFO_SCANF", f"MadStartInfo {_q(v)}: {reads}: {'; '.join(bad + lost)}; {fix}", e.line
             )
         elif lost:
-            self.add("SHP_STARTINFO_LOST", f"MadStartInfo {v!r}: {reads}: {'; '.join(lost)}; {fix}", e.line)
+            self.add("SHP_STARTINFO_LOST", f"MadStartInfo {_q(v)}: {reads}: {'; '.join(lost)}; {fix}", e.line)
         elif len(got) < 4 or len(toks) > 4 or (intended is not None and (f1, n1, f2, n2) != intended):
             if len(got) == 4:
-                note = f"text after the 4th field is ignored: {' '.join(toks[4:])!r}"
+                note = f"text after the 4th field is ignored: {_q(' '.join(toks[4:]))}"
             elif len(toks) <= len(got):
                 note = f"only {len(got)} of 4 fields are written; the game uses 0 / no name for the rest"
             elif intended is not None:
                 note = f"scanf stops after {len(got)} field(s); the rest reads as 0, which changes nothing this time"
             else:
                 note = "it reads as meant this time"
-            self.add("SHP_STARTINFO_FORMAT", f"MadStartInfo {v!r}: {reads}; {note}; {fix}", e.line)
+            self.add("SHP_STARTINFO_FORMAT", f"MadStartInfo {_q(v)}: {reads}; {note}; {fix}", e.line)
         for flag, i in ((f1, 1), (f2, 2)):
             if len(got) > (0 if i == 1 else 2) and flag not in (0, 1):
                 self.add(
@@ -509,6 +541,14 @@ class _Reader:
         key = e.key
         value = e.value
         tokens = _split_game(value)
+        if len(tokens) > MAX_TOKENS:
+            self.add(
+                "SHP_TOO_MANY_TOKENS",
+                f"{key} has more than {MAX_TOKENS:,} tokens: madview reads only the first {MAX_TOKENS:,} "
+                "(a real list has a few names); is the line broken?",
+                e.line,
+            )
+            tokens = tokens[:MAX_TOKENS]
         res = _parse_groups(tokens, ng)
         groups, counts = res.groups, res.counts
 
@@ -519,7 +559,7 @@ class _Reader:
         for gi, tok, val in res.bad_counts:
             prev = ""
             if gi > 0 and counts[gi - 1] is not None:
-                prev = f"; {lab(gi - 1)} has count {counts[gi - 1]}: if {tok!r} is one of its names, raise that count"
+                prev = f"; {lab(gi - 1)} has count {counts[gi - 1]}: if {_q(tok)} is one of its names, raise that count"
             if is_c_int(tok.strip(C_SPACE)) and val < 0:
                 self.add(
                     "SHP_GROUP_COUNT",
@@ -529,7 +569,7 @@ class _Reader:
             else:
                 self.add(
                     "SHP_GROUP_COUNT",
-                    f"{key} {lab(gi)}: expected a count, found {tok!r} (the game reads it as {val}){prev}; "
+                    f"{key} {lab(gi)}: expected a count, found {_q(tok)} (the game reads it as {val}){prev}; "
                     "each group is 'count, name, name...'",
                     e.line,
                     animation=tok,
@@ -558,7 +598,7 @@ class _Reader:
             self.add(
                 "SHP_GROUP_EXTRA",
                 f"{key}: {len(res.leftover)} token(s) after the last group are ignored by the game: "
-                f"{' '.join(res.leftover)!r}; a group's count is too small or a name has a space",
+                f"{_q(' '.join(res.leftover))}; a group's count is too small or a name has a space",
                 e.line,
             )
 
@@ -572,9 +612,9 @@ class _Reader:
                         if " " in name:
                             self.add(
                                 "SHP_NAME_SPACE",
-                                f"{key} {lab(gi)}: the name {name!r} contains a space; the game splits names at "
-                                f"spaces and reads {name.split(' ')!r}; rename the animation without spaces "
-                                f"(e.g. {name.replace(' ', '_')!r}) here and in the .mad",
+                                f"{key} {lab(gi)}: the name {_q(name)} contains a space; the game splits names at "
+                                f"spaces and reads {_q(name.split(' '))}; rename the animation without spaces "
+                                f"(e.g. {_q(name.replace(' ', '_'))}) here and in the .mad",
                                 e.line,
                                 animation=name,
                             )
@@ -587,7 +627,7 @@ class _Reader:
                     alt_msg = " (with tabs as separators the list would read correctly)"
             self.add(
                 "SHP_TAB_SEPARATOR",
-                f"{key}: tabs are not separators, they stay inside tokens: {tabbed!r}{alt_msg}; a name "
+                f"{key}: tabs are not separators, they stay inside tokens: {_q(tabbed)}{alt_msg}; a name "
                 "with a tab in it matches no animation: separate counts and names with commas or spaces",
                 e.line,
             )
@@ -638,7 +678,11 @@ def _ship_lod_hint(path: str | None) -> str:
 
 def _split_game(value: str) -> list[str]:
     """The game's split: commas and spaces only; empty tokens dropped."""
-    return [t for t in re.split("[, ]", value) if t]
+    # at most MAX_TOKENS + 1 (one more says the list is over the cap)
+    return [m.group(0) for m in itertools.islice(_TOKEN_RE.finditer(value), MAX_TOKENS + 1)]
+
+
+_TOKEN_RE = re.compile("[^, ]+")
 
 
 def _split_tabs(value: str) -> list[str]:
@@ -696,22 +740,24 @@ def _name_space_candidate(value: str, ng: int) -> _GroupRead | None:
     """
     cands: list[list[str]] = []
     cands.append([t.strip(" ") for t in value.split(",") if t.strip(" ")])
-    spans = [(m.start(), m.end(), m.group(0)) for m in re.finditer("[^, ]+", value)]
-    merged: list[str] = []
+    # one pass: a run of names separated only by spaces becomes one name (parts joined at the end;
+    # re-splitting the growing name per token made this quadratic)
+    merged: list[list[str]] = []
     prev_end = None
-    for start, end, tok in spans:
+    for m in re.finditer("[^, ]+", value):
+        start, tok = m.start(), m.group(0)
         if (
             merged
             and prev_end is not None
-            and "," not in value[prev_end:start]
+            and value.find(",", prev_end, start) < 0
             and not is_c_int(tok)
-            and not is_c_int(merged[-1].split(" ")[-1])
+            and not is_c_int(merged[-1][-1])
         ):
-            merged[-1] = merged[-1] + " " + tok
+            merged[-1].append(tok)
         else:
-            merged.append(tok)
-        prev_end = end
-    cands.append(merged)
+            merged.append([tok])
+        prev_end = m.end()
+    cands.append([" ".join(parts) for parts in merged])
     for toks in cands:
         r = _parse_groups(toks, ng)
         if r.clean and any(" " in name for g in r.groups for name in g):

@@ -108,6 +108,8 @@ CASES = {
     "SCRIPT_CR_LINE_ENDS": (b"A 1\rB 2\r", b"A 1\r\nB 2\r\n"),
     "SCRIPT_BOM": (b"\xef\xbb\xbfLODFile x.lod\n", b"LODFile x.lod\n"),
     "SCRIPT_NO_KEY": (b"= 5\n", b"A = 5\n"),
+    "SCRIPT_LONG_LINE": (b"A " + b"x" * (1 << 20) + b"\n", b"A " + b"x" * ((1 << 20) - 2) + b"\n"),
+    "SCRIPT_TOO_MANY_LINES": (b"A 1\n" * 100_001, b"A 1\n" * 100_000),
 }
 
 

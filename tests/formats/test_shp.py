@@ -152,6 +152,10 @@ CASES = {
     "SHP_KEY_CASE": ("LODFile a.lod\nbindAnimations\n" + GA, BASE + GA),
     "SHP_UNKNOWN_KEY": (BASE + "MadGunAnim 1, a, 1, b, 0, 0\n", BASE + GA),
     "SHP_DUPLICATE_KEY": (BASE + "LODFile b.lod\n" + GA, BASE + GA),
+    "SHP_TOO_MANY_TOKENS": (
+        BASE + "MadGunAnims 65532" + ", x" * 65_532 + ", 1, b, 0, 0\n",  # 65,537 tokens
+        BASE + "MadGunAnims 65531" + ", x" * 65_531 + ", 1, b, 0, 0\n",
+    ),
 }
 
 
