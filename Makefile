@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.madview-installed
 DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb xdotool
 
-.PHONY: setup system-packages gltf-validator demo test bench lint assets clean baselines
+.PHONY: setup system-packages gltf-validator demo test bench lint assets clean baselines fuzz
 
 setup: system-packages $(STAMP) gltf-validator
 
@@ -30,6 +30,14 @@ demo: setup
 
 test: setup
 	$(PY) -m pytest -q
+
+# coverage-guided fuzzing (atheris), not part of 'make test' (which replays the saved corpus):
+# two processes, readers and ship loading + pose + render + export, FUZZ_SECONDS each
+FUZZ_SECONDS ?= 1800
+fuzz: setup
+	@$(PY) -c "import atheris" 2>/dev/null || $(PY) -m pip install --quiet -e '.[fuzz]'
+	@$(PY) tests/fuzz/fuzz.py readers $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py ship $(FUZZ_SECONDS) & wait
+	@ls tests/fuzz/crashes
 
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

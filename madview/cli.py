@@ -14,7 +14,7 @@ import pkgutil
 import sys
 
 from madview import __version__
-from madview.errors import MadviewError
+from madview.errors import MadviewError, UsageError, escape_controls, os_error_message
 
 DEFAULT_COMMAND = "view"
 
@@ -30,8 +30,34 @@ def _command_modules():
     return mods
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad argument is a one-line UsageError with a hint, not a usage dump."""
+
+    def error(self, message: str):
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+class _EscapingStream:
+    """A text stream that writes control characters from files as escapes (tab and newline kept;
+    a carriage return only at the start of a write, as progress bars use it)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, s):
+        if isinstance(s, str):
+            head = ""
+            if s.startswith("\r"):
+                head, s = "\r", s[1:]
+            s = head + escape_controls(s, keep="\n\t")
+        return self._stream.write(s)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def build_parser() -> tuple[argparse.ArgumentParser, dict]:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="madview",
         description="Preview Homeworld .MAD mesh animations exactly as the game plays them.",
         epilog="With no subcommand, 'madview SHIP [--anim NAME]' opens the viewer (same as 'madview view').",
@@ -56,32 +82,47 @@ def main(argv: list[str] | None = None) -> int:
     if first not in commands and first not in ("-h", "--help", "--version") and DEFAULT_COMMAND in commands:
         idx = argv.index(first) if first is not None else len(argv)
         argv.insert(idx, DEFAULT_COMMAND)
-    args = parser.parse_args(argv)
-    if not getattr(args, "command", None):
-        parser.print_help()
-        return 2
-    debug = getattr(args, "debug", False)
+    out, err = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _EscapingStream(out), _EscapingStream(err)
     try:
+        return _run(parser, commands, argv)
+    finally:
+        sys.stdout, sys.stderr = out, err
+
+
+def _run(parser, commands, argv) -> int:
+    debug = "--debug" in argv
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help()
+            return 2
+        debug = getattr(args, "debug", False)
         return int(commands[args.command].run(args) or 0)
     except MadviewError as e:
         if debug:
             raise
-        print(f"madview: {e}", file=sys.stderr)
+        print(f"madview: {escape_controls(str(e))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("madview: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as e:  # name too long, permission, disk full, dangling link...: the user's, not a bug
+        if debug:
+            raise
+        print(f"madview: {os_error_message(e)}", file=sys.stderr)
+        return 2
     except Exception as e:  # a bug in madview, not the user's fault: still one line
         if debug:
             raise
         print(
-            f"madview: internal error: {type(e).__name__}: {e} (run with --debug for a traceback)",
+            f"madview: internal error: {type(e).__name__}: {escape_controls(str(e))} "
+            "(run with --debug for a traceback)",
             file=sys.stderr,
         )
         return 3
-
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -6,7 +6,75 @@ Every error a user can cause (bad file, missing file, bad argument) is a
 
 from __future__ import annotations
 
+import errno
 import os
+import re
+
+# C0 controls, DEL and C1 controls: bytes from a file (an ESC sequence, a bare CR) must never reach
+# the terminal raw, where they could rewrite the screen or split a one-line message
+_CONTROL = re.compile("[\x00-\x1f\x7f-\x9f]")
+_NAMED = {"\t": "\\t", "\n": "\\n", "\r": "\\r"}
+
+
+def escape_controls(text: str, keep: str = "") -> str:
+    """``text`` with every control character written as an escape (``\\x1b``, ``\\r``, ...).
+
+    ``keep``: control characters to leave as they are (e.g. ``"\\n\\t"`` for multi-line output).
+    """
+    s = str(text)
+    if not _CONTROL.search(s):
+        return s
+
+    def sub(m: re.Match) -> str:
+        c = m.group(0)
+        if c in keep:
+            return c
+        return _NAMED.get(c) or f"\\x{ord(c):02x}"
+
+    return _CONTROL.sub(sub, s)
+
+
+def _os_path(p) -> str:
+    if isinstance(p, bytes):
+        p = p.decode("utf-8", "backslashreplace")
+    return escape_controls(os.fspath(p))
+
+
+_OS_HINTS = {
+    errno.ENAMETOOLONG: "a file or folder name is over the system's limit, 255 bytes on most disks",
+    errno.ENOSPC: "the disk is full",
+    errno.EDQUOT: "the disk quota is used up",
+    errno.EACCES: "check the file's and its folder's permissions",
+    errno.EPERM: "check the file's and its folder's permissions",
+    errno.EROFS: "the disk is read-only",
+    errno.ELOOP: "too many symbolic links (a link that points at itself?)",
+    errno.EISDIR: "a folder is where a file is expected",
+    errno.ENOTDIR: "a file is where a folder is expected",
+}
+
+
+def os_error_message(exc: OSError, doing: str | None = None) -> str:
+    """One line for an OS error: the path(s), what went wrong, and a hint; control characters escaped.
+
+    ``doing``: what madview was doing, e.g. ``"cannot write"``.
+    """
+    what = exc.strerror or str(exc) or type(exc).__name__
+    hint = _OS_HINTS.get(exc.errno)
+    if exc.errno == errno.ENOENT and exc.filename is not None and os.path.islink(exc.filename):
+        hint = f"it is a symbolic link to {_os_path(os.readlink(exc.filename))!r}, which does not exist"
+    parts = []
+    if exc.filename is not None:
+        where = _os_path(exc.filename)
+        if getattr(exc, "filename2", None) is not None:
+            where += f" -> {_os_path(exc.filename2)}"
+        parts.append(where)
+    if doing:
+        parts.append(doing)
+    parts.append(escape_controls(what))
+    msg = ": ".join(parts)
+    if hint and hint.lower() not in what.lower():
+        msg += f" ({hint})"
+    return msg
 
 
 class MadviewError(Exception):
@@ -53,8 +121,8 @@ class FormatError(MadviewError):
             where.append(f"offset {self.offset:#x}")
         head = ": ".join(where)
         if self.field:
-            return f"{head}: {self.field} {self.message}"
-        return f"{head}: {self.message}"
+            return escape_controls(f"{head}: {self.field} {self.message}")
+        return escape_controls(f"{head}: {self.message}")
 
     def with_path(self, path) -> FormatError:
         """The same error naming another path (a reader given bytes, re-raised by a loader)."""

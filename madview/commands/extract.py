@@ -58,6 +58,24 @@ def _inside(path: str, root: str) -> bool:
     return os.path.commonpath([path, root]) == root
 
 
+def _make_dirs(out: Path, folder: Path, root: str) -> str | None:
+    """Create ``folder`` (under ``out``) one level at a time, checking each level *before* creating
+    anything below it: a level that is a link leading outside ``out`` (or a file) stops it.
+    Returns why it stopped, or None."""
+    rel = folder.relative_to(out)
+    here = out
+    for part in rel.parts:
+        here = here / part
+        if os.path.lexists(here):
+            if not _inside(os.path.realpath(here), root):
+                return f"{here} leads outside {out} (a symbolic link): nothing created there"
+            if not here.is_dir():
+                return f"{here} exists and is not a folder"
+            continue
+        here.mkdir()
+    return None
+
+
 def run(args) -> int:
     from madview.formats.big import BigArchive, unsafe_reason
 
@@ -69,6 +87,10 @@ def run(args) -> int:
         print(f"madview: {arc.display} is empty: nothing to extract", file=sys.stderr)
         return 0
     out = Path(args.output)
+    if os.path.islink(out) and not out.exists():
+        raise UsageError(
+            f"-o {out}: is a symbolic link to {os.readlink(out)!r}, which does not exist: name a folder"
+        )
     if out.exists() and not out.is_dir():
         raise UsageError(f"-o {out}: exists and is not a folder")
     dirs = _Dirs(out)
@@ -101,9 +123,9 @@ def run(args) -> int:
             problems.append(str(err))
             continue
         try:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            if not _inside(os.path.realpath(target.parent), root):
-                problems.append(f"skipped {arc.member_display(e)}: {target.parent} leads outside {out}")
+            why = _make_dirs(out, target.parent, root)
+            if why:
+                problems.append(f"skipped {arc.member_display(e)}: {why}")
                 continue
             if os.path.islink(target):
                 os.unlink(target)  # only reached with --force: replace the link, never follow it
