@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from madview import limits
 from madview.commands.pose import add_ship_source_arguments
 
 NAME = "export"
@@ -32,6 +33,7 @@ def add_arguments(p) -> None:
     p.add_argument("--team-colors", metavar="BASE,STRIPE",
                    help="team colours as hex, like c0c0c8,2848a0 (default the renderer's)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    limits.add_arguments(p, samples=True)
     p.add_argument("--validate", action="store_true",
                    help="run the Khronos glTF validator on the result (needs node and npm's gltf-validator); "
                         "exit 1 if it reports errors")
@@ -49,6 +51,7 @@ def run(args) -> int:
     from madview.render.scene import parse_team_colors
     from madview.ship import load_ship
 
+    limits.configure(args)
     fmt = output_format(args.output)
     pose = parse_pose(args.pose) if args.pose is not None else None
     base = stripe = None

@@ -35,6 +35,9 @@ def add_arguments(p) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--frames", type=int, metavar="N", help="number of frames (animations)")
     p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: the .mad's)")
+    from madview import limits
+
+    limits.add_arguments(p, frames=True)
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     add_render_arguments(p)
 
@@ -75,12 +78,16 @@ def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) ->
 
     if fps is not None and not (math.isfinite(fps) and fps > 0):  # 0 was taken as "not given", nan crashed
         raise UsageError(f"--fps {fps:g}: expected a rate above 0 frames per second")
+    from madview import limits
+
     rate = float(fps or (ship.mad.fps if ship.mad is not None and ship.mad.fps > 0 else 30.0))
+    limits.check_rate(rate, "--fps" if fps else f"{ship.name}.mad framesPerSecond")
     if frames is not None:
         if int(frames) < 1:
             from madview.errors import UsageError
 
             raise UsageError(f"--frames {frames}: expected at least 1 frame")
+        limits.check_frames(int(frames), f"--frames {frames}")
         n = int(frames)
     else:
         dur = clip_duration(ship, sc)
@@ -88,11 +95,14 @@ def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) ->
         if sc.anim and ship.mad is not None:
             looping = ship.mad.animations[ship.mad.find_animation(sc.anim)].loop
         # a loop's last frame equals its first: leave it out so the GIF loops seamlessly
-        n = max(int(round(dur * rate)) + (0 if looping else 1), 1)
+        n = limits.clip_frames(dur, rate, f"the clip {sc.label()!r}", extra=0 if looping else 1)
     return [time0 + i / rate for i in range(n)], rate
 
 
 def run(args) -> int:
+    from madview import limits
+
+    limits.configure(args)
     from madview.errors import UsageError
     from madview.render.camera import parse_camera
     from madview.render.capture import output_kind, render_frames

@@ -466,6 +466,11 @@ def _sampled_animation(ship, rig, anim_index: int, fps: float):
     a = mad.animations[anim_index]
     sc = Scenario(anim=a.name)
     duration = clip_duration(ship, sc)
+    from madview import limits  # before any sampling: endTime 1e9 or fps 1e9 is refused at once
+
+    limits.check_samples(duration, fps, len(ship.objects),
+                         f"{ship.name}: animation {a.name!r} (endTime {a.end:g} - startTime {a.start:g})",
+                         "fps (the .mad's framesPerSecond)" if fps == float(mad.fps) else "fps (--fps)")
     times = sample_times(duration, fps)
     fr = frames(ship, sc, [float(t) for t in times], rig=rig)
     local = np.stack([f.pose.local for f in fr]).astype(np.float64)
