@@ -49,6 +49,8 @@ MAX_DISTANCE = WINDOW - MAX_MATCH - 1  # how far back the encoder reaches (4078)
 _PAD = 512  # zero bytes after the stream: vectorised reads past the end see zeros, never out of bounds
 _PRE = WINDOW  # output array offset: the slots before the first byte (never written, read as 0)
 _CHUNK = 1 << 15  # stream bytes whose cycle tables are built at a time
+_SEG = 1 << 20  # stream bytes read and expanded at a time (decode streams: memory is per segment)
+_LOOK = 512  # real bytes past a segment that its tables and reads look at
 _AHEAD = 128  # extra bytes per chunk: 8 cycles reach at most 8 x 17 = 136 bytes (less 8) ahead
 _REACH = 160  # cycle tables also cover this many bytes past the end (the walk's last jumps)
 _CYC = 4096  # cycles (x 8 tokens) whose fields are read at a time
@@ -127,7 +129,8 @@ def _cycle_tables(buf: np.ndarray, n: int):
 
 
 def _cycles(buf: np.ndarray, n: int):
-    """Flag bytes per byte, and the byte offsets (bit 0) of every 8-token cycle from the start, in order."""
+    """Flag bytes per byte, the byte offsets (bit 0) of the 8-token cycles of the 8-cycle groups that
+    start before ``n``, in order, and where the next group starts (>= n)."""
     flags, adv2, adv4, adv8 = _cycle_tables(buf, n)
     top = memoryview(adv8)  # indexing a memoryview yields Python ints, fast
     starts = []
@@ -139,56 +142,80 @@ def _cycles(buf: np.ndarray, n: int):
     for adv in (adv4, adv2):
         s = np.stack([s, s + adv[s]], axis=1).ravel()
     s = np.stack([s, s + (17 - np.bitwise_count(flags[s]))], axis=1).ravel()
-    return flags, s[s < n]
+    return flags, s, b
 
 
-def _parse(data: bytes, path):
-    """Read the tokens before the end marker.
+def _segments(data: bytes, path):
+    """Read the tokens before the end marker, :data:`_SEG` stream bytes at a time.
 
-    Returns ``(lits, mt, w, ntok)``: the literal values in order (uint8), the token indices of
-    the matches and their 17-bit windows (int64; ``P = w >> 4``, ``L = w & 15``), and the number
-    of tokens before the marker.
+    Yields ``(lits, mt, w, ntok)`` per segment: the literal values in order (uint8), the indices
+    (within the segment) of the match tokens and their 17-bit windows (int64; ``P = w >> 4``,
+    ``L = w & 15``), and the number of tokens. The last one yielded ends at the end marker.
+    Working memory is proportional to the segment, not to the stream.
     """
     n = len(data)
     if n == 0:
         raise _err(path, 0, "is empty: no end marker")
-    buf = np.zeros(n + _PAD, np.uint8)
-    buf[:n] = np.frombuffer(data, np.uint8)
-    flags, cyc = _cycles(buf, n)
-    fc = flags[cyc]
-    lits, mts, ws = [], [], []
-    for c0 in range(0, len(cyc), _CYC):
-        f = fc[c0 : c0 + _CYC]
-        cy = cyc[c0 : c0 + _CYC]
-        b = int(cy[0])
-        x = _OFFSETS[f]  # byte of token r: b + r + (matches before r)
-        x += (cy - b)[:, None]
-        seg = buf[b : int(cy[-1]) + 20].astype(np.int32)
-        w24 = seg[:-2] << 16
-        w24 |= seg[1:-1] << 8
-        w24 |= seg[2:]
-        tok = w24[x]
-        tok >>= _SH32
-        is_lit = np.unpackbits(f).view(bool)
-        lv = (tok >> 8).astype(np.uint8).ravel()  # every token read as a literal
-        ml = np.flatnonzero(~is_lit)
-        wm = tok.ravel()[ml].astype(np.int64)
-        wm &= 0x1FFFF
-        end = (wm >> 4) == 0
-        if end.any():
-            k = int(np.argmax(end))
-            tk = int(ml[k])
-            bit = (b + int(x.ravel()[tk])) * 8 + (tk & 7)
-            if bit + 13 > 8 * n:
-                raise _err(path, min(bit // 8, n), "ends before its end marker")
-            lits.append(lv[:tk][is_lit[:tk]])
-            mts.append(ml[:k] + 8 * c0)
-            ws.append(wm[:k])
-            return np.concatenate(lits), np.concatenate(mts), np.concatenate(ws), 8 * c0 + tk
-        lits.append(lv[is_lit])
-        mts.append(ml + 8 * c0)
-        ws.append(wm)
-    raise _err(path, n, "ends before its end marker")  # not reached: the padding reads as a marker
+    src = np.frombuffer(data, np.uint8)
+    b0 = 0  # stream byte where the next 8-cycle group starts
+    while True:
+        seg_n = min(_SEG, n - b0)
+        # the segment's bytes, then as many real bytes as the tables and reads look ahead, then zeros
+        take = src[b0 : b0 + seg_n + _LOOK]
+        buf = np.zeros(seg_n + _LOOK + _PAD, np.uint8)
+        buf[: len(take)] = take
+        flags, cyc, nxt = _cycles(buf, seg_n)
+        cyc = cyc[cyc < n - b0]  # past the end of the stream: never reached (the marker comes first)
+        fc = flags[cyc]
+        lits, mts, ws = [], [], []
+        for c0 in range(0, len(cyc), _CYC):
+            f = fc[c0 : c0 + _CYC]
+            cy = cyc[c0 : c0 + _CYC]
+            b = int(cy[0])
+            x = _OFFSETS[f]  # byte of token r: b + r + (matches before r)
+            x += (cy - b)[:, None]
+            seg = buf[b : int(cy[-1]) + 20].astype(np.int32)
+            w24 = seg[:-2] << 16
+            w24 |= seg[1:-1] << 8
+            w24 |= seg[2:]
+            tok = w24[x]
+            tok >>= _SH32
+            is_lit = np.unpackbits(f).view(bool)
+            lv = (tok >> 8).astype(np.uint8).ravel()  # every token read as a literal
+            ml = np.flatnonzero(~is_lit)
+            wm = tok.ravel()[ml].astype(np.int64)
+            wm &= 0x1FFFF
+            end = (wm >> 4) == 0
+            if end.any():
+                k = int(np.argmax(end))
+                tk = int(ml[k])
+                bit = (b0 + b + int(x.ravel()[tk])) * 8 + (tk & 7)
+                if bit + 13 > 8 * n:
+                    raise _err(path, min(bit // 8, n), "ends before its end marker")
+                lits.append(lv[:tk][is_lit[:tk]])
+                mts.append(ml[:k] + 8 * c0)
+                ws.append(wm[:k])
+                yield np.concatenate(lits), np.concatenate(mts), np.concatenate(ws), 8 * c0 + tk
+                return
+            lits.append(lv[is_lit])
+            mts.append(ml + 8 * c0)
+            ws.append(wm)
+        if not lits or b0 + nxt >= n:  # not reached: the zero padding reads as a marker
+            raise _err(path, n, "ends before its end marker")
+        yield np.concatenate(lits), np.concatenate(mts), np.concatenate(ws), 8 * len(cyc)
+        b0 += nxt
+
+
+def _parse(data: bytes, path):
+    """Every token before the end marker at once: ``(lits, mt, w, ntok)`` as :func:`_segments` gives
+    them, for the whole stream (tests and tools; :func:`decode` streams)."""
+    lits, mts, ws, n_tok = [], [], [], 0
+    for li, mt, w, nt in _segments(bytes(data), path):
+        lits.append(li)
+        mts.append(mt + n_tok)
+        ws.append(w)
+        n_tok += nt
+    return np.concatenate(lits), np.concatenate(mts), np.concatenate(ws), n_tok
 
 
 def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
@@ -197,32 +224,47 @@ def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
     Raises :class:`FormatError` (field "LZSS stream", ``offset`` = byte offset in the stream)
     when the stream ends before its end marker, would expand past ``expected_length``, or
     stops short of it. ``expected_length=None`` accepts any length (at most 8 x the input).
-    Memory is bounded by the input and by the decoded length, never by ``expected_length``.
+
+    Streams: the tokens are read and expanded :data:`_SEG` stream bytes at a time straight into
+    the output, so memory is the output (once, plus the returned copy), the input and a working set
+    of a few MB. The output is never sized from ``expected_length`` beyond what the stream can
+    produce (8 bytes per stream byte).
     """
     data = bytes(data)
-    lits, mt, w, ntok = _parse(data, path)
-    lm = (w & 0xF) + MIN_MATCH
-    mbytes = int(lm.sum())
-    total = len(lits) + mbytes
-    if expected_length is not None and total > expected_length:
-        lengths = np.ones(ntok, np.int64)
-        lengths[mt] = lm
-        ends = np.cumsum(lengths)
-        k = int(np.searchsorted(ends, expected_length, side="right"))
-        raise _err(
-            path,
-            None,
-            f"expands past realLength {expected_length} (token {k} would end at byte {int(ends[k])})",
-        )
-    if expected_length is not None and total != expected_length:
-        raise _err(path, None, f"ends after {total} bytes, realLength is {expected_length}")
-    if total == 0:
-        return b""
-    if len(mt) == 0:
-        return lits.tobytes()
-    if mbytes * _SPARSE < total:
-        return _expand_sparse(lits, mt, w, lm, total)
-    return _expand_dense(lits, mt, w, lm, total, ntok)
+    cap = 8 * len(data) + 8  # a 17-bit token gives at most 17 bytes
+    if expected_length is not None:
+        cap = min(cap, int(expected_length))
+    out = np.zeros(_PRE + cap, np.uint8)  # below _PRE: ring slots never written (they read 0)
+    pos = 0  # output bytes so far
+    n_tok = 0  # tokens so far
+    for lits, mt, w, ntok in _segments(data, path):
+        lm = (w & 0xF) + MIN_MATCH
+        mbytes = int(lm.sum())
+        total = len(lits) + mbytes
+        if pos + total > cap:
+            if expected_length is None:  # pragma: no cover - cap is the most a stream can give
+                raise _err(path, None, "expands past 8 x its length")
+            lengths = np.ones(ntok, np.int64)
+            lengths[mt] = lm
+            ends = np.cumsum(lengths) + pos
+            k = int(np.searchsorted(ends, expected_length, side="right"))
+            raise _err(
+                path,
+                None,
+                f"expands past realLength {expected_length} (token {n_tok + k} would end at byte {int(ends[k])})",
+            )
+        if total:
+            if len(mt) == 0:
+                out[_PRE + pos : _PRE + pos + total] = lits
+            elif mbytes * _SPARSE < total:
+                _sparse_into(out, pos, lits, mt, w, lm, total)
+            else:
+                _dense_into(out, pos, lits, mt, w, lm, total, ntok)
+        pos += total
+        n_tok += ntok
+    if expected_length is not None and pos != expected_length:
+        raise _err(path, None, f"ends after {pos} bytes, realLength is {expected_length}")
+    return out[_PRE : _PRE + pos].tobytes()
 
 
 def _distances(o, w):
@@ -232,24 +274,39 @@ def _distances(o, w):
 
 
 def _expand_dense(lits, mt, w, lm, total, ntok) -> bytes:
-    """Resolve every output byte, 16 KiB at a time (most bytes are match bytes)."""
+    """The dense resolver on a whole parsed stream (tests)."""
+    out = np.zeros(_PRE + total, np.uint8)
+    _dense_into(out, 0, lits, mt, w, lm, total, ntok)
+    return out[_PRE:].tobytes()
+
+
+def _expand_sparse(lits, mt, w, lm, total) -> bytes:
+    """The sparse resolver on a whole parsed stream (tests)."""
+    out = np.zeros(_PRE + total, np.uint8)
+    _sparse_into(out, 0, lits, mt, w, lm, total)
+    return out[_PRE:].tobytes()
+
+
+def _dense_into(out, pos, lits, mt, w, lm, total, ntok) -> None:
+    """Resolve every output byte of a segment (``total`` bytes from output ``pos``), 16 KiB at a time
+    (most bytes are match bytes). Bytes before ``pos`` are final."""
     lengths = np.ones(ntok, np.int64)
     lengths[mt] = lm
     starts = np.cumsum(lengths)
     starts -= lengths
     is_lit = np.ones(ntok, bool)
     is_lit[mt] = False
-    out = np.zeros(_PRE + total, np.uint8)  # below _PRE: ring slots never written (they read 0)
-    out[_PRE + starts[is_lit]] = lits
+    base = _PRE + pos
+    out[base + starts[is_lit]] = lits
     dall = np.zeros(ntok, np.uint16)  # 0 for literals; d <= 4096 fits 16 bits
-    dall[mt] = _distances(starts[mt], w)
+    dall[mt] = _distances(starts[mt] + pos, w)
     dist = np.repeat(dall, lengths)
     ar = np.arange(_BLOCK, dtype=np.int64)
     for lo in range(0, total, _BLOCK):
         hi = min(lo + _BLOCK, total)
         a = ar[: hi - lo]
         q = a - dist[lo:hi]  # block-local index of the byte copied; < 0: an earlier block, already resolved
-        v = out[q + (_PRE + lo)]  # resolved values (and the literals themselves)
+        v = out[q + (base + lo)]  # resolved values (and the literals themselves)
         q = np.where(q >= 0, q, a)  # finished elements point at themselves
         q2 = np.empty_like(q)
         for _ in range(_UNCHECKED):  # pointer doubling inside the block (it stays in cache)
@@ -260,33 +317,34 @@ def _expand_dense(lits, mt, w, lm, total, ntok) -> bytes:
             if np.array_equal(q2, q):
                 break
             q, q2 = q2, q
-        out[_PRE + lo : _PRE + hi] = v[q]
-    return out[_PRE:].tobytes()
+        out[base + lo : base + hi] = v[q]
 
 
-def _expand_sparse(lits, mt, w, lm, total) -> bytes:
-    """Resolve only the match bytes (a minority: nearly incompressible data), in runs of _BLOCK."""
+def _sparse_into(out, pos, lits, mt, w, lm, total) -> None:
+    """Resolve only the match bytes of a segment (a minority: nearly incompressible data), in runs of
+    _BLOCK. Output bytes before ``pos`` are final."""
     o = mt.copy()  # one byte for every token before, plus L - 1 more for every match before
     o[1:] += np.cumsum(lm[:-1] - 1)
-    d = _distances(o, w)
+    d = _distances(o + pos, w)
     mb = int(lm.sum())
     ar = np.arange(mb, dtype=np.int64)
     j = np.repeat(mt - np.arange(len(mt)), lm) + ar  # literals before the match + match bytes before
     rd = np.repeat(d, lm)
-    src = j - rd
+    src = j - rd  # segment-local; < 0: an earlier segment (or an unwritten slot), final
     if (d < lm).any():  # overlapping copies: byte k of a match copies byte k mod d of its period
         k = j - np.repeat(o, lm)
         wh = np.flatnonzero(k >= rd)
         rw = rd[wh]
         src[wh] -= rw * (k[wh] // rw)
-    index = np.full(_PRE + total, -1, np.int64)  # output position -> match byte, -1 for literals
-    index[_PRE + j] = ar
-    out = np.zeros(_PRE + total, np.uint8)  # below _PRE: ring slots never written (they read 0)
-    out[_PRE:][index[_PRE:] < 0] = lits
-    srci = index[_PRE + src]  # the match byte copied, or < 0: a literal (or unwritten slot)
+    index = np.full(total, -1, np.int64)  # segment output position -> match byte, -1 for literals
+    index[j] = ar
+    base = _PRE + pos
+    seg_out = out[base : base + total]
+    seg_out[index < 0] = lits
+    srci = np.where(src >= 0, index[np.maximum(src, 0)], -1)  # the match byte copied, or < 0: final
     for a in range(0, mb, _BLOCK):
         b = min(a + _BLOCK, mb)
-        v = out[_PRE + src[a:b]]  # final unless the source is a match byte of this run
+        v = out[base + src[a:b]]  # final unless the source is a match byte of this run
         loc = srci[a:b] - a
         inside = loc >= 0
         if inside.any():
@@ -297,8 +355,7 @@ def _expand_sparse(lits, mt, w, lm, total) -> bytes:
                     break
                 q = q2
             v = v[q]
-        out[_PRE + j[a:b]] = v
-    return out[_PRE:].tobytes()
+        out[base + j[a:b]] = v
 
 
 # --------------------------------------------------------------------------- previous decoder
