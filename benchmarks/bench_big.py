@@ -181,7 +181,67 @@ def bench_open_and_lookup(tmp: Path) -> None:
     print(f"  {LOOKUPS} BigSource.find:                   {ms(t_src)}")
 
 
-def bench_lzss() -> None:
+C_SOURCE = r"""
+#include <stddef.h>
+/* Plain LZSS decoder (BIG.md section 6): MSB-first bits, 4096-byte ring starting at 1,
+   1 = literal (8 bits), 0 = 12-bit ring index P (0 ends) + 4-bit length L (L + 2 bytes).
+   Returns the bytes written, or -1 (input ended) / -2 (output would pass cap). */
+long lzss_decode(const unsigned char *in, long n, unsigned char *out, long cap) {
+    unsigned char ring[4096] = {0};
+    unsigned int cur = 1;
+    long pos = 0, o = 0;
+    unsigned long long acc = 0; int have = 0;
+#define NEED(k) while (have < (k)) { acc = (acc << 8) | (pos < n ? in[pos] : 0); if (pos++ > n + 4) return -1; have += 8; }
+#define TAKE(k) ((unsigned int)((acc >> (have -= (k))) & ((1u << (k)) - 1)))
+    for (;;) {
+        NEED(17);
+        if (TAKE(1)) {
+            unsigned char b = (unsigned char)TAKE(8);
+            if (o >= cap) return -2;
+            out[o++] = b; ring[cur] = b; cur = (cur + 1) & 4095;
+        } else {
+            unsigned int p = TAKE(12);
+            if (p == 0) break;
+            unsigned int len = TAKE(4) + 2;
+            if (o + (long)len > cap) return -2;
+            for (unsigned int k = 0; k < len; k++) {
+                unsigned char b = ring[(p + k) & 4095];
+                out[o++] = b; ring[cur] = b; cur = (cur + 1) & 4095;
+            }
+        }
+    }
+    return o;
+}
+"""
+
+
+def c_decoder(tmp: Path):
+    """A plain C decoder of the same stream (gcc -O2, built now), called through ctypes and ending,
+    like :func:`lzss.decode`, in a Python ``bytes`` of the output; None without gcc."""
+    import ctypes
+    import shutil
+    import subprocess
+
+    if shutil.which("gcc") is None:
+        return None
+    src, lib = tmp / "lzss_c.c", tmp / "lzss_c.so"
+    src.write_text(C_SOURCE)
+    subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-o", str(lib), str(src)], check=True)
+    so = ctypes.CDLL(str(lib))
+    so.lzss_decode.restype = ctypes.c_long
+    so.lzss_decode.argtypes = [ctypes.c_char_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_long]
+
+    def decode(stream: bytes, real: int) -> bytes:
+        buf = ctypes.create_string_buffer(real)
+        n = so.lzss_decode(stream, len(stream), buf, real)
+        if n != real:
+            raise ValueError(f"C decoder: {n}")
+        return ctypes.string_at(buf, n)
+
+    return decode
+
+
+def bench_lzss(tmp: Path | None = None) -> None:
     sets = [
         ("realistic mix (text, mesh records, image)", realistic_megabyte()),
         ("word text", text_megabyte()),
@@ -189,19 +249,28 @@ def bench_lzss() -> None:
         ("random (all literals)", np.random.default_rng(9).bytes(1 << 20)),
     ]
     previous = getattr(lzss, "_decode_reference", None)
+    cdec = c_decoder(tmp) if tmp is not None else None
     print("LZSS, 1 MiB entries (encoder: madview's greedy matcher, not timed; best of 9, runs interleaved):")
+    if cdec is None:
+        print("  (no gcc: the C anchor is left out)")
     for label, data in sets:
         stream = lzss.encode(data)
         assert lzss.decode(stream, len(data)) == data
-        t_new = t_old = float("inf")
-        for _ in range(9):  # interleaved so both see the same machine load
+        t_new = t_old = t_c = float("inf")
+        if cdec is not None:
+            assert cdec(stream, len(data)) == data
+        for _ in range(9):  # interleaved so all see the same machine load
             t_new = min(t_new, best(lambda s=stream, d=data: lzss.decode(s, len(d)), repeat=1)[0])
+            if cdec is not None:
+                t_c = min(t_c, best(lambda s=stream, d=data: cdec(s, len(d)), repeat=1)[0])
             if previous is not None:
                 t_old = min(t_old, best(lambda s=stream, d=data: previous(s, len(d)), repeat=1)[0])
         line = (
             f"  {label:<44} stored {len(stream) / len(data) * 100:5.1f} %  expand {ms(t_new)}  "
             f"{len(data) / t_new / 1e6:7.1f} MB/s"
         )
+        if cdec is not None:
+            line += f"   C {ms(t_c).strip()}: {t_new / t_c:5.1f}x the C decoder (goal <= 5x)"
         if previous is not None:
             line += f"   (previous decoder {ms(t_old).strip()}, {len(data) / t_old / 1e6:.1f} MB/s)"
         print(line)
@@ -261,7 +330,7 @@ def main(argv=None) -> int:
         tmp = Path(d)
         bench_open_and_lookup(tmp)
         if not args.quick:
-            bench_lzss()
+            bench_lzss(tmp)
         bench_ship(tmp)
     return 0
 
