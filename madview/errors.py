@@ -16,22 +16,21 @@ _CONTROL = re.compile("[\x00-\x1f\x7f-\x9f]")
 _NAMED = {"\t": "\\t", "\n": "\\n", "\r": "\\r"}
 
 
+_TABLES: dict[str, dict[int, str]] = {}
+
+
 def escape_controls(text: str, keep: str = "") -> str:
     """``text`` with every control character written as an escape (``\\x1b``, ``\\r``, ...).
 
     ``keep``: control characters to leave as they are (e.g. ``"\\n\\t"`` for multi-line output).
     """
     s = str(text)
-    if not _CONTROL.search(s):
-        return s
-
-    def sub(m: re.Match) -> str:
-        c = m.group(0)
-        if c in keep:
-            return c
-        return _NAMED.get(c) or f"\\x{ord(c):02x}"
-
-    return _CONTROL.sub(sub, s)
+    table = _TABLES.get(keep)
+    if table is None:
+        codes = [*range(0x20), *range(0x7F, 0xA0)]
+        table = {c: _NAMED.get(chr(c)) or f"\\x{c:02x}" for c in codes if chr(c) not in keep}
+        _TABLES[keep] = table
+    return s.translate(table)
 
 
 def _os_path(p) -> str:

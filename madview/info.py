@@ -172,6 +172,16 @@ def info(arg: str, data=None) -> dict:
     return d
 
 
+#: deeper objects are indented like this depth and labelled with their own (output stays linear)
+MAX_INDENT = 16
+
+
+def _indent(depth: int) -> str:
+    if depth <= MAX_INDENT:
+        return "  " * depth
+    return "  " * MAX_INDENT + f"[depth {depth}] "
+
+
 def format_text(d: dict) -> str:
     out = [f"{d['file']}  ({d['kind']})"]
     k = d["kind"]
@@ -189,7 +199,7 @@ def format_text(d: dict) -> str:
     elif k == "geo":
         out.append(f"  {d['identifier']}  {len(d['objects'])} objects, {d['triangles']} triangles")
         for o in d["objects"]:
-            out.append(f"    {'  ' * o['depth']}{o['name']}  ({o['vertices']} verts, {o['triangles']} tris)")
+            out.append(f"    {_indent(o['depth'])}{o['name']}  ({o['vertices']} verts, {o['triangles']} tris)")
         out.append(f"  {len(d['materials'])} materials:")
         for m in d["materials"]:
             out.append(f"    [{m['index']}] {m['name'] or '-'}  texture {m['texture'] or '-'}  flags {m['flags']:#x}")

@@ -62,19 +62,37 @@ def depth_levels(parents) -> list[tuple[np.ndarray, np.ndarray]]:
     n_obj = parents.shape[0]
     if n_obj and (parents.max(initial=-1) >= n_obj or parents.min(initial=-1) < -1):
         raise ValueError("parent index out of range")
-    depth = np.zeros(n_obj, np.int64)
-    anc = parents.copy()
-    steps = 0
-    while (anc >= 0).any():
-        steps += 1
-        if steps > n_obj:
+    # depth of every object in one pass over the objects, parents first: O(objects), whatever the
+    # depth (a 20,000-deep chain), where walking every object's ancestors was O(objects x depth)
+    depth = np.full(n_obj, -1, np.int64)
+    pl = parents.tolist()
+    dl = depth.tolist()
+    for i in range(n_obj):
+        if dl[i] >= 0:
+            continue
+        chain = []
+        j = i
+        while j >= 0 and dl[j] < 0:
+            chain.append(j)
+            if len(chain) > n_obj:
+                raise ValueError("the parent links form a cycle")
+            j = pl[j]
+        d = dl[j] if j >= 0 else -1
+        for k in reversed(chain):
+            d += 1
+            dl[k] = d
+    depth = np.asarray(dl, np.int64)
+    # a belt-and-braces check that every object sits one level below its parent
+    if n_obj:
+        has = parents >= 0
+        if not np.array_equal(depth[has], depth[parents[has]] + 1):
             raise ValueError("the parent links form a cycle")
-        has = anc >= 0
-        depth += has
-        anc = np.where(has, parents[np.maximum(anc, 0)], -1)
+    order = np.argsort(depth, kind="stable")
+    ds = depth[order]
+    bounds = np.searchsorted(ds, np.arange(1, int(ds[-1]) + 2 if n_obj else 1))
     levels = []
-    for d in range(1, int(depth.max(initial=0)) + 1):
-        c = np.flatnonzero(depth == d)
+    for d in range(1, int(ds[-1]) + 1 if n_obj else 1):
+        c = order[bounds[d - 1] : bounds[d]]
         levels.append((c, parents[c]))
     return levels
 
