@@ -48,8 +48,11 @@ def add_arguments(p) -> None:
         "--exit-after", type=float, default=None, metavar="S", help="close after S seconds (for scripted QA)"
     )
     p.add_argument(
-        "--screenshot", metavar="PATH", help="at exit, save the whole window (panel included) as PNG"
+        "--screenshot", metavar="PATH",
+        help="at exit, save the whole window (panel included) as PNG; an existing file is not overwritten "
+        "(give --force) and a symbolic link is never written through",
     )
+    p.add_argument("--force", action="store_true", help="let --screenshot replace an existing file")
     p.add_argument(
         "--script",
         metavar="FILE",
@@ -95,6 +98,10 @@ def run(args) -> int:
         from madview.ui.input import load_script
 
         events = load_script(args.script)  # before the window: a bad script fails fast
+    if args.screenshot:  # refuse before the window opens, not after the session
+        from madview.safefile import refuse_existing
+
+        refuse_existing(args.screenshot, args.force)
     # the display check comes before the ship is loaded: no window, no point
     from madview.ui.window import NoDisplayError, display_problem
 
@@ -125,6 +132,11 @@ def run(args) -> int:
     try:
         if events:
             app.feed(events)
-        return app.run(exit_after=args.exit_after, screenshot=args.screenshot)
+        rc = app.run(exit_after=args.exit_after, screenshot=None)
+        if args.screenshot:
+            from madview.safefile import png_bytes, write_new
+
+            app.last_screenshot = write_new(args.screenshot, png_bytes(app.window.read_image()), args.force)
+        return rc
     finally:
         app.close()

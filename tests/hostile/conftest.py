@@ -25,3 +25,21 @@ def run_cli(*args, timeout=120, cwd=None, env=None):
 @pytest.fixture
 def cli():
     return run_cli
+
+
+@pytest.fixture(scope="module")
+def xdisplay():
+    """A private Xvfb (the viewer tests' own starter, tests/ui/conftest.py) for CLI runs of the viewer."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_ui_conftest", ROOT / "tests" / "ui" / "conftest.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    proc, display = mod._start_xvfb()
+    if proc is None:
+        pytest.fail(f"{display}: the viewer screenshot tests need Xvfb")
+    try:
+        yield display
+    finally:
+        proc.terminate()
+        proc.wait(5)
