@@ -107,6 +107,11 @@ BIG_CODES: dict[str, tuple[str, str]] = {
         "an entry's name CRCs are HomeworldSDL's variant (odd-length names): Relic's game cannot find the file, "
         "HomeworldSDL can",
     ),
+    "BIG_DUPLICATE_NAME": (
+        WARNING,
+        "two entries whose names differ only in letter case or slashes: the game's lookup reads one of them "
+        "(the finding says which and why), the other is never used",
+    ),
     "BIG_CRC_COLLISION": (
         ERROR,
         "the game's lookup (name CRCs only when sorted; length and CRCs when not) cannot tell two entries apart: "
@@ -674,7 +679,7 @@ def _lookup_findings(arc, shown: str) -> list[Finding]:
     for i, e in enumerate(entries):
         hits = lookup(e.key, big.CRC_SHIPPED)
         if hits:
-            others = [j for j in hits if j != i]
+            others = [j for j in hits if j != i and entries[j].key != e.key]  # same name: BIG_DUPLICATE_NAME
             if others:
                 confused.append((e, entries[others[0]]))
             continue

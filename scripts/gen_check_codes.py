@@ -51,6 +51,8 @@ FIX: dict[str, str] = {
     "BIG_CRC_MISMATCH": "Rebuild the archive with biggie: it computes each name's CRCs.",
     "BIG_CRC_SDL_ONLY": "For Relic's game, rebuild with Relic's biggie (its CRC leaves out an odd-length name's "
     "last character); or rename those files to even-length names. Nothing if the mod is for HomeworldSDL only.",
+    "BIG_DUPLICATE_NAME": "Remove the entry the game does not read, or rename it (names differing only in case or "
+    "slashes are one name to the game).",
     "BIG_CRC_COLLISION": "Rename one of the two files (an odd-length name's last character is not in its CRC, so "
     "`Note.txt` and `Note.txu` collide).",
     # ---- .mad rules
@@ -145,10 +147,14 @@ FIX: dict[str, str] = {
     "SHP_KEY_CASE": "Spell the key exactly as the message says (keys are case-sensitive).",
     "SHP_UNKNOWN_KEY": "Fix the key's spelling (the message suggests one), or delete the line.",
     "SHP_DUPLICATE_KEY": "Delete all but one of the lines (the game uses the last).",
+    "SHP_TOO_MANY_TOKENS": "Fix the line: a real animation list holds a few names; is a line break missing?",
     # ---- text scripts (.shp, .lod)
     "SCRIPT_NON_ASCII": "Use plain ASCII in keys, values and paths.",
     "SCRIPT_TRAILING_COMMENT": "Nothing, if the comment is meant; else remove the `;` or `//` from the value.",
     "SCRIPT_NUL_BYTE": "Remove the NUL byte (is the file really text?).",
+    "SCRIPT_LONG_LINE": "Break the line up or remove it: is the file really a script (a real line is under a "
+    "few hundred characters)?",
+    "SCRIPT_TOO_MANY_LINES": "Remove the extra lines: is the file really a script (a real one has a few hundred)?",
     "SCRIPT_CR_LINE_ENDS": "Save the file with CRLF or LF line ends.",
     "SCRIPT_BOM": "Save the file without a byte-order mark (plain ASCII/ANSI).",
     "SCRIPT_NO_KEY": "Put the key before the `=`, or delete the line.",

@@ -96,6 +96,13 @@ def run(args) -> int:
     dirs = _Dirs(out)
     plan = []
     problems = []
+    chosen = {e.index for e in entries}
+    for idx, win in sorted(arc.shadowed.items()):
+        if win.index in chosen:
+            problems.append(
+                f"skipped {arc.member_display(arc.entries[idx])}: the same name as entry {win.index} "
+                f"{win.name!r}, which the game reads (see 'madview check {arc.display}')"
+            )
     for e in entries:
         why = unsafe_reason(e.name)
         parts = [p for p in e.name.replace("/", "\\").split("\\") if p not in ("", ".")]

@@ -28,6 +28,15 @@ import numpy as np
 
 from madview.errors import FormatError
 from madview.findings import INFO, WARNING, Finding
+
+#: findings :class:`BigArchive` adds itself (``madview check`` lists them)
+CODES: dict[str, tuple[str, str]] = {
+    "BIG_DUPLICATE_NAME": (
+        WARNING,
+        "two entries whose names differ only in letter case or slashes: the game's lookup reads one of them "
+        "(the finding says which and why), the other is never used",
+    ),
+}
 from madview.formats import lzss
 
 MAGIC = b"RBF1.23"
@@ -357,6 +366,7 @@ class BigArchive:
         storedl = stored.tolist()
         entries = []
         by_key: dict[bytes, BigEntry] = {}
+        dups: dict[bytes, list[BigEntry]] = {}
         for i in range(count):
             a, b = starts[i], starts[i + 1]
             key = lowered[a:b]
@@ -368,15 +378,22 @@ class BigArchive:
             )  # fmt: skip
             other = by_key.get(e.key)
             if other is not None:
-                raise self._error(
-                    self._toc_offset(i, 0),
-                    f"TOC entry {i} name {_q(e.name)}",
-                    f"duplicates entry {other.index} {_q(other.name)} (names are case-insensitive)",
-                )
-            by_key[e.key] = e
+                dups.setdefault(e.key, [other]).append(e)
+            else:
+                by_key[e.key] = e
             entries.append(e)
         self.entries: list[BigEntry] = entries
         self._by_key = by_key
+        #: entry index -> the entry of the same name (case and slash aside) the game's lookup finds
+        self.shadowed: dict[int, BigEntry] = {}
+        self._duplicates: list[tuple[list[BigEntry], BigEntry, str]] = []
+        for key, group in dups.items():
+            win, why = self._duplicate_winner(key, group)
+            by_key[key] = win
+            self._duplicates.append((group, win, why))
+            for e in group:
+                if e is not win:
+                    self.shadowed[e.index] = win
         data_end = name_end + stored
         bad = np.flatnonzero(data_end > size)
         if len(bad):
@@ -389,6 +406,41 @@ class BigArchive:
             )
         self._crc_index: dict | None = None
         self._terminators = terminators
+
+    def _duplicate_winner(self, key: bytes, group: list[BigEntry]) -> tuple[BigEntry, str]:
+        """Which of entries with one lookup key the game reads, and why (BIG.md §4)."""
+        ids = {e.index for e in group}
+        if self.sorted:
+            pairs = self._pairs()
+            for v in CRC_VARIANTS:
+                target = name_crcs(key, v)
+                lo, hi = 0, len(pairs) - 1
+                while lo <= hi:  # the game's search: low/high/(low+high)//2 on (CRC1, CRC2), unsigned
+                    mid = (lo + hi) // 2
+                    if pairs[mid] == target:
+                        break
+                    if target > pairs[mid]:
+                        lo = mid + 1
+                    else:
+                        hi = mid - 1
+                else:
+                    continue
+                if mid in ids:
+                    return self.entries[mid], (
+                        f"the game's binary search of the sorted TOC on the name's CRCs lands on entry {mid}"
+                    )
+                break
+        else:
+            for e in self.entries:  # the game's linear scan: the first with the length and CRCs
+                if e.index in ids and e.name_length == len(key) and any(
+                    (e.crc1, e.crc2) == name_crcs(key, v) for v in CRC_VARIANTS
+                ):
+                    return e, "the game scans the unsorted TOC in order and stops at the first match"
+        first = min(group, key=lambda e: e.index)
+        return first, "the game's lookup finds none of them by its CRCs; madview reads the first in the TOC"
+
+    def _pairs(self) -> list[tuple[int, int]]:
+        return list(zip(self._toc["crc1"].tolist(), self._toc["crc2"].tolist()))
 
     @property
     def findings(self) -> list[Finding]:
@@ -445,6 +497,19 @@ class BigArchive:
 
     def _check(self, terminators: bytes) -> None:
         f = self._findings
+        for group, win, why in self._duplicates:
+            others = ", ".join(f"{e.index} {_q(e.name)}" for e in group if e is not win)
+            f.append(
+                Finding(
+                    "BIG_DUPLICATE_NAME",
+                    WARNING,
+                    f"entries {win.index} {_q(win.name)} and {others} are one name to the game (case and "
+                    f"slashes do not matter): {why}, so entry {win.index} is read and the other(s) never are; "
+                    "remove the duplicate or rename it",
+                    file=self.display,
+                    offset=self._toc_offset(max(e.index for e in group), 0),
+                )
+            )
         for e in self.entries:
             why = unsafe_reason(e.name)
             if why:
@@ -496,7 +561,7 @@ class BigArchive:
         seen: dict[tuple[int, int], BigEntry] = {}
         for e in self.entries:
             other = seen.setdefault((e.crc1, e.crc2), e)
-            if other is not e:
+            if other is not e and other.key != e.key:  # one name twice: BIG_DUPLICATE_NAME says it
                 f.append(
                     Finding(
                         "BIG_CRC_COLLISION",
@@ -603,8 +668,9 @@ class BigArchive:
         return f"{self.display}:{name}"
 
     def glob(self, pattern: str | None = None) -> list[BigEntry]:
-        """Entries whose names match a shell pattern (any case, either slash), sorted by name."""
-        entries = sorted(self.entries, key=lambda e: e.key)
+        """Entries whose names match a shell pattern (any case, either slash), sorted by name; of
+        entries with one name (case and slash aside) only the one the game reads."""
+        entries = sorted((e for e in self.entries if e.index not in self.shadowed), key=lambda e: e.key)
         if not pattern:
             return entries
         try:

@@ -343,9 +343,19 @@ def test_refuse_final_length_not_real_length():
     refused(bigwriter.build([stored]), "Mod.big:R1\\Foo.lod", "realLength")
 
 
-def test_refuse_duplicate_names():
-    files = [SHIP_FILES[0], dict(SHIP_FILES[1], name="r1/FOO.SHP")]
-    refused(bigwriter.build(files), "duplicates entry", "R1\\Foo.shp")
+def test_duplicate_names_read_with_the_games_winner():
+    # names that differ only in case or slash: the game's lookup reads one; a finding says which
+    for sort in (True, False):
+        files = [SHIP_FILES[0], dict(SHIP_FILES[1], name="r1/FOO.SHP")]
+        arc = big.BigArchive.from_bytes(bigwriter.build(files, sort=sort))
+        dup = [f for f in arc.findings if f.code == "BIG_DUPLICATE_NAME"]
+        assert len(dup) == 1 and "one name to the game" in dup[0].message
+        win = arc.find("R1\\Foo.shp")
+        assert win is not None and f"entry {win.index} is read" in dup[0].message
+        assert ("binary search" in dup[0].message) == sort
+        assert arc.find_crc("r1\\foo.shp") is win  # what the game's own lookup finds
+        assert [e.index for e in arc.glob()] == [win.index]
+        assert not [f for f in arc.findings if f.code == "BIG_CRC_COLLISION"]
 
 
 def test_refusal_on_disk_names_the_archive(tmp_path):

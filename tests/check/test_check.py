@@ -651,6 +651,9 @@ CASES = [
         False,
         id="sdl-covers-the-last-byte",
     ),
+    case("BIG_DUPLICATE_NAME", arc(extra={"r1/moth.LOD": b"type0 Mesh\n"}), id="case-and-slash"),
+    case("BIG_DUPLICATE_NAME", arc(sort=False, extra={"R1/Moth.lod": b"type0 Mesh\n"}), id="unsorted"),
+    case("BIG_DUPLICATE_NAME", arc(), False),
     case("TEXTURE_MISSING", omit("lif")),
     case("TEXTURE_MISSING", lambda f: setattr(f, "material_texture", "Hull"), False, id="case-insensitive"),
     case("TEXTURE_MISSING", nothing, False),
@@ -770,6 +773,12 @@ CASES = [
     case("SCRIPT_BOM", nothing, False),
     case("SCRIPT_NO_KEY", shp_line("= 5")),
     case("SCRIPT_NO_KEY", nothing, False),
+    case("SCRIPT_LONG_LINE", shp_line("maxhealth " + "9" * (1 << 20))),
+    case("SCRIPT_LONG_LINE", nothing, False),
+    case("SCRIPT_TOO_MANY_LINES", shp_bytes(lambda b: b + b"armour 3\n" * 100_000)),
+    case("SCRIPT_TOO_MANY_LINES", nothing, False),
+    case("SHP_TOO_MANY_TOKENS", shp("MadGunAnims", "65533" + ", x" * 65_533 + ", 0, 0, 0")),  # 65,537 tokens
+    case("SHP_TOO_MANY_TOKENS", nothing, False),
     # ---- the .lod
     case("LOD_NO_LEVELS", lod_lines("baseScalar 1")),
     case("LOD_NO_LEVELS", nothing, False),
