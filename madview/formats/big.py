@@ -28,6 +28,7 @@ import numpy as np
 
 from madview.errors import FormatError
 from madview.findings import INFO, WARNING, Finding
+from madview.formats import lzss
 
 #: findings :class:`BigArchive` adds itself (``madview check`` lists them)
 CODES: dict[str, tuple[str, str]] = {
@@ -37,7 +38,6 @@ CODES: dict[str, tuple[str, str]] = {
         "(the finding says which and why), the other is never used",
     ),
 }
-from madview.formats import lzss
 
 MAGIC = b"RBF1.23"
 HEADER_SIZE = 15

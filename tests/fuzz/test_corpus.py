@@ -1,0 +1,60 @@
+"""Replay the fuzz campaign's saved corpus (``make fuzz`` writes it; see tests/fuzz/fuzz.py).
+
+Every saved input — the inputs that reached new code, and the minimal repro of each failure ever
+found (``crashes/``, kept once fixed) — must end in a result or a MadviewError, nothing else.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import targets  # noqa: E402
+
+#: ship inputs replayed by 'make test' (each loads, poses, renders and exports a ship: ~0.3 s);
+#: MADVIEW_FUZZ_FULL=1 replays all of them. Every saved failure is always replayed.
+SHIP_SAMPLE = 12
+
+
+def _inputs(group: str, sample: int | None = None) -> list[Path]:
+    files = sorted((targets.CORPUS / group).glob("*")) if (targets.CORPUS / group).is_dir() else []
+    if sample and len(files) > sample and os.environ.get("MADVIEW_FUZZ_FULL") != "1":
+        step = len(files) / sample
+        files = [files[int(i * step)] for i in range(sample)]
+    files += sorted(targets.CRASHES.glob(f"{group}-*"))
+    return files
+
+
+def test_the_corpus_is_there():
+    assert len(_inputs("readers")) >= 50 and len(_inputs("ship")) >= 10
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # numpy on garbage; exceptions are what count
+def test_replay_readers():
+    for f in _inputs("readers"):
+        try:
+            targets.run_one("readers", f.read_bytes())
+        except Exception as e:  # noqa: BLE001 - name the input that failed
+            raise AssertionError(f"{f.name}: {targets.signature(e)}: {e}") from e
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_replay_ship_pipeline():
+    """Ship loading + pose + render at 64x64 + export, one saved input at a time (EGL)."""
+    for f in _inputs("ship", SHIP_SAMPLE):
+        try:
+            targets.run_one("ship", f.read_bytes())
+        except Exception as e:  # noqa: BLE001
+            raise AssertionError(f"{f.name}: {targets.signature(e)}: {e}") from e
+
+
+def test_seeds_run_clean():
+    for group in ("readers", "ship"):
+        for s in targets.seeds(group)[:4]:
+            targets.run_one(group, s)  # the demo fleet's own files: no MadviewError either

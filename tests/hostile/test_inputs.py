@@ -1,0 +1,148 @@
+"""A hand-made hostile input for each category of issue 19: linear text parsing with caps, one-line
+OS errors, escaped control characters, bounded memory for LZSS and deep hierarchies."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from madview.formats import geo, lzss, shp
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_100k_token_shp_line_parses_at_once():
+    line = b"MadGunAnims 1, " + b" ".join(b"n%d" % i for i in range(100_000)) + b", 0, 0, 0\n"
+    data = b"LODFile a.lod\nBindAnimations 1\n" + line
+    t = time.perf_counter()
+    s = shp.read(data)
+    took = time.perf_counter() - t
+    # a hang guard, not a benchmark: the quadratic reading took minutes on this input
+    assert took < 10, took
+    codes = {f.code for f in s.findings}
+    assert "SHP_TOO_MANY_TOKENS" in codes and "SHP_GROUP_EXTRA" in codes
+    assert all(len(f.message) < 2000 for f in s.findings)  # a megabyte value is clipped in messages
+
+
+def test_long_line_and_many_lines_are_capped():
+    s = shp.read(b"LODFile a.lod\nmaxhealth " + b"9" * (3 << 20) + b"\n" + b"armour 3\n" * 150_000)
+    codes = [f.code for f in s.findings]
+    assert "SCRIPT_LONG_LINE" in codes and "SCRIPT_TOO_MANY_LINES" in codes
+    assert len(s.script.entries) <= 100_000
+
+
+def test_esc_bytes_from_a_file_are_escaped(tmp_path, cli):
+    ship = tmp_path / "Evil.shp"
+    ship.write_bytes(b"LODFile Evil\x1b[2J\rX.lod\nBindAnimations 1\n")
+    rc, out, err = cli("render", ship, "-o", tmp_path / "a.png")
+    assert rc == 2, err
+    assert "\x1b" not in err and "\r" not in err and err.count("\n") == 1
+    assert "\\x1b[2J\\r" in err
+    rc, out, err = cli("info", ship)
+    assert "\x1b" not in out and "\\x1b" in out
+
+
+@pytest.mark.parametrize("cmd", [["info", "{p}.shp"], ["check", "{p}.shp"], ["pose", "{p}.shp"],
+                                 ["render", "{p}.shp", "-o", "x.png"], ["export", "{p}.shp", "-o", "x.glb"],
+                                 ["extract", "{p}.big", "-o", "out"], ["info", "--data", "{p}", "R1/A.shp"],
+                                 ["export", "assets/ships/R1/Kestrel.shp", "-o", "{p}.glb"],
+                                 ["extract", "x.big", "-o", "{p}"]])
+def test_over_long_path_is_one_line_exit_2(tmp_path, cli, cmd):
+    long = str(tmp_path / ("n" * 300))
+    if "x.big" in cmd:
+        from madview.formats.big import write_archive
+
+        (tmp_path / "x.big").write_bytes(write_archive([("R1\\a.txt", b"x")]))
+    args = [a.replace("{p}", long).replace("x.big", str(tmp_path / "x.big")) for a in cmd]
+    rc, out, err = cli(*args, cwd=ROOT)
+    assert rc == 2, (rc, err)
+    assert err.count("\n") == 1 and "internal error" not in err and "Traceback" not in err, err
+
+
+def test_argument_errors_are_one_line_with_a_hint(cli):
+    rc, out, err = cli("render", "--bogus")
+    assert rc == 2 and err.count("\n") == 1 and "usage:" not in err and "--help" in err, err
+
+
+def test_permission_and_directory_errors_name_the_path(tmp_path, cli):
+    d = tmp_path / "Dir.shp"
+    d.mkdir()
+    rc, out, err = cli("info", d)
+    assert rc == 2 and str(d.name) in err and err.count("\n") == 1
+
+
+def _peak_mb(code: str) -> tuple[float, str]:
+    p = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
+                       cwd=ROOT, timeout=900, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
+    assert p.returncode == 0, p.stderr
+    return float(p.stdout.split()[-1]), p.stdout
+
+
+def test_128_mib_lzss_expansion_within_the_memory_bound():
+    # 8 literals, then matches of 17 zero bytes: a 16 MiB stream that expands to 128 MiB
+    mb, out = _peak_mb("""
+        import resource
+        from madview.formats import lzss
+        k = 986_895
+        stream = lzss.pack_tokens([0] * 8)[:9] + lzss.pack_tokens([(1, 17)] * 8)[:17] * k + bytes(2)
+        out = lzss.decode(stream, 8 + 136 * k)
+        assert len(out) == 8 + 136 * k and out.count(0) == len(out)
+        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    """)
+    bound = 64 + 4 * 128 * 1.048576  # MB: 64 MB + 4 x the largest file (the 128 MiB written)
+    assert mb <= bound, f"peak {mb:.0f} MB > {bound:.0f} MB"
+
+
+def _chain(n: int) -> bytes:
+    verts = np.zeros(3, geo.VERTEX_DTYPE)
+    verts["pos"] = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    verts["normal"] = [1, 2, 3]
+    normals = np.zeros(4, geo.NORMAL_DTYPE)
+    normals["n"] = (0, 0, 1)
+    polys = np.zeros(1, geo.POLYGON_DTYPE)
+    polys["v"] = [(0, 1, 2)]
+    m = np.eye(4, dtype=np.float32)
+    m[2, 3] = 0.01
+    objs = [geo.GeoObject(f"P{i}", verts, normals, 1, polys, m, parent=i - 1, child=i + 1 if i + 1 < n else -1)
+            for i in range(n)]
+    mats = [geo.GeoMaterial("hull", (1, 2, 3, 255), (4, 5, 6, 255), (7, 8, 9, 255), 1.0, None, 0)]
+    return geo.write(geo.GeoFile(objs, mats, name="Chain"))
+
+
+def test_20000_deep_chain_info_and_world_matrices(tmp_path, cli):
+    p = tmp_path / "Chain.geo"
+    p.write_bytes(_chain(20_000))
+    size_mb = p.stat().st_size / 1e6
+    mb, out = _peak_mb(f"""
+        import io, contextlib, resource
+        from madview import cli
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            assert cli.main(["info", {str(p)!r}]) == 0
+        text = buf.getvalue()
+        assert "[depth 19999] P19999" in text and max(map(len, text.splitlines())) < 200
+        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    """)
+    assert mb <= 64 + 4 * size_mb + 100, mb  # + the interpreter and numpy, which the bound leaves out
+    from madview.anim.pose import depth_levels, world_matrices
+
+    parents = np.arange(-1, 19_999)
+    local = np.tile(np.eye(4, dtype=np.float32), (20_000, 1, 1))
+    local[:, 0, 3] = 1
+    assert len(depth_levels(parents)) == 19_999
+    assert world_matrices(parents, local)[-1, 0, 3] == 20_000
+
+
+def test_lzss_streams_across_segments(monkeypatch):
+    rng = np.random.default_rng(4)
+    data = bytes(rng.integers(0, 3, 50_000).astype(np.uint8)) + rng.bytes(20_000) + bytes(30_000)
+    stream = lzss.encode(data)
+    monkeypatch.setattr(lzss, "_SEG", 97)
+    assert lzss.decode(stream, len(data)) == data
+    assert lzss.decode(stream, len(data)) == lzss._decode_reference(stream, len(data))
