@@ -14,7 +14,7 @@ from pathlib import PurePosixPath
 
 import numpy as np
 
-from madview import datasource
+from madview import datasource, formats
 from madview.errors import MadviewError, MissingFileError
 from madview.findings import ERROR, INFO, WARNING, Finding
 from madview.formats import geo as geo_fmt
@@ -23,7 +23,7 @@ from madview.formats import lod as lod_fmt
 from madview.formats import mad as mad_fmt
 from madview.formats import shp as shp_fmt
 
-MESH_EXTS = (".geo", ".peo")
+MESH_EXTS = formats.extensions(formats.MESH)
 
 
 @dataclass
@@ -48,6 +48,7 @@ class Ship:
     markers_only: bool = False  # a bare .mad: objects are track markers
     findings: list[Finding] = field(default_factory=list)
     source: str = ""  # what the user asked for
+    race: str = ""  # the folder the .shp is in ("R1"): with ``name``, the ship type the game knows
 
     @property
     def base_scalar(self) -> float:
@@ -87,8 +88,8 @@ def _find_beside_race(ship: Ship, search, race: str, path: str, what: str, file:
         Finding(
             "PATH_NOT_RACE_RELATIVE",
             WARNING,
-            f"{what} {path!r} is found only as {alt} from the data root, but the game resolves it "
-            f"relative to the race directory {race!r} (as {rel}); write it relative to {race}",
+            f"{what} {_q(path)} is found only as {_shown(alt)} from the data root, but the game resolves it "
+            f"relative to the race directory {race!r} (as {_shown(rel)}); write it relative to {race}",
             file=file,
             line=line,
         )
@@ -111,8 +112,19 @@ def _dirname(rel: str) -> str:
 
 
 def _describe(search) -> str:
+    """The real folders and archives searched (absolute, never ``.``)."""
     d = getattr(search, "describe", None)
     return d() if callable(d) else str(search)
+
+
+def _shown(rel: str) -> str:
+    """A game path as messages print it: ``/`` between folders, as on the user's disk."""
+    return datasource.shown_path(rel)
+
+
+def _q(path: str) -> str:
+    """A path written in a ship file, quoted, with ``/`` (repr would double its backslashes)."""
+    return f'"{_shown(path)}"'
 
 
 def _hierarchy(geo: geo_fmt.GeoFile) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
@@ -159,21 +171,7 @@ def _bind(ship: Ship) -> None:
                 objects=[t.name],
             )
         )
-    # an object moves when a track bound to it takes part in some animation of the file
-    used_mask = (1 << len(mad.animations)) - 1
-    bound = {int(binding[ti]) for ti, t in enumerate(mad.tracks) if binding[ti] >= 0 and int(t.animation_bits) & used_mask}
-    never = [n for i, n in enumerate(ship.objects) if i not in bound]
-    if never and mad.tracks:
-        ship.findings.append(
-            Finding(
-                "OBJECT_NOT_ANIMATED",
-                INFO,
-                f"{len(never)} mesh object(s) no animation moves: {', '.join(never[:12])}"
-                + (" ..." if len(never) > 12 else ""),
-                file=ship.files.get("geo"),
-                objects=never,
-            )
-        )
+    # objects without a track (the hull, usually) are not news: the game keeps their rest matrix
 
 
 def _load_textures(ship: Ship, search: datasource.SearchPath, mesh_rel: str, geo: geo_fmt.GeoFile) -> None:
@@ -193,7 +191,7 @@ def _load_textures(ship: Ship, search: datasource.SearchPath, mesh_rel: str, geo
                 Finding(
                     "TEXTURE_MISSING",
                     WARNING,
-                    f"texture {m.texture!r} not found: looked for {rel} in {_describe(search)}; "
+                    f"texture {m.texture!r} not found: looked for {_shown(rel)} in {_describe(search)}; "
                     "drawn with the material colour",
                     file=geo.path,
                 )
@@ -232,28 +230,32 @@ def _note(ship: Ship, role: str, res) -> None:
 def load_ship(arg, data=None, lod: int = 0) -> Ship:
     """Load a ship from a ``.shp``, ``.geo``/``.peo`` or ``.mad`` (path or ``ARCHIVE.big:PATH``)."""
     search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
-    ext = PurePosixPath(rel.replace("\\", "/")).suffix.lower()
+    fmt = formats.format_of(rel)
     stem = PurePosixPath(rel.replace("\\", "/")).stem
     ship = Ship(name=stem, source=str(arg))
-    if ext == ".shp":
+    role = fmt.role if fmt is not None else None
+    if role == formats.SHIP:
         _load_from_shp(ship, search, rel, lod)
-    elif ext in MESH_EXTS:
+    elif role == formats.MESH:
         res = search.require(rel, "mesh")
         _note(ship, "geo", res)
-        geo = geo_fmt.read(res)
+        geo = fmt.read(res)
         ship.lods = [geo]
         _check_lod(ship, lod)
-        ship.findings.extend(getattr(geo, "findings", []))
+        ship.findings.extend(geo.findings)
         _load_textures(ship, search, rel, geo)
         _use_geo(ship, geo)
-    elif ext == ".mad":
+    elif role == formats.ANIMATION:
         res = search.require(rel, "animation")
         _note(ship, "mad", res)
-        ship.mad = mad_fmt.read(res)
-        ship.findings.extend(getattr(ship.mad, "findings", []))
+        ship.mad = fmt.read(res)
+        ship.findings.extend(ship.mad.findings)
         _markers_from_mad(ship)
     else:
-        raise MadviewError(f"{arg}: expected a .shp, .geo, .peo or .mad file (got {ext or 'no extension'!r})")
+        ext = formats.extension(rel)
+        exts = formats.extensions(formats.SHIP, formats.MESH, formats.ANIMATION)
+        loadable = ", ".join(exts[:-1]) + " or " + exts[-1]
+        raise MadviewError(f"{arg}: expected a {loadable} file (got {ext or 'no extension'!r})")
     _bind(ship)
     return ship
 
@@ -264,7 +266,7 @@ def mesh_missing(lod: lod_fmt.LodFile, level: lod_fmt.LodLevel, mesh_rel: str, s
     return Finding(
         "MESH_MISSING",
         ERROR,
-        f"pMeshFile{level.index} {level.mesh_file!r}: mesh not found (looked for {mesh_rel} in "
+        f"pMeshFile{level.index} {_q(level.mesh_file)}: mesh not found (looked for {_shown(mesh_rel)} in "
         f"{_describe(search)}); add the mesh or fix the path (relative to the race folder)",
         file=lod_display,
         line=entry.line if entry is not None else level.line,
@@ -289,6 +291,7 @@ def _mad_not_bound(shp: shp_fmt.ShpFile, mad_display: str, shp_display: str) -> 
 
 def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
     race = _dirname(rel)
+    ship.race = race.rsplit("\\", 1)[-1]
     res = search.require(rel, "ship script")
     _note(ship, "shp", res)
     shp = shp_fmt.read(res)
@@ -345,7 +348,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int) -> None:
             Finding(
                 "MAD_MISSING",
                 ERROR,
-                f"BindAnimations is set but {mad_rel} was not found in {_describe(search)}",
+                f"BindAnimations is set but {_shown(mad_rel)} was not found in {_describe(search)}",
                 file=ship.files["shp"],
                 line=shp.script.get("BindAnimations").line,
             )

@@ -48,7 +48,7 @@ def run(args) -> int:
 
     from madview.export import export_ship, output_format, parse_pose
     from madview.render.capture import check_targets
-    from madview.render.scene import parse_team_colors
+    from madview.model import parse_team_colors
     from madview.ship import load_ship
 
     limits.configure(args)

@@ -30,15 +30,6 @@ from madview.errors import FormatError
 from madview.findings import INFO, WARNING, Finding
 from madview.formats import lzss
 
-#: findings :class:`BigArchive` adds itself (``madview check`` lists them)
-CODES: dict[str, tuple[str, str]] = {
-    "BIG_DUPLICATE_NAME": (
-        WARNING,
-        "two entries whose names differ only in letter case or slashes: the game's lookup reads one of them "
-        "(the finding says which and why), the other is never used",
-    ),
-}
-
 MAGIC = b"RBF1.23"
 HEADER_SIZE = 15
 CLASSIC_ENTRY_SIZE = 32

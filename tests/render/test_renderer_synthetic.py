@@ -8,7 +8,6 @@ These tests FAIL (not skip) when no EGL context can be made, unless ``MADVIEW_AL
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -19,8 +18,6 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-if importlib.util.find_spec("madview") is None:
-    sys.path.insert(0, str(ROOT))
 
 from madview.errors import MadviewError, RenderError, UsageError  # noqa: E402
 from madview.formats import geo as geo_fmt  # noqa: E402
@@ -240,10 +237,12 @@ def test_parse_team_colors():
 
 def test_gpu_scene_one_buffer_one_draw_per_material(gpu, scene):
     assert gpu.vertex_count == scene.vertex_count
-    assert gpu.vbo.size == scene.vertex_count * 36  # one interleaved buffer for the whole ship
+    # indexed: one index buffer for the whole ship, one position per unique vertex
+    assert gpu.ibo.size == scene.vertex_count * 4
+    assert gpu.vbo.size == scene.unique_vertex_count * 12 and gpu.unique_vertex_count == scene.unique_vertex_count
     assert [m for m, _, _ in gpu.material_ranges] == [0, 1, 2]
     assert gpu.draw_calls_per_material == 3 and gpu.draw_calls_per_object == 6
-    # ranges tile the buffer
+    # ranges tile the index buffer
     first = 0
     for _, f, c in gpu.material_ranges:
         assert f == first

@@ -204,10 +204,10 @@ def test_plays_and_screenshot_shows_ship_and_panel(make_app, tiny_ship, tmp_path
     assert app.current_animation == "Wings_Open" and app.player.playing
     app.run(max_frames=3)
     t0 = app.player.tau
-    _run_until(app, lambda: app.player.tau > t0 + 0.05 or app.player.finished)
+    _run_until(app, lambda: app.player.tau > t0 + 0.05 or app.player.current is None)  # moved, or ended
     shot = tmp_path / "ship.png"
-    app.player.seek(0.1)  # a pose mid-clip, held
-    app.player.pause()
+    app.select_animation("Wings_Open")  # it may have ended (the game stops a clip at its end)
+    app.seek(0.1)  # a pose mid-clip, held
     app.run(max_frames=2, screenshot=shot)
     img = np.asarray(Image.open(shot).convert("RGB"))
     assert img.shape == (540, 900, 3)
@@ -220,19 +220,21 @@ def test_plays_and_screenshot_shows_ship_and_panel(make_app, tiny_ship, tmp_path
 
 
 def test_health_below_threshold_then_open_picks_the_damaged_variant(make_app, tiny_ship):
-    app = make_app(tiny_ship, start="built")  # MadStartInfo built: wings folded (dock closed)
-    rows = {r["kind"]: r for r in app.state_rows()}
-    assert rows["dock"]["status"] == "closed"
+    app = make_app(tiny_ship, start="built")  # MadStartInfo built: wings folded, dock none (§5)
+    rows = {r.kind: r for r in app.state_rows()}
+    assert rows["dock"].status == "none"
     assert app.thresholds() == {"dock": 0.5}
-    app.feed([("slider", "health", 0.3), ("button", "open:dock"), ("frames", 2)])
+    # speed 0 holds the clip at its start while the asserts look (a slow frame is up to 0.25 s)
+    app.feed([("slider", "speed", 0.0), ("slider", "health", 0.3), ("button", "open:dock"), ("frames", 2)])
     app.run(until_idle=True, timeout=10)
     assert app.health == pytest.approx(0.3) and app.states.health == pytest.approx(0.3)
     choice = app.states.last_choice
     assert choice.kind == "dock" and choice.action == "open"
     assert choice.damaged and choice.name == "Wings_Open_Damaged"
-    row = {r["kind"]: r for r in app.state_rows()}["dock"]
-    assert row["damaged"] and row["picked_name"] == "Wings_Open_Damaged"
+    row = {r.kind: r for r in app.state_rows()}["dock"]
+    assert row.damaged and row.picked_name == "Wings_Open_Damaged"
     assert app.current_animation == "Wings_Open_Damaged"
+    app.set_speed(1.0)
     _run_until(app, lambda: app.states.status["dock"] == "open")
     # healthy again: the close is the normal one
     app.feed([("slider", "health", 0.9), ("button", "close:dock"), ("frames", 1)])
@@ -242,6 +244,7 @@ def test_health_below_threshold_then_open_picks_the_damaged_variant(make_app, ti
 
 def test_corrupt_file_keeps_the_last_good_ship_then_a_fix_reloads(make_app, tiny_ship):
     app = make_app(tiny_ship, anim="Wings_Close", reload_interval=0.03)
+    app.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
     app.feed([("drag", "left", 60, 15), ("scroll", 1)])
     app.run(until_idle=True, timeout=10)
     app.seek(0.1)  # scrubbing pauses
@@ -265,7 +268,7 @@ def test_corrupt_file_keeps_the_last_good_ship_then_a_fix_reloads(make_app, tiny
     mad_path.write_bytes(mad.write(m))
     tiny_ship.write_text(text)
     _run_until(app, lambda: app.error is None and app.ship is not ship)
-    assert [r["name"] for r in app.animation_rows()][3] == "Wings_Open_Hurt"
+    assert [r.name for r in app.animation_rows()][3] == "Wings_Open_Hurt"
     assert _same_camera(app.camera, camera)  # camera, animation and time kept
     assert app.current_animation == "Wings_Close"
     assert app.player.time == pytest.approx(0.1, abs=1e-6)
@@ -273,6 +276,7 @@ def test_corrupt_file_keeps_the_last_good_ship_then_a_fix_reloads(make_app, tiny
 
 def test_keys_drive_playback_display_and_camera(make_app, tiny_ship):
     app = make_app(tiny_ship, start="rest")
+    app.set_speed(0.0)  # playing but held: a slow frame (up to 0.25 s) would end the 0.2 s clip
     app.run(max_frames=2)
     cam0 = app.camera
     app.feed([("key", "TAB"), ("frames", 1)])
@@ -305,6 +309,7 @@ def test_panel_widgets_drive_the_app(make_app, tiny_ship):
     app = make_app(tiny_ship, size=(900, 900))
     gpu0 = app.gpu
     app.feed([
+        ("slider", "speed", 0.0),            # time held: slow frames must not end the 0.2 s clip
         ("select", "start", "built"),
         ("select", "anim", "Wings_Open"),
         ("button", "play"),                  # pause
@@ -315,21 +320,19 @@ def test_panel_widgets_drive_the_app(make_app, tiny_ship):
         ("checkbox", "pivots", True),
         ("color", "team:base", (1.0, 0.0, 0.0)),
         ("select", "object", "Wing_R"),
-        ("button", "close:dock"),            # disabled while closed: a notice, nothing done
         ("frames", 2),
     ])
     app.run(until_idle=True, timeout=10)
     assert app.start_mode == "built"
     assert app.current_animation == "Wings_Open" and app.player.paused
     assert app.player.time == pytest.approx(0.1, abs=1e-6)
-    assert app.player.speed == 0.5 and app.loop_mode == "once"
+    assert app.state.speed == 0.5 and app.loop_mode == "once"
     assert app.display.normals and app.display.pivots and app.display.team_base == (1.0, 0.0, 0.0)
     assert app.gpu is not gpu0  # team colours rebuilt the GPU scene
     assert app.selected_object == "Wing_R"
     local, world, animated = app.object_matrices()
     assert animated and local.shape == (4, 4) and np.allclose(world, local)  # a child of the (rest) body
     assert app.key_times() == pytest.approx([0.0, 0.1, 0.2], abs=1e-6)
-    assert "disabled" in (app.notice or "")
     with pytest.raises(uinput.ScriptError, match="not one of"):
         app.feed([("select", "anim", "Nope")])
         app.run(until_idle=True, timeout=10)
@@ -405,7 +408,7 @@ def test_demo_fleet_opens_and_draws(make_app, tmp_path):
         app = make_app(shp, size=(640, 400), watch=False)
         rows = app.animation_rows()
         if rows:
-            app.select_animation(rows[0]["name"])
+            app.select_animation(rows[0].name)
         app.run(max_frames=3, screenshot=tmp_path / f"{shp.stem}.png")
         img = np.asarray(Image.open(tmp_path / f"{shp.stem}.png").convert("RGB"))
         assert img.std() > 3.0, shp
@@ -415,7 +418,7 @@ def test_demo_fleet_opens_and_draws(make_app, tmp_path):
 def test_built_ship_opens_in_its_madstartinfo_pose(make_app):
     """No --anim, no --start: the demo fighter (MadStartInfo built flag 1) opens paused at the
     start of Wings_Open (wings folded), as a factory-built ship does."""
-    from madview.demo import default_ship_path
+    from madview.resources import default_ship_path
 
     app = make_app(str(default_ship_path()))
     app.run(max_frames=2)
