@@ -138,7 +138,7 @@ def tokenize_bytes(data: bytes, path: str | None = None) -> ScriptFile:
     def report(code: str, message: str, line: int | None) -> None:
         n = counts.get(code, 0) + 1
         counts[code] = n
-        if n > _MAX_REPEAT:
+        if code in ("SCRIPT_NON_ASCII", "SCRIPT_NUL_BYTE") and n > _MAX_REPEAT:
             lines_over[code] = lines_over.get(code, 0) + 1
             return
         sf.findings.append(_finding(path, code, message, line))

@@ -83,7 +83,7 @@ CODES = codes_in("shp")  # defined in madview.findings.REGISTRY, the one table o
 #: hostile-input cap: tokens of one animation list that are read (a real list has a handful)
 MAX_TOKENS = 65_536
 #: findings of one code per file before the rest are summarised in one finding
-MAX_SAME_FINDINGS = 20
+MAX_SAME_FINDINGS = 1000
 
 
 def _q(x, limit: int = 120) -> str:
