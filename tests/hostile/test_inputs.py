@@ -77,23 +77,37 @@ def test_permission_and_directory_errors_name_the_path(tmp_path, cli):
     assert rc == 2 and str(d.name) in err and err.count("\n") == 1
 
 
+#: the child's own peak resident memory, in MB: VmHWM belongs to the process's memory since its exec
+#: (ru_maxrss would also count the forked copy of this big pytest process)
+PEAK = """
+def peak_mb():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+"""
+
+
 def _peak_mb(code: str) -> tuple[float, str]:
-    p = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
+    code = PEAK + textwrap.dedent(code)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        cwd=ROOT, timeout=900, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert p.returncode == 0, p.stderr
     return float(p.stdout.split()[-1]), p.stdout
 
 
 def test_128_mib_lzss_expansion_within_the_memory_bound():
+    """Measured with the kernel's resident-memory high-water mark (what ``resource`` reports for a
+    process started afresh)."""
     # 8 literals, then matches of 17 zero bytes: a 16 MiB stream that expands to 128 MiB
     mb, out = _peak_mb("""
-        import resource
         from madview.formats import lzss
         k = 986_895
         stream = lzss.pack_tokens([0] * 8)[:9] + lzss.pack_tokens([(1, 17)] * 8)[:17] * k + bytes(2)
         out = lzss.decode(stream, 8 + 136 * k)
         assert len(out) == 8 + 136 * k and out.count(0) == len(out)
-        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+        print(peak_mb())
     """)
     bound = 64 + 4 * 128 * 1.048576  # MB: 64 MB + 4 x the largest file (the 128 MiB written)
     assert mb <= bound, f"peak {mb:.0f} MB > {bound:.0f} MB"
@@ -120,14 +134,14 @@ def test_20000_deep_chain_info_and_world_matrices(tmp_path, cli):
     p.write_bytes(_chain(20_000))
     size_mb = p.stat().st_size / 1e6
     mb, out = _peak_mb(f"""
-        import io, contextlib, resource
+        import io, contextlib
         from madview import cli
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
             assert cli.main(["info", {str(p)!r}]) == 0
         text = buf.getvalue()
         assert "[depth 19999] P19999" in text and max(map(len, text.splitlines())) < 200
-        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+        print(peak_mb())
     """)
     assert mb <= 64 + 4 * size_mb + 100, mb  # + the interpreter and numpy, which the bound leaves out
     from madview.anim.pose import depth_levels, world_matrices
