@@ -40,6 +40,8 @@ TEAM_REBUILD_INTERVAL = 0.12
 #: while nothing but time and the frame-time readout changes, the panel is rasterised at most
 #: this often (s); input, an action, a scripted event or a screenshot rasterise it at once
 UI_REFRESH_INTERVAL = 0.1
+#: MSAA samples of a still picture on a software rasteriser (drawn once, then copied each frame)
+REFINE_SAMPLES = 4
 #: poses sampled per animation for its bounds (the ground grid holds still while it plays)
 BOUNDS_SAMPLES = 24
 #: --backend -> (glfw platform, GL context API)
@@ -95,8 +97,14 @@ def scene_data(ship, base=None, stripe=None):
     return SceneData.from_ship(ship, base or DEFAULT_BASE_COLOR, stripe or DEFAULT_STRIPE_COLOR)
 
 
+def software_rasteriser(ctx) -> bool:
+    renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
+    return any(s in renderer for s in ("llvmpipe", "softpipe", "swrast", "software"))
+
+
 def default_samples(ctx) -> int:
-    """MSAA samples: 4 on a GPU, none on a software rasteriser (llvmpipe pays dearly for them)."""
+    """MSAA samples of a changing picture: 4 on a GPU, none on a software rasteriser (llvmpipe
+    pays dearly for them; a still picture is refined with :data:`REFINE_SAMPLES` there)."""
     renderer = str(ctx.info.get("GL_RENDERER", "")).lower()
     if any(s in renderer for s in ("llvmpipe", "softpipe", "swrast", "software")):
         return 0
@@ -164,6 +172,7 @@ class App:
         #: then copied in, as before; kept for the viewer benchmark's comparison)
         self.direct_scene = True
         self.scene_draws = 0  # frames whose scene was drawn (not reused)
+        self.refined_draws = 0  # still pictures drawn offscreen (with MSAA when refining)
         self._ui_state = None  # what the panel last saw (input, state revision, messages)
         self._ui_drawn_at = 0.0
 
@@ -207,7 +216,12 @@ class App:
             from madview.render.renderer import Renderer
 
             self.samples = self._samples_arg if self._samples_arg is not None else default_samples(self.ctx)
-            self.renderer = Renderer(self.ctx, self.scene_size(), samples=self.samples)
+            #: fast frames while the picture changes (no MSAA, straight into the window's target),
+            #: then one refined frame (MSAA) once it holds still: on a software rasteriser by default
+            self.refine = self._samples_arg is None and software_rasteriser(self.ctx)
+            still_samples = REFINE_SAMPLES if self.refine else self.samples
+            self.renderer = Renderer(self.ctx, self.scene_size(), samples=still_samples)
+            self._still = None  # (size, framebuffer, renderbuffer): the refined still picture, resolved
             self.gpu = None
             self._setup_gpu(ship)
             self.reset_view()
@@ -347,6 +361,7 @@ class App:
         self.panel.draw()
         self._rebuild_team_colours()
         self._draw_scene()
+        self.window.ui_opaque = self._opaque_ui_rects()
         self.window.present(self._ui_refresh(now, ran))
         if dt > 0:
             self.stats.add(dt)
@@ -356,6 +371,16 @@ class App:
             self._save_screenshot(p)
         self._pending_screenshots.clear()
         self.panel.end_frame()
+
+    def _opaque_ui_rects(self) -> list[tuple[int, int, int, int]]:
+        """The panel's rectangle in framebuffer pixels (its window is opaque), when shown."""
+        x, y, w, h = self.panel.rect
+        if w <= 0 or h <= 0:
+            return []
+        fbw, fbh = self.window.framebuffer_size
+        ww, wh = self.window.size
+        sx, sy = fbw / max(1, ww), fbh / max(1, wh)
+        return [(int(x * sx), int(y * sy), min(fbw, int(round((x + w) * sx))), min(fbh, int(round((y + h) * sy))))]
 
     def _ui_refresh(self, now: float, ran: bool) -> bool:
         """Whether a changed panel is rasterised this frame (else the cached layer is shown)."""
@@ -410,7 +435,8 @@ class App:
                     except Exception:
                         pass
             direct, self._direct = getattr(self, "_direct", None), None
-            for obj in direct[1:] if direct is not None else ():
+            still, self._still = getattr(self, "_still", None), None
+            for obj in [*(direct[1:] if direct is not None else ()), *(still[1:] if still is not None else ())]:
                 try:
                     obj.release()
                 except Exception:
@@ -442,6 +468,7 @@ class App:
             "last_frame": self.state.last_frame,
             "cycle_clock": self.state.cycle_clock,
             "toggle_curves": lambda: self.set_display("curves", not self.display.curves),
+            "toggle_ghosts": lambda: self.set_display("ghosts", 0 if self.display.ghosts else 2),
             "toggle_loop": self.toggle_loop,
             "toggle_wireframe": lambda: self.set_display("wireframe", not self.display.wireframe),
             "toggle_grid": lambda: self.set_display("grid", not self.display.grid),
@@ -782,7 +809,6 @@ class App:
         return b
 
     def _draw_scene(self) -> None:
-        from madview.render.renderer import RenderOptions
 
         target = self.window.target
         ctx = self.ctx
@@ -790,33 +816,77 @@ class App:
             self._clear_target(target)
             return
         d = self.display
-        opts = RenderOptions(wireframe=d.wireframe, normals=d.normals, grid=d.grid, axes=d.axes, pivots=d.pivots)
+        opts = self.render_options()
         # the scene fills the window left of the panel: framing and the view centre match what is seen
         size = self.scene_size()
         world = self.world_matrices()
         bounds = self._bounds()
         cam = self.camera
+        ghosts = self.ghosts()
         key = (id(self.gpu), size, np.asarray(world).tobytes(), np.asarray(bounds).tobytes(),
                (cam.azimuth, cam.elevation, cam.distance, cam.fov_y, cam.radius), np.asarray(cam.target).tobytes(),
-               (d.wireframe, d.normals, d.grid, d.axes, d.pivots))
+               (d.wireframe, d.normals, d.grid, d.axes, d.pivots, d.light, d.ghosts),
+               b"".join(np.asarray(g.world).tobytes() for g in ghosts))
         last, self._last_scene_key = self._last_scene_key, key
         if key == self._scene_key:  # a still picture is drawn once, then only copied
             self._clear_target(target)
-            ctx.copy_framebuffer(target, self.renderer.framebuffer)  # at the origin; resolves MSAA
+            ctx.copy_framebuffer(target, self._still_fbo(size))  # at the origin, resolved once
             return
         self.scene_draws += 1
-        if self.direct_scene and self.renderer.samples == 0 and key != last:
+        fast = self.renderer.samples == 0 or self.refine
+        if self.direct_scene and fast and key != last:
             # the picture changes from frame to frame (playing, orbiting): draw it straight into
             # the window's target (same pixels as drawing offscreen and copying them in, without
             # the full-window clear and the copy); it is drawn offscreen once it holds still
             self.renderer.draw(self.gpu, world, cam, opts, bounds, framebuffer=self._direct_target(target),
-                               size=size)
+                               size=size, ghosts=ghosts)
             return
         self.renderer.resize(size)  # only here: a resize loses the offscreen picture _scene_key names
-        self.renderer.draw(self.gpu, world, cam, opts, bounds)
+        self.renderer.draw(self.gpu, world, cam, opts, bounds, ghosts=ghosts)
+        still = self._still_fbo(size)
         self._scene_key = key
+        ctx.copy_framebuffer(still, self.renderer.framebuffer)  # resolves MSAA, once
+        self.refined_draws += 1
         self._clear_target(target)
-        ctx.copy_framebuffer(target, self.renderer.framebuffer)  # at the origin; resolves MSAA
+        ctx.copy_framebuffer(target, still)
+
+    def _still_fbo(self, size):
+        s = self._still
+        if s is not None and s[0] == size:
+            return s[1]
+        if s is not None:
+            s[1].release()
+            s[2].release()
+        rb = self.ctx.renderbuffer(size, 4)
+        fbo = self.ctx.framebuffer([rb])
+        self._still = (size, fbo, rb)
+        self._scene_key = None
+        return fbo
+
+    def render_options(self):
+        """The renderer's options for what the display options ask (light preset included)."""
+        from madview.render.renderer import RenderOptions, light_preset
+
+        d = self.display
+        return RenderOptions(wireframe=d.wireframe, normals=d.normals, grid=d.grid, axes=d.axes, pivots=d.pivots,
+                             lighting=light_preset(d.light))
+
+    def ghosts(self) -> list:
+        """Onion skin: :class:`madview.render.renderer.Ghost` of the objects the clip moves, at
+        -N..+N frames (``display.ghosts``); earlier ones blue, later ones orange, fainter further off."""
+        n = self.display.ghosts
+        pose = self.pose()
+        if n <= 0 or pose is None or not np.any(pose.animated):
+            return []
+        from madview.render.renderer import Ghost
+
+        moving = np.asarray(pose.animated, bool)
+        out = []
+        for k, world in self.state.ghost_poses(n):
+            fade = 1.0 - 0.6 * (abs(k) - 1) / max(1, n)
+            colour = (0.35, 0.7, 1.0) if k < 0 else (1.0, 0.62, 0.25)
+            out.append(Ghost(world, moving, colour, 0.32 * fade))
+        return out
 
     def _clear_target(self, target) -> None:
         from madview.render.renderer import RenderOptions
