@@ -510,10 +510,10 @@ def test_kind_the_ship_lacks(capsys):
 
 
 def test_anim_and_open_together_is_a_usage_error(capsys):
-    with pytest.raises(SystemExit) as ei:
-        cli.main(["pose", KESTREL, "--anim", "Wings_Open", "--open", "dock"])
-    assert ei.value.code == 2
-    capsys.readouterr()
+    # an argument error is one line with a hint (issue 15), exit 2, not a usage dump
+    assert cli.main(["pose", KESTREL, "--anim", "Wings_Open", "--open", "dock"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not allowed with argument" in err and "madview pose --help" in err
 
 
 def test_missing_ship(capsys, tmp_path):
