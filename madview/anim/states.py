@@ -64,7 +64,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from madview.anim.player import Player, resolve_animation
+from madview.anim.player import Player, clock_findings, resolve_animation
 from madview.errors import AnimationNotFound, MadviewError
 from madview.findings import ERROR, Finding
 
@@ -113,13 +113,26 @@ def initial_status() -> dict[str, str]:
 
 
 def ship_type(ship) -> tuple[str, str]:
-    """(race, type) as the game knows a ship: the folder its .shp is in ("R1") and its name."""
+    """(race, type) as the game knows a ship: the race folder its .shp is in ("R1") and its name.
+
+    The race is the folder the .shp is in (``Ship.race``); when that is not a race folder (a ship
+    kept in a folder of its own, ``R1/Probe/Probe.shp``), the nearest enclosing folder named like
+    one (R1, R2, P1, P2, P3, ...) is taken."""
+    import re
+
     race = getattr(ship, "race", "") or ""
-    if not race:
-        disp = (getattr(ship, "files", {}) or {}).get("shp") or ""
-        disp = disp.replace("\\", "/").rsplit(":", 1)[-1] if ".big:" in disp.lower() else disp.replace("\\", "/")
-        parts = [p for p in disp.split("/") if p]
-        race = parts[-2] if len(parts) >= 2 else ""
+    disp = ((getattr(ship, "files", {}) or {}).get("shp") or "").replace("\\", "/")
+    if ".big:" in disp.lower():
+        disp = disp[disp.lower().rindex(".big:") + 5:]
+    parts = [p for p in disp.split("/") if p][:-1]
+    if not race and parts:
+        race = parts[-1]
+    looks = re.compile(r"^[A-Za-z]\d$")
+    if not looks.match(race):
+        for p in reversed(parts):
+            if looks.match(p):
+                race = p
+                break
     return race, getattr(ship, "name", "") or ""
 
 
@@ -217,6 +230,7 @@ class ShipState:
         self.findings: list[Finding] = []
         self.index: dict[str, int | None] = {}
         self._resolve_names()
+        self.findings.extend(clock_findings(self.mad, file=self.file))
         self.status: dict[str, str] = initial_status()
         self.cued: Cue | None = None
         self.follow_up: Request | None = None
