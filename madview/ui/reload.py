@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from madview.errors import MadviewError
+from madview.errors import MadviewError, escape_controls, os_error_message
 
 
 @dataclass
@@ -53,8 +53,10 @@ def _signature(path: Path):
 def describe_error(exc: BaseException) -> str:
     """One line for the panel: a MadviewError's own message, else the type and message."""
     if isinstance(exc, MadviewError):
-        return str(exc)
-    return f"{type(exc).__name__}: {exc}"
+        return escape_controls(str(exc))
+    if isinstance(exc, OSError):  # name too long, permission, a dangling link...: the path, one line
+        return os_error_message(exc)
+    return escape_controls(f"{type(exc).__name__}: {exc}")
 
 
 class Reloader:

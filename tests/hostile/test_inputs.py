@@ -160,3 +160,26 @@ def test_lzss_streams_across_segments(monkeypatch):
     monkeypatch.setattr(lzss, "_SEG", 97)
     assert lzss.decode(stream, len(data)) == data
     assert lzss.decode(stream, len(data)) == lzss._decode_reference(stream, len(data))
+
+
+def test_viewer_reload_error_is_one_line_naming_the_path(tmp_path):
+    from madview.ui.reload import Reloader
+
+    long = tmp_path / ("n" * 300)
+
+    def load():
+        return open(long, "rb")
+
+    r = Reloader(load, [], start=False)
+    r._do_load([])
+    res = r.poll()
+    assert res is not None and str(long) in res.error and "File name too long" in res.error
+    assert "\n" not in res.error
+
+    def evil():
+        raise ValueError("bad \x1b[2J\rname")
+
+    r = Reloader(evil, [], start=False)
+    r._do_load([])
+    err = r.poll().error
+    assert "\x1b" not in err and "\\x1b[2J\\r" in err
