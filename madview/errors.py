@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import errno
 import os
-import re
 
 # C0 controls, DEL and C1 controls: bytes from a file (an ESC sequence, a bare CR) must never reach
 # the terminal raw, where they could rewrite the screen or split a one-line message
-_CONTROL = re.compile("[\x00-\x1f\x7f-\x9f]")
 _NAMED = {"\t": "\\t", "\n": "\\n", "\r": "\\r"}
 
 
