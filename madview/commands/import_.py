@@ -29,7 +29,8 @@ def add_arguments(p) -> None:
                         "translation in game units, rotation in degrees (default 0.01,0.1)")
     p.add_argument("--kinds", metavar="FILE",
                    help="lines 'CLIP KIND ROLE' (KIND gun/dock/special/door, ROLE open/close/damaged-open/"
-                        "damaged-close; 'CLIP none' lists a clip nowhere) for clips whose names do not say")
+                        "damaged-close; 'CLIP none' lists a clip nowhere; or JSON {\"CLIP\": \"KIND ROLE\"}) for clips "
+                        "whose names do not say")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--force", action="store_true", help="overwrite existing files")
 

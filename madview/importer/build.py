@@ -31,6 +31,7 @@ Choices (README "Blender -> madview -> .big" says them to users):
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -115,7 +116,8 @@ def parse_tolerance(text: str) -> tuple[float, float]:
 
 def parse_kinds(path) -> dict[str, tuple[str, str]]:
     """``--kinds FILE``: lines ``CLIP KIND ROLE`` (``#``/``;`` comments), KIND gun/dock/special/door
-    (or the .shp key), ROLE open/close/damaged-open/damaged-close; ``CLIP none`` leaves a clip out."""
+    (or the .shp key), ROLE open/close/damaged-open/damaged-close; ``CLIP none`` leaves a clip out.
+    A file starting with ``{`` is JSON: ``{"CLIP": "KIND ROLE"}`` (or ``["KIND", "ROLE"]``, ``"none"``)."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -123,7 +125,17 @@ def parse_kinds(path) -> dict[str, tuple[str, str]]:
         raise MadviewError(f"{p}: cannot read the --kinds file ({e})") from None
     out: dict[str, tuple[str, str]] = {}
     by_key = {v.lower(): k for k, v in KIND_KEYS.items()}
-    for ln, raw in enumerate(text.splitlines(), 1):
+    lines = text.splitlines()
+    if text.lstrip().startswith("{"):  # JSON: {"CLIP": "KIND ROLE" | ["KIND", "ROLE"] | "none"}
+        try:
+            doc = json.loads(text)
+        except ValueError as e:
+            raise MadviewError(f"{p}: not valid JSON ({e})") from None
+        lines = []
+        for clip, v in doc.items():
+            v = " ".join(str(x) for x in v) if isinstance(v, list) else str(v)
+            lines.append(f"{clip} {v}")
+    for ln, raw in enumerate(lines, 1):
         line = re.split(r"[#;]", raw, maxsplit=1)[0].strip()
         if not line:
             continue

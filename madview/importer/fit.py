@@ -196,31 +196,46 @@ class Fitter:
         self.tol_d = float(tol_degrees)
         self.anims = [mad_fmt.MadAnimation(c.name, float(mad_fmt.frame_time(c.start, fps)),
                                            float(mad_fmt.frame_time(c.end, fps)), c.flags) for c in clips]
-        # per track: all sampled frames -> channel values (continuous), for key values
-        self.value_at: list[dict[int, np.ndarray]] = []
+        # per track: channel values (continuous) by absolute frame, for key values; and all its
+        # sampled frames in one sorted array (clips are in timeline order)
+        last = max((c.end for c in clips), default=0)
+        self.value_at: list[np.ndarray] = []
+        self.all_frames: list[np.ndarray] = []
         for tg in targets:
-            d = {}
+            d = np.zeros((last + 1, 6))
             for fr, ch in zip(tg.frames, tg.channels):
-                for f, v in zip(fr.tolist(), ch):
-                    d.setdefault(int(f), v)
+                d[fr] = ch
             self.value_at.append(d)
+            self.all_frames.append(np.concatenate(tg.frames) if tg.frames else np.zeros(0, np.int64))
         self.bits = [sum(1 << c for c in tg.clips) for tg in targets]
         self.boundary = [set(int(f) for c in tg.clips for f in (clips[c].start, clips[c].end)) for tg in targets]
         self.turns = [set(int(fr[i]) for fr, ch in zip(tg.frames, tg.channels) for i in turning_points(ch))
                       for tg in targets]
         # per clip: the tracks taking part and where their samples sit
+        self._clip_cache: dict[int, tuple] = {}
         self.clip_tracks: list[list[tuple[int, int]]] = [[] for _ in clips]
         for ti, tg in enumerate(targets):
             for j, c in enumerate(tg.clips):
                 self.clip_tracks[c].append((ti, j))
 
     # -- build and evaluate
+    def _clip_targets(self, ci: int):
+        """(track indices (M,), target translations (N, M, 3), rotations (N, M, 3, 3)) of clip ci."""
+        got = self._clip_cache.get(ci)
+        if got is None:
+            members = self.clip_tracks[ci]
+            idx = np.array([m[0] for m in members])
+            want_t = np.stack([self.targets[ti].trans[j] for ti, j in members], axis=1)
+            want_r = np.stack([self.targets[ti].rot[j] for ti, j in members], axis=1)
+            got = self._clip_cache[ci] = (idx, want_t, want_r)
+        return got
+
     def mad(self, keys: list[np.ndarray], tcbs: list[dict]) -> mad_fmt.MadFile:
         tracks = []
         for ti, tg in enumerate(self.targets):
             fr = keys[ti]
-            vals = np.stack([self.value_at[ti][int(f)] for f in fr])
-            tcb = np.array([tcbs[ti].get(int(f), (0.0, 0.0, 0.0)) for f in fr], np.float64)
+            vals = self.value_at[ti][fr]
+            tcb = _tcb_array(tcbs[ti], fr)
             tracks.append({"name": tg.name, "frames": fr.astype(np.int64), "values": vals, "tcb": tcb,
                            "animation_bits": self.bits[ti]})
         return mad_fmt.build(self.anims, tracks, fps=self.fps)
@@ -237,13 +252,12 @@ class Fitter:
             taus = mad_fmt.frame_time(frames, self.fps)
             res = evaluate(ts, ts.anim_start[ci], taus, ci)
             vals = res.values  # (N, T, 6)
-            idx = np.array([m[0] for m in members])
+            idx, want_t, want_r = self._clip_targets(ci)
             m = local_matrices(vals[:, idx]).astype(np.float64)  # (N, M, 4, 4)
+            eu = np.linalg.norm(m[..., :3, 3] - want_t, axis=-1)  # (N, M)
+            ed = rotation_error_deg(m[..., :3, :3], want_r)
             for k, (ti, j) in enumerate(members):
-                tg = self.targets[ti]
-                eu = np.linalg.norm(m[:, k, :3, 3] - tg.trans[j], axis=1)
-                ed = rotation_error_deg(m[:, k, :3, :3], tg.rot[j])
-                out[ti][j] = (eu, ed)
+                out[ti][j] = (eu[:, k], ed[:, k])
         return out
 
     def _frame_score(self, eu: np.ndarray, ed: np.ndarray) -> np.ndarray:
@@ -274,8 +288,8 @@ class Fitter:
         fits = []
         for ti, tg in enumerate(self.targets):
             _, _, _, fr, tcb_d, (wu, wd, sc) = best[ti]
-            vals = np.stack([self.value_at[ti][int(f)] for f in fr]).astype(np.float32)
-            tcb = np.array([tcb_d.get(int(f), (0.0, 0.0, 0.0)) for f in fr], np.float32).reshape(-1, 3)
+            vals = self.value_at[ti][fr].astype(np.float32)
+            tcb = _tcb_array(tcb_d, fr).astype(np.float32)
             sampled = sum(int(f.shape[0]) for f in tg.frames)
             fits.append(TrackFit(tg.name, fr, vals, tcb, self.bits[ti], tg.keys_in, sampled, wu, wd, sc <= 1.0))
         return fits
@@ -337,17 +351,16 @@ class Fitter:
                     if not cands[ti]:
                         continue
                     k = keys[ti]
-                    drop = []
-                    for i in cands[ti]:
-                        lo, hi = int(k[max(0, i - 2)]), int(k[min(len(k) - 1, i + 2)])
-                        worst = 0.0
-                        for j, (eu, ed) in enumerate(terr[ti]):
-                            fr = self.targets[ti].frames[j]
-                            sel = (fr >= lo) & (fr <= hi)
-                            if sel.any():
-                                worst = max(worst, float(self._frame_score(eu[sel], ed[sel]).max()))
-                        if worst <= 1.0:
-                            drop.append(i)
+                    idx = np.asarray(cands[ti])
+                    lo = k[np.maximum(0, idx - 2)]
+                    hi = k[np.minimum(len(k) - 1, idx + 2)]
+                    sc = np.concatenate([self._frame_score(eu, ed) for eu, ed in terr[ti]])
+                    fr = self.all_frames[ti]
+                    a = np.searchsorted(fr, lo, side="left")
+                    b = np.searchsorted(fr, hi, side="right")
+                    # the largest score in each [lo, hi] span: a running maximum per span
+                    worst = np.array([sc[x:y].max() if y > x else 0.0 for x, y in zip(a.tolist(), b.tolist())])
+                    drop = idx[worst <= 1.0].tolist()
                     if drop:
                         keys[ti] = np.delete(k, drop)
                         removed_any = True
@@ -355,6 +368,19 @@ class Fitter:
                 break
         err = self.errors(keys, tcbs)
         return keys, tcbs, err
+
+
+def _tcb_array(d, frames: np.ndarray) -> np.ndarray:
+    """(k, 3) TCB values of the keys at ``frames`` from a :class:`_Preset` (or a plain dict)."""
+    default = getattr(d, "default", (0.0, 0.0, 0.0))
+    out = np.tile(np.asarray(default, np.float64), (frames.shape[0], 1))
+    if len(d):
+        ks = np.fromiter(d.keys(), np.int64, len(d))
+        vs = np.asarray(list(d.values()), np.float64).reshape(-1, 3)
+        pos = np.clip(np.searchsorted(frames, ks), 0, max(0, frames.shape[0] - 1))
+        hit = (frames.shape[0] > 0) & (frames[pos] == ks) if frames.shape[0] else np.zeros(len(ks), bool)
+        out[pos[hit]] = vs[hit]
+    return out
 
 
 class _Preset(dict):

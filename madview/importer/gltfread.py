@@ -1,6 +1,7 @@
 """Read a glTF 2.0 scene (.glb or .gltf with side files / data URIs) into numpy data.
 
-pygltflib parses the JSON; accessors, images and animations are decoded here. Animation
+The JSON is read with the standard library (a .glb's chunks split here); accessors, images
+and animations are decoded with numpy. Animation
 channels are sampled with glTF's own rules (glTF 2.0 §3.11 "Interpolation"): STEP holds,
 LINEAR lerps translation/scale and slerps rotation, CUBICSPLINE is the Hermite spline with
 in/out tangents scaled by the key interval. Nothing here knows the game.
@@ -10,8 +11,10 @@ from __future__ import annotations
 
 import base64
 import io
+import json
 import math
 import re
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import unquote
@@ -269,7 +272,7 @@ class _Loader:
             raise self.err(f"buffer {i}", f"does not exist (the file has {len(g.buffers)})")
         b = g.buffers[i]
         if b.uri is None:
-            data = g.binary_blob() or b""
+            data = g.glb_bin or b""
         else:
             data = self.uri_bytes(b.uri, f"buffer {i}")
         if len(data) < (b.byteLength or 0):
@@ -350,21 +353,78 @@ class _Loader:
         return GImage(name, rgba)
 
 
+_LISTS = {"nodes", "meshes", "materials", "images", "textures", "animations", "accessors", "bufferViews",
+          "buffers", "scenes", "samplers", "channels", "primitives", "children"}
+
+
+class _O(dict):
+    """A JSON object with attribute access: missing keys read as None (lists as [])."""
+
+    __slots__ = ()
+
+    def __getattr__(self, k):
+        v = self.get(k)
+        if v is None and k in _LISTS:
+            return []
+        return v
+
+
+def _parse(path: Path):
+    raw = path.read_bytes()
+    glb_bin = None
+    if raw[:4] == b"glTF":
+        if len(raw) < 20:
+            raise FormatError(str(path), len(raw), "GLB header", "is cut short (expected 12 bytes and a chunk)")
+        version, total = struct.unpack_from("<II", raw, 4)
+        if version != 2:
+            raise FormatError(str(path), 4, "GLB version", f"is {version}, expected 2")
+        off, json_bytes = 12, None
+        while off + 8 <= min(total, len(raw)):
+            n, kind = struct.unpack_from("<II", raw, off)
+            if off + 8 + n > len(raw):
+                raise FormatError(str(path), off, "GLB chunk", f"of {n} bytes runs past the end of the file")
+            chunk = raw[off + 8:off + 8 + n]
+            if kind == 0x4E4F534A and json_bytes is None:
+                json_bytes = chunk
+            elif kind == 0x004E4942 and glb_bin is None:
+                glb_bin = chunk
+            off += 8 + n
+        if json_bytes is None:
+            raise FormatError(str(path), 12, "GLB JSON chunk", "is missing")
+    else:
+        json_bytes = raw
+    try:
+        doc = json.loads(json_bytes.decode("utf-8"), object_hook=_O)
+    except (UnicodeDecodeError, ValueError) as e:
+        raise FormatError(str(path), None, "", f"is not a glTF 2.0 file: its JSON does not parse ({e})") from None
+    if not isinstance(doc, _O):
+        raise FormatError(str(path), None, "", "is not a glTF 2.0 file: its JSON is not an object")
+    ver = str((doc.asset or {}).get("version", ""))
+    if not ver.startswith("2"):
+        raise FormatError(str(path), None, "asset.version", f"is {ver!r}, expected 2.0")
+    doc["glb_bin"] = glb_bin
+    return doc
+
+
 def load(path) -> GltfScene:
     """Read ``path`` (.glb or .gltf). Errors are one-line :class:`FormatError`s naming the file."""
-    import pygltflib as gl
-
     path = Path(path)
     if path.suffix.lower() not in (".glb", ".gltf"):
         raise MadviewError(f"{path}: expected a .glb or .gltf scene")
     if not path.is_file():
         raise MadviewError(f"{path}: no such file")
     try:
-        g = gl.GLTF2().load(str(path))
-    except Exception as e:  # pygltflib raises anything on a broken file
-        raise FormatError(str(path), None, "", f"is not a readable glTF 2.0 file ({type(e).__name__}: {e})") from None
-    if g is None:
-        raise FormatError(str(path), None, "", "is not a readable glTF 2.0 file")
+        g = _parse(path)
+    except OSError as e:
+        raise MadviewError(f"{path}: cannot read ({e.strerror or e})") from None
+    try:
+        return _load(g, path)
+    except (TypeError, AttributeError, KeyError, IndexError, ValueError) as e:
+        raise FormatError(str(path), None, "", f"is not a well-formed glTF 2.0 file ({type(e).__name__}: {e})") \
+            from None
+
+
+def _load(g, path: Path) -> GltfScene:
     ld = _Loader(path)
     warnings: list[str] = []
 

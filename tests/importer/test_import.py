@@ -229,3 +229,25 @@ def test_imported_ship_renders_like_the_original(tmp_path):
     print(f"imported vs original render: {bad:.4%} of pixels differ by more than 16, largest {diff.max()}")
     assert bad <= 0.0005
     assert (np.abs(imgs[0] - np.median(imgs[0], axis=(0, 1))).max(-1) > 40).mean() > 0.05  # the ship is in view
+
+
+def test_kinds_file_text_and_json(tmp_path, capsys):
+    from madview.importer.build import kind_of, parse_kinds
+
+    assert kind_of("Wings_Open") == ("dock", "open")
+    assert kind_of("Gun_Close_Damaged") == ("gun", "damaged-close")
+    assert kind_of("Door_Open") == ("door", "open")
+    assert kind_of("Dish_Spin") is None
+    (tmp_path / "k.txt").write_text("; comment\nDish_Spin special open\nSpare none\nHatch MadDockAnims close\n")
+    (tmp_path / "k.json").write_text(json.dumps({"Dish_Spin": "special open", "Spare": "none",
+                                                 "Hatch": ["dock", "close"]}))
+    want = {"dish_spin": ("special", "open"), "spare": ("none", ""), "hatch": ("dock", "close")}
+    assert parse_kinds(tmp_path / "k.txt") == want == parse_kinds(tmp_path / "k.json")
+    (tmp_path / "bad.txt").write_text("Dish_Spin sideways open\n")
+    _, path, _ = _synthetic(tmp_path)
+    assert main(["import", str(path), "-o", str(tmp_path / "o"), "--kinds", str(tmp_path / "bad.txt")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.txt: line 1" in err and len(err.strip().splitlines()) == 1
+    (tmp_path / "swap.txt").write_text("Arm_Open gun open\nArm_Close gun close\n")
+    assert main(["import", str(path), "-o", str(tmp_path / "o"), "--kinds", str(tmp_path / "swap.txt")]) == 0
+    assert "MadGunAnims 1, Arm_Open, 1, Arm_Close, 0, 0" in (tmp_path / "o" / "R1" / "robot.shp").read_text()
