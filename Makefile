@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.madview-installed
 BPY_VENV  := .venv-blender
 BPY_SPEC  := bpy==5.0.1
 BPY_STAMP := $(BPY_VENV)/.bpy-installed
-DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb xdotool
+DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb xdotool chromium
 
 .PHONY: setup system-packages gltf-validator blender-env blender-addon demo test bench lint assets clean baselines
 
