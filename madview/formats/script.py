@@ -53,7 +53,12 @@ LEAD_BLANKS = C_SPACE
 CODES = codes_in("script")  # defined in madview.findings.REGISTRY, the one table of codes
 
 _NON_ASCII = re.compile("[\x80-\xff]")
+_KEY_END_RE = re.compile("[ \t=]")
 _MAX_REPEAT = 10  # per-line findings of one code before they are summarised
+#: hostile-input caps (no real .shp/.lod comes near them): a line is cut after MAX_LINE characters,
+#: and lines after the first MAX_LINES are not read; each gives one error finding
+MAX_LINE = 1 << 20
+MAX_LINES = 100_000
 
 
 @dataclass
@@ -100,6 +105,20 @@ def _find_comment(text: str) -> int:
     return min(a, b)
 
 
+def _lines(text: str):
+    """(1-based number, text) of each line split at LF, one at a time (no list of every line)."""
+    pos = 0
+    n = len(text)
+    lineno = 0
+    while pos < n:
+        lineno += 1
+        end = text.find("\n", pos)
+        if end < 0:
+            end = n
+        yield lineno, text[pos:end]
+        pos = end + 1
+
+
 def tokenize(source, kind: str = "script") -> ScriptFile:
     """Read a .shp/.lod-style script from a path, bytes, or a resource (``read_bytes()`` + ``display``).
 
@@ -132,11 +151,24 @@ def tokenize_bytes(data: bytes, path: str | None = None) -> ScriptFile:
             1,
         )
 
-    lines = text.split("\n")
-    if text.endswith("\n"):
-        lines.pop()
     bare_cr_lines: list[int] = []
-    for lineno, raw in enumerate(lines, start=1):
+    for lineno, raw in _lines(text):
+        if lineno > MAX_LINES:
+            report(
+                "SCRIPT_TOO_MANY_LINES",
+                f"the file has more than {MAX_LINES:,} lines: madview stops reading at line {MAX_LINES:,} "
+                "(a real .shp or .lod has a few hundred); is this really a script?",
+                lineno,
+            )
+            break
+        if len(raw) > MAX_LINE:
+            report(
+                "SCRIPT_LONG_LINE",
+                f"the line is {len(raw):,} characters long: madview reads only the first {MAX_LINE:,} "
+                "(a real script line is under a few hundred); is this really a script?",
+                lineno,
+            )
+            raw = raw[:MAX_LINE]
         line = raw.rstrip("\r")
         nul = line.find("\0")
         if nul >= 0:
@@ -175,11 +207,8 @@ def tokenize_bytes(data: bytes, path: str | None = None) -> ScriptFile:
         if stripped[0] in "[]":
             continue
         # key: up to the first space, tab or '='
-        end = len(stripped)
-        for i, c in enumerate(stripped):
-            if c in KEY_END:
-                end = i
-                break
+        m = _KEY_END_RE.search(stripped)
+        end = m.start() if m else len(stripped)
         key = stripped[:end]
         rest = stripped[end:].lstrip(SEP_CHARS)
         value = rest.rstrip(C_SPACE)
