@@ -72,7 +72,8 @@ class Panel:
         self.rect = (0.0, 0.0, 0.0, 0.0)  # x, y, w, h of the panel last frame (screen coords)
         self._error: str | None = None
         self.labels_drawn: list[tuple[str, float, float]] = []  # (name, screen x, y) of last frame's labels
-        self.curve_hover: str | None = None
+        self.curve_hover: str | None = None  # the curves window's key tooltip last frame
+        self.curve_keys: list[tuple[str, int, float, float]] = []  # (channel, key, screen x, y) drawn
         self._frame_text: tuple[float, str] | None = None  # the curves window's key tooltip last frame
 
     # -- scripted widget events -------------------------------------------------------------
@@ -602,6 +603,7 @@ class Panel:
             avail = imgui.get_content_region_avail()
             half = imgui.ImVec2((avail.x - 8) / 2, avail.y)
             self.curve_hover = None
+            self.curve_keys = []
             for n, (title, chans) in enumerate((("position x y z##cpos", (0, 1, 2)),
                                                 ("rotation h p b (rad)##crot", (3, 4, 5)))):
                 if n:
@@ -633,6 +635,10 @@ class Panel:
                 # the same label: the keys share the curve's legend entry and colour
                 implot.plot_scatter(CHANNELS[ch], kx, np.ascontiguousarray(c.key_values[:, ch], np.float64), spec)
             implot.plot_inf_lines("##now", np.array([c.now], np.float64))
+            for ch in chans:  # where each key dot is drawn (screen coordinates), for hover and tests
+                for k in range(len(kx)):
+                    p = implot.plot_to_pixels(float(kx[k]), float(c.key_values[k, ch]))
+                    self.curve_keys.append((CHANNELS[ch], k, float(p.x), float(p.y)))
             if implot.is_plot_hovered() and len(kx):
                 mouse = imgui.get_io().mouse_pos
                 best, best_d = None, 64.0  # within 8 px

@@ -201,3 +201,32 @@ def test_fast_frames_while_moving_then_one_refined_still_frame(make_app, tiny_sh
     app.run(max_frames=6)
     assert app.refined_draws == refined + 1  # the first still frame refines
     assert app.scene_draws == drawn + 1  # ...and later ones only copy it
+
+
+def test_hovering_a_curve_key_shows_its_frame_value_and_tcb(make_app, tiny_ship, xdisplay):
+    """The mouse (xdotool, through the X server) over a key dot of the curves window."""
+    import os
+    import shutil
+
+    assert shutil.which("xdotool"), "xdotool is missing: make setup installs it (apt-get install xdotool)"
+    app = make_app(tiny_ship, size=(1000, 640), start="rest", anim="Wings_Open", title="madview-curves")
+    app.set_speed(0.0)
+    app.select_object("Wing_L")
+    app.set_display("curves", True)
+    app.run(max_frames=4)
+    # the b channel's middle key of Wing_L: frame 10, value 0.6 (folded 1.2 -> 0)
+    b_keys = [(k, x, y) for ch, k, x, y in app.panel.curve_keys if ch == "b"]
+    assert len(b_keys) == 3
+    _k, x, y = b_keys[1]
+    env = dict(os.environ, DISPLAY=xdisplay)
+    wid = subprocess.run(["xdotool", "search", "--name", "madview-curves"], capture_output=True, text=True,
+                         env=env, timeout=10).stdout.split()
+    assert wid, "the window is not on the X server"
+    subprocess.run(["xdotool", "mousemove", "--window", wid[0], str(int(x)), str(int(y))], env=env, timeout=10,
+                   check=True)
+    for _ in range(6):
+        app.run(max_frames=1)
+        if app.panel.curve_hover:
+            break
+    text = app.panel.curve_hover or ""
+    assert "frame 10" in text and "value 0.6" in text and "tension" in text and "bias" in text, text
