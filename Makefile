@@ -10,7 +10,7 @@ BPY_SPEC  := bpy==5.0.1
 BPY_STAMP := $(BPY_VENV)/.bpy-installed
 DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb xdotool chromium
 
-.PHONY: setup system-packages gltf-validator blender-env blender-addon demo test bench lint assets clean baselines
+.PHONY: setup system-packages gltf-validator blender-env blender-addon demo test bench lint assets clean baselines fuzz
 
 setup: system-packages $(STAMP) gltf-validator blender-env
 
@@ -50,6 +50,14 @@ demo: setup
 
 test: setup
 	$(PY) -m pytest -q
+
+# coverage-guided fuzzing (atheris), not part of 'make test' (which replays the saved corpus):
+# two processes, readers and ship loading + pose + render + export, FUZZ_SECONDS each
+FUZZ_SECONDS ?= 1800
+fuzz: setup
+	@$(PY) -c "import atheris" 2>/dev/null || $(PY) -m pip install --quiet -e '.[fuzz]'
+	@$(PY) tests/fuzz/fuzz.py readers $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py ship $(FUZZ_SECONDS) & wait
+	@ls tests/fuzz/crashes
 
 # every benchmark's output is kept in build/bench/; the README's benchmark table is then
 # regenerated from their BENCH lines (benchmarks/readme_table.py), never typed. Clips are cut

@@ -319,6 +319,9 @@ _c('SHP_THRESHOLD_PARSE', 'shp', WARNING,
 _c('SHP_THRESHOLD_RANGE', 'shp', WARNING,
    'a damaged-health threshold outside 0..1',
    'Use a health fraction between 0 and 1.')
+_c('SHP_TOO_MANY_TOKENS', 'shp', ERROR,
+   "an animation list of more than 65,536 tokens: madview reads only the first ones (a hostile or broken file)",
+   "Fix the line: a real animation list holds a few names; is a line break missing?")
 _c('SHP_UNKNOWN_KEY', 'shp', WARNING,
    'an unknown Mad* key, or one close to a key madview uses: probably misspelt',
    "Fix the key's spelling (the message suggests one), or delete the line.")
@@ -339,6 +342,12 @@ _c('SCRIPT_NO_KEY', 'script', INFO,
 _c('SCRIPT_NUL_BYTE', 'script', WARNING,
    "a NUL byte on a line: the game's C string ends there, the rest of the line is lost",
    'Remove the NUL byte (is the file really text?).')
+_c('SCRIPT_LONG_LINE', 'script', ERROR,
+   "a line longer than 1,048,576 characters: madview reads only its start (no real script has one)",
+   "Break the line up or remove it: is the file really a script (a real line is under a few hundred characters)?")
+_c('SCRIPT_TOO_MANY_LINES', 'script', ERROR,
+   "more than 100,000 lines: madview reads only the first ones (no real script has that many)",
+   "Remove the extra lines: is the file really a script (a real one has a few hundred)?")
 _c('SCRIPT_TRAILING_COMMENT', 'script', INFO,
    "a ';' or '//' comment after a value: the value is cut there",
    'Nothing, if the comment is meant; else remove the `;` or `//` from the value.')
@@ -585,6 +594,9 @@ _c('BIG_CRC_MISMATCH', 'big', ERROR,
    "(the archive reader alone says warning; check replays the game's lookup)",
    "Rebuild the archive with biggie: it computes each name's CRCs.",
    also=(WARNING,))
+_c('BIG_DUPLICATE_NAME', 'big', WARNING,
+   "two entries whose names differ only in letter case or slashes: the game's lookup reads one of them (the finding says which and why), the other is never used",
+   "Remove the entry the game does not read, or rename it (names differing only in case or slashes are one name to the game).")
 _c('BIG_CRC_SDL_ONLY', 'big', WARNING,
    "an entry's name CRCs are HomeworldSDL's variant (odd-length names): Relic's game cannot find the file, HomeworldSDL can",
    "For Relic's game, rebuild with Relic's biggie (its CRC leaves out an odd-length name's last character); or rename those files to even-length names. Nothing if the mod is for HomeworldSDL only.")
