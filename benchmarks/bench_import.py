@@ -15,7 +15,6 @@ Prints figures; asserts nothing about time.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import platform
 import sys
@@ -75,17 +74,19 @@ def bench_import(tmp: Path, n_nodes: int, n_clips: int) -> None:
         for n in {c.node for c in a.channels}:
             gltfread.sample_local(scene, a, n, t)
     anchor = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    res = import_scene(glb, tmp / "out", fps=fps, force=True)
-    secs = time.perf_counter() - t0
-    d = res.to_dict()
-    print(f"import: {n_nodes} nodes, {n_clips} clips, {d['triangles']} triangles, {len(res.fits)} tracks")
-    print(f"  {secs:8.2f} s import (anchor: read + sample the glTF {anchor:.3f} s; ratio {secs / anchor:.0f}x)")
-    print(f"  keys: {d['keys_in']} in the glTF, {d['sampled']} frames sampled, {d['keys_out']} written "
-          f"({d['keys_out'] / max(1, d['sampled']):.1%} of the frames kept)")
-    print(f"  worst error {d['worst_units']:.3g} units, {d['worst_degrees']:.3g} degrees "
-          f"(tolerance {res.tolerance[0]:g},{res.tolerance[1]:g}); out of tolerance: "
-          f"{sum(not f.within for f in res.fits)} tracks")
+    for tol in ((0.01, 0.1), (0.05, 0.5)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = import_scene(glb, tmp / "out", fps=fps, tolerance=tol, force=True)
+        secs, cpu = time.perf_counter() - t0, time.process_time() - c0
+        d = res.to_dict()
+        print(f"import: {n_nodes} nodes, {n_clips} clips, {d['triangles']} triangles, {len(res.fits)} tracks, "
+              f"--tolerance {tol[0]:g},{tol[1]:g}")
+        print(f"  {secs:8.2f} s import, {cpu:.2f} s CPU (anchor: read + sample the glTF {anchor:.3f} s; "
+              f"ratio {secs / anchor:.0f}x)")
+        print(f"  keys: {d['keys_in']} in the glTF, {d['sampled']} frames sampled, {d['keys_out']} written "
+              f"({d['keys_out'] / max(1, d['sampled']):.1%} of the frames kept)")
+        print(f"  worst error {d['worst_units']:.3g} units, {d['worst_degrees']:.3g} degrees; out of tolerance: "
+              f"{sum(not f.within for f in res.fits)} tracks")
 
 
 def make_files(root: Path, n: int, seed: int = 5) -> int:
@@ -116,12 +117,14 @@ def bench_pack(tmp: Path, n: int) -> None:
     data_dir = tmp / "data"
     total = make_files(data_dir, n)
     r0 = pack(data_dir, tmp / "none.big", compress="none", force=True)
+    c0 = time.process_time()
     r1 = pack(data_dir, tmp / "auto.big", compress="auto", force=True)
+    cpu = time.process_time() - c0
     mb = total / 1e6
     print(f"pack: {n} files, {mb:.2f} MB")
     print(f"  --compress none {r0.seconds:8.2f} s {mb / r0.seconds:8.2f} MB/s (anchor)")
     print(f"  --compress auto {r1.seconds:8.2f} s {mb / r1.seconds:8.2f} MB/s ({r1.seconds / r0.seconds:.0f}x the "
-          f"anchor); stored/real {r1.stored_bytes / r1.real_bytes:.3f}, "
+          f"anchor; {cpu:.2f} s CPU, {mb / cpu:.2f} MB/s of CPU); stored/real {r1.stored_bytes / r1.real_bytes:.3f}, "
           f"{sum(e.compressed for e in r1.entries)} of {n} entries LZSS")
     t0 = time.perf_counter()
     arc = big.BigArchive(tmp / "auto.big")
@@ -152,7 +155,6 @@ def main() -> int:
         else:
             bench_import(tmp, 200, 10)
             bench_pack(tmp, 1000)
-    _ = math
     return 0
 
 

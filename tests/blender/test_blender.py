@@ -37,11 +37,13 @@ def _m4(r):
     return m
 
 
-def _run(*args, timeout=600, env_extra=None):
+def _run(*args, timeout=600, env_extra=None, user=None):
     assert os.path.exists(BPY_PYTHON), (f"{BPY_PYTHON} not found: 'make setup' installs Blender's Python module "
                                         "(bpy) into .venv-blender")
-    env = dict(os.environ, MADVIEW_COMMAND=f"{sys.executable} -m madview", PYTHONPATH=str(support.ROOT),
-               **(env_extra or {}))
+    env = dict(os.environ, MADVIEW_COMMAND=f"{sys.executable} -m madview", PYTHONPATH=str(support.ROOT))
+    if user is not None:  # Blender's user folder (config, extensions) inside the test's tmp_path
+        env.update(BLENDER_USER_RESOURCES=str(user / "blender-user"), HOME=str(user))
+    env.update(env_extra or {})
     p = subprocess.run([BPY_PYTHON, str(support.ROOT / "tests" / "blender" / "bl_script.py"), str(ADDON), *args],
                        capture_output=True, text=True, env=env, timeout=timeout)
     assert p.returncode == 0, (p.stdout[-3000:], p.stderr[-3000:])
@@ -68,18 +70,17 @@ def test_extension_zip_installs_in_blender(tmp_path):
     subprocess.run([sys.executable, "-m", "zipfile", "-c", str(zpath), str(ADDON / "__init__.py"),
                     str(ADDON / "blender_manifest.toml")], check=True)
     out = tmp_path / "ext.json"
-    _run("extension", str(zpath), str(out), env_extra={"BLENDER_USER_RESOURCES": str(tmp_path / "user"),
-                                                       "HOME": str(tmp_path)})
+    _run("extension", str(zpath), str(out), user=tmp_path)
     doc = json.loads(out.read_text())
     assert doc["result"] == ["FINISHED"] and doc["enabled"], doc
     assert doc["import_op"] and doc["export_op"] and doc["pref"], doc
-    assert (tmp_path / "user").is_dir()  # installed into the test's own user folder
+    assert (tmp_path / "blender-user").is_dir()  # installed into the test's own user folder
 
 
 def test_blender_imports_madviews_glb(tmp_path):
     shp = support.DEMO_SHIPS / "Kestrel.shp"
     out = tmp_path / "bl.json"
-    _run("import", str(shp), "Wings_Open@0,20;Wings_Close@30", str(out))
+    _run("import", str(shp), "Wings_Open@0,20;Wings_Close@30", str(out), user=tmp_path)
     doc = json.loads(out.read_text())
     ship = load_ship(str(shp))
     for name in ship.objects:  # Blender renames a second 'Kestrel' (the root empty has the ship's name)
@@ -110,7 +111,7 @@ def test_blender_animation_plays_in_madview(tmp_path):
     shp = tmp_path / "data" / "R1" / "Robo.shp"
     shp.parent.mkdir(parents=True)
     out = tmp_path / "bl.json"
-    _run("author", str(shp), str(out))
+    _run("author", str(shp), str(out), user=tmp_path)
     doc = json.loads(out.read_text())
     ship = load_ship(str(shp))
     assert ship.objects == ["Hull", "Gun", "Barrel"]
