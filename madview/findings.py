@@ -658,12 +658,6 @@ _c('anim.duplicate-object-name', 'anim', INFO,
 _c('anim.name-not-in-mad', 'anim', ERROR,
    'a Mad*Anims group names an animation the .mad lacks: the game aborts (check: SHP_ANIM_MISSING)',
    'Rename the animation in the .shp or the .mad so the two agree.')
-_c('anim.empty-group', 'anim', ERROR,
-   'after a clip ends the kind has no clip to pause at the start of (its open group, the door\'s close group)',
-   'List at least one clip in that group.')
-_c('anim.start-anim-unlisted', 'anim', INFO,
-   "MadStartInfo names an animation no Mad*Anims group lists: the kinds' statuses stay as they are",
-   'Nothing, if intended; else list the clip in the kind it belongs to.')
 
 # ---- the viewer
 _c('VIEWER_CHECK_FAILED', 'viewer', WARNING,

@@ -79,3 +79,10 @@ def test_by_severity_puts_errors_first_and_keeps_file_order():
     got = [(s, [f.message for f in g]) for s, g in findings.by_severity(fs)]
     assert got == [("error", ["e1", "e2"]), ("warning", ["w1"]), ("info", ["i1", "i2"])]
     assert findings.by_severity([]) == []
+
+
+def test_no_registered_code_is_dead():
+    text = "\n".join(p.read_text(encoding="utf-8") for p in SRC.rglob("*.py") if p.name != "findings.py")
+    built = {f"{k}_INTERNAL" for k in ("MAD", "GEO", "LIF")} if 'code=f"{kind}_INTERNAL"' in text else set()
+    dead = [c for c in REGISTRY if c not in built and f'"{c}"' not in text and f"'{c}'" not in text]
+    assert not dead, f"registered in madview/findings.py but reported nowhere: {dead}"
