@@ -1,7 +1,7 @@
 """``madview check`` output: text, JSON, SARIF 2.1.0 and JUnit XML.
 
 - **text**: each finding on a line (``file:line: severity CODE: message``), a summary line per
-  ship that has findings, one per pack (each command-line PATH), and the totals.
+  ship (and per archive named), one per pack (each command-line PATH), and the totals.
 - **json**: one list of findings (every field of :class:`madview.findings.Finding`).
 - **sarif**: SARIF 2.1.0, one run; a rule per code reported (id, help text, default level);
   results with ``ruleId``, ``level`` (error / warning / note), ``message`` and a location:
@@ -65,13 +65,11 @@ def text(results, min_severity: str | None = None) -> str:
         for c in items:
             vis = _vis(c, min_severity)
             lines += [str(f) for f in vis]
-            if c.findings:
-                lines.append(f"{c.kind} {c.name}: {summary(c.findings)}")
+            lines.append(f"{c.kind} {c.name}: {summary(c.findings)}")
         ships = sum(c.kind == "ship" for c in items)
         every = [f for c in items for f in c.findings]
         clean = sum(c.kind == "ship" and not any(f.severity != INFO for f in c.findings) for c in items)
-        if len(packs) > 1 or ships > 1 or any(c.kind == "archive" for c in items):
-            lines.append(f"pack {pack}: {ships} ship(s), {clean} without errors or warnings; {summary(every)}")
+        lines.append(f"pack {pack}: {ships} ship(s), {clean} without errors or warnings; {summary(every)}")
     every = [f for c in results for f in c.findings]
     lines.append(summary(every))
     return "\n".join(lines) + "\n"
