@@ -658,6 +658,11 @@ _c('anim.duplicate-object-name', 'anim', INFO,
 _c('anim.name-not-in-mad', 'anim', ERROR,
    'a Mad*Anims group names an animation the .mad lacks: the game aborts (check: SHP_ANIM_MISSING)',
    'Rename the animation in the .shp or the .mad so the two agree.')
+_c('anim.degenerate-clock', 'anim', WARNING,
+   "the clock's numbers leave float32's working range: framesPerSecond so small or large that a frame "
+   "cannot be stepped, an animation window that is not finite, or times so large that float32 cannot add "
+   "the game's 1/16 s tick (the game's clip never advances there); madview's player keeps working and says so",
+   'Set framesPerSecond to the authoring rate (usually 30) and keep animation times within a few hours.')
 
 # ---- the viewer
 _c('VIEWER_CHECK_FAILED', 'viewer', WARNING,
