@@ -10,7 +10,7 @@ BPY_SPEC  := bpy==5.0.1
 BPY_STAMP := $(BPY_VENV)/.bpy-installed
 DEB_PKGS := libegl1 libgl1 libosmesa6 xvfb xdotool chromium
 
-.PHONY: setup system-packages gltf-validator blender-env blender-addon demo test bench lint assets clean baselines
+.PHONY: setup system-packages gltf-validator blender-env blender-addon demo test bench lint assets clean baselines fuzz
 
 setup: system-packages $(STAMP) gltf-validator blender-env
 
@@ -51,12 +51,22 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q
 
+# coverage-guided fuzzing (atheris), not part of 'make test' (which replays the saved corpus):
+# two processes, readers and ship loading + pose + render + export, FUZZ_SECONDS each
+FUZZ_SECONDS ?= 1800
+fuzz: setup
+	@$(PY) -c "import atheris" 2>/dev/null || $(PY) -m pip install --quiet -e '.[fuzz]'
+	@$(PY) tests/fuzz/fuzz.py readers $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py ship $(FUZZ_SECONDS) & wait
+	@ls tests/fuzz/crashes
+
 # every benchmark's output is kept in build/bench/; the README's benchmark table is then
-# regenerated from their BENCH lines (benchmarks/readme_table.py), never typed
+# regenerated from their BENCH lines (benchmarks/readme_table.py), never typed. Clips are cut
+# to 24 frames here so that the whole run stays within a few minutes.
 bench: setup
 	@mkdir -p build/bench
-	@for b in benchmarks/bench_*.py; do n=$$(basename $$b .py); echo "== $$b"; \
-	  $(PY) $$b > build/bench/$$n.txt 2>&1; rc=$$?; grep -v '^BENCH ' build/bench/$$n.txt; \
+	@for b in benchmarks/bench_*.py; do n=$$(basename $$b .py); echo "== $$b"; a=""; \
+	  case $$n in bench_render) a="--frames 24";; esac; \
+	  $(PY) $$b $$a > build/bench/$$n.txt 2>&1; rc=$$?; grep -v '^BENCH ' build/bench/$$n.txt; \
 	  [ $$rc -eq 0 ] || { echo "$$b failed (rc=$$rc)"; exit 1; }; done
 	$(PY) benchmarks/readme_table.py build/bench/bench_*.txt
 
