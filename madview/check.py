@@ -283,7 +283,7 @@ def _clips(ship):
 def _check_rest_pose(ship) -> list[Finding]:
     """REST_POSE_JUMP: an open clip that does not end (a close clip that does not start) on the
     rest pose, sized by what the player sees."""
-    out = []
+    out: list[Finding] = []
     shp, mad = ship.shp, ship.mad
     if shp is None or not shp.bind_animations:
         return out
@@ -322,7 +322,7 @@ def _check_clock(ship) -> list[Finding]:
     """CLIP_END_NOT_SHOWN: the game's 16 Hz clock stops a clip at its last tick before the end."""
     from madview.qa.motion import GAME_HZ, last_shown_time
 
-    out = []
+    out: list[Finding] = []
     shp, mad = ship.shp, ship.mad
     if shp is None or not shp.bind_animations:
         return out
@@ -426,7 +426,7 @@ def _resize_padding(ship, found: list[Finding]) -> list[Finding]:
 
 def _check_start_pose(ship) -> list[Finding]:
     """START_POSE_AT_NONE: MadStartInfo shows a closed-looking pose while the status stays none."""
-    out = []
+    out: list[Finding] = []
     shp, mad = ship.shp, ship.mad
     if shp is None or not shp.bind_animations or shp.start_info is None:
         return out
@@ -468,7 +468,7 @@ def _check_start_pose(ship) -> list[Finding]:
 
 
 def _check_shp_names(ship) -> list[Finding]:
-    out = []
+    out: list[Finding] = []
     shp, mad = ship.shp, ship.mad
     if shp is None or not shp.bind_animations:
         return out

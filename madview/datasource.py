@@ -108,7 +108,9 @@ class Resource:
 
     def read_bytes(self) -> bytes:
         if self.entry is not None:
+            assert self.archive is not None  # an archive entry always comes with its archive
             return self.archive.read(self.entry)
+        assert self.loose_path is not None  # not from an archive: a loose file
         try:
             return self.loose_path.read_bytes()
         except OSError as e:
@@ -119,6 +121,7 @@ class Resource:
         """Seconds since the epoch: the loose file's mtime now, or the archive entry's timeStamp."""
         if self.entry is not None:
             return float(self.entry.timestamp)
+        assert self.loose_path is not None  # not from an archive: a loose file
         try:
             return os.stat(self.loose_path).st_mtime
         except OSError:
@@ -128,6 +131,7 @@ class Resource:
     def size(self) -> int | None:
         if self.entry is not None:
             return self.entry.real_size
+        assert self.loose_path is not None  # not from an archive: a loose file
         try:
             return os.stat(self.loose_path).st_size
         except OSError:
@@ -311,6 +315,7 @@ class InstallSource(DataSource):
         loose_mtime = loose.mtime if loose is not None else None
 
         def newer(res: Resource) -> bool:
+            assert res.entry is not None  # found in an archive
             return loose_mtime is not None and res.entry.timestamp < loose_mtime
 
         u = self.update.find(rel) if self.update else None
@@ -524,10 +529,10 @@ def parse_ship_arg(arg: str, data_args=()) -> tuple[SearchPath, str]:
         race = folder.name
         root = folder.parent if race else folder
         rel = f"{race}\\{p.name}" if race else p.name
-        own = [FolderSource(root)]
+        own_sources: list[DataSource] = [FolderSource(root)]
         if is_install_folder(root):
-            own.append(InstallSource(root))
-        return SearchPath([PinnedSource(own[0], rel), *data, *own]), rel
+            own_sources.append(InstallSource(root))
+        return SearchPath([PinnedSource(own_sources[0], rel), *data, *own_sources]), rel
     if p.is_dir():
         raise UsageError(f"{arg} is a folder: name a .shp, .geo, .peo or .mad file")
     if data:

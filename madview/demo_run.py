@@ -54,6 +54,7 @@ def headless(out_dir: Path = Path(".")) -> tuple[Path, Path]:
     with Headless() as hl:
         kestrel = load_ship(ship_path("Kestrel"))
         sc = Scenario(anim="Wings_Open")
+        assert kestrel.mad is not None  # the demo fleet's Kestrel has its animation
         fps = float(kestrel.mad.fps)
         n = int(round(clip_duration(kestrel, sc) * fps)) + 1
         times = [i / fps for i in range(n)] + [n / fps] * int(fps // 2)  # hold the end half a second

@@ -145,7 +145,7 @@ def group(findings: list[Finding], keep: frozenset[str] = frozenset()) -> list[F
     """Repeated findings of one code in one file (and one severity) become one finding with a
     ``count`` and the ``lines``/``offsets`` they were at, in first-seen order. Codes in ``keep``
     are left alone. Motion findings keep the worst numbers."""
-    out: list[Finding] = []
+    out: list[Finding | tuple] = []  # a Finding, or the key of a group placeholder
     by_key: dict[tuple, list[Finding]] = {}
     for f in findings:
         if f.code in keep:

@@ -15,12 +15,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.render.offscreen import Offscreen, Shots, frame_clip, object_mask
 from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 from madview.scenario import Scenario, frames
+
+if TYPE_CHECKING:
+    from madview.render.camera import OrbitCamera
 
 
 @dataclass
@@ -60,7 +64,7 @@ class Framing:
     :meth:`json` / :meth:`from_json` round-trip it exactly (floats as JSON's shortest repr).
     """
 
-    camera: object  # OrbitCamera (imported lazily: no GL, no renderer at import)
+    camera: OrbitCamera  # imported lazily: no GL, no renderer at import
     bounds: tuple[np.ndarray, np.ndarray]
 
     def json(self) -> dict:

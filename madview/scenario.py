@@ -86,7 +86,8 @@ def parse_clock(value) -> float:
 class Frame:
     time: float  # seconds since the animation (or the request) started; game clock: tick / HZ
     animation: str | None  # what is shown (None: rest pose)
-    status: str  # "playing", "ended" (--anim past a non-looping end), "paused", "rest", or the kind's status
+    status: str | None  # "playing", "ended" (--anim past a non-looping end), "paused", "rest", or the kind's status
+    # (None on the game clock when --kind names no kind the model tracks)
     pose: Pose
     choice: str | None = None  # the state machine's pick, as text
 
@@ -148,7 +149,7 @@ def _health32(sc: Scenario) -> float:
     return float(np.float32(sc.health))
 
 
-def _check_kind(kind: str) -> str:
+def _check_kind(kind: str | None) -> str:
     k = (kind or "").lower()
     if k not in KINDS:
         raise UsageError(f"unknown animation kind {kind!r}: expected one of {', '.join(KINDS)}")
@@ -180,6 +181,7 @@ def _smooth_request_model(ship, sc: Scenario, rig: Rig) -> tuple[ShipState, str]
     if ship.mad is None:
         raise UsageError(f"{ship.name}: no .mad loaded, so nothing to {sc.action}")
     _needs_shp(ship, "--open/--close")
+    assert sc.action is not None  # callers come here only for an --open/--close scenario
     kind = _check_kind(sc.kind)
     m = ship_state(ship, Scenario(health=sc.health, seed=sc.seed), rig)
     _kind_clip(m, ship, kind, sc.action)
@@ -222,11 +224,12 @@ def frames(ship, sc: Scenario, times, rig: Rig | None = None) -> list[Frame]:
             raise UsageError("times must be >= 0 on the game clock (tick 0 is the ship as created)")
         ticks = [int(math.floor(t * sc.clock + 1e-9)) for t in times]
         rows = game_rows(ship, sc, max(ticks, default=0), rig=rig)
-        out = []
+        clock_out: list[Frame] = []
         for t, k in zip(times, ticks):
             r = rows[k]
-            out.append(Frame(t, r.animation, r.status.get(sc.kind) if sc.kind else ("paused" if r.paused else "playing" if r.animation else "rest"), r.pose))
-        return out
+            assert r.pose is not None  # game_rows made with its poses
+            clock_out.append(Frame(t, r.animation, r.status.get(sc.kind) if sc.kind else ("paused" if r.paused else "playing" if r.animation else "rest"), r.pose))
+        return clock_out
     out: list[Frame] = []
     if sc.anim:
         if ship.mad is None:

@@ -146,7 +146,7 @@ def _bind(ship: Ship) -> None:
     if mad is None:
         ship.track_object = np.zeros(0, np.int64)
         return
-    index = {}
+    index: dict[str, int] = {}
     for i, n in enumerate(ship.objects):
         index.setdefault(n, i)
     binding = np.array([index.get(t.name, -1) for t in mad.tracks], np.int64)
@@ -274,6 +274,7 @@ def load_ship(arg, data=None, lod: int = 0, tolerant: bool = False) -> Ship:
     if role == formats.SHIP:
         _load_from_shp(ship, search, rel, lod, _Soft(ship, tolerant))
     elif role == formats.MESH:
+        assert fmt is not None  # a role comes from a registered format
         res = search.require(rel, "mesh")
         _note(ship, "geo", res)
         geo = fmt.read(res)
@@ -283,6 +284,7 @@ def load_ship(arg, data=None, lod: int = 0, tolerant: bool = False) -> Ship:
         _load_textures(ship, search, rel, geo)
         _use_geo(ship, geo)
     elif role == formats.ANIMATION:
+        assert fmt is not None  # a role comes from a registered format
         res = search.require(rel, "animation")
         _note(ship, "mad", res)
         ship.mad = fmt.read(res)
@@ -303,7 +305,7 @@ def mesh_missing(lod: lod_fmt.LodFile, level: lod_fmt.LodLevel, mesh_rel: str, s
     return Finding(
         "MESH_MISSING",
         ERROR,
-        f"pMeshFile{level.index} {_q(level.mesh_file)}: mesh not found (looked for {_shown(mesh_rel)} in "
+        f"pMeshFile{level.index} {_q(level.mesh_file or '')}: mesh not found (looked for {_shown(mesh_rel)} in "
         f"{_describe(search)}); add the mesh or fix the path (relative to the race folder)",
         file=lod_display,
         line=entry.line if entry is not None else level.line,
@@ -336,7 +338,8 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
     ship.shp = shp
     ship.findings.extend(shp.findings)
     if shp.lod_file:
-        lod_line = shp.script.get(shp_fmt.KEY_LODFILE).line
+        lod_entry = shp.script.get(shp_fmt.KEY_LODFILE)
+        lod_line = lod_entry.line if lod_entry is not None else None  # set whenever lod_file is
         lod_rel, lres = _find_beside_race(ship, search, race, shp.lod_file, "LODFile", ship.files["shp"], lod_line)
 
         def require_lod(found=lres):
@@ -354,15 +357,17 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
             ship.lod = soft(lod_fmt.read, lres)
             if ship.lod is not None:
                 ship.findings.extend(ship.lod.findings)
-        for level in ship.lod.levels if ship.lod is not None else []:
+        lod_file = ship.lod
+        for level in lod_file.levels if lod_file is not None else []:
             if not level.mesh_file:
                 continue
             mesh_rel, mres = _find_beside_race(
                 ship, search, race, level.mesh_file, f"pMeshFile{level.index}", ship.files["lod"],
-                getattr(level, "line", None),
+                level.line,
             )
             if mres is None:
-                missing = mesh_missing(ship.lod, level, mesh_rel, search, ship.files["lod"])
+                assert lod_file is not None  # its levels are being walked
+                missing = mesh_missing(lod_file, level, mesh_rel, search, ship.files["lod"])
                 if (level.index == lod or not ship.lods) and not soft.tolerant:
                     where = f"{missing.file}" + (f" line {missing.line}" if missing.line else "")
                     err = MissingFileError(f"{where}: {missing.message}")
@@ -376,7 +381,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
             if g is None:
                 continue
             ship.lods.append(g)
-            ship.findings.extend(getattr(g, "findings", []))
+            ship.findings.extend(g.findings)
             soft(_load_textures, ship, search, mesh_rel, g)
     if ship.lods:
         if soft.tolerant and not 0 <= lod < len(ship.lods):
@@ -389,17 +394,18 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
     if mres is not None:
         _note(ship, "mad", mres)
         ship.mad = soft(mad_fmt.read, mres)
-        ship.findings.extend(getattr(ship.mad, "findings", []))
+        ship.findings.extend(ship.mad.findings if ship.mad is not None else [])
         if not shp.bind_animations:
             ship.findings.append(_mad_not_bound(shp, mres.display, ship.files["shp"]))
     elif shp.bind_animations:
+        bind_entry = shp.script.get("BindAnimations")
         ship.findings.append(
             Finding(
                 "MAD_MISSING",
                 ERROR,
                 f"BindAnimations is set but {_shown(mad_rel)} was not found in {_describe(search)}",
                 file=ship.files["shp"],
-                line=shp.script.get("BindAnimations").line,
+                line=bind_entry.line if bind_entry is not None else None,
             )
         )
     if ship.geo is None:

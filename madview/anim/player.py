@@ -75,7 +75,7 @@ def _finite(*xs) -> bool:
     return all(math.isfinite(float(x)) for x in xs)
 
 
-def wrap_forward(tau: float, start: float, end: float) -> np.float32:
+def wrap_forward(tau: float | np.floating, start: float, end: float) -> np.float32:
     """The game's loop wrap past endTime: ``start + fmod(tau - end, end - start)`` in double.
 
     Never raises: a non-finite time or window, or an empty one, gives startTime (0 when that is
@@ -88,7 +88,7 @@ def wrap_forward(tau: float, start: float, end: float) -> np.float32:
     return F32(float(start) + math.fmod(float(tau) - float(end), span))
 
 
-def wrap_backward(tau: float, start: float, end: float) -> np.float32:
+def wrap_backward(tau: float | np.floating, start: float, end: float) -> np.float32:
     """The mirror image for reverse play, below startTime: ``end - fmod(start - tau, end - start)``
     (never raises, like :func:`wrap_forward`)."""
     if not _finite(start):

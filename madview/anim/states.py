@@ -565,6 +565,7 @@ class ShipState:
     def _step(self, move) -> None:
         if self.start_pending:  # 1.
             cue = self.cued
+            assert cue is not None  # a start is flagged only by accepting a cued request
             self.player.stop()
             self.player.play(cue.index)
             self.start_pending = False
@@ -581,6 +582,7 @@ class ShipState:
 
     def _clip_ended(self) -> None:
         cue = self.cued
+        assert cue is not None  # a clip is processing only for a cued request
         self.processing = False
         self.status[cue.kind] = OPEN if cue.action == "open" else CLOSED
         self._after_end(cue.kind, cue.action)

@@ -297,6 +297,7 @@ class TrackSet:
 
     def _segments(self, tab: _StartTable, tau: np.ndarray) -> np.ndarray:
         if tab.table is not None:
+            assert tab.edges is not None  # edges and table are built together
             i = np.searchsorted(tab.edges, tau, side="left")
             return tab.table[i]
         # no table (too many distinct key times): a binary search on every track's row at once,

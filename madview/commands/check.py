@@ -67,7 +67,7 @@ def run(args) -> int:
     results = check_report(args.paths, data=args.data, jobs=args.jobs, configs=configs)
     for c in results:
         c.findings = [f for f in c.findings if f.code not in ignore]
-    code = exit_code([f for c in results for f in c.findings])  # hidden findings count too
+    status = exit_code([f for c in results for f in c.findings])  # hidden findings count too
     # what is shown: --min-severity, else each pack's madview.toml; the summaries count everything
     for c in results:
         c.min_severity = args.min_severity or configs.for_ship(c.name).min_severity
@@ -81,4 +81,4 @@ def run(args) -> int:
         print(f"wrote {out}: {report.summary([f for c in results for f in c.findings])}")
     else:
         print(text_out, end="")
-    return code
+    return status

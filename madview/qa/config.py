@@ -109,7 +109,7 @@ def load(path) -> CheckConfig:
     for c, s in sevs.items():
         if c not in REGISTRY:
             raise _fail(p, f"severity.{c}", "a finding code", c)
-        top = max(REGISTRY[c].severities, key=RANK.get)
+        top = max(REGISTRY[c].severities, key=lambda sev: RANK[sev])
         if s not in SEVERITIES or RANK[s] > RANK[top]:
             raise _fail(p, f"severity.{c}", f"a severity no higher than {top}", s)
     return CheckConfig(

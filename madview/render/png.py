@@ -42,7 +42,7 @@ def encode_png(pixels: np.ndarray, level: int = COMPRESS_LEVEL) -> bytes:
     rows[:, 1:1 + c] = flat[:, :c]
     np.subtract(flat[:, c:], flat[:, :-c], out=rows[:, 1 + c:])  # wraps modulo 256, as PNG wants
     ihdr = struct.pack(">IIBBBBB", w, h, 8, _COLOR_TYPE[c], 0, 0, 0)
-    return b"".join((_SIGNATURE, _chunk(b"IHDR", ihdr), _chunk(b"IDAT", zlib.compress(rows, level)),
+    return b"".join((_SIGNATURE, _chunk(b"IHDR", ihdr), _chunk(b"IDAT", zlib.compress(rows.tobytes(), level)),
                      _chunk(b"IEND", b"")))
 
 
