@@ -126,6 +126,13 @@ def do_author(shp, out):
     json.dump(doc, open(out, "w"))
 
 
+def do_roundtrip(shp, out_shp, out):
+    """File > Import a Homeworld ship, then straight away File > Export it: madview -> Blender -> madview."""
+    assert bpy.ops.import_scene.homeworld_ship(filepath=shp) == {"FINISHED"}
+    assert bpy.ops.export_scene.homeworld_ship(filepath=out_shp) == {"FINISHED"}
+    json.dump({"objects": sorted(o.name for o in bpy.data.objects)}, open(out, "w"))
+
+
 def do_extension(zip_path, out):
     """Install the add-on's zip the way a user does (Get Extensions > Install from Disk)."""
     import addon_utils
@@ -149,6 +156,9 @@ if __name__ == "__main__":
     if mode == "import":
         bpy.ops.wm.read_factory_settings(use_empty=True)
         do_import(rest[0], rest[1], out)
+    elif mode == "roundtrip":
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        do_roundtrip(rest[0], rest[1], out)
     elif mode == "author":
         do_author(rest[0], out)
     else:

@@ -135,3 +135,28 @@ def test_blender_animation_plays_in_madview(tmp_path):
     res = check_ship(str(shp))
     findings = getattr(res, "findings", res)
     assert not [f for f in findings if f.severity in ("error", "warning")], findings
+
+
+def test_madview_to_blender_to_madview(tmp_path):
+    """Import the demo Kestrel into Blender and export it again through the add-on: the ship that
+    comes back has the same objects and plays within the tolerance of the original at every frame."""
+    src = support.DEMO_SHIPS / "Kestrel.shp"
+    back = tmp_path / "data" / "R1" / "Kestrel.shp"
+    back.parent.mkdir(parents=True)
+    _run("roundtrip", str(src), str(back), str(tmp_path / "rt.json"), user=tmp_path)
+    a, b = load_ship(str(src)), load_ship(str(back))
+    assert b.objects == a.objects  # Blender's 'Kestrel.001' (the root empty took 'Kestrel') is 'Kestrel' again
+    ra, rb = Rig.from_ship(a), Rig.from_ship(b)
+    worst_u = worst_d = 0.0
+    for ai, an in enumerate(a.mad.animations):
+        bi = b.mad.find_animation(an.name)
+        n = round((an.end - an.start) * 30)
+        for k in range(n + 1):
+            pa, pb = ra.pose_at(ai, k / 30), rb.pose_at(bi, k / 30)
+            worst_u = max(worst_u, float(np.abs(pa.local[:, :3, 3] - pb.local[:, :3, 3]).max()))
+            worst_d = max(worst_d, float(_rot_deg(pa.local[:, :3, :3], pb.local[:, :3, :3]).max()))
+    print(f"madview -> Blender -> madview: worst local error {worst_u:.3g} units, {worst_d:.3g} degrees")
+    assert worst_u <= TOL_U + 1e-5 and worst_d <= TOL_D + 1e-3
+    res = check_ship(str(back))
+    findings = getattr(res, "findings", res)
+    assert not [f for f in findings if f.severity in ("error", "warning")], findings
