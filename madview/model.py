@@ -16,11 +16,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.errors import UsageError
 from madview.formats import geo as geo_fmt
+from madview.formats import lif as lif_fmt
+
+if TYPE_CHECKING:
+    from madview.ship import Ship
 
 __all__ = [
     "DEFAULT_BASE_COLOR",
@@ -83,7 +88,7 @@ def hex_color(text: str) -> tuple[int, int, int] | None:
 
 
 def team_textures(
-    lifs: Mapping[str, object | None],
+    lifs: Mapping[str, lif_fmt.LifFile | None],
     base=DEFAULT_BASE_COLOR,
     stripe=DEFAULT_STRIPE_COLOR,
     base_scalar: float = 1.0,
@@ -318,6 +323,10 @@ class SceneData:
                     lb[m.object, 1] = np.fmax(cur[1], hi)
             self.local_bounds = lb
 
+    def _local_bounds(self) -> np.ndarray:
+        assert self.local_bounds is not None  # __post_init__ always fills it
+        return self.local_bounds
+
     # ------------------------------------------------------------------ queries
     @property
     def n_objects(self) -> int:
@@ -338,7 +347,7 @@ class SceneData:
 
     def objects_without_mesh(self) -> np.ndarray:
         """bool (O,): objects with no triangles (bare .mad tracks, dummies): drawn as markers."""
-        return ~np.isfinite(self.local_bounds[:, 0, 0])
+        return ~np.isfinite(self._local_bounds()[:, 0, 0])
 
     def rest_world(self) -> np.ndarray:
         """World matrices (O, 4, 4) of the rest pose."""
@@ -360,7 +369,7 @@ class SceneData:
         pts = [w[:, :, :3, 3].reshape(-1, 3)]
         has = ~self.objects_without_mesh()
         if has.any():
-            lb = self.local_bounds[has].astype(np.float64)  # (k, 2, 3)
+            lb = self._local_bounds()[has].astype(np.float64)  # (k, 2, 3)
             sel = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
             corners = np.stack([lb[:, sel[:, 0], 0], lb[:, sel[:, 1], 1], lb[:, sel[:, 2], 2]], axis=-1)  # (k, 8, 3)
             m = w[:, has]  # (N, k, 4, 4)
@@ -388,7 +397,7 @@ class SceneData:
     @classmethod
     def from_ship(
         cls,
-        ship,
+        ship: Ship,
         base=DEFAULT_BASE_COLOR,
         stripe=DEFAULT_STRIPE_COLOR,
         warn: Warn | None = None,
@@ -398,12 +407,12 @@ class SceneData:
         gives markers at the tracks' pivots. Missing textures are not warned again: the loader
         reports them (TEXTURE_MISSING).
         """
-        geo = getattr(ship, "geo", None)
-        if geo is None or getattr(ship, "markers_only", False):
+        geo = ship.geo
+        if geo is None or ship.markers_only:
             return cls.from_objects(ship.objects, ship.parents, ship.rest)
         textures = team_textures(ship.textures, base, stripe, ship.base_scalar, ship.stripe_scalar)
-        order = [int(i) for i in getattr(ship, "geo_index", [])] or None
-        return cls.from_geo(geo, textures, warn, order=order, looked_for=getattr(ship, "texture_files", None),
+        order = [int(i) for i in ship.geo_index] or None
+        return cls.from_geo(geo, textures, warn, order=order, looked_for=ship.texture_files,
                             warn_missing_textures=False)
 
     @classmethod
@@ -444,7 +453,12 @@ class SceneData:
             except Exception:
                 order = list(range(len(objects)))
         seen: set[int] = set()
-        order = [i for i in order if 0 <= i < len(objects) and not (i in seen or seen.add(i))]
+        kept: list[int] = []
+        for i in order:
+            if 0 <= i < len(objects) and i not in seen:
+                seen.add(i)
+                kept.append(i)
+        order = kept
         dropped = [i for i in range(len(objects)) if i not in seen]
         if dropped:
             say(f"{len(dropped)} object(s) not reachable from the root chain, not drawn: "
@@ -529,11 +543,11 @@ class SceneData:
                 empty.append(name)
                 continue
             pos = pos32.astype(np.float64)
-            none = np.zeros(npoly, bool)
+            none: np.ndarray = np.zeros(npoly, bool)
             if nv and vidx.min() >= 0 and vidx.max() < nv:
                 bad_index, vc = none, vidx
             else:
-                bad_index = (vidx < 0).any(1) | (vidx >= nv).any(1)
+                bad_index = np.asarray((vidx < 0).any(1) | (vidx >= nv).any(1))  # (P,) bool
                 vc = np.clip(vidx, 0, max(nv - 1, 0))
             if nv:
                 fin = np.isfinite(pos32)
@@ -576,7 +590,7 @@ class SceneData:
                 if not keep.any():
                     say(f"object {name!r}: no drawable triangles left")
                     continue
-                cross, area2 = tuple(c[keep] for c in cross), area2[keep]
+                cross, area2 = (cross[0][keep], cross[1][keep], cross[2][keep]), area2[keep]
                 vc, pmat, fidx, uv = vc[keep], pmat[keep], fidx[keep], uv[keep]
             k = vc.shape[0]
 

@@ -459,15 +459,17 @@ class _Encoder:
 
         self.writer = writer
         self.error: BaseException | None = None
-        self._q = queue.Queue(maxsize=depth) if threaded else None
+        self._q: queue.Queue[np.ndarray | None] | None = queue.Queue(maxsize=depth) if threaded else None
         self._stop = False
         self._thread = threading.Thread(target=self._run, name="madview-encode", daemon=True) if threaded else None
         if self._thread is not None:
             self._thread.start()
 
     def _run(self) -> None:
+        q = self._q
+        assert q is not None  # the thread runs only when threaded
         while True:
-            img = self._q.get()
+            img = q.get()
             if img is None:
                 return
             if self.error is not None or self._stop:
@@ -491,6 +493,7 @@ class _Encoder:
         if self._thread is None:
             return
         self._stop = self._stop or stop
+        assert self._q is not None  # threaded: made with the thread
         self._q.put(None)
         self._thread.join()
         if self.error is not None and not stop:

@@ -135,8 +135,9 @@ class EGLStrategy(ContextStrategy):
         if libgl is None:
             raise RenderError("EGL backend: libGL.so.1 not found; install the Debian package libgl1")
         try:
+            # moderngl's stub types **settings as dicts; glcontext takes these strings
             ctx = moderngl.create_standalone_context(
-                require=GL_REQUIRE, backend="egl", libegl=libegl, libgl=libgl
+                require=GL_REQUIRE, backend="egl", libegl=libegl, libgl=libgl  # type: ignore[arg-type]
             )
         except Exception as exc:  # glcontext raises bare Exceptions with C messages
             msg = " ".join(str(exc).split()) or type(exc).__name__

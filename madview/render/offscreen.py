@@ -27,10 +27,14 @@ import dataclasses
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.errors import UsageError
+
+if TYPE_CHECKING:
+    from madview.render.renderer import Renderer
 
 __all__ = [
     "Offscreen",
@@ -213,7 +217,8 @@ def frame_clip(scene, poses, size, angles=None, focus: np.ndarray | None = None,
         lo_b, hi_b = sc_b.bounds(np.asarray(p_b, np.float32))
         bounds = (np.minimum(bounds[0], lo_b), np.maximum(bounds[1], hi_b))
     box = subset_bounds(scene, p, focus) if focus is not None else bounds
-    cam = framed_camera(*box, aspect=aspect, angles=angles)
+    box_lo, box_hi = box
+    cam = framed_camera(box_lo, box_hi, aspect=aspect, angles=angles)
     if focus is not None:
         cam = replace(cam, radius=focus_radius(cam, *bounds))
     if not turns:
@@ -347,7 +352,7 @@ class Offscreen:
         self.ctx = create_context(backend) if self._own_ctx else backend
         self.samples = samples
         self.fxaa = fxaa
-        self._renderer = None
+        self._renderer: Renderer | None = None
 
     def make_current(self) -> None:
         """Make this pipeline's context the current one: another context made in the same process

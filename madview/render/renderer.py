@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from madview.errors import RenderError
 from madview.render.camera import OrbitCamera
 from madview.render.scene import GpuScene
 from madview.resources import shader_source
+
+if TYPE_CHECKING:
+    import moderngl
 
 __all__ = [
     "DEFAULT_LIGHT",
@@ -312,11 +316,11 @@ class Renderer:
         for u in self._uni.values():
             u.set("u_matrices", 0)
             u.set("u_texture", 1)
-        self._fullscreen: dict[str, object] = {}  # "backdrop", "fxaa": compiled on first use
+        self._fullscreen: dict[str, moderngl.VertexArray] = {}  # "backdrop", "fxaa": compiled on first use
         self._grid = _Lines()  # rebuilt only when the bounds it is laid out for change
         self._axes = _Lines()  # built once
-        self._cam_key = None
-        self._cam_mats = None
+        self._cam_key: tuple[float, float, float, float, float, bytes, float, bool] | None = None
+        self._cam_mats: tuple[np.ndarray, np.ndarray, np.ndarray, bytes, bytes, bytes] | None = None
         self.resize(size, samples, fxaa)
 
     # ------------------------------------------------------------------ setup
@@ -455,6 +459,7 @@ class Renderer:
             world = scene.rest_world()
         gpu_scene.set_matrices(world)
         world = gpu_scene.world
+        assert world is not None  # uploaded just above
         fbo = framebuffer if framebuffer is not None else self._draw_fbo
         if size is not None:
             w, h = int(size[0]), int(size[1])

@@ -15,6 +15,8 @@ The CPU-side model (``SceneData``, ``DrawMesh``, ``DrawMaterial``, team colours)
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from madview.model import (  # noqa: F401 - re-exported: the model's names, for older imports
@@ -34,6 +36,9 @@ from madview.model import (  # noqa: F401 - re-exported: the model's names, for 
     team_textures,
     world_from_local,
 )
+
+if TYPE_CHECKING:
+    import moderngl
 
 __all__ = [
     "DEFAULT_BASE_COLOR",
@@ -85,7 +90,7 @@ def mip_chain(rgba: np.ndarray) -> list[np.ndarray]:
     out = []
     a = np.asarray(rgba, np.uint8)
     while a.shape[0] > 1 or a.shape[1] > 1:
-        b = a.astype(np.uint16)
+        b: np.ndarray = a.astype(np.uint16)
         if b.shape[1] > 1:
             b = (b[:, 0::2] + b[:, 1::2] + 1) >> 1
         if b.shape[0] > 1:
@@ -159,14 +164,16 @@ class GpuScene:
         self.material_ranges: list[tuple[int, int, int]] = []  # (material, first, count)
         self.vertex_count = total  # corners drawn (indices when indexed)
         self.unique_vertex_count = n_verts
-        self.vbo = self.ibo = None
-        self._attr: dict[str, object] = {}
+        self.vbo: moderngl.Buffer | None = None
+        self.ibo: moderngl.Buffer | None = None
+        self._attr: dict[str, moderngl.Buffer] = {}
         if total:
             bufs = {name: ctx.buffer(reserve=n_verts * size) for name, size in _ATTRS}
             ibo = ctx.buffer(reserve=total * 4) if self.indexed else None
             first = voff = 0
             for b in batches:
                 if self.indexed:
+                    assert ibo is not None  # made above when indexed
                     parts = (b.vertices, b.vertex_normals, b.vertex_uvs)
                     nb = b.n_vertices
                     ibo.write(b.indices + np.uint32(voff) if voff else b.indices, offset=first * 4)
@@ -215,7 +222,7 @@ class GpuScene:
         self.matrix_texture.repeat_y = False
         self.set_matrices(scene.rest_world() if n else np.zeros((0, 4, 4), np.float32))
 
-        self.textures: dict[str, object] = {}
+        self.textures: dict[str, moderngl.Texture] = {}
         for key, arr in scene.textures.items():
             h, w = arr.shape[:2]
             arr = np.ascontiguousarray(arr)
@@ -226,7 +233,7 @@ class GpuScene:
             tex.repeat_x = True
             tex.repeat_y = True
             self.textures[key] = tex
-        self._vaos: dict[tuple[int, str], tuple[object, object]] = {}
+        self._vaos: dict[tuple[int, str], tuple[moderngl.Program, moderngl.VertexArray]] = {}
 
     @property
     def draw_calls_per_material(self) -> int:
