@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from madview import datasource, formats
@@ -163,13 +165,33 @@ def info(arg: str, data=None) -> dict:
         ext = formats.extension(rel)
         raise MadviewError(f"{arg}: madview info reads {known} (got {ext or 'no extension'!r})")
     res = search.require(rel, "file")
-    d = summarise(fmt.read(res))
+    d = _strict(summarise(fmt.read(res)))
     d["file"] = res.display
     return d
 
 
+def _strict(x):
+    """The summary with every non-finite number (a ``baseScalar`` of 1e99 reads as inf in a C
+    float, a ``framesPerSecond`` of NaN) as None, so ``--json`` output is strict JSON."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _strict(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_strict(v) for v in x]
+    return x
+
+
 #: deeper objects are indented like this depth and labelled with their own (output stays linear)
 MAX_INDENT = 16
+
+
+def _f4(x, width: int = 0) -> str:
+    return format("nan", f">{width}") if x is None else format(x, f"{width}.4f")
+
+
+def _g(x) -> str:
+    return "not a finite number" if x is None else format(x, "g")
 
 
 def _indent(depth: int) -> str:
@@ -182,12 +204,12 @@ def format_text(d: dict) -> str:
     out = [f"{d['file']}  ({d['kind']})"]
     k = d["kind"]
     if k == "mad":
-        out.append(f"  {len(d['animations'])} animations, {len(d['tracks'])} tracks, {d['fps']:g} fps")
+        out.append(f"  {len(d['animations'])} animations, {len(d['tracks'])} tracks, {_g(d['fps'])} fps")
         out.append("  animations:")
         for a in d["animations"]:
             out.append(
-                f"    [{a['index']}] {a['name']:<24} {a['start']:8.4f} .. {a['end']:8.4f}  "
-                f"({a['duration']:.4f} s){'  loop' if a['loop'] else ''}  tracks: {', '.join(a['tracks']) or '-'}"
+                f"    [{a['index']}] {a['name']:<24} {_f4(a['start'], 8)} .. {_f4(a['end'], 8)}  "
+                f"({_f4(a['duration'])} s){'  loop' if a['loop'] else ''}  tracks: {', '.join(a['tracks']) or '-'}"
             )
         out.append("  tracks:")
         for t in d["tracks"]:
@@ -207,7 +229,7 @@ def format_text(d: dict) -> str:
     elif k == "lod":
         for lv in d["levels"]:
             out.append(f"  level {lv['index']}: {lv['type']}  {lv['mesh'] or ''}")
-        out.append(f"  baseScalar {d['base_scalar']:g}  stripeScalar {d['stripe_scalar']:g}")
+        out.append(f"  baseScalar {_g(d['base_scalar'])}  stripeScalar {_g(d['stripe_scalar'])}")
     elif k == "shp":
         out.append(f"  LODFile {d['lod_file']}  BindAnimations {'yes' if d['bind_animations'] else 'no'}")
         si = d["start_info"]
@@ -217,7 +239,7 @@ def format_text(d: dict) -> str:
             )
         for g in d["animations"].values():
             out.append(f"  {g['key']} (line {g['line']}): {g['effective']}")
-        out.append(f"  gun threshold {d['gun_threshold']:g}  wing threshold {d['wing_threshold']:g}")
+        out.append(f"  gun threshold {_g(d['gun_threshold'])}  wing threshold {_g(d['wing_threshold'])}")
     fs = d.get("findings") or []
     if fs:
         out.append(f"  findings ({len(fs)}):")

@@ -33,6 +33,7 @@ CRASHES = Path(__file__).resolve().parent / "crashes"  # one minimal repro per f
 def _info_out(d: dict) -> None:
     from madview import info
 
+    d = info._strict(d)  # what info.info() hands to the command
     info.format_text(d)
     json.dumps(d, allow_nan=False)
 

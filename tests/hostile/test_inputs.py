@@ -183,3 +183,15 @@ def test_viewer_reload_error_is_one_line_naming_the_path(tmp_path):
     r._do_load([])
     err = r.poll().error
     assert "\x1b" not in err and "\\x1b[2J\\r" in err
+
+
+def test_info_json_is_strict_for_an_overflowing_number(tmp_path, cli):
+    # found by make fuzz: baseScalar 7777...7 reads as inf in a C float; --json printed Infinity
+    p = tmp_path / "Inf.lod"
+    p.write_text("baseScalar " + "7" * 60 + "\ntype0 Mesh\npMeshFile0 x.geo\n")
+    rc, out, err = cli("info", p, "--json")
+    assert rc == 0, err
+    import json
+
+    d = json.loads(out, parse_constant=lambda c: pytest.fail(f"non-JSON token {c}"))
+    assert d["base_scalar"] is None
