@@ -641,36 +641,36 @@ _c('START_POSE_AT_NONE', 'check', INFO,
 
 # ---- anim: the animation core, while a clip plays (madview pose/render/viewer; check reports the
 # file rules behind them as the MAD_*/SHP_* codes named in the text)
-_c('anim.no-start-key', 'anim', ERROR,
+_c('ANIM_NO_START_KEY', 'anim', ERROR,
    "a track that takes part has no key at the animation's start time (the game reads past its arrays); "
    'madview evaluates from the nearest earlier key (check: MAD_NO_START_KEY)',
    'Key every object of the animation at exactly its first frame.')
-_c('anim.missing-padding-key', 'anim', ERROR,
+_c('ANIM_MISSING_PADDING_KEY', 'anim', ERROR,
    'a segment needs a neighbour key that does not exist (padding keys missing); madview uses the nearest key '
    '(check: MAD_PADDING_MISSING)',
    'Export again with the two padding keys.')
-_c('anim.zero-length-segment', 'anim', WARNING,
+_c('ANIM_ZERO_LENGTH_SEGMENT', 'anim', WARNING,
    'two keys share a time: a zero-length segment; madview shows the later key (check: MAD_KEY_ORDER)',
    'Make key times strictly increasing.')
-_c('anim.zero-tangent-span', 'anim', WARNING,
+_c('ANIM_ZERO_TANGENT_SPAN', 'anim', WARNING,
    "duplicate key times around a segment: that tangent gets zero weight (check: MAD_KEY_ORDER)",
    'Make key times strictly increasing.')
-_c('anim.spline-ended', 'anim', INFO,
+_c('ANIM_SPLINE_ENDED', 'anim', INFO,
    'the time is past the track\'s last real key: the last real key is held',
    'Nothing, usually; give the track keys up to the end of every animation it takes part in.')
-_c('anim.track-unbound', 'anim', WARNING,
+_c('ANIM_TRACK_UNBOUND', 'anim', WARNING,
    'a track binds to no object of the mesh: it moves nothing (check: TRACK_UNBOUND)',
    "Rename the track to the mesh object's exact name (case-sensitive).")
-_c('anim.duplicate-track', 'anim', WARNING,
+_c('ANIM_DUPLICATE_TRACK', 'anim', WARNING,
    'two tracks name one object: the first is used (check: MAD_TRACK_NAME_DUP)',
    'Merge the two tracks or delete the second.')
-_c('anim.duplicate-object-name', 'anim', INFO,
+_c('ANIM_DUPLICATE_OBJECT_NAME', 'anim', INFO,
    'two mesh objects share a name: tracks bind to the first',
    'Give every mesh object its own name.')
-_c('anim.name-not-in-mad', 'anim', ERROR,
+_c('ANIM_NAME_NOT_IN_MAD', 'anim', ERROR,
    'a Mad*Anims group names an animation the .mad lacks: the game aborts (check: SHP_ANIM_MISSING)',
    'Rename the animation in the .shp or the .mad so the two agree.')
-_c('anim.degenerate-clock', 'anim', WARNING,
+_c('ANIM_DEGENERATE_CLOCK', 'anim', WARNING,
    "the clock's numbers leave float32's working range: framesPerSecond so small or large that a frame "
    "cannot be stepped, an animation window that is not finite, or times so large that float32 cannot add "
    "the game's 1/16 s tick (the game's clip never advances there); madview's player keeps working and says so",

@@ -100,7 +100,7 @@ def wrap_backward(tau: float | np.floating, start: float, end: float) -> np.floa
 
 
 def clock_findings(mad, hz: float = 16.0, file: str | None = None) -> list:
-    """``anim.degenerate-clock`` findings for numbers the clock cannot work with (the player never
+    """``ANIM_DEGENERATE_CLOCK`` findings for numbers the clock cannot work with (the player never
     raises on them; these say what the user will see): a frame too long or short to step, an
     animation window that is not finite, or times where float32 cannot add the game's tick."""
     from madview.findings import make
@@ -112,14 +112,14 @@ def clock_findings(mad, hz: float = 16.0, file: str | None = None) -> list:
         with np.errstate(over="ignore", divide="ignore", under="ignore"):
             frame = float(F32(1.0) / F32(fps))
         if not math.isfinite(frame) or frame > 1e6 or frame < 1e-6:
-            out.append(make("anim.degenerate-clock",
+            out.append(make("ANIM_DEGENERATE_CLOCK",
                             f"framesPerSecond {fps:g}: one frame lasts {1.0 / fps:g} s; stepping by frames cannot "
                             "move (the player stays put; playback by time works)", file=file))
     dt = F32(1.0 / float(hz))
     for a in getattr(mad, "animations", []) or []:
         s, e = float(F32(a.start)), float(F32(a.end))
         if not (math.isfinite(s) and math.isfinite(e)):
-            out.append(make("anim.degenerate-clock",
+            out.append(make("ANIM_DEGENERATE_CLOCK",
                             f"animation {a.name!r}: its window {a.start:g}..{a.end:g} is not finite; madview shows "
                             "its start (time cannot move through it)", file=file, animation=a.name))
             continue
@@ -128,7 +128,7 @@ def clock_findings(mad, hz: float = 16.0, file: str | None = None) -> list:
             stuck_end = F32(F32(e) + dt) == F32(e)
         if stuck_start or stuck_end:
             where = "at its start" if stuck_start else f"before its end ({e:g} s)"
-            out.append(make("anim.degenerate-clock",
+            out.append(make("ANIM_DEGENERATE_CLOCK",
                             f"animation {a.name!r}: float32 cannot add the game's 1/{hz:g} s tick to a time of "
                             f"{s if stuck_start else e:g} s, so the game's clip stops advancing {where} and never "
                             "ends", file=file, animation=a.name))

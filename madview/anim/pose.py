@@ -170,7 +170,7 @@ class Rig:
         for i, name in enumerate(self.object_names):
             if name in index:
                 self.findings.append(Finding(
-                    "anim.duplicate-object-name", INFO,
+                    "ANIM_DUPLICATE_OBJECT_NAME", INFO,
                     f"object name {name!r} is used by objects {index[name]} and {i}; tracks bind to the first",
                     file=self.file, objects=[name]))
             else:
@@ -185,13 +185,13 @@ class Rig:
                 near = lower.get(name.lower())
                 hint = f" (an object {near!r} differs only in case; names are case-sensitive)" if near else ""
                 self.findings.append(Finding(
-                    "anim.track-unbound", WARNING,
+                    "ANIM_TRACK_UNBOUND", WARNING,
                     f"track {name!r} binds to no object of the mesh{hint}; it moves nothing",
                     file=self.file, objects=[name]))
                 continue
             if self.object_track[o] >= 0:
                 self.findings.append(Finding(
-                    "anim.duplicate-track", WARNING,
+                    "ANIM_DUPLICATE_TRACK", WARNING,
                     f"tracks {int(self.object_track[o])} and {t} both name object {name!r}; the first is used",
                     file=self.file, objects=[name]))
                 continue

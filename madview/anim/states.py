@@ -300,7 +300,7 @@ class ShipState:
                     except AnimationNotFound as e:
                         self.index[name] = None
                         self.findings.append(Finding(
-                            "anim.name-not-in-mad", ERROR,
+                            "ANIM_NAME_NOT_IN_MAD", ERROR,
                             f"{KIND_KEYS[kind]} names animation {name!r} which the .mad lacks (the game aborts): {e}",
                             file=self.file, line=getattr(g, "line", None), animation=name))
 

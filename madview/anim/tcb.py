@@ -65,12 +65,12 @@ ZERO_SPAN = 3  # T[k+1] == T[k-1] or T[k+2] == T[k]
 ENDED = 4  # k >= n - 2: the spline has ended (last real key held)
 
 _CODE_NAMES = {
-    PADDING: "anim.missing-padding-key",
-    ZERO_LENGTH: "anim.zero-length-segment",
-    ZERO_SPAN: "anim.zero-tangent-span",
-    ENDED: "anim.spline-ended",
+    PADDING: "ANIM_MISSING_PADDING_KEY",
+    ZERO_LENGTH: "ANIM_ZERO_LENGTH_SEGMENT",
+    ZERO_SPAN: "ANIM_ZERO_TANGENT_SPAN",
+    ENDED: "ANIM_SPLINE_ENDED",
 }
-NO_START_KEY = "anim.no-start-key"
+NO_START_KEY = "ANIM_NO_START_KEY"
 
 # above this many table entries per start time, segment lookup falls back to
 # a per-track searchsorted (huge files only)

@@ -339,7 +339,7 @@ def test_degenerate_clocks_are_findings():
 
     assert clock_findings(make_mad()) == []
     (f,) = clock_findings(degenerate_mad(1e-45, 1.0, 3.0))
-    assert f.code == "anim.degenerate-clock" and f.severity == "warning" and "framesPerSecond 1e-45" in f.message
+    assert f.code == "ANIM_DEGENERATE_CLOCK" and f.severity == "warning" and "framesPerSecond 1e-45" in f.message
     found = clock_findings(degenerate_mad(4.0, -3.4e38, 3.0))
     assert {f.animation for f in found} == {"A", "B"}
     assert all("cannot add the game's 1/16 s tick" in f.message and "at its start" in f.message for f in found)
@@ -358,5 +358,5 @@ def test_pose_clock_warns_about_a_degenerate_fps(tmp_path, capsys):
     rc = cli.main(["pose", str(ship), "--clock", "16", "--ticks", "7", "--request", "1:open:gun", "--json"])
     out, err = capsys.readouterr()
     assert rc == 0, err
-    assert "anim.degenerate-clock" in err and "framesPerSecond 1.4013e-45" in err
+    assert "ANIM_DEGENERATE_CLOCK" in err and "framesPerSecond 1.4013e-45" in err
     assert len(out.splitlines()) == 8

@@ -191,7 +191,7 @@ def test_rig_binding_is_exact_and_case_sensitive():
     rig = Rig(make_mad(), ["Arm", "Dish", "Hull"], [-1, 0, -1], REST)
     assert list(rig.track_object) == [0, 1, -1]
     assert list(rig.object_track) == [0, 1, -1]
-    unbound = [f for f in rig.findings if f.code == "anim.track-unbound"]
+    unbound = [f for f in rig.findings if f.code == "ANIM_TRACK_UNBOUND"]
     assert len(unbound) == 1 and unbound[0].objects == ["arm"] and "'Arm'" in unbound[0].message
 
 
@@ -232,7 +232,7 @@ def test_rig_reports_duplicates():
     ])
     rig = Rig(mad, ["X", "X"], [-1, -1], np.tile(np.eye(4, dtype=F32), (2, 1, 1)))
     codes = sorted(f.code for f in rig.findings)
-    assert codes == ["anim.duplicate-object-name", "anim.duplicate-track"]
+    assert codes == ["ANIM_DUPLICATE_OBJECT_NAME", "ANIM_DUPLICATE_TRACK"]
     assert list(rig.track_object) == [0, -1]
     pose = rig.pose(0, 0.5)
     assert np.allclose(pose.local[0], np.eye(4)) and list(pose.animated) == [True, False]
@@ -243,7 +243,7 @@ def test_rig_pose_findings_for_broken_track():
         MadTrack("X", 1, np.array([-1, 0, 1, 2], F32), np.zeros((4, 3), F32), np.zeros((4, 6), F32))])
     rig = Rig(mad, ["X"], [-1], np.eye(4, dtype=F32)[None])
     pose = rig.pose(0, 0.75)
-    assert [f.code for f in pose.findings] == ["anim.no-start-key"]
+    assert [f.code for f in pose.findings] == ["ANIM_NO_START_KEY"]
     assert pose.findings[0].animation == "Go" and not pose.valid[0]
 
 

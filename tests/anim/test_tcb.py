@@ -266,7 +266,7 @@ def test_participation_sets_valid_and_filters_findings():
     assert res.findings == []  # B does not take part in X: not reported
     res = evaluate(ts, 0.0, 0.5)  # no animation index: every track considered
     # B has no key at 0.0: evaluated from key 0 (the padding key), segment 0 lacks key -1
-    assert [f.code for f in res.findings] == ["anim.no-start-key", "anim.missing-padding-key"]
+    assert [f.code for f in res.findings] == ["ANIM_NO_START_KEY", "ANIM_MISSING_PADDING_KEY"]
     assert all(f.objects == ["B"] for f in res.findings)
 
 
@@ -280,7 +280,7 @@ def test_missing_start_key_evaluates_from_the_nearest_earlier_key_and_reports():
     assert not valid[0]
     assert len(res.findings) == 1
     f = res.findings[0]
-    assert f.code == "anim.no-start-key" and f.severity == "error"
+    assert f.code == "ANIM_NO_START_KEY" and f.severity == "error"
     assert "Hatch" in f.message and "Open" in f.message and f.animation == "Open" and f.objects == ["Hatch"]
     # nearest earlier key is key 2 (time 1.0): segment 2, as the reference started from time 1.0
     assert v[0, 0] == pytest.approx(ref_value(T, UP, [(0, 0, 0)] * 6, 1.0, 1.75), abs=1e-6)
@@ -291,7 +291,7 @@ def test_spline_end_holds_the_last_real_key():
     ts = TrackSet.from_mad(mad_of([tr], [("A", 0.0, 3.0)]))
     res = evaluate(ts, 0.0, 3.5, 0)
     assert res.values[0, 0] == 5.0 and not res.valid[0]
-    assert [f.code for f in res.findings] == ["anim.spline-ended"]
+    assert [f.code for f in res.findings] == ["ANIM_SPLINE_ENDED"]
     assert res.findings[0].severity == "info"
     res = evaluate(ts, 0.0, 50.0, 0)  # past the padding key too
     assert res.values[0, 0] == 5.0 and not res.valid[0]
@@ -310,8 +310,8 @@ def test_zero_length_segment_no_nan_and_reported():
     assert res.values[0, 0, 0] == UP[3]
     assert not res.valid[0, 0]
     codes = {f.code for f in res.findings}
-    assert "anim.zero-length-segment" in codes
-    msg = next(f.message for f in res.findings if f.code == "anim.zero-length-segment")
+    assert "ANIM_ZERO_LENGTH_SEGMENT" in codes
+    msg = next(f.message for f in res.findings if f.code == "ANIM_ZERO_LENGTH_SEGMENT")
     assert "Flap" in msg and "key 2" in msg
     # tau = 1.5 is on segment 3 (1.0 -> 2.0), a real segment: a0 = L / (T[4] - T[2]) = 1 / 1
     s = 0.5
@@ -330,7 +330,7 @@ def test_zero_tangent_span_gives_zero_weight_not_nan():
     with np.errstate(all="raise"):
         res = evaluate(ts, 0.0, 0.5, 0)
     assert np.isfinite(res.values).all()
-    assert any(f.code == "anim.zero-tangent-span" and "Odd" in f.message and "key 2" in f.message
+    assert any(f.code == "ANIM_ZERO_TANGENT_SPAN" and "Odd" in f.message and "key 2" in f.message
                for f in res.findings)
     # a0 = 0: the outgoing tangent has zero weight, the incoming one stays (a1 = 1/2)
     s = 0.5
@@ -347,7 +347,7 @@ def test_missing_padding_keys_no_nan_and_reported():
         res = evaluate(ts, 0.0, np.array([0.0, 0.5, 1.0]), 0)
     assert np.isfinite(res.values).all()
     assert not res.valid.any()
-    f = [f for f in res.findings if f.code == "anim.missing-padding-key"]
+    f = [f for f in res.findings if f.code == "ANIM_MISSING_PADDING_KEY"]
     assert f and "Bare" in f[0].message and "key 0" in f[0].message
     # neighbours clamped to the nearest existing key: a flat-tangent-free Hermite from 2 to 4
     assert res.values[0, 0, 0] == 2.0
@@ -407,7 +407,7 @@ def test_start_must_match_bit_exactly():
     assert evaluate(ts, float(f30), 0.05, 0).findings == []
     # a start time that is not a key
     res = evaluate(ts, 1 / 30 + 1e-4, 0.05)
-    assert [f.code for f in res.findings] == ["anim.no-start-key"]
+    assert [f.code for f in res.findings] == ["ANIM_NO_START_KEY"]
 
 
 def test_float32_arithmetic():
