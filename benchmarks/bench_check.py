@@ -61,7 +61,7 @@ def _autogroup() -> str:
 
 
 def timed(paths, jobs: int) -> tuple[float, float, int]:
-    from madview.check import check_report
+    from madview.qa.check import check_report
 
     c0, t0 = _cpu(), time.perf_counter()
     res = check_report(paths, jobs=jobs, progress=False)
@@ -129,7 +129,7 @@ def main(argv=None) -> int:
                       f"1 worker: {w1:.2f} s; two busy processes vs one on this machine now: {cap:.2f}x",
                       f"{ratio:.2f}x faster", ">= 1.7x faster (2 vs 1)", ratio >= 1.7, group="check")
         # where one ship's check goes
-        from madview.check import check_ship
+        from madview.qa.check import check_ship
 
         shp = next(Path(paths[0]).rglob("*.shp"))
         pr = cProfile.Profile()

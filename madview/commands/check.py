@@ -43,10 +43,10 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from madview.check import check_report, exit_code
     from madview.errors import MadviewError, UsageError
     from madview.findings import REGISTRY, all_codes
     from madview.qa import config, report
+    from madview.qa.check import check_report, exit_code
 
     if args.codes:
         for code, v in all_codes().items():

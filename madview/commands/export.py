@@ -47,8 +47,8 @@ def run(args) -> int:
     from pathlib import Path
 
     from madview.export import export_ship, output_format, parse_pose
-    from madview.render.capture import check_targets
     from madview.model import parse_team_colors
+    from madview.render.capture import check_targets
     from madview.ship import load_ship
 
     limits.configure(args)

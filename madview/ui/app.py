@@ -112,11 +112,11 @@ def default_samples(ctx) -> int:
 
 
 def check_findings(source, data=None) -> list | None:
-    """``madview check``'s findings for a ship source (None when madview.check is absent).
+    """``madview check``'s findings for a ship source (None when madview.qa.check is absent).
 
     They include the loader's own findings (``Ship.findings``)."""
     try:
-        from madview.check import check_ship
+        from madview.qa.check import check_ship
     except ImportError:
         return None
     try:

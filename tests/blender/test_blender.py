@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 from madview.anim.pose import Rig
-from madview.check import check_ship
+from madview.qa.check import check_ship
 from madview.ship import load_ship
 from tests import support
 

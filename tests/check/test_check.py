@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from madview import check  # noqa: E402
 from madview.findings import ERROR, INFO, WARNING  # noqa: E402
 from madview.formats import mad as mad_fmt  # noqa: E402
+from madview.qa import check  # noqa: E402
 from tests import support
 from tests.check.shipfactory import CLIPS, FOLDED, REST, ShipFactory, default_keys, put, toc_index  # noqa: E402
 

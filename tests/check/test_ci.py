@@ -12,8 +12,8 @@ import junitparser
 import numpy as np
 import pytest
 
-from madview import check
 from madview.findings import ERROR, INFO, WARNING
+from madview.qa import check
 from tests import support
 from tests.check.relicstyle import write_pack
 from tests.check.shipfactory import ShipFactory

@@ -1,6 +1,6 @@
 """A ship named twice (a folder and a file in it) is checked once."""
 
-from madview.check import check_paths, find_ships
+from madview.qa.check import check_paths, find_ships
 from madview.resources import assets_dir
 
 R1 = assets_dir() / "ships" / "R1"

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from madview.anim.pose import Rig
-from madview.check import check_ship
 from madview.cli import main
 from madview.formats import mad as mad_fmt
+from madview.qa.check import check_ship
 from madview.ship import load_ship
 from tests import support
 from tests.importer.gltfmaker import GLTF_TO_GAME, SceneMaker, quat

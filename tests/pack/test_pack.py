@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from madview.check import check_archive
 from madview.cli import main
 from madview.formats import big
 from madview.formats.bigpack import build, pack
+from madview.qa.check import check_archive
 from tests import support
 
 VECTORS = support.VECTORS
