@@ -130,7 +130,7 @@ def parse_background(text: str) -> tuple[tuple, tuple | None]:
     cols = [hex_color(t) for t in parts]
     if not 1 <= len(parts) <= 2 or any(c is None for c in cols):
         raise UsageError(f"--background {text!r}: expected a hex colour like 202830, or top,bottom like 303848,080810")
-    rgba = [tuple(v / 255.0 for v in c) + (1.0,) for c in cols]
+    rgba = [tuple(v / 255.0 for v in c) + (1.0,) for c in cols if c is not None]  # none is None here
     return rgba[0], (rgba[1] if len(rgba) > 1 else None)
 
 
@@ -303,7 +303,7 @@ def run(args) -> int:
     focus = object_mask(scene, args.focus, what="--focus") if args.focus else None
     visible = object_mask(scene, args.isolate, children=False, what="--isolate") if args.isolate else None
     compare = None
-    also = ()
+    also: list[tuple] = []  # (SceneData, poses) framed together with the ship
     if args.compare:
         ship_b = load_ship(args.compare, data=args.data, lod=args.lod)
         for f in ship_b.findings:

@@ -90,19 +90,20 @@ def run(args) -> int:
         elif args.hashes_only:
             print(f"wrote the pixel hashes of {res.hashes} image(s) to {res.manifest} (no PNGs)")
         else:
-            print(f"wrote {len(res.images)} image(s) to {res.out_dir}, {res.manifest.name}, {res.contact.name}")
+            contact = f", {res.contact.name}" if res.contact is not None else ""
+            print(f"wrote {len(res.images)} image(s) to {res.out_dir}, {res.manifest.name}{contact}")
         for p in res.removed:
             print(f"removed {p} (no view of the SPEC makes it any more)")
         return 0
     if args.fallback_metric and not args.exact:
         raise UsageError("--fallback-metric goes with --exact (the metric is the default comparison)")
-    res = snapshot.compare(spec, args.dir, args.out, backend=args.backend, views=args.views,
+    cres = snapshot.compare(spec, args.dir, args.out, backend=args.backend, views=args.views,
                            reframe=args.reframe, exact=args.exact, fallback=args.fallback_metric,
                            retries=args.retries, jobs=jobs, report=args.report)
     if args.json:
         import json
 
-        print(json.dumps(res.json(), indent=2))
+        print(json.dumps(cres.json(), indent=2))
     else:
-        print(snapshot.format_table(res))
-    return 0 if res.ok else 1
+        print(snapshot.format_table(cres))
+    return 0 if cres.ok else 1

@@ -42,6 +42,7 @@ import shutil
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -52,6 +53,9 @@ from madview.render.capture import (  # as madview render raises: one "use --for
     check_targets,
     write_files,
 )
+
+if TYPE_CHECKING:
+    import trimesh
 
 __all__ = [
     "GAME_TO_GLTF",
@@ -296,7 +300,7 @@ def _geometry_key(obj: int, mat: int) -> str:
     return f"madview_o{obj}_m{mat}"
 
 
-def trimesh_geometries(scene_data, transforms=None) -> list[tuple[int, int, object]]:
+def trimesh_geometries(scene_data, transforms=None) -> list[tuple[int, int, trimesh.Trimesh]]:
     """``[(object, material, trimesh.Trimesh)]`` for each (object, material) batch of a SceneData.
 
     ``transforms`` (O, 4, 4) optionally places each object's triangles (positions and normals) in

@@ -51,13 +51,13 @@ def layout(sizes: list[tuple[int, int] | None], columns: int = 3) -> tuple[list[
         row = sizes[r0:r0 + columns]
         real = [s for s in row if s is not None]
         ph = (max(s[0] for s in real), max(s[1] for s in real)) if real else _PLACEHOLDER
-        row = [s if s is not None else ph for s in row]
+        filled = [s if s is not None else ph for s in row]
         x = PAD
-        for w, h in row:
+        for w, h in filled:
             boxes.append((x, y + LABEL_H, w, h))
             x += w + PAD
         width = max(width, x)
-        y += LABEL_H + max(h for _, h in row) + PAD
+        y += LABEL_H + max(h for _, h in filled) + PAD
     return boxes, (width, y)
 
 
@@ -84,10 +84,11 @@ def tile_label(view: ViewSpec, shot: Shot, seconds: float) -> str:
 
 def entry_tile_label(e: dict) -> str:
     """The label :func:`tile_label` wrote for a manifest entry (kept from an earlier record)."""
-    sc = e.get("scenario") if isinstance(e.get("scenario"), dict) else {}
+    sc_raw = e.get("scenario")
+    sc = sc_raw if isinstance(sc_raw, dict) else {}
     t, secs = e.get("time"), e.get("seconds")
     num = isinstance(t, int | float) and not isinstance(t, bool)
-    label = t if isinstance(t, str) else time_label(t) if num else "?"
+    label = t if isinstance(t, str) else time_label(t) if num and isinstance(t, int | float) else "?"
     if isinstance(t, str) and isinstance(secs, int | float):
         label += f" ({secs:.2f}s)"
     return f"{e.get('view', '?')}  {sc.get('label', '')}  {label}"

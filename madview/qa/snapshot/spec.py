@@ -13,8 +13,12 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from madview.errors import MadviewError, UsageError
+
+if TYPE_CHECKING:
+    from madview.scenario import Scenario
 
 TIME_WORDS = ("start", "middle", "end")
 BACKENDS = ("auto", "egl", "osmesa")
@@ -57,7 +61,7 @@ class ViewSpec:
     name: str
     ship: str  # what load_ship gets: an absolute path or ARCHIVE.big:PATH
     ship_text: str  # as written
-    scenario: object  # madview.scenario.Scenario
+    scenario: Scenario  # imported lazily: the SPEC parser loads no animation code
     shots: list[Shot]
     size: tuple[int, int] = DEFAULT_SIZE
     camera: tuple[float, float, float | None] | None = None
@@ -72,7 +76,7 @@ class ViewSpec:
 
     def scenario_json(self) -> dict:
         sc = self.scenario
-        d = {"label": sc.label()}
+        d: dict[str, object] = {"label": sc.label()}
         for k in ("anim", "action", "kind", "start", "seed"):
             v = getattr(sc, k)
             if v is not None:
@@ -248,7 +252,7 @@ def _text(v, w: Where, name: str) -> str:
 
 def _choice(v, w: Where, name: str, choices) -> str:
     s = v.strip().lower() if isinstance(v, str) else None
-    if s not in choices:
+    if s is None or s not in choices:
         raise w.err(name, f"expected one of {', '.join(choices)}, not {_show(v)}")
     return s
 
@@ -496,6 +500,7 @@ def _known_failures(v, w: Where, views: list[ViewSpec]) -> list[KnownFailure]:
     out = []
     for i, item in enumerate(v, 1):
         where = f"known_failures[{i}]"
+        pat: object
         if isinstance(item, str):
             pat, reason = item, ""
         elif isinstance(item, dict):
