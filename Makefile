@@ -45,7 +45,8 @@ blender-addon:
 	$(PY) -m zipfile -c dist/madview_homeworld.zip blender/__init__.py blender/blender_manifest.toml
 	@echo "wrote dist/madview_homeworld.zip"
 
-demo: setup
+# the demo needs neither the glTF validator nor Blender: only the venv and the GL packages
+demo: system-packages $(STAMP)
 	$(PY) -m madview.demo_run
 
 test: setup
