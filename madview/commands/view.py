@@ -55,7 +55,9 @@ def add_arguments(p) -> None:
         help="at exit, save the whole window (panel included) as PNG; an existing file is not overwritten "
         "(give --force) and a symbolic link is never written through",
     )
-    p.add_argument("--force", action="store_true", help="let --screenshot replace an existing file")
+    p.add_argument(
+        "--force", action="store_true", help="let --screenshot (and a script's screenshot PATH) replace an existing file"
+    )
     p.add_argument(
         "--script",
         metavar="FILE",
@@ -137,6 +139,7 @@ def run(args) -> int:
         seed=args.seed,
         samples=args.samples,
     )
+    app.overwrite_screenshots = bool(args.force)
     try:
         if args.light:
             app.set_display("light", args.light)

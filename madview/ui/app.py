@@ -158,6 +158,9 @@ class App:
         self.error: str | None = None  # the last failed reload, shown until a reload works
         self.last_screenshot: Path | None = None
         self._pending_screenshots: list[Path | None] = []
+        #: a named screenshot (a script's ``screenshot PATH``) replaces an existing file only when
+        #: this is set (``view --force``); it is never written through a symbolic link
+        self.overwrite_screenshots = False
         self._quit = False
         self._last_time: float | None = None
         self._reload_note: str | None = None
@@ -413,7 +416,9 @@ class App:
                 except FileExistsError:
                     continue
         else:
-            self.window.save_png(path)
+            from madview.safefile import png_bytes, write_new
+
+            path = write_new(path, png_bytes(self.window.read_image()), self.overwrite_screenshots)
         self.last_screenshot = path
         return path
 

@@ -230,3 +230,26 @@ def test_hovering_a_curve_key_shows_its_frame_value_and_tcb(make_app, tiny_ship,
             break
     text = app.panel.curve_hover or ""
     assert "frame 10" in text and "value 0.6" in text and "tension" in text and "bias" in text, text
+
+
+def test_scripted_screenshot_never_overwrites_or_follows_a_link_unless_forced(xdisplay, tiny_ship, tmp_path):
+    mine = tmp_path / "shot.png"
+    mine.write_bytes(b"the user's file")
+    target = tmp_path / "target.png"
+    target.write_bytes(b"the link's target")
+    link = tmp_path / "link.png"
+    link.symlink_to(target)
+    args = ("--size", "320x200", "--no-vsync", "--no-watch")
+    for path in (mine, link):
+        script = tmp_path / f"s_{path.stem}.txt"
+        script.write_text(f"frames 2\nscreenshot {path}\nquit\n")
+        r = _madview(str(tiny_ship), "--script", str(script), *args)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "exists" in lines[0] and "--force" in lines[0], r.stderr
+    assert mine.read_bytes() == b"the user's file" and target.read_bytes() == b"the link's target"
+    for path in (mine, link):
+        r = _madview(str(tiny_ship), "--script", str(tmp_path / f"s_{path.stem}.txt"), *args, "--force")
+        assert r.returncode == 0, r.stderr
+        assert path.read_bytes().startswith(b"\x89PNG") and not path.is_symlink()
+    assert target.read_bytes() == b"the link's target"  # --force replaces the link, never writes through it
