@@ -25,6 +25,7 @@ from madview.scenario import Scenario, frames
 
 if TYPE_CHECKING:
     from madview.render.camera import OrbitCamera
+    from madview.ship import Ship
 
 
 @dataclass
@@ -102,7 +103,7 @@ class Framing:
         return other is not None and self.json() == other.json()
 
 
-def _worlds(ship, scenario: Scenario, times) -> np.ndarray:
+def _worlds(ship: Ship, scenario: Scenario, times) -> np.ndarray:
     """World matrices (T, O, 4, 4) the game shows at each time."""
     return np.stack([f.pose.world for f in frames(ship, scenario, times)])
 
@@ -125,7 +126,7 @@ class Headless(Offscreen):
         return self.renderer_for(size)
 
     @staticmethod
-    def framing(ship, scenario: Scenario, times, size=(640, 360), camera=None, frame_over_times=None,
+    def framing(ship: Ship, scenario: Scenario, times, size=(640, 360), camera=None, frame_over_times=None,
                 scene: SceneData | None = None, focus: str | None = None) -> Framing:
         """The camera :meth:`images` frames ``ship`` with over ``frame_over_times`` (default:
         ``times``) at ``size``, and the grid box: the union of the ship's bounds over those

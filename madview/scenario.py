@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from madview.anim.pose import Pose, Rig
 from madview.anim.states import ACTIONS, KINDS, Request, ShipState
 from madview.errors import MadviewError, UsageError
 from madview.formats import mad as mad_fmt
+
+if TYPE_CHECKING:
+    from madview.ship import Ship
 
 F32 = np.float32
 
@@ -137,7 +141,7 @@ class Scenario:
         return out + list(self.requests)
 
 
-def rig_for(ship) -> Rig:
+def rig_for(ship: Ship) -> Rig:
     if ship.mad is None:  # a bare .geo/.peo, or a .shp without its .mad: only the rest pose
         return Rig(mad_fmt.MadFile([], []), ship.objects, ship.parents, ship.rest)
     return Rig.from_ship(ship)
@@ -156,19 +160,19 @@ def _check_kind(kind: str | None) -> str:
     return k
 
 
-def ship_state(ship, sc: Scenario | None = None, rig: Rig | None = None, *, hz: float | None = None) -> ShipState:
+def ship_state(ship: Ship, sc: Scenario | None = None, rig: Rig | None = None, *, hz: float | None = None) -> ShipState:
     """THE model of ``ship`` for a scenario's health, seed and start mode (what the viewer holds too)."""
     sc = sc or Scenario()
     rig = rig if rig is not None else rig_for(ship)
     return ShipState.from_ship(ship, rig=rig, health=_health32(sc), seed=sc.seed, start_mode=sc.start, hz=hz)
 
 
-def _needs_shp(ship, what: str) -> None:
+def _needs_shp(ship: Ship, what: str) -> None:
     if ship.shp is None:
         raise UsageError(f"{ship.name}: {what} need a .shp (this is a bare {next(iter(ship.files), 'file')})")
 
 
-def _kind_clip(m: ShipState, ship, kind: str, action: str) -> None:
+def _kind_clip(m: ShipState, ship: Ship, kind: str, action: str) -> None:
     if not m.reachable(action, kind):
         from madview.anim.states import KIND_KEYS
 
@@ -176,7 +180,7 @@ def _kind_clip(m: ShipState, ship, kind: str, action: str) -> None:
         raise MadviewError(f"{ship.name}: no {KIND_KEYS[kind]} {action} animation (animation kinds it has: {have})")
 
 
-def _smooth_request_model(ship, sc: Scenario, rig: Rig) -> tuple[ShipState, str]:
+def _smooth_request_model(ship: Ship, sc: Scenario, rig: Rig) -> tuple[ShipState, str]:
     """A model with ``sc.kind`` in the state opposite to ``sc.action``, the request made and started."""
     if ship.mad is None:
         raise UsageError(f"{ship.name}: no .mad loaded, so nothing to {sc.action}")
@@ -191,7 +195,7 @@ def _smooth_request_model(ship, sc: Scenario, rig: Rig) -> tuple[ShipState, str]
     return m, kind
 
 
-def clip_duration(ship, sc: Scenario) -> float:
+def clip_duration(ship: Ship, sc: Scenario) -> float:
     """Seconds the scenario's clip lasts (0 for the rest/start pose)."""
     mad = ship.mad
     if mad is None:
@@ -209,7 +213,7 @@ def clip_duration(ship, sc: Scenario) -> float:
     return 0.0
 
 
-def frames(ship, sc: Scenario, times, rig: Rig | None = None) -> list[Frame]:
+def frames(ship: Ship, sc: Scenario, times, rig: Rig | None = None) -> list[Frame]:
     """The pose the game shows at each time of ``times`` (seconds). With ``sc.clock`` the game
     clock: each time shows the row of the last tick at or before it (times >= 0)."""
     times = [float(t) for t in times]
@@ -262,15 +266,15 @@ def frames(ship, sc: Scenario, times, rig: Rig | None = None) -> list[Frame]:
         m = ship_state(ship, sc, rig)
         ch = m.last_choice if m.current is not None else None
         pose = m.pose()
-        name = m.current_name
-        return [Frame(t, name, "paused" if name is not None else "rest", pose, str(ch) if ch else None)
+        shown = m.current_name
+        return [Frame(t, shown, "paused" if shown is not None else "rest", pose, str(ch) if ch else None)
                 for t in times]
     pose = rig.rest_pose()
     return [Frame(t, None, "rest", pose) for t in times]
 
 
 # ------------------------------------------------------------------------------ game clock
-def _game_model(ship, sc: Scenario, rig: Rig) -> ShipState:
+def _game_model(ship: Ship, sc: Scenario, rig: Rig) -> ShipState:
     if sc.anim and sc.action:
         raise UsageError("give either an animation or --open/--close, not both")
     reqs = sc.all_requests()
@@ -301,7 +305,7 @@ def _row(m: ShipState, k: int, hz: float, with_pose: bool, notes: list[str]) -> 
     )
 
 
-def game_rows(ship, sc: Scenario, ticks: int | None = None, rig: Rig | None = None, *,
+def game_rows(ship: Ship, sc: Scenario, ticks: int | None = None, rig: Rig | None = None, *,
               with_pose: bool = True, findings: list | None = None) -> list[TickRow]:
     """Rows for ticks 0..``ticks`` on the game clock ``sc.clock`` (None: until the game ends,
     :func:`game_end_tick`). ``findings``: a list the model's findings are added to."""
@@ -331,7 +335,7 @@ def game_rows(ship, sc: Scenario, ticks: int | None = None, rig: Rig | None = No
     return rows
 
 
-def game_end_tick(ship, sc: Scenario) -> int:
+def game_end_tick(ship: Ship, sc: Scenario) -> int:
     """The tick where the game ends the scenario: the first tick at or after the last request
     when nothing more will happen (no start flagged, nothing processed or playing, no
     follow-up). A looping clip never ends: then one more pass through the longest clip (so a
@@ -361,7 +365,7 @@ def game_end_tick(ship, sc: Scenario) -> int:
     return cap
 
 
-def row_json(ship, r: TickRow, objects: list[str] | None = None) -> dict:
+def row_json(ship: Ship, r: TickRow, objects: list[str] | None = None) -> dict:
     """A ``pose --clock --json`` row: tick, time, animation, anim_time, paused, status, ship, objects."""
     d = {"ship": ship.name, "tick": r.tick, "time": r.time, "animation": r.animation,
          "anim_time": r.anim_time, "paused": r.paused, "status": dict(r.status)}
@@ -369,7 +373,7 @@ def row_json(ship, r: TickRow, objects: list[str] | None = None) -> dict:
     return d
 
 
-def _objects_json(ship, pose: Pose, only: list[str] | None = None) -> list[dict]:
+def _objects_json(ship: Ship, pose: Pose, only: list[str] | None = None) -> list[dict]:
     objs = []
     for i, name in enumerate(ship.objects):
         if only and name not in only:
@@ -387,7 +391,7 @@ def _objects_json(ship, pose: Pose, only: list[str] | None = None) -> list[dict]
     return objs
 
 
-def frame_json(ship, f: Frame) -> dict:
+def frame_json(ship: Ship, f: Frame) -> dict:
     d = {"ship": ship.name, "animation": f.animation, "status": f.status, "time": f.time,
          "objects": _objects_json(ship, f.pose)}
     if f.choice:

@@ -61,12 +61,16 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.anim.player import Player, clock_findings, resolve_animation
 from madview.errors import AnimationNotFound, MadviewError
 from madview.findings import ERROR, Finding
+
+if TYPE_CHECKING:
+    from madview.ship import Ship
 
 F32 = np.float32
 
@@ -112,7 +116,7 @@ def initial_status() -> dict[str, str]:
     return dict(INITIAL_STATUS)
 
 
-def ship_type(ship) -> tuple[str, str]:
+def ship_type(ship: Ship) -> tuple[str, str]:
     """(race, type) as the game knows a ship: the race folder its .shp is in ("R1") and its name.
 
     The race is the folder the .shp is in (``Ship.race``); when that is not a race folder (a ship
@@ -240,7 +244,7 @@ class ShipState:
         self.start(start_mode)
 
     @classmethod
-    def from_ship(cls, ship, rig=None, **kw) -> ShipState:
+    def from_ship(cls, ship: Ship, rig=None, **kw) -> ShipState:
         """The model of a loaded :class:`~madview.ship.Ship` (its .shp groups, thresholds,
         MadStartInfo, race and name; a ship without .shp has no groups: every request does nothing)."""
         shp = getattr(ship, "shp", None)

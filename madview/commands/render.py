@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import re
 import sys
+from typing import TYPE_CHECKING
 
 from madview.commands.pose import add_clock_arguments, add_ship_arguments, scenario_from_args
+
+if TYPE_CHECKING:
+    from madview.ship import Ship
 
 NAME = "render"
 HELP = "render a ship headless to PNG, a PNG sequence, GIF or MP4"
@@ -169,7 +173,7 @@ def parse_ghosts(text: str | None):
     return n
 
 
-def key_times(ship, sc) -> list[float]:
+def key_times(ship: Ship, sc) -> list[float]:
     """Clip times (seconds from the animation's start) of every key of the tracks taking part in ``sc.anim``."""
     import numpy as np
 
@@ -191,7 +195,7 @@ def key_times(ship, sc) -> list[float]:
     return sorted(out)
 
 
-def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
+def clip_times(ship: Ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
     """Sample times for an animation output: the whole clip at fps, or ``frames`` frames."""
     import math
 
@@ -221,7 +225,7 @@ def clip_times(ship, sc, time0: float, frames: int | None, fps: float | None) ->
     return [time0 + i / rate for i in range(n)], rate
 
 
-def clock_times(ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
+def clock_times(ship: Ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
     """``--clock HZ``: one frame per game tick from ``time0`` (rounded down to a tick) to the tick
     where the game ends (:func:`madview.scenario.game_end_tick`), or ``frames`` ticks; played
     back at ``fps`` (default HZ, real time)."""

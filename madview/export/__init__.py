@@ -15,8 +15,12 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from madview.errors import UsageError
+
+if TYPE_CHECKING:
+    from madview.ship import Ship
 
 __all__ = ["EXPORTERS", "GLTF_EXTS", "MESH_EXTS", "Exporter", "export_ship", "output_format", "parse_pose", "register"]
 
@@ -82,7 +86,7 @@ def parse_pose(text: str) -> tuple[str | None, float]:
     return name.strip(), tv
 
 
-def export_ship(ship, path, **kwargs):
+def export_ship(ship: Ship, path, **kwargs):
     """Write ``ship`` to ``path`` in the format its extension names; returns an ``ExportResult``.
 
     ``.glb``/``.gltf``: :func:`madview.export.gltf.export_gltf` (``anims``, ``fps``, ``base``, ``stripe``,

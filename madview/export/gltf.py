@@ -57,6 +57,8 @@ from madview.render.capture import (  # as madview render raises: one "use --for
 if TYPE_CHECKING:
     import trimesh
 
+    from madview.ship import Ship
+
 __all__ = [
     "GAME_TO_GLTF",
     "ROOT_ROTATION",
@@ -462,11 +464,12 @@ def _set_trs(node, trs: TRS) -> None:
     node.matrix = None
 
 
-def _sampled_animation(ship, rig, anim_index: int, fps: float):
+def _sampled_animation(ship: Ship, rig, anim_index: int, fps: float):
     """Key times (float32) and local matrices (N, O, 4, 4) from the game's evaluation, and the moved mask."""
     from madview.scenario import Scenario, clip_duration, frames
 
     mad = ship.mad
+    assert mad is not None  # only a ship with a .mad has animations to sample
     a = mad.animations[anim_index]
     sc = Scenario(anim=a.name)
     duration = clip_duration(ship, sc)

@@ -11,12 +11,16 @@ triangle soup (no materials: the format has none).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.errors import MadviewError, UsageError
 from madview.export.gltf import GAME_TO_GLTF, ExportResult, trimesh_geometries
 from madview.render.capture import check_targets, write_files
+
+if TYPE_CHECKING:
+    from madview.ship import Ship
 
 __all__ = ["export_pose_mesh", "pose_world"]
 
@@ -47,7 +51,7 @@ def _PlacedScene(meshes):  # noqa: N802 - a class made on first use (trimesh is 
     return _placed_scene_class()(meshes)
 
 
-def pose_world(ship, pose: tuple[str | None, float] | None):
+def pose_world(ship: Ship, pose: tuple[str | None, float] | None):
     """World matrices (O, 4, 4) of ``pose`` = (animation or None, seconds since its start), and a label."""
     from madview.scenario import Scenario, frames
 
@@ -59,7 +63,7 @@ def pose_world(ship, pose: tuple[str | None, float] | None):
     return np.asarray(f.pose.world, np.float64), label
 
 
-def export_pose_mesh(ship, path, *, pose=None, base=None, stripe=None, force: bool = False) -> ExportResult:
+def export_pose_mesh(ship: Ship, path, *, pose=None, base=None, stripe=None, force: bool = False) -> ExportResult:
     """Write one pose (default the rest pose) of ``ship`` as ``.obj`` or ``.stl`` at ``path``.
 
     Refuses to overwrite any file it would write (the OBJ, its MTL and textures) unless ``force``.

@@ -7,16 +7,20 @@ a run; record, compare, their worker processes and the pytest fixture all render
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.errors import MadviewError
 from madview.qa.snapshot.spec import MAX_FRAME_SAMPLES, Shot, Spec, ViewSpec
 
+if TYPE_CHECKING:
+    from madview.ship import Ship
+
 RENDERER_ENV = "MADVIEW_RENDERER_STRING"
 
 
-def _clip_samples(ship, sc) -> list[float]:
+def _clip_samples(ship: Ship, sc) -> list[float]:
     from madview.scenario import clip_duration
 
     dur = clip_duration(ship, sc)
@@ -71,7 +75,7 @@ class SnapshotRenderer:
             self._ships[key] = load_ship(view.ship, data=view.data, lod=view.lod)
         return self._ships[key]
 
-    def times(self, ship, view: ViewSpec) -> list[float]:
+    def times(self, ship: Ship, view: ViewSpec) -> list[float]:
         from madview.scenario import clip_duration
 
         words = [s.time for s in view.shots if isinstance(s.time, str)]
@@ -114,7 +118,7 @@ class SnapshotRenderer:
         return list(zip(view.shots, times, imgs))
 
     @staticmethod
-    def _as_clip(ship, sc, times):
+    def _as_clip(ship: Ship, sc, times):
         """A start pose is an animation paused at its start or end (MadStartInfo): show it as that
         animation at that time, bit-identical pose, so the camera frames that clip like an anim view
         does. Anything else is returned as it is."""
