@@ -124,8 +124,8 @@ def ship_type(ship: Ship) -> tuple[str, str]:
     one (R1, R2, P1, P2, P3, ...) is taken."""
     import re
 
-    race = getattr(ship, "race", "") or ""
-    disp = ((getattr(ship, "files", {}) or {}).get("shp") or "").replace("\\", "/")
+    race = ship.race or ""
+    disp = (ship.files.get("shp") or "").replace("\\", "/")
     if ".big:" in disp.lower():
         disp = disp[disp.lower().rindex(".big:") + 5:]
     parts = [p for p in disp.split("/") if p][:-1]
@@ -137,7 +137,7 @@ def ship_type(ship: Ship) -> tuple[str, str]:
             if looks.match(p):
                 race = p
                 break
-    return race, getattr(ship, "name", "") or ""
+    return race, ship.name or ""
 
 
 def _f32(x) -> np.float32:
@@ -247,16 +247,16 @@ class ShipState:
     def from_ship(cls, ship: Ship, rig=None, **kw) -> ShipState:
         """The model of a loaded :class:`~madview.ship.Ship` (its .shp groups, thresholds,
         MadStartInfo, race and name; a ship without .shp has no groups: every request does nothing)."""
-        shp = getattr(ship, "shp", None)
+        shp = ship.shp
         race, name = ship_type(ship)
         kw.setdefault("race", race)
         kw.setdefault("ship_name", name)
         if shp is not None:
-            kw.setdefault("gun_threshold", getattr(shp, "gun_threshold", 0.0))
-            kw.setdefault("wing_threshold", getattr(shp, "wing_threshold", 0.0))
-            kw.setdefault("start_info", getattr(shp, "start_info", None))
-            kw.setdefault("file", getattr(shp, "path", None))
-        anims = getattr(shp, "anims", None) if shp is not None else None
+            kw.setdefault("gun_threshold", shp.gun_threshold)
+            kw.setdefault("wing_threshold", shp.wing_threshold)
+            kw.setdefault("start_info", shp.start_info)
+            kw.setdefault("file", shp.path)
+        anims = shp.anims if shp is not None else None
         mad = ship.mad
         if mad is None:
             from madview.formats import mad as mad_fmt
@@ -267,10 +267,10 @@ class ShipState:
     @classmethod
     def from_shp(cls, shp, mad, **kw) -> ShipState:
         """A model for a ShpFile and its MadFile (race/type from ``race=``/``ship_name=`` if given)."""
-        kw.setdefault("gun_threshold", getattr(shp, "gun_threshold", 0.0))
-        kw.setdefault("wing_threshold", getattr(shp, "wing_threshold", 0.0))
-        kw.setdefault("start_info", getattr(shp, "start_info", None))
-        kw.setdefault("file", getattr(shp, "path", None))
+        kw.setdefault("gun_threshold", shp.gun_threshold)
+        kw.setdefault("wing_threshold", shp.wing_threshold)
+        kw.setdefault("start_info", shp.start_info)
+        kw.setdefault("file", shp.path)
         return cls(shp.anims, mad, **kw)
 
     # ------------------------------------------------------------------ setup
@@ -306,7 +306,7 @@ class ShipState:
                         self.findings.append(Finding(
                             "ANIM_NAME_NOT_IN_MAD", ERROR,
                             f"{KIND_KEYS[kind]} names animation {name!r} which the .mad lacks (the game aborts): {e}",
-                            file=self.file, line=getattr(g, "line", None), animation=name))
+                            file=self.file, line=g.line, animation=name))
 
     @staticmethod
     def _group(g, which: str) -> list[str]:
