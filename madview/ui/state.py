@@ -308,7 +308,7 @@ class ViewerState:
 
     # -- ship -----------------------------------------------------------------------------
     def _check_anim(self, anim: str) -> None:
-        mad = getattr(self.ship, "mad", None)
+        mad = self.ship.mad if self.ship is not None else None
         if mad is None:
             raise AnimationNotFound(f"--anim {anim}: {getattr(self.ship, 'name', 'the ship')} has no .mad")
         from madview.anim.player import resolve_animation
@@ -634,7 +634,7 @@ class ViewerState:
         self.request(kind, "close")
 
     def start_modes(self) -> list[str]:
-        return list(START_MODES) if getattr(self.ship, "shp", None) is not None else []
+        return list(START_MODES) if self.ship is not None and self.ship.shp is not None else []
 
     def set_start_mode(self, mode: str) -> None:
         if mode not in START_MODES:
@@ -650,7 +650,7 @@ class ViewerState:
         self.changed()
 
     def thresholds(self) -> dict[str, float]:
-        shp = getattr(self.ship, "shp", None)
+        shp = self.ship.shp if self.ship is not None else None
         if shp is None:
             return {}
         out = {}
@@ -761,7 +761,7 @@ class ViewerState:
 
     # -- what the panel reads -------------------------------------------------------------
     def animation_rows(self) -> list[AnimationRow]:
-        mad = getattr(self.ship, "mad", None)
+        mad = self.ship.mad if self.ship is not None else None
         if mad is None:
             return []
         return [AnimationRow(i, a.name, float(a.start), float(a.end), bool(int(a.flags) & 1),
@@ -770,7 +770,7 @@ class ViewerState:
 
     def timeline(self) -> TimelineRow:
         p = self.player
-        fps = float(getattr(getattr(self.ship, "mad", None), "fps", 30.0) or 30.0)
+        fps = float((self.ship.mad.fps if self.ship is not None and self.ship.mad is not None else 30.0) or 30.0)
         common = dict(speed=self.speed, mode=self.mode, repeat=self.repeat, reverse=self.reverse, fps=fps,
                       clock=self.clock)
         if p is None or p.current is None:
