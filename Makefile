@@ -71,8 +71,11 @@ bench: setup
 	  [ $$rc -eq 0 ] || { echo "$$b failed (rc=$$rc)"; exit 1; }; done
 	$(PY) benchmarks/readme_table.py build/bench/bench_*.txt
 
-lint: setup
+# ruff (lint rules and the formatter) and mypy (basic mode, pyproject's [tool.mypy]); CI runs it
+lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
 
 assets: setup
 	$(PY) -m tools.demo_fleet --out assets/ships

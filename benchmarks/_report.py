@@ -13,10 +13,24 @@ import json
 import os
 
 
-def bench(what: str, figure: str, anchor: str = "", ratio: str = "", goal: str = "", holds: bool | None = None,
-          group: str = "") -> None:
-    row = {"what": what, "figure": figure, "anchor": anchor, "ratio": ratio, "goal": goal, "holds": holds,
-           "group": group}
+def bench(
+    what: str,
+    figure: str,
+    anchor: str = "",
+    ratio: str = "",
+    goal: str = "",
+    holds: bool | None = None,
+    group: str = "",
+) -> None:
+    row = {
+        "what": what,
+        "figure": figure,
+        "anchor": anchor,
+        "ratio": ratio,
+        "goal": goal,
+        "holds": holds,
+        "group": group,
+    }
     print("BENCH " + json.dumps(row), flush=True)
 
 

@@ -39,8 +39,9 @@ from madview.anim.tcb import evaluate  # noqa: E402
 from madview.formats.mad import MadAnimation, MadFile, MadTrack  # noqa: E402
 
 
-def synthetic_mad(n_tracks: int = 200, n_real: int = 40, fps: float = 30.0, seed: int = 1,
-                  jitter: bool = False) -> MadFile:
+def synthetic_mad(
+    n_tracks: int = 200, n_real: int = 40, fps: float = 30.0, seed: int = 1, jitter: bool = False
+) -> MadFile:
     """Three animations of the same key layout; every track takes part in all of them.
 
     ``jitter``: each track's keys between the animations' first and last keys move by a
@@ -53,8 +54,10 @@ def synthetic_mad(n_tracks: int = 200, n_real: int = 40, fps: float = 30.0, seed
     times = frames.astype(f32) / f32(fps)
     # windows: [0, per-1], [per, 2per-1], [2per, n_real-1] in key indices
     bounds = [(0, per - 1), (per, 2 * per - 1), (2 * per, n_real - 1)]
-    anims = [MadAnimation(f"Anim{i}", float(times[a]), float(times[b]), 1 if i == 2 else 0)
-             for i, (a, b) in enumerate(bounds)]
+    anims = [
+        MadAnimation(f"Anim{i}", float(times[a]), float(times[b]), 1 if i == 2 else 0)
+        for i, (a, b) in enumerate(bounds)
+    ]
     last_end = f32(anims[-1].end)
     tracks = []
     bound_keys = np.zeros(n_real, bool)
@@ -62,7 +65,9 @@ def synthetic_mad(n_tracks: int = 200, n_real: int = 40, fps: float = 30.0, seed
     for t in range(n_tracks):
         tt = times
         if jitter:
-            tt = np.where(bound_keys, times, times + f32(0.04 * ((t * 0.6180339887) % 1.0) / fps * 3)).astype(f32)
+            tt = np.where(bound_keys, times, times + f32(0.04 * ((t * 0.6180339887) % 1.0) / fps * 3)).astype(
+                f32
+            )
         full_t = np.concatenate([[f32(-1)], tt, [f32(last_end + f32(1))]]).astype(f32)
         v = rng.uniform(-1, 1, (n_real, 6)).astype(f32)
         tcb = rng.uniform(-0.5, 0.5, (n_real, 3)).astype(f32)
@@ -107,9 +112,12 @@ def loop_channel(times, values, tcb, n, k0, tau, ch):
     A1 = (1 - t1) * (1 - c1) * (1 + b1)
     B1 = (1 - t1) * (1 + c1) * (1 - b1)
     D = P[k + 1][ch] - P[k][ch]
-    return (h1 * P[k][ch] + h2 * P[k + 1][ch]
-            + h3 * a0 * (A0 * (P[k][ch] - P[k - 1][ch]) + B0 * D)
-            + h4 * a1 * (A1 * D + B1 * (P[k + 2][ch] - P[k + 1][ch])))
+    return (
+        h1 * P[k][ch]
+        + h2 * P[k + 1][ch]
+        + h3 * a0 * (A0 * (P[k][ch] - P[k - 1][ch]) + B0 * D)
+        + h4 * a1 * (A1 * D + B1 * (P[k + 2][ch] - P[k + 1][ch]))
+    )
 
 
 def loop_matrix(c):
@@ -155,7 +163,9 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=1000)
     ap.add_argument("--loop-times", type=int, default=50, help="times the Python loop runs (scaled per pose)")
     ap.add_argument("--repeat", type=int, default=2000)
-    ap.add_argument("--sweep", default="100,1000,10000", help="track counts for the no-cliff sweep ('' for none)")
+    ap.add_argument(
+        "--sweep", default="100,1000,10000", help="track counts for the no-cliff sweep ('' for none)"
+    )
     a = ap.parse_args(argv)
 
     mad = synthetic_mad(a.tracks, a.keys)
@@ -174,8 +184,15 @@ def main(argv=None) -> int:
     t_pose = median_time(lambda: rig.pose(anim, tau), a.repeat)
     t_batch = median_time(lambda: rig.pose_batch(anim, taus), max(5, a.repeat // 200))
 
-    py_tracks = [([float(x) for x in t.times], t.values.astype(float).tolist(), t.tcb.astype(float).tolist(),
-                  len(t.times)) for t in mad.tracks]
+    py_tracks = [
+        (
+            [float(x) for x in t.times],
+            t.values.astype(float).tolist(),
+            t.tcb.astype(float).tolist(),
+            len(t.times),
+        )
+        for t in mad.tracks
+    ]
     start = float(np.float32(an.start))
     plist = parents.tolist()
     nloop = max(1, min(a.loop_times, a.batch))
@@ -188,23 +205,41 @@ def main(argv=None) -> int:
     err = float(np.abs(w - np.asarray(loop_world, np.float64)).max())
 
     t_batch_per = t_batch / a.batch
-    print(f"madview.anim benchmark: {a.tracks} tracks x {a.keys + 2} keys, {a.tracks} objects in "
-          f"{len(rig.levels) + 1} levels, numpy {np.__version__}")
+    print(
+        f"madview.anim benchmark: {a.tracks} tracks x {a.keys + 2} keys, {a.tracks} objects in "
+        f"{len(rig.levels) + 1} levels, numpy {np.__version__}"
+    )
     print(f"  evaluate (splines only), one time : {t_eval * 1e3:8.4f} ms")
     print(f"  one full pose (splines+world)     : {t_pose * 1e3:8.4f} ms   (target <= 0.2 ms)")
-    print(f"  batch of {a.batch} poses               : {t_batch * 1e3:8.3f} ms   "
-          f"({t_batch_per * 1e6:.2f} us per pose)")
-    print(f"  Python loop, per pose ({nloop} run)   : {t_loop_per * 1e3:8.3f} ms   "
-          f"(x{a.batch}: {t_loop_per * a.batch:.2f} s)")
+    print(
+        f"  batch of {a.batch} poses               : {t_batch * 1e3:8.3f} ms   "
+        f"({t_batch_per * 1e6:.2f} us per pose)"
+    )
+    print(
+        f"  Python loop, per pose ({nloop} run)   : {t_loop_per * 1e3:8.3f} ms   "
+        f"(x{a.batch}: {t_loop_per * a.batch:.2f} s)"
+    )
     print(f"  speed-up batch vs loop            : {t_loop_per / t_batch_per:8.1f}x   (target >= 50x)")
     print(f"  speed-up one pose vs loop         : {t_loop_per / t_pose:8.1f}x")
     print(f"  max |batch - loop| over {nloop} poses : {err:.2e}")
-    _report.bench(f"one full pose, {a.tracks} tracks + world matrices", f"{t_pose * 1e3:.3f} ms", "",
-                  "", "<= 0.2 ms", t_pose <= 0.2e-3, group="animation")
-    _report.bench(f"{a.batch} poses in one batch ({a.tracks} tracks)", f"{t_batch * 1e3:.1f} ms",
-                  f"per-track, per-channel Python loop: {t_loop_per * a.batch:.2f} s",
-                  f"{t_loop_per / t_batch_per:.0f}x faster", ">= 50x faster", t_loop_per / t_batch_per >= 50,
-                  group="animation")
+    _report.bench(
+        f"one full pose, {a.tracks} tracks + world matrices",
+        f"{t_pose * 1e3:.3f} ms",
+        "",
+        "",
+        "<= 0.2 ms",
+        t_pose <= 0.2e-3,
+        group="animation",
+    )
+    _report.bench(
+        f"{a.batch} poses in one batch ({a.tracks} tracks)",
+        f"{t_batch * 1e3:.1f} ms",
+        f"per-track, per-channel Python loop: {t_loop_per * a.batch:.2f} s",
+        f"{t_loop_per / t_batch_per:.0f}x faster",
+        ">= 50x faster",
+        t_loop_per / t_batch_per >= 50,
+        group="animation",
+    )
 
     # no cliff with the track count: tracks that share no key times (the lookup table grows as
     # tracks x distinct times and is dropped past TABLE_LIMIT); per-track cost against 100 tracks
@@ -214,21 +249,31 @@ def main(argv=None) -> int:
         per = {}
         for n in sweep:
             m = synthetic_mad(n, a.keys, jitter=True)
-            r = Rig(m, [t.name for t in m.tracks], hierarchy(n), np.tile(np.eye(4, dtype=np.float32), (n, 1, 1)))
+            r = Rig(
+                m, [t.name for t in m.tracks], hierarchy(n), np.tile(np.eye(4, dtype=np.float32), (n, 1, 1))
+            )
             an_ = m.animations[anim]
             tau_ = float(np.float32((an_.start + an_.end) / 2))
             r.pose(anim, tau_)
             tp = median_time(lambda r=r, tau_=tau_: r.pose(anim, tau_), max(5, 20000 // n))
             per[n] = tp / n
             table = r.tracks.start_table(an_.start).table is not None
-            print(f"    {n:>6} tracks: {tp * 1e3:8.3f} ms  ({tp / n * 1e6:.2f} us per track, "
-                  f"{'lookup table' if table else 'no table: vectorised search'})")
+            print(
+                f"    {n:>6} tracks: {tp * 1e3:8.3f} ms  ({tp / n * 1e6:.2f} us per track, "
+                f"{'lookup table' if table else 'no table: vectorised search'})"
+            )
         lo, hi = sweep[0], sweep[-1]
         ratio = per[hi] / per[lo]
         print(f"  per-track cost at {hi} tracks / at {lo}: {ratio:.2f}")
-        _report.bench(f"pose cost per track, {hi:,} vs {lo} tracks (no shared key times)",
-                      f"{per[hi] * 1e6:.2f} us/track at {hi:,}", f"{per[lo] * 1e6:.2f} us/track at {lo}",
-                      f"{ratio:.2f}x", "no cliff (<= 2x)", ratio <= 2.0, group="animation")
+        _report.bench(
+            f"pose cost per track, {hi:,} vs {lo} tracks (no shared key times)",
+            f"{per[hi] * 1e6:.2f} us/track at {hi:,}",
+            f"{per[lo] * 1e6:.2f} us/track at {lo}",
+            f"{ratio:.2f}x",
+            "no cliff (<= 2x)",
+            ratio <= 2.0,
+            group="animation",
+        )
     return 0
 
 

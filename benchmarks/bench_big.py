@@ -162,8 +162,15 @@ def bench_open_and_lookup(tmp: Path) -> None:
     t_open, arc = best(lambda: big.BigArchive(path))
     print(f"  open (header + TOC + {ENTRIES} names), first: {ms(first)}")
     print(f"  open, best of 5:                      {ms(t_open)}   ({arc.layout}, crc {arc.crc_variant})")
-    _report.bench(f"open a {ENTRIES:,}-entry .big", ms(t_open).strip(), "", "", "well under a second", t_open < 0.5,
-                  group="archives")
+    _report.bench(
+        f"open a {ENTRIES:,}-entry .big",
+        ms(t_open).strip(),
+        "",
+        "",
+        "well under a second",
+        t_open < 0.5,
+        group="archives",
+    )
     wanted = rng.sample(names, LOOKUPS)
     spelled = [
         n.upper() if i % 3 == 0 else n.lower().replace("\\", "/") if i % 3 == 1 else n
@@ -279,9 +286,15 @@ def bench_lzss(tmp: Path | None = None) -> None:
         if previous is not None:
             line += f"   (previous decoder {ms(t_old).strip()}, {len(data) / t_old / 1e6:.1f} MB/s)"
         print(line)
-        _report.bench(f"LZSS expand 1 MiB, {label}", f"{ms(t_new).strip()} ({len(data) / t_new / 1e6:.0f} MB/s)",
-                      f"previous decoder: {ms(t_old).strip()}" if previous is not None else "",
-                      _report.times(t_old / t_new) if previous is not None else "", "", None, group="archives")
+        _report.bench(
+            f"LZSS expand 1 MiB, {label}",
+            f"{ms(t_new).strip()} ({len(data) / t_new / 1e6:.0f} MB/s)",
+            f"previous decoder: {ms(t_old).strip()}" if previous is not None else "",
+            _report.times(t_old / t_new) if previous is not None else "",
+            "",
+            None,
+            group="archives",
+        )
 
 
 def bench_ship(tmp: Path) -> None:
@@ -325,8 +338,15 @@ def bench_ship(tmp: Path) -> None:
         assert s1.objects == s2.objects
         print(f"  load_ship {shp} from the archive: {ms(t_sb)}")
         print(f"  load_ship {shp} from loose files: {ms(t_sl)}")
-        _report.bench("load_ship Kestrel from a .big", ms(t_sb).strip(), f"from loose files: {ms(t_sl).strip()}",
-                      f"{t_sb / t_sl:.1f}x the loose time", "", None, group="archives")
+        _report.bench(
+            "load_ship Kestrel from a .big",
+            ms(t_sb).strip(),
+            f"from loose files: {ms(t_sl).strip()}",
+            f"{t_sb / t_sl:.1f}x the loose time",
+            "",
+            None,
+            group="archives",
+        )
 
 
 def main(argv=None) -> int:

@@ -102,32 +102,46 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_check_") as tmp:
         packs = make_fleet(Path(tmp), args.ships)
         paths = [str(p) for p in packs]
-        print(f"madview check on {len(packs)} packs of the demo fleet; {os.cpu_count()} CPUs; "
-              f"{_report.load_line()} at the start")
+        print(
+            f"madview check on {len(packs)} packs of the demo fleet; {os.cpu_count()} CPUs; "
+            f"{_report.load_line()} at the start"
+        )
         timed(paths[:2], 1)  # warm: imports, page cache
         runs: dict[int, list[tuple[float, float]]] = {1: [], 2: []}
         n_ships = 0
         for i in range(args.rounds):
-            for jobs in ((1, 2) if i % 2 == 0 else (2, 1)):
+            for jobs in (1, 2) if i % 2 == 0 else (2, 1):
                 wall, cpu, n_ships = timed(paths, jobs)
                 runs[jobs].append((wall, cpu))
-                print(f"  round {i + 1}, {jobs} worker(s): {wall:6.2f} s wall, {cpu:6.2f} s CPU "
-                      f"({cpu / wall:.2f} cores busy)")
+                print(
+                    f"  round {i + 1}, {jobs} worker(s): {wall:6.2f} s wall, {cpu:6.2f} s CPU "
+                    f"({cpu / wall:.2f} cores busy)"
+                )
         w1 = statistics.median(w for w, _ in runs[1])
         w2 = statistics.median(w for w, _ in runs[2])
         c1 = statistics.median(c for _, c in runs[1])
         c2 = statistics.median(c for _, c in runs[2])
         ratio = w1 / w2
-        print(f"{n_ships} ships: 1 worker {w1:.2f} s ({w1 / n_ships * 1e3:.1f} ms a ship), 2 workers {w2:.2f} s: "
-              f"{ratio:.2f}x; CPU per run {c1:.2f} s vs {c2:.2f} s (2 workers' CPU/wall: {c2 / w2:.2f} of 2 cores)")
+        print(
+            f"{n_ships} ships: 1 worker {w1:.2f} s ({w1 / n_ships * 1e3:.1f} ms a ship), 2 workers {w2:.2f} s: "
+            f"{ratio:.2f}x; CPU per run {c1:.2f} s vs {c2:.2f} s (2 workers' CPU/wall: {c2 / w2:.2f} of 2 cores)"
+        )
         cap = capacity()
         print(f"  ({_report.load_line()} at the end)")
-        print(f"machine capacity: two busy processes ran {cap:.2f}x as fast as one (2.00 = two free cores). "
-              "The kernel shares CPU between sessions (sched_autogroup_enabled="
-              f"{_autogroup()}), so a session's workers split its share instead of adding to it.")
-        _report.bench(f"`madview check`, {n_ships} ships, 2 workers", f"{w2:.2f} s ({c2 / w2:.2f} cores busy)",
-                      f"1 worker: {w1:.2f} s; two busy processes vs one on this machine now: {cap:.2f}x",
-                      f"{ratio:.2f}x faster", ">= 1.7x faster (2 vs 1)", ratio >= 1.7, group="check")
+        print(
+            f"machine capacity: two busy processes ran {cap:.2f}x as fast as one (2.00 = two free cores). "
+            "The kernel shares CPU between sessions (sched_autogroup_enabled="
+            f"{_autogroup()}), so a session's workers split its share instead of adding to it."
+        )
+        _report.bench(
+            f"`madview check`, {n_ships} ships, 2 workers",
+            f"{w2:.2f} s ({c2 / w2:.2f} cores busy)",
+            f"1 worker: {w1:.2f} s; two busy processes vs one on this machine now: {cap:.2f}x",
+            f"{ratio:.2f}x faster",
+            ">= 1.7x faster (2 vs 1)",
+            ratio >= 1.7,
+            group="check",
+        )
         # where one ship's check goes
         from madview.qa.check import check_ship
 

@@ -74,8 +74,10 @@ def bench_exports(ships: list[Path], out: Path, repeat: int) -> Path | None:
     from madview.ship import load_ship
 
     print(f"glTF export, median of {repeat} (ship loaded; export_gltf writes the file):")
-    print(f"  {'ship':<10} {'tris':>6} {'anims':>5} {'keys':>5} {'export ms':>10} {'.glb':>9} "
-          f"{'.gltf+side':>11} {'madview export (process)':>25}")
+    print(
+        f"  {'ship':<10} {'tris':>6} {'anims':>5} {'keys':>5} {'export ms':>10} {'.glb':>9} "
+        f"{'.gltf+side':>11} {'madview export (process)':>25}"
+    )
     fighter = None
     for sp in ships:
         ship = load_ship(sp)
@@ -89,13 +91,28 @@ def bench_exports(ships: list[Path], out: Path, repeat: int) -> Path | None:
         ms = statistics.median(times[1:])
         gl = export_gltf(ship, out / f"{sp.stem}.gltf", force=True)
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "madview", "export", str(sp), "-o", str(out / f"{sp.stem}_cli.glb"),
-                            "--force"], env=_env(), capture_output=True, text=True)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "madview",
+                "export",
+                str(sp),
+                "-o",
+                str(out / f"{sp.stem}_cli.glb"),
+                "--force",
+            ],
+            env=_env(),
+            capture_output=True,
+            text=True,
+        )
         cli = time.perf_counter() - t0
         cli_s = f"{cli:.2f} s" if r.returncode == 0 else f"FAILED rc={r.returncode}"
         keys = sum(a.samples for a in res.animations)
-        print(f"  {sp.stem:<10} {res.triangles:>6} {len(res.animations):>5} {keys:>5} {ms:>10.0f} "
-              f"{_kib(res.bytes):>9} {_kib(gl.bytes):>11} {cli_s:>25}")
+        print(
+            f"  {sp.stem:<10} {res.triangles:>6} {len(res.animations):>5} {keys:>5} {ms:>10.0f} "
+            f"{_kib(res.bytes):>9} {_kib(gl.bytes):>11} {cli_s:>25}"
+        )
         if sp.stem == FIGHTER:
             fighter = sp
     return fighter
@@ -156,8 +173,12 @@ def _run_stamped(cmd: list[str], png: Path) -> dict:
     hwm = next((ln.split()[1] for ln in out.splitlines() if ln.startswith("HWM_KB ")), None)
     if p.returncode != 0 or stamp is None or hwm is None or not png.exists():
         return {"error": (err or out).strip()[-400:] or f"rc={p.returncode}"}
-    return {"png_s": float(stamp) - t0, "exit_s": t_exit, "peak_mb": int(hwm) / 1024.0,
-            "cpu_s": usage.ru_utime + usage.ru_stime}
+    return {
+        "png_s": float(stamp) - t0,
+        "exit_s": t_exit,
+        "peak_mb": int(hwm) / 1024.0,
+        "cpu_s": usage.ru_utime + usage.ru_stime,
+    }
 
 
 def madview_camera(ship_path: Path, size: str) -> str:
@@ -175,8 +196,14 @@ def madview_camera(ship_path: Path, size: str) -> str:
     w, h = (int(v) for v in size.split("x"))
     cam = OrbitCamera().frame_bounds(*SceneData.from_ship(ship).bounds(world[None]), aspect=w / h)
     c = GAME_TO_GLTF[:3, :3]
-    return json.dumps({"eye": (c @ cam.eye()).tolist(), "target": (c @ cam.target).tolist(),
-                       "up": (c @ np.array([1.0, 0.0, 0.0])).tolist(), "fov": cam.fov_y})
+    return json.dumps(
+        {
+            "eye": (c @ cam.eye()).tolist(),
+            "target": (c @ cam.target).tolist(),
+            "up": (c @ np.array([1.0, 0.0, 0.0])).tolist(),
+            "fov": cam.fov_y,
+        }
+    )
 
 
 def _triangles(ship_path: Path) -> int:
@@ -195,31 +222,58 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
     except Exception as e:  # pragma: no cover - depends on the machine
         print(f"\nf3d: not available ({type(e).__name__}: {e}); pip install f3d")
         return
-    print(f"\nprocess start -> PNG written, {size}, {POSE_ANIM} at {POSE_T} s, headless EGL; f3d {f3d_version} on "
-          f"the .glb madview exports of the ship, madview render on the ship itself; {rounds} rounds, the two "
-          "interleaved (who goes first alternates), after one untimed warm-up each; medians; "
-          "peak = the process's maximum resident set (VmHWM):")
+    print(
+        f"\nprocess start -> PNG written, {size}, {POSE_ANIM} at {POSE_T} s, headless EGL; f3d {f3d_version} on "
+        f"the .glb madview exports of the ship, madview render on the ship itself; {rounds} rounds, the two "
+        "interleaved (who goes first alternates), after one untimed warm-up each; medians; "
+        "peak = the process's maximum resident set (VmHWM):"
+    )
     print(f"  ({_report.load_line()} at the start)")
     tools = ("f3d", "madview", "madview0")
-    print(f"  {'ship':<10} {'tris':>8} | {'f3d':>14} | {'madview (4x MSAA)':>17} | {'madview --samples 0':>19} |"
-          " to PNG, f3d's time / madview's")
-    print(f"  {'':<10} {'':>8} | {'PNG s':>6} {'peak MB':>7} | {'PNG s':>8} {'peak MB':>8} | {'PNG s':>9} "
-          f"{'peak MB':>9} |")
+    print(
+        f"  {'ship':<10} {'tris':>8} | {'f3d':>14} | {'madview (4x MSAA)':>17} | {'madview --samples 0':>19} |"
+        " to PNG, f3d's time / madview's"
+    )
+    print(
+        f"  {'':<10} {'':>8} | {'PNG s':>6} {'peak MB':>7} | {'PNG s':>8} {'peak MB':>8} | {'PNG s':>9} "
+        f"{'peak MB':>9} |"
+    )
     for sp in ships:
         glb = out / f"{sp.stem}_f3d.glb"
-        r = subprocess.run([sys.executable, "-m", "madview", "export", str(sp), "-o", str(glb), "--force"],
-                           env=_bench_env(), capture_output=True, text=True)
+        r = subprocess.run(
+            [sys.executable, "-m", "madview", "export", str(sp), "-o", str(glb), "--force"],
+            env=_bench_env(),
+            capture_output=True,
+            text=True,
+        )
         if r.returncode != 0:
             print(f"  {sp.stem}: export FAILED: {(r.stderr or r.stdout).strip()[-300:]}")
             continue
         cam = madview_camera(sp, size)
         tris = _triangles(sp)
         pngs = {k: out / f"{sp.stem}_{k}.png" for k in tools}
-        mv = [sys.executable, "-c", _MADVIEW, "render", str(sp), "--anim", POSE_ANIM, "--time", str(POSE_T),
-              "--size", size, "--backend", "egl", "--force", "-o"]
+        mv = [
+            sys.executable,
+            "-c",
+            _MADVIEW,
+            "render",
+            str(sp),
+            "--anim",
+            POSE_ANIM,
+            "--time",
+            str(POSE_T),
+            "--size",
+            size,
+            "--backend",
+            "egl",
+            "--force",
+            "-o",
+        ]
         cmds = {
-            "f3d": ([sys.executable, "-c", _F3D, str(glb), str(pngs["f3d"]), size, POSE_ANIM, str(POSE_T), cam],
-                    pngs["f3d"]),
+            "f3d": (
+                [sys.executable, "-c", _F3D, str(glb), str(pngs["f3d"]), size, POSE_ANIM, str(POSE_T), cam],
+                pngs["f3d"],
+            ),
             "madview": (mv + [str(pngs["madview"])], pngs["madview"]),
             "madview0": (mv + [str(pngs["madview0"]), "--samples", "0"], pngs["madview0"]),
         }
@@ -230,7 +284,7 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
             if "error" in d:
                 failed = f"{k}: {d['error']}"
         for i in range(rounds):
-            for k in (tools[i % 3:] + tools[:i % 3]):  # who goes first rotates
+            for k in tools[i % 3 :] + tools[: i % 3]:  # who goes first rotates
                 if failed:
                     break
                 d = _run_stamped(*cmds[k])
@@ -240,29 +294,62 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
         if failed:
             print(f"  {sp.stem}: FAILED {failed}")
             continue
-        med = {k: {f: statistics.median(d[f] for d in v) for f in ("png_s", "exit_s", "peak_mb", "cpu_s")}
-               for k, v in res.items()}
+        med = {
+            k: {f: statistics.median(d[f] for d in v) for f in ("png_s", "exit_s", "peak_mb", "cpu_s")}
+            for k, v in res.items()
+        }
         f, m, m0 = med["f3d"], med["madview"], med["madview0"]
         ratio, ratio0 = f["png_s"] / m["png_s"], f["png_s"] / m0["png_s"]
-        print(f"  {sp.stem:<10} {tris:>8} | {f['png_s']:>6.2f} {f['peak_mb']:>7.0f} | {m['png_s']:>8.2f} "
-              f"{m['peak_mb']:>8.0f} | {m0['png_s']:>9.2f} {m0['peak_mb']:>9.0f} | {_report.times(ratio)} "
-              f"(MSAA), {_report.times(ratio0)} (no AA, as f3d)")
+        print(
+            f"  {sp.stem:<10} {tris:>8} | {f['png_s']:>6.2f} {f['peak_mb']:>7.0f} | {m['png_s']:>8.2f} "
+            f"{m['peak_mb']:>8.0f} | {m0['png_s']:>9.2f} {m0['peak_mb']:>9.0f} | {_report.times(ratio)} "
+            f"(MSAA), {_report.times(ratio0)} (no AA, as f3d)"
+        )
         what = f"process start -> PNG, {sp.stem} ({tris:,} triangles), 1280x720"
         anchor = f"f3d {f3d_version} on the exported .glb: {f['png_s']:.2f} s"
-        _report.bench(what + ", no AA (f3d's default)", f"{m0['png_s']:.2f} s", anchor, _report.times(ratio0),
-                      ">= 3x faster than f3d", ratio0 >= 3.0, group="first image")
-        _report.bench(what + ", 4x MSAA (madview's default)", f"{m['png_s']:.2f} s", anchor, _report.times(ratio),
-                      ">= 3x faster than f3d", ratio >= 3.0, group="first image")
+        _report.bench(
+            what + ", no AA (f3d's default)",
+            f"{m0['png_s']:.2f} s",
+            anchor,
+            _report.times(ratio0),
+            ">= 3x faster than f3d",
+            ratio0 >= 3.0,
+            group="first image",
+        )
+        _report.bench(
+            what + ", 4x MSAA (madview's default)",
+            f"{m['png_s']:.2f} s",
+            anchor,
+            _report.times(ratio),
+            ">= 3x faster than f3d",
+            ratio >= 3.0,
+            group="first image",
+        )
         if sp.stem == FIGHTER:
             # on a loaded machine the wall time says little about an idle one; the process's own CPU
             # time (all its threads, llvmpipe's included, to exit) is an upper estimate of it
-            print(f"  {sp.stem}: madview render used {m['cpu_s']:.2f} s of CPU (to exit), f3d {f['cpu_s']:.2f} s")
-            _report.bench(f"demo ship ({sp.stem}) to PNG on an idle machine, estimated by the process's CPU time",
-                          f"{m['cpu_s']:.2f} s CPU", f"f3d: {f['cpu_s']:.2f} s CPU", _report.times(f["cpu_s"] / m["cpu_s"]),
-                          "<= 0.5 s", m["cpu_s"] <= 0.5, group="first image")
+            print(
+                f"  {sp.stem}: madview render used {m['cpu_s']:.2f} s of CPU (to exit), f3d {f['cpu_s']:.2f} s"
+            )
+            _report.bench(
+                f"demo ship ({sp.stem}) to PNG on an idle machine, estimated by the process's CPU time",
+                f"{m['cpu_s']:.2f} s CPU",
+                f"f3d: {f['cpu_s']:.2f} s CPU",
+                _report.times(f["cpu_s"] / m["cpu_s"]),
+                "<= 0.5 s",
+                m["cpu_s"] <= 0.5,
+                group="first image",
+            )
         peak = max(m["peak_mb"], m0["peak_mb"])
-        _report.bench(f"peak memory, {sp.stem}", f"{peak:.0f} MB", f"f3d: {f['peak_mb']:.0f} MB",
-                      f"{peak / f['peak_mb']:.2f}x f3d's", "<= f3d's", peak <= f["peak_mb"], group="first image")
+        _report.bench(
+            f"peak memory, {sp.stem}",
+            f"{peak:.0f} MB",
+            f"f3d: {f['peak_mb']:.0f} MB",
+            f"{peak / f['peak_mb']:.2f}x f3d's",
+            "<= f3d's",
+            peak <= f["peak_mb"],
+            group="first image",
+        )
     print(f"  ({_report.load_line()} at the end)")
     print("  f3d renders without anti-aliasing by default; madview render uses 4x MSAA unless --samples 0.")
     print(f"  images: {out}/*_f3d.png, *_madview.png, *_madview0.png")
@@ -274,8 +361,11 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="export runs per ship (median)")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved f3d/madview rounds per ship")
     ap.add_argument("--size", default="1280x720")
-    ap.add_argument("--big", default="50000,200000,1000000",
-                    help="triangle counts of the generated big ships (benchmarks/big_ship.py); '' for none")
+    ap.add_argument(
+        "--big",
+        default="50000,200000,1000000",
+        help="triangle counts of the generated big ships (benchmarks/big_ship.py); '' for none",
+    )
     ap.add_argument("--no-export", action="store_true", help="skip the export timings")
     ap.add_argument("--out", type=Path, default=None, help="folder for the exports and the PNGs")
     args = ap.parse_args(argv)
@@ -285,7 +375,9 @@ def main(argv=None) -> int:
         ships = args.ships or demo_ships(Path(tmp))
         import platform
 
-        print(f"python {platform.python_version()}, {os.cpu_count()} CPUs, {platform.machine()}; {_report.load_line()}")
+        print(
+            f"python {platform.python_version()}, {os.cpu_count()} CPUs, {platform.machine()}; {_report.load_line()}"
+        )
         fighter = bench_exports(ships, out, max(1, args.repeat)) if not args.no_export else None
         if fighter is None:
             fighter = next((s for s in ships if s.stem == FIGHTER), None)
@@ -296,7 +388,9 @@ def main(argv=None) -> int:
             for n in [int(x) for x in args.big.split(",") if x.strip()]:
                 t0 = time.perf_counter()
                 side.append(make_big_ship(Path(tmp) / "big", n))
-                print(f"(made {side[-1].name} with the project's writers in {time.perf_counter() - t0:.1f} s)")
+                print(
+                    f"(made {side[-1].name} with the project's writers in {time.perf_counter() - t0:.1f} s)"
+                )
         bench_to_png(side, out, args.size, max(1, args.rounds))
         if args.out is None:
             print("  (temporary folder, removed at exit: pass --out DIR to keep the images)")

@@ -93,6 +93,7 @@ def small_files(tmp: Path) -> list[tuple[str, object, Path, str]]:
     """Real-sized small files: the demo fleet's .mad files (1-10 KB, made by its generator) and a
     one-object mesh of 60 triangles as .geo and as .peo (a few KB)."""
     from tools import demo_fleet as demo
+
     out = []
     for model in (demo.build_kestrel(), demo.build_halberd()):
         files = demo.ship_files(model)
@@ -112,7 +113,9 @@ def small_files(tmp: Path) -> list[tuple[str, object, Path, str]]:
     pl["face_normal"] = np.arange(nt)
     pl["uv"] = rng.random((nt, 3, 2))
     obj = geo.GeoObject("Hull", v, n, nt, pl, np.eye(4, dtype=np.float32))
-    mats = [geo.GeoMaterial("m0", (10, 10, 10, 255), (200, 200, 200, 255), (255, 255, 255, 255), 1.0, "HULL", 2)]
+    mats = [
+        geo.GeoMaterial("m0", (10, 10, 10, 255), (200, 200, 200, 255), (255, 255, 255, 255), 1.0, "HULL", 2)
+    ]
     for ident, ext in (("RMF97ba", ".geo"), ("RMF99ba", ".peo")):
         p = tmp / f"small{ext}"
         p.write_bytes(geo.write(geo.GeoFile([obj], mats, name="Small", identifier=ident)))
@@ -171,8 +174,10 @@ def main(argv=None) -> int:
             reader(path)
             t_read, t_plain, b_read, b_plain = paired_ms(reader, path, args.runs * 20)
             rows.append((label, what, path.stat().st_size / 1e6, t_read, t_plain, b_read / b_plain))
-    print(f"median of {args.runs} runs ({args.runs * 20} for the small files; reader and plain read alternating), "
-          f"file in the page cache; {_report.load_line()}")
+    print(
+        f"median of {args.runs} runs ({args.runs * 20} for the small files; reader and plain read alternating), "
+        f"file in the page cache; {_report.load_line()}"
+    )
     print(
         f"{'reader':<10} {'file':<28} {'KB':>8} {'reader ms':>10} {'plain ms':>9} {'ratio':>6} {'best ratio':>10}"
     )
@@ -181,9 +186,15 @@ def main(argv=None) -> int:
             f"{label:<10} {what:<28} {mb * 1e3:8.1f} {t_read:10.3f} {t_plain:9.3f} {t_read / t_plain:6.2f} {best:10.2f}"
         )
         r = t_read / t_plain
-        _report.bench(f"`{label}`, {what}, {mb * 1e3:,.1f} KB", f"{t_read:.3f} ms",
-                      f"read_bytes + np.frombuffer: {t_plain:.3f} ms", f"{r:.2f}x the plain read", "<= 3x",
-                      r <= 3.0, group="readers")
+        _report.bench(
+            f"`{label}`, {what}, {mb * 1e3:,.1f} KB",
+            f"{t_read:.3f} ms",
+            f"read_bytes + np.frombuffer: {t_plain:.3f} ms",
+            f"{r:.2f}x the plain read",
+            "<= 3x",
+            r <= 3.0,
+            group="readers",
+        )
     verdict = ", ".join(f"{r[0]} {r[1]} {'ok' if r[3] / r[4] <= 3.0 else 'SLOW'}" for r in rows)
     print(f"target: median ratio reader / plain <= 3.0 ({verdict})")
     return 0

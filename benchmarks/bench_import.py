@@ -40,8 +40,15 @@ def make_scene(path: Path, n_nodes: int, n_clips: int, seed: int = 3) -> None:
     nodes = []
     for i in range(n_nodes):
         parent = None if i == 0 else nodes[int(rng.integers(0, max(1, min(i, 20))))]
-        nodes.append(sm.node(f"Part{i:03d}", parent, t=rng.normal(0, 2, 3), q=quat(rng.normal(size=3), 0),
-                             mesh=(i % 4 != 3)))
+        nodes.append(
+            sm.node(
+                f"Part{i:03d}",
+                parent,
+                t=rng.normal(0, 2, 3),
+                q=quat(rng.normal(size=3), 0),
+                mesh=(i % 4 != 3),
+            )
+        )
     for c in range(n_clips):
         moved = rng.choice(np.arange(1, n_nodes), size=min(n_nodes - 1, 40), replace=False)
         dur = float(rng.choice([1.0, 1.5, 2.0, 3.0]))
@@ -79,14 +86,22 @@ def bench_import(tmp: Path, n_nodes: int, n_clips: int) -> None:
         res = import_scene(glb, tmp / "out", fps=fps, tolerance=tol, force=True)
         secs, cpu = time.perf_counter() - t0, time.process_time() - c0
         d = res.to_dict()
-        print(f"import: {n_nodes} nodes, {n_clips} clips, {d['triangles']} triangles, {len(res.fits)} tracks, "
-              f"--tolerance {tol[0]:g},{tol[1]:g}")
-        print(f"  {secs:8.2f} s import, {cpu:.2f} s CPU (anchor: read + sample the glTF {anchor:.3f} s; "
-              f"ratio {secs / anchor:.0f}x)")
-        print(f"  keys: {d['keys_in']} in the glTF, {d['sampled']} frames sampled, {d['keys_out']} written "
-              f"({d['keys_out'] / max(1, d['sampled']):.1%} of the frames kept)")
-        print(f"  worst error {d['worst_units']:.3g} units, {d['worst_degrees']:.3g} degrees; out of tolerance: "
-              f"{sum(not f.within for f in res.fits)} tracks")
+        print(
+            f"import: {n_nodes} nodes, {n_clips} clips, {d['triangles']} triangles, {len(res.fits)} tracks, "
+            f"--tolerance {tol[0]:g},{tol[1]:g}"
+        )
+        print(
+            f"  {secs:8.2f} s import, {cpu:.2f} s CPU (anchor: read + sample the glTF {anchor:.3f} s; "
+            f"ratio {secs / anchor:.0f}x)"
+        )
+        print(
+            f"  keys: {d['keys_in']} in the glTF, {d['sampled']} frames sampled, {d['keys_out']} written "
+            f"({d['keys_out'] / max(1, d['sampled']):.1%} of the frames kept)"
+        )
+        print(
+            f"  worst error {d['worst_units']:.3g} units, {d['worst_degrees']:.3g} degrees; out of tolerance: "
+            f"{sum(not f.within for f in res.fits)} tracks"
+        )
 
 
 def make_files(root: Path, n: int, seed: int = 5) -> int:
@@ -99,9 +114,11 @@ def make_files(root: Path, n: int, seed: int = 5) -> int:
         if kind == 0 and blobs:  # a slice of a demo ship file (meshes, textures, scripts)
             b = blobs[i % len(blobs)]
             start = int(rng.integers(0, max(1, len(b) - 8192)))
-            data = b[start:start + int(rng.integers(512, 8192))]
+            data = b[start : start + int(rng.integers(512, 8192))]
         elif kind == 1:  # script text
-            data = "".join(f"key{j} {rng.integers(0, 1000)}\r\n" for j in range(int(rng.integers(20, 200)))).encode()
+            data = "".join(
+                f"key{j} {rng.integers(0, 1000)}\r\n" for j in range(int(rng.integers(20, 200)))
+            ).encode()
         elif kind == 2:  # noise (stored)
             data = rng.integers(0, 256, int(rng.integers(256, 4096)), dtype=np.uint8).tobytes()
         else:  # low-entropy table
@@ -123,9 +140,11 @@ def bench_pack(tmp: Path, n: int) -> None:
     mb = total / 1e6
     print(f"pack: {n} files, {mb:.2f} MB")
     print(f"  --compress none {r0.seconds:8.2f} s {mb / r0.seconds:8.2f} MB/s (anchor)")
-    print(f"  --compress auto {r1.seconds:8.2f} s {mb / r1.seconds:8.2f} MB/s ({r1.seconds / r0.seconds:.0f}x the "
-          f"anchor; {cpu:.2f} s CPU, {mb / cpu:.2f} MB/s of CPU); stored/real {r1.stored_bytes / r1.real_bytes:.3f}, "
-          f"{sum(e.compressed for e in r1.entries)} of {n} entries LZSS")
+    print(
+        f"  --compress auto {r1.seconds:8.2f} s {mb / r1.seconds:8.2f} MB/s ({r1.seconds / r0.seconds:.0f}x the "
+        f"anchor; {cpu:.2f} s CPU, {mb / cpu:.2f} MB/s of CPU); stored/real {r1.stored_bytes / r1.real_bytes:.3f}, "
+        f"{sum(e.compressed for e in r1.entries)} of {n} entries LZSS"
+    )
     t0 = time.perf_counter()
     arc = big.BigArchive(tmp / "auto.big")
     for e in arc.entries:
@@ -137,16 +156,20 @@ def bench_pack(tmp: Path, n: int) -> None:
         a = big.BigArchive(conf)
         real = sum(e.real_size for e in a.entries)
         stored = sum(e.stored_size for e in a.entries)
-        print(f"  Relic's tool on the conformance archive's 7 files: stored/real {stored / real:.3f} "
-              "(the only archive from the game's tool here; no game data is in this project)")
+        print(
+            f"  Relic's tool on the conformance archive's 7 files: stored/real {stored / real:.3f} "
+            "(the only archive from the game's tool here; no game data is in this project)"
+        )
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="a 50-node, 4-clip scene and 200 files")
     args = ap.parse_args()
-    print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
-          f"{os.cpu_count()} cpus")
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
+        f"{os.cpu_count()} cpus"
+    )
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         if args.quick:

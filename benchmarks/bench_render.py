@@ -100,8 +100,18 @@ def bench_clip(scene, rig, taus, out: Path, size, fps, backend, aa: str = "msaa"
     samples, fxaa = CLIP_AA[aa]
     t0 = time.perf_counter()
     poses = rig.pose_batch(0, taus) if rig is not None else None
-    res = render_frames(scene, poses, out, size=size, fps=fps, backend=backend, force=True, progress=False,
-                        samples=samples, fxaa=fxaa)
+    res = render_frames(
+        scene,
+        poses,
+        out,
+        size=size,
+        fps=fps,
+        backend=backend,
+        force=True,
+        progress=False,
+        samples=samples,
+        fxaa=fxaa,
+    )
     dt = time.perf_counter() - t0
     return res.frames, dt
 
@@ -135,8 +145,20 @@ def time_to_png(ship_path: Path, out: Path, size, backend) -> tuple[str, float]:
     sz = f"{size[0]}x{size[1]}"
     if importlib.util.find_spec("madview.commands.render") is not None:
         how = "madview render"
-        cmd = [sys.executable, "-m", "madview", "render", str(ship_path), "-o", str(out), "--size", sz,
-               "--backend", backend, "--force"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "madview",
+            "render",
+            str(ship_path),
+            "-o",
+            str(out),
+            "--size",
+            sz,
+            "--backend",
+            backend,
+            "--force",
+        ]
     else:
         how = "python -c (load_ship + render_frames; `madview render` not wired yet)"
         cmd = [sys.executable, "-c", _FIRST_PNG, str(ship_path), str(out), sz, backend]
@@ -171,10 +193,13 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmpd:
         tmp = Path(tmpd)
         ships = args.ships or demo_ships(tmp)
-        print(f"{'ship':9s} {'tris':>5s} {'objs':>4s} {'clip':18s} {'frames':>6s} | ms/frame (pose+draw+read)      "
-              f"| draw calls | whole clip, frames/s: GIF msaa fxaa none | MP4 msaa fxaa none")
-        print(f"{'':9s} {'':>5s} {'':>4s} {'':18s} {'':>6s} | 4xMSAA mat  obj | noMSAA mat  obj "
-              f"| mat  obj   |")
+        print(
+            f"{'ship':9s} {'tris':>5s} {'objs':>4s} {'clip':18s} {'frames':>6s} | ms/frame (pose+draw+read)      "
+            f"| draw calls | whole clip, frames/s: GIF msaa fxaa none | MP4 msaa fxaa none"
+        )
+        print(
+            f"{'':9s} {'':>5s} {'':>4s} {'':18s} {'':>6s} | 4xMSAA mat  obj | noMSAA mat  obj | mat  obj   |"
+        )
         clip_rows = []
         for k, sp in enumerate(ships):
             ship = load_ship(sp)
@@ -189,33 +214,53 @@ def main(argv=None) -> int:
             n = len(taus) if taus is not None else 1
             clip = bench_clips(scene, rig, taus, tmp, size, fps, ctx, flip=bool(k % 2))
             clip_rows.append((ship.name, n, clip))
-            print(f"{ship.name:9s} {scene.triangle_count:5d} {scene.n_objects:4d} {name[:18]:18s} {n:6d} | "
-                  f"{msaa['material']:6.1f} {msaa['object']:5.1f} | {plain['material']:6.1f} {plain['object']:5.1f}"
-                  f" | {calls['material']:3d} {calls['object']:4d}   | "
-                  + " ".join(f"{clip[('gif', a)]:5.1f}" for a in CLIP_AA) + " | "
-                  + " ".join(f"{clip[('mp4', a)]:5.1f}" for a in CLIP_AA))
-            _report.bench(f"render {ship.name} {size[0]}x{size[1]}, pose+draw+read-back", f"{msaa['material']:.1f} ms "
-                          f"4x MSAA, {plain['material']:.1f} ms none", f"one draw call per object: {msaa['object']:.1f}"
-                          f" / {plain['object']:.1f} ms", f"{msaa['object'] / msaa['material']:.2f}x", "", None,
-                          group="render")
+            print(
+                f"{ship.name:9s} {scene.triangle_count:5d} {scene.n_objects:4d} {name[:18]:18s} {n:6d} | "
+                f"{msaa['material']:6.1f} {msaa['object']:5.1f} | {plain['material']:6.1f} {plain['object']:5.1f}"
+                f" | {calls['material']:3d} {calls['object']:4d}   | "
+                + " ".join(f"{clip[('gif', a)]:5.1f}" for a in CLIP_AA)
+                + " | "
+                + " ".join(f"{clip[('mp4', a)]:5.1f}" for a in CLIP_AA)
+            )
+            _report.bench(
+                f"render {ship.name} {size[0]}x{size[1]}, pose+draw+read-back",
+                f"{msaa['material']:.1f} ms 4x MSAA, {plain['material']:.1f} ms none",
+                f"one draw call per object: {msaa['object']:.1f} / {plain['object']:.1f} ms",
+                f"{msaa['object'] / msaa['material']:.2f}x",
+                "",
+                None,
+                group="render",
+            )
             gif, mp4 = clip[("gif", "fxaa")], clip[("mp4", "fxaa")]
-            _report.bench(f"whole clip {ship.name} to GIF / MP4, {size[0]}x{size[1]}, FXAA (the clip default)",
-                          f"{gif:.1f} / {mp4:.1f} frames/s",
-                          f"4x MSAA: {clip[('gif', 'msaa')]:.1f} / {clip[('mp4', 'msaa')]:.1f} frames/s",
-                          f"{gif / clip[('gif', 'msaa')]:.2f}x / {mp4 / clip[('mp4', 'msaa')]:.2f}x",
-                          ">= 30 frames/s", min(gif, mp4) >= 30, group="render")
+            _report.bench(
+                f"whole clip {ship.name} to GIF / MP4, {size[0]}x{size[1]}, FXAA (the clip default)",
+                f"{gif:.1f} / {mp4:.1f} frames/s",
+                f"4x MSAA: {clip[('gif', 'msaa')]:.1f} / {clip[('mp4', 'msaa')]:.1f} frames/s",
+                f"{gif / clip[('gif', 'msaa')]:.2f}x / {mp4 / clip[('mp4', 'msaa')]:.2f}x",
+                ">= 30 frames/s",
+                min(gif, mp4) >= 30,
+                group="render",
+            )
         how, secs = time_to_png(ships[0], tmp / "first.png", size, args.backend)
-        print(f"process start -> PNG written ({ships[0].stem}, {size[0]}x{size[1]}, 4x MSAA): {secs:.2f} s "
-              f"best of 3, via {how}")
-        print("ms/frame: median over the clip, twice through, both draw modes interleaved; "
-              "draw calls include grid and axes passes")
-        print("whole clip: render_frames from poses to the file written (context, upload, draw, read-back, "
-              "encoding on a second thread); anti-aliasing interleaved per ship; anchor: 4x MSAA")
+        print(
+            f"process start -> PNG written ({ships[0].stem}, {size[0]}x{size[1]}, 4x MSAA): {secs:.2f} s "
+            f"best of 3, via {how}"
+        )
+        print(
+            "ms/frame: median over the clip, twice through, both draw modes interleaved; "
+            "draw calls include grid and axes passes"
+        )
+        print(
+            "whole clip: render_frames from poses to the file written (context, upload, draw, read-back, "
+            "encoding on a second thread); anti-aliasing interleaved per ship; anchor: 4x MSAA"
+        )
         for aa in ("fxaa", "none"):
             for kind in ("gif", "mp4"):
                 r = [c[(kind, aa)] / c[(kind, "msaa")] for _, _, c in clip_rows]
-                print(f"  {kind.upper()} {aa} vs 4x MSAA: {statistics.median(r):.2f}x the frames/s (median over "
-                      f"{len(r)} ships, {min(r):.2f}..{max(r):.2f})")
+                print(
+                    f"  {kind.upper()} {aa} vs 4x MSAA: {statistics.median(r):.2f}x the frames/s (median over "
+                    f"{len(r)} ships, {min(r):.2f}..{max(r):.2f})"
+                )
     return 0
 
 

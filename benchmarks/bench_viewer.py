@@ -40,8 +40,12 @@ def start_xvfb():
     if exe is None:
         raise SystemExit("bench_viewer: no DISPLAY and Xvfb is not installed")
     r, w = os.pipe()
-    proc = subprocess.Popen([exe, "-displayfd", str(w), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [exe, "-displayfd", str(w), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
+        pass_fds=(w,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     os.close(w)
     with os.fdopen(r, "rb") as fh:
         number = fh.readline().decode().strip()
@@ -58,8 +62,12 @@ def find_ships(args_ships, tmp: Path) -> list[Path]:
     if fleet:
         return fleet
     out = tmp / "fleet"
-    r = subprocess.run([sys.executable, "-m", "tools.demo_fleet", "--out", str(out)], cwd=REPO,
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "tools.demo_fleet", "--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     fleet = sorted(out.glob("*/*.shp")) if r.returncode == 0 else []
     if fleet:
         return fleet
@@ -82,8 +90,13 @@ app.close()
 def launch_to_first_frame(ship: Path, size) -> tuple[float, float]:
     """(seconds from spawning the process to its first frame, of which after App() began)."""
     t0 = time.time()
-    r = subprocess.run([sys.executable, "-c", FIRST_FRAME_CHILD, str(ship), str(size[0]), str(size[1])],
-                       cwd=REPO, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-c", FIRST_FRAME_CHILD, str(ship), str(size[0]), str(size[1])],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     for line in r.stdout.splitlines():
         if line.startswith("FIRST_FRAME"):
             _, t, inner = line.split()
@@ -109,7 +122,7 @@ def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
             app.frame()
             frames += 1
         dt = time.perf_counter() - t0
-        iv = sorted(app.stats.intervals[n0 + 1:])
+        iv = sorted(app.stats.intervals[n0 + 1 :])
         return {
             "fps": frames / dt,
             "mean_ms": statistics.fmean(iv) * 1000 if iv else float("nan"),
@@ -122,8 +135,9 @@ def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
         app.close()
 
 
-def _interleaved(ship: Path, size, seconds: float, samples: int | None, set_mode,
-                 orbit: bool = False) -> tuple[float, float]:
+def _interleaved(
+    ship: Path, size, seconds: float, samples: int | None, set_mode, orbit: bool = False
+) -> tuple[float, float]:
     """(fps with set_mode(app, False), fps with set_mode(app, True)), interleaved in blocks of
     10 frames in one window so both see the same machine load; the longest clip loops."""
     from madview.ui.app import App
@@ -158,6 +172,7 @@ def _interleaved(ship: Path, size, seconds: float, samples: int | None, set_mode
 def compare_ui_cache(ship: Path, size, seconds: float, samples: int | None, orbit: bool = False):
     """(fps drawing the UI every frame, fps with the cached UI layer), interleaved; the longest
     clip loops (``orbit``: the camera turns a little every frame instead, the clip held)."""
+
     def set_mode(app, mode):
         app.window.ui_cache = mode
         if orbit and app.camera is not None:
@@ -175,6 +190,7 @@ def compare_direct(ship: Path, size, seconds: float, samples: int | None) -> tup
 def compare_present(ship: Path, size, seconds: float, samples: int | None) -> tuple[float, float] | None:
     """(fps with a plain RGBA8 window target, fps with the target stored like the window's buffer,
     so the blit to the window is a copy); None where the driver cannot store it so."""
+
     def set_mode(app, mode):
         app.window.window_layout = mode
 
@@ -231,12 +247,18 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--size", default="1280x720")
     ap.add_argument("--samples", type=int, default=None, help="MSAA samples (default: the viewer's choice)")
-    ap.add_argument("--ui", action="store_true",
-                    help="compare drawing the ImGui UI every frame with the cached UI layer (interleaved), "
-                         "with the clip playing and with the camera orbiting")
-    ap.add_argument("--compare", action="store_true",
-                    help="also compare drawing offscreen + copy (old) with drawing straight into the window target, "
-                         "and a plain window target with one stored like the window's buffer")
+    ap.add_argument(
+        "--ui",
+        action="store_true",
+        help="compare drawing the ImGui UI every frame with the cached UI layer (interleaved), "
+        "with the clip playing and with the camera orbiting",
+    )
+    ap.add_argument(
+        "--compare",
+        action="store_true",
+        help="also compare drawing offscreen + copy (old) with drawing straight into the window target, "
+        "and a plain window target with one stored like the window's buffer",
+    )
     args = ap.parse_args(argv)
     size = tuple(int(v) for v in args.size.lower().split("x"))
     xvfb = None
@@ -246,10 +268,14 @@ def main(argv=None) -> int:
     try:
         with tempfile.TemporaryDirectory() as tmp:
             ships = find_ships(args.ships, Path(tmp))
-            print(f"viewer benchmark: {size[0]}x{size[1]}, panel shown, vsync off, DISPLAY={os.environ['DISPLAY']}"
-                  f"{' (private Xvfb)' if xvfb else ''}, {os.cpu_count()} CPU(s)")
-            header = f"{'ship':<12} {'tris':>7} {'msaa':>4} {'fps':>7} {'mean ms':>8} {'p95 ms':>7} " \
-                     f"{'launch->1st frame':>18} {'(App->1st)':>10}"
+            print(
+                f"viewer benchmark: {size[0]}x{size[1]}, panel shown, vsync off, DISPLAY={os.environ['DISPLAY']}"
+                f"{' (private Xvfb)' if xvfb else ''}, {os.cpu_count()} CPU(s)"
+            )
+            header = (
+                f"{'ship':<12} {'tris':>7} {'msaa':>4} {'fps':>7} {'mean ms':>8} {'p95 ms':>7} "
+                f"{'launch->1st frame':>18} {'(App->1st)':>10}"
+            )
             print(header)
             print("-" * len(header))
             renderer = None
@@ -257,29 +283,52 @@ def main(argv=None) -> int:
                 r = fps(ship, size, args.seconds, args.samples)
                 renderer = r["renderer"]
                 first, inner = launch_to_first_frame(ship, size)
-                print(f"{ship.stem:<12} {r['triangles']:>7} {r['samples']:>4} {r['fps']:>7.1f} {r['mean_ms']:>8.2f} "
-                      f"{r['p95_ms']:>7.2f} {first:>16.2f} s {inner:>8.2f} s")
-                _report.bench(f"viewer under Xvfb, {size[0]}x{size[1]}, panel shown, {ship.stem}",
-                              f"{r['fps']:.0f} fps ({r['samples']}x MSAA)", _report.load_line(), "", ">= 60 fps",
-                              r["fps"] >= 60, group="viewer")
-                _report.bench(f"viewer launch -> first frame, {ship.stem}", f"{first:.2f} s", "", "", "", None,
-                              group="viewer")
+                print(
+                    f"{ship.stem:<12} {r['triangles']:>7} {r['samples']:>4} {r['fps']:>7.1f} {r['mean_ms']:>8.2f} "
+                    f"{r['p95_ms']:>7.2f} {first:>16.2f} s {inner:>8.2f} s"
+                )
+                _report.bench(
+                    f"viewer under Xvfb, {size[0]}x{size[1]}, panel shown, {ship.stem}",
+                    f"{r['fps']:.0f} fps ({r['samples']}x MSAA)",
+                    _report.load_line(),
+                    "",
+                    ">= 60 fps",
+                    r["fps"] >= 60,
+                    group="viewer",
+                )
+                _report.bench(
+                    f"viewer launch -> first frame, {ship.stem}",
+                    f"{first:.2f} s",
+                    "",
+                    "",
+                    "",
+                    None,
+                    group="viewer",
+                )
             print(f"GL renderer: {renderer}")
             if args.ui:
-                print("panel: ImGui drawn every frame (old) vs a cached UI layer composited (new), interleaved")
+                print(
+                    "panel: ImGui drawn every frame (old) vs a cached UI layer composited (new), interleaved"
+                )
                 for what, orbit in (("clip playing", False), ("camera orbiting", True)):
                     for ship in ships:
                         old, new = compare_ui_cache(ship, size, args.seconds, args.samples, orbit=orbit)
-                        print(f"{ship.stem:<12} {what:<16} old {old:7.1f} fps  new {new:7.1f} fps  "
-                              f"{new / old:5.2f}x")
+                        print(
+                            f"{ship.stem:<12} {what:<16} old {old:7.1f} fps  new {new:7.1f} fps  "
+                            f"{new / old:5.2f}x"
+                        )
             if args.compare:
-                print("changing scene: offscreen + copy (old) vs straight into the window target (new), "
-                      "interleaved")
+                print(
+                    "changing scene: offscreen + copy (old) vs straight into the window target (new), "
+                    "interleaved"
+                )
                 for ship in ships:
                     old, new = compare_direct(ship, size, args.seconds, args.samples)
                     print(f"{ship.stem:<12} old {old:7.1f} fps  new {new:7.1f} fps  {new / old:5.2f}x")
-                print("present: plain RGBA8 target, blit converts (old) vs target stored like the window's "
-                      "buffer, blit copies (new), interleaved")
+                print(
+                    "present: plain RGBA8 target, blit converts (old) vs target stored like the window's "
+                    "buffer, blit copies (new), interleaved"
+                )
                 for ship in ships:
                     r = compare_present(ship, size, args.seconds, args.samples)
                     if r is None:

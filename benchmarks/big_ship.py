@@ -55,13 +55,25 @@ def subdivide(mesh, count: int | None = None):
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     ab, bc, ca = mid[:, 0], mid[:, 1], mid[:, 2]
     # a triangle's four children stay together (chunks cut by triangle ranges keep their vertices local)
-    new_tri = np.stack([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))], 1).reshape(-1, 3)
+    new_tri = np.stack(
+        [np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))], 1
+    ).reshape(-1, 3)
     uv = mesh.uv[:count]
     uab, ubc, uca = (uv[:, 0] + uv[:, 1]) / 2, (uv[:, 1] + uv[:, 2]) / 2, (uv[:, 2] + uv[:, 0]) / 2
-    new_uv = np.stack([np.stack(t, 1) for t in ((uv[:, 0], uab, uca), (uab, uv[:, 1], ubc),
-                                                (uca, ubc, uv[:, 2]), (uab, ubc, uca))], 1).reshape(-1, 3, 2)
-    return Mesh(pos, np.concatenate([new_tri, keep_tri]), np.concatenate([new_uv, keep_uv]),
-                np.concatenate([np.repeat(mesh.mat[:count], 4), keep_mat]), nrm)
+    new_uv = np.stack(
+        [
+            np.stack(t, 1)
+            for t in ((uv[:, 0], uab, uca), (uab, uv[:, 1], ubc), (uca, ubc, uv[:, 2]), (uab, ubc, uca))
+        ],
+        1,
+    ).reshape(-1, 3, 2)
+    return Mesh(
+        pos,
+        np.concatenate([new_tri, keep_tri]),
+        np.concatenate([new_uv, keep_uv]),
+        np.concatenate([np.repeat(mesh.mat[:count], 4), keep_mat]),
+        nrm,
+    )
 
 
 def _chunks(mesh, limit: int = MAX_VERTS):
@@ -82,8 +94,15 @@ def _chunks(mesh, limit: int = MAX_VERTS):
             end = nxt
         t = mesh.tri[start:end]
         used, local = np.unique(t, return_inverse=True)
-        out.append(Mesh(mesh.pos[used], local.reshape(-1, 3), mesh.uv[start:end], mesh.mat[start:end],
-                        None if mesh.nrm is None else mesh.nrm[used]))
+        out.append(
+            Mesh(
+                mesh.pos[used],
+                local.reshape(-1, 3),
+                mesh.uv[start:end],
+                mesh.mat[start:end],
+                None if mesh.nrm is None else mesh.nrm[used],
+            )
+        )
         start = end
     return out
 
@@ -121,8 +140,9 @@ def big_model(triangles: int):
     # every material smooth (GEO flag 2), as a dense scanned or sculpted mesh is: one vertex per
     # position, about half a vertex per triangle
     mats = [dataclasses.replace(m, flags=m.flags | 2) for m in base.materials]
-    return dataclasses.replace(base, name=name, lods=[order], lod_ranges=base.lod_ranges[:1], shp_lines=shp,
-                               materials=mats)
+    return dataclasses.replace(
+        base, name=name, lods=[order], lod_ranges=base.lod_ranges[:1], shp_lines=shp, materials=mats
+    )
 
 
 def make_big_ship(out: str | Path, triangles: int) -> Path:

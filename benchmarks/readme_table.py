@@ -45,8 +45,9 @@ def _cell(text) -> str:
 def _commit() -> str:
     try:
         r = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO,
-                               capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO, capture_output=True, text=True
+        ).stdout.strip()
         return r.stdout.strip() + (" + uncommitted changes" if dirty else "")
     except OSError:
         return "unknown"
@@ -58,7 +59,7 @@ def _loads(paths: list[Path]) -> str:
         for line in p.read_text(errors="replace").splitlines():
             if "load average" in line:
                 i = line.index("load average")
-                seen.append(line[i + len("load average"):].split("on")[0].strip(" :()"))
+                seen.append(line[i + len("load average") :].split("on")[0].strip(" :()"))
     return ", ".join(sorted(set(seen))[:6]) if seen else "not recorded"
 
 
@@ -77,8 +78,21 @@ def table(rows: list[tuple[str, dict]], paths: list[Path]) -> str:
     for bench, r in rows:
         holds = r.get("holds")
         mark = "yes" if holds is True else "**no**" if holds is False else ""
-        body.append("| " + " | ".join(_cell(x) for x in (
-            bench, r.get("what"), r.get("figure"), r.get("anchor"), r.get("ratio"), r.get("goal"))) + f" | {mark} |")
+        body.append(
+            "| "
+            + " | ".join(
+                _cell(x)
+                for x in (
+                    bench,
+                    r.get("what"),
+                    r.get("figure"),
+                    r.get("anchor"),
+                    r.get("ratio"),
+                    r.get("goal"),
+                )
+            )
+            + f" | {mark} |"
+        )
     return "\n".join(head + body)
 
 

@@ -48,8 +48,9 @@ def run_madview(context, args: list[str]) -> subprocess.CompletedProcess:
     try:
         return subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
     except OSError as e:
-        raise RuntimeError(f"cannot run madview ({' '.join(cmd[:1])}): {e}; set the add-on's "
-                           "'madview command' preference") from None
+        raise RuntimeError(
+            f"cannot run madview ({' '.join(cmd[:1])}): {e}; set the add-on's 'madview command' preference"
+        ) from None
 
 
 def _fail(op, what: str, p: subprocess.CompletedProcess):
@@ -64,7 +65,7 @@ class MadviewPreferences(bpy.types.AddonPreferences):
     madview_command: StringProperty(
         name="madview command",
         description="How to run madview, e.g. 'madview' or '/path/to/venv/bin/python -m madview' "
-                    "(empty: $MADVIEW_COMMAND, else madview on PATH)",
+        "(empty: $MADVIEW_COMMAND, else madview on PATH)",
         default="",
     )
 
@@ -82,12 +83,21 @@ class IMPORT_SCENE_OT_homeworld_ship(bpy.types.Operator, ImportHelper):
     filename_ext = ".shp"
     filter_glob: StringProperty(default="*.shp", options={"HIDDEN"})
     lod: IntProperty(name="Level of detail", default=0, min=0, max=5, description="LOD level to import")
-    fps: FloatProperty(name="Sample rate", default=0.0, min=0.0, max=1000.0,
-                       description="Animation samples per second (0: the .mad's framesPerSecond)")
-    data: StringProperty(name="Data folder", default="",
-                         description="Extra data folder or .big to look in (madview --data)")
-    set_scene_fps: BoolProperty(name="Set scene frame rate", default=True,
-                                description="Set the scene's frame rate to the animations' rate")
+    fps: FloatProperty(
+        name="Sample rate",
+        default=0.0,
+        min=0.0,
+        max=1000.0,
+        description="Animation samples per second (0: the .mad's framesPerSecond)",
+    )
+    data: StringProperty(
+        name="Data folder", default="", description="Extra data folder or .big to look in (madview --data)"
+    )
+    set_scene_fps: BoolProperty(
+        name="Set scene frame rate",
+        default=True,
+        description="Set the scene's frame rate to the animations' rate",
+    )
 
     def execute(self, context):
         tmp = Path(tempfile.mkdtemp(prefix="madview_"))
@@ -123,19 +133,39 @@ class EXPORT_SCENE_OT_homeworld_ship(bpy.types.Operator, ExportHelper):
 
     filename_ext = ".shp"
     filter_glob: StringProperty(default="*.shp", options={"HIDDEN"})
-    fps: FloatProperty(name="Frame rate", default=0.0, min=0.0, max=1000.0,
-                       description=".mad frames per second (0: the scene's)")
-    tolerance_units: FloatProperty(name="Tolerance (units)", default=0.01, min=0.0,
-                                   description="Largest translation error the fitted keys may make, game units")
-    tolerance_degrees: FloatProperty(name="Tolerance (degrees)", default=0.1, min=0.0,
-                                     description="Largest rotation error the fitted keys may make, degrees")
-    kinds: StringProperty(name="Kinds file", default="", subtype="FILE_PATH",
-                          description="Optional 'CLIP KIND ROLE' lines for clips whose names do not say "
-                                      "(like Wings_Open, Gun_Close_Damaged)")
+    fps: FloatProperty(
+        name="Frame rate",
+        default=0.0,
+        min=0.0,
+        max=1000.0,
+        description=".mad frames per second (0: the scene's)",
+    )
+    tolerance_units: FloatProperty(
+        name="Tolerance (units)",
+        default=0.01,
+        min=0.0,
+        description="Largest translation error the fitted keys may make, game units",
+    )
+    tolerance_degrees: FloatProperty(
+        name="Tolerance (degrees)",
+        default=0.1,
+        min=0.0,
+        description="Largest rotation error the fitted keys may make, degrees",
+    )
+    kinds: StringProperty(
+        name="Kinds file",
+        default="",
+        subtype="FILE_PATH",
+        description="Optional 'CLIP KIND ROLE' lines for clips whose names do not say "
+        "(like Wings_Open, Gun_Close_Damaged)",
+    )
     use_selection: BoolProperty(name="Selected only", default=False)
-    overwrite: BoolProperty(name="Overwrite", default=False, description="Replace existing ship files (--force)")
-    keep_gltf: BoolProperty(name="Keep the glTF", default=False,
-                            description="Keep the intermediate .glb beside the .shp")
+    overwrite: BoolProperty(
+        name="Overwrite", default=False, description="Replace existing ship files (--force)"
+    )
+    keep_gltf: BoolProperty(
+        name="Keep the glTF", default=False, description="Keep the intermediate .glb beside the .shp"
+    )
 
     def execute(self, context):
         shp = Path(self.filepath)
@@ -146,12 +176,32 @@ class EXPORT_SCENE_OT_homeworld_ship(bpy.types.Operator, ExportHelper):
         fps = self.fps if self.fps > 0 else context.scene.render.fps / (context.scene.render.fps_base or 1.0)
         try:
             bpy.ops.export_scene.gltf(
-                filepath=str(glb), export_format="GLB", use_selection=self.use_selection, export_yup=True,
-                export_extras=True, export_apply=False, export_animations=True,
-                export_animation_mode="ACTIONS", export_force_sampling=True,
-                export_optimize_animation_size=False, export_anim_slide_to_zero=True)
-            args = ["import", str(glb), "-o", str(data_dir), "--name", shp.stem, "--race", race_dir.name,
-                    "--fps", f"{fps:g}", "--tolerance", f"{self.tolerance_units:g},{self.tolerance_degrees:g}"]
+                filepath=str(glb),
+                export_format="GLB",
+                use_selection=self.use_selection,
+                export_yup=True,
+                export_extras=True,
+                export_apply=False,
+                export_animations=True,
+                export_animation_mode="ACTIONS",
+                export_force_sampling=True,
+                export_optimize_animation_size=False,
+                export_anim_slide_to_zero=True,
+            )
+            args = [
+                "import",
+                str(glb),
+                "-o",
+                str(data_dir),
+                "--name",
+                shp.stem,
+                "--race",
+                race_dir.name,
+                "--fps",
+                f"{fps:g}",
+                "--tolerance",
+                f"{self.tolerance_units:g},{self.tolerance_degrees:g}",
+            ]
             if self.kinds:
                 args += ["--kinds", bpy.path.abspath(self.kinds)]
             if self.overwrite:
@@ -163,9 +213,11 @@ class EXPORT_SCENE_OT_homeworld_ship(bpy.types.Operator, ExportHelper):
                 return _fail(self, "madview import", p)
             for line in (p.stdout + p.stderr).strip().splitlines()[-3:]:
                 print("madview:", line)
-            self.report({"WARNING"} if p.returncode else {"INFO"},
-                        f"wrote {shp.name} and its files under {data_dir}" +
-                        (" (a track is out of tolerance: see the console)" if p.returncode else ""))
+            self.report(
+                {"WARNING"} if p.returncode else {"INFO"},
+                f"wrote {shp.name} and its files under {data_dir}"
+                + (" (a track is out of tolerance: see the console)" if p.returncode else ""),
+            )
         except RuntimeError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}

@@ -124,5 +124,6 @@ def _run(parser, commands, argv) -> int:
         )
         return 3
 
+
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -469,7 +469,9 @@ def _no_archive(archive: str) -> MissingFileError:
     except OSError:
         bigs = []
     there = f"; .big files there: {', '.join(bigs[:8])}{' ...' if len(bigs) > 8 else ''}" if bigs else ""
-    return MissingFileError(f"{archive}: no such archive ({shown} has no file {name!r} in any letter case{there})")
+    return MissingFileError(
+        f"{archive}: no such archive ({shown} has no file {name!r} in any letter case{there})"
+    )
 
 
 def split_archive_arg(arg: str) -> tuple[str, str] | None:

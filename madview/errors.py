@@ -100,7 +100,13 @@ class FormatError(MadviewError):
     """
 
     def __init__(
-        self, path, offset: int | None, field: str, message: str, line: int | None = None, code: str | None = None
+        self,
+        path,
+        offset: int | None,
+        field: str,
+        message: str,
+        line: int | None = None,
+        code: str | None = None,
     ):
         self.code = code
         self.path = path

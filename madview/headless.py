@@ -94,8 +94,14 @@ class Framing:
         dist, fov, radius = _num(d, "distance"), _num(d, "fov_y"), _num(d, "radius")
         if dist <= 0 or radius <= 0 or not 0 < fov < 180:
             raise ValueError("distance and radius must be positive and fov_y within 0..180")
-        cam = OrbitCamera(azimuth=_num(d, "azimuth"), elevation=_num(d, "elevation"), distance=dist,
-                          target=_vec3(d.get("target"), "target"), fov_y=fov, radius=radius)
+        cam = OrbitCamera(
+            azimuth=_num(d, "azimuth"),
+            elevation=_num(d, "elevation"),
+            distance=dist,
+            target=_vec3(d.get("target"), "target"),
+            fov_y=fov,
+            radius=radius,
+        )
         return cls(cam, (lo, hi))
 
     def same_as(self, other: Framing | None) -> bool:
@@ -126,8 +132,16 @@ class Headless(Offscreen):
         return self.renderer_for(size)
 
     @staticmethod
-    def framing(ship: Ship, scenario: Scenario, times, size=(640, 360), camera=None, frame_over_times=None,
-                scene: SceneData | None = None, focus: str | None = None) -> Framing:
+    def framing(
+        ship: Ship,
+        scenario: Scenario,
+        times,
+        size=(640, 360),
+        camera=None,
+        frame_over_times=None,
+        scene: SceneData | None = None,
+        focus: str | None = None,
+    ) -> Framing:
         """The camera :meth:`images` frames ``ship`` with over ``frame_over_times`` (default:
         ``times``) at ``size``, and the grid box: the union of the ship's bounds over those
         times. ``camera``: None or (azimuth, elevation[, distance]); a given distance replaces
@@ -183,8 +197,9 @@ class Headless(Offscreen):
             else:
                 fr = _fit(scene, span, size, camera, focus)
         shots = Shots([fr.camera], fr.bounds)
-        return list(self.frames(scene, poses, size, shots, options, labels=labels, ghosts=ghosts,
-                                visible=visible))
+        return list(
+            self.frames(scene, poses, size, shots, options, labels=labels, ghosts=ghosts, visible=visible)
+        )
 
 
 def contact_sheet(tiles: list[tuple[str, np.ndarray]], columns: int = 3, pad: int = 6) -> np.ndarray:

@@ -134,7 +134,12 @@ def shp_info(shp: shp_fmt.ShpFile) -> dict:
         "bind_animations": shp.bind_animations,
         "start_info": None
         if si is None
-        else {"placed": si.placed, "placed_name": si.placed_name, "built": si.built, "built_name": si.built_name},
+        else {
+            "placed": si.placed,
+            "placed_name": si.placed_name,
+            "built": si.built,
+            "built_name": si.built_name,
+        },
         "animations": {
             kind: {
                 "key": g.key,
@@ -213,14 +218,20 @@ def format_text(d: dict) -> str:
             )
         out.append("  tracks:")
         for t in d["tracks"]:
-            out.append(f"    [{t['index']}] {t['name']:<24} {t['keys']:5d} keys  in: {', '.join(t['animations']) or '-'}")
+            out.append(
+                f"    [{t['index']}] {t['name']:<24} {t['keys']:5d} keys  in: {', '.join(t['animations']) or '-'}"
+            )
     elif k == "geo":
         out.append(f"  {d['identifier']}  {len(d['objects'])} objects, {d['triangles']} triangles")
         for o in d["objects"]:
-            out.append(f"    {_indent(o['depth'])}{o['name']}  ({o['vertices']} verts, {o['triangles']} tris)")
+            out.append(
+                f"    {_indent(o['depth'])}{o['name']}  ({o['vertices']} verts, {o['triangles']} tris)"
+            )
         out.append(f"  {len(d['materials'])} materials:")
         for m in d["materials"]:
-            out.append(f"    [{m['index']}] {m['name'] or '-'}  texture {m['texture'] or '-'}  flags {m['flags']:#x}")
+            out.append(
+                f"    [{m['index']}] {m['name'] or '-'}  texture {m['texture'] or '-'}  flags {m['flags']:#x}"
+            )
     elif k == "lif":
         out.append(
             f"  {d['width']}x{d['height']} {d['format']}  team base {'yes' if d['team_base'] else 'no'}, "

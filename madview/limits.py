@@ -42,11 +42,21 @@ def _positive_int(text: str) -> int:
 def add_arguments(parser, frames: bool = False, samples: bool = False) -> None:
     """``--max-frames`` and/or ``--max-samples`` on a command's parser."""
     if frames:
-        parser.add_argument("--max-frames", type=_positive_int, metavar="N", default=None,
-                            help=f"refuse clips of more than N frames (default {MAX_FRAMES:,})")
+        parser.add_argument(
+            "--max-frames",
+            type=_positive_int,
+            metavar="N",
+            default=None,
+            help=f"refuse clips of more than N frames (default {MAX_FRAMES:,})",
+        )
     if samples:
-        parser.add_argument("--max-samples", type=_positive_int, metavar="N", default=None,
-                            help=f"refuse animations of more than N keys x objects (default {MAX_SAMPLES:,})")
+        parser.add_argument(
+            "--max-samples",
+            type=_positive_int,
+            metavar="N",
+            default=None,
+            help=f"refuse animations of more than N keys x objects (default {MAX_SAMPLES:,})",
+        )
 
 
 def configure(args=None, frames: int | None = None, samples: int | None = None) -> None:

@@ -186,8 +186,19 @@ class DrawMesh:
 
     __slots__ = ("object", "material", "vertices", "vertex_normals", "vertex_uvs", "indices")
 
-    def __init__(self, object: int, material: int, positions=None, normals=None, uvs=None, *,  # noqa: A002
-                 vertices=None, vertex_normals=None, vertex_uvs=None, indices=None):
+    def __init__(
+        self,
+        object: int,
+        material: int,
+        positions=None,
+        normals=None,
+        uvs=None,
+        *,  # noqa: A002
+        vertices=None,
+        vertex_normals=None,
+        vertex_uvs=None,
+        indices=None,
+    ):
         self.object = int(object)  # index into SceneData.object_names
         self.material = int(material)  # index into SceneData.materials
         if vertices is None:  # per-corner form
@@ -371,7 +382,9 @@ class SceneData:
         if has.any():
             lb = self._local_bounds()[has].astype(np.float64)  # (k, 2, 3)
             sel = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-            corners = np.stack([lb[:, sel[:, 0], 0], lb[:, sel[:, 1], 1], lb[:, sel[:, 2], 2]], axis=-1)  # (k, 8, 3)
+            corners = np.stack(
+                [lb[:, sel[:, 0], 0], lb[:, sel[:, 1], 1], lb[:, sel[:, 2], 2]], axis=-1
+            )  # (k, 8, 3)
             m = w[:, has]  # (N, k, 4, 4)
             wc = np.einsum("nkij,kcj->nkci", m[..., :3, :3], corners) + m[:, :, None, :3, 3]
             pts.append(wc.reshape(-1, 3))
@@ -412,8 +425,9 @@ class SceneData:
             return cls.from_objects(ship.objects, ship.parents, ship.rest)
         textures = team_textures(ship.textures, base, stripe, ship.base_scalar, ship.stripe_scalar)
         order = [int(i) for i in ship.geo_index] or None
-        return cls.from_geo(geo, textures, warn, order=order, looked_for=ship.texture_files,
-                            warn_missing_textures=False)
+        return cls.from_geo(
+            geo, textures, warn, order=order, looked_for=ship.texture_files, warn_missing_textures=False
+        )
 
     @classmethod
     def from_geo(
@@ -461,8 +475,10 @@ class SceneData:
         order = kept
         dropped = [i for i in range(len(objects)) if i not in seen]
         if dropped:
-            say(f"{len(dropped)} object(s) not reachable from the root chain, not drawn: "
-                + ", ".join(repr(getattr(objects[i], "name", i)) for i in dropped[:8]))
+            say(
+                f"{len(dropped)} object(s) not reachable from the root chain, not drawn: "
+                + ", ".join(repr(getattr(objects[i], "name", i)) for i in dropped[:8])
+            )
         pos_of = {fi: p for p, fi in enumerate(order)}
 
         names: list[str] = []
@@ -505,7 +521,11 @@ class SceneData:
                     fold = str(tname).casefold()
                     if warn_missing_textures and fold not in missing_warned:
                         missing_warned.add(fold)
-                        where = (looked_for or {}).get(tname) or (looked_for or {}).get(key or "") or f"{tname}.lif"
+                        where = (
+                            (looked_for or {}).get(tname)
+                            or (looked_for or {}).get(key or "")
+                            or f"{tname}.lif"
+                        )
                         say(f"texture {tname!r} not found (looked for {where}): drawing its material colour")
                 else:
                     tkey = str(key)
@@ -529,12 +549,31 @@ class SceneData:
                 normals_arr = np.asarray(obj.normals)
                 pos32 = np.asarray(verts["pos"], dtype=np.float32).reshape(-1, 3)
                 vnorm_idx = np.asarray(verts["normal"], dtype=np.int64).reshape(-1)
-                nrm = (np.asarray(normals_arr["n"], dtype=np.float64).reshape(-1, 3) if normals_arr.size
-                       else np.zeros((0, 3)))
-                vidx = np.asarray(polys["v"], dtype=np.int64).reshape(-1, 3) if polys.size else np.zeros((0, 3), np.int64)
-                pmat = np.asarray(polys["material"], dtype=np.int64).reshape(-1) if polys.size else np.zeros(0, np.int64)
-                fidx = np.asarray(polys["face_normal"], dtype=np.int64).reshape(-1) if polys.size else np.zeros(0, np.int64)
-                uv = np.asarray(polys["uv"], dtype=np.float32).reshape(-1, 3, 2) if polys.size else np.zeros((0, 3, 2), np.float32)
+                nrm = (
+                    np.asarray(normals_arr["n"], dtype=np.float64).reshape(-1, 3)
+                    if normals_arr.size
+                    else np.zeros((0, 3))
+                )
+                vidx = (
+                    np.asarray(polys["v"], dtype=np.int64).reshape(-1, 3)
+                    if polys.size
+                    else np.zeros((0, 3), np.int64)
+                )
+                pmat = (
+                    np.asarray(polys["material"], dtype=np.int64).reshape(-1)
+                    if polys.size
+                    else np.zeros(0, np.int64)
+                )
+                fidx = (
+                    np.asarray(polys["face_normal"], dtype=np.int64).reshape(-1)
+                    if polys.size
+                    else np.zeros(0, np.int64)
+                )
+                uv = (
+                    np.asarray(polys["uv"], dtype=np.float32).reshape(-1, 3, 2)
+                    if polys.size
+                    else np.zeros((0, 3, 2), np.float32)
+                )
             except Exception as exc:
                 say(f"object {name!r}: mesh data unreadable ({type(exc).__name__}: {exc}), not drawn")
                 continue
@@ -599,14 +638,18 @@ class SceneData:
                 if fallback_material is None:
                     fallback_material = len(materials)
                     materials.append(DrawMaterial(name="(default)"))
-                say(f"object {name!r}: {int(bad_mat.sum())} triangles name a material index outside 0..{n_mat - 1}; "
-                    "drawn in a default grey")
+                say(
+                    f"object {name!r}: {int(bad_mat.sum())} triangles name a material index outside 0..{n_mat - 1}; "
+                    "drawn in a default grey"
+                )
                 pmat = np.where(bad_mat, fallback_material, pmat)
 
             # unit normals of the object's normal table, and which entries are usable
             nn = nrm.shape[0]
             with np.errstate(invalid="ignore", over="ignore"):
-                nlen = np.sqrt(nrm[:, 0] * nrm[:, 0] + nrm[:, 1] * nrm[:, 1] + nrm[:, 2] * nrm[:, 2])  # as np.linalg.norm
+                nlen = np.sqrt(
+                    nrm[:, 0] * nrm[:, 0] + nrm[:, 1] * nrm[:, 1] + nrm[:, 2] * nrm[:, 2]
+                )  # as np.linalg.norm
             nok = np.isfinite(nlen) & (nlen > 1e-12)
             unit = (nrm / np.where(nok, nlen, 1.0)[:, None]).astype(np.float32)
             # flat: the stored face normal when usable, else the geometric one. Every corner gets a
@@ -648,7 +691,9 @@ class SceneData:
             else:
                 vnrm[from_table] = unit[cid[from_table]]
                 t = cid[~from_table] - nn  # kept triangles whose computed normal is used
-                vnrm[~from_table] = (np.stack([c[t] for c in cross], 1) / area2[t][:, None]).astype(np.float32)
+                vnrm[~from_table] = (np.stack([c[t] for c in cross], 1) / area2[t][:, None]).astype(
+                    np.float32
+                )
             vuv = uv.reshape(-1, 2)[first]
             umat = pmat[first // 3]
             tri_idx = inverse.reshape(-1, 3)
@@ -656,24 +701,35 @@ class SceneData:
             v_starts = np.searchsorted(umat, mats_here)
             tri_ends = np.append(tri_starts[1:], k)
             v_ends = np.append(v_starts[1:], first.shape[0])
-            for m, t0, t1, v0, v1 in zip(mats_here.tolist(), tri_starts.tolist(), tri_ends.tolist(),
-                                         v_starts.tolist(), v_ends.tolist()):
-                meshes.append(DrawMesh(
-                    object=p,
-                    material=int(m),
-                    vertices=vpos[v0:v1],
-                    vertex_normals=vnrm[v0:v1],
-                    vertex_uvs=vuv[v0:v1],
-                    indices=(tri_idx[t0:t1] - v0).astype(np.uint32),
-                ))
+            for m, t0, t1, v0, v1 in zip(
+                mats_here.tolist(), tri_starts.tolist(), tri_ends.tolist(), v_starts.tolist(), v_ends.tolist()
+            ):
+                meshes.append(
+                    DrawMesh(
+                        object=p,
+                        material=int(m),
+                        vertices=vpos[v0:v1],
+                        vertex_normals=vnrm[v0:v1],
+                        vertex_uvs=vuv[v0:v1],
+                        indices=(tri_idx[t0:t1] - v0).astype(np.uint32),
+                    )
+                )
         if empty and len(empty) == len(order):
             say(f"mesh has no triangles in any of its {len(order)} objects: drawing pivot markers only")
         elif empty:
-            say(f"{len(empty)} object(s) without triangles, drawn as markers: " + ", ".join(map(repr, empty[:8]))
-                + (" ..." if len(empty) > 8 else ""))
+            say(
+                f"{len(empty)} object(s) without triangles, drawn as markers: "
+                + ", ".join(map(repr, empty[:8]))
+                + (" ..." if len(empty) > 8 else "")
+            )
         return cls(
-            object_names=names, parents=parents, rest=rest, meshes=meshes, materials=materials,
-            textures=tex_out, warnings=warnings,
+            object_names=names,
+            parents=parents,
+            rest=rest,
+            meshes=meshes,
+            materials=materials,
+            textures=tex_out,
+            warnings=warnings,
         )
 
 
@@ -693,5 +749,3 @@ def _as_rgba(arr) -> np.ndarray | None:
     if a.shape[2] == 3:
         a = np.concatenate([a, np.full(a.shape[:2] + (1,), 255, np.uint8)], axis=2)
     return np.ascontiguousarray(a)
-
-

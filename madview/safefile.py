@@ -28,10 +28,14 @@ def refuse_existing(path, force: bool = False, option: str = "--force") -> Path:
         raise MadviewError(f"{p} is a folder: name a file")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
-        raise MadviewError(f"{p}: the folder {str(parent)!r} does not exist (madview creates no folders here)")
+        raise MadviewError(
+            f"{p}: the folder {str(parent)!r} does not exist (madview creates no folders here)"
+        )
     if os.path.lexists(p) and not force:
         what = "a symbolic link" if p.is_symlink() else "a file"
-        raise OutputExists(f"{p} exists ({what}): not overwritten; give {option} to replace it, or another name")
+        raise OutputExists(
+            f"{p} exists ({what}): not overwritten; give {option} to replace it, or another name"
+        )
     return p
 
 
@@ -39,11 +43,15 @@ def write_new(path, data: bytes, force: bool = False, option: str = "--force") -
     """Write ``data`` to ``path`` as :func:`refuse_existing` allows; returns the Path."""
     p = refuse_existing(path, force, option)
     if not force:
-        flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
+        flags = (
+            os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
+        )
         try:
             fd = os.open(p, flags, 0o666)
         except FileExistsError:
-            raise OutputExists(f"{p} appeared while madview ran: not overwritten; give {option} to replace it") from None
+            raise OutputExists(
+                f"{p} appeared while madview ran: not overwritten; give {option} to replace it"
+            ) from None
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         return p

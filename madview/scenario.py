@@ -58,12 +58,16 @@ def parse_request(text: str) -> TickRequest:
     """``"12:open:gun"`` -> TickRequest(12, "open", "gun"); UsageError naming what is wrong."""
     m = _REQ.fullmatch(text or "")
     if not m:
-        raise UsageError(f"--request {text!r}: expected TICK:ACTION:KIND like 1:open:gun "
-                         f"(TICK an integer >= 1, ACTION open or close, KIND {'/'.join(KINDS)})")
+        raise UsageError(
+            f"--request {text!r}: expected TICK:ACTION:KIND like 1:open:gun "
+            f"(TICK an integer >= 1, ACTION open or close, KIND {'/'.join(KINDS)})"
+        )
     tick, action, kind = int(m.group(1)), m.group(2).lower(), m.group(3).lower()
     if tick < 1:
-        raise UsageError(f"--request {text!r}: tick {tick}: requests are made at ticks 1, 2, ... "
-                         "(row 0 is the ship before any tick)")
+        raise UsageError(
+            f"--request {text!r}: tick {tick}: requests are made at ticks 1, 2, ... "
+            "(row 0 is the ship before any tick)"
+        )
     if action not in ACTIONS:
         raise UsageError(f"--request {text!r}: action {m.group(2)!r}: expected open or close")
     if kind not in KINDS:
@@ -76,7 +80,9 @@ def parse_clock(value) -> float:
     try:
         hz = float(value)
     except (TypeError, ValueError):
-        raise UsageError(f"--clock {value!r}: expected ticks per second, e.g. 16 (the game) or 64 (HomeworldSDL)") from None
+        raise UsageError(
+            f"--clock {value!r}: expected ticks per second, e.g. 16 (the game) or 64 (HomeworldSDL)"
+        ) from None
     with np.errstate(over="ignore"):
         dt = float(F32(1.0 / hz)) if math.isfinite(hz) and hz > 0 else float("nan")
     if not (math.isfinite(dt) and dt > 0):
@@ -90,7 +96,9 @@ def parse_clock(value) -> float:
 class Frame:
     time: float  # seconds since the animation (or the request) started; game clock: tick / HZ
     animation: str | None  # what is shown (None: rest pose)
-    status: str | None  # "playing", "ended" (--anim past a non-looping end), "paused", "rest", or the kind's status
+    status: (
+        str | None
+    )  # "playing", "ended" (--anim past a non-looping end), "paused", "rest", or the kind's status
     # (None on the game clock when --kind names no kind the model tracks)
     pose: Pose
     choice: str | None = None  # the state machine's pick, as text
@@ -160,7 +168,9 @@ def _check_kind(kind: str | None) -> str:
     return k
 
 
-def ship_state(ship: Ship, sc: Scenario | None = None, rig: Rig | None = None, *, hz: float | None = None) -> ShipState:
+def ship_state(
+    ship: Ship, sc: Scenario | None = None, rig: Rig | None = None, *, hz: float | None = None
+) -> ShipState:
     """THE model of ``ship`` for a scenario's health, seed and start mode (what the viewer holds too)."""
     sc = sc or Scenario()
     rig = rig if rig is not None else rig_for(ship)
@@ -177,7 +187,9 @@ def _kind_clip(m: ShipState, ship: Ship, kind: str, action: str) -> None:
         from madview.anim.states import KIND_KEYS
 
         have = ", ".join(KIND_KEYS[k] for k in m.anims) or "none"
-        raise MadviewError(f"{ship.name}: no {KIND_KEYS[kind]} {action} animation (animation kinds it has: {have})")
+        raise MadviewError(
+            f"{ship.name}: no {KIND_KEYS[kind]} {action} animation (animation kinds it has: {have})"
+        )
 
 
 def _smooth_request_model(ship: Ship, sc: Scenario, rig: Rig) -> tuple[ShipState, str]:
@@ -232,7 +244,16 @@ def frames(ship: Ship, sc: Scenario, times, rig: Rig | None = None) -> list[Fram
         for t, k in zip(times, ticks):
             r = rows[k]
             assert r.pose is not None  # game_rows made with its poses
-            clock_out.append(Frame(t, r.animation, r.status.get(sc.kind) if sc.kind else ("paused" if r.paused else "playing" if r.animation else "rest"), r.pose))
+            clock_out.append(
+                Frame(
+                    t,
+                    r.animation,
+                    r.status.get(sc.kind)
+                    if sc.kind
+                    else ("paused" if r.paused else "playing" if r.animation else "rest"),
+                    r.pose,
+                )
+            )
         return clock_out
     out: list[Frame] = []
     if sc.anim:
@@ -246,7 +267,9 @@ def frames(ship: Ship, sc: Scenario, times, rig: Rig | None = None) -> list[Fram
         for t in times:
             p.seek(t)
             # the game stops a non-looping clip on the tick whose float32 tau passes endTime
-            ended = not p.effective_loop and np.float32(np.float32(p.start) + np.float32(t)) > np.float32(p.end)
+            ended = not p.effective_loop and np.float32(np.float32(p.start) + np.float32(t)) > np.float32(
+                p.end
+            )
             out.append(Frame(t, name, "ended" if ended else "playing", p.pose()))
         return out
     if sc.action:
@@ -267,8 +290,10 @@ def frames(ship: Ship, sc: Scenario, times, rig: Rig | None = None) -> list[Fram
         ch = m.last_choice if m.current is not None else None
         pose = m.pose()
         shown = m.current_name
-        return [Frame(t, shown, "paused" if shown is not None else "rest", pose, str(ch) if ch else None)
-                for t in times]
+        return [
+            Frame(t, shown, "paused" if shown is not None else "rest", pose, str(ch) if ch else None)
+            for t in times
+        ]
     pose = rig.rest_pose()
     return [Frame(t, None, "rest", pose) for t in times]
 
@@ -295,8 +320,12 @@ def _game_model(ship: Ship, sc: Scenario, rig: Rig) -> ShipState:
 def _row(m: ShipState, k: int, hz: float, with_pose: bool, notes: list[str]) -> TickRow:
     t = m.anim_time
     return TickRow(
-        tick=k, time=k / hz, animation=m.current_name, anim_time=None if t is None else float(t),
-        paused=m.paused, status={kk: m.status[kk] for kk in KINDS},
+        tick=k,
+        time=k / hz,
+        animation=m.current_name,
+        anim_time=None if t is None else float(t),
+        paused=m.paused,
+        status={kk: m.status[kk] for kk in KINDS},
         cued=None if m.cued is None else str(m.cued),
         follow_up=None if m.follow_up is None else str(m.follow_up),
         start_pending=m.start_pending,
@@ -305,8 +334,15 @@ def _row(m: ShipState, k: int, hz: float, with_pose: bool, notes: list[str]) -> 
     )
 
 
-def game_rows(ship: Ship, sc: Scenario, ticks: int | None = None, rig: Rig | None = None, *,
-              with_pose: bool = True, findings: list | None = None) -> list[TickRow]:
+def game_rows(
+    ship: Ship,
+    sc: Scenario,
+    ticks: int | None = None,
+    rig: Rig | None = None,
+    *,
+    with_pose: bool = True,
+    findings: list | None = None,
+) -> list[TickRow]:
     """Rows for ticks 0..``ticks`` on the game clock ``sc.clock`` (None: until the game ends,
     :func:`game_end_tick`). ``findings``: a list the model's findings are added to."""
     if not sc.clock:
@@ -367,8 +403,15 @@ def game_end_tick(ship: Ship, sc: Scenario) -> int:
 
 def row_json(ship: Ship, r: TickRow, objects: list[str] | None = None) -> dict:
     """A ``pose --clock --json`` row: tick, time, animation, anim_time, paused, status, ship, objects."""
-    d = {"ship": ship.name, "tick": r.tick, "time": r.time, "animation": r.animation,
-         "anim_time": r.anim_time, "paused": r.paused, "status": dict(r.status)}
+    d = {
+        "ship": ship.name,
+        "tick": r.tick,
+        "time": r.time,
+        "animation": r.animation,
+        "anim_time": r.anim_time,
+        "paused": r.paused,
+        "status": dict(r.status),
+    }
     d["objects"] = _objects_json(ship, r.pose, objects) if r.pose is not None else []
     return d
 
@@ -392,12 +435,32 @@ def _objects_json(ship: Ship, pose: Pose, only: list[str] | None = None) -> list
 
 
 def frame_json(ship: Ship, f: Frame) -> dict:
-    d = {"ship": ship.name, "animation": f.animation, "status": f.status, "time": f.time,
-         "objects": _objects_json(ship, f.pose)}
+    d = {
+        "ship": ship.name,
+        "animation": f.animation,
+        "status": f.status,
+        "time": f.time,
+        "objects": _objects_json(ship, f.pose),
+    }
     if f.choice:
         d["choice"] = f.choice
     return d
 
 
-__all__ = ["Frame", "Request", "Scenario", "TickRequest", "TickRow", "clip_duration", "frame_json", "frames",
-           "game_end_tick", "game_rows", "parse_clock", "parse_request", "rig_for", "row_json", "ship_state"]
+__all__ = [
+    "Frame",
+    "Request",
+    "Scenario",
+    "TickRequest",
+    "TickRow",
+    "clip_duration",
+    "frame_json",
+    "frames",
+    "game_end_tick",
+    "game_rows",
+    "parse_clock",
+    "parse_request",
+    "rig_for",
+    "row_json",
+    "ship_state",
+]

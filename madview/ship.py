@@ -43,7 +43,9 @@ class Ship:
     objects: list[str] = field(default_factory=list)  # preorder
     parents: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     rest: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4), np.float32))
-    geo_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # preorder -> geo object index
+    geo_index: np.ndarray = field(
+        default_factory=lambda: np.zeros(0, np.int64)
+    )  # preorder -> geo object index
     track_object: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     markers_only: bool = False  # a bare .mad: objects are track markers
     findings: list[Finding] = field(default_factory=list)
@@ -72,7 +74,9 @@ def _join(base: str, rel: str) -> str:
     return f"{base}\\{rel}" if base else rel
 
 
-def _find_beside_race(ship: Ship, search, race: str, path: str, what: str, file: str | None, line: int | None):
+def _find_beside_race(
+    ship: Ship, search, race: str, path: str, what: str, file: str | None, line: int | None
+):
     """Find ``path`` (from a .shp or .lod) relative to the race directory, as the game does;
     failing that, relative to the data root (some hand-made files repeat the race folder),
     with a warning that the game will not find it there. Returns (rel, resource or None)."""
@@ -131,7 +135,9 @@ def _hierarchy(geo: geo_fmt.GeoFile) -> tuple[list[str], np.ndarray, np.ndarray,
     order = geo.preorder()
     pos = {g: i for i, g in enumerate(order)}
     names = [geo.objects[g].name for g in order]
-    parents = np.array([pos.get(geo.objects[g].parent, -1) if geo.objects[g].parent >= 0 else -1 for g in order], np.int64)
+    parents = np.array(
+        [pos.get(geo.objects[g].parent, -1) if geo.objects[g].parent >= 0 else -1 for g in order], np.int64
+    )
     rest = (
         np.stack([np.asarray(geo.objects[g].local_matrix, np.float32) for g in order])
         if order
@@ -237,7 +243,12 @@ def finding_of(e: MadviewError, shown: str | None = None) -> Finding:
         return given
     if isinstance(e, FormatError):
         return Finding(
-            e.code or "FILE_UNREADABLE", ERROR, str(e), file=str(e.path or shown), line=e.line, offset=e.offset
+            e.code or "FILE_UNREADABLE",
+            ERROR,
+            str(e),
+            file=str(e.path or shown),
+            line=e.line,
+            offset=e.offset,
         )
     return Finding("FILE_MISSING", ERROR, str(e), file=shown)
 
@@ -299,7 +310,9 @@ def load_ship(arg, data=None, lod: int = 0, tolerant: bool = False) -> Ship:
     return ship
 
 
-def mesh_missing(lod: lod_fmt.LodFile, level: lod_fmt.LodLevel, mesh_rel: str, search, lod_display: str) -> Finding:
+def mesh_missing(
+    lod: lod_fmt.LodFile, level: lod_fmt.LodLevel, mesh_rel: str, search, lod_display: str
+) -> Finding:
     """MESH_MISSING for a level whose mesh is not found, at the line of its ``pMeshFileN``."""
     entry = lod.script.get(f"pMeshFile{level.index}") if lod.script is not None else None
     return Finding(
@@ -340,12 +353,16 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
     if shp.lod_file:
         lod_entry = shp.script.get(shp_fmt.KEY_LODFILE)
         lod_line = lod_entry.line if lod_entry is not None else None  # set whenever lod_file is
-        lod_rel, lres = _find_beside_race(ship, search, race, shp.lod_file, "LODFile", ship.files["shp"], lod_line)
+        lod_rel, lres = _find_beside_race(
+            ship, search, race, shp.lod_file, "LODFile", ship.files["shp"], lod_line
+        )
 
         def require_lod(found=lres):
             try:
-                return found if found is not None else search.require(
-                    lod_rel, f"LOD file named by LODFile (line {lod_line})"
+                return (
+                    found
+                    if found is not None
+                    else search.require(lod_rel, f"LOD file named by LODFile (line {lod_line})")
                 )
             except MissingFileError as e:
                 e.finding = Finding("FILE_MISSING", ERROR, str(e), file=ship.files["shp"], line=lod_line)
@@ -362,7 +379,12 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
             if not level.mesh_file:
                 continue
             mesh_rel, mres = _find_beside_race(
-                ship, search, race, level.mesh_file, f"pMeshFile{level.index}", ship.files["lod"],
+                ship,
+                search,
+                race,
+                level.mesh_file,
+                f"pMeshFile{level.index}",
+                ship.files["lod"],
                 level.line,
             )
             if mres is None:

@@ -40,7 +40,9 @@ def render() -> str:
     codes = all_codes()
     empty = sorted(c for c, v in codes.items() if not v.text.strip() or not v.fix.strip())
     if empty:
-        raise SystemExit(f"gen_check_codes: no meaning or advice for {', '.join(empty)} in madview/findings.py")
+        raise SystemExit(
+            f"gen_check_codes: no meaning or advice for {', '.join(empty)} in madview/findings.py"
+        )
     lines = [
         "# Finding codes",
         "",
@@ -56,7 +58,12 @@ def render() -> str:
         rows = [(c, v) for c, v in codes.items() if v.area == area]
         if not rows:
             continue
-        lines += [f"## {area}: {title}", "", "| Code | Severity | Meaning | What to change |", "|---|---|---|---|"]
+        lines += [
+            f"## {area}: {title}",
+            "",
+            "| Code | Severity | Meaning | What to change |",
+            "|---|---|---|---|",
+        ]
         for code, v in rows:
             sev = " / ".join(v.severities)
             lines.append(f"| `{code}` | {sev} | {_cell(v.text)} | {_cell(v.fix)} |")
@@ -77,12 +84,17 @@ def main(argv=None) -> int:
     if args.check:
         current = OUT.read_text(encoding="utf-8") if OUT.exists() else ""
         if current != text:
-            print(f"{OUT.relative_to(ROOT)} is out of date: run python scripts/gen_check_codes.py", file=sys.stderr)
+            print(
+                f"{OUT.relative_to(ROOT)} is out of date: run python scripts/gen_check_codes.py",
+                file=sys.stderr,
+            )
             return 1
         return 0
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(text, encoding="utf-8")
-    print(f"wrote {OUT.relative_to(ROOT)} ({sum(line.startswith('| `') for line in text.splitlines())} codes)")
+    print(
+        f"wrote {OUT.relative_to(ROOT)} ({sum(line.startswith('| `') for line in text.splitlines())} codes)"
+    )
     return 0
 
 

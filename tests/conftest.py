@@ -22,9 +22,7 @@ from tests import support
 settings.register_profile(
     "default", max_examples=100, deadline=1000, suppress_health_check=[HealthCheck.too_slow]
 )
-settings.register_profile(
-    "fuzz", max_examples=20_000, deadline=None, suppress_health_check=list(HealthCheck)
-)
+settings.register_profile("fuzz", max_examples=20_000, deadline=None, suppress_health_check=list(HealthCheck))
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 #: fixtures that make a GL context / start Xvfb (the marker follows the fixture)

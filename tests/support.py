@@ -31,7 +31,9 @@ def _find_shared() -> Path:
     try:
         common = subprocess.run(
             ["git", "-C", str(ROOT), "rev-parse", "--path-format=absolute", "--git-common-dir"],
-            capture_output=True, text=True, timeout=10,
+            capture_output=True,
+            text=True,
+            timeout=10,
         ).stdout.strip()
         if common:
             cands.append(Path(common).parent.parent / "shared")
@@ -64,7 +66,12 @@ def run_madview(*args, cwd=None, timeout: float = 120, env=None, input=None) -> 
     """``python -m madview ARGS`` in a subprocess (text output captured)."""
     return subprocess.run(
         [sys.executable, "-m", "madview", *map(str, args)],
-        capture_output=True, text=True, cwd=cwd, timeout=timeout, env=env or cli_env(), input=input,
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=timeout,
+        env=env or cli_env(),
+        input=input,
     )
 
 

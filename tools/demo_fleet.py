@@ -1663,7 +1663,9 @@ def generate(out_dir: str | os.PathLike) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m tools.demo_fleet", description="Build the madview demo fleet.")
+    ap = argparse.ArgumentParser(
+        prog="python -m tools.demo_fleet", description="Build the madview demo fleet."
+    )
     ap.add_argument(
         "--out", default="assets/ships", help="folder to write R1/... into (default: assets/ships)"
     )

@@ -112,26 +112,43 @@ def clock_findings(mad, hz: float = 16.0, file: str | None = None) -> list:
         with np.errstate(over="ignore", divide="ignore", under="ignore"):
             frame = float(F32(1.0) / F32(fps))
         if not math.isfinite(frame) or frame > 1e6 or frame < 1e-6:
-            out.append(make("ANIM_DEGENERATE_CLOCK",
-                            f"framesPerSecond {fps:g}: one frame lasts {1.0 / fps:g} s; stepping by frames cannot "
-                            "move (the player stays put; playback by time works)", file=file))
+            out.append(
+                make(
+                    "ANIM_DEGENERATE_CLOCK",
+                    f"framesPerSecond {fps:g}: one frame lasts {1.0 / fps:g} s; stepping by frames cannot "
+                    "move (the player stays put; playback by time works)",
+                    file=file,
+                )
+            )
     dt = F32(1.0 / float(hz))
     for a in getattr(mad, "animations", []) or []:
         s, e = float(F32(a.start)), float(F32(a.end))
         if not (math.isfinite(s) and math.isfinite(e)):
-            out.append(make("ANIM_DEGENERATE_CLOCK",
-                            f"animation {a.name!r}: its window {a.start:g}..{a.end:g} is not finite; madview shows "
-                            "its start (time cannot move through it)", file=file, animation=a.name))
+            out.append(
+                make(
+                    "ANIM_DEGENERATE_CLOCK",
+                    f"animation {a.name!r}: its window {a.start:g}..{a.end:g} is not finite; madview shows "
+                    "its start (time cannot move through it)",
+                    file=file,
+                    animation=a.name,
+                )
+            )
             continue
         with np.errstate(over="ignore"):
             stuck_start = F32(F32(s) + dt) == F32(s)
             stuck_end = F32(F32(e) + dt) == F32(e)
         if stuck_start or stuck_end:
             where = "at its start" if stuck_start else f"before its end ({e:g} s)"
-            out.append(make("ANIM_DEGENERATE_CLOCK",
-                            f"animation {a.name!r}: float32 cannot add the game's 1/{hz:g} s tick to a time of "
-                            f"{s if stuck_start else e:g} s, so the game's clip stops advancing {where} and never "
-                            "ends", file=file, animation=a.name))
+            out.append(
+                make(
+                    "ANIM_DEGENERATE_CLOCK",
+                    f"animation {a.name!r}: float32 cannot add the game's 1/{hz:g} s tick to a time of "
+                    f"{s if stuck_start else e:g} s, so the game's clip stops advancing {where} and never "
+                    "ends",
+                    file=file,
+                    animation=a.name,
+                )
+            )
     return out
 
 
@@ -395,11 +412,14 @@ class Player:
         showing = self.showing
         key = (showing, float(self._tau) if showing is not None else None)
         if key != self._cache_key or self._cache_pose is None:
-            self._cache_pose = (self.rig.rest_pose() if showing is None
-                                else self.rig.pose(showing, self.draw_tau))
+            self._cache_pose = (
+                self.rig.rest_pose() if showing is None else self.rig.pose(showing, self.draw_tau)
+            )
             self._cache_key = key
         return self._cache_pose
 
     def __repr__(self) -> str:
-        return (f"Player({self.name!r}, status={self._status}, time={self.time:.4f}, "
-                f"speed={self.speed}, loop={self.effective_loop})")
+        return (
+            f"Player({self.name!r}, status={self._status}, time={self.time:.4f}, "
+            f"speed={self.speed}, loop={self.effective_loop})"
+        )

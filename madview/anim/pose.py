@@ -169,10 +169,15 @@ class Rig:
         index: dict[str, int] = {}
         for i, name in enumerate(self.object_names):
             if name in index:
-                self.findings.append(Finding(
-                    "ANIM_DUPLICATE_OBJECT_NAME", INFO,
-                    f"object name {name!r} is used by objects {index[name]} and {i}; tracks bind to the first",
-                    file=self.file, objects=[name]))
+                self.findings.append(
+                    Finding(
+                        "ANIM_DUPLICATE_OBJECT_NAME",
+                        INFO,
+                        f"object name {name!r} is used by objects {index[name]} and {i}; tracks bind to the first",
+                        file=self.file,
+                        objects=[name],
+                    )
+                )
             else:
                 index.setdefault(name, i)
         T = self.tracks.n_tracks
@@ -184,16 +189,26 @@ class Rig:
             if o is None:
                 near = lower.get(name.lower())
                 hint = f" (an object {near!r} differs only in case; names are case-sensitive)" if near else ""
-                self.findings.append(Finding(
-                    "ANIM_TRACK_UNBOUND", WARNING,
-                    f"track {name!r} binds to no object of the mesh{hint}; it moves nothing",
-                    file=self.file, objects=[name]))
+                self.findings.append(
+                    Finding(
+                        "ANIM_TRACK_UNBOUND",
+                        WARNING,
+                        f"track {name!r} binds to no object of the mesh{hint}; it moves nothing",
+                        file=self.file,
+                        objects=[name],
+                    )
+                )
                 continue
             if self.object_track[o] >= 0:
-                self.findings.append(Finding(
-                    "ANIM_DUPLICATE_TRACK", WARNING,
-                    f"tracks {int(self.object_track[o])} and {t} both name object {name!r}; the first is used",
-                    file=self.file, objects=[name]))
+                self.findings.append(
+                    Finding(
+                        "ANIM_DUPLICATE_TRACK",
+                        WARNING,
+                        f"tracks {int(self.object_track[o])} and {t} both name object {name!r}; the first is used",
+                        file=self.file,
+                        objects=[name],
+                    )
+                )
                 continue
             self.track_object[t] = o
             self.object_track[o] = t
@@ -216,8 +231,9 @@ class Rig:
         b = self._anim_cache.get(anim_index)
         if b is None:
             if not 0 <= anim_index < len(self.tracks.anim_names):
-                raise IndexError(f"animation index {anim_index} out of range "
-                                 f"(0..{len(self.tracks.anim_names) - 1})")
+                raise IndexError(
+                    f"animation index {anim_index} out of range (0..{len(self.tracks.anim_names) - 1})"
+                )
             part = self.tracks.participating(anim_index) & (self.track_object >= 0)
             tr = np.flatnonzero(part)
             ob = self.track_object[tr]
@@ -229,8 +245,12 @@ class Rig:
 
     def rest_pose(self) -> Pose:
         local = self.rest.copy()
-        return Pose(local, _world(self.levels, local), np.zeros(self.n_objects, bool),
-                    valid=np.ones(self.n_objects, bool))
+        return Pose(
+            local,
+            _world(self.levels, local),
+            np.zeros(self.n_objects, bool),
+            valid=np.ones(self.n_objects, bool),
+        )
 
     def pose(self, anim_index: int | None, tau) -> Pose:
         """The pose at ``tau``, the ABSOLUTE .mad time (seconds on the file's timeline, starting at
@@ -248,7 +268,9 @@ class Rig:
         local[ob] = local_matrices(values[tr])
         ovalid = np.ones(self.n_objects, bool)
         ovalid[ob] = valid[tr]
-        return Pose(local, _world(self.levels, local), mask.copy(), res.findings, anim_index, float(tau), ovalid)
+        return Pose(
+            local, _world(self.levels, local), mask.copy(), res.findings, anim_index, float(tau), ovalid
+        )
 
     def tau_at(self, anim_index: int, t: float) -> float:
         """Absolute time of ``t`` seconds since animation ``anim_index`` started (float32 addition,
@@ -276,12 +298,12 @@ class Rig:
             start = self.tracks.anim_start[anim_index]
         chunk = max(1, int(chunk))
         for n0 in range(0, N, chunk):
-            part = taus[n0:n0 + chunk]
+            part = taus[n0 : n0 + chunk]
             # object-major (O, C, 4, 4) inside: gathers and scatters over whole blocks
             local = np.empty((self.n_objects, part.shape[0], 4, 4), F32)
             local[:] = self.rest[:, None]
             if anim_index is not None:
                 values, _valid = evaluate(self.tracks, start, part, anim_index)
                 local[ob] = local_matrices(np.swapaxes(values, 0, 1)[tr])
-            out[n0:n0 + chunk] = np.swapaxes(_world_major(self.levels, local), 0, 1)
+            out[n0 : n0 + chunk] = np.swapaxes(_world_major(self.levels, local), 0, 1)
         return out

@@ -127,7 +127,7 @@ def ship_type(ship: Ship) -> tuple[str, str]:
     race = ship.race or ""
     disp = (ship.files.get("shp") or "").replace("\\", "/")
     if ".big:" in disp.lower():
-        disp = disp[disp.lower().rindex(".big:") + 5:]
+        disp = disp[disp.lower().rindex(".big:") + 5 :]
     parts = [p for p in disp.split("/") if p][:-1]
     if not race and parts:
         race = parts[-1]
@@ -203,10 +203,24 @@ class ShipState:
     clock's ticks per second for :meth:`tick` / :meth:`update` (None: the smooth clock).
     """
 
-    def __init__(self, anims: dict | None, mad, *, rig=None, gun_threshold: float = 0.0,
-                 wing_threshold: float = 0.0, health: float = 1.0, seed: int | None = None,
-                 start_info=None, race: str = "", ship_name: str = "", start_mode: str | None = None,
-                 hz: float | None = None, file: str | None = None, player: Player | None = None):
+    def __init__(
+        self,
+        anims: dict | None,
+        mad,
+        *,
+        rig=None,
+        gun_threshold: float = 0.0,
+        wing_threshold: float = 0.0,
+        health: float = 1.0,
+        seed: int | None = None,
+        start_info=None,
+        race: str = "",
+        ship_name: str = "",
+        start_mode: str | None = None,
+        hz: float | None = None,
+        file: str | None = None,
+        player: Player | None = None,
+    ):
         self.anims = {k: g for k, g in dict(anims or {}).items()}
         for kind in self.anims:
             if kind not in KINDS:
@@ -303,10 +317,16 @@ class ShipState:
                         self.index[name] = resolve_animation(self.mad, name)
                     except AnimationNotFound as e:
                         self.index[name] = None
-                        self.findings.append(Finding(
-                            "ANIM_NAME_NOT_IN_MAD", ERROR,
-                            f"{KIND_KEYS[kind]} names animation {name!r} which the .mad lacks (the game aborts): {e}",
-                            file=self.file, line=g.line, animation=name))
+                        self.findings.append(
+                            Finding(
+                                "ANIM_NAME_NOT_IN_MAD",
+                                ERROR,
+                                f"{KIND_KEYS[kind]} names animation {name!r} which the .mad lacks (the game aborts): {e}",
+                                file=self.file,
+                                line=g.line,
+                                animation=name,
+                            )
+                        )
 
     @staticmethod
     def _group(g, which: str) -> list[str]:
@@ -366,8 +386,12 @@ class ShipState:
     def idle(self) -> bool:
         """Nothing more will happen without a new request: no start flagged, no request being
         processed, no follow-up, and nothing playing."""
-        return (not self.start_pending and not self.processing and self.follow_up is None
-                and (self.current is None or self.paused))
+        return (
+            not self.start_pending
+            and not self.processing
+            and self.follow_up is None
+            and (self.current is None or self.paused)
+        )
 
     def reachable(self, action: str, kind: str) -> bool:
         """Whether the kind has a clip for ``action`` (the game does nothing otherwise)."""
@@ -388,10 +412,12 @@ class ShipState:
             "anim_time": None if t is None else float(t),
             "paused": self.paused,
             "status": {k: self.status[k] for k in KINDS},
-            "cued": None if self.cued is None else {"kind": self.cued.kind, "action": self.cued.action,
-                                                    "animation": self.cued.name},
-            "follow_up": None if self.follow_up is None else {"kind": self.follow_up.kind,
-                                                              "action": self.follow_up.action},
+            "cued": None
+            if self.cued is None
+            else {"kind": self.cued.kind, "action": self.cued.action, "animation": self.cued.name},
+            "follow_up": None
+            if self.follow_up is None
+            else {"kind": self.follow_up.kind, "action": self.follow_up.action},
             "start_pending": self.start_pending,
         }
 
@@ -408,9 +434,15 @@ class ShipState:
         else:
             t32 = F32(thr)
             if h < t32 and damaged_group:
-                damaged, reason = True, f"health {float(h):g} < threshold {float(t32):g} (float32) and the damaged group is not empty"
+                damaged, reason = (
+                    True,
+                    f"health {float(h):g} < threshold {float(t32):g} (float32) and the damaged group is not empty",
+                )
             elif h < t32:
-                damaged, reason = False, f"health {float(h):g} < threshold {float(t32):g} but the damaged group is empty"
+                damaged, reason = (
+                    False,
+                    f"health {float(h):g} < threshold {float(t32):g} but the damaged group is empty",
+                )
             else:
                 damaged, reason = False, f"health {float(h):g} >= threshold {float(t32):g} (float32)"
         cands = damaged_group if damaged else normal
@@ -438,24 +470,32 @@ class ShipState:
         ``"accepted"`` (cued; starts at the next tick), ``"follow-up"``, ``"ignored"`` or ``"no-clip"``."""
         self._check(action, kind)
         if not self.reachable(action, kind):
-            self.notes.append(f"{action} {kind}: no clip in the {KIND_KEYS[kind]} normal {action} group; nothing happens")
+            self.notes.append(
+                f"{action} {kind}: no clip in the {KIND_KEYS[kind]} normal {action} group; nothing happens"
+            )
             return NO_CLIP
         st = self.status[kind]
-        there, going, other_going = (OPEN, OPENING, CLOSING) if action == "open" else (CLOSED, CLOSING, OPENING)
+        there, going, other_going = (
+            (OPEN, OPENING, CLOSING) if action == "open" else (CLOSED, CLOSING, OPENING)
+        )
         if st in (there, going):
             self.notes.append(f"{action} {kind} ignored: {kind} is {st}")
             return IGNORED
         if st == other_going:
             old = self.follow_up
             self.follow_up = Request(action, kind)
-            self.notes.append(f"{action} {kind}: {kind} is {st}; the follow-up slot holds it"
-                              + (f" (replacing {old})" if old is not None else ""))
+            self.notes.append(
+                f"{action} {kind}: {kind} is {st}; the follow-up slot holds it"
+                + (f" (replacing {old})" if old is not None else "")
+            )
             return FOLLOW_UP
         choice = self.choose(action, kind)
         self.status[kind] = going
         name = self.mad.animations[choice.index].name
         if self.cued is not None and self.processing and self.cued.kind != kind:
-            self.notes.append(f"{action} {kind} replaces {self.cued}; {self.cued.kind} stays {self.status[self.cued.kind]}")
+            self.notes.append(
+                f"{action} {kind} replaces {self.cued}; {self.cued.kind} stays {self.status[self.cued.kind]}"
+            )
         self.cued = Cue(kind, action, choice.index, name, choice)
         self.choices.append(choice)
         self.start_pending = True
@@ -489,7 +529,9 @@ class ShipState:
         flag = si.placed if mode == "placed" else si.built
         name = si.placed_name if mode == "placed" else si.built_name
         if not flag or not name:
-            self.notes.append(f"start ({mode}): MadStartInfo flag {flagno} is not 1; the rest pose, statuses as new")
+            self.notes.append(
+                f"start ({mode}): MadStartInfo flag {flagno} is not 1; the rest pose, statuses as new"
+            )
             return None
         idx = resolve_animation(self.mad, name)  # the game aborts on a missing name
         p.play(idx, paused=True)
@@ -499,9 +541,16 @@ class ShipState:
             why = f"; {self.race} {self.ship_name} {mode}: {set_[0]} {set_[1]}"
         else:
             why = "; statuses stay as new (only R1 HeavyDefender, R1 Probe and R2 HeavyCorvette get one)"
-        ch = Choice(set_[0] if set_ else "", "start", name, idx, False,
-                    f"MadStartInfo {mode} (flag {flagno} = 1): paused at the start of {name!r}{why}",
-                    [name], "named by MadStartInfo")
+        ch = Choice(
+            set_[0] if set_ else "",
+            "start",
+            name,
+            idx,
+            False,
+            f"MadStartInfo {mode} (flag {flagno} = 1): paused at the start of {name!r}{why}",
+            [name],
+            "named by MadStartInfo",
+        )
         self.choices.append(ch)
         return ch
 
@@ -625,6 +674,7 @@ class ShipState:
 
     def __repr__(self) -> str:
         st = " ".join(f"{k}={self.status[k]}" for k in KINDS)
-        return (f"ShipState({self.current_name!r} t={self.anim_time} paused={self.paused} {st} "
-                f"cued={self.cued} follow_up={self.follow_up} pending={self.start_pending})")
-
+        return (
+            f"ShipState({self.current_name!r} t={self.anim_time} paused={self.paused} {st} "
+            f"cued={self.cued} follow_up={self.follow_up} pending={self.start_pending})"
+        )

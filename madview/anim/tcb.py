@@ -128,8 +128,20 @@ class TrackSet:
     ``seg_code`` int8 (T, K): problem code per segment (0 = a real segment).
     """
 
-    def __init__(self, names, times, values, tcb, nkeys, bits, anim_names=(), anim_start=(),
-                 anim_end=(), anim_loop=(), fps: float = 30.0):
+    def __init__(
+        self,
+        names,
+        times,
+        values,
+        tcb,
+        nkeys,
+        bits,
+        anim_names=(),
+        anim_start=(),
+        anim_end=(),
+        anim_loop=(),
+        fps: float = 30.0,
+    ):
         self.names = list(names)
         self.times = np.asarray(times, F32)
         self.values = np.asarray(values, F32)
@@ -142,7 +154,7 @@ class TrackSet:
         self.anim_loop = np.asarray(anim_loop, bool).reshape(-1)
         self.fps = float(fps)
         self.n_tracks, self.n_keys = self.times.shape
-        self._base = (np.arange(self.n_tracks, dtype=np.int64) * self.n_keys)
+        self._base = np.arange(self.n_tracks, dtype=np.int64) * self.n_keys
         self._build_segments()
         self._tables: dict[int, _StartTable] = {}
 
@@ -166,10 +178,17 @@ class TrackSet:
             tcb[i, :n] = np.asarray(t.tcb, F32).reshape(n, 3)
         anims = list(mad.animations)
         return cls(
-            [t.name for t in tracks], times, values, tcb, ns,
+            [t.name for t in tracks],
+            times,
+            values,
+            tcb,
+            ns,
             [int(t.animation_bits) & 0xFFFFFFFF for t in tracks],
-            [a.name for a in anims], [a.start for a in anims], [a.end for a in anims],
-            [bool(int(a.flags) & 1) for a in anims], getattr(mad, "fps", 30.0),
+            [a.name for a in anims],
+            [a.start for a in anims],
+            [a.end for a in anims],
+            [bool(int(a.flags) & 1) for a in anims],
+            getattr(mad, "fps", 30.0),
         )
 
     def _build_segments(self) -> None:
@@ -311,7 +330,7 @@ class TrackSet:
         n_lead = np.count_nonzero(cum == -np.inf, axis=1)
         n_finite = np.count_nonzero(cum < np.inf, axis=1)
         for c0 in range(0, flat.shape[0], 256):  # bounded temporaries for long batches
-            ft = flat[c0:c0 + 256, None]
+            ft = flat[c0 : c0 + 256, None]
             lo = np.zeros((ft.shape[0], T), np.int64)
             hi = np.full((ft.shape[0], T), K, np.int64)
             while True:
@@ -328,7 +347,7 @@ class TrackSet:
             nan = np.isnan(ft[:, 0])
             if nan.any():
                 lo[nan] = n_finite
-            out[c0:c0 + 256] = lo - 1
+            out[c0 : c0 + 256] = lo - 1
         return np.maximum(out, 0).reshape(tau.shape + (T,))
 
     def participating(self, anim_index: int) -> np.ndarray:
@@ -405,13 +424,21 @@ def _findings(ts: TrackSet, tab: _StartTable, k, valid, part, anim_index) -> lis
     for t, (ktime, kk) in sorted(tab.start_findings.items()):
         if not considered[t]:
             continue
-        where = (f"evaluating from the nearest earlier key {kk} (time {ktime:g})" if ktime is not None
-                 else "the track has no keys")
-        out.append(Finding(
-            NO_START_KEY, ERROR,
-            f"track {ts.names[t]!r} has no key at the start time {float(tab.start)!r} of animation "
-            f"{label!r} (the game reads past its arrays); {where}",
-            objects=[ts.names[t]], animation=anim_name))
+        where = (
+            f"evaluating from the nearest earlier key {kk} (time {ktime:g})"
+            if ktime is not None
+            else "the track has no keys"
+        )
+        out.append(
+            Finding(
+                NO_START_KEY,
+                ERROR,
+                f"track {ts.names[t]!r} has no key at the start time {float(tab.start)!r} of animation "
+                f"{label!r} (the game reads past its arrays); {where}",
+                objects=[ts.names[t]],
+                animation=anim_name,
+            )
+        )
     codes = ts.seg_code.reshape(-1)[k + ts._base]  # (N, T)
     bad = (codes != OK) & considered[None, :]
     if bad.any():
@@ -421,20 +448,28 @@ def _findings(ts: TrackSet, tab: _StartTable, k, valid, part, anim_index) -> lis
             name = ts.names[t]
             n = int(ts.nkeys[t])
             if c == ENDED:
-                msg = (f"track {name!r}: the spline has ended (key index {kk} >= n-2 = {n - 2}: time past "
-                       f"its last real key) in animation {label!r}; holding the last real key value")
+                msg = (
+                    f"track {name!r}: the spline has ended (key index {kk} >= n-2 = {n - 2}: time past "
+                    f"its last real key) in animation {label!r}; holding the last real key value"
+                )
                 sev = INFO
             elif c == PADDING:
-                msg = (f"track {name!r}: segment at key {kk} needs a neighbour key that does not exist "
-                       f"({n} keys; padding keys missing?) in animation {label!r}; using the nearest key")
+                msg = (
+                    f"track {name!r}: segment at key {kk} needs a neighbour key that does not exist "
+                    f"({n} keys; padding keys missing?) in animation {label!r}; using the nearest key"
+                )
                 sev = ERROR
             elif c == ZERO_LENGTH:
-                msg = (f"track {name!r}: zero-length segment at key {kk} (keys {kk} and {kk + 1} share time "
-                       f"{float(ts.times[t, kk]):g}) in animation {label!r}; showing key {kk + 1}")
+                msg = (
+                    f"track {name!r}: zero-length segment at key {kk} (keys {kk} and {kk + 1} share time "
+                    f"{float(ts.times[t, kk]):g}) in animation {label!r}; showing key {kk + 1}"
+                )
                 sev = WARNING
             else:
-                msg = (f"track {name!r}: zero tangent span at key {kk} (duplicate key times) in animation "
-                       f"{label!r}; that tangent is given zero weight")
+                msg = (
+                    f"track {name!r}: zero tangent span at key {kk} (duplicate key times) in animation "
+                    f"{label!r}; that tangent is given zero weight"
+                )
                 sev = WARNING
             out.append(Finding(_CODE_NAMES[c], sev, msg, objects=[name], animation=anim_name))
     return out

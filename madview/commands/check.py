@@ -23,7 +23,9 @@ def add_arguments(p) -> None:
     )
     p.add_argument("--json", action="store_true", help="the same as --format json")
     p.add_argument("--output", "-o", metavar="FILE", help="write the report to FILE instead of stdout")
-    p.add_argument("--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search")
+    p.add_argument(
+        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
+    )
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument(
         "--min-severity",
@@ -32,7 +34,11 @@ def add_arguments(p) -> None:
         help="hide lesser findings (default: info, or the pack's madview.toml); the exit code still counts them",
     )
     p.add_argument(
-        "--ignore", action="append", default=[], metavar="CODE", help="do not report CODE (repeat, or CODE,CODE)"
+        "--ignore",
+        action="append",
+        default=[],
+        metavar="CODE",
+        help="do not report CODE (repeat, or CODE,CODE)",
     )
     g = p.add_mutually_exclusive_group()
     g.add_argument("--config", metavar="FILE", help="use this madview.toml for every ship")

@@ -19,20 +19,29 @@ DESCRIPTION = (
 
 def add_arguments(p) -> None:
     p.add_argument("a_ship", metavar="A", help="a .shp (or .geo/.peo/.mad), or ARCHIVE.big:PATH")
-    p.add_argument("b_ship", metavar="B", nargs="?", help="the other ship (default: A again, for --a/--b variants)")
+    p.add_argument(
+        "b_ship", metavar="B", nargs="?", help="the other ship (default: A again, for --a/--b variants)"
+    )
     p.add_argument("--anim", metavar="NAME", help="play this animation on both sides")
     p.add_argument("--a", dest="a_spec", metavar="SPEC", help="what side A shows (see above)")
     p.add_argument("--b", dest="b_spec", metavar="SPEC", help="what side B shows")
     p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
     p.add_argument("--exit-after", type=float, default=None, metavar="S", help="close after S seconds")
     p.add_argument("--screenshot", metavar="PATH", help="at exit, save the whole window as PNG")
-    p.add_argument("--script", metavar="FILE",
-                   help="scripted input as for 'madview view'; events: " + "; ".join(EVENT_SYNTAX.values()))
-    p.add_argument("--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search")
+    p.add_argument(
+        "--script",
+        metavar="FILE",
+        help="scripted input as for 'madview view'; events: " + "; ".join(EVENT_SYNTAX.values()),
+    )
+    p.add_argument(
+        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
+    )
     p.add_argument("--samples", type=int, default=None, metavar="N", help="MSAA samples")
     p.add_argument("--no-panel", action="store_true", help="start with the panel hidden")
     p.add_argument("--no-vsync", action="store_true", help="draw as fast as possible")
-    p.add_argument("--seed", type=int, default=None, help="pick among listed variants with random.Random(SEED)")
+    p.add_argument(
+        "--seed", type=int, default=None, help="pick among listed variants with random.Random(SEED)"
+    )
 
 
 def run(args) -> int:
@@ -55,8 +64,19 @@ def run(args) -> int:
         raise NoDisplayError(reason)
     from madview.ui.compare import CompareApp
 
-    app = CompareApp(args.a_ship, args.b_ship, a=a, b=b, anim=args.anim, data=args.data, seed=args.seed,
-                     size=size, vsync=not args.no_vsync, panel=not args.no_panel, samples=args.samples)
+    app = CompareApp(
+        args.a_ship,
+        args.b_ship,
+        a=a,
+        b=b,
+        anim=args.anim,
+        data=args.data,
+        seed=args.seed,
+        size=size,
+        vsync=not args.no_vsync,
+        panel=not args.no_panel,
+        samples=args.samples,
+    )
     try:
         if events:
             app.feed(events)

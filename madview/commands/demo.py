@@ -16,7 +16,9 @@ DESCRIPTION = (
 
 
 def add_arguments(p) -> None:
-    p.add_argument("name", nargs="?", metavar="NAME", help="a demo ship: Kestrel, Halberd, Bastion or Lantern")
+    p.add_argument(
+        "name", nargs="?", metavar="NAME", help="a demo ship: Kestrel, Halberd, Bastion or Lantern"
+    )
     p.add_argument("--anim", metavar="A", help="animation to play (default: the ship's first)")
     p.add_argument("-o", "--output", metavar="OUT", help="render to OUT instead of opening the viewer")
     p.add_argument("--size", default=None, metavar="WxH", help="image size for -o (default 1280x720)")

@@ -22,21 +22,44 @@ DESCRIPTION = (
 
 def add_arguments(p) -> None:
     add_ship_source_arguments(p)
-    p.add_argument("-o", "--output", required=True, metavar="OUT",
-                   help="output file: .glb, .gltf (plus side files), .obj (plus .mtl and PNGs) or .stl")
-    p.add_argument("--anim", action="extend", nargs="+", metavar="NAME",
-                   help="only these animations (case-insensitive; default every animation of the .mad)")
-    p.add_argument("--fps", type=float, default=None,
-                   help="sampling rate of the animations in keys per second (default the .mad's framesPerSecond)")
-    p.add_argument("--pose", metavar="ANIM@T",
-                   help="one static pose: ANIM at T seconds since its start (like 'madview pose'), or 'rest'")
-    p.add_argument("--team-colors", metavar="BASE,STRIPE",
-                   help="team colours as hex, like c0c0c8,2848a0 (default the renderer's)")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="OUT",
+        help="output file: .glb, .gltf (plus side files), .obj (plus .mtl and PNGs) or .stl",
+    )
+    p.add_argument(
+        "--anim",
+        action="extend",
+        nargs="+",
+        metavar="NAME",
+        help="only these animations (case-insensitive; default every animation of the .mad)",
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="sampling rate of the animations in keys per second (default the .mad's framesPerSecond)",
+    )
+    p.add_argument(
+        "--pose",
+        metavar="ANIM@T",
+        help="one static pose: ANIM at T seconds since its start (like 'madview pose'), or 'rest'",
+    )
+    p.add_argument(
+        "--team-colors",
+        metavar="BASE,STRIPE",
+        help="team colours as hex, like c0c0c8,2848a0 (default the renderer's)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     limits.add_arguments(p, samples=True)
-    p.add_argument("--validate", action="store_true",
-                   help="run the Khronos glTF validator on the result (needs node and npm's gltf-validator); "
-                        "exit 1 if it reports errors")
+    p.add_argument(
+        "--validate",
+        action="store_true",
+        help="run the Khronos glTF validator on the result (needs node and npm's gltf-validator); "
+        "exit 1 if it reports errors",
+    )
 
 
 def _size(n: int) -> str:
@@ -60,22 +83,37 @@ def run(args) -> int:
     check_targets([Path(args.output)], args.force)  # before any loading: refuse at once
     ship = load_ship(args.ship, data=args.data, lod=args.lod)
     # .obj/.stl: export_ship refuses --anim, --fps and --validate
-    res = export_ship(ship, args.output, pose=pose, base=base, stripe=stripe, force=args.force,
-                      anims=args.anim, fps=args.fps, validate=args.validate)
+    res = export_ship(
+        ship,
+        args.output,
+        pose=pose,
+        base=base,
+        stripe=stripe,
+        force=args.force,
+        anims=args.anim,
+        fps=args.fps,
+        validate=args.validate,
+    )
     for w in res.warnings:
         print(f"madview: warning: {w}", file=sys.stderr)
     extra = f" (+{len(res.files) - 1} side files)" if len(res.files) > 1 else ""
     what = [f"{res.triangles} triangles"]
     if fmt in ("glb", "gltf"):
-        what = [f"{res.nodes} nodes", f"{res.meshes} meshes", f"{res.materials} materials",
-                f"{res.textures} textures"] + what
+        what = [
+            f"{res.nodes} nodes",
+            f"{res.meshes} meshes",
+            f"{res.materials} materials",
+            f"{res.textures} textures",
+        ] + what
     print(f"wrote {res.path} ({_size(res.bytes)}){extra}: {', '.join(what)}")
     if res.pose:
         print(f"  pose {res.pose}")
     for a in res.animations:
         loop = ", loops" if a.loop else ""
-        print(f"  animation {a.name}: {a.samples} keys over {a.duration:g} s at {a.fps:g} fps{loop}; "
-              f"moves {', '.join(a.objects) or 'nothing'}")
+        print(
+            f"  animation {a.name}: {a.samples} keys over {a.duration:g} s at {a.fps:g} fps{loop}; "
+            f"moves {', '.join(a.objects) or 'nothing'}"
+        )
     if res.validation is not None:
         v = res.validation
         print(f"  glTF validator {v.version}: {v.summary()}")

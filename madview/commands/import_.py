@@ -19,18 +19,34 @@ DESCRIPTION = (
 
 def add_arguments(p) -> None:
     p.add_argument("scene", metavar="SCENE", help="the .glb or .gltf to import")
-    p.add_argument("-o", "--output", required=True, metavar="DIR",
-                   help="data root to write into (the folder that will hold the race folder)")
-    p.add_argument("--name", metavar="SHIP", help="ship name (default: the scene's ship or root node, or the file name)")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="DIR",
+        help="data root to write into (the folder that will hold the race folder)",
+    )
+    p.add_argument(
+        "--name", metavar="SHIP", help="ship name (default: the scene's ship or root node, or the file name)"
+    )
     p.add_argument("--race", default="R1", metavar="R1", help="race folder (default R1)")
-    p.add_argument("--fps", type=float, default=30.0, help="frames per second of the .mad timeline (default 30)")
-    p.add_argument("--tolerance", default="0.01,0.1", metavar="UNITS,DEGREES",
-                   help="largest allowed difference between the game's playback and the glTF at any frame: "
-                        "translation in game units, rotation in degrees (default 0.01,0.1)")
-    p.add_argument("--kinds", metavar="FILE",
-                   help="lines 'CLIP KIND ROLE' (KIND gun/dock/special/door, ROLE open/close/damaged-open/"
-                        "damaged-close; 'CLIP none' lists a clip nowhere; or JSON {\"CLIP\": \"KIND ROLE\"}) for clips "
-                        "whose names do not say")
+    p.add_argument(
+        "--fps", type=float, default=30.0, help="frames per second of the .mad timeline (default 30)"
+    )
+    p.add_argument(
+        "--tolerance",
+        default="0.01,0.1",
+        metavar="UNITS,DEGREES",
+        help="largest allowed difference between the game's playback and the glTF at any frame: "
+        "translation in game units, rotation in degrees (default 0.01,0.1)",
+    )
+    p.add_argument(
+        "--kinds",
+        metavar="FILE",
+        help="lines 'CLIP KIND ROLE' (KIND gun/dock/special/door, ROLE open/close/damaged-open/"
+        'damaged-close; \'CLIP none\' lists a clip nowhere; or JSON {"CLIP": "KIND ROLE"}) for clips '
+        "whose names do not say",
+    )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--force", action="store_true", help="overwrite existing files")
 
@@ -39,26 +55,42 @@ def run(args) -> int:
     from madview.importer.build import import_scene, parse_tolerance
 
     tol = parse_tolerance(args.tolerance)
-    res = import_scene(args.scene, args.output, name=args.name, race=args.race, fps=args.fps, tolerance=tol,
-                       kinds=args.kinds, force=args.force)
+    res = import_scene(
+        args.scene,
+        args.output,
+        name=args.name,
+        race=args.race,
+        fps=args.fps,
+        tolerance=tol,
+        kinds=args.kinds,
+        force=args.force,
+    )
     if args.json:
         print(json.dumps(res.to_dict(), indent=1))
     else:
         d = res.to_dict()
-        print(f"{res.ship}: {res.objects} objects, {res.triangles} triangles, {res.textures} textures, "
-              f"{len(res.clips)} animations -> {res.shp}")
+        print(
+            f"{res.ship}: {res.objects} objects, {res.triangles} triangles, {res.textures} textures, "
+            f"{len(res.clips)} animations -> {res.shp}"
+        )
         for c in res.clips:
             print(f"  animation {c.name:24s} frames {c.start}..{c.end}{'  loop' if c.flags & 1 else ''}")
         for kind, groups in d["kinds"].items():
             print(f"  {kind} " + ", ".join(", ".join([str(len(g)), *g]) if g else "0" for g in groups))
         if res.fits:
-            print(f"  keys: {d['keys_in']} in the glTF, {d['sampled']} frames sampled, {d['keys_out']} written; "
-                  f"worst error {d['worst_units']:.3g} units, {d['worst_degrees']:.3g} degrees "
-                  f"(tolerance {tol[0]:g},{tol[1]:g})")
-            print(f"  {'track':28s} {'keys in':>7s} {'frames':>6s} {'keys out':>8s} {'units':>9s} {'degrees':>9s}")
+            print(
+                f"  keys: {d['keys_in']} in the glTF, {d['sampled']} frames sampled, {d['keys_out']} written; "
+                f"worst error {d['worst_units']:.3g} units, {d['worst_degrees']:.3g} degrees "
+                f"(tolerance {tol[0]:g},{tol[1]:g})"
+            )
+            print(
+                f"  {'track':28s} {'keys in':>7s} {'frames':>6s} {'keys out':>8s} {'units':>9s} {'degrees':>9s}"
+            )
             for f in res.fits:
-                print(f"  {f.name:28s} {f.keys_in:7d} {f.sampled:6d} {len(f.frames):8d} {f.worst_units:9.3g} "
-                      f"{f.worst_degrees:9.3g}{'' if f.within else '  OUT OF TOLERANCE'}")
+                print(
+                    f"  {f.name:28s} {f.keys_in:7d} {f.sampled:6d} {len(f.frames):8d} {f.worst_units:9.3g} "
+                    f"{f.worst_degrees:9.3g}{'' if f.within else '  OUT OF TOLERANCE'}"
+                )
         for w in res.warnings:
             print(f"madview: warning: {w}", file=sys.stderr)
     return 0 if all(f.within for f in res.fits) else 1

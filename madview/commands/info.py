@@ -11,7 +11,9 @@ HELP = "summarise a .shp, .lod, .mad, .geo/.peo or .lif file"
 def add_arguments(p) -> None:
     p.add_argument("paths", nargs="+", metavar="PATH", help="a file, or ARCHIVE.big:PATH")
     p.add_argument("--json", action="store_true", help="print one JSON document")
-    p.add_argument("--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search")
+    p.add_argument(
+        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
+    )
 
 
 def run(args) -> int:

@@ -19,11 +19,19 @@ DESCRIPTION = (
 def add_arguments(p) -> None:
     p.add_argument("folder", metavar="DIR", help="the data folder to pack")
     p.add_argument("-o", "--output", required=True, metavar="MOD.big", help="the archive to write")
-    p.add_argument("--compress", choices=("auto", "none", "all"), default="auto",
-                   help="LZSS: where it makes the entry smaller (auto, default), never (none), always (all)")
-    p.add_argument("--crc", choices=("shipped", "sdl"), default="shipped",
-                   help="name CRC variant: the shipped game's (default; HomeworldSDL finds both) or "
-                        "HomeworldSDL's biggie's")
+    p.add_argument(
+        "--compress",
+        choices=("auto", "none", "all"),
+        default="auto",
+        help="LZSS: where it makes the entry smaller (auto, default), never (none), always (all)",
+    )
+    p.add_argument(
+        "--crc",
+        choices=("shipped", "sdl"),
+        default="shipped",
+        help="name CRC variant: the shipped game's (default; HomeworldSDL finds both) or "
+        "HomeworldSDL's biggie's",
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--force", action="store_true", help="overwrite MOD.big")
 
@@ -37,6 +45,8 @@ def run(args) -> int:
         return 0
     d = res.to_dict()
     mb = res.real_bytes / 1e6
-    print(f"wrote {res.path}: {d['files']} files, {res.size} bytes ({d['compressed']} LZSS, "
-          f"stored/real {d['ratio']:.3f}) in {res.seconds:.2f} s ({mb / max(res.seconds, 1e-9):.2f} MB/s)")
+    print(
+        f"wrote {res.path}: {d['files']} files, {res.size} bytes ({d['compressed']} LZSS, "
+        f"stored/real {d['ratio']:.3f}) in {res.seconds:.2f} s ({mb / max(res.seconds, 1e-9):.2f} MB/s)"
+    )
     return 0

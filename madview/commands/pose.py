@@ -20,7 +20,9 @@ DESCRIPTION = (
 def add_ship_source_arguments(p) -> None:
     """SHIP, --data and --lod: what every command that loads one ship takes."""
     p.add_argument("ship", metavar="SHIP", help=".shp, .geo/.peo, .mad, or ARCHIVE.big:PATH")
-    p.add_argument("--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search")
+    p.add_argument(
+        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
+    )
     p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
 
 
@@ -31,7 +33,9 @@ def add_ship_arguments(p) -> None:
     g.add_argument("--anim", metavar="NAME", help="animation to play (case-insensitive)")
     g.add_argument("--open", metavar="KIND", help="request open of KIND (gun, dock, special, door)")
     g.add_argument("--close", metavar="KIND", help="request close of KIND")
-    p.add_argument("--health", type=float, default=1.0, help="health fraction 0..1 for damaged variants (default 1)")
+    p.add_argument(
+        "--health", type=float, default=1.0, help="health fraction 0..1 for damaged variants (default 1)"
+    )
     p.add_argument("--start", choices=["placed", "built"], help="start pose per MadStartInfo (no --anim)")
     p.add_argument("--seed", type=int, default=None, help="seed for the random pick among listed animations")
 
@@ -44,9 +48,16 @@ NEGATIVE_VALUE = re.compile(r"^-(\.?\d[\d.,eE+\-]*|\d+\s*:.*)$")
 def add_clock_arguments(p) -> None:
     """--clock HZ and --request TICK:ACTION:KIND (pose and render)."""
     p._negative_number_matcher = NEGATIVE_VALUE
-    p.add_argument("--clock", metavar="HZ", help="the game clock: HZ ticks a second (16: the game, 64: HomeworldSDL)")
-    p.add_argument("--request", action="append", default=[], metavar="TICK:ACTION:KIND",
-                   help="with --clock: make ACTION (open/close) of KIND at game tick TICK >= 1 (repeatable, in order)")
+    p.add_argument(
+        "--clock", metavar="HZ", help="the game clock: HZ ticks a second (16: the game, 64: HomeworldSDL)"
+    )
+    p.add_argument(
+        "--request",
+        action="append",
+        default=[],
+        metavar="TICK:ACTION:KIND",
+        help="with --clock: make ACTION (open/close) of KIND at game tick TICK >= 1 (repeatable, in order)",
+    )
 
 
 def scenario_from_args(args):
@@ -63,7 +74,9 @@ def scenario_from_args(args):
     hz = parse_clock(clock) if clock is not None else None
     reqs = [parse_request(r) for r in requests]
     if reqs and hz is None:
-        raise UsageError(f"--request {requests[0]}: requests are made at game ticks; give --clock HZ (e.g. 16)")
+        raise UsageError(
+            f"--request {requests[0]}: requests are made at game ticks; give --clock HZ (e.g. 16)"
+        )
     return Scenario(
         anim=args.anim,
         action="open" if args.open else "close" if args.close else None,
@@ -80,10 +93,16 @@ def add_arguments(p) -> None:
     add_ship_arguments(p)
     p.add_argument("--time", type=float, nargs="+", default=None, metavar="T", help="seconds (default 0)")
     add_clock_arguments(p)
-    p.add_argument("--ticks", type=int, metavar="N",
-                   help="with --clock: rows for ticks 0..N (default: until the game ends)")
+    p.add_argument(
+        "--ticks",
+        type=int,
+        metavar="N",
+        help="with --clock: rows for ticks 0..N (default: until the game ends)",
+    )
     p.add_argument("--json", action="store_true", help="JSON Lines: one object per time")
-    p.add_argument("--object", action="append", metavar="NAME", help="only this object (exact name; repeatable)")
+    p.add_argument(
+        "--object", action="append", metavar="NAME", help="only this object (exact name; repeatable)"
+    )
 
 
 def _fmt_row(r) -> str:
@@ -124,8 +143,10 @@ def strict_json(doc, where: str, warn) -> str:
 
     out = clean(doc, where)
     if bad:
-        warn(f"{where}: {len(bad)} non-finite number(s) written as null (first: {bad[0]}); "
-             "JSON has no NaN or Infinity")
+        warn(
+            f"{where}: {len(bad)} non-finite number(s) written as null (first: {bad[0]}); "
+            "JSON has no NaN or Infinity"
+        )
     return json.dumps(out, allow_nan=False)
 
 
@@ -155,7 +176,9 @@ def _run_clock(args, ship, sc, warn) -> int:
         raise UsageError(f"--ticks {args.ticks}: expected 0 or more")
     late = [r for r in sc.requests if args.ticks is not None and r.tick > args.ticks]
     if late:
-        raise UsageError(f"--request {late[0]}: tick {late[0].tick} is after the last row (--ticks {args.ticks})")
+        raise UsageError(
+            f"--request {late[0]}: tick {late[0].tick} is after the last row (--ticks {args.ticks})"
+        )
     from madview.scenario import game_rows
 
     found: list = []

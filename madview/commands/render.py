@@ -37,48 +37,95 @@ def add_render_arguments(p) -> None:
     accept_negative_values(p)
     p.add_argument("--size", default="1280x720", metavar="WxH", help="image size (default 1280x720)")
     p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto", help="headless GL backend")
-    p.add_argument("--camera", metavar="AZ,EL[,DIST]", help="camera azimuth, elevation (degrees) and distance")
+    p.add_argument(
+        "--camera", metavar="AZ,EL[,DIST]", help="camera azimuth, elevation (degrees) and distance"
+    )
     p.add_argument("--team-colors", metavar="BASE,STRIPE", help="team colours as hex, e.g. c0c0c8,2848a0")
-    p.add_argument("--samples", type=int, default=None, choices=[0, 1, 2, 4, 8],
-                   help="MSAA samples (default 4; implies --aa msaa unless 0)")
-    p.add_argument("--aa", choices=["msaa", "fxaa", "none"], default=None,
-                   help="anti-aliasing: msaa (default for one image), fxaa (a post-process filter: the default "
-                        "for clips: about 1.4x the frames/s of MSAA on llvmpipe) or none")
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=None,
+        choices=[0, 1, 2, 4, 8],
+        help="MSAA samples (default 4; implies --aa msaa unless 0)",
+    )
+    p.add_argument(
+        "--aa",
+        choices=["msaa", "fxaa", "none"],
+        default=None,
+        help="anti-aliasing: msaa (default for one image), fxaa (a post-process filter: the default "
+        "for clips: about 1.4x the frames/s of MSAA on llvmpipe) or none",
+    )
     for flag in ("wireframe", "normals", "pivots"):
         p.add_argument(f"--{flag}", action="store_true", help=f"draw {flag}")
-    p.add_argument("--labels", action="store_true", help="write object names at their pivots (implies --pivots)")
+    p.add_argument(
+        "--labels", action="store_true", help="write object names at their pivots (implies --pivots)"
+    )
     p.add_argument("--no-grid", action="store_true", help="hide the ground grid")
     p.add_argument("--no-axes", action="store_true", help="hide the world axes")
-    p.add_argument("--light", default="studio", metavar="RIG",
-                   help="lighting: studio (default: key, fill and rim light), headlight (follows the camera) "
-                        "or key (one light fixed on the ship)")
-    p.add_argument("--ambient", type=float, metavar="F",
-                   help="ambient term 0..1 on every surface's colour (default: the rig's; 0 = none)")
-    p.add_argument("--background", metavar="RGB[,RGB]",
-                   help="backdrop colour as hex (e.g. 202830), or top,bottom for a vertical gradient")
-    p.add_argument("--up", metavar="AXIS", help="ship axis shown as up: +x (default, the game's), -x, +y, -y, +z, -z")
+    p.add_argument(
+        "--light",
+        default="studio",
+        metavar="RIG",
+        help="lighting: studio (default: key, fill and rim light), headlight (follows the camera) "
+        "or key (one light fixed on the ship)",
+    )
+    p.add_argument(
+        "--ambient",
+        type=float,
+        metavar="F",
+        help="ambient term 0..1 on every surface's colour (default: the rig's; 0 = none)",
+    )
+    p.add_argument(
+        "--background",
+        metavar="RGB[,RGB]",
+        help="backdrop colour as hex (e.g. 202830), or top,bottom for a vertical gradient",
+    )
+    p.add_argument(
+        "--up", metavar="AXIS", help="ship axis shown as up: +x (default, the game's), -x, +y, -y, +z, -z"
+    )
 
 
 def add_look_arguments(p) -> None:
     """Clip options: turntable, onion skin, focus, isolate, A/B compare."""
-    p.add_argument("--turntable", action="store_true",
-                   help="orbit the camera about the up axis over the clip (GIF, MP4, sequences): one turn, or --turns")
-    p.add_argument("--turns", type=float, metavar="N", help="turntable turns over the clip (implies --turntable)")
-    p.add_argument("--ghosts", metavar="N|keys",
-                   help="onion skin: translucent ghosts of the moving objects N frames before and after "
-                        "(earlier blue, later orange), or at every key of the animation")
-    p.add_argument("--focus", metavar="OBJECT", help="frame the camera on OBJECT and its children over the clip")
+    p.add_argument(
+        "--turntable",
+        action="store_true",
+        help="orbit the camera about the up axis over the clip (GIF, MP4, sequences): one turn, or --turns",
+    )
+    p.add_argument(
+        "--turns", type=float, metavar="N", help="turntable turns over the clip (implies --turntable)"
+    )
+    p.add_argument(
+        "--ghosts",
+        metavar="N|keys",
+        help="onion skin: translucent ghosts of the moving objects N frames before and after "
+        "(earlier blue, later orange), or at every key of the animation",
+    )
+    p.add_argument(
+        "--focus", metavar="OBJECT", help="frame the camera on OBJECT and its children over the clip"
+    )
     p.add_argument("--isolate", metavar="OBJECT", help="draw only OBJECT's triangles")
-    p.add_argument("--compare", metavar="B", help="render B (another ship, same scenario) beside SHIP, "
-                   "with one camera and one time; the image is twice as wide")
-    p.add_argument("--diff", action="store_true", help="with --compare: a third panel, A greyed with the "
-                   "pixels where A and B differ in magenta")
+    p.add_argument(
+        "--compare",
+        metavar="B",
+        help="render B (another ship, same scenario) beside SHIP, "
+        "with one camera and one time; the image is twice as wide",
+    )
+    p.add_argument(
+        "--diff",
+        action="store_true",
+        help="with --compare: a third panel, A greyed with the pixels where A and B differ in magenta",
+    )
 
 
 def add_arguments(p) -> None:
     add_ship_arguments(p)
-    p.add_argument("-o", "--output", required=True, metavar="OUT", help=".png, frame_{:04d}.png, .gif or .mp4")
-    p.add_argument("--time", type=float, default=0.0, metavar="T", help="seconds since the start (single image)")
+    p.add_argument(
+        "-o", "--output", required=True, metavar="OUT", help=".png, frame_{:04d}.png, .gif or .mp4"
+    )
+    p.add_argument(
+        "--time", type=float, default=0.0, metavar="T", help="seconds since the start (single image)"
+    )
     g = p.add_mutually_exclusive_group()
     g.add_argument("--frames", type=int, metavar="N", help="number of frames (animations)")
     p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: the .mad's)")
@@ -133,7 +180,9 @@ def parse_background(text: str) -> tuple[tuple, tuple | None]:
     parts = [t.strip() for t in str(text).split(",")]
     cols = [hex_color(t) for t in parts]
     if not 1 <= len(parts) <= 2 or any(c is None for c in cols):
-        raise UsageError(f"--background {text!r}: expected a hex colour like 202830, or top,bottom like 303848,080810")
+        raise UsageError(
+            f"--background {text!r}: expected a hex colour like 202830, or top,bottom like 303848,080810"
+        )
     rgba = [tuple(v / 255.0 for v in c) + (1.0,) for c in cols if c is not None]  # none is None here
     return rgba[0], (rgba[1] if len(rgba) > 1 else None)
 
@@ -195,7 +244,9 @@ def key_times(ship: Ship, sc) -> list[float]:
     return sorted(out)
 
 
-def clip_times(ship: Ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
+def clip_times(
+    ship: Ship, sc, time0: float, frames: int | None, fps: float | None
+) -> tuple[list[float], float]:
     """Sample times for an animation output: the whole clip at fps, or ``frames`` frames."""
     import math
 
@@ -225,7 +276,9 @@ def clip_times(ship: Ship, sc, time0: float, frames: int | None, fps: float | No
     return [time0 + i / rate for i in range(n)], rate
 
 
-def clock_times(ship: Ship, sc, time0: float, frames: int | None, fps: float | None) -> tuple[list[float], float]:
+def clock_times(
+    ship: Ship, sc, time0: float, frames: int | None, fps: float | None
+) -> tuple[list[float], float]:
     """``--clock HZ``: one frame per game tick from ``time0`` (rounded down to a tick) to the tick
     where the game ends (:func:`madview.scenario.game_end_tick`), or ``frames`` ticks; played
     back at ``fps`` (default HZ, real time)."""
@@ -267,7 +320,11 @@ def run(args) -> int:
     from madview.ship import load_ship
 
     size = parse_size(args.size)
-    base, stripe = parse_team_colors(args.team_colors) if args.team_colors else (DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR)
+    base, stripe = (
+        parse_team_colors(args.team_colors)
+        if args.team_colors
+        else (DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR)
+    )
     cam = parse_camera(args.camera) if args.camera else None
     kind = output_kind(args.output)
     up = parse_up(args.up)
@@ -282,7 +339,9 @@ def run(args) -> int:
     sc = scenario_from_args(args)
     if kind == "png":
         if args.frames not in (None, 1):
-            raise UsageError(f"{args.output}: one image; use a pattern like frame_{{:04d}}.png, .gif or .mp4 for --frames")
+            raise UsageError(
+                f"{args.output}: one image; use a pattern like frame_{{:04d}}.png, .gif or .mp4 for --frames"
+            )
         times, rate = [args.time], 30.0
     elif sc.clock:
         times, rate = clock_times(ship, sc, args.time, args.frames, args.fps)
@@ -313,12 +372,16 @@ def run(args) -> int:
         for f in ship_b.findings:
             if f.code in ("TEXTURE_MISSING",):
                 warn(f.message)
-        if sc.anim and (ship_b.mad is None or sc.anim.lower() not in [n.lower() for n in ship_b.mad.animation_names()]):
+        if sc.anim and (
+            ship_b.mad is None or sc.anim.lower() not in [n.lower() for n in ship_b.mad.animation_names()]
+        ):
             raise UsageError(f"--compare {args.compare}: {ship_b.name} has no animation {sc.anim!r}")
         scene_b = SceneData.from_ship(ship_b, base=base, stripe=stripe, warn=warn)
         compare = (scene_b, poses_at(ship_b, times))
         also = [compare]
-    shots = frame_clip(scene, poses, size, angles=cam, focus=focus, turns=turns, n_frames=len(times), also=also)
+    shots = frame_clip(
+        scene, poses, size, angles=cam, focus=focus, turns=turns, n_frames=len(times), also=also
+    )
     samples, fxaa = antialiasing(args, clip=kind != "png")
     ghosts = None
     if ghosts_arg is not None:
@@ -326,7 +389,9 @@ def run(args) -> int:
 
         span = (0.0, max(clip_duration(ship, sc), max(times)))
         if ghosts_arg == "keys":
-            ghosts = onion_ghosts(lambda ts: poses_at(ship, ts), times, key_times=key_times(ship, sc), span=span)
+            ghosts = onion_ghosts(
+                lambda ts: poses_at(ship, ts), times, key_times=key_times(ship, sc), span=span
+            )
         else:
             step = 1.0 / (args.fps or (ship.mad.fps if ship.mad is not None and ship.mad.fps > 0 else 30.0))
             offs = [k * step * s for k in range(1, ghosts_arg + 1) for s in (-1, 1)]

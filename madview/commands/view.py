@@ -51,12 +51,15 @@ def add_arguments(p) -> None:
         "--exit-after", type=float, default=None, metavar="S", help="close after S seconds (for scripted QA)"
     )
     p.add_argument(
-        "--screenshot", metavar="PATH",
+        "--screenshot",
+        metavar="PATH",
         help="at exit, save the whole window (panel included) as PNG; an existing file is not overwritten "
         "(give --force) and a symbolic link is never written through",
     )
     p.add_argument(
-        "--force", action="store_true", help="let --screenshot (and a script's screenshot PATH) replace an existing file"
+        "--force",
+        action="store_true",
+        help="let --screenshot (and a script's screenshot PATH) replace an existing file",
     )
     p.add_argument(
         "--script",
@@ -81,10 +84,19 @@ def add_arguments(p) -> None:
     p.add_argument(
         "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
     )
-    p.add_argument("--light", choices=("studio", "headlight", "key"), default=None,
-                   help="light preset (default studio; the panel's Display section switches it)")
-    p.add_argument("--ghosts", type=int, default=0, metavar="N",
-                   help="onion skin: ghosts of the moving objects at -N..+N frames (default 0: off; O toggles)")
+    p.add_argument(
+        "--light",
+        choices=("studio", "headlight", "key"),
+        default=None,
+        help="light preset (default studio; the panel's Display section switches it)",
+    )
+    p.add_argument(
+        "--ghosts",
+        type=int,
+        default=0,
+        metavar="N",
+        help="onion skin: ghosts of the moving objects at -N..+N frames (default 0: off; O toggles)",
+    )
     p.add_argument("--curves", action="store_true", help="open the curves window (V toggles it)")
     p.add_argument("--no-panel", action="store_true", help="start with the panel hidden (H shows it)")
     p.add_argument("--no-watch", action="store_true", help="do not reload when the files change")

@@ -22,7 +22,16 @@ from madview.errors import UsageError
 if TYPE_CHECKING:
     from madview.ship import Ship
 
-__all__ = ["EXPORTERS", "GLTF_EXTS", "MESH_EXTS", "Exporter", "export_ship", "output_format", "parse_pose", "register"]
+__all__ = [
+    "EXPORTERS",
+    "GLTF_EXTS",
+    "MESH_EXTS",
+    "Exporter",
+    "export_ship",
+    "output_format",
+    "parse_pose",
+    "register",
+]
 
 
 @dataclass(frozen=True)

@@ -76,7 +76,9 @@ __all__ = [
 ]
 
 #: game frame -> glTF frame (columns: where game x (up), y (right), z (forward) go)
-GAME_TO_GLTF = np.array([[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+GAME_TO_GLTF = np.array(
+    [[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
 #: the root node's rotation (x, y, z, w): 90 degrees about z
 ROOT_ROTATION = (0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5))
 
@@ -121,7 +123,9 @@ class ValidationReport:
         s = f"{self.errors} errors, {self.warnings} warnings, {self.infos} infos, {self.hints} hints"
         firsts = [m for m in self.messages if m.get("severity", 9) <= 1][:3]
         if firsts:
-            s += ": " + "; ".join(f"{m.get('code')} {m.get('message')} ({m.get('pointer', '')})" for m in firsts)
+            s += ": " + "; ".join(
+                f"{m.get('code')} {m.get('message')} ({m.get('pointer', '')})" for m in firsts
+            )
         return s
 
 
@@ -160,17 +164,45 @@ def quat_from_matrix(r) -> np.ndarray:
     piv = np.stack([tr, m00, m11, m22], axis=-1).argmax(-1)
     with np.errstate(invalid="ignore", divide="ignore"):
         s = np.sqrt(np.maximum(1.0 + tr, 1e-300)) * 2  # 4w
-        cand_w = np.stack([(r[..., 2, 1] - r[..., 1, 2]) / s, (r[..., 0, 2] - r[..., 2, 0]) / s,
-                           (r[..., 1, 0] - r[..., 0, 1]) / s, 0.25 * s], -1)
+        cand_w = np.stack(
+            [
+                (r[..., 2, 1] - r[..., 1, 2]) / s,
+                (r[..., 0, 2] - r[..., 2, 0]) / s,
+                (r[..., 1, 0] - r[..., 0, 1]) / s,
+                0.25 * s,
+            ],
+            -1,
+        )
         s = np.sqrt(np.maximum(1.0 + m00 - m11 - m22, 1e-300)) * 2  # 4x
-        cand_x = np.stack([0.25 * s, (r[..., 0, 1] + r[..., 1, 0]) / s, (r[..., 0, 2] + r[..., 2, 0]) / s,
-                           (r[..., 2, 1] - r[..., 1, 2]) / s], -1)
+        cand_x = np.stack(
+            [
+                0.25 * s,
+                (r[..., 0, 1] + r[..., 1, 0]) / s,
+                (r[..., 0, 2] + r[..., 2, 0]) / s,
+                (r[..., 2, 1] - r[..., 1, 2]) / s,
+            ],
+            -1,
+        )
         s = np.sqrt(np.maximum(1.0 + m11 - m00 - m22, 1e-300)) * 2  # 4y
-        cand_y = np.stack([(r[..., 0, 1] + r[..., 1, 0]) / s, 0.25 * s, (r[..., 1, 2] + r[..., 2, 1]) / s,
-                           (r[..., 0, 2] - r[..., 2, 0]) / s], -1)
+        cand_y = np.stack(
+            [
+                (r[..., 0, 1] + r[..., 1, 0]) / s,
+                0.25 * s,
+                (r[..., 1, 2] + r[..., 2, 1]) / s,
+                (r[..., 0, 2] - r[..., 2, 0]) / s,
+            ],
+            -1,
+        )
         s = np.sqrt(np.maximum(1.0 + m22 - m00 - m11, 1e-300)) * 2  # 4z
-        cand_z = np.stack([(r[..., 0, 2] + r[..., 2, 0]) / s, (r[..., 1, 2] + r[..., 2, 1]) / s, 0.25 * s,
-                           (r[..., 1, 0] - r[..., 0, 1]) / s], -1)
+        cand_z = np.stack(
+            [
+                (r[..., 0, 2] + r[..., 2, 0]) / s,
+                (r[..., 1, 2] + r[..., 2, 1]) / s,
+                0.25 * s,
+                (r[..., 1, 0] - r[..., 0, 1]) / s,
+            ],
+            -1,
+        )
     for k, cand in enumerate((cand_w, cand_x, cand_y, cand_z)):
         sel = piv == k
         q[sel] = cand[sel]
@@ -204,11 +236,14 @@ def quat_to_matrix(q) -> np.ndarray:
     """Unit quaternions (..., 4) (x, y, z, w) -> rotation matrices (..., 3, 3)."""
     q = np.asarray(q, np.float64)
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def trs_matrix(t, q, s) -> np.ndarray:
@@ -332,15 +367,18 @@ def trimesh_geometries(scene_data, transforms=None) -> list[tuple[int, int, trim
         # merge corners that agree exactly in position, normal and UV (trimesh's own merge would
         # drop the given normals and recompute them)
         key = np.ascontiguousarray(np.concatenate([pos, nrm, uv], axis=1))
-        _, first, inverse = np.unique(key.view([("", key.dtype)] * key.shape[1]).reshape(-1),
-                                      return_index=True, return_inverse=True)
+        _, first, inverse = np.unique(
+            key.view([("", key.dtype)] * key.shape[1]).reshape(-1), return_index=True, return_inverse=True
+        )
         order = np.argsort(first)  # keep first-seen order
         rank = np.empty_like(order)
         rank[order] = np.arange(order.size)
         keep = first[order]
         faces = rank[inverse.reshape(-1)].reshape(-1, 3)
         visual = trimesh.visual.TextureVisuals(uv=uv[keep], material=mat)
-        tm = trimesh.Trimesh(vertices=pos[keep], faces=faces, vertex_normals=nrm[keep], visual=visual, process=False)
+        tm = trimesh.Trimesh(
+            vertices=pos[keep], faces=faces, vertex_normals=nrm[keep], visual=visual, process=False
+        )
         out.append((b.object, b.material, tm))
     return out
 
@@ -401,10 +439,18 @@ def _compact(g, blob: bytes, drop_images: bool = False) -> _Blob:
         if i not in used:
             v = g.bufferViews[i]
             off0 = v.byteOffset or 0
-            off, ln = nb.add(blob[off0:off0 + v.byteLength])
+            off, ln = nb.add(blob[off0 : off0 + v.byteLength])
             used[i] = len(new_views)
-            new_views.append(gl.BufferView(buffer=0, byteOffset=off, byteLength=ln, byteStride=v.byteStride,
-                                           target=v.target, name=v.name))
+            new_views.append(
+                gl.BufferView(
+                    buffer=0,
+                    byteOffset=off,
+                    byteLength=ln,
+                    byteStride=v.byteStride,
+                    target=v.target,
+                    name=v.name,
+                )
+            )
         return used[i]
 
     for a in g.accessors:
@@ -437,7 +483,9 @@ def _add_accessor(g, blob: _Blob, data: np.ndarray, kind: str, with_bounds: bool
     data = np.ascontiguousarray(data, np.float32)
     off, ln = blob.add(data.tobytes())
     g.bufferViews.append(gl.BufferView(buffer=0, byteOffset=off, byteLength=ln))
-    acc = gl.Accessor(bufferView=len(g.bufferViews) - 1, componentType=_FLOAT, count=int(data.shape[0]), type=kind)
+    acc = gl.Accessor(
+        bufferView=len(g.bufferViews) - 1, componentType=_FLOAT, count=int(data.shape[0]), type=kind
+    )
     if with_bounds:
         flat = data.reshape(data.shape[0], -1)
         acc.min = [float(v) for v in flat.min(0)]
@@ -475,9 +523,13 @@ def _sampled_animation(ship: Ship, rig, anim_index: int, fps: float):
     duration = clip_duration(ship, sc)
     from madview import limits  # before any sampling: endTime 1e9 or fps 1e9 is refused at once
 
-    limits.check_samples(duration, fps, len(ship.objects),
-                         f"{ship.name}: animation {a.name!r} (endTime {a.end:g} - startTime {a.start:g})",
-                         "fps (the .mad's framesPerSecond)" if fps == float(mad.fps) else "fps (--fps)")
+    limits.check_samples(
+        duration,
+        fps,
+        len(ship.objects),
+        f"{ship.name}: animation {a.name!r} (endTime {a.end:g} - startTime {a.start:g})",
+        "fps (the .mad's framesPerSecond)" if fps == float(mad.fps) else "fps (--fps)",
+    )
     times = sample_times(duration, fps)
     fr = frames(ship, sc, [float(t) for t in times], rig=rig)
     local = np.stack([f.pose.local for f in fr]).astype(np.float64)
@@ -580,11 +632,17 @@ def build_gltf(
             nm = copy.deepcopy(src)
             dm = sd.materials[m]
             nm.name = dm.name or f"material{m}"
-            nm.extras = {"homeworld": {
-                "index": m, "flags": int(dm.flags), "flagNames": _flags_text(int(dm.flags)),
-                "ambient": [round(c * 255) for c in dm.ambient], "diffuse": [round(c * 255) for c in dm.diffuse],
-                "specular": [round(c * 255) for c in dm.specular], "texture": dm.texture_name,
-            }}
+            nm.extras = {
+                "homeworld": {
+                    "index": m,
+                    "flags": int(dm.flags),
+                    "flagNames": _flags_text(int(dm.flags)),
+                    "ambient": [round(c * 255) for c in dm.ambient],
+                    "diffuse": [round(c * 255) for c in dm.diffuse],
+                    "specular": [round(c * 255) for c in dm.specular],
+                    "texture": dm.texture_name,
+                }
+            }
             mat_index[m] = len(materials)
             materials.append(nm)
     for _o, m, key in keys:
@@ -624,8 +682,11 @@ def build_gltf(
             nm.pbrMetallicRoughness.baseColorTexture = retex(nm.pbrMetallicRoughness.baseColorTexture, tname)
         nm.emissiveTexture = retex(nm.emissiveTexture, tname)
     g.materials, g.images, g.textures = materials, images, textures
-    g.samplers = [gl.Sampler(magFilter=_LINEAR, minFilter=_LINEAR_MIPMAP_LINEAR, wrapS=_REPEAT, wrapT=_REPEAT)] \
-        if textures else []
+    g.samplers = (
+        [gl.Sampler(magFilter=_LINEAR, minFilter=_LINEAR_MIPMAP_LINEAR, wrapS=_REPEAT, wrapT=_REPEAT)]
+        if textures
+        else []
+    )
 
     # ---- one mesh per object (its material batches as primitives), one node per object
     meshes = []
@@ -637,8 +698,12 @@ def build_gltf(
         meshes[mesh_of_obj[o]].primitives.append(prim_of[key])
     g.meshes = meshes
 
-    root = gl.Node(name=ship.name, rotation=list(ROOT_ROTATION), children=[],
-                   extras={"madview": "game frame (x up, y right, z forward) -> glTF (+Y up, +Z forward)"})
+    root = gl.Node(
+        name=ship.name,
+        rotation=list(ROOT_ROTATION),
+        children=[],
+        extras={"madview": "game frame (x up, y right, z forward) -> glTF (+Y up, +Z forward)"},
+    )
     nodes = [root]
     for p in range(n_obj):
         nd = gl.Node(name=ship.objects[p], mesh=mesh_of_obj.get(p), children=[])
@@ -649,12 +714,14 @@ def build_gltf(
                     f"object {ship.objects[p]!r}: its {'pose' if pose else 'rest'} matrix has shear {trs.shear:.2g}, "
                     f"which glTF's translation/rotation/scale cannot hold; it is animated (glTF animates TRS "
                     f"only), so its rest pose is written as the nearest rotation and scale "
-                    f"(largest matrix error {trs.error:.2g})")
+                    f"(largest matrix error {trs.error:.2g})"
+                )
                 _set_trs(nd, trs)
             else:
                 warnings.append(
                     f"object {ship.objects[p]!r}: its {'pose' if pose else 'rest'} matrix has shear {trs.shear:.2g}; "
-                    "written as an exact matrix (no animation moves it)")
+                    "written as an exact matrix (no animation moves it)"
+                )
                 nd.matrix = [float(v) for v in np.asarray(node_local[p], np.float32).T.reshape(-1)]
         else:
             _set_trs(nd, trs)
@@ -691,16 +758,29 @@ def build_gltf(
             for path, values, kind in chans:
                 out_acc = _add_accessor(g, blob, values, kind)
                 anim.samplers.append(gl.AnimationSampler(input=t_acc, output=out_acc, interpolation="LINEAR"))
-                anim.channels.append(gl.AnimationChannel(
-                    sampler=len(anim.samplers) - 1, target=gl.AnimationChannelTarget(node=int(o) + 1, path=path)))
+                anim.channels.append(
+                    gl.AnimationChannel(
+                        sampler=len(anim.samplers) - 1,
+                        target=gl.AnimationChannelTarget(node=int(o) + 1, path=path),
+                    )
+                )
             objs.append(ship.objects[o])
         bad = [ship.objects[o] for o in np.flatnonzero(invalid)]
         if bad:
-            warnings.append(f"animation {a.name!r}: the game's spline gives no value for {', '.join(bad)} at some "
-                            "times (madview's fallback was sampled; see madview check)")
+            warnings.append(
+                f"animation {a.name!r}: the game's spline gives no value for {', '.join(bad)} at some "
+                "times (madview's fallback was sampled; see madview check)"
+            )
         loop = bool(int(a.flags) & 1)
-        anim.extras = {"homeworld": {"start": float(np.float32(a.start)), "end": float(np.float32(a.end)),
-                                     "loop": loop, "fps": fps_used, "index": int(ai)}}
+        anim.extras = {
+            "homeworld": {
+                "start": float(np.float32(a.start)),
+                "end": float(np.float32(a.end)),
+                "loop": loop,
+                "fps": fps_used,
+                "index": int(ai),
+            }
+        }
         if anim.channels:
             g.animations.append(anim)
         else:
@@ -715,11 +795,25 @@ def build_gltf(
     from madview import __version__
 
     g.asset = gl.Asset(version="2.0", generator=f"madview {__version__} (trimesh, pygltflib)")
-    g.extras = {"homeworld": {"ship": ship.name, "source": ship.source, "lod": int(getattr(ship, "lod_index", 0)),
-                              "teamColors": {"base": list(base), "stripe": list(stripe)}}}
+    g.extras = {
+        "homeworld": {
+            "ship": ship.name,
+            "source": ship.source,
+            "lod": int(getattr(ship, "lod_index", 0)),
+            "teamColors": {"base": list(base), "stripe": list(stripe)},
+        }
+    }
     res = ExportResult(
-        path=Path(), files=[], format="glb", nodes=len(nodes), meshes=len(meshes), materials=len(materials),
-        textures=len(textures), triangles=sd.triangle_count, animations=infos, pose=pose_label,
+        path=Path(),
+        files=[],
+        format="glb",
+        nodes=len(nodes),
+        meshes=len(meshes),
+        materials=len(materials),
+        textures=len(textures),
+        triangles=sd.triangle_count,
+        animations=infos,
+        pose=pose_label,
         warnings=warnings,
     )
     return g, res
@@ -751,7 +845,7 @@ def serialize(g, path: Path) -> dict[Path, bytes]:
         if im.bufferView is None:
             continue
         v = g.bufferViews[im.bufferView]
-        data = blob[(v.byteOffset or 0):(v.byteOffset or 0) + v.byteLength]
+        data = blob[(v.byteOffset or 0) : (v.byteOffset or 0) + v.byteLength]
         ext = ".png" if (im.mimeType or "").endswith("png") else ".jpg"
         name = _side_name(stem, im.name, i, ext)
         while path.with_name(name) in out:
@@ -797,8 +891,10 @@ def export_gltf(
         raise UsageError(f"output {str(path)!r}: glTF export writes .glb or .gltf")
     check_targets([path], force)
     if validate and not validator_available():
-        raise MadviewError("--validate needs the Khronos glTF validator: npm install -g gltf-validator "
-                           "(and node), or set MADVIEW_GLTF_VALIDATOR to its folder")
+        raise MadviewError(
+            "--validate needs the Khronos glTF validator: npm install -g gltf-validator "
+            "(and node), or set MADVIEW_GLTF_VALIDATOR to its folder"
+        )
     g, res = build_gltf(ship, anims=anims, fps=fps, base=base, stripe=stripe, pose=pose)
     contents = serialize(g, path)
     res.files = write_files(contents, force)
@@ -842,7 +938,9 @@ def _node_path() -> str | None:
     npm = shutil.which("npm")
     if npm:
         try:
-            root = subprocess.run([npm, "root", "-g"], capture_output=True, text=True, timeout=30).stdout.strip()
+            root = subprocess.run(
+                [npm, "root", "-g"], capture_output=True, text=True, timeout=30
+            ).stdout.strip()
         except (OSError, subprocess.SubprocessError):
             root = ""
         if root and (Path(root) / "gltf-validator" / "package.json").is_file():
@@ -861,8 +959,13 @@ def validate_gltf(path) -> ValidationReport:
         raise MadviewError("the Khronos glTF validator is not installed (npm install -g gltf-validator)")
     env = dict(os.environ)
     env["NODE_PATH"] = np_ + (os.pathsep + env["NODE_PATH"] if env.get("NODE_PATH") else "")
-    p = subprocess.run([shutil.which("node"), "-e", _VALIDATE_JS, str(Path(path).resolve())],
-                       capture_output=True, text=True, env=env, timeout=300)
+    p = subprocess.run(
+        [shutil.which("node"), "-e", _VALIDATE_JS, str(Path(path).resolve())],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     if p.returncode != 0:
         raise MadviewError(f"glTF validator failed on {path}: {p.stderr.strip()[:500]}")
     r = json.loads(p.stdout)
@@ -872,7 +975,10 @@ def validate_gltf(path) -> ValidationReport:
     except (OSError, ValueError):
         version = ""
     return ValidationReport(
-        errors=int(iss.get("numErrors", 0)), warnings=int(iss.get("numWarnings", 0)),
-        infos=int(iss.get("numInfos", 0)), hints=int(iss.get("numHints", 0)),
-        messages=list(iss.get("messages", [])), version=version,
+        errors=int(iss.get("numErrors", 0)),
+        warnings=int(iss.get("numWarnings", 0)),
+        infos=int(iss.get("numInfos", 0)),
+        hints=int(iss.get("numHints", 0)),
+        messages=list(iss.get("messages", [])),
+        version=version,
     )

@@ -63,7 +63,9 @@ def pose_world(ship: Ship, pose: tuple[str | None, float] | None):
     return np.asarray(f.pose.world, np.float64), label
 
 
-def export_pose_mesh(ship: Ship, path, *, pose=None, base=None, stripe=None, force: bool = False) -> ExportResult:
+def export_pose_mesh(
+    ship: Ship, path, *, pose=None, base=None, stripe=None, force: bool = False
+) -> ExportResult:
     """Write one pose (default the rest pose) of ``ship`` as ``.obj`` or ``.stl`` at ``path``.
 
     Refuses to overwrite any file it would write (the OBJ, its MTL and textures) unless ``force``.
@@ -78,8 +80,12 @@ def export_pose_mesh(ship: Ship, path, *, pose=None, base=None, stripe=None, for
         raise UsageError(f"output {str(path)!r}: mesh export writes .obj or .stl")
     check_targets([path], force)
     warnings: list[str] = []
-    sd = SceneData.from_ship(ship, base=tuple(base or DEFAULT_BASE_COLOR), stripe=tuple(stripe or DEFAULT_STRIPE_COLOR),
-                             warn=warnings.append)
+    sd = SceneData.from_ship(
+        ship,
+        base=tuple(base or DEFAULT_BASE_COLOR),
+        stripe=tuple(stripe or DEFAULT_STRIPE_COLOR),
+        warn=warnings.append,
+    )
     world, label = pose_world(ship, pose)
     place = np.einsum("ij,ojk->oik", GAME_TO_GLTF, world) if len(world) else world
     parts = trimesh_geometries(sd, transforms=place)
@@ -107,8 +113,14 @@ def export_pose_mesh(ship: Ship, path, *, pose=None, base=None, stripe=None, for
 
         scene = _PlacedScene([tm for _o, _m, tm in parts])
         mtl = f"{path.stem}.mtl"
-        text, files = export_obj(scene, include_normals=True, include_texture=True, return_texture=True,
-                                 mtl_name=mtl, header=f"madview export: {ship.name} {label}")
+        text, files = export_obj(
+            scene,
+            include_normals=True,
+            include_texture=True,
+            return_texture=True,
+            mtl_name=mtl,
+            header=f"madview export: {ship.name} {label}",
+        )
         contents[path] = text.encode("utf-8")
         # textures take the output's name as a prefix (like .gltf side files), so two exports
         # into one folder never share, or overwrite, each other's textures
@@ -123,8 +135,17 @@ def export_pose_mesh(ship: Ship, path, *, pose=None, base=None, stripe=None, for
                 contents[path.with_name(mtl)] = "\n".join(lines).encode("utf-8")
             else:
                 contents[path.with_name(renamed[name])] = data
-    res = ExportResult(path=path, files=[], format=fmt, nodes=0, meshes=len(parts),
-                       materials=len({m for _o, m, _t in parts}), textures=len(sd.textures),
-                       triangles=sd.triangle_count, pose=label, warnings=warnings)
+    res = ExportResult(
+        path=path,
+        files=[],
+        format=fmt,
+        nodes=0,
+        meshes=len(parts),
+        materials=len({m for _o, m, _t in parts}),
+        textures=len(sd.textures),
+        triangles=sd.triangle_count,
+        pose=label,
+        warnings=warnings,
+    )
     res.files = write_files(contents, force)
     return res

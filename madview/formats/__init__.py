@@ -68,9 +68,15 @@ def extensions(*roles: str) -> tuple[str, ...]:
     return tuple(e for e, f in FORMATS.items() if not roles or f.role in roles)
 
 
-register(FileFormat(".shp", "shp", "madview.formats.shp", SHIP, "ship script: LOD file, animation groups, thresholds"))
+register(
+    FileFormat(
+        ".shp", "shp", "madview.formats.shp", SHIP, "ship script: LOD file, animation groups, thresholds"
+    )
+)
 register(FileFormat(".lod", "lod", "madview.formats.lod", LOD, "levels of detail: one mesh per level"))
-register(FileFormat(".geo", "geo", "madview.formats.geo", MESH, "mesh: object hierarchy, polygons, materials"))
+register(
+    FileFormat(".geo", "geo", "madview.formats.geo", MESH, "mesh: object hierarchy, polygons, materials")
+)
 register(FileFormat(".peo", "geo", "madview.formats.geo", MESH, "mesh (the .geo layout under another name)"))
 register(FileFormat(".mad", "mad", "madview.formats.mad", ANIMATION, "mesh animation: clips and TCB tracks"))
 register(FileFormat(".lif", "lif", "madview.formats.lif", TEXTURE, "texture, with team-colour flags"))

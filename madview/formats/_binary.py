@@ -56,7 +56,11 @@ def only_format_errors(kind: str, what: str):
                 raise
             except Exception as e:
                 raise FormatError(
-                    path, None, "", f"cannot be read as {what} ({type(e).__name__}: {e})", code=f"{kind}_INTERNAL"
+                    path,
+                    None,
+                    "",
+                    f"cannot be read as {what} ({type(e).__name__}: {e})",
+                    code=f"{kind}_INTERNAL",
                 ) from e
 
         return guarded
@@ -78,7 +82,9 @@ class BinReader:
             if offset >= self.size or offset < 0:
                 raise self.error(offset, field, f"is past the end of the file ({self.size} bytes)")
             raise self.error(
-                offset, field, f"needs {size} bytes but the file ends after {self.size - offset} ({self.size} bytes)"
+                offset,
+                field,
+                f"needs {size} bytes but the file ends after {self.size - offset} ({self.size} bytes)",
             )
 
     def _unpack(self, fmt: str, offset: int, field: str):
@@ -112,7 +118,9 @@ class BinReader:
         if limit is not None and n > limit:
             raise self.error(offset, field, f"is {n}, expected at most {limit}")
         if item_size and n * item_size > self.size:
-            raise self.error(offset, field, f"is {n}: {n} x {item_size} bytes cannot fit in the file ({self.size} bytes)")
+            raise self.error(
+                offset, field, f"is {n}: {n} x {item_size} bytes cannot fit in the file ({self.size} bytes)"
+            )
         return n
 
     def array(self, offset: int, dtype, count: int, field: str) -> np.ndarray:

@@ -423,8 +423,10 @@ class BigArchive:
                 break
         else:
             for e in self.entries:  # the game's linear scan: the first with the length and CRCs
-                if e.index in ids and e.name_length == len(key) and any(
-                    (e.crc1, e.crc2) == name_crcs(key, v) for v in CRC_VARIANTS
+                if (
+                    e.index in ids
+                    and e.name_length == len(key)
+                    and any((e.crc1, e.crc2) == name_crcs(key, v) for v in CRC_VARIANTS)
                 ):
                     return e, "the game scans the unsorted TOC in order and stops at the first match"
         first = min(group, key=lambda e: e.index)

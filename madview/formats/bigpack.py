@@ -80,13 +80,27 @@ class PackResult:
         return sum(e.stored_size for e in self.entries)
 
     def to_dict(self) -> dict:
-        return {"archive": str(self.path) if self.path else None, "files": len(self.entries), "size": self.size,
-                "real_bytes": self.real_bytes, "stored_bytes": self.stored_bytes,
-                "ratio": (self.stored_bytes / self.real_bytes) if self.real_bytes else 1.0,
-                "compressed": sum(e.compressed for e in self.entries), "crc_variant": self.crc_variant,
-                "seconds": self.seconds,
-                "entries": [{"name": e.name, "real_size": e.real_size, "stored_size": e.stored_size,
-                             "compressed": e.compressed, "timestamp": e.timestamp} for e in self.entries]}
+        return {
+            "archive": str(self.path) if self.path else None,
+            "files": len(self.entries),
+            "size": self.size,
+            "real_bytes": self.real_bytes,
+            "stored_bytes": self.stored_bytes,
+            "ratio": (self.stored_bytes / self.real_bytes) if self.real_bytes else 1.0,
+            "compressed": sum(e.compressed for e in self.entries),
+            "crc_variant": self.crc_variant,
+            "seconds": self.seconds,
+            "entries": [
+                {
+                    "name": e.name,
+                    "real_size": e.real_size,
+                    "stored_size": e.stored_size,
+                    "compressed": e.compressed,
+                    "timestamp": e.timestamp,
+                }
+                for e in self.entries
+            ],
+        }
 
 
 def stored_name(rel: str) -> str:
@@ -102,8 +116,9 @@ def collect(folder) -> list[tuple[str, Path]]:
     names ending in ``.tmp`` skipped) as ``(stored name, path)``, in file-list order."""
     root = Path(folder)
     if not root.is_dir():
-        raise MadviewError(f"{root}: not a folder (pack takes the data folder that holds R1\\..., "
-                           "Resources\\..., and so on)")
+        raise MadviewError(
+            f"{root}: not a folder (pack takes the data folder that holds R1\\..., Resources\\..., and so on)"
+        )
     out = []
     for dirpath, dirnames, filenames in os.walk(root):
         dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
@@ -127,11 +142,14 @@ def _name_bytes(name: str) -> bytes:
     try:
         return name.encode("latin-1")
     except UnicodeEncodeError:
-        raise MadviewError(f"{name!r}: the game's archive names are latin-1 (8-bit) text; rename the file") from None
+        raise MadviewError(
+            f"{name!r}: the game's archive names are latin-1 (8-bit) text; rename the file"
+        ) from None
 
 
-def build(files, *, compress: str = "auto", crc_variant: str = CRC_SHIPPED, sort: bool = True,
-          progress=None) -> tuple[bytes, list[PackEntry]]:
+def build(
+    files, *, compress: str = "auto", crc_variant: str = CRC_SHIPPED, sort: bool = True, progress=None
+) -> tuple[bytes, list[PackEntry]]:
     """The archive bytes for ``files``: ``(stored name, data bytes | Path[, timestamp])`` in blob order."""
     if compress not in COMPRESS_MODES:
         raise MadviewError(f"--compress {compress!r}: expected one of {', '.join(COMPRESS_MODES)}")
@@ -152,13 +170,17 @@ def build(files, *, compress: str = "auto", crc_variant: str = CRC_SHIPPED, sort
             raise MadviewError(f"{name!r}: a stored name is 1..{MAX_NAME_LENGTH} bytes, this is {len(nb)}")
         key = lookup_key(nb)
         if key in seen_key:
-            raise MadviewError(f"{name!r} and {seen_key[key]!r} are the same name to the game (case and separators "
-                               "do not count); keep one")
+            raise MadviewError(
+                f"{name!r} and {seen_key[key]!r} are the same name to the game (case and separators "
+                "do not count); keep one"
+            )
         seen_key[key] = name
         crc = name_crcs(key, crc_variant)
         if crc in seen_crc:
-            raise MadviewError(f"{name!r} and {seen_crc[crc]!r} have the same name CRCs: the game cannot tell them "
-                               "apart; rename one")
+            raise MadviewError(
+                f"{name!r} and {seen_crc[crc]!r} have the same name CRCs: the game cannot tell them "
+                "apart; rename one"
+            )
         seen_crc[crc] = name
         if isinstance(src, (str, os.PathLike)):
             path = Path(src)
@@ -190,8 +212,18 @@ def build(files, *, compress: str = "auto", crc_variant: str = CRC_SHIPPED, sort
     toc = np.zeros(n, CLASSIC_DTYPE)
     off = HEADER_SIZE + n * CLASSIC_DTYPE.itemsize
     for i, e in enumerate(entries):
-        toc[i] = (e.crc1, e.crc2, len(_name_bytes(e.name)), b"\0\0", e.stored_size, e.real_size, off,
-                  e.timestamp, 1 if e.compressed else 0, b"\0\0\0")
+        toc[i] = (
+            e.crc1,
+            e.crc2,
+            len(_name_bytes(e.name)),
+            b"\0\0",
+            e.stored_size,
+            e.real_size,
+            off,
+            e.timestamp,
+            1 if e.compressed else 0,
+            b"\0\0\0",
+        )
         off += len(_name_bytes(e.name)) + 1 + e.stored_size
     if sort:
         toc = toc[np.lexsort((toc["crc2"], toc["crc1"]))]
@@ -199,8 +231,9 @@ def build(files, *, compress: str = "auto", crc_variant: str = CRC_SHIPPED, sort
     return header + toc.tobytes() + b"".join(blobs), entries
 
 
-def pack(folder, out, *, compress: str = "auto", crc_variant: str = CRC_SHIPPED, force: bool = False,
-         progress=None) -> PackResult:
+def pack(
+    folder, out, *, compress: str = "auto", crc_variant: str = CRC_SHIPPED, force: bool = False, progress=None
+) -> PackResult:
     """Pack every file under ``folder`` into ``out``; refuses to overwrite ``out`` unless ``force``
     and never packs ``out`` itself when it lies inside ``folder``."""
     out = Path(out)

@@ -96,8 +96,6 @@ assert _HEADER_STRUCT.size == HEADER_SIZE and _ANIM_STRUCT.size == 16
 # --------------------------------------------------------------------------- helpers
 
 
-
-
 def frame_time(frame, fps) -> np.float32:
     """``float32(frame) / float32(fps)``, bit-exact (works element-wise on arrays too)."""
     f = np.asarray(frame).astype(np.float32) / np.float32(fps)
@@ -475,7 +473,11 @@ def _read(data: bytes, path: str | None) -> MadFile:
             rec = obj_path + 48 * i
             name = string(name_off, rec, f"track {i} name offset")
             if canon_list[i]:
-                block = allf[t_off // 4 : t_off // 4 + 10 * nk] if t_off % 4 == 0 else np.frombuffer(data, _F4, 10 * nk, t_off)
+                block = (
+                    allf[t_off // 4 : t_off // 4 + 10 * nk]
+                    if t_off % 4 == 0
+                    else np.frombuffer(data, _F4, 10 * nk, t_off)
+                )
                 times = block[:nk]
                 tcb = block[nk : 4 * nk].reshape(nk, 3)
                 values = block[4 * nk :].reshape(6, nk).T
@@ -549,7 +551,10 @@ def _overlaps(r: _Reader, checks, n, recs, obj_path: int, table_end: int, sb_sta
     """MAD_DATA_OVERLAP (an error finding, the game reads on): a key array that overlaps the
     header and animation table, the track records or the string block."""
     n_obj = len(n)
-    regions = [(0, table_end, "the header and animation table"), (obj_path, obj_path + 48 * n_obj, "the track records")]
+    regions = [
+        (0, table_end, "the header and animation table"),
+        (obj_path, obj_path + 48 * n_obj, "the track records"),
+    ]
     regions.append((sb_start, r.size, "the string block"))
     seen = 0
     tables_end = max(table_end, obj_path + 48 * n_obj)

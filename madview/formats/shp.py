@@ -311,8 +311,13 @@ class _Reader:
         for code, n in self.counts.items():
             if n > MAX_SAME_FINDINGS:
                 self.findings.append(
-                    Finding(code=code, severity=CODES[code][0], file=self.path, line=None,
-                            message=f"... and {n - MAX_SAME_FINDINGS:,} more like this")
+                    Finding(
+                        code=code,
+                        severity=CODES[code][0],
+                        file=self.path,
+                        line=None,
+                        message=f"... and {n - MAX_SAME_FINDINGS:,} more like this",
+                    )
                 )
         return ShpFile(
             path=self.path,
@@ -344,7 +349,9 @@ class _Reader:
                 )
                 continue
             close = (
-                difflib.get_close_matches(e.key.lower(), list(lower), n=1, cutoff=0.85) if len(e.key) <= 64 else []
+                difflib.get_close_matches(e.key.lower(), list(lower), n=1, cutoff=0.85)
+                if len(e.key) <= 64
+                else []
             )
             if e.key.lower().startswith("mad") or close:
                 hint = (
@@ -456,7 +463,9 @@ class _Reader:
         v = e.value
         if bad:
             self.add(
-                "SHP_STARTINFO_SCANF", f"MadStartInfo {_q(v)}: {reads}: {'; '.join(bad + lost)}; {fix}", e.line
+                "SHP_STARTINFO_SCANF",
+                f"MadStartInfo {_q(v)}: {reads}: {'; '.join(bad + lost)}; {fix}",
+                e.line,
             )
         elif lost:
             self.add("SHP_STARTINFO_LOST", f"MadStartInfo {_q(v)}: {reads}: {'; '.join(lost)}; {fix}", e.line)

@@ -56,11 +56,24 @@ from madview.importer.fit import (
 GLTF_TO_GAME = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 ROOT_ROTATION = np.array([0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5)])
 
-KIND_KEYS = {"gun": "MadGunAnims", "dock": "MadDockAnims", "special": "MadSpecialCaseAnims",
-             "door": "MadMothershipDockingAnims"}
+KIND_KEYS = {
+    "gun": "MadGunAnims",
+    "dock": "MadDockAnims",
+    "special": "MadSpecialCaseAnims",
+    "door": "MadMothershipDockingAnims",
+}
 ROLES = ("open", "close", "damaged-open", "damaged-close")
-_PART_KIND = {"gun": "gun", "guns": "gun", "wings": "dock", "wing": "dock", "dock": "dock",
-              "door": "door", "doors": "door", "hangar": "door", "hangardoor": "door"}
+_PART_KIND = {
+    "gun": "gun",
+    "guns": "gun",
+    "wings": "dock",
+    "wing": "dock",
+    "dock": "dock",
+    "door": "door",
+    "doors": "door",
+    "hangar": "door",
+    "hangardoor": "door",
+}
 DEFAULT_TOLERANCE = (0.01, 0.1)  # units, degrees
 MAX_VERTICES = 65535
 
@@ -86,14 +99,22 @@ class ImportResult:
 
     def to_dict(self) -> dict:
         return {
-            "ship": self.ship, "race": self.race, "shp": str(self.shp), "files": [str(p) for p in self.files],
-            "objects": self.objects, "triangles": self.triangles, "textures": self.textures,
+            "ship": self.ship,
+            "race": self.race,
+            "shp": str(self.shp),
+            "files": [str(p) for p in self.files],
+            "objects": self.objects,
+            "triangles": self.triangles,
+            "textures": self.textures,
             "tolerance": {"units": self.tolerance[0], "degrees": self.tolerance[1]},
-            "animations": [{"name": c.name, "start_frame": c.start, "end_frame": c.end, "loop": bool(c.flags & 1)}
-                           for c in self.clips],
+            "animations": [
+                {"name": c.name, "start_frame": c.start, "end_frame": c.end, "loop": bool(c.flags & 1)}
+                for c in self.clips
+            ],
             "kinds": {KIND_KEYS[k]: g for k, g in self.kinds.items()},
             "tracks": [f.to_dict() for f in self.fits],
-            "keys_in": sum(f.keys_in for f in self.fits), "keys_out": sum(len(f.frames) for f in self.fits),
+            "keys_in": sum(f.keys_in for f in self.fits),
+            "keys_out": sum(len(f.frames) for f in self.fits),
             "sampled": sum(f.sampled for f in self.fits),
             "worst_units": max((f.worst_units for f in self.fits), default=0.0),
             "worst_degrees": max((f.worst_degrees for f in self.fits), default=0.0),
@@ -151,8 +172,10 @@ def parse_kinds(path) -> dict[str, tuple[str, str]]:
         if kind not in KIND_KEYS:
             raise MadviewError(f"{p}: line {ln}: kind {tok[1]!r}: expected gun, dock, special or door")
         if role not in ROLES or (kind == "door" and role.startswith("damaged")):
-            raise MadviewError(f"{p}: line {ln}: role {tok[2]!r}: expected "
-                               f"{'open or close' if kind == 'door' else 'open, close, damaged-open or damaged-close'}")
+            raise MadviewError(
+                f"{p}: line {ln}: role {tok[2]!r}: expected "
+                f"{'open or close' if kind == 'door' else 'open, close, damaged-open or damaged-close'}"
+            )
         out[tok[0].lower()] = (kind, role)
     return out
 
@@ -200,9 +223,13 @@ def _is_madview_root(scene: gltfread.GltfScene) -> bool:
     if len(scene.roots) != 1:
         return False
     r = scene.nodes[scene.roots[0]]
-    return (r.mesh is None and abs(abs(float(np.dot(r.rotation, ROOT_ROTATION))) - 1) < 1e-5
-            and np.allclose(r.translation, 0, atol=1e-6) and np.allclose(r.scale, 1, atol=1e-6)
-            and bool(r.children))
+    return (
+        r.mesh is None
+        and abs(abs(float(np.dot(r.rotation, ROOT_ROTATION))) - 1) < 1e-5
+        and np.allclose(r.translation, 0, atol=1e-6)
+        and np.allclose(r.scale, 1, atol=1e-6)
+        and bool(r.children)
+    )
 
 
 def _pow2(n: int) -> int:
@@ -215,9 +242,18 @@ _TAG = re.compile(r"\s*\[([A-Za-z ]+)\]\s*")
 # ---------------------------------------------------------------------------- main
 
 
-def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps: float = 30.0,
-                 tolerance: tuple[float, float] = DEFAULT_TOLERANCE, kinds=None, force: bool = False,
-                 progress=None) -> ImportResult:
+def import_scene(
+    src,
+    out_dir,
+    *,
+    name: str | None = None,
+    race: str = "R1",
+    fps: float = 30.0,
+    tolerance: tuple[float, float] = DEFAULT_TOLERANCE,
+    kinds=None,
+    force: bool = False,
+    progress=None,
+) -> ImportResult:
     """Import ``src`` (.glb/.gltf) into ``out_dir``; see the module docstring. Refuses to overwrite
     any file unless ``force``; writes nothing when anything fails."""
     from madview.anim.pose import local_matrices
@@ -294,8 +330,12 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
         if nd.mesh is not None and 0 <= nd.mesh < len(scene.meshes):
             for pr in scene.meshes[nd.mesh]:
                 if pr.triangles.size:
-                    used_mats.setdefault(pr.material if pr.material is not None and
-                                         0 <= pr.material < len(scene.materials) else None, len(used_mats))
+                    used_mats.setdefault(
+                        pr.material
+                        if pr.material is not None and 0 <= pr.material < len(scene.materials)
+                        else None,
+                        len(used_mats),
+                    )
     geo_mats, lifs, tex_names = _materials(scene, used_mats, src, say)
 
     # ---- meshes
@@ -317,7 +357,11 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
                 nrm_l.append(nr)
                 uv_l.append(uv)
                 tri_l.append(pr.triangles + base)
-                m = pr.material if pr.material is not None and 0 <= pr.material < len(scene.materials) else None
+                m = (
+                    pr.material
+                    if pr.material is not None and 0 <= pr.material < len(scene.materials)
+                    else None
+                )
                 mat_l.append(np.full(pr.triangles.shape[0], used_mats[m], np.int64))
                 base += nv
         objects.append(_geo_object(names[i], pos_l, nrm_l, uv_l, tri_l, mat_l, rest[i], src))
@@ -344,8 +388,10 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
         dur = max(0.0, a.t1 - a.t0)
         nf = max(1, int(round(dur * fps)))
         if abs(dur * fps - round(dur * fps)) > 1e-3 and dur > 0:
-            say(f"animation {cname!r}: {dur:g} s is not a whole number of frames at {fps:g} fps; "
-                f"it lasts {nf} frames (its end is sampled at the last frame)")
+            say(
+                f"animation {cname!r}: {dur:g} s is not a whole number of frames at {fps:g} fps; "
+                f"it lasts {nf} frames (its end is sampled at the last frame)"
+            )
         hw = a.extras.get("homeworld") if isinstance(a.extras.get("homeworld"), dict) else {}
         flags = 1 if hw.get("loop") else 0
         clips.append(ClipSpan(cname, at, at + nf, flags))
@@ -353,8 +399,9 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
         at += nf + 1
 
     # ---- targets: per animated object, its samples in every clip it takes part in
-    animated_nodes = sorted({c.node for a in clip_anim for c in a.channels if c.node in obj_of_node},
-                            key=lambda n: obj_of_node[n])
+    animated_nodes = sorted(
+        {c.node for a in clip_anim for c in a.channels if c.node in obj_of_node}, key=lambda n: obj_of_node[n]
+    )
     targets: list[TrackTarget] = []
     if animated_nodes:
         seqs = []
@@ -373,7 +420,7 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
         for j, parts in enumerate(seqs):
             m = np.concatenate([p[2] for p in parts])
             stack[: m.shape[0], j] = m
-            stack[m.shape[0]:, j] = m[-1]
+            stack[m.shape[0] :, j] = m[-1]
         chans = matrices_to_channels(stack)
         for j, (n, parts) in enumerate(zip(animated_nodes, seqs)):
             o = obj_of_node[n]
@@ -384,7 +431,7 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
                 cnt = frames.shape[0]
                 tg.clips.append(ci)
                 tg.frames.append(frames)
-                tg.channels.append(chans[at0:at0 + cnt, j])
+                tg.channels.append(chans[at0 : at0 + cnt, j])
                 sc = np.linalg.norm(local[:, :3, :3], axis=1)
                 scale_bad = max(scale_bad, float(np.abs(sc - 1).max()))
                 u, _, vt = np.linalg.svd(local[:, :3, :3])
@@ -400,16 +447,20 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
                     tg.hints |= {int(frames[0] + f) for f in kf}
                 at0 += cnt
             if scale_bad > 1e-4:
-                say(f"object {names[o]!r}: scaled by up to {1 + scale_bad:g} while animated; the game's "
-                    "animated matrices have no scale, so the scale is dropped")
+                say(
+                    f"object {names[o]!r}: scaled by up to {1 + scale_bad:g} while animated; the game's "
+                    "animated matrices have no scale, so the scale is dropped"
+                )
             targets.append(tg)
     fits: list[TrackFit] = []
     if targets:
         fits = Fitter(clips, targets, fps, tol_u, tol_d).fit()
         for f in fits:
             if not f.within:
-                say(f"track {f.name!r}: worst error {f.worst_units:.4g} units / {f.worst_degrees:.4g} degrees "
-                    f"exceeds --tolerance {tol_u:g},{tol_d:g} even with a key on every frame")
+                say(
+                    f"track {f.name!r}: worst error {f.worst_units:.4g} units / {f.worst_degrees:.4g} degrees "
+                    f"exceeds --tolerance {tol_u:g},{tol_d:g} even with a key on every frame"
+                )
 
     # ---- kinds -> .shp groups
     groups: dict[str, dict[str, list[str]]] = {}
@@ -419,8 +470,10 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
             km = kind_of(c.name)
         if km is None or km[0] == "none":
             if km is None:
-                say(f"animation {c.name!r}: no kind in its name (like Wings_Open, Gun_Close_Damaged); "
-                    "not listed in the .shp (map it with --kinds)")
+                say(
+                    f"animation {c.name!r}: no kind in its name (like Wings_Open, Gun_Close_Damaged); "
+                    "not listed in the .shp (map it with --kinds)"
+                )
             continue
         groups.setdefault(km[0], {r: [] for r in ROLES})[km[1]].append(c.name)
     shp_groups: dict[str, list[list[str]]] = {}
@@ -434,8 +487,10 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
                     short, long_ = (la, lb) if len(la) < len(lb) else (lb, la)
                     while len(short) < len(long_):
                         short.append(short[-1])
-                    say("MadDockAnims: the open and close groups are padded to the same count (the game swaps "
-                        "the two counts)")
+                    say(
+                        "MadDockAnims: the open and close groups are padded to the same count (the game swaps "
+                        "the two counts)"
+                    )
         shp_groups[kind] = lists
 
     # ---- rest = open
@@ -444,8 +499,18 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
     if clips:
         mad = mad_fmt.build(
             [(c.name, c.start, c.end, c.flags) for c in clips],
-            [{"name": f.name, "frames": f.frames, "values": f.values, "tcb": f.tcb, "animation_bits": f.bits}
-             for f in fits], fps=fps)
+            [
+                {
+                    "name": f.name,
+                    "frames": f.frames,
+                    "values": f.values,
+                    "tcb": f.tcb,
+                    "animation_bits": f.bits,
+                }
+                for f in fits
+            ],
+            fps=fps,
+        )
         done: set[str] = set()
         for kind, lists in shp_groups.items():
             if not lists[0]:
@@ -464,9 +529,11 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
                 r_old = old[:3, :3] / np.maximum(np.linalg.norm(old[:3, :3], axis=0), 1e-30)
                 dd = float(rotation_error_deg(m[:3, :3], r_old))
                 if du > max(tol_u, 1e-4) or dd > max(tol_d, 1e-3):
-                    say(f"object {f.name!r}: rest matrix taken from the {'start' if kind == 'door' else 'end'} "
+                    say(
+                        f"object {f.name!r}: rest matrix taken from the {'start' if kind == 'door' else 'end'} "
                         f"of {c.name!r} (the game's rest pose is the open pose); the glTF rest differed by "
-                        f"{du:.4g} units / {dd:.4g} degrees")
+                        f"{du:.4g} units / {dd:.4g} degrees"
+                    )
                 objects[o].local_matrix = m.astype(np.float32)
                 done.add(f.name)
         del fit_of
@@ -484,8 +551,20 @@ def import_scene(src, out_dir, *, name: str | None = None, race: str = "R1", fps
     for tname, lif in lifs.items():
         files[f"{race}/{lod0}/{tname.upper()}.lif"] = lif_fmt.write(lif)
     paths = _write(out_dir, files, force)
-    return ImportResult(ship, race, out_dir, paths, clips, fits, shp_groups, len(objects), n_tris, len(lifs),
-                        (tol_u, tol_d), warnings)
+    return ImportResult(
+        ship,
+        race,
+        out_dir,
+        paths,
+        clips,
+        fits,
+        shp_groups,
+        len(objects),
+        n_tris,
+        len(lifs),
+        (tol_u, tol_d),
+        warnings,
+    )
 
 
 def _vertex_normals(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -515,8 +594,9 @@ def _geo_object(name, pos_l, nrm_l, uv_l, tri_l, mat_l, rest, src):
     # GEO vertices carry a position and a normal (UVs live on the polygons): merge equal pairs
     if pos.shape[0]:
         key = np.ascontiguousarray(np.concatenate([pos, nrm], 1).astype(np.float32))
-        _, first, inv = np.unique(key.view([("", np.float32)] * 6).reshape(-1), return_index=True,
-                                  return_inverse=True)
+        _, first, inv = np.unique(
+            key.view([("", np.float32)] * 6).reshape(-1), return_index=True, return_inverse=True
+        )
         o = np.argsort(first)
         rank = np.empty_like(o)
         rank[o] = np.arange(o.size)
@@ -527,15 +607,24 @@ def _geo_object(name, pos_l, nrm_l, uv_l, tri_l, mat_l, rest, src):
     else:
         uv_c = np.zeros((0, 3, 2))
     if pos.shape[0] > MAX_VERTICES:
-        raise MadviewError(f"{src}: node {name!r} has {pos.shape[0]} distinct vertices; a .geo object holds at "
-                           f"most {MAX_VERTICES} (split the mesh)")
+        raise MadviewError(
+            f"{src}: node {name!r} has {pos.shape[0]} distinct vertices; a .geo object holds at "
+            f"most {MAX_VERTICES} (split the mesh)"
+        )
     nln = np.linalg.norm(nrm, axis=1, keepdims=True)
     nrm = np.where(nln > 1e-30, nrm / np.maximum(nln, 1e-30), np.array([1.0, 0.0, 0.0]))
-    fn = np.cross(pos[tri[:, 1]] - pos[tri[:, 0]], pos[tri[:, 2]] - pos[tri[:, 0]]) if tri.size else np.zeros((0, 3))
+    fn = (
+        np.cross(pos[tri[:, 1]] - pos[tri[:, 0]], pos[tri[:, 2]] - pos[tri[:, 0]])
+        if tri.size
+        else np.zeros((0, 3))
+    )
     fl = np.linalg.norm(fn, axis=1, keepdims=True)
     avg = nrm[tri].sum(1) if tri.size else np.zeros((0, 3))
-    fn = np.where(fl > 1e-30, fn / np.maximum(fl, 1e-30), avg / np.maximum(np.linalg.norm(avg, axis=1, keepdims=True),
-                                                                               1e-30))
+    fn = np.where(
+        fl > 1e-30,
+        fn / np.maximum(fl, 1e-30),
+        avg / np.maximum(np.linalg.norm(avg, axis=1, keepdims=True), 1e-30),
+    )
     nf = fn.shape[0]
     verts = np.zeros(pos.shape[0], geo_fmt.VERTEX_DTYPE)
     verts["pos"] = pos
@@ -548,8 +637,14 @@ def _geo_object(name, pos_l, nrm_l, uv_l, tri_l, mat_l, rest, src):
     polys["v"] = tri
     polys["material"] = mat
     polys["uv"] = uv_c
-    return geo_fmt.GeoObject(name=name, vertices=verts, normals=norms, n_face_normals=nf, polygons=polys,
-                             local_matrix=rest.astype(np.float32))
+    return geo_fmt.GeoObject(
+        name=name,
+        vertices=verts,
+        normals=norms,
+        n_face_normals=nf,
+        polygons=polys,
+        local_matrix=rest.astype(np.float32),
+    )
 
 
 def _link(objects, parent):
@@ -578,8 +673,11 @@ def _materials(scene, used_mats, src, say):
     img_names = {im.name.lower(): i for i, im in enumerate(scene.images)}
     for m, _k in sorted(used_mats.items(), key=lambda kv: kv[1]):
         if m is None:
-            mats.append(geo_fmt.GeoMaterial("Default", (64, 64, 64, 255), (200, 200, 200, 255), (64, 64, 64, 255),
-                                            1.0, None, 2))
+            mats.append(
+                geo_fmt.GeoMaterial(
+                    "Default", (64, 64, 64, 255), (200, 200, 200, 255), (64, 64, 64, 255), 1.0, None, 2
+                )
+            )
             continue
         gm = scene.materials[m]
         tags = set()
@@ -638,8 +736,17 @@ def _materials(scene, used_mats, src, say):
         else:
             if "base" in tags or "team" in tags or "stripe" in tags:
                 say(f"material {gm.name!r}: team-colour tags need a texture (the game colours textures)")
-        mats.append(geo_fmt.GeoMaterial(mname, (*[int(c) for c in amb[:3]], 255), (*[int(c) for c in dif[:3]], 255),
-                                        (*[int(c) for c in spec[:3]], 255), 1.0, tex, flags))
+        mats.append(
+            geo_fmt.GeoMaterial(
+                mname,
+                (*[int(c) for c in amb[:3]], 255),
+                (*[int(c) for c in dif[:3]], 255),
+                (*[int(c) for c in spec[:3]], 255),
+                1.0,
+                tex,
+                flags,
+            )
+        )
     _ = lif_fmt
     return mats, lifs, list(lifs)
 
@@ -663,13 +770,23 @@ def _lif(rgba: np.ndarray, masks: dict, name: str, say):
         if m is None:
             arr = np.full((H, W), 255, np.uint8)
         else:
-            arr = np.asarray(Image.fromarray(np.ascontiguousarray(m[..., 0]), "L").resize((W, H), Image.BILINEAR),
-                             np.uint8)
+            arr = np.asarray(
+                Image.fromarray(np.ascontiguousarray(m[..., 0]), "L").resize((W, H), Image.BILINEAR), np.uint8
+            )
         team[k] = arr
         flags |= flag
     data = np.ascontiguousarray(rgba, np.uint8)
-    return lif_fmt.LifFile(width=W, height=H, flags=flags, data=data, palette=None, team0=team.get(0),
-                           team1=team.get(1), palette_crc=0, image_crc=zlib.crc32(data.tobytes()))
+    return lif_fmt.LifFile(
+        width=W,
+        height=H,
+        flags=flags,
+        data=data,
+        palette=None,
+        team0=team.get(0),
+        team1=team.get(1),
+        palette_crc=0,
+        image_crc=zlib.crc32(data.tobytes()),
+    )
 
 
 def _text(lines) -> bytes:
@@ -677,17 +794,21 @@ def _text(lines) -> bytes:
 
 
 def _shp_text(ship: str, groups: dict[str, list[list[str]]], animated: bool) -> bytes:
-    lines = [f"; {ship}.shp - written by madview import: the keys for the mesh and its animations.",
-             "; Add the ship's other stats (maxhealth, mass, ...) from a ship of its class.", "",
-             f"LODFile {ship}.lod"]
+    lines = [
+        f"; {ship}.shp - written by madview import: the keys for the mesh and its animations.",
+        "; Add the ship's other stats (maxhealth, mass, ...) from a ship of its class.",
+        "",
+        f"LODFile {ship}.lod",
+    ]
     if animated:
         lines += ["", "BindAnimations TRUE"]
         for kind in ("gun", "dock", "special", "door"):
             if kind not in groups:
                 continue
             g = groups[kind]
-            lines.append(f"{KIND_KEYS[kind]} " + ", ".join(
-                ", ".join([str(len(x)), *x]) if x else "0" for x in g))
+            lines.append(
+                f"{KIND_KEYS[kind]} " + ", ".join(", ".join([str(len(x)), *x]) if x else "0" for x in g)
+            )
         if any(k in groups and any(groups[k][2:]) for k in ("gun", "special")):
             lines.append("madGunOpenDamagedHealthThreshold 0.5")
         if "dock" in groups and any(groups["dock"][2:]):
@@ -696,10 +817,22 @@ def _shp_text(ship: str, groups: dict[str, list[list[str]]], animated: bool) -> 
 
 
 def _lod_text(ship: str) -> bytes:
-    return _text([f"; {ship}.lod - written by madview import", "",
-                  "type0 Mesh", f"pMeshFile0 {ship}\\Rl0\\LOD0\\{ship}.geo",
-                  "mOn0 0", "mOff0 100000", "bOn0 0", "bOff0 105000", "",
-                  "pointColor 200,200,200", "baseScalar 1.0", "stripeScalar 1.0"])
+    return _text(
+        [
+            f"; {ship}.lod - written by madview import",
+            "",
+            "type0 Mesh",
+            f"pMeshFile0 {ship}\\Rl0\\LOD0\\{ship}.geo",
+            "mOn0 0",
+            "mOff0 100000",
+            "bOn0 0",
+            "bOff0 105000",
+            "",
+            "pointColor 200,200,200",
+            "baseScalar 1.0",
+            "stripeScalar 1.0",
+        ]
+    )
 
 
 def _write(out_dir: Path, files: dict[str, bytes], force: bool) -> list[Path]:

@@ -173,9 +173,15 @@ class TrackFit:
     within: bool = True
 
     def to_dict(self) -> dict:
-        return {"track": self.name, "keys_in": int(self.keys_in), "sampled": int(self.sampled),
-                "keys_out": int(len(self.frames)), "worst_units": float(self.worst_units),
-                "worst_degrees": float(self.worst_degrees), "within_tolerance": bool(self.within)}
+        return {
+            "track": self.name,
+            "keys_in": int(self.keys_in),
+            "sampled": int(self.sampled),
+            "keys_out": int(len(self.frames)),
+            "worst_units": float(self.worst_units),
+            "worst_degrees": float(self.worst_degrees),
+            "within_tolerance": bool(self.within),
+        }
 
 
 @dataclass
@@ -187,15 +193,28 @@ class _State:
 class Fitter:
     """Fits every track at once, evaluating with the package's own spline."""
 
-    def __init__(self, clips: list[ClipSpan], targets: list[TrackTarget], fps: float,
-                 tol_units: float, tol_degrees: float):
+    def __init__(
+        self,
+        clips: list[ClipSpan],
+        targets: list[TrackTarget],
+        fps: float,
+        tol_units: float,
+        tol_degrees: float,
+    ):
         self.clips = clips
         self.targets = targets
         self.fps = float(fps)
         self.tol_u = float(tol_units)
         self.tol_d = float(tol_degrees)
-        self.anims = [mad_fmt.MadAnimation(c.name, float(mad_fmt.frame_time(c.start, fps)),
-                                           float(mad_fmt.frame_time(c.end, fps)), c.flags) for c in clips]
+        self.anims = [
+            mad_fmt.MadAnimation(
+                c.name,
+                float(mad_fmt.frame_time(c.start, fps)),
+                float(mad_fmt.frame_time(c.end, fps)),
+                c.flags,
+            )
+            for c in clips
+        ]
         # per track: channel values (continuous) by absolute frame, for key values; and all its
         # sampled frames in one sorted array (clips are in timeline order)
         last = max((c.end for c in clips), default=0)
@@ -208,9 +227,13 @@ class Fitter:
             self.value_at.append(d)
             self.all_frames.append(np.concatenate(tg.frames) if tg.frames else np.zeros(0, np.int64))
         self.bits = [sum(1 << c for c in tg.clips) for tg in targets]
-        self.boundary = [set(int(f) for c in tg.clips for f in (clips[c].start, clips[c].end)) for tg in targets]
-        self.turns = [set(int(fr[i]) for fr, ch in zip(tg.frames, tg.channels) for i in turning_points(ch))
-                      for tg in targets]
+        self.boundary = [
+            set(int(f) for c in tg.clips for f in (clips[c].start, clips[c].end)) for tg in targets
+        ]
+        self.turns = [
+            set(int(fr[i]) for fr, ch in zip(tg.frames, tg.channels) for i in turning_points(ch))
+            for tg in targets
+        ]
         # per clip: the tracks taking part and where their samples sit
         self._clip_cache: dict[int, tuple] = {}
         self.clip_tracks: list[list[tuple[int, int]]] = [[] for _ in clips]
@@ -236,8 +259,15 @@ class Fitter:
             fr = keys[ti]
             vals = self.value_at[ti][fr]
             tcb = _tcb_array(tcbs[ti], fr)
-            tracks.append({"name": tg.name, "frames": fr.astype(np.int64), "values": vals, "tcb": tcb,
-                           "animation_bits": self.bits[ti]})
+            tracks.append(
+                {
+                    "name": tg.name,
+                    "frames": fr.astype(np.int64),
+                    "values": vals,
+                    "tcb": tcb,
+                    "animation_bits": self.bits[ti],
+                }
+            )
         return mad_fmt.build(self.anims, tracks, fps=self.fps)
 
     def errors(self, keys, tcbs):
@@ -269,8 +299,10 @@ class Fitter:
     def _score(self, err) -> tuple[float, float, float]:
         wu = max(float(e[0].max()) for e in err)
         wd = max(float(e[1].max()) for e in err)
-        sc = max(wu / self.tol_u if self.tol_u > 0 else (math.inf if wu > 1e-6 else 0.0),
-                 wd / self.tol_d if self.tol_d > 0 else (math.inf if wd > 1e-4 else 0.0))
+        sc = max(
+            wu / self.tol_u if self.tol_u > 0 else (math.inf if wu > 1e-6 else 0.0),
+            wd / self.tol_d if self.tol_d > 0 else (math.inf if wd > 1e-4 else 0.0),
+        )
         return wu, wd, sc
 
     def fit(self, presets=TCB_PRESETS) -> list[TrackFit]:
@@ -291,13 +323,17 @@ class Fitter:
             vals = self.value_at[ti][fr].astype(np.float32)
             tcb = _tcb_array(tcb_d, fr).astype(np.float32)
             sampled = sum(int(f.shape[0]) for f in tg.frames)
-            fits.append(TrackFit(tg.name, fr, vals, tcb, self.bits[ti], tg.keys_in, sampled, wu, wd, sc <= 1.0))
+            fits.append(
+                TrackFit(tg.name, fr, vals, tcb, self.bits[ti], tg.keys_in, sampled, wu, wd, sc <= 1.0)
+            )
         return fits
 
     def _fit_once(self, preset, max_rounds: int = 100000):
         T = len(self.targets)
-        keys = [np.array(sorted(self.boundary[ti] | self.turns[ti] | set(self.targets[ti].hints)), np.int64)
-                for ti in range(T)]
+        keys = [
+            np.array(sorted(self.boundary[ti] | self.turns[ti] | set(self.targets[ti].hints)), np.int64)
+            for ti in range(T)
+        ]
         if preset == "turns":
             tcbs: list[dict] = []
             for ti in range(T):
@@ -359,7 +395,9 @@ class Fitter:
                     a = np.searchsorted(fr, lo, side="left")
                     b = np.searchsorted(fr, hi, side="right")
                     # the largest score in each [lo, hi] span: a running maximum per span
-                    worst = np.array([sc[x:y].max() if y > x else 0.0 for x, y in zip(a.tolist(), b.tolist())])
+                    worst = np.array(
+                        [sc[x:y].max() if y > x else 0.0 for x, y in zip(a.tolist(), b.tolist())]
+                    )
                     drop = idx[worst <= 1.0].tolist()
                     if drop:
                         keys[ti] = np.delete(k, drop)

@@ -23,7 +23,14 @@ import numpy as np
 
 from madview.errors import FormatError, MadviewError
 
-_COMPONENT = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_COMPONENT = {
+    5120: np.int8,
+    5121: np.uint8,
+    5122: np.int16,
+    5123: np.uint16,
+    5125: np.uint32,
+    5126: np.float32,
+}
 _NORM_DIV = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0, 5125: 4294967295.0}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 
@@ -114,11 +121,14 @@ def quat_to_matrix(q) -> np.ndarray:
     q = np.asarray(q, np.float64)
     q = q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), 1e-300)
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def trs_to_matrix(t, q, s) -> np.ndarray:
@@ -206,8 +216,12 @@ def sample_channel(ch: GChannel, t) -> np.ndarray:
         m1 = ch.values[i + 1, 0] * dt[:, None]  # in-tangent of key i+1
         u2 = u * u
         u3 = u2 * u
-        out = ((2 * u3 - 3 * u2 + 1)[:, None] * p0 + (u3 - 2 * u2 + u)[:, None] * m0
-               + (-2 * u3 + 3 * u2)[:, None] * p1 + (u3 - u2)[:, None] * m1)
+        out = (
+            (2 * u3 - 3 * u2 + 1)[:, None] * p0
+            + (u3 - 2 * u2 + u)[:, None] * m0
+            + (-2 * u3 + 3 * u2)[:, None] * p1
+            + (u3 - u2)[:, None] * m1
+        )
     elif ch.path == "rotation":
         out = _slerp(vals[i], vals[i + 1], u)
     else:
@@ -287,8 +301,10 @@ class _Loader:
         data = self.buffer(g, v.buffer)
         off = v.byteOffset or 0
         if off + v.byteLength > len(data):
-            raise self.err(f"bufferView {i}", f"runs past the end of buffer {v.buffer} "
-                                              f"({off}+{v.byteLength} > {len(data)} bytes)")
+            raise self.err(
+                f"bufferView {i}",
+                f"runs past the end of buffer {v.buffer} ({off}+{v.byteLength} > {len(data)} bytes)",
+            )
         return data, off, v.byteStride
 
     def accessor(self, g, i: int) -> np.ndarray:
@@ -296,8 +312,10 @@ class _Loader:
             raise self.err(f"accessor {i}", f"does not exist (the file has {len(g.accessors)})")
         a = g.accessors[i]
         if a.componentType not in _COMPONENT or a.type not in _WIDTH:
-            raise self.err(f"accessor {i}", f"has componentType {a.componentType} / type {a.type!r}, "
-                                            "which glTF 2.0 does not define")
+            raise self.err(
+                f"accessor {i}",
+                f"has componentType {a.componentType} / type {a.type!r}, which glTF 2.0 does not define",
+            )
         dt = np.dtype(_COMPONENT[a.componentType]).newbyteorder("<")
         w = _WIDTH[a.type]
         n = int(a.count)
@@ -317,7 +335,8 @@ class _Loader:
                 out = np.frombuffer(data, dt, n * w, off).reshape(n, w)
             else:
                 out = np.lib.stride_tricks.as_strided(
-                    np.frombuffer(data, np.uint8, need - off, off).view(np.uint8), (n, elem), (stride, 1))
+                    np.frombuffer(data, np.uint8, need - off, off).view(np.uint8), (n, elem), (stride, 1)
+                )
                 out = np.ascontiguousarray(out).view(dt).reshape(n, w)
         out = out.astype(np.float64) if a.componentType == 5126 else out
         if a.normalized and a.componentType in _NORM_DIV:
@@ -334,7 +353,7 @@ class _Loader:
             if im.bufferView is not None:
                 data, off, _ = self.view_bytes(g, im.bufferView)
                 v = g.bufferViews[im.bufferView]
-                raw = data[off:off + v.byteLength]
+                raw = data[off : off + v.byteLength]
             elif im.uri:
                 raw = self.uri_bytes(im.uri, f"image {i}")
             else:
@@ -347,14 +366,30 @@ class _Loader:
             warnings.append(f"{e} (the material is drawn in its colour)")
             rgba = None
         except Exception as e:  # PIL raises many kinds on a bad image
-            warnings.append(f"{self.path.name}: image {i} {name!r} cannot be decoded ({type(e).__name__}: {e}); "
-                            "the material is drawn in its colour")
+            warnings.append(
+                f"{self.path.name}: image {i} {name!r} cannot be decoded ({type(e).__name__}: {e}); "
+                "the material is drawn in its colour"
+            )
             rgba = None
         return GImage(name, rgba)
 
 
-_LISTS = {"nodes", "meshes", "materials", "images", "textures", "animations", "accessors", "bufferViews",
-          "buffers", "scenes", "samplers", "channels", "primitives", "children"}
+_LISTS = {
+    "nodes",
+    "meshes",
+    "materials",
+    "images",
+    "textures",
+    "animations",
+    "accessors",
+    "bufferViews",
+    "buffers",
+    "scenes",
+    "samplers",
+    "channels",
+    "primitives",
+    "children",
+}
 
 
 class _O(dict):
@@ -374,7 +409,9 @@ def _parse(path: Path):
     glb_bin = None
     if raw[:4] == b"glTF":
         if len(raw) < 20:
-            raise FormatError(str(path), len(raw), "GLB header", "is cut short (expected 12 bytes and a chunk)")
+            raise FormatError(
+                str(path), len(raw), "GLB header", "is cut short (expected 12 bytes and a chunk)"
+            )
         version, total = struct.unpack_from("<II", raw, 4)
         if version != 2:
             raise FormatError(str(path), 4, "GLB version", f"is {version}, expected 2")
@@ -383,7 +420,7 @@ def _parse(path: Path):
             n, kind = struct.unpack_from("<II", raw, off)
             if off + 8 + n > len(raw):
                 raise FormatError(str(path), off, "GLB chunk", f"of {n} bytes runs past the end of the file")
-            chunk = raw[off + 8:off + 8 + n]
+            chunk = raw[off + 8 : off + 8 + n]
             if kind == 0x4E4F534A and json_bytes is None:
                 json_bytes = chunk
             elif kind == 0x004E4942 and glb_bin is None:
@@ -396,7 +433,9 @@ def _parse(path: Path):
     try:
         doc = json.loads(json_bytes.decode("utf-8"), object_hook=_O)
     except (UnicodeDecodeError, ValueError) as e:
-        raise FormatError(str(path), None, "", f"is not a glTF 2.0 file: its JSON does not parse ({e})") from None
+        raise FormatError(
+            str(path), None, "", f"is not a glTF 2.0 file: its JSON does not parse ({e})"
+        ) from None
     if not isinstance(doc, _O):
         raise FormatError(str(path), None, "", "is not a glTF 2.0 file: its JSON is not an object")
     ver = str((doc.asset or {}).get("version", ""))
@@ -420,8 +459,9 @@ def load(path) -> GltfScene:
     try:
         return _load(g, path)
     except (TypeError, AttributeError, KeyError, IndexError, ValueError) as e:
-        raise FormatError(str(path), None, "", f"is not a well-formed glTF 2.0 file ({type(e).__name__}: {e})") \
-            from None
+        raise FormatError(
+            str(path), None, "", f"is not a well-formed glTF 2.0 file ({type(e).__name__}: {e})"
+        ) from None
 
 
 def _load(g, path: Path) -> GltfScene:
@@ -434,7 +474,9 @@ def _load(g, path: Path) -> GltfScene:
     for i, nd in enumerate(g.nodes):
         for c in nd.children or []:
             if not 0 <= c < n or parent[c] != -1 or c == i:
-                raise ld.err(f"node {i} {nd.name!r}", f"lists child {c}, which is out of range or has two parents")
+                raise ld.err(
+                    f"node {i} {nd.name!r}", f"lists child {c}, which is out of range or has two parents"
+                )
             parent[c] = i
     if g.scenes:
         si = g.scene if g.scene is not None and 0 <= g.scene < len(g.scenes) else 0
@@ -455,11 +497,26 @@ def _load(g, path: Path) -> GltfScene:
         if not np.isfinite(m).all():
             raise ld.err(f"node {i} {nd.name!r}", "has a non-finite transform")
         extras = nd.extras if isinstance(nd.extras, dict) else {}
-        nodes.append(GNode(i, nd.name or f"node{i}", parent[i], list(nd.children or []), t, q, s, m, nd.mesh,
-                           extras, nd.skin is not None))
+        nodes.append(
+            GNode(
+                i,
+                nd.name or f"node{i}",
+                parent[i],
+                list(nd.children or []),
+                t,
+                q,
+                s,
+                m,
+                nd.mesh,
+                extras,
+                nd.skin is not None,
+            )
+        )
         if nd.skin is not None:
-            warnings.append(f"node {nd.name!r}: skinning is not supported (Homeworld animates rigid parts); "
-                            "the mesh is taken at its bind pose")
+            warnings.append(
+                f"node {nd.name!r}: skinning is not supported (Homeworld animates rigid parts); "
+                "the mesh is taken at its bind pose"
+            )
 
     # ---- meshes
     meshes: list[list[GPrimitive]] = []
@@ -476,12 +533,21 @@ def _load(g, path: Path) -> GltfScene:
                 continue
             pos = ld.accessor(g, attrs.POSITION)[:, :3].astype(np.float64)
             nrm = ld.accessor(g, attrs.NORMAL)[:, :3].astype(np.float64) if attrs.NORMAL is not None else None
-            uv = ld.accessor(g, attrs.TEXCOORD_0)[:, :2].astype(np.float64) if attrs.TEXCOORD_0 is not None else None
-            idx = (ld.accessor(g, pr.indices).reshape(-1).astype(np.int64) if pr.indices is not None
-                   else np.arange(pos.shape[0], dtype=np.int64))
+            uv = (
+                ld.accessor(g, attrs.TEXCOORD_0)[:, :2].astype(np.float64)
+                if attrs.TEXCOORD_0 is not None
+                else None
+            )
+            idx = (
+                ld.accessor(g, pr.indices).reshape(-1).astype(np.int64)
+                if pr.indices is not None
+                else np.arange(pos.shape[0], dtype=np.int64)
+            )
             if idx.size and (idx.min() < 0 or idx.max() >= pos.shape[0]):
-                raise ld.err(f"mesh {mi} {mesh.name!r} primitive {pi}", f"indexes vertex {int(idx.max())}, "
-                                                                       f"but has {pos.shape[0]}")
+                raise ld.err(
+                    f"mesh {mi} {mesh.name!r} primitive {pi}",
+                    f"indexes vertex {int(idx.max())}, but has {pos.shape[0]}",
+                )
             if mode == 4:
                 tri = idx[: idx.size // 3 * 3].reshape(-1, 3)
             elif mode == 5:  # strip
@@ -489,8 +555,11 @@ def _load(g, path: Path) -> GltfScene:
                 tri = np.stack([idx[k], idx[k + 1 + (k % 2)], idx[k + 2 - (k % 2)]], 1)
             else:  # fan
                 k = np.arange(1, max(1, idx.size - 1))
-                tri = np.stack([np.full(k.size, idx[0]), idx[k], idx[k + 1]], 1) if idx.size >= 3 else \
-                    np.zeros((0, 3), np.int64)
+                tri = (
+                    np.stack([np.full(k.size, idx[0]), idx[k], idx[k + 1]], 1)
+                    if idx.size >= 3
+                    else np.zeros((0, 3), np.int64)
+                )
             prims.append(GPrimitive(pos, nrm, uv, tri, pr.material))
         meshes.append(prims)
         mesh_names.append(mesh.name or f"mesh{mi}")
@@ -509,10 +578,18 @@ def _load(g, path: Path) -> GltfScene:
         pbr = m.pbrMetallicRoughness
         base = tuple(pbr.baseColorFactor) if pbr is not None and pbr.baseColorFactor else (1.0, 1.0, 1.0, 1.0)
         img = tex_image(pbr.baseColorTexture) if pbr is not None else None
-        materials.append(GMaterial(
-            m.name or f"material{i}", tuple(float(c) for c in base), img, bool(m.doubleSided),
-            tuple(float(c) for c in (m.emissiveFactor or (0.0, 0.0, 0.0))), tex_image(m.emissiveTexture),
-            m.alphaMode or "OPAQUE", m.extras if isinstance(m.extras, dict) else {}))
+        materials.append(
+            GMaterial(
+                m.name or f"material{i}",
+                tuple(float(c) for c in base),
+                img,
+                bool(m.doubleSided),
+                tuple(float(c) for c in (m.emissiveFactor or (0.0, 0.0, 0.0))),
+                tex_image(m.emissiveTexture),
+                m.alphaMode or "OPAQUE",
+                m.extras if isinstance(m.extras, dict) else {},
+            )
+        )
 
     # ---- animations
     anims = []
@@ -525,7 +602,10 @@ def _load(g, path: Path) -> GltfScene:
                     warnings.append(f"animation {a.name!r}: morph-target weights are not supported; skipped")
                 continue
             if not 0 <= c.sampler < len(a.samplers):
-                raise ld.err(f"animation {ai} {a.name!r} channel {ci}", f"uses sampler {c.sampler}, which does not exist")
+                raise ld.err(
+                    f"animation {ai} {a.name!r} channel {ci}",
+                    f"uses sampler {c.sampler}, which does not exist",
+                )
             s = a.samplers[c.sampler]
             times = ld.accessor(g, s.input).reshape(-1).astype(np.float64)
             vals = ld.accessor(g, s.output).astype(np.float64)
@@ -533,25 +613,38 @@ def _load(g, path: Path) -> GltfScene:
             w = 4 if tgt.path == "rotation" else 3
             if interp == "CUBICSPLINE":
                 if vals.shape[0] != 3 * times.shape[0]:
-                    raise ld.err(f"animation {ai} {a.name!r} channel {ci}",
-                                 f"CUBICSPLINE needs 3 outputs per key, has {vals.shape[0]} for {times.shape[0]}")
+                    raise ld.err(
+                        f"animation {ai} {a.name!r} channel {ci}",
+                        f"CUBICSPLINE needs 3 outputs per key, has {vals.shape[0]} for {times.shape[0]}",
+                    )
                 vals = vals.reshape(times.shape[0], 3, -1)[..., :w]
             else:
                 if vals.shape[0] != times.shape[0]:
-                    raise ld.err(f"animation {ai} {a.name!r} channel {ci}",
-                                 f"has {vals.shape[0]} outputs for {times.shape[0]} key times")
+                    raise ld.err(
+                        f"animation {ai} {a.name!r} channel {ci}",
+                        f"has {vals.shape[0]} outputs for {times.shape[0]} key times",
+                    )
                 vals = vals[:, :w]
                 if interp not in ("LINEAR", "STEP"):
-                    raise ld.err(f"animation {ai} {a.name!r} sampler {c.sampler}",
-                                 f"interpolation {interp!r}: expected LINEAR, STEP or CUBICSPLINE")
+                    raise ld.err(
+                        f"animation {ai} {a.name!r} sampler {c.sampler}",
+                        f"interpolation {interp!r}: expected LINEAR, STEP or CUBICSPLINE",
+                    )
             if times.size == 0 or not np.isfinite(times).all() or np.any(np.diff(times) < 0):
-                raise ld.err(f"animation {ai} {a.name!r} channel {ci}", "key times must be finite and increasing")
+                raise ld.err(
+                    f"animation {ai} {a.name!r} channel {ci}", "key times must be finite and increasing"
+                )
             if not np.isfinite(vals).all():
                 raise ld.err(f"animation {ai} {a.name!r} channel {ci}", "holds a NaN or infinite value")
             if not 0 <= tgt.node < n:
-                raise ld.err(f"animation {ai} {a.name!r} channel {ci}", f"targets node {tgt.node}, which does not exist")
+                raise ld.err(
+                    f"animation {ai} {a.name!r} channel {ci}",
+                    f"targets node {tgt.node}, which does not exist",
+                )
             chans.append(GChannel(int(tgt.node), tgt.path, times, vals, interp))
-        anims.append(GAnimation(ai, a.name or f"Anim{ai}", chans, a.extras if isinstance(a.extras, dict) else {}))
+        anims.append(
+            GAnimation(ai, a.name or f"Anim{ai}", chans, a.extras if isinstance(a.extras, dict) else {})
+        )
     extras = g.extras if isinstance(g.extras, dict) else {}
     return GltfScene(path, nodes, roots, meshes, mesh_names, materials, images, anims, extras, warnings)
 

@@ -76,7 +76,12 @@ def check_mad(mad, file: str | None) -> list[Finding]:
         seen.setdefault(key, a.name)
         if a.end == a.start:
             out.append(
-                _f("MAD_EMPTY_WINDOW", f"animation {a.name!r} starts and ends at {a.start:g} s", file=file, animation=a.name)
+                _f(
+                    "MAD_EMPTY_WINDOW",
+                    f"animation {a.name!r} starts and ends at {a.start:g} s",
+                    file=file,
+                    animation=a.name,
+                )
             )
 
     # windows on the one timeline, sorted by start time (the table is not in time order); each is
@@ -122,7 +127,12 @@ def check_mad(mad, file: str | None) -> list[Finding]:
         label = f"track {ti} {t.name!r}"
         if t.name in names_seen:
             out.append(
-                _f("MAD_TRACK_NAME_DUP", f"{label}: another track has this name; only the first binds", file=file, objects=[t.name])
+                _f(
+                    "MAD_TRACK_NAME_DUP",
+                    f"{label}: another track has this name; only the first binds",
+                    file=file,
+                    objects=[t.name],
+                )
             )
         names_seen.add(t.name)
         bits = int(t.animation_bits)
@@ -137,7 +147,9 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                 )
             )
         if not bits & ((1 << n_anims) - 1) and n_anims:
-            out.append(_f("MAD_TRACK_UNUSED", f"{label} takes part in no animation", file=file, objects=[t.name]))
+            out.append(
+                _f("MAD_TRACK_UNUSED", f"{label} takes part in no animation", file=file, objects=[t.name])
+            )
         # TCB range
         bad = np.argwhere(np.abs(np.asarray(t.tcb, np.float32)) > 1.0)
         if len(bad):
@@ -177,7 +189,12 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                 )
         elif n >= 3 and not np.array_equal(t.values[0], t.values[1]):
             out.append(
-                _f("MAD_PADDING", f"{label}: padding key 0 does not repeat key 1's values", file=file, objects=[t.name])
+                _f(
+                    "MAD_PADDING",
+                    f"{label}: padding key 0 does not repeat key 1's values",
+                    file=file,
+                    objects=[t.name],
+                )
             )
         ends = {np.float32(a.end) for i, a in enumerate(anims) if bits >> i & 1}
         if n >= 3 and last_end is not None:
@@ -245,6 +262,8 @@ def check_mad(mad, file: str | None) -> list[Finding]:
 
 #: below this many pixels (at the 1000-px framing) a difference of poses is not reported at all
 NOISE_PX = 0.05
+
+
 def _motion(ship):
     """A :class:`~madview.qa.motion.Motion` for a ship with a mesh and a bound .mad, else None."""
     if ship.mad is None or ship.markers_only or ship.geo is None:
@@ -272,7 +291,10 @@ def _clips(ship):
         door = kind == "door"
         rules = [(groups.open, door, "open"), (groups.close, not door, "close")]
         if not door:
-            rules += [(groups.damaged_open, False, "damaged open"), (groups.damaged_close, True, "damaged close")]
+            rules += [
+                (groups.damaged_open, False, "damaged open"),
+                (groups.damaged_close, True, "damaged close"),
+            ]
         for clip_names, at_start, what in rules:
             for nm in clip_names:
                 i = names.get(nm.casefold())
@@ -377,7 +399,9 @@ def _resize_padding(ship, found: list[Finding]) -> list[Finding]:
         times = np.asarray(t.times, np.float32)
         if len(times) >= 4 and times[-1] <= times[-2]:
             late[t.name] = ti
-    targets = [f for f in found if f.code == "MAD_PADDING" and f.file == file and f.objects and f.objects[0] in late]
+    targets = [
+        f for f in found if f.code == "MAD_PADDING" and f.file == file and f.objects and f.objects[0] in late
+    ]
     if not targets:
         return found
     import dataclasses
@@ -731,7 +755,9 @@ def check_archive(path) -> list[Finding]:
                 continue
             sev = CODES[f.code][0] if f.code in CODES else f.severity
             out.append(
-                Finding(f.code, sev, f.message, file=shown, line=f.line, offset=f.offset, objects=list(f.objects))
+                Finding(
+                    f.code, sev, f.message, file=shown, line=f.line, offset=f.offset, objects=list(f.objects)
+                )
             )
     except Exception as e:
         out.append(_internal(e, shown, "reading the archive's findings"))
@@ -820,7 +846,9 @@ class Checked:
     min_severity: str = "info"  # what a report shows of it (the findings are all there)
 
 
-def check_report(paths, data=None, jobs: int | None = None, progress: bool | None = None, configs=None) -> list[Checked]:
+def check_report(
+    paths, data=None, jobs: int | None = None, progress: bool | None = None, configs=None
+) -> list[Checked]:
     """Findings per ship for every ship the paths name, grouped by the PATH (the pack) they were
     found under; each archive named (``X.big``, ``X.big:PATH``) comes first with its own
     findings, once. ``configs`` (a :class:`madview.qa.config.Configs`) applies each pack's

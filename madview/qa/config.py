@@ -87,7 +87,9 @@ def load(path) -> CheckConfig:
     known = {"ignore", "min-severity", "visible-px", "noise-px", "severity"}
     unknown = sorted(set(sec) - known)
     if unknown:
-        raise MadviewError(f"{p}: [check] has unknown key(s) {', '.join(unknown)}; expected {', '.join(sorted(known))}")
+        raise MadviewError(
+            f"{p}: [check] has unknown key(s) {', '.join(unknown)}; expected {', '.join(sorted(known))}"
+        )
     ignore = sec.get("ignore", [])
     if not isinstance(ignore, list) or not all(isinstance(c, str) for c in ignore):
         raise _fail(p, "ignore", "a list of finding codes", ignore)
@@ -112,9 +114,7 @@ def load(path) -> CheckConfig:
         top = max(REGISTRY[c].severities, key=lambda sev: RANK[sev])
         if s not in SEVERITIES or RANK[s] > RANK[top]:
             raise _fail(p, f"severity.{c}", f"a severity no higher than {top}", s)
-    return CheckConfig(
-        str(p), frozenset(ignore), minsev, nums["visible-px"], nums["noise-px"], dict(sevs)
-    )
+    return CheckConfig(str(p), frozenset(ignore), minsev, nums["visible-px"], nums["noise-px"], dict(sevs))
 
 
 def _anchor(ship: str) -> Path:

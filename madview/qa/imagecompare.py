@@ -95,9 +95,11 @@ class Comparison:
     def summary(self) -> str:
         if not self.same_size:
             return "image sizes differ"
-        return (f"{self.differing:,} of {self.total:,} pixels ({self.fraction:.3%}) differ by more than "
-                f"{self.tolerance.threshold}, worst {self.max_diff}; {self.changed:,} changed at all "
-                f"(allowed: {self.tolerance.max_fraction:.3%})")
+        return (
+            f"{self.differing:,} of {self.total:,} pixels ({self.fraction:.3%}) differ by more than "
+            f"{self.tolerance.threshold}, worst {self.max_diff}; {self.changed:,} changed at all "
+            f"(allowed: {self.tolerance.max_fraction:.3%})"
+        )
 
 
 def _rgba(img) -> np.ndarray:
@@ -123,7 +125,9 @@ def compare_images(actual, expected, tolerance: Tolerance = DEFAULT_TOLERANCE) -
     differing = int((per > tolerance.threshold).sum())
     total = int(per.size)
     ok = differing <= tolerance.max_fraction * total
-    return Comparison(ok, True, differing, int((per > 0).sum()), total, int(per.max(initial=0)), tolerance, per)
+    return Comparison(
+        ok, True, differing, int((per > 0).sum()), total, int(per.max(initial=0)), tolerance, per
+    )
 
 
 def diff_image(actual, expected, threshold: int = DEFAULT_TOLERANCE.threshold) -> np.ndarray:
@@ -133,7 +137,7 @@ def diff_image(actual, expected, threshold: int = DEFAULT_TOLERANCE.threshold) -
         h, w = max(a.shape[0], e.shape[0]), a.shape[1] + e.shape[1]
         out = np.zeros((h, w, 3), np.uint8)
         out[: e.shape[0], : e.shape[1]] = e[..., :3]
-        out[: a.shape[0], e.shape[1]:] = a[..., :3]
+        out[: a.shape[0], e.shape[1] :] = a[..., :3]
         return out
     per = np.abs(a.astype(np.int16) - e.astype(np.int16)).max(axis=2)
     grey = (e[..., :3].astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)) * 0.35
@@ -218,8 +222,10 @@ def check_baseline(
     out_dir = _failure_dir(base, failure_dir)
     if not base.exists():
         got = save_image(out_dir / f"{name}.actual.png", actual)
-        raise ImageMismatch(f"baseline {base} does not exist (render saved as {got}); "
-                            "create it on purpose with MADVIEW_UPDATE_BASELINES=1")
+        raise ImageMismatch(
+            f"baseline {base} does not exist (render saved as {got}); "
+            "create it on purpose with MADVIEW_UPDATE_BASELINES=1"
+        )
     expected = load_image(base)
     result = compare_images(actual, expected, tolerance)
     if not result.ok:

@@ -74,20 +74,45 @@ _PARTS = ".parts"
 
 def pytest_addoption(parser) -> None:
     group = parser.getgroup("madview", "madview screenshot regression (madview_snapshot fixture)")
-    group.addoption(UPDATE_FLAG, action="store_true", default=False,
-                    help="write madview_snapshot baselines that are missing or no longer match "
-                         "(same as MADVIEW_UPDATE_BASELINES=1)")
-    group.addoption(REPORT_FLAG, metavar="DIR", default=None,
-                    help="write an HTML review page (DIR/index.html) and DIR/report.json of every madview_snapshot")
-    group.addoption(EXACT_FLAG, action="store_true", default=False,
-                    help="madview_snapshot passes only pixels whose SHA-256 equals the baselines' manifest.json")
-    group.addoption(FALLBACK_FLAG, action="store_true", default=False,
-                    help="with --madview-exact: judge a hash mismatch by the image metric instead of failing")
-    parser.addini("madview_baselines", "folder of madview_snapshot baselines, relative to each test file's folder "
-                                       "(default: baselines)", default="baselines")
-    parser.addini("madview_failures", "folder for failing renders and diffs, relative to the rootdir (default: "
-                                      "_failures beside the baselines folder)", default="")
-    parser.addini("madview_backend", "headless GL backend for madview_snapshot: auto, egl or osmesa", default="auto")
+    group.addoption(
+        UPDATE_FLAG,
+        action="store_true",
+        default=False,
+        help="write madview_snapshot baselines that are missing or no longer match "
+        "(same as MADVIEW_UPDATE_BASELINES=1)",
+    )
+    group.addoption(
+        REPORT_FLAG,
+        metavar="DIR",
+        default=None,
+        help="write an HTML review page (DIR/index.html) and DIR/report.json of every madview_snapshot",
+    )
+    group.addoption(
+        EXACT_FLAG,
+        action="store_true",
+        default=False,
+        help="madview_snapshot passes only pixels whose SHA-256 equals the baselines' manifest.json",
+    )
+    group.addoption(
+        FALLBACK_FLAG,
+        action="store_true",
+        default=False,
+        help="with --madview-exact: judge a hash mismatch by the image metric instead of failing",
+    )
+    parser.addini(
+        "madview_baselines",
+        "folder of madview_snapshot baselines, relative to each test file's folder (default: baselines)",
+        default="baselines",
+    )
+    parser.addini(
+        "madview_failures",
+        "folder for failing renders and diffs, relative to the rootdir (default: "
+        "_failures beside the baselines folder)",
+        default="",
+    )
+    parser.addini(
+        "madview_backend", "headless GL backend for madview_snapshot: auto, egl or osmesa", default="auto"
+    )
     parser.addini("madview_size", "default image size for madview_snapshot (WIDTHxHEIGHT)", default="320x180")
 
 
@@ -148,9 +173,16 @@ def pytest_sessionfinish(session, exitstatus) -> None:
     objs = [Row.from_json(d) for d in rows]
     renderer = next((d.get("renderer") for d in rows if d.get("renderer")), "")
     alt = next((d.get("baseline_renderer") for d in rows if d.get("baseline_renderer")), "primary")
-    page = write_report(rep, objs, title="madview_snapshot (pytest)", renderer=renderer, baseline_renderer=alt,
-                        exact=bool(config.getoption(EXACT_FLAG, default=False)), source="pytest",
-                        baselines=str(config.rootpath))
+    page = write_report(
+        rep,
+        objs,
+        title="madview_snapshot (pytest)",
+        renderer=renderer,
+        baseline_renderer=alt,
+        exact=bool(config.getoption(EXACT_FLAG, default=False)),
+        source="pytest",
+        baselines=str(config.rootpath),
+    )
     for f in parts:
         f.unlink()
     if (rep / _PARTS).is_dir() and not any((rep / _PARTS).iterdir()):
@@ -225,7 +257,9 @@ def _write_camera(path: Path, view, framing) -> None:
     from madview import __version__
     from madview.qa.snapshot.store import write_json
 
-    write_json(path, {"madview": __version__, "view": view.name, **view.framing_key(), "framing": framing.json()})
+    write_json(
+        path, {"madview": __version__, "view": view.name, **view.framing_key(), "framing": framing.json()}
+    )
 
 
 def _merge_manifest(folder: Path, view, framing, entries: list[dict], renderer) -> Path | None:
@@ -239,8 +273,13 @@ def _merge_manifest(folder: Path, view, framing, entries: list[dict], renderer) 
 
     with locked(folder):
         old = read_manifest(folder) or {}
-        images = {e["file"]: e for e in old.get("images", []) if isinstance(e, dict) and isinstance(e.get("file"), str)
-                  and str(e.get("view", "")).lower() != view.name.lower()}
+        images = {
+            e["file"]: e
+            for e in old.get("images", [])
+            if isinstance(e, dict)
+            and isinstance(e.get("file"), str)
+            and str(e.get("view", "")).lower() != view.name.lower()
+        }
         for e in entries:
             images[e["file"]] = e
         views = {k: v for k, v in (old.get("views") or {}).items() if str(k).lower() != view.name.lower()}
@@ -251,7 +290,10 @@ def _merge_manifest(folder: Path, view, framing, entries: list[dict], renderer) 
             "gl_renderer": renderer.renderer_string(),
             "samples": renderer.samples,
             "spec": "pytest",
-            "tolerance": {"threshold": DEFAULT_TOLERANCE.threshold, "max_fraction": DEFAULT_TOLERANCE.max_fraction},
+            "tolerance": {
+                "threshold": DEFAULT_TOLERANCE.threshold,
+                "max_fraction": DEFAULT_TOLERANCE.max_fraction,
+            },
             "hashes_only": False,
             "images": [images[k] for k in sorted(images)],
             "views": {k: views[k] for k in sorted(views)},
@@ -299,19 +341,27 @@ class SnapshotFixture:
         allowed = VIEW_KEYS - {"ship", "name"}
         unknown = sorted(set(fields) - allowed)
         if unknown:
-            pytest.fail(f"{node}: madview_snapshot: unknown argument {unknown[0]!r} (expected ship, name and "
-                        f"{', '.join(sorted(allowed))})", pytrace=False)
+            pytest.fail(
+                f"{node}: madview_snapshot: unknown argument {unknown[0]!r} (expected ship, name and "
+                f"{', '.join(sorted(allowed))})",
+                pytrace=False,
+            )
         if name is None:
             name = _default_name(self._request.node.name)
             if name.lower() in self._used:
-                pytest.fail(f"{node}: madview_snapshot is called more than once in this test: give each call "
-                            "its own name=", pytrace=False)
+                pytest.fail(
+                    f"{node}: madview_snapshot is called more than once in this test: give each call "
+                    "its own name=",
+                    pytrace=False,
+                )
         d = {k: _plain(v) for k, v in fields.items() if v is not None}
         d["ship"], d["name"] = os.fspath(ship), name
         where = Where(node, f"madview_snapshot({name!r})", relative_to="the test file's folder")
         problem = view = None
         try:
-            size = parse_size(self._request.config.getini("madview_size") or "320x180", Where("ini", "madview_size"))
+            size = parse_size(
+                self._request.config.getini("madview_size") or "320x180", Where("ini", "madview_size")
+            )
             view = make_view(d, self.test_dir, where, {"size": size})
         except SpecError as e:
             problem = str(e)
@@ -328,7 +378,9 @@ class SnapshotFixture:
 
         node = self._request.node.nodeid
         if view.name.lower() in self._used and self._used:
-            pytest.fail(f"{node}: madview_snapshot name {view.name!r} is used twice in this test", pytrace=False)
+            pytest.fail(
+                f"{node}: madview_snapshot name {view.name!r} is used twice in this test", pytrace=False
+            )
         self._used.add(view.name.lower())
         camera_file = self.baseline_dir / f"{view.name}{CAMERA_SUFFIX}"
         how = f"pytest {UPDATE_FLAG} (or MADVIEW_UPDATE_BASELINES=1)"
@@ -343,12 +395,27 @@ class SnapshotFixture:
                 self._keep(rows, renderer)
                 return rows
             man = read_manifest(self.baseline_dir)
-            entries = {e["file"]: e for e in (man or {}).get("images", [])
-                       if isinstance(e, dict) and isinstance(e.get("file"), str)}
+            entries = {
+                e["file"]: e
+                for e in (man or {}).get("images", [])
+                if isinstance(e, dict) and isinstance(e.get("file"), str)
+            }
             alt, _ = pick_alternate(man, renderer.renderer_string())
-            args = _Args(self.baseline_dir, self.failure_dir, entries, {view.name.lower(): read_json(camera_file)},
-                         True, False, self.exact, self.fallback, 0, alt, renderer.backend, renderer.samples,
-                         (self.report / "images") if self.report is not None else None)
+            args = _Args(
+                self.baseline_dir,
+                self.failure_dir,
+                entries,
+                {view.name.lower(): read_json(camera_file)},
+                True,
+                False,
+                self.exact,
+                self.fallback,
+                0,
+                alt,
+                renderer.backend,
+                renderer.samples,
+                (self.report / "images") if self.report is not None else None,
+            )
             rows = _compare_view(renderer, view, args)["rows"]
         except MadviewError as e:
             problem = f"{node}: madview_snapshot({view.name!r}): {e}"
@@ -362,12 +429,16 @@ class SnapshotFixture:
                 problems.append(f"{node}: madview_snapshot({view.name!r}): {row.message}")
                 break
             if row.status == MISSING:
-                problems.append(f"madview_snapshot {view.name!r} t={row.time}: {row.message}; create it on "
-                                f"purpose with {how} (the render is saved as {row.actual})")
+                problems.append(
+                    f"madview_snapshot {view.name!r} t={row.time}: {row.message}; create it on "
+                    f"purpose with {how} (the render is saved as {row.actual})"
+                )
             elif row.status == FAIL:
-                problems.append(f"madview_snapshot {view.name!r} t={row.time}: {row.message}\n"
-                                f"  baseline {base}\n  render   {row.actual}\n  diff     {row.diff}\n"
-                                f"  to accept the new render: {how}")
+                problems.append(
+                    f"madview_snapshot {view.name!r} t={row.time}: {row.message}\n"
+                    f"  baseline {base}\n  render   {row.actual}\n  diff     {row.diff}\n"
+                    f"  to accept the new render: {how}"
+                )
         if problems:
             pytest.fail("\n".join(problems), pytrace=False)
         return rows
@@ -381,7 +452,12 @@ class SnapshotFixture:
         node = self._request.node.nodeid
         out = self.report / "images"
         for i, row in enumerate(rows):
-            if row.status == "PASS" and row.actual is None and row.baseline is not None and row.baseline.is_file():
+            if (
+                row.status == "PASS"
+                and row.actual is None
+                and row.baseline is not None
+                and row.baseline.is_file()
+            ):
                 row.actual = save_image(out / f"{row.file[:-4]}.actual.png", load_image(row.baseline))
             d = row.json()
             d.update(nodeid=node, order=i, renderer=renderer.renderer_string())
@@ -405,14 +481,29 @@ class SnapshotFixture:
                 c = compare_images(img, load_image(base), DEFAULT_TOLERANCE)
                 if not c.ok:
                     break
-                kept.append(Row(view.name, shot.label, base.name, PASS, c.fraction, c.max_diff, c.differing,
-                                c.total, "baseline still matches: kept", baseline=base, seconds=float(secs)))
+                kept.append(
+                    Row(
+                        view.name,
+                        shot.label,
+                        base.name,
+                        PASS,
+                        c.fraction,
+                        c.max_diff,
+                        c.differing,
+                        c.total,
+                        "baseline still matches: kept",
+                        baseline=base,
+                        seconds=float(secs),
+                    )
+                )
             else:
                 framing, rows = stored, kept
         if rows is None:
             framing = renderer.frame(view)
-            rows = [self._update(self.baseline_dir / f"{shot.stem}.png", img, view.name, shot.label, secs)
-                    for shot, secs, img in renderer.render(view, framing)]
+            rows = [
+                self._update(self.baseline_dir / f"{shot.stem}.png", img, view.name, shot.label, secs)
+                for shot, secs, img in renderer.render(view, framing)
+            ]
             if not framing.same_as(stored):
                 _write_camera(camera_file, view, framing)
                 self._request.config.stash[_written_key].append(camera_file)
@@ -430,13 +521,15 @@ class SnapshotFixture:
             from madview.qa.snapshot.store import pixels_sha256
 
             row.pixels_sha256 = pixels_sha256(load_image(base))
-            entries.append(_entry(view, shot, row.seconds or 0.0, base, row.pixels_sha256, renderer.backend_name(),
-                                  True))
+            entries.append(
+                _entry(view, shot, row.seconds or 0.0, base, row.pixels_sha256, renderer.backend_name(), True)
+            )
             c = framing.camera
             row.camera = [float(c.azimuth), float(c.elevation), float(c.distance)]
             row.ship, row.scenario = view.ship_text, view.scenario.label()
-            row.command = render_command(view, row.seconds, framing, backend=renderer.backend,
-                                         samples=renderer.samples, out=row.file)
+            row.command = render_command(
+                view, row.seconds, framing, backend=renderer.backend, samples=renderer.samples, out=row.file
+            )
         p = _merge_manifest(self.baseline_dir, view, framing, entries, renderer)
         if p is not None:
             self._request.config.stash[_written_key].append(p)
@@ -448,11 +541,24 @@ class SnapshotFixture:
         if base.is_file():
             c = compare_images(img, load_image(base), DEFAULT_TOLERANCE)
             if c.ok:
-                return Row(view, label, base.name, PASS, c.fraction, c.max_diff, c.differing, c.total,
-                           "baseline still matches: kept", baseline=base, seconds=float(secs))
+                return Row(
+                    view,
+                    label,
+                    base.name,
+                    PASS,
+                    c.fraction,
+                    c.max_diff,
+                    c.differing,
+                    c.total,
+                    "baseline still matches: kept",
+                    baseline=base,
+                    seconds=float(secs),
+                )
         save_image(base, img)
         self._request.config.stash[_written_key].append(base)
-        return Row(view, label, base.name, PASS, message="baseline written", baseline=base, seconds=float(secs))
+        return Row(
+            view, label, base.name, PASS, message="baseline written", baseline=base, seconds=float(secs)
+        )
 
 
 @pytest.fixture

@@ -146,14 +146,21 @@ def _rule(code: str) -> dict:
         "name": code,
         "shortDescription": {"text": v.text},
         "fullDescription": {"text": v.text},
-        "help": {"text": v.fix, "markdown": f"**{code}** ({' / '.join(v.severities)}): {v.text}\n\n{v.fix}\n\n(madview's {DOCS})"},
+        "help": {
+            "text": v.fix,
+            "markdown": f"**{code}** ({' / '.join(v.severities)}): {v.text}\n\n{v.fix}\n\n(madview's {DOCS})",
+        },
         "defaultConfiguration": {"level": _LEVEL[v.severity]},
         "properties": {"area": v.area, "severities": list(v.severities)},
     }
 
 
 def sarif(results, min_severity: str | None = None) -> str:
-    found = [(f, _archive_of(c.name) or (c.name if c.kind == "archive" else None)) for c in results for f in _vis(c, min_severity)]
+    found = [
+        (f, _archive_of(c.name) or (c.name if c.kind == "archive" else None))
+        for c in results
+        for f in _vis(c, min_severity)
+    ]
     codes = sorted({f.code for f, _ in found})
     index = {c: i for i, c in enumerate(codes)}
     out_results = []
@@ -219,19 +226,29 @@ def junit(results, min_severity: str | None = None) -> str:
         for c in items:
             n["tests"] += 1
             case = ET.SubElement(
-                suite, "testcase", name=_x(c.name), classname=f"madview.check.{c.kind}", file=_x(c.name), time="0"
+                suite,
+                "testcase",
+                name=_x(c.name),
+                classname=f"madview.check.{c.kind}",
+                file=_x(c.name),
+                time="0",
             )
             errs = [f for f in c.findings if f.severity == ERROR]
             internal = [f for f in errs if f.code == "CHECK_INTERNAL"]
             if internal:
                 n["errors"] += 1
-                el = ET.SubElement(case, "error", message=_x(internal[0].message[:500]), type="CHECK_INTERNAL")
+                el = ET.SubElement(
+                    case, "error", message=_x(internal[0].message[:500]), type="CHECK_INTERNAL"
+                )
                 el.text = _x("\n".join(str(f) for f in internal))
             elif errs:
                 n["failures"] += 1
                 e, w, i = counts(c.findings)
                 el = ET.SubElement(
-                    case, "failure", message=f"{e} error(s): " + ", ".join(sorted({f.code for f in errs})), type="error"
+                    case,
+                    "failure",
+                    message=f"{e} error(s): " + ", ".join(sorted({f.code for f in errs})),
+                    type="error",
                 )
                 el.text = _x("\n".join(str(f) for f in errs))
             rest = [f for f in _vis(c, min_severity) if f.severity != ERROR]

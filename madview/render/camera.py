@@ -115,7 +115,9 @@ class OrbitCamera:
         return self.projection_matrix(aspect) @ self.view_matrix()
 
     # ------------------------------------------------------------------ framing and control
-    def frame_bounds(self, bounds_min, bounds_max, aspect: float = 16 / 9, margin: float = 1.1) -> OrbitCamera:
+    def frame_bounds(
+        self, bounds_min, bounds_max, aspect: float = 16 / 9, margin: float = 1.1
+    ) -> OrbitCamera:
         """A copy aimed at the centre of a box, just far enough that all 8 corners are in view.
 
         The fit is for this camera's angles (a box seen end-on sits closer than one seen
@@ -133,7 +135,9 @@ class OrbitCamera:
         tan_h = tan_v * max(aspect, 1e-3)
         view = look_at(self.direction(), np.zeros(3), UP).astype(np.float64)
         right, up, back = view[0, :3], view[1, :3], view[2, :3]
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
         target = centre.copy()
         dist = r
         for _ in range(4):
@@ -153,15 +157,22 @@ class OrbitCamera:
         return replace(self, target=target, distance=dist, radius=r)
 
     def orbit(self, d_azimuth: float, d_elevation: float) -> OrbitCamera:
-        return replace(self, azimuth=(self.azimuth + d_azimuth + 180.0) % 360.0 - 180.0,
-                       elevation=self.elevation + d_elevation)
+        return replace(
+            self,
+            azimuth=(self.azimuth + d_azimuth + 180.0) % 360.0 - 180.0,
+            elevation=self.elevation + d_elevation,
+        )
 
     def zoom(self, factor: float) -> OrbitCamera:
         return replace(self, distance=max(1e-4, self.distance * factor))
 
     def with_angles(self, azimuth: float, elevation: float, distance: float | None = None) -> OrbitCamera:
-        return replace(self, azimuth=azimuth, elevation=elevation,
-                       distance=self.distance if distance is None else distance)
+        return replace(
+            self,
+            azimuth=azimuth,
+            elevation=elevation,
+            distance=self.distance if distance is None else distance,
+        )
 
     def pixel_size(self, height_px: int) -> float:
         """World units per pixel at the target's distance."""
@@ -187,7 +198,9 @@ def parse_camera(text: str) -> tuple[float, float, float | None]:
     """``--camera AZIMUTH,ELEVATION[,DISTANCE]`` (degrees, degrees, ship units) -> (az, el, dist or None)."""
     parts = [p.strip() for p in str(text).split(",")]
     if len(parts) not in (2, 3) or any(not p for p in parts):
-        raise UsageError(f"--camera wants AZIMUTH,ELEVATION[,DISTANCE] (like -35,25 or 0,10,400), not {text!r}")
+        raise UsageError(
+            f"--camera wants AZIMUTH,ELEVATION[,DISTANCE] (like -35,25 or 0,10,400), not {text!r}"
+        )
     try:
         vals = [float(p) for p in parts]
     except ValueError:

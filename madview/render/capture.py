@@ -66,7 +66,9 @@ def _pattern(path: str) -> str | None:
         try:
             a, b = s.format(0), s.format(1)
         except (IndexError, KeyError, ValueError):
-            raise UsageError(f"output pattern {path!r} is not a valid frame pattern like frame_{{:04d}}.png") from None
+            raise UsageError(
+                f"output pattern {path!r} is not a valid frame pattern like frame_{{:04d}}.png"
+            ) from None
         if a == b:
             raise UsageError(f"output pattern {path!r} does not depend on the frame number")
         return s
@@ -85,7 +87,9 @@ def output_kind(path: str | os.PathLike) -> str:
         return "gif"
     if ext == ".mp4":
         return "mp4"
-    raise UsageError(f"output {s!r}: the name must end in .png, .gif or .mp4 (or be a pattern like frame_{{:04d}}.png)")
+    raise UsageError(
+        f"output {s!r}: the name must end in .png, .gif or .mp4 (or be a pattern like frame_{{:04d}}.png)"
+    )
 
 
 def frame_paths(pattern: str | os.PathLike, n: int) -> list[Path]:
@@ -151,7 +155,9 @@ def gif_timing(n: int, fps: float, min_cs: int = GIF_MIN_DELAY_CS) -> tuple[list
     starts = [int(round(100.0 * i / fps)) for i in range(n + 1)]  # centiseconds; starts[n]: the end
     keep = [0]
     for i in range(1, n):
-        if starts[i] - starts[keep[-1]] >= min_cs and starts[n] - starts[i] >= min(min_cs, starts[n] - starts[keep[-1]]):
+        if starts[i] - starts[keep[-1]] >= min_cs and starts[n] - starts[i] >= min(
+            min_cs, starts[n] - starts[keep[-1]]
+        ):
             keep.append(i)
     ends = keep[1:] + [n]
     delays = [(starts[b] - starts[a]) * 10 for a, b in zip(keep, ends)]
@@ -167,8 +173,12 @@ def describe_gif_timing(n: int, fps: float) -> str:
     used = len(keep) / total if total > 0 else fps
     kinds = sorted(set(delays))
     how = " and ".join(str(d) for d in kinds) if len(kinds) <= 3 else f"{kinds[0]}..{kinds[-1]}"
-    rate = f"{fps:g} fps" if len(keep) == n else f"{used:.3g} fps ({n - len(keep)} of {n} frames at {fps:g} fps " \
+    rate = (
+        f"{fps:g} fps"
+        if len(keep) == n
+        else f"{used:.3g} fps ({n - len(keep)} of {n} frames at {fps:g} fps "
         "dropped: GIF delays are 10 ms steps and players slow delays under 20 ms)"
+    )
     return f"GIF at {rate}, delays of {how} ms, {total:.3f} s"
 
 
@@ -273,8 +283,10 @@ class _PngWriter(FrameWriter):
 
     def append(self, frame):
         if self.frames:
-            raise UsageError(f"output {str(self.path)!r} holds one image; use a pattern like frame_{{:04d}}.png "
-                             "for several frames")
+            raise UsageError(
+                f"output {str(self.path)!r} holds one image; use a pattern like frame_{{:04d}}.png "
+                "for several frames"
+            )
         _save_png(self.path, frame)
         self.frames += 1
         self.written.append(self.path)
@@ -320,7 +332,9 @@ class _GifWriter(FrameWriter):
 
         img = Image.fromarray(_rgb(frame))
         if self._palette is None:
-            self._palette = img.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            self._palette = img.quantize(
+                colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+            )
             q = self._palette
         else:
             q = img.quantize(palette=self._palette, dither=Image.Dither.NONE)
@@ -335,8 +349,15 @@ class _GifWriter(FrameWriter):
             tmp = _tmp_beside(self.path, ".gif")
             try:
                 # a list of delays: Pillow merges identical neighbours and adds their delays up
-                images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                               duration=delays if len(delays) > 1 else delays[0], loop=0, optimize=False)
+                images[0].save(
+                    tmp,
+                    format="GIF",
+                    save_all=True,
+                    append_images=images[1:],
+                    duration=delays if len(delays) > 1 else delays[0],
+                    loop=0,
+                    optimize=False,
+                )
                 os.replace(tmp, self.path)
             except BaseException:
                 tmp.unlink(missing_ok=True)
@@ -370,10 +391,29 @@ class _Mp4Writer(FrameWriter):
             self._size = rgb.shape[1], rgb.shape[0]
             self._tmp = _tmp_beside(self.path, ".mp4")
             self._gen = imageio_ffmpeg.write_frames(
-                str(self._tmp), self._size, fps=self.fps, codec="libx264", pix_fmt_in="rgb24",
-                pix_fmt_out="yuv420p", quality=None, macro_block_size=2, ffmpeg_log_level="error",
-                output_params=["-crf", "18", "-preset", "veryfast", "-map_metadata", "-1",
-                               "-fflags", "+bitexact", "-flags:v", "+bitexact", "-movflags", "+faststart"],
+                str(self._tmp),
+                self._size,
+                fps=self.fps,
+                codec="libx264",
+                pix_fmt_in="rgb24",
+                pix_fmt_out="yuv420p",
+                quality=None,
+                macro_block_size=2,
+                ffmpeg_log_level="error",
+                output_params=[
+                    "-crf",
+                    "18",
+                    "-preset",
+                    "veryfast",
+                    "-map_metadata",
+                    "-1",
+                    "-fflags",
+                    "+bitexact",
+                    "-flags:v",
+                    "+bitexact",
+                    "-movflags",
+                    "+faststart",
+                ],
             )
             self._gen.send(None)
         elif (rgb.shape[1], rgb.shape[0]) != self._size:
@@ -404,7 +444,9 @@ class _Mp4Writer(FrameWriter):
             self._tmp.unlink(missing_ok=True)
 
 
-def open_writer(path: str | os.PathLike, fps: float = 30.0, force: bool = False, n_frames: int | None = None) -> FrameWriter:
+def open_writer(
+    path: str | os.PathLike, fps: float = 30.0, force: bool = False, n_frames: int | None = None
+) -> FrameWriter:
     """A writer for ``path`` (kind from its name). Checks for existing outputs first (``n_frames`` for sequences)."""
     p = Path(path)
     kind = output_kind(p)
@@ -461,7 +503,9 @@ class _Encoder:
         self.error: BaseException | None = None
         self._q: queue.Queue[np.ndarray | None] | None = queue.Queue(maxsize=depth) if threaded else None
         self._stop = False
-        self._thread = threading.Thread(target=self._run, name="madview-encode", daemon=True) if threaded else None
+        self._thread = (
+            threading.Thread(target=self._run, name="madview-encode", daemon=True) if threaded else None
+        )
         if self._thread is not None:
             self._thread.start()
 
@@ -567,14 +611,18 @@ def render_frames(
         frames = np.asarray([np.asarray(p, np.float32) for p in poses], np.float32)
     frames = np.asarray(frames, np.float32)
     if frames.ndim != 4 or frames.shape[1:] != (scene.n_objects, 4, 4):
-        raise RenderError(f"render: poses have shape {tuple(frames.shape)}, want (N, {scene.n_objects}, 4, 4)")
+        raise RenderError(
+            f"render: poses have shape {tuple(frames.shape)}, want (N, {scene.n_objects}, 4, 4)"
+        )
     n = int(frames.shape[0])
     if n == 0:
         raise UsageError("render: no frames to render")
     kind = output_kind(out)
     if kind == "png" and n > 1:
-        raise UsageError(f"output {str(out)!r} holds one image but {n} frames were asked for; "
-                         "use a pattern like frame_{:04d}.png, a .gif or a .mp4")
+        raise UsageError(
+            f"output {str(out)!r} holds one image but {n} frames were asked for; "
+            "use a pattern like frame_{:04d}.png, a .gif or a .mp4"
+        )
     writer = open_writer(out, fps=fps, force=force, n_frames=n)
     w, h = int(size[0]), int(size[1])
     timings: list[float] = []
@@ -589,8 +637,19 @@ def render_frames(
                     shots = Shots([camera], scene.bounds(frames))
                 else:
                     shots = frame_clip(scene, frames, (w, h), angles=camera_angles)
-            images = off.frames(scene, frames, (w, h), shots, options, labels=labels, ghosts=ghosts,
-                                visible=visible, components=components, compare=compare, diff=diff)
+            images = off.frames(
+                scene,
+                frames,
+                (w, h),
+                shots,
+                options,
+                labels=labels,
+                ghosts=ghosts,
+                visible=visible,
+                components=components,
+                compare=compare,
+                diff=diff,
+            )
             with writer, progress_bar(n, desc=Path(out).name, enabled=progress) as bar:
                 feed = _Encoder(writer, threaded=n > 1)
                 try:
@@ -606,8 +665,15 @@ def render_frames(
                 feed.finish()
     except BaseException:
         if writer.removed:
-            say(f"removed the {len(writer.removed)} frame(s) of {out} written before the render stopped "
-                "(no partial sequence is left)")
+            say(
+                f"removed the {len(writer.removed)} frame(s) of {out} written before the render stopped "
+                "(no partial sequence is left)"
+            )
         raise
-    return RenderResult(paths=list(writer.written), frames=n, seconds=time.perf_counter() - t0, frame_ms=timings,
-                        note=writer.note)
+    return RenderResult(
+        paths=list(writer.written),
+        frames=n,
+        seconds=time.perf_counter() - t0,
+        frame_ms=timings,
+        note=writer.note,
+    )

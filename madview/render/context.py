@@ -93,7 +93,11 @@ def _check_mix(backend: str) -> None:
     """OSMesa drives Mesa's GL dispatch directly, bypassing libglvnd: beside a live EGL or window
     context in the same process, GL calls silently reach the wrong context. Refuse instead."""
     live = _live_backends()
-    clash = {"egl", "window"} & live if backend == "osmesa" else ({"osmesa"} & live if backend in ("egl", "window") else set())
+    clash = (
+        {"egl", "window"} & live
+        if backend == "osmesa"
+        else ({"osmesa"} & live if backend in ("egl", "window") else set())
+    )
     if clash:
         other = sorted(clash)[0]
         raise RenderError(
@@ -137,7 +141,10 @@ class EGLStrategy(ContextStrategy):
         try:
             # moderngl's stub types **settings as dicts; glcontext takes these strings
             ctx = moderngl.create_standalone_context(
-                require=GL_REQUIRE, backend="egl", libegl=libegl, libgl=libgl  # type: ignore[arg-type]
+                require=GL_REQUIRE,
+                backend="egl",
+                libegl=libegl,
+                libgl=libgl,  # type: ignore[arg-type]
             )
         except Exception as exc:  # glcontext raises bare Exceptions with C messages
             msg = " ".join(str(exc).split()) or type(exc).__name__
@@ -205,7 +212,9 @@ class OSMesaStrategy(ContextStrategy):
     def _load(self):
         path = _find_lib(("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"), "OSMesa")
         if path is None:
-            raise RenderError("OSMesa backend: libOSMesa.so.8 not found; install the Debian package libosmesa6")
+            raise RenderError(
+                "OSMesa backend: libOSMesa.so.8 not found; install the Debian package libosmesa6"
+            )
         lib = ctypes.CDLL(path)
         if not hasattr(lib, "OSMesaCreateContextAttribs"):
             raise RenderError(
@@ -215,7 +224,13 @@ class OSMesaStrategy(ContextStrategy):
         lib.OSMesaCreateContextAttribs.restype = ctypes.c_void_p
         lib.OSMesaCreateContextAttribs.argtypes = [ctypes.POINTER(ctypes.c_int), ctypes.c_void_p]
         lib.OSMesaMakeCurrent.restype = ctypes.c_ubyte
-        lib.OSMesaMakeCurrent.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint, ctypes.c_int, ctypes.c_int]
+        lib.OSMesaMakeCurrent.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_uint,
+            ctypes.c_int,
+            ctypes.c_int,
+        ]
         lib.OSMesaGetProcAddress.restype = ctypes.c_void_p
         lib.OSMesaGetProcAddress.argtypes = [ctypes.c_char_p]
         lib.OSMesaDestroyContext.restype = None
@@ -251,7 +266,9 @@ class OSMesaStrategy(ContextStrategy):
         if ctx.version_code < GL_REQUIRE:
             version = ctx.version_code
             ctx.release()
-            raise RenderError(f"OSMesa backend: got OpenGL {version // 100}.{version // 10 % 10}, need 3.3 core")
+            raise RenderError(
+                f"OSMesa backend: got OpenGL {version // 100}.{version // 10 % 10}, need 3.3 core"
+            )
         return _tag(ctx, self.name)
 
 
@@ -274,7 +291,9 @@ class WindowStrategy(ContextStrategy):
             ctx = moderngl.get_context()
         except Exception as exc:
             errors.append(" ".join(str(exc).split()))
-            raise RenderError(f"window backend: no current OpenGL context on this thread ({'; '.join(errors)})") from None
+            raise RenderError(
+                f"window backend: no current OpenGL context on this thread ({'; '.join(errors)})"
+            ) from None
         if ctx.version_code < GL_REQUIRE:
             raise RenderError(f"window backend: the current context is OpenGL {ctx.version_code}, need 330")
         return _tag(ctx, self.name)
@@ -292,10 +311,14 @@ def strategy_for(backend: str) -> ContextStrategy:
     try:
         return _STRATEGIES[backend.lower()]()
     except KeyError:
-        raise RenderError(f"unknown render backend {backend!r}; choose one of {', '.join(BACKENDS)}") from None
+        raise RenderError(
+            f"unknown render backend {backend!r}; choose one of {', '.join(BACKENDS)}"
+        ) from None
 
 
-def create_context(backend: str | moderngl.Context = "auto", size: tuple[int, int] = (16, 16)) -> moderngl.Context:
+def create_context(
+    backend: str | moderngl.Context = "auto", size: tuple[int, int] = (16, 16)
+) -> moderngl.Context:
     """A moderngl context (OpenGL >= 3.3 core) from ``backend``.
 
     ``backend``: ``"auto"`` (EGL, then OSMesa; the environment variable ``MADVIEW_BACKEND``
@@ -307,7 +330,9 @@ def create_context(backend: str | moderngl.Context = "auto", size: tuple[int, in
     if isinstance(backend, moderngl.Context):
         return backend
     if not isinstance(backend, str):
-        raise RenderError(f"render backend must be a name or a moderngl.Context, not {type(backend).__name__}")
+        raise RenderError(
+            f"render backend must be a name or a moderngl.Context, not {type(backend).__name__}"
+        )
     name = backend.lower()
     if name == "auto":
         name = os.environ.get("MADVIEW_BACKEND", "auto").lower() or "auto"

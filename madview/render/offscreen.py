@@ -191,8 +191,16 @@ def focus_radius(camera, lo, hi) -> float:
     return max(float(camera.radius), r)
 
 
-def frame_clip(scene, poses, size, angles=None, focus: np.ndarray | None = None, turns: float = 0.0,
-               n_frames: int | None = None, also=()) -> Shots:
+def frame_clip(
+    scene,
+    poses,
+    size,
+    angles=None,
+    focus: np.ndarray | None = None,
+    turns: float = 0.0,
+    n_frames: int | None = None,
+    also=(),
+) -> Shots:
     """Cameras for a clip at ``size`` (w, h) from world matrices ``poses`` (N, O, 4, 4).
 
     - default: one camera (the three-quarter view, or ``angles`` = (azimuth, elevation[, distance]))
@@ -249,9 +257,15 @@ def frame_clip(scene, poses, size, angles=None, focus: np.ndarray | None = None,
 # ----------------------------------------------------------------------------- onion skin
 
 
-def onion_ghosts(poses_at, times: Sequence[float], offsets: Sequence[float] | None = None,
-                 key_times: Sequence[float] | None = None, moving: np.ndarray | None = None,
-                 alpha: float = 0.32, span: tuple[float, float] | None = None) -> list[list]:
+def onion_ghosts(
+    poses_at,
+    times: Sequence[float],
+    offsets: Sequence[float] | None = None,
+    key_times: Sequence[float] | None = None,
+    moving: np.ndarray | None = None,
+    alpha: float = 0.32,
+    span: tuple[float, float] | None = None,
+) -> list[list]:
     """Per frame, the :class:`~madview.render.renderer.Ghost` list of an onion skin.
 
     ``poses_at(ts) -> (len(ts), O, 4, 4)`` evaluates the clip; ``times`` are the frames' times.
@@ -424,8 +438,16 @@ class Offscreen:
                 self.make_current()
                 cam = shots.camera(i)
                 g = ghosts[i] if ghosts is not None and i < len(ghosts) else ()
-                img = r.render(gpu, p[i], cam, opts, bounds=shots.bounds, ghosts=g, visible=visible,
-                               components=components)
+                img = r.render(
+                    gpu,
+                    p[i],
+                    cam,
+                    opts,
+                    bounds=shots.bounds,
+                    ghosts=g,
+                    visible=visible,
+                    components=components,
+                )
                 if labels:
                     from madview.render.labels import anchor_labels, draw_labels
 

@@ -23,7 +23,9 @@ _COLOR_TYPE = {1: 0, 3: 2, 4: 6}  # channels -> PNG colour type (greyscale, RGB,
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+    return (
+        struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+    )
 
 
 def encode_png(pixels: np.ndarray, level: int = COMPRESS_LEVEL) -> bytes:
@@ -39,11 +41,17 @@ def encode_png(pixels: np.ndarray, level: int = COMPRESS_LEVEL) -> bytes:
     flat = a.reshape(h, w * c)
     rows = np.empty((h, 1 + w * c), np.uint8)
     rows[:, 0] = 1  # filter type Sub
-    rows[:, 1:1 + c] = flat[:, :c]
-    np.subtract(flat[:, c:], flat[:, :-c], out=rows[:, 1 + c:])  # wraps modulo 256, as PNG wants
+    rows[:, 1 : 1 + c] = flat[:, :c]
+    np.subtract(flat[:, c:], flat[:, :-c], out=rows[:, 1 + c :])  # wraps modulo 256, as PNG wants
     ihdr = struct.pack(">IIBBBBB", w, h, 8, _COLOR_TYPE[c], 0, 0, 0)
-    return b"".join((_SIGNATURE, _chunk(b"IHDR", ihdr), _chunk(b"IDAT", zlib.compress(rows.tobytes(), level)),
-                     _chunk(b"IEND", b"")))
+    return b"".join(
+        (
+            _SIGNATURE,
+            _chunk(b"IHDR", ihdr),
+            _chunk(b"IDAT", zlib.compress(rows.tobytes(), level)),
+            _chunk(b"IEND", b""),
+        )
+    )
 
 
 def write_png_file(path, pixels: np.ndarray, level: int = COMPRESS_LEVEL) -> None:

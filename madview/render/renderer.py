@@ -91,7 +91,11 @@ class Lighting:
         out = []
         rot = np.asarray(view, np.float64)[:3, :3]
         for lt in self.lights:
-            d = rot @ np.asarray(lt.direction, np.float64) if lt.world else np.asarray(lt.direction, np.float64)
+            d = (
+                rot @ np.asarray(lt.direction, np.float64)
+                if lt.world
+                else np.asarray(lt.direction, np.float64)
+            )
             out.append(Light(_unit(d), lt.color, lt.specular, False))
         return out
 
@@ -110,14 +114,22 @@ def _studio() -> Lighting:
 
 
 def _headlight() -> Lighting:
-    return Lighting(lights=(Light((0.0, 0.0, 1.0), (0.92, 0.92, 0.92), 0.8),), ambient=(0.25, 0.25, 0.27),
-                    ambient_term=0.10, name="headlight")
+    return Lighting(
+        lights=(Light((0.0, 0.0, 1.0), (0.92, 0.92, 0.92), 0.8),),
+        ambient=(0.25, 0.25, 0.27),
+        ambient_term=0.10,
+        name="headlight",
+    )
 
 
 def _key() -> Lighting:
     # above the ship (+x), in front of its nose (+z) and to its left (-y): ship space, so it stays
-    return Lighting(lights=(Light(_unit((0.75, -0.35, 0.55)), (1.0, 0.96, 0.9), 1.0, world=True),),
-                    ambient=(0.22, 0.22, 0.25), ambient_term=0.08, name="key")
+    return Lighting(
+        lights=(Light(_unit((0.75, -0.35, 0.55)), (1.0, 0.96, 0.9), 1.0, world=True),),
+        ambient=(0.22, 0.22, 0.25),
+        ambient_term=0.08,
+        name="key",
+    )
 
 
 LIGHT_PRESETS = {"studio": _studio, "headlight": _headlight, "key": _key}
@@ -226,7 +238,9 @@ def _set(prog, name, value) -> None:
 
 
 _AXES_POS = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0], [0, 0, 1]], np.float32)
-_AXES_COL = np.array([[1, .25, .2, 1]] * 2 + [[.3, .95, .3, 1]] * 2 + [[.3, .55, 1, 1]] * 2, np.float32)
+_AXES_COL = np.array(
+    [[1, 0.25, 0.2, 1]] * 2 + [[0.3, 0.95, 0.3, 1]] * 2 + [[0.3, 0.55, 1, 1]] * 2, np.float32
+)
 _FLIP = np.diag([1.0, -1.0, 1.0, 1.0]).astype(np.float32)
 _AXES_ORTHO = np.diag([1 / 1.15, 1 / 1.15, -1 / 1.15, 1.0]).astype(np.float32)
 
@@ -270,8 +284,9 @@ class _Lines:
             return
         pos, col = build()
         n = int(pos.shape[0])
-        data = np.concatenate([np.asarray(pos, np.float32).reshape(n, 3),
-                               np.asarray(col, np.float32).reshape(n, 4)], axis=1)
+        data = np.concatenate(
+            [np.asarray(pos, np.float32).reshape(n, 3), np.asarray(col, np.float32).reshape(n, 4)], axis=1
+        )
         if self.vbo is None or n > self.cap:
             self.release()
             self.cap = max(n, 64)
@@ -367,7 +382,13 @@ class Renderer:
             self._msaa_depth = ctx.depth_renderbuffer((w, h), samples=samples)
             self._draw_fbo = ctx.framebuffer([self._msaa_color], self._msaa_depth)
             self._read_fbo = ctx.framebuffer([self._resolve_color])
-            self._fbos = [self._draw_fbo, self._read_fbo, self._msaa_color, self._msaa_depth, self._resolve_color]
+            self._fbos = [
+                self._draw_fbo,
+                self._read_fbo,
+                self._msaa_color,
+                self._msaa_depth,
+                self._resolve_color,
+            ]
         else:
             self._depth = ctx.depth_renderbuffer((w, h))
             self._draw_fbo = ctx.framebuffer([self._resolve_color], self._depth)
@@ -475,7 +496,9 @@ class Renderer:
         if visible is not None:
             visible = np.asarray(visible, bool).reshape(-1)
             if visible.shape != (scene.n_objects,):
-                raise RenderError(f"render: visible has {visible.shape[0]} flags, the scene has {scene.n_objects} objects")
+                raise RenderError(
+                    f"render: visible has {visible.shape[0]} flags, the scene has {scene.n_objects} objects"
+                )
 
         fbo.use()
         ctx.viewport = (0, 0, w, h)
@@ -499,7 +522,9 @@ class Renderer:
         # ---- ground grid
         if opt.grid:
             ctx.enable_only(mgl.DEPTH_TEST)
-            self._grid.update(ctx, self._progs["lines"], (lo.tobytes(), hi.tobytes()), lambda: grid_lines(lo, hi))
+            self._grid.update(
+                ctx, self._progs["lines"], (lo.tobytes(), hi.tobytes()), lambda: grid_lines(lo, hi)
+            )
             calls += self._draw_lines(self._grid, gl_view_proj)
 
         # ---- shaded
@@ -548,13 +573,27 @@ class Renderer:
         # ---- vertex normals, object pivots (on top of everything), markers for objects without triangles
         marker_size = opt.pivot_size * camera.pixel_size(h) * h / 2.0
         if opt.normals:
-            calls += self._line_overlay(gpu_scene, "normals", gl_view_proj, depth=True,
-                                        u_length=float(opt.normal_length * radius), u_color=tuple(opt.normal_color))
+            calls += self._line_overlay(
+                gpu_scene,
+                "normals",
+                gl_view_proj,
+                depth=True,
+                u_length=float(opt.normal_length * radius),
+                u_color=tuple(opt.normal_color),
+            )
         if opt.pivots:
-            calls += self._line_overlay(gpu_scene, "pivots", gl_view_proj, depth=False, u_size=float(marker_size))
+            calls += self._line_overlay(
+                gpu_scene, "pivots", gl_view_proj, depth=False, u_size=float(marker_size)
+            )
         if opt.markers:
-            calls += self._line_overlay(gpu_scene, "markers", gl_view_proj, depth=True,
-                                        u_size=float(marker_size * 0.6), u_color=tuple(opt.marker_color))
+            calls += self._line_overlay(
+                gpu_scene,
+                "markers",
+                gl_view_proj,
+                depth=True,
+                u_size=float(marker_size * 0.6),
+                u_color=tuple(opt.marker_color),
+            )
 
         # ---- world axes gizmo, bottom-left corner
         if opt.axes:
@@ -565,7 +604,9 @@ class Renderer:
             rot[:3, :3] = view[:3, :3]
             ctx.enable_only(mgl.NOTHING)
             self._axes.update(ctx, self._progs["lines"], "axes", lambda: (_AXES_POS, _AXES_COL))
-            calls += self._draw_lines(self._axes, _gl((_FLIP @ _AXES_ORTHO @ rot) if flip_y else (_AXES_ORTHO @ rot)))
+            calls += self._draw_lines(
+                self._axes, _gl((_FLIP @ _AXES_ORTHO @ rot) if flip_y else (_AXES_ORTHO @ rot))
+            )
             ctx.viewport = (0, 0, w, h)
 
         ctx.enable_only(mgl.NOTHING)
@@ -679,8 +720,16 @@ class Renderer:
 
     def _camera_matrices(self, camera: OrbitCamera, aspect: float, flip_y: bool):
         """(view, proj, view_proj) and their GL bytes, recomputed only when the camera moves."""
-        key = (camera.azimuth, camera.elevation, camera.distance, camera.fov_y, camera.radius,
-               np.asarray(camera.target, np.float64).tobytes(), aspect, bool(flip_y))
+        key = (
+            camera.azimuth,
+            camera.elevation,
+            camera.distance,
+            camera.fov_y,
+            camera.radius,
+            np.asarray(camera.target, np.float64).tobytes(),
+            aspect,
+            bool(flip_y),
+        )
         if key != self._cam_key:
             view = camera.view_matrix()
             proj = camera.projection_matrix(aspect)

@@ -59,8 +59,12 @@ __all__ = [
 VERTEX_DTYPE = np.dtype([("pos", "<f4", (3,)), ("normal", "<f4", (3,)), ("uv", "<f4", (2,)), ("obj", "<i4")])
 MATRIX_TEXELS = 8  # per object: 4 world columns, 3 normal-matrix columns, 1 spare
 _ATTRS = (("pos", 12), ("normal", 12), ("uv", 8), ("obj", 4))  # attribute buffers, bytes per vertex
-_MESH_INPUTS = (("pos", "in_position", "3f"), ("normal", "in_normal", "3f"), ("uv", "in_uv", "2f"),
-                ("obj", "in_object", "1i"))
+_MESH_INPUTS = (
+    ("pos", "in_position", "3f"),
+    ("normal", "in_normal", "3f"),
+    ("uv", "in_uv", "2f"),
+    ("obj", "in_object", "1i"),
+)
 
 
 def pack_matrices(world: np.ndarray) -> np.ndarray:
@@ -121,13 +125,32 @@ def _upload_mip_chain(ctx, tex, rgba: np.ndarray) -> bool:
         addr = ctx.mglo._context.load("glTexImage2D")
         if not addr:
             return False
-        fn = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int,
-                              ctypes.c_int, ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p)(addr)
+        fn = ctypes.CFUNCTYPE(
+            None,
+            ctypes.c_uint,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_uint,
+            ctypes.c_uint,
+            ctypes.c_void_p,
+        )(addr)
         levels = mip_chain(rgba)
         tex.use(0)  # binds it on unit 0: glTexImage2D writes the bound texture's levels
         for i, lv in enumerate(levels, 1):
-            fn(_GL_TEXTURE_2D, i, _GL_RGBA8, lv.shape[1], lv.shape[0], 0, _GL_RGBA, _GL_UNSIGNED_BYTE,
-               lv.ctypes.data)
+            fn(
+                _GL_TEXTURE_2D,
+                i,
+                _GL_RGBA8,
+                lv.shape[1],
+                lv.shape[0],
+                0,
+                _GL_RGBA,
+                _GL_UNSIGNED_BYTE,
+                lv.ctypes.data,
+            )
         return ctx.error == "GL_NO_ERROR"
     except Exception:  # any trouble: GL builds them
         return False
@@ -155,8 +178,11 @@ class GpuScene:
         mats = scene.materials
         # draw order: opaque materials, then translucent ones; within a material, by object
         mat_rank = {i: (1 if m.translucent else 0, i) for i, m in enumerate(mats)}
-        batches = [b for b in sorted(scene.meshes, key=lambda b: (mat_rank.get(b.material, (0, b.material)), b.object))
-                   if b.count]
+        batches = [
+            b
+            for b in sorted(scene.meshes, key=lambda b: (mat_rank.get(b.material, (0, b.material)), b.object))
+            if b.count
+        ]
         self._batches = batches
         total = sum(b.count for b in batches)
         n_verts = sum(b.n_vertices for b in batches) if self.indexed else total
@@ -266,8 +292,10 @@ class GpuScene:
         if self._normals_vbo is None and self.vertex_count:
             indexed = self.indexed
             n = self.unique_vertex_count
-            lines = np.zeros(n * 2, np.dtype([("pos", "<f4", (3,)), ("normal", "<f4", (3,)),
-                                              ("obj", "<i4"), ("end", "<f4")]))
+            lines = np.zeros(
+                n * 2,
+                np.dtype([("pos", "<f4", (3,)), ("normal", "<f4", (3,)), ("obj", "<i4"), ("end", "<f4")]),
+            )
             at = 0
             for b in self._batches:
                 if indexed:  # vertices in the order the corners first use them: the unrolled draw's order
@@ -302,12 +330,17 @@ class GpuScene:
             buf = self.normals_vbo()
             if buf is None:
                 return None
-            v = self._make_vao(program, buf, [("in_position", "3f"), ("in_normal", "3f"), ("in_object", "1i"),
-                                              ("in_end", "1f")])
+            v = self._make_vao(
+                program,
+                buf,
+                [("in_position", "3f"), ("in_normal", "3f"), ("in_object", "1i"), ("in_end", "1f")],
+            )
         elif kind == "pivots":
             if self.pivot_vbo is None:
                 return None
-            v = self._make_vao(program, self.pivot_vbo, [("in_object", "1i"), ("in_axis", "1i"), ("in_end", "1f")])
+            v = self._make_vao(
+                program, self.pivot_vbo, [("in_object", "1i"), ("in_axis", "1i"), ("in_end", "1f")]
+            )
         elif kind == "markers":
             if self.marker_vbo is None:
                 return None
@@ -335,8 +368,14 @@ class GpuScene:
             v.release()
         self._vaos.clear()
         self.vbo = None
-        for b in (*self._attr.values(), self.ibo, self.pivot_vbo, self.marker_vbo, self._normals_vbo,
-                  self.matrix_texture):
+        for b in (
+            *self._attr.values(),
+            self.ibo,
+            self.pivot_vbo,
+            self.marker_vbo,
+            self._normals_vbo,
+            self.matrix_texture,
+        ):
             if b is not None:
                 b.release()
         for t in self.textures.values():

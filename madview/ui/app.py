@@ -199,15 +199,23 @@ class App:
             raise
 
         name = getattr(ship, "name", None)
-        self.window = Window(size, title or (f"madview - {name}" if name else "madview"),
-                             visible=visible, vsync=vsync, platform=platform, gl_api=gl_api)
+        self.window = Window(
+            size,
+            title or (f"madview - {name}" if name else "madview"),
+            visible=visible,
+            vsync=vsync,
+            platform=platform,
+            gl_api=gl_api,
+        )
         try:
             self.ctx = self.window.ctx
             self.panel = Panel(self)
             self.panel.visible = panel
             self.events = uinput.EventFeed()
             self.camera = None
-            self.mouse = uinput.MouseCamera(lambda: self.camera, self._set_camera, lambda: self.window.size[1])
+            self.mouse = uinput.MouseCamera(
+                lambda: self.camera, self._set_camera, lambda: self.window.size[1]
+            )
             self.window.handlers.update(
                 on_key=self._on_key,
                 on_mouse_button=self._on_mouse_button,
@@ -383,7 +391,9 @@ class App:
         fbw, fbh = self.window.framebuffer_size
         ww, wh = self.window.size
         sx, sy = fbw / max(1, ww), fbh / max(1, wh)
-        return [(int(x * sx), int(y * sy), min(fbw, int(round((x + w) * sx))), min(fbh, int(round((y + h) * sy))))]
+        return [
+            (int(x * sx), int(y * sy), min(fbw, int(round((x + w) * sx))), min(fbh, int(round((y + h) * sy))))
+        ]
 
     def _ui_refresh(self, now: float, ran: bool) -> bool:
         """Whether a changed panel is rasterised this frame (else the cached layer is shown)."""
@@ -441,7 +451,10 @@ class App:
                         pass
             direct, self._direct = getattr(self, "_direct", None), None
             still, self._still = getattr(self, "_still", None), None
-            for obj in [*(direct[1:] if direct is not None else ()), *(still[1:] if still is not None else ())]:
+            for obj in [
+                *(direct[1:] if direct is not None else ()),
+                *(still[1:] if still is not None else ()),
+            ]:
                 try:
                     obj.release()
                 except Exception:
@@ -828,10 +841,16 @@ class App:
         bounds = self._bounds()
         cam = self.camera
         ghosts = self.ghosts()
-        key = (id(self.gpu), size, np.asarray(world).tobytes(), np.asarray(bounds).tobytes(),
-               (cam.azimuth, cam.elevation, cam.distance, cam.fov_y, cam.radius), np.asarray(cam.target).tobytes(),
-               (d.wireframe, d.normals, d.grid, d.axes, d.pivots, d.light, d.ghosts),
-               b"".join(np.asarray(g.world).tobytes() for g in ghosts))
+        key = (
+            id(self.gpu),
+            size,
+            np.asarray(world).tobytes(),
+            np.asarray(bounds).tobytes(),
+            (cam.azimuth, cam.elevation, cam.distance, cam.fov_y, cam.radius),
+            np.asarray(cam.target).tobytes(),
+            (d.wireframe, d.normals, d.grid, d.axes, d.pivots, d.light, d.ghosts),
+            b"".join(np.asarray(g.world).tobytes() for g in ghosts),
+        )
         last, self._last_scene_key = self._last_scene_key, key
         if key == self._scene_key:  # a still picture is drawn once, then only copied
             self._clear_target(target)
@@ -843,8 +862,16 @@ class App:
             # the picture changes from frame to frame (playing, orbiting): draw it straight into
             # the window's target (same pixels as drawing offscreen and copying them in, without
             # the full-window clear and the copy); it is drawn offscreen once it holds still
-            self.renderer.draw(self.gpu, world, cam, opts, bounds, framebuffer=self._direct_target(target),
-                               size=size, ghosts=ghosts)
+            self.renderer.draw(
+                self.gpu,
+                world,
+                cam,
+                opts,
+                bounds,
+                framebuffer=self._direct_target(target),
+                size=size,
+                ghosts=ghosts,
+            )
             return
         self.renderer.resize(size)  # only here: a resize loses the offscreen picture _scene_key names
         self.renderer.draw(self.gpu, world, cam, opts, bounds, ghosts=ghosts)
@@ -873,8 +900,14 @@ class App:
         from madview.render.renderer import RenderOptions, light_preset
 
         d = self.display
-        return RenderOptions(wireframe=d.wireframe, normals=d.normals, grid=d.grid, axes=d.axes, pivots=d.pivots,
-                             lighting=light_preset(d.light))
+        return RenderOptions(
+            wireframe=d.wireframe,
+            normals=d.normals,
+            grid=d.grid,
+            axes=d.axes,
+            pivots=d.pivots,
+            lighting=light_preset(d.light),
+        )
 
     def ghosts(self) -> list:
         """Onion skin: :class:`madview.render.renderer.Ghost` of the objects the clip moves, at

@@ -18,8 +18,18 @@ DIVIDER = 2
 
 
 class CompareApp(App):
-    def __init__(self, ship_a, ship_b=None, *, a: Variant | None = None, b: Variant | None = None,
-                 anim: str | None = None, data=None, seed: int | None = None, **kw):
+    def __init__(
+        self,
+        ship_a,
+        ship_b=None,
+        *,
+        a: Variant | None = None,
+        b: Variant | None = None,
+        anim: str | None = None,
+        data=None,
+        seed: int | None = None,
+        **kw,
+    ):
         a, b = a or Variant(), b or Variant()
         self.variants = (a, b)
         from madview.ship import load_ship
@@ -57,7 +67,10 @@ class CompareApp(App):
         """``[(x, y, text)]`` in scene pixels: the label over each half."""
         w, _h = self.half_size()
         out = []
-        for x, st, v in ((8.0, self.state.a, self.variants[0]), (w + DIVIDER + 8.0, self.state.b, self.variants[1])):
+        for x, st, v in (
+            (8.0, self.state.a, self.variants[0]),
+            (w + DIVIDER + 8.0, self.state.b, self.variants[1]),
+        ):
             name = getattr(st.ship, "name", "?")
             what = v.text or (st.current_animation or "rest pose")
             out.append((x, 56.0, f"{'A' if x < w else 'B'}: {name}  {what}"))
@@ -73,8 +86,15 @@ class CompareApp(App):
         bounds = self._bounds()
         cam = self.camera
         # A straight into the window's target (left half; the draw clears all of it)
-        self.renderer.draw(self.gpu, self.world_matrices(), cam, opts, bounds,
-                           framebuffer=self._direct_target(target), size=half)
+        self.renderer.draw(
+            self.gpu,
+            self.world_matrices(),
+            cam,
+            opts,
+            bounds,
+            framebuffer=self._direct_target(target),
+            size=half,
+        )
         # B into a texture of its own, then composited into the right half
         pose_b = self.state.b.pose()
         world_b = pose_b.world if pose_b is not None else self.gpu_b.scene.rest_world()
@@ -108,8 +128,10 @@ class CompareApp(App):
         a, b = 2 * x0 / W - 1, 2 * (x0 + w) / W - 1
         top = 1.0  # the scene fills the window's height
         bottom = 1 - 2 * h / H
-        quad = np.array([a, bottom, 0, 0, b, bottom, 1, 0, b, top, 1, 1,
-                         a, bottom, 0, 0, b, top, 1, 1, a, top, 0, 1], np.float32)
+        quad = np.array(
+            [a, bottom, 0, 0, b, bottom, 1, 0, b, top, 1, 1, a, bottom, 0, 0, b, top, 1, 1, a, top, 0, 1],
+            np.float32,
+        )
         self._blit_vbo.write(quad.tobytes())
         target.use()
         ctx.viewport = (0, 0, W, H)
@@ -128,13 +150,20 @@ class CompareApp(App):
             return None
         fbh = self.window.framebuffer_size[1]
         wh = self.window.size[1]
-        return self.state.a.pick(self.gpu.scene, self.camera, self.half_size(), x * fbw / max(1, ww),
-                                 y * fbh / max(1, wh))
+        return self.state.a.pick(
+            self.gpu.scene, self.camera, self.half_size(), x * fbw / max(1, ww), y * fbh / max(1, wh)
+        )
 
     def close(self) -> None:
-        for obj in ([getattr(self, "gpu_b", None)] + list((getattr(self, "_b_target", None) or ())[1:])
-                    + [getattr(self, "_blit_vao", None), getattr(self, "_blit_vbo", None),
-                       getattr(self, "_blit_prog", None)]):
+        for obj in (
+            [getattr(self, "gpu_b", None)]
+            + list((getattr(self, "_b_target", None) or ())[1:])
+            + [
+                getattr(self, "_blit_vao", None),
+                getattr(self, "_blit_vbo", None),
+                getattr(self, "_blit_prog", None),
+            ]
+        ):
             if obj is not None and hasattr(obj, "release"):
                 try:
                     obj.release()

@@ -173,7 +173,9 @@ class Panel:
         got, inj = self._take(wid, "select")
         if got:
             if str(inj) not in options:
-                self._fail(f"scripted select for {wid!r}: {inj!r} is not one of {', '.join(map(repr, options))}")
+                self._fail(
+                    f"scripted select for {wid!r}: {inj!r} is not one of {', '.join(map(repr, options))}"
+                )
                 return changed, value
             return True, str(inj)
         return changed, value
@@ -345,15 +347,21 @@ class Panel:
             st.set_clock(v)
         t = st.timeline()
         has = t.tau is not None
-        for label, wid, fn in (("|<", "first", st.first_frame), ("<K", "key:-1", lambda: st.next_key(-1)),
-                               ("<", "step:-1", lambda: st.step(-1))):
+        for label, wid, fn in (
+            ("|<", "first", st.first_frame),
+            ("<K", "key:-1", lambda: st.next_key(-1)),
+            ("<", "step:-1", lambda: st.step(-1)),
+        ):
             if self.button(label, wid, has, "no clip is playing"):
                 fn()
             imgui.same_line()
         if self.button("Pause" if t.playing else "Play", "play"):
             app.play_pause()
-        for label, wid, fn in ((">", "step:+1", lambda: st.step(+1)), ("K>", "key:+1", lambda: st.next_key(+1)),
-                               (">|", "last", st.last_frame)):
+        for label, wid, fn in (
+            (">", "step:+1", lambda: st.step(+1)),
+            ("K>", "key:+1", lambda: st.next_key(+1)),
+            (">|", "last", st.last_frame),
+        ):
             imgui.same_line()
             if self.button(label, wid, has, "no clip is playing"):
                 fn()
@@ -373,10 +381,13 @@ class Panel:
         if changed:
             app.set_speed(v)
         if st.game_clock:
-            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "game clock: the clip's loop flag rules, as in the game")
+            imgui.text_colored(
+                imgui.ImVec4(*DIM_RGBA), "game clock: the clip's loop flag rules, as in the game"
+            )
             return
-        changed, v = self.select("playback", "loop", t.mode, list(PLAYBACK_MODES),
-                                 [PLAYBACK_LABELS[m] for m in PLAYBACK_MODES])
+        changed, v = self.select(
+            "playback", "loop", t.mode, list(PLAYBACK_MODES), [PLAYBACK_LABELS[m] for m in PLAYBACK_MODES]
+        )
         if changed:
             st.set_mode(v)
         if t.mode == "repeat":
@@ -584,28 +595,39 @@ class Panel:
         ch = min(300.0, h * 0.45)
         imgui.set_next_window_pos(imgui.ImVec2(0, h - ch), imgui.Cond_.always.value)
         imgui.set_next_window_size(imgui.ImVec2(right, ch), imgui.Cond_.always.value)
-        flags = (imgui.WindowFlags_.no_move.value | imgui.WindowFlags_.no_resize.value
-                 | imgui.WindowFlags_.no_collapse.value | imgui.WindowFlags_.no_saved_settings.value)
+        flags = (
+            imgui.WindowFlags_.no_move.value
+            | imgui.WindowFlags_.no_resize.value
+            | imgui.WindowFlags_.no_collapse.value
+            | imgui.WindowFlags_.no_saved_settings.value
+        )
         imgui.set_next_window_bg_alpha(0.88)
         imgui.begin("Curves##curves", None, flags)
         try:
             c = app.state.curves()
             self.seen.add("curves")
             if c is None:
-                imgui.text_colored(imgui.ImVec4(*DIM_RGBA),
-                                   f"{app.selected_object or 'no object'}: no track in the current clip "
-                                   "(select a clip and an object it moves)")
+                imgui.text_colored(
+                    imgui.ImVec4(*DIM_RGBA),
+                    f"{app.selected_object or 'no object'}: no track in the current clip "
+                    "(select a clip and an object it moves)",
+                )
                 return
-            pad = "   ".join(f"t={t:g}: " + " ".join(f"{v:.4g}" for v in vals)
-                           for t, vals in zip(c.padding_times, c.padding_values))
-            imgui.text(f"{c.object} in {c.animation}  ({len(c.key_times)} keys; file units, h p b in radians)")
+            pad = "   ".join(
+                f"t={t:g}: " + " ".join(f"{v:.4g}" for v in vals)
+                for t, vals in zip(c.padding_times, c.padding_values)
+            )
+            imgui.text(
+                f"{c.object} in {c.animation}  ({len(c.key_times)} keys; file units, h p b in radians)"
+            )
             imgui.text_colored(imgui.ImVec4(*DIM_RGBA), f"padding keys  {pad}")
             avail = imgui.get_content_region_avail()
             half = imgui.ImVec2((avail.x - 8) / 2, avail.y)
             self.curve_hover = None
             self.curve_keys = []
-            for n, (title, chans) in enumerate((("position x y z##cpos", (0, 1, 2)),
-                                                ("rotation h p b (rad)##crot", (3, 4, 5)))):
+            for n, (title, chans) in enumerate(
+                (("position x y z##cpos", (0, 1, 2)), ("rotation h p b (rad)##crot", (3, 4, 5)))
+            ):
                 if n:
                     imgui.same_line()
                 self._curve_plot(implot, title, c, chans, half)
@@ -620,20 +642,29 @@ class Panel:
             return
         try:
             implot.setup_axes("time (s)", "", 0, implot.AxisFlags_.auto_fit.value)
-            implot.setup_legend(implot.Location_.north_east.value,
-                                implot.LegendFlags_.horizontal.value | implot.LegendFlags_.outside.value)
+            implot.setup_legend(
+                implot.Location_.north_east.value,
+                implot.LegendFlags_.horizontal.value | implot.LegendFlags_.outside.value,
+            )
             span = max(c.end - c.start, 1e-6)
-            implot.setup_axis_limits(implot.ImAxis_.x1.value, c.start - 0.03 * span, c.end + 0.03 * span,
-                                     implot.Cond_.always.value)
+            implot.setup_axis_limits(
+                implot.ImAxis_.x1.value, c.start - 0.03 * span, c.end + 0.03 * span, implot.Cond_.always.value
+            )
             xs = np.ascontiguousarray(c.sample_times, np.float64)
             kx = np.ascontiguousarray(c.key_times, np.float64)
             for ch in chans:
                 implot.plot_line(CHANNELS[ch], xs, np.ascontiguousarray(c.samples[:, ch], np.float64))
                 col = implot.get_last_item_color()
-                spec = implot.Spec(marker=implot.Marker_.circle.value, marker_size=4, marker_fill_color=col,
-                                   marker_line_color=col)
+                spec = implot.Spec(
+                    marker=implot.Marker_.circle.value,
+                    marker_size=4,
+                    marker_fill_color=col,
+                    marker_line_color=col,
+                )
                 # the same label: the keys share the curve's legend entry and colour
-                implot.plot_scatter(CHANNELS[ch], kx, np.ascontiguousarray(c.key_values[:, ch], np.float64), spec)
+                implot.plot_scatter(
+                    CHANNELS[ch], kx, np.ascontiguousarray(c.key_values[:, ch], np.float64), spec
+                )
             implot.plot_inf_lines("##now", np.array([c.now], np.float64))
             for ch in chans:  # where each key dot is drawn (screen coordinates), for hover and tests
                 for k in range(len(kx)):
@@ -651,8 +682,10 @@ class Panel:
                 if best is not None:
                     k, ch = best
                     t, cc, b = c.key_tcb[k]
-                    text = (f"{CHANNELS[ch]} key at frame {c.key_frames[k]:g} (t {c.key_times[k]:.4f} s)\n"
-                            f"value {c.key_values[k, ch]:.6g}\ntension {t:.3f}  continuity {cc:.3f}  bias {b:.3f}")
+                    text = (
+                        f"{CHANNELS[ch]} key at frame {c.key_frames[k]:g} (t {c.key_times[k]:.4f} s)\n"
+                        f"value {c.key_values[k, ch]:.6g}\ntension {t:.3f}  continuity {cc:.3f}  bias {b:.3f}"
+                    )
                     self.curve_hover = text
                     imgui.set_tooltip(text)
         finally:
@@ -736,8 +769,9 @@ class Panel:
         )
         right = io.display_size.x - (panel_width(io.display_size.x) if self.visible else 0)
         wrap = max(160.0, min(720.0, right - 40.0))
-        imgui.set_next_window_pos(imgui.ImVec2(8, io.display_size.y - 8), imgui.Cond_.always.value,
-                                  imgui.ImVec2(0.0, 1.0))
+        imgui.set_next_window_pos(
+            imgui.ImVec2(8, io.display_size.y - 8), imgui.Cond_.always.value, imgui.ImVec2(0.0, 1.0)
+        )
         imgui.set_next_window_bg_alpha(0.85)
         imgui.begin("##reloaderror", None, flags)
         imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*ERROR_RGBA))

@@ -35,8 +35,13 @@ CLOCKS = ("smooth", *(str(hz) for hz in GAME_CLOCKS))
 CLOCK_LABELS = {"smooth": "smooth (wall time)", "16": "game 16 Hz", "64": "game 64 Hz"}
 #: playback of a clip picked by hand ("file": as its loop flag says)
 PLAYBACK_MODES = ("file", "once", "loop", "pingpong", "repeat")
-PLAYBACK_LABELS = {"file": "as the file says", "once": "play once", "loop": "always loop",
-                   "pingpong": "ping-pong", "repeat": "repeat N times"}
+PLAYBACK_LABELS = {
+    "file": "as the file says",
+    "once": "play once",
+    "loop": "always loop",
+    "pingpong": "ping-pong",
+    "repeat": "repeat N times",
+}
 LOOP_MODES = ("file", "loop", "once")  # the older name of the first three
 CHANNELS = ("x", "y", "z", "h", "p", "b")
 #: samples per curve over a clip in the curves panel
@@ -223,7 +228,11 @@ class GameModel:
 
     def cued(self) -> str | None:
         c = self.machine.cued
-        return None if c is None else str(c) + ("  (starts at the next tick)" if self.machine.start_pending else "")
+        return (
+            None
+            if c is None
+            else str(c) + ("  (starts at the next tick)" if self.machine.start_pending else "")
+        )
 
     def follow_up_text(self) -> str | None:
         f = self.machine.follow_up
@@ -276,8 +285,15 @@ class GameModel:
 class ViewerState:
     """Everything the viewer knows and does, without a window. ``ship``: a loaded Ship or None."""
 
-    def __init__(self, ship=None, *, health: float = 1.0, start: str | None = None, seed: int | None = None,
-                 anim: str | None = None):
+    def __init__(
+        self,
+        ship=None,
+        *,
+        health: float = 1.0,
+        start: str | None = None,
+        seed: int | None = None,
+        anim: str | None = None,
+    ):
         if start is not None and start not in START_MODES:
             raise UsageError(f"start mode {start!r}: expected one of {', '.join(START_MODES)}")
         self.display = DisplayOptions()
@@ -675,16 +691,29 @@ class ViewerState:
                 if not declared:
                     reasons[action] = f"the ship declares no {KIND_KEYS[kind]}"
                 elif not m.clips(kind, action):
-                    reasons[action] = f"{KIND_KEYS[kind]} lists no normal {action} clip (the game does nothing)"
+                    reasons[action] = (
+                        f"{KIND_KEYS[kind]} lists no normal {action} clip (the game does nothing)"
+                    )
                 else:
                     reasons[action] = ""
-            rows.append(KindRow(
-                kind=kind, label=kind.capitalize(), key=KIND_KEYS[kind], status=m.status(kind),
-                declared=declared, trigger=KIND_TRIGGERS[kind],
-                can_open=not reasons["open"], can_close=not reasons["close"],
-                open_reason=reasons["open"], close_reason=reasons["close"],
-                picked_name=pick.name if pick else None, action=pick.action if pick else None,
-                damaged=pick.damaged if pick else False, reason=pick.reason if pick else None))
+            rows.append(
+                KindRow(
+                    kind=kind,
+                    label=kind.capitalize(),
+                    key=KIND_KEYS[kind],
+                    status=m.status(kind),
+                    declared=declared,
+                    trigger=KIND_TRIGGERS[kind],
+                    can_open=not reasons["open"],
+                    can_close=not reasons["close"],
+                    open_reason=reasons["open"],
+                    close_reason=reasons["close"],
+                    picked_name=pick.name if pick else None,
+                    action=pick.action if pick else None,
+                    damaged=pick.damaged if pick else False,
+                    reason=pick.reason if pick else None,
+                )
+            )
         return rows
 
     def machine_row(self) -> MachineRow:
@@ -695,7 +724,9 @@ class ViewerState:
             paused=bool(p is not None and p.paused),
             cued=m.cued() if m is not None else None,
             follow_up=m.follow_up_text() if m is not None else None,
-            clock=self.clock, tick=self.ticks)
+            clock=self.clock,
+            tick=self.ticks,
+        )
 
     # -- selection and keys ---------------------------------------------------------------
     def select_object(self, name: str) -> None:
@@ -764,23 +795,53 @@ class ViewerState:
         mad = self.ship.mad if self.ship is not None else None
         if mad is None:
             return []
-        return [AnimationRow(i, a.name, float(a.start), float(a.end), bool(int(a.flags) & 1),
-                             tuple(t.name for t in mad.tracks if t.animation_bits >> i & 1))
-                for i, a in enumerate(mad.animations)]
+        return [
+            AnimationRow(
+                i,
+                a.name,
+                float(a.start),
+                float(a.end),
+                bool(int(a.flags) & 1),
+                tuple(t.name for t in mad.tracks if t.animation_bits >> i & 1),
+            )
+            for i, a in enumerate(mad.animations)
+        ]
 
     def timeline(self) -> TimelineRow:
         p = self.player
-        fps = float((self.ship.mad.fps if self.ship is not None and self.ship.mad is not None else 30.0) or 30.0)
-        common = dict(speed=self.speed, mode=self.mode, repeat=self.repeat, reverse=self.reverse, fps=fps,
-                      clock=self.clock)
+        fps = float(
+            (self.ship.mad.fps if self.ship is not None and self.ship.mad is not None else 30.0) or 30.0
+        )
+        common = dict(
+            speed=self.speed,
+            mode=self.mode,
+            repeat=self.repeat,
+            reverse=self.reverse,
+            fps=fps,
+            clock=self.clock,
+        )
         if p is None or p.current is None:
-            return TimelineRow(False, 0.0, (0.0, 1.0), keys=(), tau=None,
-                               status="no animations" if p is None else "rest pose", **common)
+            return TimelineRow(
+                False,
+                0.0,
+                (0.0, 1.0),
+                keys=(),
+                tau=None,
+                status="no animations" if p is None else "rest pose",
+                **common,
+            )
         status = f"{p.status}, tau {p.tau:.4f}" + (" (loops)" if p.effective_loop else "")
         if self.game_clock:
             status += f", tick {self.ticks}"
-        return TimelineRow(p.playing, p.time, (0.0, p.duration), keys=tuple(self.key_times()), tau=p.tau,
-                           status=status, **common)
+        return TimelineRow(
+            p.playing,
+            p.time,
+            (0.0, p.duration),
+            keys=tuple(self.key_times()),
+            tau=p.tau,
+            status=status,
+            **common,
+        )
 
     def pose(self):
         """The pose shown now (None: no rig)."""
@@ -838,11 +899,20 @@ class ViewerState:
         fps = p.fps
         pad = [0, len(times) - 1] if len(times) >= 2 else []
         return CurveData(
-            object=self.selected_object, animation=p.name, start=float(start), end=float(end), now=p.tau,
-            sample_times=taus, samples=np.asarray(values[:, i, :], np.float64),
-            key_times=rt[inside], key_values=rv[inside], key_tcb=rtcb[inside],
+            object=self.selected_object,
+            animation=p.name,
+            start=float(start),
+            end=float(end),
+            now=p.tau,
+            sample_times=taus,
+            samples=np.asarray(values[:, i, :], np.float64),
+            key_times=rt[inside],
+            key_values=rv[inside],
+            key_tcb=rtcb[inside],
             key_frames=np.round(rt[inside] * fps, 3),
-            padding_times=times[pad], padding_values=vals[pad])
+            padding_times=times[pad],
+            padding_values=vals[pad],
+        )
 
     def summary(self, gpu_scene=None, n_textures: int = 0) -> Summary:
         ship = self.ship
@@ -853,8 +923,10 @@ class ViewerState:
         if mad is not None:
             lines.append(f"{len(mad.animations)} animation(s), {len(mad.tracks)} track(s) at {mad.fps:g} fps")
         if gpu_scene is not None:
-            lines.append(f"{gpu_scene.triangle_count} triangles, {len(gpu_scene.materials)} material(s), "
-                         f"{n_textures} texture(s)")
+            lines.append(
+                f"{gpu_scene.triangle_count} triangles, {len(gpu_scene.materials)} material(s), "
+                f"{n_textures} texture(s)"
+            )
         if len(ship.lods) > 1:
             lines.append(f"LOD {ship.lod_index} of {len(ship.lods)}")
         shp = ship.shp
@@ -871,7 +943,6 @@ class ViewerState:
 
     def findings(self) -> list:
         return self.model.findings() if self.model is not None else []
-
 
 
 def pick_object(scene, world, camera, size, x: float, y: float) -> str | None:
@@ -972,8 +1043,10 @@ def parse_variant(text: str | None, what: str = "--a") -> Variant:
         elif not rest:
             fields["anim"] = part  # a bare animation name
         else:
-            raise UsageError(f"{what} {text!r}: {part!r} is not open:KIND[@H], close:KIND[@H], anim:NAME, "
-                             "start:MODE, lod:N or clock:HZ")
+            raise UsageError(
+                f"{what} {text!r}: {part!r} is not open:KIND[@H], close:KIND[@H], anim:NAME, "
+                "start:MODE, lod:N or clock:HZ"
+            )
     return Variant(**fields)
 
 
@@ -998,11 +1071,30 @@ def apply_variant(state: ViewerState, v: Variant, anim: str | None = None) -> No
 
 
 #: what a comparison does to both sides at once (one time for both); the rest goes to side A
-SYNCED = frozenset({
-    "advance", "tick", "play_pause", "step", "seek", "first_frame", "last_frame", "next_key", "set_speed",
-    "set_mode", "set_repeat", "set_reverse", "set_loop_mode", "toggle_loop", "select_animation",
-    "cycle_animation", "request", "open_kind", "close_kind", "changed",
-})
+SYNCED = frozenset(
+    {
+        "advance",
+        "tick",
+        "play_pause",
+        "step",
+        "seek",
+        "first_frame",
+        "last_frame",
+        "next_key",
+        "set_speed",
+        "set_mode",
+        "set_repeat",
+        "set_reverse",
+        "set_loop_mode",
+        "toggle_loop",
+        "select_animation",
+        "cycle_animation",
+        "request",
+        "open_kind",
+        "close_kind",
+        "changed",
+    }
+)
 
 
 class StatePair:

@@ -200,8 +200,14 @@ def _draw_data_signature(dd) -> tuple[int, list]:
         crc = zlib.crc32(repr(cmds).encode(), crc)
         pos = np.frombuffer(raw, _DRAW_VERT)["pos"]
         lo, hi = pos.min(axis=0), pos.max(axis=0)
-        rects.append((float((lo[0] - ox) * sx) - 1, float((lo[1] - oy) * sy) - 1,
-                      float((hi[0] - ox) * sx) + 1, float((hi[1] - oy) * sy) + 1))
+        rects.append(
+            (
+                float((lo[0] - ox) * sx) - 1,
+                float((lo[1] - oy) * sy) - 1,
+                float((hi[0] - ox) * sx) + 1,
+                float((hi[1] - oy) * sy) + 1,
+            )
+        )
     return crc, rects
 
 
@@ -350,7 +356,9 @@ class Window:
             self.handle = glfw.create_window(w, h, title, None, None)
             if not self.handle and self.gl_api == "native" and (gl_api or "auto") == "auto":
                 first = _last_glfw_error("cannot create a GL 3.3 core window")
-                glfw.window_hint(glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API)  # e.g. an X server without GLX
+                glfw.window_hint(
+                    glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API
+                )  # e.g. an X server without GLX
                 self.handle = glfw.create_window(w, h, title, None, None)
                 if self.handle:
                     self.gl_api = "egl"
@@ -393,7 +401,9 @@ class Window:
                 self._layout = _WindowLayout(glfw)
             except RenderError:
                 self._layout = None
-            self.window_layout = self._layout is not None and os.environ.get("MADVIEW_WINDOW_LAYOUT", "1") != "0"
+            self.window_layout = (
+                self._layout is not None and os.environ.get("MADVIEW_WINDOW_LAYOUT", "1") != "0"
+            )
         self._target_layout = False
         self.target = None
         self._target_size = (0, 0)
@@ -647,11 +657,16 @@ class Window:
         w, h = self._target_size
         opaque = [tuple(int(round(v)) for v in r) for r in self.ui_opaque] if self._gl is not None else []
         if opaque:
-            def inside(r):
-                return any(r[0] >= o[0] - 2 and r[1] >= o[1] - 2 and r[2] <= o[2] + 2 and r[3] <= o[3] + 2
-                           for o in opaque)
 
-            rects = [(max(0.0, r[0]), max(0.0, r[1]), min(float(w), r[2]), min(float(h), r[3])) for r in rects]
+            def inside(r):
+                return any(
+                    r[0] >= o[0] - 2 and r[1] >= o[1] - 2 and r[2] <= o[2] + 2 and r[3] <= o[3] + 2
+                    for o in opaque
+                )
+
+            rects = [
+                (max(0.0, r[0]), max(0.0, r[1]), min(float(w), r[2]), min(float(h), r[3])) for r in rects
+            ]
             rects = [r for r in rects if not inside(r)]
             self._gl.blit(self._ui_layer, self.target, opaque, h)
             if not rects:
@@ -732,8 +747,12 @@ class Window:
             except Exception:
                 pass
             self.target = None
-        for obj in (getattr(self, "_ui_vao", None), getattr(self, "_ui_vbo", None),
-                    getattr(self, "_ui_prog", None), getattr(self, "_ui_layer", None)):
+        for obj in (
+            getattr(self, "_ui_vao", None),
+            getattr(self, "_ui_vbo", None),
+            getattr(self, "_ui_prog", None),
+            getattr(self, "_ui_layer", None),
+        ):
             if obj is not None:
                 try:
                     obj.release()

@@ -18,8 +18,12 @@ import numpy as np
 
 from madview.formats import mad as mad_fmt
 
-KEYS = {"gun": "MadGunAnims", "dock": "MadDockAnims", "special": "MadSpecialCaseAnims",
-        "door": "MadMothershipDockingAnims"}
+KEYS = {
+    "gun": "MadGunAnims",
+    "dock": "MadDockAnims",
+    "special": "MadSpecialCaseAnims",
+    "door": "MadMothershipDockingAnims",
+}
 
 
 def group_line(kind: str, gs) -> str:
@@ -30,8 +34,18 @@ def group_line(kind: str, gs) -> str:
     return f"{KEYS[kind]} {', '.join(parts)}"
 
 
-def write_ship(root, name: str, clips, groups: dict, *, race: str = "R1", gun_threshold: float | None = None,
-               wing_threshold: float | None = None, start_info: str | None = None, fps: float = 30.0) -> Path:
+def write_ship(
+    root,
+    name: str,
+    clips,
+    groups: dict,
+    *,
+    race: str = "R1",
+    gun_threshold: float | None = None,
+    wing_threshold: float | None = None,
+    start_info: str | None = None,
+    fps: float = 30.0,
+) -> Path:
     folder = Path(root) / race
     folder.mkdir(parents=True, exist_ok=True)
     anims = [{"name": n, "start": float(a), "end": float(b), "loop": bool(lp)} for n, a, b, lp in clips]
@@ -39,8 +53,11 @@ def write_ship(root, name: str, clips, groups: dict, *, race: str = "R1", gun_th
     vals = np.zeros((len(times), 6), np.float32)
     vals[:, 0] = np.arange(len(times), dtype=np.float32) * 0.25  # x moves key to key
     vals[:, 3] = np.linspace(0.0, 1.0, len(times), dtype=np.float32)  # so does heading
-    mad = mad_fmt.build(anims, [{"name": "Arm", "times": times, "values": vals,
-                                 "animations": [n for n, *_ in clips]}], fps=fps)
+    mad = mad_fmt.build(
+        anims,
+        [{"name": "Arm", "times": times, "values": vals, "animations": [n for n, *_ in clips]}],
+        fps=fps,
+    )
     (folder / f"{name}.mad").write_bytes(mad_fmt.write(mad))
     lines = [f"; {name}.shp - a madview test ship", f"[{name}]", "BindAnimations TRUE"]
     for kind, gs in groups.items():

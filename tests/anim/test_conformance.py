@@ -72,7 +72,11 @@ def test_case_with_evaluate_and_local_matrices(data, i):
     start, end = F32(an.start), F32(an.end)
     tau = F32(start + F32(c["time"]))
     if tau > end:  # the game's rule, written out here
-        tau = F32(float(start) + math.fmod(float(tau) - float(end), float(end) - float(start))) if an.loop else end
+        tau = (
+            F32(float(start) + math.fmod(float(tau) - float(end), float(end) - float(start)))
+            if an.loop
+            else end
+        )
     values, valid = evaluate(ts, an.start, tau, a)
     M = local_matrices(values)
     for name, m in c["local"].items():

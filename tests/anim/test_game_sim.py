@@ -19,9 +19,11 @@ from tests.anim.gameships import write_ship
 
 F32 = np.float32
 KINDS = ("gun", "dock", "special", "door")
-START_STATUS = {("r1", "heavydefender"): {"placed": ("gun", "closed"), "built": ("gun", "closed")},
-                ("r1", "probe"): {"built": ("dock", "closed")},
-                ("r2", "heavycorvette"): {"built": ("dock", "closed")}}
+START_STATUS = {
+    ("r1", "heavydefender"): {"placed": ("gun", "closed"), "built": ("gun", "closed")},
+    ("r1", "probe"): {"built": ("dock", "closed")},
+    ("r2", "heavycorvette"): {"built": ("dock", "closed")},
+}
 
 
 class Spec:
@@ -114,9 +116,14 @@ class Spec:
             self.advance()
 
     def row(self, k, hz):
-        return {"tick": k, "time": k / hz, "animation": None if self.cur is None else self.cur[0],
-                "anim_time": None if self.cur is None else float(self.cur[1]),
-                "paused": False if self.cur is None else self.cur[2], "status": dict(self.status)}
+        return {
+            "tick": k,
+            "time": k / hz,
+            "animation": None if self.cur is None else self.cur[0],
+            "anim_time": None if self.cur is None else float(self.cur[1]),
+            "paused": False if self.cur is None else self.cur[2],
+            "status": dict(self.status),
+        }
 
 
 def random_case(rng: random.Random):
@@ -145,7 +152,9 @@ def random_case(rng: random.Random):
             if rng.random() < 0.1:
                 gs.append([])
                 continue
-            gs.append([clip(f"{kind}_{gi}_{j}", loop=rng.random() < 0.1) for j in range(rng.choice([1, 1, 2, 3]))])
+            gs.append(
+                [clip(f"{kind}_{gi}_{j}", loop=rng.random() < 0.1) for j in range(rng.choice([1, 1, 2, 3]))]
+            )
         if kind == "dock":  # the .shp reader applies the count swap; keep both counts equal here
             gs[1] = (gs[1] + gs[0])[: len(gs[0])] if len(gs[1]) != len(gs[0]) else gs[1]
             if len(gs[1]) < len(gs[0]):
@@ -154,15 +163,21 @@ def random_case(rng: random.Random):
     if not clips:
         groups["gun"] = [[clip("gun_0_0")], [clip("gun_1_0")], [], []]
     names = [c[0] for c in clips]
-    race, name = rng.choice([("R1", "HeavyDefender"), ("R1", "Probe"), ("R2", "HeavyCorvette"), ("R1", "Other"),
-                             ("R2", "Probe")])
+    race, name = rng.choice(
+        [("R1", "HeavyDefender"), ("R1", "Probe"), ("R2", "HeavyCorvette"), ("R1", "Other"), ("R2", "Probe")]
+    )
     si = None
     if rng.random() < 0.8:
-        si = {"placed": (rng.choice([0, 1, 1]), rng.choice(names)), "built": (rng.choice([0, 1, 1]), rng.choice(names))}
+        si = {
+            "placed": (rng.choice([0, 1, 1]), rng.choice(names)),
+            "built": (rng.choice([0, 1, 1]), rng.choice(names)),
+        }
     gun_thr = rng.choice([0.0, 0.4, 0.4, 0.5, 1.0])
     wing_thr = rng.choice([0.0, 0.25, 0.4, 0.4, 1.0])
     # at the float32 boundary of 0.4 often: equal as float32 but below as a double, and just below
-    health = rng.choice([0.0, 0.2, 0.399999995, 0.399999995, 0.4, 0.5, 1.0, float(np.nextafter(F32(0.4), F32(0)))])
+    health = rng.choice(
+        [0.0, 0.2, 0.399999995, 0.399999995, 0.4, 0.5, 1.0, float(np.nextafter(F32(0.4), F32(0)))]
+    )
     seed = rng.choice([None, None, 7, 12345])
     start = rng.choice([None, "placed", "built"])
     ticks = rng.randint(1, 80)
@@ -171,14 +186,37 @@ def random_case(rng: random.Random):
         reqs.append((rng.randint(1, ticks), rng.choice(["open", "close"]), rng.choice(KINDS)))
     # requests are made in the order given; keep them grouped by tick but shuffle within
     reqs.sort(key=lambda r: r[0])
-    return dict(clips=clips, groups=groups, race=race, name=name, si=si, gun_thr=gun_thr, wing_thr=wing_thr,
-                health=health, seed=seed, start=start, ticks=ticks, reqs=reqs, hz=hz)
+    return dict(
+        clips=clips,
+        groups=groups,
+        race=race,
+        name=name,
+        si=si,
+        gun_thr=gun_thr,
+        wing_thr=wing_thr,
+        health=health,
+        seed=seed,
+        start=start,
+        ticks=ticks,
+        reqs=reqs,
+        hz=hz,
+    )
 
 
 def expected_rows(case):
-    spec = Spec(case["clips"], case["groups"], gun_thr=case["gun_thr"], wing_thr=case["wing_thr"],
-                health=case["health"], seed=case["seed"], start=case["start"], start_info=case["si"],
-                race=case["race"], name=case["name"], hz=case["hz"])
+    spec = Spec(
+        case["clips"],
+        case["groups"],
+        gun_thr=case["gun_thr"],
+        wing_thr=case["wing_thr"],
+        health=case["health"],
+        seed=case["seed"],
+        start=case["start"],
+        start_info=case["si"],
+        race=case["race"],
+        name=case["name"],
+        hz=case["hz"],
+    )
     out = [spec.row(0, case["hz"])]
     for k in range(1, case["ticks"] + 1):
         for tk, action, kind in case["reqs"]:
@@ -191,9 +229,19 @@ def expected_rows(case):
 
 def write_case(tmp_path, i, case):
     si = case["si"]
-    info = None if si is None else f"{si['placed'][0]} , {si['placed'][1]} , {si['built'][0]} , {si['built'][1]}"
-    return write_ship(tmp_path / f"c{i}", case["name"], case["clips"], case["groups"], race=case["race"],
-                      gun_threshold=case["gun_thr"], wing_threshold=case["wing_thr"], start_info=info)
+    info = (
+        None if si is None else f"{si['placed'][0]} , {si['placed'][1]} , {si['built'][0]} , {si['built'][1]}"
+    )
+    return write_ship(
+        tmp_path / f"c{i}",
+        case["name"],
+        case["clips"],
+        case["groups"],
+        race=case["race"],
+        gun_threshold=case["gun_thr"],
+        wing_threshold=case["wing_thr"],
+        start_info=info,
+    )
 
 
 def package_rows(shp, case):
@@ -201,10 +249,24 @@ def package_rows(shp, case):
     from madview.ship import load_ship
 
     ship = load_ship(shp)
-    sc = Scenario(health=case["health"], seed=case["seed"], start=case["start"], clock=case["hz"],
-                  requests=[TickRequest(*r) for r in case["reqs"]])
-    return [{"tick": r.tick, "time": r.time, "animation": r.animation, "anim_time": r.anim_time,
-             "paused": r.paused, "status": r.status} for r in game_rows(ship, sc, case["ticks"], with_pose=False)]
+    sc = Scenario(
+        health=case["health"],
+        seed=case["seed"],
+        start=case["start"],
+        clock=case["hz"],
+        requests=[TickRequest(*r) for r in case["reqs"]],
+    )
+    return [
+        {
+            "tick": r.tick,
+            "time": r.time,
+            "animation": r.animation,
+            "anim_time": r.anim_time,
+            "paused": r.paused,
+            "status": r.status,
+        }
+        for r in game_rows(ship, sc, case["ticks"], with_pose=False)
+    ]
 
 
 def test_random_scripts_match_an_independent_simulation(tmp_path):
@@ -229,8 +291,17 @@ def test_random_scripts_through_the_cli(tmp_path, capsys):
     for i in range(12):
         case = random_case(rng)
         shp = write_case(tmp_path, i, case)
-        argv = ["pose", str(shp), "--clock", str(case["hz"]), "--ticks", str(case["ticks"]),
-                "--health", repr(case["health"]), "--json"]
+        argv = [
+            "pose",
+            str(shp),
+            "--clock",
+            str(case["hz"]),
+            "--ticks",
+            str(case["ticks"]),
+            "--health",
+            repr(case["health"]),
+            "--json",
+        ]
         if case["seed"] is not None:
             argv += ["--seed", str(case["seed"])]
         if case["start"]:
@@ -252,11 +323,35 @@ def test_random_scripts_through_the_cli(tmp_path, capsys):
 def test_the_simulation_itself_follows_a_hand_worked_sequence(seed):
     """The independent model against a sequence worked by hand (so it is not trivially equal to
     whatever the package does): open gun at 1, close at 3, 16 Hz, clips 0..0.25 and 0.5..0.75."""
-    case = dict(clips=[("O", 0.0, 0.25, False), ("C", 0.5, 0.75, False)], groups={"gun": [["O"], ["C"], [], []]},
-                race="R1", name="X", si=None, gun_thr=0.0, wing_thr=0.0, health=1.0, seed=seed, start=None,
-                ticks=12, reqs=[(1, "open", "gun"), (3, "close", "gun")], hz=16)
+    case = dict(
+        clips=[("O", 0.0, 0.25, False), ("C", 0.5, 0.75, False)],
+        groups={"gun": [["O"], ["C"], [], []]},
+        race="R1",
+        name="X",
+        si=None,
+        gun_thr=0.0,
+        wing_thr=0.0,
+        health=1.0,
+        seed=seed,
+        start=None,
+        ticks=12,
+        reqs=[(1, "open", "gun"), (3, "close", "gun")],
+        hz=16,
+    )
     rows = expected_rows(case)
     assert [(r["animation"], r["anim_time"]) for r in rows] == [
-        (None, None), ("O", 0.0), ("O", 0.0625), ("O", 0.125), ("O", 0.1875), ("O", 0.25), (None, None),
-        ("C", 0.5), ("C", 0.5625), ("C", 0.625), ("C", 0.6875), ("C", 0.75), ("O", 0.0)]
+        (None, None),
+        ("O", 0.0),
+        ("O", 0.0625),
+        ("O", 0.125),
+        ("O", 0.1875),
+        ("O", 0.25),
+        (None, None),
+        ("C", 0.5),
+        ("C", 0.5625),
+        ("C", 0.625),
+        ("C", 0.6875),
+        ("C", 0.75),
+        ("O", 0.0),
+    ]
     assert [r["status"]["gun"] for r in rows] == ["none"] + ["opening"] * 5 + ["closing"] * 6 + ["closed"]

@@ -19,9 +19,19 @@ def make_mad():
     # fps 4: every time is an exact quarter second
     return mad_fmt.build(
         [("Walk", 4, 12, 1), ("Once", 16, 20)],  # Walk 1.0..3.0 looping, Once 4.0..5.0
-        [{"name": "Leg", "frames": [4, 8, 12, 16, 20],
-          "values": [[0, 0, 0, 0, 0, 0], [1, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0],
-                     [0, 2, 0, 0, 0, 0], [0, 3, 0, 0, 0, 0]]}],
+        [
+            {
+                "name": "Leg",
+                "frames": [4, 8, 12, 16, 20],
+                "values": [
+                    [0, 0, 0, 0, 0, 0],
+                    [1, 0, 0, 0, 0, 0],
+                    [0, 0, 0, 0, 0, 0],
+                    [0, 2, 0, 0, 0, 0],
+                    [0, 3, 0, 0, 0, 0],
+                ],
+            }
+        ],
         fps=4,
     )
 
@@ -291,20 +301,41 @@ def test_game_tick_ignores_bad_dt_and_paused_clips():
 
 
 def degenerate_mad(fps=4.0, start=1.0, end=3.0):
-    return mad_fmt.MadFile([mad_fmt.MadAnimation("A", start, end, 1), mad_fmt.MadAnimation("B", start, end, 0)],
-                           [], fps=fps)
+    return mad_fmt.MadFile(
+        [mad_fmt.MadAnimation("A", start, end, 1), mad_fmt.MadAnimation("B", start, end, 0)], [], fps=fps
+    )
 
 
 @pytest.mark.parametrize(
     "fps,start,end",
-    [(1e-45, 1.0, 3.0), (4.0, -3.4e38, 3.0), (4.0, -3.4e38, 3.4e38), (float("inf"), 1.0, 3.0),
-     (float("nan"), 1.0, 3.0), (4.0, float("nan"), 3.0), (4.0, 1.0, float("inf")), (4.0, 2.0, 2.0),
-     (3.4e38, 0.0, 1.0), (4.0, float("-inf"), float("inf"))],
+    [
+        (1e-45, 1.0, 3.0),
+        (4.0, -3.4e38, 3.0),
+        (4.0, -3.4e38, 3.4e38),
+        (float("inf"), 1.0, 3.0),
+        (float("nan"), 1.0, 3.0),
+        (4.0, float("nan"), 3.0),
+        (4.0, 1.0, float("inf")),
+        (4.0, 2.0, 2.0),
+        (3.4e38, 0.0, 1.0),
+        (4.0, float("-inf"), float("inf")),
+    ],
 )
 def test_player_never_raises_on_degenerate_clocks(fps, start, end):
-    calls = [("step", 1), ("step", -3), ("seek", 1e30), ("seek", float("nan")), ("seek", -1e38), ("update", 0.1),
-             ("update", float("inf")), ("update", 1e39), ("tick", 0.0625), ("tick", 3.0e38), ("resume",),
-             ("step", 10**6)]
+    calls = [
+        ("step", 1),
+        ("step", -3),
+        ("seek", 1e30),
+        ("seek", float("nan")),
+        ("seek", -1e38),
+        ("update", 0.1),
+        ("update", float("inf")),
+        ("update", 1e39),
+        ("tick", 0.0625),
+        ("tick", 3.0e38),
+        ("resume",),
+        ("step", 10**6),
+    ]
     for name in ("A", "B"):
         p = Player(mad=degenerate_mad(fps, start, end))
         p.play(name)
@@ -339,10 +370,14 @@ def test_degenerate_clocks_are_findings():
 
     assert clock_findings(make_mad()) == []
     (f,) = clock_findings(degenerate_mad(1e-45, 1.0, 3.0))
-    assert f.code == "ANIM_DEGENERATE_CLOCK" and f.severity == "warning" and "framesPerSecond 1e-45" in f.message
+    assert (
+        f.code == "ANIM_DEGENERATE_CLOCK" and f.severity == "warning" and "framesPerSecond 1e-45" in f.message
+    )
     found = clock_findings(degenerate_mad(4.0, -3.4e38, 3.0))
     assert {f.animation for f in found} == {"A", "B"}
-    assert all("cannot add the game's 1/16 s tick" in f.message and "at its start" in f.message for f in found)
+    assert all(
+        "cannot add the game's 1/16 s tick" in f.message and "at its start" in f.message for f in found
+    )
     found = clock_findings(degenerate_mad(4.0, 0.0, 1e9))
     assert found and "before its end" in found[0].message
     found = clock_findings(degenerate_mad(4.0, float("nan"), 3.0))
@@ -353,8 +388,13 @@ def test_pose_clock_warns_about_a_degenerate_fps(tmp_path, capsys):
     from madview import cli
     from tests.anim.gameships import write_ship
 
-    ship = write_ship(tmp_path, "Tester", [("O", 0.0, 0.25, False), ("C", 0.5, 0.75, False)],
-                      {"gun": [["O"], ["C"], [], []]}, fps=1e-45)
+    ship = write_ship(
+        tmp_path,
+        "Tester",
+        [("O", 0.0, 0.25, False), ("C", 0.5, 0.75, False)],
+        {"gun": [["O"], ["C"], [], []]},
+        fps=1e-45,
+    )
     rc = cli.main(["pose", str(ship), "--clock", "16", "--ticks", "7", "--request", "1:open:gun", "--json"])
     out, err = capsys.readouterr()
     assert rc == 0, err

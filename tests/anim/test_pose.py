@@ -52,7 +52,9 @@ def test_heading_alone_is_rx_of_minus_h():
     want = np.array([[1, 0, 0], [0, c, s], [0, -s, c]])  # Rx(-0.3) written out
     assert np.allclose(local_matrices(ch(h=h))[:3, :3], want, atol=1e-6)
     # quarter turn: y -> -z, z -> y
-    assert np.allclose(local_matrices(ch(h=math.pi / 2))[:3, :3], [[1, 0, 0], [0, 0, 1], [0, -1, 0]], atol=1e-6)
+    assert np.allclose(
+        local_matrices(ch(h=math.pi / 2))[:3, :3], [[1, 0, 0], [0, 0, 1], [0, -1, 0]], atol=1e-6
+    )
 
 
 def test_pitch_alone_is_rz_of_p():
@@ -60,7 +62,9 @@ def test_pitch_alone_is_rz_of_p():
     c, s = math.cos(p), math.sin(p)
     want = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
     assert np.allclose(local_matrices(ch(p=p))[:3, :3], want, atol=1e-6)
-    assert np.allclose(local_matrices(ch(p=math.pi / 2))[:3, :3], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-6)
+    assert np.allclose(
+        local_matrices(ch(p=math.pi / 2))[:3, :3], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-6
+    )
 
 
 def test_bank_alone_is_ry_of_minus_b():
@@ -68,7 +72,9 @@ def test_bank_alone_is_ry_of_minus_b():
     c, s = math.cos(b), math.sin(b)
     want = np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]])  # Ry(+1.1)
     assert np.allclose(local_matrices(ch(b=b))[:3, :3], want, atol=1e-6)
-    assert np.allclose(local_matrices(ch(b=math.pi / 2))[:3, :3], [[0, 0, -1], [0, 1, 0], [1, 0, 0]], atol=1e-6)
+    assert np.allclose(
+        local_matrices(ch(b=math.pi / 2))[:3, :3], [[0, 0, -1], [0, 1, 0], [1, 0, 0]], atol=1e-6
+    )
 
 
 def test_combined_order_rx_rz_ry():
@@ -171,20 +177,30 @@ def make_mad():
     return mad_fmt.build(
         [("Open", 0, 10), ("Spin", 12, 20, 1)],
         [
-            {"name": "Arm", "frames": [0, 10], "values": [[1, 2, 3, 0, 0, 0], [1, 2, 3, 0, 0, 0]],
-             "animations": ["Open"]},
-            {"name": "Dish", "frames": [0, 10, 12, 20], "values": [[0, 0, 0, 0, 0, 0]] * 2
-             + [[0, 0, 0, 0, 0.5, 0], [0, 0, 0, 0, 1.5, 0]], "animations": ["Spin"]},
+            {
+                "name": "Arm",
+                "frames": [0, 10],
+                "values": [[1, 2, 3, 0, 0, 0], [1, 2, 3, 0, 0, 0]],
+                "animations": ["Open"],
+            },
+            {
+                "name": "Dish",
+                "frames": [0, 10, 12, 20],
+                "values": [[0, 0, 0, 0, 0, 0]] * 2 + [[0, 0, 0, 0, 0.5, 0], [0, 0, 0, 0, 1.5, 0]],
+                "animations": ["Spin"],
+            },
             {"name": "arm", "frames": [0, 10], "values": [[9, 9, 9, 0, 0, 0]] * 2},  # wrong case
         ],
     )
 
 
-REST = np.stack([
-    trs([5, 0, 0]) * np.array([[2, 2, 2, 1]] * 4, F32).T,  # a scaled rest matrix for Arm
-    trs([0, 0, 1]),
-    trs([0, 7, 0]),
-]).astype(F32)
+REST = np.stack(
+    [
+        trs([5, 0, 0]) * np.array([[2, 2, 2, 1]] * 4, F32).T,  # a scaled rest matrix for Arm
+        trs([0, 0, 1]),
+        trs([0, 7, 0]),
+    ]
+).astype(F32)
 
 
 def test_rig_binding_is_exact_and_case_sensitive():
@@ -226,10 +242,13 @@ def test_rig_pose_batch_matches_single_poses():
 
 
 def test_rig_reports_duplicates():
-    mad = MadFile([MadAnimation("A", 0.0, 1.0)], [
-        MadTrack("X", 1, np.array([-1, 0, 1, 2], F32), np.zeros((4, 3), F32), np.zeros((4, 6), F32)),
-        MadTrack("X", 1, np.array([-1, 0, 1, 2], F32), np.zeros((4, 3), F32), np.ones((4, 6), F32)),
-    ])
+    mad = MadFile(
+        [MadAnimation("A", 0.0, 1.0)],
+        [
+            MadTrack("X", 1, np.array([-1, 0, 1, 2], F32), np.zeros((4, 3), F32), np.zeros((4, 6), F32)),
+            MadTrack("X", 1, np.array([-1, 0, 1, 2], F32), np.zeros((4, 3), F32), np.ones((4, 6), F32)),
+        ],
+    )
     rig = Rig(mad, ["X", "X"], [-1, -1], np.tile(np.eye(4, dtype=F32), (2, 1, 1)))
     codes = sorted(f.code for f in rig.findings)
     assert codes == ["ANIM_DUPLICATE_OBJECT_NAME", "ANIM_DUPLICATE_TRACK"]
@@ -239,8 +258,10 @@ def test_rig_reports_duplicates():
 
 
 def test_rig_pose_findings_for_broken_track():
-    mad = MadFile([MadAnimation("Go", 0.5, 1.0)], [
-        MadTrack("X", 1, np.array([-1, 0, 1, 2], F32), np.zeros((4, 3), F32), np.zeros((4, 6), F32))])
+    mad = MadFile(
+        [MadAnimation("Go", 0.5, 1.0)],
+        [MadTrack("X", 1, np.array([-1, 0, 1, 2], F32), np.zeros((4, 3), F32), np.zeros((4, 6), F32))],
+    )
     rig = Rig(mad, ["X"], [-1], np.eye(4, dtype=F32)[None])
     pose = rig.pose(0, 0.75)
     assert [f.code for f in pose.findings] == ["ANIM_NO_START_KEY"]

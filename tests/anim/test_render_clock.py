@@ -30,8 +30,21 @@ def test_png_sequence_is_the_game_ticks_until_the_game_ends(tmp_path, capsys):
     a = ship.mad.animations[ship.mad.find_animation("Wings_Close")]
     ticks_in_clip = int(np.floor((np.float32(a.end) - np.float32(a.start)) * 16 + 1e-6))
     assert end == 1 + ticks_in_clip + 1
-    out = run(capsys, "render", KESTREL, "--clock", 16, "--request", "1:close:dock", "-o",
-              tmp_path / "f_{:03d}.png", "--size", "96x64", "--samples", 0)
+    out = run(
+        capsys,
+        "render",
+        KESTREL,
+        "--clock",
+        16,
+        "--request",
+        "1:close:dock",
+        "-o",
+        tmp_path / "f_{:03d}.png",
+        "--size",
+        "96x64",
+        "--samples",
+        0,
+    )
     files = sorted(tmp_path.glob("f_*.png"))
     assert len(files) == end + 1 and f"{end + 1} frame(s)" in out
     # the frames are the game's rows: render's time list is the ticks, each posed as pose --clock poses it
@@ -49,9 +62,39 @@ def test_png_sequence_is_the_game_ticks_until_the_game_ends(tmp_path, capsys):
 
 
 def test_gif_plays_at_the_tick_rate_and_frames_override(tmp_path, capsys):
-    out = run(capsys, "render", KESTREL, "--clock", 16, "--request", "1:open:dock", "--request", "4:close:dock",
-              "-o", tmp_path / "k.gif", "--size", "64x48", "--samples", 0)
+    out = run(
+        capsys,
+        "render",
+        KESTREL,
+        "--clock",
+        16,
+        "--request",
+        "1:open:dock",
+        "--request",
+        "4:close:dock",
+        "-o",
+        tmp_path / "k.gif",
+        "--size",
+        "64x48",
+        "--samples",
+        0,
+    )
     assert "16 fps" in out
-    out = run(capsys, "render", KESTREL, "--clock", 16, "--open", "dock", "--frames", 3, "-o",
-              tmp_path / "s_{:02d}.png", "--size", "64x48", "--samples", 0)
+    out = run(
+        capsys,
+        "render",
+        KESTREL,
+        "--clock",
+        16,
+        "--open",
+        "dock",
+        "--frames",
+        3,
+        "-o",
+        tmp_path / "s_{:02d}.png",
+        "--size",
+        "64x48",
+        "--samples",
+        0,
+    )
     assert len(list(tmp_path.glob("s_*.png"))) == 3

@@ -33,8 +33,14 @@ def test_search_without_table_equals_table(monkeypatch, seed):
     assert without.start_table(0.0).table is None
     rng = np.random.default_rng(seed + 10)
     keys = with_table.times[np.isfinite(with_table.times)]
-    taus = np.concatenate([rng.uniform(-2, 20, 400), keys[:300], np.nextafter(keys[:300], F32(np.inf)),
-                           [np.inf, -np.inf, np.nan]]).astype(F32)
+    taus = np.concatenate(
+        [
+            rng.uniform(-2, 20, 400),
+            keys[:300],
+            np.nextafter(keys[:300], F32(np.inf)),
+            [np.inf, -np.inf, np.nan],
+        ]
+    ).astype(F32)
     assert np.array_equal(without.segment_index(0.0, taus), with_table.segment_index(0.0, taus))
     for tau in taus[:50]:
         assert np.array_equal(without.segment_index(0.0, tau), with_table.segment_index(0.0, tau))

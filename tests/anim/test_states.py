@@ -22,8 +22,25 @@ from madview.formats.shp import AnimGroups, MadStartInfo
 F32 = np.float32
 FPS = 4  # every time an exact quarter second
 
-NAMES = ["Gun_Open", "Gun_Close", "GO_D1", "GO_D2", "GC_D1", "Wings_Open", "Wings_Close", "WO_D", "WC_D",
-         "Spec_Open", "Spec_Close", "SO_D", "SC_D", "Door_Open", "Door_Close", "Gun_Open2", "Loop_Open"]
+NAMES = [
+    "Gun_Open",
+    "Gun_Close",
+    "GO_D1",
+    "GO_D2",
+    "GC_D1",
+    "Wings_Open",
+    "Wings_Close",
+    "WO_D",
+    "WC_D",
+    "Spec_Open",
+    "Spec_Close",
+    "SO_D",
+    "SC_D",
+    "Door_Open",
+    "Door_Close",
+    "Gun_Open2",
+    "Loop_Open",
+]
 IDX = {n: i for i, n in enumerate(NAMES)}
 
 
@@ -40,8 +57,12 @@ def make_mad():
 
 
 def groups(kind, *gs):
-    key = {"gun": "MadGunAnims", "dock": "MadDockAnims", "special": "MadSpecialCaseAnims",
-           "door": "MadMothershipDockingAnims"}[kind]
+    key = {
+        "gun": "MadGunAnims",
+        "dock": "MadDockAnims",
+        "special": "MadSpecialCaseAnims",
+        "door": "MadMothershipDockingAnims",
+    }[kind]
     gs = [list(g) for g in gs]
     return AnimGroups(kind, key, 1, gs, gs)
 
@@ -67,7 +88,6 @@ def machine(hz=4, **kw):
 def ticks(m, n):
     for _ in range(n):
         m.tick()
-
 
 
 def test_a_new_ship_is_none_none_none_closed_and_shows_the_rest_pose():
@@ -302,14 +322,17 @@ def test_poses_follow_the_clock():
 
 
 def test_from_shp_and_from_ship(tmp_path):
-    text = (b"BindAnimations\r\n"
-            b"MadGunAnims 1, gun_open, 1, Gun_Close, 2, GO_D1, GO_D2, 1, GC_D1\r\n"
-            b"MadMothershipDockingAnims 1, Door_Open, 1, Door_Close\r\n"
-            b"madGunOpenDamagedHealthThreshold 0.5\r\n"
-            b"MadStartInfo 1 , Gun_Open , 1 , Gun_Close\r\n")
+    text = (
+        b"BindAnimations\r\n"
+        b"MadGunAnims 1, gun_open, 1, Gun_Close, 2, GO_D1, GO_D2, 1, GC_D1\r\n"
+        b"MadMothershipDockingAnims 1, Door_Open, 1, Door_Close\r\n"
+        b"madGunOpenDamagedHealthThreshold 0.5\r\n"
+        b"MadStartInfo 1 , Gun_Open , 1 , Gun_Close\r\n"
+    )
     shp = shp_fmt.read(text)
-    m = ShipState.from_shp(shp, make_mad(), health=0.25, seed=3, start_mode="built", race="R1",
-                           ship_name="HeavyDefender")
+    m = ShipState.from_shp(
+        shp, make_mad(), health=0.25, seed=3, start_mode="built", race="R1", ship_name="HeavyDefender"
+    )
     assert m.gun_threshold == 0.5
     assert m.current_name == "Gun_Close" and m.status["gun"] == "closed"
     m.close("gun")

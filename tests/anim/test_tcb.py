@@ -39,9 +39,12 @@ def ref_value(T, P, tcb, start, tau):
     A1 = (1 - t1) * (1 - c1) * (1 + b1)
     B1 = (1 - t1) * (1 + c1) * (1 - b1)
     D = P[k + 1] - P[k]
-    return (h1 * P[k] + h2 * P[k + 1]
-            + h3 * a0 * (A0 * (P[k] - P[k - 1]) + B0 * D)
-            + h4 * a1 * (A1 * D + B1 * (P[k + 2] - P[k + 1])))
+    return (
+        h1 * P[k]
+        + h2 * P[k + 1]
+        + h3 * a0 * (A0 * (P[k] - P[k - 1]) + B0 * D)
+        + h4 * a1 * (A1 * D + B1 * (P[k + 2] - P[k + 1]))
+    )
 
 
 def track(name, times, chan0, tcb=None, bits=1, other=None):
@@ -213,7 +216,9 @@ def test_against_the_scalar_reference_all_channels_random_tcb():
         vals = np.concatenate([vals[:1], vals, vals[-1:]])
         tcb = rng.uniform(-1, 1, (n_real + 2, 3)).astype(F32)
         tracks.append(MadTrack(f"T{i}", 1, times, tcb, vals))
-        refs.append((times.astype(float).tolist(), vals.astype(float), tcb.astype(float).tolist(), float(end)))
+        refs.append(
+            (times.astype(float).tolist(), vals.astype(float), tcb.astype(float).tolist(), float(end))
+        )
     ts = TrackSet.from_mad(mad_of(tracks, [("A", 0.0, 3.0)]))
     taus = np.linspace(0, 3.5, 57).astype(F32)
     vals, valid = evaluate(ts, 0.0, taus, 0)
@@ -300,8 +305,9 @@ def test_spline_end_holds_the_last_real_key():
 def test_zero_length_segment_no_nan_and_reported():
     # keys 2 and 3 share time 1.0
     T = [-1.0, 0.0, 1.0, 1.0, 2.0, 3.0]
-    tr = MadTrack("Flap", 1, np.array(T, F32), np.zeros((6, 3), F32),
-                  np.tile(np.array(UP, F32)[:, None], (1, 6)))
+    tr = MadTrack(
+        "Flap", 1, np.array(T, F32), np.zeros((6, 3), F32), np.tile(np.array(UP, F32)[:, None], (1, 6))
+    )
     ts = TrackSet.from_mad(mad_of([tr], [("Go", 1.0, 2.0)]))
     with np.errstate(all="raise"):
         res = evaluate(ts, 1.0, np.array([1.0, 1.5, 2.0]), 0)
@@ -330,8 +336,10 @@ def test_zero_tangent_span_gives_zero_weight_not_nan():
     with np.errstate(all="raise"):
         res = evaluate(ts, 0.0, 0.5, 0)
     assert np.isfinite(res.values).all()
-    assert any(f.code == "ANIM_ZERO_TANGENT_SPAN" and "Odd" in f.message and "key 2" in f.message
-               for f in res.findings)
+    assert any(
+        f.code == "ANIM_ZERO_TANGENT_SPAN" and "Odd" in f.message and "key 2" in f.message
+        for f in res.findings
+    )
     # a0 = 0: the outgoing tangent has zero weight, the incoming one stays (a1 = 1/2)
     s = 0.5
     m1 = 0.5 * ((UP[3] - UP[2]) + (UP[4] - UP[3]))

@@ -326,6 +326,7 @@ def test_loose_ship_in_an_install_folder_falls_back_to_its_archives(install):
 def test_load_ship_from_archive_and_loose(tmp_path):
     import madview.ship as ship
     from tools import demo_fleet as demo
+
     files = demo.ship_files(demo.build_kestrel())
     rels = {k.replace("/", "\\"): v for k, v in files.items()}
     shp = next(k for k in rels if k.lower().endswith(".shp"))
@@ -360,7 +361,9 @@ def test_archive_part_prefers_the_exact_spelling(tmp_path):
     if len(os.listdir(tmp_path)) < 2:
         pytest.skip("a case-insensitive disk")
     assert ds.resolve_archive(str(a)) == str(a)
-    assert ds.resolve_archive(str(tmp_path / "mod.big")) == str(tmp_path / "MOD.BIG")  # sorted: upper case first
+    assert ds.resolve_archive(str(tmp_path / "mod.big")) == str(
+        tmp_path / "MOD.BIG"
+    )  # sorted: upper case first
 
 
 def test_archive_part_not_found_is_a_clear_error(tmp_path):

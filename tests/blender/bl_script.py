@@ -19,8 +19,9 @@ import bpy
 
 
 def load_addon(folder):
-    spec = importlib.util.spec_from_file_location("madview_homeworld", f"{folder}/__init__.py",
-                                                  submodule_search_locations=[folder])
+    spec = importlib.util.spec_from_file_location(
+        "madview_homeworld", f"{folder}/__init__.py", submodule_search_locations=[folder]
+    )
     mod = importlib.util.module_from_spec(spec)
     sys.modules["madview_homeworld"] = mod
     spec.loader.exec_module(mod)
@@ -44,8 +45,12 @@ def do_import(shp, frames_spec, out):
     r = bpy.ops.import_scene.homeworld_ship(filepath=shp)
     assert r == {"FINISHED"}, r
     scene = bpy.context.scene
-    doc = {"objects": {o.name: (o.parent.name if o.parent else None) for o in bpy.data.objects},
-           "actions": sorted(a.name for a in bpy.data.actions), "fps": scene.render.fps, "poses": {}}
+    doc = {
+        "objects": {o.name: (o.parent.name if o.parent else None) for o in bpy.data.objects},
+        "actions": sorted(a.name for a in bpy.data.actions),
+        "fps": scene.render.fps,
+        "poses": {},
+    }
     for spec in frames_spec.split(";"):
         act_name, frames = spec.split("@")
         act = bpy.data.actions[act_name]
@@ -90,8 +95,10 @@ def do_author(shp, out):
     rest = {o.name: (tuple(o.location), tuple(o.rotation_euler)) for o in (base, gun, barrel)}
     # rest = open (the game's rule): Gun_Open ends on the rest pose, Gun_Close starts on it
     clips = {
-        "Gun_Open": {gun: [(0, (-1.4, 0.3, 3.0)), (10, (-0.6, 0.1, 1.0)), (24, (0.0, 0.0, 0.0))],
-                     barrel: [(0, (0.0, 0.0, -0.5)), (24, (0.0, 0.0, 0.0))]},
+        "Gun_Open": {
+            gun: [(0, (-1.4, 0.3, 3.0)), (10, (-0.6, 0.1, 1.0)), (24, (0.0, 0.0, 0.0))],
+            barrel: [(0, (0.0, 0.0, -0.5)), (24, (0.0, 0.0, 0.0))],
+        },
         "Gun_Close": {gun: [(0, (0.0, 0.0, 0.0)), (15, (-1.0, 0.2, -2.5)), (30, (-1.4, 0.3, 3.0))]},
     }
     doc = {"poses": {}, "fps": 30}
@@ -137,14 +144,23 @@ def do_extension(zip_path, out):
     """Install the add-on's zip the way a user does (Get Extensions > Install from Disk)."""
     import addon_utils
 
-    r = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
+    r = bpy.ops.extensions.package_install_files(
+        filepath=zip_path, repo="user_default", enable_on_install=True
+    )
     mods = [m.__name__ for m in addon_utils.modules() if m.__name__.endswith("madview_homeworld")]
     enabled = [m for m in mods if m in bpy.context.preferences.addons]
     prefs = bpy.context.preferences.addons[enabled[0]].preferences if enabled else None
-    json.dump({"result": sorted(r), "modules": mods, "enabled": enabled,
-               "import_op": hasattr(bpy.ops.import_scene, "homeworld_ship"),
-               "export_op": hasattr(bpy.ops.export_scene, "homeworld_ship"),
-               "pref": hasattr(prefs, "madview_command")}, open(out, "w"))
+    json.dump(
+        {
+            "result": sorted(r),
+            "modules": mods,
+            "enabled": enabled,
+            "import_op": hasattr(bpy.ops.import_scene, "homeworld_ship"),
+            "export_op": hasattr(bpy.ops.export_scene, "homeworld_ship"),
+            "pref": hasattr(prefs, "madview_command"),
+        },
+        open(out, "w"),
+    )
 
 
 if __name__ == "__main__":

@@ -38,14 +38,20 @@ def _m4(r):
 
 
 def _run(*args, timeout=600, env_extra=None, user=None):
-    assert os.path.exists(BPY_PYTHON), (f"{BPY_PYTHON} not found: 'make setup' installs Blender's Python module "
-                                        "(bpy) into .venv-blender")
+    assert os.path.exists(BPY_PYTHON), (
+        f"{BPY_PYTHON} not found: 'make setup' installs Blender's Python module (bpy) into .venv-blender"
+    )
     env = dict(os.environ, MADVIEW_COMMAND=f"{sys.executable} -m madview", PYTHONPATH=str(support.ROOT))
     if user is not None:  # Blender's user folder (config, extensions) inside the test's tmp_path
         env.update(BLENDER_USER_RESOURCES=str(user / "blender-user"), HOME=str(user))
     env.update(env_extra or {})
-    p = subprocess.run([BPY_PYTHON, str(support.ROOT / "tests" / "blender" / "bl_script.py"), str(ADDON), *args],
-                       capture_output=True, text=True, env=env, timeout=timeout)
+    p = subprocess.run(
+        [BPY_PYTHON, str(support.ROOT / "tests" / "blender" / "bl_script.py"), str(ADDON), *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+    )
     assert p.returncode == 0, (p.stdout[-3000:], p.stderr[-3000:])
     return p
 
@@ -67,8 +73,18 @@ def test_manifest_is_an_extension():
 def test_extension_zip_installs_in_blender(tmp_path):
     """The zip `make blender-addon` writes installs as an extension and registers both operators."""
     zpath = tmp_path / "madview_homeworld.zip"
-    subprocess.run([sys.executable, "-m", "zipfile", "-c", str(zpath), str(ADDON / "__init__.py"),
-                    str(ADDON / "blender_manifest.toml")], check=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "zipfile",
+            "-c",
+            str(zpath),
+            str(ADDON / "__init__.py"),
+            str(ADDON / "blender_manifest.toml"),
+        ],
+        check=True,
+    )
     out = tmp_path / "ext.json"
     _run("extension", str(zpath), str(out), user=tmp_path)
     doc = json.loads(out.read_text())
@@ -101,7 +117,9 @@ def test_blender_imports_madviews_glb(tmp_path):
             worst = max(worst, float(np.abs(got[:3, 3] - want[:3, 3]).max()))
             assert np.abs(got[:3, 3] - want[:3, 3]).max() < 1e-4, (key, o)
             assert _rot_deg(got[:3, :3], want[:3, :3]) < 0.01, (key, o)
-    print(f"Blender vs madview world matrices at {len(doc['poses'])} times: worst translation {worst:.2g} units")
+    print(
+        f"Blender vs madview world matrices at {len(doc['poses'])} times: worst translation {worst:.2g} units"
+    )
     # the two times of one clip really differ (the test would not notice a frozen pose otherwise)
     a, b = doc["poses"]["Wings_Open@0"]["Wing(1)"], doc["poses"]["Wings_Open@20"]["Wing(1)"]
     assert _rot_deg(np.array(a)[:3, :3], np.array(b)[:3, :3]) > 5
@@ -128,8 +146,10 @@ def test_blender_animation_plays_in_madview(tmp_path):
             got = world[ship.objects.index(o)].astype(float)
             worst_u = max(worst_u, float(np.linalg.norm(got[:3, 3] - want[:3, 3])))
             worst_d = max(worst_d, float(_rot_deg(got[:3, :3], want[:3, :3])))
-    print(f"Blender-made clips in madview: {len(doc['poses'])} frames, worst world error {worst_u:.3g} units, "
-          f"{worst_d:.3g} degrees")
+    print(
+        f"Blender-made clips in madview: {len(doc['poses'])} frames, worst world error {worst_u:.3g} units, "
+        f"{worst_d:.3g} degrees"
+    )
     # world errors add up along the hierarchy: two animated levels
     assert worst_u <= 2 * TOL_U + 1e-4 and worst_d <= 2 * TOL_D + 1e-3
     res = check_ship(str(shp))
@@ -145,7 +165,9 @@ def test_madview_to_blender_to_madview(tmp_path):
     back.parent.mkdir(parents=True)
     _run("roundtrip", str(src), str(back), str(tmp_path / "rt.json"), user=tmp_path)
     a, b = load_ship(str(src)), load_ship(str(back))
-    assert b.objects == a.objects  # Blender's 'Kestrel.001' (the root empty took 'Kestrel') is 'Kestrel' again
+    assert (
+        b.objects == a.objects
+    )  # Blender's 'Kestrel.001' (the root empty took 'Kestrel') is 'Kestrel' again
     ra, rb = Rig.from_ship(a), Rig.from_ship(b)
     worst_u = worst_d = 0.0
     for ai, an in enumerate(a.mad.animations):

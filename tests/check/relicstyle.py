@@ -42,7 +42,9 @@ def _object(name, matrix, size, parent=-1, child=-1, sibling=-1) -> geo_fmt.GeoO
     polys["face_normal"] = 0
     polys["v"] = [(0, 1, 4), (1, 2, 4), (2, 3, 4), (3, 0, 4)]
     polys["material"] = 0
-    return geo_fmt.GeoObject(name, verts, normals, 1, polys, matrix, parent=parent, child=child, sibling=sibling)
+    return geo_fmt.GeoObject(
+        name, verts, normals, 1, polys, matrix, parent=parent, child=child, sibling=sibling
+    )
 
 
 def _at(x, y, z) -> np.ndarray:
@@ -60,7 +62,9 @@ def _geo(parts) -> geo_fmt.GeoFile:
             objs.append(_object(name, m, size, child=1 if n > 1 else -1))
         else:
             objs.append(_object(name, m, size, parent=0, sibling=i + 1 if i + 1 < n else -1))
-    mat = geo_fmt.GeoMaterial("hull", (60, 60, 70, 255), (170, 175, 190, 255), (255, 255, 255, 255), 1.0, "hull", 2)
+    mat = geo_fmt.GeoMaterial(
+        "hull", (60, 60, 70, 255), (170, 175, 190, 255), (255, 255, 255, 255), 1.0, "hull", 2
+    )
     return geo_fmt.GeoFile(objs, [mat])
 
 
@@ -150,16 +154,26 @@ def _shp(name, *lines) -> list[str]:
 def gunship(folder: Path) -> None:
     """R1 Gunship: two turrets; Gun_Open after Gun_Close in the table but before it in time,
     one frame apart; Gun_Open ends 0.014 deg off the rest pose (Gun(1)) and 1e-4 units off (Gun(2))."""
-    parts = [("Gunship", np.eye(4, dtype=np.float32), 40.0), ("Gun(1)", _at(8, 0, 6), 3.0), ("Gun(2)", _at(-8, 0, 6), 3.0)]
+    parts = [
+        ("Gunship", np.eye(4, dtype=np.float32), 40.0),
+        ("Gun(1)", _at(8, 0, 6), 3.0),
+        ("Gun(2)", _at(-8, 0, 6), 3.0),
+    ]
     geo = _geo(parts)
     clips = [("Gun_Close", 51, 80), ("Gun_Open", 0, 50)]  # the table is not in time order
     tracks = []
     for name, m, _ in parts[1:]:
         rest = _rest_channels(m)
         folded = rest + np.array([0, 0, -1.5, 0, 70 * DEG, 0], np.float32)
-        off = np.array([0, 0, 0, 0.014 * DEG, 0, 0], np.float32) if name == "Gun(1)" else np.array([1e-4, 0, 0, 0, 0, 0], np.float32)
+        off = (
+            np.array([0, 0, 0, 0.014 * DEG, 0, 0], np.float32)
+            if name == "Gun(1)"
+            else np.array([1e-4, 0, 0, 0, 0, 0], np.float32)
+        )
         keys = _clip_keys(0, 50, folded, rest + off, settle=3) + _clip_keys(51, 80, rest, folded)
-        tracks.append({"name": name, "frames": np.array([k for k, _ in keys]), "values": np.array([v for _, v in keys])})
+        tracks.append(
+            {"name": name, "frames": np.array([k for k, _ in keys]), "values": np.array([v for _, v in keys])}
+        )
     lines = _shp(
         "Gunship",
         "MadGunAnims 1, Gun_Open, 1, Gun_Close, 0, 0   ; open, close, damaged open, damaged close",
@@ -188,10 +202,18 @@ def carrier(folder: Path) -> None:
     radar_folded = radar_rest + np.array([0, 0, -2, 0, 0, 90 * DEG], np.float32)
     radar = _clip_keys(61, 120, radar_folded, radar_rest, settle=5)
     tracks = [
-        {"name": "HangarDoor", "frames": np.array([k for k, _ in door]), "values": np.array([v for _, v in door]),
-         "animation_bits": 0b110},
-        {"name": "Radar", "frames": np.array([k for k, _ in radar]), "values": np.array([v for _, v in radar]),
-         "animation_bits": 0b001},
+        {
+            "name": "HangarDoor",
+            "frames": np.array([k for k, _ in door]),
+            "values": np.array([v for _, v in door]),
+            "animation_bits": 0b110,
+        },
+        {
+            "name": "Radar",
+            "frames": np.array([k for k, _ in radar]),
+            "values": np.array([v for _, v in radar]),
+            "animation_bits": 0b001,
+        },
     ]
     lines = _shp(
         "Carrier",
@@ -227,7 +249,9 @@ def scout(folder: Path) -> None:
             + _clip_keys(42, 70, folded, rest, settle=2)
             + _clip_keys(71, 99, rest, folded)
         )
-        tracks.append({"name": name, "frames": np.array([k for k, _ in keys]), "values": np.array([v for _, v in keys])})
+        tracks.append(
+            {"name": name, "frames": np.array([k for k, _ in keys]), "values": np.array([v for _, v in keys])}
+        )
     lines = _shp(
         "Scout",
         "MadDockAnims 1, Wings_Open, 1, Wings_Close, 1, Wings_OpenDamaged, 1, Wings_CloseDamaged ; wings",

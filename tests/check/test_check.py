@@ -828,15 +828,28 @@ CASES = [
     case("MAD_DATA_OVERLAP", mad_patch(lambda b: b[:-3]), id="cut-short"),
     case("MAD_DATA_OVERLAP", nothing, False),
     case("MAD_NAME_NOT_PRINTABLE", mad_patch(lambda b: b.__setitem__(len(b) - u32_at(b, 12), 1))),
-    case("MAD_NAME_NOT_PRINTABLE", mad_patch(lambda b: b.__setitem__(len(b) - u32_at(b, 12), 0xE9)), False,
-         id="latin-1-letter"),
+    case(
+        "MAD_NAME_NOT_PRINTABLE",
+        mad_patch(lambda b: b.__setitem__(len(b) - u32_at(b, 12), 0xE9)),
+        False,
+        id="latin-1-letter",
+    ),
     # ---- what the game's clock and start statuses do (PLAYBACK.md §4-5)
     case("CLIP_END_NOT_SHOWN", clips([("Wings_Close", 0, 6), ("Wings_Open", 7, 13)])),
     case("CLIP_END_NOT_SHOWN", nothing, False, id="half-second-clips"),
-    case("CLIP_END_NOT_SHOWN", clips([("Wings_Close", 0, 16), ("Wings_Open", 16, 31)], keys=hold_last_tick()), False,
-         id="still-over-the-last-tick"),
+    case(
+        "CLIP_END_NOT_SHOWN",
+        clips([("Wings_Close", 0, 16), ("Wings_Open", 16, 31)], keys=hold_last_tick()),
+        False,
+        id="still-over-the-last-tick",
+    ),
     case("START_POSE_AT_NONE", shp("MadStartInfo", "1 , Wings_Open , 1 , Wings_Open")),
-    case("START_POSE_AT_NONE", shp("MadStartInfo", "1 , Wings_Close , 1 , Wings_Close"), False, id="starts-at-rest"),
+    case(
+        "START_POSE_AT_NONE",
+        shp("MadStartInfo", "1 , Wings_Close , 1 , Wings_Close"),
+        False,
+        id="starts-at-rest",
+    ),
     # ---- the GEO reader
     case("GEO_TRUNCATED", geo_patch(lambda b: b[:30])),
     case("GEO_IDENT", geo_patch(lambda b: b.__setitem__(slice(0, 8), b"RMF98ba\0"))),
@@ -1183,7 +1196,6 @@ def test_corrupt_files_never_break_the_checker(tmp_path, role):
 # --------------------------------------------------------------------------- the command line
 
 
-
 def cli(*args, cwd=None):
     return support.run_madview("check", *args, cwd=cwd)
 
@@ -1292,7 +1304,9 @@ def test_cli_no_traceback_on_bad_input(tmp_path, capsys):
     assert r.returncode == 1, r.stderr
     assert "MAD_KEY_ORDER" in r.stdout
     r = cli(tmp_path / "nowhere" / "Ghost.shp")  # a PATH that is not there is bad input (issue 15)
-    assert r.returncode == 2 and "Ghost.shp: no such file or folder" in r.stderr and "Traceback" not in r.stderr
+    assert (
+        r.returncode == 2 and "Ghost.shp: no such file or folder" in r.stderr and "Traceback" not in r.stderr
+    )
     rc, out, err = main(capsys, tmp_path / "1", "--json")  # the folder holding Corrupt
     assert rc == 1 and json.loads(out)[0]["code"].startswith("MAD_")
     empty = tmp_path / "empty"
@@ -1448,9 +1462,12 @@ def test_mesh_missing_gives_the_lod_line(tmp_path):
 
 def test_every_missing_level_is_reported_when_level_0_is_missing(tmp_path):
     fac = ShipFactory()
-    lod_lines("type0 Mesh", "pMeshFile0 Moth\\Rl0\\LOD0\\Gone.geo", "type1 Mesh", "pMeshFile1 Moth\\Rl0\\LOD1\\Gone.geo")(
-        fac
-    )
+    lod_lines(
+        "type0 Mesh",
+        "pMeshFile0 Moth\\Rl0\\LOD0\\Gone.geo",
+        "type1 Mesh",
+        "pMeshFile1 Moth\\Rl0\\LOD1\\Gone.geo",
+    )(fac)
     (found,) = [f for f in run_check(tmp_path, fac) if f.code == "MESH_MISSING"]
     assert found.lines == [2, 4] and found.count == 2  # one finding per code and file, with the lines
 

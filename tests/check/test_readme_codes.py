@@ -23,7 +23,9 @@ def test_the_generated_doc_lists_every_code_and_is_up_to_date():
     text = _gen().render()
     rows = re.findall(r"^\| `([^`]+)` \|", text, flags=re.M)
     assert sorted(rows) == sorted(all_codes()), "every registered code, once"
-    assert DOC.read_text(encoding="utf-8") == text, "docs/check-codes.md is stale: run scripts/gen_check_codes.py"
+    assert DOC.read_text(encoding="utf-8") == text, (
+        "docs/check-codes.md is stale: run scripts/gen_check_codes.py"
+    )
 
 
 def test_the_readme_links_the_table_and_carries_no_copy():

@@ -23,7 +23,9 @@ def _source_codes():
             continue
         text = py.read_text(encoding="utf-8")
         for m in CALL.finditer(text):
-            used.setdefault(m.group(1), set()).add((py.name, m.group(2) if m.group(2) in ("ERROR", "WARNING", "INFO") else None))
+            used.setdefault(m.group(1), set()).add(
+                (py.name, m.group(2) if m.group(2) in ("ERROR", "WARNING", "INFO") else None)
+            )
         for rx in (KW, ANIM):
             for m in rx.finditer(text):
                 used.setdefault(m.group(1), set()).add((py.name, None))

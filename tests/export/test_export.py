@@ -229,13 +229,18 @@ def test_between_samples_linear_follows_the_game_curve(exported, tmp_path, name)
         for ai in range(len(ev.g.animations)):
             times = ev.key_times(ai).astype(np.float64)
             mids = list((times[:-1] + times[1:]) / 2)
-            want = np.stack([f.pose.world for f in frames(ship, Scenario(anim=ev.g.animations[ai].name), mids)])
+            want = np.stack(
+                [f.pose.world for f in frames(ship, Scenario(anim=ev.g.animations[ai].name), mids)]
+            )
             ext = _extent(want)
             worst = 0.0
             for k, t in enumerate(mids):
                 got = _game_worlds(ev, ai, t, len(ship.objects))
-                worst = max(worst, float(np.abs(got[:, :3, :3] - want[k][:, :3, :3]).max()),
-                            float(np.abs(got[:, :3, 3] - want[k][:, :3, 3]).max()) / ext)
+                worst = max(
+                    worst,
+                    float(np.abs(got[:, :3, :3] - want[k][:, :3, :3]).max()),
+                    float(np.abs(got[:, :3, 3] - want[k][:, :3, 3]).max()) / ext,
+                )
             errs[fps].append(worst)
     # measured at 30 keys/s: Kestrel 5e-4 (Wings_Open) to 1.3e-2 (Wings_Close_Damaged, a sharp jolt);
     # Lantern below 1e-4. At 60 keys/s each is 3.4x to 4x smaller.
@@ -325,7 +330,7 @@ def test_hierarchy_names_materials_textures(exported, name):
     for im in g.images:
         v = g.bufferViews[im.bufferView]
         assert im.mimeType == "image/png"
-        assert blob[v.byteOffset:v.byteOffset + 8] == b"\x89PNG\r\n\x1a\n"
+        assert blob[v.byteOffset : v.byteOffset + 8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_textures_carry_the_team_colours(tmp_path):
@@ -342,7 +347,9 @@ def test_textures_carry_the_team_colours(tmp_path):
         blob = g.binary_blob()
         for im in g.images:
             v = g.bufferViews[im.bufferView]
-            imgs[(tag, im.name)] = np.asarray(Image.open(io.BytesIO(blob[v.byteOffset:v.byteOffset + v.byteLength])))
+            imgs[(tag, im.name)] = np.asarray(
+                Image.open(io.BytesIO(blob[v.byteOffset : v.byteOffset + v.byteLength]))
+            )
     from madview.render.scene import team_textures
 
     team = [n for n, lif in ship.textures.items() if lif is not None and (lif.flags & 0x30)]
@@ -524,8 +531,12 @@ def test_obj_and_stl_of_a_pose(tmp_path):
     assert sum(len(g.faces) for g in scene.geometry.values()) == sd.triangle_count
     # the vertices are the posed triangles, in glTF's frame
     world = frames(ship, Scenario(anim="Wings_Open"), [0.5])[0].pose.world.astype(np.float64)
-    pts = np.concatenate([(GAME_TO_GLTF @ world[m.object] @ np.c_[m.positions, np.ones(m.count)].T).T[:, :3]
-                          for m in sd.meshes])
+    pts = np.concatenate(
+        [
+            (GAME_TO_GLTF @ world[m.object] @ np.c_[m.positions, np.ones(m.count)].T).T[:, :3]
+            for m in sd.meshes
+        ]
+    )
     got = np.concatenate([g.vertices for g in scene.geometry.values()])
     assert np.allclose(got.min(0), pts.min(0), atol=1e-4) and np.allclose(got.max(0), pts.max(0), atol=1e-4)
     res = export_pose_mesh(ship, tmp_path / "k.stl")
@@ -633,11 +644,15 @@ def test_f3d_loads_the_export_and_plays_it(exported, tmp_path):
     import f3d  # noqa: F401  (a dev dependency: missing is a failure)
 
     ship, path, _res = exported["Kestrel"]
-    p = subprocess.run([sys.executable, "-c", _F3D_SCRIPT, str(path), str(tmp_path / "frame")],
-                       capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-c", _F3D_SCRIPT, str(path), str(tmp_path / "frame")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     line = next((ln for ln in p.stdout.splitlines() if ln.startswith("F3D_RESULT ")), None)
     assert p.returncode == 0 and line, p.stderr[-2000:]
-    out = json.loads(line[len("F3D_RESULT "):])
+    out = json.loads(line[len("F3D_RESULT ") :])
     errors = [m for m in out["messages"] if "ERROR" in m[0].upper()]
     assert not errors, errors
     assert out["count"] == len(ship.mad.animations)
@@ -668,5 +683,7 @@ def test_obj_textures_are_prefixed_with_the_output_name(tmp_path):
     assert referenced and referenced <= set(a_png)
     assert "map_Kd b_" not in mtl
     loaded = trimesh.load(tmp_path / "a.obj")
-    assert any(getattr(g.visual, "material", None) is not None and g.visual.material.image is not None
-               for g in loaded.geometry.values())
+    assert any(
+        getattr(g.visual, "material", None) is not None and g.visual.material.image is not None
+        for g in loaded.geometry.values()
+    )

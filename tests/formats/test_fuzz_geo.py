@@ -15,7 +15,6 @@ from madview.formats import geo
 pytestmark = pytest.mark.filterwarnings("error")  # no numpy RuntimeWarning on garbage either
 
 
-
 def _obj(name, nv, npoly, nn, nfn, parent=-1, child=-1, sibling=-1, shares=-1, seed=0):
     rng = np.random.default_rng(seed)
     v = np.zeros(nv, geo.VERTEX_DTYPE)

@@ -121,8 +121,6 @@ def _only_format_error(reader, data: bytes) -> None:
     return obj
 
 
-
-
 @given(mutated(MAD_SEEDS))
 def test_mad_reader_only_raises_format_error(data):
     m = _only_format_error(mad.read, data)

@@ -48,7 +48,7 @@ def _minimise(group: str, data: bytes, sig: str, budget_s: float = 20.0) -> byte
         i = 1  # keep the target byte
         changed = False
         while i < len(data) and time.monotonic() < t_end:
-            cand = data[:i] + data[i + chunk:]
+            cand = data[:i] + data[i + chunk :]
             if same(cand):
                 data = cand
                 changed = True
@@ -91,8 +91,12 @@ def _worker(group: str) -> None:
             known.add(safe)
             small = _minimise(group, bytes(data), sig)
             (targets.CRASHES / f"{group}-{safe}.bin").write_bytes(small)
-            print(f"fuzz: NEW FAILURE {group} {sig}: {type(e).__name__}: {str(e)[:200]} "
-                  f"({len(data)} -> {len(small)} bytes)", file=sys.stderr, flush=True)
+            print(
+                f"fuzz: NEW FAILURE {group} {sig}: {type(e).__name__}: {str(e)[:200]} "
+                f"({len(data)} -> {len(small)} bytes)",
+                file=sys.stderr,
+                flush=True,
+            )
 
     atheris.Setup(sys.argv, one)
     atheris.Fuzz()
@@ -127,9 +131,18 @@ def main() -> int:
         left = int(seconds - (time.monotonic() - t0))
         if left < 5:
             break
-        cmd = [str(exe), str(work), str(seeds), str(saved),
-               f"-max_total_time={left}", f"-timeout={TIMEOUT_S}", f"-rss_limit_mb={RSS_MB}",
-               f"-max_len={MAX_LEN}", "-print_final_stats=1", f"-artifact_prefix={art}/"]
+        cmd = [
+            str(exe),
+            str(work),
+            str(seeds),
+            str(saved),
+            f"-max_total_time={left}",
+            f"-timeout={TIMEOUT_S}",
+            f"-rss_limit_mb={RSS_MB}",
+            f"-max_len={MAX_LEN}",
+            "-print_final_stats=1",
+            f"-artifact_prefix={art}/",
+        ]
         p = subprocess.run(cmd, env=env, stderr=subprocess.PIPE, text=True, errors="replace")
         runs += 1
         for line in p.stderr.splitlines():
@@ -154,9 +167,19 @@ def main() -> int:
         for f in merged.iterdir():
             f.unlink()
     merged.mkdir(exist_ok=True)
-    subprocess.run([str(exe), "-merge=1", f"-max_len={MAX_LEN}",
-                    f"-timeout={TIMEOUT_S}", str(merged), str(saved), str(work)], env=env,
-                   stderr=subprocess.DEVNULL)
+    subprocess.run(
+        [
+            str(exe),
+            "-merge=1",
+            f"-max_len={MAX_LEN}",
+            f"-timeout={TIMEOUT_S}",
+            str(merged),
+            str(saved),
+            str(work),
+        ],
+        env=env,
+        stderr=subprocess.DEVNULL,
+    )
     if any(merged.iterdir()):
         for f in saved.iterdir():
             f.unlink()
@@ -165,9 +188,12 @@ def main() -> int:
                 (saved / f.name).write_bytes(f.read_bytes())
     n = len(list(saved.iterdir()))
     size = sum(f.stat().st_size for f in saved.iterdir())
-    print(f"fuzz {group}: {execs} inputs in {elapsed:.0f} s ({execs / max(elapsed, 1e-9):.1f}/s), "
-          f"{runs} libFuzzer run(s); saved corpus {n} files ({size / 1024:.0f} KiB); "
-          f"failures saved: {len(list(targets.CRASHES.glob(group + '-*')))}", flush=True)
+    print(
+        f"fuzz {group}: {execs} inputs in {elapsed:.0f} s ({execs / max(elapsed, 1e-9):.1f}/s), "
+        f"{runs} libFuzzer run(s); saved corpus {n} files ({size / 1024:.0f} KiB); "
+        f"failures saved: {len(list(targets.CRASHES.glob(group + '-*')))}",
+        flush=True,
+    )
     return 0
 
 

@@ -101,8 +101,16 @@ def _lzss(p: bytes) -> None:
     lzss.decode(p[3:], None)
 
 
-READERS = [("mad", _mad), ("geo", _geo), ("lif", _lif), ("lod", _lod), ("shp", _shp),
-           ("script", _script), ("big", _big), ("lzss", _lzss)]
+READERS = [
+    ("mad", _mad),
+    ("geo", _geo),
+    ("lif", _lif),
+    ("lod", _lod),
+    ("shp", _shp),
+    ("script", _script),
+    ("big", _big),
+    ("lzss", _lzss),
+]
 
 #: the Kestrel's files the ship target can replace (relative to assets/ships)
 SHIP_FILES = [
@@ -180,7 +188,9 @@ def run_one(group: str, data: bytes) -> None:
 def signature(exc: BaseException) -> str:
     """``Type@file:line`` of the innermost frame in madview (or the last frame): one name per bug."""
     tb = traceback.extract_tb(exc.__traceback__)
-    where = next((f for f in reversed(tb) if f"{os.sep}madview{os.sep}" in f.filename), tb[-1] if tb else None)
+    where = next(
+        (f for f in reversed(tb) if f"{os.sep}madview{os.sep}" in f.filename), tb[-1] if tb else None
+    )
     loc = f"{Path(where.filename).name}:{where.lineno}" if where else "?"
     return f"{type(exc).__name__}@{loc}"
 
@@ -206,7 +216,9 @@ def seeds(group: str) -> list[bytes]:
     small = (SHIPS / "R1" / "Kestrel.mad").read_bytes()
     enc = lzss.encode(small)
     out.append(ix["lzss"] + len(small).to_bytes(3, "little") + enc)
-    files = [(f"R1\\{n}", (SHIPS / "R1" / n).read_bytes()) for n in ("Kestrel.shp", "Kestrel.lod", "Kestrel.mad")]
+    files = [
+        (f"R1\\{n}", (SHIPS / "R1" / n).read_bytes()) for n in ("Kestrel.shp", "Kestrel.lod", "Kestrel.mad")
+    ]
     out.append(ix["big"] + write_archive(files))
     out.append(ix["big"] + write_archive(files, compress=False, sort=False))
     return out

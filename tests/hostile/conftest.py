@@ -17,8 +17,15 @@ def run_cli(*args, timeout=120, cwd=None, env=None):
     """``python -m madview ARGS`` in a subprocess: (returncode, stdout, stderr)."""
     e = dict(os.environ, PYTHONPATH=str(ROOT))
     e.update(env or {})
-    p = subprocess.run([sys.executable, "-m", "madview", *map(str, args)], capture_output=True, text=True,
-                       timeout=timeout, cwd=cwd, env=e, errors="replace")
+    p = subprocess.run(
+        [sys.executable, "-m", "madview", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+        env=e,
+        errors="replace",
+    )
     return p.returncode, p.stdout, p.stderr
 
 

@@ -48,11 +48,20 @@ def test_esc_bytes_from_a_file_are_escaped(tmp_path, cli):
     assert "\x1b" not in out and "\\x1b" in out
 
 
-@pytest.mark.parametrize("cmd", [["info", "{p}.shp"], ["check", "{p}.shp"], ["pose", "{p}.shp"],
-                                 ["render", "{p}.shp", "-o", "x.png"], ["export", "{p}.shp", "-o", "x.glb"],
-                                 ["extract", "{p}.big", "-o", "out"], ["info", "--data", "{p}", "R1/A.shp"],
-                                 ["export", "assets/ships/R1/Kestrel.shp", "-o", "{p}.glb"],
-                                 ["extract", "x.big", "-o", "{p}"]])
+@pytest.mark.parametrize(
+    "cmd",
+    [
+        ["info", "{p}.shp"],
+        ["check", "{p}.shp"],
+        ["pose", "{p}.shp"],
+        ["render", "{p}.shp", "-o", "x.png"],
+        ["export", "{p}.shp", "-o", "x.glb"],
+        ["extract", "{p}.big", "-o", "out"],
+        ["info", "--data", "{p}", "R1/A.shp"],
+        ["export", "assets/ships/R1/Kestrel.shp", "-o", "{p}.glb"],
+        ["extract", "x.big", "-o", "{p}"],
+    ],
+)
 def test_over_long_path_is_one_line_exit_2(tmp_path, cli, cmd):
     long = str(tmp_path / ("n" * 300))
     if "x.big" in cmd:
@@ -91,8 +100,14 @@ def peak_mb():
 
 def _peak_mb(code: str) -> tuple[float, str]:
     code = PEAK + textwrap.dedent(code)
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       cwd=ROOT, timeout=900, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=900,
+        env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
+    )
     assert p.returncode == 0, p.stderr
     return float(p.stdout.split()[-1]), p.stdout
 
@@ -123,8 +138,10 @@ def _chain(n: int) -> bytes:
     polys["v"] = [(0, 1, 2)]
     m = np.eye(4, dtype=np.float32)
     m[2, 3] = 0.01
-    objs = [geo.GeoObject(f"P{i}", verts, normals, 1, polys, m, parent=i - 1, child=i + 1 if i + 1 < n else -1)
-            for i in range(n)]
+    objs = [
+        geo.GeoObject(f"P{i}", verts, normals, 1, polys, m, parent=i - 1, child=i + 1 if i + 1 < n else -1)
+        for i in range(n)
+    ]
     mats = [geo.GeoMaterial("hull", (1, 2, 3, 255), (4, 5, 6, 255), (7, 8, 9, 255), 1.0, None, 0)]
     return geo.write(geo.GeoFile(objs, mats, name="Chain"))
 

@@ -31,10 +31,13 @@ def _end_1e9(mad):
 def _fps(value):
     def edit(mad):
         mad.fps = value
+
     return edit
 
 
-@pytest.mark.parametrize("edit,field", [(_end_1e9, "endTime 1e+09"), (_fps(1e9), "1,000,000,000 fps (the .mad's framesPerSecond)")])
+@pytest.mark.parametrize(
+    "edit,field", [(_end_1e9, "endTime 1e+09"), (_fps(1e9), "1,000,000,000 fps (the .mad's framesPerSecond)")]
+)
 def test_export_refuses_at_once(tmp_path, cli, edit, field):
     shp = _edited(tmp_path, edit)
     t = time.monotonic()
@@ -55,9 +58,14 @@ def test_export_limit_can_be_raised_and_lowered(tmp_path, cli):
     assert rc == 0, err
 
 
-@pytest.mark.parametrize("edit,what", [(_end_1e9, "frames, over the limit of 10,000"),
-                                       (_fps(1e9), "frames, over the limit of 10,000"),
-                                       (_fps(float("inf")), "framesPerSecond")])
+@pytest.mark.parametrize(
+    "edit,what",
+    [
+        (_end_1e9, "frames, over the limit of 10,000"),
+        (_fps(1e9), "frames, over the limit of 10,000"),
+        (_fps(float("inf")), "framesPerSecond"),
+    ],
+)
 def test_gif_refuses_at_once(tmp_path, cli, edit, what):
     shp = _edited(tmp_path, edit)
     anim = "Wings_Open" if edit is _end_1e9 else "Wings_Close"

@@ -15,8 +15,20 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 def _view(cli, display, shot, *extra):
     env = {"DISPLAY": display} if display else {"DISPLAY": ""}
-    return cli("view", SHIP, "--exit-after", "0.1", "--size", "320x200", "--screenshot", shot, *extra,
-               env=env, cwd=os.getcwd(), timeout=180)
+    return cli(
+        "view",
+        SHIP,
+        "--exit-after",
+        "0.1",
+        "--size",
+        "320x200",
+        "--screenshot",
+        shot,
+        *extra,
+        env=env,
+        cwd=os.getcwd(),
+        timeout=180,
+    )
 
 
 def test_screenshot_refuses_an_existing_file_before_the_window(tmp_path, cli):

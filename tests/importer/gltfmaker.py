@@ -21,9 +21,13 @@ def quat(axis, deg):
 
 def qmat(q):
     x, y, z, w = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def slerp(a, b, u):
@@ -54,7 +58,12 @@ def sample(times, values, interp, path, t):
     if interp == "CUBICSPLINE":
         p0, m0 = values[i][1], values[i][2] * dt
         p1, m1 = values[i + 1][1], values[i + 1][0] * dt
-        v = (2 * u**3 - 3 * u**2 + 1) * p0 + (u**3 - 2 * u**2 + u) * m0 + (-2 * u**3 + 3 * u**2) * p1 + (u**3 - u**2) * m1
+        v = (
+            (2 * u**3 - 3 * u**2 + 1) * p0
+            + (u**3 - 2 * u**2 + u) * m0
+            + (-2 * u**3 + 3 * u**2) * p1
+            + (u**3 - u**2) * m1
+        )
         return v / np.linalg.norm(v) if path == "rotation" else v
     if path == "rotation":
         return slerp(values[i], values[i + 1], u)
@@ -76,8 +85,12 @@ class SceneMaker:
         self.blob = bytearray()
         self.nodes = []  # (name, parent, t, q)
         self.anims = []  # (name, [(node, path, times, values, interp)])
-        self.g.materials = [gl.Material(name="Hull", pbrMetallicRoughness=gl.PbrMetallicRoughness(
-            baseColorFactor=[0.8, 0.7, 0.6, 1.0]))]
+        self.g.materials = [
+            gl.Material(
+                name="Hull",
+                pbrMetallicRoughness=gl.PbrMetallicRoughness(baseColorFactor=[0.8, 0.7, 0.6, 1.0]),
+            )
+        ]
 
     def _acc(self, arr, kind, target=None, bounds=False):
         arr = np.ascontiguousarray(arr)
@@ -86,9 +99,12 @@ class SceneMaker:
             self.blob.append(0)
         off = len(self.blob)
         self.blob += arr.tobytes()
-        self.g.bufferViews.append(gl.BufferView(buffer=0, byteOffset=off, byteLength=arr.nbytes, target=target))
-        a = gl.Accessor(bufferView=len(self.g.bufferViews) - 1, componentType=comp,
-                        count=arr.shape[0], type=kind)
+        self.g.bufferViews.append(
+            gl.BufferView(buffer=0, byteOffset=off, byteLength=arr.nbytes, target=target)
+        )
+        a = gl.Accessor(
+            bufferView=len(self.g.bufferViews) - 1, componentType=comp, count=arr.shape[0], type=kind
+        )
         if bounds:
             flat = arr.reshape(arr.shape[0], -1)
             a.min = [float(v) for v in flat.min(0)]
@@ -99,22 +115,45 @@ class SceneMaker:
     def box_mesh(self, size=1.0):
         s = size / 2
         c = np.array([[x, y, z] for x in (-s, s) for y in (-s, s) for z in (-s, s)], np.float32)
-        faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                          [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], np.uint32)
+        faces = np.array(
+            [
+                [0, 1, 3],
+                [0, 3, 2],
+                [4, 6, 7],
+                [4, 7, 5],
+                [0, 4, 5],
+                [0, 5, 1],
+                [2, 3, 7],
+                [2, 7, 6],
+                [0, 2, 6],
+                [0, 6, 4],
+                [1, 5, 7],
+                [1, 7, 3],
+            ],
+            np.uint32,
+        )
         pos = c[faces.reshape(-1)]
         fn = np.cross(pos[1::3] - pos[0::3], pos[2::3] - pos[0::3])
         fn /= np.linalg.norm(fn, axis=1, keepdims=True)
         nrm = np.repeat(fn, 3, axis=0).astype(np.float32)
         uv = np.tile(np.array([[0, 0], [1, 0], [1, 1]], np.float32), (12, 1))
         idx = np.arange(36, dtype=np.uint32)
-        prim = gl.Primitive(attributes=gl.Attributes(
-            POSITION=self._acc(pos, "VEC3", 34962, True), NORMAL=self._acc(nrm, "VEC3", 34962),
-            TEXCOORD_0=self._acc(uv, "VEC2", 34962)), indices=self._acc(idx, "SCALAR", 34963), material=0)
+        prim = gl.Primitive(
+            attributes=gl.Attributes(
+                POSITION=self._acc(pos, "VEC3", 34962, True),
+                NORMAL=self._acc(nrm, "VEC3", 34962),
+                TEXCOORD_0=self._acc(uv, "VEC2", 34962),
+            ),
+            indices=self._acc(idx, "SCALAR", 34963),
+            material=0,
+        )
         self.g.meshes.append(gl.Mesh(primitives=[prim]))
         return len(self.g.meshes) - 1
 
     def node(self, name, parent=None, t=(0, 0, 0), q=(0, 0, 0, 1), mesh=True):
-        nd = gl.Node(name=name, translation=[float(v) for v in t], rotation=[float(v) for v in q], children=[])
+        nd = gl.Node(
+            name=name, translation=[float(v) for v in t], rotation=[float(v) for v in q], children=[]
+        )
         if mesh:
             nd.mesh = self.box_mesh(0.5)
         self.g.nodes.append(nd)
@@ -135,10 +174,15 @@ class SceneMaker:
             inp = self._acc(np.asarray(times, np.float32), "SCALAR", bounds=True)
             out = self._acc(v.reshape(-1, w), {3: "VEC3", 4: "VEC4"}[w])
             anim.samplers.append(gl.AnimationSampler(input=inp, output=out, interpolation=interp))
-            anim.channels.append(gl.AnimationChannel(sampler=len(anim.samplers) - 1,
-                                                     target=gl.AnimationChannelTarget(node=node, path=path)))
+            anim.channels.append(
+                gl.AnimationChannel(
+                    sampler=len(anim.samplers) - 1, target=gl.AnimationChannelTarget(node=node, path=path)
+                )
+            )
         self.g.animations.append(anim)
-        self.anims.append((name, [(n, p, np.asarray(t, float), np.asarray(v, float), i) for n, p, t, v, i in channels]))
+        self.anims.append(
+            (name, [(n, p, np.asarray(t, float), np.asarray(v, float), i) for n, p, t, v, i in channels])
+        )
 
     def save(self, path):
         self.g.buffers = [gl.Buffer(byteLength=len(self.blob))]

@@ -47,8 +47,10 @@ def _check_clean(shp):
     assert not bad, [f"{f.code}: {f.message}" for f in bad]
 
 
-@pytest.mark.parametrize("ship,kinds", [("Kestrel", None), ("Lantern", "Dish_Spin special open\n"
-                                                                         "Dish_Spin_Damaged special damaged-open\n")])
+@pytest.mark.parametrize(
+    "ship,kinds",
+    [("Kestrel", None), ("Lantern", "Dish_Spin special open\nDish_Spin_Damaged special damaged-open\n")],
+)
 def test_demo_ship_round_trip(tmp_path, ship, kinds, capsys):
     glb = tmp_path / f"{ship}.glb"
     assert main(["export", str(SHIPS / f"{ship}.shp"), "-o", str(glb)]) == 0
@@ -78,9 +80,11 @@ def test_demo_ship_round_trip(tmp_path, ship, kinds, capsys):
             dd = _rot_deg(pa.local[:, :3, :3].astype(float), pb.local[:, :3, :3].astype(float)).max()
             worst_u, worst_d = max(worst_u, du), max(worst_d, dd)
         n_times += len(times)
-    print(f"{ship}: {n_times} frames/key times compared, worst local error {worst_u:.3g} units, "
-          f"{worst_d:.3g} degrees; keys {report['keys_in']} sampled -> {report['keys_out']} fitted "
-          f"(original {sum(t.n_keys - 2 for t in a.mad.tracks)})")
+    print(
+        f"{ship}: {n_times} frames/key times compared, worst local error {worst_u:.3g} units, "
+        f"{worst_d:.3g} degrees; keys {report['keys_in']} sampled -> {report['keys_out']} fitted "
+        f"(original {sum(t.n_keys - 2 for t in a.mad.tracks)})"
+    )
     assert worst_u <= TOL_U + 1e-5 and worst_d <= TOL_D + 1e-3
     assert report["keys_out"] < report["sampled"]
     assert report["worst_degrees"] <= TOL_D and report["worst_units"] <= TOL_U
@@ -107,21 +111,38 @@ def _synthetic(tmp_path):
     t1 = [0.0, 0.5, 1.0, 1.5]
     angles = [-150.0, -175.0, 175.0, 150.0]  # shortest paths cross 180
     rot1 = [quat((0, 1, 0), a) for a in angles]
-    sm.animation("Arm_Open", [
-        (arm, "rotation", t1, rot1, "LINEAR"),
-        (arm, "translation", t1, [[0, 1, 0], [0.2, 1.1, 0], [0.1, 1.3, 0.2], [0, 1, 0]], "LINEAR"),
-        # a full turn of the claw: the open clip ends on the rest pose (the game's rest = open)
-        (claw, "rotation", [0.0, 0.5, 1.0, 1.5], [quat((1, 0, 0), a) for a in (0, 120, 240, 360)], "LINEAR"),
-    ])
+    sm.animation(
+        "Arm_Open",
+        [
+            (arm, "rotation", t1, rot1, "LINEAR"),
+            (arm, "translation", t1, [[0, 1, 0], [0.2, 1.1, 0], [0.1, 1.3, 0.2], [0, 1, 0]], "LINEAR"),
+            # a full turn of the claw: the open clip ends on the rest pose (the game's rest = open)
+            (
+                claw,
+                "rotation",
+                [0.0, 0.5, 1.0, 1.5],
+                [quat((1, 0, 0), a) for a in (0, 120, 240, 360)],
+                "LINEAR",
+            ),
+        ],
+    )
     # CUBICSPLINE: in-tangent, value, out-tangent per key
     t2 = [0.0, 0.6, 1.2]
-    tr_vals = [[[0, 0, 0], [0, 1, 0], [0.5, 0, 0]], [[0, 0, 1], [0.3, 1.2, 0.1], [0, 0, 1]],
-               [[-0.5, 0, 0], [0, 1, 0], [0, 0, 0]]]
+    tr_vals = [
+        [[0, 0, 0], [0, 1, 0], [0.5, 0, 0]],
+        [[0, 0, 1], [0.3, 1.2, 0.1], [0, 0, 1]],
+        [[-0.5, 0, 0], [0, 1, 0], [0, 0, 0]],
+    ]
     q0, q1, q2 = quat((0, 0, 1), 0), quat((0.3, 1, 0), 120), quat((0, 0, 1), 200)
-    rot_vals = [[[0, 0, 0, 0], q0, [0, 0, 0, 0]], [[0, 0, 0, 0], q1, [0, 0, 0, 0]],
-                [[0, 0, 0, 0], q2, [0, 0, 0, 0]]]
-    sm.animation("Arm_Close", [(arm, "translation", t2, tr_vals, "CUBICSPLINE"),
-                               (arm, "rotation", t2, rot_vals, "CUBICSPLINE")])
+    rot_vals = [
+        [[0, 0, 0, 0], q0, [0, 0, 0, 0]],
+        [[0, 0, 0, 0], q1, [0, 0, 0, 0]],
+        [[0, 0, 0, 0], q2, [0, 0, 0, 0]],
+    ]
+    sm.animation(
+        "Arm_Close",
+        [(arm, "translation", t2, tr_vals, "CUBICSPLINE"), (arm, "rotation", t2, rot_vals, "CUBICSPLINE")],
+    )
     path = sm.save(tmp_path / "robot.glb")
     return sm, path, (base, arm, claw)
 
@@ -202,8 +223,12 @@ def test_tolerance_trades_keys(tmp_path, capsys):
 
 def test_cli_subprocess_one_line_error(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(support.ROOT))
-    p = subprocess.run([sys.executable, "-m", "madview", "import", str(tmp_path / "missing.glb"), "-o",
-                        str(tmp_path / "o")], capture_output=True, text=True, env=env)
+    p = subprocess.run(
+        [sys.executable, "-m", "madview", "import", str(tmp_path / "missing.glb"), "-o", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert p.returncode == 2 and "missing.glb" in p.stderr and "Traceback" not in p.stderr
 
 
@@ -217,8 +242,25 @@ def test_imported_ship_renders_like_the_original(tmp_path):
     assert main(["import", str(tmp_path / "h.gltf"), "-o", str(tmp_path / "out")]) == 0
     imgs = []
     for ship, name in ((src, "orig.png"), (tmp_path / "out" / "R1" / "Halberd.shp", "imported.png")):
-        assert main(["render", str(ship), "--anim", "Gun_Open", "--time", "1.0", "-o", str(tmp_path / name),
-                     "--size", "320x180", "--samples", "0"]) == 0
+        assert (
+            main(
+                [
+                    "render",
+                    str(ship),
+                    "--anim",
+                    "Gun_Open",
+                    "--time",
+                    "1.0",
+                    "-o",
+                    str(tmp_path / name),
+                    "--size",
+                    "320x180",
+                    "--samples",
+                    "0",
+                ]
+            )
+            == 0
+        )
         imgs.append(np.asarray(Image.open(tmp_path / name).convert("RGBA")).astype(int))
     diff = np.abs(imgs[0] - imgs[1]).max(-1)
     bad = float((diff > 16).mean())
@@ -228,7 +270,9 @@ def test_imported_ship_renders_like_the_original(tmp_path):
         Image.fromarray((np.minimum(diff * 8, 255)).astype(np.uint8)).save(out / "importer_halberd_diff.png")
     print(f"imported vs original render: {bad:.4%} of pixels differ by more than 16, largest {diff.max()}")
     assert bad <= 0.0005
-    assert (np.abs(imgs[0] - np.median(imgs[0], axis=(0, 1))).max(-1) > 40).mean() > 0.05  # the ship is in view
+    assert (
+        np.abs(imgs[0] - np.median(imgs[0], axis=(0, 1))).max(-1) > 40
+    ).mean() > 0.05  # the ship is in view
 
 
 def test_kinds_file_text_and_json(tmp_path, capsys):
@@ -238,9 +282,12 @@ def test_kinds_file_text_and_json(tmp_path, capsys):
     assert kind_of("Gun_Close_Damaged") == ("gun", "damaged-close")
     assert kind_of("Door_Open") == ("door", "open")
     assert kind_of("Dish_Spin") is None
-    (tmp_path / "k.txt").write_text("; comment\nDish_Spin special open\nSpare none\nHatch MadDockAnims close\n")
-    (tmp_path / "k.json").write_text(json.dumps({"Dish_Spin": "special open", "Spare": "none",
-                                                 "Hatch": ["dock", "close"]}))
+    (tmp_path / "k.txt").write_text(
+        "; comment\nDish_Spin special open\nSpare none\nHatch MadDockAnims close\n"
+    )
+    (tmp_path / "k.json").write_text(
+        json.dumps({"Dish_Spin": "special open", "Spare": "none", "Hatch": ["dock", "close"]})
+    )
     want = {"dish_spin": ("special", "open"), "spare": ("none", ""), "hatch": ("dock", "close")}
     assert parse_kinds(tmp_path / "k.txt") == want == parse_kinds(tmp_path / "k.json")
     (tmp_path / "bad.txt").write_text("Dish_Spin sideways open\n")

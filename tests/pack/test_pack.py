@@ -96,12 +96,12 @@ def test_layout_is_biggies(tmp_path):
     for i in order:
         e = toc[i]
         off, nl = int(e["offset"]), int(e["name_length"])
-        plain = big.decrypt_name(raw[off:off + nl])
+        plain = big.decrypt_name(raw[off : off + nl])
         names.append(plain)
         assert raw[off + nl] == 0
         key = plain.lower()
         h = len(key) // 2
-        assert (int(e["crc1"]), int(e["crc2"])) == (zlib.crc32(key[:h]), zlib.crc32(key[h:2 * h]))
+        assert (int(e["crc1"]), int(e["crc2"])) == (zlib.crc32(key[:h]), zlib.crc32(key[h : 2 * h]))
     assert names == sorted(names)  # byte order: 'Misc\\Shell.txt' < 'Misc\\mixed.bin'
     assert b"Misc\\Shell.txt" in names and all(b"/" not in nm for nm in names)
     assert res.size == len(raw)
@@ -142,21 +142,34 @@ def test_conformance_archive_layout_reproduced(tmp_path):
     assert raw_mine[:15] == raw_ref[:15]
     ratios = []
     same_prefix = True
-    for a, b in zip(sorted(mine.entries, key=lambda e: e.name_offset),
-                    sorted(ref.entries, key=lambda e: e.name_offset)):
-        assert (a.real_size, a.compressed, a.timestamp, a.name_length) == (b.real_size, b.compressed, b.timestamp,
-                                                                          b.name_length), a.name
+    for a, b in zip(
+        sorted(mine.entries, key=lambda e: e.name_offset), sorted(ref.entries, key=lambda e: e.name_offset)
+    ):
+        assert (a.real_size, a.compressed, a.timestamp, a.name_length) == (
+            b.real_size,
+            b.compressed,
+            b.timestamp,
+            b.name_length,
+        ), a.name
         if same_prefix:
             assert a.name_offset == b.name_offset
             same_prefix = a.stored_size == b.stored_size
         ratios.append((a.name, a.stored_size, b.stored_size))
-        assert abs(a.stored_size - b.stored_size) <= max(8, 0.01 * b.stored_size), (a.name, a.stored_size, b.stored_size)
+        assert abs(a.stored_size - b.stored_size) <= max(8, 0.01 * b.stored_size), (
+            a.name,
+            a.stored_size,
+            b.stored_size,
+        )
     want = {d["name"]: d for d in doc["entries"]}
     import hashlib
 
     for e in mine.entries:
         assert hashlib.sha256(mine.read(e)).hexdigest() == want[e.name]["sha256"]
-    print("conformance stored sizes (mine, Relic's tool):", ratios, f"archive {res.size} vs {len(raw_ref)} bytes")
+    print(
+        "conformance stored sizes (mine, Relic's tool):",
+        ratios,
+        f"archive {res.size} vs {len(raw_ref)} bytes",
+    )
 
 
 def test_build_in_memory_matches_reader():

@@ -77,10 +77,13 @@ ctx.release()
 def _probe(backend: str, env_extra: dict | None = None) -> dict:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     env.update(env_extra or {})
-    r = subprocess.run([sys.executable, "-c", _OSMESA_PROBE, backend], capture_output=True, text=True, env=env,
-                       timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-c", _OSMESA_PROBE, backend], capture_output=True, text=True, env=env, timeout=120
+    )
     if r.returncode != 0:
-        _no_gl(f"{backend} context failed: {r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode}")
+        _no_gl(
+            f"{backend} context failed: {r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode}"
+        )
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
@@ -122,12 +125,18 @@ def test_missing_library_names_the_debian_package(monkeypatch, backend, package)
     with pytest.raises(RenderError) as err:
         strategy_for(backend).create()
     msg = str(err.value)
-    assert package in msg and "\n" not in msg and msg.startswith(f"{'EGL' if backend == 'egl' else 'OSMesa'} backend")
+    assert (
+        package in msg
+        and "\n" not in msg
+        and msg.startswith(f"{'EGL' if backend == 'egl' else 'OSMesa'} backend")
+    )
 
 
 def test_missing_libgl_for_egl(monkeypatch):
     real = context_mod._find_lib
-    monkeypatch.setattr(context_mod, "_find_lib", lambda names, short: None if short == "GL" else real(names, short))
+    monkeypatch.setattr(
+        context_mod, "_find_lib", lambda names, short: None if short == "GL" else real(names, short)
+    )
     with pytest.raises(RenderError, match="libgl1"):
         create_context("egl")
 

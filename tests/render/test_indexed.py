@@ -48,8 +48,11 @@ def test_indexed_pixels_equal_unrolled(ctx, name, samples):
     a, b = GpuScene(ctx, sd, indexed=True), GpuScene(ctx, sd, indexed=False)
     try:
         assert a.unique_vertex_count < b.unique_vertex_count == sd.vertex_count
-        for opts in (RenderOptions(), RenderOptions(wireframe=True, normals=True, pivots=True),
-                     RenderOptions(draw_mode="object")):
+        for opts in (
+            RenderOptions(),
+            RenderOptions(wireframe=True, normals=True, pivots=True),
+            RenderOptions(draw_mode="object"),
+        ):
             ia = r.render(a, world, cam, opts, bounds=bounds)
             ib = r.render(b, world, cam, opts, bounds=bounds)
             assert ia.shape == (SIZE[1], SIZE[0], 4)

@@ -22,8 +22,22 @@ SIZE = (480, 270)
 
 def _render(tmp_path, name, *flags):
     out = tmp_path / name
-    assert main(["render", str(SHIP), "-o", str(out), "--size", f"{SIZE[0]}x{SIZE[1]}", "--backend", "egl",
-                 *flags]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(SHIP),
+                "-o",
+                str(out),
+                "--size",
+                f"{SIZE[0]}x{SIZE[1]}",
+                "--backend",
+                "egl",
+                *flags,
+            ]
+        )
+        == 0
+    )
     return out
 
 

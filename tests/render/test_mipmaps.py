@@ -57,7 +57,7 @@ def test_uploaded_chain_samples_like_gl(ctx):
     prog = ctx.program(
         vertex_shader="#version 330\nin vec2 p; out vec2 uv; void main(){ uv = p * 0.5 + 0.5; gl_Position = vec4(p, 0, 1); }",
         fragment_shader="#version 330\nuniform sampler2D t; uniform float lod; in vec2 uv; out vec4 c;"
-                        "void main(){ c = textureLod(t, uv, lod); }",
+        "void main(){ c = textureLod(t, uv, lod); }",
     )
     quad = ctx.buffer(np.array([-1, -1, 1, -1, -1, 1, 1, 1], np.float32))
     vao = ctx.vertex_array(prog, [(quad, "2f", "p")])
@@ -72,4 +72,6 @@ def test_uploaded_chain_samples_like_gl(ctx):
             fbo.clear()
             vao.render(ctx.TRIANGLE_STRIP)
             imgs.append(np.frombuffer(fbo.read(components=4), np.uint8))
-        assert np.abs(imgs[0].astype(int) - imgs[1]).max() <= (0 if "llvmpipe" in ctx.info["GL_RENDERER"] else 1)
+        assert np.abs(imgs[0].astype(int) - imgs[1]).max() <= (
+            0 if "llvmpipe" in ctx.info["GL_RENDERER"] else 1
+        )

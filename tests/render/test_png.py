@@ -11,8 +11,10 @@ from PIL import Image
 from madview.render.png import encode_png
 
 
-@pytest.mark.parametrize("shape,mode", [((7, 5), "L"), ((9, 4, 3), "RGB"), ((3, 11, 4), "RGBA"), ((1, 1, 3), "RGB"),
-                                        ((720, 1280, 3), "RGB")])
+@pytest.mark.parametrize(
+    "shape,mode",
+    [((7, 5), "L"), ((9, 4, 3), "RGB"), ((3, 11, 4), "RGBA"), ((1, 1, 3), "RGB"), ((720, 1280, 3), "RGB")],
+)
 def test_pillow_reads_back_the_pixels(shape, mode):
     rng = np.random.default_rng(len(shape) + shape[0])
     a = rng.integers(0, 256, shape, dtype=np.uint8)

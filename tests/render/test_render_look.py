@@ -57,7 +57,7 @@ def _poses(ship, anim, times):
 
 def _covered(img, tol=6):
     """bool (h, w): pixels that are not the flat default background."""
-    return (np.abs(img[..., :3].astype(float) - BG).max(axis=2) > tol)
+    return np.abs(img[..., :3].astype(float) - BG).max(axis=2) > tol
 
 
 @pytest.fixture(scope="module")
@@ -92,11 +92,18 @@ def test_camera_with_a_negative_azimuth_parses():
 
 def test_camera_negative_azimuth_renders_on_the_command_line(tmp_path, capsys):
     out = tmp_path / "c.png"
-    rc = cli_main(["render", str(FLEET / "Kestrel.shp"), "--camera", "-25,20", "-o", str(out), "--size", "64x36"])
+    rc = cli_main(
+        ["render", str(FLEET / "Kestrel.shp"), "--camera", "-25,20", "-o", str(out), "--size", "64x36"]
+    )
     assert rc == 0 and out.exists()
     # the same picture as the equivalent '=' spelling, which always parsed
     out2 = tmp_path / "c2.png"
-    assert cli_main(["render", str(FLEET / "Kestrel.shp"), "--camera=-25,20", "-o", str(out2), "--size", "64x36"]) == 0
+    assert (
+        cli_main(
+            ["render", str(FLEET / "Kestrel.shp"), "--camera=-25,20", "-o", str(out2), "--size", "64x36"]
+        )
+        == 0
+    )
     assert np.array_equal(np.asarray(Image.open(out)), np.asarray(Image.open(out2)))
 
 
@@ -110,8 +117,22 @@ def test_gif_timing_sums_to_the_clip(n, fps):
 
 def test_gif_lasts_as_long_as_the_clip_and_says_its_fps(tmp_path, capsys):
     out = tmp_path / "k.gif"
-    rc = cli_main(["render", str(FLEET / "Kestrel.shp"), "--anim", "Wings_Open", "--frames", "30", "--fps", "30",
-                   "-o", str(out), "--size", "64x36"])
+    rc = cli_main(
+        [
+            "render",
+            str(FLEET / "Kestrel.shp"),
+            "--anim",
+            "Wings_Open",
+            "--frames",
+            "30",
+            "--fps",
+            "30",
+            "-o",
+            str(out),
+            "--size",
+            "64x36",
+        ]
+    )
     assert rc == 0
     n, ms = _gif_ms(out)
     assert abs(ms - 1000) <= 10, ms  # was 30 ms a frame: 900 ms, 11 % fast
@@ -120,7 +141,12 @@ def test_gif_lasts_as_long_as_the_clip_and_says_its_fps(tmp_path, capsys):
     # a whole clip: the GIF lasts frames / fps
     out = tmp_path / "whole.gif"
     ship = _ship("Kestrel")
-    assert cli_main(["render", str(FLEET / "Kestrel.shp"), "--anim", "Wings_Close", "-o", str(out), "--size", "64x36"]) == 0
+    assert (
+        cli_main(
+            ["render", str(FLEET / "Kestrel.shp"), "--anim", "Wings_Close", "-o", str(out), "--size", "64x36"]
+        )
+        == 0
+    )
     n, ms = _gif_ms(out)
     dur = clip_duration(ship, Scenario(anim="Wings_Close"))
     frames_rendered = int(round(dur * ship.mad.fps)) + 1
@@ -129,8 +155,25 @@ def test_gif_lasts_as_long_as_the_clip_and_says_its_fps(tmp_path, capsys):
 
 def test_gif_above_50_fps_drops_frames_and_keeps_its_length(tmp_path, capsys):
     out = tmp_path / "fast.gif"
-    assert cli_main(["render", str(FLEET / "Kestrel.shp"), "--anim", "Wings_Open", "--frames", "60", "--fps", "60",
-                     "-o", str(out), "--size", "64x36"]) == 0
+    assert (
+        cli_main(
+            [
+                "render",
+                str(FLEET / "Kestrel.shp"),
+                "--anim",
+                "Wings_Open",
+                "--frames",
+                "60",
+                "--fps",
+                "60",
+                "-o",
+                str(out),
+                "--size",
+                "64x36",
+            ]
+        )
+        == 0
+    )
     n, ms = _gif_ms(out)
     assert abs(ms - 1000) <= 10 and n < 60
     assert "dropped" in capsys.readouterr().out
@@ -170,21 +213,40 @@ def test_interrupted_sequence_leaves_no_partial_frames(tmp_path, monkeypatch):
 def test_demo_command_from_an_installed_layout(tmp_path):
     """The package copied alone (no repo beside it, as a wheel installs it) still finds its fleet."""
     site = tmp_path / "site"
-    shutil.copytree(ROOT / "madview", site / "madview", symlinks=False,
-                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(
+        ROOT / "madview", site / "madview", symlinks=False, ignore=shutil.ignore_patterns("__pycache__")
+    )
     env = dict(os.environ, PYTHONPATH=str(site))
     run = tmp_path / "run"
     run.mkdir()
-    r = subprocess.run([sys.executable, "-m", "madview", "demo", "--list"], cwd=run, env=env,
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "madview", "demo", "--list"],
+        cwd=run,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert "Kestrel" in r.stdout and str(site) in r.stdout and "Wings_Open" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "madview", "demo", "halberd", "-o", "h.png", "--size", "64x36"],
-                       cwd=run, env=env, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "madview", "demo", "halberd", "-o", "h.png", "--size", "64x36"],
+        cwd=run,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert (run / "h.png").exists()
-    r = subprocess.run([sys.executable, "-m", "madview", "demo", "Nope"], cwd=run, env=env,
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "madview", "demo", "Nope"],
+        cwd=run,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Kestrel" in r.stderr
 
 
@@ -215,8 +277,10 @@ def test_light_presets_differ_and_studio_leaves_no_face_black(off):
     imgs = {}
     for name in LIGHT_PRESETS:
         opts = RenderOptions(lighting=light_preset(name), grid=False, axes=False)
-        imgs[name] = [next(off.frames(scene, poses, SIZE, frame_clip(scene, poses, SIZE, angles=(az, el)), opts))
-                      for az, el in ((-35, 25), (150, 20), (90, -40))]
+        imgs[name] = [
+            next(off.frames(scene, poses, SIZE, frame_clip(scene, poses, SIZE, angles=(az, el)), opts))
+            for az, el in ((-35, 25), (150, 20), (90, -40))
+        ]
     for a in LIGHT_PRESETS:
         for b in LIGHT_PRESETS:
             if a < b:
@@ -228,8 +292,9 @@ def test_light_presets_differ_and_studio_leaves_no_face_black(off):
         assert (dark & ship_px).sum() / ship_px.sum() < 0.002  # no black faces, from any side
     no_ambient = RenderOptions(lighting=light_preset("key", ambient=0.0), grid=False, axes=False)
     dim = next(off.frames(scene, poses, SIZE, frame_clip(scene, poses, SIZE, angles=(150, 20)), no_ambient))
-    assert ((dim[..., :3].max(axis=2) < 24) & _covered(dim)).sum() > ((imgs["key"][1][..., :3].max(axis=2) < 24)
-                                                                      & _covered(imgs["key"][1])).sum()
+    assert ((dim[..., :3].max(axis=2) < 24) & _covered(dim)).sum() > (
+        (imgs["key"][1][..., :3].max(axis=2) < 24) & _covered(imgs["key"][1])
+    ).sum()
 
 
 def test_headlight_follows_the_camera_key_light_stays_on_the_ship(off):
@@ -252,13 +317,30 @@ def test_headlight_follows_the_camera_key_light_stays_on_the_ship(off):
 
 def test_background_gradient(off, tmp_path):
     out = tmp_path / "bg.png"
-    assert cli_main(["render", str(FLEET / "Kestrel.shp"), "-o", str(out), "--size", "64x36",
-                     "--background", "ff0000,0000ff", "--no-grid", "--no-axes"]) == 0
+    assert (
+        cli_main(
+            [
+                "render",
+                str(FLEET / "Kestrel.shp"),
+                "-o",
+                str(out),
+                "--size",
+                "64x36",
+                "--background",
+                "ff0000,0000ff",
+                "--no-grid",
+                "--no-axes",
+            ]
+        )
+        == 0
+    )
     img = np.asarray(Image.open(out).convert("RGB")).astype(int)
     assert img[0, 0, 0] > 240 and img[0, 0, 2] < 15
     assert img[-1, 0, 2] > 240 and img[-1, 0, 0] < 15
     with pytest.raises(SystemExit):
-        pass_ = cli_main(["render", str(FLEET / "Kestrel.shp"), "-o", str(tmp_path / "x.png"), "--background", "red"])
+        pass_ = cli_main(
+            ["render", str(FLEET / "Kestrel.shp"), "-o", str(tmp_path / "x.png"), "--background", "red"]
+        )
         raise SystemExit(pass_)
 
 
@@ -335,15 +417,67 @@ def test_ghosts_show_where_moving_parts_were(off):
 
 def test_render_ghosts_cli(tmp_path):
     out = tmp_path / "g.png"
-    assert cli_main(["render", str(FLEET / "Kestrel.shp"), "--anim", "Wings_Open", "--time", "0.6", "--ghosts", "3",
-                     "-o", str(out), "--size", "160x90"]) == 0
+    assert (
+        cli_main(
+            [
+                "render",
+                str(FLEET / "Kestrel.shp"),
+                "--anim",
+                "Wings_Open",
+                "--time",
+                "0.6",
+                "--ghosts",
+                "3",
+                "-o",
+                str(out),
+                "--size",
+                "160x90",
+            ]
+        )
+        == 0
+    )
     out2 = tmp_path / "g2.png"
-    assert cli_main(["render", str(FLEET / "Kestrel.shp"), "--anim", "Wings_Open", "--time", "0.6",
-                     "-o", str(out2), "--size", "160x90"]) == 0
+    assert (
+        cli_main(
+            [
+                "render",
+                str(FLEET / "Kestrel.shp"),
+                "--anim",
+                "Wings_Open",
+                "--time",
+                "0.6",
+                "-o",
+                str(out2),
+                "--size",
+                "160x90",
+            ]
+        )
+        == 0
+    )
     assert not np.array_equal(np.asarray(Image.open(out)), np.asarray(Image.open(out2)))
-    assert cli_main(["render", str(FLEET / "Kestrel.shp"), "--anim", "Wings_Open", "--ghosts", "keys",
-                     "-o", str(tmp_path / "k.gif"), "--size", "64x36", "--frames", "4"]) == 0
-    assert cli_main(["render", str(FLEET / "Kestrel.shp"), "--ghosts", "many", "-o", str(tmp_path / "x.png")]) == 2
+    assert (
+        cli_main(
+            [
+                "render",
+                str(FLEET / "Kestrel.shp"),
+                "--anim",
+                "Wings_Open",
+                "--ghosts",
+                "keys",
+                "-o",
+                str(tmp_path / "k.gif"),
+                "--size",
+                "64x36",
+                "--frames",
+                "4",
+            ]
+        )
+        == 0
+    )
+    assert (
+        cli_main(["render", str(FLEET / "Kestrel.shp"), "--ghosts", "many", "-o", str(tmp_path / "x.png")])
+        == 2
+    )
 
 
 def test_focus_frames_the_object_over_the_clip(off):
@@ -362,8 +496,9 @@ def test_focus_frames_the_object_over_the_clip(off):
     assert span[0] > 0.6 * SIZE[0] or span[1] > 0.6 * SIZE[1]  # ... and fills the frame
     # the whole ship would not fit: the framing is the turret's, not the ship's
     lo_s, hi_s = scene.bounds(poses)
-    ship_corners = np.array([[x, y, z] for x in (lo_s[0], hi_s[0]) for y in (lo_s[1], hi_s[1])
-                             for z in (lo_s[2], hi_s[2])])
+    ship_corners = np.array(
+        [[x, y, z] for x in (lo_s[0], hi_s[0]) for y in (lo_s[1], hi_s[1]) for z in (lo_s[2], hi_s[2])]
+    )
     assert not project(ship_corners, shots.cameras[0], SIZE)[1].all()
     with pytest.raises(Exception, match="no such object"):
         object_mask(scene, "Nope")
@@ -390,8 +525,26 @@ def test_isolate_draws_only_that_object(off):
 def test_compare_side_by_side_in_sync(tmp_path, capsys):
     a = FLEET / "Kestrel.shp"
     out = tmp_path / "ab.png"
-    assert cli_main(["render", str(a), "--anim", "Wings_Open", "--time", "0.5", "--compare", str(a),
-                     "-o", str(out), "--size", "160x90", "--diff"]) == 0
+    assert (
+        cli_main(
+            [
+                "render",
+                str(a),
+                "--anim",
+                "Wings_Open",
+                "--time",
+                "0.5",
+                "--compare",
+                str(a),
+                "-o",
+                str(out),
+                "--size",
+                "160x90",
+                "--diff",
+            ]
+        )
+        == 0
+    )
     assert "480x90" in capsys.readouterr().out
     img = np.asarray(Image.open(out).convert("RGB"))
     assert img.shape == (90, 480, 3)
@@ -416,8 +569,18 @@ def test_compare_side_by_side_in_sync(tmp_path, capsys):
 
 
 def test_compare_needs_the_animation_in_b(tmp_path, capsys):
-    rc = cli_main(["render", str(FLEET / "Kestrel.shp"), "--anim", "Wings_Open", "--compare",
-                   str(FLEET / "Halberd.shp"), "-o", str(tmp_path / "x.png")])
+    rc = cli_main(
+        [
+            "render",
+            str(FLEET / "Kestrel.shp"),
+            "--anim",
+            "Wings_Open",
+            "--compare",
+            str(FLEET / "Halberd.shp"),
+            "-o",
+            str(tmp_path / "x.png"),
+        ]
+    )
     assert rc == 2 and "no animation" in capsys.readouterr().err
 
 
@@ -450,11 +613,18 @@ def test_fxaa_smooths_edges_towards_msaa(off):
     assert np.abs(fxaa - msaa)[..., rgb].mean() < 0.95 * np.abs(none - msaa)[..., rgb].mean()
 
 
-@pytest.mark.parametrize("argv,clip,want", [
-    ([], False, (4, False)), ([], True, (0, True)), (["--aa", "msaa"], True, (4, False)),
-    (["--samples", "8"], True, (8, False)), (["--samples", "0"], False, (0, False)),
-    (["--aa", "none"], True, (0, False)), (["--aa", "fxaa"], False, (0, True)),
-])
+@pytest.mark.parametrize(
+    "argv,clip,want",
+    [
+        ([], False, (4, False)),
+        ([], True, (0, True)),
+        (["--aa", "msaa"], True, (4, False)),
+        (["--samples", "8"], True, (8, False)),
+        (["--samples", "0"], False, (0, False)),
+        (["--aa", "none"], True, (0, False)),
+        (["--aa", "fxaa"], False, (0, True)),
+    ],
+)
 def test_clips_default_to_fxaa_one_image_to_msaa(argv, clip, want):
     from madview.commands.render import antialiasing
 
@@ -464,8 +634,18 @@ def test_clips_default_to_fxaa_one_image_to_msaa(argv, clip, want):
 
 
 def test_msaa_with_fxaa_is_a_usage_error(tmp_path, capsys):
-    rc = cli_main(["render", str(FLEET / "Kestrel.shp"), "-o", str(tmp_path / "x.png"), "--aa", "fxaa",
-                   "--samples", "4"])
+    rc = cli_main(
+        [
+            "render",
+            str(FLEET / "Kestrel.shp"),
+            "-o",
+            str(tmp_path / "x.png"),
+            "--aa",
+            "fxaa",
+            "--samples",
+            "4",
+        ]
+    )
     assert rc == 2 and "MSAA" in capsys.readouterr().err
 
 

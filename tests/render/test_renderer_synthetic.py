@@ -78,8 +78,9 @@ def box_mesh(lo, hi, material, taper=None):
         a, b, c = pos[q[0]], pos[q[1]], pos[q[2]]
         n = np.cross(b - a, c - a)
         fn.append(n / np.linalg.norm(n))
-        for k, (tri, uv) in enumerate((((q[0], q[1], q[2]), ((0, 0), (1, 0), (1, 1))),
-                                       ((q[0], q[2], q[3]), ((0, 0), (1, 1), (0, 1))))):
+        for k, (tri, uv) in enumerate(
+            (((q[0], q[1], q[2]), ((0, 0), (1, 0), (1, 1))), ((q[0], q[2], q[3]), ((0, 0), (1, 1), (0, 1))))
+        ):
             p = polys[2 * qi + k]
             p["v"], p["uv"], p["face_normal"], p["material"] = tri, uv, qi, material
     vn = pos - (lo + hi) / 2
@@ -109,24 +110,47 @@ def rot_x(deg):
 
 def obj(name, mesh, local, parent=-1, child=-1, sibling=-1):
     v, n, p, nf = mesh
-    return geo_fmt.GeoObject(name=name, vertices=v, normals=n, n_face_normals=nf, polygons=p,
-                             local_matrix=local, parent=parent, child=child, sibling=sibling)
+    return geo_fmt.GeoObject(
+        name=name,
+        vertices=v,
+        normals=n,
+        n_face_normals=nf,
+        polygons=p,
+        local_matrix=local,
+        parent=parent,
+        child=child,
+        sibling=sibling,
+    )
 
 
 def synthetic_geo(roundtrip: bool = True) -> geo_fmt.GeoFile:
     objects = [
         obj("Hull", box_mesh((-4, -5, -20), (4, 5, 14), 0), np.eye(4), child=1),
-        obj("Nose", box_mesh((-3, -4, 0), (3, 4, 10), 0, taper=0.25), translate(0, 0, 14), parent=0, sibling=2),
-        obj("Turret", box_mesh((0, -2.5, -3), (3, 2.5, 3), 2), translate(4, 0, -6), parent=0, sibling=4, child=3),
+        obj(
+            "Nose", box_mesh((-3, -4, 0), (3, 4, 10), 0, taper=0.25), translate(0, 0, 14), parent=0, sibling=2
+        ),
+        obj(
+            "Turret",
+            box_mesh((0, -2.5, -3), (3, 2.5, 3), 2),
+            translate(4, 0, -6),
+            parent=0,
+            sibling=4,
+            child=3,
+        ),
         obj("Barrel", box_mesh((-0.6, -0.6, 0), (0.6, 0.6, 8), 2), translate(1.5, 0, 2), parent=2),
         obj("LeftWing", box_mesh((-1, -16, -8), (1, 0, 4), 1), translate(0, -5, -6), parent=0, sibling=5),
         obj("RightWing", box_mesh((-1, 0, -8), (1, 16, 4), 1), translate(0, 5, -6), parent=0),
     ]
     materials = [
-        geo_fmt.GeoMaterial("Hull", (90, 90, 100, 255), (170, 170, 185, 255), (200, 200, 200, 255), 1.0, None, 0),
-        geo_fmt.GeoMaterial("Wing", (120, 120, 120, 255), (230, 230, 230, 255), (60, 60, 60, 255), 1.0, "WINGTEX",
-                            8 | 16 | 32),
-        geo_fmt.GeoMaterial("Turret", (70, 60, 50, 255), (200, 150, 90, 255), (120, 120, 120, 255), 1.0, None, 2),
+        geo_fmt.GeoMaterial(
+            "Hull", (90, 90, 100, 255), (170, 170, 185, 255), (200, 200, 200, 255), 1.0, None, 0
+        ),
+        geo_fmt.GeoMaterial(
+            "Wing", (120, 120, 120, 255), (230, 230, 230, 255), (60, 60, 60, 255), 1.0, "WINGTEX", 8 | 16 | 32
+        ),
+        geo_fmt.GeoMaterial(
+            "Turret", (70, 60, 50, 255), (200, 150, 90, 255), (120, 120, 120, 255), 1.0, None, 2
+        ),
     ]
     g = geo_fmt.GeoFile(objects=objects, materials=materials, name="Synth")
     return geo_fmt.read(geo_fmt.write(g)) if roundtrip else g
@@ -208,7 +232,14 @@ def test_scene_data_from_geo(scene):
     assert scene.object_names == ["Hull", "Nose", "Turret", "Barrel", "LeftWing", "RightWing"]
     assert scene.parents.tolist() == [-1, 0, 0, 2, 0, 0]
     assert scene.triangle_count == 6 * 12
-    assert sorted((m.object, m.material) for m in scene.meshes) == [(0, 0), (1, 0), (2, 2), (3, 2), (4, 1), (5, 1)]
+    assert sorted((m.object, m.material) for m in scene.meshes) == [
+        (0, 0),
+        (1, 0),
+        (2, 2),
+        (3, 2),
+        (4, 1),
+        (5, 1),
+    ]
     wing = scene.materials[1]
     assert wing.textured and wing.two_sided and not wing.self_illum and not wing.translucent
     assert not scene.materials[0].textured and scene.materials[2].smooth
@@ -239,7 +270,10 @@ def test_gpu_scene_one_buffer_one_draw_per_material(gpu, scene):
     assert gpu.vertex_count == scene.vertex_count
     # indexed: one index buffer for the whole ship, one position per unique vertex
     assert gpu.ibo.size == scene.vertex_count * 4
-    assert gpu.vbo.size == scene.unique_vertex_count * 12 and gpu.unique_vertex_count == scene.unique_vertex_count
+    assert (
+        gpu.vbo.size == scene.unique_vertex_count * 12
+        and gpu.unique_vertex_count == scene.unique_vertex_count
+    )
     assert [m for m, _, _ in gpu.material_ranges] == [0, 1, 2]
     assert gpu.draw_calls_per_material == 3 and gpu.draw_calls_per_object == 6
     # ranges tile the index buffer
@@ -292,7 +326,9 @@ def test_orientation_nose_forward_up_is_x(gpu, renderer, scene):
     bg = np.array([int(round(c * 255)) for c in RenderOptions().background[:3]])
     mask = np.abs(img[..., :3].astype(int) - bg).max(axis=2) > 10
     ys, xs = np.nonzero(mask)
-    (nose_px, tail_px, top_px), _ = renderer.project(np.array([[0, 0, 23.5], [0, 0, -19.5], [6.5, 0, -6]]), cam)
+    (nose_px, tail_px, top_px), _ = renderer.project(
+        np.array([[0, 0, 23.5], [0, 0, -19.5], [6.5, 0, -6]]), cam
+    )
     assert nose_px[0] > tail_px[0] and top_px[1] < nose_px[1]
     for px in (nose_px, tail_px, top_px):
         assert mask[int(px[1]), int(px[0])], f"nothing drawn at {px}"
@@ -312,7 +348,9 @@ def test_frame_bounds_fits_any_pose(scene, renderer):
         lo, hi = scene.bounds(world)
         for az, el in ((-35, 25), (0, 0), (90, 10), (180, -30), (60, 85)):
             cam = OrbitCamera(azimuth=az, elevation=el).frame_bounds(lo, hi, aspect=renderer.aspect)
-            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            corners = np.array(
+                [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+            )
             px, vis = renderer.project(corners, cam)
             assert vis.all(), (deg, az, el)
             # snug: the box fills most of the view in one direction
@@ -340,8 +378,14 @@ def test_draw_per_object_matches_per_material(gpu, renderer, camera, scene):
 def test_overlay_passes(ctx, gpu, renderer, camera, scene):
     world = turret_turned(scene, 30)
     base = renderer.render(gpu, world, camera)
-    for opts in (dict(wireframe=True), dict(normals=True), dict(pivots=True), dict(grid=False),
-                 dict(axes=False), dict(shaded=False, wireframe=True)):
+    for opts in (
+        dict(wireframe=True),
+        dict(normals=True),
+        dict(pivots=True),
+        dict(grid=False),
+        dict(axes=False),
+        dict(shaded=False, wireframe=True),
+    ):
         img = renderer.render(gpu, world, camera, RenderOptions(**opts))
         assert not compare_images(img, base, Tolerance(0, 0)).ok, opts
     assert ctx.error == "GL_NO_ERROR"
@@ -362,15 +406,22 @@ def test_no_msaa_and_resize(ctx, gpu, camera, scene):
 def _one_triangle_scene(flags: int, flipped: bool) -> SceneData:
     from madview.render.scene import DrawMaterial, DrawMesh
 
-    tri = np.array([[-1, -1, 0], [-1, 1, 0], [1, 0, 0]], np.float32)  # facing +z (the nose), seen from in front
+    tri = np.array(
+        [[-1, -1, 0], [-1, 1, 0], [1, 0, 0]], np.float32
+    )  # facing +z (the nose), seen from in front
     if flipped:
         tri = tri[::-1].copy()
     normal = np.cross(tri[1] - tri[0], tri[2] - tri[0])
     normal = np.tile(normal / np.linalg.norm(normal), (3, 1)).astype(np.float32)
     mat = DrawMaterial(name="m", diffuse=(1.0, 1.0, 1.0, 1.0), ambient=(1.0, 1.0, 1.0, 1.0), flags=flags)
     mesh = DrawMesh(object=0, material=0, positions=tri, normals=normal, uvs=np.zeros((3, 2), np.float32))
-    return SceneData(object_names=["Tri"], parents=[-1], rest=np.eye(4, dtype=np.float32)[None],
-                     meshes=[mesh], materials=[mat])
+    return SceneData(
+        object_names=["Tri"],
+        parents=[-1],
+        rest=np.eye(4, dtype=np.float32)[None],
+        meshes=[mesh],
+        materials=[mat],
+    )
 
 
 def test_one_sided_faces_are_culled_two_sided_are_not(ctx):
@@ -452,8 +503,13 @@ np.save(sys.argv[1], img)
 def test_osmesa_matches_egl(ctx, gpu, renderer, camera, scene, tmp_path):
     out = tmp_path / "osmesa.npy"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    r = subprocess.run([sys.executable, "-c", _OSMESA_RENDER, str(out), str(Path(__file__).parent), "15"],
-                       capture_output=True, text=True, env=env, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-c", _OSMESA_RENDER, str(out), str(Path(__file__).parent), "15"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     if r.returncode != 0:
         msg = r.stderr.strip().splitlines()[-1] if r.stderr.strip() else str(r.returncode)
         if ALLOW_NO_GL:
@@ -483,7 +539,9 @@ def _bad_geo() -> geo_fmt.GeoFile:
     g.objects[1].polygons = np.zeros(0, geo_fmt.POLYGON_DTYPE)  # the nose: no triangles
     g.objects[3].vertices["pos"][:] = 1.0  # the barrel: every face zero-area
     g.materials[2].texture = "MISSING"
-    g.materials.append(geo_fmt.GeoMaterial("Also", (1, 1, 1, 255), (1, 1, 1, 255), (1, 1, 1, 255), 1.0, "missing", 0))
+    g.materials.append(
+        geo_fmt.GeoMaterial("Also", (1, 1, 1, 255), (1, 1, 1, 255), (1, 1, 1, 255), 1.0, "missing", 0)
+    )
     return g
 
 
@@ -541,7 +599,7 @@ def test_bare_mad_tracks_render_as_markers(ctx, renderer):
     assert vis.all()
     hits = np.abs(img[..., :3].astype(int) - marker).max(axis=2) < 40
     for x, y in px.astype(int):
-        assert hits[max(0, y - 12): y + 12, max(0, x - 12): x + 12].any(), (x, y)
+        assert hits[max(0, y - 12) : y + 12, max(0, x - 12) : x + 12].any(), (x, y)
     gpu.release()
 
 
@@ -603,7 +661,11 @@ def test_capture_outputs(gpu, renderer, camera, scene, tmp_path):
         write_png(p, img)
     write_png(p, img, force=True)
     assert output_kind("a.png") == "png" and output_kind("f_{:04d}.png") == "sequence"
-    assert output_kind("f_%03d.png") == "sequence" and output_kind("x.GIF") == "gif" and output_kind("x.mp4") == "mp4"
+    assert (
+        output_kind("f_%03d.png") == "sequence"
+        and output_kind("x.GIF") == "gif"
+        and output_kind("x.mp4") == "mp4"
+    )
     assert frame_paths(tmp_path / "f_{:03d}.png", 2)[1].name == "f_001.png"
     for bad in ("x.jpg", "f_{}.gif", "f_{:d}{:d}.png"):
         with pytest.raises(UsageError):
@@ -657,7 +719,9 @@ def test_render_frames(ctx, scene, tmp_path):
     # a single .png takes one frame
     with pytest.raises(UsageError):
         render_frames(scene, poses, tmp_path / "one.png", size=(160, 90), backend=ctx)
-    res = render_frames(scene, None, tmp_path / "rest.png", size=(160, 90), backend=ctx, camera_angles=(90, 0, None))
+    res = render_frames(
+        scene, None, tmp_path / "rest.png", size=(160, 90), backend=ctx, camera_angles=(90, 0, None)
+    )
     assert res.paths[0].exists()
     with pytest.raises(RenderError):
         render_frames(scene, poses[:, :2], tmp_path / "bad.gif", size=(160, 90), backend=ctx)
@@ -677,8 +741,13 @@ render_frames(s, t.turret_turned(s, 10)[None], sys.argv[1], size=(320, 180), bac
     outs = []
     for i in range(2):
         out = tmp_path / f"run{i}.png"
-        r = subprocess.run([sys.executable, "-c", code, str(out), str(Path(__file__).parent)],
-                           capture_output=True, text=True, env=env, timeout=300)
+        r = subprocess.run(
+            [sys.executable, "-c", code, str(out), str(Path(__file__).parent)],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=300,
+        )
         assert r.returncode == 0, r.stderr[-2000:]
         outs.append(out.read_bytes())
     assert outs[0] == outs[1]

@@ -78,8 +78,19 @@ def test_rows_schema_times_and_row_zero(capsys, ship):
 
 
 def test_text_output_is_one_line_per_tick(capsys, ship):
-    rc, out, err = run(capsys, "pose", ship, "--clock", 16, "--ticks", 5, "--request", "2:open:gun",
-                       "--request", "3:close:gun")
+    rc, out, err = run(
+        capsys,
+        "pose",
+        ship,
+        "--clock",
+        16,
+        "--ticks",
+        5,
+        "--request",
+        "2:open:gun",
+        "--request",
+        "3:close:gun",
+    )
     assert rc == 0, err
     lines = out.splitlines()
     assert len(lines) == 6
@@ -121,8 +132,18 @@ def test_a_request_accepted_while_a_start_is_flagged_time_does_not_move_that_tic
 
 
 def test_open_while_open_or_opening_is_ignored(capsys, ship):
-    rs = rows(capsys, ship, "--ticks", 9, "--request", "1:open:gun", "--request", "3:open:gun",
-              "--request", "8:open:gun")
+    rs = rows(
+        capsys,
+        ship,
+        "--ticks",
+        9,
+        "--request",
+        "1:open:gun",
+        "--request",
+        "3:open:gun",
+        "--request",
+        "8:open:gun",
+    )
     # tick 3's open changes nothing: the clip runs on
     assert [r["anim_time"] for r in rs[1:6]] == [0.0, 0.0625, 0.125, 0.1875, 0.25]
     assert rs[6]["status"] == st(gun="open")
@@ -147,8 +168,20 @@ def test_close_while_opening_waits_in_the_follow_up_slot(capsys, ship):
 def test_the_follow_up_slot_is_one_per_ship_and_the_last_request_wins(capsys, ship):
     """gun opening, dock ... : a close gun then an open special (special none -> accepted, replaces)
     are different; here both follow-ups target kinds in motion: the second replaces the first."""
-    rs = rows(capsys, ship, "--ticks", 20, "--request", "1:close:dock", "--request", "2:open:dock",
-              "--request", "2:open:dock", "--request", "4:close:gun")
+    rs = rows(
+        capsys,
+        ship,
+        "--ticks",
+        20,
+        "--request",
+        "1:close:dock",
+        "--request",
+        "2:open:dock",
+        "--request",
+        "2:open:dock",
+        "--request",
+        "4:close:gun",
+    )
     # close dock accepted before tick 1 (dock closing), started by tick 1; open dock at 2 ->
     # follow-up (twice, same slot); close gun at 4: gun is none -> accepted, and tick 4 replaces
     # the dock's clip with it; dock stays closing
@@ -164,8 +197,22 @@ def test_the_follow_up_slot_is_one_per_ship_and_the_last_request_wins(capsys, sh
 
 
 def test_follow_up_of_another_kind_replaces_the_slot(capsys, ship):
-    rs = rows(capsys, ship, "--ticks", 30, "--request", "1:close:gun", "--request", "2:open:gun",
-              "--request", "3:close:special", "--request", "3:open:special", "--request", "4:open:gun")
+    rs = rows(
+        capsys,
+        ship,
+        "--ticks",
+        30,
+        "--request",
+        "1:close:gun",
+        "--request",
+        "2:open:gun",
+        "--request",
+        "3:close:special",
+        "--request",
+        "3:open:special",
+        "--request",
+        "4:open:gun",
+    )
     # 1: close gun accepted; 2: open gun -> slot = open gun; 3: close special accepted (special none)
     #    -> cue replaced (gun stays closing), and the same tick open special -> slot = open special
     #    (replacing open gun); 4: open gun -> slot = open gun again (replacing open special)
@@ -182,8 +229,20 @@ def test_follow_up_of_another_kind_replaces_the_slot(capsys, ship):
 
 
 def test_replaced_kind_stays_opening_and_its_close_is_dropped(capsys, ship):
-    rs = rows(capsys, ship, "--ticks", 24, "--request", "1:open:gun", "--request", "3:open:dock",
-              "--request", "5:close:gun", "--request", "6:open:gun")
+    rs = rows(
+        capsys,
+        ship,
+        "--ticks",
+        24,
+        "--request",
+        "1:open:gun",
+        "--request",
+        "3:open:dock",
+        "--request",
+        "5:close:gun",
+        "--request",
+        "6:open:gun",
+    )
     assert rs[2]["anim_time"] == 0.0625
     # 3: dock accepted, tick 3 replaces Gun_Open with its clip; gun STAYS opening
     assert shown(rs[3]) == ("Wings_Open", 2.0, False) and rs[3]["status"] == st(gun="opening", dock="opening")
@@ -193,20 +252,47 @@ def test_replaced_kind_stays_opening_and_its_close_is_dropped(capsys, ship):
     assert rs[11]["anim_time"] == 2.5
     assert shown(rs[12]) == (None, None, False) and rs[12]["status"] == st(gun="opening", dock="open")
     assert all(r["status"] == rs[12]["status"] and shown(r) == (None, None, False) for r in rs[12:])
-    rc, out, _ = run(capsys, "pose", ship, "--clock", 16, "--ticks", 12, "--request", "1:open:gun",
-                     "--request", "3:open:dock", "--request", "5:close:gun")
+    rc, out, _ = run(
+        capsys,
+        "pose",
+        ship,
+        "--clock",
+        16,
+        "--ticks",
+        12,
+        "--request",
+        "1:open:gun",
+        "--request",
+        "3:open:dock",
+        "--request",
+        "5:close:gun",
+    )
     last = out.splitlines()[-1]
     assert "follow-up" in last and "dropped" in last
     assert "follow-up=" not in last
 
 
 def test_replaced_kind_ignores_later_opens_forever(capsys, ship):
-    rs = rows(capsys, ship, "--ticks", 40, "--request", "1:open:special", "--request", "2:open:door",
-              "--request", "20:open:special", "--request", "30:close:special")
+    rs = rows(
+        capsys,
+        ship,
+        "--ticks",
+        40,
+        "--request",
+        "1:open:special",
+        "--request",
+        "2:open:door",
+        "--request",
+        "20:open:special",
+        "--request",
+        "30:close:special",
+    )
     assert rs[2]["status"] == st(special="opening", door="opening")
     # Door_Open: 5.0 at tick 2 .. 5.5 at tick 10; tick 11 ends: door open, Door_Close paused
     assert shown(rs[2]) == ("Door_Open", 5.0, False) and rs[10]["anim_time"] == 5.5
-    assert shown(rs[11]) == ("Door_Close", 6.0, True) and rs[11]["status"] == st(special="opening", door="open")
+    assert shown(rs[11]) == ("Door_Close", 6.0, True) and rs[11]["status"] == st(
+        special="opening", door="open"
+    )
     # 20: open special ignored (still opening); 30: close special -> follow-up slot, never made
     assert all(shown(r) == ("Door_Close", 6.0, True) and r["status"] == rs[11]["status"] for r in rs[11:])
 
@@ -215,8 +301,18 @@ def test_replaced_kind_ignores_later_opens_forever(capsys, ship):
 
 
 def test_door_from_closed(capsys, ship):
-    rs = rows(capsys, ship, "--ticks", 30, "--request", "1:close:door", "--request", "2:open:door",
-              "--request", "14:close:door")
+    rs = rows(
+        capsys,
+        ship,
+        "--ticks",
+        30,
+        "--request",
+        "1:close:door",
+        "--request",
+        "2:open:door",
+        "--request",
+        "14:close:door",
+    )
     # closed: close ignored; open accepted at 2, starts at 2 (flag) -> Door_Open 5.0
     assert rs[1]["status"] == NEW and shown(rs[1]) == (None, None, False)
     assert shown(rs[2]) == ("Door_Open", 5.0, False) and rs[2]["status"] == st(door="opening")
@@ -317,8 +413,9 @@ def test_special_uses_the_gun_threshold_and_dock_the_wing_threshold(capsys, tmp_
 def test_no_normal_clip_means_nothing_happens_even_with_a_damaged_one(capsys, tmp_path):
     groups = {"gun": [[], ["Gun_Close"], ["Gun_Open_D"], []]}
     ship = write_ship(tmp_path, "Tester", FULL_CLIPS, groups, gun_threshold=1.0)
-    rs = rows(capsys, ship, "--ticks", 3, "--request", "1:open:gun", "--request", "1:open:dock",
-              "--health", 0.1)
+    rs = rows(
+        capsys, ship, "--ticks", 3, "--request", "1:open:gun", "--request", "1:open:dock", "--health", 0.1
+    )
     assert all(shown(r) == (None, None, False) and r["status"] == NEW for r in rs)
 
 
@@ -355,7 +452,9 @@ def test_stop_before_the_end_when_no_tick_lands_on_it(capsys, tmp_path):
 
 
 def test_64_hz_clock(capsys, ship):
-    rc, out, err = run(capsys, "pose", ship, "--clock", 64, "--ticks", 18, "--request", "1:open:gun", "--json")
+    rc, out, err = run(
+        capsys, "pose", ship, "--clock", 64, "--ticks", 18, "--request", "1:open:gun", "--json"
+    )
     assert rc == 0, err
     rs = [json.loads(x) for x in out.splitlines()]
     assert rs[17]["anim_time"] == 0.25 and rs[17]["time"] == 17 / 64
@@ -390,8 +489,20 @@ def test_object_filter(capsys, ship):
 # ----------------------------------------------------------------------------- bad input
 
 
-@pytest.mark.parametrize("req", ["1:open", "x:open:gun", "1:shut:gun", "1:open:wings", "0:open:gun", "-1:open:gun", "1:open:gun:2x",
-                                 "1:open:gun:2", ""])
+@pytest.mark.parametrize(
+    "req",
+    [
+        "1:open",
+        "x:open:gun",
+        "1:shut:gun",
+        "1:open:wings",
+        "0:open:gun",
+        "-1:open:gun",
+        "1:open:gun:2x",
+        "1:open:gun:2",
+        "",
+    ],
+)
 def test_bad_request_syntax(capsys, ship, req):
     line = fails(capsys, "pose", ship, "--clock", 16, "--ticks", 3, "--request", req)
     assert "--request" in line
@@ -406,7 +517,9 @@ def test_option_combinations(capsys, ship):
     assert "--clock" in fails(capsys, "pose", ship, "--request", "1:open:gun")
     assert "--clock" in fails(capsys, "pose", ship, "--ticks", 3)
     assert "--ticks" in fails(capsys, "pose", ship, "--clock", 16, "--time", 0.5)
-    assert "after the last row" in fails(capsys, "pose", ship, "--clock", 16, "--ticks", 3, "--request", "4:open:gun")
+    assert "after the last row" in fails(
+        capsys, "pose", ship, "--clock", 16, "--ticks", 3, "--request", "4:open:gun"
+    )
     assert "--ticks" in fails(capsys, "pose", ship, "--clock", 16, "--ticks", -1)
     assert "at most" in fails(capsys, "pose", ship, "--clock", 16, "--ticks", 10**7)
 
@@ -429,7 +542,10 @@ def test_non_finite_poses_never_print_nan_tokens(capsys, tmp_path):
     vals[1:-1, 4] = vals[1:-1, 1]
     mad.tracks[0].values = vals
     mad_path.write_bytes(mad_fmt.write(mad))
-    for args in (["--clock", 16, "--ticks", 4, "--request", "1:open:gun"], ["--anim", "Gun_Open", "--time", 0.1]):
+    for args in (
+        ["--clock", 16, "--ticks", 4, "--request", "1:open:gun"],
+        ["--anim", "Gun_Open", "--time", 0.1],
+    ):
         rc, out, err = run(capsys, "pose", ship, *args, "--json")
         assert rc == 0, err
         assert "NaN" not in out and "Infinity" not in out

@@ -20,15 +20,18 @@ from madview.qa.snapshot.store import pixels_sha256
 
 pytestmark = pytest.mark.gl  # renders (EGL or OSMesa)
 
-sheet_mod = importlib.import_module("madview.qa.snapshot.sheet")  # (the package exports record/compare functions)
+sheet_mod = importlib.import_module(
+    "madview.qa.snapshot.sheet"
+)  # (the package exports record/compare functions)
 
 
 def run_cli(*args, env=None):
     import os
 
     e = dict(os.environ, **(env or {}))
-    return subprocess.run([sys.executable, "-m", "madview", *map(str, args)], capture_output=True, text=True,
-                          timeout=180, env=e)
+    return subprocess.run(
+        [sys.executable, "-m", "madview", *map(str, args)], capture_output=True, text=True, timeout=180, env=e
+    )
 
 
 @pytest.fixture(scope="module")
@@ -53,18 +56,23 @@ def test_manifest_holds_pixel_hashes_and_exact_compare_passes(pack, base, snap_r
     for e in man["images"]:
         assert e["pixels_sha256"] == pixels_sha256(load_image(base / e["file"]))
         assert e["sha256"] == hashlib.sha256((base / e["file"]).read_bytes()).hexdigest()
-    res = snapshot.compare(snapshot.load_spec(pack[0] / "spec.toml"), base, tmp_path / "f", renderer=snap_renderer,
-                           exact=True)
+    res = snapshot.compare(
+        snapshot.load_spec(pack[0] / "spec.toml"), base, tmp_path / "f", renderer=snap_renderer, exact=True
+    )
     assert res.ok and res.exact
-    assert {r.mode for r in res.rows} == {"exact"} and all(r.expected_sha256 == r.pixels_sha256 for r in res.rows)
+    assert {r.mode for r in res.rows} == {"exact"} and all(
+        r.expected_sha256 == r.pixels_sha256 for r in res.rows
+    )
     assert "exact: the SHA-256" in snapshot.format_table(res)
 
 
 def test_exact_fails_a_change_the_metric_lets_through_unless_asked(pack, base, snap_renderer, tmp_path):
     PACK_SPEC = (pack[0] / "spec.toml").read_text()
     # one level brighter hull: under the metric's threshold, but other pixels
-    spec = snapshot.parse_spec(PACK_SPEC.replace('size = "96x54"', 'size = "96x54"\nteam_colors = "bfbfc5,2848a0"'),
-                               pack[0] / "spec.toml")
+    spec = snapshot.parse_spec(
+        PACK_SPEC.replace('size = "96x54"', 'size = "96x54"\nteam_colors = "bfbfc5,2848a0"'),
+        pack[0] / "spec.toml",
+    )
     metric = snapshot.compare(spec, base, tmp_path / "m", renderer=snap_renderer)
     assert metric.ok and any(r.max_diff > 0 for r in metric.rows)
     exact = snapshot.compare(spec, base, tmp_path / "e", renderer=snap_renderer, exact=True)
@@ -79,26 +87,39 @@ def test_exact_fails_a_change_the_metric_lets_through_unless_asked(pack, base, s
 def test_hashes_only_record_is_a_manifest_and_compares_by_hash(pack, snap_renderer, tmp_path):
     orig, mod = pack
     out = tmp_path / "h"
-    res = snapshot.record(snapshot.load_spec(orig / "spec.toml"), out, renderer=snap_renderer, hashes_only=True)
+    res = snapshot.record(
+        snapshot.load_spec(orig / "spec.toml"), out, renderer=snap_renderer, hashes_only=True
+    )
     assert [p.name for p in out.iterdir()] == ["manifest.json"] and res.contact is None
     assert (out / "manifest.json").stat().st_size < 8000
     man = json.loads((out / "manifest.json").read_text())
-    assert man["hashes_only"] is True and all(e["sha256"] is None and len(e["pixels_sha256"]) == 64
-                                              for e in man["images"])
-    ok = snapshot.compare(snapshot.load_spec(orig / "spec.toml"), out, tmp_path / "f1", renderer=snap_renderer)
+    assert man["hashes_only"] is True and all(
+        e["sha256"] is None and len(e["pixels_sha256"]) == 64 for e in man["images"]
+    )
+    ok = snapshot.compare(
+        snapshot.load_spec(orig / "spec.toml"), out, tmp_path / "f1", renderer=snap_renderer
+    )
     assert ok.ok and {r.mode for r in ok.rows} == {"exact"}
     assert any("--hashes-only were compared by the SHA-256" in n for n in ok.notes)
-    bad = snapshot.compare(snapshot.load_spec(mod / "spec.toml"), out, tmp_path / "f2", renderer=snap_renderer)
+    bad = snapshot.compare(
+        snapshot.load_spec(mod / "spec.toml"), out, tmp_path / "f2", renderer=snap_renderer
+    )
     status = {r.file: r.status for r in bad.rows}
-    assert status == {"halberd.png": "PASS", "kestrel-0.000s.png": "FAIL", "kestrel-end.png": "PASS",
-                      "kestrel-built.png": "FAIL"}
+    assert status == {
+        "halberd.png": "PASS",
+        "kestrel-0.000s.png": "FAIL",
+        "kestrel-end.png": "PASS",
+        "kestrel-built.png": "FAIL",
+    }
     row = next(r for r in bad.rows if r.status == "FAIL")
     assert "only the hash is stored" in row.message and row.actual.is_file() and row.diff is None
     # a missing PNG of a normal record is still MISSING, not passed by its hash
     full = tmp_path / "full"
     snapshot.record(snapshot.load_spec(orig / "spec.toml"), full, renderer=snap_renderer)
     (full / "halberd.png").unlink()
-    res = snapshot.compare(snapshot.load_spec(orig / "spec.toml"), full, tmp_path / "f3", renderer=snap_renderer)
+    res = snapshot.compare(
+        snapshot.load_spec(orig / "spec.toml"), full, tmp_path / "f3", renderer=snap_renderer
+    )
     assert [r.status for r in res.rows if r.file == "halberd.png"] == ["MISSING"]
 
 
@@ -122,13 +143,16 @@ def test_alternate_is_picked_for_its_renderer(pack, snap_renderer, tmp_path, mon
     with pytest.raises(MadviewError, match="already has an alternate"):
         snapshot.record(snapshot.load_spec(mod / "spec.toml"), out, renderer=snap_renderer, alternate=True)
     # on that renderer the modded pack passes against the alternate, and says so
-    res = snapshot.compare(snapshot.load_spec(mod / "spec.toml"), out, tmp_path / "f", renderer=snap_renderer,
-                           exact=True)
+    res = snapshot.compare(
+        snapshot.load_spec(mod / "spec.toml"), out, tmp_path / "f", renderer=snap_renderer, exact=True
+    )
     assert res.ok and {r.baseline_renderer for r in res.rows} == {"Vendor GPU 9000/PCIe"}
     assert res.baseline_renderer == "Vendor GPU 9000/PCIe"
     assert any("alternate for Vendor GPU 9000/PCIe" in n for n in res.notes)
     # the original fails there (its wing is where the primary has it)
-    res = snapshot.compare(snapshot.load_spec(orig / "spec.toml"), out, tmp_path / "g", renderer=snap_renderer)
+    res = snapshot.compare(
+        snapshot.load_spec(orig / "spec.toml"), out, tmp_path / "g", renderer=snap_renderer
+    )
     assert [r.file for r in res.rows if r.status == "FAIL"] == ["kestrel-0.000s.png", "kestrel-built.png"]
     # a glob key serves other builds of that driver
     man["alternates"] = {"Vendor GPU*": man["alternates"]["Vendor GPU 9000/PCIe"]}
@@ -169,7 +193,9 @@ def test_retries_render_a_failing_view_again(pack, base, snap_renderer, tmp_path
     assert any("kestrel passed on attempt 2 of 2 (flaky)" in n for n in res.notes)
     assert not any(fail.glob("kestrel*.png"))  # the first attempt's failure files are gone
     assert res.counts()["flaky"] == 2
-    res = snapshot.compare(spec, base, tmp_path / "f2", renderer=FlakyRenderer(snap_renderer.headless, 3), retries=2)
+    res = snapshot.compare(
+        spec, base, tmp_path / "f2", renderer=FlakyRenderer(snap_renderer.headless, 3), retries=2
+    )
     assert not res.ok and {r.attempts for r in res.rows if r.view == "kestrel"} == {3}
     with pytest.raises(MadviewError, match="--retries -1"):
         snapshot.compare(spec, base, tmp_path / "f3", renderer=snap_renderer, retries=-1)
@@ -177,29 +203,41 @@ def test_retries_render_a_failing_view_again(pack, base, snap_renderer, tmp_path
 
 def test_known_failures_report_but_do_not_fail(pack, base, snap_renderer, tmp_path):
     PACK_SPEC = (pack[0] / "spec.toml").read_text()
-    spec_text = ('known_failures = ["kestrel-0.000s", { view = "kestrel-b*", reason = "wing rework (#12)" }]\n'
-                 + PACK_SPEC)
+    spec_text = (
+        'known_failures = ["kestrel-0.000s", { view = "kestrel-b*", reason = "wing rework (#12)" }]\n'
+        + PACK_SPEC
+    )
     (pack[1] / "known.toml").write_text(spec_text)
     spec = snapshot.load_spec(pack[1] / "known.toml")
     assert [k.pattern for k in spec.known_failures] == ["kestrel-0.000s", "kestrel-b*"]
     res = snapshot.compare(spec, base, tmp_path / "f", renderer=snap_renderer)
     assert res.ok
     known = [r for r in res.rows if r.known_failure]
-    assert [(r.file, r.status) for r in known] == [("kestrel-0.000s.png", "FAIL"), ("kestrel-built.png", "FAIL")]
+    assert [(r.file, r.status) for r in known] == [
+        ("kestrel-0.000s.png", "FAIL"),
+        ("kestrel-built.png", "FAIL"),
+    ]
     assert known[1].reason == "wing rework (#12)" and known[1].diff.is_file()
     table = snapshot.format_table(res)
-    assert "FAIL (known failure: wing rework (#12))" in table and "2 known failure(s) reported, not failed" in table
+    assert (
+        "FAIL (known failure: wing rework (#12))" in table
+        and "2 known failure(s) reported, not failed" in table
+    )
     assert res.counts()["known_failures"] == 2 and res.counts()["FAIL"] == 0
     r = run_cli("snapshot", "compare", pack[1] / "known.toml", base, "--out", tmp_path / "cli")
     assert r.returncode == 0, r.stdout + r.stderr
     # the original passes them: a note says to take them off the list
     (pack[0] / "known.toml").write_text(spec_text)
-    res = snapshot.compare(snapshot.load_spec(pack[0] / "known.toml"), base, tmp_path / "g", renderer=snap_renderer)
+    res = snapshot.compare(
+        snapshot.load_spec(pack[0] / "known.toml"), base, tmp_path / "g", renderer=snap_renderer
+    )
     assert any("known failure kestrel passes now" in n for n in res.notes)
     with pytest.raises(snapshot.SpecError, match=r"known_failures\[1\]: 'nothing-\*' matches no view"):
         snapshot.parse_spec('known_failures = ["nothing-*"]\n' + PACK_SPEC, pack[0] / "x.toml")
     with pytest.raises(snapshot.SpecError, match=r"known_failures\[1\]: unknown field 'why'"):
-        snapshot.parse_spec('known_failures = [{view = "halberd", why = "x"}]\n' + PACK_SPEC, pack[0] / "x.toml")
+        snapshot.parse_spec(
+            'known_failures = [{view = "halberd", why = "x"}]\n' + PACK_SPEC, pack[0] / "x.toml"
+        )
 
 
 def test_jobs_give_the_same_manifest_and_rows(pack, base, tmp_path):
@@ -207,7 +245,9 @@ def test_jobs_give_the_same_manifest_and_rows(pack, base, tmp_path):
     spec = snapshot.load_spec(orig / "spec.toml")
     out = tmp_path / "j2"
     res = snapshot.record(spec, out, jobs=2)
-    assert sorted(p.name for p in res.images) == sorted(p.name for p in base.glob("*.png") if p.name != "contact.png")
+    assert sorted(p.name for p in res.images) == sorted(
+        p.name for p in base.glob("*.png") if p.name != "contact.png"
+    )
     assert (out / "manifest.json").read_bytes() == (base / "manifest.json").read_bytes()
     assert load_image(out / "contact.png").shape == load_image(base / "contact.png").shape
     one = snapshot.compare(snapshot.load_spec(mod / "spec.toml"), base, tmp_path / "f1", jobs=1)
@@ -226,8 +266,11 @@ def test_cli_options(pack, tmp_path):
     r = run_cli("snapshot", "compare", orig / "spec.toml", out, "--exact", "--jobs", "2", "--retries", "1")
     assert r.returncode == 0 and "all 4 image(s) match (exact" in r.stdout, r.stdout + r.stderr
     r = run_cli("snapshot", "compare", orig / "spec.toml", out, "--fallback-metric")
-    assert r.returncode == 2 and r.stderr.strip() == "madview: --fallback-metric goes with --exact (the metric is " \
-                                                     "the default comparison)"
+    assert (
+        r.returncode == 2
+        and r.stderr.strip()
+        == "madview: --fallback-metric goes with --exact (the metric is the default comparison)"
+    )
     r = run_cli("snapshot", "compare", orig / "spec.toml", out, "--jobs", "-1")
     assert r.returncode == 2 and r.stderr.strip() == "madview: --jobs -1: expected 0 (one per CPU) or more"
     r = run_cli("snapshot", "compare", orig / "spec.toml", out, "--retries", "-2")
@@ -243,8 +286,15 @@ def test_contact_sheet_rows_are_as_tall_as_their_own_tiles():
     assert boxes[1] == (pad + 160 + pad, pad + lab, 64, 36)
     assert boxes[4][2:] == (32, 18)  # a missing image takes its row's size
     assert w == pad + 160 + pad + 64 + pad + 64 + pad
-    img = sheet_mod.sheet([("a", np.zeros((90, 160, 4), np.uint8)), ("b", np.zeros((36, 64, 4), np.uint8)),
-                           ("c", None), ("d", np.zeros((18, 32, 4), np.uint8))], columns=3)
+    img = sheet_mod.sheet(
+        [
+            ("a", np.zeros((90, 160, 4), np.uint8)),
+            ("b", np.zeros((36, 64, 4), np.uint8)),
+            ("c", None),
+            ("d", np.zeros((18, 32, 4), np.uint8)),
+        ],
+        columns=3,
+    )
     pw = pad + 160 + pad + 64 + pad + 160 + pad  # the missing image in row 1 is as big as its row's tallest
     assert img.shape[:2] == (h, pw)
     assert (img[pad + lab + 40, pad + 160 + pad + 64 + pad + 80, :3] == (48, 16, 20)).all()  # the placeholder

@@ -68,8 +68,10 @@ def test_plugin_is_registered_and_light(pytester):
     r = pytester.runpytest_subprocess("--help")
     out = r.stdout.str()
     assert "--madview-update-baselines" in out and "madview_baselines" in out
-    code = ("import sys, madview.qa.pytest_plugin; bad = [m for m in ('moderngl', 'numpy', 'madview.headless', "
-            "'madview.qa.snapshot') if m in sys.modules]; print(bad); assert not bad")
+    code = (
+        "import sys, madview.qa.pytest_plugin; bad = [m for m in ('moderngl', 'numpy', 'madview.headless', "
+        "'madview.qa.snapshot') if m in sys.modules]; print(bad); assert not bad"
+    )
     import subprocess
 
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
@@ -80,7 +82,9 @@ def test_missing_baselines_fail_then_update_flag_creates_them(modproject):
     r = modproject.runpytest()
     r.assert_outcomes(failed=2)
     out = r.stdout.str()
-    assert "no baseline" in out and "--madview-update-baselines" in out and "MADVIEW_UPDATE_BASELINES=1" in out
+    assert (
+        "no baseline" in out and "--madview-update-baselines" in out and "MADVIEW_UPDATE_BASELINES=1" in out
+    )
     assert "Traceback" not in out and "snapshot.py:" not in out  # the message, not the plugin's insides
     base = modproject.path / "baselines"
     assert not base.exists() or not list(base.glob("*.png")), "a missing baseline is never created silently"
@@ -129,13 +133,16 @@ def test_changed_animation_fails_with_diff(modproject):
 
 def test_env_var_updates_and_ini_folders(pytester, monkeypatch):
     _ships(pytester.path)
-    pytester.makeini("[pytest]\nmadview_baselines = snaps\nmadview_failures = out/fail\nmadview_size = 96x54\n")
+    pytester.makeini(
+        "[pytest]\nmadview_baselines = snaps\nmadview_failures = out/fail\nmadview_size = 96x54\n"
+    )
     sub = pytester.mkpydir("sub")
     (sub / "test_one.py").write_text(
         "from pathlib import Path\n"
         "SHIP = Path(__file__).parent.parent / 'ships' / 'R1' / 'Kestrel.shp'\n"
         "def test_k(madview_snapshot):\n"
-        "    madview_snapshot(SHIP, start='built', name='kestrel-built')\n")
+        "    madview_snapshot(SHIP, start='built', name='kestrel-built')\n"
+    )
     r = pytester.runpytest()
     r.assert_outcomes(failed=1)
     assert (pytester.path / "out" / "fail" / "kestrel-built.actual.png").is_file()
@@ -149,7 +156,8 @@ def test_env_var_updates_and_ini_folders(pytester, monkeypatch):
 
 def test_bad_arguments_fail_in_one_line(pytester):
     _ships(pytester.path)
-    pytester.makepyfile(test_bad="""
+    pytester.makepyfile(
+        test_bad="""
 def test_unknown(madview_snapshot):
     madview_snapshot("ships/R1/Kestrel.shp", anmi="Wings_Open")
 
@@ -162,7 +170,8 @@ def test_no_such_animation(madview_snapshot):
 def test_twice_unnamed(madview_snapshot):
     madview_snapshot("ships/R1/Kestrel.shp", size="64x36")
     madview_snapshot("ships/R1/Kestrel.shp", size="64x36")
-""")
+"""
+    )
     r = pytester.runpytest("--madview-update-baselines")
     out = r.stdout.str()
     assert "unknown argument 'anmi'" in out

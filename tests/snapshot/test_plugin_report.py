@@ -38,8 +38,11 @@ def test_fixture_report_manifest_and_exact(pytester):
     pytester.runpytest("--madview-update-baselines").assert_outcomes(passed=2)
     base = pytester.path / "baselines"
     man = json.loads((base / "manifest.json").read_text())
-    assert [e["file"] for e in man["images"]] == ["test_halberd.png", "test_kestrel-0.000s.png",
-                                                  "test_kestrel-end.png"]
+    assert [e["file"] for e in man["images"]] == [
+        "test_halberd.png",
+        "test_kestrel-0.000s.png",
+        "test_kestrel-end.png",
+    ]
     assert set(man["views"]) == {"test_halberd", "test_kestrel"}
     pytester.runpytest("--madview-exact").assert_outcomes(passed=2)
     move_kestrel_wing(pytester.path)
@@ -53,7 +56,10 @@ def test_fixture_report_manifest_and_exact(pytester):
     jsonschema.validate(doc, schema, cls=jsonschema.Draft202012Validator)
     assert doc["source"] == "pytest" and doc["mode"] == "exact" and doc["ok"] is False
     assert [(x["file"], x["status"]) for x in doc["rows"]] == [
-        ("test_kestrel-0.000s.png", "FAIL"), ("test_halberd.png", "PASS"), ("test_kestrel-end.png", "PASS")]
+        ("test_kestrel-0.000s.png", "FAIL"),
+        ("test_halberd.png", "PASS"),
+        ("test_kestrel-end.png", "PASS"),
+    ]
     assert all((rep / x["images"]["actual"]).is_file() for x in doc["rows"])
     assert (rep / doc["rows"][0]["images"]["diff"]).is_file()
     assert "test_kestrel-0.000s" in (rep / "index.html").read_text()

@@ -36,8 +36,13 @@ def report(pack, snap_renderer, tmp_path_factory):
     orig, mod = pack
     top = tmp_path_factory.mktemp("report")
     snapshot.record(snapshot.load_spec(orig / "spec.toml"), top / "base", renderer=snap_renderer)
-    res = snapshot.compare(snapshot.load_spec(mod / "spec.toml"), top / "base", top / "fail", renderer=snap_renderer,
-                           report=top / "rep")
+    res = snapshot.compare(
+        snapshot.load_spec(mod / "spec.toml"),
+        top / "base",
+        top / "fail",
+        renderer=snap_renderer,
+        report=top / "rep",
+    )
     return res, top / "rep"
 
 
@@ -53,19 +58,30 @@ def test_report_json_follows_its_schema(report):
     doc = json.loads((rep / "report.json").read_text())
     v = _validator(rep)
     v.validate(doc)
-    assert (rep / "report.schema.json").read_bytes() == \
-        importlib.import_module("madview.qa.snapshot.report").SCHEMA_PATH.read_bytes()
+    assert (rep / "report.schema.json").read_bytes() == importlib.import_module(
+        "madview.qa.snapshot.report"
+    ).SCHEMA_PATH.read_bytes()
     # the same facts as the comparison, failures first
-    assert doc["ok"] is False and doc["counts"] == {"PASS": 2, "FAIL": 2, "MISSING": 0, "ERROR": 0,
-                                                    "known_failures": 0, "flaky": 0, "total": 4}
+    assert doc["ok"] is False and doc["counts"] == {
+        "PASS": 2,
+        "FAIL": 2,
+        "MISSING": 0,
+        "ERROR": 0,
+        "known_failures": 0,
+        "flaky": 0,
+        "total": 4,
+    }
     files = [r["file"] for r in doc["rows"]]
     assert files == ["kestrel-0.000s.png", "kestrel-built.png", "halberd.png", "kestrel-end.png"]
     first = doc["rows"][0]
     assert first["status"] == "FAIL" and first["failing"] and first["ship"] == "R1/Kestrel.shp"
     assert first["animation"] == "Wings_Open" and first["seconds"] == 0.0 and first["time"] == "0.000s"
     assert first["metric"]["threshold"] == 16 and first["metric"]["fraction"] > 0.0005
-    assert first["command"].startswith("madview render ") and "--anim Wings_Open --time 0 --size 96x54" in \
-        first["command"] and "--camera=-35,25," in first["command"]
+    assert (
+        first["command"].startswith("madview render ")
+        and "--anim Wings_Open --time 0 --size 96x54" in first["command"]
+        and "--camera=-35,25," in first["command"]
+    )
     for row in doc["rows"]:
         for kind, rel in row["images"].items():
             if rel is not None:
@@ -74,8 +90,11 @@ def test_report_json_follows_its_schema(report):
     assert all(first["images"][k] for k in ("expected", "actual", "diff"))
     assert doc["rows"][2]["images"]["diff"] is None  # a pass has no diff
     # the schema rejects what it should
-    for bad in ({"status": "BROKEN"}, {"seconds": "soon"}, {"images": {"expected": "/etc/x.png", "actual": None,
-                                                                         "diff": None}}):
+    for bad in (
+        {"status": "BROKEN"},
+        {"seconds": "soon"},
+        {"images": {"expected": "/etc/x.png", "actual": None, "diff": None}},
+    ):
         d = copy.deepcopy(doc)
         d["rows"][0].update(bad)
         assert not v.is_valid(d), bad
@@ -96,7 +115,9 @@ def test_report_reproduce_command_renders_the_same_view(report, tmp_path):
     argv = shlex.split(row["command"])
     assert argv[:2] == ["madview", "render"]
     argv[argv.index("-o") + 1] = str(tmp_path / "h.png")
-    r = subprocess.run([sys.executable, "-m", "madview", *argv[1:]], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "madview", *argv[1:]], capture_output=True, text=True, timeout=120
+    )
     assert r.returncode == 0, r.stderr
     assert load_image(tmp_path / "h.png").shape == (54, 96, 4)
 
@@ -106,9 +127,13 @@ def test_report_folder_is_refused_when_it_holds_other_files(pack, tmp_path):
     (tmp_path / "rep" / "mine.txt").write_text("keep")
     (tmp_path / "base").mkdir()
     with pytest.raises(MadviewError, match="holds other files and no report.json"):
-        snapshot.compare(snapshot.load_spec(pack[0] / "spec.toml"), tmp_path / "base", report=tmp_path / "rep")
+        snapshot.compare(
+            snapshot.load_spec(pack[0] / "spec.toml"), tmp_path / "base", report=tmp_path / "rep"
+        )
     with pytest.raises(MadviewError, match="another folder than the recorded images"):
-        snapshot.compare(snapshot.load_spec(pack[0] / "spec.toml"), tmp_path / "base", report=tmp_path / "base")
+        snapshot.compare(
+            snapshot.load_spec(pack[0] / "spec.toml"), tmp_path / "base", report=tmp_path / "base"
+        )
     assert (tmp_path / "rep" / "mine.txt").read_text() == "keep"
 
 
@@ -135,8 +160,10 @@ def test_report_in_chromium(report, browser, tmp_path):
     _, rep = report
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
     problems: list[str] = []
-    page.on("console", lambda m: problems.append(f"console {m.type}: {m.text}") if m.type in ("error", "warning")
-            else None)
+    page.on(
+        "console",
+        lambda m: problems.append(f"console {m.type}: {m.text}") if m.type in ("error", "warning") else None,
+    )
     page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
     page.on("requestfailed", lambda r: problems.append(f"request failed: {r.url}"))
     requested: list[str] = []
@@ -158,7 +185,9 @@ def test_report_in_chromium(report, browser, tmp_path):
     assert imgs.count() == 5  # A/B pair + expected, actual, diff
     for i in range(imgs.count()):
         imgs.nth(i).scroll_into_view_if_needed()
-        page.wait_for_function("img => img.complete && img.naturalWidth > 0", arg=imgs.nth(i).element_handle())
+        page.wait_for_function(
+            "img => img.complete && img.naturalWidth > 0", arg=imgs.nth(i).element_handle()
+        )
         assert imgs.nth(i).evaluate("img => [img.naturalWidth, img.naturalHeight]") == [96, 54]
     assert all(u.startswith("file://") or u.startswith("data:") for u in requested), requested
 

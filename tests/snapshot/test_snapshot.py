@@ -153,15 +153,21 @@ def _wing_box(ship_dir: Path, size=(160, 90)) -> tuple[int, int, int, int]:
         world = frames(ship, sc, [0.0])[0].pose.world
         i = ship.objects.index("Wing(1)")
         lo, hi = scene.local_bounds[i]
-        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        corners = np.array(
+            [[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
         clip = (cam.view_projection(size[0] / size[1]) @ (world[i].astype(np.float64) @ corners.T)).T
         ndc = clip[:, :3] / clip[:, 3:4]
         px = (ndc[:, 0] + 1) / 2 * size[0]
         py = (1 - ndc[:, 1]) / 2 * size[1]
         boxes.append((px.min(), py.min(), px.max(), py.max()))
     b = np.array(boxes)
-    return (int(np.floor(b[:, 0].min())), int(np.floor(b[:, 1].min())),
-            int(np.ceil(b[:, 2].max())), int(np.ceil(b[:, 3].max())))
+    return (
+        int(np.floor(b[:, 0].min())),
+        int(np.floor(b[:, 1].min())),
+        int(np.ceil(b[:, 2].max())),
+        int(np.ceil(b[:, 3].max())),
+    )
 
 
 def test_moved_wing_fails_with_a_diff_around_the_wing(fleet, recorded, renderer, tmp_path):
@@ -178,8 +184,9 @@ def test_moved_wing_fails_with_a_diff_around_the_wing(fleet, recorded, renderer,
     for p in (row.actual, row.expected, row.diff):
         assert p is not None and p.is_file() and p.parent == fail
     assert row.diff.name == "kestrel-0.000s.diff.png"
-    assert compare_images(load_image(row.actual), renderer.render(
-        snapshot.load_spec(mod / "spec.toml").views[0])[0][2]).ok
+    assert compare_images(
+        load_image(row.actual), renderer.render(snapshot.load_spec(mod / "spec.toml").views[0])[0][2]
+    ).ok
     diff = load_image(row.diff)
     magenta = (diff[..., 0] == 255) & (diff[..., 1] == 0) & (diff[..., 2] == 255)
     ys, xs = np.nonzero(magenta)
@@ -236,7 +243,9 @@ def test_missing_baseline_cli_exit_1(fleet, recorded, tmp_path):
     built = next(ln for ln in lines if ln.startswith("kestrel-built"))
     assert "MISSING" in built and "kestrel-built.png" in built
     assert sum("PASS" in ln for ln in lines) == 2
-    assert (tmp_path / "f" / "kestrel-built.actual.png").is_file() and (tmp_path / "f" / "contact.png").is_file()
+    assert (tmp_path / "f" / "kestrel-built.actual.png").is_file() and (
+        tmp_path / "f" / "contact.png"
+    ).is_file()
     # and the JSON form
     r = run_cli("snapshot", "compare", orig / "spec.toml", partial, "--out", tmp_path / "f", "--json")
     assert r.returncode == 1
@@ -271,12 +280,14 @@ def test_record_refuses_to_overwrite(fleet, renderer, tmp_path):
     with pytest.raises(OutputExistsError, match=r"already exists \(and \d+ more\); use --force"):
         snapshot.record(spec, out, renderer=renderer)
     # --force rewrites, and drops images that no view makes any more
-    fewer = snapshot.parse_spec(SPEC.split("[[view]]\nname = \"kestrel-built\"")[0], orig / "spec.toml")
+    fewer = snapshot.parse_spec(SPEC.split('[[view]]\nname = "kestrel-built"')[0], orig / "spec.toml")
     res = snapshot.record(fewer, out, renderer=renderer, force=True)
     assert (out / "kestrel-end.png").read_bytes() == before
     assert res.removed == [out / "kestrel-built.png"] and not (out / "kestrel-built.png").exists()
     assert [e["file"] for e in json.loads((out / "manifest.json").read_text())["images"]] == [
-        "kestrel-0.000s.png", "kestrel-end.png"]
+        "kestrel-0.000s.png",
+        "kestrel-end.png",
+    ]
 
 
 def test_record_cli_refuses_then_forces(fleet, tmp_path):
@@ -329,7 +340,11 @@ def test_example_spec_parses():
     kinds = {v.scenario.label() for v in spec.views}
     assert "Wings_Open" in kinds and "built" in kinds and any(k.startswith("open:gun@0.3") for k in kinds)
     halberd = next(v for v in spec.views if v.name.startswith("halberd"))
-    assert halberd.scenario.action == "open" and halberd.scenario.kind == "gun" and halberd.scenario.health == 0.3
+    assert (
+        halberd.scenario.action == "open"
+        and halberd.scenario.kind == "gun"
+        and halberd.scenario.health == 0.3
+    )
     assert spec.views[0].size == (320, 180) and spec.views[-1].size == (240, 240)
     assert spec.views[0].camera == (-35.0, 25.0, None)
     assert spec.views[0].base == (0xC0, 0xC0, 0xC8) and spec.views[-1].stripe == (0xC0, 0x40, 0x20)
@@ -364,7 +379,9 @@ camera = "1,2"
 health = 1
 grid = true
 frame = "times"
-""", tmp_path / "s.toml")
+""",
+        tmp_path / "s.toml",
+    )
     assert spec.backend == "egl" and spec.samples == 0
     a, b = spec.views
     assert a.scenario.action == "close" and a.scenario.kind == "dock" and a.scenario.health == 0.25
@@ -379,36 +396,66 @@ BAD = [
     ("view = 3\n", "view: expected [[view]] tables"),
     ("[defaults]\nsize = '160x90'\n", "no views"),
     ("[[views]]\nname = 'a'\n", "views: unknown key or table (views are [[view]] tables)"),
-    ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nanim = 'X'\nopen = 'gun'\n",
-     "view 1 ('a'): open: give one of anim, open, close, start, not both anim and open"),
+    (
+        "[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nanim = 'X'\nopen = 'gun'\n",
+        "view 1 ('a'): open: give one of anim, open, close, start, not both anim and open",
+    ),
     ("[[view]]\nship = 'R1/Kestrel.shp'\n", "view 1: name: missing"),
-    ("[[view]]\nname = 'a b'\nship = 'R1/Kestrel.shp'\n", "view 1 ('a b'): name: 'a b' is not a file-name-safe"),
+    (
+        "[[view]]\nname = 'a b'\nship = 'R1/Kestrel.shp'\n",
+        "view 1 ('a b'): name: 'a b' is not a file-name-safe",
+    ),
     ("[[view]]\nname = 'contact'\nship = 'R1/Kestrel.shp'\n", "name: 'contact' is reserved"),
     ("[[view]]\nname = 'a'\n", "view 1 ('a'): ship: missing"),
     ("[[view]]\nname = 'a'\nship = 'R1/Nope.shp'\n", "view 1 ('a'): ship: no such file"),
     ("[[view]]\nname = 'a'\nship = 'Nope.big:R1/x.shp'\n", "ship: no such archive"),
-    ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ntime = -1\n", "view 1 ('a'): time: expected seconds >= 0"),
-    ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ntimes = [1, 1.0]\n", "times: time 1.000s is listed twice"),
+    (
+        "[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ntime = -1\n",
+        "view 1 ('a'): time: expected seconds >= 0",
+    ),
+    (
+        "[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ntimes = [1, 1.0]\n",
+        "times: time 1.000s is listed twice",
+    ),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ntimes = []\n", "times: expected a non-empty list"),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ntime = 'later'\n", "time: expected seconds >= 0"),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nsize = '160by90'\n", "view 1 ('a'): size: expected"),
-    ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nsize = [4, 4]\n", "size: width and height must be 8..4096"),
+    (
+        "[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nsize = [4, 4]\n",
+        "size: width and height must be 8..4096",
+    ),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ncamera = '1,100'\n", "camera: elevation 100 is outside"),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ncamera = 'a,b'\n", "camera: expected"),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nhealth = 2\n", "health: expected a number 0..1, not 2"),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nhealth = true\n", "health: expected a number 0..1"),
-    ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nteam_colors = 'red,blue'\n", "team_colors: 'red' is not a hex"),
-    ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nopen = 'hatch'\n", "open: expected one of gun, dock, special, door"),
-    ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nstart = 'late'\n", "start: expected one of placed, built"),
+    (
+        "[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nteam_colors = 'red,blue'\n",
+        "team_colors: 'red' is not a hex",
+    ),
+    (
+        "[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nopen = 'hatch'\n",
+        "open: expected one of gun, dock, special, door",
+    ),
+    (
+        "[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nstart = 'late'\n",
+        "start: expected one of placed, built",
+    ),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ntme = 1\n", "view 1 ('a'): tme: unknown field"),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\nbackend = 'egl'\n", "backend: unknown field"),
-    ("[defaults]\nbackend = 'vulkan'\n[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\n",
-     "[defaults]: backend: expected one of auto, egl, osmesa"),
+    (
+        "[defaults]\nbackend = 'vulkan'\n[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\n",
+        "[defaults]: backend: expected one of auto, egl, osmesa",
+    ),
     ("[defaults]\nsamples = 3\n", "[defaults]: samples: expected one of 0, 1, 2, 4, 8"),
-    ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\n[[view]]\nname = 'A'\nship = 'R1/Kestrel.shp'\n",
-     "view 2 ('A'): name: 'A' is already the name of view 1"),
-    ("[[view]]\nname = 'a-end'\nship = 'R1/Kestrel.shp'\n[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\n"
-     "times = [0, 'end']\n", "image a-end.png would also be written by view 1"),
+    (
+        "[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\n[[view]]\nname = 'A'\nship = 'R1/Kestrel.shp'\n",
+        "view 2 ('A'): name: 'A' is already the name of view 1",
+    ),
+    (
+        "[[view]]\nname = 'a-end'\nship = 'R1/Kestrel.shp'\n[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\n"
+        "times = [0, 'end']\n",
+        "image a-end.png would also be written by view 1",
+    ),
     ("[[view]\nname = 'a'\n", "not valid TOML"),
     ("[[view]]\nname = 'a'\nship = 'R1/Kestrel.shp'\ndata = 'nowhere'\n", "data: no such folder or archive"),
 ]
@@ -429,8 +476,10 @@ def test_bad_spec_cli_one_line_no_traceback(tmp_path):
     copy_ship(tmp_path)
     cases = {
         "syntax.toml": ("[[view]\n", "not valid TOML"),
-        "field.toml": ("[[view]]\nname = 'k'\nship = 'R1/Kestrel.shp'\nanim = 'Wings_Open'\ntime = 'soon'\n",
-                       "view 1 ('k'): time:"),
+        "field.toml": (
+            "[[view]]\nname = 'k'\nship = 'R1/Kestrel.shp'\nanim = 'Wings_Open'\ntime = 'soon'\n",
+            "view 1 ('k'): time:",
+        ),
         "anim.toml": ("[[view]]\nname = 'k'\nship = 'R1/Kestrel.shp'\nanim = 'Nope'\n", "view 'k': "),
     }
     for fname, (text, message) in cases.items():
@@ -447,15 +496,17 @@ def test_bad_spec_cli_one_line_no_traceback(tmp_path):
 
 def test_time_words_follow_the_clip(fleet, renderer):
     orig, _ = fleet
-    spec = snapshot.parse_spec('[[view]]\nname = "k"\nship = "R1/Kestrel.shp"\nanim = "Wings_Open"\n'
-                               'times = ["start", "middle", "end", 9]\nsize = "64x36"\n', orig / "s.toml")
+    spec = snapshot.parse_spec(
+        '[[view]]\nname = "k"\nship = "R1/Kestrel.shp"\nanim = "Wings_Open"\n'
+        'times = ["start", "middle", "end", 9]\nsize = "64x36"\n',
+        orig / "s.toml",
+    )
     view = spec.views[0]
     assert renderer.times(renderer.ship(view), view) == pytest.approx([0.0, 0.75, 1.5, 9.0])
     assert [s.stem for s in view.shots] == ["k-start", "k-middle", "k-end", "k-9.000s"]
     imgs = renderer.render(view)
     # past the end a non-looping animation holds its last frame: same picture as "end"
     assert compare_images(imgs[2][2], imgs[3][2]).max_diff == 0
-
 
 
 # ----------------------------------------------------------------------------- the recorded camera
@@ -496,15 +547,21 @@ def _box_of(ship_dirs, obj: str, time: float, cam, size=(160, 90)) -> tuple[int,
         world = frames(ship, Scenario(anim="Wings_Open"), [time])[0].pose.world
         i = ship.objects.index(obj)
         lo, hi = scene.local_bounds[i]
-        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        corners = np.array(
+            [[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
         clip = (cam.view_projection(size[0] / size[1]) @ (world[i].astype(np.float64) @ corners.T)).T
         ndc = clip[:, :3] / clip[:, 3:4]
         px = (ndc[:, 0] + 1) / 2 * size[0]
         py = (1 - ndc[:, 1]) / 2 * size[1]
         boxes.append((px.min(), py.min(), px.max(), py.max()))
     b = np.array(boxes)
-    return (int(np.floor(b[:, 0].min())), int(np.floor(b[:, 1].min())),
-            int(np.ceil(b[:, 2].max())), int(np.ceil(b[:, 3].max())))
+    return (
+        int(np.floor(b[:, 0].min())),
+        int(np.floor(b[:, 1].min())),
+        int(np.ceil(b[:, 2].max())),
+        int(np.ceil(b[:, 3].max())),
+    )
 
 
 def _magenta(path: Path):
@@ -521,7 +578,10 @@ def test_manifest_keeps_each_views_camera(recorded, renderer, fleet):
     assert set(man["views"]) == {"kestrel", "kestrel-built"}
     rec = man["views"]["kestrel"]
     assert rec["size"] == [160, 90] and rec["frame"] == "clip" and rec["camera"] is None and rec["lod"] == 0
-    assert rec["ship"] == "R1/Kestrel.shp" and rec["scenario"] == {"label": "Wings_Open", "anim": "Wings_Open"}
+    assert rec["ship"] == "R1/Kestrel.shp" and rec["scenario"] == {
+        "label": "Wings_Open",
+        "anim": "Wings_Open",
+    }
     f = Framing.from_json(rec["framing"])
     assert set(rec["framing"]) == {"azimuth", "elevation", "distance", "target", "fov_y", "radius", "bounds"}
     view = snapshot.load_spec(fleet[0] / "spec.toml").views[0]
@@ -534,8 +594,9 @@ def test_manifest_keeps_each_views_camera(recorded, renderer, fleet):
     from madview.scenario import Scenario
 
     over = sorted(set(snapshot._clip_samples(ship, Scenario(anim="Wings_Open"))) | {0.0, 1.5})
-    img = renderer.headless.images(ship, Scenario(anim="Wings_Open"), [0.0], size=(160, 90), camera=f.camera,
-                                   frame_over_times=over)[0]
+    img = renderer.headless.images(
+        ship, Scenario(anim="Wings_Open"), [0.0], size=(160, 90), camera=f.camera, frame_over_times=over
+    )[0]
     assert np.array_equal(img, framed[0][2])
     with pytest.raises(ValueError, match="bounds"):
         Framing.from_json({**rec["framing"], "bounds": [1, 2]})
@@ -551,7 +612,9 @@ def test_wider_swing_diff_stays_around_the_wing(fleet, recorded, wider, renderer
     orig, _ = fleet
     out, _ = recorded
     spec = snapshot.load_spec(wider / "spec.toml")
-    recorded_framing = Framing.from_json(json.loads((out / "manifest.json").read_text())["views"]["kestrel"]["framing"])
+    recorded_framing = Framing.from_json(
+        json.loads((out / "manifest.json").read_text())["views"]["kestrel"]["framing"]
+    )
     assert not renderer.frame(spec.views[0]).same_as(recorded_framing), "the edit changes the fresh framing"
 
     fail = tmp_path / "fail"
@@ -582,8 +645,9 @@ def test_wider_swing_diff_stays_around_the_wing(fleet, recorded, wider, renderer
 def test_spec_camera_change_frames_anew(fleet, recorded, renderer, tmp_path):
     orig, _ = fleet
     out, _ = recorded
-    spec = snapshot.parse_spec(SPEC.replace('size = "160x90"', 'size = "160x90"\ncamera = "-30,25"'),
-                               orig / "spec.toml")
+    spec = snapshot.parse_spec(
+        SPEC.replace('size = "160x90"', 'size = "160x90"\ncamera = "-30,25"'), orig / "spec.toml"
+    )
     res = snapshot.compare(spec, out, tmp_path / "f", renderer=renderer)
     assert not res.ok
     note = next(n for n in res.notes if "framed anew" in n)
@@ -611,8 +675,11 @@ def test_unloadable_ship_is_an_error_row_and_the_rest_are_compared(renderer, tmp
         res = snapshot.compare(snapshot.load_spec(spec_path), out, tmp_path / "f", renderer=fresh)
     assert not res.ok
     assert [(r.file, r.status) for r in res.rows] == [
-        ("kestrel-0.000s.png", "ERROR"), ("kestrel-end.png", "ERROR"), ("kestrel-built.png", "ERROR"),
-        ("halberd.png", "PASS")]
+        ("kestrel-0.000s.png", "ERROR"),
+        ("kestrel-end.png", "ERROR"),
+        ("kestrel-built.png", "ERROR"),
+        ("halberd.png", "PASS"),
+    ]
     err = res.rows[0]
     assert "Kestrel.mad" in err.message and "\n" not in err.message and err.fraction is None
     table = snapshot.format_table(res)
@@ -648,8 +715,11 @@ def test_select_views_globs_and_errors(fleet):
     assert [v.name for v in spec.select(["KESTREL"]).views] == ["kestrel"]
     assert [v.name for v in spec.select(["*-built"]).views] == ["kestrel-built"]
     assert [v.name for v in spec.select(["kestrel-built", "k*"]).views] == ["kestrel", "kestrel-built"]
-    with pytest.raises(MadviewError, match=r"--view 'halberd\*' matches no view of .*spec.toml "
-                                           r"\(its views: kestrel, kestrel-built\)"):
+    with pytest.raises(
+        MadviewError,
+        match=r"--view 'halberd\*' matches no view of .*spec.toml "
+        r"\(its views: kestrel, kestrel-built\)",
+    ):
         spec.select(["kestrel", "halberd*"])
 
 
@@ -662,8 +732,9 @@ def test_record_one_view_keeps_the_others(fleet, wider, renderer, tmp_path):
     # re-recording a view that has images needs --force, naming only that view's files
     with pytest.raises(OutputExistsError, match="kestrel-0.000s.png already exists"):
         snapshot.record(snapshot.load_spec(wider / "spec.toml"), out, renderer=renderer, views=["kestrel"])
-    res = snapshot.record(snapshot.load_spec(wider / "spec.toml"), out, renderer=renderer, views=["kestrel"],
-                          force=True)
+    res = snapshot.record(
+        snapshot.load_spec(wider / "spec.toml"), out, renderer=renderer, views=["kestrel"], force=True
+    )
     assert sorted(p.name for p in res.images) == ["kestrel-0.000s.png", "kestrel-end.png"] and not res.removed
     after = {p.name: p.read_bytes() for p in out.glob("*.png")}
     assert after["kestrel-built.png"] == before["kestrel-built.png"]
@@ -678,22 +749,29 @@ def test_record_one_view_keeps_the_others(fleet, wider, renderer, tmp_path):
     res = snapshot.compare(snapshot.load_spec(wider / "spec.toml"), out, tmp_path / "f", renderer=renderer)
     assert res.ok, snapshot.format_table(res)
     # a view that is new to the folder needs no --force
-    spec = snapshot.parse_spec(SPEC + '\n[[view]]\nname = "extra"\nship = "R1/Kestrel.shp"\n', orig / "spec.toml")
+    spec = snapshot.parse_spec(
+        SPEC + '\n[[view]]\nname = "extra"\nship = "R1/Kestrel.shp"\n', orig / "spec.toml"
+    )
     res = snapshot.record(spec, out, renderer=renderer, views=["extra"])
     man = json.loads((out / "manifest.json").read_text())
     assert [e["file"] for e in man["images"]][-1] == "extra.png" and set(man["views"]) == {
-        "kestrel", "kestrel-built", "extra"}
+        "kestrel",
+        "kestrel-built",
+        "extra",
+    }
 
 
 def test_compare_one_view(fleet, recorded, renderer, tmp_path):
     orig, mod = fleet
     out, _ = recorded
-    res = snapshot.compare(snapshot.load_spec(mod / "spec.toml"), out, tmp_path / "f", renderer=renderer,
-                           views=["kestrel-b*"])
+    res = snapshot.compare(
+        snapshot.load_spec(mod / "spec.toml"), out, tmp_path / "f", renderer=renderer, views=["kestrel-b*"]
+    )
     assert [(r.file, r.status) for r in res.rows] == [("kestrel-built.png", "FAIL")]
     assert not any("no view of the SPEC makes" in n for n in res.notes)
-    res = snapshot.compare(snapshot.load_spec(orig / "spec.toml"), out, tmp_path / "f", renderer=renderer,
-                           views=["kestrel"])
+    res = snapshot.compare(
+        snapshot.load_spec(orig / "spec.toml"), out, tmp_path / "f", renderer=renderer, views=["kestrel"]
+    )
     assert res.ok and [r.file for r in res.rows] == ["kestrel-0.000s.png", "kestrel-end.png"]
 
 
@@ -703,14 +781,17 @@ def test_view_option_cli(fleet, tmp_path):
     r = run_cli("snapshot", "record", orig / "spec.toml", "-o", out, "--view", "kestrel-built")
     assert r.returncode == 0, r.stderr
     assert "wrote 1 image(s)" in r.stdout and sorted(p.name for p in out.glob("*.png")) == [
-        "contact.png", "kestrel-built.png"]
+        "contact.png",
+        "kestrel-built.png",
+    ]
     r = run_cli("snapshot", "record", orig / "spec.toml", "-o", out, "--view", "kestrel")
     assert r.returncode == 0, r.stderr
     assert "wrote 2 image(s)" in r.stdout
     r = run_cli("snapshot", "compare", mod / "spec.toml", out, "--view", "kestrel", "--view", "nothing-*")
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.strip().splitlines() == [
-        f"madview: --view 'nothing-*' matches no view of {mod / 'spec.toml'} (its views: kestrel, kestrel-built)"]
+        f"madview: --view 'nothing-*' matches no view of {mod / 'spec.toml'} (its views: kestrel, kestrel-built)"
+    ]
     r = run_cli("snapshot", "record", orig / "spec.toml", "-o", tmp_path / "x", "--view", "zzz")
     assert r.returncode == 2 and "--view 'zzz' matches no view" in r.stderr and not (tmp_path / "x").exists()
     r = run_cli("snapshot", "compare", mod / "spec.toml", out, "--view", "KESTREL")

@@ -34,11 +34,15 @@ def test_view(madview_snapshot, view):
 def _spec(n: int = 40) -> str:
     lines = ['[defaults]\nsize = "32x18"\n']
     for i in range(n // 2):
-        lines.append(f'[[view]]\nname = "kestrel-{i:02d}"\nship = "R1/Kestrel.shp"\nanim = "Wings_Open"\n'
-                     f"time = {i * 0.075:.3f}\n")
+        lines.append(
+            f'[[view]]\nname = "kestrel-{i:02d}"\nship = "R1/Kestrel.shp"\nanim = "Wings_Open"\n'
+            f"time = {i * 0.075:.3f}\n"
+        )
     for i in range(n - n // 2):
-        lines.append(f'[[view]]\nname = "halberd-{i:02d}"\nship = "R1/Halberd.shp"\nopen = "gun"\n'
-                     f"health = {0.2 + 0.04 * i:.2f}\ntime = {0.1 * i:.1f}\n")
+        lines.append(
+            f'[[view]]\nname = "halberd-{i:02d}"\nship = "R1/Halberd.shp"\nopen = "gun"\n'
+            f"health = {0.2 + 0.04 * i:.2f}\ntime = {0.1 * i:.1f}\n"
+        )
     return "\n".join(lines)
 
 
@@ -56,8 +60,9 @@ def test_forty_views_on_two_workers_twice_give_identical_manifests(pytester):
         assert len(list(folder.glob("*.png"))) == 40 and len(list(folder.glob("*.camera.json"))) == 40
         assert not list(folder.glob(".*.tmp")), "no temporary files left behind"
         rep = pytester.path / f"report-{run}"
-        r = pytester.runpytest_subprocess("-n", "2", "--madview-exact", "--madview-report", str(rep),
-                                          "-p", "no:cacheprovider")
+        r = pytester.runpytest_subprocess(
+            "-n", "2", "--madview-exact", "--madview-report", str(rep), "-p", "no:cacheprovider"
+        )
         r.assert_outcomes(passed=40)
         doc = json.loads((rep / "report.json").read_text())
         assert doc["counts"]["PASS"] == 40 and len(doc["rows"]) == 40 and doc["mode"] == "exact"

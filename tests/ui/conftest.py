@@ -118,8 +118,12 @@ stripeScalar 1.0
 """
 
 #: (name, first frame, last frame): short clips, one frame apart, so tests wait little
-TINY_CLIPS = (("Wings_Close", 0, 6), ("Wings_Open", 7, 13), ("Wings_Close_Damaged", 14, 20),
-              ("Wings_Open_Damaged", 21, 27))
+TINY_CLIPS = (
+    ("Wings_Close", 0, 6),
+    ("Wings_Open", 7, 13),
+    ("Wings_Close_Damaged", 14, 20),
+    ("Wings_Open_Damaged", 21, 27),
+)
 
 
 def _box_object(name, half, matrix, parent=-1, child=-1, sibling=-1, material=0):
@@ -128,8 +132,9 @@ def _box_object(name, half, matrix, parent=-1, child=-1, sibling=-1, material=0)
     from madview.formats import geo
 
     hx, hy, hz = half
-    corners = np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)],
-                       np.float32)
+    corners = np.array(
+        [[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float32
+    )
     # 12 triangles, counter-clockwise seen from outside
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
     tris = []
@@ -142,7 +147,7 @@ def _box_object(name, half, matrix, parent=-1, child=-1, sibling=-1, material=0)
     vn = corners / np.linalg.norm(corners, axis=1, keepdims=True)
     normals = np.zeros(len(fn) + len(vn), geo.NORMAL_DTYPE)
     normals["n"][: len(fn)] = fn
-    normals["n"][len(fn):] = vn
+    normals["n"][len(fn) :] = vn
     verts = np.zeros(8, geo.VERTEX_DTYPE)
     verts["pos"] = corners
     verts["normal"] = len(fn) + np.arange(8)
@@ -150,7 +155,9 @@ def _box_object(name, half, matrix, parent=-1, child=-1, sibling=-1, material=0)
     polys["face_normal"] = np.arange(len(tris))
     polys["v"] = tris
     polys["material"] = material
-    return geo.GeoObject(name, verts, normals, len(fn), polys, matrix, parent=parent, child=child, sibling=sibling)
+    return geo.GeoObject(
+        name, verts, normals, len(fn), polys, matrix, parent=parent, child=child, sibling=sibling
+    )
 
 
 def _translation(t):
@@ -178,14 +185,22 @@ def write_tiny_ship(folder) -> Path:
     ]
     objs = [
         _box_object("Body", (1.0, 1.5, 5.0), np.eye(4, dtype=np.float32), child=1),
-        _box_object("Wing_L", (0.2, 2.5, 2.0), _translation((0.0, -4.0, 0.0)), parent=0, sibling=2, material=1),
+        _box_object(
+            "Wing_L", (0.2, 2.5, 2.0), _translation((0.0, -4.0, 0.0)), parent=0, sibling=2, material=1
+        ),
         _box_object("Wing_R", (0.2, 2.5, 2.0), _translation((0.0, 4.0, 0.0)), parent=0, material=1),
     ]
     (mesh_dir / "Moth.geo").write_bytes(geo.write(geo.GeoFile(objs, mats, name="Moth")))
 
     # channels (x, y, z, h, p, b) with translation (y, z, -x) = the rest matrices' translation
-    rest = {"Wing_L": np.array([0, 0, -4, 0, 0, 0], np.float32), "Wing_R": np.array([0, 0, 4, 0, 0, 0], np.float32)}
-    folded = {k: v + np.array([0, 0, 0, 0, 0, (1.2 if k == "Wing_L" else -1.2)], np.float32) for k, v in rest.items()}
+    rest = {
+        "Wing_L": np.array([0, 0, -4, 0, 0, 0], np.float32),
+        "Wing_R": np.array([0, 0, 4, 0, 0, 0], np.float32),
+    }
+    folded = {
+        k: v + np.array([0, 0, 0, 0, 0, (1.2 if k == "Wing_L" else -1.2)], np.float32)
+        for k, v in rest.items()
+    }
     tracks = []
     for name in ("Wing_L", "Wing_R"):
         frames, values = [], []
@@ -193,8 +208,14 @@ def write_tiny_ship(folder) -> Path:
             a, b = (rest, folded) if "Close" in clip else (folded, rest)
             frames += [f0, (f0 + f1) // 2, f1]
             values += [a[name], (a[name] + b[name]) / 2, b[name]]
-        tracks.append({"name": name, "frames": np.array(frames), "values": np.array(values),
-                       "animations": [c[0] for c in TINY_CLIPS]})
+        tracks.append(
+            {
+                "name": name,
+                "frames": np.array(frames),
+                "values": np.array(values),
+                "animations": [c[0] for c in TINY_CLIPS],
+            }
+        )
     m = mad.build([(c, f0, f1) for c, f0, f1 in TINY_CLIPS], tracks, fps=30.0)
     (race / "Moth.mad").write_bytes(mad.write(m))
     (race / "Moth.shp").write_text(TINY_SHP)

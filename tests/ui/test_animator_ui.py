@@ -14,13 +14,28 @@ from PIL import Image
 from madview.ui import input as uinput
 
 REPO = Path(__file__).resolve().parents[2]
-ALL_EVENTS = ("key", "slider", "button", "checkbox", "select", "color", "drag", "scroll", "wait", "frames",
-              "screenshot", "call", "quit", "click")
+ALL_EVENTS = (
+    "key",
+    "slider",
+    "button",
+    "checkbox",
+    "select",
+    "color",
+    "drag",
+    "scroll",
+    "wait",
+    "frames",
+    "screenshot",
+    "call",
+    "quit",
+    "click",
+)
 
 
 def _madview(*args, timeout=60):
-    return subprocess.run([sys.executable, "-m", "madview", *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=REPO)
+    return subprocess.run(
+        [sys.executable, "-m", "madview", *args], capture_output=True, text=True, timeout=timeout, cwd=REPO
+    )
 
 
 def _img(path) -> np.ndarray:
@@ -32,8 +47,13 @@ def test_view_help_lists_every_script_event():
     assert r.returncode == 0
     text = " ".join(r.stdout.split())
     for ev in ALL_EVENTS:
-        assert f"; {ev} " in text or f"events: {ev} " in text or f"; {ev}\n" in text or text.endswith(f"; {ev}") \
-            or f"; {ev}" in text, ev
+        assert (
+            f"; {ev} " in text
+            or f"events: {ev} " in text
+            or f"; {ev}\n" in text
+            or text.endswith(f"; {ev}")
+            or f"; {ev}" in text
+        ), ev
     assert set(uinput.EVENT_ARITY) == set(ALL_EVENTS)
 
 
@@ -42,8 +62,18 @@ def test_screenshot_is_the_frame_at_its_point_of_the_script(make_app, tiny_ship,
     app = make_app(tiny_ship, size=(800, 500), start="rest")
     app.run(max_frames=2)
     a, b, c = tmp_path / "a.png", tmp_path / "b.png", tmp_path / "c.png"
-    app.feed([("screenshot", str(a)), ("key", "H"), ("screenshot", str(b)), ("checkbox", "wireframe", True),
-              ("frames", 1), ("key", "H"), ("screenshot", str(c)), ("key", "W")])
+    app.feed(
+        [
+            ("screenshot", str(a)),
+            ("key", "H"),
+            ("screenshot", str(b)),
+            ("checkbox", "wireframe", True),
+            ("frames", 1),
+            ("key", "H"),
+            ("screenshot", str(c)),
+            ("key", "W"),
+        ]
+    )
     app.run(until_idle=True, timeout=10)
     ia, ib = _img(a), _img(b)
     x0 = 560  # inside the panel of an 800 px window
@@ -52,10 +82,10 @@ def test_screenshot_is_the_frame_at_its_point_of_the_script(make_app, tiny_ship,
     ic = _img(c)
     assert ic[:, x0:].std() > ib[:, x0:].std() + 3  # panel back (H before c)
     # c shows the wireframe the checkbox set; the W after c did not reach it
-    scene_c = ic[:, :x0 - 200]
+    scene_c = ic[:, : x0 - 200]
     app.feed([("screenshot", str(tmp_path / "d.png"))])
     app.run(until_idle=True, timeout=10)
-    scene_d = _img(tmp_path / "d.png")[:, :x0 - 200]
+    scene_d = _img(tmp_path / "d.png")[:, : x0 - 200]
     assert np.abs(scene_c - scene_d).max() > 40, "the W after screenshot c showed in it"
 
 
@@ -115,8 +145,12 @@ def test_click_on_the_model_selects_the_object_under_the_cursor(make_app, tiny_s
     assert app.click(w / 2, h / 2) == "Body" and app.selected_object == "Body"
     from madview.render.labels import anchor_labels
 
-    pivots = {n: (x, y) for n, x, y in anchor_labels(app.gpu.scene.object_names, app.world_matrices(),
-                                                      app.camera, app.scene_size())}
+    pivots = {
+        n: (x, y)
+        for n, x, y in anchor_labels(
+            app.gpu.scene.object_names, app.world_matrices(), app.camera, app.scene_size()
+        )
+    }
     x, y = pivots["Wing_R"]
     app.feed([("click", x, y), ("frames", 1)])
     app.run(until_idle=True, timeout=10)
@@ -127,9 +161,17 @@ def test_click_on_the_model_selects_the_object_under_the_cursor(make_app, tiny_s
 def test_curves_window_draws_the_selected_objects_channels(make_app, tiny_ship, tmp_path):
     app = make_app(tiny_ship, size=(1000, 640), start="rest", anim="Wings_Open")
     app.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
-    app.feed([("select", "object", "Wing_L"), ("slider", "time", 0.1), ("frames", 1),
-              ("screenshot", str(tmp_path / "off.png")), ("checkbox", "curves", True), ("frames", 2),
-              ("screenshot", str(tmp_path / "on.png"))])
+    app.feed(
+        [
+            ("select", "object", "Wing_L"),
+            ("slider", "time", 0.1),
+            ("frames", 1),
+            ("screenshot", str(tmp_path / "off.png")),
+            ("checkbox", "curves", True),
+            ("frames", 2),
+            ("screenshot", str(tmp_path / "on.png")),
+        ]
+    )
     app.run(until_idle=True, timeout=10)
     assert "curves" in app.panel._last_seen
     off, on = _img(tmp_path / "off.png"), _img(tmp_path / "on.png")
@@ -171,8 +213,17 @@ def test_cached_ui_layer_looks_like_drawing_the_ui_directly(make_app, tiny_ship,
 def test_onion_skin_and_light_presets_in_the_window(make_app, tiny_ship, tmp_path):
     app = make_app(tiny_ship, size=(800, 500), start="rest", anim="Wings_Open")
     app.set_speed(0.0)
-    app.feed([("slider", "time", 0.1), ("key", "5"), ("frames", 2), ("screenshot", str(tmp_path / "plain.png")),
-              ("slider", "ghosts", 3), ("frames", 2), ("screenshot", str(tmp_path / "ghosts.png"))])
+    app.feed(
+        [
+            ("slider", "time", 0.1),
+            ("key", "5"),
+            ("frames", 2),
+            ("screenshot", str(tmp_path / "plain.png")),
+            ("slider", "ghosts", 3),
+            ("frames", 2),
+            ("screenshot", str(tmp_path / "ghosts.png")),
+        ]
+    )
     app.run(until_idle=True, timeout=10)
     assert app.display.ghosts == 3
     g = app.ghosts()
@@ -181,8 +232,14 @@ def test_onion_skin_and_light_presets_in_the_window(make_app, tiny_ship, tmp_pat
     plain, ghosts = _img(tmp_path / "plain.png")[:, :w], _img(tmp_path / "ghosts.png")[:, :w]
     changed = (np.abs(plain - ghosts).max(axis=2) > 24).mean()
     assert changed > 0.005, f"the ghosts changed {changed:.4%} of the scene"
-    app.feed([("key", "O"), ("select", "light", "headlight"), ("frames", 2),
-              ("screenshot", str(tmp_path / "head.png"))])
+    app.feed(
+        [
+            ("key", "O"),
+            ("select", "light", "headlight"),
+            ("frames", 2),
+            ("screenshot", str(tmp_path / "head.png")),
+        ]
+    )
     app.run(until_idle=True, timeout=10)
     assert app.display.ghosts == 0 and app.display.light == "headlight"
     head = _img(tmp_path / "head.png")[:, :w]
@@ -219,11 +276,16 @@ def test_hovering_a_curve_key_shows_its_frame_value_and_tcb(make_app, tiny_ship,
     assert len(b_keys) == 3
     _k, x, y = b_keys[1]
     env = dict(os.environ, DISPLAY=xdisplay)
-    wid = subprocess.run(["xdotool", "search", "--name", "madview-curves"], capture_output=True, text=True,
-                         env=env, timeout=10).stdout.split()
+    wid = subprocess.run(
+        ["xdotool", "search", "--name", "madview-curves"], capture_output=True, text=True, env=env, timeout=10
+    ).stdout.split()
     assert wid, "the window is not on the X server"
-    subprocess.run(["xdotool", "mousemove", "--window", wid[0], str(int(x)), str(int(y))], env=env, timeout=10,
-                   check=True)
+    subprocess.run(
+        ["xdotool", "mousemove", "--window", wid[0], str(int(x)), str(int(y))],
+        env=env,
+        timeout=10,
+        check=True,
+    )
     for _ in range(6):
         app.run(max_frames=1)
         if app.panel.curve_hover:

@@ -52,13 +52,15 @@ def test_two_variants_share_one_time_and_one_camera(make_compare, tiny_ship, tmp
     app.run(until_idle=True, timeout=10)
     assert a.player.paused and b.player.paused
     # one time (float32 on each clip's own timeline)
-    assert a.player.time == pytest.approx(0.1 + 1 / 30, abs=1e-6) and b.player.time == pytest.approx(a.player.time, abs=1e-6)
+    assert a.player.time == pytest.approx(0.1 + 1 / 30, abs=1e-6) and b.player.time == pytest.approx(
+        a.player.time, abs=1e-6
+    )
     shot = tmp_path / "ab.png"
     app.run(max_frames=2, screenshot=shot)
     img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
     assert img.shape == (500, 900, 3)
     w, h = app.half_size()
-    left, right = img[80:h - 40, :w], img[80:h - 40, w + 2: 2 * w + 2]
+    left, right = img[80 : h - 40, :w], img[80 : h - 40, w + 2 : 2 * w + 2]
     assert np.abs(left - right).max() > 40, "the damaged variant looks like the normal one"
 
 
@@ -72,15 +74,20 @@ def test_same_variant_both_halves_are_the_same_picture(make_compare, tiny_ship, 
     img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
     w, h = app.half_size()
     # below the titles: the two halves match (one camera, one time); rounding at most
-    left, right = img[80:h, :w], img[80:h, w + 2: 2 * w + 2]
+    left, right = img[80:h, :w], img[80:h, w + 2 : 2 * w + 2]
     diff = np.abs(left - right).max(axis=2)
     assert (diff > 16).mean() < 0.001, (diff > 16).mean()
     assert left.std() > 3
 
 
 def test_cli_bad_variant_is_one_line(tiny_ship):
-    r = subprocess.run([sys.executable, "-m", "madview", "compare", str(tiny_ship), "--b", "open:wings"],
-                       capture_output=True, text=True, cwd=REPO, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "madview", "compare", str(tiny_ship), "--b", "open:wings"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=60,
+    )
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "--b" in lines[0] and "wings" in lines[0]

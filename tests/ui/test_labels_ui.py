@@ -41,7 +41,7 @@ def test_pivot_labels_drawn_at_projected_pivots(make_app, tiny_ship, tmp_path):
     # the scene (left of the panel; below the frame-time overlay, whose numbers change) differs,
     # near the pivots only: the marker and the name to its right
     diff = np.abs(on - off).max(axis=2) > 24
-    diff[:, int(app.panel.rect[0]):] = False  # the panel's own checkbox changed
+    diff[:, int(app.panel.rect[0]) :] = False  # the panel's own checkbox changed
     diff[:60, :260] = False  # the frame-time overlay
     assert diff.any()
     ys, xs = np.nonzero(diff)
@@ -51,8 +51,9 @@ def test_pivot_labels_drawn_at_projected_pivots(make_app, tiny_ship, tmp_path):
     assert near.all(), f"{(~near).sum()} pixels changed away from every pivot"
     # the selected object's name is highlighted (amber: red and green well above blue)
     name, x, y = next(lab for lab in app.panel.labels_drawn if lab[0] == "Wing_R")
+
     def amber(img):
-        box = img[int(y):int(y) + 14, int(x):int(x) + 8 * len(name)]
+        box = img[int(y) : int(y) + 14, int(x) : int(x) + 8 * len(name)]
         return int(((box[..., 0] > 200) & (box[..., 1] > 150) & (box[..., 2] < 140)).sum())
 
     assert amber(on) >= amber(off) + 5

@@ -55,7 +55,12 @@ def test_rows_are_typed_and_every_kind_is_shown(tiny_ship):
     assert by["door"].status == "closed" and not by["door"].can_close
     anims = st.animation_rows()
     assert all(isinstance(a, AnimationRow) for a in anims)
-    assert [a.name for a in anims] == ["Wings_Close", "Wings_Open", "Wings_Close_Damaged", "Wings_Open_Damaged"]
+    assert [a.name for a in anims] == [
+        "Wings_Close",
+        "Wings_Open",
+        "Wings_Close_Damaged",
+        "Wings_Open_Damaged",
+    ]
     assert anims[1].duration == pytest.approx(0.2, abs=1e-6) and anims[1].objects == ("Wing_L", "Wing_R")
     m = st.machine_row()
     assert m.current == "Wings_Open" and m.paused and m.follow_up is None

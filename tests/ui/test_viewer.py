@@ -193,9 +193,12 @@ def _run_until(app, pred, timeout=5.0):
 
 
 def _same_camera(a, b) -> bool:
-    return (a.azimuth, a.elevation, a.distance, a.fov_y) == (b.azimuth, b.elevation, b.distance, b.fov_y) and (
-        np.allclose(a.target, b.target)
-    )
+    return (a.azimuth, a.elevation, a.distance, a.fov_y) == (
+        b.azimuth,
+        b.elevation,
+        b.distance,
+        b.fov_y,
+    ) and (np.allclose(a.target, b.target))
 
 
 # -- with a ship ------------------------------------------------------------------------------------
@@ -282,8 +285,19 @@ def test_keys_drive_playback_display_and_camera(make_app, tiny_ship):
     app.feed([("key", "TAB"), ("frames", 1)])
     app.run(until_idle=True, timeout=5)
     assert app.current_animation == "Wings_Close" and app.player.playing
-    app.feed([("key", "TAB"), ("key", "shift+TAB"), ("key", "SPACE"), ("key", "RIGHT"), ("key", "RIGHT"),
-              ("key", "W"), ("key", "G"), ("key", "L"), ("frames", 1)])
+    app.feed(
+        [
+            ("key", "TAB"),
+            ("key", "shift+TAB"),
+            ("key", "SPACE"),
+            ("key", "RIGHT"),
+            ("key", "RIGHT"),
+            ("key", "W"),
+            ("key", "G"),
+            ("key", "L"),
+            ("frames", 1),
+        ]
+    )
     app.run(until_idle=True, timeout=5)
     assert app.player.paused
     assert app.player.time == pytest.approx(2 / 30, abs=1e-6)
@@ -308,20 +322,22 @@ def test_keys_drive_playback_display_and_camera(make_app, tiny_ship):
 def test_panel_widgets_drive_the_app(make_app, tiny_ship):
     app = make_app(tiny_ship, size=(900, 900))
     gpu0 = app.gpu
-    app.feed([
-        ("slider", "speed", 0.0),            # time held: slow frames must not end the 0.2 s clip
-        ("select", "start", "built"),
-        ("select", "anim", "Wings_Open"),
-        ("button", "play"),                  # pause
-        ("slider", "time", 0.1),
-        ("slider", "speed", 0.5),
-        ("select", "loop", "once"),
-        ("checkbox", "normals", True),
-        ("checkbox", "pivots", True),
-        ("color", "team:base", (1.0, 0.0, 0.0)),
-        ("select", "object", "Wing_R"),
-        ("frames", 2),
-    ])
+    app.feed(
+        [
+            ("slider", "speed", 0.0),  # time held: slow frames must not end the 0.2 s clip
+            ("select", "start", "built"),
+            ("select", "anim", "Wings_Open"),
+            ("button", "play"),  # pause
+            ("slider", "time", 0.1),
+            ("slider", "speed", 0.5),
+            ("select", "loop", "once"),
+            ("checkbox", "normals", True),
+            ("checkbox", "pivots", True),
+            ("color", "team:base", (1.0, 0.0, 0.0)),
+            ("select", "object", "Wing_R"),
+            ("frames", 2),
+        ]
+    )
     app.run(until_idle=True, timeout=10)
     assert app.start_mode == "built"
     assert app.current_animation == "Wings_Open" and app.player.paused
@@ -359,8 +375,9 @@ def test_real_x_input_reaches_the_viewer(make_app, tiny_ship, xdisplay):
     app = make_app(tiny_ship, size=(800, 500), title="madview-xinput")
     app.run(max_frames=3)
     env = dict(os.environ, DISPLAY=xdisplay)
-    wid = subprocess.run(["xdotool", "search", "--name", "madview-xinput"], capture_output=True, text=True,
-                         env=env, timeout=10).stdout.split()
+    wid = subprocess.run(
+        ["xdotool", "search", "--name", "madview-xinput"], capture_output=True, text=True, env=env, timeout=10
+    ).stdout.split()
     assert wid, "the window is not on the X server"
 
     def x(*args):
@@ -381,8 +398,18 @@ def test_real_x_input_reaches_the_viewer(make_app, tiny_ship, xdisplay):
 # -- command line -----------------------------------------------------------------------------------
 def test_cli_view_exit_after_and_screenshot(xdisplay, tiny_ship, tmp_path):
     shot = tmp_path / "cli.png"
-    r = _madview(str(tiny_ship), "--anim", "wings_open", "--exit-after", "0.3", "--screenshot", str(shot),
-                 "--size", "640x360", "--no-vsync")
+    r = _madview(
+        str(tiny_ship),
+        "--anim",
+        "wings_open",
+        "--exit-after",
+        "0.3",
+        "--screenshot",
+        str(shot),
+        "--size",
+        "640x360",
+        "--no-vsync",
+    )
     assert r.returncode == 0, r.stderr
     img = np.asarray(Image.open(shot).convert("RGB"))
     assert img.shape == (360, 640, 3) and img.std() > 3.0

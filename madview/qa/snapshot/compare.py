@@ -78,10 +78,32 @@ class Row:
         return self.status == PASS or self.known_failure
 
     def json(self) -> dict:
-        d = {k: getattr(self, k) for k in (
-            "view", "time", "file", "status", "fraction", "max_diff", "differing", "total", "message", "mode",
-            "pixels_sha256", "expected_sha256", "baseline_renderer", "attempts", "known_failure", "reason", "ship",
-            "scenario", "seconds", "camera", "command")}
+        d = {
+            k: getattr(self, k)
+            for k in (
+                "view",
+                "time",
+                "file",
+                "status",
+                "fraction",
+                "max_diff",
+                "differing",
+                "total",
+                "message",
+                "mode",
+                "pixels_sha256",
+                "expected_sha256",
+                "baseline_renderer",
+                "attempts",
+                "known_failure",
+                "reason",
+                "ship",
+                "scenario",
+                "seconds",
+                "camera",
+                "command",
+            )
+        }
         for k in ("actual", "expected", "diff", "baseline"):
             v = getattr(self, k)
             d[k] = str(v) if v is not None else None
@@ -112,10 +134,19 @@ def _failure_folder(path: Path) -> Path:
     return path
 
 
-def compare_image(actual: np.ndarray, baseline: Path | None, failure_dir: Path, *, view: str = "", time: str = "",
-                  stem: str | None = None, expected_hash: str | None = None,
-                  expected_size: tuple[int, int] | None = None, exact: bool = False,
-                  fallback: bool = False) -> tuple[Row, np.ndarray | None]:
+def compare_image(
+    actual: np.ndarray,
+    baseline: Path | None,
+    failure_dir: Path,
+    *,
+    view: str = "",
+    time: str = "",
+    stem: str | None = None,
+    expected_hash: str | None = None,
+    expected_size: tuple[int, int] | None = None,
+    exact: bool = False,
+    fallback: bool = False,
+) -> tuple[Row, np.ndarray | None]:
     """Compare one render with its baseline: the stored PNG ``baseline`` (None: none was stored,
     a hashes-only record) by the project's metric, or, with ``exact`` (or when only a hash is stored), its
     pixel hash with ``expected_hash``. On a failure write ``STEM.actual.png`` and, when a PNG
@@ -137,16 +168,19 @@ def compare_image(actual: np.ndarray, baseline: Path | None, failure_dir: Path, 
         if expected is not None:
             row.expected = save_image(failure_dir / f"{stem}.expected.png", expected)
             if with_diff:
-                row.diff = save_image(failure_dir / f"{stem}.diff.png",
-                                      diff_image(actual, expected, DEFAULT_TOLERANCE.threshold))
+                row.diff = save_image(
+                    failure_dir / f"{stem}.diff.png",
+                    diff_image(actual, expected, DEFAULT_TOLERANCE.threshold),
+                )
 
     def metric(prefix: str = "") -> None:
         c = compare_images(actual, expected, DEFAULT_TOLERANCE)
         row.differing, row.total, row.max_diff = c.differing, c.total, c.max_diff
         row.fraction = c.fraction
         if not c.same_size:
-            row.message = prefix + (f"image size {w}x{h} differs from the baseline's "
-                                    f"{expected.shape[1]}x{expected.shape[0]}")
+            row.message = prefix + (
+                f"image size {w}x{h} differs from the baseline's {expected.shape[1]}x{expected.shape[0]}"
+            )
             row.fraction = 1.0
         else:
             row.message = prefix + c.summary()
@@ -162,13 +196,18 @@ def compare_image(actual: np.ndarray, baseline: Path | None, failure_dir: Path, 
                 metric("no recorded pixel hash: by the metric: ")
                 return row, expected
             row.status = MISSING
-            row.message = (f"no recorded pixel hash for {name} (recorded by an older madview: record again"
-                           + (", or compare with --fallback-metric" if have_png else "") + ")")
+            row.message = (
+                f"no recorded pixel hash for {name} (recorded by an older madview: record again"
+                + (", or compare with --fallback-metric" if have_png else "")
+                + ")"
+            )
             fail_files(False)
             return row, expected
         if expected_size is not None and tuple(expected_size) != (w, h):
             row.status, row.fraction = FAIL, 1.0
-            row.message = f"image size {w}x{h} differs from the recorded {expected_size[0]}x{expected_size[1]}"
+            row.message = (
+                f"image size {w}x{h} differs from the recorded {expected_size[0]}x{expected_size[1]}"
+            )
             fail_files(False)
             return row, expected
         if row.pixels_sha256 == expected_hash:
@@ -231,7 +270,10 @@ class CompareResult:
 
         return {
             "ok": self.ok,
-            "tolerance": {"threshold": DEFAULT_TOLERANCE.threshold, "max_fraction": DEFAULT_TOLERANCE.max_fraction},
+            "tolerance": {
+                "threshold": DEFAULT_TOLERANCE.threshold,
+                "max_fraction": DEFAULT_TOLERANCE.max_fraction,
+            },
             "exact": self.exact,
             "renderer": self.renderer,
             "baseline_renderer": self.baseline_renderer,
@@ -276,8 +318,15 @@ def stored_framing(record: dict | None, view: ViewSpec):
         return None, f"its recorded camera is unusable ({e})"
 
 
-def render_command(view: ViewSpec, seconds: float | None, framing, *, backend: str = "auto", samples: int = 4,
-                   out: str | None = None) -> str:
+def render_command(
+    view: ViewSpec,
+    seconds: float | None,
+    framing,
+    *,
+    backend: str = "auto",
+    samples: int = 4,
+    out: str | None = None,
+) -> str:
     """A ``madview render`` command line that shows ``view`` at ``seconds`` from the same angles
     and distance (render fits the camera's target to the time it shows)."""
     sc = view.scenario
@@ -305,7 +354,10 @@ def render_command(view: ViewSpec, seconds: float | None, framing, *, backend: s
     elif view.camera is not None:
         a += ["--camera=" + ",".join(f"{x:g}" for x in view.camera if x is not None)]
     if view.base is not None:
-        a += ["--team-colors", ",".join("".join(f"{int(x):02x}" for x in c) for c in (view.base, view.stripe))]
+        a += [
+            "--team-colors",
+            ",".join("".join(f"{int(x):02x}" for x in c) for c in (view.base, view.stripe)),
+        ]
     if view.wireframe:
         a.append("--wireframe")
     if not view.grid:
@@ -341,8 +393,11 @@ def _compare_once(r: SnapshotRenderer, view: ViewSpec, a: _Args) -> tuple[list[R
     """One attempt at one view: its rows, notes, and why it was framed anew (or None)."""
     from madview.qa.imagecompare import save_image
 
-    framing, why = (None, None) if a.reframe or not a.have_manifest else \
-        stored_framing(a.views_rec.get(view.name.lower()), view)
+    framing, why = (
+        (None, None)
+        if a.reframe or not a.have_manifest
+        else stored_framing(a.views_rec.get(view.name.lower()), view)
+    )
     notes: list[str] = []
     rows: list[Row] = []
     try:
@@ -354,20 +409,46 @@ def _compare_once(r: SnapshotRenderer, view: ViewSpec, a: _Args) -> tuple[list[R
         msg = " ".join(str(e).split()) or type(e).__name__
         for shot in view.shots:
             b = baseline_for(a.entries.get(f"{shot.stem}.png"), a.alt_key, f"{shot.stem}.png")
-            rows.append(Row(view=view.name, time=shot.label, file=f"{shot.stem}.png", status=ERROR, message=msg,
-                            baseline=a.stored / b.file if b.file else None, baseline_renderer=b.renderer,
-                            mode="exact" if a.exact else "metric"))
+            rows.append(
+                Row(
+                    view=view.name,
+                    time=shot.label,
+                    file=f"{shot.stem}.png",
+                    status=ERROR,
+                    message=msg,
+                    baseline=a.stored / b.file if b.file else None,
+                    baseline_renderer=b.renderer,
+                    mode="exact" if a.exact else "metric",
+                )
+            )
         return rows, notes, why
     for shot, _secs, img in shots:
         b: Baseline = baseline_for(a.entries.get(f"{shot.stem}.png"), a.alt_key, f"{shot.stem}.png")
         base = a.stored / b.file if b.file and safe_name(b.file) else None
         e = a.entries.get(f"{shot.stem}.png")
-        if base is not None and base.is_file() and b.renderer == PRIMARY and isinstance(e, dict) \
-                and e.get("sha256") and sha256_file(base) != e["sha256"]:
-            notes.append(f"{base.name} changed since it was recorded (its sha256 differs from the manifest's)")
-        row, _expected = compare_image(img, base, a.fail_dir, view=view.name, time=shot.label, stem=shot.stem,
-                                       expected_hash=b.pixels_sha256, expected_size=b.size, exact=a.exact,
-                                       fallback=a.fallback)
+        if (
+            base is not None
+            and base.is_file()
+            and b.renderer == PRIMARY
+            and isinstance(e, dict)
+            and e.get("sha256")
+            and sha256_file(base) != e["sha256"]
+        ):
+            notes.append(
+                f"{base.name} changed since it was recorded (its sha256 differs from the manifest's)"
+            )
+        row, _expected = compare_image(
+            img,
+            base,
+            a.fail_dir,
+            view=view.name,
+            time=shot.label,
+            stem=shot.stem,
+            expected_hash=b.pixels_sha256,
+            expected_size=b.size,
+            exact=a.exact,
+            fallback=a.fallback,
+        )
         row.file = f"{shot.stem}.png"
         row.baseline_renderer = b.renderer
         row.seconds = float(times[shot.stem])
@@ -377,8 +458,9 @@ def _compare_once(r: SnapshotRenderer, view: ViewSpec, a: _Args) -> tuple[list[R
     for row in rows:
         c = framing.camera
         row.camera = [float(c.azimuth), float(c.elevation), float(c.distance)]
-        row.command = render_command(view, row.seconds, framing, backend=a.backend, samples=a.samples,
-                                     out=row.file)
+        row.command = render_command(
+            view, row.seconds, framing, backend=a.backend, samples=a.samples, out=row.file
+        )
     return rows, notes, why
 
 
@@ -404,11 +486,22 @@ def _compare_view(r: SnapshotRenderer, view: ViewSpec, a: _Args) -> dict:
     return {"rows": rows, "notes": notes, "why": why}
 
 
-def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.PathLike | None = None, *,
-            renderer: SnapshotRenderer | None = None, backend: str | None = None,
-            progress: bool | None = None, views=None, reframe: bool = False, exact: bool = False,
-            fallback: bool = False, retries: int = 0, jobs: int = 1,
-            report: str | os.PathLike | None = None) -> CompareResult:
+def compare(
+    spec: Spec,
+    stored_dir: str | os.PathLike,
+    failure_dir: str | os.PathLike | None = None,
+    *,
+    renderer: SnapshotRenderer | None = None,
+    backend: str | None = None,
+    progress: bool | None = None,
+    views=None,
+    reframe: bool = False,
+    exact: bool = False,
+    fallback: bool = False,
+    retries: int = 0,
+    jobs: int = 1,
+    report: str | os.PathLike | None = None,
+) -> CompareResult:
     """Render ``spec`` again and compare each image with ``stored_dir``'s; failures (new image,
     stored image, diff; a contact sheet) go to ``failure_dir`` (default ``stored_dir/_failures``).
 
@@ -428,8 +521,10 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
     spec = spec.select(views)
     stored = Path(stored_dir)
     if not stored.is_dir():
-        raise UsageError(f"{stored}: no such folder of recorded images "
-                         f"(record one with: madview snapshot record {spec.path} -o {stored})")
+        raise UsageError(
+            f"{stored}: no such folder of recorded images "
+            f"(record one with: madview snapshot record {spec.path} -o {stored})"
+        )
     fail_dir = Path(failure_dir) if failure_dir is not None else stored / FAILURE_DIR
     if fail_dir.resolve() == stored.resolve():
         raise UsageError(f"--out {fail_dir}: failures must go to another folder than the recorded images")
@@ -464,11 +559,25 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
             notes.append(f"recorded with the {man.get('backend')} backend, comparing on {bname}")
         if man is not None and (alt_key != PRIMARY or man.get("alternates")):
             notes.append(f"baselines: {alt_why}")
-        args = _Args(stored, fail_dir, entries, views_rec, man is not None, reframe, exact, fallback, retries,
-                     alt_key, bk, spec.samples, (report_dir / "images") if report_dir is not None else None)
+        args = _Args(
+            stored,
+            fail_dir,
+            entries,
+            views_rec,
+            man is not None,
+            reframe,
+            exact,
+            fallback,
+            retries,
+            alt_key,
+            bk,
+            spec.samples,
+            (report_dir / "images") if report_dir is not None else None,
+        )
         with progress_bar(sum(len(v.shots) for v in spec.views), desc="compare", enabled=progress) as bar:
-            done = run_views(spec, _compare_view, args, jobs=jobs, renderer=r, backend=bk, samples=spec.samples,
-                             bar=bar)
+            done = run_views(
+                spec, _compare_view, args, jobs=jobs, renderer=r, backend=bk, samples=spec.samples, bar=bar
+            )
     finally:
         if own:
             r.close()
@@ -489,26 +598,38 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
             notes.append(f"known failure {v.name} passes now: take it off the SPEC's known_failures")
     by_hash = sum(r.mode == "exact" for r in rows) if not exact else 0
     if by_hash:
-        notes.append(f"{by_hash} image(s) recorded with --hashes-only were compared by the SHA-256 of their pixels")
+        notes.append(
+            f"{by_hash} image(s) recorded with --hashes-only were compared by the SHA-256 of their pixels"
+        )
     if reframed:
-        notes.append(f"framed anew, not with the recorded camera: {'; '.join(reframed[:5])}"
-                     + (f" (and {len(reframed) - 5} more)" if len(reframed) > 5 else ""))
+        notes.append(
+            f"framed anew, not with the recorded camera: {'; '.join(reframed[:5])}"
+            + (f" (and {len(reframed) - 5} more)" if len(reframed) > 5 else "")
+        )
     if man is not None:
         made = {row.file for row in rows}
         chosen = {v.name.lower() for v in spec.views}
-        extra = sorted(f for f in entries if f not in made
-                       and (not spec.selected or str(entries[f].get("view", "")).lower() in chosen))
+        extra = sorted(
+            f
+            for f in entries
+            if f not in made and (not spec.selected or str(entries[f].get("view", "")).lower() in chosen)
+        )
         if extra:
-            notes.append(f"{len(extra)} recorded image(s) no view of the SPEC makes: {', '.join(extra[:5])}"
-                         + (" ..." if len(extra) > 5 else ""))
+            notes.append(
+                f"{len(extra)} recorded image(s) no view of the SPEC makes: {', '.join(extra[:5])}"
+                + (" ..." if len(extra) > 5 else "")
+            )
     res = CompareResult(rows, fail_dir, notes=notes, renderer=rstring, baseline_renderer=alt_key, exact=exact)
     tiles: list[tuple[str, np.ndarray | None]] = []
     for row in rows:
         if row.status == PASS:
             continue
         stem = Path(row.file).stem
-        exp = load_image(row.expected) if row.expected is not None else (
-            load_image(row.baseline) if row.baseline is not None and row.baseline.is_file() else None)
+        exp = (
+            load_image(row.expected)
+            if row.expected is not None
+            else (load_image(row.baseline) if row.baseline is not None and row.baseline.is_file() else None)
+        )
         if row.status == ERROR:
             tiles += [(f"{stem}: stored", exp), (f"{stem}: ERROR", None), (row.message[:60], None)]
             continue
@@ -517,20 +638,34 @@ def compare(spec: Spec, stored_dir: str | os.PathLike, failure_dir: str | os.Pat
         if row.diff is not None:
             tiles.append((f"diff: {row.fraction:.2%} over, worst {row.max_diff}", load_image(row.diff)))
         else:
-            tiles.append(("diff: no baseline image" if row.status == MISSING or row.expected is None else "diff",
-                          None))
+            tiles.append(
+                ("diff: no baseline image" if row.status == MISSING or row.expected is None else "diff", None)
+            )
     if tiles:
         _failure_folder(fail_dir)
         res.contact = save_image(fail_dir / CONTACT, sheet(tiles, columns=3))
-        written = [CONTACT] + [p.name for row in rows if row.status != PASS
-                               for p in (row.actual, row.expected, row.diff) if p and p.parent == fail_dir]
+        written = [CONTACT] + [
+            p.name
+            for row in rows
+            if row.status != PASS
+            for p in (row.actual, row.expected, row.diff)
+            if p and p.parent == fail_dir
+        ]
         write_json(fail_dir / FAILURE_INDEX, {"files": written})
     if report_dir is not None:
         from madview.qa.snapshot.report import write_report
 
-        res.report = write_report(report_dir, rows, title=f"madview snapshot compare {spec.path.name}",
-                                  renderer=rstring, baseline_renderer=alt_key, exact=exact, notes=notes,
-                                  source=str(spec.path), baselines=str(stored))
+        res.report = write_report(
+            report_dir,
+            rows,
+            title=f"madview snapshot compare {spec.path.name}",
+            renderer=rstring,
+            baseline_renderer=alt_key,
+            exact=exact,
+            notes=notes,
+            source=str(spec.path),
+            baselines=str(stored),
+        )
     return res
 
 
@@ -558,8 +693,17 @@ def format_table(res: CompareResult) -> str:
     widths = [max(len(head[i]), *(len(b[i]) for b in body)) if body else len(head[i]) for i in range(4)]
     lines = []
     for row in [head, *body]:
-        lines.append("  ".join([row[0].ljust(widths[0]), row[1].rjust(widths[1]), row[2].rjust(widths[2]),
-                                row[3].rjust(widths[3]), row[4]]).rstrip())
+        lines.append(
+            "  ".join(
+                [
+                    row[0].ljust(widths[0]),
+                    row[1].rjust(widths[1]),
+                    row[2].rjust(widths[2]),
+                    row[3].rjust(widths[3]),
+                    row[4],
+                ]
+            ).rstrip()
+        )
     real = [r for r in res.rows if not r.known_failure]
     n_fail = sum(r.status == FAIL for r in real)
     n_miss = sum(r.status == MISSING for r in real)
@@ -569,8 +713,10 @@ def format_table(res: CompareResult) -> str:
     if res.exact:
         crit = "exact: the SHA-256 of the pixels must equal the recorded one"
     else:
-        crit = (f"a pixel differs when a channel moved by more than {tol.threshold}/255; "
-                f"an image fails when more than {tol.max_fraction:.3%} of its pixels differ")
+        crit = (
+            f"a pixel differs when a channel moved by more than {tol.threshold}/255; "
+            f"an image fails when more than {tol.max_fraction:.3%} of its pixels differ"
+        )
     known = f"; {n_known} known failure(s) reported, not failed" if n_known else ""
     if res.ok:
         lines.append(f"all {len(res.rows) - n_known} image(s) match ({crit}){known}")

@@ -44,8 +44,17 @@ def groups(views: list[ViewSpec]) -> list[list[ViewSpec]]:
     return list(out.values())
 
 
-def run_views(spec: Spec, task: Callable, args, *, jobs: int, renderer: SnapshotRenderer | None,
-              backend: str, samples: int, bar=None) -> dict:
+def run_views(
+    spec: Spec,
+    task: Callable,
+    args,
+    *,
+    jobs: int,
+    renderer: SnapshotRenderer | None,
+    backend: str,
+    samples: int,
+    bar=None,
+) -> dict:
     """``{view name: task(renderer, view, args)}`` for every view of ``spec``; with ``jobs`` > 1
     in that many processes (each its own renderer), else here with ``renderer``. ``task`` is
     a module-level function (it is pickled to the workers by name). ``bar.update(n)`` is
@@ -63,8 +72,9 @@ def run_views(spec: Spec, task: Callable, args, *, jobs: int, renderer: Snapshot
 
     gs = groups(spec.views)
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(gs)), mp_context=ctx, initializer=_init,
-                             initargs=(backend, samples)) as pool:
+    with ProcessPoolExecutor(
+        max_workers=min(jobs, len(gs)), mp_context=ctx, initializer=_init, initargs=(backend, samples)
+    ) as pool:
         futs = {pool.submit(_run_group, task, g, args): g for g in gs}
         try:
             for f in as_completed(futs):

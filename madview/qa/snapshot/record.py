@@ -98,8 +98,11 @@ def _record_view(r: SnapshotRenderer, view: ViewSpec, args) -> dict:
             framing = r.frame(view)
         else:
             rec = primary_framings.get(view.name.lower())
-            framing = Framing.from_json(rec["framing"]) if isinstance(rec, dict) and "framing" in rec \
+            framing = (
+                Framing.from_json(rec["framing"])
+                if isinstance(rec, dict) and "framing" in rec
                 else r.frame(view)
+            )
         shots = r.render(view, framing)
     except (MadviewError, ValueError) as e:
         raise _in_view(None, view, e) from None
@@ -120,14 +123,30 @@ def _record_view(r: SnapshotRenderer, view: ViewSpec, args) -> dict:
         elif not hashes_only:
             file = f"{alt}/{shot.stem}.png"
             images.append(save_image(out / file, img))
-        entries.append({"file": f"{shot.stem}.png", "pixels_sha256": px, "alt_file": file,
-                        "sha256": sha256_file(out / file) if file else None})
+        entries.append(
+            {
+                "file": f"{shot.stem}.png",
+                "pixels_sha256": px,
+                "alt_file": file,
+                "sha256": sha256_file(out / file) if file else None,
+            }
+        )
     return {"view": view_record(view, framing), "entries": entries, "images": images}
 
 
-def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False,
-           renderer: SnapshotRenderer | None = None, backend: str | None = None, progress: bool | None = None,
-           views=None, hashes_only: bool = False, alternate: bool = False, jobs: int = 1) -> RecordResult:
+def record(
+    spec: Spec,
+    out_dir: str | os.PathLike,
+    *,
+    force: bool = False,
+    renderer: SnapshotRenderer | None = None,
+    backend: str | None = None,
+    progress: bool | None = None,
+    views=None,
+    hashes_only: bool = False,
+    alternate: bool = False,
+    jobs: int = 1,
+) -> RecordResult:
     """Render every view of ``spec`` into ``out_dir``: PNGs, ``manifest.json``, ``contact.png``.
 
     The manifest keeps, for each view, the camera and grid box it was framed with
@@ -161,8 +180,16 @@ def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False,
     r = renderer or SnapshotRenderer(backend or spec.backend, spec.samples)
     try:
         if alternate:
-            return _record_alternate(spec, out, r, force=force, hashes_only=hashes_only, jobs=jobs,
-                                     backend=backend or spec.backend, progress=progress)
+            return _record_alternate(
+                spec,
+                out,
+                r,
+                force=force,
+                hashes_only=hashes_only,
+                jobs=jobs,
+                backend=backend or spec.backend,
+                progress=progress,
+            )
         targets = [] if hashes_only else [out / f"{s.stem}.png" for _, s in spec.shots()]
         if not partial:
             targets += [out / MANIFEST] + ([] if hashes_only else [out / CONTACT])
@@ -173,20 +200,39 @@ def record(spec: Spec, out_dir: str | os.PathLike, *, force: bool = False,
         gl = r.renderer_string()
         with progress_bar(sum(len(v.shots) for v in spec.views), desc="record", enabled=progress) as bar:
             try:
-                done = run_views(spec, _record_view, (out, hashes_only, None, {}, {}, bname), jobs=jobs,
-                                 renderer=r, backend=backend or spec.backend, samples=spec.samples, bar=bar)
+                done = run_views(
+                    spec,
+                    _record_view,
+                    (out, hashes_only, None, {}, {}, bname),
+                    jobs=jobs,
+                    renderer=r,
+                    backend=backend or spec.backend,
+                    samples=spec.samples,
+                    bar=bar,
+                )
             except MadviewError as e:
                 raise MadviewError(f"{spec.path}: {e}") from None
     finally:
         if own:
             r.close()
     with locked(out):
-        return _write_primary(full, spec, out, done, force=force, partial=partial, hashes_only=hashes_only,
-                              bname=bname, gl=gl)
+        return _write_primary(
+            full, spec, out, done, force=force, partial=partial, hashes_only=hashes_only, bname=bname, gl=gl
+        )
 
 
-def _write_primary(full: Spec, spec: Spec, out: Path, done: dict, *, force: bool, partial: bool,
-                   hashes_only: bool, bname: str, gl: str) -> RecordResult:
+def _write_primary(
+    full: Spec,
+    spec: Spec,
+    out: Path,
+    done: dict,
+    *,
+    force: bool,
+    partial: bool,
+    hashes_only: bool,
+    bname: str,
+    gl: str,
+) -> RecordResult:
     from madview import __version__
     from madview.qa.imagecompare import DEFAULT_TOLERANCE, save_image
 
@@ -204,8 +250,13 @@ def _write_primary(full: Spec, spec: Spec, out: Path, done: dict, *, force: bool
         keep = {p.name for p in images} if not hashes_only else set()
         for e in old_entries:
             name = e.get("file")
-            if is_chosen(e) and safe_name(name) and "/" not in name and name not in keep \
-                    and (out / name).is_file():
+            if (
+                is_chosen(e)
+                and safe_name(name)
+                and "/" not in name
+                and name not in keep
+                and (out / name).is_file()
+            ):
                 (out / name).unlink()
                 removed.append(out / name)
     entries, views_out = [], {}
@@ -233,7 +284,10 @@ def _write_primary(full: Spec, spec: Spec, out: Path, done: dict, *, force: bool
         "gl_renderer": gl,
         "samples": spec.samples,
         "spec": spec.path.name,
-        "tolerance": {"threshold": DEFAULT_TOLERANCE.threshold, "max_fraction": DEFAULT_TOLERANCE.max_fraction},
+        "tolerance": {
+            "threshold": DEFAULT_TOLERANCE.threshold,
+            "max_fraction": DEFAULT_TOLERANCE.max_fraction,
+        },
         "hashes_only": hashes_only and not any(e.get("sha256") for e in entries),
         "images": entries,
         "views": views_out,
@@ -246,38 +300,72 @@ def _write_primary(full: Spec, spec: Spec, out: Path, done: dict, *, force: bool
     return RecordResult(out, images, mpath, cpath, removed, hashes=sum(len(done[n]["entries"]) for n in done))
 
 
-def _record_alternate(spec: Spec, out: Path, r: SnapshotRenderer, *, force: bool, hashes_only: bool, jobs: int,
-                      backend: str, progress) -> RecordResult:
+def _record_alternate(
+    spec: Spec,
+    out: Path,
+    r: SnapshotRenderer,
+    *,
+    force: bool,
+    hashes_only: bool,
+    jobs: int,
+    backend: str,
+    progress,
+) -> RecordResult:
     from madview.render.capture import progress_bar
 
     man = read_manifest(out)
     if man is None:
-        raise UsageError(f"{out / MANIFEST}: no record to add an alternate to (record the primary first: "
-                         f"madview snapshot record {spec.path} -o {out})")
+        raise UsageError(
+            f"{out / MANIFEST}: no record to add an alternate to (record the primary first: "
+            f"madview snapshot record {spec.path} -o {out})"
+        )
     key = r.renderer_string()
     if key == man.get("gl_renderer"):
-        raise UsageError(f"{out}: the primary baselines were recorded on this renderer ({key}); --alternate "
-                         "records another backend's images (re-record the primary with --force instead)")
+        raise UsageError(
+            f"{out}: the primary baselines were recorded on this renderer ({key}); --alternate "
+            "records another backend's images (re-record the primary with --force instead)"
+        )
     alts = man.get("alternates") if isinstance(man.get("alternates"), dict) else {}
-    by_file = {e["file"]: e for e in man.get("images", []) if isinstance(e, dict) and isinstance(e.get("file"), str)}
-    have = [f"{s.stem}.png" for _, s in spec.shots()
-            if isinstance(by_file.get(f"{s.stem}.png", {}).get("alternates"), dict)
-            and key in by_file[f"{s.stem}.png"]["alternates"]]
+    by_file = {
+        e["file"]: e for e in man.get("images", []) if isinstance(e, dict) and isinstance(e.get("file"), str)
+    }
+    have = [
+        f"{s.stem}.png"
+        for _, s in spec.shots()
+        if isinstance(by_file.get(f"{s.stem}.png", {}).get("alternates"), dict)
+        and key in by_file[f"{s.stem}.png"]["alternates"]
+    ]
     if have and not force:
-        raise UsageError(f"{out}: {have[0]} already has an alternate for {key}"
-                         + (f" (and {len(have) - 1} more)" if len(have) > 1 else "") + "; use --force to replace")
+        raise UsageError(
+            f"{out}: {have[0]} already has an alternate for {key}"
+            + (f" (and {len(have) - 1} more)" if len(have) > 1 else "")
+            + "; use --force to replace"
+        )
     missing = [f"{s.stem}.png" for _, s in spec.shots() if f"{s.stem}.png" not in by_file]
     if missing:
-        raise UsageError(f"{out}: {missing[0]} is not in the primary record; record it first "
-                         "(an alternate is added to images the primary has)")
+        raise UsageError(
+            f"{out}: {missing[0]} is not in the primary record; record it first "
+            "(an alternate is added to images the primary has)"
+        )
     folder = alternate_folder(key)
-    views_rec = {str(k).lower(): v for k, v in man.get("views", {}).items()} if isinstance(man.get("views"), dict) \
+    views_rec = (
+        {str(k).lower(): v for k, v in man.get("views", {}).items()}
+        if isinstance(man.get("views"), dict)
         else {}
+    )
     bname = r.backend_name()
     with progress_bar(sum(len(v.shots) for v in spec.views), desc="record", enabled=progress) as bar:
         try:
-            done = run_views(spec, _record_view, (out, hashes_only, folder, views_rec, by_file, bname),
-                             jobs=jobs, renderer=r, backend=backend, samples=spec.samples, bar=bar)
+            done = run_views(
+                spec,
+                _record_view,
+                (out, hashes_only, folder, views_rec, by_file, bname),
+                jobs=jobs,
+                renderer=r,
+                backend=backend,
+                samples=spec.samples,
+                bar=bar,
+            )
         except MadviewError as e:
             raise MadviewError(f"{spec.path}: {e}") from None
     from madview import __version__

@@ -111,8 +111,14 @@ class SnapshotRenderer:
         ship, sc, shown, over, times = self._plan(view)
         opts = RenderOptions(grid=view.grid, axes=view.axes, wireframe=view.wireframe)
         imgs = self.headless.images(
-            ship, sc, shown, size=view.size, camera=framing if framing is not None else view.camera,
-            options=opts, base=view.base or DEFAULT_BASE_COLOR, stripe=view.stripe or DEFAULT_STRIPE_COLOR,
+            ship,
+            sc,
+            shown,
+            size=view.size,
+            camera=framing if framing is not None else view.camera,
+            options=opts,
+            base=view.base or DEFAULT_BASE_COLOR,
+            stripe=view.stripe or DEFAULT_STRIPE_COLOR,
             frame_over_times=over,
         )
         return list(zip(view.shots, times, imgs))
@@ -155,4 +161,3 @@ def _in_view(spec: Spec | None, view: ViewSpec, e: MadviewError) -> MadviewError
     """Name the SPEC and the view in an error raised while loading or rendering it (one line still)."""
     where = f"{spec.path}: " if spec is not None else ""
     return MadviewError(f"{where}view {view.name!r}: {e}")
-

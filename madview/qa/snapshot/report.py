@@ -41,8 +41,10 @@ def prepare(out: Path, stored: Path | None = None) -> Path:
     if stored is not None and out.resolve() == Path(stored).resolve():
         raise UsageError(f"--report {out}: the report must go to another folder than the recorded images")
     if out.is_dir() and any(out.iterdir()) and not (out / REPORT_JSON).is_file():
-        raise UsageError(f"--report {out}: the folder holds other files and no {REPORT_JSON}; give a new or "
-                         "empty folder (madview replaces only its own reports)")
+        raise UsageError(
+            f"--report {out}: the folder holds other files and no {REPORT_JSON}; give a new or "
+            "empty folder (madview replaces only its own reports)"
+        )
     img = out / IMAGES
     if img.is_dir():
         for p in img.glob("*.png"):
@@ -75,8 +77,18 @@ def _size(path: Path | None) -> list[int] | None:
         return [im.width, im.height]
 
 
-def write_report(out: Path, rows, *, title: str, renderer: str = "", baseline_renderer: str = PRIMARY,
-                 exact: bool = False, notes=(), source: str = "", baselines: str = "") -> Path:
+def write_report(
+    out: Path,
+    rows,
+    *,
+    title: str,
+    renderer: str = "",
+    baseline_renderer: str = PRIMARY,
+    exact: bool = False,
+    notes=(),
+    source: str = "",
+    baselines: str = "",
+) -> Path:
     """Write ``out/index.html``, ``out/report.json`` and ``out/report.schema.json`` for ``rows``
     (:class:`~madview.qa.snapshot.compare.Row`); images are copied into ``out/images``.
     Returns the HTML page's path."""
@@ -89,27 +101,57 @@ def write_report(out: Path, rows, *, title: str, renderer: str = "", baseline_re
     items = []
     for _i, r in sorted(enumerate(rows), key=_sort_key):
         stem = Path(r.file).stem
-        exp_src = r.expected if r.expected is not None else (
-            r.baseline if r.status != "PASS" and r.baseline is not None and Path(r.baseline).is_file() else None)
+        exp_src = (
+            r.expected
+            if r.expected is not None
+            else (
+                r.baseline
+                if r.status != "PASS" and r.baseline is not None and Path(r.baseline).is_file()
+                else None
+            )
+        )
         images = {
             "expected": _copy(exp_src, out, f"{stem}.expected.png"),
             "actual": _copy(r.actual, out, f"{stem}.actual.png"),
             "diff": _copy(r.diff, out, f"{stem}.diff.png"),
         }
         any_img = next((out / v for v in images.values() if v), None)
-        items.append({
-            "view": r.view, "time": r.time, "file": r.file, "status": r.status,
-            "failing": not r.ok, "known_failure": bool(r.known_failure and r.status != "PASS"), "reason": r.reason,
-            "attempts": r.attempts, "ship": r.ship, "animation": r.scenario, "seconds": r.seconds,
-            "camera": ({"azimuth": r.camera[0], "elevation": r.camera[1], "distance": r.camera[2]}
-                       if r.camera else None),
-            "command": r.command, "mode": r.mode,
-            "metric": {"differing": r.differing, "total": r.total, "fraction": r.fraction, "max_diff": r.max_diff,
-                       "threshold": tol.threshold, "max_fraction": tol.max_fraction},
-            "pixels_sha256": r.pixels_sha256, "expected_sha256": r.expected_sha256,
-            "baseline_renderer": r.baseline_renderer, "message": r.message, "images": images,
-            "image_size": _size(any_img),
-        })
+        items.append(
+            {
+                "view": r.view,
+                "time": r.time,
+                "file": r.file,
+                "status": r.status,
+                "failing": not r.ok,
+                "known_failure": bool(r.known_failure and r.status != "PASS"),
+                "reason": r.reason,
+                "attempts": r.attempts,
+                "ship": r.ship,
+                "animation": r.scenario,
+                "seconds": r.seconds,
+                "camera": (
+                    {"azimuth": r.camera[0], "elevation": r.camera[1], "distance": r.camera[2]}
+                    if r.camera
+                    else None
+                ),
+                "command": r.command,
+                "mode": r.mode,
+                "metric": {
+                    "differing": r.differing,
+                    "total": r.total,
+                    "fraction": r.fraction,
+                    "max_diff": r.max_diff,
+                    "threshold": tol.threshold,
+                    "max_fraction": tol.max_fraction,
+                },
+                "pixels_sha256": r.pixels_sha256,
+                "expected_sha256": r.expected_sha256,
+                "baseline_renderer": r.baseline_renderer,
+                "message": r.message,
+                "images": images,
+                "image_size": _size(any_img),
+            }
+        )
     counts = {s: sum(it["status"] == s and not it["known_failure"] for it in items) for s in _ORDER}
     counts["known_failures"] = sum(it["known_failure"] for it in items)
     counts["flaky"] = sum(it["status"] == "PASS" and it["attempts"] > 1 for it in items)
@@ -204,59 +246,99 @@ def _row(it: dict) -> str:
     if it["attempts"] > 1:
         badge += f'<div class="meta">attempt {it["attempts"]}</div>'
     cam = it["camera"]
-    cam_s = f'{cam["azimuth"]:.1f}, {cam["elevation"]:.1f}, {cam["distance"]:.4g}' if cam else "-"
-    secs = f'{it["seconds"]:.3f} s' if it["seconds"] is not None else "-"
-    facts = (f'<b>{e(it["view"])}</b> @ {e(it["time"])}<div class="meta">ship {e(it["ship"])}<br>animation '
-             f'{e(it["animation"])}<br>time {secs}<br>camera {cam_s}<br>baseline {e(it["baseline_renderer"])}'
-             f'</div>')
+    cam_s = f"{cam['azimuth']:.1f}, {cam['elevation']:.1f}, {cam['distance']:.4g}" if cam else "-"
+    secs = f"{it['seconds']:.3f} s" if it["seconds"] is not None else "-"
+    facts = (
+        f'<b>{e(it["view"])}</b> @ {e(it["time"])}<div class="meta">ship {e(it["ship"])}<br>animation '
+        f"{e(it['animation'])}<br>time {secs}<br>camera {cam_s}<br>baseline {e(it['baseline_renderer'])}"
+        f"</div>"
+    )
     m = it["metric"]
     if it["mode"].startswith("exact") and it["expected_sha256"]:
         same = it["pixels_sha256"] == it["expected_sha256"]
-        metric = (f'{e(it["mode"])}: SHA-256 {"equal" if same else "differs"}<div class="meta">recorded '
-                  f'{e(it["expected_sha256"][:16])}…<br>new {e((it["pixels_sha256"] or "")[:16])}…</div>')
+        metric = (
+            f'{e(it["mode"])}: SHA-256 {"equal" if same else "differs"}<div class="meta">recorded '
+            f"{e(it['expected_sha256'][:16])}…<br>new {e((it['pixels_sha256'] or '')[:16])}…</div>"
+        )
     else:
         metric = e(it["mode"])
     if m["fraction"] is not None:
-        metric += f'<div><b>{m["fraction"]:.3%}</b> of pixels over {m["threshold"]}/255, worst {m["max_diff"]}</div>'
-    metric += (f'<div class="msg">{e(it["message"])}</div><div class="meta">threshold: a pixel differs when a '
-               f'channel moves more than {m["threshold"]}/255; an image fails over {m["max_fraction"]:.3%}</div>')
-    figs = "".join(f'<figure>{_img(im[k], size=size, alt=k + " " + it["file"])}<figcaption>{k}</figcaption>'
-                   '</figure>' for k in ("expected", "actual", "diff") if im[k])
+        metric += f"<div><b>{m['fraction']:.3%}</b> of pixels over {m['threshold']}/255, worst {m['max_diff']}</div>"
+    metric += (
+        f'<div class="msg">{e(it["message"])}</div><div class="meta">threshold: a pixel differs when a '
+        f"channel moves more than {m['threshold']}/255; an image fails over {m['max_fraction']:.3%}</div>"
+    )
+    figs = "".join(
+        f"<figure>{_img(im[k], size=size, alt=k + ' ' + it['file'])}<figcaption>{k}</figcaption></figure>"
+        for k in ("expected", "actual", "diff")
+        if im[k]
+    )
     ab = ""
     if im["expected"] and im["actual"]:
-        ab = (f'<div><div class="ab" data-shown="split">{_img(im["expected"], "a", size, "expected")}'
-              f'{_img(im["actual"], "b", size, "actual")}</div>'
-              f'<div><input type="range" min="0" max="100" value="50" aria-label="A/B slider"></div>'
-              f'<div><button data-ab="toggle">A/B</button> <button data-ab="blink">blink</button> '
-              f'<span class="meta">slider: expected left, actual right</span></div></div>')
+        ab = (
+            f'<div><div class="ab" data-shown="split">{_img(im["expected"], "a", size, "expected")}'
+            f"{_img(im['actual'], 'b', size, 'actual')}</div>"
+            f'<div><input type="range" min="0" max="100" value="50" aria-label="A/B slider"></div>'
+            f'<div><button data-ab="toggle">A/B</button> <button data-ab="blink">blink</button> '
+            f'<span class="meta">slider: expected left, actual right</span></div></div>'
+        )
     text = " ".join([it["view"], it["time"], it["ship"], it["animation"], it["file"]]).lower()
-    data = (f' data-status="{status}" data-ship="{e(it["ship"])}" data-failing="{1 if it["failing"] else 0}"'
-            f' data-known="{1 if it["known_failure"] else 0}" data-flaky="{1 if it["attempts"] > 1 else 0}"'
-            f' data-text="{e(text)}"')
-    return (f'<tr id="{e(it["file"])}"{data}><td>{badge}</td><td>{facts}</td><td>{metric}</td>'
-            f'<td><div class="imgs">{ab}<div class="thumbs">{figs}</div></div></td>'
-            f'<td><code>{e(it["command"])}</code></td></tr>')
+    data = (
+        f' data-status="{status}" data-ship="{e(it["ship"])}" data-failing="{1 if it["failing"] else 0}"'
+        f' data-known="{1 if it["known_failure"] else 0}" data-flaky="{1 if it["attempts"] > 1 else 0}"'
+        f' data-text="{e(text)}"'
+    )
+    return (
+        f'<tr id="{e(it["file"])}"{data}><td>{badge}</td><td>{facts}</td><td>{metric}</td>'
+        f'<td><div class="imgs">{ab}<div class="thumbs">{figs}</div></div></td>'
+        f"<td><code>{e(it['command'])}</code></td></tr>"
+    )
 
 
 def _html(doc: dict) -> str:
     e = html.escape
     c = doc["counts"]
     ships = sorted({it["ship"] for it in doc["rows"]})
-    verdict = ('<b class="ok">all images match</b>' if doc["ok"] else
-               f'<b class="bad">{c["FAIL"] + c["ERROR"] + c["MISSING"]} failing</b>')
-    chips = "".join(f'<span data-f="{f}">{label} {n}</span>' for f, label, n in (
-        ("all", "all", c["total"]), ("failing", "failing", c["FAIL"] + c["ERROR"] + c["MISSING"]),
-        ("FAIL", "FAIL", c["FAIL"]), ("ERROR", "ERROR", c["ERROR"]), ("MISSING", "MISSING", c["MISSING"]),
-        ("known", "known failures", c["known_failures"]), ("flaky", "flaky", c["flaky"]), ("PASS", "PASS", c["PASS"])))
+    verdict = (
+        '<b class="ok">all images match</b>'
+        if doc["ok"]
+        else f'<b class="bad">{c["FAIL"] + c["ERROR"] + c["MISSING"]} failing</b>'
+    )
+    chips = "".join(
+        f'<span data-f="{f}">{label} {n}</span>'
+        for f, label, n in (
+            ("all", "all", c["total"]),
+            ("failing", "failing", c["FAIL"] + c["ERROR"] + c["MISSING"]),
+            ("FAIL", "FAIL", c["FAIL"]),
+            ("ERROR", "ERROR", c["ERROR"]),
+            ("MISSING", "MISSING", c["MISSING"]),
+            ("known", "known failures", c["known_failures"]),
+            ("flaky", "flaky", c["flaky"]),
+            ("PASS", "PASS", c["PASS"]),
+        )
+    )
     tol = doc["tolerance"]
-    crit = ("exact: SHA-256 of the pixels" if doc["mode"] == "exact" else
-            f'metric: a pixel differs when a channel moves more than {tol["threshold"]}/255; an image fails when '
-            f'more than {tol["max_fraction"]:.3%} of its pixels differ')
+    crit = (
+        "exact: SHA-256 of the pixels"
+        if doc["mode"] == "exact"
+        else f"metric: a pixel differs when a channel moves more than {tol['threshold']}/255; an image fails when "
+        f"more than {tol['max_fraction']:.3%} of its pixels differ"
+    )
     notes = "".join(f"<li>{e(n)}</li>" for n in doc["notes"])
     options = "".join(f'<option value="{e(s)}">{e(s)}</option>' for s in ships)
-    status_opts = "".join(f'<option value="{v}">{lab}</option>' for v, lab in (
-        ("all", "all"), ("failing", "failing"), ("FAIL", "FAIL"), ("ERROR", "ERROR"), ("MISSING", "MISSING"),
-        ("known", "known failures"), ("flaky", "flaky (passed on a retry)"), ("PASS", "PASS")))
+    status_opts = "".join(
+        f'<option value="{v}">{lab}</option>'
+        for v, lab in (
+            ("all", "all"),
+            ("failing", "failing"),
+            ("FAIL", "FAIL"),
+            ("ERROR", "ERROR"),
+            ("MISSING", "MISSING"),
+            ("known", "known failures"),
+            ("flaky", "flaky (passed on a retry)"),
+            ("PASS", "PASS"),
+        )
+    )
     body = "\n".join(_row(it) for it in doc["rows"])
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{e(doc["title"])}</title>

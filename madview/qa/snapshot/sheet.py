@@ -40,7 +40,9 @@ def _placeholder(size: tuple[int, int], text: str):
     return im
 
 
-def layout(sizes: list[tuple[int, int] | None], columns: int = 3) -> tuple[list[tuple[int, int, int, int]], tuple[int, int]]:
+def layout(
+    sizes: list[tuple[int, int] | None], columns: int = 3
+) -> tuple[list[tuple[int, int, int, int]], tuple[int, int]]:
     """Where each tile goes: (x, y, w, h) of its image (its label is the LABEL_H above it), and
     the sheet's (width, height). ``sizes``: each tile's (w, h) or None (a placeholder as tall
     as the row's tallest real tile, as wide as its widest)."""
@@ -48,7 +50,7 @@ def layout(sizes: list[tuple[int, int] | None], columns: int = 3) -> tuple[list[
     y = PAD
     width = PAD
     for r0 in range(0, len(sizes), columns):
-        row = sizes[r0:r0 + columns]
+        row = sizes[r0 : r0 + columns]
         real = [s for s in row if s is not None]
         ph = (max(s[0] for s in real), max(s[1] for s in real)) if real else _PLACEHOLDER
         filled = [s if s is not None else ph for s in row]

@@ -32,8 +32,21 @@ _RESERVED_SUFFIXES = (".actual", ".expected", ".diff")
 _RESERVED_NAMES = ("contact", "manifest", "failures")
 _BIG_COLON = re.compile(r"\.big:", re.IGNORECASE)
 
-_COMMON = ("size", "camera", "health", "team_colors", "seed", "lod", "data", "grid", "axes", "wireframe",
-           "frame", "time", "times")
+_COMMON = (
+    "size",
+    "camera",
+    "health",
+    "team_colors",
+    "seed",
+    "lod",
+    "data",
+    "grid",
+    "axes",
+    "wireframe",
+    "frame",
+    "time",
+    "times",
+)
 DEFAULT_KEYS = frozenset(_COMMON + ("backend", "samples"))
 VIEW_KEYS = frozenset(_COMMON + ("ship", "name", "anim", "open", "close", "start"))
 
@@ -143,8 +156,14 @@ class Spec:
         for v in self.views:
             if any(fnmatch.fnmatchcase(v.name.lower(), p.lower()) for p in pats):
                 keep.append(v)
-        return Spec(path=self.path, views=keep, backend=self.backend, samples=self.samples,
-                    selected=pats, known_failures=self.known_failures)
+        return Spec(
+            path=self.path,
+            views=keep,
+            backend=self.backend,
+            samples=self.samples,
+            selected=pats,
+            known_failures=self.known_failures,
+        )
 
 
 class Where:
@@ -177,12 +196,14 @@ def parse_size(v, w: Where) -> tuple[int, int]:
     if isinstance(v, str):
         m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", v)
         if not m:
-            raise w.err("size", f"expected \"WIDTHxHEIGHT\" like \"320x180\" or [320, 180], not {_show(v)}")
+            raise w.err("size", f'expected "WIDTHxHEIGHT" like "320x180" or [320, 180], not {_show(v)}')
         wh = int(m.group(1)), int(m.group(2))
-    elif isinstance(v, list) and len(v) == 2 and all(isinstance(x, int) and not isinstance(x, bool) for x in v):
+    elif (
+        isinstance(v, list) and len(v) == 2 and all(isinstance(x, int) and not isinstance(x, bool) for x in v)
+    ):
         wh = int(v[0]), int(v[1])
     else:
-        raise w.err("size", f"expected \"WIDTHxHEIGHT\" like \"320x180\" or [320, 180], not {_show(v)}")
+        raise w.err("size", f'expected "WIDTHxHEIGHT" like "320x180" or [320, 180], not {_show(v)}')
     if not all(8 <= x <= 4096 for x in wh):
         raise w.err("size", f"width and height must be 8..4096, not {wh[0]}x{wh[1]}")
     return wh
@@ -194,11 +215,13 @@ def _camera(v, w: Where) -> tuple[float, float, float | None]:
         try:
             vals = [float(p) for p in parts]
         except ValueError:
-            raise w.err("camera", f"expected \"AZIMUTH,ELEVATION[,DISTANCE]\" numbers like \"-35,25\", not {_show(v)}") from None
+            raise w.err(
+                "camera", f'expected "AZIMUTH,ELEVATION[,DISTANCE]" numbers like "-35,25", not {_show(v)}'
+            ) from None
     elif isinstance(v, list) and all(_is_number(x) for x in v):
         vals = [float(x) for x in v]
     else:
-        raise w.err("camera", f"expected \"AZIMUTH,ELEVATION[,DISTANCE]\" or [az, el, dist], not {_show(v)}")
+        raise w.err("camera", f'expected "AZIMUTH,ELEVATION[,DISTANCE]" or [az, el, dist], not {_show(v)}')
     if len(vals) not in (2, 3):
         raise w.err("camera", f"expected 2 or 3 numbers (azimuth, elevation[, distance]), not {_show(v)}")
     from madview.render.camera import camera_problem
@@ -221,7 +244,7 @@ def _hex(p, w: Where) -> tuple[int, int, int]:
 def _team_colors(v, w: Where):
     parts = v.split(",") if isinstance(v, str) else v
     if not isinstance(parts, list) or len(parts) != 2 or not all(isinstance(p, str) for p in parts):
-        raise w.err("team_colors", f"expected \"BASE,STRIPE\" as hex like \"c0c0c8,2848a0\", not {_show(v)}")
+        raise w.err("team_colors", f'expected "BASE,STRIPE" as hex like "c0c0c8,2848a0", not {_show(v)}')
     return _hex(parts[0], w), _hex(parts[1], w)
 
 
@@ -269,7 +292,9 @@ def _times(d: dict, w: Where) -> list[float | str] | None:
     elif "times" in d:
         raw, name = d["times"], "times"
         if not isinstance(raw, list) or not raw:
-            raise w.err("times", f"expected a non-empty list of seconds or \"start\"/\"middle\"/\"end\", not {_show(raw)}")
+            raise w.err(
+                "times", f'expected a non-empty list of seconds or "start"/"middle"/"end", not {_show(raw)}'
+            )
     else:
         return None
     out: list[float | str] = []
@@ -279,7 +304,7 @@ def _times(d: dict, w: Where) -> list[float | str] | None:
         elif _is_number(t) and math.isfinite(float(t)) and float(t) >= 0:
             out.append(float(t))
         else:
-            raise w.err(name, f"expected seconds >= 0 or \"start\"/\"middle\"/\"end\", not {_show(t)}")
+            raise w.err(name, f'expected seconds >= 0 or "start"/"middle"/"end", not {_show(t)}')
     labels = [time_label(t) for t in out]
     dup = next((x for i, x in enumerate(labels) if x in labels[:i]), None)
     if dup is not None:
@@ -300,7 +325,7 @@ def resolve_ship(text: str, base: Path) -> str:
         if os.path.isfile(archive):
             return f"{archive}:{text[end:]}"
     if hits:
-        return f"{_resolve_path(text[: hits[0] - 1], base)}:{text[hits[0]:]}"
+        return f"{_resolve_path(text[: hits[0] - 1], base)}:{text[hits[0] :]}"
     return _resolve_path(text, base)
 
 
@@ -310,7 +335,7 @@ def _check_ship(resolved: str, text: str, w: Where) -> None:
         archive = resolved[: hits[0] - 1]
         if not os.path.isfile(archive):
             raise w.err("ship", f"no such archive {archive} (from {text!r})")
-        if not resolved[hits[0]:].strip("/\\ "):
+        if not resolved[hits[0] :].strip("/\\ "):
             raise w.err("ship", f"name a file inside the archive, like {text}R1/Kestrel.shp")
         return
     p = Path(resolved)
@@ -320,8 +345,11 @@ def _check_ship(resolved: str, text: str, w: Where) -> None:
 
 def check_name(name, w: Where, what: str = "name") -> str:
     if not isinstance(name, str) or not _NAME_RE.match(name):
-        raise w.err(what, f"{_show(name)} is not a file-name-safe name: use letters, digits, '_', '-', '.' "
-                          "(up to 100, starting with a letter or digit)")
+        raise w.err(
+            what,
+            f"{_show(name)} is not a file-name-safe name: use letters, digits, '_', '-', '.' "
+            "(up to 100, starting with a letter or digit)",
+        )
     low = name.lower()
     if low.endswith(_RESERVED_SUFFIXES) or low in _RESERVED_NAMES:
         raise w.err(what, f"{name!r} is reserved (it would collide with the files snapshot writes)")
@@ -341,8 +369,10 @@ def make_view(d: dict, base: Path, where: Where, defaults: dict | None = None, *
     if name is None:
         raise where.err("name", "missing (every view needs a unique name: its image file's name)")
     if "ship" not in d:
-        raise where.err("ship", f"missing (a .shp/.geo/.peo/.mad path relative to {where.relative_to}, "
-                                "or ARCHIVE.big:PATH)")
+        raise where.err(
+            "ship",
+            f"missing (a .shp/.geo/.peo/.mad path relative to {where.relative_to}, or ARCHIVE.big:PATH)",
+        )
     ship_text = _text(d["ship"], where, "ship")
     ship = resolve_ship(ship_text, base)
     _check_ship(ship, ship_text, where)
@@ -366,8 +396,9 @@ def make_view(d: dict, base: Path, where: Where, defaults: dict | None = None, *
 
     health = get("health", lambda v: _fraction(v, where, "health"))
     seed = get("seed", lambda v: _int(v, where, "seed"))
-    sc = Scenario(anim=anim, action=action, kind=kind, health=1.0 if health is None else health, start=start,
-                  seed=seed)
+    sc = Scenario(
+        anim=anim, action=action, kind=kind, health=1.0 if health is None else health, start=start, seed=seed
+    )
     times = _times(d, where)
     if times is None:
         times = defaults.get("times") or [0.0]
@@ -459,8 +490,10 @@ def parse_spec(text: str, path: str | os.PathLike = "snapshot.toml") -> Spec:
     unknown = sorted(set(doc) - {"defaults", "view", "known_failures"})
     if unknown:
         hint = " (views are [[view]] tables)" if unknown[0] in ("views", "ship", "ships") else ""
-        raise top.err(unknown[0], f"unknown key or table{hint}; a SPEC has [defaults], [[view]] entries "
-                                  "and known_failures")
+        raise top.err(
+            unknown[0],
+            f"unknown key or table{hint}; a SPEC has [defaults], [[view]] entries and known_failures",
+        )
     dw = Where(spec_name, "[defaults]")
     defaults = _defaults(doc.get("defaults", {}), base, dw)
     views_raw = doc.get("view")
@@ -477,8 +510,10 @@ def parse_spec(text: str, path: str | os.PathLike = "snapshot.toml") -> Spec:
         v = make_view(vd, base, w, defaults)
         low = v.name.lower()
         if low in names:
-            raise w.err("name", f"{v.name!r} is already the name of view {names[low]} (names must be unique, "
-                                "ignoring case)")
+            raise w.err(
+                "name",
+                f"{v.name!r} is already the name of view {names[low]} (names must be unique, ignoring case)",
+            )
         names[low] = i
         for s in v.shots:
             k = s.stem.lower()
@@ -487,16 +522,23 @@ def parse_spec(text: str, path: str | os.PathLike = "snapshot.toml") -> Spec:
             stems[k] = label
         views.append(v)
     known = _known_failures(doc.get("known_failures", []), top, views)
-    return Spec(path=path, views=views, backend=defaults.get("backend", "auto"),
-                samples=defaults.get("samples", 4), known_failures=known)
+    return Spec(
+        path=path,
+        views=views,
+        backend=defaults.get("backend", "auto"),
+        samples=defaults.get("samples", 4),
+        known_failures=known,
+    )
 
 
 def _known_failures(v, w: Where, views: list[ViewSpec]) -> list[KnownFailure]:
     """``known_failures = ["halberd-*", {view = "kestrel-end", reason = "driver bug 123"}]``: each a
     view name or image stem (glob, any case) that must match something the SPEC makes."""
     if not isinstance(v, list):
-        raise w.err("known_failures", f"expected a list of view names or {{view = ..., reason = ...}} tables, "
-                                      f"not {_show(v)}")
+        raise w.err(
+            "known_failures",
+            f"expected a list of view names or {{view = ..., reason = ...}} tables, not {_show(v)}",
+        )
     out = []
     for i, item in enumerate(v, 1):
         where = f"known_failures[{i}]"
@@ -511,7 +553,9 @@ def _known_failures(v, w: Where, views: list[ViewSpec]) -> list[KnownFailure]:
             if not isinstance(reason, str):
                 raise w.err(where, f"reason: expected a string, not {_show(reason)}")
         else:
-            raise w.err(where, f"expected a view name or a {{view = ..., reason = ...}} table, not {_show(item)}")
+            raise w.err(
+                where, f"expected a view name or a {{view = ..., reason = ...}} table, not {_show(item)}"
+            )
         if not isinstance(pat, str) or not pat.strip():
             raise w.err(where, f"view: expected a view name or image stem (a glob), not {_show(pat)}")
         k = KnownFailure(pat.strip(), reason.strip())
@@ -536,4 +580,3 @@ def load_spec(path: str | os.PathLike) -> Spec:
     except UnicodeDecodeError as e:
         raise SpecError(f"{p}: not UTF-8 text (byte {e.start})") from None
     return parse_spec(text, p)
-

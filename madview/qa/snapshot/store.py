@@ -113,7 +113,9 @@ def locked(folder: Path, timeout: float = 120.0):
             break
         except FileExistsError:
             if time.monotonic() > end:
-                raise TimeoutError(f"{excl}: held for over {timeout:.0f} s (remove it if no madview runs)") from None
+                raise TimeoutError(
+                    f"{excl}: held for over {timeout:.0f} s (remove it if no madview runs)"
+                ) from None
             time.sleep(0.05)
     try:
         yield
@@ -158,7 +160,10 @@ def pick_alternate(manifest: dict | None, renderer: str) -> tuple[str, str]:
     for k in keys:
         if fnmatch.fnmatchcase(renderer, str(k)):
             return str(k), f"alternate {k} (matches {renderer})"
-    return PRIMARY, f"no alternate for {renderer}: the primary, recorded on {primary or 'an unknown renderer'}"
+    return (
+        PRIMARY,
+        f"no alternate for {renderer}: the primary, recorded on {primary or 'an unknown renderer'}",
+    )
 
 
 def baseline_for(entry: dict | None, key: str, stem_file: str) -> Baseline:
@@ -171,13 +176,18 @@ def baseline_for(entry: dict | None, key: str, stem_file: str) -> Baseline:
     alts = entry.get("alternates") if isinstance(entry.get("alternates"), dict) else {}
     if key != PRIMARY and isinstance(alts.get(key), dict):
         a = alts[key]
-        return Baseline(a.get("file") if isinstance(a.get("file"), str) else None,
-                        a.get("pixels_sha256") if isinstance(a.get("pixels_sha256"), str) else None, key, size)
+        return Baseline(
+            a.get("file") if isinstance(a.get("file"), str) else None,
+            a.get("pixels_sha256") if isinstance(a.get("pixels_sha256"), str) else None,
+            key,
+            size,
+        )
     f = entry.get("file") if isinstance(entry.get("file"), str) else stem_file
     if entry.get("sha256") is None and entry.get("pixels_sha256"):
         f = None  # recorded with --hashes-only: no PNG
-    return Baseline(f, entry.get("pixels_sha256") if isinstance(entry.get("pixels_sha256"), str) else None,
-                    PRIMARY, size)
+    return Baseline(
+        f, entry.get("pixels_sha256") if isinstance(entry.get("pixels_sha256"), str) else None, PRIMARY, size
+    )
 
 
 def safe_name(name) -> bool:
