@@ -48,6 +48,7 @@ import numpy as np
 
 from madview.errors import MadviewError, UsageError
 from madview.formats import geo as geo_fmt
+from madview.gltfmath import trs_matrix
 from madview.render.capture import (  # as madview render raises: one "use --force" error
     OutputExistsError,
     check_targets,
@@ -230,28 +231,6 @@ class TRS:
 
     def matrix(self) -> np.ndarray:
         return trs_matrix(self.translation, self.rotation, self.scale)
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """Unit quaternions (..., 4) (x, y, z, w) -> rotation matrices (..., 3, 3)."""
-    q = np.asarray(q, np.float64)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-def trs_matrix(t, q, s) -> np.ndarray:
-    """4x4 ``T @ R @ S`` (math convention) from glTF translation, rotation (x, y, z, w), scale."""
-    m = np.eye(4)
-    m[:3, :3] = quat_to_matrix(q) * np.asarray(s, np.float64)[None, :]
-    m[:3, 3] = t
-    return m
 
 
 def decompose(m) -> TRS:

@@ -22,6 +22,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from madview.errors import FormatError, MadviewError
+from madview.gltfmath import trs_matrix
 
 _COMPONENT = {
     5120: np.int8,
@@ -114,32 +115,6 @@ class GltfScene:
     animations: list[GAnimation]
     extras: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """(..., 4) unit quaternions (x, y, z, w) -> (..., 3, 3) rotation matrices."""
-    q = np.asarray(q, np.float64)
-    q = q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), 1e-300)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-def trs_to_matrix(t, q, s) -> np.ndarray:
-    """(..., 4, 4) ``T @ R @ S`` from translation (..., 3), rotation (..., 4) and scale (..., 3)."""
-    t, q, s = (np.asarray(a, np.float64) for a in (t, q, s))
-    shape = np.broadcast_shapes(t.shape[:-1], q.shape[:-1], s.shape[:-1])
-    m = np.zeros(shape + (4, 4))
-    m[..., :3, :3] = quat_to_matrix(q) * s[..., None, :]
-    m[..., :3, 3] = t
-    m[..., 3, 3] = 1
-    return m
 
 
 def _matrix_to_trs(m: np.ndarray):
@@ -252,7 +227,7 @@ def sample_local(scene: GltfScene, anim: GAnimation, node: int, t) -> np.ndarray
             rot = v
         elif ch.path == "scale":
             sc = v
-    return trs_to_matrix(tr, rot, sc)
+    return trs_matrix(tr, rot, sc)
 
 
 # ---------------------------------------------------------------------------- loading
@@ -493,7 +468,7 @@ def _load(g, path: Path) -> GltfScene:
             q = np.asarray(nd.rotation if nd.rotation is not None else [0, 0, 0, 1], np.float64)
             s = np.asarray(nd.scale if nd.scale is not None else [1, 1, 1], np.float64)
             q = q / max(np.linalg.norm(q), 1e-300)
-            m = trs_to_matrix(t, q, s)
+            m = trs_matrix(t, q, s)
         if not np.isfinite(m).all():
             raise ld.err(f"node {i} {nd.name!r}", "has a non-finite transform")
         extras = nd.extras if isinstance(nd.extras, dict) else {}

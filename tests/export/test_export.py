@@ -38,12 +38,12 @@ from madview.export.gltf import (  # noqa: E402
     decompose,
     export_gltf,
     quat_from_matrix,
-    quat_to_matrix,
     sample_times,
     validate_gltf,
     validator_available,
 )
 from madview.export.mesh import export_pose_mesh  # noqa: E402
+from madview.gltfmath import quat_to_matrix  # noqa: E402
 from madview.scenario import Scenario, frames  # noqa: E402
 from madview.ship import load_ship  # noqa: E402
 
