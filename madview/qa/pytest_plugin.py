@@ -72,6 +72,25 @@ _rows_key = pytest.StashKey[list]()
 _PARTS = ".parts"
 
 
+def _kept_row(view: str, label: str, base: Path, c, secs):
+    """The row of an update run whose image still matches its baseline (the baseline is kept)."""
+    from madview.qa.snapshot import PASS, Row  # imported when used: the plugin loads light
+
+    return Row(
+        view,
+        label,
+        base.name,
+        PASS,
+        c.fraction,
+        c.max_diff,
+        c.differing,
+        c.total,
+        "baseline still matches: kept",
+        baseline=base,
+        seconds=float(secs),
+    )
+
+
 def pytest_addoption(parser) -> None:
     group = parser.getgroup("madview", "madview screenshot regression (madview_snapshot fixture)")
     group.addoption(
@@ -468,7 +487,6 @@ class SnapshotFixture:
         baseline; otherwise the view is framed anew, the baselines that no longer match are
         written and the camera file is (re)written. The manifest gets the view's entries."""
         from madview.qa.imagecompare import DEFAULT_TOLERANCE, compare_images, load_image
-        from madview.qa.snapshot import PASS, Row
 
         framing = None
         rows = None
@@ -481,21 +499,7 @@ class SnapshotFixture:
                 c = compare_images(img, load_image(base), DEFAULT_TOLERANCE)
                 if not c.ok:
                     break
-                kept.append(
-                    Row(
-                        view.name,
-                        shot.label,
-                        base.name,
-                        PASS,
-                        c.fraction,
-                        c.max_diff,
-                        c.differing,
-                        c.total,
-                        "baseline still matches: kept",
-                        baseline=base,
-                        seconds=float(secs),
-                    )
-                )
+                kept.append(_kept_row(view.name, shot.label, base, c, secs))
             else:
                 framing, rows = stored, kept
         if rows is None:
@@ -541,19 +545,7 @@ class SnapshotFixture:
         if base.is_file():
             c = compare_images(img, load_image(base), DEFAULT_TOLERANCE)
             if c.ok:
-                return Row(
-                    view,
-                    label,
-                    base.name,
-                    PASS,
-                    c.fraction,
-                    c.max_diff,
-                    c.differing,
-                    c.total,
-                    "baseline still matches: kept",
-                    baseline=base,
-                    seconds=float(secs),
-                )
+                return _kept_row(view, label, base, c, secs)
         save_image(base, img)
         self._request.config.stash[_written_key].append(base)
         return Row(
