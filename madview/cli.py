@@ -8,26 +8,34 @@ are :class:`madview.errors.MadviewError`: printed on one line, exit code 2.
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import pkgutil
-import sys
+import os
 
-from madview import __version__
-from madview.errors import MadviewError, UsageError, escape_controls, os_error_message
+# numpy's OpenBLAS starts a thread per core when numpy is imported, which costs a command
+# 40-70 ms of CPU before it does anything; madview's linear algebra is on 4x4 matrices, which
+# BLAS threads never speed up. Set before anything imports numpy; a user's own setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import pkgutil  # noqa: E402
+import sys  # noqa: E402
+
+from madview import __version__  # noqa: E402
+from madview.errors import MadviewError, UsageError, escape_controls, os_error_message  # noqa: E402
 
 DEFAULT_COMMAND = "view"
 
 
-def _command_modules():
+def command_names() -> dict[str, str]:
+    """Every subcommand's name -> its module in ``madview.commands`` (``import_`` is ``import``):
+    found without importing any of them."""
     import madview.commands as pkg
 
-    mods = []
-    for info in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda i: i.name):
-        if info.name.startswith("_"):
-            continue
-        mods.append(importlib.import_module(f"madview.commands.{info.name}"))
-    return mods
+    return {
+        info.name.rstrip("_"): info.name
+        for info in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda i: i.name)
+        if not info.name.startswith("_")
+    }
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,7 +64,10 @@ class _EscapingStream:
         return getattr(self._stream, name)
 
 
-def build_parser() -> tuple[argparse.ArgumentParser, dict]:
+def build_parser(only: str | None = None) -> tuple[argparse.ArgumentParser, dict]:
+    """The argument parser and ``{name: command module}``. ``only``: build just that command's
+    options (the others are listed by name; their modules are not imported): what a run of one
+    command needs, so ``madview render`` does not import the viewer's modules first."""
     parser = _Parser(
         prog="madview",
         description="Preview Homeworld .MAD mesh animations exactly as the game plays them.",
@@ -66,7 +77,11 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict]:
     parser.add_argument("--debug", action="store_true", help="show a traceback on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     commands = {}
-    for mod in _command_modules():
+    for name, module in command_names().items():
+        if only is not None and name != only:
+            sub.add_parser(name)
+            continue
+        mod = importlib.import_module(f"madview.commands.{module}")
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP))
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
         mod.add_arguments(p)
@@ -76,12 +91,15 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict]:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser, commands = build_parser()
+    names = command_names()
     # 'madview ship.shp --anim X' and bare 'madview' mean 'madview view ...'
     first = next((a for a in argv if a != "--debug"), None)
-    if first not in commands and first not in ("-h", "--help", "--version") and DEFAULT_COMMAND in commands:
+    if first not in names and first not in ("-h", "--help", "--version") and DEFAULT_COMMAND in names:
         idx = argv.index(first) if first is not None else len(argv)
         argv.insert(idx, DEFAULT_COMMAND)
+        first = DEFAULT_COMMAND
+    # one command runs: only its module is imported and only its options are built
+    parser, commands = build_parser(first if first in names else None)
     out, err = sys.stdout, sys.stderr
     sys.stdout, sys.stderr = _EscapingStream(out), _EscapingStream(err)
     try:

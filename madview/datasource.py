@@ -32,9 +32,12 @@ import os
 import re
 import stat
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from madview.errors import FormatError, MissingFileError, UsageError
-from madview.formats import big as big_fmt
+
+if TYPE_CHECKING:  # the .big reader (and its LZSS) is imported only when an archive is opened
+    from madview.formats import big as big_fmt
 
 ARCHIVE_NAMES = ("update.big", "homeworld.big", "homeworlddl.big")  # lower case
 
@@ -245,6 +248,8 @@ class BigSource(DataSource):
     """
 
     def __init__(self, archive):
+        from madview.formats import big as big_fmt
+
         self.archive = archive if isinstance(archive, big_fmt.BigArchive) else big_fmt.BigArchive(archive)
         self.path = self.archive.path
         self.display = str(self.archive.path)

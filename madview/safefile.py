@@ -11,7 +11,6 @@ symbolic link there is replaced, its target left alone).
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 from madview.errors import MadviewError
@@ -56,6 +55,8 @@ def write_new(path, data: bytes, force: bool = False, option: str = "--force") -
             fh.write(data)
         return p
     parent = p.parent if str(p.parent) else Path(".")
+    import tempfile
+
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name[:100]}.", suffix=".tmp", dir=parent)
     try:
         with os.fdopen(fd, "wb") as fh:

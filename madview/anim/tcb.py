@@ -288,7 +288,8 @@ class TrackSet:
         cum = np.maximum.accumulate(cum, axis=1)
         cum = np.where(j >= self.nkeys[:, None], np.inf, cum).astype(F32)
         finite = np.isfinite(cum)
-        edges = np.unique(cum[finite]).astype(F32)
+        edges = np.sort(cum[finite])  # distinct values, sorted (np.unique would import numpy.ma)
+        edges = edges[np.concatenate(([True], edges[1:] != edges[:-1]))[: edges.size]].astype(F32)
         M = edges.shape[0]
         table = None
         if (M + 1) * max(T, 1) <= TABLE_LIMIT:

@@ -33,7 +33,6 @@ findings: report ``ShpFile.findings`` alone, not both lists.
 
 from __future__ import annotations
 
-import difflib
 import itertools
 import re
 from dataclasses import dataclass, field
@@ -348,11 +347,11 @@ class _Reader:
                     e.line,
                 )
                 continue
-            close = (
-                difflib.get_close_matches(e.key.lower(), list(lower), n=1, cutoff=0.85)
-                if len(e.key) <= 64
-                else []
-            )
+            close: list[str] = []
+            if len(e.key) <= 64:
+                import difflib  # only for an unknown key's hint
+
+                close = difflib.get_close_matches(e.key.lower(), list(lower), n=1, cutoff=0.85)
             if e.key.lower().startswith("mad") or close:
                 hint = (
                     f"did you mean {lower[close[0]]!r}?"

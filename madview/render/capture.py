@@ -21,7 +21,6 @@ from __future__ import annotations
 import os
 import re
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -190,6 +189,8 @@ def default_file_mode() -> int:
 
 
 def _tmp_beside(path: Path, suffix: str) -> Path:
+    import tempfile
+
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=str(path.parent or Path(".")))
     os.fchmod(fd, default_file_mode())
     os.close(fd)

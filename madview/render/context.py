@@ -22,7 +22,6 @@ OSMesa checks in a subprocess).
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import os
 import weakref
 
@@ -53,7 +52,9 @@ def _find_lib(names: tuple[str, ...], short: str) -> str | None:
             return name
         except OSError:
             continue
-    found = ctypes.util.find_library(short)
+    from ctypes.util import find_library  # only when no name above loads (it imports subprocess)
+
+    found = find_library(short)
     if found:
         try:
             ctypes.CDLL(found)

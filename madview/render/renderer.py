@@ -245,6 +245,29 @@ _FLIP = np.diag([1.0, -1.0, 1.0, 1.0]).astype(np.float32)
 _AXES_ORTHO = np.diag([1 / 1.15, 1 / 1.15, -1 / 1.15, 1.0]).astype(np.float32)
 
 
+#: the renderer's programs: name -> (vertex shader, fragment shader) in shaders/
+_PROGRAMS = {
+    "mesh": ("mesh.vert", "mesh.frag"),
+    "wire": ("mesh.vert", "flat.frag"),
+    "lines": ("lines.vert", "color.frag"),
+    "normals": ("normals.vert", "color.frag"),
+    "pivots": ("pivots.vert", "color.frag"),
+    "markers": ("markers.vert", "flat.frag"),
+}
+
+
+class _Lazy(dict):
+    """A dict whose missing entries are made on first use by ``make(key)``."""
+
+    def __init__(self, make):
+        super().__init__()
+        self._make = make
+
+    def __missing__(self, key):
+        value = self[key] = self._make(key)
+        return value
+
+
 class _Uniforms:
     """A program's uniforms by name, written only when the value differs from the last one
     written (uniform values live in the program between draws; only this renderer writes them)."""
@@ -319,18 +342,11 @@ class Renderer:
         self.fxaa = bool(fxaa)
         self._fbos: list = []
         self.last_draw_calls = 0
-        self._progs = {
-            "mesh": self._program("mesh.vert", "mesh.frag"),
-            "wire": self._program("mesh.vert", "flat.frag"),
-            "lines": self._program("lines.vert", "color.frag"),
-            "normals": self._program("normals.vert", "color.frag"),
-            "pivots": self._program("pivots.vert", "color.frag"),
-            "markers": self._program("markers.vert", "flat.frag"),
-        }
-        self._uni = {k: _Uniforms(p, moderngl) for k, p in self._progs.items()}
-        for u in self._uni.values():
-            u.set("u_matrices", 0)
-            u.set("u_texture", 1)
+        # programs are compiled the first time they draw (a plain render needs two of six);
+        # the mesh program now, so a shader that does not compile is reported at once
+        self._progs = _Lazy(lambda name: self._program(*_PROGRAMS[name]))
+        self._uni = _Lazy(self._uniforms_of)
+        self._progs["mesh"]
         self._fullscreen: dict[str, moderngl.VertexArray] = {}  # "backdrop", "fxaa": compiled on first use
         self._grid = _Lines()  # rebuilt only when the bounds it is laid out for change
         self._axes = _Lines()  # built once
@@ -339,6 +355,12 @@ class Renderer:
         self.resize(size, samples, fxaa)
 
     # ------------------------------------------------------------------ setup
+    def _uniforms_of(self, name: str) -> _Uniforms:
+        u = _Uniforms(self._progs[name], self._mgl)
+        u.set("u_matrices", 0)
+        u.set("u_texture", 1)
+        return u
+
     def _program(self, vs: str, fs: str):
         try:
             return self.ctx.program(vertex_shader=shader_source(vs), fragment_shader=shader_source(fs))
