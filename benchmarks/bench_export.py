@@ -152,6 +152,56 @@ sys.exit(rc)
 """
 
 
+# madview render once more, with its phases timed from inside (wall seconds since the process
+# started, from /proc): where the time to the first PNG goes. Wrapping costs microseconds.
+_PHASES = r"""
+import json, os, sys, time
+def _since_start():
+    st = open("/proc/self/stat").read().rsplit(")", 1)[1].split()
+    up = float(open("/proc/uptime").read().split()[0])
+    return up - int(st[19]) / os.sysconf("SC_CLK_TCK")
+T0, B = time.perf_counter(), _since_start()
+now = lambda: B + time.perf_counter() - T0
+at = {"interpreter": now()}
+from madview.cli import main
+import numpy  # what every command needs first
+at["numpy"] = now()
+import madview.commands.render, madview.model as model, madview.render.offscreen as off
+import madview.render.renderer as rr, madview.render.png as png, madview.ship as shipm
+import madview.render.scene as gs, madview.scenario as scenario
+at["imports"] = now()
+spent = {}
+def wrap(obj, name, key):
+    f = getattr(obj, name)
+    def g(*a, **k):
+        t = now(); r = f(*a, **k); spent[key] = spent.get(key, 0.0) + now() - t; return r
+    setattr(obj, name, g)
+wrap(shipm, "load_ship", "read files")
+fs = model.SceneData.from_ship.__func__
+def from_ship(cls, *a, **k):
+    t = now(); r = fs(cls, *a, **k); spent["scene"] = now() - t; return r
+model.SceneData.from_ship = classmethod(from_ship)
+wrap(off.Offscreen, "__init__", "GL context")
+wrap(off.Offscreen, "renderer_for", "shaders, framebuffers")
+wrap(scenario, "frames", "pose")
+wrap(gs.GpuScene, "__init__", "GPU upload")
+wrap(rr.Renderer, "render", "draw, read back")
+wrap(png, "encode_png", "PNG encoding")
+rc = main(sys.argv[1:])
+at["PNG written"] = now()
+print("PHASES", json.dumps({"at": at, "spent": spent}), flush=True)
+sys.exit(rc)
+"""
+
+
+def phase_breakdown(cmd_tail: list[str]) -> dict | None:
+    r = subprocess.run(
+        [sys.executable, "-c", _PHASES, *cmd_tail], env=_bench_env(), capture_output=True, text=True
+    )
+    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("PHASES ")), None)
+    return json.loads(line.split(" ", 1)[1]) if r.returncode == 0 and line else None
+
+
 def _bench_env() -> dict:
     env = _env()
     env.pop("PYTHONDONTWRITEBYTECODE", None)  # a user's Python caches bytecode: so do both sides here
@@ -308,7 +358,7 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
         what = f"process start -> PNG, {sp.stem} ({tris:,} triangles), 1280x720"
         anchor = f"f3d {f3d_version} on the exported .glb: {f['png_s']:.2f} s"
         _report.bench(
-            what + ", no AA (f3d's default)",
+            what + ", no AA on both sides (f3d's default)",
             f"{m0['png_s']:.2f} s",
             anchor,
             _report.times(ratio0),
@@ -316,15 +366,36 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
             ratio0 >= 3.0,
             group="first image",
         )
-        _report.bench(
-            what + ", 4x MSAA (madview's default)",
+        _report.bench(  # not the goal's comparison: madview draws 4 samples a pixel, f3d one
+            what + ", 4x MSAA (madview's default; f3d draws no AA)",
             f"{m['png_s']:.2f} s",
             anchor,
             _report.times(ratio),
-            ">= 3x faster than f3d",
-            ratio >= 3.0,
             group="first image",
         )
+        ph = phase_breakdown(mv[3:] + [str(pngs["madview0"]), "--samples", "0"])
+        if ph:
+            at, spent = ph["at"], ph["spent"]
+            start = at["imports"]
+            other = at["PNG written"] - start - sum(spent.values())
+            parts = [f"start-up (interpreter, numpy, imports) {start:.2f}"] + [
+                f"{k} {v:.2f}" for k, v in spent.items()
+            ]
+            print(
+                f"  {sp.stem}: madview --samples 0, where the time to the PNG went (s): "
+                + ", ".join(parts)
+                + f", the rest {other:.2f}; total {at['PNG written']:.2f}; 3x f3d would need <= {f['png_s'] / 3:.2f}"
+            )
+            floor = start + spent.get("draw, read back", 0.0) + spent.get("read files", 0.0)
+            _report.bench(
+                f"where the time to the PNG goes, {sp.stem} ({tris:,} triangles), no AA",
+                f"start-up {start:.2f} s + reading {spent.get('read files', 0):.2f} s + scene "
+                f"{spent.get('scene', 0):.2f} s + GL context {spent.get('GL context', 0):.2f} s + upload "
+                f"{spent.get('GPU upload', 0):.2f} s + draw and read-back {spent.get('draw, read back', 0):.2f} s + PNG {spent.get('PNG encoding', 0):.2f} s",
+                f"f3d's time / 3: {f['png_s'] / 3:.2f} s",
+                f"start-up + reading + drawing alone: {floor:.2f} s",
+                group="first image",
+            )
         if sp.stem == FIGHTER:
             # on a loaded machine the wall time says little about an idle one; the process's own CPU
             # time (all its threads, llvmpipe's included, to exit) is an upper estimate of it
