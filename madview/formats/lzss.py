@@ -31,9 +31,17 @@ The decoder never loops per bit, per token or per byte in Python:
 Nothing is allocated from ``realLength``: the output is sized from the tokens and
 refused before it is built when it would exceed the expected length; the working
 arrays are proportional to the stream and the (checked) output.
+
+Two kernels, same bytes and same errors: :func:`decode` uses the compiled one
+(``madview/formats/_lzss_c.pyx``, a plain sequential decoder in Cython, built by
+``pip install`` when a C compiler is there: an optional extension) when it can be imported,
+and this numpy path otherwise or when ``MADVIEW_LZSS=numpy`` is set. :data:`KERNEL` says which;
+the extension is imported on the first decode, not with this module.
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
@@ -190,19 +198,23 @@ def _segments(data: bytes, path):
                 k = int(np.argmax(end))
                 tk = int(ml[k])
                 bit = (b0 + b + int(x.ravel()[tk])) * 8 + (tk & 7)
-                if bit + 13 > 8 * n:
-                    raise _err(path, min(bit // 8, n), "ends before its end marker")
                 lits.append(lv[:tk][is_lit[:tk]])
                 mts.append(ml[:k] + 8 * c0)
                 ws.append(wm[:k])
+                # the tokens before a cut marker first: errors come in stream order (an expansion
+                # past realLength before the cut is the one reported, as the compiled kernel does)
                 yield np.concatenate(lits), np.concatenate(mts), np.concatenate(ws), 8 * c0 + tk
+                if bit + 13 > 8 * n:
+                    raise _err(path, min(bit // 8, n), "ends before its end marker")
                 return
             lits.append(lv[is_lit])
             mts.append(ml + 8 * c0)
             ws.append(wm)
-        if not lits or b0 + nxt >= n:  # not reached: the zero padding reads as a marker
+        if not lits:  # not reached: the zero padding reads as a marker
             raise _err(path, n, "ends before its end marker")
         yield np.concatenate(lits), np.concatenate(mts), np.concatenate(ws), 8 * len(cyc)
+        if b0 + nxt >= n:  # every token up to the end read, no marker: cut (after those tokens' checks)
+            raise _err(path, n, "ends before its end marker")
         b0 += nxt
 
 
@@ -223,7 +235,76 @@ def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
 
     Raises :class:`FormatError` (field "LZSS stream", ``offset`` = byte offset in the stream)
     when the stream ends before its end marker, would expand past ``expected_length``, or
-    stops short of it. ``expected_length=None`` accepts any length (at most 8 x the input).
+    stops short of it; errors come in stream order (the first token that passes
+    ``expected_length``, else a cut end marker, else a short output). ``expected_length=None``
+    accepts any length (at most 8 x the input).
+
+    The compiled kernel does it when it is built (:data:`KERNEL` ``== "cython"``), the numpy path
+    otherwise or with ``MADVIEW_LZSS=numpy``: same bytes, same errors.
+    """
+    return (_decoder or _select())(data, expected_length, path)
+
+
+# --------------------------------------------------------------------------- the kernel in use
+
+#: the value of MADVIEW_LZSS that forces the numpy path
+FORCE_NUMPY = "numpy"
+_decoder = None  # the decode function chosen on first use (importing lzss imports no extension)
+_kernel = None
+
+
+def _select():
+    """Pick the kernel once: the compiled one when importable (and not refused by MADVIEW_LZSS)."""
+    global _decoder, _kernel
+    if os.environ.get("MADVIEW_LZSS", "").strip().lower() == FORCE_NUMPY:
+        _decoder, _kernel = _decode_numpy, "numpy"
+    else:
+        try:
+            from madview.formats import _lzss_c  # noqa: F401  (the built extension, if any)
+        except ImportError:
+            _decoder, _kernel = _decode_numpy, "numpy"
+        else:
+            _decoder, _kernel = _decode_compiled, "cython"
+    return _decoder
+
+
+def __getattr__(name: str):
+    """``KERNEL``: ``"cython"`` or ``"numpy"``, the decoder :func:`decode` uses (chosen on first use)."""
+    if name == "KERNEL":
+        if _kernel is None:
+            _select()
+        return _kernel
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _decode_compiled(data: bytes, expected_length: int | None, path=None) -> bytes:
+    """:func:`decode` through the compiled kernel (``madview/formats/_lzss_c.pyx``): the same checks
+    and errors as :func:`_decode_numpy`; the output is allocated once, at the checked length."""
+    from madview.formats import _lzss_c
+
+    data = bytes(data)
+    n = len(data)
+    if n == 0:
+        raise _err(path, 0, "is empty: no end marker")
+    cap = 8 * n + 8  # a 17-bit token gives at most 17 bytes
+    if expected_length is not None:
+        cap = min(cap, int(expected_length))
+    status, out, pos, tok, at = _lzss_c.expand(data, cap)
+    if status == _lzss_c.TRUNCATED:
+        raise _err(path, min(at // 8, n), "ends before its end marker")
+    if status == _lzss_c.EXPANDS:
+        if expected_length is None:  # pragma: no cover - cap is the most a stream can give
+            raise _err(path, None, "expands past 8 x its length")
+        raise _err(
+            path, None, f"expands past realLength {expected_length} (token {tok} would end at byte {at})"
+        )
+    if expected_length is not None and pos != expected_length:
+        raise _err(path, None, f"ends after {pos} bytes, realLength is {expected_length}")
+    return out if pos == len(out) else out[:pos]
+
+
+def _decode_numpy(data: bytes, expected_length: int | None, path=None) -> bytes:
+    """:func:`decode` in numpy (the pure-Python path).
 
     Streams: the tokens are read and expanded :data:`_SEG` stream bytes at a time straight into
     the output, so memory is the output (once, plus the returned copy), the input and a working set
@@ -451,7 +532,8 @@ def _ref_tokens(data: bytes, path) -> np.ndarray:
 
 def _decode_reference(data: bytes, expected_length: int | None, path=None) -> bytes:
     """The previous decoder (8 sequential rounds per cycle, dense resolution of every byte):
-    same results and errors as :func:`decode`; kept as a cross-check and a benchmark baseline."""
+    same results and errors as :func:`decode` (but a cut end marker is reported before an expansion
+    past realLength that comes earlier); kept as a cross-check and a benchmark baseline."""
     data = bytes(data)
     tok = _ref_tokens(data, path)
     is_lit = tok >= 0x10000

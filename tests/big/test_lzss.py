@@ -1,4 +1,4 @@
-"""LZSS (BIG.md §6): the vectorised decoder against a bit-by-bit reference, the encoder, hostile streams."""
+"""LZSS (BIG.md §6): both decoders (compiled, numpy) against a bit-by-bit reference, the encoder, hostile streams."""
 
 from __future__ import annotations
 
@@ -13,6 +13,16 @@ from hypothesis import strategies as st
 from madview.errors import FormatError  # noqa: E402
 from madview.formats import lzss  # noqa: E402
 from tests.big import bigwriter  # noqa: E402
+
+
+@pytest.fixture(scope="module", autouse=True, params=["cython", "numpy"])
+def kernel(request):
+    """Every test here runs through both kernels' ``decode`` (tests/formats/test_lzss_kernels.py
+    compares them directly and checks that the compiled one is built)."""
+    saved = lzss._decoder
+    lzss._decoder = {"cython": lzss._decode_compiled, "numpy": lzss._decode_numpy}[request.param]
+    yield request.param
+    lzss._decoder = saved
 
 
 def tokens_strategy():

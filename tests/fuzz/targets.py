@@ -97,8 +97,29 @@ def _lzss(p: bytes) -> None:
     if len(p) < 3:
         return
     expected = int.from_bytes(p[:3], "little")  # the first 3 bytes: realLength (up to 16 MiB)
-    lzss.decode(p[3:], expected)
-    lzss.decode(p[3:], None)
+    for exp in (expected, None):
+        # decode() is the compiled kernel when it is built; the numpy path must agree on every input
+        # (the same bytes, or the same error: offset, field, message)
+        got = _lzss_outcome(lzss.decode, p[3:], exp)
+        if lzss.KERNEL != "numpy" and not _same_lzss_outcome(
+            got, _lzss_outcome(lzss._decode_numpy, p[3:], exp)
+        ):
+            raise AssertionError(f"LZSS kernels disagree (realLength {exp})")
+        if isinstance(got, Exception):
+            raise got
+
+
+def _lzss_outcome(fn, stream: bytes, expected):
+    try:
+        return fn(stream, expected)
+    except MadviewError as e:
+        return e
+
+
+def _same_lzss_outcome(a, b) -> bool:
+    if isinstance(a, Exception) or isinstance(b, Exception):
+        return type(a) is type(b) and str(a) == str(b) and vars(a) == vars(b)
+    return a == b
 
 
 READERS = [
