@@ -26,8 +26,8 @@ from tests.big import bigwriter
 PYX = Path(lzss.__file__).with_name("_lzss_c.pyx")
 HOW_TO_BUILD = (
     "the compiled LZSS kernel (madview/formats/_lzss_c.pyx) is not built or is older than its source: "
-    "'pip install -e .' builds it (needs a C compiler; Cython>=3 comes from [build-system]), or "
-    "'.venv/bin/python setup.py inplace' in this checkout"
+    "'.venv/bin/pip install -e .' builds it (needs a C compiler; Cython>=3 comes from [build-system]), or "
+    "in this checkout: '.venv/bin/pip install \"Cython>=3\" && .venv/bin/python setup.py inplace'"
 )
 
 KERNELS = {"cython": lzss._decode_compiled, "numpy": lzss._decode_numpy}
