@@ -2,21 +2,29 @@
 
 How the pieces are made
 -----------------------
-* **Mesh data** comes from :class:`madview.model.SceneData` (the renderer's own triangles,
-  smooth/flat normals and UVs); each (object, material) batch becomes a ``trimesh.Trimesh`` with a
-  ``PBRMaterial``, and **trimesh's glTF exporter** writes the meshes, accessors, materials and
-  embedded PNG textures.
-* **pygltflib** then loads that file and finishes it: one node per mesh object (Homeworld's
-  hierarchy and names, rest matrices as translation/rotation/scale), the per-material primitives
-  of an object merged into one mesh, one glTF material per GEO material (Homeworld names, the GEO
-  colours and flags kept in ``extras.homeworld``), duplicate images folded, and one glTF animation
-  per ``.mad`` animation.
+The glTF JSON and its binary buffer are written here directly, with numpy and the json module
+(no trimesh or pygltflib round trip: the time and memory are linear in objects, triangles and
+keys, so a 20,000-deep object chain exports in seconds):
+
+* **Mesh data** comes from :class:`madview.model.SceneData` (the renderer's own indexed
+  triangles, smooth/flat normals and UVs): one primitive per (object, material) batch, its
+  vertices equal in position, normal and UV merged; indices ``uint32``, the rest ``float32``,
+  each accessor with its bounds. Identical data shares one accessor (a chain of one repeated
+  part stores the part once).
+* One **node** per object (Homeworld's hierarchy and names, rest matrices as
+  translation/rotation/scale), one **mesh** per object with triangles, one **material** per GEO
+  material used (a PBR material: diffuse as base colour, self-illumination as emissive;
+  Homeworld's name, the GEO colours and flags kept in ``extras.homeworld``), one embedded **PNG**
+  (Pillow) and texture per team-coloured ``.lif`` used, named after it.
 * **Animations are sampled** from :func:`madview.scenario.frames` — the same evaluation
   ``madview pose`` prints, never a re-interpretation of the TCB spline — at the file's
   framesPerSecond (or ``fps``), times from 0 (seconds since the animation's start; the last key is
   the animation's end), LINEAR interpolation, rotations as unit quaternions kept on one hemisphere
   from key to key. Only objects whose track takes part in an animation get channels; every other
   node keeps its rest pose, as in the game.
+
+The buffer holds the mesh data, then the images (``.glb`` only; a ``.gltf`` gets them as side
+files ``STEM_TEXTURE.png`` and its buffer as ``STEM.bin``), then the animation data.
 
 Frames
 ------
@@ -39,6 +47,7 @@ import math
 import os
 import re
 import shutil
+import struct
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -87,6 +96,9 @@ SHEAR_TOL = 1e-5  # |R^T R - I| above this after removing scale: the matrix has 
 FLAG_NAMES = geo_fmt.MAT_FLAG_NAMES
 
 _FLOAT = 5126
+_UINT = 5125
+_ARRAY_BUFFER = 34962
+_ELEMENT_ARRAY_BUFFER = 34963
 _LINEAR = 9729
 _LINEAR_MIPMAP_LINEAR = 9987
 _REPEAT = 10497
@@ -212,15 +224,6 @@ def quat_from_matrix(r) -> np.ndarray:
     return q
 
 
-def hemisphere_continuous(q: np.ndarray) -> np.ndarray:
-    """Quaternions (N, 4) with signs flipped so that each is on the same side as the one before it."""
-    q = np.array(q, np.float64)
-    for i in range(1, q.shape[0]):
-        if float(np.dot(q[i], q[i - 1])) < 0:
-            q[i] = -q[i]
-    return q
-
-
 @dataclass
 class TRS:
     translation: np.ndarray  # (3,)
@@ -276,7 +279,7 @@ def sample_times(duration: float, fps: float) -> np.ndarray:
     return t32
 
 
-# ---------------------------------------------------------------------------- trimesh side
+# ---------------------------------------------------------------------------- trimesh (OBJ/STL)
 
 
 def _pil(arr: np.ndarray, keep_alpha: bool):
@@ -310,10 +313,6 @@ def _pbr_material(mat, images: dict):
         else:
             kw["emissiveFactor"] = diffuse
     return PBRMaterial(**kw)
-
-
-def _geometry_key(obj: int, mat: int) -> str:
-    return f"madview_o{obj}_m{mat}"
 
 
 def trimesh_geometries(scene_data, transforms=None) -> list[tuple[int, int, trimesh.Trimesh]]:
@@ -362,133 +361,345 @@ def trimesh_geometries(scene_data, transforms=None) -> list[tuple[int, int, trim
     return out
 
 
-def _trimesh_glb(scene_data) -> tuple[bytes, list[tuple[int, int, str]]]:
-    """trimesh's GLB of every batch, placed at the rest pose; returns the bytes and (object, material, key)."""
-    import trimesh
-    from trimesh.exchange.gltf import export_glb
-
-    scene = trimesh.Scene()
-    world = scene_data.rest_world() if scene_data.n_objects else np.zeros((0, 4, 4))
-    keys = []
-    for o, m, tm in trimesh_geometries(scene_data):
-        key = _geometry_key(o, m)
-        scene.add_geometry(tm, geom_name=key, node_name=key, transform=np.asarray(world[o], np.float64))
-        keys.append((o, m, key))
-    if not keys:
-        return b"", keys
-    return export_glb(scene, include_normals=True), keys
+# ---------------------------------------------------------------------------- the glTF document
 
 
-# ---------------------------------------------------------------------------- pygltflib side
+def _prune(d: dict) -> dict:
+    """Drop keys whose value is None or empty (lists, dicts, strings), recursively, in place."""
+    for k, v in list(d.items()):
+        if v is None or (isinstance(v, (list, dict, str, tuple)) and len(v) == 0):
+            del d[k]
+        elif isinstance(v, dict):
+            _prune(v)
+            if not v:
+                del d[k]
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            for item in v:
+                if isinstance(item, dict):
+                    _prune(item)
+    return d
 
 
-class _Blob:
-    """The binary chunk being assembled: aligned pieces and the bufferViews pointing at them."""
+def _json_lines(doc: dict) -> bytes:
+    """The ``.gltf`` text: one line per top-level entry and per element of a top-level array.
+
+    Each element is written by json's C encoder (Python's indenting encoder is about 10x slower
+    and holds a string per token, tens of MB for a 20,000-node hierarchy); still valid JSON.
+    """
+    enc = json.JSONEncoder(allow_nan=False, separators=(", ", ": ")).encode
+    lines = ["{"]
+    items = list(doc.items())
+    for n, (k, v) in enumerate(items):
+        end = "," if n + 1 < len(items) else ""
+        if isinstance(v, list) and v:
+            lines.append(f" {enc(k)}: [")
+            lines.append(",\n".join("  " + enc(x) for x in v))
+            lines.append(f" ]{end}")
+        else:
+            lines.append(f" {enc(k)}: {enc(v)}{end}")
+    lines.append("}\n")
+    return "\n".join(lines).encode("utf-8")
+
+
+class _Doc:
+    """A glTF being assembled: its JSON (plain dicts) and the bytes of each bufferView.
+
+    ``views[i]`` is ``[data, target, image]``; accessors and images refer to views by index.
+    :meth:`glb` and :meth:`gltf` lay the views out in one buffer (4-byte aligned) and write the
+    ``buffers``/``bufferViews`` arrays.
+    """
 
     def __init__(self):
-        self.parts: list[bytes] = []
-        self.size = 0
+        self.json: dict = {}
+        self.accessors: list[dict] = []
+        self.views: list[list] = []
+        self.images: list[dict] = []
+        self._mesh_views: dict[bytes, int] = {}
+        self._mesh_accessors: dict[tuple, int] = {}
 
-    def add(self, data: bytes) -> tuple[int, int]:
-        pad = (-self.size) % 4
-        if pad:
-            self.parts.append(b"\0" * pad)
-            self.size += pad
-        off = self.size
-        self.parts.append(bytes(data))
-        self.size += len(data)
-        return off, len(data)
+    def view(self, data: bytes, target: int | None = None, image: bool = False) -> int:
+        self.views.append([data, target, image])
+        return len(self.views) - 1
 
-    def bytes(self) -> bytes:
-        out = b"".join(self.parts)
-        return out + b"\0" * ((-len(out)) % 4)
+    def mesh_accessor(self, data: np.ndarray, component: int, kind: str, target: int, role: str) -> int:
+        """An accessor of vertex or index data with its bounds.
 
+        Identical data in the same role (the parts of a chain of one repeated part) shares one
+        accessor; identical bytes share one bufferView.
+        """
+        raw = data.tobytes()
+        key = (raw, component, kind, role)
+        got = self._mesh_accessors.get(key)
+        if got is not None:
+            return got
+        v = self._mesh_views.get(raw)
+        if v is None:
+            v = self._mesh_views[raw] = self.view(raw, target)
+        elif self.views[v][1] != target:
+            self.views[v][1] = None  # one view read both ways: no target hint
+        flat = data.reshape(data.shape[0], -1) if data.ndim > 1 else data.reshape(-1, 1)
+        acc = {
+            "bufferView": v,
+            "byteOffset": 0,
+            "componentType": component,
+            "normalized": False,
+            "count": int(data.size if kind == "SCALAR" else flat.shape[0]),
+            "type": kind,
+            "max": [float(x) for x in flat.max(0)],
+            "min": [float(x) for x in flat.min(0)],
+        }
+        self.accessors.append(acc)
+        self._mesh_accessors[key] = len(self.accessors) - 1
+        return len(self.accessors) - 1
 
-def _compact(g, blob: bytes, drop_images: bool = False) -> _Blob:
-    """Rewrite the bufferViews so that only those still used remain, packed into a fresh blob."""
-    import pygltflib as gl
+    def float_accessor(self, data: np.ndarray, kind: str, with_bounds: bool = False) -> int:
+        """An accessor of float32 data in a view of its own (animation keys and values)."""
+        data = np.ascontiguousarray(data, np.float32)
+        acc = {
+            "bufferView": self.view(data.tobytes()),
+            "byteOffset": 0,
+            "componentType": _FLOAT,
+            "normalized": False,
+            "count": int(data.shape[0]),
+            "type": kind,
+        }
+        if with_bounds:
+            flat = data.reshape(data.shape[0], -1)
+            acc["max"] = [float(v) for v in flat.max(0)]
+            acc["min"] = [float(v) for v in flat.min(0)]
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
 
-    used: dict[int, int] = {}
-    new_views = []
-    nb = _Blob()
+    def _layout(self, keep: list[int]) -> tuple[bytes, list[dict], dict[int, int]]:
+        parts: list[bytes] = []
+        size = 0
+        out: list[dict] = []
+        new_index: dict[int, int] = {}
+        for i in keep:
+            data, target, _image = self.views[i]
+            pad = (-size) % 4
+            if pad:
+                parts.append(b"\0" * pad)
+                size += pad
+            bv = {"buffer": 0, "byteOffset": size, "byteLength": len(data)}
+            if target is not None:
+                bv["target"] = target
+            new_index[i] = len(out)
+            out.append(bv)
+            parts.append(data)
+            size += len(data)
+        parts.append(b"\0" * ((-size) % 4))
+        return b"".join(parts), out, new_index
 
-    def remap(i):
-        if i is None:
-            return None
-        if i not in used:
-            v = g.bufferViews[i]
-            off0 = v.byteOffset or 0
-            off, ln = nb.add(blob[off0 : off0 + v.byteLength])
-            used[i] = len(new_views)
-            new_views.append(
-                gl.BufferView(
-                    buffer=0,
-                    byteOffset=off,
-                    byteLength=ln,
-                    byteStride=v.byteStride,
-                    target=v.target,
-                    name=v.name,
-                )
+    def _document(self, blob: bytes, views: list[dict], new_index: dict[int, int], images, uri=None) -> dict:
+        """The JSON: empty and None entries left out. ``nodes``, ``meshes`` and the accessors are made
+        without any (and are the big arrays of a deep hierarchy), so only the rest is pruned."""
+        big = {k: self.json[k] for k in ("nodes", "meshes") if self.json.get(k)}
+        doc = _prune({k: v for k, v in self.json.items() if k not in big})
+        doc["accessors"] = [dict(a, bufferView=new_index[a["bufferView"]]) for a in self.accessors]
+        doc["images"] = images
+        if not images:
+            del doc["images"]
+        if blob:
+            doc["buffers"] = [{"byteLength": len(blob), "uri": uri} if uri else {"byteLength": len(blob)}]
+            doc["bufferViews"] = views
+        if not doc["accessors"]:
+            del doc["accessors"]
+        return {**doc, **big}
+
+    def glb(self) -> bytes:
+        blob, views, new_index = self._layout(list(range(len(self.views))))
+        images = [dict(im, bufferView=new_index[im["bufferView"]]) for im in self.images]
+        doc = self._document(blob, views, new_index, images)
+        text = json.dumps(doc, separators=(",", ":"), allow_nan=False).encode("utf-8")
+        text += b" " * ((-len(text)) % 4)
+        chunks = [struct.pack("<II", len(text), 0x4E4F534A), text]
+        if blob:
+            chunks += [struct.pack("<II", len(blob), 0x004E4942), blob]
+        body = b"".join(chunks)
+        return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
+
+    def gltf(self, path: Path) -> dict[Path, bytes]:
+        """``.gltf`` + ``.bin`` + one PNG per image beside it (named ``STEM_IMAGE.png``)."""
+        out: dict[Path, bytes] = {}
+        stem = path.stem
+        images = []
+        for i, im in enumerate(self.images):
+            data = self.views[im["bufferView"]][0]
+            ext = ".png" if im.get("mimeType", "").endswith("png") else ".jpg"
+            name = _side_name(stem, im.get("name"), i, ext)
+            while path.with_name(name) in out:
+                name = _side_name(stem, f"{im.get('name')}_{i}", i, ext)
+            out[path.with_name(name)] = data
+            images.append(
+                {k: v for k, v in im.items() if k not in ("bufferView", "mimeType")} | {"uri": name}
             )
-        return used[i]
-
-    for a in g.accessors:
-        a.bufferView = remap(a.bufferView)
-    for im in g.images:
-        if im.bufferView is not None and not (drop_images and im.uri):
-            im.bufferView = remap(im.bufferView)
-    g.bufferViews = new_views
-    return nb
-
-
-def _set_view_targets(g) -> None:
-    """bufferView.target for vertex data (ARRAY_BUFFER) and indices (ELEMENT_ARRAY_BUFFER)."""
-    want: dict[int, set] = {}
-    for m in g.meshes:
-        for pr in m.primitives:
-            for _name, acc in pr.attributes.__dict__.items():
-                if isinstance(acc, int) and g.accessors[acc].bufferView is not None:
-                    want.setdefault(g.accessors[acc].bufferView, set()).add(34962)
-            if pr.indices is not None and g.accessors[pr.indices].bufferView is not None:
-                want.setdefault(g.accessors[pr.indices].bufferView, set()).add(34963)
-    for v, targets in want.items():
-        if len(targets) == 1:
-            g.bufferViews[v].target = targets.pop()
-
-
-def _add_accessor(g, blob: _Blob, data: np.ndarray, kind: str, with_bounds: bool = False) -> int:
-    import pygltflib as gl
-
-    data = np.ascontiguousarray(data, np.float32)
-    off, ln = blob.add(data.tobytes())
-    g.bufferViews.append(gl.BufferView(buffer=0, byteOffset=off, byteLength=ln))
-    acc = gl.Accessor(
-        bufferView=len(g.bufferViews) - 1, componentType=_FLOAT, count=int(data.shape[0]), type=kind
-    )
-    if with_bounds:
-        flat = data.reshape(data.shape[0], -1)
-        acc.min = [float(v) for v in flat.min(0)]
-        acc.max = [float(v) for v in flat.max(0)]
-    g.accessors.append(acc)
-    return len(g.accessors) - 1
+        keep = [i for i, v in enumerate(self.views) if not v[2]]
+        blob, views, new_index = self._layout(keep)
+        bin_name = f"{stem}.bin"
+        doc = self._document(blob, views, new_index, images, uri=bin_name)
+        files = {path: _json_lines(doc), **out}
+        if blob:
+            files[path.with_name(bin_name)] = blob
+        return files
 
 
 def _flags_text(flags: int) -> list[str]:
     return [n for b, n in FLAG_NAMES.items() if flags & b]
 
 
-def _f32list(v) -> list[float]:
-    return [float(x) for x in np.asarray(v, np.float32).reshape(-1)]
+def _decompose_many(m: np.ndarray):
+    """:func:`decompose` of (N, 4, 4) matrices at once: translations, rotations, scales, shear, error."""
+    m = np.asarray(m, np.float64).reshape(-1, 4, 4)
+    t = m[:, :3, 3].copy()
+    a = m[:, :3, :3]
+    s = np.linalg.norm(a, axis=1)
+    s = np.where(s > 1e-30, s, 1.0)
+    if len(m):
+        s[:, 0] = np.where(np.linalg.det(a) < 0, -s[:, 0], s[:, 0])
+    r = a / s[:, None, :]
+    shear = np.abs(np.einsum("nki,nkj->nij", r, r) - np.eye(3)).max(axis=(1, 2), initial=0.0)
+    sheared = shear > SHEAR_TOL
+    if sheared.any():
+        u, _, vt = np.linalg.svd(r[sheared])
+        rr = u @ vt
+        flip = np.linalg.det(rr) < 0  # keep a proper rotation
+        u[flip, :, -1] = -u[flip, :, -1]
+        r = r.copy()
+        r[sheared] = u @ vt
+    q = quat_from_matrix(r)
+    shear = np.where(sheared, shear, 0.0)
+    error = np.abs(trs_matrix(t, q, s) - m).max(axis=(1, 2), initial=0.0)
+    return t, q, s, shear, error
 
 
-def _set_trs(node, trs: TRS) -> None:
-    t = np.asarray(trs.translation, np.float32)
-    q = np.asarray(trs.rotation, np.float32)
-    s = np.asarray(trs.scale, np.float32)
-    node.translation = _f32list(t) if np.any(t != 0) else None
-    node.rotation = _f32list(q) if not (q[3] == 1 and not np.any(q[:3])) else None
-    node.scale = _f32list(s) if np.any(np.abs(s - 1) > 1e-7) else None
-    node.matrix = None
+def _set_trs(nodes: list[dict], t: np.ndarray, q: np.ndarray, s: np.ndarray, which: np.ndarray) -> None:
+    """Translation/rotation/scale (float32, as glTF stores them) into ``nodes[i]`` for ``i`` in ``which``,
+    each left out where it is the default."""
+    t32, q32, s32 = (np.asarray(a, np.float32) for a in (t, q, s))
+    has_t = np.any(t32 != 0, axis=1)
+    has_q = ~((q32[:, 3] == 1) & ~np.any(q32[:, :3] != 0, axis=1))
+    has_s = np.any(np.abs(s32 - 1) > 1e-7, axis=1)
+    for name, has, vals in (("translation", has_t, t32), ("rotation", has_q, q32), ("scale", has_s, s32)):
+        idx = np.flatnonzero(has & which)
+        for i, v in zip(idx.tolist(), vals[idx].tolist()):
+            nodes[i][name] = v
+
+
+def hemisphere_continuous(q: np.ndarray) -> np.ndarray:
+    """Quaternions (N, 4) — or (N, K, 4): K tracks — each flipped to the side of the one before it."""
+    q = np.array(q, np.float64)
+    if q.shape[0] < 2:
+        return q
+    d = np.einsum("i...k,i...k->i...", q[1:], q[:-1])
+    if (d == 0).any():  # a flip at exactly 90 degrees restarts the sign: do it key by key
+        for i in range(1, q.shape[0]):
+            flip = np.einsum("...k,...k->...", q[i], q[i - 1]) < 0
+            q[i] = np.where(flip[..., None], -q[i], q[i])
+        return q
+    sign = np.cumprod(np.where(d < 0, -1.0, 1.0), axis=0)
+    q[1:] *= sign[..., None]
+    return q
+
+
+def _merged_batches(sd) -> list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """``[(object, material, positions, normals, uvs, indices)]`` of every batch with triangles.
+
+    Vertices equal in position, normal and UV are merged, batch by batch, in the order their
+    triangles first use them; normals are made unit length in float64. One sort over all batches
+    (a deep chain has one batch per object).
+    """
+    bs = [b for b in sd.meshes if b.count]
+    if not bs:
+        return []
+    nv = np.array([b.n_vertices for b in bs], np.int64)
+    vstart = np.concatenate([[0], np.cumsum(nv)])
+    n = int(vstart[-1])
+    rows = np.empty((n, 10), np.float32)  # batch id (as two float32 words of int64), pos, normal, uv
+    for i, b in enumerate(bs):
+        r = rows[vstart[i] : vstart[i + 1]]
+        r[:, 2:5] = b.vertices
+        r[:, 5:8] = b.vertex_normals
+        r[:, 8:10] = b.vertex_uvs
+    rows[:, 2:] += np.float32(0.0)  # -0.0 and 0.0 are one value
+    rows[:, :2].view(np.int64)[:, 0] = np.repeat(np.arange(len(bs), dtype=np.int64), nv)
+    key = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1])))
+    _, first_row, value = np.unique(key.reshape(-1), return_index=True, return_inverse=True)
+    value = value.reshape(-1)
+    corners = np.concatenate([b.indices.reshape(-1).astype(np.int64) + vstart[i] for i, b in enumerate(bs)])
+    tri_start = np.concatenate([[0], np.cumsum([b.indices.size for b in bs])])
+    cv = value[corners]  # each corner's distinct vertex
+    n_val = first_row.size
+    first_use = np.full(n_val, corners.size, np.int64)
+    first_use[cv[::-1]] = np.arange(corners.size - 1, -1, -1)
+    used = np.flatnonzero(first_use < corners.size)
+    order = used[np.argsort(first_use[used], kind="stable")]  # batch by batch: corners come so
+    rank = np.full(n_val, -1, np.int64)
+    rank[order] = np.arange(order.size)
+    faces = rank[cv]
+    src = first_row[order]
+    pos = rows[src, 2:5]
+    nrm = rows[src, 5:8].astype(np.float64)
+    ln = np.sqrt((nrm * nrm).sum(1))
+    nrm = (nrm / np.where(ln > 0, ln, 1.0)[:, None]).astype(np.float32)
+    uv = rows[src, 8:10]
+    batch_of = rows[src, :2].copy().view(np.int64)[:, 0]
+    vb = np.searchsorted(batch_of, np.arange(len(bs) + 1))
+    out = []
+    for i, b in enumerate(bs):
+        v0, v1 = int(vb[i]), int(vb[i + 1])
+        f = (faces[tri_start[i] : tri_start[i + 1]] - v0).astype(np.uint32)
+        out.append((b.object, b.material, pos[v0:v1], nrm[v0:v1], uv[v0:v1], f))
+    return out
+
+
+def _png(arr: np.ndarray) -> bytes:
+    """A texture as PNG (RGBA where some alpha < 255, else RGB), as Pillow writes it."""
+    import io
+
+    a = np.ascontiguousarray(arr, np.uint8)
+    buf = io.BytesIO()
+    _pil(a, bool((a[..., 3] < 255).any())).save(buf, format="png")
+    return buf.getvalue()
+
+
+def _material_json(dm, m: int, texture: int | None) -> dict:
+    """One GEO material as a glTF PBR material: diffuse as base colour, self-illumination as emissive."""
+    diffuse = [float(c) for c in dm.diffuse[:3]]
+    base = (np.clip(np.nan_to_num(np.asarray(diffuse + [1.0])) * 255, 0, 255).round() / 255).tolist()
+    spec = float(np.mean(dm.specular[:3]))
+    pbr: dict = {
+        "baseColorFactor": base,
+        "metallicFactor": 0.0,
+        "roughnessFactor": float(np.clip(1.0 - 0.5 * spec, 0.3, 1.0)),
+    }
+    out: dict = {
+        "name": dm.name or f"material{m}",
+        "pbrMetallicRoughness": pbr,
+        "emissiveFactor": [0.0, 0.0, 0.0],
+        "alphaMode": "BLEND" if dm.translucent else "OPAQUE",
+        "doubleSided": bool(dm.two_sided),
+    }
+    if texture is not None:
+        pbr["baseColorTexture"] = {"index": texture, "texCoord": 0}
+    if dm.self_illum:
+        if texture is not None:
+            out["emissiveTexture"] = {"index": texture, "texCoord": 0}
+            out["emissiveFactor"] = [1.0, 1.0, 1.0]
+        else:
+            out["emissiveFactor"] = diffuse
+    out["extras"] = {
+        "homeworld": {
+            "index": m,
+            "flags": int(dm.flags),
+            "flagNames": _flags_text(int(dm.flags)),
+            "ambient": [round(c * 255) for c in dm.ambient],
+            "diffuse": [round(c * 255) for c in dm.diffuse],
+            "specular": [round(c * 255) for c in dm.specular],
+            "texture": dm.texture_name,
+        }
+    }
+    return out
 
 
 def _sampled_animation(ship: Ship, rig, anim_index: int, fps: float):
@@ -529,15 +740,14 @@ def build_gltf(
     stripe=None,
     pose: tuple[str | None, float] | None = None,
 ):
-    """The export as a ``pygltflib.GLTF2`` with its binary blob set, plus an :class:`ExportResult` sketch.
+    """The export as a :class:`_Doc` (JSON + bufferView bytes), plus an :class:`ExportResult` sketch.
 
     ``anims``: names (case-insensitive) to export, default every animation of the .mad;
     ``fps``: sampling rate (default the .mad's framesPerSecond); ``base``/``stripe``: team colours
     (0..255 RGB, default the renderer's); ``pose``: ``(anim or None, seconds)`` for one static pose
-    instead of animations.
+    instead of animations. Linear in the objects, triangles and keys: nothing is looked up per
+    node beyond its own entries (a 20,000-deep chain is as cheap per node as a ship).
     """
-    import pygltflib as gl
-
     from madview.anim.player import resolve_animation
     from madview.model import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 
@@ -548,10 +758,6 @@ def build_gltf(
     n_obj = len(ship.objects)
     if sd.object_names != list(ship.objects):  # SceneData follows ship.objects; be loud if not
         raise MadviewError(f"{ship.name}: mesh objects and ship objects disagree; cannot export")
-
-    glb, keys = _trimesh_glb(sd)
-    g = gl.GLTF2.load_from_bytes(glb) if glb else gl.GLTF2()
-    old_blob = g.binary_blob() or b""
 
     # ---- animations to export, and which nodes they target
     if fps is not None and not (math.isfinite(float(fps)) and 0 < float(fps) <= 1000):
@@ -585,7 +791,7 @@ def build_gltf(
         targeted |= moved
 
     # ---- the local matrices the nodes hold: rest, or the static pose
-    node_local = np.asarray(ship.rest, np.float64).copy()
+    node_local = np.asarray(ship.rest, np.float64).reshape(-1, 4, 4).copy()
     pose_label = None
     if pose is not None:
         from madview.scenario import Scenario, frames
@@ -594,193 +800,174 @@ def build_gltf(
         if anim_name is not None and mad is None:
             raise UsageError(f"{ship.name}: no .mad loaded, so no animation {anim_name!r} for --pose")
         fr = frames(ship, Scenario(anim=anim_name), [float(t)])[0]
-        node_local = np.asarray(fr.pose.local, np.float64)
+        node_local = np.asarray(fr.pose.local, np.float64).reshape(-1, 4, 4)
         pose_label = f"{fr.animation}@{t:g}" if fr.animation else "rest"
 
-    # ---- materials: one per GEO material used, Homeworld name, GEO data in extras
-    prim_of = {m.name: m.primitives[0] for m in g.meshes}
-    mat_index: dict[int, int] = {}
-    materials = []
-    first_prim = {}
-    for _o, m, key in keys:
-        first_prim.setdefault(m, prim_of[key])
-    for m in sorted(first_prim):  # in the GEO's order
-        prim = first_prim[m]
-        if m not in mat_index:
-            src = g.materials[prim.material] if prim.material is not None else gl.Material()
-            nm = copy.deepcopy(src)
-            dm = sd.materials[m]
-            nm.name = dm.name or f"material{m}"
-            nm.extras = {
-                "homeworld": {
-                    "index": m,
-                    "flags": int(dm.flags),
-                    "flagNames": _flags_text(int(dm.flags)),
-                    "ambient": [round(c * 255) for c in dm.ambient],
-                    "diffuse": [round(c * 255) for c in dm.diffuse],
-                    "specular": [round(c * 255) for c in dm.specular],
-                    "texture": dm.texture_name,
-                }
-            }
-            mat_index[m] = len(materials)
-            materials.append(nm)
-    for _o, m, key in keys:
-        prim_of[key].material = mat_index[m]
+    doc = _Doc()
+    batches = _merged_batches(sd)
+    triangles = sd.triangle_count
 
-    # ---- images/textures: one image per distinct PNG, named after the .lif; one texture each
-    img_new: dict[int, int] = {}  # old image index -> new
-    images: list = []
-    by_view: dict[int, int] = {}
-    for i, im in enumerate(g.images):
-        k = im.bufferView
-        if k in by_view:
-            img_new[i] = by_view[k]
-        else:
-            by_view[k] = img_new[i] = len(images)
-            images.append(gl.Image(bufferView=k, mimeType=im.mimeType))
-    textures: list = []
-    tex_of_image: dict[int, int] = {}
+    # ---- materials: one per GEO material used, in the GEO's order; textures: one per .lif used
+    used = sorted({m for _o, m, *_ in batches})
+    mat_index = {m: i for i, m in enumerate(used)}
+    tex_keys: list[str] = []  # SceneData.textures keys, in the order of first use
+    tex_names: list[str] = []  # named as the first material using it names it
+    tex_of: dict[str, int] = {}
+    for m in used:
+        k = sd.materials[m].texture
+        if k is not None and k in sd.textures and k not in tex_of:
+            tex_of[k] = len(tex_keys)
+            tex_keys.append(k)
+            tex_names.append(sd.materials[m].texture_name or k)
+    materials = [_material_json(sd.materials[m], m, tex_of.get(sd.materials[m].texture)) for m in used]
 
-    def retex(info, texname):
-        if info is None:
-            return None
-        ni = img_new[g.textures[info.index].source]
-        if texname and not images[ni].name:
-            images[ni].name = texname
-        if ni not in tex_of_image:
-            tex_of_image[ni] = len(textures)
-            textures.append(gl.Texture(source=ni, sampler=0))
-        if texname and not textures[tex_of_image[ni]].name:
-            textures[tex_of_image[ni]].name = texname
-        info.index = tex_of_image[ni]
-        return info
-
-    for nm in materials:
-        tname = nm.extras["homeworld"]["texture"]
-        if nm.pbrMetallicRoughness is not None:
-            nm.pbrMetallicRoughness.baseColorTexture = retex(nm.pbrMetallicRoughness.baseColorTexture, tname)
-        nm.emissiveTexture = retex(nm.emissiveTexture, tname)
-    g.materials, g.images, g.textures = materials, images, textures
-    g.samplers = (
-        [gl.Sampler(magFilter=_LINEAR, minFilter=_LINEAR_MIPMAP_LINEAR, wrapS=_REPEAT, wrapT=_REPEAT)]
-        if textures
-        else []
-    )
-
-    # ---- one mesh per object (its material batches as primitives), one node per object
-    meshes = []
+    # ---- one mesh per object (its material batches as primitives): accessors first, as laid out
+    meshes: list[dict] = []
     mesh_of_obj: dict[int, int] = {}
-    for o, _m, key in keys:
+    prims: dict[tuple, dict] = {}  # identical primitives (a chain of one part) share one dict
+    for o, m, pos, nrm, uv, faces in batches:
+        ind = doc.mesh_accessor(faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER, "indices")
+        p = doc.mesh_accessor(pos, _FLOAT, "VEC3", _ARRAY_BUFFER, "POSITION")
+        t = doc.mesh_accessor(uv, _FLOAT, "VEC2", _ARRAY_BUFFER, "TEXCOORD_0")
+        nm = doc.mesh_accessor(nrm, _FLOAT, "VEC3", _ARRAY_BUFFER, "NORMAL")
+        key = (ind, p, t, nm, mat_index[m])
+        prim = prims.get(key)
+        if prim is None:
+            prim = prims[key] = {
+                "attributes": {"POSITION": p, "NORMAL": nm, "TEXCOORD_0": t},
+                "indices": ind,
+                "mode": 4,
+                "material": mat_index[m],
+            }
         if o not in mesh_of_obj:
             mesh_of_obj[o] = len(meshes)
-            meshes.append(gl.Mesh(name=ship.objects[o], primitives=[]))
-        meshes[mesh_of_obj[o]].primitives.append(prim_of[key])
-    g.meshes = meshes
+            meshes.append(
+                {"name": ship.objects[o], "primitives": []} if ship.objects[o] else {"primitives": []}
+            )
+        meshes[mesh_of_obj[o]]["primitives"].append(prim)
 
-    root = gl.Node(
-        name=ship.name,
-        rotation=list(ROOT_ROTATION),
-        children=[],
-        extras={"madview": "game frame (x up, y right, z forward) -> glTF (+Y up, +Z forward)"},
-    )
+    images = []
+    for k, name in zip(tex_keys, tex_names):  # after the mesh data
+        view = doc.view(_png(sd.textures[k]), image=True)
+        images.append({"bufferView": view, "mimeType": "image/png", "name": name})
+    doc.images = images
+    del sd, batches  # their data is in the views now: a deep hierarchy's peak memory
+    textures = [{"sampler": 0, "source": i, "name": name} for i, name in enumerate(tex_names)]
+
+    # ---- one node per object, under a root that turns the game frame into glTF's
+    root = {
+        "rotation": list(ROOT_ROTATION),
+        "extras": {"madview": "game frame (x up, y right, z forward) -> glTF (+Y up, +Z forward)"},
+    }
+    if ship.name:
+        root["name"] = ship.name
+    tr, rot, sc, shear, err = _decompose_many(node_local)
+    scale_ref = np.maximum(1.0, np.abs(node_local).max(axis=(1, 2), initial=0.0))
+    bad = (shear > 0) | (err > 1e-4 * scale_ref)
     nodes = [root]
-    for p in range(n_obj):
-        nd = gl.Node(name=ship.objects[p], mesh=mesh_of_obj.get(p), children=[])
-        trs = decompose(node_local[p])
-        if trs.shear > 0 or trs.error > 1e-4 * max(1.0, float(np.abs(node_local[p]).max())):
-            if targeted[p]:
-                warnings.append(
-                    f"object {ship.objects[p]!r}: its {'pose' if pose else 'rest'} matrix has shear {trs.shear:.2g}, "
-                    f"which glTF's translation/rotation/scale cannot hold; it is animated (glTF animates TRS "
-                    f"only), so its rest pose is written as the nearest rotation and scale "
-                    f"(largest matrix error {trs.error:.2g})"
-                )
-                _set_trs(nd, trs)
-            else:
-                warnings.append(
-                    f"object {ship.objects[p]!r}: its {'pose' if pose else 'rest'} matrix has shear {trs.shear:.2g}; "
-                    "written as an exact matrix (no animation moves it)"
-                )
-                nd.matrix = [float(v) for v in np.asarray(node_local[p], np.float32).T.reshape(-1)]
-        else:
-            _set_trs(nd, trs)
+    for p, name in enumerate(ship.objects):
+        nd = {"name": name} if name else {}
+        mi = mesh_of_obj.get(p)
+        if mi is not None:
+            nd["mesh"] = mi
         nodes.append(nd)
-    for p in range(n_obj):
-        par = int(ship.parents[p])
-        (nodes[par + 1] if par >= 0 else root).children.append(p + 1)
-    for nd in nodes:
-        if not nd.children:
-            nd.children = []
-    g.nodes = nodes
-    g.scenes = [gl.Scene(name=ship.name, nodes=[0])]
-    g.scene = 0
+    what = "pose" if pose else "rest"
+    for p in np.flatnonzero(bad).tolist():
+        if targeted[p]:
+            warnings.append(
+                f"object {ship.objects[p]!r}: its {what} matrix has shear {shear[p]:.2g}, "
+                f"which glTF's translation/rotation/scale cannot hold; it is animated (glTF animates TRS "
+                f"only), so its rest pose is written as the nearest rotation and scale "
+                f"(largest matrix error {err[p]:.2g})"
+            )
+        else:
+            warnings.append(
+                f"object {ship.objects[p]!r}: its {what} matrix has shear {shear[p]:.2g}; "
+                "written as an exact matrix (no animation moves it)"
+            )
+            nodes[p + 1]["matrix"] = np.asarray(node_local[p], np.float32).T.reshape(-1).tolist()
+    _set_trs(nodes[1:], tr, rot, sc, ~bad | targeted)
+    for p, par in enumerate(np.asarray(ship.parents, np.int64).tolist()):
+        nodes[par + 1 if par >= 0 else 0].setdefault("children", []).append(p + 1)
 
-    # ---- pack the mesh data (vertex/index views get their targets), then the animations
-    blob = _compact(g, old_blob)
-    _set_view_targets(g)
+    # ---- the animations, after the mesh data and images
+    animations: list[dict] = []
     infos: list[AnimationInfo] = []
     for ai, times, local, moved, duration, invalid in samples:
         a = mad.animations[ai]
-        anim = gl.Animation(name=a.name, channels=[], samplers=[])
-        t_acc = _add_accessor(g, blob, times, "SCALAR", with_bounds=True)
+        channels: list[dict] = []
+        samplers: list[dict] = []
+        t_acc = doc.float_accessor(times, "SCALAR", with_bounds=True)
         objs = []
-        for o in np.flatnonzero(moved):
-            m = local[:, o]
-            tr = m[:, :3, 3]
-            s = np.linalg.norm(m[:, :3, :3], axis=1)
-            r = m[:, :3, :3] / s[:, None, :]
-            q = hemisphere_continuous(quat_from_matrix(r))
-            rest_s = decompose(node_local[o]).scale
-            chans = [("translation", tr, "VEC3"), ("rotation", q, "VEC4")]
-            if np.any(np.abs(s - 1) > 1e-6) or np.any(np.abs(rest_s - 1) > 1e-6):
-                chans.append(("scale", s, "VEC3"))
+        mv = np.flatnonzero(moved)
+        if mv.size:
+            m = local[:, mv]  # (N, K, 4, 4)
+            tr_k = m[..., :3, 3]
+            s_k = np.linalg.norm(m[..., :3, :3], axis=-2)
+            q_k = hemisphere_continuous(quat_from_matrix(m[..., :3, :3] / s_k[..., None, :]))
+            scaled = np.any(np.abs(s_k - 1) > 1e-6, axis=(0, 2)) | np.any(np.abs(sc[mv] - 1) > 1e-6, axis=1)
+        for j, o in enumerate(mv.tolist()):
+            chans = [("translation", tr_k[:, j], "VEC3"), ("rotation", q_k[:, j], "VEC4")]
+            if scaled[j]:
+                chans.append(("scale", s_k[:, j], "VEC3"))
             for path, values, kind in chans:
-                out_acc = _add_accessor(g, blob, values, kind)
-                anim.samplers.append(gl.AnimationSampler(input=t_acc, output=out_acc, interpolation="LINEAR"))
-                anim.channels.append(
-                    gl.AnimationChannel(
-                        sampler=len(anim.samplers) - 1,
-                        target=gl.AnimationChannelTarget(node=int(o) + 1, path=path),
-                    )
+                samplers.append(
+                    {"input": t_acc, "interpolation": "LINEAR", "output": doc.float_accessor(values, kind)}
                 )
+                channels.append({"sampler": len(samplers) - 1, "target": {"node": o + 1, "path": path}})
             objs.append(ship.objects[o])
-        bad = [ship.objects[o] for o in np.flatnonzero(invalid)]
-        if bad:
+        bad_objs = [ship.objects[o] for o in np.flatnonzero(invalid)]
+        if bad_objs:
             warnings.append(
-                f"animation {a.name!r}: the game's spline gives no value for {', '.join(bad)} at some "
+                f"animation {a.name!r}: the game's spline gives no value for {', '.join(bad_objs)} at some "
                 "times (madview's fallback was sampled; see madview check)"
             )
         loop = bool(int(a.flags) & 1)
-        anim.extras = {
-            "homeworld": {
-                "start": float(np.float32(a.start)),
-                "end": float(np.float32(a.end)),
-                "loop": loop,
-                "fps": fps_used,
-                "index": int(ai),
-            }
-        }
-        if anim.channels:
-            g.animations.append(anim)
+        if channels:
+            animations.append(
+                {
+                    "name": a.name,
+                    "channels": channels,
+                    "samplers": samplers,
+                    "extras": {
+                        "homeworld": {
+                            "start": float(np.float32(a.start)),
+                            "end": float(np.float32(a.end)),
+                            "loop": loop,
+                            "fps": fps_used,
+                            "index": int(ai),
+                        }
+                    },
+                }
+            )
         else:
             warnings.append(f"animation {a.name!r} moves no mesh object: not exported")
         infos.append(AnimationInfo(a.name, int(times.shape[0]), float(duration), float(fps_used), objs, loop))
 
-    data = blob.bytes()
-    g.buffers = [gl.Buffer(byteLength=len(data))] if data else []
-    if not data:
-        g.bufferViews = []
-    g.set_binary_blob(data)
     from madview import __version__
 
-    g.asset = gl.Asset(version="2.0", generator=f"madview {__version__} (trimesh, pygltflib)")
-    g.extras = {
-        "homeworld": {
-            "ship": ship.name,
-            "source": ship.source,
-            "lod": int(getattr(ship, "lod_index", 0)),
-            "teamColors": {"base": list(base), "stripe": list(stripe)},
-        }
+    doc.json = {
+        "asset": {"generator": f"madview {__version__}", "version": "2.0"},
+        "scene": 0,
+        "scenes": [{"name": ship.name, "nodes": [0]}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "textures": textures,
+        "samplers": (
+            [{"magFilter": _LINEAR, "minFilter": _LINEAR_MIPMAP_LINEAR, "wrapS": _REPEAT, "wrapT": _REPEAT}]
+            if textures
+            else []
+        ),
+        "animations": animations,
+        "extras": {
+            "homeworld": {
+                "ship": ship.name,
+                "source": ship.source,
+                "lod": int(getattr(ship, "lod_index", 0)),
+                "teamColors": {"base": list(base), "stripe": list(stripe)},
+            }
+        },
     }
     res = ExportResult(
         path=Path(),
@@ -790,12 +977,12 @@ def build_gltf(
         meshes=len(meshes),
         materials=len(materials),
         textures=len(textures),
-        triangles=sd.triangle_count,
+        triangles=triangles,
         animations=infos,
         pose=pose_label,
         warnings=warnings,
     )
-    return g, res
+    return doc, res
 
 
 # ---------------------------------------------------------------------------- writing
@@ -809,41 +996,12 @@ def _side_name(stem: str, name: str | None, i: int, ext: str) -> str:
     return f"{stem}_{n}{ext}"
 
 
-def serialize(g, path: Path) -> dict[Path, bytes]:
-    """The files a GLTF2 becomes at ``path``: one ``.glb``, or ``.gltf`` + ``.bin`` + one PNG per image."""
-    import pygltflib as gl
-
+def serialize(doc: _Doc, path: Path) -> dict[Path, bytes]:
+    """The files a document becomes at ``path``: one ``.glb``, or ``.gltf`` + ``.bin`` + one PNG per image."""
     path = Path(path)
     if path.suffix.lower() == ".glb":
-        return {path: b"".join(g.save_to_bytes())}
-    g = copy.deepcopy(g)
-    blob = g.binary_blob() or b""
-    out: dict[Path, bytes] = {}
-    stem = path.stem
-    for i, im in enumerate(g.images):
-        if im.bufferView is None:
-            continue
-        v = g.bufferViews[im.bufferView]
-        data = blob[(v.byteOffset or 0) : (v.byteOffset or 0) + v.byteLength]
-        ext = ".png" if (im.mimeType or "").endswith("png") else ".jpg"
-        name = _side_name(stem, im.name, i, ext)
-        while path.with_name(name) in out:
-            name = _side_name(stem, f"{im.name}_{i}", i, ext)
-        out[path.with_name(name)] = data
-        im.uri = name
-        im.mimeType = None
-        im.bufferView = None
-    nb = _compact(g, blob, drop_images=True)
-    data = nb.bytes()
-    if data:
-        bin_name = f"{stem}.bin"
-        g.buffers = [gl.Buffer(byteLength=len(data), uri=bin_name)]
-        out[path.with_name(bin_name)] = data
-    else:
-        g.buffers, g.bufferViews = [], []
-    g.destroy_binary_blob()
-    text = g.gltf_to_json(indent=1).encode("utf-8")
-    return {path: text, **out}
+        return {path: doc.glb()}
+    return doc.gltf(path)
 
 
 def export_gltf(

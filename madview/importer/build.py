@@ -292,17 +292,19 @@ def import_scene(
     order: list[int] = []
     obj_parent: list[int] = []
 
-    def visit(n: int, par: int, depth: int = 0):
-        if depth > 1000:
-            raise MadviewError(f"{src}: the node hierarchy is deeper than 1000 levels")
+    # an explicit stack, not recursion: a 20,000-deep chain imports like any other hierarchy
+    seen: set[int] = set()
+    stack = [(r, -1) for r in reversed(top)]
+    while stack:
+        n, par = stack.pop()
+        if n in seen:  # one parent per node (gltfread checks): a root that is also a child, or listed twice
+            say(f"node {n} {scene.nodes[n].name!r} is reached twice from the scene's roots: imported once")
+            continue
+        seen.add(n)
         me = len(order)
         order.append(n)
         obj_parent.append(par)
-        for c in scene.nodes[n].children:
-            visit(c, me, depth + 1)
-
-    for r in top:
-        visit(r, -1)
+        stack.extend((c, me) for c in reversed(scene.nodes[n].children))
     if not order:
         raise MadviewError(f"{src}: the scene has no nodes to import")
     if len(order) > 65535:

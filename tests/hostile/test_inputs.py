@@ -170,6 +170,92 @@ def test_20000_deep_chain_info_and_world_matrices(tmp_path, cli):
     assert world_matrices(parents, local)[-1, 0, 3] == 20_000
 
 
+def _glb_json(path: Path) -> dict:
+    import json
+    import struct
+
+    data = path.read_bytes()
+    magic, version, length = struct.unpack_from("<III", data)
+    n, kind = struct.unpack_from("<II", data, 12)
+    assert (magic, version, length, kind) == (0x46546C67, 2, len(data), 0x4E4F534A)
+    return json.loads(data[20 : 20 + n])
+
+
+@pytest.mark.parametrize("ext", [".glb", ".gltf"])
+def test_20000_deep_chain_exports_valid_gltf_within_the_memory_bound(tmp_path, ext):
+    """``madview export`` writes the glTF itself (no trimesh/pygltflib round trip): a 20,000-deep
+    chain took over 300 s before; now it is seconds, and its peak memory is measured like ``info``'s."""
+    import json
+
+    from madview.export.gltf import validate_gltf, validator_available
+
+    p = tmp_path / "Chain.geo"
+    p.write_bytes(_chain(20_000))
+    out = tmp_path / f"chain{ext}"
+    mb, _ = _peak_mb(f"""
+        from madview import cli
+        assert cli.main(["export", {str(p)!r}, "-o", {str(out)!r}]) == 0
+        print(peak_mb())
+    """)
+    written = [f for f in tmp_path.iterdir() if f.name.startswith("chain")]
+    largest = max(f.stat().st_size for f in [p, *written]) / 1e6
+    assert mb <= 64 + 4 * largest + 100, mb  # + the interpreter and numpy, as for info above
+    doc = _glb_json(out) if ext == ".glb" else json.loads(out.read_text())
+    nodes = doc["nodes"]
+    assert len(nodes) == 20_001 and doc["scenes"][doc["scene"]]["nodes"] == [0]
+    # nested, not flat: each node's only child is the next one, down 20,000 levels
+    depth, n = 0, 0
+    while nodes[n].get("children"):
+        assert nodes[n]["children"] == [n + 1]
+        n, depth = n + 1, depth + 1
+    assert depth == 20_000 and [nd["name"] for nd in nodes[1:3]] == ["P0", "P1"]
+    assert all(nd["mesh"] == i for i, nd in enumerate(nodes[1:]))
+    assert np.allclose(nodes[20_000]["translation"], [0, 0, 0.01])
+    # one part repeated: its vertex data is stored once
+    assert len(doc["accessors"]) == 4 and len(doc["meshes"]) == 20_000
+    assert validator_available(), "Khronos glTF validator not installed: run make setup (needs node/npm)"
+    rep = validate_gltf(out)
+    assert rep.errors == 0 and rep.warnings == 0, rep.summary()
+
+
+def test_20000_deep_chain_glb_imports_back(tmp_path, cli):
+    """``madview import`` walks the node tree with a stack (it hit Python's recursion limit, exit 3)."""
+    from madview.export.gltf import export_gltf
+    from madview.ship import load_ship
+
+    p = tmp_path / "Chain.geo"
+    p.write_bytes(_chain(20_000))
+    ship = load_ship(p)
+    export_gltf(ship, tmp_path / "chain.glb")
+    rc, out, err = cli("import", tmp_path / "chain.glb", "-o", tmp_path / "data", timeout=600)
+    assert rc == 0, err
+    back = load_ship(tmp_path / "data" / "R1" / "Chain.shp")
+    assert list(back.objects) == list(ship.objects)
+    assert np.array_equal(np.asarray(back.parents), np.asarray(ship.parents))
+    assert np.abs(np.asarray(back.rest) - np.asarray(ship.rest)).max() < 1e-6
+
+
+@pytest.mark.parametrize(
+    "children, roots",
+    [([[1], []], [0, 1]), ([[1], [0]], [0])],  # a root that is also a child; a cycle through the root
+    ids=["root-is-a-child", "cycle"],
+)
+def test_import_reaches_a_node_twice_once(tmp_path, cli, children, roots):
+    import json
+
+    doc = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": roots}],
+        "nodes": [{"name": n, "children": c} for n, c in zip("AB", children)],
+    }
+    (tmp_path / "twice.gltf").write_text(json.dumps(doc))
+    rc, out, err = cli("import", tmp_path / "twice.gltf", "-o", tmp_path / "data", timeout=60)
+    assert rc == 0, err
+    assert "is reached twice from the scene's roots: imported once" in err
+    assert "2 objects" in out
+
+
 def test_lzss_streams_across_segments(monkeypatch):
     rng = np.random.default_rng(4)
     data = bytes(rng.integers(0, 3, 50_000).astype(np.uint8)) + rng.bytes(20_000) + bytes(30_000)
