@@ -27,9 +27,11 @@ def load_bytes(source, kind: str) -> tuple[bytes, str | None]:
         return bytes(source), None
     if hasattr(source, "read_bytes") and hasattr(source, "display"):
         return source.read_bytes(), source.display
-    p = Path(os.fspath(source))
+    p = source if isinstance(source, Path) else Path(os.fspath(source))
     try:
-        return p.read_bytes(), str(p)
+        # what Path.read_bytes does, without its buffered layer: one fstat-sized read
+        with open(p, "rb", buffering=0) as fh:
+            return fh.readall(), str(p)
     except FileNotFoundError:
         raise FormatError(str(p), None, "", f"no such {kind} file") from None
     except IsADirectoryError:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import re
 import struct
+import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -90,7 +91,8 @@ assert TRACK_DTYPE.itemsize == 48
 _F4 = np.dtype("<f4")
 _HEADER_STRUCT = struct.Struct("<8sfiIffiIi")  # HEADER_DTYPE, for one unpack_from
 _ANIM_STRUCT = struct.Struct("<IffI")  # ANIMATION_DTYPE
-assert _HEADER_STRUCT.size == HEADER_SIZE and _ANIM_STRUCT.size == 16
+_TRACK_STRUCT = struct.Struct("<IH2sIiII6I")  # TRACK_DTYPE
+assert _HEADER_STRUCT.size == HEADER_SIZE and _ANIM_STRUCT.size == 16 and _TRACK_STRUCT.size == 48
 
 
 # --------------------------------------------------------------------------- helpers
@@ -395,103 +397,105 @@ def _read(data: bytes, path: str | None) -> MadFile:
             )
         animations.append(MadAnimation(name, start, end, flags))
 
-    # ---- track records: every count and offset checked at once, before any key data is read
-    recs = np.frombuffer(data, TRACK_DTYPE, n_obj, obj_path if n_obj else 0)
+    # ---- track records: every count and offset checked before any key data is read. One pass in
+    # Python integers over the records (a ship has a few dozen tracks: cheaper than numpy's per-call
+    # cost); a file it finds fault with gets the exact first error from _bad_records.
     tracks: list[MadTrack] = []
     if n_obj:
-        n = recs["n_keyframes"].astype(np.int64)
-        bad = np.flatnonzero(n < 2)
-        if bad.size:
-            i = int(bad[0])
-            label = _track_label(string, recs, i, obj_path)
-            raise r.err(
-                obj_path + 48 * i + 12,
-                f"{label} nKeyframes",
-                f"is {int(n[i])}, expected >= 2 (the two padding keys are included)",
-                code="MAD_KEY_COUNT",
-            )
-        # an upper bound first, so that the products below cannot be absurd
-        bad = np.flatnonzero(n * 4 > size)
-        if bad.size:
-            i = int(bad[0])
-            label = _track_label(string, recs, i, obj_path)
-            raise r.err(
-                obj_path + 48 * i + 12,
-                f"{label} nKeyframes",
-                f"is {int(n[i])}: {int(n[i])} keys cannot fit in the file ({size} bytes)",
-                code="MAD_KEY_COUNT",
-            )
-        checks = [("times", recs["times"].astype(np.int64), 4, "times")]
-        checks.append(("parameters", recs["parameters"].astype(np.int64), 12, "tension/continuity/bias"))
-        paths = recs["path"].astype(np.int64)
-        for k, ch in enumerate(CHANNELS):
-            checks.append((f"path {ch}", paths[:, k], 4, f"{ch} values"))
-        first_bad = None
-        for j, (fname, offs, per_key, what) in enumerate(checks):
-            over = offs + n * per_key > size
-            if over.any():
-                i = int(np.flatnonzero(over)[0])
-                if first_bad is None or (i, j) < first_bad[:2]:
-                    first_bad = (i, j, fname, int(offs[i]), per_key, what)
-        if first_bad is not None:
-            i, j, fname, off, per_key, what = first_bad
-            label = _track_label(string, recs, i, obj_path)
-            fofs = obj_path + 48 * i + (16 if j == 0 else 20 if j == 1 else 24 + 4 * (j - 2))
-            raise r.err(
-                fofs,
-                f"{label} {fname} offset",
-                r.past_end(off, int(n[i]) * per_key, f"{int(n[i])} keys' {what}"),
-                code="MAD_KEY_OFFSET",
-            )
-
-        # key arrays must lie between the track records / animation table and the string block
-        _overlaps(r, checks, n, recs, obj_path, table_end, sb_start, string)
-
-        # the canonical layout (times, tcb, x..b back to back) lets one view serve a whole track;
-        # when the tracks also tile one region, a single finiteness pass covers every key
-        t_offs = checks[0][1]
-        p_offs = checks[1][1]
-        canon = (p_offs == t_offs + 4 * n) & np.all(
-            paths == (t_offs + 16 * n)[:, None] + (4 * n)[:, None] * np.arange(6), axis=1
+        rec_end = obj_path + 48 * n_obj
+        rows = list(_TRACK_STRUCT.iter_unpack(data[obj_path:rec_end]))
+        sound = True
+        canon = []  # per track: times, tcb, x..b back to back (every writer's layout)
+        # an array overlapping the header and animation table, the records or the string block
+        overlap = max(table_end, rec_end) > sb_start
+        tiled = True  # canonical tracks one after another: one finiteness pass over all the keys
+        span_start = span_end = -1
+        for _, _, _, _, nk, t, p, cx, cy, cz, ch, cp, cb in rows:
+            q = 4 * nk
+            if nk < 2 or q > size:
+                sound = False
+                break
+            if p == t + q and cx == p + 3 * q and cy == cx + q and cz == cy + q and ch == cz + q:
+                if cp == ch + q and cb == cp + q:
+                    e = cb + q
+                    if e > size:
+                        sound = False
+                        break
+                    if t < table_end or e > sb_start or (t < rec_end and e > obj_path):
+                        overlap = True
+                    if t != span_end:
+                        if span_end >= 0:
+                            tiled = False
+                        span_start = t
+                    span_end = e
+                    canon.append(True)
+                    continue
+            tiled = False
+            for a, e in ((t, t + q), (p, p + 3 * q), (cx, cx + q), (cy, cy + q), (cz, cz + q), (ch, ch + q)):
+                if a < table_end or e > sb_start or (a < rec_end and e > obj_path):
+                    overlap = True
+                if e > size:
+                    sound = False
+            e = cp + q
+            if cp < table_end or e > sb_start or (cp < rec_end and e > obj_path):
+                overlap = True
+            e2 = cb + q
+            if cb < table_end or e2 > sb_start or (cb < rec_end and e2 > obj_path):
+                overlap = True
+            if not sound or e > size or e2 > size:
+                sound = False
+                break
+            canon.append(False)
+        if not sound or overlap:
+            recs = np.frombuffer(data, TRACK_DTYPE, n_obj, obj_path)
+            n = recs["n_keyframes"].astype(np.int64)
+            if not sound:
+                _bad_records(r, recs, n, obj_path, string)  # raises
+            # key arrays must lie between the track records / animation table and the string block
+            _overlaps(r, _key_arrays(recs), n, recs, obj_path, table_end, sb_start, string)
+        if not tiled:
+            # the canonical tracks may still tile one region in another order
+            blocks = sorted((row[5], row[5] + 40 * row[4]) for row, c in zip(rows, canon) if c)
+            tiled = len(blocks) == n_obj and all(a[1] == b[0] for a, b in zip(blocks, blocks[1:]))
+            if tiled:
+                span_start, span_end = blocks[0][0], blocks[-1][1]
+        finite_known = tiled and bool(
+            np.isfinite(np.frombuffer(data, _F4, (span_end - span_start) // 4, span_start)).all()
         )
-        finite_known = False
-        if canon.all():
-            order = np.argsort(t_offs, kind="stable")
-            starts = t_offs[order]
-            ends = starts + 40 * n[order]
-            if np.all(starts[1:] == ends[:-1]):
-                span = np.frombuffer(data, _F4, int(ends[-1] - starts[0]) // 4, int(starts[0]))
-                finite_known = bool(np.isfinite(span).all())
-        canon_list = canon.tolist()
 
-        rows = recs[["name", "name_crc", "animation_bits", "n_keyframes", "times", "parameters"]].tolist()
-        path_rows = recs["path"].tolist()
-        pads = recs["pad"].tolist()
-        allf = np.frombuffer(data, _F4, size // 4)  # one float32 view: a track's keys are slices of it
+        sep = _NAN1
         all_times = []
-        for i, ((name_off, crc, bits, nk, t_off, p_off), po) in enumerate(zip(rows, path_rows)):
+        ndarray = np.ndarray
+        for i, (name_off, crc, pad, bits, nk, t, p, cx, cy, cz, ch, cp, cb) in enumerate(rows):
             rec = obj_path + 48 * i
-            name = string(name_off, rec, f"track {i} name offset")
-            if canon_list[i]:
-                block = (
-                    allf[t_off // 4 : t_off // 4 + 10 * nk]
-                    if t_off % 4 == 0
-                    else np.frombuffer(data, _F4, 10 * nk, t_off)
-                )
-                times = block[:nk]
-                tcb = block[nk : 4 * nk].reshape(nk, 3)
-                values = block[4 * nk :].reshape(6, nk).T
-                if not finite_known and not np.isfinite(block).all():
-                    _raise_nonfinite(r, f"track {i} {name!r}", times, tcb, values, t_off, p_off, po)
+            s0 = sb_start + name_off
+            nul = data.find(b"\0", s0, size) if name_off < sb_len else -1
+            if nul < 0:
+                name = string(name_off, rec, f"track {i} name offset")  # raises, saying why
             else:
-                times = np.frombuffer(data, _F4, nk, t_off)
-                tcb = np.frombuffer(data, _F4, 3 * nk, p_off).reshape(nk, 3)
+                name = data[s0:nul].decode("latin-1")
+                if _UNPRINTABLE.search(name):
+                    string(name_off, rec, f"track {i} name offset")  # the finding
+            q = 4 * nk
+            if canon[i]:
+                times = ndarray((nk,), _F4, data, t)
+                tcb = ndarray((nk, 3), _F4, data, p)
+                values = ndarray((nk, 6), _F4, data, cx, (4, q))
+                if not finite_known and not np.isfinite(ndarray((10 * nk,), _F4, data, t)).all():
+                    _raise_nonfinite(
+                        r, f"track {i} {name!r}", times, tcb, values, t, p, (cx, cy, cz, ch, cp, cb)
+                    )
+            else:
+                po = (cx, cy, cz, ch, cp, cb)
+                times = np.frombuffer(data, _F4, nk, t)
+                tcb = np.frombuffer(data, _F4, 3 * nk, p).reshape(nk, 3)
                 values = np.stack([np.frombuffer(data, _F4, nk, o) for o in po], axis=1)
                 values.flags.writeable = False
                 if not (np.isfinite(times).all() and np.isfinite(tcb).all() and np.isfinite(values).all()):
-                    _raise_nonfinite(r, f"track {i} {name!r}", times, tcb, values, t_off, p_off, po)
+                    _raise_nonfinite(r, f"track {i} {name!r}", times, tcb, values, t, p, po)
             all_times.append(times)
-            if crc and crc != name_crc(name):
+            all_times.append(sep)
+            if crc and crc != zlib.crc32(name.encode("latin-1")) & 0xFFFF:
                 r.finding(
                     "MAD_NAME_CRC",
                     INFO,
@@ -500,44 +504,13 @@ def _read(data: bytes, path: str | None) -> MadFile:
                     offset=rec + 4,
                     objects=[name],
                 )
-            tracks.append(MadTrack(name, bits, times, tcb, values, crc, pads[i]))
+            tracks.append(MadTrack(name, bits, times, tcb, values, crc, pad))
 
-        # strictly increasing key times, every track in one comparison (boundaries masked)
+        # strictly increasing key times: every track in one comparison (a NaN after each track's
+        # keys compares false with its neighbours); _key_order says where and why
         flat = np.concatenate(all_times)
-        dec = flat[1:] <= flat[:-1]
-        dec[np.cumsum(n)[:-1] - 1] = False
-        # FORMATS.md puts the trailing padding key at the TABLE's last animation's end + 1, and the
-        # table need not be in time order: a writer that follows the rule to the letter puts that
-        # key at or before a later window's keys. The game never checks; accept it, say so.
-        if animations and dec.any():
-            pad_time = np.float32(np.float32(animations[-1].end) + np.float32(1.0))
-            last = np.cumsum(n) - 2  # dec index of (key n-1 vs key n-2) per track
-            spec_pad = (n >= 3) & (np.array([t.times[-1] for t in tracks], _F4) == pad_time) & dec[last]
-            for i in np.flatnonzero(spec_pad).tolist():
-                t = tracks[i]
-                r.finding(
-                    "MAD_PADDING",
-                    WARNING,
-                    f"track {i} {t.name!r}: the trailing padding key is at {float(pad_time):g} s (the table's "
-                    f"last animation {animations[-1].name!r} ends at {animations[-1].end:g} s, + 1), not after "
-                    f"key {t.n_keys - 2} at {float(t.times[-2]):g} s: the last segment's outgoing tangent uses "
-                    "it (a padding key after the latest key time keeps the curve smooth)",
-                    offset=rows[i][4] + 4 * (t.n_keys - 1),
-                    objects=[t.name],
-                )
-            dec[last[spec_pad]] = False
-        if dec.any():
-            j = int(np.flatnonzero(dec)[0]) + 1
-            i = int(np.searchsorted(np.cumsum(n), j, side="right"))
-            k = j - int(np.cumsum(n)[i - 1] if i else 0)
-            times = tracks[i].times
-            raise r.err(
-                rows[i][4] + 4 * k,
-                f"track {i} {tracks[i].name!r} time of key {k}",
-                f"is {float(times[k])!r}, not after key {k - 1}'s {float(times[k - 1])!r}: "
-                "key times must be strictly increasing",
-                code="MAD_KEY_ORDER",
-            )
+        if np.count_nonzero(flat[1:] <= flat[:-1]):
+            _key_order(r, tracks, rows, animations)
 
     return MadFile(
         animations, tracks, fps=fps, length=length, version=float(MAD_VERSION), path=path, findings=r.findings
@@ -545,6 +518,104 @@ def _read(data: bytes, path: str | None) -> MadFile:
 
 
 _UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f]")
+_NAN1 = np.full(1, np.nan, _F4)
+_NAN1.flags.writeable = False
+
+
+def _key_arrays(recs) -> list[tuple[str, np.ndarray, int, str]]:
+    """(field, file offsets of every track, bytes per key, what) for the eight key arrays."""
+    checks = [("times", recs["times"].astype(np.int64), 4, "times")]
+    checks.append(("parameters", recs["parameters"].astype(np.int64), 12, "tension/continuity/bias"))
+    paths = recs["path"].astype(np.int64)
+    for k, ch in enumerate(CHANNELS):
+        checks.append((f"path {ch}", paths[:, k], 4, f"{ch} values"))
+    return checks
+
+
+def _bad_records(r: _Reader, recs, n, obj_path: int, string) -> None:
+    """Raise the first error of the track records' counts and offsets (the one pass found one):
+    a count under 2 first, then a count too big for the file, then the first array past the end."""
+    size = r.size
+    bad = np.flatnonzero(n < 2)
+    if bad.size:
+        i = int(bad[0])
+        label = _track_label(string, recs, i, obj_path)
+        raise r.err(
+            obj_path + 48 * i + 12,
+            f"{label} nKeyframes",
+            f"is {int(n[i])}, expected >= 2 (the two padding keys are included)",
+            code="MAD_KEY_COUNT",
+        )
+    # an upper bound first, so that the products below cannot be absurd
+    bad = np.flatnonzero(n * 4 > size)
+    if bad.size:
+        i = int(bad[0])
+        label = _track_label(string, recs, i, obj_path)
+        raise r.err(
+            obj_path + 48 * i + 12,
+            f"{label} nKeyframes",
+            f"is {int(n[i])}: {int(n[i])} keys cannot fit in the file ({size} bytes)",
+            code="MAD_KEY_COUNT",
+        )
+    first_bad = None
+    for j, (fname, offs, per_key, what) in enumerate(_key_arrays(recs)):
+        over = offs + n * per_key > size
+        if over.any():
+            i = int(np.flatnonzero(over)[0])
+            if first_bad is None or (i, j) < first_bad[:2]:
+                first_bad = (i, j, fname, int(offs[i]), per_key, what)
+    if first_bad is None:  # the one pass and this one disagree: a madview bug (MAD_INTERNAL)
+        raise AssertionError("the track records were found at fault, but no field is")
+    i, j, fname, off, per_key, what = first_bad
+    label = _track_label(string, recs, i, obj_path)
+    fofs = obj_path + 48 * i + (16 if j == 0 else 20 if j == 1 else 24 + 4 * (j - 2))
+    raise r.err(
+        fofs,
+        f"{label} {fname} offset",
+        r.past_end(off, int(n[i]) * per_key, f"{int(n[i])} keys' {what}"),
+        code="MAD_KEY_OFFSET",
+    )
+
+
+def _key_order(r: _Reader, tracks: list[MadTrack], rows, animations: list[MadAnimation]) -> None:
+    """Key times that do not increase (the one comparison found some): MAD_PADDING findings for
+    trailing padding keys placed by FORMATS.md's rule, MAD_KEY_ORDER for the first other one."""
+    n = np.array([t.n_keys for t in tracks], np.int64)
+    flat = np.concatenate([t.times for t in tracks])
+    dec = flat[1:] <= flat[:-1]
+    dec[np.cumsum(n)[:-1] - 1] = False
+    # FORMATS.md puts the trailing padding key at the TABLE's last animation's end + 1, and the
+    # table need not be in time order: a writer that follows the rule to the letter puts that
+    # key at or before a later window's keys. The game never checks; accept it, say so.
+    if animations and dec.any():
+        pad_time = np.float32(np.float32(animations[-1].end) + np.float32(1.0))
+        last = np.cumsum(n) - 2  # dec index of (key n-1 vs key n-2) per track
+        spec_pad = (n >= 3) & (np.array([t.times[-1] for t in tracks], _F4) == pad_time) & dec[last]
+        for i in np.flatnonzero(spec_pad).tolist():
+            t = tracks[i]
+            r.finding(
+                "MAD_PADDING",
+                WARNING,
+                f"track {i} {t.name!r}: the trailing padding key is at {float(pad_time):g} s (the table's "
+                f"last animation {animations[-1].name!r} ends at {animations[-1].end:g} s, + 1), not after "
+                f"key {t.n_keys - 2} at {float(t.times[-2]):g} s: the last segment's outgoing tangent uses "
+                "it (a padding key after the latest key time keeps the curve smooth)",
+                offset=rows[i][5] + 4 * (t.n_keys - 1),
+                objects=[t.name],
+            )
+        dec[last[spec_pad]] = False
+    if dec.any():
+        j = int(np.flatnonzero(dec)[0]) + 1
+        i = int(np.searchsorted(np.cumsum(n), j, side="right"))
+        k = j - int(np.cumsum(n)[i - 1] if i else 0)
+        times = tracks[i].times
+        raise r.err(
+            rows[i][5] + 4 * k,
+            f"track {i} {tracks[i].name!r} time of key {k}",
+            f"is {float(times[k])!r}, not after key {k - 1}'s {float(times[k - 1])!r}: "
+            "key times must be strictly increasing",
+            code="MAD_KEY_ORDER",
+        )
 
 
 def _overlaps(r: _Reader, checks, n, recs, obj_path: int, table_end: int, sb_start: int, string) -> None:
