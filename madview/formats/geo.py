@@ -55,6 +55,7 @@ Because :func:`read` records everything the writer encodes, ``write(read(b)) == 
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass, field
 
@@ -275,26 +276,31 @@ class GeoFile:
         """Draw order: object 0, its daughters (recursively), then its sisters; roots are object 0
         and its sister chain. Raises ValueError for a hand-built hierarchy that loops or links out
         of range (:func:`read` never returns one)."""
-        n = len(self.objects)
-        out: list[int] = []
-        if n == 0:
-            return out
-        seen = bytearray(n)
-        stack = [0]
-        while stack:
-            i = stack.pop()
-            if not 0 <= i < n:
-                raise ValueError(f"object link {i} is out of range 0..{n - 1}")
-            if seen[i]:
-                raise ValueError(f"object {i} is reached twice: the hierarchy loops")
-            seen[i] = 1
-            out.append(i)
-            o = self.objects[i]
-            if o.sibling >= 0:
-                stack.append(o.sibling)
-            if o.child >= 0:
-                stack.append(o.child)
+        return _preorder(self.objects)
+
+
+def _preorder(objects: list[GeoObject]) -> list[int]:
+    """GeoFile.preorder of these objects."""
+    n = len(objects)
+    out: list[int] = []
+    if n == 0:
         return out
+    seen = bytearray(n)
+    stack = [0]
+    while stack:
+        i = stack.pop()
+        if not 0 <= i < n:
+            raise ValueError(f"object link {i} is out of range 0..{n - 1}")
+        if seen[i]:
+            raise ValueError(f"object {i} is reached twice: the hierarchy loops")
+        seen[i] = 1
+        out.append(i)
+        o = objects[i]
+        if o.sibling >= 0:
+            stack.append(o.sibling)
+        if o.child >= 0:
+            stack.append(o.child)
+    return out
 
 
 # ----------------------------------------------------------------------------- reading
@@ -479,15 +485,19 @@ def _read(data: bytes, path: str | None) -> GeoFile:
     # ---- object records
     findings: list[Finding] = []
     matrices = np.frombuffer(data, _MATRICES_DTYPE, count=n_objects, offset=HEADER_SIZE)["m"]
-    if n_objects and not np.isfinite(matrices).all():
-        bad = int(np.flatnonzero(~np.isfinite(matrices).all(axis=1))[0])
-        raise FormatError(
-            path,
-            HEADER_SIZE + OBJECT_SIZE * bad + 48,
-            f"object {bad} localMatrix",
-            "holds a non-finite number, expected 16 finite floats",
-            code="GEO_BAD_MATRIX",
-        )
+    # one sum: a NaN or inf anywhere makes it non-finite (so may a sum past float32's range: the
+    # closer look then finds nothing)
+    if n_objects and not math.isfinite(np.add.reduce(matrices, axis=None)):
+        rows_bad = np.flatnonzero(~np.isfinite(matrices).all(axis=1))
+        if rows_bad.size:
+            bad = int(rows_bad[0])
+            raise FormatError(
+                path,
+                HEADER_SIZE + OBJECT_SIZE * bad + 48,
+                f"object {bad} localMatrix",
+                "holds a non-finite number, expected 16 finite floats",
+                code="GEO_BAD_MATRIX",
+            )
     # math convention, one contiguous (4, 4) per object
     local = np.ascontiguousarray(matrices.reshape(-1, 4, 4).transpose(0, 2, 1))
     objects: list[GeoObject] = []
@@ -596,14 +606,14 @@ def _section(items: list[tuple[int, np.ndarray]]):
     if not nz:
         return None
     first = nz[0][0]
-    starts = np.empty(len(nz), np.intp)
+    starts = []
     n = 0
-    for j, (off, _, count, itemsize) in enumerate(nz):
+    for off, _, count, itemsize in nz:
         if off != first + itemsize * n:
             return None
-        starts[j] = n
+        starts.append(n)
         n += count
-    return first, n, starts, np.array([t[1] for t in nz], np.intp)
+    return first, n, starts, [t[1] for t in nz]
 
 
 _LANES_V = np.uint64(0x0000_FFFF_FFFF_FFFF)  # v0, v1, v2 of a polygon's vm word; the material dropped
@@ -615,47 +625,52 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
     whole-section passes instead of several small reductions per object. Never misses a bad
     object; may name a good one (then the closer look finds nothing).
 
-    All temporaries live in one scratch buffer: separate large temporaries cost more in page
-    faults than the passes themselves."""
-    n = len(own)
-    if n == 0:
+    An index that may be -1 ("none") or ``0..n-1`` is checked as ``index + 1`` read unsigned,
+    one maximum per object (anything under -1 wraps to 2**31 or more); the per-object limits are
+    compared in Python (a few objects). All temporaries live in one scratch buffer: separate
+    large temporaries cost more in page faults than the passes themselves. Runs inside the
+    reader's ``np.errstate(all="ignore")`` (an overflow in the sums only costs a closer look)."""
+    if not own:
         return []
-    nv = np.array([len(t[1]) for t in own], np.int64)
-    nn = np.array([len(t[2]) for t in own], np.int64)
-    bad = np.zeros(n, bool)
+    bad: set[int] = set()
     polys = _section([(t[5], t[3]) for t in own])
     verts = _section([(t[4], t[1]) for t in own])
     scratch = np.empty(max(polys[1] if polys else 0, verts[1] if verts else 0), np.uint64)
     if polys is None:
-        bad[[k for k, t in enumerate(own) if len(t[3])]] = True
+        bad.update(k for k, t in enumerate(own) if len(t[3]))
     else:
-        first, count, starts, k = polys
+        first, count, starts, ks = polys
+        at = np.array(starts, np.intp)
         # two strided copies read the polygon memory; everything else runs on contiguous data
         scan = np.frombuffer(data, _POLY_SCAN_DTYPE, count=count, offset=first)
         fn = scratch.view(np.int32)[:count]
-        np.copyto(fn, scan["fn"])
-        bad[k] |= (np.minimum.reduceat(fn, starts) < -1) | (np.maximum.reduceat(fn, starts) >= nn[k])
+        np.add(scan["fn"], 1, out=fn)
+        fn_max = np.maximum.reduceat(fn.view(np.uint32), at).tolist()
         vm = scratch[:count]
         np.copyto(vm, scan["vm"])  # v0 | v1 << 16 | v2 << 32 | material << 48
         if int(vm.max()) >= n_materials << 48:
-            bad[k] = True
+            bad.update(ks)
         vm &= _LANES_V
-        bad[k] |= np.maximum.reduceat(vm.view(np.uint16), starts * 4) >= nv[k]
+        v_max = np.maximum.reduceat(vm.view(np.uint16), at * 4).tolist()
+        for k, f, v in zip(ks, fn_max, v_max):
+            if f > len(own[k][2]) or v >= len(own[k][1]):
+                bad.add(k)
     if verts is None:
-        bad[[k for k, t in enumerate(own) if len(t[1])]] = True
+        bad.update(k for k, t in enumerate(own) if len(t[1]))
     else:
-        first, count, starts, k = verts
+        first, count, starts, ks = verts
         big = np.frombuffer(data, VERTEX_DTYPE, count=count, offset=first)
         vn = scratch.view(np.int32)[:count]
-        np.copyto(vn, big["normal"])
-        bad[k] |= (np.minimum.reduceat(vn, starts) < -1) | (np.maximum.reduceat(vn, starts) >= nn[k])
+        np.add(big["normal"], 1, out=vn)
+        for k, m in zip(ks, np.maximum.reduceat(vn.view(np.uint32), np.array(starts, np.intp)).tolist()):
+            if m > len(own[k][2]):
+                bad.add(k)
         # a NaN or inf anywhere makes the sum non-finite (an overflow only costs a closer look)
         rows = scratch.view(np.float32)[:count]
-        with np.errstate(all="ignore"):
-            np.matmul(big["pos"], _ONES3, out=rows)
-            if not np.isfinite(rows.sum()):
-                bad[k] = True
-    return np.flatnonzero(bad).tolist()
+        np.matmul(big["pos"], _ONES3, out=rows)
+        if not math.isfinite(np.add.reduce(rows)):
+            bad.update(ks)
+    return sorted(bad)
 
 
 def _check_lists(findings, path, name, i, verts, norms, polys, n_materials, pv, pp) -> None:
@@ -814,7 +829,7 @@ def _check_hierarchy(objects: list[GeoObject], path, findings: list[Finding]) ->
             )
         )
     drawn = bytearray(n)
-    for i in GeoFile(objects, []).preorder():
+    for i in _preorder(objects):
         drawn[i] = 1
     lost = [i for i in range(n) if not drawn[i]]
     if lost:

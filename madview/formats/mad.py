@@ -372,8 +372,12 @@ def _read(data: bytes, path: str | None) -> MadFile:
     animations: list[MadAnimation] = []
     for i, (name_off, start, end, flags) in enumerate(_ANIM_STRUCT.iter_unpack(data[HEADER_SIZE:table_end])):
         rec = HEADER_SIZE + 16 * i
-        name = string(name_off, rec, f"animation {i} name offset")
-        if math.isfinite(start) and math.isfinite(end) and start <= end:
+        s0 = sb_start + name_off
+        nul = data.find(b"\0", s0, size) if name_off < sb_len else -1
+        name = data[s0:nul].decode("latin-1")
+        if nul < 0 or _UNPRINTABLE.search(name):
+            name = string(name_off, rec, f"animation {i} name offset")  # raises or reports, saying why
+        if -_INF < start <= end < _INF:
             animations.append(MadAnimation(name, start, end, flags))
             continue
         label = f"animation {i} {name!r}"
@@ -459,23 +463,23 @@ def _read(data: bytes, path: str | None) -> MadFile:
             tiled = len(blocks) == n_obj and all(a[1] == b[0] for a, b in zip(blocks, blocks[1:]))
             if tiled:
                 span_start, span_end = blocks[0][0], blocks[-1][1]
-        finite_known = tiled and bool(
-            np.isfinite(np.frombuffer(data, _F4, (span_end - span_start) // 4, span_start)).all()
-        )
+        if tiled:
+            span = np.frombuffer(data, _F4, (span_end - span_start) // 4, span_start)
+            finite_known = np.count_nonzero(np.isfinite(span)) == span.size
+        else:
+            finite_known = False
 
-        sep = _NAN1
         all_times = []
+        ends = []  # index in all the times of each track's last key
+        n_keys = -1
         ndarray = np.ndarray
         for i, (name_off, crc, pad, bits, nk, t, p, cx, cy, cz, ch, cp, cb) in enumerate(rows):
-            rec = obj_path + 48 * i
             s0 = sb_start + name_off
             nul = data.find(b"\0", s0, size) if name_off < sb_len else -1
-            if nul < 0:
-                name = string(name_off, rec, f"track {i} name offset")  # raises, saying why
-            else:
-                name = data[s0:nul].decode("latin-1")
-                if _UNPRINTABLE.search(name):
-                    string(name_off, rec, f"track {i} name offset")  # the finding
+            raw = data[s0:nul]
+            name = raw.decode("latin-1")
+            if nul < 0 or _UNPRINTABLE.search(name):
+                name = string(name_off, obj_path + 48 * i, f"track {i} name offset")  # raises or reports
             q = 4 * nk
             if canon[i]:
                 times = ndarray((nk,), _F4, data, t)
@@ -494,22 +498,26 @@ def _read(data: bytes, path: str | None) -> MadFile:
                 if not (np.isfinite(times).all() and np.isfinite(tcb).all() and np.isfinite(values).all()):
                     _raise_nonfinite(r, f"track {i} {name!r}", times, tcb, values, t, p, po)
             all_times.append(times)
-            all_times.append(sep)
-            if crc and crc != zlib.crc32(name.encode("latin-1")) & 0xFFFF:
+            n_keys += nk
+            ends.append(n_keys)
+            if crc and crc != zlib.crc32(raw) & 0xFFFF:
                 r.finding(
                     "MAD_NAME_CRC",
                     INFO,
                     f"track {i} {name!r} stores nameCRC {crc:#06x}, the name's CRC is {name_crc(name):#06x} "
                     "(ignored on load, recomputed on write)",
-                    offset=rec + 4,
+                    offset=obj_path + 48 * i + 4,
                     objects=[name],
                 )
             tracks.append(MadTrack(name, bits, times, tcb, values, crc, pad))
 
-        # strictly increasing key times: every track in one comparison (a NaN after each track's
-        # keys compares false with its neighbours); _key_order says where and why
+        # strictly increasing key times: every track in one comparison (the pairs across two tracks
+        # dropped); _key_order says where and why
         flat = np.concatenate(all_times)
-        if np.count_nonzero(flat[1:] <= flat[:-1]):
+        dec = flat[1:] <= flat[:-1]
+        ends.pop()
+        dec[ends] = False
+        if np.count_nonzero(dec):
             _key_order(r, tracks, rows, animations)
 
     return MadFile(
@@ -518,8 +526,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
 
 
 _UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f]")
-_NAN1 = np.full(1, np.nan, _F4)
-_NAN1.flags.writeable = False
+_INF = math.inf
 
 
 def _key_arrays(recs) -> list[tuple[str, np.ndarray, int, str]]:

@@ -493,6 +493,42 @@ def test_reject_non_finite_matrix(bad):
     assert e.offset == rec(3) + 48
 
 
+def test_finite_matrix_whose_sum_overflows_is_read():
+    # the reader sums all matrices at once to look for NaN/inf: finite values past float32's range
+    # in the sum must not be taken for one
+    m = [3e38] * 16
+    g = geo.read(build([obj(b"A", TRI, TRI_N, 1, TRI_P, matrix=m)], [mat()])[0])
+    assert np.array_equal(g.objects[0].local_matrix, np.full((4, 4), 3e38, np.float32))
+    assert not g.findings
+
+
+@pytest.mark.parametrize("where", ["face", "vertex"])
+@pytest.mark.parametrize(
+    "index, bad",
+    [
+        (-1, False),
+        (0, False),
+        (3, False),
+        (4, True),
+        (5, True),
+        (-2, True),
+        (2**31 - 1, True),
+        (-(2**31), True),
+    ],
+)
+def test_normal_index_edges(where, index, bad):
+    """Face and vertex normal indices may be -1 ("none") or 0..n-1 (4 normals here); each kind
+    checked on its own (the other indices sound)."""
+    vi, fi = (index, 0) if where == "vertex" else (0, index)
+    verts = [(0.0, 0.0, 0.0, vi), (1.0, 0.0, 0.0, 0), (0.0, 1.0, 0.0, 1)]
+    polys = [(fi, 0, 1, 2, 0, 0, 0, 0, 0, 0, 0, 0, b"\0\0")]
+    normals = [(0.0, 0.0, 1.0)] * 4
+    g = geo.read(build([obj(b"A", verts, normals, 2, polys)], [mat()])[0])
+    assert codes(g) == (["GEO_NORMAL_INDEX"] if bad else [])
+    if bad:
+        assert (where + "(es)" if where == "vertex" else "polygon(s)") in g.findings[0].message
+
+
 # ----------------------------------------------------------------------------- writer
 
 

@@ -586,6 +586,35 @@ def test_rejects_non_finite_in_non_canonical_layout():
     rejects(patched("<f", ARM_T + 4 * 8, float("inf"), data=data), "track 0 'Arm' bias of key 0")
 
 
+def swapped_blocks() -> bytes:
+    """base_file() with Gun's key block stored before Arm's: each track canonical, the two blocks
+    still back to back, but not in track order."""
+    b = bytearray(base_file())
+    arm, gun = bytes(b[ARM_T : ARM_T + 240]), bytes(b[GUN_T : GUN_T + 200])
+    b[ARM_T : ARM_T + 440] = gun + arm
+    for rec, shift in ((OBJ, 200), (OBJ + 48, -240)):
+        offs = struct.unpack_from("<8I", b, rec + 16)
+        struct.pack_into("<8I", b, rec + 16, *(o + shift for o in offs))
+    return bytes(b)
+
+
+def test_blocks_out_of_track_order():
+    assert mad.read(swapped_blocks()) == mad.read(base_file())
+    assert mad.read(swapped_blocks()).findings == []
+    # a NaN in either block is found and named by its track (Gun now at ARM_T, Arm after it)
+    e = rejects(patched("<f", ARM_T + 8, float("nan"), data=swapped_blocks()), "track 1 'Gun' time of key 2")
+    assert e.offset == ARM_T + 8
+    rejects(
+        patched("<f", ARM_T + 200 + 4 * 28, float("inf"), data=swapped_blocks()),
+        "track 0 'Arm' x value of key 4",
+    )
+    rejects(
+        patched("<f", ARM_T + 200 + 4, 5.0, data=swapped_blocks()),
+        "track 0 'Arm' time of key 2",
+        code="MAD_KEY_ORDER",
+    )
+
+
 def test_rejects_times_not_increasing():
     e = rejects(
         patched("<f", GUN_T + 12, 0.0),
