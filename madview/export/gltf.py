@@ -380,46 +380,56 @@ def _prune(d: dict) -> dict:
     return d
 
 
-def _json_lines(doc: dict) -> bytes:
-    """The ``.gltf`` text: one line per top-level entry and per element of a top-level array.
+#: JSON text of one value, compact, strict (no NaN): json's C encoder
+_ENC = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
 
-    Each element is written by json's C encoder (Python's indenting encoder is about 10x slower
-    and holds a string per token, tens of MB for a 20,000-node hierarchy); still valid JSON.
-    """
-    enc = json.JSONEncoder(allow_nan=False, separators=(", ", ": ")).encode
-    lines = ["{"]
-    items = list(doc.items())
-    for n, (k, v) in enumerate(items):
-        end = "," if n + 1 < len(items) else ""
+
+class _Raw(list):
+    """A JSON array kept as its elements' JSON texts (encoded when made: a 20,000-node hierarchy
+    holds 20,000 short strings rather than 20,000 dicts of lists)."""
+
+
+def _json_text(doc: dict, lines: bool) -> bytes:
+    """``doc`` as JSON: compact (``.glb``), or (``lines``, ``.gltf``) one line per top-level entry
+    and per element of a top-level array, each written by the C encoder (Python's indenting
+    encoder is ~10x slower and holds a string per token)."""
+    items = []
+    for k, v in doc.items():
         if isinstance(v, list) and v:
-            lines.append(f" {enc(k)}: [")
-            lines.append(",\n".join("  " + enc(x) for x in v))
-            lines.append(f" ]{end}")
+            elems = v if isinstance(v, _Raw) else [_ENC(x) for x in v]
+            sep, open_, close = (",\n  ", "[\n  ", "\n ]") if lines else (",", "[", "]")
+            items.append(f"{_ENC(k)}:{open_}{sep.join(elems)}{close}")
         else:
-            lines.append(f" {enc(k)}: {enc(v)}{end}")
-    lines.append("}\n")
-    return "\n".join(lines).encode("utf-8")
+            items.append(f"{_ENC(k)}:{_ENC(v)}")
+    text = "{\n " + ",\n ".join(items) + "\n}\n" if lines else "{" + ",".join(items) + "}"
+    return text.encode("utf-8")
 
 
 class _Doc:
-    """A glTF being assembled: its JSON (plain dicts) and the bytes of each bufferView.
+    """A glTF being assembled: its JSON and the bytes of each bufferView.
 
-    ``views[i]`` is ``[data, target, image]``; accessors and images refer to views by index.
+    ``views[i]`` is ``[data, target]``; accessors (kept as JSON text) refer to them by index. The
+    images' PNG bytes are kept apart: a ``.glb`` stores them in views after all the others, a
+    ``.gltf`` writes them as side files, so no other index changes between the two.
     :meth:`glb` and :meth:`gltf` lay the views out in one buffer (4-byte aligned) and write the
     ``buffers``/``bufferViews`` arrays.
     """
 
     def __init__(self):
         self.json: dict = {}
-        self.accessors: list[dict] = []
+        self.accessors = _Raw()
         self.views: list[list] = []
-        self.images: list[dict] = []
+        self.images: list[tuple[str, bytes]] = []  # (name, PNG)
         self._mesh_views: dict[bytes, int] = {}
         self._mesh_accessors: dict[tuple, int] = {}
 
-    def view(self, data: bytes, target: int | None = None, image: bool = False) -> int:
-        self.views.append([data, target, image])
+    def view(self, data: bytes, target: int | None = None) -> int:
+        self.views.append([data, target])
         return len(self.views) - 1
+
+    def _accessor(self, acc: dict) -> int:
+        self.accessors.append(_ENC(acc))
+        return len(self.accessors) - 1
 
     def mesh_accessor(self, data: np.ndarray, component: int, kind: str, target: int, role: str) -> int:
         """An accessor of vertex or index data with its bounds.
@@ -448,9 +458,8 @@ class _Doc:
             "max": [float(x) for x in flat.max(0)],
             "min": [float(x) for x in flat.min(0)],
         }
-        self.accessors.append(acc)
-        self._mesh_accessors[key] = len(self.accessors) - 1
-        return len(self.accessors) - 1
+        self._mesh_accessors[key] = self._accessor(acc)
+        return self._mesh_accessors[key]
 
     def float_accessor(self, data: np.ndarray, kind: str, with_bounds: bool = False) -> int:
         """An accessor of float32 data in a view of its own (animation keys and values)."""
@@ -467,16 +476,14 @@ class _Doc:
             flat = data.reshape(data.shape[0], -1)
             acc["max"] = [float(v) for v in flat.max(0)]
             acc["min"] = [float(v) for v in flat.min(0)]
-        self.accessors.append(acc)
-        return len(self.accessors) - 1
+        return self._accessor(acc)
 
-    def _layout(self, keep: list[int]) -> tuple[bytes, list[dict], dict[int, int]]:
+    @staticmethod
+    def _layout(pieces: list[tuple[bytes, int | None]]) -> tuple[bytes, list[dict]]:
         parts: list[bytes] = []
         size = 0
         out: list[dict] = []
-        new_index: dict[int, int] = {}
-        for i in keep:
-            data, target, _image = self.views[i]
+        for data, target in pieces:
             pad = (-size) % 4
             if pad:
                 parts.append(b"\0" * pad)
@@ -484,34 +491,34 @@ class _Doc:
             bv = {"buffer": 0, "byteOffset": size, "byteLength": len(data)}
             if target is not None:
                 bv["target"] = target
-            new_index[i] = len(out)
             out.append(bv)
             parts.append(data)
             size += len(data)
         parts.append(b"\0" * ((-size) % 4))
-        return b"".join(parts), out, new_index
+        return b"".join(parts), out
 
-    def _document(self, blob: bytes, views: list[dict], new_index: dict[int, int], images, uri=None) -> dict:
+    def _document(self, blob: bytes, views: list[dict], images: list[dict], uri=None) -> dict:
         """The JSON: empty and None entries left out. ``nodes``, ``meshes`` and the accessors are made
         without any (and are the big arrays of a deep hierarchy), so only the rest is pruned."""
-        big = {k: self.json[k] for k in ("nodes", "meshes") if self.json.get(k)}
+        big = {k: v for k, v in self.json.items() if isinstance(v, _Raw)}
         doc = _prune({k: v for k, v in self.json.items() if k not in big})
-        doc["accessors"] = [dict(a, bufferView=new_index[a["bufferView"]]) for a in self.accessors]
-        doc["images"] = images
-        if not images:
-            del doc["images"]
+        if self.accessors:
+            doc["accessors"] = self.accessors
+        if images:
+            doc["images"] = images
         if blob:
             doc["buffers"] = [{"byteLength": len(blob), "uri": uri} if uri else {"byteLength": len(blob)}]
             doc["bufferViews"] = views
-        if not doc["accessors"]:
-            del doc["accessors"]
-        return {**doc, **big}
+        return {**doc, **{k: v for k, v in big.items() if v}}
 
     def glb(self) -> bytes:
-        blob, views, new_index = self._layout(list(range(len(self.views))))
-        images = [dict(im, bufferView=new_index[im["bufferView"]]) for im in self.images]
-        doc = self._document(blob, views, new_index, images)
-        text = json.dumps(doc, separators=(",", ":"), allow_nan=False).encode("utf-8")
+        n = len(self.views)
+        blob, views = self._layout([(d, t) for d, t in self.views] + [(png, None) for _n, png in self.images])
+        images = [
+            {"bufferView": n + i, "mimeType": "image/png", "name": name}
+            for i, (name, _png) in enumerate(self.images)
+        ]
+        text = _json_text(self._document(blob, views, images), lines=False)
         text += b" " * ((-len(text)) % 4)
         chunks = [struct.pack("<II", len(text), 0x4E4F534A), text]
         if blob:
@@ -524,21 +531,15 @@ class _Doc:
         out: dict[Path, bytes] = {}
         stem = path.stem
         images = []
-        for i, im in enumerate(self.images):
-            data = self.views[im["bufferView"]][0]
-            ext = ".png" if im.get("mimeType", "").endswith("png") else ".jpg"
-            name = _side_name(stem, im.get("name"), i, ext)
+        for i, (im_name, png) in enumerate(self.images):
+            name = _side_name(stem, im_name, i, ".png")
             while path.with_name(name) in out:
-                name = _side_name(stem, f"{im.get('name')}_{i}", i, ext)
-            out[path.with_name(name)] = data
-            images.append(
-                {k: v for k, v in im.items() if k not in ("bufferView", "mimeType")} | {"uri": name}
-            )
-        keep = [i for i, v in enumerate(self.views) if not v[2]]
-        blob, views, new_index = self._layout(keep)
+                name = _side_name(stem, f"{im_name}_{i}", i, ".png")
+            out[path.with_name(name)] = png
+            images.append({"uri": name, "name": im_name})
+        blob, views = self._layout([(d, t) for d, t in self.views])
         bin_name = f"{stem}.bin"
-        doc = self._document(blob, views, new_index, images, uri=bin_name)
-        files = {path: _json_lines(doc), **out}
+        files = {path: _json_text(self._document(blob, views, images, uri=bin_name), lines=True), **out}
         if blob:
             files[path.with_name(bin_name)] = blob
         return files
@@ -573,19 +574,6 @@ def _decompose_many(m: np.ndarray):
     return t, q, s, shear, error
 
 
-def _set_trs(nodes: list[dict], t: np.ndarray, q: np.ndarray, s: np.ndarray, which: np.ndarray) -> None:
-    """Translation/rotation/scale (float32, as glTF stores them) into ``nodes[i]`` for ``i`` in ``which``,
-    each left out where it is the default."""
-    t32, q32, s32 = (np.asarray(a, np.float32) for a in (t, q, s))
-    has_t = np.any(t32 != 0, axis=1)
-    has_q = ~((q32[:, 3] == 1) & ~np.any(q32[:, :3] != 0, axis=1))
-    has_s = np.any(np.abs(s32 - 1) > 1e-7, axis=1)
-    for name, has, vals in (("translation", has_t, t32), ("rotation", has_q, q32), ("scale", has_s, s32)):
-        idx = np.flatnonzero(has & which)
-        for i, v in zip(idx.tolist(), vals[idx].tolist()):
-            nodes[i][name] = v
-
-
 def hemisphere_continuous(q: np.ndarray) -> np.ndarray:
     """Quaternions (N, 4) — or (N, K, 4): K tracks — each flipped to the side of the one before it."""
     q = np.array(q, np.float64)
@@ -602,16 +590,35 @@ def hemisphere_continuous(q: np.ndarray) -> np.ndarray:
     return q
 
 
-def _merged_batches(sd) -> list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """``[(object, material, positions, normals, uvs, indices)]`` of every batch with triangles.
+class _Batches:
+    """Every batch with triangles, its vertices merged: :meth:`items` yields ``(object, material,
+    positions, normals, uvs, indices)`` one at a time, slices of one array each (no SceneData kept).
 
     Vertices equal in position, normal and UV are merged, batch by batch, in the order their
     triangles first use them; normals are made unit length in float64. One sort over all batches
     (a deep chain has one batch per object).
     """
-    bs = [b for b in sd.meshes if b.count]
-    if not bs:
-        return []
+
+    def __init__(self, sd):
+        bs = [b for b in sd.meshes if b.count]
+        self.objects = [b.object for b in bs]
+        self.materials = [b.material for b in bs]
+        self.triangles = sum(b.triangle_count for b in bs)
+        if bs:
+            self._arrays = _merge_vertices(bs)
+
+    def items(self):
+        if not self.objects:
+            return
+        pos, nrm, uv, faces, vb, tri_start = self._arrays
+        for i, (o, m) in enumerate(zip(self.objects, self.materials)):
+            v0, v1 = int(vb[i]), int(vb[i + 1])
+            f = (faces[tri_start[i] : tri_start[i + 1]] - v0).astype(np.uint32)
+            yield o, m, pos[v0:v1], nrm[v0:v1], uv[v0:v1], f
+
+
+def _merge_vertices(bs):
+    """The merged vertices (positions, normals, UVs), corners and each batch's starts; see :class:`_Batches`."""
     nv = np.array([b.n_vertices for b in bs], np.int64)
     vstart = np.concatenate([[0], np.cumsum(nv)])
     n = int(vstart[-1])
@@ -626,8 +633,10 @@ def _merged_batches(sd) -> list[tuple[int, int, np.ndarray, np.ndarray, np.ndarr
     key = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1])))
     _, first_row, value = np.unique(key.reshape(-1), return_index=True, return_inverse=True)
     value = value.reshape(-1)
-    corners = np.concatenate([b.indices.reshape(-1).astype(np.int64) + vstart[i] for i, b in enumerate(bs)])
-    tri_start = np.concatenate([[0], np.cumsum([b.indices.size for b in bs])])
+    nc = np.array([b.indices.size for b in bs], np.int64)
+    tri_start = np.concatenate([[0], np.cumsum(nc)])
+    corners = np.concatenate([b.indices.reshape(-1) for b in bs]).astype(np.int64)
+    corners += np.repeat(vstart[:-1], nc)
     cv = value[corners]  # each corner's distinct vertex
     n_val = first_row.size
     first_use = np.full(n_val, corners.size, np.int64)
@@ -645,12 +654,7 @@ def _merged_batches(sd) -> list[tuple[int, int, np.ndarray, np.ndarray, np.ndarr
     uv = rows[src, 8:10]
     batch_of = rows[src, :2].copy().view(np.int64)[:, 0]
     vb = np.searchsorted(batch_of, np.arange(len(bs) + 1))
-    out = []
-    for i, b in enumerate(bs):
-        v0, v1 = int(vb[i]), int(vb[i + 1])
-        f = (faces[tri_start[i] : tri_start[i + 1]] - v0).astype(np.uint32)
-        out.append((b.object, b.material, pos[v0:v1], nrm[v0:v1], uv[v0:v1], f))
-    return out
+    return pos, nrm, uv, faces, vb, tri_start
 
 
 def _png(arr: np.ndarray) -> bytes:
@@ -804,11 +808,11 @@ def build_gltf(
         pose_label = f"{fr.animation}@{t:g}" if fr.animation else "rest"
 
     doc = _Doc()
-    batches = _merged_batches(sd)
+    batches = _Batches(sd)
     triangles = sd.triangle_count
 
     # ---- materials: one per GEO material used, in the GEO's order; textures: one per .lif used
-    used = sorted({m for _o, m, *_ in batches})
+    used = sorted(set(batches.materials))
     mat_index = {m: i for i, m in enumerate(used)}
     tex_keys: list[str] = []  # SceneData.textures keys, in the order of first use
     tex_names: list[str] = []  # named as the first material using it names it
@@ -820,12 +824,14 @@ def build_gltf(
             tex_keys.append(k)
             tex_names.append(sd.materials[m].texture_name or k)
     materials = [_material_json(sd.materials[m], m, tex_of.get(sd.materials[m].texture)) for m in used]
+    doc.images = [(name, _png(sd.textures[k])) for k, name in zip(tex_keys, tex_names)]
+    del sd  # what is left of it is in `batches`: a deep hierarchy's peak memory
 
     # ---- one mesh per object (its material batches as primitives): accessors first, as laid out
-    meshes: list[dict] = []
     mesh_of_obj: dict[int, int] = {}
+    mesh_prims: list[list[dict]] = []
     prims: dict[tuple, dict] = {}  # identical primitives (a chain of one part) share one dict
-    for o, m, pos, nrm, uv, faces in batches:
+    for o, m, pos, nrm, uv, faces in batches.items():
         ind = doc.mesh_accessor(faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER, "indices")
         p = doc.mesh_accessor(pos, _FLOAT, "VEC3", _ARRAY_BUFFER, "POSITION")
         t = doc.mesh_accessor(uv, _FLOAT, "VEC2", _ARRAY_BUFFER, "TEXCOORD_0")
@@ -840,18 +846,17 @@ def build_gltf(
                 "material": mat_index[m],
             }
         if o not in mesh_of_obj:
-            mesh_of_obj[o] = len(meshes)
-            meshes.append(
-                {"name": ship.objects[o], "primitives": []} if ship.objects[o] else {"primitives": []}
-            )
-        meshes[mesh_of_obj[o]]["primitives"].append(prim)
+            mesh_of_obj[o] = len(mesh_prims)
+            mesh_prims.append([])
+        mesh_prims[mesh_of_obj[o]].append(prim)
+    obj_of_mesh = sorted(mesh_of_obj, key=mesh_of_obj.__getitem__)
+    meshes = _Raw(
+        _ENC({"name": ship.objects[o], "primitives": pr} if ship.objects[o] else {"primitives": pr})
+        for o, pr in zip(obj_of_mesh, mesh_prims)
+    )
+    del mesh_prims, prims
 
-    images = []
-    for k, name in zip(tex_keys, tex_names):  # after the mesh data
-        view = doc.view(_png(sd.textures[k]), image=True)
-        images.append({"bufferView": view, "mimeType": "image/png", "name": name})
-    doc.images = images
-    del sd, batches  # their data is in the views now: a deep hierarchy's peak memory
+    del batches  # its data is in the views now
     textures = [{"sampler": 0, "source": i, "name": name} for i, name in enumerate(tex_names)]
 
     # ---- one node per object, under a root that turns the game frame into glTF's
@@ -864,13 +869,6 @@ def build_gltf(
     tr, rot, sc, shear, err = _decompose_many(node_local)
     scale_ref = np.maximum(1.0, np.abs(node_local).max(axis=(1, 2), initial=0.0))
     bad = (shear > 0) | (err > 1e-4 * scale_ref)
-    nodes = [root]
-    for p, name in enumerate(ship.objects):
-        nd = {"name": name} if name else {}
-        mi = mesh_of_obj.get(p)
-        if mi is not None:
-            nd["mesh"] = mi
-        nodes.append(nd)
     what = "pose" if pose else "rest"
     for p in np.flatnonzero(bad).tolist():
         if targeted[p]:
@@ -885,10 +883,35 @@ def build_gltf(
                 f"object {ship.objects[p]!r}: its {what} matrix has shear {shear[p]:.2g}; "
                 "written as an exact matrix (no animation moves it)"
             )
-            nodes[p + 1]["matrix"] = np.asarray(node_local[p], np.float32).T.reshape(-1).tolist()
-    _set_trs(nodes[1:], tr, rot, sc, ~bad | targeted)
+    as_matrix = (bad & ~targeted).tolist()  # the exact matrix; else TRS (glTF animates TRS only)
+    t32, q32, s32 = (np.asarray(a, np.float32) for a in (tr, rot, sc))
+    has_t = np.any(t32 != 0, axis=1).tolist()  # each left out where it is the default
+    has_q = (~((q32[:, 3] == 1) & ~np.any(q32[:, :3] != 0, axis=1))).tolist()
+    has_s = np.any(np.abs(s32 - 1) > 1e-7, axis=1).tolist()
+    children: list[list[int]] = [[] for _ in range(n_obj + 1)]
     for p, par in enumerate(np.asarray(ship.parents, np.int64).tolist()):
-        nodes[par + 1 if par >= 0 else 0].setdefault("children", []).append(p + 1)
+        children[par + 1 if par >= 0 else 0].append(p + 1)
+    if children[0]:
+        root["children"] = children[0]
+    nodes = _Raw([_ENC(root)])
+    for p, name in enumerate(ship.objects):
+        nd: dict = {"name": name} if name else {}
+        mi = mesh_of_obj.get(p)
+        if mi is not None:
+            nd["mesh"] = mi
+        if as_matrix[p]:
+            nd["matrix"] = np.asarray(node_local[p], np.float32).T.reshape(-1).tolist()
+        else:
+            if has_t[p]:
+                nd["translation"] = t32[p].tolist()
+            if has_q[p]:
+                nd["rotation"] = q32[p].tolist()
+            if has_s[p]:
+                nd["scale"] = s32[p].tolist()
+        if children[p + 1]:
+            nd["children"] = children[p + 1]
+        nodes.append(_ENC(nd))
+    del children
 
     # ---- the animations, after the mesh data and images
     animations: list[dict] = []

@@ -1,0 +1,108 @@
+"""Deep-hierarchy benchmark: ``madview export`` (.glb, .gltf) and ``import`` of 2,000- and 20,000-deep chains.
+
+The chains are made with the project's own ``.geo`` writer (the hostile-input tests' maker,
+``tests/hostile/test_inputs.py``): N objects, each the child of the one before, one triangle
+each. Every command runs in a fresh process (``python -m madview ...`` through ``cli.main``);
+its wall time and its own peak resident memory (VmHWM) are printed, with the time per object and
+the ratio of the two depths' times (linear: about 10x for 10x the objects). The memory bound is
+issue 19's: 64 MB + 4 x the largest file read or written (the interpreter and numpy, about 30 MB,
+are inside the figure). Figures only; asserts nothing.
+
+    python benchmarks/bench_chain.py [--depths 2000,20000] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(REPO / "tests" / "hostile"))
+
+import _report  # noqa: E402
+
+_CHILD = """
+import sys
+from madview import cli
+rc = cli.main(sys.argv[1:])
+for line in open("/proc/self/status"):
+    if line.startswith("VmHWM:"):
+        print("PEAK_KB", line.split()[1])
+sys.exit(rc)
+"""
+
+
+def run(args: list[str]) -> tuple[float, float]:
+    """(seconds, peak MB) of ``madview ARGS`` in a fresh process."""
+    env = {"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"}
+    t = time.perf_counter()
+    p = subprocess.run(
+        [sys.executable, "-c", _CHILD, *args], capture_output=True, text=True, env=env, cwd=REPO
+    )
+    dt = time.perf_counter() - t
+    if p.returncode != 0:
+        raise SystemExit(f"madview {' '.join(args)} failed ({p.returncode}): {p.stderr.strip()[-500:]}")
+    kb = [int(ln.split()[1]) for ln in p.stdout.splitlines() if ln.startswith("PEAK_KB")]
+    return dt, kb[-1] / 1024 if kb else float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--depths", default="2000,20000")
+    ap.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args()
+    from test_inputs import _chain  # the tests' deep-chain maker (the project's .geo writer)
+
+    depths = [int(x) for x in a.depths.split(",") if x]
+    out = a.out or Path(tempfile.mkdtemp(prefix="bench_chain_"))
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"python {sys.version.split()[0]}; {_report.load_line()}")
+    print("one process per command; wall time and the process's peak resident memory (VmHWM):")
+    print(
+        f"  {'depth':>6} {'command':<14} {'s':>7} {'us/object':>10} {'peak MB':>8} {'bound MB':>9} {'file MB':>8}"
+    )
+    res: dict[tuple[int, str], tuple[float, float, float]] = {}
+    for n in depths:
+        geo = out / f"Chain{n}.geo"
+        geo.write_bytes(_chain(n))
+        for what, args, made in (
+            ("export .glb", ["export", geo, "-o", out / f"c{n}.glb", "--force"], [out / f"c{n}.glb"]),
+            ("export .gltf", ["export", geo, "-o", out / f"c{n}.gltf", "--force"], [out / f"c{n}.gltf"]),
+            ("import .glb", ["import", out / f"c{n}.glb", "-o", out / f"imp{n}", "--force"], []),
+        ):
+            dt, mb = run([str(x) for x in args])
+            largest = max(f.stat().st_size for f in [geo, *made, *(out / f"imp{n}").rglob("*.geo")]) / 1e6
+            bound = 64 + 4 * largest
+            res[(n, what)] = (dt, mb, bound)
+            print(
+                f"  {n:>6} {what:<14} {dt:>7.2f} {dt / n * 1e6:>10.0f} {mb:>8.0f} {bound:>9.0f} {largest:>8.1f}"
+            )
+    if len(depths) >= 2:
+        lo, hi = depths[0], depths[-1]
+        for what in ("export .glb", "export .gltf", "import .glb"):
+            t0, _m0, _b0 = res[(lo, what)]
+            t1, m1, b1 = res[(hi, what)]
+            grow = t1 / t0
+            print(
+                f"  {what}: {hi:,} deep takes {grow:.1f}x the time of {lo:,} deep ({hi / lo:.0f}x the objects)"
+            )
+            _report.bench(
+                f"madview {what}, {hi:,}-deep object chain",
+                f"{t1:.1f} s, {m1:.0f} MB",
+                anchor=f"{lo:,} deep: {t0:.2f} s",
+                ratio=f"{grow:.1f}x the time for {hi / lo:.0f}x the depth",
+                goal=f"linear in depth; memory <= 64 MB + 4x the largest file ({b1:.0f} MB)",
+                holds=bool(grow <= 1.5 * hi / lo and m1 <= b1),
+                group="deep hierarchies",
+            )
+    print(f"  files: {out}")
+
+
+if __name__ == "__main__":
+    main()
