@@ -1,8 +1,8 @@
 """Export benchmark: glTF export time and file size per demo ship; f3d vs madview render on one frame.
 
 Prints, per ship: triangles, animations and keys, the median milliseconds of ``export_gltf``
-(ship already loaded; SceneData, trimesh's exporter, sampling every animation through
-``scenario.frames``, pygltflib assembly, writing) over ``--repeat`` runs, the ``.glb`` size and
+(ship already loaded; SceneData, sampling every animation through ``scenario.frames``, the glTF
+JSON and buffer written by ``madview.export.gltf``) over ``--repeat`` runs, the ``.glb`` size and
 the ``.gltf`` + side files size, and the wall time of a whole ``madview export`` process.
 
 Then, in the same run, one frame (``Wings_Open`` at 0.75 s, ``--size``, default 1280x720) of the
