@@ -311,7 +311,10 @@ def _fail(r: BinReader, offset: int | None, field_name: str, message: str, code:
 
 
 def _string(r: BinReader, offset: int, field_name: str) -> str:
-    try:
+    nul = r.data.find(b"\0", offset) if HEADER_SIZE <= offset < r.size else -1
+    if nul >= 0:
+        return r.data[offset:nul].decode("latin-1")
+    try:  # says why
         return r.cstring(offset, field_name, start=HEADER_SIZE)
     except FormatError as e:
         e.code = "GEO_STRING"
@@ -598,17 +601,19 @@ def _read(data: bytes, path: str | None) -> GeoFile:
     )
 
 
-def _section(items: list[tuple[int, np.ndarray]]):
-    """The non-empty lists ``(file offset, view)`` when they lie back to back in the file (the
-    exporter's layout): ``(offset of the first, total count, start of each in the run, its
-    position in items)``; None when they do not (then each list is checked on its own)."""
-    nz = sorted((off, k, len(a), a.dtype.itemsize) for k, (off, a) in enumerate(items) if len(a))
+def _section(items: list[tuple[int, int]], itemsize: int):
+    """The non-empty lists ``(file offset, count)`` of ``itemsize`` bytes when they lie back to
+    back in the file (the exporter's layout): ``(offset of the first, total count, start of each
+    in the run, its position in items)``; None when they do not (then each list is checked on its
+    own)."""
+    nz = [(off, k, count) for k, (off, count) in enumerate(items) if count]
     if not nz:
         return None
+    nz.sort()
     first = nz[0][0]
     starts = []
     n = 0
-    for off, _, count, itemsize in nz:
+    for off, _, count in nz:
         if off != first + itemsize * n:
             return None
         starts.append(n)
@@ -633,25 +638,28 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
     if not own:
         return []
     bad: set[int] = set()
-    polys = _section([(t[5], t[3]) for t in own])
-    verts = _section([(t[4], t[1]) for t in own])
+    polys = _section([(t[5], len(t[3])) for t in own], 40)
+    verts = _section([(t[4], len(t[1])) for t in own], 16)
     scratch = np.empty(max(polys[1] if polys else 0, verts[1] if verts else 0), np.uint64)
     if polys is None:
         bad.update(k for k, t in enumerate(own) if len(t[3]))
     else:
         first, count, starts, ks = polys
-        at = np.array(starts, np.intp)
+        one = len(starts) == 1  # one list: plain maxima, no index array
+        at = None if one else np.array(starts, np.intp)
         # two strided copies read the polygon memory; everything else runs on contiguous data
         scan = np.frombuffer(data, _POLY_SCAN_DTYPE, count=count, offset=first)
         fn = scratch.view(np.int32)[:count]
         np.add(scan["fn"], 1, out=fn)
-        fn_max = np.maximum.reduceat(fn.view(np.uint32), at).tolist()
+        fn_u = fn.view(np.uint32)
+        fn_max = [int(np.maximum.reduce(fn_u))] if one else np.maximum.reduceat(fn_u, at).tolist()
         vm = scratch[:count]
         np.copyto(vm, scan["vm"])  # v0 | v1 << 16 | v2 << 32 | material << 48
         if int(vm.max()) >= n_materials << 48:
             bad.update(ks)
         vm &= _LANES_V
-        v_max = np.maximum.reduceat(vm.view(np.uint16), at * 4).tolist()
+        v16 = vm.view(np.uint16)
+        v_max = [int(np.maximum.reduce(v16))] if one else np.maximum.reduceat(v16, at * 4).tolist()
         for k, f, v in zip(ks, fn_max, v_max):
             if f > len(own[k][2]) or v >= len(own[k][1]):
                 bad.add(k)
@@ -662,7 +670,12 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
         big = np.frombuffer(data, VERTEX_DTYPE, count=count, offset=first)
         vn = scratch.view(np.int32)[:count]
         np.add(big["normal"], 1, out=vn)
-        for k, m in zip(ks, np.maximum.reduceat(vn.view(np.uint32), np.array(starts, np.intp)).tolist()):
+        vn_u = vn.view(np.uint32)
+        if len(starts) == 1:
+            vn_max = [int(np.maximum.reduce(vn_u))]
+        else:
+            vn_max = np.maximum.reduceat(vn_u, np.array(starts, np.intp)).tolist()
+        for k, m in zip(ks, vn_max):
             if m > len(own[k][2]):
                 bad.add(k)
         # a NaN or inf anywhere makes the sum non-finite (an overflow only costs a closer look)
