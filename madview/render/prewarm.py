@@ -26,7 +26,7 @@ class Prewarmed:
     gives None when it could not be made that way: the caller then makes its own, and any
     error is reported there, exactly as without this. Only EGL contexts are made like this
     (OSMesa's make-current is per thread and has no hand-over here); ``backend`` is kept for
-    the caller's own attempt. ``MADVIEW_PREWARM=0`` in the environment turns it off.
+    the caller's own attempt.
     """
 
     def __init__(self, backend, settings: Settings):
@@ -36,7 +36,7 @@ class Prewarmed:
         name = str(backend).lower() if isinstance(backend, str) else ""
         if name == "auto":
             name = os.environ.get("MADVIEW_BACKEND", "auto").lower() or "auto"
-        if name in ("auto", "egl") and os.environ.get("MADVIEW_PREWARM", "1") != "0":
+        if name in ("auto", "egl"):
             self._thread = threading.Thread(
                 target=self._make, args=(settings,), name="madview-gl", daemon=True
             )
