@@ -305,32 +305,10 @@ def clock_times(
     return [k / hz for k in range(k0, last + 1)], float(fps or hz)
 
 
-def _prewarm(args):
-    """Start making the GL pipeline on a second thread (:class:`~madview.render.prewarm.Prewarmed`)
-    with the settings this run will ask for (it makes nothing for a backend it cannot hand over)."""
-    from madview.render.prewarm import Prewarmed
-
-    def settings():
-        from madview.render.capture import output_kind
-
-        samples, fxaa = antialiasing(args, clip=output_kind(args.output) != "png")
-        return samples, fxaa, parse_size(args.size)
-
-    return Prewarmed(args.backend, settings)
-
-
 def run(args) -> int:
     from madview import limits
 
     limits.configure(args)
-    pre = _prewarm(args)  # meanwhile: imports, the ship read, the model built
-    try:
-        return _run(args, pre)
-    finally:
-        pre.discard()
-
-
-def _run(args, pre) -> int:
     import numpy as np
 
     from madview.errors import UsageError
@@ -426,7 +404,7 @@ def _run(args, pre) -> int:
         fps=rate,
         shots=shots,
         options=options,
-        backend=pre,
+        backend=args.backend,
         samples=samples,
         fxaa=fxaa,
         force=args.force,

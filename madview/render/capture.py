@@ -589,9 +589,7 @@ def render_frames(
     from :func:`~madview.render.camera.parse_camera`) framed on the bounds of ALL poses, so
     the camera and ground grid hold still over the clip; ``shots``: a
     :class:`~madview.render.offscreen.Shots` (a camera per frame: focus, turntable) instead.
-    ``backend``: a name for :func:`create_context`, a moderngl context, an
-    :class:`~madview.render.offscreen.Offscreen` to draw with (closed at the end), or a
-    :class:`~madview.render.prewarm.Prewarmed` one (its backend name when it has none). Existing outputs are
+    ``backend``: a name for :func:`create_context` or a moderngl context. Existing outputs are
     refused before any rendering unless ``force``. ``labels``: write each object's name beside
     its pivot (:mod:`madview.render.labels`; implies ``options.pivots``). ``ghosts``,
     ``visible``, ``compare`` and ``diff``: as :meth:`Offscreen.frames
@@ -604,7 +602,6 @@ def render_frames(
     far are removed (and ``warn`` says so), a GIF or MP4 is never renamed into place.
     """
     from madview.render.offscreen import Offscreen, Shots, frame_clip
-    from madview.render.prewarm import Prewarmed
 
     t0 = time.perf_counter()
     if poses is None:
@@ -635,12 +632,7 @@ def render_frames(
     components = 3
     say = warn or (lambda m: print(f"madview: {m}", file=sys.stderr))
     try:
-        made = backend if isinstance(backend, Offscreen) else None
-        if isinstance(backend, Prewarmed):  # made on a second thread meanwhile, if it could be
-            made, backend = backend.take(), backend.backend
-        if made is not None:
-            made.samples, made.fxaa = samples, fxaa  # as asked here (the renderer follows)
-        with made or Offscreen(backend, samples=samples, fxaa=fxaa) as off:
+        with Offscreen(backend, samples=samples, fxaa=fxaa) as off:
             if shots is None:
                 if camera is not None:
                     shots = Shots([camera], scene.bounds(frames))

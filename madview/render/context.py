@@ -40,7 +40,6 @@ __all__ = [
     "WindowStrategy",
     "backend_name",
     "create_context",
-    "release_current_egl",
     "strategy_for",
 ]
 
@@ -106,21 +105,6 @@ def _check_mix(backend: str) -> None:
             f"{backend} backend: cannot run beside a live {other} context in one process "
             f"(Mesa shares one GL dispatch); release it first or render in another process"
         )
-
-
-def release_current_egl() -> bool:
-    """Make no EGL context current on this thread (``eglMakeCurrent(display, NONE, NONE, NONE)``),
-    so that another thread can make it its own: how a context made on a second thread is handed
-    over (:class:`madview.render.offscreen.Prewarmed`). False when EGL says no."""
-    try:
-        egl = ctypes.CDLL("libEGL.so.1")
-    except OSError:
-        return False
-    egl.eglGetCurrentDisplay.restype = ctypes.c_void_p
-    egl.eglMakeCurrent.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-    egl.eglMakeCurrent.restype = ctypes.c_uint
-    display = egl.eglGetCurrentDisplay()
-    return bool(display) and bool(egl.eglMakeCurrent(display, None, None, None))
 
 
 def backend_name(ctx: moderngl.Context) -> str:
