@@ -146,11 +146,39 @@ def _chain(n: int) -> bytes:
     return geo.write(geo.GeoFile(objs, mats, name="Chain"))
 
 
+def _command_peak_mb(argv: list[str]) -> float:
+    """Peak resident memory (MB) of ``madview ARGV`` run in a fresh process (its stdout dropped)."""
+    mb, _ = _peak_mb(f"""
+        import io, contextlib
+        from madview import cli
+        with contextlib.redirect_stdout(io.StringIO()):
+            assert cli.main({argv!r}) == 0
+        print(peak_mb())
+    """)
+    return mb
+
+
+def _within_bound(tmp_path, argv_for, written=()) -> None:
+    """Issue 19's bound, 64 MB + 4 x the largest file read or written, on what a command uses for
+    its input: its peak on the 20,000-deep chain minus its peak on a one-object chain (the
+    interpreter, numpy and madview's modules, and for ``render`` Mesa's context and framebuffers:
+    the same for every input; a one-object ``render`` alone peaks at ~160 MB)."""
+    small, big = tmp_path / "One.geo", tmp_path / "Chain.geo"
+    small.write_bytes(_chain(1))
+    if not big.exists():
+        big.write_bytes(_chain(20_000))
+    base = _command_peak_mb(argv_for(small, "one"))
+    mb = _command_peak_mb(argv_for(big, "chain"))
+    outs = [f for f in tmp_path.iterdir() if f.name.startswith("chain")]
+    largest = max(f.stat().st_size for f in [big, *outs]) / 1e6
+    bound = 64 + 4 * largest
+    assert mb - base <= bound, f"{argv_for(big, 'chain')[0]}: {mb:.0f} MB - {base:.0f} MB > {bound:.0f} MB"
+
+
 def test_20000_deep_chain_info_and_world_matrices(tmp_path, cli):
     p = tmp_path / "Chain.geo"
     p.write_bytes(_chain(20_000))
-    size_mb = p.stat().st_size / 1e6
-    mb, out = _peak_mb(f"""
+    _, out = _peak_mb(f"""
         import io, contextlib
         from madview import cli
         buf = io.StringIO()
@@ -160,7 +188,7 @@ def test_20000_deep_chain_info_and_world_matrices(tmp_path, cli):
         assert "[depth 19999] P19999" in text and max(map(len, text.splitlines())) < 200
         print(peak_mb())
     """)
-    assert mb <= 64 + 4 * size_mb + 100, mb  # + the interpreter and numpy, which the bound leaves out
+    _within_bound(tmp_path, lambda f, tag: ["info", str(f)])
     from madview.anim.pose import depth_levels, world_matrices
 
     parents = np.arange(-1, 19_999)
@@ -168,6 +196,17 @@ def test_20000_deep_chain_info_and_world_matrices(tmp_path, cli):
     local[:, 0, 3] = 1
     assert len(depth_levels(parents)) == 19_999
     assert world_matrices(parents, local)[-1, 0, 3] == 20_000
+
+
+@pytest.mark.parametrize("command", ["render", "check", "pose"])
+def test_20000_deep_chain_render_check_pose_within_the_memory_bound(tmp_path, command):
+    if command == "render":
+        argv = lambda f, tag: ["render", str(f), "-o", str(tmp_path / f"{tag}.png"), "--force"]  # noqa: E731
+    elif command == "check":
+        argv = lambda f, tag: ["check", str(f)]  # noqa: E731
+    else:
+        argv = lambda f, tag: ["pose", str(f), "--time", "0"]  # noqa: E731
+    _within_bound(tmp_path, argv)
 
 
 def _glb_json(path: Path) -> dict:
@@ -189,17 +228,8 @@ def test_20000_deep_chain_exports_valid_gltf_within_the_memory_bound(tmp_path, e
 
     from madview.export.gltf import validate_gltf, validator_available
 
-    p = tmp_path / "Chain.geo"
-    p.write_bytes(_chain(20_000))
     out = tmp_path / f"chain{ext}"
-    mb, _ = _peak_mb(f"""
-        from madview import cli
-        assert cli.main(["export", {str(p)!r}, "-o", {str(out)!r}]) == 0
-        print(peak_mb())
-    """)
-    written = [f for f in tmp_path.iterdir() if f.name.startswith("chain")]
-    largest = max(f.stat().st_size for f in [p, *written]) / 1e6
-    assert mb <= 64 + 4 * largest + 100, mb  # + the interpreter and numpy, as for info above
+    _within_bound(tmp_path, lambda f, tag: ["export", str(f), "-o", str(tmp_path / f"{tag}{ext}"), "--force"])
     doc = _glb_json(out) if ext == ".glb" else json.loads(out.read_text())
     nodes = doc["nodes"]
     assert len(nodes) == 20_001 and doc["scenes"][doc["scene"]]["nodes"] == [0]
