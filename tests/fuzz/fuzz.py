@@ -28,6 +28,11 @@ sys.path.insert(0, str(HERE))
 MAX_LEN = 200_000
 TIMEOUT_S = 5
 RSS_MB = 2048
+# libFuzzer is restarted this often (seconds): a libFuzzer + atheris process grows by ~80 MB a
+# minute whatever the inputs do (measured: the same targets on 500k mutated inputs in a plain
+# loop stay at ~44 MB), so after ~25 minutes its RSS passes RSS_MB and the input running then is
+# blamed. Restarting keeps the limit about one input's memory; the working corpus carries over.
+RESTART_S = 300
 SAVE_MAX = 32 * 1024  # bytes: larger corpus inputs are not kept in the repo
 
 
@@ -136,7 +141,7 @@ def main() -> int:
             str(work),
             str(seeds),
             str(saved),
-            f"-max_total_time={left}",
+            f"-max_total_time={min(left, RESTART_S)}",
             f"-timeout={TIMEOUT_S}",
             f"-rss_limit_mb={RSS_MB}",
             f"-max_len={MAX_LEN}",
@@ -158,8 +163,6 @@ def main() -> int:
                 dest.write_bytes(a.read_bytes())
                 print(f"fuzz: NEW FAILURE {group} {kind}: saved {dest.name}", flush=True)
             a.unlink()
-        if p.returncode == 0:
-            break
     elapsed = time.monotonic() - t0
     # keep the corpus small: merge into a fresh folder what adds coverage
     merged = work.parent / f"{group}-merged"
