@@ -29,9 +29,9 @@ MAX_LEN = 200_000
 TIMEOUT_S = 5
 RSS_MB = 2048
 # libFuzzer is restarted this often (seconds): a libFuzzer + atheris process grows by ~80 MB a
-# minute whatever the inputs do (measured: the same targets on 500k mutated inputs in a plain
-# loop stay at ~44 MB), so after ~25 minutes its RSS passes RSS_MB and the input running then is
-# blamed. Restarting keeps the limit about one input's memory; the working corpus carries over.
+# minute whatever the inputs do (measured: the same targets on ~600k mutated inputs in plain
+# loops stay under 60 MB), so after ~25 minutes its RSS passes RSS_MB and the input running then
+# is blamed. Restarting keeps the limit about one input's memory; the working corpus carries over.
 RESTART_S = 300
 SAVE_MAX = 32 * 1024  # bytes: larger corpus inputs are not kept in the repo
 
