@@ -1,8 +1,10 @@
-"""What pyproject.toml cannot say: madview's optional compiled LZSS kernel.
+"""What pyproject.toml cannot say: madview's optional compiled kernels (LZSS, scene).
 
 ``madview/formats/_lzss_c.pyx`` is built with Cython (a build requirement: pyproject's
 [build-system]) when a C compiler is there; ``optional=True`` lets an install without one go on,
 and madview then decodes LZSS with its numpy path (``madview.formats.lzss.KERNEL``).
+``madview/_scene_c.pyx`` (the per-object work of ``SceneData.from_geo``) is built the same way, with
+``-ffp-contract=off`` so its float64 area test rounds like numpy's (``madview.model.KERNEL``).
 
 ``pip install -e .`` builds it next to its source. ``python setup.py inplace`` builds only it, in
 place, with the Cython and setuptools of the running Python (any version: pyproject is not read),
@@ -14,6 +16,7 @@ import sys
 from setuptools import Distribution, Extension, setup
 
 SOURCE = "madview/formats/_lzss_c.pyx"
+SCENE_SOURCE = "madview/_scene_c.pyx"
 
 
 def extensions() -> list:
@@ -22,7 +25,13 @@ def extensions() -> list:
     except ImportError:  # no Cython in the build environment: the numpy path only
         return []
     exts = cythonize(
-        [Extension("madview.formats._lzss_c", [SOURCE], optional=True)],
+        [
+            Extension("madview.formats._lzss_c", [SOURCE], optional=True),
+            # no fused multiply-add: the zero-area test must round exactly like the numpy path
+            Extension(
+                "madview._scene_c", [SCENE_SOURCE], optional=True, extra_compile_args=["-ffp-contract=off"]
+            ),
+        ],
         compiler_directives={"language_level": 3},
         quiet=True,
     )
@@ -40,7 +49,7 @@ if __name__ == "__main__" and sys.argv[1:] == ["inplace"]:
         sys.exit("setup.py inplace: Cython is not installed (pip install 'Cython>=3')")
     for ext in exts:
         ext.optional = False  # asked for by hand: a failure is an error
-    dist = Distribution({"name": "madview-lzss-kernel", "ext_modules": exts})
+    dist = Distribution({"name": "madview-kernels", "ext_modules": exts})
     dist.get_command_obj("build_ext").inplace = True
     dist.run_command("build_ext")
 else:

@@ -14,6 +14,7 @@ Object order is the ship's pre-order (``GeoFile.preorder()``), the order of
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -540,180 +541,16 @@ class SceneData:
         meshes: list[DrawMesh] = []
         empty: list[str] = []
         smooth_of = np.array([m.smooth for m in materials] + [False], dtype=bool)  # + the fallback grey
+        object_meshes = _scene_kernel()
         for p, fi in enumerate(order):
-            obj = objects[fi]
-            name = names[p]
-            try:
-                verts = np.asarray(obj.vertices)
-                polys = np.asarray(obj.polygons)
-                normals_arr = np.asarray(obj.normals)
-                pos32 = np.asarray(verts["pos"], dtype=np.float32).reshape(-1, 3)
-                vnorm_idx = np.asarray(verts["normal"], dtype=np.int64).reshape(-1)
-                nrm = (
-                    np.asarray(normals_arr["n"], dtype=np.float64).reshape(-1, 3)
-                    if normals_arr.size
-                    else np.zeros((0, 3))
-                )
-                vidx = (
-                    np.asarray(polys["v"], dtype=np.int64).reshape(-1, 3)
-                    if polys.size
-                    else np.zeros((0, 3), np.int64)
-                )
-                pmat = (
-                    np.asarray(polys["material"], dtype=np.int64).reshape(-1)
-                    if polys.size
-                    else np.zeros(0, np.int64)
-                )
-                fidx = (
-                    np.asarray(polys["face_normal"], dtype=np.int64).reshape(-1)
-                    if polys.size
-                    else np.zeros(0, np.int64)
-                )
-                uv = (
-                    np.asarray(polys["uv"], dtype=np.float32).reshape(-1, 3, 2)
-                    if polys.size
-                    else np.zeros((0, 3, 2), np.float32)
-                )
-            except Exception as exc:
-                say(f"object {name!r}: mesh data unreadable ({type(exc).__name__}: {exc}), not drawn")
-                continue
-            nv, npoly = pos32.shape[0], vidx.shape[0]
-            if npoly == 0:
-                empty.append(name)
-                continue
-            pos = pos32.astype(np.float64)
-            none: np.ndarray = np.zeros(npoly, bool)
-            if nv and vidx.min() >= 0 and vidx.max() < nv:
-                bad_index, vc = none, vidx
-            else:
-                bad_index = np.asarray((vidx < 0).any(1) | (vidx >= nv).any(1))  # (P,) bool
-                vc = np.clip(vidx, 0, max(nv - 1, 0))
-            if nv:
-                fin = np.isfinite(pos32)
-                vfinite = fin[:, 0] & fin[:, 1] & fin[:, 2]
-                del fin
-                nonfinite = none if vfinite.all() else ~vfinite[vc].all(1) & ~bad_index
-                p0 = pos[vc[:, 0]]
-                e1, e2 = pos[vc[:, 1]] - p0, pos[vc[:, 2]] - p0
-                del p0
-                with np.errstate(invalid="ignore", over="ignore"):
-                    # np.cross and np.linalg.norm written out: the same float64 operations in the same order
-                    cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
-                    cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
-                    cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-                    del e1, e2
-                    area2 = np.sqrt(cx * cx + cy * cy + cz * cz)
-                    finite_pos = np.abs(pos[vfinite])
-                    scale = float(finite_pos.max()) if finite_pos.size else 1.0
-                    scale = scale if scale > 0 else 1.0
-                    zero_area = ~(area2 > 1e-12 * scale * scale)
-                    if bad_index is not none or nonfinite is not none:
-                        zero_area &= ~bad_index & ~nonfinite
-                cross = (cx, cy, cz)
-            else:
-                nonfinite = zero_area = none
-                cross = (np.full(npoly, np.nan),) * 3
-                area2 = np.full(npoly, np.nan)
-            keep = ~(bad_index | nonfinite | zero_area)
-            skipped = int(npoly - np.count_nonzero(keep))
-            if skipped:
-                why = []
-                for count, what in (
-                    (int(bad_index.sum()), "out-of-range vertex indices"),
-                    (int(nonfinite.sum()), "NaN/infinite vertices"),
-                    (int(zero_area.sum()), "zero area"),
-                ):
-                    if count:
-                        why.append(f"{count} {what}")
-                say(f"object {name!r}: skipped {skipped} of {npoly} triangles ({', '.join(why)})")
-                if not keep.any():
-                    say(f"object {name!r}: no drawable triangles left")
-                    continue
-                cross, area2 = (cross[0][keep], cross[1][keep], cross[2][keep]), area2[keep]
-                vc, pmat, fidx, uv = vc[keep], pmat[keep], fidx[keep], uv[keep]
-            k = vc.shape[0]
-
-            bad_mat = (pmat < 0) | (pmat >= n_mat)
-            if bad_mat.any():
-                if fallback_material is None:
-                    fallback_material = len(materials)
-                    materials.append(DrawMaterial(name="(default)"))
-                say(
-                    f"object {name!r}: {int(bad_mat.sum())} triangles name a material index outside 0..{n_mat - 1}; "
-                    "drawn in a default grey"
-                )
-                pmat = np.where(bad_mat, fallback_material, pmat)
-
-            # unit normals of the object's normal table, and which entries are usable
-            nn = nrm.shape[0]
-            with np.errstate(invalid="ignore", over="ignore"):
-                nlen = np.sqrt(
-                    nrm[:, 0] * nrm[:, 0] + nrm[:, 1] * nrm[:, 1] + nrm[:, 2] * nrm[:, 2]
-                )  # as np.linalg.norm
-            nok = np.isfinite(nlen) & (nlen > 1e-12)
-            unit = (nrm / np.where(nok, nlen, 1.0)[:, None]).astype(np.float32)
-            # flat: the stored face normal when usable, else the geometric one. Every corner gets a
-            # normal id: a table entry (< nn) or nn + the triangle's index (its computed normal)
-            tri_ids = np.arange(k, dtype=np.int64)
-            if nn:
-                fok = (fidx >= 0) & (fidx < nn)
-                fok &= nok[np.where(fok, fidx, 0)]
-                face_id = np.where(fok, fidx, nn + tri_ids)
-            else:
-                fok = np.zeros(k, bool)
-                face_id = nn + tri_ids
-            corner_id = np.repeat(face_id[:, None], 3, axis=1)
-            smooth = smooth_of[pmat]
-            if smooth.any() and nn and vnorm_idx.size == nv:
-                ci = vnorm_idx[vc]  # (k, 3)
-                ok = (ci >= 0) & (ci < nn)
-                ok &= nok[np.where(ok, ci, 0)] & smooth[:, None]
-                corner_id = np.where(ok, ci, corner_id)
-            fin = np.isfinite(uv)
-            if not fin.all():
-                uv = np.where(fin, uv, np.float32(0.0))
-            del fin
-
-            # unique vertices per (material, position, normal, uv): a key sorted by material first,
-            # so each material's vertices are one run of the object's vertex table
-            order_t = np.argsort(pmat, kind="stable")
-            if not (order_t == tri_ids).all():
-                vc, pmat, corner_id, uv = vc[order_t], pmat[order_t], corner_id[order_t], uv[order_t]
-            n_ids = nn + k
-            uv_bits = np.ascontiguousarray(uv).view(np.uint64).reshape(-1)  # (u, v) float32 bits as one word
-            first, inverse = _unique_corners(pmat, vc, corner_id, uv_bits, max(nv, 1), n_ids)
-            cid = corner_id.reshape(-1)[first]
-            vpos = pos32[vc.reshape(-1)[first]]
-            vnrm = np.empty((first.shape[0], 3), np.float32)
-            from_table = cid < nn
-            if from_table.all():
-                vnrm[:] = unit[cid]
-            else:
-                vnrm[from_table] = unit[cid[from_table]]
-                t = cid[~from_table] - nn  # kept triangles whose computed normal is used
-                vnrm[~from_table] = (np.stack([c[t] for c in cross], 1) / area2[t][:, None]).astype(
-                    np.float32
-                )
-            vuv = uv.reshape(-1, 2)[first]
-            umat = pmat[first // 3]
-            tri_idx = inverse.reshape(-1, 3)
-            mats_here, tri_starts = np.unique(pmat, return_index=True)
-            v_starts = np.searchsorted(umat, mats_here)
-            tri_ends = np.append(tri_starts[1:], k)
-            v_ends = np.append(v_starts[1:], first.shape[0])
-            for m, t0, t1, v0, v1 in zip(
-                mats_here.tolist(), tri_starts.tolist(), tri_ends.tolist(), v_starts.tolist(), v_ends.tolist()
-            ):
-                meshes.append(
-                    DrawMesh(
-                        object=p,
-                        material=int(m),
-                        vertices=vpos[v0:v1],
-                        vertex_normals=vnrm[v0:v1],
-                        vertex_uvs=vuv[v0:v1],
-                        indices=(tri_idx[t0:t1] - v0).astype(np.uint32),
-                    )
-                )
+            no_triangles, used_fallback = object_meshes(
+                p, names[p], objects[fi], n_mat, smooth_of, say, meshes
+            )
+            if no_triangles:
+                empty.append(names[p])
+            if used_fallback and fallback_material is None:
+                fallback_material = len(materials)
+                materials.append(DrawMaterial(name="(default)"))
         if empty and len(empty) == len(order):
             say(f"mesh has no triangles in any of its {len(order)} objects: drawing pivot markers only")
         elif empty:
@@ -731,6 +568,295 @@ class SceneData:
             textures=tex_out,
             warnings=warnings,
         )
+
+
+def _object_numpy(
+    p: int, name: str, obj, n_mat: int, smooth_of: np.ndarray, say: Warn, meshes: list[DrawMesh]
+) -> tuple[bool, bool]:
+    """The numpy path of :meth:`SceneData.from_geo` for one object (the reference; see the kernel
+    in ``madview/_scene_c.pyx``): appends its meshes, says its warnings; returns (no triangles,
+    uses the fallback grey ``materials[n_mat]``)."""
+    try:
+        verts = np.asarray(obj.vertices)
+        polys = np.asarray(obj.polygons)
+        normals_arr = np.asarray(obj.normals)
+        pos32 = np.asarray(verts["pos"], dtype=np.float32).reshape(-1, 3)
+        vnorm_idx = np.asarray(verts["normal"], dtype=np.int64).reshape(-1)
+        nrm = (
+            np.asarray(normals_arr["n"], dtype=np.float64).reshape(-1, 3)
+            if normals_arr.size
+            else np.zeros((0, 3))
+        )
+        vidx = (
+            np.asarray(polys["v"], dtype=np.int64).reshape(-1, 3)
+            if polys.size
+            else np.zeros((0, 3), np.int64)
+        )
+        pmat = (
+            np.asarray(polys["material"], dtype=np.int64).reshape(-1) if polys.size else np.zeros(0, np.int64)
+        )
+        fidx = (
+            np.asarray(polys["face_normal"], dtype=np.int64).reshape(-1)
+            if polys.size
+            else np.zeros(0, np.int64)
+        )
+        uv = (
+            np.asarray(polys["uv"], dtype=np.float32).reshape(-1, 3, 2)
+            if polys.size
+            else np.zeros((0, 3, 2), np.float32)
+        )
+    except Exception as exc:
+        say(f"object {name!r}: mesh data unreadable ({type(exc).__name__}: {exc}), not drawn")
+        return False, False
+    nv, npoly = pos32.shape[0], vidx.shape[0]
+    if npoly == 0:
+        return True, False
+    pos = pos32.astype(np.float64)
+    none: np.ndarray = np.zeros(npoly, bool)
+    if nv and vidx.min() >= 0 and vidx.max() < nv:
+        bad_index, vc = none, vidx
+    else:
+        bad_index = np.asarray((vidx < 0).any(1) | (vidx >= nv).any(1))  # (P,) bool
+        vc = np.clip(vidx, 0, max(nv - 1, 0))
+    if nv:
+        fin = np.isfinite(pos32)
+        vfinite = fin[:, 0] & fin[:, 1] & fin[:, 2]
+        del fin
+        nonfinite = none if vfinite.all() else ~vfinite[vc].all(1) & ~bad_index
+        p0 = pos[vc[:, 0]]
+        e1, e2 = pos[vc[:, 1]] - p0, pos[vc[:, 2]] - p0
+        del p0
+        with np.errstate(invalid="ignore", over="ignore"):
+            # np.cross and np.linalg.norm written out: the same float64 operations in the same order
+            cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+            cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+            cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+            del e1, e2
+            area2 = np.sqrt(cx * cx + cy * cy + cz * cz)
+            finite_pos = np.abs(pos[vfinite])
+            scale = float(finite_pos.max()) if finite_pos.size else 1.0
+            scale = scale if scale > 0 else 1.0
+            zero_area = ~(area2 > 1e-12 * scale * scale)
+            if bad_index is not none or nonfinite is not none:
+                zero_area &= ~bad_index & ~nonfinite
+        cross = (cx, cy, cz)
+    else:
+        nonfinite = zero_area = none
+        cross = (np.full(npoly, np.nan),) * 3
+        area2 = np.full(npoly, np.nan)
+    keep = ~(bad_index | nonfinite | zero_area)
+    skipped = int(npoly - np.count_nonzero(keep))
+    if skipped:
+        why = []
+        for count, what in (
+            (int(bad_index.sum()), "out-of-range vertex indices"),
+            (int(nonfinite.sum()), "NaN/infinite vertices"),
+            (int(zero_area.sum()), "zero area"),
+        ):
+            if count:
+                why.append(f"{count} {what}")
+        say(f"object {name!r}: skipped {skipped} of {npoly} triangles ({', '.join(why)})")
+        if not keep.any():
+            say(f"object {name!r}: no drawable triangles left")
+            return False, False
+        cross, area2 = (cross[0][keep], cross[1][keep], cross[2][keep]), area2[keep]
+        vc, pmat, fidx, uv = vc[keep], pmat[keep], fidx[keep], uv[keep]
+    k = vc.shape[0]
+
+    bad_mat = (pmat < 0) | (pmat >= n_mat)
+    used_fallback = bool(bad_mat.any())
+    if used_fallback:
+        say(
+            f"object {name!r}: {int(bad_mat.sum())} triangles name a material index outside 0..{n_mat - 1}; "
+            "drawn in a default grey"
+        )
+        pmat = np.where(bad_mat, n_mat, pmat)  # the fallback grey: materials[n_mat]
+
+    # unit normals of the object's normal table, and which entries are usable
+    nn = nrm.shape[0]
+    with np.errstate(invalid="ignore", over="ignore"):
+        nlen = np.sqrt(
+            nrm[:, 0] * nrm[:, 0] + nrm[:, 1] * nrm[:, 1] + nrm[:, 2] * nrm[:, 2]
+        )  # as np.linalg.norm
+    nok = np.isfinite(nlen) & (nlen > 1e-12)
+    unit = (nrm / np.where(nok, nlen, 1.0)[:, None]).astype(np.float32)
+    # flat: the stored face normal when usable, else the geometric one. Every corner gets a
+    # normal id: a table entry (< nn) or nn + the triangle's index (its computed normal)
+    tri_ids = np.arange(k, dtype=np.int64)
+    if nn:
+        fok = (fidx >= 0) & (fidx < nn)
+        fok &= nok[np.where(fok, fidx, 0)]
+        face_id = np.where(fok, fidx, nn + tri_ids)
+    else:
+        fok = np.zeros(k, bool)
+        face_id = nn + tri_ids
+    corner_id = np.repeat(face_id[:, None], 3, axis=1)
+    smooth = smooth_of[pmat]
+    if smooth.any() and nn and vnorm_idx.size == nv:
+        ci = vnorm_idx[vc]  # (k, 3)
+        ok = (ci >= 0) & (ci < nn)
+        ok &= nok[np.where(ok, ci, 0)] & smooth[:, None]
+        corner_id = np.where(ok, ci, corner_id)
+    fin = np.isfinite(uv)
+    if not fin.all():
+        uv = np.where(fin, uv, np.float32(0.0))
+    del fin
+
+    # unique vertices per (material, position, normal, uv): a key sorted by material first,
+    # so each material's vertices are one run of the object's vertex table
+    order_t = np.argsort(pmat, kind="stable")
+    if not (order_t == tri_ids).all():
+        vc, pmat, corner_id, uv = vc[order_t], pmat[order_t], corner_id[order_t], uv[order_t]
+    n_ids = nn + k
+    uv_bits = np.ascontiguousarray(uv).view(np.uint64).reshape(-1)  # (u, v) float32 bits as one word
+    first, inverse = _unique_corners(pmat, vc, corner_id, uv_bits, max(nv, 1), n_ids)
+    cid = corner_id.reshape(-1)[first]
+    vpos = pos32[vc.reshape(-1)[first]]
+    vnrm = np.empty((first.shape[0], 3), np.float32)
+    from_table = cid < nn
+    if from_table.all():
+        vnrm[:] = unit[cid]
+    else:
+        vnrm[from_table] = unit[cid[from_table]]
+        t = cid[~from_table] - nn  # kept triangles whose computed normal is used
+        vnrm[~from_table] = (np.stack([c[t] for c in cross], 1) / area2[t][:, None]).astype(np.float32)
+    vuv = uv.reshape(-1, 2)[first]
+    umat = pmat[first // 3]
+    tri_idx = inverse.reshape(-1, 3)
+    mats_here, tri_starts = np.unique(pmat, return_index=True)
+    v_starts = np.searchsorted(umat, mats_here)
+    tri_ends = np.append(tri_starts[1:], k)
+    v_ends = np.append(v_starts[1:], first.shape[0])
+    for m, t0, t1, v0, v1 in zip(
+        mats_here.tolist(), tri_starts.tolist(), tri_ends.tolist(), v_starts.tolist(), v_ends.tolist()
+    ):
+        meshes.append(
+            DrawMesh(
+                object=p,
+                material=int(m),
+                vertices=vpos[v0:v1],
+                vertex_normals=vnrm[v0:v1],
+                vertex_uvs=vuv[v0:v1],
+                indices=(tri_idx[t0:t1] - v0).astype(np.uint32),
+            )
+        )
+    return False, used_fallback
+
+
+# --------------------------------------------------------------------------- the kernel in use
+
+#: the value of MADVIEW_SCENE that forces the numpy path
+FORCE_NUMPY = "numpy"
+_object_fn: Callable | None = None  # the per-object function chosen on first use (no import at start-up)
+_kernel: str | None = None
+
+
+def _scene_kernel() -> Callable:
+    """Pick the per-object kernel once: the compiled one when importable and not refused by
+    ``MADVIEW_SCENE=numpy``, else the numpy path."""
+    global _object_fn, _kernel
+    if _object_fn is None:
+        if os.environ.get("MADVIEW_SCENE", "").strip().lower() == FORCE_NUMPY:
+            _object_fn, _kernel = _object_numpy, "numpy"
+        else:
+            try:
+                from madview import _scene_c  # type: ignore[attr-defined]  # noqa: F401  (the built extension, if any)
+            except ImportError:
+                _object_fn, _kernel = _object_numpy, "numpy"
+            else:
+                _object_fn, _kernel = _object_kernel, "cython"
+    return _object_fn
+
+
+def __getattr__(name: str):
+    """``KERNEL``: ``"cython"`` or ``"numpy"``, what :meth:`SceneData.from_geo` uses (chosen on first use)."""
+    if name == "KERNEL":
+        _scene_kernel()
+        return _kernel
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _native_ints(a) -> np.ndarray:
+    """``np.asarray(a, dtype=np.int64)`` without the copy when ``a`` already holds native integers
+    (the kernel reads every integer type and widens it exactly as that conversion would)."""
+    a = np.asarray(a)
+    if a.dtype.kind in "iu" and a.dtype.isnative:
+        return a
+    return np.asarray(a, dtype=np.int64)
+
+
+def _native_floats(a) -> np.ndarray:
+    """``np.asarray(a, dtype=np.float64)`` without the copy for native float32 (widened exactly)."""
+    a = np.asarray(a)
+    if a.dtype == np.float32 and a.dtype.isnative:
+        return a
+    return np.asarray(a, dtype=np.float64)
+
+
+def _object_kernel(
+    p: int, name: str, obj, n_mat: int, smooth_of: np.ndarray, say: Warn, meshes: list[DrawMesh]
+) -> tuple[bool, bool]:
+    """:func:`_object_numpy` through the compiled kernel (``madview/_scene_c.pyx``): the same
+    meshes, vertices (in the same order) and warnings. The arrays are read in place; anything the
+    kernel does not take (odd shapes, huge objects) goes to the numpy path."""
+    from madview import _scene_c  # type: ignore[attr-defined]  # (the built extension)
+
+    try:  # the numpy path's reads, less the conversion copies (same results, same errors)
+        verts = np.asarray(obj.vertices)
+        polys = np.asarray(obj.polygons)
+        normals_arr = np.asarray(obj.normals)
+        pos32 = np.asarray(verts["pos"], dtype=np.float32).reshape(-1, 3)
+        vnorm_idx = _native_ints(verts["normal"]).reshape(-1)
+        nrm = _native_floats(normals_arr["n"]).reshape(-1, 3) if normals_arr.size else np.zeros((0, 3))
+        vidx = _native_ints(polys["v"]).reshape(-1, 3) if polys.size else np.zeros((0, 3), np.int64)
+        pmat = _native_ints(polys["material"]).reshape(-1) if polys.size else np.zeros(0, np.int64)
+        fidx = _native_ints(polys["face_normal"]).reshape(-1) if polys.size else np.zeros(0, np.int64)
+        uv = (
+            np.asarray(polys["uv"], dtype=np.float32).reshape(-1, 3, 2)
+            if polys.size
+            else np.zeros((0, 3, 2), np.float32)
+        )
+    except Exception as exc:
+        say(f"object {name!r}: mesh data unreadable ({type(exc).__name__}: {exc}), not drawn")
+        return False, False
+    npoly = vidx.shape[0]
+    if npoly == 0:
+        return True, False
+    out = _scene_c.object_meshes(pos32, vnorm_idx, nrm, vidx, pmat, fidx, uv, smooth_of.view(np.uint8), n_mat)
+    if out is None:  # not a form the kernel takes: the reference path decides
+        return _object_numpy(p, name, obj, n_mat, smooth_of, say, meshes)
+    bad_index, nonfinite, zero_area, bad_mat, runs, vpos, vnrm, vuv, tri_idx = out
+    skipped = bad_index + nonfinite + zero_area
+    if skipped:
+        why = []
+        for count, what in (
+            (bad_index, "out-of-range vertex indices"),
+            (nonfinite, "NaN/infinite vertices"),
+            (zero_area, "zero area"),
+        ):
+            if count:
+                why.append(f"{count} {what}")
+        say(f"object {name!r}: skipped {skipped} of {npoly} triangles ({', '.join(why)})")
+        if skipped == npoly:
+            say(f"object {name!r}: no drawable triangles left")
+            return False, False
+    if bad_mat:
+        say(
+            f"object {name!r}: {bad_mat} triangles name a material index outside 0..{n_mat - 1}; "
+            "drawn in a default grey"
+        )
+    for m, t0, t1, v0, v1 in runs:
+        meshes.append(
+            DrawMesh(
+                object=p,
+                material=m,
+                vertices=vpos[v0:v1],
+                vertex_normals=vnrm[v0:v1],
+                vertex_uvs=vuv[v0:v1],
+                indices=tri_idx[t0:t1],
+            )
+        )
+    return False, bool(bad_mat)
 
 
 def _as_rgba(arr) -> np.ndarray | None:

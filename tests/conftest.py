@@ -60,11 +60,12 @@ def madview_cli(capsys):
 
 
 def pytest_configure(config):
-    """A checkout whose compiled LZSS kernel is missing or older than its ``.pyx`` (a git worktree
-    sharing another checkout's venv, a merge that changed the source) gets it built in place once,
-    before any test, when Cython is importable here. ``pip install -e .`` builds it on a fresh
-    machine (Cython comes from [build-system], not from this venv, so a broken install build is not
-    hidden); tests/formats/test_lzss_kernels.py asserts that it is built and in use."""
+    """A checkout whose compiled kernels (LZSS, scene) are missing or older than their ``.pyx`` (a git
+    worktree sharing another checkout's venv, a merge that changed the source) gets them built in
+    place once, before any test, when Cython is importable here. ``pip install -e .`` builds them on a
+    fresh machine (Cython comes from [build-system], not from this venv, so a broken install build is
+    not hidden); tests/formats/test_lzss_kernels.py and tests/scene/test_scene_kernel.py assert that
+    they are built and in use."""
     if hasattr(config, "workerinput"):  # an xdist worker: the controller has done it
         return
     import fcntl
@@ -73,16 +74,26 @@ def pytest_configure(config):
     import sys
     import sysconfig
 
-    pyx = support.ROOT / "madview" / "formats" / "_lzss_c.pyx"
-    so = pyx.with_name("_lzss_c" + sysconfig.get_config_var("EXT_SUFFIX"))
-    if not pyx.exists() or importlib.util.find_spec("Cython") is None:
+    pyxs = [support.ROOT / "madview" / "formats" / "_lzss_c.pyx", support.ROOT / "madview" / "_scene_c.pyx"]
+    pyxs = [p for p in pyxs if p.exists()]
+    if not pyxs or importlib.util.find_spec("Cython") is None:
         return
-    with open(pyx, "rb") as f:
+
+    def fresh() -> bool:
+        for pyx in pyxs:
+            so = pyx.with_name(pyx.stem + sysconfig.get_config_var("EXT_SUFFIX"))
+            if not (
+                so.exists() and so.stat().st_mtime + 2 >= pyx.stat().st_mtime
+            ):  # (copies keep whole seconds)
+                return False
+        return True
+
+    with open(pyxs[0], "rb") as f:
         fcntl.flock(f, fcntl.LOCK_EX)  # two test runs in one checkout: one build
-        if so.exists() and so.stat().st_mtime + 2 >= pyx.stat().st_mtime:  # (copies keep whole seconds)
+        if fresh():
             return
         r = subprocess.run(
             [sys.executable, "setup.py", "inplace"], cwd=support.ROOT, capture_output=True, text=True
         )
         if r.returncode != 0:
-            print(f"conftest: building the LZSS kernel failed:\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
+            print(f"conftest: building the compiled kernels failed:\n{r.stdout[-2000:]}{r.stderr[-2000:]}")

@@ -5,7 +5,8 @@ An input is one byte that picks the target, then the payload. Two groups, one pe
 - ``readers``: every reader on the payload (``.mad``, ``.geo``, ``.lif``, ``.lod``, ``.shp``, the
   script tokenizer, ``.big`` with its entries read, LZSS), then ``info``'s summary of what was read,
   written as text and as strict JSON (no NaN tokens);
-- ``ship``: the demo Kestrel with one of its files replaced by the payload, loaded, posed over every
+- ``ship``: the demo Kestrel with one of its files replaced by the payload, loaded, its draw data
+  built through both scene paths (compiled kernel and numpy, which must agree), posed over every
   animation, rendered at 64x64 and exported to .glb.
 
 Only :class:`madview.errors.MadviewError` (its ``FormatError``, ``UsageError``...) may come out; any
@@ -172,6 +173,7 @@ class _ShipBench:
         target.write_bytes(payload)
         try:
             ship = load_ship(str(self.dir / "R1" / "Kestrel.shp"))
+            _same_scene(ship)
             names = [a.name for a in ship.mad.animations][:4] if ship.mad is not None else []
             for name in names:
                 sc = Scenario(anim=name)
@@ -183,6 +185,36 @@ class _ShipBench:
             export_ship(ship, out, force=True)
         finally:
             target.write_bytes(self.originals[rel])
+
+
+def _scene_outcome(fn, ship):
+    from madview import model
+
+    saved, model._object_fn = model._object_fn, fn
+    try:
+        s = model.SceneData.from_ship(ship)
+    except Exception as e:  # noqa: BLE001 - compared, then raised by the caller
+        return e
+    finally:
+        model._object_fn = saved
+    arrays = [(m.object, m.material, m.vertices, m.vertex_normals, m.vertex_uvs, m.indices) for m in s.meshes]
+    return s.warnings, [(a[0], a[1], *(x.tobytes() for x in a[2:])) for a in arrays]
+
+
+def _same_scene(ship) -> None:
+    """The compiled scene kernel and the numpy path build the same draw data (when it is built)."""
+    from madview import model
+
+    if model.KERNEL == "numpy":
+        return
+    a = _scene_outcome(model._object_kernel, ship)
+    b = _scene_outcome(model._object_numpy, ship)
+    if isinstance(a, Exception) or isinstance(b, Exception):
+        if not (type(a) is type(b) and str(a) == str(b)):
+            raise AssertionError(f"scene paths disagree: {a!r} vs {b!r}")
+        raise b
+    if a != b:
+        raise AssertionError("scene kernel and numpy path build different draw data")
 
 
 def _ship(p: bytes) -> None:

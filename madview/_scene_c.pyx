@@ -1,0 +1,646 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""The compiled per-object kernel of :meth:`madview.model.SceneData.from_geo`, used when it is built.
+
+One object's triangles in, its indexed draw meshes out, with exactly the numpy path's results
+(``madview.model._object_numpy``): the same skipped triangles (out-of-range indices, then NaN/inf
+vertices, then zero area, with the same float64 operations in the same order: this file is built
+with ``-ffp-contract=off`` so no product is fused), the same normal of every corner, and the same
+unique vertices in the same order (material by material; inside a material, in the table case,
+the (material, vertex) groups whose corners agree in vertex order, then the corners of groups that
+disagree sorted by (vertex, normal id, UV bits); in the sort case, every corner so sorted).
+
+Inputs are read in place through the buffer protocol (strided views of the GEO's structured
+arrays, any native integer type for indices, float32 positions and UVs, float32/float64 normals):
+no conversion copies. Every index is range-checked before it is used; the caller checks shapes
+and sizes (``madview.model._object_kernel``) and uses the numpy path for anything else.
+"""
+
+from cpython.buffer cimport PyBUF_RECORDS_RO, PyBuffer_Release, PyObject_GetBuffer
+from libc.stdlib cimport free, malloc
+from libc.math cimport fabs, isfinite, sqrt
+from libc.stdint cimport int32_t, int64_t, uint8_t, uint16_t, uint32_t, uint64_t
+from libc.string cimport memcpy, memset
+
+import numpy as np
+
+cdef enum:
+    K_NONE = 0
+    K_I1 = 1
+    K_U1 = 2
+    K_I2 = 3
+    K_U2 = 4
+    K_I4 = 5
+    K_U4 = 6
+    K_I8 = 7
+    K_U8 = 8
+    K_F4 = 9
+    K_F8 = 10
+
+
+cdef struct Arr:
+    const char *p
+    Py_ssize_t n0
+    Py_ssize_t s0
+    Py_ssize_t s1
+    Py_ssize_t s2
+    int kind
+
+
+cdef int _kind(const char *fmt, Py_ssize_t itemsize) noexcept:
+    cdef char c = 0
+    cdef Py_ssize_t i = 0
+    if fmt == NULL:
+        return K_U1 if itemsize == 1 else K_NONE
+    while fmt[i] == b'<' or fmt[i] == b'=' or fmt[i] == b'@':
+        i += 1
+    c = fmt[i]
+    if c == 0 or fmt[i + 1] != 0:
+        return K_NONE
+    if c == b'f' and itemsize == 4:
+        return K_F4
+    if c == b'd' and itemsize == 8:
+        return K_F8
+    if c == b'b' or c == b'h' or c == b'i' or c == b'l' or c == b'q':
+        if itemsize == 1:
+            return K_I1
+        if itemsize == 2:
+            return K_I2
+        if itemsize == 4:
+            return K_I4
+        if itemsize == 8:
+            return K_I8
+    if c == b'B' or c == b'H' or c == b'I' or c == b'L' or c == b'Q':
+        if itemsize == 1:
+            return K_U1
+        if itemsize == 2:
+            return K_U2
+        if itemsize == 4:
+            return K_U4
+        if itemsize == 8:
+            return K_U8
+    return K_NONE
+
+
+cdef int _open(object obj, Py_buffer *b, Arr *a, int ndim, Py_ssize_t d1, Py_ssize_t d2, bint floats) except -1:
+    """A view of ``obj`` (ndim dimensions; shape (n0, d1, d2) checked); 0 when usable, 1 if not."""
+    PyObject_GetBuffer(obj, b, PyBUF_RECORDS_RO)
+    a.p = <const char *>b.buf
+    a.kind = _kind(b.format, b.itemsize)
+    if b.ndim != ndim or a.kind == K_NONE or (a.kind >= K_F4) != floats:
+        return 1
+    a.n0 = b.shape[0]
+    a.s0 = b.strides[0]
+    a.s1 = 0
+    a.s2 = 0
+    if ndim >= 2:
+        if b.shape[1] != d1:
+            return 1
+        a.s1 = b.strides[1]
+    if ndim >= 3:
+        if b.shape[2] != d2:
+            return 1
+        a.s2 = b.strides[2]
+    return 0
+
+
+cdef inline int64_t _geti(const Arr *a, Py_ssize_t i, Py_ssize_t j) noexcept nogil:
+    cdef const char *q = a.p + i * a.s0 + j * a.s1
+    cdef int k = a.kind
+    if k == K_U2:
+        return (<const uint16_t *>q)[0]
+    if k == K_I4:
+        return (<const int32_t *>q)[0]
+    if k == K_I8:
+        return (<const int64_t *>q)[0]
+    if k == K_U4:
+        return (<const uint32_t *>q)[0]
+    if k == K_I2:
+        return (<const short *>q)[0]
+    if k == K_U1:
+        return (<const uint8_t *>q)[0]
+    if k == K_I1:
+        return (<const signed char *>q)[0]
+    return <int64_t>(<const uint64_t *>q)[0]  # K_U8: wraps like numpy's astype(int64)
+
+
+cdef inline double _getf(const Arr *a, Py_ssize_t i, Py_ssize_t j, Py_ssize_t l) noexcept nogil:
+    cdef const char *q = a.p + i * a.s0 + j * a.s1 + l * a.s2
+    if a.kind == K_F4:
+        return (<const float *>q)[0]
+    return (<const double *>q)[0]
+
+
+cdef inline float _getf32(const Arr *a, Py_ssize_t i, Py_ssize_t j, Py_ssize_t l) noexcept nogil:
+    return (<const float *>(a.p + i * a.s0 + j * a.s1 + l * a.s2))[0]
+
+
+cdef inline double _cross(const Arr *pos, int64_t a, int64_t b, int64_t c,
+                          double *cx, double *cy, double *cz) noexcept nogil:
+    """Twice the triangle's area and its cross product, as the numpy path computes them (float64)."""
+    cdef double p0x = _getf32(pos, a, 0, 0), p0y = _getf32(pos, a, 1, 0), p0z = _getf32(pos, a, 2, 0)
+    cdef double e1x = _getf32(pos, b, 0, 0) - p0x
+    cdef double e1y = _getf32(pos, b, 1, 0) - p0y
+    cdef double e1z = _getf32(pos, b, 2, 0) - p0z
+    cdef double e2x = _getf32(pos, c, 0, 0) - p0x
+    cdef double e2y = _getf32(pos, c, 1, 0) - p0y
+    cdef double e2z = _getf32(pos, c, 2, 0) - p0z
+    cdef double x = e1y * e2z - e1z * e2y
+    cdef double y = e1z * e2x - e1x * e2z
+    cdef double z = e1x * e2y - e1y * e2x
+    cx[0] = x
+    cy[0] = y
+    cz[0] = z
+    return sqrt(x * x + y * y + z * z)
+
+
+cdef struct Work:
+    # per corner, in material-sorted triangle order
+    int32_t *cv  # vertex
+    int32_t *cc  # normal id
+    uint64_t *cu  # UV bits
+    int32_t *tm  # material, per triangle (corner e: tm[e // 3])
+
+
+cdef inline bint _less(const Work *w, int32_t a, int32_t b) noexcept nogil:
+    """(normal id, UV bits) order of two corners of one (material, vertex) group."""
+    if w.cc[a] != w.cc[b]:
+        return w.cc[a] < w.cc[b]
+    return w.cu[a] < w.cu[b]
+
+
+cdef void _sort_run(const Work *w, int32_t *run, Py_ssize_t n, int32_t *tmp) noexcept nogil:
+    """Sort corners by (normal id, UV bits): insertion sort when short, else bottom-up merge sort."""
+    cdef Py_ssize_t i, j, width, lo, mid, hi, a, b, o
+    cdef int32_t x
+    cdef int32_t *src
+    cdef int32_t *dst
+    cdef int32_t *sw
+    if n <= 24:
+        for i in range(1, n):
+            x = run[i]
+            j = i
+            while j > 0 and _less(w, x, run[j - 1]):
+                run[j] = run[j - 1]
+                j -= 1
+            run[j] = x
+        return
+    src = run
+    dst = tmp
+    width = 1
+    while width < n:
+        lo = 0
+        while lo < n:
+            mid = lo + width if lo + width < n else n
+            hi = lo + 2 * width if lo + 2 * width < n else n
+            a = lo
+            b = mid
+            o = lo
+            while a < mid and b < hi:
+                if _less(w, src[b], src[a]):
+                    dst[o] = src[b]
+                    b += 1
+                else:
+                    dst[o] = src[a]
+                    a += 1
+                o += 1
+            while a < mid:
+                dst[o] = src[a]
+                a += 1
+                o += 1
+            while b < hi:
+                dst[o] = src[b]
+                b += 1
+                o += 1
+            lo = hi
+        sw = src
+        src = dst
+        dst = sw
+        width *= 2
+    if src != run:
+        memcpy(run, src, n * sizeof(int32_t))
+
+
+cdef int _sort_unique(const Work *w, int32_t *lst, Py_ssize_t n, Py_ssize_t nv, Py_ssize_t n_mat,
+                      int32_t *tmp, Py_ssize_t *n_unique) noexcept nogil:
+    """Sort corners (given in material order) by (material, vertex, normal id, UV bits); count the
+    distinct ones. Returns -1 when out of memory."""
+    cdef Py_ssize_t i, j, s, e, u
+    cdef int64_t *cnt = <int64_t *>malloc((nv + 1) * sizeof(int64_t))
+    cdef int64_t *mcnt = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
+    cdef int32_t c, p
+    if cnt == NULL or mcnt == NULL:
+        free(cnt)
+        free(mcnt)
+        return -1
+    # LSD: stable by vertex into tmp, then stable by material back into lst
+    memset(cnt, 0, (nv + 1) * sizeof(int64_t))
+    for i in range(n):
+        cnt[w.cv[lst[i]] + 1] += 1
+    for i in range(nv):
+        cnt[i + 1] += cnt[i]
+    for i in range(n):
+        c = lst[i]
+        tmp[cnt[w.cv[c]]] = c
+        cnt[w.cv[c]] += 1
+    memset(mcnt, 0, (n_mat + 1) * sizeof(int64_t))
+    for i in range(n):
+        mcnt[w.tm[tmp[i] // 3] + 1] += 1
+    for i in range(n_mat):
+        mcnt[i + 1] += mcnt[i]
+    for i in range(n):
+        c = tmp[i]
+        lst[mcnt[w.tm[c // 3]]] = c
+        mcnt[w.tm[c // 3]] += 1
+    free(cnt)
+    free(mcnt)
+    # each (material, vertex) run by (normal id, UV bits); count distinct corners
+    u = 0
+    s = 0
+    while s < n:
+        e = s + 1
+        while e < n and w.cv[lst[e]] == w.cv[lst[s]] and w.tm[lst[e] // 3] == w.tm[lst[s] // 3]:
+            e += 1
+        if e - s > 1:
+            _sort_run(w, lst + s, e - s, tmp)
+        u += 1
+        for j in range(s + 1, e):
+            c = lst[j]
+            p = lst[j - 1]
+            if w.cc[c] != w.cc[p] or w.cu[c] != w.cu[p]:
+                u += 1
+        s = e
+    n_unique[0] = u
+    return 0
+
+
+cdef inline void _emit(const Work *w, int32_t c, Py_ssize_t vid, const Arr *pos, const Arr *vidx,
+                       const int32_t *kept, const float *unit, Py_ssize_t nn,
+                       float *vpos, float *vnrm, float *vuv) noexcept nogil:
+    """Write vertex ``vid`` from corner ``c``: position, normal (table or computed), UV."""
+    cdef int64_t v = w.cv[c]
+    cdef int64_t cid = w.cc[c]
+    cdef int64_t i
+    cdef double cx, cy, cz, a2
+    vpos[3 * vid] = _getf32(pos, v, 0, 0)
+    vpos[3 * vid + 1] = _getf32(pos, v, 1, 0)
+    vpos[3 * vid + 2] = _getf32(pos, v, 2, 0)
+    if cid < nn:
+        vnrm[3 * vid] = unit[3 * cid]
+        vnrm[3 * vid + 1] = unit[3 * cid + 1]
+        vnrm[3 * vid + 2] = unit[3 * cid + 2]
+    else:  # the kept triangle's geometric normal, recomputed as the validation computed it
+        i = kept[cid - nn]
+        a2 = _cross(pos, _geti(vidx, i, 0), _geti(vidx, i, 1), _geti(vidx, i, 2), &cx, &cy, &cz)
+        vnrm[3 * vid] = <float>(cx / a2)
+        vnrm[3 * vid + 1] = <float>(cy / a2)
+        vnrm[3 * vid + 2] = <float>(cz / a2)
+    memcpy(&vuv[2 * vid], &w.cu[c], 8)
+
+
+cdef inline bint _usable(const Arr *nrm, uint8_t *nok, float *unit, int64_t e) noexcept nogil:
+    """Normal table entry ``e`` (in range) is finite and not zero; its unit normal is then in
+    ``unit``. Computed once per entry, as the numpy path computes it (float64, then float32)."""
+    cdef double x, y, z, nlen
+    if nok[e] == 0:
+        x = _getf(nrm, e, 0, 0)
+        y = _getf(nrm, e, 1, 0)
+        z = _getf(nrm, e, 2, 0)
+        nlen = sqrt(x * x + y * y + z * z)
+        if isfinite(nlen) and nlen > 1e-12:
+            nok[e] = 1
+            unit[3 * e] = <float>(x / nlen)
+            unit[3 * e + 1] = <float>(y / nlen)
+            unit[3 * e + 2] = <float>(z / nlen)
+        else:
+            nok[e] = 2
+    return nok[e] == 1
+
+
+cdef int _permute32(int32_t *arr, const int32_t *order, Py_ssize_t k) except -1:
+    """Corners of triangle order[j] to triangle j (three per triangle)."""
+    cdef int32_t *old = <int32_t *>malloc(3 * k * sizeof(int32_t))
+    cdef Py_ssize_t j
+    if old == NULL:
+        raise MemoryError()
+    memcpy(old, arr, 3 * k * sizeof(int32_t))
+    for j in range(k):
+        memcpy(&arr[3 * j], &old[3 * order[j]], 3 * sizeof(int32_t))
+    free(old)
+    return 0
+
+
+cdef int _permute64(uint64_t *arr, const int32_t *order, Py_ssize_t k) except -1:
+    cdef uint64_t *old = <uint64_t *>malloc(3 * k * sizeof(uint64_t))
+    cdef Py_ssize_t j
+    if old == NULL:
+        raise MemoryError()
+    memcpy(old, arr, 3 * k * sizeof(uint64_t))
+    for j in range(k):
+        memcpy(&arr[3 * j], &old[3 * order[j]], 3 * sizeof(uint64_t))
+    free(old)
+    return 0
+
+
+def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_mat):
+    """One object's draw data, as ``madview.model._object_numpy`` builds it.
+
+    ``pos`` float32 (nv, 3); ``vnorm`` ints (nv',) (used when nv' == nv); ``nrm`` float32/64 (nn, 3);
+    ``vidx`` ints (P, 3); ``pmat``, ``fidx`` ints (P,); ``uv`` float32 (P, 3, 2); ``smooth`` uint8
+    (n_mat + 1,) (the last: the fallback grey). Returns None when an input is not of that form (the
+    caller then uses the numpy path), else ``(bad_index, nonfinite, zero_area, bad_material, runs,
+    vertices, normals, uvs, indices)``: counts, ``runs`` = [(material, t0, t1, v0, v1)] and the
+    arrays (None when no triangle is kept), ``indices`` (k, 3) uint32 relative to each run's v0.
+    """
+    cdef Py_buffer bpos, bvn, bnrm, bvidx, bpmat, bfidx, buv, bsm
+    cdef Arr apos, avn, anrm, avidx, apmat, afidx, auv, asm
+    cdef int bad = 0
+    cdef int opened = 0
+    cdef Py_ssize_t nv, nn, P, k, n, i, j, r, m, t, e, d, S, nvv, n_here, nmix, U, u_mix, ptr, vid
+    cdef int64_t a, b, c, v, f, ci, face, cid, mm
+    cdef Py_ssize_t nbad = 0, nnonfin = 0, nzero = 0, nbadmat = 0
+    cdef double scale, thr, cx, cy, cz, a2, x, y, z, nlen, dd
+    cdef bint any_fin, has_vn, sm, table, in_order
+    cdef float fu, fv
+    cdef float fuv[2]
+    cdef uint8_t *vfin = NULL
+    cdef uint8_t *nok = NULL
+    cdef float *unit = NULL
+    cdef int32_t *kept = NULL
+    cdef int32_t *mat_of = NULL
+    cdef int32_t *sorted_t = NULL
+    cdef int64_t *tstart = NULL
+    cdef int64_t *vstart = NULL
+    cdef int64_t *good_m = NULL
+    cdef int32_t *rep = NULL
+    cdef int32_t *lst = NULL
+    cdef int32_t *tmp = NULL
+    cdef Work w
+    cdef float[:, ::1] ovpos, ovnrm, ovuv
+    cdef uint32_t[:, ::1] oidx
+    cdef uint32_t *idx
+    w.cv = NULL
+    w.cc = NULL
+    w.cu = NULL
+    w.tm = NULL
+    try:
+        bad |= _open(pos, &bpos, &apos, 2, 3, 0, True)
+        opened = 1
+        bad |= _open(vnorm, &bvn, &avn, 1, 0, 0, False)
+        opened = 2
+        bad |= _open(nrm, &bnrm, &anrm, 2, 3, 0, True)
+        opened = 3
+        bad |= _open(vidx, &bvidx, &avidx, 2, 3, 0, False)
+        opened = 4
+        bad |= _open(pmat, &bpmat, &apmat, 1, 0, 0, False)
+        opened = 5
+        bad |= _open(fidx, &bfidx, &afidx, 1, 0, 0, False)
+        opened = 6
+        bad |= _open(uv, &buv, &auv, 3, 3, 2, True)
+        opened = 7
+        bad |= _open(smooth, &bsm, &asm, 1, 0, 0, False)
+        opened = 8
+        nv = apos.n0
+        P = avidx.n0
+        nn = anrm.n0
+        if (bad or apos.kind != K_F4 or auv.kind != K_F4 or asm.kind != K_U1 or asm.n0 != n_mat + 1
+                or apmat.n0 != P or afidx.n0 != P or auv.n0 != P or n_mat < 0
+                or P >= (1 << 28) or nv >= (1 << 30) or nn >= (1 << 30)):
+            return None
+        has_vn = avn.n0 == nv
+
+        # ---- the normal table: each entry's unit normal and whether it is usable, worked out on
+        # first use (nok: 0 = not yet, 1 = usable, 2 = not)
+        nok = <uint8_t *>malloc(nn + 1)
+        unit = <float *>malloc((3 * nn + 1) * sizeof(float))
+        if nok == NULL or unit == NULL:
+            raise MemoryError()
+        memset(nok, 0, nn + 1)
+
+        # ---- the vertices: which are finite, and the scale of the zero-area test
+        kept = <int32_t *>malloc((P + 1) * sizeof(int32_t))
+        vfin = <uint8_t *>malloc(nv + 1)
+        mat_of = <int32_t *>malloc((P + 1) * sizeof(int32_t))
+        tstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
+        vstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
+        good_m = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
+        w.cv = <int32_t *>malloc((3 * P + 1) * sizeof(int32_t))
+        w.cc = <int32_t *>malloc((3 * P + 1) * sizeof(int32_t))
+        w.cu = <uint64_t *>malloc((3 * P + 1) * sizeof(uint64_t))
+        if (kept == NULL or vfin == NULL or mat_of == NULL or tstart == NULL or vstart == NULL
+                or good_m == NULL or w.cv == NULL or w.cc == NULL or w.cu == NULL):
+            raise MemoryError()
+        scale = 0.0
+        any_fin = False
+        for i in range(nv):
+            x = _getf32(&apos, i, 0, 0)
+            y = _getf32(&apos, i, 1, 0)
+            z = _getf32(&apos, i, 2, 0)
+            if isfinite(x) and isfinite(y) and isfinite(z):
+                vfin[i] = 1
+                any_fin = True
+                if fabs(x) > scale:
+                    scale = fabs(x)
+                if fabs(y) > scale:
+                    scale = fabs(y)
+                if fabs(z) > scale:
+                    scale = fabs(z)
+            else:
+                vfin[i] = 0
+        if not any_fin:
+            scale = 1.0
+        if not (scale > 0):
+            scale = 1.0
+        thr = 1e-12 * scale * scale
+
+        # ---- one pass over the triangles: out-of-range indices, then NaN/inf vertices, then zero
+        # area; a kept triangle's material (out of range: the fallback grey, n_mat) and its corners:
+        # vertex, normal id (a table entry, or nn + the kept triangle's index), UV bits
+        memset(tstart, 0, (n_mat + 2) * sizeof(int64_t))
+        k = 0
+        n_here = 0
+        in_order = True
+        for i in range(P):
+            a = _geti(&avidx, i, 0)
+            b = _geti(&avidx, i, 1)
+            c = _geti(&avidx, i, 2)
+            if a < 0 or a >= nv or b < 0 or b >= nv or c < 0 or c >= nv:
+                nbad += 1
+                continue
+            if not (vfin[a] and vfin[b] and vfin[c]):
+                nnonfin += 1
+                continue
+            a2 = _cross(&apos, a, b, c, &cx, &cy, &cz)
+            if not (a2 > thr):
+                nzero += 1
+                continue
+            t = k
+            kept[t] = <int32_t>i
+            k += 1
+            m = _geti(&apmat, i, 0)
+            if m < 0 or m >= n_mat:
+                m = n_mat
+                nbadmat += 1
+            mat_of[t] = <int32_t>m
+            tstart[m + 1] += 1
+            if m + 1 < n_here:
+                in_order = False
+            elif m + 1 > n_here:
+                n_here = m + 1
+            face = -1  # the flat normal id, read when a corner needs it
+            sm = (<const uint8_t *>(asm.p + m * asm.s0))[0] != 0 and nn > 0 and has_vn
+            for r in range(3):
+                v = a if r == 0 else (b if r == 1 else c)
+                cid = -1
+                if sm:
+                    ci = _geti(&avn, v, 0)
+                    if 0 <= ci < nn and _usable(&anrm, nok, unit, ci):
+                        cid = ci
+                if cid < 0:
+                    if face < 0:
+                        f = _geti(&afidx, i, 0)
+                        face = f if (0 <= f < nn and _usable(&anrm, nok, unit, f)) else nn + t
+                    cid = face
+                fu = _getf32(&auv, i, r, 0)
+                fv = _getf32(&auv, i, r, 1)
+                fuv[0] = fu if isfinite(fu) else 0.0
+                fuv[1] = fv if isfinite(fv) else 0.0
+                e = 3 * t + r
+                w.cv[e] = <int32_t>v
+                w.cc[e] = <int32_t>cid
+                memcpy(&w.cu[e], fuv, 8)
+        if k == 0:
+            return (nbad, nnonfin, nzero, 0, [], None, None, None, None)
+        for m in range(n_mat + 1):
+            tstart[m + 1] += tstart[m]
+        n = 3 * k
+        if in_order:  # materials already in order (the usual case): the corners stay where they are
+            w.tm = mat_of
+            mat_of = NULL
+        else:  # stable by material: move the corners
+            sorted_t = <int32_t *>malloc(k * sizeof(int32_t))
+            w.tm = <int32_t *>malloc(k * sizeof(int32_t))
+            if sorted_t == NULL or w.tm == NULL:
+                raise MemoryError()
+            memcpy(vstart, tstart, (n_mat + 2) * sizeof(int64_t))  # (a cursor per material)
+            for t in range(k):
+                sorted_t[vstart[mat_of[t]]] = <int32_t>t
+                vstart[mat_of[t]] += 1
+            for j in range(k):
+                w.tm[j] = mat_of[sorted_t[j]]
+            _permute32(w.cv, sorted_t, k)
+            _permute32(w.cc, sorted_t, k)
+            _permute64(w.cu, sorted_t, k)
+
+        # ---- distinct corners
+        nvv = nv if nv > 0 else 1
+        S = n_here * nvv
+        table = S <= 4 * n + 65536
+        lst = <int32_t *>malloc(n * sizeof(int32_t))
+        tmp = <int32_t *>malloc(n * sizeof(int32_t))
+        if lst == NULL or tmp == NULL:
+            raise MemoryError()
+        memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
+        nmix = 0
+        if table:
+            rep = <int32_t *>malloc(S * sizeof(int32_t))
+            if rep == NULL:
+                raise MemoryError()
+            memset(rep, 0xFF, S * sizeof(int32_t))  # -1: no corner yet
+            for e in range(n):
+                d = w.tm[e // 3] * nvv + w.cv[e]
+                r = rep[d]
+                if r == -1:
+                    rep[d] = <int32_t>e
+                    good_m[w.tm[e // 3]] += 1
+                elif r >= 0 and (w.cc[r] != w.cc[e] or w.cu[r] != w.cu[e]):
+                    rep[d] = -2
+                    good_m[w.tm[e // 3]] -= 1
+            for e in range(n):
+                if rep[w.tm[e // 3] * nvv + w.cv[e]] == -2:
+                    lst[nmix] = <int32_t>e
+                    nmix += 1
+        else:
+            for e in range(n):
+                lst[e] = <int32_t>e
+            nmix = n
+        u_mix = 0
+        if nmix:
+            if _sort_unique(&w, lst, nmix, nvv, n_mat + 1, tmp, &u_mix) < 0:
+                raise MemoryError()
+        U = u_mix
+        for m in range(n_mat + 1):
+            U += good_m[m]
+
+        ovpos = np.empty((U, 3), np.float32)
+        ovnrm = np.empty((U, 3), np.float32)
+        ovuv = np.empty((U, 2), np.float32)
+        oidx = np.empty((k, 3), np.uint32)
+        idx = &oidx[0, 0]
+        # ---- number the vertices material by material and write them out
+        vid = 0
+        ptr = 0
+        for m in range(n_here):
+            vstart[m] = vid
+            if table:
+                for v in range(nvv):
+                    d = m * nvv + v
+                    if rep[d] >= 0:
+                        _emit(&w, rep[d], vid, &apos, &avidx, kept, unit, nn,
+                              &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
+                        rep[d] = <int32_t>vid
+                        vid += 1
+            while ptr < nmix and w.tm[lst[ptr] // 3] == m:
+                e = lst[ptr]
+                if ptr == 0 or w.tm[lst[ptr - 1] // 3] != m or w.cv[lst[ptr - 1]] != w.cv[e] or \
+                        w.cc[lst[ptr - 1]] != w.cc[e] or w.cu[lst[ptr - 1]] != w.cu[e]:
+                    _emit(&w, <int32_t>e, vid, &apos, &avidx, kept, unit, nn,
+                          &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
+                    vid += 1
+                idx[e] = <uint32_t>(vid - 1 - vstart[m])
+                ptr += 1
+        if table:
+            for e in range(n):
+                d = w.tm[e // 3] * nvv + w.cv[e]
+                if rep[d] >= 0:
+                    idx[e] = <uint32_t>(rep[d] - vstart[w.tm[e // 3]])
+        vstart[n_here] = vid
+        runs = []
+        for m in range(n_here):
+            if tstart[m + 1] > tstart[m]:
+                e = m + 1
+                runs.append((m, tstart[m], tstart[m + 1], vstart[m], vstart[e] if e < n_here else vid))
+        return (nbad, nnonfin, nzero, nbadmat, runs,
+                np.asarray(ovpos), np.asarray(ovnrm), np.asarray(ovuv), np.asarray(oidx))
+    finally:
+        if opened >= 1:
+            PyBuffer_Release(&bpos)
+        if opened >= 2:
+            PyBuffer_Release(&bvn)
+        if opened >= 3:
+            PyBuffer_Release(&bnrm)
+        if opened >= 4:
+            PyBuffer_Release(&bvidx)
+        if opened >= 5:
+            PyBuffer_Release(&bpmat)
+        if opened >= 6:
+            PyBuffer_Release(&bfidx)
+        if opened >= 7:
+            PyBuffer_Release(&buv)
+        if opened >= 8:
+            PyBuffer_Release(&bsm)
+        free(vfin)
+        free(nok)
+        free(unit)
+        free(kept)
+        free(mat_of)
+        free(sorted_t)
+        free(tstart)
+        free(vstart)
+        free(good_m)
+        free(rep)
+        free(lst)
+        free(tmp)
+        free(w.cv)
+        free(w.cc)
+        free(w.cu)
+        free(w.tm)
