@@ -571,10 +571,14 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         for m in range(n_mat + 1):
             U += good_m[m]
 
-        ovpos = np.empty((U, 3), np.float32)
-        ovnrm = np.empty((U, 3), np.float32)
-        ovuv = np.empty((U, 2), np.float32)
-        oidx = np.empty((k, 3), np.uint32)
+        vpos_arr = np.empty((U, 3), np.float32)  # (returned as made: no memoryview objects kept alive)
+        vnrm_arr = np.empty((U, 3), np.float32)
+        vuv_arr = np.empty((U, 2), np.float32)
+        idx_arr = np.empty((k, 3), np.uint32)
+        ovpos = vpos_arr
+        ovnrm = vnrm_arr
+        ovuv = vuv_arr
+        oidx = idx_arr
         idx = &oidx[0, 0]
         # ---- number the vertices material by material and write them out
         vid = 0
@@ -609,8 +613,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             if tstart[m + 1] > tstart[m]:
                 e = m + 1
                 runs.append((m, tstart[m], tstart[m + 1], vstart[m], vstart[e] if e < n_here else vid))
-        return (nbad, nnonfin, nzero, nbadmat, runs,
-                np.asarray(ovpos), np.asarray(ovnrm), np.asarray(ovuv), np.asarray(oidx))
+        return (nbad, nnonfin, nzero, nbadmat, runs, vpos_arr, vnrm_arr, vuv_arr, idx_arr)
     finally:
         if opened >= 1:
             PyBuffer_Release(&bpos)

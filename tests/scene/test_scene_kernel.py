@@ -459,3 +459,19 @@ def random_mesh(draw):
 @given(random_mesh())
 def test_random_meshes(g):
     same(g)
+
+
+def test_kernel_arrays_are_plain_numpy_arrays():
+    """The kernel hands back the arrays it made (a Cython memoryview wrapped in an array would keep
+    its own object alive per array: +80 MB on a 20,000-object chain)."""
+    ship = load_ship(SHIPS / "R1" / "Kestrel.shp")
+    saved, model._object_fn = model._object_fn, model._object_kernel
+    try:
+        scene = model.SceneData.from_ship(ship)
+    finally:
+        model._object_fn = saved
+    for m in scene.meshes:
+        for a in (m.vertices, m.vertex_normals, m.vertex_uvs, m.indices):
+            while a.base is not None:
+                assert isinstance(a.base, np.ndarray), type(a.base)
+                a = a.base

@@ -1,0 +1,122 @@
+"""Benchmark building draw data for big meshes: ``SceneData.from_geo`` through the compiled scene kernel
+(``madview/_scene_c.pyx``) against its numpy path, on the same loaded GEO, in the same run.
+
+The ships are the benchmarks' big ships (``benchmarks/big_ship.py``: the demo fighter subdivided to
+50k, 200k and 1M triangles, every material smooth; ``--big``), made in a temporary folder and loaded
+once. Each path then builds the whole ``SceneData`` (objects, materials, every object's validated,
+merged, indexed meshes) from the same ``GeoFile``, alternating (who goes first alternates) after one
+untimed warm-up each; the medians are compared, and the two scenes are checked equal (warnings,
+meshes, every vertex, normal, UV and index). The ratio is the numpy path's time over the kernel's.
+
+The goal is the scene step's share of ``madview render --samples 0`` being 3x faster than f3d
+(issue 18): start-up, reading, GL and drawing already take most of that budget, which leaves about
+5 ms at 50k, 10 ms at 200k and 50 ms at 1M triangles. Figures only; asserts nothing.
+
+    python benchmarks/bench_scene.py [--runs 7] [--big 50000,200000,1000000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _report  # noqa: E402
+import big_ship  # noqa: E402
+
+#: the scene step's budget per size (ms): what 3x f3d leaves after start-up, reading, GL and drawing
+BUDGET_MS = {50_000: 5.0, 200_000: 10.0, 1_000_000: 50.0}
+
+
+def _label(n: int) -> str:
+    return f"{n // 1000}k" if n < 1_000_000 else f"{n / 1e6:g}M"
+
+
+def build(fn, geo):
+    from madview import model
+
+    saved, model._object_fn = model._object_fn, fn
+    try:
+        t = time.perf_counter()
+        scene = model.SceneData.from_geo(geo)
+        return time.perf_counter() - t, scene
+    finally:
+        model._object_fn = saved
+
+
+def same_scene(a, b) -> bool:
+    if a.warnings != b.warnings or len(a.meshes) != len(b.meshes):
+        return False
+    for x, y in zip(a.meshes, b.meshes):
+        if (x.object, x.material) != (y.object, y.material):
+            return False
+        for f in ("vertices", "vertex_normals", "vertex_uvs", "indices"):
+            if getattr(x, f).tobytes() != getattr(y, f).tobytes():
+                return False
+    return True
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--runs", type=int, default=7)
+    ap.add_argument("--big", default="50000,200000,1000000", help="triangle counts of the big ships")
+    args = ap.parse_args(argv)
+    from madview import model
+    from madview.ship import load_ship
+
+    if model.KERNEL != "cython":
+        print("the compiled scene kernel is not built (python setup.py inplace): nothing to compare")
+        return 1
+    sizes = [int(s) for s in args.big.split(",") if s.strip()]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="madview-bench-scene-") as tmp:
+        for n in sizes:
+            ship = load_ship(big_ship.make_big_ship(Path(tmp), n))
+            geo = ship.geo
+            times: dict[str, list[float]] = {"numpy": [], "cython": []}
+            paths = {"numpy": model._object_numpy, "cython": model._object_kernel}
+            scenes = {name: build(fn, geo)[1] for name, fn in paths.items()}  # warm-up
+            ok = same_scene(scenes["numpy"], scenes["cython"])
+            scene = scenes["cython"]
+            del scenes
+            for r in range(args.runs):
+                for name in ("numpy", "cython") if r % 2 == 0 else ("cython", "numpy"):
+                    times[name].append(build(paths[name], geo)[0])
+            rows.append((n, scene.triangle_count, scene.unique_vertex_count, times, ok))
+            del ship, geo, scene
+    print(
+        f"SceneData.from_geo on the big ships (ship loaded), median of {args.runs} runs each, "
+        f"alternating; {_report.load_line()}"
+    )
+    print(
+        f"{'ship':<8} {'triangles':>10} {'vertices':>9} {'numpy ms':>9} {'kernel ms':>10} {'ratio':>7}  same"
+    )
+    for n, tris, verts, times, ok in rows:
+        t_np = statistics.median(times["numpy"]) * 1e3
+        t_c = statistics.median(times["cython"]) * 1e3
+        print(
+            f"Big{_label(n):<5} {tris:>10,} {verts:>9,} {t_np:9.1f} {t_c:10.1f} {t_np / t_c:6.1f}x  {'yes' if ok else 'NO'}"
+        )
+        budget = BUDGET_MS.get(n)
+        _report.bench(
+            f"scene step (`SceneData.from_geo`), Big{_label(n)} ({tris:,} triangles)",
+            f"{t_c:.1f} ms",
+            f"numpy path: {t_np:.1f} ms",
+            _report.times(t_np / t_c),
+            f"<= {budget:g} ms (3x f3d's budget)" if budget else "",
+            (t_c <= budget and ok) if budget else None,
+            group="scene",
+        )
+    return 0 if all(r[4] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
