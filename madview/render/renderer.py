@@ -61,7 +61,7 @@ class Light:
     world: bool = False
 
 
-MAX_LIGHTS = 4  # shaders/mesh.frag
+MAX_LIGHTS = 4  # shaders/mesh.vert
 
 
 @dataclass(frozen=True)
