@@ -173,6 +173,13 @@ class DrawMaterial:
         return self.texture is not None
 
 
+def _rows(a, dtype, width: int) -> np.ndarray:
+    """``a`` as a C-contiguous (n, width) array of ``dtype``; ``a`` itself when it already is one (no
+    view objects to keep per mesh: a ship can have tens of thousands)."""
+    a = np.ascontiguousarray(a, dtype=dtype)
+    return a if a.ndim == 2 and a.shape[1] == width else a.reshape(-1, width)
+
+
 class DrawMesh:
     """Triangles of one object in one material, indexed: unique vertices and three indices per triangle.
 
@@ -206,10 +213,10 @@ class DrawMesh:
             vertices, vertex_normals, vertex_uvs = positions, normals, uvs
             n = 0 if vertices is None else len(vertices)
             indices = np.arange(n - n % 3, dtype=np.uint32).reshape(-1, 3)
-        self.vertices = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)  # object space
-        self.vertex_normals = np.ascontiguousarray(vertex_normals, dtype=np.float32).reshape(-1, 3)  # unit
-        self.vertex_uvs = np.ascontiguousarray(vertex_uvs, dtype=np.float32).reshape(-1, 2)
-        self.indices = np.ascontiguousarray(indices, dtype=np.uint32).reshape(-1, 3)
+        self.vertices = _rows(vertices, np.float32, 3)  # object space
+        self.vertex_normals = _rows(vertex_normals, np.float32, 3)  # unit
+        self.vertex_uvs = _rows(vertex_uvs, np.float32, 2)
+        self.indices = _rows(indices, np.uint32, 3)
 
     @property
     def count(self) -> int:
@@ -845,6 +852,11 @@ def _object_kernel(
             f"object {name!r}: {bad_mat} triangles name a material index outside 0..{n_mat - 1}; "
             "drawn in a default grey"
         )
+    if len(runs) == 1:  # one material: the arrays themselves, not views of them
+        meshes.append(
+            DrawMesh(p, runs[0][0], vertices=vpos, vertex_normals=vnrm, vertex_uvs=vuv, indices=tri_idx)
+        )
+        return False, bool(bad_mat)
     for m, t0, t1, v0, v1 in runs:
         meshes.append(
             DrawMesh(
