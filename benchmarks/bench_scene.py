@@ -18,11 +18,14 @@ The goal is the scene step's share of ``madview render --samples 0`` being 3x fa
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the madview CLI runs (before numpy is imported)
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:

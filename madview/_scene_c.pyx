@@ -357,9 +357,10 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
     cdef int opened = 0
     cdef Py_ssize_t nv, nn, P, k, n, i, j, r, m, t, e, d, S, nvv, n_here, nmix, U, u_mix, ptr, vid
     cdef int64_t a, b, c, v, f, ci, face, cid, mm
-    cdef Py_ssize_t nbad = 0, nnonfin = 0, nzero = 0, nbadmat = 0
+    cdef Py_ssize_t nbad = 0, nnonfin = 0, nzero = 0, nbadmat = 0, n_bad_groups = 0
     cdef double scale, thr, cx, cy, cz, a2, x, y, z, nlen, dd
-    cdef bint any_fin, has_vn, sm, table, in_order
+    cdef bint any_fin, has_vn, sm, table, in_order, spec
+    cdef int32_t q
     cdef float fu, fv
     cdef float fuv[2]
     cdef uint8_t *vfin = NULL
@@ -415,6 +416,8 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         if nok == NULL or unit == NULL:
             raise MemoryError()
         memset(nok, 0, nn + 1)
+        for e in range(nn):
+            _usable(&anrm, nok, unit, e)
 
         # ---- the vertices: which are finite, and the scale of the zero-area test
         kept = <int32_t *>malloc((P + 1) * sizeof(int32_t))
@@ -456,9 +459,19 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         # area; a kept triangle's material (out of range: the fallback grey, n_mat) and its corners:
         # vertex, normal id (a table entry, or nn + the kept triangle's index), UV bits
         memset(tstart, 0, (n_mat + 2) * sizeof(int64_t))
+        memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
         k = 0
         n_here = 0
         in_order = True
+        # the (material, vertex) table of the distinct corners (see below) is filled in this pass too
+        # when the triangles come in material order and a table over every material is not too big
+        nvv = nv if nv > 0 else 1
+        spec = (n_mat + 1) * nvv <= 12 * P + 65536
+        if spec:
+            rep = <int32_t *>malloc((n_mat + 1) * nvv * sizeof(int32_t))
+            if rep == NULL:
+                raise MemoryError()
+            memset(rep, 0xFF, (n_mat + 1) * nvv * sizeof(int32_t))  # -1: no corner yet
         for i in range(P):
             a = _geti(&avidx, i, 0)
             b = _geti(&avidx, i, 1)
@@ -508,6 +521,16 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 w.cv[e] = <int32_t>v
                 w.cc[e] = <int32_t>cid
                 memcpy(&w.cu[e], fuv, 8)
+                if spec and in_order:
+                    d = m * nvv + v
+                    q = rep[d]
+                    if q == -1:
+                        rep[d] = <int32_t>e
+                        good_m[m] += 1
+                    elif q >= 0 and (w.cc[q] != cid or w.cu[q] != w.cu[e]):
+                        rep[d] = -2
+                        good_m[m] -= 1
+                        n_bad_groups += 1
         if k == 0:
             return (nbad, nnonfin, nzero, 0, [], None, None, None, None)
         for m in range(n_mat + 1):
@@ -531,34 +554,43 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             _permute32(w.cc, sorted_t, k)
             _permute64(w.cu, sorted_t, k)
 
-        # ---- distinct corners
-        nvv = nv if nv > 0 else 1
+        # ---- distinct corners: a table over (material, vertex) takes every group whose corners
+        # agree (filled above when it could be); the corners of the other groups are sorted
         S = n_here * nvv
         table = S <= 4 * n + 65536
         lst = <int32_t *>malloc(n * sizeof(int32_t))
         tmp = <int32_t *>malloc(n * sizeof(int32_t))
         if lst == NULL or tmp == NULL:
             raise MemoryError()
-        memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
         nmix = 0
         if table:
-            rep = <int32_t *>malloc(S * sizeof(int32_t))
-            if rep == NULL:
-                raise MemoryError()
-            memset(rep, 0xFF, S * sizeof(int32_t))  # -1: no corner yet
-            for e in range(n):
-                d = w.tm[e // 3] * nvv + w.cv[e]
-                r = rep[d]
-                if r == -1:
-                    rep[d] = <int32_t>e
-                    good_m[w.tm[e // 3]] += 1
-                elif r >= 0 and (w.cc[r] != w.cc[e] or w.cu[r] != w.cu[e]):
-                    rep[d] = -2
-                    good_m[w.tm[e // 3]] -= 1
-            for e in range(n):
-                if rep[w.tm[e // 3] * nvv + w.cv[e]] == -2:
-                    lst[nmix] = <int32_t>e
-                    nmix += 1
+            if not (spec and in_order):
+                if rep == NULL:
+                    rep = <int32_t *>malloc(S * sizeof(int32_t))
+                    if rep == NULL:
+                        raise MemoryError()
+                memset(rep, 0xFF, S * sizeof(int32_t))  # -1: no corner yet
+                memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
+                n_bad_groups = 0
+                for j in range(k):
+                    m = w.tm[j]
+                    for e in range(3 * j, 3 * j + 3):
+                        d = m * nvv + w.cv[e]
+                        q = rep[d]
+                        if q == -1:
+                            rep[d] = <int32_t>e
+                            good_m[m] += 1
+                        elif q >= 0 and (w.cc[q] != w.cc[e] or w.cu[q] != w.cu[e]):
+                            rep[d] = -2
+                            good_m[m] -= 1
+                            n_bad_groups += 1
+            if n_bad_groups:  # the corners of the groups that disagree, in corner order
+                for j in range(k):
+                    d = w.tm[j] * nvv
+                    for e in range(3 * j, 3 * j + 3):
+                        if rep[d + w.cv[e]] == -2:
+                            lst[nmix] = <int32_t>e
+                            nmix += 1
         else:
             for e in range(n):
                 lst[e] = <int32_t>e
@@ -603,10 +635,13 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 idx[e] = <uint32_t>(vid - 1 - vstart[m])
                 ptr += 1
         if table:
-            for e in range(n):
-                d = w.tm[e // 3] * nvv + w.cv[e]
-                if rep[d] >= 0:
-                    idx[e] = <uint32_t>(rep[d] - vstart[w.tm[e // 3]])
+            for j in range(k):
+                m = w.tm[j]
+                d = m * nvv
+                r = vstart[m]
+                for e in range(3 * j, 3 * j + 3):
+                    if rep[d + w.cv[e]] >= 0:
+                        idx[e] = <uint32_t>(rep[d + w.cv[e]] - r)
         vstart[n_here] = vid
         runs = []
         for m in range(n_here):
