@@ -299,7 +299,8 @@ cdef inline void _emit(const Work *w, int32_t c, Py_ssize_t vid, const Arr *pos,
 
 cdef inline bint _usable(const Arr *nrm, uint8_t *nok, float *unit, int64_t e) noexcept nogil:
     """Normal table entry ``e`` (in range) is finite and not zero; its unit normal is then in
-    ``unit``. Computed once per entry, as the numpy path computes it (float64, then float32)."""
+    ``unit``. Worked out once per entry (``nok[e]`` 0: not yet), as the numpy path computes it
+    (float64, then float32)."""
     cdef double x, y, z, nlen
     if nok[e] == 0:
         x = _getf(nrm, e, 0, 0)
@@ -409,8 +410,8 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             return None
         has_vn = avn.n0 == nv
 
-        # ---- the normal table: each entry's unit normal and whether it is usable, worked out on
-        # first use (nok: 0 = not yet, 1 = usable, 2 = not)
+        # ---- the normal table: each entry's unit normal and whether it is usable (nok: 1 = usable,
+        # 2 = not), in one sequential pass (faster than on first use, in corner order)
         nok = <uint8_t *>malloc(nn + 1)
         unit = <float *>malloc((3 * nn + 1) * sizeof(float))
         if nok == NULL or unit == NULL:
