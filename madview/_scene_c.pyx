@@ -17,6 +17,27 @@ and sizes (``madview.model._object_kernel``) and uses the numpy path for anythin
 
 from cpython.buffer cimport PyBUF_RECORDS_RO, PyBuffer_Release, PyObject_GetBuffer
 from libc.stdlib cimport free, malloc
+
+
+cdef extern from *:
+    """
+    #include <stdlib.h>
+    #if defined(__linux__)
+    #include <sys/mman.h>
+    #endif
+    /* a block aligned to 2 MiB with transparent huge pages asked for (Linux); plain malloc elsewhere */
+    static void *madview_huge_alloc(size_t size) {
+    #if defined(__linux__) && defined(MADV_HUGEPAGE)
+        void *p = NULL;
+        if (posix_memalign(&p, (size_t)1 << 21, size) != 0) return NULL;
+        madvise(p, size, MADV_HUGEPAGE);  /* a hint: ignored where not supported */
+        return p;
+    #else
+        return malloc(size);
+    #endif
+    }
+    """
+    void *madview_huge_alloc(size_t size) nogil
 from libc.math cimport fabs, isfinite, sqrt
 from libc.stdint cimport int32_t, int64_t, uint8_t, uint16_t, uint32_t, uint64_t
 from libc.string cimport memcpy, memset
@@ -342,6 +363,50 @@ cdef int _permute64(uint64_t *arr, const int32_t *order, Py_ssize_t k) except -1
     return 0
 
 
+# scratch buffers kept from one object to the next (the kernel runs once per object; fresh large
+# blocks would be mapped and zeroed by the OS every time): grown on demand, freed by release()
+cdef void *_buf[11]
+cdef size_t _cap[11]
+
+
+cdef enum:
+    _HUGE = 1 << 21  # a transparent huge page: large buffers are aligned to it and asked to use them
+
+
+cdef void *_grab(int slot, size_t nbytes) noexcept:
+    """Scratch buffer ``slot`` of at least ``nbytes`` (contents undefined), or NULL. Large ones
+    are made of huge pages where the system allows it (one fault per 2 MiB instead of 512, as
+    numpy does for its own large arrays): first touches of fresh memory were a quarter of the time."""
+    cdef void *p = NULL
+    cdef size_t size
+    if _cap[slot] < nbytes:
+        free(_buf[slot])
+        _buf[slot] = NULL
+        _cap[slot] = 0
+        if nbytes >= _HUGE // 2:
+            size = (nbytes + _HUGE - 1) // _HUGE * _HUGE
+            p = madview_huge_alloc(size)
+            if p == NULL:
+                return NULL
+        else:
+            size = nbytes
+            p = malloc(size)
+            if p == NULL:
+                return NULL
+        _buf[slot] = p
+        _cap[slot] = size
+    return _buf[slot]
+
+
+def release():
+    """Free the scratch buffers (``SceneData.from_geo`` calls it after its last object)."""
+    cdef int i
+    for i in range(11):
+        free(_buf[i])
+        _buf[i] = NULL
+        _cap[i] = 0
+
+
 def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_mat):
     """One object's draw data, as ``madview.model._object_numpy`` builds it.
 
@@ -360,7 +425,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
     cdef int64_t a, b, c, v, f, ci, face, cid, mm
     cdef Py_ssize_t nbad = 0, nnonfin = 0, nzero = 0, nbadmat = 0, n_bad_groups = 0
     cdef double scale, thr, cx, cy, cz, a2, x, y, z, nlen, dd
-    cdef bint any_fin, has_vn, sm, table, in_order, spec
+    cdef bint any_fin, has_vn, sm, table, in_order, spec, tm_owned = False
     cdef int32_t q
     cdef float fu, fv
     cdef float fuv[2]
@@ -412,8 +477,8 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
 
         # ---- the normal table: each entry's unit normal and whether it is usable (nok: 1 = usable,
         # 2 = not), in one sequential pass (faster than on first use, in corner order)
-        nok = <uint8_t *>malloc(nn + 1)
-        unit = <float *>malloc((3 * nn + 1) * sizeof(float))
+        nok = <uint8_t *>_grab(0, nn + 1)
+        unit = <float *>_grab(1, (3 * nn + 1) * sizeof(float))
         if nok == NULL or unit == NULL:
             raise MemoryError()
         memset(nok, 0, nn + 1)
@@ -421,15 +486,15 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             _usable(&anrm, nok, unit, e)
 
         # ---- the vertices: which are finite, and the scale of the zero-area test
-        kept = <int32_t *>malloc((P + 1) * sizeof(int32_t))
-        vfin = <uint8_t *>malloc(nv + 1)
-        mat_of = <int32_t *>malloc((P + 1) * sizeof(int32_t))
+        kept = <int32_t *>_grab(2, (P + 1) * sizeof(int32_t))
+        vfin = <uint8_t *>_grab(3, nv + 1)
+        mat_of = <int32_t *>_grab(4, (P + 1) * sizeof(int32_t))
         tstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
         vstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
         good_m = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
-        w.cv = <int32_t *>malloc((3 * P + 1) * sizeof(int32_t))
-        w.cc = <int32_t *>malloc((3 * P + 1) * sizeof(int32_t))
-        w.cu = <uint64_t *>malloc((3 * P + 1) * sizeof(uint64_t))
+        w.cv = <int32_t *>_grab(5, (3 * P + 1) * sizeof(int32_t))
+        w.cc = <int32_t *>_grab(6, (3 * P + 1) * sizeof(int32_t))
+        w.cu = <uint64_t *>_grab(7, (3 * P + 1) * sizeof(uint64_t))
         if (kept == NULL or vfin == NULL or mat_of == NULL or tstart == NULL or vstart == NULL
                 or good_m == NULL or w.cv == NULL or w.cc == NULL or w.cu == NULL):
             raise MemoryError()
@@ -469,7 +534,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         nvv = nv if nv > 0 else 1
         spec = (n_mat + 1) * nvv <= 12 * P + 65536
         if spec:
-            rep = <int32_t *>malloc((n_mat + 1) * nvv * sizeof(int32_t))
+            rep = <int32_t *>_grab(8, (n_mat + 1) * nvv * sizeof(int32_t))
             if rep == NULL:
                 raise MemoryError()
             memset(rep, 0xFF, (n_mat + 1) * nvv * sizeof(int32_t))  # -1: no corner yet
@@ -539,10 +604,10 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         n = 3 * k
         if in_order:  # materials already in order (the usual case): the corners stay where they are
             w.tm = mat_of
-            mat_of = NULL
         else:  # stable by material: move the corners
             sorted_t = <int32_t *>malloc(k * sizeof(int32_t))
             w.tm = <int32_t *>malloc(k * sizeof(int32_t))
+            tm_owned = True
             if sorted_t == NULL or w.tm == NULL:
                 raise MemoryError()
             memcpy(vstart, tstart, (n_mat + 2) * sizeof(int64_t))  # (a cursor per material)
@@ -559,15 +624,15 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         # agree (filled above when it could be); the corners of the other groups are sorted
         S = n_here * nvv
         table = S <= 4 * n + 65536
-        lst = <int32_t *>malloc(n * sizeof(int32_t))
-        tmp = <int32_t *>malloc(n * sizeof(int32_t))
+        lst = <int32_t *>_grab(9, n * sizeof(int32_t))
+        tmp = <int32_t *>_grab(10, n * sizeof(int32_t))
         if lst == NULL or tmp == NULL:
             raise MemoryError()
         nmix = 0
         if table:
             if not (spec and in_order):
                 if rep == NULL:
-                    rep = <int32_t *>malloc(S * sizeof(int32_t))
+                    rep = <int32_t *>_grab(8, S * sizeof(int32_t))
                     if rep == NULL:
                         raise MemoryError()
                 memset(rep, 0xFF, S * sizeof(int32_t))  # -1: no corner yet
@@ -667,19 +732,9 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             PyBuffer_Release(&buv)
         if opened >= 8:
             PyBuffer_Release(&bsm)
-        free(vfin)
-        free(nok)
-        free(unit)
-        free(kept)
-        free(mat_of)
         free(sorted_t)
         free(tstart)
         free(vstart)
         free(good_m)
-        free(rep)
-        free(lst)
-        free(tmp)
-        free(w.cv)
-        free(w.cc)
-        free(w.cu)
-        free(w.tm)
+        if tm_owned:
+            free(w.tm)

@@ -549,15 +549,21 @@ class SceneData:
         empty: list[str] = []
         smooth_of = np.array([m.smooth for m in materials] + [False], dtype=bool)  # + the fallback grey
         object_meshes = _scene_kernel()
-        for p, fi in enumerate(order):
-            no_triangles, used_fallback = object_meshes(
-                p, names[p], objects[fi], n_mat, smooth_of, say, meshes
-            )
-            if no_triangles:
-                empty.append(names[p])
-            if used_fallback and fallback_material is None:
-                fallback_material = len(materials)
-                materials.append(DrawMaterial(name="(default)"))
+        try:
+            for p, fi in enumerate(order):
+                no_triangles, used_fallback = object_meshes(
+                    p, names[p], objects[fi], n_mat, smooth_of, say, meshes
+                )
+                if no_triangles:
+                    empty.append(names[p])
+                if used_fallback and fallback_material is None:
+                    fallback_material = len(materials)
+                    materials.append(DrawMaterial(name="(default)"))
+        finally:
+            if object_meshes is _object_kernel:  # its scratch buffers, kept from object to object
+                from madview import _scene_c  # type: ignore[attr-defined]  # (the built extension)
+
+                _scene_c.release()
         if empty and len(empty) == len(order):
             say(f"mesh has no triangles in any of its {len(order)} objects: drawing pivot markers only")
         elif empty:
