@@ -295,9 +295,10 @@ cdef int _sort_unique(const Work *w, int32_t *lst, Py_ssize_t n, Py_ssize_t nv, 
 
 
 cdef inline void _emit(const Work *w, int32_t c, Py_ssize_t vid, const Arr *pos, const Arr *vidx,
-                       const int32_t *kept, const float *unit, Py_ssize_t nn,
+                       const int32_t *kept, const Arr *nrm, Py_ssize_t nn,
                        float *vpos, float *vnrm, float *vuv) noexcept nogil:
-    """Write vertex ``vid`` from corner ``c``: position, normal (table or computed), UV."""
+    """Write vertex ``vid`` from corner ``c``: position, normal (a usable table entry made unit, or
+    the triangle's geometric one), UV."""
     cdef int64_t v = w.cv[c]
     cdef int64_t cid = w.cc[c]
     cdef int64_t i
@@ -305,36 +306,30 @@ cdef inline void _emit(const Work *w, int32_t c, Py_ssize_t vid, const Arr *pos,
     vpos[3 * vid] = _getf32(pos, v, 0, 0)
     vpos[3 * vid + 1] = _getf32(pos, v, 1, 0)
     vpos[3 * vid + 2] = _getf32(pos, v, 2, 0)
-    if cid < nn:
-        vnrm[3 * vid] = unit[3 * cid]
-        vnrm[3 * vid + 1] = unit[3 * cid + 1]
-        vnrm[3 * vid + 2] = unit[3 * cid + 2]
+    if cid < nn:  # as the numpy path: the float64 entry over its float64 length, then to float32
+        cx = _getf(nrm, cid, 0, 0)
+        cy = _getf(nrm, cid, 1, 0)
+        cz = _getf(nrm, cid, 2, 0)
+        a2 = sqrt(cx * cx + cy * cy + cz * cz)
     else:  # the kept triangle's geometric normal, recomputed as the validation computed it
         i = kept[cid - nn]
         a2 = _cross(pos, _geti(vidx, i, 0), _geti(vidx, i, 1), _geti(vidx, i, 2), &cx, &cy, &cz)
-        vnrm[3 * vid] = <float>(cx / a2)
-        vnrm[3 * vid + 1] = <float>(cy / a2)
-        vnrm[3 * vid + 2] = <float>(cz / a2)
+    vnrm[3 * vid] = <float>(cx / a2)
+    vnrm[3 * vid + 1] = <float>(cy / a2)
+    vnrm[3 * vid + 2] = <float>(cz / a2)
     memcpy(&vuv[2 * vid], &w.cu[c], 8)
 
 
-cdef inline bint _usable(const Arr *nrm, uint8_t *nok, float *unit, int64_t e) noexcept nogil:
-    """Normal table entry ``e`` (in range) is finite and not zero; its unit normal is then in
-    ``unit``. Worked out once per entry (``nok[e]`` 0: not yet), as the numpy path computes it
-    (float64, then float32)."""
+cdef inline bint _usable(const Arr *nrm, uint8_t *nok, int64_t e) noexcept nogil:
+    """Normal table entry ``e`` (in range) is finite and not zero (its float64 length, as the numpy
+    path computes it). Worked out once per entry (``nok[e]`` 0: not yet, 1: usable, 2: not)."""
     cdef double x, y, z, nlen
     if nok[e] == 0:
         x = _getf(nrm, e, 0, 0)
         y = _getf(nrm, e, 1, 0)
         z = _getf(nrm, e, 2, 0)
         nlen = sqrt(x * x + y * y + z * z)
-        if isfinite(nlen) and nlen > 1e-12:
-            nok[e] = 1
-            unit[3 * e] = <float>(x / nlen)
-            unit[3 * e + 1] = <float>(y / nlen)
-            unit[3 * e + 2] = <float>(z / nlen)
-        else:
-            nok[e] = 2
+        nok[e] = 1 if isfinite(nlen) and nlen > 1e-12 else 2
     return nok[e] == 1
 
 
@@ -431,7 +426,6 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
     cdef float fuv[2]
     cdef uint8_t *vfin = NULL
     cdef uint8_t *nok = NULL
-    cdef float *unit = NULL
     cdef int32_t *kept = NULL
     cdef int32_t *mat_of = NULL
     cdef int32_t *sorted_t = NULL
@@ -475,15 +469,15 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             return None
         has_vn = avn.n0 == nv
 
-        # ---- the normal table: each entry's unit normal and whether it is usable (nok: 1 = usable,
-        # 2 = not), in one sequential pass (faster than on first use, in corner order)
+        # ---- the normal table: which entries are usable (nok: 1 = usable, 2 = not), in one
+        # sequential pass (faster than on first use, in corner order); the unit normals of those
+        # used are made when their vertices are written
         nok = <uint8_t *>_grab(0, nn + 1)
-        unit = <float *>_grab(1, (3 * nn + 1) * sizeof(float))
-        if nok == NULL or unit == NULL:
+        if nok == NULL:
             raise MemoryError()
         memset(nok, 0, nn + 1)
         for e in range(nn):
-            _usable(&anrm, nok, unit, e)
+            _usable(&anrm, nok, e)
 
         # ---- the vertices: which are finite, and the scale of the zero-area test
         kept = <int32_t *>_grab(2, (P + 1) * sizeof(int32_t))
@@ -572,12 +566,12 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 cid = -1
                 if sm:
                     ci = _geti(&avn, v, 0)
-                    if 0 <= ci < nn and _usable(&anrm, nok, unit, ci):
+                    if 0 <= ci < nn and _usable(&anrm, nok, ci):
                         cid = ci
                 if cid < 0:
                     if face < 0:
                         f = _geti(&afidx, i, 0)
-                        face = f if (0 <= f < nn and _usable(&anrm, nok, unit, f)) else nn + t
+                        face = f if (0 <= f < nn and _usable(&anrm, nok, f)) else nn + t
                     cid = face
                 fu = _getf32(&auv, i, r, 0)
                 fv = _getf32(&auv, i, r, 1)
@@ -687,7 +681,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 for v in range(nvv):
                     d = m * nvv + v
                     if rep[d] >= 0:
-                        _emit(&w, rep[d], vid, &apos, &avidx, kept, unit, nn,
+                        _emit(&w, rep[d], vid, &apos, &avidx, kept, &anrm, nn,
                               &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
                         rep[d] = <int32_t>vid
                         vid += 1
@@ -695,7 +689,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 e = lst[ptr]
                 if ptr == 0 or w.tm[lst[ptr - 1] // 3] != m or w.cv[lst[ptr - 1]] != w.cv[e] or \
                         w.cc[lst[ptr - 1]] != w.cc[e] or w.cu[lst[ptr - 1]] != w.cu[e]:
-                    _emit(&w, <int32_t>e, vid, &apos, &avidx, kept, unit, nn,
+                    _emit(&w, <int32_t>e, vid, &apos, &avidx, kept, &anrm, nn,
                           &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
                     vid += 1
                 idx[e] = <uint32_t>(vid - 1 - vstart[m])
