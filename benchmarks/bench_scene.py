@@ -1,12 +1,15 @@
 """Benchmark building draw data for big meshes: ``SceneData.from_geo`` through the compiled scene kernel
-(``madview/_scene_c.pyx``) against its numpy path, on the same loaded GEO, in the same run.
+(``madview/_scene_c.pyx``) against its numpy path, on the same GEO, in the same run.
 
 The ships are the benchmarks' big ships (``benchmarks/big_ship.py``: the demo fighter subdivided to
-50k, 200k and 1M triangles, every material smooth; ``--big``), made in a temporary folder and loaded
-once. Each path then builds the whole ``SceneData`` (objects, materials, every object's validated,
-merged, indexed meshes) from the same ``GeoFile``, alternating (who goes first alternates) after one
-untimed warm-up each; the medians are compared, and the two scenes are checked equal (warnings,
-meshes, every vertex, normal, UV and index). The ratio is the numpy path's time over the kernel's.
+50k, 200k and 1M triangles, every material smooth; ``--big``), made in a temporary folder. Every
+timed run is a fresh process, as in ``madview render``: it loads the ship, makes its textures, then
+times one ``from_geo`` (objects, materials, every object's validated, merged, indexed meshes: what
+the renderer uploads), with ``MADVIEW_SCENE=numpy`` for the numpy path. A first call in a process
+pays for fresh memory and cold caches, which repeated calls in one process would hide. The two
+paths alternate run by run (who goes first alternates) after one untimed warm-up each; the medians
+are compared (the ratio is the numpy path's time over the kernel's), and in this process both
+paths' scenes are checked equal (warnings, meshes, every vertex, normal, UV and index).
 
 The goal is the scene step's share of ``madview render --samples 0`` being 3x faster than f3d
 (issue 18): start-up, reading, GL and drawing already take most of that budget, which leaves about
@@ -20,6 +23,7 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -41,6 +45,34 @@ BUDGET_MS = {50_000: 5.0, 200_000: 10.0, 1_000_000: 50.0}
 
 def _label(n: int) -> str:
     return f"{n // 1000}k" if n < 1_000_000 else f"{n / 1e6:g}M"
+
+
+CHILD = """
+import os, sys, time
+from madview import model
+from madview.ship import load_ship
+ship = load_ship(sys.argv[1])
+tex = model.team_textures(ship.textures, model.DEFAULT_BASE_COLOR, model.DEFAULT_STRIPE_COLOR,
+                          ship.base_scalar, ship.stripe_scalar)
+model._scene_kernel()  # (the extension's import is start-up, not the scene step)
+t = time.perf_counter()
+model.SceneData.from_geo(ship.geo, tex, order=[int(i) for i in ship.geo_index] or None,
+                         warn_missing_textures=False)
+print(time.perf_counter() - t, model.KERNEL)
+"""
+
+
+def cold(shp: Path, path: str) -> float:
+    """Seconds of one from_geo in a fresh process (after loading the ship), through ``path``."""
+    env = dict(
+        os.environ, MADVIEW_SCENE=path, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", CHILD, str(shp)], env=env, capture_output=True, text=True, check=True
+    )
+    secs, kernel = r.stdout.split()
+    assert kernel == path, (kernel, path)
+    return float(secs)
 
 
 def build(fn, geo):
@@ -82,22 +114,24 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory(prefix="madview-bench-scene-") as tmp:
         for n in sizes:
-            ship = load_ship(big_ship.make_big_ship(Path(tmp), n))
-            geo = ship.geo
-            times: dict[str, list[float]] = {"numpy": [], "cython": []}
+            shp = big_ship.make_big_ship(Path(tmp), n)
+            geo = load_ship(shp).geo
             paths = {"numpy": model._object_numpy, "cython": model._object_kernel}
-            scenes = {name: build(fn, geo)[1] for name, fn in paths.items()}  # warm-up
+            scenes = {name: build(fn, geo)[1] for name, fn in paths.items()}
             ok = same_scene(scenes["numpy"], scenes["cython"])
             scene = scenes["cython"]
-            del scenes
+            del scenes, geo
+            times: dict[str, list[float]] = {"numpy": [], "cython": []}
+            for name in paths:
+                cold(shp, name)  # warm-up: page cache, bytecode
             for r in range(args.runs):
                 for name in ("numpy", "cython") if r % 2 == 0 else ("cython", "numpy"):
-                    times[name].append(build(paths[name], geo)[0])
+                    times[name].append(cold(shp, name))
             rows.append((n, scene.triangle_count, scene.unique_vertex_count, times, ok))
-            del ship, geo, scene
+            del scene
     print(
-        f"SceneData.from_geo on the big ships (ship loaded), median of {args.runs} runs each, "
-        f"alternating; {_report.load_line()}"
+        f"SceneData.from_geo on the big ships, one call in a fresh process (ship loaded), median of "
+        f"{args.runs} runs each, alternating; {_report.load_line()}"
     )
     print(
         f"{'ship':<8} {'triangles':>10} {'vertices':>9} {'numpy ms':>9} {'kernel ms':>10} {'ratio':>7}  same"

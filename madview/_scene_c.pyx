@@ -378,7 +378,7 @@ cdef void *_grab(int slot, size_t nbytes) noexcept:
         free(_buf[slot])
         _buf[slot] = NULL
         _cap[slot] = 0
-        if nbytes >= _HUGE // 2:
+        if nbytes >= _HUGE:
             size = (nbytes + _HUGE - 1) // _HUGE * _HUGE
             p = madview_huge_alloc(size)
             if p == NULL:
