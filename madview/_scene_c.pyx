@@ -429,6 +429,8 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
     cdef int32_t *kept = NULL
     cdef int32_t *mat_of = NULL
     cdef int32_t *sorted_t = NULL
+    cdef int64_t *mrank = NULL
+    cdef Py_ssize_t n_rows
     cdef int64_t *tstart = NULL
     cdef int64_t *vstart = NULL
     cdef int64_t *good_m = NULL
@@ -525,13 +527,27 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         in_order = True
         # the (material, vertex) table of the distinct corners (see below) is filled in this pass too
         # when the triangles come in material order and a table over every material is not too big
+        # (its rows: only the materials the object's triangles name, in material order)
         nvv = nv if nv > 0 else 1
-        spec = (n_mat + 1) * nvv <= 12 * P + 65536
+        mrank = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
+        if mrank == NULL:
+            raise MemoryError()
+        for m in range(n_mat + 1):
+            mrank[m] = -1
+        for i in range(P):
+            mm = _geti(&apmat, i, 0)
+            mrank[mm if 0 <= mm < n_mat else n_mat] = -2
+        n_rows = 0
+        for m in range(n_mat + 1):
+            if mrank[m] == -2:
+                mrank[m] = n_rows
+                n_rows += 1
+        spec = n_rows * nvv <= 12 * P + 65536
         if spec:
-            rep = <int32_t *>_grab(8, (n_mat + 1) * nvv * sizeof(int32_t))
+            rep = <int32_t *>_grab(8, n_rows * nvv * sizeof(int32_t))
             if rep == NULL:
                 raise MemoryError()
-            memset(rep, 0xFF, (n_mat + 1) * nvv * sizeof(int32_t))  # -1: no corner yet
+            memset(rep, 0xFF, n_rows * nvv * sizeof(int32_t))  # -1: no corner yet
         for i in range(P):
             a = _geti(&avidx, i, 0)
             b = _geti(&avidx, i, 1)
@@ -582,7 +598,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 w.cc[e] = <int32_t>cid
                 memcpy(&w.cu[e], fuv, 8)
                 if spec and in_order:
-                    d = m * nvv + v
+                    d = mrank[m] * nvv + v
                     q = rep[d]
                     if q == -1:
                         rep[d] = <int32_t>e
@@ -626,16 +642,16 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         if table:
             if not (spec and in_order):
                 if rep == NULL:
-                    rep = <int32_t *>_grab(8, S * sizeof(int32_t))
+                    rep = <int32_t *>_grab(8, n_rows * nvv * sizeof(int32_t))
                     if rep == NULL:
                         raise MemoryError()
-                memset(rep, 0xFF, S * sizeof(int32_t))  # -1: no corner yet
+                memset(rep, 0xFF, n_rows * nvv * sizeof(int32_t))  # -1: no corner yet
                 memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
                 n_bad_groups = 0
                 for j in range(k):
                     m = w.tm[j]
                     for e in range(3 * j, 3 * j + 3):
-                        d = m * nvv + w.cv[e]
+                        d = mrank[m] * nvv + w.cv[e]
                         q = rep[d]
                         if q == -1:
                             rep[d] = <int32_t>e
@@ -646,7 +662,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                             n_bad_groups += 1
             if n_bad_groups:  # the corners of the groups that disagree, in corner order
                 for j in range(k):
-                    d = w.tm[j] * nvv
+                    d = mrank[w.tm[j]] * nvv
                     for e in range(3 * j, 3 * j + 3):
                         if rep[d + w.cv[e]] == -2:
                             lst[nmix] = <int32_t>e
@@ -677,9 +693,9 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         ptr = 0
         for m in range(n_here):
             vstart[m] = vid
-            if table:
+            if table and mrank[m] >= 0:
                 for v in range(nvv):
-                    d = m * nvv + v
+                    d = mrank[m] * nvv + v
                     if rep[d] >= 0:
                         _emit(&w, rep[d], vid, &apos, &avidx, kept, &anrm, nn,
                               &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
@@ -697,7 +713,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         if table:
             for j in range(k):
                 m = w.tm[j]
-                d = m * nvv
+                d = mrank[m] * nvv
                 r = vstart[m]
                 for e in range(3 * j, 3 * j + 3):
                     if rep[d + w.cv[e]] >= 0:
@@ -727,6 +743,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         if opened >= 8:
             PyBuffer_Release(&bsm)
         free(sorted_t)
+        free(mrank)
         free(tstart)
         free(vstart)
         free(good_m)
