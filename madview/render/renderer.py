@@ -133,6 +133,7 @@ def _key() -> Lighting:
 
 
 LIGHT_PRESETS = {"studio": _studio, "headlight": _headlight, "key": _key}
+_PRESET_RIGS: dict[str, Lighting] = {}
 DEFAULT_LIGHT = "studio"
 
 
@@ -141,10 +142,13 @@ def light_preset(name: str = DEFAULT_LIGHT, ambient: float | None = None) -> Lig
     (0 = none: unlit faces show only the material's ambient colour)."""
     from madview.errors import UsageError
 
-    make = LIGHT_PRESETS.get(str(name).lower())
+    key = str(name).lower()
+    make = LIGHT_PRESETS.get(key)
     if make is None:
         raise UsageError(f"--light {name!r}: expected one of {', '.join(LIGHT_PRESETS)}")
-    rig = make()
+    rig = _PRESET_RIGS.get(key)
+    if rig is None:  # rigs are frozen: one of each, built on first use (the viewer asks every frame)
+        rig = _PRESET_RIGS[key] = make()
     if ambient is not None:
         if not (math.isfinite(ambient) and 0.0 <= ambient <= 1.0):
             raise UsageError(f"--ambient {ambient:g}: expected a number from 0 to 1")
@@ -350,6 +354,7 @@ class Renderer:
         self._fullscreen: dict[str, moderngl.VertexArray] = {}  # "backdrop", "fxaa": compiled on first use
         self._grid = _Lines()  # rebuilt only when the bounds it is laid out for change
         self._axes = _Lines()  # built once
+        self._light_key: tuple | None = None  # (rig, view rotation if a light is in ship space)
         self._cam_key: tuple[float, float, float, float, float, bytes, float, bool] | None = None
         self._cam_mats: tuple[np.ndarray, np.ndarray, np.ndarray, bytes, bytes, bytes] | None = None
         self.resize(size, samples, fxaa)
@@ -660,6 +665,10 @@ class Renderer:
         vao.render(mgl.TRIANGLES, vertices=3)
 
     def _set_lighting(self, u, lighting: Lighting, view: np.ndarray) -> None:
+        key = (lighting, view[:3, :3].tobytes() if any(lt.world for lt in lighting.lights) else None)
+        if key == self._light_key:  # the uniforms already hold this rig in this view
+            return
+        self._light_key = key
         lights = lighting.view_lights(view)
         n = len(lights)
         pad = [Light((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0)] * (MAX_LIGHTS - n)

@@ -37,9 +37,11 @@ from madview.ui.window import Window, probe_display
 
 #: seconds between GPU scene rebuilds while a team colour picker is being dragged
 TEAM_REBUILD_INTERVAL = 0.12
-#: while nothing but time and the frame-time readout changes, the panel is rasterised at most
-#: this often (s); input, an action, a scripted event or a screenshot rasterise it at once
+#: while nothing but time and the frame-time readout changes, the panel is built and rasterised
+#: at most this often (s); input, an action, a scripted event or a screenshot do it at once
 UI_REFRESH_INTERVAL = 0.1
+#: frames the panel is still built after a change, so ImGui's and ImPlot's layouts settle
+UI_SETTLE_FRAMES = 3
 #: MSAA samples of a still picture on a software rasteriser (drawn once, then copied each frame)
 REFINE_SAMPLES = 4
 #: poses sampled per animation for its bounds (the ground grid holds still while it plays)
@@ -178,6 +180,7 @@ class App:
         self.refined_draws = 0  # still pictures drawn offscreen (with MSAA when refining)
         self._ui_state = None  # what the panel last saw (input, state revision, messages)
         self._ui_drawn_at = 0.0
+        self._ui_settle = 0  # frames still built after a change (see _ui_refresh)
 
         if backend not in WINDOW_BACKENDS:
             raise UsageError(f"window backend {backend!r}: expected one of {', '.join(WINDOW_BACKENDS)}")
@@ -368,12 +371,20 @@ class App:
         self._take_reload()
         ran = self._run_events()
         self._advance(dt)
-        self.window.new_ui_frame()
-        self.panel.draw()
+        # the panel is built (ImGui frame, widgets, draw data) only when it may look different:
+        # after input, an action, a scripted event, or every UI_REFRESH_INTERVAL while time runs;
+        # other frames show the cached UI layer (a software rasteriser's frame is mostly the scene)
+        build = not self.window.ui_cache or self._ui_refresh(now, ran)
+        if build:
+            self.window.new_ui_frame()
+            self.panel.draw()
+        else:
+            self.window.keep_ui_frame()
         self._rebuild_team_colours()
         self._draw_scene()
-        self.window.ui_opaque = self._opaque_ui_rects()
-        self.window.present(self._ui_refresh(now, ran))
+        if build:
+            self.window.ui_opaque = self._opaque_ui_rects()
+        self.window.present(True)
         if dt > 0:
             self.stats.add(dt)
         if self.stats.first_frame is None:
@@ -381,7 +392,8 @@ class App:
         for p in self._pending_screenshots:
             self._save_screenshot(p)
         self._pending_screenshots.clear()
-        self.panel.end_frame()
+        if build:
+            self.panel.end_frame()
 
     def _opaque_ui_rects(self) -> list[tuple[int, int, int, int]]:
         """The panel's rectangle in framebuffer pixels (its window is opaque), when shown."""
@@ -396,11 +408,20 @@ class App:
         ]
 
     def _ui_refresh(self, now: float, ran: bool) -> bool:
-        """Whether a changed panel is rasterised this frame (else the cached layer is shown)."""
+        """Whether the panel is built this frame (else the cached UI layer is shown as it is).
+
+        Built on input, an action, a scripted event, a screenshot, a changed state or message,
+        and for :data:`UI_SETTLE_FRAMES` frames after any of those (ImGui and ImPlot lay a
+        window or a plot out over a frame or two); else every :data:`UI_REFRESH_INTERVAL`."""
         win = self.window
         key = (win.input_serial, self.state.revision, self.error, self.notice, self.panel.visible)
         force = ran or bool(self._pending_screenshots) or bool(self.panel.pending) or key != self._ui_state
         self._ui_state = key
+        if force:
+            self._ui_settle = UI_SETTLE_FRAMES
+        elif self._ui_settle > 0:
+            self._ui_settle -= 1
+            force = True
         if force or now - self._ui_drawn_at >= UI_REFRESH_INTERVAL:
             self._ui_drawn_at = now
             return True

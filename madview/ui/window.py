@@ -310,10 +310,14 @@ class Window:
         win.target.use(); ...draw the scene into win.target...
         win.present()                   # imgui over the scene, blit, swap
 
+    (``win.keep_ui_frame()`` instead of ``new_ui_frame`` shows the cached UI layer unchanged.)
+
     ``handlers`` receive input *after* ImGui has seen it: ``on_key(key, scancode, action, mods)``,
     ``on_char(codepoint)``, ``on_mouse_button(button, action, mods)``, ``on_cursor(x, y)``,
     ``on_scroll(dx, dy)``, ``on_drop(paths)``, ``on_resize(w, h)``.
     """
+
+    _sizes: tuple[tuple[int, int], tuple[int, int]] | None = None  # (framebuffer, window) until the next poll
 
     def __init__(
         self,
@@ -493,6 +497,7 @@ class Window:
             call("on_drop", list(paths))
 
         def on_fb(_w, w, h):
+            self._sizes = None
             self.input_serial += 1
             call("on_resize", w, h)
 
@@ -551,14 +556,23 @@ class Window:
     # -- properties --------------------------------------------------------------------------
     @property
     def framebuffer_size(self) -> tuple[int, int]:
-        w, h = self.glfw.get_framebuffer_size(self.handle)
-        return int(w), int(h)
+        """The window's framebuffer in pixels (asked of the display once per :meth:`poll`: on X
+        each question is a round trip to the server)."""
+        if self._sizes is None:
+            self._sizes = self._query_sizes()
+        return self._sizes[0]
 
     @property
     def size(self) -> tuple[int, int]:
         """Window size in screen coordinates (mouse positions use these)."""
+        if self._sizes is None:
+            self._sizes = self._query_sizes()
+        return self._sizes[1]
+
+    def _query_sizes(self) -> tuple[tuple[int, int], tuple[int, int]]:
+        fw, fh = self.glfw.get_framebuffer_size(self.handle)
         w, h = self.glfw.get_window_size(self.handle)
-        return int(w), int(h)
+        return (int(fw), int(fh)), (int(w), int(h))
 
     @property
     def should_close(self) -> bool:
@@ -584,7 +598,9 @@ class Window:
 
     # -- frame -----------------------------------------------------------------------------
     def poll(self) -> None:
+        self._sizes = None  # a resize arrives while events are polled
         self.glfw.poll_events()
+        self._sizes = None
 
     def new_ui_frame(self) -> None:
         """Start an ImGui frame (and resize the target to the window if needed)."""
@@ -594,6 +610,13 @@ class Window:
         b.glfw_new_frame()
         self.imgui.new_frame()
         self._ui_frame_open = True
+
+    def keep_ui_frame(self) -> None:
+        """A frame without an ImGui frame: :meth:`present` shows the cached UI layer as it is
+        (with :attr:`ui_cache`; resizes the target to the window if needed)."""
+        self._ensure_target()
+        if self._ui_layer is not None and self._ui_layer.size != self._target_size:
+            self._ui_key = None  # the layer no longer matches the window: nothing to show
 
     def render_ui(self, refresh: bool = True) -> None:
         """Draw the ImGui frame over whatever the scene drew in the target.
@@ -605,6 +628,8 @@ class Window:
         rasteriser the ImGui pass is the dearest part of a frame and most frames repeat it.
         """
         if not self._ui_frame_open:
+            if self.ui_cache and self._ui_layer is not None and self._ui_key is not None:
+                self._composite_ui(self._ui_rects)  # no ImGui frame this time: the layer as it was
             return
         imgui = self.imgui
         imgui.render()
