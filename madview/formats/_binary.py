@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import os
+import stat
 import struct
 import zlib
 from pathlib import Path
@@ -29,15 +30,40 @@ def load_bytes(source, kind: str) -> tuple[bytes, str | None]:
         return source.read_bytes(), source.display
     p = source if isinstance(source, Path) else Path(os.fspath(source))
     try:
-        # what Path.read_bytes does, without its buffered layer: one fstat-sized read
-        with open(p, "rb", buffering=0) as fh:
-            return fh.readall(), str(p)
+        return _read_file(p), str(p)
     except FileNotFoundError:
         raise FormatError(str(p), None, "", f"no such {kind} file") from None
     except IsADirectoryError:
         raise FormatError(str(p), None, "", f"is a directory, expected a {kind} file") from None
     except OSError as e:
         raise FormatError(str(p), None, "", f"cannot be read: {e.strerror}") from None
+
+
+_OPEN_FLAGS = os.O_RDONLY | getattr(os, "O_BINARY", 0) | getattr(os, "O_CLOEXEC", 0)
+
+
+def _read_file(p: Path) -> bytes:
+    """The file's bytes: for a regular file one ``fstat`` and one ``read`` of that size (what
+    ``Path.read_bytes`` does, less its buffered layer, its ``lseek`` calls and the second
+    ``read`` that finds the end; a short read goes on to the end); anything else (a pipe, a
+    device, an empty file: /proc's report size 0) read to its end."""
+    fd = os.open(p, _OPEN_FLAGS)
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISREG(st.st_mode) and st.st_size > 0:
+            data = os.read(fd, st.st_size)
+            if len(data) < st.st_size:  # a short read: the rest, whatever it is
+                parts = [data]
+                while chunk := os.read(fd, 1 << 20):
+                    parts.append(chunk)
+                data = b"".join(parts)
+            return data
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(21, os.strerror(21), str(p))
+        with os.fdopen(os.dup(fd), "rb", buffering=0) as fh:
+            return fh.readall()
+    finally:
+        os.close(fd)
 
 
 def only_format_errors(kind: str, what: str):

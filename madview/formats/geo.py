@@ -123,9 +123,9 @@ assert (
 _POLY_SCAN_DTYPE = np.dtype(
     {"names": ["fn", "vm"], "formats": ["<i4", "<u8"], "offsets": [0, 4], "itemsize": 40}
 )
-_MATRICES_DTYPE = np.dtype(
-    {"names": ["m"], "formats": [("<f4", (16,))], "offsets": [48], "itemsize": OBJECT_SIZE}
-)
+_F4 = np.dtype("<f4")
+_MATRIX_STRIDES = (OBJECT_SIZE, 4, 16)  # object, row, column: M[r, c] is the file's float 4c + r
+_NO_MATRICES = np.zeros((0, 4, 4), np.float32)
 
 
 #: GEO material flags (FORMATS.md): the one definition; render/, export/ and tools/ import these
@@ -321,6 +321,15 @@ def _string(r: BinReader, offset: int, field_name: str) -> str:
         raise
 
 
+def _string_at(r: BinReader, offset: int, field_name: str, *args) -> str:
+    """:func:`_string` with the field's name formatted (``field_name.format(*args)``) only for an
+    error."""
+    nul = r.data.find(b"\0", offset) if HEADER_SIZE <= offset < r.size else -1
+    if nul >= 0:
+        return r.data[offset:nul].decode("latin-1")
+    return _string(r, offset, field_name.format(*args))
+
+
 _EMPTY_V = np.frombuffer(b"", VERTEX_DTYPE)
 _EMPTY_N = np.frombuffer(b"", NORMAL_DTYPE)
 _EMPTY_P = np.frombuffer(b"", POLYGON_DTYPE)
@@ -434,7 +443,7 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             f"in the file ({size} bytes)",
             "GEO_OBJ_COUNT",
         )
-    mesh_name = None if p_name == 0 else _string(r, p_name, "mesh name (header pName)")
+    mesh_name = None if p_name == 0 else _string_at(r, p_name, "mesh name (header pName)")
 
     # ---- materials
     n_mat = n_public + n_local
@@ -447,6 +456,7 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             "GEO_MAT_COUNT",
         )
     materials: list[GeoMaterial] = []
+    new = object.__new__
     if n_mat:
         if o_local < HEADER_SIZE:
             raise _fail(
@@ -467,31 +477,38 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             )
         for k, rec in enumerate(_MATERIAL.iter_unpack(data[o_local : o_local + n_mat * MATERIAL_SIZE])):
             mp_name, amb, dif, spe, k_alpha, tex, mflags, n_full, registered, save = rec
-            at = o_local + k * MATERIAL_SIZE
-            materials.append(
-                GeoMaterial(
-                    name=None if mp_name == 0 else _string(r, mp_name, f"material {k} name"),
-                    ambient=tuple(amb),
-                    diffuse=tuple(dif),
-                    specular=tuple(spe),
-                    k_alpha=k_alpha,
-                    texture=None
-                    if tex == 0
-                    else _string(r, tex, f"material {k} texture name (at {at + 20:#x})"),
-                    flags=mflags,
-                    n_full_ambient=n_full,
-                    textures_registered=registered,
-                    texture_name_save=save,
+            m = new(GeoMaterial)  # what __init__ sets, without its keyword parsing
+            m.name = None if mp_name == 0 else _string_at(r, mp_name, "material {} name", k)
+            m.ambient = tuple(amb)
+            m.diffuse = tuple(dif)
+            m.specular = tuple(spe)
+            m.k_alpha = k_alpha
+            m.texture = (
+                None
+                if tex == 0
+                else _string_at(
+                    r, tex, "material {} texture name (at {:#x})", k, o_local + k * MATERIAL_SIZE + 20
                 )
             )
+            m.flags = mflags
+            m.n_full_ambient = n_full
+            m.textures_registered = registered
+            m.texture_name_save = save
+            materials.append(m)
 
     # ---- object records
     findings: list[Finding] = []
-    matrices = np.frombuffer(data, _MATRICES_DTYPE, count=n_objects, offset=HEADER_SIZE)["m"]
-    # one sum: a NaN or inf anywhere makes it non-finite (so may a sum past float32's range: the
-    # closer look then finds nothing)
-    if n_objects and not math.isfinite(np.add.reduce(matrices, axis=None)):
-        rows_bad = np.flatnonzero(~np.isfinite(matrices).all(axis=1))
+    # every object's matrix in math convention (the file's column-major floats read transposed),
+    # copied into one contiguous (n, 4, 4) array
+    local = _NO_MATRICES
+    if n_objects:
+        local = np.ndarray((n_objects, 4, 4), _F4, data, HEADER_SIZE + 48, _MATRIX_STRIDES).copy()
+    # one sum: a NaN or inf anywhere makes it non-finite (a few matrices: in Python floats, which
+    # cannot overflow; many: in float32, where a sum past its range only costs the closer look)
+    if n_objects and not math.isfinite(
+        sum(local.ravel().tolist()) if n_objects <= 16 else np.add.reduce(local, axis=None)
+    ):
+        rows_bad = np.flatnonzero(~np.isfinite(local.reshape(-1, 16)).all(axis=1))
         if rows_bad.size:
             bad = int(rows_bad[0])
             raise FormatError(
@@ -501,8 +518,6 @@ def _read(data: bytes, path: str | None) -> GeoFile:
                 "holds a non-finite number, expected 16 finite floats",
                 code="GEO_BAD_MATRIX",
             )
-    # math convention, one contiguous (4, 4) per object
-    local = np.ascontiguousarray(matrices.reshape(-1, 4, 4).transpose(0, 2, 1))
     objects: list[GeoObject] = []
     first_with: dict[tuple, int] = {}
     own: list[tuple] = []  # objects with their own lists: (index, vertices, normals, polygons, pv, pp)
@@ -561,22 +576,20 @@ def _read(data: bytes, path: str | None) -> GeoFile:
                     _bad_list(r, at, i, name, 2, pp, npoly)
                 polys = frombuffer(data, POLYGON_DTYPE, npoly, pp)
             own.append((i, verts, norms, polys, pv, pp))
-        o = GeoObject.__new__(GeoObject)  # the arrays already have the right dtypes: skip the coercion
-        o.__dict__.update(
-            name=name,
-            vertices=verts,
-            normals=norms,
-            n_face_normals=nfn,
-            polygons=polys,
-            local_matrix=local[i],
-            parent=parent,
-            child=child,
-            sibling=sibling,
-            flags=oflags,
-            i_object=i_object,
-            name_crc=crc,
-            shares=shares,
-        )
+        o = new(GeoObject)  # the arrays already have the right dtypes: skip the coercion
+        o.name = name
+        o.vertices = verts
+        o.normals = norms
+        o.n_face_normals = nfn
+        o.polygons = polys
+        o.local_matrix = local[i]
+        o.parent = parent
+        o.child = child
+        o.sibling = sibling
+        o.flags = oflags
+        o.i_object = i_object
+        o.name_crc = crc
+        o.shares = shares
         objects.append(o)
 
     for i in _suspects(data, own, len(materials)):
@@ -586,18 +599,18 @@ def _read(data: bytes, path: str | None) -> GeoFile:
         )
     _check_hierarchy(objects, path, findings)
     return GeoFile(
-        objects=objects,
-        materials=materials,
-        identifier=ident[:7].decode("latin-1"),
-        version=version,
-        name=mesh_name,
-        n_public_materials=n_public,
-        n_local_materials=n_local,
-        obsolete_size=obsolete,
-        local_size=local_size,
-        reserved=reserved,
-        path=path,
-        findings=findings,
+        objects,
+        materials,
+        "RMF97ba" if ident == GEO_IDENT else "RMF99ba",
+        version,
+        mesh_name,
+        n_public,
+        n_local,
+        obsolete,
+        local_size,
+        reserved,
+        path,
+        findings,
     )
 
 
@@ -606,6 +619,9 @@ def _section(items: list[tuple[int, int]], itemsize: int):
     back in the file (the exporter's layout): ``(offset of the first, total count, start of each
     in the run, its position in items)``; None when they do not (then each list is checked on its
     own)."""
+    if len(items) == 1:  # one list: nothing to line up
+        off, count = items[0]
+        return (off, count, [0], [0]) if count else None
     nz = [(off, k, count) for k, (off, count) in enumerate(items) if count]
     if not nz:
         return None
@@ -640,10 +656,20 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
     bad: set[int] = set()
     polys = _section([(t[5], len(t[3])) for t in own], 40)
     verts = _section([(t[4], len(t[1])) for t in own], 16)
-    scratch = np.empty(max(polys[1] if polys else 0, verts[1] if verts else 0), np.uint64)
-    if polys is None:
+    if polys is not None and polys[1] <= _SMALL:
+        _small_polygons(data, own, n_materials, polys, bad)
+        polys = None
+    elif polys is None:
         bad.update(k for k, t in enumerate(own) if len(t[3]))
-    else:
+    if verts is not None and verts[1] <= _SMALL:
+        _small_vertices(data, own, verts, bad)
+        verts = None
+    elif verts is None:
+        bad.update(k for k, t in enumerate(own) if len(t[1]))
+    if polys is None and verts is None:
+        return sorted(bad)
+    scratch = np.empty(max(polys[1] if polys else 0, verts[1] if verts else 0), np.uint64)
+    if polys is not None:
         first, count, starts, ks = polys
         one = len(starts) == 1  # one list: plain maxima, no index array
         at = None if one else np.array(starts, np.intp)
@@ -663,9 +689,7 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
         for k, f, v in zip(ks, fn_max, v_max):
             if f > len(own[k][2]) or v >= len(own[k][1]):
                 bad.add(k)
-    if verts is None:
-        bad.update(k for k, t in enumerate(own) if len(t[1]))
-    else:
+    if verts is not None:
         first, count, starts, ks = verts
         big = np.frombuffer(data, VERTEX_DTYPE, count=count, offset=first)
         vn = scratch.view(np.int32)[:count]
@@ -684,6 +708,41 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
         if not math.isfinite(np.add.reduce(rows)):
             bad.update(ks)
     return sorted(bad)
+
+
+_SMALL = 2048  # polygons / vertices in a section: up to this, one reduction over all its columns
+_U2 = np.dtype("<u2")
+_AT0 = np.zeros(1, np.intp)
+
+
+def _small_polygons(data: bytes, own: list[tuple], n_materials: int, polys, bad: set[int]) -> None:
+    """:func:`_suspects` for a small polygon section: the maximum of every 16-bit column per
+    object in one reduction. A face normal index whose upper half is not 0 (-1, or past 65,535)
+    makes the object a suspect (the closer look decides)."""
+    first, count, starts, ks = polys
+    at = _AT0 if len(starts) == 1 else np.array(starts, np.intp)
+    rows = np.maximum.reduceat(np.ndarray((count, 20), _U2, data, first), at, axis=0).tolist()
+    for k, (fn_lo, fn_hi, v0, v1, v2, mat, *_) in zip(ks, rows):
+        nv = len(own[k][1])
+        if fn_hi or fn_lo >= len(own[k][2]) or v0 >= nv or v1 >= nv or v2 >= nv or mat >= n_materials:
+            bad.add(k)
+
+
+def _small_vertices(data: bytes, own: list[tuple], verts, bad: set[int]) -> None:
+    """:func:`_suspects` for a small vertex section: the normal index's two halves per object in
+    one reduction (an upper half not 0 makes a suspect, as for polygons), and one sum of the
+    positions (a NaN or inf anywhere makes it non-finite; so may an overflow: every object then
+    gets the closer look)."""
+    first, count, starts, ks = verts
+    at = _AT0 if len(starts) == 1 else np.array(starts, np.intp)
+    rows = np.maximum.reduceat(np.ndarray((count, 8), _U2, data, first), at, axis=0).tolist()
+    for k, row in zip(ks, rows):
+        if row[7] or row[6] >= len(own[k][2]):
+            bad.add(k)
+    # the whole section as floats: with every normal index's upper half 0 (else those objects are
+    # suspects already) the indices read as tiny finite floats
+    if not math.isfinite(np.add.reduce(np.frombuffer(data, _F4, 4 * count, first))):
+        bad.update(ks)
 
 
 def _check_lists(findings, path, name, i, verts, norms, polys, n_materials, pv, pp) -> None:
@@ -768,6 +827,8 @@ def _check_hierarchy(objects: list[GeoObject], path, findings: list[Finding]) ->
     n = len(objects)
     if n == 0:
         return
+    if n == 1 and objects[0].parent < 0 and objects[0].child < 0 and objects[0].sibling < 0:
+        return  # one object, no links: nothing can loop, disagree or be lost
 
     def err(i: int, field_name: str, msg: str) -> FormatError:
         return FormatError(

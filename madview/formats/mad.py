@@ -173,6 +173,41 @@ class MadTrack:
     __hash__ = None  # mutable, compared by value
 
 
+class _KeyArray:
+    """``MadTrack.times`` / ``tcb`` / ``values`` of a track :func:`read` made without building
+    them: the reader stores ``_keys = (file bytes, n, offset of times)`` (the writer's layout,
+    checked) and the view is made on first use, then kept in the instance (a non-data
+    descriptor, like ``functools.cached_property``: after that, or when the field was set by
+    ``__init__`` or assignment, the attribute is a plain instance attribute)."""
+
+    __slots__ = ("name", "shape")
+
+    def __init__(self, name: str, shape):
+        self.name = name
+        self.shape = shape  # (n, data, offset) -> (shape, offset, strides)
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        try:
+            data, nk, t = obj.__dict__["_keys"]
+        except KeyError:
+            raise AttributeError(f"{type(obj).__name__!r} object has no attribute {self.name!r}") from None
+        shape, offset, strides = self.shape(nk, t)
+        a = obj.__dict__[self.name] = np.ndarray(shape, _F4, data, offset, strides)
+        return a
+
+
+# the canonical layout per track: times[n] at t, tcb[n][3] at t + 4n, x[n] .. b[n] from t + 16n
+for _field, _shape in (
+    ("times", lambda n, t: ((n,), t, None)),
+    ("tcb", lambda n, t: ((n, 3), t + 4 * n, None)),
+    ("values", lambda n, t: ((n, 6), t + 16 * n, (4, 4 * n))),
+):
+    setattr(MadTrack, _field, _KeyArray(_field, _shape))
+del _field, _shape
+
+
 @dataclass
 class MadFile:
     """A whole .MAD file.
@@ -252,6 +287,133 @@ def read(source) -> MadFile:
 
 @only_format_errors("MAD", "a MAD file")
 def _read(data: bytes, path: str | None) -> MadFile:
+    m = _read_canonical(data, path)
+    return _read_checked(data, path) if m is None else m
+
+
+_MAGIC = MAD_IDENT + MAD_VERSION_BYTES
+_CONTROL = re.compile("[\x01-\x1f\x7f-\x9f]")  # _UNPRINTABLE less NUL: a string block's separators
+_VERSION = float(MAD_VERSION)
+_SMALL_SPAN = 1 << 16  # floats: up to this, key order in one pass over all key data (fewer numpy calls)
+
+
+def _read_canonical(data: bytes, path: str | None) -> MadFile | None:
+    """The file every writer makes, read in one pass, or None: then :func:`_read_checked` reads it
+    (and says what is wrong). Taken only when nothing can be wrong or worth a finding but a stale
+    nameCRC: header fields that agree, printable names, every track in the canonical layout
+    (times, tcb, x..b back to back) with the tracks one after another, in record order, between
+    the tables and the string block, every key finite, key times strictly increasing. What it
+    returns is what ``_read_checked`` returns for the same bytes (tests/formats/test_mad.py
+    compares them); the key arrays are made on first use (:class:`_KeyArray`)."""
+    size = len(data)
+    if size < HEADER_SIZE or data[:12] != _MAGIC:
+        return None
+    _, _, sb_len, sb_off, length, fps, n_obj, obj_path, n_anim = _HEADER_STRUCT.unpack_from(data, 0)
+    table_end = HEADER_SIZE + 16 * n_anim
+    rec_end = obj_path + 48 * n_obj
+    sb_start = size - sb_len
+    if not (
+        0 <= n_anim <= MAX_ANIMATIONS
+        and n_obj > 0
+        and table_end <= obj_path
+        and rec_end <= sb_start
+        and sb_off == sb_start
+        and sb_len >= 0
+        and 0.0 < fps < _INF
+    ):
+        return None
+    text = data[sb_start:].decode("latin-1")
+    if _CONTROL.search(text):
+        return None
+    find = text.find
+    new = object.__new__
+    animations = []
+    for name_off, start, end, flags in _ANIM_STRUCT.iter_unpack(data[HEADER_SIZE:table_end]):
+        nul = find("\0", name_off) if name_off < sb_len else -1
+        if nul < 0 or not -_INF < start <= end < _INF:
+            return None
+        a = new(MadAnimation)
+        a.name = text[name_off:nul]
+        a.start = start
+        a.end = end
+        a.flags = flags
+        animations.append(a)
+    # the key data: from the first track's times to the string block, every track's keys one
+    # after another in record order (checked below, track by track)
+    k0 = _TRACK_STRUCT.unpack_from(data, obj_path)[5]
+    n = (sb_start - k0) >> 2
+    if k0 < rec_end or k0 & 3 or n < 1:
+        return None
+    keys = np.frombuffer(data, _F4, n, k0)
+    # a NaN or an infinity anywhere makes the sum non-finite (so does an overflow: then
+    # _read_checked looks closer)
+    if not math.isfinite(np.add.reduce(keys)):
+        return None
+    # key times strictly increasing: one comparison over all the key data, then each track's
+    # n - 1 pairs among its times looked up in the bytes of the result (many keys: see below)
+    dec = (keys[1:] <= keys[:-1]).tobytes().find if n <= _SMALL_SPAN else None
+    findings: list[Finding] = []
+    tracks = []
+    end = k0
+    for name_off, crc, pad, bits, nk, t, p, cx, cy, cz, ch, cp, cb in _TRACK_STRUCT.iter_unpack(
+        data[obj_path:rec_end]
+    ):
+        q = 4 * nk
+        if not (
+            t == end
+            and nk >= 2
+            and p == t + q
+            and cx == p + 3 * q
+            and cy == cx + q
+            and cz == cy + q
+            and ch == cz + q
+            and cp == ch + q
+            and cb == cp + q
+            and name_off < sb_len
+        ):
+            return None
+        end = cb + q
+        if dec is not None:
+            o = (t - k0) >> 2
+            if dec(b"\1", o, o + nk - 1) >= 0:
+                return None
+        nul = find("\0", name_off)
+        if nul < 0:
+            return None
+        name = text[name_off:nul]
+        if crc and crc != zlib.crc32(data[sb_start + name_off : sb_start + nul]) & 0xFFFF:
+            findings.append(_crc_finding(path, len(tracks), name, crc, obj_path))
+        tr = new(MadTrack)  # what __init__ sets, but the key arrays: made on first use
+        tr.name = name
+        tr.animation_bits = bits
+        tr.name_crc = crc
+        tr.pad = pad
+        tr._keys = (data, nk, t)  # type: ignore[attr-defined]
+        tracks.append(tr)
+    if end != sb_start:
+        return None
+    if dec is None:  # many keys: only the times, one view per track
+        times = np.concatenate([t.times for t in tracks])
+        dec_all = times[1:] <= times[:-1]
+        dec_all[np.cumsum([t.n_keys for t in tracks[:-1]], dtype=np.int64) - 1] = False  # across two tracks
+        if dec_all.any():
+            return None
+    return MadFile(animations, tracks, fps, length, _VERSION, path, findings)
+
+
+def _crc_finding(path, i: int, name: str, crc: int, obj_path: int) -> Finding:
+    return Finding(
+        "MAD_NAME_CRC",
+        INFO,
+        f"track {i} {name!r} stores nameCRC {crc:#06x}, the name's CRC is {name_crc(name):#06x} "
+        "(ignored on load, recomputed on write)",
+        file=path,
+        offset=obj_path + 48 * i + 4,
+        objects=[name],
+    )
+
+
+def _read_checked(data: bytes, path: str | None) -> MadFile:
     r = _Reader(data, path)
     size = r.size
 
@@ -501,14 +663,7 @@ def _read(data: bytes, path: str | None) -> MadFile:
             n_keys += nk
             ends.append(n_keys)
             if crc and crc != zlib.crc32(raw) & 0xFFFF:
-                r.finding(
-                    "MAD_NAME_CRC",
-                    INFO,
-                    f"track {i} {name!r} stores nameCRC {crc:#06x}, the name's CRC is {name_crc(name):#06x} "
-                    "(ignored on load, recomputed on write)",
-                    offset=obj_path + 48 * i + 4,
-                    objects=[name],
-                )
+                r.findings.append(_crc_finding(path, i, name, crc, obj_path))
             tracks.append(MadTrack(name, bits, times, tcb, values, crc, pad))
 
         # strictly increasing key times: every track in one comparison (the pairs across two tracks
