@@ -546,12 +546,9 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             or npoly * 40 > size
         ):
             _bad_count(r, at, i, name, size, (nv, nfn, nvn, npoly))
-        if mother or daughter or sister:
-            parent, child, sibling = (
-                _link(r, v, n_objects, at, i, name, k) for k, v in enumerate((mother, daughter, sister))
-            )
-        else:
-            parent = child = sibling = -1
+        parent = _link(r, mother, n_objects, at, i, name, 0) if mother else -1
+        child = _link(r, daughter, n_objects, at, i, name, 1) if daughter else -1
+        sibling = _link(r, sister, n_objects, at, i, name, 2) if sister else -1
         shares = -1
         if nv or nn or npoly:
             key = (nv, nfn, nvn, npoly, pv if nv else 0, pn if nn else 0, pp if npoly else 0)
@@ -710,7 +707,7 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
     return sorted(bad)
 
 
-_SMALL = 2048  # polygons / vertices in a section: up to this, one reduction over all its columns
+_SMALL = 16384  # polygons / vertices in a section: up to this, one reduction over the fields checked
 _U2 = np.dtype("<u2")
 _AT0 = np.zeros(1, np.intp)
 
@@ -721,8 +718,9 @@ def _small_polygons(data: bytes, own: list[tuple], n_materials: int, polys, bad:
     makes the object a suspect (the closer look decides)."""
     first, count, starts, ks = polys
     at = _AT0 if len(starts) == 1 else np.array(starts, np.intp)
-    rows = np.maximum.reduceat(np.ndarray((count, 20), _U2, data, first), at, axis=0).tolist()
-    for k, (fn_lo, fn_hi, v0, v1, v2, mat, *_) in zip(ks, rows):
+    # the first six 16-bit fields of each polygon: face normal (two halves), v0, v1, v2, material
+    rows = np.maximum.reduceat(np.ndarray((count, 6), _U2, data, first, (40, 2)), at, axis=0).tolist()
+    for k, (fn_lo, fn_hi, v0, v1, v2, mat) in zip(ks, rows):
         nv = len(own[k][1])
         if fn_hi or fn_lo >= len(own[k][2]) or v0 >= nv or v1 >= nv or v2 >= nv or mat >= n_materials:
             bad.add(k)
@@ -735,9 +733,10 @@ def _small_vertices(data: bytes, own: list[tuple], verts, bad: set[int]) -> None
     gets the closer look)."""
     first, count, starts, ks = verts
     at = _AT0 if len(starts) == 1 else np.array(starts, np.intp)
-    rows = np.maximum.reduceat(np.ndarray((count, 8), _U2, data, first), at, axis=0).tolist()
-    for k, row in zip(ks, rows):
-        if row[7] or row[6] >= len(own[k][2]):
+    # each vertex's normal index, its two halves
+    rows = np.maximum.reduceat(np.ndarray((count, 2), _U2, data, first + 12, (16, 2)), at, axis=0).tolist()
+    for k, (lo, hi) in zip(ks, rows):
+        if hi or lo >= len(own[k][2]):
             bad.add(k)
     # the whole section as floats: with every normal index's upper half 0 (else those objects are
     # suspects already) the indices read as tiny finite floats
@@ -839,11 +838,13 @@ def _check_hierarchy(objects: list[GeoObject], path, findings: list[Finding]) ->
             code="GEO_HIERARCHY",
         )
 
+    child = [o.child for o in objects]
+    sibling = [o.sibling for o in objects]
+    parent = [o.parent for o in objects]
     # every object is the daughter or sister of at most one object
     reached_from = [-1] * n
-    tree_parent = [-1] * n
-    for i, o in enumerate(objects):
-        for j, fname in ((o.child, "pDaughter"), (o.sibling, "pSister")):
+    for i in range(n):
+        for j, fname in ((child[i], "pDaughter"), (sibling[i], "pSister")):
             if j < 0:
                 continue
             if j == i:
@@ -856,40 +857,41 @@ def _check_hierarchy(objects: list[GeoObject], path, findings: list[Finding]) ->
                     "the hierarchy would visit it twice",
                 )
             reached_from[j] = i
-    # objects no link points at start chains; whatever they cannot reach lies on a cycle
+    # objects no link points at start chains; whatever they cannot reach lies on a cycle. With one
+    # incoming link at most, each object's tree parent does not depend on the walk's order.
+    roots = [i for i in range(n) if reached_from[i] < 0]
+    tree_parent = [-1] * n
     seen = bytearray(n)
-    for root in range(n):
-        if reached_from[root] >= 0:
-            continue
+    for root in roots:
         stack = [(root, -1)]
         while stack:
             i, par = stack.pop()
             seen[i] = 1
             tree_parent[i] = par
-            o = objects[i]
-            if o.sibling >= 0:
-                stack.append((o.sibling, par))
-            if o.child >= 0:
-                stack.append((o.child, i))
-    if not all(seen):
+            if sibling[i] >= 0:
+                stack.append((sibling[i], par))
+            if child[i] >= 0:
+                stack.append((child[i], i))
+    if 0 in seen:
         i = seen.index(0)
-        fname = "pDaughter" if objects[reached_from[i]].child == i else "pSister"
+        fname = "pDaughter" if child[reached_from[i]] == i else "pSister"
         raise err(reached_from[i], fname, f"leads back to object {i}: the hierarchy forms a cycle")
-    # mother links must not loop either (world matrices follow them)
-    state = bytearray(n)  # 0 new, 1 on the current chain, 2 done
-    for start in range(n):
-        chain = []
-        i = start
-        while i >= 0 and state[i] == 0:
-            state[i] = 1
-            chain.append(i)
-            i = objects[i].parent
-        if i >= 0 and state[i] == 1:
-            raise err(i, "pMother", "leads back to the object: the mother links form a cycle")
-        for k in chain:
-            state[k] = 2
-    bad = [i for i in range(n) if objects[i].parent != tree_parent[i]]
+    bad = [i for i in range(n) if parent[i] != tree_parent[i]]
     if bad:
+        # mother links must not loop either (world matrices follow them); when they all agree
+        # with the tree they cannot
+        state = bytearray(n)  # 0 new, 1 on the current chain, 2 done
+        for start in range(n):
+            chain = []
+            i = start
+            while i >= 0 and state[i] == 0:
+                state[i] = 1
+                chain.append(i)
+                i = parent[i]
+            if i >= 0 and state[i] == 1:
+                raise err(i, "pMother", "leads back to the object: the mother links form a cycle")
+            for k in chain:
+                state[k] = 2
         i = bad[0]
         findings.append(
             Finding(
@@ -902,6 +904,8 @@ def _check_hierarchy(objects: list[GeoObject], path, findings: list[Finding]) ->
                 objects=[objects[k].name for k in bad],
             )
         )
+    if roots == [0]:
+        return  # the walk from object 0 was the pre-order walk, and it reached every object
     drawn = bytearray(n)
     for i in _preorder(objects):
         drawn[i] = 1
