@@ -360,7 +360,7 @@ cdef int _permute64(uint64_t *arr, const int32_t *order, Py_ssize_t k) except -1
 
 # scratch buffers kept from one object to the next (the kernel runs once per object; fresh large
 # blocks would be mapped and zeroed by the OS every time): grown on demand, freed by release()
-cdef void *_buf[11]
+cdef void *_buf[11]  # (slot 8: the table when it is not in the block)
 cdef size_t _cap[11]
 
 
@@ -393,13 +393,48 @@ cdef void *_grab(int slot, size_t nbytes) noexcept:
     return _buf[slot]
 
 
+# most of an object's scratch is one block, carved up (one huge page holds several small buffers)
+cdef char *_block = NULL
+cdef size_t _block_cap = 0
+
+
+cdef char *_reserve(size_t nbytes) noexcept:
+    """The scratch block, at least ``nbytes`` (contents undefined), or NULL."""
+    global _block, _block_cap
+    cdef void *p = NULL
+    cdef size_t size
+    if _block_cap < nbytes:
+        free(_block)
+        _block = NULL
+        _block_cap = 0
+        if nbytes >= _HUGE // 4:
+            size = (nbytes + _HUGE - 1) // _HUGE * _HUGE
+            p = madview_huge_alloc(size)
+        else:
+            size = nbytes
+            p = malloc(size)
+        if p == NULL:
+            return NULL
+        _block = <char *>p
+        _block_cap = size
+    return _block
+
+
+cdef inline size_t _al(size_t n) noexcept nogil:
+    return (n + 63) & ~(<size_t>63)
+
+
 def release():
     """Free the scratch buffers (``SceneData.from_geo`` calls it after its last object)."""
+    global _block, _block_cap
     cdef int i
     for i in range(11):
         free(_buf[i])
         _buf[i] = NULL
         _cap[i] = 0
+    free(_block)
+    _block = NULL
+    _block_cap = 0
 
 
 def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_mat):
@@ -430,7 +465,8 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
     cdef int32_t *mat_of = NULL
     cdef int32_t *sorted_t = NULL
     cdef int64_t *mrank = NULL
-    cdef Py_ssize_t n_rows
+    cdef Py_ssize_t n_rows, o
+    cdef char *base
     cdef int64_t *tstart = NULL
     cdef int64_t *vstart = NULL
     cdef int64_t *good_m = NULL
@@ -471,28 +507,64 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             return None
         has_vn = avn.n0 == nv
 
+        # the rows of the (material, vertex) table: the materials the object's triangles name, in
+        # material order (out-of-range ones: the fallback grey, n_mat)
+        nvv = nv if nv > 0 else 1
+        mrank = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
+        if mrank == NULL:
+            raise MemoryError()
+        for m in range(n_mat + 1):
+            mrank[m] = -1
+        for i in range(P):
+            mm = _geti(&apmat, i, 0)
+            mrank[mm if 0 <= mm < n_mat else n_mat] = -2
+        n_rows = 0
+        for m in range(n_mat + 1):
+            if mrank[m] == -2:
+                mrank[m] = n_rows
+                n_rows += 1
+        spec = n_rows * nvv <= 12 * P + 65536
+
+        # the scratch, one block: per triangle, per corner, per vertex, per normal, the table
+        base = _reserve(2 * _al((P + 1) * 4) + 2 * _al((3 * P + 1) * 4) + _al((3 * P + 1) * 8)
+                        + _al(nv + 1) + _al(nn + 1) + (_al(n_rows * nvv * 4) if spec else 0)
+                        + 2 * _al((3 * P + 1) * 4))
+        if base == NULL:
+            raise MemoryError()
+        o = 0
+        kept = <int32_t *>(base + o)
+        o += _al((P + 1) * 4)
+        mat_of = <int32_t *>(base + o)
+        o += _al((P + 1) * 4)
+        w.cv = <int32_t *>(base + o)
+        o += _al((3 * P + 1) * 4)
+        w.cc = <int32_t *>(base + o)
+        o += _al((3 * P + 1) * 4)
+        w.cu = <uint64_t *>(base + o)
+        o += _al((3 * P + 1) * 8)
+        vfin = <uint8_t *>(base + o)
+        o += _al(nv + 1)
+        nok = <uint8_t *>(base + o)
+        o += _al(nn + 1)
+        if spec:
+            rep = <int32_t *>(base + o)
+            o += _al(n_rows * nvv * 4)
+        lst = <int32_t *>(base + o)
+        o += _al((3 * P + 1) * 4)
+        tmp = <int32_t *>(base + o)
+
         # ---- the normal table: which entries are usable (nok: 1 = usable, 2 = not), in one
         # sequential pass (faster than on first use, in corner order); the unit normals of those
         # used are made when their vertices are written
-        nok = <uint8_t *>_grab(0, nn + 1)
-        if nok == NULL:
-            raise MemoryError()
         memset(nok, 0, nn + 1)
         for e in range(nn):
             _usable(&anrm, nok, e)
 
         # ---- the vertices: which are finite, and the scale of the zero-area test
-        kept = <int32_t *>_grab(2, (P + 1) * sizeof(int32_t))
-        vfin = <uint8_t *>_grab(3, nv + 1)
-        mat_of = <int32_t *>_grab(4, (P + 1) * sizeof(int32_t))
         tstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
         vstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
         good_m = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
-        w.cv = <int32_t *>_grab(5, (3 * P + 1) * sizeof(int32_t))
-        w.cc = <int32_t *>_grab(6, (3 * P + 1) * sizeof(int32_t))
-        w.cu = <uint64_t *>_grab(7, (3 * P + 1) * sizeof(uint64_t))
-        if (kept == NULL or vfin == NULL or mat_of == NULL or tstart == NULL or vstart == NULL
-                or good_m == NULL or w.cv == NULL or w.cc == NULL or w.cu == NULL):
+        if tstart == NULL or vstart == NULL or good_m == NULL:
             raise MemoryError()
         scale = 0.0
         any_fin = False
@@ -526,27 +598,8 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         n_here = 0
         in_order = True
         # the (material, vertex) table of the distinct corners (see below) is filled in this pass too
-        # when the triangles come in material order and a table over every material is not too big
-        # (its rows: only the materials the object's triangles name, in material order)
-        nvv = nv if nv > 0 else 1
-        mrank = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
-        if mrank == NULL:
-            raise MemoryError()
-        for m in range(n_mat + 1):
-            mrank[m] = -1
-        for i in range(P):
-            mm = _geti(&apmat, i, 0)
-            mrank[mm if 0 <= mm < n_mat else n_mat] = -2
-        n_rows = 0
-        for m in range(n_mat + 1):
-            if mrank[m] == -2:
-                mrank[m] = n_rows
-                n_rows += 1
-        spec = n_rows * nvv <= 12 * P + 65536
+        # when the triangles come in material order and the table is not too big
         if spec:
-            rep = <int32_t *>_grab(8, n_rows * nvv * sizeof(int32_t))
-            if rep == NULL:
-                raise MemoryError()
             memset(rep, 0xFF, n_rows * nvv * sizeof(int32_t))  # -1: no corner yet
         for i in range(P):
             a = _geti(&avidx, i, 0)
@@ -634,17 +687,21 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         # agree (filled above when it could be); the corners of the other groups are sorted
         S = n_here * nvv
         table = S <= 4 * n + 65536
-        lst = <int32_t *>_grab(9, n * sizeof(int32_t))
-        tmp = <int32_t *>_grab(10, n * sizeof(int32_t))
-        if lst == NULL or tmp == NULL:
-            raise MemoryError()
         nmix = 0
         if table:
-            if not (spec and in_order):
+            if not (spec and in_order):  # rows for the kept triangles' materials only (< n_here)
+                for m in range(n_mat + 1):
+                    mrank[m] = -1
+                for j in range(k):
+                    mrank[w.tm[j]] = -2
+                n_rows = 0
+                for m in range(n_mat + 1):
+                    if mrank[m] == -2:
+                        mrank[m] = n_rows
+                        n_rows += 1
+                rep = <int32_t *>_grab(8, n_rows * nvv * sizeof(int32_t))
                 if rep == NULL:
-                    rep = <int32_t *>_grab(8, n_rows * nvv * sizeof(int32_t))
-                    if rep == NULL:
-                        raise MemoryError()
+                    raise MemoryError()
                 memset(rep, 0xFF, n_rows * nvv * sizeof(int32_t))  # -1: no corner yet
                 memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
                 n_bad_groups = 0

@@ -357,6 +357,33 @@ def test_sort_path_and_mixed_groups():
         assert len(out[2]) == 3
 
 
+def test_table_rows_only_for_kept_materials():
+    """Many materials named only by skipped triangles (and many vertices): the table is built for the
+    kept triangles' materials, not for every material named."""
+    rng = np.random.default_rng(5)
+    nv, n_mat = 60_000, 300
+    pos = rng.normal(size=(nv, 3)).astype(np.float32)
+    tri = np.concatenate([[[0, 1, 2], [2, 1, 3], [4, 5, 6]], np.repeat([[7, 7, 8]], n_mat, 0)]).astype(
+        np.uint16
+    )
+    mat = np.concatenate([[0, 0, 1], np.arange(n_mat)]).astype(np.uint16)
+    mat[2] = 299  # kept, and last: out of order with the skipped ones
+    p = len(tri)
+    o = obj(
+        pos,
+        np.zeros(nv, np.int32),
+        np.ones((1, 3), np.float32),
+        tri,
+        mat,
+        np.zeros(p, np.int32),
+        np.zeros((p, 3, 2), np.float32),
+    )
+    for order in (mat, np.sort(mat)):
+        o.polygons["material"] = order
+        out = same(geo([o], [2] * n_mat))
+        assert "skipped 300 of 303 triangles (300 zero area)" in out[1][0]
+
+
 def test_odd_shapes_go_to_the_numpy_path():
     pos, vnorm, normals, tri, face, uv = grid(3)
     nf = len(tri)
