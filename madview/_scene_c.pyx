@@ -437,7 +437,7 @@ def release():
     _block_cap = 0
 
 
-def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_mat):
+def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_mat, out=None):
     """One object's draw data, as ``madview.model._object_numpy`` builds it.
 
     ``pos`` float32 (nv, 3); ``vnorm`` ints (nv',) (used when nv' == nv); ``nrm`` float32/64 (nn, 3);
@@ -446,6 +446,8 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
     caller then uses the numpy path), else ``(bad_index, nonfinite, zero_area, bad_material, runs,
     vertices, normals, uvs, indices)``: counts, ``runs`` = [(material, t0, t1, v0, v1)] and the
     arrays (None when no triangle is kept), ``indices`` (k, 3) uint32 relative to each run's v0.
+    ``out``: (vertices, normals, uvs, indices) to write into instead (C-contiguous float32 (>= U, 3),
+    (>= U, 3), (>= U, 2), uint32 (>= k, 3)); the arrays in the result are then the counts U and k.
     """
     cdef Py_buffer bpos, bvn, bnrm, bvidx, bpmat, bfidx, buv, bsm
     cdef Arr apos, avn, anrm, avidx, apmat, afidx, auv, asm
@@ -736,10 +738,16 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         for m in range(n_mat + 1):
             U += good_m[m]
 
-        vpos_arr = np.empty((U, 3), np.float32)  # (returned as made: no memoryview objects kept alive)
-        vnrm_arr = np.empty((U, 3), np.float32)
-        vuv_arr = np.empty((U, 2), np.float32)
-        idx_arr = np.empty((k, 3), np.uint32)
+        if out is not None:
+            vpos_arr, vnrm_arr, vuv_arr, idx_arr = out
+            if not (vpos_arr.shape[0] >= U and vnrm_arr.shape[0] >= U and vuv_arr.shape[0] >= U
+                    and idx_arr.shape[0] >= k):
+                return None
+        else:  # (returned as made: no memoryview objects kept alive)
+            vpos_arr = np.empty((U, 3), np.float32)
+            vnrm_arr = np.empty((U, 3), np.float32)
+            vuv_arr = np.empty((U, 2), np.float32)
+            idx_arr = np.empty((k, 3), np.uint32)
         ovpos = vpos_arr
         ovnrm = vnrm_arr
         ovuv = vuv_arr
@@ -781,6 +789,8 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             if tstart[m + 1] > tstart[m]:
                 e = m + 1
                 runs.append((m, tstart[m], tstart[m + 1], vstart[m], vstart[e] if e < n_here else vid))
+        if out is not None:
+            return (nbad, nnonfin, nzero, nbadmat, runs, U, k, None, None)
         return (nbad, nnonfin, nzero, nbadmat, runs, vpos_arr, vnrm_arr, vuv_arr, idx_arr)
     finally:
         if opened >= 1:

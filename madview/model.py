@@ -560,10 +560,8 @@ class SceneData:
                     fallback_material = len(materials)
                     materials.append(DrawMaterial(name="(default)"))
         finally:
-            if object_meshes is _object_kernel:  # its scratch buffers, kept from object to object
-                from madview import _scene_c  # type: ignore[attr-defined]  # (the built extension)
-
-                _scene_c.release()
+            if object_meshes is _object_kernel:
+                _kernel_done()
         if empty and len(empty) == len(order):
             say(f"mesh has no triangles in any of its {len(order)} objects: drawing pivot markers only")
         elif empty:
@@ -806,6 +804,60 @@ def _native_floats(a) -> np.ndarray:
     return np.asarray(a, dtype=np.float64)
 
 
+class _OutputPool:
+    """Where the kernel writes an object's vertices and indices: a few large arrays shared by the
+    objects of one ``from_geo`` (each mesh holds views of them). Large arrays get huge pages from
+    numpy and are faulted in 2 MiB at a time, where an array per object would be faulted in 4 KiB
+    pages: on a 1M-triangle ship that was a fifth of the kernel's time. Only what is written is
+    resident; the unused tail of the last pool is address space only."""
+
+    def __init__(self, vert_rows: int, tri_rows: int):
+        self.pos = np.empty((vert_rows, 3), np.float32)
+        self.nrm = np.empty((vert_rows, 3), np.float32)
+        self.uv = np.empty((vert_rows, 2), np.float32)
+        self.idx = np.empty((tri_rows, 3), np.uint32)
+        self.v = self.t = 0
+
+    def fits(self, npoly: int) -> bool:
+        return self.pos.shape[0] - self.v >= 3 * npoly and self.idx.shape[0] - self.t >= npoly
+
+    def views(self):
+        return self.pos[self.v :], self.nrm[self.v :], self.uv[self.v :], self.idx[self.t :]
+
+    def take(self, n_verts: int, n_tris: int):
+        v, t = self.v, self.t
+        self.v, self.t = v + n_verts, t + n_tris
+        return (
+            self.pos[v : v + n_verts],
+            self.nrm[v : v + n_verts],
+            self.uv[v : v + n_verts],
+            self.idx[t : t + n_tris],
+        )
+
+
+_pool: _OutputPool | None = None  # the current from_geo's (reset after its last object)
+
+
+def _pool_for(npoly: int) -> _OutputPool:
+    """A pool with room for an object of ``npoly`` triangles (at most 3 vertices each); each new
+    pool is at least twice the last (a few pools per ship, small ones for small ships)."""
+    global _pool
+    if _pool is None or not _pool.fits(npoly):
+        rows = max(3 * npoly, 4096, 2 * _pool.pos.shape[0] if _pool is not None else 0)
+        _pool = _OutputPool(rows, rows // 2)
+    return _pool
+
+
+def _kernel_done() -> None:
+    """After a from_geo's last object: free the kernel's scratch, forget the pool (the meshes keep
+    what they use of it)."""
+    global _pool
+    from madview import _scene_c  # type: ignore[attr-defined]  # (the built extension)
+
+    _scene_c.release()
+    _pool = None
+
+
 def _object_kernel(
     p: int, name: str, obj, n_mat: int, smooth_of: np.ndarray, say: Warn, meshes: list[DrawMesh]
 ) -> tuple[bool, bool]:
@@ -835,10 +887,13 @@ def _object_kernel(
     npoly = vidx.shape[0]
     if npoly == 0:
         return True, False
-    out = _scene_c.object_meshes(pos32, vnorm_idx, nrm, vidx, pmat, fidx, uv, smooth_of.view(np.uint8), n_mat)
+    pool = _pool_for(npoly)
+    out = _scene_c.object_meshes(
+        pos32, vnorm_idx, nrm, vidx, pmat, fidx, uv, smooth_of.view(np.uint8), n_mat, pool.views()
+    )
     if out is None:  # not a form the kernel takes: the reference path decides
         return _object_numpy(p, name, obj, n_mat, smooth_of, say, meshes)
-    bad_index, nonfinite, zero_area, bad_mat, runs, vpos, vnrm, vuv, tri_idx = out
+    bad_index, nonfinite, zero_area, bad_mat, runs, n_verts, n_tris, _, _ = out
     skipped = bad_index + nonfinite + zero_area
     if skipped:
         why = []
@@ -858,11 +913,7 @@ def _object_kernel(
             f"object {name!r}: {bad_mat} triangles name a material index outside 0..{n_mat - 1}; "
             "drawn in a default grey"
         )
-    if len(runs) == 1:  # one material: the arrays themselves, not views of them
-        meshes.append(
-            DrawMesh(p, runs[0][0], vertices=vpos, vertex_normals=vnrm, vertex_uvs=vuv, indices=tri_idx)
-        )
-        return False, bool(bad_mat)
+    vpos, vnrm, vuv, tri_idx = pool.take(n_verts, n_tris)
     for m, t0, t1, v0, v1 in runs:
         meshes.append(
             DrawMesh(
