@@ -90,17 +90,26 @@ def make_geo() -> bytes:
 
 
 def small_files(tmp: Path) -> list[tuple[str, object, Path, str]]:
-    """Real-sized small files: the demo fleet's .mad files (1-10 KB, made by its generator) and a
-    one-object mesh of 60 triangles as .geo and as .peo (a few KB)."""
+    """Real-sized small files: the demo fleet's .mad files (1-10 KB, made by its generator), a
+    one-object mesh of 60 triangles as .geo and as .peo (a few KB), and the Kestrel's and the
+    Halberd's full-detail .geo (135-140 KB: 3 and 13 objects, 1,700 and 2,550 triangles)."""
     from tools import demo_fleet as demo
 
     out = []
+    meshes = []
     for model in (demo.build_kestrel(), demo.build_halberd()):
         files = demo.ship_files(model)
         rel = next(k for k in files if k.endswith(".mad"))
         p = tmp / Path(rel).name
         p.write_bytes(files[rel])
         out.append(("mad.read", mad.read, p, f"{model.name}.mad ({len(model.clips)} clips)"))
+        # the ship's full-detail mesh: several objects (some instanced), a few materials
+        rel = next(k for k in files if k.endswith("LOD0/" + model.name + ".geo"))
+        p = tmp / f"{model.name}-LOD0.geo"
+        p.write_bytes(files[rel])
+        g = geo.read(p)
+        what = f"{model.name}.geo, {len(g.objects)} obj, {sum(len(o.polygons) for o in g.objects)} tris"
+        meshes.append(("geo.read", geo.read, p, what))
     rng = np.random.default_rng(3)
     nv, nt = 32, 60
     v = np.zeros(nv, geo.VERTEX_DTYPE)
@@ -120,7 +129,7 @@ def small_files(tmp: Path) -> list[tuple[str, object, Path, str]]:
         p = tmp / f"small{ext}"
         p.write_bytes(geo.write(geo.GeoFile([obj], mats, name="Small", identifier=ident)))
         out.append(("geo.read", geo.read, p, f"1 object, {nt} tris ({ext})"))
-    return out
+    return out + meshes
 
 
 def plain(path: Path):
@@ -179,11 +188,11 @@ def main(argv=None) -> int:
         f"file in the page cache; {_report.load_line()}"
     )
     print(
-        f"{'reader':<10} {'file':<28} {'KB':>8} {'reader ms':>10} {'plain ms':>9} {'ratio':>6} {'best ratio':>10}"
+        f"{'reader':<10} {'file':<34} {'KB':>8} {'reader ms':>10} {'plain ms':>9} {'ratio':>6} {'best ratio':>10}"
     )
     for label, what, mb, t_read, t_plain, best in rows:
         print(
-            f"{label:<10} {what:<28} {mb * 1e3:8.1f} {t_read:10.3f} {t_plain:9.3f} {t_read / t_plain:6.2f} {best:10.2f}"
+            f"{label:<10} {what:<34} {mb * 1e3:8.1f} {t_read:10.3f} {t_plain:9.3f} {t_read / t_plain:6.2f} {best:10.2f}"
         )
         r = t_read / t_plain
         _report.bench(

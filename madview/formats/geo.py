@@ -58,6 +58,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, field
+from itertools import accumulate
 
 import numpy as np
 
@@ -113,6 +114,7 @@ _MATRIX = struct.Struct("<16f")
 _OBJECT_REC = struct.Struct("<IBBHiiiiIIIIII64x")  # a whole record, the matrix skipped
 # material: pName, ambient, diffuse, specular, kAlpha, texture, flags, nFullAmbient, bTexturesRegistered, textureNameSave
 _MATERIAL = struct.Struct("<I4s4s4sfIHBBI")
+_MATERIAL_READ = struct.Struct("<I12BfIHBBI")  # the same, the colours as 12 bytes
 assert (
     _HEADER.size == HEADER_SIZE
     and _OBJECT.size + _MATRIX.size == OBJECT_SIZE
@@ -124,6 +126,7 @@ _POLY_SCAN_DTYPE = np.dtype(
     {"names": ["fn", "vm"], "formats": ["<i4", "<u8"], "offsets": [0, 4], "itemsize": 40}
 )
 _F4 = np.dtype("<f4")
+_STRING_AREA = 1 << 16  # bytes from the mesh name to the end of the file: up to this, split at once
 _MATRIX_STRIDES = (OBJECT_SIZE, 4, 16)  # object, row, column: M[r, c] is the file's float 4c + r
 _NO_MATRICES = np.zeros((0, 4, 4), np.float32)
 
@@ -443,7 +446,16 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             f"in the file ({size} bytes)",
             "GEO_OBJ_COUNT",
         )
-    mesh_name = None if p_name == 0 else _string_at(r, p_name, "mesh name (header pName)")
+    # the writers put every string after the mesh name: all of them split once, by offset (any
+    # other offset is read on its own)
+    names: dict[int, str] = {}
+    if HEADER_SIZE <= p_name < size and size - p_name <= _STRING_AREA:
+        texts = data[p_name:].decode("latin-1").split("\0")
+        texts.pop()  # the last one has no NUL
+        names = dict(zip(accumulate([len(t) + 1 for t in texts], initial=p_name), texts))
+    mesh_name = (
+        None if p_name == 0 else names.get(p_name) or _string_at(r, p_name, "mesh name (header pName)")
+    )
 
     # ---- materials
     n_mat = n_public + n_local
@@ -475,21 +487,25 @@ def _read(data: bytes, path: str | None) -> GeoFile:
                 f"({size} bytes)",
                 "GEO_MAT_OFFSET",
             )
-        for k, rec in enumerate(_MATERIAL.iter_unpack(data[o_local : o_local + n_mat * MATERIAL_SIZE])):
-            mp_name, amb, dif, spe, k_alpha, tex, mflags, n_full, registered, save = rec
+        for k, rec in enumerate(_MATERIAL_READ.iter_unpack(data[o_local : o_local + n_mat * MATERIAL_SIZE])):
+            mp_name, tex, mflags, n_full, registered, save = rec[0], *rec[14:]
             m = new(GeoMaterial)  # what __init__ sets, without its keyword parsing
-            m.name = None if mp_name == 0 else _string_at(r, mp_name, "material {} name", k)
-            m.ambient = tuple(amb)
-            m.diffuse = tuple(dif)
-            m.specular = tuple(spe)
-            m.k_alpha = k_alpha
-            m.texture = (
-                None
-                if tex == 0
-                else _string_at(
+            if mp_name == 0:
+                m.name = None
+            else:
+                m.name = names.get(mp_name) or _string_at(r, mp_name, "material {} name", k)
+                names[mp_name] = m.name
+            m.ambient = rec[1:5]
+            m.diffuse = rec[5:9]
+            m.specular = rec[9:13]
+            m.k_alpha = rec[13]
+            if tex == 0:
+                m.texture = None
+            else:
+                m.texture = names.get(tex) or _string_at(
                     r, tex, "material {} texture name (at {:#x})", k, o_local + k * MATERIAL_SIZE + 20
                 )
-            )
+                names[tex] = m.texture
             m.flags = mflags
             m.n_full_ambient = n_full
             m.textures_registered = registered
@@ -506,7 +522,7 @@ def _read(data: bytes, path: str | None) -> GeoFile:
     # one sum: a NaN or inf anywhere makes it non-finite (a few matrices: in Python floats, which
     # cannot overflow; many: in float32, where a sum past its range only costs the closer look)
     if n_objects and not math.isfinite(
-        sum(local.ravel().tolist()) if n_objects <= 16 else np.add.reduce(local, axis=None)
+        sum(local.ravel().tolist()) if n_objects <= 4 else np.add.reduce(local, axis=None)
     ):
         rows_bad = np.flatnonzero(~np.isfinite(local.reshape(-1, 16)).all(axis=1))
         if rows_bad.size:
@@ -523,6 +539,9 @@ def _read(data: bytes, path: str | None) -> GeoFile:
     own: list[tuple] = []  # objects with their own lists: (index, vertices, normals, polygons, pv, pp)
     empty = (_EMPTY_V, _EMPTY_N, _EMPTY_P)
     frombuffer = np.frombuffer
+    links: tuple[list[int], list[int], list[int]] = ([], [], [])  # daughter, sister, mother indices
+    # a hierarchy link is the offset of an object record: its index by offset
+    record_at = {HEADER_SIZE + OBJECT_SIZE * j: j for j in range(n_objects)}
     for i, rec in enumerate(
         _OBJECT_REC.iter_unpack(data[HEADER_SIZE : HEADER_SIZE + OBJECT_SIZE * n_objects])
     ):
@@ -532,10 +551,12 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             raise _fail(
                 r, at, f"object {i} pName", "is 0, expected the offset of the object's name", "GEO_NO_NAME"
             )
-        nul = data.find(b"\0", op_name) if HEADER_SIZE <= op_name < size else -1
-        if nul < 0:
-            _string(r, op_name, f"object {i} name")  # raises, saying why
-        name = data[op_name:nul].decode("latin-1")
+        name = names.get(op_name)
+        if name is None:
+            nul = data.find(b"\0", op_name) if HEADER_SIZE <= op_name < size else -1
+            if nul < 0:
+                _string(r, op_name, f"object {i} name")  # raises, saying why
+            name = data[op_name:nul].decode("latin-1")
         nn = nfn + nvn
         if (
             nv < 0
@@ -546,9 +567,19 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             or npoly * 40 > size
         ):
             _bad_count(r, at, i, name, size, (nv, nfn, nvn, npoly))
-        parent = _link(r, mother, n_objects, at, i, name, 0) if mother else -1
-        child = _link(r, daughter, n_objects, at, i, name, 1) if daughter else -1
-        sibling = _link(r, sister, n_objects, at, i, name, 2) if sister else -1
+        parent = child = sibling = -1
+        if mother:
+            parent = record_at.get(mother, -2)
+            if parent < 0:
+                _link(r, mother, n_objects, at, i, name, 0)  # raises, saying why
+        if daughter:
+            child = record_at.get(daughter, -2)
+            if child < 0:
+                _link(r, daughter, n_objects, at, i, name, 1)
+        if sister:
+            sibling = record_at.get(sister, -2)
+            if sibling < 0:
+                _link(r, sister, n_objects, at, i, name, 2)
         shares = -1
         if nv or nn or npoly:
             key = (nv, nfn, nvn, npoly, pv if nv else 0, pn if nn else 0, pp if npoly else 0)
@@ -573,6 +604,9 @@ def _read(data: bytes, path: str | None) -> GeoFile:
                     _bad_list(r, at, i, name, 2, pp, npoly)
                 polys = frombuffer(data, POLYGON_DTYPE, npoly, pp)
             own.append((i, verts, norms, polys, pv, pp))
+        links[0].append(child)
+        links[1].append(sibling)
+        links[2].append(parent)
         o = new(GeoObject)  # the arrays already have the right dtypes: skip the coercion
         o.name = name
         o.vertices = verts
@@ -594,7 +628,7 @@ def _read(data: bytes, path: str | None) -> GeoFile:
         _check_lists(
             findings, path, objects[own[i][0]].name, own[i][0], verts, norms, polys, len(materials), pv, pp
         )
-    _check_hierarchy(objects, path, findings)
+    _check_hierarchy(objects, path, findings, links)
     return GeoFile(
         objects,
         materials,
@@ -619,9 +653,22 @@ def _section(items: list[tuple[int, int]], itemsize: int):
     if len(items) == 1:  # one list: nothing to line up
         off, count = items[0]
         return (off, count, [0], [0]) if count else None
+    # the usual case: in object order already
+    starts: list[int] = []
+    ks: list[int] = []
+    n = 0
+    for k, (off, count) in enumerate(items):
+        if count:
+            if not ks:
+                first = off
+            elif off != first + itemsize * n:
+                break
+            starts.append(n)
+            ks.append(k)
+            n += count
+    else:
+        return (first, n, starts, ks) if ks else None
     nz = [(off, k, count) for k, (off, count) in enumerate(items) if count]
-    if not nz:
-        return None
     nz.sort()
     first = nz[0][0]
     starts = []
@@ -709,6 +756,7 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
 
 _SMALL = 16384  # polygons / vertices in a section: up to this, one reduction over the fields checked
 _U2 = np.dtype("<u2")
+_U4 = np.dtype("<u4")
 _AT0 = np.zeros(1, np.intp)
 
 
@@ -727,19 +775,18 @@ def _small_polygons(data: bytes, own: list[tuple], n_materials: int, polys, bad:
 
 
 def _small_vertices(data: bytes, own: list[tuple], verts, bad: set[int]) -> None:
-    """:func:`_suspects` for a small vertex section: the normal index's two halves per object in
-    one reduction (an upper half not 0 makes a suspect, as for polygons), and one sum of the
-    positions (a NaN or inf anywhere makes it non-finite; so may an overflow: every object then
-    gets the closer look)."""
+    """:func:`_suspects` for a small vertex section: the largest normal index per object in one
+    reduction (read unsigned: -1 makes a suspect, as for polygons), and one sum of the positions
+    (a NaN or inf anywhere makes it non-finite; so may an overflow: every object then gets the
+    closer look)."""
     first, count, starts, ks = verts
     at = _AT0 if len(starts) == 1 else np.array(starts, np.intp)
-    # each vertex's normal index, its two halves
-    rows = np.maximum.reduceat(np.ndarray((count, 2), _U2, data, first + 12, (16, 2)), at, axis=0).tolist()
-    for k, (lo, hi) in zip(ks, rows):
-        if hi or lo >= len(own[k][2]):
+    # each vertex's normal index, read unsigned (-1 and other negatives: 2**31 or more)
+    for k, m in zip(ks, np.maximum.reduceat(np.ndarray((count,), _U4, data, first + 12, (16,)), at).tolist()):
+        if m >= len(own[k][2]):
             bad.add(k)
-    # the whole section as floats: with every normal index's upper half 0 (else those objects are
-    # suspects already) the indices read as tiny finite floats
+    # the whole section as floats: a normal index under its object's normal count (else the
+    # object is a suspect already), far below 0x7f800000, reads as a finite float
     if not math.isfinite(np.add.reduce(np.frombuffer(data, _F4, 4 * count, first))):
         bad.update(ks)
 
@@ -822,7 +869,22 @@ def _check_lists(findings, path, name, i, verts, norms, polys, n_materials, pv, 
             )
 
 
-def _check_hierarchy(objects: list[GeoObject], path, findings: list[Finding]) -> None:
+def _twice(err, i: int, fname: str, j: int, before: int) -> FormatError:
+    """The error for object ``i``'s link ``fname`` to object ``j``: itself, or an object already
+    linked from object ``before``."""
+    if j == i:
+        return err(i, fname, "points at the object itself: the hierarchy forms a cycle")
+    return err(
+        i,
+        fname,
+        f"points at object {j}, already linked from object {before}: the hierarchy would visit it twice",
+    )
+
+
+def _check_hierarchy(objects: list[GeoObject], path, findings: list[Finding], links=None) -> None:
+    """Errors for links that visit an object twice or loop, findings for mother links that
+    disagree with the tree and objects the pre-order walk never reaches. ``links``: the objects'
+    (child, sibling, parent) lists when the caller has them."""
     n = len(objects)
     if n == 0:
         return
@@ -838,24 +900,21 @@ def _check_hierarchy(objects: list[GeoObject], path, findings: list[Finding]) ->
             code="GEO_HIERARCHY",
         )
 
-    child = [o.child for o in objects]
-    sibling = [o.sibling for o in objects]
-    parent = [o.parent for o in objects]
+    if links is None:
+        links = ([o.child for o in objects], [o.sibling for o in objects], [o.parent for o in objects])
+    child, sibling, parent = links
     # every object is the daughter or sister of at most one object
     reached_from = [-1] * n
     for i in range(n):
-        for j, fname in ((child[i], "pDaughter"), (sibling[i], "pSister")):
-            if j < 0:
-                continue
-            if j == i:
-                raise err(i, fname, "points at the object itself: the hierarchy forms a cycle")
-            if reached_from[j] >= 0:
-                raise err(
-                    i,
-                    fname,
-                    f"points at object {j}, already linked from object {reached_from[j]}: "
-                    "the hierarchy would visit it twice",
-                )
+        j = child[i]
+        if j >= 0:
+            if j == i or reached_from[j] >= 0:
+                raise _twice(err, i, "pDaughter", j, reached_from[j])
+            reached_from[j] = i
+        j = sibling[i]
+        if j >= 0:
+            if j == i or reached_from[j] >= 0:
+                raise _twice(err, i, "pSister", j, reached_from[j])
             reached_from[j] = i
     # objects no link points at start chains; whatever they cannot reach lies on a cycle. With one
     # incoming link at most, each object's tree parent does not depend on the walk's order.
