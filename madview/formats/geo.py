@@ -541,7 +541,8 @@ def _read(data: bytes, path: str | None) -> GeoFile:
     frombuffer = np.frombuffer
     links: tuple[list[int], list[int], list[int]] = ([], [], [])  # daughter, sister, mother indices
     # a hierarchy link is the offset of an object record: its index by offset
-    record_at = {HEADER_SIZE + OBJECT_SIZE * j: j for j in range(n_objects)}
+    # (up to 4,096 objects; beyond, _link works each one out)
+    record_at = {HEADER_SIZE + OBJECT_SIZE * j: j for j in range(n_objects if n_objects <= 4096 else 0)}
     for i, rec in enumerate(
         _OBJECT_REC.iter_unpack(data[HEADER_SIZE : HEADER_SIZE + OBJECT_SIZE * n_objects])
     ):
@@ -569,17 +570,17 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             _bad_count(r, at, i, name, size, (nv, nfn, nvn, npoly))
         parent = child = sibling = -1
         if mother:
-            parent = record_at.get(mother, -2)
-            if parent < 0:
-                _link(r, mother, n_objects, at, i, name, 0)  # raises, saying why
+            parent = record_at.get(mother, -1)
+            if parent < 0:  # not in the table: _link says why, or finds it (a very long table)
+                parent = _link(r, mother, n_objects, at, i, name, 0)
         if daughter:
-            child = record_at.get(daughter, -2)
+            child = record_at.get(daughter, -1)
             if child < 0:
-                _link(r, daughter, n_objects, at, i, name, 1)
+                child = _link(r, daughter, n_objects, at, i, name, 1)
         if sister:
-            sibling = record_at.get(sister, -2)
+            sibling = record_at.get(sister, -1)
             if sibling < 0:
-                _link(r, sister, n_objects, at, i, name, 2)
+                sibling = _link(r, sister, n_objects, at, i, name, 2)
         shares = -1
         if nv or nn or npoly:
             key = (nv, nfn, nvn, npoly, pv if nv else 0, pn if nn else 0, pp if npoly else 0)
