@@ -17,6 +17,27 @@ and sizes (``madview.model._object_kernel``) and uses the numpy path for anythin
 
 from cpython.buffer cimport PyBUF_RECORDS_RO, PyBuffer_Release, PyObject_GetBuffer
 from libc.stdlib cimport free, malloc
+
+
+cdef extern from *:
+    """
+    #include <stdlib.h>
+    #if defined(__linux__)
+    #include <sys/mman.h>
+    #endif
+    /* a block aligned to 2 MiB with transparent huge pages asked for (Linux); plain malloc elsewhere */
+    static void *madview_huge_alloc(size_t size) {
+    #if defined(__linux__) && defined(MADV_HUGEPAGE)
+        void *p = NULL;
+        if (posix_memalign(&p, (size_t)1 << 21, size) != 0) return NULL;
+        madvise(p, size, MADV_HUGEPAGE);  /* a hint: ignored where not supported */
+        return p;
+    #else
+        return malloc(size);
+    #endif
+    }
+    """
+    void *madview_huge_alloc(size_t size) nogil
 from libc.math cimport fabs, isfinite, sqrt
 from libc.stdint cimport int32_t, int64_t, uint8_t, uint16_t, uint32_t, uint64_t
 from libc.string cimport memcpy, memset
@@ -274,9 +295,10 @@ cdef int _sort_unique(const Work *w, int32_t *lst, Py_ssize_t n, Py_ssize_t nv, 
 
 
 cdef inline void _emit(const Work *w, int32_t c, Py_ssize_t vid, const Arr *pos, const Arr *vidx,
-                       const int32_t *kept, const float *unit, Py_ssize_t nn,
+                       const int32_t *kept, const Arr *nrm, Py_ssize_t nn,
                        float *vpos, float *vnrm, float *vuv) noexcept nogil:
-    """Write vertex ``vid`` from corner ``c``: position, normal (table or computed), UV."""
+    """Write vertex ``vid`` from corner ``c``: position, normal (a usable table entry made unit, or
+    the triangle's geometric one), UV."""
     cdef int64_t v = w.cv[c]
     cdef int64_t cid = w.cc[c]
     cdef int64_t i
@@ -284,35 +306,30 @@ cdef inline void _emit(const Work *w, int32_t c, Py_ssize_t vid, const Arr *pos,
     vpos[3 * vid] = _getf32(pos, v, 0, 0)
     vpos[3 * vid + 1] = _getf32(pos, v, 1, 0)
     vpos[3 * vid + 2] = _getf32(pos, v, 2, 0)
-    if cid < nn:
-        vnrm[3 * vid] = unit[3 * cid]
-        vnrm[3 * vid + 1] = unit[3 * cid + 1]
-        vnrm[3 * vid + 2] = unit[3 * cid + 2]
+    if cid < nn:  # as the numpy path: the float64 entry over its float64 length, then to float32
+        cx = _getf(nrm, cid, 0, 0)
+        cy = _getf(nrm, cid, 1, 0)
+        cz = _getf(nrm, cid, 2, 0)
+        a2 = sqrt(cx * cx + cy * cy + cz * cz)
     else:  # the kept triangle's geometric normal, recomputed as the validation computed it
         i = kept[cid - nn]
         a2 = _cross(pos, _geti(vidx, i, 0), _geti(vidx, i, 1), _geti(vidx, i, 2), &cx, &cy, &cz)
-        vnrm[3 * vid] = <float>(cx / a2)
-        vnrm[3 * vid + 1] = <float>(cy / a2)
-        vnrm[3 * vid + 2] = <float>(cz / a2)
+    vnrm[3 * vid] = <float>(cx / a2)
+    vnrm[3 * vid + 1] = <float>(cy / a2)
+    vnrm[3 * vid + 2] = <float>(cz / a2)
     memcpy(&vuv[2 * vid], &w.cu[c], 8)
 
 
-cdef inline bint _usable(const Arr *nrm, uint8_t *nok, float *unit, int64_t e) noexcept nogil:
-    """Normal table entry ``e`` (in range) is finite and not zero; its unit normal is then in
-    ``unit``. Computed once per entry, as the numpy path computes it (float64, then float32)."""
+cdef inline bint _usable(const Arr *nrm, uint8_t *nok, int64_t e) noexcept nogil:
+    """Normal table entry ``e`` (in range) is finite and not zero (its float64 length, as the numpy
+    path computes it). Worked out once per entry (``nok[e]`` 0: not yet, 1: usable, 2: not)."""
     cdef double x, y, z, nlen
     if nok[e] == 0:
         x = _getf(nrm, e, 0, 0)
         y = _getf(nrm, e, 1, 0)
         z = _getf(nrm, e, 2, 0)
         nlen = sqrt(x * x + y * y + z * z)
-        if isfinite(nlen) and nlen > 1e-12:
-            nok[e] = 1
-            unit[3 * e] = <float>(x / nlen)
-            unit[3 * e + 1] = <float>(y / nlen)
-            unit[3 * e + 2] = <float>(z / nlen)
-        else:
-            nok[e] = 2
+        nok[e] = 1 if isfinite(nlen) and nlen > 1e-12 else 2
     return nok[e] == 1
 
 
@@ -341,6 +358,50 @@ cdef int _permute64(uint64_t *arr, const int32_t *order, Py_ssize_t k) except -1
     return 0
 
 
+# scratch buffers kept from one object to the next (the kernel runs once per object; fresh large
+# blocks would be mapped and zeroed by the OS every time): grown on demand, freed by release()
+cdef void *_buf[11]
+cdef size_t _cap[11]
+
+
+cdef enum:
+    _HUGE = 1 << 21  # a transparent huge page: large buffers are aligned to it and asked to use them
+
+
+cdef void *_grab(int slot, size_t nbytes) noexcept:
+    """Scratch buffer ``slot`` of at least ``nbytes`` (contents undefined), or NULL. Large ones
+    are made of huge pages where the system allows it (one fault per 2 MiB instead of 512, as
+    numpy does for its own large arrays): first touches of fresh memory were a quarter of the time."""
+    cdef void *p = NULL
+    cdef size_t size
+    if _cap[slot] < nbytes:
+        free(_buf[slot])
+        _buf[slot] = NULL
+        _cap[slot] = 0
+        if nbytes >= _HUGE:
+            size = (nbytes + _HUGE - 1) // _HUGE * _HUGE
+            p = madview_huge_alloc(size)
+            if p == NULL:
+                return NULL
+        else:
+            size = nbytes
+            p = malloc(size)
+            if p == NULL:
+                return NULL
+        _buf[slot] = p
+        _cap[slot] = size
+    return _buf[slot]
+
+
+def release():
+    """Free the scratch buffers (``SceneData.from_geo`` calls it after its last object)."""
+    cdef int i
+    for i in range(11):
+        free(_buf[i])
+        _buf[i] = NULL
+        _cap[i] = 0
+
+
 def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_mat):
     """One object's draw data, as ``madview.model._object_numpy`` builds it.
 
@@ -357,17 +418,19 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
     cdef int opened = 0
     cdef Py_ssize_t nv, nn, P, k, n, i, j, r, m, t, e, d, S, nvv, n_here, nmix, U, u_mix, ptr, vid
     cdef int64_t a, b, c, v, f, ci, face, cid, mm
-    cdef Py_ssize_t nbad = 0, nnonfin = 0, nzero = 0, nbadmat = 0
+    cdef Py_ssize_t nbad = 0, nnonfin = 0, nzero = 0, nbadmat = 0, n_bad_groups = 0
     cdef double scale, thr, cx, cy, cz, a2, x, y, z, nlen, dd
-    cdef bint any_fin, has_vn, sm, table, in_order
+    cdef bint any_fin, has_vn, sm, table, in_order, spec, tm_owned = False
+    cdef int32_t q
     cdef float fu, fv
     cdef float fuv[2]
     cdef uint8_t *vfin = NULL
     cdef uint8_t *nok = NULL
-    cdef float *unit = NULL
     cdef int32_t *kept = NULL
     cdef int32_t *mat_of = NULL
     cdef int32_t *sorted_t = NULL
+    cdef int64_t *mrank = NULL
+    cdef Py_ssize_t n_rows
     cdef int64_t *tstart = NULL
     cdef int64_t *vstart = NULL
     cdef int64_t *good_m = NULL
@@ -408,24 +471,26 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             return None
         has_vn = avn.n0 == nv
 
-        # ---- the normal table: each entry's unit normal and whether it is usable, worked out on
-        # first use (nok: 0 = not yet, 1 = usable, 2 = not)
-        nok = <uint8_t *>malloc(nn + 1)
-        unit = <float *>malloc((3 * nn + 1) * sizeof(float))
-        if nok == NULL or unit == NULL:
+        # ---- the normal table: which entries are usable (nok: 1 = usable, 2 = not), in one
+        # sequential pass (faster than on first use, in corner order); the unit normals of those
+        # used are made when their vertices are written
+        nok = <uint8_t *>_grab(0, nn + 1)
+        if nok == NULL:
             raise MemoryError()
         memset(nok, 0, nn + 1)
+        for e in range(nn):
+            _usable(&anrm, nok, e)
 
         # ---- the vertices: which are finite, and the scale of the zero-area test
-        kept = <int32_t *>malloc((P + 1) * sizeof(int32_t))
-        vfin = <uint8_t *>malloc(nv + 1)
-        mat_of = <int32_t *>malloc((P + 1) * sizeof(int32_t))
+        kept = <int32_t *>_grab(2, (P + 1) * sizeof(int32_t))
+        vfin = <uint8_t *>_grab(3, nv + 1)
+        mat_of = <int32_t *>_grab(4, (P + 1) * sizeof(int32_t))
         tstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
         vstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
         good_m = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
-        w.cv = <int32_t *>malloc((3 * P + 1) * sizeof(int32_t))
-        w.cc = <int32_t *>malloc((3 * P + 1) * sizeof(int32_t))
-        w.cu = <uint64_t *>malloc((3 * P + 1) * sizeof(uint64_t))
+        w.cv = <int32_t *>_grab(5, (3 * P + 1) * sizeof(int32_t))
+        w.cc = <int32_t *>_grab(6, (3 * P + 1) * sizeof(int32_t))
+        w.cu = <uint64_t *>_grab(7, (3 * P + 1) * sizeof(uint64_t))
         if (kept == NULL or vfin == NULL or mat_of == NULL or tstart == NULL or vstart == NULL
                 or good_m == NULL or w.cv == NULL or w.cc == NULL or w.cu == NULL):
             raise MemoryError()
@@ -456,9 +521,33 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         # area; a kept triangle's material (out of range: the fallback grey, n_mat) and its corners:
         # vertex, normal id (a table entry, or nn + the kept triangle's index), UV bits
         memset(tstart, 0, (n_mat + 2) * sizeof(int64_t))
+        memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
         k = 0
         n_here = 0
         in_order = True
+        # the (material, vertex) table of the distinct corners (see below) is filled in this pass too
+        # when the triangles come in material order and a table over every material is not too big
+        # (its rows: only the materials the object's triangles name, in material order)
+        nvv = nv if nv > 0 else 1
+        mrank = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
+        if mrank == NULL:
+            raise MemoryError()
+        for m in range(n_mat + 1):
+            mrank[m] = -1
+        for i in range(P):
+            mm = _geti(&apmat, i, 0)
+            mrank[mm if 0 <= mm < n_mat else n_mat] = -2
+        n_rows = 0
+        for m in range(n_mat + 1):
+            if mrank[m] == -2:
+                mrank[m] = n_rows
+                n_rows += 1
+        spec = n_rows * nvv <= 12 * P + 65536
+        if spec:
+            rep = <int32_t *>_grab(8, n_rows * nvv * sizeof(int32_t))
+            if rep == NULL:
+                raise MemoryError()
+            memset(rep, 0xFF, n_rows * nvv * sizeof(int32_t))  # -1: no corner yet
         for i in range(P):
             a = _geti(&avidx, i, 0)
             b = _geti(&avidx, i, 1)
@@ -493,12 +582,12 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 cid = -1
                 if sm:
                     ci = _geti(&avn, v, 0)
-                    if 0 <= ci < nn and _usable(&anrm, nok, unit, ci):
+                    if 0 <= ci < nn and _usable(&anrm, nok, ci):
                         cid = ci
                 if cid < 0:
                     if face < 0:
                         f = _geti(&afidx, i, 0)
-                        face = f if (0 <= f < nn and _usable(&anrm, nok, unit, f)) else nn + t
+                        face = f if (0 <= f < nn and _usable(&anrm, nok, f)) else nn + t
                     cid = face
                 fu = _getf32(&auv, i, r, 0)
                 fv = _getf32(&auv, i, r, 1)
@@ -508,6 +597,16 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 w.cv[e] = <int32_t>v
                 w.cc[e] = <int32_t>cid
                 memcpy(&w.cu[e], fuv, 8)
+                if spec and in_order:
+                    d = mrank[m] * nvv + v
+                    q = rep[d]
+                    if q == -1:
+                        rep[d] = <int32_t>e
+                        good_m[m] += 1
+                    elif q >= 0 and (w.cc[q] != cid or w.cu[q] != w.cu[e]):
+                        rep[d] = -2
+                        good_m[m] -= 1
+                        n_bad_groups += 1
         if k == 0:
             return (nbad, nnonfin, nzero, 0, [], None, None, None, None)
         for m in range(n_mat + 1):
@@ -515,10 +614,10 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         n = 3 * k
         if in_order:  # materials already in order (the usual case): the corners stay where they are
             w.tm = mat_of
-            mat_of = NULL
         else:  # stable by material: move the corners
             sorted_t = <int32_t *>malloc(k * sizeof(int32_t))
             w.tm = <int32_t *>malloc(k * sizeof(int32_t))
+            tm_owned = True
             if sorted_t == NULL or w.tm == NULL:
                 raise MemoryError()
             memcpy(vstart, tstart, (n_mat + 2) * sizeof(int64_t))  # (a cursor per material)
@@ -531,34 +630,43 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             _permute32(w.cc, sorted_t, k)
             _permute64(w.cu, sorted_t, k)
 
-        # ---- distinct corners
-        nvv = nv if nv > 0 else 1
+        # ---- distinct corners: a table over (material, vertex) takes every group whose corners
+        # agree (filled above when it could be); the corners of the other groups are sorted
         S = n_here * nvv
         table = S <= 4 * n + 65536
-        lst = <int32_t *>malloc(n * sizeof(int32_t))
-        tmp = <int32_t *>malloc(n * sizeof(int32_t))
+        lst = <int32_t *>_grab(9, n * sizeof(int32_t))
+        tmp = <int32_t *>_grab(10, n * sizeof(int32_t))
         if lst == NULL or tmp == NULL:
             raise MemoryError()
-        memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
         nmix = 0
         if table:
-            rep = <int32_t *>malloc(S * sizeof(int32_t))
-            if rep == NULL:
-                raise MemoryError()
-            memset(rep, 0xFF, S * sizeof(int32_t))  # -1: no corner yet
-            for e in range(n):
-                d = w.tm[e // 3] * nvv + w.cv[e]
-                r = rep[d]
-                if r == -1:
-                    rep[d] = <int32_t>e
-                    good_m[w.tm[e // 3]] += 1
-                elif r >= 0 and (w.cc[r] != w.cc[e] or w.cu[r] != w.cu[e]):
-                    rep[d] = -2
-                    good_m[w.tm[e // 3]] -= 1
-            for e in range(n):
-                if rep[w.tm[e // 3] * nvv + w.cv[e]] == -2:
-                    lst[nmix] = <int32_t>e
-                    nmix += 1
+            if not (spec and in_order):
+                if rep == NULL:
+                    rep = <int32_t *>_grab(8, n_rows * nvv * sizeof(int32_t))
+                    if rep == NULL:
+                        raise MemoryError()
+                memset(rep, 0xFF, n_rows * nvv * sizeof(int32_t))  # -1: no corner yet
+                memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
+                n_bad_groups = 0
+                for j in range(k):
+                    m = w.tm[j]
+                    for e in range(3 * j, 3 * j + 3):
+                        d = mrank[m] * nvv + w.cv[e]
+                        q = rep[d]
+                        if q == -1:
+                            rep[d] = <int32_t>e
+                            good_m[m] += 1
+                        elif q >= 0 and (w.cc[q] != w.cc[e] or w.cu[q] != w.cu[e]):
+                            rep[d] = -2
+                            good_m[m] -= 1
+                            n_bad_groups += 1
+            if n_bad_groups:  # the corners of the groups that disagree, in corner order
+                for j in range(k):
+                    d = mrank[w.tm[j]] * nvv
+                    for e in range(3 * j, 3 * j + 3):
+                        if rep[d + w.cv[e]] == -2:
+                            lst[nmix] = <int32_t>e
+                            nmix += 1
         else:
             for e in range(n):
                 lst[e] = <int32_t>e
@@ -585,11 +693,11 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         ptr = 0
         for m in range(n_here):
             vstart[m] = vid
-            if table:
+            if table and mrank[m] >= 0:
                 for v in range(nvv):
-                    d = m * nvv + v
+                    d = mrank[m] * nvv + v
                     if rep[d] >= 0:
-                        _emit(&w, rep[d], vid, &apos, &avidx, kept, unit, nn,
+                        _emit(&w, rep[d], vid, &apos, &avidx, kept, &anrm, nn,
                               &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
                         rep[d] = <int32_t>vid
                         vid += 1
@@ -597,16 +705,19 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 e = lst[ptr]
                 if ptr == 0 or w.tm[lst[ptr - 1] // 3] != m or w.cv[lst[ptr - 1]] != w.cv[e] or \
                         w.cc[lst[ptr - 1]] != w.cc[e] or w.cu[lst[ptr - 1]] != w.cu[e]:
-                    _emit(&w, <int32_t>e, vid, &apos, &avidx, kept, unit, nn,
+                    _emit(&w, <int32_t>e, vid, &apos, &avidx, kept, &anrm, nn,
                           &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
                     vid += 1
                 idx[e] = <uint32_t>(vid - 1 - vstart[m])
                 ptr += 1
         if table:
-            for e in range(n):
-                d = w.tm[e // 3] * nvv + w.cv[e]
-                if rep[d] >= 0:
-                    idx[e] = <uint32_t>(rep[d] - vstart[w.tm[e // 3]])
+            for j in range(k):
+                m = w.tm[j]
+                d = mrank[m] * nvv
+                r = vstart[m]
+                for e in range(3 * j, 3 * j + 3):
+                    if rep[d + w.cv[e]] >= 0:
+                        idx[e] = <uint32_t>(rep[d + w.cv[e]] - r)
         vstart[n_here] = vid
         runs = []
         for m in range(n_here):
@@ -631,19 +742,10 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             PyBuffer_Release(&buv)
         if opened >= 8:
             PyBuffer_Release(&bsm)
-        free(vfin)
-        free(nok)
-        free(unit)
-        free(kept)
-        free(mat_of)
         free(sorted_t)
+        free(mrank)
         free(tstart)
         free(vstart)
         free(good_m)
-        free(rep)
-        free(lst)
-        free(tmp)
-        free(w.cv)
-        free(w.cc)
-        free(w.cu)
-        free(w.tm)
+        if tm_owned:
+            free(w.tm)
