@@ -190,12 +190,13 @@ class _KeyArray:
         if obj is None:
             return self
         try:
-            data, nk, t = obj.__dict__["_keys"]
-        except KeyError:
+            data, nk, t = obj._keys
+        except AttributeError:
             raise AttributeError(f"{type(obj).__name__!r} object has no attribute {self.name!r}") from None
         shape, offset, strides = self.shape(nk, t)
-        a = obj.__dict__[self.name] = np.ndarray(shape, _F4, data, offset, strides)
-        return a
+        a = np.ndarray(shape, _F4, data, offset, strides)
+        setattr(obj, self.name, a)  # an instance attribute from now on (not via __dict__: that
+        return a  # would give every track a dict of its own)
 
 
 # the canonical layout per track: times[n] at t, tcb[n][3] at t + 4n, x[n] .. b[n] from t + 16n
