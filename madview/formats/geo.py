@@ -257,6 +257,35 @@ class GeoObject:
     __hash__ = None
 
 
+class _ListArray:
+    """``GeoObject.vertices`` / ``normals`` / ``polygons`` of an object :func:`read` made without
+    building them: the reader stores ``_lists = [file bytes, nV, pV, nN, pN, nP, pP, None, None,
+    None]`` (offsets checked) and the ``np.frombuffer`` view is made on first use and kept in the
+    last three slots (not on the instance: adding attributes after the fact would cost every
+    object a dict of its own). Objects sharing lists in the file share the list, so they get the
+    very same arrays, as before. A non-data descriptor: ``__init__`` or an assignment sets a
+    plain instance attribute, which wins."""
+
+    __slots__ = ("name", "dtype", "empty", "at", "slot")
+
+    def __init__(self, name: str, dtype, empty, at: int, slot: int):
+        self.name, self.dtype, self.empty, self.at, self.slot = name, dtype, empty, at, slot
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        try:
+            lists = obj._lists
+        except AttributeError:
+            raise AttributeError(f"{type(obj).__name__!r} object has no attribute {self.name!r}") from None
+        a = lists[self.slot]
+        if a is None:
+            count = lists[self.at]
+            a = np.frombuffer(lists[0], self.dtype, count, lists[self.at + 1]) if count else self.empty
+            lists[self.slot] = a
+        return a
+
+
 @dataclass
 class GeoFile:
     """A mesh. ``None`` for the material counts / sizes means "computed by :func:`write`";
@@ -336,6 +365,13 @@ def _string_at(r: BinReader, offset: int, field_name: str, *args) -> str:
 _EMPTY_V = np.frombuffer(b"", VERTEX_DTYPE)
 _EMPTY_N = np.frombuffer(b"", NORMAL_DTYPE)
 _EMPTY_P = np.frombuffer(b"", POLYGON_DTYPE)
+for _name, _dtype, _empty, _at in (
+    ("vertices", VERTEX_DTYPE, _EMPTY_V, 1),
+    ("normals", NORMAL_DTYPE, _EMPTY_N, 3),
+    ("polygons", POLYGON_DTYPE, _EMPTY_P, 5),
+):
+    setattr(GeoObject, _name, _ListArray(_name, _dtype, _empty, _at, 7 + _at // 2))
+del _name, _dtype, _empty, _at
 _LINKS = (("pMother", 36), ("pDaughter", 40), ("pSister", 44))
 _LISTS = (
     ("vertex list (pVertexList)", 24, 16),
@@ -536,9 +572,7 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             )
     objects: list[GeoObject] = []
     first_with: dict[tuple, int] = {}
-    own: list[tuple] = []  # objects with their own lists: (index, vertices, normals, polygons, pv, pp)
-    empty = (_EMPTY_V, _EMPTY_N, _EMPTY_P)
-    frombuffer = np.frombuffer
+    own: list[tuple] = []  # objects with their own lists: (index, nv, nn, npoly, pv, pp)
     links: tuple[list[int], list[int], list[int]] = ([], [], [])  # daughter, sister, mother indices
     # a hierarchy link is the offset of an object record: its index by offset
     # (up to 4,096 objects; beyond, _link works each one out)
@@ -588,32 +622,23 @@ def _read(data: bytes, path: str | None) -> GeoFile:
             if shares == i:
                 shares = -1
         if shares >= 0:
-            src = objects[shares]
-            verts, norms, polys = src.vertices, src.normals, src.polygons
+            lists = objects[shares]._lists  # type: ignore[attr-defined]
         else:
-            verts, norms, polys = empty
-            if nv:
-                if pv < HEADER_SIZE or pv + nv * 16 > size:
-                    _bad_list(r, at, i, name, 0, pv, nv)
-                verts = frombuffer(data, VERTEX_DTYPE, nv, pv)
-            if nn:
-                if pn < HEADER_SIZE or pn + nn * 16 > size:
-                    _bad_list(r, at, i, name, 1, pn, nn)
-                norms = frombuffer(data, NORMAL_DTYPE, nn, pn)
-            if npoly:
-                if pp < HEADER_SIZE or pp + npoly * 40 > size:
-                    _bad_list(r, at, i, name, 2, pp, npoly)
-                polys = frombuffer(data, POLYGON_DTYPE, npoly, pp)
-            own.append((i, verts, norms, polys, pv, pp))
+            if nv and (pv < HEADER_SIZE or pv + nv * 16 > size):
+                _bad_list(r, at, i, name, 0, pv, nv)
+            if nn and (pn < HEADER_SIZE or pn + nn * 16 > size):
+                _bad_list(r, at, i, name, 1, pn, nn)
+            if npoly and (pp < HEADER_SIZE or pp + npoly * 40 > size):
+                _bad_list(r, at, i, name, 2, pp, npoly)
+            lists = [data, nv, pv, nn, pn, npoly, pp, None, None, None]
+            own.append((i, nv, nn, npoly, pv, pp))
         links[0].append(child)
         links[1].append(sibling)
         links[2].append(parent)
         o = new(GeoObject)  # the arrays already have the right dtypes: skip the coercion
         o.name = name
-        o.vertices = verts
-        o.normals = norms
+        o._lists = lists  # type: ignore[attr-defined]  # vertices, normals, polygons: on first use
         o.n_face_normals = nfn
-        o.polygons = polys
         o.local_matrix = local[i]
         o.parent = parent
         o.child = child
@@ -625,10 +650,9 @@ def _read(data: bytes, path: str | None) -> GeoFile:
         objects.append(o)
 
     for i in _suspects(data, own, len(materials)):
-        _, verts, norms, polys, pv, pp = own[i]
-        _check_lists(
-            findings, path, objects[own[i][0]].name, own[i][0], verts, norms, polys, len(materials), pv, pp
-        )
+        j, _, _, _, pv, pp = own[i]
+        o = objects[j]
+        _check_lists(findings, path, o.name, j, o.vertices, o.normals, o.polygons, len(materials), pv, pp)
     _check_hierarchy(objects, path, findings, links)
     return GeoFile(
         objects,
@@ -699,18 +723,18 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
     if not own:
         return []
     bad: set[int] = set()
-    polys = _section([(t[5], len(t[3])) for t in own], 40)
-    verts = _section([(t[4], len(t[1])) for t in own], 16)
+    polys = _section([(t[5], t[3]) for t in own], 40)
+    verts = _section([(t[4], t[1]) for t in own], 16)
     if polys is not None and polys[1] <= _SMALL:
         _small_polygons(data, own, n_materials, polys, bad)
         polys = None
     elif polys is None:
-        bad.update(k for k, t in enumerate(own) if len(t[3]))
+        bad.update(k for k, t in enumerate(own) if t[3])
     if verts is not None and verts[1] <= _SMALL:
         _small_vertices(data, own, verts, bad)
         verts = None
     elif verts is None:
-        bad.update(k for k, t in enumerate(own) if len(t[1]))
+        bad.update(k for k, t in enumerate(own) if t[1])
     if polys is None and verts is None:
         return sorted(bad)
     scratch = np.empty(max(polys[1] if polys else 0, verts[1] if verts else 0), np.uint64)
@@ -732,7 +756,7 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
         v16 = vm.view(np.uint16)
         v_max = [int(np.maximum.reduce(v16))] if one else np.maximum.reduceat(v16, at * 4).tolist()
         for k, f, v in zip(ks, fn_max, v_max):
-            if f > len(own[k][2]) or v >= len(own[k][1]):
+            if f > own[k][2] or v >= own[k][1]:
                 bad.add(k)
     if verts is not None:
         first, count, starts, ks = verts
@@ -745,7 +769,7 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
         else:
             vn_max = np.maximum.reduceat(vn_u, np.array(starts, np.intp)).tolist()
         for k, m in zip(ks, vn_max):
-            if m > len(own[k][2]):
+            if m > own[k][2]:
                 bad.add(k)
         # a NaN or inf anywhere makes the sum non-finite (an overflow only costs a closer look)
         rows = scratch.view(np.float32)[:count]
@@ -770,8 +794,8 @@ def _small_polygons(data: bytes, own: list[tuple], n_materials: int, polys, bad:
     # the first six 16-bit fields of each polygon: face normal (two halves), v0, v1, v2, material
     rows = np.maximum.reduceat(np.ndarray((count, 6), _U2, data, first, (40, 2)), at, axis=0).tolist()
     for k, (fn_lo, fn_hi, v0, v1, v2, mat) in zip(ks, rows):
-        nv = len(own[k][1])
-        if fn_hi or fn_lo >= len(own[k][2]) or v0 >= nv or v1 >= nv or v2 >= nv or mat >= n_materials:
+        nv = own[k][1]
+        if fn_hi or fn_lo >= own[k][2] or v0 >= nv or v1 >= nv or v2 >= nv or mat >= n_materials:
             bad.add(k)
 
 
@@ -784,7 +808,7 @@ def _small_vertices(data: bytes, own: list[tuple], verts, bad: set[int]) -> None
     at = _AT0 if len(starts) == 1 else np.array(starts, np.intp)
     # each vertex's normal index, read unsigned (-1 and other negatives: 2**31 or more)
     for k, m in zip(ks, np.maximum.reduceat(np.ndarray((count,), _U4, data, first + 12, (16,)), at).tolist()):
-        if m >= len(own[k][2]):
+        if m >= own[k][2]:
             bad.add(k)
     # the whole section as floats: a normal index under its object's normal count (else the
     # object is a suspect already), far below 0x7f800000, reads as a finite float

@@ -217,3 +217,36 @@ def test_matrices_are_the_column_major_floats_transposed(path):
         m = o.local_matrix
         assert m.dtype == np.float32 and m.shape == (4, 4) and m.flags.c_contiguous and m.flags.writeable
         assert m.tolist() == np.array(floats, np.float32).reshape(4, 4).T.tolist()
+
+
+def test_object_arrays_made_on_first_use_behave_like_fields():
+    path = next(p for p in GEOS if "Halberd" in str(p))  # instanced parts: objects sharing lists
+    data = path.read_bytes()
+    g = geo.read(data)
+    k, o = next((k, o) for k, o in enumerate(g.objects) if len(o.polygons))
+    fresh = geo.read(data).objects[k]
+    assert "vertices" not in vars(fresh)  # made on first use, kept beside the file's offsets
+    v = fresh.vertices
+    assert (
+        fresh.vertices is v and not v.flags.writeable and np.shares_memory(v, np.frombuffer(data, np.uint8))
+    )
+    assert v.dtype == geo.VERTEX_DTYPE and fresh.polygons.dtype == geo.POLYGON_DTYPE
+    eager = geo.GeoObject(
+        o.name, o.vertices.copy(), o.normals.copy(), o.n_face_normals, o.polygons.copy(), o.local_matrix.copy(),
+        o.parent, o.child, o.sibling, o.flags, o.i_object, o.name_crc, o.shares,
+    )  # fmt: skip
+    assert fresh == eager and repr(fresh) == repr(eager)
+    # an instance gets the very arrays of the object whose lists it shares, as before
+    shared = [x for x in g.objects if x.shares >= 0]
+    assert shared
+    for x in shared:
+        src = g.objects[x.shares]
+        assert x.vertices is src.vertices and x.normals is src.normals and x.polygons is src.polygons
+    # assignment replaces, and only on that object, as for a field
+    x, src = shared[0], g.objects[shared[0].shares]
+    before = src.vertices
+    x.vertices = np.array(before)
+    assert x.vertices is not before and src.vertices is before and x.vertices.flags.writeable
+    assert dataclasses.replace(eager) == fresh
+    assert copy.copy(g) == g and pickle.loads(pickle.dumps(geo.read(data))) == geo.read(data)
+    assert geo.write(geo.read(data)) == data
