@@ -66,8 +66,9 @@ class _EscapingStream:
 
 def build_parser(only: str | None = None) -> tuple[argparse.ArgumentParser, dict]:
     """The argument parser and ``{name: command module}``. ``only``: build just that command's
-    options (the others are listed by name; their modules are not imported): what a run of one
-    command needs, so ``madview render`` does not import the viewer's modules first."""
+    parser (the others are left out, their modules not imported): what a run of one command
+    needs, so ``madview render`` does not import the viewer's modules first, nor pay argparse
+    for a dozen parsers it never uses (each looks up gettext catalogues: ~1.5 ms apiece)."""
     parser = _Parser(
         prog="madview",
         description="Preview Homeworld .MAD mesh animations exactly as the game plays them.",
@@ -79,7 +80,6 @@ def build_parser(only: str | None = None) -> tuple[argparse.ArgumentParser, dict
     commands = {}
     for name, module in command_names().items():
         if only is not None and name != only:
-            sub.add_parser(name)
             continue
         mod = importlib.import_module(f"madview.commands.{module}")
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP))
