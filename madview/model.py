@@ -14,13 +14,13 @@ Object order is the ship's pre-order (``GeoFile.preorder()``), the order of
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from madview import kernels
 from madview.errors import UsageError
 from madview.formats import geo as geo_fmt
 from madview.formats import lif as lif_fmt
@@ -756,8 +756,7 @@ def _object_numpy(
 
 # --------------------------------------------------------------------------- the kernel in use
 
-#: the value of MADVIEW_SCENE that forces the numpy path
-FORCE_NUMPY = "numpy"
+FORCE_NUMPY = kernels.FORCE_NUMPY  # the value of MADVIEW_SCENE that forces the numpy path
 _object_fn: Callable | None = None  # the per-object function chosen on first use (no import at start-up)
 _kernel: str | None = None
 
@@ -767,15 +766,9 @@ def _scene_kernel() -> Callable:
     ``MADVIEW_SCENE=numpy``, else the numpy path."""
     global _object_fn, _kernel
     if _object_fn is None:
-        if os.environ.get("MADVIEW_SCENE", "").strip().lower() == FORCE_NUMPY:
-            _object_fn, _kernel = _object_numpy, "numpy"
-        else:
-            try:
-                from madview import _scene_c  # type: ignore[attr-defined]  # noqa: F401  (the built extension, if any)
-            except ImportError:
-                _object_fn, _kernel = _object_numpy, "numpy"
-            else:
-                _object_fn, _kernel = _object_kernel, "cython"
+        _object_fn, _kernel = kernels.choose(
+            "MADVIEW_SCENE", "madview._scene_c", _object_kernel, _object_numpy
+        )
     return _object_fn
 
 

@@ -41,10 +41,9 @@ the extension is imported on the first decode, not with this module.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
+from madview import kernels
 from madview.errors import FormatError
 
 WINDOW = 4096
@@ -247,8 +246,7 @@ def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
 
 # --------------------------------------------------------------------------- the kernel in use
 
-#: the value of MADVIEW_LZSS that forces the numpy path
-FORCE_NUMPY = "numpy"
+FORCE_NUMPY = kernels.FORCE_NUMPY  # the value of MADVIEW_LZSS that forces the numpy path
 _decoder = None  # the decode function chosen on first use (importing lzss imports no extension)
 _kernel = None
 
@@ -256,15 +254,9 @@ _kernel = None
 def _select():
     """Pick the kernel once: the compiled one when importable (and not refused by MADVIEW_LZSS)."""
     global _decoder, _kernel
-    if os.environ.get("MADVIEW_LZSS", "").strip().lower() == FORCE_NUMPY:
-        _decoder, _kernel = _decode_numpy, "numpy"
-    else:
-        try:
-            from madview.formats import _lzss_c  # noqa: F401  (the built extension, if any)
-        except ImportError:
-            _decoder, _kernel = _decode_numpy, "numpy"
-        else:
-            _decoder, _kernel = _decode_compiled, "cython"
+    _decoder, _kernel = kernels.choose(
+        "MADVIEW_LZSS", "madview.formats._lzss_c", _decode_compiled, _decode_numpy
+    )
     return _decoder
 
 
