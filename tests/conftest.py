@@ -60,12 +60,12 @@ def madview_cli(capsys):
 
 
 def pytest_configure(config):
-    """A checkout whose compiled kernels (LZSS, scene) are missing or older than their ``.pyx`` (a git
+    """A checkout whose compiled kernels (LZSS, scene, GEO scanner) are missing or older than their ``.pyx`` (a git
     worktree sharing another checkout's venv, a merge that changed the source) gets them built in
     place once, before any test, when Cython is importable here. ``pip install -e .`` builds them on a
     fresh machine (Cython comes from [build-system], not from this venv, so a broken install build is
-    not hidden); tests/formats/test_lzss_kernels.py and tests/scene/test_scene_kernel.py assert that
-    they are built and in use."""
+    not hidden); tests/formats/test_lzss_kernels.py, tests/scene/test_scene_kernel.py and
+    tests/formats/test_geo_kernel.py assert that they are built and in use."""
     if hasattr(config, "workerinput"):  # an xdist worker: the controller has done it
         return
     import fcntl
@@ -74,7 +74,11 @@ def pytest_configure(config):
     import sys
     import sysconfig
 
-    pyxs = [support.ROOT / "madview" / "formats" / "_lzss_c.pyx", support.ROOT / "madview" / "_scene_c.pyx"]
+    pyxs = [
+        support.ROOT / "madview" / "formats" / "_lzss_c.pyx",
+        support.ROOT / "madview" / "_scene_c.pyx",
+        support.ROOT / "madview" / "formats" / "_geo_c.pyx",
+    ]
     pyxs = [p for p in pyxs if p.exists()]
     if not pyxs or importlib.util.find_spec("Cython") is None:
         return

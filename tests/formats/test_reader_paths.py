@@ -200,9 +200,13 @@ def _geo_signature(g: geo.GeoFile) -> str:
 def test_small_and_big_section_checks_agree(monkeypatch):
     seeds = [p.read_bytes() for p in GEOS]
     mutated = list(_mutations(seeds, 400, seed=19))
-    small = [_outcome(geo.read, b, _geo_signature) for b in mutated]
+
+    def reference(b):  # the pure-Python reader, whatever geo.read uses (the compiled scanner)
+        return geo._read(b, None)
+
+    small = [_outcome(reference, b, _geo_signature) for b in mutated]
     monkeypatch.setattr(geo, "_SMALL", -1)  # every section the many-pass way
-    big = [_outcome(geo.read, b, _geo_signature) for b in mutated]
+    big = [_outcome(reference, b, _geo_signature) for b in mutated]
     assert small == big
     findings = sum(1 for s in small if isinstance(s, str) and "Finding(" in s)
     assert findings > 20  # the mutations reach the index and NaN findings
