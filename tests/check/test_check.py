@@ -1145,6 +1145,8 @@ def test_reader_bugs_become_their_internal_code(tmp_path, monkeypatch, module, c
         raise ZeroDivisionError("simulated reader bug")
 
     # _read is wrapped by formats._binary.only_format_errors: break the function it guards
+    if module == "geo":  # sound meshes take the compiled scanner when it is built: read with _read
+        monkeypatch.setattr(mod, "_reader", mod._read)
     cell = next(c for c in mod._read.__closure__ if callable(c.cell_contents))
     original = cell.cell_contents
     cell.cell_contents = broken

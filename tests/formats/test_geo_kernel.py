@@ -8,6 +8,7 @@ corner cases. The scanner must be built and in use in this checkout.
 
 from __future__ import annotations
 
+import math
 import os
 import struct
 import subprocess
@@ -16,10 +17,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
 
 from madview.errors import FormatError
 from madview.formats import big, geo
 from tests import support
+from tests.formats import test_geo
 from tests.formats.test_reader_paths import _geo_signature, _mutations
 
 PYX = Path(geo.__file__).with_name("_geo_c.pyx")
@@ -343,3 +346,41 @@ def test_index_edges_agree():
         cases += [(pv + 16 * 3 + 4 * k, "<f", 3e38, True), (pv + 16 * 3 + 4 * k, "<f", -float("inf"), False)]
     for at, fmt, value, sound in cases:
         assert _agree(put(at, fmt, value)) is sound, (at - pp, at - pv, value)
+
+
+def _sane(g: geo.GeoFile) -> geo.GeoFile:
+    """``g`` with every index in range and every float finite (same sizes, hierarchy, names)."""
+    n_mat = len(g.materials)
+    for o in g.objects:
+        if o.shares >= 0:
+            src = g.objects[o.shares]
+            o.vertices, o.normals, o.polygons = src.vertices, src.normals, src.polygons
+            continue
+        nv, nn = len(o.vertices), len(o.normals)
+        v = o.vertices.copy()
+        v["pos"] = np.nan_to_num(v["pos"], posinf=1.0, neginf=-1.0)
+        v["normal"] = np.where(v["normal"] % 3 == 0, -1, v["normal"] % nn) if nn else -1
+        p = o.polygons.copy() if nv and n_mat else o.polygons[:0].copy()
+        p["v"] %= max(nv, 1)
+        p["material"] %= max(n_mat, 1)
+        p["face_normal"] = np.where(p["face_normal"] % 3 == 0, -1, p["face_normal"] % nn) if nn else -1
+        o.vertices, o.polygons = v, p
+        o.local_matrix = np.nan_to_num(o.local_matrix, posinf=1.0, neginf=-1.0)
+    for o in g.objects:  # instances again, now that their sources changed
+        if o.shares >= 0:
+            src = g.objects[o.shares]
+            o.vertices, o.normals, o.polygons = src.vertices, src.normals, src.polygons
+        o.local_matrix = np.nan_to_num(o.local_matrix, posinf=1.0, neginf=-1.0)
+    return g
+
+
+@given(test_geo.geo_files())
+@settings(max_examples=150, deadline=None)
+def test_random_meshes_agree(g):
+    b = geo.write(g)
+    _agree(b)  # random arrays: mostly findings, handed over
+    b = geo.write(_sane(g))
+    taken = _agree(b)
+    assert taken == all(math.isfinite(m.k_alpha) for m in g.materials)
+    if taken:
+        assert geo.write(_scan(b)) == b
