@@ -2,7 +2,8 @@
 
 An input is one byte that picks the target, then the payload. Two groups, one per fuzzing process:
 
-- ``readers``: every reader on the payload (``.mad``, ``.geo``, ``.lif``, ``.lod``, ``.shp``, the
+- ``readers``: every reader on the payload (``.mad``, ``.geo`` — its compiled record scanner and
+  its pure-Python reader, which must agree —, ``.lif``, ``.lod``, ``.shp``, the
   script tokenizer, ``.big`` with its entries read, LZSS), then ``info``'s summary of what was read,
   written as text and as strict JSON (no NaN tokens);
 - ``ship``: the demo Kestrel with one of its files replaced by the payload, loaded, its draw data
@@ -50,8 +51,43 @@ def _geo(p: bytes) -> None:
     from madview import info
     from madview.formats import geo
 
-    g = geo.read(p)
+    # read() takes the compiled record scanner when it is built; the pure-Python reader must give
+    # the same GeoFile, findings or error on every input
+    g = _geo_outcome(geo.read, p)
+    if geo.KERNEL != "numpy" and _geo_signature(g) != _geo_signature(
+        _geo_outcome(lambda b: geo._read(b, None), p)
+    ):
+        raise AssertionError("GEO scanner and pure-Python reader disagree")
+    if isinstance(g, Exception):
+        raise g
     _info_out(info.geo_info(g))
+
+
+def _geo_outcome(fn, p: bytes):
+    try:
+        return fn(p)
+    except MadviewError as e:
+        return e
+
+
+def _geo_signature(g) -> tuple:
+    """Everything a caller sees of a GeoFile (arrays as dtype, shape, flags and bytes), or of an error."""
+    if isinstance(g, Exception):
+        return type(g), str(g), repr(sorted(vars(g).items()))
+
+    def arr(a):
+        return a.dtype.str, a.shape, a.strides, a.flags.writeable, a.tobytes()
+
+    objects = [
+        (list(vars(o)), o.name, arr(o.vertices), arr(o.normals), arr(o.polygons), arr(o.local_matrix))
+        + (o.n_face_normals, o.parent, o.child, o.sibling, o.flags, o.i_object, o.name_crc, o.shares)
+        for o in g.objects
+    ]
+    return (
+        objects,
+        repr(g.materials),
+        repr([(k, v) for k, v in vars(g).items() if k not in ("objects", "materials")]),
+    )
 
 
 def _lif(p: bytes) -> None:
