@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import random
 import struct
 import subprocess
 import sys
@@ -384,3 +385,24 @@ def test_random_meshes_agree(g):
     assert taken == all(math.isfinite(m.k_alpha) for m in g.materials)
     if taken:
         assert geo.write(_scan(b)) == b
+
+
+def test_link_mutations_agree():
+    """Hierarchy links set to other records' offsets or 0: cycles, objects linked twice, lost
+    objects, mother links that disagree, and some trees that are still sound."""
+    rng = random.Random(1818)
+    seeds = [p.read_bytes() for p in GEOS if struct.unpack_from("<I", p.read_bytes(), 40)[0] > 2]
+    taken = handed = 0
+    for _ in range(600):
+        b = bytearray(rng.choice(seeds))
+        n = struct.unpack_from("<I", b, 40)[0]
+        for _ in range(rng.choice([1, 1, 2, 3])):
+            at = geo.HEADER_SIZE + geo.OBJECT_SIZE * rng.randrange(n) + rng.choice([36, 40, 44])
+            struct.pack_into(
+                "<I", b, at, 0 if rng.random() < 0.3 else geo.HEADER_SIZE + geo.OBJECT_SIZE * rng.randrange(n)
+            )
+        if _agree(bytes(b), full=False):
+            taken += 1
+        else:
+            handed += 1
+    assert taken > 30 and handed > 300
