@@ -306,8 +306,9 @@ def clock_times(
 
 
 def run(args) -> int:
-    from madview import limits
+    from madview import hugepages, limits
 
+    hugepages.enable()  # before anything is read: this process exits when the images are written
     limits.configure(args)
     import numpy as np
 
