@@ -59,7 +59,6 @@ Choices where the spec is silent (also in the README's "Game clock" section):
 from __future__ import annotations
 
 import math
-import random
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -70,6 +69,8 @@ from madview.errors import AnimationNotFound, MadviewError
 from madview.findings import ERROR, Finding
 
 if TYPE_CHECKING:
+    import random
+
     from madview.ship import Ship
 
 F32 = np.float32
@@ -234,7 +235,11 @@ class ShipState:
         self.wing_threshold = float(wing_threshold)
         self.health = float(health)
         self.seed = seed
-        self.rng = random.Random(seed) if seed is not None else None
+        self.rng: random.Random | None = None
+        if seed is not None:  # imported only for a seeded pick (`render` loads GL libraries meanwhile)
+            import random
+
+            self.rng = random.Random(seed)
         self.start_info = start_info
         self.race = race or ""
         self.ship_name = ship_name or ""
