@@ -399,18 +399,20 @@ def bench_to_png(ships: list[Path], out: Path, size: str, rounds: int) -> None:
                 group="first image",
             )
         if sp.stem == FIGHTER:
-            # on a loaded machine the wall time says little about an idle one; the process's own CPU
-            # time (all its threads, llvmpipe's included, to exit) is an upper estimate of it
+            # the goal is wall time on an idle machine (make bench runs alone; each process here
+            # runs alone too): madview render as a user types it, its default 4x MSAA included.
+            # The CPU time (all threads, llvmpipe's too, to exit) is printed beside it: more than
+            # the wall time, since llvmpipe rasterises on every core
             print(
                 f"  {sp.stem}: madview render used {m['cpu_s']:.2f} s of CPU (to exit), f3d {f['cpu_s']:.2f} s"
             )
             _report.bench(
-                f"demo ship ({sp.stem}) to PNG on an idle machine, estimated by the process's CPU time",
-                f"{m['cpu_s']:.2f} s CPU",
-                f"f3d: {f['cpu_s']:.2f} s CPU",
-                _report.times(f["cpu_s"] / m["cpu_s"]),
+                f"demo ship ({sp.stem}) process start -> PNG with madview's defaults (4x MSAA), 1280x720",
+                f"{m['png_s']:.2f} s ({m['cpu_s']:.2f} s CPU)",
+                f"f3d: {f['png_s']:.2f} s ({f['cpu_s']:.2f} s CPU)",
+                _report.times(f["png_s"] / m["png_s"]),
                 "<= 0.5 s",
-                m["cpu_s"] <= 0.5,
+                m["png_s"] <= 0.5,
                 group="first image",
             )
         peak = max(m["peak_mb"], m0["peak_mb"])
