@@ -11,9 +11,11 @@ paths alternate run by run (who goes first alternates) after one untimed warm-up
 are compared (the ratio is the numpy path's time over the kernel's), and in this process both
 paths' scenes are checked equal (warnings, meshes, every vertex, normal, UV and index).
 
-The goal is the scene step's share of ``madview render --samples 0`` being 3x faster than f3d
-(issue 18): start-up, reading, GL and drawing already take most of that budget, which leaves about
-5 ms at 50k, 10 ms at 200k and 50 ms at 1M triangles. Figures only; asserts nothing.
+The scene step is a part of ``madview render``'s first PNG, whose goal (3x faster than f3d,
+issue 18) is measured whole by ``bench_export.py``; the goal column here is only that the kernel
+builds the same scene as the numpy path. (An earlier round gave the step budgets of its own,
+5/10/50 ms at 50k/200k/1M triangles, derived from that goal's figures at the time; they are no
+longer printed.) Figures only; asserts nothing.
 
     python benchmarks/bench_scene.py [--runs 7] [--big 50000,200000,1000000]
 """
@@ -38,9 +40,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _report  # noqa: E402
 import big_ship  # noqa: E402
-
-#: the scene step's budget per size (ms): what 3x f3d leaves after start-up, reading, GL and drawing
-BUDGET_MS = {50_000: 5.0, 200_000: 10.0, 1_000_000: 50.0}
 
 
 def _label(n: int) -> str:
@@ -142,14 +141,13 @@ def main(argv=None) -> int:
         print(
             f"Big{_label(n):<5} {tris:>10,} {verts:>9,} {t_np:9.1f} {t_c:10.1f} {t_np / t_c:6.1f}x  {'yes' if ok else 'NO'}"
         )
-        budget = BUDGET_MS.get(n)
         _report.bench(
             f"scene step (`SceneData.from_geo`), Big{_label(n)} ({tris:,} triangles)",
             f"{t_c:.1f} ms",
             f"numpy path: {t_np:.1f} ms",
             _report.times(t_np / t_c),
-            f"<= {budget:g} ms (3x f3d's budget)" if budget else "",
-            (t_c <= budget and ok) if budget else None,
+            "the same scene as the numpy path",
+            ok,
             group="scene",
         )
     return 0 if all(r[4] for r in rows) else 1
