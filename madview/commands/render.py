@@ -379,6 +379,9 @@ def _run(args, collecting: bool) -> int:
         if f.code in ("TEXTURE_MISSING",):
             warn(f.message)
     scene = SceneData.from_ship(ship, base=base, stripe=stripe, warn=warn)
+    # the meshes are in the scene now; the poses need only the hierarchy and the clips: let the
+    # mesh files go before the GL work (a 1M-triangle .geo holds its 72 MB of bytes)
+    ship.geo, ship.lods = None, []
 
     def poses_at(ship_, ts):
         return apply_up(np.stack([f.pose.world for f in frames(ship_, sc, list(ts))]), up)
