@@ -16,6 +16,13 @@ and sizes (``madview.model._object_kernel``) and uses the numpy path for anythin
 """
 
 from cpython.buffer cimport PyBUF_RECORDS_RO, PyBuffer_Release, PyObject_GetBuffer
+from cpython.pythread cimport (
+    WAIT_LOCK,
+    PyThread_acquire_lock,
+    PyThread_allocate_lock,
+    PyThread_release_lock,
+    PyThread_type_lock,
+)
 from libc.stdlib cimport free, malloc
 
 
@@ -333,12 +340,12 @@ cdef inline bint _usable(const Arr *nrm, uint8_t *nok, int64_t e) noexcept nogil
     return nok[e] == 1
 
 
-cdef int _permute32(int32_t *arr, const int32_t *order, Py_ssize_t k) except -1:
-    """Corners of triangle order[j] to triangle j (three per triangle)."""
+cdef int _permute32(int32_t *arr, const int32_t *order, Py_ssize_t k) noexcept nogil:
+    """Corners of triangle order[j] to triangle j (three per triangle); -1 when out of memory."""
     cdef int32_t *old = <int32_t *>malloc(3 * k * sizeof(int32_t))
     cdef Py_ssize_t j
     if old == NULL:
-        raise MemoryError()
+        return -1
     memcpy(old, arr, 3 * k * sizeof(int32_t))
     for j in range(k):
         memcpy(&arr[3 * j], &old[3 * order[j]], 3 * sizeof(int32_t))
@@ -346,11 +353,11 @@ cdef int _permute32(int32_t *arr, const int32_t *order, Py_ssize_t k) except -1:
     return 0
 
 
-cdef int _permute64(uint64_t *arr, const int32_t *order, Py_ssize_t k) except -1:
+cdef int _permute64(uint64_t *arr, const int32_t *order, Py_ssize_t k) noexcept nogil:
     cdef uint64_t *old = <uint64_t *>malloc(3 * k * sizeof(uint64_t))
     cdef Py_ssize_t j
     if old == NULL:
-        raise MemoryError()
+        return -1
     memcpy(old, arr, 3 * k * sizeof(uint64_t))
     for j in range(k):
         memcpy(&arr[3 * j], &old[3 * order[j]], 3 * sizeof(uint64_t))
@@ -359,25 +366,35 @@ cdef int _permute64(uint64_t *arr, const int32_t *order, Py_ssize_t k) except -1
 
 
 # scratch buffers kept from one object to the next (the kernel runs once per object; fresh large
-# blocks would be mapped and zeroed by the OS every time): grown on demand, freed by release()
-cdef void *_buf[11]  # (slot 8: the table when it is not in the block)
-cdef size_t _cap[11]
+# blocks would be mapped and zeroed by the OS every time): grown on demand, freed by release().
+# SCRATCH_SETS sets, one per thread that runs the kernel at the same time (``scratch=``); each set
+# has a lock, held while a call uses it (the heavy part runs without the GIL)
+DEF N_SETS = 2
+SCRATCH_SETS = N_SETS
+cdef void *_buf[N_SETS][11]  # (slot 8: the table when it is not in the block)
+cdef size_t _cap[N_SETS][11]
+cdef PyThread_type_lock _lock[N_SETS]
+cdef int _li
+for _li in range(N_SETS):
+    _lock[_li] = PyThread_allocate_lock()
+    if _lock[_li] == NULL:
+        raise MemoryError()
 
 
 cdef enum:
     _HUGE = 1 << 21  # a transparent huge page: large buffers are aligned to it and asked to use them
 
 
-cdef void *_grab(int slot, size_t nbytes) noexcept:
+cdef void *_grab(int set_, int slot, size_t nbytes) noexcept nogil:
     """Scratch buffer ``slot`` of at least ``nbytes`` (contents undefined), or NULL. Large ones
     are made of huge pages where the system allows it (one fault per 2 MiB instead of 512, as
     numpy does for its own large arrays): first touches of fresh memory were a quarter of the time."""
     cdef void *p = NULL
     cdef size_t size
-    if _cap[slot] < nbytes:
-        free(_buf[slot])
-        _buf[slot] = NULL
-        _cap[slot] = 0
+    if _cap[set_][slot] < nbytes:
+        free(_buf[set_][slot])
+        _buf[set_][slot] = NULL
+        _cap[set_][slot] = 0
         if nbytes >= _HUGE:
             size = (nbytes + _HUGE - 1) // _HUGE * _HUGE
             p = madview_huge_alloc(size)
@@ -388,25 +405,27 @@ cdef void *_grab(int slot, size_t nbytes) noexcept:
             p = malloc(size)
             if p == NULL:
                 return NULL
-        _buf[slot] = p
-        _cap[slot] = size
-    return _buf[slot]
+        _buf[set_][slot] = p
+        _cap[set_][slot] = size
+    return _buf[set_][slot]
 
 
 # most of an object's scratch is one block, carved up (one huge page holds several small buffers)
-cdef char *_block = NULL
-cdef size_t _block_cap = 0
+cdef char *_block[N_SETS]
+cdef size_t _block_cap[N_SETS]
+for _li in range(N_SETS):
+    _block[_li] = NULL
+    _block_cap[_li] = 0
 
 
-cdef char *_reserve(size_t nbytes) noexcept:
-    """The scratch block, at least ``nbytes`` (contents undefined), or NULL."""
-    global _block, _block_cap
+cdef char *_reserve(int set_, size_t nbytes) noexcept nogil:
+    """The scratch block of set ``set_``, at least ``nbytes`` (contents undefined), or NULL."""
     cdef void *p = NULL
     cdef size_t size
-    if _block_cap < nbytes:
-        free(_block)
-        _block = NULL
-        _block_cap = 0
+    if _block_cap[set_] < nbytes:
+        free(_block[set_])
+        _block[set_] = NULL
+        _block_cap[set_] = 0
         if nbytes >= _HUGE // 4:
             size = (nbytes + _HUGE - 1) // _HUGE * _HUGE
             p = madview_huge_alloc(size)
@@ -415,9 +434,9 @@ cdef char *_reserve(size_t nbytes) noexcept:
             p = malloc(size)
         if p == NULL:
             return NULL
-        _block = <char *>p
-        _block_cap = size
-    return _block
+        _block[set_] = <char *>p
+        _block_cap[set_] = size
+    return _block[set_]
 
 
 cdef inline size_t _al(size_t n) noexcept nogil:
@@ -425,19 +444,24 @@ cdef inline size_t _al(size_t n) noexcept nogil:
 
 
 def release():
-    """Free the scratch buffers (``SceneData.from_geo`` calls it after its last object)."""
-    global _block, _block_cap
-    cdef int i
-    for i in range(11):
-        free(_buf[i])
-        _buf[i] = NULL
-        _cap[i] = 0
-    free(_block)
-    _block = NULL
-    _block_cap = 0
+    """Free the scratch buffers (``SceneData.from_geo`` calls it after its last object); a set in
+    use by another thread is freed when that call is done with it."""
+    cdef int i, j
+    for j in range(N_SETS):
+        with nogil:
+            PyThread_acquire_lock(_lock[j], WAIT_LOCK)
+        for i in range(11):
+            free(_buf[j][i])
+            _buf[j][i] = NULL
+            _cap[j][i] = 0
+        free(_block[j])
+        _block[j] = NULL
+        _block_cap[j] = 0
+        PyThread_release_lock(_lock[j])
 
 
-def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_mat, out=None):
+def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_mat, out=None,
+                  int scratch=0):
     """One object's draw data, as ``madview.model._object_numpy`` builds it.
 
     ``pos`` float32 (nv, 3); ``vnorm`` ints (nv',) (used when nv' == nv); ``nrm`` float32/64 (nn, 3);
@@ -448,6 +472,9 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
     arrays (None when no triangle is kept), ``indices`` (k, 3) uint32 relative to each run's v0.
     ``out``: (vertices, normals, uvs, indices) to write into instead (C-contiguous float32 (>= U, 3),
     (>= U, 3), (>= U, 2), uint32 (>= k, 3)); the arrays in the result are then the counts U and k.
+    ``scratch``: which of the ``SCRATCH_SETS`` scratch sets to use (threads that run objects at the
+    same time use different ones; a set is locked while a call uses it). The work on the arrays
+    runs without the GIL.
     """
     cdef Py_buffer bpos, bvn, bnrm, bvidx, bpmat, bfidx, buv, bsm
     cdef Arr apos, avn, anrm, avidx, apmat, afidx, auv, asm
@@ -457,7 +484,7 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
     cdef int64_t a, b, c, v, f, ci, face, cid, mm
     cdef Py_ssize_t nbad = 0, nnonfin = 0, nzero = 0, nbadmat = 0, n_bad_groups = 0
     cdef double scale, thr, cx, cy, cz, a2, x, y, z, nlen, dd
-    cdef bint any_fin, has_vn, sm, table, in_order, spec, tm_owned = False
+    cdef bint any_fin, has_vn, sm, table, in_order, spec, tm_owned = False, locked = False
     cdef int32_t q
     cdef float fu, fv
     cdef float fuv[2]
@@ -526,217 +553,224 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
                 mrank[m] = n_rows
                 n_rows += 1
         spec = n_rows * nvv <= 12 * P + 65536
+        if not 0 <= scratch < N_SETS:
+            raise ValueError(f"scratch {scratch}: expected 0..{N_SETS - 1}")
+        with nogil:
+            PyThread_acquire_lock(_lock[scratch], WAIT_LOCK)
+        locked = True
 
-        # the scratch, one block: per triangle, per corner, per vertex, per normal, the table
-        base = _reserve(2 * _al((P + 1) * 4) + 2 * _al((3 * P + 1) * 4) + _al((3 * P + 1) * 8)
-                        + _al(nv + 1) + _al(nn + 1) + (_al(n_rows * nvv * 4) if spec else 0)
-                        + 2 * _al((3 * P + 1) * 4))
-        if base == NULL:
-            raise MemoryError()
-        o = 0
-        kept = <int32_t *>(base + o)
-        o += _al((P + 1) * 4)
-        mat_of = <int32_t *>(base + o)
-        o += _al((P + 1) * 4)
-        w.cv = <int32_t *>(base + o)
-        o += _al((3 * P + 1) * 4)
-        w.cc = <int32_t *>(base + o)
-        o += _al((3 * P + 1) * 4)
-        w.cu = <uint64_t *>(base + o)
-        o += _al((3 * P + 1) * 8)
-        vfin = <uint8_t *>(base + o)
-        o += _al(nv + 1)
-        nok = <uint8_t *>(base + o)
-        o += _al(nn + 1)
-        if spec:
-            rep = <int32_t *>(base + o)
-            o += _al(n_rows * nvv * 4)
-        lst = <int32_t *>(base + o)
-        o += _al((3 * P + 1) * 4)
-        tmp = <int32_t *>(base + o)
-
-        # ---- the normal table: which entries are usable (nok: 1 = usable, 2 = not), in one
-        # sequential pass (faster than on first use, in corner order); the unit normals of those
-        # used are made when their vertices are written
-        memset(nok, 0, nn + 1)
-        for e in range(nn):
-            _usable(&anrm, nok, e)
-
-        # ---- the vertices: which are finite, and the scale of the zero-area test
-        tstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
-        vstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
-        good_m = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
-        if tstart == NULL or vstart == NULL or good_m == NULL:
-            raise MemoryError()
-        scale = 0.0
-        any_fin = False
-        for i in range(nv):
-            x = _getf32(&apos, i, 0, 0)
-            y = _getf32(&apos, i, 1, 0)
-            z = _getf32(&apos, i, 2, 0)
-            if isfinite(x) and isfinite(y) and isfinite(z):
-                vfin[i] = 1
-                any_fin = True
-                if fabs(x) > scale:
-                    scale = fabs(x)
-                if fabs(y) > scale:
-                    scale = fabs(y)
-                if fabs(z) > scale:
-                    scale = fabs(z)
-            else:
-                vfin[i] = 0
-        if not any_fin:
-            scale = 1.0
-        if not (scale > 0):
-            scale = 1.0
-        thr = 1e-12 * scale * scale
-
-        # ---- one pass over the triangles: out-of-range indices, then NaN/inf vertices, then zero
-        # area; a kept triangle's material (out of range: the fallback grey, n_mat) and its corners:
-        # vertex, normal id (a table entry, or nn + the kept triangle's index), UV bits
-        memset(tstart, 0, (n_mat + 2) * sizeof(int64_t))
-        memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
-        k = 0
-        n_here = 0
-        in_order = True
-        # the (material, vertex) table of the distinct corners (see below) is filled in this pass too
-        # when the triangles come in material order and the table is not too big
-        if spec:
-            memset(rep, 0xFF, n_rows * nvv * sizeof(int32_t))  # -1: no corner yet
-        for i in range(P):
-            a = _geti(&avidx, i, 0)
-            b = _geti(&avidx, i, 1)
-            c = _geti(&avidx, i, 2)
-            if a < 0 or a >= nv or b < 0 or b >= nv or c < 0 or c >= nv:
-                nbad += 1
-                continue
-            if not (vfin[a] and vfin[b] and vfin[c]):
-                nnonfin += 1
-                continue
-            a2 = _cross(&apos, a, b, c, &cx, &cy, &cz)
-            if not (a2 > thr):
-                nzero += 1
-                continue
-            t = k
-            kept[t] = <int32_t>i
-            k += 1
-            m = _geti(&apmat, i, 0)
-            if m < 0 or m >= n_mat:
-                m = n_mat
-                nbadmat += 1
-            mat_of[t] = <int32_t>m
-            tstart[m + 1] += 1
-            if m + 1 < n_here:
-                in_order = False
-            elif m + 1 > n_here:
-                n_here = m + 1
-            face = -1  # the flat normal id, read when a corner needs it
-            sm = (<const uint8_t *>(asm.p + m * asm.s0))[0] != 0 and nn > 0 and has_vn
-            for r in range(3):
-                v = a if r == 0 else (b if r == 1 else c)
-                cid = -1
-                if sm:
-                    ci = _geti(&avn, v, 0)
-                    if 0 <= ci < nn and _usable(&anrm, nok, ci):
-                        cid = ci
-                if cid < 0:
-                    if face < 0:
-                        f = _geti(&afidx, i, 0)
-                        face = f if (0 <= f < nn and _usable(&anrm, nok, f)) else nn + t
-                    cid = face
-                fu = _getf32(&auv, i, r, 0)
-                fv = _getf32(&auv, i, r, 1)
-                fuv[0] = fu if isfinite(fu) else 0.0
-                fuv[1] = fv if isfinite(fv) else 0.0
-                e = 3 * t + r
-                w.cv[e] = <int32_t>v
-                w.cc[e] = <int32_t>cid
-                memcpy(&w.cu[e], fuv, 8)
-                if spec and in_order:
-                    d = mrank[m] * nvv + v
-                    q = rep[d]
-                    if q == -1:
-                        rep[d] = <int32_t>e
-                        good_m[m] += 1
-                    elif q >= 0 and (w.cc[q] != cid or w.cu[q] != w.cu[e]):
-                        rep[d] = -2
-                        good_m[m] -= 1
-                        n_bad_groups += 1
-        if k == 0:
-            return (nbad, nnonfin, nzero, 0, [], None, None, None, None)
-        for m in range(n_mat + 1):
-            tstart[m + 1] += tstart[m]
-        n = 3 * k
-        if in_order:  # materials already in order (the usual case): the corners stay where they are
-            w.tm = mat_of
-        else:  # stable by material: move the corners
-            sorted_t = <int32_t *>malloc(k * sizeof(int32_t))
-            w.tm = <int32_t *>malloc(k * sizeof(int32_t))
-            tm_owned = True
-            if sorted_t == NULL or w.tm == NULL:
+        with nogil:
+            # the scratch, one block: per triangle, per corner, per vertex, per normal, the table
+            base = _reserve(scratch, 2 * _al((P + 1) * 4) + 2 * _al((3 * P + 1) * 4) + _al((3 * P + 1) * 8)
+                            + _al(nv + 1) + _al(nn + 1) + (_al(n_rows * nvv * 4) if spec else 0)
+                            + 2 * _al((3 * P + 1) * 4))
+            if base == NULL:
                 raise MemoryError()
-            memcpy(vstart, tstart, (n_mat + 2) * sizeof(int64_t))  # (a cursor per material)
-            for t in range(k):
-                sorted_t[vstart[mat_of[t]]] = <int32_t>t
-                vstart[mat_of[t]] += 1
-            for j in range(k):
-                w.tm[j] = mat_of[sorted_t[j]]
-            _permute32(w.cv, sorted_t, k)
-            _permute32(w.cc, sorted_t, k)
-            _permute64(w.cu, sorted_t, k)
+            o = 0
+            kept = <int32_t *>(base + o)
+            o += _al((P + 1) * 4)
+            mat_of = <int32_t *>(base + o)
+            o += _al((P + 1) * 4)
+            w.cv = <int32_t *>(base + o)
+            o += _al((3 * P + 1) * 4)
+            w.cc = <int32_t *>(base + o)
+            o += _al((3 * P + 1) * 4)
+            w.cu = <uint64_t *>(base + o)
+            o += _al((3 * P + 1) * 8)
+            vfin = <uint8_t *>(base + o)
+            o += _al(nv + 1)
+            nok = <uint8_t *>(base + o)
+            o += _al(nn + 1)
+            if spec:
+                rep = <int32_t *>(base + o)
+                o += _al(n_rows * nvv * 4)
+            lst = <int32_t *>(base + o)
+            o += _al((3 * P + 1) * 4)
+            tmp = <int32_t *>(base + o)
 
-        # ---- distinct corners: a table over (material, vertex) takes every group whose corners
-        # agree (filled above when it could be); the corners of the other groups are sorted
-        S = n_here * nvv
-        table = S <= 4 * n + 65536
-        nmix = 0
-        if table:
-            if not (spec and in_order):  # rows for the kept triangles' materials only (< n_here)
-                for m in range(n_mat + 1):
-                    mrank[m] = -1
-                for j in range(k):
-                    mrank[w.tm[j]] = -2
-                n_rows = 0
-                for m in range(n_mat + 1):
-                    if mrank[m] == -2:
-                        mrank[m] = n_rows
-                        n_rows += 1
-                rep = <int32_t *>_grab(8, n_rows * nvv * sizeof(int32_t))
-                if rep == NULL:
-                    raise MemoryError()
+            # ---- the normal table: which entries are usable (nok: 1 = usable, 2 = not), in one
+            # sequential pass (faster than on first use, in corner order); the unit normals of those
+            # used are made when their vertices are written
+            memset(nok, 0, nn + 1)
+            for e in range(nn):
+                _usable(&anrm, nok, e)
+
+            # ---- the vertices: which are finite, and the scale of the zero-area test
+            tstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
+            vstart = <int64_t *>malloc((n_mat + 2) * sizeof(int64_t))
+            good_m = <int64_t *>malloc((n_mat + 1) * sizeof(int64_t))
+            if tstart == NULL or vstart == NULL or good_m == NULL:
+                raise MemoryError()
+            scale = 0.0
+            any_fin = False
+            for i in range(nv):
+                x = _getf32(&apos, i, 0, 0)
+                y = _getf32(&apos, i, 1, 0)
+                z = _getf32(&apos, i, 2, 0)
+                if isfinite(x) and isfinite(y) and isfinite(z):
+                    vfin[i] = 1
+                    any_fin = True
+                    if fabs(x) > scale:
+                        scale = fabs(x)
+                    if fabs(y) > scale:
+                        scale = fabs(y)
+                    if fabs(z) > scale:
+                        scale = fabs(z)
+                else:
+                    vfin[i] = 0
+            if not any_fin:
+                scale = 1.0
+            if not (scale > 0):
+                scale = 1.0
+            thr = 1e-12 * scale * scale
+
+            # ---- one pass over the triangles: out-of-range indices, then NaN/inf vertices, then zero
+            # area; a kept triangle's material (out of range: the fallback grey, n_mat) and its corners:
+            # vertex, normal id (a table entry, or nn + the kept triangle's index), UV bits
+            memset(tstart, 0, (n_mat + 2) * sizeof(int64_t))
+            memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
+            k = 0
+            n_here = 0
+            in_order = True
+            # the (material, vertex) table of the distinct corners (see below) is filled in this pass too
+            # when the triangles come in material order and the table is not too big
+            if spec:
                 memset(rep, 0xFF, n_rows * nvv * sizeof(int32_t))  # -1: no corner yet
-                memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
-                n_bad_groups = 0
-                for j in range(k):
-                    m = w.tm[j]
-                    for e in range(3 * j, 3 * j + 3):
-                        d = mrank[m] * nvv + w.cv[e]
+            for i in range(P):
+                a = _geti(&avidx, i, 0)
+                b = _geti(&avidx, i, 1)
+                c = _geti(&avidx, i, 2)
+                if a < 0 or a >= nv or b < 0 or b >= nv or c < 0 or c >= nv:
+                    nbad += 1
+                    continue
+                if not (vfin[a] and vfin[b] and vfin[c]):
+                    nnonfin += 1
+                    continue
+                a2 = _cross(&apos, a, b, c, &cx, &cy, &cz)
+                if not (a2 > thr):
+                    nzero += 1
+                    continue
+                t = k
+                kept[t] = <int32_t>i
+                k += 1
+                m = _geti(&apmat, i, 0)
+                if m < 0 or m >= n_mat:
+                    m = n_mat
+                    nbadmat += 1
+                mat_of[t] = <int32_t>m
+                tstart[m + 1] += 1
+                if m + 1 < n_here:
+                    in_order = False
+                elif m + 1 > n_here:
+                    n_here = m + 1
+                face = -1  # the flat normal id, read when a corner needs it
+                sm = (<const uint8_t *>(asm.p + m * asm.s0))[0] != 0 and nn > 0 and has_vn
+                for r in range(3):
+                    v = a if r == 0 else (b if r == 1 else c)
+                    cid = -1
+                    if sm:
+                        ci = _geti(&avn, v, 0)
+                        if 0 <= ci < nn and _usable(&anrm, nok, ci):
+                            cid = ci
+                    if cid < 0:
+                        if face < 0:
+                            f = _geti(&afidx, i, 0)
+                            face = f if (0 <= f < nn and _usable(&anrm, nok, f)) else nn + t
+                        cid = face
+                    fu = _getf32(&auv, i, r, 0)
+                    fv = _getf32(&auv, i, r, 1)
+                    fuv[0] = fu if isfinite(fu) else 0.0
+                    fuv[1] = fv if isfinite(fv) else 0.0
+                    e = 3 * t + r
+                    w.cv[e] = <int32_t>v
+                    w.cc[e] = <int32_t>cid
+                    memcpy(&w.cu[e], fuv, 8)
+                    if spec and in_order:
+                        d = mrank[m] * nvv + v
                         q = rep[d]
                         if q == -1:
                             rep[d] = <int32_t>e
                             good_m[m] += 1
-                        elif q >= 0 and (w.cc[q] != w.cc[e] or w.cu[q] != w.cu[e]):
+                        elif q >= 0 and (w.cc[q] != cid or w.cu[q] != w.cu[e]):
                             rep[d] = -2
                             good_m[m] -= 1
                             n_bad_groups += 1
-            if n_bad_groups:  # the corners of the groups that disagree, in corner order
+        if k == 0:
+            return (nbad, nnonfin, nzero, 0, [], None, None, None, None)
+        with nogil:
+            for m in range(n_mat + 1):
+                tstart[m + 1] += tstart[m]
+            n = 3 * k
+            if in_order:  # materials already in order (the usual case): the corners stay where they are
+                w.tm = mat_of
+            else:  # stable by material: move the corners
+                sorted_t = <int32_t *>malloc(k * sizeof(int32_t))
+                w.tm = <int32_t *>malloc(k * sizeof(int32_t))
+                tm_owned = True
+                if sorted_t == NULL or w.tm == NULL:
+                    raise MemoryError()
+                memcpy(vstart, tstart, (n_mat + 2) * sizeof(int64_t))  # (a cursor per material)
+                for t in range(k):
+                    sorted_t[vstart[mat_of[t]]] = <int32_t>t
+                    vstart[mat_of[t]] += 1
                 for j in range(k):
-                    d = mrank[w.tm[j]] * nvv
-                    for e in range(3 * j, 3 * j + 3):
-                        if rep[d + w.cv[e]] == -2:
-                            lst[nmix] = <int32_t>e
-                            nmix += 1
-        else:
-            for e in range(n):
-                lst[e] = <int32_t>e
-            nmix = n
-        u_mix = 0
-        if nmix:
-            if _sort_unique(&w, lst, nmix, nvv, n_mat + 1, tmp, &u_mix) < 0:
-                raise MemoryError()
-        U = u_mix
-        for m in range(n_mat + 1):
-            U += good_m[m]
+                    w.tm[j] = mat_of[sorted_t[j]]
+                if (_permute32(w.cv, sorted_t, k) < 0 or _permute32(w.cc, sorted_t, k) < 0
+                        or _permute64(w.cu, sorted_t, k) < 0):
+                    raise MemoryError()
+
+            # ---- distinct corners: a table over (material, vertex) takes every group whose corners
+            # agree (filled above when it could be); the corners of the other groups are sorted
+            S = n_here * nvv
+            table = S <= 4 * n + 65536
+            nmix = 0
+            if table:
+                if not (spec and in_order):  # rows for the kept triangles' materials only (< n_here)
+                    for m in range(n_mat + 1):
+                        mrank[m] = -1
+                    for j in range(k):
+                        mrank[w.tm[j]] = -2
+                    n_rows = 0
+                    for m in range(n_mat + 1):
+                        if mrank[m] == -2:
+                            mrank[m] = n_rows
+                            n_rows += 1
+                    rep = <int32_t *>_grab(scratch, 8, n_rows * nvv * sizeof(int32_t))
+                    if rep == NULL:
+                        raise MemoryError()
+                    memset(rep, 0xFF, n_rows * nvv * sizeof(int32_t))  # -1: no corner yet
+                    memset(good_m, 0, (n_mat + 1) * sizeof(int64_t))
+                    n_bad_groups = 0
+                    for j in range(k):
+                        m = w.tm[j]
+                        for e in range(3 * j, 3 * j + 3):
+                            d = mrank[m] * nvv + w.cv[e]
+                            q = rep[d]
+                            if q == -1:
+                                rep[d] = <int32_t>e
+                                good_m[m] += 1
+                            elif q >= 0 and (w.cc[q] != w.cc[e] or w.cu[q] != w.cu[e]):
+                                rep[d] = -2
+                                good_m[m] -= 1
+                                n_bad_groups += 1
+                if n_bad_groups:  # the corners of the groups that disagree, in corner order
+                    for j in range(k):
+                        d = mrank[w.tm[j]] * nvv
+                        for e in range(3 * j, 3 * j + 3):
+                            if rep[d + w.cv[e]] == -2:
+                                lst[nmix] = <int32_t>e
+                                nmix += 1
+            else:
+                for e in range(n):
+                    lst[e] = <int32_t>e
+                nmix = n
+            u_mix = 0
+            if nmix:
+                if _sort_unique(&w, lst, nmix, nvv, n_mat + 1, tmp, &u_mix) < 0:
+                    raise MemoryError()
+            U = u_mix
+            for m in range(n_mat + 1):
+                U += good_m[m]
 
         if out is not None:
             vpos_arr, vnrm_arr, vuv_arr, idx_arr = out
@@ -753,37 +787,38 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
         ovuv = vuv_arr
         oidx = idx_arr
         idx = &oidx[0, 0]
-        # ---- number the vertices material by material and write them out
-        vid = 0
-        ptr = 0
-        for m in range(n_here):
-            vstart[m] = vid
-            if table and mrank[m] >= 0:
-                for v in range(nvv):
-                    d = mrank[m] * nvv + v
-                    if rep[d] >= 0:
-                        _emit(&w, rep[d], vid, &apos, &avidx, kept, &anrm, nn,
+        with nogil:
+            # ---- number the vertices material by material and write them out
+            vid = 0
+            ptr = 0
+            for m in range(n_here):
+                vstart[m] = vid
+                if table and mrank[m] >= 0:
+                    for v in range(nvv):
+                        d = mrank[m] * nvv + v
+                        if rep[d] >= 0:
+                            _emit(&w, rep[d], vid, &apos, &avidx, kept, &anrm, nn,
+                                  &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
+                            rep[d] = <int32_t>vid
+                            vid += 1
+                while ptr < nmix and w.tm[lst[ptr] // 3] == m:
+                    e = lst[ptr]
+                    if ptr == 0 or w.tm[lst[ptr - 1] // 3] != m or w.cv[lst[ptr - 1]] != w.cv[e] or \
+                            w.cc[lst[ptr - 1]] != w.cc[e] or w.cu[lst[ptr - 1]] != w.cu[e]:
+                        _emit(&w, <int32_t>e, vid, &apos, &avidx, kept, &anrm, nn,
                               &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
-                        rep[d] = <int32_t>vid
                         vid += 1
-            while ptr < nmix and w.tm[lst[ptr] // 3] == m:
-                e = lst[ptr]
-                if ptr == 0 or w.tm[lst[ptr - 1] // 3] != m or w.cv[lst[ptr - 1]] != w.cv[e] or \
-                        w.cc[lst[ptr - 1]] != w.cc[e] or w.cu[lst[ptr - 1]] != w.cu[e]:
-                    _emit(&w, <int32_t>e, vid, &apos, &avidx, kept, &anrm, nn,
-                          &ovpos[0, 0], &ovnrm[0, 0], &ovuv[0, 0])
-                    vid += 1
-                idx[e] = <uint32_t>(vid - 1 - vstart[m])
-                ptr += 1
-        if table:
-            for j in range(k):
-                m = w.tm[j]
-                d = mrank[m] * nvv
-                r = vstart[m]
-                for e in range(3 * j, 3 * j + 3):
-                    if rep[d + w.cv[e]] >= 0:
-                        idx[e] = <uint32_t>(rep[d + w.cv[e]] - r)
-        vstart[n_here] = vid
+                    idx[e] = <uint32_t>(vid - 1 - vstart[m])
+                    ptr += 1
+            if table:
+                for j in range(k):
+                    m = w.tm[j]
+                    d = mrank[m] * nvv
+                    r = vstart[m]
+                    for e in range(3 * j, 3 * j + 3):
+                        if rep[d + w.cv[e]] >= 0:
+                            idx[e] = <uint32_t>(rep[d + w.cv[e]] - r)
+            vstart[n_here] = vid
         runs = []
         for m in range(n_here):
             if tstart[m + 1] > tstart[m]:
@@ -793,6 +828,8 @@ def object_meshes(pos, vnorm, nrm, vidx, pmat, fidx, uv, smooth, Py_ssize_t n_ma
             return (nbad, nnonfin, nzero, nbadmat, runs, U, k, None, None)
         return (nbad, nnonfin, nzero, nbadmat, runs, vpos_arr, vnrm_arr, vuv_arr, idx_arr)
     finally:
+        if locked:
+            PyThread_release_lock(_lock[scratch])
         if opened >= 1:
             PyBuffer_Release(&bpos)
         if opened >= 2:

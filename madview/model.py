@@ -14,7 +14,8 @@ Object order is the ship's pre-order (``GeoFile.preorder()``), the order of
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+import threading
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -549,19 +550,20 @@ class SceneData:
         empty: list[str] = []
         smooth_of = np.array([m.smooth for m in materials] + [False], dtype=bool)  # + the fallback grey
         object_meshes = _scene_kernel()
-        try:
-            for p, fi in enumerate(order):
-                no_triangles, used_fallback = object_meshes(
-                    p, names[p], objects[fi], n_mat, smooth_of, say, meshes
-                )
-                if no_triangles:
-                    empty.append(names[p])
-                if used_fallback and fallback_material is None:
-                    fallback_material = len(materials)
-                    materials.append(DrawMaterial(name="(default)"))
-        finally:
-            if object_meshes is _object_kernel:
-                _kernel_done()
+        outcomes: Iterable[tuple[bool, bool]]
+        if object_meshes is _object_kernel:
+            outcomes = _kernel_objects(order, names, objects, n_mat, smooth_of, say, meshes)
+        else:
+            outcomes = (
+                object_meshes(p, names[p], objects[fi], n_mat, smooth_of, say, meshes)
+                for p, fi in enumerate(order)
+            )
+        for p, (no_triangles, used_fallback) in enumerate(outcomes):
+            if no_triangles:
+                empty.append(names[p])
+            if used_fallback and fallback_material is None:
+                fallback_material = len(materials)
+                materials.append(DrawMaterial(name="(default)"))
         if empty and len(empty) == len(order):
             say(f"mesh has no triangles in any of its {len(order)} objects: drawing pivot markers only")
         elif empty:
@@ -851,12 +853,126 @@ def _kernel_done() -> None:
     _pool = None
 
 
+#: the scene kernel runs objects on this many threads at once (its work on the arrays releases the
+#: GIL) when a mesh has at least THREADS_MIN_TRIANGLES triangles in two or more objects;
+#: ``MADVIEW_SCENE_THREADS=1`` keeps it on one
+SCENE_THREADS = 2
+THREADS_MIN_TRIANGLES = 100_000
+_KERNEL_LOCK = threading.Lock()
+
+
+def _scene_threads() -> int:
+    import os
+
+    from madview import _scene_c  # type: ignore[attr-defined]  # (the built extension)
+
+    raw = os.environ.get("MADVIEW_SCENE_THREADS", "").strip()
+    n = int(raw) if raw.isdigit() else SCENE_THREADS
+    return max(1, min(n, int(_scene_c.SCRATCH_SETS)))
+
+
+def _polygon_count(obj) -> int:
+    try:
+        return int(np.asarray(obj.polygons).shape[0])
+    except Exception:
+        return 0
+
+
+def _kernel_objects(
+    order: list[int],
+    names: list[str],
+    objects: list,
+    n_mat: int,
+    smooth_of: np.ndarray,
+    say: Warn,
+    meshes: list[DrawMesh],
+) -> list[tuple[bool, bool]]:
+    """:func:`_object_kernel` for every object in ``order``: one after the other, or, for a big
+    mesh of several objects, on :data:`SCENE_THREADS` threads (the largest objects first), each
+    object's meshes and warnings then taken in object order: the same scene and the same warnings
+    in the same order either way (``tests/scene/test_scene_kernel.py``)."""
+    with _KERNEL_LOCK:  # one from_geo at a time uses the kernel's scratch and the output pool
+        try:
+            return _kernel_objects_locked(order, names, objects, n_mat, smooth_of, say, meshes)
+        finally:
+            _kernel_done()
+
+
+def _kernel_objects_locked(
+    order: list[int],
+    names: list[str],
+    objects: list,
+    n_mat: int,
+    smooth_of: np.ndarray,
+    say: Warn,
+    meshes: list[DrawMesh],
+) -> list[tuple[bool, bool]]:
+    sizes = [_polygon_count(objects[fi]) for fi in order]
+    threads = _scene_threads() if len(order) >= 2 and sum(sizes) >= THREADS_MIN_TRIANGLES else 1
+    if threads == 1:
+        return [
+            _object_kernel(p, names[p], objects[fi], n_mat, smooth_of, say, meshes)
+            for p, fi in enumerate(order)
+        ]
+
+    # the largest objects first; each thread starts with one of the first few (so every thread
+    # has work however fast the others are), then takes the next one left
+    todo = sorted(range(len(order)), key=lambda p: -sizes[p])
+    first, todo = todo[:threads], todo[threads:]
+    done: list = [None] * len(order)
+    lock = threading.Lock()
+    failed: list[BaseException] = []
+
+    def work(slot: int) -> None:
+        p = first[slot]
+        while not failed:
+            said: list[str] = []
+            own: list[DrawMesh] = []
+            try:
+                r = _object_kernel(
+                    p, names[p], objects[order[p]], n_mat, smooth_of, said.append, own, scratch=slot
+                )
+            except BaseException as exc:  # re-raised on the calling thread
+                failed.append(exc)
+                return
+            done[p] = (r, said, own)
+            with lock:
+                if not todo:
+                    return
+                p = todo.pop(0)
+
+    helpers = [threading.Thread(target=work, args=(slot,), daemon=True) for slot in range(1, threads)]
+    for t in helpers:
+        t.start()
+    work(0)
+    for t in helpers:
+        t.join()
+    if failed:
+        raise failed[0]
+    out = []
+    for r, said, own in done:
+        for msg in said:
+            say(msg)
+        meshes.extend(own)
+        out.append(r)
+    return out
+
+
 def _object_kernel(
-    p: int, name: str, obj, n_mat: int, smooth_of: np.ndarray, say: Warn, meshes: list[DrawMesh]
+    p: int,
+    name: str,
+    obj,
+    n_mat: int,
+    smooth_of: np.ndarray,
+    say: Warn,
+    meshes: list[DrawMesh],
+    scratch: int | None = None,
 ) -> tuple[bool, bool]:
     """:func:`_object_numpy` through the compiled kernel (``madview/_scene_c.pyx``): the same
     meshes, vertices (in the same order) and warnings. The arrays are read in place; anything the
-    kernel does not take (odd shapes, huge objects) goes to the numpy path."""
+    kernel does not take (odd shapes, huge objects) goes to the numpy path. ``scratch``: the
+    kernel's scratch set of a thread that runs objects beside others (its output arrays are then
+    its own, not the shared pool's)."""
     from madview import _scene_c  # type: ignore[attr-defined]  # (the built extension)
 
     try:  # the numpy path's reads, less the conversion copies (same results, same errors)
@@ -880,13 +996,19 @@ def _object_kernel(
     npoly = vidx.shape[0]
     if npoly == 0:
         return True, False
-    pool = _pool_for(npoly)
-    out = _scene_c.object_meshes(
-        pos32, vnorm_idx, nrm, vidx, pmat, fidx, uv, smooth_of.view(np.uint8), n_mat, pool.views()
-    )
+    pool: _OutputPool | None = None
+    if scratch is None:
+        pool = _pool_for(npoly)
+        out = _scene_c.object_meshes(
+            pos32, vnorm_idx, nrm, vidx, pmat, fidx, uv, smooth_of.view(np.uint8), n_mat, pool.views()
+        )
+    else:
+        out = _scene_c.object_meshes(
+            pos32, vnorm_idx, nrm, vidx, pmat, fidx, uv, smooth_of.view(np.uint8), n_mat, scratch=scratch
+        )
     if out is None:  # not a form the kernel takes: the reference path decides
         return _object_numpy(p, name, obj, n_mat, smooth_of, say, meshes)
-    bad_index, nonfinite, zero_area, bad_mat, runs, n_verts, n_tris, _, _ = out
+    bad_index, nonfinite, zero_area, bad_mat, runs, *made = out  # made: the counts, or the arrays
     skipped = bad_index + nonfinite + zero_area
     if skipped:
         why = []
@@ -906,7 +1028,10 @@ def _object_kernel(
             f"object {name!r}: {bad_mat} triangles name a material index outside 0..{n_mat - 1}; "
             "drawn in a default grey"
         )
-    vpos, vnrm, vuv, tri_idx = pool.take(n_verts, n_tris)
+    if pool is not None:  # made: (vertex count, triangle count, None, None)
+        vpos, vnrm, vuv, tri_idx = pool.take(made[0], made[1])
+    else:  # made: the kernel's own (vertices, normals, uvs, indices)
+        vpos, vnrm, vuv, tri_idx = made
     for m, t0, t1, v0, v1 in runs:
         meshes.append(
             DrawMesh(

@@ -245,12 +245,20 @@ def _same_scene(ship) -> None:
         return
     a = _scene_outcome(model._object_kernel, ship)
     b = _scene_outcome(model._object_numpy, ship)
-    if isinstance(a, Exception) or isinstance(b, Exception):
-        if not (type(a) is type(b) and str(a) == str(b)):
-            raise AssertionError(f"scene paths disagree: {a!r} vs {b!r}")
+    # and the kernel with the objects on two threads (as for a big mesh): every input, however small
+    saved, model.THREADS_MIN_TRIANGLES = model.THREADS_MIN_TRIANGLES, 0
+    try:
+        c = _scene_outcome(model._object_kernel, ship)
+    finally:
+        model.THREADS_MIN_TRIANGLES = saved
+    if isinstance(a, Exception) or isinstance(b, Exception) or isinstance(c, Exception):
+        if not (type(a) is type(b) is type(c) and str(a) == str(b) == str(c)):
+            raise AssertionError(f"scene paths disagree: {a!r} vs {b!r} vs {c!r} (threads)")
         raise b
     if a != b:
         raise AssertionError("scene kernel and numpy path build different draw data")
+    if c != b:
+        raise AssertionError("scene kernel on threads and numpy path build different draw data")
 
 
 def _ship(p: bytes) -> None:

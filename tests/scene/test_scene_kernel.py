@@ -502,3 +502,146 @@ def test_kernel_arrays_are_plain_numpy_arrays():
             while a.base is not None:
                 assert isinstance(a.base, np.ndarray), type(a.base)
                 a = a.base
+
+
+# ----------------------------------------------------------------------------- objects on two threads
+
+
+@pytest.fixture
+def threaded(monkeypatch):
+    """Every mesh of two or more objects goes through the kernel on two threads (the threshold is
+    for speed, not for what comes out); returns the scratch sets the objects ran on."""
+    monkeypatch.setattr(model, "THREADS_MIN_TRIANGLES", 0)
+    monkeypatch.delenv("MADVIEW_SCENE_THREADS", raising=False)
+    slots: list[int | None] = []
+    run = model._object_kernel
+
+    def spy(*a, scratch=None, **k):
+        slots.append(scratch)
+        return run(*a, scratch=scratch, **k)
+
+    monkeypatch.setattr(model, "_object_kernel", spy)
+    return slots
+
+
+def test_threads_are_used_for_a_big_mesh_of_several_objects(big_ships, threaded, monkeypatch):
+    """Above the threshold, objects run on both scratch sets; below it, or with
+    MADVIEW_SCENE_THREADS=1, on the calling thread with the shared output pool."""
+    ship = load_ship(big_ships[1])
+    assert len(ship.geo.objects) >= 2
+    a = scene_outcome(model._object_kernel, ship.geo)
+    assert set(threaded) == {0, 1}
+    threaded.clear()
+    monkeypatch.setenv("MADVIEW_SCENE_THREADS", "1")
+    assert scene_outcome(model._object_kernel, ship.geo) == a
+    assert set(threaded) == {None}
+    threaded.clear()
+    monkeypatch.delenv("MADVIEW_SCENE_THREADS")
+    monkeypatch.setattr(model, "THREADS_MIN_TRIANGLES", 10**9)
+    assert scene_outcome(model._object_kernel, ship.geo) == a
+    assert set(threaded) == {None}
+
+
+def test_threads_give_the_same_scene(big_ships, threaded):
+    """The fleet, the big ships (smooth and flat) and hostile meshes of several objects: the same
+    warnings in the same order, the same meshes, through threads as through numpy."""
+    for shp in sorted((SHIPS / "R1").glob("*.shp")):
+        ship = load_ship(shp)
+        same(ship.geo, order=[int(i) for i in ship.geo_index] or None)
+    for shp in big_ships:
+        g = load_ship(shp).geo
+        same(g)
+        for m in g.materials:
+            m.flags &= ~geo_fmt.MAT_SMOOTH
+        same(g)
+    assert 1 in threaded
+    # hostile: bad indices, NaN vertices, zero area, bad materials, an empty object, in many
+    # objects, so that each thread meets some and the warnings must come back in object order
+    pos, vnorm, normals, tri, face, uv = grid(5)
+    nf = len(tri)
+    parts = []
+    for k in range(9):
+        v = tri.astype(np.int64)
+        mat = (np.arange(nf) % 3).astype(np.int32)
+        p = pos.copy()
+        if k % 3 == 0:
+            v[k % nf, 1] = 99
+        if k % 3 == 1:
+            p[k, 0] = np.nan
+        if k % 4 == 2:
+            mat[::3] = 7
+        if k == 5:
+            v, mat, f, u = v[:0], mat[:0], face[:0], uv[:0]
+        else:
+            f, u = face, uv
+        parts.append(obj(p, vnorm, normals, v, mat, f, u, name=f"part{k}", parent=k - 1))
+    out = same(geo(parts, [2, 0, 2]))
+    assert out[0] == "ok" and len(out[1]) >= 6
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@given(st.lists(random_mesh(), min_size=2, max_size=4))
+def test_threads_on_random_meshes(gs):
+    """Random meshes put together as the objects of one mesh, through threads and through numpy."""
+    objects = [g.objects[0] for g in gs]
+    flags = [m.flags for m in gs[0].materials]
+    saved, model.THREADS_MIN_TRIANGLES = model.THREADS_MIN_TRIANGLES, 0  # (no function fixtures
+    try:  # under hypothesis; and unittest.mock would import ssl, which f3d's own libssl then meets)
+        same(geo(objects, flags))
+    finally:
+        model.THREADS_MIN_TRIANGLES = saved
+
+
+def test_a_failing_object_on_a_thread_raises_on_the_caller(big_ships, threaded, monkeypatch):
+    ship = load_ship(big_ships[1])
+    run = model._object_kernel
+
+    def boom(p, *a, **k):
+        if p == 1:
+            raise RuntimeError("object 1 failed")
+        return run(p, *a, **k)
+
+    monkeypatch.setattr(model, "_object_kernel", boom)
+    saved, model._object_fn = model._object_fn, model._object_kernel
+    try:
+        with pytest.raises(RuntimeError, match="object 1 failed"):
+            model.SceneData.from_geo(ship.geo)
+    finally:
+        model._object_fn = saved
+
+
+def test_scratch_sets_are_safe_from_concurrent_callers(big_ships):
+    """Two threads building scenes at once (each on scratch set 0, as a plain caller does) get
+    what each gets alone: a scratch set is locked while a call uses it."""
+    import threading
+
+    from madview import _scene_c  # type: ignore[attr-defined]
+
+    geos = [load_ship(p).geo for p in big_ships]
+    alone = [scene_outcome(model._object_kernel, g) for g in geos]
+    got: dict[int, list] = {0: [], 1: []}
+
+    def build(i):
+        for _ in range(3):
+            got[i].append(scene_outcome(model._object_kernel, geos[i]))
+
+    ts = [threading.Thread(target=build, args=(i,)) for i in (0, 1)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert got[0] == [alone[0]] * 3 and got[1] == [alone[1]] * 3
+    with pytest.raises(ValueError, match="scratch"):
+        z = np.zeros((1, 3), np.float32)
+        _scene_c.object_meshes(
+            z,
+            np.zeros(1, np.int64),
+            z,
+            np.zeros((1, 3), np.int64),
+            np.zeros(1, np.int64),
+            np.zeros(1, np.int64),
+            np.zeros((1, 3, 2), np.float32),
+            np.zeros(2, np.uint8),
+            1,
+            scratch=_scene_c.SCRATCH_SETS,
+        )
