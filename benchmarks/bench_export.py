@@ -24,7 +24,7 @@ caches), and the medians are compared: the ratio is f3d's time over madview's.
 Both PNGs are kept in ``--out`` (default a temporary folder, printed) to look at side by side.
 Figures only; asserts nothing.
 
-    python benchmarks/bench_export.py [--repeat 3] [--rounds 3] [--big 50000,200000,1000000] [--size 1280x720]
+    python benchmarks/bench_export.py [--repeat 3] [--rounds 5] [--big 50000,200000,1000000] [--size 1280x720]
                                       [--no-export] [--out DIR] [SHIP.shp ...]
 """
 
@@ -434,7 +434,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("ships", nargs="*", type=Path)
     ap.add_argument("--repeat", type=int, default=3, help="export runs per ship (median)")
-    ap.add_argument("--rounds", type=int, default=3, help="interleaved f3d/madview rounds per ship")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved f3d/madview rounds per ship")
     ap.add_argument("--size", default="1280x720")
     ap.add_argument(
         "--big",
