@@ -893,69 +893,57 @@ def _kernel_objects(
     in the same order either way (``tests/scene/test_scene_kernel.py``)."""
     with _KERNEL_LOCK:  # one from_geo at a time uses the kernel's scratch and the output pool
         try:
-            return _kernel_objects_locked(order, names, objects, n_mat, smooth_of, say, meshes)
+            sizes = [_polygon_count(objects[fi]) for fi in order]
+            threads = _scene_threads() if len(order) >= 2 and sum(sizes) >= THREADS_MIN_TRIANGLES else 1
+            if threads == 1:
+                return [
+                    _object_kernel(p, names[p], objects[fi], n_mat, smooth_of, say, meshes)
+                    for p, fi in enumerate(order)
+                ]
+
+            # the largest objects first; each thread starts with one of the first few (so every thread
+            # has work however fast the others are), then takes the next one left
+            todo = sorted(range(len(order)), key=lambda p: -sizes[p])
+            first, todo = todo[:threads], todo[threads:]
+            done: list = [None] * len(order)
+            lock = threading.Lock()
+            failed: list[BaseException] = []
+
+            def work(slot: int) -> None:
+                p = first[slot]
+                while not failed:
+                    said: list[str] = []
+                    own: list[DrawMesh] = []
+                    try:
+                        r = _object_kernel(
+                            p, names[p], objects[order[p]], n_mat, smooth_of, said.append, own, scratch=slot
+                        )
+                    except BaseException as exc:  # re-raised on the calling thread
+                        failed.append(exc)
+                        return
+                    done[p] = (r, said, own)
+                    with lock:
+                        if not todo:
+                            return
+                        p = todo.pop(0)
+
+            helpers = [threading.Thread(target=work, args=(slot,), daemon=True) for slot in range(1, threads)]
+            for t in helpers:
+                t.start()
+            work(0)
+            for t in helpers:
+                t.join()
+            if failed:
+                raise failed[0]
+            out = []
+            for r, said, own in done:
+                for msg in said:
+                    say(msg)
+                meshes.extend(own)
+                out.append(r)
+            return out
         finally:
             _kernel_done()
-
-
-def _kernel_objects_locked(
-    order: list[int],
-    names: list[str],
-    objects: list,
-    n_mat: int,
-    smooth_of: np.ndarray,
-    say: Warn,
-    meshes: list[DrawMesh],
-) -> list[tuple[bool, bool]]:
-    sizes = [_polygon_count(objects[fi]) for fi in order]
-    threads = _scene_threads() if len(order) >= 2 and sum(sizes) >= THREADS_MIN_TRIANGLES else 1
-    if threads == 1:
-        return [
-            _object_kernel(p, names[p], objects[fi], n_mat, smooth_of, say, meshes)
-            for p, fi in enumerate(order)
-        ]
-
-    # the largest objects first; each thread starts with one of the first few (so every thread
-    # has work however fast the others are), then takes the next one left
-    todo = sorted(range(len(order)), key=lambda p: -sizes[p])
-    first, todo = todo[:threads], todo[threads:]
-    done: list = [None] * len(order)
-    lock = threading.Lock()
-    failed: list[BaseException] = []
-
-    def work(slot: int) -> None:
-        p = first[slot]
-        while not failed:
-            said: list[str] = []
-            own: list[DrawMesh] = []
-            try:
-                r = _object_kernel(
-                    p, names[p], objects[order[p]], n_mat, smooth_of, said.append, own, scratch=slot
-                )
-            except BaseException as exc:  # re-raised on the calling thread
-                failed.append(exc)
-                return
-            done[p] = (r, said, own)
-            with lock:
-                if not todo:
-                    return
-                p = todo.pop(0)
-
-    helpers = [threading.Thread(target=work, args=(slot,), daemon=True) for slot in range(1, threads)]
-    for t in helpers:
-        t.start()
-    work(0)
-    for t in helpers:
-        t.join()
-    if failed:
-        raise failed[0]
-    out = []
-    for r, said, own in done:
-        for msg in said:
-            say(msg)
-        meshes.extend(own)
-        out.append(r)
-    return out
 
 
 def _object_kernel(
