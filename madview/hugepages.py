@@ -16,9 +16,10 @@ works when set in the environment before the process starts):
   reused without faulting again;
 * that reserve is marked ``MADV_HUGEPAGE``.
 
-Measured on the 2-core llvmpipe machine, process start to PNG (``madview render``, no AA, one
-process per run, interleaved): Kestrel 303 -> 279 ms, 200k triangles 395 -> 348 ms, 1M
-triangles 798 -> 670 ms; peak memory 4 to 22 MB higher (2 MiB granularity).
+Measured on the 2-core llvmpipe machine, process start to exit (``madview render --samples 0``,
+one process per run, interleaved with ``MADVIEW_HUGEPAGES=0``, medians of 8, 8 and 6): Kestrel
+271 ms either way, 200k triangles 359 -> 320 ms, 1M triangles 625 -> 512 ms; peak memory 4 to
+11 MB higher (2 MiB granularity).
 
 It changes the allocator of the whole process, so only a command that exits when done calls it
 (``madview render``), before it reads anything. Anything unexpected (not Linux or not
