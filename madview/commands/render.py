@@ -332,6 +332,13 @@ def _run(args, collecting: bool) -> int:
     limits.configure(args)
     import numpy as np
 
+    from madview import model
+    from madview.render import context
+
+    # the GL libraries load on another core while the rest is imported and the ship is read
+    # (the scene kernel's extension first: loading it would wait for the loader's lock)
+    model.KERNEL  # noqa: B018
+    context.preload(args.backend)
     from madview.errors import UsageError
     from madview.render.camera import parse_camera
     from madview.render.capture import output_kind, render_frames

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import sys
 import weakref
 
 import moderngl
@@ -40,6 +41,7 @@ __all__ = [
     "WindowStrategy",
     "backend_name",
     "create_context",
+    "preload",
     "strategy_for",
 ]
 
@@ -315,6 +317,65 @@ def strategy_for(backend: str) -> ContextStrategy:
         raise RenderError(
             f"unknown render backend {backend!r}; choose one of {', '.join(BACKENDS)}"
         ) from None
+
+
+#: libraries a backend's first context loads (the DRI driver is found in :func:`_dri_driver`);
+#: names as dlopen takes them
+_PRELOAD = {
+    "egl": ("libEGL.so.1", "libGL.so.1", "libEGL_mesa.so.0"),
+    "osmesa": ("libOSMesa.so.8",),
+}
+
+
+def _dri_driver() -> str | None:
+    """Mesa's software DRI driver, which EGL loads for llvmpipe (with LLVM: most of the 40 ms
+    the first context takes): ``$LIBGL_DRIVERS_PATH``, then the usual library folders."""
+    dirs = [d for d in os.environ.get("LIBGL_DRIVERS_PATH", "").split(":") if d]
+    arch = getattr(sys.implementation, "_multiarch", None)  # e.g. x86_64-linux-gnu (Debian's folders)
+    dirs += [f"/usr/lib/{arch}/dri"] if arch else []
+    dirs += ["/usr/lib64/dri", "/usr/lib/dri", "/usr/local/lib/dri"]
+    for d in dirs:
+        path = os.path.join(d, "swrast_dri.so")
+        if os.path.isfile(path):
+            return path
+    return None
+
+
+def preload(backend: str = "auto"):
+    """Start loading ``backend``'s shared libraries (the GL dispatch, Mesa's driver and LLVM)
+    on a background thread, and return it (None when there is nothing to load).
+
+    Loading them is most of what the first context costs (relocating about 160 MB of
+    libraries). libc's ``dlopen`` is called as a ctypes foreign function, which releases the
+    GIL (``ctypes.CDLL()`` itself holds it), so a command that imports and reads meanwhile gets
+    its context sooner; the handles stay open for the process's life. A library that does not
+    load is skipped (:func:`create_context` reports what is missing). Call it after the
+    command's extension modules are imported: ``dlopen`` holds the loader's lock."""
+    name = backend.lower() if isinstance(backend, str) else ""
+    if name == "auto":
+        name = os.environ.get("MADVIEW_BACKEND", "auto").lower() or "auto"
+    names = list(_PRELOAD["egl"] if name in ("auto", "egl") else _PRELOAD.get(name, ()))
+    if name in ("auto", "egl"):
+        driver = _dri_driver()
+        if driver:
+            names.append(driver)
+    if not names:
+        return None
+    try:
+        dlopen = ctypes.CDLL(None).dlopen
+    except (OSError, AttributeError):
+        return None
+    dlopen.argtypes, dlopen.restype = [ctypes.c_char_p, ctypes.c_int], ctypes.c_void_p
+    flags = os.RTLD_NOW | os.RTLD_GLOBAL
+    import threading
+
+    def load() -> None:
+        for lib in names:
+            dlopen(os.fsencode(lib), flags)  # NULL when it does not load: skipped
+
+    t = threading.Thread(target=load, name="madview-preload", daemon=True)
+    t.start()
+    return t
 
 
 def create_context(
