@@ -893,8 +893,9 @@ def _kernel_objects(
     in the same order either way (``tests/scene/test_scene_kernel.py``)."""
     with _KERNEL_LOCK:  # one from_geo at a time uses the kernel's scratch and the output pool
         try:
-            sizes = [_polygon_count(objects[fi]) for fi in order]
-            threads = _scene_threads() if len(order) >= 2 and sum(sizes) >= THREADS_MIN_TRIANGLES else 1
+            # (the sizes only matter, and are only looked up, when there are objects to share out)
+            sizes = [_polygon_count(objects[fi]) for fi in order] if len(order) >= 2 else []
+            threads = _scene_threads() if sizes and sum(sizes) >= THREADS_MIN_TRIANGLES else 1
             if threads == 1:
                 return [
                     _object_kernel(p, names[p], objects[fi], n_mat, smooth_of, say, meshes)

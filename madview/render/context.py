@@ -319,6 +319,14 @@ def strategy_for(backend: str) -> ContextStrategy:
         ) from None
 
 
+def _chosen(backend: str) -> str:
+    """The backend name asked for, lower case; ``"auto"`` gives way to ``$MADVIEW_BACKEND``."""
+    name = backend.lower()
+    if name == "auto":
+        name = os.environ.get("MADVIEW_BACKEND", "auto").lower() or "auto"
+    return name
+
+
 #: libraries a backend's first context loads (the DRI driver is found in :func:`_dri_driver`);
 #: names as dlopen takes them
 _PRELOAD = {
@@ -351,9 +359,7 @@ def preload(backend: str = "auto"):
     its context sooner; the handles stay open for the process's life. A library that does not
     load is skipped (:func:`create_context` reports what is missing). Call it after the
     command's extension modules are imported: ``dlopen`` holds the loader's lock."""
-    name = backend.lower() if isinstance(backend, str) else ""
-    if name == "auto":
-        name = os.environ.get("MADVIEW_BACKEND", "auto").lower() or "auto"
+    name = _chosen(backend) if isinstance(backend, str) else ""
     names = list(_PRELOAD["egl"] if name in ("auto", "egl") else _PRELOAD.get(name, ()))
     if name in ("auto", "egl"):
         driver = _dri_driver()
@@ -395,9 +401,7 @@ def create_context(
         raise RenderError(
             f"render backend must be a name or a moderngl.Context, not {type(backend).__name__}"
         )
-    name = backend.lower()
-    if name == "auto":
-        name = os.environ.get("MADVIEW_BACKEND", "auto").lower() or "auto"
+    name = _chosen(backend)
     if name != "auto":
         strategy = strategy_for(name)
         _check_mix(strategy.name)
