@@ -38,6 +38,26 @@ def refuse_existing(path, force: bool = False, option: str = "--force") -> Path:
     return p
 
 
+def create_beside(path, suffix: str = ".tmp") -> tuple[int, Path]:
+    """A new, empty file beside ``path`` to write what then replaces it: ``(fd, its path)``, open
+    for writing. Its name is hidden and its own (``.NAME.<12 random hex digits>SUFFIX``); it is
+    created exclusively, never through a link, with the mode a plain open() gives (0o666 less
+    the umask; mkstemp's 0o600 is for secrets). What ``tempfile.mkstemp`` does, without the
+    imports it brings (shutil, random: milliseconds of every render's start-up)."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    flags = os.O_RDWR | os.O_CREAT | os.O_EXCL
+    for extra in ("O_NOFOLLOW", "O_CLOEXEC", "O_BINARY"):
+        flags |= getattr(os, extra, 0)
+    for _ in range(100):
+        tmp = parent / f".{p.name[:100]}.{os.urandom(6).hex()}{suffix}"
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{parent}: no unused temporary name beside {p.name} after 100 tries")
+
+
 def write_new(path, data: bytes, force: bool = False, option: str = "--force") -> Path:
     """Write ``data`` to ``path`` as :func:`refuse_existing` allows; returns the Path."""
     p = refuse_existing(path, force, option)
@@ -54,10 +74,7 @@ def write_new(path, data: bytes, force: bool = False, option: str = "--force") -
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         return p
-    parent = p.parent if str(p.parent) else Path(".")
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name[:100]}.", suffix=".tmp", dir=parent)
+    fd, tmp = create_beside(p)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)

@@ -2,10 +2,13 @@
 // The colour lit per vertex (mesh.vert) times the texture, plus the specular colour.
 // A self-illuminated material shows its texture (or its diffuse colour) unlit. A ghost
 // (onion skin) draws the same surface tinted and translucent (u_ghost.a > 0).
+// TWO_SIDED (as in mesh.vert): a two-sided material's back faces show their own colour.
+#ifndef TWO_SIDED
+#define TWO_SIDED 1
+#endif
 uniform vec4 u_diffuse;
 uniform bool u_textured;
 uniform bool u_self_illum;
-uniform bool u_two_sided;
 uniform bool u_translucent;
 uniform sampler2D u_texture;
 uniform vec4 u_ghost;  // rgb: tint, a: opacity; a == 0: an ordinary surface
@@ -13,8 +16,10 @@ uniform vec4 u_ghost;  // rgb: tint, a: opacity; a == 0: an ordinary surface
 in vec2 v_uv;
 in vec3 v_lit;
 in vec3 v_spec;
+#if TWO_SIDED
 in vec3 v_lit_back;
 in vec3 v_spec_back;
+#endif
 
 out vec4 f_color;
 
@@ -25,8 +30,12 @@ void main() {
     if (u_self_illum) {
         color = u_textured ? tex.rgb : u_diffuse.rgb;
     } else {
-        bool back = u_two_sided && !gl_FrontFacing;
+#if TWO_SIDED
+        bool back = !gl_FrontFacing;
         color = (back ? v_lit_back : v_lit) * tex.rgb + (back ? v_spec_back : v_spec);
+#else
+        color = v_lit * tex.rgb + v_spec;
+#endif
     }
     color = clamp(color, 0.0, 1.0);
     if (u_ghost.a > 0.0) {

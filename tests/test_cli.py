@@ -19,6 +19,7 @@ import os
 mods = sorted(m for m in sys.modules if m.startswith("madview.commands.") or m.startswith("madview.ui"))
 print("MODS", " ".join(mods))
 print("BLAS", os.environ.get("OPENBLAS_NUM_THREADS"))
+print("STDLIB", " ".join(m for m in ("shutil", "ctypes.util", "subprocess", "tempfile", "difflib") if m in sys.modules))
 """
 
 
@@ -30,7 +31,9 @@ def _probe(*argv, env=None):
         env=env or cli_env(),
         timeout=120,
     )
-    out = dict(line.split(" ", 1) for line in r.stdout.splitlines() if line.startswith(("MODS ", "BLAS ")))
+    out = dict(
+        line.split(" ", 1) for line in r.stdout.splitlines() if line.startswith(("MODS ", "BLAS ", "STDLIB "))
+    )
     return r, out
 
 
@@ -51,6 +54,28 @@ def test_one_command_imports_only_its_own_modules(tmp_path):
     assert not [m for m in mods if m.startswith("madview.ui")], mods
     others = {m for m in mods if m.startswith("madview.commands.")} - {"madview.commands.info"}
     assert not others, others
+
+
+def test_a_render_imports_no_stdlib_it_does_not_use(tmp_path):
+    # argparse's own formatter imports shutil for every option, glcontext's backend lookup
+    # ctypes.util (subprocess, tempfile), an unknown .shp key's hint difflib: ~15 ms of start-up
+    from madview.resources import assets_dir
+
+    ship = assets_dir() / "ships" / "R1" / "Kestrel.shp"
+    r, out = _probe("render", str(ship), "-o", str(tmp_path / "k.png"), "--size", "64x48", "--backend", "egl")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "k.png").stat().st_size > 0
+    assert out.get("STDLIB ", out.get("STDLIB", "")).strip() == "", out
+
+
+def test_help_width_is_the_terminals(monkeypatch):
+    import argparse
+
+    for columns in ("100", "57"):
+        monkeypatch.setenv("COLUMNS", columns)
+        assert cli._Formatter("x")._width == argparse.HelpFormatter("x")._width
+    monkeypatch.setenv("COLUMNS", "junk")
+    assert cli._Formatter("x")._width == argparse.HelpFormatter("x")._width
 
 
 def test_help_still_lists_every_command(capsys):

@@ -77,6 +77,33 @@ KEY_WING_THRESHOLD = "madWingOpenDamagedHealthThreshold"
 MAD_KEYS = (KEY_START, *KEYS.values())
 KNOWN_KEYS = (KEY_LODFILE, KEY_BIND, *MAD_KEYS, KEY_GUN_THRESHOLD, KEY_WING_THRESHOLD)
 
+
+def _close_keys(word: str, keys, cutoff: float = 0.85) -> list[str]:
+    """``difflib.get_close_matches(word, keys, n=1, cutoff=cutoff)``, with difflib (and its
+    matching) used only when a key is within reach: difflib's own upper bounds on the ratio,
+    from the lengths and from the letters two words share, are checked first (every stat key
+    of a real ship, ``maxhealth``, ``buildCost``..., is unknown here and fails them)."""
+    from collections import Counter
+
+    letters = Counter(word)
+
+    def bound(matches: int, total: int) -> float:  # difflib's _calculate_ratio
+        return 2.0 * matches / total if total else 1.0
+
+    def in_reach(key: str) -> bool:
+        total = len(word) + len(key)
+        return (
+            bound(min(len(word), len(key)), total) >= cutoff
+            and bound(sum((letters & Counter(key)).values()), total) >= cutoff
+        )
+
+    if not any(in_reach(k) for k in keys):
+        return []
+    import difflib
+
+    return difflib.get_close_matches(word, list(keys), n=1, cutoff=cutoff)
+
+
 CODES = codes_in("shp")  # defined in madview.findings.REGISTRY, the one table of codes
 
 #: hostile-input cap: tokens of one animation list that are read (a real list has a handful)
@@ -347,11 +374,7 @@ class _Reader:
                     e.line,
                 )
                 continue
-            close: list[str] = []
-            if len(e.key) <= 64:
-                import difflib  # only for an unknown key's hint
-
-                close = difflib.get_close_matches(e.key.lower(), list(lower), n=1, cutoff=0.85)
+            close = _close_keys(e.key.lower(), lower) if len(e.key) <= 64 else []
             if e.key.lower().startswith("mad") or close:
                 hint = (
                     f"did you mean {lower[close[0]]!r}?"

@@ -160,22 +160,19 @@ def save_image(path: str | os.PathLike, img) -> Path:
     """Write a PNG with no metadata (overwrites; for baselines and failure files). Atomic: the
     PNG goes to a temporary file beside it first, then replaces ``path`` (a parallel reader
     never sees half a file)."""
-    import tempfile
-
     from PIL import Image
+
+    from madview.safefile import create_beside
 
     a = _rgba(img)
     if (a[..., 3] == 255).all():
         a = a[..., :3]
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    fd, tmp = create_beside(p)
     try:
         with os.fdopen(fd, "wb") as f:
             Image.fromarray(np.ascontiguousarray(a)).save(f, format="PNG", compress_level=6)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # what a plain open() gives, not mkstemp's 0600
         os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):

@@ -181,20 +181,12 @@ def describe_gif_timing(n: int, fps: float) -> str:
     return f"GIF at {rate}, delays of {how} ms, {total:.3f} s"
 
 
-def default_file_mode() -> int:
-    """The mode an ordinary new file gets (0o666 less the umask): mkstemp's 0o600 is for secrets."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 def _tmp_beside(path: Path, suffix: str) -> Path:
-    import tempfile
+    from madview.safefile import create_beside
 
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=str(path.parent or Path(".")))
-    os.fchmod(fd, default_file_mode())
+    fd, name = create_beside(path, suffix)
     os.close(fd)
-    return Path(name)
+    return name
 
 
 def write_files(contents: dict[Path, bytes], force: bool = False) -> list[Path]:

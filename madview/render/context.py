@@ -142,13 +142,16 @@ class EGLStrategy(ContextStrategy):
         if libgl is None:
             raise RenderError("EGL backend: libGL.so.1 not found; install the Debian package libgl1")
         try:
-            # moderngl's stub types **settings as dicts; glcontext takes these strings
-            ctx = moderngl.create_standalone_context(
-                require=GL_REQUIRE,
-                backend="egl",
-                libegl=libegl,
-                libgl=libgl,  # type: ignore[arg-type]
+            # glcontext's EGL context, handed to moderngl: what create_standalone_context(
+            # backend="egl") does, less its backend lookup, which imports ctypes.util (and with
+            # it subprocess, tempfile, random: about 10 ms of a render's start-up)
+            from glcontext import egl
+
+            settings = {"device_index": int(os.environ.get("GLCONTEXT_DEVICE_INDEX", "0") or 0)}
+            raw = egl.create_context(
+                mode="standalone", glversion=GL_REQUIRE, libgl=libgl, libegl=libegl, **settings
             )
+            ctx = moderngl.create_context(require=GL_REQUIRE, standalone=True, context=raw)  # type: ignore[arg-type]
         except Exception as exc:  # glcontext raises bare Exceptions with C messages
             msg = " ".join(str(exc).split()) or type(exc).__name__
             raise RenderError(

@@ -249,7 +249,8 @@ _FLIP = np.diag([1.0, -1.0, 1.0, 1.0]).astype(np.float32)
 _AXES_ORTHO = np.diag([1 / 1.15, 1 / 1.15, -1 / 1.15, 1.0]).astype(np.float32)
 
 
-#: the renderer's programs: name -> (vertex shader, fragment shader) in shaders/
+#: the renderer's programs: name -> (vertex shader, fragment shader) in shaders/; the mesh
+#: program is compiled per kind of material and rig (its key: :func:`_mesh_key`)
 _PROGRAMS = {
     "mesh": ("mesh.vert", "mesh.frag"),
     "wire": ("mesh.vert", "flat.frag"),
@@ -258,6 +259,25 @@ _PROGRAMS = {
     "pivots": ("pivots.vert", "color.frag"),
     "markers": ("markers.vert", "flat.frag"),
 }
+
+
+def _mesh_key(lighting: Lighting, two_sided: bool) -> tuple[str, int, bool]:
+    """The key of the mesh program that draws a one- or two-sided material lit by ``lighting``:
+    the shader is compiled with the rig's number of lights and the sidedness (mesh.vert's
+    ``LIGHT_COUNT`` and ``TWO_SIDED``). On llvmpipe, a one-sided program and a fixed count
+    cut a 1M-triangle frame by about a fifth."""
+    return ("mesh", len(lighting.lights), bool(two_sided))
+
+
+def _with_defines(source: str, defines: dict[str, int]) -> str:
+    """``source`` with a ``#define NAME value`` line for each of ``defines`` after its ``#version`` line."""
+    if not defines:
+        return source
+    head, sep, rest = source.partition("\n")
+    if not head.startswith("#version"):
+        head, sep, rest = "", "", source
+    lines = "".join(f"#define {k} {int(v)}\n" for k, v in defines.items())
+    return f"{head}{sep}{lines}{rest}"
 
 
 class _Lazy(dict):
@@ -282,6 +302,12 @@ class _Uniforms:
 
     def __contains__(self, name: str) -> bool:
         return name in self._members
+
+    def length(self, name: str) -> int:
+        """How many elements the uniform array ``name`` has in the compiled program (a compiler
+        may drop the elements no code reads); 0 when the program has no such uniform."""
+        u = self._members.get(name)
+        return 0 if u is None else int(u.array_length)
 
     def set(self, name: str, value) -> None:
         u = self._members.get(name)
@@ -348,27 +374,44 @@ class Renderer:
         self.last_draw_calls = 0
         # programs are compiled the first time they draw (a plain render needs two of six);
         # the mesh program now, so a shader that does not compile is reported at once
-        self._progs = _Lazy(lambda name: self._program(*_PROGRAMS[name]))
+        self._progs = _Lazy(self._compile)
         self._uni = _Lazy(self._uniforms_of)
-        self._progs["mesh"]
+        self._progs[_mesh_key(light_preset(), False)]
         self._fullscreen: dict[str, moderngl.VertexArray] = {}  # "backdrop", "fxaa": compiled on first use
         self._grid = _Lines()  # rebuilt only when the bounds it is laid out for change
         self._axes = _Lines()  # built once
-        self._light_key: tuple | None = None  # (rig, view rotation if a light is in ship space)
+        # per mesh program: (rig, view rotation if a light is in ship space) its uniforms hold
+        self._light_keys: dict[tuple, tuple] = {}
+        self._frame: tuple = ()  # the frame being drawn: (lighting, view, GL view, GL projection)
         self._cam_key: tuple[float, float, float, float, float, bytes, float, bool] | None = None
         self._cam_mats: tuple[np.ndarray, np.ndarray, np.ndarray, bytes, bytes, bytes] | None = None
         self.resize(size, samples, fxaa)
 
     # ------------------------------------------------------------------ setup
-    def _uniforms_of(self, name: str) -> _Uniforms:
+    def _compile(self, key):
+        """The program for ``key``: a name in :data:`_PROGRAMS`, or a mesh program's
+        :func:`_mesh_key` (the wireframe's shares the mesh's vertex shader, with no lights)."""
+        if isinstance(key, tuple):
+            name, lights, two_sided = key
+            return self._program(
+                *_PROGRAMS[name], defines={"LIGHT_COUNT": lights, "TWO_SIDED": int(two_sided)}
+            )
+        if key == "wire":
+            return self._program(*_PROGRAMS[key], defines={"LIGHT_COUNT": 0, "TWO_SIDED": 0})
+        return self._program(*_PROGRAMS[key])
+
+    def _uniforms_of(self, name) -> _Uniforms:
         u = _Uniforms(self._progs[name], self._mgl)
         u.set("u_matrices", 0)
         u.set("u_texture", 1)
         return u
 
-    def _program(self, vs: str, fs: str):
+    def _program(self, vs: str, fs: str, defines: dict[str, int] | None = None):
         try:
-            return self.ctx.program(vertex_shader=shader_source(vs), fragment_shader=shader_source(fs))
+            return self.ctx.program(
+                vertex_shader=_with_defines(shader_source(vs), defines or {}),
+                fragment_shader=_with_defines(shader_source(fs), defines or {}),
+            )
         except FileNotFoundError as exc:
             raise RenderError(f"render: shader file missing ({exc})") from None
         except Exception as exc:
@@ -555,25 +598,19 @@ class Renderer:
             calls += self._draw_lines(self._grid, gl_view_proj)
 
         # ---- shaded
-        mesh_vao = gpu_scene.vao(self._progs["mesh"], "mesh") if opt.shaded else None
-        if mesh_vao is not None:
-            u = uni["mesh"]
-            u.write("u_view", gl_view)
-            u.write("u_proj", gl_proj)
-            u.set("u_depth_bias", 0.0)
-            self._set_lighting(u, opt.lighting, view)
-            u.set("u_ghost", (0.0, 0.0, 0.0, 0.0))
+        self._frame = (opt.lighting, view, gl_view, gl_proj)
+        if opt.shaded and gpu_scene.vbo is not None:
             if visible is not None:
                 ranges = [(m, f, c) for o, m, f, c in gpu_scene.batch_ranges if visible[o]]
             elif opt.draw_mode != "object":
                 ranges = gpu_scene.material_ranges
             else:
                 ranges = [(m, f, c) for _, m, f, c in gpu_scene.batch_ranges]
-            calls += self._draw_ranges(gpu_scene, fbo, mesh_vao, ranges)
+            calls += self._draw_ranges(gpu_scene, fbo, ranges)
             fbo.depth_mask = True
             ghosts = list(ghosts or ())
             if ghosts:
-                calls += self._draw_ghosts(gpu_scene, fbo, mesh_vao, ghosts, visible)
+                calls += self._draw_ghosts(gpu_scene, fbo, ghosts, visible)
                 gpu_scene.set_matrices(world)  # the overlays below draw at this frame's pose
 
         # ---- wireframe overlay (x-ray when not shaded)
@@ -664,27 +701,45 @@ class Renderer:
         u.set("u_image", 2)
         vao.render(mgl.TRIANGLES, vertices=3)
 
-    def _set_lighting(self, u, lighting: Lighting, view: np.ndarray) -> None:
-        key = (lighting, view[:3, :3].tobytes() if any(lt.world for lt in lighting.lights) else None)
-        if key == self._light_key:  # the uniforms already hold this rig in this view
+    def _mesh_pass(self, gpu_scene, two_sided: bool):
+        """(vertex array, uniforms) of the mesh program for a one- or two-sided material in this
+        frame's rig, its per-frame uniforms (camera, lights) set."""
+        lighting, view, gl_view, gl_proj = self._frame
+        key = _mesh_key(lighting, two_sided)
+        prog, u = self._progs[key], self._uni[key]
+        u.write("u_view", gl_view)
+        u.write("u_proj", gl_proj)
+        u.set("u_depth_bias", 0.0)
+        u.set("u_ghost", (0.0, 0.0, 0.0, 0.0))
+        self._set_lighting(key, u, lighting, view)
+        return gpu_scene.vao(prog, "mesh"), u
+
+    def _set_lighting(self, key: tuple, u, lighting: Lighting, view: np.ndarray) -> None:
+        rig = (lighting, view[:3, :3].tobytes() if any(lt.world for lt in lighting.lights) else None)
+        if self._light_keys.get(key) == rig:  # the uniforms already hold this rig in this view
             return
-        self._light_key = key
+        self._light_keys[key] = rig
         lights = lighting.view_lights(view)
-        n = len(lights)
-        pad = [Light((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0)] * (MAX_LIGHTS - n)
-        every = lights + pad
-        u.set("u_light_count", n)
-        u.set("u_light_dir", tuple(tuple(float(x) for x in lt.direction) for lt in every))
-        u.set("u_light_color", tuple(tuple(float(x) for x in lt.color) for lt in every))
-        u.set("u_light_specular", tuple(float(lt.specular) for lt in every))
+        unlit = Light((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0)
+
+        def per_light(name: str, value) -> None:
+            # LIGHT_COUNT elements, or fewer where the compiler dropped what no code reads; a
+            # driver that keeps all MAX_LIGHTS gets unlit padding (one element is no array to moderngl)
+            n = u.length(name)
+            every = [value(lt) for lt in (lights + [unlit] * max(0, n - len(lights)))[:n]]
+            if every:
+                u.set(name, every[0] if n == 1 else tuple(every))
+
+        per_light("u_light_dir", lambda lt: tuple(float(x) for x in lt.direction))
+        per_light("u_light_color", lambda lt: tuple(float(x) for x in lt.color))
+        per_light("u_light_specular", lambda lt: float(lt.specular))
         u.set("u_light_ambient", tuple(float(x) for x in lighting.ambient))
         u.set("u_ambient_term", float(lighting.ambient_term))
         u.set("u_shininess", float(lighting.shininess))
 
-    def _use_material(self, gpu_scene, fbo, mat, ghost: bool = False) -> None:
+    def _use_material(self, gpu_scene, fbo, mat, u, ghost: bool = False) -> None:
         mgl = self._mgl
         ctx = self.ctx
-        u = self._uni["mesh"]
         if ghost:  # ghosts: front faces only, blended over the frame, writing no depth
             ctx.enable_only(mgl.DEPTH_TEST | mgl.CULL_FACE | mgl.BLEND)
             ctx.blend_func = (mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA, mgl.ONE, mgl.ONE_MINUS_SRC_ALPHA)
@@ -702,29 +757,38 @@ class Renderer:
         u.set("u_diffuse", tuple(mat.diffuse))
         u.set("u_specular", tuple(mat.specular))
         u.set("u_self_illum", bool(mat.self_illum))
-        u.set("u_two_sided", bool(mat.two_sided))
         u.set("u_translucent", bool(mat.translucent))
         tex = gpu_scene.textures.get(mat.texture) if mat.texture else None
         u.set("u_textured", tex is not None)
         if tex is not None:
             tex.use(1)
 
-    def _draw_ranges(self, gpu_scene, fbo, vao, ranges, ghost: bool = False) -> int:
-        """Draw (material, first, count) vertex ranges, switching material state only when it changes."""
+    def _draw_ranges(self, gpu_scene, fbo, ranges, ghost: tuple | None = None) -> int:
+        """Draw (material, first, count) vertex ranges, switching material state only when it
+        changes, and the program only between one- and two-sided materials. ``ghost``: the
+        (r, g, b, opacity) of an onion skin (front faces only: always the one-sided program)."""
         calls = 0
         current = None
+        sided = None
+        vao = u = None
         for mat_index, first, count in ranges:
             if mat_index != current:
                 current = mat_index
-                self._use_material(gpu_scene, fbo, gpu_scene.scene.materials[mat_index], ghost)
+                mat = gpu_scene.scene.materials[mat_index]
+                two = bool(mat.two_sided) and ghost is None
+                if two is not sided:
+                    sided = two
+                    vao, u = self._mesh_pass(gpu_scene, two)
+                    if ghost is not None:
+                        u.set("u_ghost", ghost)
+                self._use_material(gpu_scene, fbo, mat, u, ghost is not None)
             vao.render(self._mgl.TRIANGLES, vertices=count, first=first)
             calls += 1
         return calls
 
-    def _draw_ghosts(self, gpu_scene, fbo, vao, ghosts, visible) -> int:
+    def _draw_ghosts(self, gpu_scene, fbo, ghosts, visible) -> int:
         """Onion skins: each ghost's objects at its pose, tinted and translucent, depth-tested
         against the frame but writing no depth (a ghost behind the hull stays hidden)."""
-        u = self._uni["mesh"]
         calls = 0
         self.ctx.depth_func = "<="
         for g in ghosts:
@@ -735,9 +799,8 @@ class Renderer:
             if not ranges:
                 continue
             gpu_scene.set_matrices(g.world)
-            u.set("u_ghost", (*(float(c) for c in g.color[:3]), float(g.alpha)))
-            calls += self._draw_ranges(gpu_scene, fbo, vao, ranges, ghost=True)
-        u.set("u_ghost", (0.0, 0.0, 0.0, 0.0))
+            tint = (*(float(c) for c in g.color[:3]), float(g.alpha))
+            calls += self._draw_ranges(gpu_scene, fbo, ranges, ghost=tint)
         self.ctx.depth_func = "<"
         fbo.depth_mask = True
         return calls

@@ -499,3 +499,51 @@ BITS = [
 def test_structured_shp_never_raises(lines):
     text = "".join(k + "".join(v) + "\n" for k, v in lines)
     _check_invariants(rd(text))
+
+
+# the hint for an unknown key checks difflib's bounds itself before it imports difflib: the
+# same answer as difflib for typos of every known key, for a real ship's stat keys and for noise
+_KEYS_LOWER = {k.lower(): k for k in shp.KNOWN_KEYS}
+
+
+def _typos(word: str):
+    for i in range(len(word)):
+        yield word[:i] + word[i + 1 :]  # a letter dropped
+        yield word[:i] + "x" + word[i + 1 :]  # one replaced
+        if i + 1 < len(word):
+            yield word[:i] + word[i + 1] + word[i] + word[i + 2 :]  # two swapped
+
+
+def test_close_key_hint_is_difflibs():
+    import difflib
+
+    words = [t for k in _KEYS_LOWER for t in _typos(k)] + list(_KEYS_LOWER)
+    words += ["maxhealth", "maxvelocity", "buildcost", "", "m", "mad", "lodfile2", "madanims"]
+    found = 0
+    for w in words:
+        want = difflib.get_close_matches(w, list(_KEYS_LOWER), n=1, cutoff=0.85)
+        assert shp._close_keys(w, _KEYS_LOWER) == want, w
+        found += bool(want)
+    assert found > len(words) // 2  # most typos are in reach: the bounds do not throw them out
+
+
+@given(st.text(alphabet="abcdefghilmnoprstuwxyADGLMOSTW_0123", max_size=40))
+def test_close_key_hint_is_difflibs_for_any_word(word):
+    import difflib
+
+    want = difflib.get_close_matches(word.lower(), list(_KEYS_LOWER), n=1, cutoff=0.85)
+    assert shp._close_keys(word.lower(), _KEYS_LOWER) == want
+
+
+def test_stat_keys_do_not_import_difflib():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from madview.formats import shp\n"
+        "s = shp.read(b'[Ship]\\nmaxhealth 350\\nbuildCost 70\\nLODFile a.lod\\n')\n"
+        "assert not [f for f in s.findings if f.code == 'SHP_UNKNOWN_KEY'], s.findings\n"
+        "print('difflib' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
