@@ -297,6 +297,42 @@ def test_light_presets_differ_and_studio_leaves_no_face_black(off):
     ).sum()
 
 
+def test_every_rig_size_draws_and_a_dark_light_changes_nothing(off):
+    # the mesh program is compiled per number of lights (and per sidedness): a rig of 0 to 4
+    # lights each gets its own, with its uniform arrays sized to it. A light of no colour and
+    # no highlight adds exactly nothing, so with it the picture is the same to the byte, and
+    # Lantern's two-sided glass and one-sided hull are drawn by both kinds of program.
+    from dataclasses import replace
+
+    from madview.render.renderer import MAX_LIGHTS, Light
+
+    ship = _ship("Lantern")
+    scene = SceneData.from_ship(ship)
+    assert {m.two_sided for m in scene.materials} == {True, False}
+    poses = scene.rest_world()[None]
+    shots = frame_clip(scene, poses, SIZE, angles=(-35, 25))
+    dark = Light((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0)
+    studio = light_preset("studio")
+    four = studio.lights + (Light((0.0, -0.6, 0.8), (0.30, 0.25, 0.20), 0.5),)  # a low warm bounce
+    assert len(four) == MAX_LIGHTS
+    seen = []
+    for n in range(MAX_LIGHTS + 1):
+        base = replace(studio, lights=four[:n])
+        img = next(
+            off.frames(scene, poses, SIZE, shots, RenderOptions(lighting=base, grid=False, axes=False))
+        )
+        assert _covered(img).sum() > 2000, n  # lit or not, the ship is there (the ambient term)
+        seen.append(img)
+        if n < MAX_LIGHTS:
+            more = replace(base, lights=base.lights + (dark,))
+            img2 = next(
+                off.frames(scene, poses, SIZE, shots, RenderOptions(lighting=more, grid=False, axes=False))
+            )
+            assert np.array_equal(img, img2), n
+    for a in range(MAX_LIGHTS):  # each light of the rig shows
+        assert not np.array_equal(seen[a], seen[a + 1]), a
+
+
 def test_headlight_follows_the_camera_key_light_stays_on_the_ship(off):
     ship = _ship("Bastion")
     scene = SceneData.from_ship(ship)

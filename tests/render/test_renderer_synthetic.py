@@ -403,7 +403,7 @@ def test_no_msaa_and_resize(ctx, gpu, camera, scene):
     r.release()
 
 
-def _one_triangle_scene(flags: int, flipped: bool) -> SceneData:
+def _one_triangle_scene(flags: int, flipped: bool, normal_sign: float = 1.0) -> SceneData:
     from madview.render.scene import DrawMaterial, DrawMesh
 
     tri = np.array(
@@ -412,7 +412,7 @@ def _one_triangle_scene(flags: int, flipped: bool) -> SceneData:
     if flipped:
         tri = tri[::-1].copy()
     normal = np.cross(tri[1] - tri[0], tri[2] - tri[0])
-    normal = np.tile(normal / np.linalg.norm(normal), (3, 1)).astype(np.float32)
+    normal = np.tile(normal_sign * normal / np.linalg.norm(normal), (3, 1)).astype(np.float32)
     mat = DrawMaterial(name="m", diffuse=(1.0, 1.0, 1.0, 1.0), ambient=(1.0, 1.0, 1.0, 1.0), flags=flags)
     mesh = DrawMesh(object=0, material=0, positions=tri, normals=normal, uvs=np.zeros((3, 2), np.float32))
     return SceneData(
@@ -449,6 +449,42 @@ def test_one_sided_faces_are_culled_two_sided_are_not(ctx):
     r.release()
     assert seen[FLAG_TWO_SIDED, False] and seen[FLAG_TWO_SIDED, True]
     assert seen[0, False] != seen[0, True]  # exactly one winding of a one-sided face faces the camera
+    assert ctx.error == "GL_NO_ERROR"
+
+
+def test_two_sided_back_faces_are_lit_with_the_normal_flipped(ctx):
+    """A two-sided triangle seen from behind shows the colour of its mirror (the same corners
+    wound the other way, the normal flipped) seen from the front: the back faces' colour of the
+    two-sided program, not the front's. Both kinds of mesh program draw in one frame."""
+    from madview.render.scene import FLAG_TWO_SIDED
+
+    r = Renderer(ctx, (96, 64), samples=0)
+    opts = RenderOptions(grid=False, axes=False, markers=False)
+    cam = OrbitCamera(azimuth=0.0, elevation=0.0)
+
+    def shot(scene):
+        gpu = GpuScene(ctx, scene)
+        c = cam.frame_bounds(*scene.bounds(scene.rest_world()), aspect=r.aspect)
+        img = r.render(gpu, None, c, opts)[..., :3].astype(int)
+        gpu.release()
+        return img
+
+    bg = np.array([int(round(c * 255)) for c in opts.background[:3]])
+
+    def drawn(img):
+        return np.abs(img - bg).max(-1) > 8
+
+    # which winding faces this camera: the one a one-sided material shows
+    facing = next(f for f in (False, True) if drawn(shot(_one_triangle_scene(0, f))).any())
+    away = _one_triangle_scene(FLAG_TWO_SIDED, not facing)  # its front side turned from the camera
+    back = shot(away)
+    mirror = shot(_one_triangle_scene(0, facing))  # its normal towards the camera
+    front_lit = shot(_one_triangle_scene(0, facing, normal_sign=-1.0))  # lit by the back's own normal
+    covered = drawn(mirror)
+    assert covered.sum() > 200 and (drawn(back) == covered).all()
+    assert np.abs(back - mirror)[covered].max() <= 1
+    assert np.abs(back - front_lit)[covered].mean() > 20  # it is not the front's lighting
+    r.release()
     assert ctx.error == "GL_NO_ERROR"
 
 
