@@ -14,7 +14,11 @@ works when set in the environment before the process starts):
 * the heap grows once by a reserve of address space (``M_TOP_PAD``; nothing of it is resident
   until it is written) and is never trimmed back (``M_TRIM_THRESHOLD``), so what is freed is
   reused without faulting again;
-* that reserve is marked ``MADV_HUGEPAGE``.
+* that reserve is marked ``MADV_HUGEPAGE``;
+* every thread allocates from it (``M_ARENA_MAX`` 1): a thread's own arena is fresh memory,
+  and what a thread frees there goes back to the system instead of to the next allocation
+  (the mesh file :mod:`madview.prefetch` reads on a thread is 72 MB on the 1M-triangle ship;
+  the GL buffers and llvmpipe's bins reuse that memory once the scene is built).
 
 Measured on the 2-core llvmpipe machine, process start to exit (``madview render --samples 0``,
 one process per run, interleaved with ``MADVIEW_HUGEPAGES=0``, medians of 8, 8 and 6): Kestrel
@@ -37,7 +41,7 @@ RESERVE = 512 << 20  #: address space the heap grows by once (resident only wher
 MMAP_THRESHOLD = 32 << 20  #: glibc's largest: blocks below it come from the heap
 _HUGE = 2 << 20
 _PROBE = 8 << 20  # below MMAP_THRESHOLD, so the probe blocks come from the heap too
-_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3
+_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD, _M_ARENA_MAX = -1, -2, -3, -8
 _M_TOP_PAD_DEFAULT = 128 << 10
 _MADV_HUGEPAGE = 14
 _THP_MODE = "/sys/kernel/mm/transparent_hugepage/enabled"
@@ -128,6 +132,10 @@ def _enable() -> str:
     if madvise(first, end - first, _MADV_HUGEPAGE) != 0:
         _undo(mallopt)
         return "failed"
+    # every thread allocates from this heap (a thread's own arena is fresh memory again, and
+    # what it frees there goes back to the system, not to the next allocation here: a mesh
+    # file read ahead on a thread, madview.prefetch, would leave its 72 MB to no one)
+    mallopt(_M_ARENA_MAX, 1)
     return "on"
 
 

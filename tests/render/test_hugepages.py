@@ -39,8 +39,13 @@ libc.malloc.argtypes = [ctypes.c_size_t]
 block = libc.malloc(16 << 20)
 import numpy as np
 arr = np.ones(4 << 20, np.float32)
+import threading
+got = []
+t = threading.Thread(target=lambda: got.append(libc.malloc(1 << 20)))  # a thread's block
+t.start(); t.join()
 print(json.dumps({"first": first, "second": second, "heap": heap, "block": block,
-                  "array": arr.__array_interface__["data"][0], "mode": hugepages.thp_mode()}))
+                  "array": arr.__array_interface__["data"][0], "thread_block": got[0],
+                  "mode": hugepages.thp_mode()}))
 """
 
 
@@ -76,14 +81,18 @@ def test_enable_marks_a_grown_heap_for_huge_pages():
     assert sum(m["hi"] - m["lo"] for m in advised) >= hugepages.RESERVE // 2
     # blocks below the 32 MiB threshold come from the heap, not from an mmap of their own
     assert _in(d["heap"], d["block"]) and _in(d["heap"], d["array"])
+    # and a thread's too: one arena (a thread's own would be fresh memory, given back when freed)
+    assert _in(d["heap"], d["thread_block"])
 
 
 def test_switched_off_by_the_environment():
     d = _probe(MADVIEW_HUGEPAGES="0")
     assert d["first"] == d["second"] == "off"
     assert not [m for m in d["heap"] if "hg" in m["flags"]]
-    # glibc's own default: a 16 MiB block is an mmap of its own, outside the heap
+    # glibc's own default: a 16 MiB block is an mmap of its own, outside the heap; a thread
+    # allocates from an arena of its own
     assert not _in(d["heap"], d["block"])
+    assert not _in(d["heap"], d["thread_block"])
 
 
 @pytest.mark.parametrize(
