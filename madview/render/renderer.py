@@ -372,8 +372,9 @@ class Renderer:
         self.fxaa = bool(fxaa)
         self._fbos: list = []
         self.last_draw_calls = 0
-        # programs are compiled the first time they draw (a plain render needs two of six);
-        # the mesh program now, so a shader that does not compile is reported at once
+        # programs are compiled the first time they draw (a plain render: the grid's, and a mesh
+        # program for each sidedness among its materials); the default rig's one-sided mesh
+        # program now, so a shader that does not compile is reported at once
         self._progs = _Lazy(self._compile)
         self._uni = _Lazy(self._uniforms_of)
         self._progs[_mesh_key(light_preset(), False)]
