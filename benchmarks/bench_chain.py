@@ -1,4 +1,4 @@
-"""Deep-hierarchy benchmark: ``madview export`` (.glb, .gltf) and ``import`` of 2,000- and 20,000-deep chains.
+"""Deep-hierarchy benchmark: ``madview export`` (.glb, .gltf), ``import``, ``info``, ``render``, ``check`` and ``pose`` of 2,000- and 20,000-deep chains.
 
 The chains are made with the project's own ``.geo`` writer (the hostile-input tests' maker,
 ``tests/hostile/test_inputs.py``): N objects, each the child of the one before, one triangle
@@ -27,6 +27,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(REPO / "tests" / "hostile"))
 
 import _report  # noqa: E402
+
+#: every command timed; ``render`` writes a 1280x720 PNG with madview's defaults (Mesa's context
+#: and framebuffers are in its one-object peak too)
+COMMANDS = ("export .glb", "export .gltf", "import .glb", "info", "render", "check", "pose")
 
 _CHILD = """
 import sys
@@ -76,6 +80,10 @@ def main() -> None:
             ("export .glb", ["export", geo, "-o", out / f"c{n}.glb", "--force"], [out / f"c{n}.glb"]),
             ("export .gltf", ["export", geo, "-o", out / f"c{n}.gltf", "--force"], [out / f"c{n}.gltf"]),
             ("import .glb", ["import", out / f"c{n}.glb", "-o", out / f"imp{n}", "--force"], []),
+            ("info", ["info", geo], []),
+            ("render", ["render", geo, "-o", out / f"r{n}.png", "--force"], [out / f"r{n}.png"]),
+            ("check", ["check", geo], []),
+            ("pose", ["pose", geo, "--time", "0"], []),
         ):
             dt, mb = run([str(x) for x in args])
             largest = max(f.stat().st_size for f in [geo, *made, *(out / f"imp{n}").rglob("*.geo")]) / 1e6
@@ -86,7 +94,7 @@ def main() -> None:
             )
     if len(depths) >= 2:
         lo, hi = depths[0], depths[-1]
-        for what in ("export .glb", "export .gltf", "import .glb"):
+        for what in COMMANDS:
             t0, _m0, _b0 = res[(lo, what)]
             t1, m1, b1 = res[(hi, what)]
             base = res[(1, what)][1]

@@ -1171,7 +1171,9 @@ def _write(geo: GeoFile) -> bytes:
         p_mat.append((pn, pt))
     total = cursor
 
-    out = bytearray(o_mat + MATERIAL_SIZE * n_mat)
+    # one buffer of the file's size, filled in place: the lists and strings are copied into it
+    # once (no bytes object per array, no join), so a 20,000-object file costs its own size twice
+    out = bytearray(total)
     _HEADER.pack_into(
         out,
         0,
@@ -1228,4 +1230,13 @@ def _write(geo: GeoFile) -> bytes:
             m.textures_registered,
             m.texture_name_save,
         )
-    return b"".join([bytes(out), *(a.tobytes() for a in arrays), *strings])
+    dst = np.frombuffer(out, np.uint8)
+    at = o_mat + MATERIAL_SIZE * n_mat
+    for a in arrays:
+        dst[at : at + a.nbytes] = a.reshape(-1).view(np.uint8)
+        at += a.nbytes
+    for b in strings:
+        out[at : at + len(b)] = b
+        at += len(b)
+    del dst
+    return bytes(out)

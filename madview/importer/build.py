@@ -341,6 +341,13 @@ def import_scene(
     geo_mats, lifs, tex_names = _materials(scene, used_mats, src, say)
 
     # ---- meshes
+    # each glTF mesh is let go once the last node that uses it is built (nothing after this reads
+    # the scene's meshes): the glTF's arrays and the .geo objects made of them are not all held at once
+    uses: dict[int, int] = {}
+    for n in order:
+        mi = scene.nodes[n].mesh
+        if mi is not None and 0 <= mi < len(scene.meshes):
+            uses[mi] = uses.get(mi, 0) + 1
     objects = []
     n_tris = 0
     for i, n in enumerate(order):
@@ -348,7 +355,11 @@ def import_scene(
         pos_l, nrm_l, uv_l, tri_l, mat_l = [], [], [], [], []
         base = 0
         if nd.mesh is not None and 0 <= nd.mesh < len(scene.meshes):
-            for pr in scene.meshes[nd.mesh]:
+            prims = scene.meshes[nd.mesh]
+            uses[nd.mesh] -= 1
+            if not uses[nd.mesh]:
+                scene.meshes[nd.mesh] = []
+            for pr in prims:
                 if not pr.triangles.size:
                     continue
                 p = pr.positions @ C.T
@@ -463,6 +474,11 @@ def import_scene(
                     f"track {f.name!r}: worst error {f.worst_units:.4g} units / {f.worst_degrees:.4g} degrees "
                     f"exceeds --tolerance {tol_u:g},{tol_d:g} even with a key on every frame"
                 )
+
+    # the glTF is no longer needed: its nodes (and any arrays the loops above still name) are let
+    # go before the files are written, the step that needs the most memory of its own
+    del scene, nd, clip_anim, raw_names
+    seqs = stack = chans = parts = local = None
 
     # ---- kinds -> .shp groups
     groups: dict[str, dict[str, list[str]]] = {}

@@ -36,7 +36,7 @@ _NORM_DIV = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0, 5125: 42949
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 
 
-@dataclass
+@dataclass(slots=True)
 class GNode:
     index: int
     name: str
@@ -51,7 +51,7 @@ class GNode:
     skinned: bool = False
 
 
-@dataclass
+@dataclass(slots=True)
 class GPrimitive:
     positions: np.ndarray  # float64 (n, 3)
     normals: np.ndarray | None  # float64 (n, 3)
@@ -458,8 +458,11 @@ def _load(g, path: Path) -> GltfScene:
         roots = list(g.scenes[si].nodes or [])
     else:
         roots = [i for i in range(n) if parent[i] == -1]
+    # the JSON's node and mesh objects are let go as they are read (the doc is this call's own:
+    # load() parsed it), so a 20,000-node file does not hold its JSON and its scene at once
     nodes = []
     for i, nd in enumerate(g.nodes):
+        g.nodes[i] = None
         if nd.matrix is not None and len(nd.matrix) == 16:
             m = np.asarray(nd.matrix, np.float64).reshape(4, 4).T
             t, q, s = _matrix_to_trs(m)
@@ -496,7 +499,11 @@ def _load(g, path: Path) -> GltfScene:
     # ---- meshes
     meshes: list[list[GPrimitive]] = []
     mesh_names = []
+    # primitives that name the same accessors (an exporter that writes each distinct array once)
+    # share one set of read-only arrays
+    decoded: dict[tuple, tuple] = {}
     for mi, mesh in enumerate(g.meshes):
+        g.meshes[mi] = None
         prims = []
         for pi, pr in enumerate(mesh.primitives):
             mode = 4 if pr.mode is None else pr.mode
@@ -505,6 +512,10 @@ def _load(g, path: Path) -> GltfScene:
                 continue
             if mode not in (4, 5, 6):
                 warnings.append(f"mesh {mesh.name!r} primitive {pi}: mode {mode} is not triangles; skipped")
+                continue
+            key = (attrs.POSITION, attrs.NORMAL, attrs.TEXCOORD_0, pr.indices, mode)
+            if all(type(k) is int for k in key if k is not None) and key in decoded:
+                prims.append(GPrimitive(*decoded[key], pr.material))
                 continue
             pos = ld.accessor(g, attrs.POSITION)[:, :3].astype(np.float64)
             nrm = ld.accessor(g, attrs.NORMAL)[:, :3].astype(np.float64) if attrs.NORMAL is not None else None
@@ -535,7 +546,13 @@ def _load(g, path: Path) -> GltfScene:
                     if idx.size >= 3
                     else np.zeros((0, 3), np.int64)
                 )
-            prims.append(GPrimitive(pos, nrm, uv, tri, pr.material))
+            arrays = (pos, nrm, uv, tri)
+            for a in arrays:
+                if a is not None:
+                    a.flags.writeable = False
+            if all(type(k) is int for k in key if k is not None):
+                decoded[key] = arrays
+            prims.append(GPrimitive(*arrays, pr.material))
         meshes.append(prims)
         mesh_names.append(mesh.name or f"mesh{mi}")
 

@@ -783,6 +783,7 @@ class Renderer:
                     if ghost is not None:
                         u.set("u_ghost", ghost)
                 self._use_material(gpu_scene, fbo, mat, u, ghost is not None)
+            assert vao is not None  # the first range always sets the program
             vao.render(self._mgl.TRIANGLES, vertices=count, first=first)
             calls += 1
         return calls

@@ -248,17 +248,24 @@ def test_20000_deep_chain_exports_valid_gltf_within_the_memory_bound(tmp_path, e
     assert rep.errors == 0 and rep.warnings == 0, rep.summary()
 
 
-def test_20000_deep_chain_glb_imports_back(tmp_path, cli):
-    """``madview import`` walks the node tree with a stack (it hit Python's recursion limit, exit 3)."""
+def test_20000_deep_chain_glb_imports_back_within_the_memory_bound(tmp_path):
+    """``madview import`` walks the node tree with a stack (it hit Python's recursion limit, exit 3),
+    and within issue 19's bound: its peak on the chain's .glb minus its peak on a one-object .glb,
+    against 64 MB + 4 x the largest file read or written (it held the glTF's JSON, its scene and
+    the .geo objects at once: 113 MB over, bound 86)."""
     from madview.export.gltf import export_gltf
     from madview.ship import load_ship
 
-    p = tmp_path / "Chain.geo"
-    p.write_bytes(_chain(20_000))
-    ship = load_ship(p)
-    export_gltf(ship, tmp_path / "chain.glb")
-    rc, out, err = cli("import", tmp_path / "chain.glb", "-o", tmp_path / "data", timeout=600)
-    assert rc == 0, err
+    for n, stem in ((1, "One"), (20_000, "Chain")):
+        (tmp_path / f"{stem}.geo").write_bytes(_chain(n))
+        export_gltf(load_ship(tmp_path / f"{stem}.geo"), tmp_path / f"{stem.lower()}.glb")
+    base = _command_peak_mb(["import", str(tmp_path / "one.glb"), "-o", str(tmp_path / "one")])
+    mb = _command_peak_mb(["import", str(tmp_path / "chain.glb"), "-o", str(tmp_path / "data")])
+    files = [tmp_path / "chain.glb", *(f for f in (tmp_path / "data").rglob("*") if f.is_file())]
+    largest = max(f.stat().st_size for f in files) / 1e6
+    bound = 64 + 4 * largest
+    assert mb - base <= bound, f"import: {mb:.0f} MB - {base:.0f} MB > {bound:.0f} MB"
+    ship = load_ship(tmp_path / "Chain.geo")
     back = load_ship(tmp_path / "data" / "R1" / "Chain.shp")
     assert list(back.objects) == list(ship.objects)
     assert np.array_equal(np.asarray(back.parents), np.asarray(ship.parents))
