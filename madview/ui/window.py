@@ -285,6 +285,26 @@ def _platform_hint(glfw, platform: str) -> None:
     glfw.init_hint(glfw.PLATFORM, plat[platform])
 
 
+#: seconds slept before each further try of glfw.init when X refused the connection: under Xvfb a
+#: window closed and another opened at once is sometimes refused once (bench_viewer --ui met it in
+#: about one App in ten; a connection made right after succeeds)
+INIT_RETRIES = (0.1, 0.3)
+
+
+def _init_glfw(glfw, platform: str) -> None:
+    """glfw.init(), tried again after :data:`INIT_RETRIES` when X refused to open the display;
+    :class:`NoDisplayError` with glfw's own reason when it still fails."""
+    for wait in (*INIT_RETRIES, None):
+        _glfw_errors.clear()
+        _platform_hint(glfw, platform)
+        if glfw.init():
+            return
+        reason = _last_glfw_error("glfw could not initialise")
+        if wait is None or "open display" not in reason:
+            raise NoDisplayError(reason)
+        time.sleep(wait)
+
+
 def probe_display(platform: str = "auto") -> None:
     """Raise :class:`NoDisplayError` unless glfw can talk to a display (opens no window).
 
@@ -293,11 +313,7 @@ def probe_display(platform: str = "auto") -> None:
     reason = display_problem() if platform != "null" else None
     if reason:
         raise NoDisplayError(reason)
-    glfw = _load_glfw()
-    _glfw_errors.clear()
-    _platform_hint(glfw, platform)
-    if not glfw.init():
-        raise NoDisplayError(_last_glfw_error("glfw could not initialise"))
+    _init_glfw(_load_glfw(), platform)
 
 
 class Window:
@@ -335,10 +351,7 @@ class Window:
             raise NoDisplayError(reason)
         glfw = _load_glfw()
         self.glfw = glfw
-        _glfw_errors.clear()
-        _platform_hint(glfw, platform)
-        if not glfw.init():
-            raise NoDisplayError(_last_glfw_error("glfw could not initialise"))
+        _init_glfw(glfw, platform)
         self._terminated = False
         try:
             glfw.default_window_hints()
