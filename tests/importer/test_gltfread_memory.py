@@ -23,24 +23,11 @@ def _scene(tmp_path, meshes):
         {"buffer": 0, "byteOffset": 36, "byteLength": 6},
         {"buffer": 0, "byteOffset": 44, "byteLength": 36},
     ]
+    vec3 = {"componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]}
     acc = [
-        {
-            "bufferView": 0,
-            "componentType": 5126,
-            "count": 3,
-            "type": "VEC3",
-            "min": [0, 0, 0],
-            "max": [1, 1, 0],
-        },
+        {"bufferView": 0, **vec3},
         {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"},
-        {
-            "bufferView": 2,
-            "componentType": 5126,
-            "count": 3,
-            "type": "VEC3",
-            "min": [0, 0, 0],
-            "max": [1, 1, 0],
-        },
+        {"bufferView": 2, **vec3},
     ]
     prims = [{"attributes": {"POSITION": p}, **({"indices": i} if i is not None else {})} for p, i in meshes]
     doc = {
