@@ -1238,5 +1238,4 @@ def _write(geo: GeoFile) -> bytes:
     for b in strings:
         out[at : at + len(b)] = b
         at += len(b)
-    del dst
     return bytes(out)

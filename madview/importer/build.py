@@ -36,6 +36,7 @@ import math
 import os
 import re
 import zlib
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -343,11 +344,7 @@ def import_scene(
     # ---- meshes
     # each glTF mesh is let go once the last node that uses it is built (nothing after this reads
     # the scene's meshes): the glTF's arrays and the .geo objects made of them are not all held at once
-    uses: dict[int, int] = {}
-    for n in order:
-        mi = scene.nodes[n].mesh
-        if mi is not None and 0 <= mi < len(scene.meshes):
-            uses[mi] = uses.get(mi, 0) + 1
+    uses = Counter(scene.nodes[n].mesh for n in order)
     objects = []
     n_tris = 0
     for i, n in enumerate(order):
@@ -475,10 +472,9 @@ def import_scene(
                     f"exceeds --tolerance {tol_u:g},{tol_d:g} even with a key on every frame"
                 )
 
-    # the glTF is no longer needed: its nodes (and any arrays the loops above still name) are let
-    # go before the files are written, the step that needs the most memory of its own
-    del scene, nd, clip_anim, raw_names
-    seqs = stack = chans = parts = local = None
+    # the glTF (its nodes, animations and the samples taken from them) is let go before the files
+    # are written, the step that needs the most memory of its own
+    scene = clip_anim = raw_names = seqs = stack = chans = None
 
     # ---- kinds -> .shp groups
     groups: dict[str, dict[str, list[str]]] = {}

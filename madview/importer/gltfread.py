@@ -514,7 +514,8 @@ def _load(g, path: Path) -> GltfScene:
                 warnings.append(f"mesh {mesh.name!r} primitive {pi}: mode {mode} is not triangles; skipped")
                 continue
             key = (attrs.POSITION, attrs.NORMAL, attrs.TEXCOORD_0, pr.indices, mode)
-            if all(type(k) is int for k in key if k is not None) and key in decoded:
+            shareable = all(type(k) is int for k in key if k is not None)  # hashable indices
+            if shareable and key in decoded:
                 prims.append(GPrimitive(*decoded[key], pr.material))
                 continue
             pos = ld.accessor(g, attrs.POSITION)[:, :3].astype(np.float64)
@@ -550,7 +551,7 @@ def _load(g, path: Path) -> GltfScene:
             for a in arrays:
                 if a is not None:
                     a.flags.writeable = False
-            if all(type(k) is int for k in key if k is not None):
+            if shareable:
                 decoded[key] = arrays
             prims.append(GPrimitive(*arrays, pr.material))
         meshes.append(prims)
