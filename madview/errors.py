@@ -56,7 +56,7 @@ def os_error_message(exc: OSError, doing: str | None = None) -> str:
     ``doing``: what madview was doing, e.g. ``"cannot write"``.
     """
     what = exc.strerror or str(exc) or type(exc).__name__
-    hint = _OS_HINTS.get(exc.errno)
+    hint = _OS_HINTS.get(exc.errno) if exc.errno is not None else None
     if exc.errno == errno.ENOENT and exc.filename is not None and os.path.islink(exc.filename):
         hint = f"it is a symbolic link to {_os_path(os.readlink(exc.filename))!r}, which does not exist"
     parts = []

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -52,7 +53,7 @@ def mad_info(mad: mad_fmt.MadFile) -> dict:
         "kind": "mad",
         "file": mad.path,
         "fps": _f(mad.fps),
-        "length": _f(mad.length),
+        "length": _f(mad.total_length() if mad.length is None else mad.length),  # as write stores it
         "animations": anims,
         "tracks": tracks,
         "findings": _findings(getattr(mad, "findings", [])),
@@ -61,7 +62,7 @@ def mad_info(mad: mad_fmt.MadFile) -> dict:
 
 def geo_info(geo: geo_fmt.GeoFile) -> dict:
     order = geo.preorder()
-    depth = {}
+    depth: dict[int, int] = {}
     objs = []
     for gi in order:
         o = geo.objects[gi]
@@ -156,16 +157,20 @@ def shp_info(shp: shp_fmt.ShpFile) -> dict:
 
 
 #: info's summary of each file kind (a format module's own ``summary(obj)`` wins)
-SUMMARIES = {"mad": mad_info, "geo": geo_info, "lif": lif_info, "lod": lod_info, "shp": shp_info}
+SUMMARIES: dict[str, Callable[..., dict]] = {
+    "mad": mad_info,
+    "geo": geo_info,
+    "lif": lif_info,
+    "lod": lod_info,
+    "shp": shp_info,
+}
 
 
 def info(arg: str, data=None) -> dict:
     search, rel = datasource.parse_ship_arg(str(arg), list(data or []))
     fmt = formats.format_of(rel)
-    summarise = None
-    if fmt is not None:
-        summarise = getattr(fmt.module(), "summary", None) or SUMMARIES.get(fmt.kind)
-    if summarise is None:
+    summarise = None if fmt is None else getattr(fmt.module(), "summary", None) or SUMMARIES.get(fmt.kind)
+    if fmt is None or summarise is None:
         known = " ".join(e for e in formats.extensions() if formats.FORMATS[e].kind in SUMMARIES)
         ext = formats.extension(rel)
         raise MadviewError(f"{arg}: madview info reads {known} (got {ext or 'no extension'!r})")

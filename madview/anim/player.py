@@ -37,10 +37,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.errors import AnimationNotFound
+
+if TYPE_CHECKING:
+    from madview.anim.pose import Pose
 
 F32 = np.float32
 
@@ -172,8 +176,8 @@ class Player:
         self.current: int | None = None
         self._tau = F32(0)
         self._status = STOPPED
-        self._cache_key = None
-        self._cache_pose = None
+        self._cache_key: tuple[int | None, float | None] | None = None
+        self._cache_pose: Pose | None = None
 
     # ------------------------------------------------------------ properties
     @property
@@ -405,7 +409,7 @@ class Player:
             cb(self, idx)
 
     # ------------------------------------------------------------------ pose
-    def pose(self):
+    def pose(self) -> Pose:
         """The :class:`~madview.anim.pose.Pose` shown now (the rest pose when no animation shows)."""
         if self.rig is None:
             raise ValueError("this Player keeps time only (no rig): no pose")

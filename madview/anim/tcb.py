@@ -88,7 +88,9 @@ class EvalResult(tuple):
     take part only, when an animation index was given).
     """
 
-    def __new__(cls, values, valid, findings):
+    findings: list[Finding]
+
+    def __new__(cls, values: np.ndarray, valid: np.ndarray, findings: list[Finding]) -> EvalResult:
         self = super().__new__(cls, (values, valid))
         self.findings = findings
         return self

@@ -268,7 +268,7 @@ class BigArchive:
     def __init__(self, path, *, _data: bytes | None = None, _name: str | None = None):
         if _data is not None:
             self.path = Path(_name or "<bytes>.big")
-            self._src = _BytesSource(_data)
+            self._src: _FileSource | _BytesSource = _BytesSource(_data)
         else:
             self.path = Path(os.fspath(path))
             self._src = _FileSource(self.path)
@@ -395,7 +395,7 @@ class BigArchive:
                 f"of {e.stored_size} bytes at {e.data_offset:#x} runs past the end of the archive ({size} bytes)",
                 entry=e,
             )
-        self._crc_index: dict | None = None
+        self._crc_index: dict[tuple[int, ...], BigEntry] | None = None
         self._terminators = terminators
 
     def _duplicate_winner(self, key: bytes, group: list[BigEntry]) -> tuple[BigEntry, str]:
@@ -439,8 +439,7 @@ class BigArchive:
     def findings(self) -> list[Finding]:
         """Problems the game may trip on that do not stop reading (computed on first use)."""
         if self._findings is None:
-            self._findings = []
-            self._check(self._terminators)
+            self._findings = self._check(self._terminators)
         return self._findings
 
     def _toc_offset(self, i: int, field_offset: int) -> int:
@@ -488,8 +487,8 @@ class BigArchive:
         reset = np.repeat(before ^ np.uint8(NAME_KEY), nl)
         return (acc ^ reset).tobytes()
 
-    def _check(self, terminators: bytes) -> None:
-        f = self._findings
+    def _check(self, terminators: bytes) -> list[Finding]:
+        f: list[Finding] = []
         for group, win, why in self._duplicates:
             others = ", ".join(f"{e.index} {_q(e.name)}" for e in group if e is not win)
             f.append(
@@ -504,13 +503,13 @@ class BigArchive:
                 )
             )
         for e in self.entries:
-            why = unsafe_reason(e.name)
-            if why:
+            unsafe = unsafe_reason(e.name)
+            if unsafe:
                 f.append(
                     Finding(
                         "BIG_UNSAFE_NAME",
                         WARNING,
-                        f"entry {e.index} {_q(e.name)} {why}: madview never extracts it or serves it as a file",
+                        f"entry {e.index} {_q(e.name)} {unsafe}: madview never extracts it or serves it as a file",
                         file=self.display,
                         offset=e.name_offset,
                     )
@@ -577,6 +576,7 @@ class BigArchive:
                         file=self.display,
                     )
                 )
+        return f
 
     # ------------------------------------------------------------------ CRCs
 
@@ -619,7 +619,7 @@ class BigArchive:
         first entry matching nameLength, CRC1 and CRC2; each variant in turn (Relic's game knows only
         ``"shipped"``; HomeworldSDL tries shipped, then its own)."""
         if self._crc_index is None:
-            idx: dict = {}
+            idx: dict[tuple[int, ...], BigEntry] = {}
             for e in self.entries:
                 k = (e.crc1, e.crc2) if self.sorted else (e.name_length, e.crc1, e.crc2)
                 idx.setdefault(k, e)
@@ -630,9 +630,9 @@ class BigArchive:
             return None
         for v in variants:
             c1, c2 = name_crcs(key, v)
-            e = self._crc_index.get((c1, c2) if self.sorted else (len(key), c1, c2))
-            if e is not None:
-                return e
+            hit = self._crc_index.get((c1, c2) if self.sorted else (len(key), c1, c2))
+            if hit is not None:
+                return hit
         return None
 
     # ------------------------------------------------------------------ lookups and data
@@ -742,7 +742,7 @@ def write_archive(
     else:
         raise ValueError(f"unknown layout {layout!r}: expected 'classic' or 'remastered'")
     n = len(items)
-    cols = {
+    cols: dict[str, list[int]] = {
         k: [] for k in ("crc1", "crc2", "name_length", "stored", "real", "offset", "timestamp", "compression")
     }
     blob_parts = []
@@ -763,8 +763,8 @@ def write_archive(
         blob_parts += [encrypt_name(nb), b"\0", stored]
         pos += len(nb) + 1 + len(stored)
     toc = np.zeros(n, dtype)
-    for k, v in cols.items():
-        toc[k] = v
+    for k, col in cols.items():
+        toc[k] = col
     if junk_padding:
         toc["pad0"] = np.void(b"\x56\x51")
         toc["pad1"] = np.void(b"\xc9\xca\xcb")

@@ -187,8 +187,8 @@ def build(
             try:
                 data = path.read_bytes()
                 st = path.stat()
-            except OSError as e:
-                raise MadviewError(f"{path}: cannot read ({e.strerror or e})") from None
+            except OSError as exc:
+                raise MadviewError(f"{path}: cannot read ({exc.strerror or exc})") from None
             if stamp is None:
                 stamp = int(st.st_mtime)
         else:

@@ -174,7 +174,8 @@ class LifFile:
             and same(self.team1, other.team1)
         )
 
-    __hash__ = None
+    # typeshed types object.__hash__ as a method; None is Python's "unhashable" (mutable, by value)
+    __hash__ = None  # type: ignore[assignment]
 
 
 # --------------------------------------------------------------------------- reader
@@ -256,7 +257,7 @@ def _read(data: bytes, path: str | None) -> LifFile:
     # the team-effect tables
     team_bytes = n_pix if alpha else 256
     team_shape = (height, width) if alpha else (256,)
-    teams = {}
+    teams: dict[str, np.ndarray | None] = {}
     for key, flag, label in (("team0", FLAG_TEAM0, "teamEffect0"), ("team1", FLAG_TEAM1, "teamEffect1")):
         off = offs[key]
         flag_set = bool(flags & flag)
@@ -365,7 +366,9 @@ def write(lif: LifFile) -> bytes:
     offsets = {"data": HEADER_SIZE, "palette": 0, "team0": 0, "team1": 0}
     pos = HEADER_SIZE + len(parts[0])
     if not alpha:
-        if lif.palette is None or np.shape(lif.palette) != (256, 4):
+        if lif.palette is None:
+            raise ValueError("a paletted LIF needs a (256, 4) palette, got none")
+        if np.shape(lif.palette) != (256, 4):
             raise ValueError(f"a paletted LIF needs a (256, 4) palette, got {np.shape(lif.palette)}")
         parts.append(np.ascontiguousarray(lif.palette, dtype=np.uint8).tobytes())
         offsets["palette"] = pos

@@ -216,12 +216,12 @@ def parse(script: ScriptFile) -> LodFile:
     stripe = number("stripeScalar")
     for key, val in (("baseScalar", base), ("stripeScalar", stripe)):
         if val is not None and val < 0.0:
-            e = script.get(key)
+            ent = script.get(key)
             add(
                 "LOD_SCALAR_RANGE",
                 f"{key} is {val:g}: a negative scalar pulls colours away from the team colour; use 0 or more "
                 "(1.0 = as the texture's team-effect bytes say)",
-                e.line if e else None,
+                ent.line if ent else None,
             )
 
     return LodFile(

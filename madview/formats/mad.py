@@ -26,6 +26,7 @@ import struct
 import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import overload
 
 import numpy as np
 
@@ -98,7 +99,11 @@ assert _HEADER_STRUCT.size == HEADER_SIZE and _ANIM_STRUCT.size == 16 and _TRACK
 # --------------------------------------------------------------------------- helpers
 
 
-def frame_time(frame, fps) -> np.float32:
+@overload
+def frame_time(frame: np.ndarray, fps: float | np.floating) -> np.ndarray: ...
+@overload
+def frame_time(frame: float | np.number, fps: float | np.floating) -> np.float32: ...
+def frame_time(frame: np.ndarray | float | np.number, fps: float | np.floating) -> np.ndarray | np.float32:
     """``float32(frame) / float32(fps)``, bit-exact (works element-wise on arrays too)."""
     f = np.asarray(frame).astype(np.float32) / np.float32(fps)
     return f if f.ndim else np.float32(f)
@@ -170,7 +175,8 @@ class MadTrack:
             and np.array_equal(self.values, other.values)
         )
 
-    __hash__ = None  # mutable, compared by value
+    # mutable, compared by value; typeshed types object.__hash__ as a method, None is Python's "unhashable"
+    __hash__ = None  # type: ignore[assignment]
 
 
 class _KeyArray:
@@ -354,7 +360,7 @@ def _read_canonical(data: bytes, path: str | None) -> MadFile | None:
     # n - 1 pairs among its times looked up in the bytes of the result (many keys: see below)
     dec = (keys[1:] <= keys[:-1]).tobytes().find if n <= _SMALL_SPAN else None
     findings: list[Finding] = []
-    tracks = []
+    tracks: list[MadTrack] = []
     end = k0
     for name_off, crc, pad, bits, nk, t, p, cx, cy, cz, ch, cp, cb in _TRACK_STRUCT.iter_unpack(
         data[obj_path:rec_end]

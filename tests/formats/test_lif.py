@@ -177,8 +177,10 @@ def test_round_trip_hypothesis(t):
 
 def test_write_rejects_bad_objects():
     d = np.zeros((2, 3), np.uint8)
-    with pytest.raises(ValueError, match="palette"):
+    with pytest.raises(ValueError, match=r"needs a \(256, 4\) palette, got none$"):
         lif.write(lif.LifFile(3, 2, 0, d, None))
+    with pytest.raises(ValueError, match=r"needs a \(256, 4\) palette, got \(3, 4\)$"):
+        lif.write(lif.LifFile(3, 2, 0, d, np.zeros((3, 4), np.uint8)))
     with pytest.raises(ValueError, match="shape"):
         lif.write(lif.LifFile(2, 3, 0, d, np.zeros((256, 4), np.uint8)))
     with pytest.raises(ValueError, match="team0"):

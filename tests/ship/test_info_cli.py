@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from madview import resources
+from madview import info, resources
 from madview.formats import geo as geo_fmt
 from madview.formats import lif as lif_fmt
 from madview.formats import mad as mad_fmt
@@ -108,6 +108,16 @@ def test_mad_track_in_some_animations_only(tmp_path, capsys):
     d = info_json(capsys, p)
     assert [a["tracks"] for a in d["animations"]] == [["One", "Two"], ["Two"]]
     assert [t["animations"] for t in d["tracks"]] == [["A"], ["A", "B"]]
+
+
+def test_mad_summary_of_an_object_without_a_length():
+    # length None (objects made in code): the summary says what write would store, not NaN
+    mad = mad_fmt.build(
+        [("A", 0, 10), ("B", 11, 25)], [{"name": "One", "frames": [0, 10, 11, 25], "values": [[0] * 6] * 4}]
+    )
+    mad.length = None
+    d = info.mad_info(mad)
+    assert d["length"] == mad_fmt.read(mad_fmt.write(mad)).length == mad.total_length() > 0
 
 
 # --------------------------------------------------------------------------- .geo / .peo
