@@ -64,7 +64,7 @@ def _euler_candidates(r: np.ndarray, prev_b: np.ndarray):
     return c1, c2
 
 
-def _near(a: np.ndarray, ref: np.ndarray) -> np.ndarray:
+def _near(a: np.ndarray, ref: np.ndarray | float) -> np.ndarray:
     return a - TWO_PI * np.round((a - ref) / TWO_PI)
 
 
@@ -387,9 +387,9 @@ class Fitter:
                     if not cands[ti]:
                         continue
                     k = keys[ti]
-                    idx = np.asarray(cands[ti])
-                    lo = k[np.maximum(0, idx - 2)]
-                    hi = k[np.minimum(len(k) - 1, idx + 2)]
+                    at = np.asarray(cands[ti])
+                    lo = k[np.maximum(0, at - 2)]
+                    hi = k[np.minimum(len(k) - 1, at + 2)]
                     sc = np.concatenate([self._frame_score(eu, ed) for eu, ed in terr[ti]])
                     fr = self.all_frames[ti]
                     a = np.searchsorted(fr, lo, side="left")
@@ -398,7 +398,7 @@ class Fitter:
                     worst = np.array(
                         [sc[x:y].max() if y > x else 0.0 for x, y in zip(a.tolist(), b.tolist())]
                     )
-                    drop = idx[worst <= 1.0].tolist()
+                    drop = at[worst <= 1.0].tolist()
                     if drop:
                         keys[ti] = np.delete(k, drop)
                         removed_any = True

@@ -327,8 +327,8 @@ class _Lines:
 
     def __init__(self):
         self.key = None
-        self.vbo = None
-        self.vao = None
+        self.vbo: moderngl.Buffer | None = None
+        self.vao: moderngl.VertexArray | None = None
         self.cap = 0
         self.n = 0
 
@@ -352,6 +352,7 @@ class _Lines:
     def release(self) -> None:
         if self.vao is not None:
             self.vao.release()
+        if self.vbo is not None:
             self.vbo.release()
         self.vao = self.vbo = None
         self.key = None
@@ -808,7 +809,7 @@ class Renderer:
         return calls
 
     def _draw_lines(self, lines: _Lines, gl_mvp: bytes) -> int:
-        if lines.n == 0:
+        if lines.n == 0 or lines.vao is None:
             return 0
         self._uni["lines"].write("u_mvp", gl_mvp)
         lines.vao.render(self._mgl.LINES, vertices=lines.n)

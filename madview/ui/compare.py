@@ -8,10 +8,18 @@ to both (:class:`madview.ui.state.StatePair`). Orbit, pan and zoom move the one 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, cast
+
 import numpy as np
 
 from madview.ui.app import App
 from madview.ui.state import StatePair, Variant, ViewerState, apply_variant
+from madview.ui.window import set_uniform
+
+if TYPE_CHECKING:
+    import moderngl
+
+    from madview.render.scene import GpuScene
 
 #: pixels between the halves
 DIVIDER = 2
@@ -46,12 +54,16 @@ class CompareApp(App):
         state_b = ViewerState(loaded_b, start=b.start or "rest", seed=seed)
         apply_variant(state_a, a, anim)
         apply_variant(state_b, b, anim)
-        self.state = StatePair(state_a, state_b)
+        self.pair = StatePair(state_a, state_b)
+        # the pair stands in for a ViewerState: it forwards every attribute (A's; SYNCED ones to both)
+        self.state = cast(ViewerState, self.pair)
         from madview.render.scene import GpuScene
 
-        self.gpu_b = GpuScene(self.ctx, self._scene_data(loaded_b))
-        self._b_target = None  # (size, texture, framebuffer, depth)
-        self._blit_prog = self._blit_vao = self._blit_vbo = None
+        self.gpu_b: GpuScene | None = GpuScene(self.ctx, self._scene_data(loaded_b))
+        self._b_target: (
+            tuple[tuple[int, int], moderngl.Texture, moderngl.Framebuffer, moderngl.Renderbuffer] | None
+        ) = None
+        self._blit: tuple[moderngl.Program, moderngl.Buffer, moderngl.VertexArray] | None = None
         self.reset_view()
 
     @property
@@ -68,8 +80,8 @@ class CompareApp(App):
         w, _h = self.half_size()
         out = []
         for x, st, v in (
-            (8.0, self.state.a, self.variants[0]),
-            (w + DIVIDER + 8.0, self.state.b, self.variants[1]),
+            (8.0, self.pair.a, self.variants[0]),
+            (w + DIVIDER + 8.0, self.pair.b, self.variants[1]),
         ):
             name = getattr(st.ship, "name", "?")
             what = v.text or (st.current_animation or "rest pose")
@@ -78,7 +90,7 @@ class CompareApp(App):
 
     def _draw_scene(self) -> None:
         target = self.window.target
-        if self.gpu is None or self.camera is None:
+        if self.gpu is None or self.gpu_b is None or self.camera is None:
             self._clear_target(target)
             return
         opts = self.render_options()
@@ -96,17 +108,18 @@ class CompareApp(App):
             size=half,
         )
         # B into a texture of its own, then composited into the right half
-        pose_b = self.state.b.pose()
+        pose_b = self.pair.b.pose()
         world_b = pose_b.world if pose_b is not None else self.gpu_b.scene.rest_world()
-        fbo = self._target_b(half)
+        tex, fbo = self._target_b(half)
         self.renderer.draw(self.gpu_b, world_b, cam, opts, bounds, framebuffer=fbo, size=half)
-        self._composite_b(target, half)
+        self._composite_b(target, half, tex)
         self.scene_draws += 1
 
-    def _target_b(self, size):
+    def _target_b(self, size: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
+        """B's (texture, framebuffer) at ``size``, made again when the size changes."""
         t = self._b_target
         if t is not None and t[0] == size:
-            return t[2]
+            return t[1], t[2]
         if t is not None:
             for obj in t[1:]:
                 obj.release()
@@ -114,14 +127,15 @@ class CompareApp(App):
         depth = self.ctx.depth_renderbuffer(size)
         fbo = self.ctx.framebuffer([tex], depth)
         self._b_target = (size, tex, fbo, depth)
-        return fbo
+        return tex, fbo
 
-    def _composite_b(self, target, half) -> None:
+    def _composite_b(self, target, half, tex: moderngl.Texture) -> None:
         ctx = self.ctx
-        if self._blit_prog is None:
-            self._blit_prog = ctx.program(vertex_shader=_BLIT_VS, fragment_shader=_BLIT_FS)
-            self._blit_vbo = ctx.buffer(reserve=16 * 6)
-            self._blit_vao = ctx.vertex_array(self._blit_prog, [(self._blit_vbo, "2f 2f", "in_pos", "in_uv")])
+        if self._blit is None:
+            prog = ctx.program(vertex_shader=_BLIT_VS, fragment_shader=_BLIT_FS)
+            vbo = ctx.buffer(reserve=16 * 6)
+            self._blit = (prog, vbo, ctx.vertex_array(prog, [(vbo, "2f 2f", "in_pos", "in_uv")]))
+        prog, vbo, vao = self._blit
         W, H = target.size
         w, h = half
         x0 = w + DIVIDER
@@ -132,13 +146,13 @@ class CompareApp(App):
             [a, bottom, 0, 0, b, bottom, 1, 0, b, top, 1, 1, a, bottom, 0, 0, b, top, 1, 1, a, top, 0, 1],
             np.float32,
         )
-        self._blit_vbo.write(quad.tobytes())
+        vbo.write(quad.tobytes())
         target.use()
         ctx.viewport = (0, 0, W, H)
         ctx.disable(ctx.BLEND | ctx.DEPTH_TEST | ctx.CULL_FACE)
-        self._b_target[1].use(0)
-        self._blit_prog["tex"].value = 0
-        self._blit_vao.render(vertices=6)
+        tex.use(0)
+        set_uniform(prog, "tex", 0)
+        vao.render(vertices=6)
 
     def click(self, x: float, y: float) -> str | None:
         w, _h = self.half_size()
@@ -150,7 +164,7 @@ class CompareApp(App):
             return None
         fbh = self.window.framebuffer_size[1]
         wh = self.window.size[1]
-        return self.state.a.pick(
+        return self.pair.a.pick(
             self.gpu.scene, self.camera, self.half_size(), x * fbw / max(1, ww), y * fbh / max(1, wh)
         )
 
@@ -158,11 +172,7 @@ class CompareApp(App):
         for obj in (
             [getattr(self, "gpu_b", None)]
             + list((getattr(self, "_b_target", None) or ())[1:])
-            + [
-                getattr(self, "_blit_vao", None),
-                getattr(self, "_blit_vbo", None),
-                getattr(self, "_blit_prog", None),
-            ]
+            + list(reversed(getattr(self, "_blit", None) or ()))  # vao, vbo, prog
         ):
             if obj is not None and hasattr(obj, "release"):
                 try:

@@ -31,10 +31,14 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.errors import RenderError
+
+if TYPE_CHECKING:
+    import moderngl
 
 HEADLESS_HINT = "use 'madview render SHIP -o out.png' for headless images"
 
@@ -159,6 +163,22 @@ _GL_DRAW_FRAMEBUFFER_BINDING = 0x8CA6
 _GL_FRAMEBUFFER_FLIP_Y_MESA = 0x8BBB
 _GL_COLOR_BUFFER_BIT = 0x4000
 _GL_NEAREST = 0x2600
+
+
+def set_uniform(prog: moderngl.Program, name: str, value: float) -> None:
+    """``prog[name].value = value`` for a uniform (``prog[name]`` may be any kind of member)."""
+    import moderngl
+
+    member = prog[name]
+    if not isinstance(member, moderngl.Uniform):
+        raise RenderError(f"the shader's {name!r} is not a uniform")
+    member.value = value
+
+
+def _release_framebuffer(fbo: moderngl.Framebuffer) -> None:
+    for att in fbo.color_attachments:
+        att.release()
+    fbo.release()
 
 
 _UI_VS = """
@@ -398,7 +418,9 @@ class Window:
             extra = self.ctx.extra if isinstance(self.ctx.extra, dict) else {}
             extra["madview_backend"] = "window"
             self.ctx.extra = extra
-            self._address = ctypes.cast(self.handle, ctypes.c_void_p).value
+            address = ctypes.cast(self.handle, ctypes.c_void_p).value
+            assert address is not None  # the handle is not NULL: checked above
+            self._address: int = address
             self._init_imgui(imgui_ini)
         except BaseException:
             self._terminate()
@@ -412,7 +434,7 @@ class Window:
         #: then rounds a few hundred of a 1280x720 frame's pixels differently (mostly by 1/255)
         #: from the same scene drawn offscreen: invisible, and far inside the image tolerance.
         self.window_layout = False
-        self._layout = None
+        self._layout: _WindowLayout | None = None
         if "GL_MESA_framebuffer_flip_y" in self.ctx.extensions:
             try:
                 self._layout = _WindowLayout(glfw)
@@ -421,23 +443,23 @@ class Window:
             self.window_layout = (
                 self._layout is not None and os.environ.get("MADVIEW_WINDOW_LAYOUT", "1") != "0"
             )
-        self._target_layout = False
-        self.target = None
-        self._target_size = (0, 0)
-        self._ensure_target()
+        self.target: moderngl.Framebuffer = self._new_target()
         self._ui_frame_open = False
         self.frame_index = 0
         #: rasterise the UI into a layer only when it changed, composite the layer each frame
         self.ui_cache = os.environ.get("MADVIEW_UI_CACHE", "1") != "0"
         self.ui_draws = 0  # frames whose UI was rasterised (not composited from the layer)
-        self._ui_layer = None
+        self._ui_layer: moderngl.Framebuffer | None = None
+        self._ui_texture: moderngl.Texture | None = None  # the layer's colour
         self._ui_layer_layout = False
-        self._ui_key = None
-        self._ui_rects: list = []
-        self._ui_prog = self._ui_vbo = self._ui_vao = None
+        self._ui_key: int | None = None
+        self._ui_rects: list[tuple[float, float, float, float]] = []
+        self._ui_prog: moderngl.Program | None = None
+        self._ui_quads: tuple[moderngl.Buffer, moderngl.VertexArray] | None = None
         #: pixel rectangles (top-left origin) the UI covers with opaque pixels (the panel): the
         #: cached layer is copied there (a blit) instead of blended
         self.ui_opaque: list[tuple[int, int, int, int]] = []
+        self._gl: _WindowLayout | None
         try:
             self._gl = self._layout or _WindowLayout(glfw)
         except RenderError:
@@ -537,32 +559,42 @@ class Window:
         glfw.set_drop_callback(h, on_drop)
         glfw.set_framebuffer_size_callback(h, on_fb)
 
-    def _ensure_target(self) -> None:
+    def _target_wanted(self) -> tuple[tuple[int, int], _WindowLayout | None]:
+        """The target's size (the window's framebuffer) and layout (None: GL's own)."""
         size = self.framebuffer_size
-        size = (max(1, size[0]), max(1, size[1]))
-        layout = bool(self.window_layout and self._layout is not None)
-        if self.target is not None and size == self._target_size and layout == self._target_layout:
-            return
-        if self.target is not None:
-            for att in self.target.color_attachments:
-                att.release()
-            self.target.release()
+        return (max(1, size[0]), max(1, size[1])), self._layout if self.window_layout else None
+
+    def _new_target(self) -> moderngl.Framebuffer:
+        size, layout = self._target_wanted()
+        self._target_size, self._target_layout = size, layout is not None
         # colour only: the scene is drawn elsewhere (the renderer's own framebuffer) and
         # copied in; a depth attachment here would make every blit to the window copy depth too
-        texture = self.ctx.texture(size, 4)
-        if layout:
-            self._layout.respecify_as_bgra(texture)
-        self.target = self.ctx.framebuffer(color_attachments=[texture])
-        if layout:
-            self._layout.flip(self.target)
-        self._target_size = size
-        self._target_layout = layout
+        return self._colour_framebuffer(size, layout)[0]
 
-    def target_framebuffer(self, depth_attachment=None):
+    def _colour_framebuffer(
+        self, size: tuple[int, int], layout: _WindowLayout | None
+    ) -> tuple[moderngl.Framebuffer, moderngl.Texture]:
+        """A framebuffer over a new RGBA texture, and the texture; stored as ``layout`` says."""
+        texture = self.ctx.texture(size, 4)
+        if layout is not None:
+            layout.respecify_as_bgra(texture)
+        fbo = self.ctx.framebuffer(color_attachments=[texture])
+        if layout is not None:
+            layout.flip(fbo)
+        return fbo, texture
+
+    def _ensure_target(self) -> None:
+        size, layout = self._target_wanted()
+        if size == self._target_size and (layout is not None) == self._target_layout:
+            return
+        _release_framebuffer(self.target)
+        self.target = self._new_target()
+
+    def target_framebuffer(self, depth_attachment=None) -> moderngl.Framebuffer:
         """A new framebuffer over the target's colour texture (a depth buffer of the caller's,
         say), stored the way the target is: draw into the target through no other."""
         fbo = self.ctx.framebuffer(self.target.color_attachments, depth_attachment)
-        if self._target_layout:
+        if self._target_layout and self._layout is not None:
             self._layout.flip(fbo)
         return fbo
 
@@ -664,37 +696,29 @@ class Window:
             self.ui_draws += 1
         self._composite_ui(self._ui_rects)
 
-    def _ensure_ui_layer(self):
+    def _ensure_ui_layer(self) -> moderngl.Framebuffer:
         size = self._target_size
         layout = self._target_layout
         if self._ui_layer is not None and self._ui_layer.size == size and self._ui_layer_layout == layout:
             return self._ui_layer
         if self._ui_layer is not None:
-            for att in self._ui_layer.color_attachments:
-                att.release()
-            self._ui_layer.release()
+            _release_framebuffer(self._ui_layer)
         # stored as the target is (window layout: BGRA, top row first), so copying the panel's
         # rectangle into the target is a plain copy; sampling it then reads rows flipped
-        tex = self.ctx.texture(size, 4)
-        if layout:
-            self._layout.respecify_as_bgra(tex)
-        self._ui_layer = self.ctx.framebuffer(color_attachments=[tex])
-        if layout:
-            self._layout.flip(self._ui_layer)
+        self._ui_layer, self._ui_texture = self._colour_framebuffer(size, self._layout if layout else None)
         self._ui_layer_layout = layout
         self._ui_key = None
-        if self._ui_prog is None:
-            self._ui_prog = self.ctx.program(vertex_shader=_UI_VS, fragment_shader=_UI_FS)
         return self._ui_layer
 
     def _composite_ui(self, rects) -> None:
         """The UI layer over the target, premultiplied "over", within ``rects`` (pixels, y down);
         a rectangle inside one of :attr:`ui_opaque` (the panel) is copied, not blended."""
-        if not rects:
+        layer, texture = self._ui_layer, self._ui_texture
+        if not rects or layer is None or texture is None:
             return
         w, h = self._target_size
         opaque = [tuple(int(round(v)) for v in r) for r in self.ui_opaque] if self._gl is not None else []
-        if opaque:
+        if opaque and self._gl is not None:
 
             def inside(r):
                 return any(
@@ -706,7 +730,7 @@ class Window:
                 (max(0.0, r[0]), max(0.0, r[1]), min(float(w), r[2]), min(float(h), r[3])) for r in rects
             ]
             rects = [r for r in rects if not inside(r)]
-            self._gl.blit(self._ui_layer, self.target, opaque, h)
+            self._gl.blit(layer, self.target, opaque, h)
             if not rects:
                 return
         quads = []
@@ -722,23 +746,27 @@ class Window:
         if not quads:
             return
         ctx = self.ctx
+        if self._ui_prog is None:
+            self._ui_prog = ctx.program(vertex_shader=_UI_VS, fragment_shader=_UI_FS)
+        prog = self._ui_prog
         data = np.asarray(quads, np.float32).tobytes()
-        if self._ui_vbo is None or self._ui_vbo.size < len(data):
-            if self._ui_vbo is not None:
-                self._ui_vao.release()
-                self._ui_vbo.release()
-            self._ui_vbo = ctx.buffer(reserve=max(len(data), 4096), dynamic=True)
-            self._ui_vao = ctx.vertex_array(self._ui_prog, [(self._ui_vbo, "2f", "in_pos")])
-        self._ui_vbo.write(data)
+        if self._ui_quads is None or self._ui_quads[0].size < len(data):
+            if self._ui_quads is not None:
+                self._ui_quads[1].release()
+                self._ui_quads[0].release()
+            vbo = ctx.buffer(reserve=max(len(data), 4096), dynamic=True)
+            self._ui_quads = (vbo, ctx.vertex_array(prog, [(vbo, "2f", "in_pos")]))
+        vbo, vao = self._ui_quads
+        vbo.write(data)
         self.target.use()
         ctx.viewport = (0, 0, w, h)
         ctx.disable(ctx.DEPTH_TEST | ctx.CULL_FACE)
         ctx.enable(ctx.BLEND)
         ctx.blend_func = ctx.ONE, ctx.ONE_MINUS_SRC_ALPHA
-        self._ui_layer.color_attachments[0].use(0)
-        self._ui_prog["ui"].value = 0
-        self._ui_prog["flip"].value = 1.0 if self._ui_layer_layout else 0.0
-        self._ui_vao.render(vertices=len(quads) // 2)
+        texture.use(0)
+        set_uniform(prog, "ui", 0)
+        set_uniform(prog, "flip", 1.0 if self._ui_layer_layout else 0.0)
+        vao.render(vertices=len(quads) // 2)
         ctx.disable(ctx.BLEND)
         ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
 
@@ -784,10 +812,9 @@ class Window:
                 self.target.release()
             except Exception:
                 pass
-            self.target = None
+            del self.target
         for obj in (
-            getattr(self, "_ui_vao", None),
-            getattr(self, "_ui_vbo", None),
+            *reversed(getattr(self, "_ui_quads", None) or ()),  # vao, vbo
             getattr(self, "_ui_prog", None),
             getattr(self, "_ui_layer", None),
         ):
