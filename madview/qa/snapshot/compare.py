@@ -29,7 +29,6 @@ from madview.qa.snapshot.spec import Spec, ViewSpec
 from madview.qa.snapshot.store import (
     MANIFEST,
     PRIMARY,
-    Baseline,
     baseline_for,
     pick_alternate,
     pixels_sha256,
@@ -158,8 +157,7 @@ def compare_image(
     name = baseline.name if baseline is not None else f"{stem}.png"
     row = Row(view=view, time=time, file=name, status=PASS, baseline=baseline)
     row.pixels_sha256 = pixels_sha256(actual)
-    have_png = baseline is not None and baseline.is_file()
-    expected = load_image(baseline) if have_png else None
+    expected = load_image(baseline) if baseline is not None and baseline.is_file() else None
     h, w = actual.shape[:2]
 
     def fail_files(with_diff: bool) -> None:
@@ -173,7 +171,7 @@ def compare_image(
                     diff_image(actual, expected, DEFAULT_TOLERANCE.threshold),
                 )
 
-    def metric(prefix: str = "") -> None:
+    def metric(expected: np.ndarray, prefix: str = "") -> None:
         c = compare_images(actual, expected, DEFAULT_TOLERANCE)
         row.differing, row.total, row.max_diff = c.differing, c.total, c.max_diff
         row.fraction = c.fraction
@@ -191,14 +189,14 @@ def compare_image(
     if exact or (baseline is None and expected_hash):  # exact, or recorded with --hashes-only
         row.mode, row.expected_sha256 = "exact", expected_hash
         if expected_hash is None:
-            if fallback and have_png:
+            if fallback and expected is not None:
                 row.mode = "exact+metric"
-                metric("no recorded pixel hash: by the metric: ")
+                metric(expected, "no recorded pixel hash: by the metric: ")
                 return row, expected
             row.status = MISSING
             row.message = (
                 f"no recorded pixel hash for {name} (recorded by an older madview: record again"
-                + (", or compare with --fallback-metric" if have_png else "")
+                + (", or compare with --fallback-metric" if expected is not None else "")
                 + ")"
             )
             fail_files(False)
@@ -214,12 +212,12 @@ def compare_image(
             row.differing, row.total, row.max_diff, row.fraction = 0, w * h, 0, 0.0
             row.message = "pixels identical to the recorded SHA-256"
             return row, expected
-        if fallback and have_png:
+        if fallback and expected is not None:
             row.mode = "exact+metric"
-            metric("pixels differ from the recorded SHA-256; by the metric: ")
+            metric(expected, "pixels differ from the recorded SHA-256; by the metric: ")
             return row, expected
         row.status = FAIL
-        if have_png:
+        if expected is not None:
             c = compare_images(actual, expected, DEFAULT_TOLERANCE)
             row.differing, row.total, row.max_diff = c.differing, c.total, c.max_diff
             row.fraction = c.fraction if c.same_size else 1.0
@@ -229,13 +227,13 @@ def compare_image(
             row.message = "pixels differ from the recorded SHA-256 (only the hash is stored: no diff)"
             fail_files(False)
         return row, expected
-    if not have_png:
+    if expected is None:
         row.status = MISSING
         _failure_folder(failure_dir)
         row.actual = save_image(failure_dir / f"{stem}.actual.png", actual)
         row.message = f"no baseline {baseline}"
         return row, None
-    metric()
+    metric(expected)
     return row, expected
 
 
@@ -337,7 +335,7 @@ def render_command(
         a += ["--lod", str(view.lod)]
     if sc.anim:
         a += ["--anim", sc.anim]
-    elif sc.action:
+    elif sc.action and sc.kind:
         a += [f"--{sc.action}", sc.kind]
     elif sc.start:
         a += ["--start", sc.start]
@@ -353,7 +351,7 @@ def render_command(
         a += [f"--camera={c.azimuth:.6g},{c.elevation:.6g},{c.distance:.6g}"]
     elif view.camera is not None:
         a += ["--camera=" + ",".join(f"{x:g}" for x in view.camera if x is not None)]
-    if view.base is not None:
+    if view.base is not None and view.stripe is not None:
         a += [
             "--team-colors",
             ",".join("".join(f"{int(x):02x}" for x in c) for c in (view.base, view.stripe)),
@@ -405,8 +403,8 @@ def _compare_once(r: SnapshotRenderer, view: ViewSpec, a: _Args) -> tuple[list[R
             framing = r.frame(view)
         shots = r.render(view, framing)
         times = {s.stem: secs for s, secs, _ in shots}
-    except (MadviewError, OSError) as e:
-        msg = " ".join(str(e).split()) or type(e).__name__
+    except (MadviewError, OSError) as exc:
+        msg = " ".join(str(exc).split()) or type(exc).__name__
         for shot in view.shots:
             b = baseline_for(a.entries.get(f"{shot.stem}.png"), a.alt_key, f"{shot.stem}.png")
             rows.append(
@@ -423,16 +421,16 @@ def _compare_once(r: SnapshotRenderer, view: ViewSpec, a: _Args) -> tuple[list[R
             )
         return rows, notes, why
     for shot, _secs, img in shots:
-        b: Baseline = baseline_for(a.entries.get(f"{shot.stem}.png"), a.alt_key, f"{shot.stem}.png")
+        b = baseline_for(a.entries.get(f"{shot.stem}.png"), a.alt_key, f"{shot.stem}.png")
         base = a.stored / b.file if b.file and safe_name(b.file) else None
-        e = a.entries.get(f"{shot.stem}.png")
+        entry = a.entries.get(f"{shot.stem}.png")
         if (
             base is not None
             and base.is_file()
             and b.renderer == PRIMARY
-            and isinstance(e, dict)
-            and e.get("sha256")
-            and sha256_file(base) != e["sha256"]
+            and isinstance(entry, dict)
+            and entry.get("sha256")
+            and sha256_file(base) != entry["sha256"]
         ):
             notes.append(
                 f"{base.name} changed since it was recorded (its sha256 differs from the manifest's)"

@@ -21,6 +21,7 @@ from madview.qa.snapshot.store import (
     MANIFEST,
     PRIMARY,
     alternate_folder,
+    dict_at,
     locked,
     pixels_sha256,
     read_manifest,
@@ -239,7 +240,7 @@ def _write_primary(
     chosen = {v.name.lower() for v in spec.views}
     old = read_manifest(out) if (force or partial) else None
     old_entries = [e for e in (old or {}).get("images", []) if isinstance(e, dict)] if old else []
-    old_views = (old or {}).get("views") if isinstance((old or {}).get("views"), dict) else {}
+    old_views = dict_at(old or {}, "views")
 
     def is_chosen(e: dict) -> bool:
         return not partial or str(e.get("view", "")).lower() in chosen
@@ -325,7 +326,7 @@ def _record_alternate(
             f"{out}: the primary baselines were recorded on this renderer ({key}); --alternate "
             "records another backend's images (re-record the primary with --force instead)"
         )
-    alts = man.get("alternates") if isinstance(man.get("alternates"), dict) else {}
+    alts = dict_at(man, "alternates")
     by_file = {
         e["file"]: e for e in man.get("images", []) if isinstance(e, dict) and isinstance(e.get("file"), str)
     }
@@ -366,20 +367,20 @@ def _record_alternate(
                 samples=spec.samples,
                 bar=bar,
             )
-        except MadviewError as e:
-            raise MadviewError(f"{spec.path}: {e}") from None
+        except MadviewError as exc:
+            raise MadviewError(f"{spec.path}: {exc}") from None
     from madview import __version__
 
     with locked(out):
         man = read_manifest(out) or man
-        alts = man.get("alternates") if isinstance(man.get("alternates"), dict) else {}
+        alts = dict_at(man, "alternates")
         alts[key] = {"backend": bname, "folder": folder, "madview": __version__}
         man["alternates"] = alts
         new = {e["file"]: e for v in spec.views for e in done[v.name]["entries"]}
         for e in man.get("images", []):
             if isinstance(e, dict) and e.get("file") in new:
                 n = new[e["file"]]
-                a = e.get("alternates") if isinstance(e.get("alternates"), dict) else {}
+                a = dict_at(e, "alternates")
                 a[key] = {"file": n["alt_file"], "pixels_sha256": n["pixels_sha256"], "sha256": n["sha256"]}
                 e["alternates"] = dict(sorted(a.items()))
         mpath = write_json(out / MANIFEST, man)

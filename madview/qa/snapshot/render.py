@@ -157,7 +157,7 @@ class SnapshotRenderer:
         self.close()
 
 
-def _in_view(spec: Spec | None, view: ViewSpec, e: MadviewError) -> MadviewError:
+def _in_view(spec: Spec | None, view: ViewSpec, e: Exception) -> MadviewError:
     """Name the SPEC and the view in an error raised while loading or rendering it (one line still)."""
     where = f"{spec.path}: " if spec is not None else ""
     return MadviewError(f"{where}view {view.name!r}: {e}")

@@ -25,8 +25,10 @@ import json
 import os
 import re
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeGuard
 
 from madview.safefile import create_beside
 
@@ -79,7 +81,7 @@ def read_json(path: Path):
 
 
 @contextlib.contextmanager
-def locked(folder: Path, timeout: float = 120.0):
+def locked(folder: Path, timeout: float = 120.0) -> Iterator[None]:
     """An exclusive lock on ``folder`` itself (flock on the directory: no lock file is left
     in a baseline folder); where that is not available, an O_EXCL ``.madview.lock`` file."""
     folder = Path(folder)
@@ -87,19 +89,24 @@ def locked(folder: Path, timeout: float = 120.0):
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
-        fcntl = None
-    if fcntl is not None:
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-            try:
-                yield
-            finally:
-                fcntl.flock(fd, fcntl.LOCK_UN)
-        finally:
-            os.close(fd)
+        with _lock_file(folder, timeout):
+            yield
         return
-    end = time.monotonic() + timeout  # pragma: no cover - not POSIX
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def _lock_file(folder: Path, timeout: float) -> Iterator[None]:  # pragma: no cover - not POSIX
+    """Where flock is missing: an O_EXCL ``.madview.lock`` file in ``folder``, waited for."""
+    end = time.monotonic() + timeout
     excl = folder / LOCK
     while True:
         try:
@@ -116,6 +123,12 @@ def locked(folder: Path, timeout: float = 120.0):
     finally:
         os.close(fd)
         os.unlink(excl)
+
+
+def dict_at(doc: dict, key: str) -> dict:
+    """``doc[key]`` when it is a JSON object, else a new empty one (a manifest is read as found)."""
+    value = doc.get(key)
+    return value if isinstance(value, dict) else {}
 
 
 def read_manifest(folder: Path) -> dict | None:
@@ -146,7 +159,7 @@ def pick_alternate(manifest: dict | None, renderer: str) -> tuple[str, str]:
     if not isinstance(manifest, dict):
         return PRIMARY, "no manifest"
     primary = str(manifest.get("gl_renderer") or "")
-    keys = manifest.get("alternates") if isinstance(manifest.get("alternates"), dict) else {}
+    keys = dict_at(manifest, "alternates")
     if renderer == primary:
         return PRIMARY, f"recorded on this renderer ({renderer})"
     if renderer in keys:
@@ -167,7 +180,7 @@ def baseline_for(entry: dict | None, key: str, stem_file: str) -> Baseline:
         return Baseline(stem_file, None, PRIMARY)
     size = entry.get("size")
     size = tuple(size) if isinstance(size, list) and len(size) == 2 else None
-    alts = entry.get("alternates") if isinstance(entry.get("alternates"), dict) else {}
+    alts = dict_at(entry, "alternates")
     if key != PRIMARY and isinstance(alts.get(key), dict):
         a = alts[key]
         return Baseline(
@@ -184,7 +197,7 @@ def baseline_for(entry: dict | None, key: str, stem_file: str) -> Baseline:
     )
 
 
-def safe_name(name) -> bool:
+def safe_name(name: object) -> TypeGuard[str]:
     """A manifest's file name that stays inside the folder (one level of _alternates/ allowed)."""
     if not isinstance(name, str) or not name.endswith(".png") or "\\" in name or name.startswith("/"):
         return False
