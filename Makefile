@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.madview-installed
 # Blender as a Python module, for the add-on's tests: its own venv, because bpy 5.0.1 pins
-# numpy < 2 (madview's venv has numpy 2); the tests run it in a subprocess (README "Blender")
+# numpy < 2 (madview's venv has numpy 2); the tests run it in a subprocess (docs/authoring.md)
 BPY_VENV  := .venv-blender
 BPY_SPEC  := bpy==5.0.1
 BPY_STAMP := $(BPY_VENV)/.bpy-installed
@@ -60,7 +60,7 @@ fuzz: setup
 	@$(PY) tests/fuzz/fuzz.py readers $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py ship $(FUZZ_SECONDS) & wait
 	@ls tests/fuzz/crashes
 
-# every benchmark's output is kept in build/bench/; the README's benchmark table is then
+# every benchmark's output is kept in build/bench/; the benchmark table in docs/performance.md is then
 # regenerated from their BENCH lines (benchmarks/readme_table.py), never typed. Clips are cut
 # to 24 frames here so that the whole run stays within a few minutes.
 bench: setup
@@ -70,6 +70,13 @@ bench: setup
 	  $(PY) $$b $$a > build/bench/$$n.txt 2>&1; rc=$$?; grep -v '^BENCH ' build/bench/$$n.txt; \
 	  [ $$rc -eq 0 ] || { echo "$$b failed (rc=$$rc)"; exit 1; }; done
 	$(PY) benchmarks/readme_table.py build/bench/bench_*.txt
+
+# the documentation site (mkdocs-material, from the dev extras): built strictly into site/
+# (every warning, a broken link or anchor among them, fails); the tests run the same build
+.PHONY: docs
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --site-dir site
+	@echo "madview: the docs are in site/index.html"
 
 # ruff (lint rules and the formatter) and mypy (basic mode, pyproject's [tool.mypy]); CI runs it
 lint: $(STAMP)

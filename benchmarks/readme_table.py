@@ -1,14 +1,14 @@
-"""Regenerate README.md's benchmark table from the benchmarks' own output.
+"""Regenerate the benchmark table in docs/performance.md from the benchmarks' own output.
 
 Every benchmark prints, besides its human table, ``BENCH {json}`` lines (``benchmarks/_report.py``):
 the figure, the anchor measured in the same run, the ratio, the goal and whether it holds.
 ``make bench`` saves each benchmark's output under ``build/bench/`` and then runs
 
-    python benchmarks/readme_table.py build/bench/*.txt [--readme README.md]
+    python benchmarks/readme_table.py build/bench/*.txt [--page docs/performance.md]
 
 which replaces everything between ``<!-- bench-table:begin -->`` and ``<!-- bench-table:end -->``
-in the README with a table of those rows, headed by the date, the commit and the machine's
-load. Nothing in the table is typed by hand; the prose around it explains.
+in the page with a table of those rows, headed by the date, the commit and the machine's
+load. Nothing in the table is typed by hand; the page's prose around it explains.
 """
 
 from __future__ import annotations
@@ -96,20 +96,22 @@ def table(rows: list[tuple[str, dict]], paths: list[Path]) -> str:
     return "\n".join(head + body)
 
 
-def rewrite(readme: Path, text: str) -> None:
-    src = readme.read_text()
+def rewrite(page: Path, text: str) -> None:
+    src = page.read_text(encoding="utf-8")
     if BEGIN not in src or END not in src:
-        raise SystemExit(f"{readme}: no {BEGIN} ... {END} markers to write between")
+        raise SystemExit(f"{page}: no {BEGIN} ... {END} markers to write between")
     a = src.index(BEGIN) + len(BEGIN)
     b = src.index(END)
-    readme.write_text(src[:a] + "\n" + text + "\n" + src[b:])
+    page.write_text(src[:a] + "\n" + text + "\n" + src[b:], encoding="utf-8")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("logs", nargs="+", type=Path, help="saved benchmark output (build/bench/*.txt)")
-    ap.add_argument("--readme", type=Path, default=REPO / "README.md")
-    ap.add_argument("--print", action="store_true", help="print the table instead of writing the README")
+    ap.add_argument(
+        "--page", type=Path, default=REPO / "docs" / "performance.md", help="the page to write into"
+    )
+    ap.add_argument("--print", action="store_true", help="print the table instead of writing the page")
     args = ap.parse_args(argv)
     logs = [p for p in args.logs if p.is_file()]
     rows = rows_from(logs)
@@ -120,8 +122,8 @@ def main(argv=None) -> int:
     if args.print:
         print(text)
     else:
-        rewrite(args.readme, text)
-        print(f"{args.readme}: benchmark table rewritten ({len(rows)} rows from {len(logs)} logs)")
+        rewrite(args.page, text)
+        print(f"{args.page}: benchmark table rewritten ({len(rows)} rows from {len(logs)} logs)")
     return 0
 
 
