@@ -20,6 +20,9 @@ theme:
       primary: indigo
       accent: amber
 
+extra_css:
+  - stylesheets/extra.css
+
 markdown_extensions:
   - admonition
   - attr_list
