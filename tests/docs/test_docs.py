@@ -143,7 +143,7 @@ def test_the_readme_is_short_and_holds_the_two_make_commands():
 
 def test_the_readme_lists_every_command_once_in_its_table():
     text = README.read_text(encoding="utf-8")
-    rows = re.findall(r"^\| `madview ([a-z]+)[^`]*` \|", text, flags=re.M)
+    rows = re.findall(r"^\| `madview ([a-z]+)", text, flags=re.M)
     top = {c for c in COMMANDS if c != "madview" and " " not in c}
     assert sorted(rows) == sorted(top), "one table row per command"
 
