@@ -35,6 +35,7 @@ status is 1 only when a run failed.
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import os
 import shutil
@@ -85,6 +86,7 @@ class Ctx:
     spec: Path | None = None
     glb: Path | None = None
     camera: str | None = None
+    f3d_script: str | None = None
     f3d: Side | None = None  # the Python that has f3d (as a pseudo-side)
 
 
@@ -177,6 +179,7 @@ print(spec)
 _EXPORT_CAMERA = """
 from pathlib import Path
 from madview.cli import main
+Path(sys.argv[2]).unlink(missing_ok=True)  # a side tried before this one may have written it
 rc = main(["export", sys.argv[1], "-o", sys.argv[2]])
 if rc:
     raise SystemExit(rc)
@@ -257,13 +260,30 @@ def m_viewer(side: Side, ctx: Ctx, tag: str) -> tuple[float, float]:
     return fps, cpu
 
 
-def m_f3d(side: Side, ctx: Ctx, tag: str) -> tuple[float, float]:
-    import bench_export  # only its f3d script: no madview import here
+def f3d_script(sides: list[Side]) -> tuple[str, str]:
+    """bench_export.py's f3d script (``_F3D``) of the first side that has it, read without running
+    the module: (the script, the side's name)."""
+    for s in sides:
+        try:
+            tree = ast.parse((s.dir / "benchmarks" / "bench_export.py").read_text())
+        except (OSError, SyntaxError):
+            continue
+        for node in tree.body:
+            if (
+                isinstance(node, ast.Assign)
+                and any(isinstance(t, ast.Name) and t.id == "_F3D" for t in node.targets)
+                and isinstance(node.value, ast.Constant)
+                and isinstance(node.value.value, str)
+            ):
+                return node.value.value, s.name
+    raise RunError("no side's benchmarks/bench_export.py has the f3d script (_F3D)")
 
-    assert ctx.glb is not None and ctx.camera is not None
+
+def m_f3d(side: Side, ctx: Ctx, tag: str) -> tuple[float, float]:
+    assert ctx.glb is not None and ctx.camera is not None and ctx.f3d_script is not None
     png = ctx.tmp / "f3d.png"
     png.unlink(missing_ok=True)
-    argv = ["-c", bench_export._F3D, str(ctx.glb), str(png), SIZE, ANIM, str(T), ctx.camera]
+    argv = ["-c", ctx.f3d_script, str(ctx.glb), str(png), SIZE, ANIM, str(T), ctx.camera]
     wall, cpu, _ = run_timed(side, ctx, argv, tag)
     if not png.is_file():
         raise RunError("f3d wrote no PNG")
@@ -370,9 +390,11 @@ def prepare(keys: list[str], sides: list[Side], ctx: Ctx) -> list[str]:
             )
             ctx.camera = out.strip().splitlines()[-1]
             json.loads(ctx.camera)
+            ctx.f3d_script, who_s = f3d_script(prefer)
             ctx.f3d = f3d
             notes.append(
-                f".glb and camera for f3d made by {who}'s `madview export` and bench_export.madview_camera"
+                f".glb and camera for f3d made by {who}'s `madview export` and bench_export.madview_camera; "
+                f"f3d run by {who_s}'s bench_export._F3D"
             )
         except (RunError, ValueError, IndexError) as e:
             keys.remove("f3d")
@@ -506,6 +528,7 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
     print("| measure | before | after | after/before | within 10 % | CPU after/before |")
     print("|---|---|---|---|---|---|")
     bench: list[dict] = []
+    any_noisy = False
     for k in keys:
         m = MEASURE_TABLE[k]
         if k == "f3d":
@@ -519,7 +542,9 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
         r_s = (f"{ratio:.2f}" + (" (fps)" if m.higher_better else "")) if ratio == ratio else "—"
         cpu = _ratio(cpus.get((k, "after"), []), cpus.get((k, "before"), []))
         cpu_s = f"{cpu:.2f}" if cpu == cpu and not m.higher_better else "—"
-        print(f"| {m.label} | {cells[0]} | {cells[1]} | {r_s} | {_yes(ok)} | {cpu_s} |")
+        noisy = ok is not None and max(spread(a), spread(b)) > 10
+        any_noisy = any_noisy or noisy
+        print(f"| {m.label} | {cells[0]} | {cells[1]} | {r_s} | {_yes(ok)}{'*' if noisy else ''} | {cpu_s} |")
         if a:
             bench.append(
                 dict(
@@ -552,6 +577,11 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
                     holds=a_ok,
                 )
             )
+    if any_noisy:
+        print(
+            "\n\\* a side's spread is over 10 %: the verdict is within the noise (rerun with more --rounds, "
+            "or on a quieter machine)"
+        )
     print()
     for row in bench:
         _report.bench(**row, group="guard rails")
