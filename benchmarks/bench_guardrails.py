@@ -23,8 +23,11 @@ the working directory (``python -m`` puts the working directory first on ``sys.p
 Each round runs every measure for both sides, who goes first alternating round by round, after
 one untimed warm-up of each (page cache, bytecode caches: both sides cache bytecode in one
 folder outside the checkouts, PYTHONPYCACHEPREFIX, so nothing is written into them). The table
-gives the median of the rounds and its spread: +-half the range (max - min) over the median.
-A time is "within 10 %" when after/before <= 1.10, a frame rate when after/before >= 0.90.
+gives each side's median of the rounds and its spread (+-half the range, max - min, over the
+median), and after/before as the median of the round-by-round ratios (the two runs of a pair ran
+back to back, so a load that drifts from round to round cancels). A time is "within 10 %" when
+after/before <= 1.10, a frame rate when after/before >= 0.90; a verdict whose round-by-round
+ratios spread by more than +-10 % is marked as within the noise.
 Without ``--before`` only "after" is measured (what ``make bench`` runs). Figures only; the exit
 status is 1 only when a run failed.
 
@@ -58,6 +61,7 @@ CHECK_SHIPS = 200
 VIEWER_SECONDS = 3.0
 TIMEOUT = 600
 MEASURES = ("png0", "png4", "check", "snapshot", "viewer", "f3d")
+RUN_ORDER = ("png0", "f3d", "png4", "check", "snapshot", "viewer")  # f3d beside the PNG it is held to
 
 
 @dataclass
@@ -460,7 +464,7 @@ def main(argv=None) -> int:
             for n in notes:
                 print("  " + n)
             print(f"{args.rounds} rounds; {_report.load_line()} at the start", flush=True)
-            res = measure(keys, sides, ctx, max(1, args.rounds))
+            res = measure([k for k in RUN_ORDER if k in keys], sides, ctx, max(1, args.rounds))
         finally:
             if xvfb is not None:
                 xvfb.terminate()
@@ -507,8 +511,15 @@ def measure(keys: list[str], sides: list[Side], ctx: Ctx, rounds: int) -> Result
     return res
 
 
+def _paired(a: list[float], b: list[float]) -> list[float]:
+    """a/b round by round: each pair ran back to back, so a load that drifts between rounds cancels."""
+    return [x / y for x, y in zip(a, b, strict=False)]
+
+
 def _ratio(a: list[float], b: list[float]) -> float:
-    return statistics.median(a) / statistics.median(b) if a and b else float("nan")
+    """The median of the round-by-round ratios (nan without both)."""
+    r = _paired(a, b)
+    return statistics.median(r) if r else float("nan")
 
 
 def _yes(ok: bool | None) -> str:
@@ -521,18 +532,17 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
     cpus = {kn: [c for _, c in r] for kn, r in res.items()}
     failed = {(k, s.name) for s in [*sides, *([ctx.f3d] if ctx.f3d else [])] for k in s.failed}
     print(
-        f"\nguard rails: median of {rounds} rounds ± half the range (max - min) over the median. "
-        "after/before: for a time < 1 is faster; for the frame rate (fps) > 1 is faster. "
-        "CPU: the process's own CPU seconds (all threads and children), after/before\n"
+        f"\nguard rails, {rounds} rounds: each side's median ± half the range (max - min) over the median; "
+        "after/before: the median of the round-by-round ratios (each pair ran back to back), for a time "
+        "< 1 is faster, for the frame rate (fps) > 1 is faster; CPU: the same for the process's own CPU "
+        "seconds (all threads and children)\n"
     )
     print("| measure | before | after | after/before | within 10 % | CPU after/before |")
     print("|---|---|---|---|---|---|")
     bench: list[dict] = []
     any_noisy = False
-    for k in keys:
+    for k in [k for k in MEASURES if k in keys and k != "f3d"]:
         m = MEASURE_TABLE[k]
-        if k == "f3d":
-            continue
         cells = [
             "FAILED" if (k, n) in failed else fmt(vals.get((k, n), []), m.unit) for n in ("before", "after")
         ]
@@ -542,7 +552,7 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
         r_s = (f"{ratio:.2f}" + (" (fps)" if m.higher_better else "")) if ratio == ratio else "—"
         cpu = _ratio(cpus.get((k, "after"), []), cpus.get((k, "before"), []))
         cpu_s = f"{cpu:.2f}" if cpu == cpu and not m.higher_better else "—"
-        noisy = ok is not None and max(spread(a), spread(b)) > 10
+        noisy = ok is not None and spread(_paired(a, b)) > 10
         any_noisy = any_noisy or noisy
         print(f"| {m.label} | {cells[0]} | {cells[1]} | {r_s} | {_yes(ok)}{'*' if noisy else ''} | {cpu_s} |")
         if a:
@@ -579,8 +589,8 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
             )
     if any_noisy:
         print(
-            "\n\\* a side's spread is over 10 %: the verdict is within the noise (rerun with more --rounds, "
-            "or on a quieter machine)"
+            "\n\\* the round-by-round ratios spread by more than ±10 %: the verdict is within the noise "
+            "(rerun with more --rounds, or on a quieter machine)"
         )
     print()
     for row in bench:
@@ -590,20 +600,17 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
         u = " fps" if MEASURE_TABLE[k].unit == "fps" else " s"
         print(f"  {k:8s} {n:6s} " + "  ".join(f"{v:.3f}{u} / {c:.2f}" for v, c in r))
     if two:
-        print(
-            "noise check: after/before round by round (each pair ran back to back), their median, and min/min:"
-        )
-        for k in keys:
+        print("noise check: after/before round by round, ± their spread; the ratio of the medians; min/min:")
+        for k in [k for k in MEASURES if k in keys and k != "f3d"]:
             a, b = vals.get((k, "after"), []), vals.get((k, "before"), [])
-            if k == "f3d" or not a or not b:
+            if not a or not b:
                 continue
-            pairs = [x / y for x, y in zip(a, b, strict=False)]
+            pairs = _paired(a, b)
+            best = max(a) / max(b) if MEASURE_TABLE[k].higher_better else min(a) / min(b)
             print(
-                f"  {k:8s} "
-                + " ".join(f"{p:.2f}" for p in pairs)
-                + f"; median {statistics.median(pairs):.2f}; "
-                f"min/min {min(a) / min(b):.2f}"
-                + ("; max/max (fps) " + f"{max(a) / max(b):.2f}" if MEASURE_TABLE[k].higher_better else "")
+                f"  {k:8s} " + " ".join(f"{p:.2f}" for p in pairs) + f" (±{spread(pairs):.0f} %); "
+                f"median/median {statistics.median(a) / statistics.median(b):.2f}; "
+                f"{'max/max' if MEASURE_TABLE[k].higher_better else 'min/min'} {best:.2f}"
             )
     for s in [*sides, *([ctx.f3d] if ctx.f3d else [])]:
         for k, e in s.failed.items():
