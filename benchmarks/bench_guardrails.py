@@ -48,6 +48,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -221,7 +222,7 @@ finally:
 # ---- the measures: each returns (value, CPU seconds) -----------------------------------------
 
 
-def m_png(samples: int):
+def m_png(samples: int) -> Callable[[Side, Ctx, str], tuple[float, float]]:
     def run(side: Side, ctx: Ctx, tag: str) -> tuple[float, float]:
         png = ctx.tmp / f"{side.name}-png{samples}.png"
         png.unlink(missing_ok=True)
@@ -298,7 +299,7 @@ def m_f3d(side: Side, ctx: Ctx, tag: str) -> tuple[float, float]:
 class Measure:
     key: str
     label: str
-    fn: object
+    fn: Callable[[Side, Ctx, str], tuple[float, float]]
     higher_better: bool = False
     unit: str = "s"
 
@@ -439,6 +440,8 @@ def main(argv=None) -> int:
     bad = [k for k in keys if k not in MEASURE_TABLE]
     if bad:
         ap.error(f"--only: unknown measure(s) {', '.join(bad)}; expected some of {', '.join(MEASURES)}")
+    if "f3d" in keys and "png0" not in keys:
+        keys.append("png0")  # f3d is held to madview's no-AA PNG
     sides = []
     if args.before is not None:
         bp = args.before_python or args.before / ".venv" / "bin" / "python"
@@ -486,12 +489,22 @@ Results = dict[tuple[str, str], list[tuple[float, float]]]
 
 def measure(keys: list[str], sides: list[Side], ctx: Ctx, rounds: int) -> Results:
     res: Results = {}
+
+    def attempt(k: str, s: Side, tag: str) -> tuple[float, float]:
+        """One run; a failed run is tried once more (Xvfb refuses a connection now and then), and a
+        second failure drops the measure for that side."""
+        try:
+            return MEASURE_TABLE[k].fn(s, ctx, tag)
+        except RunError as e:
+            print(f"  {s.name} {k} ({tag}) failed, trying once more: {e}", flush=True)
+            return MEASURE_TABLE[k].fn(s, ctx, tag + "-again")
+
     for k in keys:  # warm-up: page cache, bytecode caches; a failure here drops the measure
         for s in who(k, sides, ctx):
             res[(k, s.name)] = []
             try:
-                MEASURE_TABLE[k].fn(s, ctx, f"{k}-warm")
-            except (RunError, subprocess.TimeoutExpired) as e:
+                attempt(k, s, f"{k}-warm")
+            except RunError as e:
                 s.failed[k] = str(e)
                 print(f"  {s.name} {k}: FAILED at warm-up: {e}", flush=True)
     for i in range(rounds):
@@ -502,9 +515,9 @@ def measure(keys: list[str], sides: list[Side], ctx: Ctx, rounds: int) -> Result
                 if k in s.failed:
                     continue
                 try:
-                    res[(k, s.name)].append(MEASURE_TABLE[k].fn(s, ctx, f"{k}-{i}"))
+                    res[(k, s.name)].append(attempt(k, s, f"{k}-{i}"))
                     line.append(f"{k} {s.name} {res[(k, s.name)][-1][0]:.3g}")
-                except (RunError, subprocess.TimeoutExpired) as e:
+                except RunError as e:
                     s.failed[k] = str(e)
                     print(f"  {s.name} {k}: FAILED in round {i + 1}: {e}", flush=True)
         print(f"  round {i + 1}: " + ", ".join(line), flush=True)
