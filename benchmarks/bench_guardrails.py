@@ -27,12 +27,14 @@ gives each side's median of the rounds and its spread (+-half the range, max - m
 median), and after/before as the median of the round-by-round ratios (the two runs of a pair ran
 back to back, so a load that drifts from round to round cancels). A time is "within 10 %" when
 after/before <= 1.10, a frame rate when after/before >= 0.90; a verdict whose round-by-round
-ratios spread by more than +-10 % is marked as within the noise.
+ratios spread by more than +-10 % is marked as within the noise. Before each timed run the
+harness samples for a quarter second how many cores other processes use, and prints how busy the
+machine was; ``--wait-idle S`` waits up to S seconds a run for them to use less than half a core.
 Without ``--before`` only "after" is measured (what ``make bench`` runs). Figures only; the exit
 status is 1 only when a run failed.
 
     python benchmarks/bench_guardrails.py --before DIR --before-python PY [--after DIR]
-        [--after-python PY] [--rounds 5] [--only png0,png4,check,snapshot,viewer,f3d]
+        [--after-python PY] [--rounds 5] [--wait-idle S] [--only png0,png4,check,snapshot,viewer,f3d]
 """
 
 from __future__ import annotations
@@ -93,6 +95,39 @@ class Ctx:
     camera: str | None = None
     f3d_script: str | None = None
     f3d: Side | None = None  # the Python that has f3d (as a pseudo-side)
+    wait_idle: float = 0.0  # seconds a run may wait for the machine to be quiet
+    busy: list[float] = field(default_factory=list)  # cores other processes used just before each run
+
+
+def busy_cores(interval: float = 0.25) -> float | None:
+    """How many cores the machine's processes used over ``interval`` (this one sleeps meanwhile),
+    from /proc/stat; None where there is none (not Linux)."""
+
+    def sample() -> tuple[int, int]:
+        with open("/proc/stat") as fh:
+            v = [int(x) for x in fh.readline().split()[1:9]]
+        return sum(v), v[3] + v[4]  # all, idle + iowait
+
+    try:
+        t0, i0 = sample()
+        time.sleep(interval)
+        t1, i1 = sample()
+    except (OSError, ValueError):
+        return None
+    return (1 - (i1 - i0) / max(1, t1 - t0)) * (os.cpu_count() or 1)
+
+
+def quiet_gate(ctx: Ctx) -> None:
+    """Before a timed run: note how busy the machine is (a quarter of a second) and, with
+    --wait-idle, wait (at most that long) until other processes use less than half a core."""
+    end = time.perf_counter() + ctx.wait_idle
+    while True:
+        b = busy_cores()
+        if b is None:
+            return
+        if b < 0.5 or time.perf_counter() >= end:
+            ctx.busy.append(b)
+            return
 
 
 class RunError(Exception):
@@ -105,6 +140,8 @@ def run_timed(side: Side, ctx: Ctx, argv: list[str], tag: str) -> tuple[float, f
     log = ctx.tmp / "logs"
     log.mkdir(exist_ok=True)
     out_p, err_p = log / f"{side.name}-{tag}.out", log / f"{side.name}-{tag}.err"
+    if not tag.endswith("warm"):
+        quiet_gate(ctx)
     with out_p.open("wb") as out, err_p.open("wb") as err:
         t0 = time.perf_counter()
         p = subprocess.Popen(
@@ -433,6 +470,13 @@ def main(argv=None) -> int:
     ap.add_argument("--after-python", type=Path, default=Path(sys.executable), help="its Python")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument(
+        "--wait-idle",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="before each timed run wait up to S seconds for other processes to use < 0.5 core (default 0: off)",
+    )
+    ap.add_argument(
         "--only", default=",".join(MEASURES), help=f"comma-separated subset of {','.join(MEASURES)}"
     )
     args = ap.parse_args(argv)
@@ -455,6 +499,7 @@ def main(argv=None) -> int:
         tmp = Path(tmp_s)
         shutil.copytree(find_fleet(sides[::-1]), tmp / "fleet" / "R1")
         ctx = Ctx(tmp=tmp, fleet=tmp / "fleet" / "R1", display=os.environ.get("DISPLAY"))
+        ctx.wait_idle = args.wait_idle
         for s in sides:
             print(describe(s, ctx))
         notes = prepare(keys, sides, ctx)
@@ -608,6 +653,13 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
     print()
     for row in bench:
         _report.bench(**row, group="guard rails")
+    if ctx.busy:
+        b = sorted(ctx.busy)
+        print(
+            f"\nbusy before each timed run (cores other processes used, of {os.cpu_count()}; --wait-idle "
+            f"{ctx.wait_idle:g} s): median {statistics.median(b):.2f}, max {b[-1]:.2f}; "
+            f"{sum(x >= 0.5 for x in b)} of {len(b)} runs started with >= 0.5 core busy"
+        )
     print("\nper round (value / CPU s):")
     for (k, n), r in res.items():
         u = " fps" if MEASURE_TABLE[k].unit == "fps" else " s"
