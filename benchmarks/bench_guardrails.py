@@ -35,12 +35,17 @@ status is 1 only when a run failed.
 
     python benchmarks/bench_guardrails.py --before DIR --before-python PY [--after DIR]
         [--after-python PY] [--rounds 5] [--wait-idle S] [--only png0,png4,check,snapshot,viewer,f3d]
+        [--doc docs/performance.md]
+
+``--doc FILE`` also puts the table (with a line naming the date, the commits and the load) between
+FILE's ``<!-- guard-rails:begin -->`` and ``<!-- guard-rails:end -->`` markers.
 """
 
 from __future__ import annotations
 
 import argparse
 import ast
+import datetime
 import json
 import os
 import shutil
@@ -63,6 +68,7 @@ ANIM, T = "Wings_Open", 0.75
 CHECK_SHIPS = 200
 VIEWER_SECONDS = 3.0
 TIMEOUT = 600
+DOC_BEGIN, DOC_END = "<!-- guard-rails:begin -->", "<!-- guard-rails:end -->"
 MEASURES = ("png0", "png4", "check", "snapshot", "viewer", "f3d")
 RUN_ORDER = ("png0", "f3d", "png4", "check", "snapshot", "viewer")  # f3d beside the PNG it is held to
 
@@ -479,6 +485,12 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--only", default=",".join(MEASURES), help=f"comma-separated subset of {','.join(MEASURES)}"
     )
+    ap.add_argument(
+        "--doc",
+        type=Path,
+        metavar="FILE",
+        help=f"also put the table into FILE between {DOC_BEGIN} and {DOC_END} (docs/performance.md)",
+    )
     args = ap.parse_args(argv)
     keys = [k.strip() for k in args.only.split(",") if k.strip()]
     bad = [k for k in keys if k not in MEASURE_TABLE]
@@ -500,8 +512,11 @@ def main(argv=None) -> int:
         shutil.copytree(find_fleet(sides[::-1]), tmp / "fleet" / "R1")
         ctx = Ctx(tmp=tmp, fleet=tmp / "fleet" / "R1", display=os.environ.get("DISPLAY"))
         ctx.wait_idle = args.wait_idle
+        headers = []
         for s in sides:
-            print(describe(s, ctx))
+            d = describe(s, ctx)
+            print(d)
+            headers.append(d.split(", python")[0].replace(f"{s.dir} at ", f"`{s.dir.name}` at "))
         notes = prepare(keys, sides, ctx)
         try:
             if "viewer" in keys and not ctx.display:
@@ -511,15 +526,31 @@ def main(argv=None) -> int:
                 notes.append(f"viewer under a private Xvfb on {ctx.display}")
             for n in notes:
                 print("  " + n)
-            print(f"{args.rounds} rounds; {_report.load_line()} at the start", flush=True)
+            load_start = _report.load_line()
+            print(f"{args.rounds} rounds; {load_start} at the start", flush=True)
             res = measure([k for k in RUN_ORDER if k in keys], sides, ctx, max(1, args.rounds))
         finally:
             if xvfb is not None:
                 xvfb.terminate()
                 xvfb.wait(5)
     load_end = _report.load_line()
-    report(keys, sides, ctx, res, args.rounds)
-    print(f"\n({load_end} at the end; the whole run took {time.perf_counter() - started:.0f} s)")
+    table = report(keys, sides, ctx, res, args.rounds)
+    took = time.perf_counter() - started
+    print(f"\n({load_end} at the end; the whole run took {took:.0f} s)")
+    if args.doc is not None:
+        stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+        busy = (
+            f"; other processes used a median {statistics.median(ctx.busy):.1f} core(s)" if ctx.busy else ""
+        )
+        write_doc(
+            args.doc,
+            f"Measured {stamp} by `benchmarks/bench_guardrails.py --rounds {args.rounds}` "
+            f"({took:.0f} s, {load_start} at the start{busy}): "
+            + "; ".join(headers)
+            + ". Each side: the median of the rounds ± half their range; after/before: the median of the "
+            "round-by-round ratios (lower is faster; for fps higher is faster).",
+            table,
+        )
     return 1 if any(s.failed for s in sides) or (ctx.f3d and ctx.f3d.failed) else 0
 
 
@@ -584,7 +615,14 @@ def _yes(ok: bool | None) -> str:
     return "—" if ok is None else "yes" if ok else "no"
 
 
-def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: int) -> None:
+def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: int) -> list[str]:
+    """Print the table and the details; returns the table's lines (with its footnote)."""
+    table: list[str] = []
+
+    def out(line: str) -> None:
+        print(line)
+        table.append(line)
+
     two = len(sides) == 2
     vals = {kn: [v for v, _ in r] for kn, r in res.items()}
     cpus = {kn: [c for _, c in r] for kn, r in res.items()}
@@ -595,8 +633,8 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
         "< 1 is faster, for the frame rate (fps) > 1 is faster; CPU: the same for the process's own CPU "
         "seconds (all threads and children)\n"
     )
-    print("| measure | before | after | after/before | within 10 % | CPU after/before |")
-    print("|---|---|---|---|---|---|")
+    out("| measure | before | after | after/before | within 10 % | CPU after/before |")
+    out("|---|---|---|---|---|---|")
     bench: list[dict] = []
     any_noisy = False
     for k in [k for k in MEASURES if k in keys and k != "f3d"]:
@@ -612,7 +650,7 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
         cpu_s = f"{cpu:.2f}" if cpu == cpu and not m.higher_better else "—"
         noisy = ok is not None and spread(_paired(a, b)) > 10
         any_noisy = any_noisy or noisy
-        print(f"| {m.label} | {cells[0]} | {cells[1]} | {r_s} | {_yes(ok)}{'*' if noisy else ''} | {cpu_s} |")
+        out(f"| {m.label} | {cells[0]} | {cells[1]} | {r_s} | {_yes(ok)}{'*' if noisy else ''} | {cpu_s} |")
         if a:
             bench.append(
                 dict(
@@ -630,7 +668,7 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
         cell = {n: f"{r:.2f}x" if r == r else "—" for n, r in rat.items()}
         a_ok = rat["after"] >= 2.0 if rat["after"] == rat["after"] else None
         rr = rat["after"] / rat["before"]
-        print(
+        out(
             f"| f3d's time / madview render's, Kestrel, no AA both (f3d: {fmt(f, 's')}) | {cell['before']} | "
             f"{cell['after']} | {f'{rr:.2f}' if rr == rr else '—'} | after >= 2x: {_yes(a_ok)} | — |"
         )
@@ -646,8 +684,9 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
                 )
             )
     if any_noisy:
-        print(
-            "\n\\* the round-by-round ratios spread by more than ±10 %: the verdict is within the noise "
+        out("")
+        out(
+            "\\* the round-by-round ratios spread by more than ±10 %: the verdict is within the noise "
             "(rerun with more --rounds, or on a quieter machine)"
         )
     print()
@@ -680,6 +719,17 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
     for s in [*sides, *([ctx.f3d] if ctx.f3d else [])]:
         for k, e in s.failed.items():
             print(f"  FAILED {s.name} {k}: {e}")
+    return table
+
+
+def write_doc(doc: Path, header: str, table: list[str]) -> None:
+    """Put the table between docs/performance.md's guard-rails markers (nothing else changes)."""
+    text = doc.read_text()
+    i, j = text.find(DOC_BEGIN), text.find(DOC_END)
+    if i < 0 or j < i:
+        raise SystemExit(f"bench_guardrails: {doc}: no {DOC_BEGIN} ... {DOC_END} markers")
+    doc.write_text(text[: i + len(DOC_BEGIN)] + "\n" + "\n".join([header, "", *table]) + "\n" + text[j:])
+    print(f"wrote the table into {doc}")
 
 
 if __name__ == "__main__":
