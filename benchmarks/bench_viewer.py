@@ -109,11 +109,11 @@ def fps(ship: Path, size, seconds: float, samples: int | None) -> dict:
 
     app = App(ship, size=size, vsync=False, watch=False, samples=samples)
     try:
-        rows = app.animation_rows()
+        rows = app.state.animation_rows()
         if rows:  # the longest clip, looping: the pose changes every frame
             longest = max(rows, key=lambda r: r.end - r.start)
-            app.select_animation(longest.name)
-            app.set_loop_mode("loop")
+            app.state.select_animation(longest.name)
+            app.state.set_loop_mode("loop")
         app.run(max_frames=10)  # warm up (shaders, textures, first check)
         n0 = len(app.stats.intervals)
         t0 = time.perf_counter()
@@ -144,11 +144,11 @@ def _interleaved(
 
     app = App(ship, size=size, vsync=False, watch=False, samples=samples)
     try:
-        rows = app.animation_rows()
+        rows = app.state.animation_rows()
         if rows:
             longest = max(rows, key=lambda r: r.end - r.start)
-            app.select_animation(longest.name)
-            app.set_loop_mode("loop")
+            app.state.select_animation(longest.name)
+            app.state.set_loop_mode("loop")
         app.run(max_frames=10)
         spent = {False: 0.0, True: 0.0}
         count = {False: 0, True: 0}
@@ -176,7 +176,7 @@ def compare_ui_cache(ship: Path, size, seconds: float, samples: int | None, orbi
     def set_mode(app, mode):
         app.window.ui_cache = mode
         if orbit and app.camera is not None:
-            app.set_speed(0.0)
+            app.state.set_speed(0.0)
             app.mouse.apply_drag("left", 3, 0)
 
     return _interleaved(ship, size, seconds, samples, set_mode, orbit=orbit)

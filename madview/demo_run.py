@@ -78,14 +78,27 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def main(argv: list[str] | None = None) -> int:
-    if has_display() and "--headless" not in (argv or sys.argv[1:]):
-        from madview.cli import main as cli_main
+def view(path: Path, anim: str | None) -> bool:
+    """Open the viewer on ``path`` with ``anim`` playing (``madview view``); False, said on
+    stderr, when no window could open."""
+    from madview.commands import view as view_command
+    from madview.commands._options import namespace
+    from madview.errors import MadviewError
 
-        rc = cli_main([str(ship_path("Kestrel")), "--anim", "Wings_Open"])
-        if rc != 2:  # 2: the window could not open — fall back to headless
-            return rc
+    try:
+        view_command.run(namespace(view_command.add_arguments, ship=str(path), anim=anim))
+    except MadviewError as e:
+        print(f"madview: {e}", file=sys.stderr)
         print("madview: no usable display; rendering the demo headless instead", file=sys.stderr)
+        return False
+    return True
+
+
+def play(headless_only: bool = False) -> int:
+    """The fighter's Wings_Open in the window; without one (or ``headless_only``), the GIF and
+    the contact sheet."""
+    if has_display() and not headless_only and view(ship_path("Kestrel"), "Wings_Open"):
+        return 0
     print("madview demo: no display, rendering headless (EGL/OSMesa) ...")
     try:
         gif, sheet = headless()
@@ -99,6 +112,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {gif.resolve()}  (the fighter's Wings_Open)")
     print(f"wrote {sheet.resolve()}  (the fleet: start, middle, end of each ship's animation)")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m madview.demo_run [--headless]`` (``make demo``)."""
+    return play(headless_only="--headless" in (sys.argv[1:] if argv is None else argv))
 
 
 if __name__ == "__main__":

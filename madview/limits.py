@@ -27,44 +27,10 @@ class LimitError(UsageError):
     """Work the data asks for is over a limit (or not a finite amount)."""
 
 
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected at least 1")
-    return v
-
-
-def add_arguments(parser, frames: bool = False, samples: bool = False) -> None:
-    """``--max-frames`` and/or ``--max-samples`` on a command's parser."""
-    if frames:
-        parser.add_argument(
-            "--max-frames",
-            type=_positive_int,
-            metavar="N",
-            default=None,
-            help=f"refuse clips of more than N frames (default {MAX_FRAMES:,})",
-        )
-    if samples:
-        parser.add_argument(
-            "--max-samples",
-            type=_positive_int,
-            metavar="N",
-            default=None,
-            help=f"refuse animations of more than N keys x objects (default {MAX_SAMPLES:,})",
-        )
-
-
-def configure(args=None, frames: int | None = None, samples: int | None = None) -> None:
-    """Set the limits for this run from parsed arguments (or values); defaults for what is not given."""
-    f = frames if frames is not None else getattr(args, "max_frames", None)
-    s = samples if samples is not None else getattr(args, "max_samples", None)
-    _limits["frames"] = int(f) if f is not None else MAX_FRAMES
-    _limits["samples"] = int(s) if s is not None else MAX_SAMPLES
+def configure(frames: int | None = None, samples: int | None = None) -> None:
+    """Set the limits for this run (``--max-frames`` / ``--max-samples``); defaults for what is not given."""
+    _limits["frames"] = int(frames) if frames is not None else MAX_FRAMES
+    _limits["samples"] = int(samples) if samples is not None else MAX_SAMPLES
 
 
 def limit(kind: str) -> int:

@@ -22,7 +22,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from madview import kernels
-from madview.errors import UsageError
 from madview.formats import geo as geo_fmt
 from madview.formats import lif as lif_fmt
 
@@ -39,7 +38,6 @@ __all__ = [
     "DrawMesh",
     "SceneData",
     "hex_color",
-    "parse_team_colors",
     "team_textures",
     "world_from_local",
 ]
@@ -62,20 +60,6 @@ Warn = Callable[[str], None]
 
 def _noop_warn(msg: str) -> None:
     pass
-
-
-def parse_team_colors(text: str) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
-    """``"BASE,STRIPE"`` as hex (``"#c0c0c8,2848a0"`` or ``"c0c0c8,2848a0"``) -> two (r, g, b) 0..255 tuples."""
-    parts = [p.strip() for p in str(text).split(",")]
-    if len(parts) != 2:
-        raise UsageError(f"--team-colors wants BASE,STRIPE as hex colours (like c0c0c8,2848a0), not {text!r}")
-    out = []
-    for p in parts:
-        rgb = hex_color(p)
-        if rgb is None:
-            raise UsageError(f"--team-colors: {p!r} is not a hex colour like 2848a0")
-        out.append(rgb)
-    return out[0], out[1]
 
 
 def hex_color(text: str) -> tuple[int, int, int] | None:

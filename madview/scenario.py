@@ -19,14 +19,13 @@ A *scenario* is a named animation (``anim``), a state-machine request (``action`
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.anim.pose import Pose, Rig
-from madview.anim.states import ACTIONS, KINDS, Request, ShipState
+from madview.anim.states import KINDS, Request, ShipState
 from madview.errors import MadviewError, UsageError
 from madview.formats import mad as mad_fmt
 
@@ -49,47 +48,6 @@ class TickRequest:
 
     def __str__(self) -> str:
         return f"{self.tick}:{self.action}:{self.kind}"
-
-
-_REQ = re.compile(r"\s*(\d+)\s*:\s*([A-Za-z]+)\s*:\s*([A-Za-z]+)\s*")
-
-
-def parse_request(text: str) -> TickRequest:
-    """``"12:open:gun"`` -> TickRequest(12, "open", "gun"); UsageError naming what is wrong."""
-    m = _REQ.fullmatch(text or "")
-    if not m:
-        raise UsageError(
-            f"--request {text!r}: expected TICK:ACTION:KIND like 1:open:gun "
-            f"(TICK an integer >= 1, ACTION open or close, KIND {'/'.join(KINDS)})"
-        )
-    tick, action, kind = int(m.group(1)), m.group(2).lower(), m.group(3).lower()
-    if tick < 1:
-        raise UsageError(
-            f"--request {text!r}: tick {tick}: requests are made at ticks 1, 2, ... "
-            "(row 0 is the ship before any tick)"
-        )
-    if action not in ACTIONS:
-        raise UsageError(f"--request {text!r}: action {m.group(2)!r}: expected open or close")
-    if kind not in KINDS:
-        raise UsageError(f"--request {text!r}: kind {m.group(3)!r}: expected one of {', '.join(KINDS)}")
-    return TickRequest(tick, action, kind)
-
-
-def parse_clock(value) -> float:
-    """``--clock HZ``: a finite rate above 0 whose tick is a float32 above 0."""
-    try:
-        hz = float(value)
-    except (TypeError, ValueError):
-        raise UsageError(
-            f"--clock {value!r}: expected ticks per second, e.g. 16 (the game) or 64 (HomeworldSDL)"
-        ) from None
-    with np.errstate(over="ignore"):
-        dt = float(F32(1.0 / hz)) if math.isfinite(hz) and hz > 0 else float("nan")
-    if not (math.isfinite(dt) and dt > 0):
-        raise UsageError(f"--clock {value}: expected a finite rate above 0 ticks per second, e.g. 16")
-    if hz > 100000:
-        raise UsageError(f"--clock {value}: at most 100000 ticks per second")
-    return hz
 
 
 @dataclass
@@ -458,8 +416,6 @@ __all__ = [
     "frames",
     "game_end_tick",
     "game_rows",
-    "parse_clock",
-    "parse_request",
     "rig_for",
     "row_json",
     "ship_state",

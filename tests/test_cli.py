@@ -52,7 +52,10 @@ def test_one_command_imports_only_its_own_modules(tmp_path):
     mods = out["MODS"].split()
     assert "madview.commands.info" in mods
     assert not [m for m in mods if m.startswith("madview.ui")], mods
-    others = {m for m in mods if m.startswith("madview.commands.")} - {"madview.commands.info"}
+    # the shared options module (madview.commands._options) is not a command
+    others = {m for m in mods if m.startswith("madview.commands.") and "._" not in m} - {
+        "madview.commands.info"
+    }
     assert not others, others
 
 

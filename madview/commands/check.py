@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from madview.commands._options import add_data_argument
+
 NAME = "check"
 HELP = "check ships against what the game will do (exit 1 on any error)"
 DESCRIPTION = (
@@ -23,9 +25,7 @@ def add_arguments(p) -> None:
     )
     p.add_argument("--json", action="store_true", help="the same as --format json")
     p.add_argument("--output", "-o", metavar="FILE", help="write the report to FILE instead of stdout")
-    p.add_argument(
-        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
-    )
+    add_data_argument(p)
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument(
         "--min-severity",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from madview.commands.render import parse_size
+from madview.commands._options import add_data_argument, add_size_argument, parse_size, parse_variant
 from madview.errors import UsageError
 from madview.ui.input import EVENT_SYNTAX
 
@@ -25,7 +25,7 @@ def add_arguments(p) -> None:
     p.add_argument("--anim", metavar="NAME", help="play this animation on both sides")
     p.add_argument("--a", dest="a_spec", metavar="SPEC", help="what side A shows (see above)")
     p.add_argument("--b", dest="b_spec", metavar="SPEC", help="what side B shows")
-    p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
+    add_size_argument(p, "window size")
     p.add_argument("--exit-after", type=float, default=None, metavar="S", help="close after S seconds")
     p.add_argument("--screenshot", metavar="PATH", help="at exit, save the whole window as PNG")
     p.add_argument(
@@ -33,9 +33,7 @@ def add_arguments(p) -> None:
         metavar="FILE",
         help="scripted input as for 'madview view'; events: " + "; ".join(EVENT_SYNTAX.values()),
     )
-    p.add_argument(
-        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
-    )
+    add_data_argument(p)
     p.add_argument("--samples", type=int, default=None, metavar="N", help="MSAA samples")
     p.add_argument("--no-panel", action="store_true", help="start with the panel hidden")
     p.add_argument("--no-vsync", action="store_true", help="draw as fast as possible")
@@ -45,8 +43,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from madview.ui.state import parse_variant
-
     size = parse_size(args.size, lo=16, hi=16384)
     if args.exit_after is not None and args.exit_after < 0:
         raise UsageError("--exit-after must be >= 0")
@@ -62,6 +58,7 @@ def run(args) -> int:
     reason = display_problem()
     if reason:
         raise NoDisplayError(reason)
+    from madview.commands.view import check_findings
     from madview.ui.compare import CompareApp
 
     app = CompareApp(
@@ -76,6 +73,7 @@ def run(args) -> int:
         vsync=not args.no_vsync,
         panel=not args.no_panel,
         samples=args.samples,
+        check=check_findings,
     )
     try:
         if events:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
+from pathlib import Path
 
 NAME = "demo"
 HELP = "open or render the demo fleet that comes with madview (works from an installed wheel)"
@@ -15,7 +17,7 @@ DESCRIPTION = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "name", nargs="?", metavar="NAME", help="a demo ship: Kestrel, Halberd, Bastion or Lantern"
     )
@@ -37,7 +39,7 @@ def fleet() -> list[str]:
         return []
 
 
-def ship_file(name: str):
+def ship_file(name: str) -> Path:
     """The installed ``.shp`` of demo ship ``name`` (any letter case); UsageError naming the fleet."""
     from madview.errors import MadviewError, UsageError
 
@@ -52,15 +54,27 @@ def ship_file(name: str):
     return default_ship_path(hit)
 
 
-def _first_anim(path) -> str | None:
+def _first_anim(path: Path) -> str | None:
     from madview.ship import load_ship
 
     ship = load_ship(path)
     return ship.mad.animations[0].name if ship.mad is not None and ship.mad.animations else None
 
 
-def run(args) -> int:
-    from madview.cli import main as cli_main
+def render(path: Path, anim: str | None, output: str, size: str, force: bool = False) -> int:
+    """``madview render PATH [--anim ANIM] -o OUTPUT --size SIZE [--force]``."""
+    from madview.commands import render as render_command
+    from madview.commands._options import namespace
+
+    return render_command.run(
+        namespace(
+            render_command.add_arguments, ship=str(path), anim=anim, output=output, size=size, force=force
+        )
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from madview import demo_run
 
     if args.list:
         from madview.ship import load_ship
@@ -75,23 +89,12 @@ def run(args) -> int:
             return 2
         return 0
     if args.name is None and args.output is None and args.anim is None:
-        from madview import demo_run
-
-        return demo_run.main(["--headless"] if args.headless else [])
+        return demo_run.play(headless_only=args.headless)
     path = ship_file(args.name or "Kestrel")
     anim = args.anim or _first_anim(path)
-    anim_args = ["--anim", anim] if anim else []
     if args.output is not None:
-        extra = (["--size", args.size] if args.size else []) + (["--force"] if args.force else [])
-        return cli_main(["render", str(path), *anim_args, "-o", args.output, *extra])
-    from madview import demo_run
-
-    if demo_run.has_display() and not args.headless:
-        rc = cli_main(["view", str(path), *anim_args])
-        if rc != 2:
-            return rc
-        print("madview: no usable display; rendering the demo headless instead", file=sys.stderr)
-    from pathlib import Path
-
+        return render(path, anim, args.output, args.size or "1280x720", args.force)
+    if demo_run.has_display() and not args.headless and demo_run.view(path, anim):
+        return 0
     out = demo_run._fresh(Path(f"{path.stem}_{anim or 'rest'}.gif"))
-    return cli_main(["render", str(path), *anim_args, "-o", str(out), "--size", args.size or "640x360"])
+    return render(path, anim, str(out), args.size or "640x360")

@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import sys
 
-from madview import limits
-from madview.commands.pose import add_ship_source_arguments
+from madview.commands._options import (
+    add_limit_arguments,
+    add_ship_source_arguments,
+    add_team_colors_argument,
+    configure_limits,
+    parse_team_colors,
+)
 
 NAME = "export"
 HELP = "write the ship as glTF 2.0 (.glb/.gltf) with its animations, or one pose as OBJ/STL"
@@ -47,13 +52,9 @@ def add_arguments(p) -> None:
         metavar="ANIM@T",
         help="one static pose: ANIM at T seconds since its start (like 'madview pose'), or 'rest'",
     )
-    p.add_argument(
-        "--team-colors",
-        metavar="BASE,STRIPE",
-        help="team colours as hex, like c0c0c8,2848a0 (default the renderer's)",
-    )
+    add_team_colors_argument(p, "team colours as hex, like c0c0c8,2848a0 (default the renderer's)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
-    limits.add_arguments(p, samples=True)
+    add_limit_arguments(p, samples=True)
     p.add_argument(
         "--validate",
         action="store_true",
@@ -70,11 +71,10 @@ def run(args) -> int:
     from pathlib import Path
 
     from madview.export import export_ship, output_format, parse_pose
-    from madview.model import parse_team_colors
     from madview.render.capture import check_targets
     from madview.ship import load_ship
 
-    limits.configure(args)
+    configure_limits(args)
     fmt = output_format(args.output)
     pose = parse_pose(args.pose) if args.pose is not None else None
     base = stripe = None

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from madview.commands._options import add_data_argument
+
 NAME = "info"
 HELP = "summarise a .shp, .lod, .mad, .geo/.peo or .lif file"
 
@@ -11,9 +13,7 @@ HELP = "summarise a .shp, .lod, .mad, .geo/.peo or .lif file"
 def add_arguments(p) -> None:
     p.add_argument("paths", nargs="+", metavar="PATH", help="a file, or ARCHIVE.big:PATH")
     p.add_argument("--json", action="store_true", help="print one JSON document")
-    p.add_argument(
-        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
-    )
+    add_data_argument(p)
 
 
 def run(args) -> int:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import re
+from madview.commands._options import add_clock_arguments, add_ship_arguments, scenario_from_args
 
 NAME = "pose"
 HELP = "print the pose the game shows at given times (local and world matrices)"
@@ -15,78 +15,6 @@ DESCRIPTION = (
     "(--start applied), --request TICK:ACTION:KIND made at that tick before it runs; --open/--close KIND "
     "is the request 1:open:KIND."
 )
-
-
-def add_ship_source_arguments(p) -> None:
-    """SHIP, --data and --lod: what every command that loads one ship takes."""
-    p.add_argument("ship", metavar="SHIP", help=".shp, .geo/.peo, .mad, or ARCHIVE.big:PATH")
-    p.add_argument(
-        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
-    )
-    p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
-
-
-def add_ship_arguments(p) -> None:
-    """Arguments shared by every command that takes a ship and a scenario."""
-    add_ship_source_arguments(p)
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--anim", metavar="NAME", help="animation to play (case-insensitive)")
-    g.add_argument("--open", metavar="KIND", help="request open of KIND (gun, dock, special, door)")
-    g.add_argument("--close", metavar="KIND", help="request close of KIND")
-    p.add_argument(
-        "--health", type=float, default=1.0, help="health fraction 0..1 for damaged variants (default 1)"
-    )
-    p.add_argument("--start", choices=["placed", "built"], help="start pose per MadStartInfo (no --anim)")
-    p.add_argument("--seed", type=int, default=None, help="seed for the random pick among listed animations")
-
-
-#: values argparse must not take for options: negative numbers and ``-1:open:gun`` (so a negative
-#: tick is our one-line error, not argparse's "expected one argument")
-NEGATIVE_VALUE = re.compile(r"^-(\.?\d[\d.,eE+\-]*|\d+\s*:.*)$")
-
-
-def add_clock_arguments(p) -> None:
-    """--clock HZ and --request TICK:ACTION:KIND (pose and render)."""
-    p._negative_number_matcher = NEGATIVE_VALUE
-    p.add_argument(
-        "--clock", metavar="HZ", help="the game clock: HZ ticks a second (16: the game, 64: HomeworldSDL)"
-    )
-    p.add_argument(
-        "--request",
-        action="append",
-        default=[],
-        metavar="TICK:ACTION:KIND",
-        help="with --clock: make ACTION (open/close) of KIND at game tick TICK >= 1 (repeatable, in order)",
-    )
-
-
-def scenario_from_args(args):
-    import math
-
-    from madview.errors import UsageError
-    from madview.scenario import Scenario, parse_clock, parse_request
-
-    if not (math.isfinite(args.health) and 0.0 <= args.health <= 1.0):
-        raise UsageError(f"--health {args.health}: expected a fraction 0..1")
-    kind = args.open or args.close
-    clock = getattr(args, "clock", None)
-    requests = getattr(args, "request", None) or []
-    hz = parse_clock(clock) if clock is not None else None
-    reqs = [parse_request(r) for r in requests]
-    if reqs and hz is None:
-        raise UsageError(
-            f"--request {requests[0]}: requests are made at game ticks; give --clock HZ (e.g. 16)"
-        )
-    return Scenario(
-        anim=args.anim,
-        action="open" if args.open else "close" if args.close else None,
-        kind=kind.lower() if kind else None,
-        health=args.health,
-        start=args.start,
-        seed=args.seed,
-        clock=hz,
-        requests=reqs,
-    )
 
 
 def add_arguments(p) -> None:

@@ -3,11 +3,25 @@
 from __future__ import annotations
 
 import os
-import re
 import sys
 from typing import TYPE_CHECKING
 
-from madview.commands.pose import add_clock_arguments, add_ship_arguments, scenario_from_args
+from madview.commands._options import (
+    accept_negative_values,
+    add_clock_arguments,
+    add_limit_arguments,
+    add_ship_arguments,
+    add_size_argument,
+    add_team_colors_argument,
+    antialiasing,
+    configure_limits,
+    parse_camera,
+    parse_ghosts,
+    parse_size,
+    parse_up,
+    render_options,
+    scenario_from_args,
+)
 
 if TYPE_CHECKING:
     from madview.ship import Ship
@@ -21,27 +35,14 @@ DESCRIPTION = (
 )
 
 
-#: a value that starts like a negative number: ``-25,20``, ``-35``, ``-.5,10,400`` (argparse alone
-#: takes only a bare number like ``-35`` for a value, so ``--camera -25,20`` was "expected one argument")
-NEGATIVE_VALUE = re.compile(r"^-\.?\d[\d.,eE+\-]*$")
-
-
-def accept_negative_values(p) -> None:
-    """Let options of ``p`` take values that start with ``-`` and a digit (``--camera -25,20``).
-
-    argparse decides whether ``-25,20`` is a value or an option with the parser's negative-number
-    pattern; widening it is safe while the parser has no option spelt like a number."""
-    p._negative_number_matcher = NEGATIVE_VALUE
-
-
 def add_render_arguments(p) -> None:
     accept_negative_values(p)
-    p.add_argument("--size", default="1280x720", metavar="WxH", help="image size (default 1280x720)")
+    add_size_argument(p)
     p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto", help="headless GL backend")
     p.add_argument(
         "--camera", metavar="AZ,EL[,DIST]", help="camera azimuth, elevation (degrees) and distance"
     )
-    p.add_argument("--team-colors", metavar="BASE,STRIPE", help="team colours as hex, e.g. c0c0c8,2848a0")
+    add_team_colors_argument(p, "team colours as hex, e.g. c0c0c8,2848a0")
     p.add_argument(
         "--samples",
         type=int,
@@ -130,97 +131,13 @@ def add_arguments(p) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--frames", type=int, metavar="N", help="number of frames (animations)")
     p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: the .mad's)")
-    from madview import limits
-
-    limits.add_arguments(p, frames=True)
+    add_limit_arguments(p, frames=True)
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     add_render_arguments(p)
     add_look_arguments(p)
     # --clock HZ: frames at the game's tick times, ending where the game ends; last, so its value
     # matcher (negative numbers and -1:open:gun) is the one argparse uses
     add_clock_arguments(p)
-
-
-def parse_size(text: str, lo: int = 8, hi: int = 8192) -> tuple[int, int]:
-    """``--size WxH`` (also ``W*H``, ``W,H``) -> (w, h), each ``lo..hi``; UsageError otherwise."""
-    import re
-
-    from madview.errors import UsageError
-
-    m = re.fullmatch(r"\s*(\d+)\s*[xX*,]\s*(\d+)\s*", text or "")
-    if not m:
-        raise UsageError(f"--size {text!r}: expected WIDTHxHEIGHT like 1280x720")
-    w, h = int(m.group(1)), int(m.group(2))
-    if not (lo <= w <= hi and lo <= h <= hi):
-        raise UsageError(f"--size {text!r}: width and height must be {lo}..{hi}")
-    return w, h
-
-
-def antialiasing(args, clip: bool) -> tuple[int, bool]:
-    """(MSAA samples, FXAA) from ``--aa`` / ``--samples``: one image gets 4x MSAA, a clip (GIF, MP4,
-    sequence) the FXAA filter, unless told otherwise."""
-    from madview.errors import UsageError
-
-    aa, samples = getattr(args, "aa", None), getattr(args, "samples", None)
-    if aa is None:
-        aa = ("msaa" if samples else "none") if samples is not None else ("fxaa" if clip else "msaa")
-    if aa == "msaa":
-        if samples == 0:
-            raise UsageError("--aa msaa with --samples 0: give --samples 2, 4 or 8 (or --aa fxaa/none)")
-        return (4 if samples is None else samples), False
-    if samples:
-        raise UsageError(f"--samples {samples} is MSAA: it does not go with --aa {aa}")
-    return 0, aa == "fxaa"
-
-
-def parse_background(text: str) -> tuple[tuple, tuple | None]:
-    """``--background RRGGBB[,RRGGBB]`` -> (top RGBA 0..1, bottom RGBA or None); UsageError otherwise."""
-    from madview.errors import UsageError
-    from madview.render.scene import hex_color
-
-    parts = [t.strip() for t in str(text).split(",")]
-    cols = [hex_color(t) for t in parts]
-    if not 1 <= len(parts) <= 2 or any(c is None for c in cols):
-        raise UsageError(
-            f"--background {text!r}: expected a hex colour like 202830, or top,bottom like 303848,080810"
-        )
-    rgba = [tuple(v / 255.0 for v in c) + (1.0,) for c in cols if c is not None]  # none is None here
-    return rgba[0], (rgba[1] if len(rgba) > 1 else None)
-
-
-def render_options(args):
-    from madview.render.renderer import RenderOptions, light_preset
-
-    extra = {}
-    if getattr(args, "background", None):
-        extra["background"], extra["background_bottom"] = parse_background(args.background)
-    return RenderOptions(
-        wireframe=args.wireframe,
-        normals=args.normals,
-        pivots=args.pivots or getattr(args, "labels", False),
-        grid=not args.no_grid,
-        axes=not args.no_axes,
-        lighting=light_preset(getattr(args, "light", None) or "studio", getattr(args, "ambient", None)),
-        **extra,
-    )
-
-
-def parse_ghosts(text: str | None):
-    """``--ghosts N`` -> N (1..32), ``--ghosts keys`` -> "keys", None -> None."""
-    from madview.errors import UsageError
-
-    if text is None:
-        return None
-    t = str(text).strip().lower()
-    if t in ("keys", "key"):
-        return "keys"
-    try:
-        n = int(t)
-    except ValueError:
-        raise UsageError(f"--ghosts {text!r}: expected a number of frames (1..32) or 'keys'") from None
-    if not 1 <= n <= 32:
-        raise UsageError(f"--ghosts {n}: expected 1..32 frames either side")
-    return n
 
 
 def key_times(ship: Ship, sc) -> list[float]:
@@ -362,9 +279,9 @@ def run(args) -> int:
 def _run(args, collecting: bool) -> int:
     import gc
 
-    from madview import limits, prefetch
+    from madview import prefetch
 
-    limits.configure(args)
+    configure_limits(args)
     import numpy as np
 
     from madview import model
@@ -375,24 +292,19 @@ def _run(args, collecting: bool) -> int:
     model.KERNEL  # noqa: B018
     context.preload(args.backend)
     from madview.errors import UsageError
-    from madview.render.camera import parse_camera
     from madview.render.capture import output_kind, render_frames
-    from madview.render.offscreen import apply_up, frame_clip, object_mask, onion_ghosts, parse_up
-    from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData, parse_team_colors
+    from madview.render.offscreen import apply_up, frame_clip, object_mask, onion_ghosts
+    from madview.render.scene import SceneData
     from madview.scenario import frames
     from madview.ship import load_ship
 
     size = parse_size(args.size)
-    base, stripe = (
-        parse_team_colors(args.team_colors)
-        if args.team_colors
-        else (DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR)
-    )
+    options = render_options(args)
+    base, stripe = options.team_colors()
     cam = parse_camera(args.camera) if args.camera else None
     kind = output_kind(args.output)
     up = parse_up(args.up)
     ghosts_arg = parse_ghosts(args.ghosts)
-    options = render_options(args)
     turns = args.turns if args.turns is not None else (1.0 if args.turntable else 0.0)
     if args.turns is not None and not (np.isfinite(args.turns) and args.turns != 0):
         raise UsageError(f"--turns {args.turns:g}: expected a number of turns other than 0")
@@ -457,7 +369,7 @@ def _run(args, collecting: bool) -> int:
         from madview.scenario import clip_duration
 
         span = (0.0, max(clip_duration(ship, sc), max(times)))
-        if ghosts_arg == "keys":
+        if isinstance(ghosts_arg, str):  # "keys"
             ghosts = onion_ghosts(
                 lambda ts: poses_at(ship, ts), times, key_times=key_times(ship, sc), span=span
             )

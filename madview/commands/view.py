@@ -5,9 +5,15 @@
 
 from __future__ import annotations
 
-from madview.commands.render import parse_size
+import argparse
+from typing import TYPE_CHECKING
+
+from madview.commands._options import add_data_argument, add_size_argument, parse_size
 from madview.errors import UsageError
 from madview.ui.input import EVENT_SYNTAX
+
+if TYPE_CHECKING:
+    from madview.findings import Finding
 
 NAME = "view"
 HELP = "open the interactive viewer (the default: 'madview SHIP')"
@@ -24,7 +30,7 @@ START_MODES = ("rest", "placed", "built")
 WINDOW_BACKENDS = ("auto", "glx", "egl", "x11", "wayland")
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "ship",
         nargs="?",
@@ -46,7 +52,7 @@ def add_arguments(p) -> None:
         default=None,
         help="start pose per MadStartInfo: rest, placed (flag 1) or built (flag 2); default: built when the .shp sets it, else rest",
     )
-    p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
+    add_size_argument(p, "window size")
     p.add_argument(
         "--exit-after", type=float, default=None, metavar="S", help="close after S seconds (for scripted QA)"
     )
@@ -81,9 +87,7 @@ def add_arguments(p) -> None:
         metavar="N",
         help="MSAA samples (default: 4 on a GPU, 0 on a software rasteriser)",
     )
-    p.add_argument(
-        "--data", action="append", default=[], metavar="SOURCE", help="extra folder or .big to search"
-    )
+    add_data_argument(p)
     p.add_argument(
         "--light",
         choices=("studio", "headlight", "key"),
@@ -109,7 +113,15 @@ def add_arguments(p) -> None:
     )
 
 
-def run(args) -> int:
+def check_findings(source: str, data: list[str]) -> list[Finding]:
+    """What ``madview check`` finds in a ship source (the loader's own findings among them): the
+    viewer's Check section."""
+    from madview.qa.check import check_ship
+
+    return list(check_ship(source, data=data))
+
+
+def run(args: argparse.Namespace) -> int:
     size = parse_size(args.size, lo=16, hi=16384)  # a window: larger than render's images
     if args.exit_after is not None and args.exit_after < 0:
         raise UsageError("--exit-after must be >= 0")
@@ -150,6 +162,7 @@ def run(args) -> int:
         panel=not args.no_panel,
         seed=args.seed,
         samples=args.samples,
+        check=check_findings,
     )
     app.overwrite_screenshots = bool(args.force)
     try:

@@ -19,15 +19,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from madview.errors import UsageError
-
 __all__ = [
     "DEFAULT_AZIMUTH",
     "DEFAULT_ELEVATION",
     "OrbitCamera",
     "framed_camera",
     "look_at",
-    "parse_camera",
     "perspective",
 ]
 
@@ -192,23 +189,6 @@ def framed_camera(bounds_min, bounds_max, aspect: float, angles=None) -> OrbitCa
     if angles is not None and len(angles) > 2 and angles[2] is not None:
         cam = cam.with_angles(cam.azimuth, cam.elevation, angles[2])
     return cam
-
-
-def parse_camera(text: str) -> tuple[float, float, float | None]:
-    """``--camera AZIMUTH,ELEVATION[,DISTANCE]`` (degrees, degrees, ship units) -> (az, el, dist or None)."""
-    parts = [p.strip() for p in str(text).split(",")]
-    if len(parts) not in (2, 3) or any(not p for p in parts):
-        raise UsageError(
-            f"--camera wants AZIMUTH,ELEVATION[,DISTANCE] (like -35,25 or 0,10,400), not {text!r}"
-        )
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError:
-        raise UsageError(f"--camera: {text!r} has a value that is not a number") from None
-    problem = camera_problem(vals, repr(text))
-    if problem:
-        raise UsageError(f"--camera: {problem}")
-    return vals[0], vals[1], (vals[2] if len(vals) == 3 else None)
 
 
 def camera_problem(vals: list[float], shown: str) -> str | None:

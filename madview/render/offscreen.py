@@ -24,6 +24,7 @@ What a frame can carry besides the pose (the pieces the viewer calls too):
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -39,13 +40,13 @@ if TYPE_CHECKING:
 __all__ = [
     "Offscreen",
     "Shots",
+    "Up",
     "difference_overlay",
     "focus_radius",
     "frame_clip",
     "moving_objects",
     "object_mask",
     "onion_ghosts",
-    "parse_up",
     "side_by_side",
     "subset_bounds",
     "up_matrix",
@@ -61,23 +62,24 @@ FUTURE_COLOR = (1.0, 0.55, 0.20)
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
-def parse_up(text: str | None) -> str:
-    """``--up AXIS``: ``+x`` (default, the game's up), ``-x``, ``+y``, ``-y``, ``+z``, ``-z`` (``y`` = ``+y``)."""
-    t = (text or "+x").strip().lower()
-    if len(t) == 1:
-        t = "+" + t
-    if len(t) != 2 or t[0] not in "+-" or t[1] not in _AXES:
-        raise UsageError(f"--up {text!r}: expected a ship axis like +x, -x, +y, -y, +z or -z")
-    return t
+class Up(enum.Enum):
+    """The ship axis shown as up on screen: ``+x`` (the game's up) by default."""
+
+    PLUS_X = "+x"
+    MINUS_X = "-x"
+    PLUS_Y = "+y"
+    MINUS_Y = "-y"
+    PLUS_Z = "+z"
+    MINUS_Z = "-z"
 
 
-def up_matrix(up: str | None) -> np.ndarray:
+def up_matrix(up: Up = Up.PLUS_X) -> np.ndarray:
     """A rotation (4, 4) float32 turning the ship axis ``up`` onto +x (what the camera shows as up).
 
     ``+x`` is the identity. For a ship whose long axis is +x (it stands on its tail), ``--up +y``
     or ``+z`` lays it down. The rotation is the shortest one (a half turn about +y for ``-x``).
     """
-    t = parse_up(up)
+    t = up.value
     v = np.zeros(3)
     v[_AXES[t[1]]] = 1.0 if t[0] == "+" else -1.0
     x = np.array([1.0, 0.0, 0.0])
@@ -95,7 +97,7 @@ def up_matrix(up: str | None) -> np.ndarray:
     return m.astype(np.float32)
 
 
-def apply_up(poses: np.ndarray, up: str | None) -> np.ndarray:
+def apply_up(poses: np.ndarray, up: Up = Up.PLUS_X) -> np.ndarray:
     """World matrices (..., O, 4, 4) turned so ``up`` points up on screen."""
     r = up_matrix(up)
     if np.array_equal(r, np.eye(4, dtype=np.float32)):

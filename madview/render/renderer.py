@@ -18,13 +18,14 @@ deterministic: the same inputs give the same bytes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview.errors import RenderError
 from madview.render.camera import OrbitCamera
+from madview.render.options import RenderOptions
 from madview.render.scene import GpuScene
 from madview.resources import shader_source
 
@@ -165,29 +166,6 @@ class Ghost:
     objects: np.ndarray
     color: tuple[float, float, float] = (0.35, 0.7, 1.0)
     alpha: float = 0.3
-
-
-@dataclass
-class RenderOptions:
-    """What a frame shows (the View/State split: this is State)."""
-
-    shaded: bool = True
-    wireframe: bool = False
-    normals: bool = False
-    grid: bool = True
-    axes: bool = True
-    pivots: bool = False
-    markers: bool = True  # objects without triangles (bare .mad tracks) as octahedra at their pivots
-    draw_mode: str = "material"  # "material": one draw call per material; "object": per (object, material)
-    background: tuple[float, float, float, float] = (0.06, 0.065, 0.08, 1.0)
-    #: the backdrop's colour at the image's bottom (a vertical gradient from ``background``); None: flat
-    background_bottom: tuple[float, float, float, float] | None = None
-    wire_color: tuple[float, float, float, float] = (0.95, 0.78, 0.35, 1.0)
-    normal_color: tuple[float, float, float, float] = (0.35, 0.95, 0.95, 1.0)
-    marker_color: tuple[float, float, float, float] = (1.0, 0.55, 0.15, 1.0)
-    normal_length: float = 0.03  # of the scene's bounding radius
-    pivot_size: float = 0.035  # of the view height at the target
-    lighting: Lighting = field(default_factory=lambda: light_preset(DEFAULT_LIGHT))
 
 
 def _nice_step(x: float) -> float:

@@ -32,7 +32,6 @@ from madview.model import (  # noqa: F401 - re-exported: the model's names, for 
     DrawMesh,
     SceneData,
     hex_color,
-    parse_team_colors,
     team_textures,
     world_from_local,
 )
@@ -51,7 +50,6 @@ __all__ = [
     "GpuScene",
     "SceneData",
     "hex_color",
-    "parse_team_colors",
     "team_textures",
     "world_from_local",
 ]

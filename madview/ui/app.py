@@ -23,8 +23,10 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,6 +36,14 @@ from madview.ui.panel import Panel, panel_width
 from madview.ui.reload import Reloaded, Reloader, ReloadFailed, describe_error
 from madview.ui.state import START_MODES, ViewerState
 from madview.ui.window import Window, probe_display
+
+if TYPE_CHECKING:
+    from madview.findings import Finding
+    from madview.render.camera import OrbitCamera
+    from madview.render.scene import GpuScene
+
+#: ``check(source, data)``: the findings of ``madview check`` for a ship source
+Check = Callable[[str, list[str]], Iterable["Finding"]]
 
 #: seconds between GPU scene rebuilds while a team colour picker is being dragged
 TEAM_REBUILD_INTERVAL = 0.12
@@ -88,10 +98,6 @@ def next_screenshot_path(folder: Path, stem: str) -> Path:
         n += 1
 
 
-def _rgb255(c) -> tuple[int, int, int]:
-    return tuple(int(round(min(max(float(v), 0.0), 1.0) * 255)) for v in c)
-
-
 def scene_data(ship, base=None, stripe=None):
     """A ship's draw data (:class:`madview.render.scene.SceneData`), team-coloured (0..255 RGB)."""
     from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
@@ -111,22 +117,6 @@ def default_samples(ctx) -> int:
     if any(s in renderer for s in ("llvmpipe", "softpipe", "swrast", "software")):
         return 0
     return 4
-
-
-def check_findings(source, data=None) -> list | None:
-    """``madview check``'s findings for a ship source (None when madview.qa.check is absent).
-
-    They include the loader's own findings (``Ship.findings``)."""
-    try:
-        from madview.qa.check import check_ship
-    except ImportError:
-        return None
-    try:
-        return list(check_ship(source, data=data))
-    except Exception as e:  # a checker bug must not take the viewer down
-        from madview.findings import WARNING, Finding
-
-        return [Finding("VIEWER_CHECK_FAILED", WARNING, f"madview check failed: {describe_error(e)}")]
 
 
 class App:
@@ -150,6 +140,7 @@ class App:
         seed: int | None = None,
         samples: int | None = None,
         reload_interval: float = 0.25,
+        check: Check | None = None,
     ):
         self.stats = FrameStats()
         self.data = list(data or [])
@@ -169,16 +160,23 @@ class App:
         self._team_dirty_at: float | None = None
         self._bounds_cache: dict = {}
         self._check: list | None = None
+        #: what ``madview check`` finds in a ship source (injected by the command: ui/ does not
+        #: reach into qa/); None: the panel shows the loader's findings only
+        self._check_fn = check
         self.generation = 0  # ship swaps so far
-        self._scene_key = None  # what the renderer's offscreen framebuffer holds
-        self._last_scene_key = None  # what the last frame showed
-        self._direct = None  # (window target, framebuffer over it with depth, depth buffer)
+        self._scene_key: tuple[object, ...] | None = None  # what the renderer's offscreen framebuffer holds
+        self._last_scene_key: tuple[object, ...] | None = None  # what the last frame showed
+        self._direct: tuple[Any, Any, Any] | None = (
+            None  # (window target, framebuffer over it with depth, depth buffer)
+        )
         #: draw a changing picture straight into the window's target (False: always offscreen,
         #: then copied in, as before; kept for the viewer benchmark's comparison)
         self.direct_scene = True
         self.scene_draws = 0  # frames whose scene was drawn (not reused)
         self.refined_draws = 0  # still pictures drawn offscreen (with MSAA when refining)
-        self._ui_state = None  # what the panel last saw (input, state revision, messages)
+        self._ui_state: tuple[object, ...] | None = (
+            None  # what the panel last saw (input, state revision, messages)
+        )
         self._ui_drawn_at = 0.0
         self._ui_settle = 0  # frames still built after a change (see _ui_refresh)
 
@@ -186,7 +184,7 @@ class App:
             raise UsageError(f"window backend {backend!r}: expected one of {', '.join(WINDOW_BACKENDS)}")
         platform, gl_api = WINDOW_BACKENDS[backend]
         probe_display(platform)  # no display: say so before spending time on the ship
-        self.ship_source = None
+        self.ship_source: str | None = None
         try:
             if ship is not None and not _is_ship_object(ship):
                 self.ship_source = str(ship)
@@ -215,7 +213,7 @@ class App:
             self.panel = Panel(self)
             self.panel.visible = panel
             self.events = uinput.EventFeed()
-            self.camera = None
+            self.camera: OrbitCamera | None = None
             self.mouse = uinput.MouseCamera(
                 lambda: self.camera, self._set_camera, lambda: self.window.size[1]
             )
@@ -227,6 +225,7 @@ class App:
                 on_drop=self._on_drop,
             )
             self._cursor = (0.0, 0.0)
+            self._press_at: tuple[float, float] | None = None
             from madview.render.renderer import Renderer
 
             self.samples = self._samples_arg if self._samples_arg is not None else default_samples(self.ctx)
@@ -235,12 +234,14 @@ class App:
             self.refine = self._samples_arg is None and software_rasteriser(self.ctx)
             still_samples = REFINE_SAMPLES if self.refine else self.samples
             self.renderer = Renderer(self.ctx, self.scene_size(), samples=still_samples)
-            self._still = None  # (size, framebuffer, renderbuffer): the refined still picture, resolved
-            self.gpu = None
+            self._still: tuple[tuple[int, int], Any, Any] | None = (
+                None  # (size, framebuffer, renderbuffer): the refined still picture, resolved
+            )
+            self.gpu: GpuScene | None = None
             self._setup_gpu(ship)
             self.reset_view()
             self._start_check()
-            self.reloader = None
+            self.reloader: Reloader | None = None
             self._watch = watch
             self._reload_interval = reload_interval
             if watch and self.ship_source is not None:
@@ -275,51 +276,39 @@ class App:
             old_gpu.release()
         self._bounds_cache = {}
 
-    # the state the App shows (madview.ui.state.ViewerState); kept as attributes for scripts
-    ship = property(lambda self: self.state.ship)
-    player = property(lambda self: self.state.player)
-    rig = property(lambda self: self.state.rig)
-    states = property(lambda self: self.state.machine)
-    display = property(lambda self: self.state.display)
-    health = property(lambda self: self.state.health)
-    start_mode = property(lambda self: self.state.start_mode)
-
-    @property
-    def notice(self) -> str | None:
-        return self.state.notice
-
-    @notice.setter
-    def notice(self, text: str | None) -> None:
-        self.state.notice = text
-
-    @property
-    def selected_object(self) -> str | None:
-        return self.state.selected_object
-
-    @selected_object.setter
-    def selected_object(self, name: str | None) -> None:
-        self.state.selected_object = name
+    def _reload_source(self):
+        """The ship at :attr:`ship_source` (what it is now: a dropped file changes it)."""
+        if self.ship_source is None:
+            raise MadviewError("viewer: no ship file to reload")
+        return self._load(self.ship_source)
 
     def _start_reloader(self) -> None:
         self.reloader = Reloader(
-            lambda: self._load(self.ship_source),
-            self._watch_files(self.ship),
+            self._reload_source,
+            self._watch_files(self.state.ship),
             files_of=self._watch_files,
             interval=self._reload_interval,
         )
 
     def _scene_data(self, ship):
-        return scene_data(ship, _rgb255(self.display.team_base), _rgb255(self.display.team_stripe))
+        return scene_data(ship, *self.state.display.team_colors())
 
     def _start_check(self) -> None:
         """Run ``madview check`` on the ship in the background; the panel shows it when done."""
         self._check = None
-        source, gen = self.ship_source, self.generation
-        if source is None:
+        source, gen, check = self.ship_source, self.generation, self._check_fn
+        if source is None or check is None:
             return
 
         def work():
-            found = check_findings(source, self.data)
+            try:
+                found = list(check(source, self.data))
+            except Exception as e:  # a checker bug must not take the viewer down
+                from madview.findings import WARNING, Finding
+
+                found = [
+                    Finding("VIEWER_CHECK_FAILED", WARNING, f"madview check failed: {describe_error(e)}")
+                ]
             if self.generation == gen:
                 self._check = found
 
@@ -370,7 +359,7 @@ class App:
         self.window.poll()
         self._take_reload()
         ran = self._run_events()
-        self._advance(dt)
+        self.state.advance(dt)
         # the panel is built (ImGui frame, widgets, draw data) only when it may look different:
         # after input, an action, a scripted event, or every UI_REFRESH_INTERVAL while time runs;
         # other frames show the cached UI layer (a software rasteriser's frame is mostly the scene)
@@ -414,7 +403,7 @@ class App:
         and for :data:`UI_SETTLE_FRAMES` frames after any of those (ImGui and ImPlot lay a
         window or a plot out over a frame or two); else every :data:`UI_REFRESH_INTERVAL`."""
         win = self.window
-        key = (win.input_serial, self.state.revision, self.error, self.notice, self.panel.visible)
+        key = (win.input_serial, self.state.revision, self.error, self.state.notice, self.panel.visible)
         force = ran or bool(self._pending_screenshots) or bool(self.panel.pending) or key != self._ui_state
         self._ui_state = key
         if force:
@@ -431,12 +420,12 @@ class App:
         """Save this frame (after it is drawn): to ``path``, or ``Name_NNN.png`` beside the ship."""
         self._pending_screenshots.append(Path(path) if path is not None else None)
 
-    def _save_screenshot(self, path: Path | None) -> Path:
+    def _save_screenshot(self, path: Path | None) -> Path | None:
         from PIL import Image
 
         if path is None:
             folder = self._ship_folder()
-            stem = getattr(self.ship, "name", None) or "madview"
+            stem = getattr(self.state.ship, "name", None) or "madview"
             image = self.window.read_image()
             for _ in range(1000):  # never overwrite: create the file exclusively
                 path = next_screenshot_path(folder, stem)
@@ -454,13 +443,14 @@ class App:
         return path
 
     def _ship_folder(self) -> Path:
-        for p in self._watch_files(self.ship) if self.ship is not None else []:
+        for p in self._watch_files(self.state.ship) if self.state.ship is not None else []:
             return p.parent
         return Path.cwd()
 
     def close(self) -> None:
-        if getattr(self, "reloader", None) is not None:
-            self.reloader.stop()
+        reloader = getattr(self, "reloader", None)
+        if reloader is not None:
+            reloader.stop()
             self.reloader = None
         win = getattr(self, "window", None)
         if win is not None and not getattr(win, "_terminated", True):
@@ -495,10 +485,11 @@ class App:
         if action.startswith("view:"):
             self.view_preset(action[5:])
             return
+        d = self.state.display
         fn = {
-            "play_pause": self.play_pause,
-            "step_back": lambda: self.step(-1),
-            "step_forward": lambda: self.step(+1),
+            "play_pause": self.state.play_pause,
+            "step_back": lambda: self.state.step(-1),
+            "step_forward": lambda: self.state.step(+1),
             "previous_key": lambda: self.state.next_key(-1),
             "next_key": lambda: self.state.next_key(+1),
             "previous_key_any": lambda: self.state.next_key(-1, all_objects=True),
@@ -506,15 +497,15 @@ class App:
             "first_frame": self.state.first_frame,
             "last_frame": self.state.last_frame,
             "cycle_clock": self.state.cycle_clock,
-            "toggle_curves": lambda: self.set_display("curves", not self.display.curves),
-            "toggle_ghosts": lambda: self.set_display("ghosts", 0 if self.display.ghosts else 2),
-            "toggle_loop": self.toggle_loop,
-            "toggle_wireframe": lambda: self.set_display("wireframe", not self.display.wireframe),
-            "toggle_grid": lambda: self.set_display("grid", not self.display.grid),
-            "toggle_normals": lambda: self.set_display("normals", not self.display.normals),
+            "toggle_curves": lambda: self.set_display("curves", not self.state.show_curves),
+            "toggle_ghosts": lambda: self.set_display("ghosts", 0 if d.ghosts else 2),
+            "toggle_loop": self.state.toggle_loop,
+            "toggle_wireframe": lambda: self.set_display("wireframe", not d.wireframe),
+            "toggle_grid": lambda: self.set_display("grid", not d.grid),
+            "toggle_normals": lambda: self.set_display("normals", not d.normals),
             "toggle_panel": self.toggle_panel,
-            "next_animation": lambda: self.cycle_animation(+1),
-            "previous_animation": lambda: self.cycle_animation(-1),
+            "next_animation": lambda: self.state.cycle_animation(+1),
+            "previous_animation": lambda: self.state.cycle_animation(-1),
             "screenshot": self.screenshot,
             "frame_all": self.frame_all,
             "reset_view": self.reset_view,
@@ -531,58 +522,14 @@ class App:
         self.panel.visible = not self.panel.visible
 
     def set_display(self, name: str, value) -> None:
-        if not hasattr(self.display, name):
-            raise UsageError(f"unknown display option {name!r}")
-        if name.startswith("team_"):
-            value = tuple(float(v) for v in value)
-            if value != getattr(self.display, name):
-                self._team_dirty_at = self._team_dirty_at or time.perf_counter()
-        setattr(self.display, name, value)
-        self.state.changed()
+        """:meth:`ViewerState.set_display <madview.ui.state.ViewerState.set_display>`, and a new
+        scene when a team colour changed (at most every :data:`TEAM_REBUILD_INTERVAL` while dragged)."""
+        if self.state.set_display(name, value):
+            self._team_dirty_at = self._team_dirty_at or time.perf_counter()
 
     def reload_now(self) -> None:
         if self.reloader is not None:
             self.reloader.trigger()
-
-    # playback, state machine, keys: ViewerState's
-    current_animation = property(lambda self: self.state.current_animation)
-    loop_mode = property(lambda self: self.state.loop_mode)
-
-    def play_pause(self) -> None:
-        self.state.play_pause()
-
-    def step(self, frames: int) -> None:
-        self.state.step(frames)
-
-    def seek(self, t: float) -> None:
-        self.state.seek(t)
-
-    def set_speed(self, speed: float) -> None:
-        self.state.set_speed(speed)
-
-    def set_loop_mode(self, mode: str) -> None:
-        self.state.set_loop_mode(mode)
-
-    def toggle_loop(self) -> None:
-        self.state.toggle_loop()
-
-    def select_animation(self, name: str | None) -> None:
-        self.state.select_animation(name)
-
-    def cycle_animation(self, direction: int) -> None:
-        self.state.cycle_animation(direction)
-
-    def set_health(self, health: float) -> None:
-        self.state.set_health(health)
-
-    def open_kind(self, kind: str) -> None:
-        self.state.request(kind, "open")
-
-    def close_kind(self, kind: str) -> None:
-        self.state.request(kind, "close")
-
-    def set_start_mode(self, mode: str) -> None:
-        self.state.set_start_mode(mode)
 
     # camera
     def _set_camera(self, cam) -> None:
@@ -614,22 +561,19 @@ class App:
         lo, hi = self._bounds()
         self.camera = cam.frame_bounds(lo, hi, aspect=self._aspect)
 
-    def reset_view(self) -> None:
+    def reset_view(self) -> OrbitCamera:
         from madview.render.camera import OrbitCamera
 
         lo, hi = self._bounds(rest=True)
-        self.camera = OrbitCamera().frame_bounds(lo, hi, aspect=self._aspect)
+        self.camera = cam = OrbitCamera().frame_bounds(lo, hi, aspect=self._aspect)
+        return cam
 
     def view_preset(self, name: str) -> None:
         if name not in uinput.VIEW_PRESETS:
             raise UsageError(f"unknown view {name!r}; one of {', '.join(uinput.VIEW_PRESETS)}")
-        if self.camera is None:
-            self.reset_view()
+        cam = self.camera or self.reset_view()
         az, el = uinput.VIEW_PRESETS[name]
-        self.camera = self.camera.with_angles(az, el)
-
-    def select_object(self, name: str) -> None:
-        self.state.select_object(name)
+        self.camera = cam.with_angles(az, el)
 
     def click(self, x: float, y: float) -> str | None:
         """A click at window point (x, y) (screen coordinates): select the object under it."""
@@ -644,13 +588,6 @@ class App:
         return self.state.pick(self.gpu.scene, self.camera, size, px, py)
 
     # -- what the panel reads -----------------------------------------------------------------
-    @property
-    def frame_ms(self) -> float:
-        return self.stats.ema_ms
-
-    def overlay_text(self) -> str:
-        return self.state.overlay_text()
-
     def summary(self):
         n_tex = len(self.gpu.textures) if self.gpu is not None else 0
         return self.state.summary(self.gpu.scene if self.gpu is not None else None, n_tex)
@@ -663,28 +600,6 @@ class App:
             return "reloading..."
         return self._reload_note or f"watching {len(r.files)} file(s)"
 
-    def animation_rows(self):
-        return self.state.animation_rows()
-
-    def timeline(self):
-        return self.state.timeline()
-
-    def key_times(self) -> list[float]:
-        return self.state.key_times(all_objects=False)
-
-    def thresholds(self) -> dict:
-        return self.state.thresholds()
-
-    def start_modes(self) -> list[str]:
-        return self.state.start_modes()
-
-    def state_rows(self):
-        """Every kind's game status (:class:`madview.ui.state.KindRow`)."""
-        return self.state.kind_rows()
-
-    def object_names(self) -> list[str]:
-        return self.state.object_names()
-
     def view_titles(self) -> list[tuple[float, float, str]]:
         """``[(x, y, text)]`` in scene pixels written over the scene (a comparison names its halves)."""
         return []
@@ -692,7 +607,7 @@ class App:
     def label_positions(self) -> list[tuple[str, float, float]]:
         """``[(name, x, y)]``: each object's pivot in view, in scene framebuffer pixels (top-left
         origin, x right, y down), where the viewer writes its name; empty when pivots are hidden."""
-        if not self.display.pivots or self.gpu is None or self.camera is None:
+        if not self.state.display.pivots or self.gpu is None or self.camera is None:
             return []
         world = self.world_matrices()
         if world is None:
@@ -701,12 +616,8 @@ class App:
 
         return anchor_labels(self.gpu.scene.object_names, world, self.camera, self.scene_size())
 
-    def pose(self):
-        """The :class:`~madview.anim.pose.Pose` shown now (None: no rig; the rest pose)."""
-        return self.state.pose()
-
     def world_matrices(self) -> np.ndarray | None:
-        pose = self.pose()
+        pose = self.state.pose()
         if pose is not None:
             return pose.world
         return self._rest_world()
@@ -715,16 +626,20 @@ class App:
         r = self.state.object_row()
         if r is None:
             return None
-        if self.pose() is None:
+        if self.state.pose() is None:
             world = self._rest_world()
-            i = self.object_names().index(r.name)
+            i = self.state.object_names().index(r.name)
             return r.local, (world[i] if world is not None else r.world), False
         return r.local, r.world, r.animated
 
     def findings(self) -> list:
         """``madview check``'s findings (once it has run; the loader's until then), plus the
         rig's and the state machine's, without repeats."""
-        out = list(self._check) if self._check is not None else list(getattr(self.ship, "findings", []) or [])
+        out = (
+            list(self._check)
+            if self._check is not None
+            else list(getattr(self.state.ship, "findings", []) or [])
+        )
         out += self.state.findings()
         seen, unique = set(), []
         for f in out:
@@ -799,12 +714,9 @@ class App:
                 self.quit()
         return bool(evs)
 
-    def _advance(self, dt: float) -> None:
-        self.state.advance(dt)
-
     def _rebuild_team_colours(self) -> None:
         t = self._team_dirty_at
-        if t is None or self.ship is None:
+        if t is None or self.state.ship is None:
             self._team_dirty_at = None
             return
         if time.perf_counter() - t < TEAM_REBUILD_INTERVAL and self._team_pending_more():
@@ -812,7 +724,7 @@ class App:
         from madview.render.scene import GpuScene
 
         old = self.gpu
-        self.gpu = GpuScene(self.ctx, self._scene_data(self.ship))
+        self.gpu = GpuScene(self.ctx, self._scene_data(self.state.ship))
         self._scene_key = None
         if old is not None:
             old.release()
@@ -831,18 +743,19 @@ class App:
         """(min, max) of the rest pose, or of every pose the current animation goes through."""
         if self.gpu is None:
             return np.full(3, -1.0, np.float32), np.full(3, 1.0, np.float32)
-        p = self.player
+        p = self.state.player
         anim = None if (rest or p is None) else p.current
         key = (anim, self.gpu.n_objects)
         b = self._bounds_cache.get(key)
         if b is None:
             scene = self.gpu.scene
             rest_w = scene.rest_world()
-            if anim is None or self.rig is None:
+            rig = self.state.rig
+            if anim is None or p is None or rig is None:
                 b = scene.bounds(rest_w)
             else:
                 taus = np.linspace(p.start, p.end, BOUNDS_SAMPLES)
-                worlds = self.rig.pose_batch(anim, taus)
+                worlds = rig.pose_batch(anim, taus)
                 b = scene.bounds(np.concatenate([worlds, rest_w[None]]))
             self._bounds_cache[key] = b
         return b
@@ -854,8 +767,7 @@ class App:
         if self.gpu is None or self.camera is None:
             self._clear_target(target)
             return
-        d = self.display
-        opts = self.render_options()
+        d = opts = self.state.display
         # the scene fills the window left of the panel: framing and the view centre match what is seen
         size = self.scene_size()
         world = self.world_matrices()
@@ -916,25 +828,11 @@ class App:
         self._scene_key = None
         return fbo
 
-    def render_options(self):
-        """The renderer's options for what the display options ask (light preset included)."""
-        from madview.render.renderer import RenderOptions, light_preset
-
-        d = self.display
-        return RenderOptions(
-            wireframe=d.wireframe,
-            normals=d.normals,
-            grid=d.grid,
-            axes=d.axes,
-            pivots=d.pivots,
-            lighting=light_preset(d.light),
-        )
-
     def ghosts(self) -> list:
         """Onion skin: :class:`madview.render.renderer.Ghost` of the objects the clip moves, at
         -N..+N frames (``display.ghosts``); earlier ones blue, later ones orange, fainter further off."""
-        n = self.display.ghosts
-        pose = self.pose()
+        n = self.state.display.ghosts
+        pose = self.state.pose()
         if n <= 0 or pose is None or not np.any(pose.animated):
             return []
         from madview.render.renderer import Ghost
@@ -948,11 +846,10 @@ class App:
         return out
 
     def _clear_target(self, target) -> None:
-        from madview.render.renderer import RenderOptions
-
         target.use()
-        self.ctx.viewport = (0, 0, *target.size)
-        self.ctx.clear(*RenderOptions().background)
+        w, h = target.size
+        self.ctx.viewport = (0, 0, w, h)
+        self.ctx.clear(*self.state.display.background)
 
     def _direct_target(self, target):
         """A framebuffer over the window target's colour texture with a depth buffer of its own."""
@@ -994,7 +891,7 @@ class App:
                     self._press_at = self._cursor
         else:
             self.mouse.release(name)
-            at, self._press_at = getattr(self, "_press_at", None), None
+            at, self._press_at = self._press_at, None
             if name == "left" and at is not None and math.dist(at, self._cursor) < 4.0:
                 self.click(*self._cursor)  # a click, not a drag: select what is under it
 
@@ -1014,7 +911,7 @@ class App:
         try:
             ship = self._load(source)
         except Exception as e:
-            self.notice = f"cannot open {os.path.basename(source)}: {describe_error(e)}"
+            self.state.notice = f"cannot open {os.path.basename(source)}: {describe_error(e)}"
             return
         self.ship_source = source
         self._swap_ship(ship)

@@ -93,7 +93,7 @@ class CompareApp(App):
         if self.gpu is None or self.gpu_b is None or self.camera is None:
             self._clear_target(target)
             return
-        opts = self.render_options()
+        opts = self.state.display
         half = self.half_size()
         bounds = self._bounds()
         cam = self.camera

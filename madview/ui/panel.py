@@ -1,7 +1,8 @@
 """The Dear ImGui panel: what the viewer shows about the ship and the controls that drive it.
 
-The panel reads the app's state and calls the app's methods; it never touches a file
-format, a spline or GL itself. Every interactive widget has a stable id, which is what a
+The panel reads the viewer's state (``app.state``, a :class:`~madview.ui.state.ViewerState`)
+and calls its methods; the app's own only for what needs the window (screenshot, reload,
+camera, labels, findings). It never touches a file format, a spline or GL itself. Every interactive widget has a stable id, which is what a
 scripted event names (``("slider", "health", 0.3)``, ``("button", "open:dock")``):
 
 =================  ==========  ===============================================
@@ -204,7 +205,7 @@ class Panel:
         self._overlay_frame_time()
         if app.error:
             self._error_banner(app.error)
-        if app.display.curves:
+        if app.state.show_curves:
             self._curves_window()
         if not self.visible:
             self.rect = (0.0, 0.0, 0.0, 0.0)
@@ -236,12 +237,12 @@ class Panel:
             imgui.text_wrapped(f"Reload failed (showing the last good ship): {app.error}")
             imgui.pop_style_color()
             imgui.separator()
-        if app.notice:
+        if app.state.notice:
             imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*WARN_RGBA))
-            imgui.text_wrapped(app.notice)
+            imgui.text_wrapped(app.state.notice)
             imgui.pop_style_color()
             if self.button("OK", "notice:ok"):
-                app.notice = None
+                app.state.notice = None
             imgui.separator()
         imgui.push_item_width(-110)
         try:
@@ -292,16 +293,16 @@ class Panel:
         app = self.app
         if not self.section("Animations"):
             return
-        rows = app.animation_rows()
+        rows = app.state.animation_rows()
         if not rows:
             imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "no animations")
             return
         names = [r.name for r in rows]
         changed, value = self.select(
-            "animation", "anim", app.current_animation or "", ["", *names], ["(rest pose)", *names]
+            "animation", "anim", app.state.current_animation or "", ["", *names], ["(rest pose)", *names]
         )
         if changed:
-            app.select_animation(value or None)
+            app.state.select_animation(value or None)
         tflags = (
             imgui.TableFlags_.borders_inner_h.value
             | imgui.TableFlags_.row_bg.value
@@ -316,11 +317,11 @@ class Panel:
                 imgui.table_next_column()
                 sel, _ = imgui.selectable(
                     f"{r.name}##row",
-                    r.name == app.current_animation,
+                    r.name == app.state.current_animation,
                     imgui.SelectableFlags_.span_all_columns.value,
                 )
                 if sel:
-                    app.select_animation(r.name)
+                    app.state.select_animation(r.name)
                 if imgui.is_item_hovered() and r.objects:
                     imgui.set_tooltip("objects: " + ", ".join(r.objects))
                 for v in (
@@ -332,7 +333,7 @@ class Panel:
                     imgui.table_next_column()
                     imgui.text(v)
             imgui.end_table()
-        cur = next((r for r in rows if r.name == app.current_animation), None)
+        cur = next((r for r in rows if r.name == app.state.current_animation), None)
         if cur is not None:
             imgui.text_wrapped("objects: " + (", ".join(cur.objects) or "none"))
 
@@ -356,7 +357,7 @@ class Panel:
                 fn()
             imgui.same_line()
         if self.button("Pause" if t.playing else "Play", "play"):
-            app.play_pause()
+            app.state.play_pause()
         for label, wid, fn in (
             (">", "step:+1", lambda: st.step(+1)),
             ("K>", "key:+1", lambda: st.next_key(+1)),
@@ -371,15 +372,15 @@ class Panel:
             hi = lo + 1e-3
         changed, v = self.slider("time", "time", t.time, lo, hi, "%.4f s")
         if changed:
-            app.seek(v)
+            app.state.seek(v)
         self._key_markers(list(t.keys), lo, hi, t.time)
-        changed, v = self.checkbox("keys of all objects", "keys_all", app.display.keys_all)
+        changed, v = self.checkbox("keys of all objects", "keys_all", app.state.keys_all)
         if changed:
             app.set_display("keys_all", v)
         imgui.text(f"frame {t.time * t.fps:8.2f} at {t.fps:g} fps")
         changed, v = self.slider("speed", "speed", t.speed, 0.0, 4.0, "%.2fx")
         if changed:
-            app.set_speed(v)
+            app.state.set_speed(v)
         if st.game_clock:
             imgui.text_colored(
                 imgui.ImVec4(*DIM_RGBA), "game clock: the clip's loop flag rules, as in the game"
@@ -408,7 +409,7 @@ class Panel:
         imgui.invisible_button("##keystrip", imgui.ImVec2(max(width, 1.0), height))
         if imgui.is_item_active() and hi > lo:  # click or drag on the strip: scrub there
             mx = imgui.get_io().mouse_pos.x
-            self.app.seek(lo + min(max((mx - p.x) / max(width, 1.0), 0.0), 1.0) * (hi - lo))
+            self.app.state.seek(lo + min(max((mx - p.x) / max(width, 1.0), 0.0), 1.0) * (hi - lo))
         col_bg = imgui.get_color_u32(imgui.ImVec4(0.2, 0.2, 0.25, 1.0))
         col_key = imgui.get_color_u32(imgui.ImVec4(1.0, 0.85, 0.3, 1.0))
         col_now = imgui.get_color_u32(imgui.ImVec4(0.4, 0.8, 1.0, 1.0))
@@ -421,29 +422,31 @@ class Panel:
         x = p.x + (min(max(now, lo), hi) - lo) / span * width
         dl.add_line(imgui.ImVec2(x, p.y), imgui.ImVec2(x, p.y + height), col_now, 1.5)
         if imgui.is_item_hovered() and keys:
-            imgui.set_tooltip(f"{len(keys)} key(s) of {self.app.selected_object or 'the selected object'}")
+            imgui.set_tooltip(
+                f"{len(keys)} key(s) of {self.app.state.selected_object or 'the selected object'}"
+            )
 
     def _states(self) -> None:
         imgui = _imgui()
         app = self.app
         if not self.section("State machine"):
             return
-        thresholds = app.thresholds()
-        changed, v = self.slider("health", "health", app.health, 0.0, 1.0, "%.2f")
+        thresholds = app.state.thresholds()
+        changed, v = self.slider("health", "health", app.state.health, 0.0, 1.0, "%.2f")
         if changed:
-            app.set_health(v)
+            app.state.set_health(v)
         self._threshold_marks(thresholds)
         for name, value in thresholds.items():
-            below = app.health < value
+            below = app.state.health < value
             imgui.text_colored(
                 imgui.ImVec4(*(WARN_RGBA if below else DIM_RGBA)),
                 f"{name} threshold {value:.2f}" + ("  (damaged)" if below else ""),
             )
-        modes = app.start_modes()
+        modes = app.state.start_modes()
         if modes:
-            changed, v = self.select("start", "start", app.start_mode, modes)
+            changed, v = self.select("start", "start", app.state.start_mode, modes)
             if changed:
-                app.set_start_mode(v)
+                app.state.set_start_mode(v)
         m = app.state.machine_row()
         dim = imgui.ImVec4(*DIM_RGBA)
         imgui.text(f"current: {m.current or '(rest pose)'}" + ("  paused" if m.paused and m.current else ""))
@@ -462,10 +465,10 @@ class Panel:
             imgui.text(f"{row.label:<8}")
             imgui.same_line()
             if self.button("Open", f"open:{kind}", row.can_open, row.open_reason):
-                app.open_kind(kind)
+                app.state.open_kind(kind)
             imgui.same_line()
             if self.button("Close", f"close:{kind}", row.can_close, row.close_reason):
-                app.close_kind(kind)
+                app.state.close_kind(kind)
             imgui.same_line()
             colour = DIM_RGBA if not row.declared else (WARN_RGBA if row.damaged else OK_RGBA)
             imgui.text_colored(imgui.ImVec4(*colour), row.status)
@@ -499,7 +502,7 @@ class Panel:
         app = self.app
         if not self.section("Display"):
             return
-        d = app.display
+        d = app.state.display
         for i, (wid, label) in enumerate(
             (
                 ("wireframe", "wireframe (W)"),
@@ -512,7 +515,7 @@ class Panel:
         ):
             if i % 2:
                 imgui.same_line(imgui.get_content_region_avail().x * 0.5 + imgui.get_cursor_pos_x() * 0)
-            changed, v = self.checkbox(label, wid, getattr(d, wid))
+            changed, v = self.checkbox(label, wid, app.state.display_option(wid))
             if changed:
                 app.set_display(wid, v)
         changed, v = self.slider_int("onion skin +-frames (O)", "ghosts", d.ghosts, 0, 8)
@@ -541,13 +544,13 @@ class Panel:
         app = self.app
         if not self.section("Object", default_open=False):
             return
-        names = app.object_names()
+        names = app.state.object_names()
         if not names:
             imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "no objects")
             return
-        changed, v = self.select("object", "object", app.selected_object or "", names)
+        changed, v = self.select("object", "object", app.state.selected_object or "", names)
         if changed:
-            app.select_object(v)
+            app.state.select_object(v)
         mats = app.object_matrices()
         if mats is None:
             return
@@ -609,7 +612,7 @@ class Panel:
             if c is None:
                 imgui.text_colored(
                     imgui.ImVec4(*DIM_RGBA),
-                    f"{app.selected_object or 'no object'}: no track in the current clip "
+                    f"{app.state.selected_object or 'no object'}: no track in the current clip "
                     "(select a clip and an object it moves)",
                 )
                 return
@@ -694,7 +697,7 @@ class Panel:
     # -- overlays ---------------------------------------------------------------------------
     def _overlay_frame_time(self) -> None:
         imgui = _imgui()
-        ms = self.app.frame_ms
+        ms = self.app.stats.ema_ms
         flags = (
             imgui.WindowFlags_.no_decoration.value
             | imgui.WindowFlags_.no_inputs.value
@@ -711,7 +714,7 @@ class Panel:
             fps = 1000.0 / ms if ms > 0 and math.isfinite(ms) else 0.0
             self._frame_text = (now, f"{ms:6.2f} ms  {fps:6.1f} fps")
         imgui.text(self._frame_text[1])
-        extra = self.app.overlay_text()
+        extra = self.app.state.overlay_text()
         if extra:
             imgui.text(extra)
         imgui.end()
@@ -739,7 +742,7 @@ class Panel:
                 tx, ty = x * sx + 6.0, y * sy - 7.0
                 for ox, oy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
                     dl.add_text(imgui.ImVec2(tx + ox, ty + oy), dark, name)
-                dl.add_text(imgui.ImVec2(tx, ty), amber if name == app.selected_object else light, name)
+                dl.add_text(imgui.ImVec2(tx, ty), amber if name == app.state.selected_object else light, name)
                 self.labels_drawn.append((name, tx, ty))
         finally:
             dl.pop_clip_rect()

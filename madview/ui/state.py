@@ -18,12 +18,21 @@ Importing this module loads no GL, glfw or imgui module (a test checks it).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from madview.anim.states import GAME_CLOCKS, KIND_KEYS, KINDS, TRIGGERS
 from madview.errors import AnimationNotFound, MadviewError, UsageError
+from madview.render.options import RenderOptions
+
+if TYPE_CHECKING:
+    from madview.anim.player import Player
+    from madview.anim.pose import Rig
+    from madview.anim.states import ShipState
+    from madview.formats.mad import MadFile
+    from madview.ship import Ship
 
 F32 = np.float32
 
@@ -50,26 +59,12 @@ CURVE_SAMPLES = 160
 MAX_FRAME_DT = 0.25
 
 
-def _default_team(which: int) -> tuple[float, float, float]:
-    from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR  # numpy only
-
-    c = (DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR)[which]
-    return tuple(v / 255.0 for v in c)
-
-
-@dataclass
-class DisplayOptions:
-    wireframe: bool = False
-    normals: bool = False
-    grid: bool = True
-    axes: bool = True
-    pivots: bool = False
-    keys_all: bool = False  # timeline marks: keys of every object (False: the selected one)
-    ghosts: int = 0  # onion skin: ghosts at +-N frames (0: off)
-    curves: bool = False  # the curves window (the selected object's channels)
-    light: str = "studio"  # the renderer's light preset (madview.render.renderer.LIGHT_PRESETS)
-    team_base: tuple[float, float, float] = field(default_factory=lambda: _default_team(0))
-    team_stripe: tuple[float, float, float] = field(default_factory=lambda: _default_team(1))
+#: the viewer's own display toggles beside :class:`RenderOptions` -> the ViewerState attribute
+VIEW_TOGGLES = {
+    "keys_all": "keys_all",  # timeline marks: keys of every object (False: the selected one)
+    "curves": "show_curves",  # the curves window (the selected object's channels)
+}
+_OPTION_NAMES = frozenset(f.name for f in fields(RenderOptions)) | {"light"}
 
 
 # ------------------------------------------------------------------------------------ rows
@@ -296,7 +291,10 @@ class ViewerState:
     ):
         if start is not None and start not in START_MODES:
             raise UsageError(f"start mode {start!r}: expected one of {', '.join(START_MODES)}")
-        self.display = DisplayOptions()
+        #: what a frame shows: the renderer's own options type
+        self.display = RenderOptions()
+        self.keys_all = False
+        self.show_curves = False
         self.health = float(min(max(health, 0.0), 1.0))
         self.seed = seed
         self.start_mode = start or "rest"
@@ -310,7 +308,7 @@ class ViewerState:
         self.reverse = False
         self.notice: str | None = None
         self.selected_object: str | None = None
-        self.ship = None
+        self.ship: Ship | None = None
         self.model: GameModel | None = None
         self.ticks = 0
         self._acc = 0.0  # wall time not yet spent on game ticks
@@ -378,20 +376,47 @@ class ViewerState:
             self.model.player.stop()
             self.notice = f"animation {name!r} is gone from the reloaded .mad: rest pose"
 
+    def set_display(self, name: str, value: Any) -> bool:
+        """Set a display option: a field of :class:`RenderOptions` (``light``: a preset's name;
+        ``team_base``/``team_stripe``: RGB 0..1) or one of :data:`VIEW_TOGGLES`. True when a team
+        colour changed (the scene's textures must be made again)."""
+        target: object = self.display
+        attr = name
+        if name in VIEW_TOGGLES:
+            target, attr = self, VIEW_TOGGLES[name]
+        elif name not in _OPTION_NAMES:
+            raise UsageError(f"unknown display option {name!r}")
+        team = name.startswith("team_")
+        if team:
+            value = tuple(float(v) for v in value)
+        recolour = team and value != getattr(self.display, name)
+        setattr(target, attr, value)
+        self.changed()
+        return recolour
+
+    def display_option(self, name: str) -> Any:
+        """The value of the display option :meth:`set_display` sets."""
+        if name in VIEW_TOGGLES:
+            return getattr(self, VIEW_TOGGLES[name])
+        return getattr(self.display, name)
+
     def changed(self) -> None:
         self.revision += 1
 
     @property
-    def player(self):
+    def player(self) -> Player | None:
         return None if self.model is None else self.model.player
 
     @property
-    def rig(self):
+    def rig(self) -> Rig | None:
         return None if self.model is None else self.model.rig
 
     @property
-    def machine(self):
+    def machine(self) -> ShipState | None:
         return None if self.model is None else self.model.machine
+
+    def _mad(self) -> MadFile | None:
+        return self.ship.mad if self.ship is not None else None
 
     def object_names(self) -> list[str]:
         return list(getattr(self.ship, "objects", []) or [])
@@ -421,45 +446,51 @@ class ViewerState:
 
     def advance(self, dt: float) -> None:
         """Let ``dt`` seconds of wall time pass (times the speed)."""
-        p = self.player
-        if p is None:
+        m = self.model
+        if m is None:
             return
+        p = m.player
         dt = min(max(float(dt), 0.0), MAX_FRAME_DT) * self.speed
+        hz = self.hz  # None: the smooth clock
         if dt == 0:
-            if not self.game_clock and self.model.driving:
-                self.model.update(0.0)  # a flagged start moves no time: it happens even at speed 0
+            if hz is None and m.driving:
+                m.update(0.0)  # a flagged start moves no time: it happens even at speed 0
             return
-        if self.game_clock:
+        if hz is not None:
             self._acc += dt
-            step = 1.0 / self.hz
+            step = 1.0 / hz
             n = int(self._acc / step + 1e-9)
             self._acc -= n * step
             for _ in range(min(n, 64)):
                 self.tick()
             return
-        if self.model.driving:
+        if m.driving:
             p.speed = 1.0
-            self.model.update(dt)
+            m.update(dt)
         elif p.playing:
             self._advance_hand(dt)
 
     def tick(self) -> None:
         """One game tick (PLAYBACK.md §4-§5) at the game clock's rate."""
-        if self.player is None:
+        m = self.model
+        if m is None:
             return
         if not self.game_clock:
             raise UsageError("a game tick needs the game clock (set_clock 16 or 64)")
-        self.player.speed = 1.0
-        self.model.tick()
+        m.player.speed = 1.0
+        m.tick()
         self.ticks += 1
 
     def _advance_hand(self, dt: float) -> None:
         """A clip picked by hand plays by the viewer's playback mode (smooth clock)."""
-        p = self.player
+        m = self.model
+        if m is None:
+            return
+        p = m.player
         direction = (-1 if self.reverse else 1) * self._dir
         if self.mode in ("file", "once", "loop"):
             p.speed = float(direction)
-            self.model.update(dt)
+            m.update(dt)
             return
         dur = p.duration
         if dur <= 0:
@@ -505,17 +536,18 @@ class ViewerState:
 
     def select_animation(self, name: str | None) -> None:
         """Play ``name`` from its start (its end in reverse; None: stop, rest pose)."""
-        p = self.player
-        if p is None:
+        m = self.model
+        if m is None:
             if name is not None:
                 self.notice = f"{name}: the ship has no animations"
             return
+        p = m.player
         self._dir, self._passes = 1, 0
         if name is None:
-            self.model.stop()
+            m.stop()
         else:
             p.speed = -1.0 if (self.reverse and not self.game_clock) else 1.0
-            self.model.play_clip(name)
+            m.play_clip(name)
             self._apply_loop()
             self._select_participant()
         self.changed()
@@ -533,10 +565,11 @@ class ViewerState:
         p = self.player
         if p is None or p.current is None:
             return
-        if self.game_clock:
+        hz = self.hz
+        if hz is not None:  # the game clock
             p.pause()
             tau = F32(p.tau)
-            dt = F32(1.0 / self.hz)
+            dt = F32(1.0 / hz)
             for _ in range(abs(int(n))):
                 tau = F32(tau + dt) if n > 0 else F32(tau - dt)
             p.seek(float(tau) - p.start)
@@ -753,10 +786,9 @@ class ViewerState:
     def key_taus(self, all_objects: bool = False) -> np.ndarray:
         """Absolute times of the real keys in the current clip's window, of the selected
         object's track (``all_objects``: of every track taking part), sorted, unique."""
-        p = self.player
-        if p is None or p.current is None:
+        p, mad = self.player, self._mad()
+        if p is None or p.current is None or mad is None:
             return np.zeros(0)
-        mad = self.ship.mad
         if all_objects:
             tracks = [t for t in mad.tracks if t.animation_bits >> p.current & 1]
         else:
@@ -771,7 +803,7 @@ class ViewerState:
     def key_times(self, all_objects: bool | None = None) -> list[float]:
         """Key times (seconds since the clip's start) shown on the timeline."""
         if all_objects is None:
-            all_objects = self.display.keys_all
+            all_objects = self.keys_all
         p = self.player
         return [float(x) - p.start for x in self.key_taus(all_objects)] if p is not None else []
 
@@ -809,38 +841,42 @@ class ViewerState:
 
     def timeline(self) -> TimelineRow:
         p = self.player
-        fps = float(
-            (self.ship.mad.fps if self.ship is not None and self.ship.mad is not None else 30.0) or 30.0
+        mad = self._mad()
+        fps = float((mad.fps if mad is not None else 30.0) or 30.0)
+        if p is None or p.current is None:
+            return self._timeline_row(
+                False, 0.0, (0.0, 1.0), (), None, "no animations" if p is None else "rest pose", fps
+            )
+        status = f"{p.status}, tau {p.tau:.4f}" + (" (loops)" if p.effective_loop else "")
+        if self.game_clock:
+            status += f", tick {self.ticks}"
+        return self._timeline_row(
+            p.playing, p.time, (0.0, p.duration), tuple(self.key_times()), p.tau, status, fps
         )
-        common = dict(
+
+    def _timeline_row(
+        self,
+        playing: bool,
+        time: float,
+        span: tuple[float, float],
+        keys: tuple[float, ...],
+        tau: float | None,
+        status: str,
+        fps: float,
+    ) -> TimelineRow:
+        return TimelineRow(
+            playing,
+            time,
+            span,
+            keys=keys,
+            tau=tau,
+            status=status,
             speed=self.speed,
             mode=self.mode,
             repeat=self.repeat,
             reverse=self.reverse,
             fps=fps,
             clock=self.clock,
-        )
-        if p is None or p.current is None:
-            return TimelineRow(
-                False,
-                0.0,
-                (0.0, 1.0),
-                keys=(),
-                tau=None,
-                status="no animations" if p is None else "rest pose",
-                **common,
-            )
-        status = f"{p.status}, tau {p.tau:.4f}" + (" (loops)" if p.effective_loop else "")
-        if self.game_clock:
-            status += f", tick {self.ticks}"
-        return TimelineRow(
-            p.playing,
-            p.time,
-            (0.0, p.duration),
-            keys=tuple(self.key_times()),
-            tau=p.tau,
-            status=status,
-            **common,
         )
 
     def pose(self):
@@ -851,8 +887,8 @@ class ViewerState:
         """Onion skin: ``[(offset, world (O,4,4))]`` at -n..+n frames (0 left out) of the
         current clip, clamped to its window (offsets that fall outside are left out)."""
         n = self.display.ghosts if n is None else int(n)
-        p = self.player
-        if n <= 0 or p is None or p.current is None:
+        p, rig = self.player, self.rig
+        if n <= 0 or p is None or p.current is None or rig is None:
             return []
         fps = p.fps
         out = []
@@ -860,7 +896,7 @@ class ViewerState:
             tau = F32(F32(p.tau) + F32(k / fps))
             if tau < F32(p.start) - 1e-6 or tau > F32(p.end) + 1e-6:
                 continue
-            out.append((k, self.rig.pose(p.current, tau).world))
+            out.append((k, rig.pose(p.current, tau).world))
         return out
 
     def object_row(self) -> ObjectRow | None:
@@ -876,17 +912,19 @@ class ViewerState:
 
     def curves(self, samples: int = CURVE_SAMPLES) -> CurveData | None:
         """The selected object's channels over the current clip (None: no track, no clip)."""
-        p = self.player
-        i = self._track_of(self.selected_object)
-        if p is None or p.current is None or i < 0:
+        p, mad, rig, name = self.player, self._mad(), self.rig, self.selected_object
+        i = self._track_of(name)
+        if p is None or p.current is None or i < 0 or mad is None or rig is None or name is None:
             return None
-        mad = self.ship.mad
         track = mad.tracks[i]
         if not track.animation_bits >> p.current & 1:
             return None
+        clip = p.name
+        if clip is None:
+            return None
         from madview.anim.tcb import evaluate
 
-        ts = self.rig.tracks
+        ts = rig.tracks
         start, end = F32(p.start), F32(p.end)
         taus = np.linspace(float(start), float(end), max(2, int(samples)))
         values, _valid = evaluate(ts, start, taus.astype(np.float32), p.current)
@@ -899,8 +937,8 @@ class ViewerState:
         fps = p.fps
         pad = [0, len(times) - 1] if len(times) >= 2 else []
         return CurveData(
-            object=self.selected_object,
-            animation=p.name,
+            object=name,
+            animation=clip,
             start=float(start),
             end=float(end),
             now=p.tau,
@@ -1003,53 +1041,6 @@ class Variant:
     clock: str | None = None
 
 
-def parse_variant(text: str | None, what: str = "--a") -> Variant:
-    if not text:
-        return Variant()
-    fields: dict = {"text": text}
-    for part in (p.strip() for p in str(text).split(",")):
-        if not part:
-            continue
-        head, _, rest = part.partition(":")
-        head_l = head.lower()
-        if head_l in ("open", "close") and rest:
-            kind, _, health = rest.partition("@")
-            if kind.lower() not in KINDS:
-                raise UsageError(f"{what} {text!r}: kind {kind!r}; expected one of {', '.join(KINDS)}")
-            fields.update(action=head_l, kind=kind.lower())
-            if health:
-                try:
-                    h = float(health)
-                except ValueError:
-                    raise UsageError(f"{what} {text!r}: health {health!r} is not a number") from None
-                if not 0.0 <= h <= 1.0:
-                    raise UsageError(f"{what} {text!r}: health {h:g} is not a fraction 0..1")
-                fields["health"] = h
-        elif head_l == "anim" and rest:
-            fields["anim"] = rest
-        elif head_l == "start" and rest:
-            if rest not in START_MODES:
-                raise UsageError(f"{what} {text!r}: start {rest!r}; expected one of {', '.join(START_MODES)}")
-            fields["start"] = rest
-        elif head_l == "lod" and rest:
-            if not rest.isdigit():
-                raise UsageError(f"{what} {text!r}: lod {rest!r} is not a level number")
-            fields["lod"] = int(rest)
-        elif head_l == "clock" and rest:
-            c = rest.lower().removesuffix("hz")
-            if c not in CLOCKS:
-                raise UsageError(f"{what} {text!r}: clock {rest!r}; expected smooth, 16 or 64")
-            fields["clock"] = c
-        elif not rest:
-            fields["anim"] = part  # a bare animation name
-        else:
-            raise UsageError(
-                f"{what} {text!r}: {part!r} is not open:KIND[@H], close:KIND[@H], anim:NAME, "
-                "start:MODE, lod:N or clock:HZ"
-            )
-    return Variant(**fields)
-
-
 def apply_variant(state: ViewerState, v: Variant, anim: str | None = None) -> None:
     """Set a state up as a variant says (``anim``: the command's ``--anim``, for both sides)."""
     if v.clock:
@@ -1062,7 +1053,7 @@ def apply_variant(state: ViewerState, v: Variant, anim: str | None = None) -> No
     if name:
         state._check_anim(name)
         state.select_animation(name)
-    if v.action:
+    if v.action and v.kind:
         if state.model is not None:
             state.model.from_opposite(v.kind, v.action)  # as render --open/--close: from the other end
         state.request(v.kind, v.action)

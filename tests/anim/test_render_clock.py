@@ -7,7 +7,7 @@ import pytest
 from PIL import Image
 
 from madview import cli
-from madview.scenario import Scenario, game_end_tick, parse_request
+from madview.scenario import Scenario, TickRequest, game_end_tick
 from madview.ship import load_ship
 from tests import support
 
@@ -24,7 +24,7 @@ def run(capsys, *argv):
 
 def test_png_sequence_is_the_game_ticks_until_the_game_ends(tmp_path, capsys):
     ship = load_ship(KESTREL)
-    sc = Scenario(clock=16, requests=[parse_request("1:close:dock")])
+    sc = Scenario(clock=16, requests=[TickRequest(1, "close", "dock")])
     end = game_end_tick(ship, sc)
     # Wings_Close starts at tick 1; its last tick, then one that ends it (dock closed, Wings_Open paused)
     a = ship.mad.animations[ship.mad.find_animation("Wings_Close")]

@@ -26,6 +26,7 @@ from madview.render.capture import gif_timing, render_frames
 from madview.render.labels import project
 from madview.render.offscreen import (
     Offscreen,
+    Up,
     apply_up,
     difference_overlay,
     frame_clip,
@@ -381,17 +382,17 @@ def test_background_gradient(off, tmp_path):
 
 
 def test_up_override_turns_the_ship(off):
-    r = up_matrix("+y")
+    r = up_matrix(Up.PLUS_Y)
     assert np.allclose(r[:3, :3] @ [0, 1, 0], [1, 0, 0])
-    assert np.allclose(up_matrix("-x")[:3, :3] @ [-1, 0, 0], [1, 0, 0])
-    assert np.allclose(up_matrix("+z")[:3, :3] @ [0, 0, 1], [1, 0, 0])
-    assert np.array_equal(up_matrix("+x"), np.eye(4, dtype=np.float32))
+    assert np.allclose(up_matrix(Up.MINUS_X)[:3, :3] @ [-1, 0, 0], [1, 0, 0])
+    assert np.allclose(up_matrix(Up.PLUS_Z)[:3, :3] @ [0, 0, 1], [1, 0, 0])
+    assert np.array_equal(up_matrix(Up.PLUS_X), np.eye(4, dtype=np.float32))
     ship = _ship("Halberd")  # long along +z (its nose): with --up +z it stands up
     scene = SceneData.from_ship(ship)
     poses = _poses(ship, "Gun_Open", [0.0])
     opts = RenderOptions(grid=False, axes=False)
     lying = next(off.frames(scene, poses, SIZE, None, opts))
-    stood = apply_up(poses, "+z")
+    stood = apply_up(poses, Up.PLUS_Z)
     standing = next(off.frames(scene, stood, SIZE, None, opts))
     ys, xs = np.nonzero(_covered(lying))
     ys2, xs2 = np.nonzero(_covered(standing))
@@ -662,7 +663,7 @@ def test_fxaa_smooths_edges_towards_msaa(off):
     ],
 )
 def test_clips_default_to_fxaa_one_image_to_msaa(argv, clip, want):
-    from madview.commands.render import antialiasing
+    from madview.commands._options import antialiasing
 
     parser, _ = build_parser()
     args = parser.parse_args(["render", "x.shp", "-o", "x.png", *argv])

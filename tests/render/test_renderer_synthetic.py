@@ -19,6 +19,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
+from madview.commands._options import parse_camera, parse_team_colors  # noqa: E402
 from madview.errors import MadviewError, RenderError, UsageError  # noqa: E402
 from madview.formats import geo as geo_fmt  # noqa: E402
 from madview.qa.imagecompare import (  # noqa: E402
@@ -29,7 +30,7 @@ from madview.qa.imagecompare import (  # noqa: E402
     compare_images,
     load_image,
 )
-from madview.render.camera import OrbitCamera, parse_camera  # noqa: E402
+from madview.render.camera import OrbitCamera  # noqa: E402
 from madview.render.capture import (  # noqa: E402
     OutputExistsError,
     frame_paths,
@@ -41,7 +42,7 @@ from madview.render.capture import (  # noqa: E402
 )
 from madview.render.context import create_context  # noqa: E402
 from madview.render.renderer import Renderer, RenderOptions  # noqa: E402
-from madview.render.scene import GpuScene, SceneData, parse_team_colors, world_from_local  # noqa: E402
+from madview.render.scene import GpuScene, SceneData, world_from_local  # noqa: E402
 
 ALLOW_NO_GL = os.environ.get("MADVIEW_ALLOW_NO_GL") == "1"
 BASELINES = ROOT / "tests" / "baselines"

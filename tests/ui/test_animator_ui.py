@@ -78,7 +78,7 @@ def test_screenshot_is_the_frame_at_its_point_of_the_script(make_app, tiny_ship,
     ia, ib = _img(a), _img(b)
     x0 = 560  # inside the panel of an 800 px window
     assert ia[:, x0:].std() > ib[:, x0:].std() + 3, "the panel was hidden in the screenshot taken before H"
-    assert not app.display.wireframe  # W after the last screenshot toggled it back off
+    assert not app.state.display.wireframe  # W after the last screenshot toggled it back off
     ic = _img(c)
     assert ic[:, x0:].std() > ib[:, x0:].std() + 3  # panel back (H before c)
     # c shows the wireframe the checkbox set; the W after c did not reach it
@@ -111,7 +111,7 @@ def test_state_panel_shows_every_kind_and_the_clock(make_app, tiny_ship, tmp_pat
         assert f"open:{kind}" in seen and f"close:{kind}" in seen
     assert "clock" in seen and app.state.clock == "16"
     assert app.state.ticks >= 1
-    row = {r.kind: r for r in app.state_rows()}["dock"]
+    row = {r.kind: r for r in app.state.kind_rows()}["dock"]
     assert row.status in ("opening", "open") and row.damaged and row.picked_name == "Wings_Open_Damaged"
     app.run(max_frames=2, screenshot=tmp_path / "panel.png")
     assert _img(tmp_path / "panel.png").std() > 3
@@ -119,19 +119,19 @@ def test_state_panel_shows_every_kind_and_the_clock(make_app, tiny_ship, tmp_pat
 
 def test_key_buttons_and_keys_step_between_keys(make_app, tiny_ship):
     app = make_app(tiny_ship, start="rest", anim="Wings_Open")
-    app.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
+    app.state.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
     app.feed([("select", "object", "Wing_R"), ("button", "first"), ("button", "key:+1"), ("frames", 1)])
     app.run(until_idle=True, timeout=10)
-    assert app.player.paused and app.player.time == pytest.approx(0.1, abs=1e-6)
+    assert app.state.player.paused and app.state.player.time == pytest.approx(0.1, abs=1e-6)
     app.feed([("key", "shift+RIGHT"), ("frames", 1)])
     app.run(until_idle=True, timeout=10)
-    assert app.player.time == pytest.approx(0.2, abs=1e-6)
+    assert app.state.player.time == pytest.approx(0.2, abs=1e-6)
     app.feed([("key", "HOME"), ("key", "PERIOD"), ("frames", 1)])
     app.run(until_idle=True, timeout=10)
-    assert app.player.time == pytest.approx(0.1, abs=1e-6)
+    assert app.state.player.time == pytest.approx(0.1, abs=1e-6)
     app.feed([("key", "END"), ("frames", 1)])
     app.run(until_idle=True, timeout=10)
-    assert app.player.time == pytest.approx(0.2, abs=1e-6)
+    assert app.state.player.time == pytest.approx(0.2, abs=1e-6)
     app.feed([("select", "loop", "pingpong"), ("checkbox", "reverse", True), ("frames", 1)])
     app.run(until_idle=True, timeout=10)
     assert app.state.mode == "pingpong" and app.state.reverse
@@ -142,7 +142,7 @@ def test_click_on_the_model_selects_the_object_under_the_cursor(make_app, tiny_s
     app.feed([("key", "5"), ("frames", 1)])  # from above: the body in the middle, a wing each side
     app.run(until_idle=True, timeout=10)
     w, h = app.scene_size()
-    assert app.click(w / 2, h / 2) == "Body" and app.selected_object == "Body"
+    assert app.click(w / 2, h / 2) == "Body" and app.state.selected_object == "Body"
     from madview.render.labels import anchor_labels
 
     pivots = {
@@ -154,13 +154,13 @@ def test_click_on_the_model_selects_the_object_under_the_cursor(make_app, tiny_s
     x, y = pivots["Wing_R"]
     app.feed([("click", x, y), ("frames", 1)])
     app.run(until_idle=True, timeout=10)
-    assert app.selected_object == "Wing_R"
-    assert app.click(2, 2) is None and app.selected_object == "Wing_R"  # empty space: kept
+    assert app.state.selected_object == "Wing_R"
+    assert app.click(2, 2) is None and app.state.selected_object == "Wing_R"  # empty space: kept
 
 
 def test_curves_window_draws_the_selected_objects_channels(make_app, tiny_ship, tmp_path):
     app = make_app(tiny_ship, size=(1000, 640), start="rest", anim="Wings_Open")
-    app.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
+    app.state.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
     app.feed(
         [
             ("select", "object", "Wing_L"),
@@ -188,7 +188,7 @@ def test_cached_ui_layer_looks_like_drawing_the_ui_directly(make_app, tiny_ship,
     monkeypatch.setattr(panel_mod, "FRAME_TEXT_INTERVAL", 1e9)  # the frame-time readout holds still
     app = make_app(tiny_ship, size=(900, 560), start="built")
     app.set_display("curves", True)
-    app.select_object("Wing_L")
+    app.state.select_object("Wing_L")
     app.run(max_frames=3)
     shots = {}
     for cache in (False, True):
@@ -212,7 +212,7 @@ def test_cached_ui_layer_looks_like_drawing_the_ui_directly(make_app, tiny_ship,
 
 def test_onion_skin_and_light_presets_in_the_window(make_app, tiny_ship, tmp_path):
     app = make_app(tiny_ship, size=(800, 500), start="rest", anim="Wings_Open")
-    app.set_speed(0.0)
+    app.state.set_speed(0.0)
     app.feed(
         [
             ("slider", "time", 0.1),
@@ -225,7 +225,7 @@ def test_onion_skin_and_light_presets_in_the_window(make_app, tiny_ship, tmp_pat
         ]
     )
     app.run(until_idle=True, timeout=10)
-    assert app.display.ghosts == 3
+    assert app.state.display.ghosts == 3
     g = app.ghosts()
     assert len(g) == 6 and all(gh.objects.tolist() == [False, True, True] for gh in g)  # the wings move
     w = int(app.panel.rect[0])
@@ -241,7 +241,7 @@ def test_onion_skin_and_light_presets_in_the_window(make_app, tiny_ship, tmp_pat
         ]
     )
     app.run(until_idle=True, timeout=10)
-    assert app.display.ghosts == 0 and app.display.light == "headlight"
+    assert app.state.display.ghosts == 0 and app.state.display.light == "headlight"
     head = _img(tmp_path / "head.png")[:, :w]
     assert np.abs(head - plain).max() > 24, "the headlight looks like the studio light"
 
@@ -267,8 +267,8 @@ def test_hovering_a_curve_key_shows_its_frame_value_and_tcb(make_app, tiny_ship,
 
     assert shutil.which("xdotool"), "xdotool is missing: make setup installs it (apt-get install xdotool)"
     app = make_app(tiny_ship, size=(1000, 640), start="rest", anim="Wings_Open", title="madview-curves")
-    app.set_speed(0.0)
-    app.select_object("Wing_L")
+    app.state.set_speed(0.0)
+    app.state.select_object("Wing_L")
     app.set_display("curves", True)
     app.run(max_frames=4)
     # the b channel's middle key of Wing_L: frame 10, value 0.6 (folded 1.2 -> 0)

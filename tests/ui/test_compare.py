@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from madview.commands._options import parse_variant
 from madview.errors import UsageError
-from madview.ui.state import parse_variant
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -66,7 +66,7 @@ def test_two_variants_share_one_time_and_one_camera(make_compare, tiny_ship, tmp
 
 def test_same_variant_both_halves_are_the_same_picture(make_compare, tiny_ship, tmp_path):
     app = make_compare(str(tiny_ship), str(tiny_ship), anim="Wings_Close")
-    app.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
+    app.state.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
     app.feed([("drag", "left", 30, 10), ("slider", "time", 0.07), ("frames", 2)])
     app.run(until_idle=True, timeout=10)
     shot = tmp_path / "same.png"

@@ -15,7 +15,7 @@ def _shot(app, path):
 
 def test_pivot_labels_drawn_at_projected_pivots(make_app, tiny_ship, tmp_path):
     app = make_app(tiny_ship, size=(900, 540))
-    app.select_object("Wing_R")
+    app.state.select_object("Wing_R")
     app.set_display("pivots", False)
     off = _shot(app, tmp_path / "off.png")
     assert app.label_positions() == [] and app.panel.labels_drawn == []

@@ -172,7 +172,7 @@ def test_window_opens_and_screenshot_shows_the_panel(make_app, tmp_path):
     img2 = app.window.read_image()
     x0 = int(app.panel.rect[0]) if app.panel.rect[2] else 500
     assert img2[:, 520:].std() < img[:, 520:].std()
-    assert app.stats.first_frame is not None and app.frame_ms > 0
+    assert app.stats.first_frame is not None and app.stats.ema_ms > 0
     del x0
 
 
@@ -204,13 +204,15 @@ def _same_camera(a, b) -> bool:
 # -- with a ship ------------------------------------------------------------------------------------
 def test_plays_and_screenshot_shows_ship_and_panel(make_app, tiny_ship, tmp_path):
     app = make_app(tiny_ship, size=(900, 540), anim="Wings_Open")
-    assert app.current_animation == "Wings_Open" and app.player.playing
+    assert app.state.current_animation == "Wings_Open" and app.state.player.playing
     app.run(max_frames=3)
-    t0 = app.player.tau
-    _run_until(app, lambda: app.player.tau > t0 + 0.05 or app.player.current is None)  # moved, or ended
+    t0 = app.state.player.tau
+    _run_until(
+        app, lambda: app.state.player.tau > t0 + 0.05 or app.state.player.current is None
+    )  # moved, or ended
     shot = tmp_path / "ship.png"
-    app.select_animation("Wings_Open")  # it may have ended (the game stops a clip at its end)
-    app.seek(0.1)  # a pose mid-clip, held
+    app.state.select_animation("Wings_Open")  # it may have ended (the game stops a clip at its end)
+    app.state.seek(0.1)  # a pose mid-clip, held
     app.run(max_frames=2, screenshot=shot)
     img = np.asarray(Image.open(shot).convert("RGB"))
     assert img.shape == (540, 900, 3)
@@ -224,40 +226,40 @@ def test_plays_and_screenshot_shows_ship_and_panel(make_app, tiny_ship, tmp_path
 
 def test_health_below_threshold_then_open_picks_the_damaged_variant(make_app, tiny_ship):
     app = make_app(tiny_ship, start="built")  # MadStartInfo built: wings folded, dock none (§5)
-    rows = {r.kind: r for r in app.state_rows()}
+    rows = {r.kind: r for r in app.state.kind_rows()}
     assert rows["dock"].status == "none"
-    assert app.thresholds() == {"dock": 0.5}
+    assert app.state.thresholds() == {"dock": 0.5}
     # speed 0 holds the clip at its start while the asserts look (a slow frame is up to 0.25 s)
     app.feed([("slider", "speed", 0.0), ("slider", "health", 0.3), ("button", "open:dock"), ("frames", 2)])
     app.run(until_idle=True, timeout=10)
-    assert app.health == pytest.approx(0.3) and app.states.health == pytest.approx(0.3)
-    choice = app.states.last_choice
+    assert app.state.health == pytest.approx(0.3) and app.state.machine.health == pytest.approx(0.3)
+    choice = app.state.machine.last_choice
     assert choice.kind == "dock" and choice.action == "open"
     assert choice.damaged and choice.name == "Wings_Open_Damaged"
-    row = {r.kind: r for r in app.state_rows()}["dock"]
+    row = {r.kind: r for r in app.state.kind_rows()}["dock"]
     assert row.damaged and row.picked_name == "Wings_Open_Damaged"
-    assert app.current_animation == "Wings_Open_Damaged"
-    app.set_speed(1.0)
-    _run_until(app, lambda: app.states.status["dock"] == "open")
+    assert app.state.current_animation == "Wings_Open_Damaged"
+    app.state.set_speed(1.0)
+    _run_until(app, lambda: app.state.machine.status["dock"] == "open")
     # healthy again: the close is the normal one
     app.feed([("slider", "health", 0.9), ("button", "close:dock"), ("frames", 1)])
     app.run(until_idle=True, timeout=10)
-    assert app.states.last_choice.name == "Wings_Close" and not app.states.last_choice.damaged
+    assert app.state.machine.last_choice.name == "Wings_Close" and not app.state.machine.last_choice.damaged
 
 
 def test_corrupt_file_keeps_the_last_good_ship_then_a_fix_reloads(make_app, tiny_ship):
     app = make_app(tiny_ship, anim="Wings_Close", reload_interval=0.03)
-    app.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
+    app.state.set_speed(0.0)  # time held: slow frames must not end the 0.2 s clip (the game stops it)
     app.feed([("drag", "left", 60, 15), ("scroll", 1)])
     app.run(until_idle=True, timeout=10)
-    app.seek(0.1)  # scrubbing pauses
-    camera, ship = app.camera, app.ship
+    app.state.seek(0.1)  # scrubbing pauses
+    camera, ship = app.camera, app.state.ship
     mad_path = tiny_ship.with_suffix(".mad")
     good = mad_path.read_bytes()
     mad_path.write_bytes(b"Mellonn\0" + b"\xff" * 40)  # a header that promises what is not there
     _run_until(app, lambda: app.error is not None)
     assert "Moth.mad" in app.error
-    assert app.ship is ship and app.gpu is not None  # the last good ship stays on screen
+    assert app.state.ship is ship and app.gpu is not None  # the last good ship stays on screen
     app.run(max_frames=3)  # ...and the viewer keeps drawing, error shown
     img = app.window.read_image()
     assert img.std() > 3.0
@@ -270,21 +272,21 @@ def test_corrupt_file_keeps_the_last_good_ship_then_a_fix_reloads(make_app, tiny
     text = tiny_ship.read_text().replace("Wings_Open_Damaged", "Wings_Open_Hurt")
     mad_path.write_bytes(mad.write(m))
     tiny_ship.write_text(text)
-    _run_until(app, lambda: app.error is None and app.ship is not ship)
-    assert [r.name for r in app.animation_rows()][3] == "Wings_Open_Hurt"
+    _run_until(app, lambda: app.error is None and app.state.ship is not ship)
+    assert [r.name for r in app.state.animation_rows()][3] == "Wings_Open_Hurt"
     assert _same_camera(app.camera, camera)  # camera, animation and time kept
-    assert app.current_animation == "Wings_Close"
-    assert app.player.time == pytest.approx(0.1, abs=1e-6)
+    assert app.state.current_animation == "Wings_Close"
+    assert app.state.player.time == pytest.approx(0.1, abs=1e-6)
 
 
 def test_keys_drive_playback_display_and_camera(make_app, tiny_ship):
     app = make_app(tiny_ship, start="rest")
-    app.set_speed(0.0)  # playing but held: a slow frame (up to 0.25 s) would end the 0.2 s clip
+    app.state.set_speed(0.0)  # playing but held: a slow frame (up to 0.25 s) would end the 0.2 s clip
     app.run(max_frames=2)
     cam0 = app.camera
     app.feed([("key", "TAB"), ("frames", 1)])
     app.run(until_idle=True, timeout=5)
-    assert app.current_animation == "Wings_Close" and app.player.playing
+    assert app.state.current_animation == "Wings_Close" and app.state.player.playing
     app.feed(
         [
             ("key", "TAB"),
@@ -299,11 +301,11 @@ def test_keys_drive_playback_display_and_camera(make_app, tiny_ship):
         ]
     )
     app.run(until_idle=True, timeout=5)
-    assert app.player.paused
-    assert app.player.time == pytest.approx(2 / 30, abs=1e-6)
-    assert app.display.wireframe and not app.display.grid
-    assert app.loop_mode == "loop"
-    assert app.current_animation == "Wings_Close"
+    assert app.state.player.paused
+    assert app.state.player.time == pytest.approx(2 / 30, abs=1e-6)
+    assert app.state.display.wireframe and not app.state.display.grid
+    assert app.state.loop_mode == "loop"
+    assert app.state.current_animation == "Wings_Close"
     app.feed([("drag", "left", 100, 0), ("drag", "right", 20, 20), ("scroll", 2), ("frames", 1)])
     app.run(until_idle=True, timeout=5)
     assert app.camera.azimuth != cam0.azimuth and app.camera.distance < cam0.distance
@@ -339,16 +341,20 @@ def test_panel_widgets_drive_the_app(make_app, tiny_ship):
         ]
     )
     app.run(until_idle=True, timeout=10)
-    assert app.start_mode == "built"
-    assert app.current_animation == "Wings_Open" and app.player.paused
-    assert app.player.time == pytest.approx(0.1, abs=1e-6)
-    assert app.state.speed == 0.5 and app.loop_mode == "once"
-    assert app.display.normals and app.display.pivots and app.display.team_base == (1.0, 0.0, 0.0)
+    assert app.state.start_mode == "built"
+    assert app.state.current_animation == "Wings_Open" and app.state.player.paused
+    assert app.state.player.time == pytest.approx(0.1, abs=1e-6)
+    assert app.state.speed == 0.5 and app.state.loop_mode == "once"
+    assert (
+        app.state.display.normals
+        and app.state.display.pivots
+        and app.state.display.team_base == (1.0, 0.0, 0.0)
+    )
     assert app.gpu is not gpu0  # team colours rebuilt the GPU scene
-    assert app.selected_object == "Wing_R"
+    assert app.state.selected_object == "Wing_R"
     local, world, animated = app.object_matrices()
     assert animated and local.shape == (4, 4) and np.allclose(world, local)  # a child of the (rest) body
-    assert app.key_times() == pytest.approx([0.0, 0.1, 0.2], abs=1e-6)
+    assert app.state.key_times(all_objects=False) == pytest.approx([0.0, 0.1, 0.2], abs=1e-6)
     with pytest.raises(uinput.ScriptError, match="not one of"):
         app.feed([("select", "anim", "Nope")])
         app.run(until_idle=True, timeout=10)
@@ -392,7 +398,7 @@ def test_real_x_input_reaches_the_viewer(make_app, tiny_ship, xdisplay):
     x("mouseup", "1")
     assert app.camera.azimuth != az
     x("key", "--window", wid[0], "w")
-    assert app.display.wireframe
+    assert app.state.display.wireframe
 
 
 # -- command line -----------------------------------------------------------------------------------
@@ -433,9 +439,9 @@ def test_demo_fleet_opens_and_draws(make_app, tmp_path):
     assert _demo_ships(), "the demo fleet (assets/ships) is missing"
     for shp in _demo_ships():
         app = make_app(shp, size=(640, 400), watch=False)
-        rows = app.animation_rows()
+        rows = app.state.animation_rows()
         if rows:
-            app.select_animation(rows[0].name)
+            app.state.select_animation(rows[0].name)
         app.run(max_frames=3, screenshot=tmp_path / f"{shp.stem}.png")
         img = np.asarray(Image.open(tmp_path / f"{shp.stem}.png").convert("RGB"))
         assert img.std() > 3.0, shp
@@ -449,10 +455,10 @@ def test_built_ship_opens_in_its_madstartinfo_pose(make_app):
 
     app = make_app(str(default_ship_path()))
     app.run(max_frames=2)
-    assert app.start_mode == "built"
-    assert app.current_animation == "Wings_Open" and app.player.paused
-    assert app.player.time == 0.0
+    assert app.state.start_mode == "built"
+    assert app.state.current_animation == "Wings_Open" and app.state.player.paused
+    assert app.state.player.time == 0.0
     app.close()  # one imgui platform backend at a time
     rest = make_app(str(default_ship_path()), start="rest")
     rest.run(max_frames=2)
-    assert rest.current_animation is None
+    assert rest.state.current_animation is None
