@@ -843,41 +843,15 @@ class ViewerState:
         p = self.player
         mad = self._mad()
         fps = float((mad.fps if mad is not None else 30.0) or 30.0)
+        mode = (self.speed, self.mode, self.repeat, self.reverse)
         if p is None or p.current is None:
-            return self._timeline_row(
-                False, 0.0, (0.0, 1.0), (), None, "no animations" if p is None else "rest pose", fps
-            )
+            status = "no animations" if p is None else "rest pose"
+            return TimelineRow(False, 0.0, (0.0, 1.0), *mode, fps, (), status, None, self.clock)
         status = f"{p.status}, tau {p.tau:.4f}" + (" (loops)" if p.effective_loop else "")
         if self.game_clock:
             status += f", tick {self.ticks}"
-        return self._timeline_row(
-            p.playing, p.time, (0.0, p.duration), tuple(self.key_times()), p.tau, status, fps
-        )
-
-    def _timeline_row(
-        self,
-        playing: bool,
-        time: float,
-        span: tuple[float, float],
-        keys: tuple[float, ...],
-        tau: float | None,
-        status: str,
-        fps: float,
-    ) -> TimelineRow:
-        return TimelineRow(
-            playing,
-            time,
-            span,
-            keys=keys,
-            tau=tau,
-            status=status,
-            speed=self.speed,
-            mode=self.mode,
-            repeat=self.repeat,
-            reverse=self.reverse,
-            fps=fps,
-            clock=self.clock,
-        )
+        keys = tuple(self.key_times())
+        return TimelineRow(p.playing, p.time, (0.0, p.duration), *mode, fps, keys, status, p.tau, self.clock)
 
     def pose(self):
         """The pose shown now (None: no rig)."""
