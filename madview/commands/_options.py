@@ -366,6 +366,23 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     )
 
 
+def parse_pose(text: str) -> tuple[str | None, float]:
+    """``export --pose ANIM@T`` (T seconds since the animation's start) -> ``(ANIM, T)``; ``"rest"`` -> ``(None, 0.0)``."""
+    s = str(text).strip()
+    if s.lower() == "rest":
+        return None, 0.0
+    name, sep, t = s.rpartition("@")
+    if not sep or not name.strip():
+        raise UsageError(f"--pose wants ANIM@SECONDS (like Wings_Open@0.5) or 'rest', not {text!r}")
+    try:
+        tv = float(t)
+    except ValueError:
+        raise UsageError(f"--pose {text!r}: {t!r} is not a time in seconds") from None
+    if not math.isfinite(tv) or tv < 0:
+        raise UsageError(f"--pose {text!r}: the time must be a finite number of seconds >= 0")
+    return name.strip(), tv
+
+
 def parse_variant(text: str | None, what: str = "--a") -> Variant:
     """``compare --a/--b SPEC``: ``open:gun@0.3``, ``close:dock``, ``anim:NAME`` (or a bare
     animation name), ``start:built``, ``lod:1``, ``clock:16``, joined with commas."""

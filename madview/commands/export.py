@@ -9,6 +9,7 @@ from madview.commands._options import (
     add_ship_source_arguments,
     add_team_colors_argument,
     configure_limits,
+    parse_pose,
     parse_team_colors,
 )
 
@@ -70,7 +71,7 @@ def _size(n: int) -> str:
 def run(args) -> int:
     from pathlib import Path
 
-    from madview.export import export_ship, output_format, parse_pose
+    from madview.export import export_ship, output_format
     from madview.render.capture import check_targets
     from madview.ship import load_ship
 

@@ -11,7 +11,6 @@ game-to-glTF conversion. Nothing heavy is imported here: the CLI imports this mo
 from __future__ import annotations
 
 import importlib
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +28,6 @@ __all__ = [
     "Exporter",
     "export_ship",
     "output_format",
-    "parse_pose",
     "register",
 ]
 
@@ -76,23 +74,6 @@ def output_format(path: str | os.PathLike) -> str:
         return ext[1:]
     names = list(EXPORTERS)
     raise UsageError(f"output {str(path)!r}: the name must end in {', '.join(names[:-1])} or {names[-1]}")
-
-
-def parse_pose(text: str) -> tuple[str | None, float]:
-    """``"ANIM@T"`` (T seconds since the animation's start) -> ``(ANIM, T)``; ``"rest"`` -> ``(None, 0.0)``."""
-    s = str(text).strip()
-    if s.lower() == "rest":
-        return None, 0.0
-    name, sep, t = s.rpartition("@")
-    if not sep or not name.strip():
-        raise UsageError(f"--pose wants ANIM@SECONDS (like Wings_Open@0.5) or 'rest', not {text!r}")
-    try:
-        tv = float(t)
-    except ValueError:
-        raise UsageError(f"--pose {text!r}: {t!r} is not a time in seconds") from None
-    if not math.isfinite(tv) or tv < 0:
-        raise UsageError(f"--pose {text!r}: the time must be a finite number of seconds >= 0")
-    return name.strip(), tv
 
 
 def export_ship(ship: Ship, path, **kwargs):
