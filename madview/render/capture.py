@@ -578,7 +578,7 @@ def render_frames(
     ``poses``: world matrices per frame, (N, O, 4, 4) or an iterable of (O, 4, 4); None:
     the rest pose, one frame. ``camera``: an :class:`OrbitCamera` used as given; else the
     default three-quarter view (or ``camera_angles`` = (azimuth, elevation, distance|None),
-    from :func:`~madview.render.camera.parse_camera`) framed on the bounds of ALL poses, so
+    from :func:`~madview.commands._options.parse_camera`) framed on the bounds of ALL poses, so
     the camera and ground grid hold still over the clip; ``shots``: a
     :class:`~madview.render.offscreen.Shots` (a camera per frame: focus, turntable) instead.
     ``backend``: a name for :func:`create_context` or a moderngl context. Existing outputs are
