@@ -17,7 +17,7 @@ import argparse
 import math
 import re
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from madview.errors import UsageError
 
@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from madview.ui.state import Variant
 
 RGB = tuple[int, int, int]
+N = TypeVar("N", int, float)
 RGBA = tuple[float, float, float, float]
 
 # ----------------------------------------------------------------------------- adding options
@@ -158,6 +159,14 @@ def namespace(add_arguments: Callable[[argparse.ArgumentParser], None], **values
 # ----------------------------------------------------------------------------- typed values
 
 
+def _number(cast: Callable[[str], N], text: str, problem: str) -> N:
+    """``cast(text)`` (int or float); a UsageError saying ``problem`` when it is not a number."""
+    try:
+        return cast(text)
+    except (TypeError, ValueError):
+        raise UsageError(problem) from None
+
+
 def parse_size(text: str, lo: int = 8, hi: int = 8192) -> tuple[int, int]:
     """``--size WxH`` (also ``W*H``, ``W,H``) -> (w, h), each ``lo..hi``; UsageError otherwise."""
     m = re.fullmatch(r"\s*(\d+)\s*[xX*,]\s*(\d+)\s*", text or "")
@@ -178,10 +187,7 @@ def parse_camera(text: str) -> tuple[float, float, float | None]:
         raise UsageError(
             f"--camera wants AZIMUTH,ELEVATION[,DISTANCE] (like -35,25 or 0,10,400), not {text!r}"
         )
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError:
-        raise UsageError(f"--camera: {text!r} has a value that is not a number") from None
+    vals = [_number(float, p, f"--camera: {text!r} has a value that is not a number") for p in parts]
     problem = camera_problem(vals, repr(text))
     if problem:
         raise UsageError(f"--camera: {problem}")
@@ -238,10 +244,7 @@ def parse_ghosts(text: str | None) -> int | str | None:
     t = str(text).strip().lower()
     if t in ("keys", "key"):
         return "keys"
-    try:
-        n = int(t)
-    except ValueError:
-        raise UsageError(f"--ghosts {text!r}: expected a number of frames (1..32) or 'keys'") from None
+    n = _number(int, t, f"--ghosts {text!r}: expected a number of frames (1..32) or 'keys'")
     if not 1 <= n <= 32:
         raise UsageError(f"--ghosts {n}: expected 1..32 frames either side")
     return n
@@ -323,12 +326,9 @@ def parse_clock(value: str) -> float:
     """``--clock HZ``: a finite rate above 0 whose tick is a float32 above 0."""
     import numpy as np
 
-    try:
-        hz = float(value)
-    except (TypeError, ValueError):
-        raise UsageError(
-            f"--clock {value!r}: expected ticks per second, e.g. 16 (the game) or 64 (HomeworldSDL)"
-        ) from None
+    hz = _number(
+        float, value, f"--clock {value!r}: expected ticks per second, e.g. 16 (the game) or 64 (HomeworldSDL)"
+    )
     with np.errstate(over="ignore"):
         dt = float(np.float32(1.0 / hz)) if math.isfinite(hz) and hz > 0 else float("nan")
     if not (math.isfinite(dt) and dt > 0):
@@ -374,10 +374,7 @@ def parse_pose(text: str) -> tuple[str | None, float]:
     name, sep, t = s.rpartition("@")
     if not sep or not name.strip():
         raise UsageError(f"--pose wants ANIM@SECONDS (like Wings_Open@0.5) or 'rest', not {text!r}")
-    try:
-        tv = float(t)
-    except ValueError:
-        raise UsageError(f"--pose {text!r}: {t!r} is not a time in seconds") from None
+    tv = _number(float, t, f"--pose {text!r}: {t!r} is not a time in seconds")
     if not math.isfinite(tv) or tv < 0:
         raise UsageError(f"--pose {text!r}: the time must be a finite number of seconds >= 0")
     return name.strip(), tv
@@ -403,10 +400,7 @@ def parse_variant(text: str | None, what: str = "--a") -> Variant:
                 raise UsageError(f"{what} {text!r}: kind {kind!r}; expected one of {', '.join(KINDS)}")
             fields.update(action=head_l, kind=kind.lower())
             if health:
-                try:
-                    h = float(health)
-                except ValueError:
-                    raise UsageError(f"{what} {text!r}: health {health!r} is not a number") from None
+                h = _number(float, health, f"{what} {text!r}: health {health!r} is not a number")
                 if not 0.0 <= h <= 1.0:
                     raise UsageError(f"{what} {text!r}: health {h:g} is not a fraction 0..1")
                 fields["health"] = h

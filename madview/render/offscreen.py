@@ -414,7 +414,7 @@ class Offscreen:
         ``compare``: ``(scene_b, poses_b)``, drawn with the same camera and options beside each
         frame (the image is twice as wide; with ``diff`` three times: A, B, the difference overlay).
         """
-        from madview.render.renderer import RenderOptions
+        from madview.render.options import RenderOptions
         from madview.render.scene import GpuScene
 
         p = np.asarray(poses, np.float32)
