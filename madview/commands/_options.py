@@ -380,6 +380,18 @@ def parse_pose(text: str) -> tuple[str | None, float]:
     return name.strip(), tv
 
 
+def parse_tolerance(text: str) -> tuple[float, float]:
+    """``import --tolerance UNITS,DEGREES`` -> (units, degrees), each finite and >= 0."""
+    parts = [p.strip() for p in str(text).split(",")]
+    bad = f"--tolerance {text!r}: expected UNITS,DEGREES, like 0.01,0.1"
+    if len(parts) != 2:
+        raise UsageError(bad)
+    u, d = _number(float, parts[0], bad), _number(float, parts[1], bad)
+    if not (math.isfinite(u) and math.isfinite(d) and u >= 0 and d >= 0):
+        raise UsageError(f"--tolerance {text!r}: both numbers must be finite and at least 0")
+    return u, d
+
+
 def parse_variant(text: str | None, what: str = "--a") -> Variant:
     """``compare --a/--b SPEC``: ``open:gun@0.3``, ``close:dock``, ``anim:NAME`` (or a bare
     animation name), ``start:built``, ``lod:1``, ``clock:16``, joined with commas."""

@@ -52,7 +52,8 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from madview.importer.build import import_scene, parse_tolerance
+    from madview.commands._options import parse_tolerance
+    from madview.importer.build import import_scene
 
     tol = parse_tolerance(args.tolerance)
     res = import_scene(

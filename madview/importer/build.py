@@ -123,19 +123,6 @@ class ImportResult:
         }
 
 
-def parse_tolerance(text: str) -> tuple[float, float]:
-    parts = [p.strip() for p in str(text).split(",")]
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        u, d = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise UsageError(f"--tolerance {text!r}: expected UNITS,DEGREES, like 0.01,0.1") from None
-    if not (math.isfinite(u) and math.isfinite(d) and u >= 0 and d >= 0):
-        raise UsageError(f"--tolerance {text!r}: both numbers must be finite and at least 0")
-    return u, d
-
-
 def parse_kinds(path) -> dict[str, tuple[str, str]]:
     """``--kinds FILE``: lines ``CLIP KIND ROLE`` (``#``/``;`` comments), KIND gun/dock/special/door
     (or the .shp key), ROLE open/close/damaged-open/damaged-close; ``CLIP none`` leaves a clip out.
