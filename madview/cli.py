@@ -19,6 +19,8 @@ import argparse  # noqa: E402
 import importlib  # noqa: E402
 import pkgutil  # noqa: E402
 import sys  # noqa: E402
+from types import ModuleType  # noqa: E402
+from typing import Any, NoReturn, TextIO  # noqa: E402
 
 from madview import __version__  # noqa: E402
 from madview.errors import MadviewError, UsageError, escape_controls, os_error_message  # noqa: E402
@@ -57,7 +59,9 @@ class _Formatter(argparse.HelpFormatter):
     """argparse's help layout; it makes one of these for every option added, and its own would
     import shutil each time to ask the terminal's width."""
 
-    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+    def __init__(
+        self, prog: str, indent_increment: int = 2, max_help_position: int = 24, width: int | None = None
+    ) -> None:
         super().__init__(
             prog, indent_increment, max_help_position, _columns() - 2 if width is None else width
         )
@@ -66,11 +70,11 @@ class _Formatter(argparse.HelpFormatter):
 class _Parser(argparse.ArgumentParser):
     """argparse, but a bad argument is a one-line UsageError with a hint, not a usage dump."""
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("formatter_class", _Formatter)
         super().__init__(*args, **kwargs)
 
-    def error(self, message: str):
+    def error(self, message: str) -> NoReturn:
         raise UsageError(f"{message} (see '{self.prog} --help')")
 
 
@@ -78,10 +82,10 @@ class _EscapingStream:
     """A text stream that writes control characters from files as escapes (tab and newline kept;
     a carriage return only at the start of a write, as progress bars use it)."""
 
-    def __init__(self, stream):
+    def __init__(self, stream: TextIO) -> None:
         self._stream = stream
 
-    def write(self, s):
+    def write(self, s: str) -> int:
         if isinstance(s, str):
             head = ""
             if s.startswith("\r"):
@@ -89,11 +93,11 @@ class _EscapingStream:
             s = head + escape_controls(s, keep="\n\t")
         return self._stream.write(s)
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         return getattr(self._stream, name)
 
 
-def build_parser(only: str | None = None) -> tuple[argparse.ArgumentParser, dict]:
+def build_parser(only: str | None = None) -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
     """The argument parser and ``{name: command module}``. ``only``: build just that command's
     parser (the others are left out, their modules not imported): what a run of one command
     needs, so ``madview render`` does not import the viewer's modules first, nor pay argparse
@@ -137,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout, sys.stderr = out, err
 
 
-def _run(parser, commands, argv) -> int:
+def _run(parser: argparse.ArgumentParser, commands: dict[str, ModuleType], argv: list[str]) -> int:
     debug = "--debug" in argv
     try:
         args = parser.parse_args(argv)
