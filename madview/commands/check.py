@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 from madview.commands._options import add_data_argument
 
 NAME = "check"
@@ -15,7 +17,7 @@ DESCRIPTION = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("paths", nargs="*", metavar="PATH", help=".shp, folder, .big, or ARCHIVE.big:PATH")
     p.add_argument(
         "--format",
@@ -46,7 +48,7 @@ def add_arguments(p) -> None:
     p.add_argument("--codes", action="store_true", help="list every finding code and exit")
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from madview.errors import MadviewError, UsageError

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 from madview.commands._options import add_data_argument, add_size_argument, parse_size, parse_variant
 from madview.errors import UsageError
 from madview.ui.input import EVENT_SYNTAX
@@ -17,7 +19,7 @@ DESCRIPTION = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("a_ship", metavar="A", help="a .shp (or .geo/.peo/.mad), or ARCHIVE.big:PATH")
     p.add_argument(
         "b_ship", metavar="B", nargs="?", help="the other ship (default: A again, for --a/--b variants)"
@@ -42,7 +44,7 @@ def add_arguments(p) -> None:
     )
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     size = parse_size(args.size, lo=16, hi=16384)
     if args.exit_after is not None and args.exit_after < 0:
         raise UsageError("--exit-after must be >= 0")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 from pathlib import Path
@@ -19,7 +20,7 @@ DESCRIPTION = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("archive", metavar="ARCHIVE", help="a .big file")
     p.add_argument("glob", nargs="?", metavar="GLOB", help="only entries matching this pattern")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to extract into (created)")
@@ -76,7 +77,7 @@ def _make_dirs(out: Path, folder: Path, root: str) -> str | None:
     return None
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from madview.formats.big import BigArchive, unsafe_reason
 
     arc = BigArchive(args.archive)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
@@ -17,7 +18,7 @@ DESCRIPTION = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", metavar="SCENE", help="the .glb or .gltf to import")
     p.add_argument(
         "-o",
@@ -51,7 +52,7 @@ def add_arguments(p) -> None:
     p.add_argument("--force", action="store_true", help="overwrite existing files")
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from madview.commands._options import parse_tolerance
     from madview.importer.build import import_scene
 

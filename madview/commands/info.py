@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
 from madview.commands._options import add_data_argument
@@ -10,13 +11,13 @@ NAME = "info"
 HELP = "summarise a .shp, .lod, .mad, .geo/.peo or .lif file"
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("paths", nargs="+", metavar="PATH", help="a file, or ARCHIVE.big:PATH")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     add_data_argument(p)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from madview.info import format_text, info
 
     docs = [info(p, args.data) for p in args.paths]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
@@ -14,7 +15,7 @@ DESCRIPTION = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("archive", metavar="ARCHIVE", help="a .big file")
     p.add_argument("glob", nargs="?", metavar="GLOB", help="only entries matching this pattern")
     p.add_argument("--json", action="store_true", help="print one JSON document")
@@ -25,7 +26,7 @@ def _stamp(ts: int) -> str:
     return time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(ts))
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from madview.formats.big import BigArchive
 
     arc = BigArchive(args.archive)

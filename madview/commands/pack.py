@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
 NAME = "pack"
@@ -16,7 +17,7 @@ DESCRIPTION = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("folder", metavar="DIR", help="the data folder to pack")
     p.add_argument("-o", "--output", required=True, metavar="MOD.big", help="the archive to write")
     p.add_argument(
@@ -36,7 +37,7 @@ def add_arguments(p) -> None:
     p.add_argument("--force", action="store_true", help="overwrite MOD.big")
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from madview.formats.bigpack import pack
 
     res = pack(args.folder, args.output, compress=args.compress, crc_variant=args.crc, force=args.force)

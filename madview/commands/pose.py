@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 from madview.commands._options import add_clock_arguments, add_ship_arguments, scenario_from_args
 
 NAME = "pose"
@@ -17,7 +19,7 @@ DESCRIPTION = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_ship_arguments(p)
     p.add_argument("--time", type=float, nargs="+", default=None, metavar="T", help="seconds (default 0)")
     add_clock_arguments(p)
@@ -122,7 +124,7 @@ def _run_clock(args, ship, sc, warn) -> int:
     return 0
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     import sys
 
     from madview.errors import UsageError

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 from typing import TYPE_CHECKING
@@ -35,7 +36,7 @@ DESCRIPTION = (
 )
 
 
-def add_render_arguments(p) -> None:
+def add_render_arguments(p: argparse.ArgumentParser) -> None:
     accept_negative_values(p)
     add_size_argument(p)
     p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto", help="headless GL backend")
@@ -87,7 +88,7 @@ def add_render_arguments(p) -> None:
     )
 
 
-def add_look_arguments(p) -> None:
+def add_look_arguments(p: argparse.ArgumentParser) -> None:
     """Clip options: turntable, onion skin, focus, isolate, A/B compare."""
     p.add_argument(
         "--turntable",
@@ -120,7 +121,7 @@ def add_look_arguments(p) -> None:
     )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_ship_arguments(p)
     p.add_argument(
         "-o", "--output", required=True, metavar="OUT", help=".png, frame_{:04d}.png, .gif or .mp4"

@@ -21,7 +21,7 @@ DESCRIPTION = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="snapshot_action", metavar="ACTION", required=True)
     rec = sub.add_parser(
         "record",
@@ -118,7 +118,7 @@ def add_arguments(p) -> None:
         q.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from madview.errors import UsageError
     from madview.qa import snapshot
     from madview.qa.snapshot.parallel import default_jobs
