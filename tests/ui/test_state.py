@@ -207,3 +207,24 @@ def test_ghosts_and_reload_keep_time(tiny_ship):
     st.swap_ship(load_ship(str(tiny_ship)))
     assert st.current_animation == "Wings_Open" and st.player.time == pytest.approx(0.1, abs=1e-6)
     assert st.player.paused and st.mode == "loop" and st.player.loop is True
+
+
+def test_display_options_are_the_renderers_own_type(tiny_ship):
+    from madview.render.options import RenderOptions
+    from madview.ui.state import StatePair
+
+    st = _state(tiny_ship)
+    assert type(st.display) is RenderOptions
+    rev = st.revision
+    assert st.set_display("team_base", (1, 0, 0)) is True  # a new colour: the scene is made again
+    assert st.set_display("team_base", (1.0, 0.0, 0.0)) is False
+    assert st.display.team_colors()[0] == (255, 0, 0) and st.revision == rev + 2
+    st.set_display("light", "headlight")
+    assert st.display.lighting.name == "headlight" and st.display_option("light") == "headlight"
+    st.set_display("curves", True)  # the viewer's own toggles stay on the state, not in RenderOptions
+    assert st.show_curves and st.display_option("curves") and not hasattr(st.display, "curves")
+    with pytest.raises(UsageError, match="unknown display option 'sparkle'"):
+        st.set_display("sparkle", True)
+    pair = StatePair(st, _state(tiny_ship))
+    pair.set_display("wireframe", True)
+    assert pair.b.display is st.display and pair.b.display.wireframe
