@@ -251,20 +251,23 @@ class Panel:
             imgui.pop_item_width()
 
     def _sections(self) -> None:
-        self._file_summary()
-        self._animations()
-        self._timeline()
-        self._states()
-        self._display()
-        self._object()
-        self._findings()
+        findings = self.app.findings()
+        for title, draw, default_open in (
+            ("File", self._file_summary, True),
+            ("Animations", self._animations, True),
+            ("Timeline", self._timeline, True),
+            ("State machine", self._states, True),
+            ("Display", self._display, True),
+            ("Object", self._object, False),
+            (f"Check ({len(findings)})###check", lambda: self._findings(findings), bool(findings)),
+        ):
+            if self.section(title, default_open):
+                draw()
 
     # -- sections ---------------------------------------------------------------------------
     def _file_summary(self) -> None:
         imgui = _imgui()
         app = self.app
-        if not self.section("File"):
-            return
         s = app.summary()
         imgui.text(s.title)
         for line in s.lines:
@@ -291,8 +294,6 @@ class Panel:
     def _animations(self) -> None:
         imgui = _imgui()
         app = self.app
-        if not self.section("Animations"):
-            return
         rows = app.state.animation_rows()
         if not rows:
             imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "no animations")
@@ -341,8 +342,6 @@ class Panel:
         imgui = _imgui()
         app = self.app
         st = app.state
-        if not self.section("Timeline"):
-            return
         changed, v = self.select("clock", "clock", st.clock, list(CLOCKS), [CLOCK_LABELS[c] for c in CLOCKS])
         if changed:
             st.set_clock(v)
@@ -429,8 +428,6 @@ class Panel:
     def _states(self) -> None:
         imgui = _imgui()
         app = self.app
-        if not self.section("State machine"):
-            return
         thresholds = app.state.thresholds()
         changed, v = self.slider("health", "health", app.state.health, 0.0, 1.0, "%.2f")
         if changed:
@@ -500,8 +497,6 @@ class Panel:
     def _display(self) -> None:
         imgui = _imgui()
         app = self.app
-        if not self.section("Display"):
-            return
         d = app.state.display
         for i, (wid, label) in enumerate(
             (
@@ -542,8 +537,6 @@ class Panel:
     def _object(self) -> None:
         imgui = _imgui()
         app = self.app
-        if not self.section("Object", default_open=False):
-            return
         names = app.state.object_names()
         if not names:
             imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "no objects")
@@ -564,12 +557,8 @@ class Panel:
             for row in np.asarray(m, np.float64):
                 imgui.text("  " + " ".join(f"{x:9.4f}" for x in row))
 
-    def _findings(self) -> None:
+    def _findings(self, findings: list) -> None:
         imgui = _imgui()
-        findings = self.app.findings()
-        title = f"Check ({len(findings)})###check"
-        if not self.section(title, default_open=bool(findings)):
-            return
         if not findings:
             imgui.text_colored(imgui.ImVec4(*OK_RGBA), "no findings")
             return
