@@ -44,7 +44,7 @@ def headless(out_dir: Path = Path(".")) -> tuple[Path, Path]:
 
     from madview.headless import Headless, contact_sheet
     from madview.render.capture import open_writer
-    from madview.render.options import RenderOptions
+    from madview.render.renderer import RenderOptions
     from madview.scenario import Scenario, clip_duration
     from madview.ship import load_ship
 
