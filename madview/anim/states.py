@@ -67,6 +67,7 @@ import numpy as np
 from madview.anim.player import Player, clock_findings, resolve_animation
 from madview.errors import AnimationNotFound, MadviewError
 from madview.findings import ERROR, Finding
+from madview.formats.shp import KIND_KEYS, KINDS
 
 if TYPE_CHECKING:
     import random
@@ -75,13 +76,6 @@ if TYPE_CHECKING:
 
 F32 = np.float32
 
-KINDS = ("gun", "dock", "special", "door")
-KIND_KEYS = {
-    "gun": "MadGunAnims",
-    "dock": "MadDockAnims",
-    "special": "MadSpecialCaseAnims",
-    "door": "MadMothershipDockingAnims",
-}
 NONE, CLOSED, OPENING, OPEN, CLOSING = "none", "closed", "opening", "open", "closing"
 STATUSES = (NONE, CLOSED, OPENING, OPEN, CLOSING)
 ACTIONS = ("open", "close")

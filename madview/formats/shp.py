@@ -53,8 +53,8 @@ from madview.formats.script import (
 
 KINDS = ("gun", "dock", "special", "door")
 
-#: kind -> .shp key
-KEYS: dict[str, str] = {
+#: kind -> .shp key (the one table: anim.states and importer.build use it)
+KIND_KEYS: dict[str, str] = {
     "gun": "MadGunAnims",
     "dock": "MadDockAnims",
     "special": "MadSpecialCaseAnims",
@@ -74,7 +74,7 @@ KEY_START = "MadStartInfo"
 KEY_GUN_THRESHOLD = "madGunOpenDamagedHealthThreshold"
 KEY_WING_THRESHOLD = "madWingOpenDamagedHealthThreshold"
 #: the keys that need BindAnimations
-MAD_KEYS = (KEY_START, *KEYS.values())
+MAD_KEYS = (KEY_START, *KIND_KEYS.values())
 KNOWN_KEYS = (KEY_LODFILE, KEY_BIND, *MAD_KEYS, KEY_GUN_THRESHOLD, KEY_WING_THRESHOLD)
 
 
@@ -287,7 +287,7 @@ class _Reader:
 
         anims: dict[str, AnimGroups] = {}
         for kind in KINDS:
-            e = s.get(KEYS[kind])
+            e = s.get(KIND_KEYS[kind])
             if e is not None:
                 anims[kind] = self._groups(kind, e)
 

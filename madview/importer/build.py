@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from madview.errors import MadviewError, UsageError
+from madview.formats.shp import KIND_KEYS
 from madview.importer import gltfread
 from madview.importer.fit import (
     ClipSpan,
@@ -57,12 +58,6 @@ from madview.importer.fit import (
 GLTF_TO_GAME = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 ROOT_ROTATION = np.array([0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5)])
 
-KIND_KEYS = {
-    "gun": "MadGunAnims",
-    "dock": "MadDockAnims",
-    "special": "MadSpecialCaseAnims",
-    "door": "MadMothershipDockingAnims",
-}
 ROLES = ("open", "close", "damaged-open", "damaged-close")
 _PART_KIND = {
     "gun": "gun",
