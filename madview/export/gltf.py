@@ -57,7 +57,7 @@ import numpy as np
 
 from madview.errors import MadviewError, UsageError
 from madview.formats import geo as geo_fmt
-from madview.gltfmath import trs_matrix
+from madview.gltfmath import decompose, quat_from_matrix
 from madview.render.capture import (  # as madview render raises: one "use --force" error
     OutputExistsError,
     check_targets,
@@ -77,9 +77,7 @@ __all__ = [
     "OutputExistsError",
     "ValidationReport",
     "build_gltf",
-    "decompose",
     "export_gltf",
-    "quat_from_matrix",
     "sample_times",
     "validate_gltf",
     "validator_available",
@@ -92,7 +90,6 @@ GAME_TO_GLTF = np.array(
 #: the root node's rotation (x, y, z, w): 90 degrees about z
 ROOT_ROTATION = (0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5))
 
-SHEAR_TOL = 1e-5  # |R^T R - I| above this after removing scale: the matrix has shear
 FLAG_NAMES = geo_fmt.MAT_FLAG_NAMES
 
 _FLOAT = 5126
@@ -160,107 +157,6 @@ class ExportResult:
     @property
     def bytes(self) -> int:
         return sum(p.stat().st_size for p in self.files if p.exists())
-
-
-# ---------------------------------------------------------------------------- math
-
-
-def quat_from_matrix(r) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) -> unit quaternions (..., 4) as glTF stores them: (x, y, z, w), w >= 0.
-
-    Shepperd's method, each branch where its pivot is largest (float64 inside).
-    """
-    r = np.asarray(r, np.float64)
-    m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
-    tr = m00 + m11 + m22
-    q = np.empty(r.shape[:-2] + (4,), np.float64)
-    piv = np.stack([tr, m00, m11, m22], axis=-1).argmax(-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.sqrt(np.maximum(1.0 + tr, 1e-300)) * 2  # 4w
-        cand_w = np.stack(
-            [
-                (r[..., 2, 1] - r[..., 1, 2]) / s,
-                (r[..., 0, 2] - r[..., 2, 0]) / s,
-                (r[..., 1, 0] - r[..., 0, 1]) / s,
-                0.25 * s,
-            ],
-            -1,
-        )
-        s = np.sqrt(np.maximum(1.0 + m00 - m11 - m22, 1e-300)) * 2  # 4x
-        cand_x = np.stack(
-            [
-                0.25 * s,
-                (r[..., 0, 1] + r[..., 1, 0]) / s,
-                (r[..., 0, 2] + r[..., 2, 0]) / s,
-                (r[..., 2, 1] - r[..., 1, 2]) / s,
-            ],
-            -1,
-        )
-        s = np.sqrt(np.maximum(1.0 + m11 - m00 - m22, 1e-300)) * 2  # 4y
-        cand_y = np.stack(
-            [
-                (r[..., 0, 1] + r[..., 1, 0]) / s,
-                0.25 * s,
-                (r[..., 1, 2] + r[..., 2, 1]) / s,
-                (r[..., 0, 2] - r[..., 2, 0]) / s,
-            ],
-            -1,
-        )
-        s = np.sqrt(np.maximum(1.0 + m22 - m00 - m11, 1e-300)) * 2  # 4z
-        cand_z = np.stack(
-            [
-                (r[..., 0, 2] + r[..., 2, 0]) / s,
-                (r[..., 1, 2] + r[..., 2, 1]) / s,
-                0.25 * s,
-                (r[..., 1, 0] - r[..., 0, 1]) / s,
-            ],
-            -1,
-        )
-    for k, cand in enumerate((cand_w, cand_x, cand_y, cand_z)):
-        sel = piv == k
-        q[sel] = cand[sel]
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    q *= np.where(q[..., 3:4] < 0, -1.0, 1.0)
-    return q
-
-
-@dataclass
-class TRS:
-    translation: np.ndarray  # (3,)
-    rotation: np.ndarray  # (4,) x, y, z, w
-    scale: np.ndarray  # (3,)
-    shear: float  # largest |R^T R - I| left after dividing out the scale (0: none)
-    error: float  # largest |T R S - M| of the TRS written
-
-    def matrix(self) -> np.ndarray:
-        return trs_matrix(self.translation, self.rotation, self.scale)
-
-
-def decompose(m) -> TRS:
-    """A 4x4 (math convention, affine) -> glTF translation, rotation, scale, with the shear it drops.
-
-    Scale = column lengths (one negative when the matrix mirrors); rotation = the columns divided by
-    them, or, when that is not orthonormal (shear), its nearest rotation (polar decomposition).
-    """
-    m = np.asarray(m, np.float64)
-    t = m[:3, 3].copy()
-    a = m[:3, :3]
-    s = np.linalg.norm(a, axis=0)
-    s = np.where(s > 1e-30, s, 1.0)
-    if np.linalg.det(a) < 0:
-        s[0] = -s[0]
-    r = a / s[None, :]
-    shear = float(np.abs(r.T @ r - np.eye(3)).max())
-    if shear > SHEAR_TOL:
-        u, _, vt = np.linalg.svd(r)
-        r = u @ vt
-        if np.linalg.det(r) < 0:  # keep a proper rotation
-            u[:, -1] = -u[:, -1]
-            r = u @ vt
-    q = quat_from_matrix(r)
-    out = TRS(t, q, s, shear if shear > SHEAR_TOL else 0.0, 0.0)
-    out.error = float(np.abs(out.matrix() - m).max())
-    return out
 
 
 def sample_times(duration: float, fps: float) -> np.ndarray:
@@ -547,31 +443,6 @@ class _Doc:
 
 def _flags_text(flags: int) -> list[str]:
     return [n for b, n in FLAG_NAMES.items() if flags & b]
-
-
-def _decompose_many(m: np.ndarray):
-    """:func:`decompose` of (N, 4, 4) matrices at once: translations, rotations, scales, shear, error."""
-    m = np.asarray(m, np.float64).reshape(-1, 4, 4)
-    t = m[:, :3, 3].copy()
-    a = m[:, :3, :3]
-    s = np.linalg.norm(a, axis=1)
-    s = np.where(s > 1e-30, s, 1.0)
-    if len(m):
-        s[:, 0] = np.where(np.linalg.det(a) < 0, -s[:, 0], s[:, 0])
-    r = a / s[:, None, :]
-    shear = np.abs(np.einsum("nki,nkj->nij", r, r) - np.eye(3)).max(axis=(1, 2), initial=0.0)
-    sheared = shear > SHEAR_TOL
-    if sheared.any():
-        u, _, vt = np.linalg.svd(r[sheared])
-        rr = u @ vt
-        flip = np.linalg.det(rr) < 0  # keep a proper rotation
-        u[flip, :, -1] = -u[flip, :, -1]
-        r = r.copy()
-        r[sheared] = u @ vt
-    q = quat_from_matrix(r)
-    shear = np.where(sheared, shear, 0.0)
-    error = np.abs(trs_matrix(t, q, s) - m).max(axis=(1, 2), initial=0.0)
-    return t, q, s, shear, error
 
 
 def hemisphere_continuous(q: np.ndarray) -> np.ndarray:
@@ -866,7 +737,8 @@ def build_gltf(
     }
     if ship.name:
         root["name"] = ship.name
-    tr, rot, sc, shear, err = _decompose_many(node_local)
+    trs = decompose(node_local)
+    tr, rot, sc, shear, err = trs.translation, trs.rotation, trs.scale, trs.shear, trs.error
     scale_ref = np.maximum(1.0, np.abs(node_local).max(axis=(1, 2), initial=0.0))
     bad = (shear > 0) | (err > 1e-4 * scale_ref)
     what = "pose" if pose else "rest"

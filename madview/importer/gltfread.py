@@ -12,7 +12,6 @@ from __future__ import annotations
 import base64
 import io
 import json
-import math
 import re
 import struct
 from dataclasses import dataclass, field
@@ -22,7 +21,7 @@ from urllib.parse import unquote
 import numpy as np
 
 from madview.errors import FormatError, MadviewError
-from madview.gltfmath import trs_matrix
+from madview.gltfmath import decompose, trs_matrix
 
 _COMPONENT = {
     5120: np.int8,
@@ -115,37 +114,6 @@ class GltfScene:
     animations: list[GAnimation]
     extras: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
-
-
-def _matrix_to_trs(m: np.ndarray):
-    t = m[:3, 3].copy()
-    a = m[:3, :3]
-    s = np.linalg.norm(a, axis=0)
-    s = np.where(s > 1e-30, s, 1.0)
-    if np.linalg.det(a) < 0:
-        s[0] = -s[0]
-    r = a / s[None, :]
-    u, _, vt = np.linalg.svd(r)
-    r = u @ vt
-    return t, _quat_from_rot(r), s
-
-
-def _quat_from_rot(r: np.ndarray) -> np.ndarray:
-    tr = r[0, 0] + r[1, 1] + r[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
-    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2
-        q = [0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s]
-    elif r[1, 1] > r[2, 2]:
-        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2
-        q = [(r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s]
-    else:
-        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2
-        q = [(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s]
-    q = np.asarray(q)
-    return q / np.linalg.norm(q)
 
 
 # ---------------------------------------------------------------------------- sampling
@@ -465,7 +433,8 @@ def _load(g, path: Path) -> GltfScene:
         g.nodes[i] = None
         if nd.matrix is not None and len(nd.matrix) == 16:
             m = np.asarray(nd.matrix, np.float64).reshape(4, 4).T
-            t, q, s = _matrix_to_trs(m)
+            trs = decompose(m)
+            t, q, s = trs.translation, trs.rotation, trs.scale
         else:
             t = np.asarray(nd.translation if nd.translation is not None else [0, 0, 0], np.float64)
             q = np.asarray(nd.rotation if nd.rotation is not None else [0, 0, 0, 1], np.float64)

@@ -35,9 +35,7 @@ from madview.cli import main  # noqa: E402
 from madview.export.gltf import (  # noqa: E402
     GAME_TO_GLTF,
     ROOT_ROTATION,
-    decompose,
     export_gltf,
-    quat_from_matrix,
     sample_times,
     validate_gltf,
     validator_available,
@@ -484,35 +482,6 @@ def test_lod_choice(tmp_path):
     r1 = export_gltf(ship1, tmp_path / "l1.glb")
     assert r1.triangles < r0.triangles
     assert _load(tmp_path / "l1.glb").extras["homeworld"]["lod"] == 1
-
-
-# ---------------------------------------------------------------------------- math
-
-
-def test_quaternions_and_decomposition():
-    rng = np.random.default_rng(7)
-    for _ in range(200):
-        q = rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        r = quat_to_matrix(q)
-        q2 = quat_from_matrix(r)
-        assert np.allclose(quat_to_matrix(q2), r, atol=1e-12)
-        m = np.eye(4)
-        s = rng.uniform(0.2, 3, 3) * rng.choice([1, -1])
-        m[:3, :3] = r * s
-        m[:3, 3] = rng.normal(size=3) * 100
-        d = decompose(m)
-        assert d.shear == 0 and d.error < 1e-9
-        assert np.allclose(d.matrix(), m, atol=1e-9)
-    m = np.eye(4)
-    m[0, 1] = 0.3
-    d = decompose(m)
-    assert d.shear > 0.1 and d.error > 0.01
-    # the root rotation takes game up (x) to +Y, game forward (z) to +Z, game right (y) to -X
-    assert np.allclose(quat_to_matrix(ROOT_ROTATION), GAME_TO_GLTF[:3, :3])
-    assert np.allclose(GAME_TO_GLTF[:3, :3] @ [1, 0, 0], [0, 1, 0])
-    assert np.allclose(GAME_TO_GLTF[:3, :3] @ [0, 1, 0], [-1, 0, 0])
-    assert np.linalg.det(GAME_TO_GLTF[:3, :3]) == pytest.approx(1.0)
 
 
 # ---------------------------------------------------------------------------- OBJ / STL
