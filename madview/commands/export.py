@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from madview.export import export_ship, output_format
-    from madview.render.capture import check_targets
+    from madview.safefile import check_targets
     from madview.ship import load_ship
 
     configure_limits(args)

@@ -79,6 +79,7 @@ def _make_dirs(out: Path, folder: Path, root: str) -> str | None:
 
 def run(args: argparse.Namespace) -> int:
     from madview.formats.big import BigArchive, unsafe_reason
+    from madview.safefile import refuse_taken
 
     arc = BigArchive(args.archive)
     entries = arc.glob(args.glob)
@@ -114,11 +115,7 @@ def run(args: argparse.Namespace) -> int:
             continue
         parts = dirs.spell(parts[:-1]) + [parts[-1]]
         plan.append((e, out.joinpath(*parts)))
-    if not args.force:
-        clash = [str(t) for _, t in plan if os.path.lexists(t)]
-        if clash:
-            more = f" and {len(clash) - 3} more" if len(clash) > 3 else ""
-            raise MadviewError(f"extract: would overwrite {', '.join(clash[:3])}{more} (use --force)")
+    refuse_taken([t for _, t in plan], args.force)  # the output policy (madview.safefile)
     out.mkdir(parents=True, exist_ok=True)
     root = os.path.realpath(out)
     nofollow = getattr(os, "O_NOFOLLOW", 0)

@@ -58,11 +58,7 @@ import numpy as np
 from madview.errors import MadviewError, UsageError
 from madview.formats import geo as geo_fmt
 from madview.gltfmath import decompose, quat_from_matrix
-from madview.render.capture import (  # as madview render raises: one "use --force" error
-    OutputExistsError,
-    check_targets,
-    write_files,
-)
+from madview.safefile import check_targets, write_files
 
 if TYPE_CHECKING:
     import trimesh
@@ -74,7 +70,6 @@ __all__ = [
     "ROOT_ROTATION",
     "AnimationInfo",
     "ExportResult",
-    "OutputExistsError",
     "ValidationReport",
     "build_gltf",
     "export_gltf",
@@ -913,7 +908,7 @@ def export_gltf(
 ) -> ExportResult:
     """Write ``ship`` as ``.glb`` or ``.gltf`` (+ side files) at ``path``; see :func:`build_gltf`.
 
-    Refuses to overwrite any file it would write unless ``force`` (:class:`OutputExistsError`,
+    Refuses to overwrite any file it would write unless ``force`` (:class:`madview.safefile.OutputExistsError`,
     checked before anything is computed and again before writing). ``validate``: run the Khronos
     validator afterwards (:func:`validate_gltf`); MadviewError when it is not installed.
     """

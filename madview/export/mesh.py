@@ -17,7 +17,7 @@ import numpy as np
 
 from madview.errors import MadviewError, UsageError
 from madview.export.gltf import GAME_TO_GLTF, ExportResult, trimesh_geometries
-from madview.render.capture import check_targets, write_files
+from madview.safefile import check_targets, write_files
 
 if TYPE_CHECKING:
     from madview.ship import Ship

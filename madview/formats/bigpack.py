@@ -236,13 +236,9 @@ def pack(
 ) -> PackResult:
     """Pack every file under ``folder`` into ``out``; refuses to overwrite ``out`` unless ``force``
     and never packs ``out`` itself when it lies inside ``folder``."""
-    out = Path(out)
-    if out.exists() and not force:
-        raise MadviewError(f"{out} already exists; use --force to overwrite")
-    if out.is_dir():
-        raise MadviewError(f"{out} is a folder")
-    if not out.parent.is_dir() and str(out.parent):
-        raise MadviewError(f"{out}: the folder {out.parent} does not exist")
+    from madview.safefile import refuse_existing, write_files
+
+    out = refuse_existing(out, force)
     t0 = time.perf_counter()
     files = collect(folder)
     out_res = out.resolve()
@@ -250,12 +246,8 @@ def pack(
     if not files:
         raise MadviewError(f"{folder}: no files to pack")
     data, entries = build(files, compress=compress, crc_variant=crc_variant, progress=progress)
-    tmp = out.with_name(out.name + f".{os.getpid()}.tmp")
     try:
-        tmp.write_bytes(data)
-        os.replace(tmp, out)
+        write_files({out: data}, force)
     except OSError as e:
-        if tmp.exists():
-            tmp.unlink()
         raise MadviewError(f"{out}: cannot write ({e.strerror or e})") from None
     return PackResult(out, entries, len(data), time.perf_counter() - t0, crc_variant)

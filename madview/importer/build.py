@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import zlib
 from collections import Counter
@@ -832,29 +831,15 @@ def _lod_text(ship: str) -> bytes:
 
 
 def _write(out_dir: Path, files: dict[str, bytes], force: bool) -> list[Path]:
+    """Write ``files`` (names relative to ``out_dir``), making the folders they need: every name is
+    checked first (:func:`madview.safefile.refuse_taken`), so a refusal makes no folder."""
+    from madview.safefile import refuse_taken, write_files
+
     paths = {out_dir / rel: data for rel, data in files.items()}
-    if not force:
-        exist = [str(p) for p in paths if p.exists()]
-        if exist:
-            more = f" and {len(exist) - 1} more" if len(exist) > 1 else ""
-            raise MadviewError(f"{exist[0]}{more} already exist(s); use --force to overwrite")
-    for p in paths:
-        if p.exists() and p.is_dir():
-            raise MadviewError(f"{p} is a folder; cannot write a file there")
-    written = []
-    tmps = []
+    refuse_taken(paths, force)
     try:
-        for p, data in paths.items():
+        for p in paths:
             p.parent.mkdir(parents=True, exist_ok=True)
-            tmp = p.with_name(p.name + f".{os.getpid()}.tmp")
-            tmp.write_bytes(data)
-            tmps.append((tmp, p))
-        for tmp, p in tmps:
-            os.replace(tmp, p)
-            written.append(p)
+        return write_files(paths, force)
     except OSError as e:
-        for tmp, _p in tmps:
-            if tmp.exists():
-                tmp.unlink()
         raise MadviewError(f"cannot write under {out_dir}: {e}") from None
-    return written

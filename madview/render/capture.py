@@ -9,8 +9,8 @@ Outputs by the name given:
   of the first frame, no dithering: deterministic and flicker-free)
 - ``clip.mp4``                 H.264 (imageio-ffmpeg, yuv420p, bit-exact flags)
 
-Existing outputs are never overwritten unless ``force=True``
-(:class:`OutputExistsError` otherwise, raised before anything is rendered). Files are
+Existing outputs are never overwritten unless ``force=True`` (the policy of
+:mod:`madview.safefile`, checked before anything is rendered). Files are
 written to a temporary name beside the target and renamed into place, so a failed
 render leaves no half-written file. PNGs carry no timestamp or other metadata: the same
 pixels give the same bytes. A progress bar (tqdm) appears only when stderr is a terminal.
@@ -28,29 +28,22 @@ from pathlib import Path
 
 import numpy as np
 
-from madview.errors import MadviewError, RenderError, UsageError
+from madview.errors import RenderError, UsageError
+from madview.safefile import check_targets, temp_beside
 
 __all__ = [
     "FrameWriter",
     "describe_gif_timing",
     "gif_timing",
-    "OutputExistsError",
     "RenderResult",
     "check_outputs",
-    "check_targets",
     "frame_paths",
     "open_writer",
     "output_kind",
     "progress_bar",
-    "refuse_existing",
     "render_frames",
-    "write_files",
     "write_png",
 ]
-
-
-class OutputExistsError(MadviewError):
-    """An output file exists and ``force`` was not given."""
 
 
 _PRINTF = re.compile(r"%(0?\d*)d")
@@ -100,31 +93,11 @@ def frame_paths(pattern: str | os.PathLike, n: int) -> list[Path]:
 
 
 def check_outputs(path: str | os.PathLike, n_frames: int = 1, force: bool = False) -> list[Path]:
-    """The files an output will write; OutputExistsError if one exists and not ``force``, UsageError if bad."""
+    """The files an output will write, checked (:func:`madview.safefile.check_targets`); UsageError if bad."""
     kind = output_kind(path)
     paths = frame_paths(path, n_frames) if kind == "sequence" else [Path(path)]
     check_targets(paths, force)
     return paths
-
-
-def check_targets(paths: list[Path], force: bool = False) -> None:
-    """Refuse outputs that are folders or lie in missing folders; and existing ones unless ``force``."""
-    for p in paths:
-        if p.is_dir():
-            raise UsageError(f"output {str(p)!r} is a directory")
-        parent = p.parent if str(p.parent) else Path(".")
-        if not parent.is_dir():
-            raise UsageError(f"output {str(p)!r}: the folder {str(parent)!r} does not exist")
-    if not force:
-        refuse_existing(paths)
-
-
-def refuse_existing(paths) -> None:
-    """OutputExistsError naming the first of ``paths`` that exists (and how many more), if any."""
-    existing = [p for p in paths if p.exists()]
-    if existing:
-        more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
-        raise OutputExistsError(f"{existing[0]} already exists{more}; use --force to overwrite")
 
 
 def _rgb(frame: np.ndarray) -> np.ndarray:
@@ -181,36 +154,6 @@ def describe_gif_timing(n: int, fps: float) -> str:
     return f"GIF at {rate}, delays of {how} ms, {total:.3f} s"
 
 
-def _tmp_beside(path: Path, suffix: str) -> Path:
-    from madview.safefile import create_beside
-
-    fd, name = create_beside(path, suffix)
-    os.close(fd)
-    return name
-
-
-def write_files(contents: dict[Path, bytes], force: bool = False) -> list[Path]:
-    """Write every file through a temporary name beside it, then rename into place (all or nothing).
-
-    Refuses (:func:`check_targets`) before writing anything. Returns the paths.
-    """
-    paths = list(contents)
-    check_targets(paths, force)
-    tmps: list[tuple[Path, Path]] = []
-    try:
-        for p, data in contents.items():
-            tmp = _tmp_beside(p, ".tmp")
-            tmps.append((tmp, p))
-            tmp.write_bytes(data)
-        for tmp, p in tmps:
-            os.replace(tmp, p)
-    except BaseException:
-        for tmp, _p in tmps:
-            tmp.unlink(missing_ok=True)
-        raise
-    return paths
-
-
 def _save_png(path: Path, frame: np.ndarray) -> None:
     from madview.render.png import write_png_file  # numpy + zlib: no Pillow import before the first PNG
 
@@ -219,7 +162,7 @@ def _save_png(path: Path, frame: np.ndarray) -> None:
         raise RenderError(f"capture: a PNG wants uint8 pixels (h, w[, 3|4]), got {a.dtype} {a.shape}")
     if a.ndim == 3 and a.shape[2] == 4 and (a[..., 3] == 255).all():
         a = a[..., :3]  # opaque: store RGB (smaller, same pixels)
-    tmp = _tmp_beside(path, ".png")
+    tmp = temp_beside(path, ".png")
     try:
         # no ancillary chunks, no timestamp: identical pixels give identical bytes
         write_png_file(tmp, a)
@@ -295,8 +238,7 @@ class _SequenceWriter(FrameWriter):
 
     def append(self, frame):
         p = Path(self.pattern.format(self.frames))
-        if not self.force:
-            refuse_existing([p])
+        check_targets([p], self.force)
         _save_png(p, frame)
         self.frames += 1
         self.written.append(p)
@@ -339,7 +281,7 @@ class _GifWriter(FrameWriter):
             keep, delays = gif_timing(len(self._images), self.fps)
             images = [self._images[i] for i in keep]
             self.note = describe_gif_timing(len(self._images), self.fps)
-            tmp = _tmp_beside(self.path, ".gif")
+            tmp = temp_beside(self.path, ".gif")
             try:
                 # a list of delays: Pillow merges identical neighbours and adds their delays up
                 images[0].save(
@@ -382,7 +324,7 @@ class _Mp4Writer(FrameWriter):
             import imageio_ffmpeg
 
             self._size = rgb.shape[1], rgb.shape[0]
-            self._tmp = _tmp_beside(self.path, ".mp4")
+            self._tmp = temp_beside(self.path, ".mp4")
             self._gen = imageio_ffmpeg.write_frames(
                 str(self._tmp),
                 self._size,

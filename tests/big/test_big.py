@@ -443,7 +443,7 @@ def test_cli_extract_byte_identical(archive_file, tmp_path, capsys):
     # refuses to overwrite without --force, and writes nothing
     (out / "R1" / "Foo.shp").write_bytes(b"mine")
     assert cli.main(["extract", str(archive_file), "-o", str(out)]) == 2
-    assert "would overwrite" in capsys.readouterr().err
+    assert "already exists (and 4 more); use --force to overwrite" in capsys.readouterr().err
     assert (out / "R1" / "Foo.shp").read_bytes() == b"mine"
     assert cli.main(["extract", str(archive_file), "r1/foo.shp", "-o", str(out), "--force"]) == 0
     assert (out / "R1" / "Foo.shp").read_bytes() == SHIP_FILES[0]["data"]

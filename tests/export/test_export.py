@@ -656,3 +656,28 @@ def test_obj_textures_are_prefixed_with_the_output_name(tmp_path):
         getattr(g.visual, "material", None) is not None and g.visual.material.image is not None
         for g in loaded.geometry.values()
     )
+
+
+def test_export_loads_no_gl_and_nothing_of_render(tmp_path):
+    """export/ writes its files through madview.safefile: a glTF and an OBJ export import no
+    moderngl (nor glfw, imgui) and no module of madview.render."""
+    code = textwrap.dedent(
+        f"""
+        import sys
+        import madview.export
+        from madview.export.gltf import export_gltf
+        from madview.export.mesh import export_pose_mesh
+        from madview.ship import load_ship
+        ship = load_ship({str(_ship_path("Kestrel"))!r})
+        export_gltf(ship, {str(tmp_path / "k.glb")!r})
+        export_gltf(ship, {str(tmp_path / "k.gltf")!r})
+        export_pose_mesh(ship, {str(tmp_path / "k.obj")!r})
+        bad = [m for m in sys.modules if m.split(".")[0] in ("moderngl", "glfw", "imgui_bundle")
+               or m == "madview.render" or m.startswith("madview.render.")]
+        print("BAD", bad)
+        """
+    )
+    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "BAD []" in r.stdout, r.stdout
+    assert (tmp_path / "k.glb").stat().st_size > 0 and (tmp_path / "k.obj").stat().st_size > 0

@@ -95,3 +95,72 @@ def test_extract_to_a_dangling_link_is_one_line(tmp_path, cli):
     rc, stdout, err = cli("extract", arc, "-o", link)
     assert rc == 2 and "does not exist" in err and err.count("\n") == 1, err
     assert not (tmp_path / "gone").exists()
+
+
+# ---------------------------------------------------------------------------- one policy for every writer
+
+
+def _writers(tmp_path):
+    """(what, write(target, force)) for each library writer, each writing one named file."""
+    import numpy as np
+
+    from madview.formats.bigpack import pack
+    from madview.render.capture import write_png
+    from madview.safefile import write_files, write_new
+
+    data = tmp_path / "data"
+    (data / "R1").mkdir(parents=True, exist_ok=True)
+    (data / "R1" / "a.txt").write_bytes(b"x")
+    img = np.zeros((4, 4, 3), np.uint8)
+    return [
+        ("render", lambda t, force: write_png(t, img, force=force)),
+        ("pack", lambda t, force: pack(data, t, compress="none", force=force)),
+        ("write_files", lambda t, force: write_files({t: b"new"}, force)),
+        ("write_new", lambda t, force: write_new(t, b"new", force)),
+    ]
+
+
+@pytest.mark.parametrize("dangling", [False, True])
+def test_every_writer_refuses_a_taken_name_with_one_message(tmp_path, dangling):
+    from madview.safefile import OutputExistsError
+
+    for what, write in _writers(tmp_path):
+        target = tmp_path / f"elsewhere-{what}"
+        if not dangling:
+            target.write_bytes(b"precious")
+        link = tmp_path / f"{what}.png"
+        link.symlink_to(target)
+        with pytest.raises(OutputExistsError) as e:
+            write(link, False)
+        assert str(e.value) == f"{link} (a symbolic link) already exists; use --force to overwrite", what
+        write(link, True)  # --force replaces the link, never writes through it
+        assert not link.is_symlink() and link.stat().st_size > 0, what
+        assert (target.read_bytes() == b"precious") if not dangling else not os.path.lexists(target), what
+        # a plain file: the same words
+        with pytest.raises(OutputExistsError, match=rf"^{link} already exists; use --force to overwrite$"):
+            write(link, False)
+
+
+def test_every_writer_refuses_a_folder_and_a_missing_folder_alike(tmp_path):
+    from madview.errors import UsageError
+
+    for what, write in _writers(tmp_path):
+        folder = tmp_path / f"dir-{what}.png"
+        folder.mkdir()
+        with pytest.raises(UsageError, match=rf"^{folder} is a folder; cannot write a file there$"):
+            write(folder, True)
+        missing = tmp_path / "no" / f"{what}.png"
+        with pytest.raises(UsageError, match="the folder .* does not exist"):
+            write(missing, True)
+        assert not (tmp_path / "no").exists(), what
+
+
+def test_several_taken_names_are_counted(tmp_path):
+    from madview.safefile import OutputExistsError, write_files
+
+    names = [tmp_path / f"{i}.bin" for i in range(3)]
+    for p in names[1:]:
+        p.write_bytes(b"mine")
+    with pytest.raises(OutputExistsError, match=r"1.bin already exists \(and 1 more\); use --force"):
+        write_files(dict.fromkeys(names, b"new"))
+    assert not names[0].exists() and [p.read_bytes() for p in names[1:]] == [b"mine"] * 2  # nothing written

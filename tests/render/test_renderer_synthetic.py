@@ -32,7 +32,6 @@ from madview.qa.imagecompare import (  # noqa: E402
 )
 from madview.render.camera import OrbitCamera  # noqa: E402
 from madview.render.capture import (  # noqa: E402
-    OutputExistsError,
     frame_paths,
     open_writer,
     output_kind,
@@ -43,6 +42,7 @@ from madview.render.capture import (  # noqa: E402
 from madview.render.context import create_context  # noqa: E402
 from madview.render.renderer import Renderer, RenderOptions  # noqa: E402
 from madview.render.scene import GpuScene, SceneData, world_from_local  # noqa: E402
+from madview.safefile import OutputExistsError  # noqa: E402
 
 ALLOW_NO_GL = os.environ.get("MADVIEW_ALLOW_NO_GL") == "1"
 BASELINES = ROOT / "tests" / "baselines"

@@ -18,7 +18,7 @@ from madview.formats import big as big_fmt
 from madview.formats import mad as mad_fmt
 from madview.qa import snapshot
 from madview.qa.imagecompare import compare_images, load_image
-from madview.render.capture import OutputExistsError
+from madview.safefile import OutputExistsError
 from tests import support
 
 ROOT = Path(__file__).resolve().parents[2]

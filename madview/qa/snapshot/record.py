@@ -169,7 +169,8 @@ def record(
     The manifest is merged and written under a lock on the folder, atomically, so parallel
     records of different views of one folder keep each other's entries.
     """
-    from madview.render.capture import progress_bar, refuse_existing
+    from madview.render.capture import progress_bar
+    from madview.safefile import refuse_taken
 
     full = spec
     spec = spec.select(views)
@@ -194,8 +195,7 @@ def record(
         targets = [] if hashes_only else [out / f"{s.stem}.png" for _, s in spec.shots()]
         if not partial:
             targets += [out / MANIFEST] + ([] if hashes_only else [out / CONTACT])
-        if not force:
-            refuse_existing(targets)
+        refuse_taken(targets, force)
         out.mkdir(parents=True, exist_ok=True)
         bname = r.backend_name()
         gl = r.renderer_string()
