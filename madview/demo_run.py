@@ -42,8 +42,8 @@ def ship_path(name: str) -> Path:
 def headless(out_dir: Path = Path(".")) -> tuple[Path, Path]:
     from PIL import Image
 
-    from madview.headless import Headless, contact_sheet
     from madview.render.capture import open_writer
+    from madview.render.headless import Headless, contact_sheet
     from madview.render.renderer import RenderOptions
     from madview.scenario import Scenario, clip_duration
     from madview.ship import load_ship

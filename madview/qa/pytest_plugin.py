@@ -24,7 +24,7 @@ to the test file's folder). Images are compared with madview's one metric
   the failure folder (``MADVIEW_FAILURE_DIR``, else ini ``madview_failures`` relative to the
   rootdir, else ``_failures`` beside the baselines folder) and fails with the summary.
 - The camera is stored beside the baselines as ``NAME.camera.json`` (the
-  :class:`madview.headless.Framing` the baselines were rendered with, and the call's ship,
+  :class:`madview.render.headless.Framing` the baselines were rendered with, and the call's ship,
   scenario, size, camera, frame and lod) and the comparison renders with exactly that
   camera, so an edit that makes a clip reach further (a wing that swings wider) fails only
   where the ship changed, with a diff around the moved part. Commit it with the PNGs. Without

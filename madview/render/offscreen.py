@@ -1,7 +1,7 @@
 """The one offscreen pipeline: context, renderer, scene upload, framing, extras, labels, read-back.
 
 ``madview render`` (:func:`madview.render.capture.render_frames`), ``madview snapshot``, the
-pytest fixture and ``make demo`` (:class:`madview.headless.Headless`, a subclass) all draw
+pytest fixture and ``make demo`` (:class:`madview.render.headless.Headless`, a subclass) all draw
 through :meth:`Offscreen.frames`::
 
     with Offscreen("egl") as off:

@@ -186,7 +186,7 @@ class _ShipBench:
     _inst = None
 
     def __init__(self):
-        from madview.headless import Headless
+        from madview.render.headless import Headless
 
         self.dir = Path(tempfile.mkdtemp(prefix="madview-fuzz-"))
         shutil.copytree(SHIPS / "R1", self.dir / "R1")

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from madview.headless import Headless
 from madview.qa.imagecompare import check_baseline, compare_images
+from madview.render.headless import Headless
 from madview.resources import assets_dir
 from madview.scenario import Scenario, clip_duration
 from madview.ship import load_ship

@@ -43,7 +43,7 @@ def _render(tmp_path, name, *flags):
 
 def _pivots_px():
     """The pivots' pixels as the renderer projects them, with the camera ``madview render`` frames."""
-    from madview.headless import _worlds
+    from madview.render.headless import _worlds
 
     ship = load_ship(SHIP)
     scene = SceneData.from_ship(ship)
@@ -113,7 +113,7 @@ def test_draw_labels_is_pure_and_empty_is_a_copy():
 
 @pytest.mark.parametrize("labels", [False, True])
 def test_headless_images_option(labels):
-    from madview.headless import Headless
+    from madview.render.headless import Headless
 
     ship = load_ship(SHIP)
     with Headless(backend="egl") as hl:

@@ -20,9 +20,9 @@ from PIL import Image
 
 from madview.cli import build_parser
 from madview.cli import main as cli_main
-from madview.headless import Headless
 from madview.render import capture
 from madview.render.capture import gif_timing, render_frames
+from madview.render.headless import Headless
 from madview.render.labels import project
 from madview.render.offscreen import (
     Offscreen,

@@ -14,10 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import madview.headless  # noqa: F401  (keep GL modules loaded across pytester's in-process runs)
+# keep GL modules loaded across pytester's in-process runs (pytester drops modules an inner run
+# imported: a GL module imported afresh in the next run renders wrong pictures)
 import madview.qa.snapshot  # noqa: F401
-import madview.render.camera  # noqa: F401  (pytester drops modules an inner run imported: a GL module
-import madview.render.context  # noqa: F401  imported afresh in the next run renders wrong pictures)
+import madview.render.camera  # noqa: F401
+import madview.render.context  # noqa: F401
+import madview.render.headless  # noqa: F401
 import madview.render.labels  # noqa: F401
 import madview.render.renderer  # noqa: F401
 import madview.ship  # noqa: F401
@@ -69,7 +71,7 @@ def test_plugin_is_registered_and_light(pytester):
     out = r.stdout.str()
     assert "--madview-update-baselines" in out and "madview_baselines" in out
     code = (
-        "import sys, madview.qa.pytest_plugin; bad = [m for m in ('moderngl', 'numpy', 'madview.headless', "
+        "import sys, madview.qa.pytest_plugin; bad = [m for m in ('moderngl', 'numpy', 'madview.render.headless', "
         "'madview.qa.snapshot') if m in sys.modules]; print(bad); assert not bad"
     )
     import subprocess

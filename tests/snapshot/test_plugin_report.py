@@ -8,9 +8,11 @@ import jsonschema
 import pytest
 from snapfleet import copy_ships, move_kestrel_wing
 
-import madview.headless  # noqa: F401  (pytester drops the modules an inner run imported; a GL module
-import madview.qa.snapshot  # noqa: F401  imported afresh in a later run draws wrong pictures, so the
-import madview.render.context  # noqa: F401  GL modules are loaded here, before the inner runs)
+# pytester drops the modules an inner run imported; a GL module imported afresh in a later run
+# draws wrong pictures, so the GL modules are loaded here, before the inner runs
+import madview.qa.snapshot  # noqa: F401
+import madview.render.context  # noqa: F401
+import madview.render.headless  # noqa: F401
 import madview.render.renderer  # noqa: F401
 import madview.ship  # noqa: F401
 

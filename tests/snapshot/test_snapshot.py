@@ -571,7 +571,7 @@ def _magenta(path: Path):
 
 
 def test_manifest_keeps_each_views_camera(recorded, renderer, fleet):
-    from madview.headless import Framing
+    from madview.render.headless import Framing
 
     out, _ = recorded
     man = json.loads((out / "manifest.json").read_text())
@@ -607,7 +607,7 @@ def test_manifest_keeps_each_views_camera(recorded, renderer, fleet):
 def test_wider_swing_diff_stays_around_the_wing(fleet, recorded, wider, renderer, tmp_path):
     """The edit makes the clip reach further, so a fresh framing would move the camera; compare
     uses the recorded camera, and only the moved wing differs."""
-    from madview.headless import Framing
+    from madview.render.headless import Framing
 
     orig, _ = fleet
     out, _ = recorded

@@ -49,7 +49,7 @@ The camera
 does for a GIF; ``"times"``: on the times shown), so adding a time does not move it, and
 stores that framing in ``manifest.json`` under ``views.NAME.framing``: azimuth, elevation,
 distance, target, field of view, clip radius, and the box the ground grid is laid out for
-(:class:`madview.headless.Framing`). ``compare`` renders each view with exactly that
+(:class:`madview.render.headless.Framing`). ``compare`` renders each view with exactly that
 framing, so an edit that changes how far a clip reaches (a wing that swings wider) does not
 re-frame the picture: only the moved part differs, and the diff points at it. A view is
 framed anew, with a note, when ``--reframe`` is given, when the manifest has no framing for

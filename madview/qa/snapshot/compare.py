@@ -299,10 +299,10 @@ def _clear_old_failures(fail_dir: Path) -> None:
 
 
 def stored_framing(record: dict | None, view: ViewSpec):
-    """The recorded :class:`~madview.headless.Framing` of ``view`` (from the manifest's
+    """The recorded :class:`~madview.render.headless.Framing` of ``view`` (from the manifest's
     ``views`` or a fixture's ``NAME.camera.json``), or (None, why not) when there is none
     or the SPEC changed what the camera depends on since."""
-    from madview.headless import Framing
+    from madview.render.headless import Framing
 
     if not isinstance(record, dict) or "framing" not in record:
         return None, "no camera was recorded for it"

@@ -90,8 +90,8 @@ def _entry_tile(out: Path, e: dict):
 def _record_view(r: SnapshotRenderer, view: ViewSpec, args) -> dict:
     """Render one view (fresh framing, or the primary's for an alternate) and write its PNGs.
     Returns {"view": record, "entries": [...], "images": [paths]}: runs in a worker with --jobs."""
-    from madview.headless import Framing
     from madview.qa.imagecompare import save_image
+    from madview.render.headless import Framing
 
     out, hashes_only, alt, primary_framings, primary_entries, backend = args
     try:

@@ -44,7 +44,7 @@ class SnapshotRenderer:
     @property
     def headless(self):
         if self._hl is None:
-            from madview.headless import Headless
+            from madview.render.headless import Headless
 
             self._hl = Headless(self.backend, self.samples)
         return self._hl
@@ -95,16 +95,16 @@ class SnapshotRenderer:
         return ship, sc, shown, over, times
 
     def frame(self, view: ViewSpec):
-        """The :class:`~madview.headless.Framing` (camera and grid box) a fresh render of ``view``
+        """The :class:`~madview.render.headless.Framing` (camera and grid box) a fresh render of ``view``
         uses: fitted to the whole clip (``frame = "clip"``) or to the times shown."""
-        from madview.headless import Headless
+        from madview.render.headless import Headless
 
         ship, sc, shown, over, _ = self._plan(view)
         return Headless.framing(ship, sc, shown, size=view.size, camera=view.camera, frame_over_times=over)
 
     def render(self, view: ViewSpec, framing=None) -> list[tuple[Shot, float, np.ndarray]]:
         """(shot, seconds, RGBA image) for each time of ``view``; with ``framing`` (a
-        :class:`~madview.headless.Framing`, e.g. the one recorded) exactly that camera."""
+        :class:`~madview.render.headless.Framing`, e.g. the one recorded) exactly that camera."""
         from madview.render.renderer import RenderOptions
         from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR
 
