@@ -11,17 +11,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import PurePosixPath
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from madview import datasource, formats
 from madview.errors import MadviewError, MissingFileError
 from madview.findings import ERROR, INFO, WARNING, Finding
-from madview.formats import geo as geo_fmt
-from madview.formats import lif as lif_fmt
-from madview.formats import lod as lod_fmt
-from madview.formats import mad as mad_fmt
 from madview.formats import shp as shp_fmt
+
+if TYPE_CHECKING:  # the readers are reached through formats.FORMATS (formats.for_role)
+    from madview.formats import geo as geo_fmt
+    from madview.formats import lif as lif_fmt
+    from madview.formats import lod as lod_fmt
+    from madview.formats import mad as mad_fmt
 
 MESH_EXTS = formats.extensions(formats.MESH)
 
@@ -203,7 +206,7 @@ def _load_textures(ship: Ship, search: datasource.SearchPath, mesh_rel: str, geo
                 )
             )
             continue
-        textures[m.texture] = lif_fmt.read(res)
+        textures[m.texture] = formats.for_role(formats.TEXTURE, rel).read(res)
         files[m.texture] = res.display
         if res.loose_path is not None:
             ship.watch.append(res.loose_path)
@@ -347,7 +350,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
     ship.race = race.rsplit("\\", 1)[-1]
     res = search.require(rel, "ship script")
     _note(ship, "shp", res)
-    shp = shp_fmt.read(res)
+    shp: shp_fmt.ShpFile = formats.for_role(formats.SHIP, rel).read(res)
     ship.shp = shp
     ship.findings.extend(shp.findings)
     if shp.lod_file:
@@ -371,7 +374,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
         lres = soft(require_lod)
         if lres is not None:
             _note(ship, "lod", lres)
-            ship.lod = soft(lod_fmt.read, lres)
+            ship.lod = soft(formats.for_role(formats.LOD, lod_rel).read, lres)
             if ship.lod is not None:
                 ship.findings.extend(ship.lod.findings)
         lod_file = ship.lod
@@ -399,7 +402,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
                 continue
             role = "geo" if not ship.lods else f"geo{level.index}"
             _note(ship, role, mres)
-            g = soft(geo_fmt.read, mres)
+            g = soft(formats.for_role(formats.MESH, mesh_rel).read, mres)
             if g is None:
                 continue
             ship.lods.append(g)
@@ -415,7 +418,7 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
     mres = search.find(mad_rel)
     if mres is not None:
         _note(ship, "mad", mres)
-        ship.mad = soft(mad_fmt.read, mres)
+        ship.mad = soft(formats.for_role(formats.ANIMATION, mad_rel).read, mres)
         ship.findings.extend(ship.mad.findings if ship.mad is not None else [])
         if not shp.bind_animations:
             ship.findings.append(_mad_not_bound(shp, mres.display, ship.files["shp"]))

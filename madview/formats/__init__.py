@@ -4,7 +4,8 @@
 trimesh's ``exchange`` loaders). Ship loading (:mod:`madview.ship`), ``madview info`` and
 ``madview check`` dispatch through it, so a new format — a Homeworld Remastered ``.hod``, say —
 is one module in this package with ``read(source)`` (and ``write(obj)`` where it is written)
-plus one :func:`register` line below. A module may also define ``summary(obj) -> dict`` for
+plus one :func:`register` line below. Ship loading reads each file a ``.shp`` leads to (LOD,
+meshes, textures, ``.mad``) through :func:`for_role`. A module may also define ``summary(obj) -> dict`` for
 ``madview info``; otherwise info shows what it knows of the kind.
 
 Importing this package imports no format module: :meth:`FileFormat.module` loads one on first use.
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import PurePosixPath
 from types import ModuleType
 
-__all__ = ["FORMATS", "FileFormat", "by_extension", "extensions", "format_of", "register"]
+__all__ = ["FORMATS", "FileFormat", "by_extension", "extensions", "for_role", "format_of", "register"]
 
 #: what a file is for, as ship loading sees it
 SHIP, MESH, ANIMATION, TEXTURE, LOD, ARCHIVE = "ship", "mesh", "animation", "texture", "lod", "archive"
@@ -61,6 +62,19 @@ def format_of(name: str) -> FileFormat | None:
 
 def by_extension(ext: str) -> FileFormat | None:
     return FORMATS.get(ext.lower())
+
+
+def for_role(role: str, name: str = "") -> FileFormat:
+    """The format that reads a file of ``role`` named ``name``: the one registered for its
+    extension when that has the role, else the role's first (ship loading reads what a
+    ``LODFile`` line names as a LOD, whatever its extension, as the game does)."""
+    fmt = format_of(name)
+    if fmt is not None and fmt.role == role:
+        return fmt
+    for fmt in FORMATS.values():
+        if fmt.role == role:
+            return fmt
+    raise KeyError(f"no format registered for the role {role!r}")
 
 
 def extensions(*roles: str) -> tuple[str, ...]:

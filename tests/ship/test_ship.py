@@ -441,3 +441,40 @@ def test_mad_not_bound_gives_the_line_of_the_mad_keys(tmp_path):
     shp.write_text(shp.read_text().replace("MadDockAnims", "; MadDockAnims").replace("MadStartInfo", "; M"))
     (f,) = codes(load_ship(shp), "MAD_NOT_BOUND")
     assert f.line is None  # nothing in the .shp to point at
+
+
+def test_ship_loading_reads_every_file_through_the_format_registry(monkeypatch):
+    """.shp, .lod, meshes, textures and .mad are read by the formats.FORMATS entries: a format
+    registered there in place of one (a new reader) is what load_ship uses."""
+    from madview import formats
+
+    seen: list[tuple[str, str]] = []
+
+    class Recording(formats.FileFormat):
+        def read(self, source):
+            seen.append((self.ext, source.display))
+            return super().read(source)
+
+    for ext, f in list(formats.FORMATS.items()):
+        monkeypatch.setitem(
+            formats.FORMATS, ext, Recording(f.ext, f.kind, f.module_name, f.role, f.description)
+        )
+    ship = load_ship(R1 / "Kestrel.shp")
+    exts = [e for e, _ in seen]
+    assert exts[:2] == [".shp", ".lod"] and exts[-1] == ".mad", seen
+    assert exts.count(".geo") == len(ship.lods) >= 1 and ".lif" in exts, seen
+    assert len(seen) == 3 + len(ship.lods) + sum(1 for t, _ in ship.lod_textures for v in t.values() if v), (
+        seen
+    )
+
+
+def test_for_role_picks_the_registered_reader_of_a_role():
+    from madview import formats
+
+    assert formats.for_role(formats.MESH, "R1/a.PEO") is formats.FORMATS[".peo"]
+    assert formats.for_role(formats.MESH, "R1/a.geo") is formats.FORMATS[".geo"]
+    # a LODFile line may name any file: it is read as a LOD all the same
+    assert formats.for_role(formats.LOD, "R1/kestrel.txt") is formats.FORMATS[".lod"]
+    assert formats.for_role(formats.LOD, "R1/kestrel.mad") is formats.FORMATS[".lod"]
+    with pytest.raises(KeyError):
+        formats.for_role("sound")
