@@ -9,7 +9,8 @@ Angles in degrees:
 
 The default is a three-quarter front view: in front of the nose, to the ship's left,
 above it (azimuth -35, elevation 25). Matrices are math convention (column vectors),
-float32, for OpenGL clip space (right-handed view, -z into the screen).
+float32, for OpenGL clip space (right-handed view, -z into the screen). The look-at and
+projection matrices are pyrr's (``pyrr.matrix44``; it builds row-vector matrices, transposed here).
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
+from pyrr import matrix44
 
 __all__ = [
     "DEFAULT_AZIMUTH",
@@ -35,35 +38,27 @@ FORWARD = np.array([0.0, 0.0, 1.0])
 RIGHT = np.array([0.0, 1.0, 0.0])
 
 
-def look_at(eye, target, up=UP) -> np.ndarray:
-    """View matrix (4, 4) float32 looking from ``eye`` at ``target``."""
+def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = UP) -> np.ndarray:
+    """View matrix (4, 4) float32 looking from ``eye`` at ``target``: pyrr's look-at (row vectors,
+    so transposed here), guarded where it has no answer (the eye on the target: look along -z;
+    looking along ``up``: another up)."""
     eye = np.asarray(eye, np.float64)
     target = np.asarray(target, np.float64)
-    f = target - eye
-    fl = np.linalg.norm(f)
-    f = f / fl if fl > 0 else -FORWARD
     up = np.asarray(up, np.float64)
-    s = np.cross(f, up)
-    if np.linalg.norm(s) < 1e-9:  # looking along the up axis
-        s = np.cross(f, FORWARD if abs(f @ FORWARD) < 0.9 else RIGHT)
-    s /= np.linalg.norm(s)
-    u = np.cross(s, f)
-    m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
-    return m.astype(np.float32)
+    f = target - eye
+    fl = float(np.linalg.norm(f))
+    if not fl > 0:
+        f, fl = -FORWARD, 1.0
+        target = eye + f
+    if np.linalg.norm(np.cross(f / fl, up)) < 1e-9:  # looking along the up axis
+        up = FORWARD if abs(f @ FORWARD) < 0.9 * fl else RIGHT
+    return np.asarray(matrix44.create_look_at(eye, target, up, dtype=np.float64).T, np.float32)
 
 
 def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
-    """OpenGL perspective projection (4, 4) float32."""
-    f = 1.0 / math.tan(math.radians(fov_y_deg) / 2.0)
-    m = np.zeros((4, 4))
-    m[0, 0] = f / aspect
-    m[1, 1] = f
-    m[2, 2] = (far + near) / (near - far)
-    m[2, 3] = 2.0 * far * near / (near - far)
-    m[3, 2] = -1.0
-    return m.astype(np.float32)
+    """OpenGL perspective projection (4, 4) float32 (pyrr's, transposed to column vectors)."""
+    m = matrix44.create_perspective_projection(fov_y_deg, aspect, near, far, dtype=np.float64)
+    return np.asarray(m.T, np.float32)
 
 
 @dataclass
