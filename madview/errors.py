@@ -8,6 +8,10 @@ from __future__ import annotations
 
 import errno
 import os
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from madview.findings import Finding
 
 # C0 controls, DEL and C1 controls: bytes from a file (an ESC sequence, a bare CR) must never reach
 # the terminal raw, where they could rewrite the screen or split a one-line message
@@ -134,6 +138,10 @@ class FormatError(MadviewError):
 
 class MissingFileError(MadviewError):
     """A file a ship needs that could not be found: says what was looked for and where."""
+
+    #: the finding it stands for, where the loader knows one (MESH_MISSING at the .lod line, ...):
+    #: what ``madview check`` reports (:func:`madview.ship.finding_of`)
+    finding: Finding | None = None
 
 
 class AnimationNotFound(MadviewError):

@@ -241,8 +241,8 @@ def finding_of(e: MadviewError, shown: str | None = None) -> Finding:
     .lod line ...), a reader's FormatError (its code, file and offset), else FILE_MISSING."""
     from madview.errors import FormatError
 
-    given = getattr(e, "finding", None)
-    if isinstance(given, Finding):
+    given = e.finding if isinstance(e, MissingFileError) else None
+    if given is not None:
         return given
     if isinstance(e, FormatError):
         return Finding(

@@ -572,7 +572,9 @@ def _material_json(dm, m: int, texture: int | None) -> dict:
     return out
 
 
-def _sampled_animation(ship: Ship, rig, anim_index: int, fps: float):
+def _sampled_animation(
+    ship: Ship, rig, anim_index: int, fps: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
     """Key times (float32) and local matrices (N, O, 4, 4) from the game's evaluation, and the moved mask."""
     from madview.scenario import Scenario, clip_duration, frames
 
@@ -633,7 +635,7 @@ def build_gltf(
     if fps is not None and not (math.isfinite(float(fps)) and 0 < float(fps) <= 1000):
         raise UsageError(f"--fps {fps}: expected a rate above 0 and at most 1000 frames per second")
     mad = ship.mad
-    fps_used = None
+    fps_used = 0.0  # the rate animations are sampled at, where any are
     wanted: list[int] = []
     if pose is not None:
         if anims:
@@ -649,7 +651,7 @@ def build_gltf(
         raise UsageError(f"{ship.name}: no .mad loaded, so no animation {anims[0]!r} to export")
 
     rig = None
-    samples = []
+    samples: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]] = []
     if wanted:
         from madview.scenario import rig_for
 
@@ -982,12 +984,13 @@ def validator_available() -> bool:
 def validate_gltf(path) -> ValidationReport:
     """Run the Khronos glTF validator (npm ``gltf-validator``, under node) on a .glb/.gltf file."""
     np_ = _node_path()
-    if np_ is None:
+    node = shutil.which("node")
+    if np_ is None or node is None:
         raise MadviewError("the Khronos glTF validator is not installed (npm install -g gltf-validator)")
     env = dict(os.environ)
     env["NODE_PATH"] = np_ + (os.pathsep + env["NODE_PATH"] if env.get("NODE_PATH") else "")
     p = subprocess.run(
-        [shutil.which("node"), "-e", _VALIDATE_JS, str(Path(path).resolve())],
+        [node, "-e", _VALIDATE_JS, str(Path(path).resolve())],
         capture_output=True,
         text=True,
         env=env,

@@ -264,8 +264,9 @@ def import_scene(
     C4[:3, :3] = C
     top = list(scene.nodes[scene.roots[0]].children) if madview_frame else list(scene.roots)
     if name is None:
-        hw = scene.extras.get("homeworld") if isinstance(scene.extras.get("homeworld"), dict) else {}
-        name = hw.get("ship") or (scene.nodes[scene.roots[0]].name if madview_frame else Path(src).stem)
+        name = _homeworld(scene.extras).get("ship") or (
+            scene.nodes[scene.roots[0]].name if madview_frame else Path(src).stem
+        )
     ship = gltfread.safe_name(str(name), "Ship")
     if ship != name:
         say(f"ship name {name!r} written as {ship!r} (game file names: letters, digits, _)")
@@ -276,9 +277,9 @@ def import_scene(
 
     # an explicit stack, not recursion: a 20,000-deep chain imports like any other hierarchy
     seen: set[int] = set()
-    stack = [(r, -1) for r in reversed(top)]
-    while stack:
-        n, par = stack.pop()
+    todo = [(r, -1) for r in reversed(top)]
+    while todo:
+        n, par = todo.pop()
         if n in seen:  # one parent per node (gltfread checks): a root that is also a child, or listed twice
             say(f"node {n} {scene.nodes[n].name!r} is reached twice from the scene's roots: imported once")
             continue
@@ -286,7 +287,7 @@ def import_scene(
         me = len(order)
         order.append(n)
         obj_parent.append(par)
-        stack.extend((c, me) for c in reversed(scene.nodes[n].children))
+        todo.extend((c, me) for c in reversed(scene.nodes[n].children))
     if not order:
         raise MadviewError(f"{src}: the scene has no nodes to import")
     if len(order) > 65535:
@@ -296,10 +297,10 @@ def import_scene(
     # becomes 'Kestrel' when no other object has that name
     taken = set(raw)
     for i, nm in enumerate(raw):
-        m = re.fullmatch(r"(.+)\.\d{3}", nm)
-        if m and m.group(1) not in taken:
-            taken.add(m.group(1))
-            raw[i] = m.group(1)
+        dup = re.fullmatch(r"(.+)\.\d{3}", nm)
+        if dup and dup.group(1) not in taken:
+            taken.add(dup.group(1))
+            raw[i] = dup.group(1)
     names = _unique(raw, fold=str)
     for i, n in enumerate(order):
         if names[i] != scene.nodes[n].name:
@@ -314,12 +315,7 @@ def import_scene(
         if nd.mesh is not None and 0 <= nd.mesh < len(scene.meshes):
             for pr in scene.meshes[nd.mesh]:
                 if pr.triangles.size:
-                    used_mats.setdefault(
-                        pr.material
-                        if pr.material is not None and 0 <= pr.material < len(scene.materials)
-                        else None,
-                        len(used_mats),
-                    )
+                    used_mats.setdefault(_material(scene, pr), len(used_mats))
     geo_mats, lifs, tex_names = _materials(scene, used_mats, src, say)
 
     # ---- meshes
@@ -348,12 +344,7 @@ def import_scene(
                 nrm_l.append(nr)
                 uv_l.append(uv)
                 tri_l.append(pr.triangles + base)
-                m = (
-                    pr.material
-                    if pr.material is not None and 0 <= pr.material < len(scene.materials)
-                    else None
-                )
-                mat_l.append(np.full(pr.triangles.shape[0], used_mats[m], np.int64))
+                mat_l.append(np.full(pr.triangles.shape[0], used_mats[_material(scene, pr)], np.int64))
                 base += nv
         objects.append(_geo_object(names[i], pos_l, nrm_l, uv_l, tri_l, mat_l, rest[i], src))
         n_tris += int(objects[-1].polygons.shape[0])
@@ -365,8 +356,7 @@ def import_scene(
     at = 0
     raw_names = []
     for a in scene.animations:
-        chans = [c for c in a.channels if c.node in obj_of_node]
-        if not chans:
+        if not any(c.node in obj_of_node for c in a.channels):
             say(f"animation {a.name!r} moves no imported node: left out")
             continue
         raw_names.append(a)
@@ -383,66 +373,13 @@ def import_scene(
                 f"animation {cname!r}: {dur:g} s is not a whole number of frames at {fps:g} fps; "
                 f"it lasts {nf} frames (its end is sampled at the last frame)"
             )
-        hw = a.extras.get("homeworld") if isinstance(a.extras.get("homeworld"), dict) else {}
-        flags = 1 if hw.get("loop") else 0
+        flags = 1 if _homeworld(a.extras).get("loop") else 0
         clips.append(ClipSpan(cname, at, at + nf, flags))
         clip_anim.append(a)
         at += nf + 1
 
     # ---- targets: per animated object, its samples in every clip it takes part in
-    animated_nodes = sorted(
-        {c.node for a in clip_anim for c in a.channels if c.node in obj_of_node}, key=lambda n: obj_of_node[n]
-    )
-    targets: list[TrackTarget] = []
-    if animated_nodes:
-        seqs = []
-        for n in animated_nodes:
-            parts = []
-            for ci, (c, a) in enumerate(zip(clips, clip_anim)):
-                if not any(ch.node == n for ch in a.channels):
-                    continue
-                k = np.arange(c.end - c.start + 1)
-                t = a.t0 + np.minimum(k / fps, a.t1 - a.t0)
-                local = C4 @ gltfread.sample_local(scene, a, n, t) @ C4.T
-                parts.append((ci, c.start + k, local, t, a))
-            seqs.append(parts)
-        longest = max(sum(p[2].shape[0] for p in parts) for parts in seqs)
-        stack = np.zeros((longest, len(seqs), 4, 4))
-        for j, parts in enumerate(seqs):
-            m = np.concatenate([p[2] for p in parts])
-            stack[: m.shape[0], j] = m
-            stack[m.shape[0] :, j] = m[-1]
-        chans = matrices_to_channels(stack)
-        for j, (n, parts) in enumerate(zip(animated_nodes, seqs)):
-            o = obj_of_node[n]
-            tg = TrackTarget(names[o], [], [], [], [], [])
-            at0 = 0
-            scale_bad = 0.0
-            for ci, frames, local, _t, a in parts:
-                cnt = frames.shape[0]
-                tg.clips.append(ci)
-                tg.frames.append(frames)
-                tg.channels.append(chans[at0 : at0 + cnt, j])
-                sc = np.linalg.norm(local[:, :3, :3], axis=1)
-                scale_bad = max(scale_bad, float(np.abs(sc - 1).max()))
-                u, _, vt = np.linalg.svd(local[:, :3, :3])
-                tg.rot.append(u @ vt)
-                tg.trans.append(local[:, :3, 3])
-                kt = set()
-                for ch in a.channels:
-                    if ch.node == n:
-                        kt |= set(np.round(ch.times, 6).tolist())
-                tg.keys_in += len(kt)
-                kf = np.clip(np.round((np.array(sorted(kt)) - a.t0) * fps).astype(np.int64), 0, cnt - 1)
-                if len(kf) * 3 <= cnt:  # sparse source keys (not a baked, every-frame export)
-                    tg.hints |= {int(frames[0] + f) for f in kf}
-                at0 += cnt
-            if scale_bad > 1e-4:
-                say(
-                    f"object {names[o]!r}: scaled by up to {1 + scale_bad:g} while animated; the game's "
-                    "animated matrices have no scale, so the scale is dropped"
-                )
-            targets.append(tg)
+    targets = _track_targets(scene, clips, clip_anim, obj_of_node, names, C4, fps, say)
     fits: list[TrackFit] = []
     if targets:
         fits = Fitter(clips, targets, fps, tol_u, tol_d).fit()
@@ -455,7 +392,7 @@ def import_scene(
 
     # the glTF (its nodes, animations and the samples taken from them) is let go before the files
     # are written, the step that needs the most memory of its own
-    scene = clip_anim = raw_names = seqs = stack = chans = None
+    del scene, clip_anim, raw_names
 
     # ---- kinds -> .shp groups
     groups: dict[str, dict[str, list[str]]] = {}
@@ -476,8 +413,8 @@ def import_scene(
         roles = ROLES[:2] if kind == "door" else ROLES
         lists = [list(g[r]) for r in roles]
         if kind == "dock":
-            for a, b in ((0, 1), (2, 3)):
-                la, lb = lists[a], lists[b]
+            for i_open, i_close in ((0, 1), (2, 3)):
+                la, lb = lists[i_open], lists[i_close]
                 if la and lb and len(la) != len(lb):
                     short, long_ = (la, lb) if len(la) < len(lb) else (lb, la)
                     while len(short) < len(long_):
@@ -562,6 +499,94 @@ def import_scene(
     )
 
 
+def _track_targets(
+    scene: gltfread.GltfScene,
+    clips: list[ClipSpan],
+    clip_anim: list[gltfread.GAnimation],
+    obj_of_node: dict[int, int],
+    names: list[str],
+    C4: np.ndarray,
+    fps: float,
+    say,
+) -> list[TrackTarget]:
+    """Per animated object, its local matrices sampled at every frame of each clip it takes part
+    in (``C4``: glTF frame -> game frame), as the fitter's targets."""
+    animated_nodes = sorted(
+        {c.node for a in clip_anim for c in a.channels if c.node in obj_of_node}, key=lambda n: obj_of_node[n]
+    )
+    if not animated_nodes:
+        return []
+    targets: list[TrackTarget] = []
+    seqs = []
+    for n in animated_nodes:
+        parts = []
+        for ci, (c, a) in enumerate(zip(clips, clip_anim)):
+            if not any(ch.node == n for ch in a.channels):
+                continue
+            k = np.arange(c.end - c.start + 1)
+            t = a.t0 + np.minimum(k / fps, a.t1 - a.t0)
+            local = C4 @ gltfread.sample_local(scene, a, n, t) @ C4.T
+            parts.append((ci, c.start + k, local, t, a))
+        seqs.append(parts)
+    longest = max(sum(p[2].shape[0] for p in parts) for parts in seqs)
+    stack = np.zeros((longest, len(seqs), 4, 4))
+    for j, parts in enumerate(seqs):
+        m = np.concatenate([p[2] for p in parts])
+        stack[: m.shape[0], j] = m
+        stack[m.shape[0] :, j] = m[-1]
+    chans = matrices_to_channels(stack)
+    for j, (n, parts) in enumerate(zip(animated_nodes, seqs)):
+        o = obj_of_node[n]
+        tg = TrackTarget(names[o], [], [], [], [], [])
+        at0 = 0
+        scale_bad = 0.0
+        for ci, frames, local, _t, a in parts:
+            cnt = frames.shape[0]
+            tg.clips.append(ci)
+            tg.frames.append(frames)
+            tg.channels.append(chans[at0 : at0 + cnt, j])
+            sc = np.linalg.norm(local[:, :3, :3], axis=1)
+            scale_bad = max(scale_bad, float(np.abs(sc - 1).max()))
+            u, _, vt = np.linalg.svd(local[:, :3, :3])
+            tg.rot.append(u @ vt)
+            tg.trans.append(local[:, :3, 3])
+            kt = set()
+            for ch in a.channels:
+                if ch.node == n:
+                    kt |= set(np.round(ch.times, 6).tolist())
+            tg.keys_in += len(kt)
+            kf = np.clip(np.round((np.array(sorted(kt)) - a.t0) * fps).astype(np.int64), 0, cnt - 1)
+            if len(kf) * 3 <= cnt:  # sparse source keys (not a baked, every-frame export)
+                tg.hints |= {int(frames[0] + f) for f in kf}
+            at0 += cnt
+        if scale_bad > 1e-4:
+            say(
+                f"object {names[o]!r}: scaled by up to {1 + scale_bad:g} while animated; the game's "
+                "animated matrices have no scale, so the scale is dropped"
+            )
+        targets.append(tg)
+    return targets
+
+
+def _homeworld(extras: dict) -> dict:
+    """``extras.homeworld`` (what madview's own export stores), or an empty dict."""
+    hw = extras.get("homeworld")
+    return hw if isinstance(hw, dict) else {}
+
+
+def _material(scene: gltfread.GltfScene, pr: gltfread.GPrimitive) -> int | None:
+    """The primitive's material index, or None (none, or one the scene lacks: the default)."""
+    m = pr.material
+    return m if m is not None and 0 <= m < len(scene.materials) else None
+
+
+def _rgba(value: object, default) -> tuple[int, int, int, int]:
+    """An RGB list from ``extras.homeworld`` (madview's export keeps the GEO colours), else
+    ``default``, as an opaque 0..255 colour."""
+    c = value if isinstance(value, list) and len(value) >= 3 else list(default)
+    return int(c[0]), int(c[1]), int(c[2]), 255
+
+
 def _vertex_normals(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     fn = np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])
     vn = np.zeros_like(p)
@@ -644,7 +669,7 @@ def _geo_object(name, pos_l, nrm_l, uv_l, tri_l, mat_l, rest, src):
 
 def _link(objects, parent):
     kids: dict[int, list[int]] = {}
-    roots = []
+    roots: list[int] = []
     for i, p in enumerate(parent):
         (kids.setdefault(p, []) if p >= 0 else roots).append(i)
     for i, o in enumerate(objects):
@@ -680,16 +705,13 @@ def _materials(scene, used_mats, src, say):
         for t in _TAG.findall(mname):
             tags |= {w.lower() for w in t.split()}
         mname = _TAG.sub(" ", mname).strip() or f"material{m}"
-        hw = gm.extras.get("homeworld") if isinstance(gm.extras.get("homeworld"), dict) else {}
+        hw = _homeworld(gm.extras)
         flags = int(hw.get("flags", 2)) & ~(16 | 32) if isinstance(hw.get("flags", 2), int) else 2
         if gm.double_sided:
             flags |= 8
         if max(gm.emissive) > 0 or gm.emissive_image is not None:
             flags |= 64
         diffuse = tuple(int(round(min(1, max(0, c)) * 255)) for c in gm.base_color[:3])
-        amb = hw.get("ambient") if isinstance(hw.get("ambient"), list) else [int(c * 0.3) for c in diffuse]
-        spec = hw.get("specular") if isinstance(hw.get("specular"), list) else [64, 64, 64]
-        dif = hw.get("diffuse") if isinstance(hw.get("diffuse"), list) else list(diffuse)
         tex = None
         img_i = gm.image
         if img_i is not None and scene.images[img_i].rgba is not None:
@@ -734,9 +756,9 @@ def _materials(scene, used_mats, src, say):
         mats.append(
             geo_fmt.GeoMaterial(
                 mname,
-                (*[int(c) for c in amb[:3]], 255),
-                (*[int(c) for c in dif[:3]], 255),
-                (*[int(c) for c in spec[:3]], 255),
+                _rgba(hw.get("ambient"), [int(c * 0.3) for c in diffuse]),
+                _rgba(hw.get("diffuse"), diffuse),
+                _rgba(hw.get("specular"), (64, 64, 64)),
                 1.0,
                 tex,
                 flags,
@@ -755,7 +777,7 @@ def _lif(rgba: np.ndarray, masks: dict, name: str, say):
     W, H = min(_pow2(w), 4096), min(_pow2(h), 4096)
     if (W, H) != (w, h):
         say(f"texture {name!r}: {w}x{h} resized to {W}x{H} (the game's textures are powers of two)")
-        rgba = np.asarray(Image.fromarray(rgba, "RGBA").resize((W, H), Image.LANCZOS), np.uint8)
+        rgba = np.asarray(Image.fromarray(rgba, "RGBA").resize((W, H), Image.Resampling.LANCZOS), np.uint8)
     flags = lif_fmt.FLAG_ALPHA
     team = {}
     for k, (team_name, flag) in enumerate((("base", lif_fmt.FLAG_TEAM0), ("stripe", lif_fmt.FLAG_TEAM1))):
@@ -766,7 +788,10 @@ def _lif(rgba: np.ndarray, masks: dict, name: str, say):
             arr = np.full((H, W), 255, np.uint8)
         else:
             arr = np.asarray(
-                Image.fromarray(np.ascontiguousarray(m[..., 0]), "L").resize((W, H), Image.BILINEAR), np.uint8
+                Image.fromarray(np.ascontiguousarray(m[..., 0]), "L").resize(
+                    (W, H), Image.Resampling.BILINEAR
+                ),
+                np.uint8,
             )
         team[k] = arr
         flags |= flag

@@ -470,7 +470,7 @@ def _load(g, path: Path) -> GltfScene:
     mesh_names = []
     # primitives that name the same accessors (an exporter that writes each distinct array once)
     # share one set of read-only arrays
-    decoded: dict[tuple, tuple] = {}
+    decoded: dict[tuple, tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray]] = {}
     for mi, mesh in enumerate(g.meshes):
         g.meshes[mi] = None
         prims = []

@@ -233,7 +233,10 @@ class _SequenceWriter(FrameWriter):
 
     def __init__(self, path, fps, force):
         super().__init__(path, fps)
-        self.pattern = _pattern(str(path))
+        pattern = _pattern(str(path))
+        if pattern is None:
+            raise UsageError(f"output {str(path)!r} is not a frame pattern like frame_{{:04d}}.png")
+        self.pattern = pattern
         self.force = force
 
     def append(self, frame):
@@ -357,14 +360,14 @@ class _Mp4Writer(FrameWriter):
         self.frames += 1
 
     def close(self):
-        if self._gen is not None:
-            gen, self._gen = self._gen, None
+        if self._gen is not None and self._tmp is not None:
+            gen, tmp, self._gen = self._gen, self._tmp, None
             try:
                 gen.close()
             except Exception as exc:
-                self._tmp.unlink(missing_ok=True)
+                tmp.unlink(missing_ok=True)
                 raise RenderError(f"capture: ffmpeg failed writing {self.path} ({exc})") from None
-            os.replace(self._tmp, self.path)
+            os.replace(tmp, self.path)
             self.written.append(self.path)
         return self.written
 
