@@ -129,19 +129,21 @@ class Resource:
         """Seconds since the epoch: the loose file's mtime now, or the archive entry's timeStamp."""
         if self.entry is not None:
             return float(self.entry.timestamp)
-        assert self.loose_path is not None  # not from an archive: a loose file
-        try:
-            return os.stat(self.loose_path).st_mtime
-        except OSError:
-            return None
+        st = self._stat()
+        return st.st_mtime if st is not None else None
 
     @property
     def size(self) -> int | None:
         if self.entry is not None:
             return self.entry.real_size
+        st = self._stat()
+        return st.st_size if st is not None else None
+
+    def _stat(self) -> os.stat_result | None:
+        """The loose file's stat now (None when it has gone); only for a resource not in an archive."""
         assert self.loose_path is not None  # not from an archive: a loose file
         try:
-            return os.stat(self.loose_path).st_size
+            return os.stat(self.loose_path)
         except OSError:
             return None
 

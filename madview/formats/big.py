@@ -21,6 +21,7 @@ import os
 import re
 import struct
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,35 +41,21 @@ NAME_KEY = 0xD5
 FLAG_SORTED = 1
 STORE_RATIO = 0.95  # biggie's fast create keeps an entry stored when compressed/real > 0.95
 
-CLASSIC_DTYPE = np.dtype(
-    [
-        ("crc1", "<u4"),
-        ("crc2", "<u4"),
-        ("name_length", "<u2"),
-        ("pad0", "V2"),
-        ("stored", "<u4"),
-        ("real", "<u4"),
-        ("offset", "<u4"),
-        ("timestamp", "<u4"),
-        ("compression", "u1"),
-        ("pad1", "V3"),
-    ]
-)
-REMASTERED_DTYPE = np.dtype(
-    [
-        ("crc1", "<u4"),
-        ("crc2", "<u4"),
-        ("name_length", "<u2"),
-        ("pad0", "V2"),
-        ("stored", "<u4"),
-        ("real", "<u4"),
-        ("offset", "<u4"),
-        ("timestamp", "<u4"),
-        ("unknown", "<u4"),
-        ("compression", "u1"),
-        ("pad1", "V3"),
-    ]
-)
+#: a TOC entry's fields (BIG.md §3); the Remastered Collection's entry adds 4 unknown bytes before
+#: the compression flag
+_ENTRY_HEAD = [
+    ("crc1", "<u4"),
+    ("crc2", "<u4"),
+    ("name_length", "<u2"),
+    ("pad0", "V2"),
+    ("stored", "<u4"),
+    ("real", "<u4"),
+    ("offset", "<u4"),
+    ("timestamp", "<u4"),
+]
+_ENTRY_TAIL = [("compression", "u1"), ("pad1", "V3")]
+CLASSIC_DTYPE = np.dtype(_ENTRY_HEAD + _ENTRY_TAIL)
+REMASTERED_DTYPE = np.dtype(_ENTRY_HEAD + [("unknown", "<u4")] + _ENTRY_TAIL)
 assert CLASSIC_DTYPE.itemsize == CLASSIC_ENTRY_SIZE and REMASTERED_DTYPE.itemsize == REMASTERED_ENTRY_SIZE
 
 CRC_SHIPPED = "shipped"  # Relic's game and biggie: CRC2 over key[h:2h] (odd length: last byte uncovered)
@@ -324,23 +311,21 @@ class BigArchive:
         nl = toc["name_length"].astype(np.int64)
         off = toc["offset"].astype(np.int64)
         stored = toc["stored"].astype(np.int64)
-        bad = np.flatnonzero((nl == 0) | (nl > MAX_NAME_LENGTH))
-        if len(bad):
-            i = int(bad[0])
-            raise self._error(
-                self._toc_offset(i, 8),
-                f"TOC entry {i} nameLength",
-                f"is {int(nl[i])}, expected 1..{MAX_NAME_LENGTH}",
-            )
+        self._refuse_first(
+            (nl == 0) | (nl > MAX_NAME_LENGTH),
+            8,
+            "nameLength",
+            lambda i: f"is {int(nl[i])}, expected 1..{MAX_NAME_LENGTH}",
+        )
         name_end = off + nl + 1
-        bad = np.flatnonzero(name_end > size)
-        if len(bad):
-            i = int(bad[0])
-            raise self._error(
-                self._toc_offset(i, 20),
-                f"TOC entry {i} name",
-                f"at offset {int(off[i]):#x} + {int(nl[i])} + 1 runs past the end of the archive ({size} bytes)",
-            )
+        self._refuse_first(
+            name_end > size,
+            20,
+            "name",
+            lambda i: (
+                f"at offset {int(off[i]):#x} + {int(nl[i])} + 1 runs past the end of the archive ({size} bytes)"
+            ),
+        )
         blobs = self._src.read_many(zip(off.tolist(), (nl + 1).tolist()))
         cipher = b"".join(b[:-1] for b in blobs)
         plain = self._decrypt_all(cipher, nl)
@@ -444,6 +429,15 @@ class BigArchive:
 
     def _toc_offset(self, i: int, field_offset: int) -> int:
         return HEADER_SIZE + i * getattr(self, "entry_size", CLASSIC_ENTRY_SIZE) + field_offset
+
+    def _refuse_first(
+        self, wrong: np.ndarray, field_offset: int, field: str, why: Callable[[int], str]
+    ) -> None:
+        """The error for the first TOC entry ``wrong`` marks (at its field's offset), if any."""
+        bad = np.flatnonzero(wrong)
+        if len(bad):
+            i = int(bad[0])
+            raise self._error(self._toc_offset(i, field_offset), f"TOC entry {i} {field}", why(i))
 
     @staticmethod
     def _detect_layout(raw: bytes, count: int, size: int | None = None) -> tuple[str, np.dtype]:

@@ -705,27 +705,20 @@ def _bad_records(r: _Reader, recs, n, obj_path: int, string) -> None:
     """Raise the first error of the track records' counts and offsets (the one pass found one):
     a count under 2 first, then a count too big for the file, then the first array past the end."""
     size = r.size
-    bad = np.flatnonzero(n < 2)
-    if bad.size:
-        i = int(bad[0])
-        label = _track_label(string, recs, i, obj_path)
-        raise r.err(
-            obj_path + 48 * i + 12,
-            f"{label} nKeyframes",
-            f"is {int(n[i])}, expected >= 2 (the two padding keys are included)",
-            code="MAD_KEY_COUNT",
-        )
-    # an upper bound first, so that the products below cannot be absurd
-    bad = np.flatnonzero(n * 4 > size)
-    if bad.size:
-        i = int(bad[0])
-        label = _track_label(string, recs, i, obj_path)
-        raise r.err(
-            obj_path + 48 * i + 12,
-            f"{label} nKeyframes",
-            f"is {int(n[i])}: {int(n[i])} keys cannot fit in the file ({size} bytes)",
-            code="MAD_KEY_COUNT",
-        )
+    for wrong, why in (
+        (n < 2, "is {k}, expected >= 2 (the two padding keys are included)"),
+        # an upper bound first, so that the products below cannot be absurd
+        (n * 4 > size, "is {k}: {k} keys cannot fit in the file ({size} bytes)"),
+    ):
+        bad = np.flatnonzero(wrong)
+        if bad.size:
+            i = int(bad[0])
+            raise r.err(
+                obj_path + 48 * i + 12,
+                f"{_track_label(string, recs, i, obj_path)} nKeyframes",
+                why.format(k=int(n[i]), size=size),
+                code="MAD_KEY_COUNT",
+            )
     first_bad = None
     for j, (fname, offs, per_key, what) in enumerate(_key_arrays(recs)):
         over = offs + n * per_key > size

@@ -252,6 +252,14 @@ _INT_RE = re.compile(r"[+-]?[0-9]+", re.ASCII)
 INT_MIN, INT_MAX = -(2**31), 2**31 - 1
 
 
+def _match_after_space(pattern: re.Pattern[str], s: str) -> re.Match[str] | None:
+    """``pattern`` matched where the leading C whitespace of ``s`` ends (strtod and strtol skip it)."""
+    i = 0
+    while i < len(s) and s[i] in C_SPACE:
+        i += 1
+    return pattern.match(s, i)
+
+
 def c_strtod(s: str) -> tuple[float | None, int]:
     """C ``strtod`` as a 1999 runtime has it: skip leading C whitespace, read an optional sign,
     digits with an optional point, and an optional exponent. No inf/nan/hex.
@@ -259,11 +267,7 @@ def c_strtod(s: str) -> tuple[float | None, int]:
     Returns (value, characters consumed) or (None, 0) when no number could be read.
     Out-of-range values give +-inf (HUGE_VAL) or 0.0 as strtod does.
     """
-    i = 0
-    n = len(s)
-    while i < n and s[i] in C_SPACE:
-        i += 1
-    m = _FLOAT_RE.match(s, i)
+    m = _match_after_space(_FLOAT_RE, s)
     if not m:
         return None, 0
     txt = m.group(0)
@@ -292,11 +296,7 @@ def c_strtol(s: str) -> tuple[int | None, int]:
     Returns (value, characters consumed) or (None, 0) when no digits follow. The value is
     clamped to the 32-bit range (strtol's LONG_MIN/LONG_MAX on a 32-bit program).
     """
-    i = 0
-    n = len(s)
-    while i < n and s[i] in C_SPACE:
-        i += 1
-    m = _INT_RE.match(s, i)
+    m = _match_after_space(_INT_RE, s)
     if not m:
         return None, 0
     txt = m.group(0)

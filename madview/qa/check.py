@@ -278,6 +278,11 @@ def _motion(ship):
     return cached
 
 
+def _bound_motion(ship):
+    """:func:`_motion` for a ship whose .shp binds its animations (what the game plays), else None."""
+    return _motion(ship) if ship.shp is not None and ship.shp.bind_animations else None
+
+
 def _jump_fields(j) -> dict:
     return {"jump_units": round(j.units, 6), "jump_deg": round(j.deg, 6), "jump_px": round(j.px, 4)}
 
@@ -306,12 +311,10 @@ def _check_rest_pose(ship) -> list[Finding]:
     """REST_POSE_JUMP: an open clip that does not end (a close clip that does not start) on the
     rest pose, sized by what the player sees."""
     out: list[Finding] = []
-    shp, mad = ship.shp, ship.mad
-    if shp is None or not shp.bind_animations:
-        return out
-    motion = _motion(ship)
+    motion = _bound_motion(ship)
     if motion is None:
         return out
+    mad = ship.mad
     rest = motion.pose(None)
     for kind, what, at_start, i in _clips(ship):
         a = mad.animations[i]
@@ -345,12 +348,10 @@ def _check_clock(ship) -> list[Finding]:
     from madview.qa.motion import GAME_HZ, last_shown_time
 
     out: list[Finding] = []
-    shp, mad = ship.shp, ship.mad
-    if shp is None or not shp.bind_animations:
-        return out
-    motion = _motion(ship)
+    motion = _bound_motion(ship)
     if motion is None:
         return out
+    mad = ship.mad
     done: set[int] = set()
     for _kind, _what, _at_start, i in _clips(ship):
         a = mad.animations[i]
@@ -451,11 +452,9 @@ def _resize_padding(ship, found: list[Finding]) -> list[Finding]:
 def _check_start_pose(ship) -> list[Finding]:
     """START_POSE_AT_NONE: MadStartInfo shows a closed-looking pose while the status stays none."""
     out: list[Finding] = []
+    motion = _bound_motion(ship)
     shp, mad = ship.shp, ship.mad
-    if shp is None or not shp.bind_animations or shp.start_info is None:
-        return out
-    motion = _motion(ship)
-    if motion is None:
+    if motion is None or shp.start_info is None:
         return out
     si = shp.start_info
     from madview.anim.states import START_STATUS  # the three ship types that get a status
@@ -695,26 +694,29 @@ def _lookup_findings(arc, shown: str) -> list[Finding]:
                     offset=11,
                 )
             )
-    if mismatch:
-        out.append(
-            _f(
-                "BIG_CRC_MISMATCH",
-                f"{len(mismatch)} entr(ies) whose name CRCs are not those of their names, {_names(mismatch)}: "
-                "the game cannot find them; rebuild the archive (biggie computes the CRCs)",
-                file=shown,
-                offset=_toc_at(arc, mismatch[0].index),
+    for code, entries, what, why in (
+        (
+            "BIG_CRC_MISMATCH",
+            mismatch,
+            "whose name CRCs are not those of their names",
+            "the game cannot find them; rebuild the archive (biggie computes the CRCs)",
+        ),
+        (
+            "BIG_CRC_SDL_ONLY",
+            sdl_only,
+            "with HomeworldSDL's name CRCs",
+            "Relic's game cannot find them (HomeworldSDL can); build with Relic's biggie for the original game",
+        ),
+    ):
+        if entries:
+            out.append(
+                _f(
+                    code,
+                    f"{len(entries)} entr(ies) {what}, {_names(entries)}: {why}",
+                    file=shown,
+                    offset=_toc_at(arc, entries[0].index),
+                )
             )
-        )
-    if sdl_only:
-        out.append(
-            _f(
-                "BIG_CRC_SDL_ONLY",
-                f"{len(sdl_only)} entr(ies) with HomeworldSDL's name CRCs, {_names(sdl_only)}: Relic's game "
-                "cannot find them (HomeworldSDL can); build with Relic's biggie for the original game",
-                file=shown,
-                offset=_toc_at(arc, sdl_only[0].index),
-            )
-        )
     if confused:
         e, other = confused[0]
         more = f" ({len(confused)} entries in all)" if len(confused) > 1 else ""
