@@ -232,28 +232,18 @@ def check_mad(mad, file: str | None) -> list[Finding]:
         for i, a in enumerate(anims):
             if not bits >> i & 1:
                 continue
-            if not np.any(times == np.float32(a.start)):
-                out.append(
-                    _f(
-                        "MAD_NO_START_KEY",
-                        f"{label} takes part in {a.name!r} but has no key at its start {a.start:.6g} s "
-                        f"(frame {a.start * fps:.3f}); add a key at exactly that frame",
-                        file=file,
-                        objects=[t.name],
-                        animation=a.name,
+            for code, edge, at in (("MAD_NO_START_KEY", "start", a.start), ("MAD_NO_END_KEY", "end", a.end)):
+                if not np.any(times == np.float32(at)):
+                    out.append(
+                        _f(
+                            code,
+                            f"{label} takes part in {a.name!r} but has no key at its {edge} {at:.6g} s "
+                            f"(frame {at * fps:.3f}); add a key at exactly that frame",
+                            file=file,
+                            objects=[t.name],
+                            animation=a.name,
+                        )
                     )
-                )
-            if not np.any(times == np.float32(a.end)):
-                out.append(
-                    _f(
-                        "MAD_NO_END_KEY",
-                        f"{label} takes part in {a.name!r} but has no key at its end {a.end:.6g} s "
-                        f"(frame {a.end * fps:.3f}); add a key at exactly that frame",
-                        file=file,
-                        objects=[t.name],
-                        animation=a.name,
-                    )
-                )
     return out
 
 
