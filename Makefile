@@ -24,7 +24,7 @@ gltf-validator:
 	    npm install -g --silent gltf-validator >/dev/null 2>&1 || echo "madview: npm install -g gltf-validator failed" >&2; }; \
 	else echo "madview: node/npm not found: the glTF validator test needs 'npm install -g gltf-validator'" >&2; fi
 
-$(STAMP): pyproject.toml setup.py madview/formats/_lzss_c.pyx madview/_scene_c.pyx madview/formats/_geo_c.pyx
+$(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'

@@ -260,56 +260,34 @@ def bench_lzss(tmp: Path | None = None) -> None:
         ("zeros", bytes(1 << 20)),
         ("random (all literals)", np.random.default_rng(9).bytes(1 << 20)),
     ]
-    kernels = {"numpy": lzss._decode_numpy}
-    try:
-        from madview.formats import _lzss_c  # noqa: F401
-    except ImportError as e:
-        print(f"  (the compiled kernel is not built: {e}; 'python setup.py inplace' builds it)")
-    else:
-        kernels = {"compiled": lzss._decode_compiled, **kernels}
-    previous = getattr(lzss, "_decode_reference", None)
     cdec = c_decoder(tmp) if tmp is not None else None
-    print(
-        "LZSS, 1 MiB entries (encoder: madview's greedy matcher, not timed; best of 9, runs interleaved; "
-        f"decode() uses the {lzss.KERNEL} kernel here):"
-    )
+    print("LZSS, 1 MiB entries (encoder: madview's greedy matcher, not timed; best of 9, runs interleaved):")
     if cdec is None:
         print("  (no gcc: the C anchor is left out)")
     for label, data in sets:
         stream = lzss.encode(data)
-        for fn in kernels.values():
-            assert fn(stream, len(data)) == data
-        t = dict.fromkeys(kernels, float("inf"))
-        t_old = t_c = float("inf")
+        assert lzss.decode(stream, len(data)) == data
+        t_k = t_c = float("inf")
         if cdec is not None:
             assert cdec(stream, len(data)) == data
-        for _ in range(9):  # interleaved so all see the same machine load
-            for name, fn in kernels.items():
-                t[name] = min(t[name], best(lambda s=stream, d=data, f=fn: f(s, len(d)), repeat=1)[0])
+        for _ in range(9):  # interleaved so both see the same machine load
+            t_k = min(t_k, best(lambda s=stream, d=data: lzss.decode(s, len(d)), repeat=1)[0])
             if cdec is not None:
                 t_c = min(t_c, best(lambda s=stream, d=data: cdec(s, len(d)), repeat=1)[0])
-            if previous is not None:
-                t_old = min(t_old, best(lambda s=stream, d=data: previous(s, len(d)), repeat=1)[0])
         print(f"  {label:<44} stored {len(stream) / len(data) * 100:5.1f} %")
-        for name, t_k in t.items():
-            goal = name == "compiled"  # the goal row; numpy is informational
-            line = f"    {name:<8} expand {ms(t_k)}  {len(data) / t_k / 1e6:7.1f} MB/s"
-            if cdec is not None:
-                line += f"   C {ms(t_c).strip()}: {t_k / t_c:5.1f}x the C decoder"
-                line += " (goal <= 5x)" if goal else " (informational)"
-            if name == "numpy" and previous is not None:
-                line += f"   (previous numpy decoder {ms(t_old).strip()}, {len(data) / t_old / 1e6:.1f} MB/s)"
-            print(line)
-            what = f"LZSS expand 1 MiB, {label}" + (", compiled kernel" if goal else ", numpy path")
-            _report.bench(
-                what,
-                f"{ms(t_k).strip()} ({len(data) / t_k / 1e6:.0f} MB/s)",
-                f"plain C decoder: {ms(t_c).strip()}" if cdec is not None else "",
-                f"{t_k / t_c:.1f}x the C decoder's time" if cdec is not None else "",
-                "<= 5x the C decoder's time" if goal else "",
-                (t_k / t_c <= 5) if goal and cdec is not None else None,
-                group="archives",
-            )
+        line = f"    expand {ms(t_k)}  {len(data) / t_k / 1e6:7.1f} MB/s"
+        if cdec is not None:
+            line += f"   C {ms(t_c).strip()}: {t_k / t_c:5.1f}x the C decoder"
+        print(line)
+        _report.bench(
+            f"LZSS expand 1 MiB, {label}",
+            f"{ms(t_k).strip()} ({len(data) / t_k / 1e6:.0f} MB/s)",
+            f"plain C decoder: {ms(t_c).strip()}" if cdec is not None else "",
+            f"{t_k / t_c:.1f}x the C decoder's time" if cdec is not None else "",
+            "",
+            None,
+            group="archives",
+        )
 
 
 def bench_ship(tmp: Path) -> None:

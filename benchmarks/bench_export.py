@@ -164,8 +164,6 @@ T0, B = time.perf_counter(), _since_start()
 now = lambda: B + time.perf_counter() - T0
 at = {"interpreter": now()}
 from madview.cli import main
-import madview.hugepages
-madview.hugepages.enable()  # what render's run() does first, before it imports numpy
 import numpy  # what every command needs first
 at["numpy"] = now()
 import madview.commands.render, madview.model as model, madview.render.offscreen as off

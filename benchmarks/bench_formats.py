@@ -6,8 +6,7 @@ Builds, with the project's own writers, into a temporary folder:
 * a large GEO: 100 objects, 200,000 triangles in all (geo.write),
 
 then times ``mad.read`` and ``geo.read`` (median of several runs, file in the page cache) and the
-plain read of the same file in the same run, and prints ms and the ratio reader / plain. ``geo.read``
-takes its compiled record scanner when it is built (``MADVIEW_GEO=numpy``: the pure-Python reader).
+plain read of the same file in the same run, and prints ms and the ratio reader / plain.
 Target: every reader within 3x of the plain read. Figures only; nothing here asserts on time.
 
 Run: ``.venv/bin/python benchmarks/bench_formats.py [--runs N]``
@@ -30,9 +29,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _report  # noqa: E402
 
 from madview.formats import geo, mad  # noqa: E402
-
-#: geo.KERNEL in words
-SCANNERS = {"cython": "the compiled record scanner", "numpy": "the pure-Python reader"}
 
 N_TRACKS, N_KEYS = 200, 2_000
 N_OBJECTS, N_TRIANGLES = 100, 200_000
@@ -189,14 +185,8 @@ def main(argv=None) -> int:
             rows.append((label, what, path.stat().st_size / 1e6, t_read, t_plain, b_read / b_plain))
     print(
         f"median of {args.runs} runs ({args.runs * 20} for the small files; reader and plain read alternating), "
-        f"file in the page cache; geo.read through {SCANNERS[geo.KERNEL]}; {_report.load_line()}"
+        f"file in the page cache; {_report.load_line()}"
     )
-    if geo.KERNEL != "cython":
-        print(
-            "note: geo.read ran without its compiled record scanner (MADVIEW_GEO=numpy, or not built: "
-            "'.venv/bin/python setup.py inplace')",
-            file=sys.stderr,
-        )
     print(
         f"{'reader':<10} {'file':<34} {'KB':>8} {'reader ms':>10} {'plain ms':>9} {'ratio':>6} {'best ratio':>10}"
     )

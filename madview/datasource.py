@@ -34,7 +34,6 @@ import stat
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from madview import prefetch
 from madview.errors import FormatError, MissingFileError, UsageError
 
 if TYPE_CHECKING:  # the .big reader (and its LZSS) is imported only when an archive is opened
@@ -115,10 +114,6 @@ class Resource:
             assert self.archive is not None  # an archive entry always comes with its archive
             return self.archive.read(self.entry)
         assert self.loose_path is not None  # not from an archive: a loose file
-        if prefetch._pending:  # read ahead by a render while it started (madview.prefetch)
-            data = prefetch.take(self.loose_path)
-            if data is not None:
-                return data
         try:
             return self.loose_path.read_bytes()
         except OSError as e:

@@ -14,14 +14,12 @@ Object order is the ship's pre-order (``GeoFile.preorder()``), the order of
 from __future__ import annotations
 
 import math
-import threading
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from madview import kernels
 from madview.formats import geo as geo_fmt
 from madview.formats import lif as lif_fmt
 
@@ -533,15 +531,10 @@ class SceneData:
         meshes: list[DrawMesh] = []
         empty: list[str] = []
         smooth_of = np.array([m.smooth for m in materials] + [False], dtype=bool)  # + the fallback grey
-        object_meshes = _scene_kernel()
-        outcomes: Iterable[tuple[bool, bool]]
-        if object_meshes is _object_kernel:
-            outcomes = _kernel_objects(order, names, objects, n_mat, smooth_of, say, meshes)
-        else:
-            outcomes = (
-                object_meshes(p, names[p], objects[fi], n_mat, smooth_of, say, meshes)
-                for p, fi in enumerate(order)
-            )
+        outcomes = (
+            _object_meshes(p, names[p], objects[fi], n_mat, smooth_of, say, meshes)
+            for p, fi in enumerate(order)
+        )
         for p, (no_triangles, used_fallback) in enumerate(outcomes):
             if no_triangles:
                 empty.append(names[p])
@@ -567,12 +560,11 @@ class SceneData:
         )
 
 
-def _object_numpy(
+def _object_meshes(
     p: int, name: str, obj, n_mat: int, smooth_of: np.ndarray, say: Warn, meshes: list[DrawMesh]
 ) -> tuple[bool, bool]:
-    """The numpy path of :meth:`SceneData.from_geo` for one object (the reference; see the kernel
-    in ``madview/_scene_c.pyx``): appends its meshes, says its warnings; returns (no triangles,
-    uses the fallback grey ``materials[n_mat]``)."""
+    """One object of :meth:`SceneData.from_geo`: appends its meshes, says its warnings; returns
+    (no triangles, uses the fallback grey ``materials[n_mat]``)."""
     try:
         verts = np.asarray(obj.vertices)
         polys = np.asarray(obj.polygons)
@@ -738,285 +730,6 @@ def _object_numpy(
             )
         )
     return False, used_fallback
-
-
-# --------------------------------------------------------------------------- the kernel in use
-
-FORCE_NUMPY = kernels.FORCE_NUMPY  # the value of MADVIEW_SCENE that forces the numpy path
-_object_fn: Callable | None = None  # the per-object function chosen on first use (no import at start-up)
-_kernel: str | None = None
-
-
-def _scene_kernel() -> Callable:
-    """Pick the per-object kernel once: the compiled one when importable and not refused by
-    ``MADVIEW_SCENE=numpy``, else the numpy path."""
-    global _object_fn, _kernel
-    if _object_fn is None:
-        _object_fn, _kernel = kernels.choose(
-            "MADVIEW_SCENE", "madview._scene_c", _object_kernel, _object_numpy
-        )
-    return _object_fn
-
-
-def __getattr__(name: str):
-    """``KERNEL``: ``"cython"`` or ``"numpy"``, what :meth:`SceneData.from_geo` uses (chosen on first use)."""
-    if name == "KERNEL":
-        _scene_kernel()
-        return _kernel
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def _native_ints(a) -> np.ndarray:
-    """``np.asarray(a, dtype=np.int64)`` without the copy when ``a`` already holds native integers
-    (the kernel reads every integer type and widens it exactly as that conversion would)."""
-    a = np.asarray(a)
-    if a.dtype.kind in "iu" and a.dtype.isnative:
-        return a
-    return np.asarray(a, dtype=np.int64)
-
-
-def _native_floats(a) -> np.ndarray:
-    """``np.asarray(a, dtype=np.float64)`` without the copy for native float32 (widened exactly)."""
-    a = np.asarray(a)
-    if a.dtype == np.float32 and a.dtype.isnative:
-        return a
-    return np.asarray(a, dtype=np.float64)
-
-
-class _OutputPool:
-    """Where the kernel writes an object's vertices and indices: a few large arrays shared by the
-    objects of one ``from_geo`` (each mesh holds views of them). Large arrays get huge pages from
-    numpy and are faulted in 2 MiB at a time, where an array per object would be faulted in 4 KiB
-    pages: on a 1M-triangle ship that was a fifth of the kernel's time. Only what is written is
-    resident; the unused tail of the last pool is address space only."""
-
-    def __init__(self, vert_rows: int, tri_rows: int):
-        self.pos = np.empty((vert_rows, 3), np.float32)
-        self.nrm = np.empty((vert_rows, 3), np.float32)
-        self.uv = np.empty((vert_rows, 2), np.float32)
-        self.idx = np.empty((tri_rows, 3), np.uint32)
-        self.v = self.t = 0
-
-    def fits(self, npoly: int) -> bool:
-        return self.pos.shape[0] - self.v >= 3 * npoly and self.idx.shape[0] - self.t >= npoly
-
-    def views(self):
-        return self.pos[self.v :], self.nrm[self.v :], self.uv[self.v :], self.idx[self.t :]
-
-    def take(self, n_verts: int, n_tris: int):
-        v, t = self.v, self.t
-        self.v, self.t = v + n_verts, t + n_tris
-        return (
-            self.pos[v : v + n_verts],
-            self.nrm[v : v + n_verts],
-            self.uv[v : v + n_verts],
-            self.idx[t : t + n_tris],
-        )
-
-
-_pool: _OutputPool | None = None  # the current from_geo's (reset after its last object)
-
-
-def _pool_for(npoly: int) -> _OutputPool:
-    """A pool with room for an object of ``npoly`` triangles (at most 3 vertices each); each new
-    pool is at least twice the last (a few pools per ship, small ones for small ships)."""
-    global _pool
-    if _pool is None or not _pool.fits(npoly):
-        rows = max(3 * npoly, 4096, 2 * _pool.pos.shape[0] if _pool is not None else 0)
-        _pool = _OutputPool(rows, rows // 2)
-    return _pool
-
-
-def _kernel_done() -> None:
-    """After a from_geo's last object: free the kernel's scratch, forget the pool (the meshes keep
-    what they use of it)."""
-    global _pool
-    from madview import _scene_c  # type: ignore[attr-defined]  # (the built extension)
-
-    _scene_c.release()
-    _pool = None
-
-
-#: the scene kernel runs objects on this many threads at once (its work on the arrays releases the
-#: GIL) when a mesh has at least THREADS_MIN_TRIANGLES triangles in two or more objects;
-#: ``MADVIEW_SCENE_THREADS=1`` keeps it on one
-SCENE_THREADS = 2
-THREADS_MIN_TRIANGLES = 100_000
-_KERNEL_LOCK = threading.Lock()
-
-
-def _scene_threads() -> int:
-    import os
-
-    from madview import _scene_c  # type: ignore[attr-defined]  # (the built extension)
-
-    raw = os.environ.get("MADVIEW_SCENE_THREADS", "").strip()
-    n = int(raw) if raw.isdigit() else SCENE_THREADS
-    return max(1, min(n, int(_scene_c.SCRATCH_SETS)))
-
-
-def _polygon_count(obj) -> int:
-    try:
-        return int(np.asarray(obj.polygons).shape[0])
-    except Exception:
-        return 0
-
-
-def _kernel_objects(
-    order: list[int],
-    names: list[str],
-    objects: list,
-    n_mat: int,
-    smooth_of: np.ndarray,
-    say: Warn,
-    meshes: list[DrawMesh],
-) -> list[tuple[bool, bool]]:
-    """:func:`_object_kernel` for every object in ``order``: one after the other, or, for a big
-    mesh of several objects, on :data:`SCENE_THREADS` threads (the largest objects first), each
-    object's meshes and warnings then taken in object order: the same scene and the same warnings
-    in the same order either way (``tests/scene/test_scene_kernel.py``)."""
-    with _KERNEL_LOCK:  # one from_geo at a time uses the kernel's scratch and the output pool
-        try:
-            # (the sizes only matter, and are only looked up, when there are objects to share out)
-            sizes = [_polygon_count(objects[fi]) for fi in order] if len(order) >= 2 else []
-            threads = _scene_threads() if sizes and sum(sizes) >= THREADS_MIN_TRIANGLES else 1
-            if threads == 1:
-                return [
-                    _object_kernel(p, names[p], objects[fi], n_mat, smooth_of, say, meshes)
-                    for p, fi in enumerate(order)
-                ]
-
-            # the largest objects first; each thread starts with one of the first few (so every thread
-            # has work however fast the others are), then takes the next one left
-            todo = sorted(range(len(order)), key=lambda p: -sizes[p])
-            first, todo = todo[:threads], todo[threads:]
-            done: list = [None] * len(order)
-            lock = threading.Lock()
-            failed: list[BaseException] = []
-
-            def work(slot: int) -> None:
-                p = first[slot]
-                while not failed:
-                    said: list[str] = []
-                    own: list[DrawMesh] = []
-                    try:
-                        r = _object_kernel(
-                            p, names[p], objects[order[p]], n_mat, smooth_of, said.append, own, scratch=slot
-                        )
-                    except BaseException as exc:  # re-raised on the calling thread
-                        failed.append(exc)
-                        return
-                    done[p] = (r, said, own)
-                    with lock:
-                        if not todo:
-                            return
-                        p = todo.pop(0)
-
-            helpers = [threading.Thread(target=work, args=(slot,), daemon=True) for slot in range(1, threads)]
-            for t in helpers:
-                t.start()
-            work(0)
-            for t in helpers:
-                t.join()
-            if failed:
-                raise failed[0]
-            out = []
-            for r, said, own in done:
-                for msg in said:
-                    say(msg)
-                meshes.extend(own)
-                out.append(r)
-            return out
-        finally:
-            _kernel_done()
-
-
-def _object_kernel(
-    p: int,
-    name: str,
-    obj,
-    n_mat: int,
-    smooth_of: np.ndarray,
-    say: Warn,
-    meshes: list[DrawMesh],
-    scratch: int | None = None,
-) -> tuple[bool, bool]:
-    """:func:`_object_numpy` through the compiled kernel (``madview/_scene_c.pyx``): the same
-    meshes, vertices (in the same order) and warnings. The arrays are read in place; anything the
-    kernel does not take (odd shapes, huge objects) goes to the numpy path. ``scratch``: the
-    kernel's scratch set of a thread that runs objects beside others (its output arrays are then
-    its own, not the shared pool's)."""
-    from madview import _scene_c  # type: ignore[attr-defined]  # (the built extension)
-
-    try:  # the numpy path's reads, less the conversion copies (same results, same errors)
-        verts = np.asarray(obj.vertices)
-        polys = np.asarray(obj.polygons)
-        normals_arr = np.asarray(obj.normals)
-        pos32 = np.asarray(verts["pos"], dtype=np.float32).reshape(-1, 3)
-        vnorm_idx = _native_ints(verts["normal"]).reshape(-1)
-        nrm = _native_floats(normals_arr["n"]).reshape(-1, 3) if normals_arr.size else np.zeros((0, 3))
-        vidx = _native_ints(polys["v"]).reshape(-1, 3) if polys.size else np.zeros((0, 3), np.int64)
-        pmat = _native_ints(polys["material"]).reshape(-1) if polys.size else np.zeros(0, np.int64)
-        fidx = _native_ints(polys["face_normal"]).reshape(-1) if polys.size else np.zeros(0, np.int64)
-        uv = (
-            np.asarray(polys["uv"], dtype=np.float32).reshape(-1, 3, 2)
-            if polys.size
-            else np.zeros((0, 3, 2), np.float32)
-        )
-    except Exception as exc:
-        say(f"object {name!r}: mesh data unreadable ({type(exc).__name__}: {exc}), not drawn")
-        return False, False
-    npoly = vidx.shape[0]
-    if npoly == 0:
-        return True, False
-    pool: _OutputPool | None = None
-    if scratch is None:
-        pool = _pool_for(npoly)
-        out = _scene_c.object_meshes(
-            pos32, vnorm_idx, nrm, vidx, pmat, fidx, uv, smooth_of.view(np.uint8), n_mat, pool.views()
-        )
-    else:
-        out = _scene_c.object_meshes(
-            pos32, vnorm_idx, nrm, vidx, pmat, fidx, uv, smooth_of.view(np.uint8), n_mat, scratch=scratch
-        )
-    if out is None:  # not a form the kernel takes: the reference path decides
-        return _object_numpy(p, name, obj, n_mat, smooth_of, say, meshes)
-    bad_index, nonfinite, zero_area, bad_mat, runs, *made = out  # made: the counts, or the arrays
-    skipped = bad_index + nonfinite + zero_area
-    if skipped:
-        why = []
-        for count, what in (
-            (bad_index, "out-of-range vertex indices"),
-            (nonfinite, "NaN/infinite vertices"),
-            (zero_area, "zero area"),
-        ):
-            if count:
-                why.append(f"{count} {what}")
-        say(f"object {name!r}: skipped {skipped} of {npoly} triangles ({', '.join(why)})")
-        if skipped == npoly:
-            say(f"object {name!r}: no drawable triangles left")
-            return False, False
-    if bad_mat:
-        say(
-            f"object {name!r}: {bad_mat} triangles name a material index outside 0..{n_mat - 1}; "
-            "drawn in a default grey"
-        )
-    if pool is not None:  # made: (vertex count, triangle count, None, None)
-        vpos, vnrm, vuv, tri_idx = pool.take(made[0], made[1])
-    else:  # made: the kernel's own (vertices, normals, uvs, indices)
-        vpos, vnrm, vuv, tri_idx = made
-    for m, t0, t1, v0, v1 in runs:
-        meshes.append(
-            DrawMesh(
-                object=p,
-                material=m,
-                vertices=vpos[v0:v1],
-                vertex_normals=vnrm[v0:v1],
-                vertex_uvs=vuv[v0:v1],
-                indices=tri_idx[t0:t1],
-            )
-        )
-    return False, bool(bad_mat)
 
 
 def _as_rgba(arr) -> np.ndarray | None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from typing import TYPE_CHECKING
 
@@ -224,46 +223,9 @@ def clock_times(
     return [k / hz for k in range(k0, last + 1)], float(fps or hz)
 
 
-def mesh_file(ship: str, lod: int | None = 0) -> str | None:
-    """The ship's mesh file where the usual loose layout puts it (``R1/Defender.shp`` beside
-    ``R1/Defender/Rl0/LOD0/Defender.geo``, any case; the largest ``.geo``/``.peo`` there), found
-    by listing three folders, not by reading the .shp and .lod: a guess, for reading it ahead.
-    None when there is none (a ship in a .big, another layout)."""
-
-    def child(folder: str, name: str) -> str | None:
-        try:
-            with os.scandir(folder) as it:
-                return next((e.path for e in it if e.name.lower() == name.lower() and e.is_dir()), None)
-        except OSError:
-            return None
-
-    folder: str | None = os.path.dirname(os.path.abspath(ship))
-    for name in (os.path.splitext(os.path.basename(ship))[0], "Rl0", f"LOD{lod or 0}"):
-        folder = child(folder, name) if folder else None
-    if not folder:
-        return None
-    try:
-        with os.scandir(folder) as it:
-            sized = [
-                (e.stat().st_size, e.path)
-                for e in it
-                if e.name.lower().endswith((".geo", ".peo")) and e.is_file()
-            ]
-    except OSError:
-        return None
-    return max(sized)[1] if sized else None
-
-
 def run(args) -> int:
     import gc
 
-    from madview import hugepages, prefetch
-
-    hugepages.enable()  # before anything is read: this process exits when the images are written
-    # the mesh file is read on the other core while this one imports (madview.prefetch)
-    guess = mesh_file(args.ship, args.lod) if prefetch.enabled() and isinstance(args.ship, str) else None
-    if guess:
-        prefetch.start(guess)
     # Python's cycle collector would run about 50 times while the modules are imported and the
     # ship read, scanning objects that all live to the end (8-9 ms here): it waits until the
     # frames are drawn, and what the set-up made is then left out of its scans
@@ -280,17 +242,12 @@ def run(args) -> int:
 def _run(args, collecting: bool) -> int:
     import gc
 
-    from madview import prefetch
-
     configure_limits(args)
     import numpy as np
 
-    from madview import model
     from madview.render import context
 
     # the GL libraries load on another core while the rest is imported and the ship is read
-    # (the scene kernel's extension first: loading it would wait for the loader's lock)
-    model.KERNEL  # noqa: B018
     context.preload(args.backend)
     from madview.errors import UsageError
     from madview.render.capture import output_kind, render_frames
@@ -311,10 +268,7 @@ def _run(args, collecting: bool) -> int:
         raise UsageError(f"--turns {args.turns:g}: expected a number of turns other than 0")
     if args.diff and not args.compare:
         raise UsageError("--diff: only with --compare B")
-    try:
-        ship = load_ship(args.ship, data=args.data, lod=args.lod)
-    finally:
-        prefetch.drop()  # a mesh read ahead that the ship did not use
+    ship = load_ship(args.ship, data=args.data, lod=args.lod)
     sc = scenario_from_args(args)
     if kind == "png":
         if args.frames not in (None, 1):

@@ -26,14 +26,6 @@ The range/NaN checks run as a few passes over each whole section when the lists 
 ``benchmarks/bench_formats.py`` keeps :func:`read` within 3x of a bare ``read_bytes`` +
 ``np.frombuffer`` on a 200,000-triangle mesh.
 
-That is :func:`_read`, the pure-Python reader and the reference. When the optional compiled record
-scanner (``madview/formats/_geo_c.pyx``) is built, :func:`read` first hands the bytes to it: for a
-sound file (nothing :func:`_read` would raise or report) it builds the very same :class:`GeoFile`
-in one pass (the real game's small files: a few objects, a fixed cost per file); for anything else
-it hands over and :func:`_read` reads the file, so every error and finding comes from one place.
-:data:`KERNEL` says which is in use; ``MADVIEW_GEO=numpy`` forces :func:`_read`; the extension is
-imported on the first read, not with this module.
-
 Writing: the canonical layout
 -----------------------------
 :func:`write` produces the exporter's order::
@@ -70,7 +62,6 @@ from itertools import accumulate
 
 import numpy as np
 
-from madview import kernels
 from madview.errors import FormatError
 from madview.findings import ERROR, WARNING, Finding
 from madview.formats._binary import BinReader, load_bytes, name_crc, only_format_errors
@@ -449,54 +440,8 @@ def _link(r: BinReader, value: int, n_objects: int, at: int, i: int, name: str, 
 
 
 def read(source) -> GeoFile:
-    """Read a .geo / .peo from a path, bytes, or a resource with ``read_bytes()`` / ``display``.
-
-    A sound file goes through the compiled record scanner when it is built (:data:`KERNEL`
-    ``== "cython"``); anything it does not pass as sound, and every file with ``MADVIEW_GEO=numpy``
-    or without the scanner, through :func:`_read`, the pure-Python reference: same result, and
-    every error and finding comes from the reference."""
-    data, path = load_bytes(source, "GEO")
-    return (_reader or _select())(data, path)
-
-
-# --------------------------------------------------------------------------- the kernel in use
-
-FORCE_NUMPY = kernels.FORCE_NUMPY  # the value of MADVIEW_GEO that forces the pure-Python reader
-_reader = None  # the read function chosen on first use (importing geo imports no extension)
-_kernel = None
-_scan = None
-
-
-def _select():
-    """Pick the reader once: the compiled scanner when importable (and not refused by MADVIEW_GEO)."""
-    global _reader, _kernel, _scan
-    reader, kernel = kernels.choose("MADVIEW_GEO", "madview.formats._geo_c", _read_compiled, _read)
-    if kernel == "cython":
-        from madview.formats import _geo_c
-
-        _geo_c.bind(GeoFile, GeoObject, GeoMaterial, np.empty, np.dtype(np.float32))
-        _scan = _geo_c.scan
-    _reader, _kernel = reader, kernel
-    return _reader
-
-
-def __getattr__(name: str):
-    """``KERNEL``: ``"cython"`` or ``"numpy"``, the reader :func:`read` uses (chosen on first use)."""
-    if name == "KERNEL":
-        if _kernel is None:
-            _select()
-        return _kernel
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def _read_compiled(data: bytes, path: str | None) -> GeoFile:
-    """:func:`read` through the compiled scanner (``madview/formats/_geo_c.pyx``): its GeoFile for
-    a sound file, else (or should it ever fail) the reference's result or error."""
-    try:
-        g = _scan(data, path)  # type: ignore[misc]
-    except Exception:  # a scanner bug must not reach the user: the reference decides
-        g = None
-    return _read(data, path) if g is None else g
+    """Read a .geo / .peo from a path, bytes, or a resource with ``read_bytes()`` / ``display``."""
+    return _read(*load_bytes(source, "GEO"))
 
 
 @only_format_errors("GEO", "a GEO mesh")

@@ -31,19 +31,12 @@ The decoder never loops per bit, per token or per byte in Python:
 Nothing is allocated from ``realLength``: the output is sized from the tokens and
 refused before it is built when it would exceed the expected length; the working
 arrays are proportional to the stream and the (checked) output.
-
-Two kernels, same bytes and same errors: :func:`decode` uses the compiled one
-(``madview/formats/_lzss_c.pyx``, a plain sequential decoder in Cython, built by
-``pip install`` when a C compiler is there: an optional extension) when it can be imported,
-and this numpy path otherwise or when ``MADVIEW_LZSS=numpy`` is set. :data:`KERNEL` says which;
-the extension is imported on the first decode, not with this module.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from madview import kernels
 from madview.errors import FormatError
 
 WINDOW = 4096
@@ -201,7 +194,7 @@ def _segments(data: bytes, path):
                 mts.append(ml[:k] + 8 * c0)
                 ws.append(wm[:k])
                 # the tokens before a cut marker first: errors come in stream order (an expansion
-                # past realLength before the cut is the one reported, as the compiled kernel does)
+                # past realLength before the cut is the one reported)
                 yield np.concatenate(lits), np.concatenate(mts), np.concatenate(ws), 8 * c0 + tk
                 if bit + 13 > 8 * n:
                     raise _err(path, min(bit // 8, n), "ends before its end marker")
@@ -237,66 +230,6 @@ def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
     stops short of it; errors come in stream order (the first token that passes
     ``expected_length``, else a cut end marker, else a short output). ``expected_length=None``
     accepts any length (at most 8 x the input).
-
-    The compiled kernel does it when it is built (:data:`KERNEL` ``== "cython"``), the numpy path
-    otherwise or with ``MADVIEW_LZSS=numpy``: same bytes, same errors.
-    """
-    return (_decoder or _select())(data, expected_length, path)
-
-
-# --------------------------------------------------------------------------- the kernel in use
-
-FORCE_NUMPY = kernels.FORCE_NUMPY  # the value of MADVIEW_LZSS that forces the numpy path
-_decoder = None  # the decode function chosen on first use (importing lzss imports no extension)
-_kernel = None
-
-
-def _select():
-    """Pick the kernel once: the compiled one when importable (and not refused by MADVIEW_LZSS)."""
-    global _decoder, _kernel
-    _decoder, _kernel = kernels.choose(
-        "MADVIEW_LZSS", "madview.formats._lzss_c", _decode_compiled, _decode_numpy
-    )
-    return _decoder
-
-
-def __getattr__(name: str):
-    """``KERNEL``: ``"cython"`` or ``"numpy"``, the decoder :func:`decode` uses (chosen on first use)."""
-    if name == "KERNEL":
-        if _kernel is None:
-            _select()
-        return _kernel
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def _decode_compiled(data: bytes, expected_length: int | None, path=None) -> bytes:
-    """:func:`decode` through the compiled kernel (``madview/formats/_lzss_c.pyx``): the same checks
-    and errors as :func:`_decode_numpy`; the output is allocated once, at the checked length."""
-    from madview.formats import _lzss_c
-
-    data = bytes(data)
-    n = len(data)
-    if n == 0:
-        raise _err(path, 0, "is empty: no end marker")
-    cap = 8 * n + 8  # a 17-bit token gives at most 17 bytes
-    if expected_length is not None:
-        cap = min(cap, int(expected_length))
-    status, out, pos, tok, at = _lzss_c.expand(data, cap)
-    if status == _lzss_c.TRUNCATED:
-        raise _err(path, min(at // 8, n), "ends before its end marker")
-    if status == _lzss_c.EXPANDS:
-        if expected_length is None:  # pragma: no cover - cap is the most a stream can give
-            raise _err(path, None, "expands past 8 x its length")
-        raise _err(
-            path, None, f"expands past realLength {expected_length} (token {tok} would end at byte {at})"
-        )
-    if expected_length is not None and pos != expected_length:
-        raise _err(path, None, f"ends after {pos} bytes, realLength is {expected_length}")
-    return out if pos == len(out) else out[:pos]
-
-
-def _decode_numpy(data: bytes, expected_length: int | None, path=None) -> bytes:
-    """:func:`decode` in numpy (the pure-Python path).
 
     Streams: the tokens are read and expanded :data:`_SEG` stream bytes at a time straight into
     the output, so memory is the output (once, plus the returned copy), the input and a working set
@@ -429,154 +362,6 @@ def _sparse_into(out, pos, lits, mt, w, lm, total) -> None:
                 q = q2
             v = v[q]
         out[base + j[a:b]] = v
-
-
-# --------------------------------------------------------------------------- previous decoder
-
-_REF_LEVELS = 2
-_REF_UNCHECKED = 3
-
-
-def _ref_select(s: np.ndarray, arrs: list[np.ndarray], lo: int) -> np.ndarray:
-    """``arrs[s - lo]`` element-wise for uint8 ``s`` in ``[lo, lo + len(arrs))``, branch-free."""
-    out = arrs[-1]
-    for k in range(len(arrs) - 2, -1, -1):
-        m = np.negative((s == lo + k).view(np.uint8))  # 0xFF where s == lo + k
-        out = out ^ ((arrs[k] ^ out) & m)
-    return out
-
-
-def _ref_compose(a: np.ndarray, b: np.ndarray, lo: int, width: int, length: int) -> np.ndarray:
-    """``a[x] + b[x + a[x]]`` for x < length, ``a`` in ``[lo, lo + width)``."""
-    return a[:length] + _ref_select(a[:length], [b[lo + k : lo + k + length] for k in range(width)], lo)
-
-
-def _ref_cycle_jump(buf: np.ndarray, n: int) -> np.ndarray:
-    """Bytes spanned by the 8 tokens that start at bit 0 of byte b, for every b < n (8..16, uint8).
-
-    All in byte-parallel bit arithmetic: for the phase pairs (0,1), (2,3), (4,5), (6,7) the first
-    flag is bit r of byte b and the second is bit r+1 of byte b+1 (after a literal) or b+2.
-    """
-    m = n + 24
-    x, y, z = buf[:m], buf[1 : m + 1], buf[2 : m + 2]
-    hi = x & 0xAA
-    sel = hi >> 1
-    g = hi | (((y & sel) | (z & ~sel)) & 0x55)
-    adv = []
-    for r in (0, 2, 4, 6):
-        f = g >> (6 - r)
-        adv.append(4 - ((f >> 1) & 1) - (f & 1))  # 2..4 bytes for two tokens
-    first = _ref_compose(adv[0], adv[1], 2, 3, m - 6)  # tokens 0-3: 4..8
-    second = _ref_compose(adv[2], adv[3], 2, 3, m - 6)  # tokens 4-7 from phase 4: 4..8
-    return _ref_compose(first, second, 4, 5, m - 16)[:n]
-
-
-def _ref_cycle_starts(buf: np.ndarray, n: int) -> np.ndarray:
-    """Byte offsets (bit 0) of every 8-token cycle from the start of the stream, in order."""
-    jump = np.arange(1, n + 2, dtype=np.int64)  # index n is a sink: "at or past the end"
-    jump[:n] += _ref_cycle_jump(buf, n)
-    np.minimum(jump, n, out=jump)
-    levels = [jump]
-    for _ in range(_REF_LEVELS):
-        g = levels[-1]
-        levels.append(g[g])
-    top = memoryview(levels[-1])  # indexing a memoryview yields Python ints, fast
-    starts = []
-    b = 0
-    while b < n:
-        starts.append(b)
-        b = top[b]
-    s = np.array(starts, dtype=np.int64)
-    for g in reversed(levels[:-1]):
-        s = np.stack([s, g[s]], axis=1).ravel()
-    return s[s < n]
-
-
-def _ref_tokens(data: bytes, path) -> np.ndarray:
-    """The 17-bit windows of every token before the end marker (flag in bit 16), int64."""
-    n = len(data)
-    if n == 0:
-        raise _err(path, 0, "is empty: no end marker")
-    buf = np.zeros(n + _PAD, np.uint8)
-    buf[:n] = np.frombuffer(data, np.uint8)
-    cycles = _ref_cycle_starts(buf, n)
-    c = len(cycles)
-    tb = np.empty((c, 8), np.int64)
-    cur = cycles
-    for r in range(8):
-        tb[:, r] = cur
-        cur = cur + 2 - ((buf[cur] >> (7 - r)) & 1)
-    w24 = buf[:-2].astype(np.int32) << 16
-    w24 |= buf[1:-1].astype(np.int32) << 8
-    w24 |= buf[2:]
-    tok = w24[tb] >> np.arange(7, -1, -1, dtype=np.int32)
-    tok &= 0x1FFFF
-    tok = tok.ravel()
-    end = tok < 16  # flag 0 and P == 0
-    if not end.any():
-        raise _err(path, n, "ends before its end marker")
-    k = int(np.argmax(end))
-    bit = int(tb.ravel()[k]) * 8 + (k & 7)
-    if bit + 13 > 8 * n:
-        raise _err(path, min(bit // 8, n), "ends before its end marker")
-    return tok[:k].astype(np.int64)
-
-
-def _decode_reference(data: bytes, expected_length: int | None, path=None) -> bytes:
-    """The previous decoder (8 sequential rounds per cycle, dense resolution of every byte):
-    same results and errors as :func:`decode` (but a cut end marker is reported before an expansion
-    past realLength that comes earlier); kept as a cross-check and a benchmark baseline."""
-    data = bytes(data)
-    tok = _ref_tokens(data, path)
-    is_lit = tok >= 0x10000
-    lengths = (tok & 0xF) + MIN_MATCH
-    lengths[is_lit] = 1
-    ends = np.cumsum(lengths)
-    total = int(ends[-1]) if len(ends) else 0
-    if expected_length is not None and total > expected_length:
-        k = int(np.searchsorted(ends, expected_length, side="right"))
-        raise _err(
-            path,
-            None,
-            f"expands past realLength {expected_length} (token {k} would end at byte {int(ends[k])})",
-        )
-    if expected_length is not None and total != expected_length:
-        raise _err(path, None, f"ends after {total} bytes, realLength is {expected_length}")
-    if total == 0:
-        return b""
-    return _ref_expand(tok, is_lit, lengths, ends, total)
-
-
-def _ref_expand(tok, is_lit, lengths, ends, total) -> bytes:
-    starts = ends - lengths
-    out = np.zeros(_PRE + total, np.uint8)  # below _PRE: ring slots never written (they read 0)
-    out[_PRE + starts[is_lit]] = (tok[is_lit] >> 8).astype(np.uint8)
-    if is_lit.all():
-        return out[_PRE:].tobytes()
-    # distance back from each match byte to the byte it copies (1..4096): output j sits at ring
-    # slot (j + 1) % 4096 and a match at output o (cur = o + 1) reads slot P first
-    d = ((starts - (tok >> 4)) & 0xFFF) + 1
-    d[is_lit] = 0
-    dist = np.repeat(d, lengths)
-    ar = np.arange(_BLOCK, dtype=np.int64)
-    for lo in range(0, total, _BLOCK):
-        hi = min(lo + _BLOCK, total)
-        db = dist[lo:hi]
-        if not db.any():
-            continue  # literals only
-        a = ar[: hi - lo]
-        q = a - db  # block-local index of the byte copied; < 0: an earlier block, already resolved
-        v = out[q + (_PRE + lo)]  # resolved values (and the literals themselves)
-        q = np.where(q >= 0, q, a)  # finished elements point at themselves
-        for _ in range(_REF_UNCHECKED):  # pointer doubling inside the block (it stays in cache)
-            q = q[q]
-        while True:
-            q2 = q[q]
-            if np.array_equal(q2, q):
-                break
-            q = q2
-        out[_PRE + lo : _PRE + hi] = v[q]
-    return out[_PRE:].tobytes()
 
 
 # --------------------------------------------------------------------------- encoder

@@ -5,8 +5,8 @@ then the ImGui draw data on top; the result is blitted to the window. Screenshot
 that framebuffer, so they are the whole window (panel included) and do not depend on the
 window system's default framebuffer.
 
-Where the driver lets it (Mesa's ``GL_MESA_framebuffer_flip_y``; ``MADVIEW_WINDOW_LAYOUT=0``
-turns it off, see :attr:`Window.window_layout`), the target is stored the way the window's own buffer is: BGRA texels, top row first. The blit to the window is then a
+Where the driver lets it (Mesa's ``GL_MESA_framebuffer_flip_y``; see
+:attr:`Window.window_layout`), the target is stored the way the window's own buffer is: BGRA texels, top row first. The blit to the window is then a
 plain copy (Mesa's ``resource_copy_region``, ~0.25 ms at 1280x720 on llvmpipe) instead of a
 textured-quad draw that flips the rows and swaps red and blue (~1.7 ms). GL sees the same
 picture either way: drawing, scissors, ``glReadPixels`` and blits are flipped by the driver,
@@ -429,7 +429,7 @@ class Window:
         self.input_serial = 0  # bumped by every input event (the UI may look different after one)
         self._install_callbacks()
         #: store the target like the window's buffer, so the blit is a copy (module doc): 1.2x
-        #: the frame rate on llvmpipe. ``MADVIEW_WINDOW_LAYOUT=0`` turns it off. A scene drawn
+        #: the frame rate on llvmpipe. A scene drawn
         #: straight into a top-row-first target is rasterised mirrored in memory, and llvmpipe
         #: then rounds a few hundred of a 1280x720 frame's pixels differently (mostly by 1/255)
         #: from the same scene drawn offscreen: invisible, and far inside the image tolerance.
@@ -440,14 +440,12 @@ class Window:
                 self._layout = _WindowLayout(glfw)
             except RenderError:
                 self._layout = None
-            self.window_layout = (
-                self._layout is not None and os.environ.get("MADVIEW_WINDOW_LAYOUT", "1") != "0"
-            )
+            self.window_layout = self._layout is not None
         self.target: moderngl.Framebuffer = self._new_target()
         self._ui_frame_open = False
         self.frame_index = 0
         #: rasterise the UI into a layer only when it changed, composite the layer each frame
-        self.ui_cache = os.environ.get("MADVIEW_UI_CACHE", "1") != "0"
+        self.ui_cache = True
         self.ui_draws = 0  # frames whose UI was rasterised (not composited from the layer)
         self._ui_layer: moderngl.Framebuffer | None = None
         self._ui_texture: moderngl.Texture | None = None  # the layer's colour
@@ -666,7 +664,7 @@ class Window:
     def render_ui(self, refresh: bool = True) -> None:
         """Draw the ImGui frame over whatever the scene drew in the target.
 
-        With :attr:`ui_cache` (the default; ``MADVIEW_UI_CACHE=0`` turns it off) the UI is
+        With :attr:`ui_cache` (the default; the tests and benchmarks turn it off) the UI is
         rasterised into a layer of its own only when its draw data differ from the layer's
         (vertices, draw commands) and ``refresh`` allows it, and the layer is composited
         (premultiplied "over", only the rectangles the UI covers) every frame: on a software

@@ -1,4 +1,4 @@
-"""LZSS (BIG.md §6): both decoders (compiled, numpy) against a bit-by-bit reference, the encoder, hostile streams."""
+"""LZSS (BIG.md §6): the decoder against a bit-by-bit reference, the encoder, hostile streams."""
 
 from __future__ import annotations
 
@@ -13,16 +13,6 @@ from hypothesis import strategies as st
 from madview.errors import FormatError  # noqa: E402
 from madview.formats import lzss  # noqa: E402
 from tests.big import bigwriter  # noqa: E402
-
-
-@pytest.fixture(scope="module", autouse=True, params=["cython", "numpy"])
-def kernel(request):
-    """Every test here runs through both kernels' ``decode`` (tests/formats/test_lzss_kernels.py
-    compares them directly and checks that the compiled one is built)."""
-    saved = lzss._decoder
-    lzss._decoder = {"cython": lzss._decode_compiled, "numpy": lzss._decode_numpy}[request.param]
-    yield request.param
-    lzss._decoder = saved
 
 
 def tokens_strategy():
@@ -285,8 +275,9 @@ def test_random_token_streams_in_both_resolvers(tokens, lits_per_token):
     assert all(out == ref for out in both_expanders(stream))
 
 
-def test_previous_decoder_agrees():
+def test_mixed_entry_matches_the_bit_by_bit_reference():
     rng = np.random.default_rng(2)
     data = bytes(rng.integers(0, 12, 60_000, dtype="u1")) + os.urandom(20_000) + bytes(30_000)
     stream = lzss.encode(data)
-    assert lzss._decode_reference(stream, len(data)) == lzss.decode(stream, len(data)) == data
+    ref, used = bigwriter.ref_decode(stream)
+    assert ref == lzss.decode(stream, len(data)) == data

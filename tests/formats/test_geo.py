@@ -712,7 +712,7 @@ def test_fast_scan_finds_what_the_per_object_checks_find(g):
     """The reader's whole-section scan only picks objects for the detailed checks: checking every
     object gives the same findings (random arrays are full of bad indices and NaNs)."""
     b = geo.write(g)
-    fast = geo._read(b, None).findings  # the pure-Python reader (geo.read may take the scanner)
+    fast = geo._read(b, None).findings
     orig = geo._suspects
     try:
         geo._suspects = lambda data, own, n_materials: list(range(len(own)))

@@ -201,7 +201,7 @@ def test_small_and_big_section_checks_agree(monkeypatch):
     seeds = [p.read_bytes() for p in GEOS]
     mutated = list(_mutations(seeds, 400, seed=19))
 
-    def reference(b):  # the pure-Python reader, whatever geo.read uses (the compiled scanner)
+    def reference(b):
         return geo._read(b, None)
 
     small = [_outcome(reference, b, _geo_signature) for b in mutated]

@@ -2,12 +2,10 @@
 
 An input is one byte that picks the target, then the payload. Two groups, one per fuzzing process:
 
-- ``readers``: every reader on the payload (``.mad``, ``.geo`` — its compiled record scanner and
-  its pure-Python reader, which must agree —, ``.lif``, ``.lod``, ``.shp``, the
+- ``readers``: every reader on the payload (``.mad``, ``.geo``, ``.lif``, ``.lod``, ``.shp``, the
   script tokenizer, ``.big`` with its entries read, LZSS), then ``info``'s summary of what was read,
   written as text and as strict JSON (no NaN tokens);
-- ``ship``: the demo Kestrel with one of its files replaced by the payload, loaded, its draw data
-  built through both scene paths (compiled kernel and numpy, which must agree), posed over every
+- ``ship``: the demo Kestrel with one of its files replaced by the payload, loaded, posed over every
   animation, rendered at 64x64 and exported to .glb.
 
 Only :class:`madview.errors.MadviewError` (its ``FormatError``, ``UsageError``...) may come out; any
@@ -48,46 +46,9 @@ def _mad(p: bytes) -> None:
 
 
 def _geo(p: bytes) -> None:
-    from madview import info
     from madview.formats import geo
 
-    # read() takes the compiled record scanner when it is built; the pure-Python reader must give
-    # the same GeoFile, findings or error on every input
-    g = _geo_outcome(geo.read, p)
-    if geo.KERNEL != "numpy" and _geo_signature(g) != _geo_signature(
-        _geo_outcome(lambda b: geo._read(b, None), p)
-    ):
-        raise AssertionError("GEO scanner and pure-Python reader disagree")
-    if isinstance(g, Exception):
-        raise g
-    _info_out(info.geo_info(g))
-
-
-def _geo_outcome(fn, p: bytes):
-    try:
-        return fn(p)
-    except MadviewError as e:
-        return e
-
-
-def _geo_signature(g) -> tuple:
-    """Everything a caller sees of a GeoFile (arrays as dtype, shape, flags and bytes), or of an error."""
-    if isinstance(g, Exception):
-        return type(g), str(g), repr(sorted(vars(g).items()))
-
-    def arr(a):
-        return a.dtype.str, a.shape, a.strides, a.flags.writeable, a.tobytes()
-
-    objects = [
-        (list(vars(o)), o.name, arr(o.vertices), arr(o.normals), arr(o.polygons), arr(o.local_matrix))
-        + (o.n_face_normals, o.parent, o.child, o.sibling, o.flags, o.i_object, o.name_crc, o.shares)
-        for o in g.objects
-    ]
-    return (
-        objects,
-        repr(g.materials),
-        repr([(k, v) for k, v in vars(g).items() if k not in ("objects", "materials")]),
-    )
+    geo.read(p)
 
 
 def _lif(p: bytes) -> None:
@@ -135,28 +96,7 @@ def _lzss(p: bytes) -> None:
         return
     expected = int.from_bytes(p[:3], "little")  # the first 3 bytes: realLength (up to 16 MiB)
     for exp in (expected, None):
-        # decode() is the compiled kernel when it is built; the numpy path must agree on every input
-        # (the same bytes, or the same error: offset, field, message)
-        got = _lzss_outcome(lzss.decode, p[3:], exp)
-        if lzss.KERNEL != "numpy" and not _same_lzss_outcome(
-            got, _lzss_outcome(lzss._decode_numpy, p[3:], exp)
-        ):
-            raise AssertionError(f"LZSS kernels disagree (realLength {exp})")
-        if isinstance(got, Exception):
-            raise got
-
-
-def _lzss_outcome(fn, stream: bytes, expected):
-    try:
-        return fn(stream, expected)
-    except MadviewError as e:
-        return e
-
-
-def _same_lzss_outcome(a, b) -> bool:
-    if isinstance(a, Exception) or isinstance(b, Exception):
-        return type(a) is type(b) and str(a) == str(b) and vars(a) == vars(b)
-    return a == b
+        lzss.decode(p[3:], exp)
 
 
 READERS = [
@@ -209,7 +149,6 @@ class _ShipBench:
         target.write_bytes(payload)
         try:
             ship = load_ship(str(self.dir / "R1" / "Kestrel.shp"))
-            _same_scene(ship)
             names = [a.name for a in ship.mad.animations][:4] if ship.mad is not None else []
             for name in names:
                 sc = Scenario(anim=name)
@@ -221,44 +160,6 @@ class _ShipBench:
             export_ship(ship, out, force=True)
         finally:
             target.write_bytes(self.originals[rel])
-
-
-def _scene_outcome(fn, ship):
-    from madview import model
-
-    saved, model._object_fn = model._object_fn, fn
-    try:
-        s = model.SceneData.from_ship(ship)
-    except Exception as e:  # noqa: BLE001 - compared, then raised by the caller
-        return e
-    finally:
-        model._object_fn = saved
-    arrays = [(m.object, m.material, m.vertices, m.vertex_normals, m.vertex_uvs, m.indices) for m in s.meshes]
-    return s.warnings, [(a[0], a[1], *(x.tobytes() for x in a[2:])) for a in arrays]
-
-
-def _same_scene(ship) -> None:
-    """The compiled scene kernel and the numpy path build the same draw data (when it is built)."""
-    from madview import model
-
-    if model.KERNEL == "numpy":
-        return
-    a = _scene_outcome(model._object_kernel, ship)
-    b = _scene_outcome(model._object_numpy, ship)
-    # and the kernel with the objects on two threads (as for a big mesh): every input, however small
-    saved, model.THREADS_MIN_TRIANGLES = model.THREADS_MIN_TRIANGLES, 0
-    try:
-        c = _scene_outcome(model._object_kernel, ship)
-    finally:
-        model.THREADS_MIN_TRIANGLES = saved
-    if isinstance(a, Exception) or isinstance(b, Exception) or isinstance(c, Exception):
-        if not (type(a) is type(b) is type(c) and str(a) == str(b) == str(c)):
-            raise AssertionError(f"scene paths disagree: {a!r} vs {b!r} vs {c!r} (threads)")
-        raise b
-    if a != b:
-        raise AssertionError("scene kernel and numpy path build different draw data")
-    if c != b:
-        raise AssertionError("scene kernel on threads and numpy path build different draw data")
 
 
 def _ship(p: bytes) -> None:

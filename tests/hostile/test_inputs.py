@@ -299,7 +299,6 @@ def test_lzss_streams_across_segments(monkeypatch):
     stream = lzss.encode(data)
     monkeypatch.setattr(lzss, "_SEG", 97)
     assert lzss.decode(stream, len(data)) == data
-    assert lzss.decode(stream, len(data)) == lzss._decode_reference(stream, len(data))
 
 
 def test_viewer_reload_error_is_one_line_naming_the_path(tmp_path):

@@ -9,9 +9,6 @@ GL runs on EGL: these tests fail, not skip, without it.
 from __future__ import annotations
 
 import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -209,46 +206,6 @@ def test_interrupted_sequence_leaves_no_partial_frames(tmp_path, monkeypatch):
     assert calls["n"] == 4
     assert sorted(os.listdir(tmp_path)) == []  # 3 frames were written, then removed
     assert said and "removed the 3 frame(s)" in said[0]
-
-
-def test_demo_command_from_an_installed_layout(tmp_path):
-    """The package copied alone (no repo beside it, as a wheel installs it) still finds its fleet."""
-    site = tmp_path / "site"
-    shutil.copytree(
-        ROOT / "madview", site / "madview", symlinks=False, ignore=shutil.ignore_patterns("__pycache__")
-    )
-    env = dict(os.environ, PYTHONPATH=str(site))
-    run = tmp_path / "run"
-    run.mkdir()
-    r = subprocess.run(
-        [sys.executable, "-m", "madview", "demo", "--list"],
-        cwd=run,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert r.returncode == 0, r.stderr
-    assert "Kestrel" in r.stdout and str(site) in r.stdout and "Wings_Open" in r.stdout
-    r = subprocess.run(
-        [sys.executable, "-m", "madview", "demo", "halberd", "-o", "h.png", "--size", "64x36"],
-        cwd=run,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert r.returncode == 0, r.stderr
-    assert (run / "h.png").exists()
-    r = subprocess.run(
-        [sys.executable, "-m", "madview", "demo", "Nope"],
-        cwd=run,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Kestrel" in r.stderr
 
 
 # ----------------------------------------------------------------------------- one pipeline
