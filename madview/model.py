@@ -716,6 +716,18 @@ def _object_meshes(
     v_starts = np.searchsorted(umat, mats_here)
     tri_ends = np.append(tri_starts[1:], k)
     v_ends = np.append(v_starts[1:], first.shape[0])
+    if len(mats_here) == 1:  # one material (most objects): the arrays themselves, no views to keep
+        meshes.append(
+            DrawMesh(
+                object=p,
+                material=int(mats_here[0]),
+                vertices=vpos,
+                vertex_normals=vnrm,
+                vertex_uvs=vuv,
+                indices=tri_idx.astype(np.uint32),
+            )
+        )
+        return False, used_fallback
     for m, t0, t1, v0, v1 in zip(
         mats_here.tolist(), tri_starts.tolist(), tri_ends.tolist(), v_starts.tolist(), v_ends.tolist()
     ):

@@ -224,24 +224,6 @@ def clock_times(
 
 
 def run(args) -> int:
-    import gc
-
-    # Python's cycle collector would run about 50 times while the modules are imported and the
-    # ship read, scanning objects that all live to the end (8-9 ms here): it waits until the
-    # frames are drawn, and what the set-up made is then left out of its scans
-    collecting = gc.isenabled()
-    gc.disable()
-    try:
-        return _run(args, collecting)
-    finally:
-        if collecting:
-            gc.unfreeze()
-            gc.enable()
-
-
-def _run(args, collecting: bool) -> int:
-    import gc
-
     configure_limits(args)
     import numpy as np
 
@@ -332,9 +314,6 @@ def _run(args, collecting: bool) -> int:
             step = 1.0 / (args.fps or (ship.mad.fps if ship.mad is not None and ship.mad.fps > 0 else 30.0))
             offs = [k * step * s for k in range(1, ghosts_arg + 1) for s in (-1, 1)]
             ghosts = onion_ghosts(lambda ts: poses_at(ship, ts), times, offsets=offs, span=span)
-    if collecting:  # the frames' own garbage is collected as usual
-        gc.freeze()
-        gc.enable()
     res = render_frames(
         scene,
         poses,
