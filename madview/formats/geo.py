@@ -254,7 +254,7 @@ class GeoObject:
             and _arrays_equal(self.polygons, other.polygons)
         )
 
-    __hash__ = None
+    __hash__ = None  # type: ignore[assignment]  # compared by value, so not hashable
 
 
 class _ListArray:
@@ -741,7 +741,7 @@ def _suspects(data: bytes, own: list[tuple], n_materials: int) -> list[int]:
     if polys is not None:
         first, count, starts, ks = polys
         one = len(starts) == 1  # one list: plain maxima, no index array
-        at = None if one else np.array(starts, np.intp)
+        at = np.array(starts, np.intp)  # where each list starts (unused when one)
         # two strided copies read the polygon memory; everything else runs on contiguous data
         scan = np.frombuffer(data, _POLY_SCAN_DTYPE, count=count, offset=first)
         fn = scratch.view(np.int32)[:count]
