@@ -1136,7 +1136,7 @@ def test_file_unreadable(tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     "module, code", [("mad", "MAD_INTERNAL"), ("geo", "GEO_INTERNAL"), ("lif", "LIF_INTERNAL")]
 )
-def test_reader_bugs_become_their_internal_code(tmp_path, monkeypatch, module, code):
+def test_reader_bugs_become_their_internal_code(tmp_path, module, code):
     import importlib
 
     mod = importlib.import_module(f"madview.formats.{module}")
@@ -1145,8 +1145,6 @@ def test_reader_bugs_become_their_internal_code(tmp_path, monkeypatch, module, c
         raise ZeroDivisionError("simulated reader bug")
 
     # _read is wrapped by formats._binary.only_format_errors: break the function it guards
-    if module == "geo":  # sound meshes take the compiled scanner when it is built: read with _read
-        monkeypatch.setattr(mod, "_reader", mod._read)
     cell = next(c for c in mod._read.__closure__ if callable(c.cell_contents))
     original = cell.cell_contents
     cell.cell_contents = broken
