@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import fnmatch
 import hashlib
+import importlib
 import json
 import os
 import re
@@ -80,15 +81,27 @@ def read_json(path: Path):
         return None
 
 
+def _flock(system: str | None = None):
+    """The POSIX ``fcntl`` module where the system (``os.name`` unless given) has one: it locks
+    the folder itself. Else None: Windows has no flock and cannot open a folder as a file, so
+    it takes the lock file."""
+    if (os.name if system is None else system) != "posix":
+        return None
+    try:
+        return importlib.import_module("fcntl")
+    except ImportError:
+        return None
+
+
 @contextlib.contextmanager
 def locked(folder: Path, timeout: float = 120.0) -> Iterator[None]:
-    """An exclusive lock on ``folder`` itself (flock on the directory: no lock file is left
-    in a baseline folder); where that is not available, an O_EXCL ``.madview.lock`` file."""
+    """An exclusive lock on ``folder``: on POSIX an flock on the directory itself (no lock file
+    is left in a baseline folder, and a killed process lets go of it); elsewhere an O_EXCL
+    ``.madview.lock`` file in it, waited for up to ``timeout`` seconds."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
+    fcntl = _flock()
+    if fcntl is None:
         with _lock_file(folder, timeout):
             yield
         return
@@ -104,8 +117,8 @@ def locked(folder: Path, timeout: float = 120.0) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _lock_file(folder: Path, timeout: float) -> Iterator[None]:  # pragma: no cover - not POSIX
-    """Where flock is missing: an O_EXCL ``.madview.lock`` file in ``folder``, waited for."""
+def _lock_file(folder: Path, timeout: float) -> Iterator[None]:
+    """Where flock is missing (Windows): an O_EXCL ``.madview.lock`` file in ``folder``, waited for."""
     end = time.monotonic() + timeout
     excl = folder / LOCK
     while True:
