@@ -78,7 +78,7 @@ docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --site-dir site
 	@echo "madview: the docs are in site/index.html"
 
-# ruff (lint rules and the formatter) and mypy (basic mode, pyproject's [tool.mypy]); CI runs it
+# ruff (lint rules and the formatter) and mypy (every module, check_untyped_defs: pyproject's [tool.mypy]); CI runs it
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
