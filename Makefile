@@ -61,7 +61,7 @@ fuzz: setup
 	@ls tests/fuzz/crashes
 
 # every benchmark's output is kept in build/bench/; the benchmark table in docs/performance.md is then
-# regenerated from their BENCH lines (benchmarks/readme_table.py), never typed. Clips are cut
+# regenerated from their BENCH lines (benchmarks/perf_table.py), never typed. Clips are cut
 # to 24 frames here so that the whole run stays within a few minutes.
 bench: setup
 	@mkdir -p build/bench
@@ -69,7 +69,7 @@ bench: setup
 	  case $$n in bench_render) a="--frames 24";; esac; \
 	  $(PY) $$b $$a > build/bench/$$n.txt 2>&1; rc=$$?; grep -v '^BENCH ' build/bench/$$n.txt; \
 	  [ $$rc -eq 0 ] || { echo "$$b failed (rc=$$rc)"; exit 1; }; done
-	$(PY) benchmarks/readme_table.py build/bench/bench_*.txt
+	$(PY) benchmarks/perf_table.py build/bench/bench_*.txt
 
 # the documentation site (mkdocs-material, from the dev extras): built strictly into site/
 # (every warning, a broken link or anchor among them, fails); the tests run the same build

@@ -1,6 +1,6 @@
-"""One machine-readable line per benchmark figure, for ``benchmarks/readme_table.py``.
+"""One machine-readable line per benchmark figure, for ``benchmarks/perf_table.py``.
 
-Every benchmark prints its human table as before and, for each figure the README shows, a
+Every benchmark prints its human table as before and, for each figure docs/performance.md shows, a
 line ``BENCH {json}`` with: ``what`` (the row's name), ``figure`` (madview's figure, text),
 ``anchor`` (the figure it is measured against in the same run, text), ``ratio`` (text, e.g.
 "3.1x faster"), ``goal`` (the issue's target, text) and ``holds`` (true/false/None: whether

@@ -25,7 +25,7 @@ if str(REPO) not in sys.path:  # the repo's madview and its tools/ package (the 
     sys.path.insert(0, str(REPO))
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _report  # noqa: E402  (BENCH lines for benchmarks/readme_table.py)
+import _report  # noqa: E402  (BENCH lines for benchmarks/perf_table.py)
 
 from madview import datasource as ds  # noqa: E402
 from madview.formats import big, lzss  # noqa: E402

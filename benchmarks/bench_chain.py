@@ -7,7 +7,7 @@ its wall time and its own peak resident memory (VmHWM) are printed, with the tim
 the ratio of the two depths' times (linear: about 10x for 10x the objects). The memory bound is
 issue 19's, 64 MB + 4 x the largest file read or written, on what the command uses for its input:
 its peak minus its peak on a one-object chain (the interpreter, numpy and madview's modules, the
-same for every input; the README's "Memory" paragraph says why). Figures only; asserts nothing.
+same for every input; docs/robustness.md says why). Figures only; asserts nothing.
 
     python benchmarks/bench_chain.py [--depths 2000,20000] [--out DIR]
 """

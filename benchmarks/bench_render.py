@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _report  # noqa: E402  (BENCH lines for benchmarks/readme_table.py)
+import _report  # noqa: E402  (BENCH lines for benchmarks/perf_table.py)
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:

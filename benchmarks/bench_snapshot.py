@@ -12,7 +12,7 @@ default). Timed, wall clock, each in a fresh process pool:
 and the CPU seconds each took (this process and its workers: what more free cores divide).
 
 The 300-ship figure scales the per-ship time of each run (views per ship as in this pack).
-Nothing is asserted: the figures are printed (and a ``BENCH`` line each for the README table).
+Nothing is asserted: the figures are printed (and a ``BENCH`` line each for the table in docs/performance.md).
 
     .venv/bin/python benchmarks/bench_snapshot.py [--copies 3] [--size 320x180]
 """

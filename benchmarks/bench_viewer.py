@@ -29,7 +29,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _report  # noqa: E402  (BENCH lines for benchmarks/readme_table.py)
+import _report  # noqa: E402  (BENCH lines for benchmarks/perf_table.py)
 
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))

@@ -1,7 +1,7 @@
 """The ship as the renderer and the exporters see it: numpy only, no GL (:class:`SceneData`).
 
 :class:`SceneData` knows nothing of file formats beyond the ``GeoFile`` contract it is
-built from (``docs/INTERFACES.md``): it holds triangles per (object, material) as indexed
+built from (``docs/api.md``): it holds triangles per (object, material) as indexed
 meshes (:class:`DrawMesh`: unique vertices with their position, normal (smooth or flat, per
 the material's smoothing flag) and texture coordinate, and three indices per triangle), the
 materials' colours and flags, and team-coloured RGBA textures. ``madview.render.scene``
@@ -431,7 +431,7 @@ class SceneData:
         looked_for: Mapping[str, str] | None = None,
         warn_missing_textures: bool = True,
     ) -> SceneData:
-        """Build draw data from a ``GeoFile`` (the ``docs/INTERFACES.md`` contract).
+        """Build draw data from a ``GeoFile`` (the ``docs/api.md`` contract).
 
         ``textures``: ``{texture name: RGBA uint8 (h, w, 4) or None}``, already team-coloured
         (see :func:`team_textures`); names match case-insensitively. A material whose texture

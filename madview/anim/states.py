@@ -36,7 +36,7 @@ overrides apply): a flagged start is one call that moves no time; a clip ends wh
 passes endTime, as in the game. :meth:`update` is what a viewer calls once per frame with the
 wall-clock seconds: on a game clock it runs as many ticks as have fallen due (times ``speed``).
 
-Choices where the spec is silent (also in the README's "Game clock" section):
+Choices where the spec is silent (also in docs/clock.md and docs/fidelity.md):
 
 * **Picks** are deterministic: with ``seed=None`` the first name listed in the group; with an
   int seed ``random.Random(seed).randrange(len(group))`` per pick, in request order. Every pick is

@@ -1,6 +1,6 @@
 """Homeworld .GEO / .PEO meshes ("RMF97ba" / "RMF99ba", version 0x402): reader and writer.
 
-Facts from ``shared/spec/FORMATS.md`` (.GEO section); the contract is ``docs/INTERFACES.md``.
+Facts from ``shared/spec/FORMATS.md`` (.GEO section); the contract is ``docs/api.md``.
 
 Reading
 -------

@@ -8,7 +8,7 @@ Written under the output folder (the data root, the folder that holds the race f
     R1/SHIP/Rl0/LOD0/SHIP.geo   hierarchy, rest matrices, normals, UVs, materials
     R1/SHIP/Rl0/LOD0/TEXTURE.lif   one per glTF image a material uses
 
-Choices (README "Blender -> madview -> .big" says them to users):
+Choices (docs/authoring.md says them to users):
 
 * **Frames.** A scene that madview exported (one root node turned 90 degrees about z, no mesh)
   is already in the game's frame below that root: the root is dropped. Any other scene is in

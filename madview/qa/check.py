@@ -1,7 +1,7 @@
 """``madview check``: what the game will do wrong with a ship, before you start the game.
 
 The rules are PLAYBACK.md §6 and the facts of FORMATS.md. Each finding has a
-stable code (listed in :data:`CODES` and the README), a severity — *error*:
+stable code (listed in :data:`CODES` and docs/check-codes.md), a severity — *error*:
 the game crashes, aborts or reads garbage; *warning*: it plays wrongly;
 *info* — the file and line or byte offset, and a message saying what to change.
 

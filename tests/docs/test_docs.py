@@ -7,7 +7,7 @@
 * the README is at most 300 lines, holds the two make commands, lists every command, and its
   links lead to files and headings that exist;
 * nothing in the docs describes the compiled performance layer issue 26 removed;
-* ``make bench``'s table writer (``benchmarks/readme_table.py``) writes into docs/performance.md.
+* ``make bench``'s table writer (``benchmarks/perf_table.py``) writes into docs/performance.md.
 """
 
 from __future__ import annotations
@@ -198,7 +198,7 @@ def test_the_docs_do_not_describe_the_removed_performance_layer():
 
 
 def _table_writer():
-    spec = importlib.util.spec_from_file_location("readme_table", ROOT / "benchmarks" / "readme_table.py")
+    spec = importlib.util.spec_from_file_location("perf_table", ROOT / "benchmarks" / "perf_table.py")
     assert spec and spec.loader
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -229,4 +229,4 @@ def test_make_bench_writes_its_table_into_the_performance_page(tmp_path, monkeyp
     assert "| bench_demo | a figure | 1.0 ms | 2.0 ms | 2x faster | >= 1.5x | yes |" in table
     # make bench calls the writer with its default page
     make = (ROOT / "Makefile").read_text(encoding="utf-8")
-    assert re.search(r"benchmarks/readme_table\.py build/bench/bench_\*\.txt\s*$", make, flags=re.M)
+    assert re.search(r"benchmarks/perf_table\.py build/bench/bench_\*\.txt\s*$", make, flags=re.M)

@@ -12,7 +12,6 @@ import pytest
 
 from madview.qa.snapshot import store
 
-
 POSIX_ONLY = pytest.mark.skipif(os.name != "posix", reason="flock is POSIX only")
 
 

@@ -1,7 +1,7 @@
 """The snapshot SPEC: a TOML file of views, validated into :class:`Spec` / :class:`ViewSpec`.
 
 Every problem is one :class:`SpecError` line naming the SPEC file, the view and the field.
-The format is described in :mod:`madview.qa.snapshot` and the README.
+The format is described in :mod:`madview.qa.snapshot` and docs/snapshot.md.
 """
 
 from __future__ import annotations
