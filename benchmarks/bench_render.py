@@ -131,7 +131,7 @@ def bench_clips(scene, rig, taus, tmp: Path, size, fps, backend, flip: bool) -> 
 _FIRST_PNG = r"""
 import sys
 from madview.ship import load_ship
-from madview.render.scene import SceneData
+from madview.model import SceneData
 from madview.render.capture import render_frames
 ship = load_ship(sys.argv[1])
 w, h = (int(v) for v in sys.argv[3].split("x"))
@@ -184,8 +184,9 @@ def main(argv=None) -> int:
     size = tuple(int(v) for v in args.size.lower().split("x"))
 
     from madview.anim.pose import Rig
+    from madview.model import SceneData
     from madview.render.context import create_context
-    from madview.render.scene import GpuScene, SceneData
+    from madview.render.scene import GpuScene
     from madview.ship import load_ship
 
     ctx = create_context(args.backend)

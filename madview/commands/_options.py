@@ -209,7 +209,7 @@ def parse_up(text: str | None) -> Up:
 
 def parse_team_colors(text: str) -> tuple[RGB, RGB]:
     """``--team-colors BASE,STRIPE`` as hex (``#c0c0c8,2848a0`` or ``c0c0c8,2848a0``) -> two (r, g, b) 0..255."""
-    from madview.render.scene import hex_color
+    from madview.model import hex_color
 
     parts = [p.strip() for p in str(text).split(",")]
     if len(parts) != 2:
@@ -225,7 +225,7 @@ def parse_team_colors(text: str) -> tuple[RGB, RGB]:
 
 def parse_background(text: str) -> tuple[RGBA, RGBA | None]:
     """``--background RRGGBB[,RRGGBB]`` -> (top RGBA 0..1, bottom RGBA or None); UsageError otherwise."""
-    from madview.render.scene import hex_color
+    from madview.model import hex_color
 
     parts = [t.strip() for t in str(text).split(",")]
     cols = [hex_color(t) for t in parts]

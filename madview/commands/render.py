@@ -232,9 +232,9 @@ def run(args) -> int:
     # the GL libraries load on another core while the rest is imported and the ship is read
     context.preload(args.backend)
     from madview.errors import UsageError
+    from madview.model import SceneData
     from madview.render.capture import output_kind, render_frames
     from madview.render.offscreen import apply_up, frame_clip, object_mask, onion_ghosts
-    from madview.render.scene import SceneData
     from madview.scenario import frames
     from madview.ship import load_ship
 

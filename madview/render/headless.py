@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from madview.model import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 from madview.render.offscreen import Offscreen, Shots, frame_clip, object_mask
-from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 from madview.scenario import Scenario, frames
 
 if TYPE_CHECKING:

@@ -76,5 +76,5 @@ class RenderOptions:
         self.lighting = light_preset(name)
 
     def team_colors(self) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
-        """(base, stripe) as 0..255 integers, what :class:`~madview.render.scene.SceneData` takes."""
+        """(base, stripe) as 0..255 integers, what :class:`~madview.model.SceneData` takes."""
         return rgb255(self.team_base), rgb255(self.team_stripe)

@@ -10,7 +10,7 @@ world matrix, then the three columns of its normal matrix) that the vertex shade
 (``draw_mode="object"``).
 
 The CPU-side model (``SceneData``, ``DrawMesh``, ``DrawMaterial``, team colours) lives in
-:mod:`madview.model`; its names are re-exported here for older imports.
+:mod:`madview.model`.
 """
 
 from __future__ import annotations
@@ -19,40 +19,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from madview.model import (  # noqa: F401 - re-exported: the model's names, for older imports
-    DEFAULT_BASE_COLOR,
-    DEFAULT_STRIPE_COLOR,
-    FLAG_ALLOW_FLAT,
-    FLAG_BASE_TEAM,
-    FLAG_SELF_ILLUM,
-    FLAG_SMOOTH,
-    FLAG_STRIPE_TEAM,
-    FLAG_TWO_SIDED,
-    DrawMaterial,
-    DrawMesh,
-    SceneData,
-    hex_color,
-    team_textures,
-    world_from_local,
-)
+from madview.model import SceneData
 
 if TYPE_CHECKING:
     import moderngl
 
-__all__ = [
-    "DEFAULT_BASE_COLOR",
-    "DEFAULT_STRIPE_COLOR",
-    "FLAG_SMOOTH",
-    "FLAG_TWO_SIDED",
-    "FLAG_SELF_ILLUM",
-    "DrawMaterial",
-    "DrawMesh",
-    "GpuScene",
-    "SceneData",
-    "hex_color",
-    "team_textures",
-    "world_from_local",
-]
+__all__ = ["GpuScene"]
 
 VERTEX_DTYPE = np.dtype([("pos", "<f4", (3,)), ("normal", "<f4", (3,)), ("uv", "<f4", (2,)), ("obj", "<i4")])
 MATRIX_TEXELS = 8  # per object: 4 world columns, 3 normal-matrix columns, 1 spare

@@ -99,8 +99,8 @@ def next_screenshot_path(folder: Path, stem: str) -> Path:
 
 
 def scene_data(ship, base=None, stripe=None):
-    """A ship's draw data (:class:`madview.render.scene.SceneData`), team-coloured (0..255 RGB)."""
-    from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
+    """A ship's draw data (:class:`madview.model.SceneData`), team-coloured (0..255 RGB)."""
+    from madview.model import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
 
     return SceneData.from_ship(ship, base or DEFAULT_BASE_COLOR, stripe or DEFAULT_STRIPE_COLOR)
 

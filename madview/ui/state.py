@@ -960,7 +960,7 @@ class ViewerState:
 def pick_object(scene, world, camera, size, x: float, y: float) -> str | None:
     """The object whose posed triangle is nearest the eye under pixel (x, y) of a scene drawn
     ``size`` (w, h) pixels (top-left origin), or None: a CPU ray cast (Moller-Trumbore) against
-    every triangle of ``scene`` (a :class:`madview.render.scene.SceneData`) at ``world`` (O, 4, 4)."""
+    every triangle of ``scene`` (a :class:`madview.model.SceneData`) at ``world`` (O, 4, 4)."""
     w, h = int(size[0]), int(size[1])
     if w <= 0 or h <= 0 or world is None:
         return None

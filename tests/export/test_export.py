@@ -295,7 +295,7 @@ def test_hierarchy_names_materials_textures(exported, name):
     for p, par in enumerate(ship.parents):
         assert parent[p + 1] == (int(par) + 1 if par >= 0 else 0)
     # every object with triangles has one mesh named after it, with one primitive per material
-    from madview.render.scene import SceneData
+    from madview.model import SceneData
 
     sd = SceneData.from_ship(ship)
     with_tris = sorted({m.object for m in sd.meshes})
@@ -348,7 +348,7 @@ def test_textures_carry_the_team_colours(tmp_path):
             imgs[(tag, im.name)] = np.asarray(
                 Image.open(io.BytesIO(blob[v.byteOffset : v.byteOffset + v.byteLength]))
             )
-    from madview.render.scene import team_textures
+    from madview.model import team_textures
 
     team = [n for n, lif in ship.textures.items() if lif is not None and (lif.flags & 0x30)]
     assert team, "the demo Kestrel has team-coloured textures"
@@ -370,7 +370,7 @@ def test_second_library_trimesh_reads_the_same_scene(exported):
         m, _ = scene.graph.get(name)
         assert np.abs(m - GAME_TO_GLTF @ rest[p]).max() <= TRANS_TOL * _extent(rest)
     tris = sum(len(geom.faces) for geom in scene.geometry.values())
-    from madview.render.scene import SceneData
+    from madview.model import SceneData
 
     assert tris == SceneData.from_ship(ship).triangle_count
 
@@ -494,7 +494,7 @@ def test_obj_and_stl_of_a_pose(tmp_path):
     text = (tmp_path / "k.obj").read_text()
     assert "mtllib k.mtl" in text and "\nvn " in text and "\nvt " in text and "o Wing(1)" in text
     scene = trimesh.load(str(tmp_path / "k.obj"), force="scene")
-    from madview.render.scene import SceneData
+    from madview.model import SceneData
 
     sd = SceneData.from_ship(ship)
     assert sum(len(g.faces) for g in scene.geometry.values()) == sd.triangle_count

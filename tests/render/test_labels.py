@@ -7,11 +7,11 @@ import pytest
 from PIL import Image
 
 from madview.cli import main
+from madview.model import SceneData
 from madview.render.camera import framed_camera
 from madview.render.context import create_context
 from madview.render.labels import anchor_labels, draw_labels, project
 from madview.render.renderer import Renderer
-from madview.render.scene import SceneData
 from madview.resources import assets_dir
 from madview.scenario import Scenario
 from madview.ship import load_ship

@@ -17,6 +17,7 @@ from PIL import Image
 
 from madview.cli import build_parser
 from madview.cli import main as cli_main
+from madview.model import SceneData
 from madview.render import capture
 from madview.render.capture import gif_timing, render_frames
 from madview.render.headless import Headless
@@ -34,7 +35,6 @@ from madview.render.offscreen import (
     up_matrix,
 )
 from madview.render.renderer import LIGHT_PRESETS, Ghost, RenderOptions, light_preset
-from madview.render.scene import SceneData
 from madview.resources import assets_dir
 from madview.scenario import Scenario, clip_duration, frames
 from madview.ship import load_ship

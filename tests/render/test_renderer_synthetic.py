@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 from madview.commands._options import parse_camera, parse_team_colors  # noqa: E402
 from madview.errors import MadviewError, RenderError, UsageError  # noqa: E402
 from madview.formats import geo as geo_fmt  # noqa: E402
+from madview.model import SceneData, world_from_local  # noqa: E402
 from madview.qa.imagecompare import (  # noqa: E402
     DEFAULT_TOLERANCE,
     ImageMismatch,
@@ -41,7 +42,7 @@ from madview.render.capture import (  # noqa: E402
 )
 from madview.render.context import create_context  # noqa: E402
 from madview.render.renderer import Renderer, RenderOptions  # noqa: E402
-from madview.render.scene import GpuScene, SceneData, world_from_local  # noqa: E402
+from madview.render.scene import GpuScene  # noqa: E402
 from madview.safefile import OutputExistsError  # noqa: E402
 
 ALLOW_NO_GL = os.environ.get("MADVIEW_ALLOW_NO_GL") == "1"
@@ -405,7 +406,7 @@ def test_no_msaa_and_resize(ctx, gpu, camera, scene):
 
 
 def _one_triangle_scene(flags: int, flipped: bool, normal_sign: float = 1.0) -> SceneData:
-    from madview.render.scene import DrawMaterial, DrawMesh
+    from madview.model import DrawMaterial, DrawMesh
 
     tri = np.array(
         [[-1, -1, 0], [-1, 1, 0], [1, 0, 0]], np.float32
@@ -428,7 +429,7 @@ def _one_triangle_scene(flags: int, flipped: bool, normal_sign: float = 1.0) -> 
 def test_one_sided_faces_are_culled_two_sided_are_not(ctx):
     """Back-face culling is on for one-sided materials, whichever way the frame is drawn
     (``render`` draws upside down for the read-back, which mirrors the winding)."""
-    from madview.render.scene import FLAG_TWO_SIDED
+    from madview.model import FLAG_TWO_SIDED
 
     r = Renderer(ctx, (96, 64), samples=0)
     bg = np.array([int(round(c * 255)) for c in RenderOptions().background[:3]])
@@ -457,7 +458,7 @@ def test_two_sided_back_faces_are_lit_with_the_normal_flipped(ctx):
     """A two-sided triangle seen from behind shows the colour of its mirror (the same corners
     wound the other way, the normal flipped) seen from the front: the back faces' colour of the
     two-sided program, not the front's. Both kinds of mesh program draw in one frame."""
-    from madview.render.scene import FLAG_TWO_SIDED
+    from madview.model import FLAG_TWO_SIDED
 
     r = Renderer(ctx, (96, 64), samples=0)
     opts = RenderOptions(grid=False, axes=False, markers=False)

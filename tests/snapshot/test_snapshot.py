@@ -135,8 +135,8 @@ def test_compare_after_record_passes(fleet, recorded, renderer, tmp_path):
 def _wing_box(ship_dir: Path, size=(160, 90)) -> tuple[int, int, int, int]:
     """Pixel box (x0, y0, x1, y1) of Wing(1) at t=0 in both the original and the moved pose,
     projected with the camera snapshot uses (framed over the whole Wings_Open clip)."""
+    from madview.model import SceneData
     from madview.render.camera import OrbitCamera
-    from madview.render.scene import SceneData
     from madview.scenario import Scenario, frames
     from madview.ship import load_ship
 
@@ -536,7 +536,7 @@ def wider(tmp_path_factory):
 def _box_of(ship_dirs, obj: str, time: float, cam, size=(160, 90)) -> tuple[int, int, int, int]:
     """Pixel box (x0, y0, x1, y1) of one object of the Kestrel at ``time`` of Wings_Open in every
     ship of ``ship_dirs``, projected with ``cam``."""
-    from madview.render.scene import SceneData
+    from madview.model import SceneData
     from madview.scenario import Scenario, frames
     from madview.ship import load_ship
 

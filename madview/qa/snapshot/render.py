@@ -105,8 +105,8 @@ class SnapshotRenderer:
     def render(self, view: ViewSpec, framing=None) -> list[tuple[Shot, float, np.ndarray]]:
         """(shot, seconds, RGBA image) for each time of ``view``; with ``framing`` (a
         :class:`~madview.render.headless.Framing`, e.g. the one recorded) exactly that camera."""
+        from madview.model import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR
         from madview.render.renderer import RenderOptions
-        from madview.render.scene import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR
 
         ship, sc, shown, over, times = self._plan(view)
         opts = RenderOptions(grid=view.grid, axes=view.axes, wireframe=view.wireframe)

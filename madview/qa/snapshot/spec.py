@@ -233,7 +233,7 @@ def _camera(v, w: Where) -> tuple[float, float, float | None]:
 
 
 def _hex(p, w: Where) -> tuple[int, int, int]:
-    from madview.render.scene import hex_color
+    from madview.model import hex_color
 
     rgb = hex_color(p)
     if rgb is None:
