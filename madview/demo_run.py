@@ -1,6 +1,6 @@
 """``make demo``: play the demo fighter's Wings_Open in the window; headless, write a GIF and a contact sheet.
 
-With a display (``DISPLAY`` or ``WAYLAND_DISPLAY`` set and a window that opens),
+With a display (Windows, macOS, or ``DISPLAY``/``WAYLAND_DISPLAY`` set, and a window that opens),
 this is ``madview Kestrel.shp --anim Wings_Open``. Without one — a fresh server,
 CI — it renders that animation to ``demo.gif`` and the fleet to
 ``demo_fleet.png`` in the current folder (never overwriting: it numbers new
@@ -75,6 +75,10 @@ def headless(out_dir: Path = Path(".")) -> tuple[Path, Path]:
 
 
 def has_display() -> bool:
+    """Whether to try the window first: Windows and macOS always have a desktop to try (a window
+    that does not open falls back to headless); on Linux and the BSDs, X11 or Wayland must be named."""
+    if sys.platform in ("win32", "darwin"):
+        return True
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
@@ -99,7 +103,7 @@ def play(headless_only: bool = False) -> int:
     the contact sheet."""
     if has_display() and not headless_only and view(ship_path("Kestrel"), "Wings_Open"):
         return 0
-    print("madview demo: no display, rendering headless (EGL/OSMesa) ...")
+    print("madview demo: no display, rendering headless ...")
     try:
         gif, sheet = headless()
     except Exception as e:  # one line, never a traceback

@@ -22,6 +22,7 @@ from madview.commands._options import (
     render_options,
     scenario_from_args,
 )
+from madview.render.context import HEADLESS_BACKENDS
 
 if TYPE_CHECKING:
     from madview.ship import Ship
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
 NAME = "render"
 HELP = "render a ship headless to PNG, a PNG sequence, GIF or MP4"
 DESCRIPTION = (
-    "Render a ship headless (EGL or OSMesa). OUT ending .png writes one image at --time; a pattern like "
+    "Render a ship headless (EGL or OSMesa on Linux, a standalone context on Windows and macOS). OUT ending .png writes one image at --time; a pattern like "
     "frame_{:04d}.png writes a sequence; .gif and .mp4 write the whole clip (or --frames) at the file's fps. "
     "Existing files are never overwritten without --force."
 )
@@ -38,7 +39,7 @@ DESCRIPTION = (
 def add_render_arguments(p: argparse.ArgumentParser) -> None:
     accept_negative_values(p)
     add_size_argument(p)
-    p.add_argument("--backend", choices=["auto", "egl", "osmesa"], default="auto", help="headless GL backend")
+    p.add_argument("--backend", choices=HEADLESS_BACKENDS, default="auto", help="headless GL backend")
     p.add_argument(
         "--camera", metavar="AZ,EL[,DIST]", help="camera azimuth, elevation (degrees) and distance"
     )
@@ -227,10 +228,6 @@ def run(args) -> int:
     configure_limits(args)
     import numpy as np
 
-    from madview.render import context
-
-    # the GL libraries load on another core while the rest is imported and the ship is read
-    context.preload(args.backend)
     from madview.errors import UsageError
     from madview.model import SceneData
     from madview.render.capture import output_kind, render_frames

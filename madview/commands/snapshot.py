@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import argparse
 
+from madview.render.context import HEADLESS_BACKENDS
+
 NAME = "snapshot"
 HELP = "screenshot regression tests: record baseline images from a SPEC, compare new renders with them"
 DESCRIPTION = (
@@ -104,7 +106,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         )
         q.add_argument(
             "--backend",
-            choices=["auto", "egl", "osmesa"],
+            choices=HEADLESS_BACKENDS,
             help="headless GL backend (default: the SPEC's, else auto)",
         )
         q.add_argument(

@@ -1,16 +1,18 @@
-"""OpenGL contexts for madview: headless EGL, headless OSMesa, or a window's own.
+"""OpenGL contexts for madview: headless EGL, OSMesa or standalone, or a window's own.
 
 One strategy class per backend (in the manner of pyrender's ``platforms/``)::
 
-    ctx = create_context("auto")        # EGL, else OSMesa
-    ctx = create_context("egl")         # surfaceless EGL (Mesa llvmpipe on a GPU-less box)
+    ctx = create_context("auto")        # Linux: EGL, else OSMesa; Windows, macOS: standalone
+    ctx = create_context("egl")         # surfaceless EGL (Mesa llvmpipe on a GPU-less box; Linux)
     ctx = create_context("osmesa")      # libOSMesa core 3.3+ context via moderngl.init_context(loader=...)
+    ctx = create_context("standalone")  # moderngl's own hidden context: WGL, CGL (GLX on Linux)
     ctx = create_context("window")      # the GL context current on this thread (a glfw window)
     ctx = create_context(existing_ctx)  # a moderngl.Context is returned unchanged
 
-Every backend gives a ``moderngl.Context`` of at least OpenGL 3.3 core. A missing
-system library is reported as one :class:`~madview.errors.RenderError` line naming
-the Debian package that provides it.
+Every backend gives a ``moderngl.Context`` of at least OpenGL 3.3 core. EGL and OSMesa are
+Linux's (libraries found by their ``.so`` names); on Windows and macOS, which have neither,
+``auto`` is the standalone context. A missing library or driver is reported as one
+:class:`~madview.errors.RenderError` line that names what to install on that system.
 
 Note: OSMesa drives Mesa's GL dispatch directly (not through libglvnd), so GL calls do not
 switch reliably between a live OSMesa context and a live EGL (or window) context in one
@@ -25,25 +27,54 @@ import ctypes
 import os
 import sys
 import weakref
-
-import moderngl
+from typing import TYPE_CHECKING, Any
 
 from madview.errors import RenderError
 
-BACKENDS = ("auto", "egl", "osmesa", "window")
+if TYPE_CHECKING:  # moderngl is imported where a context is made: `--backend`'s choices come from here
+    import moderngl
+
+#: what ``--backend`` offers a headless command (``render``, ``snapshot``; SPEC files)
+HEADLESS_BACKENDS = ("auto", "egl", "osmesa", "standalone")
+BACKENDS = (*HEADLESS_BACKENDS, "window")
 GL_REQUIRE = 330
 
 __all__ = [
     "BACKENDS",
+    "HEADLESS_BACKENDS",
     "ContextStrategy",
     "EGLStrategy",
     "OSMesaStrategy",
+    "StandaloneStrategy",
     "WindowStrategy",
     "backend_name",
     "create_context",
-    "preload",
     "strategy_for",
 ]
+
+
+def _system() -> str:
+    """``linux``, ``win32``, ``darwin``, ...: :data:`sys.platform`, read at each call (tests patch it)."""
+    return sys.platform
+
+
+def _unix_libraries() -> bool:
+    """Whether EGL and OSMesa can exist here: shared libraries found by their ``.so`` names
+    (Linux, the BSDs); Windows and macOS have neither."""
+    return _system() not in ("win32", "cygwin", "darwin")
+
+
+def auto_order() -> tuple[str, ...]:
+    """The backends ``auto`` tries, in order, on this system."""
+    return ("egl", "osmesa") if _unix_libraries() else ("standalone",)
+
+
+def _linux_only(backend: str) -> None:
+    if not _unix_libraries():
+        raise RenderError(
+            f"{backend} backend: only on Linux (it loads {backend}'s .so libraries); "
+            "here use --backend standalone (or auto)"
+        )
 
 
 def _find_lib(names: tuple[str, ...], short: str) -> str | None:
@@ -66,7 +97,7 @@ def _find_lib(names: tuple[str, ...], short: str) -> str | None:
     return None
 
 
-_LIVE: list[tuple[str, weakref.ref]] = []  # contexts this process made: (backend, ref)
+_LIVE: list[tuple[str, weakref.ref[Any]]] = []  # contexts this process made: (backend, ref)
 
 
 def _tag(ctx: moderngl.Context, backend: str) -> moderngl.Context:
@@ -121,8 +152,6 @@ class ContextStrategy:
     """One way of getting a moderngl context."""
 
     name = "?"
-    #: Debian packages that provide the libraries this backend needs
-    packages: tuple[str, ...] = ()
 
     def create(self, size: tuple[int, int] = (16, 16)) -> moderngl.Context:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -132,9 +161,9 @@ class EGLStrategy(ContextStrategy):
     """Surfaceless EGL through moderngl/glcontext (``libEGL.so.1`` + ``libGL.so.1``)."""
 
     name = "egl"
-    packages = ("libegl1", "libgl1")
 
     def create(self, size: tuple[int, int] = (16, 16)) -> moderngl.Context:
+        _linux_only("EGL")
         libegl = _find_lib(("libEGL.so.1", "libEGL.so"), "EGL")
         if libegl is None:
             raise RenderError("EGL backend: libEGL.so.1 not found; install the Debian package libegl1")
@@ -145,6 +174,7 @@ class EGLStrategy(ContextStrategy):
             # glcontext's EGL context, handed to moderngl: what create_standalone_context(
             # backend="egl") does, less its backend lookup, which imports ctypes.util (and with
             # it subprocess, tempfile, random: about 10 ms of a render's start-up)
+            import moderngl
             from glcontext import egl
 
             settings = {"device_index": int(os.environ.get("GLCONTEXT_DEVICE_INDEX", "0") or 0)}
@@ -178,7 +208,7 @@ _GL_UNSIGNED_BYTE = 0x1401
 class _OSMesaLoader:
     """The object ``moderngl.init_context(loader=...)`` drives: function lookup, make-current, release."""
 
-    def __init__(self, lib, handle: int, size: tuple[int, int]):
+    def __init__(self, lib: ctypes.CDLL, handle: int, size: tuple[int, int]):
         self._lib = lib
         self._handle = handle
         self._size = (max(1, int(size[0])), max(1, int(size[1])))
@@ -197,10 +227,10 @@ class _OSMesaLoader:
     def load_opengl_function(self, name: str) -> int:
         return self._lib.OSMesaGetProcAddress(name.encode("ascii")) or 0
 
-    def __enter__(self):
+    def __enter__(self) -> None:
         self.make_current()
 
-    def __exit__(self, *args):
+    def __exit__(self, *args: object) -> None:
         pass
 
     def release(self) -> None:
@@ -213,9 +243,9 @@ class OSMesaStrategy(ContextStrategy):
     """A core-profile 3.3+ context from libOSMesa (``OSMesaCreateContextAttribs``), handed to moderngl."""
 
     name = "osmesa"
-    packages = ("libosmesa6",)
 
-    def _load(self):
+    def _load(self) -> ctypes.CDLL:
+        _linux_only("OSMesa")
         path = _find_lib(("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"), "OSMesa")
         if path is None:
             raise RenderError(
@@ -259,6 +289,8 @@ class OSMesaStrategy(ContextStrategy):
         if not handle:
             raise RenderError("OSMesa backend: OSMesaCreateContextAttribs could not make a core 3.3 context")
         loader = _OSMesaLoader(lib, handle, size)
+        import moderngl
+
         try:
             loader.make_current()
             moderngl.init_context(loader=loader)
@@ -278,13 +310,52 @@ class OSMesaStrategy(ContextStrategy):
         return _tag(ctx, self.name)
 
 
+#: what the standalone backend needs, per system: (the context API, what to install)
+_STANDALONE_NEEDS = {
+    "win32": (
+        "WGL",
+        "install your graphics card's driver (on a machine without one, Mesa's opengl32.dll "
+        "from mesa-dist-win beside python.exe)",
+    ),
+    "darwin": ("CGL", "it needs macOS 10.9 or newer, in a logged-in session"),
+}
+
+
+class StandaloneStrategy(ContextStrategy):
+    """moderngl's own hidden context for this system (``moderngl.create_standalone_context``):
+    WGL on Windows, CGL on macOS, GLX on Linux (which needs an X display)."""
+
+    name = "standalone"
+
+    def create(self, size: tuple[int, int] = (16, 16)) -> moderngl.Context:
+        import moderngl
+
+        try:
+            ctx = moderngl.create_standalone_context(require=GL_REQUIRE)
+        except Exception as exc:  # glcontext raises bare Exceptions with C messages
+            msg = " ".join(str(exc).split()) or type(exc).__name__
+            api, need = _STANDALONE_NEEDS.get(
+                _system(),
+                (
+                    "GLX",
+                    "it needs an X display (DISPLAY) and the Debian package libgl1; or use --backend egl",
+                ),
+            )
+            raise RenderError(
+                f"standalone backend: cannot create an OpenGL {GL_REQUIRE // 100}.{GL_REQUIRE // 10 % 10} "
+                f"core context through {api} ({msg}); {need}"
+            ) from None
+        return _tag(ctx, self.name)
+
+
 class WindowStrategy(ContextStrategy):
     """The GL context already current on this thread (e.g. a glfw window madview opened)."""
 
     name = "window"
-    packages = ("libgl1",)
 
     def create(self, size: tuple[int, int] = (16, 16)) -> moderngl.Context:
+        import moderngl
+
         errors = []
         try:  # GLX detection (a glfw window on X11)
             return _tag(moderngl.create_context(require=GL_REQUIRE), self.name)
@@ -308,12 +379,13 @@ class WindowStrategy(ContextStrategy):
 _STRATEGIES: dict[str, type[ContextStrategy]] = {
     "egl": EGLStrategy,
     "osmesa": OSMesaStrategy,
+    "standalone": StandaloneStrategy,
     "window": WindowStrategy,
 }
 
 
 def strategy_for(backend: str) -> ContextStrategy:
-    """The strategy object for a backend name ('egl', 'osmesa', 'window')."""
+    """The strategy object for a backend name ('egl', 'osmesa', 'standalone', 'window')."""
     try:
         return _STRATEGIES[backend.lower()]()
     except KeyError:
@@ -330,74 +402,20 @@ def _chosen(backend: str) -> str:
     return name
 
 
-#: libraries a backend's first context loads (the DRI driver is found in :func:`_dri_driver`);
-#: names as dlopen takes them
-_PRELOAD = {
-    "egl": ("libEGL.so.1", "libGL.so.1", "libEGL_mesa.so.0"),
-    "osmesa": ("libOSMesa.so.8",),
-}
-
-
-def _dri_driver() -> str | None:
-    """Mesa's software DRI driver, which EGL loads for llvmpipe (with LLVM: most of the 40 ms
-    the first context takes): ``$LIBGL_DRIVERS_PATH``, then the usual library folders."""
-    dirs = [d for d in os.environ.get("LIBGL_DRIVERS_PATH", "").split(":") if d]
-    arch = getattr(sys.implementation, "_multiarch", None)  # e.g. x86_64-linux-gnu (Debian's folders)
-    dirs += [f"/usr/lib/{arch}/dri"] if arch else []
-    dirs += ["/usr/lib64/dri", "/usr/lib/dri", "/usr/local/lib/dri"]
-    for d in dirs:
-        path = os.path.join(d, "swrast_dri.so")
-        if os.path.isfile(path):
-            return path
-    return None
-
-
-def preload(backend: str = "auto"):
-    """Start loading ``backend``'s shared libraries (the GL dispatch, Mesa's driver and LLVM)
-    on a background thread, and return it (None when there is nothing to load).
-
-    Loading them is most of what the first context costs (relocating about 160 MB of
-    libraries). libc's ``dlopen`` is called as a ctypes foreign function, which releases the
-    GIL (``ctypes.CDLL()`` itself holds it), so a command that imports and reads meanwhile gets
-    its context sooner; the handles stay open for the process's life. A library that does not
-    load is skipped (:func:`create_context` reports what is missing). Call it after the
-    command's extension modules are imported: ``dlopen`` holds the loader's lock."""
-    name = _chosen(backend) if isinstance(backend, str) else ""
-    names = list(_PRELOAD["egl"] if name in ("auto", "egl") else _PRELOAD.get(name, ()))
-    if name in ("auto", "egl"):
-        driver = _dri_driver()
-        if driver:
-            names.append(driver)
-    if not names:
-        return None
-    try:
-        dlopen = ctypes.CDLL(None).dlopen
-    except (OSError, AttributeError):
-        return None
-    dlopen.argtypes, dlopen.restype = [ctypes.c_char_p, ctypes.c_int], ctypes.c_void_p
-    flags = os.RTLD_NOW | os.RTLD_GLOBAL
-    import threading
-
-    def load() -> None:
-        for lib in names:
-            dlopen(os.fsencode(lib), flags)  # NULL when it does not load: skipped
-
-    t = threading.Thread(target=load, name="madview-preload", daemon=True)
-    t.start()
-    return t
-
-
 def create_context(
     backend: str | moderngl.Context = "auto", size: tuple[int, int] = (16, 16)
 ) -> moderngl.Context:
     """A moderngl context (OpenGL >= 3.3 core) from ``backend``.
 
-    ``backend``: ``"auto"`` (EGL, then OSMesa; the environment variable ``MADVIEW_BACKEND``
-    overrides the choice), ``"egl"``, ``"osmesa"``, ``"window"``, or an existing
+    ``backend``: ``"auto"`` (:func:`auto_order`: EGL, then OSMesa on Linux, the standalone
+    context on Windows and macOS; the environment variable ``MADVIEW_BACKEND`` overrides the
+    choice), ``"egl"``, ``"osmesa"``, ``"standalone"``, ``"window"``, or an existing
     ``moderngl.Context`` (returned unchanged). ``size`` is the size of the context's own
     default framebuffer where a backend has one (OSMesa); madview renders into its own
     framebuffers, so it rarely matters. Raises :class:`RenderError` with a one-line message.
     """
+    import moderngl
+
     if isinstance(backend, moderngl.Context):
         return backend
     if not isinstance(backend, str):
@@ -410,7 +428,7 @@ def create_context(
         _check_mix(strategy.name)
         return strategy.create(size)
     errors = []
-    for candidate in ("egl", "osmesa"):
+    for candidate in auto_order():
         try:
             _check_mix(candidate)
             return strategy_for(candidate).create(size)

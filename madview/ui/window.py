@@ -101,7 +101,10 @@ GL_APIS = ("auto", "native", "egl")
 
 
 def _egl_in_use() -> bool:
-    """Whether this process has already loaded libEGL (a headless EGL context, e.g.)."""
+    """Whether this process has already loaded libEGL (a headless EGL context, e.g.): read from
+    Linux's ``/proc/self/maps`` (EGL is a Linux backend; elsewhere False)."""
+    if not sys.platform.startswith("linux"):
+        return False
     try:
         with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
             return "libEGL" in fh.read()
@@ -127,6 +130,26 @@ def choose_gl_api(gl_api: str = "auto") -> str:
     if api not in GL_APIS:
         raise RenderError(f"unknown GL context API {gl_api!r}; expected one of auto, glx, egl")
     return api
+
+
+def context_hints(glfw, gl_api: str) -> list[tuple[int, int]]:
+    """The glfw window hints for the viewer's OpenGL 3.3 core context, ``gl_api`` ``native`` or ``egl``.
+
+    Forward-compatible on every system: macOS makes a 3.2+ core context only when it is
+    forward-compatible, and a core 3.3 context elsewhere loses nothing by it."""
+    return [
+        (glfw.CONTEXT_VERSION_MAJOR, 3),
+        (glfw.CONTEXT_VERSION_MINOR, 3),
+        (glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE),
+        (glfw.OPENGL_FORWARD_COMPAT, True),
+        (glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API if gl_api == "egl" else glfw.NATIVE_CONTEXT_API),
+    ]
+
+
+def egl_fallback() -> bool:
+    """Whether a window whose native (GLX) context fails is tried again with EGL: an X server
+    without GLX is a Linux/BSD case; Windows (WGL) and macOS (CGL) have no EGL to fall back on."""
+    return sys.platform not in ("win32", "cygwin", "darwin")
 
 
 class _GlfwLoader:
@@ -375,23 +398,22 @@ class Window:
         self._terminated = False
         try:
             glfw.default_window_hints()
-            glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
-            glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
-            glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
-            glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
             glfw.window_hint(glfw.VISIBLE, bool(visible))
             self.gl_api = choose_gl_api(gl_api)
-            glfw.window_hint(
-                glfw.CONTEXT_CREATION_API,
-                glfw.EGL_CONTEXT_API if self.gl_api == "egl" else glfw.NATIVE_CONTEXT_API,
-            )
+            for hint, value in context_hints(glfw, self.gl_api):
+                glfw.window_hint(hint, value)
             # the default framebuffer is only a blit target: no samples, depth or stencil
             glfw.window_hint(glfw.SAMPLES, 0)
             glfw.window_hint(glfw.DEPTH_BITS, 0)
             glfw.window_hint(glfw.STENCIL_BITS, 0)
             w, h = int(size[0]), int(size[1])
             self.handle = glfw.create_window(w, h, title, None, None)
-            if not self.handle and self.gl_api == "native" and (gl_api or "auto") == "auto":
+            if (
+                not self.handle
+                and self.gl_api == "native"
+                and (gl_api or "auto") == "auto"
+                and egl_fallback()
+            ):
                 first = _last_glfw_error("cannot create a GL 3.3 core window")
                 glfw.window_hint(
                     glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API

@@ -1,5 +1,6 @@
-"""madview.render.context: EGL and OSMesa headless contexts, the window/existing-context path, and
-the one-line errors for missing libraries.
+"""madview.render.context on Linux: EGL and OSMesa headless contexts, the window/existing-context
+path, and the one-line errors for missing libraries (tests/test_portable.py forces the other
+systems; tests/ui/test_standalone_context.py makes the standalone context under Xvfb).
 
 These tests FAIL (not skip) when a context cannot be made; set ``MADVIEW_ALLOW_NO_GL=1`` to
 skip them on a machine without Mesa. OSMesa runs in a subprocess: EGL and OSMesa share Mesa's
@@ -121,6 +122,7 @@ def test_unknown_backend_is_one_line():
     [("egl", "libegl1"), ("osmesa", "libosmesa6")],
 )
 def test_missing_library_names_the_debian_package(monkeypatch, backend, package):
+    monkeypatch.setattr(sys, "platform", "linux")
     monkeypatch.setattr(context_mod, "_find_lib", lambda names, short: None)
     with pytest.raises(RenderError) as err:
         strategy_for(backend).create()
@@ -142,6 +144,7 @@ def test_missing_libgl_for_egl(monkeypatch):
 
 
 def test_auto_without_any_library_lists_both(monkeypatch):
+    monkeypatch.setattr(sys, "platform", "linux")
     monkeypatch.setattr(context_mod, "_find_lib", lambda names, short: None)
     monkeypatch.setattr(context_mod, "_live_backends", set)  # this process holds a live EGL context
     monkeypatch.delenv("MADVIEW_BACKEND", raising=False)
@@ -176,79 +179,3 @@ def test_egl_and_osmesa_do_not_mix_while_both_live():
     out = r.stdout
     assert "refused: osmesa backend: cannot run beside a live egl context" in out
     assert "after release: [0, 255, 0]" in out
-
-
-# ---- preloading a backend's libraries on a background thread (what `madview render` does while
-# it imports and reads the ship); each check in a fresh interpreter, which has loaded none of them
-_PRELOAD = r"""
-import json, sys
-from madview.render import context
-def mapped():
-    return {line.split()[-1].rsplit("/", 1)[-1] for line in open("/proc/self/maps") if ".so" in line}
-before = mapped()
-t = context.preload(sys.argv[1])
-if t is not None:
-    t.join(60)
-print(json.dumps({"thread": t is not None, "alive": bool(t and t.is_alive()),
-                  "new": sorted(mapped() - before), "driver": context._dri_driver()}))
-"""
-
-
-def _preload(backend: str, **env_extra) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]), **env_extra)
-    r = subprocess.run(
-        [sys.executable, "-c", _PRELOAD, backend], capture_output=True, text=True, env=env, timeout=120
-    )
-    assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout.strip().splitlines()[-1])
-
-
-def test_preload_loads_the_egl_stack_and_its_driver():
-    d = _preload("egl")
-    assert d["thread"] and not d["alive"]
-    new = set(d["new"])
-    assert any(n.startswith("libEGL.so") for n in new) and any(n.startswith("libGL.so") for n in new)
-    assert d["driver"] and d["driver"].endswith("swrast_dri.so")
-    assert "swrast_dri.so" in new
-    assert any(n.startswith("libLLVM") for n in new)  # what the driver links: most of the cost
-
-
-def test_preload_follows_the_backend():
-    d = _preload("osmesa")
-    assert any(n.startswith("libOSMesa") for n in d["new"])
-    assert "swrast_dri.so" not in d["new"]
-    d = _preload("auto", MADVIEW_BACKEND="osmesa")
-    assert any(n.startswith("libOSMesa") for n in d["new"])
-    assert context_mod.preload("window") is None
-
-
-def test_preload_skips_what_does_not_load(monkeypatch, tmp_path):
-    """A library that is not there is skipped quietly (create_context says what is missing)."""
-    monkeypatch.setitem(context_mod._PRELOAD, "egl", ("libmadview-nothing-here.so.1",))
-    fake = tmp_path / "swrast_dri.so"
-    fake.write_bytes(b"not an ELF file")
-    monkeypatch.setenv("LIBGL_DRIVERS_PATH", str(tmp_path))
-    assert context_mod._dri_driver() == str(fake)
-    errors = []
-    monkeypatch.setattr("threading.excepthook", lambda a: errors.append(a.exc_value))
-    t = context_mod.preload("egl")
-    assert t is not None
-    t.join(30)
-    assert not t.is_alive() and errors == []
-
-
-def test_render_preloads_before_it_reads(tmp_path, monkeypatch):
-    """`madview render` starts the preload before it reads the ship, with the backend asked for."""
-    import madview.ship as ship_mod
-    from madview.cli import main
-
-    calls = []
-    real = context_mod.preload
-    monkeypatch.setattr(context_mod, "preload", lambda b="auto": calls.append(("preload", b)) or real(b))
-    load = ship_mod.load_ship
-    monkeypatch.setattr(ship_mod, "load_ship", lambda *a, **k: calls.append(("read", None)) or load(*a, **k))
-    ship = Path(__file__).resolve().parents[2] / "assets" / "ships" / "R1" / "Kestrel.shp"
-    assert (
-        main(["render", str(ship), "--size", "64x48", "--backend", "egl", "-o", str(tmp_path / "k.png")]) == 0
-    )
-    assert calls[:2] == [("preload", "egl"), ("read", None)]

@@ -16,12 +16,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from madview.errors import MadviewError, UsageError
+from madview.render.context import HEADLESS_BACKENDS
 
 if TYPE_CHECKING:
     from madview.scenario import Scenario
 
 TIME_WORDS = ("start", "middle", "end")
-BACKENDS = ("auto", "egl", "osmesa")
+BACKENDS = HEADLESS_BACKENDS
 SAMPLES = (0, 1, 2, 4, 8)
 FRAMES = ("clip", "times")
 DEFAULT_SIZE = (320, 180)
