@@ -3,6 +3,9 @@
 
     python tests/fuzz/fuzz.py GROUP SECONDS      # GROUP: readers | ship
 
+Run as a file, so that its own folder is first on ``sys.path`` (``import targets``); madview must
+be importable (``make setup`` installs it with ``pip install -e .``; else ``PYTHONPATH=.``).
+
 The working corpus lives in ``build/fuzz/GROUP`` (seeded from the demo fleet and the saved corpus);
 at the end the inputs that add coverage are merged into ``tests/fuzz/corpus/GROUP`` (kept small).
 A failure (an exception other than MadviewError) is minimised — bytes are cut away while the same
@@ -22,8 +25,6 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parents[1]))
-sys.path.insert(0, str(HERE))
 
 MAX_LEN = 200_000
 TIMEOUT_S = 5

@@ -7,15 +7,11 @@ found (``crashes/``, kept once fixed) — must end in a result or a MadviewError
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 import pytest
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-
-import targets  # noqa: E402
+from tests.fuzz import targets
 
 #: ship inputs replayed by 'make test' (each loads, poses, renders and exports a ship: ~0.3 s);
 #: MADVIEW_FUZZ_FULL=1 replays all of them. Every saved failure is always replayed.

@@ -1,4 +1,4 @@
-"""Shared helpers of the hostile-input tests: the check tests' ShipFactory and a CLI runner."""
+"""Shared helpers of the hostile-input tests: a CLI runner and a private Xvfb."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tests" / "check"))
 
 
 def run_cli(*args, timeout=120, cwd=None, env=None):

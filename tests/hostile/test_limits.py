@@ -6,9 +6,9 @@ from __future__ import annotations
 import time
 
 import pytest
-from shipfactory import ShipFactory
 
 from madview import limits
+from tests.check.shipfactory import ShipFactory
 
 
 def _ship(tmp_path, **kw):

@@ -530,9 +530,8 @@ def test_wrong_matrix_count_is_a_render_error(gpu, renderer, camera):
 
 _OSMESA_RENDER = r"""
 import sys, numpy as np
-sys.path.insert(0, sys.argv[2])
-import test_renderer_synthetic as t
-img = t.render_synthetic("osmesa", world=t.turret_turned(t.synthetic_scene(), float(sys.argv[3])), pivots=True,
+import tests.render.test_renderer_synthetic as t
+img = t.render_synthetic("osmesa", world=t.turret_turned(t.synthetic_scene(), float(sys.argv[2])), pivots=True,
                          wireframe=True)
 np.save(sys.argv[1], img)
 """
@@ -542,7 +541,7 @@ def test_osmesa_matches_egl(ctx, gpu, renderer, camera, scene, tmp_path):
     out = tmp_path / "osmesa.npy"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     r = subprocess.run(
-        [sys.executable, "-c", _OSMESA_RENDER, str(out), str(Path(__file__).parent), "15"],
+        [sys.executable, "-c", _OSMESA_RENDER, str(out), "15"],
         capture_output=True,
         text=True,
         env=env,
@@ -769,8 +768,7 @@ def test_render_frames_subprocess_is_byte_identical(tmp_path):
     """The same render, run twice in fresh processes, writes byte-identical PNGs."""
     code = r"""
 import sys
-sys.path.insert(0, sys.argv[2])
-import test_renderer_synthetic as t
+import tests.render.test_renderer_synthetic as t
 from madview.render.capture import render_frames
 s = t.synthetic_scene()
 render_frames(s, t.turret_turned(s, 10)[None], sys.argv[1], size=(320, 180), backend="egl")
@@ -780,7 +778,7 @@ render_frames(s, t.turret_turned(s, 10)[None], sys.argv[1], size=(320, 180), bac
     for i in range(2):
         out = tmp_path / f"run{i}.png"
         r = subprocess.run(
-            [sys.executable, "-c", code, str(out), str(Path(__file__).parent)],
+            [sys.executable, "-c", code, str(out)],
             capture_output=True,
             text=True,
             env=env,
