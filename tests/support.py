@@ -51,10 +51,9 @@ SPEC = SHARED / "spec"
 
 
 def vector(name: str) -> Path:
-    """A file of ``../shared/vectors``; fails (never skips) when the folder is missing."""
-    path = VECTORS / name
-    assert path.is_file(), f"{path} not found: make test needs ../shared beside the clone (or MADVIEW_SHARED)"
-    return path
+    """A file of ``../shared/vectors``. A module may name one at import: where the folder is
+    missing, each test that uses it is marked ``shared`` and fails (tests/conftest.py)."""
+    return VECTORS / name
 
 
 def cli_env() -> dict[str, str]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import io
+import os
 import sys
 from types import SimpleNamespace
 
@@ -18,8 +19,8 @@ import pytest
 from madview import demo_run
 from madview.cli import build_parser
 from madview.errors import RenderError
+from madview.qa.snapshot import parallel, store
 from madview.qa.snapshot import spec as snapshot_spec
-from madview.qa.snapshot import store
 from madview.render import context
 from madview.ui import window
 
@@ -200,3 +201,15 @@ def test_snapshot_lock_without_fcntl_times_out_in_one_line(monkeypatch, tmp_path
         with store.locked(tmp_path, timeout=0.1):
             pass
     assert "held for over" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_snapshot_jobs_without_an_affinity_mask(monkeypatch):
+    """os.sched_getaffinity is Linux's: Windows and macOS count every CPU."""
+    if hasattr(os, "sched_getaffinity"):
+        monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2})
+        assert parallel.default_jobs() == 3
+        monkeypatch.delattr(os, "sched_getaffinity")
+    monkeypatch.setattr(os, "cpu_count", lambda: 6)
+    assert parallel.default_jobs() == 6
+    monkeypatch.setattr(os, "cpu_count", lambda: None)
+    assert parallel.default_jobs() == 1

@@ -27,9 +27,10 @@ def data():
 
 
 def case_ids():
-    if VDIR is None:
-        return []
-    cases = json.loads((VDIR / "conformance.mad.json").read_text())["cases"]
+    path = VDIR / "conformance.mad.json"
+    if not path.is_file():  # one case, which fails for want of ../shared (tests/conftest.py)
+        return ["no-shared-vectors"]
+    cases = json.loads(path.read_text())["cases"]
     return [f"{c['animation']}@{c['time']}" for c in cases]
 
 

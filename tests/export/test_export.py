@@ -562,6 +562,7 @@ def test_cli_pose_obj(tmp_path, capsys):
 # ---------------------------------------------------------------------------- Khronos validator
 
 
+@pytest.mark.linux  # the npm validator, installed by make setup
 @pytest.mark.parametrize("name", SHIPS)
 def test_khronos_validator_is_clean(exported, name, tmp_path):
     # make setup installs it (npm install -g gltf-validator): missing is a failure, not a skip
@@ -604,6 +605,7 @@ _F3D_SCRIPT = textwrap.dedent(
 )
 
 
+@pytest.mark.linux  # f3d's EGL engine (Mesa)
 def test_f3d_loads_the_export_and_plays_it(exported, tmp_path):
     """f3d (PyPI ``f3d``) loads the .glb headless (EGL) without errors; two animation times differ.
 

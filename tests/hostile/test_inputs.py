@@ -112,6 +112,7 @@ def _peak_mb(code: str) -> tuple[float, str]:
     return float(p.stdout.split()[-1]), p.stdout
 
 
+@pytest.mark.linux  # the child's peak memory from /proc/self/status
 def test_128_mib_lzss_expansion_within_the_memory_bound():
     """Measured with the kernel's resident-memory high-water mark (what ``resource`` reports for a
     process started afresh)."""
@@ -175,6 +176,7 @@ def _within_bound(tmp_path, argv_for, written=()) -> None:
     assert mb - base <= bound, f"{argv_for(big, 'chain')[0]}: {mb:.0f} MB - {base:.0f} MB > {bound:.0f} MB"
 
 
+@pytest.mark.linux  # the child's peak memory from /proc/self/status
 def test_20000_deep_chain_info_and_world_matrices(tmp_path, cli):
     p = tmp_path / "Chain.geo"
     p.write_bytes(_chain(20_000))
@@ -198,6 +200,7 @@ def test_20000_deep_chain_info_and_world_matrices(tmp_path, cli):
     assert world_matrices(parents, local)[-1, 0, 3] == 20_000
 
 
+@pytest.mark.linux  # the child's peak memory from /proc/self/status
 @pytest.mark.parametrize("command", ["render", "check", "pose"])
 def test_20000_deep_chain_render_check_pose_within_the_memory_bound(tmp_path, command):
     if command == "render":
@@ -220,6 +223,7 @@ def _glb_json(path: Path) -> dict:
     return json.loads(data[20 : 20 + n])
 
 
+@pytest.mark.linux  # the child's peak memory from /proc/self/status
 @pytest.mark.parametrize("ext", [".glb", ".gltf"])
 def test_20000_deep_chain_exports_valid_gltf_within_the_memory_bound(tmp_path, ext):
     """``madview export`` writes the glTF itself (no trimesh/pygltflib round trip): a 20,000-deep
@@ -248,6 +252,7 @@ def test_20000_deep_chain_exports_valid_gltf_within_the_memory_bound(tmp_path, e
     assert rep.errors == 0 and rep.warnings == 0, rep.summary()
 
 
+@pytest.mark.linux  # the child's peak memory from /proc/self/status
 def test_20000_deep_chain_glb_imports_back_within_the_memory_bound(tmp_path):
     """``madview import`` walks the node tree with a stack (it hit Python's recursion limit, exit 3),
     and within issue 19's bound: its peak on the chain's .glb minus its peak on a one-object .glb,

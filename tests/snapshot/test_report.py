@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import importlib
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -27,7 +28,8 @@ from madview.qa.imagecompare import load_image
 
 pytestmark = pytest.mark.gl  # renders (EGL or OSMesa)
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+#: Debian's chromium; MADVIEW_CHROMIUM names another build of it (CI on Ubuntu: google-chrome)
+CHROMIUM = os.environ.get("MADVIEW_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
 
 
 @pytest.fixture(scope="module")
@@ -141,7 +143,7 @@ def test_report_folder_is_refused_when_it_holds_other_files(pack, tmp_path):
 def browser():
     from playwright.sync_api import sync_playwright
 
-    assert Path(CHROMIUM).is_file(), "Debian's chromium is needed (make setup installs it)"
+    assert Path(CHROMIUM).is_file(), f"{CHROMIUM}: Debian's chromium is needed (make setup installs it)"
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
         yield b

@@ -19,11 +19,12 @@ _worker: SnapshotRenderer | None = None
 
 
 def default_jobs() -> int:
-    """``--jobs 0``: one worker per CPU this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+    """``--jobs 0``: one worker per CPU this process may use (its affinity mask where the system
+    has one, Linux; else every CPU: Windows, macOS)."""
+    affinity = getattr(os, "sched_getaffinity", None)
+    if affinity is not None:
+        return max(1, len(affinity(0)))
+    return max(1, os.cpu_count() or 1)
 
 
 def _init(backend: str, samples: int) -> None:
