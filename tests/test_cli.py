@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from madview import cli
 from tests.support import cli_env
 
@@ -59,6 +61,7 @@ def test_one_command_imports_only_its_own_modules(tmp_path):
     assert not others, others
 
 
+@pytest.mark.gl  # renders
 def test_a_render_imports_no_stdlib_it_does_not_use(tmp_path):
     # argparse's own formatter imports shutil for every option, glcontext's backend lookup
     # ctypes.util (subprocess, tempfile), an unknown .shp key's hint difflib: ~15 ms of start-up

@@ -53,15 +53,10 @@ __all__ = [
 ]
 
 
-def _system() -> str:
-    """``linux``, ``win32``, ``darwin``, ...: :data:`sys.platform`, read at each call (tests patch it)."""
-    return sys.platform
-
-
 def _unix_libraries() -> bool:
     """Whether EGL and OSMesa can exist here: shared libraries found by their ``.so`` names
     (Linux, the BSDs); Windows and macOS have neither."""
-    return _system() not in ("win32", "cygwin", "darwin")
+    return sys.platform not in ("win32", "cygwin", "darwin")
 
 
 def auto_order() -> tuple[str, ...]:
@@ -141,7 +136,7 @@ def _check_mix(backend: str) -> None:
 
 
 def backend_name(ctx: moderngl.Context) -> str:
-    """The backend a context came from ('egl', 'osmesa', 'window', or 'external')."""
+    """The backend a context came from ('egl', 'osmesa', 'standalone', 'window', or 'external')."""
     extra = getattr(ctx, "extra", None)
     if isinstance(extra, dict):
         return str(extra.get("madview_backend", "external"))
@@ -335,7 +330,7 @@ class StandaloneStrategy(ContextStrategy):
         except Exception as exc:  # glcontext raises bare Exceptions with C messages
             msg = " ".join(str(exc).split()) or type(exc).__name__
             api, need = _STANDALONE_NEEDS.get(
-                _system(),
+                sys.platform,
                 (
                     "GLX",
                     "it needs an X display (DISPLAY) and the Debian package libgl1; or use --backend egl",

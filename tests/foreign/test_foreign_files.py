@@ -224,6 +224,7 @@ def codes(findings) -> set[str]:
 # --------------------------------------------------------------------------- MAD
 
 
+@pytest.mark.gl  # renders
 def test_foreign_baseline_ship(capsys, tmp_path):
     """The foreign writer's own default layout (spec order, shared and odd bits): loads and plays."""
     shp = make_ship(tmp_path)
@@ -256,6 +257,7 @@ MAD_LAYOUTS = {
 }
 
 
+@pytest.mark.gl  # renders
 @pytest.mark.parametrize("layout", sorted(MAD_LAYOUTS))
 def test_mad_layouts(capsys, tmp_path, layout):
     tracks = default_tracks()
@@ -270,6 +272,7 @@ def test_mad_layouts(capsys, tmp_path, layout):
     check_ship(capsys, tmp_path, make_ship(tmp_path, mad=data))
 
 
+@pytest.mark.gl  # renders
 def test_mad_shared_key_arrays(capsys, tmp_path):
     """Two tracks whose times / tcb / several channels point at the same floats."""
     tracks = default_tracks()
@@ -288,6 +291,7 @@ def test_mad_shared_key_arrays(capsys, tmp_path):
     check_ship(capsys, tmp_path, make_ship(tmp_path, mad=bytes(data)))
 
 
+@pytest.mark.gl  # renders
 @pytest.mark.parametrize(
     "strings",
     [
@@ -323,6 +327,7 @@ def test_mad_shared_strings_and_suffix_strings():
     assert sb + struct.unpack_from("<i", data, 12)[0] == len(data)
 
 
+@pytest.mark.gl  # renders
 @pytest.mark.parametrize("crc", [0, 0x1234])
 def test_mad_name_crc_ignored(capsys, tmp_path, crc):
     data = fw.write_mad(ANIMS, default_tracks(), name_crcs=[crc] * 4, pads=[b"\xff\xee"] * 4)
@@ -332,6 +337,7 @@ def test_mad_name_crc_ignored(capsys, tmp_path, crc):
     check_ship(capsys, tmp_path, make_ship(tmp_path, mad=data))
 
 
+@pytest.mark.gl  # renders
 @pytest.mark.parametrize("sb_field", [0, 40, 0xFFFFFFF0])
 def test_mad_string_block_offset_disagrees(capsys, tmp_path, sb_field):
     """The game takes the last stringBlockLength bytes: a wrong header field is only a finding."""
@@ -341,6 +347,7 @@ def test_mad_string_block_offset_disagrees(capsys, tmp_path, sb_field):
     check_ship(capsys, tmp_path, make_ship(tmp_path, mad=data))
 
 
+@pytest.mark.gl  # renders
 @pytest.mark.parametrize("fps", [0.0, 24.0, -5.0, float("nan")])
 def test_mad_fps_informational(capsys, tmp_path, fps):
     """framesPerSecond is informational: key times are seconds whatever it says."""
@@ -351,6 +358,7 @@ def test_mad_fps_informational(capsys, tmp_path, fps):
     check_ship(capsys, tmp_path, shp)
 
 
+@pytest.mark.gl  # renders
 def test_mad_no_animations(capsys, tmp_path):
     tracks = default_tracks()
     for t in tracks:
@@ -369,6 +377,7 @@ def test_mad_no_animations(capsys, tmp_path):
     assert rc == 0, err
 
 
+@pytest.mark.gl  # renders
 @pytest.mark.parametrize("objpath", [0, 40, 0x7FFFFFF0])
 def test_mad_no_objects(capsys, tmp_path, objpath):
     """nObjects 0: objPath means nothing (0, the table's end, or garbage)."""
@@ -385,6 +394,7 @@ def test_mad_no_objects(capsys, tmp_path, objpath):
     assert rc == 0, err
 
 
+@pytest.mark.gl  # renders
 def test_mad_odd_padding_keys(capsys, tmp_path):
     """Padding keys that are not copies of the neighbours (times -1 / end+1 still): they shape the
     curve's ends but never the values at key times."""
@@ -398,6 +408,7 @@ def test_mad_odd_padding_keys(capsys, tmp_path):
     check_ship(capsys, tmp_path, make_ship(tmp_path, mad=data))
 
 
+@pytest.mark.gl  # renders
 def test_mad_only_padding_keys(capsys, tmp_path):
     """A track of two keys (both padding) in no animation: harmless."""
     tracks = default_tracks()
@@ -408,6 +419,7 @@ def test_mad_only_padding_keys(capsys, tmp_path):
     check_ship(capsys, tmp_path, make_ship(tmp_path, mad=data))
 
 
+@pytest.mark.gl  # renders
 def test_mad_track_for_missing_object(capsys, tmp_path):
     tracks = default_tracks() + [track("Ghost", 1 << I_OPEN, ARM2_KEYS)]
     shp = make_ship(tmp_path, mad=fw.write_mad(ANIMS, tracks))
@@ -444,6 +456,7 @@ def _check_geo(g: geo_fmt.GeoFile):
     assert not bad, bad
 
 
+@pytest.mark.gl  # renders
 @pytest.mark.parametrize("order", GEO_ORDERS)
 @pytest.mark.parametrize("string_order", [("materials", "objects", "mesh"), ("objects", "mesh", "materials")])
 def test_geo_section_orders(capsys, tmp_path, order, string_order):
@@ -455,6 +468,7 @@ def test_geo_section_orders(capsys, tmp_path, order, string_order):
     check_ship(capsys, tmp_path, make_ship(tmp_path, geo=data), poses=order == GEO_ORDERS[0])
 
 
+@pytest.mark.gl  # renders
 def test_geo_shared_strings(capsys, tmp_path):
     """A texture name shared with a material name, object names written once (same offsets)."""
     mats = [fw.geo_material("hull", "hull", flags=2), fw.geo_material("Paint", None)]
@@ -465,6 +479,7 @@ def test_geo_shared_strings(capsys, tmp_path):
     check_ship(capsys, tmp_path, make_ship(tmp_path, geo=data), poses=False)
 
 
+@pytest.mark.gl  # renders
 def test_geo_local_materials_differ_from_public(capsys, tmp_path):
     """nLocal > 0 and oLocal != oPublic: the game indexes the LOCAL list (nLocal + nPublic)."""
     local = default_materials() + [fw.geo_material("Local3", "hull", flags=64)]
@@ -479,6 +494,7 @@ def test_geo_local_materials_differ_from_public(capsys, tmp_path):
     assert "nosuch" not in ship.textures
 
 
+@pytest.mark.gl  # renders
 def test_geo_lists_partly_shared(capsys, tmp_path):
     """Two objects sharing only the vertex list, each with its own polygons; another pointing
     its polygon list into the middle of the first's."""
@@ -497,6 +513,7 @@ def test_geo_lists_partly_shared(capsys, tmp_path):
     check_ship(capsys, tmp_path, make_ship(tmp_path, geo=bytes(data)), poses=False)
 
 
+@pytest.mark.gl  # renders
 def test_peo_with_page_textures(capsys, tmp_path):
     mats = [fw.geo_material("m0", "page0", flags=2), fw.geo_material("m1", "page1")]
     data = fw.write_geo(default_objects(), mats, kind="peo")
@@ -544,6 +561,7 @@ def _expected_paletted(team0=None, team1=None, base=(255, 0, 0), stripe=(0, 0, 2
     return out[np.frombuffer(PIX, np.uint8)].reshape(H, W, 4)
 
 
+@pytest.mark.gl  # renders
 @pytest.mark.parametrize(
     "order",
     [
@@ -665,6 +683,7 @@ def _ship_files():
     ]
 
 
+@pytest.mark.gl  # renders
 @pytest.mark.parametrize("remastered", [False, True])
 @pytest.mark.parametrize("sort", [True, False])
 def test_big_variants(capsys, tmp_path, remastered, sort):
@@ -711,6 +730,7 @@ def test_big_gap_before_first_blob(tmp_path, capsys, remastered):
     check_default_poses(capsys, f"{path}:R1\\Probe.shp")
 
 
+@pytest.mark.gl  # renders
 def test_mad_trailing_padding_at_table_last_end_plus_one(capsys, tmp_path):
     """FORMATS.md: key n-1's time is the (table's) last animation's endTime + 1. With the table not
     in time order (Open, last in the table, ends at 1 s) that is 2 s, which is at or before the
@@ -802,6 +822,7 @@ def test_big_sdl_crcs_and_odd_flags(capsys, tmp_path, flags):
     assert "Probe.geo" in out
 
 
+@pytest.mark.gl  # renders
 def test_mad_unaligned_pieces(capsys, tmp_path):
     """A packing writer: an odd-sized gap puts the track array and key data at odd offsets."""
     tracks = default_tracks()

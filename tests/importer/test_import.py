@@ -232,6 +232,7 @@ def test_cli_subprocess_one_line_error(tmp_path):
     assert p.returncode == 2 and "missing.glb" in p.stderr and "Traceback" not in p.stderr
 
 
+@pytest.mark.gl  # renders
 def test_imported_ship_renders_like_the_original(tmp_path):
     """Meshes, normals, UVs, materials and textures survive export -> import: the two renders agree
     within the image tolerance (a channel off by more than 16 on at most 0.05 % of the pixels)."""

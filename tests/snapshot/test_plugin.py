@@ -27,6 +27,7 @@ from madview.formats import mad as mad_fmt
 from madview.qa.imagecompare import load_image
 
 pytest_plugins = ["pytester"]
+pytestmark = pytest.mark.gl  # every test renders (the madview_snapshot fixture)
 
 ROOT = Path(__file__).resolve().parents[2]
 FLEET = ROOT / "assets" / "ships" / "R1"

@@ -290,6 +290,7 @@ def test_record_refuses_to_overwrite(fleet, renderer, tmp_path):
     ]
 
 
+@pytest.mark.gl  # renders
 def test_record_cli_refuses_then_forces(fleet, tmp_path):
     orig, _ = fleet
     out = tmp_path / "cli"
@@ -472,6 +473,7 @@ def test_bad_spec_is_one_clear_line(tmp_path, text, message):
     assert message in msg
 
 
+@pytest.mark.gl  # renders
 def test_bad_spec_cli_one_line_no_traceback(tmp_path):
     copy_ship(tmp_path)
     cases = {
@@ -690,6 +692,7 @@ def test_unloadable_ship_is_an_error_row_and_the_rest_are_compared(renderer, tmp
     assert res.json()["images"][0]["status"] == "ERROR"
 
 
+@pytest.mark.gl  # renders
 def test_unloadable_ship_cli_exit_1(tmp_path):
     spec_path = _two_ships_spec(tmp_path)
     out = tmp_path / "rec"
@@ -775,6 +778,7 @@ def test_compare_one_view(fleet, recorded, renderer, tmp_path):
     assert res.ok and [r.file for r in res.rows] == ["kestrel-0.000s.png", "kestrel-end.png"]
 
 
+@pytest.mark.gl  # renders
 def test_view_option_cli(fleet, tmp_path):
     orig, mod = fleet
     out = tmp_path / "cli"
