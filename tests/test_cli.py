@@ -62,6 +62,7 @@ def test_one_command_imports_only_its_own_modules(tmp_path):
 
 
 @pytest.mark.gl  # renders
+@pytest.mark.linux  # with EGL (the modules a render imports on Linux)
 def test_a_render_imports_no_stdlib_it_does_not_use(tmp_path):
     # argparse's own formatter imports shutil for every option, glcontext's backend lookup
     # ctypes.util (subprocess, tempfile), an unknown .shp key's hint difflib: ~15 ms of start-up
