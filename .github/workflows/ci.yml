@@ -29,6 +29,9 @@ jobs:
     env:
       PYTHONUTF8: "1"
     steps:
+      - name: Keep the files' bytes on Windows (no CRLF in assets, corpus and sources)
+        if: runner.os == 'Windows'
+        run: git config --global core.autocrlf false
       - uses: actions/checkout@v4
 
       - uses: actions/setup-python@v5
@@ -86,4 +89,4 @@ jobs:
           fi
       - name: Tests
         if: runner.os != 'Linux'
-        run: python -m pytest -q -n 2 -m "${{ steps.gl.outputs.markers }}"
+        run: python -m pytest -q -m "${{ steps.gl.outputs.markers }}"
