@@ -84,7 +84,10 @@ def _needs_shared(item: pytest.Item, names: set[str]) -> bool:
 def pytest_collection_modifyitems(config, items):
     for item in items:
         names = set(getattr(item, "fixturenames", ()))
-        parts = Path(str(getattr(item, "path", ""))).parts
+        path = Path(str(getattr(item, "path", "")))
+        parts = (
+            path.relative_to(config.rootpath).parts if path.is_relative_to(config.rootpath) else path.parts
+        )
         if names & XVFB_FIXTURES or "ui" in parts:
             item.add_marker(pytest.mark.xvfb)
         if names & GL_FIXTURES or "render" in parts or names & XVFB_FIXTURES:
