@@ -50,7 +50,7 @@ demo: system-packages $(STAMP)
 	$(PY) -m madview.demo_run
 
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
 # coverage-guided fuzzing (atheris), not part of 'make test' (which replays the saved corpus):
 # two processes, readers and ship loading + pose + render + export, FUZZ_SECONDS each

@@ -89,4 +89,4 @@ jobs:
           fi
       - name: Tests
         if: runner.os != 'Linux'
-        run: python -m pytest -q -m "${{ steps.gl.outputs.markers }}"
+        run: python -m pytest -q -n 2 -m "${{ steps.gl.outputs.markers }}"
