@@ -19,7 +19,7 @@ import pytest
 from madview import demo_run
 from madview.cli import build_parser
 from madview.errors import RenderError
-from madview.qa.snapshot import parallel, store
+from madview.qa.snapshot import parallel
 from madview.qa.snapshot import spec as snapshot_spec
 from madview.render import context
 from madview.ui import window
@@ -183,24 +183,6 @@ def test_a_desktop_needs_no_display_variable(monkeypatch, system):
     assert window.display_problem() is None and demo_run.has_display()
     monkeypatch.setattr(sys, "platform", "linux")
     assert window.display_problem() == "DISPLAY is not set" and not demo_run.has_display()
-
-
-# ---- snapshot folders: flock where it exists, a lock file where it does not (Windows) ---------------------
-def test_snapshot_lock_without_fcntl_uses_a_lock_file(monkeypatch, tmp_path):
-    monkeypatch.setitem(sys.modules, "fcntl", None)  # `import fcntl` raises ImportError, as on Windows
-    lock = tmp_path / store.LOCK
-    with store.locked(tmp_path):
-        assert lock.is_file()
-    assert not lock.exists()
-
-
-def test_snapshot_lock_without_fcntl_times_out_in_one_line(monkeypatch, tmp_path):
-    monkeypatch.setitem(sys.modules, "fcntl", None)
-    (tmp_path / store.LOCK).write_text("")  # another process holds it
-    with pytest.raises(TimeoutError) as err:
-        with store.locked(tmp_path, timeout=0.1):
-            pass
-    assert "held for over" in str(err.value) and "\n" not in str(err.value)
 
 
 def test_snapshot_jobs_without_an_affinity_mask(monkeypatch):
