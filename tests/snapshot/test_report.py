@@ -158,6 +158,18 @@ def _png(data: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
 
 
+def _settled(locator, tries: int = 20) -> np.ndarray:
+    """A screenshot of ``locator`` once two in a row are the same: under load chromium may paint
+    an image before its final, smoothed decode (a 1-in-many 8-level difference was seen)."""
+    last = _png(locator.screenshot())
+    for _ in range(tries):
+        now = _png(locator.screenshot())
+        if np.array_equal(now, last):
+            return now
+        last = now
+    raise AssertionError(f"the element's picture did not settle in {tries} screenshots")
+
+
 def test_report_in_chromium(report, browser, tmp_path):
     _, rep = report
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
@@ -197,18 +209,18 @@ def test_report_in_chromium(report, browser, tmp_path):
     ab = rows.nth(0).locator(".ab")
     slider = rows.nth(0).locator("input[type=range]")
     slider.fill("100")
-    at_expected = _png(ab.screenshot())
+    at_expected = _settled(ab)
     slider.fill("0")
-    at_actual = _png(ab.screenshot())
+    at_actual = _settled(ab)
     assert np.abs(at_expected.astype(int) - at_actual.astype(int)).max() > 64
     # the A/B toggle flips between the two whole images
     toggle = rows.nth(0).locator("button[data-ab=toggle]")
     toggle.click()
     assert ab.get_attribute("data-shown") == "expected"
-    shown_a = _png(ab.screenshot())
+    shown_a = _settled(ab)
     toggle.click()
     assert ab.get_attribute("data-shown") == "actual"
-    shown_b = _png(ab.screenshot())
+    shown_b = _settled(ab)
     assert np.abs(shown_a.astype(int) - shown_b.astype(int)).max() > 64
     assert np.abs(shown_a.astype(int) - at_expected.astype(int)).max() <= 2  # the same picture as slider 100
     # blink alternates on its own
