@@ -18,7 +18,9 @@ the working directory (``python -m`` puts the working directory first on ``sys.p
   (frames per second: higher is better, so its after/before ratio reads the other way);
 * ``f3d``: f3d (PyPI) on the ``.glb`` that ``madview export`` writes for Kestrel, with madview's
   camera, as ``bench_export.py`` runs it, process start to exit, against ``png0`` (no AA on
-  both sides: f3d's default): f3d's time over madview's must stay >= 2x for "after".
+  both sides: f3d's default): f3d's time over madview's must stay >= 2x for "after";
+* ``big0``, ``big4``: the same render of a 1M-triangle ship (``benchmarks/big_ship.py``, made
+  once for both sides), no AA and 4x MSAA: reported, no guard rail (the issue lets it get slower).
 
 Each round runs every measure for both sides, who goes first alternating round by round, after
 one untimed warm-up of each (page cache, bytecode caches: both sides cache bytecode in one
@@ -34,7 +36,7 @@ Without ``--before`` only "after" is measured (what ``make bench`` runs). Figure
 status is 1 only when a run failed.
 
     python benchmarks/bench_guardrails.py --before DIR --before-python PY [--after DIR]
-        [--after-python PY] [--rounds 5] [--wait-idle S] [--only png0,png4,check,snapshot,viewer,f3d]
+        [--after-python PY] [--rounds 5] [--wait-idle S] [--only png0,png4,check,snapshot,viewer,f3d,big0,big4]
         [--doc docs/performance.md]
 
 ``--doc FILE`` also puts the table (with a line naming the date, the commits and the load) between
@@ -69,8 +71,9 @@ CHECK_SHIPS = 200
 VIEWER_SECONDS = 3.0
 TIMEOUT = 600
 DOC_BEGIN, DOC_END = "<!-- guard-rails:begin -->", "<!-- guard-rails:end -->"
-MEASURES = ("png0", "png4", "check", "snapshot", "viewer", "f3d")
-RUN_ORDER = ("png0", "f3d", "png4", "check", "snapshot", "viewer")  # f3d beside the PNG it is held to
+MEASURES = ("png0", "png4", "check", "snapshot", "viewer", "f3d", "big0", "big4")
+RUN_ORDER = ("png0", "f3d", "png4", "check", "snapshot", "viewer", "big0", "big4")
+BIG_TRIANGLES = 1_000_000  # the synthetic ship the removed compiled layer was tuned to: reported, no guard rail  # f3d beside the PNG it is held to
 
 
 @dataclass
@@ -98,6 +101,7 @@ class Ctx:
     packs: list[Path] = field(default_factory=list)
     spec: Path | None = None
     glb: Path | None = None
+    big: Path | None = None  # the 1M-triangle ship (benchmarks/big_ship.py), made once for both sides
     camera: str | None = None
     f3d_script: str | None = None
     f3d: Side | None = None  # the Python that has f3d (as a pseudo-side)
@@ -265,11 +269,13 @@ finally:
 # ---- the measures: each returns (value, CPU seconds) -----------------------------------------
 
 
-def m_png(samples: int) -> Callable[[Side, Ctx, str], tuple[float, float]]:
+def m_png(samples: int, big: bool = False) -> Callable[[Side, Ctx, str], tuple[float, float]]:
     def run(side: Side, ctx: Ctx, tag: str) -> tuple[float, float]:
-        png = ctx.tmp / f"{side.name}-png{samples}.png"
+        png = ctx.tmp / f"{side.name}-{'big' if big else 'png'}{samples}.png"
         png.unlink(missing_ok=True)
-        argv = ["-m", "madview", "render", str(ctx.fleet / "Kestrel.shp"), "--anim", ANIM]
+        ship = ctx.big if big else ctx.fleet / "Kestrel.shp"
+        assert ship is not None
+        argv = ["-m", "madview", "render", str(ship), "--anim", ANIM]
         argv += ["--time", str(T), "--size", SIZE, "--samples", str(samples), "-o", str(png)]
         wall, cpu, _ = run_timed(side, ctx, argv, tag)
         if not png.is_file():
@@ -345,6 +351,7 @@ class Measure:
     fn: Callable[[Side, Ctx, str], tuple[float, float]]
     higher_better: bool = False
     unit: str = "s"
+    guard: bool = True  #: a guard rail (within 10 %); else only reported
 
 
 MEASURE_TABLE = {
@@ -354,7 +361,16 @@ MEASURE_TABLE = {
     "snapshot": Measure("snapshot", "`snapshot record`, demo fleet (start to exit)", m_snapshot),
     "viewer": Measure("viewer", "viewer frame rate, Kestrel, Xvfb 1280x720", m_viewer, True, "fps"),
     "f3d": Measure("f3d", "f3d on Kestrel's .glb, no AA (start to exit)", m_f3d),
+    "big0": Measure("big0", "1M-triangle ship first PNG, no AA (start to exit)", m_png(0, True), guard=False),
+    "big4": Measure(
+        "big4", "1M-triangle ship first PNG, 4x MSAA (start to exit)", m_png(4, True), guard=False
+    ),
 }
+
+_BIG = """
+import big_ship
+print(big_ship.make_big_ship(sys.argv[1], int(sys.argv[2])))
+"""
 
 
 # ---- preparation -----------------------------------------------------------------------------
@@ -411,6 +427,14 @@ def prepare(keys: list[str], sides: list[Side], ctx: Ctx) -> list[str]:
     prefer = sides[::-1]  # "after" first: the generators of the checkout under test, else before's
     if "check" in keys:
         ctx.packs = make_packs(ctx, CHECK_SHIPS)
+    if "big0" in keys or "big4" in keys:
+        try:
+            out, who = side_call(prefer, ctx, _BIG, str(ctx.tmp / "big"), str(BIG_TRIANGLES))
+            ctx.big = Path(out.strip().splitlines()[-1])
+            notes.append(f"{BIG_TRIANGLES:,}-triangle ship made by {who}'s benchmarks/big_ship.py: {ctx.big}")
+        except RunError as e:
+            keys[:] = [k for k in keys if k not in ("big0", "big4")]
+            notes.append(f"1M-triangle ship: not measured ({e})")
     if "snapshot" in keys:
         try:
             out, who = side_call(prefer, ctx, _SPEC, str(ctx.fleet), str(ctx.tmp / "snap"))
@@ -644,13 +668,14 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
         ]
         a, b = vals.get((k, "after"), []), vals.get((k, "before"), [])
         ratio = _ratio(a, b)
-        ok = (ratio >= 0.9 if m.higher_better else ratio <= 1.1) if ratio == ratio else None
+        ok = (ratio >= 0.9 if m.higher_better else ratio <= 1.1) if ratio == ratio and m.guard else None
         r_s = (f"{ratio:.2f}" + (" (fps)" if m.higher_better else "")) if ratio == ratio else "—"
         cpu = _ratio(cpus.get((k, "after"), []), cpus.get((k, "before"), []))
         cpu_s = f"{cpu:.2f}" if cpu == cpu and not m.higher_better else "—"
         noisy = ok is not None and spread(_paired(a, b)) > 10
         any_noisy = any_noisy or noisy
-        out(f"| {m.label} | {cells[0]} | {cells[1]} | {r_s} | {_yes(ok)}{'*' if noisy else ''} | {cpu_s} |")
+        verdict = f"{_yes(ok)}{'*' if noisy else ''}" if m.guard else "no guard rail"
+        out(f"| {m.label} | {cells[0]} | {cells[1]} | {r_s} | {verdict} | {cpu_s} |")
         if a:
             bench.append(
                 dict(
@@ -658,7 +683,7 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
                     figure=fmt(a, m.unit),
                     anchor=f"the checkout before: {fmt(b, m.unit)}" if b else "",
                     ratio=f"{r_s} after/before" if b else "",
-                    goal="within 10 % of the checkout before" if two else "",
+                    goal="within 10 % of the checkout before" if two and m.guard else "",
                     holds=ok,
                 )
             )
