@@ -195,3 +195,35 @@ def test_snapshot_jobs_without_an_affinity_mask(monkeypatch):
     assert parallel.default_jobs() == 6
     monkeypatch.setattr(os, "cpu_count", lambda: None)
     assert parallel.default_jobs() == 1
+
+
+@pytest.mark.parametrize("system", OFF_LINUX)
+def test_preload_does_nothing_off_linux(monkeypatch, no_dlopen, system):
+    monkeypatch.setattr(sys, "platform", system)
+    assert context.preload("auto") is None
+    assert no_dlopen == []
+
+
+def test_preload_only_for_the_egl_backend(monkeypatch, no_dlopen):
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("MADVIEW_BACKEND", raising=False)
+    for backend in ("osmesa", "standalone", "window"):
+        assert context.preload(backend) is None
+    monkeypatch.setenv("MADVIEW_BACKEND", "osmesa")  # what auto stands for
+    assert context.preload("auto") is None
+    assert no_dlopen == []
+
+
+@pytest.mark.linux
+@pytest.mark.gl
+def test_preload_on_linux_loads_egl_on_a_thread_and_a_context_follows(monkeypatch):
+    monkeypatch.delenv("MADVIEW_BACKEND", raising=False)
+    thread = context.preload("auto")
+    assert thread is not None
+    thread.join(30)
+    assert not thread.is_alive()
+    ctx = context.create_context("egl")
+    try:
+        assert context.backend_name(ctx) == "egl"
+    finally:
+        ctx.release()

@@ -231,10 +231,12 @@ def run(args) -> int:
     from madview.errors import UsageError
     from madview.model import SceneData
     from madview.render.capture import output_kind, render_frames
+    from madview.render.context import preload
     from madview.render.offscreen import apply_up, frame_clip, object_mask, onion_ghosts
     from madview.scenario import frames
     from madview.ship import load_ship
 
+    preload(args.backend)  # Linux: the GL libraries load on the other core while the ship is read
     size = parse_size(args.size)
     options = render_options(args)
     base, stripe = options.team_colors()

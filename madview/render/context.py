@@ -26,7 +26,9 @@ from __future__ import annotations
 import ctypes
 import os
 import sys
+import threading
 import weakref
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from madview.errors import RenderError
@@ -49,6 +51,7 @@ __all__ = [
     "WindowStrategy",
     "backend_name",
     "create_context",
+    "preload",
     "strategy_for",
 ]
 
@@ -395,6 +398,33 @@ def _chosen(backend: str) -> str:
     if name == "auto":
         name = os.environ.get("MADVIEW_BACKEND", "auto").lower() or "auto"
     return name
+
+
+def preload(backend: str = "auto") -> threading.Thread | None:
+    """Linux: start loading EGL's libraries and Mesa's software driver (with LLVM: most of what
+    the first context costs) on the other core, and return the thread; elsewhere, or for another
+    backend, None. libc's ``dlopen`` is called through ctypes, which lets go of the GIL (loading
+    with ``ctypes.CDLL`` would not). dlopen holds the loader's lock, so the extension modules the
+    context needs are imported first, and a command calls this once its own imports are done.
+    Kestrel's first PNG: about 5 % sooner on the 2-core machine (docs/performance.md)."""
+    if not sys.platform.startswith("linux") or _chosen(backend) not in ("auto", "egl"):
+        return None
+    try:
+        import moderngl  # noqa: F401 - imported before the lock is taken
+        from glcontext import egl  # noqa: F401
+
+        dlopen = ctypes.CDLL("libc.so.6").dlopen  # glibc's name; elsewhere nothing is preloaded
+    except (ImportError, OSError, AttributeError):
+        return None
+    dlopen.argtypes, dlopen.restype = [ctypes.c_char_p, ctypes.c_int], ctypes.c_void_p
+    arch = getattr(sys.implementation, "_multiarch", "")  # Debian's x86_64-linux-gnu
+    folders = (f"/usr/lib/{arch}/dri", "/usr/lib64/dri", "/usr/lib/dri")  # none there: EGL's own only
+    driver = next((str(f) for f in (Path(d) / "swrast_dri.so" for d in folders) if f.is_file()), None)
+    names = ["libEGL.so.1", "libGL.so.1", "libEGL_mesa.so.0", *([driver] if driver else [])]
+    flags = os.RTLD_NOW | os.RTLD_GLOBAL
+    thread = threading.Thread(target=lambda: [dlopen(os.fsencode(n), flags) for n in names], daemon=True)
+    thread.start()
+    return thread
 
 
 def create_context(
