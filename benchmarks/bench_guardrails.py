@@ -679,7 +679,7 @@ def report(keys: list[str], sides: list[Side], ctx: Ctx, res: Results, rounds: i
         if a:
             bench.append(
                 dict(
-                    what=f"guard rail: {m.label}",
+                    what=f"guard rail: {m.label}" if m.guard else m.label,
                     figure=fmt(a, m.unit),
                     anchor=f"the checkout before: {fmt(b, m.unit)}" if b else "",
                     ratio=f"{r_s} after/before" if b else "",
