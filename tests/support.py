@@ -6,10 +6,12 @@ Import it as ``from tests import support`` (pytest puts the repo root on ``sys.p
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
 import sys
 from pathlib import Path
+from types import ModuleType
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO_SHIPS = ROOT / "assets" / "ships" / "R1"
@@ -81,3 +83,14 @@ def run_inprocess(capsys, *argv) -> tuple[int, str, str]:
     rc = cli.main([str(a) for a in argv])
     out, err = capsys.readouterr()
     return rc, out, err
+
+
+def load_script(relpath: str) -> ModuleType:
+    """A script of the repo that is not in a package (``scripts/gen_check_codes.py``,
+    ``benchmarks/perf_table.py``), imported from its path."""
+    path = ROOT / relpath
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    assert spec and spec.loader, f"{path}: not a Python file"
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

@@ -1339,17 +1339,8 @@ def test_progress_bar_does_not_change_the_result(tmp_path, capsys):
 # --------------------------------------------------------------------------- docs/check-codes.md
 
 
-def _gen_script():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("gen_check_codes", ROOT / "scripts" / "gen_check_codes.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_codes_doc_is_complete_and_up_to_date():
-    gen = _gen_script()
+    gen = support.load_script("scripts/gen_check_codes.py")
     text = gen.render()  # fails when a code has no advice
     for code, v in check.all_codes().items():
         assert f"| `{code}` | {' / '.join(v.severities)} | {v.text.replace('|', chr(92) + '|')} |" in text

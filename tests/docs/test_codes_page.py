@@ -1,27 +1,19 @@
 """The codes are documented once: docs/check-codes.md, generated from madview.findings.REGISTRY by
 scripts/gen_check_codes.py; the check page and the README link to it instead of carrying a copy."""
 
-import importlib.util
 import re
 from pathlib import Path
 
 from madview.findings import all_codes
+from tests import support
 
 ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "check-codes.md"
 CODE_ROW = re.compile(r"^\| `([A-Za-z_.-]+)` \| (?:error|warning|info)", flags=re.M)
 
 
-def _gen():
-    spec = importlib.util.spec_from_file_location("gen_check_codes", ROOT / "scripts" / "gen_check_codes.py")
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_the_generated_page_lists_every_code_and_is_up_to_date():
-    gen = _gen()
+    gen = support.load_script("scripts/gen_check_codes.py")
     assert gen.OUT == DOC
     text = gen.render()
     rows = re.findall(r"^\| `([^`]+)` \|", text, flags=re.M)

@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import re
 import subprocess
@@ -24,6 +23,7 @@ import pytest
 from markdown.extensions.toc import slugify
 
 from madview.cli import build_parser
+from tests import support
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
@@ -197,16 +197,8 @@ def test_the_docs_do_not_describe_the_removed_performance_layer():
     assert found == []
 
 
-def _table_writer():
-    spec = importlib.util.spec_from_file_location("perf_table", ROOT / "benchmarks" / "perf_table.py")
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_make_bench_writes_its_table_into_the_performance_page(tmp_path, monkeypatch):
-    writer = _table_writer()
+    writer = support.load_script("benchmarks/perf_table.py")
     page = DOCS / "performance.md"
     src = page.read_text(encoding="utf-8")
     assert src.count(writer.BEGIN) == 1 and src.count(writer.END) == 1
