@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from madview import datasource, formats
+from madview import lod as lod_model
 from madview.errors import MadviewError, MissingFileError
 from madview.findings import ERROR, INFO, WARNING, Finding
 from madview.formats import shp as shp_fmt
@@ -35,8 +36,9 @@ class Ship:
     shp: shp_fmt.ShpFile | None = None
     lod: lod_fmt.LodFile | None = None
     geo: geo_fmt.GeoFile | None = None  # the level of detail shown
-    lods: list[geo_fmt.GeoFile] = field(default_factory=list)
-    lod_index: int = 0
+    lods: list[geo_fmt.GeoFile] = field(default_factory=list)  # the mesh levels loaded, in level order
+    lod_levels: list[int] = field(default_factory=list)  # the .lod level index of each of ``lods``
+    lod_index: int = 0  # the .lod level shown (an index into ``lod_levels``' values, not ``lods``)
     mad: mad_fmt.MadFile | None = None
     textures: dict[str, lif_fmt.LifFile | None] = field(default_factory=dict)  # of the LOD shown
     texture_files: dict[str, str] = field(default_factory=dict)  # texture name -> display path / looked-for
@@ -105,12 +107,49 @@ def _find_beside_race(
 
 
 def _check_lod(ship: Ship, lod: int) -> None:
-    n = len(ship.lods)
-    if not 0 <= lod < n:
+    if lod not in ship.lod_levels:
         from madview.errors import UsageError
 
-        have = "only LOD 0" if n == 1 else f"LODs 0..{n - 1}"
-        raise UsageError(f"--lod {lod}: {ship.name} has {have}")
+        have = ship.lod_levels
+        if have == [0]:
+            shown = "only LOD 0"
+        elif have == list(range(len(have))):
+            shown = f"LODs 0..{len(have) - 1}"
+        else:
+            shown = "mesh levels " + ", ".join(map(str, have))
+        raise UsageError(f"--lod {lod}: {ship.name} has {shown}")
+
+
+def lod_table(ship: Ship) -> lod_model.Table:
+    """The ship's levels and switch values as the game uses them (a bare mesh: one level)."""
+    return lod_model.Table.of(ship.lod)
+
+
+def level_geo(ship: Ship, level: int) -> geo_fmt.GeoFile | None:
+    """The mesh of .lod level ``level``, or None (not a mesh level, or its file did not load)."""
+    for lv, g in zip(ship.lod_levels, ship.lods, strict=True):
+        if lv == level:
+            return g
+    return None
+
+
+def level_objects(ship: Ship) -> dict[int, list[str]]:
+    """The object names of each mesh level loaded, in pre-order."""
+    return {lv: _hierarchy(g)[0] for lv, g in zip(ship.lod_levels, ship.lods, strict=True)}
+
+
+def use_level(ship: Ship, level: int) -> bool:
+    """Show mesh level ``level``: its own hierarchy, rest matrices and textures; the animation
+    then binds to that level's objects by name (``Rig.from_ship``). False (nothing changed) when
+    the level has no mesh loaded."""
+    g = level_geo(ship, level)
+    if g is None:
+        return False
+    if g is not ship.geo:
+        _use_geo(ship, g)
+        ship.track_object = _track_binding(ship)
+    ship.lod_index = level
+    return True
 
 
 def _dirname(rel: str) -> str:
@@ -149,17 +188,21 @@ def _hierarchy(geo: geo_fmt.GeoFile) -> tuple[list[str], np.ndarray, np.ndarray,
     return names, parents, rest, np.array(order, np.int64)
 
 
+def _track_binding(ship: Ship) -> np.ndarray:
+    """For each track, the first object with its exact name, else -1."""
+    index: dict[str, int] = {}
+    for i, n in enumerate(ship.objects):
+        index.setdefault(n, i)
+    return np.array([index.get(t.name, -1) for t in (ship.mad.tracks if ship.mad else [])], np.int64)
+
+
 def _bind(ship: Ship) -> None:
     """Bind tracks to objects by exact, case-sensitive name; report both ways."""
     mad = ship.mad
     if mad is None:
         ship.track_object = np.zeros(0, np.int64)
         return
-    index: dict[str, int] = {}
-    for i, n in enumerate(ship.objects):
-        index.setdefault(n, i)
-    binding = np.array([index.get(t.name, -1) for t in mad.tracks], np.int64)
-    ship.track_object = binding
+    binding = ship.track_object = _track_binding(ship)
     if ship.markers_only:
         return
     lower = {n.lower(): n for n in ship.objects}
@@ -292,7 +335,7 @@ def load_ship(arg, data=None, lod: int = 0, tolerant: bool = False) -> Ship:
         res = search.require(rel, "mesh")
         _note(ship, "geo", res)
         geo = fmt.read(res)
-        ship.lods = [geo]
+        ship.lods, ship.lod_levels = [geo], [0]
         _check_lod(ship, lod)
         ship.findings.extend(geo.findings)
         _load_textures(ship, search, rel, geo)
@@ -406,14 +449,17 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
             if g is None:
                 continue
             ship.lods.append(g)
+            ship.lod_levels.append(level.index)
             ship.findings.extend(g.findings)
             soft(_load_textures, ship, search, mesh_rel, g)
     if ship.lods:
-        if soft.tolerant and not 0 <= lod < len(ship.lods):
-            lod = 0
+        if soft.tolerant and lod not in ship.lod_levels:
+            lod = ship.lod_levels[0]
         _check_lod(ship, lod)
         ship.lod_index = lod
-        _use_geo(ship, ship.lods[ship.lod_index])
+        g = level_geo(ship, lod)
+        assert g is not None  # _check_lod passed
+        _use_geo(ship, g)
     mad_rel = _join(race, ship.name + ".mad")
     mres = search.find(mad_rel)
     if mres is not None:

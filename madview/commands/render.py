@@ -274,7 +274,7 @@ def run(args) -> int:
     scene = SceneData.from_ship(ship, base=base, stripe=stripe, warn=warn)
     # the meshes are in the scene now; the poses need only the hierarchy and the clips: let the
     # mesh files go before the GL work (a 1M-triangle .geo holds its 72 MB of bytes)
-    ship.geo, ship.lods = None, []
+    ship.geo, ship.lods, ship.lod_levels = None, [], []
 
     def poses_at(ship_, ts):
         return apply_up(np.stack([f.pose.world for f in frames(ship_, sc, list(ts))]), up)
