@@ -1183,14 +1183,14 @@ _c(
     "ANIM_DUPLICATE_TRACK",
     "anim",
     WARNING,
-    "two tracks name one object: the first is used (check: MAD_TRACK_NAME_DUP)",
+    "two tracks share a name: objects of that name bind to the first (check: MAD_TRACK_NAME_DUP)",
     "Merge the two tracks or delete the second.",
 )
 _c(
     "ANIM_DUPLICATE_OBJECT_NAME",
     "anim",
     INFO,
-    "two mesh objects share a name: tracks bind to the first",
+    "two mesh objects share a name: each binds by its name, so one track moves both",
     "Give every mesh object its own name.",
 )
 _c(

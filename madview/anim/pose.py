@@ -2,9 +2,10 @@
 
 PLAYBACK.md §2-3: translation ``(y, z, -x)``, rotation ``Rx(-h) @ Rz(p) @ Ry(-b)``
 (column vectors, right-handed, radians), the animated matrix **replaces** the
-object's rest (GEO) local matrix, ``world = parent world @ local``. Tracks bind
-to objects by exact, case-sensitive name; an object whose track lacks the
-animation's bit (or that has no track) keeps its rest matrix.
+object's rest (GEO) local matrix, ``world = parent world @ local``. Each object
+binds to the first track with exactly its name (case-sensitive, as the game's
+madBindingListCallback); an object whose track lacks the animation's bit (or
+that has no track) keeps its rest matrix.
 
 Matrices are math convention: ``M @ column_vector``, ``M[:3, 3]`` = translation.
 """
@@ -17,6 +18,7 @@ import numpy as np
 
 from madview.anim.tcb import TrackSet, evaluate
 from madview.findings import INFO, WARNING, Finding
+from madview.lod import object_tracks
 
 F32 = np.float32
 
@@ -147,8 +149,9 @@ class Rig:
 
     ``mad``: a MadFile; ``object_names``: list[str] (O,); ``parents``: int (O,),
     -1 = root (preorder expected, any order accepted); ``rest``: float32 (O, 4, 4)
-    rest local matrices. Binding is by exact, case-sensitive name: the first object
-    with the track's name; when several tracks name one object the first wins.
+    rest local matrices. Binding is object by object, as the game's (PLAYBACK.md §3, §7):
+    each object takes the first track with exactly its name (case-sensitive), so a track
+    moves every object of its name; ``object_track`` (O,) is that track, -1 for none.
     ``findings`` lists tracks that bind to nothing, duplicates, and the like.
     """
 
@@ -166,52 +169,56 @@ class Rig:
         self.file = file if file is not None else getattr(mad, "path", None)
         self.levels = depth_levels(self.parents)
         self.findings: list[Finding] = []
-        index: dict[str, int] = {}
+        # object-major, as the game binds (MeshAnim.c): each object takes the first track with
+        # exactly its name, so two objects of one name are both moved by that track
+        self.object_track = object_tracks(self.tracks.names, self.object_names)
+        track_names = set(self.tracks.names)
+        first: dict[str, int] = {}
         for i, name in enumerate(self.object_names):
-            if name in index:
-                self.findings.append(
-                    Finding(
-                        "ANIM_DUPLICATE_OBJECT_NAME",
-                        INFO,
-                        f"object name {name!r} is used by objects {index[name]} and {i}; tracks bind to the first",
-                        file=self.file,
-                        objects=[name],
-                    )
-                )
-            else:
-                index.setdefault(name, i)
-        T = self.tracks.n_tracks
-        self.track_object = np.full(T, -1, np.int64)
-        self.object_track = np.full(n_obj, -1, np.int64)
-        lower = {n.lower(): n for n in self.object_names}
-        for t, name in enumerate(self.tracks.names):
-            o = index.get(name)
-            if o is None:
-                near = lower.get(name.lower())
-                hint = f" (an object {near!r} differs only in case; names are case-sensitive)" if near else ""
-                self.findings.append(
-                    Finding(
-                        "ANIM_TRACK_UNBOUND",
-                        WARNING,
-                        f"track {name!r} binds to no object of the mesh{hint}; it moves nothing",
-                        file=self.file,
-                        objects=[name],
-                    )
-                )
+            if name not in first:
+                first[name] = i
                 continue
-            if self.object_track[o] >= 0:
+            moved = "the track of that name moves both" if name in track_names else "no track names it"
+            self.findings.append(
+                Finding(
+                    "ANIM_DUPLICATE_OBJECT_NAME",
+                    INFO,
+                    f"object name {name!r} is used by objects {first[name]} and {i}; each object binds "
+                    f"by its own name, so {moved}",
+                    file=self.file,
+                    objects=[name],
+                )
+            )
+        bound = {int(t) for t in self.object_track if t >= 0}
+        lower = {n.lower(): n for n in self.object_names}
+        track_first: dict[str, int] = {}
+        for t, name in enumerate(self.tracks.names):
+            if name in track_first:
                 self.findings.append(
                     Finding(
                         "ANIM_DUPLICATE_TRACK",
                         WARNING,
-                        f"tracks {int(self.object_track[o])} and {t} both name object {name!r}; the first is used",
+                        f"tracks {track_first[name]} and {t} both name {name!r}; objects of that name bind "
+                        "to the first, the second moves nothing",
                         file=self.file,
                         objects=[name],
                     )
                 )
                 continue
-            self.track_object[t] = o
-            self.object_track[o] = t
+            track_first[name] = t
+            if t in bound:
+                continue
+            near = lower.get(name.lower())
+            hint = f" (an object {near!r} differs only in case; names are case-sensitive)" if near else ""
+            self.findings.append(
+                Finding(
+                    "ANIM_TRACK_UNBOUND",
+                    WARNING,
+                    f"track {name!r} binds to no object of the mesh{hint}; it moves nothing",
+                    file=self.file,
+                    objects=[name],
+                )
+            )
         self._anim_cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     @classmethod
@@ -227,18 +234,21 @@ class Rig:
         return list(self.tracks.anim_names)
 
     def binding(self, anim_index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(tracks, objects, animated mask (O,)) of the objects that animation ``anim_index`` moves."""
+        """(tracks, objects, animated mask (O,)) of the objects that animation ``anim_index`` moves:
+        ``objects`` ascending, ``tracks[i]`` the track that moves ``objects[i]`` (a track moves every
+        object of its name)."""
         b = self._anim_cache.get(anim_index)
         if b is None:
             if not 0 <= anim_index < len(self.tracks.anim_names):
                 raise IndexError(
                     f"animation index {anim_index} out of range (0..{len(self.tracks.anim_names) - 1})"
                 )
-            part = self.tracks.participating(anim_index) & (self.track_object >= 0)
-            tr = np.flatnonzero(part)
-            ob = self.track_object[tr]
+            part = self.tracks.participating(anim_index)
+            has = self.object_track >= 0
             mask = np.zeros(self.n_objects, bool)
-            mask[ob] = True
+            mask[has] = part[self.object_track[has]]
+            ob = np.flatnonzero(mask)
+            tr = self.object_track[ob]
             b = (tr, ob, mask)
             self._anim_cache[anim_index] = b
         return b

@@ -205,7 +205,6 @@ REST = np.stack(
 
 def test_rig_binding_is_exact_and_case_sensitive():
     rig = Rig(make_mad(), ["Arm", "Dish", "Hull"], [-1, 0, -1], REST)
-    assert list(rig.track_object) == [0, 1, -1]
     assert list(rig.object_track) == [0, 1, -1]
     unbound = [f for f in rig.findings if f.code == "ANIM_TRACK_UNBOUND"]
     assert len(unbound) == 1 and unbound[0].objects == ["arm"] and "'Arm'" in unbound[0].message
@@ -249,12 +248,21 @@ def test_rig_reports_duplicates():
             MadTrack("X", 1, np.array([-1, 0, 1, 2], F32), np.zeros((4, 3), F32), np.ones((4, 6), F32)),
         ],
     )
-    rig = Rig(mad, ["X", "X"], [-1, -1], np.tile(np.eye(4, dtype=F32), (2, 1, 1)))
-    codes = sorted(f.code for f in rig.findings)
-    assert codes == ["ANIM_DUPLICATE_OBJECT_NAME", "ANIM_DUPLICATE_TRACK"]
-    assert list(rig.track_object) == [0, -1]
+    rest = np.stack([trs([0, 0, 0]), trs([0, 5, 0]), trs([3, 0, 0])])
+    rig = Rig(mad, ["X", "Y", "X"], [-1, -1, 1], rest)
+    by_code = {f.code: f.message for f in rig.findings}
+    assert sorted(by_code) == ["ANIM_DUPLICATE_OBJECT_NAME", "ANIM_DUPLICATE_TRACK"]
+    assert "moves both" in by_code["ANIM_DUPLICATE_OBJECT_NAME"]
+    assert "first" not in by_code["ANIM_DUPLICATE_OBJECT_NAME"]
+    # the game binds object by object: both objects named X take the FIRST track X (zeros:
+    # identity local), the second track X moves nothing, Y has no track
+    assert list(rig.object_track) == [0, -1, 0]
     pose = rig.pose(0, 0.5)
-    assert np.allclose(pose.local[0], np.eye(4)) and list(pose.animated) == [True, False]
+    assert list(pose.animated) == [True, False, True]
+    assert np.allclose(pose.local[0], np.eye(4)) and np.allclose(pose.local[2], np.eye(4))
+    assert np.allclose(pose.world[2], rest[1])  # under Y, which keeps its rest
+    W = rig.pose_batch(0, [0.25, 0.5])
+    assert np.allclose(W[1], pose.world)
 
 
 def test_rig_pose_findings_for_broken_track():
