@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from madview.anim.pose import Pose, Rig
-from madview.anim.states import KINDS, Request, ShipState
+from madview.anim.states import ACCEPTED, KINDS, Request, ShipState, initial_status
 from madview.errors import MadviewError, UsageError
 from madview.formats import mad as mad_fmt
 
@@ -60,6 +60,10 @@ class Frame:
     # (None on the game clock when --kind names no kind the model tracks)
     pose: Pose
     choice: str | None = None  # the state machine's pick, as text
+    state: dict = field(default_factory=dict)  # what the model holds (ShipState.snapshot()'s keys)
+    ended: bool = False  # --anim past a non-looping end: its last frame is held
+    requests: list[dict] = field(default_factory=list)  # the request this row starts from, its outcome
+    notes: list[str] = field(default_factory=list)  # what the model noted
 
 
 @dataclass
@@ -77,6 +81,9 @@ class TickRow:
     start_pending: bool
     pose: Pose | None
     notes: list[str] = field(default_factory=list)  # what the model noted during this tick's requests/tick
+    state: dict = field(default_factory=dict)  # ShipState.snapshot() after the tick
+    requests: list[dict] = field(default_factory=list)  # the requests made at this tick and their outcomes
+    choice: str | None = None  # the model's last pick so far, as text
 
 
 @dataclass
@@ -150,8 +157,40 @@ def _kind_clip(m: ShipState, ship: Ship, kind: str, action: str) -> None:
         )
 
 
-def _smooth_request_model(ship: Ship, sc: Scenario, rig: Rig) -> tuple[ShipState, str]:
-    """A model with ``sc.kind`` in the state opposite to ``sc.action``, the request made and started."""
+def request_outcome(m: ShipState, tick: int | None, action: str, kind: str, outcome: str, notes) -> dict:
+    """What one request did, as a row lists it: ``made`` (accepted: cued, its clip starts at the
+    next tick) or not, the model's ``outcome`` word ("accepted", "follow-up", "ignored",
+    "no-clip") and ``why`` (the model's notes; for an accepted request, the pick)."""
+    why = list(notes)
+    if outcome == ACCEPTED and m.last_choice is not None:
+        why.append(f"picked {m.last_choice}; it starts at the next tick")
+    return {
+        "tick": tick,
+        "action": action,
+        "kind": kind,
+        "made": outcome == ACCEPTED,
+        "outcome": outcome,
+        "why": "; ".join(why),
+    }
+
+
+def idle_state(animation: str | None = None, anim_time: float | None = None) -> dict:
+    """:meth:`ShipState.snapshot`'s keys for a ship no request has touched (a new ship's statuses),
+    showing ``animation`` at ``anim_time`` (absolute .mad time) or the rest pose."""
+    return {
+        "animation": animation,
+        "anim_time": anim_time,
+        "paused": False,
+        "status": initial_status(),
+        "cued": None,
+        "follow_up": None,
+        "start_pending": False,
+    }
+
+
+def _smooth_request_model(ship: Ship, sc: Scenario, rig: Rig) -> tuple[ShipState, str, dict]:
+    """A model with ``sc.kind`` in the state opposite to ``sc.action``, the request made and
+    started; with the request's outcome (:func:`request_outcome`)."""
     if ship.mad is None:
         raise UsageError(f"{ship.name}: no .mad loaded, so nothing to {sc.action}")
     _needs_shp(ship, "--open/--close")
@@ -160,9 +199,11 @@ def _smooth_request_model(ship: Ship, sc: Scenario, rig: Rig) -> tuple[ShipState
     m = ship_state(ship, Scenario(health=sc.health, seed=sc.seed), rig)
     _kind_clip(m, ship, kind, sc.action)
     m.set_status(kind, "closed" if sc.action == "open" else "open")
-    m.request(sc.action, kind)
+    n0 = len(m.notes)
+    outcome = m.request(sc.action, kind)
+    made = request_outcome(m, None, sc.action, kind, outcome, m.notes[n0:])
     m.advance(0.0)  # the flagged start: the clip at its startTime, no time moved
-    return m, kind
+    return m, kind, made
 
 
 def clip_duration(ship: Ship, sc: Scenario) -> float:
@@ -174,7 +215,7 @@ def clip_duration(ship: Ship, sc: Scenario) -> float:
         a = mad.animations[mad.find_animation(sc.anim)]
         return float(np.float32(a.end) - np.float32(a.start))
     if sc.action:
-        m, _ = _smooth_request_model(ship, sc, rig_for(ship))
+        m, _, _ = _smooth_request_model(ship, sc, rig_for(ship))
         i = m.current
         if i is None:
             return 0.0
@@ -210,6 +251,9 @@ def frames(ship: Ship, sc: Scenario, times, rig: Rig | None = None) -> list[Fram
                     if sc.kind
                     else ("paused" if r.paused else "playing" if r.animation else "rest"),
                     r.pose,
+                    r.choice,
+                    state=r.state,
+                    notes=r.notes,
                 )
             )
         return clock_out
@@ -228,12 +272,21 @@ def frames(ship: Ship, sc: Scenario, times, rig: Rig | None = None) -> list[Fram
             ended = not p.effective_loop and np.float32(np.float32(p.start) + np.float32(t)) > np.float32(
                 p.end
             )
-            out.append(Frame(t, name, "ended" if ended else "playing", p.pose()))
+            out.append(
+                Frame(
+                    t,
+                    name,
+                    "ended" if ended else "playing",
+                    p.pose(),
+                    state=idle_state(name, p.tau),
+                    ended=bool(ended),
+                )
+            )
         return out
     if sc.action:
         if any(t < 0 for t in times):
             raise UsageError("times must be >= 0 (seconds after the request)")
-        m, kind = _smooth_request_model(ship, sc, rig)
+        m, kind, made = _smooth_request_model(ship, sc, rig)
         choice = str(m.last_choice) if m.last_choice else None
         now = 0.0
         got: dict[float, Frame] = {}
@@ -241,19 +294,37 @@ def frames(ship: Ship, sc: Scenario, times, rig: Rig | None = None) -> list[Fram
             if t > now:
                 m.advance(t - now)
                 now = t
-            got[t] = Frame(t, m.current_name, m.status[kind], m.pose(), choice)
+            got[t] = Frame(
+                t,
+                m.current_name,
+                m.status[kind],
+                m.pose(),
+                choice,
+                state=m.snapshot(),
+                requests=[made],
+                notes=list(m.notes),
+            )
         return [got[t] for t in times]
     if sc.start and ship.shp is not None and ship.mad is not None:
         m = ship_state(ship, sc, rig)
         ch = m.last_choice if m.current is not None else None
         pose = m.pose()
         shown = m.current_name
+        state = m.snapshot()
         return [
-            Frame(t, shown, "paused" if shown is not None else "rest", pose, str(ch) if ch else None)
+            Frame(
+                t,
+                shown,
+                "paused" if shown is not None else "rest",
+                pose,
+                str(ch) if ch else None,
+                state=state,
+                notes=list(m.notes),
+            )
             for t in times
         ]
     pose = rig.rest_pose()
-    return [Frame(t, None, "rest", pose) for t in times]
+    return [Frame(t, None, "rest", pose, state=idle_state()) for t in times]
 
 
 # ------------------------------------------------------------------------------ game clock
@@ -275,7 +346,9 @@ def _game_model(ship: Ship, sc: Scenario, rig: Rig) -> ShipState:
     return m
 
 
-def _row(m: ShipState, k: int, hz: float, with_pose: bool, notes: list[str]) -> TickRow:
+def _row(
+    m: ShipState, k: int, hz: float, with_pose: bool, notes: list[str], requests: list[dict] | None = None
+) -> TickRow:
     t = m.anim_time
     return TickRow(
         tick=k,
@@ -289,6 +362,9 @@ def _row(m: ShipState, k: int, hz: float, with_pose: bool, notes: list[str]) -> 
         start_pending=m.start_pending,
         pose=m.pose() if with_pose and m.rig is not None else None,
         notes=notes,
+        state=m.snapshot(),
+        requests=list(requests or []),
+        choice=None if m.last_choice is None else str(m.last_choice),
     )
 
 
@@ -322,10 +398,13 @@ def game_rows(
     rows = [_row(m, 0, sc.clock, with_pose, list(m.notes))]
     for k in range(1, ticks + 1):
         n0 = len(m.notes)
+        made = []
         for r in by_tick.get(k, ()):
-            m.request(r.action, r.kind)
+            n1 = len(m.notes)
+            outcome = m.request(r.action, r.kind)
+            made.append(request_outcome(m, k, r.action, r.kind, outcome, m.notes[n1:]))
         m.tick()
-        rows.append(_row(m, k, sc.clock, with_pose, m.notes[n0:]))
+        rows.append(_row(m, k, sc.clock, with_pose, m.notes[n0:], made))
     return rows
 
 
@@ -359,19 +438,134 @@ def game_end_tick(ship: Ship, sc: Scenario) -> int:
     return cap
 
 
-def row_json(ship: Ship, r: TickRow, objects: list[str] | None = None) -> dict:
-    """A ``pose --clock --json`` row: tick, time, animation, anim_time, paused, status, ship, objects."""
+#: the keys of every ``pose --json`` row, on both clocks, in this order (docs/clock.md)
+ROW_KEYS = (
+    "ship",
+    "clock",
+    "tick",
+    "time",
+    "lod",
+    "lod_type",
+    "distance",
+    "lod_reason",
+    "animation",
+    "anim_time",
+    "paused",
+    "ended",
+    "status",
+    "cued",
+    "follow_up",
+    "start_pending",
+    "choice",
+    "requests",
+    "notes",
+    "objects",
+)
+
+
+def level_json(ship: Ship, pick=None, forced: bool = False) -> dict:
+    """A row's level fields: ``lod`` (the level drawn), ``lod_type``, ``distance`` (null unless a
+    distance picked it) and ``lod_reason`` (one line), from a :class:`madview.lod.Pick` or the
+    level the ship shows (``forced``: named by ``--lod``)."""
+    from madview.ship import lod_table
+
+    if pick is not None:
+        return {
+            "lod": pick.level,
+            "lod_type": pick.type,
+            "distance": pick.distance,
+            "lod_reason": pick.reason,
+        }
+    table = lod_table(ship)
+    n = ship.lod_index
+    kind = table.levels[n].type if 0 <= n < table.n else "mesh"
+    why = "forced by --lod" if forced else "the level shown when no distance picks one"
+    return {"lod": n, "lod_type": kind, "distance": None, "lod_reason": f"LOD {n} ({why})"}
+
+
+def _row_doc(
+    ship: Ship,
+    *,
+    clock: float | None,
+    tick: int | None,
+    time: float,
+    state: dict,
+    ended: bool,
+    choice: str | None,
+    requests: list[dict],
+    notes: list[str],
+    pose: Pose | None,
+    only: list[str] | None,
+    level: dict | None,
+) -> dict:
+    st = state or idle_state()
     d = {
         "ship": ship.name,
-        "tick": r.tick,
-        "time": r.time,
-        "animation": r.animation,
-        "anim_time": r.anim_time,
-        "paused": r.paused,
-        "status": dict(r.status),
+        "clock": clock,
+        "tick": tick,
+        "time": time,
+        **(level if level is not None else level_json(ship)),
+        "animation": st["animation"],
+        "anim_time": st["anim_time"],
+        "paused": st["paused"],
+        "ended": ended,
+        "status": dict(st["status"]),
+        "cued": st["cued"],
+        "follow_up": st["follow_up"],
+        "start_pending": st["start_pending"],
+        "choice": choice,
+        "requests": list(requests),
+        "notes": list(notes),
+        "objects": _objects_json(ship, pose, only) if pose is not None else [],
     }
-    d["objects"] = _objects_json(ship, r.pose, objects) if r.pose is not None else []
     return d
+
+
+def row_json(
+    ship: Ship,
+    r: TickRow,
+    objects: list[str] | None = None,
+    *,
+    clock: float | None = None,
+    level: dict | None = None,
+) -> dict:
+    """A ``pose --clock --json`` row (:data:`ROW_KEYS`); ``level``: :func:`level_json`'s fields
+    (None: the level the ship shows); a row whose ``pose`` is None has no objects."""
+    return _row_doc(
+        ship,
+        clock=clock,
+        tick=r.tick,
+        time=r.time,
+        state=r.state,
+        ended=False,
+        choice=r.choice,
+        requests=r.requests,
+        notes=r.notes,
+        pose=r.pose,
+        only=objects,
+        level=level,
+    )
+
+
+def frame_json(
+    ship: Ship, f: Frame, objects: list[str] | None = None, *, level: dict | None = None, pose: bool = True
+) -> dict:
+    """A smooth-clock ``pose --json`` row: the same keys as :func:`row_json`'s, ``clock`` and
+    ``tick`` null. ``pose`` False: no objects (a level with no mesh)."""
+    return _row_doc(
+        ship,
+        clock=None,
+        tick=None,
+        time=f.time,
+        state=f.state or idle_state(f.animation),
+        ended=f.ended,
+        choice=f.choice,
+        requests=f.requests,
+        notes=f.notes,
+        pose=f.pose if pose else None,
+        only=objects,
+        level=level,
+    )
 
 
 def _objects_json(ship: Ship, pose: Pose, only: list[str] | None = None) -> list[dict]:
@@ -392,21 +586,9 @@ def _objects_json(ship: Ship, pose: Pose, only: list[str] | None = None) -> list
     return objs
 
 
-def frame_json(ship: Ship, f: Frame) -> dict:
-    d = {
-        "ship": ship.name,
-        "animation": f.animation,
-        "status": f.status,
-        "time": f.time,
-        "objects": _objects_json(ship, f.pose),
-    }
-    if f.choice:
-        d["choice"] = f.choice
-    return d
-
-
 __all__ = [
     "Frame",
+    "ROW_KEYS",
     "Request",
     "Scenario",
     "TickRequest",
@@ -416,6 +598,9 @@ __all__ = [
     "frames",
     "game_end_tick",
     "game_rows",
+    "idle_state",
+    "level_json",
+    "request_outcome",
     "rig_for",
     "row_json",
     "ship_state",

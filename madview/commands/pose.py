@@ -1,4 +1,4 @@
-"""madview pose SHIP [--anim NAME | --open KIND | --close KIND] (--time T ... | --clock HZ [--ticks N] [--request TICK:ACTION:KIND ...]) [--json]"""
+"""madview pose SHIP [--anim NAME | --open KIND | --close KIND] (--time T ... | --clock HZ [--ticks N] [--request TICK:ACTION:KIND ...]) [--lod N | --distance D ... [--lod-scale S]] [--json]"""
 
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ DESCRIPTION = (
     "state machine runs from the opposite state with the request at time 0. With --clock HZ the game's own "
     "clock runs tick by tick (dt = 1/HZ in float32): one row per tick 0..N, row 0 the ship as created "
     "(--start applied), --request TICK:ACTION:KIND made at that tick before it runs; --open/--close KIND "
-    "is the request 1:open:KIND."
+    "is the request 1:open:KIND. With --distance D [D2 ...] the level of detail is the game's pick at that camera "
+    "distance (a new ship at the first distance, each next one from the level the one before left): each "
+    "distance gives its own block of rows."
 )
 
 
@@ -29,6 +31,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="with --clock: rows for ticks 0..N (default: until the game ends)",
     )
+    p.add_argument(
+        "--distance",
+        type=float,
+        nargs="+",
+        metavar="D",
+        help="camera distance(s) to the ship: the game picks the level (several: a dolly, one block of rows each)",
+    )
+    p.add_argument(
+        "--lod-scale",
+        type=float,
+        metavar="S",
+        help="with --distance: the game's lodScaleFactor (default 0.6)",
+    )
+    p.set_defaults(lod=None)  # so that --lod given can be told from the default level 0
     p.add_argument("--json", action="store_true", help="JSON Lines: one object per time")
     p.add_argument(
         "--object", action="append", metavar="NAME", help="only this object (exact name; repeatable)"
@@ -96,40 +112,116 @@ def _state_line(ship, r) -> str:
     return f"{ship.name}  tick {r.tick:4d}  {r.time:8.4f}s  {shown}  {st}{extra}"
 
 
-def _run_clock(args, ship, sc, warn) -> int:
+def _check_clock_args(args) -> None:
     from madview.errors import UsageError
-    from madview.scenario import row_json
 
     if args.time is not None:
         raise UsageError("--time is the smooth clock's; with --clock HZ rows are ticks (use --ticks N)")
     if args.ticks is not None and args.ticks < 0:
         raise UsageError(f"--ticks {args.ticks}: expected 0 or more")
+
+
+def _clock_rows(args, ship, sc, warn, level: dict, mesh: bool) -> None:
+    from madview.errors import UsageError
+    from madview.scenario import game_rows, row_json
+
     late = [r for r in sc.requests if args.ticks is not None and r.tick > args.ticks]
     if late:
         raise UsageError(
             f"--request {late[0]}: tick {late[0].tick} is after the last row (--ticks {args.ticks})"
         )
-    from madview.scenario import game_rows
-
     found: list = []
-    rows = game_rows(ship, sc, args.ticks, with_pose=bool(args.json), findings=found)
+    rows = game_rows(ship, sc, args.ticks, with_pose=bool(args.json) and mesh, findings=found)
     _warn(found)
     if args.json:
         _warn(x for r in rows if r.pose is not None for x in r.pose.findings)
     for r in rows:
         if args.json:
-            print(strict_json(row_json(ship, r, args.object), f"tick {r.tick}", warn))
+            doc = row_json(ship, r, args.object, clock=sc.clock, level=level)
+            print(strict_json(doc, f"tick {r.tick}", warn))
         else:
             print(_state_line(ship, r))
-    return 0
+
+
+def _time_rows(args, ship, sc, warn, level: dict, mesh: bool) -> None:
+    from madview.scenario import frame_json, frames
+
+    shown = frames(ship, sc, args.time if args.time is not None else [0.0])
+    _warn(x for f in shown for x in f.pose.findings)
+    for f in shown:
+        if args.json:
+            doc = frame_json(ship, f, args.object, level=level, pose=mesh)
+            print(strict_json(doc, f"t={f.time:g}", warn))
+            continue
+        head = f"{ship.name}  t={f.time:g}s  animation={f.animation or '-'}  status={f.status}"
+        print(head)
+        if f.choice:
+            print(f"  choice: {f.choice}")
+        if not mesh:
+            print(f"  no objects: LOD {level['lod']} is a {level['lod_type']} level")
+        for i, name in enumerate(ship.objects if mesh else []):
+            if args.object and name not in args.object:
+                continue
+            par = int(ship.parents[i])
+            flag = "animated" if f.pose.animated[i] else "rest"
+            print(f"  {name}  (parent {ship.objects[par] if par >= 0 else '-'}, {flag})")
+            for r_local, r_world in zip(f.pose.local[i], f.pose.world[i]):
+                print(f"    {_fmt_row(r_local)}   |  {_fmt_row(r_world)}")
+        print()
+
+
+def _plan(args, ship) -> list[dict] | None:
+    """The levels to pose, one block of rows each, as the rows' level fields. --distance: the
+    game's pick, distance by distance (madview.lod.dolly); None: the level loaded (--lod N,
+    default 0)."""
+    import math
+
+    from madview import lod
+    from madview.errors import UsageError
+    from madview.scenario import level_json
+    from madview.ship import lod_table
+
+    if args.distance is None:
+        if args.lod_scale is not None:
+            raise UsageError(
+                f"--lod-scale {args.lod_scale:g}: it scales --distance's pick; give --distance D"
+            )
+        return None
+    if args.lod is not None:
+        raise UsageError(
+            f"--lod {args.lod} and --distance: give one (--lod N forces a level, --distance D lets the game pick)"
+        )
+    bad = [d for d in args.distance if not (math.isfinite(d) and d >= 0)]
+    if bad:
+        raise UsageError(f"--distance {bad[0]:g}: expected a finite camera distance >= 0")
+    scale = lod.DEFAULT_SCALE if args.lod_scale is None else args.lod_scale
+    if not (math.isfinite(scale) and scale > 0):
+        raise UsageError(f"--lod-scale {scale:g}: expected a finite scale above 0 (the game's default: 0.6)")
+    return [level_json(ship, pk) for pk in lod.dolly(lod_table(ship), args.distance, scale)]
+
+
+def _show(ship, level: dict) -> bool:
+    """Switch ``ship`` to the level a pick chose (its mesh, hierarchy and binding); False, with
+    the reason saying so, when it has no mesh to pose."""
+    from madview.ship import use_level
+
+    if level["lod_type"] != "mesh":
+        level["lod_reason"] += (
+            f"; a {level['lod_type']} level is drawn as a sprite or point: no objects to pose"
+        )
+        return False
+    if not use_level(ship, level["lod"]):
+        level["lod_reason"] += "; its mesh did not load: no objects to pose"
+        return False
+    return True
 
 
 def run(args: argparse.Namespace) -> int:
     import sys
 
     from madview.errors import UsageError
-    from madview.scenario import frame_json, frames
-    from madview.ship import load_ship
+    from madview.scenario import level_json
+    from madview.ship import level_objects, load_ship
 
     warned: set[str] = set()
 
@@ -141,34 +233,26 @@ def run(args: argparse.Namespace) -> int:
     sc = scenario_from_args(args)
     if sc.clock is None and args.ticks is not None:
         raise UsageError(f"--ticks {args.ticks}: rows are game ticks only with --clock HZ (e.g. --clock 16)")
-    ship = load_ship(args.ship, data=args.data, lod=args.lod)
-    unknown = [n for n in args.object or [] if n not in ship.objects]
-    if unknown:  # an unknown name used to print no objects at all, with exit code 0
-        raise UsageError(
-            f"--object {unknown[0]!r}: {ship.name} has no such object (names are exact: {', '.join(ship.objects)})"
-        )
     if sc.clock is not None:
-        return _run_clock(args, ship, sc, warn)
-    shown = frames(ship, sc, args.time if args.time is not None else [0.0])
-    _warn(x for f in shown for x in f.pose.findings)
-    for f in shown:
-        if args.json:
-            doc = frame_json(ship, f)
-            if args.object:  # --object used to be ignored with --json
-                doc["objects"] = [o for o in doc["objects"] if o["name"] in args.object]
-            print(strict_json(doc, f"t={f.time:g}", warn))
-            continue
-        head = f"{ship.name}  t={f.time:g}s  animation={f.animation or '-'}  status={f.status}"
-        print(head)
-        if f.choice:
-            print(f"  choice: {f.choice}")
-        for i, name in enumerate(ship.objects):
-            if args.object and name not in args.object:
-                continue
-            par = int(ship.parents[i])
-            flag = "animated" if f.pose.animated[i] else "rest"
-            print(f"  {name}  (parent {ship.objects[par] if par >= 0 else '-'}, {flag})")
-            for r_local, r_world in zip(f.pose.local[i], f.pose.world[i]):
-                print(f"    {_fmt_row(r_local)}   |  {_fmt_row(r_world)}")
-        print()
+        _check_clock_args(args)
+    ship = load_ship(args.ship, data=args.data, lod=args.lod or 0)
+    plan = _plan(args, ship)  # checks --distance/--lod before any row is made
+    known = set(ship.objects)
+    if args.distance is not None:  # a dolly may draw any mesh level
+        known = known.union(*level_objects(ship).values())
+    unknown = [n for n in args.object or [] if n not in known]
+    if unknown:  # an unknown name used to print no objects at all, with exit code 0
+        names = ship.objects if args.distance is None else sorted(known)
+        raise UsageError(
+            f"--object {unknown[0]!r}: {ship.name} has no such object (names are exact: {', '.join(names)})"
+        )
+    rows = _clock_rows if sc.clock is not None else _time_rows
+    if plan is None:
+        rows(args, ship, sc, warn, level_json(ship, forced=args.lod is not None), True)
+        return 0
+    for level in plan:
+        mesh = _show(ship, level)
+        if not args.json:
+            print(f"{ship.name}  distance {level['distance']:g}: {level['lod_reason']}")
+        rows(args, ship, sc, warn, level, mesh)
     return 0

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from madview import cli, resources
+from madview import cli, resources, scenario
 from madview.formats import geo as geo_fmt
 from madview.formats import mad as mad_fmt
 from tests import support
@@ -25,7 +25,12 @@ HALBERD = str(R1 / "Halberd.shp")
 BASTION = str(R1 / "Bastion.shp")
 LANTERN = str(R1 / "Lantern.shp")
 
-TOP_KEYS = {"ship", "animation", "status", "time", "objects"}
+#: one schema on both clocks (issue 28 item 12): docs/clock.md "The rows"
+TOP_KEYS = {
+    "ship", "clock", "tick", "time", "lod", "lod_type", "distance", "lod_reason", "animation", "anim_time",
+    "paused", "ended", "status", "cued", "follow_up", "start_pending", "choice", "requests", "notes", "objects",
+}  # fmt: skip
+NEW = {"gun": "none", "dock": "none", "special": "none", "door": "closed"}
 OBJ_KEYS = {"name", "parent", "animated", "local", "world"}
 
 
@@ -50,6 +55,11 @@ def fails(capsys, *argv) -> str:
     assert len(lines) == 1, err
     assert "Traceback" not in err
     return lines[0]
+
+
+def playing(d: dict) -> bool:
+    """A row showing a clip that moves: not paused, not held at a non-looping end."""
+    return d["animation"] is not None and not d["paused"] and not d["ended"]
 
 
 def mats(line: dict, which: str) -> dict[str, np.ndarray]:
@@ -139,10 +149,12 @@ def test_json_lines_schema(capsys):
     lines = pose_json(capsys, KESTREL, "--anim", "Wings_Open", "--time", 0, 0.5, 1.25)
     assert [d["time"] for d in lines] == [0.0, 0.5, 1.25]
     for d in lines:
-        assert TOP_KEYS <= set(d) <= TOP_KEYS | {"choice"}
-        assert d["ship"] == "Kestrel"
-        assert d["animation"] == "Wings_Open"
-        assert d["status"] == "playing"
+        assert list(d) == list(scenario.ROW_KEYS) and set(d) == TOP_KEYS
+        assert d["ship"] == "Kestrel" and d["clock"] is None and d["tick"] is None
+        assert d["animation"] == "Wings_Open" and playing(d)
+        assert d["status"] == NEW  # --anim plays a clip by hand: the statuses stay a new ship's
+        assert (d["lod"], d["lod_type"], d["distance"]) == (0, "mesh", None)
+        assert d["cued"] is None and d["follow_up"] is None and d["requests"] == []
         assert [o["name"] for o in d["objects"]] == ["Kestrel", "Wing(1)", "Wing(2)"]
         for o in d["objects"]:
             assert set(o) == OBJ_KEYS
@@ -295,7 +307,7 @@ def test_past_the_end_of_a_non_looping_animation_is_its_last_frame(capsys):
     a = mad.animations[1]
     assert a.name == "Wings_Close" and not a.loop
     lines = pose_json(capsys, KESTREL, "--anim", "Wings_Close", "--time", 2, 9, 1000)
-    assert [d["status"] for d in lines] == ["ended"] * 3
+    assert all(d["ended"] and d["animation"] == "Wings_Close" for d in lines)
     for d in lines:
         loc = mats(d, "local")
         for t in mad.tracks:
@@ -308,9 +320,9 @@ def test_past_the_end_of_a_non_looping_animation_is_its_last_frame(capsys):
 
 def test_at_the_end_it_is_still_playing(capsys):
     (d,) = pose_json(capsys, KESTREL, "--anim", "Wings_Open", "--time", 1.5)
-    assert d["status"] == "playing"
+    assert playing(d)
     (m,) = pose_json(capsys, KESTREL, "--open", "dock", "--time", 1.5)
-    assert m["status"] == "opening" and m["animation"] == "Wings_Open"
+    assert m["status"] == {**NEW, "dock": "opening"} and m["animation"] == "Wings_Open" and playing(m)
     np.testing.assert_allclose(mats(d, "local")["Wing(2)"], mats(m, "local")["Wing(2)"], atol=1e-6)
 
 
@@ -327,7 +339,7 @@ def test_looping_animation_wraps(capsys, anim, period):
     base = [0.3, 1.7, 2.9]
     times = base + [t + period for t in base] + [t + 2 * period for t in base]
     lines = pose_json(capsys, LANTERN, "--anim", anim, "--time", *times)
-    assert all(d["status"] == "playing" for d in lines)
+    assert all(playing(d) for d in lines)
     n = len(base)
     for i in range(n):
         p0 = mats(lines[i], "local")["Dish"]
@@ -346,7 +358,7 @@ def test_looping_animation_wraps(capsys, anim, period):
 def test_damaged_variant_below_the_wing_threshold(capsys):
     (d,) = pose_json(capsys, KESTREL, "--open", "dock", "--health", 0.3, "--time", 0.5)
     assert d["animation"] == "Wings_Open_Damaged"
-    assert d["status"] == "opening"
+    assert d["status"]["dock"] == "opening"
     assert "'Wings_Open_Damaged'" in d["choice"] and "damaged" in d["choice"]
     assert "0.5" in d["choice"]  # the threshold it compared against
     (anim,) = pose_json(capsys, KESTREL, "--anim", "Wings_Open_Damaged", "--time", 0.5)
@@ -363,12 +375,12 @@ def test_normal_variant_at_or_above_the_wing_threshold(capsys, health):
 @pytest.mark.parametrize("health,want", [(0.39, "Gun_Open_Damaged"), (0.4, "Gun_Open")])
 def test_gun_threshold(capsys, health, want):
     (d,) = pose_json(capsys, HALBERD, "--open", "gun", "--health", health, "--time", 0.1)
-    assert d["animation"] == want and d["status"] == "opening"
+    assert d["animation"] == want and d["status"]["gun"] == "opening"
 
 
 def test_default_health_is_full(capsys):
     (d,) = pose_json(capsys, KESTREL, "--close", "dock", "--time", 0.2)
-    assert d["animation"] == "Wings_Close" and d["status"] == "closing"
+    assert d["animation"] == "Wings_Close" and d["status"]["dock"] == "closing"
 
 
 def test_dock_after_open_is_the_rest_pose(capsys):
@@ -376,7 +388,7 @@ def test_dock_after_open_is_the_rest_pose(capsys):
 
     s = load_ship(KESTREL)
     (d,) = pose_json(capsys, KESTREL, "--open", "dock", "--time", 2.0)
-    assert d["animation"] is None and d["status"] == "open"
+    assert d["animation"] is None and d["status"]["dock"] == "open"
     assert not any(o["animated"] for o in d["objects"])
     for i, o in enumerate(d["objects"]):
         np.testing.assert_array_equal(np.array(o["local"], np.float32), s.rest[i])
@@ -384,7 +396,7 @@ def test_dock_after_open_is_the_rest_pose(capsys):
 
 def test_dock_after_close_pauses_the_first_wings_open_at_its_start(capsys):
     (d,) = pose_json(capsys, KESTREL, "--close", "dock", "--time", 2.0)
-    assert d["animation"] == "Wings_Open" and d["status"] == "closed"
+    assert d["animation"] == "Wings_Open" and d["paused"] and d["status"]["dock"] == "closed"
     (start,) = pose_json(capsys, KESTREL, "--anim", "Wings_Open", "--time", 0)
     for n in ("Wing(1)", "Wing(2)"):
         np.testing.assert_allclose(mats(d, "local")[n], mats(start, "local")[n], atol=1e-6)
@@ -397,20 +409,20 @@ def test_door_is_the_other_way_round(capsys):
 
     s = load_ship(BASTION)
     opening, after_open = pose_json(capsys, BASTION, "--open", "door", "--time", 1.0, 3.0)
-    assert opening["animation"] == "Door_Open" and opening["status"] == "opening"
+    assert opening["animation"] == "Door_Open" and opening["status"]["door"] == "opening"
     assert "no damaged variants" in opening["choice"]
     (anim,) = pose_json(capsys, BASTION, "--anim", "Door_Open", "--time", 1.0)
     np.testing.assert_allclose(
         mats(opening, "local")["HangarDoor(1)"], mats(anim, "local")["HangarDoor(1)"], atol=1e-6
     )
-    assert after_open["animation"] == "Door_Close" and after_open["status"] == "open"
+    assert after_open["animation"] == "Door_Close" and after_open["status"]["door"] == "open"
     (close0,) = pose_json(capsys, BASTION, "--anim", "Door_Close", "--time", 0)
     for n in ("HangarDoor(1)", "HangarDoor(2)"):
         np.testing.assert_allclose(mats(after_open, "local")[n], mats(close0, "local")[n], atol=1e-6)
 
     closing, after_close = pose_json(capsys, BASTION, "--close", "door", "--time", 1.0, 3.0)
-    assert closing["animation"] == "Door_Close" and closing["status"] == "closing"
-    assert after_close["animation"] is None and after_close["status"] == "closed"
+    assert closing["animation"] == "Door_Close" and closing["status"]["door"] == "closing"
+    assert after_close["animation"] is None and after_close["status"]["door"] == "closed"
     for i, o in enumerate(after_close["objects"]):
         assert o["animated"] is False
         np.testing.assert_array_equal(np.array(o["local"], np.float32), s.rest[i])
@@ -422,24 +434,25 @@ def test_door_is_the_other_way_round(capsys):
 def test_looping_special_keeps_opening(capsys):
     lines = pose_json(capsys, LANTERN, "--open", "special", "--health", 0.2, "--time", 0, 7, 30)
     assert [d["animation"] for d in lines] == ["Dish_Spin_Damaged"] * 3
-    assert [d["status"] for d in lines] == ["opening"] * 3
+    assert [d["status"]["special"] for d in lines] == ["opening"] * 3
 
 
 def test_start_info(capsys):
     (placed,) = pose_json(capsys, HALBERD, "--start", "placed")
-    assert placed["animation"] == "Gun_Open" and placed["status"] == "paused"
+    assert placed["animation"] == "Gun_Open" and placed["paused"]
+    assert placed["status"] == NEW  # only R1 HeavyDefender, R1 Probe, R2 HeavyCorvette get start statuses
     assert "MadStartInfo" in placed["choice"]
     (g0,) = pose_json(capsys, HALBERD, "--anim", "Gun_Open", "--time", 0)
     np.testing.assert_allclose(mats(placed, "local")["Turret(2)"], mats(g0, "local")["Turret(2)"], atol=1e-6)
     (kp,) = pose_json(capsys, KESTREL, "--start", "placed")  # flag 0: rest pose
-    assert kp["animation"] is None and kp["status"] == "rest"
+    assert kp["animation"] is None and not kp["paused"]
     (kb,) = pose_json(capsys, KESTREL, "--start", "built")
-    assert kb["animation"] == "Wings_Open" and kb["status"] == "paused"
+    assert kb["animation"] == "Wings_Open" and kb["paused"]
 
 
 def test_no_scenario_is_the_rest_pose(capsys):
     (d,) = pose_json(capsys, KESTREL)
-    assert d["animation"] is None and d["status"] == "rest"
+    assert d["animation"] is None and d["status"] == NEW and not d["paused"]
     assert not any(o["animated"] for o in d["objects"])
 
 
@@ -460,7 +473,7 @@ def test_bare_mad_poses_markers(capsys):
 def test_bare_geo_rest_pose_and_no_animation(capsys):
     geo = R1 / "Kestrel" / "Rl0" / "LOD0" / "Kestrel.geo"
     (d,) = pose_json(capsys, geo)
-    assert d["status"] == "rest" and len(d["objects"]) == 3
+    assert d["animation"] is None and len(d["objects"]) == 3
     assert "no .mad" in fails(capsys, "pose", geo, "--anim", "Wings_Open")
     assert "no .mad" in fails(capsys, "pose", geo, "--open", "dock")
 
@@ -530,13 +543,13 @@ def test_shp_without_its_mad(tmp_path, capsys):
     shp.with_suffix(".mad").unlink()
     assert "no .mad" in fails(capsys, "pose", shp, "--anim", "Wings_Open")
     (d,) = pose_json(capsys, shp)
-    assert d["status"] == "rest"
+    assert d["animation"] is None
 
 
 def test_request_times_in_any_order(capsys):
     lines = pose_json(capsys, KESTREL, "--open", "dock", "--time", 2, 0.5, 0)
     assert [d["time"] for d in lines] == [2.0, 0.5, 0.0]
-    assert [d["status"] for d in lines] == ["open", "opening", "opening"]
+    assert [d["status"]["dock"] for d in lines] == ["open", "opening", "opening"]
 
 
 def test_no_start_key_is_a_warning_on_stderr(tmp_path, capsys):

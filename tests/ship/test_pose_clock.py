@@ -16,7 +16,11 @@ from madview import cli
 from tests.anim.gameships import FULL_CLIPS, FULL_GROUPS, full_ship, write_ship
 
 F32 = np.float32
-ROW_KEYS = {"ship", "tick", "time", "animation", "anim_time", "paused", "status", "objects"}
+#: one schema on both clocks (issue 28 item 12; docs/clock.md "The rows")
+ROW_KEYS = {
+    "ship", "clock", "tick", "time", "lod", "lod_type", "distance", "lod_reason", "animation", "anim_time",
+    "paused", "ended", "status", "cued", "follow_up", "start_pending", "choice", "requests", "notes", "objects",
+}  # fmt: skip
 NEW = {"gun": "none", "dock": "none", "special": "none", "door": "closed"}
 
 
