@@ -115,11 +115,41 @@ def lif_info(lif: lif_fmt.LifFile) -> dict:
     }
 
 
+#: where ``info`` marks a switch value the .lod does not set (PLAYBACK.md §7)
+UNSET = "unset: the game uses what the previous .lod left, 0 if none"
+
+
 def lod_info(lod: lod_fmt.LodFile) -> dict:
+    """Each level with its switch values as the file writes them (squared distances over the
+    scale; None: not set) and as distances at the game's default scale: ``out`` = √(bOff·s),
+    beyond which the next level shows, and ``in`` = √(bOn·s), inside which this level comes back
+    (None where the value is unset: that depends on the .lod read before)."""
+    from madview import lod as lod_model
+
+    table = lod_model.Table.of(lod)
+    s = lod_model.DEFAULT_SCALE
+    levels = []
+    for lv, tl in zip(lod.levels, table.levels, strict=True):
+        levels.append(
+            {
+                "index": lv.index,
+                "type": lv.type,
+                "mesh": lv.mesh_file,
+                "bOn": lv.b_on,
+                "bOff": lv.b_off,
+                "mOn": lv.m_on,
+                "mOff": lv.m_off,
+                "scale": s,
+                "in": table.in_distance(tl.index, s) if tl.b_on_set else None,
+                "out": table.out_distance(tl.index, s) if tl.b_off_set else None,
+                "unset": [k for k, v in (("bOn", lv.b_on), ("bOff", lv.b_off)) if v is None],
+            }
+        )
     return {
         "kind": "lod",
         "file": lod.path,
-        "levels": [{"index": lv.index, "type": lv.type, "mesh": lv.mesh_file} for lv in lod.levels],
+        "levels": levels,
+        "unset_means": UNSET,
         "base_scalar": lod.base_scalar,
         "stripe_scalar": lod.stripe_scalar,
         "findings": _findings(lod.findings),
@@ -147,6 +177,8 @@ def shp_info(shp: shp_fmt.ShpFile) -> dict:
                 "line": g.line,
                 "groups": g.groups,
                 "effective": g.effective,
+                # what the game uses, by name (the door has open and close only)
+                **dict(zip(("open", "close", "damaged_open", "damaged_close"), g.effective, strict=False)),
             }
             for kind, g in shp.anims.items()
         },
@@ -210,6 +242,38 @@ def _indent(depth: int) -> str:
     return "  " * MAX_INDENT + f"[depth {depth}] "
 
 
+def _switches(lv: dict, last: bool) -> str:
+    """A level's two switch values beside the distances they give at the default scale."""
+    n = lv["index"]
+
+    def one(key: str, dist: str, what: str, then: str = "") -> str:
+        name = f"{key}{n}"
+        if key in lv["unset"]:
+            return f"{name} unset"
+        d = lv[dist]
+        shown = "not a finite number" if d is None else f"{d:.4g}"
+        return f"{name} {_g(lv[key])}: {what} √({name} · {lv['scale']:g}) = {shown}{then}"
+
+    if last:
+        off = one("bOff", "out", "the last level; beyond", " the game never steps back in")
+        on = f"bOn{n} {'unset' if 'bOn' in lv['unset'] else _g(lv['bOn'])}: not used (no level after it)"
+    else:
+        off = one("bOff", "out", f"LOD {n + 1} beyond")
+        on = one("bOn", "in", f"LOD {n} again inside")
+    return f"{off}; {on}"
+
+
+#: the .shp groups of one kind, as info labels them (the door has the first two only)
+GROUP_LABELS = ("open", "close", "damaged open", "damaged close")
+
+
+def _groups(g: dict) -> str:
+    parts = []
+    for label, names in zip(GROUP_LABELS, g["effective"]):
+        parts.append(f"{label}: {', '.join(names) if names else '-'}")
+    return "; ".join(parts)
+
+
 def format_text(d: dict) -> str:
     out = [f"{d['file']}  ({d['kind']})"]
     k = d["kind"]
@@ -244,7 +308,10 @@ def format_text(d: dict) -> str:
         )
     elif k == "lod":
         for lv in d["levels"]:
-            out.append(f"  level {lv['index']}: {lv['type']}  {lv['mesh'] or ''}")
+            out.append(f"  level {lv['index']}: {lv['type']}  {lv['mesh'] or ''}".rstrip())
+            out.append("    " + _switches(lv, lv is d["levels"][-1]))
+        if any(lv["unset"] for lv in d["levels"]):
+            out.append(f"  (unset: {UNSET.removeprefix('unset: ')})")
         out.append(f"  baseScalar {_g(d['base_scalar'])}  stripeScalar {_g(d['stripe_scalar'])}")
     elif k == "shp":
         out.append(f"  LODFile {d['lod_file']}  BindAnimations {'yes' if d['bind_animations'] else 'no'}")
@@ -254,7 +321,7 @@ def format_text(d: dict) -> str:
                 f"  MadStartInfo placed={int(si['placed'])} {si['placed_name']}  built={int(si['built'])} {si['built_name']}"
             )
         for g in d["animations"].values():
-            out.append(f"  {g['key']} (line {g['line']}): {g['effective']}")
+            out.append(f"  {g['key']} (line {g['line']}): {_groups(g)}")
         out.append(f"  gun threshold {_g(d['gun_threshold'])}  wing threshold {_g(d['wing_threshold'])}")
     fs = d.get("findings") or []
     if fs:

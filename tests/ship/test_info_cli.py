@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import re
 import shutil
 from pathlib import Path
 
@@ -213,6 +215,46 @@ def test_lod(capsys):
     assert "level 0: Mesh  Kestrel\\Rl0\\LOD0\\Kestrel.geo" in out and "baseScalar 1" in out
 
 
+def test_lod_switch_distances_at_scale_0_6(tmp_path, capsys):
+    """Each level's bOn/bOff as written (squared, over the scale) beside √(value · 0.6): the
+    distance the game switches at by default (issue 27)."""
+    from tests.lod import lodships
+
+    shp = lodships.write(tmp_path)
+    d = info_json(capsys, shp.with_suffix(".lod"))
+    got = [(lv["index"], lv["bOn"], lv["bOff"], lv["scale"], lv["unset"]) for lv in d["levels"]]
+    assert got == [
+        (0, 54000.0, 60000.0, 0.6, []),
+        (1, 216000.0, 240000.0, 0.6, []),
+        (2, 864000.0, 960000.0, 0.6, []),
+        (3, 0.0, pytest.approx(1e21, rel=1e-6), 0.6, []),
+    ]
+    # √(54000·0.6) = 180, √(216000·0.6) = 360, √(864000·0.6) = 720; √(60000·0.6) = 189.74 ...
+    assert [lv["in"] for lv in d["levels"][:3]] == [pytest.approx(v, abs=1e-3) for v in (180, 360, 720)]
+    outs = [math.sqrt(v * 0.6) for v in (60000, 240000, 960000)]
+    assert [lv["out"] for lv in d["levels"][:3]] == [pytest.approx(v, rel=1e-6) for v in outs]
+    text = info_text(capsys, shp.with_suffix(".lod"))
+    assert "bOff0 60000: LOD 1 beyond √(bOff0 · 0.6) = 189.7" in text
+    assert "bOn0 54000: LOD 0 again inside √(bOn0 · 0.6) = 180" in text
+    assert (
+        "bOff3 1e+21: the last level; beyond √(bOff3 · 0.6) = 2.449e+10 the game never steps back in" in text
+    )
+    assert "unset" not in text
+
+
+def test_lod_values_the_file_does_not_set(tmp_path, capsys):
+    p = tmp_path / "Part.lod"
+    p.write_text("type0 Mesh\npMeshFile0 a\\a.geo\nbOn0 100\ntype1 SubPixel\nbOff1 1e21\n")
+    d = info_json(capsys, p)
+    l0, l1 = d["levels"]
+    assert (l0["bOff"], l0["out"], l0["unset"]) == (None, None, ["bOff"])
+    assert l0["in"] == pytest.approx(math.sqrt(60.0), rel=1e-6)  # bOn0 100: √(100 · 0.6)
+    assert l1["unset"] == ["bOn"] and d["unset_means"].startswith("unset: the game uses what the previous")
+    text = info_text(capsys, p)
+    assert "bOff0 unset;" in text and "bOn1 unset" in text
+    assert "(unset: the game uses what the previous .lod left, 0 if none)" in text
+
+
 def test_shp_kestrel(capsys):
     d = info_json(capsys, R1 / "Kestrel.shp")
     assert d["kind"] == "shp"
@@ -238,6 +280,13 @@ def test_shp_kestrel(capsys):
     assert "LODFile Kestrel.lod  BindAnimations yes" in out
     assert "MadStartInfo placed=0 Wings_Open  built=1 Wings_Open" in out
     assert "MadDockAnims (line" in out and "wing threshold 0.5" in out
+    # the groups are labelled, not printed as Python lists (issue 28 item 12)
+    assert (
+        "open: Wings_Open; close: Wings_Close; damaged open: Wings_Open_Damaged; "
+        "damaged close: Wings_Close_Damaged"
+    ) in out
+    assert "[[" not in out and "['" not in out
+    assert [dock[k] for k in ("open", "close", "damaged_open", "damaged_close")] == dock["effective"]
 
 
 def test_shp_thresholds_and_kinds(capsys):
@@ -246,6 +295,10 @@ def test_shp_thresholds_and_kinds(capsys):
     halberd, bastion, lantern = docs
     assert halberd["gun_threshold"] == pytest.approx(0.4) and set(halberd["animations"]) == {"gun"}
     assert bastion["animations"]["door"]["groups"] == [["Door_Open"], ["Door_Close"]]
+    door = bastion["animations"]["door"]
+    assert (door["open"], door["close"]) == (["Door_Open"], ["Door_Close"]) and "damaged_open" not in door
+    text = info_text(capsys, R1 / "Bastion.shp")
+    assert re.search(r"MadMothershipDockingAnims \(line \d+\): open: Door_Open; close: Door_Close\n", text)
     assert lantern["animations"]["special"]["groups"][0] == ["Dish_Spin"]
 
 
