@@ -197,7 +197,11 @@ def _plan(args, ship) -> list[dict] | None:
     scale = lod.DEFAULT_SCALE if args.lod_scale is None else args.lod_scale
     if not (math.isfinite(scale) and scale > 0):
         raise UsageError(f"--lod-scale {scale:g}: expected a finite scale above 0 (the game's default: 0.6)")
-    return [level_json(ship, pk) for pk in lod.dolly(lod_table(ship), args.distance, scale)]
+    plan = [level_json(ship, pk) for pk in lod.dolly(lod_table(ship), args.distance, scale)]
+    if ship.lod is None:  # a bare mesh or .mad, or a .shp without LODFile: one level everywhere
+        for level in plan:
+            level["lod_reason"] = "LOD 0 (no .lod: one level at every distance)"
+    return plan
 
 
 def _show(ship, level: dict) -> bool:
@@ -205,6 +209,8 @@ def _show(ship, level: dict) -> bool:
     the reason saying so, when it has no mesh to pose."""
     from madview.ship import use_level
 
+    if not ship.lods:  # a bare .mad's track markers: nothing to switch
+        return True
     if level["lod_type"] != "mesh":
         level["lod_reason"] += (
             f"; a {level['lod_type']} level is drawn as a sprite or point: no objects to pose"

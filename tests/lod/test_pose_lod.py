@@ -283,3 +283,15 @@ def test_object_filter_over_the_levels_a_dolly_draws(capsys, tri):
 def test_usage_errors(capsys, tri, args, words):
     line = fails(capsys, "pose", tri, *args)
     assert words in line
+
+
+@pytest.mark.parametrize("name", ["Kestrel.mad", "Kestrel/Rl0/LOD0/Kestrel.geo"])
+def test_a_file_without_a_lod_is_one_level_at_every_distance(capsys, name):
+    from madview import resources
+
+    path = resources.assets_dir() / "ships" / "R1" / name
+    got = rows(capsys, path, "--distance", 10, 1e9)
+    assert [(r["lod"], r["lod_type"], r["distance"]) for r in got] == [(0, "mesh", 10), (0, "mesh", 1e9)]
+    assert all(
+        r["objects"] and r["lod_reason"] == "LOD 0 (no .lod: one level at every distance)" for r in got
+    )
