@@ -55,11 +55,11 @@ def _fmt_row(r) -> str:
     return " ".join(f"{v:10.5f}" for v in r)
 
 
-def _warn(found) -> None:
-    """Problems met evaluating the poses (no start key, missing padding keys ...), once each, on stderr."""
+def _warn(found, seen: set) -> None:
+    """Problems met evaluating the poses (no start key, missing padding keys ...), once each per
+    run (``seen``: what was printed), on stderr."""
     import sys
 
-    seen = set()
     for f in found:
         if f.severity == "info" or (f.code, f.message) in seen:
             continue
@@ -121,7 +121,7 @@ def _check_clock_args(args) -> None:
         raise UsageError(f"--ticks {args.ticks}: expected 0 or more")
 
 
-def _clock_rows(args, ship, sc, warn, level: dict, mesh: bool) -> None:
+def _clock_rows(args, ship, sc, warn, seen: set, level: dict, mesh: bool) -> None:
     from madview.errors import UsageError
     from madview.scenario import game_rows, row_json
 
@@ -132,9 +132,9 @@ def _clock_rows(args, ship, sc, warn, level: dict, mesh: bool) -> None:
         )
     found: list = []
     rows = game_rows(ship, sc, args.ticks, with_pose=bool(args.json) and mesh, findings=found)
-    _warn(found)
+    _warn(found, seen)
     if args.json:
-        _warn(x for r in rows if r.pose is not None for x in r.pose.findings)
+        _warn((x for r in rows if r.pose is not None for x in r.pose.findings), seen)
     for r in rows:
         if args.json:
             doc = row_json(ship, r, args.object, clock=sc.clock, level=level)
@@ -143,11 +143,12 @@ def _clock_rows(args, ship, sc, warn, level: dict, mesh: bool) -> None:
             print(_state_line(ship, r))
 
 
-def _time_rows(args, ship, sc, warn, level: dict, mesh: bool) -> None:
+def _time_rows(args, ship, sc, warn, seen: set, level: dict, mesh: bool) -> None:
     from madview.scenario import frame_json, frames
 
     shown = frames(ship, sc, args.time if args.time is not None else [0.0])
-    _warn(x for f in shown for x in f.pose.findings)
+    if mesh:
+        _warn((x for f in shown for x in f.pose.findings), seen)
     for f in shown:
         if args.json:
             doc = frame_json(ship, f, args.object, level=level, pose=mesh)
@@ -170,23 +171,18 @@ def _time_rows(args, ship, sc, warn, level: dict, mesh: bool) -> None:
         print()
 
 
-def _plan(args, ship) -> list[dict] | None:
-    """The levels to pose, one block of rows each, as the rows' level fields. --distance: the
-    game's pick, distance by distance (madview.lod.dolly); None: the level loaded (--lod N,
-    default 0)."""
+def _check_level_args(args) -> None:
+    """--lod, --distance and --lod-scale, before anything loads."""
     import math
 
-    from madview import lod
     from madview.errors import UsageError
-    from madview.scenario import level_json
-    from madview.ship import lod_table
 
     if args.distance is None:
         if args.lod_scale is not None:
             raise UsageError(
                 f"--lod-scale {args.lod_scale:g}: it scales --distance's pick; give --distance D"
             )
-        return None
+        return
     if args.lod is not None:
         raise UsageError(
             f"--lod {args.lod} and --distance: give one (--lod N forces a level, --distance D lets the game pick)"
@@ -194,9 +190,22 @@ def _plan(args, ship) -> list[dict] | None:
     bad = [d for d in args.distance if not (math.isfinite(d) and d >= 0)]
     if bad:
         raise UsageError(f"--distance {bad[0]:g}: expected a finite camera distance >= 0")
+    s = args.lod_scale
+    if s is not None and not (math.isfinite(s) and s > 0):
+        raise UsageError(f"--lod-scale {s:g}: expected a finite scale above 0 (the game's default: 0.6)")
+
+
+def _plan(args, ship) -> list[dict] | None:
+    """The levels to pose, one block of rows each, as the rows' level fields. --distance: the
+    game's pick, distance by distance (madview.lod.dolly); None: the level loaded (--lod N,
+    default 0)."""
+    from madview import lod
+    from madview.scenario import level_json
+    from madview.ship import lod_table
+
+    if args.distance is None:
+        return None
     scale = lod.DEFAULT_SCALE if args.lod_scale is None else args.lod_scale
-    if not (math.isfinite(scale) and scale > 0):
-        raise UsageError(f"--lod-scale {scale:g}: expected a finite scale above 0 (the game's default: 0.6)")
     plan = [level_json(ship, pk) for pk in lod.dolly(lod_table(ship), args.distance, scale)]
     if ship.lod is None:  # a bare mesh or .mad, or a .shp without LODFile: one level everywhere
         for level in plan:
@@ -230,6 +239,7 @@ def run(args: argparse.Namespace) -> int:
     from madview.ship import level_objects, load_ship
 
     warned: set[str] = set()
+    seen: set = set()  # the findings printed so far (once a run, whatever the blocks)
 
     def warn(msg: str) -> None:
         if msg not in warned:
@@ -241,8 +251,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--ticks {args.ticks}: rows are game ticks only with --clock HZ (e.g. --clock 16)")
     if sc.clock is not None:
         _check_clock_args(args)
+    _check_level_args(args)
     ship = load_ship(args.ship, data=args.data, lod=args.lod or 0)
-    plan = _plan(args, ship)  # checks --distance/--lod before any row is made
+    plan = _plan(args, ship)
     known = set(ship.objects)
     if args.distance is not None:  # a dolly may draw any mesh level
         known = known.union(*level_objects(ship).values())
@@ -254,11 +265,11 @@ def run(args: argparse.Namespace) -> int:
         )
     rows = _clock_rows if sc.clock is not None else _time_rows
     if plan is None:
-        rows(args, ship, sc, warn, level_json(ship, forced=args.lod is not None), True)
+        rows(args, ship, sc, warn, seen, level_json(ship, forced=args.lod is not None), True)
         return 0
     for level in plan:
         mesh = _show(ship, level)
         if not args.json:
             print(f"{ship.name}  distance {level['distance']:g}: {level['lod_reason']}")
-        rows(args, ship, sc, warn, level, mesh)
+        rows(args, ship, sc, warn, seen, level, mesh)
     return 0
