@@ -577,6 +577,12 @@ def test_no_start_key_is_a_warning_on_stderr(tmp_path, capsys):
             assert all(math.isfinite(v) for r in o["world"] for v in r)
     assert "Wing(1)" in err and "no key at the start" in err
     assert err.count("no key at the start") == 1  # once, not once per time
+    # ... and once a run, not once per --distance block
+    rc, out, err = run(
+        capsys, "pose", shp, "--anim", "Wings_Open", "--time", 0, "--distance", 1, 2, 3, "--json"
+    )
+    assert rc == 0 and len(out.splitlines()) == 3
+    assert err.count("no key at the start") == 1
 
 
 def test_clean_ship_prints_nothing_on_stderr(capsys):
