@@ -189,8 +189,9 @@ class Rig:
                     objects=[name],
                 )
             )
-        bound = {int(t) for t in self.object_track if t >= 0}
-        lower = {n.lower(): n for n in self.object_names}
+        bound = np.zeros(self.tracks.n_tracks, bool)
+        bound[self.object_track[self.object_track >= 0]] = True
+        lower: dict[str, str] | None = None  # made when a track binds to nothing
         track_first: dict[str, int] = {}
         for t, name in enumerate(self.tracks.names):
             if name in track_first:
@@ -206,8 +207,10 @@ class Rig:
                 )
                 continue
             track_first[name] = t
-            if t in bound:
+            if bound[t]:
                 continue
+            if lower is None:
+                lower = {n.lower(): n for n in self.object_names}
             near = lower.get(name.lower())
             hint = f" (an object {near!r} differs only in case; names are case-sensitive)" if near else ""
             self.findings.append(
