@@ -281,14 +281,20 @@ def object_tracks(track_names: Sequence[str], object_names: Sequence[str]) -> np
 
 
 def near_name(name: str, candidates: Iterable[str]) -> str | None:
-    """A candidate that differs from ``name`` only in case or a ``(n)`` instance suffix, else None."""
+    """A candidate that differs from ``name`` only in case or a ``(n)`` instance suffix, else None;
+    one that differs only in case first (``wing(2)`` for ``Wing(2)``, not ``Wing(1)``)."""
 
     def key(s: str) -> str:
         return _INSTANCE.sub("", s).strip().casefold()
 
+    cands = [c for c in candidates if c != name]
+    folded = name.casefold()
+    for c in cands:
+        if c.casefold() == folded:
+            return c
     k = key(name)
-    for c in candidates:
-        if c != name and key(c) == k:
+    for c in cands:
+        if key(c) == k:
             return c
     return None
 
