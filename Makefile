@@ -85,7 +85,7 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy
 
 assets: setup
-	$(PY) -m tools.demo_fleet --out assets/ships
+	$(PY) -m tools.demo_fleet --out assets/ships --lod-mistake examples/lod-mistake
 
 baselines: setup
 	MADVIEW_UPDATE_BASELINES=1 $(PY) -m pytest -q tests/render

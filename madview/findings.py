@@ -43,10 +43,6 @@ class Finding:
     offset: int | None = None
     objects: list[str] = field(default_factory=list)
     animation: str | None = None
-    #: how many findings of this code in this file this one stands for, and where they are
-    count: int = 1
-    lines: list[int] = field(default_factory=list)
-    offsets: list[int] = field(default_factory=list)
     #: geometry / motion findings: how far, how much, how many pixels at a 1000-px framing
     jump_units: float | None = None
     jump_deg: float | None = None
@@ -143,34 +139,6 @@ def px_severity(px: float | None, visible: float = VISIBLE_PX) -> str:
     return WARNING if px is not None and px >= visible else INFO
 
 
-def group(findings: list[Finding], keep: frozenset[str] = frozenset()) -> list[Finding]:
-    """Repeated findings of one code in one file (and one severity) become one finding with a
-    ``count`` and the ``lines``/``offsets`` they were at, in first-seen order. Codes in ``keep``
-    are left alone. Motion findings keep the worst numbers."""
-    out: list[Finding | tuple] = []  # a Finding, or the key of a group placeholder
-    by_key: dict[tuple, list[Finding]] = {}
-    for f in findings:
-        if f.code in keep:
-            out.append(f)
-            continue
-        key = (f.code, f.file, f.severity)
-        if key not in by_key:
-            by_key[key] = []
-            out.append(key)  # placeholder, replaced below
-        by_key[key].append(f)
-    result: list[Finding] = []
-    for item in out:
-        if isinstance(item, Finding):
-            result.append(item)
-            continue
-        fs = by_key[item]
-        if len(fs) == 1 and fs[0].count == 1:
-            result.append(fs[0])
-            continue
-        result.append(_merge(fs))
-    return result
-
-
 def by_severity(findings) -> list[tuple[str, list]]:
     """``[(severity, findings)]``, errors first, then warnings, then info (file order kept
     within each); severities with no finding are left out. The viewer's Check panel uses it."""
@@ -178,42 +146,6 @@ def by_severity(findings) -> list[tuple[str, list]]:
     for f in findings:
         groups.setdefault(getattr(f, "severity", INFO), []).append(f)
     return [(s, fs) for s, fs in groups.items() if fs]
-
-
-def _merge(fs: list[Finding]) -> Finding:
-    first = fs[0]
-    lines = sorted({n for f in fs for n in ([f.line] if f.line is not None else []) + f.lines})
-    offsets = sorted({n for f in fs for n in ([f.offset] if f.offset is not None else []) + f.offsets})
-    objects = list(dict.fromkeys(o for f in fs for o in f.objects))
-    count = sum(f.count for f in fs)
-    worst = max(fs, key=lambda f: f.jump_px if f.jump_px is not None else -1.0)
-    where = ""
-    if lines:
-        shown = ", ".join(map(str, lines[:20])) + (" ..." if len(lines) > 20 else "")
-        where = f" at line{'s' if len(lines) > 1 else ''} {shown}"
-    elif offsets:
-        shown = ", ".join(f"{o:#x}" for o in offsets[:10]) + (" ..." if len(offsets) > 10 else "")
-        where = f" at offset{'s' if len(offsets) > 1 else ''} {shown}"
-    message = f"{count} times in this file{where}; the first: {first.message}"
-    if worst is not first and worst.jump_px is not None:
-        message += f"; the largest: {worst.message}"
-    anims = {f.animation for f in fs}
-    return Finding(
-        first.code,
-        first.severity,
-        message,
-        file=first.file,
-        line=lines[0] if lines else None,
-        offset=offsets[0] if offsets and not lines else None,
-        objects=objects,
-        animation=first.animation if len(anims) == 1 else None,
-        count=count,
-        lines=lines,
-        offsets=offsets,
-        jump_units=worst.jump_units,
-        jump_deg=worst.jump_deg,
-        jump_px=worst.jump_px,
-    )
 
 
 # =========================================================================== the registry
@@ -1133,6 +1065,67 @@ _c(
     px="report",
 )
 
+# ---- check: levels of detail as the game plays them (PLAYBACK.md §7)
+_c(
+    "LOD_PART_STILL",
+    "check",
+    WARNING,
+    "a track that moves an object at LOD 0 binds to no object of a later mesh level (names are exact and "
+    "case-sensitive at every level): from the distance that level appears at, the part stands still at its rest pose",
+    "Give the level's mesh an object with the track's exact name (the message names the near miss, e.g. a "
+    "case or `(n)` difference), or accept that the part does not move at that range.",
+)
+_c(
+    "LOD_SWITCH_UNSET",
+    "check",
+    WARNING,
+    "a level that has a next level does not set its bOnN or bOffN: the game keeps the value the previous .lod "
+    "it read left in its one table (0 when none did), so the switch depends on load order",
+    "Write both `bOnN` and `bOffN` for every level but the last (squared distance / 0.6; Relic's tuning "
+    "writes bOn = 0.9 x bOff).",
+)
+_c(
+    "LOD_NO_HYSTERESIS",
+    "check",
+    WARNING,
+    "bOnN is not below bOffN: no hysteresis, the level flickers between N and N + 1 at the boundary",
+    "Make `bOnN` smaller than `bOffN` (Relic's tuning writes bOn = 0.9 x bOff).",
+)
+_c(
+    "LOD_SWITCH_ORDER",
+    "check",
+    WARNING,
+    "switch distances that do not grow level by level: the game steps past a level in one frame, so it is "
+    "never shown on the way out (bOff) or on the way in (bOn)",
+    "Make `bOff0 < bOff1 < ...` and `bOn0 < bOn1 < ...` over the levels that have a next level.",
+)
+_c(
+    "LOD_NO_WAY_BACK",
+    "check",
+    WARNING,
+    "once the ship drops to a level it does not come back as the camera closes in: the last level's bOff (the "
+    "game tests it there too) or a bOn is 0, unset, or below the 10 units the camera comes closest "
+    "(CAMERA_MIN_ZOOMOUT_DISTANCE); or the last level's bOff is below the distance the ship should come back at, "
+    "so it comes back only nearer",
+    "Give the last level `bOffN` 10e20 (Relic's REALlyBig), and every other level a `bOnN` of 0.9 x its `bOffN`.",
+)
+_c(
+    "LOD_HIERARCHY_DIFFERS",
+    "check",
+    INFO,
+    "an animated object hangs under another parent in a later mesh level than at LOD 0: its track moves it "
+    "relative to that parent there",
+    "Nothing, if meant; else give the level's mesh the same hierarchy as LOD 0 for the animated parts.",
+)
+_c(
+    "SHP_DAMAGED_ONLY",
+    "check",
+    WARNING,
+    "a kind's normal open or close group is empty while its damaged group lists clips: above the damage "
+    "threshold (a healthy ship) the game plays nothing",
+    "List the clips in the normal group as well (the damaged group is only the variant below the threshold).",
+)
+
 # ---- anim: the animation core, while a clip plays (madview pose/render/viewer; check reports the
 # file rules behind them as the MAD_*/SHP_* codes named in the text)
 _c(
@@ -1173,13 +1166,6 @@ _c(
     "Nothing, usually; give the track keys up to the end of every animation it takes part in.",
 )
 _c(
-    "ANIM_TRACK_UNBOUND",
-    "anim",
-    WARNING,
-    "a track binds to no object of the mesh: it moves nothing (check: TRACK_UNBOUND)",
-    "Rename the track to the mesh object's exact name (case-sensitive).",
-)
-_c(
     "ANIM_DUPLICATE_TRACK",
     "anim",
     WARNING,
@@ -1192,13 +1178,6 @@ _c(
     INFO,
     "two mesh objects share a name: each binds by its name, so one track moves both",
     "Give every mesh object its own name.",
-)
-_c(
-    "ANIM_NAME_NOT_IN_MAD",
-    "anim",
-    ERROR,
-    "a Mad*Anims group names an animation the .mad lacks: the game aborts (check: SHP_ANIM_MISSING)",
-    "Rename the animation in the .shp or the .mad so the two agree.",
 )
 _c(
     "ANIM_DEGENERATE_CLOCK",

@@ -205,13 +205,15 @@ def _bind(ship: Ship) -> None:
     binding = ship.track_object = _track_binding(ship)
     if ship.markers_only:
         return
-    lower = {n.lower(): n for n in ship.objects}
     for ti, t in enumerate(mad.tracks):
         if binding[ti] >= 0:
             continue
-        hint = ""
-        if t.name.lower() in lower:
-            hint = f" (the mesh has {lower[t.name.lower()]!r}: names are case-sensitive)"
+        near = lod_model.near_name(t.name, ship.objects)
+        hint = (
+            f" (the mesh has {near!r}: names are exact and case-sensitive, the (n) suffix counts)"
+            if near
+            else ""
+        )
         used = [a.name for i, a in enumerate(mad.animations) if t.animation_bits >> i & 1]
         ship.findings.append(
             Finding(
@@ -220,6 +222,7 @@ def _bind(ship: Ship) -> None:
                 f"track {ti} {t.name!r} binds to no mesh object{hint}; it moves nothing in "
                 f"{', '.join(used) or 'any animation'}",
                 file=ship.files.get("mad"),
+                offset=None if mad.track_table is None else mad.track_table + 48 * ti,  # its record
                 objects=[t.name],
             )
         )

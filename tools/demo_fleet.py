@@ -41,6 +41,7 @@ from tools.meshgen import Mesh
 
 FPS = 30
 RACE = "R1"
+LOD_SCALE = 0.6  # the game's default lodScaleFactor: the .lod values are d² / 0.6
 SHIP_NAMES = ("Kestrel", "Halberd", "Bastion", "Lantern")
 PI = math.pi
 
@@ -1570,16 +1571,23 @@ def _text(lines: Sequence[str]) -> bytes:
 
 
 def _lod_lines(model: ShipModel) -> list[str]:
+    """The .lod as Relic's tuning key writes one (PLAYBACK.md §7). ``lod_ranges`` are the distances
+    (world units) each level is meant for; the switch values are squared distances divided by the
+    scale 0.6: level n + 1 appears beyond √(bOff[n]·0.6) = the end of level n's range, and gives way
+    again inside √(bOn[n]·0.6), with bOn = 0.9·bOff for hysteresis. The last level's bOff is
+    REALlyBig, so the ship comes back from it (the game tests the last level too). mOn/mOff take
+    part in no switch: they keep the ranges, for the reader."""
     n = model.name
     lines = [f"; {n}.lod - levels of detail (madview demo fleet, original content)", ""]
     for i, (m_on, m_off) in enumerate(model.lod_ranges):
+        b_off = round(m_off * m_off / LOD_SCALE)
         lines += [
             f"type{i} Mesh",
             f"pMeshFile{i} {n}\\Rl0\\LOD{i}\\{n}.geo",
             f"mOn{i} {m_on:g}",
             f"mOff{i} {m_off:g}",
-            f"bOn{i} {m_on * 0.95:g}",
-            f"bOff{i} {m_off * 1.05:g}",
+            f"bOn{i} {round(b_off * 0.9)}",
+            f"bOff{i} {b_off}",
             "",
         ]
     k = len(model.lod_ranges)
@@ -1588,8 +1596,8 @@ def _lod_lines(model: ShipModel) -> list[str]:
         f"type{k} SubPixel",
         f"mOn{k} {last:g}",
         f"mOff{k} 1000000",
-        f"bOn{k} {last * 0.95:g}",
-        f"bOff{k} 1000000",
+        f"bOn{k} 9e20",
+        f"bOff{k} 10e20",
         "",
         "pointColor 200,200,210",
         f"baseScalar {model.base_scalar:g}",
@@ -1635,6 +1643,32 @@ def fleet_files() -> dict[str, bytes]:
     return dict(sorted(out.items()))
 
 
+#: the example of a LOD mistake (docs/check.md): the Kestrel with its left wing renamed in LOD 1
+MISTAKE_SHIP, MISTAKE_PART, MISTAKE_NAME = "Kestrel", "Wing(2)", "wing(2)"
+
+
+def lod_mistake_files() -> dict[str, bytes]:
+    """The Kestrel whose LOD 1 mesh names the left wing 'wing(2)' (the track says 'Wing(2)'): from
+    the distance LOD 1 appears at, that wing stands still. Kept out of the fleet, so that
+    ``madview check assets/ships`` stays quiet."""
+    import dataclasses
+
+    model = BUILDERS[MISTAKE_SHIP]()
+    lod1 = [dataclasses.replace(p, name=MISTAKE_NAME) if p.name == MISTAKE_PART else p for p in model.lods[1]]
+    return ship_files(dataclasses.replace(model, lods=[model.lods[0], lod1]))
+
+
+def _write(out: Path, files: dict[str, bytes]) -> list[Path]:
+    written = []
+    for rel, data in files.items():
+        p = out / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        if not p.exists() or p.read_bytes() != data:
+            p.write_bytes(data)
+        written.append(p)
+    return written
+
+
 def generate(out_dir: str | os.PathLike) -> list[Path]:
     """Write the fleet under ``out_dir`` (the folder that holds ``R1``); returns the files written.
 
@@ -1643,13 +1677,7 @@ def generate(out_dir: str | os.PathLike) -> list[Path]:
     """
     out = Path(out_dir)
     files = fleet_files()
-    written = []
-    for rel, data in files.items():
-        p = out / rel
-        p.parent.mkdir(parents=True, exist_ok=True)
-        if not p.exists() or p.read_bytes() != data:
-            p.write_bytes(data)
-        written.append(p)
+    written = _write(out, files)
     keep = {out / rel for rel in files}
     for n in SHIP_NAMES:
         stale = [out / RACE / f"{n}{ext}" for ext in (".shp", ".lod", ".mad")]
@@ -1669,8 +1697,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--out", default="assets/ships", help="folder to write R1/... into (default: assets/ships)"
     )
+    ap.add_argument(
+        "--lod-mistake",
+        metavar="DIR",
+        help="also write the example of a LOD mistake (the Kestrel with a wing renamed in LOD 1) under DIR",
+    )
     args = ap.parse_args(argv)
     written = generate(args.out)
+    if args.lod_mistake:
+        shown = _write(Path(args.lod_mistake), lod_mistake_files())
+        print(f"wrote {len(shown)} files of the LOD-mistake example under {args.lod_mistake}")
     total = sum(p.stat().st_size for p in written)
     for model in fleet():
         tris = [sum(p.mesh.n_tris for p in parts) for parts in model.lods]

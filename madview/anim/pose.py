@@ -152,7 +152,7 @@ class Rig:
     rest local matrices. Binding is object by object, as the game's (PLAYBACK.md §3, §7):
     each object takes the first track with exactly its name (case-sensitive), so a track
     moves every object of its name; ``object_track`` (O,) is that track, -1 for none.
-    ``findings`` lists tracks that bind to nothing, duplicates, and the like.
+    ``findings`` lists duplicate names (a track bound to nothing is the loader's TRACK_UNBOUND).
     """
 
     def __init__(self, mad, object_names, parents, rest, file: str | None = None):
@@ -189,9 +189,6 @@ class Rig:
                     objects=[name],
                 )
             )
-        bound = np.zeros(self.tracks.n_tracks, bool)
-        bound[self.object_track[self.object_track >= 0]] = True
-        lower: dict[str, str] | None = None  # made when a track binds to nothing
         track_first: dict[str, int] = {}
         for t, name in enumerate(self.tracks.names):
             if name in track_first:
@@ -207,21 +204,6 @@ class Rig:
                 )
                 continue
             track_first[name] = t
-            if bound[t]:
-                continue
-            if lower is None:
-                lower = {n.lower(): n for n in self.object_names}
-            near = lower.get(name.lower())
-            hint = f" (an object {near!r} differs only in case; names are case-sensitive)" if near else ""
-            self.findings.append(
-                Finding(
-                    "ANIM_TRACK_UNBOUND",
-                    WARNING,
-                    f"track {name!r} binds to no object of the mesh{hint}; it moves nothing",
-                    file=self.file,
-                    objects=[name],
-                )
-            )
         self._anim_cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     @classmethod

@@ -66,7 +66,7 @@ import numpy as np
 
 from madview.anim.player import Player, clock_findings, resolve_animation
 from madview.errors import AnimationNotFound, MadviewError
-from madview.findings import ERROR, Finding
+from madview.findings import Finding
 from madview.formats.shp import KIND_KEYS, KINDS
 
 if TYPE_CHECKING:
@@ -307,25 +307,17 @@ class ShipState:
         return None if self.hz is None else F32(1.0 / self.hz)
 
     def _resolve_names(self) -> None:
-        for kind, g in self.anims.items():
+        """The .mad index of every name the groups list (None: the .mad lacks it; madview check
+        reports that as SHP_ANIM_MISSING, and a request that needs it raises AnimationNotFound)."""
+        for g in self.anims.values():
             for which in ("open", "close", "damaged_open", "damaged_close"):
                 for name in self._group(g, which):
                     if name in self.index:
                         continue
                     try:
                         self.index[name] = resolve_animation(self.mad, name)
-                    except AnimationNotFound as e:
+                    except AnimationNotFound:
                         self.index[name] = None
-                        self.findings.append(
-                            Finding(
-                                "ANIM_NAME_NOT_IN_MAD",
-                                ERROR,
-                                f"{KIND_KEYS[kind]} names animation {name!r} which the .mad lacks (the game aborts): {e}",
-                                file=self.file,
-                                line=g.line,
-                                animation=name,
-                            )
-                        )
 
     @staticmethod
     def _group(g, which: str) -> list[str]:

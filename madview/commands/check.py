@@ -1,4 +1,4 @@
-"""madview check PATH... [--format text|json|sarif|junit] [--min-severity S] [--ignore CODE]..."""
+"""madview check PATH... [--format text|json|sarif|junit] [--min-severity S] [--fail-on S] [--ignore CODE]..."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ DESCRIPTION = (
     "will do. Severities: error = the game crashes, aborts or reads garbage, or a file is corrupt; "
     "warning = the player sees it play wrongly (motion findings: 1 px or more when the ship fills "
     "1000 px); info. Each pack's madview.toml (in the ship's folder or a folder above) can ignore "
-    "codes and set thresholds. Exit code 1 when any error is found, else 0; 2 on bad input."
+    "codes, set thresholds and raise or lower a code's severity. Exit code 1 when any error is found "
+    "(with --fail-on warning: any warning or error), else 0; 2 on bad input."
 )
 
 
@@ -34,6 +35,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=["info", "warning", "error"],
         default=None,
         help="hide lesser findings (default: info, or the pack's madview.toml); the exit code still counts them",
+    )
+    p.add_argument(
+        "--fail-on",
+        choices=["error", "warning", "info"],
+        default="error",
+        help="exit 1 when a finding is this severe or worse (default: error; warning gates CI on warnings)",
     )
     p.add_argument(
         "--ignore",
@@ -75,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     results = check_report(args.paths, data=args.data, jobs=args.jobs, configs=configs)
     for c in results:
         c.findings = [f for f in c.findings if f.code not in ignore]
-    status = exit_code([f for c in results for f in c.findings])  # hidden findings count too
+    status = exit_code([f for c in results for f in c.findings], args.fail_on)  # hidden ones count too
     # what is shown: --min-severity, else each pack's madview.toml; the summaries count everything
     for c in results:
         c.min_severity = args.min_severity or configs.for_ship(c.name).min_severity

@@ -231,6 +231,9 @@ class MadFile:
     version: float = float(MAD_VERSION)
     path: str | None = field(default=None, compare=False)
     findings: list[Finding] = field(default_factory=list, compare=False, repr=False)
+    #: the file offset of the track records (the header's objPath) when read from a file, else None:
+    #: track i's record is at ``track_table + 48 * i``, animation i's at ``40 + 16 * i``
+    track_table: int | None = field(default=None, compare=False, repr=False)
 
     def animation_names(self) -> list[str]:
         return [a.name for a in self.animations]
@@ -405,7 +408,7 @@ def _read_canonical(data: bytes, path: str | None) -> MadFile | None:
         dec_all[np.cumsum([t.n_keys for t in tracks[:-1]], dtype=np.int64) - 1] = False  # across two tracks
         if dec_all.any():
             return None
-    return MadFile(animations, tracks, fps, length, _VERSION, path, findings)
+    return MadFile(animations, tracks, fps, length, _VERSION, path, findings, track_table=obj_path)
 
 
 def _crc_finding(path, i: int, name: str, crc: int, obj_path: int) -> Finding:
@@ -683,7 +686,14 @@ def _read_checked(data: bytes, path: str | None) -> MadFile:
             _key_order(r, tracks, rows, animations)
 
     return MadFile(
-        animations, tracks, fps=fps, length=length, version=float(MAD_VERSION), path=path, findings=r.findings
+        animations,
+        tracks,
+        fps=fps,
+        length=length,
+        version=float(MAD_VERSION),
+        path=path,
+        findings=r.findings,
+        track_table=obj_path,
     )
 
 

@@ -450,7 +450,13 @@ class _Reader:
         intended = None
         if len(toks) >= 4 and is_c_int(toks[0]) and is_c_int(toks[2]):
             intended = (c_atoi(toks[0]), toks[1], c_atoi(toks[2]), toks[3])
-        canon = f"'{intended[0]} , {intended[1]} , {intended[2]} , {intended[3]}'" if intended else None
+        # with more than four tokens a name may hold a space (`Mech _OPEN`): a fix written from the
+        # first four would keep the broken name (madview check suggests the .mad's name instead)
+        canon = (
+            f"'{intended[0]} , {intended[1]} , {intended[2]} , {intended[3]}'"
+            if intended and len(toks) == 4
+            else None
+        )
         reads = (
             f'the game reads it like C scanf "%d , %s , %d , %s" ({len(got)} of 4 fields: '
             f"flag1={f1}, name1={_q(n1)}, flag2={f2}, name2={_q(n2)})"

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,12 +24,12 @@ from madview.errors import FormatError, MadviewError
 from madview.findings import (
     ERROR,
     INFO,
+    RANK,
     REGISTRY,
     VISIBLE_PX,
     WARNING,
     Finding,
     codes_in,
-    group,
     make,
     px_severity,
 )
@@ -56,13 +56,28 @@ def _f(code: str, message: str, severity: str | None = None, **kw) -> Finding:
 def check_mad(mad, file: str | None) -> list[Finding]:
     out: list[Finding] = []
     anims = mad.animations
+    table = getattr(mad, "track_table", None)  # None: not read from a file, no offsets
+
+    def at_anim(i: int) -> int | None:
+        return None if table is None else 40 + 16 * i  # the animation's record
+
+    def at_track(ti: int) -> int | None:
+        return None if table is None else table + 48 * ti  # the track's record
+
     fps = float(mad.fps) if mad.fps and np.isfinite(mad.fps) and mad.fps > 0 else 30.0
     frame = 1.0 / fps
 
     seen: dict[str, str] = {}
     for i, a in enumerate(anims):
         if not a.name.strip():
-            out.append(_f("MAD_ANIM_NAME_EMPTY", f"animation {i} has an empty name; give it one", file=file))
+            out.append(
+                _f(
+                    "MAD_ANIM_NAME_EMPTY",
+                    f"animation {i} has an empty name; give it one",
+                    file=file,
+                    offset=at_anim(i),
+                )
+            )
         key = a.name.casefold()
         if key in seen and a.name.strip():
             out.append(
@@ -71,6 +86,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                     f"animation {i} {a.name!r} has the same name as {seen[key]!r}: the game always finds the first; rename one",
                     file=file,
                     animation=a.name,
+                    offset=at_anim(i),
                 )
             )
         seen.setdefault(key, a.name)
@@ -81,6 +97,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                     f"animation {a.name!r} starts and ends at {a.start:g} s",
                     file=file,
                     animation=a.name,
+                    offset=at_anim(i),
                 )
             )
 
@@ -104,6 +121,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                         "overlap; move one so a stationary frame separates them",
                         file=file,
                         animation=b.name,
+                        offset=at_anim(y),
                     )
                 )
             elif gap < frame * (1 - 1e-4) - slack:
@@ -114,6 +132,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                         "(Relic's files leave one stationary frame)",
                         file=file,
                         animation=b.name,
+                        offset=at_anim(y),
                     )
                 )
         if latest is None or np.float32(b.end) >= np.float32(anims[latest].end):
@@ -132,6 +151,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                     f"{label}: another track has this name; only the first binds",
                     file=file,
                     objects=[t.name],
+                    offset=at_track(ti),
                 )
             )
         names_seen.add(t.name)
@@ -144,11 +164,18 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                     f"{label}: animationBits has bits {extra} but the file has {n_anims} animations",
                     file=file,
                     objects=[t.name],
+                    offset=at_track(ti),
                 )
             )
         if not bits & ((1 << n_anims) - 1) and n_anims:
             out.append(
-                _f("MAD_TRACK_UNUSED", f"{label} takes part in no animation", file=file, objects=[t.name])
+                _f(
+                    "MAD_TRACK_UNUSED",
+                    f"{label} takes part in no animation",
+                    file=file,
+                    objects=[t.name],
+                    offset=at_track(ti),
+                )
             )
         # TCB range
         bad = np.argwhere(np.abs(np.asarray(t.tcb, np.float32)) > 1.0)
@@ -162,6 +189,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                     + (f" ({len(bad)} values in all)" if len(bad) > 1 else ""),
                     file=file,
                     objects=[t.name],
+                    offset=at_track(ti),
                 )
             )
         # padding keys
@@ -176,6 +204,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                         "that repeats the first real key",
                         file=file,
                         objects=[t.name],
+                        offset=at_track(ti),
                     )
                 )
             else:
@@ -185,6 +214,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                         f"{label}: the leading padding key is at {float(times[0]):g} s, expected -1",
                         file=file,
                         objects=[t.name],
+                        offset=at_track(ti),
                     )
                 )
         elif n >= 3 and not np.array_equal(t.values[0], t.values[1]):
@@ -194,6 +224,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                     f"{label}: padding key 0 does not repeat key 1's values",
                     file=file,
                     objects=[t.name],
+                    offset=at_track(ti),
                 )
             )
         ends = {np.float32(a.end) for i, a in enumerate(anims) if bits >> i & 1}
@@ -207,6 +238,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                         f"{anims[-1].end:g} s, + 1) that repeats the last real key",
                         file=file,
                         objects=[t.name],
+                        offset=at_track(ti),
                     )
                 )
             elif times[-1] != np.float32(last_end):
@@ -217,6 +249,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                         f"(the table's last animation {anims[-1].name!r} ends at {anims[-1].end:g} s, + 1)",
                         file=file,
                         objects=[t.name],
+                        offset=at_track(ti),
                     )
                 )
             elif not np.array_equal(t.values[-1], t.values[-2]):
@@ -226,6 +259,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                         f"{label}: the trailing padding key does not repeat key {n - 2}'s values",
                         file=file,
                         objects=[t.name],
+                        offset=at_track(ti),
                     )
                 )
         # start / end keys (float-equal), per participating animation
@@ -241,6 +275,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
                             f"(frame {at * fps:.3f}); add a key at exactly that frame",
                             file=file,
                             objects=[t.name],
+                            offset=at_track(ti),
                             animation=a.name,
                         )
                     )
@@ -271,6 +306,11 @@ def _motion(ship):
 def _bound_motion(ship):
     """:func:`_motion` for a ship whose .shp binds its animations (what the game plays), else None."""
     return _motion(ship) if ship.shp is not None and ship.shp.bind_animations else None
+
+
+def _anim_at(mad, i: int) -> int | None:
+    """The file offset of animation ``i``'s record (None for a .mad not read from a file)."""
+    return None if getattr(mad, "track_table", None) is None else 40 + 16 * i
 
 
 def _jump_fields(j) -> dict:
@@ -325,6 +365,7 @@ def _check_rest_pose(ship) -> list[Finding]:
                 + f"; make its {'first' if at_start else 'last'} key match the mesh's rest matrix",
                 severity=px_severity(j.px),
                 file=ship.files.get("mad"),
+                offset=_anim_at(mad, i),
                 objects=j.objects,
                 animation=a.name,
                 **_jump_fields(j),
@@ -366,6 +407,7 @@ def _check_clock(ship) -> list[Finding]:
                 f"{j.units:.4g} units / {j.deg:.3g} deg = {j.px:.3g} px away at a 1000-px framing "
                 f"({', '.join(j.objects[:6])})",
                 file=ship.files.get("mad"),
+                offset=_anim_at(mad, i),
                 objects=j.objects,
                 animation=a.name,
                 **_jump_fields(j),
@@ -480,7 +522,35 @@ def _check_start_pose(ship) -> list[Finding]:
     return out
 
 
+def _did_you_mean(name: str, names: list[str], after: Sequence[str] = ()) -> tuple[str | None, bool]:
+    """The .mad name ``name`` most likely means, and whether a space broke it: ``name`` joined with
+    the tokens that follow it (``after``) when that is a .mad name, else the closest spelling
+    (None when nothing is close)."""
+    import difflib
+
+    by_key = {n.casefold(): n for n in reversed(names)}
+    joined = [name]
+    for tok in after:
+        joined = [j + sep + tok for j in joined for sep in ("", "_", " ")]
+        for j in joined:
+            if j.casefold() in by_key:
+                return by_key[j.casefold()], True
+    close = difflib.get_close_matches(name.casefold(), list(by_key), n=1, cutoff=0.6)
+    return (by_key[close[0]] if close else None), False
+
+
+def _meant(guess: str | None, broken: bool, name: str) -> str:
+    """'; did you mean X?' (saying why when a space broke the name), or ''."""
+    if guess is None:
+        return ""
+    if broken:
+        return f"; did you mean {guess!r}? (a space after {name!r} broke it in two)"
+    return f"; did you mean {guess!r}?"
+
+
 def _check_shp_names(ship) -> list[Finding]:
+    """SHP_ANIMS_WITHOUT_MAD, SHP_ANIM_MISSING (each name, each group), SHP_STARTINFO_ANIM_MISSING:
+    every missing name on its own, with the .mad name it most likely means."""
     out: list[Finding] = []
     shp, mad = ship.shp, ship.mad
     if shp is None or not shp.bind_animations:
@@ -499,8 +569,9 @@ def _check_shp_names(ship) -> list[Finding]:
                 )
             )
         return out
-    have = {a.name.casefold() for a in mad.animations}
-    names = ", ".join(a.name for a in mad.animations) or "none"
+    all_names = [a.name for a in mad.animations]
+    have = {n.casefold() for n in all_names}
+    names = ", ".join(all_names) or "none"
     for grp in shp.anims.values():
         for gi, g in enumerate(grp.effective):
             for nm in g:
@@ -508,8 +579,8 @@ def _check_shp_names(ship) -> list[Finding]:
                     out.append(
                         _f(
                             "SHP_ANIM_MISSING",
-                            f"{grp.key} group {gi + 1} names {nm!r}, which {ship.files.get('mad')} lacks "
-                            f"(it has {names}); the game aborts",
+                            f"{grp.key} group {gi + 1} names {nm!r}, which {ship.files.get('mad')} lacks"
+                            f"{_meant(*_did_you_mean(nm, all_names), nm)} (it has {names}); the game aborts",
                             file=shp.path,
                             line=grp.line,
                             animation=nm,
@@ -517,17 +588,283 @@ def _check_shp_names(ship) -> list[Finding]:
                     )
     si = shp.start_info
     if si is not None:
-        for flag, nm, what in ((si.placed, si.placed_name, "placed"), (si.built, si.built_name, "built")):
+        entry = shp.script.get("MadStartInfo")
+        toks = _start_tokens(entry.value if entry is not None else "")
+        for idx, flag, nm, what in (
+            (1, si.placed, si.placed_name, "placed"),
+            (3, si.built, si.built_name, "built"),
+        ):
             if flag and nm and nm.casefold() not in have:
+                after = _tokens_after(toks, idx, nm)
+                guess, broken = _did_you_mean(nm, all_names, after)
+                hint = _meant(guess, broken, nm)
+                fix = _start_fix(toks, idx, after, guess) if guess is not None and broken else ""
                 out.append(
                     _f(
                         "SHP_STARTINFO_ANIM_MISSING",
-                        f"MadStartInfo ({what}) names {nm!r}, which the .mad lacks (it has {names})",
+                        f"MadStartInfo ({what}) names {nm!r}, which the .mad lacks{hint} (it has {names}){fix}",
                         file=shp.path,
                         line=si.line,
                         animation=nm,
                     )
                 )
+    return out
+
+
+def _start_tokens(value: str) -> list[str]:
+    """A MadStartInfo value's tokens, split at commas and spaces as the .shp reader splits them."""
+    import re
+
+    from madview.formats.script import C_SPACE
+
+    return [t for t in re.split("[," + re.escape(C_SPACE) + "]+", value) if t]
+
+
+def _tokens_after(toks: list[str], idx: int, name: str) -> list[str]:
+    """The tokens after the name at ``idx`` up to the next flag (an integer) or the end: what a space
+    in the name split off."""
+    from madview.formats.script import is_c_int
+
+    if idx >= len(toks) or toks[idx] != name:
+        return []
+    after = []
+    for t in toks[idx + 1 :]:
+        if is_c_int(t) and idx == 1:
+            break
+        after.append(t)
+    return after
+
+
+def _start_fix(toks: list[str], idx: int, after: list[str], guess: str) -> str:
+    """'; write ...' with the broken name mended, when the rest of the line has the four fields."""
+    from madview.formats.script import is_c_int
+
+    fixed = toks[:idx] + [guess] + toks[idx + 1 + len(after) :]
+    if len(fixed) != 4 or not (is_c_int(fixed[0]) and is_c_int(fixed[2])):
+        return ""
+    return f"; write 'MadStartInfo {fixed[0]} , {fixed[1]} , {fixed[2]} , {fixed[3]}'"
+
+
+def _check_damaged_only(ship) -> list[Finding]:
+    """SHP_DAMAGED_ONLY: a normal group empty while its damaged variant lists clips."""
+    out: list[Finding] = []
+    shp = ship.shp
+    if shp is None or not shp.bind_animations:
+        return out
+    for kind, grp in shp.anims.items():
+        if kind == "door":
+            continue
+        for action in ("open", "close"):
+            normal, damaged = getattr(grp, action), getattr(grp, "damaged_" + action)
+            if normal or not damaged:
+                continue
+            out.append(
+                _f(
+                    "SHP_DAMAGED_ONLY",
+                    f"{grp.key}: the {action} group is empty but the damaged {action} group lists "
+                    f"{', '.join(map(repr, damaged))}: a healthy ship (health at or above the threshold) plays "
+                    f"nothing on {action}; list the clip in the {action} group too",
+                    file=shp.path,
+                    line=grp.line,
+                )
+            )
+    return out
+
+
+# --------------------------------------------------------------------------- levels of detail
+
+#: the closest the game's camera comes to the ship it looks at (Camera.c CAMERA_MIN_ZOOMOUT_DISTANCE,
+#: the camera's closestZoom; a ship's own minimumZoomDistance can only keep the camera further off)
+CAMERA_CLOSEST = 10.0
+
+
+def _lod_line(ship, key: str, level) -> int | None:
+    lod = ship.lod
+    entry = lod.script.get(key) if lod is not None and lod.script is not None else None
+    return entry.line if entry is not None else level.line
+
+
+def _units(x: float) -> str:
+    return "infinity" if x == float("inf") else f"{x:.4g} units"
+
+
+def _check_lod_switches(ship) -> list[Finding]:
+    """The switch values as the game uses them (PLAYBACK.md §7): unset keys, no hysteresis,
+    distances that do not grow, a level the ship never comes back from."""
+    from madview import lod as lod_model
+    from madview.ship import lod_table
+
+    out: list[Finding] = []
+    if ship.lod is None:
+        return out
+    table = lod_table(ship)
+    lv = table.levels
+    last = table.n - 1
+    s = lod_model.DEFAULT_SCALE
+    file = ship.files.get("lod")
+
+    def add(code: str, message: str, key: str, level) -> None:
+        out.append(_f(code, message, file=file, line=_lod_line(ship, key, level)))
+
+    for n in range(last):  # every level that has a next level
+        for key, is_set in ((f"bOn{n}", lv[n].b_on_set), (f"bOff{n}", lv[n].b_off_set)):
+            if not is_set:
+                add(
+                    "LOD_SWITCH_UNSET",
+                    f"{key} is not set: the game keeps whatever the previous .lod it read left there (0 when "
+                    f"none did{', which shows level 1 at any distance' if key == 'bOff0' else ''}), so when level "
+                    f"{n + 1 if key.startswith('bOff') else n} shows depends on which ship loaded before; write {key}",
+                    f"type{n}",
+                    lv[n],
+                )
+        if lv[n].b_on_set and lv[n].b_off_set and lv[n].b_on >= lv[n].b_off:
+            add(
+                "LOD_NO_HYSTERESIS",
+                f"bOn{n} {lv[n].b_on:g} is not below bOff{n} {lv[n].b_off:g}: no hysteresis; around "
+                f"{_units(table.out_distance(n, s))} (at scale {s:g}) the ship flickers between levels {n} and "
+                f"{n + 1}; Relic's tuning writes bOn{n} = 0.9 x bOff{n} = {0.9 * lv[n].b_off:g}",
+                f"bOn{n}",
+                lv[n],
+            )
+        if lv[n].b_on_set and table.in_distance(n, s) < CAMERA_CLOSEST:
+            add(
+                "LOD_NO_WAY_BACK",
+                f"bOn{n} {lv[n].b_on:g}: the game steps back in to level {n} only inside "
+                f"{_units(table.in_distance(n, s))} (at scale {s:g}), nearer than the camera ever comes "
+                f"({CAMERA_CLOSEST:g} units): once level {n + 1} shows, level {n} never comes back; write bOn{n} "
+                f"= 0.9 x bOff{n}",
+                f"bOn{n}",
+                lv[n],
+            )
+        if n + 1 < last:
+            for key, vals, sets, way in (
+                ("bOff", (lv[n].b_off, lv[n + 1].b_off), (lv[n].b_off_set, lv[n + 1].b_off_set), "out"),
+                ("bOn", (lv[n].b_on, lv[n + 1].b_on), (lv[n].b_on_set, lv[n + 1].b_on_set), "in"),
+            ):
+                if all(sets) and vals[1] <= vals[0]:
+                    add(
+                        "LOD_SWITCH_ORDER",
+                        f"{key}{n + 1} {vals[1]:g} is not above {key}{n} {vals[0]:g}: on the way {way} the game "
+                        f"steps past level {n + 1} in the same frame, so it is never shown going {way}; make "
+                        f"{key}{n} < {key}{n + 1}",
+                        f"{key}{n + 1}",
+                        lv[n + 1],
+                    )
+    if last > 0:
+        end = lv[last]
+        back = table.out_distance(last, s)  # the game steps in from the last level only inside this
+        key = f"bOff{last}"
+        if not end.b_off_set or back < CAMERA_CLOSEST:
+            what = (
+                f"{key} is not set (the game uses what another .lod left, 0 when none did)"
+                if not end.b_off_set
+                else (
+                    f"{key} {end.b_off:g} is {_units(back)} (at scale {s:g}), nearer than the camera ever comes "
+                    f"({CAMERA_CLOSEST:g} units)"
+                )
+            )
+            add(
+                "LOD_NO_WAY_BACK",
+                f"{what}: the game tests the last level's bOff too, so once the ship drops to level {last} "
+                f"({end.type}) it never comes back as the camera closes in; write {key} 10e20 (Relic's REALlyBig)",
+                key,
+                end,
+            )
+        elif back < table.in_distance(last - 1, s):
+            add(
+                "LOD_NO_WAY_BACK",
+                f"{key} {end.b_off:g} is {_units(back)} (at scale {s:g}), less than the "
+                f"{_units(table.in_distance(last - 1, s))} at which bOn{last - 1} brings level {last - 1} back: "
+                f"the game tests the last level's bOff too, so the ship stays at level {last} ({end.type}) until "
+                f"the camera is within {_units(back)}; write {key} 10e20 (Relic's REALlyBig)",
+                key,
+                end,
+            )
+    return out
+
+
+def _check_lod_binding(ship) -> list[Finding]:
+    """LOD_PART_STILL and LOD_HIERARCHY_DIFFERS: each mesh level binds the tracks on its own."""
+    from madview import lod as lod_model
+    from madview.ship import level_geo, level_objects, lod_table
+
+    out: list[Finding] = []
+    mad = ship.mad
+    if (
+        mad is None
+        or ship.lod is None
+        or ship.markers_only
+        or (ship.shp is not None and not ship.shp.bind_animations)
+    ):
+        return out
+    objects: dict[int, Sequence[str]] = dict(level_objects(ship))
+    if len(objects) < 2:
+        return out
+    table = lod_table(ship)
+    s = lod_model.DEFAULT_SCALE
+    anims = [a.name for a in mad.animations]
+    tracks = [(t.name, [a for i, a in enumerate(anims) if t.animation_bits >> i & 1]) for t in mad.tracks]
+    levels = sorted(objects)
+    base = levels[0]
+    lod_file = ship.files.get("lod")
+    by_index = {lv.index: lv for lv in table.levels}
+    for part in lod_model.still_parts(table, tracks, objects, s):
+        lv = by_index[part.level]
+        mesh = level_geo(ship, part.level)
+        shown = getattr(mesh, "path", None) or lv.mesh_file
+        near = (
+            f"; the level has {part.near!r} instead (names are exact and case-sensitive, the (n) suffix counts)"
+            if part.near
+            else "; the level has no object of that name"
+        )
+        clips = ", ".join(part.animations[:6]) + (" ..." if len(part.animations) > 6 else "")
+        out.append(
+            _f(
+                "LOD_PART_STILL",
+                f"track {part.track!r} moves object {part.track!r} at LOD {base} but binds to no object at LOD "
+                f"{part.level} ({shown}){near}: from {_units(part.distance)} on (where LOD {part.level} appears, at "
+                f"scale {s:g}) the part stands still at its rest pose in {clips}",
+                file=lod_file,
+                line=_lod_line(ship, f"pMeshFile{part.level}", lv),
+                objects=[part.track],
+            )
+        )
+    moving = {t for t, a in tracks if a} & set(objects[base])
+
+    def parents(level: int) -> dict[str, str | None]:
+        g = level_geo(ship, level)
+        if g is None:
+            return {}
+        out_p: dict[str, str | None] = {}
+        for o in g.objects:
+            p = g.objects[o.parent].name if 0 <= o.parent < len(g.objects) else None
+            out_p.setdefault(o.name, p)
+        return out_p
+
+    p0 = parents(base)
+    for level in levels[1:]:
+        pn = parents(level)
+        differ = [
+            (o, p0.get(o), pn[o]) for o in objects[base] if o in moving and o in pn and pn[o] != p0.get(o)
+        ]
+        if not differ:
+            continue
+        o, a, b = differ[0]
+        more = (
+            f" ({len(differ)} animated objects in all: {', '.join(d[0] for d in differ[:6])})"
+            if len(differ) > 1
+            else ""
+        )
+        out.append(
+            _f(
+                "LOD_HIERARCHY_DIFFERS",
+                f"at LOD {level} the animated object {o!r} hangs under {b or 'no parent'!r}, at LOD {base} under "
+                f"{a or 'no parent'!r}{more}: its track moves it relative to another parent there",
+                file=lod_file,
+                line=_lod_line(ship, f"pMeshFile{level}", by_index[level]),
+                objects=[d[0] for d in differ],
+            )
+        )
     return out
 
 
@@ -541,6 +878,9 @@ RULES: dict[str, list[tuple]] = {
         (_check_rest_pose, "checking clips against the rest pose"),
         (_check_clock, "checking clips against the game's 16 Hz clock"),
         (_check_start_pose, "checking the MadStartInfo start pose"),
+        (_check_damaged_only, "checking the damaged groups"),
+        (_check_lod_switches, "checking the .lod's switch distances"),
+        (_check_lod_binding, "checking the binding at each level of detail"),
     ],
     "big": [],  # filled below (_lookup_findings)
 }
@@ -592,7 +932,7 @@ def check_ship(arg, data=None) -> list[Finding]:
         out = _resize_padding(ship, out)
     except Exception as e:
         out.append(_internal(e, shown, "sizing the padding keys' effect"))
-    return group(out)
+    return out
 
 
 # --------------------------------------------------------------------------- archives
@@ -899,5 +1239,6 @@ def check_paths(paths, data=None, jobs: int | None = None, progress: bool | None
     return [f for c in check_report(paths, data, jobs, progress) for f in c.findings]
 
 
-def exit_code(findings: list[Finding]) -> int:
-    return 1 if any(f.severity == ERROR for f in findings) else 0
+def exit_code(findings: list[Finding], fail_on: str = ERROR) -> int:
+    """1 when any finding is ``fail_on`` or worse (an error, by default), else 0."""
+    return 1 if any(RANK[f.severity] >= RANK[fail_on] for f in findings) else 0

@@ -8,8 +8,9 @@
     visible-px = 2.0     # motion findings are warnings from this many px (default 1)
     noise-px = 0.05      # ... and not reported below this many px (default 0.05)
 
-    [check.severity]     # a code's severity for this pack (one it may take, or lower)
+    [check.severity]     # a code's severity for this pack: lower it, or raise it to gate CI
     MAD_NO_END_KEY = "info"
+    LOD_PART_STILL = "error"
 
 The file that applies to a ship is the first ``madview.toml`` found in the ship's folder or a
 folder above it (for ``ARCHIVE.big:PATH``: beside the archive); ``--config FILE`` names one
@@ -25,7 +26,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from madview.errors import MadviewError
-from madview.findings import INFO, RANK, REGISTRY, SEVERITIES, WARNING, Finding
+from madview.findings import INFO, REGISTRY, SEVERITIES, WARNING, Finding
 
 FILENAME = "madview.toml"
 
@@ -111,9 +112,8 @@ def load(path) -> CheckConfig:
     for c, s in sevs.items():
         if c not in REGISTRY:
             raise _fail(p, f"severity.{c}", "a finding code", c)
-        top = max(REGISTRY[c].severities, key=lambda sev: RANK[sev])
-        if s not in SEVERITIES or RANK[s] > RANK[top]:
-            raise _fail(p, f"severity.{c}", f"a severity no higher than {top}", s)
+        if s not in SEVERITIES:  # any of the three: a pack may raise a warning to an error to gate CI
+            raise _fail(p, f"severity.{c}", "one of error, warning, info", s)
     return CheckConfig(str(p), frozenset(ignore), minsev, nums["visible-px"], nums["noise-px"], dict(sevs))
 
 

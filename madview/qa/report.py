@@ -1,13 +1,17 @@
 """``madview check`` output: text, JSON, SARIF 2.1.0 and JUnit XML.
 
-- **text**: each finding on a line (``file:line: severity CODE: message``), a summary line per
-  ship (and per archive named), one per pack (each command-line PATH), and the totals.
+- **text**: each finding on a line (``file:line: severity CODE: message``; a code met more often
+  in one file than :data:`FOLD_AFTER` allows for its severity, 5 errors or warnings or 1 info, shows
+  those, then a line counting the rest), a
+  summary line per ship (and per archive named), one per pack (each command-line PATH), and the
+  totals.
 - **json**: one list of findings (every field of :class:`madview.findings.Finding`).
 - **sarif**: SARIF 2.1.0, one run; a rule per code reported (id, help text, default level);
   results with ``ruleId``, ``level`` (error / warning / note), ``message`` and a location:
   the file (relative to the working folder when below it) with ``startLine`` for text files or
   ``byteOffset`` for binary ones; a file inside a ``.big`` is located at the archive, the member
-  named as a logical location. ``jump_*``, ``count`` and ``lines`` go in ``properties``.
+  named as a logical location. ``jump_*``, ``animation`` and ``objects`` go in ``properties``.
+  Every finding is a result of its own.
 - **junit**: JUnit XML, a ``<testsuite>`` per pack and a ``<testcase>`` per ship (and per archive
   named); a ship with an error fails (``<failure>``; a madview bug, ``CHECK_INTERNAL``, is an
   ``<error>``); its warnings and info are in ``<system-out>``.
@@ -56,6 +60,40 @@ def _vis(c, min_severity: str | None) -> list[Finding]:
 # --------------------------------------------------------------------------- text
 
 
+#: text shows this many findings of one code in one file (by severity), then one line for the rest
+FOLD_AFTER = {ERROR: 5, WARNING: 5, INFO: 1}
+
+
+def _where(f: Finding) -> tuple:
+    return (f.line if f.line is not None else -1, f.offset if f.offset is not None else -1)
+
+
+def _at(f: Finding) -> str | None:
+    return f"line {f.line}" if f.line is not None else (f"{f.offset:#x}" if f.offset is not None else None)
+
+
+def fold(findings: list[Finding], after: dict[str, int] = FOLD_AFTER) -> list[str]:
+    """The text lines of one ship's findings, each on its line; a code met more often in one file
+    than ``after`` allows for its severity shows its first ones by line (or offset), then one
+    line that says how many more and where. Display only: JSON, SARIF and JUnit carry every one."""
+    groups: dict[tuple, list[Finding]] = {}
+    for f in findings:
+        groups.setdefault((f.code, f.file, f.severity), []).append(f)
+    lines: list[str] = []
+    for (code, file, sev), fs in groups.items():
+        fs = sorted(fs, key=_where)  # stable: findings at one line keep their order
+        keep = max(1, after.get(sev, 1))
+        lines += [str(f) for f in fs[:keep]]
+        rest = fs[keep:]
+        if rest:
+            at = list(dict.fromkeys(a for a in map(_at, rest) if a is not None))
+            where = f" at {', '.join(at[:10])}{' ...' if len(at) > 10 else ''}" if at else ""
+            lines.append(
+                f"{file or ''}: {sev} {code}: {len(rest)} more in this file{where} (--format json lists every one)"
+            )
+    return lines
+
+
 def text(results, min_severity: str | None = None) -> str:
     lines: list[str] = []
     packs: dict[str, list] = {}
@@ -63,8 +101,7 @@ def text(results, min_severity: str | None = None) -> str:
         packs.setdefault(c.pack, []).append(c)
     for pack, items in packs.items():
         for c in items:
-            vis = _vis(c, min_severity)
-            lines += [str(f) for f in vis]
+            lines += fold(_vis(c, min_severity))
             lines.append(f"{c.kind} {c.name}: {summary(c.findings)}")
         ships = sum(c.kind == "ship" for c in items)
         every = [f for c in items for f in c.findings]
@@ -179,8 +216,6 @@ def sarif(results, min_severity: str | None = None) -> str:
         }
         if f.objects:
             props["objects"] = list(f.objects)
-        if f.count > 1:
-            props.update(count=f.count, lines=list(f.lines), offsets=list(f.offsets))
         if props:
             r["properties"] = props
         out_results.append(r)

@@ -206,8 +206,8 @@ REST = np.stack(
 def test_rig_binding_is_exact_and_case_sensitive():
     rig = Rig(make_mad(), ["Arm", "Dish", "Hull"], [-1, 0, -1], REST)
     assert list(rig.object_track) == [0, 1, -1]
-    unbound = [f for f in rig.findings if f.code == "ANIM_TRACK_UNBOUND"]
-    assert len(unbound) == 1 and unbound[0].objects == ["arm"] and "'Arm'" in unbound[0].message
+    # one owner per fact: the loader reports the unbound track (TRACK_UNBOUND), the rig says nothing
+    assert rig.findings == []
 
 
 def test_rig_pose_replaces_rest_and_keeps_others():

@@ -220,8 +220,8 @@ def test_start_pose_and_start_statuses():
 def test_names_missing_from_the_mad():
     anims = dict(ANIMS, gun=groups("gun", ["Gun_Opn"], ["GUN_CLOSE"], [], []))
     m = machine(anims=anims)
-    errs = [f for f in m.findings if f.code == "ANIM_NAME_NOT_IN_MAD"]
-    assert len(errs) == 1 and errs[0].severity == "error" and errs[0].animation == "Gun_Opn"
+    # one owner per fact: madview check reports the missing name (SHP_ANIM_MISSING), not the machine
+    assert m.findings == [] and m.index["Gun_Opn"] is None
     m.close("gun")  # case-insensitive match is fine
     assert m.cued.index == IDX["Gun_Close"]
     m.tick()

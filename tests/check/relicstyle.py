@@ -11,7 +11,9 @@ error) although they do everything a naive checker flags (PLAYBACK.md §6):
 - windows are one frame apart, and once zero frames (two windows share a key);
 - tracks move right after their start key; clip lengths are not multiples of 1/16 s;
 - instanced parts are named ``Part(1)``, ``Part(2)``; a door (MadMothershipDockingAnims) and
-  a special kind next to Gun and Dock; damaged groups with a threshold.
+  a special kind next to Gun and Dock; damaged groups with a threshold;
+- the .lod sets its switch values as the tuning key writes them (bOn = 0.9 x bOff, the last
+  level's bOff REALlyBig) and leaves the last level's bOn unset (it takes part in no switch).
 
 ``write_pack(folder)`` writes ``folder/R1/...`` and ``folder/R2/...`` and returns ``folder``.
 """
@@ -101,7 +103,10 @@ def _write_ship(folder: Path, race: str, name: str, shp_lines, geo, clips, track
         "; level of detail script  // as shipped",
         "type0 Mesh          ; full detail",
         f"pMeshFile0 {name}\\Rl0\\LOD0\\{name}.geo   ; race-relative",
+        "bOn0 15000          ; d^2 / 0.6, 0.9 x bOff0 (the tuning key's hysteresis)",
+        "bOff0 16667         ; LOD 1 beyond 100 units",
         "type1 TinySprite    ; far away",
+        "bOff1 10e20         ; REALlyBig: the ship comes back from the last level",
     ]
     (race_dir / f"{name}.lod").write_bytes(("\r\n".join(lod) + "\r\n").encode("latin-1"))
     (mesh / f"{name}.geo").write_bytes(geo_fmt.write(geo))

@@ -22,6 +22,8 @@ Knobs (change them before :meth:`ShipFactory.write`):
   ``mad_edits`` (functions of the ``MadFile``) change it before it is written; ``mad_bytes``
   replaces the file's bytes.
 - ``geo`` / ``geo_bytes``, ``lif_bytes``: the same for the mesh and the texture.
+  ``level_geos`` (level -> ``GeoFile``) adds the meshes of further levels at
+  ``Moth/Rl0/LOD<n>/Moth.geo`` (with the texture); ``lod_lines`` must name them.
   ``material_texture`` is the texture name the material gives.
 - ``patches[role]``: functions of the file's ``bytearray`` applied in turn, after everything
   else (one may return new bytes instead of changing them in place, e.g. to truncate).
@@ -127,6 +129,7 @@ class ShipFactory:
         self.patches: dict[str, list[Callable]] = {r: [] for r in ROLES}
         self.omit: set[str] = set()
         self.archive: dict | None = None
+        self.level_geos: dict[int, geo_fmt.GeoFile] = {}
 
     # -- text knobs ------------------------------------------------------------------------
     def set_shp(self, key: str, value: str | None) -> ShipFactory:
@@ -233,6 +236,12 @@ class ShipFactory:
         for role, data in content.items():
             if role not in self.omit:
                 p[role].write_bytes(_patched(data(), self.patches[role]))
+        for n, g in self.level_geos.items():
+            d = p["geo"].parent.parent / f"LOD{n}"
+            d.mkdir(parents=True, exist_ok=True)
+            (d / p["geo"].name).write_bytes(geo_fmt.write(g))
+            if self.material_texture:
+                (d / p["lif"].name).write_bytes(self.lif_data())
         if self.archive is not None:
             return self.write_archive(folder)
         return p["shp"]

@@ -188,6 +188,64 @@ def unterminate_first_name(b):
     b[e.name_offset + e.name_length] = 0x41
 
 
+# ---- levels of detail
+
+
+def lod_levels(*levels, geos=None):
+    """The .lod's levels as (type, bOn, bOff) (None: the key is not written); every Mesh level past
+    0 gets the factory's mesh, or ``geos[n](mesh)`` (a function that changes a copy of it)."""
+
+    def m(f):
+        lines = []
+        for n, (typ, on, off) in enumerate(levels):
+            lines.append(f"type{n} {typ}")
+            if typ == "Mesh":
+                lines.append(f"pMeshFile{n} {f.name}\\Rl0\\LOD{n}\\{f.name}.geo")
+                if n:
+                    g = f.build_geo()
+                    (geos or {}).get(n, lambda g: None)(g)
+                    f.level_geos[n] = g
+            if on is not None:
+                lines.append(f"bOn{n} {on}")
+            if off is not None:
+                lines.append(f"bOff{n} {off}")
+        f.lod_lines = lines
+
+    return m
+
+
+#: as Relic's tuning key writes them: bOff = d^2 / 0.6 (LOD 1 beyond 100 units, SubPixel beyond
+#: 300), bOn = 0.9 x bOff, the last level's bOff REALlyBig
+GOOD_LEVELS = (("Mesh", 15000, 16667), ("Mesh", 135000, 150000), ("SubPixel", None, "10e20"))
+
+
+def good_lod(**geos):
+    return lod_levels(*GOOD_LEVELS, geos={int(k[1:]): v for k, v in geos.items()})
+
+
+def level(**switch):
+    """GOOD_LEVELS with some values replaced: level(bOn0=..., bOff2=None, ...)."""
+    rows = [list(r) for r in GOOD_LEVELS]
+    for k, v in switch.items():
+        key, n = k[:-1], int(k[-1])
+        rows[n][1 if key == "bOn" else 2] = v
+    return lod_levels(*map(tuple, rows))
+
+
+def rename_object(old, new):
+    def fn(g):
+        next(o for o in g.objects if o.name == old).name = new
+
+    return fn
+
+
+def reparent_wing_r(g):
+    """Wing_R under Wing_L instead of under Body."""
+    g.objects[0].child = 1
+    g.objects[1].sibling, g.objects[1].child = -1, 2
+    g.objects[2].parent = 1
+
+
 # ---- .mad edits on the MadFile
 
 
@@ -539,6 +597,30 @@ CASES = [
     case("TRACK_UNBOUND", nothing, False),
     case("MAD_TRACK_UNUSED", lambda f: f.bits.update(Body=1 << 5), id="bits-past-the-table"),
     case("MAD_TRACK_UNUSED", lambda f: f.keys.pop("Body"), False, id="hull-without-a-track"),
+    # ---- levels of detail (PLAYBACK.md §7)
+    case("LOD_PART_STILL", good_lod(L1=rename_object("Wing_L", "wing_l")), id="case"),
+    case("LOD_PART_STILL", good_lod(L1=rename_object("Wing_L", "Wing_L(1)")), id="instance-suffix"),
+    case("LOD_PART_STILL", good_lod(), False),
+    case("LOD_PART_STILL", both(good_lod(), lambda f: f.bits.update(Wing_L=0)), False, id="track-in-no-clip"),
+    case("LOD_SWITCH_UNSET", level(bOn0=None)),
+    case("LOD_SWITCH_UNSET", level(bOff1=None), id="bOff"),
+    case("LOD_SWITCH_UNSET", good_lod(), False, id="last-bOn-unset"),
+    case("LOD_NO_HYSTERESIS", level(bOn0=16667)),
+    case("LOD_NO_HYSTERESIS", level(bOn1=200000), id="above"),
+    case("LOD_NO_HYSTERESIS", good_lod(), False),
+    case("LOD_SWITCH_ORDER", level(bOff1=16000, bOn1=14000)),
+    case("LOD_SWITCH_ORDER", level(bOn1=15000), id="bOn"),
+    case("LOD_SWITCH_ORDER", good_lod(), False),
+    case("LOD_NO_WAY_BACK", level(bOff2=0)),
+    case("LOD_NO_WAY_BACK", level(bOff2=None), id="unset"),
+    case("LOD_NO_WAY_BACK", level(bOn0=0), id="bOn0"),
+    case("LOD_NO_WAY_BACK", level(bOff2=100000), id="below-bOn1"),
+    case("LOD_NO_WAY_BACK", good_lod(), False),
+    case("LOD_NO_WAY_BACK", level(bOff2=1174487), False, id="relic-mesh-last"),
+    case("LOD_HIERARCHY_DIFFERS", good_lod(L1=reparent_wing_r)),
+    case("LOD_HIERARCHY_DIFFERS", good_lod(), False),
+    case("SHP_DAMAGED_ONLY", shp("MadGunAnims", "0, 1, Wings_Close, 1, Wings_Open, 0")),
+    case("SHP_DAMAGED_ONLY", shp("MadGunAnims", "1, Wings_Open, 1, Wings_Close, 1, Wings_Open, 0"), False),
     # ---- .shp names against the .mad
     case("SHP_ANIM_MISSING", shp("MadDockAnims", "1, Wings_Opn, 1, Wings_Close, 0, 0")),
     case(
@@ -1263,7 +1345,7 @@ def test_cli_json_and_parallel_folder(tmp_path, capsys):
     assert by_code["MAD_IDENT"]["offset"] == 0 and by_code["MAD_IDENT"]["file"].endswith("Midge.mad")
     assert by_code["MAD_TCB_RANGE"]["objects"] == ["Body"]
     assert by_code["MAD_TRACK_UNUSED"]["file"].endswith("Gnat.mad")
-    for key in ("count", "lines", "offsets", "jump_units", "jump_deg", "jump_px"):
+    for key in ("jump_units", "jump_deg", "jump_px"):
         assert key in found[0]
     assert check.find_ships([str(root)]) == sorted(str(p) for p in root.rglob("*.shp"))
     # the same as the library gives, in process or in a pool
@@ -1459,8 +1541,9 @@ def test_every_missing_level_is_reported_when_level_0_is_missing(tmp_path):
         "type1 Mesh",
         "pMeshFile1 Moth\\Rl0\\LOD1\\Gone.geo",
     )(fac)
-    (found,) = [f for f in run_check(tmp_path, fac) if f.code == "MESH_MISSING"]
-    assert found.lines == [2, 4] and found.count == 2  # one finding per code and file, with the lines
+    found = [f for f in run_check(tmp_path, fac) if f.code == "MESH_MISSING"]
+    assert [f.line for f in found] == [2, 4]  # one finding per level, each at its own line
+    assert "pMeshFile0" in found[0].message and "pMeshFile1" in found[1].message
 
 
 @pytest.mark.parametrize(

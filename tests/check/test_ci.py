@@ -59,7 +59,8 @@ def test_relic_style_pack_has_no_warning_or_error(pack):
     codes = {f.code for f in found}
     assert "OBJECT_NOT_ANIMATED" not in codes and "TRACK_UNBOUND" not in codes  # roots have no track
     comments = [f for f in found if f.code == "SCRIPT_TRAILING_COMMENT" and f.file.endswith("Gunship.shp")]
-    assert len(comments) == 1 and comments[0].count >= 20 and len(comments[0].lines) == comments[0].count
+    # every instance on its own, at its own line (issue 28 item 2: folding is for the text only)
+    assert len(comments) >= 20 and len({f.line for f in comments}) == len(comments)
     # the tiny jumps: 0.014 deg and 1e-4 units are not reported; 0.1 deg is info with its size
     assert not [f for f in found if f.code == "REST_POSE_JUMP" and "Gunship" in f.file]
     tiny = [f for f in found if f.code == "REST_POSE_JUMP"]
@@ -296,7 +297,7 @@ def test_text_has_a_summary_per_ship_and_per_pack(pack, capsys):
     assert sum(line.startswith("ship ") for line in lines) == 3
     assert any(line.startswith(f"pack {pack}: 3 ship(s), 3 without errors or warnings") for line in lines)
     assert lines[-1] == "0 error(s), 0 warning(s), " + lines[-1].split(", ")[-1]
-    assert len(lines) < 25  # short on shipped-style data
+    assert len(lines) < 30  # short on shipped-style data: repeated info is one line and a count
 
 
 def test_config_at_the_top_level_with_underscores(tmp_path, capsys):

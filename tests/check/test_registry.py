@@ -57,17 +57,13 @@ def test_a_code_is_registered_once_and_make_refuses_a_severity_it_cannot_take():
         findings.make("NO_SUCH_CODE", "m")
 
 
-def test_group_merges_one_code_in_one_file_with_count_and_lines():
-    fs = [Finding("SCRIPT_TRAILING_COMMENT", INFO, f"line {n}", file="a.shp", line=n) for n in (3, 5, 9)]
-    fs.append(Finding("SCRIPT_TRAILING_COMMENT", INFO, "other file", file="b.shp", line=1))
-    fs.append(Finding("SHP_NO_BIND", WARNING, "w", file="a.shp", line=2))
-    out = findings.group(fs)
-    assert [(f.code, f.file, f.count) for f in out] == [
-        ("SCRIPT_TRAILING_COMMENT", "a.shp", 3),
-        ("SCRIPT_TRAILING_COMMENT", "b.shp", 1),
-        ("SHP_NO_BIND", "a.shp", 1),
-    ]
-    assert out[0].lines == [3, 5, 9] and out[0].line == 3 and "3 times" in out[0].message
+def test_one_code_per_fact_the_duplicates_are_gone():
+    """Issue 28 item 11: the Check panel showed ANIM_NAME_NOT_IN_MAD beside SHP_ANIM_MISSING and
+    ANIM_TRACK_UNBOUND beside TRACK_UNBOUND: one fact, one code, one owner."""
+    assert "ANIM_NAME_NOT_IN_MAD" not in REGISTRY and "ANIM_TRACK_UNBOUND" not in REGISTRY
+    used = _source_codes()
+    assert "ANIM_NAME_NOT_IN_MAD" not in used and "ANIM_TRACK_UNBOUND" not in used
+    assert {"SHP_ANIM_MISSING", "TRACK_UNBOUND"} <= set(used)
 
 
 def test_by_severity_puts_errors_first_and_keeps_file_order():
