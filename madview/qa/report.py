@@ -1,7 +1,7 @@
 """``madview check`` output: text, JSON, SARIF 2.1.0 and JUnit XML.
 
 - **text**: each finding on a line (``file:line: severity CODE: message``; a code met more often
-  in one file than :data:`FOLD_AFTER` allows for its severity, 5 errors or warnings or 1 info, shows
+  in one file than :data:`FOLD_AFTER` allows for its severity (20 errors, 5 warnings, 1 info) shows
   those, then a line counting the rest), a
   summary line per ship (and per archive named), one per pack (each command-line PATH), and the
   totals.
@@ -61,7 +61,7 @@ def _vis(c, min_severity: str | None) -> list[Finding]:
 
 
 #: text shows this many findings of one code in one file (by severity), then one line for the rest
-FOLD_AFTER = {ERROR: 5, WARNING: 5, INFO: 1}
+FOLD_AFTER = {ERROR: 20, WARNING: 5, INFO: 1}
 
 
 def _where(f: Finding) -> tuple:
