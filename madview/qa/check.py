@@ -34,6 +34,7 @@ from madview.findings import (
     px_severity,
 )
 from madview.findings import all_codes as _all_codes
+from madview.formats import mad as mad_fmt
 
 # Every code is defined once, in madview.findings.REGISTRY; these are views of it.
 CODES = REGISTRY
@@ -59,7 +60,7 @@ def check_mad(mad, file: str | None) -> list[Finding]:
     table = getattr(mad, "track_table", None)  # None: not read from a file, no offsets
 
     def at_anim(i: int) -> int | None:
-        return None if table is None else 40 + 16 * i  # the animation's record
+        return None if table is None else mad_fmt.HEADER_SIZE + 16 * i  # the animation's record
 
     def at_track(ti: int) -> int | None:
         return None if table is None else table + 48 * ti  # the track's record
@@ -310,7 +311,7 @@ def _bound_motion(ship):
 
 def _anim_at(mad, i: int) -> int | None:
     """The file offset of animation ``i``'s record (None for a .mad not read from a file)."""
-    return None if getattr(mad, "track_table", None) is None else 40 + 16 * i
+    return None if getattr(mad, "track_table", None) is None else mad_fmt.HEADER_SIZE + 16 * i
 
 
 def _jump_fields(j) -> dict:
