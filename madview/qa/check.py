@@ -764,10 +764,12 @@ def _check_lod_switches(ship) -> list[Finding]:
                     f"({CAMERA_CLOSEST:g} units)"
                 )
             )
+            unless = "" if end.b_off_set else " (unless an earlier .lod left a large value there)"
             add(
                 "LOD_NO_WAY_BACK",
                 f"{what}: the game tests the last level's bOff too, so once the ship drops to level {last} "
-                f"({end.type}) it never comes back as the camera closes in; write {key} 10e20 (Relic's REALlyBig)",
+                f"({end.type}) it never comes back as the camera closes in{unless}; write {key} 10e20 (Relic's "
+                "REALlyBig)",
                 key,
                 end,
             )
