@@ -13,8 +13,9 @@ import math
 import numpy as np
 import pytest
 
+from madview import lod
 from madview.anim.pose import Rig
-from madview.ship import load_ship, use_level
+from madview.ship import level_objects, load_ship, lod_table, use_level
 from tests import support
 from tests.lod import lodships
 
@@ -248,14 +249,16 @@ def test_binding_at_each_level_by_exact_name(tri):
         rig = Rig.from_ship(ship)
         _, ob, _ = rig.binding(0)
         moved[level] = [rig.object_names[i] for i in ob]
-        unbound = {f.objects[0]: f.message for f in rig.findings if f.code == "ANIM_TRACK_UNBOUND"}
-        if level == 1:  # 'Lwing' differs in case, 'RWing(1)' by its suffix: neither binds
-            assert set(unbound) == {"LWing", "RWing"}
-            assert "'Lwing' differs only in case" in unbound["LWing"]
-        elif level == 2:
-            assert set(unbound) == {"LWing"}  # missing at level 2
-        else:
-            assert unbound == {}
+    # the tracks that move at LOD 0 and bind nothing at a level: madview.lod, as check reports them
+    tracks = [
+        (t.name, [a.name for i, a in enumerate(ship.mad.animations) if t.animation_bits >> i & 1])
+        for t in ship.mad.tracks
+    ]
+    still = {
+        (p.level, p.track): p.near for p in lod.still_parts(lod_table(ship), tracks, level_objects(ship))
+    }
+    # level 1: 'Lwing' differs in case, 'RWing(1)' by its suffix: neither binds; level 2 lacks LWing
+    assert still == {(1, "LWing"): "Lwing", (1, "RWing"): "RWing(1)", (2, "LWing"): None}
     assert moved == {0: ["LWing", "RWing", "Turret"], 1: ["Turret", "Turret"], 2: ["RWing", "Turret"]}
     assert not use_level(ship, 3)  # SubPixel: no mesh
 
