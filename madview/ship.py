@@ -320,8 +320,11 @@ class _Soft:
             return None
 
 
-def load_ship(arg, data=None, lod: int = 0, tolerant: bool = False) -> Ship:
+def load_ship(arg, data=None, lod: int | None = None, tolerant: bool = False) -> Ship:
     """Load a ship from a ``.shp``, ``.geo``/``.peo`` or ``.mad`` (path or ``ARCHIVE.big:PATH``).
+
+    ``lod``: the .lod level to show (None: level 0, or the first mesh level where level 0 is
+    not a mesh, as a TinySprite level 0 is).
 
     ``tolerant`` (what ``madview check`` uses): a missing or unreadable LOD file, mesh, texture
     or .mad named by a .shp is a finding on the ship, not an error, and the rest still loads (a
@@ -339,7 +342,7 @@ def load_ship(arg, data=None, lod: int = 0, tolerant: bool = False) -> Ship:
         _note(ship, "geo", res)
         geo = fmt.read(res)
         ship.lods, ship.lod_levels = [geo], [0]
-        _check_lod(ship, lod)
+        _check_lod(ship, 0 if lod is None else lod)
         ship.findings.extend(geo.findings)
         _load_textures(ship, search, rel, geo)
         _use_geo(ship, geo)
@@ -390,7 +393,7 @@ def _mad_not_bound(shp: shp_fmt.ShpFile, mad_display: str, shp_display: str) -> 
     )
 
 
-def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = None) -> None:
+def _load_from_shp(ship: Ship, search, rel: str, lod: int | None, soft: _Soft | None = None) -> None:
     soft = soft or _Soft(ship, False)
     race = _dirname(rel)
     ship.race = race.rsplit("\\", 1)[-1]
@@ -456,8 +459,8 @@ def _load_from_shp(ship: Ship, search, rel: str, lod: int, soft: _Soft | None = 
             ship.findings.extend(g.findings)
             soft(_load_textures, ship, search, mesh_rel, g)
     if ship.lods:
-        if soft.tolerant and lod not in ship.lod_levels:
-            lod = ship.lod_levels[0]
+        if lod is None or (soft.tolerant and lod not in ship.lod_levels):
+            lod = ship.lod_levels[0]  # level 0, or the first mesh level that loaded
         _check_lod(ship, lod)
         ship.lod_index = lod
         g = level_geo(ship, lod)

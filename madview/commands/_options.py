@@ -54,7 +54,13 @@ def add_ship_source_arguments(p: argparse.ArgumentParser) -> None:
     """SHIP, --data and --lod: what every command that loads one ship takes."""
     p.add_argument("ship", metavar="SHIP", help=".shp, .geo/.peo, .mad, or ARCHIVE.big:PATH")
     add_data_argument(p)
-    p.add_argument("--lod", type=int, default=0, help="level of detail (default 0)")
+    p.add_argument(
+        "--lod",
+        type=int,
+        default=None,
+        metavar="N",
+        help="show .lod level N (default 0, or the first mesh level where level 0 is not a mesh)",
+    )
 
 
 def add_data_argument(p: argparse.ArgumentParser) -> None:

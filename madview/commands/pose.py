@@ -44,7 +44,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="with --distance: the game's lodScaleFactor (default 0.6)",
     )
-    p.set_defaults(lod=None)  # so that --lod given can be told from the default level 0
     p.add_argument("--json", action="store_true", help="JSON Lines: one object per time")
     p.add_argument(
         "--object", action="append", metavar="NAME", help="only this object (exact name; repeatable)"
@@ -252,7 +251,7 @@ def run(args: argparse.Namespace) -> int:
     if sc.clock is not None:
         _check_clock_args(args)
     _check_level_args(args)
-    ship = load_ship(args.ship, data=args.data, lod=args.lod or 0)
+    ship = load_ship(args.ship, data=args.data, lod=args.lod)
     plan = _plan(args, ship)
     known = set(ship.objects)
     if args.distance is not None:  # a dolly may draw any mesh level
