@@ -104,6 +104,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--curves", action="store_true", help="open the curves window (V toggles it)")
     p.add_argument("--no-panel", action="store_true", help="start with the panel hidden (H shows it)")
     p.add_argument("--no-watch", action="store_true", help="do not reload when the files change")
+    p.add_argument(
+        "--poll",
+        action="store_true",
+        help="watch the files by reading their times every 0.25 s instead of the system's file events "
+        "(for folders that report no events, such as some network drives)",
+    )
+    p.add_argument(
+        "--events",
+        metavar="FILE",
+        help="write one JSON line per event (file change seen, reload started and done, first frame "
+        "with the new ship, control message) with a monotonic timestamp; an existing FILE is refused "
+        "without --force",
+    )
+    p.add_argument(
+        "--control",
+        metavar="FILE",
+        help="open a local control link (UDP on 127.0.0.1 with a random token, written to FILE) that "
+        "moves the viewer to a clip and time: what the Blender add-on's timeline link uses",
+    )
     p.add_argument("--no-vsync", action="store_true", help="draw as fast as possible")
     p.add_argument(
         "--seed",
@@ -144,26 +163,44 @@ def run(args: argparse.Namespace) -> int:
         raise NoDisplayError(reason)
     from madview.ui.app import App
 
+    journal = control = None
+    if args.events:
+        from madview.ui.journal import Journal
+
+        journal = Journal(args.events, args.force)
+    if args.control:
+        from madview.ui.control import ControlServer
+
+        control = ControlServer(args.control)
     ship = args.ship
     if ship is None and not args.empty:
         from madview.resources import default_ship_path
 
         ship = str(default_ship_path())
-    app = App(
-        ship,
-        size=size,
-        anim=args.anim,
-        health=args.health,
-        start=args.start,
-        data=args.data,
-        backend=args.backend,
-        vsync=not args.no_vsync,
-        watch=not args.no_watch,
-        panel=not args.no_panel,
-        seed=args.seed,
-        samples=args.samples,
-        check=check_findings,
-    )
+    try:
+        app = App(
+            ship,
+            size=size,
+            anim=args.anim,
+            health=args.health,
+            start=args.start,
+            data=args.data,
+            backend=args.backend,
+            vsync=not args.no_vsync,
+            watch=not args.no_watch,
+            poll_files=bool(args.poll),
+            journal=journal,
+            control=control,
+            panel=not args.no_panel,
+            seed=args.seed,
+            samples=args.samples,
+            check=check_findings,
+        )
+    except BaseException:
+        for link in (journal, control):
+            if link is not None:
+                link.close()
+        raise
     app.overwrite_screenshots = bool(args.force)
     try:
         if args.light:

@@ -41,6 +41,8 @@ if TYPE_CHECKING:
     from madview.findings import Finding
     from madview.render.camera import OrbitCamera
     from madview.render.scene import GpuScene
+    from madview.ui.control import ControlServer
+    from madview.ui.journal import Journal
 
 #: ``check(source, data)``: the findings of ``madview check`` for a ship source
 Check = Callable[[str, list[str]], Iterable["Finding"]]
@@ -140,9 +142,18 @@ class App:
         seed: int | None = None,
         samples: int | None = None,
         reload_interval: float = 0.25,
+        poll_files: bool = False,
+        journal: Journal | None = None,
+        control: ControlServer | None = None,
         check: Check | None = None,
     ):
         self.stats = FrameStats()
+        #: ``view --events``: what happened when (madview.ui.journal); ``view --control``: the link
+        self.journal = journal
+        self.control = control
+        self._poll_files = poll_files
+        self._frame_note: dict | None = None  # what the next drawn frame is the first to show
+        self._check_due = False
         self.data = list(data or [])
         self.seed = seed
         self._samples_arg = samples
@@ -288,7 +299,13 @@ class App:
             self._watch_files(self.state.ship),
             files_of=self._watch_files,
             interval=self._reload_interval,
+            poll=self._poll_files,
+            on_event=self._journal_event,
         )
+
+    def _journal_event(self, name: str, fields: dict) -> None:
+        if self.journal is not None:
+            self.journal.write(name, fields)
 
     def _scene_data(self, ship):
         return scene_data(ship, *self.state.display.team_colors())
@@ -358,6 +375,7 @@ class App:
         self._last_time = now
         self.window.poll()
         self._take_reload()
+        self._take_control()
         ran = self._run_events()
         self.state.advance(dt)
         # the panel is built (ImGui frame, widgets, draw data) only when it may look different:
@@ -378,6 +396,14 @@ class App:
             self.stats.add(dt)
         if self.stats.first_frame is None:
             self.stats.first_frame = time.perf_counter()
+            mode = self.reloader.mode if self.reloader is not None else "off"
+            self._journal_event("ready", {"mode": mode, "generation": self.generation})
+        if self._frame_note is not None:
+            self._journal_event("frame", self._frame_note)
+            self._frame_note = None
+        if self._check_due:
+            self._check_due = False
+            self._start_check()
         for p in self._pending_screenshots:
             self._save_screenshot(p)
         self._pending_screenshots.clear()
@@ -452,6 +478,10 @@ class App:
         if reloader is not None:
             reloader.stop()
             self.reloader = None
+        for link in (getattr(self, "control", None), getattr(self, "journal", None)):
+            if link is not None:
+                link.close()
+        self.control = self.journal = None
         win = getattr(self, "window", None)
         if win is not None and not getattr(win, "_terminated", True):
             for obj in (getattr(self, "gpu", None), getattr(self, "renderer", None)):
@@ -670,6 +700,28 @@ class App:
                 return
             self.error = None
             self._reload_note = f"reloaded at {stamp} ({r.seconds * 1000:.0f} ms)"
+            self._frame_note = {**(self._frame_note or {}), "generation": self.generation}
+
+    def _take_control(self) -> None:
+        """Carry out the control link's messages (``view --control``)."""
+        if self.control is None:
+            return
+        taken, refused = self.control.poll()
+        for why in refused:
+            self._journal_event("control_refused", {"reason": why})
+        for m in taken:
+            n = self.control.count
+            self._journal_event("control", {"control": n, **m.as_json()})
+            if m.reload:
+                self.reload_now()
+            st = self.state
+            if m.clip is not None and m.clip != st.current_animation:
+                st.select_animation(m.clip)
+            if m.time is not None:
+                st.seek(m.time)
+            if m.play and st.player is not None and not st.player.playing:
+                st.play_pause()
+            self._frame_note = {**(self._frame_note or {}), "control": n}
 
     def _swap_ship(self, ship) -> None:
         """Swap in a reloaded ship, keeping camera, animation, time, speed and loop override."""
@@ -684,7 +736,8 @@ class App:
             old_gpu.release()
         self.state.swap_ship(ship)
         self.generation += 1
-        self._start_check()
+        self._check = None
+        self._check_due = True  # started after the first frame with the new ship: it shares the GIL
 
     def _run_events(self) -> bool:
         """Carry out this frame's scripted events; True when there were any."""

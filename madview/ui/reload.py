@@ -1,8 +1,9 @@
 """Hot reload: watch a ship's loose files, reload in the background, hand over the result.
 
-:class:`Reloader` polls the modification time and size of every watched file from a
-daemon thread. When one changes (and has stopped changing for ``settle`` seconds, so a
-file caught half-written is not read), it calls ``load()`` on that same thread. The main
+:class:`Reloader` waits on a :class:`madview.watch.Watch` of the ship's files (the system's
+file events, or polling) from a daemon thread. When one changes (and has stopped changing for
+``settle`` seconds, so a file caught half-written is not read), it calls ``load()`` on that
+same thread. The main
 thread picks the outcome up with :meth:`Reloader.poll` once per frame:
 
 * :class:`Reloaded` — the new object; the caller swaps it in. The watched file list is
@@ -16,7 +17,6 @@ The thread never touches GL. Nothing here knows what a ship is: ``load`` and
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from madview.errors import MadviewError, escape_controls, os_error_message
+from madview.watch import Watch
 
 
 @dataclass
@@ -42,14 +43,6 @@ class ReloadFailed:
     generation: int = 0
 
 
-def _signature(path: Path):
-    try:
-        st = os.stat(path)
-    except OSError:
-        return None  # missing (deleted, or mid-rename): a change too
-    return (st.st_mtime_ns, st.st_size)
-
-
 def describe_error(exc: BaseException) -> str:
     """One line for the panel: a MadviewError's own message, else the type and message."""
     if isinstance(exc, MadviewError):
@@ -63,8 +56,11 @@ class Reloader:
     """Watch ``files`` and call ``load()`` in the background when one changes.
 
     ``files`` — the paths to watch now; ``files_of(value)`` — the paths to watch after a
-    successful reload (default: keep the list). ``interval`` — seconds between polls;
+    successful reload (default: keep the list). ``poll``: read the files' states every
+    ``interval`` seconds instead of using the system's file events (:mod:`madview.watch`);
     ``settle`` — how long a changed file must stay unchanged before it is read.
+    ``on_event(name, fields)``: told ``change``, ``reload_start`` and ``reload_done`` (on the
+    reload thread; ``view --events`` writes them down).
     """
 
     def __init__(
@@ -75,49 +71,37 @@ class Reloader:
         files_of: Callable[[object], Iterable] | None = None,
         interval: float = 0.25,
         settle: float = 0.1,
+        poll: bool = False,
+        on_event: Callable[[str, dict], None] | None = None,
         start: bool = True,
     ):
         self.load = load
         self.files_of = files_of
-        self.interval = float(interval)
-        self.settle = float(settle)
+        self.on_event = on_event
+        self.watch = Watch(files, poll=poll, interval=interval, settle=settle, on_event=on_event)
         self._lock = threading.Lock()
-        self._files: list[Path] = []
-        self._sigs: dict[Path, object] = {}
         self._result: Reloaded | ReloadFailed | None = None
         self._stop = threading.Event()
-        self._wake = threading.Event()
         self._thread: threading.Thread | None = None
         self.generation = 0
         self.loading = False
         self.last_error: str | None = None
-        self.set_files(files)
         if start:
             self.start()
 
     # -- watch list --------------------------------------------------------------------------
     @property
     def files(self) -> list[Path]:
-        with self._lock:
-            return list(self._files)
+        return self.watch.files
+
+    @property
+    def mode(self) -> str:
+        """``events`` (the system's file events) or ``polling``."""
+        return self.watch.mode
 
     def set_files(self, files: Iterable, keep_baseline: bool = False) -> None:
-        """Replace the watch list; current states become the baseline (no reload triggered).
-
-        ``keep_baseline``: files already watched keep the state last seen, so a change made
-        while a reload was running still triggers the next one.
-        """
-        paths = []
-        for f in files:
-            if f is None:
-                continue
-            p = Path(f)
-            if p not in paths:
-                paths.append(p)
-        with self._lock:
-            old = self._sigs if keep_baseline else {}
-            self._files = paths
-            self._sigs = {p: old[p] if p in old else _signature(p) for p in paths}
+        """Replace the watch list (see :meth:`madview.watch.Watch.set_files`)."""
+        self.watch.set_files(files, keep_baseline)
 
     # -- thread ------------------------------------------------------------------------------
     def start(self) -> None:
@@ -128,51 +112,32 @@ class Reloader:
 
     def stop(self, timeout: float = 2.0) -> None:
         self._stop.set()
-        self._wake.set()
+        self.watch.wake()
         t = self._thread
         if t is not None and t is not threading.current_thread():
             t.join(timeout)
         self._thread = None
+        self.watch.close()
 
     close = stop
 
     def trigger(self) -> None:
         """Reload now, changed or not (the panel's Reload button)."""
-        with self._lock:
-            self._sigs = {p: ("forced",) for p in self._files}
-        self._wake.set()
-
-    def _changed(self) -> list[Path]:
-        with self._lock:
-            files, sigs = list(self._files), dict(self._sigs)
-        return [p for p in files if _signature(p) != sigs.get(p)]
+        self.watch.trigger()
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            self._wake.wait(self.interval)
-            self._wake.clear()
-            if self._stop.is_set():
-                break
-            changed = self._changed()
-            if not changed:
-                continue
-            # settle: wait until the changed files stop changing (an editor mid-save)
-            before = {p: _signature(p) for p in changed}
-            deadline = time.monotonic() + 5.0
-            while not self._stop.is_set() and time.monotonic() < deadline:
-                if self._stop.wait(self.settle):
-                    return
-                now = {p: _signature(p) for p in changed}
-                if now == before:
-                    break
-                before = now
-            with self._lock:
-                watched = list(self._files)
-                self._sigs = {p: _signature(p) for p in watched}
-            self._do_load(changed)
+            changed = self.watch.wait(stop=self._stop)
+            if changed and not self._stop.is_set():
+                self._do_load(changed)
+
+    def _tell(self, name: str, fields: dict) -> None:
+        if self.on_event is not None:
+            self.on_event(name, fields)
 
     def _do_load(self, changed: list[Path]) -> None:
         self.loading = True
+        self._tell("reload_start", {"generation": self.generation + 1})
         t0 = time.perf_counter()
         try:
             value = self.load()
@@ -185,6 +150,7 @@ class Reloader:
                 self._result = ReloadFailed(msg, changed, e, self.generation)
                 self.last_error = msg
             self.loading = False
+            self._tell("reload_done", {"generation": self.generation, "ok": False, "error": msg})
             return
         dt = time.perf_counter() - t0
         if self.files_of is not None:
@@ -199,6 +165,7 @@ class Reloader:
             self._result = Reloaded(value, changed, dt, self.generation)
             self.last_error = None
         self.loading = False
+        self._tell("reload_done", {"generation": self.generation, "ok": True, "ms": round(dt * 1000, 1)})
 
     # -- main thread ------------------------------------------------------------------------
     def poll(self) -> Reloaded | ReloadFailed | None:
