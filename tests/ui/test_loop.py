@@ -143,7 +143,12 @@ def test_viewer_journal_control_and_reload_keep_playback(make_app, tiny_ship, tm
     names = [e["event"] for e in journal.read(ev) if e["t"] >= t0]
     for name in ("change", "reload_start", "reload_done", "frame"):
         assert name in names
-    assert names.index("change") < names.index("reload_start") < names.index("reload_done") < names.index("frame")
+    assert (
+        names.index("change")
+        < names.index("reload_start")
+        < names.index("reload_done")
+        < names.index("frame")
+    )
 
 
 def _raw_to(ctl, msg: dict) -> None:
