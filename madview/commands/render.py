@@ -22,6 +22,7 @@ from madview.commands._options import (
     render_options,
     scenario_from_args,
 )
+from madview.commands._watch import add_watch_argument
 from madview.render.context import HEADLESS_BACKENDS
 
 if TYPE_CHECKING:
@@ -134,6 +135,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: the .mad's)")
     add_limit_arguments(p, frames=True)
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    add_watch_argument(p, "rendering")
     add_render_arguments(p)
     add_look_arguments(p)
     # --clock HZ: frames at the game's tick times, ending where the game ends; last, so its value
@@ -225,6 +227,14 @@ def clock_times(
 
 
 def run(args) -> int:
+    if getattr(args, "watch", False):
+        from madview.commands._watch import rerun, ship_files
+
+        return rerun(args, _run_once, lambda a: ship_files(a.ship, a.data))
+    return _run_once(args)
+
+
+def _run_once(args) -> int:
     configure_limits(args)
     import numpy as np
 

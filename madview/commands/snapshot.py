@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 
+from madview.commands._watch import add_watch_argument
 from madview.render.context import HEADLESS_BACKENDS
 
 NAME = "snapshot"
@@ -87,6 +88,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="write a review page (REPORTDIR/index.html: expected, actual, diff, A/B slider, "
         "filters; opens from disk) and REPORTDIR/report.json",
     )
+    add_watch_argument(cmp, "comparing")
     cmp.add_argument(
         "--retries",
         type=int,
@@ -157,6 +159,33 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.fallback_metric and not args.exact:
         raise UsageError("--fallback-metric goes with --exact (the metric is the default comparison)")
+    if args.watch:
+        from madview.commands._watch import rerun
+
+        return rerun(args, lambda a: _compare(a, snapshot.load_spec(a.spec), jobs), _spec_files)
+    return _compare(args, spec, jobs)
+
+
+def _spec_files(args: argparse.Namespace) -> list:
+    """The SPEC and the loose files of every ship its views show."""
+    from pathlib import Path
+
+    from madview.commands._watch import ship_files
+    from madview.qa import snapshot
+
+    files = [Path(args.spec)]
+    seen: set[tuple[str, tuple[str, ...]]] = set()
+    for v in snapshot.load_spec(args.spec).views:
+        key = (v.ship, tuple(v.data))
+        if key not in seen:
+            seen.add(key)
+            files += ship_files(v.ship, v.data)
+    return files
+
+
+def _compare(args: argparse.Namespace, spec, jobs: int) -> int:
+    from madview.qa import snapshot
+
     cres = snapshot.compare(
         spec,
         args.dir,
