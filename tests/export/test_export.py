@@ -20,6 +20,7 @@ Tolerances (measured figures in the comments of each test):
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -612,7 +613,10 @@ def test_f3d_loads_the_export_and_plays_it(exported, tmp_path):
     Run in a child process: f3d's VTK makes its own EGL context, kept apart from any moderngl
     context of this test session.
     """
-    import f3d  # noqa: F401  (a dev dependency: missing is a failure)
+    # a dev dependency: missing is a failure. Only looked up here: f3d's libraries need their own
+    # libssl, which this process may already hold an older one of (asyncio imports ssl, and
+    # anyio's pytest plugin imports asyncio); the child process loads f3d itself
+    assert importlib.util.find_spec("f3d") is not None, "f3d is not installed (pip install f3d)"
 
     ship, path, _res = exported["Kestrel"]
     p = subprocess.run(
