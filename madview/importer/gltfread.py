@@ -12,16 +12,19 @@ from __future__ import annotations
 import base64
 import io
 import json
+import os
 import re
+import stat
 import struct
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PureWindowsPath
 from urllib.parse import unquote
 
 import numpy as np
 
 from madview.errors import FormatError, MadviewError
 from madview.gltfmath import decompose, trs_matrix
+from madview.importer.validate import validate
 
 _COMPONENT = {
     5120: np.int8,
@@ -33,6 +36,9 @@ _COMPONENT = {
 }
 _NORM_DIV = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0, 5125: 4294967295.0}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+#: the largest image file read beside a scene, and the most pixels an image may decode to
+MAX_IMAGE_BYTES = 64 << 20
+MAX_IMAGE_PIXELS = 1 << 26  # 8192 x 8192; the game's textures are at most 4096 wide (RGBA: 256 MiB)
 
 
 @dataclass(slots=True)
@@ -200,6 +206,45 @@ def sample_local(scene: GltfScene, anim: GAnimation, node: int, t) -> np.ndarray
 
 # ---------------------------------------------------------------------------- loading
 
+_SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]*:")
+
+
+def read_beside(scene: Path, uri: str, limit: int, what: str) -> bytes:
+    """At most ``limit`` bytes of the file that ``uri`` (a glTF URI, percent-encoded) names in
+    ``scene``'s folder. Only a regular file inside that folder is opened: a URI that is absolute,
+    names a drive or a scheme, climbs with ``..``, or leads out through a symbolic link is refused,
+    and so is a device, FIFO or folder (opened without blocking, then looked at: a FIFO never
+    stalls the read). A :class:`FormatError` naming ``what`` (a JSON path) says why."""
+
+    def refuse(why: str) -> FormatError:
+        return FormatError(str(scene), None, f"{what}:", f"{uri[:200]!r} {why}")
+
+    name = unquote(uri)
+    if "\0" in name:
+        raise refuse("holds a NUL character")
+    if _SCHEME.match(name) or PureWindowsPath(name).drive:
+        raise refuse("is not a relative file name (only data: URIs and files beside the scene are read)")
+    if name.startswith(("/", "\\")):
+        raise refuse("is an absolute path (only files beside the scene are read)")
+    if ".." in re.split(r"[/\\]", name):
+        raise refuse("climbs out of the scene's folder ('..')")
+    base = scene.parent.resolve()
+    try:
+        real = (base / name).resolve()
+    except (OSError, RuntimeError) as e:  # a link loop
+        raise refuse(f"cannot be resolved ({e})") from None
+    if not real.is_relative_to(base):
+        raise refuse(f"leads outside the scene's folder (a symbolic link to {str(real)!r})")
+    flags = os.O_RDONLY | getattr(os, "O_BINARY", 0) | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(real, flags)
+    except OSError as e:
+        raise refuse(f"cannot be read ({e.strerror or e})") from None
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise refuse("is not a regular file (a folder, device or FIFO)")
+        return fh.read(limit)
+
 
 class _Loader:
     def __init__(self, path: Path):
@@ -207,63 +252,44 @@ class _Loader:
         self.buffers: dict[int, bytes] = {}
 
     def err(self, field_name: str, message: str) -> FormatError:
-        return FormatError(str(self.path), None, field_name, message)
+        """``FILE: FIELD: MESSAGE`` (FIELD: a JSON path such as ``accessors[3]``)."""
+        return FormatError(str(self.path), None, f"{field_name}:", message)
 
-    def uri_bytes(self, uri: str, what: str) -> bytes:
+    def uri_bytes(self, uri: str, what: str, limit: int) -> bytes:
+        """A data: URI's bytes, or at most ``limit`` bytes of the file ``uri`` names (:func:`read_beside`)."""
         if uri.startswith("data:"):
             head, _, data = uri.partition(",")
             try:
-                return base64.b64decode(data) if head.endswith(";base64") else unquote(data).encode("latin-1")
+                raw = base64.b64decode(data) if head.endswith(";base64") else unquote(data).encode("latin-1")
             except (ValueError, UnicodeEncodeError) as e:
                 raise self.err(what, f"data URI cannot be decoded ({e})") from None
-        p = self.path.parent / unquote(uri)
-        try:
-            return p.read_bytes()
-        except OSError as e:
-            raise self.err(what, f"names {uri!r}, which cannot be read ({e.strerror or e})") from None
+            return raw[:limit]
+        return read_beside(self.path, uri, limit, what)
 
     def buffer(self, g, i: int) -> bytes:
         if i in self.buffers:
             return self.buffers[i]
-        if not 0 <= i < len(g.buffers):
-            raise self.err(f"buffer {i}", f"does not exist (the file has {len(g.buffers)})")
-        b = g.buffers[i]
+        b = g.buffers[i]  # the index and byteLength are checked (validate)
         if b.uri is None:
             data = g.glb_bin or b""
         else:
-            data = self.uri_bytes(b.uri, f"buffer {i}")
-        if len(data) < (b.byteLength or 0):
-            raise self.err(f"buffer {i}", f"holds {len(data)} bytes, expected byteLength {b.byteLength}")
+            data = self.uri_bytes(b.uri, f"buffers[{i}].uri", b.byteLength)
+        if len(data) < b.byteLength:
+            raise self.err(f"buffers[{i}]", f"holds {len(data)} bytes, expected byteLength {b.byteLength}")
         self.buffers[i] = data
         return data
 
     def view_bytes(self, g, i: int) -> tuple[bytes, int, int | None]:
-        if i is None or not 0 <= i < len(g.bufferViews):
-            raise self.err(f"bufferView {i}", f"does not exist (the file has {len(g.bufferViews)})")
-        v = g.bufferViews[i]
-        data = self.buffer(g, v.buffer)
-        off = v.byteOffset or 0
-        if off + v.byteLength > len(data):
-            raise self.err(
-                f"bufferView {i}",
-                f"runs past the end of buffer {v.buffer} ({off}+{v.byteLength} > {len(data)} bytes)",
-            )
-        return data, off, v.byteStride
+        v = g.bufferViews[i]  # in range, and inside its buffer's byteLength (validate)
+        return self.buffer(g, v.buffer), v.byteOffset or 0, v.byteStride
 
     def accessor(self, g, i: int) -> np.ndarray:
-        if i is None or not 0 <= i < len(g.accessors):
-            raise self.err(f"accessor {i}", f"does not exist (the file has {len(g.accessors)})")
+        """Accessor ``i`` decoded, (count, width); its fields, its use and its byte range are
+        checked (validate)."""
         a = g.accessors[i]
-        if a.componentType not in _COMPONENT or a.type not in _WIDTH:
-            raise self.err(
-                f"accessor {i}",
-                f"has componentType {a.componentType} / type {a.type!r}, which glTF 2.0 does not define",
-            )
         dt = np.dtype(_COMPONENT[a.componentType]).newbyteorder("<")
         w = _WIDTH[a.type]
         n = int(a.count)
-        if a.sparse is not None:
-            raise self.err(f"accessor {i}", "is sparse: not supported (apply the morph/sparse data first)")
         if a.bufferView is None:
             out = np.zeros((n, w), dt)
         else:
@@ -271,9 +297,7 @@ class _Loader:
             off += a.byteOffset or 0
             elem = dt.itemsize * w
             stride = stride or elem
-            need = off + (stride * (n - 1) + elem if n else 0)
-            if need > len(data):
-                raise self.err(f"accessor {i}", f"needs bytes up to {need}, but its buffer has {len(data)}")
+            need = off + (stride * (n - 1) + elem if n else 0)  # <= len(data): validate
             if stride == elem:
                 out = np.frombuffer(data, dt, n * w, off).reshape(n, w)
             else:
@@ -298,23 +322,36 @@ class _Loader:
                 v = g.bufferViews[im.bufferView]
                 raw = data[off : off + v.byteLength]
             elif im.uri:
-                raw = self.uri_bytes(im.uri, f"image {i}")
+                raw = self.uri_bytes(im.uri, f"images[{i}].uri", MAX_IMAGE_BYTES + 1)
+                if len(raw) > MAX_IMAGE_BYTES:
+                    raise self.err(f"images[{i}].uri", f"names a file over {MAX_IMAGE_BYTES >> 20} MiB")
             else:
-                raise self.err(f"image {i}", "has neither a uri nor a bufferView")
-            from PIL import Image
-
-            with Image.open(io.BytesIO(raw)) as pim:
-                rgba = np.asarray(pim.convert("RGBA"), np.uint8).copy()
+                raise self.err(f"images[{i}]", "has neither a uri nor a bufferView")
         except FormatError as e:
             warnings.append(f"{e} (the material is drawn in its colour)")
-            rgba = None
-        except Exception as e:  # PIL raises many kinds on a bad image
+            return GImage(name, None)
+        return GImage(name, self.decode_image(raw, f"images[{i}] {name!r}", warnings))
+
+    def decode_image(self, raw: bytes, what: str, warnings: list[str]) -> np.ndarray | None:
+        """RGBA pixels of an encoded image (PNG, JPEG...), or None with a warning."""
+        from PIL import Image
+
+        try:
+            with Image.open(io.BytesIO(raw)) as pim:
+                w, h = pim.size
+                if w * h > MAX_IMAGE_PIXELS:
+                    warnings.append(
+                        f"{self.path.name}: {what} is {w}x{h} pixels, more than madview decodes "
+                        f"({MAX_IMAGE_PIXELS:,}); the material is drawn in its colour"
+                    )
+                    return None
+                return np.asarray(pim.convert("RGBA"), np.uint8).copy()
+        except Exception as e:  # a third-party decoder: PIL raises many kinds on a bad image
             warnings.append(
-                f"{self.path.name}: image {i} {name!r} cannot be decoded ({type(e).__name__}: {e}); "
+                f"{self.path.name}: {what} cannot be decoded ({type(e).__name__}: {e}); "
                 "the material is drawn in its colour"
             )
-            rgba = None
-        return GImage(name, rgba)
+            return None
 
 
 _LISTS = {
@@ -379,11 +416,11 @@ def _parse(path: Path):
         raise FormatError(
             str(path), None, "", f"is not a glTF 2.0 file: its JSON does not parse ({e})"
         ) from None
-    if not isinstance(doc, _O):
-        raise FormatError(str(path), None, "", "is not a glTF 2.0 file: its JSON is not an object")
-    ver = str((doc.asset or {}).get("version", ""))
-    if not ver.startswith("2"):
-        raise FormatError(str(path), None, "asset.version", f"is {ver!r}, expected 2.0")
+    except RecursionError:
+        raise FormatError(
+            str(path), None, "", "is not a glTF 2.0 file: its JSON nests too deep to parse"
+        ) from None
+    validate(doc, path, glb_bin)  # every field that is read, before anything is read
     doc["glb_bin"] = glb_bin
     return doc
 
@@ -399,15 +436,12 @@ def load(path) -> GltfScene:
         g = _parse(path)
     except OSError as e:
         raise MadviewError(f"{path}: cannot read ({e.strerror or e})") from None
-    try:
-        return _load(g, path)
-    except (TypeError, AttributeError, KeyError, IndexError, ValueError) as e:
-        raise FormatError(
-            str(path), None, "", f"is not a well-formed glTF 2.0 file ({type(e).__name__}: {e})"
-        ) from None
+    return _load(g, path)
 
 
 def _load(g, path: Path) -> GltfScene:
+    """The scene of a validated document (:func:`madview.importer.validate.validate`): what is left
+    to check is in the buffers' bytes (index values, key times, NaNs)."""
     ld = _Loader(path)
     warnings: list[str] = []
 
@@ -415,14 +449,10 @@ def _load(g, path: Path) -> GltfScene:
     n = len(g.nodes)
     parent = [-1] * n
     for i, nd in enumerate(g.nodes):
-        for c in nd.children or []:
-            if not 0 <= c < n or parent[c] != -1 or c == i:
-                raise ld.err(
-                    f"node {i} {nd.name!r}", f"lists child {c}, which is out of range or has two parents"
-                )
+        for c in nd.children or []:  # in range, one parent each, not the node itself (validate)
             parent[c] = i
     if g.scenes:
-        si = g.scene if g.scene is not None and 0 <= g.scene < len(g.scenes) else 0
+        si = g.scene if g.scene is not None else 0
         roots = list(g.scenes[si].nodes or [])
     else:
         roots = [i for i in range(n) if parent[i] == -1]
@@ -431,7 +461,7 @@ def _load(g, path: Path) -> GltfScene:
     nodes = []
     for i, nd in enumerate(g.nodes):
         g.nodes[i] = None
-        if nd.matrix is not None and len(nd.matrix) == 16:
+        if nd.matrix is not None:
             m = np.asarray(nd.matrix, np.float64).reshape(4, 4).T
             trs = decompose(m)
             t, q, s = trs.translation, trs.rotation, trs.scale
@@ -442,7 +472,7 @@ def _load(g, path: Path) -> GltfScene:
             q = q / max(np.linalg.norm(q), 1e-300)
             m = trs_matrix(t, q, s)
         if not np.isfinite(m).all():
-            raise ld.err(f"node {i} {nd.name!r}", "has a non-finite transform")
+            raise ld.err(f"nodes[{i}]", f"{nd.name!r} has a non-finite transform")
         extras = nd.extras if isinstance(nd.extras, dict) else {}
         nodes.append(
             GNode(
@@ -500,9 +530,10 @@ def _load(g, path: Path) -> GltfScene:
                 else np.arange(pos.shape[0], dtype=np.int64)
             )
             if idx.size and (idx.min() < 0 or idx.max() >= pos.shape[0]):
+                bad = int(idx.max()) if idx.max() >= pos.shape[0] else int(idx.min())
                 raise ld.err(
-                    f"mesh {mi} {mesh.name!r} primitive {pi}",
-                    f"indexes vertex {int(idx.max())}, but has {pos.shape[0]}",
+                    f"meshes[{mi}].primitives[{pi}].indices",
+                    f"accessors[{pr.indices}] holds vertex index {bad}, but POSITION has {pos.shape[0]}",
                 )
             if mode == 4:
                 tri = idx[: idx.size // 3 * 3].reshape(-1, 3)
@@ -529,11 +560,8 @@ def _load(g, path: Path) -> GltfScene:
     # ---- materials and images
     images = [ld.image(g, i, warnings) for i in range(len(g.images))]
 
-    def tex_image(info):
-        if info is None or not 0 <= info.index < len(g.textures):
-            return None
-        src = g.textures[info.index].source
-        return src if src is not None and 0 <= src < len(images) else None
+    def tex_image(info):  # indices checked (validate)
+        return None if info is None else g.textures[info.index].source
 
     materials = []
     for i, m in enumerate(g.materials):
@@ -557,52 +585,26 @@ def _load(g, path: Path) -> GltfScene:
     anims = []
     for ai, a in enumerate(g.animations):
         chans = []
-        for ci, c in enumerate(a.channels):
+        for c in a.channels:
             tgt = c.target
             if tgt is None or tgt.node is None or tgt.path not in ("translation", "rotation", "scale"):
                 if tgt is not None and tgt.path == "weights":
                     warnings.append(f"animation {a.name!r}: morph-target weights are not supported; skipped")
                 continue
-            if not 0 <= c.sampler < len(a.samplers):
-                raise ld.err(
-                    f"animation {ai} {a.name!r} channel {ci}",
-                    f"uses sampler {c.sampler}, which does not exist",
-                )
+            # the sampler, its accessors' types and counts against this path: checked (validate)
             s = a.samplers[c.sampler]
+            spath = f"animations[{ai}].samplers[{c.sampler}]"
             times = ld.accessor(g, s.input).reshape(-1).astype(np.float64)
             vals = ld.accessor(g, s.output).astype(np.float64)
-            interp = (s.interpolation or "LINEAR").upper()
-            w = 4 if tgt.path == "rotation" else 3
+            interp = s.interpolation or "LINEAR"
             if interp == "CUBICSPLINE":
-                if vals.shape[0] != 3 * times.shape[0]:
-                    raise ld.err(
-                        f"animation {ai} {a.name!r} channel {ci}",
-                        f"CUBICSPLINE needs 3 outputs per key, has {vals.shape[0]} for {times.shape[0]}",
-                    )
-                vals = vals.reshape(times.shape[0], 3, -1)[..., :w]
-            else:
-                if vals.shape[0] != times.shape[0]:
-                    raise ld.err(
-                        f"animation {ai} {a.name!r} channel {ci}",
-                        f"has {vals.shape[0]} outputs for {times.shape[0]} key times",
-                    )
-                vals = vals[:, :w]
-                if interp not in ("LINEAR", "STEP"):
-                    raise ld.err(
-                        f"animation {ai} {a.name!r} sampler {c.sampler}",
-                        f"interpolation {interp!r}: expected LINEAR, STEP or CUBICSPLINE",
-                    )
-            if times.size == 0 or not np.isfinite(times).all() or np.any(np.diff(times) < 0):
+                vals = vals.reshape(times.shape[0], 3, -1)
+            if not np.isfinite(times).all() or np.any(np.diff(times) < 0):
                 raise ld.err(
-                    f"animation {ai} {a.name!r} channel {ci}", "key times must be finite and increasing"
+                    f"{spath}.input", f"accessors[{s.input}]: key times must be finite and increasing"
                 )
             if not np.isfinite(vals).all():
-                raise ld.err(f"animation {ai} {a.name!r} channel {ci}", "holds a NaN or infinite value")
-            if not 0 <= tgt.node < n:
-                raise ld.err(
-                    f"animation {ai} {a.name!r} channel {ci}",
-                    f"targets node {tgt.node}, which does not exist",
-                )
+                raise ld.err(f"{spath}.output", f"accessors[{s.output}] holds a NaN or infinite value")
             chans.append(GChannel(int(tgt.node), tgt.path, times, vals, interp))
         anims.append(
             GAnimation(ai, a.name or f"Anim{ai}", chans, a.extras if isinstance(a.extras, dict) else {})
