@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from madview.errors import MadviewError, UsageError
+from madview.errors import FormatError, MadviewError, UsageError
 from madview.formats.shp import KIND_KEYS
 from madview.importer import gltfread
 from madview.importer.fit import (
@@ -704,7 +704,10 @@ def _materials(scene, used_mats, src, say):
         mname = gm.name
         for t in _TAG.findall(mname):
             tags |= {w.lower() for w in t.split()}
-        mname = _TAG.sub(" ", mname).strip() or f"material{m}"
+        plain = _TAG.sub(" ", mname).strip()
+        mname = _latin1(plain, f"material{m}")
+        if plain and mname != plain:
+            say(f"material {gm.name!r} is named {mname!r} (the game's names are latin-1 text)")
         hw = _homeworld(gm.extras)
         flags = int(hw.get("flags", 2)) & ~(16 | 32) if isinstance(hw.get("flags", 2), int) else 2
         if gm.double_sided:
@@ -723,15 +726,17 @@ def _materials(scene, used_mats, src, say):
                 if j is not None and scene.images[j].rgba is not None:
                     mask = scene.images[j].rgba
                 else:
-                    side = Path(src).parent / f"{im.name}_{team}.png"
-                    if side.is_file():
+                    side = f"{im.name}_{team}.png"
+                    if (Path(src).parent / side).is_file():
+                        # only a regular file inside the scene's folder (gltfread's one rule for side files)
                         try:
-                            from PIL import Image
-
-                            with Image.open(side) as pim:
-                                mask = np.asarray(pim.convert("RGBA"), np.uint8)
-                        except Exception as e:
-                            say(f"{side}: cannot read the team-colour mask ({e})")
+                            raw = gltfread.read_beside(
+                                Path(src), side, gltfread.MAX_IMAGE_BYTES, "team-colour mask"
+                            )
+                        except FormatError as e:
+                            say(str(e))
+                        else:
+                            mask = gltfread.decode_image(raw, f"team-colour mask {side!r}", Path(src), say)
                 if mask is not None or team in tags or (team == "base" and "team" in tags):
                     masks[team] = mask
             key = (img_i, tuple(sorted((k, id(v)) for k, v in masks.items())))

@@ -16,6 +16,7 @@ import os
 import re
 import stat
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path, PureWindowsPath
 from urllib.parse import unquote
@@ -209,17 +210,16 @@ def sample_local(scene: GltfScene, anim: GAnimation, node: int, t) -> np.ndarray
 _SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]*:")
 
 
-def read_beside(scene: Path, uri: str, limit: int, what: str) -> bytes:
-    """At most ``limit`` bytes of the file that ``uri`` (a glTF URI, percent-encoded) names in
-    ``scene``'s folder. Only a regular file inside that folder is opened: a URI that is absolute,
+def read_beside(scene: Path, name: str, limit: int, what: str) -> bytes:
+    """At most ``limit`` bytes of the file ``name`` (a relative file name: a glTF URI once its
+    percent-encoding is decoded) in ``scene``'s folder. Only a regular file inside that folder is opened: a URI that is absolute,
     names a drive or a scheme, climbs with ``..``, or leads out through a symbolic link is refused,
     and so is a device, FIFO or folder (opened without blocking, then looked at: a FIFO never
     stalls the read). A :class:`FormatError` naming ``what`` (a JSON path) says why."""
 
     def refuse(why: str) -> FormatError:
-        return FormatError(str(scene), None, f"{what}:", f"{uri[:200]!r} {why}")
+        return FormatError(str(scene), None, f"{what}:", f"{name[:200]!r} {why}")
 
-    name = unquote(uri)
     if "\0" in name:
         raise refuse("holds a NUL character")
     if _SCHEME.match(name) or PureWindowsPath(name).drive:
@@ -240,10 +240,37 @@ def read_beside(scene: Path, uri: str, limit: int, what: str) -> bytes:
         fd = os.open(real, flags)
     except OSError as e:
         raise refuse(f"cannot be read ({e.strerror or e})") from None
+    try:
+        regular = stat.S_ISREG(os.fstat(fd).st_mode)
+    except OSError:
+        regular = False
+    if not regular:
+        os.close(fd)
+        raise refuse("is not a regular file (a folder, device or FIFO)")
     with os.fdopen(fd, "rb") as fh:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise refuse("is not a regular file (a folder, device or FIFO)")
         return fh.read(limit)
+
+
+def decode_image(raw: bytes, what: str, scene: Path, warn: Callable[[str], object]) -> np.ndarray | None:
+    """RGBA pixels of an encoded image (PNG, JPEG...), or None after ``warn`` says why."""
+    from PIL import Image
+
+    try:
+        with Image.open(io.BytesIO(raw)) as pim:
+            w, h = pim.size
+            if w * h > MAX_IMAGE_PIXELS:
+                warn(
+                    f"{scene.name}: {what} is {w}x{h} pixels, more than madview decodes "
+                    f"({MAX_IMAGE_PIXELS:,}); the material is drawn in its colour"
+                )
+                return None
+            return np.asarray(pim.convert("RGBA"), np.uint8).copy()
+    except Exception as e:  # a third-party decoder: PIL raises many kinds on a bad image
+        warn(
+            f"{scene.name}: {what} cannot be decoded ({type(e).__name__}: {e}); "
+            "the material is drawn in its colour"
+        )
+        return None
 
 
 class _Loader:
@@ -264,7 +291,7 @@ class _Loader:
             except (ValueError, UnicodeEncodeError) as e:
                 raise self.err(what, f"data URI cannot be decoded ({e})") from None
             return raw[:limit]
-        return read_beside(self.path, uri, limit, what)
+        return read_beside(self.path, unquote(uri), limit, what)
 
     def buffer(self, g, i: int) -> bytes:
         if i in self.buffers:
@@ -330,28 +357,7 @@ class _Loader:
         except FormatError as e:
             warnings.append(f"{e} (the material is drawn in its colour)")
             return GImage(name, None)
-        return GImage(name, self.decode_image(raw, f"images[{i}] {name!r}", warnings))
-
-    def decode_image(self, raw: bytes, what: str, warnings: list[str]) -> np.ndarray | None:
-        """RGBA pixels of an encoded image (PNG, JPEG...), or None with a warning."""
-        from PIL import Image
-
-        try:
-            with Image.open(io.BytesIO(raw)) as pim:
-                w, h = pim.size
-                if w * h > MAX_IMAGE_PIXELS:
-                    warnings.append(
-                        f"{self.path.name}: {what} is {w}x{h} pixels, more than madview decodes "
-                        f"({MAX_IMAGE_PIXELS:,}); the material is drawn in its colour"
-                    )
-                    return None
-                return np.asarray(pim.convert("RGBA"), np.uint8).copy()
-        except Exception as e:  # a third-party decoder: PIL raises many kinds on a bad image
-            warnings.append(
-                f"{self.path.name}: {what} cannot be decoded ({type(e).__name__}: {e}); "
-                "the material is drawn in its colour"
-            )
-            return None
+        return GImage(name, decode_image(raw, f"images[{i}] {name!r}", self.path, warnings.append))
 
 
 _LISTS = {
