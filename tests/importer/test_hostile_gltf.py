@@ -393,7 +393,9 @@ def test_team_colour_masks_beside_the_scene_follow_the_same_rules(exported, tmp_
     mask.save(tmp_path / "masks" / "Glow_base.png")
     doc["images"][2]["name"] = "../masks/Glow"
     res = import_scene(write_glb(scene / "Kestrel.glb", doc, blob), tmp_path / "out")
-    assert any("team-colour mask: '../masks/Glow_base.png' climbs out" in w for w in res.warnings), res.warnings
+    assert any("team-colour mask: '../masks/Glow_base.png' climbs out" in w for w in res.warnings), (
+        res.warnings
+    )
     tex = res.out_dir / "R1" / "Kestrel" / "Rl0" / "LOD0"
     assert lif.read((tex / "TRIM.lif").read_bytes()).team0 is not None  # the mask beside it: used
     glow = next(p for p in tex.glob("*.lif") if p.stem.lower().endswith("glow"))
