@@ -8,6 +8,10 @@
   (:class:`UsageError`): madview creates no folder the user did not ask for.
 * Nothing is written through a symbolic link: with ``force`` the bytes go to a temporary file
   beside the target that then replaces the *name* (the link is replaced, its target left alone).
+* Under an output folder (extract, import), every folder level is checked before anything is
+  made below it: a level that is a symbolic link leading outside the output folder, or a file,
+  stops the write (:func:`folder_problem`, :func:`make_folders`). Nothing is written outside the
+  folder the user named.
 
 :func:`check_targets` (or :func:`refuse_existing` for one file) checks before the work starts, so a
 refusal costs nothing (:func:`refuse_taken` alone where the folders are made later); :func:`write_files` writes several files all or nothing, :func:`write_new`
@@ -31,6 +35,9 @@ __all__ = [
     "OutputExistsError",
     "check_targets",
     "create_beside",
+    "folder_problem",
+    "inside",
+    "make_folders",
     "png_bytes",
     "refuse_existing",
     "refuse_taken",
@@ -48,6 +55,50 @@ class OutputExistsError(MadviewError):
 
 def _folder(p: Path) -> Path:
     return p.parent if str(p.parent) else Path(".")
+
+
+def inside(path: StrPath, root: StrPath) -> bool:
+    """Whether ``path`` lies in the folder ``root``, both with every link resolved."""
+    p, r = os.path.realpath(path), os.path.realpath(root)
+    try:
+        return os.path.commonpath([p, r]) == r
+    except ValueError:  # another drive (Windows)
+        return False
+
+
+def folder_problem(root: StrPath, folder: StrPath) -> str | None:
+    """Why ``folder`` (``root`` or a folder below it, named through it) cannot hold output: the
+    first level below ``root`` that exists and leads outside ``root`` (a symbolic link), or is not
+    a folder. None when every existing level is a folder inside ``root`` (the missing ones
+    :func:`make_folders` makes)."""
+    root, folder = Path(root), Path(folder)
+    here = root
+    for part in folder.relative_to(root).parts:
+        here = here / part
+        if not os.path.lexists(here):
+            return None  # nothing exists below a missing level
+        if not inside(here, root):
+            return f"{here} leads outside {root} (a symbolic link): nothing is written there"
+        if not here.is_dir():
+            return f"{here} exists and is not a folder"
+    return None
+
+
+def make_folders(root: StrPath, folder: StrPath) -> str | None:
+    """Make ``folder`` below ``root`` one level at a time, each level checked
+    (:func:`folder_problem`) before anything is made below it. Returns why it stopped, or None."""
+    root, folder = Path(root), Path(folder)
+    root.mkdir(parents=True, exist_ok=True)
+    here = root
+    for part in folder.relative_to(root).parts:
+        here = here / part
+        if os.path.lexists(here):
+            why = folder_problem(root, here)
+            if why:
+                return why
+            continue
+        here.mkdir()
+    return None
 
 
 def refuse_taken(paths: Iterable[StrPath], force: bool = False, option: str = "--force") -> None:

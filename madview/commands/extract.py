@@ -55,31 +55,9 @@ class _Dirs:
         return out
 
 
-def _inside(path: str, root: str) -> bool:
-    return os.path.commonpath([path, root]) == root
-
-
-def _make_dirs(out: Path, folder: Path, root: str) -> str | None:
-    """Create ``folder`` (under ``out``) one level at a time, checking each level *before* creating
-    anything below it: a level that is a link leading outside ``out`` (or a file) stops it.
-    Returns why it stopped, or None."""
-    rel = folder.relative_to(out)
-    here = out
-    for part in rel.parts:
-        here = here / part
-        if os.path.lexists(here):
-            if not _inside(os.path.realpath(here), root):
-                return f"{here} leads outside {out} (a symbolic link): nothing created there"
-            if not here.is_dir():
-                return f"{here} exists and is not a folder"
-            continue
-        here.mkdir()
-    return None
-
-
 def run(args: argparse.Namespace) -> int:
     from madview.formats.big import BigArchive, unsafe_reason
-    from madview.safefile import refuse_taken
+    from madview.safefile import make_folders, refuse_taken
 
     arc = BigArchive(args.archive)
     entries = arc.glob(args.glob)
@@ -117,7 +95,6 @@ def run(args: argparse.Namespace) -> int:
         plan.append((e, out.joinpath(*parts)))
     refuse_taken([t for _, t in plan], args.force)  # the output policy (madview.safefile)
     out.mkdir(parents=True, exist_ok=True)
-    root = os.path.realpath(out)
     nofollow = getattr(os, "O_NOFOLLOW", 0)
     written = 0
     total = 0
@@ -128,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
             problems.append(str(err))
             continue
         try:
-            why = _make_dirs(out, target.parent, root)
+            why = make_folders(out, target.parent)  # no level leads outside OUT (madview.safefile)
             if why:
                 problems.append(f"skipped {arc.member_display(e)}: {why}")
                 continue

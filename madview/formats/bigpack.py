@@ -112,14 +112,19 @@ def stored_name(rel: str) -> str:
 
 
 def collect(folder) -> list[tuple[str, Path]]:
-    """Every regular file under ``folder`` (links followed to files, not folders; hidden files and
-    names ending in ``.tmp`` skipped) as ``(stored name, path)``, in file-list order."""
+    """Every regular file under ``folder`` (links followed to files inside ``folder``, not to
+    folders; hidden files and names ending in ``.tmp`` skipped) as ``(stored name, path)``, in
+    file-list order. A link to a file outside ``folder`` is refused (a MadviewError naming it):
+    pack stores only what lies in the folder it was given, as extract writes only there."""
+    from madview.safefile import inside
+
     root = Path(folder)
     if not root.is_dir():
         raise MadviewError(
             f"{root}: not a folder (pack takes the data folder that holds R1\\..., Resources\\..., and so on)"
         )
     out = []
+    outside: list[Path] = []
     for dirpath, dirnames, filenames in os.walk(root):
         dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
         for f in filenames:
@@ -128,8 +133,17 @@ def collect(folder) -> list[tuple[str, Path]]:
             p = Path(dirpath) / f
             if not p.is_file():
                 continue
+            if p.is_symlink() and not inside(p, root):
+                outside.append(p)
+                continue
             rel = p.relative_to(root).as_posix()
             out.append((stored_name(rel), p))
+    if outside:
+        more = f" (and {len(outside) - 1} more)" if len(outside) > 1 else ""
+        raise MadviewError(
+            f"{outside[0]}: a symbolic link to {os.path.realpath(outside[0])!r}, outside {root}{more}: "
+            "pack stores only files inside the folder (copy the file in, or remove the link)"
+        )
     return order(out)
 
 

@@ -862,14 +862,22 @@ def _lod_text(ship: str) -> bytes:
 
 def _write(out_dir: Path, files: dict[str, bytes], force: bool) -> list[Path]:
     """Write ``files`` (names relative to ``out_dir``), making the folders they need: every name is
-    checked first (:func:`madview.safefile.refuse_taken`), so a refusal makes no folder."""
-    from madview.safefile import refuse_taken, write_files
+    checked first (:func:`madview.safefile.refuse_taken`), and every folder (no level may lead
+    outside ``out_dir``: :func:`madview.safefile.folder_problem`), so a refusal makes no folder."""
+    from madview.safefile import folder_problem, make_folders, refuse_taken, write_files
 
     paths = {out_dir / rel: data for rel, data in files.items()}
+    folders = list(dict.fromkeys(p.parent for p in paths))
+    for f in folders:
+        why = folder_problem(out_dir, f)
+        if why:
+            raise MadviewError(f"-o {out_dir}: {why}")
     refuse_taken(paths, force)
     try:
-        for p in paths:
-            p.parent.mkdir(parents=True, exist_ok=True)
+        for f in folders:
+            why = make_folders(out_dir, f)
+            if why:  # appeared while madview ran
+                raise MadviewError(f"-o {out_dir}: {why}")
         return write_files(paths, force)
     except OSError as e:
         raise MadviewError(f"cannot write under {out_dir}: {e}") from None

@@ -413,3 +413,29 @@ def test_a_name_that_is_not_latin1_is_renamed(exported, tmp_path):
     assert any("'Hüll✓' is named 'Hüll_'" in w for w in res.warnings), res.warnings
     g = geo.read((res.out_dir / "R1" / "Kestrel" / "Rl0" / "LOD0" / "Kestrel.geo").read_bytes())
     assert "Hüll_" in [m.name for m in g.materials]
+
+
+# ---------------------------------------------------------------------------- writes (issue 28 item 8)
+
+
+@pytest.mark.skipif(not hasattr(os, "symlink"), reason="no symbolic links")
+def test_import_does_not_write_through_a_linked_race_folder(exported, tmp_path, capsys):
+    """OUT/R1 a link to a folder outside OUT: refused as extract refuses it, nothing written."""
+    doc, blob = exported
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "R1").symlink_to(outside, target_is_directory=True)
+    src = write_glb(tmp_path / "Kestrel.glb", doc, blob)
+    rc = main(["import", str(src), "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1, err
+    assert f"{out / 'R1'} leads outside {out} (a symbolic link)" in err, err
+    assert list(outside.iterdir()) == []
+    # a link to a folder inside OUT is a folder like any other
+    (out / "R1").unlink()
+    (out / "real").mkdir()
+    (out / "R1").symlink_to(out / "real", target_is_directory=True)
+    assert main(["import", str(src), "-o", str(out)]) == 0
+    assert (out / "real" / "Kestrel.shp").is_file()
