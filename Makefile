@@ -53,11 +53,12 @@ test: setup
 	$(PY) -m pytest -q -n 2
 
 # coverage-guided fuzzing (atheris), not part of 'make test' (which replays the saved corpus):
-# two processes, readers and ship loading + pose + render + export, FUZZ_SECONDS each
+# three processes, readers, ship loading + pose + render + export, and glTF import, FUZZ_SECONDS each
 FUZZ_SECONDS ?= 1800
 fuzz: setup
 	@$(PY) -c "import atheris" 2>/dev/null || $(PY) -m pip install --quiet -e '.[fuzz]'
-	@$(PY) tests/fuzz/fuzz.py readers $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py ship $(FUZZ_SECONDS) & wait
+	@$(PY) tests/fuzz/fuzz.py readers $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py ship $(FUZZ_SECONDS) & \
+	  $(PY) tests/fuzz/fuzz.py gltf $(FUZZ_SECONDS) & wait
 	@ls tests/fuzz/crashes
 
 # every benchmark's output is kept in build/bench/; the benchmark table in docs/performance.md is then

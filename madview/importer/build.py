@@ -367,6 +367,7 @@ def import_scene(
         if cname != a.name:
             say(f"animation {a.name!r} is named {cname!r} (.shp lists split names at spaces and commas)")
         dur = max(0.0, a.t1 - a.t0)
+        _check_timeline(a, dur, fps, src)
         nf = max(1, int(round(dur * fps)))
         if abs(dur * fps - round(dur * fps)) > 1e-3 and dur > 0:
             say(
@@ -566,6 +567,27 @@ def _track_targets(
             )
         targets.append(tg)
     return targets
+
+
+def _check_timeline(a: gltfread.GAnimation, dur: float, fps: float, src) -> None:
+    """A clip's key times must not ask for more frames than a render may show
+    (:data:`madview.limits.MAX_FRAMES`), nor its frames x the nodes it moves for more samples than
+    an export may hold (:data:`madview.limits.MAX_SAMPLES`): every frame of it is sampled and fitted."""
+    from madview import limits
+
+    frames = dur * fps  # float: 1e30 x 30 is a count, not an overflow
+    moved = len({c.node for c in a.channels})
+    what = f"{src}: animations[{a.index}] {a.name!r}: key times {a.t0:g}..{a.t1:g} s at {fps:g} fps"
+    if frames > limits.MAX_FRAMES:
+        raise MadviewError(
+            f"{what} give {frames:.6g} frames; import takes at most {limits.MAX_FRAMES:,} a clip "
+            "(fix the key times, or a lower --fps)"
+        )
+    if (frames + 1) * moved > limits.MAX_SAMPLES:
+        raise MadviewError(
+            f"{what} give {frames:.6g} frames for {moved} nodes; import samples at most "
+            f"{limits.MAX_SAMPLES:,} frames x nodes a clip (fix the key times, or a lower --fps)"
+        )
 
 
 def _homeworld(extras: dict) -> dict:

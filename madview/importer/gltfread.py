@@ -39,6 +39,7 @@ _NORM_DIV = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0, 5125: 42949
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 #: the largest image file read beside a scene, and the most pixels an image may decode to
 MAX_IMAGE_BYTES = 64 << 20
+_F32_MAX = float(np.finfo(np.float32).max)
 MAX_IMAGE_PIXELS = 1 << 26  # 8192 x 8192; the game's textures are at most 4096 wide (RGBA: 256 MiB)
 
 
@@ -467,18 +468,22 @@ def _load(g, path: Path) -> GltfScene:
     nodes = []
     for i, nd in enumerate(g.nodes):
         g.nodes[i] = None
-        if nd.matrix is not None:
-            m = np.asarray(nd.matrix, np.float64).reshape(4, 4).T
-            trs = decompose(m)
-            t, q, s = trs.translation, trs.rotation, trs.scale
-        else:
-            t = np.asarray(nd.translation if nd.translation is not None else [0, 0, 0], np.float64)
-            q = np.asarray(nd.rotation if nd.rotation is not None else [0, 0, 0, 1], np.float64)
-            s = np.asarray(nd.scale if nd.scale is not None else [1, 1, 1], np.float64)
-            q = q / max(np.linalg.norm(q), 1e-300)
-            m = trs_matrix(t, q, s)
-        if not np.isfinite(m).all():
-            raise ld.err(f"nodes[{i}]", f"{nd.name!r} has a non-finite transform")
+        with np.errstate(all="ignore"):  # a huge value is refused below, without numpy's warnings
+            if nd.matrix is not None:
+                m = np.asarray(nd.matrix, np.float64).reshape(4, 4).T
+                trs = decompose(m)
+                t, q, s = trs.translation, trs.rotation, trs.scale
+            else:
+                t = np.asarray(nd.translation if nd.translation is not None else [0, 0, 0], np.float64)
+                q = np.asarray(nd.rotation if nd.rotation is not None else [0, 0, 0, 1], np.float64)
+                s = np.asarray(nd.scale if nd.scale is not None else [1, 1, 1], np.float64)
+                q = q / max(np.linalg.norm(q), 1e-300)
+                m = trs_matrix(t, q, s)
+            fits = all(np.isfinite(x).all() for x in (m, t, q, s)) and float(np.abs(m).max()) <= _F32_MAX
+        if not fits:  # 1e300 is a finite JSON number, but the game's matrices are 32-bit floats
+            raise ld.err(
+                f"nodes[{i}]", f"{nd.name!r}: its transform is not finite or does not fit in 32-bit floats"
+            )
         extras = nd.extras if isinstance(nd.extras, dict) else {}
         nodes.append(
             GNode(

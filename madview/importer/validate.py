@@ -100,7 +100,8 @@ class Ref(Spec):
     into: str
 
     def check(self, v, path, doc):
-        n = len(doc.get(self.into) or [])
+        into = doc.get(self.into)
+        n = len(into) if isinstance(into, list) else 0  # the lists' own types: checked first
         if not _is_int(v):
             raise Invalid(path, f"{show(v)} is not an index into {self.into}")
         if not 0 <= v < n:
@@ -376,17 +377,18 @@ USES: dict[str, tuple[tuple[str, ...], tuple[tuple[int, bool | None], ...]]] = {
 _ATTRIBUTES = ("POSITION", "NORMAL", "TEXCOORD_0")  # the primitive attributes madview reads
 
 
-def _check_use(doc: dict, i: int, use: str, path: str) -> None:
+def _check_use(doc: dict, i: int, use: str, path: str, by: str = "") -> None:
+    """Accessor ``i``, named at ``path``, against :data:`USES` [``use``] (``by``: who uses it)."""
     a = doc["accessors"][i]
     types, comps = USES[use]
-    where = f"{path} (accessors[{i}])"
+    user = f"{use} ({by})" if by else use
     if a["type"] not in types:
-        raise Invalid(where, f"is a {a['type']} accessor; {use} takes {' or '.join(types)}")
+        raise Invalid(path, f"accessors[{i}] is {a['type']}; {user} takes {' or '.join(types)}")
     pair = (a["componentType"], bool(a.get("normalized") or False))
     if pair not in comps:
         names = ", ".join(f"{c}{' normalized' if n else ''}" for c, n in comps)
         got = f"{pair[0]}{' normalized' if pair[1] else ''}"
-        raise Invalid(where, f"has componentType {got}; {use} takes {names}")
+        raise Invalid(path, f"accessors[{i}] has componentType {got}; {user} takes {names}")
 
 
 def _count(doc: dict, i: int) -> int:
@@ -427,7 +429,7 @@ def _uses(doc: dict) -> None:
             s = samplers[si]
             spath = f"animations[{ai}].samplers[{si}]"
             _check_use(doc, s["input"], "input", f"{spath}.input")
-            _check_use(doc, s["output"], path, f"{spath}.output (for {cpath}, {path})")
+            _check_use(doc, s["output"], path, f"{spath}.output", by=cpath)
             per = 3 if s.get("interpolation") == "CUBICSPLINE" else 1
             n_in, n_out = _count(doc, s["input"]), _count(doc, s["output"])
             if n_out != per * n_in:
@@ -514,6 +516,9 @@ def validate(doc: Any, path: Path | str, glb_bin: bytes | None = None) -> None:
         ver = doc["asset"]["version"]
         if ver.split(".")[0] != "2":  # glTF 1.0 is another format: say so before its fields do
             raise Invalid("asset.version", f"{show(ver)}: expected 2.0 (only glTF 2.0 is read)")
+        for k, spec in SCHEMA.fields.items():  # the lists indices point into, before any index
+            if isinstance(spec, List) and doc.get(k) is not None and not isinstance(doc[k], list):
+                raise Invalid(k, f"{show(doc[k])} is not a list")
         SCHEMA.check(doc, "", doc)
         _uses(doc)
         _bytes(doc, glb_bin)

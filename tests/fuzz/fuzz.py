@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """One fuzzing process of ``make fuzz`` (atheris: libFuzzer's coverage-guided mutation, in-process).
 
-    python tests/fuzz/fuzz.py GROUP SECONDS      # GROUP: readers | ship
+    python tests/fuzz/fuzz.py GROUP SECONDS      # GROUP: readers | ship | gltf
 
 Run as a file, so that its own folder is first on ``sys.path`` (``import targets``); madview must
 be importable (``make setup`` installs it with ``pip install -e .``; else ``PYTHONPATH=.``).
@@ -78,6 +78,9 @@ def _worker(group: str) -> None:
         import madview.formats.lzss  # noqa: F401
         import madview.formats.mad  # noqa: F401
         import madview.formats.shp  # noqa: F401
+        import madview.importer.build  # noqa: F401
+        import madview.importer.gltfread  # noqa: F401
+        import madview.importer.validate  # noqa: F401
         import madview.info  # noqa: F401
         import madview.scenario  # noqa: F401
         import madview.ship  # noqa: F401

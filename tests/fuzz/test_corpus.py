@@ -16,6 +16,8 @@ from tests.fuzz import targets
 #: ship inputs replayed by 'make test' (each loads, poses, renders and exports a ship: ~0.3 s);
 #: MADVIEW_FUZZ_FULL=1 replays all of them. Every saved failure is always replayed.
 SHIP_SAMPLE = 12
+#: glTF inputs replayed by 'make test' (each imports a scene: ~0.1 s)
+GLTF_SAMPLE = 40
 
 
 def _inputs(group: str, sample: int | None = None) -> list[Path]:
@@ -48,6 +50,24 @@ def test_replay_ship_pipeline():
             targets.run_one("ship", f.read_bytes())
         except Exception as e:  # noqa: BLE001
             raise AssertionError(f"{f.name}: {targets.signature(e)}: {e}") from e
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_replay_gltf_import():
+    """``madview import`` of saved glTF inputs (tests/fuzz/targets.py ``_gltf``)."""
+    files = _inputs("gltf", GLTF_SAMPLE)
+    assert len(files) >= 5
+    for f in files:
+        try:
+            targets.run_one("gltf", f.read_bytes())
+        except Exception as e:  # noqa: BLE001
+            raise AssertionError(f"{f.name}: {targets.signature(e)}: {e}") from e
+
+
+def test_gltf_seeds_import_clean():
+    """The exporter's own scenes import without an error: the fuzzing starts from valid files."""
+    for s in targets.gltf_seeds():
+        targets._gltf(s[1:])
 
 
 def test_seeds_run_clean():

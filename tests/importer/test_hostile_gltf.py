@@ -118,6 +118,19 @@ CASES = [
     ("matrix of 15", "nodes[2].matrix", [0.0] * 15, "nodes[2].matrix: has 15 elements, expected 16"),
     ("asset a string", "asset", "x", "asset: 'x' is not an object"),
     (
+        "translation 1e300",
+        "nodes[2].translation",
+        [1e300, 0.0, 0.0],
+        "nodes[2]: 'Wing(1)': its transform is not finite or does not fit in 32-bit floats",
+    ),
+    (
+        "matrix 1e300",
+        "nodes[0].matrix",
+        [1e300] * 16,
+        "nodes[0]: 'Kestrel': its transform is not finite",
+    ),
+    ("nodes a number", "nodes", 3.5, "nodes: 3.5 is not a list"),
+    (
         "NUL in a name",
         "materials[0].name",
         "Hull\0x",
@@ -158,7 +171,7 @@ def _use_cases(doc) -> list[tuple[str, object, str]]:
         (
             "quaternion as VEC3",
             lambda d: _set(d, f"{spath}.output", vec3),
-            f"{spath}.output (for animations[{ai}].channels[",
+            f"{spath}.output: accessors[{vec3}] is VEC3; rotation (animations[{ai}].channels[",
         ),
         (
             "quaternion count",
@@ -168,17 +181,17 @@ def _use_cases(doc) -> list[tuple[str, object, str]]:
         (
             "key times as VEC2",
             lambda d: _set(d, f"{spath}.input", vec2),
-            f"{spath}.input (accessors[{vec2}]): is a VEC2 accessor; input takes SCALAR",
+            f"{spath}.input: accessors[{vec2}] is VEC2; input takes SCALAR",
         ),
         (
             "indices as floats",
             lambda d: _set(d, "meshes[0].primitives[0].indices", scalar_f),
-            f"meshes[0].primitives[0].indices (accessors[{scalar_f}]): has componentType 5126",
+            f"meshes[0].primitives[0].indices: accessors[{scalar_f}] has componentType 5126",
         ),
         (
             "positions as VEC2",
             lambda d: _set(d, "meshes[0].primitives[0].attributes.POSITION", vec2),
-            f"meshes[0].primitives[0].attributes.POSITION (accessors[{vec2}]): is a VEC2 accessor",
+            f"meshes[0].primitives[0].attributes.POSITION: accessors[{vec2}] is VEC2; POSITION takes VEC3",
         ),
         (
             "normals of another count",
@@ -439,3 +452,20 @@ def test_import_does_not_write_through_a_linked_race_folder(exported, tmp_path, 
     (out / "R1").symlink_to(out / "real", target_is_directory=True)
     assert main(["import", str(src), "-o", str(out)]) == 0
     assert (out / "real" / "Kestrel.shp").is_file()
+
+
+def test_key_times_asking_for_millions_of_frames_are_refused(exported, tmp_path, capsys):
+    """A last key time of 1e6 s (or 1e30) would sample 30 million frames: refused at once."""
+    doc, blob = exported
+    acc, views = doc["accessors"], doc["bufferViews"]
+    s = doc["animations"][0]["samplers"][0]
+    i = s["input"]
+    off = (views[acc[i]["bufferView"]].get("byteOffset") or 0) + (acc[i].get("byteOffset") or 0)
+    for t in (1e6, 1e30):
+        b = bytearray(blob)
+        struct.pack_into("<f", b, off + 4 * (acc[i]["count"] - 1), t)
+        rc, err = _import(tmp_path, capsys, write_glb(tmp_path / "Kestrel.glb", doc, bytes(b)))
+        assert rc == 2 and err.count("\n") == 1, err
+        assert "animations[0] 'Wings_Open': key times 0.." in err and "import takes at most 10,000" in err, (
+            err
+        )
