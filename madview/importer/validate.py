@@ -240,7 +240,8 @@ SCHEMA = Obj(
                     "skin": Ref("skins"),
                     "matrix": List(Num(), sizes=(16,)),
                     "translation": List(Num(), sizes=(3,)),
-                    "rotation": List(Num(-1.0, 1.0), sizes=(4,)),
+                    # a unit quaternion's components (rounding above 1 allowed: it is normalized)
+                    "rotation": List(Num(-1.0 - 1e-6, 1.0 + 1e-6), sizes=(4,)),
                     "scale": List(Num(), sizes=(3,)),
                     "extras": Obj({}, loose=True),
                 }
