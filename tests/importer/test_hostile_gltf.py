@@ -469,3 +469,11 @@ def test_key_times_asking_for_millions_of_frames_are_refused(exported, tmp_path,
         assert "animations[0] 'Wings_Open': key times 0.." in err and "import takes at most 10,000" in err, (
             err
         )
+
+
+def test_json_nested_too_deep_is_one_line(tmp_path, capsys):
+    p = tmp_path / "deep.gltf"
+    p.write_text('{"asset": {"version": "2.0"}, "extras": ' + "[" * 200_000 + "]" * 200_000 + "}")
+    rc, err = _import(tmp_path, capsys, p)
+    assert rc == 2 and err.count("\n") == 1, err
+    assert "deep.gltf: is not a glTF 2.0 file: its JSON nests too deep to parse" in err, err
