@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from madview.commands._options import (
@@ -122,6 +123,36 @@ def add_look_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_lod_arguments(p: argparse.ArgumentParser) -> None:
+    """Levels of detail as the game plays them (docs/lod.md), and the exact camera snapshot records."""
+    p.add_argument(
+        "--distance",
+        type=float,
+        metavar="D",
+        help="draw what the game draws with the camera D units from the ship's origin: the level a new "
+        "ship picks there (its own mesh and animation binding; a level without a mesh as the game's "
+        "point or sprite, labelled); the camera looks at the origin from --camera's angles",
+    )
+    p.add_argument(
+        "--lod-scale",
+        type=float,
+        metavar="S",
+        help="the game's lodScaleFactor for --distance and --lod-strip (default 0.6)",
+    )
+    p.add_argument(
+        "--lod-strip",
+        action="store_true",
+        help="one image (.png) with a panel per level of detail at the same pose, each captioned with "
+        "its level, its distance range and the animated parts that stand still there",
+    )
+    p.add_argument(
+        "--framing",
+        metavar="JSON|@FILE",
+        help="the exact camera and ground-grid box (the JSON snapshot's manifest records per view: "
+        "azimuth, elevation, distance, target, fov_y, radius, bounds), inline or from a file",
+    )
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_ship_arguments(p)
     p.add_argument(
@@ -138,6 +169,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_watch_argument(p, "rendering")
     add_render_arguments(p)
     add_look_arguments(p)
+    add_lod_arguments(p)
     # --clock HZ: frames at the game's tick times, ending where the game ends; last, so its value
     # matcher (negative numbers and -1:open:gun) is the one argparse uses
     add_clock_arguments(p)
@@ -226,6 +258,150 @@ def clock_times(
     return [k / hz for k in range(k0, last + 1)], float(fps or hz)
 
 
+def parse_framing(text: str):
+    """``--framing``: a :class:`~madview.render.headless.Framing` from inline JSON or ``@FILE``."""
+    import json
+    from pathlib import Path
+
+    from madview.errors import UsageError
+    from madview.render.headless import Framing
+
+    raw, where = text, "--framing"
+    if text.startswith("@"):
+        where = f"--framing {text}"
+        try:
+            raw = Path(text[1:]).read_text("utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise UsageError(f"{where}: cannot read ({getattr(e, 'strerror', None) or e})") from None
+    try:
+        doc = json.loads(raw)
+    except ValueError as e:
+        raise UsageError(f"{where}: not JSON ({e})") from None
+    if isinstance(doc, dict) and "framing" in doc and "azimuth" not in doc:
+        doc = doc["framing"]  # a manifest's views entry
+    try:
+        return Framing.from_json(doc)
+    except ValueError as e:
+        raise UsageError(f"{where}: {e}") from None
+
+
+def _lod_conflicts(args, cam) -> None:
+    """What --distance, --lod-strip and --framing do not go with (one-line usage errors)."""
+    from madview.errors import UsageError
+
+    if args.distance is not None and args.lod_strip:
+        raise UsageError("--distance and --lod-strip: give one (the strip shows every level)")
+    modes = [
+        f
+        for f, on in (
+            ("--distance", args.distance is not None),
+            ("--lod-strip", args.lod_strip),
+            ("--framing", args.framing is not None),
+        )
+        if on
+    ]
+    if args.lod_scale is not None and not (args.distance is not None or args.lod_strip):
+        raise UsageError("--lod-scale: only with --distance or --lod-strip")
+    if not modes:
+        return
+    m = modes[0]
+    if m != "--framing" and args.lod:
+        raise UsageError(
+            f"{m}: the level comes from the distance; --lod {args.lod} forces one (give one of them)"
+        )
+    if m != "--framing" and args.compare:
+        raise UsageError(f"{m}: not with --compare (render each ship on its own)")
+    if args.focus:
+        raise UsageError(f"{m}: not with --focus (the camera is placed by {m})")
+    if m == "--framing" and (args.camera or args.turntable or args.turns is not None):
+        raise UsageError("--framing: not with --camera or --turntable (it is the whole camera)")
+    if m == "--distance" and cam is not None and cam[2] is not None:
+        raise UsageError("--distance: give --camera AZ,EL only (the distance is --distance's)")
+    if m == "--lod-strip" and (args.turntable or args.turns is not None):
+        raise UsageError("--lod-strip: one image; not with --turntable")
+
+
+def _tracks(ship: Ship) -> list[tuple[str, list[str]]]:
+    """(track name, the animations it takes part in) of the ship's .mad."""
+    mad = ship.mad
+    if mad is None or ship.markers_only:
+        return []
+    return [
+        (t.name, [a.name for i, a in enumerate(mad.animations) if t.animation_bits >> i & 1])
+        for t in mad.tracks
+    ]
+
+
+def lod_strip(args, ship: Ship, sc, size, options, up, cam, base, stripe, warn) -> int:
+    """``--lod-strip``: one panel per level at the same pose and camera, captioned."""
+    import numpy as np
+
+    from madview import lod as lod_model
+    from madview.errors import UsageError
+    from madview.model import SceneData
+    from madview.render import lodview
+    from madview.render.camera import framed_camera
+    from madview.render.capture import check_outputs, output_kind, write_png
+    from madview.render.offscreen import Offscreen, Shots, apply_up, side_by_side
+    from madview.scenario import frames
+    from madview.ship import level_geo, level_objects, lod_table, use_level
+
+    if output_kind(args.output) != "png":
+        raise UsageError(f"--lod-strip: {args.output}: writes one image; give a .png name")
+    check_outputs(args.output, 1, args.force)
+    scale = lodview.check_scale(args.lod_scale) if args.lod_scale is not None else lod_model.DEFAULT_SCALE
+    table = lod_table(ship)
+    objs: dict[int, Sequence[str]] = dict(level_objects(ship))
+    still = lod_model.still_parts(table, _tracks(ship), objs, scale)
+    panels: list[tuple[int, SceneData | None, np.ndarray | None]] = []  # (level, scene, poses) per level
+    for lv in table.levels:
+        loaded = lv.is_mesh and (ship.lod is None or level_geo(ship, lv.index) is not None)
+        if not loaded:
+            panels.append((lv.index, None, None))
+            continue
+        if ship.lod is not None:
+            use_level(ship, lv.index)
+        scene = SceneData.from_ship(ship, base=base, stripe=stripe, warn=warn)
+        poses = apply_up(np.stack([f.pose.world for f in frames(ship, sc, [args.time])]), up)
+        panels.append((lv.index, scene, poses))
+    ship.geo, ship.lods, ship.lod_levels = None, [], []  # the scenes hold the meshes now
+    drawn = [(s, p) for _, s, p in panels if s is not None and p is not None]
+    lo = np.min([s.bounds(p)[0] for s, p in drawn], axis=0)
+    hi = np.max([s.bounds(p)[1] for s, p in drawn], axis=0)
+    w, h = size
+    camera = framed_camera(lo, hi, aspect=w / h, angles=cam)
+    shots = Shots([camera], (lo, hi))
+    samples, fxaa = antialiasing(args, clip=False)
+    color = lodview.point_color(ship)
+    images = []
+    with Offscreen(args.backend, samples=samples, fxaa=fxaa) as off:
+        for level, scene_n, poses_n in panels:
+            if scene_n is not None and poses_n is not None:
+                img = next(iter(off.frames(scene_n, poses_n, size, shots, options, labels=args.labels)))
+            else:
+                s0, p0 = drawn[0]
+                hidden = np.zeros(s0.n_objects, bool)
+                img = next(iter(off.frames(s0, p0, size, shots, options, visible=hidden)))
+                img = lodview.stand_in(img, camera, table.levels[level].type, color)
+            images.append(img)
+    captions = []
+    for (level, scene_n, _), _img in zip(panels, images, strict=True):
+        names = [p.track for p in still if p.level == level]
+        lines = lodview.strip_caption(table, level, scale, names, loaded=scene_n is not None)
+        captions.append(lodview.wrapped(lines, w))
+    n_lines = max(len(c) for c in captions)
+    cols = [
+        np.concatenate([img, lodview.caption_band(w, cap, n_lines, img.shape[2])], axis=0)
+        for img, cap in zip(images, captions, strict=True)
+    ]
+    out = write_png(args.output, side_by_side(cols, gap=2), force=args.force)
+    for cap in captions:
+        print(" · ".join(cap))
+    full = side_by_side(cols, gap=2).shape
+    print(f"wrote {out}: {len(cols)} level(s) side by side at scale {scale:g}, {full[1]}x{full[0]}")
+    return 0
+
+
 def run(args) -> int:
     if getattr(args, "watch", False):
         from madview.commands._watch import rerun, ship_files
@@ -242,7 +418,7 @@ def _run_once(args) -> int:
     from madview.model import SceneData
     from madview.render.capture import output_kind, render_frames
     from madview.render.context import preload
-    from madview.render.offscreen import apply_up, frame_clip, object_mask, onion_ghosts
+    from madview.render.offscreen import Shots, apply_up, frame_clip, object_mask, onion_ghosts
     from madview.scenario import frames
     from madview.ship import load_ship
 
@@ -259,6 +435,13 @@ def _run_once(args) -> int:
         raise UsageError(f"--turns {args.turns:g}: expected a number of turns other than 0")
     if args.diff and not args.compare:
         raise UsageError("--diff: only with --compare B")
+    _lod_conflicts(args, cam)
+    framing = parse_framing(args.framing) if args.framing is not None else None
+    from madview import lod as lod_model
+    from madview.render import lodview
+
+    distance = lodview.check_distance(args.distance) if args.distance is not None else None
+    lod_scale = lodview.check_scale(args.lod_scale) if args.lod_scale is not None else lod_model.DEFAULT_SCALE
     ship = load_ship(args.ship, data=args.data, lod=args.lod)
     sc = scenario_from_args(args)
     if kind == "png":
@@ -281,6 +464,12 @@ def _run_once(args) -> int:
     for f in ship.findings:
         if f.code in ("TEXTURE_MISSING",):
             warn(f.message)
+    if args.lod_strip:
+        return lod_strip(args, ship, sc, size, options, up, cam, base, stripe, warn)
+    shown = None
+    if distance is not None:
+        shown = lodview.pick_level(ship, distance, lod_scale)
+        print(shown.line())
     scene = SceneData.from_ship(ship, base=base, stripe=stripe, warn=warn)
     # the meshes are in the scene now; the poses need only the hierarchy and the clips: let the
     # mesh files go before the GL work (a 1M-triangle .geo holds its 72 MB of bytes)
@@ -306,9 +495,55 @@ def _run_once(args) -> int:
         scene_b = SceneData.from_ship(ship_b, base=base, stripe=stripe, warn=warn)
         compare = (scene_b, poses_at(ship_b, times))
         also = [compare]
-    shots = frame_clip(
-        scene, poses, size, angles=cam, focus=focus, turns=turns, n_frames=len(times), also=also
-    )
+    overlay = None
+    labels = args.labels
+    if framing is not None:
+        shots = Shots([framing.camera], framing.bounds)
+    elif shown is not None and distance is not None:
+        from dataclasses import replace
+
+        bounds = scene.bounds(poses)
+        cam0 = lodview.distance_camera(cam, distance, bounds)
+        n = len(times)
+        cams = (
+            [cam0]
+            if not turns
+            else [
+                replace(
+                    cam0,
+                    azimuth=(cam0.azimuth + 360.0 * float(turns) * i / max(n, 1) + 180.0) % 360.0 - 180.0,
+                )
+                for i in range(n)
+            ]
+        )
+        shots = Shots(cams, bounds)
+        if not shown.is_mesh:
+            visible = np.zeros(scene.n_objects, bool)
+            labels = False
+            color = lodview.point_color(ship)
+            pick = shown
+
+            def overlay(img, i):
+                return lodview.stand_in(
+                    img, shots.camera(i), pick.pick.type, color, lodview.stand_in_lines(pick, size[0])
+                )
+    else:
+        shots = frame_clip(
+            scene, poses, size, angles=cam, focus=focus, turns=turns, n_frames=len(times), also=also
+        )
+    if compare is not None:
+        from pathlib import PurePath
+
+        names = [PurePath(str(x).replace("\\", "/")).name for x in (args.ship, args.compare)]
+        heads = [f"A  {names[0]}", f"B  {names[1]}"] + (
+            ["A vs B: differing pixels in magenta"] if args.diff else []
+        )
+
+        def overlay(img, i):
+            for k, text in enumerate(heads):
+                img = lodview.draw_caption(img, lodview.wrap(text, size[0] - 8), xy=(k * size[0] + 4, 3))
+            return img
+
     samples, fxaa = antialiasing(args, clip=kind != "png")
     ghosts = None
     if ghosts_arg is not None:
@@ -335,11 +570,12 @@ def _run_once(args) -> int:
         samples=samples,
         fxaa=fxaa,
         force=args.force,
-        labels=args.labels,
+        labels=labels,
         ghosts=ghosts,
         visible=visible,
         compare=compare,
         diff=args.diff,
+        overlay=overlay,
     )
     width = size[0] * ((3 if args.diff else 2) if compare is not None else 1)
     for p in res.paths[:1]:

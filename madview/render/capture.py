@@ -517,6 +517,7 @@ def render_frames(
     compare=None,
     diff: bool = False,
     fxaa: bool = False,
+    overlay: Callable[[np.ndarray, int], np.ndarray] | None = None,
 ) -> RenderResult:
     """Render ``scene`` (a :class:`SceneData`) at each pose and write ``out``.
 
@@ -532,7 +533,8 @@ def render_frames(
     ``visible``, ``compare`` and ``diff``: as :meth:`Offscreen.frames
     <madview.render.offscreen.Offscreen.frames>` takes them. Draws through the one offscreen
     pipeline, :class:`~madview.render.offscreen.Offscreen`. ``fxaa``: with ``samples`` 0, smooth
-    edges with the post-process filter (what ``madview render`` uses for clips). Frames are
+    edges with the post-process filter (what ``madview render`` uses for clips). ``overlay(image,
+    i)``: what frame ``i`` becomes after it is drawn (captions, a stand-in point). Frames are
     encoded on a second thread while the next one is drawn.
 
     An interrupted or failed render leaves no partial output: a PNG sequence's frames written so
@@ -588,6 +590,9 @@ def render_frames(
                 compare=compare,
                 diff=diff,
             )
+            if overlay is not None:
+                drawn = images
+                images = (overlay(img, i) for i, img in enumerate(drawn))
             with writer, progress_bar(n, desc=Path(out).name, enabled=progress) as bar:
                 feed = _Encoder(writer, threaded=n > 1)
                 try:
