@@ -13,6 +13,10 @@ import os
 import sys
 from pathlib import Path
 
+#: how long demo.gif holds the open wings before it loops back to the folded ones (seconds): the
+#: clip does not loop, so without a hold the GIF would jump from open to folded at once
+END_HOLD_S = 0.5
+
 FLEET = [
     ("Kestrel", "Wings_Open"),
     ("Halberd", "Gun_Open"),
@@ -39,6 +43,14 @@ def ship_path(name: str) -> Path:
     return assets_dir() / "ships" / "R1" / f"{name}.shp"
 
 
+def gif_times(duration: float, fps: float, hold: float = END_HOLD_S) -> list[float]:
+    """The times demo.gif shows: the clip at ``fps`` (its last frame at its end), then that end
+    again so that the end pose is shown ``hold`` seconds in all (its own frame included)."""
+    n = int(round(duration * fps)) + 1
+    extra = max(int(round(hold * fps)) - 1, 0)
+    return [min(i / fps, duration) for i in range(n)] + [duration] * extra
+
+
 def headless(out_dir: Path = Path(".")) -> tuple[Path, Path]:
     from PIL import Image
 
@@ -56,8 +68,7 @@ def headless(out_dir: Path = Path(".")) -> tuple[Path, Path]:
         sc = Scenario(anim="Wings_Open")
         assert kestrel.mad is not None  # the demo fleet's Kestrel has its animation
         fps = float(kestrel.mad.fps)
-        n = int(round(clip_duration(kestrel, sc) * fps)) + 1
-        times = [i / fps for i in range(n)] + [n / fps] * int(fps // 2)  # hold the end half a second
+        times = gif_times(clip_duration(kestrel, sc), fps)
         imgs = hl.images(kestrel, sc, times, size=(640, 360))
         with open_writer(gif, fps=fps, n_frames=len(imgs)) as w:
             for im in imgs:

@@ -517,20 +517,21 @@ def _run_once(args) -> int:
             ]
         )
         shots = Shots(cams, bounds)
-        if not shown.is_mesh:
-            visible = np.zeros(scene.n_objects, bool)
-            labels = False
-            color = lodview.point_color(ship)
-            pick = shown
-
-            def overlay(img, i):
-                return lodview.stand_in(
-                    img, shots.camera(i), pick.pick.type, color, lodview.stand_in_lines(pick, size[0])
-                )
     else:
         shots = frame_clip(
             scene, poses, size, angles=cam, focus=focus, turns=turns, n_frames=len(times), also=also
         )
+    if shown is not None and not shown.is_mesh:
+        visible = np.zeros(scene.n_objects, bool)
+        labels = False
+        color = lodview.point_color(ship)
+        pick = shown
+
+        def overlay(img, i):
+            return lodview.stand_in(
+                img, shots.camera(i), pick.pick.type, color, lodview.stand_in_lines(pick, size[0])
+            )
+
     if compare is not None:
         from pathlib import PurePath
 

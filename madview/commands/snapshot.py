@@ -66,6 +66,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     cmp.add_argument("--out", metavar="FAILDIR", help="where failures go (default DIR/_failures)")
     cmp.add_argument("--json", action="store_true", help="print the result as JSON instead of a table")
     cmp.add_argument(
+        "--force",
+        action="store_true",
+        help="overwrite files in FAILDIR that an earlier compare did not write (its own are always replaced)",
+    )
+    cmp.add_argument(
         "--reframe",
         action="store_true",
         help="frame every view anew instead of using the camera recorded in DIR's manifest",
@@ -198,6 +203,7 @@ def _compare(args: argparse.Namespace, spec, jobs: int) -> int:
         retries=args.retries,
         jobs=jobs,
         report=args.report,
+        force=args.force,
     )
     if args.json:
         import json

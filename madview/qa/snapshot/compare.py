@@ -209,7 +209,8 @@ def compare_image(
             fail_files(False)
             return row, expected
         if row.pixels_sha256 == expected_hash:
-            row.differing, row.total, row.max_diff, row.fraction = 0, w * h, 0, 0.0
+            # no metric ran: differing, max_diff and fraction stay None (shown as "-")
+            row.total = w * h
             row.message = "pixels identical to the recorded SHA-256"
             return row, expected
         if fallback and expected is not None:
@@ -283,19 +284,39 @@ class CompareResult:
         }
 
 
-def _clear_old_failures(fail_dir: Path) -> None:
-    """Remove the files a previous compare wrote (listed in its failures.json), nothing else."""
+def _old_failures(fail_dir: Path) -> list[str] | None:
+    """The files a previous compare wrote into ``fail_dir`` (listed in its failures.json), or
+    None when there is no such list."""
     idx = fail_dir / FAILURE_INDEX
     if not idx.is_file():
-        return
+        return None
     try:
         names = json.loads(idx.read_text("utf-8")).get("files", [])
     except (OSError, ValueError, AttributeError):
-        names = []
-    for n in names:
-        if isinstance(n, str) and "/" not in n and "\\" not in n and n.endswith(".png"):
-            (fail_dir / n).unlink(missing_ok=True)
-    idx.unlink(missing_ok=True)
+        return None
+    if not isinstance(names, list):
+        return None
+    return [n for n in names if isinstance(n, str) and "/" not in n and "\\" not in n and n.endswith(".png")]
+
+
+def _refuse_others(fail_dir: Path, spec: Spec, force: bool) -> None:
+    """The output policy (:mod:`madview.safefile`) for the failure folder: a file compare could
+    write there (a view's ``.actual``/``.expected``/``.diff`` PNG, the contact sheet, the index)
+    that a previous compare did not write is not overwritten unless ``force``."""
+    from madview.safefile import refuse_taken
+
+    old = _old_failures(fail_dir)
+    own = set(old or ()) | ({FAILURE_INDEX} if old is not None else set())
+    names = [f"{s.stem}{x}.png" for _, s in spec.shots() for x in (".actual", ".expected", ".diff")]
+    names += [CONTACT, FAILURE_INDEX]
+    refuse_taken([fail_dir / n for n in names if n not in own], force)
+
+
+def _clear_old_failures(fail_dir: Path) -> None:
+    """Remove the files a previous compare wrote (listed in its failures.json), nothing else."""
+    for n in _old_failures(fail_dir) or ():
+        (fail_dir / n).unlink(missing_ok=True)
+    (fail_dir / FAILURE_INDEX).unlink(missing_ok=True)
 
 
 def stored_framing(record: dict | None, view: ViewSpec):
@@ -325,14 +346,17 @@ def render_command(
     samples: int = 4,
     out: str | None = None,
 ) -> str:
-    """A ``madview render`` command line that shows ``view`` at ``seconds`` from the same angles
-    and distance (render fits the camera's target to the time it shows)."""
+    """A ``madview render`` command line that shows ``view`` at ``seconds``: with ``framing`` (the
+    camera and grid box the image was rendered with) exactly the same picture (``--framing``);
+    without one (the view could not be rendered) the view's own settings."""
     sc = view.scenario
     a = ["madview", "render", os.path.normpath(view.ship) if ":" not in view.ship[2:] else view.ship]
     for d in view.data:
         a += ["--data", d]
     if view.lod:
         a += ["--lod", str(view.lod)]
+    if view.distance is not None:
+        a += ["--distance", repr(float(view.distance))]
     if sc.anim:
         a += ["--anim", sc.anim]
     elif sc.action and sc.kind:
@@ -347,8 +371,7 @@ def render_command(
         a += ["--time", f"{seconds:g}"]
     a += ["--size", f"{view.size[0]}x{view.size[1]}"]
     if framing is not None:
-        c = framing.camera
-        a += [f"--camera={c.azimuth:.6g},{c.elevation:.6g},{c.distance:.6g}"]
+        a += ["--framing", json.dumps(framing.json(), separators=(",", ":"))]
     elif view.camera is not None:
         a += ["--camera=" + ",".join(f"{x:g}" for x in view.camera if x is not None)]
     if view.base is not None and view.stripe is not None:
@@ -417,6 +440,14 @@ def _compare_once(r: SnapshotRenderer, view: ViewSpec, a: _Args) -> tuple[list[R
                     baseline=a.stored / b.file if b.file else None,
                     baseline_renderer=b.renderer,
                     mode="exact" if a.exact else "metric",
+                    command=render_command(
+                        view,
+                        None if isinstance(shot.time, str) else float(shot.time),
+                        None,
+                        backend=a.backend,
+                        samples=a.samples,
+                        out=f"{shot.stem}.png",
+                    ),
                 )
             )
         return rows, notes, why
@@ -499,6 +530,7 @@ def compare(
     retries: int = 0,
     jobs: int = 1,
     report: str | os.PathLike | None = None,
+    force: bool = False,
 ) -> CompareResult:
     """Render ``spec`` again and compare each image with ``stored_dir``'s; failures (new image,
     stored image, diff; a contact sheet) go to ``failure_dir`` (default ``stored_dir/_failures``).
@@ -510,7 +542,9 @@ def compare(
     be loaded or rendered gives ERROR rows (the one-line error) and the others are still
     compared. ``views``: name patterns (see :meth:`Spec.select`). ``exact``, ``fallback``,
     ``retries``, ``jobs``: see the module's doc. ``report``: a folder for the HTML report and
-    ``report.json`` (:mod:`madview.qa.snapshot.report`)."""
+    ``report.json`` (:mod:`madview.qa.snapshot.report`). A file in ``failure_dir`` that this
+    compare could write and that no earlier compare wrote (its ``failures.json`` lists those) is
+    refused (:class:`~madview.safefile.OutputExistsError`) unless ``force``."""
     from madview.qa.imagecompare import load_image, save_image
     from madview.render.capture import progress_bar
 
@@ -529,6 +563,7 @@ def compare(
     if fail_dir.exists() and not fail_dir.is_dir():
         raise UsageError(f"{fail_dir}: exists and is not a folder")
     report_dir = Path(report) if report is not None else None
+    _refuse_others(fail_dir, spec, force)
     if report_dir is not None:
         from madview.qa.snapshot.report import prepare
 

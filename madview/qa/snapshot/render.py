@@ -68,11 +68,26 @@ class SnapshotRenderer:
         return env or self.gl_renderer() or self.backend_name()
 
     def ship(self, view: ViewSpec):
+        """The ship a view shows, loaded once per run: at ``view.lod``, or, with ``view.distance``,
+        at the level the game picks there (its own mesh and binding)."""
+        return self._load(view)[0]
+
+    def shown(self, view: ViewSpec):
+        """With ``view.distance``: the :class:`~madview.render.lodview.Shown` level; else None."""
+        return self._load(view)[1]
+
+    def _load(self, view: ViewSpec):
         from madview.ship import load_ship
 
-        key = (view.ship, tuple(view.data), view.lod)
+        key = (view.ship, tuple(view.data), view.lod, view.distance)
         if key not in self._ships:
-            self._ships[key] = load_ship(view.ship, data=view.data, lod=view.lod)
+            ship = load_ship(view.ship, data=view.data, lod=view.lod)
+            shown = None
+            if view.distance is not None:
+                from madview.render.lodview import pick_level
+
+                shown = pick_level(ship, view.distance)
+            self._ships[key] = (ship, shown)
         return self._ships[key]
 
     def times(self, ship: Ship, view: ViewSpec) -> list[float]:
@@ -100,6 +115,13 @@ class SnapshotRenderer:
         from madview.render.headless import Headless
 
         ship, sc, shown, over, _ = self._plan(view)
+        if view.distance is not None:  # the camera view.distance from the origin, looking at it
+            from madview.model import SceneData
+            from madview.render.headless import Framing, _worlds
+            from madview.render.lodview import distance_camera
+
+            bounds = SceneData.from_ship(ship).bounds(_worlds(ship, sc, over if over is not None else shown))
+            return Framing(distance_camera(view.camera, view.distance, bounds), bounds)
         return Headless.framing(ship, sc, shown, size=view.size, camera=view.camera, frame_over_times=over)
 
     def render(self, view: ViewSpec, framing=None) -> list[tuple[Shot, float, np.ndarray]]:
@@ -109,6 +131,10 @@ class SnapshotRenderer:
         from madview.render.renderer import RenderOptions
 
         ship, sc, shown, over, times = self._plan(view)
+        level = self.shown(view)
+        if level is not None and framing is None:
+            framing = self.frame(view)
+        stand_in = level is not None and not level.is_mesh
         opts = RenderOptions(grid=view.grid, axes=view.axes, wireframe=view.wireframe)
         imgs = self.headless.images(
             ship,
@@ -120,7 +146,14 @@ class SnapshotRenderer:
             base=view.base or DEFAULT_BASE_COLOR,
             stripe=view.stripe or DEFAULT_STRIPE_COLOR,
             frame_over_times=over,
+            visible=np.zeros(len(ship.objects), bool) if stand_in else None,
         )
+        if stand_in and level is not None and framing is not None:
+            from madview.render import lodview
+
+            color, cam = lodview.point_color(ship), framing.camera
+            lines = lodview.stand_in_lines(level, view.size[0])
+            imgs = [lodview.stand_in(im, cam, level.pick.type, color, lines) for im in imgs]
         return list(zip(view.shots, times, imgs))
 
     @staticmethod

@@ -40,6 +40,7 @@ _COMMON = (
     "team_colors",
     "seed",
     "lod",
+    "distance",
     "data",
     "grid",
     "axes",
@@ -87,6 +88,9 @@ class ViewSpec:
     frame: str = "clip"
     lod: int = 0
     data: list[str] = field(default_factory=list)
+    #: the camera's distance from the ship's origin: the level the game picks there is drawn
+    #: (madview.lod.pick at the default scale, as ``render --distance``); None: ``lod`` as given
+    distance: float | None = None
 
     def scenario_json(self) -> dict:
         sc = self.scenario
@@ -109,6 +113,7 @@ class ViewSpec:
             "camera": list(self.camera) if self.camera is not None else None,
             "frame": self.frame,
             "lod": self.lod,
+            "distance": self.distance,
         }
 
 
@@ -247,6 +252,28 @@ def _team_colors(v, w: Where):
     if not isinstance(parts, list) or len(parts) != 2 or not all(isinstance(p, str) for p in parts):
         raise w.err("team_colors", f'expected "BASE,STRIPE" as hex like "c0c0c8,2848a0", not {_show(v)}')
     return _hex(parts[0], w), _hex(parts[1], w)
+
+
+def _distance(v, w: Where) -> float:
+    if not _is_number(v) or not (math.isfinite(float(v)) and float(v) > 0):
+        raise w.err(
+            "distance", f"expected a distance above 0 (world units from the ship's origin), not {_show(v)}"
+        )
+    return float(v)
+
+
+def _lod_or_distance(d: dict, defaults: dict, w: Where) -> tuple[int, float | None]:
+    """A view's ``lod`` and ``distance``: one of them; the view's own field wins over the
+    default of the other (a view with ``distance`` ignores a default ``lod``)."""
+    if "lod" in d and "distance" in d:
+        raise w.err(
+            "distance", "give lod (a level forced) or distance (the level the game picks there), not both"
+        )
+    if "lod" in d:
+        return _int(d["lod"], w, "lod", 0), None
+    if "distance" in d:
+        return 0, _distance(d["distance"], w)
+    return defaults.get("lod") or 0, defaults.get("distance")
 
 
 def _fraction(v, w: Where, name: str) -> float:
@@ -407,6 +434,7 @@ def make_view(d: dict, base: Path, where: Where, defaults: dict | None = None, *
     shots = [Shot(t, time_label(t), f"{name}-{time_label(t)}" if multi else name) for t in times]
     colors = get("team_colors", lambda v: _team_colors(v, where))
     data = get("data", lambda v: _data(v, base, where))
+    lod, distance = _lod_or_distance(d, defaults, where)
     v = ViewSpec(
         name=name,
         ship=ship,
@@ -417,7 +445,8 @@ def make_view(d: dict, base: Path, where: Where, defaults: dict | None = None, *
         camera=get("camera", lambda v: _camera(v, where)),
         base=colors[0] if colors else None,
         stripe=colors[1] if colors else None,
-        lod=get("lod", lambda v: _int(v, where, "lod", 0)) or 0,
+        lod=lod,
+        distance=distance,
         data=list(data or []),
         frame=get("frame", lambda v: _choice(v, where, "frame", FRAMES)) or "clip",
     )
@@ -455,6 +484,7 @@ def _defaults(d, base: Path, w: Where) -> dict:
         "team_colors": lambda v: _team_colors(v, w),
         "seed": lambda v: _int(v, w, "seed"),
         "lod": lambda v: _int(v, w, "lod", 0),
+        "distance": lambda v: _distance(v, w),
         "data": lambda v: _data(v, base, w),
         "grid": lambda v: _bool(v, w, "grid"),
         "axes": lambda v: _bool(v, w, "axes"),
@@ -466,6 +496,10 @@ def _defaults(d, base: Path, w: Where) -> dict:
     for k, f in conv.items():
         if k in d:
             out[k] = f(d[k])
+    if "lod" in out and "distance" in out:
+        raise w.err(
+            "distance", "give lod (a level forced) or distance (the level the game picks there), not both"
+        )
     t = _times(d, w)
     if t is not None:
         out["times"] = t
