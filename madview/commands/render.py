@@ -384,10 +384,11 @@ def lod_strip(args, ship: Ship, sc, size, options, up, cam, base, stripe, warn) 
                 img = next(iter(off.frames(s0, p0, size, shots, options, visible=hidden)))
                 img = lodview.stand_in(img, camera, table.levels[level].type, color)
             images.append(img)
-    captions = []
+    said, captions = [], []
     for (level, scene_n, _), _img in zip(panels, images, strict=True):
         names = [p.track for p in still if p.level == level]
         lines = lodview.strip_caption(table, level, scale, names, loaded=scene_n is not None)
+        said.append(" · ".join(lines))
         captions.append(lodview.wrapped(lines, w))
     n_lines = max(len(c) for c in captions)
     cols = [
@@ -395,8 +396,8 @@ def lod_strip(args, ship: Ship, sc, size, options, up, cam, base, stripe, warn) 
         for img, cap in zip(images, captions, strict=True)
     ]
     out = write_png(args.output, side_by_side(cols, gap=2), force=args.force)
-    for cap in captions:
-        print(" · ".join(cap))
+    for line in said:
+        print(line)
     full = side_by_side(cols, gap=2).shape
     print(f"wrote {out}: {len(cols)} level(s) side by side at scale {scale:g}, {full[1]}x{full[0]}")
     return 0
