@@ -24,7 +24,7 @@ import pytest
 
 from madview.errors import MadviewError
 from madview.qa import snapshot
-from madview.qa.imagecompare import load_image
+from madview.qa.imagecompare import compare_images, load_image
 
 pytestmark = pytest.mark.gl  # renders (EGL or OSMesa)
 
@@ -82,7 +82,7 @@ def test_report_json_follows_its_schema(report):
     assert (
         first["command"].startswith("madview render ")
         and "--anim Wings_Open --time 0 --size 96x54" in first["command"]
-        and "--camera=-35,25," in first["command"]
+        and '--framing \'{"azimuth":-35.0,"elevation":25.0,' in first["command"]
     )
     for row in doc["rows"]:
         for kind, rel in row["images"].items():
@@ -106,8 +106,8 @@ def test_report_json_follows_its_schema(report):
 
 
 def test_report_reproduce_command_renders_the_same_view(report, tmp_path):
-    """The row's 'madview render' command shows the same picture (render frames the one time it
-    shows, so the pose and angles match, not every pixel)."""
+    """The row's 'madview render' command shows the same picture, pixel for pixel: it carries the
+    exact camera and grid box (--framing), not angles that render would fit a new target to."""
     import shlex
     import subprocess
     import sys
@@ -122,6 +122,9 @@ def test_report_reproduce_command_renders_the_same_view(report, tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert load_image(tmp_path / "h.png").shape == (54, 96, 4)
+    shown = load_image(rep / row["images"]["actual"])
+    c = compare_images(load_image(tmp_path / "h.png"), shown)
+    assert c.same_size and c.differing == 0 and c.max_diff == 0, c.summary()
 
 
 def test_report_folder_is_refused_when_it_holds_other_files(pack, tmp_path):
