@@ -65,6 +65,24 @@ def lodpack(tmp_path_factory):
     return root
 
 
+#: the same views without distance: what the item-28 tests use (they fail before their own fix)
+PLAIN = "\n".join(x for x in SPEC.splitlines() if not x.startswith("distance"))
+#: PLAIN with the "point" view at another time: its image differs (the wings moved)
+MOVED = PLAIN.replace(
+    'name = "point"\nship = "R1/Kestrel.shp"\nanim = "Wings_Open"\ntime = 0.75',
+    'name = "point"\nship = "R1/Kestrel.shp"\nanim = "Wings_Open"\ntime = 0.1',
+)
+
+
+@pytest.fixture(scope="module")
+def plain(lodpack, snap_renderer):
+    out = lodpack / "plain-base"
+    snapshot.record(snapshot.parse_spec(PLAIN, lodpack / "spec.toml"), out, renderer=snap_renderer)
+    (lodpack / "plain.toml").write_text(PLAIN)
+    (lodpack / "moved.toml").write_text(MOVED)
+    return out
+
+
 @pytest.fixture(scope="module")
 def recorded(lodpack, snap_renderer):
     out = lodpack / "base"
@@ -124,8 +142,10 @@ def test_a_changed_distance_makes_the_recorded_camera_stale(lodpack, recorded, s
     assert ok.ok, snapshot.format_table(ok)
 
 
-def test_compare_out_does_not_overwrite_files_it_did_not_write(lodpack, recorded, snap_renderer, tmp_path):
-    spec = snapshot.parse_spec(SPEC.replace("distance = 95", "distance = 75"), lodpack / "spec.toml")
+def test_compare_out_does_not_overwrite_files_it_did_not_write(lodpack, plain, snap_renderer, tmp_path):
+    recorded = plain
+    spec = snapshot.load_spec(lodpack / "moved.toml")
+    assert MOVED != PLAIN
     out = tmp_path / "fails"
     out.mkdir()
     mine = out / "point.actual.png"
@@ -148,16 +168,16 @@ def test_compare_out_does_not_overwrite_files_it_did_not_write(lodpack, recorded
     assert [r.status for r in again.rows] == [r.status for r in res.rows]
     # the command line: refused, exit 2, one line; --force goes through
     (out / "failures.json").unlink()
-    r = support.run_madview("snapshot", "compare", lodpack / "spec.toml", recorded, "--out", out)
+    r = support.run_madview("snapshot", "compare", lodpack / "moved.toml", recorded, "--out", out)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "use --force to overwrite" in r.stderr, (
         r.stderr
     )
-    r = support.run_madview("snapshot", "compare", lodpack / "spec.toml", recorded, "--out", out, "--force")
-    assert r.returncode == 0, r.stderr
+    r = support.run_madview("snapshot", "compare", lodpack / "moved.toml", recorded, "--out", out, "--force")
+    assert r.returncode == 1 and "FAILED: 1 differ" in r.stdout, r.stdout + r.stderr
 
 
-def test_hash_only_rows_show_no_made_up_metric(lodpack, snap_renderer, tmp_path):
-    spec = snapshot.load_spec(lodpack / "spec.toml").select(["near"])
+def test_hash_only_rows_show_no_made_up_metric(lodpack, plain, snap_renderer, tmp_path):
+    spec = snapshot.load_spec(lodpack / "plain.toml").select(["near"])
     snapshot.record(spec, tmp_path / "h", renderer=snap_renderer, hashes_only=True)
     res = snapshot.compare(spec, tmp_path / "h", tmp_path / "f", renderer=snap_renderer)
     row = res.rows[0]
@@ -167,24 +187,26 @@ def test_hash_only_rows_show_no_made_up_metric(lodpack, snap_renderer, tmp_path)
     assert "0.000%" not in table[1] and table[1].split()[2:4] == ["-", "-"], table
 
 
-def test_error_rows_carry_a_render_command(lodpack, recorded, snap_renderer, tmp_path):
+def test_error_rows_carry_a_render_command(lodpack, plain, snap_renderer, tmp_path):
     broken = tmp_path / "broken"
     make_lod_ship(broken)
     (broken / "R1" / "Kestrel.lod").write_text("type0 Mesh\npMeshFile0 Kestrel\\Rl0\\LOD0\\Missing.geo\n")
-    spec = snapshot.parse_spec(SPEC, broken / "spec.toml").select(["near"])
-    res = snapshot.compare(spec, recorded, tmp_path / "f", renderer=snap_renderer)
+    spec = snapshot.parse_spec(PLAIN, broken / "spec.toml").select(["near"])
+    res = snapshot.compare(spec, plain, tmp_path / "f", renderer=snap_renderer)
     row = res.rows[0]
     assert row.status == "ERROR" and "mesh not found" in row.message
     argv = shlex.split(row.command)
     assert argv[:3] == ["madview", "render", str(broken / "R1" / "Kestrel.shp")]
-    assert "--distance" in argv and "--time" in argv and argv[-2:] == ["-o", "near.png"]
+    assert "--time" in argv and argv[-2:] == ["-o", "near.png"]
     r = support.run_madview(*argv[1:-2], "-o", tmp_path / "near.png")
     assert r.returncode == 2 and "mesh not found" in r.stderr  # the command shows the same error
 
 
-def test_reproduce_commands_give_the_same_picture(lodpack, recorded, snap_renderer, tmp_path):
-    spec = snapshot.load_spec(lodpack / "spec.toml")
-    res = snapshot.compare(spec, recorded, tmp_path / "f", renderer=snap_renderer)
+@pytest.mark.parametrize("which", ["plain", "distance"])
+def test_reproduce_commands_give_the_same_picture(lodpack, plain, recorded, snap_renderer, tmp_path, which):
+    spec = snapshot.load_spec(lodpack / ("plain.toml" if which == "plain" else "spec.toml"))
+    base = plain if which == "plain" else recorded
+    res = snapshot.compare(spec, base, tmp_path / "f", renderer=snap_renderer)
     assert res.ok
     for row in res.rows:
         argv = shlex.split(row.command)
@@ -193,7 +215,7 @@ def test_reproduce_commands_give_the_same_picture(lodpack, recorded, snap_render
         argv[argv.index("-o") + 1] = str(out)
         r = support.run_madview(*argv[1:])
         assert r.returncode == 0, r.stderr
-        c = compare_images(load_image(out), load_image(recorded / row.file))
+        c = compare_images(load_image(out), load_image(base / row.file))
         assert c.same_size and c.max_diff == 0, (row.file, c.summary())
 
 
