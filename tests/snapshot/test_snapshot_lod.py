@@ -203,9 +203,9 @@ def test_error_rows_carry_a_render_command(lodpack, plain, snap_renderer, tmp_pa
 
 
 @pytest.mark.parametrize("which", ["plain", "distance"])
-def test_reproduce_commands_give_the_same_picture(lodpack, plain, recorded, snap_renderer, tmp_path, which):
+def test_reproduce_commands_give_the_same_picture(lodpack, request, snap_renderer, tmp_path, which):
     spec = snapshot.load_spec(lodpack / ("plain.toml" if which == "plain" else "spec.toml"))
-    base = plain if which == "plain" else recorded
+    base = request.getfixturevalue("plain" if which == "plain" else "recorded")
     res = snapshot.compare(spec, base, tmp_path / "f", renderer=snap_renderer)
     assert res.ok
     for row in res.rows:
