@@ -204,8 +204,8 @@ def test_error_rows_carry_a_render_command(lodpack, plain, snap_renderer, tmp_pa
 
 @pytest.mark.parametrize("which", ["plain", "distance"])
 def test_reproduce_commands_give_the_same_picture(lodpack, request, snap_renderer, tmp_path, which):
-    spec = snapshot.load_spec(lodpack / ("plain.toml" if which == "plain" else "spec.toml"))
     base = request.getfixturevalue("plain" if which == "plain" else "recorded")
+    spec = snapshot.load_spec(lodpack / ("plain.toml" if which == "plain" else "spec.toml"))
     res = snapshot.compare(spec, base, tmp_path / "f", renderer=snap_renderer)
     assert res.ok
     for row in res.rows:
