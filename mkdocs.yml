@@ -56,6 +56,7 @@ nav:
   - Reference:
       - File formats: formats.md
       - Game fidelity: fidelity.md
+      - Levels of detail: lod.md
       - Finding codes: check-codes.md
       - Python API: api.md
   - Project:
