@@ -22,7 +22,7 @@ The SPEC (TOML)
     frame = "clip"                 # "clip": the camera frames the whole clip; "times": only the times shown
     grid = true                    # ground grid;  axes = true: world axes;  wireframe = false
     data = ["../HomeworldData"]    # extra folders/archives to search (relative to the SPEC)
-    lod = 0
+    lod = 0                        # a level forced; or distance = 40: the level the game picks there
     times = [0.0]                  # default times
 
     known_failures = ["halberd-*", { view = "kestrel-end", reason = "driver bug" }]   # top level
@@ -54,7 +54,7 @@ framing, so an edit that changes how far a clip reaches (a wing that swings wide
 re-frame the picture: only the moved part differs, and the diff points at it. A view is
 framed anew, with a note, when ``--reframe`` is given, when the manifest has no framing for
 it (an older record), or when what the camera depends on in the SPEC changed since the
-record (its ``ship``, scenario, ``size``, ``camera``, ``frame`` or ``lod``). Re-record on
+record (its ``ship``, scenario, ``size``, ``camera``, ``frame``, ``lod`` or ``distance``). Re-record on
 purpose to accept a new framing. The pytest fixture stores the same framing beside its
 baselines as ``NAME.camera.json`` (:mod:`madview.qa.pytest_plugin`).
 
