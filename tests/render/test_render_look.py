@@ -543,7 +543,8 @@ def test_compare_side_by_side_in_sync(tmp_path, capsys):
     img = np.asarray(Image.open(out).convert("RGB"))
     assert img.shape == (90, 480, 3)
     left, right, diff = img[:, :160], img[:, 160:320], img[:, 320:]
-    assert np.array_equal(left, right)  # one camera, one time: the same ship gives the same halves
+    # one camera, one time: the same ship gives the same halves (below the "A"/"B" labels)
+    assert np.array_equal(left[16:], right[16:]) and not np.array_equal(left[:16], right[:16])
     magenta = (diff[..., 0] > 200) & (diff[..., 1] < 80) & (diff[..., 2] > 150)
     assert magenta.sum() == 0
     # B at another time of its own: the halves differ, and the overlay marks where
