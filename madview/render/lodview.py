@@ -120,7 +120,8 @@ def pick_level(ship: Ship, distance: float, scale: float = lod_model.DEFAULT_SCA
         raise MadviewError(f"{ship.name}: {p.reason} is a mesh level whose mesh did not load")
     if ship.lod is not None:
         use_level(ship, p.level)
-    mesh = lv.mesh_file if lv is not None and lv.mesh_file else ship.files.get("geo")
+    # a bare .geo or .mad (no .lod) has one level that never switches: name its file
+    mesh = lv.mesh_file if lv is not None and lv.mesh_file else ship.files.get("geo", ship.files.get("mad"))
     return Shown(p, mesh)
 
 
