@@ -103,6 +103,7 @@ def test_spec_distance_in_a_view_and_in_the_defaults(lodpack):
         ("distance = 0", "distance: expected a distance above 0"),
         ('distance = "far"', "distance: expected a distance above 0"),
         ("distance = 40\nlod = 1", "give lod (a level forced) or distance"),
+        ('distance = 40\ncamera = "10,20,300"', "camera: with distance give azimuth,elevation only"),
     ):
         bad = f'[[view]]\nname = "v"\nship = "R1/Kestrel.shp"\n{text}\n'
         with pytest.raises(MadviewError, match=msg.replace("(", r"\(").replace(")", r"\)")):

@@ -450,6 +450,10 @@ def make_view(d: dict, base: Path, where: Where, defaults: dict | None = None, *
         data=list(data or []),
         frame=get("frame", lambda v: _choice(v, where, "frame", FRAMES)) or "clip",
     )
+    if v.distance is not None and v.camera is not None and v.camera[2] is not None:
+        raise where.err(
+            "camera", "with distance give azimuth,elevation only (the camera's distance is distance's)"
+        )
     for flag in ("grid", "axes", "wireframe"):
         val = get(flag, lambda v, f=flag: _bool(v, where, f))
         if val is not None:
