@@ -305,10 +305,9 @@ def _lod_conflicts(args, cam) -> None:
     if not modes:
         return
     m = modes[0]
-    if m != "--framing" and args.lod:
-        raise UsageError(
-            f"{m}: the level comes from the distance; --lod {args.lod} forces one (give one of them)"
-        )
+    if m != "--framing" and args.lod is not None:
+        what = "the level comes from the distance" if m == "--distance" else "it shows every level"
+        raise UsageError(f"{m}: {what}; --lod {args.lod} forces one (give one of them)")
     if m != "--framing" and args.compare:
         raise UsageError(f"{m}: not with --compare (render each ship on its own)")
     if args.focus:

@@ -111,6 +111,7 @@ def test_distance_and_strip_refuse_what_they_do_not_go_with(madview_cli, ship, t
             ["--distance", "40", "--lod", "1"],
             "--distance: the level comes from the distance; --lod 1 forces one",
         ),
+        (["--lod-strip", "--lod", "0"], "--lod-strip: it shows every level; --lod 0 forces one"),
         (["--lod-scale", "1"], "--lod-scale: only with --distance or --lod-strip"),
         (["--distance", "40", "--lod-strip"], "--distance and --lod-strip: give one"),
         (["--distance", "0"], "--distance 0: expected a distance above 0"),

@@ -81,7 +81,8 @@ class SnapshotRenderer:
 
         key = (view.ship, tuple(view.data), view.lod, view.distance)
         if key not in self._ships:
-            ship = load_ship(view.ship, data=view.data, lod=view.lod)
+            # lod 0 (the SPEC's default) is load_ship's default: level 0, or the first mesh level
+            ship = load_ship(view.ship, data=view.data, lod=view.lod or None)
             shown = None
             if view.distance is not None:
                 from madview.render.lodview import pick_level
