@@ -409,6 +409,11 @@ class Player:
             cb(self, idx)
 
     # ------------------------------------------------------------------ pose
+    def set_rig(self, rig) -> None:
+        """Pose with ``rig`` from now on (another level of detail's binding): time and status kept."""
+        self.rig = rig
+        self._cache_key = self._cache_pose = None
+
     def pose(self) -> Pose:
         """The :class:`~madview.anim.pose.Pose` shown now (the rest pose when no animation shows)."""
         if self.rig is None:
