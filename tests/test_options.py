@@ -76,3 +76,25 @@ def test_the_library_parses_no_command_line():
         p.name for p in (PACKAGE / "ui").glob("*.py") if any(m.startswith("madview.qa") for m in _imports(p))
     ]
     assert ui == []
+
+
+def test_up_takes_a_negative_axis_as_its_value_on_every_command():
+    """``--up -z`` was "expected one argument" (only ``--up=-z`` worked): issue 28 item 12."""
+    from madview.cli import command_names
+
+    required = {"render": ["x.shp", "-o", "x.png"], "view": ["x.shp"]}
+    with_up = []
+    for name in command_names():
+        parser, _ = build_parser(name)
+        sub = parser._subparsers._group_actions[0].choices[name]  # type: ignore[union-attr]
+        if "--up" not in sub._option_string_actions:
+            continue
+        with_up.append(name)
+        for axis in ("-x", "-y", "-z", "-Z", "+y"):
+            args = parser.parse_args([name, *required.get(name, ["x.shp"]), "--up", axis])
+            assert args.up == axis
+            assert _options.parse_up(args.up).value == axis.lower()
+    assert {"render", "view"} <= set(with_up)
+    # a negative axis is still no option of its own, nor a typo for one
+    with pytest.raises(UsageError, match="--up '-w'"):
+        _options.parse_up(build_parser("render")[0].parse_args(["render", "x.shp", "-o", "x", "--up=-w"]).up)

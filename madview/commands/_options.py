@@ -36,10 +36,11 @@ RGBA = tuple[float, float, float, float]
 
 #: a value that starts like a negative number: ``-25,20``, ``-35``, ``-.5,10,400`` (argparse alone
 #: takes only a bare number like ``-35`` for a value, so ``--camera -25,20`` was "expected one argument")
-NEGATIVE_VALUE = re.compile(r"^-\.?\d[\d.,eE+\-]*$")
-#: values argparse must not take for options: negative numbers and ``-1:open:gun`` (so a negative
-#: tick is our one-line error, not argparse's "expected one argument")
-CLOCK_VALUE = re.compile(r"^-(\.?\d[\d.,eE+\-]*|\d+\s*:.*)$")
+#: A negative ship axis (``--up -z``) is a value too: no command has an option ``-x``, ``-y`` or ``-z``.
+NEGATIVE_VALUE = re.compile(r"^-(\.?\d[\d.,eE+\-]*|[xyzXYZ])$")
+#: values argparse must not take for options: negative numbers, negative axes and ``-1:open:gun``
+#: (so a negative tick is our one-line error, not argparse's "expected one argument")
+CLOCK_VALUE = re.compile(r"^-(\.?\d[\d.,eE+\-]*|\d+\s*:.*|[xyzXYZ])$")
 
 
 def accept_negative_values(p: argparse.ArgumentParser, pattern: re.Pattern[str] = NEGATIVE_VALUE) -> None:
@@ -48,6 +49,15 @@ def accept_negative_values(p: argparse.ArgumentParser, pattern: re.Pattern[str] 
     argparse decides whether ``-25,20`` is a value or an option with the parser's negative-number
     pattern; widening it is safe while the parser has no option spelt like a number."""
     p._negative_number_matcher = pattern  # type: ignore[attr-defined]
+
+
+def add_up_argument(p: argparse.ArgumentParser) -> None:
+    """``--up AXIS`` (:func:`parse_up`), taking a negative axis as a value: ``--up -z``."""
+    if p._negative_number_matcher not in (NEGATIVE_VALUE, CLOCK_VALUE):  # type: ignore[attr-defined]
+        accept_negative_values(p)  # both of ours take a negative axis
+    p.add_argument(
+        "--up", metavar="AXIS", help="ship axis shown as up: +x (default, the game's), -x, +y, -y, +z, -z"
+    )
 
 
 def add_ship_source_arguments(p: argparse.ArgumentParser) -> None:

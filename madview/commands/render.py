@@ -14,6 +14,7 @@ from madview.commands._options import (
     add_ship_arguments,
     add_size_argument,
     add_team_colors_argument,
+    add_up_argument,
     antialiasing,
     configure_limits,
     parse_camera,
@@ -85,9 +86,7 @@ def add_render_arguments(p: argparse.ArgumentParser) -> None:
         metavar="RGB[,RGB]",
         help="backdrop colour as hex (e.g. 202830), or top,bottom for a vertical gradient",
     )
-    p.add_argument(
-        "--up", metavar="AXIS", help="ship axis shown as up: +x (default, the game's), -x, +y, -y, +z, -z"
-    )
+    add_up_argument(p)
 
 
 def add_look_arguments(p: argparse.ArgumentParser) -> None:
