@@ -363,10 +363,32 @@ class App:
                 break
             if timeout is not None and elapsed >= timeout:
                 raise MadviewError(f"viewer: scripted run did not finish within {timeout:g} s")
+        if self.panel.pending:  # a widget event the panel never drew (a script that quit at once)
+            wid, (what, _value, _age) = next(iter(self.panel.pending.items()))
+            self.panel.pending.clear()
+            known = ", ".join(sorted(self.panel.widgets_seen())) or "none"
+            raise uinput.ScriptError(
+                f"scripted {what} event: the panel has no widget {wid!r} now (it has: {known})"
+            )
         if screenshot is not None:
             self.window.save_png(screenshot)
             self.last_screenshot = Path(screenshot)
         return 0
+
+    def _update_lod(self) -> None:
+        """The level of detail the camera's distance picks (game mode), its mesh on the GPU."""
+
+    def write_state(self, path: str | os.PathLike) -> Path:
+        """What the viewer shows now as JSON (:meth:`ViewerState.state_json`) to ``path``; an
+        existing file is replaced only with :attr:`overwrite_screenshots` (``view --force``)."""
+        import json
+
+        from madview.safefile import write_new
+
+        self._update_lod()
+        doc = self.state.state_json()
+        data = (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8")
+        return write_new(path, data, self.overwrite_screenshots)
 
     def frame(self) -> None:
         """Draw one frame (input, reload, script, clock, panel, scene, present)."""
@@ -761,6 +783,8 @@ class App:
                 self.click(ev[1], ev[2])
             elif kind == "screenshot":
                 self.screenshot(ev[1] if len(ev) > 1 else None)
+            elif kind == "state":
+                self.write_state(ev[1])
             elif kind == "call":
                 ev[1](self)
             elif kind == "quit":

@@ -22,6 +22,7 @@ Three small pieces, none of which draws anything or knows about ships:
       ("screenshot", "out.png")        # the whole window, panel included, as the events
                                        # before it left it (later ones wait a frame)
       ("click", 320, 200)              # select the object under window pixel (320, 200)
+      ("state", "now.json")            # what the viewer shows, as JSON (ViewerState.state_json)
       ("call", fn)                     # fn(app): Python API only
       ("quit",)
 
@@ -256,6 +257,7 @@ EVENT_ARITY = {
     "screenshot": (0, 1),
     "call": (1, 1),
     "click": (2, 2),
+    "state": (1, 1),
     "quit": (0, 0),
 }
 #: how each event is written in a script file (``view --help`` lists them all)
@@ -273,6 +275,7 @@ EVENT_SYNTAX = {
     "screenshot": "screenshot [PATH] (the frame as the events before it left it)",
     "call": "call FN (Python API only)",
     "click": "click X Y (select the object under window pixel X,Y)",
+    "state": "state PATH (write what the viewer shows as JSON: clip, tick, statuses, LOD...)",
     "quit": "quit",
 }
 
@@ -316,6 +319,8 @@ def check_event(ev) -> tuple:
             if len(v) != 3:
                 raise ValueError("a colour is three numbers 0..1")
             ev = (kind, str(ev[1]), v)
+        elif kind == "state":
+            ev = (kind, str(ev[1]))
         elif kind == "call" and not callable(ev[1]):
             raise ValueError("needs a callable")
     except (TypeError, ValueError) as e:

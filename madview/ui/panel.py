@@ -118,6 +118,10 @@ class Panel:
         self._last_seen = self.seen
         self.seen = set()
 
+    def widgets_seen(self) -> set[str]:
+        """The widget ids the panel drew in its last frame."""
+        return set(self.seen) | set(getattr(self, "_last_seen", set()))
+
     # -- widget helpers ---------------------------------------------------------------------
     def button(self, label: str, wid: str, enabled: bool = True, reason: str = "") -> bool:
         """A button; a scripted press of a disabled one is an error naming ``reason``."""

@@ -18,6 +18,7 @@ Importing this module loads no GL, glfw or imgui module (a test checks it).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
@@ -57,6 +58,8 @@ CHANNELS = ("x", "y", "z", "h", "p", "b")
 CURVE_SAMPLES = 160
 #: largest wall-time step one frame advances (a stall is not a quarter-minute jump)
 MAX_FRAME_DT = 0.25
+#: the most ticks the game clock's End, keys and scrubbing look ahead of the tick shown
+MAX_LOOKAHEAD = 20_000
 
 
 #: the viewer's own display toggles beside :class:`RenderOptions` -> the ViewerState attribute
@@ -269,6 +272,30 @@ class GameModel:
     def findings(self) -> list:
         return list(self.rig.findings) + list(self.machine.findings)
 
+    # the game clock's timeline ------------------------------------------------------------
+    def save(self) -> ShipState:
+        """A copy of the game's state now (the rig and the .mad shared, not copied)."""
+        return self._copy(self.machine)
+
+    def restore(self, saved: ShipState) -> None:
+        """Go back to a state :meth:`save` made (a copy of it: ``saved`` stays as it was)."""
+        m = self._copy(saved)
+        m.rig = self.rig
+        m.player.set_rig(self.rig)
+        self.machine, self.player = m, m.player
+
+    def _copy(self, m: ShipState) -> ShipState:
+        import copy
+
+        shared: list[object] = [m.rig, m.mad, m.player.rig, self.rig, m.anims, m.start_info]
+        return copy.deepcopy(m, {id(x): x for x in shared if x is not None})
+
+    def set_rig(self, rig: Rig) -> None:
+        """Bind the animation to another level's objects: the game's state stays as it is."""
+        self.rig = rig
+        self.machine.rig = rig
+        self.player.set_rig(rig)
+
     def keep_from(self, old: GameModel) -> None:
         """Carry statuses, the follow-up slot and the picks over from the model before a reload."""
         self.machine.status = dict(old.machine.status)
@@ -310,8 +337,15 @@ class ViewerState:
         self.selected_object: str | None = None
         self.ship: Ship | None = None
         self.model: GameModel | None = None
-        self.ticks = 0
+        self.ticks = 0  # the game clock's tick shown (0: the timeline's start)
         self._acc = 0.0  # wall time not yet spent on game ticks
+        #: the game clock runs with wall time (False: held; a step runs one tick)
+        self.running = True
+        #: the game clock's timeline: the game's state at tick 0, and what was done at which tick
+        #: (a request, a health change), so any tick of it can be shown again by running the game
+        self._base: ShipState | None = None
+        self._events: list[tuple[int, str, tuple]] = []
+        self.start_error: str | None = None  # why the start pose could not be applied
         self._dir = 1  # ping-pong direction
         self._passes = 0  # repeat N: passes done
         self.revision = 0  # bumped on every change the panel shows (the panel cache's key)
@@ -344,13 +378,24 @@ class ViewerState:
             if shp is None and self.start_mode != "rest":
                 self.notice = f"start {self.start_mode}: the ship has no .shp (no MadStartInfo); rest pose"
             else:
-                self.model.start(None if self.start_mode == "rest" else self.start_mode)
+                self._start(self.start_mode)
             self.model.set_clock(self.hz)
         names = self.object_names()
         if self.selected_object not in names:
             self.selected_object = names[0] if names else None
-        self.ticks, self._acc = 0, 0.0
+        self._rebase()
         self.changed()
+
+    def _start(self, mode: str) -> None:
+        """Apply the start pose; one the ship's files break (MadStartInfo naming a clip the .mad
+        lacks: the game aborts) opens at the rest pose, the error in :attr:`start_error`."""
+        assert self.model is not None
+        self.start_error = None
+        try:
+            self.model.start(None if mode == "rest" else mode)
+        except MadviewError as e:
+            self.model.start(None)
+            self.start_error = f"start {mode}: {e}; the rest pose is shown"
 
     def swap_ship(self, ship) -> None:
         """A reloaded ship: keep animation, time, play state, statuses and playback settings."""
@@ -375,6 +420,7 @@ class ViewerState:
         except AnimationNotFound:
             self.model.player.stop()
             self.notice = f"animation {name!r} is gone from the reloaded .mad: rest pose"
+        self._rebase()
 
     def set_display(self, name: str, value: Any) -> bool:
         """Set a display option: a field of :class:`RenderOptions` (``light``: a preset's name;
@@ -439,6 +485,8 @@ class ViewerState:
         if self.model is not None:
             self.model.set_clock(self.hz)
         self._apply_loop()
+        self.running = True
+        self._rebase()
         self.changed()
 
     def cycle_clock(self) -> None:
@@ -457,6 +505,8 @@ class ViewerState:
                 m.update(0.0)  # a flagged start moves no time: it happens even at speed 0
             return
         if hz is not None:
+            if not self.running:
+                return
             self._acc += dt
             step = 1.0 / hz
             n = int(self._acc / step + 1e-9)
@@ -480,6 +530,103 @@ class ViewerState:
         m.player.speed = 1.0
         m.tick()
         self.ticks += 1
+        for t, what, args in self._events:  # made at this tick before (the tick was shown again)
+            if t == self.ticks:
+                self._apply(m, what, args)
+
+    # -- the game clock's timeline ----------------------------------------------------------
+    def _rebase(self) -> None:
+        """The game clock's timeline starts here: tick 0 is the game's state now."""
+        self.ticks, self._acc = 0, 0.0
+        self._events = []
+        self._base = self.model.save() if self.model is not None and self.game_clock else None
+
+    def _log(self, what: str, *args) -> None:
+        """Something done at the tick shown (what follows it on the timeline is dropped)."""
+        if self._base is None:
+            return
+        self._events = [e for e in self._events if e[0] <= self.ticks]
+        self._events.append((self.ticks, what, args))
+
+    @staticmethod
+    def _apply(m: GameModel | ShipState, what: str, args: tuple) -> None:
+        if what == "request":
+            kind, action = args
+            if isinstance(m, GameModel):
+                m.request(kind, action)
+            else:
+                m.request(action, kind)
+        elif what == "health":
+            m.health = args[0]
+
+    def _goto(self, k: int) -> None:
+        """Show tick ``k`` of the timeline: the game run again from tick 0, doing what was done."""
+        m = self.model
+        if m is None or self._base is None:
+            return
+        m.restore(self._base)
+        evs = self._events
+        for t, what, args in evs:
+            if t == 0:
+                self._apply(m, what, args)
+        for t in range(1, max(0, int(k)) + 1):
+            m.tick()
+            for te, what, args in evs:
+                if te == t:
+                    self._apply(m, what, args)
+        self.ticks = max(0, int(k))
+        m.health = self.health  # what the slider shows is what a request made now uses
+        self.changed()
+
+    def _lookahead(self) -> int:
+        """Ticks past the one shown that End, a key or a scrub may look at: two passes through
+        the longest clip (a loop shows a whole pass), as ``pose --clock`` without ``--ticks``."""
+        mad, hz = self._mad(), self.hz or 16
+        longest = 0.0
+        for a in getattr(mad, "animations", None) or []:
+            d = float(F32(a.end) - F32(a.start))
+            if math.isfinite(d):
+                longest = max(longest, d)
+        return min(MAX_LOOKAHEAD, 2 * (int(math.ceil(longest * hz)) + 2) + 2)
+
+    def trace(self) -> list[tuple[int | None, float, bool]]:
+        """The timeline tick by tick, from tick 0 to where the game stops after the tick shown
+        (or :meth:`_lookahead` ticks past it): ``(clip shown or None, its time tau, idle)``."""
+        m = self.model
+        if m is None or self._base is None:
+            return []
+        g = m._copy(self._base)
+        evs = self._events
+        last_event = max((t for t, _, _ in evs), default=0)
+        for t, what, args in evs:
+            if t == 0:
+                self._apply(g, what, args)
+        out = [(g.current, float(g.player.tau), g.idle)]
+        stop = self.ticks + self._lookahead()
+        k = 0
+        while k < stop and not (k >= max(self.ticks, last_event) and out[-1][2]):
+            k += 1
+            g.tick()
+            for t, what, args in evs:
+                if t == k:
+                    self._apply(g, what, args)
+            out.append((g.current, float(g.player.tau), g.idle))
+        return out
+
+    def _run(self, tr) -> tuple[int, int] | None:
+        """The ticks (first, last) of the clip shown now on the timeline ``tr``: one pass of it
+        (a loop's wrap starts another); None when no clip shows."""
+        k = self.ticks
+        if k >= len(tr) or tr[k][0] is None:
+            return None
+        clip = tr[k][0]
+        a = k
+        while a > 0 and tr[a - 1][0] == clip and tr[a - 1][1] <= tr[a][1]:
+            a -= 1
+        b = k
+        while b + 1 < len(tr) and tr[b + 1][0] == clip and tr[b + 1][1] >= tr[b][1]:
+            b += 1
+        return a, b
 
     def _advance_hand(self, dt: float) -> None:
         """A clip picked by hand plays by the viewer's playback mode (smooth clock)."""
@@ -526,6 +673,10 @@ class ViewerState:
         p = self.player
         if p is None:
             return
+        if self.game_clock:
+            self.running = not self.running  # the game's clock runs or holds; the game's state is its own
+            self.changed()
+            return
         if p.current is None:
             rows = self.animation_rows()
             if rows:
@@ -550,6 +701,8 @@ class ViewerState:
             m.play_clip(name)
             self._apply_loop()
             self._select_participant()
+        self.running = True
+        self._rebase()  # the game clock: tick 0 is the clip at its start, as pose --clock --anim
         self.changed()
 
     def cycle_animation(self, direction: int) -> None:
@@ -561,18 +714,17 @@ class ViewerState:
         self.select_animation(names[(i + direction) % len(names)])
 
     def step(self, n: int) -> None:
-        """Move ``n`` frames on the file's grid (game clock: ``n`` ticks); pauses."""
+        """Move ``n`` frames on the file's grid (game clock: ``n`` game ticks, back by running the
+        game again to that tick); pauses."""
         p = self.player
-        if p is None or p.current is None:
+        if p is None or (p.current is None and not self.game_clock):
             return
-        hz = self.hz
-        if hz is not None:  # the game clock
-            p.pause()
-            tau = F32(p.tau)
-            dt = F32(1.0 / hz)
-            for _ in range(abs(int(n))):
-                tau = F32(tau + dt) if n > 0 else F32(tau - dt)
-            p.seek(float(tau) - p.start)
+        if self.game_clock:  # one game tick each, where the game goes (its end and what follows)
+            self.running = False
+            if n < 0:
+                self._goto(max(0, self.ticks + int(n)))
+            for _ in range(max(0, int(n))):
+                self.tick()
         else:
             p.step(n)
         self.changed()
@@ -582,17 +734,48 @@ class ViewerState:
         p = self.player
         if p is None or p.current is None:
             return
+        if self.game_clock:  # snap to the tick of this pass of the clip nearest ``t``
+            self.running = False
+            tr = self.trace()
+            run = self._run(tr)
+            if run is None:
+                return
+            want = float(F32(F32(p.start) + F32(t)))
+            best = min(range(run[0], run[1] + 1), key=lambda k: (abs(tr[k][1] - want), k))
+            self._goto(best)
+            return
         p.seek(t)
         p.pause()
         self.changed()
 
     def first_frame(self) -> None:
-        self.seek(0.0)
+        """Home. The game clock: the tick this pass of the clip starts at; there (or with no clip),
+        tick 0."""
+        if not self.game_clock:
+            self.seek(0.0)
+            return
+        self.running = False
+        run = self._run(self.trace())
+        self._goto(run[0] if run is not None and run[0] != self.ticks else 0)
 
     def last_frame(self) -> None:
+        """End. The game clock: the last tick this pass of the clip shows; there (or with no clip),
+        the tick where the game stops (nothing more happens: the clip's end and what follows)."""
         p = self.player
-        if p is not None and p.current is not None:
-            self.seek(p.duration)
+        if not self.game_clock:
+            if p is not None and p.current is not None:
+                self.seek(p.duration)
+            return
+        if self.model is None:
+            return
+        self.running = False
+        tr = self.trace()
+        run = self._run(tr)
+        if run is not None and run[1] != self.ticks:
+            self._goto(run[1])
+            return
+        stop = next((k for k in range(self.ticks, len(tr)) if tr[k][2]), len(tr) - 1)
+        self._goto(max(stop, self.ticks))
 
     def set_speed(self, speed: float) -> None:
         self.speed = max(0.0, float(speed))
@@ -657,6 +840,7 @@ class ViewerState:
         self.health = float(min(max(health, 0.0), 1.0))
         if self.model is not None:
             self.model.health = self.health
+            self._log("health", self.model.machine.health)
         self.changed()
 
     def request(self, kind: str, action: str) -> None:
@@ -670,6 +854,7 @@ class ViewerState:
         try:
             note = self.model.request(kind, action)
             self.notice = note
+            self._log("request", kind, action)
         except MadviewError as e:
             self.notice = str(e)
         self._apply_loop()
@@ -690,13 +875,18 @@ class ViewerState:
             raise UsageError(f"start mode {mode!r}: expected one of {', '.join(START_MODES)}")
         self.start_mode = mode
         if self.model is not None:
-            try:
-                self.model.start(None if mode == "rest" else mode)
-                self.notice = None
-            except MadviewError as e:
-                self.notice = str(e)
-        self.ticks, self._acc = 0, 0.0
+            self._start(mode)
+        self.running = True
+        self._rebase()
         self.changed()
+
+    def from_opposite(self, kind: str, action: str) -> None:
+        """``kind`` at rest in the state opposite ``action`` (what ``render --open`` starts from);
+        the game clock's timeline starts there."""
+        if self.model is not None:
+            self.model.from_opposite(kind, action)
+            self._rebase()
+            self.changed()
 
     def thresholds(self) -> dict[str, float]:
         shp = self.ship.shp if self.ship is not None else None
@@ -819,6 +1009,23 @@ class ViewerState:
         if not len(cand):
             return False
         tau = float(cand[0] if direction > 0 else cand[-1])
+        if self.game_clock:  # the first tick at or past the key (back: the last one at or before it)
+            self.running = False
+            tr = self.trace()
+            run = self._run(tr)
+            if run is None:
+                return False
+            # a key the game's ticks never reach (past the last one shown): that last tick
+            if direction > 0:
+                ks = [k for k in range(self.ticks + 1, run[1] + 1) if tr[k][1] >= tau - eps]
+                k = ks[0] if ks else (run[1] if run[1] > self.ticks else None)
+            else:
+                ks = [k for k in range(run[0], self.ticks) if tr[k][1] <= tau + eps]
+                k = ks[-1] if ks else (run[0] if run[0] < self.ticks else None)
+            if k is None:
+                return False
+            self._goto(k)
+            return True
         self.seek(float(F32(tau)) - p.start)
         return True
 
@@ -844,14 +1051,16 @@ class ViewerState:
         mad = self._mad()
         fps = float((mad.fps if mad is not None else 30.0) or 30.0)
         mode = (self.speed, self.mode, self.repeat, self.reverse)
+        tick = f", tick {self.ticks}" + ("" if self.running else " (clock held)") if self.game_clock else ""
         if p is None or p.current is None:
-            status = "no animations" if p is None else "rest pose"
-            return TimelineRow(False, 0.0, (0.0, 1.0), *mode, fps, (), status, None, self.clock)
-        status = f"{p.status}, tau {p.tau:.4f}" + (" (loops)" if p.effective_loop else "")
-        if self.game_clock:
-            status += f", tick {self.ticks}"
+            status = ("no animations" if p is None else "rest pose") + tick
+            return TimelineRow(
+                self.game_clock and self.running, 0.0, (0.0, 1.0), *mode, fps, (), status, None, self.clock
+            )
+        status = f"{p.status}, tau {p.tau:.4f}" + (" (loops)" if p.effective_loop else "") + tick
         keys = tuple(self.key_times())
-        return TimelineRow(p.playing, p.time, (0.0, p.duration), *mode, fps, keys, status, p.tau, self.clock)
+        playing = self.running if self.game_clock else p.playing
+        return TimelineRow(playing, p.time, (0.0, p.duration), *mode, fps, keys, status, p.tau, self.clock)
 
     def pose(self):
         """The pose shown now (None: no rig)."""
@@ -947,6 +1156,51 @@ class ViewerState:
             lines.append(f"animation kinds: {kinds}; BindAnimations {'yes' if shp.bind_animations else 'NO'}")
         return Summary(ship.name, tuple(ship.files.items()), tuple(lines))
 
+    def state_json(self) -> dict:
+        """What the viewer shows now, as ``state PATH`` writes it: the fields ``pose --clock
+        --json`` rows have (``tick``, ``time``, ``animation``, ``anim_time``, ``paused``, ``status``
+        of all four kinds), the cue and follow-up slot, the clock, the clip time, the health, the
+        level of detail and the start error."""
+        m, p = self.model, self.player
+        hz = self.hz
+        snap: dict[str, Any] = (
+            m.machine.snapshot()
+            if m is not None
+            else {
+                "animation": None,
+                "anim_time": None,
+                "paused": False,
+                "status": {k: "none" if k != "door" else "closed" for k in KINDS},
+                "cued": None,
+                "follow_up": None,
+                "start_pending": False,
+            }
+        )
+        out: dict[str, Any] = {
+            "ship": getattr(self.ship, "name", None),
+            "clock": self.clock,
+            "tick": self.ticks if hz is not None else None,
+            "time": self.ticks / hz if hz is not None else None,
+            "running": self.running if hz is not None else bool(p is not None and p.playing),
+        }
+        out.update(snap)
+        out["clip"] = out["animation"]
+        out["clip_time"] = p.time if p is not None and p.current is not None and snap["animation"] else None
+        out["health"] = self.health
+        out["start_mode"] = self.start_mode
+        out["start_error"] = self.start_error
+        out["notice"] = self.notice
+        out.update(self.lod_json())
+        return out
+
+    def lod_json(self) -> dict:
+        return {
+            "lod": getattr(self.ship, "lod_index", 0),
+            "lod_type": "mesh",
+            "lod_picked": False,
+            "distance": None,
+        }
+
     def overlay_text(self) -> str:
         p = self.player
         if p is None or p.current is None:
@@ -1028,8 +1282,7 @@ def apply_variant(state: ViewerState, v: Variant, anim: str | None = None) -> No
         state._check_anim(name)
         state.select_animation(name)
     if v.action and v.kind:
-        if state.model is not None:
-            state.model.from_opposite(v.kind, v.action)  # as render --open/--close: from the other end
+        state.from_opposite(v.kind, v.action)  # as render --open/--close: from the other end
         state.request(v.kind, v.action)
         if state.model is not None:
             state.model.update(0.0)  # the flagged start: the clip at its startTime, no time moved

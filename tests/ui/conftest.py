@@ -168,9 +168,10 @@ def _translation(t):
     return m
 
 
-def write_tiny_ship(folder) -> Path:
+def write_tiny_ship(folder, shp: str = TINY_SHP, clips=TINY_CLIPS) -> Path:
     """``folder/R1/Moth.shp`` (+ .lod, .mad, Moth/Rl0/LOD0/Moth.geo): a body and two folding wings
-    with Dock animations (normal and damaged, threshold 0.5), each clip 0.2 s long."""
+    with Dock animations (normal and damaged, threshold 0.5), each clip 0.2 s long (``shp`` and
+    ``clips``: other animations; every clip moves both wings)."""
     import numpy as np
 
     from madview.formats import geo, mad
@@ -204,7 +205,7 @@ def write_tiny_ship(folder) -> Path:
     tracks = []
     for name in ("Wing_L", "Wing_R"):
         frames, values = [], []
-        for clip, f0, f1 in TINY_CLIPS:
+        for clip, f0, f1 in clips:
             a, b = (rest, folded) if "Close" in clip else (folded, rest)
             frames += [f0, (f0 + f1) // 2, f1]
             values += [a[name], (a[name] + b[name]) / 2, b[name]]
@@ -213,12 +214,12 @@ def write_tiny_ship(folder) -> Path:
                 "name": name,
                 "frames": np.array(frames),
                 "values": np.array(values),
-                "animations": [c[0] for c in TINY_CLIPS],
+                "animations": [c[0] for c in clips],
             }
         )
-    m = mad.build([(c, f0, f1) for c, f0, f1 in TINY_CLIPS], tracks, fps=30.0)
+    m = mad.build([(c, f0, f1) for c, f0, f1 in clips], tracks, fps=30.0)
     (race / "Moth.mad").write_bytes(mad.write(m))
-    (race / "Moth.shp").write_text(TINY_SHP)
+    (race / "Moth.shp").write_text(shp)
     (race / "Moth.lod").write_text(TINY_LOD)
     return race / "Moth.shp"
 
@@ -226,3 +227,17 @@ def write_tiny_ship(folder) -> Path:
 @pytest.fixture
 def tiny_ship(tmp_path) -> Path:
     return write_tiny_ship(tmp_path / "ships")
+
+
+#: issue 28 item 1: a non-looping gun clip 0 -> 2.7333 s at 30 fps (not a whole number of 1/16 s)
+GUN_SHP = """; Moth.shp - a gun clip whose end falls between two game ticks
+LODFile Moth.lod
+BindAnimations TRUE
+MadGunAnims 1, Gun_Open, 1, Gun_Close, 0, 0
+"""
+GUN_CLIPS = (("Gun_Open", 0, 82), ("Gun_Close", 83, 165))
+
+
+@pytest.fixture
+def gun_ship(tmp_path) -> Path:
+    return write_tiny_ship(tmp_path / "gunship", GUN_SHP, GUN_CLIPS)

@@ -29,6 +29,7 @@ ALL_EVENTS = (
     "call",
     "quit",
     "click",
+    "state",
 )
 
 

@@ -160,11 +160,11 @@ def test_game_clock_runs_whole_float32_ticks(tiny_ship):
     for _ in range(3):
         want = F32(want + F32(1 / 16))
     assert st.player.tau == float(want)
-    st.step(-1)  # on the game clock a step is one tick
-    assert st.player.tau == float(F32(want - F32(1 / 16))) and st.player.paused
-    st.step(+1)  # past the end (0.25 > 0.2): held at the end, as the clip's window ends there
+    st.step(-1)  # on the game clock a step is one tick (back: the game run again to tick 2)
+    assert st.player.tau == float(F32(want - F32(1 / 16))) and not st.running and st.ticks == 2
+    st.step(+1)  # tick 3 again: 0.1875; tick 4 would be 0.25 > 0.2: the game stops the clip there
     st.step(+1)
-    assert st.player.time == pytest.approx(0.2, abs=1e-6)
+    assert st.ticks == 4 and st.current_animation is None  # the rest pose, as the game shows it
     st.set_clock("64")
     assert st.hz == 64
     with pytest.raises(UsageError, match="clock"):
@@ -228,3 +228,82 @@ def test_display_options_are_the_renderers_own_type(tiny_ship):
     pair = StatePair(st, _state(tiny_ship))
     pair.set_display("wireframe", True)
     assert pair.b.display is st.display and pair.b.display.wireframe
+
+
+def _pose_rows(ship, *args):
+    """``pose --clock ... --json`` rows, as the command writes them."""
+    import json
+
+    r = subprocess.run(
+        [sys.executable, "-m", "madview", "pose", str(ship), *args, "--json"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=60,
+    )
+    assert r.returncode == 0, r.stderr
+    return [json.loads(line) for line in r.stdout.splitlines()]
+
+
+SHARED = ("tick", "time", "animation", "anim_time", "paused", "status")
+
+
+def _same(row, state):
+    return {k: row[k] for k in SHARED} == {k: state[k] for k in SHARED}
+
+
+def test_game_clock_steps_go_where_the_games_ticks_go(gun_ship):
+    """Issue 28 item 1: a gun clip 0 -> 2.7333 s stepped at 16 Hz shows what pose --clock shows,
+    row by row, up to and past its end (status open, the rest pose), and back."""
+    rows = _pose_rows(gun_ship, "--clock", "16", "--open", "gun")
+    assert len(rows) == 46 and rows[44]["anim_time"] == 2.6875 and rows[45]["status"]["gun"] == "open"
+    st = _state(gun_ship)
+    st.set_clock("16")
+    st.set_speed(0.0)
+    seen = [st.state_json()]
+    st.request("gun", "open")  # made at tick 0: tick 1 starts the clip, as pose's --open
+    for _ in range(len(rows) - 1):
+        st.step(+1)
+        seen.append(st.state_json())
+    assert [s["tick"] for s in seen] == list(range(len(rows)))
+    bad = [k for k, (r, s) in enumerate(zip(rows, seen)) if not _same(r, s)]
+    assert bad == [], (rows[bad[0]], seen[bad[0]])
+    assert seen[-1]["clip"] is None and seen[-1]["cued"]["animation"] == "Gun_Open"
+    # back, one tick at a time, by running the game again
+    st.step(-3)
+    assert _same(rows[42], st.state_json())
+    # Home: the tick the clip starts at, then tick 0; End: its last shown tick, then the game's stop
+    st.first_frame()
+    assert st.ticks == 1 and st.player.time == 0.0
+    st.first_frame()  # tick 0 with the request made there: cued, its start flagged
+    now = st.state_json()
+    assert now["tick"] == 0 and now["clip"] is None and now["start_pending"]
+    assert now["status"]["gun"] == "opening"
+    st.last_frame()  # no clip shown at tick 0: End is where the game stops
+    assert st.ticks == 45 and _same(rows[45], st.state_json())
+    st.first_frame()
+    st.step(+3)
+    st.last_frame()  # in the clip: the last tick it is shown at, still opening
+    assert st.ticks == 44 and _same(rows[44], st.state_json())
+    st.last_frame()
+    assert st.ticks == 45 and _same(rows[45], st.state_json())
+    # scrubbing snaps to a tick of this pass of the clip
+    st.first_frame()
+    st.first_frame()
+    st.step(+5)
+    st.seek(1.0)
+    assert st.ticks == 17 and _same(rows[17], st.state_json())
+    st.seek(2.7333)  # the clip's end is between two ticks: the last one it is shown at
+    assert st.ticks == 44 and st.player.tau == 2.6875
+    # keys: the first tick at or past the next key (the tiny ship's keys are at frames 0, 41, 82)
+    st.first_frame()
+    st.select_object("Wing_L")
+    assert st.next_key(+1) and st.ticks == 1 + 22 and st.player.tau == 1.375  # 41/30 = 1.3667
+    assert st.next_key(+1) and st.ticks == 44  # the end key is never reached: the last tick before
+    assert not st.next_key(+1)
+    assert st.next_key(-1) and st.player.tau == 1.3125  # the last tick at or before 41/30
+    # ten steps from the request: ten ticks, the tick counter and the clip agree
+    st.first_frame()
+    st.first_frame()
+    st.step(+10)
+    assert _same(rows[10], st.state_json()) and st.timeline().status.endswith("tick 10 (clock held)")
