@@ -652,6 +652,10 @@ class App:
             return "reloading..."
         return self._reload_note or f"watching {len(r.files)} file(s)"
 
+    def other_side(self) -> list[str]:
+        """Lines about the other side of a comparison (its clip, statuses, picks); none here."""
+        return []
+
     def view_titles(self) -> list[tuple[float, float, str]]:
         """``[(x, y, text)]`` in scene pixels written over the scene (a comparison names its halves)."""
         return []

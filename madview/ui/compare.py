@@ -84,9 +84,30 @@ class CompareApp(App):
             (w + DIVIDER + 8.0, self.pair.b, self.variants[1]),
         ):
             name = getattr(st.ship, "name", "?")
-            what = v.text or (st.current_animation or "rest pose")
+            shown = st.current_animation or "rest pose"
+            what = f"{v.text}: {shown}" if v.text and v.text != shown else shown
             out.append((x, 56.0, f"{'A' if x < w else 'B'}: {name}  {what}"))
         return out
+
+    def other_side(self) -> list[str]:
+        """Side B in the panel (which drives A): its clip, and each kind's status and pick."""
+        b = self.pair.b
+        m = b.machine_row()
+        lines = [
+            f"{getattr(b.ship, 'name', '?')}: {m.current or '(rest pose)'}"
+            + ("  paused" if m.paused and m.current else "")
+        ]
+        for row in b.kind_rows():
+            if not row.declared:
+                continue
+            line = f"{row.label}: {row.status}"
+            if row.picked_name:
+                what = "damaged variant" if row.damaged else "normal"
+                line += f", picked {row.picked_name} ({row.action}, {what})"
+            lines.append(line)
+        if b.notice:
+            lines.append(b.notice)
+        return lines
 
     def _draw_scene(self) -> None:
         target = self.window.target

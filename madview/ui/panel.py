@@ -38,6 +38,8 @@ from madview.ui.input import ScriptError
 from madview.ui.state import CLOCK_LABELS, CLOCKS, PLAYBACK_LABELS, PLAYBACK_MODES
 
 PANEL_WIDTH = 390
+#: older widget ids scripts may still use -> the widget's id now
+ALIASES = {"loop": "playback"}
 #: seconds between updates of the frame-time readout (a number that changes every frame would
 #: make the UI layer be rasterised every frame)
 FRAME_TEXT_INTERVAL = 0.5
@@ -76,10 +78,13 @@ class Panel:
         self.curve_hover: str | None = None  # the curves window's key tooltip last frame
         self.curve_keys: list[tuple[str, int, float, float]] = []  # (channel, key, screen x, y) drawn
         self._frame_text: tuple[float, str] | None = None  # the curves window's key tooltip last frame
+        #: id -> (label, its width, the room right of the widget, moved to a line of its own): last frame
+        self.labels: dict[str, tuple[str, float, float, bool]] = {}
 
     # -- scripted widget events -------------------------------------------------------------
     def inject(self, kind: str, wid: str, value=None) -> None:
         """Queue a widget event; it applies when the widget is next drawn."""
+        wid = ALIASES.get(wid, wid)
         self.pending[wid] = (kind, value, 0)
 
     def _take(self, wid: str, kind: str):
@@ -139,9 +144,27 @@ class Panel:
             got = False
         return bool(clicked or got)
 
+    def _label(self, label: str, wid: str) -> str:
+        """The ImGui label of a widget whose label goes right of it: the label itself when it fits
+        in the room the item width leaves; else the label on a line of its own above the widget
+        (ImGui would cut it at the panel's edge: "onion skin +-fra")."""
+        imgui = _imgui()
+        room = (
+            imgui.get_content_region_avail().x
+            - imgui.calc_item_width()
+            - imgui.get_style().item_inner_spacing.x
+        )
+        width = imgui.calc_text_size(label).x
+        moved = width > room
+        self.labels[wid] = (label, float(width), float(room), moved)
+        if not moved:
+            return f"{label}##{wid}"
+        imgui.text(label)
+        return f"##{wid}"
+
     def slider_int(self, label: str, wid: str, value: int, lo: int, hi: int):
         imgui = _imgui()
-        changed, v = imgui.slider_int(f"{label}##{wid}", int(value), int(lo), int(hi))
+        changed, v = imgui.slider_int(self._label(label, wid), int(value), int(lo), int(hi))
         got, inj = self._take(wid, "slider")
         if got:
             return True, int(round(float(inj)))
@@ -149,7 +172,7 @@ class Panel:
 
     def slider(self, label: str, wid: str, value: float, lo: float, hi: float, fmt: str = "%.3f"):
         imgui = _imgui()
-        changed, v = imgui.slider_float(f"{label}##{wid}", float(value), float(lo), float(hi), fmt)
+        changed, v = imgui.slider_float(self._label(label, wid), float(value), float(lo), float(hi), fmt)
         got, inj = self._take(wid, "slider")
         if got:
             return True, float(inj)
@@ -169,7 +192,7 @@ class Panel:
         idx = options.index(current) if current in options else -1
         preview = labels[idx] if idx >= 0 else "-"
         changed, value = False, current
-        if imgui.begin_combo(f"{label}##{wid}", preview):
+        if imgui.begin_combo(self._label(label, wid), preview):
             for i, (opt, lab) in enumerate(zip(options, labels)):
                 sel, _ = imgui.selectable(f"{lab}##{wid}{i}", i == idx)
                 if sel and opt != current:
@@ -187,7 +210,7 @@ class Panel:
 
     def color(self, label: str, wid: str, rgb):
         imgui = _imgui()
-        changed, v = imgui.color_edit3(f"{label}##{wid}", [float(c) for c in rgb])
+        changed, v = imgui.color_edit3(self._label(label, wid), [float(c) for c in rgb])
         got, inj = self._take(wid, "color")
         if got:
             return True, tuple(float(c) for c in inj)
@@ -390,7 +413,7 @@ class Panel:
             )
             return
         changed, v = self.select(
-            "playback", "loop", t.mode, list(PLAYBACK_MODES), [PLAYBACK_LABELS[m] for m in PLAYBACK_MODES]
+            "playback", "playback", t.mode, list(PLAYBACK_MODES), [PLAYBACK_LABELS[m] for m in PLAYBACK_MODES]
         )
         if changed:
             st.set_mode(v)
@@ -448,6 +471,10 @@ class Panel:
             changed, v = self.select("start", "start", app.state.start_mode, modes)
             if changed:
                 app.state.set_start_mode(v)
+        if app.state.start_error:
+            imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*ERROR_RGBA))
+            imgui.text_wrapped(f"error: {app.state.start_error}")
+            imgui.pop_style_color()
         m = app.state.machine_row()
         dim = imgui.ImVec4(*DIM_RGBA)
         imgui.text(f"current: {m.current or '(rest pose)'}" + ("  paused" if m.paused and m.current else ""))
@@ -480,8 +507,18 @@ class Panel:
                 imgui.text_wrapped(f"picked {row.picked_name} ({row.action}, {what})")
                 if row.reason and imgui.is_item_hovered():
                     imgui.set_tooltip(row.reason)
+            if row.note:
+                imgui.text_wrapped(row.note)
             imgui.pop_style_color()
             imgui.pop_id()
+        other = app.other_side()
+        if other:
+            imgui.separator()
+            imgui.text("side B")
+            for line in other:
+                imgui.text_colored(dim, "  ")
+                imgui.same_line()
+                imgui.text_wrapped(line)
 
     def _threshold_marks(self, thresholds: dict) -> None:
         if not thresholds:

@@ -103,6 +103,7 @@ class KindRow:
     action: str | None = None
     damaged: bool = False
     reason: str | None = None  # why that clip (health vs threshold)
+    note: str | None = None  # one line when the pick needs saying why (a start clip of another kind)
 
 
 @dataclass(frozen=True)
@@ -395,7 +396,20 @@ class ViewerState:
             self.model.start(None if mode == "rest" else mode)
         except MadviewError as e:
             self.model.start(None)
-            self.start_error = f"start {mode}: {e}; the rest pose is shown"
+            self.start_error = self._start_problem(mode, e)
+
+    def _start_problem(self, mode: str, e: MadviewError) -> str:
+        """One line, as ``check`` words it: which MadStartInfo name the .mad lacks, and what it has."""
+        si = getattr(self.ship.shp if self.ship is not None else None, "start_info", None)
+        name = None if si is None else (si.placed_name if mode == "placed" else si.built_name)
+        mad = self._mad()
+        if name is None or mad is None:
+            return f"start {mode}: {e}; the viewer shows the rest pose"
+        have = ", ".join(a.name for a in mad.animations) or "none"
+        return (
+            f"MadStartInfo ({mode}) names {name!r}, which the .mad lacks (it has {have}): the game "
+            "aborts; the viewer shows the rest pose"
+        )
 
     def swap_ship(self, ship) -> None:
         """A reloaded ship: keep animation, time, play state, statuses and playback settings."""
@@ -935,9 +949,27 @@ class ViewerState:
                     action=pick.action if pick else None,
                     damaged=pick.damaged if pick else False,
                     reason=pick.reason if pick else None,
+                    note=self._start_note(kind, pick),
                 )
             )
         return rows
+
+    def _start_note(self, kind: str, pick: Pick | None) -> str | None:
+        """Why a start clip shows in ``kind``'s row when the .shp lists it under another kind
+        (a Probe built: its Special clip paused at its start, and the game sets Dock closed)."""
+        if pick is None or pick.action != "start" or self.model is None:
+            return None
+        m = self.model.machine
+        groups = ("open", "close", "damaged_open", "damaged_close")
+        if any(pick.name in m.group(kind, g) for g in groups):
+            return None
+        owners = [KIND_KEYS[k] for k in KINDS if any(pick.name in m.group(k, g) for g in groups)]
+        whose = f"a {' and '.join(owners)} clip" if owners else "a clip no animation kind lists"
+        race, name = m.race or "?", m.ship_name or "?"
+        return (
+            f"{pick.name} is {whose}: MadStartInfo ({self.start_mode}) pauses it at its start, and the "
+            f"game sets {kind} {self.model.status(kind)} for a {race} {name} started {self.start_mode}"
+        )
 
     def machine_row(self) -> MachineRow:
         p = self.player

@@ -307,3 +307,47 @@ def test_game_clock_steps_go_where_the_games_ticks_go(gun_ship):
     st.first_frame()
     st.step(+10)
     assert _same(rows[10], st.state_json()) and st.timeline().status.endswith("tick 10 (clock held)")
+
+
+def _broken(tiny_ship):
+    """The tiny ship with MadStartInfo built naming a clip the .mad lacks (issue 28 item 11)."""
+    text = tiny_ship.read_text().replace(
+        "MadStartInfo 0 , Wings_Open , 1 , Wings_Open", "MadStartInfo 0 , x , 1 , Mech"
+    )
+    tiny_ship.write_text(text)
+    return tiny_ship
+
+
+def test_a_start_clip_the_mad_lacks_opens_at_the_rest_pose_with_the_error(tiny_ship):
+    st = _state(_broken(tiny_ship))  # no --start: the .shp says built
+    assert st.start_mode == "built" and st.current_animation is None
+    assert "'Mech'" in st.start_error and "Wings_Open" in st.start_error and "rest pose" in st.start_error
+    assert st.state_json()["start_error"] == st.start_error
+    st.set_start_mode("rest")
+    assert st.start_error is None
+    st.set_start_mode("built")
+    assert "'Mech'" in st.start_error
+    st.request("dock", "open")  # the rest of the ship works
+    st.advance(0.0)
+    assert st.current_animation == "Wings_Open"
+
+
+def test_a_start_clip_of_another_kind_says_why_it_shows_in_this_row(tmp_path):
+    """An R1 Probe started built: its Special clip paused at its start, Dock set closed by the game."""
+    from tests.ui.conftest import write_tiny_ship
+
+    shp = write_tiny_ship(
+        tmp_path / "probe",
+        "LODFile Moth.lod\nBindAnimations TRUE\n"
+        "MadSpecialCaseAnims 1, Wings_Open, 1, Wings_Close, 0, 0\n"
+        "MadStartInfo 0 , x , 1 , Wings_Open\n",
+    )
+    for ext in (".shp", ".mad"):
+        shp.with_suffix(ext).rename(shp.with_name("Probe" + ext))
+    st = _state(shp.with_name("Probe.shp"))
+    by = {r.kind: r for r in st.kind_rows()}
+    assert by["dock"].status == "closed" and by["dock"].picked_name == "Wings_Open"
+    assert by["dock"].action == "start"
+    note = by["dock"].note
+    assert note and "MadSpecialCaseAnims" in note and "R1 Probe" in note and "dock closed" in note
+    assert by["special"].note is None and by["gun"].note is None
