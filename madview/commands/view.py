@@ -8,7 +8,13 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from madview.commands._options import add_data_argument, add_size_argument, parse_size
+from madview.commands._options import (
+    add_data_argument,
+    add_size_argument,
+    add_up_argument,
+    parse_size,
+    parse_up,
+)
 from madview.errors import UsageError
 from madview.ui.input import EVENT_SYNTAX
 
@@ -102,6 +108,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="onion skin: ghosts of the moving objects at -N..+N frames (default 0: off; O toggles)",
     )
     p.add_argument("--curves", action="store_true", help="open the curves window (V toggles it)")
+    add_up_argument(p)
+    p.add_argument(
+        "--focus", metavar="OBJECT", help="frame the camera on OBJECT and its children over the clip (F, R)"
+    )
+    p.add_argument("--isolate", metavar="OBJECT", help="draw only OBJECT's triangles")
+    p.add_argument(
+        "--turntable",
+        action="store_true",
+        help="orbit the camera about the up axis: one turn over the clip playing (8 s with none)",
+    )
     p.add_argument("--no-panel", action="store_true", help="start with the panel hidden (H shows it)")
     p.add_argument("--no-watch", action="store_true", help="do not reload when the files change")
     p.add_argument(
@@ -142,6 +158,7 @@ def check_findings(source: str, data: list[str]) -> list[Finding]:
 
 def run(args: argparse.Namespace) -> int:
     size = parse_size(args.size, lo=16, hi=16384)  # a window: larger than render's images
+    up = parse_up(args.up)
     if args.exit_after is not None and args.exit_after < 0:
         raise UsageError("--exit-after must be >= 0")
     if not 0.0 <= args.health <= 1.0:
@@ -195,6 +212,10 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             samples=args.samples,
             check=check_findings,
+            up=up,
+            focus=args.focus,
+            isolate=args.isolate,
+            turntable=args.turntable,
         )
     except BaseException:
         for link in (journal, control):

@@ -40,6 +40,7 @@ from madview.ui.window import Window, probe_display
 if TYPE_CHECKING:
     from madview.findings import Finding
     from madview.render.camera import OrbitCamera
+    from madview.render.offscreen import Up
     from madview.render.scene import GpuScene
     from madview.ui.control import ControlServer
     from madview.ui.journal import Journal
@@ -58,6 +59,8 @@ UI_SETTLE_FRAMES = 3
 REFINE_SAMPLES = 4
 #: poses sampled per animation for its bounds (the ground grid holds still while it plays)
 BOUNDS_SAMPLES = 24
+#: seconds one turntable turn takes when no clip plays (with one: the clip's length)
+TURNTABLE_PERIOD = 8.0
 #: --backend -> (glfw platform, GL context API)
 WINDOW_BACKENDS = {
     "auto": ("auto", "auto"),
@@ -146,6 +149,10 @@ class App:
         journal: Journal | None = None,
         control: ControlServer | None = None,
         check: Check | None = None,
+        up: Up | None = None,
+        focus: str | None = None,
+        isolate: str | None = None,
+        turntable: bool = False,
     ):
         self.stats = FrameStats()
         #: ``view --events``: what happened when (madview.ui.journal); ``view --control``: the link
@@ -155,6 +162,16 @@ class App:
         self._frame_note: dict | None = None  # what the next drawn frame is the first to show
         self._check_due = False
         self.data = list(data or [])
+        from madview.render.offscreen import Up, up_matrix
+
+        #: as ``render``'s options: the ship axis shown as up, the object framed, the one drawn
+        self.up = up if up is not None else Up.PLUS_X
+        self._up = up_matrix(self.up)
+        self.focus = focus
+        self.isolate = isolate
+        #: the camera orbits the up axis: one turn over the clip playing (else over TURNTABLE_PERIOD s)
+        self.turntable = bool(turntable)
+        self._masks: dict[tuple[int, str, bool], np.ndarray] = {}
         self.seed = seed
         self._samples_arg = samples
         if start is not None and start not in START_MODES:
@@ -250,6 +267,8 @@ class App:
             )
             self.gpu: GpuScene | None = None
             self._setup_gpu(ship)
+            self._mask(self.focus, True, "--focus")  # a name the ship lacks: one line, exit 2
+            self._mask(self.isolate, False, "--isolate")
             self.reset_view()
             self._start_check()
             self.reloader: Reloader | None = None
@@ -400,6 +419,7 @@ class App:
         self._take_control()
         ran = self._run_events()
         self.state.advance(dt)
+        self._turn_table(dt)
         # the panel is built (ImGui frame, widgets, draw data) only when it may look different:
         # after input, an action, a scripted event, or every UI_REFRESH_INTERVAL while time runs;
         # other frames show the cached UI layer (a software rasteriser's frame is mostly the scene)
@@ -431,6 +451,16 @@ class App:
         self._pending_screenshots.clear()
         if build:
             self.panel.end_frame()
+
+    def _turn_table(self, dt: float) -> None:
+        """``--turntable``: the camera orbits the up axis, one turn over the clip playing."""
+        if not self.turntable or self.camera is None or dt <= 0:
+            return
+        p = self.state.player
+        period = (
+            p.duration if p is not None and p.current is not None and p.duration > 0 else TURNTABLE_PERIOD
+        )
+        self.camera = self.camera.orbit(360.0 * min(dt, 0.25) / period, 0.0)
 
     def _opaque_ui_rects(self) -> list[tuple[int, int, int, int]]:
         """The panel's rectangle in framebuffer pixels (its window is opaque), when shown."""
@@ -610,14 +640,24 @@ class App:
         from madview.render.camera import OrbitCamera
 
         cam = self.camera or OrbitCamera()
-        lo, hi = self._bounds()
-        self.camera = cam.frame_bounds(lo, hi, aspect=self._aspect)
+        self.camera = self._framed(cam, rest=False)
+
+    def _framed(self, cam, rest: bool):
+        """``cam`` aimed at the ship (``--focus``: at that object), its clip planes keeping all of it."""
+        lo, hi = self._bounds(rest=rest, focus=self.focus is not None)
+        cam = cam.frame_bounds(lo, hi, aspect=self._aspect)
+        if self.focus is not None:
+            from dataclasses import replace
+
+            from madview.render.offscreen import focus_radius
+
+            cam = replace(cam, radius=focus_radius(cam, *self._bounds(rest=rest)))
+        return cam
 
     def reset_view(self) -> OrbitCamera:
         from madview.render.camera import OrbitCamera
 
-        lo, hi = self._bounds(rest=True)
-        self.camera = cam = OrbitCamera().frame_bounds(lo, hi, aspect=self._aspect)
+        self.camera = cam = self._framed(OrbitCamera(), rest=True)
         return cam
 
     def view_preset(self, name: str) -> None:
@@ -637,7 +677,7 @@ class App:
         size = self.scene_size()
         if not (0 <= px < size[0] and 0 <= py < size[1]):
             return None
-        return self.state.pick(self.gpu.scene, self.camera, size, px, py)
+        return self.state.pick(self.gpu.scene, self.camera, size, px, py, world=self.world_matrices())
 
     # -- what the panel reads -----------------------------------------------------------------
     def summary(self):
@@ -673,17 +713,35 @@ class App:
         return anchor_labels(self.gpu.scene.object_names, world, self.camera, self.scene_size())
 
     def world_matrices(self) -> np.ndarray | None:
+        """The world matrices drawn now (turned so :attr:`up` points up)."""
         pose = self.state.pose()
-        if pose is not None:
-            return pose.world
-        return self._rest_world()
+        return self._turned(pose.world if pose is not None else self._rest_world())
+
+    def _turned(self, world):
+        if world is None or self.up.value == "+x":
+            return world
+        from madview.render.offscreen import apply_up
+
+        return apply_up(world, self.up)
+
+    def _mask(self, name: str | None, children: bool, what: str) -> np.ndarray | None:
+        """``--focus``/``--isolate``'s objects in the scene drawn now (None: not asked)."""
+        if name is None or self.gpu is None:
+            return None
+        key = (id(self.gpu), name, children)
+        m = self._masks.get(key)
+        if m is None:
+            from madview.render.offscreen import object_mask
+
+            m = self._masks[key] = object_mask(self.gpu.scene, name, children=children, what=what)
+        return m
 
     def object_matrices(self):
         r = self.state.object_row()
         if r is None:
             return None
         if self.state.pose() is None:
-            world = self._rest_world()
+            world = self._turned(self._rest_world())
             i = self.state.object_names().index(r.name)
             return r.local, (world[i] if world is not None else r.world), False
         return r.local, r.world, r.animated
@@ -820,24 +878,31 @@ class App:
         except Exception:
             return False
 
-    def _bounds(self, rest: bool = False):
-        """(min, max) of the rest pose, or of every pose the current animation goes through."""
+    def _bounds(self, rest: bool = False, focus: bool = False):
+        """(min, max) of the rest pose, or of every pose the current animation goes through
+        (``focus``: of the ``--focus`` object and its children only, what the camera frames)."""
         if self.gpu is None:
             return np.full(3, -1.0, np.float32), np.full(3, 1.0, np.float32)
         p = self.state.player
         anim = None if (rest or p is None) else p.current
-        key = (anim, self.gpu.n_objects)
+        key = (anim, id(self.gpu), focus)
         b = self._bounds_cache.get(key)
         if b is None:
             scene = self.gpu.scene
-            rest_w = scene.rest_world()
+            rest_w = self._turned(scene.rest_world())
             rig = self.state.rig
             if anim is None or p is None or rig is None:
-                b = scene.bounds(rest_w)
+                worlds = rest_w[None]
             else:
                 taus = np.linspace(p.start, p.end, BOUNDS_SAMPLES)
-                worlds = rig.pose_batch(anim, taus)
-                b = scene.bounds(np.concatenate([worlds, rest_w[None]]))
+                worlds = np.concatenate([self._turned(rig.pose_batch(anim, taus)), rest_w[None]])
+            mask = self._mask(self.focus, True, "--focus") if focus else None
+            if mask is not None:
+                from madview.render.offscreen import subset_bounds
+
+                b = subset_bounds(scene, worlds, mask)
+            else:
+                b = scene.bounds(worlds)
             self._bounds_cache[key] = b
         return b
 
@@ -855,6 +920,7 @@ class App:
         bounds = self._bounds()
         cam = self.camera
         ghosts = self.ghosts()
+        visible = self._mask(self.isolate, False, "--isolate")
         key = (
             id(self.gpu),
             size,
@@ -864,6 +930,7 @@ class App:
             np.asarray(cam.target).tobytes(),
             (d.wireframe, d.normals, d.grid, d.axes, d.pivots, d.light, d.ghosts),
             b"".join(np.asarray(g.world).tobytes() for g in ghosts),
+            None if visible is None else visible.tobytes(),
         )
         last, self._last_scene_key = self._last_scene_key, key
         if key == self._scene_key:  # a still picture is drawn once, then only copied
@@ -885,10 +952,11 @@ class App:
                 framebuffer=self._direct_target(target),
                 size=size,
                 ghosts=ghosts,
+                visible=visible,
             )
             return
         self.renderer.resize(size)  # only here: a resize loses the offscreen picture _scene_key names
-        self.renderer.draw(self.gpu, world, cam, opts, bounds, ghosts=ghosts)
+        self.renderer.draw(self.gpu, world, cam, opts, bounds, ghosts=ghosts, visible=visible)
         still = self._still_fbo(size)
         self._scene_key = key
         ctx.copy_framebuffer(still, self.renderer.framebuffer)  # resolves MSAA, once
@@ -923,7 +991,7 @@ class App:
         for k, world in self.state.ghost_poses(n):
             fade = 1.0 - 0.6 * (abs(k) - 1) / max(1, n)
             colour = (0.35, 0.7, 1.0) if k < 0 else (1.0, 0.62, 0.25)
-            out.append(Ghost(world, moving, colour, 0.32 * fade))
+            out.append(Ghost(self._turned(world), moving, colour, 0.32 * fade))
         return out
 
     def _clear_target(self, target) -> None:

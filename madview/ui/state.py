@@ -990,10 +990,12 @@ class ViewerState:
         self.selected_object = name
         self.changed()
 
-    def pick(self, scene, camera, size, x: float, y: float) -> str | None:
-        """Select the object under scene pixel (x, y) (see :func:`pick_object`); None: nothing there."""
-        pose = self.pose()
-        world = pose.world if pose is not None else scene.rest_world()
+    def pick(self, scene, camera, size, x: float, y: float, world=None) -> str | None:
+        """Select the object under scene pixel (x, y) (see :func:`pick_object`) of the ship drawn at
+        ``world`` (default: the pose shown); None: nothing there."""
+        if world is None:
+            pose = self.pose()
+            world = pose.world if pose is not None else scene.rest_world()
         name = pick_object(scene, world, camera, size, x, y)
         if name is not None:
             self.select_object(name)

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
@@ -96,3 +97,49 @@ def test_compare_shows_side_bs_picked_clip(make_compare, tiny_ship):
     titles = [t for _x, _y, t in app.view_titles()]
     assert titles[1].startswith("B: Moth") and "Wings_Open_Damaged" in titles[1]
     assert "Wings_Open" in titles[0] and "Damaged" not in titles[0]
+
+
+def _drawn(img, x1):
+    bg = np.array([15, 17, 20])
+    return int((np.abs(img[:, :x1].astype(int) - bg).sum(axis=2) > 40).sum())
+
+
+def test_up_focus_isolate_and_turntable_mean_what_render_means(make_app, tiny_ship):
+    from madview.render.offscreen import Up, apply_up
+
+    plain = make_app(tiny_ship, start="rest", size=(800, 500))
+    plain.run(max_frames=3)
+    rest = plain.world_matrices()
+    area = _drawn(plain.window.read_image(), int(plain.panel.rect[0]))
+    plain.close()
+    app = make_app(tiny_ship, start="rest", size=(800, 500), up=Up.MINUS_Z, isolate="Wing_L", focus="Wing_R")
+    app.run(max_frames=3)
+    assert np.allclose(app.world_matrices(), apply_up(rest, Up.MINUS_Z))
+    # framed on Wing_R (turned: its pivot at ship y=+4 is drawn at z... wherever -z up puts it)
+    wing_r = app.world_matrices()[2, :3, 3]
+    assert np.linalg.norm(np.asarray(app.camera.target) - wing_r) < 0.5
+    # only Wing_L's triangles are drawn: far fewer pixels than the whole ship
+    assert 0 < _drawn(app.window.read_image(), int(app.panel.rect[0])) < 0.5 * area
+    app.close()
+    spin = make_app(tiny_ship, start="rest", size=(640, 400), turntable=True)
+    spin.run(max_frames=2)
+    az = spin.camera.azimuth
+    spin.feed([("wait", 0.3)])
+    spin.run(until_idle=True, timeout=10)
+    assert spin.camera.azimuth != az
+
+
+def test_view_takes_render_s_up_focus_isolate_and_turntable(xdisplay, tiny_ship):
+    r = subprocess.run(
+        [
+            sys.executable, "-m", "madview", "view", str(tiny_ship), "--up", "-y", "--focus", "Body",
+            "--isolate", "Body", "--turntable", "--exit-after", "0.2", "--size", "400x300",
+        ],
+        capture_output=True, text=True, cwd=REPO, timeout=60,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run(
+        [sys.executable, "-m", "madview", "view", str(tiny_ship), "--isolate", "Nope", "--exit-after", "0"],
+        capture_output=True, text=True, cwd=REPO, timeout=60,
+    )  # fmt: skip
+    assert r.returncode == 2 and "--isolate 'Nope': no such object" in r.stderr
