@@ -59,6 +59,8 @@ UI_SETTLE_FRAMES = 3
 REFINE_SAMPLES = 4
 #: poses sampled per animation for its bounds (the ground grid holds still while it plays)
 BOUNDS_SAMPLES = 24
+#: the tint over the parts a level of detail leaves still (where LOD 0's animation moves them)
+STILL_RGB = (1.0, 0.2, 0.2)
 #: seconds one turntable turn takes when no clip plays (with one: the clip's length)
 TURNTABLE_PERIOD = 8.0
 #: --backend -> (glfw platform, GL context API)
@@ -266,6 +268,10 @@ class App:
                 None  # (size, framebuffer, renderbuffer): the refined still picture, resolved
             )
             self.gpu: GpuScene | None = None
+            self._gpu_levels: dict[int, GpuScene] = {}  # level -> its scene (the one drawn among them)
+            self._gpu_level = 0
+            #: highlight the parts the level drawn leaves still (where LOD 0 moves them)
+            self.show_still = True
             self._setup_gpu(ship)
             self._mask(self.focus, True, "--focus")  # a name the ship lacks: one line, exit 2
             self._mask(self.isolate, False, "--isolate")
@@ -296,15 +302,36 @@ class App:
         return files
 
     def _setup_gpu(self, ship) -> None:
-        """The GPU scene for ``ship`` (None: an empty view)."""
+        """The GPU scene for ``ship``'s level drawn (None: an empty view); the scenes of the ship
+        before (every level's) are released once the new one is up."""
         from madview.render.scene import GpuScene
 
-        old_gpu = self.gpu
-        self.gpu = GpuScene(self.ctx, self._scene_data(ship)) if ship is not None else None
+        new = GpuScene(self.ctx, self._scene_data(ship)) if ship is not None else None
+        old = [g for g in (self.gpu, *self._gpu_levels.values()) if g is not None and g is not new]
+        self.gpu = new
+        self._gpu_level = int(getattr(ship, "lod_index", 0))
+        self._gpu_levels = {self._gpu_level: new} if new is not None else {}
         self._scene_key = None
-        if old_gpu is not None:
-            old_gpu.release()
+        for g in {id(g): g for g in old}.values():
+            g.release()
         self._bounds_cache = {}
+
+    def _update_lod(self) -> None:
+        """The level of detail the camera's distance picks (game mode), and its mesh on the GPU
+        (one scene per level, kept: a switch back is cheap)."""
+        st = self.state
+        if self.camera is not None:
+            st.set_camera_distance(float(np.linalg.norm(self.camera.eye())))  # the ship's origin: 0
+        if st.ship is None or self.gpu is None or st.lod_drawn == self._gpu_level:
+            return
+        from madview.render.scene import GpuScene
+
+        level = st.lod_drawn
+        g = self._gpu_levels.get(level)
+        if g is None:
+            g = self._gpu_levels[level] = GpuScene(self.ctx, self._scene_data(st.ship))
+        self.gpu, self._gpu_level = g, level
+        self._scene_key = None
 
     def _reload_source(self):
         """The ship at :attr:`ship_source` (what it is now: a dropped file changes it)."""
@@ -394,9 +421,6 @@ class App:
             self.last_screenshot = Path(screenshot)
         return 0
 
-    def _update_lod(self) -> None:
-        """The level of detail the camera's distance picks (game mode), its mesh on the GPU."""
-
     def write_state(self, path: str | os.PathLike) -> Path:
         """What the viewer shows now as JSON (:meth:`ViewerState.state_json`) to ``path``; an
         existing file is replaced only with :attr:`overwrite_screenshots` (``view --force``)."""
@@ -420,6 +444,7 @@ class App:
         ran = self._run_events()
         self.state.advance(dt)
         self._turn_table(dt)
+        self._update_lod()
         # the panel is built (ImGui frame, widgets, draw data) only when it may look different:
         # after input, an action, a scripted event, or every UI_REFRESH_INTERVAL while time runs;
         # other frames show the cached UI layer (a software rasteriser's frame is mostly the scene)
@@ -536,7 +561,11 @@ class App:
         self.control = self.journal = None
         win = getattr(self, "window", None)
         if win is not None and not getattr(win, "_terminated", True):
-            for obj in (getattr(self, "gpu", None), getattr(self, "renderer", None)):
+            scenes = {
+                id(g): g for g in (getattr(self, "gpu", None), *getattr(self, "_gpu_levels", {}).values())
+            }
+            self._gpu_levels = {}
+            for obj in (*scenes.values(), getattr(self, "renderer", None)):
                 if obj is not None:
                     try:
                         obj.release()
@@ -809,15 +838,7 @@ class App:
 
     def _swap_ship(self, ship) -> None:
         """Swap in a reloaded ship, keeping camera, animation, time, speed and loop override."""
-        old_gpu = self.gpu
-        self.gpu = None  # the old scene stays up until the new one is
-        try:
-            self._setup_gpu(ship)
-        except BaseException:
-            self.gpu = old_gpu
-            raise
-        if old_gpu is not None:
-            old_gpu.release()
+        self._setup_gpu(ship)  # the old scenes stay up until the new one is (a failure keeps them)
         self.state.swap_ship(ship)
         self.generation += 1
         self._check = None
@@ -860,13 +881,7 @@ class App:
             return
         if time.perf_counter() - t < TEAM_REBUILD_INTERVAL and self._team_pending_more():
             return
-        from madview.render.scene import GpuScene
-
-        old = self.gpu
-        self.gpu = GpuScene(self.ctx, self._scene_data(self.state.ship))
-        self._scene_key = None
-        if old is not None:
-            old.release()
+        self._setup_gpu(self.state.ship)  # every level's scene again, in the new colours
         self._team_dirty_at = None
 
     def _team_pending_more(self) -> bool:
@@ -920,6 +935,11 @@ class App:
         bounds = self._bounds()
         cam = self.camera
         ghosts = self.ghosts()
+        still = self.state.still_mask() if self.show_still else None
+        if still is not None and world is not None and len(still) == len(world) and still.any():
+            from madview.render.renderer import Ghost
+
+            ghosts = [*ghosts, Ghost(world, still, STILL_RGB, 0.55)]  # red over the parts left still
         visible = self._mask(self.isolate, False, "--isolate")
         key = (
             id(self.gpu),

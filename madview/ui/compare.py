@@ -52,6 +52,8 @@ class CompareApp(App):
         super().__init__(loaded_a, start=a.start or "rest", seed=seed, data=data, **kw)
         state_a = self.state
         state_b = ViewerState(loaded_b, start=b.start or "rest", seed=seed)
+        state_a.set_lod(str(a.lod))  # each side shows the level its variant loaded (lod:N)
+        state_b.set_lod(str(b.lod))
         apply_variant(state_a, a, anim)
         apply_variant(state_b, b, anim)
         self.pair = StatePair(state_a, state_b)

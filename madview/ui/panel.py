@@ -284,6 +284,7 @@ class Panel:
             ("Animations", self._animations, True),
             ("Timeline", self._timeline, True),
             ("State machine", self._states, True),
+            ("Level of detail", self._lod, True),
             ("Display", self._display, True),
             ("Object", self._object, False),
             (f"Check ({len(findings)})###check", lambda: self._findings(findings), bool(findings)),
@@ -519,6 +520,38 @@ class Panel:
                 imgui.text_colored(dim, "  ")
                 imgui.same_line()
                 imgui.text_wrapped(line)
+
+    def _lod(self) -> None:
+        imgui = _imgui()
+        app = self.app
+        st = app.state
+        opts = st.lod_options()
+        if len(opts) < 2:
+            imgui.text_colored(imgui.ImVec4(*DIM_RGBA), "no levels")
+            return
+        changed, v = self.select("LOD", "lod", st.lod_mode, [o for o, _ in opts], [lab for _, lab in opts])
+        if changed:
+            st.set_lod(v)
+        changed, v = self.slider("scale", "lod_scale", st.lod_scale, 0.05, 2.0, "%.2f")
+        if changed and v > 0:
+            st.set_lod_scale(v)
+        for line in st.lod_lines():
+            imgui.text_wrapped(line)
+        still = st.still_parts()
+        if st.lod_table is not None and st.lod_table.n > 1:
+            changed, on = self.checkbox("highlight parts left still", "lod_still", app.show_still)
+            if changed:
+                app.show_still = on
+                st.changed()
+        for sp in still:
+            where = f"here it is {sp.near!r}" if sp.near else "no object of its name here"
+            imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*ERROR_RGBA))
+            imgui.text_wrapped(f"still: {sp.track} ({where}; moves in {', '.join(sp.animations)} at LOD 0)")
+            imgui.pop_style_color()
+        if not still and st.lod_drawn > 0:
+            imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*OK_RGBA))
+            imgui.text_wrapped("every part LOD 0 animates moves here too")
+            imgui.pop_style_color()
 
     def _threshold_marks(self, thresholds: dict) -> None:
         if not thresholds:

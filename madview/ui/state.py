@@ -19,11 +19,13 @@ Importing this module loads no GL, glfw or imgui module (a test checks it).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from madview import lod as lod_model
 from madview.anim.states import GAME_CLOCKS, KIND_KEYS, KINDS, TRIGGERS
 from madview.errors import AnimationNotFound, MadviewError, UsageError
 from madview.render.options import RenderOptions
@@ -347,6 +349,16 @@ class ViewerState:
         self._base: ShipState | None = None
         self._events: list[tuple[int, str, tuple]] = []
         self.start_error: str | None = None  # why the start pose could not be applied
+        #: level of detail: "game" (the camera's distance picks it, with the game's hysteresis)
+        #: or a level's number as text ("0", "1", ...)
+        self.lod_mode = "game"
+        self.lod_scale = lod_model.DEFAULT_SCALE
+        self.distance: float | None = None  # the camera eye's distance to the ship's origin
+        self.lod_pick: lod_model.Pick | None = None  # the game's last pick (game mode)
+        self.lod_level = 0  # the level the game shows (or the one chosen)
+        self._picker: lod_model.Picker | None = None
+        self._rigs: dict[int, Rig] = {}  # per mesh level: its binding (a switch back is cheap)
+        self._still: dict[tuple[int, float], list[lod_model.StillPart]] = {}
         self._dir = 1  # ping-pong direction
         self._passes = 0  # repeat N: passes done
         self.revision = 0  # bumped on every change the panel shows (the panel cache's key)
@@ -368,8 +380,16 @@ class ViewerState:
         """Show ``ship`` (None: an empty view): a new game model, start mode applied."""
         self.ship = ship
         self.model = None
+        self._rigs, self._still = {}, {}
+        self._picker = None
+        if ship is not None:
+            from madview.ship import lod_table
+
+            self.lod_level = int(getattr(ship, "lod_index", 0))
+            self._picker = lod_model.Picker(lod_table(ship), self.lod_scale, start=self.lod_level)
         if ship is not None and len(ship.objects):
             self.model = GameModel(ship, health=self.health, seed=self.seed)
+            self._rigs[self.lod_level] = self.model.rig
             shp = ship.shp
             if self._auto_start:
                 si = getattr(shp, "start_info", None)
@@ -381,6 +401,8 @@ class ViewerState:
             else:
                 self._start(self.start_mode)
             self.model.set_clock(self.hz)
+        if self.lod_mode != "game" and self.lod_table is not None and int(self.lod_mode) < self.lod_table.n:
+            self._show_level(int(self.lod_mode))  # a reload keeps the level chosen
         names = self.object_names()
         if self.selected_object not in names:
             self.selected_object = names[0] if names else None
@@ -1190,6 +1212,160 @@ class ViewerState:
             lines.append(f"animation kinds: {kinds}; BindAnimations {'yes' if shp.bind_animations else 'NO'}")
         return Summary(ship.name, tuple(ship.files.items()), tuple(lines))
 
+    # -- level of detail ------------------------------------------------------------------
+    @property
+    def lod_table(self) -> lod_model.Table | None:
+        return self._picker.table if self._picker is not None else None
+
+    @property
+    def lod_drawn(self) -> int:
+        """The mesh level drawn: the level shown when it is a mesh that loaded, else the one before."""
+        return int(getattr(self.ship, "lod_index", 0))
+
+    def lod_options(self) -> list[tuple[str, str]]:
+        """(value, label) of the LOD selector: "game (distance)", then every level of the .lod."""
+        t = self.lod_table
+        levels = t.levels if t is not None else ()
+        return [("game", "game (distance)")] + [(str(lv.index), f"{lv.index} {lv.type}") for lv in levels]
+
+    def set_lod(self, mode: str | int) -> None:
+        """``"game"``: the camera's distance picks the level (from the one shown now, as the game
+        keeps it); a level's number: that level, whatever the distance."""
+        mode = str(mode).strip().lower()
+        t = self.lod_table
+        n = t.n if t is not None else 1
+        if mode != "game" and not (mode.isdigit() and int(mode) < n):
+            raise UsageError(f"level of detail {mode!r}: expected game or 0..{n - 1}")
+        self.lod_mode = mode
+        if mode == "game":
+            if self._picker is not None:
+                self._picker.current = self.lod_level
+            self.lod_pick = None
+            if self.distance is not None:
+                self.set_camera_distance(self.distance)
+        else:
+            self.lod_pick = None
+            self._show_level(int(mode))
+        self.changed()
+
+    def set_lod_scale(self, scale: float) -> None:
+        """The game's ``lodScaleFactor`` (0.6 by default; the game's AutoLOD moves it)."""
+        s = float(scale)
+        if not (math.isfinite(s) and s > 0):
+            raise UsageError(f"LOD scale {scale!r}: expected a number above 0")
+        self.lod_scale = s
+        if self._picker is not None:
+            self._picker.scale = s
+        if self.lod_mode == "game" and self.distance is not None:
+            self.lod_pick = None
+            self.set_camera_distance(self.distance)
+        self.changed()
+
+    def set_camera_distance(self, distance: float) -> None:
+        """The camera eye's distance to the ship's origin, each frame; in game mode it picks the
+        level with the game's rule (from the level shown last)."""
+        d = float(distance)
+        if not math.isfinite(d):
+            return
+        self.distance = d
+        if self.lod_mode != "game" or self._picker is None:
+            return
+        pick = self._picker.update(d)
+        if self.lod_pick is None or pick.level != self.lod_pick.level or pick.reason != self.lod_pick.reason:
+            self.lod_pick = pick
+            self._show_level(pick.level)
+            self.changed()
+
+    def _show_level(self, level: int) -> None:
+        """Show level ``level``: its own mesh and binding when it is a mesh that loaded (the
+        game's state, clock and time go on); another level keeps the mesh drawn."""
+        self.lod_level = int(level)
+        ship = self.ship
+        if ship is None or self.model is None:
+            return
+        from madview.ship import use_level
+
+        if not use_level(ship, self.lod_level):
+            return
+        rig = self._rigs.get(self.lod_drawn)
+        if rig is None:
+            from madview.scenario import rig_for
+
+            rig = self._rigs[self.lod_drawn] = rig_for(ship)
+        if rig is not self.model.rig:
+            self.model.set_rig(rig)
+            names = self.object_names()
+            if self.selected_object not in names:
+                self.selected_object = names[0] if names else None
+            self.changed()
+
+    def still_parts(self) -> list[lod_model.StillPart]:
+        """The animated parts (tracks moving an object at LOD 0) the level drawn leaves still."""
+        ship, t = self.ship, self.lod_table
+        if ship is None or t is None or ship.mad is None or t.n < 2:
+            return []
+        key = (self.lod_drawn, self.lod_scale)
+        out = self._still.get(key)
+        if out is None:
+            from madview.ship import level_objects
+
+            mad = ship.mad
+            tracks = [
+                (tr.name, [a.name for i, a in enumerate(mad.animations) if tr.animation_bits >> i & 1])
+                for tr in mad.tracks
+            ]
+            objs: dict[int, Sequence[str]] = dict(level_objects(ship))
+            found = lod_model.still_parts(t, tracks, objs, self.lod_scale)
+            out = self._still[key] = [sp for sp in found if sp.level == self.lod_drawn]
+        return out
+
+    def still_mask(self) -> np.ndarray:
+        """bool (O,): the drawn level's objects that stand still where LOD 0's move (named like a
+        track but for case or an ``(n)`` suffix), for highlighting."""
+        names = self.object_names()
+        near = {sp.near for sp in self.still_parts() if sp.near}
+        return np.array([n in near for n in names], bool)
+
+    def lod_lines(self) -> list[str]:
+        """What the panel says about the level: distance, level and why, its range at the scale."""
+        t = self.lod_table
+        if t is None:
+            return []
+        s, n = self.lod_scale, self.lod_level
+        lines = []
+        if self.distance is not None:
+            lines.append(f"distance {self.distance:.4g} (camera to the ship's origin)")
+        kind = t.levels[n].type if n < t.n else "mesh"
+        if self.lod_mode == "game" and self.lod_pick is not None:
+            lines.append(f"game pick: {self.lod_pick.reason}")
+        else:
+            lines.append(f"LOD {n} ({kind}), chosen by hand")
+        if n > 0:
+            lo = f"beyond {t.out_distance(n - 1, s):.4g} (back in inside {t.in_distance(n - 1, s):.4g})"
+        else:
+            lo = "from 0"
+        hi = f"to {t.out_distance(n, s):.4g}" if n < t.n - 1 else "on out (the last level)"
+        lines.append(f"LOD {n} is shown {lo} {hi}, at scale {s:g}")
+        if kind != "mesh":
+            lines.append(
+                f"a {kind} level: the game draws a stand-in there; the viewer shows LOD {self.lod_drawn}'s mesh"
+            )
+        return lines
+
+    def lod_json(self) -> dict:
+        t = self.lod_table
+        lv = self.lod_level
+        kind = t.levels[lv].type if t is not None and lv < t.n else "mesh"
+        return {
+            "lod": lv,
+            "lod_type": kind,
+            "lod_picked": self.lod_mode == "game",
+            "distance": self.distance,
+            "lod_scale": self.lod_scale,
+            "lod_drawn": self.lod_drawn,
+            "still": [sp.track for sp in self.still_parts()],
+        }
+
     def state_json(self) -> dict:
         """What the viewer shows now, as ``state PATH`` writes it: the fields ``pose --clock
         --json`` rows have (``tick``, ``time``, ``animation``, ``anim_time``, ``paused``, ``status``
@@ -1226,14 +1402,6 @@ class ViewerState:
         out["notice"] = self.notice
         out.update(self.lod_json())
         return out
-
-    def lod_json(self) -> dict:
-        return {
-            "lod": getattr(self.ship, "lod_index", 0),
-            "lod_type": "mesh",
-            "lod_picked": False,
-            "distance": None,
-        }
 
     def overlay_text(self) -> str:
         p = self.player

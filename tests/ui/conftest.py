@@ -241,3 +241,38 @@ GUN_CLIPS = (("Gun_Open", 0, 82), ("Gun_Close", 83, 165))
 @pytest.fixture
 def gun_ship(tmp_path) -> Path:
     return write_tiny_ship(tmp_path / "gunship", GUN_SHP, GUN_CLIPS)
+
+
+#: a second mesh level: out beyond sqrt(100 * 0.6) = 7.746, back in inside sqrt(90 * 0.6) = 7.348;
+#: its left wing is spelt "wing_L", so the track Wing_L binds to nothing there (it stands still)
+LOD_LOD = """type0 Mesh
+pMeshFile0 Moth\\Rl0\\LOD0\\Moth.geo
+bOn0 90
+bOff0 100
+type1 Mesh
+pMeshFile1 Moth\\Rl0\\LOD1\\Moth.geo
+bOn1 90
+bOff1 10e20
+baseScalar 1.0
+stripeScalar 1.0
+"""
+
+
+def write_lod_ship(folder) -> Path:
+    """The tiny ship with a level 1 whose left wing is misspelt (``wing_L``)."""
+    from madview.formats import geo
+
+    shp = write_tiny_ship(folder)
+    race = shp.parent
+    lod1 = race / "Moth" / "Rl0" / "LOD1"
+    lod1.mkdir(parents=True, exist_ok=True)
+    g = geo.read((race / "Moth" / "Rl0" / "LOD0" / "Moth.geo").read_bytes())
+    g.objects[1].name = "wing_L"
+    (lod1 / "Moth.geo").write_bytes(geo.write(g))
+    (race / "Moth.lod").write_text(LOD_LOD)
+    return shp
+
+
+@pytest.fixture
+def lod_ship(tmp_path) -> Path:
+    return write_lod_ship(tmp_path / "lodship")

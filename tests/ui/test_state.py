@@ -351,3 +351,41 @@ def test_a_start_clip_of_another_kind_says_why_it_shows_in_this_row(tmp_path):
     note = by["dock"].note
     assert note and "MadSpecialCaseAnims" in note and "R1 Probe" in note and "dock closed" in note
     assert by["special"].note is None and by["gun"].note is None
+
+
+def test_game_lod_follows_the_distance_with_the_games_hysteresis(lod_ship):
+    """Issue 27: out beyond sqrt(bOff0 * s), back in inside sqrt(bOn0 * s); the level's own
+    mesh and binding (its misspelt wing_L stands still), the clock going on."""
+    st = _state(lod_ship, start="rest")
+    st.select_animation("Wings_Open")
+    st.seek(0.1)
+    assert st.lod_mode == "game" and st.lod_level == 0
+    st.set_camera_distance(7.7)  # inside sqrt(60) = 7.746
+    assert st.lod_level == 0 and st.object_names()[1] == "Wing_L"
+    st.set_camera_distance(7.8)
+    assert st.lod_level == 1 and st.object_names() == ["Body", "wing_L", "Wing_R"]
+    assert "bOff0" in st.lod_pick.reason
+    pose = st.pose()
+    assert list(pose.animated) == [False, False, True]  # wing_L: no track of its name at LOD 1
+    assert [sp.track for sp in st.still_parts()] == ["Wing_L"] and st.still_parts()[0].near == "wing_L"
+    assert list(st.still_mask()) == [False, True, False]
+    assert st.player.time == pytest.approx(0.1, abs=1e-6)  # the clip goes on where it was
+    st.set_camera_distance(7.5)  # between sqrt(54) = 7.348 and 7.746: stays out (hysteresis)
+    assert st.lod_level == 1
+    st.set_camera_distance(7.3)
+    assert st.lod_level == 0 and st.still_parts() == [] and list(st.pose().animated) == [False, True, True]
+    st.set_lod_scale(1.0)  # now out beyond 10
+    st.set_camera_distance(9.9)
+    assert st.lod_level == 0
+    st.set_camera_distance(10.1)
+    assert st.lod_level == 1
+    doc = st.state_json()
+    assert (doc["lod"], doc["lod_type"], doc["lod_picked"], doc["distance"]) == (1, "mesh", True, 10.1)
+    assert doc["still"] == ["Wing_L"] and doc["lod_scale"] == 1.0
+    lines = st.lod_lines()
+    assert any("beyond 10 (back in inside 9.487)" in line for line in lines), lines
+    st.set_lod("0")  # chosen by hand: the distance no longer picks
+    st.set_camera_distance(100.0)
+    assert st.lod_level == 0 and not st.state_json()["lod_picked"]
+    with pytest.raises(UsageError, match="game or 0..1"):
+        st.set_lod("2")
