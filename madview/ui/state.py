@@ -19,7 +19,7 @@ Importing this module loads no GL, glfw or imgui module (a test checks it).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
@@ -62,6 +62,9 @@ CURVE_SAMPLES = 160
 MAX_FRAME_DT = 0.25
 #: the most ticks the game clock's End, keys and scrubbing look ahead of the tick shown
 MAX_LOOKAHEAD = 20_000
+#: the game clock's timeline keeps the game's state every this many ticks (a step back, a scrub
+#: runs the game again from the nearest one, not from tick 0)
+CHECKPOINT_TICKS = 512
 
 
 #: the viewer's own display toggles beside :class:`RenderOptions` -> the ViewerState attribute
@@ -180,6 +183,27 @@ class Pick:
     name: str
     damaged: bool
     reason: str
+
+
+@dataclass(frozen=True)
+class Trace:
+    """The game clock's timeline tick by tick from tick ``first``: ``(clip shown or None, its
+    time tau, idle)`` per tick."""
+
+    first: int
+    rows: list[tuple[int | None, float, bool]]
+
+    @property
+    def end(self) -> int:
+        return self.first + len(self.rows)
+
+    def has(self, k: int) -> bool:
+        return self.first <= k < self.end
+
+    def __getitem__(self, k: int) -> tuple[int | None, float, bool]:
+        if not self.has(k):
+            raise IndexError(f"tick {k} is not on this trace ({self.first}..{self.end - 1})")
+        return self.rows[k - self.first]
 
 
 # ------------------------------------------------------------------------------ game model
@@ -347,6 +371,7 @@ class ViewerState:
         #: the game clock's timeline: the game's state at tick 0, and what was done at which tick
         #: (a request, a health change), so any tick of it can be shown again by running the game
         self._base: ShipState | None = None
+        self._checkpoints: dict[int, ShipState] = {}  # tick -> the game's state there (replays start there)
         self._events: list[tuple[int, str, tuple]] = []
         self.start_error: str | None = None  # why the start pose could not be applied
         #: level of detail: "game" (the camera's distance picks it, with the game's hysteresis)
@@ -575,6 +600,7 @@ class ViewerState:
         """The game clock's timeline starts here: tick 0 is the game's state now."""
         self.ticks, self._acc = 0, 0.0
         self._events = []
+        self._checkpoints = {}
         self._base = self.model.save() if self.model is not None and self.game_clock else None
 
     def _log(self, what: str, *args) -> None:
@@ -583,6 +609,7 @@ class ViewerState:
             return
         self._events = [e for e in self._events if e[0] <= self.ticks]
         self._events.append((self.ticks, what, args))
+        self._checkpoints = {t: c for t, c in self._checkpoints.items() if t < self.ticks}
 
     @staticmethod
     def _apply(m: GameModel | ShipState, what: str, args: tuple) -> None:
@@ -595,22 +622,47 @@ class ViewerState:
         elif what == "health":
             m.health = args[0]
 
+    def _by_tick(self) -> dict[int, list[tuple[str, tuple]]]:
+        by: dict[int, list[tuple[str, tuple]]] = {}
+        for t, what, args in self._events:
+            by.setdefault(t, []).append((what, args))
+        return by
+
+    def _start_at(self, k: int) -> tuple[int, ShipState]:
+        """The nearest state kept at or before tick ``k`` (tick 0: the base), and its tick."""
+        assert self._base is not None
+        start = max((t for t in self._checkpoints if t <= k), default=0)
+        return start, self._checkpoints[start] if start else self._base
+
+    def _run_on(self, g: GameModel | ShipState, start: int, by) -> Iterator[int]:
+        """Run ``g`` (the game at tick ``start``) a tick at a time, doing what was done at each
+        tick and keeping its state every :data:`CHECKPOINT_TICKS` ticks; yields each tick."""
+        assert self.model is not None
+        if start == 0:
+            for what, args in by.get(0, ()):
+                self._apply(g, what, args)
+        k = start
+        while True:
+            yield k
+            k += 1
+            g.tick()
+            for what, args in by.get(k, ()):
+                self._apply(g, what, args)
+            if k % CHECKPOINT_TICKS == 0 and k not in self._checkpoints:
+                self._checkpoints[k] = self.model._copy(g.machine if isinstance(g, GameModel) else g)
+
     def _goto(self, k: int) -> None:
-        """Show tick ``k`` of the timeline: the game run again from tick 0, doing what was done."""
+        """Show tick ``k`` of the timeline: the game run again to it, doing what was done."""
         m = self.model
         if m is None or self._base is None:
             return
-        m.restore(self._base)
-        evs = self._events
-        for t, what, args in evs:
-            if t == 0:
-                self._apply(m, what, args)
-        for t in range(1, max(0, int(k)) + 1):
-            m.tick()
-            for te, what, args in evs:
-                if te == t:
-                    self._apply(m, what, args)
-        self.ticks = max(0, int(k))
+        k = max(0, int(k))
+        start, kept = self._start_at(k)
+        m.restore(kept)
+        for t in self._run_on(m, start, self._by_tick()):
+            if t >= k:
+                break
+        self.ticks = k
         m.health = self.health  # what the slider shows is what a request made now uses
         self.changed()
 
@@ -625,42 +677,37 @@ class ViewerState:
                 longest = max(longest, d)
         return min(MAX_LOOKAHEAD, 2 * (int(math.ceil(longest * hz)) + 2) + 2)
 
-    def trace(self) -> list[tuple[int | None, float, bool]]:
-        """The timeline tick by tick, from tick 0 to where the game stops after the tick shown
-        (or :meth:`_lookahead` ticks past it): ``(clip shown or None, its time tau, idle)``."""
+    def trace(self) -> Trace:
+        """The timeline tick by tick around the tick shown: from a pass's length before it to
+        where the game stops after it (or :meth:`_lookahead` ticks on)."""
         m = self.model
         if m is None or self._base is None:
-            return []
-        g = m._copy(self._base)
-        evs = self._events
-        last_event = max((t for t, _, _ in evs), default=0)
-        for t, what, args in evs:
-            if t == 0:
-                self._apply(g, what, args)
-        out = [(g.current, float(g.player.tau), g.idle)]
-        stop = self.ticks + self._lookahead()
-        k = 0
-        while k < stop and not (k >= max(self.ticks, last_event) and out[-1][2]):
-            k += 1
-            g.tick()
-            for t, what, args in evs:
-                if t == k:
-                    self._apply(g, what, args)
-            out.append((g.current, float(g.player.tau), g.idle))
-        return out
+            return Trace(0, [])
+        look = self._lookahead()
+        last_event = max((t for t, _, _ in self._events), default=0)
+        # from a kept state a whole lookahead before (the pass shown began after it)
+        start, kept = self._start_at(max(0, self.ticks - look))
+        g = m._copy(kept)  # a copy to run: the game shown stays as it is
+        rows: list[tuple[int | None, float, bool]] = []
+        stop = self.ticks + look
+        for k in self._run_on(g, start, self._by_tick()):
+            rows.append((g.current, float(g.player.tau), g.idle))
+            if k >= stop or k >= max(self.ticks, last_event) and g.idle:
+                break
+        return Trace(start, rows)
 
-    def _run(self, tr) -> tuple[int, int] | None:
+    def _run(self, tr: Trace) -> tuple[int, int] | None:
         """The ticks (first, last) of the clip shown now on the timeline ``tr``: one pass of it
         (a loop's wrap starts another); None when no clip shows."""
         k = self.ticks
-        if k >= len(tr) or tr[k][0] is None:
+        if not tr.has(k) or tr[k][0] is None:
             return None
         clip = tr[k][0]
         a = k
-        while a > 0 and tr[a - 1][0] == clip and tr[a - 1][1] <= tr[a][1]:
+        while tr.has(a - 1) and tr[a - 1][0] == clip and tr[a - 1][1] <= tr[a][1]:
             a -= 1
         b = k
-        while b + 1 < len(tr) and tr[b + 1][0] == clip and tr[b + 1][1] >= tr[b][1]:
+        while tr.has(b + 1) and tr[b + 1][0] == clip and tr[b + 1][1] >= tr[b][1]:
             b += 1
         return a, b
 
@@ -810,7 +857,7 @@ class ViewerState:
         if run is not None and run[1] != self.ticks:
             self._goto(run[1])
             return
-        stop = next((k for k in range(self.ticks, len(tr)) if tr[k][2]), len(tr) - 1)
+        stop = next((k for k in range(self.ticks, tr.end) if tr[k][2]), tr.end - 1)
         self._goto(max(stop, self.ticks))
 
     def set_speed(self, speed: float) -> None:

@@ -389,3 +389,29 @@ def test_game_lod_follows_the_distance_with_the_games_hysteresis(lod_ship):
     assert st.lod_level == 0 and not st.state_json()["lod_picked"]
     with pytest.raises(UsageError, match="game or 0..1"):
         st.set_lod("2")
+
+
+def test_the_timeline_runs_again_from_kept_states_with_what_was_done(gun_ship, monkeypatch):
+    """Steps back across kept states (every 4 ticks here) and a request made mid-clip (a close
+    while opening: the follow-up slot) give pose --clock's rows with --request 21:close:gun."""
+    import madview.ui.state as state_mod
+
+    monkeypatch.setattr(state_mod, "CHECKPOINT_TICKS", 4)
+    rows = _pose_rows(gun_ship, "--clock", "16", "--open", "gun", "--request", "21:close:gun")
+    st = _state(gun_ship)
+    st.set_clock("16")
+    st.set_speed(0.0)
+    st.request("gun", "open")
+    st.step(+30)
+    st.step(-10)  # back to tick 20, from a kept state
+    st.request("gun", "close")  # made at tick 20: pose's request before tick 21
+    assert st.state_json()["follow_up"] == {"kind": "gun", "action": "close"}
+    st.last_frame()
+    st.last_frame()
+    end = st.ticks
+    assert end == len(rows) - 1, (end, len(rows))
+    for k in range(end, 0, -1):
+        assert _same(rows[k], st.state_json()), k
+        st.step(-1)
+    st.step(+len(rows) - 1)  # and forward again over the same ticks
+    assert _same(rows[-1], st.state_json())
