@@ -28,7 +28,9 @@ DESCRIPTION = (
     "F frame all, R reset, 1-7 preset views, Space play/pause, Left/Right step, L loop, "
     "W wireframe, G grid, H hide panel, Tab next animation, F12 screenshot, "
     "Shift+Left/Right previous/next key of the selected object, comma/period of any object, "
-    "Home/End first/last frame, C clock (smooth, 16 Hz, 64 Hz), click on the model selects an object. "
+    "Home/End first/last frame, C clock (smooth, 16 Hz, 64 Hz; on a game clock every step, Home/End, "
+    "key and scrub goes to a game tick), click on the model selects an object. The panel's LOD selector "
+    "follows the camera's distance as the game does (game mode) or holds a level. "
     "The ship's files are watched and reloaded when they change."
 )
 

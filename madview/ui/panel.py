@@ -13,10 +13,16 @@ id                 kind        what
 ``step:-1``        button      one frame back (``step:+1`` forward)
 ``time``           slider      scrub: time in seconds on the file's timeline
 ``speed``          slider      playback speed factor
-``loop``           select      loop override: ``file``, ``loop``, ``once``
+``playback``       select      ``file``, ``once``, ``loop``, ``pingpong``, ``repeat``
+                               (smooth clock; ``loop`` is the older id)
+``repeat``         slider      repeat N times (``playback repeat``)
+``clock``          select      ``smooth``, ``16``, ``64``
 ``health``         slider      ship health 0..1
 ``open:KIND``      button      open Gun/Dock/Special/Door (``close:KIND``)
 ``start``          select      start pose: ``rest``, ``placed``, ``built``
+``lod``            select      ``game`` (the camera's distance picks) or a level
+``lod_scale``      slider      the game's lodScaleFactor (default 0.6)
+``lod_still``      checkbox    tint the parts the level leaves still
 ``team:base``      color       team base colour (``team:stripe``)
 ``wireframe``      checkbox    display toggles: also ``normals``, ``grid``,
                                ``axes``, ``pivots``
