@@ -91,6 +91,7 @@ def test_compare_shows_side_bs_picked_clip(make_compare, tiny_ship):
     from madview.commands._options import parse_variant
 
     app = make_compare(str(tiny_ship), a=parse_variant("open:dock@1.0"), b=parse_variant("open:dock@0.2"))
+    app.state.set_speed(0.0)  # both sides held at the start: a slow frame must not end the 0.2 s clips
     app.run(max_frames=2)
     lines = app.other_side()
     assert any("picked Wings_Open_Damaged (open, damaged variant)" in line for line in lines), lines
