@@ -58,6 +58,17 @@ DIM_RGBA = (0.6, 0.6, 0.6, 1.0)
 OK_RGBA = (0.45, 0.9, 0.5, 1.0)
 
 
+#: characters the panel's font (ImGui's default: ASCII and Latin-1) lacks -> what is written instead
+PLAIN = str.maketrans(
+    {"√": "sqrt", "≤": "<=", "≥": ">=", "−": "-", "…": "...", "→": "->", "≠": "!=", "—": "-"}
+)
+
+
+def plain(text: str) -> str:
+    """``text`` in the glyphs the panel's font has ("√(bOff0 · 0.6)" -> "sqrt(bOff0 · 0.6)")."""
+    return str(text).translate(PLAIN)
+
+
 def _imgui():
     from imgui_bundle import imgui
 
@@ -132,6 +143,12 @@ class Panel:
     def widgets_seen(self) -> set[str]:
         """The widget ids the panel drew in its last frame."""
         return set(self.seen) | set(getattr(self, "_last_seen", set()))
+
+    def _dim_wrapped(self, text: str) -> None:
+        imgui = _imgui()
+        imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*DIM_RGBA))
+        imgui.text_wrapped(text)
+        imgui.pop_style_color()
 
     # -- widget helpers ---------------------------------------------------------------------
     def button(self, label: str, wid: str, enabled: bool = True, reason: str = "") -> bool:
@@ -267,12 +284,12 @@ class Panel:
         app = self.app
         if app.error:
             imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*ERROR_RGBA))
-            imgui.text_wrapped(f"Reload failed (showing the last good ship): {app.error}")
+            imgui.text_wrapped(plain(f"Reload failed (showing the last good ship): {app.error}"))
             imgui.pop_style_color()
             imgui.separator()
         if app.state.notice:
             imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*WARN_RGBA))
-            imgui.text_wrapped(app.state.notice)
+            imgui.text_wrapped(plain(app.state.notice))
             imgui.pop_style_color()
             if self.button("OK", "notice:ok"):
                 app.state.notice = None
@@ -311,7 +328,7 @@ class Panel:
             for role, path in files:
                 imgui.text_colored(imgui.ImVec4(*DIM_RGBA), f"{role:>5}")
                 imgui.same_line()
-                imgui.text(path)
+                imgui.text_wrapped(path)
             imgui.tree_pop()
         status = app.reload_status()
         if status:
@@ -399,7 +416,7 @@ class Panel:
             imgui.same_line()
             if self.button(label, wid, has, "no clip is playing"):
                 fn()
-        imgui.text(t.status)
+        imgui.text_wrapped(t.status)
         lo, hi = t.range
         if hi <= lo:
             hi = lo + 1e-3
@@ -415,9 +432,7 @@ class Panel:
         if changed:
             app.state.set_speed(v)
         if st.game_clock:
-            imgui.text_colored(
-                imgui.ImVec4(*DIM_RGBA), "game clock: the clip's loop flag rules, as in the game"
-            )
+            self._dim_wrapped("game clock: the clip's loop flag rules, as in the game")
             return
         changed, v = self.select(
             "playback", "playback", t.mode, list(PLAYBACK_MODES), [PLAYBACK_LABELS[m] for m in PLAYBACK_MODES]
@@ -480,13 +495,15 @@ class Panel:
                 app.state.set_start_mode(v)
         if app.state.start_error:
             imgui.push_style_color(imgui.Col_.text.value, imgui.ImVec4(*ERROR_RGBA))
-            imgui.text_wrapped(f"error: {app.state.start_error}")
+            imgui.text_wrapped(plain(f"error: {app.state.start_error}"))
             imgui.pop_style_color()
         m = app.state.machine_row()
         dim = imgui.ImVec4(*DIM_RGBA)
-        imgui.text(f"current: {m.current or '(rest pose)'}" + ("  paused" if m.paused and m.current else ""))
-        imgui.text(f"cued:    {m.cued or '-'}")
-        imgui.text(f"follow-up: {m.follow_up or '(empty)'}")
+        imgui.text_wrapped(
+            f"current: {m.current or '(rest pose)'}" + ("  paused" if m.paused and m.current else "")
+        )
+        imgui.text_wrapped(f"cued:    {m.cued or '-'}")
+        imgui.text_wrapped(f"follow-up: {m.follow_up or '(empty)'}")
         if m.clock != "smooth":
             imgui.text_colored(dim, f"game clock {m.clock} Hz, tick {m.tick}")
         kinds = app.state.kind_rows()
@@ -515,7 +532,7 @@ class Panel:
                 if row.reason and imgui.is_item_hovered():
                     imgui.set_tooltip(row.reason)
             if row.note:
-                imgui.text_wrapped(row.note)
+                imgui.text_wrapped(plain(row.note))
             imgui.pop_style_color()
             imgui.pop_id()
         other = app.other_side()
@@ -542,7 +559,7 @@ class Panel:
         if changed and v > 0:
             st.set_lod_scale(v)
         for line in st.lod_lines():
-            imgui.text_wrapped(line)
+            imgui.text_wrapped(plain(line))
         still = st.still_parts()
         if st.lod_table is not None and st.lod_table.n > 1:
             changed, on = self.checkbox("highlight parts left still", "lod_still", app.show_still)
@@ -651,7 +668,7 @@ class Panel:
             for f in group[: max(0, 200 - shown)]:
                 imgui.text_colored(imgui.ImVec4(*colours.get(sev, DIM_RGBA)), f"  {sev[:4]:<4}")
                 imgui.same_line()
-                imgui.text_wrapped(f"{getattr(f, 'code', '')}: {getattr(f, 'message', f)}")
+                imgui.text_wrapped(plain(f"{getattr(f, 'code', '')}: {getattr(f, 'message', f)}"))
             shown += len(group)
 
     # -- curves -----------------------------------------------------------------------------

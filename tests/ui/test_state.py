@@ -415,3 +415,15 @@ def test_the_timeline_runs_again_from_kept_states_with_what_was_done(gun_ship, m
         st.step(-1)
     st.step(+len(rows) - 1)  # and forward again over the same ticks
     assert _same(rows[-1], st.state_json())
+
+
+def test_lod_lines_are_written_in_the_panels_glyphs(lod_ship):
+    """The panel's font has ASCII and Latin-1 only: the pick's "√(bOff0 · 0.6)" showed as "?"."""
+    from madview.ui.panel import plain
+
+    st = _state(lod_ship)
+    for d in (8.0, 7.5, 7.0):
+        st.set_camera_distance(d)
+        lines = [plain(x) for x in st.lod_lines()]
+        assert lines and all(ord(c) < 256 for line in lines for c in line), lines
+    assert "sqrt(bOn0 · 0.6) = 7.348" in " ".join(lines)
