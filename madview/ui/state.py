@@ -1407,7 +1407,10 @@ class ViewerState:
             "lod": lv,
             "lod_type": kind,
             "lod_picked": self.lod_mode == "game",
-            "distance": self.distance,
+            # as pose's rows: the distance that picked the level, null when it was chosen
+            "distance": self.distance if self.lod_mode == "game" else None,
+            "lod_reason": self.lod_pick.reason if self.lod_mode == "game" and self.lod_pick else None,
+            "camera_distance": self.distance,
             "lod_scale": self.lod_scale,
             "lod_drawn": self.lod_drawn,
             "still": [sp.track for sp in self.still_parts()],
@@ -1435,7 +1438,7 @@ class ViewerState:
         )
         out: dict[str, Any] = {
             "ship": getattr(self.ship, "name", None),
-            "clock": self.clock,
+            "clock": float(hz) if hz is not None else None,  # as pose's rows: ticks per second
             "tick": self.ticks if hz is not None else None,
             "time": self.ticks / hz if hz is not None else None,
             "running": self.running if hz is not None else bool(p is not None and p.playing),

@@ -49,7 +49,7 @@ def test_stepping_the_game_clock_in_the_viewer_matches_pose_row_by_row(xdisplay,
         assert _shared(seen[k]) == _shared(row), k
     assert seen[-1]["tick"] == len(rows) and seen[-1]["status"] == rows[-1]["status"]
     assert seen[-1]["clip"] is None and seen[44]["clip_time"] == 2.6875
-    assert all(s["clock"] == "16" and not s["running"] for s in seen[1:])
+    assert all(s["clock"] == 16.0 and not s["running"] for s in seen[1:])
     end = json.loads((out / "end.json").read_text())
     assert _shared(end) == _shared(rows[45])  # from tick 0 (no clip shown): where the game stops
     ten = json.loads((out / "ten.json").read_text())

@@ -46,7 +46,7 @@ def test_game_lod_follows_the_camera_and_highlights_the_still_wing(make_app, lod
     app.run(until_idle=True, timeout=10)
     doc = json.loads(out.read_text())
     assert (doc["lod"], doc["lod_picked"], doc["lod_drawn"], doc["still"]) == (0, False, 0, [])
-    assert doc["distance"] == pytest.approx(8.0)
+    assert doc["distance"] is None and doc["camera_distance"] == pytest.approx(8.0)  # chosen: no pick
     app.feed([("select", "lod", "game"), ("slider", "lod_scale", 1.2), ("frames", 2)])
     app.run(until_idle=True, timeout=10)
     assert app.state.lod_scale == 1.2 and app.state.lod_level == 0  # out beyond sqrt(120) = 10.95 now
@@ -89,4 +89,4 @@ def test_view_script_drives_the_lod_selector(xdisplay, lod_ship, tmp_path):
     assert r.returncode == 0, r.stderr
     doc = json.loads(out.read_text())
     assert (doc["lod"], doc["lod_drawn"], doc["lod_picked"], doc["lod_scale"]) == (1, 1, False, 0.8)
-    assert doc["still"] == ["Wing_L"] and doc["distance"] > 0
+    assert doc["still"] == ["Wing_L"] and doc["distance"] is None and doc["camera_distance"] > 0

@@ -381,6 +381,7 @@ def test_game_lod_follows_the_distance_with_the_games_hysteresis(lod_ship):
     assert st.lod_level == 1
     doc = st.state_json()
     assert (doc["lod"], doc["lod_type"], doc["lod_picked"], doc["distance"]) == (1, "mesh", True, 10.1)
+    assert doc["lod_reason"].startswith("LOD 1 (d = 10.1 > √(bOff0 · 1)")
     assert doc["still"] == ["Wing_L"] and doc["lod_scale"] == 1.0
     lines = st.lod_lines()
     assert any("beyond 10 (back in inside 9.487)" in line for line in lines), lines
