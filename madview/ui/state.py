@@ -406,7 +406,7 @@ class ViewerState:
         self.ship = ship
         self.model = None
         self._rigs, self._still = {}, {}
-        self._picker = None
+        self._picker, self.lod_pick = None, None
         if ship is not None:
             from madview.ship import lod_table
 

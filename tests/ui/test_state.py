@@ -428,3 +428,15 @@ def test_lod_lines_are_written_in_the_panels_glyphs(lod_ship):
         lines = [plain(x) for x in st.lod_lines()]
         assert lines and all(ord(c) < 256 for line in lines for c in line), lines
     assert "sqrt(bOn0 · 0.6) = 7.348" in " ".join(lines)
+
+
+def test_a_reload_in_game_lod_mode_shows_the_level_the_distance_picks(lod_ship):
+    st = _state(lod_ship, start="rest")
+    st.set_camera_distance(8.0)
+    assert st.lod_drawn == 1
+    st.swap_ship(load_ship(str(lod_ship)))  # the reloaded ship comes at level 0
+    st.set_camera_distance(8.0)
+    assert st.lod_level == st.lod_drawn == 1 and st.object_names()[1] == "wing_L"
+    st.set_lod("0")
+    st.swap_ship(load_ship(str(lod_ship)))  # a level chosen by hand is kept
+    assert st.lod_drawn == 0 and st.lod_mode == "0"
