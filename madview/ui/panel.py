@@ -397,7 +397,7 @@ class Panel:
         if changed:
             st.set_clock(v)
         t = st.timeline()
-        has = t.tau is not None
+        has = t.tau is not None or st.game_clock  # a game clock steps its ticks at rest too
         for label, wid, fn in (
             ("|<", "first", st.first_frame),
             ("<K", "key:-1", lambda: st.next_key(-1)),

@@ -37,6 +37,7 @@ def test_stepping_the_game_clock_in_the_viewer_matches_pose_row_by_row(xdisplay,
     for k in range(1, len(rows) + 1):  # one tick past where the game stops: it stays stopped
         lines += ["key RIGHT", f"state {out / f's{k:03d}.json'}"]
     # the issue's three: End, ten steps from the request, scrubbing, each on a tick
+    lines += ["button first", f"state {out / 'home.json'}"]  # at rest where the game stopped: tick 0
     lines += ["key HOME", "key HOME", "key END", f"state {out / 'end.json'}"]
     lines += ["key HOME", "key HOME"] + ["key RIGHT"] * 10 + [f"state {out / 'ten.json'}"]
     lines += ["slider time 2.7333", "frames 1", f"state {out / 'scrub.json'}", "quit"]
@@ -50,6 +51,8 @@ def test_stepping_the_game_clock_in_the_viewer_matches_pose_row_by_row(xdisplay,
     assert seen[-1]["tick"] == len(rows) and seen[-1]["status"] == rows[-1]["status"]
     assert seen[-1]["clip"] is None and seen[44]["clip_time"] == 2.6875
     assert all(s["clock"] == 16.0 and not s["running"] for s in seen[1:])
+    home = json.loads((out / "home.json").read_text())
+    assert home["tick"] == 0 and home["start_pending"]
     end = json.loads((out / "end.json").read_text())
     assert _shared(end) == _shared(rows[45])  # from tick 0 (no clip shown): where the game stops
     ten = json.loads((out / "ten.json").read_text())
