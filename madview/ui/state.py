@@ -302,16 +302,17 @@ class GameModel:
     # the game clock's timeline ------------------------------------------------------------
     def save(self) -> ShipState:
         """A copy of the game's state now (the rig and the .mad shared, not copied)."""
-        return self._copy(self.machine)
+        return self.copy_state(self.machine)
 
     def restore(self, saved: ShipState) -> None:
         """Go back to a state :meth:`save` made (a copy of it: ``saved`` stays as it was)."""
-        m = self._copy(saved)
+        m = self.copy_state(saved)
         m.rig = self.rig
         m.player.set_rig(self.rig)
         self.machine, self.player = m, m.player
 
-    def _copy(self, m: ShipState) -> ShipState:
+    def copy_state(self, m: ShipState) -> ShipState:
+        """A deep copy of a game state, sharing what never changes (rigs, .mad, .shp groups)."""
         import copy
 
         shared: list[object] = [m.rig, m.mad, m.player.rig, self.rig, m.anims, m.start_info]
@@ -649,7 +650,7 @@ class ViewerState:
             for what, args in by.get(k, ()):
                 self._apply(g, what, args)
             if k % CHECKPOINT_TICKS == 0 and k not in self._checkpoints:
-                self._checkpoints[k] = self.model._copy(g.machine if isinstance(g, GameModel) else g)
+                self._checkpoints[k] = self.model.copy_state(g.machine if isinstance(g, GameModel) else g)
 
     def _goto(self, k: int) -> None:
         """Show tick ``k`` of the timeline: the game run again to it, doing what was done."""
@@ -687,7 +688,7 @@ class ViewerState:
         last_event = max((t for t, _, _ in self._events), default=0)
         # from a kept state a whole lookahead before (the pass shown began after it)
         start, kept = self._start_at(max(0, self.ticks - look))
-        g = m._copy(kept)  # a copy to run: the game shown stays as it is
+        g = m.copy_state(kept)  # a copy to run: the game shown stays as it is
         rows: list[tuple[int | None, float, bool]] = []
         stop = self.ticks + look
         for k in self._run_on(g, start, self._by_tick()):
