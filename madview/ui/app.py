@@ -832,8 +832,8 @@ class App:
                 st.select_animation(m.clip)
             if m.time is not None:
                 st.seek(m.time)
-            if m.play and st.player is not None and not st.player.playing:
-                st.play_pause()
+            if m.play and st.player is not None and not st.timeline().playing:
+                st.play_pause()  # the timeline's own sense: on a game clock, its clock runs
             self._frame_note = {**(self._frame_note or {}), "control": n}
 
     def _swap_ship(self, ship) -> None:
