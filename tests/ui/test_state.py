@@ -440,3 +440,15 @@ def test_a_reload_in_game_lod_mode_shows_the_level_the_distance_picks(lod_ship):
     st.set_lod("0")
     st.swap_ship(load_ship(str(lod_ship)))  # a level chosen by hand is kept
     assert st.lod_drawn == 0 and st.lod_mode == "0"
+
+
+def test_a_clip_picked_on_the_game_clock_is_pose_clock_anim_row_by_row(gun_ship):
+    rows = _pose_rows(gun_ship, "--clock", "16", "--anim", "Gun_Open")
+    st = _state(gun_ship)
+    st.set_clock("16")
+    st.select_animation("Gun_Open")  # tick 0: the clip at its start, as pose --clock --anim
+    st.set_speed(0.0)
+    for k, row in enumerate(rows):
+        assert _same(row, st.state_json()), k
+        st.step(+1)
+    assert st.state_json()["clip"] is None and st.state_json()["status"]["gun"] == "none"  # not a request
