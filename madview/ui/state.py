@@ -595,6 +595,8 @@ class ViewerState:
         for t, what, args in self._events:  # made at this tick before (the tick was shown again)
             if t == self.ticks:
                 self._apply(m, what, args)
+        if self._base is not None and self.ticks % CHECKPOINT_TICKS == 0:
+            self._checkpoints.setdefault(self.ticks, m.save())  # a step back runs from here
 
     # -- the game clock's timeline ----------------------------------------------------------
     def _rebase(self) -> None:
