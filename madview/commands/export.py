@@ -110,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {res.path} ({_size(res.bytes)}){extra}: {', '.join(what)}")
     if res.pose:
         print(f"  pose {res.pose}")
+    for level, tris in res.levels:
+        print(f"  level of detail {level}: {tris} triangles, under the node '{ship.name} LOD{level}'")
     for a in res.animations:
         loop = ", loops" if a.loop else ""
         print(

@@ -30,9 +30,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--name", metavar="SHIP", help="ship name (default: the scene's ship or root node, or the file name)"
     )
-    p.add_argument("--race", default="R1", metavar="R1", help="race folder (default R1)")
     p.add_argument(
-        "--fps", type=float, default=30.0, help="frames per second of the .mad timeline (default 30)"
+        "--race", metavar="R1", help="race folder (default: the race madview's export recorded, else R1)"
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        help="frames per second of the .mad timeline (default: the rate madview's export recorded, else 30)",
     )
     p.add_argument(
         "--tolerance",
@@ -79,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"  animation {c.name:24s} frames {c.start}..{c.end}{'  loop' if c.flags & 1 else ''}")
         for kind, groups in d["kinds"].items():
             print(f"  {kind} " + ", ".join(", ".join([str(len(g)), *g]) if g else "0" for g in groups))
+        if len(res.levels) > 1:
+            print(f"  mesh levels of detail: {', '.join(map(str, res.levels))}")
+        for line in res.choices:
+            print(f"  re-derived: {line}")
         if res.fits:
             print(
                 f"  keys: {d['keys_in']} in the glTF, {d['sampled']} frames sampled, {d['keys_out']} written; "

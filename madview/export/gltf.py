@@ -146,6 +146,7 @@ class ExportResult:
     triangles: int = 0
     animations: list[AnimationInfo] = field(default_factory=list)
     pose: str | None = None  # "ANIM@T" / "rest" for a static pose
+    levels: list[tuple[int, int]] = field(default_factory=list)  # other mesh levels: (level, triangles)
     warnings: list[str] = field(default_factory=list)
     validation: ValidationReport | None = None
 
@@ -572,6 +573,138 @@ def _material_json(dm, m: int, texture: int | None) -> dict:
     return out
 
 
+class _Looks:
+    """The materials, textures and images of every level exported, each stored once."""
+
+    def __init__(self, doc: _Doc):
+        self.doc = doc
+        self.materials: list[dict] = []
+        self.tex_names: list[str] = []
+        self._material: dict[str, int] = {}
+        self._texture: dict[tuple[str, bytes], int] = {}
+
+    def level(self, sd, used: list[int]) -> dict[int, int]:
+        """glTF material index of each GEO material ``used`` by one level's SceneData."""
+        out = {}
+        for m in used:
+            dm = sd.materials[m]
+            tex = None
+            k = dm.texture
+            if k is not None and k in sd.textures:
+                name = dm.texture_name or k
+                png = _png(sd.textures[k])
+                tex = self._texture.get((name, png))
+                if tex is None:
+                    tex = self._texture[(name, png)] = len(self.tex_names)
+                    self.tex_names.append(name)
+                    self.doc.images.append((name, png))
+            mj = _material_json(dm, m, tex)
+            key = _ENC(mj)
+            if key not in self._material:
+                self._material[key] = len(self.materials)
+                self.materials.append(mj)
+            out[m] = self._material[key]
+        return out
+
+
+def _level_meshes(doc: _Doc, looks: _Looks, meshes: _Raw, sd, batches: _Batches, names) -> dict[int, int]:
+    """One mesh per object of one level (its material batches as primitives), appended to
+    ``meshes``; returns each object's mesh index."""
+    mat_index = looks.level(sd, sorted(set(batches.materials)))
+    mesh_of_obj: dict[int, int] = {}
+    mesh_prims: list[list[dict]] = []
+    prims: dict[tuple, dict] = {}  # identical primitives (a chain of one part) share one dict
+    for o, m, pos, nrm, uv, faces in batches.items():
+        ind = doc.mesh_accessor(faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER, "indices")
+        p = doc.mesh_accessor(pos, _FLOAT, "VEC3", _ARRAY_BUFFER, "POSITION")
+        t = doc.mesh_accessor(uv, _FLOAT, "VEC2", _ARRAY_BUFFER, "TEXCOORD_0")
+        nm = doc.mesh_accessor(nrm, _FLOAT, "VEC3", _ARRAY_BUFFER, "NORMAL")
+        key = (ind, p, t, nm, mat_index[m])
+        prim = prims.get(key)
+        if prim is None:
+            prim = prims[key] = {
+                "attributes": {"POSITION": p, "NORMAL": nm, "TEXCOORD_0": t},
+                "indices": ind,
+                "mode": 4,
+                "material": mat_index[m],
+            }
+        if o not in mesh_of_obj:
+            mesh_of_obj[o] = len(meshes) + len(mesh_prims)
+            mesh_prims.append([])
+        mesh_prims[mesh_of_obj[o] - len(meshes)].append(prim)
+    obj_of_mesh = sorted(mesh_of_obj, key=mesh_of_obj.__getitem__)
+    meshes.extend(
+        _ENC({"name": names[o], "primitives": pr} if names[o] else {"primitives": pr})
+        for o, pr in zip(obj_of_mesh, mesh_prims)
+    )
+    return mesh_of_obj
+
+
+def _rest_record(name: str, rest: np.ndarray) -> dict:
+    """An object node's ``extras``: the game name and the rest matrix, each number the shortest
+    decimal of its float32 value (the .geo's own precision)."""
+    from madview import gltfrecord
+
+    m = np.asarray(rest, np.float32).reshape(4, 4)
+    rows = [[float(str(v)) for v in row] for row in m]
+    return {gltfrecord.KEY: {"name": name, "rest": rows}}
+
+
+def _level_nodes(
+    nodes: _Raw, ship, node_local: np.ndarray, mesh_of_obj: dict[int, int], targeted, warnings, what: str
+) -> tuple[list[int], np.ndarray]:
+    """Append one node per object of ``ship``'s shown level (pre-order, so a parent comes first),
+    holding ``node_local`` as TRS (or an exact matrix where shear needs one and no animation moves
+    it). Returns the node indices of its top objects and each object's scale."""
+    first = len(nodes)
+    n_obj = len(ship.objects)
+    trs = decompose(node_local)
+    tr, rot, sc, shear, err = trs.translation, trs.rotation, trs.scale, trs.shear, trs.error
+    scale_ref = np.maximum(1.0, np.abs(node_local).max(axis=(1, 2), initial=0.0))
+    bad = (shear > 0) | (err > 1e-4 * scale_ref)
+    for p in np.flatnonzero(bad).tolist():
+        if targeted[p]:
+            warnings.append(
+                f"object {ship.objects[p]!r}: its {what} matrix has shear {shear[p]:.2g}, "
+                f"which glTF's translation/rotation/scale cannot hold; it is animated (glTF animates TRS "
+                f"only), so its rest pose is written as the nearest rotation and scale "
+                f"(largest matrix error {err[p]:.2g})"
+            )
+        else:
+            warnings.append(
+                f"object {ship.objects[p]!r}: its {what} matrix has shear {shear[p]:.2g}; "
+                "written as an exact matrix (no animation moves it)"
+            )
+    as_matrix = (bad & ~np.asarray(targeted, bool)).tolist()  # the exact matrix; else TRS
+    t32, q32, s32 = (np.asarray(a, np.float32) for a in (tr, rot, sc))
+    has_t = np.any(t32 != 0, axis=1).tolist()  # each left out where it is the default
+    has_q = (~((q32[:, 3] == 1) & ~np.any(q32[:, :3] != 0, axis=1))).tolist()
+    has_s = np.any(np.abs(s32 - 1) > 1e-7, axis=1).tolist()
+    children: list[list[int]] = [[] for _ in range(n_obj + 1)]
+    for p, par in enumerate(np.asarray(ship.parents, np.int64).tolist()):
+        children[par + 1 if par >= 0 else 0].append(first + p)
+    for p, name in enumerate(ship.objects):
+        nd: dict = {"name": name} if name else {}
+        mi = mesh_of_obj.get(p)
+        if mi is not None:
+            nd["mesh"] = mi
+        if as_matrix[p]:
+            nd["matrix"] = np.asarray(node_local[p], np.float32).T.reshape(-1).tolist()
+        else:
+            if has_t[p]:
+                nd["translation"] = t32[p].tolist()
+            if has_q[p]:
+                nd["rotation"] = q32[p].tolist()
+            if has_s[p]:
+                nd["scale"] = s32[p].tolist()
+        if children[p + 1]:
+            nd["children"] = children[p + 1]
+        if not ship.markers_only:
+            nd["extras"] = _rest_record(name, ship.rest[p])
+        nodes.append(_ENC(nd))
+    return children[0], sc
+
+
 def _sampled_animation(
     ship: Ship, rig, anim_index: int, fps: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
@@ -622,6 +755,7 @@ def build_gltf(
     """
     from madview.anim.player import resolve_animation
     from madview.model import DEFAULT_BASE_COLOR, DEFAULT_STRIPE_COLOR, SceneData
+    from madview.ship import use_level
 
     base = tuple(base) if base is not None else DEFAULT_BASE_COLOR
     stripe = tuple(stripe) if stripe is not None else DEFAULT_STRIPE_COLOR
@@ -676,111 +810,69 @@ def build_gltf(
         pose_label = f"{fr.animation}@{t:g}" if fr.animation else "rest"
 
     doc = _Doc()
+    looks = _Looks(doc)
+    meshes = _Raw()
     batches = _Batches(sd)
     triangles = sd.triangle_count
+    mesh_of_obj = _level_meshes(doc, looks, meshes, sd, batches, ship.objects)
+    del sd, batches  # their data is in the views now: a deep hierarchy's peak memory
 
-    # ---- materials: one per GEO material used, in the GEO's order; textures: one per .lif used
-    used = sorted(set(batches.materials))
-    mat_index = {m: i for i, m in enumerate(used)}
-    tex_keys: list[str] = []  # SceneData.textures keys, in the order of first use
-    tex_names: list[str] = []  # named as the first material using it names it
-    tex_of: dict[str, int] = {}
-    for m in used:
-        k = sd.materials[m].texture
-        if k is not None and k in sd.textures and k not in tex_of:
-            tex_of[k] = len(tex_keys)
-            tex_keys.append(k)
-            tex_names.append(sd.materials[m].texture_name or k)
-    materials = [_material_json(sd.materials[m], m, tex_of.get(sd.materials[m].texture)) for m in used]
-    doc.images = [(name, _png(sd.textures[k])) for k, name in zip(tex_keys, tex_names)]
-    del sd  # what is left of it is in `batches`: a deep hierarchy's peak memory
+    # ---- one node per object, under a root that turns the game frame into glTF's; the root holds
+    # the ship record (madview.gltfrecord), each object its game name and exact rest matrix
+    from madview import gltfrecord
 
-    # ---- one mesh per object (its material batches as primitives): accessors first, as laid out
-    mesh_of_obj: dict[int, int] = {}
-    mesh_prims: list[list[dict]] = []
-    prims: dict[tuple, dict] = {}  # identical primitives (a chain of one part) share one dict
-    for o, m, pos, nrm, uv, faces in batches.items():
-        ind = doc.mesh_accessor(faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER, "indices")
-        p = doc.mesh_accessor(pos, _FLOAT, "VEC3", _ARRAY_BUFFER, "POSITION")
-        t = doc.mesh_accessor(uv, _FLOAT, "VEC2", _ARRAY_BUFFER, "TEXCOORD_0")
-        nm = doc.mesh_accessor(nrm, _FLOAT, "VEC3", _ARRAY_BUFFER, "NORMAL")
-        key = (ind, p, t, nm, mat_index[m])
-        prim = prims.get(key)
-        if prim is None:
-            prim = prims[key] = {
-                "attributes": {"POSITION": p, "NORMAL": nm, "TEXCOORD_0": t},
-                "indices": ind,
-                "mode": 4,
-                "material": mat_index[m],
-            }
-        if o not in mesh_of_obj:
-            mesh_of_obj[o] = len(mesh_prims)
-            mesh_prims.append([])
-        mesh_prims[mesh_of_obj[o]].append(prim)
-    obj_of_mesh = sorted(mesh_of_obj, key=mesh_of_obj.__getitem__)
-    meshes = _Raw(
-        _ENC({"name": ship.objects[o], "primitives": pr} if ship.objects[o] else {"primitives": pr})
-        for o, pr in zip(obj_of_mesh, mesh_prims)
-    )
-    del mesh_prims, prims
-
-    del batches  # its data is in the views now
-    textures = [{"sampler": 0, "source": i, "name": name} for i, name in enumerate(tex_names)]
-
-    # ---- one node per object, under a root that turns the game frame into glTF's
-    root = {
+    root: dict = {
         "rotation": list(ROOT_ROTATION),
-        "extras": {"madview": "game frame (x up, y right, z forward) -> glTF (+Y up, +Z forward)"},
+        "extras": {
+            "madview": "game frame (x up, y right, z forward) -> glTF (+Y up, +Z forward)",
+            gltfrecord.KEY: gltfrecord.record_of(ship).to_json(),
+        },
     }
     if ship.name:
         root["name"] = ship.name
-    trs = decompose(node_local)
-    tr, rot, sc, shear, err = trs.translation, trs.rotation, trs.scale, trs.shear, trs.error
-    scale_ref = np.maximum(1.0, np.abs(node_local).max(axis=(1, 2), initial=0.0))
-    bad = (shear > 0) | (err > 1e-4 * scale_ref)
-    what = "pose" if pose else "rest"
-    for p in np.flatnonzero(bad).tolist():
-        if targeted[p]:
-            warnings.append(
-                f"object {ship.objects[p]!r}: its {what} matrix has shear {shear[p]:.2g}, "
-                f"which glTF's translation/rotation/scale cannot hold; it is animated (glTF animates TRS "
-                f"only), so its rest pose is written as the nearest rotation and scale "
-                f"(largest matrix error {err[p]:.2g})"
-            )
-        else:
-            warnings.append(
-                f"object {ship.objects[p]!r}: its {what} matrix has shear {shear[p]:.2g}; "
-                "written as an exact matrix (no animation moves it)"
-            )
-    as_matrix = (bad & ~targeted).tolist()  # the exact matrix; else TRS (glTF animates TRS only)
-    t32, q32, s32 = (np.asarray(a, np.float32) for a in (tr, rot, sc))
-    has_t = np.any(t32 != 0, axis=1).tolist()  # each left out where it is the default
-    has_q = (~((q32[:, 3] == 1) & ~np.any(q32[:, :3] != 0, axis=1))).tolist()
-    has_s = np.any(np.abs(s32 - 1) > 1e-7, axis=1).tolist()
-    children: list[list[int]] = [[] for _ in range(n_obj + 1)]
-    for p, par in enumerate(np.asarray(ship.parents, np.int64).tolist()):
-        children[par + 1 if par >= 0 else 0].append(p + 1)
-    if children[0]:
-        root["children"] = children[0]
-    nodes = _Raw([_ENC(root)])
-    for p, name in enumerate(ship.objects):
-        nd: dict = {"name": name} if name else {}
-        mi = mesh_of_obj.get(p)
-        if mi is not None:
-            nd["mesh"] = mi
-        if as_matrix[p]:
-            nd["matrix"] = np.asarray(node_local[p], np.float32).T.reshape(-1).tolist()
-        else:
-            if has_t[p]:
-                nd["translation"] = t32[p].tolist()
-            if has_q[p]:
-                nd["rotation"] = q32[p].tolist()
-            if has_s[p]:
-                nd["scale"] = s32[p].tolist()
-        if children[p + 1]:
-            nd["children"] = children[p + 1]
-        nodes.append(_ENC(nd))
-    del children
+    nodes = _Raw([""])  # the root's, written once all its children are known
+    top, sc = _level_nodes(
+        nodes, ship, node_local, mesh_of_obj, targeted, warnings, "pose" if pose else "rest"
+    )
+
+    # ---- every other mesh level under a root of its own ("SHIP LODn", turned like the first root),
+    # all in a second scene: viewers show the default scene, and import rebuilds every level
+    levels: list[tuple[int, int]] = []  # (level, triangles) of each one written
+    level_roots: list[int] = []
+    for level in ship.lod_levels:
+        other = copy.copy(ship)
+        if level == ship.lod_index or not use_level(other, level):
+            continue
+        lsd = SceneData.from_ship(other, base=base, stripe=stripe, warn=warnings.append)
+        lb = _Batches(lsd)
+        levels.append((int(level), lsd.triangle_count))
+        l_mesh = _level_meshes(doc, looks, meshes, lsd, lb, other.objects)
+        del lsd, lb
+        group = len(nodes)
+        nodes.append("")
+        l_top, _ = _level_nodes(
+            nodes,
+            other,
+            np.asarray(other.rest, np.float64).reshape(-1, 4, 4),
+            l_mesh,
+            np.zeros(len(other.objects), bool),
+            warnings,
+            f"LOD {level} rest",
+        )
+        nodes[group] = _ENC(
+            {
+                "name": f"{ship.name} LOD{level}",
+                "rotation": list(ROOT_ROTATION),
+                "children": l_top,
+                "extras": {gltfrecord.KEY: {"level": int(level)}},
+            }
+        )
+        level_roots.append(group)
+    if top:
+        root["children"] = top
+    nodes[0] = _ENC(root)
+    materials = looks.materials
+    textures = [{"sampler": 0, "source": i, "name": name} for i, name in enumerate(looks.tex_names)]
 
     # ---- the animations, after the mesh data and images
     animations: list[dict] = []
@@ -841,7 +933,8 @@ def build_gltf(
     doc.json = {
         "asset": {"generator": f"madview {__version__}", "version": "2.0"},
         "scene": 0,
-        "scenes": [{"name": ship.name, "nodes": [0]}],
+        "scenes": [{"name": ship.name, "nodes": [0]}]
+        + ([{"name": f"{ship.name} levels of detail", "nodes": level_roots}] if level_roots else []),
         "nodes": nodes,
         "meshes": meshes,
         "materials": materials,
@@ -872,6 +965,7 @@ def build_gltf(
         triangles=triangles,
         animations=infos,
         pose=pose_label,
+        levels=levels,
         warnings=warnings,
     )
     return doc, res

@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from madview import gltfrecord
 from madview.errors import FormatError, MadviewError, UsageError
 from madview.formats.shp import KIND_KEYS
 from madview.importer import gltfread
@@ -50,6 +51,7 @@ from madview.importer.fit import (
     TrackFit,
     TrackTarget,
     matrices_to_channels,
+    recorded_fits,
     rotation_error_deg,
 )
 
@@ -87,6 +89,8 @@ class ImportResult:
     textures: int
     tolerance: tuple[float, float]
     warnings: list[str] = field(default_factory=list)
+    choices: list[str] = field(default_factory=list)  # what was re-derived, one line each
+    levels: list[int] = field(default_factory=list)  # the mesh levels written
 
     @property
     def shp(self) -> Path:
@@ -113,6 +117,8 @@ class ImportResult:
             "sampled": sum(f.sampled for f in self.fits),
             "worst_units": max((f.worst_units for f in self.fits), default=0.0),
             "worst_degrees": max((f.worst_degrees for f in self.fits), default=0.0),
+            "levels": list(self.levels),
+            "choices": list(self.choices),
             "warnings": list(self.warnings),
         }
 
@@ -162,17 +168,32 @@ def parse_kinds(path) -> dict[str, tuple[str, str]]:
     return out
 
 
+_DAMAGE_WORDS = {"damaged", "damage", "dmg"}
+_OPEN_WORDS = {"open", "opening", "opened"}
+_CLOSE_WORDS = {"close", "closing", "closed"}
+
+
+def _words(clip: str) -> list[str]:
+    """A clip name's words, lower case: split at ``_``, blanks, dots, dashes and CamelCase."""
+    out = []
+    for part in re.split(r"[_\s.-]+", clip):
+        out += [w.lower() for w in re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+", part)]
+    return out
+
+
 def kind_of(clip: str) -> tuple[str, str] | None:
-    """(kind, role) from a clip name like ``Wings_Open`` or ``Gun_Close_Damaged``; None if it says neither."""
-    words = [w.lower() for w in re.split(r"[_\s.-]+", clip) if w]
-    if "open" in words:
+    """(kind, role) from a clip name like ``Wings_Open``, ``Gun_Close_Damaged``, ``Wings_Open_DMG``,
+    ``Damage_Gun_Open`` or ``Dish_Opening``; None if it says neither open nor close."""
+    words = _words(clip)
+    if _OPEN_WORDS & set(words):
         role = "open"
-    elif "close" in words or "closed" in words:
+    elif _CLOSE_WORDS & set(words):
         role = "close"
     else:
         return None
-    damaged = "damaged" in words or "damage" in words
-    kind = _PART_KIND.get(words[0], "special") if words else "special"
+    damaged = bool(_DAMAGE_WORDS & set(words))
+    part = next((w for w in words if w not in _DAMAGE_WORDS | _OPEN_WORDS | _CLOSE_WORDS), "")
+    kind = _PART_KIND.get(part, "special")
     if kind == "door":
         if damaged:
             return None
@@ -224,59 +245,24 @@ _TAG = re.compile(r"\s*\[([A-Za-z ]+)\]\s*")
 # ---------------------------------------------------------------------------- main
 
 
-def import_scene(
-    src,
-    out_dir,
-    *,
-    name: str | None = None,
-    race: str = "R1",
-    fps: float = 30.0,
-    tolerance: tuple[float, float] = DEFAULT_TOLERANCE,
-    kinds=None,
-    force: bool = False,
-    progress=None,
-) -> ImportResult:
-    """Import ``src`` (.glb/.gltf) into ``out_dir``; see the module docstring. Refuses to overwrite
-    any file unless ``force``; writes nothing when anything fails."""
-    from madview.anim.pose import local_matrices
-    from madview.formats import geo as geo_fmt
-    from madview.formats import lif as lif_fmt
-    from madview.formats import mad as mad_fmt
+@dataclass
+class _Level:
+    """One mesh level built from its glTF subtree: .geo objects, materials and textures."""
 
-    fps = float(fps)
-    if not (math.isfinite(fps) and 0 < fps <= 1000):
-        raise UsageError(f"--fps {fps:g}: expected a rate above 0 and at most 1000")
-    tol_u, tol_d = tolerance
-    race = race.strip("\\/") or "R1"
-    if not re.fullmatch(r"[A-Za-z0-9_]+", race):
-        raise UsageError(f"--race {race!r}: expected a folder name like R1 (letters, digits, _)")
-    kind_map = parse_kinds(kinds) if kinds else {}
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UsageError(f"-o {str(out_dir)!r}: not a folder")
+    level: int
+    order: list[int]  # its glTF nodes, pre-order
+    names: list[str]
+    objects: list
+    materials: list
+    lifs: dict
+    triangles: int
 
-    scene = gltfread.load(src)
-    warnings = list(scene.warnings)
-    say = warnings.append
-    madview_frame = _is_madview_root(scene)
-    C = np.eye(3) if madview_frame else GLTF_TO_GAME
-    C4 = np.eye(4)
-    C4[:3, :3] = C
-    top = list(scene.nodes[scene.roots[0]].children) if madview_frame else list(scene.roots)
-    if name is None:
-        name = _homeworld(scene.extras).get("ship") or (
-            scene.nodes[scene.roots[0]].name if madview_frame else Path(src).stem
-        )
-    ship = gltfread.safe_name(str(name), "Ship")
-    if ship != name:
-        say(f"ship name {name!r} written as {ship!r} (game file names: letters, digits, _)")
 
-    # ---- objects in preorder
+def _walk(scene: gltfread.GltfScene, top: list[int], seen: set[int], say) -> tuple[list[int], list[int]]:
+    """The nodes below ``top`` in pre-order and each one's parent (an index into that order)."""
     order: list[int] = []
-    obj_parent: list[int] = []
-
+    parent: list[int] = []
     # an explicit stack, not recursion: a 20,000-deep chain imports like any other hierarchy
-    seen: set[int] = set()
     todo = [(r, -1) for r in reversed(top)]
     while todo:
         n, par = todo.pop()
@@ -286,29 +272,84 @@ def import_scene(
         seen.add(n)
         me = len(order)
         order.append(n)
-        obj_parent.append(par)
+        parent.append(par)
         todo.extend((c, me) for c in reversed(scene.nodes[n].children))
-    if not order:
-        raise MadviewError(f"{src}: the scene has no nodes to import")
-    if len(order) > 65535:
-        raise MadviewError(f"{src}: {len(order)} nodes; a .geo holds far fewer objects")
-    raw = [_latin1(scene.nodes[n].name, f"Object{i}") for i, n in enumerate(order)]
-    # Blender's duplicate suffix (a root empty and its mesh both named after the ship): 'Kestrel.001'
-    # becomes 'Kestrel' when no other object has that name
+    return order, parent
+
+
+def _names(scene: gltfread.GltfScene, order: list[int], recorded: bool, say) -> list[str]:
+    """Object names: a node's recorded game name where its glTF name is that name or Blender's
+    duplicate of it (``Hull.001``), else its glTF name made safe and unique."""
+    raw = []
+    fixed = []
+    for i, n in enumerate(order):
+        nm = scene.nodes[n].name
+        rname = gltfrecord.read_node(scene.nodes[n].extras)[0] if recorded else None
+        ok = rname is not None and (
+            nm == rname or re.fullmatch(re.escape(rname) + r"\.\d{3}", nm) is not None
+        )
+        raw.append(_latin1(rname if ok and rname is not None else nm, f"Object{i}"))
+        fixed.append(ok)
+    # Blender's duplicate suffix on a name no record gives (a root empty and its mesh both named
+    # after the ship): 'Kestrel.001' becomes 'Kestrel' when no other object has that name
     taken = set(raw)
     for i, nm in enumerate(raw):
-        dup = re.fullmatch(r"(.+)\.\d{3}", nm)
+        dup = None if fixed[i] else re.fullmatch(r"(.+)\.\d{3}", nm)
         if dup and dup.group(1) not in taken:
             taken.add(dup.group(1))
             raw[i] = dup.group(1)
     names = _unique(raw, fold=str)
     for i, n in enumerate(order):
-        if names[i] != scene.nodes[n].name:
+        if names[i] != scene.nodes[n].name and not (fixed[i] and names[i] == raw[i]):
             say(f"node {scene.nodes[n].name!r} is named {names[i]!r} (names must be unique latin-1 text)")
-    obj_of_node = {n: i for i, n in enumerate(order)}
-    rest = np.stack([C4 @ scene.nodes[n].matrix @ C4.T for n in order])
+    return names
 
-    # ---- materials and textures
+
+def _rests(
+    scene: gltfread.GltfScene,
+    order: list[int],
+    names: list[str],
+    C4: np.ndarray,
+    recorded: bool,
+    animated: set[int],
+    choose,
+) -> tuple[np.ndarray, list[bool]]:
+    """Each object's rest matrix, and whether it came from the record. A recorded rest is used for a
+    node an animation moves (its glTF transform may be a pose) and for one whose transform agrees
+    with it to float32 precision; a still node moved away from its record keeps its glTF transform."""
+    rest = np.stack([C4 @ scene.nodes[n].matrix @ C4.T for n in order])
+    used = [False] * len(order)
+    if not recorded:
+        return rest, used
+    for i, n in enumerate(order):
+        rrest = gltfrecord.read_node(scene.nodes[n].extras)[1]
+        if rrest is None:
+            continue
+        d = float(np.abs(rest[i] - rrest).max())
+        if n in animated or d <= 1e-5 * max(1.0, float(np.abs(rrest).max())):
+            rest[i] = rrest
+            used[i] = True
+        else:
+            choose(
+                f"object {names[i]!r}: its glTF transform differs from the rest matrix its extras record "
+                f"(by up to {d:.4g}); the glTF transform is used"
+            )
+    return rest, used
+
+
+def _build_level(
+    scene: gltfread.GltfScene,
+    level: int,
+    order: list[int],
+    parent: list[int],
+    names: list[str],
+    rest: np.ndarray,
+    C: np.ndarray,
+    uses: Counter,
+    src,
+    say,
+) -> _Level:
+    """The .geo objects of one level: meshes turned into the game frame, materials, textures."""
     used_mats: dict[int | None, int] = {}
     for n in order:
         nd = scene.nodes[n]
@@ -316,12 +357,9 @@ def import_scene(
             for pr in scene.meshes[nd.mesh]:
                 if pr.triangles.size:
                     used_mats.setdefault(_material(scene, pr), len(used_mats))
-    geo_mats, lifs, tex_names = _materials(scene, used_mats, src, say)
-
-    # ---- meshes
+    geo_mats, lifs, _tex_names = _materials(scene, used_mats, src, say)
     # each glTF mesh is let go once the last node that uses it is built (nothing after this reads
     # the scene's meshes): the glTF's arrays and the .geo objects made of them are not all held at once
-    uses = Counter(scene.nodes[n].mesh for n in order)
     objects = []
     n_tris = 0
     for i, n in enumerate(order):
@@ -348,12 +386,213 @@ def import_scene(
                 base += nv
         objects.append(_geo_object(names[i], pos_l, nrm_l, uv_l, tri_l, mat_l, rest[i], src))
         n_tris += int(objects[-1].polygons.shape[0])
-    _link(objects, obj_parent)
+    _link(objects, parent)
+    return _Level(level, order, names, objects, geo_mats, lifs, n_tris)
+
+
+def _timeline(
+    anims: list[gltfread.GAnimation],
+    names: list[str],
+    rec: gltfrecord.ShipRecord | None,
+    fps: float,
+    say,
+    choose,
+) -> tuple[list[ClipSpan], bool]:
+    """Each clip's frames on the .mad timeline and its flags: where the ship record gives every
+    clip's start and end on whole frames (and the glTF's durations still fit them), those; else
+    end to end from frame 0, one stationary frame between (Relic's layout)."""
+    from madview.formats import mad as mad_fmt
+
+    by_name = {c.name: c for c in (rec.clips or [])} if rec is not None else {}
+    spans: list[tuple[int, int]] = []
+    for a in anims:
+        c = by_name.get(a.name)
+        if c is None:
+            break
+        sf, ef = round(c.start * fps), round(c.end * fps)
+        exact = mad_fmt.frame_time(sf, fps) == np.float32(c.start) and mad_fmt.frame_time(
+            ef, fps
+        ) == np.float32(c.end)
+        if not exact or abs((a.t1 - a.t0) - (c.end - c.start)) > 0.5 / fps or (spans and sf <= spans[-1][1]):
+            break
+        spans.append((sf, ef))
+    placed = len(spans) == len(anims) and bool(anims)
+    if anims and not placed:
+        choose(
+            f"timeline: clips end to end from frame 0 at {fps:g} fps, one stationary frame between"
+            + (" (the recorded start and end times do not fit the glTF's clips)" if by_name else "")
+        )
+    clips: list[ClipSpan] = []
+    at = 0
+    for i, (a, cname) in enumerate(zip(anims, names)):
+        dur = max(0.0, a.t1 - a.t0)
+        c = by_name.get(a.name)
+        if placed:
+            start, end = spans[i]
+        else:
+            nf = max(1, int(round(dur * fps)))
+            if abs(dur * fps - round(dur * fps)) > 1e-3 and dur > 0:
+                say(
+                    f"animation {cname!r}: {dur:g} s is not a whole number of frames at {fps:g} fps; "
+                    f"it lasts {nf} frames (its end is sampled at the last frame)"
+                )
+            start, end = at, at + nf
+            at = end + 1
+        if c is not None:
+            flags = c.flags
+        else:
+            flags = 1 if _homeworld(a.extras).get("loop") else 0
+        clips.append(ClipSpan(cname, start, end, flags))
+    return clips, placed
+
+
+def _recorded_keys(
+    rec: gltfrecord.ShipRecord | None,
+    targets: list[TrackTarget],
+    clips: list[ClipSpan],
+    renamed: dict[str, str],
+    placed: bool,
+    fps: float,
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray] | None]:
+    """Per target, the keys the record holds for its track, as (frames, values, tcb), where they can
+    stand: the clips sit at their recorded frames, the track takes part in the same clips, and every
+    key is on a whole frame."""
+    from madview.formats import mad as mad_fmt
+
+    out: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = [None] * len(targets)
+    if rec is None or not rec.tracks or not placed:
+        return out
+    rec_clips = rec.clips or []
+    index = {c.name: i for i, c in enumerate(clips)}
+    by_name: dict[str, gltfrecord.TrackRecord] = {}
+    for tr in rec.tracks:
+        by_name.setdefault(tr.name, tr)
+    for ti, tg in enumerate(targets):
+        got = by_name.get(tg.name)
+        if got is None:
+            continue
+        want = sorted(index.get(renamed.get(rec_clips[c].name.casefold(), ""), -1) for c in got.clips)
+        if want != sorted(tg.clips):
+            continue
+        frames = np.round(got.times.astype(np.float64) * fps).astype(np.int64)
+        if frames.size == 0 or not np.array_equal(mad_fmt.frame_time(frames, fps), got.times):
+            continue
+        out[ti] = (frames, got.values, got.tcb)
+    return out
+
+
+def import_scene(
+    src,
+    out_dir,
+    *,
+    name: str | None = None,
+    race: str | None = None,
+    fps: float | None = None,
+    tolerance: tuple[float, float] = DEFAULT_TOLERANCE,
+    kinds=None,
+    force: bool = False,
+    progress=None,
+) -> ImportResult:
+    """Import ``src`` (.glb/.gltf) into ``out_dir``; see the module docstring. Refuses to overwrite
+    any file unless ``force``; writes nothing when anything fails. ``race`` and ``fps`` default to
+    what the scene's ship record says, else R1 and 30."""
+    from madview.anim.pose import local_matrices
+    from madview.formats import geo as geo_fmt
+    from madview.formats import lif as lif_fmt
+    from madview.formats import mad as mad_fmt
+
+    if fps is not None:
+        fps = float(fps)
+        if not (math.isfinite(fps) and 0 < fps <= 1000):
+            raise UsageError(f"--fps {fps:g}: expected a rate above 0 and at most 1000")
+    tol_u, tol_d = tolerance
+    if race is not None:
+        race = race.strip("\\/") or "R1"
+        if not re.fullmatch(r"[A-Za-z0-9_]+", race):
+            raise UsageError(f"--race {race!r}: expected a folder name like R1 (letters, digits, _)")
+    kind_map = parse_kinds(kinds) if kinds else {}
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UsageError(f"-o {str(out_dir)!r}: not a folder")
+
+    scene = gltfread.load(src)
+    warnings = list(scene.warnings)
+    say = warnings.append
+    choices: list[str] = []
+    choose = choices.append
+    madview_frame = _is_madview_root(scene)
+    C = np.eye(3) if madview_frame else GLTF_TO_GAME
+    C4 = np.eye(4)
+    C4[:3, :3] = C
+    # ---- the ship record (madview's own export): what the game's files say that glTF cannot
+    rec = None
+    if madview_frame:
+        r0 = scene.roots[0]
+        rec = gltfrecord.read(scene.nodes[r0].extras, f"nodes[{r0}].extras.{gltfrecord.KEY}", say)
+    recorded = rec is not None
+    if rec is None:
+        choose("no ship record in the glTF (madview's export writes one): groups, levels and rest re-derived")
+    top = list(scene.nodes[scene.roots[0]].children) if madview_frame else list(scene.roots)
+    level_nodes: dict[int, int] = {}  # mesh level -> its "SHIP LODn" root (in a scene of its own)
+    if recorded:
+        for nd in scene.nodes:
+            lv = gltfrecord.level_of_node(nd.extras)
+            if lv is None or nd.parent != -1:
+                continue
+            if abs(abs(float(np.dot(nd.rotation, ROOT_ROTATION))) - 1) > 1e-5 or not np.allclose(
+                nd.translation, 0, atol=1e-6
+            ):
+                say(f"node {nd.name!r}: a level-of-detail root not turned like the ship's root; left out")
+                continue
+            level_nodes.setdefault(lv, nd.index)
+    shown = rec.level if rec is not None else 0
+    if fps is None:
+        fps = rec.fps if rec is not None and rec.fps is not None else 30.0
+    if race is None:
+        race = rec.race if rec is not None and rec.race else "R1"
+    if name is None:
+        name = (
+            (rec.ship if rec is not None and rec.ship else None)
+            or _homeworld(scene.extras).get("ship")
+            or (scene.nodes[scene.roots[0]].name if madview_frame else Path(src).stem)
+        )
+    ship = gltfread.safe_name(str(name), "Ship")
+    if ship != name:
+        say(f"ship name {name!r} written as {ship!r} (game file names: letters, digits, _)")
+
+    # ---- objects in preorder, level by level
+    seen: set[int] = set()
+    order, obj_parent = _walk(scene, top, seen, say)
+    if not order:
+        raise MadviewError(f"{src}: the scene has no nodes to import")
+    walks = {shown: (order, obj_parent)}
+    for lv, n in sorted(level_nodes.items()):
+        if lv == shown:
+            say(f"node {scene.nodes[n].name!r}: a second tree for level {lv}, the one shown; left out")
+            continue
+        walks[lv] = _walk(scene, list(scene.nodes[n].children), seen, say)
+    for lv, (o, _p) in walks.items():
+        if len(o) > 65535:
+            raise MadviewError(f"{src}: {len(o)} nodes at level {lv}; a .geo holds far fewer objects")
+    animated = {c.node for a in scene.animations for c in a.channels}
+    uses = Counter(scene.nodes[n].mesh for o, _p in walks.values() for n in o)
+    levels: dict[int, _Level] = {}
+    rest_from_record: list[bool] = []
+    for lv in sorted(walks, key=lambda x: (x != shown, x)):
+        o, par = walks[lv]
+        names_l = _names(scene, o, recorded, say)
+        rest_l, from_rec = _rests(scene, o, names_l, C4, recorded, animated if lv == shown else set(), choose)
+        if lv == shown:
+            rest_from_record = from_rec
+        levels[lv] = _build_level(scene, lv, o, par, names_l, rest_l, C, uses, src, say)
+    main = levels[shown]
+    names = main.names
+    objects = main.objects
+    n_tris = main.triangles
+    obj_of_node = {n: i for i, n in enumerate(order)}
+    rest = np.stack([np.asarray(ob.local_matrix, np.float64) for ob in objects])
 
     # ---- animations -> clips on one timeline
-    clips: list[ClipSpan] = []
-    clip_anim = []
-    at = 0
     raw_names = []
     for a in scene.animations:
         if not any(c.node in obj_of_node for c in a.channels):
@@ -366,24 +605,25 @@ def import_scene(
     for a, cname in zip(raw_names, clip_names):
         if cname != a.name:
             say(f"animation {a.name!r} is named {cname!r} (.shp lists split names at spaces and commas)")
-        dur = max(0.0, a.t1 - a.t0)
-        _check_timeline(a, dur, fps, src)
-        nf = max(1, int(round(dur * fps)))
-        if abs(dur * fps - round(dur * fps)) > 1e-3 and dur > 0:
-            say(
-                f"animation {cname!r}: {dur:g} s is not a whole number of frames at {fps:g} fps; "
-                f"it lasts {nf} frames (its end is sampled at the last frame)"
-            )
-        flags = 1 if _homeworld(a.extras).get("loop") else 0
-        clips.append(ClipSpan(cname, at, at + nf, flags))
-        clip_anim.append(a)
-        at += nf + 1
+        _check_timeline(a, max(0.0, a.t1 - a.t0), fps, src)
+    clips, placed = _timeline(raw_names, clip_names, rec, fps, say, choose)
+    clip_anim = list(raw_names)
+    renamed = {a.name.casefold(): c.name for a, c in zip(raw_names, clips)}
 
     # ---- targets: per animated object, its samples in every clip it takes part in
     targets = _track_targets(scene, clips, clip_anim, obj_of_node, names, C4, fps, say)
     fits: list[TrackFit] = []
     if targets:
-        fits = Fitter(clips, targets, fps, tol_u, tol_d).fit()
+        pre = recorded_fits(
+            clips, targets, _recorded_keys(rec, targets, clips, renamed, placed, fps), fps, tol_u, tol_d
+        )
+        if rec is not None and rec.tracks:
+            for tg, got in zip(targets, pre):
+                if got is None:
+                    choose(f"track {tg.name!r}: keys fitted to the glTF (the recorded keys do not play it)")
+        todo = [tg for tg, got in zip(targets, pre) if got is None]
+        fitted = iter(Fitter(clips, todo, fps, tol_u, tol_d).fit() if todo else [])
+        fits = [got if got is not None else next(fitted) for got in pre]
         for f in fits:
             if not f.within:
                 say(
@@ -395,39 +635,13 @@ def import_scene(
     # are written, the step that needs the most memory of its own
     del scene, clip_anim, raw_names
 
-    # ---- kinds -> .shp groups
-    groups: dict[str, dict[str, list[str]]] = {}
-    for c in clips:
-        km = kind_map.get(c.name.lower())
-        if km is None:
-            km = kind_of(c.name)
-        if km is None or km[0] == "none":
-            if km is None:
-                say(
-                    f"animation {c.name!r}: no kind in its name (like Wings_Open, Gun_Close_Damaged); "
-                    "not listed in the .shp (map it with --kinds)"
-                )
-            continue
-        groups.setdefault(km[0], {r: [] for r in ROLES})[km[1]].append(c.name)
-    shp_groups: dict[str, list[list[str]]] = {}
-    for kind, g in groups.items():
-        roles = ROLES[:2] if kind == "door" else ROLES
-        lists = [list(g[r]) for r in roles]
-        if kind == "dock":
-            for i_open, i_close in ((0, 1), (2, 3)):
-                la, lb = lists[i_open], lists[i_close]
-                if la and lb and len(la) != len(lb):
-                    short, long_ = (la, lb) if len(la) < len(lb) else (lb, la)
-                    while len(short) < len(long_):
-                        short.append(short[-1])
-                    say(
-                        "MadDockAnims: the open and close groups are padded to the same count (the game swaps "
-                        "the two counts)"
-                    )
-        shp_groups[kind] = lists
+    # ---- kinds -> .shp groups: as recorded, else from the clip names (each choice reported)
+    if rec is not None and rec.has_shp:
+        shp_groups = _recorded_groups(rec, renamed, kind_map, clips, say)
+    else:
+        shp_groups = _derived_groups(clips, kind_map, say, choose)
 
-    # ---- rest = open
-    fit_of = {f.name: f for f in fits}
+    # ---- the .mad; rest = open, for objects whose rest no record gives
     mad = None
     if clips:
         mad = mad_fmt.build(
@@ -444,45 +658,52 @@ def import_scene(
             ],
             fps=fps,
         )
-        done: set[str] = set()
+        done: set[str] = {names[i] for i, r in enumerate(rest_from_record) if r}
         for kind, lists in shp_groups.items():
-            if not lists[0]:
+            if not lists[0] or recorded:
                 continue
-            ci = next(i for i, c in enumerate(clips) if c.name == lists[0][0])
+            ci = next((i for i, c in enumerate(clips) if c.name == lists[0][0]), None)
+            if ci is None:
+                continue
             c = clips[ci]
             frame = c.start if kind == "door" else c.end
             for f in fits:
                 if not (f.bits >> ci) & 1 or f.name in done:
                     continue
-                k = int(np.flatnonzero(f.frames == frame)[0])
-                m = local_matrices(f.values[k]).astype(np.float64)
+                kf = int(np.flatnonzero(f.frames == frame)[0])
+                m = local_matrices(f.values[kf]).astype(np.float64)
                 o = names.index(f.name)
                 old = rest[o]
                 du = float(np.linalg.norm(m[:3, 3] - old[:3, 3]))
                 r_old = old[:3, :3] / np.maximum(np.linalg.norm(old[:3, :3], axis=0), 1e-30)
                 dd = float(rotation_error_deg(m[:3, :3], r_old))
                 if du > max(tol_u, 1e-4) or dd > max(tol_d, 1e-3):
-                    say(
+                    choose(
                         f"object {f.name!r}: rest matrix taken from the {'start' if kind == 'door' else 'end'} "
                         f"of {c.name!r} (the game's rest pose is the open pose); the glTF rest differed by "
                         f"{du:.4g} units / {dd:.4g} degrees"
                     )
                 objects[o].local_matrix = m.astype(np.float32)
                 done.add(f.name)
-        del fit_of
 
     # ---- files
-    geo = geo_fmt.GeoFile(objects, geo_mats, name=ship)
-    lod0 = f"{ship}/Rl0/LOD0"
+    lod_levels = _lod_levels(rec, shown, set(levels), say, choose)
     files: dict[str, bytes] = {
-        f"{race}/{ship}.shp": _shp_text(ship, shp_groups, bool(clips)),
-        f"{race}/{ship}.lod": _lod_text(ship),
-        f"{race}/{lod0}/{ship}.geo": geo_fmt.write(geo),
+        f"{race}/{ship}.shp": _shp_text(ship, shp_groups, bool(clips), rec, renamed, say, choose),
+        f"{race}/{ship}.lod": _lod_text(ship, lod_levels, rec),
     }
+    for lv in sorted(levels):
+        if lv not in {x.level for x in lod_levels if x.type == "Mesh"}:
+            continue
+        L = levels[lv]
+        folder = f"{ship}/Rl0/LOD{lv}"
+        files[f"{race}/{folder}/{ship}.geo"] = geo_fmt.write(
+            geo_fmt.GeoFile(L.objects, L.materials, name=ship)
+        )
+        for tname, lif in L.lifs.items():
+            files[f"{race}/{folder}/{tname.upper()}.lif"] = lif_fmt.write(lif)
     if mad is not None:
         files[f"{race}/{ship}.mad"] = mad_fmt.write(mad)
-    for tname, lif in lifs.items():
-        files[f"{race}/{lod0}/{tname.upper()}.lif"] = lif_fmt.write(lif)
     paths = _write(out_dir, files, force)
     return ImportResult(
         ship,
@@ -494,10 +715,87 @@ def import_scene(
         shp_groups,
         len(objects),
         n_tris,
-        len(lifs),
+        sum(len(L.lifs) for L in levels.values()),
         (tol_u, tol_d),
         warnings,
+        choices,
+        sorted(levels),
     )
+
+
+def _derived_groups(clips: list[ClipSpan], kind_map, say, choose) -> dict[str, list[list[str]]]:
+    """The .shp groups from the clip names (or --kinds), each clip's choice reported."""
+    groups: dict[str, dict[str, list[str]]] = {}
+    for c in clips:
+        km = kind_map.get(c.name.lower())
+        how = "--kinds"
+        if km is None:
+            km = kind_of(c.name)
+            how = "its name"
+        if km is None or km[0] == "none":
+            if km is None:
+                say(
+                    f"animation {c.name!r}: no kind in its name (like Wings_Open, Gun_Close_Damaged); "
+                    "not listed in the .shp (map it with --kinds)"
+                )
+            continue
+        groups.setdefault(km[0], {r: [] for r in ROLES})[km[1]].append(c.name)
+        choose(f"animation {c.name!r}: {KIND_KEYS[km[0]]} {km[1]} (from {how})")
+    shp_groups: dict[str, list[list[str]]] = {}
+    for kind, g in groups.items():
+        roles = ROLES[:2] if kind == "door" else ROLES
+        lists = [list(g[r]) for r in roles]
+        if kind == "dock":
+            for i_open, i_close in ((0, 1), (2, 3)):
+                la, lb = lists[i_open], lists[i_close]
+                if la and lb and len(la) != len(lb):
+                    short, long_ = (la, lb) if len(la) < len(lb) else (lb, la)
+                    while len(short) < len(long_):
+                        short.append(short[-1])
+                    choose(
+                        "MadDockAnims: the open and close groups are padded to the same count (the game swaps "
+                        "the two counts)"
+                    )
+        shp_groups[kind] = lists
+    return shp_groups
+
+
+def _recorded_groups(
+    rec: gltfrecord.ShipRecord, renamed: dict[str, str], kind_map, clips: list[ClipSpan], say
+) -> dict[str, list[list[str]]]:
+    """The .shp groups the record gives, names mapped to the clips imported; a recorded name no
+    clip has is dropped (said), ``--kinds`` moves the clips it names."""
+    kind_of_key = {v: k for k, v in KIND_KEYS.items()}
+    out: dict[str, list[list[str]]] = {}
+    moved = {k for k in kind_map}
+    for key, groups in rec.groups.items():
+        lists = []
+        for gi, g in enumerate(groups):
+            names = []
+            for n in g:
+                if n.casefold() in moved:
+                    continue
+                got = renamed.get(n.casefold())
+                if got is None:
+                    say(f"{key} group {gi + 1} names {n!r}, which the glTF has no animation for: left out")
+                    continue
+                names.append(got)
+            lists.append(names)
+        out[kind_of_key[key]] = lists
+    known = {c.name.casefold() for c in rec.clips or []}
+    for c in clips:
+        km = kind_map.get(c.name.lower())
+        if km is None and c.name.casefold() not in known:
+            say(
+                f"animation {c.name!r} is not in the recorded clips and no --kinds line maps it: "
+                "not listed in the .shp"
+            )
+        if km is None or km[0] == "none":
+            continue
+        roles = ROLES[:2] if km[0] == "door" else ROLES
+        lists = out.setdefault(km[0], [[] for _ in roles])
+        lists[roles.index(km[1])].append(c.name)
+    return out
 
 
 def _track_targets(
@@ -840,46 +1138,119 @@ def _text(lines) -> bytes:
     return ("\r\n".join(lines) + "\r\n").encode("ascii", "replace")
 
 
-def _shp_text(ship: str, groups: dict[str, list[list[str]]], animated: bool) -> bytes:
+def _num(v: float) -> str:
+    """A float32 value as the shortest decimal that reads back to it (C atof)."""
+    f = np.float32(v)
+    return str(int(f)) if f == np.trunc(f) and abs(f) < 2**24 else str(f)
+
+
+def _group_text(g: list[list[str]]) -> str:
+    return ", ".join(", ".join([str(len(x)), *x]) if x else "0" for x in g)
+
+
+def _shp_text(
+    ship: str,
+    groups: dict[str, list[list[str]]],
+    animated: bool,
+    rec: gltfrecord.ShipRecord | None,
+    renamed: dict[str, str],
+    say,
+    choose,
+) -> bytes:
     lines = [
         f"; {ship}.shp - written by madview import: the keys for the mesh and its animations.",
         "; Add the ship's other stats (maxhealth, mass, ...) from a ship of its class.",
         "",
         f"LODFile {ship}.lod",
     ]
+    keys = {k: KIND_KEYS[k] for k in ("gun", "dock", "special", "door")}
+    if rec is not None and rec.has_shp:
+        body = []
+        if rec.bind and not animated:
+            say("BindAnimations left out: the glTF has no animations, so no .mad is written")
+        if rec.bind and animated:
+            body.append("BindAnimations TRUE")
+        recorded = [k for k in keys if keys[k] in rec.groups]
+        for kind in recorded + [k for k in keys if k in groups and k not in recorded]:
+            body.append(f"{keys[kind]} {_group_text(groups[kind])}")
+        for key, v in rec.thresholds.items():
+            body.append(f"{key} {_num(v)}")
+        if rec.start is not None:
+            s = rec.start
+
+            def clip(n: str | None) -> str | None:
+                return renamed.get(n.casefold(), n) if n is not None else None
+
+            si = gltfrecord.StartInfo(
+                s.placed_flag, clip(s.placed_name), s.built_flag, clip(s.built_name), s.fields_read
+            )
+            body.append(f"MadStartInfo {si.text()}")
+        if body:
+            lines += ["", *body]
+        return _text(lines)
     if animated:
         lines += ["", "BindAnimations TRUE"]
-        for kind in ("gun", "dock", "special", "door"):
-            if kind not in groups:
-                continue
-            g = groups[kind]
-            lines.append(
-                f"{KIND_KEYS[kind]} " + ", ".join(", ".join([str(len(x)), *x]) if x else "0" for x in g)
-            )
-        if any(k in groups and any(groups[k][2:]) for k in ("gun", "special")):
-            lines.append("madGunOpenDamagedHealthThreshold 0.5")
-        if "dock" in groups and any(groups["dock"][2:]):
-            lines.append("madWingOpenDamagedHealthThreshold 0.5")
+        for kind in keys:
+            if kind in groups:
+                lines.append(f"{keys[kind]} {_group_text(groups[kind])}")
+        for kinds, key, clips in (
+            (("gun", "special"), "madGunOpenDamagedHealthThreshold", "MadGunAnims/MadSpecialCaseAnims"),
+            (("dock",), "madWingOpenDamagedHealthThreshold", "MadDockAnims"),
+        ):
+            if any(k in groups and any(groups[k][2:]) for k in kinds):
+                lines.append(f"{key} 0.5")
+                choose(f"{key} 0.5: {clips} lists damaged clips and no threshold is recorded")
     return _text(lines)
 
 
-def _lod_text(ship: str) -> bytes:
-    return _text(
-        [
-            f"; {ship}.lod - written by madview import",
-            "",
-            "type0 Mesh",
-            f"pMeshFile0 {ship}\\Rl0\\LOD0\\{ship}.geo",
-            "mOn0 0",
-            "mOff0 100000",
-            "bOn0 0",
-            "bOff0 105000",
-            "",
-            "pointColor 200,200,200",
-            "baseScalar 1.0",
-            "stripeScalar 1.0",
-        ]
+_DEFAULT_LEVEL = gltfrecord.LevelRecord(
+    0, "Mesh", {"mOn": 0.0, "mOff": 100000.0, "bOn": 0.0, "bOff": 105000.0}
+)
+
+
+def _lod_levels(
+    rec: gltfrecord.ShipRecord | None, shown: int, have: set[int], say, choose
+) -> list[gltfrecord.LevelRecord]:
+    """The .lod's levels: as recorded (a Mesh level whose mesh the glTF lacks ends the list, as the
+    game's reader ends it), else one Mesh level."""
+    if rec is None or not rec.levels:
+        choose("levels of detail: one Mesh level, bOn0 0 and bOff0 105000 (no levels are recorded)")
+        return [_DEFAULT_LEVEL]
+    out: list[gltfrecord.LevelRecord] = []
+    for lv in rec.levels:
+        if lv.type == "Mesh" and lv.level not in have:
+            say(f"level {lv.level}: a Mesh level whose mesh the glTF lacks; the .lod ends before it")
+            break
+        out.append(lv)
+    for lv_i in sorted(have - {x.level for x in out if x.type == "Mesh"}):
+        say(f"level {lv_i}: its mesh is in the glTF but the recorded .lod has no Mesh level {lv_i}; left out")
+    if not any(x.level == shown and x.type == "Mesh" for x in out):
+        choose("levels of detail: one Mesh level, bOn0 0 and bOff0 105000 (the recorded levels do not fit)")
+        return [gltfrecord.LevelRecord(0, "Mesh", dict(_DEFAULT_LEVEL.values))]
+    return out
+
+
+def _lod_text(ship: str, levels: list[gltfrecord.LevelRecord], rec: gltfrecord.ShipRecord | None) -> bytes:
+    lines = [f"; {ship}.lod - written by madview import", ""]
+    for lv in levels:
+        i = lv.level
+        lines.append(f"type{i} {lv.type}")
+        if lv.type == "Mesh":
+            lines.append(f"pMeshFile{i} {ship}\\Rl0\\LOD{i}\\{ship}.geo")
+        for key in ("mOn", "mOff", "bOn", "bOff"):
+            if key in lv.values:
+                lines.append(f"{key}{i} {_num(lv.values[key])}")
+        lines.append("")
+    glob: dict[str, str | float] = (
+        dict(rec.lod_globals)
+        if rec is not None and rec.levels
+        else {"pointColor": "200,200,200", "baseScalar": 1.0, "stripeScalar": 1.0}
     )
+    for key in ("pointColor", "baseScalar", "stripeScalar"):
+        if key in glob:
+            g = glob[key]
+            lines.append(f"{key} {g if isinstance(g, str) else _num(g)}")
+    return _text(lines)
 
 
 def _write(out_dir: Path, files: dict[str, bytes], force: bool) -> list[Path]:

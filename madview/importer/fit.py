@@ -171,6 +171,7 @@ class TrackFit:
     worst_units: float = 0.0
     worst_degrees: float = 0.0
     within: bool = True
+    recorded: bool = False  # the keys madview's export recorded, which still play the glTF's samples
 
     def to_dict(self) -> dict:
         return {
@@ -181,6 +182,7 @@ class TrackFit:
             "worst_units": float(self.worst_units),
             "worst_degrees": float(self.worst_degrees),
             "within_tolerance": bool(self.within),
+            "recorded_keys": bool(self.recorded),
         }
 
 
@@ -253,11 +255,12 @@ class Fitter:
             got = self._clip_cache[ci] = (idx, want_t, want_r)
         return got
 
-    def mad(self, keys: list[np.ndarray], tcbs: list[dict]) -> mad_fmt.MadFile:
+    def mad(self, keys: list[np.ndarray], tcbs: list[dict], values=None) -> mad_fmt.MadFile:
+        """The .mad of keys at ``keys`` frames; their values the targets' there, or ``values``."""
         tracks = []
         for ti, tg in enumerate(self.targets):
             fr = keys[ti]
-            vals = self.value_at[ti][fr]
+            vals = self.value_at[ti][fr] if values is None else values[ti]
             tcb = _tcb_array(tcbs[ti], fr)
             tracks.append(
                 {
@@ -270,9 +273,9 @@ class Fitter:
             )
         return mad_fmt.build(self.anims, tracks, fps=self.fps)
 
-    def errors(self, keys, tcbs):
+    def errors(self, keys, tcbs, values=None):
         """Per track: (errors per clip as (units (n,), degrees (n,)) lists)."""
-        ts = TrackSet.from_mad(self.mad(keys, tcbs))
+        ts = TrackSet.from_mad(self.mad(keys, tcbs, values))
         out: list[list] = [[None] * len(tg.clips) for tg in self.targets]
         for ci, members in enumerate(self.clip_tracks):
             if not members:
@@ -406,6 +409,55 @@ class Fitter:
                 break
         err = self.errors(keys, tcbs)
         return keys, tcbs, err
+
+
+def recorded_fits(
+    clips: list[ClipSpan],
+    targets: list[TrackTarget],
+    recorded: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None],
+    fps: float,
+    tol_units: float,
+    tol_degrees: float,
+) -> list[TrackFit | None]:
+    """Per target, its recorded keys ``(frames, values, tcb)`` as a :class:`TrackFit` where they
+    play back, by the package's own spline, within the tolerance of the target at every frame of
+    every clip it takes part in (the glTF's animation unchanged since export); else None (fit it)."""
+    out: list[TrackFit | None] = [None] * len(targets)
+    idx = [i for i, r in enumerate(recorded) if r is not None]
+    if not idx:
+        return out
+    f = Fitter(clips, [targets[i] for i in idx], fps, tol_units, tol_degrees)
+    keys, vals, tcbs = [], [], []
+    for i in idx:
+        r = recorded[i]
+        assert r is not None
+        fr, v, tcb = r
+        keys.append(np.asarray(fr, np.int64))
+        vals.append(np.asarray(v, np.float64))
+        tcbs.append({int(k): tuple(float(x) for x in row) for k, row in zip(fr.tolist(), tcb)})
+    err = f.errors(keys, tcbs, vals)
+    for j, i in enumerate(idx):
+        wu, wd, sc = f._score(err[j])
+        if sc > 1.0:
+            continue
+        tg = targets[i]
+        r = recorded[i]
+        assert r is not None
+        sampled = sum(int(x.shape[0]) for x in tg.frames)
+        out[i] = TrackFit(
+            tg.name,
+            keys[j],
+            np.asarray(r[1], np.float32),
+            np.asarray(r[2], np.float32),
+            f.bits[j],
+            tg.keys_in,
+            sampled,
+            wu,
+            wd,
+            True,
+            True,
+        )
+    return out
 
 
 def _tcb_array(d, frames: np.ndarray) -> np.ndarray:

@@ -291,16 +291,29 @@ def test_hierarchy_names_materials_textures(exported, name):
     assert g.nodes[0].name == ship.name
     assert g.scenes[g.scene].nodes == [0]
     assert np.allclose(g.nodes[0].rotation, ROOT_ROTATION)
-    assert [n.name for n in g.nodes[1:]] == list(ship.objects)
+    n_obj = len(ship.objects)
+    assert [n.name for n in g.nodes[1 : 1 + n_obj]] == list(ship.objects)
     parent = {c: i for i, n in enumerate(g.nodes) for c in (n.children or [])}
     for p, par in enumerate(ship.parents):
         assert parent[p + 1] == (int(par) + 1 if par >= 0 else 0)
+    # every other mesh level follows under a node of its own, its objects in pre-order below it
+    from madview.ship import level_objects
+
+    others = {lv: names for lv, names in level_objects(ship).items() if lv != ship.lod_index}
+    assert all(i <= n_obj for i in g.nodes[0].children)
+    groups = g.scenes[1].nodes if others else []  # a second scene: viewers show the first one only
+    assert len(g.scenes) == 1 + bool(others)
+    assert [g.nodes[i].name for i in groups] == [f"{ship.name} LOD{lv}" for lv in sorted(others)]
+    for i, lv in zip(groups, sorted(others)):
+        assert g.nodes[i].extras == {"homeworld": {"level": lv}}
+        assert np.allclose(g.nodes[i].rotation, ROOT_ROTATION)
+        assert [n.name for n in g.nodes[i + 1 : i + 1 + len(others[lv])]] == others[lv]
     # every object with triangles has one mesh named after it, with one primitive per material
     from madview.model import SceneData
 
     sd = SceneData.from_ship(ship)
     with_tris = sorted({m.object for m in sd.meshes})
-    assert [i - 1 for i, n in enumerate(g.nodes) if n.mesh is not None] == with_tris
+    assert [i - 1 for i, n in enumerate(g.nodes[: 1 + n_obj]) if n.mesh is not None] == with_tris
     for o in with_tris:
         mesh = g.meshes[g.nodes[o + 1].mesh]
         assert mesh.name == ship.objects[o]
@@ -308,9 +321,9 @@ def test_hierarchy_names_materials_textures(exported, name):
         for pr in mesh.primitives:
             assert pr.attributes.POSITION is not None and pr.attributes.NORMAL is not None
             assert pr.attributes.TEXCOORD_0 is not None
-    used = sorted({m.material for m in sd.meshes})
-    assert len(g.materials) == len(used) == res.materials
-    assert [m.name for m in g.materials] == [sd.materials[i].name for i in used]
+    used = sorted({m.material for m in sd.meshes})  # the shown level's come first
+    assert len(g.materials) == res.materials and (len(used) == res.materials or others)
+    assert [m.name for m in g.materials[: len(used)]] == [sd.materials[i].name for i in used]
     for gm, i in zip(g.materials, used):
         dm = sd.materials[i]
         assert bool(gm.doubleSided) == dm.two_sided
@@ -324,8 +337,8 @@ def test_hierarchy_names_materials_textures(exported, name):
             assert not gm.emissiveFactor or max(gm.emissiveFactor) == 0
     # textures: one embedded PNG per .lif, named after it
     blob = g.binary_blob()
-    assert len(g.images) == len(sd.textures) == res.textures
-    assert {im.name for im in g.images} == set(sd.textures)
+    assert len(g.images) == res.textures and (len(sd.textures) == res.textures or others)
+    assert {im.name for im in g.images[: len(sd.textures)]} == set(sd.textures)
     for im in g.images:
         v = g.bufferViews[im.bufferView]
         assert im.mimeType == "image/png"
@@ -370,7 +383,8 @@ def test_second_library_trimesh_reads_the_same_scene(exported):
             continue
         m, _ = scene.graph.get(name)
         assert np.abs(m - GAME_TO_GLTF @ rest[p]).max() <= TRANS_TOL * _extent(rest)
-    tris = sum(len(geom.faces) for geom in scene.geometry.values())
+    # what trimesh draws is the default scene: the shown level (the others are in a second scene)
+    tris = sum(len(scene.geometry[scene.graph[n][1]].faces) for n in scene.graph.nodes_geometry)
     from madview.model import SceneData
 
     assert tris == SceneData.from_ship(ship).triangle_count
