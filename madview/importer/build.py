@@ -571,20 +571,20 @@ def import_scene(
             say(f"node {scene.nodes[n].name!r}: a second tree for level {lv}, the one shown; left out")
             continue
         walks[lv] = _walk(scene, list(scene.nodes[n].children), seen, say)
-    for lv, (o, _p) in walks.items():
-        if len(o) > 65535:
-            raise MadviewError(f"{src}: {len(o)} nodes at level {lv}; a .geo holds far fewer objects")
+    for lv, (w, _p) in walks.items():
+        if len(w) > 65535:
+            raise MadviewError(f"{src}: {len(w)} nodes at level {lv}; a .geo holds far fewer objects")
     animated = {c.node for a in scene.animations for c in a.channels}
-    uses = Counter(scene.nodes[n].mesh for o, _p in walks.values() for n in o)
+    uses = Counter(scene.nodes[n].mesh for w, _p in walks.values() for n in w)
     levels: dict[int, _Level] = {}
     rest_from_record: list[bool] = []
     for lv in sorted(walks, key=lambda x: (x != shown, x)):
-        o, par = walks[lv]
-        names_l = _names(scene, o, recorded, say)
-        rest_l, from_rec = _rests(scene, o, names_l, C4, recorded, animated if lv == shown else set(), choose)
+        w, par = walks[lv]
+        names_l = _names(scene, w, recorded, say)
+        rest_l, from_rec = _rests(scene, w, names_l, C4, recorded, animated if lv == shown else set(), choose)
         if lv == shown:
             rest_from_record = from_rec
-        levels[lv] = _build_level(scene, lv, o, par, names_l, rest_l, C, uses, src, say)
+        levels[lv] = _build_level(scene, lv, w, par, names_l, rest_l, C, uses, src, say)
     main = levels[shown]
     names = main.names
     objects = main.objects
