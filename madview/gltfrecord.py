@@ -270,7 +270,7 @@ class _Checker:
         self.where, self.warn = where, warn
 
     def bad(self, path: str, expected: str) -> None:
-        self.warn(f"{self.where}.{path}: expected {expected}; ignored")
+        self.warn(f"{self.where}.{path.lstrip('.')}: expected {expected}; ignored")
 
     def num(self, d: dict, key: str, path: str, lo: float = -math.inf, hi: float = math.inf) -> float | None:
         if key not in d:
