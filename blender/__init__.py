@@ -62,10 +62,56 @@ def run_madview(context, args: list[str]) -> subprocess.CompletedProcess:
         ) from None
 
 
+def _plain(line: str) -> str:
+    """A line of madview's output without its own ``madview:`` prefix (the add-on adds one)."""
+    line = line.strip()
+    return line[len("madview:") :].strip() if line.startswith("madview:") else line
+
+
 def _fail(op, what: str, p: subprocess.CompletedProcess):
     msg = (p.stderr or p.stdout).strip().splitlines()
-    op.report({"ERROR"}, f"{what}: " + (msg[-1] if msg else f"madview exited with {p.returncode}"))
+    op.report({"ERROR"}, f"{what}: " + (_plain(msg[-1]) if msg else f"exited with {p.returncode}"))
     return {"CANCELLED"}
+
+
+def _record(obj) -> dict:
+    """An object's ``homeworld`` custom property (what madview's export keeps in node extras)."""
+    hw = obj.get("homeworld")
+    return hw.to_dict() if hasattr(hw, "to_dict") else {}
+
+
+def _whole_frames(actions) -> None:
+    """Give each imported action its frame range in whole frames: its keys come in at times like
+    23.99999 frames, and Blender's exporter would then sample one frame short."""
+    for act in actions:
+        start, end = act.frame_range
+        act.use_frame_range = True
+        act.frame_start, act.frame_end = round(start), round(end)
+
+
+def _tidy(objects) -> None:
+    """After Blender's glTF import: the root empty (named after the ship) took the name of the ship's
+    hull, which Blender then called ``SHIP.001``. Name the root ``SHIP (game frame)`` and give every
+    object its game name where that name is free; hide the other levels of detail (their objects
+    repeat the first level's names, so they keep Blender's suffix: madview's import reads the
+    game name from the record)."""
+    for o in objects:
+        ship = _record(o).get("ship")
+        if isinstance(ship, str) and o.parent is None:
+            o.name = f"{ship} (game frame)"
+    levels = [o for o in objects if set(_record(o)) == {"level"}]
+    below = set()
+    for root in levels:
+        below |= {root, *root.children_recursive}
+    for o in objects:
+        name = _record(o).get("name")
+        if o not in below and isinstance(name, str) and o.name != name and name not in bpy.data.objects:
+            o.name = name
+    for o in below:
+        try:
+            o.hide_set(True)
+        except RuntimeError:  # not in the view layer (another scene): nothing shows it anyway
+            pass
 
 
 class MadviewPreferences(bpy.types.AddonPreferences):
@@ -138,7 +184,10 @@ class IMPORT_SCENE_OT_homeworld_ship(bpy.types.Operator, ImportHelper):
             if self.set_scene_fps:
                 context.scene.render.fps = int(round(self.fps)) if self.fps > 0 else 30
                 context.scene.render.fps_base = 1.0
+            before, actions = set(bpy.data.objects), set(bpy.data.actions)
             bpy.ops.import_scene.gltf(filepath=str(glb))
+            _tidy([o for o in bpy.data.objects if o not in before])
+            _whole_frames([a for a in bpy.data.actions if a not in actions])
         except RuntimeError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -236,8 +285,8 @@ class EXPORT_SCENE_OT_homeworld_ship(bpy.types.Operator, ExportHelper):
                 shutil.copy2(glb, shp.with_suffix(".glb"))
             if p.returncode not in (0, 1):  # 1: written, but a track is out of tolerance
                 return _fail(self, "madview import", p)
-            for line in (p.stdout + p.stderr).strip().splitlines()[-3:]:
-                print("madview:", line)
+            for line in (p.stdout + p.stderr).strip().splitlines():
+                print("madview:", _plain(line))
             self.report(
                 {"WARNING"} if p.returncode else {"INFO"},
                 f"wrote {shp.name} and its files under {data_dir}"

@@ -16,9 +16,10 @@ one kind of extras Blender's glTF importer and exporter both keep, as custom pro
   ``placedName``, ``builtFlag``, ``builtName`` and ``fieldsRead``) and ``lod`` (``levels``: per
   level ``level``, ``type`` and each of ``mOn``, ``mOff``, ``bOn``, ``bOff`` that the file sets;
   ``pointColor``, ``baseScalar``, ``stripeScalar`` where set);
-* every **object node** holds ``extras.homeworld`` = ``{"name": NAME, "rest": 4x4}``: its game
-  name (Blender renames a second ``Hull`` to ``Hull.001``) and its exact rest matrix (row-major,
-  translation in the last column, game frame, as ``madview pose`` prints);
+* every **object node** holds ``extras.homeworld`` = ``{"name": NAME, "rest": 4x4, "index": I}``:
+  its game name (Blender renames a second ``Hull`` to ``Hull.001``), its exact rest matrix
+  (row-major, translation in the last column, game frame, as ``madview pose`` prints) and its
+  place in its level's pre-order (Blender sorts siblings by name);
 * each further **mesh level** is a node ``SHIP LODn`` under the root with ``extras.homeworld`` =
   ``{"level": n}``, that level's objects below it.
 
@@ -51,7 +52,7 @@ __all__ = [
     "StartInfo",
     "TrackRecord",
     "level_of_node",
-    "node_record",
+    "node_index",
     "read",
     "read_node",
     "record_of",
@@ -253,11 +254,6 @@ def record_of(ship: Ship) -> ShipRecord:
             if script is not None and script.get(key) is not None:
                 rec.lod_globals[key] = _f32(value)
     return rec
-
-
-def node_record(name: str, rest: np.ndarray) -> dict:
-    """An object node's ``extras.homeworld``: its game name and exact rest matrix."""
-    return {"name": name, "rest": np.asarray(rest, np.float64).reshape(4, 4).tolist()}
 
 
 # ---------------------------------------------------------------------------- reading
@@ -478,6 +474,13 @@ def _lod(rec: ShipRecord, lod: dict, ck: _Checker) -> None:
         v = ck.num(lod, key, "lod", -1e30, 1e30)
         if v is not None:
             rec.lod_globals[key] = v
+
+
+def node_index(extras: object) -> int | None:
+    """An object node's recorded place in its level's pre-order, else None."""
+    d = extras.get(KEY) if isinstance(extras, dict) else None
+    v = d.get("index") if isinstance(d, dict) else None
+    return v if isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**31 else None
 
 
 def read_node(extras: object) -> tuple[str | None, np.ndarray | None]:

@@ -640,14 +640,15 @@ def _level_meshes(doc: _Doc, looks: _Looks, meshes: _Raw, sd, batches: _Batches,
     return mesh_of_obj
 
 
-def _rest_record(name: str, rest: np.ndarray) -> dict:
-    """An object node's ``extras``: the game name and the rest matrix, each number the shortest
-    decimal of its float32 value (the .geo's own precision)."""
+def _rest_record(name: str, rest: np.ndarray, index: int) -> dict:
+    """An object node's ``extras``: the game name, the rest matrix (each number the shortest
+    decimal of its float32 value, the .geo's own precision) and its place in the hierarchy's
+    pre-order (a tool may sort siblings by name)."""
     from madview import gltfrecord
 
     m = np.asarray(rest, np.float32).reshape(4, 4)
     rows = [[float(str(v)) for v in row] for row in m]
-    return {gltfrecord.KEY: {"name": name, "rest": rows}}
+    return {gltfrecord.KEY: {"name": name, "rest": rows, "index": index}}
 
 
 def _level_nodes(
@@ -700,7 +701,7 @@ def _level_nodes(
         if children[p + 1]:
             nd["children"] = children[p + 1]
         if not ship.markers_only:
-            nd["extras"] = _rest_record(name, ship.rest[p])
+            nd["extras"] = _rest_record(name, ship.rest[p], p)
         nodes.append(_ENC(nd))
     return children[0], sc
 

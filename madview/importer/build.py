@@ -222,10 +222,17 @@ def _latin1(name: str, fallback: str) -> str:
     return s.strip() or fallback
 
 
+def _ship_roots(scene: gltfread.GltfScene) -> list[int]:
+    """The scene's roots but the roots of further levels of detail (in the scene itself when a tool
+    such as Blender writes every scene's nodes into one)."""
+    return [r for r in scene.roots if gltfrecord.level_of_node(scene.nodes[r].extras) is None]
+
+
 def _is_madview_root(scene: gltfread.GltfScene) -> bool:
-    if len(scene.roots) != 1:
+    roots = _ship_roots(scene)
+    if len(roots) != 1:
         return False
-    r = scene.nodes[scene.roots[0]]
+    r = scene.nodes[roots[0]]
     return (
         r.mesh is None
         and abs(abs(float(np.dot(r.rotation, ROOT_ROTATION))) - 1) < 1e-5
@@ -258,12 +265,24 @@ class _Level:
     triangles: int
 
 
-def _walk(scene: gltfread.GltfScene, top: list[int], seen: set[int], say) -> tuple[list[int], list[int]]:
-    """The nodes below ``top`` in pre-order and each one's parent (an index into that order)."""
+def _walk(
+    scene: gltfread.GltfScene, top: list[int], seen: set[int], say, recorded: bool
+) -> tuple[list[int], list[int]]:
+    """The nodes below ``top`` in pre-order and each one's parent (an index into that order);
+    siblings in their recorded order where the record gives one (Blender sorts them by name)."""
+
+    def ordered(nodes: list[int]) -> list[int]:
+        if not recorded:
+            return nodes
+        at = [gltfrecord.node_index(scene.nodes[n].extras) for n in nodes]
+        if any(a is None for a in at):
+            return nodes
+        return [n for _a, n in sorted(zip(at, nodes))]
+
     order: list[int] = []
     parent: list[int] = []
     # an explicit stack, not recursion: a 20,000-deep chain imports like any other hierarchy
-    todo = [(r, -1) for r in reversed(top)]
+    todo = [(r, -1) for r in reversed(ordered(top))]
     while todo:
         n, par = todo.pop()
         if n in seen:  # one parent per node (gltfread checks): a root that is also a child, or listed twice
@@ -273,7 +292,7 @@ def _walk(scene: gltfread.GltfScene, top: list[int], seen: set[int], say) -> tup
         me = len(order)
         order.append(n)
         parent.append(par)
-        todo.extend((c, me) for c in reversed(scene.nodes[n].children))
+        todo.extend((c, me) for c in reversed(ordered(scene.nodes[n].children)))
     return order, parent
 
 
@@ -397,15 +416,17 @@ def _timeline(
     fps: float,
     say,
     choose,
-) -> tuple[list[ClipSpan], bool]:
-    """Each clip's frames on the .mad timeline and its flags: where the ship record gives every
-    clip's start and end on whole frames (and the glTF's durations still fit them), those; else
-    end to end from frame 0, one stationary frame between (Relic's layout)."""
+) -> tuple[list[ClipSpan], list[int], bool]:
+    """Each clip's frames on the .mad timeline and its flags, in timeline order, with the index
+    of its glTF animation. Where the ship record gives every clip's start and end on whole frames,
+    apart, and the glTF's durations still fit them: those (in whatever order a tool wrote the
+    animations); else end to end from frame 0 in the glTF's order, one stationary frame between
+    (Relic's layout)."""
     from madview.formats import mad as mad_fmt
 
     by_name = {c.name: c for c in (rec.clips or [])} if rec is not None else {}
-    spans: list[tuple[int, int]] = []
-    for a in anims:
+    spans: list[tuple[int, int, int]] = []  # (start, end, animation)
+    for i, a in enumerate(anims):
         c = by_name.get(a.name)
         if c is None:
             break
@@ -413,22 +434,28 @@ def _timeline(
         exact = mad_fmt.frame_time(sf, fps) == np.float32(c.start) and mad_fmt.frame_time(
             ef, fps
         ) == np.float32(c.end)
-        if not exact or abs((a.t1 - a.t0) - (c.end - c.start)) > 0.5 / fps or (spans and sf <= spans[-1][1]):
+        if not exact or abs((a.t1 - a.t0) - (c.end - c.start)) > 0.5 / fps:
             break
-        spans.append((sf, ef))
-    placed = len(spans) == len(anims) and bool(anims)
+        spans.append((sf, ef, i))
+    spans.sort()
+    placed = (
+        bool(anims)
+        and len(spans) == len(anims)
+        and all(spans[k][0] > spans[k - 1][1] for k in range(1, len(spans)))
+    )
     if anims and not placed:
         choose(
             f"timeline: clips end to end from frame 0 at {fps:g} fps, one stationary frame between"
             + (" (the recorded start and end times do not fit the glTF's clips)" if by_name else "")
         )
+    order = [s[2] for s in spans] if placed else list(range(len(anims)))
     clips: list[ClipSpan] = []
     at = 0
-    for i, (a, cname) in enumerate(zip(anims, names)):
+    for k, i in enumerate(order):
+        a, cname = anims[i], names[i]
         dur = max(0.0, a.t1 - a.t0)
-        c = by_name.get(a.name)
         if placed:
-            start, end = spans[i]
+            start, end = spans[k][0], spans[k][1]
         else:
             nf = max(1, int(round(dur * fps)))
             if abs(dur * fps - round(dur * fps)) > 1e-3 and dur > 0:
@@ -438,12 +465,10 @@ def _timeline(
                 )
             start, end = at, at + nf
             at = end + 1
-        if c is not None:
-            flags = c.flags
-        else:
-            flags = 1 if _homeworld(a.extras).get("loop") else 0
+        c = by_name.get(a.name)
+        flags = c.flags if c is not None else 1 if _homeworld(a.extras).get("loop") else 0
         clips.append(ClipSpan(cname, start, end, flags))
-    return clips, placed
+    return clips, order, placed
 
 
 def _recorded_keys(
@@ -527,12 +552,12 @@ def import_scene(
     # ---- the ship record (madview's own export): what the game's files say that glTF cannot
     rec = None
     if madview_frame:
-        r0 = scene.roots[0]
+        r0 = _ship_roots(scene)[0]
         rec = gltfrecord.read(scene.nodes[r0].extras, f"nodes[{r0}].extras.{gltfrecord.KEY}", say)
     recorded = rec is not None
     if rec is None:
         choose("no ship record in the glTF (madview's export writes one): groups, levels and rest re-derived")
-    top = list(scene.nodes[scene.roots[0]].children) if madview_frame else list(scene.roots)
+    top = list(scene.nodes[_ship_roots(scene)[0]].children) if madview_frame else list(scene.roots)
     level_nodes: dict[int, int] = {}  # mesh level -> its "SHIP LODn" root (in a scene of its own)
     if recorded:
         for nd in scene.nodes:
@@ -554,7 +579,7 @@ def import_scene(
         name = (
             (rec.ship if rec is not None and rec.ship else None)
             or _homeworld(scene.extras).get("ship")
-            or (scene.nodes[scene.roots[0]].name if madview_frame else Path(src).stem)
+            or (scene.nodes[_ship_roots(scene)[0]].name if madview_frame else Path(src).stem)
         )
     ship = gltfread.safe_name(str(name), "Ship")
     if ship != name:
@@ -562,7 +587,7 @@ def import_scene(
 
     # ---- objects in preorder, level by level
     seen: set[int] = set()
-    order, obj_parent = _walk(scene, top, seen, say)
+    order, obj_parent = _walk(scene, top, seen, say, recorded)
     if not order:
         raise MadviewError(f"{src}: the scene has no nodes to import")
     walks = {shown: (order, obj_parent)}
@@ -570,7 +595,7 @@ def import_scene(
         if lv == shown:
             say(f"node {scene.nodes[n].name!r}: a second tree for level {lv}, the one shown; left out")
             continue
-        walks[lv] = _walk(scene, list(scene.nodes[n].children), seen, say)
+        walks[lv] = _walk(scene, list(scene.nodes[n].children), seen, say, recorded)
     for lv, (w, _p) in walks.items():
         if len(w) > 65535:
             raise MadviewError(f"{src}: {len(w)} nodes at level {lv}; a .geo holds far fewer objects")
@@ -606,9 +631,9 @@ def import_scene(
         if cname != a.name:
             say(f"animation {a.name!r} is named {cname!r} (.shp lists split names at spaces and commas)")
         _check_timeline(a, max(0.0, a.t1 - a.t0), fps, src)
-    clips, placed = _timeline(raw_names, clip_names, rec, fps, say, choose)
-    clip_anim = list(raw_names)
-    renamed = {a.name.casefold(): c.name for a, c in zip(raw_names, clips)}
+    clips, order_t, placed = _timeline(raw_names, clip_names, rec, fps, say, choose)
+    clip_anim = [raw_names[i] for i in order_t]
+    renamed = {a.name.casefold(): c.name for a, c in zip(clip_anim, clips)}
 
     # ---- targets: per animated object, its samples in every clip it takes part in
     targets = _track_targets(scene, clips, clip_anim, obj_of_node, names, C4, fps, say)

@@ -6,6 +6,8 @@ MODE ``import SHP``: File > Import > Homeworld ship through the add-on; writes o
 parents, action names and each object's world matrix at the frames asked for.
 MODE ``author SHP``: builds a small animated scene in Blender (Bezier keys, two clips), records
 the world matrices Blender shows at every frame of each clip, then File > Export > Homeworld ship.
+MODE ``roundtrip SHP OUT_SHP``: File > Import, then File > Export straight away.
+MODE ``fail SHP``: File > Import of a ship that cannot be read; writes the operator's message.
 """
 
 from __future__ import annotations
@@ -140,6 +142,16 @@ def do_roundtrip(shp, out_shp, out):
     json.dump({"objects": sorted(o.name for o in bpy.data.objects)}, open(out, "w"))
 
 
+def do_fail(shp, out):
+    """File > Import of a ship madview cannot read: the operator cancels with one message."""
+    try:
+        r = sorted(bpy.ops.import_scene.homeworld_ship(filepath=shp))
+        msg = ""
+    except RuntimeError as e:  # bpy.ops raises the operator's error report
+        r, msg = ["CANCELLED"], str(e)
+    json.dump({"result": r, "message": msg}, open(out, "w"))
+
+
 def do_extension(zip_path, out):
     """Install the add-on's zip the way a user does (Get Extensions > Install from Disk)."""
     import addon_utils
@@ -177,5 +189,8 @@ if __name__ == "__main__":
         do_roundtrip(rest[0], rest[1], out)
     elif mode == "author":
         do_author(rest[0], out)
+    elif mode == "fail":
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        do_fail(rest[0], out)
     else:
         raise SystemExit(f"unknown mode {mode}")

@@ -16,11 +16,13 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from madview.anim.pose import Rig
 from madview.qa.check import check_ship
 from madview.ship import load_ship
 from tests import support
+from tests.importer import roundtrip
 
 ADDON = support.ROOT / "blender"
 BPY_PYTHON = os.environ.get("MADVIEW_BPY_PYTHON") or str(support.ROOT / ".venv-blender" / "bin" / "python")
@@ -99,9 +101,14 @@ def test_blender_imports_madviews_glb(tmp_path):
     _run("import", str(shp), "Wings_Open@0,20;Wings_Close@30", str(out), user=tmp_path)
     doc = json.loads(out.read_text())
     ship = load_ship(str(shp))
-    for name in ship.objects:  # Blender renames a second 'Kestrel' (the root empty has the ship's name)
-        assert name in doc["objects"] or f"{name}.001" in doc["objects"], (name, doc["objects"])
-    assert doc["objects"]["Wing(1)"] in ("Kestrel", "Kestrel.001")
+    # every object keeps its game name: the root empty, which Blender named first, steps aside
+    # (it took 'Kestrel' and the hull became 'Kestrel.001')
+    for name in ship.objects:
+        assert name in doc["objects"], (name, doc["objects"])
+    assert doc["objects"]["Wing(1)"] == "Kestrel" and doc["objects"]["Kestrel"] == "Kestrel (game frame)"
+    # only the second level's copies (in a Blender scene of their own) keep Blender's suffix
+    dup = [n for n, par in doc["objects"].items() if "." in n and par not in ("Kestrel LOD1", "Kestrel.002")]
+    assert not dup, doc["objects"]
     assert doc["actions"] == sorted(a.name for a in ship.mad.animations)
     rig = Rig.from_ship(ship)
     to_bl = _m4(GLTF_TO_BLENDER) @ _m4(np.array([[0.0, -1, 0], [1.0, 0, 0], [0, 0, 1.0]]))  # game -> Blender
@@ -155,6 +162,35 @@ def test_blender_animation_plays_in_madview(tmp_path):
     res = check_ship(str(shp))
     findings = getattr(res, "findings", res)
     assert not [f for f in findings if f.severity in ("error", "warning")], findings
+
+
+def test_an_error_is_one_message_with_one_prefix(tmp_path):
+    """It read 'madview export: madview: ...' (madview's own prefix kept)."""
+    bad = tmp_path / "data" / "R1" / "Broken.shp"
+    bad.parent.mkdir(parents=True)
+    bad.write_text("LODFile Missing.lod\r\n")
+    out = tmp_path / "fail.json"
+    _run("fail", str(bad), str(out), user=tmp_path)
+    doc = json.loads(out.read_text())
+    assert doc["result"] == ["CANCELLED"], doc
+    assert "madview export: " in doc["message"] and "madview: " not in doc["message"], doc["message"]
+
+
+@pytest.mark.parametrize("made", ["Kestrel", "Warden"])
+def test_blender_round_trip_plays_the_same(tmp_path, made):
+    """Issue 28 item 3 through Blender: File > Import then File > Export of a demo ship and of a ship
+    with damaged variants, thresholds, MadStartInfo and three levels of detail gives the same
+    ``pose --clock`` rows and check codes (the record rides through Blender as custom properties)."""
+    src = support.DEMO_SHIPS / "Kestrel.shp" if made == "Kestrel" else roundtrip.warden(tmp_path / "made")
+    back = tmp_path / "data" / "R1" / src.name
+    back.parent.mkdir(parents=True)
+    p = _run("roundtrip", str(src), str(back), str(tmp_path / "rt.json"), user=tmp_path)
+    assert "madview: madview:" not in p.stdout + p.stderr
+    bad, worst, n = roundtrip.differences(src, back)
+    print(f"{made} through Blender: {n} rows, largest world difference {worst:.3g}")
+    assert not bad, "\n".join(bad[:20])
+    assert roundtrip.check_codes(src) == roundtrip.check_codes(back)
+    assert load_ship(str(back)).lod_levels == load_ship(str(src)).lod_levels
 
 
 def test_madview_to_blender_to_madview(tmp_path):
