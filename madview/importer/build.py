@@ -441,7 +441,7 @@ def _timeline(
     placed = (
         bool(anims)
         and len(spans) == len(anims)
-        and all(spans[k][0] > spans[k - 1][1] for k in range(1, len(spans)))
+        and all(spans[k][0] >= spans[k - 1][1] for k in range(1, len(spans)))
     )
     if anims and not placed:
         choose(

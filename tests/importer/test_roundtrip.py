@@ -201,3 +201,28 @@ def test_a_hostile_record_is_reported_and_left_out(tmp_path):
     shp = res.shp.read_text()
     assert "maxhealth 1" not in shp and "\nmaxhealth" not in shp
     assert load_ship(str(res.shp)).lod_levels == [0]  # the .lod ends before the level it cannot read
+
+
+@pytest.mark.parametrize("race,name", [("R1", "Gunship"), ("R2", "Carrier"), ("R1", "Scout")])
+def test_relic_style_ships_play_the_same(tmp_path, race, name):
+    """Shipped-style ships (tests/check/relicstyle.py): a table out of time order, two windows
+    sharing a key, a trailing padding key before later keys. Their rows come back within 5e-3
+    and their warnings and errors are the same (the text's own infos, such as trailing comments,
+    are the file's form, not what the game does)."""
+    from tests.check import relicstyle
+
+    relicstyle.write_pack(tmp_path / "pack")
+    src = tmp_path / "pack" / race / f"{name}.shp"
+    out = tmp_path / f"{name}.glb"
+    assert roundtrip.run("export", src, "-o", out)[0] == 0
+    rc, _text, err = roundtrip.run("import", out, "-o", tmp_path / "back")
+    assert rc == 0, err
+    back = tmp_path / "back" / race / src.name
+    bad, worst, n = roundtrip.differences(src, back)
+    print(f"{name}: {n} rows, largest world difference {worst:.3g}")
+    assert not bad, "\n".join(bad[:20])
+
+    def serious(p):
+        return [c for c in roundtrip.check_codes(p) if c[1] in ("error", "warning")]
+
+    assert serious(src) == serious(back)
