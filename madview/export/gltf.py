@@ -16,6 +16,11 @@ keys, so a 20,000-deep object chain exports in seconds):
   material used (a PBR material: diffuse as base colour, self-illumination as emissive;
   Homeworld's name, the GEO colours and flags kept in ``extras.homeworld``), one embedded **PNG**
   (Pillow) and texture per team-coloured ``.lif`` used, named after it.
+* **The ship record** (:mod:`madview.gltfrecord`) in node extras: on the root, the .shp groups,
+  thresholds and MadStartInfo, the .lod levels, the .mad's clips, fps and keys; on each object,
+  its game name, exact rest matrix and pre-order place. ``madview import`` restores them.
+* **Every other mesh level** under a root of its own (``SHIP LODn``, turned like the first),
+  all in a second glTF scene: viewers show the default one, import rebuilds each level.
 * **Animations are sampled** from :func:`madview.scenario.frames` — the same evaluation
   ``madview pose`` prints, never a re-interpretation of the TCB spline — at the file's
   framesPerSecond (or ``fps``), times from 0 (seconds since the animation's start; the last key is

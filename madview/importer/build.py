@@ -2,13 +2,20 @@
 
 Written under the output folder (the data root, the folder that holds the race folder)::
 
-    R1/SHIP.shp   LODFile, BindAnimations and the Mad*Anims groups
-    R1/SHIP.lod   one Mesh level
+    R1/SHIP.shp   LODFile, BindAnimations, the Mad*Anims groups, thresholds, MadStartInfo
+    R1/SHIP.lod   the levels of detail
     R1/SHIP.mad   one animation per glTF animation on one timeline (when there are animations)
-    R1/SHIP/Rl0/LOD0/SHIP.geo   hierarchy, rest matrices, normals, UVs, materials
-    R1/SHIP/Rl0/LOD0/TEXTURE.lif   one per glTF image a material uses
+    R1/SHIP/Rl0/LODn/SHIP.geo   each mesh level: hierarchy, rest matrices, normals, UVs, materials
+    R1/SHIP/Rl0/LODn/TEXTURE.lif   one per glTF image the level's materials use
 
-Choices (docs/authoring.md says them to users):
+**The ship record.** A scene madview exported carries what the game's files say in node extras
+(:mod:`madview.gltfrecord`): import restores the .shp groups, thresholds and MadStartInfo, the
+.lod levels with the switch values the file set, every mesh level, the exact rest matrices and
+names, the clips' frames and flags, the fps and each track's keys (where they still play the
+glTF's samples within the tolerance). What the record lacks is re-derived, and each such choice
+is one line of :attr:`ImportResult.choices`.
+
+Choices for a scene without it (docs/authoring.md says them to users):
 
 * **Frames.** A scene that madview exported (one root node turned 90 degrees about z, no mesh)
   is already in the game's frame below that root: the root is dropped. Any other scene is in
@@ -17,16 +24,16 @@ Choices (docs/authoring.md says them to users):
 * **Timeline.** Clips in the glTF's order, the first at frame 0, each next one starting one frame
   after the previous ends (Relic's one stationary frame); a clip lasts round(duration x fps) frames.
 * **Rest = open.** Gun/Dock/Special objects moved by the kind's first open clip take its end pose
-  as their rest matrix (the door: its open clip's start), as Relic's ships do; a difference to
-  the glTF's rest is reported.
+  as their rest matrix (the door: its open clip's start), as Relic's ships do.
 * **Team colours.** A material whose name holds ``[base]``, ``[stripe]`` or ``[base stripe]``
   (the tag is dropped from the name) takes that team colour; its mask is an image named
   ``<texture>_base`` / ``<texture>_stripe`` (in the glTF, or a PNG beside it; red channel =
   influence), else the whole texture. GEO flags in a material's ``extras.homeworld`` (madview's
   own export) are kept, their team bits only with a tag or mask.
-* **Kinds.** Clip names ``<Part>_<Open|Close>[_Damaged]`` (Part: Gun/Guns -> MadGunAnims,
-  Wings/Wing/Dock -> MadDockAnims, Door/Doors/Hangar -> MadMothershipDockingAnims, anything else
-  -> MadSpecialCaseAnims); ``--kinds FILE`` maps others (lines ``CLIP KIND ROLE``).
+* **Kinds.** Clip names like ``<Part>_<Open|Close>[_Damaged]`` (:func:`kind_of`; Part: Gun/Guns
+  -> MadGunAnims, Wings/Wing/Dock -> MadDockAnims, Door/Doors/Hangar -> MadMothershipDockingAnims,
+  anything else -> MadSpecialCaseAnims); ``--kinds FILE`` maps others (lines ``CLIP KIND ROLE``).
+* **Levels.** One Mesh level.
 """
 
 from __future__ import annotations
