@@ -16,10 +16,11 @@ one kind of extras Blender's glTF importer and exporter both keep, as custom pro
   ``placedName``, ``builtFlag``, ``builtName`` and ``fieldsRead``) and ``lod`` (``levels``: per
   level ``level``, ``type`` and each of ``mOn``, ``mOff``, ``bOn``, ``bOff`` that the file sets;
   ``pointColor``, ``baseScalar``, ``stripeScalar`` where set);
-* every **object node** holds ``extras.homeworld`` = ``{"name": NAME, "rest": 4x4, "index": I}``:
-  its game name (Blender renames a second ``Hull`` to ``Hull.001``), its exact rest matrix
-  (row-major, translation in the last column, game frame, as ``madview pose`` prints) and its
-  place in its level's pre-order (Blender sorts siblings by name);
+* every **object node** holds ``extras.homeworld`` = ``{"name": NAME, "index": I, "rest": 4x4}``:
+  its game name (Blender renames a second ``Hull`` to ``Hull.001``), its place in its level's
+  pre-order (Blender sorts siblings by name) and, where the node's own transform read back in
+  float32 is not exactly it (always for a node an animation moves), its exact rest matrix
+  (row-major, translation in the last column, game frame, as ``madview pose`` prints);
 * each further **mesh level** is a node ``SHIP LODn`` under the root with ``extras.homeworld`` =
   ``{"level": n}``, that level's objects below it.
 

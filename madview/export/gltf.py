@@ -62,7 +62,7 @@ import numpy as np
 
 from madview.errors import MadviewError, UsageError
 from madview.formats import geo as geo_fmt
-from madview.gltfmath import decompose, quat_from_matrix
+from madview.gltfmath import decompose, quat_from_matrix, trs_matrix
 from madview.safefile import check_targets, write_files
 
 if TYPE_CHECKING:
@@ -645,15 +645,17 @@ def _level_meshes(doc: _Doc, looks: _Looks, meshes: _Raw, sd, batches: _Batches,
     return mesh_of_obj
 
 
-def _rest_record(name: str, rest: np.ndarray, index: int) -> dict:
-    """An object node's ``extras``: the game name, the rest matrix (each number the shortest
-    decimal of its float32 value, the .geo's own precision) and its place in the hierarchy's
-    pre-order (a tool may sort siblings by name)."""
+def _rest_record(name: str, rest: np.ndarray | None, index: int) -> dict:
+    """An object node's ``extras``: the game name, its place in the hierarchy's pre-order (a tool
+    may sort siblings by name) and, where given, the rest matrix (each number the shortest
+    decimal of its float32 value, the .geo's own precision)."""
     from madview import gltfrecord
 
-    m = np.asarray(rest, np.float32).reshape(4, 4)
-    rows = [[float(str(v)) for v in row] for row in m]
-    return {gltfrecord.KEY: {"name": name, "rest": rows, "index": index}}
+    rec: dict = {"name": name, "index": index}
+    if rest is not None:
+        m = np.asarray(rest, np.float32).reshape(4, 4)
+        rec["rest"] = [[float(str(v)) for v in row] for row in m]
+    return {gltfrecord.KEY: rec}
 
 
 def _level_nodes(
@@ -686,6 +688,16 @@ def _level_nodes(
     has_t = np.any(t32 != 0, axis=1).tolist()  # each left out where it is the default
     has_q = (~((q32[:, 3] == 1) & ~np.any(q32[:, :3] != 0, axis=1))).tolist()
     has_s = np.any(np.abs(s32 - 1) > 1e-7, axis=1).tolist()
+    # the rest matrix goes into the record where the node's own numbers, as import reads them back
+    # in float32, are not exactly it: a node an animation moves (a tool may write its pose), a
+    # static pose, rotations that do not come back to the bit
+    q_w = np.where(np.asarray(has_q)[:, None], q32, np.array([0, 0, 0, 1], np.float32))
+    back = trs_matrix(
+        np.where(np.asarray(has_t)[:, None], t32, 0), q_w, np.where(np.asarray(has_s)[:, None], s32, 1)
+    ).astype(np.float32)
+    back[as_matrix] = np.asarray(node_local, np.float32)[as_matrix]
+    rest32 = np.asarray(ship.rest, np.float32).reshape(-1, 4, 4)
+    keep_rest = (~np.all(back == rest32, axis=(1, 2)) | np.asarray(targeted, bool)).tolist()
     children: list[list[int]] = [[] for _ in range(n_obj + 1)]
     for p, par in enumerate(np.asarray(ship.parents, np.int64).tolist()):
         children[par + 1 if par >= 0 else 0].append(first + p)
@@ -706,7 +718,7 @@ def _level_nodes(
         if children[p + 1]:
             nd["children"] = children[p + 1]
         if not ship.markers_only:
-            nd["extras"] = _rest_record(name, ship.rest[p], p)
+            nd["extras"] = _rest_record(name, ship.rest[p] if keep_rest[p] else None, p)
         nodes.append(_ENC(nd))
     return children[0], sc
 
