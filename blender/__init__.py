@@ -316,12 +316,15 @@ PREVIEW: dict = {
 
 
 def preview_ship_path(context) -> Path:
-    """Where the preview writes the ship: FOLDER/R1/NAME.shp. NAME: the .blend's, else the scene's
-    first root object's; FOLDER: the scene's choice, else one under the system's temporary folder."""
+    """Where the preview writes the ship: FOLDER/R1/NAME.shp. NAME: the .blend's, else the ship
+    a root object records, else the scene's first root object's; FOLDER: the scene's choice, else one under the system's temporary folder."""
     scene = context.scene
     folder = bpy.path.abspath(scene.madview_preview_dir) if scene.madview_preview_dir else ""
-    roots = [o.name for o in scene.objects if o.parent is None]
-    stem = Path(bpy.data.filepath).stem if bpy.data.filepath else (roots[0] if roots else "")
+    roots = [o for o in scene.objects if o.parent is None]
+    # a ship imported through the add-on: its root records the ship's name ('Kestrel (game frame)')
+    recorded = [r for r in (_record(o).get("ship") for o in roots) if isinstance(r, str)]
+    first = recorded[0] if recorded else roots[0].name if roots else ""
+    stem = Path(bpy.data.filepath).stem if bpy.data.filepath else first
     name = bpy.path.clean_name(stem or "Preview") or "Preview"
     root = Path(folder) if folder else Path(tempfile.gettempdir()) / "madview-preview" / name
     return root / "R1" / f"{name}.shp"

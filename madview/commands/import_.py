@@ -85,8 +85,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {kind} " + ", ".join(", ".join([str(len(g)), *g]) if g else "0" for g in groups))
         if len(res.levels) > 1:
             print(f"  mesh levels of detail: {', '.join(map(str, res.levels))}")
-        for line in res.choices:
-            print(f"  re-derived: {line}")
         if res.fits:
             print(
                 f"  keys: {d['keys_in']} in the glTF, {d['sampled']} frames sampled, {d['keys_out']} written; "
@@ -101,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
                     f"  {f.name:28s} {f.keys_in:7d} {f.sampled:6d} {len(f.frames):8d} {f.worst_units:9.3g} "
                     f"{f.worst_degrees:9.3g}{'' if f.within else '  OUT OF TOLERANCE'}"
                 )
+        for line in res.choices:
+            print(f"re-derived: {line}")
         for w in res.warnings:
             print(f"madview: warning: {w}", file=sys.stderr)
     return 0 if all(f.within for f in res.fits) else 1

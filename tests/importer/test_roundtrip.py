@@ -147,7 +147,7 @@ def test_a_scene_without_the_record_reports_every_choice(tmp_path):
     shp = res.shp.read_text()
     assert "MadDockAnims 1, Wings_Open, 1, Wings_Close, 1, Wings_Open_DMG, 1, Wings_Close_DMG" in shp
     rc, text, _err = roundtrip.run("import", glb, "-o", tmp_path / "cli", "--name", "W2")
-    assert rc == 0 and "  re-derived: animation 'Wings_Open': MadDockAnims open (from its name)" in text
+    assert rc == 0 and "\nre-derived: animation 'Wings_Open': MadDockAnims open (from its name)\n" in text
 
 
 def test_an_edited_clip_is_fitted_and_said(tmp_path):
