@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from madview import gltfrecord
+from madview import gltfrecord, limits
 from madview.errors import FormatError, MadviewError, UsageError
 from madview.formats.shp import KIND_KEYS
 from madview.importer import gltfread
@@ -416,6 +416,10 @@ def _build_level(
     return _Level(level, order, names, objects, geo_mats, lifs, n_tris)
 
 
+#: the last timeline frame a recorded clip may sit at: 32 clips of at most MAX_FRAMES each
+_MAX_FRAME = 32 * (limits.MAX_FRAMES + 1)
+
+
 def _timeline(
     anims: list[gltfread.GAnimation],
     names: list[str],
@@ -441,7 +445,9 @@ def _timeline(
         exact = mad_fmt.frame_time(sf, fps) == np.float32(c.start) and mad_fmt.frame_time(
             ef, fps
         ) == np.float32(c.end)
-        if not exact or abs((a.t1 - a.t0) - (c.end - c.start)) > 0.5 / fps:
+        # on whole frames, the glTF's duration still fitting, and inside the span import samples
+        # (a hand-edited start of 1e9 s would size the fit's tables by it)
+        if not exact or abs((a.t1 - a.t0) - (c.end - c.start)) > 0.5 / fps or sf < 0 or ef > _MAX_FRAME:
             break
         spans.append((sf, ef, i))
     spans.sort()

@@ -100,7 +100,7 @@ CASES = [
         "scene root 2**31",
         "scenes[0].nodes",
         [2147483648],
-        "scenes[0].nodes[0]: 2147483648 is not an index into nodes (it has 4)",
+        "scenes[0].nodes[0]: 2147483648 is not an index into nodes (it has 8)",  # 2 levels, 3 objects each, 2 roots,
     ),
     (
         "1000-element rotation",
@@ -352,7 +352,7 @@ def test_reads_no_more_than_the_declared_byte_length(exported, tmp_path):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert len(s.nodes) == 4
+    assert len(s.nodes) == len(doc["nodes"])
     assert peak < 8 << 20, peak
 
 
@@ -376,7 +376,7 @@ def test_data_uris_are_still_read(exported, tmp_path):
     doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
     p = tmp_path / "Kestrel.gltf"
     p.write_text(json.dumps(doc))
-    assert len(gltfread.load(p).nodes) == 4
+    assert len(gltfread.load(p).nodes) == len(doc["nodes"])
 
 
 def test_the_api_raises_format_error_with_the_path(exported, tmp_path):

@@ -185,6 +185,7 @@ def test_a_hostile_record_is_reported_and_left_out(tmp_path):
     hw["shp"]["thresholds"]["madGunOpenDamagedHealthThreshold"] = 1e39
     hw["lod"]["levels"][1] = {"level": 1, "type": "Sprite"}
     hw["tracks"][0]["values"] = [[0.0]]
+    hw["clips"][1].update(start=1e8, end=1e8 + 2)  # where no fit may size its tables
     doc["nodes"][2]["extras"]["homeworld"]["rest"] = [[1, 2], [3]]
     _write_glb(glb, doc, rest)
     res = import_scene(glb, tmp_path / "out")
@@ -198,6 +199,8 @@ def test_a_hostile_record_is_reported_and_left_out(tmp_path):
         "nodes[0].extras.homeworld.tracks[0]",
     ):
         assert path in w, w
+    assert any(c.startswith("timeline: clips end to end") for c in res.choices), res.choices
+    assert res.clips[-1].end < 300
     shp = res.shp.read_text()
     assert "maxhealth 1" not in shp and "\nmaxhealth" not in shp
     assert load_ship(str(res.shp)).lod_levels == [0]  # the .lod ends before the level it cannot read
