@@ -227,3 +227,30 @@ def test_preload_on_linux_loads_egl_on_a_thread_and_a_context_follows(monkeypatc
         assert context.backend_name(ctx) == "egl"
     finally:
         ctx.release()
+
+
+def test_render_joins_the_gl_preload_however_it_ends(monkeypatch, capsys, tmp_path):
+    """A render that fails early (a missing ship) still waits for the preload thread: a process
+    that exits while another thread is inside dlopen can hang or crash in the loader."""
+    import threading
+
+    import madview.render.context as context
+
+    joined = []
+
+    class Loading(threading.Thread):
+        def join(self, timeout=None):
+            joined.append(True)
+            super().join(timeout)
+
+    def fake_preload(backend="auto"):
+        t = Loading(target=lambda: None)
+        t.start()
+        return t
+
+    monkeypatch.setattr(context, "preload", fake_preload)
+    from madview.cli import main
+
+    assert main(["render", str(tmp_path / "missing.shp"), "-o", str(tmp_path / "x.png")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert joined == [True]

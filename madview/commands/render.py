@@ -410,18 +410,36 @@ def run(args) -> int:
 
 
 def _run_once(args) -> int:
+    # the modules the render needs first (dlopen below holds the loader's lock), then, on Linux,
+    # the GL libraries load on the other core while the ship is read. The thread is joined
+    # before returning, however the render ends: a process that exits while another thread is
+    # inside dlopen can hang or crash in the loader (a missing ship file did).
+    import madview.model
+    import madview.render.capture
+    import madview.render.offscreen
+    import madview.scenario
+    import madview.ship  # noqa: F401
+    from madview.render.context import preload
+
+    loading = preload(args.backend)
+    try:
+        return _render(args)
+    finally:
+        if loading is not None:
+            loading.join()
+
+
+def _render(args) -> int:
     configure_limits(args)
     import numpy as np
 
     from madview.errors import UsageError
     from madview.model import SceneData
     from madview.render.capture import output_kind, render_frames
-    from madview.render.context import preload
     from madview.render.offscreen import Shots, apply_up, frame_clip, object_mask, onion_ghosts
     from madview.scenario import frames
     from madview.ship import load_ship
 
-    preload(args.backend)  # Linux: the GL libraries load on the other core while the ship is read
     size = parse_size(args.size)
     options = render_options(args)
     base, stripe = options.team_colors()
