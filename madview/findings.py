@@ -839,6 +839,13 @@ _c(
     "Recompute the normals (export again).",
 )
 _c(
+    "GEO_NO_OBJECTS",
+    "geo",
+    WARNING,
+    "nPolygonObjects is 0: the mesh has no objects, so the ship is not drawn at this level",
+    "Export the mesh again with its objects.",
+)
+_c(
     "GEO_NO_NAME",
     "geo",
     ERROR,

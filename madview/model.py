@@ -541,7 +541,9 @@ class SceneData:
             if used_fallback and fallback_material is None:
                 fallback_material = len(materials)
                 materials.append(DrawMaterial(name="(default)"))
-        if empty and len(empty) == len(order):
+        if not order:
+            say("mesh has no objects: nothing to draw")
+        elif empty and len(empty) == len(order):
             say(f"mesh has no triangles in any of its {len(order)} objects: drawing pivot markers only")
         elif empty:
             say(

@@ -654,6 +654,16 @@ def _read(data: bytes, path: str | None) -> GeoFile:
         o = objects[j]
         _check_lists(findings, path, o.name, j, o.vertices, o.normals, o.polygons, len(materials), pv, pp)
     _check_hierarchy(objects, path, findings, links)
+    if not n_objects:
+        findings.append(
+            Finding(
+                "GEO_NO_OBJECTS",
+                WARNING,
+                "nPolygonObjects is 0: the mesh has no objects, so nothing is drawn at this level",
+                file=path,
+                offset=40,
+            )
+        )
     return GeoFile(
         objects,
         materials,

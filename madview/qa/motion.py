@@ -104,7 +104,7 @@ class Motion:
         # objects whose own (local) matrix differs, the largest vertex motion first
         la = np.asarray(pose_a.local, np.float64)
         lb = np.asarray(pose_b.local, np.float64)
-        moved = np.flatnonzero(np.abs(la - lb).reshape(len(la), -1).max(axis=1) > 1e-6)
+        moved = np.flatnonzero(np.abs(la - lb).reshape(len(la), 16).max(axis=1) > 1e-6)
         per_obj = np.zeros(len(la))
         np.maximum.at(per_obj, self.owner, d)
         order = sorted(moved.tolist(), key=lambda o: -per_obj[o])

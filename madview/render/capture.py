@@ -18,6 +18,7 @@ pixels give the same bytes. A progress bar (tqdm) appears only when stderr is a 
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import sys
@@ -546,7 +547,10 @@ def render_frames(
     if poses is None:
         frames = scene.rest_world()[None]
     elif isinstance(poses, np.ndarray):
-        frames = poses.reshape((-1,) + poses.shape[-3:]) if poses.ndim >= 3 else poses
+        # the frame count spelt out: (-1, 0, 4, 4) cannot be inferred for a mesh with no objects
+        frames = (
+            poses.reshape((math.prod(poses.shape[:-3]),) + poses.shape[-3:]) if poses.ndim >= 3 else poses
+        )
     else:
         frames = np.asarray([np.asarray(p, np.float32) for p in poses], np.float32)
     frames = np.asarray(frames, np.float32)

@@ -937,6 +937,7 @@ CASES = [
     case("GEO_IDENT", geo_patch(lambda b: b.__setitem__(slice(0, 8), b"RMF98ba\0"))),
     case("GEO_VERSION", geo_put(8, "<I", 0x401)),
     case("GEO_OBJ_COUNT", geo_put(40, "<I", 10**6)),
+    case("GEO_NO_OBJECTS", geo_put(40, "<I", 0)),
     case("GEO_MAT_COUNT", geo_put(24, "<I", 10**6)),
     case("GEO_MAT_OFFSET", geo_put(36, "<I", 4)),
     case("GEO_STRING", geo_put(geo_obj(0), "<I", 10**6)),

@@ -73,7 +73,7 @@ def _check(data: bytes) -> None:
 def test_seeds_are_valid():
     for s in SEEDS:
         g = geo.read(s)
-        assert g.findings == []
+        assert [f.code for f in g.findings] == ([] if g.objects else ["GEO_NO_OBJECTS"])
         assert geo.write(g) == s
 
 
