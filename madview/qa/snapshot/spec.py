@@ -367,7 +367,7 @@ def _check_ship(resolved: str, text: str, w: Where) -> None:
             raise w.err("ship", f"name a file inside the archive, like {text}R1/Kestrel.shp")
         return
     p = Path(resolved)
-    if not p.is_file():
+    if not os.path.isfile(p):  # False, not OSError, for a name too long for the system (Path.is_file raises)
         raise w.err("ship", f"no such file {p} (from {text!r}; paths are relative to {w.relative_to})")
 
 
@@ -606,7 +606,7 @@ def _known_failures(v, w: Where, views: list[ViewSpec]) -> list[KnownFailure]:
 
 def load_spec(path: str | os.PathLike) -> Spec:
     p = Path(path)
-    if p.is_dir():
+    if os.path.isdir(p):
         raise SpecError(f"{p}: is a folder; give the SPEC file (a .toml)")
     try:
         data = p.read_bytes()
