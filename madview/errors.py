@@ -16,21 +16,28 @@ if TYPE_CHECKING:
 # C0 controls, DEL and C1 controls: bytes from a file (an ESC sequence, a bare CR) must never reach
 # the terminal raw, where they could rewrite the screen or split a one-line message
 _NAMED = {"\t": "\\t", "\n": "\\n", "\r": "\\r"}
+_C0_C1 = [*range(0x20), *range(0x7F, 0xA0)]
+# Unicode's bidirectional controls (embeddings and overrides U+202A..U+202E, isolates
+# U+2066..U+2069, the marks U+200E, U+200F and U+061C): a name holding U+202E shows the rest of the
+# line reversed ("evil\u202egpj.exe" reads as "evilexe.jpg"), so they are written as \uXXXX
+_BIDI = [0x061C, 0x200E, 0x200F, *range(0x202A, 0x202F), *range(0x2066, 0x206A)]
 
 
 _TABLES: dict[str, dict[int, str]] = {}
 
 
 def escape_controls(text: str, keep: str = "") -> str:
-    """``text`` with every control character written as an escape (``\\x1b``, ``\\r``, ...).
+    """``text`` with every control character written as an escape (``\\x1b``, ``\\r``, ...): the
+    C0 and C1 controls, DEL and the bidirectional controls (``\\u202e``). The one escaper of
+    text for display: the CLI's stdout and stderr and the viewer's reload errors go through it.
 
     ``keep``: control characters to leave as they are (e.g. ``"\\n\\t"`` for multi-line output).
     """
     s = str(text)
     table = _TABLES.get(keep)
     if table is None:
-        codes = [*range(0x20), *range(0x7F, 0xA0)]
-        table = {c: _NAMED.get(chr(c)) or f"\\x{c:02x}" for c in codes if chr(c) not in keep}
+        table = {c: _NAMED.get(chr(c)) or f"\\x{c:02x}" for c in _C0_C1 if chr(c) not in keep}
+        table.update({c: f"\\u{c:04x}" for c in _BIDI if chr(c) not in keep})
         _TABLES[keep] = table
     return s.translate(table)
 
