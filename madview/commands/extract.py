@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import sys
 from pathlib import Path
@@ -99,11 +100,15 @@ def run(args: argparse.Namespace) -> int:
     written = 0
     total = 0
     for e, target in plan:
+        # in pieces, whatever the entry expands to: memory is one piece (issue 28: a 16 MiB stream
+        # of repeats is 128 MiB of output); the first piece is read before anything is written
+        pieces = arc.read_chunks(e)
         try:
-            data = arc.read(e)
+            first = next(pieces, b"")
         except MadviewError as err:
             problems.append(str(err))
             continue
+        size = 0
         try:
             why = make_folders(out, target.parent)  # no level leads outside OUT (madview.safefile)
             if why:
@@ -114,15 +119,22 @@ def run(args: argparse.Namespace) -> int:
             fd = os.open(
                 target, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | nofollow | getattr(os, "O_BINARY", 0), 0o666
             )
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
+            try:
+                with os.fdopen(fd, "wb") as f:
+                    for piece in itertools.chain([first], pieces):
+                        f.write(piece)
+                        size += len(piece)
+            except MadviewError as err:  # a stream that breaks after its first piece: no partial file
+                os.unlink(target)
+                problems.append(str(err))
+                continue
             if e.timestamp:
                 os.utime(target, (e.timestamp, e.timestamp))
         except OSError as err:
             problems.append(f"{arc.member_display(e)}: cannot write {target}: {err.strerror or err}")
             continue
         written += 1
-        total += len(data)
+        total += size
         if args.verbose:
             print(target)
     print(f"extracted {written} file(s), {total} bytes, to {out}")

@@ -21,7 +21,7 @@ import os
 import re
 import struct
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +40,10 @@ MAX_NAME_LENGTH = 255
 NAME_KEY = 0xD5
 FLAG_SORTED = 1
 STORE_RATIO = 0.95  # biggie's fast create keeps an entry stored when compressed/real > 0.95
+#: the most :meth:`BigArchive.read` expands of one LZSS entry into memory (a game file is a few MB;
+#: a 16 MiB stream of repeats expands to 128 MiB): larger ones are read in pieces (extract)
+MAX_READ = 32 << 20
+_PIECE = 8 << 20  # bytes of a stored entry read at a time by read_chunks
 
 #: a TOC entry's fields (BIG.md §3); the Remastered Collection's entry adds 4 unknown bytes before
 #: the compression flag
@@ -675,20 +679,48 @@ class BigArchive:
         return e
 
     def read(self, entry: BigEntry | str | bytes) -> bytes:
-        """The entry's bytes, expanded when it is LZSS; exactly ``real_size`` of them."""
+        """The entry's bytes, expanded when it is LZSS; exactly ``real_size`` of them. An LZSS entry
+        whose realLength is over :data:`MAX_READ` is refused before it is expanded (see
+        :meth:`read_chunks`)."""
         e = self._entry(entry)
-        where = self.member_display(e)
-        raw = self._src.read_at(e.data_offset, e.stored_size)
-        if len(raw) != e.stored_size:
-            raise FormatError(where, e.data_offset, "data", f"is {len(raw)} bytes, expected {e.stored_size}")
+        if not e.compressed:
+            return self._stored(e, 0, e.stored_size)
+        if e.real_size > MAX_READ:
+            raise FormatError(
+                self.member_display(e),
+                self._toc_offset(e.index, 16),
+                "realLength",
+                f"is {e.real_size:,} bytes, over the {MAX_READ >> 20} MiB madview expands of one entry at once "
+                "(a game file is a few MB); 'madview extract' writes it out in pieces",
+            )
+        return lzss.decode(self._stored(e, 0, e.stored_size), e.real_size, path=self.member_display(e))
+
+    def read_chunks(self, entry: BigEntry | str | bytes) -> Iterator[bytes]:
+        """:meth:`read`'s bytes in pieces, whatever the entry's size: memory is the stored bytes and
+        one piece. Errors come after the pieces before them: drop those on an error."""
+        e = self._entry(entry)
         if e.compressed:
-            return lzss.decode(raw, e.real_size, path=where)
-        if e.stored_size != e.real_size:
+            yield from lzss.decode_chunks(
+                self._stored(e, 0, e.stored_size), e.real_size, self.member_display(e)
+            )
+            return
+        for at in range(0, e.stored_size, _PIECE):
+            yield self._stored(e, at, min(_PIECE, e.stored_size - at))
+
+    def _stored(self, e: BigEntry, at: int, n: int) -> bytes:
+        """``n`` of the entry's stored bytes from ``at``: an uncompressed entry must hold realLength."""
+        where = self.member_display(e)
+        if not e.compressed and e.stored_size != e.real_size:
             raise FormatError(
                 where,
                 e.data_offset,
                 "realLength",
                 f"is {e.real_size} but the stored (uncompressed) entry holds {e.stored_size} bytes",
+            )
+        raw = self._src.read_at(e.data_offset + at, n)
+        if len(raw) != n:
+            raise FormatError(
+                where, e.data_offset, "data", f"is {at + len(raw)} bytes, expected {e.stored_size}"
             )
         return raw
 

@@ -29,11 +29,14 @@ The decoder never loops per bit, per token or per byte in Python:
    the whole output is resolved densely in 16 KiB blocks.
 
 Nothing is allocated from ``realLength``: the output is sized from the tokens and
-refused before it is built when it would exceed the expected length; the working
-arrays are proportional to the stream and the (checked) output.
+refused before it is built when it would exceed the expected length. :func:`decode_chunks`
+gives the output in pieces of one segment (at most 8 x :data:`_SEG` bytes) after the last 4096
+bytes, so its memory is the stream and one segment's working set, whatever the output's length.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -49,7 +52,7 @@ MAX_DISTANCE = WINDOW - MAX_MATCH - 1  # how far back the encoder reaches (4078)
 _PAD = 512  # zero bytes after the stream: vectorised reads past the end see zeros, never out of bounds
 _PRE = WINDOW  # output array offset: the slots before the first byte (never written, read as 0)
 _CHUNK = 1 << 15  # stream bytes whose cycle tables are built at a time
-_SEG = 1 << 20  # stream bytes read and expanded at a time (decode streams: memory is per segment)
+_SEG = 1 << 18  # stream bytes read and expanded at a time: a piece is at most 2 MiB of output
 _LOOK = 512  # real bytes past a segment that its tables and reads look at
 _AHEAD = 128  # extra bytes per chunk: 8 cycles reach at most 8 x 17 = 136 bytes (less 8) ahead
 _REACH = 160  # cycle tables also cover this many bytes past the end (the walk's last jumps)
@@ -231,16 +234,25 @@ def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
     ``expected_length``, else a cut end marker, else a short output). ``expected_length=None``
     accepts any length (at most 8 x the input).
 
-    Streams: the tokens are read and expanded :data:`_SEG` stream bytes at a time straight into
-    the output, so memory is the output (once, plus the returned copy), the input and a working set
-    of a few MB. The output is never sized from ``expected_length`` beyond what the stream can
-    produce (8 bytes per stream byte).
+    The pieces of :func:`decode_chunks`, joined: memory is the output twice (the pieces and the
+    returned bytes), the input and a working set of a few MB. A caller that writes the output
+    somewhere (``madview extract``) takes the pieces instead.
     """
+    return b"".join(decode_chunks(data, expected_length, path))
+
+
+def decode_chunks(data: bytes, expected_length: int | None, path=None) -> Iterator[bytes]:
+    """:func:`decode`'s output in pieces, as the stream is read: the tokens of :data:`_SEG` stream
+    bytes at a time are expanded (up to 8 x that) after the last 4096 bytes of output, which is all
+    a match can reach, so memory is the input and one piece's working set, whatever the output's
+    length. Errors are raised where :func:`decode` raises them, after the pieces before; a caller
+    that stores the pieces must drop them on an error. Nothing is sized from ``expected_length``
+    beyond what the stream can produce (8 bytes per stream byte)."""
     data = bytes(data)
     cap = 8 * len(data) + 8  # a 17-bit token gives at most 17 bytes
     if expected_length is not None:
         cap = min(cap, int(expected_length))
-    out = np.zeros(_PRE + cap, np.uint8)  # below _PRE: ring slots never written (they read 0)
+    history = np.zeros(_PRE, np.uint8)  # the last 4096 bytes of output; zeros: ring slots never written
     pos = 0  # output bytes so far
     n_tok = 0  # tokens so far
     for lits, mt, w, ntok in _segments(data, path):
@@ -260,17 +272,21 @@ def decode(data: bytes, expected_length: int | None, path=None) -> bytes:
                 f"expands past realLength {expected_length} (token {n_tok + k} would end at byte {int(ends[k])})",
             )
         if total:
+            out = np.empty(_PRE + total, np.uint8)
+            out[:_PRE] = history
             if len(mt) == 0:
-                out[_PRE + pos : _PRE + pos + total] = lits
+                out[_PRE:] = lits
             elif mbytes * _SPARSE < total:
-                _sparse_into(out, pos, lits, mt, w, lm, total)
+                _sparse_into(out, _PRE, pos, lits, mt, w, lm, total)
             else:
-                _dense_into(out, pos, lits, mt, w, lm, total, ntok)
+                _dense_into(out, _PRE, pos, lits, mt, w, lm, total, ntok)
+            history = out[-_PRE:].copy()
+            yield out[_PRE:].tobytes()
+            del out
         pos += total
         n_tok += ntok
     if expected_length is not None and pos != expected_length:
         raise _err(path, None, f"ends after {pos} bytes, realLength is {expected_length}")
-    return out[_PRE : _PRE + pos].tobytes()
 
 
 def _distances(o, w):
@@ -282,27 +298,26 @@ def _distances(o, w):
 def _expand_dense(lits, mt, w, lm, total, ntok) -> bytes:
     """The dense resolver on a whole parsed stream (tests)."""
     out = np.zeros(_PRE + total, np.uint8)
-    _dense_into(out, 0, lits, mt, w, lm, total, ntok)
+    _dense_into(out, _PRE, 0, lits, mt, w, lm, total, ntok)
     return out[_PRE:].tobytes()
 
 
 def _expand_sparse(lits, mt, w, lm, total) -> bytes:
     """The sparse resolver on a whole parsed stream (tests)."""
     out = np.zeros(_PRE + total, np.uint8)
-    _sparse_into(out, 0, lits, mt, w, lm, total)
+    _sparse_into(out, _PRE, 0, lits, mt, w, lm, total)
     return out[_PRE:].tobytes()
 
 
-def _dense_into(out, pos, lits, mt, w, lm, total, ntok) -> None:
-    """Resolve every output byte of a segment (``total`` bytes from output ``pos``), 16 KiB at a time
-    (most bytes are match bytes). Bytes before ``pos`` are final."""
+def _dense_into(out, base, pos, lits, mt, w, lm, total, ntok) -> None:
+    """Resolve every output byte of a segment (``total`` bytes from output ``pos``, stored from
+    ``out[base]``), 16 KiB at a time (most bytes are match bytes). The 4096 bytes before are final."""
     lengths = np.ones(ntok, np.int64)
     lengths[mt] = lm
     starts = np.cumsum(lengths)
     starts -= lengths
     is_lit = np.ones(ntok, bool)
     is_lit[mt] = False
-    base = _PRE + pos
     out[base + starts[is_lit]] = lits
     dall = np.zeros(ntok, np.uint16)  # 0 for literals; d <= 4096 fits 16 bits
     dall[mt] = _distances(starts[mt] + pos, w)
@@ -326,9 +341,9 @@ def _dense_into(out, pos, lits, mt, w, lm, total, ntok) -> None:
         out[base + lo : base + hi] = v[q]
 
 
-def _sparse_into(out, pos, lits, mt, w, lm, total) -> None:
+def _sparse_into(out, base, pos, lits, mt, w, lm, total) -> None:
     """Resolve only the match bytes of a segment (a minority: nearly incompressible data), in runs of
-    _BLOCK. Output bytes before ``pos`` are final."""
+    _BLOCK; the segment is stored from ``out[base]`` and the 4096 bytes before are final."""
     o = mt.copy()  # one byte for every token before, plus L - 1 more for every match before
     o[1:] += np.cumsum(lm[:-1] - 1)
     d = _distances(o + pos, w)
@@ -344,7 +359,6 @@ def _sparse_into(out, pos, lits, mt, w, lm, total) -> None:
         src[wh] -= rw * (k[wh] // rw)
     index = np.full(total, -1, np.int64)  # segment output position -> match byte, -1 for literals
     index[j] = ar
-    base = _PRE + pos
     seg_out = out[base : base + total]
     seg_out[index < 0] = lits
     srci = np.where(src >= 0, index[np.maximum(src, 0)], -1)  # the match byte copied, or < 0: final

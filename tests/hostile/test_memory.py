@@ -1,0 +1,110 @@
+"""Peak memory on hostile inputs (issue 28 item 10): a command may use at most 64 MB plus 4 x its
+largest input file, whatever the input expands to.
+
+Measured as the peak resident set of the command's own process (``os.wait4``'s ``ru_maxrss``,
+kilobytes on Linux). The measurement exists on Linux only: elsewhere these tests are skipped, and
+say so. The inputs are made by the project's own writers (LZSS tokens, ``write_archive``); none
+is committed. A bound, not a timing: a loaded machine does not change it.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from madview.formats import big as big_fmt
+from madview.formats import lzss
+
+ROOT = Path(__file__).resolve().parents[2]
+MB = 1 << 20
+BASE_MB = 64  # the bound: 64 MB + 4 x the largest input
+
+pytestmark = pytest.mark.skipif(
+    sys.platform != "linux" or not hasattr(os, "wait4"),
+    reason="peak RSS is measured with os.wait4's ru_maxrss in kilobytes, which only Linux gives",
+)
+
+
+def peak_mb(*args, cwd) -> tuple[int, float, str, str]:
+    """``python -m madview ARGS`` in a child: (exit code, peak RSS in MB, stdout, stderr)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out, err = Path(cwd) / "stdout.txt", Path(cwd) / "stderr.txt"
+    with out.open("wb") as o, err.open("wb") as e:
+        p = subprocess.Popen(
+            [sys.executable, "-m", "madview", *map(str, args)], stdout=o, stderr=e, env=env, cwd=cwd
+        )
+        _pid, status, usage = os.wait4(p.pid, 0)
+        p.returncode = os.waitstatus_to_exitcode(status)  # reaped here: Popen must not wait again
+    return (
+        p.returncode,
+        usage.ru_maxrss / 1024,
+        out.read_text(errors="replace"),
+        err.read_text(errors="replace"),
+    )
+
+
+def bound_mb(*inputs: Path) -> float:
+    return BASE_MB + 4 * max(p.stat().st_size for p in inputs) / MB
+
+
+def expanding_stream(stream_bytes: int) -> tuple[bytes, int]:
+    """An LZSS stream of ``stream_bytes`` that expands 8 x: 8 longest matches (17 bits each) are
+    exactly 17 bytes and give 136 bytes of zeros (copies of ring slots never written)."""
+    unit = lzss.pack_tokens([(1, 17)] * 8)[:17]
+    k = stream_bytes // 17
+    return unit * k + lzss.pack_tokens([]), 136 * k
+
+
+def lzss_archive(path: Path, name: str, stream_bytes: int) -> int:
+    """A .big with one LZSS entry ``name`` that expands 8 x; returns its realLength."""
+    stream, real = expanding_stream(stream_bytes)
+    arc = bytearray(big_fmt.write_archive([(name, b"z")], compress=False))
+    toc = np.frombuffer(arc, big_fmt.CLASSIC_DTYPE, 1, big_fmt.HEADER_SIZE).copy()
+    toc["stored"], toc["real"], toc["compression"] = len(stream), real, 1
+    arc[big_fmt.HEADER_SIZE : big_fmt.HEADER_SIZE + toc.itemsize] = toc.tobytes()
+    path.write_bytes(bytes(arc[:-1]) + stream)  # the placeholder's one data byte is last
+    return real
+
+
+def test_the_hostile_stream_expands_8x():
+    stream, real = expanding_stream(17 * 1000)
+    assert lzss.decode(stream, real) == bytes(real) and real == 8 * (len(stream) - 2)
+
+
+def test_extract_writes_a_16_mib_stream_of_128_mib_in_pieces(tmp_path):
+    arc = tmp_path / "z.big"
+    real = lzss_archive(arc, "R1\\Zeros.bin", 16 * MB)
+    rc, peak, out, err = peak_mb("extract", arc, "-o", "x", cwd=tmp_path)
+    assert rc == 0, err
+    got = tmp_path / "x" / "R1" / "Zeros.bin"
+    assert got.stat().st_size == real > 127 * MB
+    with got.open("rb") as f:
+        assert f.read(MB) == bytes(MB) and (f.seek(real - MB), f.read())[1] == bytes(MB)
+    assert peak <= bound_mb(arc), f"extract peaked at {peak:.0f} MB, over {bound_mb(arc):.0f} MB"
+
+
+def test_extract_leaves_no_partial_file_when_the_stream_breaks_late(tmp_path):
+    arc = tmp_path / "z.big"
+    real = lzss_archive(arc, "R1\\Zeros.bin", 4 * MB)
+    data = bytearray(arc.read_bytes())
+    toc = np.frombuffer(data, big_fmt.CLASSIC_DTYPE, 1, big_fmt.HEADER_SIZE).copy()
+    toc["real"] = real + 1  # the stream stops one byte short, after all its pieces
+    data[big_fmt.HEADER_SIZE : big_fmt.HEADER_SIZE + toc.itemsize] = toc.tobytes()
+    arc.write_bytes(data)
+    rc, _peak, out, err = peak_mb("extract", arc, "-o", "x", cwd=tmp_path)
+    assert rc == 1 and f"realLength is {real + 1}" in err and err.count("\n") == 1
+    assert not (tmp_path / "x" / "R1" / "Zeros.bin").exists()
+
+
+def test_check_of_a_ship_script_that_expands_to_128_mib(tmp_path):
+    arc = tmp_path / "z.big"
+    lzss_archive(arc, "R1\\Zeros.shp", 16 * MB)
+    rc, peak, out, err = peak_mb("check", arc, cwd=tmp_path)
+    assert rc == 1, out + err
+    assert "realLength" in out and "over the 32 MiB madview expands of one entry at once" in out
+    assert peak <= bound_mb(arc), f"check peaked at {peak:.0f} MB, over {bound_mb(arc):.0f} MB"
