@@ -72,6 +72,10 @@ def strict_json(doc, where: str, warn) -> str:
     import json
     import math
 
+    try:  # the usual case, without a cleaned copy of the document (a 20,000-object row is 40 MB)
+        return json.dumps(doc, allow_nan=False)
+    except ValueError:
+        pass  # a NaN or an infinity somewhere: copied with them as null, and said where
     bad: list[str] = []
 
     def clean(v, path):

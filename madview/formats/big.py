@@ -150,21 +150,82 @@ def key_text(key: bytes) -> str:
 # --------------------------------------------------------------------------- entries
 
 
-@dataclass(slots=True, eq=False)
-class BigEntry:
-    """One TOC entry. ``name`` is the decrypted stored name (latin-1), ``key`` its lookup key."""
+class _Toc:
+    """An archive's TOC as arrays and its names as two byte strings (stored and lowered), which
+    the entries read from: a few tens of bytes per entry, not a Python object per field."""
 
-    index: int  # position in the TOC
-    name: str
-    key: bytes
-    crc1: int
-    crc2: int
-    name_length: int
-    stored_size: int
-    real_size: int
-    compression: int  # 0 = stored; anything else is LZSS (the game tests non-zero)
-    timestamp: int  # Unix seconds: the source file's mtime
-    name_offset: int
+    __slots__ = ("crc1", "crc2", "name_length", "stored", "real", "offset", "timestamp", "compression",
+                 "plain", "lowered", "starts")  # fmt: skip
+
+    def __init__(self, toc: np.ndarray, plain: bytes, lowered: bytes, starts: np.ndarray):
+        def col(name, dtype=np.uint32):  # native order: a memoryview item is a Python int (fast)
+            return np.ascontiguousarray(toc[name], dtype).data
+
+        self.crc1, self.crc2 = col("crc1"), col("crc2")
+        self.name_length = col("name_length", np.uint16)
+        self.stored, self.real = col("stored"), col("real")
+        self.offset, self.timestamp = col("offset"), col("timestamp")
+        self.compression = col("compression", np.uint8)
+        self.plain, self.lowered = plain, lowered
+        self.starts = np.ascontiguousarray(starts, np.int64).data
+
+    def key(self, i: int) -> bytes:
+        key = self.lowered[self.starts[i] : self.starts[i + 1]]
+        return lookup_key(key) if b"\\\\" in key else key
+
+
+class BigEntry:
+    """One TOC entry, read from the archive's TOC arrays on use. ``name`` is the decrypted stored
+    name (latin-1), ``key`` its lookup key. An archive makes each entry once: ``is`` compares them."""
+
+    __slots__ = ("_toc", "index")
+
+    def __init__(self, toc: _Toc, index: int):
+        self._toc = toc
+        self.index = index  # position in the TOC
+
+    @property
+    def name(self) -> str:
+        t, i = self._toc, self.index
+        return t.plain[t.starts[i] : t.starts[i + 1]].decode("latin-1")
+
+    @property
+    def key(self) -> bytes:
+        return self._toc.key(self.index)
+
+    @property
+    def crc1(self) -> int:
+        return self._toc.crc1[self.index]
+
+    @property
+    def crc2(self) -> int:
+        return self._toc.crc2[self.index]
+
+    @property
+    def name_length(self) -> int:
+        return self._toc.name_length[self.index]
+
+    @property
+    def stored_size(self) -> int:
+        return self._toc.stored[self.index]
+
+    @property
+    def real_size(self) -> int:
+        return self._toc.real[self.index]
+
+    @property
+    def compression(self) -> int:
+        """0 = stored; anything else is LZSS (the game tests non-zero)."""
+        return self._toc.compression[self.index]
+
+    @property
+    def timestamp(self) -> int:
+        """Unix seconds: the source file's mtime."""
+        return self._toc.timestamp[self.index]
+
+    @property
+    def name_offset(self) -> int:
+        return self._toc.offset[self.index]
 
     @property
     def compressed(self) -> bool:
@@ -311,7 +372,6 @@ class BigArchive:
                 f"{size - HEADER_SIZE} (a short TOC)",
             )
         toc = np.frombuffer(raw, dtype=dtype, count=count)
-        self._toc = toc
         nl = toc["name_length"].astype(np.int64)
         off = toc["offset"].astype(np.int64)
         stored = toc["stored"].astype(np.int64)
@@ -330,46 +390,39 @@ class BigArchive:
                 f"at offset {int(off[i]):#x} + {int(nl[i])} + 1 runs past the end of the archive ({size} bytes)"
             ),
         )
-        blobs = self._src.read_many(zip(off.tolist(), (nl + 1).tolist()))
-        cipher = b"".join(b[:-1] for b in blobs)
-        plain = self._decrypt_all(cipher, nl)
+        parts, ends, blobs = [], [], []
+        for k in range(0, count, 8192):  # a few thousand names at a time: no object per name kept
+            blobs = self._src.read_many(zip(off[k : k + 8192].tolist(), (nl[k : k + 8192] + 1).tolist()))
+            parts.append(b"".join(b[:-1] for b in blobs))
+            ends.append(bytes(b[-1] for b in blobs))
+        del blobs
+        plain = self._decrypt_all(b"".join(parts), nl)
+        del parts
         lowered = plain.lower().replace(b"/", b"\\")  # steps 1-2 of the key for every name at once
-        terminators = bytes(b[-1] for b in blobs)
-        starts = np.concatenate([[0], np.cumsum(nl)]).tolist()
-        crc1 = toc["crc1"].tolist()
-        crc2 = toc["crc2"].tolist()
-        real = toc["real"].tolist()
-        comp = toc["compression"].tolist()
-        ts = toc["timestamp"].tolist()
-        nll = nl.tolist()
-        offl = off.tolist()
-        storedl = stored.tolist()
-        entries = []
-        by_key: dict[bytes, BigEntry] = {}
-        dups: dict[bytes, list[BigEntry]] = {}
-        for i in range(count):
-            a, b = starts[i], starts[i + 1]
-            key = lowered[a:b]
-            if b"\\\\" in key:
-                key = lookup_key(key)
-            e = BigEntry(
-                i, plain[a:b].decode("latin-1"), key, crc1[i], crc2[i], nll[i], storedl[i], real[i], comp[i],
-                ts[i], offl[i],
-            )  # fmt: skip
-            other = by_key.get(e.key)
-            if other is not None:
-                dups.setdefault(e.key, [other]).append(e)
-            else:
-                by_key[e.key] = e
-            entries.append(e)
+        terminators = b"".join(ends)
+        t = self._t = _Toc(toc, plain, lowered, np.concatenate([[0], np.cumsum(nl)]))
+        del toc, raw  # the TOC's bytes: _Toc holds its fields
+        entries = [BigEntry(t, i) for i in range(count)]
         self.entries: list[BigEntry] = entries
-        self._by_key = by_key
+        # one name (case and slash aside) twice: found through the keys' hashes, sorted (not a dict
+        # of every key); find() searches the same sorted hashes
+        hashes = np.fromiter((hash(t.key(i)) for i in range(count)), np.int64, count)
+        self._order = np.argsort(hashes, kind="stable")
+        self._hashes = hashes[self._order]
+        dups: dict[bytes, list[BigEntry]] = {}
+        for k in np.flatnonzero(self._hashes[1:] == self._hashes[:-1]).tolist():
+            for j in (int(self._order[k]), int(self._order[k + 1])):
+                group = dups.setdefault(t.key(j), [])
+                if entries[j] not in group:
+                    group.append(entries[j])
         #: entry index -> the entry of the same name (case and slash aside) the game's lookup finds
         self.shadowed: dict[int, BigEntry] = {}
         self._duplicates: list[tuple[list[BigEntry], BigEntry, str]] = []
         for key, group in dups.items():
+            if len(group) < 2:  # the hashes agree, the keys do not
+                continue
+            group.sort(key=lambda e: e.index)
             win, why = self._duplicate_winner(key, group)
-            by_key[key] = win
             self._duplicates.append((group, win, why))
             for e in group:
                 if e is not win:
@@ -391,19 +444,10 @@ class BigArchive:
         """Which of entries with one lookup key the game reads, and why (BIG.md §4)."""
         ids = {e.index for e in group}
         if self.sorted:
-            pairs = self._pairs()
             for v in CRC_VARIANTS:
-                target = name_crcs(key, v)
-                lo, hi = 0, len(pairs) - 1
-                while lo <= hi:  # the game's search: low/high/(low+high)//2 on (CRC1, CRC2), unsigned
-                    mid = (lo + hi) // 2
-                    if pairs[mid] == target:
-                        break
-                    if target > pairs[mid]:
-                        lo = mid + 1
-                    else:
-                        hi = mid - 1
-                else:
+                c1, c2 = name_crcs(key, v)
+                mid = int(self.search(np.array([(c1 << 32) | c2], np.uint64))[0])
+                if mid < 0:
                     continue
                 if mid in ids:
                     return self.entries[mid], (
@@ -421,8 +465,104 @@ class BigArchive:
         first = min(group, key=lambda e: e.index)
         return first, "the game's lookup finds none of them by its CRCs; madview reads the first in the TOC"
 
-    def _pairs(self) -> list[tuple[int, int]]:
-        return list(zip(self._toc["crc1"].tolist(), self._toc["crc2"].tolist()))
+    def _column(self, name: str) -> np.ndarray:
+        """A TOC field of every entry (crc1, crc2, name_length, stored, real, offset, timestamp,
+        compression), a read-only array over the archive's own copy."""
+        mv = getattr(self._t, name)
+        return np.frombuffer(mv, mv.format)
+
+    @property
+    def pair_array(self) -> np.ndarray:
+        """(CRC1 << 32) | CRC2 of every entry, uint64 in TOC order: the order the game compares."""
+        p = getattr(self, "_pair_array", None)
+        if p is None:
+            p = self._pair_array = (self._column("crc1").astype(np.uint64) << np.uint64(32)) | self._column(
+                "crc2"
+            ).astype(np.uint64)
+        return p
+
+    def key_crcs(self, variant: str) -> np.ndarray:
+        """(CRC1 << 32) | CRC2 of every entry's own lookup key in ``variant`` (what the game
+        computes to find it), uint64 in TOC order; computed once per variant."""
+        cache = self.__dict__.setdefault("_key_crcs", {})
+        if variant not in cache:
+            out = np.empty(len(self.entries), np.uint64)
+            for i, e in enumerate(self.entries):
+                c1, c2 = name_crcs(e.key, variant)
+                out[i] = (c1 << 32) | c2
+            cache[variant] = out
+        return cache[variant]
+
+    def key_lengths(self) -> np.ndarray:
+        """len(key) of every entry (nameLength unless the name doubles a backslash)."""
+        k = getattr(self, "_key_lengths", None)
+        if k is None:
+            k = self._key_lengths = np.fromiter(
+                (len(e.key) for e in self.entries), np.int64, len(self.entries)
+            )
+        return k
+
+    def search(self, targets: np.ndarray) -> np.ndarray:
+        """The game's binary search of the TOC (low/high/(low+high)//2 on the unsigned (CRC1, CRC2)
+        pair) for each of ``targets`` (uint64 pairs) at once: the entry it lands on, or -1."""
+        pairs = self.pair_array
+        t = np.asarray(targets, np.uint64)
+        lo = np.zeros(len(t), np.int32)  # a TOC has under 2**31 entries
+        hi = np.full(len(t), len(pairs) - 1, np.int32)
+        found = np.full(len(t), -1, np.int32)
+        live = np.flatnonzero(lo <= hi)
+        while len(live):
+            mid = (lo[live] + hi[live]) // 2
+            pm, tl = pairs[mid], t[live]
+            eq = pm == tl
+            found[live[eq]] = mid[eq]
+            up = ~eq & (tl > pm)
+            down = ~eq & ~up
+            lo[live[up]] = mid[up] + 1
+            hi[live[down]] = mid[down] - 1
+            live = live[~eq]
+            live = live[lo[live] <= hi[live]]
+        return found
+
+    def finds_itself(self, variant: str) -> np.ndarray:
+        """bool per entry: the game's lookup of its own name in ``variant`` can read this entry (a
+        sorted TOC: the binary search lands on it; unsorted: its length and CRC pair are the key's)."""
+        if self.sorted:
+            return self.lookup(variant)[0] == np.arange(len(self.entries))
+        return (self.pair_array == self.key_crcs(variant)) & (
+            self._column("name_length").astype(np.int64) == self.key_lengths()
+        )
+
+    def lookup(self, variant: str) -> tuple[np.ndarray, np.ndarray]:
+        """Where the game's lookup of each entry's own name lands, for all entries at once: ``(first,
+        other)``, int arrays in TOC order. ``first[i]``: the entry it reads (-1: none); ``other[i]``:
+        an entry other than ``i`` it may read instead (-1: none; the smallest index). A sorted TOC
+        is binary-searched on the CRC pair; an unsorted one is scanned for the first entry with the
+        key's length and CRC pair."""
+        targets = self.key_crcs(variant)
+        idx = np.arange(len(self.entries))
+        if self.sorted:
+            first = self.search(targets)
+            return first, np.where(first != idx, first, -1)
+        # the first entry (in TOC order) with the key's length and CRC pair: entries ranked by
+        # (pair, length, index), the pair replaced by its rank among the distinct pairs
+        pairs, lengths = self.pair_array, self._column("name_length").astype(np.int64)
+        distinct, rank = np.unique(pairs, return_inverse=True)
+        table = rank.astype(np.int64) * 256 + lengths  # nameLength <= 255
+        order = np.lexsort((idx, table))
+        st = table[order]
+        at = np.minimum(np.searchsorted(distinct, targets), max(len(distinct) - 1, 0))
+        known = (distinct[at] == targets) if len(distinct) else np.zeros(len(idx), bool)
+        query = np.where(known, at.astype(np.int64) * 256 + self.key_lengths(), -1)
+        lo = np.searchsorted(st, query, "left")
+        hi = np.searchsorted(st, query, "right")
+        hit = known & (hi > lo)
+        first = np.where(hit, order[np.minimum(lo, len(order) - 1)] if len(order) else -1, -1)
+        second = np.where(
+            hit & (hi - lo > 1), order[np.minimum(lo + 1, len(order) - 1)] if len(order) else -1, -1
+        )
+        other = np.where(first != idx, first, second)
+        return first, other
 
     @property
     def findings(self) -> list[Finding]:
@@ -534,10 +674,8 @@ class BigArchive:
                     file=self.display,
                 )
             )
+        pair = self.pair_array
         if self.sorted and self.count > 1:
-            pair = (self._toc["crc1"].astype(np.uint64) << np.uint64(32)) | self._toc["crc2"].astype(
-                np.uint64
-            )
             if np.any(pair[1:] < pair[:-1]):
                 f.append(
                     Finding(
@@ -548,10 +686,16 @@ class BigArchive:
                         file=self.display,
                     )
                 )
-        seen: dict[tuple[int, int], BigEntry] = {}
-        for e in self.entries:
-            other = seen.setdefault((e.crc1, e.crc2), e)
-            if other is not e and other.key != e.key:  # one name twice: BIG_DUPLICATE_NAME says it
+        # entries sharing a CRC pair: each after the first, against the first (sorted, not a dict)
+        order = np.lexsort((np.arange(len(pair)), pair))
+        sp = pair[order]
+        steps = np.arange(len(sp))
+        head = np.maximum.accumulate(np.where(np.r_[True, sp[1:] != sp[:-1]], steps, 0)) if len(sp) else steps
+        shared = np.flatnonzero(head != steps)
+        later = sorted(zip(order[shared].tolist(), order[head[shared]].tolist()))
+        for i, j in later:
+            e, other = self.entries[i], self.entries[j]
+            if other.key != e.key:  # one name twice: BIG_DUPLICATE_NAME says it
                 f.append(
                     Finding(
                         "BIG_CRC_COLLISION",
@@ -563,7 +707,8 @@ class BigArchive:
                 )
         variant = self.crc_variant
         if variant in ("mixed", "mismatch"):
-            bad = [e for e in self.entries if not self._crc_ok(e)]
+            ok = (pair == self.key_crcs(CRC_SHIPPED)) | (pair == self.key_crcs(CRC_SDL))
+            bad = [self.entries[int(i)] for i in np.flatnonzero(~ok)]
             if bad:
                 f.append(
                     Finding(
@@ -592,15 +737,9 @@ class BigArchive:
         """
         v = getattr(self, "_variant", None)
         if v is None:
-            shipped = sdl = True
-            ok = True
-            for e in self.entries:
-                pair = (e.crc1, e.crc2)
-                a = pair == name_crcs(e.key, CRC_SHIPPED)
-                b = pair == name_crcs(e.key, CRC_SDL)
-                shipped &= a
-                sdl &= b
-                ok &= a or b
+            pair = self.pair_array
+            a, b = pair == self.key_crcs(CRC_SHIPPED), pair == self.key_crcs(CRC_SDL)
+            shipped, sdl, ok = bool(a.all()), bool(b.all()), bool((a | b).all())
             if shipped and sdl:
                 v = "both"
             elif shipped:
@@ -648,11 +787,19 @@ class BigArchive:
         return f"BigArchive({str(self.path)!r}, {len(self.entries)} entries, {self.layout})"
 
     def find(self, name: str | bytes) -> BigEntry | None:
-        """The entry whose name matches ``name`` in any case, with ``/`` or ``\\``."""
+        """The entry whose name matches ``name`` in any case, with ``/`` or ``\\`` (of entries with
+        one name, the one the game reads)."""
         try:
-            return self._by_key.get(lookup_key(name))
+            key = lookup_key(name)
         except UnicodeEncodeError:
             return None
+        h = hash(key)
+        lo, hi = int(np.searchsorted(self._hashes, h, "left")), int(np.searchsorted(self._hashes, h, "right"))
+        for j in sorted(int(x) for x in self._order[lo:hi]):
+            e = self.entries[j]
+            if e.key == key:
+                return self.shadowed.get(j, e)
+        return None
 
     def member_display(self, entry: BigEntry | str) -> str:
         name = entry.name if isinstance(entry, BigEntry) else entry

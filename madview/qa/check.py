@@ -952,58 +952,29 @@ def _names(entries, n: int = 5) -> str:
     return shown + (f" and {len(entries) - n} more" if len(entries) > n else "")
 
 
-def _binary_search(pairs: list[tuple[int, int]], target: tuple[int, int]) -> int | None:
-    """The game's search of a sorted TOC: low/high/(low+high)//2 on (CRC1, CRC2), unsigned."""
-    low, high = 0, len(pairs) - 1
-    while low <= high:
-        mid = (low + high) // 2
-        if pairs[mid] == target:
-            return mid
-        if target > pairs[mid]:
-            low = mid + 1
-        else:
-            high = mid - 1
-    return None
-
-
 def _lookup_findings(arc, shown: str) -> list[Finding]:
     """Replay the game's lookup of every entry's own name (BIG.md §4): which it cannot find,
     which only HomeworldSDL finds, which it confuses with another entry."""
     from madview.formats import big
 
-    entries = list(arc.entries)
+    entries = arc.entries
     if not entries:
         return []
-    pairs = [(e.crc1, e.crc2) for e in entries]
-    by_len_pair: dict[tuple[int, int, int], list[int]] = {}
-    for i, e in enumerate(entries):
-        by_len_pair.setdefault((len(e.key), e.crc1, e.crc2), []).append(i)
-
-    def lookup(key: bytes, variant: str) -> list[int]:
-        """Entries the game may return for ``key`` (sorted: the one its search lands on)."""
-        target = big.name_crcs(key, variant)
-        if arc.sorted:
-            j = _binary_search(pairs, target)
-            return [] if j is None else [j]
-        return by_len_pair.get((len(key), *target), [])
-
-    missed, mismatch, sdl_only, confused = [], [], [], []
-    for i, e in enumerate(entries):
-        hits = lookup(e.key, big.CRC_SHIPPED)
-        if hits:
-            others = [j for j in hits if j != i]
-            if others:
-                confused.append((e, entries[others[0]]))
-            continue
-        if i in lookup(e.key, big.CRC_SDL):
-            sdl_only.append(e)
-        elif pairs[i] in (big.name_crcs(e.key, v) for v in big.CRC_VARIANTS):
-            missed.append(e)  # right CRCs, but the binary search of a badly sorted TOC passes it by
-        else:
-            mismatch.append(e)
+    # every entry at once, in arrays (a TOC of 300,000 entries: no dict or tuple per entry)
+    pairs = arc.pair_array
+    first, other = arc.lookup(big.CRC_SHIPPED)
+    lost = first < 0
+    by_sdl = lost & arc.finds_itself(big.CRC_SDL)
+    right = (pairs == arc.key_crcs(big.CRC_SHIPPED)) | (pairs == arc.key_crcs(big.CRC_SDL))
+    mixed = np.flatnonzero(~lost & (other >= 0)).tolist()
+    confused = [(entries[i], entries[int(other[i])]) for i in mixed]
+    sdl_only = [entries[i] for i in np.flatnonzero(by_sdl).tolist()]
+    # right CRCs, but the binary search of a badly sorted TOC passes it by
+    missed = [entries[i] for i in np.flatnonzero(lost & ~by_sdl & right).tolist()]
+    mismatch = [entries[i] for i in np.flatnonzero(lost & ~by_sdl & ~right).tolist()]
 
     out: list[Finding] = []
-    if arc.sorted and any(pairs[k + 1] < pairs[k] for k in range(len(pairs) - 1)):
+    if arc.sorted and bool(np.any(pairs[1:] < pairs[:-1])):
         if missed:
             out.append(
                 _f(

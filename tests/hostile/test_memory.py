@@ -1,9 +1,9 @@
 """Peak memory on hostile inputs (issue 28 item 10): a command may use at most 64 MB plus 4 x its
 largest input file, whatever the input expands to.
 
-Measured as the peak resident set of the command's own process (``os.wait4``'s ``ru_maxrss``,
-kilobytes on Linux). The measurement exists on Linux only: elsewhere these tests are skipped, and
-say so. The inputs are made by the project's own writers (LZSS tokens, ``write_archive``); none
+Measured as the peak resident set of the command's own process: the kernel's high-water mark
+``VmHWM`` in ``/proc/self/status``, which the child writes at exit. The measurement exists on
+Linux only: elsewhere these tests are skipped, and say so. The inputs are made by the project's own writers (LZSS tokens, ``write_archive``); none
 is committed. A bound, not a timing: a loaded machine does not change it.
 """
 
@@ -25,27 +25,37 @@ MB = 1 << 20
 BASE_MB = 64  # the bound: 64 MB + 4 x the largest input
 
 pytestmark = pytest.mark.skipif(
-    sys.platform != "linux" or not hasattr(os, "wait4"),
-    reason="peak RSS is measured with os.wait4's ru_maxrss in kilobytes, which only Linux gives",
+    not Path("/proc/self/status").is_file(),
+    reason="peak RSS is the kernel's VmHWM in /proc/self/status, which only Linux gives",
 )
+
+#: the command in a child that writes its own peak (VmHWM, kB) to a file at exit: the peak of the
+#: process since its exec (wait4's ru_maxrss would also count the forked copy of this pytest process)
+CHILD = """
+import os, sys
+from madview import cli
+try:
+    rc = cli.main(sys.argv[1:])
+finally:
+    with open(os.environ["MADVIEW_PEAK_FILE"], "w") as f:
+        f.write(next(x for x in open("/proc/self/status") if x.startswith("VmHWM:")).split()[1])
+sys.exit(rc)
+"""
 
 
 def peak_mb(*args, cwd) -> tuple[int, float, str, str]:
-    """``python -m madview ARGS`` in a child: (exit code, peak RSS in MB, stdout, stderr)."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    out, err = Path(cwd) / "stdout.txt", Path(cwd) / "stderr.txt"
-    with out.open("wb") as o, err.open("wb") as e:
-        p = subprocess.Popen(
-            [sys.executable, "-m", "madview", *map(str, args)], stdout=o, stderr=e, env=env, cwd=cwd
-        )
-        _pid, status, usage = os.wait4(p.pid, 0)
-        p.returncode = os.waitstatus_to_exitcode(status)  # reaped here: Popen must not wait again
-    return (
-        p.returncode,
-        usage.ru_maxrss / 1024,
-        out.read_text(errors="replace"),
-        err.read_text(errors="replace"),
+    """``madview ARGS`` in a child: (exit code, peak RSS in MiB, stdout, stderr)."""
+    peak = Path(cwd) / "peak.txt"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MADVIEW_PEAK_FILE=str(peak))
+    p = subprocess.run(
+        [sys.executable, "-c", CHILD, *map(str, args)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=600,
     )
+    return p.returncode, int(peak.read_text()) / 1024, p.stdout, p.stderr
 
 
 def bound_mb(*inputs: Path) -> float:
@@ -107,4 +117,15 @@ def test_check_of_a_ship_script_that_expands_to_128_mib(tmp_path):
     rc, peak, out, err = peak_mb("check", arc, cwd=tmp_path)
     assert rc == 1, out + err
     assert "realLength" in out and "over the 32 MiB madview expands of one entry at once" in out
+    assert peak <= bound_mb(arc), f"check peaked at {peak:.0f} MB, over {bound_mb(arc):.0f} MB"
+
+
+def test_check_of_a_300000_entry_toc(tmp_path):
+    arc = tmp_path / "toc.big"
+    arc.write_bytes(
+        big_fmt.write_archive([(f"R1\\F{i:06d}.txt", b"x") for i in range(300_000)], compress=False)
+    )
+    rc, peak, out, err = peak_mb("check", arc, cwd=tmp_path)
+    assert rc == 0, out + err
+    assert "0 error(s), 0 warning(s)" in out
     assert peak <= bound_mb(arc), f"check peaked at {peak:.0f} MB, over {bound_mb(arc):.0f} MB"
