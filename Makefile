@@ -53,12 +53,13 @@ test: setup
 	$(PY) -m pytest -q -n 2
 
 # coverage-guided fuzzing (atheris), not part of 'make test' (which replays the saved corpus):
-# three processes, readers, ship loading + pose + render + export, and glTF import, FUZZ_SECONDS each
+# one process per group, FUZZ_SECONDS each: readers; ship loading + pose + render + export; glTF
+# import; mesh: a ship whose .geo is mutated, through check + pose + draw data + a 16x16 render
 FUZZ_SECONDS ?= 1800
 fuzz: setup
 	@$(PY) -c "import atheris" 2>/dev/null || $(PY) -m pip install --quiet -e '.[fuzz]'
 	@$(PY) tests/fuzz/fuzz.py readers $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py ship $(FUZZ_SECONDS) & \
-	  $(PY) tests/fuzz/fuzz.py gltf $(FUZZ_SECONDS) & wait
+	  $(PY) tests/fuzz/fuzz.py gltf $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py mesh $(FUZZ_SECONDS) & wait
 	@ls tests/fuzz/crashes
 
 # every benchmark's output is kept in build/bench/; the benchmark table in docs/performance.md is then

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """One fuzzing process of ``make fuzz`` (atheris: libFuzzer's coverage-guided mutation, in-process).
 
-    python tests/fuzz/fuzz.py GROUP SECONDS      # GROUP: readers | ship | gltf
+    python tests/fuzz/fuzz.py GROUP SECONDS      # GROUP: readers | ship | gltf | mesh
 
 Run as a file, so that its own folder is first on ``sys.path`` (``import targets``); madview must
 be importable (``make setup`` installs it with ``pip install -e .``; else ``PYTHONPATH=.``).
@@ -82,6 +82,10 @@ def _worker(group: str) -> None:
         import madview.importer.gltfread  # noqa: F401
         import madview.importer.validate  # noqa: F401
         import madview.info  # noqa: F401
+        import madview.model  # noqa: F401
+        import madview.qa.check  # noqa: F401
+        import madview.qa.motion  # noqa: F401
+        import madview.render.capture  # noqa: F401
         import madview.scenario  # noqa: F401
         import madview.ship  # noqa: F401
     import targets

@@ -1,6 +1,6 @@
 """What the fuzz campaign (``make fuzz``) and the corpus replay (``make test``) run on one input.
 
-An input is one byte that picks the target, then the payload. Two groups, one per fuzzing process:
+An input is one byte that picks the target, then the payload. The groups, one per fuzzing process:
 
 - ``readers``: every reader on the payload (``.mad``, ``.geo``, ``.lif``, ``.lod``, ``.shp``, the
   script tokenizer, ``.big`` with its entries read, LZSS), then ``info``'s summary of what was read,
@@ -10,7 +10,10 @@ An input is one byte that picks the target, then the payload. Two groups, one pe
 - ``gltf``: ``madview import`` of a glTF scene made from the payload (:func:`_gltf`): the JSON
   and its binary buffer as a .glb, the payload as a .glb byte for byte, the JSON as a .gltf
   with its buffer in a side file, or one of the seeds' scenes with a few of its JSON values
-  replaced by hostile ones (wrong types, out-of-range numbers, other fields' values).
+  replaced by hostile ones (wrong types, out-of-range numbers, other fields' values);
+- ``mesh``: a small ship (tests/check/shipfactory.py) whose LOD-0 .geo is the payload: checked (a
+  CHECK_INTERNAL finding is a failure), loaded, posed, built into draw data and rendered at 16x16
+  through ``render_frames`` (issue 28: a mesh cut down to nothing broke the last two).
 
 Only :class:`madview.errors.MadviewError` (its ``FormatError``, ``UsageError``...) may come out; any
 other exception is a failure. :func:`signature` names a failure by its type and the innermost madview
@@ -19,6 +22,7 @@ frame, so one bug is saved once.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -378,7 +382,73 @@ def _small(doc: dict, blob: bytes, meshes: bool = True) -> tuple[dict, bytes]:
     return doc, bytes(new_blob)
 
 
-GROUPS = {"readers": READERS, "ship": [("ship", _ship)], "gltf": [("gltf", _gltf)]}
+class _MeshBench:
+    """A small ship (.shp, .lod, .mad and a one-texture .geo, the check tests' own factory) in a
+    private folder, and one GL context, made once per process: the ``mesh`` target writes the
+    payload as its LOD-0 .geo."""
+
+    _inst = None
+
+    def __init__(self):
+        from madview.render.headless import Headless
+        from tests.check.shipfactory import ShipFactory
+
+        self.dir = Path(tempfile.mkdtemp(prefix="madview-fuzz-mesh-"))
+        f = ShipFactory()
+        self.shp = f.write(self.dir)
+        self.geo = f.paths(self.dir)["geo"]
+        self.original = self.geo.read_bytes()
+        self.headless = Headless(backend="egl", samples=0)
+
+    @classmethod
+    def get(cls) -> _MeshBench:
+        if cls._inst is None:
+            cls._inst = cls()
+        return cls._inst
+
+    def run(self, payload: bytes) -> None:
+        """Load (strict, then tolerant as check does), check, pose every clip at three times, build
+        the draw data and render one 16x16 frame through ``render_frames``, the CLI's path."""
+        import numpy as np
+
+        from madview.model import SceneData
+        from madview.qa.check import check_ship
+        from madview.render.capture import render_frames
+        from madview.scenario import Scenario, clip_duration, frames
+        from madview.ship import load_ship
+
+        self.geo.write_bytes(payload)
+        try:
+            for f in check_ship(str(self.shp)):
+                if f.code == "CHECK_INTERNAL":  # check never raises: its safety net is the failure
+                    raise AssertionError(f"CHECK_INTERNAL: {f.message}")
+            ship = load_ship(str(self.shp))
+            names = [a.name for a in ship.mad.animations][:4] if ship.mad is not None else []
+            poses = []
+            for name in names or [None]:
+                sc = Scenario(anim=name)
+                d = clip_duration(ship, sc) if name else 0.0
+                poses += [fr.pose.world for fr in frames(ship, sc, [0.0, d / 2, d])]
+            scene = SceneData.from_ship(ship)
+            out = self.dir / "frame.png"
+            render_frames(
+                scene,
+                np.asarray(poses[-1:]),
+                out,
+                size=(16, 16),
+                backend=self.headless.ctx,
+                samples=0,
+                force=True,
+            )
+        finally:
+            self.geo.write_bytes(self.original)
+
+
+def _mesh(p: bytes) -> None:
+    _MeshBench.get().run(p)
+
+
+GROUPS = {"readers": READERS, "ship": [("ship", _ship)], "gltf": [("gltf", _gltf)], "mesh": [("mesh", _mesh)]}
 
 
 def run_one(group: str, data: bytes) -> None:
@@ -412,6 +482,8 @@ def seeds(group: str) -> list[bytes]:
         for i, rel in enumerate(SHIP_FILES):
             out.append(bytes([0, i]) + (SHIPS / rel).read_bytes())
         return out
+    if group == "mesh":
+        return _mesh_seeds()
     ix = {name: bytes([i]) for i, (name, _f) in enumerate(READERS)}
     for f in sorted(SHIPS.rglob("*")):
         ext = f.suffix.lower().lstrip(".")
@@ -431,4 +503,24 @@ def seeds(group: str) -> list[bytes]:
     ]
     out.append(ix["big"] + write_archive(files))
     out.append(ix["big"] + write_archive(files, compress=False, sort=False))
+    return out
+
+
+def _mesh_seeds() -> list[bytes]:
+    """The factory's .geo, the same cut down (no objects, one object, no triangles) and the demo
+    fleet's LOD-1 meshes, tagged for the ``mesh`` target."""
+    from madview.formats import geo
+    from tests.check.shipfactory import ShipFactory
+
+    full = ShipFactory().build_geo()
+    bare = [geo.GeoObject(o.name, o.vertices[:0], o.normals[:0], 0, o.polygons[:0], o.local_matrix,
+                          o.parent, o.child, o.sibling) for o in full.objects]  # fmt: skip
+    cuts = [
+        full,
+        geo.GeoFile([], full.materials),
+        geo.GeoFile([dataclasses.replace(full.objects[0], child=-1)], full.materials),
+        geo.GeoFile(bare, full.materials),
+    ]
+    out = [b"\0" + geo.write(g) for g in cuts]
+    out += [b"\0" + f.read_bytes() for f in sorted(SHIPS.glob("R1/*/Rl0/LOD1/*.geo"))]
     return out

@@ -30,7 +30,7 @@ def _inputs(group: str, sample: int | None = None) -> list[Path]:
 
 
 def test_the_corpus_is_there():
-    assert len(_inputs("readers")) >= 50 and len(_inputs("ship")) >= 10
+    assert len(_inputs("readers")) >= 50 and len(_inputs("ship")) >= 10 and len(_inputs("mesh")) >= 4
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # numpy on garbage; exceptions are what count
@@ -64,6 +64,16 @@ def test_replay_gltf_import():
             raise AssertionError(f"{f.name}: {targets.signature(e)}: {e}") from e
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_replay_mesh_pipeline():
+    """A ship with a mutated .geo: check + load + pose + draw data + a 16x16 render (EGL)."""
+    for f in _inputs("mesh", SHIP_SAMPLE):
+        try:
+            targets.run_one("mesh", f.read_bytes())
+        except Exception as e:  # noqa: BLE001
+            raise AssertionError(f"{f.name}: {targets.signature(e)}: {e}") from e
+
+
 def test_gltf_seeds_import_clean():
     """The exporter's own scenes import without an error: the fuzzing starts from valid files."""
     for s in targets.gltf_seeds():
@@ -71,6 +81,6 @@ def test_gltf_seeds_import_clean():
 
 
 def test_seeds_run_clean():
-    for group in ("readers", "ship"):
+    for group in ("readers", "ship", "mesh"):
         for s in targets.seeds(group)[:4]:
             targets.run_one(group, s)  # the demo fleet's own files: no MadviewError either
