@@ -579,8 +579,8 @@ def _objects_json(ship: Ship, pose: Pose, only: list[str] | None = None) -> list
                 "name": name,
                 "parent": ship.objects[par] if par >= 0 else None,
                 "animated": bool(pose.animated[i]),
-                "local": pose.local[i].astype(float).tolist(),
-                "world": pose.world[i].astype(float).tolist(),
+                "local": pose.local[i],  # arrays: strict_json writes them as lists, one at a time
+                "world": pose.world[i],
             }
         )
     return objs

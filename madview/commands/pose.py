@@ -68,17 +68,28 @@ def _warn(found, seen: set) -> None:
 
 def strict_json(doc, where: str, warn) -> str:
     """``json.dumps`` that never writes NaN/Infinity tokens: a non-finite number becomes null, and
-    ``warn(message)`` says where (once per call)."""
+    ``warn(message)`` says where (once per call). numpy arrays in ``doc`` (a row's matrices) are
+    written as nested lists of floats, each one as it is written: a 20,000-object row's matrices
+    as Python lists would be 40 MB."""
     import json
     import math
 
-    try:  # the usual case, without a cleaned copy of the document (a 20,000-object row is 40 MB)
-        return json.dumps(doc, allow_nan=False)
+    import numpy as np
+
+    def as_list(v):
+        if isinstance(v, np.ndarray):
+            return v.astype(float).tolist()
+        raise TypeError(f"{type(v).__name__} is not JSON")
+
+    try:  # the usual case, without a cleaned copy of the document
+        return json.dumps(doc, allow_nan=False, default=as_list)
     except ValueError:
         pass  # a NaN or an infinity somewhere: copied with them as null, and said where
     bad: list[str] = []
 
     def clean(v, path):
+        if isinstance(v, np.ndarray):
+            v = as_list(v)
         if isinstance(v, float):
             if math.isfinite(v):
                 return v
