@@ -26,7 +26,7 @@ def test_a_file_name_with_a_bidi_control_reaches_the_terminal_escaped(tmp_path, 
     for args in (
         ["info", ship],
         ["check", ship],
-        ["render", tmp_path / f"Gone{c}.shp", "-o", tmp_path / "a.png"],
+        ["pose", tmp_path / f"Gone{c}.shp"],
     ):
         rc, out, err = cli(*args)
         assert c not in out + err, args
