@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import random
 import shutil
 import statistics
 import subprocess
@@ -103,13 +104,16 @@ def saves(shp: Path, n: int, poll: bool, tmp: Path) -> list[float]:
         time.sleep(1.0)  # the first check and the refined still frame are done
         mad_path = shp.with_suffix(".mad")
         versions = mad_versions(mad_path)
+        pause = random.Random(29)  # the same pauses in both modes
         out = []
         for i in range(n):
             t0 = time.monotonic()
             mad_path.write_bytes(versions[(i + 1) % 2])
             e = wait_event(ev, lambda e, g=i + 1: e["event"] == "frame" and e.get("generation", 0) >= g)
             out.append(e["t"] - t0)
-            time.sleep(0.4)  # a modder does not save faster than this
+            # a modder does not save faster than this; the pause varies (a fixed one would meet
+            # the 0.25 s polling at one phase every time and flatter the anchor)
+            time.sleep(0.4 + pause.random() * 0.25)
         return out
     finally:
         proc.terminate()
