@@ -58,7 +58,7 @@ test: setup
 FUZZ_SECONDS ?= 1800
 fuzz: setup
 	@$(PY) -c "import atheris" 2>/dev/null || $(PY) -m pip install --quiet -e '.[fuzz]'
-	@$(PY) tests/fuzz/fuzz.py readers $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py ship $(FUZZ_SECONDS) & \
+	@export PYTHONPATH=.; $(PY) tests/fuzz/fuzz.py readers $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py ship $(FUZZ_SECONDS) & \
 	  $(PY) tests/fuzz/fuzz.py gltf $(FUZZ_SECONDS) & $(PY) tests/fuzz/fuzz.py mesh $(FUZZ_SECONDS) & wait
 	@ls tests/fuzz/crashes
 

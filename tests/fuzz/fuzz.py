@@ -3,8 +3,9 @@
 
     python tests/fuzz/fuzz.py GROUP SECONDS      # GROUP: readers | ship | gltf | mesh
 
-Run as a file, so that its own folder is first on ``sys.path`` (``import targets``); madview must
-be importable (``make setup`` installs it with ``pip install -e .``; else ``PYTHONPATH=.``).
+Run as a file, so that its own folder is first on ``sys.path`` (``import targets``), from the
+repository's root with ``PYTHONPATH=.`` (as ``make fuzz`` does): madview and the tests' ship
+writers (``tests.check.shipfactory``, for the mesh group) must be importable.
 
 The working corpus lives in ``build/fuzz/GROUP`` (seeded from the demo fleet and the saved corpus);
 at the end the inputs that add coverage are merged into ``tests/fuzz/corpus/GROUP`` (kept small).
