@@ -323,6 +323,8 @@ def main() -> int:
                 print(
                     f"{'':<12} (a) mean {ms(statistics.fmean(ev_t))}, (d) mean {ms(statistics.fmean(poll_t))}"
                 )
+            if args.doc is not None:
+                write_doc(args.doc, md, args)
     finally:
         if xvfb is not None:
             xvfb.terminate()
