@@ -822,8 +822,8 @@ class App:
         taken, refused = self.control.poll()
         for why in refused:
             self._journal_event("control_refused", {"reason": why})
-        for m in taken:
-            n = self.control.count
+        first = self.control.count - len(taken) + 1  # the number of this poll's first message
+        for n, m in enumerate(taken, first):
             self._journal_event("control", {"control": n, **m.as_json()})
             if m.reload:
                 self.reload_now()
@@ -834,6 +834,13 @@ class App:
                 st.seek(m.time)
             if m.play and st.player is not None and not st.timeline().playing:
                 st.play_pause()  # the timeline's own sense: on a game clock, its clock runs
+            if m.state is not None:
+                try:
+                    self.write_state(m.state)
+                except (MadviewError, OSError) as e:
+                    self._journal_event("control_refused", {"control": n, "reason": describe_error(e)})
+            if m.screenshot is not None:
+                self.screenshot(m.screenshot)
             self._frame_note = {**(self._frame_note or {}), "control": n}
 
     def _swap_ship(self, ship) -> None:

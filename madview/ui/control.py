@@ -7,7 +7,10 @@ the system has such modes). Each datagram is one JSON object carrying that token
 - ``{"token": T, "clip": "Wings_Open", "time": 1.25}`` shows that clip at that time (seconds
   since the clip's start), paused; ``"frame": F, "fps": 30`` may stand for ``time`` (Blender's
   timeline: ``time = F / fps``); ``"play": true`` plays on from there;
-- ``{"token": T, "reload": true}`` reloads the ship now.
+- ``{"token": T, "reload": true}`` reloads the ship now;
+- ``"state": PATH`` writes what the viewer then shows as JSON (the script event ``state PATH``)
+  and ``"screenshot": PATH`` saves the next frame (the script event ``screenshot PATH``); an
+  existing file is refused, as for the script events, unless the viewer runs with ``--force``.
 
 A datagram from any address but 127.0.0.1, without the token, or not a JSON object is refused
 (and noted in ``--events``). The viewer reads the socket once a frame, without blocking.
@@ -27,7 +30,7 @@ from madview.errors import MadviewError
 
 LOOPBACK = "127.0.0.1"
 MAX_DATAGRAM = 4096
-KEYS = {"token", "clip", "time", "frame", "fps", "play", "reload"}
+KEYS = {"token", "clip", "time", "frame", "fps", "play", "reload", "state", "screenshot"}
 
 
 @dataclass(frozen=True)
@@ -38,18 +41,20 @@ class Message:
     time: float | None = None
     play: bool = False
     reload: bool = False
+    state: str | None = None  # a path to write the viewer's state to
+    screenshot: str | None = None  # a path to save the next frame to
 
     def as_json(self) -> dict:
-        return {
-            k: v
-            for k, v in (
-                ("clip", self.clip),
-                ("time", self.time),
-                ("play", self.play),
-                ("reload", self.reload),
-            )
-            if v
-        }
+        """The fields given (a time of 0 among them), for ``--events``."""
+        fields = (
+            ("clip", self.clip),
+            ("time", self.time),
+            ("play", self.play),
+            ("reload", self.reload),
+            ("state", self.state),
+            ("screenshot", self.screenshot),
+        )
+        return {k: v for k, v in fields if v is not None and v is not False}
 
 
 def _is_control_file(path: Path) -> bool:
@@ -128,7 +133,19 @@ class ControlServer:
             t = d["frame"] / fps
         if t is not None and not _number(t):
             return None, "time is not a finite number"
-        return Message(clip, None if t is None else float(t), bool(d.get("play")), bool(d.get("reload"))), ""
+        paths = {k: d.get(k) for k in ("state", "screenshot")}
+        for k, v in paths.items():
+            if v is not None and (not isinstance(v, str) or not v or "\0" in v):
+                return None, f"{k} is not a path"
+        msg = Message(
+            clip,
+            None if t is None else float(t),
+            bool(d.get("play")),
+            bool(d.get("reload")),
+            paths["state"],
+            paths["screenshot"],
+        )
+        return msg, ""
 
     def close(self) -> None:
         self.sock.close()

@@ -4,15 +4,14 @@
 
 Imports SHIP through the add-on, presses "Preview in madview" (the viewer starts, with
 $MADVIEW_VIEW_ARGS, which the test points at EVENTS), moves Blender's timeline with the
-timeline link on, takes the viewer's screenshot (F12 through xdotool), changes a key, presses
-Preview again and takes the same screenshot. Writes what happened, with monotonic times.
+timeline link on, asks the viewer for its state and a screenshot (over the control link),
+changes a key, presses Preview again and asks for both again. Writes what happened, with monotonic times.
 """
 
 from __future__ import annotations
 
 import json
 import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -48,17 +47,18 @@ def wait_event(path, pred, timeout=60.0):
     raise SystemExit(f"no such event in {path} within {timeout} s: {events(path)[-5:]}")
 
 
-def screenshot(race_dir: Path, name: str) -> str:
-    before = set(race_dir.glob(f"{name}_*.png"))
-    subprocess.run(["xdotool", "search", "--name", f"madview - {name}", "key", "F12"], check=True)
+def shot_and_state(mod, ev, stem: str) -> dict:
+    """The viewer's screenshot and state (the script events, asked for over the control link)."""
+    folder = Path(ev).parent
+    png, state = folder / f"{stem}.png", folder / f"{stem}.json"
+    t = time.monotonic()
+    assert mod.send_control({"state": str(state), "screenshot": str(png)})
+    wait_event(ev, lambda e: e["event"] == "control" and e["t"] >= t and e.get("screenshot") == str(png))
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        new = set(race_dir.glob(f"{name}_*.png")) - before
-        if new:
-            time.sleep(0.3)  # the PNG is written whole before the next frame
-            return str(new.pop())
+    while time.monotonic() < deadline and not (png.exists() and state.exists()):
         time.sleep(0.05)
-    raise SystemExit("the viewer saved no screenshot")
+    time.sleep(0.3)  # written whole before the next frame
+    return {"png": str(png), "state": json.loads(state.read_text())}
 
 
 def link_to(scene, ev, frame):
@@ -108,7 +108,7 @@ def run(addon, ship, folder, ev, out):
         if o.animation_data is not None and o.animation_data.action is not None:
             o.animation_data.action = bpy.data.actions["Wings_Open"]
     doc["control1"], doc["frame_change_to_frame"] = link_to(scene, ev, 30)
-    doc["shot1"] = screenshot(shp.parent, shp.stem)
+    doc["shot1"] = shot_and_state(mod, ev, "before")
 
     # change a key: Wing(1) of Wings_Open moves 2 units up (Blender's z) from frame 20 on
     act = bpy.data.actions["Wings_Open"]
@@ -133,7 +133,7 @@ def run(addon, ship, folder, ev, out):
     doc["reload_errors"] = [e for e in events(ev) if e["event"] == "reload_done" and not e["ok"]]
     scene.frame_set(31)
     doc["control2"], _ = link_to(scene, ev, 30)  # the link moves the viewer to the same time again
-    doc["shot2"] = screenshot(shp.parent, shp.stem)
+    doc["shot2"] = shot_and_state(mod, ev, "after")
     if mod.PREVIEW["check"] is not None:
         mod.PREVIEW["check"].join(120)
     doc["messages"] = list(mod.PREVIEW["messages"])

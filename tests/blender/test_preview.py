@@ -63,7 +63,11 @@ def test_preview_twice_with_the_timeline_link(tmp_path, xdisplay):
     moved = np.linalg.norm(world(after, "Wing(1)")[:3, 3] - world(before, "Wing(1)")[:3, 3])
     still = np.linalg.norm(world(after, "Wing(2)")[:3, 3] - world(before, "Wing(2)")[:3, 3])
     assert moved > 1.0 and still < 5e-3
-    # and the viewer showed it: its screenshots at the same clip and time differ
-    a = np.asarray(Image.open(doc["shot1"]).convert("RGB"), np.int16)
-    b = np.asarray(Image.open(doc["shot2"]).convert("RGB"), np.int16)
+    # and the viewer showed it: the same clip and time before and after (its state), and its
+    # screenshots there differ
+    for shot in (doc["shot1"], doc["shot2"]):
+        st = shot["state"]
+        assert st["animation"] == "Wings_Open" and abs(st["anim_time"] - 1.0) < 1e-6, st
+    a = np.asarray(Image.open(doc["shot1"]["png"]).convert("RGB"), np.int16)
+    b = np.asarray(Image.open(doc["shot2"]["png"]).convert("RGB"), np.int16)
     assert a.shape == b.shape and (np.abs(a - b).max(axis=2) > 16).sum() > 200

@@ -155,3 +155,18 @@ def _raw_to(ctl, msg: dict) -> None:
     port = json.loads(ctl.read_text())["port"]
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.sendto(json.dumps(msg).encode(), ("127.0.0.1", port))
+
+
+def test_state_and_screenshot_paths_and_a_time_of_zero(server, tmp_path):
+    control.send(
+        tmp_path / "ctl.json", time=0, state=str(tmp_path / "s.json"), screenshot=str(tmp_path / "s.png")
+    )
+    (m,), refused = _poll(server)
+    assert refused == [] and m.time == 0.0 and m.state == str(tmp_path / "s.json")
+    assert m.as_json() == {
+        "time": 0.0,
+        "state": str(tmp_path / "s.json"),
+        "screenshot": str(tmp_path / "s.png"),
+    }
+    _raw(server, json.dumps({"token": server.token, "state": ""}).encode())
+    assert _poll(server) == ([], ["state is not a path"])
