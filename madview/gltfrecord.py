@@ -287,7 +287,13 @@ class _Checker:
         v = d.get(key)
         if key not in d:
             return None
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or v != int(v) or not lo <= v <= hi:
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or not math.isfinite(v)
+            or v != int(v)
+            or not lo <= v <= hi
+        ):
             self.bad(f"{path}.{key}", f"a whole number in {lo}..{hi}")
             return None
         return int(v)

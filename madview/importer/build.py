@@ -343,6 +343,8 @@ def _rests(
     """Each object's rest matrix, and whether it came from the record. A recorded rest is used for a
     node an animation moves (its glTF transform may be a pose) and for one whose transform agrees
     with it to float32 precision; a still node moved away from its record keeps its glTF transform."""
+    if not order:
+        return np.zeros((0, 4, 4)), []
     rest = np.stack([C4 @ scene.nodes[n].matrix @ C4.T for n in order])
     used = [False] * len(order)
     if not recorded:
