@@ -189,6 +189,9 @@ def grid_lines(bounds_min, bounds_max) -> tuple[np.ndarray, np.ndarray]:
     lo = np.asarray(bounds_min, np.float64)
     hi = np.asarray(bounds_max, np.float64)
     size = max(float(hi[1] - lo[1]), float(hi[2] - lo[2]), 1e-3)
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all() and math.isfinite(size * 2.0)):
+        # a hostile mesh spread over float32's whole range: no grid fits it
+        return np.zeros((0, 3), np.float32), np.zeros((0, 4), np.float32)
     step = _nice_step(size / 8.0)
     pad = 0.35 * size
     y0, y1 = math.floor((lo[1] - pad) / step), math.ceil((hi[1] + pad) / step)
