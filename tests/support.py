@@ -7,11 +7,14 @@ Import it as ``from tests import support`` (pytest puts the repo root on ``sys.p
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
 import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO_SHIPS = ROOT / "assets" / "ships" / "R1"
@@ -94,3 +97,20 @@ def load_script(relpath: str) -> ModuleType:
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def spec_local(ch) -> np.ndarray:
+    """PLAYBACK.md §2 written out in the tests, independently of madview: the local matrix of
+    channels (x, y, z, h, p, b) is [Rx(-h) Rz(p) Ry(-b) | (y, z, -x)]."""
+    x, y, z, h, p, b = (float(v) for v in ch)
+
+    def rot(a: float, i: int, j: int) -> np.ndarray:
+        c, s = math.cos(a), math.sin(a)
+        r = np.eye(3)
+        r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
+        return r
+
+    m = np.eye(4)
+    m[:3, :3] = rot(-h, 1, 2) @ rot(p, 0, 1) @ rot(-b, 2, 0)  # Rx(-h) Rz(p) Ry(-b)
+    m[:3, 3] = (y, z, -x)
+    return m

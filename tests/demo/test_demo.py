@@ -13,6 +13,7 @@ from madview.formats import lif as lif_fmt
 from madview.formats import lod as lod_fmt
 from madview.formats import mad as mad_fmt
 from madview.formats import shp as shp_fmt
+from tests import support
 from tools import demo_fleet as demo
 
 REPO = Path(__file__).resolve().parents[2]
@@ -21,26 +22,7 @@ SHIPS = demo.SHIP_NAMES
 OPEN_ENDS_ON_REST = ("gun", "dock", "special")  # the door is the other way round
 
 
-def _local(ch) -> np.ndarray:
-    """PLAYBACK.md §2 written out independently: [Rx(-h) Rz(p) Ry(-b) | (y, z, -x)]."""
-    x, y, z, h, p, b = (float(v) for v in ch)
-
-    def rx(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-    def ry(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-    def rz(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-    m = np.eye(4)
-    m[:3, :3] = rx(-h) @ rz(p) @ ry(-b)
-    m[:3, 3] = (y, z, -x)
-    return m
+_local = support.spec_local  # PLAYBACK.md §2, written out in the tests
 
 
 def _tree(root: Path) -> dict[str, bytes]:

@@ -8,7 +8,6 @@ The expected levels come from the rules written out in this file (:func:`game_pi
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -60,25 +59,8 @@ def game_pick(cur: int, d: float, b_on, b_off, s: float = S) -> int:
     return cur
 
 
-def channels_local(x, y, z, h, p, b) -> np.ndarray:
-    """PLAYBACK.md §2: rotation Rx(-h) Rz(p) Ry(-b), translation (y, z, -x)."""
-
-    def rx(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-    def ry(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-    def rz(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-    m = np.eye(4)
-    m[:3, :3] = rx(-h) @ rz(p) @ ry(-b)
-    m[:3, 3] = (y, z, -x)
-    return m
+def channels_local(*ch) -> np.ndarray:
+    return support.spec_local(ch)
 
 
 #: Open ends at frame 15 = 0.5 s: every track is at its key of frame 15 there

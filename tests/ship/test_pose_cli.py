@@ -81,13 +81,7 @@ def rz(a):
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def expected_local(ch) -> np.ndarray:
-    """PLAYBACK.md §2: [Rx(-h) Rz(p) Ry(-b) | (y, z, -x)]."""
-    x, y, z, h, p, b = (float(v) for v in ch)
-    m = np.eye(4)
-    m[:3, :3] = rx(-h) @ rz(p) @ ry(-b)
-    m[:3, 3] = (y, z, -x)
-    return m
+expected_local = support.spec_local  # PLAYBACK.md §2, written out in the tests
 
 
 def hermite(track, tau: float) -> np.ndarray:
